@@ -82,12 +82,6 @@ def eq32_eta2_dot():
     return sp.expand(eta2_dot_any_input().subs({e1: y, de1: dy}))
 
 
-def eq32_corrected_form():
-    """(32) as NOTES.md writes it: -theta1 qd'' - c theta2 q1' + c g theta4 sin q1."""
-    c = wheel_coupling()
-    return -theta[0] * ddqd - c * theta[1] * (dqd - dy) + c * g * theta[3] * sp.sin(qd - y)
-
-
 def eq34_zero_dynamics():
     """(33)-(34): the internal dynamics on y = y' = 0, i.e. q1 = qd."""
     return sp.expand(eq32_eta2_dot().subs({y: 0, dy: 0}))
