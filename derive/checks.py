@@ -17,6 +17,7 @@ from .symbols import (PHYSICAL, alpha, dy, eps_bar, eta2, kappa, kd, kp, mu, t, 
 
 PROOF_NEURONS = 10  # the paper's L; the NNC identities are checked at this size
 SHOWN_NEURONS = 2   # NNC expressions are shown in the report at this size to stay readable
+NNC_NUMBERS = ("(40)", "(42)", "(44)", "(47)", "(47)b")  # the entries that depend on L
 
 
 @dataclass(frozen=True)
@@ -99,8 +100,9 @@ def _eq35_check():
 
 
 @cached
-def equation_checks():
-    L = PROOF_NEURONS
+def equation_checks(neurons=PROOF_NEURONS):
+    """Every checked equation; the NNC ones at L = neurons."""
+    L = neurons
     w_tilde = closed_loop.weight_error(L)
     gamma = laws.rac_adaptation_gains()
     regressor = output_dynamics.eq59_regressor()

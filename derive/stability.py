@@ -1,0 +1,115 @@
+"""The paper's stability conditions evaluated for a configuration.
+
+The bounds are the ones derived in lyapunov.py (Sylvester's criterion on P and Q, completing
+the square for (48)), lambdified; nothing is re-typed here. Generation calls
+`require_stable`, which refuses a config that violates a condition unless overridden.
+"""
+from dataclasses import dataclass
+from functools import lru_cache
+
+import sympy as sp
+
+from . import lyapunov
+from .symbols import eps_bar, kappa, kd, kp, mu, theta
+
+CONTROLLERS_WITH_LYAPUNOV = ("model_based", "rac", "nnc")
+
+
+@dataclass(frozen=True)
+class Condition:
+    equation: str
+    controllers: tuple[str, ...]
+    statement: str
+    quantity: str       # what is compared with the bound
+    value: float
+    bound: float
+    inputs: str         # the numbers the bound was computed from
+    sense: str = "<"    # value < bound, or value > bound
+
+    @property
+    def margin(self) -> float:
+        """Positive when the condition holds: how far the value is inside its bound."""
+        return self.bound - self.value if self.sense == "<" else self.value - self.bound
+
+    @property
+    def relative_margin(self) -> float:
+        return self.margin / abs(self.bound) if self.bound else float("-inf")
+
+    @property
+    def holds(self) -> bool:
+        return self.margin > 0
+
+
+class StabilityError(ValueError):
+    """A configuration violates one of the paper's stability conditions."""
+
+    def __init__(self, source, violated):
+        self.violated = tuple(violated)
+        lines = [f"{source}: the gains break the paper's stability conditions:"]
+        for c in self.violated:
+            lines.append(f"  {c.equation} ({', '.join(c.controllers)}): {c.statement}: {c.quantity} = "
+                         f"{c.value:.6g} must be {c.sense} {c.bound:.6g} (margin {c.margin:+.4g}; {c.inputs})")
+        lines.append("  change the gains, or pass --allow-unstable (allow_unstable=True) to generate anyway")
+        super().__init__("\n".join(lines))
+
+
+@lru_cache(maxsize=None)
+def _bound_functions():
+    args = (kp, kd, theta[0])
+    return {
+        "P": sp.lambdify(args, lyapunov.eq46_alpha_bound(), "math"),
+        "Q": sp.lambdify(args, lyapunov.q_alpha_bound(), "math"),
+        "Q22": sp.lambdify(args, lyapunov.q22_alpha_bound(), "math"),
+        "delta": sp.lambdify((eps_bar, kappa, mu), lyapunov.eq48_delta_bound(), "math"),
+    }
+
+
+def conditions(config):
+    """Every condition of sections 3-5 for `config`, in the order of the paper."""
+    f = _bound_functions()
+    gains, nnc = config.gains, config.nnc
+    theta1 = config.plant.theta[0]
+    inputs = f"kp = {gains.kp:g}, kd = {gains.kd:g}, theta1 = {theta1:g}"
+    lyap = CONTROLLERS_WITH_LYAPUNOV
+    rows = [
+        Condition("(46)", lyap, "U > 0: alpha < sqrt(kp/theta1)", "alpha", gains.alpha,
+                  f["P"](gains.kp, gains.kd, theta1), inputs),
+        Condition("(50)/(66)", lyap, "U' <= 0: alpha < kp kd/(kp theta1 + kd^2/4)", "alpha", gains.alpha,
+                  f["Q"](gains.kp, gains.kd, theta1), inputs),
+        Condition("(49)/(50)", lyap, "alpha < kd/theta1 (implied by the row above)", "alpha", gains.alpha,
+                  f["Q22"](gains.kp, gains.kd, theta1), inputs),
+        Condition("(48)", ("nnc",), "delta > eps_bar + kappa mu^2/4 (eps_bar, mu are assumed bounds)",
+                  "delta", gains.delta, f["delta"](nnc.eps_bar, nnc.kappa, nnc.mu),
+                  f"eps_bar = {nnc.eps_bar:g}, kappa = {nnc.kappa:g}, mu = {nnc.mu:g}", sense=">"),
+    ]
+    return rows
+
+
+def violated(config):
+    return [c for c in conditions(config) if not c.holds]
+
+
+def require_stable(config, allow_unstable=False):
+    """Raise StabilityError naming each violated condition, unless allow_unstable."""
+    bad = violated(config)
+    if bad and not allow_unstable:
+        raise StabilityError(config.source, bad)
+    return conditions(config)
+
+
+def table_markdown(config):
+    """The condition table as Markdown (equation, bound, value, margin, holds)."""
+    lines = [
+        f"Stability conditions for `{config.source}` (plant `{config.plant.name}`, "
+        f"theta1 = {config.plant.theta[0]:g}). Plant: {config.plant.provenance}",
+        "",
+        "| equation | controllers | condition | value | bound | margin | holds |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for c in conditions(config):
+        lines.append(f"| {c.equation} | {', '.join(c.controllers)} | {c.statement} | {c.quantity} = {c.value:.6g} | "
+                     f"{c.sense} {c.bound:.6g} | {c.relative_margin:+.1%} | {'yes' if c.holds else '**NO**'} |")
+    if config.model_based.sign_argument != "s":
+        lines += ["", "Note: model_based.sign_argument = \"y\": the Lyapunov argument behind (46)-(50) covers "
+                      "the robust term only on s = alpha y + y'; with sgn(y) it is not covered."]
+    return "\n".join(lines) + "\n"
