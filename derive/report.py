@@ -27,7 +27,7 @@ _ACCENTED = re.compile(r"^(w|theta)_(hat|tilde)(\d+)$")
 
 
 def _latex_name(symbol):
-    """Paper notation for the plain symbols: dq1 -> \dot q_1, theta_hat2 -> \hat\theta_2 ..."""
+    r"""Paper notation for the plain symbols: dq1 -> \dot q_1, theta_hat2 -> \hat\theta_2 ..."""
     name = symbol.name
     match = _DOTTED.match(name)
     if match:

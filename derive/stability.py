@@ -6,6 +6,7 @@ the square for (48)), lambdified; nothing is re-typed here. Generation calls
 """
 from dataclasses import dataclass
 from functools import lru_cache
+from pathlib import Path
 
 import sympy as sp
 
@@ -97,10 +98,22 @@ def require_stable(config, allow_unstable=False):
     return conditions(config)
 
 
+REPO_ROOT = Path(__file__).resolve().parents[1]
+
+
+def display_path(path):
+    """The config's path relative to the repository (so generated files carry no absolute path)."""
+    path = Path(path)
+    try:
+        return path.resolve().relative_to(REPO_ROOT).as_posix()
+    except ValueError:
+        return path.name
+
+
 def table_markdown(config):
     """The condition table as Markdown (equation, bound, value, margin, holds)."""
     lines = [
-        f"Stability conditions for `{config.source}` (plant `{config.plant.name}`, "
+        f"Stability conditions for `{display_path(config.source)}` (plant `{config.plant.name}`, "
         f"theta1 = {config.plant.theta[0]:g}). Plant: {config.plant.provenance}",
         "",
         "| equation | controllers | condition | value | bound | margin | holds |",

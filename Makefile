@@ -1,0 +1,44 @@
+# iwp-codegen: `make generate` and `make test` set up everything they need on a fresh Debian
+# machine (apt-get for the C toolchain and Eigen, a local .venv from pyproject.toml).
+SHELL := /bin/bash
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+CONFIG ?= configs/paper.toml
+APT_PACKAGES := build-essential libeigen3-dev
+
+.PHONY: setup system-deps generate test report stability clean
+
+system-deps:
+	@missing=""; \
+	for p in $(APT_PACKAGES); do dpkg -s $$p >/dev/null 2>&1 || missing="$$missing $$p"; done; \
+	$(PYTHON) -c "import venv, ensurepip" 2>/dev/null || missing="$$missing python3-venv"; \
+	if [ -n "$$missing" ]; then \
+	  echo "make: installing Debian packages:$$missing"; \
+	  sudo=""; [ "$$(id -u)" -eq 0 ] || sudo=sudo; \
+	  $$sudo apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$sudo apt-get install -y -qq $$missing; \
+	fi
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q -e '.[test]'
+	touch $@
+
+setup: system-deps $(STAMP)
+
+generate: setup
+	$(PY) -m codegen.cli generate --config $(CONFIG) --out generated
+
+report: setup
+	$(PY) -m codegen.cli report --out generated/derivation_report.md
+
+stability: setup
+	$(PY) -m codegen.cli stability --config $(CONFIG)
+
+test: setup
+	$(PY) -m pytest -q
+
+clean:
+	rm -rf .cache build .pytest_cache

@@ -1,0 +1,1 @@
+"""Code generation: from derive/'s expressions to the committed generated/ folder."""
