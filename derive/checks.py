@@ -155,7 +155,7 @@ def equation_checks(neurons=PROOF_NEURONS):
                paper.eq48_printed_bound(), erratum=4, corrected=eps_bar + kappa * mu**2 / 4),
         _check("(49)", "q_alpha_bound", "Q > 0 (Sylvester on (47))", (lyapunov.q_alpha_bound(),),
                paper.eq49_printed_bounds(), compare=same_minimum,
-               note="(49) is exactly Q > 0; with (46) it gives the complete (50)"),
+               note="(49) is exactly Q > 0, and Q > 0 implies P > 0 (proof p_bound_implied)"),
         _check("(50)", "eq50_alpha_bounds", "U > 0 and U' <= 0 (NNC)",
                (lyapunov.eq46_alpha_bound(), lyapunov.q_alpha_bound()), paper.eq50_printed_bounds(),
                compare=same_minimum, note="kd/theta1 never binds (proof below)"),
@@ -173,7 +173,7 @@ def equation_checks(neurons=PROOF_NEURONS):
         _check("(64)", "eq64_udot_rac", "U' under (63)", lyapunov.eq64_udot_rac(), paper.eq64()),
         _check("(65)", "q_alpha_bound", "Q > 0 for the RAC", (lyapunov.q_alpha_bound(),),
                (paper.eq65_printed_bound(),), compare=same_minimum,
-               note="the complete condition is (66): (65) alone leaves out P > 0"),
+               note="(65) is Q > 0; P > 0 follows from it (proof p_bound_implied), so (65) equals (66)"),
         _check("(66)", "eq50_alpha_bounds", "U > 0 and U' <= 0 (RAC)",
                (lyapunov.eq46_alpha_bound(), lyapunov.q_alpha_bound()), paper.eq50_printed_bounds(),
                compare=same_minimum),
@@ -211,6 +211,9 @@ def proofs():
         Proof("rac_printed_sign", "with the printed sign applied to theta_hat, U' keeps 2 s Phi theta_tilde: not sign-definite",
               same(lyapunov.udot_rac(printed_sign) - paper.eq64(),
                    2 * (output_dynamics.eq59_regressor() * sp.Matrix(theta_tilde))[0] * (alpha * y + dy))),
+        Proof("p_bound_implied", "sqrt(kp/theta1) >= kp kd/(kp theta1 + kd^2/4): the gap times "
+              "(kp theta1 + kd^2/4)/sqrt(kp/theta1) is (sqrt(kp theta1) - kd/2)^2, so (46) never binds once Q > 0",
+              is_zero(lyapunov.p_bound_never_binds_residual())),
         Proof("kd_bound_implied", "kd/theta1 > kp kd/(kp theta1 + kd^2/4) for all positive gains: kd/theta1 never binds",
               bool(lyapunov.q22_bound_is_implied().is_positive), str(lyapunov.q22_bound_is_implied())),
     ]

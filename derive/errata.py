@@ -33,11 +33,17 @@ def _disagree_then_corrected(number):
     return ok, listed
 
 
+def angular_velocity():
+    return units.radian / units.second
+
+
+def _is_torque(quantity):
+    return sp.simplify(quantity / (units.newton * units.meter)) == 1
+
+
 def friction_units():
     """Units of phi4 from fv1 q1' being a torque: N m / (rad/s) = N m s/rad."""
-    torque = units.newton * units.meter
-    angular_velocity = units.radian / units.second
-    return sp.simplify(torque / angular_velocity)
+    return sp.simplify(units.newton * units.meter / angular_velocity())
 
 
 def regressor_excitation(amplitude=sp.Symbol("a", positive=True), frequency=sp.Symbol("omega", positive=True)):
@@ -79,8 +85,9 @@ def errata():
         Erratum(3, "V is 5 x L (thresholds in the first row), and (40) indexes v_ij transposed to V",
                 f"(40)'s sum with v_ij = V[j, i] equals W_hat^T tanh(V^T x_bar) for V in R^5xL: {ok3}", ok3,
                 "tests/test_errata.py::test_erratum_3_input_weight_shape"),
-        Erratum(4, "(46) bound is sqrt(kp/theta1); (49)/(65) are only the Q condition, (50)/(66) complete; "
-                   "(48) needs a bound eps_bar",
+        Erratum(4, "(46) bound is sqrt(kp/theta1), not 2 sqrt(kp/theta1); (48) needs a bound eps_bar. "
+                   "(50)/(66) are complete; derive/ also finds that the Q bound of (49)/(65) never exceeds "
+                   "sqrt(kp/theta1) or kd/theta1, so (49)/(65) alone are already the whole condition",
                 f"printed forms of {list4} differ from the Sylvester/completing-square derivation; "
                 "the corrected forms agree", ok4, "tests/test_errata.py::test_erratum_4_gain_conditions"),
         Erratum(5, "(63) sign: theta_hat' = +Gamma Phi^T s",
@@ -88,7 +95,7 @@ def errata():
                 ok5, "tests/test_errata.py::test_erratum_5_adaptation_sign"),
         Erratum(6, "Table 1 units of phi4, phi5: N m s/rad, not N m rad/s",
                 f"fv1 q1' is a torque, so phi4 has units {derived_units}; printed {paper.table1_units_of_friction()}",
-                sp.simplify(derived_units - printed_units) != 0,
+                _is_torque(derived_units * angular_velocity()) and not _is_torque(printed_units * angular_velocity()),
                 "tests/test_errata.py::test_erratum_6_friction_units"),
         Erratum(7, "wheel boundedness needs int sin(qd - y) bounded; with theta3 compensated the wheel has no net damping",
                 f"under (22), d(theta5 q2'')/dq2' = 0: {no_damping}; eta2' contains sin(qd - y): {keeps_sin}",

@@ -193,6 +193,17 @@ def q22_bound_is_implied():
     return sp.factor(q22_alpha_bound() - q_alpha_bound())
 
 
+def p_bound_never_binds_residual():
+    """(sqrt(kp/theta1) - Q bound)(kp theta1 + kd^2/4)/sqrt(kp/theta1) - (sqrt(kp theta1) - kd/2)^2.
+
+    Zero, so the P bound (46) is never below the Q bound: whenever U' <= 0 holds, U > 0 does too,
+    with equality only at kd = 2 sqrt(kp theta1).
+    """
+    scale = (kp * theta1 + kd**2 / 4) / sp.sqrt(kp / theta1)
+    return sp.simplify(sp.expand((eq46_alpha_bound() - q_alpha_bound()) * scale
+                                 - (sp.sqrt(kp * theta1) - kd / 2) ** 2))
+
+
 def eq50_alpha_bounds():
     """(50) = (66): alpha below each of sqrt(kp/theta1), kd/theta1, kp kd/(kp theta1 + kd^2/4)."""
     return (eq46_alpha_bound(), q22_alpha_bound(), q_alpha_bound())

@@ -110,7 +110,7 @@ def eq34_notes():
 
 
 def eq35_printed(qd_t):
-    """(35) as printed: no initial-value terms, alpha for beta, theta1 for theta4."""
+    """(35) as printed: eta2(0) but not the qd(0), qd'(0) terms; alpha for beta, theta1 for theta4."""
     s = sp.Symbol("s", real=True)
     eta2_0 = sp.Symbol("eta2_0", real=True)
     integral = sp.Integral(sp.sin(qd_t.subs(t, s)), (s, 0, t))

@@ -1,0 +1,116 @@
+"""derive/cache.py: the disk cache of the slow derivations and its invalidation."""
+import pickle
+
+import pytest
+import sympy as sp
+
+from derive import cache
+
+CALLS = []
+
+
+def _slow_square(n):
+    """Stands in for a slow derivation; records every real computation."""
+    CALLS.append(n)
+    x = sp.Symbol("x")
+    return sp.expand((x + n) ** 2)
+
+
+def _files(folder):
+    return sorted(p for p in folder.rglob("*") if p.is_file())
+
+
+@pytest.fixture
+def cache_dir(tmp_path, monkeypatch):
+    folder = tmp_path / "derive-cache"
+    monkeypatch.setenv("IWP_DERIVE_CACHE", str(folder))
+    CALLS.clear()
+    return folder
+
+
+def test_cache_dir_follows_the_environment(cache_dir):
+    assert cache.cache_dir() == cache_dir
+
+
+def test_computed_once_then_loaded_from_disk(cache_dir):
+    first = cache.cached(_slow_square)
+    value = first(3)
+    assert CALLS == [3]
+    assert first(3) == value and CALLS == [3]  # memory
+    files = _files(cache_dir)
+    assert len(files) == 1 and files[0].suffix == ".pkl" and files[0].name.startswith("_slow_square-")
+    assert pickle.loads(files[0].read_bytes()) == value
+
+    second = cache.cached(_slow_square)  # a new wrapper has an empty memory: must read the disk
+    assert second(3) == value
+    assert CALLS == [3]
+
+    assert second(4) != value  # other arguments, other key
+    assert CALLS == [3, 4]
+    assert len(_files(cache_dir)) == 2
+
+
+def test_changed_source_changes_the_key_and_recomputes(cache_dir, monkeypatch):
+    cache.cached(_slow_square)(5)
+    assert CALLS == [5]
+    (before,) = _files(cache_dir)
+
+    real = cache.source_fingerprint()
+    monkeypatch.setattr(cache, "source_fingerprint", lambda: "edited-" + real)
+    value = cache.cached(_slow_square)(5)
+    assert CALLS == [5, 5]
+    after = set(_files(cache_dir)) - {before}
+    assert len(after) == 1 and after.pop().name != before.name
+    assert value == sp.expand((sp.Symbol("x") + 5) ** 2)
+
+
+def test_fingerprint_covers_the_derive_sources(tmp_path, monkeypatch):
+    """Copy derive/ elsewhere, edit one file: the fingerprint changes."""
+    copy = tmp_path / "derive"
+    copy.mkdir()
+    for path in cache.PACKAGE_DIR.glob("*.py"):
+        (copy / path.name).write_bytes(path.read_bytes())
+    fingerprint = cache.source_fingerprint.__wrapped__
+    monkeypatch.setattr(cache, "PACKAGE_DIR", copy)
+    unchanged = fingerprint()
+    with open(copy / "model.py", "a") as handle:
+        handle.write("\n# an edit\n")
+    edited = fingerprint()
+    assert edited != unchanged
+    (copy / "new_module.py").write_text("x = 1\n")
+    assert fingerprint() not in (unchanged, edited)
+
+
+def test_corrupt_file_is_recomputed_and_overwritten(cache_dir):
+    value = cache.cached(_slow_square)(6)
+    (path,) = _files(cache_dir)
+    path.write_bytes(b"not a pickle")
+    assert cache.cached(_slow_square)(6) == value
+    assert CALLS == [6, 6]
+    assert pickle.loads(path.read_bytes()) == value
+    assert _files(cache_dir) == [path]  # no temporary file left behind
+    assert cache.cached(_slow_square)(6) == value and CALLS == [6, 6]
+
+
+def test_truncated_file_is_recomputed(cache_dir):
+    value = cache.cached(_slow_square)(7)
+    (path,) = _files(cache_dir)
+    path.write_bytes(path.read_bytes()[: len(path.read_bytes()) // 2])
+    assert cache.cached(_slow_square)(7) == value
+    assert CALLS == [7, 7]
+    assert pickle.loads(path.read_bytes()) == value
+
+
+def test_off_writes_nothing(tmp_path, monkeypatch):
+    monkeypatch.setenv("IWP_DERIVE_CACHE", "off")
+    monkeypatch.chdir(tmp_path)
+    default = cache.PACKAGE_DIR.parent / ".cache" / "derive"
+    before = set(default.glob("_slow_square-*")) if default.exists() else set()
+    CALLS.clear()
+    wrapper = cache.cached(_slow_square)
+    value = wrapper(8)
+    assert wrapper(8) == value and CALLS == [8]  # memoised in memory still
+    assert cache.cached(_slow_square)(8) == value and CALLS == [8, 8]  # but never on disk
+    assert _files(tmp_path) == []
+    after = set(default.glob("_slow_square-*")) if default.exists() else set()
+    assert after == before
