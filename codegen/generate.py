@@ -1,29 +1,106 @@
 """`make generate`: validate the config, refuse unstable gains, write generated/.
 
-The output folder is a pure function of derive/, codegen/ and the config: no timestamps, no
-absolute paths, so regenerating gives byte-identical files (tests/test_golden.py).
+The output folder is a pure function of derive/, codegen/, c_runtime/'s file list and the
+config: no timestamps, no absolute paths, so regenerating gives byte-identical files
+(tests/test_golden.py). The list of (file, text) pairs is built in `outputs`, in a fixed order.
 """
+import json
 from pathlib import Path
 
-from derive import config as config_module, report, stability
+from derive import config as config_module, model, measurement, report, stability
+from derive.symbols import dq1, dq2, g, q1, q2, tau, theta
+
+from . import c_printer, controllers, emit
+from .controllers import Kernel
+
+REPO_ROOT = Path(__file__).resolve().parents[1]
+C_RUNTIME = ("c_runtime/iwp_runtime.h", "c_runtime/iwp_sim.hpp", "c_runtime/iwp_runner.cpp",
+             "c_runtime/iwp_build_info.c")
 
 
-def outputs(config):
-    """The (file name, text) pairs written to the output folder, in a fixed order."""
-    return [
-        ("derivation_report.md", report.render()),
-        ("stability.md", stability.table_markdown(config)),
-    ]
+def prefix(controller, precision):
+    return f"iwp_{controller.name}_{precision.name}"
+
+
+def controller_files(cfg, controller, precision):
+    env = emit.environment()
+    env.filters["literal"] = precision.number
+    p = prefix(controller, precision)
+    params_type = f"{p}_params"
+    kernels = [emit.kernel_source(k, controller.params, precision, p, params_type) for k in controller.kernels]
+    compensated = precision.ctype == "float" and controller.n_adaptive > 0
+    context = dict(c=controller, prefix=p, real=precision.ctype, kernels=kernels, compensated=compensated,
+                   fabs=precision.math("fabs"))
+    purity = ("float: every literal, variable and math call is single precision (sinf, tanhf, 1.5f)"
+              if precision.ctype == "float" else "double")
+    extra = ("Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.",)
+    common = dict(controller_title=f"{controller.title} {controller.equations}", precision=purity,
+                  config_path=stability.display_path(cfg.source), config_hash=cfg.content_hash, extra=extra)
+    header = emit.with_banner(env.get_template("controller.h.j2").render(**context), **common)
+    source = emit.with_banner(env.get_template("controller.c.j2").render(**context), **common)
+    folder = controller.name
+    return [(f"{folder}/{p}.h", header), (f"{folder}/{p}.c", source)]
+
+
+def plant_kernels():
+    accelerations = model.accelerations_theta()
+    return (
+        Kernel("dynamics_eq2", "(1)-(8), (14)-(18)",
+               "x' = [q1', q2', q1'', q2''] from M q'' + g(q) + fv(q') = [0, tau], in theta",
+               (("x", (q1, q2, dq1, dq2)), ("c", (*theta, g, tau))),
+               (("xdot", (dq1, dq2, accelerations[0], accelerations[1])),)),
+        Kernel("encoder_quantisation", "NOTES.md measurement chain",
+               "whole counts, floor-truncated, edges at phase (in counts)",
+               (("m", (measurement.angle, measurement.counts, measurement.phase)),),
+               (("q", (measurement.encoder_quantisation(),)),)),
+    )
+
+
+def plant_files(cfg):
+    precision = c_printer.DOUBLE
+    env = emit.environment()
+    kernels = [emit.kernel_source(k, (), precision, "iwp_plant_f64", "") for k in plant_kernels()]
+    common = dict(controller_title="IWP plant and encoder model for simulation", precision="double",
+                  config_path=stability.display_path(cfg.source), config_hash=cfg.content_hash)
+    return [("plant/iwp_plant_f64.h", emit.with_banner(env.get_template("plant.h.j2").render(), **common)),
+            ("plant/iwp_plant_f64.c", emit.with_banner(env.get_template("plant.c.j2").render(kernels=kernels), **common))]
+
+
+def build_files(c_files):
+    """The generated Makefile (builds build/ from generated/ and c_runtime/) and the manifest the
+    Python binding uses to tell a stale library from a current one."""
+    by_precision = {prec.name: [f for f, _ in c_files if f.endswith(f"_{prec.name}.c") and not f.startswith("plant/")]
+                    for prec in c_printer.PRECISIONS}
+    hashed = sorted(f"generated/{f}" for f, _ in c_files) + list(C_RUNTIME)
+    env = emit.environment()
+    makefile = env.get_template("Makefile.j2").render(
+        controllers=by_precision, plant="plant/iwp_plant_f64.c", hashed=hashed,
+        names=[c for c in controllers.CONTROLLER_NAMES])
+    manifest = json.dumps({"hashed_sources": hashed, "libraries": {
+        prec: {"shared": f"build/libiwp_{prec}.so", "static": f"build/libiwp_{prec}.a"}
+        for prec in by_precision}}, indent=2) + "\n"
+    return [("Makefile", makefile), ("manifest.json", manifest)]
+
+
+def outputs(cfg):
+    """The (relative path, text) pairs written to the output folder, in a fixed order."""
+    files = [("derivation_report.md", report.render()), ("stability.md", stability.table_markdown(cfg))]
+    c_files = []
+    for controller in controllers.all_controllers(cfg):
+        for precision in c_printer.PRECISIONS:
+            c_files += controller_files(cfg, controller, precision)
+    c_files += plant_files(cfg)
+    return files + c_files + build_files(c_files)
 
 
 def generate(config_path, out_dir, *, allow_unstable=False):
-    config = config_module.load_config(config_path)
-    stability.require_stable(config, allow_unstable=allow_unstable)
+    cfg = config_module.load_config(config_path)
+    stability.require_stable(cfg, allow_unstable=allow_unstable)
     out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
     written = []
-    for name, text in outputs(config):
+    for name, text in outputs(cfg):
         path = out_dir / name
+        path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(text)
         written.append(path)
     return written

@@ -530,6 +530,8 @@ class Measurement:
     pendulum_counts_per_rev: int
     wheel_counts_per_rev: int
     velocity_cutoff_hz: float
+    max_pendulum_speed: float  # rad/s: a larger encoder step in one period is a fault
+    max_wheel_speed: float     # rad/s
 
 
 @dataclass(frozen=True)
@@ -654,7 +656,8 @@ def _read_sections(data: dict, problems: _Problems) -> dict:
     t = table("actuator", ("saturation",))
     out["actuator"] = build(Actuator, dict(saturation=t.number("saturation", ("a positive voltage", lambda x: x > 0))))
 
-    t = table("measurement", ("ideal", "pendulum_counts_per_rev", "wheel_counts_per_rev", "velocity_cutoff_hz"))
+    t = table("measurement", ("ideal", "pendulum_counts_per_rev", "wheel_counts_per_rev", "velocity_cutoff_hz",
+                              "max_pendulum_speed", "max_wheel_speed"))
     counts = ("an integer number of counts per revolution >= 1", lambda n: n >= 1)
     ideal = t.boolean("ideal")
     pend = t.integer("pendulum_counts_per_rev", counts)
@@ -667,8 +670,11 @@ def _read_sections(data: dict, problems: _Problems) -> dict:
                          f"a frequency below the Nyquist frequency 1/(2 timing.period) = {_fmt(nyquist)} Hz",
                          _describe(cutoff))
             cutoff = BAD
+    speed = ("a positive speed in rad/s (encoder steps above speed x period are faults)", lambda x: x > 0)
     out["measurement"] = build(Measurement, dict(ideal=ideal, pendulum_counts_per_rev=pend,
-                                                 wheel_counts_per_rev=wheel, velocity_cutoff_hz=cutoff))
+                                                 wheel_counts_per_rev=wheel, velocity_cutoff_hz=cutoff,
+                                                 max_pendulum_speed=t.number("max_pendulum_speed", speed),
+                                                 max_wheel_speed=t.number("max_wheel_speed", speed)))
     return out
 
 

@@ -95,7 +95,7 @@ def test_paper_config_has_the_experiment_of_section_6():
     # (48): delta > eps_bar + kappa mu^2 / 4 holds for the assumed bounds
     assert c.gains.delta > c.nnc.eps_bar + c.nnc.kappa * c.nnc.mu**2 / 4
     assert c.actuator.saturation == 10.0
-    assert c.measurement == type(c.measurement)(False, 4000, 2000, 50.0)
+    assert c.measurement == type(c.measurement)(False, 4000, 2000, 50.0, 100.0, 2000.0)
 
 
 def test_heavy_wheel_config():
@@ -628,3 +628,10 @@ def test_velocity_cutoff_nyquist_follows_the_period(base):
 def test_ideal_must_be_a_boolean(base, value, found):
     base["measurement"]["ideal"] = value
     raises(base, "measurement.ideal", rf"a boolean \(true or false\), got {re.escape(found)}")
+
+
+@pytest.mark.parametrize("key", ["max_pendulum_speed", "max_wheel_speed"])
+@pytest.mark.parametrize("value", [0.0, -5.0])
+def test_encoder_speed_limits_must_be_positive(base, key, value):
+    base["measurement"][key] = value
+    raises(base, f"measurement.{key}", "a positive speed in rad/s")
