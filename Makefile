@@ -8,7 +8,7 @@ STAMP := $(VENV)/.installed
 CONFIG ?= configs/paper.toml
 APT_PACKAGES := build-essential libeigen3-dev
 
-.PHONY: setup system-deps generate test report stability clean
+.PHONY: setup system-deps generate build test report stability clean
 
 system-deps:
 	@missing=""; \
@@ -30,6 +30,10 @@ setup: system-deps $(STAMP)
 
 generate: setup
 	$(PY) -m codegen.cli generate --config $(CONFIG) --out generated
+	$(MAKE) -C generated BUILD=$(CURDIR)/build
+
+build: setup
+	$(MAKE) -C generated BUILD=$(CURDIR)/build
 
 report: setup
 	$(PY) -m codegen.cli report --out generated/derivation_report.md

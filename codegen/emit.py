@@ -88,7 +88,7 @@ def with_banner(body, **kwargs):
 
 def content_hash_is_valid(text):
     """Check a generated file's recorded content hash (used by the tests)."""
-    head, sep, body = text.partition(" */\n\n")
+    head, sep, body = text.partition("\n */\n")
     marker = "Content sha256 (of everything below this comment): "
     if marker not in head or not sep:
         return False

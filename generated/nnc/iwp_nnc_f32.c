@@ -5,7 +5,7 @@
  * Precision: float: every literal, variable and math call is single precision (sinf, tanhf, 1.5f)
  * Config: configs/paper.toml (sha256 272131859aff9f89e40b85c84b87ee4560f630617d57acb8e2af27ad78a6fbcc)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
- * Content sha256 (of everything below this comment): 492a4db4c19d38f8745d0e2e8f20f95dfdcb97815fec25fff75c905ea24b21f7
+ * Content sha256 (of everything below this comment): c4712806ddffbf6d586cfd27f9f91fd4680395fec93937d8063950b12a3b8771
  */
 #include "iwp_nnc_f32.h"
 
@@ -506,6 +506,7 @@ static void iwp_nnc_f32_accumulate(float *sum, float *comp, float increment)
   *sum = total;
 }
 
+/* The estimates the laws use: the adaptive state (plus its compensation term). */
 static void iwp_nnc_f32_estimate(const iwp_nnc_f32_state *s, float estimate[NA])
 {
   int i;

@@ -5,7 +5,7 @@
  * Precision: double
  * Config: configs/paper.toml (sha256 272131859aff9f89e40b85c84b87ee4560f630617d57acb8e2af27ad78a6fbcc)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
- * Content sha256 (of everything below this comment): d51babb7e47186fd440379fc19c69cb7d88a9949c13c389c2a2a58d3ef0b8ac1
+ * Content sha256 (of everything below this comment): 99a2a48139746985cf57b2a4602d3124916189dafba963ec62b672329ddc80a6
  */
 #include "iwp_nnc_f64.h"
 
@@ -494,6 +494,7 @@ static void iwp_nnc_f64_rate_eq43(const double x[6], const double sigma[10], con
   rate[9] = w[0];
 }
 
+/* The estimates the laws use: the adaptive state (plus its compensation term). */
 static void iwp_nnc_f64_estimate(const iwp_nnc_f64_state *s, double estimate[NA])
 {
   int i;

@@ -5,7 +5,7 @@
  * Precision: float: every literal, variable and math call is single precision (sinf, tanhf, 1.5f)
  * Config: configs/paper.toml (sha256 272131859aff9f89e40b85c84b87ee4560f630617d57acb8e2af27ad78a6fbcc)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
- * Content sha256 (of everything below this comment): 934646cb6a4580f01bd019545c104c9f42edf0dad6abae8780ad4df763114736
+ * Content sha256 (of everything below this comment): 19ba603b39180cb19bb32fb2e9bd42e9e985bca89fc51b3b955741bc197663a3
  */
 #include "iwp_pid_f32.h"
 
@@ -166,6 +166,7 @@ static void iwp_pid_f32_accumulate(float *sum, float *comp, float increment)
   *sum = total;
 }
 
+/* The estimates the laws use: the adaptive state (plus its compensation term). */
 static void iwp_pid_f32_estimate(const iwp_pid_f32_state *s, float estimate[NA])
 {
   int i;

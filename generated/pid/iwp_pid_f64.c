@@ -5,7 +5,7 @@
  * Precision: double
  * Config: configs/paper.toml (sha256 272131859aff9f89e40b85c84b87ee4560f630617d57acb8e2af27ad78a6fbcc)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
- * Content sha256 (of everything below this comment): 262736a56e15eb50f674e08fee0fb200af3b5f41b2d3193cbc4ed742b038da28
+ * Content sha256 (of everything below this comment): 3cec8d969290eb7e2fd310264c6f36fcdb7985c061bed96402bc223485b9b875
  */
 #include "iwp_pid_f64.h"
 
@@ -154,6 +154,7 @@ static void iwp_pid_f64_rate_integral(const double x[6], double rate[1])
   rate[0] = w[0];
 }
 
+/* The estimates the laws use: the adaptive state (plus its compensation term). */
 static void iwp_pid_f64_estimate(const iwp_pid_f64_state *s, double estimate[NA])
 {
   int i;

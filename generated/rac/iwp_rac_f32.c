@@ -5,7 +5,7 @@
  * Precision: float: every literal, variable and math call is single precision (sinf, tanhf, 1.5f)
  * Config: configs/paper.toml (sha256 272131859aff9f89e40b85c84b87ee4560f630617d57acb8e2af27ad78a6fbcc)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
- * Content sha256 (of everything below this comment): afe48b9be3fc943d844dcb95896100482897216df7d9fa72e64972193c8ac56c
+ * Content sha256 (of everything below this comment): f6ecea0dd2bba9957c1c8207531c5e9963bcb12dadea73c735b11f809039cd9c
  */
 #include "iwp_rac_f32.h"
 
@@ -217,6 +217,7 @@ static void iwp_rac_f32_accumulate(float *sum, float *comp, float increment)
   *sum = total;
 }
 
+/* The estimates the laws use: the adaptive state (plus its compensation term). */
 static void iwp_rac_f32_estimate(const iwp_rac_f32_state *s, float estimate[NA])
 {
   int i;

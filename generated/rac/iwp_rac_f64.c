@@ -5,7 +5,7 @@
  * Precision: double
  * Config: configs/paper.toml (sha256 272131859aff9f89e40b85c84b87ee4560f630617d57acb8e2af27ad78a6fbcc)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
- * Content sha256 (of everything below this comment): ef2dba63fd0550491a8f2c2ddf9e194135404abe7c675a45a4fa9b8fcddb26da
+ * Content sha256 (of everything below this comment): d6ed1c73d9a424dd2fe2cc0d6dced4f44107e7c9392512aa127d0102e605ec30
  */
 #include "iwp_rac_f64.h"
 
@@ -205,6 +205,7 @@ static void iwp_rac_f64_rate_eq63(const double x[6], const iwp_rac_f64_params *p
   rate[3] = w[2];
 }
 
+/* The estimates the laws use: the adaptive state (plus its compensation term). */
 static void iwp_rac_f64_estimate(const iwp_rac_f64_state *s, double estimate[NA])
 {
   int i;
