@@ -66,9 +66,10 @@ def plant_files(cfg):
             ("plant/iwp_plant_f64.c", emit.with_banner(env.get_template("plant.c.j2").render(kernels=kernels), **common))]
 
 
-def build_files(c_files):
+def build_files(c_files, cfg):
     """The generated Makefile (builds build/ from generated/ and c_runtime/) and the manifest the
-    Python binding uses to tell a stale library from a current one."""
+    Python binding uses to tell a stale library from a current one (and to find the config the
+    struct layouts come from)."""
     by_precision = {prec.name: [f for f, _ in c_files if f.endswith(f"_{prec.name}.c") and not f.startswith("plant/")]
                     for prec in c_printer.PRECISIONS}
     hashed = sorted(f"generated/{f}" for f, _ in c_files) + list(C_RUNTIME)
@@ -76,7 +77,8 @@ def build_files(c_files):
     makefile = env.get_template("Makefile.j2").render(
         controllers=by_precision, plant="plant/iwp_plant_f64.c", hashed=hashed,
         names=[c for c in controllers.CONTROLLER_NAMES])
-    manifest = json.dumps({"hashed_sources": hashed, "libraries": {
+    manifest = json.dumps({"config": {"path": stability.display_path(cfg.source), "sha256": cfg.content_hash},
+                           "hashed_sources": hashed, "libraries": {
         prec: {"shared": f"build/libiwp_{prec}.so", "static": f"build/libiwp_{prec}.a"}
         for prec in by_precision}}, indent=2) + "\n"
     return [("Makefile", makefile), ("manifest.json", manifest)]
@@ -90,7 +92,7 @@ def outputs(cfg):
         for precision in c_printer.PRECISIONS:
             c_files += controller_files(cfg, controller, precision)
     c_files += plant_files(cfg)
-    return files + c_files + build_files(c_files)
+    return files + c_files + build_files(c_files, cfg)
 
 
 def generate(config_path, out_dir, *, allow_unstable=False):
@@ -101,6 +103,7 @@ def generate(config_path, out_dir, *, allow_unstable=False):
     for name, text in outputs(cfg):
         path = out_dir / name
         path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(text)
+        if not path.exists() or path.read_text() != text:  # keep timestamps: no needless C rebuild
+            path.write_text(text)
         written.append(path)
     return written

@@ -17,7 +17,8 @@ CFLAGS_IWP := -std=c99 -O2 -fPIC $(WARNINGS)
 CXXFLAGS_IWP := -std=c++17 -O2 -fPIC -Wall -Wextra -Wpedantic -Werror -DEIGEN_NO_MALLOC \
                 -I$(EIGEN_INCLUDE) -I$(ROOT)/generated -I$(ROOT)/c_runtime
 INCLUDES := -I$(ROOT)/generated/pid -I$(ROOT)/generated/model_based -I$(ROOT)/generated/rac -I$(ROOT)/generated/nnc -I$(ROOT)/generated/plant
-
+# every header the C++ simulator and the build info see (generated and c_runtime)
+HEADERS := $(ROOT)/generated/model_based/iwp_model_based_f32.h $(ROOT)/generated/model_based/iwp_model_based_f64.h $(ROOT)/generated/nnc/iwp_nnc_f32.h $(ROOT)/generated/nnc/iwp_nnc_f64.h $(ROOT)/generated/pid/iwp_pid_f32.h $(ROOT)/generated/pid/iwp_pid_f64.h $(ROOT)/generated/plant/iwp_plant_f64.h $(ROOT)/generated/rac/iwp_rac_f32.h $(ROOT)/generated/rac/iwp_rac_f64.h $(ROOT)/c_runtime/iwp_runtime.h 
 HASHED := $(ROOT)/generated/model_based/iwp_model_based_f32.c $(ROOT)/generated/model_based/iwp_model_based_f32.h $(ROOT)/generated/model_based/iwp_model_based_f64.c $(ROOT)/generated/model_based/iwp_model_based_f64.h $(ROOT)/generated/nnc/iwp_nnc_f32.c $(ROOT)/generated/nnc/iwp_nnc_f32.h $(ROOT)/generated/nnc/iwp_nnc_f64.c $(ROOT)/generated/nnc/iwp_nnc_f64.h $(ROOT)/generated/pid/iwp_pid_f32.c $(ROOT)/generated/pid/iwp_pid_f32.h $(ROOT)/generated/pid/iwp_pid_f64.c $(ROOT)/generated/pid/iwp_pid_f64.h $(ROOT)/generated/plant/iwp_plant_f64.c $(ROOT)/generated/plant/iwp_plant_f64.h $(ROOT)/generated/rac/iwp_rac_f32.c $(ROOT)/generated/rac/iwp_rac_f32.h $(ROOT)/generated/rac/iwp_rac_f64.c $(ROOT)/generated/rac/iwp_rac_f64.h $(ROOT)/c_runtime/iwp_runtime.h $(ROOT)/c_runtime/iwp_sim.hpp $(ROOT)/c_runtime/iwp_runner.cpp $(ROOT)/c_runtime/iwp_build_info.c 
 SOURCES_HASH = $(shell cat $(HASHED) | sha256sum | cut -c1-64)
 
@@ -30,6 +31,8 @@ F64_OBJ := $(patsubst %.c,$(BUILD)/obj/%.o,$(F64_SRC))
 PLANT_OBJ := $(patsubst %.c,$(BUILD)/obj/%.o,$(PLANT_SRC))
 
 .PHONY: all toolchain clean
+# keep every object: make would otherwise delete those only pattern rules name as intermediate
+.SECONDARY:
 all: toolchain $(BUILD)/libiwp_f32.a $(BUILD)/libiwp_f64.a $(BUILD)/libiwp_f32.so $(BUILD)/libiwp_f64.so
 
 toolchain:
@@ -37,18 +40,18 @@ toolchain:
 	@command -v $(CXX) >/dev/null 2>&1 || { echo "iwp: C++ compiler '$(CXX)' not found: install build-essential (make setup does)" >&2; exit 1; }
 	@test -f $(EIGEN_INCLUDE)/Eigen/Core || { echo "iwp: Eigen not found in $(EIGEN_INCLUDE): install libeigen3-dev (make setup does)" >&2; exit 1; }
 
-$(BUILD)/obj/%.o: $(ROOT)/generated/%.c
+$(BUILD)/obj/%.o: $(ROOT)/generated/%.c $(ROOT)/generated/%.h
 	@mkdir -p $(dir $@)
 	$(CC) $(CFLAGS_IWP) $(INCLUDES) -c $< -o $@
 
-$(BUILD)/obj/runner_%.o: $(ROOT)/c_runtime/iwp_runner.cpp $(ROOT)/c_runtime/iwp_sim.hpp $(ROOT)/c_runtime/iwp_runtime.h
+$(BUILD)/obj/runner_%.o: $(ROOT)/c_runtime/iwp_runner.cpp $(ROOT)/c_runtime/iwp_sim.hpp $(HEADERS)
 	@mkdir -p $(dir $@)
 	$(CXX) $(CXXFLAGS_IWP) $(INCLUDES) -DIWP_PRECISION=$(subst f,,$*) -c $< -o $@
 
 $(BUILD)/obj/build_info_%.o: $(HASHED)
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS_IWP) -DIWP_PRECISION=$(subst f,,$*) -DIWP_SOURCES_HASH='"$(SOURCES_HASH)"' \
-	  -c $(ROOT)/c_runtime/iwp_build_info.c -o $@
+	$(CC) $(CFLAGS_IWP) $(INCLUDES) -I$(ROOT)/c_runtime -DIWP_PRECISION=$(subst f,,$*) \
+	  -DIWP_SOURCES_HASH='"$(SOURCES_HASH)"' -c $(ROOT)/c_runtime/iwp_build_info.c -o $@
 
 $(BUILD)/libiwp_f32.a: $(F32_OBJ)
 	rm -f $@ && $(AR) rcs $@ $^

@@ -1,0 +1,127 @@
+#ifndef IWP_RUNTIME_H
+#define IWP_RUNTIME_H
+
+/* iwp-codegen simulation runtime: closed-loop batch runs of the generated controllers against
+ * the generated plant (generated/plant/iwp_plant_f64.h), for the Python binding
+ * (codegen/binding.py) and for host-side tests. Hand-written; not firmware.
+ *
+ * One shared library per precision (build/libiwp_f32.so, build/libiwp_f64.so) exports, for its
+ * precision P in {f32, f64} and every controller C in {pid, model_based, rac, nnc}:
+ *   long iwp_P_run_C(opt, params, n_steps, log)   n_steps closed-loop periods
+ *   int iwp_P_precision_bits(void)                 32 or 64
+ *   const char *iwp_P_sources_hash(void)           sha256 of the sources the library was built from
+ *   void iwp_P_struct_sizes_C(size_t sizes[3])     sizeof params, state, output of C (layout check)
+ *
+ * The plant is always simulated in double (RK4, opt->substeps steps per period, the input held
+ * constant over each period: zero-order hold); only the controller runs in P.
+ *
+ * Period k (t_k = t0 + k period), in this order:
+ *   1. log->adaptive[k] = the controller's adaptive estimates used at step k (before its update);
+ *   2. ideal_measurement = 1: the controller gets x = [q1, q1', q2', qd, qd', qd''] from the true
+ *      state and its own reference at t_k through _step_full;
+ *      ideal_measurement = 0: it gets the encoder angles (quantised with pendulum_counts and
+ *      wheel_counts counts per revolution, edges at encoder_phase) and t_k through _step;
+ *   3. log t_k, the true q and q' at t_k, qd = out.x[3], y = qd - q1 (true q1), tau, status;
+ *   4. the plant is integrated over [t_k, t_k + period) with tau (0 V after a controller fault:
+ *      a fault does not stop the run).
+ *
+ * Compiles as C99 and as C++17. Declares only the functions of IWP_PRECISION (32 or 64) when it
+ * is defined, both precisions otherwise.
+ */
+
+#include <stddef.h>
+
+#include "iwp_pid_f32.h"
+#include "iwp_pid_f64.h"
+#include "iwp_model_based_f32.h"
+#include "iwp_model_based_f64.h"
+#include "iwp_rac_f32.h"
+#include "iwp_rac_f64.h"
+#include "iwp_nnc_f32.h"
+#include "iwp_nnc_f64.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+/* Return values of the run functions other than n_steps. */
+#define IWP_RUN_BAD_OPTIONS (-1L)
+#define IWP_RUN_BAD_PARAMS (-2L)
+
+typedef struct {
+  double theta[5];          /* plant theta1..theta5 (14)-(18) */
+  double gravity;           /* g (m/s^2) */
+  double x0[4];             /* q1, q2, q1', q2' at t0 */
+  double period;            /* T (s), > 0 */
+  int substeps;             /* RK4 sub-steps per period, >= 1 */
+  int ideal_measurement;    /* 1: controller gets the true q, q' and the reference through _step_full;
+                               0: quantised encoders through _step(q1m, q2m, t_k) */
+  double pendulum_counts;   /* encoder counts per revolution (>= 1 when not ideal) */
+  double wheel_counts;
+  double encoder_phase[2];  /* count-edge offsets, in counts, [0,1) */
+  double t0;                /* time of the first period (s) */
+} iwp_sim_options;
+
+/* Every array is provided by the caller with n_steps entries (q, dq: 2 n_steps, q1 q2
+ * interleaved; adaptive: n_steps x NUM_ADAPTIVE, row-major). Any pointer may be NULL to skip
+ * that signal. */
+typedef struct {
+  double *t;
+  double *q;         /* 2n, q1 q2 interleaved */
+  double *dq;        /* 2n */
+  double *qd;
+  double *y;         /* qd - true q1 */
+  double *tau;       /* applied over [t_k, t_k + T) */
+  double *adaptive;  /* n x NUM_ADAPTIVE, the estimates used at step k (before its update);
+                        may be NULL when NUM_ADAPTIVE == 0 */
+  unsigned *status;
+} iwp_sim_log;
+
+/* Each run function returns n_steps on success, IWP_RUN_BAD_OPTIONS (-1) for bad options
+ * (NULL opt/params/log, substeps < 1, period <= 0 or non-finite, n_steps < 0, non-finite
+ * theta/gravity/x0/t0, and when not ideal: counts < 1 or non-finite, phase outside [0, 1)),
+ * IWP_RUN_BAD_PARAMS (-2) if the controller's _init rejects params. */
+
+#if !defined(IWP_PRECISION) || IWP_PRECISION == 32
+long iwp_f32_run_pid(const iwp_sim_options *opt, const iwp_pid_f32_params *params, long n_steps,
+    iwp_sim_log *log);
+long iwp_f32_run_model_based(const iwp_sim_options *opt, const iwp_model_based_f32_params *params,
+    long n_steps, iwp_sim_log *log);
+long iwp_f32_run_rac(const iwp_sim_options *opt, const iwp_rac_f32_params *params, long n_steps,
+    iwp_sim_log *log);
+long iwp_f32_run_nnc(const iwp_sim_options *opt, const iwp_nnc_f32_params *params, long n_steps,
+    iwp_sim_log *log);
+void iwp_f32_struct_sizes_pid(size_t sizes[3]); /* sizeof params, state, output */
+void iwp_f32_struct_sizes_model_based(size_t sizes[3]);
+void iwp_f32_struct_sizes_rac(size_t sizes[3]);
+void iwp_f32_struct_sizes_nnc(size_t sizes[3]);
+int iwp_f32_precision_bits(void);
+const char *iwp_f32_sources_hash(void);
+#endif
+
+#if !defined(IWP_PRECISION) || IWP_PRECISION == 64
+long iwp_f64_run_pid(const iwp_sim_options *opt, const iwp_pid_f64_params *params, long n_steps,
+    iwp_sim_log *log);
+long iwp_f64_run_model_based(const iwp_sim_options *opt, const iwp_model_based_f64_params *params,
+    long n_steps, iwp_sim_log *log);
+long iwp_f64_run_rac(const iwp_sim_options *opt, const iwp_rac_f64_params *params, long n_steps,
+    iwp_sim_log *log);
+long iwp_f64_run_nnc(const iwp_sim_options *opt, const iwp_nnc_f64_params *params, long n_steps,
+    iwp_sim_log *log);
+void iwp_f64_struct_sizes_pid(size_t sizes[3]); /* sizeof params, state, output */
+void iwp_f64_struct_sizes_model_based(size_t sizes[3]);
+void iwp_f64_struct_sizes_rac(size_t sizes[3]);
+void iwp_f64_struct_sizes_nnc(size_t sizes[3]);
+int iwp_f64_precision_bits(void);
+const char *iwp_f64_sources_hash(void);
+#endif
+
+#if defined(IWP_PRECISION) && IWP_PRECISION != 32 && IWP_PRECISION != 64
+#error "IWP_PRECISION must be 32 or 64"
+#endif
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* IWP_RUNTIME_H */

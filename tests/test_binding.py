@@ -1,0 +1,275 @@
+"""codegen/binding.py: loading and its checks, the struct layouts, stepping, run() validation."""
+import ctypes
+import json
+import math
+import re
+import shutil
+
+import numpy as np
+import pytest
+
+from codegen import binding, c_printer, controllers
+
+PRECISIONS = ("f32", "f64")
+PAPER = "configs/paper.toml"
+
+
+@pytest.fixture(scope="module")
+def libs(c_build):
+    return {p: binding.load(p) for p in PRECISIONS}
+
+
+@pytest.fixture(scope="module")
+def cfg(repo):
+    from derive import config
+    return config.load_config(repo / PAPER)
+
+
+@pytest.fixture
+def repo_copy(repo, tmp_path):
+    """A copy of what the binding reads: generated/, c_runtime/ and configs/."""
+    root = tmp_path / "root"
+    for folder in ("generated", "c_runtime", "configs"):
+        shutil.copytree(repo / folder, root / folder)
+    return root
+
+
+# --- Loading -----------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("precision", PRECISIONS)
+def test_every_library_loads(libs, precision, c_build):
+    lib = libs[precision]
+    assert lib.precision == precision and lib.precision_bits == (32 if precision == "f32" else 64)
+    assert lib.path == c_build / f"libiwp_{precision}.so"
+    assert re.fullmatch(r"[0-9a-f]{64}", lib.sources_hash)
+    assert binding.load(precision, c_build).sources_hash == lib.sources_hash
+
+
+def test_missing_library(tmp_path, c_build):
+    with pytest.raises(binding.LibraryError) as error:
+        binding.load("f64", tmp_path)
+    assert str(tmp_path / "libiwp_f64.so") in str(error.value) and "run make generate" in str(error.value)
+
+
+def test_precision_mismatch(tmp_path, c_build):
+    shutil.copy(c_build / "libiwp_f32.so", tmp_path / "libiwp_f64.so")
+    with pytest.raises(binding.LibraryError, match="expected a f64 library.*it is a f32 library"):
+        binding.load("f64", tmp_path)
+
+
+def test_unknown_precision():
+    with pytest.raises(ValueError, match="f16"):
+        binding.load("f16")
+
+
+def test_a_faithful_copy_of_the_sources_loads(repo_copy, c_build):
+    assert binding.load("f32", c_build, root=repo_copy).precision == "f32"
+
+
+def test_stale_library_after_a_source_edit(repo_copy, c_build):
+    built = binding.load("f64", c_build).sources_hash
+    path = repo_copy / "c_runtime/iwp_build_info.c"
+    path.write_text(path.read_text() + "/* edited */\n")
+    with pytest.raises(binding.LibraryError) as error:
+        binding.load("f64", c_build, root=repo_copy)
+    message = str(error.value)
+    manifest = json.loads((repo_copy / "generated/manifest.json").read_text())
+    current = binding.sources_hash(repo_copy, manifest["hashed_sources"])
+    assert "stale" in message and built in message and current in message and current != built
+    assert "run make generate" in message
+
+
+def test_stale_library_after_a_manifest_edit(repo_copy, c_build):
+    path = repo_copy / "generated/manifest.json"
+    manifest = json.loads(path.read_text())
+    manifest["hashed_sources"] = manifest["hashed_sources"][::-1]  # same files, another order
+    path.write_text(json.dumps(manifest))
+    with pytest.raises(binding.LibraryError, match="stale.*run make generate"):
+        binding.load("f32", c_build, root=repo_copy)
+
+
+def test_missing_manifest_and_missing_hashed_source(repo_copy, c_build):
+    (repo_copy / "c_runtime/iwp_sim.hpp").unlink()
+    with pytest.raises(binding.LibraryError, match="iwp_sim.hpp.*missing.*run make generate"):
+        binding.load("f64", c_build, root=repo_copy)
+    (repo_copy / "generated/manifest.json").unlink()
+    with pytest.raises(binding.LibraryError, match="manifest.json not found.*run make generate"):
+        binding.load("f64", c_build, root=repo_copy)
+
+
+def test_config_edited_after_generation(repo_copy, c_build):
+    path = repo_copy / PAPER
+    path.write_text(path.read_text().replace("neurons = 10", "neurons = 12"))
+    with pytest.raises(binding.LibraryError, match="paper.toml changed since generated/.*run make generate"):
+        binding.load("f64", c_build, root=repo_copy)
+
+
+def test_layout_disagreement_is_refused(c_build, monkeypatch):
+    def short_output(controller, precision):
+        real = ctypes.c_float if precision.ctype == "float" else ctypes.c_double
+        return type("short", (ctypes.Structure,), {"_fields_": [("tau", real)]})
+
+    monkeypatch.setattr(binding, "output_struct", short_output)
+    with pytest.raises(binding.LibraryError, match="bytes in C"):
+        binding.load("f64", c_build)
+
+
+# --- Struct layouts ----------------------------------------------------------------------------------
+
+def _c_struct_fields(header, type_name):
+    """(C type, field, count) of `typedef struct { ... } type_name;` in a generated header."""
+    body = re.search(r"typedef struct \{([^{}]*)\} " + type_name + ";", header).group(1)
+    body = re.sub(r"/\*.*?\*/", "", body, flags=re.S)
+    return [(m.group(1), m.group(2), int(m.group(3) or 1)) for m in re.finditer(r"(\w+)\s+(\w+)(?:\[(\d+)\])?;", body)]
+
+
+C_TYPES = {ctypes.c_float: "float", ctypes.c_double: "double", ctypes.c_int: "int", ctypes.c_uint: "unsigned"}
+
+
+@pytest.mark.parametrize("precision", PRECISIONS)
+def test_ctypes_structs_match_the_generated_headers(libs, repo, cfg, precision):
+    lib = libs[precision]
+    for controller in controllers.all_controllers(cfg):
+        kind = lib.kind(controller.name)
+        header = (repo / f"generated/{controller.name}/{kind.prefix}.h").read_text()
+        for struct, suffix in ((kind.Params, "params"), (kind.State, "state"), (kind.Output, "output")):
+            ours = [(C_TYPES[t._type_ if issubclass(t, ctypes.Array) else t], name, getattr(t, "_length_", 1))
+                    for name, t in struct._fields_]
+            assert ours == _c_struct_fields(header, f"{kind.prefix}_{suffix}"), (kind.prefix, suffix)
+        assert [name for name, _ in kind.Params._fields_] == [p.name for p in controller.params]
+
+
+@pytest.mark.parametrize("precision", PRECISIONS)
+def test_default_params_are_the_config(libs, cfg, precision):
+    lib = libs[precision]
+    prec = next(p for p in c_printer.PRECISIONS if p.name == precision)
+    for controller in controllers.all_controllers(cfg):
+        params = binding.struct_to_dict(lib.default_params(controller.name))
+        for p in controller.params:
+            want = np.array(p.default, dtype=np.float32 if prec.ctype == "float" else np.float64)
+            assert np.array_equal(np.atleast_1d(params[p.name]), want), (controller.name, p.name)
+
+
+def test_params_overrides(libs):
+    lib = libs["f64"]
+    params = lib.params("rac", kp=12.0, gamma=[1, 2, 3, 4], theta_hat0=0.5)
+    assert params.kp == 12.0 and list(params.gamma) == [1, 2, 3, 4] and list(params.theta_hat0) == [0.5] * 4
+    with pytest.raises(ValueError, match="no field 'ki'"):
+        lib.params("rac", ki=1.0)
+    with pytest.raises(ValueError, match="unknown controller 'lqr'"):
+        lib.default_params("lqr")
+    assert lib.num_adaptive("model_based") == 0 and lib.num_adaptive("nnc") == 10
+
+
+# --- Stepping ---------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("precision", PRECISIONS)
+@pytest.mark.parametrize("name", binding.CONTROLLERS)
+def test_each_controller_steps(libs, precision, name):
+    lib = libs[precision]
+    ctl = lib.controller(name)
+    na = lib.num_adaptive(name)
+    assert ctl.adaptive().shape == (na,)
+    ref = ctl.reference(0.0)
+    assert np.allclose(ref, [math.pi, 0.25 * 10.0, 0.0], atol=1e-6)
+    tau, status, out = ctl.step(math.pi, 0.0, 0.0)
+    assert status == binding.STATUS_OK and math.isfinite(tau) and abs(tau) <= 10
+    assert set(out) == {"tau", "tau_unsaturated", "y", "dy", "s", "x"} and out["x"].shape == (6,)
+    for k in range(1, 20):
+        tau, status, out = ctl.step(math.pi + 1e-3 * k, 0.0, 1e-3 * k)
+        assert status & binding.FAULT_MASK == 0 and abs(tau) <= 10
+    assert out["x"][1] != 0.0  # the estimated pendulum velocity
+    tau, status, out = ctl.step_full([math.pi, 0.0, 0.0, *ref])
+    assert status == binding.STATUS_OK and np.allclose(out["x"], [math.pi, 0, 0, *ref])
+    tau, status, out = ctl.step_reference(math.pi, 0.0, ref)
+    assert status & binding.FAULT_MASK == 0
+    tau, status, _ = ctl.step(float("nan"), 0.0, 0.0)
+    assert status & binding.FAULT_NONFINITE_INPUT and tau == 0.0
+    ctl.init()
+    assert np.array_equal(ctl.adaptive(), np.zeros(na))
+    with pytest.raises(ValueError, match="expected 6 values"):
+        ctl.step_full([0.0] * 5)
+
+
+def test_controllers_are_independent(libs):
+    lib = libs["f64"]
+    a, b = lib.controller("nnc"), lib.controller("nnc")
+    for k in range(50):
+        a.step_full([math.pi + 0.1, 0.0, 0.0, math.pi, 2.5, -10.0])
+    assert np.any(a.adaptive() != 0) and np.all(b.adaptive() == 0)
+
+
+def test_bad_params_are_named(libs):
+    lib = libs["f32"]
+    with pytest.raises(ValueError, match=r"kp = -1 must be > 0"):
+        lib.controller("pid", lib.params("pid", kp=-1.0))
+    with pytest.raises(ValueError, match=r"Nyquist"):
+        lib.controller("rac", lib.params("rac", velocity_cutoff_hz=600.0))
+    with pytest.raises(TypeError, match="iwp_rac_f32_params"):
+        lib.controller("rac", lib.default_params("nnc"))
+    assert lib.check_params("pid", lib.params("pid", ki=-1.0)) == binding.FAULT_BAD_PARAMS
+
+
+# --- run() ------------------------------------------------------------------------------------------
+
+def test_run_returns_the_documented_arrays(libs):
+    log = libs["f32"].run("nnc", binding.sim_options_from_config(PAPER), 25)
+    shapes = {k: v.shape for k, v in log.items()}
+    assert shapes == {"t": (25,), "q": (25, 2), "dq": (25, 2), "qd": (25,), "y": (25,), "tau": (25,),
+                      "adaptive": (25, 10), "status": (25,)}
+    assert log["status"].dtype == np.uint32 and log["t"].dtype == np.float64
+    assert libs["f64"].run("pid", binding.sim_options_from_config(PAPER), 0)["q"].shape == (0, 2)
+
+
+def test_sim_options_from_config(repo, cfg):
+    options = binding.sim_options_from_config(cfg, substeps=4, phase=(0.5, 0.25))
+    assert options == binding.sim_options_from_config(repo / PAPER, substeps=4, phase=(0.5, 0.25))
+    assert options["theta"] == tuple(cfg.plant.theta) and options["x0"] == (math.pi, 0.0, 0.0, 0.0)
+    assert options["period"] == 1e-3 and options["substeps"] == 4 and options["ideal_measurement"] is False
+    assert options["pendulum_counts"] == 4000 and options["wheel_counts"] == 2000
+    assert options["encoder_phase"] == (0.5, 0.25)
+    assert binding.sim_options_from_config(cfg, ideal=True)["ideal_measurement"] is True
+    assert binding.steps_from_config(cfg) == 10_000
+
+
+BAD_OPTIONS = [
+    ({"substeps": 0}, "substeps"),
+    ({"substeps": 2.5}, "substeps"),
+    ({"period": 0.0}, "period"),
+    ({"period": float("nan")}, "period"),
+    ({"theta": (1.0, 2.0)}, "theta"),
+    ({"theta": (0.377, 0.005, float("inf"), 2.356, 0.00754)}, "theta"),
+    ({"x0": (0.0, 0.0, "a", 0.0)}, "x0"),
+    ({"gravity": None}, "gravity"),
+    ({"pendulum_counts": 0}, "pendulum_counts"),
+    ({"wheel_counts": float("nan")}, "wheel_counts"),
+    ({"encoder_phase": (0.0, 1.0)}, "encoder_phase"),
+    ({"t0": float("inf")}, "t0"),
+    ({"ideal_measurement": "yes"}, "ideal_measurement"),
+    ({"substep": 4}, "unknown option.*'substep'"),
+]
+
+
+@pytest.mark.parametrize("change, named", BAD_OPTIONS)
+def test_run_rejects_bad_options_naming_them(libs, change, named):
+    options = {**binding.sim_options_from_config(PAPER), **change}
+    with pytest.raises(ValueError, match=named):
+        libs["f64"].run("rac", options, 10)
+
+
+def test_run_rejects_missing_options_bad_steps_and_bad_params(libs):
+    lib = libs["f64"]
+    options = binding.sim_options_from_config(PAPER)
+    with pytest.raises(ValueError, match="missing option.*'theta'"):
+        lib.run("pid", {k: v for k, v in options.items() if k != "theta"}, 10)
+    with pytest.raises(ValueError, match="n_steps"):
+        lib.run("pid", options, -1)
+    with pytest.raises(ValueError, match="n_steps"):
+        lib.run("pid", options, 10.0)
+    with pytest.raises(ValueError, match="gamma\\[2\\] = 0 must be > 0"):
+        lib.run("rac", options, 10, params=lib.params("rac", gamma=[1, 1, 0, 1]))
+    # the counts are only needed with encoders
+    ideal = {**options, "ideal_measurement": True, "pendulum_counts": 0, "wheel_counts": 0}
+    assert lib.run("pid", ideal, 10)["t"].shape == (10,)
+    minimal = {k: options[k] for k in ("theta", "gravity", "x0", "period")}
+    assert lib.run("pid", {**minimal, "ideal_measurement": True}, 10)["t"].shape == (10,)
