@@ -705,14 +705,16 @@ def _parse_toml(text: str, source: str) -> dict:
         raise ConfigError([f"{source}: expected valid TOML, got a syntax error: {err}"], source) from None
 
 
-def _read_toml_file(path: Path, source: str) -> dict:
-    data = _read_bytes(path, source)
+def _decode(raw: bytes, source: str) -> str:
     try:
-        text = data.decode("utf-8")
+        return raw.decode("utf-8")
     except UnicodeDecodeError as err:
         raise ConfigError([f"{source}: expected a UTF-8 TOML file, got undecodable bytes ({err})"],
                           source) from None
-    return _parse_toml(text, source)
+
+
+def _read_toml_file(path: Path, source: str) -> dict:
+    return _parse_toml(_decode(_read_bytes(path, source), source), source)
 
 
 def _read_bytes(path: Path, source: str) -> bytes:
@@ -737,12 +739,7 @@ def load_config(path) -> Config:
     """Read, validate and freeze one experiment config; every problem found is reported."""
     source = str(path)
     raw = _read_bytes(Path(path), source)
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError as err:
-        raise ConfigError([f"{source}: expected a UTF-8 TOML file, got undecodable bytes ({err})"],
-                          source) from None
-    data = _parse_toml(text, source)
+    data = _parse_toml(_decode(raw, source), source)
     return _config_from_data(data, source, hashlib.sha256(raw).hexdigest())
 
 

@@ -7,6 +7,7 @@ from functools import lru_cache
 
 import sympy as sp
 
+from . import symbols
 from .symbols import I1, I2, fv1, fv2, l1, lc1, m1, m2, phi, theta
 
 phi1, phi2, phi3, phi4, phi5 = phi
@@ -93,10 +94,8 @@ def physical_of_phi():
 def physical_from_phi(values, *, m2, l1, lc1):
     """Numeric inverse of Table 1 for a chosen wheel mass and lengths."""
     subs = dict(zip(phi, (float(v) for v in values)))
-    subs.update({m2_sym: m2, l1_sym: l1, lc1_sym: lc1})
+    subs.update({symbols.m2: m2, symbols.l1: l1, symbols.lc1: lc1})
     out = {name: float(expr.subs(subs)) for name, expr in physical_of_phi().items()}
     out.update({"m2": float(m2), "l1": float(l1), "lc1": float(lc1)})
     return out
 
-
-m2_sym, l1_sym, lc1_sym = m2, l1, lc1
