@@ -8,7 +8,7 @@ STAMP := $(VENV)/.installed
 CONFIG ?= configs/paper.toml
 APT_PACKAGES := build-essential libeigen3-dev
 
-.PHONY: setup system-deps generate build test report stability clean
+.PHONY: setup system-deps generate build test report stability experiment clean
 
 system-deps:
 	@missing=""; \
@@ -40,6 +40,10 @@ report: setup
 
 stability: setup
 	$(PY) -m codegen.cli stability --config $(CONFIG)
+
+# The paper's experiment (section 6) on the generated C: results/ (committed) is its output.
+experiment: generate
+	$(PY) -m codegen.cli experiment --config $(CONFIG) --out results
 
 test: setup
 	$(PY) -m pytest -q

@@ -1,4 +1,4 @@
-"""The `iwp` command: generate, report, stability."""
+"""The `iwp` command: generate, report, stability, experiment."""
 import argparse
 import sys
 
@@ -8,6 +8,17 @@ from . import generate as generate_module
 
 EXIT_BAD_CONFIG = 2
 EXIT_UNSTABLE = 3
+EXIT_NO_LIBRARY = 4
+
+
+def _positive_int(text):
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    return value
 
 
 def _parser():
@@ -25,7 +36,35 @@ def _parser():
 
     stab = sub.add_parser("stability", help="print the stability-condition table of a config")
     stab.add_argument("--config", required=True)
+
+    exp = sub.add_parser("experiment", help="run the paper's experiment (section 6) on the generated C and "
+                                            "write the Table 2 comparison and Figures 5-10")
+    exp.add_argument("--config", required=True, help="TOML configuration, e.g. configs/paper.toml")
+    exp.add_argument("--out", default="results", help="output folder (default: results)")
+    exp.add_argument("--precision", choices=("f32", "f64"), default="f64",
+                     help="the controllers' precision (default: f64)")
+    exp.add_argument("--runs", type=_positive_int, default=5, help="runs per controller (default: 5, as the paper)")
+    exp.add_argument("--allow-unstable", action="store_true",
+                     help="run even if the gains break the paper's stability conditions")
     return parser
+
+
+def _experiment(args):
+    from . import binding, experiment  # numpy, matplotlib: only for this command
+    try:
+        exp = experiment.run_experiment(args.config, runs=args.runs, precision=args.precision,
+                                        progress=experiment.TextProgress(sys.stderr),
+                                        allow_unstable=args.allow_unstable)
+    except (binding.LibraryError, experiment.ExperimentError) as error:
+        print(f"iwp: cannot run the experiment:\n{error}", file=sys.stderr)
+        return EXIT_NO_LIBRARY
+    for path in experiment.write_results(exp, args.out):
+        print(f"wrote {path}")
+    for name in exp.controllers:
+        best = exp.best(name)
+        print(f"{name:12s} best of {exp.runs}: e1 RMS {best.e1_rms:.4f} rad, tau RMS {best.tau_rms:.4f} V "
+              f"(run {best.index})")
+    return 0
 
 
 def main(argv=None):
@@ -41,6 +80,8 @@ def main(argv=None):
             print(stability.table_markdown(cfg), end="")
             if stability.violated(cfg):
                 return EXIT_UNSTABLE
+        elif args.command == "experiment":
+            return _experiment(args)
     except config_module.ConfigError as error:
         print(f"iwp: bad configuration:\n{error}", file=sys.stderr)
         return EXIT_BAD_CONFIG

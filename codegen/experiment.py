@@ -1,0 +1,576 @@
+"""The experiment of section 6 of the paper, through the generated C: `iwp experiment`.
+
+PID (67), the model-based controller (22), the RAC (51)+(63) and the NNC (39)+(43) each run the
+config's 10 s tracking task `runs` times (five in the paper), one `lib.run` (one C call) per run,
+on the shared library of the chosen precision. What differs between the runs of a controller:
+
+* the encoder phase offsets (pendulum, wheel), in [0, 1) counts, drawn from
+  numpy.random.default_rng(phase_seed) as one (runs, 2) array: run i has row i, the same row for
+  every controller (paired runs), and the first rows do not depend on `runs`;
+* for the NNC, the draw of V: run i (from 1) uses the config's draw function
+  (derive.config.NNC.input_weights) with seed nnc.seed + i - 1, uniform in [-v_bound, v_bound],
+  shape (5, L), flattened row-major into params.v exactly as codegen/controllers.py flattens
+  the default V. Run 1 is therefore the generated default V.
+
+Metrics per run (Table 2 of the paper): RMS of e1 = y = qd - q1 (true q1) and of the applied
+voltage tau over the samples t_k with 5 <= t_k <= 10 s, max |e1| over the same window, the peak
+wheel speed |q2'| over the whole run, the largest |estimate| of each adaptive state, the share of
+saturated periods and the number of faulted periods. The best run of a controller is the one
+with the lowest e1 RMS (the paper's "best performance").
+
+The library's parameter structs are filled from the experiment's config (every field, from the
+same codegen.controllers Param lists as the generated defaults), so a config with another plant
+or other gains runs on the libraries as built, as long as its struct layout (L) is the same.
+
+    from codegen import experiment
+    exp = experiment.run_experiment("configs/paper.toml", runs=5, precision="f64")
+    exp.best("rac").e1_rms
+    experiment.write_results(exp, "results")   # results.md, results.csv, fig5..fig10 PNGs
+"""
+from __future__ import annotations
+
+import csv
+import dataclasses
+import io
+import math
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from derive import config as config_module, stability
+
+from . import binding, controllers as controllers_module
+
+CONTROLLERS = binding.CONTROLLERS  # pid, model_based, rac, nnc
+TITLES = {"pid": "PID (67)", "model_based": "model-based (22)", "rac": "RAC (51)", "nnc": "NNC (39)"}
+# Table 2 of the paper: RMS over 5 <= t <= 10 s of the best of five runs: (e1 in rad, tau in V).
+PAPER_TABLE2 = {"pid": (0.0809, 2.6321), "rac": (0.0116, 3.7409), "nnc": (0.0105, 4.2025)}
+WINDOW = (5.0, 10.0)  # s, the RMS window of Table 2
+PHASE_SEED = 0
+FIGURES = ("fig5_position.png", "fig6_error.png", "fig7_voltage.png", "fig8_nnc_weights.png",
+           "fig9_rac_parameters.png", "fig10_rms_per_run.png")
+_WINDOW_EPS = 1e-9  # t_k = k T in floating point: 5000 * 0.001 may land a hair below 5
+
+
+class ExperimentError(RuntimeError):
+    """The experiment cannot run on the libraries as built (layout of another config)."""
+
+
+@dataclass(frozen=True)
+class Run:
+    """One closed-loop run of one controller and its metrics."""
+    controller: str
+    index: int                      # 1..runs
+    encoder_phase: tuple            # (pendulum, wheel), counts in [0, 1)
+    v_seed: int | None              # NNC only: the seed of V's draw
+    e1_rms: float                   # rad, over the window
+    tau_rms: float                  # V, over the window
+    e1_max: float                   # rad, max |e1| over the window
+    wheel_speed_peak: float         # rad/s, max |q2'| over the whole run
+    adaptive_peak: tuple            # max |estimate| of each adaptive state over the run
+    saturated_fraction: float       # share of periods with |tau| at the limit
+    faults: int                     # periods with a fault bit set
+    finite: bool                    # every logged signal is finite
+    log: dict = field(repr=False, compare=False)  # lib.run's arrays
+
+
+@dataclass(frozen=True)
+class Experiment:
+    config: config_module.Config
+    config_path: str                # as shown (relative to the repository when inside it)
+    precision: str
+    runs: int
+    phase_seed: int
+    ideal: bool                     # the measurement chain was ideal (true state, no encoders)
+    sources_hash: str               # of the library the runs used
+    results: dict                   # controller -> tuple of Run, in run order
+
+    @property
+    def controllers(self):
+        return tuple(self.results)
+
+    def best(self, controller) -> Run:
+        """The run with the lowest e1 RMS (the paper's best run)."""
+        return min(self.results[controller], key=lambda r: r.e1_rms)
+
+    def mean(self, controller, metric) -> float:
+        return float(np.mean([getattr(r, metric) for r in self.results[controller]]))
+
+    def max(self, controller, metric) -> float:
+        return float(np.max([getattr(r, metric) for r in self.results[controller]]))
+
+    @property
+    def provenance(self) -> str:
+        plant = self.config.plant
+        return f"plant '{plant.name}': {plant.provenance}"
+
+    @property
+    def fitted(self) -> bool:
+        """The plant's provenance says it was fitted, not measured (paper-fit, heavy-wheel)."""
+        text = self.config.plant.provenance.lower()
+        return "fitted" in text and "not measured" in text
+
+    @property
+    def provenance_short(self) -> str:
+        """One line for the figures: where the plant parameters come from (fitted, not measured)."""
+        plant = self.config.plant
+        what = "parameters FITTED to Table 2's PID row, NOT measured" if self.fitted else plant.provenance
+        return f"Simulation, plant '{plant.name}' ({what}); {self.precision} controllers, best of {self.runs} runs."
+
+
+# --- Running -----------------------------------------------------------------------------------
+
+def encoder_phases(runs, phase_seed=PHASE_SEED):
+    """(runs, 2) encoder phase offsets in [0, 1) counts: row i for run i + 1 of every controller."""
+    return np.random.default_rng(phase_seed).uniform(0.0, 1.0, size=(runs, 2))
+
+
+def input_weights(cfg, run_index):
+    """V (5 x L) of NNC run run_index (from 1): the config's draw with seed nnc.seed + run_index - 1."""
+    return dataclasses.replace(cfg.nnc, seed=cfg.nnc.seed + run_index - 1).input_weights()
+
+
+def flatten_v(v):
+    """V (5 x L) -> params.v, row-major (row 0 = thresholds), as codegen/controllers.py nnc()."""
+    v = np.asarray(v, dtype=float)
+    return tuple(float(v[j, i]) for j in range(v.shape[0]) for i in range(v.shape[1]))
+
+
+def config_params(lib, cfg_controllers, name, **overrides):
+    """A params struct of lib for controller `name` with every field from the experiment config's
+    Param defaults (then overrides): the library may have been generated from another config."""
+    kind = lib.kind(name)
+    built = {p.name: p.size for p in kind.controller.params}
+    wanted = {p.name: p for p in cfg_controllers[name].params}
+    if {k: p.size for k, p in wanted.items()} != built:
+        raise ExperimentError(
+            f"the {name} parameter struct of {lib.path} ({', '.join(f'{k}[{n}]' for k, n in built.items())}) "
+            f"does not fit the experiment's config ({', '.join(f'{k}[{p.size}]' for k, p in wanted.items())}): "
+            "run make generate CONFIG=<that config>")
+    values = {k: (p.default[0] if p.size == 1 else p.default) for k, p in wanted.items()}
+    values.update(overrides)
+    return lib.params(name, **values)
+
+
+def _controllers_of(cfg, lib):
+    """codegen.controllers' Controller of each name for cfg; the library's own when it was generated
+    from this very config (the manifest's sha256), which saves building them again."""
+    try:
+        recorded = binding.read_manifest(binding.REPO_ROOT).get("config", {}).get("sha256")
+    except binding.LibraryError:
+        recorded = None
+    if recorded == cfg.content_hash:
+        return {name: lib.kind(name).controller for name in CONTROLLERS}
+    return {c.name: c for c in controllers_module.all_controllers(cfg)}
+
+
+def _window_mask(t):
+    return (t >= WINDOW[0] - _WINDOW_EPS) & (t <= WINDOW[1] + _WINDOW_EPS)
+
+
+def _rms(x):
+    return float(np.sqrt(np.mean(np.square(x)))) if x.size else float("nan")
+
+
+def metrics(log):
+    """The metrics of Run from one lib.run log."""
+    mask = _window_mask(log["t"])
+    y, tau = log["y"][mask], log["tau"][mask]
+    adaptive = log["adaptive"]
+    finite = all(bool(np.all(np.isfinite(log[k]))) for k in ("t", "q", "dq", "qd", "y", "tau", "adaptive"))
+    return dict(e1_rms=_rms(y), tau_rms=_rms(tau), e1_max=float(np.max(np.abs(y))) if y.size else float("nan"),
+                wheel_speed_peak=float(np.max(np.abs(log["dq"][:, 1]))) if len(log["dq"]) else float("nan"),
+                adaptive_peak=tuple(float(v) for v in np.max(np.abs(adaptive), axis=0)) if adaptive.size else (),
+                saturated_fraction=float(np.mean((log["status"] & binding.STATUS_SATURATED) != 0)),
+                faults=int(np.count_nonzero(log["status"] & binding.FAULT_MASK)), finite=finite)
+
+
+def run_experiment(config_path, runs=5, precision="f64", progress=None, *, controllers=CONTROLLERS,
+                   ideal=None, phase_seed=PHASE_SEED, allow_unstable=False, lib=None) -> Experiment:
+    """Run every controller `runs` times on the generated C (one lib.run per run).
+
+    config_path: a config file (or a loaded Config); precision: "f32" or "f64"; progress: None or
+    progress(done, total, label) called after each run; ideal: None takes measurement.ideal from
+    the config, True gives the controllers the true state (no encoders); lib: a loaded
+    binding.Library (default binding.load(precision)). Raises ConfigError for a bad config,
+    StabilityError if its gains break the paper's conditions (unless allow_unstable),
+    binding.LibraryError if the library is missing or stale, ExperimentError if its layout does
+    not fit the config."""
+    cfg = config_path if isinstance(config_path, config_module.Config) else config_module.load_config(config_path)
+    if not isinstance(runs, int) or isinstance(runs, bool) or runs < 1:
+        raise ValueError(f"runs: expected an integer >= 1, got {runs!r}")
+    unknown = [c for c in controllers if c not in CONTROLLERS]
+    if unknown or not controllers:
+        raise ValueError(f"controllers: expected some of {', '.join(CONTROLLERS)}, got {list(controllers)!r}")
+    stability.require_stable(cfg, allow_unstable=allow_unstable)
+    if lib is None:
+        lib = binding.load(precision)
+    elif lib.precision != precision:
+        raise ValueError(f"lib is a {lib.precision} library, precision is {precision!r}")
+    cfg_controllers = _controllers_of(cfg, lib)
+    n_steps = cfg.timing.steps
+    ideal = bool(cfg.measurement.ideal if ideal is None else ideal)
+    phases = encoder_phases(runs, phase_seed)
+    total, done = runs * len(controllers), 0
+    results = {}
+    for name in controllers:
+        out = []
+        for i in range(1, runs + 1):
+            phase = (float(phases[i - 1, 0]), float(phases[i - 1, 1]))
+            overrides, v_seed = {}, None
+            if name == "nnc":
+                v_seed = cfg.nnc.seed + i - 1
+                overrides["v"] = flatten_v(input_weights(cfg, i))
+            params = config_params(lib, cfg_controllers, name, **overrides)
+            options = binding.sim_options_from_config(cfg, ideal=ideal, phase=phase)
+            log = lib.run(name, options, n_steps, params)
+            out.append(Run(controller=name, index=i, encoder_phase=phase, v_seed=v_seed, log=log, **metrics(log)))
+            done += 1
+            if progress is not None:
+                progress(done, total, f"{name} run {i}")
+        results[name] = tuple(out)
+    return Experiment(config=cfg, config_path=stability.display_path(cfg.source), precision=precision, runs=runs,
+                      phase_seed=phase_seed, ideal=ideal, sources_hash=lib.sources_hash, results=results)
+
+
+class TextProgress:
+    """A plain-text progress bar on a stream (stderr), redrawn in place with \\r:
+    `[#####-----] 12/20 rac run 3`; a newline once done."""
+
+    def __init__(self, stream=None, width=20):
+        self.stream = stream if stream is not None else sys.stderr
+        self.width = width
+        self._last = 0
+
+    def __call__(self, done, total, label=""):
+        filled = int(round(self.width * done / total)) if total else self.width
+        line = f"[{'#' * filled}{'-' * (self.width - filled)}] {done}/{total} {label}".rstrip()
+        pad = " " * max(0, self._last - len(line))
+        self.stream.write(f"\r{line}{pad}")
+        self._last = len(line)
+        if done >= total:
+            self.stream.write("\n")
+        self.stream.flush()
+
+
+# --- Tables ------------------------------------------------------------------------------------
+
+CSV_COLUMNS = ("kind", "controller", "run", "e1_rms_rad", "tau_rms_V", "e1_max_rad", "wheel_speed_peak_rad_s",
+               "paper_e1_rms_rad", "paper_tau_rms_V", "encoder_phase_pendulum", "encoder_phase_wheel", "v_seed",
+               "saturated_fraction", "faults")
+
+
+def _g(x, digits=6):
+    return "" if x is None else f"{x:.{digits}g}"
+
+
+def csv_rows(exp):
+    """Rows of results.csv: per controller a `best` row (the best run, with Table 2's values), a
+    `mean` row (mean of the runs; peak wheel speed = max of the runs), then one `run` row each."""
+    rows = []
+    for name in exp.controllers:
+        best = exp.best(name)
+        paper = PAPER_TABLE2.get(name, (None, None))
+        rows.append(dict(kind="best", controller=name, run=best.index, e1_rms_rad=_g(best.e1_rms),
+                         tau_rms_V=_g(best.tau_rms), e1_max_rad=_g(best.e1_max),
+                         wheel_speed_peak_rad_s=_g(best.wheel_speed_peak), paper_e1_rms_rad=_g(paper[0]),
+                         paper_tau_rms_V=_g(paper[1]), encoder_phase_pendulum=_g(best.encoder_phase[0]),
+                         encoder_phase_wheel=_g(best.encoder_phase[1]), v_seed=_g(best.v_seed),
+                         saturated_fraction=_g(best.saturated_fraction), faults=best.faults))
+        rows.append(dict(kind="mean", controller=name, run="", e1_rms_rad=_g(exp.mean(name, "e1_rms")),
+                         tau_rms_V=_g(exp.mean(name, "tau_rms")), e1_max_rad=_g(exp.mean(name, "e1_max")),
+                         wheel_speed_peak_rad_s=_g(exp.max(name, "wheel_speed_peak")), paper_e1_rms_rad="",
+                         paper_tau_rms_V="", encoder_phase_pendulum="", encoder_phase_wheel="", v_seed="",
+                         saturated_fraction=_g(exp.mean(name, "saturated_fraction")),
+                         faults=sum(r.faults for r in exp.results[name])))
+    for name in exp.controllers:
+        for r in exp.results[name]:
+            rows.append(dict(kind="run", controller=name, run=r.index, e1_rms_rad=_g(r.e1_rms),
+                             tau_rms_V=_g(r.tau_rms), e1_max_rad=_g(r.e1_max),
+                             wheel_speed_peak_rad_s=_g(r.wheel_speed_peak), paper_e1_rms_rad="", paper_tau_rms_V="",
+                             encoder_phase_pendulum=_g(r.encoder_phase[0]), encoder_phase_wheel=_g(r.encoder_phase[1]),
+                             v_seed=_g(r.v_seed), saturated_fraction=_g(r.saturated_fraction), faults=r.faults))
+    return rows
+
+
+def results_csv(exp):
+    buffer = io.StringIO()
+    writer = csv.DictWriter(buffer, fieldnames=CSV_COLUMNS, lineterminator="\n")
+    writer.writeheader()
+    writer.writerows(csv_rows(exp))
+    return buffer.getvalue()
+
+
+def _f(x, digits=4):
+    return "n/a" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.{digits}f}"
+
+
+def _reduction(value, pid):
+    return f"{100.0 * (1.0 - value / pid):.1f} %"
+
+
+def table_markdown(exp):
+    """The side-by-side table with Table 2 of the paper."""
+    n = exp.runs
+    lines = [f"| controller | e1 RMS (rad), best of {n} | e1 RMS (rad), mean of {n} | paper e1 RMS (rad) "
+             f"| tau RMS (V), best run | tau RMS (V), mean of {n} | paper tau RMS (V) "
+             f"| peak \\|q2'\\| (rad/s), best run / max of {n} |",
+             "|---|---|---|---|---|---|---|---|"]
+    for name in exp.controllers:
+        best = exp.best(name)
+        paper = PAPER_TABLE2.get(name)
+        pe, pt = (_f(paper[0]), _f(paper[1])) if paper else ("not in the paper", "not in the paper")
+        lines.append(f"| {TITLES[name]} | {_f(best.e1_rms)} | {_f(exp.mean(name, 'e1_rms'))} | {pe} "
+                     f"| {_f(best.tau_rms)} | {_f(exp.mean(name, 'tau_rms'))} | {pt} "
+                     f"| {best.wheel_speed_peak:.1f} / {exp.max(name, 'wheel_speed_peak'):.1f} |")
+    return "\n".join(lines) + "\n"
+
+
+def reduction_markdown(exp):
+    """e1 RMS of RAC and NNC below the PID's (best runs), ours and the paper's (85.66 %, 87.02 %)."""
+    if "pid" not in exp.results:
+        return ""
+    pid = exp.best("pid").e1_rms
+    lines = ["| best e1 RMS below the PID's | this simulation | paper |", "|---|---|---|"]
+    for name in ("model_based", "rac", "nnc"):
+        if name in exp.results:
+            paper = _reduction(PAPER_TABLE2[name][0], PAPER_TABLE2["pid"][0]) if name in PAPER_TABLE2 else "not in the paper"
+            lines.append(f"| {TITLES[name]} | {_reduction(exp.best(name).e1_rms, pid)} | {paper} |")
+    return "\n".join(lines) + "\n"
+
+
+def runs_markdown(exp):
+    lines = ["| controller | run | encoder phases (counts) | V seed | e1 RMS (rad) | tau RMS (V) | max \\|e1\\| (rad), 5-10 s "
+             "| peak \\|q2'\\| (rad/s) | saturated | faults |", "|---|---|---|---|---|---|---|---|---|---|"]
+    for name in exp.controllers:
+        best = exp.best(name).index
+        for r in exp.results[name]:
+            mark = " (best)" if r.index == best else ""
+            lines.append(f"| {TITLES[name]} | {r.index}{mark} | {r.encoder_phase[0]:.3f}, {r.encoder_phase[1]:.3f} "
+                         f"| {'' if r.v_seed is None else r.v_seed} | {r.e1_rms:.5f} | {r.tau_rms:.4f} | {r.e1_max:.5f} "
+                         f"| {r.wheel_speed_peak:.1f} | {100 * r.saturated_fraction:.1f} % | {r.faults} |")
+    return "\n".join(lines) + "\n"
+
+
+# --- Figures -----------------------------------------------------------------------------------
+
+_CAPTIONS = {
+    "fig5_position.png": ("Figure 5", "pendulum angle q1(t) and desired trajectory qd(t), best run of each controller"),
+    "fig6_error.png": ("Figure 6", "tracking error e1(t) = y(t) = qd - q1, best run of each controller"),
+    "fig7_voltage.png": ("Figure 7", "applied control voltage tau(t) = v(t), best run of each controller"),
+    "fig8_nnc_weights.png": ("Figure 8", "NNC output weights W_hat(t) (L lines), best NNC run"),
+    "fig9_rac_parameters.png": ("Figure 9", "RAC estimates theta_hat(t), best RAC run, with the plant's theta"),
+    "fig10_rms_per_run.png": ("Figure 10", "e1 RMS over 5 <= t <= 10 s of every run of each controller"),
+}
+_COLOURS = {"pid": "tab:red", "model_based": "tab:gray", "rac": "tab:blue", "nnc": "tab:green"}
+_DPI = 100
+
+
+def _figure(exp, name, n_panels, height_per_panel=2.0, sharex=True):
+    from matplotlib.figure import Figure  # Agg through Figure.savefig; no pyplot, no global state
+    fig = Figure(figsize=(8.0, 1.3 + height_per_panel * n_panels))
+    axes = fig.subplots(n_panels, 1, sharex=sharex, squeeze=False)[:, 0]
+    number, caption = _CAPTIONS[name]
+    fig.suptitle(f"{number} (as in the paper): {caption}", fontsize=10)
+    fig.text(0.5, 0.005, exp.provenance_short, ha="center", va="bottom", fontsize=7.5, style="italic")
+    return fig, axes
+
+
+def _shade_window(ax):
+    ax.axvspan(*WINDOW, color="0.93", zorder=0, lw=0)
+
+
+def _save(fig, path, exp):
+    """PNG without the matplotlib version (deterministic); Title and Description text chunks carry the
+    caption and the plant's provenance."""
+    number, caption = _CAPTIONS[Path(path).name]
+    fig.tight_layout(rect=(0, 0.025, 1, 0.97))
+    fig.savefig(path, dpi=_DPI, format="png",
+                metadata={"Software": None, "Title": f"{number}: {caption}", "Description": exp.provenance_short})
+
+
+def _per_controller(exp, name, plot, ylabel):
+    fig, axes = _figure(exp, name, len(exp.controllers))
+    for ax, ctl in zip(axes, exp.controllers):
+        run = exp.best(ctl)
+        _shade_window(ax)
+        plot(ax, ctl, run)
+        ax.set_ylabel(ylabel)
+        note = "" if ctl in PAPER_TABLE2 else ", not in the paper's experiment"
+        ax.set_title(f"{TITLES[ctl]}, run {run.index}{note}", fontsize=9, loc="left")
+        ax.grid(True, lw=0.4, alpha=0.6)
+    axes[-1].set_xlabel("t (s)")
+    axes[-1].set_xlim(0, exp.config.timing.duration)
+    return fig
+
+
+def _fig5(exp, path):
+    def plot(ax, ctl, run):
+        log = run.log
+        ax.plot(log["t"], log["qd"], color="k", lw=0.9, ls="--", label="qd")
+        ax.plot(log["t"], log["q"][:, 0], color=_COLOURS[ctl], lw=0.9, label="q1")
+        ax.legend(loc="lower right", fontsize=7, ncol=2)
+    _save(_per_controller(exp, "fig5_position.png", plot, "angle (rad)"), path, exp)
+
+
+def _fig6(exp, path):
+    def plot(ax, ctl, run):
+        ax.plot(run.log["t"], run.log["y"], color=_COLOURS[ctl], lw=0.8)
+        ax.axhline(0, color="k", lw=0.5)
+        ax.text(0.99, 0.93, f"e1 RMS over 5-10 s = {run.e1_rms:.4f} rad", transform=ax.transAxes, ha="right",
+                va="top", fontsize=7)
+    _save(_per_controller(exp, "fig6_error.png", plot, "e1 (rad)"), path, exp)
+
+
+def _fig7(exp, path):
+    sat = exp.config.actuator.saturation
+
+    def plot(ax, ctl, run):
+        ax.plot(run.log["t"], run.log["tau"], color=_COLOURS[ctl], lw=0.5)
+        for s in (-sat, sat):
+            ax.axhline(s, color="k", lw=0.5, ls=":")
+        ax.set_ylim(-1.1 * sat, 1.1 * sat)
+        ax.text(0.99, 0.93, f"tau RMS over 5-10 s = {run.tau_rms:.3f} V", transform=ax.transAxes, ha="right",
+                va="top", fontsize=7)
+    _save(_per_controller(exp, "fig7_voltage.png", plot, "tau (V)"), path, exp)
+
+
+def _fig8(exp, path):
+    fig, (ax,) = _figure(exp, "fig8_nnc_weights.png", 1, height_per_panel=4.0)
+    if "nnc" in exp.results:
+        run = exp.best("nnc")
+        w = run.log["adaptive"]
+        for i in range(w.shape[1]):
+            ax.plot(run.log["t"], w[:, i], lw=0.9, label=f"w{i + 1}")
+        ax.legend(loc="upper left", fontsize=7, ncol=5)
+        ax.set_title(f"{TITLES['nnc']}, run {run.index} (V seed {run.v_seed})", fontsize=9, loc="left")
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("W_hat (V)")
+    ax.set_xlim(0, exp.config.timing.duration)
+    ax.grid(True, lw=0.4, alpha=0.6)
+    _save(fig, path, exp)
+
+
+_THETA_UNITS = ("V s^2/rad", "V s/rad", "V s/rad", "V s^2/m")
+
+
+def _fig9(exp, path):
+    fig, axes = _figure(exp, "fig9_rac_parameters.png", 4, height_per_panel=1.6)
+    theta = exp.config.plant.theta
+    if "rac" in exp.results:
+        run = exp.best("rac")
+        est = run.log["adaptive"]
+        for i, ax in enumerate(axes):
+            ax.plot(run.log["t"], est[:, i], color=_COLOURS["rac"], lw=0.9, label=f"theta_hat{i + 1}")
+            ax.axhline(theta[i], color="k", lw=0.8, ls="--", label=f"plant theta{i + 1} = {theta[i]:g} (fitted)")
+            ax.set_ylabel(f"theta{i + 1}\n({_THETA_UNITS[i]})", fontsize=8)
+            ax.legend(loc="center right", fontsize=7, ncol=2)
+            ax.grid(True, lw=0.4, alpha=0.6)
+        axes[0].set_title(f"{TITLES['rac']}, run {run.index}; a single sinusoid is not persistently exciting: "
+                          "theta_hat need not converge to theta", fontsize=8, loc="left")
+    axes[-1].set_xlabel("t (s)")
+    axes[-1].set_xlim(0, exp.config.timing.duration)
+    _save(fig, path, exp)
+
+
+def _fig10(exp, path):
+    fig, (ax,) = _figure(exp, "fig10_rms_per_run.png", 1, height_per_panel=4.0)
+    markers = {"pid": "o", "model_based": "D", "rac": "s", "nnc": "^"}
+    runs = np.arange(1, exp.runs + 1)
+    for ctl in exp.controllers:
+        values = [r.e1_rms for r in exp.results[ctl]]
+        ax.plot(runs, values, ls="none", marker=markers[ctl], color=_COLOURS[ctl], ms=7, label=TITLES[ctl])
+        if ctl in PAPER_TABLE2:
+            ax.axhline(PAPER_TABLE2[ctl][0], color=_COLOURS[ctl], lw=0.8, ls="--",
+                       label=f"{TITLES[ctl]}: paper, best run")
+    from matplotlib.ticker import FormatStrFormatter
+    ax.set_yscale("log")
+    ax.yaxis.set_major_formatter(FormatStrFormatter("%g"))
+    ax.yaxis.set_minor_formatter(FormatStrFormatter("%g"))
+    ax.set_xticks(runs)
+    ax.set_xlim(0.5, exp.runs + 0.5)
+    ax.set_xlabel("run")
+    ax.set_ylabel("e1 RMS over 5-10 s (rad)")
+    ax.legend(loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize=7)
+    ax.grid(True, which="both", lw=0.4, alpha=0.6)
+    _save(fig, path, exp)
+
+
+_WRITERS = dict(zip(FIGURES, (_fig5, _fig6, _fig7, _fig8, _fig9, _fig10)))
+
+
+def write_figures(exp, out_dir):
+    import matplotlib
+    matplotlib.use("Agg")
+    out_dir = Path(out_dir)
+    paths = []
+    with matplotlib.rc_context({"svg.hashsalt": "iwp", "path.simplify": True, "font.size": 8}):
+        for name, writer in _WRITERS.items():
+            writer(exp, out_dir / name)
+            paths.append(out_dir / name)
+    return paths
+
+
+# --- results.md --------------------------------------------------------------------------------
+
+def results_markdown(exp):
+    cfg = exp.config
+    meas = cfg.measurement
+    chain = ("ideal (the controllers get the true state; no encoders)" if exp.ideal else
+             f"encoders of {meas.pendulum_counts_per_rev} (pendulum) and {meas.wheel_counts_per_rev} (wheel) "
+             f"counts/rev, velocities by backward difference and a {meas.velocity_cutoff_hz:g} Hz first-order "
+             f"low-pass, output limited to +-{cfg.actuator.saturation:g} V")
+    th = ", ".join(f"{v:g}" for v in cfg.plant.theta)
+    headline = ("The plant parameters are fitted, not measured" if exp.fitted
+                else "The plant parameters are not measured on the paper's rig")
+    parts = [
+        "# The experiment of section 6, simulated\n",
+        f"**{headline}.** {exp.provenance} The paper publishes no "
+        "parameters of its rig; these numbers come from a simulation of the generated C controllers on that "
+        "plant, not from the rig.\n",
+        "Regenerate with `make experiment` (or `iwp experiment --config "
+        f"{exp.config_path} --out results --precision {exp.precision} --runs {exp.runs}`).\n",
+        "## Setup\n",
+        f"- Config `{exp.config_path}` (sha256 {cfg.content_hash[:16]}...), plant `{cfg.plant.name}`, "
+        f"theta = ({th}).",
+        f"- Controllers: the generated C in {exp.precision}, one closed-loop `lib.run` per run "
+        f"(plant in double, RK4 with 10 sub-steps per {cfg.timing.period * 1e3:g} ms ZOH period), "
+        f"{cfg.timing.duration:g} s from q1 = {cfg.initial.q1:.4f} rad; library sources sha256 "
+        f"{exp.sources_hash[:16]}....",
+        f"- Measurement chain: {chain}.",
+        f"- {exp.runs} runs per controller. Run i has its own encoder phase offsets (pendulum, wheel) in [0, 1) "
+        f"counts, row i of numpy.random.default_rng({exp.phase_seed}).uniform(size=({exp.runs}, 2)), the same for "
+        "every controller; NNC run i also has its own V (5 x L, uniform in "
+        f"[-{cfg.nnc.v_bound:g}, {cfg.nnc.v_bound:g}]) drawn with seed nnc.seed + i - 1 = "
+        f"{cfg.nnc.seed}..{cfg.nnc.seed + exp.runs - 1}.",
+        "- RMS over the samples 5 <= t <= 10 s, as Table 2. The best run is the one with the lowest e1 RMS; "
+        "its tau RMS is the one shown as \"best run\".",
+        "- The model-based controller (22) is not in the paper's experiment (it needs the true theta, which "
+        "it is given here: the fitted plant's); it has no Table 2 values.\n",
+        "## Table 2, side by side\n",
+        table_markdown(exp),
+        reduction_markdown(exp),
+        "The voltages of the RAC and the NNC depend on what the paper does not give (theta_hat(0), the draw "
+        "of V, unmodelled friction and the rig's real parameters): they are reported, not tuned to.\n",
+        "## Every run\n",
+        runs_markdown(exp),
+        "## Figures (the paper's Figures 5-10, best run of each controller)\n",
+    ]
+    for name in FIGURES:
+        number, caption = _CAPTIONS[name]
+        parts.append(f"![{number}]({name})\n\n*{number}: {caption}. Simulation on plant '{cfg.plant.name}', "
+                     "whose parameters are fitted, not measured.*\n")
+    return "\n".join(parts)
+
+
+def write_results(exp, out_dir):
+    """results.md, results.csv and the six figures into out_dir (created); the paths written."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for name, text in (("results.md", results_markdown(exp)), ("results.csv", results_csv(exp))):
+        (out_dir / name).write_text(text)
+        paths.append(out_dir / name)
+    return paths + write_figures(exp, out_dir)
