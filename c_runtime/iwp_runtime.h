@@ -8,6 +8,8 @@
  * One shared library per precision (build/libiwp_f32.so, build/libiwp_f64.so) exports, for its
  * precision P in {f32, f64} and every controller C in {pid, model_based, rac, nnc}:
  *   long iwp_P_run_C(opt, params, n_steps, log)   n_steps closed-loop periods
+ *   long iwp_P_batch_step_full_C(...)              one step_full per row of a batch
+ *   long iwp_P_batch_step_measured_C(...)          one step_reference (estimator + law) per row
  *   int iwp_P_precision_bits(void)                 32 or 64
  *   const char *iwp_P_sources_hash(void)           sha256 of the sources the library was built from
  *   void iwp_P_struct_sizes_C(size_t sizes[3])     sizeof params, state, output of C (layout check)
@@ -82,6 +84,24 @@ typedef struct {
  * theta/gravity/x0/t0, and when not ideal: counts < 1 or non-finite, phase outside [0, 1)),
  * IWP_RUN_BAD_PARAMS (-2) if the controller's _init rejects params. */
 
+/* One-step batches, for cross-checks against a reference implementation: one C call for n
+ * independent rows (real is the controller's real type, float for P = f32, double for f64;
+ * every array row-major, NA = the controller's NUM_ADAPTIVE).
+ *
+ * iwp_P_batch_step_full_C: for each row i, a fresh state (_init), its adaptive estimate set to
+ *   A[i] (n x NA; the float builds' compensation terms 0), then _step_full(X[i]) with
+ *   X (n x 6) = [q1, q1', q2', qd, qd', qd''].
+ * iwp_P_batch_step_measured_C: for each row i of M (n x 9) = [q1_prev, q2_prev, v1_prev,
+ *   v2_prev, q1, q2, qd, qd', qd''], a fresh state primed with q_prev = (q1_prev, q2_prev) and
+ *   the velocity estimates dq_est = (v1_prev, v2_prev), no faults pending, its adaptive estimate
+ *   A[i], then _step_reference(q1, q2, [qd, qd', qd'']): the velocity estimator and the law.
+ *   V (n x 2) receives the velocity estimates after the step (unchanged on a fault).
+ * Both record per row: tau_unsat[i] = out.tau_unsaturated, tau[i] = out.tau (0 on a fault),
+ * A_next[i] (n x NA) = the adaptive estimate after the step (_adaptive; A[i] on a fault) and
+ * status[i]. A may be NULL when NA == 0; every output pointer may be NULL to skip it.
+ * Return n, IWP_RUN_BAD_OPTIONS (-1) for NULL params, n < 0, a NULL X/M (n > 0) or a NULL A
+ * (NA > 0, n > 0), IWP_RUN_BAD_PARAMS (-2) if _init rejects params (then nothing is written). */
+
 #if !defined(IWP_PRECISION) || IWP_PRECISION == 32
 long iwp_f32_run_pid(const iwp_sim_options *opt, const iwp_pid_f32_params *params, long n_steps,
     iwp_sim_log *log);
@@ -91,6 +111,32 @@ long iwp_f32_run_rac(const iwp_sim_options *opt, const iwp_rac_f32_params *param
     iwp_sim_log *log);
 long iwp_f32_run_nnc(const iwp_sim_options *opt, const iwp_nnc_f32_params *params, long n_steps,
     iwp_sim_log *log);
+long iwp_f32_batch_step_full_pid(const iwp_pid_f32_params *params, long n,
+    const iwp_pid_f32_real *X, const iwp_pid_f32_real *A, iwp_pid_f32_real *tau_unsat,
+    iwp_pid_f32_real *tau, iwp_pid_f32_real *A_next, unsigned *status);
+long iwp_f32_batch_step_measured_pid(const iwp_pid_f32_params *params, long n,
+    const iwp_pid_f32_real *M, const iwp_pid_f32_real *A, iwp_pid_f32_real *tau_unsat,
+    iwp_pid_f32_real *tau, iwp_pid_f32_real *A_next, iwp_pid_f32_real *V, unsigned *status);
+long iwp_f32_batch_step_full_model_based(const iwp_model_based_f32_params *params, long n,
+    const iwp_model_based_f32_real *X, const iwp_model_based_f32_real *A,
+    iwp_model_based_f32_real *tau_unsat, iwp_model_based_f32_real *tau,
+    iwp_model_based_f32_real *A_next, unsigned *status);
+long iwp_f32_batch_step_measured_model_based(const iwp_model_based_f32_params *params, long n,
+    const iwp_model_based_f32_real *M, const iwp_model_based_f32_real *A,
+    iwp_model_based_f32_real *tau_unsat, iwp_model_based_f32_real *tau,
+    iwp_model_based_f32_real *A_next, iwp_model_based_f32_real *V, unsigned *status);
+long iwp_f32_batch_step_full_rac(const iwp_rac_f32_params *params, long n,
+    const iwp_rac_f32_real *X, const iwp_rac_f32_real *A, iwp_rac_f32_real *tau_unsat,
+    iwp_rac_f32_real *tau, iwp_rac_f32_real *A_next, unsigned *status);
+long iwp_f32_batch_step_measured_rac(const iwp_rac_f32_params *params, long n,
+    const iwp_rac_f32_real *M, const iwp_rac_f32_real *A, iwp_rac_f32_real *tau_unsat,
+    iwp_rac_f32_real *tau, iwp_rac_f32_real *A_next, iwp_rac_f32_real *V, unsigned *status);
+long iwp_f32_batch_step_full_nnc(const iwp_nnc_f32_params *params, long n,
+    const iwp_nnc_f32_real *X, const iwp_nnc_f32_real *A, iwp_nnc_f32_real *tau_unsat,
+    iwp_nnc_f32_real *tau, iwp_nnc_f32_real *A_next, unsigned *status);
+long iwp_f32_batch_step_measured_nnc(const iwp_nnc_f32_params *params, long n,
+    const iwp_nnc_f32_real *M, const iwp_nnc_f32_real *A, iwp_nnc_f32_real *tau_unsat,
+    iwp_nnc_f32_real *tau, iwp_nnc_f32_real *A_next, iwp_nnc_f32_real *V, unsigned *status);
 void iwp_f32_struct_sizes_pid(size_t sizes[3]); /* sizeof params, state, output */
 void iwp_f32_struct_sizes_model_based(size_t sizes[3]);
 void iwp_f32_struct_sizes_rac(size_t sizes[3]);
@@ -108,6 +154,32 @@ long iwp_f64_run_rac(const iwp_sim_options *opt, const iwp_rac_f64_params *param
     iwp_sim_log *log);
 long iwp_f64_run_nnc(const iwp_sim_options *opt, const iwp_nnc_f64_params *params, long n_steps,
     iwp_sim_log *log);
+long iwp_f64_batch_step_full_pid(const iwp_pid_f64_params *params, long n,
+    const iwp_pid_f64_real *X, const iwp_pid_f64_real *A, iwp_pid_f64_real *tau_unsat,
+    iwp_pid_f64_real *tau, iwp_pid_f64_real *A_next, unsigned *status);
+long iwp_f64_batch_step_measured_pid(const iwp_pid_f64_params *params, long n,
+    const iwp_pid_f64_real *M, const iwp_pid_f64_real *A, iwp_pid_f64_real *tau_unsat,
+    iwp_pid_f64_real *tau, iwp_pid_f64_real *A_next, iwp_pid_f64_real *V, unsigned *status);
+long iwp_f64_batch_step_full_model_based(const iwp_model_based_f64_params *params, long n,
+    const iwp_model_based_f64_real *X, const iwp_model_based_f64_real *A,
+    iwp_model_based_f64_real *tau_unsat, iwp_model_based_f64_real *tau,
+    iwp_model_based_f64_real *A_next, unsigned *status);
+long iwp_f64_batch_step_measured_model_based(const iwp_model_based_f64_params *params, long n,
+    const iwp_model_based_f64_real *M, const iwp_model_based_f64_real *A,
+    iwp_model_based_f64_real *tau_unsat, iwp_model_based_f64_real *tau,
+    iwp_model_based_f64_real *A_next, iwp_model_based_f64_real *V, unsigned *status);
+long iwp_f64_batch_step_full_rac(const iwp_rac_f64_params *params, long n,
+    const iwp_rac_f64_real *X, const iwp_rac_f64_real *A, iwp_rac_f64_real *tau_unsat,
+    iwp_rac_f64_real *tau, iwp_rac_f64_real *A_next, unsigned *status);
+long iwp_f64_batch_step_measured_rac(const iwp_rac_f64_params *params, long n,
+    const iwp_rac_f64_real *M, const iwp_rac_f64_real *A, iwp_rac_f64_real *tau_unsat,
+    iwp_rac_f64_real *tau, iwp_rac_f64_real *A_next, iwp_rac_f64_real *V, unsigned *status);
+long iwp_f64_batch_step_full_nnc(const iwp_nnc_f64_params *params, long n,
+    const iwp_nnc_f64_real *X, const iwp_nnc_f64_real *A, iwp_nnc_f64_real *tau_unsat,
+    iwp_nnc_f64_real *tau, iwp_nnc_f64_real *A_next, unsigned *status);
+long iwp_f64_batch_step_measured_nnc(const iwp_nnc_f64_params *params, long n,
+    const iwp_nnc_f64_real *M, const iwp_nnc_f64_real *A, iwp_nnc_f64_real *tau_unsat,
+    iwp_nnc_f64_real *tau, iwp_nnc_f64_real *A_next, iwp_nnc_f64_real *V, unsigned *status);
 void iwp_f64_struct_sizes_pid(size_t sizes[3]); /* sizeof params, state, output */
 void iwp_f64_struct_sizes_model_based(size_t sizes[3]);
 void iwp_f64_struct_sizes_rac(size_t sizes[3]);

@@ -12,6 +12,8 @@
 #include <Eigen/Core>
 
 #include <cmath>
+#include <type_traits>
+#include <utility>
 
 #include "iwp_plant_f64.h"
 #include "iwp_runtime.h"
@@ -164,6 +166,107 @@ long run(const iwp_sim_options *opt, const typename Controller::params *params, 
   return n_steps;
 }
 
+// --- One-step batches (iwp_P_batch_step_full_C, iwp_P_batch_step_measured_C) -----------------
+
+// Whether a state struct carries Neumaier compensation terms (the float builds do).
+template <class S, class = void>
+struct has_adaptive_comp : std::false_type {};
+template <class S>
+struct has_adaptive_comp<S, std::void_t<decltype(std::declval<S &>().adaptive_comp)>>
+    : std::true_type {};
+
+// Sets the adaptive estimate of an initialised state to a[0..NA) (compensation terms 0).
+template <class Controller>
+void set_adaptive(typename Controller::state &state, const typename Controller::real *a) {
+  if constexpr (Controller::num_adaptive > 0) {
+    for (int i = 0; i < Controller::num_adaptive; ++i) {
+      state.adaptive[i] = a[i];
+      if constexpr (has_adaptive_comp<typename Controller::state>::value) {
+        state.adaptive_comp[i] = typename Controller::real(0);
+      }
+    }
+  }
+}
+
+// Records one row of a batch: the law's values, the estimate after the step, the status.
+template <class Controller>
+void record_row(long i, const typename Controller::state &state,
+                const typename Controller::output &out, unsigned status,
+                typename Controller::real *tau_unsat, typename Controller::real *tau,
+                typename Controller::real *a_next, unsigned *status_out) {
+  constexpr int na = Controller::num_adaptive;
+  if (tau_unsat != nullptr) tau_unsat[i] = out.tau_unsaturated;
+  if (tau != nullptr) tau[i] = out.tau;
+  if constexpr (na > 0) {
+    if (a_next != nullptr) Controller::adaptive(&state, a_next + i * na);
+  }
+  if (status_out != nullptr) status_out[i] = status;
+}
+
+// For each row i of x (n x 6): a fresh state (init), adaptive estimate a[i] (n x NA), one
+// step_full; records tau_unsaturated, tau, the estimate after the step and the status.
+template <class Controller>
+long batch_step_full(const typename Controller::params *params, long n,
+                     const typename Controller::real *x, const typename Controller::real *a,
+                     typename Controller::real *tau_unsat, typename Controller::real *tau,
+                     typename Controller::real *a_next, unsigned *status) {
+  constexpr int na = Controller::num_adaptive;
+  if (params == nullptr || n < 0 || (n > 0 && x == nullptr) || (na > 0 && n > 0 && a == nullptr)) {
+    return IWP_RUN_BAD_OPTIONS;
+  }
+  typename Controller::state state;
+  if (Controller::init(&state, params) != 0u) {
+    return IWP_RUN_BAD_PARAMS;
+  }
+  for (long i = 0; i < n; ++i) {
+    Controller::init(&state, params);
+    if constexpr (na > 0) set_adaptive<Controller>(state, a + i * na);
+    typename Controller::output out;
+    const unsigned st = Controller::step_full(&state, params, x + 6 * i, &out);
+    record_row<Controller>(i, state, out, st, tau_unsat, tau, a_next, status);
+  }
+  return n;
+}
+
+// For each row i of m (n x 9: q1_prev, q2_prev, v1_prev, v2_prev, q1, q2, qd, qd', qd''): a
+// fresh state primed with q_prev and the velocity estimates v_prev (no faults pending),
+// adaptive estimate a[i], one step_reference(q1, q2, [qd, qd', qd'']); records as
+// batch_step_full and the velocity estimates after the step in v (n x 2).
+template <class Controller>
+long batch_step_measured(const typename Controller::params *params, long n,
+                         const typename Controller::real *m, const typename Controller::real *a,
+                         typename Controller::real *tau_unsat, typename Controller::real *tau,
+                         typename Controller::real *a_next, typename Controller::real *v,
+                         unsigned *status) {
+  constexpr int na = Controller::num_adaptive;
+  if (params == nullptr || n < 0 || (n > 0 && m == nullptr) || (na > 0 && n > 0 && a == nullptr)) {
+    return IWP_RUN_BAD_OPTIONS;
+  }
+  typename Controller::state state;
+  if (Controller::init(&state, params) != 0u) {
+    return IWP_RUN_BAD_PARAMS;
+  }
+  for (long i = 0; i < n; ++i) {
+    const typename Controller::real *row = m + 9 * i;
+    Controller::init(&state, params);
+    state.primed = 1;
+    state.consecutive_faults = 0u;
+    state.q_prev[0] = row[0];
+    state.q_prev[1] = row[1];
+    state.dq_est[0] = row[2];
+    state.dq_est[1] = row[3];
+    if constexpr (na > 0) set_adaptive<Controller>(state, a + i * na);
+    typename Controller::output out;
+    const unsigned st = Controller::step_reference(&state, params, row[4], row[5], row + 6, &out);
+    record_row<Controller>(i, state, out, st, tau_unsat, tau, a_next, status);
+    if (v != nullptr) {
+      v[2 * i] = state.dq_est[0];
+      v[2 * i + 1] = state.dq_est[1];
+    }
+  }
+  return n;
+}
+
 }  // namespace iwp
 
 // The adaptive-estimate accessor of a traits struct: HAS_ADAPTIVE 1 forwards to PREFIX_adaptive,
@@ -187,6 +290,10 @@ long run(const iwp_sim_options *opt, const typename Controller::params *params, 
     static unsigned init(state *s, const params *p) { return PREFIX##_init(s, p); }               \
     static unsigned step(state *s, const params *p, real q1, real q2, real t, output *out) {      \
       return PREFIX##_step(s, p, q1, q2, t, out);                                                 \
+    }                                                                                             \
+    static unsigned step_reference(state *s, const params *p, real q1, real q2, const real ref[3], \
+                                   output *out) {                                                 \
+      return PREFIX##_step_reference(s, p, q1, q2, ref, out);                                     \
     }                                                                                             \
     static unsigned step_full(state *s, const params *p, const real x[6], output *out) {          \
       return PREFIX##_step_full(s, p, x, out);                                                    \

@@ -7,6 +7,9 @@
     tau, status, out = ctl.step(q1, q2, t)
     opts = binding.sim_options_from_config("configs/paper.toml")
     log = lib.run("rac", opts, 10_000)               # one C call: dict of numpy arrays
+    out = lib.batch_step_full("rac", X, A)           # one C call: one step per row of X (n, 6)
+    out = lib.batch_step_measured("rac", M, A)       # estimator + law per row of M (n, 9)
+    params = lib.params_from_config("rac", "configs/heavy-wheel.toml")
 
 The ctypes structures are not typed by hand: the parameter struct of each controller is built
 from codegen.controllers (the same Param list the templates render, for the config recorded in
@@ -298,6 +301,11 @@ class _Kind:
             self.fn[short] = _bind(dll, f"{self.prefix}_{short}", restype, argtypes)
         self.run = _bind(dll, f"iwp_{precision.name}_run_{controller.name}", ctypes.c_long,
                          [ctypes.POINTER(SimOptions), P, ctypes.c_long, ctypes.POINTER(SimLog)])
+        self.batch_full = _bind(dll, f"iwp_{precision.name}_batch_step_full_{controller.name}", ctypes.c_long,
+                                [P, ctypes.c_long, R, R, R, R, R, ctypes.POINTER(ctypes.c_uint)])
+        self.batch_measured = _bind(dll, f"iwp_{precision.name}_batch_step_measured_{controller.name}",
+                                    ctypes.c_long,
+                                    [P, ctypes.c_long, R, R, R, R, R, R, ctypes.POINTER(ctypes.c_uint)])
         self.sizes = _bind(dll, f"iwp_{precision.name}_struct_sizes_{controller.name}", None,
                            [ctypes.POINTER(ctypes.c_size_t)])
 
@@ -513,6 +521,83 @@ class Library:
         if code != n:
             raise RuntimeError(f"run: iwp_{self.precision}_run_{kind.name} returned {code}, expected {n}")
         return result
+
+    # one-step batches
+    def _batch_inputs(self, kind, name, rows, width, adaptive):
+        real = kind.np_real
+        rows = np.asarray(rows)
+        if rows.ndim != 2 or rows.shape[1] != width:
+            raise ValueError(f"{name}: expected an (n, {width}) array, got shape {rows.shape}")
+        rows = np.ascontiguousarray(rows, dtype=real)
+        n, na = rows.shape[0], kind.n_adaptive
+        if adaptive is None:
+            if na:
+                raise ValueError(f"{name}: {kind.name} has {na} adaptive states: pass A of shape ({n}, {na})")
+            adaptive = np.zeros((n, 0), dtype=real)
+        adaptive = np.asarray(adaptive)
+        if adaptive.shape != (n, na):
+            raise ValueError(f"{name}: A: expected shape ({n}, {na}), got {adaptive.shape}")
+        adaptive = np.ascontiguousarray(adaptive, dtype=real)
+        out = {"tau_unsat": np.zeros(n, dtype=real), "tau": np.zeros(n, dtype=real),
+               "A_next": np.zeros((n, na), dtype=real), "status": np.zeros(n, dtype=np.uint32)}
+        return rows, adaptive, out
+
+    @staticmethod
+    def _ptr(kind, array):
+        return array.ctypes.data_as(ctypes.POINTER(kind.real)) if array.size else None
+
+    def _batch_call(self, kind, fn, name, params, rows, adaptive, out, extra=()):
+        code = fn(ctypes.byref(params), rows.shape[0], self._ptr(kind, rows), self._ptr(kind, adaptive),
+                  self._ptr(kind, out["tau_unsat"]), self._ptr(kind, out["tau"]), self._ptr(kind, out["A_next"]),
+                  *extra, out["status"].ctypes.data_as(ctypes.POINTER(ctypes.c_uint)))
+        if code == RUN_BAD_PARAMS:
+            raise ValueError(f"{name}: {kind.prefix}_init rejected the parameters: "
+                             + "; ".join(param_problems(kind, params) or ["see check_params"]))
+        if code != rows.shape[0]:
+            raise RuntimeError(f"{name}: iwp_{self.precision}_{name}_{kind.name} returned {code}, "
+                               f"expected {rows.shape[0]}")
+        return out
+
+    def batch_step_full(self, controller, X, A=None, params=None):
+        """One _step_full per row, in one C call (iwp_<precision>_batch_step_full_<controller>): for
+        each row a fresh state with adaptive estimate A[i], X[i] = [q1, q1', q2', qd, qd', qd''].
+        X (n, 6), A (n, NUM_ADAPTIVE) (None when NUM_ADAPTIVE = 0), converted to the library's real
+        type. Returns a dict of numpy arrays in that type: tau_unsat (n,), tau (n,), A_next (n, NA)
+        the estimate after the step, and status (n,) uint32."""
+        kind = self.kind(controller)
+        params = self._own(kind, params)
+        X, A, out = self._batch_inputs(kind, "batch_step_full", X, 6, A)
+        return self._batch_call(kind, kind.batch_full, "batch_step_full", params, X, A, out)
+
+    def batch_step_measured(self, controller, M, A=None, params=None):
+        """One _step_reference per row, in one C call (iwp_<precision>_batch_step_measured_<controller>):
+        for each row a fresh state primed with q_prev = M[i, 0:2] and velocity estimates M[i, 2:4],
+        adaptive estimate A[i], then step_reference(q1 = M[i, 4], q2 = M[i, 5], ref = M[i, 6:9]).
+        Returns the dict of batch_step_full plus V (n, 2), the velocity estimates after the step."""
+        kind = self.kind(controller)
+        params = self._own(kind, params)
+        M, A, out = self._batch_inputs(kind, "batch_step_measured", M, 9, A)
+        out["V"] = np.zeros((M.shape[0], 2), dtype=kind.np_real)
+        return self._batch_call(kind, kind.batch_measured, "batch_step_measured", params, M, A, out,
+                                extra=(self._ptr(kind, out["V"]),))
+
+    def params_from_config(self, controller, cfg):
+        """The params of controller for another config (a Config or a path) than the one the library
+        was generated from: every field from that config's defaults (codegen.controllers). The
+        struct layout and the kernels must be the same (the same number of NNC neurons, the same
+        model_based.sign_argument), else ValueError."""
+        cfg = _load_cfg(cfg)
+        kind = self.kind(controller)
+        theirs = {c.name: c for c in controllers_module.all_controllers(cfg)}[controller]
+        ours = [(p.name, p.size) for p in kind.controller.params]
+        if [(p.name, p.size) for p in theirs.params] != ours:
+            raise ValueError(f"params_from_config: {kind.prefix}_params of {cfg.source} "
+                             f"have another layout than the library's ({ours})")
+        if theirs.kernels != kind.controller.kernels:
+            raise ValueError(f"params_from_config: {kind.prefix} of {cfg.source} has other kernels than the "
+                             "library's (e.g. another model_based.sign_argument): generate from that config")
+        values = {p.name: (p.default[0] if p.size == 1 else p.default) for p in theirs.params}
+        return self.params(controller, **values)
 
     # the plant
     def plant_derivative(self, theta, gravity, x, tau):

@@ -29,7 +29,7 @@ def _parser():
     gen.add_argument("--config", required=True, help="TOML configuration, e.g. configs/paper.toml")
     gen.add_argument("--out", default="generated", help="output folder (default: generated)")
     gen.add_argument("--allow-unstable", action="store_true",
-                     help="generate even if the gains break the paper's stability conditions")
+                     help="generate even if the config breaks the paper's stability conditions")
 
     rep = sub.add_parser("report", help="write the derivation report")
     rep.add_argument("--out", default="generated/derivation_report.md")
@@ -45,7 +45,7 @@ def _parser():
                      help="the controllers' precision (default: f64)")
     exp.add_argument("--runs", type=_positive_int, default=5, help="runs per controller (default: 5, as the paper)")
     exp.add_argument("--allow-unstable", action="store_true",
-                     help="run even if the gains break the paper's stability conditions")
+                     help="run even if the config breaks the paper's stability conditions")
     return parser
 
 

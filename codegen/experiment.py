@@ -195,7 +195,7 @@ def run_experiment(config_path, runs=5, precision="f64", progress=None, *, contr
     progress(done, total, label) called after each run; ideal: None takes measurement.ideal from
     the config, True gives the controllers the true state (no encoders); lib: a loaded
     binding.Library (default binding.load(precision)). Raises ConfigError for a bad config,
-    StabilityError if its gains break the paper's conditions (unless allow_unstable),
+    StabilityError if the config breaks the paper's conditions (unless allow_unstable),
     binding.LibraryError if the library is missing or stale, ExperimentError if its layout does
     not fit the config."""
     cfg = config_path if isinstance(config_path, config_module.Config) else config_module.load_config(config_path)

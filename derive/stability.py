@@ -10,8 +10,8 @@ from pathlib import Path
 
 import sympy as sp
 
-from . import lyapunov
-from .symbols import eps_bar, kappa, kd, kp, mu, theta
+from . import internal_dynamics, lyapunov, parameters, reference
+from .symbols import eps_bar, g, kappa, kd, kp, mu, theta
 
 CONTROLLERS_WITH_LYAPUNOV = ("model_based", "rac", "nnc")
 
@@ -26,6 +26,7 @@ class Condition:
     bound: float
     inputs: str         # the numbers the bound was computed from
     sense: str = "<"    # value < bound, or value > bound
+    relative: bool = True  # a relative margin means something (not for a zero tolerance)
 
     @property
     def margin(self) -> float:
@@ -46,11 +47,11 @@ class StabilityError(ValueError):
 
     def __init__(self, source, violated):
         self.violated = tuple(violated)
-        lines = [f"{source}: the gains break the paper's stability conditions:"]
+        lines = [f"{source}: the config breaks the paper's stability conditions:"]
         for c in self.violated:
             lines.append(f"  {c.equation} ({', '.join(c.controllers)}): {c.statement}: {c.quantity} = "
                          f"{c.value:.6g} must be {c.sense} {c.bound:.6g} (margin {c.margin:+.4g}; {c.inputs})")
-        lines.append("  change the gains, or pass --allow-unstable (allow_unstable=True) to generate anyway")
+        lines.append("  change the config, or pass --allow-unstable (allow_unstable=True) to generate anyway")
         super().__init__("\n".join(lines))
 
 
@@ -82,8 +83,29 @@ def conditions(config):
         Condition("(48)", ("nnc",), "delta > eps_bar + kappa mu^2/4 (eps_bar, mu are assumed bounds)",
                   "delta", gains.delta, f["delta"](nnc.eps_bar, nnc.kappa, nnc.mu),
                   f"eps_bar = {nnc.eps_bar:g}, kappa = {nnc.kappa:g}, mu = {nnc.mu:g}", sense=">"),
+        _trajectory_condition(config),
     ]
     return rows
+
+
+# |mean sin(qd)| below this counts as zero: rounding of the mean over 4096 samples is ~1e-16.
+MEAN_SIN_TOLERANCE = 1e-9
+
+
+def _trajectory_condition(config):
+    """(9): int_0^t sin(qd) bounded, else eta2 of (35), and with it the wheel speed, drifts."""
+    traj = config.trajectory
+    mean = reference.eq9_mean_of_sin_reference(traj.amplitude, traj.frequency, traj.offset)
+    _, c4 = internal_dynamics.zero_dynamics_coefficients()
+    values = dict(zip(theta, config.plant.theta))
+    values[g] = config.plant.gravity
+    drift = float((theta[0] * c4).subs(values)) * mean  # d eta2/dt on average, from (35)
+    wheel = drift / config.plant.theta[4]               # eta2 = theta5 q2' on y' = 0
+    return Condition("(9)", CONTROLLERS_WITH_LYAPUNOV,
+                     "int sin(qd) bounded: the mean of sin(qd) over a period must be 0",
+                     "|mean sin(qd)|", abs(mean), MEAN_SIN_TOLERANCE,
+                     f"a = {traj.amplitude:g}, b = {traj.offset:g}; else the wheel speed drifts by "
+                     f"{wheel:.3g} rad/s^2 (35)", relative=False)
 
 
 def violated(config):
@@ -120,8 +142,9 @@ def table_markdown(config):
         "|---|---|---|---|---|---|---|",
     ]
     for c in conditions(config):
+        margin = f"{c.relative_margin:+.1%}" if c.relative else f"{c.margin:+.3g}"
         lines.append(f"| {c.equation} | {', '.join(c.controllers)} | {c.statement} | {c.quantity} = {c.value:.6g} | "
-                     f"{c.sense} {c.bound:.6g} | {c.relative_margin:+.1%} | {'yes' if c.holds else '**NO**'} |")
+                     f"{c.sense} {c.bound:.6g} | {margin} | {'yes' if c.holds else '**NO**'} |")
     if config.model_based.sign_argument != "s":
         lines += ["", "Note: model_based.sign_argument = \"y\": the Lyapunov argument behind (46)-(50) covers "
                       "the robust term only on s = alpha y + y'; with sgn(y) it is not covered."]

@@ -103,7 +103,7 @@ def test_heavy_wheel_config():
     p = load_config(CONFIGS / "paper.toml")
     assert c.plant.name == "heavy-wheel"
     assert (c.trajectory.amplitude, c.trajectory.frequency) == (0.15, 8.0)
-    assert c.trajectory.offset == math.pi + 0.1
+    assert c.trajectory.offset == math.pi
     assert dataclasses.astuple(c.gains) == (12.0, 3.5, 8.0, 1.5, 0.1)
     for section in ("initial", "timing", "model_based", "rac", "nnc", "actuator", "measurement"):
         assert getattr(c, section) == getattr(p, section), section

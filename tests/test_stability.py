@@ -72,3 +72,21 @@ def test_sign_argument_y_is_flagged_in_the_table(repo):
     text = (repo / "configs" / "paper.toml").read_text().replace('sign_argument = "s"', 'sign_argument = "y"')
     cfg = config.load_config_text(text, "sgn-y.toml")
     assert "not covered" in stability.table_markdown(cfg)
+
+
+def test_trajectory_condition_9_refuses_an_offset_off_the_vertical(repo):
+    """qd = a sin(w t) + b with b not a multiple of pi: int sin(qd) grows without bound, and with it
+    eta2 of (35), i.e. the wheel speed (the wheel has no net damping under exact compensation)."""
+    text = (repo / "configs" / "paper.toml").read_text().replace("offset = 3.141592653589793", "offset = 3.0")
+    cfg = config.load_config_text(text, "tilted.toml")
+    (bad,) = stability.violated(cfg)
+    assert bad.equation == "(9)"
+    assert bad.value == pytest.approx(abs(math.sin(3.0)) * 0.98443593, rel=1e-6)  # |sin b| J0(0.25)
+    assert "drifts by" in str(stability.StabilityError(cfg.source, [bad]))
+
+
+@pytest.mark.parametrize("offset", [0.0, math.pi, 2 * math.pi])
+def test_trajectory_condition_9_holds_about_either_vertical(repo, offset):
+    text = (repo / "configs" / "paper.toml").read_text().replace("offset = 3.141592653589793", f"offset = {offset!r}")
+    cfg = config.load_config_text(text, "vertical.toml")
+    assert "(9)" not in {c.equation for c in stability.violated(cfg)}
