@@ -5,7 +5,7 @@
  * Precision: float: every literal, variable and math call is single precision (sinf, tanhf, 1.5f)
  * Config: configs/paper.toml (sha256 272131859aff9f89e40b85c84b87ee4560f630617d57acb8e2af27ad78a6fbcc)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
- * Content sha256 (of everything below this comment): e6fd5e0627dab3fba903c10c5e51b29d3d8b9e46ae69a92ab71770fe9db5ce92
+ * Content sha256 (of everything below this comment): bbf43b969dc119c8ad5333d8aaca4dc9f50cf9ff27e00715c5c72d491a710a43
  */
 #ifndef IWP_MODEL_BASED_F32_H
 #define IWP_MODEL_BASED_F32_H
@@ -85,7 +85,11 @@ unsigned iwp_model_based_f32_check_params(const iwp_model_based_f32_params *p);
 /* Validates p and resets the state (adaptive states to their initial values). */
 unsigned iwp_model_based_f32_init(iwp_model_based_f32_state *s, const iwp_model_based_f32_params *p);
 unsigned iwp_model_based_f32_reset(iwp_model_based_f32_state *s, const iwp_model_based_f32_params *p);
-/* One period from the encoder angles (rad) and the time t (s). */
+/* One period from the encoder angles (rad) and the time t (s).
+ * In float, t has a resolution of 6e-8 t: qd is off by up to ~2e-4 rad after 1000 s and ~2e-2 rad
+ * after a day. For long runs pass t wrapped modulo the trajectory's period 2 pi/omega (from an
+ * integer tick counter, in integer or double arithmetic), or use _step_reference.
+ */
 unsigned iwp_model_based_f32_step(iwp_model_based_f32_state *s, const iwp_model_based_f32_params *p, float q1, float q2, float t,
     iwp_model_based_f32_output *out);
 /* One period from the encoder angles and ref = [qd, qd', qd'']. */

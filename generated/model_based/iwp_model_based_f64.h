@@ -5,7 +5,7 @@
  * Precision: double
  * Config: configs/paper.toml (sha256 272131859aff9f89e40b85c84b87ee4560f630617d57acb8e2af27ad78a6fbcc)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
- * Content sha256 (of everything below this comment): f4bf68137e2f5d84cd28e607d2f2810ae41301d7536b0b27200ff1ce4cee3185
+ * Content sha256 (of everything below this comment): d6bb285be345a12dd76f057b75d818ff85d139a2dc902a17543302096f978a95
  */
 #ifndef IWP_MODEL_BASED_F64_H
 #define IWP_MODEL_BASED_F64_H
@@ -85,7 +85,8 @@ unsigned iwp_model_based_f64_check_params(const iwp_model_based_f64_params *p);
 /* Validates p and resets the state (adaptive states to their initial values). */
 unsigned iwp_model_based_f64_init(iwp_model_based_f64_state *s, const iwp_model_based_f64_params *p);
 unsigned iwp_model_based_f64_reset(iwp_model_based_f64_state *s, const iwp_model_based_f64_params *p);
-/* One period from the encoder angles (rad) and the time t (s). */
+/* One period from the encoder angles (rad) and the time t (s).
+ */
 unsigned iwp_model_based_f64_step(iwp_model_based_f64_state *s, const iwp_model_based_f64_params *p, double q1, double q2, double t,
     iwp_model_based_f64_output *out);
 /* One period from the encoder angles and ref = [qd, qd', qd'']. */

@@ -5,7 +5,7 @@
  * Precision: double
  * Config: configs/paper.toml (sha256 272131859aff9f89e40b85c84b87ee4560f630617d57acb8e2af27ad78a6fbcc)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
- * Content sha256 (of everything below this comment): de58c7e11abc1b010dd5af0f0278d0cb2e2351bf215813e7c5754f33d813bb26
+ * Content sha256 (of everything below this comment): a7f6c84605b62cbbc80fceb8464a8a9f2001ee0ab99a4d1d9987a6ad0a5f3718
  */
 #ifndef IWP_NNC_F64_H
 #define IWP_NNC_F64_H
@@ -89,7 +89,8 @@ unsigned iwp_nnc_f64_check_params(const iwp_nnc_f64_params *p);
 /* Validates p and resets the state (adaptive states to their initial values). */
 unsigned iwp_nnc_f64_init(iwp_nnc_f64_state *s, const iwp_nnc_f64_params *p);
 unsigned iwp_nnc_f64_reset(iwp_nnc_f64_state *s, const iwp_nnc_f64_params *p);
-/* One period from the encoder angles (rad) and the time t (s). */
+/* One period from the encoder angles (rad) and the time t (s).
+ */
 unsigned iwp_nnc_f64_step(iwp_nnc_f64_state *s, const iwp_nnc_f64_params *p, double q1, double q2, double t,
     iwp_nnc_f64_output *out);
 /* One period from the encoder angles and ref = [qd, qd', qd'']. */

@@ -5,7 +5,7 @@
  * Precision: float: every literal, variable and math call is single precision (sinf, tanhf, 1.5f)
  * Config: configs/paper.toml (sha256 272131859aff9f89e40b85c84b87ee4560f630617d57acb8e2af27ad78a6fbcc)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
- * Content sha256 (of everything below this comment): 27ea3c1db267974388da94d543aa33f754ca69ab54bc2b3b60ef6f2f148c85f9
+ * Content sha256 (of everything below this comment): 60aeabc6ae114c65d5f45aee733d3fd2d81ca8ea09f80071b005c802478eb466
  */
 #ifndef IWP_PID_F32_H
 #define IWP_PID_F32_H
@@ -90,7 +90,11 @@ unsigned iwp_pid_f32_check_params(const iwp_pid_f32_params *p);
 /* Validates p and resets the state (adaptive states to their initial values). */
 unsigned iwp_pid_f32_init(iwp_pid_f32_state *s, const iwp_pid_f32_params *p);
 unsigned iwp_pid_f32_reset(iwp_pid_f32_state *s, const iwp_pid_f32_params *p);
-/* One period from the encoder angles (rad) and the time t (s). */
+/* One period from the encoder angles (rad) and the time t (s).
+ * In float, t has a resolution of 6e-8 t: qd is off by up to ~2e-4 rad after 1000 s and ~2e-2 rad
+ * after a day. For long runs pass t wrapped modulo the trajectory's period 2 pi/omega (from an
+ * integer tick counter, in integer or double arithmetic), or use _step_reference.
+ */
 unsigned iwp_pid_f32_step(iwp_pid_f32_state *s, const iwp_pid_f32_params *p, float q1, float q2, float t,
     iwp_pid_f32_output *out);
 /* One period from the encoder angles and ref = [qd, qd', qd'']. */

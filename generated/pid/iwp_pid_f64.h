@@ -5,7 +5,7 @@
  * Precision: double
  * Config: configs/paper.toml (sha256 272131859aff9f89e40b85c84b87ee4560f630617d57acb8e2af27ad78a6fbcc)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
- * Content sha256 (of everything below this comment): 4d91a2479d18f8f1896dde0f1be640c4c7a699c907f56bf1ae4bdd87753a3000
+ * Content sha256 (of everything below this comment): 2b973316e9fb82fbf554f54c1756232716c1824c007cfd225703e6fa28a6f2b2
  */
 #ifndef IWP_PID_F64_H
 #define IWP_PID_F64_H
@@ -87,7 +87,8 @@ unsigned iwp_pid_f64_check_params(const iwp_pid_f64_params *p);
 /* Validates p and resets the state (adaptive states to their initial values). */
 unsigned iwp_pid_f64_init(iwp_pid_f64_state *s, const iwp_pid_f64_params *p);
 unsigned iwp_pid_f64_reset(iwp_pid_f64_state *s, const iwp_pid_f64_params *p);
-/* One period from the encoder angles (rad) and the time t (s). */
+/* One period from the encoder angles (rad) and the time t (s).
+ */
 unsigned iwp_pid_f64_step(iwp_pid_f64_state *s, const iwp_pid_f64_params *p, double q1, double q2, double t,
     iwp_pid_f64_output *out);
 /* One period from the encoder angles and ref = [qd, qd', qd'']. */

@@ -5,7 +5,7 @@
  * Precision: float: every literal, variable and math call is single precision (sinf, tanhf, 1.5f)
  * Config: configs/paper.toml (sha256 272131859aff9f89e40b85c84b87ee4560f630617d57acb8e2af27ad78a6fbcc)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
- * Content sha256 (of everything below this comment): 07065ebd4c93f6f17d953230cc8a1d66cf59603ec3e8b3f006b4a308dace9961
+ * Content sha256 (of everything below this comment): c9517af084da89f92bdaecf4a5d2d30932c6323c08bfa2ad2598e4851753fe4a
  */
 #ifndef IWP_RAC_F32_H
 #define IWP_RAC_F32_H
@@ -91,7 +91,11 @@ unsigned iwp_rac_f32_check_params(const iwp_rac_f32_params *p);
 /* Validates p and resets the state (adaptive states to their initial values). */
 unsigned iwp_rac_f32_init(iwp_rac_f32_state *s, const iwp_rac_f32_params *p);
 unsigned iwp_rac_f32_reset(iwp_rac_f32_state *s, const iwp_rac_f32_params *p);
-/* One period from the encoder angles (rad) and the time t (s). */
+/* One period from the encoder angles (rad) and the time t (s).
+ * In float, t has a resolution of 6e-8 t: qd is off by up to ~2e-4 rad after 1000 s and ~2e-2 rad
+ * after a day. For long runs pass t wrapped modulo the trajectory's period 2 pi/omega (from an
+ * integer tick counter, in integer or double arithmetic), or use _step_reference.
+ */
 unsigned iwp_rac_f32_step(iwp_rac_f32_state *s, const iwp_rac_f32_params *p, float q1, float q2, float t,
     iwp_rac_f32_output *out);
 /* One period from the encoder angles and ref = [qd, qd', qd'']. */

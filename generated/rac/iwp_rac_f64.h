@@ -5,7 +5,7 @@
  * Precision: double
  * Config: configs/paper.toml (sha256 272131859aff9f89e40b85c84b87ee4560f630617d57acb8e2af27ad78a6fbcc)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
- * Content sha256 (of everything below this comment): 4b4a02f1459f6adc60cfc9ae13c21eacf2153402c5ad6027602fe1d3c2ccfe10
+ * Content sha256 (of everything below this comment): 9afe263791c13e4ce03145d7f923b7fc2b9358eee4a88a79e726a7d7f749636c
  */
 #ifndef IWP_RAC_F64_H
 #define IWP_RAC_F64_H
@@ -88,7 +88,8 @@ unsigned iwp_rac_f64_check_params(const iwp_rac_f64_params *p);
 /* Validates p and resets the state (adaptive states to their initial values). */
 unsigned iwp_rac_f64_init(iwp_rac_f64_state *s, const iwp_rac_f64_params *p);
 unsigned iwp_rac_f64_reset(iwp_rac_f64_state *s, const iwp_rac_f64_params *p);
-/* One period from the encoder angles (rad) and the time t (s). */
+/* One period from the encoder angles (rad) and the time t (s).
+ */
 unsigned iwp_rac_f64_step(iwp_rac_f64_state *s, const iwp_rac_f64_params *p, double q1, double q2, double t,
     iwp_rac_f64_output *out);
 /* One period from the encoder angles and ref = [qd, qd', qd'']. */
