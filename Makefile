@@ -8,7 +8,7 @@ STAMP := $(VENV)/.installed
 CONFIG ?= configs/paper.toml
 APT_PACKAGES := build-essential libeigen3-dev
 
-.PHONY: setup system-deps generate build test report stability experiment clean
+.PHONY: setup system-deps generate build test bench report stability experiment clean
 
 system-deps:
 	@missing=""; \
@@ -47,6 +47,10 @@ experiment: generate
 
 test: setup
 	$(PY) -m pytest -q
+
+# Speed ratios measured side by side in one run (never asserted in tests).
+bench: generate
+	$(PY) tests/bench_speed.py
 
 clean:
 	rm -rf .cache build .pytest_cache
