@@ -581,22 +581,28 @@ class Library:
         return self._batch_call(kind, kind.batch_measured, "batch_step_measured", params, M, A, out,
                                 extra=(self._ptr(kind, out["V"]),))
 
-    def params_from_config(self, controller, cfg):
+    def params_from_config(self, controller, cfg, *, controllers=None, **overrides):
         """The params of controller for another config (a Config or a path) than the one the library
-        was generated from: every field from that config's defaults (codegen.controllers). The
+        was generated from: every field from that config's defaults (codegen.controllers), then
+        overrides. `controllers` (name -> Controller of that config) saves building them again. The
         struct layout and the kernels must be the same (the same number of NNC neurons, the same
         model_based.sign_argument), else ValueError."""
         cfg = _load_cfg(cfg)
         kind = self.kind(controller)
-        theirs = {c.name: c for c in controllers_module.all_controllers(cfg)}[controller]
+        if controllers is None:
+            controllers = {c.name: c for c in controllers_module.all_controllers(cfg)}
+        theirs = controllers[controller]
         ours = [(p.name, p.size) for p in kind.controller.params]
         if [(p.name, p.size) for p in theirs.params] != ours:
             raise ValueError(f"params_from_config: {kind.prefix}_params of {cfg.source} "
-                             f"have another layout than the library's ({ours})")
-        if theirs.kernels != kind.controller.kernels:
+                             f"have another layout than the library's ({ours}): run make generate "
+                             "CONFIG=<that config>")
+        if theirs is not kind.controller and theirs.kernels != kind.controller.kernels:
             raise ValueError(f"params_from_config: {kind.prefix} of {cfg.source} has other kernels than the "
-                             "library's (e.g. another model_based.sign_argument): generate from that config")
+                             "library's (e.g. another model_based.sign_argument): run make generate "
+                             "CONFIG=<that config>")
         values = {p.name: (p.default[0] if p.size == 1 else p.default) for p in theirs.params}
+        values.update(overrides)
         return self.params(controller, **values)
 
     # the plant

@@ -138,20 +138,13 @@ def flatten_v(v):
     return tuple(float(v[j, i]) for j in range(v.shape[0]) for i in range(v.shape[1]))
 
 
-def config_params(lib, cfg_controllers, name, **overrides):
-    """A params struct of lib for controller `name` with every field from the experiment config's
-    Param defaults (then overrides): the library may have been generated from another config."""
-    kind = lib.kind(name)
-    built = {p.name: p.size for p in kind.controller.params}
-    wanted = {p.name: p for p in cfg_controllers[name].params}
-    if {k: p.size for k, p in wanted.items()} != built:
-        raise ExperimentError(
-            f"the {name} parameter struct of {lib.path} ({', '.join(f'{k}[{n}]' for k, n in built.items())}) "
-            f"does not fit the experiment's config ({', '.join(f'{k}[{p.size}]' for k, p in wanted.items())}): "
-            "run make generate CONFIG=<that config>")
-    values = {k: (p.default[0] if p.size == 1 else p.default) for k, p in wanted.items()}
-    values.update(overrides)
-    return lib.params(name, **values)
+def config_params(lib, cfg, cfg_controllers, name, **overrides):
+    """A params struct of lib for controller `name` with every field from the experiment config
+    (then overrides): the library may have been generated from another config."""
+    try:
+        return lib.params_from_config(name, cfg, controllers=cfg_controllers, **overrides)
+    except ValueError as error:
+        raise ExperimentError(str(error)) from None
 
 
 def _controllers_of(cfg, lib):
@@ -223,7 +216,7 @@ def run_experiment(config_path, runs=5, precision="f64", progress=None, *, contr
             if name == "nnc":
                 v_seed = cfg.nnc.seed + i - 1
                 overrides["v"] = flatten_v(input_weights(cfg, i))
-            params = config_params(lib, cfg_controllers, name, **overrides)
+            params = config_params(lib, cfg, cfg_controllers, name, **overrides)
             options = binding.sim_options_from_config(cfg, ideal=ideal, phase=phase)
             log = lib.run(name, options, n_steps, params)
             out.append(Run(controller=name, index=i, encoder_phase=phase, v_seed=v_seed, log=log, **metrics(log)))
