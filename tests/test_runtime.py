@@ -287,3 +287,16 @@ def test_c_run_validates_its_options(libs, precision):
     assert _c_run(lib, "rac", _c_options(ideal_measurement=1, pendulum_counts=0.0, wheel_counts=0.0), 10) == 10
     params = lib.params("rac", kp=-1.0)
     assert _c_run(lib, "rac", _c_options(), 10, params=params) == binding.RUN_BAD_PARAMS
+
+
+@pytest.mark.parametrize("override,message", [
+    ("CC=/nonexistent/gcc", "C compiler '/nonexistent/gcc' not found: install build-essential"),
+    ("CXX=/nonexistent/g++", "C++ compiler '/nonexistent/g++' not found: install build-essential"),
+    ("EIGEN_INCLUDE=/nonexistent/eigen3", "Eigen not found in /nonexistent/eigen3: install libeigen3-dev"),
+])
+def test_a_missing_toolchain_is_a_clear_error(repo, tmp_path, override, message):
+    result = subprocess.run(["make", "-s", "-C", str(repo / "generated"), f"BUILD={tmp_path}", override],
+                            capture_output=True, text=True)
+    assert result.returncode != 0
+    assert message in result.stderr
+    assert not any(tmp_path.iterdir()), "nothing is built without the toolchain"
