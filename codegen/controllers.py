@@ -186,6 +186,12 @@ def rac(cfg):
         control_kernel="control_eq51", rate_kernel="rate_eq63")
 
 
+def flatten_input_weights(v):
+    """V (5 x L) -> the params.v array: row-major, row 0 = thresholds v0i."""
+    rows, cols = len(v), len(v[0])
+    return tuple(float(v[j][i]) for j in range(rows) for i in range(cols))
+
+
 def nnc(cfg):
     n = cfg.nnc.neurons
     v_matrix = laws.nn_input_weights(n)
@@ -195,7 +201,7 @@ def nnc(cfg):
     activation = laws.nn_activation(n)
     to_sigma = {activation[i]: sigma_symbols[i] for i in range(n)}
     v_default = cfg.nnc.input_weights()  # (5, L), row 0 = thresholds
-    v_flat = tuple(float(v_default[j, i]) for j in range(5) for i in range(n))
+    v_flat = flatten_input_weights(v_default)
     params = (*common_params(cfg), *_pd_params(cfg),
               Param("kappa", "kappa of (43)", (cfg.nnc.kappa,), symbols=(kappa,)),
               Param("n_gain", "diagonal of N in (43)", tuple(cfg.nnc.n_diag), n, symbols=n_gains),

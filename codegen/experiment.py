@@ -133,9 +133,8 @@ def input_weights(cfg, run_index):
 
 
 def flatten_v(v):
-    """V (5 x L) -> params.v, row-major (row 0 = thresholds), as codegen/controllers.py nnc()."""
-    v = np.asarray(v, dtype=float)
-    return tuple(float(v[j, i]) for j in range(v.shape[0]) for i in range(v.shape[1]))
+    """V (5 x L) -> params.v (codegen.controllers' layout)."""
+    return controllers_module.flatten_input_weights(np.asarray(v, dtype=float))
 
 
 def config_params(lib, cfg, cfg_controllers, name, **overrides):
