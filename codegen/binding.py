@@ -34,15 +34,13 @@ REPO_ROOT = Path(__file__).resolve().parents[1]
 PRECISIONS = {p.name: p for p in c_printer.PRECISIONS}
 CONTROLLERS = controllers_module.CONTROLLER_NAMES
 
-# Status bits of the generated controllers (controller.h.j2), the same for every controller.
-STATUS_OK = 0
-STATUS_SATURATED = 1
-FAULT_NONFINITE_INPUT = 2
-FAULT_ENCODER_JUMP = 4
-FAULT_NONFINITE_OUTPUT = 8
-FAULT_BAD_PARAMS = 16
-FAULT_NOT_INITIALISED = 32
-FAULT_MASK = 62
+# Status bits of the generated controllers, the same for every controller (codegen.controllers).
+_BITS = {name: value for name, value, _ in controllers_module.STATUS_BITS}
+STATUS_OK, STATUS_SATURATED = _BITS["STATUS_OK"], _BITS["STATUS_SATURATED"]
+FAULT_NONFINITE_INPUT, FAULT_ENCODER_JUMP = _BITS["FAULT_NONFINITE_INPUT"], _BITS["FAULT_ENCODER_JUMP"]
+FAULT_NONFINITE_OUTPUT, FAULT_BAD_PARAMS = _BITS["FAULT_NONFINITE_OUTPUT"], _BITS["FAULT_BAD_PARAMS"]
+FAULT_NOT_INITIALISED = _BITS["FAULT_NOT_INITIALISED"]
+FAULT_MASK = controllers_module.FAULT_MASK
 
 RUN_BAD_OPTIONS = -1
 RUN_BAD_PARAMS = -2
@@ -144,8 +142,7 @@ def sim_options_from_config(cfg, ideal=None, substeps=10, phase=(0, 0)):
 
 def steps_from_config(cfg):
     """The number of periods of the config's duration."""
-    cfg = _load_cfg(cfg)
-    return int(round(cfg.timing.duration / cfg.timing.period))
+    return _load_cfg(cfg).timing.steps
 
 
 def _is_real(v):

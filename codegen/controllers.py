@@ -16,6 +16,18 @@ from derive.symbols import (alpha, ddqd, delta, dq1, dq2, dqd, dy, g, kappa, kd,
 
 CONTROLLER_NAMES = ("pid", "model_based", "rac", "nnc")
 
+# Status bits every generated step returns (rendered into each header; the binding reads them here).
+STATUS_BITS = (
+    ("STATUS_OK", 0, "the output is the control law's value"),
+    ("STATUS_SATURATED", 1, "the output was clamped to +-saturation"),
+    ("FAULT_NONFINITE_INPUT", 2, "a NaN or Inf measurement, reference or state: 0 V"),
+    ("FAULT_ENCODER_JUMP", 4, "an encoder step above max speed x T: 0 V"),
+    ("FAULT_NONFINITE_OUTPUT", 8, "a non-finite law or adaptation rate: 0 V"),
+    ("FAULT_BAD_PARAMS", 16, "init refused the parameters"),
+    ("FAULT_NOT_INITIALISED", 32, "step before a successful init: 0 V"),
+)
+FAULT_MASK = sum(value for name, value, _ in STATUS_BITS if name.startswith("FAULT_"))
+
 # The full state every kernel sees: x = [q1, q1', q2', qd, qd', qd''] (y = qd - q1 from it).
 STATE = (q1, dq1, dq2, qd, dqd, ddqd)
 STATE_DOC = ("q1 (rad)", "q1' (rad/s)", "q2' (rad/s)", "qd (rad)", "qd' (rad/s)", "qd'' (rad/s^2)")

@@ -30,7 +30,8 @@ def controller_files(cfg, controller, precision):
     kernels = [emit.kernel_source(k, controller.params, precision, p, params_type) for k in controller.kernels]
     compensated = precision.ctype == "float" and controller.n_adaptive > 0
     context = dict(c=controller, prefix=p, real=precision.ctype, kernels=kernels, compensated=compensated,
-                   fabs=precision.math("fabs"))
+                   fabs=precision.math("fabs"), status_bits=controllers.STATUS_BITS,
+                   fault_mask=controllers.FAULT_MASK)
     purity = ("float: every literal, variable and math call is single precision (sinf, tanhf, 1.5f)"
               if precision.ctype == "float" else "double")
     extra = ("Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.",)

@@ -5,7 +5,7 @@
  * Precision: double
  * Config: configs/paper.toml (sha256 272131859aff9f89e40b85c84b87ee4560f630617d57acb8e2af27ad78a6fbcc)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
- * Content sha256 (of everything below this comment): a7f6c84605b62cbbc80fceb8464a8a9f2001ee0ab99a4d1d9987a6ad0a5f3718
+ * Content sha256 (of everything below this comment): cf7e2b45148daef74f769c7cc0aedabb07bb9101073696d9e1684de760c8c8ed
  */
 #ifndef IWP_NNC_F64_H
 #define IWP_NNC_F64_H
@@ -33,13 +33,13 @@ extern "C" {
 #define IWP_NNC_F64_NUM_ADAPTIVE 10
 #define IWP_NNC_F64_NUM_STATE 6 /* x = [q1, q1', q2', qd, qd', qd''] */
 
-#define IWP_NNC_F64_STATUS_OK 0u
-#define IWP_NNC_F64_STATUS_SATURATED 1u
-#define IWP_NNC_F64_FAULT_NONFINITE_INPUT 2u
-#define IWP_NNC_F64_FAULT_ENCODER_JUMP 4u
-#define IWP_NNC_F64_FAULT_NONFINITE_OUTPUT 8u
-#define IWP_NNC_F64_FAULT_BAD_PARAMS 16u
-#define IWP_NNC_F64_FAULT_NOT_INITIALISED 32u
+#define IWP_NNC_F64_STATUS_OK 0u /* the output is the control law's value */
+#define IWP_NNC_F64_STATUS_SATURATED 1u /* the output was clamped to +-saturation */
+#define IWP_NNC_F64_FAULT_NONFINITE_INPUT 2u /* a NaN or Inf measurement, reference or state: 0 V */
+#define IWP_NNC_F64_FAULT_ENCODER_JUMP 4u /* an encoder step above max speed x T: 0 V */
+#define IWP_NNC_F64_FAULT_NONFINITE_OUTPUT 8u /* a non-finite law or adaptation rate: 0 V */
+#define IWP_NNC_F64_FAULT_BAD_PARAMS 16u /* init refused the parameters */
+#define IWP_NNC_F64_FAULT_NOT_INITIALISED 32u /* step before a successful init: 0 V */
 #define IWP_NNC_F64_FAULT_MASK 62u
 
 typedef double iwp_nnc_f64_real;

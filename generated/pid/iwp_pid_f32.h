@@ -5,7 +5,7 @@
  * Precision: float: every literal, variable and math call is single precision (sinf, tanhf, 1.5f)
  * Config: configs/paper.toml (sha256 272131859aff9f89e40b85c84b87ee4560f630617d57acb8e2af27ad78a6fbcc)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
- * Content sha256 (of everything below this comment): 60aeabc6ae114c65d5f45aee733d3fd2d81ca8ea09f80071b005c802478eb466
+ * Content sha256 (of everything below this comment): 0ee4961cdb0eb320d5c0688ec58b6dc4c19135e267bda6508191e0bda008df3b
  */
 #ifndef IWP_PID_F32_H
 #define IWP_PID_F32_H
@@ -36,13 +36,13 @@ extern "C" {
 #define IWP_PID_F32_NUM_ADAPTIVE 1
 #define IWP_PID_F32_NUM_STATE 6 /* x = [q1, q1', q2', qd, qd', qd''] */
 
-#define IWP_PID_F32_STATUS_OK 0u
-#define IWP_PID_F32_STATUS_SATURATED 1u
-#define IWP_PID_F32_FAULT_NONFINITE_INPUT 2u
-#define IWP_PID_F32_FAULT_ENCODER_JUMP 4u
-#define IWP_PID_F32_FAULT_NONFINITE_OUTPUT 8u
-#define IWP_PID_F32_FAULT_BAD_PARAMS 16u
-#define IWP_PID_F32_FAULT_NOT_INITIALISED 32u
+#define IWP_PID_F32_STATUS_OK 0u /* the output is the control law's value */
+#define IWP_PID_F32_STATUS_SATURATED 1u /* the output was clamped to +-saturation */
+#define IWP_PID_F32_FAULT_NONFINITE_INPUT 2u /* a NaN or Inf measurement, reference or state: 0 V */
+#define IWP_PID_F32_FAULT_ENCODER_JUMP 4u /* an encoder step above max speed x T: 0 V */
+#define IWP_PID_F32_FAULT_NONFINITE_OUTPUT 8u /* a non-finite law or adaptation rate: 0 V */
+#define IWP_PID_F32_FAULT_BAD_PARAMS 16u /* init refused the parameters */
+#define IWP_PID_F32_FAULT_NOT_INITIALISED 32u /* step before a successful init: 0 V */
 #define IWP_PID_F32_FAULT_MASK 62u
 
 typedef float iwp_pid_f32_real;

@@ -5,7 +5,7 @@
  * Precision: double
  * Config: configs/paper.toml (sha256 272131859aff9f89e40b85c84b87ee4560f630617d57acb8e2af27ad78a6fbcc)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
- * Content sha256 (of everything below this comment): 2b973316e9fb82fbf554f54c1756232716c1824c007cfd225703e6fa28a6f2b2
+ * Content sha256 (of everything below this comment): b28e1a83d8dbf855e7af8a9fe8bfd33bc18380a901ddf4879e746defaf7cb9ec
  */
 #ifndef IWP_PID_F64_H
 #define IWP_PID_F64_H
@@ -34,13 +34,13 @@ extern "C" {
 #define IWP_PID_F64_NUM_ADAPTIVE 1
 #define IWP_PID_F64_NUM_STATE 6 /* x = [q1, q1', q2', qd, qd', qd''] */
 
-#define IWP_PID_F64_STATUS_OK 0u
-#define IWP_PID_F64_STATUS_SATURATED 1u
-#define IWP_PID_F64_FAULT_NONFINITE_INPUT 2u
-#define IWP_PID_F64_FAULT_ENCODER_JUMP 4u
-#define IWP_PID_F64_FAULT_NONFINITE_OUTPUT 8u
-#define IWP_PID_F64_FAULT_BAD_PARAMS 16u
-#define IWP_PID_F64_FAULT_NOT_INITIALISED 32u
+#define IWP_PID_F64_STATUS_OK 0u /* the output is the control law's value */
+#define IWP_PID_F64_STATUS_SATURATED 1u /* the output was clamped to +-saturation */
+#define IWP_PID_F64_FAULT_NONFINITE_INPUT 2u /* a NaN or Inf measurement, reference or state: 0 V */
+#define IWP_PID_F64_FAULT_ENCODER_JUMP 4u /* an encoder step above max speed x T: 0 V */
+#define IWP_PID_F64_FAULT_NONFINITE_OUTPUT 8u /* a non-finite law or adaptation rate: 0 V */
+#define IWP_PID_F64_FAULT_BAD_PARAMS 16u /* init refused the parameters */
+#define IWP_PID_F64_FAULT_NOT_INITIALISED 32u /* step before a successful init: 0 V */
 #define IWP_PID_F64_FAULT_MASK 62u
 
 typedef double iwp_pid_f64_real;

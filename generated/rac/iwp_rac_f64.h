@@ -5,7 +5,7 @@
  * Precision: double
  * Config: configs/paper.toml (sha256 272131859aff9f89e40b85c84b87ee4560f630617d57acb8e2af27ad78a6fbcc)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
- * Content sha256 (of everything below this comment): 9afe263791c13e4ce03145d7f923b7fc2b9358eee4a88a79e726a7d7f749636c
+ * Content sha256 (of everything below this comment): 19c995af759fb95fc5a414011d91e002399508a902227732ee87c4a202e05b43
  */
 #ifndef IWP_RAC_F64_H
 #define IWP_RAC_F64_H
@@ -33,13 +33,13 @@ extern "C" {
 #define IWP_RAC_F64_NUM_ADAPTIVE 4
 #define IWP_RAC_F64_NUM_STATE 6 /* x = [q1, q1', q2', qd, qd', qd''] */
 
-#define IWP_RAC_F64_STATUS_OK 0u
-#define IWP_RAC_F64_STATUS_SATURATED 1u
-#define IWP_RAC_F64_FAULT_NONFINITE_INPUT 2u
-#define IWP_RAC_F64_FAULT_ENCODER_JUMP 4u
-#define IWP_RAC_F64_FAULT_NONFINITE_OUTPUT 8u
-#define IWP_RAC_F64_FAULT_BAD_PARAMS 16u
-#define IWP_RAC_F64_FAULT_NOT_INITIALISED 32u
+#define IWP_RAC_F64_STATUS_OK 0u /* the output is the control law's value */
+#define IWP_RAC_F64_STATUS_SATURATED 1u /* the output was clamped to +-saturation */
+#define IWP_RAC_F64_FAULT_NONFINITE_INPUT 2u /* a NaN or Inf measurement, reference or state: 0 V */
+#define IWP_RAC_F64_FAULT_ENCODER_JUMP 4u /* an encoder step above max speed x T: 0 V */
+#define IWP_RAC_F64_FAULT_NONFINITE_OUTPUT 8u /* a non-finite law or adaptation rate: 0 V */
+#define IWP_RAC_F64_FAULT_BAD_PARAMS 16u /* init refused the parameters */
+#define IWP_RAC_F64_FAULT_NOT_INITIALISED 32u /* step before a successful init: 0 V */
 #define IWP_RAC_F64_FAULT_MASK 62u
 
 typedef double iwp_rac_f64_real;
