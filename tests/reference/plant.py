@@ -46,70 +46,24 @@ def deriv(x, tau, phi, g, sin=math.sin):
 
 
 def rk4_step(x, tau, phi, g, h):
-    """One classic RK4 step of length h with tau held constant."""
-    k1 = deriv(x, tau, phi, g)
-    x2 = tuple(xi + 0.5 * h * ki for xi, ki in zip(x, k1))
-    k2 = deriv(x2, tau, phi, g)
-    x3 = tuple(xi + 0.5 * h * ki for xi, ki in zip(x, k2))
-    k3 = deriv(x3, tau, phi, g)
-    x4 = tuple(xi + h * ki for xi, ki in zip(x, k3))
-    k4 = deriv(x4, tau, phi, g)
-    return tuple(xi + (h / 6.0) * (a + 2.0 * b + 2.0 * c + d)
-                 for xi, a, b, c, d in zip(x, k1, k2, k3, k4))
+    """One classic RK4 step of length h with tau held constant (written out per component: it
+    is the simulator's inner loop)."""
+    hh, h6 = 0.5 * h, h / 6.0
+    x1, x2, x3, x4 = x
+    a1, a2, a3, a4 = deriv(x, tau, phi, g)
+    b1, b2, b3, b4 = deriv((x1 + hh * a1, x2 + hh * a2, x3 + hh * a3, x4 + hh * a4), tau, phi, g)
+    c1, c2, c3, c4 = deriv((x1 + hh * b1, x2 + hh * b2, x3 + hh * b3, x4 + hh * b4), tau, phi, g)
+    d1, d2, d3, d4 = deriv((x1 + h * c1, x2 + h * c2, x3 + h * c3, x4 + h * c4), tau, phi, g)
+    return (x1 + h6 * (a1 + 2.0 * b1 + 2.0 * c1 + d1), x2 + h6 * (a2 + 2.0 * b2 + 2.0 * c2 + d2),
+            x3 + h6 * (a3 + 2.0 * b3 + 2.0 * c3 + d3), x4 + h6 * (a4 + 2.0 * b4 + 2.0 * c4 + d4))
 
 
 def integrate_zoh(x, tau, phi, g, T, substeps):
-    """Advance x over one sampling period T with tau held (ZOH): `substeps` RK4 steps of T/substeps.
-
-    The same arithmetic as ``rk4_step`` (same operation order, hence bit-identical), inlined
-    with local floats because it is the inner loop of the simulator.
-    """
-    phi1, phi2, phi3, phi4, phi5 = phi
-    beta = phi1 * phi2 - phi2 * phi2
-    p3g = phi3 * g
-    sin = math.sin
+    """Advance x over one sampling period T with tau held (ZOH): `substeps` RK4 steps of T/substeps."""
     h = T / substeps
-    hh = 0.5 * h
-    h6 = h / 6.0
-    q1, q2, w1, w2 = x
     for _ in range(substeps):
-        # k1
-        r1 = p3g * sin(q1) - phi4 * w1
-        r2 = tau - phi5 * w2
-        a1 = phi2 * (r1 - r2) / beta
-        b1 = (-phi2 * r1 + phi1 * r2) / beta
-        # k2 at x + h/2 k1  (k1 = (w1, w2, a1, b1))
-        q1b = q1 + hh * w1
-        q2b = q2 + hh * w2
-        w1b = w1 + hh * a1
-        w2b = w2 + hh * b1
-        r1 = p3g * sin(q1b) - phi4 * w1b
-        r2 = tau - phi5 * w2b
-        a2 = phi2 * (r1 - r2) / beta
-        b2 = (-phi2 * r1 + phi1 * r2) / beta
-        # k3 at x + h/2 k2  (k2 = (w1b, w2b, a2, b2))
-        q1c = q1 + hh * w1b
-        q2c = q2 + hh * w2b
-        w1c = w1 + hh * a2
-        w2c = w2 + hh * b2
-        r1 = p3g * sin(q1c) - phi4 * w1c
-        r2 = tau - phi5 * w2c
-        a3 = phi2 * (r1 - r2) / beta
-        b3 = (-phi2 * r1 + phi1 * r2) / beta
-        # k4 at x + h k3  (k3 = (w1c, w2c, a3, b3))
-        q1d = q1 + h * w1c
-        q2d = q2 + h * w2c
-        w1d = w1 + h * a3
-        w2d = w2 + h * b3
-        r1 = p3g * sin(q1d) - phi4 * w1d
-        r2 = tau - phi5 * w2d
-        a4 = phi2 * (r1 - r2) / beta
-        b4 = (-phi2 * r1 + phi1 * r2) / beta
-        q1 = q1 + h6 * (w1 + 2.0 * w1b + 2.0 * w1c + w1d)
-        q2 = q2 + h6 * (w2 + 2.0 * w2b + 2.0 * w2c + w2d)
-        w1 = w1 + h6 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
-        w2 = w2 + h6 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
-    return (q1, q2, w1, w2)
+        x = rk4_step(x, tau, phi, g, h)
+    return tuple(x)
 
 
 def energy(x, phi, g, cos=math.cos):
