@@ -102,88 +102,34 @@ typedef struct {
  * Return n, IWP_RUN_BAD_OPTIONS (-1) for NULL params, n < 0, a NULL X/M (n > 0) or a NULL A
  * (NA > 0, n > 0), IWP_RUN_BAD_PARAMS (-2) if _init rejects params (then nothing is written). */
 
+/* The run, batch and layout functions of controller C in precision P (real = iwp_C_P_real). */
+#define IWP_RUNTIME_DECLARE(P, C)                                                              \
+  long iwp_##P##_run_##C(const iwp_sim_options *opt, const iwp_##C##_##P##_params *params,    \
+      long n_steps, iwp_sim_log *log);                                                         \
+  long iwp_##P##_batch_step_full_##C(const iwp_##C##_##P##_params *params, long n,            \
+      const iwp_##C##_##P##_real *X, const iwp_##C##_##P##_real *A,                            \
+      iwp_##C##_##P##_real *tau_unsat, iwp_##C##_##P##_real *tau, iwp_##C##_##P##_real *A_next, \
+      unsigned *status);                                                                       \
+  long iwp_##P##_batch_step_measured_##C(const iwp_##C##_##P##_params *params, long n,        \
+      const iwp_##C##_##P##_real *M, const iwp_##C##_##P##_real *A,                            \
+      iwp_##C##_##P##_real *tau_unsat, iwp_##C##_##P##_real *tau, iwp_##C##_##P##_real *A_next, \
+      iwp_##C##_##P##_real *V, unsigned *status);                                              \
+  void iwp_##P##_struct_sizes_##C(size_t sizes[3]) /* sizeof params, state, output */
+
 #if !defined(IWP_PRECISION) || IWP_PRECISION == 32
-long iwp_f32_run_pid(const iwp_sim_options *opt, const iwp_pid_f32_params *params, long n_steps,
-    iwp_sim_log *log);
-long iwp_f32_run_model_based(const iwp_sim_options *opt, const iwp_model_based_f32_params *params,
-    long n_steps, iwp_sim_log *log);
-long iwp_f32_run_rac(const iwp_sim_options *opt, const iwp_rac_f32_params *params, long n_steps,
-    iwp_sim_log *log);
-long iwp_f32_run_nnc(const iwp_sim_options *opt, const iwp_nnc_f32_params *params, long n_steps,
-    iwp_sim_log *log);
-long iwp_f32_batch_step_full_pid(const iwp_pid_f32_params *params, long n,
-    const iwp_pid_f32_real *X, const iwp_pid_f32_real *A, iwp_pid_f32_real *tau_unsat,
-    iwp_pid_f32_real *tau, iwp_pid_f32_real *A_next, unsigned *status);
-long iwp_f32_batch_step_measured_pid(const iwp_pid_f32_params *params, long n,
-    const iwp_pid_f32_real *M, const iwp_pid_f32_real *A, iwp_pid_f32_real *tau_unsat,
-    iwp_pid_f32_real *tau, iwp_pid_f32_real *A_next, iwp_pid_f32_real *V, unsigned *status);
-long iwp_f32_batch_step_full_model_based(const iwp_model_based_f32_params *params, long n,
-    const iwp_model_based_f32_real *X, const iwp_model_based_f32_real *A,
-    iwp_model_based_f32_real *tau_unsat, iwp_model_based_f32_real *tau,
-    iwp_model_based_f32_real *A_next, unsigned *status);
-long iwp_f32_batch_step_measured_model_based(const iwp_model_based_f32_params *params, long n,
-    const iwp_model_based_f32_real *M, const iwp_model_based_f32_real *A,
-    iwp_model_based_f32_real *tau_unsat, iwp_model_based_f32_real *tau,
-    iwp_model_based_f32_real *A_next, iwp_model_based_f32_real *V, unsigned *status);
-long iwp_f32_batch_step_full_rac(const iwp_rac_f32_params *params, long n,
-    const iwp_rac_f32_real *X, const iwp_rac_f32_real *A, iwp_rac_f32_real *tau_unsat,
-    iwp_rac_f32_real *tau, iwp_rac_f32_real *A_next, unsigned *status);
-long iwp_f32_batch_step_measured_rac(const iwp_rac_f32_params *params, long n,
-    const iwp_rac_f32_real *M, const iwp_rac_f32_real *A, iwp_rac_f32_real *tau_unsat,
-    iwp_rac_f32_real *tau, iwp_rac_f32_real *A_next, iwp_rac_f32_real *V, unsigned *status);
-long iwp_f32_batch_step_full_nnc(const iwp_nnc_f32_params *params, long n,
-    const iwp_nnc_f32_real *X, const iwp_nnc_f32_real *A, iwp_nnc_f32_real *tau_unsat,
-    iwp_nnc_f32_real *tau, iwp_nnc_f32_real *A_next, unsigned *status);
-long iwp_f32_batch_step_measured_nnc(const iwp_nnc_f32_params *params, long n,
-    const iwp_nnc_f32_real *M, const iwp_nnc_f32_real *A, iwp_nnc_f32_real *tau_unsat,
-    iwp_nnc_f32_real *tau, iwp_nnc_f32_real *A_next, iwp_nnc_f32_real *V, unsigned *status);
-void iwp_f32_struct_sizes_pid(size_t sizes[3]); /* sizeof params, state, output */
-void iwp_f32_struct_sizes_model_based(size_t sizes[3]);
-void iwp_f32_struct_sizes_rac(size_t sizes[3]);
-void iwp_f32_struct_sizes_nnc(size_t sizes[3]);
+IWP_RUNTIME_DECLARE(f32, pid);
+IWP_RUNTIME_DECLARE(f32, model_based);
+IWP_RUNTIME_DECLARE(f32, rac);
+IWP_RUNTIME_DECLARE(f32, nnc);
 int iwp_f32_precision_bits(void);
 const char *iwp_f32_sources_hash(void);
 #endif
 
 #if !defined(IWP_PRECISION) || IWP_PRECISION == 64
-long iwp_f64_run_pid(const iwp_sim_options *opt, const iwp_pid_f64_params *params, long n_steps,
-    iwp_sim_log *log);
-long iwp_f64_run_model_based(const iwp_sim_options *opt, const iwp_model_based_f64_params *params,
-    long n_steps, iwp_sim_log *log);
-long iwp_f64_run_rac(const iwp_sim_options *opt, const iwp_rac_f64_params *params, long n_steps,
-    iwp_sim_log *log);
-long iwp_f64_run_nnc(const iwp_sim_options *opt, const iwp_nnc_f64_params *params, long n_steps,
-    iwp_sim_log *log);
-long iwp_f64_batch_step_full_pid(const iwp_pid_f64_params *params, long n,
-    const iwp_pid_f64_real *X, const iwp_pid_f64_real *A, iwp_pid_f64_real *tau_unsat,
-    iwp_pid_f64_real *tau, iwp_pid_f64_real *A_next, unsigned *status);
-long iwp_f64_batch_step_measured_pid(const iwp_pid_f64_params *params, long n,
-    const iwp_pid_f64_real *M, const iwp_pid_f64_real *A, iwp_pid_f64_real *tau_unsat,
-    iwp_pid_f64_real *tau, iwp_pid_f64_real *A_next, iwp_pid_f64_real *V, unsigned *status);
-long iwp_f64_batch_step_full_model_based(const iwp_model_based_f64_params *params, long n,
-    const iwp_model_based_f64_real *X, const iwp_model_based_f64_real *A,
-    iwp_model_based_f64_real *tau_unsat, iwp_model_based_f64_real *tau,
-    iwp_model_based_f64_real *A_next, unsigned *status);
-long iwp_f64_batch_step_measured_model_based(const iwp_model_based_f64_params *params, long n,
-    const iwp_model_based_f64_real *M, const iwp_model_based_f64_real *A,
-    iwp_model_based_f64_real *tau_unsat, iwp_model_based_f64_real *tau,
-    iwp_model_based_f64_real *A_next, iwp_model_based_f64_real *V, unsigned *status);
-long iwp_f64_batch_step_full_rac(const iwp_rac_f64_params *params, long n,
-    const iwp_rac_f64_real *X, const iwp_rac_f64_real *A, iwp_rac_f64_real *tau_unsat,
-    iwp_rac_f64_real *tau, iwp_rac_f64_real *A_next, unsigned *status);
-long iwp_f64_batch_step_measured_rac(const iwp_rac_f64_params *params, long n,
-    const iwp_rac_f64_real *M, const iwp_rac_f64_real *A, iwp_rac_f64_real *tau_unsat,
-    iwp_rac_f64_real *tau, iwp_rac_f64_real *A_next, iwp_rac_f64_real *V, unsigned *status);
-long iwp_f64_batch_step_full_nnc(const iwp_nnc_f64_params *params, long n,
-    const iwp_nnc_f64_real *X, const iwp_nnc_f64_real *A, iwp_nnc_f64_real *tau_unsat,
-    iwp_nnc_f64_real *tau, iwp_nnc_f64_real *A_next, unsigned *status);
-long iwp_f64_batch_step_measured_nnc(const iwp_nnc_f64_params *params, long n,
-    const iwp_nnc_f64_real *M, const iwp_nnc_f64_real *A, iwp_nnc_f64_real *tau_unsat,
-    iwp_nnc_f64_real *tau, iwp_nnc_f64_real *A_next, iwp_nnc_f64_real *V, unsigned *status);
-void iwp_f64_struct_sizes_pid(size_t sizes[3]); /* sizeof params, state, output */
-void iwp_f64_struct_sizes_model_based(size_t sizes[3]);
-void iwp_f64_struct_sizes_rac(size_t sizes[3]);
-void iwp_f64_struct_sizes_nnc(size_t sizes[3]);
+IWP_RUNTIME_DECLARE(f64, pid);
+IWP_RUNTIME_DECLARE(f64, model_based);
+IWP_RUNTIME_DECLARE(f64, rac);
+IWP_RUNTIME_DECLARE(f64, nnc);
 int iwp_f64_precision_bits(void);
 const char *iwp_f64_sources_hash(void);
 #endif
