@@ -1,7 +1,7 @@
 /* Build identification of one shared library, compiled once per precision (C99):
  * -DIWP_PRECISION=32|64 and -DIWP_SOURCES_HASH="<sha256>", the sha256 of the concatenated bytes
  * of generated/manifest.json's "hashed_sources" as the Makefile computed them at build time.
- * codegen/binding.py compares both with what it expects, to refuse a stale or wrong library. */
+ * simulation/binding.py compares both with what it expects, to refuse a stale or wrong library. */
 #include "iwp_runtime.h"
 
 #ifndef IWP_PRECISION

@@ -3,7 +3,7 @@
 
 /* iwp-codegen simulation runtime: closed-loop batch runs of the generated controllers against
  * the generated plant (generated/plant/iwp_plant_f64.h), for the Python binding
- * (codegen/binding.py) and for host-side tests. Hand-written; not firmware.
+ * (simulation/binding.py) and for host-side tests. Hand-written; not firmware.
  *
  * One shared library per precision (build/libiwp_f32.so, build/libiwp_f64.so) exports, for its
  * precision P in {f32, f64} and every controller C in {pid, model_based, rac, nnc}:

@@ -2,7 +2,9 @@
 import argparse
 import sys
 
-from derive import config as config_module, report, stability
+from derive import report
+from codegen import stability
+from codegen import config as config_module
 
 from . import generate as generate_module
 
@@ -50,7 +52,7 @@ def _parser():
 
 
 def _experiment(args):
-    from . import binding, experiment  # numpy, matplotlib: only for this command
+    from simulation import binding, experiment  # numpy, matplotlib: only for this command
     try:
         exp = experiment.run_experiment(args.config, runs=args.runs, precision=args.precision,
                                         progress=experiment.TextProgress(sys.stderr),

@@ -7,7 +7,9 @@ config: no timestamps, no absolute paths, so regenerating gives byte-identical f
 import json
 from pathlib import Path
 
-from derive import config as config_module, model, measurement, report, stability
+from derive import model, measurement, report
+from codegen import stability
+from codegen import config as config_module
 from derive.symbols import dq1, dq2, g, q1, q2, tau, theta
 
 from . import c_printer, controllers, emit

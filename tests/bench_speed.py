@@ -17,7 +17,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 sys.path.insert(0, str(REPO / "tests"))
 
-from codegen import binding  # noqa: E402
+from simulation import binding  # noqa: E402
 import reference  # noqa: E402
 
 CONTROLLERS = ("pid", "model_based", "rac", "nnc")

@@ -1,4 +1,4 @@
-"""codegen/binding.py: loading and its checks, the struct layouts, stepping, run() validation."""
+"""simulation/binding.py: loading and its checks, the struct layouts, stepping, run() validation."""
 import ctypes
 import json
 import math
@@ -8,7 +8,8 @@ import shutil
 import numpy as np
 import pytest
 
-from codegen import binding, c_printer, controllers
+from codegen import c_printer, controllers
+from simulation import binding
 
 PRECISIONS = ("f32", "f64")
 PAPER = "configs/paper.toml"
@@ -21,7 +22,7 @@ def libs(c_build):
 
 @pytest.fixture(scope="module")
 def cfg(repo):
-    from derive import config
+    from codegen import config
     return config.load_config(repo / PAPER)
 
 

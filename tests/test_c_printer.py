@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from codegen import c_printer, controllers, emit, generate, sympy_to_casadi
-from derive import config as config_module
+from codegen import config as config_module
 
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc is required")
 

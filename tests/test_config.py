@@ -1,4 +1,4 @@
-"""Loading and validation of the experiment configs (derive/config.py)."""
+"""Loading and validation of the experiment configs (codegen/config.py)."""
 import copy
 import dataclasses
 import hashlib
@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from derive.config import ConfigError, load_config, load_config_text
+from codegen.config import ConfigError, load_config, load_config_text
 
 ROOT = Path(__file__).resolve().parent.parent
 CONFIGS = ROOT / "configs"

@@ -35,8 +35,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from codegen import binding
-from derive import config as config_module
+from simulation import binding
+from codegen import config as config_module
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import reference as R  # noqa: E402

@@ -1,4 +1,4 @@
-"""The experiment of section 6 (codegen/experiment.py, `iwp experiment`): outcomes, bounds, files.
+"""The experiment of section 6 (simulation/experiment.py, `iwp experiment`): outcomes, bounds, files.
 
 Outcome figures, not timings. The bounds checked, for every run of configs/paper.toml (paper-fit
 plant, encoders, five runs):
@@ -17,8 +17,9 @@ import struct
 import numpy as np
 import pytest
 
-from codegen import binding, cli, controllers as controllers_module, experiment
-from derive import config as config_module
+from codegen import cli, controllers as controllers_module
+from simulation import binding, experiment
+from codegen import config as config_module
 
 PAPER = "configs/paper.toml"
 PID_E1 = experiment.PAPER_TABLE2["pid"][0]

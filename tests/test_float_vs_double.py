@@ -10,7 +10,7 @@ must not stall in float). Tolerances are measured on paper.toml and stated here:
 import numpy as np
 import pytest
 
-from codegen import binding
+from simulation import binding
 
 
 @pytest.fixture(scope="module")

@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from derive import parameters
-from derive.config import PLANTS_FILE, ConfigError, Plant, plant_sets
+from codegen.config import PLANTS_FILE, ConfigError, Plant, plant_sets
 
 SETS = ("paper-fit", "heavy-wheel", "spong-2001")
 FAST = settings(max_examples=60, deadline=None)

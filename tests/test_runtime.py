@@ -8,7 +8,7 @@ import subprocess
 import numpy as np
 import pytest
 
-from codegen import binding
+from simulation import binding
 
 PRECISIONS = ("f32", "f64")
 CONTROLLERS = binding.CONTROLLERS

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from codegen import binding
+from simulation import binding
 
 PRECISIONS = ("f32", "f64")
 ADAPTIVE = ("pid", "rac", "nnc")

@@ -3,7 +3,8 @@ import math
 
 import pytest
 
-from derive import config, stability
+from codegen import config
+from codegen import stability
 
 
 def _load(repo, name):

@@ -22,7 +22,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from . import parameters
+from derive import parameters
 
 __all__ = [
     "ConfigError", "Config", "Meta", "Plant", "Trajectory", "Initial", "Timing", "Gains",

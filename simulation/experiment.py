@@ -8,7 +8,7 @@ on the shared library of the chosen precision. What differs between the runs of 
   numpy.random.default_rng(phase_seed) as one (runs, 2) array: run i has row i, the same row for
   every controller (paired runs), and the first rows do not depend on `runs`;
 * for the NNC, the draw of V: run i (from 1) uses the config's draw function
-  (derive.config.NNC.input_weights) with seed nnc.seed + i - 1, uniform in [-v_bound, v_bound],
+  (codegen.config.NNC.input_weights) with seed nnc.seed + i - 1, uniform in [-v_bound, v_bound],
   shape (5, L), flattened row-major into params.v exactly as codegen/controllers.py flattens
   the default V. Run 1 is therefore the generated default V.
 
@@ -22,7 +22,7 @@ The library's parameter structs are filled from the experiment's config (every f
 same codegen.controllers Param lists as the generated defaults), so a config with another plant
 or other gains runs on the libraries as built, as long as its struct layout (L) is the same.
 
-    from codegen import experiment
+    from simulation import experiment
     exp = experiment.run_experiment("configs/paper.toml", runs=5, precision="f64")
     exp.best("rac").e1_rms
     experiment.write_results(exp, "results")   # results.md, results.csv, fig5..fig10 PNGs
@@ -39,9 +39,12 @@ from pathlib import Path
 
 import numpy as np
 
-from derive import config as config_module, stability
+from codegen import stability
+from codegen import config as config_module
 
-from . import binding, controllers as controllers_module
+from codegen import controllers as controllers_module
+
+from . import binding
 
 CONTROLLERS = binding.CONTROLLERS  # pid, model_based, rac, nnc
 TITLES = {"pid": "PID (67)", "model_based": "model-based (22)", "rac": "RAC (51)", "nnc": "NNC (39)"}

@@ -10,8 +10,8 @@ from pathlib import Path
 
 import sympy as sp
 
-from . import internal_dynamics, lyapunov, parameters, reference
-from .symbols import eps_bar, g, kappa, kd, kp, mu, theta
+from derive import internal_dynamics, lyapunov, parameters, reference
+from derive.symbols import eps_bar, g, kappa, kd, kp, mu, theta
 
 CONTROLLERS_WITH_LYAPUNOV = ("model_based", "rac", "nnc")
 

@@ -1,6 +1,6 @@
 """ctypes + numpy binding of the simulation libraries build/libiwp_f32.so and build/libiwp_f64.so.
 
-    from codegen import binding
+    from simulation import binding
     lib = binding.load("f64")                        # checks precision and sources hash
     params = lib.default_params("rac")               # ctypes struct, the generated defaults
     ctl = lib.controller("rac", params)              # one controller instance, initialised
@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import c_printer, controllers as controllers_module
+from codegen import c_printer, controllers as controllers_module
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 PRECISIONS = {p.name: p for p in c_printer.PRECISIONS}
@@ -122,7 +122,7 @@ OPTION_KEYS = ("theta", "gravity", "x0", "period", "substeps", "ideal_measuremen
 
 def _load_cfg(cfg):
     if isinstance(cfg, (str, Path)):
-        from derive import config as config_module
+        from codegen import config as config_module
         return config_module.load_config(cfg)
     return cfg
 
@@ -238,7 +238,7 @@ def read_manifest(root):
 
 @functools.lru_cache(maxsize=8)
 def _controllers_for(config_path, config_hash):
-    from derive import config as config_module
+    from codegen import config as config_module
     cfg = config_module.load_config(config_path)
     if cfg.content_hash != config_hash:
         raise LibraryError(f"{config_path} changed since it was loaded: reload")
@@ -428,7 +428,7 @@ class Library:
             ours = (ctypes.sizeof(kind.Params), ctypes.sizeof(kind.State), ctypes.sizeof(kind.Output))
             if tuple(sizes) != ours:
                 raise LibraryError(f"{self.path}: {kind.prefix} params/state/output are {tuple(sizes)} bytes in C, "
-                                   f"{ours} in the binding: the templates and codegen/binding.py disagree")
+                                   f"{ours} in the binding: the templates and simulation/binding.py disagree")
             params = self.default_params(kind.name)
             precision = PRECISIONS[self.precision]
             for p in kind.controller.params:
