@@ -6,13 +6,13 @@
  * (simulation/binding.py) and for host-side tests. Hand-written; not firmware.
  *
  * One shared library per precision (build/libiwp_f32.so, build/libiwp_f64.so) exports, for its
- * precision P in {f32, f64} and every controller C in {pid, model_based, rac, nnc}:
+ * precision P in {f32, f64} and every controller C of generated/runtime/iwp_controllers.h:
  *   long iwp_P_run_C(opt, params, n_steps, log)   n_steps closed-loop periods
  *   long iwp_P_batch_step_full_C(...)              one step_full per row of a batch
  *   long iwp_P_batch_step_measured_C(...)          one step_reference (estimator + law) per row
  *   int iwp_P_precision_bits(void)                 32 or 64
  *   const char *iwp_P_sources_hash(void)           sha256 of the sources the library was built from
- *   void iwp_P_struct_sizes_C(size_t sizes[3])     sizeof params, state, output of C (layout check)
+ *   long iwp_P_layout_C(const iwp_layout_field **)  every field's offset and size (layout check)
  *
  * The plant is always simulated in double (RK4, opt->substeps steps per period, the input held
  * constant over each period: zero-order hold); only the controller runs in P.
@@ -32,15 +32,10 @@
  */
 
 #include <stddef.h>
+#include <stdint.h>
 
-#include "iwp_pid_f32.h"
-#include "iwp_pid_f64.h"
-#include "iwp_model_based_f32.h"
-#include "iwp_model_based_f64.h"
-#include "iwp_rac_f32.h"
-#include "iwp_rac_f64.h"
-#include "iwp_nnc_f32.h"
-#include "iwp_nnc_f64.h"
+/* The controller list, generated from the specs: IWP_CONTROLLERS_f32(X), IWP_CONTROLLERS_f64(X). */
+#include "iwp_controllers.h"
 
 #ifdef __cplusplus
 extern "C" {
@@ -76,8 +71,17 @@ typedef struct {
   double *tau;       /* applied over [t_k, t_k + T) */
   double *adaptive;  /* n x NUM_ADAPTIVE, the estimates used at step k (before its update);
                         may be NULL when NUM_ADAPTIVE == 0 */
-  unsigned *status;
+  uint32_t *status;
 } iwp_sim_log;
+
+/* One row of a layout table (generated/runtime/iwp_layout_P.c): field of struct ("params",
+ * "state" or "output") lies at offset and takes size bytes; field "" gives sizeof the struct. */
+typedef struct {
+  const char *structure;
+  const char *field;
+  size_t offset;
+  size_t size;
+} iwp_layout_field;
 
 /* Each run function returns n_steps on success, IWP_RUN_BAD_OPTIONS (-1) for bad options
  * (NULL opt/params/log, substeps < 1, period <= 0 or non-finite, n_steps < 0, non-finite
@@ -95,7 +99,8 @@ typedef struct {
  *   v2_prev, q1, q2, qd, qd', qd''], a fresh state primed with q_prev = (q1_prev, q2_prev) and
  *   the velocity estimates dq_est = (v1_prev, v2_prev), no faults pending, its adaptive estimate
  *   A[i], then _step_reference(q1, q2, [qd, qd', qd'']): the velocity estimator and the law.
- *   V (n x 2) receives the velocity estimates after the step (unchanged on a fault).
+ *   V (n x 2) receives the velocity estimates after the step (unchanged on a fault). The priming
+ *   goes through _set_estimator: a row it refuses records that status and no step.
  * Both record per row: tau_unsat[i] = out.tau_unsaturated, tau[i] = out.tau (0 on a fault),
  * A_next[i] (n x NA) = the adaptive estimate after the step (_adaptive; A[i] on a fault) and
  * status[i]. A may be NULL when NA == 0; every output pointer may be NULL to skip it.
@@ -103,33 +108,27 @@ typedef struct {
  * (NA > 0, n > 0), IWP_RUN_BAD_PARAMS (-2) if _init rejects params (then nothing is written). */
 
 /* The run, batch and layout functions of controller C in precision P (real = iwp_C_P_real). */
-#define IWP_RUNTIME_DECLARE(P, C)                                                              \
+#define IWP_RUNTIME_DECLARE(P, C, UPPER, HAS_ADAPTIVE)                                          \
   long iwp_##P##_run_##C(const iwp_sim_options *opt, const iwp_##C##_##P##_params *params,    \
       long n_steps, iwp_sim_log *log);                                                         \
   long iwp_##P##_batch_step_full_##C(const iwp_##C##_##P##_params *params, long n,            \
       const iwp_##C##_##P##_real *X, const iwp_##C##_##P##_real *A,                            \
       iwp_##C##_##P##_real *tau_unsat, iwp_##C##_##P##_real *tau, iwp_##C##_##P##_real *A_next, \
-      unsigned *status);                                                                       \
+      uint32_t *status);                                                                       \
   long iwp_##P##_batch_step_measured_##C(const iwp_##C##_##P##_params *params, long n,        \
       const iwp_##C##_##P##_real *M, const iwp_##C##_##P##_real *A,                            \
       iwp_##C##_##P##_real *tau_unsat, iwp_##C##_##P##_real *tau, iwp_##C##_##P##_real *A_next, \
-      iwp_##C##_##P##_real *V, unsigned *status);                                              \
-  void iwp_##P##_struct_sizes_##C(size_t sizes[3]) /* sizeof params, state, output */
+      iwp_##C##_##P##_real *V, uint32_t *status);                                              \
+  long iwp_##P##_layout_##C(const iwp_layout_field **fields);
 
 #if !defined(IWP_PRECISION) || IWP_PRECISION == 32
-IWP_RUNTIME_DECLARE(f32, pid);
-IWP_RUNTIME_DECLARE(f32, model_based);
-IWP_RUNTIME_DECLARE(f32, rac);
-IWP_RUNTIME_DECLARE(f32, nnc);
+IWP_CONTROLLERS_f32(IWP_RUNTIME_DECLARE)
 int iwp_f32_precision_bits(void);
 const char *iwp_f32_sources_hash(void);
 #endif
 
 #if !defined(IWP_PRECISION) || IWP_PRECISION == 64
-IWP_RUNTIME_DECLARE(f64, pid);
-IWP_RUNTIME_DECLARE(f64, model_based);
-IWP_RUNTIME_DECLARE(f64, rac);
-IWP_RUNTIME_DECLARE(f64, nnc);
+IWP_CONTROLLERS_f64(IWP_RUNTIME_DECLARE)
 int iwp_f64_precision_bits(void);
 const char *iwp_f64_sources_hash(void);
 #endif

@@ -12,8 +12,7 @@
 #include <Eigen/Core>
 
 #include <cmath>
-#include <type_traits>
-#include <utility>
+#include <cstdint>
 
 #include "iwp_plant_f64.h"
 #include "iwp_runtime.h"
@@ -130,17 +129,17 @@ long run(const iwp_sim_options *opt, const typename Controller::params *params, 
       }
     }
     typename Controller::output out;
-    unsigned status;
+    uint32_t status;
     if (opt->ideal_measurement) {
-      real ref[3];
+      real ref[Controller::num_ref];
       Controller::reference(params, static_cast<real>(t), ref);
-      const real full[6] = {static_cast<real>(x[0]), static_cast<real>(x[2]),
-                            static_cast<real>(x[3]), ref[0], ref[1], ref[2]};
-      status = Controller::step_full(&state, params, full, &out);
+      const real full[Controller::num_state] = {static_cast<real>(x[0]), static_cast<real>(x[2]),
+                                                static_cast<real>(x[3]), ref[0], ref[1], ref[2]};
+      status = Controller::step_full(&state, full, &out);
     } else {
       const double q1m = encoder(x[0], opt->pendulum_counts, opt->encoder_phase[0]);
       const double q2m = encoder(x[1], opt->wheel_counts, opt->encoder_phase[1]);
-      status = Controller::step(&state, params, static_cast<real>(q1m), static_cast<real>(q2m),
+      status = Controller::step(&state, static_cast<real>(q1m), static_cast<real>(q2m),
                                 static_cast<real>(t), &out);
     }
     double tau = static_cast<double>(out.tau);
@@ -168,32 +167,12 @@ long run(const iwp_sim_options *opt, const typename Controller::params *params, 
 
 // --- One-step batches (iwp_P_batch_step_full_C, iwp_P_batch_step_measured_C) -----------------
 
-// Whether a state struct carries Neumaier compensation terms (the float builds do).
-template <class S, class = void>
-struct has_adaptive_comp : std::false_type {};
-template <class S>
-struct has_adaptive_comp<S, std::void_t<decltype(std::declval<S &>().adaptive_comp)>>
-    : std::true_type {};
-
-// Sets the adaptive estimate of an initialised state to a[0..NA) (compensation terms 0).
-template <class Controller>
-void set_adaptive(typename Controller::state &state, const typename Controller::real *a) {
-  if constexpr (Controller::num_adaptive > 0) {
-    for (int i = 0; i < Controller::num_adaptive; ++i) {
-      state.adaptive[i] = a[i];
-      if constexpr (has_adaptive_comp<typename Controller::state>::value) {
-        state.adaptive_comp[i] = typename Controller::real(0);
-      }
-    }
-  }
-}
-
 // Records one row of a batch: the law's values, the estimate after the step, the status.
 template <class Controller>
 void record_row(long i, const typename Controller::state &state,
-                const typename Controller::output &out, unsigned status,
+                const typename Controller::output &out, uint32_t status,
                 typename Controller::real *tau_unsat, typename Controller::real *tau,
-                typename Controller::real *a_next, unsigned *status_out) {
+                typename Controller::real *a_next, uint32_t *status_out) {
   constexpr int na = Controller::num_adaptive;
   if (tau_unsat != nullptr) tau_unsat[i] = out.tau_unsaturated;
   if (tau != nullptr) tau[i] = out.tau;
@@ -203,14 +182,27 @@ void record_row(long i, const typename Controller::state &state,
   if (status_out != nullptr) status_out[i] = status;
 }
 
+// A fresh state (init) with the adaptive estimate a (compensation terms 0); the status of
+// set_adaptive (0 when there is nothing to set).
+template <class Controller>
+uint32_t fresh_state(typename Controller::state &state, const typename Controller::params *params,
+                     const typename Controller::real *a) {
+  Controller::init(&state, params);
+  if constexpr (Controller::num_adaptive > 0) {
+    return Controller::set_adaptive(&state, a);
+  }
+  return 0u;
+}
+
 // For each row i of x (n x 6): a fresh state (init), adaptive estimate a[i] (n x NA), one
 // step_full; records tau_unsaturated, tau, the estimate after the step and the status.
 template <class Controller>
 long batch_step_full(const typename Controller::params *params, long n,
                      const typename Controller::real *x, const typename Controller::real *a,
                      typename Controller::real *tau_unsat, typename Controller::real *tau,
-                     typename Controller::real *a_next, unsigned *status) {
+                     typename Controller::real *a_next, uint32_t *status) {
   constexpr int na = Controller::num_adaptive;
+  constexpr int ns = Controller::num_state;
   if (params == nullptr || n < 0 || (n > 0 && x == nullptr) || (na > 0 && n > 0 && a == nullptr)) {
     return IWP_RUN_BAD_OPTIONS;
   }
@@ -219,17 +211,16 @@ long batch_step_full(const typename Controller::params *params, long n,
     return IWP_RUN_BAD_PARAMS;
   }
   for (long i = 0; i < n; ++i) {
-    Controller::init(&state, params);
-    if constexpr (na > 0) set_adaptive<Controller>(state, a + i * na);
-    typename Controller::output out;
-    const unsigned st = Controller::step_full(&state, params, x + 6 * i, &out);
+    typename Controller::output out{};
+    uint32_t st = fresh_state<Controller>(state, params, na > 0 ? a + i * na : nullptr);
+    if (st == 0u) st = Controller::step_full(&state, x + ns * i, &out);
     record_row<Controller>(i, state, out, st, tau_unsat, tau, a_next, status);
   }
   return n;
 }
 
 // For each row i of m (n x 9: q1_prev, q2_prev, v1_prev, v2_prev, q1, q2, qd, qd', qd''): a
-// fresh state primed with q_prev and the velocity estimates v_prev (no faults pending),
+// fresh state primed through set_estimator with q_prev and the velocity estimates v_prev,
 // adaptive estimate a[i], one step_reference(q1, q2, [qd, qd', qd'']); records as
 // batch_step_full and the velocity estimates after the step in v (n x 2).
 template <class Controller>
@@ -237,8 +228,11 @@ long batch_step_measured(const typename Controller::params *params, long n,
                          const typename Controller::real *m, const typename Controller::real *a,
                          typename Controller::real *tau_unsat, typename Controller::real *tau,
                          typename Controller::real *a_next, typename Controller::real *v,
-                         unsigned *status) {
+                         uint32_t *status) {
+  using real = typename Controller::real;
   constexpr int na = Controller::num_adaptive;
+  constexpr int ne = Controller::num_encoders;
+  constexpr int width = 3 * ne + Controller::num_ref;  // q_prev, v_prev, q, ref
   if (params == nullptr || n < 0 || (n > 0 && m == nullptr) || (na > 0 && n > 0 && a == nullptr)) {
     return IWP_RUN_BAD_OPTIONS;
   }
@@ -247,21 +241,15 @@ long batch_step_measured(const typename Controller::params *params, long n,
     return IWP_RUN_BAD_PARAMS;
   }
   for (long i = 0; i < n; ++i) {
-    const typename Controller::real *row = m + 9 * i;
-    Controller::init(&state, params);
-    state.primed = 1;
-    state.consecutive_faults = 0u;
-    state.q_prev[0] = row[0];
-    state.q_prev[1] = row[1];
-    state.dq_est[0] = row[2];
-    state.dq_est[1] = row[3];
-    if constexpr (na > 0) set_adaptive<Controller>(state, a + i * na);
-    typename Controller::output out;
-    const unsigned st = Controller::step_reference(&state, params, row[4], row[5], row + 6, &out);
+    const real *row = m + width * i;
+    typename Controller::output out{};
+    uint32_t st = fresh_state<Controller>(state, params, na > 0 ? a + i * na : nullptr);
+    if (st == 0u) st = Controller::set_estimator(&state, row, row + ne);
+    if (st == 0u) st = Controller::step_reference(&state, row[2 * ne], row[2 * ne + 1], row + 2 * ne + 2, &out);
     record_row<Controller>(i, state, out, st, tau_unsat, tau, a_next, status);
     if (v != nullptr) {
-      v[2 * i] = state.dq_est[0];
-      v[2 * i + 1] = state.dq_est[1];
+      real q_prev[ne];
+      Controller::estimator(&state, q_prev, v + ne * i);
     }
   }
   return n;
@@ -269,14 +257,18 @@ long batch_step_measured(const typename Controller::params *params, long n,
 
 }  // namespace iwp
 
-// The adaptive-estimate accessor of a traits struct: HAS_ADAPTIVE 1 forwards to PREFIX_adaptive,
-// 0 declares none (the generated header has none when NUM_ADAPTIVE == 0).
-#define IWP_SIM_ADAPTIVE_1(PREFIX) \
-  static void adaptive(const state *s, real *estimate) { PREFIX##_adaptive(s, estimate); }
+// The adaptive-state functions of a traits struct: HAS_ADAPTIVE 1 forwards to PREFIX_adaptive
+// and PREFIX_set_adaptive, 0 declares none (the generated header has none when NUM_ADAPTIVE == 0).
+#define IWP_SIM_ADAPTIVE_1(PREFIX)                                                                 \
+  static void adaptive(const state *s, real *estimate) { PREFIX##_adaptive(s, estimate); }         \
+  static uint32_t set_adaptive(state *s, const real *estimate) {                                   \
+    return PREFIX##_set_adaptive(s, estimate);                                                     \
+  }
 #define IWP_SIM_ADAPTIVE_0(PREFIX)
 
 // A traits struct NAME for the generated controller PREFIX (e.g. iwp_rac_f32) whose macros
 // start with UPPER (e.g. IWP_RAC_F32). HAS_ADAPTIVE (0 or 1) is checked against UPPER_NUM_ADAPTIVE.
+// Only the header's public functions are used: the state's fields stay private.
 #define IWP_SIM_CONTROLLER(NAME, PREFIX, UPPER, HAS_ADAPTIVE)                                      \
   struct NAME {                                                                                   \
     using real = PREFIX##_real;                                                                   \
@@ -284,21 +276,29 @@ long batch_step_measured(const typename Controller::params *params, long n,
     using state = PREFIX##_state;                                                                 \
     using output = PREFIX##_output;                                                               \
     static constexpr int num_adaptive = UPPER##_NUM_ADAPTIVE;                                     \
-    static constexpr unsigned fault_mask = UPPER##_FAULT_MASK;                                    \
+    static constexpr int num_state = UPPER##_NUM_STATE;                                           \
+    static constexpr int num_ref = UPPER##_NUM_REF;                                               \
+    static constexpr int num_encoders = UPPER##_NUM_ENCODERS;                                     \
+    static constexpr uint32_t fault_mask = UPPER##_FAULT_MASK;                                    \
     static_assert((num_adaptive > 0) == (HAS_ADAPTIVE != 0),                                      \
                   #PREFIX ": HAS_ADAPTIVE disagrees with " #UPPER "_NUM_ADAPTIVE");               \
-    static unsigned init(state *s, const params *p) { return PREFIX##_init(s, p); }               \
-    static unsigned step(state *s, const params *p, real q1, real q2, real t, output *out) {      \
-      return PREFIX##_step(s, p, q1, q2, t, out);                                                 \
+    static uint32_t init(state *s, const params *p) { return PREFIX##_init(s, p); }               \
+    static uint32_t step(state *s, real q1, real q2, real t, output *out) {                       \
+      return PREFIX##_step(s, q1, q2, t, out);                                                    \
     }                                                                                             \
-    static unsigned step_reference(state *s, const params *p, real q1, real q2, const real ref[3], \
-                                   output *out) {                                                 \
-      return PREFIX##_step_reference(s, p, q1, q2, ref, out);                                     \
+    static uint32_t step_reference(state *s, real q1, real q2, const real *ref, output *out) {    \
+      return PREFIX##_step_reference(s, q1, q2, ref, out);                                        \
     }                                                                                             \
-    static unsigned step_full(state *s, const params *p, const real x[6], output *out) {          \
-      return PREFIX##_step_full(s, p, x, out);                                                    \
+    static uint32_t step_full(state *s, const real *x, output *out) {                             \
+      return PREFIX##_step_full(s, x, out);                                                       \
     }                                                                                             \
-    static void reference(const params *p, real t, real ref[3]) { PREFIX##_reference(p, t, ref); } \
+    static void reference(const params *p, real t, real *ref) { PREFIX##_reference(p, t, ref); }  \
+    static uint32_t set_estimator(state *s, const real *q_prev, const real *dq_est) {             \
+      return PREFIX##_set_estimator(s, q_prev, dq_est);                                           \
+    }                                                                                             \
+    static void estimator(const state *s, real *q_prev, real *dq_est) {                           \
+      PREFIX##_estimator(s, q_prev, dq_est);                                                      \
+    }                                                                                             \
     IWP_SIM_ADAPTIVE_##HAS_ADAPTIVE(PREFIX)                                                       \
   }
 

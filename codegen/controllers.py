@@ -1,12 +1,13 @@
-"""What each generated controller is made of: its parameters, adaptive states and kernels.
+"""What each generated controller is made of: parameters, adaptive states, kernels, step plan.
 
 A kernel is one paper equation turned into one static C function (through CasADi, see
-c_printer.py); the Jinja templates compose the kernels into the runtime (velocity estimator,
-reference, saturation, fault handling, forward-Euler adaptation). Everything numeric comes from
-derive/: the expressions, and the defaults from the config.
+c_printer.py). Everything that differs between controllers is data here (which kernels the step
+calls with which arguments, how the adaptive state starts, which notes the header carries), so
+codegen/spec.py can write it into one JSON spec per controller and precision and the templates
+render from that spec alone. Everything numeric comes from derive/: the expressions, and the
+defaults from the config.
 """
 from dataclasses import dataclass, field
-import math
 
 import sympy as sp
 
@@ -14,23 +15,28 @@ from derive import control_laws as laws, measurement, output_dynamics, reference
 from derive.symbols import (alpha, ddqd, delta, dq1, dq2, dqd, dy, g, kappa, kd, ki, kp, q1, qd,
                             sliding_variable, t, theta, theta_hat, y, z)
 
-CONTROLLER_NAMES = ("pid", "model_based", "rac", "nnc")
-
-# Status bits every generated step returns (rendered into each header; the binding reads them here).
-STATUS_BITS = (
-    ("STATUS_OK", 0, "the output is the control law's value"),
-    ("STATUS_SATURATED", 1, "the output was clamped to +-saturation"),
-    ("FAULT_NONFINITE_INPUT", 2, "a NaN or Inf measurement, reference or state: 0 V"),
-    ("FAULT_ENCODER_JUMP", 4, "an encoder step above max speed x T: 0 V"),
-    ("FAULT_NONFINITE_OUTPUT", 8, "a non-finite law or adaptation rate: 0 V"),
-    ("FAULT_BAD_PARAMS", 16, "init refused the parameters"),
-    ("FAULT_NOT_INITIALISED", 32, "step before a successful init: 0 V"),
-)
-FAULT_MASK = sum(value for name, value, _ in STATUS_BITS if name.startswith("FAULT_"))
-
 # The full state every kernel sees: x = [q1, q1', q2', qd, qd', qd''] (y = qd - q1 from it).
 STATE = (q1, dq1, dq2, qd, dqd, ddqd)
-STATE_DOC = ("q1 (rad)", "q1' (rad/s)", "q2' (rad/s)", "qd (rad)", "qd' (rad/s)", "qd'' (rad/s^2)")
+
+# Dimensions every controller shares (each rendered as a <PREFIX>_<NAME> macro).
+COMMON_DIMENSIONS = (
+    ("NUM_STATE", len(STATE), "x = [q1, q1', q2', qd, qd', qd'']"),
+    ("NUM_REF", 3, "ref = [qd, qd', qd''] of (69)"),
+    ("NUM_ENCODERS", 2, "encoder angles q1 (pendulum), q2 (wheel)"),
+)
+
+# The dimension macro of each array argument of a kernel (a size-1 argument is a scalar).
+ARG_DIMENSIONS = {"x": "NUM_STATE", "ref": "NUM_REF", "a": "NUM_ADAPTIVE", "rate": "NUM_ADAPTIVE",
+                  "sigma": "NUM_NEURONS"}
+
+# A reading beyond this angle is no physical angle for an encoder the step can difference: in
+# float its ulp (0.06 rad at 1e6) dwarfs one count. It is refused, never the estimator's reference.
+MAX_ANGLE = 1.0e6
+
+POSITIVE = (0.0, False, None, False)       # (lower, lower inclusive, upper, upper inclusive)
+NONNEGATIVE = (0.0, True, None, False)
+ANY = (None, False, None, False)
+FLAG = (0.0, True, 1.0, True)
 
 
 @dataclass(frozen=True)
@@ -38,16 +44,28 @@ class Param:
     """One field of the generated parameter struct."""
     name: str
     doc: str
-    default: tuple        # flat tuple of floats (len = size)
-    size: int = 1         # 1: scalar; >1: array
-    symbols: tuple = ()   # the SymPy symbols it stands for, one per element
-    positive: bool = True  # check_params requires > 0 (else >= 0 or any finite)
-    nonnegative: bool = False
+    unit: str
+    default: tuple            # flat tuple of numbers (len = count)
+    dims: tuple = ()          # dimension names whose product is the count; () for a scalar
+    symbols: tuple = ()       # the SymPy symbols it stands for, one per element
+    interval: tuple = POSITIVE  # valid interval of every element (see POSITIVE ...)
+    config_key: str | None = None  # where a config holds it: "gains.kp", "plant.theta[0:4]", "nnc.input_weights()"
+    ctype: str = "real"       # "real" (the build's float or double) or "uint32_t"
+
+    @property
+    def count(self):
+        return len(self.default)
 
     def c_names(self, struct="p"):
-        if self.size == 1:
+        if not self.dims:
             return [f"{struct}->{self.name}"]
-        return [f"{struct}->{self.name}[{i}]" for i in range(self.size)]
+        return [f"{struct}->{self.name}[{i}]" for i in range(self.count)]
+
+    def comment_names(self):
+        """How comments spell each element: the field name (kp, theta[0])."""
+        if not self.dims:
+            return [self.name]
+        return [f"{self.name}[{i}]" for i in range(self.count)]
 
 
 @dataclass(frozen=True)
@@ -61,22 +79,45 @@ class Kernel:
 
 
 @dataclass(frozen=True)
+class Call:
+    """One kernel call of the step plan: kernel(args...) -> result (a local of the step)."""
+    kernel: str
+    args: tuple
+    result: str
+
+
+@dataclass(frozen=True)
+class Adaptive:
+    """The adaptive state: what it estimates, how it starts, how its update is summed."""
+    name: str
+    doc: str
+    dim: str                            # the dimension macro of its size
+    initial_param: str | None = None    # a parameter array it starts from, else 0
+    compensation_note: str = ""         # why the float build sums it compensated
+    hold_param: str | None = None       # a flag parameter enabling conditional integration
+
+
+@dataclass(frozen=True)
 class Controller:
     name: str
     title: str
     equations: str
     params: tuple
-    adaptive_name: str | None
-    adaptive_doc: str
-    adaptive_initial: tuple
     kernels: tuple
-    control_kernel: str
-    rate_kernel: str | None
+    law: tuple                          # Calls evaluating the law; the last returns tau
+    rate: tuple = ()                    # Calls evaluating the adaptation rate
+    adaptive: Adaptive | None = None
+    dimensions: tuple = ()              # (name, value, doc) beyond COMMON_DIMENSIONS
+    locals: tuple = ()                  # (name, dimension) arrays the plan passes between calls
+    code_keys: tuple = ()               # (config key, value, "layout" or "kernels"): config values the code depends on
     notes: tuple = field(default_factory=tuple)
 
     @property
     def n_adaptive(self):
-        return len(self.adaptive_initial)
+        return self.dimension("NUM_ADAPTIVE")
+
+    def dimension(self, name):
+        return dict((n, v) for n, v, _ in (*COMMON_DIMENSIONS, *self.dimensions)).get(name, 0)
 
     def param(self, name):
         return next(p for p in self.params if p.name == name)
@@ -87,28 +128,44 @@ def _measured(expr):
     return sp.sympify(expr).subs({y: output_dynamics.eq19_output(), dy: dqd - dq1})
 
 
+def _scalar(name, doc, unit, value, symbol=None, interval=POSITIVE, key=None):
+    return Param(name, doc, unit, (value,), symbols=(symbol,) if symbol is not None else (),
+                 interval=interval, config_key=key)
+
+
 # --- Parameters shared by every controller -------------------------------------------------
 
 saturation_s = sp.Symbol("saturation", positive=True)
+lowpass_a = sp.Symbol("gain", real=True)
 
 
 def common_params(cfg):
     traj, meas = cfg.trajectory, cfg.measurement
     return (
-        Param("period", "sampling period T (s); the adaptation is forward Euler at T", (cfg.timing.period,),
-              symbols=(measurement.period,)),
-        Param("saturation", "output limit |tau| <= saturation (V)", (cfg.actuator.saturation,), symbols=(saturation_s,)),
-        Param("gravity", "g (m/s^2)", (cfg.plant.gravity,), symbols=(g,)),
-        Param("ref_amplitude", "a of (69) (rad)", (traj.amplitude,), symbols=(reference.amplitude,), positive=False),
-        Param("ref_frequency", "omega of (69) (rad/s)", (traj.frequency,), symbols=(reference.frequency,), positive=False),
-        Param("ref_offset", "b of (69) (rad)", (traj.offset,), symbols=(reference.offset,), positive=False),
-        Param("velocity_cutoff_hz", "cutoff of the first-order velocity low-pass (Hz), below 1/(2T)",
-              (meas.velocity_cutoff_hz,), symbols=(measurement.cutoff_hz,)),
-        Param("max_pendulum_speed", "a pendulum encoder step above this speed x T is a fault (rad/s)",
-              (meas.max_pendulum_speed,)),
-        Param("max_wheel_speed", "a wheel encoder step above this speed x T is a fault (rad/s)",
-              (meas.max_wheel_speed,)),
+        _scalar("period", "sampling period T; the adaptation is forward Euler at T", "s", cfg.timing.period,
+                measurement.period, key="timing.period"),
+        _scalar("saturation", "output limit |tau| <= saturation", "V", cfg.actuator.saturation, saturation_s,
+                key="actuator.saturation"),
+        _scalar("gravity", "g", "m/s^2", cfg.plant.gravity, g, key="plant.gravity"),
+        _scalar("ref_amplitude", "a of (69)", "rad", traj.amplitude, reference.amplitude, ANY,
+                key="trajectory.amplitude"),
+        _scalar("ref_frequency", "omega of (69)", "rad/s", traj.frequency, reference.frequency, ANY,
+                key="trajectory.frequency"),
+        _scalar("ref_offset", "b of (69)", "rad", traj.offset, reference.offset, ANY, key="trajectory.offset"),
+        _scalar("velocity_cutoff_hz", "cutoff of the first-order velocity low-pass, below 1/(2T)", "Hz",
+                meas.velocity_cutoff_hz, measurement.cutoff_hz, key="measurement.velocity_cutoff_hz"),
+        _scalar("max_pendulum_speed", "a pendulum encoder step above this speed x T is a fault", "rad/s",
+                meas.max_pendulum_speed, key="measurement.max_pendulum_speed"),
+        _scalar("max_wheel_speed", "a wheel encoder step above this speed x T is a fault", "rad/s",
+                meas.max_wheel_speed, key="measurement.max_wheel_speed"),
+        _scalar("max_angle", "an encoder reading beyond +-max_angle is refused (FAULT_ANGLE_RANGE)", "rad",
+                MAX_ANGLE),
     )
+
+
+# Constraints between fields: (name, factors whose product must stay below bound, bound, doc).
+CONSTRAINTS = (("nyquist", ("velocity_cutoff_hz", "period"), 0.5,
+                "the velocity low-pass stays below the Nyquist frequency 1/(2T)"),)
 
 
 def common_kernels():
@@ -120,73 +177,98 @@ def common_kernels():
                (("ref", tuple(reference.eq69_reference())),)),
         Kernel("tracking_eq19", "(19), (20), (39)", "y = qd - q1, y' = qd' - q1', s = alpha y + y'",
                (("x", STATE), ("p", (alpha,))),
-               (("e", (_measured(y), _measured(dy), s_expr)),)),
+               (("y", (_measured(y),)), ("dy", (_measured(dy),)), ("s", (s_expr,)))),
         Kernel("lowpass_gain", "NOTES.md measurement chain",
                "a = 1 - exp(-2 pi fc T): first-order low-pass, zero-order-hold discretisation",
                (("p", (measurement.cutoff_hz, measurement.period)),),
-               (("a", (measurement.low_pass_gain(),)),)),
+               (("gain", (measurement.low_pass_gain(),)),)),
         Kernel("velocity_estimate", "NOTES.md measurement chain",
-               "backward difference over dt, then v = v_prev + a (raw - v_prev)",
-               (("q", (measurement.position, measurement.previous_position, measurement.previous_velocity)),
-                ("c", (measurement.period, sp.Symbol("a_lpf")))),
-               (("v", (measurement.filtered_velocity(sp.Symbol("a_lpf")),)),)),
+               "backward difference over dt, then v = v_prev + gain (raw - v_prev)",
+               (("q", (measurement.position,)), ("q_prev", (measurement.previous_position,)),
+                ("v_prev", (measurement.previous_velocity,)), ("dt", (measurement.period,)),
+                ("gain", (lowpass_a,))),
+               (("v", (measurement.filtered_velocity(lowpass_a),)),)),
     )
 
 
 def _pd_params(cfg, with_robust=True):
     gains = cfg.gains
-    params = [Param("kp", "kp (V/rad)", (gains.kp,), symbols=(kp,)),
-              Param("kd", "kd (V s/rad)", (gains.kd,), symbols=(kd,))]
+    params = [_scalar("kp", "kp", "V/rad", gains.kp, kp, key="gains.kp"),
+              _scalar("kd", "kd", "V s/rad", gains.kd, kd, key="gains.kd")]
     if with_robust:
-        params += [Param("alpha", "alpha of s = alpha y + y' (1/s)", (gains.alpha,), symbols=(alpha,)),
-                   Param("delta", "delta of the robust term delta sgn(s) (V)", (gains.delta,), symbols=(delta,))]
+        params += [_scalar("alpha", "alpha of s = alpha y + y'", "1/s", gains.alpha, alpha, key="gains.alpha"),
+                   _scalar("delta", "delta of the robust term delta sgn(s)", "V", gains.delta, delta,
+                           key="gains.delta")]
     return params
+
+
+def _config_flag(cfg, section, key):
+    """An optional boolean of the config (False when the config has no such key)."""
+    return 1 if bool(getattr(getattr(cfg, section, None), key, False)) else 0
 
 
 def pid(cfg):
     gains = cfg.gains
     params = (*common_params(cfg), *_pd_params(cfg, with_robust=False),
-              Param("ki", "ki (V/(rad s))", (gains.ki,), symbols=(ki,), positive=False, nonnegative=True),
-              Param("alpha", "alpha, only for the logged s = alpha y + y'", (gains.alpha,), symbols=(alpha,)))
+              _scalar("ki", "ki", "V/(rad s)", gains.ki, ki, NONNEGATIVE, key="gains.ki"),
+              _scalar("alpha", "alpha, only for the logged s = alpha y + y'", "1/s", gains.alpha, alpha,
+                      key="gains.alpha"),
+              Param("conditional_integration", "1: freeze z while saturated and integrating would drive it "
+                    "further into saturation (beyond the paper); 0: (67) exactly", "1",
+                    (_config_flag(cfg, "pid", "conditional_integration"),), interval=FLAG,
+                    config_key="pid.conditional_integration", ctype="uint32_t"))
     return Controller(
-        "pid", "linear PID baseline", "(67)", params, "integral", "z = int_0^t y (rad s)", (0.0,),
+        "pid", "linear PID baseline", "(67)", params,
         kernels=(*common_kernels(),
-                 Kernel("control_eq67", "(67)", "tau = -kp y - ki int(y) - kd y'",
-                        (("x", STATE), ("a", (z,)), ("p", (kp, ki, kd))), (("tau", (_measured(laws.eq67_pid_control()),)),)),
+                 Kernel("control_eq67", "(67)", "tau = -kp y - ki z - kd y'",
+                        (("x", STATE), ("a", (z,)), ("p", (kp, ki, kd))),
+                        (("tau", (_measured(laws.eq67_pid_control()),)),)),
                  Kernel("rate_integral", "(67)", "z' = y", (("x", STATE),),
                         (("rate", (_measured(laws.pid_integrator()),)),))),
-        control_kernel="control_eq67", rate_kernel="rate_integral",
-        notes=("Anti-windup: the integral is frozen while the output is saturated and integrating would drive "
-               "it further into saturation (conditional integration).",))
+        law=(Call("control_eq67", ("x", "estimate", "p"), "tau"),),
+        rate=(Call("rate_integral", ("x",), "rate"),),
+        adaptive=Adaptive("integral", "z = int_0^t y (rad s), the integral of (67)", "NUM_ADAPTIVE",
+                          compensation_note="an increment T y far below one ulp of z would be lost",
+                          hold_param="conditional_integration"),
+        dimensions=(("NUM_ADAPTIVE", 1, "z, the integral of (67)"),),
+        notes=("Anti-windup (beyond the paper, off unless conditional_integration = 1): z is frozen while "
+               "the output is saturated and integrating would drive it further into saturation.",))
 
 
 def model_based(cfg):
     arg = cfg.model_based.sign_argument
     th = cfg.plant.theta
     params = (*common_params(cfg), *_pd_params(cfg),
-              Param("theta", "theta1..theta4 of (14)-(17), the plant's true parameters", tuple(th[:4]), 4,
-                    symbols=tuple(theta[:4]), positive=False, nonnegative=True))
+              Param("theta", "theta1..theta4 of (14)-(17), the plant's true parameters", "(14)-(17)",
+                    tuple(float(v) for v in th[:4]), ("NUM_THETA",), symbols=tuple(theta[:4]),
+                    interval=NONNEGATIVE, config_key="plant.theta[0:4]"))
     return Controller(
-        "model_based", "model-based input-output linearising controller", "(22)", params, None, "", (),
+        "model_based", "model-based input-output linearising controller", "(22)", params,
         kernels=(*common_kernels(),
                  Kernel("control_eq22", "(22)",
-                        f"tau = -kp y - kd y' - delta sgn({arg}) - theta1 qd'' - theta2 q1' + theta3 q2' + theta4 g sin q1",
+                        f"tau = -kp y - kd y' - delta sgn({arg}) - theta1 qd'' - theta2 q1' + theta3 q2' "
+                        "+ theta4 g sin q1",
                         (("x", STATE), ("p", (kp, kd, alpha, delta, *theta[:4], g))),
                         (("tau", (_measured(laws.eq22_model_based_control(arg)),)),))),
-        control_kernel="control_eq22", rate_kernel=None,
+        law=(Call("control_eq22", ("x", "p"), "tau"),),
+        dimensions=(("NUM_ADAPTIVE", 0, "no adaptive state"), ("NUM_THETA", 4, "theta1..theta4 of (14)-(17)")),
+        code_keys=(("model_based.sign_argument", arg, "kernels"),),
         notes=(f"The argument of sgn() in (22) is {arg!r} (configs: model_based.sign_argument).",))
 
 
 def rac(cfg):
     regressor = output_dynamics.eq59_regressor()
     gamma_symbols = tuple(laws.rac_adaptation_gains().diagonal())
+    gamma = tuple(float(v) for v in cfg.rac.gamma)
+    estimates = tuple(float(v) for v in cfg.rac.theta_hat0)
     params = (*common_params(cfg), *_pd_params(cfg),
-              Param("gamma", "diagonal of Gamma in (63)", tuple(cfg.rac.gamma), 4, symbols=gamma_symbols),
-              Param("theta_hat0", "theta_hat(0)", tuple(cfg.rac.theta_hat0), 4, positive=False))
+              Param("gamma", "diagonal of Gamma in (63)", "(63)", gamma, ("NUM_ADAPTIVE",), symbols=gamma_symbols,
+                    config_key="rac.gamma"),
+              Param("theta_hat0", "theta_hat(0)", "(14)-(17)", estimates, ("NUM_ADAPTIVE",), interval=ANY,
+                    config_key="rac.theta_hat0"))
     rate = laws.eq63_rac_adaptation(regressor)
     return Controller(
-        "rac", "adaptive regressor-based controller", "(51), (59), (63)", params, "theta_hat",
-        "theta_hat1..theta_hat4, the estimates of theta1..theta4 (60)", tuple(cfg.rac.theta_hat0),
+        "rac", "adaptive regressor-based controller", "(51), (59), (63)", params,
         kernels=(*common_kernels(),
                  Kernel("control_eq51", "(51)",
                         "tau = -kp y - kd y' - delta sgn(s) - Phi theta_hat, Phi of (59)",
@@ -195,7 +277,13 @@ def rac(cfg):
                  Kernel("rate_eq63", "(63), (59)", "theta_hat' = + Gamma Phi^T s (sign as corrected in NOTES.md)",
                         (("x", STATE), ("p", (alpha, g, *gamma_symbols))),
                         (("rate", tuple(_measured(e) for e in rate)),))),
-        control_kernel="control_eq51", rate_kernel="rate_eq63")
+        law=(Call("control_eq51", ("x", "estimate", "p"), "tau"),),
+        rate=(Call("rate_eq63", ("x", "p"), "rate"),),
+        adaptive=Adaptive("theta_hat", "theta_hat1..theta_hat4, the estimates of theta1..theta4 (60)",
+                          "NUM_ADAPTIVE", initial_param="theta_hat0",
+                          compensation_note=f"the increments T Gamma Phi^T s (Gamma down to {min(gamma):g}) can lie "
+                          "far below one ulp of theta_hat and would otherwise be rounded away"),
+        dimensions=(("NUM_ADAPTIVE", 4, "theta_hat1..theta_hat4 (60)"),))
 
 
 def flatten_input_weights(v):
@@ -212,31 +300,44 @@ def nnc(cfg):
     sigma_symbols = sp.symbols(f"sigma1:{n + 1}", real=True)
     activation = laws.nn_activation(n)
     to_sigma = {activation[i]: sigma_symbols[i] for i in range(n)}
-    v_default = cfg.nnc.input_weights()  # (5, L), row 0 = thresholds
-    v_flat = flatten_input_weights(v_default)
+    v_flat = flatten_input_weights(cfg.nnc.input_weights())  # (5, L), row 0 = thresholds
+    v_symbols = tuple(v_matrix[j, i] for j in range(5) for i in range(n))
     params = (*common_params(cfg), *_pd_params(cfg),
-              Param("kappa", "kappa of (43)", (cfg.nnc.kappa,), symbols=(kappa,)),
-              Param("n_gain", "diagonal of N in (43)", tuple(cfg.nnc.n_diag), n, symbols=n_gains),
+              _scalar("kappa", "kappa of (43)", "1", cfg.nnc.kappa, kappa, key="nnc.kappa"),
+              Param("n_gain", "diagonal of N in (43)", "1/V", tuple(float(v) for v in cfg.nnc.n_diag),
+                    ("NUM_NEURONS",), symbols=n_gains, config_key="nnc.n_diag"),
               Param("v", f"V in R^(5 x L), row-major, row 0 = thresholds v0i (seed {cfg.nnc.seed}, "
-                         f"uniform in [-{cfg.nnc.v_bound:g}, {cfg.nnc.v_bound:g}])", v_flat, 5 * n,
-                    symbols=tuple(v_matrix[j, i] for j in range(5) for i in range(n)), positive=False))
+                         f"uniform in [-{cfg.nnc.v_bound:g}, {cfg.nnc.v_bound:g}])", "1", v_flat,
+                    ("NUM_NN_INPUTS", "NUM_NEURONS"), symbols=v_symbols, interval=ANY,
+                    config_key="nnc.input_weights()"))
     control = laws.eq39_nnc_control(n).xreplace(to_sigma)
     rate = laws.eq43_nnc_adaptation(n).xreplace(to_sigma)
     return Controller(
-        "nnc", "adaptive neural-network controller", "(39), (40), (43)", params, "w_hat",
-        f"W_hat, the L = {n} output weights of (40)", (0.0,) * n,
+        "nnc", "adaptive neural-network controller", "(39), (40), (43)", params,
         kernels=(*common_kernels(),
                  Kernel("activation_eq40", "(40)", "sigma = tanh(V^T x_bar), x_bar = [1, q1, q1', q2', qd'']",
-                        (("x", STATE), ("p", tuple(v_matrix[j, i] for j in range(5) for i in range(n)))),
-                        (("sigma", tuple(activation)),)),
+                        (("x", STATE), ("p", v_symbols)), (("sigma", tuple(activation)),)),
                  Kernel("control_eq39", "(39), (40)", "tau = -W_hat^T sigma - kp y - kd y' - delta sgn(s)",
                         (("x", STATE), ("sigma", sigma_symbols), ("a", tuple(w_hat)), ("p", (kp, kd, alpha, delta))),
                         (("tau", (_measured(control),)),)),
                  Kernel("rate_eq43", "(43)", "W_hat' = s N sigma - kappa |s| N W_hat",
                         (("x", STATE), ("sigma", sigma_symbols), ("a", tuple(w_hat)), ("p", (alpha, kappa, *n_gains))),
                         (("rate", tuple(_measured(e) for e in rate)),))),
-        control_kernel="control_eq39", rate_kernel="rate_eq43")
+        law=(Call("activation_eq40", ("x", "p"), "sigma"), Call("control_eq39", ("x", "sigma", "estimate", "p"), "tau")),
+        rate=(Call("rate_eq43", ("x", "sigma", "estimate", "p"), "rate"),),
+        adaptive=Adaptive("w_hat", f"W_hat, the L = {n} output weights of (40)", "NUM_ADAPTIVE",
+                          compensation_note="an increment T N (s sigma - kappa |s| W_hat) far below one ulp of "
+                          "W_hat would be lost"),
+        dimensions=(("NUM_ADAPTIVE", n, "W_hat, the output weights of (40)"),
+                    ("NUM_NEURONS", n, "L, the neurons of (40)"),
+                    ("NUM_NN_INPUTS", 5, "x_bar = [1, q1, q1', q2', qd''] of (40)")),
+        locals=(("sigma", "NUM_NEURONS"),),
+        code_keys=(("nnc.neurons", n, "layout"),))
+
+
+BUILDERS = (pid, model_based, rac, nnc)
+NAMES = tuple(build.__name__ for build in BUILDERS)
 
 
 def all_controllers(cfg):
-    return (pid(cfg), model_based(cfg), rac(cfg), nnc(cfg))
+    return tuple(build(cfg) for build in BUILDERS)

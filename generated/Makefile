@@ -16,19 +16,24 @@ WARNINGS := -Wall -Wextra -Wpedantic -Wconversion -Wdouble-promotion -Wfloat-con
 CFLAGS_IWP := -std=c99 -O2 -fPIC $(WARNINGS)
 CXXFLAGS_IWP := -std=c++17 -O2 -fPIC -Wall -Wextra -Wpedantic -Werror -DEIGEN_NO_MALLOC \
                 -I$(EIGEN_INCLUDE) -I$(ROOT)/generated -I$(ROOT)/c_runtime
-INCLUDES := -I$(ROOT)/generated/pid -I$(ROOT)/generated/model_based -I$(ROOT)/generated/rac -I$(ROOT)/generated/nnc -I$(ROOT)/generated/plant
+INCLUDES := -I$(ROOT)/generated/pid -I$(ROOT)/generated/model_based -I$(ROOT)/generated/rac -I$(ROOT)/generated/nnc -I$(ROOT)/generated/runtime -I$(ROOT)/generated/plant
 # every header the C++ simulator and the build info see (generated and c_runtime)
-HEADERS := $(ROOT)/generated/model_based/iwp_model_based_f32.h $(ROOT)/generated/model_based/iwp_model_based_f64.h $(ROOT)/generated/nnc/iwp_nnc_f32.h $(ROOT)/generated/nnc/iwp_nnc_f64.h $(ROOT)/generated/pid/iwp_pid_f32.h $(ROOT)/generated/pid/iwp_pid_f64.h $(ROOT)/generated/plant/iwp_plant_f64.h $(ROOT)/generated/rac/iwp_rac_f32.h $(ROOT)/generated/rac/iwp_rac_f64.h $(ROOT)/c_runtime/iwp_runtime.h 
-HASHED := $(ROOT)/generated/model_based/iwp_model_based_f32.c $(ROOT)/generated/model_based/iwp_model_based_f32.h $(ROOT)/generated/model_based/iwp_model_based_f64.c $(ROOT)/generated/model_based/iwp_model_based_f64.h $(ROOT)/generated/nnc/iwp_nnc_f32.c $(ROOT)/generated/nnc/iwp_nnc_f32.h $(ROOT)/generated/nnc/iwp_nnc_f64.c $(ROOT)/generated/nnc/iwp_nnc_f64.h $(ROOT)/generated/pid/iwp_pid_f32.c $(ROOT)/generated/pid/iwp_pid_f32.h $(ROOT)/generated/pid/iwp_pid_f64.c $(ROOT)/generated/pid/iwp_pid_f64.h $(ROOT)/generated/plant/iwp_plant_f64.c $(ROOT)/generated/plant/iwp_plant_f64.h $(ROOT)/generated/rac/iwp_rac_f32.c $(ROOT)/generated/rac/iwp_rac_f32.h $(ROOT)/generated/rac/iwp_rac_f64.c $(ROOT)/generated/rac/iwp_rac_f64.h $(ROOT)/c_runtime/iwp_runtime.h $(ROOT)/c_runtime/iwp_sim.hpp $(ROOT)/c_runtime/iwp_runner.cpp $(ROOT)/c_runtime/iwp_build_info.c 
+HEADERS := $(ROOT)/generated/model_based/iwp_model_based_f32.h $(ROOT)/generated/model_based/iwp_model_based_f64.h $(ROOT)/generated/nnc/iwp_nnc_f32.h $(ROOT)/generated/nnc/iwp_nnc_f64.h $(ROOT)/generated/pid/iwp_pid_f32.h $(ROOT)/generated/pid/iwp_pid_f64.h $(ROOT)/generated/plant/iwp_plant_f64.h $(ROOT)/generated/rac/iwp_rac_f32.h $(ROOT)/generated/rac/iwp_rac_f64.h $(ROOT)/generated/runtime/iwp_controllers.h $(ROOT)/c_runtime/iwp_runtime.h 
+HASHED := $(ROOT)/generated/model_based/iwp_model_based_f32.c $(ROOT)/generated/model_based/iwp_model_based_f32.h $(ROOT)/generated/model_based/iwp_model_based_f32.spec.json $(ROOT)/generated/model_based/iwp_model_based_f64.c $(ROOT)/generated/model_based/iwp_model_based_f64.h $(ROOT)/generated/model_based/iwp_model_based_f64.spec.json $(ROOT)/generated/nnc/iwp_nnc_f32.c $(ROOT)/generated/nnc/iwp_nnc_f32.h $(ROOT)/generated/nnc/iwp_nnc_f32.spec.json $(ROOT)/generated/nnc/iwp_nnc_f64.c $(ROOT)/generated/nnc/iwp_nnc_f64.h $(ROOT)/generated/nnc/iwp_nnc_f64.spec.json $(ROOT)/generated/pid/iwp_pid_f32.c $(ROOT)/generated/pid/iwp_pid_f32.h $(ROOT)/generated/pid/iwp_pid_f32.spec.json $(ROOT)/generated/pid/iwp_pid_f64.c $(ROOT)/generated/pid/iwp_pid_f64.h $(ROOT)/generated/pid/iwp_pid_f64.spec.json $(ROOT)/generated/plant/iwp_plant_f64.c $(ROOT)/generated/plant/iwp_plant_f64.h $(ROOT)/generated/rac/iwp_rac_f32.c $(ROOT)/generated/rac/iwp_rac_f32.h $(ROOT)/generated/rac/iwp_rac_f32.spec.json $(ROOT)/generated/rac/iwp_rac_f64.c $(ROOT)/generated/rac/iwp_rac_f64.h $(ROOT)/generated/rac/iwp_rac_f64.spec.json $(ROOT)/generated/runtime/iwp_controllers.h $(ROOT)/generated/runtime/iwp_layout_f32.c $(ROOT)/generated/runtime/iwp_layout_f64.c $(ROOT)/c_runtime/iwp_runtime.h $(ROOT)/c_runtime/iwp_sim.hpp $(ROOT)/c_runtime/iwp_runner.cpp $(ROOT)/c_runtime/iwp_build_info.c 
 SOURCES_HASH = $(shell cat $(HASHED) | sha256sum | cut -c1-64)
 
 F32_SRC := pid/iwp_pid_f32.c model_based/iwp_model_based_f32.c rac/iwp_rac_f32.c nnc/iwp_nnc_f32.c 
 F64_SRC := pid/iwp_pid_f64.c model_based/iwp_model_based_f64.c rac/iwp_rac_f64.c nnc/iwp_nnc_f64.c 
 PLANT_SRC := plant/iwp_plant_f64.c
 
+LAYOUT_F32_SRC := runtime/iwp_layout_f32.c
+LAYOUT_F64_SRC := runtime/iwp_layout_f64.c
+
 F32_OBJ := $(patsubst %.c,$(BUILD)/obj/%.o,$(F32_SRC))
 F64_OBJ := $(patsubst %.c,$(BUILD)/obj/%.o,$(F64_SRC))
 PLANT_OBJ := $(patsubst %.c,$(BUILD)/obj/%.o,$(PLANT_SRC))
+LAYOUT_F32_OBJ := $(patsubst %.c,$(BUILD)/obj/%.o,$(LAYOUT_F32_SRC))
+LAYOUT_F64_OBJ := $(patsubst %.c,$(BUILD)/obj/%.o,$(LAYOUT_F64_SRC))
 
 .PHONY: all toolchain clean
 # keep every object: make would otherwise delete those only pattern rules name as intermediate
@@ -43,6 +48,15 @@ toolchain:
 $(BUILD)/obj/%.o: $(ROOT)/generated/%.c $(ROOT)/generated/%.h
 	@mkdir -p $(dir $@)
 	$(CC) $(CFLAGS_IWP) $(INCLUDES) -c $< -o $@
+
+# the layout tables see every header and c_runtime's layout record
+$(BUILD)/obj/runtime/iwp_layout_f32.o: $(ROOT)/generated/runtime/iwp_layout_f32.c $(HEADERS)
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS_IWP) $(INCLUDES) -I$(ROOT)/c_runtime -DIWP_PRECISION=32 -c $< -o $@
+
+$(BUILD)/obj/runtime/iwp_layout_f64.o: $(ROOT)/generated/runtime/iwp_layout_f64.c $(HEADERS)
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS_IWP) $(INCLUDES) -I$(ROOT)/c_runtime -DIWP_PRECISION=64 -c $< -o $@
 
 $(BUILD)/obj/runner_%.o: $(ROOT)/c_runtime/iwp_runner.cpp $(ROOT)/c_runtime/iwp_sim.hpp $(HEADERS)
 	@mkdir -p $(dir $@)
@@ -59,8 +73,11 @@ $(BUILD)/libiwp_f32.a: $(F32_OBJ)
 $(BUILD)/libiwp_f64.a: $(F64_OBJ)
 	rm -f $@ && $(AR) rcs $@ $^
 
+$(BUILD)/libiwp_f32.so: $(LAYOUT_F32_OBJ)
+$(BUILD)/libiwp_f64.so: $(LAYOUT_F64_OBJ)
 $(BUILD)/libiwp_%.so: $(BUILD)/libiwp_%.a $(PLANT_OBJ) $(BUILD)/obj/runner_%.o $(BUILD)/obj/build_info_%.o
 	$(CXX) -shared -o $@ $(BUILD)/obj/runner_$*.o $(BUILD)/obj/build_info_$*.o $(PLANT_OBJ) \
+	  $(BUILD)/obj/runtime/iwp_layout_$*.o \
 	  -Wl,--whole-archive $(BUILD)/libiwp_$*.a -Wl,--no-whole-archive
 
 clean:

@@ -1,7 +1,7 @@
 """ctypes + numpy binding of the simulation libraries build/libiwp_f32.so and build/libiwp_f64.so.
 
     from simulation import binding
-    lib = binding.load("f64")                        # checks precision and sources hash
+    lib = binding.load("f64")                        # checks precision, sources hash, layouts
     params = lib.default_params("rac")               # ctypes struct, the generated defaults
     ctl = lib.controller("rac", params)              # one controller instance, initialised
     tau, status, out = ctl.step(q1, q2, t)
@@ -11,12 +11,13 @@
     out = lib.batch_step_measured("rac", M, A)       # estimator + law per row of M (n, 9)
     params = lib.params_from_config("rac", "configs/heavy-wheel.toml")
 
-The ctypes structures are not typed by hand: the parameter struct of each controller is built
-from codegen.controllers (the same Param list the templates render, for the config recorded in
-generated/manifest.json), the state and output structs from the templates' fixed layout. At load
-the binding checks that the library is of the precision asked for, that it was built from the
-current sources (sha256 of manifest.json's "hashed_sources", as the Makefile computes it), that
-its struct sizes equal the ctypes ones and that its default parameters are the config's.
+Nothing here is typed by hand and nothing needs SymPy or CasADi: the controllers, their status
+bits and every struct come from the specs generated/manifest.json lists
+(generated/<c>/iwp_<c>_<p>.spec.json, written by codegen/spec.py). At load the binding checks
+that the library is of the precision asked for, that it was built from the current sources
+(sha256 of manifest.json's "hashed_sources", as the Makefile computes it), that every field of
+every struct lies at the offset and has the size the library's layout table
+(generated/runtime/iwp_layout_<p>.c) reports, and that its default parameters are the spec's.
 """
 import ctypes
 import functools
@@ -28,63 +29,115 @@ from pathlib import Path
 
 import numpy as np
 
-from codegen import c_printer, controllers as controllers_module
-
 REPO_ROOT = Path(__file__).resolve().parents[1]
-PRECISIONS = {p.name: p for p in c_printer.PRECISIONS}
-CONTROLLERS = controllers_module.CONTROLLER_NAMES
-
-# Status bits of the generated controllers, the same for every controller (codegen.controllers).
-_BITS = {name: value for name, value, _ in controllers_module.STATUS_BITS}
-STATUS_OK, STATUS_SATURATED = _BITS["STATUS_OK"], _BITS["STATUS_SATURATED"]
-FAULT_NONFINITE_INPUT, FAULT_ENCODER_JUMP = _BITS["FAULT_NONFINITE_INPUT"], _BITS["FAULT_ENCODER_JUMP"]
-FAULT_NONFINITE_OUTPUT, FAULT_BAD_PARAMS = _BITS["FAULT_NONFINITE_OUTPUT"], _BITS["FAULT_BAD_PARAMS"]
-FAULT_NOT_INITIALISED = _BITS["FAULT_NOT_INITIALISED"]
-FAULT_MASK = controllers_module.FAULT_MASK
+PRECISIONS = {"f32": "float", "f64": "double"}
 
 RUN_BAD_OPTIONS = -1
 RUN_BAD_PARAMS = -2
 
 _C_REAL = {"float": ctypes.c_float, "double": ctypes.c_double}
 _NP_REAL = {"float": np.float32, "double": np.float64}
+_C_INT = {"uint32_t": ctypes.c_uint32, "uint8_t": ctypes.c_uint8}
 
 
 class LibraryError(RuntimeError):
     """The library is missing, stale, of the wrong precision or does not match the binding."""
 
 
-# --- Struct layouts --------------------------------------------------------------------------
+# --- Specs -----------------------------------------------------------------------------------
 
-def _field(name, ctype, size):
-    return (name, ctype * size) if size > 1 else (name, ctype)
-
-
-def params_struct(controller, precision):
-    """The ctypes struct of <prefix>_params: one field per Param, in order (controller.h.j2)."""
-    real = _C_REAL[precision.ctype]
-    fields = [_field(p.name, real, p.size) for p in controller.params]
-    return type(f"iwp_{controller.name}_{precision.name}_params", (ctypes.Structure,), {"_fields_": fields})
+def read_manifest(root):
+    path = Path(root) / "generated" / "manifest.json"
+    try:
+        return json.loads(path.read_text())
+    except FileNotFoundError:
+        raise LibraryError(f"{path} not found: run make generate") from None
 
 
-def state_struct(controller, precision):
-    """The ctypes struct of <prefix>_state, the fixed layout of controller.h.j2."""
-    real = _C_REAL[precision.ctype]
-    fields = [("initialised", ctypes.c_int), ("primed", ctypes.c_int), ("consecutive_faults", ctypes.c_uint),
-              ("q_prev", real * 2), ("dq_est", real * 2), ("lowpass_gain", real)]
-    na = controller.n_adaptive
-    if na:
-        fields.append(("adaptive", real * na))
-        if precision.ctype == "float":  # compensated (Neumaier) adaptation in float, as generate.py
-            fields.append(("adaptive_comp", real * na))
-    return type(f"iwp_{controller.name}_{precision.name}_state", (ctypes.Structure,), {"_fields_": fields})
+def read_specs(root, manifest, precision):
+    """{controller: spec dict} of one precision, in the manifest's order."""
+    specs = {}
+    for name, rel in manifest["specs"][precision].items():
+        path = Path(root) / "generated" / rel
+        try:
+            specs[name] = json.loads(path.read_text())
+        except FileNotFoundError:
+            raise LibraryError(f"{path} (listed in generated/manifest.json) is missing: run make generate") from None
+    return specs
 
 
-def output_struct(controller, precision):
-    """The ctypes struct of <prefix>_output (controller.h.j2)."""
-    real = _C_REAL[precision.ctype]
-    fields = [("tau", real), ("tau_unsaturated", real), ("y", real), ("dy", real), ("s", real), ("x", real * 6)]
-    return type(f"iwp_{controller.name}_{precision.name}_output", (ctypes.Structure,), {"_fields_": fields})
+@functools.lru_cache(maxsize=1)
+def _repo_specs():
+    return read_specs(REPO_ROOT, read_manifest(REPO_ROOT), "f64")
 
+
+def __getattr__(name):
+    """CONTROLLERS, STATUS_* and FAULT_* of this checkout's specs (read on first use)."""
+    specs = _repo_specs()
+    if name == "CONTROLLERS":
+        return tuple(specs)
+    first = next(iter(specs.values()))
+    bits = {b["name"]: b["value"] for b in first["status_bits"]}
+    if name in bits:
+        return bits[name]
+    if name == "FAULT_MASK":
+        return first["fault_mask"]
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def _dims(spec):
+    return {d["name"]: d["value"] for d in spec["dimensions"]}
+
+
+def _ctype(field, real, params_struct=None):
+    t = field["ctype"]
+    base = real if t == "real" else params_struct if t == "params" else _C_INT[t]
+    return base * field["count"] if field["dims"] else base
+
+
+def structures(spec):
+    """(Params, State, Output) ctypes structures of one spec, field by field in the spec's order."""
+    real = _C_REAL[spec["real"]]
+
+    def make(suffix, fields, params=None):
+        cls = type(f"{spec['prefix']}_{suffix}", (ctypes.Structure,),
+                   {"_fields_": [(f["name"], _ctype(f, real, params)) for f in fields]})
+        cls._iwp_spec = spec
+        return cls
+
+    params = make("params", spec["params"])
+    return params, make("state", spec["state"], params), make("output", spec["output"])
+
+
+class LayoutRow(ctypes.Structure):
+    """iwp_layout_field of c_runtime/iwp_runtime.h."""
+    _fields_ = [("structure", ctypes.c_char_p), ("field", ctypes.c_char_p), ("offset", ctypes.c_size_t),
+                ("size", ctypes.c_size_t)]
+
+
+def check_layout(path, spec, structs, rows):
+    """LibraryError unless every (struct, field, offset, size) row of the library's layout table
+    equals the ctypes structures' (field "" = sizeof the struct), with no field missing or extra."""
+    ours = {}
+    for suffix, struct in zip(("params", "state", "output"), structs):
+        for name, _ in struct._fields_:
+            descriptor = getattr(struct, name)
+            ours[(suffix, name)] = (descriptor.offset, descriptor.size)
+        ours[(suffix, "")] = (0, ctypes.sizeof(struct))
+    theirs = {(r.structure.decode(), r.field.decode()): (r.offset, r.size) for r in rows}
+    for key in sorted(set(ours) | set(theirs), key=lambda k: (k[0], k[1] == "", k[1])):
+        what = f"{spec['prefix']}_{key[0]}" + (f".{key[1]}" if key[1] else "")
+        if key not in theirs or key not in ours:
+            side = "the library" if key not in theirs else "the spec"
+            raise LibraryError(f"{path}: {what} is missing from {side}'s layout: spec and library disagree: "
+                               "run make generate")
+        if ours[key] != theirs[key]:
+            raise LibraryError(f"{path}: {what} is at offset {theirs[key][0]} with {theirs[key][1]} bytes in C, "
+                               f"at offset {ours[key][0]} with {ours[key][1]} bytes in the spec's ctypes structure: "
+                               "spec and library disagree: run make generate")
+
+
+# --- Struct helpers --------------------------------------------------------------------------
 
 class SimOptions(ctypes.Structure):
     """iwp_sim_options of c_runtime/iwp_runtime.h."""
@@ -100,15 +153,20 @@ _PD = ctypes.POINTER(ctypes.c_double)
 class SimLog(ctypes.Structure):
     """iwp_sim_log of c_runtime/iwp_runtime.h."""
     _fields_ = [("t", _PD), ("q", _PD), ("dq", _PD), ("qd", _PD), ("y", _PD), ("tau", _PD),
-                ("adaptive", _PD), ("status", ctypes.POINTER(ctypes.c_uint))]
+                ("adaptive", _PD), ("status", ctypes.POINTER(ctypes.c_uint32))]
 
 
 def struct_to_dict(struct):
-    """A ctypes struct as {field: float or numpy array}."""
+    """A ctypes struct as {field: number or numpy array} (nested structs as dicts)."""
     out = {}
     for name, ctype in struct._fields_:
         value = getattr(struct, name)
-        out[name] = np.array(value[:]) if isinstance(value, ctypes.Array) else value
+        if isinstance(value, ctypes.Array):
+            out[name] = np.array(value[:])
+        elif isinstance(value, ctypes.Structure):
+            out[name] = struct_to_dict(value)
+        else:
+            out[name] = value
     return out
 
 
@@ -228,25 +286,8 @@ def sources_hash(root, hashed_sources):
     return digest.hexdigest()
 
 
-def read_manifest(root):
-    path = Path(root) / "generated" / "manifest.json"
-    try:
-        return json.loads(path.read_text())
-    except FileNotFoundError:
-        raise LibraryError(f"{path} not found: run make generate") from None
-
-
-@functools.lru_cache(maxsize=8)
-def _controllers_for(config_path, config_hash):
-    from codegen import config as config_module
-    cfg = config_module.load_config(config_path)
-    if cfg.content_hash != config_hash:
-        raise LibraryError(f"{config_path} changed since it was loaded: reload")
-    return {c.name: c for c in controllers_module.all_controllers(cfg)}
-
-
-def _resolve_config(root, manifest, config):
-    """The controllers of the config the generated sources were made from."""
+def _check_config(root, manifest, config):
+    """The config generated/ was made from must be unchanged (its sha256 against the manifest's)."""
     recorded = manifest.get("config") or {}
     if config is None:
         if "path" not in recorded:
@@ -260,51 +301,87 @@ def _resolve_config(root, manifest, config):
     if recorded.get("sha256") and digest != recorded["sha256"]:
         raise LibraryError(f"{config} changed since generated/ was made from it (sha256 {digest}, manifest "
                            f"{recorded['sha256']}): run make generate")
-    return _controllers_for(str(config.resolve()), digest)
+
+
+_MISSING = object()
+
+
+def config_value(cfg, key):
+    """What a config holds at a spec's config_key: "gains.kp", "plant.theta[0:4]" (a slice),
+    "nnc.input_weights()" (a method's value); _MISSING if the config has no such key."""
+    path, _, window = key.partition("[")
+    call = path.endswith("()")
+    obj = cfg
+    for part in path.removesuffix("()").split("."):
+        if not hasattr(obj, part):
+            return _MISSING
+        obj = getattr(obj, part)
+    if call:
+        obj = obj()
+    if window:
+        lo, hi = window.rstrip("]").split(":")
+        obj = obj[int(lo):int(hi)]
+    return obj
 
 
 # --- The library -----------------------------------------------------------------------------
 
-class _Kind:
-    """One controller in one precision: its structs and C functions."""
+@functools.lru_cache(maxsize=64)
+def _structures_of(spec_text):
+    return structures(json.loads(spec_text))
 
-    def __init__(self, dll, controller, precision):
-        self.controller = controller
-        self.name = controller.name
-        self.precision = precision
-        self.prefix = f"iwp_{controller.name}_{precision.name}"
-        self.n_adaptive = controller.n_adaptive
-        self.real = _C_REAL[precision.ctype]
-        self.np_real = _NP_REAL[precision.ctype]
-        self.Params = params_struct(controller, precision)
-        self.State = state_struct(controller, precision)
-        self.Output = output_struct(controller, precision)
+
+class _Kind:
+    """One controller in one precision: its spec, structs and C functions."""
+
+    def __init__(self, dll, spec):
+        self.spec = spec
+        self.name = spec["controller"]
+        self.precision = spec["precision"]
+        self.prefix = spec["prefix"]
+        self.dims = _dims(spec)
+        self.n_adaptive = self.dims["NUM_ADAPTIVE"]
+        self.params_spec = {p["name"]: p for p in spec["params"]}
+        self.real = _C_REAL[spec["real"]]
+        self.np_real = _NP_REAL[spec["real"]]
+        self.Params, self.State, self.Output = _structures_of(json.dumps(spec, sort_keys=True))
         P, S, O, R = (ctypes.POINTER(self.Params), ctypes.POINTER(self.State), ctypes.POINTER(self.Output),
                       ctypes.POINTER(self.real))
-        u, r = ctypes.c_uint, self.real
+        u, r = ctypes.c_uint32, self.real
         self.fn = {}
         signatures = {
             "default_params": (None, [P]),
             "check_params": (u, [P]),
             "init": (u, [S, P]),
-            "step": (u, [S, P, r, r, r, O]),
-            "step_reference": (u, [S, P, r, r, R, O]),
-            "step_full": (u, [S, P, R, O]),
+            "set_params": (u, [S, P]),
+            "reset": (u, [S]),
+            "step": (u, [S, r, r, r, O]),
+            "step_reference": (u, [S, r, r, R, O]),
+            "step_full": (u, [S, R, O]),
             "reference": (None, [P, r, R]),
+            "estimator": (None, [S, R, R]),
+            "set_estimator": (u, [S, R, R]),
         }
         if self.n_adaptive:
             signatures["adaptive"] = (None, [S, R])
+            signatures["set_adaptive"] = (u, [S, R])
         for short, (restype, argtypes) in signatures.items():
             self.fn[short] = _bind(dll, f"{self.prefix}_{short}", restype, argtypes)
-        self.run = _bind(dll, f"iwp_{precision.name}_run_{controller.name}", ctypes.c_long,
+        p = self.precision
+        self.run = _bind(dll, f"iwp_{p}_run_{self.name}", ctypes.c_long,
                          [ctypes.POINTER(SimOptions), P, ctypes.c_long, ctypes.POINTER(SimLog)])
-        self.batch_full = _bind(dll, f"iwp_{precision.name}_batch_step_full_{controller.name}", ctypes.c_long,
-                                [P, ctypes.c_long, R, R, R, R, R, ctypes.POINTER(ctypes.c_uint)])
-        self.batch_measured = _bind(dll, f"iwp_{precision.name}_batch_step_measured_{controller.name}",
-                                    ctypes.c_long,
-                                    [P, ctypes.c_long, R, R, R, R, R, R, ctypes.POINTER(ctypes.c_uint)])
-        self.sizes = _bind(dll, f"iwp_{precision.name}_struct_sizes_{controller.name}", None,
-                           [ctypes.POINTER(ctypes.c_size_t)])
+        status = ctypes.POINTER(ctypes.c_uint32)
+        self.batch_full = _bind(dll, f"iwp_{p}_batch_step_full_{self.name}", ctypes.c_long,
+                                [P, ctypes.c_long, R, R, R, R, R, status])
+        self.batch_measured = _bind(dll, f"iwp_{p}_batch_step_measured_{self.name}", ctypes.c_long,
+                                    [P, ctypes.c_long, R, R, R, R, R, R, status])
+        self.layout = _bind(dll, f"iwp_{p}_layout_{self.name}", ctypes.c_long,
+                            [ctypes.POINTER(ctypes.POINTER(LayoutRow))])
+
+    def layout_rows(self):
+        rows = ctypes.POINTER(LayoutRow)()
+        n = self.layout(ctypes.byref(rows))
+        return [rows[i] for i in range(n)]
 
 
 def _bind(dll, name, restype, argtypes):
@@ -322,7 +399,8 @@ def _fmt(v):
 
 
 class Controller:
-    """One controller instance (params + state) driven period by period from Python."""
+    """One controller instance (params + state) driven period by period from Python. The C state
+    holds its own copy of the parameters _init validated: change them with set_params."""
 
     def __init__(self, kind, params):
         self._kind = kind
@@ -331,13 +409,25 @@ class Controller:
         self.state = kind.State()
         self.init()
 
+    def _check(self, status, what, params):
+        if status != 0:
+            raise ValueError(f"{self._kind.prefix}_{what} rejected the parameters (status {status}): "
+                             + "; ".join(param_problems(self._kind, params) or ["see check_params"]))
+        return status
+
     def init(self):
         """Reset the state; ValueError (naming the failed checks) if _init rejects the params."""
-        status = self._kind.fn["init"](ctypes.byref(self.state), ctypes.byref(self.params))
-        if status != STATUS_OK:
-            raise ValueError(f"{self._kind.prefix}_init rejected the parameters (status {status}): "
-                             + "; ".join(param_problems(self._kind, self.params) or ["see check_params"]))
-        return status
+        return self._check(self._kind.fn["init"](ctypes.byref(self.state), ctypes.byref(self.params)),
+                           "init", self.params)
+
+    def set_params(self, params):
+        """New parameters between steps (estimator and adaptive states kept); ValueError if refused."""
+        self._check(self._kind.fn["set_params"](ctypes.byref(self.state), ctypes.byref(params)),
+                    "set_params", params)
+        self.params = params
+
+    def reset(self):
+        return int(self._kind.fn["reset"](ctypes.byref(self.state)))
 
     def _vector(self, values, n, what):
         arr = np.ascontiguousarray(values, dtype=self._kind.np_real).reshape(-1)
@@ -345,76 +435,109 @@ class Controller:
             raise ValueError(f"{self._kind.prefix}: {what}: expected {n} values, got {arr.size}")
         return arr
 
+    def _ptr(self, array):
+        return array.ctypes.data_as(ctypes.POINTER(self._kind.real))
+
     def _result(self, status, out):
         return float(out.tau), int(status), struct_to_dict(out)
 
     def step(self, q1, q2, t):
         """One period from the encoder angles and the time: (tau, status, output dict)."""
         out = self._kind.Output()
-        status = self._kind.fn["step"](ctypes.byref(self.state), ctypes.byref(self.params), q1, q2, t,
-                                       ctypes.byref(out))
+        status = self._kind.fn["step"](ctypes.byref(self.state), q1, q2, t, ctypes.byref(out))
         return self._result(status, out)
 
     def step_reference(self, q1, q2, ref):
-        ref = self._vector(ref, 3, "ref")
+        ref = self._vector(ref, self._kind.dims["NUM_REF"], "ref")
         out = self._kind.Output()
-        status = self._kind.fn["step_reference"](ctypes.byref(self.state), ctypes.byref(self.params), q1, q2,
-                                                 ref.ctypes.data_as(ctypes.POINTER(self._kind.real)),
-                                                 ctypes.byref(out))
+        status = self._kind.fn["step_reference"](ctypes.byref(self.state), q1, q2, self._ptr(ref), ctypes.byref(out))
         return self._result(status, out)
 
     def step_full(self, x):
         """One period from x = [q1, q1', q2', qd, qd', qd'']: (tau, status, output dict)."""
-        x = self._vector(x, 6, "x")
+        x = self._vector(x, self._kind.dims["NUM_STATE"], "x")
         out = self._kind.Output()
-        status = self._kind.fn["step_full"](ctypes.byref(self.state), ctypes.byref(self.params),
-                                            x.ctypes.data_as(ctypes.POINTER(self._kind.real)), ctypes.byref(out))
+        status = self._kind.fn["step_full"](ctypes.byref(self.state), self._ptr(x), ctypes.byref(out))
         return self._result(status, out)
 
     def reference(self, t):
-        ref = np.zeros(3, dtype=self._kind.np_real)
-        self._kind.fn["reference"](ctypes.byref(self.params), t, ref.ctypes.data_as(ctypes.POINTER(self._kind.real)))
+        ref = np.zeros(self._kind.dims["NUM_REF"], dtype=self._kind.np_real)
+        self._kind.fn["reference"](ctypes.byref(self.state.params), t, self._ptr(ref))
         return ref
 
     def adaptive(self):
-        """The current adaptive estimates (empty for model_based)."""
+        """The current adaptive estimates (empty for a controller without adaptive states)."""
         estimate = np.zeros(self._kind.n_adaptive, dtype=self._kind.np_real)
         if self._kind.n_adaptive:
-            self._kind.fn["adaptive"](ctypes.byref(self.state), estimate.ctypes.data_as(ctypes.POINTER(self._kind.real)))
+            self._kind.fn["adaptive"](ctypes.byref(self.state), self._ptr(estimate))
         return estimate
+
+    def set_adaptive(self, estimate):
+        estimate = self._vector(estimate, self._kind.n_adaptive, "estimate")
+        return int(self._kind.fn["set_adaptive"](ctypes.byref(self.state), self._ptr(estimate)))
+
+    def estimator(self):
+        """(q_prev, dq_est): the committed angles and the velocity estimates."""
+        n = self._kind.dims["NUM_ENCODERS"]
+        q_prev, dq_est = np.zeros(n, dtype=self._kind.np_real), np.zeros(n, dtype=self._kind.np_real)
+        self._kind.fn["estimator"](ctypes.byref(self.state), self._ptr(q_prev), self._ptr(dq_est))
+        return q_prev, dq_est
+
+    def set_estimator(self, q_prev, dq_est):
+        n = self._kind.dims["NUM_ENCODERS"]
+        q_prev, dq_est = self._vector(q_prev, n, "q_prev"), self._vector(dq_est, n, "dq_est")
+        return int(self._kind.fn["set_estimator"](ctypes.byref(self.state), self._ptr(q_prev), self._ptr(dq_est)))
+
+
+def _in_interval(v, interval):
+    lo, hi = interval["lower"], interval["upper"]
+    ok_lo = lo is None or (v >= lo if interval["lower_inclusive"] else v > lo)
+    ok_hi = hi is None or (v <= hi if interval["upper_inclusive"] else v < hi)
+    return ok_lo and ok_hi
+
+
+def _interval_words(interval):
+    lo, hi = interval["lower"], interval["upper"]
+    words = []
+    if lo is not None:
+        words.append(f"{'>=' if interval['lower_inclusive'] else '>'} {lo:g}")
+    if hi is not None:
+        words.append(f"{'<=' if interval['upper_inclusive'] else '<'} {hi:g}")
+    return " and ".join(words)
 
 
 def param_problems(kind, params):
-    """Why check_params would reject params, from the same Param flags the template checks."""
+    """Why check_params would reject params, from the spec's intervals and constraints."""
     problems = []
-    for p in kind.controller.params:
-        value = getattr(params, p.name)
-        values = list(value) if p.size > 1 else [value]
+    for p in kind.spec["params"]:
+        value = getattr(params, p["name"])
+        values = list(value) if p["dims"] else [value]
         for i, v in enumerate(values):
-            name = p.name if p.size == 1 else f"{p.name}[{i}]"
+            name = p["name"] if not p["dims"] else f"{p['name']}[{i}]"
             if not math.isfinite(v):
                 problems.append(f"{name} = {v!r} is not finite")
-            elif p.positive and not v > 0:
-                problems.append(f"{name} = {_fmt(v)} must be > 0")
-            elif not p.positive and p.nonnegative and not v >= 0:
-                problems.append(f"{name} = {_fmt(v)} must be >= 0")
-    if hasattr(params, "velocity_cutoff_hz") and hasattr(params, "period"):
-        product = params.velocity_cutoff_hz * params.period
-        if math.isfinite(product) and not product < 0.5:
-            problems.append(f"velocity_cutoff_hz x period = {_fmt(product)} must be < 0.5 (Nyquist)")
+            elif not _in_interval(v, p["interval"]):
+                problems.append(f"{name} = {_fmt(v)} must be {_interval_words(p['interval'])}")
+    for c in kind.spec["constraints"]:
+        if all(hasattr(params, f) for f in c["product"]):
+            product = math.prod(getattr(params, f) for f in c["product"])
+            if math.isfinite(product) and not product < c["below"]:
+                problems.append(f"{' x '.join(c['product'])} = {_fmt(product)} must be < {c['below']:g} "
+                                f"({c['name'].capitalize()}: {c['doc']})")
     return problems
 
 
 class Library:
     """One loaded libiwp_<precision>.so; see the module docstring."""
 
-    def __init__(self, dll, path, precision, controllers, sources_hash_value):
+    def __init__(self, dll, path, precision, specs, sources_hash_value):
         self.path = Path(path)
         self.precision = precision
         self.precision_bits = 32 if precision == "f32" else 64
         self.sources_hash = sources_hash_value
+        self.controllers = tuple(specs)
         self._dll = dll
-        self._kinds = {name: _Kind(self._dll, controllers[name], PRECISIONS[precision]) for name in CONTROLLERS}
+        self._kinds = {name: _Kind(self._dll, spec) for name, spec in specs.items()}
         self.derivative_fn = _bind(self._dll, "iwp_plant_f64_derivative", None,
                                    [_PD, ctypes.c_double, _PD, ctypes.c_double, _PD])
         self.encoder_fn = _bind(self._dll, "iwp_plant_f64_encoder", ctypes.c_double,
@@ -423,28 +546,31 @@ class Library:
 
     def _check_layouts(self):
         for kind in self._kinds.values():
-            sizes = (ctypes.c_size_t * 3)()
-            kind.sizes(sizes)
-            ours = (ctypes.sizeof(kind.Params), ctypes.sizeof(kind.State), ctypes.sizeof(kind.Output))
-            if tuple(sizes) != ours:
-                raise LibraryError(f"{self.path}: {kind.prefix} params/state/output are {tuple(sizes)} bytes in C, "
-                                   f"{ours} in the binding: the templates and simulation/binding.py disagree")
+            if kind.precision != self.precision:
+                raise LibraryError(f"{self.path}: the spec of {kind.prefix} is of precision {kind.precision}, "
+                                   f"the library {self.precision}")
+            check_layout(self.path, kind.spec, (kind.Params, kind.State, kind.Output), kind.layout_rows())
             params = self.default_params(kind.name)
-            precision = PRECISIONS[self.precision]
-            for p in kind.controller.params:
-                got = list(getattr(params, p.name)) if p.size > 1 else [getattr(params, p.name)]
-                want = [_as_real(v, precision) for v in p.default]
+            for p in kind.spec["params"]:
+                got = list(getattr(params, p["name"])) if p["dims"] else [getattr(params, p["name"])]
+                want = [self._as_real(v) if p["ctype"] == "real" else int(v) for v in p["default"]]
                 if got != want:
-                    raise LibraryError(f"{self.path}: {kind.prefix}_default_params gives {p.name} = {got}, the "
-                                       f"config {want}: the library was generated from another config or layout: "
+                    raise LibraryError(f"{self.path}: {kind.prefix}_default_params gives {p['name']} = {got}, the "
+                                       f"spec {want}: the library was generated from another config or layout: "
                                        "run make generate")
+
+    def _as_real(self, value):
+        return float(np.float32(value)) if self.precision == "f32" else float(value)
 
     # structs and defaults
     def kind(self, controller):
         try:
             return self._kinds[controller]
         except KeyError:
-            raise ValueError(f"unknown controller {controller!r}; known: {', '.join(CONTROLLERS)}") from None
+            raise ValueError(f"unknown controller {controller!r}; known: {', '.join(self._kinds)}") from None
+
+    def spec(self, controller):
+        return self.kind(controller).spec
 
     def num_adaptive(self, controller):
         return self.kind(controller).n_adaptive
@@ -462,28 +588,41 @@ class Library:
         """The default params with some fields replaced (scalars or sequences of the field's size)."""
         kind = self.kind(controller)
         params = self.default_params(controller)
-        sizes = {p.name: p.size for p in kind.controller.params}
         for name, value in overrides.items():
-            if name not in sizes:
-                raise ValueError(f"{kind.prefix}_params has no field {name!r}; fields: {', '.join(sizes)}")
-            if sizes[name] == 1:
-                setattr(params, name, float(value))
+            p = kind.params_spec.get(name)
+            if p is None:
+                raise ValueError(f"{kind.prefix}_params has no field {name!r}; fields: {', '.join(kind.params_spec)}")
+            convert = float if p["ctype"] == "real" else int
+            if not p["dims"]:
+                setattr(params, name, convert(value))
             else:
-                values = [float(v) for v in np.broadcast_to(np.asarray(value, dtype=float), (sizes[name],))]
-                getattr(params, name)[:] = values
+                values = np.broadcast_to(np.asarray(value, dtype=float), (p["count"],))
+                getattr(params, name)[:] = [convert(v) for v in values]
         return params
 
     def check_params(self, controller, params):
         kind = self.kind(controller)
-        return int(kind.fn["check_params"](ctypes.byref(self._own(kind, params))))
+        return int(kind.fn["check_params"](ctypes.byref(self._own(kind, params, "check_params"))))
 
-    def _own(self, kind, params):
+    def _own(self, kind, params, what="params"):
+        """params as kind's struct: None gives the defaults; another precision or another layout of
+        the same controller is a ValueError naming both; another controller a TypeError."""
         if params is None:
             return self.default_params(kind.name)
-        if not isinstance(params, kind.Params):
-            raise TypeError(f"params: expected {kind.Params.__name__} (lib.default_params({kind.name!r})), "
-                            f"got {type(params).__name__}")
-        return params
+        if isinstance(params, kind.Params):
+            return params
+        other = getattr(type(params), "_iwp_spec", None)
+        if other is not None and other["controller"] == kind.name:
+            if other["precision"] != kind.precision:
+                raise ValueError(f"{what}: the params are {other['prefix']}_params, of precision "
+                                 f"{other['precision']}, but the library is {kind.precision}")
+            theirs = _dims(other)
+            for name, value in kind.dims.items():
+                if theirs.get(name) != value:
+                    raise ValueError(f"{what}: the params have {name} = {theirs.get(name)}, the library's "
+                                     f"{kind.prefix} has {name} = {value}")
+        raise TypeError(f"params: expected {kind.Params.__name__} (lib.default_params({kind.name!r})), "
+                        f"got {type(params).__name__}")
 
     # running
     def controller(self, controller, params=None):
@@ -492,13 +631,19 @@ class Library:
 
     def run(self, controller, options, n_steps, params=None):
         """A closed-loop run of n_steps periods in one C call (iwp_<precision>_run_<controller>):
-        dict of numpy arrays t, q (n, 2), dq (n, 2), qd, y, tau, adaptive (n, NUM_ADAPTIVE), status."""
+        dict of numpy arrays t, q (n, 2), dq (n, 2), qd, y, tau, adaptive (n, NUM_ADAPTIVE), status.
+        Refuses params whose period is not the options' (the controller would adapt at one period
+        while the plant runs at another), of another precision or another layout."""
         kind = self.kind(controller)
-        params = self._own(kind, params)
+        params = self._own(kind, params, "run")
         if not isinstance(n_steps, numbers.Integral) or isinstance(n_steps, bool) or n_steps < 0:
             raise ValueError(f"run: n_steps: expected an integer >= 0, got {n_steps!r}")
         n = int(n_steps)
         opt = make_sim_options(options)
+        if self._as_real(opt.period) != params.period:
+            raise ValueError(f"run: params.period = {_fmt(params.period)} s but options['period'] = "
+                             f"{_fmt(opt.period)} s: the controller would adapt at one period while the plant "
+                             "runs at another; make them equal")
         problems = param_problems(kind, params)
         if problems:
             raise ValueError(f"run: {kind.prefix} params rejected: " + "; ".join(problems))
@@ -509,7 +654,7 @@ class Library:
         for name in ("t", "q", "dq", "qd", "y", "tau"):
             setattr(log, name, result[name].ctypes.data_as(_PD))
         log.adaptive = result["adaptive"].ctypes.data_as(_PD) if kind.n_adaptive else None
-        log.status = result["status"].ctypes.data_as(ctypes.POINTER(ctypes.c_uint))
+        log.status = result["status"].ctypes.data_as(ctypes.POINTER(ctypes.c_uint32))
         code = kind.run(ctypes.byref(opt), ctypes.byref(params), n, ctypes.byref(log))
         if code == RUN_BAD_OPTIONS:
             raise ValueError(f"run: iwp_{self.precision}_run_{kind.name} rejected the options")
@@ -546,7 +691,7 @@ class Library:
     def _batch_call(self, kind, fn, name, params, rows, adaptive, out, extra=()):
         code = fn(ctypes.byref(params), rows.shape[0], self._ptr(kind, rows), self._ptr(kind, adaptive),
                   self._ptr(kind, out["tau_unsat"]), self._ptr(kind, out["tau"]), self._ptr(kind, out["A_next"]),
-                  *extra, out["status"].ctypes.data_as(ctypes.POINTER(ctypes.c_uint)))
+                  *extra, out["status"].ctypes.data_as(ctypes.POINTER(ctypes.c_uint32)))
         if code == RUN_BAD_PARAMS:
             raise ValueError(f"{name}: {kind.prefix}_init rejected the parameters: "
                              + "; ".join(param_problems(kind, params) or ["see check_params"]))
@@ -562,43 +707,52 @@ class Library:
         type. Returns a dict of numpy arrays in that type: tau_unsat (n,), tau (n,), A_next (n, NA)
         the estimate after the step, and status (n,) uint32."""
         kind = self.kind(controller)
-        params = self._own(kind, params)
-        X, A, out = self._batch_inputs(kind, "batch_step_full", X, 6, A)
+        params = self._own(kind, params, "batch_step_full")
+        X, A, out = self._batch_inputs(kind, "batch_step_full", X, kind.dims["NUM_STATE"], A)
         return self._batch_call(kind, kind.batch_full, "batch_step_full", params, X, A, out)
 
     def batch_step_measured(self, controller, M, A=None, params=None):
         """One _step_reference per row, in one C call (iwp_<precision>_batch_step_measured_<controller>):
-        for each row a fresh state primed with q_prev = M[i, 0:2] and velocity estimates M[i, 2:4],
-        adaptive estimate A[i], then step_reference(q1 = M[i, 4], q2 = M[i, 5], ref = M[i, 6:9]).
-        Returns the dict of batch_step_full plus V (n, 2), the velocity estimates after the step."""
+        for each row a fresh state primed (_set_estimator) with q_prev = M[i, 0:2] and velocity
+        estimates M[i, 2:4], adaptive estimate A[i], then step_reference(q1 = M[i, 4], q2 = M[i, 5],
+        ref = M[i, 6:9]). Returns the dict of batch_step_full plus V (n, 2), the velocity estimates
+        after the step."""
         kind = self.kind(controller)
-        params = self._own(kind, params)
-        M, A, out = self._batch_inputs(kind, "batch_step_measured", M, 9, A)
-        out["V"] = np.zeros((M.shape[0], 2), dtype=kind.np_real)
+        params = self._own(kind, params, "batch_step_measured")
+        width = 3 * kind.dims["NUM_ENCODERS"] + kind.dims["NUM_REF"]  # q_prev, v_prev, q, ref
+        M, A, out = self._batch_inputs(kind, "batch_step_measured", M, width, A)
+        out["V"] = np.zeros((M.shape[0], kind.dims["NUM_ENCODERS"]), dtype=kind.np_real)
         return self._batch_call(kind, kind.batch_measured, "batch_step_measured", params, M, A, out,
                                 extra=(self._ptr(kind, out["V"]),))
 
-    def params_from_config(self, controller, cfg, *, controllers=None, **overrides):
+    def params_from_config(self, controller, cfg, **overrides):
         """The params of controller for another config (a Config or a path) than the one the library
-        was generated from: every field from that config's defaults (codegen.controllers), then
-        overrides. `controllers` (name -> Controller of that config) saves building them again. The
-        struct layout and the kernels must be the same (the same number of NNC neurons, the same
-        model_based.sign_argument), else ValueError."""
+        was generated from: every field from the config key the spec names (the spec's default where
+        the config has none), then overrides. The config values the generated code itself depends on
+        (the spec's code_keys: the NNC's neurons, model_based.sign_argument) must be the library's,
+        else ValueError naming both values."""
         cfg = _load_cfg(cfg)
         kind = self.kind(controller)
-        if controllers is None:
-            controllers = {c.name: c for c in controllers_module.all_controllers(cfg)}
-        theirs = controllers[controller]
-        ours = [(p.name, p.size) for p in kind.controller.params]
-        if [(p.name, p.size) for p in theirs.params] != ours:
-            raise ValueError(f"params_from_config: {kind.prefix}_params of {cfg.source} "
-                             f"have another layout than the library's ({ours}): run make generate "
-                             "CONFIG=<that config>")
-        if theirs is not kind.controller and theirs.kernels != kind.controller.kernels:
-            raise ValueError(f"params_from_config: {kind.prefix} of {cfg.source} has other kernels than the "
-                             "library's (e.g. another model_based.sign_argument): run make generate "
-                             "CONFIG=<that config>")
-        values = {p.name: (p.default[0] if p.size == 1 else p.default) for p in theirs.params}
+        source = getattr(cfg, "source", "the config")
+        for code_key in kind.spec["code_keys"]:
+            theirs = config_value(cfg, code_key["key"])
+            if theirs is not _MISSING and theirs != code_key["value"]:
+                what = "another layout" if code_key["fixes"] == "layout" else "other kernels"
+                raise ValueError(f"params_from_config: {kind.prefix} of {source} has {what} than the library's: "
+                                 f"{code_key['key']} = {theirs!r} there, {code_key['value']!r} in the library's "
+                                 "spec: run make generate CONFIG=<that config>")
+        values = {}
+        for p in kind.spec["params"]:
+            value = config_value(cfg, p["config_key"]) if p["config_key"] else _MISSING
+            if value is _MISSING:
+                values[p["name"]] = p["default"] if p["dims"] else p["default"][0]
+                continue
+            flat = np.ravel(np.asarray(value, dtype=float))
+            if flat.size != p["count"]:
+                raise ValueError(f"params_from_config: {kind.prefix}_params of {source} have another layout than "
+                                 f"the library's: {p['config_key']} has {flat.size} entries, {p['name']} "
+                                 f"{p['count']}: run make generate CONFIG=<that config>")
+            values[p["name"]] = flat if p["dims"] else flat[0]
         values.update(overrides)
         return self.params(controller, **values)
 
@@ -618,15 +772,12 @@ class Library:
         return float(self.encoder_fn(angle, counts, phase))
 
 
-def _as_real(value, precision):
-    return float(np.float32(value)) if precision.ctype == "float" else float(value)
-
-
 def load(precision="f64", build_dir=None, *, root=None, config=None):
     """Load build/libiwp_<precision>.so (or <build_dir>/libiwp_<precision>.so) and check it.
 
-    root: the repository (default: this checkout) whose generated/manifest.json lists the hashed
-    sources; config: the config generated/ was made from (default: the one the manifest records)."""
+    root: the repository (default: this checkout) whose generated/manifest.json lists the specs and
+    the hashed sources; config: the config generated/ was made from (default: the one the
+    manifest records; only its sha256 is checked)."""
     if precision not in PRECISIONS:
         raise ValueError(f"precision: expected one of {', '.join(PRECISIONS)}, got {precision!r}")
     root = Path(root) if root is not None else REPO_ROOT
@@ -638,7 +789,8 @@ def load(precision="f64", build_dir=None, *, root=None, config=None):
     if not path.is_file():
         raise LibraryError(f"{path} not found: run make generate (it builds the libraries with make -C generated)")
     expected = sources_hash(root, manifest["hashed_sources"])
-    controllers = _resolve_config(root, manifest, config)
+    _check_config(root, manifest, config)
+    specs = read_specs(root, manifest, precision)
     try:
         dll = ctypes.CDLL(str(path))
     except OSError as error:
@@ -661,4 +813,4 @@ def load(precision="f64", build_dir=None, *, root=None, config=None):
     if built != expected:
         raise LibraryError(f"{path} is stale: built from sources with sha256 {built}, the current sources have "
                            f"sha256 {expected}: run make generate")
-    return Library(dll, path, precision, controllers, built)
+    return Library(dll, path, precision, specs, built)

@@ -9,8 +9,8 @@ on the shared library of the chosen precision. What differs between the runs of 
   every controller (paired runs), and the first rows do not depend on `runs`;
 * for the NNC, the draw of V: run i (from 1) uses the config's draw function
   (codegen.config.NNC.input_weights) with seed nnc.seed + i - 1, uniform in [-v_bound, v_bound],
-  shape (5, L), flattened row-major into params.v exactly as codegen/controllers.py flattens
-  the default V. Run 1 is therefore the generated default V.
+  shape (5, L), flattened row-major into params.v exactly as the default V (the spec's layout).
+  Run 1 is therefore the generated default V.
 
 Metrics per run (Table 2 of the paper): RMS of e1 = y = qd - q1 (true q1) and of the applied
 voltage tau over the samples t_k with 5 <= t_k <= 10 s, max |e1| over the same window, the peak
@@ -18,9 +18,9 @@ wheel speed |q2'| over the whole run, the largest |estimate| of each adaptive st
 saturated periods and the number of faulted periods. The best run of a controller is the one
 with the lowest e1 RMS (the paper's "best performance").
 
-The library's parameter structs are filled from the experiment's config (every field, from the
-same codegen.controllers Param lists as the generated defaults), so a config with another plant
-or other gains runs on the libraries as built, as long as its struct layout (L) is the same.
+The library's parameter structs are filled from the experiment's config (every field from the
+config key its spec names, as the generated defaults), so a config with another plant or other
+gains runs on the libraries as built, as long as its struct layout (L) is the same.
 
     from simulation import experiment
     exp = experiment.run_experiment("configs/paper.toml", runs=5, precision="f64")
@@ -41,8 +41,6 @@ import numpy as np
 
 from codegen import stability
 from codegen import config as config_module
-
-from codegen import controllers as controllers_module
 
 from . import binding
 
@@ -136,29 +134,17 @@ def input_weights(cfg, run_index):
 
 
 def flatten_v(v):
-    """V (5 x L) -> params.v (codegen.controllers' layout)."""
-    return controllers_module.flatten_input_weights(np.asarray(v, dtype=float))
+    """V (5 x L) -> params.v: row-major, row 0 = thresholds (the layout the spec's v documents)."""
+    return tuple(float(x) for x in np.ravel(np.asarray(v, dtype=float)))
 
 
-def config_params(lib, cfg, cfg_controllers, name, **overrides):
+def config_params(lib, cfg, name, **overrides):
     """A params struct of lib for controller `name` with every field from the experiment config
     (then overrides): the library may have been generated from another config."""
     try:
-        return lib.params_from_config(name, cfg, controllers=cfg_controllers, **overrides)
+        return lib.params_from_config(name, cfg, **overrides)
     except ValueError as error:
         raise ExperimentError(str(error)) from None
-
-
-def _controllers_of(cfg, lib):
-    """codegen.controllers' Controller of each name for cfg; the library's own when it was generated
-    from this very config (the manifest's sha256), which saves building them again."""
-    try:
-        recorded = binding.read_manifest(binding.REPO_ROOT).get("config", {}).get("sha256")
-    except binding.LibraryError:
-        recorded = None
-    if recorded == cfg.content_hash:
-        return {name: lib.kind(name).controller for name in CONTROLLERS}
-    return {c.name: c for c in controllers_module.all_controllers(cfg)}
 
 
 def _window_mask(t):
@@ -204,7 +190,6 @@ def run_experiment(config_path, runs=5, precision="f64", progress=None, *, contr
         lib = binding.load(precision)
     elif lib.precision != precision:
         raise ValueError(f"lib is a {lib.precision} library, precision is {precision!r}")
-    cfg_controllers = _controllers_of(cfg, lib)
     n_steps = cfg.timing.steps
     ideal = bool(cfg.measurement.ideal if ideal is None else ideal)
     phases = encoder_phases(runs, phase_seed)
@@ -218,7 +203,7 @@ def run_experiment(config_path, runs=5, precision="f64", progress=None, *, contr
             if name == "nnc":
                 v_seed = cfg.nnc.seed + i - 1
                 overrides["v"] = flatten_v(input_weights(cfg, i))
-            params = config_params(lib, cfg, cfg_controllers, name, **overrides)
+            params = config_params(lib, cfg, name, **overrides)
             options = binding.sim_options_from_config(cfg, ideal=ideal, phase=phase)
             log = lib.run(name, options, n_steps, params)
             out.append(Run(controller=name, index=i, encoder_phase=phase, v_seed=v_seed, log=log, **metrics(log)))

@@ -4,6 +4,8 @@ import json
 import math
 import re
 import shutil
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -105,26 +107,72 @@ def test_config_edited_after_generation(repo_copy, c_build):
         binding.load("f64", c_build, root=repo_copy)
 
 
-def test_layout_disagreement_is_refused(c_build, monkeypatch):
-    def short_output(controller, precision):
-        real = ctypes.c_float if precision.ctype == "float" else ctypes.c_double
-        return type("short", (ctypes.Structure,), {"_fields_": [("tau", real)]})
+def _swapped(spec, struct, a, b):
+    """A copy of spec whose struct lists fields a and b the other way round."""
+    spec = json.loads(json.dumps(spec))
+    fields = spec[struct]
+    i, j = [next(k for k, f in enumerate(fields) if f["name"] == n) for n in (a, b)]
+    fields[i], fields[j] = fields[j], fields[i]
+    return spec
 
-    monkeypatch.setattr(binding, "output_struct", short_output)
-    with pytest.raises(binding.LibraryError, match="bytes in C"):
-        binding.load("f64", c_build)
+
+def test_a_wrong_layout_is_refused_field_by_field(libs):
+    lib = libs["f64"]
+    kind = lib.kind("rac")
+    rows = kind.layout_rows()
+    binding.check_layout("lib", kind.spec, binding.structures(kind.spec), rows)  # the true one passes
+    # same sizes, another order: a sizeof check would accept it
+    wrong = _swapped(kind.spec, "params", "kp", "kd")
+    with pytest.raises(binding.LibraryError, match=r"iwp_rac_f64_params\.kd is at offset \d+ .* in C, at offset"):
+        binding.check_layout("lib", wrong, binding.structures(wrong), rows)
+    narrow = json.loads(json.dumps(kind.spec))
+    next(f for f in narrow["state"] if f["name"] == "consecutive_faults")["ctype"] = "uint8_t"
+    with pytest.raises(binding.LibraryError, match="consecutive_faults"):
+        binding.check_layout("lib", narrow, binding.structures(narrow), rows)
+    missing = json.loads(json.dumps(kind.spec))
+    missing["output"] = [f for f in missing["output"] if f["name"] != "s"]
+    with pytest.raises(binding.LibraryError, match=r"iwp_rac_f64_output\.s is missing from the spec"):
+        binding.check_layout("lib", missing, binding.structures(missing), rows)
+
+
+def test_load_refuses_a_spec_that_disagrees_with_the_library(c_build, monkeypatch):
+    true_read = binding.read_specs
+
+    def read_swapped(root, manifest, precision):
+        specs = true_read(root, manifest, precision)
+        specs["nnc"] = _swapped(specs["nnc"], "state", "q_prev", "dq_est")
+        return specs
+
+    monkeypatch.setattr(binding, "read_specs", read_swapped)
+    with pytest.raises(binding.LibraryError, match=r"iwp_nnc_f32_state\.dq_est is at offset"):
+        binding.load("f32", c_build)
+
+
+def test_importing_the_binding_imports_neither_sympy_nor_casadi(repo):
+    code = ("import sys; from simulation import binding; lib = binding.load('f64'); "
+            "lib.controller('nnc').step(3.14, 0.0, 0.0); binding.CONTROLLERS; "
+            "print(sorted(m for m in ('sympy', 'casadi', 'codegen') if m in sys.modules))")
+    result = subprocess.run([sys.executable, "-c", code], cwd=repo, capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.strip() == "[]"
 
 
 # --- Struct layouts ----------------------------------------------------------------------------------
 
 def _c_struct_fields(header, type_name):
-    """(C type, field, count) of `typedef struct { ... } type_name;` in a generated header."""
+    """(C type, field, count) of `typedef struct { ... } type_name;` in a generated header, the
+    dimension macros resolved with the header's own #defines."""
+    macros = {m.group(1): int(m.group(2)) for m in re.finditer(r"#define (\w+) (\d+)\b", header)}
     body = re.search(r"typedef struct \{([^{}]*)\} " + type_name + ";", header).group(1)
     body = re.sub(r"/\*.*?\*/", "", body, flags=re.S)
-    return [(m.group(1), m.group(2), int(m.group(3) or 1)) for m in re.finditer(r"(\w+)\s+(\w+)(?:\[(\d+)\])?;", body)]
+    fields = []
+    for m in re.finditer(r"(\w+)\s+(\w+)(?:\[([\w\s*]+)\])?;", body):
+        count = math.prod(macros[d.strip()] for d in m.group(3).split("*")) if m.group(3) else 1
+        fields.append((m.group(1), m.group(2), count))
+    return fields
 
 
-C_TYPES = {ctypes.c_float: "float", ctypes.c_double: "double", ctypes.c_int: "int", ctypes.c_uint: "unsigned"}
+C_TYPES = {ctypes.c_float: "float", ctypes.c_double: "double", ctypes.c_uint32: "uint32_t", ctypes.c_uint8: "uint8_t"}
 
 
 @pytest.mark.parametrize("precision", PRECISIONS)
@@ -133,9 +181,12 @@ def test_ctypes_structs_match_the_generated_headers(libs, repo, cfg, precision):
     for controller in controllers.all_controllers(cfg):
         kind = lib.kind(controller.name)
         header = (repo / f"generated/{controller.name}/{kind.prefix}.h").read_text()
+        names = {kind.Params: f"{kind.prefix}_params"}
         for struct, suffix in ((kind.Params, "params"), (kind.State, "state"), (kind.Output, "output")):
-            ours = [(C_TYPES[t._type_ if issubclass(t, ctypes.Array) else t], name, getattr(t, "_length_", 1))
-                    for name, t in struct._fields_]
+            ours = []
+            for name, t in struct._fields_:
+                base = t._type_ if issubclass(t, ctypes.Array) else t
+                ours.append((names.get(base) or C_TYPES[base], name, getattr(t, "_length_", 1)))
             assert ours == _c_struct_fields(header, f"{kind.prefix}_{suffix}"), (kind.prefix, suffix)
         assert [name for name, _ in kind.Params._fields_] == [p.name for p in controller.params]
 
@@ -274,3 +325,60 @@ def test_run_rejects_missing_options_bad_steps_and_bad_params(libs):
     assert lib.run("pid", ideal, 10)["t"].shape == (10,)
     minimal = {k: options[k] for k in ("theta", "gravity", "x0", "period")}
     assert lib.run("pid", {**minimal, "ideal_measurement": True}, 10)["t"].shape == (10,)
+
+
+# --- run() refuses parameters that do not belong to the options or the library ----------------------
+
+@pytest.mark.parametrize("precision", PRECISIONS)
+def test_run_refuses_a_period_other_than_the_options(libs, precision):
+    lib = libs[precision]
+    options = binding.sim_options_from_config(PAPER)
+    assert options["period"] == 0.001
+    with pytest.raises(ValueError, match=r"params\.period = 0\.002\d* s but options\['period'\] = 0\.001 s"):
+        lib.run("rac", options, 10, params=lib.params("rac", period=0.002))
+    assert lib.run("rac", {**options, "period": 0.002}, 10, params=lib.params("rac", period=0.002))["t"][1] == 0.002
+
+
+def test_run_refuses_params_of_another_precision_or_neurons_count(libs, repo, tmp_path):
+    f32, f64 = libs["f32"], libs["f64"]
+    options = binding.sim_options_from_config(PAPER)
+    with pytest.raises(ValueError, match="iwp_rac_f32_params, of precision f32, but the library is f64"):
+        f64.run("rac", options, 10, params=f32.default_params("rac"))
+    spec = json.loads(json.dumps(f64.spec("nnc")))
+    for d in spec["dimensions"]:
+        if d["name"] in ("NUM_NEURONS", "NUM_ADAPTIVE"):
+            d["value"] = 5
+    for p in spec["params"]:
+        if "NUM_NEURONS" in p["dims"]:
+            p["count"] //= 2
+    smaller = binding.structures(spec)[0]()
+    with pytest.raises(ValueError, match="NUM_ADAPTIVE = 5, the library's iwp_nnc_f64 has NUM_ADAPTIVE = 10"):
+        f64.run("nnc", options, 10, params=smaller)
+
+
+def test_params_edited_after_init_change_nothing_until_set_params(libs):
+    lib = libs["f64"]
+    ctl = lib.controller("pid")
+    first = lib.controller("pid")
+    ctl.params.kp = float("nan")  # the C state holds the copy init validated
+    assert ctl.step(3.0, 0.0, 0.0)[:2] == first.step(3.0, 0.0, 0.0)[:2]
+    with pytest.raises(ValueError, match="kp = nan is not finite"):
+        ctl.set_params(ctl.params)
+    ctl.set_params(lib.params("pid", kp=20.0))
+    assert ctl.step(3.0, 0.0, 1e-3)[0] != first.step(3.0, 0.0, 1e-3)[0]
+
+
+@pytest.mark.parametrize("config", ["configs/heavy-wheel.toml", "configs/fast-small.toml"])
+def test_params_from_config_reads_the_keys_the_spec_names(libs, repo, config):
+    """Without SymPy, from the spec's config keys: the same values codegen's defaults would be."""
+    from codegen import config as config_module
+    other = config_module.load_config(repo / config)
+    for precision in PRECISIONS:
+        lib = libs[precision]
+        for controller in controllers.all_controllers(other):
+            if controller.name == "nnc" and other.nnc.neurons != lib.num_adaptive("nnc"):
+                continue
+            got = binding.struct_to_dict(lib.params_from_config(controller.name, other))
+            for p in controller.params:
+                want = np.array(p.default, dtype=np.float32 if precision == "f32" else np.float64)
+                assert np.array_equal(np.atleast_1d(got[p.name]), want), (config, controller.name, p.name)

@@ -8,11 +8,10 @@ import ctypes
 import shutil
 import subprocess
 
-import casadi as ca
 import numpy as np
 import pytest
 
-from codegen import c_printer, controllers, emit, generate, sympy_to_casadi
+from codegen import c_printer, controllers, generate, sympy_to_casadi
 from codegen import config as config_module
 
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc is required")
@@ -29,22 +28,27 @@ def _casadi_function(kernel):
     return sympy_to_casadi.sx_function(kernel.name, inputs, outputs, None)
 
 
-def _wrapper(prefix, kernel, precision, params_type):
-    """An exported function taking every input as a flat array (params too)."""
+def _wrapper(prefix, kernel, precision, params_type, arrays):
+    """An exported function taking every input as a flat array (params too) and writing every
+    output to a flat array, whatever the kernel's own signature (scalars, pointers, a return)."""
     r = precision.ctype
-    args, call, copy = [], [], []
+    args, call = [], []
     for i, (arg, symbols) in enumerate(kernel.inputs):
         if arg == "p":
             args.append(f"const {params_type} *p")
             call.append("p")
         else:
             args.append(f"const {r} *in{i}")
-            call.append(f"in{i}")
+            call.append(f"in{i}" if arg in arrays else f"in{i}[0]")
+    returns = len(kernel.outputs) == 1 and kernel.outputs[0][0] not in arrays
     for j, (arg, exprs) in enumerate(kernel.outputs):
         args.append(f"{r} *out{j}")
-        call.append(f"out{j}")
+        if not returns:
+            call.append(f"out{j}")
+    body = f"{prefix}_{kernel.name}({', '.join(call)})"
+    body = f"out0[0] = {body};" if returns else f"{body};"
     return (f"void test_{kernel.name}({', '.join(args)});\n"
-            f"void test_{kernel.name}({', '.join(args)}) {{ {prefix}_{kernel.name}({', '.join(call)}); }}\n")
+            f"void test_{kernel.name}({', '.join(args)}) {{ {body} }}\n")
 
 
 def _build(tmp_path, source, wrappers, name):
@@ -58,20 +62,22 @@ def _build(tmp_path, source, wrappers, name):
 
 def _params_struct(controller, precision):
     ctype = ctypes.c_float if precision.ctype == "float" else ctypes.c_double
-    fields = [(p.name, ctype * p.size if p.size > 1 else ctype) for p in controller.params]
+    fields = [(p.name, (ctype if p.ctype == "real" else ctypes.c_uint32) * p.count if p.dims
+               else (ctype if p.ctype == "real" else ctypes.c_uint32)) for p in controller.params]
     return type("Params", (ctypes.Structure,), {"_fields_": fields})
 
 
-CASES = [(name, precision) for name in controllers.CONTROLLER_NAMES for precision in ("f32", "f64")]
+CASES = [(name, precision) for name in controllers.NAMES for precision in ("f32", "f64")]
 
 
 @pytest.mark.parametrize("name,precision_name", CASES)
 def test_kernels_match_casadi(repo, cfg, tmp_path, name, precision_name):
     precision = c_printer.FLOAT if precision_name == "f32" else c_printer.DOUBLE
     controller = next(c for c in controllers.all_controllers(cfg) if c.name == name)
-    prefix = generate.prefix(controller, precision)
+    prefix = f"iwp_{name}_{precision.name}"
     source = repo / "generated" / name / f"{prefix}.c"
-    wrappers = [_wrapper(prefix, k, precision, f"{prefix}_params") for k in controller.kernels]
+    wrappers = [_wrapper(prefix, k, precision, f"{prefix}_params", controllers.ARG_DIMENSIONS)
+                for k in controller.kernels]
     lib = _build(tmp_path, source, wrappers, prefix)
     Params = _params_struct(controller, precision)
     np_type = np.float32 if precision.ctype == "float" else np.float64
@@ -83,12 +89,14 @@ def test_kernels_match_casadi(repo, cfg, tmp_path, name, precision_name):
             params = Params()
             values = {}
             for p in controller.params:
-                draw = rng.uniform(0.1, 2.0, p.size).astype(np_type)
+                if p.ctype != "real":
+                    continue
+                draw = rng.uniform(0.1, 2.0, p.count).astype(np_type)
                 if p.name == "period":
                     draw = np.array([1e-3], dtype=np_type)
                 if p.name == "velocity_cutoff_hz":
                     draw = np.array([50.0], dtype=np_type)
-                if p.size == 1:
+                if not p.dims:
                     setattr(params, p.name, float(draw[0]))
                 else:
                     getattr(params, p.name)[:] = [float(v) for v in draw]
@@ -119,7 +127,8 @@ def test_plant_kernels_match_casadi(repo, tmp_path):
     precision = c_printer.DOUBLE
     source = repo / "generated/plant/iwp_plant_f64.c"
     kernels = generate.plant_kernels()
-    lib = _build(tmp_path, source, [_wrapper("iwp_plant_f64", k, precision, "") for k in kernels], "plant")
+    wrappers = [_wrapper("iwp_plant_f64", k, precision, "", generate.PLANT_DIMENSIONS) for k in kernels]
+    lib = _build(tmp_path, source, wrappers, "plant")
     rng = np.random.default_rng(3)
     dbl = ctypes.POINTER(ctypes.c_double)
     for kernel in kernels:
@@ -127,8 +136,8 @@ def test_plant_kernels_match_casadi(repo, tmp_path):
         for _ in range(50):
             ins = [np.ascontiguousarray(rng.uniform(0.05, 3, len(symbols))) for _, symbols in kernel.inputs]
             if kernel.name == "encoder_quantisation":
-                ins[0][1] = float(rng.integers(100, 5000))  # counts
-                ins[0][2] = rng.uniform(0, 1)               # phase
+                ins[1][0] = float(rng.integers(100, 5000))  # counts
+                ins[2][0] = rng.uniform(0, 1)               # phase
             out = np.zeros(len(kernel.outputs[0][1]))
             getattr(lib, f"test_{kernel.name}")(*[i.ctypes.data_as(dbl) for i in ins], out.ctypes.data_as(dbl))
             np.testing.assert_allclose(out, np.array(function(*ins)).ravel(), rtol=1e-13, atol=1e-13)

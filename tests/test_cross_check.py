@@ -544,13 +544,11 @@ def test_batch_rows_are_independent_single_steps(libs, precision, controller):
         assert (batch["tau"][i], batch["tau_unsat"][i], batch["status"][i]) == (tau, out["tau_unsaturated"], status)
         assert na == 0 or np.array_equal(batch["A_next"][i], ctl.adaptive())
         ctl = lib.controller(controller)
-        ctl.state.primed = 1
-        ctl.state.q_prev[:] = [float(v) for v in M[i, 0:2]]
-        ctl.state.dq_est[:] = [float(v) for v in M[i, 2:4]]
+        assert ctl.set_estimator(M[i, 0:2], M[i, 2:4]) == binding.STATUS_OK
         tau, status, out = ctl.step_reference(M[i, 4], M[i, 5], M[i, 6:])
         assert (measured["tau"][i], measured["tau_unsat"][i], measured["status"][i]) == \
             (tau, out["tau_unsaturated"], status)
-        assert np.array_equal(measured["V"][i], ctl.state.dq_est[:])
+        assert np.array_equal(measured["V"][i], ctl.estimator()[1])
         assert na == 0 or np.array_equal(measured["A_next"][i], ctl.adaptive())
 
 

@@ -145,8 +145,7 @@ def test_nnc_run_seeds(exp, cfg):
 def test_params_come_from_the_experiment_config(c_build, repo):
     lib = binding.load("f64")
     heavy = config_module.load_config(repo / "configs/heavy-wheel.toml")
-    ctls = {c.name: c for c in controllers_module.all_controllers(heavy)}
-    params = experiment.config_params(lib, heavy, ctls, "pid")
+    params = experiment.config_params(lib, heavy, "pid")
     assert (params.kp, params.ki, params.ref_amplitude) == (12.0, 8.0, 0.15)
 
 

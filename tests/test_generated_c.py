@@ -14,6 +14,7 @@ STRICT_CXX = ["-std=c++17", "-Wall", "-Wextra", "-Wpedantic", "-Werror"]
 DOUBLE_MATH = {"sin", "cos", "tan", "tanh", "exp", "log", "sqrt", "fabs", "floor", "pow", "fmin", "fmax",
                "sincos", "atan2", "ceil", "round", "fmod", "sinh", "cosh", "asin", "acos", "atan"}
 CONTROLLERS = ("pid", "model_based", "rac", "nnc")
+RUNTIME_LAYOUTS = 2  # generated/runtime/iwp_layout_{f32,f64}.c
 
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc is required (make setup installs it)")
 
@@ -24,7 +25,10 @@ def _sources(repo, precision=None):
 
 
 def _compile(source, out, extra=()):
-    result = subprocess.run(["gcc", *STRICT_C, *extra, "-I", str(source.parent), "-c", str(source), "-o", str(out)],
+    generated = source.parents[1]
+    includes = [f"-I{folder}" for folder in sorted(generated.iterdir()) if folder.is_dir()]
+    includes.append(f"-I{generated.parent / 'c_runtime'}")
+    result = subprocess.run(["gcc", *STRICT_C, *extra, *includes, "-c", str(source), "-o", str(out)],
                             capture_output=True, text=True)
     assert result.returncode == 0, f"{source.name} does not compile warning-free:\n{result.stderr}"
     return out
@@ -44,7 +48,7 @@ def test_every_controller_is_generated_in_both_precisions(repo):
 
 
 def test_every_generated_c_file_compiles_with_the_strict_flags(objects):
-    assert len(objects) == 2 * len(CONTROLLERS) + 1  # + the plant
+    assert len(objects) == 2 * len(CONTROLLERS) + 1 + RUNTIME_LAYOUTS  # + the plant
 
 
 def _undefined(obj):
@@ -100,7 +104,7 @@ def test_both_precisions_of_every_controller_link_into_one_program(repo, objects
         for p in ("f32", "f64"):
             prefix = f"iwp_{n}_{p}"
             calls.append(f"  {{ {prefix}_params p; {prefix}_state s; {prefix}_output o; {prefix}_default_params(&p);"
-                         f" if ({prefix}_init(&s, &p)) return 1; (void){prefix}_step(&s, &p, 3.1f, 0.0f, 0.0f, &o);"
+                         f" if ({prefix}_init(&s, &p)) return 1; (void){prefix}_step(&s, 3.1f, 0.0f, 0.0f, &o);"
                          f" if (o.tau != o.tau) return 2; }}")
     main = tmp_path / "main.c"
     main.write_text("\n".join(includes) + "\nint main(void)\n{\n" + "\n".join(calls) + "\n  return 0;\n}\n")
@@ -115,7 +119,7 @@ def test_both_precisions_of_every_controller_link_into_one_program(repo, objects
                                   "plant/iwp_plant_f64.c"])
 def test_files_carry_config_and_a_valid_content_hash(repo, path):
     text = (repo / "generated" / path).read_text()
-    assert "Config: configs/paper.toml (sha256 " in text
+    assert re.search(r"Config: configs/paper.toml\n \*   \(sha256 [0-9a-f]{64}\)", text)
     assert emit.content_hash_is_valid(text)
     assert not emit.content_hash_is_valid(text.replace("w[0]", "w[1]", 1) if "w[0]" in text else text + " ")
 
@@ -124,11 +128,11 @@ def test_files_carry_config_and_a_valid_content_hash(repo, path):
                                             ("rac", ["(51)", "(63)", "(59)"]), ("nnc", ["(39)", "(40)", "(43)"])])
 def test_each_generated_function_names_its_paper_equations(repo, name, equations):
     text = (repo / "generated" / name / f"iwp_{name}_f64.c").read_text()
-    chunks = text.split("\nstatic void ")
+    chunks = re.split(r"\nstatic (?:void|float|double|uint32_t) ", text)
     assert len(chunks) > 3
     for before, after in zip(chunks, chunks[1:]):
         function = after.split("(")[0]
-        if not re.search(r"^  (float|double) w\[", after, re.M):
+        if not re.search(r"^  (float|double) w\[", after.split("\n}\n")[0], re.M):
             continue  # runtime helpers; the kernels (one per equation) hold a CasADi work array
         comment = before[before.rindex("/*"):]
         assert before.rstrip().endswith("*/") and re.match(r"/\* (\(\d+\)|NOTES\.md)", comment), \

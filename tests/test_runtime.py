@@ -29,7 +29,7 @@ def paper_runs(libs, repo):
 
 
 def _includes(repo):
-    return [f"-I{repo}/generated/{d}" for d in (*CONTROLLERS, "plant")] + [f"-I{repo}/c_runtime"]
+    return [f"-I{repo}/generated/{d}" for d in (*CONTROLLERS, "plant", "runtime")] + [f"-I{repo}/c_runtime"]
 
 
 # --- Build --------------------------------------------------------------------------------------
@@ -121,7 +121,8 @@ def test_precision_and_sources_hash(libs, repo):
 
 def _free_swing(lib, substeps, period=0.02, n=100):
     """The plant alone: a PID with every gain 1e-12 applies |tau| ~ 1e-11 V."""
-    params = lib.params("pid", kp=1e-12, kd=1e-12, ki=0.0, alpha=1e-12)
+    params = lib.params("pid", kp=1e-12, kd=1e-12, ki=0.0, alpha=1e-12, period=period,
+                        velocity_cutoff_hz=0.25 / period)  # below Nyquist; unused with ideal measurement
     options = dict(binding.sim_options_from_config(PAPER, ideal=True), x0=(math.pi - 1.0, 0.0, 0.0, 5.0),
                    period=period, substeps=substeps)
     log = lib.run("pid", options, n, params=params)

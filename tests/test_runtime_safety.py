@@ -97,9 +97,22 @@ def test_output_never_exceeds_the_saturation_limit(libs, precision, name):
 
 
 @pytest.mark.parametrize("precision", PRECISIONS)
+def test_pid_integrates_while_saturated_by_default_as_67(libs, precision):
+    """(67) has no anti-windup: with conditional_integration = 0 (the default) z integrates y."""
+    lib = libs[precision]
+    assert lib.default_params("pid").conditional_integration == 0
+    ctl = lib.controller("pid")
+    x = [math.pi + 2.0, 0.0, 0.0, math.pi, 0.0, 0.0]  # y = -2 rad held, saturated high
+    for _ in range(100):
+        tau, status, _ = ctl.step_full(x)
+        assert status & binding.STATUS_SATURATED
+    assert ctl.adaptive()[0] == pytest.approx(-2.0 * 100 * 1e-3, rel=1e-5)
+
+
+@pytest.mark.parametrize("precision", PRECISIONS)
 def test_pid_integrator_does_not_wind_up_while_saturated(libs, precision):
     lib = libs[precision]
-    ctl = lib.controller("pid")
+    ctl = lib.controller("pid", lib.params("pid", conditional_integration=1))
     # y = qd - q1 = -2 rad held: tau = -kp y - ki z = 20 - 10 z, saturated high from the start
     x = [math.pi + 2.0, 0.0, 0.0, math.pi, 0.0, 0.0]
     for _ in range(2000):
@@ -116,7 +129,8 @@ def test_pid_integrator_does_not_wind_up_while_saturated(libs, precision):
 
 @pytest.mark.parametrize("precision", PRECISIONS)
 def test_pid_integrates_while_saturated_if_that_unsaturates(libs, precision):
-    ctl = libs[precision].controller("pid")
+    lib = libs[precision]
+    ctl = lib.controller("pid", lib.params("pid", conditional_integration=1))
     # saturated high (y < 0 large) is frozen; saturated high with y > 0 cannot happen for pure P,
     # so use the derivative term: kd y' drives tau up while y > 0 integrates z up (tau down)
     x = [math.pi - 0.1, -10.0, 0.0, math.pi, 0.0, 0.0]  # y = 0.1, y' = 10: tau = -1 - 30 < -10

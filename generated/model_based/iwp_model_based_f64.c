@@ -3,15 +3,15 @@
  * Paper: Moreno-Valenzuela, Aguilar-Avelar, Puga-Guzman, Santibanez, Intelligent Automation
  *   and Soft Computing (2016); equation numbers in comments refer to it.
  * Precision: double
- * Config: configs/paper.toml (sha256 272131859aff9f89e40b85c84b87ee4560f630617d57acb8e2af27ad78a6fbcc)
+ * Config: configs/paper.toml
+ *   (sha256 272131859aff9f89e40b85c84b87ee4560f630617d57acb8e2af27ad78a6fbcc)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
- * Content sha256 (of everything below this comment): b1cdeb6e521ebf0d5126b19b4cddb5dae5f7f7d143fae50026711ae5f37ff64e
+ * Content sha256 (of everything below this comment):
+ *   b076ac26f8155996b778d5fbf94a6142d23272500ebbe7d17e5d223f404a96e9
  */
 #include "iwp_model_based_f64.h"
 
 #include <math.h>
-
-#define NA 0
 
 /* v - v is 0 for finite v and NaN for NaN or Inf; no <math.h> classification macros needed. */
 static int iwp_model_based_f64_finite(double v)
@@ -21,19 +21,19 @@ static int iwp_model_based_f64_finite(double v)
 }
 
 /* (69): qd, qd', qd'' of the desired trajectory at time t
- *   ref[0] = a*sin(omega*t) + b
- *   ref[1] = a*omega*cos(omega*t)
- *   ref[2] = -a*omega**2*sin(omega*t)
- * where t = [t]
- * where parameters: a = p->ref_amplitude, omega = p->ref_frequency, b = p->ref_offset
- * 18 CasADi instructions after common-subexpression elimination. */
-static void iwp_model_based_f64_reference_eq69(const double t[1], const iwp_model_based_f64_params *p, double ref[3])
+ *   ref[0] = ref_amplitude*sin(ref_frequency*t) + ref_offset
+ *   ref[1] = ref_amplitude*ref_frequency*cos(ref_frequency*t)
+ *   ref[2] = -ref_amplitude*ref_frequency*ref_frequency*sin(ref_frequency*t)
+ * 18 CasADi instructions after common-subexpression elimination.
+ */
+static void iwp_model_based_f64_reference_eq69(double t, const iwp_model_based_f64_params *p,
+    double ref[IWP_MODEL_BASED_F64_NUM_REF])
 {
   double w[6];
   w[0] = p->ref_offset;
   w[1] = p->ref_amplitude;
   w[2] = p->ref_frequency;
-  w[3] = t[0];
+  w[3] = t;
   w[3] = w[2] * w[3];
   w[4] = sin(w[3]);
   w[5] = w[1] * w[4];
@@ -51,36 +51,39 @@ static void iwp_model_based_f64_reference_eq69(const double t[1], const iwp_mode
 }
 
 /* (19), (20), (39): y = qd - q1, y' = qd' - q1', s = alpha y + y'
- *   e[0] = -q1 + qd
- *   e[1] = -dq1 + dqd
- *   e[2] = alpha*(-q1 + qd) - dq1 + dqd
- * where x = [q1, dq1, dq2, qd, dqd, ddqd]
- * where parameters: alpha = p->alpha
- * 12 CasADi instructions after common-subexpression elimination. */
-static void iwp_model_based_f64_tracking_eq19(const double x[6], const iwp_model_based_f64_params *p, double e[3])
+ *   y = -q1 + qd
+ *   dy = -dq1 + dqd
+ *   s = alpha*(-q1 + qd) - dq1 + dqd
+ *   where x = [q1, dq1, dq2, qd, dqd, ddqd]
+ * 12 CasADi instructions after common-subexpression elimination.
+ */
+static void iwp_model_based_f64_tracking_eq19(const double x[IWP_MODEL_BASED_F64_NUM_STATE],
+    const iwp_model_based_f64_params *p, double *y, double *dy, double *s)
 {
   double w[3];
   w[0] = x[3];
   w[1] = x[0];
   w[0] = w[0] - w[1];
-  e[0] = w[0];
+  *y = w[0];
   w[1] = x[4];
   w[2] = x[1];
   w[1] = w[1] - w[2];
-  e[1] = w[1];
+  *dy = w[1];
   w[2] = p->alpha;
   w[2] = w[2] * w[0];
   w[1] = w[1] + w[2];
-  e[2] = w[1];
+  *s = w[1];
 }
 
-/* NOTES.md measurement chain: a = 1 - exp(-2 pi fc T): first-order low-pass, zero-order-hold discretisation
- *   a[0] = 1 - exp(-2*pi*cutoff_hz*period)
- * where parameters: cutoff_hz = p->velocity_cutoff_hz, period = p->period
- * 9 CasADi instructions after common-subexpression elimination. */
-static void iwp_model_based_f64_lowpass_gain(const iwp_model_based_f64_params *p, double a[1])
+/* NOTES.md measurement chain: a = 1 - exp(-2 pi fc T): first-order low-pass, zero-order-hold
+ *   discretisation
+ *   gain = 1 - exp(-2*M_PI*period*velocity_cutoff_hz)
+ * 9 CasADi instructions after common-subexpression elimination.
+ */
+static double iwp_model_based_f64_lowpass_gain(const iwp_model_based_f64_params *p)
 {
   double w[3];
+  double gain;
   w[0] = 1.0;
   w[1] = -6.2831853071795862;
   w[2] = p->velocity_cutoff_hz;
@@ -89,38 +92,45 @@ static void iwp_model_based_f64_lowpass_gain(const iwp_model_based_f64_params *p
   w[1] = w[1] * w[2];
   w[1] = exp(w[1]);
   w[0] = w[0] - w[1];
-  a[0] = w[0];
+  gain = w[0];
+  return gain;
 }
 
-/* NOTES.md measurement chain: backward difference over dt, then v = v_prev + a (raw - v_prev)
- *   v[0] = a_lpf*(-previous_velocity + (position - previous_position)/period) + previous_velocity
- * where q = [position, previous_position, previous_velocity]
- * where c = [period, a_lpf]
- * 11 CasADi instructions after common-subexpression elimination. */
-static void iwp_model_based_f64_velocity_estimate(const double q[3], const double c[2], double v[1])
+/* NOTES.md measurement chain: backward difference over dt, then v = v_prev + gain (raw - v_prev)
+ *   v = gain*(-v_prev + (q - q_prev)/dt) + v_prev
+ * 11 CasADi instructions after common-subexpression elimination.
+ */
+static double iwp_model_based_f64_velocity_estimate(double q, double q_prev, double v_prev,
+    double dt, double gain)
 {
   double w[4];
-  w[0] = q[2];
-  w[1] = c[1];
-  w[2] = q[0];
-  w[3] = q[1];
+  double v;
+  w[0] = v_prev;
+  w[1] = gain;
+  w[2] = q;
+  w[3] = q_prev;
   w[2] = w[2] - w[3];
-  w[3] = c[0];
+  w[3] = dt;
   w[2] = w[2] / w[3];
   w[2] = w[2] - w[0];
   w[1] = w[1] * w[2];
   w[0] = w[0] + w[1];
-  v[0] = w[0];
+  v = w[0];
+  return v;
 }
 
-/* (22): tau = -kp y - kd y' - delta sgn(s) - theta1 qd'' - theta2 q1' + theta3 q2' + theta4 g sin q1
- *   tau[0] = -ddqd*theta1 - delta*sign(alpha*(-q1 + qd) - dq1 + dqd) - dq1*theta2 + dq2*theta3 + g*theta4*sin(q1) - k_d*(-dq1 + dqd) - k_p*(-q1 + qd)
- * where x = [q1, dq1, dq2, qd, dqd, ddqd]
- * where parameters: k_p = p->kp, k_d = p->kd, alpha = p->alpha, delta = p->delta, theta1 = p->theta[0], theta2 = p->theta[1], theta3 = p->theta[2], theta4 = p->theta[3], g = p->gravity
- * 36 CasADi instructions after common-subexpression elimination. */
-static void iwp_model_based_f64_control_eq22(const double x[6], const iwp_model_based_f64_params *p, double tau[1])
+/* (22): tau = -kp y - kd y' - delta sgn(s) - theta1 qd'' - theta2 q1' + theta3 q2' + theta4 g sin
+ *   q1
+ *   tau = -ddqd*theta[0] - delta*sgn(alpha*(-q1 + qd) - dq1 + dqd) - dq1*theta[1] + dq2*theta[2] +
+ *     gravity*theta[3]*sin(q1) - kd*(-dq1 + dqd) - kp*(-q1 + qd)
+ *   where x = [q1, dq1, dq2, qd, dqd, ddqd]
+ * 36 CasADi instructions after common-subexpression elimination.
+ */
+static double iwp_model_based_f64_control_eq22(const double x[IWP_MODEL_BASED_F64_NUM_STATE],
+    const iwp_model_based_f64_params *p)
 {
   double w[6];
+  double tau;
   w[0] = x[2];
   w[1] = p->theta[2];
   w[0] = w[0] * w[1];
@@ -156,15 +166,17 @@ static void iwp_model_based_f64_control_eq22(const double x[6], const iwp_model_
   w[5] = sin(w[5]);
   w[2] = w[2] * w[5];
   w[0] = w[0] + w[2];
-  tau[0] = w[0];
+  tau = w[0];
+  return tau;
 }
 
-static const double iwp_model_based_f64_default_theta[4] = {
-  0.377, 0.0050000000000000001, 0.011900000000000001, 2.3559999999999999
+static const double iwp_model_based_f64_default_theta[IWP_MODEL_BASED_F64_NUM_THETA] = {
+0.377, 0.0050000000000000001, 0.011900000000000001, 2.3559999999999999
 };
 
 void iwp_model_based_f64_default_params(iwp_model_based_f64_params *p)
 {
+  uint32_t i;
   p->period = 0.001;
   p->saturation = 10.0;
   p->gravity = 9.8100000000000005;
@@ -174,21 +186,20 @@ void iwp_model_based_f64_default_params(iwp_model_based_f64_params *p)
   p->velocity_cutoff_hz = 50.0;
   p->max_pendulum_speed = 100.0;
   p->max_wheel_speed = 2000.0;
+  p->max_angle = 1000000.0;
   p->kp = 10.0;
   p->kd = 3.0;
   p->alpha = 2.0;
   p->delta = 0.10000000000000001;
-  {
-    int i;
-    for (i = 0; i < 4; ++i) {
-      p->theta[i] = iwp_model_based_f64_default_theta[i];
-    }
+  for (i = 0u; i < IWP_MODEL_BASED_F64_NUM_THETA; ++i) {
+    p->theta[i] = iwp_model_based_f64_default_theta[i];
   }
 }
 
-unsigned iwp_model_based_f64_check_params(const iwp_model_based_f64_params *p)
+uint32_t iwp_model_based_f64_check_params(const iwp_model_based_f64_params *p)
 {
   int ok = 1;
+  uint32_t i;
   ok = ok && iwp_model_based_f64_finite(p->period) && p->period > 0.0;
   ok = ok && iwp_model_based_f64_finite(p->saturation) && p->saturation > 0.0;
   ok = ok && iwp_model_based_f64_finite(p->gravity) && p->gravity > 0.0;
@@ -198,100 +209,176 @@ unsigned iwp_model_based_f64_check_params(const iwp_model_based_f64_params *p)
   ok = ok && iwp_model_based_f64_finite(p->velocity_cutoff_hz) && p->velocity_cutoff_hz > 0.0;
   ok = ok && iwp_model_based_f64_finite(p->max_pendulum_speed) && p->max_pendulum_speed > 0.0;
   ok = ok && iwp_model_based_f64_finite(p->max_wheel_speed) && p->max_wheel_speed > 0.0;
+  ok = ok && iwp_model_based_f64_finite(p->max_angle) && p->max_angle > 0.0;
   ok = ok && iwp_model_based_f64_finite(p->kp) && p->kp > 0.0;
   ok = ok && iwp_model_based_f64_finite(p->kd) && p->kd > 0.0;
   ok = ok && iwp_model_based_f64_finite(p->alpha) && p->alpha > 0.0;
   ok = ok && iwp_model_based_f64_finite(p->delta) && p->delta > 0.0;
-  {
-    int i;
-    for (i = 0; i < 4; ++i) {
-      ok = ok && iwp_model_based_f64_finite(p->theta[i]) && p->theta[i] >= 0.0;
-    }
+  for (i = 0u; i < IWP_MODEL_BASED_F64_NUM_THETA; ++i) {
+    ok = ok && iwp_model_based_f64_finite(p->theta[i]) && p->theta[i] >= 0.0;
   }
-  /* the velocity low-pass must stay below the Nyquist frequency 1/(2T) */
+  /* the velocity low-pass stays below the Nyquist frequency 1/(2T) */
   ok = ok && p->velocity_cutoff_hz * p->period < 0.5;
   return ok ? IWP_MODEL_BASED_F64_STATUS_OK : IWP_MODEL_BASED_F64_FAULT_BAD_PARAMS;
 }
 
-unsigned iwp_model_based_f64_init(iwp_model_based_f64_state *s, const iwp_model_based_f64_params *p)
+/* The estimator as _init leaves them. */
+static void iwp_model_based_f64_restart(iwp_model_based_f64_state *s)
 {
-  double gain[1];
-  unsigned status = iwp_model_based_f64_check_params(p);
-  s->initialised = 0;
-  s->primed = 0;
+  uint32_t i;
+  s->primed = 0u;
   s->consecutive_faults = 0u;
-  s->q_prev[0] = s->q_prev[1] = 0.0;
-  s->dq_est[0] = s->dq_est[1] = 0.0;
-  s->lowpass_gain = 0.0;
+  for (i = 0u; i < IWP_MODEL_BASED_F64_NUM_ENCODERS; ++i) {
+    s->q_prev[i] = 0.0;
+    s->dq_est[i] = 0.0;
+  }
+}
+
+uint32_t iwp_model_based_f64_init(iwp_model_based_f64_state *s, const iwp_model_based_f64_params *p)
+{
+  uint32_t status = iwp_model_based_f64_check_params(p);
+  s->initialised = 0u;
   if (status != IWP_MODEL_BASED_F64_STATUS_OK) {
     return status;
   }
-  iwp_model_based_f64_lowpass_gain(p, gain);
-  s->lowpass_gain = gain[0];
-  s->initialised = 1;
+  s->params = *p;
+  s->lowpass_gain = iwp_model_based_f64_lowpass_gain(&s->params);
+  iwp_model_based_f64_restart(s);
+  s->initialised = 1u;
   return status;
 }
 
-unsigned iwp_model_based_f64_reset(iwp_model_based_f64_state *s, const iwp_model_based_f64_params *p)
+uint32_t iwp_model_based_f64_set_params(iwp_model_based_f64_state *s,
+    const iwp_model_based_f64_params *p)
 {
-  return iwp_model_based_f64_init(s, p);
-}
-
-static unsigned iwp_model_based_f64_fault(iwp_model_based_f64_output *out, unsigned status)
-{
-  out->tau = 0.0;
-  return status;
-}
-
-unsigned iwp_model_based_f64_step_full(iwp_model_based_f64_state *s, const iwp_model_based_f64_params *p, const double x[6],
-    iwp_model_based_f64_output *out)
-{
-  double tau[1];
-  double e[3];
-  unsigned status = IWP_MODEL_BASED_F64_STATUS_OK;
-  int i;
-  out->tau = 0.0;
-  out->tau_unsaturated = 0.0;
-  out->y = out->dy = out->s = 0.0;
-  for (i = 0; i < 6; ++i) {
-    out->x[i] = x[i];
-  }
+  uint32_t status;
   if (!s->initialised) {
     return IWP_MODEL_BASED_F64_FAULT_NOT_INITIALISED;
   }
-  for (i = 0; i < 6; ++i) {
+  status = iwp_model_based_f64_check_params(p);
+  if (status != IWP_MODEL_BASED_F64_STATUS_OK) {
+    return status;
+  }
+  s->params = *p;
+  s->lowpass_gain = iwp_model_based_f64_lowpass_gain(&s->params);
+  return status;
+}
+
+uint32_t iwp_model_based_f64_reset(iwp_model_based_f64_state *s)
+{
+  if (!s->initialised) {
+    return IWP_MODEL_BASED_F64_FAULT_NOT_INITIALISED;
+  }
+  iwp_model_based_f64_restart(s);
+  return IWP_MODEL_BASED_F64_STATUS_OK;
+}
+
+/* out as a step leaves it before the law runs: x recorded, every value 0. */
+static void iwp_model_based_f64_clear(iwp_model_based_f64_output *out,
+    const double x[IWP_MODEL_BASED_F64_NUM_STATE])
+{
+  uint32_t i;
+  out->tau = 0.0;
+  out->tau_unsaturated = 0.0;
+  out->y = 0.0;
+  out->dy = 0.0;
+  out->s = 0.0;
+  for (i = 0u; i < IWP_MODEL_BASED_F64_NUM_STATE; ++i) {
+    out->x[i] = x[i];
+  }
+}
+
+/* The law at x into out; commits
+ * nothing (the callers do, once the status holds no fault). On a fault out->tau is 0. */
+static uint32_t iwp_model_based_f64_evaluate(const iwp_model_based_f64_state *s,
+    const double x[IWP_MODEL_BASED_F64_NUM_STATE], iwp_model_based_f64_output *out)
+{
+  const iwp_model_based_f64_params *p = &s->params;
+  double tau;
+  uint32_t status = IWP_MODEL_BASED_F64_STATUS_OK;
+  uint32_t i;
+  iwp_model_based_f64_clear(out, x);
+  for (i = 0u; i < IWP_MODEL_BASED_F64_NUM_STATE; ++i) {
     if (!iwp_model_based_f64_finite(x[i])) {
-      return iwp_model_based_f64_fault(out, IWP_MODEL_BASED_F64_FAULT_NONFINITE_INPUT);
+      return IWP_MODEL_BASED_F64_FAULT_NONFINITE_INPUT;
     }
   }
-  iwp_model_based_f64_tracking_eq19(x, p, e);
-  out->y = e[0];
-  out->dy = e[1];
-  out->s = e[2];
-  iwp_model_based_f64_control_eq22(x, p, tau);
-  out->tau_unsaturated = tau[0];
-  if (!iwp_model_based_f64_finite(tau[0])) {
-    return iwp_model_based_f64_fault(out, IWP_MODEL_BASED_F64_FAULT_NONFINITE_OUTPUT);
+  iwp_model_based_f64_tracking_eq19(x, p, &out->y, &out->dy, &out->s);
+  tau = iwp_model_based_f64_control_eq22(x, p);
+  out->tau_unsaturated = tau;
+  if (!iwp_model_based_f64_finite(tau)) {
+    return IWP_MODEL_BASED_F64_FAULT_NONFINITE_OUTPUT;
   }
-  out->tau = tau[0];
-  if (tau[0] > p->saturation) {
+  out->tau = tau;
+  if (tau > p->saturation) {
     out->tau = p->saturation;
     status |= IWP_MODEL_BASED_F64_STATUS_SATURATED;
-  } else if (tau[0] < -p->saturation) {
+  } else if (tau < -p->saturation) {
     out->tau = -p->saturation;
     status |= IWP_MODEL_BASED_F64_STATUS_SATURATED;
   }
   return status;
 }
 
-unsigned iwp_model_based_f64_step_reference(iwp_model_based_f64_state *s, const iwp_model_based_f64_params *p, double q1, double q2,
-    const double ref[3], iwp_model_based_f64_output *out)
+uint32_t iwp_model_based_f64_step_full(iwp_model_based_f64_state *s,
+    const double x[IWP_MODEL_BASED_F64_NUM_STATE], iwp_model_based_f64_output *out)
 {
-  double x[6];
-  double q[2];
-  double max_speed[2];
+  uint32_t status;
+
+  if (!s->initialised) {
+    iwp_model_based_f64_clear(out, x);
+    return IWP_MODEL_BASED_F64_FAULT_NOT_INITIALISED;
+  }
+  status = iwp_model_based_f64_evaluate(s, x, out);
+  return status;
+}
+
+/* Checks the readings q against the committed ones and estimates the velocities v; commits
+ * nothing. */
+static uint32_t iwp_model_based_f64_measure(const iwp_model_based_f64_state *s,
+    const double q[IWP_MODEL_BASED_F64_NUM_ENCODERS], double v[IWP_MODEL_BASED_F64_NUM_ENCODERS])
+{
+  const iwp_model_based_f64_params *p = &s->params;
+  double max_speed[IWP_MODEL_BASED_F64_NUM_ENCODERS];
   double dt;
-  int i;
+  uint32_t i;
+  for (i = 0u; i < IWP_MODEL_BASED_F64_NUM_ENCODERS; ++i) {
+    if (!iwp_model_based_f64_finite(q[i])) {
+      return IWP_MODEL_BASED_F64_FAULT_NONFINITE_INPUT;
+    }
+    if (fabs(q[i]) > p->max_angle) {
+      return IWP_MODEL_BASED_F64_FAULT_ANGLE_RANGE;
+    }
+    v[i] = s->dq_est[i];
+  }
+  if (!s->primed) {
+    return IWP_MODEL_BASED_F64_STATUS_OK;
+  }
+  /* a missed period widens both the allowed step and the difference quotient */
+  dt = p->period * (1.0 + (double)s->consecutive_faults);
+  max_speed[0] = p->max_pendulum_speed;
+  max_speed[1] = p->max_wheel_speed;
+  for (i = 0u; i < IWP_MODEL_BASED_F64_NUM_ENCODERS; ++i) {
+    if (fabs(q[i] - s->q_prev[i]) > max_speed[i] * dt) {
+      return IWP_MODEL_BASED_F64_FAULT_ENCODER_JUMP;
+    }
+  }
+  for (i = 0u; i < IWP_MODEL_BASED_F64_NUM_ENCODERS; ++i) {
+    v[i] = iwp_model_based_f64_velocity_estimate(q[i], s->q_prev[i], s->dq_est[i], dt,
+        s->lowpass_gain);
+  }
+  return IWP_MODEL_BASED_F64_STATUS_OK;
+}
+
+uint32_t iwp_model_based_f64_step_reference(iwp_model_based_f64_state *s, double q1, double q2,
+    const double ref[IWP_MODEL_BASED_F64_NUM_REF], iwp_model_based_f64_output *out)
+{
+  double x[IWP_MODEL_BASED_F64_NUM_STATE];
+  double q[IWP_MODEL_BASED_F64_NUM_ENCODERS];
+  double v[IWP_MODEL_BASED_F64_NUM_ENCODERS];
+  uint32_t status;
+  uint32_t i;
+
   q[0] = q1;
   q[1] = q2;
   x[0] = q1;
@@ -300,62 +387,79 @@ unsigned iwp_model_based_f64_step_reference(iwp_model_based_f64_state *s, const 
   x[3] = ref[0];
   x[4] = ref[1];
   x[5] = ref[2];
-  out->tau = out->tau_unsaturated = out->y = out->dy = out->s = 0.0;
-  for (i = 0; i < 6; ++i) {
-    out->x[i] = x[i];
+  if (!s->initialised) {
+    iwp_model_based_f64_clear(out, x);
+    return IWP_MODEL_BASED_F64_FAULT_NOT_INITIALISED;
   }
+  status = iwp_model_based_f64_measure(s, q, v);
+  if (status == IWP_MODEL_BASED_F64_STATUS_OK) {
+    x[1] = v[0];
+    x[2] = v[1];
+    status = iwp_model_based_f64_evaluate(s, x, out);
+  } else {
+    iwp_model_based_f64_clear(out, x);
+  }
+  if ((status & IWP_MODEL_BASED_F64_FAULT_MASK) != 0u) {
+    if (s->consecutive_faults < UINT32_MAX) {
+      s->consecutive_faults += 1u;
+    }
+    return status;
+  }
+  for (i = 0u; i < IWP_MODEL_BASED_F64_NUM_ENCODERS; ++i) {
+    s->q_prev[i] = q[i];
+    s->dq_est[i] = v[i];
+  }
+  s->primed = 1u;
+  s->consecutive_faults = 0u;
+  return status;
+}
+
+void iwp_model_based_f64_reference(const iwp_model_based_f64_params *p, double t,
+    double ref[IWP_MODEL_BASED_F64_NUM_REF])
+{
+  iwp_model_based_f64_reference_eq69(t, p, ref);
+}
+
+uint32_t iwp_model_based_f64_step(iwp_model_based_f64_state *s, double q1, double q2, double t,
+    iwp_model_based_f64_output *out)
+{
+  double ref[IWP_MODEL_BASED_F64_NUM_REF];
+  iwp_model_based_f64_reference(&s->params, t, ref);
+  return iwp_model_based_f64_step_reference(s, q1, q2, ref, out);
+}
+
+void iwp_model_based_f64_estimator(const iwp_model_based_f64_state *s,
+    double q_prev[IWP_MODEL_BASED_F64_NUM_ENCODERS],
+    double dq_est[IWP_MODEL_BASED_F64_NUM_ENCODERS])
+{
+  uint32_t i;
+  for (i = 0u; i < IWP_MODEL_BASED_F64_NUM_ENCODERS; ++i) {
+    q_prev[i] = s->q_prev[i];
+    dq_est[i] = s->dq_est[i];
+  }
+}
+
+uint32_t iwp_model_based_f64_set_estimator(iwp_model_based_f64_state *s,
+    const double q_prev[IWP_MODEL_BASED_F64_NUM_ENCODERS],
+    const double dq_est[IWP_MODEL_BASED_F64_NUM_ENCODERS])
+{
+  uint32_t i;
   if (!s->initialised) {
     return IWP_MODEL_BASED_F64_FAULT_NOT_INITIALISED;
   }
-  if (!iwp_model_based_f64_finite(q1) || !iwp_model_based_f64_finite(q2) || !iwp_model_based_f64_finite(ref[0]) || !iwp_model_based_f64_finite(ref[1]) ||
-      !iwp_model_based_f64_finite(ref[2])) {
-    s->consecutive_faults += 1u;
-    return IWP_MODEL_BASED_F64_FAULT_NONFINITE_INPUT;
-  }
-  /* a missed period widens both the allowed step and the difference quotient */
-  dt = p->period * (1.0 + (double)s->consecutive_faults);
-  max_speed[0] = p->max_pendulum_speed;
-  max_speed[1] = p->max_wheel_speed;
-  if (s->primed) {
-    for (i = 0; i < 2; ++i) {
-      if (fabs(q[i] - s->q_prev[i]) > max_speed[i] * dt) {
-        s->consecutive_faults += 1u;
-        return IWP_MODEL_BASED_F64_FAULT_ENCODER_JUMP;
-      }
+  for (i = 0u; i < IWP_MODEL_BASED_F64_NUM_ENCODERS; ++i) {
+    if (!iwp_model_based_f64_finite(q_prev[i]) || !iwp_model_based_f64_finite(dq_est[i])) {
+      return IWP_MODEL_BASED_F64_FAULT_NONFINITE_INPUT;
     }
-    for (i = 0; i < 2; ++i) {
-      double history[3];
-      double coefficients[2];
-      double v[1];
-      history[0] = q[i];
-      history[1] = s->q_prev[i];
-      history[2] = s->dq_est[i];
-      coefficients[0] = dt;
-      coefficients[1] = s->lowpass_gain;
-      iwp_model_based_f64_velocity_estimate(history, coefficients, v);
-      s->dq_est[i] = v[0];
+    if (fabs(q_prev[i]) > s->params.max_angle) {
+      return IWP_MODEL_BASED_F64_FAULT_ANGLE_RANGE;
     }
   }
-  s->primed = 1;
-  s->q_prev[0] = q[0];
-  s->q_prev[1] = q[1];
+  for (i = 0u; i < IWP_MODEL_BASED_F64_NUM_ENCODERS; ++i) {
+    s->q_prev[i] = q_prev[i];
+    s->dq_est[i] = dq_est[i];
+  }
+  s->primed = 1u;
   s->consecutive_faults = 0u;
-  x[1] = s->dq_est[0];
-  x[2] = s->dq_est[1];
-  return iwp_model_based_f64_step_full(s, p, x, out);
-}
-
-void iwp_model_based_f64_reference(const iwp_model_based_f64_params *p, double t, double ref[3])
-{
-  double time[1];
-  time[0] = t;
-  iwp_model_based_f64_reference_eq69(time, p, ref);
-}
-
-unsigned iwp_model_based_f64_step(iwp_model_based_f64_state *s, const iwp_model_based_f64_params *p, double q1, double q2, double t,
-    iwp_model_based_f64_output *out)
-{
-  double ref[3];
-  iwp_model_based_f64_reference(p, t, ref);
-  return iwp_model_based_f64_step_reference(s, p, q1, q2, ref, out);
+  return IWP_MODEL_BASED_F64_STATUS_OK;
 }

@@ -3,9 +3,11 @@
  * Paper: Moreno-Valenzuela, Aguilar-Avelar, Puga-Guzman, Santibanez, Intelligent Automation
  *   and Soft Computing (2016); equation numbers in comments refer to it.
  * Precision: double
- * Config: configs/paper.toml (sha256 272131859aff9f89e40b85c84b87ee4560f630617d57acb8e2af27ad78a6fbcc)
+ * Config: configs/paper.toml
+ *   (sha256 272131859aff9f89e40b85c84b87ee4560f630617d57acb8e2af27ad78a6fbcc)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
- * Content sha256 (of everything below this comment): c98fdd8535c9d1b0fc945215f9c22288b56623bf5edc8c37aad78bf2d1955686
+ * Content sha256 (of everything below this comment):
+ *   1cc27645b72a9756340dab25caadce6a3a1b60b0238d56f2a757108d003d2ae6
  */
 #ifndef IWP_MODEL_BASED_F64_H
 #define IWP_MODEL_BASED_F64_H
@@ -13,90 +15,172 @@
 /* model-based input-output linearising controller, equations (22), in double.
  *
  * Each period T the rig calls iwp_model_based_f64_step with the two encoder angles and the time (or
- * iwp_model_based_f64_step_reference with qd, qd', qd''), and applies the returned voltage out->tau.
+ * iwp_model_based_f64_step_reference with qd, qd', qd''), and applies the returned voltage
+ * out->tau.
  *   - Velocities: backward difference of the encoder angles, then a first-order low-pass
  *     v += a (raw - v), a = 1 - exp(-2 pi fc T); the first call after init reports v = 0.
  *   - Reference: (69) qd = a sin(omega t) + b and its derivatives.
  *   - Output: saturated to |tau| <= saturation; status bit SATURATED when clamped.
  *   - The argument of sgn() in (22) is 's' (configs: model_based.sign_argument).
- *   - Faults (status bits below): a NaN/Inf input, an encoder step larger than
- *     max_speed x T x (1 + consecutive faults), or a non-finite result give tau = 0 V and
- *     leave the adaptive states and the estimator untouched. Faults do not latch.
- * No heap, no recursion, no global mutable state: all state lives in iwp_model_based_f64_state.
+ *
+ * Fault contract:
+ *   - A step that reports a fault bit outputs tau = 0 V and leaves every state field (parameters,
+ *     estimator, adaptive states, counters) as it was, except consecutive_faults (below).
+ *   - consecutive_faults moves on a fault in _step or _step_reference (not _step_full): the reading
+ *     was not committed, so the next one lies one more period after q_prev: the encoder check
+ *     allows max_speed x T x (1 + consecutive_faults) and the difference quotient divides by that
+ *     time; it stops at UINT32_MAX.
+ *   - A step commits its new state (q_prev, dq_est, primed, the adaptive estimates,
+ *     consecutive_faults = 0) only once the whole step succeeded; SATURATED is not a fault.
+ *   - A reading that can never be valid (NaN, Inf, beyond +-max_angle) is refused and never becomes
+ *     the estimator's reference q_prev. Faults do not latch.
+ *   - _init validates the parameters and copies them into the state; every step uses that copy, so
+ *     editing the caller's struct after _init changes nothing. _set_params validates and swaps in
+ *     new parameters between steps, keeping the estimator and the adaptive states; on
+ *     FAULT_BAD_PARAMS the state is left as it was.
+ * No heap, no recursion, no global mutable state: all state lives in iwp_model_based_f64_state,
+ * whose fields are private (use the functions below).
  */
+
+#include <stdint.h>
 
 #ifdef __cplusplus
 extern "C" {
 #endif
 
-#define IWP_MODEL_BASED_F64_NUM_ADAPTIVE 0
 #define IWP_MODEL_BASED_F64_NUM_STATE 6 /* x = [q1, q1', q2', qd, qd', qd''] */
+#define IWP_MODEL_BASED_F64_NUM_REF 3 /* ref = [qd, qd', qd''] of (69) */
+#define IWP_MODEL_BASED_F64_NUM_ENCODERS 2 /* encoder angles q1 (pendulum), q2 (wheel) */
+#define IWP_MODEL_BASED_F64_NUM_ADAPTIVE 0 /* no adaptive state */
+#define IWP_MODEL_BASED_F64_NUM_THETA 4 /* theta1..theta4 of (14)-(17) */
 
-#define IWP_MODEL_BASED_F64_STATUS_OK 0u /* the output is the control law's value */
-#define IWP_MODEL_BASED_F64_STATUS_SATURATED 1u /* the output was clamped to +-saturation */
-#define IWP_MODEL_BASED_F64_FAULT_NONFINITE_INPUT 2u /* a NaN or Inf measurement, reference or state: 0 V */
-#define IWP_MODEL_BASED_F64_FAULT_ENCODER_JUMP 4u /* an encoder step above max speed x T: 0 V */
-#define IWP_MODEL_BASED_F64_FAULT_NONFINITE_OUTPUT 8u /* a non-finite law or adaptation rate: 0 V */
-#define IWP_MODEL_BASED_F64_FAULT_BAD_PARAMS 16u /* init refused the parameters */
-#define IWP_MODEL_BASED_F64_FAULT_NOT_INITIALISED 32u /* step before a successful init: 0 V */
-#define IWP_MODEL_BASED_F64_FAULT_MASK 62u
+/* Status bits of every function returning uint32_t. */
+/* the output is the control law's value */
+#define IWP_MODEL_BASED_F64_STATUS_OK 0u
+/* the output was clamped to +-saturation */
+#define IWP_MODEL_BASED_F64_STATUS_SATURATED 1u
+/* a NaN or Inf measurement, reference or state: 0 V */
+#define IWP_MODEL_BASED_F64_FAULT_NONFINITE_INPUT 2u
+/* an encoder step above max speed x T: 0 V */
+#define IWP_MODEL_BASED_F64_FAULT_ENCODER_JUMP 4u
+/* a non-finite law, adaptation rate or estimate: 0 V */
+#define IWP_MODEL_BASED_F64_FAULT_NONFINITE_OUTPUT 8u
+/* init or set_params refused the parameters */
+#define IWP_MODEL_BASED_F64_FAULT_BAD_PARAMS 16u
+/* no successful init yet: 0 V */
+#define IWP_MODEL_BASED_F64_FAULT_NOT_INITIALISED 32u
+/* an encoder reading beyond +-max_angle: 0 V */
+#define IWP_MODEL_BASED_F64_FAULT_ANGLE_RANGE 64u
+#define IWP_MODEL_BASED_F64_FAULT_MASK 126u
 
 typedef double iwp_model_based_f64_real;
 
 /* Parameters; iwp_model_based_f64_default_params fills in the generated defaults. */
 typedef struct {
-  double period; /* sampling period T (s); the adaptation is forward Euler at T */
-  double saturation; /* output limit |tau| <= saturation (V) */
-  double gravity; /* g (m/s^2) */
-  double ref_amplitude; /* a of (69) (rad) */
-  double ref_frequency; /* omega of (69) (rad/s) */
-  double ref_offset; /* b of (69) (rad) */
-  double velocity_cutoff_hz; /* cutoff of the first-order velocity low-pass (Hz), below 1/(2T) */
-  double max_pendulum_speed; /* a pendulum encoder step above this speed x T is a fault (rad/s) */
-  double max_wheel_speed; /* a wheel encoder step above this speed x T is a fault (rad/s) */
-  double kp; /* kp (V/rad) */
-  double kd; /* kd (V s/rad) */
-  double alpha; /* alpha of s = alpha y + y' (1/s) */
-  double delta; /* delta of the robust term delta sgn(s) (V) */
-  double theta[4]; /* theta1..theta4 of (14)-(17), the plant's true parameters */
+  /* sampling period T; the adaptation is forward Euler at T (s), in (0, +inf) */
+  double period;
+  /* output limit |tau| <= saturation (V), in (0, +inf) */
+  double saturation;
+  /* g (m/s^2), in (0, +inf) */
+  double gravity;
+  /* a of (69) (rad), in (-inf, +inf) */
+  double ref_amplitude;
+  /* omega of (69) (rad/s), in (-inf, +inf) */
+  double ref_frequency;
+  /* b of (69) (rad), in (-inf, +inf) */
+  double ref_offset;
+  /* cutoff of the first-order velocity low-pass, below 1/(2T) (Hz), in (0, +inf) */
+  double velocity_cutoff_hz;
+  /* a pendulum encoder step above this speed x T is a fault (rad/s), in (0, +inf) */
+  double max_pendulum_speed;
+  /* a wheel encoder step above this speed x T is a fault (rad/s), in (0, +inf) */
+  double max_wheel_speed;
+  /* an encoder reading beyond +-max_angle is refused (FAULT_ANGLE_RANGE) (rad), in (0, +inf) */
+  double max_angle;
+  /* kp (V/rad), in (0, +inf) */
+  double kp;
+  /* kd (V s/rad), in (0, +inf) */
+  double kd;
+  /* alpha of s = alpha y + y' (1/s), in (0, +inf) */
+  double alpha;
+  /* delta of the robust term delta sgn(s) (V), in (0, +inf) */
+  double delta;
+  /* theta1..theta4 of (14)-(17), the plant's true parameters ((14)-(17)), in [0, +inf) */
+  double theta[IWP_MODEL_BASED_F64_NUM_THETA];
 } iwp_model_based_f64_params;
 
 typedef struct {
-  int initialised;              /* set by iwp_model_based_f64_init with valid parameters */
-  int primed;                   /* an encoder reading has been seen */
-  unsigned consecutive_faults;  /* measurement faults since the last good reading */
-  double q_prev[2];            /* last good encoder angles q1, q2 (rad) */
-  double dq_est[2];            /* estimated q1', q2' (rad/s) */
-  double lowpass_gain;         /* a of the velocity low-pass */
+  /* the parameters _init validated; every step uses these */
+  iwp_model_based_f64_params params;
+  /* a of the velocity low-pass, from params */
+  double lowpass_gain;
+  /* last committed encoder angles q1, q2 (rad) */
+  double q_prev[IWP_MODEL_BASED_F64_NUM_ENCODERS];
+  /* estimated q1', q2' (rad/s) */
+  double dq_est[IWP_MODEL_BASED_F64_NUM_ENCODERS];
+  /* faulted steps since the last committed reading */
+  uint32_t consecutive_faults;
+  /* 1 after a successful _init */
+  uint8_t initialised;
+  /* 1 once a reading has been committed */
+  uint8_t primed;
 } iwp_model_based_f64_state;
 
 typedef struct {
-  double tau;              /* applied voltage, |tau| <= saturation; 0 on a fault */
-  double tau_unsaturated;  /* the control law's value before saturation */
-  double y;                /* y = qd - q1 (19) */
-  double dy;               /* y' */
-  double s;                /* s = alpha y + y' */
-  double x[6];             /* the full state the law was evaluated at */
+  /* applied voltage, |tau| <= saturation; 0 on a fault */
+  double tau;
+  /* the control law's value before saturation */
+  double tau_unsaturated;
+  /* y = qd - q1 (19) */
+  double y;
+  /* y' */
+  double dy;
+  /* s = alpha y + y' */
+  double s;
+  /* the full state the law was evaluated at */
+  double x[IWP_MODEL_BASED_F64_NUM_STATE];
 } iwp_model_based_f64_output;
 
 void iwp_model_based_f64_default_params(iwp_model_based_f64_params *p);
-/* 0 if every parameter is finite and in range, else IWP_MODEL_BASED_F64_FAULT_BAD_PARAMS. */
-unsigned iwp_model_based_f64_check_params(const iwp_model_based_f64_params *p);
-/* Validates p and resets the state (adaptive states to their initial values). */
-unsigned iwp_model_based_f64_init(iwp_model_based_f64_state *s, const iwp_model_based_f64_params *p);
-unsigned iwp_model_based_f64_reset(iwp_model_based_f64_state *s, const iwp_model_based_f64_params *p);
+/* STATUS_OK if every parameter lies in its interval (above) and
+ *   velocity_cutoff_hz x period < 0.5 (the velocity low-pass stays below the Nyquist frequency
+ *     1/(2T)),
+ * else FAULT_BAD_PARAMS. */
+uint32_t iwp_model_based_f64_check_params(const iwp_model_based_f64_params *p);
+/* Validates p, copies it into the state and starts the estimator. */
+uint32_t iwp_model_based_f64_init(iwp_model_based_f64_state *s,
+    const iwp_model_based_f64_params *p);
+/* Validates p and replaces the parameters of an initialised state between steps (estimator kept);
+ * on FAULT_BAD_PARAMS or FAULT_NOT_INITIALISED the state is unchanged. */
+
+uint32_t iwp_model_based_f64_set_params(iwp_model_based_f64_state *s,
+    const iwp_model_based_f64_params *p);
+/* Restarts the estimator as _init does, keeping the validated parameters (no revalidation);
+ * FAULT_NOT_INITIALISED before a successful _init. */
+
+uint32_t iwp_model_based_f64_reset(iwp_model_based_f64_state *s);
 /* One period from the encoder angles (rad) and the time t (s).
  */
-unsigned iwp_model_based_f64_step(iwp_model_based_f64_state *s, const iwp_model_based_f64_params *p, double q1, double q2, double t,
+uint32_t iwp_model_based_f64_step(iwp_model_based_f64_state *s, double q1, double q2, double t,
     iwp_model_based_f64_output *out);
 /* One period from the encoder angles and ref = [qd, qd', qd'']. */
-unsigned iwp_model_based_f64_step_reference(iwp_model_based_f64_state *s, const iwp_model_based_f64_params *p, double q1, double q2,
-    const double ref[3], iwp_model_based_f64_output *out);
+uint32_t iwp_model_based_f64_step_reference(iwp_model_based_f64_state *s, double q1, double q2,
+    const double ref[IWP_MODEL_BASED_F64_NUM_REF], iwp_model_based_f64_output *out);
 /* One period from the full state x = [q1, q1', q2', qd, qd', qd''] (no estimator). */
-unsigned iwp_model_based_f64_step_full(iwp_model_based_f64_state *s, const iwp_model_based_f64_params *p, const double x[6],
-    iwp_model_based_f64_output *out);
+uint32_t iwp_model_based_f64_step_full(iwp_model_based_f64_state *s,
+    const double x[IWP_MODEL_BASED_F64_NUM_STATE], iwp_model_based_f64_output *out);
 /* The reference (69) at time t: ref = [qd, qd', qd'']. */
-void iwp_model_based_f64_reference(const iwp_model_based_f64_params *p, double t, double ref[3]);
+void iwp_model_based_f64_reference(const iwp_model_based_f64_params *p, double t,
+    double ref[IWP_MODEL_BASED_F64_NUM_REF]);
+/* The estimator's committed angles and velocity estimates. */
+void iwp_model_based_f64_estimator(const iwp_model_based_f64_state *s,
+    double q_prev[IWP_MODEL_BASED_F64_NUM_ENCODERS],
+    double dq_est[IWP_MODEL_BASED_F64_NUM_ENCODERS]);
+/* Primes the estimator with angles and velocity estimates (for replay and simulation);
+ * FAULT_NONFINITE_INPUT or FAULT_ANGLE_RANGE leave the state unchanged. */
+uint32_t iwp_model_based_f64_set_estimator(iwp_model_based_f64_state *s,
+    const double q_prev[IWP_MODEL_BASED_F64_NUM_ENCODERS],
+    const double dq_est[IWP_MODEL_BASED_F64_NUM_ENCODERS]);
 
 #ifdef __cplusplus
 }

@@ -3,15 +3,15 @@
  * Paper: Moreno-Valenzuela, Aguilar-Avelar, Puga-Guzman, Santibanez, Intelligent Automation
  *   and Soft Computing (2016); equation numbers in comments refer to it.
  * Precision: float: every literal, variable and math call is single precision (sinf, tanhf, 1.5f)
- * Config: configs/paper.toml (sha256 272131859aff9f89e40b85c84b87ee4560f630617d57acb8e2af27ad78a6fbcc)
+ * Config: configs/paper.toml
+ *   (sha256 272131859aff9f89e40b85c84b87ee4560f630617d57acb8e2af27ad78a6fbcc)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
- * Content sha256 (of everything below this comment): c4712806ddffbf6d586cfd27f9f91fd4680395fec93937d8063950b12a3b8771
+ * Content sha256 (of everything below this comment):
+ *   0f81a4713548f68d295df3c55c09a4b3195c5046797ed4fe16d8d3318e944527
  */
 #include "iwp_nnc_f32.h"
 
 #include <math.h>
-
-#define NA 10
 
 /* v - v is 0 for finite v and NaN for NaN or Inf; no <math.h> classification macros needed. */
 static int iwp_nnc_f32_finite(float v)
@@ -21,19 +21,19 @@ static int iwp_nnc_f32_finite(float v)
 }
 
 /* (69): qd, qd', qd'' of the desired trajectory at time t
- *   ref[0] = a*sin(omega*t) + b
- *   ref[1] = a*omega*cos(omega*t)
- *   ref[2] = -a*omega**2*sin(omega*t)
- * where t = [t]
- * where parameters: a = p->ref_amplitude, omega = p->ref_frequency, b = p->ref_offset
- * 18 CasADi instructions after common-subexpression elimination. */
-static void iwp_nnc_f32_reference_eq69(const float t[1], const iwp_nnc_f32_params *p, float ref[3])
+ *   ref[0] = ref_amplitude*sinf(ref_frequency*t) + ref_offset
+ *   ref[1] = ref_amplitude*ref_frequency*cosf(ref_frequency*t)
+ *   ref[2] = -ref_amplitude*ref_frequency*ref_frequency*sinf(ref_frequency*t)
+ * 18 CasADi instructions after common-subexpression elimination.
+ */
+static void iwp_nnc_f32_reference_eq69(float t, const iwp_nnc_f32_params *p,
+    float ref[IWP_NNC_F32_NUM_REF])
 {
   float w[6];
   w[0] = p->ref_offset;
   w[1] = p->ref_amplitude;
   w[2] = p->ref_frequency;
-  w[3] = t[0];
+  w[3] = t;
   w[3] = w[2] * w[3];
   w[4] = sinf(w[3]);
   w[5] = w[1] * w[4];
@@ -51,36 +51,39 @@ static void iwp_nnc_f32_reference_eq69(const float t[1], const iwp_nnc_f32_param
 }
 
 /* (19), (20), (39): y = qd - q1, y' = qd' - q1', s = alpha y + y'
- *   e[0] = -q1 + qd
- *   e[1] = -dq1 + dqd
- *   e[2] = alpha*(-q1 + qd) - dq1 + dqd
- * where x = [q1, dq1, dq2, qd, dqd, ddqd]
- * where parameters: alpha = p->alpha
- * 12 CasADi instructions after common-subexpression elimination. */
-static void iwp_nnc_f32_tracking_eq19(const float x[6], const iwp_nnc_f32_params *p, float e[3])
+ *   y = -q1 + qd
+ *   dy = -dq1 + dqd
+ *   s = alpha*(-q1 + qd) - dq1 + dqd
+ *   where x = [q1, dq1, dq2, qd, dqd, ddqd]
+ * 12 CasADi instructions after common-subexpression elimination.
+ */
+static void iwp_nnc_f32_tracking_eq19(const float x[IWP_NNC_F32_NUM_STATE],
+    const iwp_nnc_f32_params *p, float *y, float *dy, float *s)
 {
   float w[3];
   w[0] = x[3];
   w[1] = x[0];
   w[0] = w[0] - w[1];
-  e[0] = w[0];
+  *y = w[0];
   w[1] = x[4];
   w[2] = x[1];
   w[1] = w[1] - w[2];
-  e[1] = w[1];
+  *dy = w[1];
   w[2] = p->alpha;
   w[2] = w[2] * w[0];
   w[1] = w[1] + w[2];
-  e[2] = w[1];
+  *s = w[1];
 }
 
-/* NOTES.md measurement chain: a = 1 - exp(-2 pi fc T): first-order low-pass, zero-order-hold discretisation
- *   a[0] = 1 - exp(-2*pi*cutoff_hz*period)
- * where parameters: cutoff_hz = p->velocity_cutoff_hz, period = p->period
- * 9 CasADi instructions after common-subexpression elimination. */
-static void iwp_nnc_f32_lowpass_gain(const iwp_nnc_f32_params *p, float a[1])
+/* NOTES.md measurement chain: a = 1 - exp(-2 pi fc T): first-order low-pass, zero-order-hold
+ *   discretisation
+ *   gain = 1 - expf(-2*M_PI*period*velocity_cutoff_hz)
+ * 9 CasADi instructions after common-subexpression elimination.
+ */
+static float iwp_nnc_f32_lowpass_gain(const iwp_nnc_f32_params *p)
 {
   float w[3];
+  float gain;
   w[0] = 1.0f;
   w[1] = -6.28318548f;
   w[2] = p->velocity_cutoff_hz;
@@ -89,45 +92,49 @@ static void iwp_nnc_f32_lowpass_gain(const iwp_nnc_f32_params *p, float a[1])
   w[1] = w[1] * w[2];
   w[1] = expf(w[1]);
   w[0] = w[0] - w[1];
-  a[0] = w[0];
+  gain = w[0];
+  return gain;
 }
 
-/* NOTES.md measurement chain: backward difference over dt, then v = v_prev + a (raw - v_prev)
- *   v[0] = a_lpf*(-previous_velocity + (position - previous_position)/period) + previous_velocity
- * where q = [position, previous_position, previous_velocity]
- * where c = [period, a_lpf]
- * 11 CasADi instructions after common-subexpression elimination. */
-static void iwp_nnc_f32_velocity_estimate(const float q[3], const float c[2], float v[1])
+/* NOTES.md measurement chain: backward difference over dt, then v = v_prev + gain (raw - v_prev)
+ *   v = gain*(-v_prev + (q - q_prev)/dt) + v_prev
+ * 11 CasADi instructions after common-subexpression elimination.
+ */
+static float iwp_nnc_f32_velocity_estimate(float q, float q_prev, float v_prev, float dt,
+    float gain)
 {
   float w[4];
-  w[0] = q[2];
-  w[1] = c[1];
-  w[2] = q[0];
-  w[3] = q[1];
+  float v;
+  w[0] = v_prev;
+  w[1] = gain;
+  w[2] = q;
+  w[3] = q_prev;
   w[2] = w[2] - w[3];
-  w[3] = c[0];
+  w[3] = dt;
   w[2] = w[2] / w[3];
   w[2] = w[2] - w[0];
   w[1] = w[1] * w[2];
   w[0] = w[0] + w[1];
-  v[0] = w[0];
+  v = w[0];
+  return v;
 }
 
 /* (40): sigma = tanh(V^T x_bar), x_bar = [1, q1, q1', q2', qd'']
- *   sigma[0] = tanh(ddqd*v_4_1 + dq1*v_2_1 + dq2*v_3_1 + q1*v_1_1 + v_0_1)
- *   sigma[1] = tanh(ddqd*v_4_2 + dq1*v_2_2 + dq2*v_3_2 + q1*v_1_2 + v_0_2)
- *   sigma[2] = tanh(ddqd*v_4_3 + dq1*v_2_3 + dq2*v_3_3 + q1*v_1_3 + v_0_3)
- *   sigma[3] = tanh(ddqd*v_4_4 + dq1*v_2_4 + dq2*v_3_4 + q1*v_1_4 + v_0_4)
- *   sigma[4] = tanh(ddqd*v_4_5 + dq1*v_2_5 + dq2*v_3_5 + q1*v_1_5 + v_0_5)
- *   sigma[5] = tanh(ddqd*v_4_6 + dq1*v_2_6 + dq2*v_3_6 + q1*v_1_6 + v_0_6)
- *   sigma[6] = tanh(ddqd*v_4_7 + dq1*v_2_7 + dq2*v_3_7 + q1*v_1_7 + v_0_7)
- *   sigma[7] = tanh(ddqd*v_4_8 + dq1*v_2_8 + dq2*v_3_8 + q1*v_1_8 + v_0_8)
- *   sigma[8] = tanh(ddqd*v_4_9 + dq1*v_2_9 + dq2*v_3_9 + q1*v_1_9 + v_0_9)
- *   sigma[9] = tanh(ddqd*v_4_10 + dq1*v_2_10 + dq2*v_3_10 + q1*v_1_10 + v_0_10)
- * where x = [q1, dq1, dq2, qd, dqd, ddqd]
- * where parameters: v_0_1 = p->v[0], v_0_2 = p->v[1], v_0_3 = p->v[2], v_0_4 = p->v[3], v_0_5 = p->v[4], v_0_6 = p->v[5], v_0_7 = p->v[6], v_0_8 = p->v[7], v_0_9 = p->v[8], v_0_10 = p->v[9], v_1_1 = p->v[10], v_1_2 = p->v[11], v_1_3 = p->v[12], v_1_4 = p->v[13], v_1_5 = p->v[14], v_1_6 = p->v[15], v_1_7 = p->v[16], v_1 ...
- * 154 CasADi instructions after common-subexpression elimination. */
-static void iwp_nnc_f32_activation_eq40(const float x[6], const iwp_nnc_f32_params *p, float sigma[10])
+ *   sigma[0] = tanhf(ddqd*v[40] + dq1*v[20] + dq2*v[30] + q1*v[10] + v[0])
+ *   sigma[1] = tanhf(ddqd*v[41] + dq1*v[21] + dq2*v[31] + q1*v[11] + v[1])
+ *   sigma[2] = tanhf(ddqd*v[42] + dq1*v[22] + dq2*v[32] + q1*v[12] + v[2])
+ *   sigma[3] = tanhf(ddqd*v[43] + dq1*v[23] + dq2*v[33] + q1*v[13] + v[3])
+ *   sigma[4] = tanhf(ddqd*v[44] + dq1*v[24] + dq2*v[34] + q1*v[14] + v[4])
+ *   sigma[5] = tanhf(ddqd*v[45] + dq1*v[25] + dq2*v[35] + q1*v[15] + v[5])
+ *   sigma[6] = tanhf(ddqd*v[46] + dq1*v[26] + dq2*v[36] + q1*v[16] + v[6])
+ *   sigma[7] = tanhf(ddqd*v[47] + dq1*v[27] + dq2*v[37] + q1*v[17] + v[7])
+ *   sigma[8] = tanhf(ddqd*v[48] + dq1*v[28] + dq2*v[38] + q1*v[18] + v[8])
+ *   sigma[9] = tanhf(ddqd*v[49] + dq1*v[29] + dq2*v[39] + q1*v[19] + v[9])
+ *   where x = [q1, dq1, dq2, qd, dqd, ddqd]
+ * 154 CasADi instructions after common-subexpression elimination.
+ */
+static void iwp_nnc_f32_activation_eq40(const float x[IWP_NNC_F32_NUM_STATE],
+    const iwp_nnc_f32_params *p, float sigma[IWP_NNC_F32_NUM_NEURONS])
 {
   float w[6];
   w[0] = p->v[0];
@@ -287,15 +294,20 @@ static void iwp_nnc_f32_activation_eq40(const float x[6], const iwp_nnc_f32_para
 }
 
 /* (39), (40): tau = -W_hat^T sigma - kp y - kd y' - delta sgn(s)
- *   tau[0] = -delta*sign(alpha*(-q1 + qd) - dq1 + dqd) - k_d*(-dq1 + dqd) - k_p*(-q1 + qd) - sigma1*w_hat1 - sigma10*w_hat10 - sigma2*w_hat2 - sigma3*w_hat3 - sigma4*w_hat4 - sigma5*w_hat5 - sigma6*w_hat6 - sigma7*w_hat7 - sigma8*w_hat8 - sigma9*w_hat9
- * where x = [q1, dq1, dq2, qd, dqd, ddqd]
- * where sigma = [sigma1, sigma2, sigma3, sigma4, sigma5, sigma6, sigma7, sigma8, sigma9, sigma10]
- * where a = [w_hat1, w_hat2, w_hat3, w_hat4, w_hat5, w_hat6, w_hat7, w_hat8, w_hat9, w_hat10]
- * where parameters: k_p = p->kp, k_d = p->kd, alpha = p->alpha, delta = p->delta
- * 60 CasADi instructions after common-subexpression elimination. */
-static void iwp_nnc_f32_control_eq39(const float x[6], const float sigma[10], const float a[10], const iwp_nnc_f32_params *p, float tau[1])
+ *   tau = -delta*sgn(alpha*(-q1 + qd) - dq1 + dqd) - kd*(-dq1 + dqd) - kp*(-q1 + qd) -
+ *     sigma1*w_hat1 - sigma10*w_hat10 - sigma2*w_hat2 - sigma3*w_hat3 - sigma4*w_hat4 -
+ *     sigma5*w_hat5 - sigma6*w_hat6 - sigma7*w_hat7 - sigma8*w_hat8 - sigma9*w_hat9
+ *   where x = [q1, dq1, dq2, qd, dqd, ddqd]
+ *   where sigma = [sigma1, sigma2, sigma3, sigma4, sigma5, sigma6, sigma7, sigma8, sigma9, sigma10]
+ *   where a = [w_hat1, w_hat2, w_hat3, w_hat4, w_hat5, w_hat6, w_hat7, w_hat8, w_hat9, w_hat10]
+ * 60 CasADi instructions after common-subexpression elimination.
+ */
+static float iwp_nnc_f32_control_eq39(const float x[IWP_NNC_F32_NUM_STATE],
+    const float sigma[IWP_NNC_F32_NUM_NEURONS], const float a[IWP_NNC_F32_NUM_ADAPTIVE],
+    const iwp_nnc_f32_params *p)
 {
   float w[6];
+  float tau;
   w[0] = sigma[0];
   w[1] = a[0];
   w[0] = w[0] * w[1];
@@ -355,26 +367,39 @@ static void iwp_nnc_f32_control_eq39(const float x[6], const float sigma[10], co
   w[1] = w[1] * w[4];
   w[0] = w[0] + w[1];
   w[0] = -w[0];
-  tau[0] = w[0];
+  tau = w[0];
+  return tau;
 }
 
 /* (43): W_hat' = s N sigma - kappa |s| N W_hat
- *   rate[0] = -kappa*n1*w_hat1*Abs(alpha*(q1 - qd) + dq1 - dqd) + n1*sigma1*(alpha*(-q1 + qd) - dq1 + dqd)
- *   rate[1] = -kappa*n2*w_hat2*Abs(alpha*(q1 - qd) + dq1 - dqd) + n2*sigma2*(alpha*(-q1 + qd) - dq1 + dqd)
- *   rate[2] = -kappa*n3*w_hat3*Abs(alpha*(q1 - qd) + dq1 - dqd) + n3*sigma3*(alpha*(-q1 + qd) - dq1 + dqd)
- *   rate[3] = -kappa*n4*w_hat4*Abs(alpha*(q1 - qd) + dq1 - dqd) + n4*sigma4*(alpha*(-q1 + qd) - dq1 + dqd)
- *   rate[4] = -kappa*n5*w_hat5*Abs(alpha*(q1 - qd) + dq1 - dqd) + n5*sigma5*(alpha*(-q1 + qd) - dq1 + dqd)
- *   rate[5] = -kappa*n6*w_hat6*Abs(alpha*(q1 - qd) + dq1 - dqd) + n6*sigma6*(alpha*(-q1 + qd) - dq1 + dqd)
- *   rate[6] = -kappa*n7*w_hat7*Abs(alpha*(q1 - qd) + dq1 - dqd) + n7*sigma7*(alpha*(-q1 + qd) - dq1 + dqd)
- *   rate[7] = -kappa*n8*w_hat8*Abs(alpha*(q1 - qd) + dq1 - dqd) + n8*sigma8*(alpha*(-q1 + qd) - dq1 + dqd)
- *   rate[8] = -kappa*n9*w_hat9*Abs(alpha*(q1 - qd) + dq1 - dqd) + n9*sigma9*(alpha*(-q1 + qd) - dq1 + dqd)
- *   rate[9] = -kappa*n10*w_hat10*Abs(alpha*(q1 - qd) + dq1 - dqd) + n10*sigma10*(alpha*(-q1 + qd) - dq1 + dqd)
- * where x = [q1, dq1, dq2, qd, dqd, ddqd]
- * where sigma = [sigma1, sigma2, sigma3, sigma4, sigma5, sigma6, sigma7, sigma8, sigma9, sigma10]
- * where a = [w_hat1, w_hat2, w_hat3, w_hat4, w_hat5, w_hat6, w_hat7, w_hat8, w_hat9, w_hat10]
- * where parameters: alpha = p->alpha, kappa = p->kappa, n1 = p->n_gain[0], n2 = p->n_gain[1], n3 = p->n_gain[2], n4 = p->n_gain[3], n5 = p->n_gain[4], n6 = p->n_gain[5], n7 = p->n_gain[6], n8 = p->n_gain[7], n9 = p->n_gain[8], n10 = p->n_gain[9]
- * 115 CasADi instructions after common-subexpression elimination. */
-static void iwp_nnc_f32_rate_eq43(const float x[6], const float sigma[10], const float a[10], const iwp_nnc_f32_params *p, float rate[10])
+ *   rate[0] = -kappa*n_gain[0]*w_hat1*fabsf(alpha*(q1 - qd) + dq1 - dqd) +
+ *     n_gain[0]*sigma1*(alpha*(-q1 + qd) - dq1 + dqd)
+ *   rate[1] = -kappa*n_gain[1]*w_hat2*fabsf(alpha*(q1 - qd) + dq1 - dqd) +
+ *     n_gain[1]*sigma2*(alpha*(-q1 + qd) - dq1 + dqd)
+ *   rate[2] = -kappa*n_gain[2]*w_hat3*fabsf(alpha*(q1 - qd) + dq1 - dqd) +
+ *     n_gain[2]*sigma3*(alpha*(-q1 + qd) - dq1 + dqd)
+ *   rate[3] = -kappa*n_gain[3]*w_hat4*fabsf(alpha*(q1 - qd) + dq1 - dqd) +
+ *     n_gain[3]*sigma4*(alpha*(-q1 + qd) - dq1 + dqd)
+ *   rate[4] = -kappa*n_gain[4]*w_hat5*fabsf(alpha*(q1 - qd) + dq1 - dqd) +
+ *     n_gain[4]*sigma5*(alpha*(-q1 + qd) - dq1 + dqd)
+ *   rate[5] = -kappa*n_gain[5]*w_hat6*fabsf(alpha*(q1 - qd) + dq1 - dqd) +
+ *     n_gain[5]*sigma6*(alpha*(-q1 + qd) - dq1 + dqd)
+ *   rate[6] = -kappa*n_gain[6]*w_hat7*fabsf(alpha*(q1 - qd) + dq1 - dqd) +
+ *     n_gain[6]*sigma7*(alpha*(-q1 + qd) - dq1 + dqd)
+ *   rate[7] = -kappa*n_gain[7]*w_hat8*fabsf(alpha*(q1 - qd) + dq1 - dqd) +
+ *     n_gain[7]*sigma8*(alpha*(-q1 + qd) - dq1 + dqd)
+ *   rate[8] = -kappa*n_gain[8]*w_hat9*fabsf(alpha*(q1 - qd) + dq1 - dqd) +
+ *     n_gain[8]*sigma9*(alpha*(-q1 + qd) - dq1 + dqd)
+ *   rate[9] = -kappa*n_gain[9]*w_hat10*fabsf(alpha*(q1 - qd) + dq1 - dqd) +
+ *     n_gain[9]*sigma10*(alpha*(-q1 + qd) - dq1 + dqd)
+ *   where x = [q1, dq1, dq2, qd, dqd, ddqd]
+ *   where sigma = [sigma1, sigma2, sigma3, sigma4, sigma5, sigma6, sigma7, sigma8, sigma9, sigma10]
+ *   where a = [w_hat1, w_hat2, w_hat3, w_hat4, w_hat5, w_hat6, w_hat7, w_hat8, w_hat9, w_hat10]
+ * 115 CasADi instructions after common-subexpression elimination.
+ */
+static void iwp_nnc_f32_rate_eq43(const float x[IWP_NNC_F32_NUM_STATE],
+    const float sigma[IWP_NNC_F32_NUM_NEURONS], const float a[IWP_NNC_F32_NUM_ADAPTIVE],
+    const iwp_nnc_f32_params *p, float rate[IWP_NNC_F32_NUM_ADAPTIVE])
 {
   float w[10];
   w[0] = sigma[0];
@@ -506,44 +531,58 @@ static void iwp_nnc_f32_accumulate(float *sum, float *comp, float increment)
   *sum = total;
 }
 
-/* The estimates the laws use: the adaptive state (plus its compensation term). */
-static void iwp_nnc_f32_estimate(const iwp_nnc_f32_state *s, float estimate[NA])
+void iwp_nnc_f32_adaptive(const iwp_nnc_f32_state *s, float estimate[IWP_NNC_F32_NUM_ADAPTIVE])
 {
-  int i;
-  for (i = 0; i < NA; ++i) {
+  uint32_t i;
+  for (i = 0u; i < IWP_NNC_F32_NUM_ADAPTIVE; ++i) {
     estimate[i] = s->adaptive[i] + s->adaptive_comp[i];
   }
 }
 
-void iwp_nnc_f32_adaptive(const iwp_nnc_f32_state *s, float estimate[NA])
+uint32_t iwp_nnc_f32_set_adaptive(iwp_nnc_f32_state *s,
+    const float estimate[IWP_NNC_F32_NUM_ADAPTIVE])
 {
-  iwp_nnc_f32_estimate(s, estimate);
+  uint32_t i;
+  if (!s->initialised) {
+    return IWP_NNC_F32_FAULT_NOT_INITIALISED;
+  }
+  for (i = 0u; i < IWP_NNC_F32_NUM_ADAPTIVE; ++i) {
+    if (!iwp_nnc_f32_finite(estimate[i])) {
+      return IWP_NNC_F32_FAULT_NONFINITE_INPUT;
+    }
+  }
+  for (i = 0u; i < IWP_NNC_F32_NUM_ADAPTIVE; ++i) {
+    s->adaptive[i] = estimate[i];
+    s->adaptive_comp[i] = 0.0f;
+  }
+  return IWP_NNC_F32_STATUS_OK;
 }
 
-static const float iwp_nnc_f32_default_n_gain[10] = {
-  1.0f, 1.0f, 1.0f, 1.0f,
-  1.0f, 1.0f, 1.0f, 1.0f,
-  1.0f, 1.0f
+static const float iwp_nnc_f32_default_n_gain[IWP_NNC_F32_NUM_NEURONS] = {
+1.0f, 1.0f, 1.0f, 1.0f,
+1.0f, 1.0f, 1.0f, 1.0f,
+1.0f, 1.0f
 };
 
-static const float iwp_nnc_f32_default_v[50] = {
-  0.93437773f, -0.320648253f, -0.488668829f, -0.193129838f,
-  0.398070514f, 0.896349669f, 0.831181526f, 0.0129135232f,
-  -0.287901312f, -0.397939652f, -0.0753320232f, -0.899855554f,
-  0.283557057f, -0.454845786f, 0.826013088f, -0.118788004f,
-  -0.935602427f, -0.31292218f, -0.0857946277f, -0.932905853f,
-  -0.942504942f, -0.689974487f, -0.295095116f, -0.638023973f,
-  -0.590230405f, 0.405828238f, -0.209174797f, -0.705884159f,
-  -0.152524456f, -0.890890598f, -0.0844724923f, 0.581897438f,
-  0.0841512084f, -0.573134542f, -0.18968454f, 0.951111615f,
-  -0.898321927f, 0.687049866f, 0.201088145f, 0.990441203f,
-  0.714604318f, -0.0702433586f, -0.648518384f, -0.996425986f,
-  0.971185029f, 0.996974945f, -0.685603857f, 0.441496491f,
-  0.14119865f, -0.941812515f
+static const float iwp_nnc_f32_default_v[IWP_NNC_F32_NUM_NN_INPUTS * IWP_NNC_F32_NUM_NEURONS] = {
+0.93437773f, -0.320648253f, -0.488668829f, -0.193129838f,
+0.398070514f, 0.896349669f, 0.831181526f, 0.0129135232f,
+-0.287901312f, -0.397939652f, -0.0753320232f, -0.899855554f,
+0.283557057f, -0.454845786f, 0.826013088f, -0.118788004f,
+-0.935602427f, -0.31292218f, -0.0857946277f, -0.932905853f,
+-0.942504942f, -0.689974487f, -0.295095116f, -0.638023973f,
+-0.590230405f, 0.405828238f, -0.209174797f, -0.705884159f,
+-0.152524456f, -0.890890598f, -0.0844724923f, 0.581897438f,
+0.0841512084f, -0.573134542f, -0.18968454f, 0.951111615f,
+-0.898321927f, 0.687049866f, 0.201088145f, 0.990441203f,
+0.714604318f, -0.0702433586f, -0.648518384f, -0.996425986f,
+0.971185029f, 0.996974945f, -0.685603857f, 0.441496491f,
+0.14119865f, -0.941812515f
 };
 
 void iwp_nnc_f32_default_params(iwp_nnc_f32_params *p)
 {
+  uint32_t i;
   p->period = 0.00100000005f;
   p->saturation = 10.0f;
   p->gravity = 9.81000042f;
@@ -553,28 +592,24 @@ void iwp_nnc_f32_default_params(iwp_nnc_f32_params *p)
   p->velocity_cutoff_hz = 50.0f;
   p->max_pendulum_speed = 100.0f;
   p->max_wheel_speed = 2000.0f;
+  p->max_angle = 1000000.0f;
   p->kp = 10.0f;
   p->kd = 3.0f;
   p->alpha = 2.0f;
   p->delta = 0.100000001f;
   p->kappa = 0.100000001f;
-  {
-    int i;
-    for (i = 0; i < 10; ++i) {
-      p->n_gain[i] = iwp_nnc_f32_default_n_gain[i];
-    }
+  for (i = 0u; i < IWP_NNC_F32_NUM_NEURONS; ++i) {
+    p->n_gain[i] = iwp_nnc_f32_default_n_gain[i];
   }
-  {
-    int i;
-    for (i = 0; i < 50; ++i) {
-      p->v[i] = iwp_nnc_f32_default_v[i];
-    }
+  for (i = 0u; i < IWP_NNC_F32_NUM_NN_INPUTS * IWP_NNC_F32_NUM_NEURONS; ++i) {
+    p->v[i] = iwp_nnc_f32_default_v[i];
   }
 }
 
-unsigned iwp_nnc_f32_check_params(const iwp_nnc_f32_params *p)
+uint32_t iwp_nnc_f32_check_params(const iwp_nnc_f32_params *p)
 {
   int ok = 1;
+  uint32_t i;
   ok = ok && iwp_nnc_f32_finite(p->period) && p->period > 0.0f;
   ok = ok && iwp_nnc_f32_finite(p->saturation) && p->saturation > 0.0f;
   ok = ok && iwp_nnc_f32_finite(p->gravity) && p->gravity > 0.0f;
@@ -584,129 +619,216 @@ unsigned iwp_nnc_f32_check_params(const iwp_nnc_f32_params *p)
   ok = ok && iwp_nnc_f32_finite(p->velocity_cutoff_hz) && p->velocity_cutoff_hz > 0.0f;
   ok = ok && iwp_nnc_f32_finite(p->max_pendulum_speed) && p->max_pendulum_speed > 0.0f;
   ok = ok && iwp_nnc_f32_finite(p->max_wheel_speed) && p->max_wheel_speed > 0.0f;
+  ok = ok && iwp_nnc_f32_finite(p->max_angle) && p->max_angle > 0.0f;
   ok = ok && iwp_nnc_f32_finite(p->kp) && p->kp > 0.0f;
   ok = ok && iwp_nnc_f32_finite(p->kd) && p->kd > 0.0f;
   ok = ok && iwp_nnc_f32_finite(p->alpha) && p->alpha > 0.0f;
   ok = ok && iwp_nnc_f32_finite(p->delta) && p->delta > 0.0f;
   ok = ok && iwp_nnc_f32_finite(p->kappa) && p->kappa > 0.0f;
-  {
-    int i;
-    for (i = 0; i < 10; ++i) {
-      ok = ok && iwp_nnc_f32_finite(p->n_gain[i]) && p->n_gain[i] > 0.0f;
-    }
+  for (i = 0u; i < IWP_NNC_F32_NUM_NEURONS; ++i) {
+    ok = ok && iwp_nnc_f32_finite(p->n_gain[i]) && p->n_gain[i] > 0.0f;
   }
-  {
-    int i;
-    for (i = 0; i < 50; ++i) {
-      ok = ok && iwp_nnc_f32_finite(p->v[i]);
-    }
+  for (i = 0u; i < IWP_NNC_F32_NUM_NN_INPUTS * IWP_NNC_F32_NUM_NEURONS; ++i) {
+    ok = ok && iwp_nnc_f32_finite(p->v[i]);
   }
-  /* the velocity low-pass must stay below the Nyquist frequency 1/(2T) */
+  /* the velocity low-pass stays below the Nyquist frequency 1/(2T) */
   ok = ok && p->velocity_cutoff_hz * p->period < 0.5f;
   return ok ? IWP_NNC_F32_STATUS_OK : IWP_NNC_F32_FAULT_BAD_PARAMS;
 }
 
-unsigned iwp_nnc_f32_init(iwp_nnc_f32_state *s, const iwp_nnc_f32_params *p)
+/* The estimator and the adaptive states as _init leaves them. */
+static void iwp_nnc_f32_restart(iwp_nnc_f32_state *s)
 {
-  float gain[1];
-  unsigned status = iwp_nnc_f32_check_params(p);
-  s->initialised = 0;
-  s->primed = 0;
+  uint32_t i;
+  s->primed = 0u;
   s->consecutive_faults = 0u;
-  s->q_prev[0] = s->q_prev[1] = 0.0f;
-  s->dq_est[0] = s->dq_est[1] = 0.0f;
-  s->lowpass_gain = 0.0f;
-  {
-    int i;
-    for (i = 0; i < NA; ++i) {
-      s->adaptive[i] = 0.0f;
-      s->adaptive_comp[i] = 0.0f;
-    }
+  for (i = 0u; i < IWP_NNC_F32_NUM_ENCODERS; ++i) {
+    s->q_prev[i] = 0.0f;
+    s->dq_est[i] = 0.0f;
   }
+  for (i = 0u; i < IWP_NNC_F32_NUM_ADAPTIVE; ++i) {
+    s->adaptive[i] = 0.0f;
+    s->adaptive_comp[i] = 0.0f;
+  }
+}
+
+uint32_t iwp_nnc_f32_init(iwp_nnc_f32_state *s, const iwp_nnc_f32_params *p)
+{
+  uint32_t status = iwp_nnc_f32_check_params(p);
+  s->initialised = 0u;
   if (status != IWP_NNC_F32_STATUS_OK) {
     return status;
   }
-  iwp_nnc_f32_lowpass_gain(p, gain);
-  s->lowpass_gain = gain[0];
-  s->initialised = 1;
+  s->params = *p;
+  s->lowpass_gain = iwp_nnc_f32_lowpass_gain(&s->params);
+  iwp_nnc_f32_restart(s);
+  s->initialised = 1u;
   return status;
 }
 
-unsigned iwp_nnc_f32_reset(iwp_nnc_f32_state *s, const iwp_nnc_f32_params *p)
+uint32_t iwp_nnc_f32_set_params(iwp_nnc_f32_state *s, const iwp_nnc_f32_params *p)
 {
-  return iwp_nnc_f32_init(s, p);
-}
-
-static unsigned iwp_nnc_f32_fault(iwp_nnc_f32_output *out, unsigned status)
-{
-  out->tau = 0.0f;
-  return status;
-}
-
-unsigned iwp_nnc_f32_step_full(iwp_nnc_f32_state *s, const iwp_nnc_f32_params *p, const float x[6],
-    iwp_nnc_f32_output *out)
-{
-  float tau[1];
-  float e[3];
-  unsigned status = IWP_NNC_F32_STATUS_OK;
-  int i;
-  float estimate[NA];
-  float rate[NA];
-  float sigma[NA];
-  out->tau = 0.0f;
-  out->tau_unsaturated = 0.0f;
-  out->y = out->dy = out->s = 0.0f;
-  for (i = 0; i < 6; ++i) {
-    out->x[i] = x[i];
-  }
+  uint32_t status;
   if (!s->initialised) {
     return IWP_NNC_F32_FAULT_NOT_INITIALISED;
   }
-  for (i = 0; i < 6; ++i) {
+  status = iwp_nnc_f32_check_params(p);
+  if (status != IWP_NNC_F32_STATUS_OK) {
+    return status;
+  }
+  s->params = *p;
+  s->lowpass_gain = iwp_nnc_f32_lowpass_gain(&s->params);
+  return status;
+}
+
+uint32_t iwp_nnc_f32_reset(iwp_nnc_f32_state *s)
+{
+  if (!s->initialised) {
+    return IWP_NNC_F32_FAULT_NOT_INITIALISED;
+  }
+  iwp_nnc_f32_restart(s);
+  return IWP_NNC_F32_STATUS_OK;
+}
+
+/* out as a step leaves it before the law runs: x recorded, every value 0. */
+static void iwp_nnc_f32_clear(iwp_nnc_f32_output *out, const float x[IWP_NNC_F32_NUM_STATE])
+{
+  uint32_t i;
+  out->tau = 0.0f;
+  out->tau_unsaturated = 0.0f;
+  out->y = 0.0f;
+  out->dy = 0.0f;
+  out->s = 0.0f;
+  for (i = 0u; i < IWP_NNC_F32_NUM_STATE; ++i) {
+    out->x[i] = x[i];
+  }
+}
+
+/* The law at x into out and the adaptive states after this period into next; commits
+ * nothing (the callers do, once the status holds no fault). On a fault out->tau is 0. */
+static uint32_t iwp_nnc_f32_evaluate(const iwp_nnc_f32_state *s,
+    const float x[IWP_NNC_F32_NUM_STATE], iwp_nnc_f32_output *out,
+    float next[IWP_NNC_F32_NUM_ADAPTIVE], float next_comp[IWP_NNC_F32_NUM_ADAPTIVE])
+{
+  const iwp_nnc_f32_params *p = &s->params;
+  float tau;
+  uint32_t status = IWP_NNC_F32_STATUS_OK;
+  uint32_t i;
+  float estimate[IWP_NNC_F32_NUM_ADAPTIVE];
+  float rate[IWP_NNC_F32_NUM_ADAPTIVE];
+  float sigma[IWP_NNC_F32_NUM_NEURONS];
+  iwp_nnc_f32_clear(out, x);
+  for (i = 0u; i < IWP_NNC_F32_NUM_STATE; ++i) {
     if (!iwp_nnc_f32_finite(x[i])) {
-      return iwp_nnc_f32_fault(out, IWP_NNC_F32_FAULT_NONFINITE_INPUT);
+      return IWP_NNC_F32_FAULT_NONFINITE_INPUT;
     }
   }
-  iwp_nnc_f32_tracking_eq19(x, p, e);
-  out->y = e[0];
-  out->dy = e[1];
-  out->s = e[2];
-  iwp_nnc_f32_estimate(s, estimate);
+  iwp_nnc_f32_tracking_eq19(x, p, &out->y, &out->dy, &out->s);
+  iwp_nnc_f32_adaptive(s, estimate);
   iwp_nnc_f32_activation_eq40(x, p, sigma);
-  iwp_nnc_f32_control_eq39(x, sigma, estimate, p, tau);
-  out->tau_unsaturated = tau[0];
-  if (!iwp_nnc_f32_finite(tau[0])) {
-    return iwp_nnc_f32_fault(out, IWP_NNC_F32_FAULT_NONFINITE_OUTPUT);
+  tau = iwp_nnc_f32_control_eq39(x, sigma, estimate, p);
+  out->tau_unsaturated = tau;
+  if (!iwp_nnc_f32_finite(tau)) {
+    return IWP_NNC_F32_FAULT_NONFINITE_OUTPUT;
   }
-  out->tau = tau[0];
-  if (tau[0] > p->saturation) {
+  out->tau = tau;
+  if (tau > p->saturation) {
     out->tau = p->saturation;
     status |= IWP_NNC_F32_STATUS_SATURATED;
-  } else if (tau[0] < -p->saturation) {
+  } else if (tau < -p->saturation) {
     out->tau = -p->saturation;
     status |= IWP_NNC_F32_STATUS_SATURATED;
   }
   iwp_nnc_f32_rate_eq43(x, sigma, estimate, p, rate);
-  for (i = 0; i < NA; ++i) {
+  for (i = 0u; i < IWP_NNC_F32_NUM_ADAPTIVE; ++i) {
     rate[i] *= p->period; /* forward Euler: the increment over one period */
-    if (!iwp_nnc_f32_finite(rate[i])) {
-      return iwp_nnc_f32_fault(out, IWP_NNC_F32_FAULT_NONFINITE_OUTPUT);
+    next[i] = s->adaptive[i];
+    next_comp[i] = s->adaptive_comp[i];
+    iwp_nnc_f32_accumulate(&next[i], &next_comp[i], rate[i]);
+    if (!iwp_nnc_f32_finite(rate[i]) || !iwp_nnc_f32_finite(next[i] + next_comp[i])) {
+      out->tau = 0.0f;
+      return IWP_NNC_F32_FAULT_NONFINITE_OUTPUT;
     }
-  }
-  for (i = 0; i < NA; ++i) {
-    iwp_nnc_f32_accumulate(&s->adaptive[i], &s->adaptive_comp[i], rate[i]);
   }
   return status;
 }
 
-unsigned iwp_nnc_f32_step_reference(iwp_nnc_f32_state *s, const iwp_nnc_f32_params *p, float q1, float q2,
-    const float ref[3], iwp_nnc_f32_output *out)
+static void iwp_nnc_f32_commit_adaptive(iwp_nnc_f32_state *s,
+    const float next[IWP_NNC_F32_NUM_ADAPTIVE],
+    const float next_comp[IWP_NNC_F32_NUM_ADAPTIVE])
 {
-  float x[6];
-  float q[2];
-  float max_speed[2];
+  uint32_t i;
+  for (i = 0u; i < IWP_NNC_F32_NUM_ADAPTIVE; ++i) {
+    s->adaptive[i] = next[i];
+    s->adaptive_comp[i] = next_comp[i];
+  }
+}
+
+uint32_t iwp_nnc_f32_step_full(iwp_nnc_f32_state *s, const float x[IWP_NNC_F32_NUM_STATE],
+    iwp_nnc_f32_output *out)
+{
+  uint32_t status;
+  float next[IWP_NNC_F32_NUM_ADAPTIVE];
+  float next_comp[IWP_NNC_F32_NUM_ADAPTIVE];
+
+  if (!s->initialised) {
+    iwp_nnc_f32_clear(out, x);
+    return IWP_NNC_F32_FAULT_NOT_INITIALISED;
+  }
+  status = iwp_nnc_f32_evaluate(s, x, out, next, next_comp);
+  if ((status & IWP_NNC_F32_FAULT_MASK) == 0u) {
+    iwp_nnc_f32_commit_adaptive(s, next, next_comp);
+  }
+  return status;
+}
+
+/* Checks the readings q against the committed ones and estimates the velocities v; commits
+ * nothing. */
+static uint32_t iwp_nnc_f32_measure(const iwp_nnc_f32_state *s,
+    const float q[IWP_NNC_F32_NUM_ENCODERS], float v[IWP_NNC_F32_NUM_ENCODERS])
+{
+  const iwp_nnc_f32_params *p = &s->params;
+  float max_speed[IWP_NNC_F32_NUM_ENCODERS];
   float dt;
-  int i;
+  uint32_t i;
+  for (i = 0u; i < IWP_NNC_F32_NUM_ENCODERS; ++i) {
+    if (!iwp_nnc_f32_finite(q[i])) {
+      return IWP_NNC_F32_FAULT_NONFINITE_INPUT;
+    }
+    if (fabsf(q[i]) > p->max_angle) {
+      return IWP_NNC_F32_FAULT_ANGLE_RANGE;
+    }
+    v[i] = s->dq_est[i];
+  }
+  if (!s->primed) {
+    return IWP_NNC_F32_STATUS_OK;
+  }
+  /* a missed period widens both the allowed step and the difference quotient */
+  dt = p->period * (1.0f + (float)s->consecutive_faults);
+  max_speed[0] = p->max_pendulum_speed;
+  max_speed[1] = p->max_wheel_speed;
+  for (i = 0u; i < IWP_NNC_F32_NUM_ENCODERS; ++i) {
+    if (fabsf(q[i] - s->q_prev[i]) > max_speed[i] * dt) {
+      return IWP_NNC_F32_FAULT_ENCODER_JUMP;
+    }
+  }
+  for (i = 0u; i < IWP_NNC_F32_NUM_ENCODERS; ++i) {
+    v[i] = iwp_nnc_f32_velocity_estimate(q[i], s->q_prev[i], s->dq_est[i], dt, s->lowpass_gain);
+  }
+  return IWP_NNC_F32_STATUS_OK;
+}
+
+uint32_t iwp_nnc_f32_step_reference(iwp_nnc_f32_state *s, float q1, float q2,
+    const float ref[IWP_NNC_F32_NUM_REF], iwp_nnc_f32_output *out)
+{
+  float x[IWP_NNC_F32_NUM_STATE];
+  float q[IWP_NNC_F32_NUM_ENCODERS];
+  float v[IWP_NNC_F32_NUM_ENCODERS];
+  uint32_t status;
+  uint32_t i;
+  float next[IWP_NNC_F32_NUM_ADAPTIVE];
+  float next_comp[IWP_NNC_F32_NUM_ADAPTIVE];
+
   q[0] = q1;
   q[1] = q2;
   x[0] = q1;
@@ -715,62 +837,78 @@ unsigned iwp_nnc_f32_step_reference(iwp_nnc_f32_state *s, const iwp_nnc_f32_para
   x[3] = ref[0];
   x[4] = ref[1];
   x[5] = ref[2];
-  out->tau = out->tau_unsaturated = out->y = out->dy = out->s = 0.0f;
-  for (i = 0; i < 6; ++i) {
-    out->x[i] = x[i];
+  if (!s->initialised) {
+    iwp_nnc_f32_clear(out, x);
+    return IWP_NNC_F32_FAULT_NOT_INITIALISED;
   }
+  status = iwp_nnc_f32_measure(s, q, v);
+  if (status == IWP_NNC_F32_STATUS_OK) {
+    x[1] = v[0];
+    x[2] = v[1];
+    status = iwp_nnc_f32_evaluate(s, x, out, next, next_comp);
+  } else {
+    iwp_nnc_f32_clear(out, x);
+  }
+  if ((status & IWP_NNC_F32_FAULT_MASK) != 0u) {
+    if (s->consecutive_faults < UINT32_MAX) {
+      s->consecutive_faults += 1u;
+    }
+    return status;
+  }
+  for (i = 0u; i < IWP_NNC_F32_NUM_ENCODERS; ++i) {
+    s->q_prev[i] = q[i];
+    s->dq_est[i] = v[i];
+  }
+  s->primed = 1u;
+  s->consecutive_faults = 0u;
+  iwp_nnc_f32_commit_adaptive(s, next, next_comp);
+  return status;
+}
+
+void iwp_nnc_f32_reference(const iwp_nnc_f32_params *p, float t, float ref[IWP_NNC_F32_NUM_REF])
+{
+  iwp_nnc_f32_reference_eq69(t, p, ref);
+}
+
+uint32_t iwp_nnc_f32_step(iwp_nnc_f32_state *s, float q1, float q2, float t,
+    iwp_nnc_f32_output *out)
+{
+  float ref[IWP_NNC_F32_NUM_REF];
+  iwp_nnc_f32_reference(&s->params, t, ref);
+  return iwp_nnc_f32_step_reference(s, q1, q2, ref, out);
+}
+
+void iwp_nnc_f32_estimator(const iwp_nnc_f32_state *s, float q_prev[IWP_NNC_F32_NUM_ENCODERS],
+    float dq_est[IWP_NNC_F32_NUM_ENCODERS])
+{
+  uint32_t i;
+  for (i = 0u; i < IWP_NNC_F32_NUM_ENCODERS; ++i) {
+    q_prev[i] = s->q_prev[i];
+    dq_est[i] = s->dq_est[i];
+  }
+}
+
+uint32_t iwp_nnc_f32_set_estimator(iwp_nnc_f32_state *s,
+    const float q_prev[IWP_NNC_F32_NUM_ENCODERS],
+    const float dq_est[IWP_NNC_F32_NUM_ENCODERS])
+{
+  uint32_t i;
   if (!s->initialised) {
     return IWP_NNC_F32_FAULT_NOT_INITIALISED;
   }
-  if (!iwp_nnc_f32_finite(q1) || !iwp_nnc_f32_finite(q2) || !iwp_nnc_f32_finite(ref[0]) || !iwp_nnc_f32_finite(ref[1]) ||
-      !iwp_nnc_f32_finite(ref[2])) {
-    s->consecutive_faults += 1u;
-    return IWP_NNC_F32_FAULT_NONFINITE_INPUT;
-  }
-  /* a missed period widens both the allowed step and the difference quotient */
-  dt = p->period * (1.0f + (float)s->consecutive_faults);
-  max_speed[0] = p->max_pendulum_speed;
-  max_speed[1] = p->max_wheel_speed;
-  if (s->primed) {
-    for (i = 0; i < 2; ++i) {
-      if (fabsf(q[i] - s->q_prev[i]) > max_speed[i] * dt) {
-        s->consecutive_faults += 1u;
-        return IWP_NNC_F32_FAULT_ENCODER_JUMP;
-      }
+  for (i = 0u; i < IWP_NNC_F32_NUM_ENCODERS; ++i) {
+    if (!iwp_nnc_f32_finite(q_prev[i]) || !iwp_nnc_f32_finite(dq_est[i])) {
+      return IWP_NNC_F32_FAULT_NONFINITE_INPUT;
     }
-    for (i = 0; i < 2; ++i) {
-      float history[3];
-      float coefficients[2];
-      float v[1];
-      history[0] = q[i];
-      history[1] = s->q_prev[i];
-      history[2] = s->dq_est[i];
-      coefficients[0] = dt;
-      coefficients[1] = s->lowpass_gain;
-      iwp_nnc_f32_velocity_estimate(history, coefficients, v);
-      s->dq_est[i] = v[0];
+    if (fabsf(q_prev[i]) > s->params.max_angle) {
+      return IWP_NNC_F32_FAULT_ANGLE_RANGE;
     }
   }
-  s->primed = 1;
-  s->q_prev[0] = q[0];
-  s->q_prev[1] = q[1];
+  for (i = 0u; i < IWP_NNC_F32_NUM_ENCODERS; ++i) {
+    s->q_prev[i] = q_prev[i];
+    s->dq_est[i] = dq_est[i];
+  }
+  s->primed = 1u;
   s->consecutive_faults = 0u;
-  x[1] = s->dq_est[0];
-  x[2] = s->dq_est[1];
-  return iwp_nnc_f32_step_full(s, p, x, out);
-}
-
-void iwp_nnc_f32_reference(const iwp_nnc_f32_params *p, float t, float ref[3])
-{
-  float time[1];
-  time[0] = t;
-  iwp_nnc_f32_reference_eq69(time, p, ref);
-}
-
-unsigned iwp_nnc_f32_step(iwp_nnc_f32_state *s, const iwp_nnc_f32_params *p, float q1, float q2, float t,
-    iwp_nnc_f32_output *out)
-{
-  float ref[3];
-  iwp_nnc_f32_reference(p, t, ref);
-  return iwp_nnc_f32_step_reference(s, p, q1, q2, ref, out);
+  return IWP_NNC_F32_STATUS_OK;
 }

@@ -3,15 +3,15 @@
  * Paper: Moreno-Valenzuela, Aguilar-Avelar, Puga-Guzman, Santibanez, Intelligent Automation
  *   and Soft Computing (2016); equation numbers in comments refer to it.
  * Precision: double
- * Config: configs/paper.toml (sha256 272131859aff9f89e40b85c84b87ee4560f630617d57acb8e2af27ad78a6fbcc)
+ * Config: configs/paper.toml
+ *   (sha256 272131859aff9f89e40b85c84b87ee4560f630617d57acb8e2af27ad78a6fbcc)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
- * Content sha256 (of everything below this comment): 99a2a48139746985cf57b2a4602d3124916189dafba963ec62b672329ddc80a6
+ * Content sha256 (of everything below this comment):
+ *   ab20adcc3d1e37b74625cc0d152a47017332be2378ce822752ed1597ff06cc7d
  */
 #include "iwp_nnc_f64.h"
 
 #include <math.h>
-
-#define NA 10
 
 /* v - v is 0 for finite v and NaN for NaN or Inf; no <math.h> classification macros needed. */
 static int iwp_nnc_f64_finite(double v)
@@ -21,19 +21,19 @@ static int iwp_nnc_f64_finite(double v)
 }
 
 /* (69): qd, qd', qd'' of the desired trajectory at time t
- *   ref[0] = a*sin(omega*t) + b
- *   ref[1] = a*omega*cos(omega*t)
- *   ref[2] = -a*omega**2*sin(omega*t)
- * where t = [t]
- * where parameters: a = p->ref_amplitude, omega = p->ref_frequency, b = p->ref_offset
- * 18 CasADi instructions after common-subexpression elimination. */
-static void iwp_nnc_f64_reference_eq69(const double t[1], const iwp_nnc_f64_params *p, double ref[3])
+ *   ref[0] = ref_amplitude*sin(ref_frequency*t) + ref_offset
+ *   ref[1] = ref_amplitude*ref_frequency*cos(ref_frequency*t)
+ *   ref[2] = -ref_amplitude*ref_frequency*ref_frequency*sin(ref_frequency*t)
+ * 18 CasADi instructions after common-subexpression elimination.
+ */
+static void iwp_nnc_f64_reference_eq69(double t, const iwp_nnc_f64_params *p,
+    double ref[IWP_NNC_F64_NUM_REF])
 {
   double w[6];
   w[0] = p->ref_offset;
   w[1] = p->ref_amplitude;
   w[2] = p->ref_frequency;
-  w[3] = t[0];
+  w[3] = t;
   w[3] = w[2] * w[3];
   w[4] = sin(w[3]);
   w[5] = w[1] * w[4];
@@ -51,36 +51,39 @@ static void iwp_nnc_f64_reference_eq69(const double t[1], const iwp_nnc_f64_para
 }
 
 /* (19), (20), (39): y = qd - q1, y' = qd' - q1', s = alpha y + y'
- *   e[0] = -q1 + qd
- *   e[1] = -dq1 + dqd
- *   e[2] = alpha*(-q1 + qd) - dq1 + dqd
- * where x = [q1, dq1, dq2, qd, dqd, ddqd]
- * where parameters: alpha = p->alpha
- * 12 CasADi instructions after common-subexpression elimination. */
-static void iwp_nnc_f64_tracking_eq19(const double x[6], const iwp_nnc_f64_params *p, double e[3])
+ *   y = -q1 + qd
+ *   dy = -dq1 + dqd
+ *   s = alpha*(-q1 + qd) - dq1 + dqd
+ *   where x = [q1, dq1, dq2, qd, dqd, ddqd]
+ * 12 CasADi instructions after common-subexpression elimination.
+ */
+static void iwp_nnc_f64_tracking_eq19(const double x[IWP_NNC_F64_NUM_STATE],
+    const iwp_nnc_f64_params *p, double *y, double *dy, double *s)
 {
   double w[3];
   w[0] = x[3];
   w[1] = x[0];
   w[0] = w[0] - w[1];
-  e[0] = w[0];
+  *y = w[0];
   w[1] = x[4];
   w[2] = x[1];
   w[1] = w[1] - w[2];
-  e[1] = w[1];
+  *dy = w[1];
   w[2] = p->alpha;
   w[2] = w[2] * w[0];
   w[1] = w[1] + w[2];
-  e[2] = w[1];
+  *s = w[1];
 }
 
-/* NOTES.md measurement chain: a = 1 - exp(-2 pi fc T): first-order low-pass, zero-order-hold discretisation
- *   a[0] = 1 - exp(-2*pi*cutoff_hz*period)
- * where parameters: cutoff_hz = p->velocity_cutoff_hz, period = p->period
- * 9 CasADi instructions after common-subexpression elimination. */
-static void iwp_nnc_f64_lowpass_gain(const iwp_nnc_f64_params *p, double a[1])
+/* NOTES.md measurement chain: a = 1 - exp(-2 pi fc T): first-order low-pass, zero-order-hold
+ *   discretisation
+ *   gain = 1 - exp(-2*M_PI*period*velocity_cutoff_hz)
+ * 9 CasADi instructions after common-subexpression elimination.
+ */
+static double iwp_nnc_f64_lowpass_gain(const iwp_nnc_f64_params *p)
 {
   double w[3];
+  double gain;
   w[0] = 1.0;
   w[1] = -6.2831853071795862;
   w[2] = p->velocity_cutoff_hz;
@@ -89,45 +92,49 @@ static void iwp_nnc_f64_lowpass_gain(const iwp_nnc_f64_params *p, double a[1])
   w[1] = w[1] * w[2];
   w[1] = exp(w[1]);
   w[0] = w[0] - w[1];
-  a[0] = w[0];
+  gain = w[0];
+  return gain;
 }
 
-/* NOTES.md measurement chain: backward difference over dt, then v = v_prev + a (raw - v_prev)
- *   v[0] = a_lpf*(-previous_velocity + (position - previous_position)/period) + previous_velocity
- * where q = [position, previous_position, previous_velocity]
- * where c = [period, a_lpf]
- * 11 CasADi instructions after common-subexpression elimination. */
-static void iwp_nnc_f64_velocity_estimate(const double q[3], const double c[2], double v[1])
+/* NOTES.md measurement chain: backward difference over dt, then v = v_prev + gain (raw - v_prev)
+ *   v = gain*(-v_prev + (q - q_prev)/dt) + v_prev
+ * 11 CasADi instructions after common-subexpression elimination.
+ */
+static double iwp_nnc_f64_velocity_estimate(double q, double q_prev, double v_prev, double dt,
+    double gain)
 {
   double w[4];
-  w[0] = q[2];
-  w[1] = c[1];
-  w[2] = q[0];
-  w[3] = q[1];
+  double v;
+  w[0] = v_prev;
+  w[1] = gain;
+  w[2] = q;
+  w[3] = q_prev;
   w[2] = w[2] - w[3];
-  w[3] = c[0];
+  w[3] = dt;
   w[2] = w[2] / w[3];
   w[2] = w[2] - w[0];
   w[1] = w[1] * w[2];
   w[0] = w[0] + w[1];
-  v[0] = w[0];
+  v = w[0];
+  return v;
 }
 
 /* (40): sigma = tanh(V^T x_bar), x_bar = [1, q1, q1', q2', qd'']
- *   sigma[0] = tanh(ddqd*v_4_1 + dq1*v_2_1 + dq2*v_3_1 + q1*v_1_1 + v_0_1)
- *   sigma[1] = tanh(ddqd*v_4_2 + dq1*v_2_2 + dq2*v_3_2 + q1*v_1_2 + v_0_2)
- *   sigma[2] = tanh(ddqd*v_4_3 + dq1*v_2_3 + dq2*v_3_3 + q1*v_1_3 + v_0_3)
- *   sigma[3] = tanh(ddqd*v_4_4 + dq1*v_2_4 + dq2*v_3_4 + q1*v_1_4 + v_0_4)
- *   sigma[4] = tanh(ddqd*v_4_5 + dq1*v_2_5 + dq2*v_3_5 + q1*v_1_5 + v_0_5)
- *   sigma[5] = tanh(ddqd*v_4_6 + dq1*v_2_6 + dq2*v_3_6 + q1*v_1_6 + v_0_6)
- *   sigma[6] = tanh(ddqd*v_4_7 + dq1*v_2_7 + dq2*v_3_7 + q1*v_1_7 + v_0_7)
- *   sigma[7] = tanh(ddqd*v_4_8 + dq1*v_2_8 + dq2*v_3_8 + q1*v_1_8 + v_0_8)
- *   sigma[8] = tanh(ddqd*v_4_9 + dq1*v_2_9 + dq2*v_3_9 + q1*v_1_9 + v_0_9)
- *   sigma[9] = tanh(ddqd*v_4_10 + dq1*v_2_10 + dq2*v_3_10 + q1*v_1_10 + v_0_10)
- * where x = [q1, dq1, dq2, qd, dqd, ddqd]
- * where parameters: v_0_1 = p->v[0], v_0_2 = p->v[1], v_0_3 = p->v[2], v_0_4 = p->v[3], v_0_5 = p->v[4], v_0_6 = p->v[5], v_0_7 = p->v[6], v_0_8 = p->v[7], v_0_9 = p->v[8], v_0_10 = p->v[9], v_1_1 = p->v[10], v_1_2 = p->v[11], v_1_3 = p->v[12], v_1_4 = p->v[13], v_1_5 = p->v[14], v_1_6 = p->v[15], v_1_7 = p->v[16], v_1 ...
- * 154 CasADi instructions after common-subexpression elimination. */
-static void iwp_nnc_f64_activation_eq40(const double x[6], const iwp_nnc_f64_params *p, double sigma[10])
+ *   sigma[0] = tanh(ddqd*v[40] + dq1*v[20] + dq2*v[30] + q1*v[10] + v[0])
+ *   sigma[1] = tanh(ddqd*v[41] + dq1*v[21] + dq2*v[31] + q1*v[11] + v[1])
+ *   sigma[2] = tanh(ddqd*v[42] + dq1*v[22] + dq2*v[32] + q1*v[12] + v[2])
+ *   sigma[3] = tanh(ddqd*v[43] + dq1*v[23] + dq2*v[33] + q1*v[13] + v[3])
+ *   sigma[4] = tanh(ddqd*v[44] + dq1*v[24] + dq2*v[34] + q1*v[14] + v[4])
+ *   sigma[5] = tanh(ddqd*v[45] + dq1*v[25] + dq2*v[35] + q1*v[15] + v[5])
+ *   sigma[6] = tanh(ddqd*v[46] + dq1*v[26] + dq2*v[36] + q1*v[16] + v[6])
+ *   sigma[7] = tanh(ddqd*v[47] + dq1*v[27] + dq2*v[37] + q1*v[17] + v[7])
+ *   sigma[8] = tanh(ddqd*v[48] + dq1*v[28] + dq2*v[38] + q1*v[18] + v[8])
+ *   sigma[9] = tanh(ddqd*v[49] + dq1*v[29] + dq2*v[39] + q1*v[19] + v[9])
+ *   where x = [q1, dq1, dq2, qd, dqd, ddqd]
+ * 154 CasADi instructions after common-subexpression elimination.
+ */
+static void iwp_nnc_f64_activation_eq40(const double x[IWP_NNC_F64_NUM_STATE],
+    const iwp_nnc_f64_params *p, double sigma[IWP_NNC_F64_NUM_NEURONS])
 {
   double w[6];
   w[0] = p->v[0];
@@ -287,15 +294,20 @@ static void iwp_nnc_f64_activation_eq40(const double x[6], const iwp_nnc_f64_par
 }
 
 /* (39), (40): tau = -W_hat^T sigma - kp y - kd y' - delta sgn(s)
- *   tau[0] = -delta*sign(alpha*(-q1 + qd) - dq1 + dqd) - k_d*(-dq1 + dqd) - k_p*(-q1 + qd) - sigma1*w_hat1 - sigma10*w_hat10 - sigma2*w_hat2 - sigma3*w_hat3 - sigma4*w_hat4 - sigma5*w_hat5 - sigma6*w_hat6 - sigma7*w_hat7 - sigma8*w_hat8 - sigma9*w_hat9
- * where x = [q1, dq1, dq2, qd, dqd, ddqd]
- * where sigma = [sigma1, sigma2, sigma3, sigma4, sigma5, sigma6, sigma7, sigma8, sigma9, sigma10]
- * where a = [w_hat1, w_hat2, w_hat3, w_hat4, w_hat5, w_hat6, w_hat7, w_hat8, w_hat9, w_hat10]
- * where parameters: k_p = p->kp, k_d = p->kd, alpha = p->alpha, delta = p->delta
- * 60 CasADi instructions after common-subexpression elimination. */
-static void iwp_nnc_f64_control_eq39(const double x[6], const double sigma[10], const double a[10], const iwp_nnc_f64_params *p, double tau[1])
+ *   tau = -delta*sgn(alpha*(-q1 + qd) - dq1 + dqd) - kd*(-dq1 + dqd) - kp*(-q1 + qd) -
+ *     sigma1*w_hat1 - sigma10*w_hat10 - sigma2*w_hat2 - sigma3*w_hat3 - sigma4*w_hat4 -
+ *     sigma5*w_hat5 - sigma6*w_hat6 - sigma7*w_hat7 - sigma8*w_hat8 - sigma9*w_hat9
+ *   where x = [q1, dq1, dq2, qd, dqd, ddqd]
+ *   where sigma = [sigma1, sigma2, sigma3, sigma4, sigma5, sigma6, sigma7, sigma8, sigma9, sigma10]
+ *   where a = [w_hat1, w_hat2, w_hat3, w_hat4, w_hat5, w_hat6, w_hat7, w_hat8, w_hat9, w_hat10]
+ * 60 CasADi instructions after common-subexpression elimination.
+ */
+static double iwp_nnc_f64_control_eq39(const double x[IWP_NNC_F64_NUM_STATE],
+    const double sigma[IWP_NNC_F64_NUM_NEURONS], const double a[IWP_NNC_F64_NUM_ADAPTIVE],
+    const iwp_nnc_f64_params *p)
 {
   double w[6];
+  double tau;
   w[0] = sigma[0];
   w[1] = a[0];
   w[0] = w[0] * w[1];
@@ -355,26 +367,39 @@ static void iwp_nnc_f64_control_eq39(const double x[6], const double sigma[10], 
   w[1] = w[1] * w[4];
   w[0] = w[0] + w[1];
   w[0] = -w[0];
-  tau[0] = w[0];
+  tau = w[0];
+  return tau;
 }
 
 /* (43): W_hat' = s N sigma - kappa |s| N W_hat
- *   rate[0] = -kappa*n1*w_hat1*Abs(alpha*(q1 - qd) + dq1 - dqd) + n1*sigma1*(alpha*(-q1 + qd) - dq1 + dqd)
- *   rate[1] = -kappa*n2*w_hat2*Abs(alpha*(q1 - qd) + dq1 - dqd) + n2*sigma2*(alpha*(-q1 + qd) - dq1 + dqd)
- *   rate[2] = -kappa*n3*w_hat3*Abs(alpha*(q1 - qd) + dq1 - dqd) + n3*sigma3*(alpha*(-q1 + qd) - dq1 + dqd)
- *   rate[3] = -kappa*n4*w_hat4*Abs(alpha*(q1 - qd) + dq1 - dqd) + n4*sigma4*(alpha*(-q1 + qd) - dq1 + dqd)
- *   rate[4] = -kappa*n5*w_hat5*Abs(alpha*(q1 - qd) + dq1 - dqd) + n5*sigma5*(alpha*(-q1 + qd) - dq1 + dqd)
- *   rate[5] = -kappa*n6*w_hat6*Abs(alpha*(q1 - qd) + dq1 - dqd) + n6*sigma6*(alpha*(-q1 + qd) - dq1 + dqd)
- *   rate[6] = -kappa*n7*w_hat7*Abs(alpha*(q1 - qd) + dq1 - dqd) + n7*sigma7*(alpha*(-q1 + qd) - dq1 + dqd)
- *   rate[7] = -kappa*n8*w_hat8*Abs(alpha*(q1 - qd) + dq1 - dqd) + n8*sigma8*(alpha*(-q1 + qd) - dq1 + dqd)
- *   rate[8] = -kappa*n9*w_hat9*Abs(alpha*(q1 - qd) + dq1 - dqd) + n9*sigma9*(alpha*(-q1 + qd) - dq1 + dqd)
- *   rate[9] = -kappa*n10*w_hat10*Abs(alpha*(q1 - qd) + dq1 - dqd) + n10*sigma10*(alpha*(-q1 + qd) - dq1 + dqd)
- * where x = [q1, dq1, dq2, qd, dqd, ddqd]
- * where sigma = [sigma1, sigma2, sigma3, sigma4, sigma5, sigma6, sigma7, sigma8, sigma9, sigma10]
- * where a = [w_hat1, w_hat2, w_hat3, w_hat4, w_hat5, w_hat6, w_hat7, w_hat8, w_hat9, w_hat10]
- * where parameters: alpha = p->alpha, kappa = p->kappa, n1 = p->n_gain[0], n2 = p->n_gain[1], n3 = p->n_gain[2], n4 = p->n_gain[3], n5 = p->n_gain[4], n6 = p->n_gain[5], n7 = p->n_gain[6], n8 = p->n_gain[7], n9 = p->n_gain[8], n10 = p->n_gain[9]
- * 115 CasADi instructions after common-subexpression elimination. */
-static void iwp_nnc_f64_rate_eq43(const double x[6], const double sigma[10], const double a[10], const iwp_nnc_f64_params *p, double rate[10])
+ *   rate[0] = -kappa*n_gain[0]*w_hat1*fabs(alpha*(q1 - qd) + dq1 - dqd) +
+ *     n_gain[0]*sigma1*(alpha*(-q1 + qd) - dq1 + dqd)
+ *   rate[1] = -kappa*n_gain[1]*w_hat2*fabs(alpha*(q1 - qd) + dq1 - dqd) +
+ *     n_gain[1]*sigma2*(alpha*(-q1 + qd) - dq1 + dqd)
+ *   rate[2] = -kappa*n_gain[2]*w_hat3*fabs(alpha*(q1 - qd) + dq1 - dqd) +
+ *     n_gain[2]*sigma3*(alpha*(-q1 + qd) - dq1 + dqd)
+ *   rate[3] = -kappa*n_gain[3]*w_hat4*fabs(alpha*(q1 - qd) + dq1 - dqd) +
+ *     n_gain[3]*sigma4*(alpha*(-q1 + qd) - dq1 + dqd)
+ *   rate[4] = -kappa*n_gain[4]*w_hat5*fabs(alpha*(q1 - qd) + dq1 - dqd) +
+ *     n_gain[4]*sigma5*(alpha*(-q1 + qd) - dq1 + dqd)
+ *   rate[5] = -kappa*n_gain[5]*w_hat6*fabs(alpha*(q1 - qd) + dq1 - dqd) +
+ *     n_gain[5]*sigma6*(alpha*(-q1 + qd) - dq1 + dqd)
+ *   rate[6] = -kappa*n_gain[6]*w_hat7*fabs(alpha*(q1 - qd) + dq1 - dqd) +
+ *     n_gain[6]*sigma7*(alpha*(-q1 + qd) - dq1 + dqd)
+ *   rate[7] = -kappa*n_gain[7]*w_hat8*fabs(alpha*(q1 - qd) + dq1 - dqd) +
+ *     n_gain[7]*sigma8*(alpha*(-q1 + qd) - dq1 + dqd)
+ *   rate[8] = -kappa*n_gain[8]*w_hat9*fabs(alpha*(q1 - qd) + dq1 - dqd) +
+ *     n_gain[8]*sigma9*(alpha*(-q1 + qd) - dq1 + dqd)
+ *   rate[9] = -kappa*n_gain[9]*w_hat10*fabs(alpha*(q1 - qd) + dq1 - dqd) +
+ *     n_gain[9]*sigma10*(alpha*(-q1 + qd) - dq1 + dqd)
+ *   where x = [q1, dq1, dq2, qd, dqd, ddqd]
+ *   where sigma = [sigma1, sigma2, sigma3, sigma4, sigma5, sigma6, sigma7, sigma8, sigma9, sigma10]
+ *   where a = [w_hat1, w_hat2, w_hat3, w_hat4, w_hat5, w_hat6, w_hat7, w_hat8, w_hat9, w_hat10]
+ * 115 CasADi instructions after common-subexpression elimination.
+ */
+static void iwp_nnc_f64_rate_eq43(const double x[IWP_NNC_F64_NUM_STATE],
+    const double sigma[IWP_NNC_F64_NUM_NEURONS], const double a[IWP_NNC_F64_NUM_ADAPTIVE],
+    const iwp_nnc_f64_params *p, double rate[IWP_NNC_F64_NUM_ADAPTIVE])
 {
   double w[10];
   w[0] = sigma[0];
@@ -494,44 +519,57 @@ static void iwp_nnc_f64_rate_eq43(const double x[6], const double sigma[10], con
   rate[9] = w[0];
 }
 
-/* The estimates the laws use: the adaptive state (plus its compensation term). */
-static void iwp_nnc_f64_estimate(const iwp_nnc_f64_state *s, double estimate[NA])
+void iwp_nnc_f64_adaptive(const iwp_nnc_f64_state *s, double estimate[IWP_NNC_F64_NUM_ADAPTIVE])
 {
-  int i;
-  for (i = 0; i < NA; ++i) {
+  uint32_t i;
+  for (i = 0u; i < IWP_NNC_F64_NUM_ADAPTIVE; ++i) {
     estimate[i] = s->adaptive[i];
   }
 }
 
-void iwp_nnc_f64_adaptive(const iwp_nnc_f64_state *s, double estimate[NA])
+uint32_t iwp_nnc_f64_set_adaptive(iwp_nnc_f64_state *s,
+    const double estimate[IWP_NNC_F64_NUM_ADAPTIVE])
 {
-  iwp_nnc_f64_estimate(s, estimate);
+  uint32_t i;
+  if (!s->initialised) {
+    return IWP_NNC_F64_FAULT_NOT_INITIALISED;
+  }
+  for (i = 0u; i < IWP_NNC_F64_NUM_ADAPTIVE; ++i) {
+    if (!iwp_nnc_f64_finite(estimate[i])) {
+      return IWP_NNC_F64_FAULT_NONFINITE_INPUT;
+    }
+  }
+  for (i = 0u; i < IWP_NNC_F64_NUM_ADAPTIVE; ++i) {
+    s->adaptive[i] = estimate[i];
+  }
+  return IWP_NNC_F64_STATUS_OK;
 }
 
-static const double iwp_nnc_f64_default_n_gain[10] = {
-  1.0, 1.0, 1.0, 1.0,
-  1.0, 1.0, 1.0, 1.0,
-  1.0, 1.0
+static const double iwp_nnc_f64_default_n_gain[IWP_NNC_F64_NUM_NEURONS] = {
+1.0, 1.0, 1.0, 1.0,
+1.0, 1.0, 1.0, 1.0,
+1.0, 1.0
 };
 
-static const double iwp_nnc_f64_default_v[50] = {
-  0.93437770018887734, -0.3206482391511174, -0.48866882891891805, -0.19312984299188307,
-  0.39807050894228158, 0.89634966379980896, 0.83118155215522327, 0.01291352303904425,
-  -0.28790129806972486, -0.39793963843038793, -0.075332023512949764, -0.89985556212021445,
-  0.28355705603114045, -0.4548457965098831, 0.82601307569186821, -0.11878800387681787,
-  -0.93560244596869047, -0.31292216884958779, -0.085794630793854854, -0.93290587560227323,
-  -0.94250495890100794, -0.68997445852128725, -0.29509510804235517, -0.63802397145901479,
-  -0.59023040099117607, 0.40582822686464626, -0.20917479434751596, -0.70588417503424727,
-  -0.15252445964411465, -0.89089057599406241, -0.08447249419020797, 0.58189745673392901,
-  0.084151210655043274, -0.57313454030688482, -0.18968453849428202, 0.95111161644564057,
-  -0.89832191379569792, 0.68704987578675469, 0.20108815106799516, 0.99044120045788997,
-  0.71460431275890013, -0.070243360264536037, -0.64851841294891788, -0.99642599934598586,
-  0.97118500890233372, 0.99697492827323453, -0.68560387445328108, 0.441496480854769,
-  0.14119865648507668, -0.94181252136586591
+static const double iwp_nnc_f64_default_v[IWP_NNC_F64_NUM_NN_INPUTS * IWP_NNC_F64_NUM_NEURONS] = {
+0.93437770018887734, -0.3206482391511174, -0.48866882891891805, -0.19312984299188307,
+0.39807050894228158, 0.89634966379980896, 0.83118155215522327, 0.01291352303904425,
+-0.28790129806972486, -0.39793963843038793, -0.075332023512949764, -0.89985556212021445,
+0.28355705603114045, -0.4548457965098831, 0.82601307569186821, -0.11878800387681787,
+-0.93560244596869047, -0.31292216884958779, -0.085794630793854854, -0.93290587560227323,
+-0.94250495890100794, -0.68997445852128725, -0.29509510804235517, -0.63802397145901479,
+-0.59023040099117607, 0.40582822686464626, -0.20917479434751596, -0.70588417503424727,
+-0.15252445964411465, -0.89089057599406241, -0.08447249419020797, 0.58189745673392901,
+0.084151210655043274, -0.57313454030688482, -0.18968453849428202, 0.95111161644564057,
+-0.89832191379569792, 0.68704987578675469, 0.20108815106799516, 0.99044120045788997,
+0.71460431275890013, -0.070243360264536037, -0.64851841294891788, -0.99642599934598586,
+0.97118500890233372, 0.99697492827323453, -0.68560387445328108, 0.441496480854769,
+0.14119865648507668, -0.94181252136586591
 };
 
 void iwp_nnc_f64_default_params(iwp_nnc_f64_params *p)
 {
+  uint32_t i;
   p->period = 0.001;
   p->saturation = 10.0;
   p->gravity = 9.8100000000000005;
@@ -541,28 +579,24 @@ void iwp_nnc_f64_default_params(iwp_nnc_f64_params *p)
   p->velocity_cutoff_hz = 50.0;
   p->max_pendulum_speed = 100.0;
   p->max_wheel_speed = 2000.0;
+  p->max_angle = 1000000.0;
   p->kp = 10.0;
   p->kd = 3.0;
   p->alpha = 2.0;
   p->delta = 0.10000000000000001;
   p->kappa = 0.10000000000000001;
-  {
-    int i;
-    for (i = 0; i < 10; ++i) {
-      p->n_gain[i] = iwp_nnc_f64_default_n_gain[i];
-    }
+  for (i = 0u; i < IWP_NNC_F64_NUM_NEURONS; ++i) {
+    p->n_gain[i] = iwp_nnc_f64_default_n_gain[i];
   }
-  {
-    int i;
-    for (i = 0; i < 50; ++i) {
-      p->v[i] = iwp_nnc_f64_default_v[i];
-    }
+  for (i = 0u; i < IWP_NNC_F64_NUM_NN_INPUTS * IWP_NNC_F64_NUM_NEURONS; ++i) {
+    p->v[i] = iwp_nnc_f64_default_v[i];
   }
 }
 
-unsigned iwp_nnc_f64_check_params(const iwp_nnc_f64_params *p)
+uint32_t iwp_nnc_f64_check_params(const iwp_nnc_f64_params *p)
 {
   int ok = 1;
+  uint32_t i;
   ok = ok && iwp_nnc_f64_finite(p->period) && p->period > 0.0;
   ok = ok && iwp_nnc_f64_finite(p->saturation) && p->saturation > 0.0;
   ok = ok && iwp_nnc_f64_finite(p->gravity) && p->gravity > 0.0;
@@ -572,128 +606,210 @@ unsigned iwp_nnc_f64_check_params(const iwp_nnc_f64_params *p)
   ok = ok && iwp_nnc_f64_finite(p->velocity_cutoff_hz) && p->velocity_cutoff_hz > 0.0;
   ok = ok && iwp_nnc_f64_finite(p->max_pendulum_speed) && p->max_pendulum_speed > 0.0;
   ok = ok && iwp_nnc_f64_finite(p->max_wheel_speed) && p->max_wheel_speed > 0.0;
+  ok = ok && iwp_nnc_f64_finite(p->max_angle) && p->max_angle > 0.0;
   ok = ok && iwp_nnc_f64_finite(p->kp) && p->kp > 0.0;
   ok = ok && iwp_nnc_f64_finite(p->kd) && p->kd > 0.0;
   ok = ok && iwp_nnc_f64_finite(p->alpha) && p->alpha > 0.0;
   ok = ok && iwp_nnc_f64_finite(p->delta) && p->delta > 0.0;
   ok = ok && iwp_nnc_f64_finite(p->kappa) && p->kappa > 0.0;
-  {
-    int i;
-    for (i = 0; i < 10; ++i) {
-      ok = ok && iwp_nnc_f64_finite(p->n_gain[i]) && p->n_gain[i] > 0.0;
-    }
+  for (i = 0u; i < IWP_NNC_F64_NUM_NEURONS; ++i) {
+    ok = ok && iwp_nnc_f64_finite(p->n_gain[i]) && p->n_gain[i] > 0.0;
   }
-  {
-    int i;
-    for (i = 0; i < 50; ++i) {
-      ok = ok && iwp_nnc_f64_finite(p->v[i]);
-    }
+  for (i = 0u; i < IWP_NNC_F64_NUM_NN_INPUTS * IWP_NNC_F64_NUM_NEURONS; ++i) {
+    ok = ok && iwp_nnc_f64_finite(p->v[i]);
   }
-  /* the velocity low-pass must stay below the Nyquist frequency 1/(2T) */
+  /* the velocity low-pass stays below the Nyquist frequency 1/(2T) */
   ok = ok && p->velocity_cutoff_hz * p->period < 0.5;
   return ok ? IWP_NNC_F64_STATUS_OK : IWP_NNC_F64_FAULT_BAD_PARAMS;
 }
 
-unsigned iwp_nnc_f64_init(iwp_nnc_f64_state *s, const iwp_nnc_f64_params *p)
+/* The estimator and the adaptive states as _init leaves them. */
+static void iwp_nnc_f64_restart(iwp_nnc_f64_state *s)
 {
-  double gain[1];
-  unsigned status = iwp_nnc_f64_check_params(p);
-  s->initialised = 0;
-  s->primed = 0;
+  uint32_t i;
+  s->primed = 0u;
   s->consecutive_faults = 0u;
-  s->q_prev[0] = s->q_prev[1] = 0.0;
-  s->dq_est[0] = s->dq_est[1] = 0.0;
-  s->lowpass_gain = 0.0;
-  {
-    int i;
-    for (i = 0; i < NA; ++i) {
-      s->adaptive[i] = 0.0;
-    }
+  for (i = 0u; i < IWP_NNC_F64_NUM_ENCODERS; ++i) {
+    s->q_prev[i] = 0.0;
+    s->dq_est[i] = 0.0;
   }
+  for (i = 0u; i < IWP_NNC_F64_NUM_ADAPTIVE; ++i) {
+    s->adaptive[i] = 0.0;
+  }
+}
+
+uint32_t iwp_nnc_f64_init(iwp_nnc_f64_state *s, const iwp_nnc_f64_params *p)
+{
+  uint32_t status = iwp_nnc_f64_check_params(p);
+  s->initialised = 0u;
   if (status != IWP_NNC_F64_STATUS_OK) {
     return status;
   }
-  iwp_nnc_f64_lowpass_gain(p, gain);
-  s->lowpass_gain = gain[0];
-  s->initialised = 1;
+  s->params = *p;
+  s->lowpass_gain = iwp_nnc_f64_lowpass_gain(&s->params);
+  iwp_nnc_f64_restart(s);
+  s->initialised = 1u;
   return status;
 }
 
-unsigned iwp_nnc_f64_reset(iwp_nnc_f64_state *s, const iwp_nnc_f64_params *p)
+uint32_t iwp_nnc_f64_set_params(iwp_nnc_f64_state *s, const iwp_nnc_f64_params *p)
 {
-  return iwp_nnc_f64_init(s, p);
-}
-
-static unsigned iwp_nnc_f64_fault(iwp_nnc_f64_output *out, unsigned status)
-{
-  out->tau = 0.0;
-  return status;
-}
-
-unsigned iwp_nnc_f64_step_full(iwp_nnc_f64_state *s, const iwp_nnc_f64_params *p, const double x[6],
-    iwp_nnc_f64_output *out)
-{
-  double tau[1];
-  double e[3];
-  unsigned status = IWP_NNC_F64_STATUS_OK;
-  int i;
-  double estimate[NA];
-  double rate[NA];
-  double sigma[NA];
-  out->tau = 0.0;
-  out->tau_unsaturated = 0.0;
-  out->y = out->dy = out->s = 0.0;
-  for (i = 0; i < 6; ++i) {
-    out->x[i] = x[i];
-  }
+  uint32_t status;
   if (!s->initialised) {
     return IWP_NNC_F64_FAULT_NOT_INITIALISED;
   }
-  for (i = 0; i < 6; ++i) {
+  status = iwp_nnc_f64_check_params(p);
+  if (status != IWP_NNC_F64_STATUS_OK) {
+    return status;
+  }
+  s->params = *p;
+  s->lowpass_gain = iwp_nnc_f64_lowpass_gain(&s->params);
+  return status;
+}
+
+uint32_t iwp_nnc_f64_reset(iwp_nnc_f64_state *s)
+{
+  if (!s->initialised) {
+    return IWP_NNC_F64_FAULT_NOT_INITIALISED;
+  }
+  iwp_nnc_f64_restart(s);
+  return IWP_NNC_F64_STATUS_OK;
+}
+
+/* out as a step leaves it before the law runs: x recorded, every value 0. */
+static void iwp_nnc_f64_clear(iwp_nnc_f64_output *out, const double x[IWP_NNC_F64_NUM_STATE])
+{
+  uint32_t i;
+  out->tau = 0.0;
+  out->tau_unsaturated = 0.0;
+  out->y = 0.0;
+  out->dy = 0.0;
+  out->s = 0.0;
+  for (i = 0u; i < IWP_NNC_F64_NUM_STATE; ++i) {
+    out->x[i] = x[i];
+  }
+}
+
+/* The law at x into out and the adaptive states after this period into next; commits
+ * nothing (the callers do, once the status holds no fault). On a fault out->tau is 0. */
+static uint32_t iwp_nnc_f64_evaluate(const iwp_nnc_f64_state *s,
+    const double x[IWP_NNC_F64_NUM_STATE], iwp_nnc_f64_output *out,
+    double next[IWP_NNC_F64_NUM_ADAPTIVE])
+{
+  const iwp_nnc_f64_params *p = &s->params;
+  double tau;
+  uint32_t status = IWP_NNC_F64_STATUS_OK;
+  uint32_t i;
+  double estimate[IWP_NNC_F64_NUM_ADAPTIVE];
+  double rate[IWP_NNC_F64_NUM_ADAPTIVE];
+  double sigma[IWP_NNC_F64_NUM_NEURONS];
+  iwp_nnc_f64_clear(out, x);
+  for (i = 0u; i < IWP_NNC_F64_NUM_STATE; ++i) {
     if (!iwp_nnc_f64_finite(x[i])) {
-      return iwp_nnc_f64_fault(out, IWP_NNC_F64_FAULT_NONFINITE_INPUT);
+      return IWP_NNC_F64_FAULT_NONFINITE_INPUT;
     }
   }
-  iwp_nnc_f64_tracking_eq19(x, p, e);
-  out->y = e[0];
-  out->dy = e[1];
-  out->s = e[2];
-  iwp_nnc_f64_estimate(s, estimate);
+  iwp_nnc_f64_tracking_eq19(x, p, &out->y, &out->dy, &out->s);
+  iwp_nnc_f64_adaptive(s, estimate);
   iwp_nnc_f64_activation_eq40(x, p, sigma);
-  iwp_nnc_f64_control_eq39(x, sigma, estimate, p, tau);
-  out->tau_unsaturated = tau[0];
-  if (!iwp_nnc_f64_finite(tau[0])) {
-    return iwp_nnc_f64_fault(out, IWP_NNC_F64_FAULT_NONFINITE_OUTPUT);
+  tau = iwp_nnc_f64_control_eq39(x, sigma, estimate, p);
+  out->tau_unsaturated = tau;
+  if (!iwp_nnc_f64_finite(tau)) {
+    return IWP_NNC_F64_FAULT_NONFINITE_OUTPUT;
   }
-  out->tau = tau[0];
-  if (tau[0] > p->saturation) {
+  out->tau = tau;
+  if (tau > p->saturation) {
     out->tau = p->saturation;
     status |= IWP_NNC_F64_STATUS_SATURATED;
-  } else if (tau[0] < -p->saturation) {
+  } else if (tau < -p->saturation) {
     out->tau = -p->saturation;
     status |= IWP_NNC_F64_STATUS_SATURATED;
   }
   iwp_nnc_f64_rate_eq43(x, sigma, estimate, p, rate);
-  for (i = 0; i < NA; ++i) {
+  for (i = 0u; i < IWP_NNC_F64_NUM_ADAPTIVE; ++i) {
     rate[i] *= p->period; /* forward Euler: the increment over one period */
-    if (!iwp_nnc_f64_finite(rate[i])) {
-      return iwp_nnc_f64_fault(out, IWP_NNC_F64_FAULT_NONFINITE_OUTPUT);
+    next[i] = s->adaptive[i];
+    next[i] += rate[i];
+    if (!iwp_nnc_f64_finite(rate[i]) || !iwp_nnc_f64_finite(next[i])) {
+      out->tau = 0.0;
+      return IWP_NNC_F64_FAULT_NONFINITE_OUTPUT;
     }
-  }
-  for (i = 0; i < NA; ++i) {
-    s->adaptive[i] += rate[i];
   }
   return status;
 }
 
-unsigned iwp_nnc_f64_step_reference(iwp_nnc_f64_state *s, const iwp_nnc_f64_params *p, double q1, double q2,
-    const double ref[3], iwp_nnc_f64_output *out)
+static void iwp_nnc_f64_commit_adaptive(iwp_nnc_f64_state *s,
+    const double next[IWP_NNC_F64_NUM_ADAPTIVE])
 {
-  double x[6];
-  double q[2];
-  double max_speed[2];
+  uint32_t i;
+  for (i = 0u; i < IWP_NNC_F64_NUM_ADAPTIVE; ++i) {
+    s->adaptive[i] = next[i];
+  }
+}
+
+uint32_t iwp_nnc_f64_step_full(iwp_nnc_f64_state *s, const double x[IWP_NNC_F64_NUM_STATE],
+    iwp_nnc_f64_output *out)
+{
+  uint32_t status;
+  double next[IWP_NNC_F64_NUM_ADAPTIVE];
+
+  if (!s->initialised) {
+    iwp_nnc_f64_clear(out, x);
+    return IWP_NNC_F64_FAULT_NOT_INITIALISED;
+  }
+  status = iwp_nnc_f64_evaluate(s, x, out, next);
+  if ((status & IWP_NNC_F64_FAULT_MASK) == 0u) {
+    iwp_nnc_f64_commit_adaptive(s, next);
+  }
+  return status;
+}
+
+/* Checks the readings q against the committed ones and estimates the velocities v; commits
+ * nothing. */
+static uint32_t iwp_nnc_f64_measure(const iwp_nnc_f64_state *s,
+    const double q[IWP_NNC_F64_NUM_ENCODERS], double v[IWP_NNC_F64_NUM_ENCODERS])
+{
+  const iwp_nnc_f64_params *p = &s->params;
+  double max_speed[IWP_NNC_F64_NUM_ENCODERS];
   double dt;
-  int i;
+  uint32_t i;
+  for (i = 0u; i < IWP_NNC_F64_NUM_ENCODERS; ++i) {
+    if (!iwp_nnc_f64_finite(q[i])) {
+      return IWP_NNC_F64_FAULT_NONFINITE_INPUT;
+    }
+    if (fabs(q[i]) > p->max_angle) {
+      return IWP_NNC_F64_FAULT_ANGLE_RANGE;
+    }
+    v[i] = s->dq_est[i];
+  }
+  if (!s->primed) {
+    return IWP_NNC_F64_STATUS_OK;
+  }
+  /* a missed period widens both the allowed step and the difference quotient */
+  dt = p->period * (1.0 + (double)s->consecutive_faults);
+  max_speed[0] = p->max_pendulum_speed;
+  max_speed[1] = p->max_wheel_speed;
+  for (i = 0u; i < IWP_NNC_F64_NUM_ENCODERS; ++i) {
+    if (fabs(q[i] - s->q_prev[i]) > max_speed[i] * dt) {
+      return IWP_NNC_F64_FAULT_ENCODER_JUMP;
+    }
+  }
+  for (i = 0u; i < IWP_NNC_F64_NUM_ENCODERS; ++i) {
+    v[i] = iwp_nnc_f64_velocity_estimate(q[i], s->q_prev[i], s->dq_est[i], dt, s->lowpass_gain);
+  }
+  return IWP_NNC_F64_STATUS_OK;
+}
+
+uint32_t iwp_nnc_f64_step_reference(iwp_nnc_f64_state *s, double q1, double q2,
+    const double ref[IWP_NNC_F64_NUM_REF], iwp_nnc_f64_output *out)
+{
+  double x[IWP_NNC_F64_NUM_STATE];
+  double q[IWP_NNC_F64_NUM_ENCODERS];
+  double v[IWP_NNC_F64_NUM_ENCODERS];
+  uint32_t status;
+  uint32_t i;
+  double next[IWP_NNC_F64_NUM_ADAPTIVE];
+
   q[0] = q1;
   q[1] = q2;
   x[0] = q1;
@@ -702,62 +818,78 @@ unsigned iwp_nnc_f64_step_reference(iwp_nnc_f64_state *s, const iwp_nnc_f64_para
   x[3] = ref[0];
   x[4] = ref[1];
   x[5] = ref[2];
-  out->tau = out->tau_unsaturated = out->y = out->dy = out->s = 0.0;
-  for (i = 0; i < 6; ++i) {
-    out->x[i] = x[i];
+  if (!s->initialised) {
+    iwp_nnc_f64_clear(out, x);
+    return IWP_NNC_F64_FAULT_NOT_INITIALISED;
   }
+  status = iwp_nnc_f64_measure(s, q, v);
+  if (status == IWP_NNC_F64_STATUS_OK) {
+    x[1] = v[0];
+    x[2] = v[1];
+    status = iwp_nnc_f64_evaluate(s, x, out, next);
+  } else {
+    iwp_nnc_f64_clear(out, x);
+  }
+  if ((status & IWP_NNC_F64_FAULT_MASK) != 0u) {
+    if (s->consecutive_faults < UINT32_MAX) {
+      s->consecutive_faults += 1u;
+    }
+    return status;
+  }
+  for (i = 0u; i < IWP_NNC_F64_NUM_ENCODERS; ++i) {
+    s->q_prev[i] = q[i];
+    s->dq_est[i] = v[i];
+  }
+  s->primed = 1u;
+  s->consecutive_faults = 0u;
+  iwp_nnc_f64_commit_adaptive(s, next);
+  return status;
+}
+
+void iwp_nnc_f64_reference(const iwp_nnc_f64_params *p, double t, double ref[IWP_NNC_F64_NUM_REF])
+{
+  iwp_nnc_f64_reference_eq69(t, p, ref);
+}
+
+uint32_t iwp_nnc_f64_step(iwp_nnc_f64_state *s, double q1, double q2, double t,
+    iwp_nnc_f64_output *out)
+{
+  double ref[IWP_NNC_F64_NUM_REF];
+  iwp_nnc_f64_reference(&s->params, t, ref);
+  return iwp_nnc_f64_step_reference(s, q1, q2, ref, out);
+}
+
+void iwp_nnc_f64_estimator(const iwp_nnc_f64_state *s, double q_prev[IWP_NNC_F64_NUM_ENCODERS],
+    double dq_est[IWP_NNC_F64_NUM_ENCODERS])
+{
+  uint32_t i;
+  for (i = 0u; i < IWP_NNC_F64_NUM_ENCODERS; ++i) {
+    q_prev[i] = s->q_prev[i];
+    dq_est[i] = s->dq_est[i];
+  }
+}
+
+uint32_t iwp_nnc_f64_set_estimator(iwp_nnc_f64_state *s,
+    const double q_prev[IWP_NNC_F64_NUM_ENCODERS],
+    const double dq_est[IWP_NNC_F64_NUM_ENCODERS])
+{
+  uint32_t i;
   if (!s->initialised) {
     return IWP_NNC_F64_FAULT_NOT_INITIALISED;
   }
-  if (!iwp_nnc_f64_finite(q1) || !iwp_nnc_f64_finite(q2) || !iwp_nnc_f64_finite(ref[0]) || !iwp_nnc_f64_finite(ref[1]) ||
-      !iwp_nnc_f64_finite(ref[2])) {
-    s->consecutive_faults += 1u;
-    return IWP_NNC_F64_FAULT_NONFINITE_INPUT;
-  }
-  /* a missed period widens both the allowed step and the difference quotient */
-  dt = p->period * (1.0 + (double)s->consecutive_faults);
-  max_speed[0] = p->max_pendulum_speed;
-  max_speed[1] = p->max_wheel_speed;
-  if (s->primed) {
-    for (i = 0; i < 2; ++i) {
-      if (fabs(q[i] - s->q_prev[i]) > max_speed[i] * dt) {
-        s->consecutive_faults += 1u;
-        return IWP_NNC_F64_FAULT_ENCODER_JUMP;
-      }
+  for (i = 0u; i < IWP_NNC_F64_NUM_ENCODERS; ++i) {
+    if (!iwp_nnc_f64_finite(q_prev[i]) || !iwp_nnc_f64_finite(dq_est[i])) {
+      return IWP_NNC_F64_FAULT_NONFINITE_INPUT;
     }
-    for (i = 0; i < 2; ++i) {
-      double history[3];
-      double coefficients[2];
-      double v[1];
-      history[0] = q[i];
-      history[1] = s->q_prev[i];
-      history[2] = s->dq_est[i];
-      coefficients[0] = dt;
-      coefficients[1] = s->lowpass_gain;
-      iwp_nnc_f64_velocity_estimate(history, coefficients, v);
-      s->dq_est[i] = v[0];
+    if (fabs(q_prev[i]) > s->params.max_angle) {
+      return IWP_NNC_F64_FAULT_ANGLE_RANGE;
     }
   }
-  s->primed = 1;
-  s->q_prev[0] = q[0];
-  s->q_prev[1] = q[1];
+  for (i = 0u; i < IWP_NNC_F64_NUM_ENCODERS; ++i) {
+    s->q_prev[i] = q_prev[i];
+    s->dq_est[i] = dq_est[i];
+  }
+  s->primed = 1u;
   s->consecutive_faults = 0u;
-  x[1] = s->dq_est[0];
-  x[2] = s->dq_est[1];
-  return iwp_nnc_f64_step_full(s, p, x, out);
-}
-
-void iwp_nnc_f64_reference(const iwp_nnc_f64_params *p, double t, double ref[3])
-{
-  double time[1];
-  time[0] = t;
-  iwp_nnc_f64_reference_eq69(time, p, ref);
-}
-
-unsigned iwp_nnc_f64_step(iwp_nnc_f64_state *s, const iwp_nnc_f64_params *p, double q1, double q2, double t,
-    iwp_nnc_f64_output *out)
-{
-  double ref[3];
-  iwp_nnc_f64_reference(p, t, ref);
-  return iwp_nnc_f64_step_reference(s, p, q1, q2, ref, out);
+  return IWP_NNC_F64_STATUS_OK;
 }

@@ -3,9 +3,11 @@
  * Paper: Moreno-Valenzuela, Aguilar-Avelar, Puga-Guzman, Santibanez, Intelligent Automation
  *   and Soft Computing (2016); equation numbers in comments refer to it.
  * Precision: float: every literal, variable and math call is single precision (sinf, tanhf, 1.5f)
- * Config: configs/paper.toml (sha256 272131859aff9f89e40b85c84b87ee4560f630617d57acb8e2af27ad78a6fbcc)
+ * Config: configs/paper.toml
+ *   (sha256 272131859aff9f89e40b85c84b87ee4560f630617d57acb8e2af27ad78a6fbcc)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
- * Content sha256 (of everything below this comment): 0ee4961cdb0eb320d5c0688ec58b6dc4c19135e267bda6508191e0bda008df3b
+ * Content sha256 (of everything below this comment):
+ *   9dc3d4d4abb301577bd0b9558d95c356d67b06d53ef770a9f1ca7b6c6464b4e5
  */
 #ifndef IWP_PID_F32_H
 #define IWP_PID_F32_H
@@ -18,95 +20,179 @@
  *     v += a (raw - v), a = 1 - exp(-2 pi fc T); the first call after init reports v = 0.
  *   - Reference: (69) qd = a sin(omega t) + b and its derivatives.
  *   - Output: saturated to |tau| <= saturation; status bit SATURATED when clamped.
- *   - Adaptation: z = int_0^t y (rad s); forward Euler at T:
- *     a[k+1] = a[k] + T rate(x[k], a[k]), the rate of rate_integral.
- *     The sum is compensated (Neumaier): an increment far below one ulp of the estimate
- *     (RAC: Gamma = 1e-5 against |theta_hat| ~ 0.2) is carried in adaptive_comp, not lost.
- *   - Anti-windup: the integral is frozen while the output is saturated and integrating would drive it further into saturation (conditional integration).
- *   - Faults (status bits below): a NaN/Inf input, an encoder step larger than
- *     max_speed x T x (1 + consecutive faults), or a non-finite result give tau = 0 V and
- *     leave the adaptive states and the estimator untouched. Faults do not latch.
- * No heap, no recursion, no global mutable state: all state lives in iwp_pid_f32_state.
+ *   - Adaptation: z = int_0^t y (rad s), the integral of (67); forward Euler at T: a[k+1] = a[k] +
+ *     T rate(x[k], a[k]), the rate of rate_integral.
+ *     The sum is compensated (Neumaier), carried in adaptive_comp: an increment T y far below one
+ *     ulp of z would be lost.
+ *   - Anti-windup (beyond the paper, off unless conditional_integration = 1): z is frozen while the
+ *     output is saturated and integrating would drive it further into saturation.
+ *
+ * Fault contract:
+ *   - A step that reports a fault bit outputs tau = 0 V and leaves every state field (parameters,
+ *     estimator, adaptive states, counters) as it was, except consecutive_faults (below).
+ *   - consecutive_faults moves on a fault in _step or _step_reference (not _step_full): the reading
+ *     was not committed, so the next one lies one more period after q_prev: the encoder check
+ *     allows max_speed x T x (1 + consecutive_faults) and the difference quotient divides by that
+ *     time; it stops at UINT32_MAX.
+ *   - A step commits its new state (q_prev, dq_est, primed, the adaptive estimates,
+ *     consecutive_faults = 0) only once the whole step succeeded; SATURATED is not a fault.
+ *   - A reading that can never be valid (NaN, Inf, beyond +-max_angle) is refused and never becomes
+ *     the estimator's reference q_prev. Faults do not latch.
+ *   - _init validates the parameters and copies them into the state; every step uses that copy, so
+ *     editing the caller's struct after _init changes nothing. _set_params validates and swaps in
+ *     new parameters between steps, keeping the estimator and the adaptive states; on
+ *     FAULT_BAD_PARAMS the state is left as it was.
+ * No heap, no recursion, no global mutable state: all state lives in iwp_pid_f32_state, whose
+ * fields are private (use the functions below).
  */
+
+#include <stdint.h>
 
 #ifdef __cplusplus
 extern "C" {
 #endif
 
-#define IWP_PID_F32_NUM_ADAPTIVE 1
 #define IWP_PID_F32_NUM_STATE 6 /* x = [q1, q1', q2', qd, qd', qd''] */
+#define IWP_PID_F32_NUM_REF 3 /* ref = [qd, qd', qd''] of (69) */
+#define IWP_PID_F32_NUM_ENCODERS 2 /* encoder angles q1 (pendulum), q2 (wheel) */
+#define IWP_PID_F32_NUM_ADAPTIVE 1 /* z, the integral of (67) */
 
-#define IWP_PID_F32_STATUS_OK 0u /* the output is the control law's value */
-#define IWP_PID_F32_STATUS_SATURATED 1u /* the output was clamped to +-saturation */
-#define IWP_PID_F32_FAULT_NONFINITE_INPUT 2u /* a NaN or Inf measurement, reference or state: 0 V */
-#define IWP_PID_F32_FAULT_ENCODER_JUMP 4u /* an encoder step above max speed x T: 0 V */
-#define IWP_PID_F32_FAULT_NONFINITE_OUTPUT 8u /* a non-finite law or adaptation rate: 0 V */
-#define IWP_PID_F32_FAULT_BAD_PARAMS 16u /* init refused the parameters */
-#define IWP_PID_F32_FAULT_NOT_INITIALISED 32u /* step before a successful init: 0 V */
-#define IWP_PID_F32_FAULT_MASK 62u
+/* Status bits of every function returning uint32_t. */
+/* the output is the control law's value */
+#define IWP_PID_F32_STATUS_OK 0u
+/* the output was clamped to +-saturation */
+#define IWP_PID_F32_STATUS_SATURATED 1u
+/* a NaN or Inf measurement, reference or state: 0 V */
+#define IWP_PID_F32_FAULT_NONFINITE_INPUT 2u
+/* an encoder step above max speed x T: 0 V */
+#define IWP_PID_F32_FAULT_ENCODER_JUMP 4u
+/* a non-finite law, adaptation rate or estimate: 0 V */
+#define IWP_PID_F32_FAULT_NONFINITE_OUTPUT 8u
+/* init or set_params refused the parameters */
+#define IWP_PID_F32_FAULT_BAD_PARAMS 16u
+/* no successful init yet: 0 V */
+#define IWP_PID_F32_FAULT_NOT_INITIALISED 32u
+/* an encoder reading beyond +-max_angle: 0 V */
+#define IWP_PID_F32_FAULT_ANGLE_RANGE 64u
+#define IWP_PID_F32_FAULT_MASK 126u
 
 typedef float iwp_pid_f32_real;
 
 /* Parameters; iwp_pid_f32_default_params fills in the generated defaults. */
 typedef struct {
-  float period; /* sampling period T (s); the adaptation is forward Euler at T */
-  float saturation; /* output limit |tau| <= saturation (V) */
-  float gravity; /* g (m/s^2) */
-  float ref_amplitude; /* a of (69) (rad) */
-  float ref_frequency; /* omega of (69) (rad/s) */
-  float ref_offset; /* b of (69) (rad) */
-  float velocity_cutoff_hz; /* cutoff of the first-order velocity low-pass (Hz), below 1/(2T) */
-  float max_pendulum_speed; /* a pendulum encoder step above this speed x T is a fault (rad/s) */
-  float max_wheel_speed; /* a wheel encoder step above this speed x T is a fault (rad/s) */
-  float kp; /* kp (V/rad) */
-  float kd; /* kd (V s/rad) */
-  float ki; /* ki (V/(rad s)) */
-  float alpha; /* alpha, only for the logged s = alpha y + y' */
+  /* sampling period T; the adaptation is forward Euler at T (s), in (0, +inf) */
+  float period;
+  /* output limit |tau| <= saturation (V), in (0, +inf) */
+  float saturation;
+  /* g (m/s^2), in (0, +inf) */
+  float gravity;
+  /* a of (69) (rad), in (-inf, +inf) */
+  float ref_amplitude;
+  /* omega of (69) (rad/s), in (-inf, +inf) */
+  float ref_frequency;
+  /* b of (69) (rad), in (-inf, +inf) */
+  float ref_offset;
+  /* cutoff of the first-order velocity low-pass, below 1/(2T) (Hz), in (0, +inf) */
+  float velocity_cutoff_hz;
+  /* a pendulum encoder step above this speed x T is a fault (rad/s), in (0, +inf) */
+  float max_pendulum_speed;
+  /* a wheel encoder step above this speed x T is a fault (rad/s), in (0, +inf) */
+  float max_wheel_speed;
+  /* an encoder reading beyond +-max_angle is refused (FAULT_ANGLE_RANGE) (rad), in (0, +inf) */
+  float max_angle;
+  /* kp (V/rad), in (0, +inf) */
+  float kp;
+  /* kd (V s/rad), in (0, +inf) */
+  float kd;
+  /* ki (V/(rad s)), in [0, +inf) */
+  float ki;
+  /* alpha, only for the logged s = alpha y + y' (1/s), in (0, +inf) */
+  float alpha;
+  /* 1: freeze z while saturated and integrating would drive it further into saturation (beyond the
+   * paper); 0: (67) exactly (1), in [0, 1] */
+  uint32_t conditional_integration;
 } iwp_pid_f32_params;
 
 typedef struct {
-  int initialised;              /* set by iwp_pid_f32_init with valid parameters */
-  int primed;                   /* an encoder reading has been seen */
-  unsigned consecutive_faults;  /* measurement faults since the last good reading */
-  float q_prev[2];            /* last good encoder angles q1, q2 (rad) */
-  float dq_est[2];            /* estimated q1', q2' (rad/s) */
-  float lowpass_gain;         /* a of the velocity low-pass */
-  float adaptive[1];         /* z = int_0^t y (rad s) */
-  float adaptive_comp[1];    /* compensation terms: estimate = adaptive + adaptive_comp */
+  /* the parameters _init validated; every step uses these */
+  iwp_pid_f32_params params;
+  /* a of the velocity low-pass, from params */
+  float lowpass_gain;
+  /* last committed encoder angles q1, q2 (rad) */
+  float q_prev[IWP_PID_F32_NUM_ENCODERS];
+  /* estimated q1', q2' (rad/s) */
+  float dq_est[IWP_PID_F32_NUM_ENCODERS];
+  /* z = int_0^t y (rad s), the integral of (67) */
+  float adaptive[IWP_PID_F32_NUM_ADAPTIVE];
+  /* compensation terms: estimate = adaptive + adaptive_comp */
+  float adaptive_comp[IWP_PID_F32_NUM_ADAPTIVE];
+  /* faulted steps since the last committed reading */
+  uint32_t consecutive_faults;
+  /* 1 after a successful _init */
+  uint8_t initialised;
+  /* 1 once a reading has been committed */
+  uint8_t primed;
 } iwp_pid_f32_state;
 
 typedef struct {
-  float tau;              /* applied voltage, |tau| <= saturation; 0 on a fault */
-  float tau_unsaturated;  /* the control law's value before saturation */
-  float y;                /* y = qd - q1 (19) */
-  float dy;               /* y' */
-  float s;                /* s = alpha y + y' */
-  float x[6];             /* the full state the law was evaluated at */
+  /* applied voltage, |tau| <= saturation; 0 on a fault */
+  float tau;
+  /* the control law's value before saturation */
+  float tau_unsaturated;
+  /* y = qd - q1 (19) */
+  float y;
+  /* y' */
+  float dy;
+  /* s = alpha y + y' */
+  float s;
+  /* the full state the law was evaluated at */
+  float x[IWP_PID_F32_NUM_STATE];
 } iwp_pid_f32_output;
 
 void iwp_pid_f32_default_params(iwp_pid_f32_params *p);
-/* 0 if every parameter is finite and in range, else IWP_PID_F32_FAULT_BAD_PARAMS. */
-unsigned iwp_pid_f32_check_params(const iwp_pid_f32_params *p);
-/* Validates p and resets the state (adaptive states to their initial values). */
-unsigned iwp_pid_f32_init(iwp_pid_f32_state *s, const iwp_pid_f32_params *p);
-unsigned iwp_pid_f32_reset(iwp_pid_f32_state *s, const iwp_pid_f32_params *p);
+/* STATUS_OK if every parameter lies in its interval (above) and
+ *   velocity_cutoff_hz x period < 0.5 (the velocity low-pass stays below the Nyquist frequency
+ *     1/(2T)),
+ * else FAULT_BAD_PARAMS. */
+uint32_t iwp_pid_f32_check_params(const iwp_pid_f32_params *p);
+/* Validates p, copies it into the state and starts the estimator and the adaptive states. */
+uint32_t iwp_pid_f32_init(iwp_pid_f32_state *s, const iwp_pid_f32_params *p);
+/* Validates p and replaces the parameters of an initialised state between steps (estimator and
+ * adaptive states kept); on FAULT_BAD_PARAMS or FAULT_NOT_INITIALISED the state is unchanged. */
+
+uint32_t iwp_pid_f32_set_params(iwp_pid_f32_state *s, const iwp_pid_f32_params *p);
+/* Restarts the estimator and the adaptive states as _init does, keeping the validated parameters
+ * (no revalidation); FAULT_NOT_INITIALISED before a successful _init. */
+
+uint32_t iwp_pid_f32_reset(iwp_pid_f32_state *s);
 /* One period from the encoder angles (rad) and the time t (s).
  * In float, t has a resolution of 6e-8 t: qd is off by up to ~2e-4 rad after 1000 s and ~2e-2 rad
  * after a day. For long runs pass t wrapped modulo the trajectory's period 2 pi/omega (from an
  * integer tick counter, in integer or double arithmetic), or use _step_reference.
  */
-unsigned iwp_pid_f32_step(iwp_pid_f32_state *s, const iwp_pid_f32_params *p, float q1, float q2, float t,
+uint32_t iwp_pid_f32_step(iwp_pid_f32_state *s, float q1, float q2, float t,
     iwp_pid_f32_output *out);
 /* One period from the encoder angles and ref = [qd, qd', qd'']. */
-unsigned iwp_pid_f32_step_reference(iwp_pid_f32_state *s, const iwp_pid_f32_params *p, float q1, float q2,
-    const float ref[3], iwp_pid_f32_output *out);
+uint32_t iwp_pid_f32_step_reference(iwp_pid_f32_state *s, float q1, float q2,
+    const float ref[IWP_PID_F32_NUM_REF], iwp_pid_f32_output *out);
 /* One period from the full state x = [q1, q1', q2', qd, qd', qd''] (no estimator). */
-unsigned iwp_pid_f32_step_full(iwp_pid_f32_state *s, const iwp_pid_f32_params *p, const float x[6],
+uint32_t iwp_pid_f32_step_full(iwp_pid_f32_state *s, const float x[IWP_PID_F32_NUM_STATE],
     iwp_pid_f32_output *out);
 /* The reference (69) at time t: ref = [qd, qd', qd'']. */
-void iwp_pid_f32_reference(const iwp_pid_f32_params *p, float t, float ref[3]);
-/* The current adaptive estimates (1 values). */
-void iwp_pid_f32_adaptive(const iwp_pid_f32_state *s, float estimate[1]);
+void iwp_pid_f32_reference(const iwp_pid_f32_params *p, float t, float ref[IWP_PID_F32_NUM_REF]);
+/* The estimator's committed angles and velocity estimates. */
+void iwp_pid_f32_estimator(const iwp_pid_f32_state *s, float q_prev[IWP_PID_F32_NUM_ENCODERS],
+    float dq_est[IWP_PID_F32_NUM_ENCODERS]);
+/* Primes the estimator with angles and velocity estimates (for replay and simulation);
+ * FAULT_NONFINITE_INPUT or FAULT_ANGLE_RANGE leave the state unchanged. */
+uint32_t iwp_pid_f32_set_estimator(iwp_pid_f32_state *s,
+    const float q_prev[IWP_PID_F32_NUM_ENCODERS], const float dq_est[IWP_PID_F32_NUM_ENCODERS]);
+/* The current adaptive estimates. */
+void iwp_pid_f32_adaptive(const iwp_pid_f32_state *s, float estimate[IWP_PID_F32_NUM_ADAPTIVE]);
+/* Sets the adaptive estimates (for replay and simulation; compensation terms 0);
+ * FAULT_NONFINITE_INPUT leaves the state unchanged. */
+uint32_t iwp_pid_f32_set_adaptive(iwp_pid_f32_state *s,
+    const float estimate[IWP_PID_F32_NUM_ADAPTIVE]);
 
 #ifdef __cplusplus
 }

@@ -3,8 +3,10 @@
  * Paper: Moreno-Valenzuela, Aguilar-Avelar, Puga-Guzman, Santibanez, Intelligent Automation
  *   and Soft Computing (2016); equation numbers in comments refer to it.
  * Precision: double
- * Config: configs/paper.toml (sha256 272131859aff9f89e40b85c84b87ee4560f630617d57acb8e2af27ad78a6fbcc)
- * Content sha256 (of everything below this comment): cc76c158f1e50e7a4509cb10c9c154cd15c285a7297a862b7ecec58e72d2f197
+ * Config: configs/paper.toml
+ *   (sha256 272131859aff9f89e40b85c84b87ee4560f630617d57acb8e2af27ad78a6fbcc)
+ * Content sha256 (of everything below this comment):
+ *   c71f48266a848fb1a1c5b930cb8f77b3f85b62cf46a0a09b06747ba9826393a7
  */
 #include "iwp_plant_f64.h"
 
@@ -13,36 +15,39 @@
 /* (1)-(8), (14)-(18): x' = [q1', q2', q1'', q2''] from M q'' + g(q) + fv(q') = [0, tau], in theta
  *   xdot[0] = dq1
  *   xdot[1] = dq2
- *   xdot[2] = (-dq1*theta2 + dq2*theta3 + g*theta4*sin(q1) - tau)/theta1
- *   xdot[3] = dq1*theta2/theta1 - dq2*theta3/theta5 - g*theta4*sin(q1)/theta1 + tau/theta5
- * where x = [q1, q2, dq1, dq2]
- * where c = [theta1, theta2, theta3, theta4, theta5, g, tau]
- * 31 CasADi instructions after common-subexpression elimination. */
-static void iwp_plant_f64_dynamics_eq2(const double x[4], const double c[7], double xdot[4])
+ *   xdot[2] = (-dq1*theta2 + dq2*theta3 + gravity*theta4*sin(q1) - tau)/theta1
+ *   xdot[3] = dq1*theta2/theta1 - dq2*theta3/theta5 - gravity*theta4*sin(q1)/theta1 + tau/theta5
+ *   where x = [q1, q2, dq1, dq2]
+ *   where theta = [theta1, theta2, theta3, theta4, theta5]
+ * 31 CasADi instructions after common-subexpression elimination.
+ */
+static void iwp_plant_f64_dynamics_eq2(const double x[IWP_PLANT_F64_NUM_STATE],
+    const double theta[IWP_PLANT_F64_NUM_THETA], double gravity, double tau,
+    double xdot[IWP_PLANT_F64_NUM_STATE])
 {
   double w[7];
   w[0] = x[2];
   xdot[0] = w[0];
   w[1] = x[3];
   xdot[1] = w[1];
-  w[2] = c[2];
+  w[2] = theta[2];
   w[1] = w[1] * w[2];
-  w[2] = c[6];
+  w[2] = tau;
   w[3] = w[1] - w[2];
-  w[4] = c[1];
+  w[4] = theta[1];
   w[0] = w[0] * w[4];
   w[3] = w[3] - w[0];
-  w[4] = c[5];
-  w[5] = c[3];
+  w[4] = gravity;
+  w[5] = theta[3];
   w[4] = w[4] * w[5];
   w[5] = x[0];
   w[5] = sin(w[5]);
   w[6] = w[4] * w[5];
   w[3] = w[3] + w[6];
-  w[6] = c[0];
+  w[6] = theta[0];
   w[3] = w[3] / w[6];
   xdot[2] = w[3];
-  w[3] = c[4];
+  w[3] = theta[4];
   w[2] = w[2] / w[3];
   w[0] = w[0] / w[6];
   w[2] = w[2] + w[0];
@@ -55,48 +60,37 @@ static void iwp_plant_f64_dynamics_eq2(const double x[4], const double c[7], dou
 }
 
 /* NOTES.md measurement chain: whole counts, floor-truncated, edges at phase (in counts)
- *   q[0] = 2*pi*floor(angle*counts/(2*pi) + phase)/counts
- * where m = [angle, counts, phase]
- * 14 CasADi instructions after common-subexpression elimination. */
-static void iwp_plant_f64_encoder_quantisation(const double m[3], double q[1])
+ *   q = 2*M_PI*floor((1.0/2.0)*angle*counts/M_PI + phase)/counts
+ * 14 CasADi instructions after common-subexpression elimination.
+ */
+static double iwp_plant_f64_encoder_quantisation(double angle, double counts, double phase)
 {
   double w[6];
+  double q;
   w[0] = 6.2831853071795862;
-  w[1] = m[1];
+  w[1] = counts;
   w[0] = w[0] / w[1];
-  w[2] = m[2];
+  w[2] = phase;
   w[3] = 0.31830988618379069;
   w[4] = 0.5;
-  w[5] = m[0];
+  w[5] = angle;
   w[4] = w[4] * w[5];
   w[4] = w[4] * w[1];
   w[3] = w[3] * w[4];
   w[2] = w[2] + w[3];
   w[2] = floor(w[2]);
   w[0] = w[0] * w[2];
-  q[0] = w[0];
+  q = w[0];
+  return q;
 }
 
-void iwp_plant_f64_derivative(const double theta[5], double gravity, const double x[4], double tau,
-    double xdot[4])
+void iwp_plant_f64_derivative(const double theta[IWP_PLANT_F64_NUM_THETA], double gravity,
+    const double x[IWP_PLANT_F64_NUM_STATE], double tau, double xdot[IWP_PLANT_F64_NUM_STATE])
 {
-  double args[7];
-  int i;
-  for (i = 0; i < 5; ++i) {
-    args[i] = theta[i];
-  }
-  args[5] = gravity;
-  args[6] = tau;
-  iwp_plant_f64_dynamics_eq2(x, args, xdot);
+  iwp_plant_f64_dynamics_eq2(x, theta, gravity, tau, xdot);
 }
 
 double iwp_plant_f64_encoder(double angle, double counts, double phase)
 {
-  double in[3];
-  double out[1];
-  in[0] = angle;
-  in[1] = counts;
-  in[2] = phase;
-  iwp_plant_f64_encoder_quantisation(in, out);
-  return out[0];
+  return iwp_plant_f64_encoder_quantisation(angle, counts, phase);
 }

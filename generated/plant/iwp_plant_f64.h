@@ -3,8 +3,10 @@
  * Paper: Moreno-Valenzuela, Aguilar-Avelar, Puga-Guzman, Santibanez, Intelligent Automation
  *   and Soft Computing (2016); equation numbers in comments refer to it.
  * Precision: double
- * Config: configs/paper.toml (sha256 272131859aff9f89e40b85c84b87ee4560f630617d57acb8e2af27ad78a6fbcc)
- * Content sha256 (of everything below this comment): e7b92046340d2369fd452cb997aa6c5b775e38ed8efe7455d70ca49f342e8e67
+ * Config: configs/paper.toml
+ *   (sha256 272131859aff9f89e40b85c84b87ee4560f630617d57acb8e2af27ad78a6fbcc)
+ * Content sha256 (of everything below this comment):
+ *   0a17cd3f8b3296e4e8821bb8e58a0db847b1ff38ee8a665cea3e0cbb0b443eaf
  */
 #ifndef IWP_PLANT_F64_H
 #define IWP_PLANT_F64_H
@@ -20,8 +22,11 @@
 extern "C" {
 #endif
 
-void iwp_plant_f64_derivative(const double theta[5], double gravity, const double x[4], double tau,
-    double xdot[4]);
+#define IWP_PLANT_F64_NUM_STATE 4 /* x = [q1, q2, q1', q2'] */
+#define IWP_PLANT_F64_NUM_THETA 5 /* theta1..theta5 of (14)-(18) */
+
+void iwp_plant_f64_derivative(const double theta[IWP_PLANT_F64_NUM_THETA], double gravity,
+    const double x[IWP_PLANT_F64_NUM_STATE], double tau, double xdot[IWP_PLANT_F64_NUM_STATE]);
 double iwp_plant_f64_encoder(double angle, double counts, double phase);
 
 #ifdef __cplusplus

@@ -3,9 +3,11 @@
  * Paper: Moreno-Valenzuela, Aguilar-Avelar, Puga-Guzman, Santibanez, Intelligent Automation
  *   and Soft Computing (2016); equation numbers in comments refer to it.
  * Precision: double
- * Config: configs/paper.toml (sha256 272131859aff9f89e40b85c84b87ee4560f630617d57acb8e2af27ad78a6fbcc)
+ * Config: configs/paper.toml
+ *   (sha256 272131859aff9f89e40b85c84b87ee4560f630617d57acb8e2af27ad78a6fbcc)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
- * Content sha256 (of everything below this comment): 19c995af759fb95fc5a414011d91e002399508a902227732ee87c4a202e05b43
+ * Content sha256 (of everything below this comment):
+ *   d0d584a8ab8c758d84275f1237bdad4abd677053f15313696a87426ea11dd201
  */
 #ifndef IWP_RAC_F64_H
 #define IWP_RAC_F64_H
@@ -20,88 +22,169 @@
  *   - Output: saturated to |tau| <= saturation; status bit SATURATED when clamped.
  *   - Adaptation: theta_hat1..theta_hat4, the estimates of theta1..theta4 (60); forward Euler at T:
  *     a[k+1] = a[k] + T rate(x[k], a[k]), the rate of rate_eq63.
- *   - Faults (status bits below): a NaN/Inf input, an encoder step larger than
- *     max_speed x T x (1 + consecutive faults), or a non-finite result give tau = 0 V and
- *     leave the adaptive states and the estimator untouched. Faults do not latch.
- * No heap, no recursion, no global mutable state: all state lives in iwp_rac_f64_state.
+ *
+ * Fault contract:
+ *   - A step that reports a fault bit outputs tau = 0 V and leaves every state field (parameters,
+ *     estimator, adaptive states, counters) as it was, except consecutive_faults (below).
+ *   - consecutive_faults moves on a fault in _step or _step_reference (not _step_full): the reading
+ *     was not committed, so the next one lies one more period after q_prev: the encoder check
+ *     allows max_speed x T x (1 + consecutive_faults) and the difference quotient divides by that
+ *     time; it stops at UINT32_MAX.
+ *   - A step commits its new state (q_prev, dq_est, primed, the adaptive estimates,
+ *     consecutive_faults = 0) only once the whole step succeeded; SATURATED is not a fault.
+ *   - A reading that can never be valid (NaN, Inf, beyond +-max_angle) is refused and never becomes
+ *     the estimator's reference q_prev. Faults do not latch.
+ *   - _init validates the parameters and copies them into the state; every step uses that copy, so
+ *     editing the caller's struct after _init changes nothing. _set_params validates and swaps in
+ *     new parameters between steps, keeping the estimator and the adaptive states; on
+ *     FAULT_BAD_PARAMS the state is left as it was.
+ * No heap, no recursion, no global mutable state: all state lives in iwp_rac_f64_state, whose
+ * fields are private (use the functions below).
  */
+
+#include <stdint.h>
 
 #ifdef __cplusplus
 extern "C" {
 #endif
 
-#define IWP_RAC_F64_NUM_ADAPTIVE 4
 #define IWP_RAC_F64_NUM_STATE 6 /* x = [q1, q1', q2', qd, qd', qd''] */
+#define IWP_RAC_F64_NUM_REF 3 /* ref = [qd, qd', qd''] of (69) */
+#define IWP_RAC_F64_NUM_ENCODERS 2 /* encoder angles q1 (pendulum), q2 (wheel) */
+#define IWP_RAC_F64_NUM_ADAPTIVE 4 /* theta_hat1..theta_hat4 (60) */
 
-#define IWP_RAC_F64_STATUS_OK 0u /* the output is the control law's value */
-#define IWP_RAC_F64_STATUS_SATURATED 1u /* the output was clamped to +-saturation */
-#define IWP_RAC_F64_FAULT_NONFINITE_INPUT 2u /* a NaN or Inf measurement, reference or state: 0 V */
-#define IWP_RAC_F64_FAULT_ENCODER_JUMP 4u /* an encoder step above max speed x T: 0 V */
-#define IWP_RAC_F64_FAULT_NONFINITE_OUTPUT 8u /* a non-finite law or adaptation rate: 0 V */
-#define IWP_RAC_F64_FAULT_BAD_PARAMS 16u /* init refused the parameters */
-#define IWP_RAC_F64_FAULT_NOT_INITIALISED 32u /* step before a successful init: 0 V */
-#define IWP_RAC_F64_FAULT_MASK 62u
+/* Status bits of every function returning uint32_t. */
+/* the output is the control law's value */
+#define IWP_RAC_F64_STATUS_OK 0u
+/* the output was clamped to +-saturation */
+#define IWP_RAC_F64_STATUS_SATURATED 1u
+/* a NaN or Inf measurement, reference or state: 0 V */
+#define IWP_RAC_F64_FAULT_NONFINITE_INPUT 2u
+/* an encoder step above max speed x T: 0 V */
+#define IWP_RAC_F64_FAULT_ENCODER_JUMP 4u
+/* a non-finite law, adaptation rate or estimate: 0 V */
+#define IWP_RAC_F64_FAULT_NONFINITE_OUTPUT 8u
+/* init or set_params refused the parameters */
+#define IWP_RAC_F64_FAULT_BAD_PARAMS 16u
+/* no successful init yet: 0 V */
+#define IWP_RAC_F64_FAULT_NOT_INITIALISED 32u
+/* an encoder reading beyond +-max_angle: 0 V */
+#define IWP_RAC_F64_FAULT_ANGLE_RANGE 64u
+#define IWP_RAC_F64_FAULT_MASK 126u
 
 typedef double iwp_rac_f64_real;
 
 /* Parameters; iwp_rac_f64_default_params fills in the generated defaults. */
 typedef struct {
-  double period; /* sampling period T (s); the adaptation is forward Euler at T */
-  double saturation; /* output limit |tau| <= saturation (V) */
-  double gravity; /* g (m/s^2) */
-  double ref_amplitude; /* a of (69) (rad) */
-  double ref_frequency; /* omega of (69) (rad/s) */
-  double ref_offset; /* b of (69) (rad) */
-  double velocity_cutoff_hz; /* cutoff of the first-order velocity low-pass (Hz), below 1/(2T) */
-  double max_pendulum_speed; /* a pendulum encoder step above this speed x T is a fault (rad/s) */
-  double max_wheel_speed; /* a wheel encoder step above this speed x T is a fault (rad/s) */
-  double kp; /* kp (V/rad) */
-  double kd; /* kd (V s/rad) */
-  double alpha; /* alpha of s = alpha y + y' (1/s) */
-  double delta; /* delta of the robust term delta sgn(s) (V) */
-  double gamma[4]; /* diagonal of Gamma in (63) */
-  double theta_hat0[4]; /* theta_hat(0) */
+  /* sampling period T; the adaptation is forward Euler at T (s), in (0, +inf) */
+  double period;
+  /* output limit |tau| <= saturation (V), in (0, +inf) */
+  double saturation;
+  /* g (m/s^2), in (0, +inf) */
+  double gravity;
+  /* a of (69) (rad), in (-inf, +inf) */
+  double ref_amplitude;
+  /* omega of (69) (rad/s), in (-inf, +inf) */
+  double ref_frequency;
+  /* b of (69) (rad), in (-inf, +inf) */
+  double ref_offset;
+  /* cutoff of the first-order velocity low-pass, below 1/(2T) (Hz), in (0, +inf) */
+  double velocity_cutoff_hz;
+  /* a pendulum encoder step above this speed x T is a fault (rad/s), in (0, +inf) */
+  double max_pendulum_speed;
+  /* a wheel encoder step above this speed x T is a fault (rad/s), in (0, +inf) */
+  double max_wheel_speed;
+  /* an encoder reading beyond +-max_angle is refused (FAULT_ANGLE_RANGE) (rad), in (0, +inf) */
+  double max_angle;
+  /* kp (V/rad), in (0, +inf) */
+  double kp;
+  /* kd (V s/rad), in (0, +inf) */
+  double kd;
+  /* alpha of s = alpha y + y' (1/s), in (0, +inf) */
+  double alpha;
+  /* delta of the robust term delta sgn(s) (V), in (0, +inf) */
+  double delta;
+  /* diagonal of Gamma in (63) ((63)), in (0, +inf) */
+  double gamma[IWP_RAC_F64_NUM_ADAPTIVE];
+  /* theta_hat(0) ((14)-(17)), in (-inf, +inf) */
+  double theta_hat0[IWP_RAC_F64_NUM_ADAPTIVE];
 } iwp_rac_f64_params;
 
 typedef struct {
-  int initialised;              /* set by iwp_rac_f64_init with valid parameters */
-  int primed;                   /* an encoder reading has been seen */
-  unsigned consecutive_faults;  /* measurement faults since the last good reading */
-  double q_prev[2];            /* last good encoder angles q1, q2 (rad) */
-  double dq_est[2];            /* estimated q1', q2' (rad/s) */
-  double lowpass_gain;         /* a of the velocity low-pass */
-  double adaptive[4];         /* theta_hat1..theta_hat4, the estimates of theta1..theta4 (60) */
+  /* the parameters _init validated; every step uses these */
+  iwp_rac_f64_params params;
+  /* a of the velocity low-pass, from params */
+  double lowpass_gain;
+  /* last committed encoder angles q1, q2 (rad) */
+  double q_prev[IWP_RAC_F64_NUM_ENCODERS];
+  /* estimated q1', q2' (rad/s) */
+  double dq_est[IWP_RAC_F64_NUM_ENCODERS];
+  /* theta_hat1..theta_hat4, the estimates of theta1..theta4 (60) */
+  double adaptive[IWP_RAC_F64_NUM_ADAPTIVE];
+  /* faulted steps since the last committed reading */
+  uint32_t consecutive_faults;
+  /* 1 after a successful _init */
+  uint8_t initialised;
+  /* 1 once a reading has been committed */
+  uint8_t primed;
 } iwp_rac_f64_state;
 
 typedef struct {
-  double tau;              /* applied voltage, |tau| <= saturation; 0 on a fault */
-  double tau_unsaturated;  /* the control law's value before saturation */
-  double y;                /* y = qd - q1 (19) */
-  double dy;               /* y' */
-  double s;                /* s = alpha y + y' */
-  double x[6];             /* the full state the law was evaluated at */
+  /* applied voltage, |tau| <= saturation; 0 on a fault */
+  double tau;
+  /* the control law's value before saturation */
+  double tau_unsaturated;
+  /* y = qd - q1 (19) */
+  double y;
+  /* y' */
+  double dy;
+  /* s = alpha y + y' */
+  double s;
+  /* the full state the law was evaluated at */
+  double x[IWP_RAC_F64_NUM_STATE];
 } iwp_rac_f64_output;
 
 void iwp_rac_f64_default_params(iwp_rac_f64_params *p);
-/* 0 if every parameter is finite and in range, else IWP_RAC_F64_FAULT_BAD_PARAMS. */
-unsigned iwp_rac_f64_check_params(const iwp_rac_f64_params *p);
-/* Validates p and resets the state (adaptive states to their initial values). */
-unsigned iwp_rac_f64_init(iwp_rac_f64_state *s, const iwp_rac_f64_params *p);
-unsigned iwp_rac_f64_reset(iwp_rac_f64_state *s, const iwp_rac_f64_params *p);
+/* STATUS_OK if every parameter lies in its interval (above) and
+ *   velocity_cutoff_hz x period < 0.5 (the velocity low-pass stays below the Nyquist frequency
+ *     1/(2T)),
+ * else FAULT_BAD_PARAMS. */
+uint32_t iwp_rac_f64_check_params(const iwp_rac_f64_params *p);
+/* Validates p, copies it into the state and starts the estimator and the adaptive states. */
+uint32_t iwp_rac_f64_init(iwp_rac_f64_state *s, const iwp_rac_f64_params *p);
+/* Validates p and replaces the parameters of an initialised state between steps (estimator and
+ * adaptive states kept); on FAULT_BAD_PARAMS or FAULT_NOT_INITIALISED the state is unchanged. */
+
+uint32_t iwp_rac_f64_set_params(iwp_rac_f64_state *s, const iwp_rac_f64_params *p);
+/* Restarts the estimator and the adaptive states as _init does, keeping the validated parameters
+ * (no revalidation); FAULT_NOT_INITIALISED before a successful _init. */
+
+uint32_t iwp_rac_f64_reset(iwp_rac_f64_state *s);
 /* One period from the encoder angles (rad) and the time t (s).
  */
-unsigned iwp_rac_f64_step(iwp_rac_f64_state *s, const iwp_rac_f64_params *p, double q1, double q2, double t,
+uint32_t iwp_rac_f64_step(iwp_rac_f64_state *s, double q1, double q2, double t,
     iwp_rac_f64_output *out);
 /* One period from the encoder angles and ref = [qd, qd', qd'']. */
-unsigned iwp_rac_f64_step_reference(iwp_rac_f64_state *s, const iwp_rac_f64_params *p, double q1, double q2,
-    const double ref[3], iwp_rac_f64_output *out);
+uint32_t iwp_rac_f64_step_reference(iwp_rac_f64_state *s, double q1, double q2,
+    const double ref[IWP_RAC_F64_NUM_REF], iwp_rac_f64_output *out);
 /* One period from the full state x = [q1, q1', q2', qd, qd', qd''] (no estimator). */
-unsigned iwp_rac_f64_step_full(iwp_rac_f64_state *s, const iwp_rac_f64_params *p, const double x[6],
+uint32_t iwp_rac_f64_step_full(iwp_rac_f64_state *s, const double x[IWP_RAC_F64_NUM_STATE],
     iwp_rac_f64_output *out);
 /* The reference (69) at time t: ref = [qd, qd', qd'']. */
-void iwp_rac_f64_reference(const iwp_rac_f64_params *p, double t, double ref[3]);
-/* The current adaptive estimates (4 values). */
-void iwp_rac_f64_adaptive(const iwp_rac_f64_state *s, double estimate[4]);
+void iwp_rac_f64_reference(const iwp_rac_f64_params *p, double t, double ref[IWP_RAC_F64_NUM_REF]);
+/* The estimator's committed angles and velocity estimates. */
+void iwp_rac_f64_estimator(const iwp_rac_f64_state *s, double q_prev[IWP_RAC_F64_NUM_ENCODERS],
+    double dq_est[IWP_RAC_F64_NUM_ENCODERS]);
+/* Primes the estimator with angles and velocity estimates (for replay and simulation);
+ * FAULT_NONFINITE_INPUT or FAULT_ANGLE_RANGE leave the state unchanged. */
+uint32_t iwp_rac_f64_set_estimator(iwp_rac_f64_state *s,
+    const double q_prev[IWP_RAC_F64_NUM_ENCODERS], const double dq_est[IWP_RAC_F64_NUM_ENCODERS]);
+/* The current adaptive estimates. */
+void iwp_rac_f64_adaptive(const iwp_rac_f64_state *s, double estimate[IWP_RAC_F64_NUM_ADAPTIVE]);
+/* Sets the adaptive estimates (for replay and simulation; compensation terms 0);
+ * FAULT_NONFINITE_INPUT leaves the state unchanged. */
+uint32_t iwp_rac_f64_set_adaptive(iwp_rac_f64_state *s,
+    const double estimate[IWP_RAC_F64_NUM_ADAPTIVE]);
 
 #ifdef __cplusplus
 }

@@ -7,6 +7,7 @@ Independent of derive/ and codegen/: only the TOML data files are shared. The di
     x0                          (q1, q2, dq1, dq2) at t = 0
     T, duration, n_steps        sampling period (ZOH), run length, round(duration / T)
     kp, kd, ki, alpha, delta    gains
+    conditional_integration     PID anti-windup (beyond the paper), pid.conditional_integration, off
     sign_argument               "s" or "y": the argument of sgn() in the model-based law (22)
     gamma, theta_hat0           RAC: diag(Gamma), theta_hat(0) (4-tuples)
     neurons, seed, v_bound      NNC: L, the seed and the bound of V ~ U(-v_bound, v_bound)
@@ -88,6 +89,7 @@ def load(name_or_path: str | Path = "paper", plants: str | Path | None = None) -
         "n_steps": int(round(duration / T)),
         "kp": float(g["kp"]), "kd": float(g["kd"]), "ki": float(g["ki"]),
         "alpha": float(g["alpha"]), "delta": float(g["delta"]),
+        "conditional_integration": bool(c.get("pid", {}).get("conditional_integration", False)),
         "sign_argument": str(c.get("model_based", {}).get("sign_argument", "s")),
         "gamma": tuple(float(v) for v in c["rac"]["gamma"]),
         "theta_hat0": tuple(float(v) for v in c["rac"]["theta_hat0"]),

@@ -15,7 +15,8 @@ s = alpha y + y', sgn(0) = 0.
 Adaptation, forward Euler at T with step k's values (NOTES' corrected signs):
     RAC  theta_hat_{k+1} = theta_hat_k + T Gamma Phi^T s
     NNC  W_{k+1} = W_k + T (s N sigma - kappa |s| N W_k)
-    PID  z_{k+1} = z_k + T y_k, frozen when (tau_unsat > sat and y_k < 0) or
+    PID  z_{k+1} = z_k + T y_k, as (67); with params["conditional_integration"] (beyond the
+         paper, off by default) frozen when (tau_unsat > sat and y_k < 0) or
          (tau_unsat < -sat and y_k > 0)  (conditional-integration anti-windup)
 
 Each law is written ONCE, on "columns": the six inputs and the adaptive-state entries are either
@@ -88,6 +89,7 @@ def prepare(controller: str, params: dict) -> SimpleNamespace:
         kp=float(params["kp"]), kd=float(params["kd"]), ki=float(params["ki"]),
         alpha=float(params["alpha"]), delta=float(params["delta"]), g=float(params["g"]),
         T=float(params["T"]), saturation=float(params["saturation"]),
+        conditional_integration=bool(params.get("conditional_integration", False)),
     )
     if controller == "model_based":
         p.theta = tuple(float(v) for v in params["theta"][:4])
@@ -122,7 +124,7 @@ def step_pid(x, a, p, ops=SCALAR):
     dy = dqd - v1
     tau = -p.kp * y - p.ki * z - p.kd * dy
     sat = p.saturation
-    freeze = ((tau > sat) & (y < 0.0)) | ((tau < -sat) & (y > 0.0))
+    freeze = p.conditional_integration & (((tau > sat) & (y < 0.0)) | ((tau < -sat) & (y > 0.0)))
     z_next = ops.where(freeze, z, z + p.T * y)
     return tau, (z_next,)
 

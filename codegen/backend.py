@@ -1,0 +1,229 @@
+"""The C backend of one precision: one object owns the printer, the types and the templates.
+
+Modelled on SymForce's per-backend config object (CppConfig): whatever differs between a float
+and a double build (literals, math names, the real type) is asked of `CBackend`, never spelled
+in a template. `kernel_source` turns one controllers.Kernel into one static C function: CasADi
+supplies the algorithm (cse), c_printer the statements, this module the signature and the
+comment (the kernel's expressions in C spelling, wrapped at 100 columns).
+"""
+from dataclasses import dataclass
+import re
+import textwrap
+from pathlib import Path
+
+import casadi as ca
+import jinja2
+import sympy as sp
+from sympy.codegen.ast import float32, float64, real
+from sympy.printing.c import C99CodePrinter
+
+from . import c_printer, sympy_to_casadi
+
+TEMPLATES = Path(__file__).resolve().parent / "templates"
+WIDTH = 100                 # columns of every generated comment line
+EXPRESSION_CHARS = 600      # a longer expression is shown up to here (at a token boundary)
+
+
+def c_comment(text):
+    return text.replace("*/", "* /").replace("/*", "/ *")
+
+
+def wrap(text, indent, first=None, width=WIDTH):
+    """Comment lines of at most `width` columns, broken between words only (never in a name)."""
+    first = indent if first is None else first
+    return textwrap.wrap(c_comment(text), width=width, initial_indent=first, subsequent_indent=indent,
+                         break_long_words=False, break_on_hyphens=False) or [first.rstrip()]
+
+
+def comment(text, indent, first, width=WIDTH):
+    """A whole C comment: wrap()'s lines with " */" closing the last (on its own line if need be)."""
+    lines = wrap(text, indent, first, width)
+    if len(lines[-1]) + 3 <= width:
+        lines[-1] += " */"
+    else:
+        lines.append(indent.rstrip()[:-1] + "*/")
+    return lines
+
+
+def prototype(text, width=WIDTH):
+    """A C declaration `head(arg, arg, ...)rest` broken after commas within width."""
+    head, _, rest = text.partition("(")
+    arguments, _, tail = rest.rpartition(")")
+    lines = _signature(head + "(", [a.strip() for a in arguments.split(",")], width)
+    lines[-1] += tail
+    return lines
+
+
+def fold_long_lines(text, width=WIDTH):
+    """Code lines longer than width broken after their last fitting ", " (continuation indented
+    by 4 more); comment lines are wrapped where they are written."""
+    out = []
+    for line in text.split("\n"):
+        indent = " " * (len(line) - len(line.lstrip()))
+        first = True
+        while len(line) > width and not line.lstrip().startswith(("/*", "*", "#")):
+            cut = line.rfind(", ", 0, width - 1)
+            if cut <= len(indent):
+                break
+            out.append(line[:cut + 1])
+            line = indent + ("    " if first else "") + line[cut + 2:]
+            indent = " " * (len(line) - len(line.lstrip()))
+            first = False
+        out.append(line)
+    return "\n".join(out)
+
+
+def shorten(text, limit=EXPRESSION_CHARS):
+    """text cut at the last space before `limit` characters, marked with ' ...'."""
+    if len(text) <= limit:
+        return text
+    return text[:text.rfind(" ", 0, limit)] + " ..."
+
+
+class _CommentPrinter(C99CodePrinter):
+    """C spelling for comments: x*x for squares, sgn() for SymPy's sign, the build's math names."""
+
+    def _print_Pow(self, expr):
+        base, exp = expr.as_base_exp()
+        if exp.is_Integer and 2 <= int(exp) <= 3:
+            factor = self.parenthesize(base, 100)
+            return "*".join([factor] * int(exp))
+        return super()._print_Pow(expr)
+
+    def _print_sign(self, expr):
+        return f"sgn({self._print(expr.args[0])})"
+
+
+@dataclass(frozen=True)
+class CBackend:
+    precision: c_printer.Precision
+
+    @property
+    def name(self):
+        return self.precision.name
+
+    @property
+    def real(self):
+        return self.precision.ctype
+
+    def ctype(self, spec_type):
+        """The C type of a spec field type: "real" is this build's float or double."""
+        return self.real if spec_type == "real" else spec_type
+
+    def literal(self, value, spec_type="real"):
+        if spec_type == "real":
+            return self.precision.number(value)
+        return f"{int(value)}u"
+
+    def math(self, name):
+        return self.precision.math(name)
+
+    def comment_expression(self, expr):
+        alias = float32 if self.real == "float" else float64
+        text = _CommentPrinter({"type_aliases": {real: alias}}).doprint(expr)
+        return re.sub(r"(\d)F\b", r"\1f", text)
+
+    def environment(self):
+        env = jinja2.Environment(loader=jinja2.FileSystemLoader(TEMPLATES), undefined=jinja2.StrictUndefined,
+                                 keep_trailing_newline=True, trim_blocks=True, lstrip_blocks=True)
+        env.filters["literal"] = self.literal
+        env.filters["ctype"] = self.ctype
+        env.filters["math"] = self.math
+        env.filters["wrap"] = lambda text, indent=" * ", first=None: "\n".join(wrap(text, indent, first))
+        env.filters["comment"] = lambda text, indent, first: "\n".join(comment(text, indent, first))
+        env.filters["prototype"] = lambda text: "\n".join(prototype(" ".join(text.split()))) + "\n"
+        return env
+
+    def render(self, template, **context):
+        text = self.environment().get_template(template).render(backend=self, real=self.real, **context)
+        return fold_long_lines(text) if template.endswith((".c.j2", ".h.j2")) else text
+
+    # --- kernels -------------------------------------------------------------------------------
+
+    def kernel_source(self, kernel, params, prefix, params_type, arg_dims):
+        """One static C function for one kernel: scalars as scalars, arrays sized by the header's
+        dimension macros (arg_dims: argument name -> macro), a single scalar output returned."""
+        symbol_to_c, param_comment, symbol_to_comment = {}, {}, {}
+        for param in params:
+            for symbol, c_name, shown in zip(param.symbols, param.c_names(), param.comment_names()):
+                symbol_to_c[symbol] = c_name
+                param_comment[symbol] = sp.Symbol(shown)
+        for arg, symbols in kernel.inputs:  # comments name what the kernel's own arguments hold
+            for symbol in symbols:
+                if arg == "p":
+                    symbol_to_comment[symbol] = param_comment.get(symbol, symbol)
+                elif arg not in arg_dims:
+                    symbol_to_comment[symbol] = sp.Symbol(arg)
+        real_t = self.real
+        inputs, input_names, signature = [], [], []
+        for arg, symbols in kernel.inputs:
+            inputs.append((arg, list(symbols)))
+            if arg == "p":
+                missing = [s for s in symbols if s not in symbol_to_c]
+                if missing:
+                    raise KeyError(f"kernel {kernel.name}: no parameter field for {missing}")
+                input_names.append([symbol_to_c[s] for s in symbols])
+                signature.append(f"const {params_type} *p")
+            elif arg not in arg_dims:
+                if len(symbols) != 1:
+                    raise KeyError(f"kernel {kernel.name}: argument {arg} has {len(symbols)} entries but no dimension")
+                input_names.append([arg])
+                signature.append(f"{real_t} {arg}")
+            else:
+                input_names.append([f"{arg}[{i}]" for i in range(len(symbols))])
+                signature.append(f"const {real_t} {arg}[{arg_dims[arg]}]")
+        outputs = [(arg, list(exprs)) for arg, exprs in kernel.outputs]
+        returns = len(outputs) == 1 and outputs[0][0] not in arg_dims
+        output_names = []
+        for arg, exprs in outputs:
+            if returns:
+                output_names.append([arg])
+            elif arg not in arg_dims:
+                output_names.append([f"*{arg}"])
+                signature.append(f"{real_t} *{arg}")
+            else:
+                output_names.append([f"{arg}[{i}]" for i in range(len(exprs))])
+                signature.append(f"{real_t} {arg}[{arg_dims[arg]}]")
+        function = sympy_to_casadi.sx_function(kernel.name, inputs, outputs, None)
+        body = c_printer.function_body(function, self.precision, input_names, output_names)
+        if returns:
+            body = body[:1] + [f"  {real_t} {outputs[0][0]};"] + body[1:] + [f"  return {outputs[0][0]};"]
+        used = {function.instruction_input(k)[0] for k in range(function.n_instructions())
+                if function.instruction_id(k) == ca.OP_INPUT}
+        unused = [f"  (void){arg};" for i, (arg, _) in enumerate(kernel.inputs) if i not in used]
+        lines = wrap(f"{kernel.equations}: {kernel.doc}", " *   ", "/* ")
+        for (arg, exprs), names in zip(outputs, output_names):
+            for e, name in zip(exprs, names):
+                shown = self.comment_expression(sp.sympify(e).xreplace(symbol_to_comment))
+                lines += wrap(f"{name.lstrip('*')} = {shorten(shown)}", " *     ", " *   ")
+        for (arg, symbols), c_names in zip(kernel.inputs, input_names):
+            if arg == "p":
+                continue
+            if arg in arg_dims:
+                shown = ", ".join(str(s) for s in symbols)
+                lines += wrap(f"where {arg} = [{shorten(shown, 300)}]", " *     ", " *   ")
+        lines.append(f" * {function.n_instructions()} CasADi instructions after common-subexpression elimination.")
+        lines.append(" */")
+        result = real_t if returns else "void"
+        head = f"static {result} {prefix}_{kernel.name}("
+        lines += _signature(head, signature)
+        lines += ["{"] + body[:1] + unused + body[1:] + ["}"]
+        return "\n".join(lines)
+
+
+def _signature(head, arguments, width=WIDTH):
+    """head + arguments, broken after a comma with a 4-space continuation within width."""
+    lines, current = [], head
+    for i, argument in enumerate(arguments):
+        piece = argument + (", " if i + 1 < len(arguments) else ")")
+        if len(current) + len(piece.rstrip()) > width and current.strip() != head.strip():
+            lines.append(current.rstrip())
+            current = "    "
+        current += piece
+    lines.append(current)
+    return lines
+
+
+FLOAT = CBackend(c_printer.FLOAT)
+DOUBLE = CBackend(c_printer.DOUBLE)
+BACKENDS = (FLOAT, DOUBLE)

@@ -1,0 +1,170 @@
+"""The one description of a generated controller: a typed spec per controller and precision.
+
+Like acados' JSON problem description, the spec is plain data written beside the C as
+generated/<controller>/iwp_<controller>_<precision>.spec.json, and it is what every consumer
+reads: the Jinja templates render the header and the source from it (plus the kernels' printed
+bodies), c_runtime's controller list and layout tables are rendered from the specs, and the
+ctypes binding (simulation/binding.py) builds its structures from the JSON without SymPy.
+
+Contents: the parameters (name, C type, unit, default, valid interval, doc, the config key it
+comes from), the constraints between them, the dimension macros, the state and output layouts,
+the status bits, the adaptive state, the kernels (paper equations, inputs, outputs), the step plan
+and the fault contract. `SPEC_VERSION` changes whenever the meaning of a field does.
+"""
+import json
+
+from . import controllers as controllers_module
+
+SPEC_VERSION = 1
+
+# Status bits every generated step returns; bit values are part of the C ABI.
+STATUS_BITS = (
+    ("STATUS_OK", 0, "the output is the control law's value"),
+    ("STATUS_SATURATED", 1, "the output was clamped to +-saturation"),
+    ("FAULT_NONFINITE_INPUT", 2, "a NaN or Inf measurement, reference or state: 0 V"),
+    ("FAULT_ENCODER_JUMP", 4, "an encoder step above max speed x T: 0 V"),
+    ("FAULT_NONFINITE_OUTPUT", 8, "a non-finite law, adaptation rate or estimate: 0 V"),
+    ("FAULT_BAD_PARAMS", 16, "init or set_params refused the parameters"),
+    ("FAULT_NOT_INITIALISED", 32, "no successful init yet: 0 V"),
+    ("FAULT_ANGLE_RANGE", 64, "an encoder reading beyond +-max_angle: 0 V"),
+)
+FAULT_MASK = sum(value for name, value, _ in STATUS_BITS if name.startswith("FAULT_"))
+
+# The fault contract, stated once; rendered into every header and README's section.
+FAULT_CONTRACT = {
+    "on_fault": "A step that reports a fault bit outputs tau = 0 V and leaves every state field "
+                "(parameters, estimator, adaptive states, counters) as it was, except "
+                "consecutive_faults (below).",
+    "moves": [{"field": "consecutive_faults",
+               "when": "a fault in _step or _step_reference (not _step_full)",
+               "why": "the reading was not committed, so the next one lies one more period after q_prev: "
+                      "the encoder check allows max_speed x T x (1 + consecutive_faults) and the difference "
+                      "quotient divides by that time; it stops at UINT32_MAX."}],
+    "commit": "A step commits its new state (q_prev, dq_est, primed, the adaptive estimates, "
+              "consecutive_faults = 0) only once the whole step succeeded; SATURATED is not a fault.",
+    "reference": "A reading that can never be valid (NaN, Inf, beyond +-max_angle) is refused and never "
+                 "becomes the estimator's reference q_prev. Faults do not latch.",
+    "params": "_init validates the parameters and copies them into the state; every step uses that "
+              "copy, so editing the caller's struct after _init changes nothing. _set_params validates "
+              "and swaps in new parameters between steps, keeping the estimator and the adaptive "
+              "states; on FAULT_BAD_PARAMS the state is left as it was.",
+}
+
+
+def _interval(bounds):
+    lower, lower_inclusive, upper, upper_inclusive = bounds
+    return {"lower": lower, "lower_inclusive": lower_inclusive, "upper": upper, "upper_inclusive": upper_inclusive}
+
+
+def interval_text(interval):
+    """[0, +inf) style text of an interval dict."""
+    lo = "-inf" if interval["lower"] is None else f"{interval['lower']:g}"
+    hi = "+inf" if interval["upper"] is None else f"{interval['upper']:g}"
+    return (f"{'[' if interval['lower_inclusive'] else '('}{lo}, {hi}"
+            f"{']' if interval['upper_inclusive'] else ')'}")
+
+
+def _param(p):
+    return {"name": p.name, "ctype": p.ctype, "dims": list(p.dims), "count": p.count, "unit": p.unit,
+            "default": [int(v) if p.ctype != "real" else float(v) for v in p.default],
+            "interval": _interval(p.interval), "config_key": p.config_key, "doc": p.doc}
+
+
+def _field(name, ctype, doc, dims=(), count=1):
+    return {"name": name, "ctype": ctype, "dims": list(dims), "count": count, "doc": doc}
+
+
+def state_layout(c, compensated):
+    na = c.n_adaptive
+    fields = [_field("params", "params", "the parameters _init validated; every step uses these"),
+              _field("lowpass_gain", "real", "a of the velocity low-pass, from params"),
+              _field("q_prev", "real", "last committed encoder angles q1, q2 (rad)", ("NUM_ENCODERS",), 2),
+              _field("dq_est", "real", "estimated q1', q2' (rad/s)", ("NUM_ENCODERS",), 2)]
+    if na:
+        fields.append(_field("adaptive", "real", c.adaptive.doc, ("NUM_ADAPTIVE",), na))
+        if compensated:
+            fields.append(_field("adaptive_comp", "real", "compensation terms: estimate = adaptive + adaptive_comp",
+                                 ("NUM_ADAPTIVE",), na))
+    fields += [_field("consecutive_faults", "uint32_t", "faulted steps since the last committed reading"),
+               _field("initialised", "uint8_t", "1 after a successful _init"),
+               _field("primed", "uint8_t", "1 once a reading has been committed")]
+    return fields
+
+
+OUTPUT_LAYOUT = (
+    _field("tau", "real", "applied voltage, |tau| <= saturation; 0 on a fault"),
+    _field("tau_unsaturated", "real", "the control law's value before saturation"),
+    _field("y", "real", "y = qd - q1 (19)"),
+    _field("dy", "real", "y'"),
+    _field("s", "real", "s = alpha y + y'"),
+    _field("x", "real", "the full state the law was evaluated at", ("NUM_STATE",), 6),
+)
+
+
+def _kernel(k):
+    def args(pairs, output):
+        out = []
+        for name, items in pairs:
+            if name == "p":
+                out.append({"name": "p", "kind": "params"})
+            elif len(items) == 1 and name not in controllers_module.ARG_DIMENSIONS:
+                out.append({"name": name, "kind": "scalar"})
+            else:
+                out.append({"name": name, "kind": "array", "dim": controllers_module.ARG_DIMENSIONS[name],
+                            "count": len(items)})
+        return out
+    outputs = args(k.outputs, True)
+    returns = len(outputs) == 1 and outputs[0]["kind"] == "scalar"
+    return {"name": k.name, "equations": k.equations, "doc": k.doc, "inputs": args(k.inputs, False),
+            "outputs": outputs, "returns": outputs[0]["name"] if returns else None}
+
+
+def _call(call):
+    return {"kernel": call.kernel, "args": list(call.args), "result": call.result}
+
+
+def build(cfg, c, backend, config_path):
+    """The spec of controller c (a controllers.Controller of cfg) in backend's precision."""
+    prefix = f"iwp_{c.name}_{backend.name}"
+    compensated = backend.real == "float" and c.n_adaptive > 0
+    adaptive = None
+    if c.adaptive is not None:
+        a = c.adaptive
+        adaptive = {"name": a.name, "doc": a.doc, "dim": a.dim, "count": c.n_adaptive,
+                    "initial": {"param": a.initial_param, "value": None if a.initial_param else 0.0},
+                    "discretisation": "forward Euler at T: a[k+1] = a[k] + T rate(x[k], a[k])",
+                    "compensated": compensated,
+                    "compensation_note": a.compensation_note if compensated else "",
+                    "hold_param": a.hold_param}
+    dims = [{"name": n, "value": v, "doc": d} for n, v, d in (*controllers_module.COMMON_DIMENSIONS, *c.dimensions)]
+    return {
+        "spec_version": SPEC_VERSION,
+        "controller": c.name,
+        "precision": backend.name,
+        "real": backend.real,
+        "prefix": prefix,
+        "macro_prefix": prefix.upper(),
+        "title": c.title,
+        "equations": c.equations,
+        "config": {"path": config_path, "sha256": cfg.content_hash},
+        "code_keys": [{"key": k, "value": v, "fixes": what} for k, v, what in c.code_keys],
+        "dimensions": dims,
+        "params": [_param(p) for p in c.params],
+        "constraints": [{"name": n, "product": list(f), "below": b, "doc": d}
+                        for n, f, b, d in controllers_module.CONSTRAINTS],
+        "state": state_layout(c, compensated),
+        "output": list(OUTPUT_LAYOUT),
+        "status_bits": [{"name": n, "value": v, "doc": d} for n, v, d in STATUS_BITS],
+        "fault_mask": FAULT_MASK,
+        "adaptive": adaptive,
+        "kernels": [_kernel(k) for k in c.kernels],
+        "step_plan": {"law": [_call(x) for x in c.law], "rate": [_call(x) for x in c.rate],
+                      "locals": [{"name": n, "dim": d} for n, d in c.locals]},
+        "fault_contract": FAULT_CONTRACT,
+        "notes": list(c.notes),
+    }
+
+
+def to_json(spec):
+    """The spec's file text: deterministic (insertion order, repr floats, one trailing newline)."""
+    return json.dumps(spec, indent=1, allow_nan=False) + "\n"
