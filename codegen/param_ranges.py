@@ -1,0 +1,419 @@
+"""The valid ranges of every controller parameter: declared once, here, and read by config
+loading (codegen/config.py) and by the generated check_params.
+
+Pure Python on purpose (no SymPy, no NumPy): the config loader and the binding import it.
+
+- ``PARAMETER_INTERVALS``: one ``Interval`` per field of the generated parameter struct (an
+  array field's interval holds for each entry). Every bound is from physics (``why``) and is
+  representable in f32; ``representable_f32`` refuses what an f32 build cannot hold.
+- ``CONSTRAINTS``: bounds between fields (Nyquist, forward-Euler stability of each update at
+  the configured period), written as restricted Python expressions that ``evaluate`` checks
+  and ``to_c`` prints as C. ``name[0]`` is one entry of an array field; ``name[i]`` means "for
+  every entry" (``Constraint.index_over`` names the array whose length ``i`` runs over).
+  A constraint whose names are not all fields of a controller (``Constraint.names``) is
+  checked by config loading only (for example those needing the plant's theta1, which only
+  the model-based controller carries).
+- ``CONFIG_INTERVALS`` / ``CONFIG_CONSTRAINTS``: the same for config keys that are not C fields
+  (duration, plant parameters, encoder counts, NNC assumptions).
+
+Bounds on the tracking signals used by the stability constraints (NOTES.md, section 6):
+  |y'| <= |a w| + max_pendulum_speed (the reference speed plus the fastest valid pendulum),
+  |y| <= pi (the pendulum within half a turn of the reference; beyond that it is lost),
+  so |s| = |alpha y + y'| <= S_MAX = alpha pi + |a w| + max_pendulum_speed.
+"""
+from __future__ import annotations
+
+import ast
+import math
+from dataclasses import dataclass
+from typing import Callable, Mapping, Sequence
+
+__all__ = ["Interval", "Constraint", "PARAMETER_INTERVALS", "CONSTRAINTS", "CONFIG_INTERVALS",
+           "CONFIG_CONSTRAINTS", "MAX_NEURONS", "MAX_NEURONS_WHY", "FLT_MIN", "FLT_MAX",
+           "representable_f32", "evaluate", "to_c", "names", "ExpressionError"]
+
+FLT_MIN = 1.1754943508222875e-38   # smallest normal f32
+FLT_MAX = 3.4028234663852886e+38
+PI = 3.141592653589793
+
+
+def representable_f32(x: float) -> bool:
+    """x survives the f32 build: zero, or a normal f32 magnitude (a subnormal or an overflow
+    would print as 0.0f or inf and fail the f32 check_params)."""
+    return x == 0.0 or FLT_MIN <= abs(x) <= FLT_MAX
+
+
+@dataclass(frozen=True)
+class Interval:
+    """low..high with open or closed ends, in ``unit``; ``why`` gives the physics."""
+    low: float
+    high: float
+    low_open: bool = False
+    high_open: bool = False
+    unit: str = ""
+    why: str = ""
+
+    def contains(self, x: float) -> bool:
+        if not math.isfinite(x):
+            return False
+        above = x > self.low if self.low_open else x >= self.low
+        below = x < self.high if self.high_open else x <= self.high
+        return above and below
+
+    def __str__(self) -> str:
+        text = (f"{'(' if self.low_open else '['}{_g(self.low)}, {_g(self.high)}"
+                f"{')' if self.high_open else ']'}")
+        return f"{text} {self.unit}".rstrip()
+
+
+def _g(x: float) -> str:
+    return f"{x:g}"
+
+
+@dataclass(frozen=True)
+class Constraint:
+    """A bound between fields: ``expr`` is true for a valid parameter set."""
+    expr: str
+    why: str
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """The field names the expression reads, in order of first use."""
+        return names(self.expr)
+
+    @property
+    def index_over(self) -> str | None:
+        """The first array subscripted with ``i`` (the loop the C check runs), or None."""
+        for node in ast.walk(_parse(self.expr)):
+            if isinstance(node, ast.Subscript) and isinstance(node.slice, ast.Name):
+                return node.value.id
+        return None
+
+
+# ---------------------------------------------------------------------------------------------
+# The intervals of the generated parameter struct's fields
+# ---------------------------------------------------------------------------------------------
+
+MAX_NEURONS = 100
+MAX_NEURONS_WHY = (
+    "every neuron is unrolled into the generated C (V has 5 L entries, (40) and (43) one tanh and "
+    "one update each) and derived symbolically: generation and the C grow linearly with L, and "
+    "the paper uses L = 10; 100 keeps the parameter struct under 3 kB in f32 and a cold generate "
+    "within minutes")
+
+_TURN = 2 * PI
+
+PARAMETER_INTERVALS: dict[str, Interval] = {
+    "period": Interval(1e-5, 1.0, unit="s", why=(
+        "ZOH sampling period: 10 us is beyond any encoder/DAQ loop rate of a lab rig; above 1 s "
+        "the pendulum (hanging natural frequency ~8 rad/s, about 1.3 Hz) is not sampled at all")),
+    "saturation": Interval(1e-3, 1e3, unit="V", why=(
+        "servo-amplifier command limit: below 1 mV is below any DAC's resolution, above 1 kV no "
+        "DAQ analog output exists")),
+    "gravity": Interval(0.1, 300.0, unit="m/s^2", why=(
+        "from a small moon (Pluto 0.62) to beyond the Sun's surface (274)")),
+    "ref_amplitude": Interval(-_TURN, _TURN, unit="rad", why=(
+        "a of (69): a swing beyond one turn either way is not a pendulum trajectory")),
+    "ref_frequency": Interval(-1e3, 1e3, unit="rad/s", why=(
+        "omega of (69): a negative frequency is a phase flip; 1000 rad/s is far beyond the "
+        "bandwidth of any inertia wheel pendulum (the sampling bound is a constraint)")),
+    "ref_offset": Interval(-_TURN, _TURN, unit="rad", why=(
+        "b of (69): any angle is equivalent to one within a turn (pi hangs, 0 is upright)")),
+    "velocity_cutoff_hz": Interval(0.1, 5e4, unit="Hz", why=(
+        "below 0.1 Hz the velocity estimate lags by more than a second, longer than a swing "
+        "of the pendulum; 50 kHz is Nyquist at the shortest period (the Nyquist bound for the "
+        "configured period is a constraint)")),
+    "max_pendulum_speed": Interval(1.0, 1e4, unit="rad/s", why=(
+        "a pendulum falling from upright reaches ~10 rad/s; below 1 rad/s normal swings fault, "
+        "1e4 rad/s (95 000 rpm) is beyond any rig")),
+    "max_wheel_speed": Interval(1.0, 1e4, unit="rad/s", why=(
+        "the wheel motor at 10 V reaches ~840 rad/s; 1e4 rad/s (95 000 rpm) is beyond any motor")),
+    "kp": Interval(0.0, 1e5, low_open=True, unit="V/rad", why=(
+        "must be positive for (24); 1e5 V/rad saturates 10 V at 0.1 mrad, below one encoder "
+        "count (1.6 mrad at 4000 counts/rev): a larger gain only amplifies quantisation")),
+    "kd": Interval(0.0, 1e4, low_open=True, unit="V s/rad", why=(
+        "must be positive for (24); 1e4 V s/rad saturates 10 V at 1 mrad/s; the sampling bound "
+        "is a constraint")),
+    "ki": Interval(0.0, 1e5, unit="V/(rad s)", why=(
+        "zero disables the integral of (67); 1e5 as kp")),
+    "alpha": Interval(0.0, 1e4, low_open=True, unit="1/s", why=(
+        "s = alpha y + y' needs alpha > 0; the sampling bound is a constraint")),
+    "delta": Interval(0.0, 1e3, low_open=True, unit="V", why=(
+        "the robust term delta sgn(s) must be positive (48); it cannot exceed the largest "
+        "saturation")),
+    "gamma": Interval(0.0, 1e4, low_open=True, why=(
+        "Gamma of (63) must be positive definite; the forward-Euler bound is a constraint")),
+    "theta": Interval(0.0, 1e3, unit="volt-based units of (14)-(17)", why=(
+        "theta1 (inertia), theta4 (gravity torque) positive, theta2, theta3 (frictions) "
+        "non-negative; 1e3 is 2600 times the paper-fit plant's theta1 and 400 times its theta4")),
+    "theta_hat0": Interval(-1e3, 1e3, unit="as theta", why=(
+        "an initial estimate of theta within the range theta may have, of either sign")),
+    "kappa": Interval(0.0, 1e3, low_open=True, why=(
+        "sigma-modification of (43) needs kappa > 0; the forward-Euler bound is a constraint")),
+    "n_gain": Interval(0.0, 1e4, low_open=True, why=(
+        "N of (43) must be positive definite; the forward-Euler bound is a constraint")),
+    "v": Interval(-100.0, 100.0, why=(
+        "V of (40): tanh saturates at |V^T x_bar| ~ 20, so weights beyond 100 on a one-radian "
+        "input already make a sign function")),
+}
+
+# s_max: the bound on |s| stated in the module docstring.
+_S_MAX = "(alpha * 3.141592653589793 + abs(ref_amplitude * ref_frequency) + max_pendulum_speed)"
+
+# The PID integrator z <- z + T y and the RAC update theta_hat <- theta_hat + T Gamma Phi^T s
+# have no self-feedback (their rates do not read z or theta_hat), so forward Euler adds no
+# per-step amplification of their own; they act through the closed loop. For the RAC that loop
+# is a discrete oscillator s'' ~ -(Phi Gamma Phi^T / theta1) s, stable for T^2 Phi Gamma Phi^T <
+# 4 theta1, with |Phi| bounded through the trajectory and max speeds: see ``RAC_CONSTRAINT``
+# (checked by config loading: the RAC's C struct does not carry theta1). The PID integrator's
+# effect is bounded by the Routh condition codegen/stability.py checks.
+_PHI1 = "(abs(ref_amplitude) * ref_frequency * ref_frequency)"
+RAC_CONSTRAINT = Constraint(
+    f"period * period * (gamma[0] * {_PHI1} * {_PHI1} + gamma[1] * max_pendulum_speed * "
+    "max_pendulum_speed + gamma[2] * max_wheel_speed * max_wheel_speed + gamma[3] * gravity * "
+    "gravity) < 4 * theta[0]", (
+        "(63) in forward Euler closes a loop s'' ~ -(Phi Gamma Phi^T / theta1) s with Phi = "
+        "[qd'', q1', -q2', -g sin q1] of (59); the sampled oscillator needs T^2 Phi Gamma Phi^T "
+        "< 4 theta1 with |qd''| <= |a| w^2, |q1'|, |q2'| at most the max speeds, |g sin q1| <= g"))
+
+CONSTRAINTS: tuple[Constraint, ...] = (
+    Constraint("velocity_cutoff_hz * period < 0.5", (
+        "Nyquist: the velocity low-pass cutoff must be below 1/(2 T)")),
+    Constraint("velocity_cutoff_hz * period > 1e-6", (
+        "the low-pass gain 1 - exp(-2 pi fc T) ~ 2 pi fc T must stay well above the f32 "
+        "epsilon (1.2e-7), else the filtered velocity never moves")),
+    Constraint("abs(ref_frequency) * period < 0.5", (
+        "the reference (69) must be sampled at least 2 pi / 0.5 = 12.6 times per cycle")),
+    Constraint("max_pendulum_speed * period < 3.141592653589793", (
+        "an encoder step of half a turn per period cannot be told from a step the other way")),
+    Constraint("max_wheel_speed * period < 3.141592653589793", (
+        "as for the pendulum: a wheel step of half a turn per period is ambiguous")),
+    Constraint("abs(ref_amplitude * ref_frequency) < max_pendulum_speed", (
+        "the reference's peak speed |a w| must be a valid pendulum speed, else following it "
+        "trips the encoder-jump fault")),
+    Constraint("alpha * period < 1", (
+        "the sliding surface s = alpha y + y' has the time constant 1/alpha; it must be longer "
+        "than one sampling period to be reachable in discrete time")),
+    Constraint("delta < saturation", (
+        "the robust term delta sgn(s) alone must not saturate the output")),
+    Constraint(f"period * kappa * n_gain[i] * {_S_MAX} < 1", (
+        "(43) in forward Euler: W_hat_i <- (1 - T kappa n_i |s|) W_hat_i + T n_i s sigma_i; the "
+        "factor must stay positive for |s| up to S_MAX, else W_hat flips sign every step and "
+        "diverges (issue 12, C3)")),
+    Constraint("kp * period * period < 4 * theta[0]", (
+        "the sampled PD loop theta1 y'' = -kp y - kd y' (24) is stable only for kp T^2 < 4 theta1 "
+        "(the discrete oscillator's stability limit)")),
+    Constraint("kd * period < 2 * theta[0]", (
+        "the sampled PD loop: kd T / theta1 < 2 keeps the per-step velocity damping below "
+        "overshoot (the forward-Euler limit of y' <- (1 - T kd/theta1) y')")),
+    Constraint("theta[0] > 0", "theta1 is an inertia (beta/phi2 of (14))"),
+    Constraint("theta[3] > 0", "theta4 is the gravity torque coefficient (17)"),
+    RAC_CONSTRAINT,
+)
+
+# ---------------------------------------------------------------------------------------------
+# Config keys that are not C fields
+# ---------------------------------------------------------------------------------------------
+
+_PLANT_SCALE = "1e3 is thousands of times any lab inertia wheel pendulum's value"
+
+CONFIG_INTERVALS: dict[str, Interval] = {
+    "duration": Interval(0.0, 3600.0, low_open=True, unit="s", why=(
+        "one experiment run; the simulator logs every step, and an hour is 3.6e6 steps at 1 ms")),
+    "steps": Interval(1, 1e7, why=(
+        "duration / period: the simulator keeps about ten doubles per step, 1e7 steps ~ 1 GB")),
+    "theta5": Interval(0.0, 1e3, low_open=True, unit="volt-based", why=(
+        "theta5 = beta/phi1 (18) is positive; " + _PLANT_SCALE)),
+    "phi": Interval(0.0, 1e3, unit="volt-based", why=(
+        "phi1..phi3 positive, phi4, phi5 (frictions) non-negative; " + _PLANT_SCALE)),
+    "mass": Interval(0.0, 1e3, low_open=True, unit="kg", why="a pendulum or wheel mass, up to a tonne"),
+    "length": Interval(0.0, 100.0, low_open=True, unit="m", why="a pendulum length, up to 100 m"),
+    "inertia": Interval(0.0, 1e4, low_open=True, unit="kg m^2", why="a moment of inertia, up to a tonne at 3 m"),
+    "friction": Interval(0.0, 1e3, unit="N m s/rad", why="viscous friction, non-negative"),
+    "initial_angle": Interval(-1e4, 1e4, unit="rad", why="any angle within ~1600 turns"),
+    "initial_speed": Interval(-1e4, 1e4, unit="rad/s", why="as max_pendulum_speed, max_wheel_speed"),
+    "v_bound": Interval(0.0, 100.0, low_open=True, why="V is drawn in [-v_bound, v_bound]: as v"),
+    "eps_bar": Interval(0.0, 1e3, unit="V", why="bound of the approximation error of (40), (48)"),
+    "mu": Interval(0.0, 1e3, low_open=True, why="assumed bound of the ideal weights |W| in (48)"),
+    "w_hat_bound": Interval(0.0, 1e3, low_open=True, why=(
+        "projection bound of |W_hat_i|; sigma-modification alone keeps |W_hat| below ~1/kappa")),
+    "counts_per_rev": Interval(1, 2**24, why=(
+        "encoder counts per revolution; 2^24 is beyond any optical encoder")),
+}
+
+CONFIG_CONSTRAINTS: tuple[Constraint, ...] = (
+    Constraint("max_pendulum_speed * period * pendulum_counts_per_rev > 6.283185307179586", (
+        "one pendulum encoder count per period (2 pi / counts rad) must be a valid step, else "
+        "every movement is an encoder-jump fault")),
+    Constraint("max_wheel_speed * period * wheel_counts_per_rev > 6.283185307179586", (
+        "one wheel encoder count per period must be a valid step")),
+    Constraint("abs(dq1) <= max_pendulum_speed", "the initial pendulum speed must be valid"),
+    Constraint("abs(dq2) <= max_wheel_speed", "the initial wheel speed must be valid"),
+)
+
+# ---------------------------------------------------------------------------------------------
+# The restricted expression language
+# ---------------------------------------------------------------------------------------------
+
+
+class ExpressionError(ValueError):
+    """An expression outside the restricted language."""
+
+
+_BINOPS = {ast.Add: "+", ast.Sub: "-", ast.Mult: "*", ast.Div: "/"}
+_CMPOPS = {ast.Lt: "<", ast.LtE: "<=", ast.Gt: ">", ast.GtE: ">="}
+_FUNCS = ("abs", "max", "min")
+
+
+def _parse(expr: str) -> ast.expr:
+    try:
+        tree = ast.parse(expr, mode="eval").body
+    except SyntaxError as err:
+        raise ExpressionError(f"{expr!r}: not a Python expression ({err.msg})") from None
+    _check(tree, expr)
+    return tree
+
+
+def _check(node, expr):
+    if isinstance(node, ast.Compare):
+        if not all(type(op) in _CMPOPS for op in node.ops):
+            raise ExpressionError(f"{expr!r}: only < <= > >= comparisons are allowed")
+        for sub in (node.left, *node.comparators):
+            _check(sub, expr)
+    elif isinstance(node, ast.BinOp) and type(node.op) in _BINOPS:
+        _check(node.left, expr)
+        _check(node.right, expr)
+    elif isinstance(node, ast.UnaryOp) and isinstance(node.op, ast.USub):
+        _check(node.operand, expr)
+    elif isinstance(node, ast.Call):
+        if not (isinstance(node.func, ast.Name) and node.func.id in _FUNCS) or node.keywords:
+            raise ExpressionError(f"{expr!r}: only the functions {', '.join(_FUNCS)} are allowed")
+        if node.func.id == "abs" and len(node.args) != 1 or not node.args:
+            raise ExpressionError(f"{expr!r}: abs takes one argument, max and min at least one")
+        for arg in node.args:
+            _check(arg, expr)
+    elif isinstance(node, ast.Name):
+        if node.id in _FUNCS or node.id == "i":
+            raise ExpressionError(f"{expr!r}: {node.id!r} is not a field name")
+    elif isinstance(node, ast.Subscript):
+        ok_index = (isinstance(node.slice, ast.Constant) and type(node.slice.value) is int
+                    and node.slice.value >= 0) or (isinstance(node.slice, ast.Name)
+                                                   and node.slice.id == "i")
+        if not isinstance(node.value, ast.Name) or not ok_index:
+            raise ExpressionError(f"{expr!r}: subscripts are field[integer] or field[i]")
+    elif isinstance(node, ast.Constant) and type(node.value) in (int, float):
+        pass
+    else:
+        raise ExpressionError(f"{expr!r}: {type(node).__name__} is not allowed "
+                              "(only + - * / abs max min, names, numbers, comparisons)")
+
+
+def names(expr: str) -> tuple[str, ...]:
+    """The field names an expression reads, in order of first use."""
+    out: list[str] = []
+
+    def visit(node):
+        if isinstance(node, ast.Subscript):
+            name = node.value.id
+        elif isinstance(node, ast.Name):
+            name = node.id
+        else:
+            for child in ast.iter_child_nodes(node):
+                if not (isinstance(node, ast.Call) and child is node.func):
+                    visit(child)
+            return
+        if name not in out:
+            out.append(name)
+
+    visit(_parse(expr))
+    return tuple(out)
+
+
+def _value(node, values, i):
+    if isinstance(node, ast.Constant):
+        return float(node.value)
+    if isinstance(node, ast.Name):
+        v = values[node.id]
+        if isinstance(v, (list, tuple)):
+            raise ExpressionError(f"{node.id} is an array: write {node.id}[0] or {node.id}[i]")
+        return float(v)
+    if isinstance(node, ast.Subscript):
+        index = node.slice.value if isinstance(node.slice, ast.Constant) else i
+        return float(values[node.value.id][index])
+    if isinstance(node, ast.UnaryOp):
+        return -_value(node.operand, values, i)
+    if isinstance(node, ast.BinOp):
+        a, b = _value(node.left, values, i), _value(node.right, values, i)
+        op = type(node.op)
+        if op is ast.Add:
+            return a + b
+        if op is ast.Sub:
+            return a - b
+        if op is ast.Mult:
+            return a * b
+        return a / b if b != 0 else math.copysign(math.inf, a) * math.copysign(1.0, b)
+    if isinstance(node, ast.Call):
+        args = [_value(a, values, i) for a in node.args]
+        return {"abs": lambda: abs(args[0]), "max": lambda: max(args),
+                "min": lambda: min(args)}[node.func.id]()
+    raise ExpressionError(f"cannot evaluate {ast.dump(node)}")
+
+
+def _holds(node, values, i) -> bool:
+    if not isinstance(node, ast.Compare):
+        raise ExpressionError("a constraint must be a comparison")
+    left = _value(node.left, values, i)
+    for op, comp in zip(node.ops, node.comparators):
+        right = _value(comp, values, i)
+        ok = {ast.Lt: left < right, ast.LtE: left <= right, ast.Gt: left > right,
+              ast.GtE: left >= right}[type(op)]
+        if not ok:  # also False when a side is NaN
+            return False
+        left = right
+    return True
+
+
+def evaluate(expr: str, values: Mapping[str, float | Sequence[float]]) -> bool:
+    """Whether ``expr`` holds for ``values`` (name -> number, or sequence for array fields);
+    ``name[i]`` must hold for every entry of the array it subscripts."""
+    tree = _parse(expr)
+    over = Constraint(expr, "").index_over
+    if over is None:
+        return _holds(tree, values, None)
+    return all(_holds(tree, values, i) for i in range(len(values[over])))
+
+
+def to_c(expr: str, struct_var: str = "p", literal: Callable[[float], str] = repr, *,
+         suffix: str = "", index: str = "i") -> str:
+    """The expression as C: fields as ``struct_var->name`` (``struct_var->name[k]``), numbers
+    through ``literal``, abs/max/min as fabs/fmax/fmin + ``suffix`` ("f" for float builds),
+    a chained comparison as a conjunction. ``name[i]`` prints with the loop variable ``index``."""
+    tree = _parse(expr)
+
+    def c(node) -> str:
+        if isinstance(node, ast.Constant):
+            return literal(float(node.value))
+        if isinstance(node, ast.Name):
+            return f"{struct_var}->{node.id}"
+        if isinstance(node, ast.Subscript):
+            k = node.slice.value if isinstance(node.slice, ast.Constant) else index
+            return f"{struct_var}->{node.value.id}[{k}]"
+        if isinstance(node, ast.UnaryOp):
+            return f"(-{c(node.operand)})"
+        if isinstance(node, ast.BinOp):
+            return f"({c(node.left)} {_BINOPS[type(node.op)]} {c(node.right)})"
+        if isinstance(node, ast.Call):
+            fn = {"abs": "fabs", "max": "fmax", "min": "fmin"}[node.func.id] + suffix
+            args = [c(a) for a in node.args]
+            out = args[0]
+            for a in args[1:]:  # fmax/fmin take two arguments: fold
+                out = f"{fn}({out}, {a})"
+            return f"{fn}({out})" if node.func.id == "abs" else out
+        if isinstance(node, ast.Compare):
+            sides = [c(node.left), *(c(x) for x in node.comparators)]
+            parts = [f"({sides[k]} {_CMPOPS[type(op)]} {sides[k + 1]})"
+                     for k, op in enumerate(node.ops)]
+            return " && ".join(parts) if len(parts) > 1 else parts[0]
+        raise ExpressionError(f"cannot print {ast.dump(node)}")
+
+    return c(tree)
