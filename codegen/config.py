@@ -1,28 +1,37 @@
-"""Experiment configuration: TOML files -> validated, frozen dataclasses.
+"""Experiment configuration: TOML files -> validated, frozen pydantic dataclasses.
 
 A config file (configs/paper.toml is the paper's experiment of section 6) names a plant, the
 reference trajectory (69), the initial state, the sampling, the gains of every controller and
-the measurement chain. ``load_config`` checks every key and value and reports *all* problems it
-finds in one ``ConfigError``, one line each, in the form
+the measurement chain. Each section is a frozen pydantic v2 dataclass whose fields are the
+TOML keys; ``load_config`` validates every section, then the bounds between sections, and
+reports *all* problems in one ``ConfigError``, one line each, in the form
 
-    configs/x.toml: gains.kp: expected a positive number, got -1.0
+    configs/x.toml: gains.kp: expected a positive gain in (0, 100000] V/rad, got -1.0
 
-The plant is given in exactly one of four ways: a named set from configs/plants.toml (which
-stores theta only), theta, phi, or the physical parameters of Table 1. The conversions between
-them are the ones lambdified in ``derive.parameters``; nothing here re-types an equation.
+(an unknown key also gets a "did you mean" suggestion). The valid ranges are not written
+here: they are codegen/param_ranges.py's intervals and constraints, the same ones the
+generated check_params enforces; every value that reaches C must also be an f32.
+
+The plant is given in exactly one of four ways: a named set from configs/plants.toml (or the
+file ``plants_file`` names), theta, phi, or the physical parameters of Table 1. The
+conversions are derive/parameters.py's closed forms, printed into codegen/plant_maps.py, so
+loading a config imports no SymPy and runs no solver.
 """
-from __future__ import annotations
-
+import difflib
 import hashlib
 import math
 import tomllib
 from dataclasses import dataclass, field, fields, is_dataclass
 from pathlib import Path
-from typing import Any, Callable
+from typing import Annotated, Any, Callable, Optional, Union, get_args
 
-import numpy as np
+from pydantic import ConfigDict, Field, PlainValidator, TypeAdapter, ValidationError
+from pydantic.dataclasses import dataclass as model
+from pydantic_core import PydanticCustomError
 
-from derive import parameters
+from codegen import param_ranges as ranges
+from codegen import plant_maps
+from codegen.param_ranges import Interval
 
 __all__ = [
     "ConfigError", "Config", "Meta", "Plant", "Trajectory", "Initial", "Timing", "Gains",
@@ -50,18 +59,8 @@ class ConfigError(ValueError):
 
 
 # ---------------------------------------------------------------------------------------------
-# Problem collection and value checking
+# How values are described and checked
 # ---------------------------------------------------------------------------------------------
-
-class _Bad:
-    """Marker for a value that is missing or failed its type check (already reported)."""
-
-    def __repr__(self):
-        return "<bad>"
-
-
-BAD = _Bad()
-
 
 def _describe(value) -> str:
     """How a found value is shown in a message."""
@@ -73,7 +72,10 @@ def _describe(value) -> str:
         return "a table"
     if isinstance(value, list):
         n = len(value)
-        return f"a list of {n} item{'s' if n != 1 else ''} {value!r}"
+        shown = repr(value) if len(repr(value)) <= 60 else repr(value)[:57] + "..."
+        return f"a list of {n} item{'s' if n != 1 else ''} {shown}"
+    if isinstance(value, int) and abs(value) >= 10**16:
+        return f"an integer of {len(str(abs(value)))} digits ({str(value)[:8]}...)"
     if isinstance(value, (int, float)):
         return repr(value)
     return f"a {type(value).__name__} {value!r}"
@@ -83,7 +85,195 @@ def _fmt(x) -> str:
     return f"{x:g}" if isinstance(x, float) else str(x)
 
 
+def _is_number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def _interval(key: str) -> Interval:
+    return ranges.PARAMETER_INTERVALS.get(key) or ranges.CONFIG_INTERVALS[key]
+
+
+@dataclass(frozen=True)
+class _Spec:
+    """What one number must be: ``what`` ("a positive gain") within the interval of ``key``
+    (a C field: then also an f32), optionally strictly positive or an integer."""
+    what: str
+    key: str
+    positive: bool = False
+    integer: bool = False
+
+    @property
+    def interval(self) -> Interval:
+        iv = _interval(self.key)
+        if self.positive and iv.low <= 0:
+            iv = Interval(0.0, iv.high, True, iv.high_open, iv.unit, iv.why)
+        return iv
+
+    @property
+    def f32(self) -> bool:
+        return self.key in ranges.PARAMETER_INTERVALS
+
+    @property
+    def expected(self) -> str:
+        iv = self.interval
+        if self.integer:
+            return f"{self.what} in {'(' if iv.low_open else '['}{iv.low:.0f}, {iv.high:.0f}]"
+        return f"{self.what} in {iv}"
+
+    def problem(self, raw) -> str | None:
+        """None if raw is valid, else what was expected (completes "expected ...")."""
+        if self.integer:
+            ok = isinstance(raw, int) and not isinstance(raw, bool) and self.interval.contains(raw)
+            return None if ok else self.expected
+        if not _is_number(raw):
+            return self.expected
+        try:
+            x = float(raw)
+        except OverflowError:  # an integer beyond any double, e.g. 10**400
+            return f"{self.expected} (a finite number)"
+        if not math.isfinite(x):
+            return f"{self.expected} (a finite number)"
+        if not self.interval.contains(x):
+            return self.expected
+        if self.f32 and not ranges.representable_f32(x):
+            return (f"{self.expected} and representable in f32 (0 or a magnitude within "
+                    f"[{ranges.FLT_MIN:g}, {ranges.FLT_MAX:g}]; the f32 build would print "
+                    f"{'0.0f' if abs(x) < ranges.FLT_MIN else 'inf'})")
+        return None
+
+    def convert(self, raw):
+        return int(raw) if self.integer else float(raw)
+
+
+def _fail(expected: str, found: str | None = None):
+    ctx = {"expected": expected}
+    if found is not None:
+        ctx["found"] = found
+    return PydanticCustomError("iwp", "expected {expected}", ctx)
+
+
+def _scalar(spec: _Spec) -> Callable[[Any], Any]:
+    def check(raw):
+        problem = spec.problem(raw)
+        if problem is not None:
+            raise _fail(problem)
+        return spec.convert(raw)
+    return check
+
+
+def Number(what: str, key: str, *, positive: bool = False, integer: bool = False):
+    """An annotated float (or int) field checked against param_ranges."""
+    spec = _Spec(what, key, positive, integer)
+    return Annotated[int if integer else float, PlainValidator(_scalar(spec)),
+                     Field(description=spec.expected)]
+
+
+def _vector_check(specs, label: Callable[[int], str], expected_list: str, whole=None):
+    """A list of len(specs) numbers; ``whole(values)`` -> None or (expected, found) checks the
+    vector as a whole (e.g. theta1 > theta5)."""
+    def check(raw):
+        if not isinstance(raw, (list, tuple)) or len(raw) != len(specs):
+            raise _fail(expected_list, _describe(list(raw) if isinstance(raw, tuple) else raw))
+        bad = [(i, problem) for i, (item, spec) in enumerate(zip(raw, specs))
+               if (problem := spec.problem(item)) is not None]
+        if bad:
+            i, problem = bad[0]
+            more = f" ({len(bad) - 1} more bad entr{'y' if len(bad) == 2 else 'ies'})" if len(bad) > 1 else ""
+            raise _fail(f"{label(i)} to be {problem}", f"{label(i)} = {_describe(raw[i])}{more}")
+        value = tuple(spec.convert(x) for x, spec in zip(raw, specs))
+        bad_whole = whole(value) if whole else None
+        if bad_whole:
+            raise _fail(*bad_whole)
+        return value
+    return check
+
+
+def Vector(specs, label="entry", *, what="numbers", whole=None):
+    """An annotated fixed-length tuple; ``label`` names entry i (numbered from 1)."""
+    name = label if callable(label) else (lambda i, word=label: f"{word} {i + 1}")
+    expected_list = f"a list of {len(specs)} {what}"
+    check = _vector_check(tuple(specs), name, expected_list, whole)
+    return Annotated[tuple[float, ...], PlainValidator(check),
+                     Field(description=expected_list)]
+
+
+def _string(expected: str, ok: Callable[[str], bool] = lambda s: True):
+    def check(raw):
+        if not isinstance(raw, str) or not ok(raw):
+            raise _fail(expected)
+        return raw
+    return Annotated[str, PlainValidator(check), Field(description=expected)]
+
+
+def _boolean():
+    def check(raw):
+        if not isinstance(raw, bool):
+            raise _fail("a boolean (true or false)")
+        return raw
+    return Annotated[bool, PlainValidator(check), Field(description="a boolean (true or false)")]
+
+
+_SECTION = ConfigDict(extra="forbid")
+
+# ---------------------------------------------------------------------------------------------
+# Plant
+# ---------------------------------------------------------------------------------------------
+
+_THETA_SPECS = (
+    _Spec("a positive number", "theta", positive=True),
+    _Spec("a non-negative number (pendulum friction)", "theta"),
+    _Spec("a non-negative number (wheel friction)", "theta"),
+    _Spec("a positive number", "theta", positive=True),
+    _Spec("a positive number", "theta5"),
+)
+_PHI_SPECS = (
+    _Spec("a positive number (total inertia)", "phi", positive=True),
+    _Spec("a positive number (wheel inertia)", "phi", positive=True),
+    _Spec("a positive number", "phi", positive=True),
+    _Spec("a non-negative number (pendulum friction)", "phi"),
+    _Spec("a non-negative number (wheel friction)", "phi"),
+)
+_PHYSICAL_SPECS = {
+    "m1": _Spec("a positive mass", "mass"), "I1": _Spec("a positive inertia", "inertia"),
+    "lc1": _Spec("a positive length", "length"), "l1": _Spec("a positive length", "length"),
+    "m2": _Spec("a positive mass", "mass"), "I2": _Spec("a positive inertia", "inertia"),
+    "fv1": _Spec("a non-negative friction", "friction"),
+    "fv2": _Spec("a non-negative friction", "friction"),
+}
+_PHYSICAL_KEYS = tuple(_PHYSICAL_SPECS)  # the argument order of plant_maps.phi_of_physical
+_GRAVITY = _Spec("a positive number", "gravity")
+
+
+def _theta_problem(theta) -> tuple[str, str] | None:
+    if theta[0] <= theta[4]:
+        return ("theta1 > theta5 (theta1 <= theta5 is impossible: phi2/phi1 = theta5/theta1 must "
+                "be < 1)", f"theta1 = {_fmt(theta[0])}, theta5 = {_fmt(theta[4])}")
+    return None
+
+
+def _phi_problem(phi) -> tuple[str, str] | None:
+    if phi[0] <= phi[1]:
+        return ("phi1 > phi2 (phi1 = I1 + I2 + ... contains the wheel inertia phi2 = I2, so "
+                "phi2/phi1 must be < 1)", f"phi1 = {_fmt(phi[0])}, phi2 = {_fmt(phi[1])}")
+    return None
+
+
+Theta = Vector(_THETA_SPECS, lambda i: f"theta{i + 1}", what="numbers (theta1..theta5)",
+               whole=_theta_problem)
+Phi = Vector(_PHI_SPECS, lambda i: f"phi{i + 1}", what="numbers (phi1..phi5)", whole=_phi_problem)
+
+
+@model(frozen=True, config=_SECTION)
+class _PlantSet:
+    """One table of a plant set file."""
+    theta: Theta
+    description: _string("a string")
+    provenance: _string("a string")
+
+
 class _Problems:
+    """The problems of one source, one line each."""
+
     def __init__(self, source: str):
         self.source = source
         self.items: list[str] = []
@@ -92,203 +282,70 @@ class _Problems:
         prefix = f"{self.source}: {key}: " if key else f"{self.source}: "
         self.items.append(f"{prefix}expected {expected}, got {found}")
 
+    def add_validation(self, err: ValidationError, prefix: str, cls):
+        for e in err.errors(include_url=False):
+            loc = [str(x) for x in e["loc"]]
+            key = ".".join([prefix, *loc] if prefix else loc)
+            name = loc[-1] if loc else ""
+            owner, table = cls, prefix
+            for part in loc[:-1]:  # the sub-table (e.g. [plant.physical]) the key sits in
+                owner = _subtable_model(owner, part)
+                table = f"{table}.{part}"
+            allowed = [f.name for f in fields(owner)] if is_dataclass(owner) else []
+            cls_of_key = owner
+            if e["type"] == "iwp":
+                self.add(key, e["ctx"]["expected"], e["ctx"].get("found") or _describe(e["input"]))
+            elif e["type"] in ("unexpected_keyword_argument", "extra_forbidden"):
+                self.add(key, f"one of the keys {', '.join(allowed)} of [{table}]",
+                         "an unknown key" + _did_you_mean(name, allowed))
+            elif e["type"] == "missing":
+                f = cls_of_key.__pydantic_fields__.get(name)
+                self.add(key, f.description if f and f.description else "a value",
+                         "nothing (missing key)")
+            else:  # a shape pydantic checks itself (e.g. a table where a value belongs)
+                self.add(key, e["msg"][0].lower() + e["msg"][1:], _describe(e["input"]))
+
     def raise_if_any(self):
         if self.items:
             raise ConfigError(self.items, self.source)
 
 
-# A check is (description, predicate); the description completes "expected ...".
-Check = tuple[str, Callable[[Any], bool]]
-ANY: Check = ("a finite number", lambda x: True)
-POSITIVE: Check = ("a positive number", lambda x: x > 0)
-NONNEGATIVE: Check = ("a non-negative number", lambda x: x >= 0)
+def _subtable_model(cls, name):
+    """The model of the sub-table ``name`` of ``cls`` (Optional[...] unwrapped)."""
+    f = cls.__pydantic_fields__.get(name)
+    if f is None:
+        return None
+    candidates = [f.annotation, *get_args(f.annotation)]
+    return next((c for c in candidates if is_dataclass(c)), None)
 
 
-def _is_number(v) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool)
+def _did_you_mean(name: str, allowed) -> str:
+    close = difflib.get_close_matches(name, list(allowed), n=1, cutoff=0.5)
+    return f" (did you mean {close[0]}?)" if close else ""
 
 
-def _number(raw, key, problems, check: Check = ANY):
-    expected, ok = check
-    if not _is_number(raw):
-        problems.add(key, expected, _describe(raw))
-        return BAD
-    x = float(raw)
-    if not math.isfinite(x):
-        problems.add(key, expected if check is ANY else f"{expected} (finite)", _describe(raw))
-        return BAD
-    if not ok(x):
-        problems.add(key, expected, _describe(raw))
-        return BAD
-    return x
-
-
-def _integer(raw, key, problems, check: Check):
-    expected, ok = check
-    if not isinstance(raw, int) or isinstance(raw, bool):
-        problems.add(key, expected, _describe(raw))
-        return BAD
-    if not ok(raw):
-        problems.add(key, expected, _describe(raw))
-        return BAD
-    return raw
-
-
-def _vector(raw, key, problems, n: int, checks, what="entry", expected_list=None):
-    """A list of n numbers; checks is one Check or a sequence of n of them; what names an
-    entry (a string, numbered from 1, or a function of the 0-based index)."""
-    if isinstance(checks, tuple) and len(checks) == 2 and callable(checks[1]):
-        checks = [checks] * n
-    expected_list = expected_list or f"a list of {n} numbers"
-    if not isinstance(raw, list) or len(raw) != n:
-        problems.add(key, expected_list, _describe(raw))
-        return BAD
-    out, ok_all = [], True
-    for i, (item, (expected, ok)) in enumerate(zip(raw, checks)):
-        label = what(i) if callable(what) else f"{what} {i + 1}"
-        if not _is_number(item) or not math.isfinite(float(item)) or not ok(float(item)):
-            problems.add(key, f"{label} to be {expected}", f"{label} = {_describe(item)}")
-            ok_all = False
-        else:
-            out.append(float(item))
-    return tuple(out) if ok_all else BAD
-
-
-class _Table:
-    """One TOML table: reports unknown and missing keys, hands out checked values."""
-
-    def __init__(self, data, prefix: str, problems: _Problems, required, optional=()):
-        self.data = data if isinstance(data, dict) else {}
-        self.prefix = prefix
-        self.problems = problems
-        allowed = list(required) + list(optional)
-        for key in self.data:
-            if key not in allowed:
-                problems.add(self.key(key), f"one of the keys {', '.join(allowed)} of [{prefix}]",
-                             "an unknown key")
-        self.required = set(required)
-
-    def key(self, name: str) -> str:
-        return f"{self.prefix}.{name}" if self.prefix else name
-
-    def raw(self, name: str, expected: str, default=BAD):
-        if name in self.data:
-            return self.data[name]
-        if name in self.required:
-            self.problems.add(self.key(name), expected, "nothing (missing key)")
-        return default
-
-    def number(self, name, check: Check = ANY, default=BAD):
-        raw = self.raw(name, check[0], default)
-        return raw if raw is BAD or name not in self.data else _number(raw, self.key(name), self.problems, check)
-
-    def integer(self, name, check: Check):
-        raw = self.raw(name, check[0])
-        return BAD if raw is BAD else _integer(raw, self.key(name), self.problems, check)
-
-    def string(self, name, check: Check = ("a string", lambda s: True)):
-        expected, ok = check
-        raw = self.raw(name, expected)
-        if raw is BAD:
-            return BAD
-        if not isinstance(raw, str) or not ok(raw):
-            self.problems.add(self.key(name), expected, _describe(raw))
-            return BAD
-        return raw
-
-    def boolean(self, name):
-        raw = self.raw(name, "a boolean (true or false)")
-        if raw is BAD:
-            return BAD
-        if not isinstance(raw, bool):
-            self.problems.add(self.key(name), "a boolean (true or false)", _describe(raw))
-            return BAD
-        return raw
-
-    def vector(self, name, n, checks, what="entry"):
-        raw = self.raw(name, f"a list of {n} numbers")
-        return BAD if raw is BAD else _vector(raw, self.key(name), self.problems, n, checks, what)
-
-
-def _ok(*values) -> bool:
-    return all(v is not BAD for v in values)
-
-
-# ---------------------------------------------------------------------------------------------
-# Plant
-# ---------------------------------------------------------------------------------------------
-
-_THETA_CHECKS = [
-    ("a positive number", lambda x: x > 0),
-    ("a non-negative number (pendulum friction)", lambda x: x >= 0),
-    ("a non-negative number (wheel friction)", lambda x: x >= 0),
-    ("a positive number", lambda x: x > 0),
-    ("a positive number", lambda x: x > 0),
-]
-_PHI_CHECKS = [
-    ("a positive number (total inertia)", lambda x: x > 0),
-    ("a positive number (wheel inertia)", lambda x: x > 0),
-    ("a positive number", lambda x: x > 0),
-    ("a non-negative number (pendulum friction)", lambda x: x >= 0),
-    ("a non-negative number (wheel friction)", lambda x: x >= 0),
-]
-_PHYSICAL_KEYS = ("m1", "I1", "lc1", "l1", "m2", "I2", "fv1", "fv2")  # order of phi_from_physical
-_PHYSICAL_CHECKS = {
-    "m1": ("a positive mass", lambda x: x > 0),
-    "I1": ("a positive inertia", lambda x: x > 0),
-    "lc1": ("a positive length", lambda x: x > 0),
-    "l1": ("a positive length", lambda x: x > 0),
-    "m2": ("a positive mass", lambda x: x > 0),
-    "I2": ("a positive inertia", lambda x: x > 0),
-    "fv1": ("a non-negative friction", lambda x: x >= 0),
-    "fv2": ("a non-negative friction", lambda x: x >= 0),
-}
-
-
-def _check_theta(values, key, problems):
-    """theta as a list of 5 numbers with the signs of (14)-(18) and theta5 < theta1."""
-    theta = _vector(values, key, problems, 5, _THETA_CHECKS, lambda i: f"theta{i + 1}")
-    if theta is not BAD and theta[0] <= theta[4]:
-        problems.add(key, "theta1 > theta5 (theta1 <= theta5 is impossible: phi2/phi1 = "
-                     "theta5/theta1 must be < 1)",
-                     f"theta1 = {_fmt(theta[0])}, theta5 = {_fmt(theta[4])}")
-        return BAD
-    return theta
-
-
-def _check_phi(values, key, problems):
-    """phi as a list of 5 numbers with the signs of Table 1 and phi2 < phi1."""
-    phi = _vector(values, key, problems, 5, _PHI_CHECKS, lambda i: f"phi{i + 1}")
-    if phi is not BAD and phi[0] <= phi[1]:
-        problems.add(key, "phi1 > phi2 (phi1 = I1 + I2 + ... contains the wheel inertia "
-                     "phi2 = I2, so phi2/phi1 must be < 1)",
-                     f"phi1 = {_fmt(phi[0])}, phi2 = {_fmt(phi[1])}")
-        return BAD
-    return phi
-
-
-def _check_gravity(raw, key, problems):
-    return _number(raw, key, problems, POSITIVE)
+def _validate(cls, data, prefix: str, problems: _Problems):
+    """data -> cls instance, or None with the problems recorded."""
+    try:
+        return TypeAdapter(cls).validate_python(data)
+    except ValidationError as err:
+        problems.add_validation(err, prefix, cls)
+        return None
 
 
 def _read_plants_file(path: Path):
-    """configs/plants.toml -> {name: (theta, description, provenance)}, validated."""
+    """A plant set file -> {name: (theta, description, provenance)}, validated."""
     source = str(path)
-    data = _read_toml_file(path, source)
+    data = _read_toml_file(path, source, "plant set file")
     problems = _Problems(source)
     sets = {}
     for name, table in data.items():
         if not isinstance(table, dict):
             problems.add(name, "a table [name] with theta, description and provenance", _describe(table))
             continue
-        t = _Table(table, name, problems, ("theta", "description", "provenance"))
-        theta = t.raw("theta", "a list of 5 numbers (theta1..theta5)")
-        if theta is not BAD:
-            theta = _check_theta(theta, t.key("theta"), problems)
-        description = t.string("description")
-        provenance = t.string("provenance")
-        if _ok(theta, description, provenance):
-            sets[name] = (theta, description, provenance)
+        entry = _validate(_PlantSet, table, name, problems)
+        if entry is not None:
+            sets[name] = (entry.theta, entry.description, entry.provenance)
     if not data:
         problems.add("", "at least one plant set", "an empty file")
     problems.raise_if_any()
@@ -296,11 +353,29 @@ def _read_plants_file(path: Path):
 
 
 def plant_sets(path: Path | str | None = None) -> tuple[str, ...]:
-    """Names of the plant sets in configs/plants.toml, in file order."""
+    """Names of the plant sets in configs/plants.toml (or ``path``), in file order."""
     return tuple(_read_plants_file(Path(path) if path else PLANTS_FILE))
 
 
-@dataclass(frozen=True)
+def _one(source: str, key: str, spec: _Spec, raw):
+    problems = _Problems(source)
+    problem = spec.problem(raw)
+    if problem is not None:
+        problems.add(key, problem, _describe(raw))
+    problems.raise_if_any()
+    return spec.convert(raw)
+
+
+def _checked_vector(source, key, raw, specs, label, problem_of):
+    try:
+        return _vector_check(specs, label, f"a list of {len(specs)} numbers", problem_of)(list(raw))
+    except PydanticCustomError as err:
+        problems = _Problems(source)
+        problems.add(key, err.context["expected"], err.context.get("found") or _describe(list(raw)))
+        problems.raise_if_any()
+
+
+@model(frozen=True)
 class Plant:
     """One plant: theta (14)-(18) and phi (Table 1), always both, consistent with each other."""
 
@@ -324,150 +399,173 @@ class Plant:
         if name not in sets:
             problems = _Problems(_source or "Plant.from_set")
             problems.add(_key, f"one of the plant sets in {path.name} ({', '.join(sets)})",
-                         _describe(name))
+                         _describe(name) + _did_you_mean(str(name), sets))
             problems.raise_if_any()
-        g = _checked_gravity(gravity, "Plant.from_set")
+        g = _one(_source or "Plant.from_set", "gravity", _GRAVITY, gravity)
         theta, description, provenance = sets[name]
-        return cls(name, theta, parameters.phi_from_theta(theta), g, description, provenance)
+        return cls(name, theta, plant_maps.phi_of_theta(*theta), g, description, provenance)
 
     @classmethod
     def from_theta(cls, theta, *, name: str = "custom", gravity: float = DEFAULT_GRAVITY,
                    description: str = "", provenance: str = "given as theta") -> "Plant":
-        problems = _Problems("Plant.from_theta")
-        th = _check_theta(list(theta), "theta", problems)
-        g = _check_gravity(gravity, "gravity", problems)
-        problems.raise_if_any()
-        return cls(name, th, parameters.phi_from_theta(th), g, description, provenance)
+        th = _checked_vector("Plant.from_theta", "theta", theta, _THETA_SPECS,
+                             lambda i: f"theta{i + 1}", _theta_problem)
+        g = _one("Plant.from_theta", "gravity", _GRAVITY, gravity)
+        return cls(name, th, plant_maps.phi_of_theta(*th), g, description, provenance)
 
     @classmethod
     def from_phi(cls, phi, *, name: str = "custom", gravity: float = DEFAULT_GRAVITY,
                  description: str = "", provenance: str = "given as phi") -> "Plant":
-        problems = _Problems("Plant.from_phi")
-        ph = _check_phi(list(phi), "phi", problems)
-        g = _check_gravity(gravity, "gravity", problems)
+        ph = _checked_vector("Plant.from_phi", "phi", phi, _PHI_SPECS,
+                             lambda i: f"phi{i + 1}", _phi_problem)
+        g = _one("Plant.from_phi", "gravity", _GRAVITY, gravity)
+        return cls._from_phi(ph, name, g, description, provenance, "Plant.from_phi", "phi")
+
+    @classmethod
+    def _from_phi(cls, ph, name, g, description, provenance, source, key) -> "Plant":
+        theta = plant_maps.theta_of_phi(*ph)
+        problems = _Problems(source)
+        for i, (x, spec) in enumerate(zip(theta, _THETA_SPECS)):
+            problem = spec.problem(x)
+            if problem is not None:
+                problems.add(key, f"a phi whose theta{i + 1} of (14)-(18) is {problem}",
+                             f"theta{i + 1} = {_fmt(x)}")
         problems.raise_if_any()
-        return cls(name, parameters.theta_from_phi(ph), ph, g, description, provenance)
+        return cls(name, theta, tuple(ph), g, description, provenance)
 
     @classmethod
     def from_physical(cls, m1, I1, lc1, l1, m2, I2, fv1, fv2, *, name: str = "custom",
                       gravity: float = DEFAULT_GRAVITY, description: str = "",
                       provenance: str = "given as physical parameters (Table 1)") -> "Plant":
-        problems = _Problems("Plant.from_physical")
         values = dict(m1=m1, I1=I1, lc1=lc1, l1=l1, m2=m2, I2=I2, fv1=fv1, fv2=fv2)
-        checked = {k: _number(values[k], k, problems, _PHYSICAL_CHECKS[k]) for k in _PHYSICAL_KEYS}
-        g = _check_gravity(gravity, "gravity", problems)
+        problems = _Problems("Plant.from_physical")
+        for k, spec in _PHYSICAL_SPECS.items():
+            problem = spec.problem(values[k])
+            if problem is not None:
+                problems.add(k, problem, _describe(values[k]))
         problems.raise_if_any()
-        ph = parameters.phi_from_physical(*(checked[k] for k in _PHYSICAL_KEYS))
-        return cls(name, parameters.theta_from_phi(ph), ph, g, description, provenance)
+        g = _one("Plant.from_physical", "gravity", _GRAVITY, gravity)
+        ph = plant_maps.phi_of_physical(*(float(values[k]) for k in _PHYSICAL_KEYS))
+        return cls._from_phi(ph, name, g, description, provenance, "Plant.from_physical", "physical")
 
     def physical(self, m2: float, l1: float, lc1: float) -> dict[str, float]:
         """Physical parameters reproducing phi for a chosen wheel mass m2 and lengths l1, lc1
         (Table 1 maps eight parameters onto five, so three must be chosen)."""
-        problems = _Problems(f"plant {self.name}: physical()")
-        chosen = {"m2": m2, "l1": l1, "lc1": lc1}
-        for k, v in chosen.items():
-            chosen[k] = _number(v, k, problems, _PHYSICAL_CHECKS[k])
-        problems.raise_if_any()
-        out = parameters.physical_from_phi(self.phi, **chosen)
+        source = f"plant {self.name}: physical()"
+        chosen = {k: _one(source, k, _PHYSICAL_SPECS[k], v)
+                  for k, v in {"m2": m2, "l1": l1, "lc1": lc1}.items()}
+        solved = plant_maps.physical_of_phi(*self.phi, chosen["m2"], chosen["l1"], chosen["lc1"])
+        out = dict(zip(plant_maps.PHYSICAL_OF_PHI_NAMES, (float(v) for v in solved)))
+        out.update(chosen)
         args = f"m2 = {_fmt(chosen['m2'])}, l1 = {_fmt(chosen['l1'])}, lc1 = {_fmt(chosen['lc1'])}"
+        problems = _Problems(source)
         for k in ("m1", "I1", "I2"):
-            expected, ok = _PHYSICAL_CHECKS[k]
-            if not (math.isfinite(out[k]) and ok(out[k])):
-                problems.add(k, f"{expected} (no physical plant has this phi with {args})",
+            problem = _PHYSICAL_SPECS[k].problem(out[k])
+            if problem is not None:
+                problems.add(k, f"{problem} (no physical plant has this phi with {args})",
                              _describe(out[k]))
         problems.raise_if_any()
         return out
 
 
-def _checked_gravity(gravity, source):
-    problems = _Problems(source)
-    g = _check_gravity(gravity, "gravity", problems)
-    problems.raise_if_any()
-    return g
+@model(frozen=True, config=_SECTION)
+class _Physical:
+    m1: Number("a positive mass", "mass")
+    I1: Number("a positive inertia", "inertia")
+    lc1: Number("a positive length", "length")
+    l1: Number("a positive length", "length")
+    m2: Number("a positive mass", "mass")
+    I2: Number("a positive inertia", "inertia")
+    fv1: Number("a non-negative friction", "friction")
+    fv2: Number("a non-negative friction", "friction")
 
 
-def _read_plant(data, problems: _Problems, meta_name) -> Plant | _Bad:
-    if "plant" not in data:
-        return BAD  # reported with the missing sections
-    t = _Table(data["plant"], "plant", problems, (), ("set", "theta", "phi", "physical", "gravity"))
-    raw_g = t.data.get("gravity", DEFAULT_GRAVITY)
-    gravity = _check_gravity(raw_g, "plant.gravity", problems)
-    given = [k for k in ("set", "theta", "phi", "physical") if k in t.data]
+@model(frozen=True, config=_SECTION)
+class _PlantTable:
+    """[plant]: exactly one of set, theta, phi, [plant.physical]; gravity; plants_file."""
+    set: Optional[_string("the name of a plant set (a string)")] = None
+    theta: Optional[Theta] = None
+    phi: Optional[Phi] = None
+    physical: Optional[_Physical] = None
+    gravity: Number("a positive number", "gravity") = DEFAULT_GRAVITY
+    plants_file: Optional[_string("a path to a plant set file, relative to the config file",
+                                  bool)] = None
+
+
+_PLANT_KINDS = ("set", "theta", "phi", "physical")
+
+
+def _read_plant(data: dict, problems: _Problems, meta_name, base_dir: Path) -> Plant | None:
+    given = [k for k in _PLANT_KINDS if k in data]
     if len(given) != 1:
         problems.add("plant", "exactly one of plant.set, plant.theta, plant.phi, [plant.physical]",
                      ", ".join(f"plant.{k}" for k in given) if given else "none of them")
-        return BAD
+    if "physical" in data and not isinstance(data["physical"], dict):
+        problems.add("plant.physical", f"a table [plant.physical] with {', '.join(_PHYSICAL_KEYS)}",
+                     _describe(data["physical"]))
+        data = {k: v for k, v in data.items() if k != "physical"}
+        given = []
+    table = _validate(_PlantTable, data, "plant", problems)
+    if table is None or len(given) != 1:
+        return None
     (kind,) = given
-    raw = t.data[kind]
     name = meta_name if isinstance(meta_name, str) else "custom"
+    if table.plants_file is not None and kind != "set":
+        problems.add("plant.plants_file", "plant.set naming a set of that file (plants_file is only "
+                     f"read for plant.set)", f"plant.{kind}")
+        return None
     if kind == "set":
-        if not isinstance(raw, str):
-            problems.add("plant.set", "the name of a plant set (a string)", _describe(raw))
-            return BAD
+        plants_file = base_dir / table.plants_file if table.plants_file else None
         try:
-            plant = Plant.from_set(raw, _source=problems.source, _key="plant.set")
+            return Plant.from_set(table.set, gravity=table.gravity, plants_file=plants_file,
+                                  _source=problems.source, _key="plant.set")
         except ConfigError as err:
             problems.items.extend(err.problems)
-            return BAD
-        if gravity is BAD:
-            return BAD
-        return Plant(plant.name, plant.theta, plant.phi, gravity, plant.description, plant.provenance)
+            return None
     if kind == "theta":
-        theta = _check_theta(raw, "plant.theta", problems)
-        if not _ok(theta, gravity):
-            return BAD
-        return Plant(name, theta, parameters.phi_from_theta(theta), gravity,
+        return Plant(name, table.theta, plant_maps.phi_of_theta(*table.theta), table.gravity,
                      "", f"given as theta in {problems.source}")
-    if kind == "phi":
-        phi = _check_phi(raw, "plant.phi", problems)
-        if not _ok(phi, gravity):
-            return BAD
-        return Plant(name, parameters.theta_from_phi(phi), phi, gravity,
-                     "", f"given as phi in {problems.source}")
-    # [plant.physical]
-    if not isinstance(raw, dict):
-        problems.add("plant.physical", f"a table [plant.physical] with {', '.join(_PHYSICAL_KEYS)}",
-                     _describe(raw))
-        return BAD
-    pt = _Table(raw, "plant.physical", problems, _PHYSICAL_KEYS)
-    values = [pt.number(k, _PHYSICAL_CHECKS[k]) for k in _PHYSICAL_KEYS]
-    if not _ok(*values, gravity):
-        return BAD
-    phi = parameters.phi_from_physical(*values)
-    return Plant(name, parameters.theta_from_phi(phi), phi, gravity,
-                 "", f"given as physical parameters in {problems.source}")
+    phi = table.phi if kind == "phi" else plant_maps.phi_of_physical(
+        *(getattr(table.physical, k) for k in _PHYSICAL_KEYS))
+    how = "phi" if kind == "phi" else "physical parameters"
+    try:
+        return Plant._from_phi(phi, name, table.gravity, "", f"given as {how} in {problems.source}",
+                               problems.source, f"plant.{kind}")
+    except ConfigError as err:
+        problems.items.extend(err.problems)
+        return None
 
 
 # ---------------------------------------------------------------------------------------------
 # The other sections
 # ---------------------------------------------------------------------------------------------
 
-@dataclass(frozen=True)
+@model(frozen=True, config=_SECTION)
 class Meta:
-    name: str
-    description: str
+    name: _string("a non-empty string", bool)
+    description: _string("a string")
 
 
-@dataclass(frozen=True)
+@model(frozen=True, config=_SECTION)
 class Trajectory:
     """(69): qd = amplitude sin(frequency t) + offset."""
-    amplitude: float
-    frequency: float
-    offset: float
+    amplitude: Number("an amplitude", "ref_amplitude")
+    frequency: Number("a frequency", "ref_frequency")
+    offset: Number("an offset", "ref_offset")
 
 
-@dataclass(frozen=True)
+@model(frozen=True, config=_SECTION)
 class Initial:
-    q1: float
-    q2: float
-    dq1: float
-    dq2: float
+    q1: Number("an angle", "initial_angle")
+    q2: Number("an angle", "initial_angle")
+    dq1: Number("a speed", "initial_speed")
+    dq2: Number("a speed", "initial_speed")
 
 
-@dataclass(frozen=True)
+@model(frozen=True, config=_SECTION)
 class Timing:
-    period: float
-    duration: float
+    period: Number("a sampling period", "period")
+    duration: Number("a positive number of seconds", "duration")
 
     @property
     def steps(self) -> int:
@@ -475,35 +573,85 @@ class Timing:
         return int(round(self.duration / self.period))
 
 
-@dataclass(frozen=True)
+@model(frozen=True, config=_SECTION)
 class Gains:
-    kp: float
-    kd: float
-    ki: float
-    alpha: float
-    delta: float
+    kp: Number("a positive gain", "kp")
+    kd: Number("a positive gain", "kd")
+    ki: Number("a non-negative gain", "ki")
+    alpha: Number("a positive number", "alpha")
+    delta: Number("a positive number", "delta")
 
 
-@dataclass(frozen=True)
+@model(frozen=True, config=_SECTION)
 class ModelBased:
-    sign_argument: str  # "s" or "y": the argument of sgn() in (22)
+    sign_argument: _string('"s" or "y" (the argument of sgn() in (22))', lambda s: s in ("s", "y"))
 
 
-@dataclass(frozen=True)
+_GAMMA = _Spec("a positive number (Gamma must be positive definite)", "gamma")
+_THETA_HAT = _Spec("a number", "theta_hat0")
+
+
+def _box_check(raw):
+    """theta_hat_box: four [low, high] pairs with low < high."""
+    expected = "a list of 4 pairs [low, high] (a box for theta_hat1..theta_hat4)"
+    if not isinstance(raw, list) or len(raw) != 4:
+        raise _fail(expected)
+    out = []
+    for i, pair in enumerate(raw):
+        label = f"box {i + 1} (theta_hat{i + 1})"
+        if not isinstance(pair, list) or len(pair) != 2:
+            raise _fail(f"{label} to be a pair [low, high]", f"{label} = {_describe(pair)}")
+        for x in pair:
+            problem = _THETA_HAT.problem(x)
+            if problem is not None:
+                raise _fail(f"{label} to hold two of {problem}", f"{label} = {_describe(pair)}")
+        if not pair[0] < pair[1]:
+            raise _fail(f"{label} to have low < high", f"{label} = {_describe(pair)}")
+        out.append((float(pair[0]), float(pair[1])))
+    return tuple(out)
+
+
+@model(frozen=True, config=_SECTION)
 class RAC:
-    gamma: tuple[float, float, float, float]  # diagonal of Gamma
-    theta_hat0: tuple[float, float, float, float]
+    gamma: Vector([_GAMMA] * 4)                 # diagonal of Gamma
+    theta_hat0: Vector([_THETA_HAT] * 4)
+    # Projection (not in the paper, off by default): clip each theta_hat_i to its box after
+    # every forward-Euler step.
+    projection: _boolean() = False
+    theta_hat_box: Optional[Annotated[tuple[tuple[float, float], ...], PlainValidator(_box_check),
+                                      Field(description="a list of 4 pairs [low, high]")]] = None
 
 
-@dataclass(frozen=True)
+_N_GAIN = _Spec("a positive number (diagonal of N)", "n_gain")
+
+
+def _n_gain_check(raw):
+    expected = "a positive number or a list of L = nnc.neurons positive numbers (diagonal of N)"
+    if isinstance(raw, list):
+        if len(raw) > ranges.MAX_NEURONS:
+            raise _fail(f"a list of at most MAX_NEURONS = {ranges.MAX_NEURONS} entries", _describe(raw))
+        return _vector_check([_N_GAIN] * len(raw), lambda i: f"entry {i + 1}",
+                             f"a list of {len(raw)} numbers")(raw)
+    if not _is_number(raw):
+        raise _fail(expected)
+    return _scalar(_N_GAIN)(raw)
+
+
+@model(frozen=True, config=_SECTION)
 class NNC:
-    neurons: int
-    seed: int
-    v_bound: float
-    n_gain: float | tuple[float, ...]
-    kappa: float
-    eps_bar: float
-    mu: float
+    neurons: Number("a positive integer number of neurons L", "neurons", integer=True)
+    seed: Number("a non-negative integer seed", "seed", integer=True)
+    v_bound: Number("a positive number", "v_bound")
+    n_gain: Annotated[Union[float, tuple[float, ...]], PlainValidator(_n_gain_check),
+                      Field(description="a positive number or a list of L = nnc.neurons positive "
+                                        "numbers (diagonal of N)")]
+    kappa: Number("a positive number", "kappa")
+    eps_bar: Number("a non-negative number", "eps_bar")
+    mu: Number("a positive number", "mu")
+    # Projection (not in the paper, off by default): clip each W_hat_i to [-w_hat_bound,
+    # w_hat_bound] after every forward-Euler step.
+    projection: _boolean() = False
+    w_hat_bound: Optional[Number("a positive bound", "w_hat_bound")] = None
 
     @property
     def n_diag(self) -> tuple[float, ...]:
@@ -512,26 +660,31 @@ class NNC:
             return self.n_gain
         return (float(self.n_gain),) * self.neurons
 
-    def input_weights(self) -> np.ndarray:
+    def input_weights(self):
         """V in R^{5 x L}, uniform in [-v_bound, v_bound] from the recorded seed; row 0 holds
         the thresholds v0i (NOTES: the paper's 4 x L V is this without its first row)."""
+        import numpy as np  # only here: loading a config needs no numpy
         rng = np.random.default_rng(self.seed)
         return rng.uniform(-self.v_bound, self.v_bound, size=(5, self.neurons))
 
 
-@dataclass(frozen=True)
+@model(frozen=True, config=_SECTION)
 class Actuator:
-    saturation: float  # V
+    saturation: Number("a positive voltage", "saturation")  # V
 
 
-@dataclass(frozen=True)
+_COUNTS = "an integer number of counts per revolution"
+_SPEED = "a speed (encoder steps above speed x period are faults)"
+
+
+@model(frozen=True, config=_SECTION)
 class Measurement:
-    ideal: bool
-    pendulum_counts_per_rev: int
-    wheel_counts_per_rev: int
-    velocity_cutoff_hz: float
-    max_pendulum_speed: float  # rad/s: a larger encoder step in one period is a fault
-    max_wheel_speed: float     # rad/s
+    ideal: _boolean()
+    pendulum_counts_per_rev: Number(_COUNTS, "counts_per_rev", integer=True)
+    wheel_counts_per_rev: Number(_COUNTS, "counts_per_rev", integer=True)
+    velocity_cutoff_hz: Number("a frequency", "velocity_cutoff_hz")
+    max_pendulum_speed: Number(_SPEED, "max_pendulum_speed")  # rad/s
+    max_wheel_speed: Number(_SPEED, "max_wheel_speed")        # rad/s
 
 
 @dataclass(frozen=True)
@@ -564,6 +717,11 @@ class Config:
             out["content_hash"] = self.content_hash
         return out
 
+    def parameter_values(self) -> dict:
+        """The values of every generated C parameter field (param_ranges' names) this config
+        gives, plus the config-only names CONFIG_CONSTRAINTS read."""
+        return _field_values(self)
+
 
 def _plain(obj):
     if is_dataclass(obj):
@@ -575,123 +733,147 @@ def _plain(obj):
     return obj
 
 
-def _read_sections(data: dict, problems: _Problems) -> dict:
+_SECTION_MODELS = {"meta": Meta, "trajectory": Trajectory, "initial": Initial, "timing": Timing,
+                   "gains": Gains, "model_based": ModelBased, "rac": RAC, "nnc": NNC,
+                   "actuator": Actuator, "measurement": Measurement}
+
+# Where each C parameter field (and config-only constraint name) comes from in a config file.
+FIELD_KEYS = {
+    "period": "timing.period", "saturation": "actuator.saturation", "gravity": "plant.gravity",
+    "ref_amplitude": "trajectory.amplitude", "ref_frequency": "trajectory.frequency",
+    "ref_offset": "trajectory.offset", "velocity_cutoff_hz": "measurement.velocity_cutoff_hz",
+    "max_pendulum_speed": "measurement.max_pendulum_speed",
+    "max_wheel_speed": "measurement.max_wheel_speed", "kp": "gains.kp", "kd": "gains.kd",
+    "ki": "gains.ki", "alpha": "gains.alpha", "delta": "gains.delta", "gamma": "rac.gamma",
+    "theta": "plant theta", "theta_hat0": "rac.theta_hat0", "kappa": "nnc.kappa",
+    "n_gain": "nnc.n_gain", "v": "nnc.v_bound",
+    "pendulum_counts_per_rev": "measurement.pendulum_counts_per_rev",
+    "wheel_counts_per_rev": "measurement.wheel_counts_per_rev",
+    "dq1": "initial.dq1", "dq2": "initial.dq2",
+}
+
+
+def _field_values(s) -> dict:
+    """C field name -> value, from sections (a Config or a dict of sections)."""
+    get = (lambda n: getattr(s, n)) if isinstance(s, Config) else s.get
     out = {}
-    for name in data:
-        if name not in Config.SECTIONS:
-            problems.add(name, f"one of the sections {', '.join(Config.SECTIONS)}", "an unknown section")
-    for name in Config.SECTIONS:
-        if name not in data:
-            problems.add(name, f"the section [{name}]", "nothing (missing section)")
-        elif not isinstance(data[name], dict):
-            problems.add(name, f"the section [{name}] (a table)", _describe(data[name]))
-
-    def table(name, required, optional=()):
-        return _Table(data.get(name, {}), name, problems,
-                      required if isinstance(data.get(name), dict) else (), optional)
-
-    def build(cls, values):
-        return cls(**values) if _ok(*values.values()) and isinstance(data.get(cls_section[cls]), dict) else BAD
-
-    cls_section = {Meta: "meta", Trajectory: "trajectory", Initial: "initial", Timing: "timing",
-                   Gains: "gains", ModelBased: "model_based", RAC: "rac", NNC: "nnc",
-                   Actuator: "actuator", Measurement: "measurement"}
-
-    t = table("meta", ("name", "description"))
-    out["meta"] = build(Meta, dict(name=t.string("name", ("a non-empty string", bool)),
-                                   description=t.string("description")))
-
-    meta_name = out["meta"].name if out["meta"] is not BAD else None
-    if isinstance(data.get("plant"), dict):
-        out["plant"] = _read_plant(data, problems, meta_name)
-    else:
-        out["plant"] = BAD
-
-    t = table("trajectory", ("amplitude", "frequency", "offset"))
-    out["trajectory"] = build(Trajectory, {k: t.number(k) for k in ("amplitude", "frequency", "offset")})
-
-    t = table("initial", ("q1", "q2", "dq1", "dq2"))
-    out["initial"] = build(Initial, {k: t.number(k) for k in ("q1", "q2", "dq1", "dq2")})
-
-    t = table("timing", ("period", "duration"))
-    period = t.number("period", ("a positive number of seconds", lambda x: x > 0))
-    duration = t.number("duration", ("a positive number of seconds", lambda x: x > 0))
-    if _ok(period, duration):
-        n = duration / period
-        if n < 1 - DURATION_TOLERANCE:
-            problems.add("timing.duration", f"at least one period (timing.period = {_fmt(period)} s)",
-                         _describe(duration))
-            duration = BAD
-        elif abs(n - round(n)) > DURATION_TOLERANCE * n:
-            problems.add("timing.duration",
-                         f"an integer number of periods (timing.period = {_fmt(period)} s)",
-                         f"{_describe(duration)} ({n:.6g} periods)")
-            duration = BAD
-    out["timing"] = build(Timing, dict(period=period, duration=duration))
-
-    t = table("gains", ("kp", "kd", "ki", "alpha", "delta"))
-    out["gains"] = build(Gains, dict(kp=t.number("kp", POSITIVE), kd=t.number("kd", POSITIVE),
-                                     ki=t.number("ki", NONNEGATIVE), alpha=t.number("alpha", POSITIVE),
-                                     delta=t.number("delta", POSITIVE)))
-
-    t = table("model_based", ("sign_argument",))
-    out["model_based"] = build(ModelBased, dict(sign_argument=t.string(
-        "sign_argument", ('"s" or "y" (the argument of sgn() in (22))', lambda s: s in ("s", "y")))))
-
-    t = table("rac", ("gamma", "theta_hat0"))
-    out["rac"] = build(RAC, dict(
-        gamma=t.vector("gamma", 4, ("a positive number (Gamma must be positive definite)", lambda x: x > 0)),
-        theta_hat0=t.vector("theta_hat0", 4, ANY)))
-
-    t = table("nnc", ("neurons", "seed", "v_bound", "n_gain", "kappa", "eps_bar", "mu"))
-    neurons = t.integer("neurons", ("a positive integer number of neurons L", lambda n: n >= 1))
-    seed = t.integer("seed", ("a non-negative integer seed", lambda n: n >= 0))
-    v_bound = t.number("v_bound", POSITIVE)
-    n_gain = _read_n_gain(t, neurons, problems)
-    out["nnc"] = build(NNC, dict(neurons=neurons, seed=seed, v_bound=v_bound, n_gain=n_gain,
-                                 kappa=t.number("kappa", POSITIVE),
-                                 eps_bar=t.number("eps_bar", NONNEGATIVE),
-                                 mu=t.number("mu", POSITIVE)))
-
-    t = table("actuator", ("saturation",))
-    out["actuator"] = build(Actuator, dict(saturation=t.number("saturation", ("a positive voltage", lambda x: x > 0))))
-
-    t = table("measurement", ("ideal", "pendulum_counts_per_rev", "wheel_counts_per_rev", "velocity_cutoff_hz",
-                              "max_pendulum_speed", "max_wheel_speed"))
-    counts = ("an integer number of counts per revolution >= 1", lambda n: n >= 1)
-    ideal = t.boolean("ideal")
-    pend = t.integer("pendulum_counts_per_rev", counts)
-    wheel = t.integer("wheel_counts_per_rev", counts)
-    cutoff = t.number("velocity_cutoff_hz", ("a positive frequency in Hz", lambda x: x > 0))
-    if _ok(cutoff, period):
-        nyquist = 1.0 / (2.0 * period)
-        if cutoff >= nyquist:
-            problems.add("measurement.velocity_cutoff_hz",
-                         f"a frequency below the Nyquist frequency 1/(2 timing.period) = {_fmt(nyquist)} Hz",
-                         _describe(cutoff))
-            cutoff = BAD
-    speed = ("a positive speed in rad/s (encoder steps above speed x period are faults)", lambda x: x > 0)
-    out["measurement"] = build(Measurement, dict(ideal=ideal, pendulum_counts_per_rev=pend,
-                                                 wheel_counts_per_rev=wheel, velocity_cutoff_hz=cutoff,
-                                                 max_pendulum_speed=t.number("max_pendulum_speed", speed),
-                                                 max_wheel_speed=t.number("max_wheel_speed", speed)))
+    if (t := get("timing")) is not None:
+        out["period"] = t.period
+    if (a := get("actuator")) is not None:
+        out["saturation"] = a.saturation
+    if (p := get("plant")) is not None:
+        out["gravity"] = p.gravity
+        out["theta"] = list(p.theta[:4])
+    if (tr := get("trajectory")) is not None:
+        out.update(ref_amplitude=tr.amplitude, ref_frequency=tr.frequency, ref_offset=tr.offset)
+    if (m := get("measurement")) is not None:
+        out.update(velocity_cutoff_hz=m.velocity_cutoff_hz, max_pendulum_speed=m.max_pendulum_speed,
+                   max_wheel_speed=m.max_wheel_speed,
+                   pendulum_counts_per_rev=m.pendulum_counts_per_rev,
+                   wheel_counts_per_rev=m.wheel_counts_per_rev)
+    if (g := get("gains")) is not None:
+        out.update(kp=g.kp, kd=g.kd, ki=g.ki, alpha=g.alpha, delta=g.delta)
+    if (r := get("rac")) is not None:
+        out.update(gamma=list(r.gamma), theta_hat0=list(r.theta_hat0))
+    if (n := get("nnc")) is not None and (not isinstance(n.n_gain, tuple)
+                                           or len(n.n_gain) == n.neurons):
+        out.update(kappa=n.kappa, n_gain=list(n.n_diag), v=[n.v_bound])
+    if (i := get("initial")) is not None:
+        out.update(dq1=i.dq1, dq2=i.dq2)
     return out
 
 
-def _read_n_gain(t: _Table, neurons, problems):
-    expected = "a positive number or a list of L = nnc.neurons positive numbers (diagonal of N)"
-    raw = t.raw("n_gain", expected)
-    if raw is BAD:
-        return BAD
-    if isinstance(raw, list):
-        if neurons is BAD:
-            return BAD  # the length cannot be checked; neurons is already reported
-        return _vector(raw, "nnc.n_gain", problems, neurons, ("a positive number", lambda x: x > 0),
-                       expected_list=f"a list of L = nnc.neurons = {neurons} positive numbers")
-    if not _is_number(raw):
-        problems.add("nnc.n_gain", expected, _describe(raw))
-        return BAD
-    return _number(raw, "nnc.n_gain", problems, ("a positive number (diagonal of N)", lambda x: x > 0))
+def _show(name, values) -> str:
+    v = values[name]
+    key = FIELD_KEYS.get(name, name)
+    if isinstance(v, list):
+        shown = ", ".join(_fmt(float(x)) for x in v[:6]) + (", ..." if len(v) > 6 else "")
+        return f"{key} = [{shown}]"
+    return f"{key} = {_fmt(v)}"
+
+
+def _check_constraints(values: dict, problems: _Problems):
+    """Every constraint of param_ranges whose names this config gives."""
+    for c in (*ranges.CONSTRAINTS, *ranges.CONFIG_CONSTRAINTS):
+        if not all(n in values for n in c.names) or ranges.evaluate(c.expr, values):
+            continue
+        key = FIELD_KEYS.get(c.names[0], c.names[0])
+        problems.add(key, f"{c.expr} ({c.why})", ", ".join(_show(n, values) for n in c.names))
+
+
+def _check_timing(timing: Timing, problems: _Problems):
+    n = timing.duration / timing.period
+    steps = ranges.CONFIG_INTERVALS["steps"]
+    if n < 1 - DURATION_TOLERANCE:
+        problems.add("timing.duration", f"at least one period (timing.period = {_fmt(timing.period)} s)",
+                     _describe(timing.duration))
+    elif abs(n - round(n)) > DURATION_TOLERANCE * n:
+        problems.add("timing.duration",
+                     f"an integer number of periods (timing.period = {_fmt(timing.period)} s)",
+                     f"{_describe(timing.duration)} ({n:.6g} periods)")
+    elif not steps.contains(round(n)):
+        problems.add("timing.duration", f"at most {steps.high:.0f} periods of timing.period = "
+                     f"{_fmt(timing.period)} s ({steps.why})",
+                     f"{_describe(timing.duration)} ({n:.6g} periods)")
+
+
+def _check_nnc(nnc: NNC, problems: _Problems):
+    if isinstance(nnc.n_gain, tuple) and len(nnc.n_gain) != nnc.neurons:
+        problems.add("nnc.n_gain", f"a list of L = nnc.neurons = {nnc.neurons} positive numbers",
+                     f"a list of {len(nnc.n_gain)} items")
+    v = ranges.PARAMETER_INTERVALS["v"]
+    if not v.contains(nnc.v_bound):
+        problems.add("nnc.v_bound", f"a bound within the interval of V, {v}", _describe(nnc.v_bound))
+    _check_projection(problems, "nnc", nnc.projection, "w_hat_bound", nnc.w_hat_bound)
+
+
+def _check_rac(rac: RAC, problems: _Problems):
+    _check_projection(problems, "rac", rac.projection, "theta_hat_box", rac.theta_hat_box)
+    if rac.projection and rac.theta_hat_box is not None:
+        outside = [i for i, (x, (lo, hi)) in enumerate(zip(rac.theta_hat0, rac.theta_hat_box))
+                   if not lo <= x <= hi]
+        if outside:
+            i = outside[0]
+            problems.add("rac.theta_hat0", f"theta_hat{i + 1}(0) inside its rac.theta_hat_box "
+                         f"[{_fmt(rac.theta_hat_box[i][0])}, {_fmt(rac.theta_hat_box[i][1])}]",
+                         f"theta_hat{i + 1}(0) = {_fmt(rac.theta_hat0[i])}")
+
+
+def _check_projection(problems, section, on, key, bound):
+    if on and bound is None:
+        problems.add(f"{section}.{key}", f"the projection's bound ({section}.projection = true)",
+                     "nothing (missing key)")
+    elif not on and bound is not None:
+        problems.add(f"{section}.{key}", f"{section}.projection = true (the bound is only used "
+                     "by the projection, off by default)", f"{section}.projection = false")
+
+
+def _read_sections(data: dict, problems: _Problems, base_dir: Path) -> dict:
+    for name in data:
+        if name not in Config.SECTIONS:
+            problems.add(name, f"one of the sections {', '.join(Config.SECTIONS)}",
+                         "an unknown section" + _did_you_mean(name, Config.SECTIONS))
+    out = {}
+    for name in Config.SECTIONS:
+        if name not in data:
+            problems.add(name, f"the section [{name}]", "nothing (missing section)")
+            out[name] = None
+        elif not isinstance(data[name], dict):
+            problems.add(name, f"the section [{name}] (a table)", _describe(data[name]))
+            out[name] = None
+        elif name != "plant":
+            out[name] = _validate(_SECTION_MODELS[name], data[name], name, problems)
+    if isinstance(data.get("plant"), dict):
+        meta = out.get("meta")
+        out["plant"] = _read_plant(data["plant"], problems, meta.name if meta else None, base_dir)
+    if out["timing"] is not None:
+        _check_timing(out["timing"], problems)
+    if out["nnc"] is not None:
+        _check_nnc(out["nnc"], problems)
+    if out["rac"] is not None:
+        _check_rac(out["rac"], problems)
+    _check_constraints(_field_values(out), problems)
+    return out
 
 
 # ---------------------------------------------------------------------------------------------
@@ -713,24 +895,24 @@ def _decode(raw: bytes, source: str) -> str:
                           source) from None
 
 
-def _read_toml_file(path: Path, source: str) -> dict:
-    return _parse_toml(_decode(_read_bytes(path, source), source), source)
+def _read_toml_file(path: Path, source: str, what: str = "config file") -> dict:
+    return _parse_toml(_decode(_read_bytes(path, source, what), source), source)
 
 
-def _read_bytes(path: Path, source: str) -> bytes:
+def _read_bytes(path: Path, source: str, what: str = "config file") -> bytes:
     try:
         return Path(path).read_bytes()
     except FileNotFoundError:
-        raise ConfigError([f"{source}: expected an existing config file, got no such file"], source) from None
+        raise ConfigError([f"{source}: expected an existing {what}, got no such file"], source) from None
     except IsADirectoryError:
-        raise ConfigError([f"{source}: expected a config file, got a directory"], source) from None
+        raise ConfigError([f"{source}: expected a {what}, got a directory"], source) from None
     except OSError as err:
-        raise ConfigError([f"{source}: expected a readable config file, got {err.strerror}"], source) from None
+        raise ConfigError([f"{source}: expected a readable {what}, got {err.strerror}"], source) from None
 
 
-def _config_from_data(data: dict, source: str, content_hash: str) -> Config:
+def _config_from_data(data: dict, source: str, content_hash: str, base_dir: Path) -> Config:
     problems = _Problems(source)
-    sections = _read_sections(data, problems)
+    sections = _read_sections(data, problems, base_dir)
     problems.raise_if_any()
     return Config(**sections, source=Path(source), content_hash=content_hash)
 
@@ -740,10 +922,12 @@ def load_config(path) -> Config:
     source = str(path)
     raw = _read_bytes(Path(path), source)
     data = _parse_toml(_decode(raw, source), source)
-    return _config_from_data(data, source, hashlib.sha256(raw).hexdigest())
+    return _config_from_data(data, source, hashlib.sha256(raw).hexdigest(), Path(path).parent)
 
 
-def load_config_text(text: str, source: str = "<string>") -> Config:
-    """As load_config, from a string (content_hash = sha256 of its UTF-8 encoding)."""
+def load_config_text(text: str, source: str = "<string>", base_dir=None) -> Config:
+    """As load_config, from a string (content_hash = sha256 of its UTF-8 encoding); a
+    plant.plants_file is relative to base_dir (default: the current directory)."""
     data = _parse_toml(text, source)
-    return _config_from_data(data, source, hashlib.sha256(text.encode("utf-8")).hexdigest())
+    return _config_from_data(data, source, hashlib.sha256(text.encode("utf-8")).hexdigest(),
+                             Path(base_dir) if base_dir is not None else Path.cwd())

@@ -54,7 +54,7 @@ class Interval:
     why: str = ""
 
     def contains(self, x: float) -> bool:
-        if not math.isfinite(x):
+        if isinstance(x, float) and not math.isfinite(x):  # an int is finite (and may be huge)
             return False
         above = x > self.low if self.low_open else x >= self.low
         below = x < self.high if self.high_open else x <= self.high
@@ -184,10 +184,6 @@ CONSTRAINTS: tuple[Constraint, ...] = (
         "epsilon (1.2e-7), else the filtered velocity never moves")),
     Constraint("abs(ref_frequency) * period < 0.5", (
         "the reference (69) must be sampled at least 2 pi / 0.5 = 12.6 times per cycle")),
-    Constraint("max_pendulum_speed * period < 3.141592653589793", (
-        "an encoder step of half a turn per period cannot be told from a step the other way")),
-    Constraint("max_wheel_speed * period < 3.141592653589793", (
-        "as for the pendulum: a wheel step of half a turn per period is ambiguous")),
     Constraint("abs(ref_amplitude * ref_frequency) < max_pendulum_speed", (
         "the reference's peak speed |a w| must be a valid pendulum speed, else following it "
         "trips the encoder-jump fault")),
@@ -237,6 +233,8 @@ CONFIG_INTERVALS: dict[str, Interval] = {
     "mu": Interval(0.0, 1e3, low_open=True, why="assumed bound of the ideal weights |W| in (48)"),
     "w_hat_bound": Interval(0.0, 1e3, low_open=True, why=(
         "projection bound of |W_hat_i|; sigma-modification alone keeps |W_hat| below ~1/kappa")),
+    "neurons": Interval(1, MAX_NEURONS, unit="neurons", why=MAX_NEURONS_WHY),
+    "seed": Interval(0, 2**63, why="the seed of numpy's default_rng that draws V (any 64-bit value)"),
     "counts_per_rev": Interval(1, 2**24, why=(
         "encoder counts per revolution; 2^24 is beyond any optical encoder")),
 }

@@ -42,9 +42,11 @@ def test_provenance_says_what_each_set_is():
 
 
 def test_paper_fit_phi_matches_the_notes():
+    # NOTES.md states phi (four significant digits) and the hanging natural frequency
+    # sqrt(theta4 g / theta1) = 7.83 rad/s: properties of the set, not a copy of its TOML.
     p = Plant.from_set("paper-fit")
-    assert p.theta == (0.377, 0.005, 0.0119, 2.356, 0.00754)
     assert tuple(sig(v) for v in p.phi) == (0.3847, 0.007694, 2.356, 0.005, 0.0119)
+    assert round(math.sqrt(p.theta[3] * p.gravity / p.theta[0]), 2) == 7.83
 
 
 def test_wheel_ratios():
@@ -54,14 +56,19 @@ def test_wheel_ratios():
     assert heavy.wheel_ratio == heavy.phi[1] / heavy.phi[0]
 
 
-def test_spong_has_zero_pendulum_friction():
-    p = Plant.from_set("spong-2001")
-    assert p.theta[1] == 0.0 and p.phi[3] == 0.0
+def test_spong_breaks_the_papers_alpha_condition_as_its_description_says():
+    # The description: alpha < kp kd / (kp theta1 + kd^2 / 4) = 1.343 with the paper's gains
+    # (kp = 10, kd = 3), below the paper's alpha = 2; paper-fit meets it.
+    def bound(p, kp=10.0, kd=3.0):
+        return kp * kd / (kp * p.theta[0] + kd**2 / 4)
+    spong = Plant.from_set("spong-2001")
+    assert "1.343" in spong.description and round(bound(spong), 3) == 1.343 < 2.0
+    assert bound(Plant.from_set("paper-fit")) > 2.0
 
 
 def test_set_gravity_can_be_overridden():
     assert Plant.from_set("paper-fit", gravity=9.8).gravity == 9.8
-    with pytest.raises(ConfigError, match="gravity: expected a positive number, got 0"):
+    with pytest.raises(ConfigError, match=r"gravity: expected a positive number in \[0.1, 300\] m/s\^2, got 0"):
         Plant.from_set("paper-fit", gravity=0)
 
 
@@ -82,7 +89,8 @@ def test_plant_is_frozen():
 # ---------------------------------------------------------------------------------------------
 
 positive = st.floats(min_value=1e-3, max_value=50.0)
-friction = st.floats(min_value=0.0, max_value=1.0)
+# zero or a normal f32 magnitude: theta feeds the f32 controllers (param_ranges.representable_f32)
+friction = st.one_of(st.just(0.0), st.floats(min_value=1e-6, max_value=1.0))
 
 
 @st.composite
@@ -142,7 +150,7 @@ def test_physical_of_paper_fit():
 
 def test_physical_refuses_a_negative_inertia():
     p = Plant.from_set("paper-fit")
-    with pytest.raises(ConfigError, match=r"I1: expected a positive inertia \(no physical plant has this phi "
+    with pytest.raises(ConfigError, match=r"I1: expected a positive inertia in \(0, 10000\] kg m\^2 \(no physical plant has this phi "
                                           r"with m2 = 0.2, l1 = 0.2, lc1 = 0.5\), got -0\.78"):
         p.physical(m2=0.2, l1=0.2, lc1=0.5)
 
@@ -155,7 +163,7 @@ def test_physical_refuses_a_negative_mass():
 
 def test_physical_refuses_non_positive_choices():
     p = Plant.from_set("paper-fit")
-    with pytest.raises(ConfigError, match="lc1: expected a positive length, got 0"):
+    with pytest.raises(ConfigError, match=r"lc1: expected a positive length in \(0, 100\] m, got 0"):
         p.physical(m2=0.2, l1=0.2, lc1=0)
 
 
@@ -184,9 +192,9 @@ def test_from_physical_refuses_zero_mass_and_reports_all():
         Plant.from_physical(m1=0.0, I1=0.01, lc1=0.1, l1=0.2, m2=0.1, I2=-1.0, fv1=0.0, fv2=-0.1)
     lines = info.value.problems
     assert len(lines) == 3
-    assert re.search(r"m1: expected a positive mass, got 0.0", lines[0])
-    assert re.search(r"I2: expected a positive inertia, got -1.0", lines[1])
-    assert re.search(r"fv2: expected a non-negative friction, got -0.1", lines[2])
+    assert re.search(r"m1: expected a positive mass in \(0, 1000\] kg, got 0.0", lines[0])
+    assert re.search(r"I2: expected a positive inertia in .*, got -1.0", lines[1])
+    assert re.search(r"fv2: expected a non-negative friction in \[0, 1000\] N m s/rad, got -0.1", lines[2])
 
 
 @pytest.mark.parametrize("bad", [math.nan, math.inf, True, "1"])
