@@ -215,6 +215,95 @@ def _boolean():
 
 _SECTION = ConfigDict(extra="forbid")
 
+_GAMMA = _Spec("a positive number (Gamma must be positive definite)", "gamma")
+_THETA_HAT = _Spec("a number", "theta_hat0")
+
+
+def _box_check(raw):
+    """theta_hat_box: four [low, high] pairs with low < high."""
+    expected = "a list of 4 pairs [low, high] (a box for theta_hat1..theta_hat4)"
+    if not isinstance(raw, list) or len(raw) != 4:
+        raise _fail(expected)
+    out = []
+    for i, pair in enumerate(raw):
+        label = f"box {i + 1} (theta_hat{i + 1})"
+        if not isinstance(pair, list) or len(pair) != 2:
+            raise _fail(f"{label} to be a pair [low, high]", f"{label} = {_describe(pair)}")
+        for x in pair:
+            problem = _THETA_HAT.problem(x)
+            if problem is not None:
+                raise _fail(f"{label} to hold two of {problem}", f"{label} = {_describe(pair)}")
+        if not pair[0] < pair[1]:
+            raise _fail(f"{label} to have low < high", f"{label} = {_describe(pair)}")
+        out.append((float(pair[0]), float(pair[1])))
+    return tuple(out)
+
+
+_N_GAIN = _Spec("a positive number (diagonal of N)", "n_gain")
+
+
+def _n_gain_check(raw):
+    expected = "a positive number or a list of L = nnc.neurons positive numbers (diagonal of N)"
+    if isinstance(raw, list):
+        if len(raw) > ranges.MAX_NEURONS:
+            raise _fail(f"a list of at most MAX_NEURONS = {ranges.MAX_NEURONS} entries", _describe(raw))
+        return _vector_check([_N_GAIN] * len(raw), lambda i: f"entry {i + 1}",
+                             f"a list of {len(raw)} numbers")(raw)
+    if not _is_number(raw):
+        raise _fail(expected)
+    return _scalar(_N_GAIN)(raw)
+
+
+_COUNTS = "an integer number of counts per revolution"
+_SPEED = "a speed (encoder steps above speed x period are faults)"
+
+
+
+# The field types of the sections: what each key must be (the intervals are param_ranges').
+Text = _string("a string")
+Name = _string("a non-empty string", bool)
+SetName = _string("the name of a plant set (a string)")
+PlantsFile = _string("a path to a plant set file, relative to the config file", bool)
+SignArgument = _string('"s" or "y" (the argument of sgn() in (22))', lambda s: s in ("s", "y"))
+Flag = _boolean()
+Mass = Number("a positive mass", "mass")
+Inertia = Number("a positive inertia", "inertia")
+Length = Number("a positive length", "length")
+Friction = Number("a non-negative friction", "friction")
+Gravity = Number("a positive number", "gravity")
+Amplitude = Number("an amplitude", "ref_amplitude")
+Frequency = Number("a frequency", "ref_frequency")
+Offset = Number("an offset", "ref_offset")
+Angle = Number("an angle", "initial_angle")
+Speed = Number("a speed", "initial_speed")
+Period = Number("a sampling period", "period")
+Duration = Number("a positive number of seconds", "duration")
+Kp = Number("a positive gain", "kp")
+Kd = Number("a positive gain", "kd")
+Ki = Number("a non-negative gain", "ki")
+Alpha = Number("a positive number", "alpha")
+Delta = Number("a positive number", "delta")
+GammaDiagonal = Vector([_GAMMA] * 4)
+ThetaHat0 = Vector([_THETA_HAT] * 4)
+ThetaHatBox = Annotated[tuple[tuple[float, float], ...], PlainValidator(_box_check),
+                        Field(description="a list of 4 pairs [low, high]")]
+Neurons = Number("a positive integer number of neurons L", "neurons", integer=True)
+Seed = Number("a non-negative integer seed", "seed", integer=True)
+VBound = Number("a positive number", "v_bound")
+NGain = Annotated[Union[float, tuple[float, ...]], PlainValidator(_n_gain_check),
+                Field(description="a positive number or a list of L = nnc.neurons positive "
+                                  "numbers (diagonal of N)")]
+Kappa = Number("a positive number", "kappa")
+EpsBar = Number("a non-negative number", "eps_bar")
+Mu = Number("a positive number", "mu")
+WHatBound = Number("a positive bound", "w_hat_bound")
+Saturation = Number("a positive voltage", "saturation")
+Counts = Number(_COUNTS, "counts_per_rev", integer=True)
+Cutoff = Number("a frequency", "velocity_cutoff_hz")
+MaxPendulumSpeed = Number(_SPEED, "max_pendulum_speed")
+MaxWheelSpeed = Number(_SPEED, "max_wheel_speed")
+
+
 # ---------------------------------------------------------------------------------------------
 # Plant
 # ---------------------------------------------------------------------------------------------
@@ -267,8 +356,8 @@ Phi = Vector(_PHI_SPECS, lambda i: f"phi{i + 1}", what="numbers (phi1..phi5)", w
 class _PlantSet:
     """One table of a plant set file."""
     theta: Theta
-    description: _string("a string")
-    provenance: _string("a string")
+    description: Text
+    provenance: Text
 
 
 class _Problems:
@@ -470,26 +559,25 @@ class Plant:
 
 @model(frozen=True, config=_SECTION)
 class _Physical:
-    m1: Number("a positive mass", "mass")
-    I1: Number("a positive inertia", "inertia")
-    lc1: Number("a positive length", "length")
-    l1: Number("a positive length", "length")
-    m2: Number("a positive mass", "mass")
-    I2: Number("a positive inertia", "inertia")
-    fv1: Number("a non-negative friction", "friction")
-    fv2: Number("a non-negative friction", "friction")
+    m1: Mass
+    I1: Inertia
+    lc1: Length
+    l1: Length
+    m2: Mass
+    I2: Inertia
+    fv1: Friction
+    fv2: Friction
 
 
 @model(frozen=True, config=_SECTION)
 class _PlantTable:
     """[plant]: exactly one of set, theta, phi, [plant.physical]; gravity; plants_file."""
-    set: Optional[_string("the name of a plant set (a string)")] = None
+    set: Optional[SetName] = None
     theta: Optional[Theta] = None
     phi: Optional[Phi] = None
     physical: Optional[_Physical] = None
-    gravity: Number("a positive number", "gravity") = DEFAULT_GRAVITY
-    plants_file: Optional[_string("a path to a plant set file, relative to the config file",
-                                  bool)] = None
+    gravity: Gravity = DEFAULT_GRAVITY
+    plants_file: Optional[PlantsFile] = None
 
 
 _PLANT_KINDS = ("set", "theta", "phi", "physical")
@@ -512,7 +600,7 @@ def _read_plant(data: dict, problems: _Problems, meta_name, base_dir: Path) -> P
     name = meta_name if isinstance(meta_name, str) else "custom"
     if table.plants_file is not None and kind != "set":
         problems.add("plant.plants_file", "plant.set naming a set of that file (plants_file is only "
-                     f"read for plant.set)", f"plant.{kind}")
+                     "read for plant.set)", f"plant.{kind}")
         return None
     if kind == "set":
         plants_file = base_dir / table.plants_file if table.plants_file else None
@@ -542,30 +630,30 @@ def _read_plant(data: dict, problems: _Problems, meta_name, base_dir: Path) -> P
 
 @model(frozen=True, config=_SECTION)
 class Meta:
-    name: _string("a non-empty string", bool)
-    description: _string("a string")
+    name: Name
+    description: Text
 
 
 @model(frozen=True, config=_SECTION)
 class Trajectory:
     """(69): qd = amplitude sin(frequency t) + offset."""
-    amplitude: Number("an amplitude", "ref_amplitude")
-    frequency: Number("a frequency", "ref_frequency")
-    offset: Number("an offset", "ref_offset")
+    amplitude: Amplitude
+    frequency: Frequency
+    offset: Offset
 
 
 @model(frozen=True, config=_SECTION)
 class Initial:
-    q1: Number("an angle", "initial_angle")
-    q2: Number("an angle", "initial_angle")
-    dq1: Number("a speed", "initial_speed")
-    dq2: Number("a speed", "initial_speed")
+    q1: Angle
+    q2: Angle
+    dq1: Speed
+    dq2: Speed
 
 
 @model(frozen=True, config=_SECTION)
 class Timing:
-    period: Number("a sampling period", "period")
-    duration: Number("a positive number of seconds", "duration")
+    period: Period
+    duration: Duration
 
     @property
     def steps(self) -> int:
@@ -575,83 +663,41 @@ class Timing:
 
 @model(frozen=True, config=_SECTION)
 class Gains:
-    kp: Number("a positive gain", "kp")
-    kd: Number("a positive gain", "kd")
-    ki: Number("a non-negative gain", "ki")
-    alpha: Number("a positive number", "alpha")
-    delta: Number("a positive number", "delta")
+    kp: Kp
+    kd: Kd
+    ki: Ki
+    alpha: Alpha
+    delta: Delta
 
 
 @model(frozen=True, config=_SECTION)
 class ModelBased:
-    sign_argument: _string('"s" or "y" (the argument of sgn() in (22))', lambda s: s in ("s", "y"))
-
-
-_GAMMA = _Spec("a positive number (Gamma must be positive definite)", "gamma")
-_THETA_HAT = _Spec("a number", "theta_hat0")
-
-
-def _box_check(raw):
-    """theta_hat_box: four [low, high] pairs with low < high."""
-    expected = "a list of 4 pairs [low, high] (a box for theta_hat1..theta_hat4)"
-    if not isinstance(raw, list) or len(raw) != 4:
-        raise _fail(expected)
-    out = []
-    for i, pair in enumerate(raw):
-        label = f"box {i + 1} (theta_hat{i + 1})"
-        if not isinstance(pair, list) or len(pair) != 2:
-            raise _fail(f"{label} to be a pair [low, high]", f"{label} = {_describe(pair)}")
-        for x in pair:
-            problem = _THETA_HAT.problem(x)
-            if problem is not None:
-                raise _fail(f"{label} to hold two of {problem}", f"{label} = {_describe(pair)}")
-        if not pair[0] < pair[1]:
-            raise _fail(f"{label} to have low < high", f"{label} = {_describe(pair)}")
-        out.append((float(pair[0]), float(pair[1])))
-    return tuple(out)
+    sign_argument: SignArgument
 
 
 @model(frozen=True, config=_SECTION)
 class RAC:
-    gamma: Vector([_GAMMA] * 4)                 # diagonal of Gamma
-    theta_hat0: Vector([_THETA_HAT] * 4)
+    gamma: GammaDiagonal                 # diagonal of Gamma
+    theta_hat0: ThetaHat0
     # Projection (not in the paper, off by default): clip each theta_hat_i to its box after
     # every forward-Euler step.
-    projection: _boolean() = False
-    theta_hat_box: Optional[Annotated[tuple[tuple[float, float], ...], PlainValidator(_box_check),
-                                      Field(description="a list of 4 pairs [low, high]")]] = None
-
-
-_N_GAIN = _Spec("a positive number (diagonal of N)", "n_gain")
-
-
-def _n_gain_check(raw):
-    expected = "a positive number or a list of L = nnc.neurons positive numbers (diagonal of N)"
-    if isinstance(raw, list):
-        if len(raw) > ranges.MAX_NEURONS:
-            raise _fail(f"a list of at most MAX_NEURONS = {ranges.MAX_NEURONS} entries", _describe(raw))
-        return _vector_check([_N_GAIN] * len(raw), lambda i: f"entry {i + 1}",
-                             f"a list of {len(raw)} numbers")(raw)
-    if not _is_number(raw):
-        raise _fail(expected)
-    return _scalar(_N_GAIN)(raw)
+    projection: Flag = False
+    theta_hat_box: Optional[ThetaHatBox] = None
 
 
 @model(frozen=True, config=_SECTION)
 class NNC:
-    neurons: Number("a positive integer number of neurons L", "neurons", integer=True)
-    seed: Number("a non-negative integer seed", "seed", integer=True)
-    v_bound: Number("a positive number", "v_bound")
-    n_gain: Annotated[Union[float, tuple[float, ...]], PlainValidator(_n_gain_check),
-                      Field(description="a positive number or a list of L = nnc.neurons positive "
-                                        "numbers (diagonal of N)")]
-    kappa: Number("a positive number", "kappa")
-    eps_bar: Number("a non-negative number", "eps_bar")
-    mu: Number("a positive number", "mu")
+    neurons: Neurons
+    seed: Seed
+    v_bound: VBound
+    n_gain: NGain
+    kappa: Kappa
+    eps_bar: EpsBar
+    mu: Mu
     # Projection (not in the paper, off by default): clip each W_hat_i to [-w_hat_bound,
     # w_hat_bound] after every forward-Euler step.
-    projection: _boolean() = False
-    w_hat_bound: Optional[Number("a positive bound", "w_hat_bound")] = None
+    projection: Flag = False
+    w_hat_bound: Optional[WHatBound] = None
 
     @property
     def n_diag(self) -> tuple[float, ...]:
@@ -670,21 +716,17 @@ class NNC:
 
 @model(frozen=True, config=_SECTION)
 class Actuator:
-    saturation: Number("a positive voltage", "saturation")  # V
-
-
-_COUNTS = "an integer number of counts per revolution"
-_SPEED = "a speed (encoder steps above speed x period are faults)"
+    saturation: Saturation  # V
 
 
 @model(frozen=True, config=_SECTION)
 class Measurement:
-    ideal: _boolean()
-    pendulum_counts_per_rev: Number(_COUNTS, "counts_per_rev", integer=True)
-    wheel_counts_per_rev: Number(_COUNTS, "counts_per_rev", integer=True)
-    velocity_cutoff_hz: Number("a frequency", "velocity_cutoff_hz")
-    max_pendulum_speed: Number(_SPEED, "max_pendulum_speed")  # rad/s
-    max_wheel_speed: Number(_SPEED, "max_wheel_speed")        # rad/s
+    ideal: Flag
+    pendulum_counts_per_rev: Counts
+    wheel_counts_per_rev: Counts
+    velocity_cutoff_hz: Cutoff
+    max_pendulum_speed: MaxPendulumSpeed  # rad/s
+    max_wheel_speed: MaxWheelSpeed        # rad/s
 
 
 @dataclass(frozen=True)

@@ -53,5 +53,4 @@ def cached(function):
             tmp.replace(disk)
         return value
 
-    wrapper.cache_key_fingerprint = source_fingerprint
     return wrapper

@@ -5,7 +5,7 @@ for every equation number, what derive/ computes, what the paper prints, whether
 and, where they do not, the erratum of NOTES.md that explains it and the corrected form that
 does agree. `proofs()` lists the statements that are not a single printed equation.
 """
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 import random
 
 import sympy as sp

@@ -120,8 +120,3 @@ def eq43_nnc_adaptation(neurons):
     s = sliding_variable()
     n_gains = nn_adaptation_gains(neurons)
     return s * n_gains * nn_activation(neurons) - kappa * sp.Abs(s) * n_gains * nn_output_weights(neurons)
-
-
-def controller_names():
-    return ("pid", "model_based", "rac", "nnc")
-

@@ -9,8 +9,8 @@ from functools import lru_cache
 import sympy as sp
 
 from . import closed_loop, control_laws as laws, output_dynamics
-from .symbols import (alpha, delta, dy, eps, eps_bar, kappa, kd, kp, mu, sliding_variable, theta,
-                      theta_tilde, y)
+from .symbols import (alpha, dy, eps_bar, kappa, kd, kp, mu, sliding_variable, theta, theta_tilde,
+                      y)
 
 SGN = sp.Symbol("sgn_s", real=True)  # stands for sgn(s) while U' is simplified
 theta1 = theta[0]

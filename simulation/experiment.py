@@ -553,10 +553,12 @@ def results_markdown(exp):
         runs_markdown(exp),
         "## Figures (the paper's Figures 5-10, best run of each controller)\n",
     ]
+    whose = ("whose parameters are fitted, not measured" if exp.fitted
+             else "whose parameters are not measured on the paper's rig")
     for name in FIGURES:
         number, caption = _CAPTIONS[name]
         parts.append(f"![{number}]({name})\n\n*{number}: {caption}. Simulation on plant '{cfg.plant.name}', "
-                     "whose parameters are fitted, not measured.*\n")
+                     f"{whose}.*\n")
     return "\n".join(parts)
 
 

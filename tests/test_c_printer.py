@@ -8,11 +8,10 @@ import ctypes
 import shutil
 import subprocess
 
-import casadi as ca
 import numpy as np
 import pytest
 
-from codegen import c_printer, controllers, emit, generate, sympy_to_casadi
+from codegen import c_printer, controllers, generate, sympy_to_casadi
 from codegen import config as config_module
 
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc is required")
@@ -32,7 +31,7 @@ def _casadi_function(kernel):
 def _wrapper(prefix, kernel, precision, params_type):
     """An exported function taking every input as a flat array (params too)."""
     r = precision.ctype
-    args, call, copy = [], [], []
+    args, call = [], []
     for i, (arg, symbols) in enumerate(kernel.inputs):
         if arg == "p":
             args.append(f"const {params_type} *p")

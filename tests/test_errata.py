@@ -14,7 +14,7 @@ from sympy.physics import units
 from derive import closed_loop, control_laws as laws, errata, internal_dynamics as internal
 from derive import lyapunov, model, output_dynamics, paper_forms as paper, parameters
 from derive.symbols import (alpha, ddqd, delta, dq1, dq2, dqd, dy, eps, eps_bar, g, kappa, kd, kp,
-                            mu, phi, q1, qd, t, tau, theta, theta_tilde, y)
+                            mu, phi, q1, qd, t, theta, theta_tilde, y)
 
 phi1, phi2, phi3, phi4, phi5 = phi
 theta1, theta2, theta3, theta4, theta5 = theta

@@ -208,7 +208,11 @@ def test_command_writes_every_file_with_a_progress_bar(c_build, repo, tmp_path, 
     assert {p.name for p in out.iterdir()} == names
     assert "\r[" in captured.err and "] 8/8 nnc run 2" in captured.err and "#" * 20 in captured.err
     md = (out / "results.md").read_text()
-    assert "fitted, not measured" in md
+    # The headline and the captions follow the plant's provenance (plants.toml), not a fixed text.
+    provenance = config_module.load_config(repo / PAPER).plant.provenance
+    assert f"**The plant parameters are fitted, not measured.** plant 'paper-fit': {provenance} " in md
+    assert md.count("Simulation on plant 'paper-fit', whose parameters are fitted, not measured.*") == len(
+        experiment.FIGURES)
     for figure in experiment.FIGURES:
         assert f"]({figure})" in md, figure
         text = _png_text(out / figure)

@@ -12,7 +12,6 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import reference as R  # noqa: E402
-from reference import controllers as ctl  # noqa: E402
 from reference import plant  # noqa: E402
 
 PAPER = R.load("paper")

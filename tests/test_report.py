@@ -31,6 +31,16 @@ def test_report_summary_counts_match_the_registry(report_text):
 
 
 def test_report_says_corrected_forms_agree_for_each_disagreement(report_text):
-    for c in checks.equation_checks():
-        if not c.agrees:
-            assert c.corrected_agrees, c.number
+    """Each equation printed wrongly has a table row and a section saying its corrected form
+    (NOTES.md) agrees with the derivation."""
+    disagreeing = [c for c in checks.equation_checks() if not c.agrees]
+    assert disagreeing
+    sections = re.split(r"^### ", report_text, flags=re.M)
+    for c in disagreeing:
+        assert c.corrected_agrees, c.number
+        row = re.search(rf"^\| {re.escape(c.number)} \| `{c.name}` \|.*$", report_text, re.M)
+        assert row and row.group(0).startswith(f"| {c.number} |") and row.group(0).endswith("| **no** | "
+                                                                                            f"{c.erratum} | yes |")
+        (section,) = [s for s in sections if s.startswith(f"{c.number} ")]
+        assert "Corrected (NOTES.md), which agrees with the derivation: yes" in section, c.number
+        assert "Verdict: differs as printed." in section, c.number

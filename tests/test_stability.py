@@ -62,11 +62,16 @@ def test_nnc_robust_gain_condition_48_is_checked(repo):
 
 def test_alpha_on_the_bound_is_refused(repo):
     """The conditions are strict: alpha equal to the bound is not enough."""
-    bound = math.sqrt(10 / 0.377)
+    bound = _by_equation(_load(repo, "paper.toml"))["(46)"].bound  # sqrt(kp/theta1), not alpha's
+    assert bound == pytest.approx(math.sqrt(10 / 0.377), rel=1e-12)
     text = (repo / "configs" / "paper.toml").read_text().replace("alpha = 2.0", f"alpha = {bound!r}")
     cfg = config.load_config_text(text, "edge.toml")
-    assert "(46)" in {c.equation for c in stability.violated(cfg)} or \
-        _by_equation(cfg)["(46)"].margin <= 1e-15
+    row = _by_equation(cfg)["(46)"]
+    assert row.value == row.bound == bound
+    assert not row.holds and "(46)" in {c.equation for c in stability.violated(cfg)}
+    below = math.nextafter(bound, 0.0)
+    cfg = config.load_config_text(text.replace(f"alpha = {bound!r}", f"alpha = {below!r}"), "below.toml")
+    assert _by_equation(cfg)["(46)"].holds
 
 
 def test_sign_argument_y_is_flagged_in_the_table(repo):
