@@ -8,7 +8,7 @@ STAMP := $(VENV)/.installed
 CONFIG ?= configs/paper.toml
 APT_PACKAGES := build-essential libeigen3-dev
 
-.PHONY: setup system-deps generate build test bench report stability experiment clean
+.PHONY: setup system-deps generate golden build test bench report stability experiment clean
 
 system-deps:
 	@missing=""; \
@@ -30,6 +30,11 @@ setup: system-deps $(STAMP)
 
 generate: setup
 	$(PY) -m codegen.cli generate --config $(CONFIG) --out generated
+	$(MAKE) -C generated BUILD=$(CURDIR)/build
+
+# Update the golden files (generated/, committed) from the current sources: test_golden's --update.
+golden: setup
+	$(PY) -m pytest -q tests/test_golden.py::test_regeneration_matches_committed_generated_folder --update-golden
 	$(MAKE) -C generated BUILD=$(CURDIR)/build
 
 build: setup

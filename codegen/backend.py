@@ -55,20 +55,26 @@ def prototype(text, width=WIDTH):
 
 
 def fold_long_lines(text, width=WIDTH):
-    """Code lines longer than width broken after their last fitting ", " (continuation indented
-    by 4 more); comment lines are wrapped where they are written."""
+    """Code lines longer than width broken after their last fitting ", " or before their last
+    fitting " && " (else at the last fitting space), the continuation indented by 4 more;
+    comment and preprocessor lines are wrapped where they are written."""
     out = []
     for line in text.split("\n"):
-        indent = " " * (len(line) - len(line.lstrip()))
-        first = True
+        base = " " * (len(line) - len(line.lstrip()))
+        floor = len(base)
         while len(line) > width and not line.lstrip().startswith(("/*", "*", "#")):
-            cut = line.rfind(", ", 0, width - 1)
-            if cut <= len(indent):
+            comma, conj = line.rfind(", ", 0, width - 1), line.rfind(" && ", 0, width - 3)
+            if max(comma, conj) <= floor and '"' not in line:  # else any space (never inside a name)
+                conj = line.rfind(" ", 0, width)
+            if max(comma, conj) <= floor:
                 break
-            out.append(line[:cut + 1])
-            line = indent + ("    " if first else "") + line[cut + 2:]
-            indent = " " * (len(line) - len(line.lstrip()))
-            first = False
+            floor = len(base) + 4
+            if comma > conj:
+                out.append(line[:comma + 1])
+                line = base + "    " + line[comma + 2:]
+            else:
+                out.append(line[:conj])
+                line = base + "    " + line[conj + 1:]
         out.append(line)
     return "\n".join(out)
 

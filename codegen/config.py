@@ -668,6 +668,9 @@ class Gains:
     ki: Ki
     alpha: Alpha
     delta: Delta
+    # PID anti-windup (beyond the paper, off by default so the PID is (67) exactly): freeze the
+    # integral while saturated and integrating would drive it further into saturation.
+    conditional_integration: Flag = False
 
 
 @model(frozen=True, config=_SECTION)

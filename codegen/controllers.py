@@ -33,7 +33,9 @@ ARG_DIMENSIONS = {"x": "NUM_STATE", "ref": "NUM_REF", "a": "NUM_ADAPTIVE", "rate
 # float its ulp (0.06 rad at 1e6) dwarfs one count. It is refused, never the estimator's reference.
 MAX_ANGLE = 1.0e6
 
-POSITIVE = (0.0, False, None, False)       # (lower, lower inclusive, upper, upper inclusive)
+# Coarse sign classes of the fields (lower, lower inclusive, upper, upper inclusive); the valid
+# intervals the C checks are codegen/param_ranges.PARAMETER_INTERVALS' (spec.py), from physics.
+POSITIVE = (0.0, False, None, False)
 NONNEGATIVE = (0.0, True, None, False)
 ANY = (None, False, None, False)
 FLAG = (0.0, True, 1.0, True)
@@ -163,11 +165,6 @@ def common_params(cfg):
     )
 
 
-# Constraints between fields: (name, factors whose product must stay below bound, bound, doc).
-CONSTRAINTS = (("nyquist", ("velocity_cutoff_hz", "period"), 0.5,
-                "the velocity low-pass stays below the Nyquist frequency 1/(2T)"),)
-
-
 def common_kernels():
     """Reference (69), tracking signals (19)/(20)/s, velocity estimator and its gain."""
     s_expr = _measured(sliding_variable())
@@ -202,11 +199,6 @@ def _pd_params(cfg, with_robust=True):
     return params
 
 
-def _config_flag(cfg, section, key):
-    """An optional boolean of the config (False when the config has no such key)."""
-    return 1 if bool(getattr(getattr(cfg, section, None), key, False)) else 0
-
-
 def pid(cfg):
     gains = cfg.gains
     params = (*common_params(cfg), *_pd_params(cfg, with_robust=False),
@@ -215,8 +207,8 @@ def pid(cfg):
                       key="gains.alpha"),
               Param("conditional_integration", "1: freeze z while saturated and integrating would drive it "
                     "further into saturation (beyond the paper); 0: (67) exactly", "1",
-                    (_config_flag(cfg, "pid", "conditional_integration"),), interval=FLAG,
-                    config_key="pid.conditional_integration", ctype="uint32_t"))
+                    (1 if cfg.gains.conditional_integration else 0,), interval=FLAG,
+                    config_key="gains.conditional_integration", ctype="uint32_t"))
     return Controller(
         "pid", "linear PID baseline", "(67)", params,
         kernels=(*common_kernels(),

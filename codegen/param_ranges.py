@@ -128,6 +128,13 @@ PARAMETER_INTERVALS: dict[str, Interval] = {
         "1e4 rad/s (95 000 rpm) is beyond any rig")),
     "max_wheel_speed": Interval(1.0, 1e4, unit="rad/s", why=(
         "the wheel motor at 10 V reaches ~840 rad/s; 1e4 rad/s (95 000 rpm) is beyond any motor")),
+    "max_angle": Interval(1.0, 1e7, unit="rad", why=(
+        "an encoder reading beyond +-max_angle is refused, never the estimator's reference: in f32 "
+        "the ulp at 1e6 rad is 0.06 rad (40 pendulum counts), so no velocity can be differenced "
+        "there; the default 1e6 rad is 160 000 turns")),
+    "conditional_integration": Interval(0, 1, unit="flag", why=(
+        "0: the PID integrates as (67) exactly; 1: conditional-integration anti-windup, beyond "
+        "the paper")),
     "kp": Interval(0.0, 1e5, low_open=True, unit="V/rad", why=(
         "must be positive for (24); 1e5 V/rad saturates 10 V at 0.1 mrad, below one encoder "
         "count (1.6 mrad at 4000 counts/rev): a larger gain only amplifies quantisation")),

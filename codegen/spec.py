@@ -13,7 +13,7 @@ and the fault contract. `SPEC_VERSION` changes whenever the meaning of a field d
 """
 import json
 
-from . import controllers as controllers_module
+from . import controllers as controllers_module, param_ranges
 
 SPEC_VERSION = 1
 
@@ -51,9 +51,27 @@ FAULT_CONTRACT = {
 }
 
 
-def _interval(bounds):
-    lower, lower_inclusive, upper, upper_inclusive = bounds
-    return {"lower": lower, "lower_inclusive": lower_inclusive, "upper": upper, "upper_inclusive": upper_inclusive}
+def _interval(p):
+    """The valid interval of a field, from codegen/param_ranges (physics, with its reason)."""
+    known = param_ranges.PARAMETER_INTERVALS[p.name]
+    return {"lower": float(known.low), "lower_inclusive": not known.low_open, "upper": float(known.high),
+            "upper_inclusive": not known.high_open, "why": known.why}
+
+
+def constraints(c, backend):
+    """param_ranges' constraints between the fields c has, each with its C text for backend
+    (an expression on field[i] holds for every entry: `index_over` names the array, `dims` its
+    dimension)."""
+    fields = {p.name: p for p in c.params}
+    out = []
+    for k in param_ranges.CONSTRAINTS:
+        if not all(name in fields for name in k.names):
+            continue
+        over = k.index_over
+        out.append({"expr": k.expr, "why": k.why, "index_over": over,
+                    "dims": list(fields[over].dims) if over else [],
+                    "c": param_ranges.to_c(k.expr, "p", backend.literal, suffix=backend.precision.suffix)})
+    return out
 
 
 def interval_text(interval):
@@ -67,7 +85,7 @@ def interval_text(interval):
 def _param(p):
     return {"name": p.name, "ctype": p.ctype, "dims": list(p.dims), "count": p.count, "unit": p.unit,
             "default": [int(v) if p.ctype != "real" else float(v) for v in p.default],
-            "interval": _interval(p.interval), "config_key": p.config_key, "doc": p.doc}
+            "interval": _interval(p), "config_key": p.config_key, "doc": p.doc}
 
 
 def _field(name, ctype, doc, dims=(), count=1):
@@ -150,8 +168,7 @@ def build(cfg, c, backend, config_path):
         "code_keys": [{"key": k, "value": v, "fixes": what} for k, v, what in c.code_keys],
         "dimensions": dims,
         "params": [_param(p) for p in c.params],
-        "constraints": [{"name": n, "product": list(f), "below": b, "doc": d}
-                        for n, f, b, d in controllers_module.CONSTRAINTS],
+        "constraints": constraints(c, backend),
         "state": state_layout(c, compensated),
         "output": list(OUTPUT_LAYOUT),
         "status_bits": [{"name": n, "value": v, "doc": d} for n, v, d in STATUS_BITS],

@@ -29,6 +29,8 @@ from pathlib import Path
 
 import numpy as np
 
+from codegen import param_ranges  # pure Python: the constraints' evaluator (no SymPy, no CasADi)
+
 REPO_ROOT = Path(__file__).resolve().parents[1]
 PRECISIONS = {"f32": "float", "f64": "double"}
 
@@ -518,12 +520,13 @@ def param_problems(kind, params):
                 problems.append(f"{name} = {v!r} is not finite")
             elif not _in_interval(v, p["interval"]):
                 problems.append(f"{name} = {_fmt(v)} must be {_interval_words(p['interval'])}")
+    if problems:
+        return problems
+    values = {p["name"]: (list(getattr(params, p["name"])) if p["dims"] else getattr(params, p["name"]))
+              for p in kind.spec["params"]}
     for c in kind.spec["constraints"]:
-        if all(hasattr(params, f) for f in c["product"]):
-            product = math.prod(getattr(params, f) for f in c["product"])
-            if math.isfinite(product) and not product < c["below"]:
-                problems.append(f"{' x '.join(c['product'])} = {_fmt(product)} must be < {c['below']:g} "
-                                f"({c['name'].capitalize()}: {c['doc']})")
+        if not param_ranges.evaluate(c["expr"], values):
+            problems.append(f"{c['expr']} does not hold ({c['why']})")
     return problems
 
 

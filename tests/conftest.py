@@ -5,6 +5,11 @@ import pytest
 REPO = Path(__file__).resolve().parents[1]
 
 
+def pytest_addoption(parser):
+    parser.addoption("--update-golden", action="store_true", default=False,
+                     help="rewrite generated/ from the current sources (tests/test_golden.py)")
+
+
 @pytest.fixture(scope="session")
 def repo():
     return REPO

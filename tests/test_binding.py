@@ -151,10 +151,11 @@ def test_load_refuses_a_spec_that_disagrees_with_the_library(c_build, monkeypatc
 def test_importing_the_binding_imports_neither_sympy_nor_casadi(repo):
     code = ("import sys; from simulation import binding; lib = binding.load('f64'); "
             "lib.controller('nnc').step(3.14, 0.0, 0.0); binding.CONTROLLERS; "
-            "print(sorted(m for m in ('sympy', 'casadi', 'codegen') if m in sys.modules))")
+            "print(sorted(m for m in sys.modules if m.split('.')[0] in ('sympy', 'casadi', 'codegen', 'derive')))")
     result = subprocess.run([sys.executable, "-c", code], cwd=repo, capture_output=True, text=True)
     assert result.returncode == 0, result.stderr
-    assert result.stdout.strip() == "[]"
+    # of codegen/ only the pure-Python ranges (the constraints' evaluator)
+    assert result.stdout.strip() == "['codegen', 'codegen.param_ranges']"
 
 
 # --- Struct layouts ----------------------------------------------------------------------------------

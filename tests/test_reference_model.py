@@ -243,9 +243,12 @@ def test_pid_conditional_integration():
                   [0.0, 0, 0, 0.5, 0, 0],       # unsaturated -> z + T y
                   [0.0, 0, 0, 0.5, 0, 0]])      # tau = -5 - 10 z = 15 > 10 but y > 0 -> integrates
     Z = np.array([[0.0], [0.0], [0.1], [-2.0]])
-    tau, Zn = R.one_step("pid", PAPER, X, Z)
+    tau, Zn = R.one_step("pid", dict(PAPER, conditional_integration=True), X, Z)
     np.testing.assert_allclose(tau, [20.0, -20.0, -6.0, 15.0])
     np.testing.assert_allclose(Zn[:, 0], [0.0, 0.0, 0.1 + 0.0005, -2.0 + 0.0005])
+    # off (the default): (67) exactly, z + T y on every row
+    tau, Zn = R.one_step("pid", PAPER, X, Z)
+    np.testing.assert_allclose(Zn[:, 0], Z[:, 0] + 1e-3 * (X[:, 3] - X[:, 0]))
 
 
 @pytest.mark.parametrize("controller", R.CONTROLLERS)

@@ -7,7 +7,7 @@
  *   (sha256 272131859aff9f89e40b85c84b87ee4560f630617d57acb8e2af27ad78a6fbcc)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   0f81a4713548f68d295df3c55c09a4b3195c5046797ed4fe16d8d3318e944527
+ *   454e738a07b4521580234d41a5532cc2017eb383be236fe1dd5388293aad75c2
  */
 #include "iwp_nnc_f32.h"
 
@@ -610,29 +610,58 @@ uint32_t iwp_nnc_f32_check_params(const iwp_nnc_f32_params *p)
 {
   int ok = 1;
   uint32_t i;
-  ok = ok && iwp_nnc_f32_finite(p->period) && p->period > 0.0f;
-  ok = ok && iwp_nnc_f32_finite(p->saturation) && p->saturation > 0.0f;
-  ok = ok && iwp_nnc_f32_finite(p->gravity) && p->gravity > 0.0f;
-  ok = ok && iwp_nnc_f32_finite(p->ref_amplitude);
-  ok = ok && iwp_nnc_f32_finite(p->ref_frequency);
-  ok = ok && iwp_nnc_f32_finite(p->ref_offset);
-  ok = ok && iwp_nnc_f32_finite(p->velocity_cutoff_hz) && p->velocity_cutoff_hz > 0.0f;
-  ok = ok && iwp_nnc_f32_finite(p->max_pendulum_speed) && p->max_pendulum_speed > 0.0f;
-  ok = ok && iwp_nnc_f32_finite(p->max_wheel_speed) && p->max_wheel_speed > 0.0f;
-  ok = ok && iwp_nnc_f32_finite(p->max_angle) && p->max_angle > 0.0f;
-  ok = ok && iwp_nnc_f32_finite(p->kp) && p->kp > 0.0f;
-  ok = ok && iwp_nnc_f32_finite(p->kd) && p->kd > 0.0f;
-  ok = ok && iwp_nnc_f32_finite(p->alpha) && p->alpha > 0.0f;
-  ok = ok && iwp_nnc_f32_finite(p->delta) && p->delta > 0.0f;
-  ok = ok && iwp_nnc_f32_finite(p->kappa) && p->kappa > 0.0f;
+  ok = ok && iwp_nnc_f32_finite(p->period) && p->period >= 9.99999975e-06f && p->period <= 1.0f;
+  ok = ok && iwp_nnc_f32_finite(p->saturation) && p->saturation >= 0.00100000005f
+      && p->saturation <= 1000.0f;
+  ok = ok && iwp_nnc_f32_finite(p->gravity) && p->gravity >= 0.100000001f && p->gravity <= 300.0f;
+  ok = ok && iwp_nnc_f32_finite(p->ref_amplitude) && p->ref_amplitude >= -6.28318548f
+      && p->ref_amplitude <= 6.28318548f;
+  ok = ok && iwp_nnc_f32_finite(p->ref_frequency) && p->ref_frequency >= -1000.0f
+      && p->ref_frequency <= 1000.0f;
+  ok = ok && iwp_nnc_f32_finite(p->ref_offset) && p->ref_offset >= -6.28318548f
+      && p->ref_offset <= 6.28318548f;
+  ok = ok && iwp_nnc_f32_finite(p->velocity_cutoff_hz)
+      && p->velocity_cutoff_hz >= 0.100000001f && p->velocity_cutoff_hz <= 50000.0f;
+  ok = ok && iwp_nnc_f32_finite(p->max_pendulum_speed) && p->max_pendulum_speed >= 1.0f
+      && p->max_pendulum_speed <= 10000.0f;
+  ok = ok && iwp_nnc_f32_finite(p->max_wheel_speed) && p->max_wheel_speed >= 1.0f
+      && p->max_wheel_speed <= 10000.0f;
+  ok = ok && iwp_nnc_f32_finite(p->max_angle) && p->max_angle >= 1.0f
+      && p->max_angle <= 10000000.0f;
+  ok = ok && iwp_nnc_f32_finite(p->kp) && p->kp > 0.0f && p->kp <= 100000.0f;
+  ok = ok && iwp_nnc_f32_finite(p->kd) && p->kd > 0.0f && p->kd <= 10000.0f;
+  ok = ok && iwp_nnc_f32_finite(p->alpha) && p->alpha > 0.0f && p->alpha <= 10000.0f;
+  ok = ok && iwp_nnc_f32_finite(p->delta) && p->delta > 0.0f && p->delta <= 1000.0f;
+  ok = ok && iwp_nnc_f32_finite(p->kappa) && p->kappa > 0.0f && p->kappa <= 1000.0f;
   for (i = 0u; i < IWP_NNC_F32_NUM_NEURONS; ++i) {
-    ok = ok && iwp_nnc_f32_finite(p->n_gain[i]) && p->n_gain[i] > 0.0f;
+    ok = ok && iwp_nnc_f32_finite(p->n_gain[i]) && p->n_gain[i] > 0.0f && p->n_gain[i] <= 10000.0f;
   }
   for (i = 0u; i < IWP_NNC_F32_NUM_NN_INPUTS * IWP_NNC_F32_NUM_NEURONS; ++i) {
-    ok = ok && iwp_nnc_f32_finite(p->v[i]);
+    ok = ok && iwp_nnc_f32_finite(p->v[i]) && p->v[i] >= -100.0f && p->v[i] <= 100.0f;
   }
-  /* the velocity low-pass stays below the Nyquist frequency 1/(2T) */
-  ok = ok && p->velocity_cutoff_hz * p->period < 0.5f;
+  /* Nyquist: the velocity low-pass cutoff must be below 1/(2 T) */
+  ok = ok && ((p->velocity_cutoff_hz * p->period) < 0.5f);
+  /* the low-pass gain 1 - exp(-2 pi fc T) ~ 2 pi fc T must stay well above the f32 epsilon
+   * (1.2e-7), else the filtered velocity never moves */
+  ok = ok && ((p->velocity_cutoff_hz * p->period) > 9.99999997e-07f);
+  /* the reference (69) must be sampled at least 2 pi / 0.5 = 12.6 times per cycle */
+  ok = ok && ((fabsf(p->ref_frequency) * p->period) < 0.5f);
+  /* the reference's peak speed |a w| must be a valid pendulum speed, else following it trips the
+   * encoder-jump fault */
+  ok = ok && (fabsf((p->ref_amplitude * p->ref_frequency)) < p->max_pendulum_speed);
+  /* the sliding surface s = alpha y + y' has the time constant 1/alpha; it must be longer than one
+   * sampling period to be reachable in discrete time */
+  ok = ok && ((p->alpha * p->period) < 1.0f);
+  /* the robust term delta sgn(s) alone must not saturate the output */
+  ok = ok && (p->delta < p->saturation);
+  /* (43) in forward Euler: W_hat_i <- (1 - T kappa n_i |s|) W_hat_i + T n_i s sigma_i; the factor
+   * must stay positive for |s| up to S_MAX, else W_hat flips sign every step and diverges (issue
+   * 12, C3) */
+  for (i = 0u; i < IWP_NNC_F32_NUM_NEURONS; ++i) {
+    ok = ok
+        && ((((p->period * p->kappa) * p->n_gain[i]) * (((p->alpha * 3.14159274f) +
+        fabsf((p->ref_amplitude * p->ref_frequency))) + p->max_pendulum_speed)) < 1.0f);
+  }
   return ok ? IWP_NNC_F32_STATUS_OK : IWP_NNC_F32_FAULT_BAD_PARAMS;
 }
 

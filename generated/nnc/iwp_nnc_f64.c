@@ -7,7 +7,7 @@
  *   (sha256 272131859aff9f89e40b85c84b87ee4560f630617d57acb8e2af27ad78a6fbcc)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   ab20adcc3d1e37b74625cc0d152a47017332be2378ce822752ed1597ff06cc7d
+ *   b6f58752de6e2568c649210faca9adaf16a7bdbb88b94d872c576d8357c3bf78
  */
 #include "iwp_nnc_f64.h"
 
@@ -597,29 +597,58 @@ uint32_t iwp_nnc_f64_check_params(const iwp_nnc_f64_params *p)
 {
   int ok = 1;
   uint32_t i;
-  ok = ok && iwp_nnc_f64_finite(p->period) && p->period > 0.0;
-  ok = ok && iwp_nnc_f64_finite(p->saturation) && p->saturation > 0.0;
-  ok = ok && iwp_nnc_f64_finite(p->gravity) && p->gravity > 0.0;
-  ok = ok && iwp_nnc_f64_finite(p->ref_amplitude);
-  ok = ok && iwp_nnc_f64_finite(p->ref_frequency);
-  ok = ok && iwp_nnc_f64_finite(p->ref_offset);
-  ok = ok && iwp_nnc_f64_finite(p->velocity_cutoff_hz) && p->velocity_cutoff_hz > 0.0;
-  ok = ok && iwp_nnc_f64_finite(p->max_pendulum_speed) && p->max_pendulum_speed > 0.0;
-  ok = ok && iwp_nnc_f64_finite(p->max_wheel_speed) && p->max_wheel_speed > 0.0;
-  ok = ok && iwp_nnc_f64_finite(p->max_angle) && p->max_angle > 0.0;
-  ok = ok && iwp_nnc_f64_finite(p->kp) && p->kp > 0.0;
-  ok = ok && iwp_nnc_f64_finite(p->kd) && p->kd > 0.0;
-  ok = ok && iwp_nnc_f64_finite(p->alpha) && p->alpha > 0.0;
-  ok = ok && iwp_nnc_f64_finite(p->delta) && p->delta > 0.0;
-  ok = ok && iwp_nnc_f64_finite(p->kappa) && p->kappa > 0.0;
+  ok = ok && iwp_nnc_f64_finite(p->period) && p->period >= 1.0000000000000001e-05
+      && p->period <= 1.0;
+  ok = ok && iwp_nnc_f64_finite(p->saturation) && p->saturation >= 0.001 && p->saturation <= 1000.0;
+  ok = ok && iwp_nnc_f64_finite(p->gravity) && p->gravity >= 0.10000000000000001
+      && p->gravity <= 300.0;
+  ok = ok && iwp_nnc_f64_finite(p->ref_amplitude) && p->ref_amplitude >= -6.2831853071795862
+      && p->ref_amplitude <= 6.2831853071795862;
+  ok = ok && iwp_nnc_f64_finite(p->ref_frequency) && p->ref_frequency >= -1000.0
+      && p->ref_frequency <= 1000.0;
+  ok = ok && iwp_nnc_f64_finite(p->ref_offset) && p->ref_offset >= -6.2831853071795862
+      && p->ref_offset <= 6.2831853071795862;
+  ok = ok && iwp_nnc_f64_finite(p->velocity_cutoff_hz)
+      && p->velocity_cutoff_hz >= 0.10000000000000001 && p->velocity_cutoff_hz <= 50000.0;
+  ok = ok && iwp_nnc_f64_finite(p->max_pendulum_speed) && p->max_pendulum_speed >= 1.0
+      && p->max_pendulum_speed <= 10000.0;
+  ok = ok && iwp_nnc_f64_finite(p->max_wheel_speed) && p->max_wheel_speed >= 1.0
+      && p->max_wheel_speed <= 10000.0;
+  ok = ok && iwp_nnc_f64_finite(p->max_angle) && p->max_angle >= 1.0 && p->max_angle <= 10000000.0;
+  ok = ok && iwp_nnc_f64_finite(p->kp) && p->kp > 0.0 && p->kp <= 100000.0;
+  ok = ok && iwp_nnc_f64_finite(p->kd) && p->kd > 0.0 && p->kd <= 10000.0;
+  ok = ok && iwp_nnc_f64_finite(p->alpha) && p->alpha > 0.0 && p->alpha <= 10000.0;
+  ok = ok && iwp_nnc_f64_finite(p->delta) && p->delta > 0.0 && p->delta <= 1000.0;
+  ok = ok && iwp_nnc_f64_finite(p->kappa) && p->kappa > 0.0 && p->kappa <= 1000.0;
   for (i = 0u; i < IWP_NNC_F64_NUM_NEURONS; ++i) {
-    ok = ok && iwp_nnc_f64_finite(p->n_gain[i]) && p->n_gain[i] > 0.0;
+    ok = ok && iwp_nnc_f64_finite(p->n_gain[i]) && p->n_gain[i] > 0.0 && p->n_gain[i] <= 10000.0;
   }
   for (i = 0u; i < IWP_NNC_F64_NUM_NN_INPUTS * IWP_NNC_F64_NUM_NEURONS; ++i) {
-    ok = ok && iwp_nnc_f64_finite(p->v[i]);
+    ok = ok && iwp_nnc_f64_finite(p->v[i]) && p->v[i] >= -100.0 && p->v[i] <= 100.0;
   }
-  /* the velocity low-pass stays below the Nyquist frequency 1/(2T) */
-  ok = ok && p->velocity_cutoff_hz * p->period < 0.5;
+  /* Nyquist: the velocity low-pass cutoff must be below 1/(2 T) */
+  ok = ok && ((p->velocity_cutoff_hz * p->period) < 0.5);
+  /* the low-pass gain 1 - exp(-2 pi fc T) ~ 2 pi fc T must stay well above the f32 epsilon
+   * (1.2e-7), else the filtered velocity never moves */
+  ok = ok && ((p->velocity_cutoff_hz * p->period) > 9.9999999999999995e-07);
+  /* the reference (69) must be sampled at least 2 pi / 0.5 = 12.6 times per cycle */
+  ok = ok && ((fabs(p->ref_frequency) * p->period) < 0.5);
+  /* the reference's peak speed |a w| must be a valid pendulum speed, else following it trips the
+   * encoder-jump fault */
+  ok = ok && (fabs((p->ref_amplitude * p->ref_frequency)) < p->max_pendulum_speed);
+  /* the sliding surface s = alpha y + y' has the time constant 1/alpha; it must be longer than one
+   * sampling period to be reachable in discrete time */
+  ok = ok && ((p->alpha * p->period) < 1.0);
+  /* the robust term delta sgn(s) alone must not saturate the output */
+  ok = ok && (p->delta < p->saturation);
+  /* (43) in forward Euler: W_hat_i <- (1 - T kappa n_i |s|) W_hat_i + T n_i s sigma_i; the factor
+   * must stay positive for |s| up to S_MAX, else W_hat flips sign every step and diverges (issue
+   * 12, C3) */
+  for (i = 0u; i < IWP_NNC_F64_NUM_NEURONS; ++i) {
+    ok = ok
+        && ((((p->period * p->kappa) * p->n_gain[i]) * (((p->alpha * 3.1415926535897931) +
+        fabs((p->ref_amplitude * p->ref_frequency))) + p->max_pendulum_speed)) < 1.0);
+  }
   return ok ? IWP_NNC_F64_STATUS_OK : IWP_NNC_F64_FAULT_BAD_PARAMS;
 }
 

@@ -7,7 +7,7 @@
  *   (sha256 272131859aff9f89e40b85c84b87ee4560f630617d57acb8e2af27ad78a6fbcc)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   e3b57d50d99d0476dbe74742367b8c54442dd1e67d1fc37b236ae0eba42603a0
+ *   8357bd757ba1aa2c45c4941e0cdf96009ef35e0dccd84bf28d6aca781fa6f08c
  */
 #ifndef IWP_NNC_F64_H
 #define IWP_NNC_F64_H
@@ -78,40 +78,40 @@ typedef double iwp_nnc_f64_real;
 
 /* Parameters; iwp_nnc_f64_default_params fills in the generated defaults. */
 typedef struct {
-  /* sampling period T; the adaptation is forward Euler at T (s), in (0, +inf) */
+  /* sampling period T; the adaptation is forward Euler at T (s), in [1e-05, 1] */
   double period;
-  /* output limit |tau| <= saturation (V), in (0, +inf) */
+  /* output limit |tau| <= saturation (V), in [0.001, 1000] */
   double saturation;
-  /* g (m/s^2), in (0, +inf) */
+  /* g (m/s^2), in [0.1, 300] */
   double gravity;
-  /* a of (69) (rad), in (-inf, +inf) */
+  /* a of (69) (rad), in [-6.28319, 6.28319] */
   double ref_amplitude;
-  /* omega of (69) (rad/s), in (-inf, +inf) */
+  /* omega of (69) (rad/s), in [-1000, 1000] */
   double ref_frequency;
-  /* b of (69) (rad), in (-inf, +inf) */
+  /* b of (69) (rad), in [-6.28319, 6.28319] */
   double ref_offset;
-  /* cutoff of the first-order velocity low-pass, below 1/(2T) (Hz), in (0, +inf) */
+  /* cutoff of the first-order velocity low-pass, below 1/(2T) (Hz), in [0.1, 50000] */
   double velocity_cutoff_hz;
-  /* a pendulum encoder step above this speed x T is a fault (rad/s), in (0, +inf) */
+  /* a pendulum encoder step above this speed x T is a fault (rad/s), in [1, 10000] */
   double max_pendulum_speed;
-  /* a wheel encoder step above this speed x T is a fault (rad/s), in (0, +inf) */
+  /* a wheel encoder step above this speed x T is a fault (rad/s), in [1, 10000] */
   double max_wheel_speed;
-  /* an encoder reading beyond +-max_angle is refused (FAULT_ANGLE_RANGE) (rad), in (0, +inf) */
+  /* an encoder reading beyond +-max_angle is refused (FAULT_ANGLE_RANGE) (rad), in [1, 1e+07] */
   double max_angle;
-  /* kp (V/rad), in (0, +inf) */
+  /* kp (V/rad), in (0, 100000] */
   double kp;
-  /* kd (V s/rad), in (0, +inf) */
+  /* kd (V s/rad), in (0, 10000] */
   double kd;
-  /* alpha of s = alpha y + y' (1/s), in (0, +inf) */
+  /* alpha of s = alpha y + y' (1/s), in (0, 10000] */
   double alpha;
-  /* delta of the robust term delta sgn(s) (V), in (0, +inf) */
+  /* delta of the robust term delta sgn(s) (V), in (0, 1000] */
   double delta;
-  /* kappa of (43) (1), in (0, +inf) */
+  /* kappa of (43) (1), in (0, 1000] */
   double kappa;
-  /* diagonal of N in (43) (1/V), in (0, +inf) */
+  /* diagonal of N in (43) (1/V), in (0, 10000] */
   double n_gain[IWP_NNC_F64_NUM_NEURONS];
   /* V in R^(5 x L), row-major, row 0 = thresholds v0i (seed 2016, uniform in [-1, 1]) (1), in
-   * (-inf, +inf) */
+   * [-100, 100] */
   double v[IWP_NNC_F64_NUM_NN_INPUTS * IWP_NNC_F64_NUM_NEURONS];
 } iwp_nnc_f64_params;
 
@@ -151,8 +151,21 @@ typedef struct {
 
 void iwp_nnc_f64_default_params(iwp_nnc_f64_params *p);
 /* STATUS_OK if every parameter lies in its interval (above) and
- *   velocity_cutoff_hz x period < 0.5 (the velocity low-pass stays below the Nyquist frequency
- *     1/(2T)),
+ *   - velocity_cutoff_hz * period < 0.5: Nyquist: the velocity low-pass cutoff must be below 1/(2
+ *     T)
+ *   - velocity_cutoff_hz * period > 1e-6: the low-pass gain 1 - exp(-2 pi fc T) ~ 2 pi fc T must
+ *     stay well above the f32 epsilon (1.2e-7), else the filtered velocity never moves
+ *   - abs(ref_frequency) * period < 0.5: the reference (69) must be sampled at least 2 pi / 0.5 =
+ *     12.6 times per cycle
+ *   - abs(ref_amplitude * ref_frequency) < max_pendulum_speed: the reference's peak speed |a w|
+ *     must be a valid pendulum speed, else following it trips the encoder-jump fault
+ *   - alpha * period < 1: the sliding surface s = alpha y + y' has the time constant 1/alpha; it
+ *     must be longer than one sampling period to be reachable in discrete time
+ *   - delta < saturation: the robust term delta sgn(s) alone must not saturate the output
+ *   - period * kappa * n_gain[i] * (alpha * 3.141592653589793 + abs(ref_amplitude * ref_frequency)
+ *     + max_pendulum_speed) < 1: (43) in forward Euler: W_hat_i <- (1 - T kappa n_i |s|) W_hat_i +
+ *     T n_i s sigma_i; the factor must stay positive for |s| up to S_MAX, else W_hat flips sign
+ *     every step and diverges (issue 12, C3)
  * else FAULT_BAD_PARAMS. */
 uint32_t iwp_nnc_f64_check_params(const iwp_nnc_f64_params *p);
 /* Validates p, copies it into the state and starts the estimator and the adaptive states. */

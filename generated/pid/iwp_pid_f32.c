@@ -7,7 +7,7 @@
  *   (sha256 272131859aff9f89e40b85c84b87ee4560f630617d57acb8e2af27ad78a6fbcc)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   4292862ae51fce746a158d77e28c3e78ac3868e35749c0b0fa59f1471b351d2e
+ *   2ecce13f27075f56ea9a6469b26d7a2ed207f757c6269d7300c457dc9aa08176
  */
 #include "iwp_pid_f32.h"
 
@@ -226,23 +226,42 @@ void iwp_pid_f32_default_params(iwp_pid_f32_params *p)
 uint32_t iwp_pid_f32_check_params(const iwp_pid_f32_params *p)
 {
   int ok = 1;
-  ok = ok && iwp_pid_f32_finite(p->period) && p->period > 0.0f;
-  ok = ok && iwp_pid_f32_finite(p->saturation) && p->saturation > 0.0f;
-  ok = ok && iwp_pid_f32_finite(p->gravity) && p->gravity > 0.0f;
-  ok = ok && iwp_pid_f32_finite(p->ref_amplitude);
-  ok = ok && iwp_pid_f32_finite(p->ref_frequency);
-  ok = ok && iwp_pid_f32_finite(p->ref_offset);
-  ok = ok && iwp_pid_f32_finite(p->velocity_cutoff_hz) && p->velocity_cutoff_hz > 0.0f;
-  ok = ok && iwp_pid_f32_finite(p->max_pendulum_speed) && p->max_pendulum_speed > 0.0f;
-  ok = ok && iwp_pid_f32_finite(p->max_wheel_speed) && p->max_wheel_speed > 0.0f;
-  ok = ok && iwp_pid_f32_finite(p->max_angle) && p->max_angle > 0.0f;
-  ok = ok && iwp_pid_f32_finite(p->kp) && p->kp > 0.0f;
-  ok = ok && iwp_pid_f32_finite(p->kd) && p->kd > 0.0f;
-  ok = ok && iwp_pid_f32_finite(p->ki) && p->ki >= 0.0f;
-  ok = ok && iwp_pid_f32_finite(p->alpha) && p->alpha > 0.0f;
+  ok = ok && iwp_pid_f32_finite(p->period) && p->period >= 9.99999975e-06f && p->period <= 1.0f;
+  ok = ok && iwp_pid_f32_finite(p->saturation) && p->saturation >= 0.00100000005f
+      && p->saturation <= 1000.0f;
+  ok = ok && iwp_pid_f32_finite(p->gravity) && p->gravity >= 0.100000001f && p->gravity <= 300.0f;
+  ok = ok && iwp_pid_f32_finite(p->ref_amplitude) && p->ref_amplitude >= -6.28318548f
+      && p->ref_amplitude <= 6.28318548f;
+  ok = ok && iwp_pid_f32_finite(p->ref_frequency) && p->ref_frequency >= -1000.0f
+      && p->ref_frequency <= 1000.0f;
+  ok = ok && iwp_pid_f32_finite(p->ref_offset) && p->ref_offset >= -6.28318548f
+      && p->ref_offset <= 6.28318548f;
+  ok = ok && iwp_pid_f32_finite(p->velocity_cutoff_hz)
+      && p->velocity_cutoff_hz >= 0.100000001f && p->velocity_cutoff_hz <= 50000.0f;
+  ok = ok && iwp_pid_f32_finite(p->max_pendulum_speed) && p->max_pendulum_speed >= 1.0f
+      && p->max_pendulum_speed <= 10000.0f;
+  ok = ok && iwp_pid_f32_finite(p->max_wheel_speed) && p->max_wheel_speed >= 1.0f
+      && p->max_wheel_speed <= 10000.0f;
+  ok = ok && iwp_pid_f32_finite(p->max_angle) && p->max_angle >= 1.0f
+      && p->max_angle <= 10000000.0f;
+  ok = ok && iwp_pid_f32_finite(p->kp) && p->kp > 0.0f && p->kp <= 100000.0f;
+  ok = ok && iwp_pid_f32_finite(p->kd) && p->kd > 0.0f && p->kd <= 10000.0f;
+  ok = ok && iwp_pid_f32_finite(p->ki) && p->ki >= 0.0f && p->ki <= 100000.0f;
+  ok = ok && iwp_pid_f32_finite(p->alpha) && p->alpha > 0.0f && p->alpha <= 10000.0f;
   ok = ok && p->conditional_integration <= 1u;
-  /* the velocity low-pass stays below the Nyquist frequency 1/(2T) */
-  ok = ok && p->velocity_cutoff_hz * p->period < 0.5f;
+  /* Nyquist: the velocity low-pass cutoff must be below 1/(2 T) */
+  ok = ok && ((p->velocity_cutoff_hz * p->period) < 0.5f);
+  /* the low-pass gain 1 - exp(-2 pi fc T) ~ 2 pi fc T must stay well above the f32 epsilon
+   * (1.2e-7), else the filtered velocity never moves */
+  ok = ok && ((p->velocity_cutoff_hz * p->period) > 9.99999997e-07f);
+  /* the reference (69) must be sampled at least 2 pi / 0.5 = 12.6 times per cycle */
+  ok = ok && ((fabsf(p->ref_frequency) * p->period) < 0.5f);
+  /* the reference's peak speed |a w| must be a valid pendulum speed, else following it trips the
+   * encoder-jump fault */
+  ok = ok && (fabsf((p->ref_amplitude * p->ref_frequency)) < p->max_pendulum_speed);
+  /* the sliding surface s = alpha y + y' has the time constant 1/alpha; it must be longer than one
+   * sampling period to be reachable in discrete time */
+  ok = ok && ((p->alpha * p->period) < 1.0f);
   return ok ? IWP_PID_F32_STATUS_OK : IWP_PID_F32_FAULT_BAD_PARAMS;
 }
 

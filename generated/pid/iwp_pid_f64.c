@@ -7,7 +7,7 @@
  *   (sha256 272131859aff9f89e40b85c84b87ee4560f630617d57acb8e2af27ad78a6fbcc)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   529367d853a83b9cf363e04e4d5da7b24f5d4aaac8044382a709c0ba60cb090b
+ *   d596cd229b815322c3be78f66018b28eb16f48feae3d910fa213591b3c2b81cb
  */
 #include "iwp_pid_f64.h"
 
@@ -213,23 +213,42 @@ void iwp_pid_f64_default_params(iwp_pid_f64_params *p)
 uint32_t iwp_pid_f64_check_params(const iwp_pid_f64_params *p)
 {
   int ok = 1;
-  ok = ok && iwp_pid_f64_finite(p->period) && p->period > 0.0;
-  ok = ok && iwp_pid_f64_finite(p->saturation) && p->saturation > 0.0;
-  ok = ok && iwp_pid_f64_finite(p->gravity) && p->gravity > 0.0;
-  ok = ok && iwp_pid_f64_finite(p->ref_amplitude);
-  ok = ok && iwp_pid_f64_finite(p->ref_frequency);
-  ok = ok && iwp_pid_f64_finite(p->ref_offset);
-  ok = ok && iwp_pid_f64_finite(p->velocity_cutoff_hz) && p->velocity_cutoff_hz > 0.0;
-  ok = ok && iwp_pid_f64_finite(p->max_pendulum_speed) && p->max_pendulum_speed > 0.0;
-  ok = ok && iwp_pid_f64_finite(p->max_wheel_speed) && p->max_wheel_speed > 0.0;
-  ok = ok && iwp_pid_f64_finite(p->max_angle) && p->max_angle > 0.0;
-  ok = ok && iwp_pid_f64_finite(p->kp) && p->kp > 0.0;
-  ok = ok && iwp_pid_f64_finite(p->kd) && p->kd > 0.0;
-  ok = ok && iwp_pid_f64_finite(p->ki) && p->ki >= 0.0;
-  ok = ok && iwp_pid_f64_finite(p->alpha) && p->alpha > 0.0;
+  ok = ok && iwp_pid_f64_finite(p->period) && p->period >= 1.0000000000000001e-05
+      && p->period <= 1.0;
+  ok = ok && iwp_pid_f64_finite(p->saturation) && p->saturation >= 0.001 && p->saturation <= 1000.0;
+  ok = ok && iwp_pid_f64_finite(p->gravity) && p->gravity >= 0.10000000000000001
+      && p->gravity <= 300.0;
+  ok = ok && iwp_pid_f64_finite(p->ref_amplitude) && p->ref_amplitude >= -6.2831853071795862
+      && p->ref_amplitude <= 6.2831853071795862;
+  ok = ok && iwp_pid_f64_finite(p->ref_frequency) && p->ref_frequency >= -1000.0
+      && p->ref_frequency <= 1000.0;
+  ok = ok && iwp_pid_f64_finite(p->ref_offset) && p->ref_offset >= -6.2831853071795862
+      && p->ref_offset <= 6.2831853071795862;
+  ok = ok && iwp_pid_f64_finite(p->velocity_cutoff_hz)
+      && p->velocity_cutoff_hz >= 0.10000000000000001 && p->velocity_cutoff_hz <= 50000.0;
+  ok = ok && iwp_pid_f64_finite(p->max_pendulum_speed) && p->max_pendulum_speed >= 1.0
+      && p->max_pendulum_speed <= 10000.0;
+  ok = ok && iwp_pid_f64_finite(p->max_wheel_speed) && p->max_wheel_speed >= 1.0
+      && p->max_wheel_speed <= 10000.0;
+  ok = ok && iwp_pid_f64_finite(p->max_angle) && p->max_angle >= 1.0 && p->max_angle <= 10000000.0;
+  ok = ok && iwp_pid_f64_finite(p->kp) && p->kp > 0.0 && p->kp <= 100000.0;
+  ok = ok && iwp_pid_f64_finite(p->kd) && p->kd > 0.0 && p->kd <= 10000.0;
+  ok = ok && iwp_pid_f64_finite(p->ki) && p->ki >= 0.0 && p->ki <= 100000.0;
+  ok = ok && iwp_pid_f64_finite(p->alpha) && p->alpha > 0.0 && p->alpha <= 10000.0;
   ok = ok && p->conditional_integration <= 1u;
-  /* the velocity low-pass stays below the Nyquist frequency 1/(2T) */
-  ok = ok && p->velocity_cutoff_hz * p->period < 0.5;
+  /* Nyquist: the velocity low-pass cutoff must be below 1/(2 T) */
+  ok = ok && ((p->velocity_cutoff_hz * p->period) < 0.5);
+  /* the low-pass gain 1 - exp(-2 pi fc T) ~ 2 pi fc T must stay well above the f32 epsilon
+   * (1.2e-7), else the filtered velocity never moves */
+  ok = ok && ((p->velocity_cutoff_hz * p->period) > 9.9999999999999995e-07);
+  /* the reference (69) must be sampled at least 2 pi / 0.5 = 12.6 times per cycle */
+  ok = ok && ((fabs(p->ref_frequency) * p->period) < 0.5);
+  /* the reference's peak speed |a w| must be a valid pendulum speed, else following it trips the
+   * encoder-jump fault */
+  ok = ok && (fabs((p->ref_amplitude * p->ref_frequency)) < p->max_pendulum_speed);
+  /* the sliding surface s = alpha y + y' has the time constant 1/alpha; it must be longer than one
+   * sampling period to be reachable in discrete time */
+  ok = ok && ((p->alpha * p->period) < 1.0);
   return ok ? IWP_PID_F64_STATUS_OK : IWP_PID_F64_FAULT_BAD_PARAMS;
 }
 

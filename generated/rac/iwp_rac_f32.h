@@ -7,7 +7,7 @@
  *   (sha256 272131859aff9f89e40b85c84b87ee4560f630617d57acb8e2af27ad78a6fbcc)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   b5316d9e4cdd293ef9ffe4cb6560696ba5f731eea25e32f5efc08969adb54499
+ *   46d70ad0eab6e00a195e01634121f4c5e1038a7fc395e4a7a1a45f25bb656e6e
  */
 #ifndef IWP_RAC_F32_H
 #define IWP_RAC_F32_H
@@ -79,37 +79,37 @@ typedef float iwp_rac_f32_real;
 
 /* Parameters; iwp_rac_f32_default_params fills in the generated defaults. */
 typedef struct {
-  /* sampling period T; the adaptation is forward Euler at T (s), in (0, +inf) */
+  /* sampling period T; the adaptation is forward Euler at T (s), in [1e-05, 1] */
   float period;
-  /* output limit |tau| <= saturation (V), in (0, +inf) */
+  /* output limit |tau| <= saturation (V), in [0.001, 1000] */
   float saturation;
-  /* g (m/s^2), in (0, +inf) */
+  /* g (m/s^2), in [0.1, 300] */
   float gravity;
-  /* a of (69) (rad), in (-inf, +inf) */
+  /* a of (69) (rad), in [-6.28319, 6.28319] */
   float ref_amplitude;
-  /* omega of (69) (rad/s), in (-inf, +inf) */
+  /* omega of (69) (rad/s), in [-1000, 1000] */
   float ref_frequency;
-  /* b of (69) (rad), in (-inf, +inf) */
+  /* b of (69) (rad), in [-6.28319, 6.28319] */
   float ref_offset;
-  /* cutoff of the first-order velocity low-pass, below 1/(2T) (Hz), in (0, +inf) */
+  /* cutoff of the first-order velocity low-pass, below 1/(2T) (Hz), in [0.1, 50000] */
   float velocity_cutoff_hz;
-  /* a pendulum encoder step above this speed x T is a fault (rad/s), in (0, +inf) */
+  /* a pendulum encoder step above this speed x T is a fault (rad/s), in [1, 10000] */
   float max_pendulum_speed;
-  /* a wheel encoder step above this speed x T is a fault (rad/s), in (0, +inf) */
+  /* a wheel encoder step above this speed x T is a fault (rad/s), in [1, 10000] */
   float max_wheel_speed;
-  /* an encoder reading beyond +-max_angle is refused (FAULT_ANGLE_RANGE) (rad), in (0, +inf) */
+  /* an encoder reading beyond +-max_angle is refused (FAULT_ANGLE_RANGE) (rad), in [1, 1e+07] */
   float max_angle;
-  /* kp (V/rad), in (0, +inf) */
+  /* kp (V/rad), in (0, 100000] */
   float kp;
-  /* kd (V s/rad), in (0, +inf) */
+  /* kd (V s/rad), in (0, 10000] */
   float kd;
-  /* alpha of s = alpha y + y' (1/s), in (0, +inf) */
+  /* alpha of s = alpha y + y' (1/s), in (0, 10000] */
   float alpha;
-  /* delta of the robust term delta sgn(s) (V), in (0, +inf) */
+  /* delta of the robust term delta sgn(s) (V), in (0, 1000] */
   float delta;
-  /* diagonal of Gamma in (63) ((63)), in (0, +inf) */
+  /* diagonal of Gamma in (63) ((63)), in (0, 10000] */
   float gamma[IWP_RAC_F32_NUM_ADAPTIVE];
-  /* theta_hat(0) ((14)-(17)), in (-inf, +inf) */
+  /* theta_hat(0) ((14)-(17)), in [-1000, 1000] */
   float theta_hat0[IWP_RAC_F32_NUM_ADAPTIVE];
 } iwp_rac_f32_params;
 
@@ -151,8 +151,17 @@ typedef struct {
 
 void iwp_rac_f32_default_params(iwp_rac_f32_params *p);
 /* STATUS_OK if every parameter lies in its interval (above) and
- *   velocity_cutoff_hz x period < 0.5 (the velocity low-pass stays below the Nyquist frequency
- *     1/(2T)),
+ *   - velocity_cutoff_hz * period < 0.5: Nyquist: the velocity low-pass cutoff must be below 1/(2
+ *     T)
+ *   - velocity_cutoff_hz * period > 1e-6: the low-pass gain 1 - exp(-2 pi fc T) ~ 2 pi fc T must
+ *     stay well above the f32 epsilon (1.2e-7), else the filtered velocity never moves
+ *   - abs(ref_frequency) * period < 0.5: the reference (69) must be sampled at least 2 pi / 0.5 =
+ *     12.6 times per cycle
+ *   - abs(ref_amplitude * ref_frequency) < max_pendulum_speed: the reference's peak speed |a w|
+ *     must be a valid pendulum speed, else following it trips the encoder-jump fault
+ *   - alpha * period < 1: the sliding surface s = alpha y + y' has the time constant 1/alpha; it
+ *     must be longer than one sampling period to be reachable in discrete time
+ *   - delta < saturation: the robust term delta sgn(s) alone must not saturate the output
  * else FAULT_BAD_PARAMS. */
 uint32_t iwp_rac_f32_check_params(const iwp_rac_f32_params *p);
 /* Validates p, copies it into the state and starts the estimator and the adaptive states. */

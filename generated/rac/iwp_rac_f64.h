@@ -7,7 +7,7 @@
  *   (sha256 272131859aff9f89e40b85c84b87ee4560f630617d57acb8e2af27ad78a6fbcc)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   d0d584a8ab8c758d84275f1237bdad4abd677053f15313696a87426ea11dd201
+ *   a2332cd1298cb1a863fae3b16f58b3a2ef080b81aef6c549d8bae892e7052388
  */
 #ifndef IWP_RAC_F64_H
 #define IWP_RAC_F64_H
@@ -76,37 +76,37 @@ typedef double iwp_rac_f64_real;
 
 /* Parameters; iwp_rac_f64_default_params fills in the generated defaults. */
 typedef struct {
-  /* sampling period T; the adaptation is forward Euler at T (s), in (0, +inf) */
+  /* sampling period T; the adaptation is forward Euler at T (s), in [1e-05, 1] */
   double period;
-  /* output limit |tau| <= saturation (V), in (0, +inf) */
+  /* output limit |tau| <= saturation (V), in [0.001, 1000] */
   double saturation;
-  /* g (m/s^2), in (0, +inf) */
+  /* g (m/s^2), in [0.1, 300] */
   double gravity;
-  /* a of (69) (rad), in (-inf, +inf) */
+  /* a of (69) (rad), in [-6.28319, 6.28319] */
   double ref_amplitude;
-  /* omega of (69) (rad/s), in (-inf, +inf) */
+  /* omega of (69) (rad/s), in [-1000, 1000] */
   double ref_frequency;
-  /* b of (69) (rad), in (-inf, +inf) */
+  /* b of (69) (rad), in [-6.28319, 6.28319] */
   double ref_offset;
-  /* cutoff of the first-order velocity low-pass, below 1/(2T) (Hz), in (0, +inf) */
+  /* cutoff of the first-order velocity low-pass, below 1/(2T) (Hz), in [0.1, 50000] */
   double velocity_cutoff_hz;
-  /* a pendulum encoder step above this speed x T is a fault (rad/s), in (0, +inf) */
+  /* a pendulum encoder step above this speed x T is a fault (rad/s), in [1, 10000] */
   double max_pendulum_speed;
-  /* a wheel encoder step above this speed x T is a fault (rad/s), in (0, +inf) */
+  /* a wheel encoder step above this speed x T is a fault (rad/s), in [1, 10000] */
   double max_wheel_speed;
-  /* an encoder reading beyond +-max_angle is refused (FAULT_ANGLE_RANGE) (rad), in (0, +inf) */
+  /* an encoder reading beyond +-max_angle is refused (FAULT_ANGLE_RANGE) (rad), in [1, 1e+07] */
   double max_angle;
-  /* kp (V/rad), in (0, +inf) */
+  /* kp (V/rad), in (0, 100000] */
   double kp;
-  /* kd (V s/rad), in (0, +inf) */
+  /* kd (V s/rad), in (0, 10000] */
   double kd;
-  /* alpha of s = alpha y + y' (1/s), in (0, +inf) */
+  /* alpha of s = alpha y + y' (1/s), in (0, 10000] */
   double alpha;
-  /* delta of the robust term delta sgn(s) (V), in (0, +inf) */
+  /* delta of the robust term delta sgn(s) (V), in (0, 1000] */
   double delta;
-  /* diagonal of Gamma in (63) ((63)), in (0, +inf) */
+  /* diagonal of Gamma in (63) ((63)), in (0, 10000] */
   double gamma[IWP_RAC_F64_NUM_ADAPTIVE];
-  /* theta_hat(0) ((14)-(17)), in (-inf, +inf) */
+  /* theta_hat(0) ((14)-(17)), in [-1000, 1000] */
   double theta_hat0[IWP_RAC_F64_NUM_ADAPTIVE];
 } iwp_rac_f64_params;
 
@@ -146,8 +146,17 @@ typedef struct {
 
 void iwp_rac_f64_default_params(iwp_rac_f64_params *p);
 /* STATUS_OK if every parameter lies in its interval (above) and
- *   velocity_cutoff_hz x period < 0.5 (the velocity low-pass stays below the Nyquist frequency
- *     1/(2T)),
+ *   - velocity_cutoff_hz * period < 0.5: Nyquist: the velocity low-pass cutoff must be below 1/(2
+ *     T)
+ *   - velocity_cutoff_hz * period > 1e-6: the low-pass gain 1 - exp(-2 pi fc T) ~ 2 pi fc T must
+ *     stay well above the f32 epsilon (1.2e-7), else the filtered velocity never moves
+ *   - abs(ref_frequency) * period < 0.5: the reference (69) must be sampled at least 2 pi / 0.5 =
+ *     12.6 times per cycle
+ *   - abs(ref_amplitude * ref_frequency) < max_pendulum_speed: the reference's peak speed |a w|
+ *     must be a valid pendulum speed, else following it trips the encoder-jump fault
+ *   - alpha * period < 1: the sliding surface s = alpha y + y' has the time constant 1/alpha; it
+ *     must be longer than one sampling period to be reachable in discrete time
+ *   - delta < saturation: the robust term delta sgn(s) alone must not saturate the output
  * else FAULT_BAD_PARAMS. */
 uint32_t iwp_rac_f64_check_params(const iwp_rac_f64_params *p);
 /* Validates p, copies it into the state and starts the estimator and the adaptive states. */

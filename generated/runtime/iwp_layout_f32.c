@@ -6,7 +6,7 @@
  * Config: configs/paper.toml
  *   (sha256 272131859aff9f89e40b85c84b87ee4560f630617d57acb8e2af27ad78a6fbcc)
  * Content sha256 (of everything below this comment):
- *   5bbd701f38d0abb08b008b17a3c244147bebc20ea8bfe39a27316f50f6b5feb2
+ *   2c4df7db3fe34d746c1d0dbb34cf6122dae5d1c5cab3c984aafd49af74622c88
  */
 /* The layout of every struct of the f32 controllers, rendered from their specs: the
  * binding (simulation/binding.py) compares each row with the ctypes structure it builds from the
@@ -16,7 +16,8 @@
 
 #include "iwp_runtime.h"
 
-#define IWP_FIELD(NAME, TYPE, FIELD) {NAME, #FIELD, offsetof(TYPE, FIELD), sizeof(((TYPE *)0)->FIELD)}
+#define IWP_FIELD(NAME, TYPE, FIELD) \
+  {NAME, #FIELD, offsetof(TYPE, FIELD), sizeof(((TYPE *)0)->FIELD)}
 #define IWP_WHOLE(NAME, TYPE) {NAME, "", 0u, sizeof(TYPE)}
 
 static const iwp_layout_field iwp_f32_layout_pid_fields[] = {

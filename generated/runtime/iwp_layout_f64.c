@@ -6,7 +6,7 @@
  * Config: configs/paper.toml
  *   (sha256 272131859aff9f89e40b85c84b87ee4560f630617d57acb8e2af27ad78a6fbcc)
  * Content sha256 (of everything below this comment):
- *   b550b8e9eb680b8698cd891df118df56716914b841662525fa7f7761a3229598
+ *   4e391a1926168f138ad355af8454bc4eadeb3dd740b6e97bbcb85580925cd149
  */
 /* The layout of every struct of the f64 controllers, rendered from their specs: the
  * binding (simulation/binding.py) compares each row with the ctypes structure it builds from the
@@ -16,7 +16,8 @@
 
 #include "iwp_runtime.h"
 
-#define IWP_FIELD(NAME, TYPE, FIELD) {NAME, #FIELD, offsetof(TYPE, FIELD), sizeof(((TYPE *)0)->FIELD)}
+#define IWP_FIELD(NAME, TYPE, FIELD) \
+  {NAME, #FIELD, offsetof(TYPE, FIELD), sizeof(((TYPE *)0)->FIELD)}
 #define IWP_WHOLE(NAME, TYPE) {NAME, "", 0u, sizeof(TYPE)}
 
 static const iwp_layout_field iwp_f64_layout_pid_fields[] = {
