@@ -7,7 +7,7 @@
  *   (sha256 272131859aff9f89e40b85c84b87ee4560f630617d57acb8e2af27ad78a6fbcc)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   33c98f47503cdd25108bed4fb5a0c4bddc8b1267c0b10da497fb620f34624b10
+ *   228d70215d4df6d0a7e8e2a242699f7d6413f4cbd6045b5990b0958ea8f1b246
  */
 #include "iwp_model_based_f32.h"
 
@@ -358,7 +358,6 @@ uint32_t iwp_model_based_f32_step_full(iwp_model_based_f32_state *s,
     const float x[IWP_MODEL_BASED_F32_NUM_STATE], iwp_model_based_f32_output *out)
 {
   uint32_t status;
-
   if (!s->initialised) {
     iwp_model_based_f32_clear(out, x);
     return IWP_MODEL_BASED_F32_FAULT_NOT_INITIALISED;
@@ -412,7 +411,6 @@ uint32_t iwp_model_based_f32_step_reference(iwp_model_based_f32_state *s, float 
   float v[IWP_MODEL_BASED_F32_NUM_ENCODERS];
   uint32_t status;
   uint32_t i;
-
   q[0] = q1;
   q[1] = q2;
   x[0] = q1;

@@ -7,7 +7,7 @@
  *   (sha256 272131859aff9f89e40b85c84b87ee4560f630617d57acb8e2af27ad78a6fbcc)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   f1c28b476433adbae1aba3ec083c6ad89e75f18093107240ca9dec3f432e98a9
+ *   15c5325d8fa99c758d2b8ab7e9180722b7066d585db1e74acee25443fbad834c
  */
 #include "iwp_model_based_f64.h"
 
@@ -358,7 +358,6 @@ uint32_t iwp_model_based_f64_step_full(iwp_model_based_f64_state *s,
     const double x[IWP_MODEL_BASED_F64_NUM_STATE], iwp_model_based_f64_output *out)
 {
   uint32_t status;
-
   if (!s->initialised) {
     iwp_model_based_f64_clear(out, x);
     return IWP_MODEL_BASED_F64_FAULT_NOT_INITIALISED;
@@ -412,7 +411,6 @@ uint32_t iwp_model_based_f64_step_reference(iwp_model_based_f64_state *s, double
   double v[IWP_MODEL_BASED_F64_NUM_ENCODERS];
   uint32_t status;
   uint32_t i;
-
   q[0] = q1;
   q[1] = q2;
   x[0] = q1;

@@ -7,7 +7,7 @@
  *   (sha256 272131859aff9f89e40b85c84b87ee4560f630617d57acb8e2af27ad78a6fbcc)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   454e738a07b4521580234d41a5532cc2017eb383be236fe1dd5388293aad75c2
+ *   b42915ef7701cf46d13fa3a3f5fb8cb54d72038464a54a709008651c93a3a955
  */
 #include "iwp_nnc_f32.h"
 
@@ -799,7 +799,6 @@ uint32_t iwp_nnc_f32_step_full(iwp_nnc_f32_state *s, const float x[IWP_NNC_F32_N
   uint32_t status;
   float next[IWP_NNC_F32_NUM_ADAPTIVE];
   float next_comp[IWP_NNC_F32_NUM_ADAPTIVE];
-
   if (!s->initialised) {
     iwp_nnc_f32_clear(out, x);
     return IWP_NNC_F32_FAULT_NOT_INITIALISED;
@@ -857,7 +856,6 @@ uint32_t iwp_nnc_f32_step_reference(iwp_nnc_f32_state *s, float q1, float q2,
   uint32_t i;
   float next[IWP_NNC_F32_NUM_ADAPTIVE];
   float next_comp[IWP_NNC_F32_NUM_ADAPTIVE];
-
   q[0] = q1;
   q[1] = q2;
   x[0] = q1;

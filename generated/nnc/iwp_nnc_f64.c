@@ -7,7 +7,7 @@
  *   (sha256 272131859aff9f89e40b85c84b87ee4560f630617d57acb8e2af27ad78a6fbcc)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   b6f58752de6e2568c649210faca9adaf16a7bdbb88b94d872c576d8357c3bf78
+ *   8c1daec087f55d5036a262f0f972959a119e61a747308ddbb430c2e9a1fc0edc
  */
 #include "iwp_nnc_f64.h"
 
@@ -781,7 +781,6 @@ uint32_t iwp_nnc_f64_step_full(iwp_nnc_f64_state *s, const double x[IWP_NNC_F64_
 {
   uint32_t status;
   double next[IWP_NNC_F64_NUM_ADAPTIVE];
-
   if (!s->initialised) {
     iwp_nnc_f64_clear(out, x);
     return IWP_NNC_F64_FAULT_NOT_INITIALISED;
@@ -838,7 +837,6 @@ uint32_t iwp_nnc_f64_step_reference(iwp_nnc_f64_state *s, double q1, double q2,
   uint32_t status;
   uint32_t i;
   double next[IWP_NNC_F64_NUM_ADAPTIVE];
-
   q[0] = q1;
   q[1] = q2;
   x[0] = q1;

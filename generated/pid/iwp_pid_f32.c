@@ -7,7 +7,7 @@
  *   (sha256 272131859aff9f89e40b85c84b87ee4560f630617d57acb8e2af27ad78a6fbcc)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   2ecce13f27075f56ea9a6469b26d7a2ed207f757c6269d7300c457dc9aa08176
+ *   40d81902dabec3d3dc2a92f00442a1d0770d91eda788b44db488bfe23236b0a5
  */
 #include "iwp_pid_f32.h"
 
@@ -372,8 +372,8 @@ static uint32_t iwp_pid_f32_evaluate(const iwp_pid_f32_state *s,
     /* Conditional integration (beyond the paper, when p->conditional_integration = 1): tau falls as
      * the state grows, so freeze it while saturated high with a falling increment, or low with a
      * rising one. */
-    if (p->conditional_integration != 0u && ((tau > p->saturation && rate[i] < 0.0f) ||
-                                  (tau < -p->saturation && rate[i] > 0.0f))) {
+    if (p->conditional_integration != 0u &&
+        ((tau > p->saturation && rate[i] < 0.0f) || (tau < -p->saturation && rate[i] > 0.0f))) {
       rate[i] = 0.0f;
     }
     next[i] = s->adaptive[i];
@@ -404,7 +404,6 @@ uint32_t iwp_pid_f32_step_full(iwp_pid_f32_state *s, const float x[IWP_PID_F32_N
   uint32_t status;
   float next[IWP_PID_F32_NUM_ADAPTIVE];
   float next_comp[IWP_PID_F32_NUM_ADAPTIVE];
-
   if (!s->initialised) {
     iwp_pid_f32_clear(out, x);
     return IWP_PID_F32_FAULT_NOT_INITIALISED;
@@ -462,7 +461,6 @@ uint32_t iwp_pid_f32_step_reference(iwp_pid_f32_state *s, float q1, float q2,
   uint32_t i;
   float next[IWP_PID_F32_NUM_ADAPTIVE];
   float next_comp[IWP_PID_F32_NUM_ADAPTIVE];
-
   q[0] = q1;
   q[1] = q2;
   x[0] = q1;

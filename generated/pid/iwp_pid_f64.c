@@ -7,7 +7,7 @@
  *   (sha256 272131859aff9f89e40b85c84b87ee4560f630617d57acb8e2af27ad78a6fbcc)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   d596cd229b815322c3be78f66018b28eb16f48feae3d910fa213591b3c2b81cb
+ *   0e7cb982e853194e7218add1a4506f2abd0581b782d8a87c46776c7c38074845
  */
 #include "iwp_pid_f64.h"
 
@@ -358,8 +358,8 @@ static uint32_t iwp_pid_f64_evaluate(const iwp_pid_f64_state *s,
     /* Conditional integration (beyond the paper, when p->conditional_integration = 1): tau falls as
      * the state grows, so freeze it while saturated high with a falling increment, or low with a
      * rising one. */
-    if (p->conditional_integration != 0u && ((tau > p->saturation && rate[i] < 0.0) ||
-                                  (tau < -p->saturation && rate[i] > 0.0))) {
+    if (p->conditional_integration != 0u &&
+        ((tau > p->saturation && rate[i] < 0.0) || (tau < -p->saturation && rate[i] > 0.0))) {
       rate[i] = 0.0;
     }
     next[i] = s->adaptive[i];
@@ -386,7 +386,6 @@ uint32_t iwp_pid_f64_step_full(iwp_pid_f64_state *s, const double x[IWP_PID_F64_
 {
   uint32_t status;
   double next[IWP_PID_F64_NUM_ADAPTIVE];
-
   if (!s->initialised) {
     iwp_pid_f64_clear(out, x);
     return IWP_PID_F64_FAULT_NOT_INITIALISED;
@@ -443,7 +442,6 @@ uint32_t iwp_pid_f64_step_reference(iwp_pid_f64_state *s, double q1, double q2,
   uint32_t status;
   uint32_t i;
   double next[IWP_PID_F64_NUM_ADAPTIVE];
-
   q[0] = q1;
   q[1] = q2;
   x[0] = q1;

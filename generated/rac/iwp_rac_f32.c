@@ -7,7 +7,7 @@
  *   (sha256 272131859aff9f89e40b85c84b87ee4560f630617d57acb8e2af27ad78a6fbcc)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   fa42ea9d829138db5a686520d710233a119ad6624d3c78762ca1a568db9d62f6
+ *   f9bbedd66fb25ca9874cbe541c347130c670066ab2744182724b12b79b722795
  */
 #include "iwp_rac_f32.h"
 
@@ -471,7 +471,6 @@ uint32_t iwp_rac_f32_step_full(iwp_rac_f32_state *s, const float x[IWP_RAC_F32_N
   uint32_t status;
   float next[IWP_RAC_F32_NUM_ADAPTIVE];
   float next_comp[IWP_RAC_F32_NUM_ADAPTIVE];
-
   if (!s->initialised) {
     iwp_rac_f32_clear(out, x);
     return IWP_RAC_F32_FAULT_NOT_INITIALISED;
@@ -529,7 +528,6 @@ uint32_t iwp_rac_f32_step_reference(iwp_rac_f32_state *s, float q1, float q2,
   uint32_t i;
   float next[IWP_RAC_F32_NUM_ADAPTIVE];
   float next_comp[IWP_RAC_F32_NUM_ADAPTIVE];
-
   q[0] = q1;
   q[1] = q2;
   x[0] = q1;

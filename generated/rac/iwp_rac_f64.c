@@ -7,7 +7,7 @@
  *   (sha256 272131859aff9f89e40b85c84b87ee4560f630617d57acb8e2af27ad78a6fbcc)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   e947894fc95099afa27bc524f904d659ce98d0e3db517ba28be0370f5496434b
+ *   faccbce69067a561b89e1778365c00358e0b0d2916039ebdf111637d84b4c6aa
  */
 #include "iwp_rac_f64.h"
 
@@ -453,7 +453,6 @@ uint32_t iwp_rac_f64_step_full(iwp_rac_f64_state *s, const double x[IWP_RAC_F64_
 {
   uint32_t status;
   double next[IWP_RAC_F64_NUM_ADAPTIVE];
-
   if (!s->initialised) {
     iwp_rac_f64_clear(out, x);
     return IWP_RAC_F64_FAULT_NOT_INITIALISED;
@@ -510,7 +509,6 @@ uint32_t iwp_rac_f64_step_reference(iwp_rac_f64_state *s, double q1, double q2,
   uint32_t status;
   uint32_t i;
   double next[IWP_RAC_F64_NUM_ADAPTIVE];
-
   q[0] = q1;
   q[1] = q2;
   x[0] = q1;
