@@ -6,6 +6,12 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 CONFIG ?= configs/paper.toml
+# make generate CONTROLLERS=pid: only those (comma-separated); ALLOW_UNSTABLE=1: generate despite a
+# violated stability condition (the affected files and generated/manifest.json say so).
+CONTROLLERS ?=
+ALLOW_UNSTABLE ?=
+GENERATE_FLAGS := $(if $(CONTROLLERS),--controllers $(CONTROLLERS)) \
+                  $(if $(filter 1 yes true,$(ALLOW_UNSTABLE)),--allow-unstable)
 APT_PACKAGES := build-essential libeigen3-dev
 
 .PHONY: setup system-deps generate build test bench report stability experiment clean
@@ -29,7 +35,7 @@ $(STAMP): pyproject.toml
 setup: system-deps $(STAMP)
 
 generate: setup
-	$(PY) -m codegen.cli generate --config $(CONFIG) --out generated
+	$(PY) -m codegen.cli generate --config $(CONFIG) --out generated $(GENERATE_FLAGS)
 	$(MAKE) -C generated BUILD=$(CURDIR)/build
 
 build: setup
@@ -43,7 +49,7 @@ stability: setup
 
 # The paper's experiment (section 6) on the generated C: results/ (committed) is its output.
 experiment: generate
-	$(PY) -m codegen.cli experiment --config $(CONFIG) --out results
+	$(PY) -m codegen.cli experiment --config $(CONFIG) --out results $(if $(filter 1 yes true,$(ALLOW_UNSTABLE)),--allow-unstable)
 
 test: setup
 	$(PY) -m pytest -q

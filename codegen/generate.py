@@ -3,9 +3,18 @@
 The output folder is a pure function of derive/, codegen/, c_runtime/'s file list and the
 config: no timestamps, no absolute paths, so regenerating gives byte-identical files
 (tests/test_golden.py). The list of (file, text) pairs is built in `outputs`, in a fixed order.
+
+    from codegen import generate
+    for w in generate.generate("configs/paper.toml", "generated", controllers=("pid",)):
+        print(w.path, "changed" if w.changed else "unchanged")
+
+A subset of the controllers (`controllers=`) gives their files, the plant, a Makefile that builds
+the static (firmware) libraries only, and a manifest listing the subset; the shared simulation
+libraries need all four (c_runtime's runner links every controller).
 """
 import json
 from pathlib import Path
+from typing import NamedTuple
 
 from derive import model, measurement, report
 from codegen import stability
@@ -24,7 +33,9 @@ def prefix(controller, precision):
     return f"iwp_{controller.name}_{precision.name}"
 
 
-def controller_files(cfg, controller, precision):
+def controller_files(cfg, controller, precision, violated=()):
+    """The header and source of one controller in one precision. violated: the stability
+    conditions it breaks (generated with --allow-unstable), stated in both files' banners."""
     env = emit.environment()
     env.filters["literal"] = precision.number
     p = prefix(controller, precision)
@@ -33,10 +44,12 @@ def controller_files(cfg, controller, precision):
     compensated = precision.ctype == "float" and controller.n_adaptive > 0
     context = dict(c=controller, prefix=p, real=precision.ctype, kernels=kernels, compensated=compensated,
                    fabs=precision.math("fabs"), status_bits=controllers.STATUS_BITS,
-                   fault_mask=controllers.FAULT_MASK)
+                   fault_mask=controllers.FAULT_MASK, violated_conditions=violated)
     purity = ("float: every literal, variable and math call is single precision (sinf, tanhf, 1.5f)"
               if precision.ctype == "float" else "double")
     extra = ("Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.",)
+    if violated:
+        extra = (f"WARNING: {stability.violation_note(violated)}",) + extra
     common = dict(controller_title=f"{controller.title} {controller.equations}", precision=purity,
                   config_path=stability.display_path(cfg.source), config_hash=cfg.content_hash, extra=extra)
     header = emit.with_banner(env.get_template("controller.h.j2").render(**context), **common)
@@ -69,44 +82,92 @@ def plant_files(cfg):
             ("plant/iwp_plant_f64.c", emit.with_banner(env.get_template("plant.c.j2").render(kernels=kernels), **common))]
 
 
-def build_files(c_files, cfg):
+def build_files(c_files, cfg, names=controllers.CONTROLLER_NAMES, violations=None):
     """The generated Makefile (builds build/ from generated/ and c_runtime/) and the manifest the
     Python binding uses to tell a stale library from a current one (and to find the config the
-    struct layouts come from)."""
+    struct layouts come from); the manifest also records the controllers generated and, per
+    controller, the stability conditions it was generated despite (--allow-unstable)."""
+    simulator = tuple(names) == tuple(controllers.CONTROLLER_NAMES)
+    violations = violations or {}
     by_precision = {prec.name: [f for f, _ in c_files if f.endswith(f"_{prec.name}.c") and not f.startswith("plant/")]
                     for prec in c_printer.PRECISIONS}
     hashed = sorted(f"generated/{f}" for f, _ in c_files) + list(C_RUNTIME)
     env = emit.environment()
     makefile = env.get_template("Makefile.j2").render(
         controllers=by_precision, plant="plant/iwp_plant_f64.c", hashed=hashed,
-        names=[c for c in controllers.CONTROLLER_NAMES])
-    manifest = json.dumps({"config": {"path": stability.display_path(cfg.source), "sha256": cfg.content_hash},
-                           "hashed_sources": hashed, "libraries": {
-        prec: {"shared": f"build/libiwp_{prec}.so", "static": f"build/libiwp_{prec}.a"}
-        for prec in by_precision}}, indent=2) + "\n"
+        names=list(names), simulator=simulator)
+    libraries = {prec: ({"shared": f"build/libiwp_{prec}.so"} if simulator else {}) | {"static": f"build/libiwp_{prec}.a"}
+                 for prec in by_precision}
+    despite = {name: stability.violation_note(violations[name]) for name in names if violations.get(name)}
+    manifest = {"config": {"path": stability.display_path(cfg.source), "sha256": cfg.content_hash},
+                "controllers": list(names)}
+    if despite:
+        manifest["generated_despite_violated_conditions"] = despite
+    manifest |= {"hashed_sources": hashed, "libraries": libraries}
+    manifest = json.dumps(manifest, indent=2) + "\n"
     return [("Makefile", makefile), ("manifest.json", manifest)]
 
 
-def outputs(cfg):
-    """The (relative path, text) pairs written to the output folder, in a fixed order."""
+def _silent(message):
+    pass
+
+
+def outputs(cfg, names=controllers.CONTROLLER_NAMES, progress=_silent):
+    """The (relative path, text) pairs written to the output folder, in a fixed order.
+    progress(message) is told each step (the derivation takes ~20 s with a cold cache)."""
+    progress("deriving the model and the control laws, checking every equation against the paper "
+             "(derivation report; cached in .cache/derive)")
     files = [("derivation_report.md", report.render()), ("stability.md", stability.table_markdown(cfg))]
+    violations = stability.violations_by_controller(cfg, names)
     c_files = []
     for controller in controllers.all_controllers(cfg):
+        if controller.name not in names:
+            continue
+        progress(f"emitting C for {controller.name} ({controller.equations}): "
+                 f"{len(controller.kernels)} kernels through CasADi, f32 and f64")
         for precision in c_printer.PRECISIONS:
-            c_files += controller_files(cfg, controller, precision)
+            c_files += controller_files(cfg, controller, precision, violations[controller.name])
+    progress("emitting C for the plant and the encoder model (simulation only)")
     c_files += plant_files(cfg)
-    return files + c_files + build_files(c_files, cfg)
+    return files + c_files + build_files(c_files, cfg, names, violations)
 
 
-def generate(config_path, out_dir, *, allow_unstable=False):
+class Written(NamedTuple):
+    path: Path
+    changed: bool           # False: the file already had this content and was left untouched
+    removed: bool = False   # a controller's file left from an earlier run, not requested this time
+
+
+CONTROLLER_ORDER = controllers.CONTROLLER_NAMES
+
+
+def generate(config_path, out_dir, *, allow_unstable=False, controllers=controllers.CONTROLLER_NAMES,
+             progress=_silent):
+    """Load and validate the config, apply the stability gate to `controllers`, write the output.
+
+    Returns a Written(path, changed) per output file. Raises ConfigError for a bad config,
+    StabilityError when a condition a requested controller needs is violated (unless
+    allow_unstable: the affected files then say so in their banners and in manifest.json)."""
     cfg = config_module.load_config(config_path)
-    stability.require_stable(cfg, allow_unstable=allow_unstable)
+    stability.require_stable(cfg, allow_unstable=allow_unstable, controllers=tuple(controllers))
+    names = tuple(n for n in CONTROLLER_ORDER if n in controllers)
     out_dir = Path(out_dir)
     written = []
-    for name, text in outputs(cfg):
+    for name, text in outputs(cfg, names, progress):
         path = out_dir / name
         path.parent.mkdir(parents=True, exist_ok=True)
-        if not path.exists() or path.read_text() != text:  # keep timestamps: no needless C rebuild
+        changed = not path.exists() or path.read_text() != text
+        if changed:  # keep timestamps: no needless C rebuild
             path.write_text(text)
-        written.append(path)
+        written.append(Written(path, changed))
+    for name in CONTROLLER_ORDER:  # a subset: drop the other controllers' files of an earlier run
+        if name in names:
+            continue
+        for precision in c_printer.PRECISIONS:
+            for ext in ("h", "c"):
+                stale = out_dir / name / f"iwp_{name}_{precision.name}.{ext}"
+                if stale.is_file():
+                    stale.unlink()
+                    written.append(Written(stale, True, removed=True))
     return written
+

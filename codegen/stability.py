@@ -1,8 +1,10 @@
 """The paper's stability conditions evaluated for a configuration.
 
 The bounds are the ones derived in lyapunov.py (Sylvester's criterion on P and Q, completing
-the square for (48)), lambdified; nothing is re-typed here. Generation calls
-`require_stable`, which refuses a config that violates a condition unless overridden.
+the square for (48)), lambdified; nothing is re-typed here. Each condition names the controllers whose proof needs it,
+so the gate is per controller: `require_stable(config, controllers)` refuses only when a requested
+controller is concerned, and `violations_by_controller` is the data the generated files' banners,
+the manifest and the spec record when a violation was overridden (--allow-unstable).
 """
 from dataclasses import dataclass
 from functools import lru_cache
@@ -12,6 +14,7 @@ import sympy as sp
 
 from derive import internal_dynamics, lyapunov, parameters, reference
 from derive.symbols import eps_bar, g, kappa, kd, kp, mu, theta
+from codegen.controllers import CONTROLLER_NAMES
 
 CONTROLLERS_WITH_LYAPUNOV = ("model_based", "rac", "nnc")
 
@@ -43,15 +46,29 @@ class Condition:
 
 
 class StabilityError(ValueError):
-    """A configuration violates one of the paper's stability conditions."""
+    """A configuration violates a stability condition that a requested controller needs.
 
-    def __init__(self, source, violated):
+    The message names, for each violated condition, the requested controllers it concerns, and
+    suggests the subset of the requested controllers that can be generated."""
+
+    def __init__(self, source, violated, controllers=CONTROLLER_NAMES):
         self.violated = tuple(violated)
+        self.controllers = tuple(controllers)
+        concerned = {n for c in self.violated for n in c.controllers if n in self.controllers}
+        self.stable_subset = tuple(n for n in self.controllers if n not in concerned)
         lines = [f"{source}: the config breaks the paper's stability conditions:"]
         for c in self.violated:
-            lines.append(f"  {c.equation} ({', '.join(c.controllers)}): {c.statement}: {c.quantity} = "
+            names = [n for n in c.controllers if n in self.controllers]
+            lines.append(f"  {c.equation} ({', '.join(names)}): {c.statement}: {c.quantity} = "
                          f"{c.value:.6g} must be {c.sense} {c.bound:.6g} (margin {c.margin:+.4g}; {c.inputs})")
-        lines.append("  change the config, or pass --allow-unstable (allow_unstable=True) to generate anyway")
+        if self.stable_subset:
+            subset = ",".join(self.stable_subset)
+            lines.append(f"  these conditions do not concern {', '.join(self.stable_subset)}: generate only those with "
+                         f"--controllers {subset} (make generate CONTROLLERS={subset})")
+        else:
+            lines.append("  every requested controller is concerned")
+        lines.append("  or change the config, or pass --allow-unstable (make ALLOW_UNSTABLE=1; allow_unstable=True) "
+                     "to generate anyway, marked as such")
         super().__init__("\n".join(lines))
 
 
@@ -112,11 +129,30 @@ def violated(config):
     return [c for c in conditions(config) if not c.holds]
 
 
-def require_stable(config, allow_unstable=False):
-    """Raise StabilityError naming each violated condition, unless allow_unstable."""
+def violations_by_controller(config, controllers=CONTROLLER_NAMES):
+    """{controller: the violated conditions its proof needs} for each name in controllers (empty
+    tuples when it is safe): what a generation with --allow-unstable records per file."""
     bad = violated(config)
+    return {name: tuple(c for c in bad if name in c.controllers) for name in controllers}
+
+
+def violation_note(conditions_):
+    """One line for a banner or a manifest: 'generated despite violated conditions: (50)/(66) ...'."""
+    if not conditions_:
+        return ""
+    return "generated despite violated conditions: " + "; ".join(
+        f"{c.equation} {c.statement} ({c.quantity} = {c.value:.6g}, bound {c.bound:.6g})" for c in conditions_)
+
+
+def require_stable(config, allow_unstable=False, controllers=CONTROLLER_NAMES):
+    """Raise StabilityError naming each violated condition that concerns one of `controllers`,
+    unless allow_unstable; return every condition."""
+    unknown = [n for n in controllers if n not in CONTROLLER_NAMES]
+    if unknown or not controllers:
+        raise ValueError(f"controllers: expected some of {', '.join(CONTROLLER_NAMES)}, got {list(controllers)!r}")
+    bad = [c for c in violated(config) if any(n in c.controllers for n in controllers)]
     if bad and not allow_unstable:
-        raise StabilityError(config.source, bad)
+        raise StabilityError(config.source, bad, controllers)
     return conditions(config)
 
 

@@ -150,13 +150,26 @@ def test_params_come_from_the_experiment_config(c_build, repo):
     assert (params.kp, params.ki, params.ref_amplitude) == (12.0, 8.0, 0.15)
 
 
-def test_a_config_with_another_layout_is_refused(c_build, repo, tmp_path, capsys):
+def test_a_config_with_another_layout_is_refused_before_the_first_run(c_build, repo, tmp_path, capsys):
     other = tmp_path / "five-neurons.toml"
     other.write_text((repo / PAPER).read_text().replace("neurons = 10", "neurons = 5"))
-    with pytest.raises(experiment.ExperimentError, match="make generate"):
-        experiment.run_experiment(other, runs=1, controllers=("nnc",))
+    calls = []
+    with pytest.raises(experiment.ExperimentError, match="make generate") as info:
+        experiment.run_experiment(other, runs=1, progress=lambda *a: calls.append(a))
+    assert calls == [], "the layout must be checked before any controller runs"
+    message = str(info.value)
+    assert "nnc: " in message and "n_gain[5] (library: [10])" in message and "nnc.neurons = 5" in message
+    assert "pid" not in message and "rac" not in message  # only what differs
     assert cli.main(["experiment", "--config", str(other), "--out", str(tmp_path / "out")]) == cli.EXIT_NO_LIBRARY
-    assert "cannot run the experiment" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert err.startswith("iwp: cannot run the experiment:\n"), err  # no progress bar on its line
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_library_of_the_other_precision_is_refused(c_build, repo):
+    lib = binding.load("f32")
+    with pytest.raises(experiment.ExperimentError, match="the library is f32, the experiment asks for f64"):
+        experiment.run_experiment(repo / PAPER, runs=1, precision="f64", lib=lib)
 
 
 # --- Tables ------------------------------------------------------------------------------------
@@ -180,6 +193,10 @@ def test_csv_rows(exp):
     assert float(best_pid["e1_rms_rad"]) == pytest.approx(exp.best("pid").e1_rms, rel=1e-5)
     mean_nnc = next(r for r in rows if r["kind"] == "mean" and r["controller"] == "nnc")
     assert float(mean_nnc["e1_rms_rad"]) == pytest.approx(exp.mean("nnc", "e1_rms"), rel=1e-5)
+    # the mean row holds means, every column (the peak wheel speed was once the max of the runs)
+    runs = [float(r["wheel_speed_peak_rad_s"]) for r in rows if r["kind"] == "run" and r["controller"] == "nnc"]
+    assert float(mean_nnc["wheel_speed_peak_rad_s"]) == pytest.approx(np.mean(runs), rel=1e-5)
+    assert float(mean_nnc["wheel_speed_peak_rad_s"]) < max(runs)
 
 
 # --- The command -------------------------------------------------------------------------------
@@ -204,9 +221,13 @@ def test_command_writes_every_file_with_a_progress_bar(c_build, repo, tmp_path, 
     code = cli.main(["experiment", "--config", str(repo / PAPER), "--out", str(out), "--runs", "2"])
     captured = capsys.readouterr()
     assert code == 0, captured.err
-    names = {"results.md", "results.csv", *experiment.FIGURES}
+    svgs = {f.replace(".png", ".svg") for f in experiment.FIGURES}
+    names = {"results.md", "results.csv", *experiment.FIGURES, *svgs}
     assert {p.name for p in out.iterdir()} == names
-    assert "\r[" in captured.err and "] 8/8 nnc run 2" in captured.err and "#" * 20 in captured.err
+    assert "iwp experiment: 100%" in captured.err and "8/8" in captured.err and "nnc run 2" in captured.err  # tqdm
+    for svg in svgs:
+        text = (out / svg).read_text()
+        assert text.startswith("<?xml") and "<dc:date>" not in text and "Matplotlib v" not in text, svg
     md = (out / "results.md").read_text()
     assert "fitted, not measured" in md
     for figure in experiment.FIGURES:
@@ -222,7 +243,8 @@ def test_command_output_is_deterministic(c_build, repo, tmp_path, capsys):
     dirs = [tmp_path / "a", tmp_path / "b"]
     for d in dirs:
         assert cli.main(["experiment", "--config", str(repo / PAPER), "--out", str(d), "--runs", "1"]) == 0
-    for name in ("results.md", "results.csv", *experiment.FIGURES):
+    for name in ("results.md", "results.csv", *experiment.FIGURES,
+                 *(f.replace(".png", ".svg") for f in experiment.FIGURES)):
         assert (dirs[0] / name).read_bytes() == (dirs[1] / name).read_bytes(), name
 
 
@@ -245,3 +267,59 @@ def test_runs_must_be_positive(capsys):
         cli.main(["experiment", "--config", PAPER, "--runs", "0"])
     assert raised.value.code == 2
     assert "--runs" in capsys.readouterr().err
+
+
+# --- The figures -------------------------------------------------------------------------------
+
+def test_figures_follow_the_papers_panel_order_model_based_last(exp):
+    assert experiment._panel_order(exp) == ("nnc", "rac", "pid", "model_based")
+    assert "not in the paper" in experiment.MATH_TITLES["model_based"]
+
+
+def _figures(exp, monkeypatch):
+    """The matplotlib Figure of each figure file, captured instead of saved."""
+    figures = {}
+    monkeypatch.setattr(experiment, "_save", lambda fig, path, _exp: figures.__setitem__(path.name, fig))
+    for name, writer in experiment._WRITERS.items():
+        writer(exp, __import__("pathlib").Path(name))
+    return figures
+
+
+def _legend_texts(ax):
+    legend = ax.get_legend()
+    return [t.get_text() for t in legend.get_texts()] if legend else []
+
+
+def test_figure_texts_use_mathtext_and_explain_window_and_limit(exp, monkeypatch):
+    captions = " ".join(c for _, c in experiment._CAPTIONS.values())
+    assert r"$\hat{\theta}(t)$" in captions and r"$\tau(t)" in captions and "$q_1(t)$" in captions
+    assert "theta_hat" not in captions
+    md = experiment.results_markdown(exp)
+    assert "grey band" in md and "RMS window of Table 2" in md and "+-10 V output limit" in md
+    assert "need not converge" in md and "persistent excitation" in md
+    figures = _figures(exp, monkeypatch)
+    fig7 = figures["fig7_voltage.png"].axes
+    for ax in fig7:
+        texts = _legend_texts(ax)
+        assert experiment.WINDOW_LABEL in texts and r"$\pm10$ V output limit" in texts, texts
+        assert ax.get_legend().get_bbox_to_anchor().x0 > ax.get_window_extent().x1 - 1  # right of the axes
+    titles = [ax.get_title(loc="left") for ax in fig7]
+    assert [t.split(" ")[0] for t in titles] == ["NNC", "RAC", "PID", "model-based"]
+    assert "not in the paper" in titles[-1]
+    fig8 = figures["fig8_nnc_weights.png"].axes[0]
+    assert _legend_texts(fig8)[1:] == [rf"$\hat{{w}}_{{{i}}}$" for i in range(1, 11)]
+
+
+def test_fig9_panels_show_estimate_and_true_value(exp, monkeypatch, cfg):
+    fig9 = _figures(exp, monkeypatch)["fig9_rac_parameters.png"]
+    panels = [ax for ax in fig9.axes if ax.get_ylabel()]
+    run = exp.best("rac")
+    for i, ax in enumerate(panels):
+        lo, hi = ax.get_ylim()
+        est = run.log["adaptive"][:, i]
+        assert lo <= est.min() and est.max() <= hi and lo < cfg.plant.theta[i] < hi, i
+    insets = [c for ax in panels for c in ax.child_axes if "own scale" in c.get_title()]
+    assert len(insets) == 2  # theta_hat2, theta_hat3 move by far less than their distance to theta
+    for inset in insets:
+        lo, hi = inset.get_ylim()
+        assert hi - lo < 0.01
