@@ -105,6 +105,8 @@ def _generate(args):
     progress = (lambda message: None) if args.quiet else _StepPrinter(sys.stderr)
     written = generate_module.generate(args.config, args.out, allow_unstable=args.allow_unstable,
                                        controllers=args.controllers, progress=progress)
+    if args.quiet:
+        return EXIT_OK
     unchanged = 0
     for w in written:
         if w.removed:
@@ -113,8 +115,7 @@ def _generate(args):
             print(f"wrote {w.path}")
         else:
             unchanged += 1
-    if not args.quiet:
-        print(f"{unchanged} files unchanged")
+    print(f"{unchanged} files unchanged")
     return EXIT_OK
 
 

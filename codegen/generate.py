@@ -123,7 +123,7 @@ def outputs(cfg, names=controllers.CONTROLLER_NAMES, progress=_silent):
     for controller in controllers.all_controllers(cfg):
         if controller.name not in names:
             continue
-        progress(f"emitting C for {controller.name} ({controller.equations}): "
+        progress(f"emitting C for {controller.name} {controller.equations}: "
                  f"{len(controller.kernels)} kernels through CasADi, f32 and f64")
         for precision in c_printer.PRECISIONS:
             c_files += controller_files(cfg, controller, precision, violations[controller.name])
