@@ -73,6 +73,8 @@ def _parser():
     rep = sub.add_parser("report", help="write the derivation report")
     rep.add_argument("--out", default="generated/derivation_report.md",
                      help="the Markdown file to write (default: generated/derivation_report.md)")
+    rep.add_argument("--config", default="configs/paper.toml",
+                     help="the config whose controllers' kernels the report traces to C (default: configs/paper.toml)")
 
     stab = sub.add_parser("stability", help="print the stability-condition table of a config (exit 3 if one is "
                                             "violated)")
@@ -143,7 +145,9 @@ def main(argv=None):
         if args.command == "generate":
             return _generate(args)
         if args.command == "report":
-            print(f"wrote {report.write(args.out)}")
+            from . import traceability
+            cfg = config_module.load_config(args.config)
+            print(f"wrote {report.write(args.out, traceability.trace(cfg))}")
         elif args.command == "stability":
             cfg = config_module.load_config(args.config)
             print(stability.table_markdown(cfg), end="")

@@ -21,7 +21,7 @@ from codegen import stability
 from codegen import config as config_module
 from derive.symbols import dq1, dq2, g, q1, q2, tau, theta
 
-from . import c_printer, controllers, emit
+from . import c_printer, controllers, emit, traceability
 from .controllers import Kernel
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
@@ -115,9 +115,8 @@ def _silent(message):
 def outputs(cfg, names=controllers.CONTROLLER_NAMES, progress=_silent):
     """The (relative path, text) pairs written to the output folder, in a fixed order.
     progress(message) is told each step (the derivation takes ~20 s with a cold cache)."""
-    progress("deriving the model and the control laws, checking every equation against the paper "
-             "(derivation report; cached in .cache/derive)")
-    files = [("derivation_report.md", report.render()), ("stability.md", stability.table_markdown(cfg))]
+    report_text = report.render(lambda: traceability.trace(cfg), progress=progress)
+    files = [("derivation_report.md", report_text), ("stability.md", stability.table_markdown(cfg))]
     violations = stability.violations_by_controller(cfg, names)
     c_files = []
     for controller in controllers.all_controllers(cfg):

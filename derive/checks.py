@@ -11,13 +11,13 @@ import random
 import sympy as sp
 
 from . import closed_loop, control_laws as laws, internal_dynamics as internal, lyapunov, mechanics
-from . import model, output_dynamics, paper_forms as paper, parameters
+from . import model, output_dynamics, paper_forms as paper, parameters, reference
 from .cache import cached
 from .symbols import (PHYSICAL, alpha, dy, eps_bar, eta2, kappa, kd, kp, mu, t, theta, theta_tilde, y)
 
 PROOF_NEURONS = 10  # the paper's L; the NNC identities are checked at this size
 SHOWN_NEURONS = 2   # NNC expressions are shown in the report at this size to stay readable
-NNC_NUMBERS = ("(40)", "(42)", "(44)", "(47)", "(47)b")  # the entries that depend on L
+NNC_NUMBERS = ("(39)", "(40)", "(42)", "(43)", "(44)", "(47)", "(47)b")  # the entries that depend on L
 
 
 @dataclass(frozen=True)
@@ -138,10 +138,14 @@ def equation_checks(neurons=PROOF_NEURONS):
                paper.eq34_printed(), erratum=1, corrected=paper.eq34_notes()),
         _eq35_check(),
         _check("(38)", "eq38_f", "f(x)", output_dynamics.eq38_f(), paper.eq38()),
+        _check("(39)", "eq39_nnc_control", "NNC control law (typed in derive/: a design input)",
+               laws.eq39_nnc_control(L), paper.eq39_printed(L)),
         _check("(40)", "eq40_nn_estimate", "NN estimate W_hat^T tanh(V^T x_bar), V in R^{5 x L}",
                laws.eq40_nn_estimate(L), paper.eq40_sum(L), note="with v_ij read as V[j, i] (erratum 3)"),
         _check("(42)", "eq42_closed_loop_nnc", "closed-loop output dynamics under (39)",
                closed_loop.eq42_closed_loop_nnc(L), paper.eq42(L, w_tilde)),
+        _check("(43)", "eq43_nnc_adaptation", "NNC adaptation law, sigma-modification (typed: a design input)",
+               laws.eq43_nnc_adaptation(L), paper.eq43_printed(L)),
         _check("(44)", "eq44_weight_error_dynamics", "W_tilde' = -W_hat'",
                closed_loop.eq44_weight_error_dynamics(L), paper.eq44(L)),
         _check("(46)", "eq46_alpha_bound", "P > 0 (Sylvester on (45))", lyapunov.eq46_alpha_bound(),
@@ -159,6 +163,8 @@ def equation_checks(neurons=PROOF_NEURONS):
         _check("(50)", "eq50_alpha_bounds", "U > 0 and U' <= 0 (NNC)",
                (lyapunov.eq46_alpha_bound(), lyapunov.q_alpha_bound()), paper.eq50_printed_bounds(),
                compare=same_minimum, note="kd/theta1 never binds (proof below)"),
+        _check("(51)", "eq51_rac_control", "RAC control law (typed in derive/: a design input)",
+               laws.eq51_rac_control(), paper.eq51_printed()),
         _check("(56)", "eq56_rac_control_rewritten", "(51) in theta_tilde", closed_loop.eq56_rac_control_rewritten(),
                paper.eq56()),
         _check("(58)", "eq58_closed_loop_rac", "closed-loop output dynamics under (51)",
@@ -177,6 +183,10 @@ def equation_checks(neurons=PROOF_NEURONS):
         _check("(66)", "eq50_alpha_bounds", "U > 0 and U' <= 0 (RAC)",
                (lyapunov.eq46_alpha_bound(), lyapunov.q_alpha_bound()), paper.eq50_printed_bounds(),
                compare=same_minimum),
+        _check("(67)", "eq67_pid_control", "PID baseline, z = int_0^t y (typed: a design input)",
+               laws.eq67_pid_control(), paper.eq67_printed()),
+        _check("(69)", "eq69_reference", "desired trajectory (typed: a design input)",
+               reference.eq69_reference()[0], paper.eq69_printed()),
     ]
     return checks
 

@@ -8,8 +8,8 @@ corrected forms of NOTES.md are given beside them.
 import sympy as sp
 
 from . import control_laws as laws
-from .symbols import (alpha, ddqd, delta, dq1, dq2, dqd, dy, eps, eta2, g, kappa, kd, kp, phi, q1,
-                      qd, sliding_variable, t, tau, theta, theta_tilde, y)
+from .symbols import (alpha, ddqd, delta, dq1, dq2, dqd, dy, eps, eta2, g, kappa, kd, ki, kp, phi, q1,
+                      qd, sliding_variable, t, tau, theta, theta_tilde, y, z)
 
 phi1, phi2, phi3, phi4, phi5 = phi
 theta1, theta2, theta3, theta4, theta5 = theta
@@ -224,3 +224,37 @@ def eq64():
 def eq65_printed_bound():
     """(65): alpha < kp kd / (kp theta1 + kd^2/4)."""
     return kp * kd / (kp * theta1 + kd**2 / 4)
+
+
+# --- The laws that end up in C, as printed (derive/control_laws.py types them as design inputs) ---
+
+def eq39_printed(neurons):
+    """(39): tau = -f_hat(x) - kp y - kd y' - delta sign(alpha y + y'), f_hat the sum of (40)."""
+    return -eq40_sum(neurons) - kp * y - kd * dy - delta * sp.sign(alpha * y + dy)
+
+
+def eq43_printed(neurons):
+    """(43): W_hat' = (alpha y + y') N sigma(V^T x_bar) - kappa |alpha y + y'| N W_hat (hats restored)."""
+    s = alpha * y + dy
+    n_gains = laws.nn_adaptation_gains(neurons)
+    v, x = laws.nn_input_weights(neurons), laws.nn_input()
+    sigma = sp.Matrix([sp.tanh(sum(v[j + 1, i] * x[j] for j in range(4)) + v[0, i]) for i in range(neurons)])
+    return s * n_gains * sigma - kappa * sp.Abs(s) * n_gains * laws.nn_output_weights(neurons)
+
+
+def eq51_printed():
+    """(51): tau = -kp y - kd y' - delta sign(y' + alpha y) - th1 qd'' - th2 q1' + th3 q2' + th4 g sin q1."""
+    h1, h2, h3, h4 = sp.symbols("theta_hat1:5", real=True)
+    return (-kp * y - kd * dy - delta * sp.sign(dy + alpha * y) - h1 * ddqd - h2 * dq1 + h3 * dq2
+            + h4 * g * sp.sin(q1))
+
+
+def eq67_printed():
+    """(67): tau = -kp y - ki int_0^t y(rho) d rho - kd y', the integral named z."""
+    return -kp * y - ki * z - kd * dy
+
+
+def eq69_printed():
+    """(69): qd = a sin(omega t) + b."""
+    a, w, b = sp.symbols("a omega b", real=True)
+    return a * sp.sin(w * t) + b

@@ -1,4 +1,9 @@
-"""The derivation report: every checked equation, proof and erratum, rendered to Markdown."""
+"""The derivation report: every checked equation, proof and erratum, rendered to Markdown.
+
+`render(trace)` adds, when codegen passes it (codegen.traceability.trace), for every equation
+the C function and the generated file that hold it, and what the C adds beyond the paper; derive/
+itself knows nothing of codegen/.
+"""
 from pathlib import Path
 import re
 
@@ -15,8 +20,9 @@ MODULE_OF = {}  # filled lazily: derive function name -> module name
 def _module_of(name):
     if not MODULE_OF:
         from . import closed_loop, control_laws, internal_dynamics, model, output_dynamics, parameters
+        from . import reference
         for module in (model, parameters, output_dynamics, control_laws, closed_loop, internal_dynamics,
-                       lyapunov):
+                       lyapunov, reference):
             for attr in dir(module):
                 MODULE_OF.setdefault(attr, module.__name__.split(".")[-1])
     return MODULE_OF.get(name, "?")
@@ -59,6 +65,9 @@ def _latex(expr):
     return sp.latex(expr, symbol_names=names)
 
 
+TYPED = ("(22)", "(39)", "(43)", "(51)", "(63)", "(67)", "(69)")  # design inputs: typed in derive/, not derived
+
+
 def _shown_checks():
     proven = checks.equation_checks(checks.PROOF_NEURONS)
     small = {c.number: c for c in checks.equation_checks(checks.SHOWN_NEURONS)}
@@ -68,14 +77,27 @@ def _shown_checks():
         shown.append(dict(number=c.number, title=c.title, name=c.name, module=_module_of(c.name),
                           derived=_latex(display.derived), printed=_latex(display.printed),
                           corrected=_latex(display.corrected), corrected_agrees=c.corrected_agrees,
-                          erratum=c.erratum, agrees=c.agrees, note=c.note))
+                          erratum=c.erratum, agrees=c.agrees, note=c.note, typed=c.number in TYPED))
     return shown
 
 
-def render():
+def _silent(message):
+    pass
+
+
+def render(trace=None, progress=_silent):
+    """The report as Markdown. trace: codegen.traceability.trace(cfg) (or a function returning it,
+    called once the checks are done), or None (no C column);
+    progress(message) is told each slow step (cached in .cache/derive after the first run)."""
+    progress("derive: checking every equation against the paper's printed form (cached in .cache/derive)")
     equation_checks = checks.equation_checks()
+    progress("derive: proofs (normal form, Lyapunov derivatives, bounds)")
     proofs = checks.proofs()
+    progress("derive: the errata of NOTES.md and their evidence")
     errata = errata_module.errata()
+    progress("derive: the NNC identities at L = 2 for display, rendering the report")
+    if callable(trace):
+        trace = trace()
     bounds = (lyapunov.sylvester_bounds(lyapunov.eq45_weight_matrix(), "P")
               + lyapunov.sylvester_bounds(lyapunov.eq47_dissipation_matrix(), "Q"))
     env = jinja2.Environment(loader=jinja2.FileSystemLoader(TEMPLATES), undefined=jinja2.StrictUndefined,
@@ -91,12 +113,13 @@ def render():
         bounds=[dict(matrix=b.matrix, minor=sp.latex(b.minor), bound=sp.latex(b.bound)) for b in bounds],
         p_bound=sp.latex(lyapunov.eq46_alpha_bound()), q_bound=sp.latex(lyapunov.q_alpha_bound()),
         q22_bound=sp.latex(lyapunov.q22_alpha_bound()), delta_bound=sp.latex(lyapunov.eq48_delta_bound()),
+        trace=trace, typed_numbers=", ".join(TYPED),
     )
 
 
-def write(path):
+def write(path, trace=None):
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    text = render()
+    text = render(trace)
     path.write_text(text)
     return path

@@ -1,6 +1,8 @@
 """The derivation report written by make generate."""
 import re
 
+from codegen import config, controllers, traceability
+
 import pytest
 
 from derive import checks, errata
@@ -34,3 +36,40 @@ def test_report_says_corrected_forms_agree_for_each_disagreement(report_text):
     for c in checks.equation_checks():
         if not c.agrees:
             assert c.corrected_agrees, c.number
+
+
+@pytest.mark.parametrize("number, name", [("(39)", "eq39_nnc_control"), ("(43)", "eq43_nnc_adaptation"),
+                                          ("(51)", "eq51_rac_control"), ("(67)", "eq67_pid_control"),
+                                          ("(69)", "eq69_reference")])
+def test_the_laws_that_end_up_in_c_are_shown_typed_beside_printed(report_text, number, name):
+    section = report_text.split(f"### {number} ", 1)[1].split("\n### ", 1)[0]
+    assert f"Typed in derive/ (a design input) (`derive." in section and f".{name}`" in section
+    assert "Printed:" in section and section.count("$$") >= 4
+    assert "Verdict: agrees." in section and "In C: `iwp_" in section
+
+
+def test_every_kernel_of_codegen_controllers_is_traced_to_its_file(repo, report_text):
+    """Read from the Kernel list (not a copy): each kernel's name and file appear in the report."""
+    cfg = config.load_config(repo / "configs/paper.toml")
+    for controller in controllers.all_controllers(cfg):
+        for kernel in controller.kernels:
+            one = f"`iwp_{controller.name}_f64_{kernel.name}` in `generated/{controller.name}/iwp_{controller.name}_f64.c`"
+            common = f"`iwp_C_f64_{kernel.name}` in `generated/C/iwp_C_f64.c`, C = "
+            assert one in report_text or common in report_text, (controller.name, kernel.name)
+    rows = traceability.equation_rows(cfg)
+    assert any("control_eq51" in w for w in rows["(51)"]) and rows["(46)"] == []
+
+
+def test_equation_numbers_of_kernel_labels():
+    assert traceability.equation_numbers("(1)-(8), (14)-(18)") == {*range(1, 9), *range(14, 19)}
+    assert traceability.equation_numbers("(47)b") == {47}
+    assert traceability.equation_numbers("NOTES.md measurement chain") == set()
+
+
+def test_beyond_the_paper_is_listed_in_the_report_and_the_readme(repo, report_text):
+    readme = (repo / "README.md").read_text()
+    section = readme.split("## Beyond the paper", 1)[1].split("\n## ", 1)[0]
+    for name, _, _ in traceability.BEYOND_THE_PAPER:
+        assert f"| {name} |" in report_text, name
+        assert f"**{name}**" in section, name
+    assert section.count("\n- **") == len(traceability.BEYOND_THE_PAPER)
