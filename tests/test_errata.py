@@ -214,18 +214,11 @@ def test_erratum_8_excitation():
     assert np.linalg.cond(gram) > 1e4
 
 
-def _find_notes():
-    for folder in (REPO, *REPO.parents):
-        candidate = folder / "shared" / "paper" / "NOTES.md"
-        if candidate.is_file():
-            return candidate
-    return None
+NOTES = REPO / "docs" / "paper_notes.md"  # the team's NOTES.md, kept in the repository
 
 
 def test_every_notes_erratum_is_registered():
-    notes = _find_notes()
-    if notes is None:
-        pytest.skip(f"shared/paper/NOTES.md not found in {REPO} or any folder above it")
+    notes = NOTES
     text = notes.read_text(encoding="utf-8")
     match = re.search(r"^## Errata.*?$(.*?)(?=^## |\Z)", text, re.M | re.S)
     assert match, "NOTES.md has no '## Errata' section"

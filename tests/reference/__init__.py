@@ -1,8 +1,8 @@
 """Independent numpy reference simulator of the inertia wheel pendulum experiment.
 
 The "second opinion" against which the generated C is cross-checked. It is written straight
-from the paper (/work/shared/paper/iwp-adaptive-control-2016.txt), /work/shared/paper/NOTES.md
-and the runtime contract of the generated C; it deliberately imports NOTHING from derive/,
+from the paper (Moreno-Valenzuela et al. 2016, section 6 and equations (1)-(69)), the team's notes
+on it (docs/paper_notes.md) and the runtime contract of the generated C; it deliberately imports NOTHING from derive/,
 codegen/ or generated/ (it reads configs/*.toml itself with tomllib).
 
 Modules:
