@@ -1,15 +1,21 @@
 """`make bench`: speed ratios measured side by side in one run (never asserted in tests).
 
-    python tests/bench_speed.py [--repeat N]
+    python tests/bench_speed.py [--repeat N] [--pipeline] [--with-test]
 
-Prints, for a 10 s closed loop (10,000 periods, 10 RK4 sub-steps) of each controller:
+--pipeline first times the pipeline itself on this machine: `iwp generate` with an empty
+derivation cache (cold) and again with it warm, and the C build of generated/ into an empty build
+folder; --with-test also times `make test` (minutes). Then it prints, for a 10 s closed loop (10,000 periods, 10 RK4 sub-steps) of each controller:
 the numpy reference against the C batch runner (one ctypes call per run), float against double,
 and one ctypes call per period against one call per run. Machines are shared and noisy: read
 the ratios, not the absolute times.
 """
 import argparse
 import math
+import os
+import platform
+import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -32,10 +38,47 @@ def best_of(repeat, function):
     return best
 
 
+def _timed(command, **kwargs):
+    start = time.perf_counter()
+    result = subprocess.run(command, cwd=REPO, capture_output=True, text=True, **kwargs)
+    if result.returncode != 0:
+        raise SystemExit(f"bench: {' '.join(map(str, command))} failed:\n{result.stdout}\n{result.stderr}")
+    return time.perf_counter() - start
+
+
+def machine():
+    return f"{platform.machine()}, {os.cpu_count()} cores, {platform.python_implementation()} {platform.python_version()}"
+
+
+def pipeline(with_test):
+    """Wall-clock seconds of the pipeline steps, each measured once (the machine is shared: load
+    shows up here, so the numbers are printed with the load average)."""
+    config = REPO / "configs/paper.toml"
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        env = dict(os.environ, IWP_DERIVE_CACHE=str(tmp / "cache"))
+        generate = [sys.executable, "-m", "codegen.cli", "generate", "--config", str(config), "--out",
+                    str(tmp / "generated"), "--quiet"]
+        cold = _timed(generate, env=env)
+        warm = _timed(generate, env=env)
+        build = _timed(["make", "-s", "-C", str(REPO / "generated"), f"BUILD={tmp / 'build'}"])
+    print(f"pipeline on {machine()}, load average {os.getloadavg()[0]:.2f} (wall clock, one run each)")
+    print(f"  iwp generate, empty derivation cache (cold): {cold:6.1f} s")
+    print(f"  iwp generate, warm cache:                    {warm:6.1f} s")
+    print(f"  C build of generated/ into an empty folder:  {build:6.1f} s")
+    if with_test:
+        print(f"  make test:                                   {_timed(['make', 'test']):6.1f} s")
+    print()
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=5)
+    parser.add_argument("--pipeline", action="store_true", help="also time generate (cold, warm) and the C build")
+    parser.add_argument("--with-test", action="store_true", help="with --pipeline: also time make test")
     args = parser.parse_args(argv)
+    if args.pipeline:
+        pipeline(args.with_test)
     config = REPO / "configs/paper.toml"
     libs = {p: binding.load(p) for p in ("f32", "f64")}
     options = binding.sim_options_from_config(config)
