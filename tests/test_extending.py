@@ -46,8 +46,14 @@ def pd_build(repo, tmp_path_factory):
     return cfg, pd, ctypes.CDLL(str(lib)), files
 
 
-def test_the_doc_generates_the_four_files(pd_build):
+def test_the_doc_generates_the_four_files(pd_build, repo, monkeypatch, capsys):
     _, pd, _, files = pd_build
+    namespace = {}
+    monkeypatch.chdir(repo)
+    for block in _doc_blocks(repo)[:2]:  # the declaration, then the doc's generation loop
+        exec(compile(block, "docs/extending.md", "exec"), namespace)  # noqa: S102
+    assert capsys.readouterr().out.split() == ["pd/iwp_pd_f32.h", "pd/iwp_pd_f32.c", "pd/iwp_pd_f64.h",
+                                               "pd/iwp_pd_f64.c"]
     assert sorted(p.name for p in files) == ["iwp_pd_f32.c", "iwp_pd_f32.h", "iwp_pd_f64.c", "iwp_pd_f64.h"]
     source = next(p for p in files if p.name == "iwp_pd_f64.c").read_text()
     assert "static void iwp_pd_f64_control_pd(" in source and "SPDX-License-Identifier: BSD-3-Clause" in source
