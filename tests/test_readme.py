@@ -1,0 +1,43 @@
+"""What the README quotes is what the commands print."""
+import re
+import subprocess
+import sys
+
+BAD_CONFIG_EXAMPLE = "```sh\nsed 's/^period = 0.001/period = -0.001/' configs/paper.toml > bad.toml\n"
+
+
+def _block_after(text, marker):
+    """The first plain ``` block after marker."""
+    rest = text.split(marker, 1)[1]
+    return re.search(r"^```\n(.*?)^```", rest, re.S | re.M).group(1)
+
+
+def test_the_quoted_config_error_is_the_real_one(repo, tmp_path):
+    readme = (repo / "README.md").read_text()
+    assert BAD_CONFIG_EXAMPLE in readme, "the README's bad-config example moved: update this test with it"
+    after_commands = readme.split(BAD_CONFIG_EXAMPLE, 1)[1].split("```\n", 1)[1]
+    quoted = _block_after(after_commands, "\n")
+    text = (repo / "configs" / "paper.toml").read_text()
+    bad = re.sub(r"^period = 0\.001", "period = -0.001", text, count=1, flags=re.M)
+    assert bad != text
+    (tmp_path / "bad.toml").write_text(bad)
+    result = subprocess.run([sys.executable, "-m", "codegen.cli", "stability", "--config", "bad.toml"], cwd=tmp_path,
+                            capture_output=True, text=True, env={"PYTHONPATH": str(repo), "PATH": "/usr/bin:/bin"})
+    assert result.returncode == 2
+    assert result.stderr == quoted
+
+
+def test_the_quoted_refusal_is_the_real_one(repo):
+    readme = (repo / "README.md").read_text()
+    quoted = _block_after(readme, "(`make generate CONFIG=configs/spong-2001.toml`):\n\n")
+    result = subprocess.run([sys.executable, "-m", "codegen.cli", "generate", "--config", "configs/spong-2001.toml",
+                             "--out", "/nonexistent-never-written"], cwd=repo, capture_output=True, text=True)
+    assert result.returncode == 3
+    assert result.stderr == quoted
+
+
+def test_readme_commands_run_from_the_venv_or_make(repo):
+    readme = (repo / "README.md").read_text()
+    bare = [line for line in re.findall(r"```sh\n(.*?)```", readme, re.S) for line in line.splitlines()
+            if re.match(r"\s*iwp\b", line)]
+    assert bare == [], f"README shows `iwp ...` without .venv/bin/: {bare}"
