@@ -54,9 +54,10 @@ experiment: generate
 test: setup
 	$(PY) -m pytest -q
 
-# Speed ratios measured side by side in one run (never asserted in tests).
+# Speed ratios measured side by side in one run (never asserted in tests), after the pipeline's own
+# timings (generate cold and warm, the C build); BENCH_TEST=1 also times make test.
 bench: generate
-	$(PY) tests/bench_speed.py
+	$(PY) tests/bench_speed.py --pipeline $(if $(filter 1 yes true,$(BENCH_TEST)),--with-test)
 
 clean:
 	rm -rf .cache build .pytest_cache

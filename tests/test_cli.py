@@ -71,7 +71,7 @@ def test_spong_2001_generates_pid_alone_and_it_builds(repo, tmp_path, capsys):
     manifest = json.loads((out / "manifest.json").read_text())
     assert manifest["controllers"] == ["pid"] and "generated_despite_violated_conditions" not in manifest
     assert "despite" not in (out / "pid/iwp_pid_f64.h").read_text()
-    assert "iwp: [" in captured.err and "deriving" in captured.err and "emitting C for pid" in captured.err
+    assert "iwp: [" in captured.err and "derive: checking every equation" in captured.err and "emitting C for pid" in captured.err
     build = subprocess.run(["make", "-s", "-C", str(out), f"BUILD={tmp_path / 'build'}"], capture_output=True,
                            text=True)
     assert build.returncode == 0, build.stdout + build.stderr
