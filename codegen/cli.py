@@ -87,8 +87,10 @@ def _parser():
     exp.add_argument("--precision", choices=("f32", "f64"), default="f64",
                      help="the controllers' precision (default: f64)")
     exp.add_argument("--runs", type=_positive_int, default=5, help="runs per controller (default: 5, as the paper)")
+    exp.add_argument("--controllers", type=_controller_list, default=CONTROLLER_NAMES, metavar="LIST",
+                     help=f"comma-separated subset of {','.join(CONTROLLER_NAMES)} to run (default: all)")
     exp.add_argument("--allow-unstable", action="store_true",
-                     help="run even if the config breaks the paper's stability conditions")
+                     help="run even if the config breaks a stability condition a requested controller needs")
     return parser
 
 
@@ -125,7 +127,7 @@ def _experiment(args):
     from simulation import binding, experiment  # numpy, matplotlib: only for this command
     try:
         exp = experiment.run_experiment(args.config, runs=args.runs, precision=args.precision,
-                                        progress=experiment.TqdmProgress(sys.stderr),
+                                        progress=experiment.TqdmProgress(sys.stderr), controllers=args.controllers,
                                         allow_unstable=args.allow_unstable)
     except (binding.LibraryError, experiment.ExperimentError) as error:
         print(f"iwp: cannot run the experiment:\n{error}", file=sys.stderr)

@@ -63,7 +63,7 @@ class StabilityError(ValueError):
                          f"{c.value:.6g} must be {c.sense} {c.bound:.6g} (margin {c.margin:+.4g}; {c.inputs})")
         if self.stable_subset:
             subset = ",".join(self.stable_subset)
-            lines.append(f"  these conditions do not concern {', '.join(self.stable_subset)}: generate only those with "
+            lines.append(f"  these conditions do not concern {', '.join(self.stable_subset)}: request only those with "
                          f"--controllers {subset} (make generate CONTROLLERS={subset})")
         else:
             lines.append("  every requested controller is concerned")

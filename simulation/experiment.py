@@ -229,7 +229,7 @@ def run_experiment(config_path, runs=5, precision="f64", progress=None, *, contr
     unknown = [c for c in controllers if c not in CONTROLLERS]
     if unknown or not controllers:
         raise ValueError(f"controllers: expected some of {', '.join(CONTROLLERS)}, got {list(controllers)!r}")
-    stability.require_stable(cfg, allow_unstable=allow_unstable)
+    stability.require_stable(cfg, allow_unstable=allow_unstable, controllers=tuple(controllers))
     if lib is None:
         lib = binding.load(precision)
     cfg_controllers = _controllers_of(cfg, lib)

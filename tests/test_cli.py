@@ -161,3 +161,12 @@ def test_the_installed_command_runs(repo):
         pytest.skip("no .venv/bin/iwp (make setup creates it)")
     result = subprocess.run([str(iwp), "--version"], capture_output=True, text=True)
     assert result.returncode == 0 and result.stdout.startswith("iwp ")
+
+
+def test_experiment_gate_is_per_controller_too(c_build, repo, tmp_path, capsys):
+    spong = str(repo / "configs/spong-2001.toml")
+    assert cli.main(["experiment", "--config", spong, "--out", str(tmp_path / "all"), "--runs", "1"]) == cli.EXIT_UNSTABLE
+    assert "--controllers pid" in capsys.readouterr().err
+    assert cli.main(["experiment", "--config", spong, "--out", str(tmp_path / "pid"), "--runs", "1",
+                     "--controllers", "pid"]) == 0
+    assert "pid          best of 1" in capsys.readouterr().out
