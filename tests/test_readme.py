@@ -41,3 +41,13 @@ def test_readme_commands_run_from_the_venv_or_make(repo):
     bare = [line for line in re.findall(r"```sh\n(.*?)```", readme, re.S) for line in line.splitlines()
             if re.match(r"\s*iwp\b", line)]
     assert bare == [], f"README shows `iwp ...` without .venv/bin/: {bare}"
+
+
+def test_the_exit_code_table_lists_the_codes_of_iwp_help(repo):
+    from codegen import cli
+    readme = (repo / "README.md").read_text()
+    table = dict(re.findall(r"^\| (\d) \| (.+?) \|$", readme, re.M))
+    help_codes = re.findall(r"^  (\d)  ", cli.__doc__, re.M)
+    assert sorted(table) == sorted(help_codes) == ["0", "1", "2", "3", "4"]
+    for constant in (cli.EXIT_OK, cli.EXIT_BAD_CONFIG, cli.EXIT_UNSTABLE, cli.EXIT_NO_LIBRARY):
+        assert str(constant) in table
