@@ -149,7 +149,7 @@ def main(argv=None):
         if args.command == "report":
             from . import traceability
             cfg = config_module.load_config(args.config)
-            print(f"wrote {report.write(args.out, traceability.trace(cfg))}")
+            print(f"wrote {report.write(args.out, traceability.trace_of_config(cfg))}")
         elif args.command == "stability":
             cfg = config_module.load_config(args.config)
             print(stability.table_markdown(cfg), end="")

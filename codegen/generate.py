@@ -72,10 +72,11 @@ def plant_kernels():
     )
 
 
-def plant_files(cfg):
+def plant_files(cfg, kernels=None):
+    """The plant model's header and source; kernels: plant_kernels(), if already built."""
     precision = c_printer.DOUBLE
     env = emit.environment()
-    kernels = [emit.kernel_source(k, (), precision, "iwp_plant_f64", "") for k in plant_kernels()]
+    kernels = [emit.kernel_source(k, (), precision, "iwp_plant_f64", "") for k in (kernels or plant_kernels())]
     common = dict(controller_title="IWP plant and encoder model for simulation", precision="double",
                   config_path=stability.display_path(cfg.source), config_hash=cfg.content_hash)
     return [("plant/iwp_plant_f64.h", emit.with_banner(env.get_template("plant.h.j2").render(), **common)),
@@ -115,19 +116,27 @@ def _silent(message):
 def outputs(cfg, names=controllers.CONTROLLER_NAMES, progress=_silent):
     """The (relative path, text) pairs written to the output folder, in a fixed order.
     progress(message) is told each step (the derivation takes ~20 s with a cold cache)."""
-    report_text = report.render(lambda: traceability.trace(cfg), progress=progress)
+    built = {}  # the controllers and the plant kernels, built once (slow) for the report and the C
+
+    def build():
+        if not built:
+            progress("building the controllers' and the plant's expressions from derive/")
+            built["controllers"] = [c for c in controllers.all_controllers(cfg) if c.name in names]
+            built["plant"] = plant_kernels()
+        return built
+
+    report_text = report.render(lambda: traceability.trace(build()["controllers"], build()["plant"]),
+                                progress=progress)
     files = [("derivation_report.md", report_text), ("stability.md", stability.table_markdown(cfg))]
     violations = stability.violations_by_controller(cfg, names)
     c_files = []
-    for controller in controllers.all_controllers(cfg):
-        if controller.name not in names:
-            continue
+    for controller in build()["controllers"]:
         progress(f"emitting C for {controller.name} {controller.equations}: "
                  f"{len(controller.kernels)} kernels through CasADi, f32 and f64")
         for precision in c_printer.PRECISIONS:
             c_files += controller_files(cfg, controller, precision, violations[controller.name])
     progress("emitting C for the plant and the encoder model (simulation only)")
-    c_files += plant_files(cfg)
+    c_files += plant_files(cfg, build()["plant"])
     return files + c_files + build_files(c_files, cfg, names, violations)
 
 

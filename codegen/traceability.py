@@ -8,7 +8,7 @@ to the paper's laws (the README's "Beyond the paper" section names the same item
 """
 import re
 
-from . import c_printer, controllers
+from . import controllers
 
 # (name, where, what): every addition of the generated C to the paper's equations.
 BEYOND_THE_PAPER = (
@@ -46,11 +46,11 @@ def equation_numbers(text):
     return numbers
 
 
-def kernel_locations(cfg):
-    """[(equations label, kernel name, owner)] of every kernel: owner is a controller name or 'plant'."""
-    from . import generate  # the plant's kernels
-    rows = [(k.equations, k.name, c.name) for c in controllers.all_controllers(cfg) for k in c.kernels]
-    rows += [(k.equations, k.name, "plant") for k in generate.plant_kernels()]
+def kernel_locations(built, plant_kernels=()):
+    """[(equations label, kernel name, owner)] of every kernel of the Controllers `built` and of the
+    plant's kernels: owner is a controller name or 'plant'."""
+    rows = [(k.equations, k.name, c.name) for c in built for k in c.kernels]
+    rows += [(k.equations, k.name, "plant") for k in plant_kernels]
     return rows
 
 
@@ -64,11 +64,10 @@ def _where(kernel, owners):
     return f"`iwp_C_f64_{kernel}` in `generated/C/iwp_C_f64.c`, C = {', '.join(owners)}"
 
 
-def equation_rows(cfg):
+def equation_rows(locations):
     """{equation label of a check, e.g. '(51)': [Markdown 'C function in file', ...]} for every
     check; an empty list: the equation is analysis only (no C)."""
     from derive import checks
-    locations = kernel_locations(cfg)
     table = {}
     for check in checks.equation_checks():
         wanted = equation_numbers(check.number)
@@ -80,13 +79,21 @@ def equation_rows(cfg):
     return table
 
 
-def trace(cfg):
-    """What derive/report.py renders for traceability: per check the C that holds it, the kernels
-    that implement no paper equation, and BEYOND_THE_PAPER."""
+def trace(built, plant_kernels=()):
+    """What derive/report.py renders for traceability, for the Controllers `built` (those generated)
+    and the plant's kernels: per check the C that holds it, the kernels that implement no paper
+    equation, and BEYOND_THE_PAPER."""
+    locations = kernel_locations(built, plant_kernels)
     extra = {}
-    for label, kernel, owner in kernel_locations(cfg):
+    for label, kernel, owner in locations:
         if not equation_numbers(label):
             extra.setdefault((kernel, label), []).append(owner)
-    return dict(equations=equation_rows(cfg),
+    return dict(equations=equation_rows(locations),
                 extra_kernels=[dict(where=_where(kernel, owners), source=label) for (kernel, label), owners in extra.items()],
                 beyond=[dict(name=n, where=w, what=t) for n, w, t in BEYOND_THE_PAPER])
+
+
+def trace_of_config(cfg):
+    """trace() of every controller of cfg and the plant (`iwp report`)."""
+    from . import generate  # the plant's kernels
+    return trace(controllers.all_controllers(cfg), generate.plant_kernels())

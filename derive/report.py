@@ -95,7 +95,7 @@ def render(trace=None, progress=_silent):
     proofs = checks.proofs()
     progress("derive: the errata of NOTES.md and their evidence")
     errata = errata_module.errata()
-    progress("derive: the NNC identities at L = 2 for display, rendering the report")
+    progress("derive: the NNC identities at L = 2 for display")
     if callable(trace):
         trace = trace()
     bounds = (lyapunov.sylvester_bounds(lyapunov.eq45_weight_matrix(), "P")

@@ -56,7 +56,7 @@ def test_every_kernel_of_codegen_controllers_is_traced_to_its_file(repo, report_
             one = f"`iwp_{controller.name}_f64_{kernel.name}` in `generated/{controller.name}/iwp_{controller.name}_f64.c`"
             common = f"`iwp_C_f64_{kernel.name}` in `generated/C/iwp_C_f64.c`, C = "
             assert one in report_text or common in report_text, (controller.name, kernel.name)
-    rows = traceability.equation_rows(cfg)
+    rows = traceability.trace_of_config(cfg)["equations"]
     assert any("control_eq51" in w for w in rows["(51)"]) and rows["(46)"] == []
 
 
