@@ -107,3 +107,12 @@ def test_the_pd_controller_runs_in_closed_loop(pd_build, precision_name):
     assert all(math.isfinite(v) for v in x)
     rms_last_second = float(np.sqrt(np.mean(np.square(errors[-1000:]))))
     assert 0.01 < rms_last_second < 0.15, rms_last_second  # tracks (qd swings by +-0.25 rad), not perfectly
+
+
+def test_the_documented_python_api_runs(c_build, repo, monkeypatch, capsys):
+    monkeypatch.chdir(repo)  # the block uses repository-relative paths; it writes only under build/
+    exec(compile(_doc_blocks(repo)[2], "docs/extending.md", "exec"), {})  # noqa: S102
+    rms = float(re.search(r"RAC e1 RMS over the last 5 s: ([\d.]+) rad", capsys.readouterr().out).group(1))
+    assert 0.0 < rms < 0.05
+    assert (repo / "build" / "pid-rac" / "rac" / "iwp_rac_f64.c").is_file()
+    assert (repo / "build" / "results" / "fig9_rac_parameters.svg").is_file()
