@@ -48,8 +48,7 @@ def controller_files(cfg, controller, precision, violated=()):
     purity = ("float: every literal, variable and math call is single precision (sinf, tanhf, 1.5f)"
               if precision.ctype == "float" else "double")
     extra = ("Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.",)
-    if violated:
-        extra = (f"WARNING: {stability.violation_note(violated)}",) + extra
+    extra = stability.violation_banner(violated) + extra
     common = dict(controller_title=f"{controller.title} {controller.equations}", precision=purity,
                   config_path=stability.display_path(cfg.source), config_hash=cfg.content_hash, extra=extra)
     header = emit.with_banner(env.get_template("controller.h.j2").render(**context), **common)

@@ -137,11 +137,20 @@ def violations_by_controller(config, controllers=CONTROLLER_NAMES):
 
 
 def violation_note(conditions_):
-    """One line for a banner or a manifest: 'generated despite violated conditions: (50)/(66) ...'."""
+    """One line for the manifest: 'generated despite violated conditions: (50)/(66) ... ; ...'."""
     if not conditions_:
         return ""
     return "generated despite violated conditions: " + "; ".join(
         f"{c.equation} {c.statement} ({c.quantity} = {c.value:.6g}, bound {c.bound:.6g})" for c in conditions_)
+
+
+def violation_banner(conditions_):
+    """The same as lines for a generated file's banner (each under 100 columns for the paper's rows)."""
+    if not conditions_:
+        return ()
+    head = "WARNING: generated despite violated conditions: " + ", ".join(c.equation for c in conditions_)
+    return (head, *(f"  {c.equation} {c.statement}: {c.quantity} = {c.value:.6g}, bound {c.bound:.6g}"
+                     for c in conditions_))
 
 
 def require_stable(config, allow_unstable=False, controllers=CONTROLLER_NAMES):

@@ -86,7 +86,8 @@ def test_allow_unstable_marks_every_affected_file_and_the_manifest(repo, tmp_pat
     for name in ("model_based", "rac", "nnc"):
         for path in (tmp_path / name).iterdir():
             head = path.read_text().partition("\n */\n")[0]
-            assert "generated despite violated conditions: (50)/(66)" in head and "(49)/(50)" in head, path
+            assert " * WARNING: generated despite violated conditions: (50)/(66), (49)/(50)\n" in head, path
+            assert " *   (50)/(66) U' <= 0: alpha < kp kd/(kp theta1 + kd^2/4): alpha = 2, bound 1.34348\n" in head
             assert emit.content_hash_is_valid(path.read_text()), path
     for path in (tmp_path / "pid").iterdir():
         assert "despite" not in path.read_text(), path
