@@ -25,7 +25,7 @@ or other gains runs on the libraries as built, as long as its struct layout (L) 
     from simulation import experiment
     exp = experiment.run_experiment("configs/paper.toml", runs=5, precision="f64")
     exp.best("rac").e1_rms
-    experiment.write_results(exp, "results")   # results.md, results.csv, fig5..fig10 PNGs
+    experiment.write_results(exp, "results")   # results.md, results.csv, fig5..fig10 as PNG and SVG
 """
 from __future__ import annotations
 
