@@ -43,7 +43,7 @@ def test_report_says_corrected_forms_agree_for_each_disagreement(report_text):
                                           ("(69)", "eq69_reference")])
 def test_the_laws_that_end_up_in_c_are_shown_typed_beside_printed(report_text, number, name):
     section = report_text.split(f"### {number} ", 1)[1].split("\n### ", 1)[0]
-    assert f"Typed in derive/ (a design input) (`derive." in section and f".{name}`" in section
+    assert "Typed in derive/ (a design input) (`derive." in section and f".{name}`" in section
     assert "Printed:" in section and section.count("$$") >= 4
     assert "Verdict: agrees." in section and "In C: `iwp_" in section
 
