@@ -233,3 +233,10 @@ def _signature(head, arguments, width=WIDTH):
 FLOAT = CBackend(c_printer.FLOAT)
 DOUBLE = CBackend(c_printer.DOUBLE)
 BACKENDS = (FLOAT, DOUBLE)
+
+
+def of(precision):
+    """The backend of a c_printer.Precision (or a backend itself)."""
+    if isinstance(precision, CBackend):
+        return precision
+    return next(b for b in BACKENDS if b.name == precision.name)

@@ -328,7 +328,7 @@ def nnc(cfg):
 
 
 BUILDERS = (pid, model_based, rac, nnc)
-NAMES = tuple(build.__name__ for build in BUILDERS)
+CONTROLLER_NAMES = tuple(build.__name__ for build in BUILDERS)  # the one list of controllers
 
 
 def all_controllers(cfg):

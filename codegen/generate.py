@@ -5,16 +5,25 @@ config: no timestamps, no absolute paths, so regenerating gives byte-identical f
 (tests/test_golden.py). The list of (file, text) pairs is built in `outputs`, in a fixed order.
 Per controller and precision the spec (codegen/spec.py) is built first; the header, the source,
 the spec's JSON, c_runtime's controller list and the layout tables are all rendered from it.
+
+    from codegen import generate
+    for w in generate.generate("configs/paper.toml", "generated", controllers=("pid",)):
+        print(w.path, "changed" if w.changed else "unchanged")
+
+A subset of the controllers (`controllers=`) gives their files, the plant, a Makefile that builds
+the static (firmware) libraries only, and a manifest listing the subset; the shared simulation
+libraries need all four (c_runtime's runner links every controller).
 """
 import json
 from pathlib import Path
+from typing import NamedTuple
 
 from derive import model, measurement, report
 from codegen import stability
 from codegen import config as config_module
 from derive.symbols import dq1, dq2, g, q1, q2, tau, theta
 
-from . import backend as backends, controllers, emit, spec as spec_module
+from . import backend as backends, controllers, emit, spec as spec_module, traceability
 from .controllers import Kernel
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
@@ -23,8 +32,8 @@ C_RUNTIME = ("c_runtime/iwp_runtime.h", "c_runtime/iwp_sim.hpp", "c_runtime/iwp_
 RUNTIME_FOLDER = "runtime"
 
 
-def prefix(controller, backend):
-    return f"iwp_{controller.name}_{backend.name}"
+def prefix(controller, precision):
+    return f"iwp_{controller.name}_{precision.name}"
 
 
 def spec_path(name, precision):
@@ -36,23 +45,26 @@ def _banner_context(cfg, title, precision_text, extra=()):
                 config_hash=cfg.content_hash, extra=extra)
 
 
-def controller_files(cfg, controller, backend):
-    """The spec, header and source of one controller in one precision, and the spec itself."""
+def controller_files(cfg, controller, precision, violated=()):
+    """The spec (JSON), header and source of one controller in one precision (a c_printer
+    Precision or a backend.CBackend). violated: the stability conditions it breaks (generated
+    with --allow-unstable), stated in the C files' banners."""
+    backend = backends.of(precision)
     spec = spec_module.build(cfg, controller, backend, stability.display_path(cfg.source))
     p = spec["prefix"]
     arg_dims = {arg: f"{spec['macro_prefix']}_{dim}" for arg, dim in controllers.ARG_DIMENSIONS.items()}
     kernels = [backend.kernel_source(k, controller.params, p, f"{p}_params", arg_dims) for k in controller.kernels]
     purity = ("float: every literal, variable and math call is single precision (sinf, tanhf, 1.5f)"
               if backend.real == "float" else "double")
-    common = _banner_context(cfg, f"{spec['title']} {spec['equations']}", purity,
-                             ("Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.",))
+    extra = stability.violation_banner(violated) + (
+        "Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.",)
+    common = _banner_context(cfg, f"{spec['title']} {spec['equations']}", purity, extra)
     context = dict(spec=spec, kernels=kernels, interval=spec_module.interval_text)
     header = emit.with_banner(backend.render("controller.h.j2", **context), **common)
     source = emit.with_banner(backend.render("controller.c.j2", **context), **common)
     folder = controller.name
-    files = [(spec_path(folder, backend.name), spec_module.to_json(spec)), (f"{folder}/{p}.h", header),
-             (f"{folder}/{p}.c", source)]
-    return files, spec
+    return [(spec_path(folder, backend.name), spec_module.to_json(spec)), (f"{folder}/{p}.h", header),
+            (f"{folder}/{p}.c", source)]
 
 
 def runtime_files(cfg, specs):
@@ -85,59 +97,115 @@ PLANT_DIMENSIONS = {"x": "IWP_PLANT_F64_NUM_STATE", "theta": "IWP_PLANT_F64_NUM_
                     "xdot": "IWP_PLANT_F64_NUM_STATE"}
 
 
-def plant_files(cfg):
+def plant_files(cfg, kernels=None):
+    """The plant model's header and source; kernels: plant_kernels(), if already built."""
     backend = backends.DOUBLE
-    kernels = [backend.kernel_source(k, (), "iwp_plant_f64", "", PLANT_DIMENSIONS) for k in plant_kernels()]
+    kernels = [backend.kernel_source(k, (), "iwp_plant_f64", "", PLANT_DIMENSIONS)
+               for k in (kernels or plant_kernels())]
     common = _banner_context(cfg, "IWP plant and encoder model for simulation", "double")
     return [("plant/iwp_plant_f64.h", emit.with_banner(backend.render("plant.h.j2"), **common)),
             ("plant/iwp_plant_f64.c", emit.with_banner(backend.render("plant.c.j2", kernels=kernels), **common))]
 
 
-def build_files(c_files, specs, cfg):
+def build_files(c_files, cfg, names=controllers.CONTROLLER_NAMES, violations=None):
     """The generated Makefile (builds build/ from generated/ and c_runtime/) and the manifest the
     Python binding reads: the controllers and their specs, the sources a library is built from
-    (to tell a stale library from a current one) and the config they came from."""
-    names = list(dict.fromkeys(s["controller"] for s in specs))
+    (to tell a stale library from a current one) and the config they came from; the manifest also
+    records, per controller, the stability conditions it was generated despite (--allow-unstable)."""
+    simulator = tuple(names) == tuple(controllers.CONTROLLER_NAMES)
+    violations = violations or {}
     precisions = [b.name for b in backends.BACKENDS]
     sources = {prec: [f for f, _ in c_files if f.endswith(f"_{prec}.c") and f.split("/")[0] in names]
                for prec in precisions}
     hashed = sorted(f"generated/{f}" for f, _ in c_files) + list(C_RUNTIME)
-    makefile = backends.DOUBLE.render("Makefile.j2", controllers=sources, plant="plant/iwp_plant_f64.c",
-                                      hashed=hashed, folders=[*names, RUNTIME_FOLDER],
-                                      layout={prec: f"{RUNTIME_FOLDER}/iwp_layout_{prec}.c" for prec in precisions})
-    manifest = json.dumps({
-        "config": {"path": stability.display_path(cfg.source), "sha256": cfg.content_hash},
-        "controllers": names,
-        "specs": {prec: {name: spec_path(name, prec) for name in names} for prec in precisions},
-        "hashed_sources": hashed,
-        "libraries": {prec: {"shared": f"build/libiwp_{prec}.so", "static": f"build/libiwp_{prec}.a"}
-                      for prec in precisions}}, indent=2) + "\n"
+    makefile = backends.DOUBLE.render(
+        "Makefile.j2", controllers=sources, plant="plant/iwp_plant_f64.c", hashed=hashed, names=list(names),
+        folders=[*names, RUNTIME_FOLDER] if simulator else list(names), simulator=simulator,
+        layout={prec: f"{RUNTIME_FOLDER}/iwp_layout_{prec}.c" for prec in precisions})
+    libraries = {prec: ({"shared": f"build/libiwp_{prec}.so"} if simulator else {}) | {"static": f"build/libiwp_{prec}.a"}
+                 for prec in precisions}
+    despite = {name: stability.violation_note(violations[name]) for name in names if violations.get(name)}
+    manifest = {"config": {"path": stability.display_path(cfg.source), "sha256": cfg.content_hash},
+                "controllers": list(names),
+                "specs": {prec: {name: spec_path(name, prec) for name in names} for prec in precisions}}
+    if despite:
+        manifest["generated_despite_violated_conditions"] = despite
+    manifest |= {"hashed_sources": hashed, "libraries": libraries}
+    manifest = json.dumps(manifest, indent=2) + "\n"
     return [("Makefile", makefile), ("manifest.json", manifest)]
 
 
-def outputs(cfg):
-    """The (relative path, text) pairs written to the output folder, in a fixed order."""
-    files = [("derivation_report.md", report.render()), ("stability.md", stability.table_markdown(cfg))]
+def _silent(message):
+    pass
+
+
+def outputs(cfg, names=controllers.CONTROLLER_NAMES, progress=_silent):
+    """The (relative path, text) pairs written to the output folder, in a fixed order.
+    progress(message) is told each step (the derivation takes ~20 s with a cold cache)."""
+    built = {}  # the controllers and the plant kernels, built once (slow) for the report and the C
+
+    def build():
+        if not built:
+            progress("building the controllers' and the plant's expressions from derive/")
+            built["controllers"] = [c for c in controllers.all_controllers(cfg) if c.name in names]
+            built["plant"] = plant_kernels()
+        return built
+
+    report_text = report.render(lambda: traceability.trace(build()["controllers"], build()["plant"]),
+                                progress=progress)
+    files = [("derivation_report.md", report_text), ("stability.md", stability.table_markdown(cfg))]
+    violations = stability.violations_by_controller(cfg, names)
     c_files, specs = [], []
-    for controller in controllers.all_controllers(cfg):
+    for controller in build()["controllers"]:
+        progress(f"emitting C for {controller.name} {controller.equations}: "
+                 f"{len(controller.kernels)} kernels through CasADi, f32 and f64")
         for backend in backends.BACKENDS:
-            more, spec = controller_files(cfg, controller, backend)
+            more = controller_files(cfg, controller, backend, violations[controller.name])
+            specs.append(json.loads(more[0][1]))
             c_files += more
-            specs.append(spec)
-    c_files += runtime_files(cfg, specs)
-    c_files += plant_files(cfg)
-    return files + c_files + build_files(c_files, specs, cfg)
+    if tuple(names) == tuple(controllers.CONTROLLER_NAMES):  # the simulator links every controller
+        c_files += runtime_files(cfg, specs)
+    progress("emitting C for the plant and the encoder model (simulation only)")
+    c_files += plant_files(cfg, build()["plant"])
+    return files + c_files + build_files(c_files, cfg, names, violations)
 
 
-def generate(config_path, out_dir, *, allow_unstable=False):
+class Written(NamedTuple):
+    path: Path
+    changed: bool           # False: the file already had this content and was left untouched
+    removed: bool = False   # a controller's file left from an earlier run, not requested this time
+
+
+CONTROLLER_ORDER = controllers.CONTROLLER_NAMES
+
+
+def generate(config_path, out_dir, *, allow_unstable=False, controllers=controllers.CONTROLLER_NAMES,
+             progress=_silent):
+    """Load and validate the config, apply the stability gate to `controllers`, write the output.
+
+    Returns a Written(path, changed) per output file. Raises ConfigError for a bad config,
+    StabilityError when a condition a requested controller needs is violated (unless
+    allow_unstable: the affected files then say so in their banners and in manifest.json)."""
     cfg = config_module.load_config(config_path)
-    stability.require_stable(cfg, allow_unstable=allow_unstable)
+    stability.require_stable(cfg, allow_unstable=allow_unstable, controllers=tuple(controllers))
+    names = tuple(n for n in CONTROLLER_ORDER if n in controllers)
     out_dir = Path(out_dir)
     written = []
-    for name, text in outputs(cfg):
+    produced = set()
+    for name, text in outputs(cfg, names, progress):
         path = out_dir / name
         path.parent.mkdir(parents=True, exist_ok=True)
-        if not path.exists() or path.read_text() != text:  # keep timestamps: no needless C rebuild
+        changed = not path.exists() or path.read_text() != text
+        if changed:  # keep timestamps: no needless C rebuild
             path.write_text(text)
-        written.append(path)
+        written.append(Written(path, changed))
+        produced.add(path)
+    # a subset: drop the other controllers' files (and the simulator's list) of an earlier run
+    stale = [out_dir / n / f"iwp_{n}_{b.name}{ext}" for n in CONTROLLER_ORDER if n not in names
+             for b in backends.BACKENDS for ext in (".h", ".c", ".spec.json")]
+    stale += [out_dir / RUNTIME_FOLDER / f for f in ("iwp_controllers.h", "iwp_layout_f32.c", "iwp_layout_f64.c")]
+    for path in stale:
+        if path not in produced and path.is_file():
+            path.unlink()
+            written.append(Written(path, True, removed=True))
     return written

@@ -52,8 +52,13 @@ FAULT_CONTRACT = {
 
 
 def _interval(p):
-    """The valid interval of a field, from codegen/param_ranges (physics, with its reason)."""
-    known = param_ranges.PARAMETER_INTERVALS[p.name]
+    """The valid interval of a field: codegen/param_ranges' (physics, with its reason), else the
+    Param's own (an extension's field param_ranges does not name)."""
+    known = param_ranges.PARAMETER_INTERVALS.get(p.name)
+    if known is None:
+        lower, lower_inclusive, upper, upper_inclusive = p.interval
+        return {"lower": lower, "lower_inclusive": lower_inclusive, "upper": upper,
+                "upper_inclusive": upper_inclusive, "why": ""}
     return {"lower": float(known.low), "lower_inclusive": not known.low_open, "upper": float(known.high),
             "upper_inclusive": not known.high_open, "why": known.why}
 

@@ -67,7 +67,7 @@ def _params_struct(controller, precision):
     return type("Params", (ctypes.Structure,), {"_fields_": fields})
 
 
-CASES = [(name, precision) for name in controllers.NAMES for precision in ("f32", "f64")]
+CASES = [(name, precision) for name in controllers.CONTROLLER_NAMES for precision in ("f32", "f64")]
 
 
 @pytest.mark.parametrize("name,precision_name", CASES)

@@ -9,7 +9,7 @@ import pytest
 
 from codegen import controllers, spec as spec_module
 
-NAMES = controllers.NAMES
+NAMES = controllers.CONTROLLER_NAMES
 PRECISIONS = ("f32", "f64")
 CASES = [(n, p) for n in NAMES for p in PRECISIONS]
 
