@@ -157,7 +157,7 @@ def test_a_config_with_another_layout_is_refused_before_the_first_run(c_build, r
         experiment.run_experiment(other, runs=1, progress=lambda *a: calls.append(a))
     assert calls == [], "the layout must be checked before any controller runs"
     message = str(info.value)
-    assert "nnc: " in message and "n_gain[5] (library: [10])" in message and "nnc.neurons = 5" in message
+    assert "nnc: " in message and "needs another layout: nnc.neurons = 5 (library: 10)" in message
     assert "pid" not in message and "rac" not in message  # only what differs
     assert cli.main(["experiment", "--config", str(other), "--out", str(tmp_path / "out")]) == cli.EXIT_NO_LIBRARY
     err = capsys.readouterr().err
