@@ -93,7 +93,8 @@ typedef struct {
  * every array row-major, NA = the controller's NUM_ADAPTIVE).
  *
  * iwp_P_batch_step_full_C: for each row i, a fresh state (_init), its adaptive estimate set to
- *   A[i] (n x NA; the float builds' compensation terms 0), then _step_full(X[i]) with
+ *   A[i] through _set_adaptive (n x NA; the float builds' compensation terms 0; a row it refuses,
+ *   e.g. a non-finite A[i], records that status and no step), then _step_full(X[i]) with
  *   X (n x 6) = [q1, q1', q2', qd, qd', qd''].
  * iwp_P_batch_step_measured_C: for each row i of M (n x 9) = [q1_prev, q2_prev, v1_prev,
  *   v2_prev, q1, q2, qd, qd', qd''], a fresh state primed with q_prev = (q1_prev, q2_prev) and
