@@ -7,6 +7,8 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 CONFIG ?= configs/paper.toml
 APT_PACKAGES := build-essential libeigen3-dev
+# the C build of generated/ compiles in parallel
+JOBS ?= $(shell nproc 2>/dev/null || echo 1)
 
 .PHONY: setup system-deps generate build test bench report stability experiment clean
 
@@ -30,10 +32,10 @@ setup: system-deps $(STAMP)
 
 generate: setup
 	$(PY) -m codegen.cli generate --config $(CONFIG) --out generated
-	$(MAKE) -C generated BUILD=$(CURDIR)/build
+	$(MAKE) -j$(JOBS) -C generated BUILD=$(CURDIR)/build
 
 build: setup
-	$(MAKE) -C generated BUILD=$(CURDIR)/build
+	$(MAKE) -j$(JOBS) -C generated BUILD=$(CURDIR)/build
 
 report: setup
 	$(PY) -m codegen.cli report --out generated/derivation_report.md

@@ -6,11 +6,12 @@ and, where they do not, the erratum of NOTES.md that explains it and the correct
 does agree. `proofs()` lists the statements that are not a single printed equation.
 """
 from dataclasses import dataclass
+from functools import lru_cache
 import random
 
 import sympy as sp
 
-from . import closed_loop, control_laws as laws, internal_dynamics as internal, lyapunov, mechanics
+from . import closed_loop, control_laws as laws, internal_dynamics as internal, lyapunov
 from . import model, output_dynamics, paper_forms as paper, parameters
 from .cache import cached
 from .symbols import (PHYSICAL, alpha, dy, eps_bar, eta2, kappa, kd, kp, mu, t, theta, theta_tilde, y)
@@ -48,7 +49,25 @@ def is_zero(expr):
         return all(is_zero(e) for e in expr)
     if isinstance(expr, sp.MatrixBase):
         return all(is_zero(e) for e in expr)
-    return sp.simplify(sp.expand(expr)) == 0
+    expanded = sp.expand(expr)
+    if expanded == 0:  # most identities vanish on expansion
+        return True
+    if _nonzero_at_a_point(expanded):  # a disagreement: no need for the slow simplify
+        return False
+    return sp.simplify(expanded) == 0
+
+
+def _nonzero_at_a_point(expr):
+    """True if expr is clearly nonzero at one positive rational point (40 digits); False when
+    it is ~0 there or cannot be evaluated (then only simplify can tell)."""
+    symbols = sorted(expr.free_symbols, key=str)
+    rng = random.Random(len(symbols))
+    point = {s: sp.Rational(rng.randint(50, 200), 97) for s in symbols}
+    try:
+        value = sp.N(expr.xreplace(point), 40)
+    except (TypeError, ValueError, ZeroDivisionError):
+        return False
+    return bool(value.is_number and value.is_finite and abs(value) > 1e-20)
 
 
 def same(a, b):
@@ -99,91 +118,102 @@ def _eq35_check():
               f"matches (34)'s rate: {printed_rate_ok}, matches eta2(0): {printed_start_ok}"))
 
 
-@cached
-def equation_checks(neurons=PROOF_NEURONS):
-    """Every checked equation; the NNC ones at L = neurons."""
-    L = neurons
+def _check_makers(L):
+    """(number, thunk) for every checked equation, in the report's order; the NNC ones at L
+    neurons. Thunks, so the entries that do not depend on L are computed once (_fixed_checks)."""
     w_tilde = closed_loop.weight_error(L)
     gamma = laws.rac_adaptation_gains()
     regressor = output_dynamics.eq59_regressor()
-    checks = [
-        _check("(1)", "eq1_model", "M, g(q), fv(q') from the Lagrangian, grouped into phi (Table 1)",
-               model.eq1_model(), paper.eq1()),
-        _check("(3)", "eq3_fz", "drift fz = M^-1 [-g - fv]", model.eq3_fz(), paper.eq3_fz()),
-        _check("(4)", "eq4_gz", "input field gz = M^-1 [0, 1]^T", model.eq4_gz(), paper.eq4_gz()),
-        _check("(13)", "eq13_error_dynamics", "(beta/phi2) e1''", model.eq13_error_dynamics(), paper.eq13()),
-        _check("(14)-(18)", "eq14_18_theta_of_phi", "theta of phi", parameters.eq14_18_theta_of_phi(),
-               paper.eq14_18()),
-        _check("(14)-(18)^-1", "phi_of_theta", "phi of theta (solved)", parameters.phi_of_theta(),
-               paper.notes_inverse_map(), note="compared with the inverse map of NOTES.md"),
-        _check("(21)", "eq21_output_dynamics", "theta1 y''", output_dynamics.eq21_output_dynamics(), paper.eq21()),
-        _check("(22)", "eq22_model_based_control", "model-based control = PD + robust term - f(x)",
-               laws.eq22_model_based_control("s"), laws.pd_robust_part("s") - output_dynamics.eq38_f(),
-               note="sgn argument s (NOTES.md); the printed argument is unreadable"),
-        _check("(24)", "eq24_closed_loop_model_based", "closed-loop output dynamics under (22)",
-               closed_loop.eq24_closed_loop_model_based("y"), paper.eq24("y"),
-               note="compared with the printed sign(y); with sgn(s) the same holds"),
-        _check("(26)", "eq26_wheel_closed_loop_model_based", "theta5 q2'' under (22)",
-               closed_loop.eq26_wheel_closed_loop_model_based("y"), paper.eq26("y")),
-        _check("(26)c", "wheel_coupling", "(theta1 - theta5)/theta1 = 1 - phi2/phi1",
-               internal.wheel_coupling().subs(dict(zip(theta, parameters.eq14_18_theta_of_phi()))),
-               paper.eq26_coupling_identity()[1], note="erratum 2: the printed coefficient is correct"),
-        _check("(28)", "eq28_eta2", "eta2 = q2'/g2 - e1'/g1", internal.eq28_eta2().subs(internal.de1, dy), paper.eq28()),
-        _check("(31)", "eq31_eta1_dot", "eta1'", internal.eq31_eta1_dot(), paper.eq31()),
-        _check("(32)", "eq32_eta2_dot", "internal dynamics eta2'", internal.eq32_eta2_dot(),
-               paper.eq32_printed(), erratum=1, corrected=paper.eq32_notes()),
-        _check("(33)", "eq33_eta1_dot_zero_dynamics", "zero dynamics eta1'",
-               internal.eq33_eta1_dot_zero_dynamics(), eta2 / theta[4]),
-        _check("(34)", "eq34_zero_dynamics", "zero dynamics eta2'", internal.eq34_zero_dynamics(),
-               paper.eq34_printed(), erratum=1, corrected=paper.eq34_notes()),
-        _eq35_check(),
-        _check("(38)", "eq38_f", "f(x)", output_dynamics.eq38_f(), paper.eq38()),
-        _check("(40)", "eq40_nn_estimate", "NN estimate W_hat^T tanh(V^T x_bar), V in R^{5 x L}",
-               laws.eq40_nn_estimate(L), paper.eq40_sum(L), note="with v_ij read as V[j, i] (erratum 3)"),
-        _check("(42)", "eq42_closed_loop_nnc", "closed-loop output dynamics under (39)",
-               closed_loop.eq42_closed_loop_nnc(L), paper.eq42(L, w_tilde)),
-        _check("(44)", "eq44_weight_error_dynamics", "W_tilde' = -W_hat'",
-               closed_loop.eq44_weight_error_dynamics(L), paper.eq44(L)),
-        _check("(46)", "eq46_alpha_bound", "P > 0 (Sylvester on (45))", lyapunov.eq46_alpha_bound(),
-               paper.eq46_printed_bound(), erratum=4, corrected=sp.sqrt(kp / theta[0])),
-        _check("(47)", "eq47_udot_nnc_before_adaptation", "U' along (41)-(42)",
-               lyapunov.eq47_udot_nnc_before_adaptation(L),
-               paper.eq47(L, w_tilde, lyapunov.weight_error_rates(L))),
-        _check("(47)b", "udot_nnc", "U' along (41)-(44)", lyapunov.udot_nnc(L),
-               paper.eq47_after_adaptation(laws.nn_ideal_weights(L), w_tilde)),
-        _check("(48)", "eq48_delta_bound", "robust gain needed by the NNC", lyapunov.eq48_delta_bound(),
-               paper.eq48_printed_bound(), erratum=4, corrected=eps_bar + kappa * mu**2 / 4),
-        _check("(49)", "q_alpha_bound", "Q > 0 (Sylvester on (47))", (lyapunov.q_alpha_bound(),),
-               paper.eq49_printed_bounds(), compare=same_minimum,
-               note="(49) is exactly Q > 0, and Q > 0 implies P > 0 (proof p_bound_implied)"),
-        _check("(50)", "eq50_alpha_bounds", "U > 0 and U' <= 0 (NNC)",
-               (lyapunov.eq46_alpha_bound(), lyapunov.q_alpha_bound()), paper.eq50_printed_bounds(),
-               compare=same_minimum, note="kd/theta1 never binds (proof below)"),
-        _check("(56)", "eq56_rac_control_rewritten", "(51) in theta_tilde", closed_loop.eq56_rac_control_rewritten(),
-               paper.eq56()),
-        _check("(58)", "eq58_closed_loop_rac", "closed-loop output dynamics under (51)",
-               closed_loop.eq58_closed_loop_rac(), paper.eq58()),
-        _check("(59)", "eq59_regressor", "regressor Phi = df/dtheta", regressor, paper.eq59()),
-        _check("(62)", "eq62_udot_rac_before_adaptation", "U' along (57)-(58)",
-               lyapunov.eq62_udot_rac_before_adaptation(), paper.eq62(lyapunov.parameter_error_rates(), gamma)),
-        _check("(63)", "eq63_rac_adaptation", "adaptation law for theta_hat",
-               laws.eq63_rac_adaptation(regressor), paper.eq63_printed(gamma), erratum=5,
-               corrected=-paper.eq63_printed(gamma),
-               note="printed as theta' = -Gamma Phi^T s: the law of theta_tilde; theta_hat' has the other sign"),
-        _check("(64)", "eq64_udot_rac", "U' under (63)", lyapunov.eq64_udot_rac(), paper.eq64()),
-        _check("(65)", "q_alpha_bound", "Q > 0 for the RAC", (lyapunov.q_alpha_bound(),),
-               (paper.eq65_printed_bound(),), compare=same_minimum,
-               note="(65) is Q > 0; P > 0 follows from it (proof p_bound_implied), so (65) equals (66)"),
-        _check("(66)", "eq50_alpha_bounds", "U > 0 and U' <= 0 (RAC)",
-               (lyapunov.eq46_alpha_bound(), lyapunov.q_alpha_bound()), paper.eq50_printed_bounds(),
-               compare=same_minimum),
+    return [
+        ('(1)', lambda: _check("(1)", "eq1_model", "M, g(q), fv(q') from the Lagrangian, grouped into phi (Table 1)",
+                   model.eq1_model(), paper.eq1())),
+        ('(3)', lambda: _check("(3)", "eq3_fz", "drift fz = M^-1 [-g - fv]", model.eq3_fz(), paper.eq3_fz())),
+        ('(4)', lambda: _check("(4)", "eq4_gz", "input field gz = M^-1 [0, 1]^T", model.eq4_gz(), paper.eq4_gz())),
+        ('(13)', lambda: _check("(13)", "eq13_error_dynamics", "(beta/phi2) e1''", model.eq13_error_dynamics(), paper.eq13())),
+        ('(14)-(18)', lambda: _check("(14)-(18)", "eq14_18_theta_of_phi", "theta of phi", parameters.eq14_18_theta_of_phi(),
+                   paper.eq14_18())),
+        ('(14)-(18)^-1', lambda: _check("(14)-(18)^-1", "phi_of_theta", "phi of theta (solved)", parameters.phi_of_theta(),
+                   paper.notes_inverse_map(), note="compared with the inverse map of NOTES.md")),
+        ('(21)', lambda: _check("(21)", "eq21_output_dynamics", "theta1 y''", output_dynamics.eq21_output_dynamics(), paper.eq21())),
+        ('(22)', lambda: _check("(22)", "eq22_model_based_control", "model-based control = PD + robust term - f(x)",
+                   laws.eq22_model_based_control("s"), laws.pd_robust_part("s") - output_dynamics.eq38_f(),
+                   note="sgn argument s (NOTES.md); the printed argument is unreadable")),
+        ('(24)', lambda: _check("(24)", "eq24_closed_loop_model_based", "closed-loop output dynamics under (22)",
+                   closed_loop.eq24_closed_loop_model_based("y"), paper.eq24("y"),
+                   note="compared with the printed sign(y); with sgn(s) the same holds")),
+        ('(26)', lambda: _check("(26)", "eq26_wheel_closed_loop_model_based", "theta5 q2'' under (22)",
+                   closed_loop.eq26_wheel_closed_loop_model_based("y"), paper.eq26("y"))),
+        ('(26)c', lambda: _check("(26)c", "wheel_coupling", "(theta1 - theta5)/theta1 = 1 - phi2/phi1",
+                   internal.wheel_coupling().subs(dict(zip(theta, parameters.eq14_18_theta_of_phi()))),
+                   paper.eq26_coupling_identity()[1], note="erratum 2: the printed coefficient is correct")),
+        ('(28)', lambda: _check("(28)", "eq28_eta2", "eta2 = q2'/g2 - e1'/g1", internal.eq28_eta2().subs(internal.de1, dy), paper.eq28())),
+        ('(31)', lambda: _check("(31)", "eq31_eta1_dot", "eta1'", internal.eq31_eta1_dot(), paper.eq31())),
+        ('(32)', lambda: _check("(32)", "eq32_eta2_dot", "internal dynamics eta2'", internal.eq32_eta2_dot(),
+                   paper.eq32_printed(), erratum=1, corrected=paper.eq32_notes())),
+        ('(33)', lambda: _check("(33)", "eq33_eta1_dot_zero_dynamics", "zero dynamics eta1'",
+                   internal.eq33_eta1_dot_zero_dynamics(), eta2 / theta[4])),
+        ('(34)', lambda: _check("(34)", "eq34_zero_dynamics", "zero dynamics eta2'", internal.eq34_zero_dynamics(),
+                   paper.eq34_printed(), erratum=1, corrected=paper.eq34_notes())),
+        ('(35)', lambda: _eq35_check()),
+        ('(38)', lambda: _check("(38)", "eq38_f", "f(x)", output_dynamics.eq38_f(), paper.eq38())),
+        ('(40)', lambda: _check("(40)", "eq40_nn_estimate", "NN estimate W_hat^T tanh(V^T x_bar), V in R^{5 x L}",
+                   laws.eq40_nn_estimate(L), paper.eq40_sum(L), note="with v_ij read as V[j, i] (erratum 3)")),
+        ('(42)', lambda: _check("(42)", "eq42_closed_loop_nnc", "closed-loop output dynamics under (39)",
+                   closed_loop.eq42_closed_loop_nnc(L), paper.eq42(L, w_tilde))),
+        ('(44)', lambda: _check("(44)", "eq44_weight_error_dynamics", "W_tilde' = -W_hat'",
+                   closed_loop.eq44_weight_error_dynamics(L), paper.eq44(L))),
+        ('(46)', lambda: _check("(46)", "eq46_alpha_bound", "P > 0 (Sylvester on (45))", lyapunov.eq46_alpha_bound(),
+                   paper.eq46_printed_bound(), erratum=4, corrected=sp.sqrt(kp / theta[0]))),
+        ('(47)', lambda: _check("(47)", "eq47_udot_nnc_before_adaptation", "U' along (41)-(42)",
+                   lyapunov.eq47_udot_nnc_before_adaptation(L),
+                   paper.eq47(L, w_tilde, lyapunov.weight_error_rates(L)))),
+        ('(47)b', lambda: _check("(47)b", "udot_nnc", "U' along (41)-(44)", lyapunov.udot_nnc(L),
+                   paper.eq47_after_adaptation(laws.nn_ideal_weights(L), w_tilde))),
+        ('(48)', lambda: _check("(48)", "eq48_delta_bound", "robust gain needed by the NNC", lyapunov.eq48_delta_bound(),
+                   paper.eq48_printed_bound(), erratum=4, corrected=eps_bar + kappa * mu**2 / 4)),
+        ('(49)', lambda: _check("(49)", "q_alpha_bound", "Q > 0 (Sylvester on (47))", (lyapunov.q_alpha_bound(),),
+                   paper.eq49_printed_bounds(), compare=same_minimum,
+                   note="(49) is exactly Q > 0, and Q > 0 implies P > 0 (proof p_bound_implied)")),
+        ('(50)', lambda: _check("(50)", "eq50_alpha_bounds", "U > 0 and U' <= 0 (NNC)",
+                   (lyapunov.eq46_alpha_bound(), lyapunov.q_alpha_bound()), paper.eq50_printed_bounds(),
+                   compare=same_minimum, note="kd/theta1 never binds (proof below)")),
+        ('(56)', lambda: _check("(56)", "eq56_rac_control_rewritten", "(51) in theta_tilde", closed_loop.eq56_rac_control_rewritten(),
+                   paper.eq56())),
+        ('(58)', lambda: _check("(58)", "eq58_closed_loop_rac", "closed-loop output dynamics under (51)",
+                   closed_loop.eq58_closed_loop_rac(), paper.eq58())),
+        ('(59)', lambda: _check("(59)", "eq59_regressor", "regressor Phi = df/dtheta", regressor, paper.eq59())),
+        ('(62)', lambda: _check("(62)", "eq62_udot_rac_before_adaptation", "U' along (57)-(58)",
+                   lyapunov.eq62_udot_rac_before_adaptation(), paper.eq62(lyapunov.parameter_error_rates(), gamma))),
+        ('(63)', lambda: _check("(63)", "eq63_rac_adaptation", "adaptation law for theta_hat",
+                   laws.eq63_rac_adaptation(regressor), paper.eq63_printed(gamma), erratum=5,
+                   corrected=-paper.eq63_printed(gamma),
+                   note="printed as theta' = -Gamma Phi^T s: the law of theta_tilde; theta_hat' has the other sign")),
+        ('(64)', lambda: _check("(64)", "eq64_udot_rac", "U' under (63)", lyapunov.eq64_udot_rac(), paper.eq64())),
+        ('(65)', lambda: _check("(65)", "q_alpha_bound", "Q > 0 for the RAC", (lyapunov.q_alpha_bound(),),
+                   (paper.eq65_printed_bound(),), compare=same_minimum,
+                   note="(65) is Q > 0; P > 0 follows from it (proof p_bound_implied), so (65) equals (66)")),
+        ('(66)', lambda: _check("(66)", "eq50_alpha_bounds", "U > 0 and U' <= 0 (RAC)",
+                   (lyapunov.eq46_alpha_bound(), lyapunov.q_alpha_bound()), paper.eq50_printed_bounds(),
+                   compare=same_minimum)),
     ]
-    return checks
+
+
+@lru_cache(maxsize=None)
+def _fixed_checks():
+    return {number: make() for number, make in _check_makers(PROOF_NEURONS) if number not in NNC_NUMBERS}
+
+
+@cached
+def equation_checks(neurons=PROOF_NEURONS):
+    """Every checked equation; the NNC ones at L = neurons."""
+    fixed = _fixed_checks()
+    return [fixed[number] if number in fixed else make() for number, make in _check_makers(neurons)]
 
 
 @cached
 def proofs():
     L = PROOF_NEURONS
+    from . import mechanics  # sympy.physics.mechanics takes 0.3 s to import: only when proving
     lagrange = mechanics.lagranges_method_model()
     physical = model.euler_lagrange_physical()
     printed_sign = paper.eq63_printed(laws.rac_adaptation_gains())

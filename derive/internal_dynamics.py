@@ -9,6 +9,7 @@ from functools import lru_cache
 import sympy as sp
 
 from . import model, parameters
+from .cache import cached
 from .symbols import (ddqd, dq1, dq2, dqd, dy, eta2, g, q1, q2, qd, t, tau, theta, y)
 
 e1, de1 = sp.symbols("e1 de1", real=True)
@@ -92,6 +93,7 @@ def eq33_eta1_dot_zero_dynamics():
     return eq31_eta1_dot().subs(dy, 0)
 
 
+@cached
 def zero_dynamics_coefficients():
     """c2 = theta2 theta5/beta and c4 = g theta4 theta5/beta of (35) (the paper's /alpha is /beta)."""
     beta = parameters.theta_beta()

@@ -9,6 +9,7 @@ from functools import lru_cache
 import sympy as sp
 
 from . import closed_loop, control_laws as laws, output_dynamics
+from .cache import cached
 from .symbols import (alpha, dy, eps_bar, kappa, kd, kp, mu, sliding_variable, theta, theta_tilde,
                       y)
 
@@ -167,10 +168,22 @@ def sylvester_bounds(matrix, name):
     return bounds
 
 
+@cached
+def weight_matrix_bounds():
+    """Sylvester's criterion on P of (45)/(61)."""
+    return sylvester_bounds(eq45_weight_matrix(), "P")
+
+
+@cached
+def dissipation_matrix_bounds():
+    """Sylvester's criterion on Q of (47)/(64)."""
+    return sylvester_bounds(eq47_dissipation_matrix(), "Q")
+
+
 @lru_cache(maxsize=None)
 def eq46_alpha_bound():
     """(46), corrected: P > 0 iff alpha < sqrt(kp/theta1) (not 2 sqrt(kp/theta1))."""
-    finite = [b.bound for b in sylvester_bounds(eq45_weight_matrix(), "P") if b.bound != sp.oo]
+    finite = [b.bound for b in weight_matrix_bounds() if b.bound != sp.oo]
     (bound,) = finite
     return bound
 
@@ -178,11 +191,12 @@ def eq46_alpha_bound():
 @lru_cache(maxsize=None)
 def q_alpha_bound():
     """Q > 0 iff alpha < kp kd / (kp theta1 + kd^2/4): the binding bound of (50)/(65)/(66)."""
-    finite = [b.bound for b in sylvester_bounds(eq47_dissipation_matrix(), "Q") if b.bound != sp.oo]
+    finite = [b.bound for b in dissipation_matrix_bounds() if b.bound != sp.oo]
     (bound,) = finite
     return bound
 
 
+@cached
 def q22_alpha_bound():
     """kd - alpha theta1 > 0, i.e. alpha < kd/theta1: the (2,2) entry of Q, listed in (49)/(50)."""
     return _alpha_upper_bound(eq47_dissipation_matrix()[1, 1])

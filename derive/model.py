@@ -8,6 +8,7 @@ from functools import lru_cache
 import sympy as sp
 
 from . import parameters
+from .cache import cached
 from .symbols import (I1, I2, PHYSICAL, ddq1, ddq2, dq1, dq2, fv1, fv2, g, l1, lc1, m1, m2,
                       phi, q1, q2, t, tau)
 
@@ -89,7 +90,7 @@ def group_into_phi(expr):
     return grouped
 
 
-@lru_cache(maxsize=None)
+@cached
 def eq1_model():
     """(1): M q'' + g(q) + fv(q') = u, with M, g, fv in phi1..phi5."""
     inertia, gravity, friction = euler_lagrange_physical()
@@ -133,13 +134,23 @@ def eq4_gz():
 
 def eq2_accelerations():
     """(2), (5)-(8): q'' = fz + gz tau, in phi."""
+    return _eq2_accelerations().copy()  # a copy: callers may edit a mutable Matrix
+
+
+@cached
+def _eq2_accelerations():
     return (eq3_fz() + eq4_gz() * tau).applyfunc(sp.simplify)
 
 
 def accelerations_theta():
     """q'' in theta1..theta5: the form the controllers and the generated plant use."""
+    return _accelerations_theta().copy()
+
+
+@cached
+def _accelerations_theta():
     to_theta = dict(zip(phi, parameters.phi_of_theta()))
-    return eq2_accelerations().subs(to_theta).applyfunc(sp.simplify)
+    return _eq2_accelerations().subs(to_theta).applyfunc(sp.simplify)
 
 
 def eq13_error_dynamics():

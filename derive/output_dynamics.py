@@ -9,6 +9,7 @@ from functools import lru_cache
 import sympy as sp
 
 from . import model
+from .cache import cached
 from .symbols import ddqd, q1, qd, tau, theta
 
 
@@ -17,7 +18,7 @@ def eq19_output():
     return qd - q1
 
 
-@lru_cache(maxsize=None)
+@cached
 def eq21_output_dynamics():
     """(21): theta1 y'' as derived from the model, in theta1..theta5 (theta5 drops out)."""
     ddq1 = model.accelerations_theta()[0]

@@ -76,8 +76,7 @@ def render():
     equation_checks = checks.equation_checks()
     proofs = checks.proofs()
     errata = errata_module.errata()
-    bounds = (lyapunov.sylvester_bounds(lyapunov.eq45_weight_matrix(), "P")
-              + lyapunov.sylvester_bounds(lyapunov.eq47_dissipation_matrix(), "Q"))
+    bounds = lyapunov.weight_matrix_bounds() + lyapunov.dissipation_matrix_bounds()
     env = jinja2.Environment(loader=jinja2.FileSystemLoader(TEMPLATES), undefined=jinja2.StrictUndefined,
                              keep_trailing_newline=True)
     disagreeing = [c for c in equation_checks if not c.agrees]

@@ -2,14 +2,19 @@
 
     python tests/bench_speed.py [--repeat N]
 
-Prints, for a 10 s closed loop (10,000 periods, 10 RK4 sub-steps) of each controller:
+Prints the time of `make generate` without the venv step (the generator, then the C build of
+generated/), cold (empty derivation cache) and warm, and, for a 10 s closed loop (10,000 periods, 10 RK4 sub-steps) of each controller:
 the numpy reference against the C batch runner (one ctypes call per run), float against double,
 and one ctypes call per period against one call per run. Machines are shared and noisy: read
 the ratios, not the absolute times.
 """
 import argparse
 import math
+import os
+import resource
+import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -32,10 +37,42 @@ def best_of(repeat, function):
     return best
 
 
+def _timed(command, env):
+    """(wall s, CPU s of the children) of one command."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    start = time.perf_counter()
+    subprocess.run(command, cwd=REPO, env=env, check=True, stdout=subprocess.DEVNULL)
+    wall = time.perf_counter() - start
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+
+
+def generate_timings():
+    """`make generate`'s two steps into a temporary folder: cold cache, then warm."""
+    with tempfile.TemporaryDirectory() as tmp:
+        out, build = Path(tmp) / "generated", Path(tmp) / "build"
+        (Path(tmp) / "c_runtime").symlink_to(REPO / "c_runtime")  # generated/Makefile's ../c_runtime
+        env = dict(os.environ, IWP_DERIVE_CACHE=str(Path(tmp) / "cache"))
+        generate = [sys.executable, "-m", "codegen.cli", "generate", "--config", "configs/paper.toml",
+                    "--out", str(out)]
+        make = ["make", "-s", f"-j{os.cpu_count() or 1}", "-C", str(out), f"BUILD={build}"]  # as `make generate`
+        print("make generate without the venv step (s; targets: cold <= 6, warm <= 1.5 for the generator)")
+        print(f"{'':<8}{'generator wall':>16}{'cpu':>8}{'C build wall':>15}{'cpu':>8}")
+        for label in ("cold", "warm"):
+            gen_wall, gen_cpu = _timed(generate, env)
+            subprocess.run(["rm", "-rf", str(build)], check=True)
+            c_wall, c_cpu = _timed(make, env)
+            print(f"{label:<8}{gen_wall:>16.2f}{gen_cpu:>8.2f}{c_wall:>15.2f}{c_cpu:>8.2f}")
+        print()
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=5)
+    parser.add_argument("--skip-generate", action="store_true", help="skip the generate timings")
     args = parser.parse_args(argv)
+    if not args.skip_generate:
+        generate_timings()
     config = REPO / "configs/paper.toml"
     libs = {p: binding.load(p) for p in ("f32", "f64")}
     options = binding.sim_options_from_config(config)
