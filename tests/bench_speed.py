@@ -56,11 +56,10 @@ def generate_timings():
         generate = [sys.executable, "-m", "codegen.cli", "generate", "--config", "configs/paper.toml",
                     "--out", str(out)]
         make = ["make", "-s", f"-j{os.cpu_count() or 1}", "-C", str(out), f"BUILD={build}"]  # as `make generate`
-        print("make generate without the venv step (s; targets: cold <= 6, warm <= 1.5 for the generator)")
+        print("make generate without the venv step, s (targets: cold <= 6, warm <= 1.5 in all)")
         print(f"{'':<8}{'generator wall':>16}{'cpu':>8}{'C build wall':>15}{'cpu':>8}")
-        for label in ("cold", "warm"):
+        for label in ("cold", "warm"):  # warm: as a second `make generate` (unchanged files stay)
             gen_wall, gen_cpu = _timed(generate, env)
-            subprocess.run(["rm", "-rf", str(build)], check=True)
             c_wall, c_cpu = _timed(make, env)
             print(f"{label:<8}{gen_wall:>16.2f}{gen_cpu:>8.2f}{c_wall:>15.2f}{c_cpu:>8.2f}")
         print()
