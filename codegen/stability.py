@@ -10,7 +10,7 @@ from pathlib import Path
 
 import sympy as sp
 
-from derive import internal_dynamics, lyapunov, parameters, reference
+from derive import internal_dynamics, lyapunov, reference
 from derive.symbols import eps_bar, g, kappa, kd, kp, mu, theta
 
 CONTROLLERS_WITH_LYAPUNOV = ("model_based", "rac", "nnc")
