@@ -163,8 +163,11 @@ def _scalar(spec: _Spec) -> Callable[[Any], Any]:
 
 def Number(what: str, key: str, *, positive: bool = False, integer: bool = False):
     """An annotated float (or int) field checked against param_ranges."""
-    spec = _Spec(what, key, positive, integer)
-    return Annotated[int if integer else float, PlainValidator(_scalar(spec)),
+    return _number_type(_Spec(what, key, positive, integer))
+
+
+def _number_type(spec: _Spec):
+    return Annotated[int if spec.integer else float, PlainValidator(_scalar(spec)),
                      Field(description=spec.expected)]
 
 
@@ -257,7 +260,14 @@ def _n_gain_check(raw):
 _COUNTS = "an integer number of counts per revolution"
 _SPEED = "a speed (encoder steps above speed x period are faults)"
 
-
+_PHYSICAL_SPECS = {
+    "m1": _Spec("a positive mass", "mass"), "I1": _Spec("a positive inertia", "inertia"),
+    "lc1": _Spec("a positive length", "length"), "l1": _Spec("a positive length", "length"),
+    "m2": _Spec("a positive mass", "mass"), "I2": _Spec("a positive inertia", "inertia"),
+    "fv1": _Spec("a non-negative friction", "friction"),
+    "fv2": _Spec("a non-negative friction", "friction"),
+}
+_GRAVITY = _Spec("a positive number", "gravity")
 
 # The field types of the sections: what each key must be (the intervals are param_ranges').
 Text = _string("a string")
@@ -266,11 +276,11 @@ SetName = _string("the name of a plant set (a string)")
 PlantsFile = _string("a path to a plant set file, relative to the config file", bool)
 SignArgument = _string('"s" or "y" (the argument of sgn() in (22))', lambda s: s in ("s", "y"))
 Flag = _boolean()
-Mass = Number("a positive mass", "mass")
-Inertia = Number("a positive inertia", "inertia")
-Length = Number("a positive length", "length")
-Friction = Number("a non-negative friction", "friction")
-Gravity = Number("a positive number", "gravity")
+Mass = _number_type(_PHYSICAL_SPECS["m1"])
+Inertia = _number_type(_PHYSICAL_SPECS["I1"])
+Length = _number_type(_PHYSICAL_SPECS["l1"])
+Friction = _number_type(_PHYSICAL_SPECS["fv1"])
+Gravity = _number_type(_GRAVITY)
 Amplitude = Number("an amplitude", "ref_amplitude")
 Frequency = Number("a frequency", "ref_frequency")
 Offset = Number("an offset", "ref_offset")
@@ -322,15 +332,7 @@ _PHI_SPECS = (
     _Spec("a non-negative number (pendulum friction)", "phi"),
     _Spec("a non-negative number (wheel friction)", "phi"),
 )
-_PHYSICAL_SPECS = {
-    "m1": _Spec("a positive mass", "mass"), "I1": _Spec("a positive inertia", "inertia"),
-    "lc1": _Spec("a positive length", "length"), "l1": _Spec("a positive length", "length"),
-    "m2": _Spec("a positive mass", "mass"), "I2": _Spec("a positive inertia", "inertia"),
-    "fv1": _Spec("a non-negative friction", "friction"),
-    "fv2": _Spec("a non-negative friction", "friction"),
-}
 _PHYSICAL_KEYS = tuple(_PHYSICAL_SPECS)  # the argument order of plant_maps.phi_of_physical
-_GRAVITY = _Spec("a positive number", "gravity")
 
 
 def _theta_problem(theta) -> tuple[str, str] | None:
