@@ -30,7 +30,7 @@ from typing import Callable, Mapping, Sequence
 
 __all__ = ["Interval", "Constraint", "PARAMETER_INTERVALS", "CONSTRAINTS", "CONFIG_INTERVALS",
            "CONFIG_CONSTRAINTS", "MAX_NEURONS", "MAX_NEURONS_WHY", "FLT_MIN", "FLT_MAX",
-           "representable_f32", "evaluate", "to_c", "names", "ExpressionError"]
+           "representable_f32", "evaluate", "to_c", "names", "constraints_for", "ExpressionError"]
 
 FLT_MIN = 1.1754943508222875e-38   # smallest normal f32
 FLT_MAX = 3.4028234663852886e+38
@@ -249,6 +249,13 @@ CONFIG_CONSTRAINTS: tuple[Constraint, ...] = (
     Constraint("abs(dq1) <= max_pendulum_speed", "the initial pendulum speed must be valid"),
     Constraint("abs(dq2) <= max_wheel_speed", "the initial wheel speed must be valid"),
 )
+
+def constraints_for(fields) -> tuple[Constraint, ...]:
+    """The CONSTRAINTS a parameter struct with these field names can check itself (the others
+    need a field it lacks, e.g. theta1 for the PID, and are checked by config loading)."""
+    fields = set(fields)
+    return tuple(c for c in CONSTRAINTS if set(c.names) <= fields)
+
 
 # ---------------------------------------------------------------------------------------------
 # The restricted expression language

@@ -108,6 +108,20 @@ def test_the_expression_language_refuses_everything_else(expr):
         pr.evaluate(expr, {"a": 0.5, "b": [1.0]})
 
 
+def test_constraints_for_each_controller():
+    from codegen import config, controllers
+    cfg = config.load_config(ROOT / "configs" / "paper.toml")
+    by_name = {c.name: pr.constraints_for(p.name for p in c.params)
+               for c in controllers.all_controllers(cfg)}
+    exprs = {name: {c.expr for c in cs} for name, cs in by_name.items()}
+    assert "kp * period * period < 4 * theta[0]" in exprs["model_based"]  # it carries theta
+    assert "kp * period * period < 4 * theta[0]" not in exprs["pid"] | exprs["rac"] | exprs["nnc"]
+    assert any(c.index_over == "n_gain" for c in by_name["nnc"])
+    assert pr.RAC_CONSTRAINT not in by_name["rac"]  # needs theta1: config loading checks it
+    for cs in by_name.values():
+        assert "velocity_cutoff_hz * period < 0.5" in {c.expr for c in cs}
+
+
 def test_names_and_index_over():
     c = pr.Constraint("period * kappa * n_gain[i] * abs(alpha - theta[0]) < 1", "why")
     assert c.names == ("period", "kappa", "n_gain", "alpha", "theta")
