@@ -606,6 +606,11 @@ def _read_plant(data: dict, problems: _Problems, meta_name, base_dir: Path) -> P
         return None
     if kind == "set":
         plants_file = base_dir / table.plants_file if table.plants_file else None
+        if plants_file is not None and not plants_file.is_file():
+            problems.add("plant.plants_file", "an existing plant set file (relative to the config "
+                         "file)", f"{_describe(table.plants_file)}, which is "
+                         f"{'a directory' if plants_file.is_dir() else 'not a file'} ({plants_file})")
+            return None
         try:
             return Plant.from_set(table.set, gravity=table.gravity, plants_file=plants_file,
                                   _source=problems.source, _key="plant.set")

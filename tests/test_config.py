@@ -837,7 +837,12 @@ def test_plants_file_relative_to_the_config(tmp_path):
     with pytest.raises(ConfigError, match=r"plant.set: expected one of the plant sets in identified.toml \(my-rig\)"):
         load_config(config)
     config.write_text(_in_text([('set = "paper-fit"', 'set = "my-rig"\nplants_file = "nope.toml"')]))
-    with pytest.raises(ConfigError, match=r"nope.toml: expected an existing plant set file, got no such file"):
+    with pytest.raises(ConfigError, match=r"c.toml: plant.plants_file: expected an existing plant set file "
+                                          r"\(relative to the config file\), got the string 'nope.toml', which "
+                                          r"is not a file \(.*rig/nope.toml\)"):
+        load_config(config)
+    config.write_text(_in_text([('set = "paper-fit"', 'set = "my-rig"\nplants_file = "."')]))
+    with pytest.raises(ConfigError, match=r"plant.plants_file: .*got the string '.', which is a directory"):
         load_config(config)
 
 
