@@ -1,9 +1,11 @@
 """`make bench`: speed ratios measured side by side in one run (never asserted in tests).
 
-    python tests/bench_speed.py [--repeat N]
+    python tests/bench_speed.py [--repeat N] [--pipeline] [--with-test]
 
-Prints the time of `make generate` without the venv step (the generator, then the C build of
-generated/), cold (empty derivation cache) and warm, and, for a 10 s closed loop (10,000 periods, 10 RK4 sub-steps) of each controller:
+--pipeline first times `make generate` without the venv step on this machine, wall clock and CPU:
+`iwp generate` with an empty derivation cache and the C build into an empty folder (cold), then
+both again as a second `make generate` does (warm: the cache is filled, unchanged files are not
+rewritten, so nothing is rebuilt); --with-test also times `make test` (minutes). Then it prints, for a 10 s closed loop (10,000 periods, 10 RK4 sub-steps) of each controller:
 the numpy reference against the C batch runner (one ctypes call per run), float against double,
 and one ctypes call per period against one call per run. Machines are shared and noisy: read
 the ratios, not the absolute times.
@@ -11,6 +13,7 @@ the ratios, not the absolute times.
 import argparse
 import math
 import os
+import platform
 import resource
 import subprocess
 import sys
@@ -37,41 +40,55 @@ def best_of(repeat, function):
     return best
 
 
-def _timed(command, env):
-    """(wall s, CPU s of the children) of one command."""
+def _timed(command, **kwargs):
+    """(wall s, CPU s of the child processes) of one command."""
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
-    subprocess.run(command, cwd=REPO, env=env, check=True, stdout=subprocess.DEVNULL)
+    result = subprocess.run(command, cwd=REPO, capture_output=True, text=True, **kwargs)
+    if result.returncode != 0:
+        raise SystemExit(f"bench: {' '.join(map(str, command))} failed:\n{result.stdout}\n{result.stderr}")
     wall = time.perf_counter() - start
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
 
 
-def generate_timings():
-    """`make generate`'s two steps into a temporary folder: cold cache, then warm."""
+def machine():
+    return f"{platform.machine()}, {os.cpu_count()} cores, {platform.python_implementation()} {platform.python_version()}"
+
+
+def pipeline(with_test):
+    """`make generate`'s two steps into a temporary folder, cold then warm (the machine is shared:
+    load shows up in the wall clock, so the CPU seconds and the load average are printed too)."""
+    config = REPO / "configs/paper.toml"
     with tempfile.TemporaryDirectory() as tmp:
-        out, build = Path(tmp) / "generated", Path(tmp) / "build"
-        (Path(tmp) / "c_runtime").symlink_to(REPO / "c_runtime")  # generated/Makefile's ../c_runtime
-        env = dict(os.environ, IWP_DERIVE_CACHE=str(Path(tmp) / "cache"))
-        generate = [sys.executable, "-m", "codegen.cli", "generate", "--config", "configs/paper.toml",
-                    "--out", str(out)]
-        make = ["make", "-s", f"-j{os.cpu_count() or 1}", "-C", str(out), f"BUILD={build}"]  # as `make generate`
-        print("make generate without the venv step, s (targets: cold <= 6, warm <= 1.5 in all)")
-        print(f"{'':<8}{'generator wall':>16}{'cpu':>8}{'C build wall':>15}{'cpu':>8}")
-        for label in ("cold", "warm"):  # warm: as a second `make generate` (unchanged files stay)
-            gen_wall, gen_cpu = _timed(generate, env)
-            c_wall, c_cpu = _timed(make, env)
-            print(f"{label:<8}{gen_wall:>16.2f}{gen_cpu:>8.2f}{c_wall:>15.2f}{c_cpu:>8.2f}")
-        print()
+        tmp = Path(tmp)
+        (tmp / "c_runtime").symlink_to(REPO / "c_runtime")  # what generated/Makefile finds at ../
+        env = dict(os.environ, IWP_DERIVE_CACHE=str(tmp / "cache"))
+        generate = [sys.executable, "-m", "codegen.cli", "generate", "--config", str(config), "--out",
+                    str(tmp / "generated"), "--quiet"]
+        build = ["make", "-s", f"-j{os.cpu_count() or 1}", "-C", str(tmp / "generated"),
+                 f"BUILD={tmp / 'build'}"]  # as `make generate`
+        rows = [(label, _timed(generate, env=env), _timed(build)) for label in ("cold", "warm")]
+    print(f"make generate without the venv step on {machine()}, load average {os.getloadavg()[0]:.2f}")
+    print("(targets: cold <= 6 s, warm <= 1.5 s; seconds, wall / CPU, one run each)")
+    print(f"{'':<6}{'iwp generate':>16}{'C build':>16}{'total':>16}")
+    for label, (gen_wall, gen_cpu), (c_wall, c_cpu) in rows:
+        print(f"{label:<6}{gen_wall:>8.1f} /{gen_cpu:>5.1f}{c_wall:>10.1f} /{c_cpu:>5.1f}"
+              f"{gen_wall + c_wall:>10.1f} /{gen_cpu + c_cpu:>5.1f}")
+    if with_test:
+        wall, cpu = _timed(["make", "test"])
+        print(f"make test: {wall:.1f} s wall / {cpu:.1f} s CPU")
+    print()
 
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=5)
-    parser.add_argument("--skip-generate", action="store_true", help="skip the generate timings")
+    parser.add_argument("--pipeline", action="store_true", help="also time generate (cold, warm) and the C build")
+    parser.add_argument("--with-test", action="store_true", help="with --pipeline: also time make test")
     args = parser.parse_args(argv)
-    if not args.skip_generate:
-        generate_timings()
+    if args.pipeline:
+        pipeline(args.with_test)
     config = REPO / "configs/paper.toml"
     libs = {p: binding.load(p) for p in ("f32", "f64")}
     options = binding.sim_options_from_config(config)
