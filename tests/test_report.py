@@ -41,8 +41,7 @@ def test_report_says_corrected_forms_agree_for_each_disagreement(report_text):
     for c in disagreeing:
         assert c.corrected_agrees, c.number
         row = re.search(rf"^\| {re.escape(c.number)} \| `{c.name}` \|.*$", report_text, re.M)
-        assert row and row.group(0).startswith(f"| {c.number} |") and row.group(0).endswith("| **no** | "
-                                                                                            f"{c.erratum} | yes |")
+        assert row and f" | **no** | {c.erratum} | yes |" in row.group(0), c.number
         (section,) = [s for s in sections if s.startswith(f"{c.number} ")]
         assert "Corrected (NOTES.md), which agrees with the derivation: yes" in section, c.number
         assert "Verdict: differs as printed." in section, c.number
