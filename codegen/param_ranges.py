@@ -229,11 +229,14 @@ CONFIG_INTERVALS: dict[str, Interval] = {
     "friction": Interval(0.0, 1e3, unit="N m s/rad", why="viscous friction, non-negative"),
     "initial_angle": Interval(-1e4, 1e4, unit="rad", why="any angle within ~1600 turns"),
     "initial_speed": Interval(-1e4, 1e4, unit="rad/s", why="as max_pendulum_speed, max_wheel_speed"),
-    "v_bound": Interval(0.0, 100.0, low_open=True, why="V is drawn in [-v_bound, v_bound]: as v"),
+    "v_bound": Interval(1e-3, 100.0, why=(
+        "V is drawn in [-v_bound, v_bound], within v's interval; below 1e-3 tanh is linear over "
+        "any swing and the network learns nothing")),
     "eps_bar": Interval(0.0, 1e3, unit="V", why="bound of the approximation error of (40), (48)"),
     "mu": Interval(0.0, 1e3, low_open=True, why="assumed bound of the ideal weights |W| in (48)"),
-    "w_hat_bound": Interval(0.0, 1e3, low_open=True, why=(
-        "projection bound of |W_hat_i|; sigma-modification alone keeps |W_hat| below ~1/kappa")),
+    "w_hat_bound": Interval(1e-6, 1e3, why=(
+        "projection bound of |W_hat_i| (it will be a C parameter: an f32 from 1e-6 up); "
+        "sigma-modification alone keeps |W_hat| below ~1/kappa")),
     "neurons": Interval(1, MAX_NEURONS, unit="neurons", why=MAX_NEURONS_WHY),
     "seed": Interval(0, 2**63, why="the seed of numpy's default_rng that draws V (any 64-bit value)"),
     "counts_per_rev": Interval(1, 2**24, why=(

@@ -727,6 +727,8 @@ def test_p1_theta1_1e300_in_a_plant_set_file(tmp_path):
     ("velocity_cutoff_hz = 50.0", "velocity_cutoff_hz = 1e-50", "measurement.velocity_cutoff_hz"),
     ("max_pendulum_speed = 100.0", "max_pendulum_speed = 1e-50", "measurement.max_pendulum_speed"),
     ("max_wheel_speed = 2000.0", "max_wheel_speed = 1e-50", "measurement.max_wheel_speed"),
+    ("v_bound = 1.0", "v_bound = 1e-50", "nnc.v_bound"),
+    ("kappa = 0.1", "kappa = 0.1\nprojection = true\nw_hat_bound = 1e-50", "nnc.w_hat_bound"),
 ])
 def test_p2_tiny_values_outside_the_physical_range(old, new, key):
     refused([(old, new)], key, r"in [\[(][^\n]*, got 1e-50")
