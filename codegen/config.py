@@ -8,30 +8,31 @@ reports *all* problems in one ``ConfigError``, one line each, in the form
 
     configs/x.toml: gains.kp: expected a positive gain in (0, 100000] V/rad, got -1.0
 
-(an unknown key also gets a "did you mean" suggestion). The valid ranges are not written
-here: they are codegen/param_ranges.py's intervals and constraints, the same ones the
-generated check_params enforces; every value that reaches C must also be an f32.
+(an unknown key also gets a "did you mean" suggestion; the field types and the messages are
+codegen/config_fields.py's). The valid ranges are not written here: they are
+codegen/param_ranges.py's intervals and constraints, the same ones the generated check_params
+enforces; every value that reaches C must also be an f32.
 
 The plant is given in exactly one of four ways: a named set from configs/plants.toml (or the
 file ``plants_file`` names), theta, phi, or the physical parameters of Table 1. The
 conversions are derive/parameters.py's closed forms, printed into codegen/plant_maps.py, so
 loading a config imports no SymPy and runs no solver.
 """
-import difflib
 import hashlib
-import math
 import tomllib
 from dataclasses import dataclass, field, fields, is_dataclass
 from pathlib import Path
-from typing import Annotated, Any, Callable, Optional, Union, get_args
+from typing import Annotated, Optional, Union
 
-from pydantic import ConfigDict, Field, PlainValidator, TypeAdapter, ValidationError
+from pydantic import Field, PlainValidator
 from pydantic.dataclasses import dataclass as model
 from pydantic_core import PydanticCustomError
 
 from codegen import param_ranges as ranges
 from codegen import plant_maps
-from codegen.param_ranges import Interval
+from codegen.config_fields import (SECTION, Boolean, ConfigError, Number, Problems, Spec, String, Vector,
+                                   describe, did_you_mean, fail, fmt, is_number, number_type,
+                                   scalar_check, validate, vector_check)
 
 __all__ = [
     "ConfigError", "Config", "Meta", "Plant", "Trajectory", "Initial", "Timing", "Gains",
@@ -44,243 +45,73 @@ DEFAULT_GRAVITY = 9.81
 DURATION_TOLERANCE = 1e-9  # relative tolerance of "duration is an integer number of periods"
 
 
-class ConfigError(ValueError):
-    """A configuration (or plant parameter set) that cannot be used.
-
-    ``problems`` holds one line per problem; ``str(err)`` is those lines joined by newlines.
-    """
-
-    def __init__(self, problems, source=None):
-        if isinstance(problems, str):
-            problems = [problems]
-        self.problems = tuple(problems)
-        self.source = source
-        super().__init__("\n".join(self.problems))
-
-
 # ---------------------------------------------------------------------------------------------
-# How values are described and checked
+# The field types of the sections
 # ---------------------------------------------------------------------------------------------
 
-def _describe(value) -> str:
-    """How a found value is shown in a message."""
-    if isinstance(value, bool):
-        return f"the boolean {str(value).lower()}"
-    if isinstance(value, str):
-        return f"the string {value!r}"
-    if isinstance(value, dict):
-        return "a table"
-    if isinstance(value, list):
-        n = len(value)
-        shown = repr(value) if len(repr(value)) <= 60 else repr(value)[:57] + "..."
-        return f"a list of {n} item{'s' if n != 1 else ''} {shown}"
-    if isinstance(value, int) and abs(value) >= 10**16:
-        return f"an integer of {len(str(abs(value)))} digits ({str(value)[:8]}...)"
-    if isinstance(value, (int, float)):
-        return repr(value)
-    return f"a {type(value).__name__} {value!r}"
-
-
-def _fmt(x) -> str:
-    return f"{x:g}" if isinstance(x, float) else str(x)
-
-
-def _is_number(v) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool)
-
-
-def _interval(key: str) -> Interval:
-    return ranges.PARAMETER_INTERVALS.get(key) or ranges.CONFIG_INTERVALS[key]
-
-
-@dataclass(frozen=True)
-class _Spec:
-    """What one number must be: ``what`` ("a positive gain") within the interval of ``key``
-    (a C field: then also an f32), optionally strictly positive or an integer."""
-    what: str
-    key: str
-    positive: bool = False
-    integer: bool = False
-
-    @property
-    def interval(self) -> Interval:
-        iv = _interval(self.key)
-        if self.positive and iv.low <= 0:
-            iv = Interval(0.0, iv.high, True, iv.high_open, iv.unit, iv.why)
-        return iv
-
-    @property
-    def f32(self) -> bool:
-        return self.key in ranges.PARAMETER_INTERVALS
-
-    @property
-    def expected(self) -> str:
-        iv = self.interval
-        if self.integer:
-            return f"{self.what} in {'(' if iv.low_open else '['}{iv.low:.0f}, {iv.high:.0f}]"
-        return f"{self.what} in {iv}"
-
-    def problem(self, raw) -> str | None:
-        """None if raw is valid, else what was expected (completes "expected ...")."""
-        if self.integer:
-            ok = isinstance(raw, int) and not isinstance(raw, bool) and self.interval.contains(raw)
-            return None if ok else self.expected
-        if not _is_number(raw):
-            return self.expected
-        try:
-            x = float(raw)
-        except OverflowError:  # an integer beyond any double, e.g. 10**400
-            return f"{self.expected} (a finite number)"
-        if not math.isfinite(x):
-            return f"{self.expected} (a finite number)"
-        if not self.interval.contains(x):
-            return self.expected
-        if self.f32 and not ranges.representable_f32(x):
-            return (f"{self.expected} and representable in f32 (0 or a magnitude within "
-                    f"[{ranges.FLT_MIN:g}, {ranges.FLT_MAX:g}]; the f32 build would print "
-                    f"{'0.0f' if abs(x) < ranges.FLT_MIN else 'inf'})")
-        return None
-
-    def convert(self, raw):
-        return int(raw) if self.integer else float(raw)
-
-
-def _fail(expected: str, found: str | None = None):
-    ctx = {"expected": expected}
-    if found is not None:
-        ctx["found"] = found
-    return PydanticCustomError("iwp", "expected {expected}", ctx)
-
-
-def _scalar(spec: _Spec) -> Callable[[Any], Any]:
-    def check(raw):
-        problem = spec.problem(raw)
-        if problem is not None:
-            raise _fail(problem)
-        return spec.convert(raw)
-    return check
-
-
-def Number(what: str, key: str, *, positive: bool = False, integer: bool = False):
-    """An annotated float (or int) field checked against param_ranges."""
-    return _number_type(_Spec(what, key, positive, integer))
-
-
-def _number_type(spec: _Spec):
-    return Annotated[int if spec.integer else float, PlainValidator(_scalar(spec)),
-                     Field(description=spec.expected)]
-
-
-def _vector_check(specs, label: Callable[[int], str], expected_list: str, whole=None):
-    """A list of len(specs) numbers; ``whole(values)`` -> None or (expected, found) checks the
-    vector as a whole (e.g. theta1 > theta5)."""
-    def check(raw):
-        if not isinstance(raw, (list, tuple)) or len(raw) != len(specs):
-            raise _fail(expected_list, _describe(list(raw) if isinstance(raw, tuple) else raw))
-        bad = [(i, problem) for i, (item, spec) in enumerate(zip(raw, specs))
-               if (problem := spec.problem(item)) is not None]
-        if bad:
-            i, problem = bad[0]
-            more = f" ({len(bad) - 1} more bad entr{'y' if len(bad) == 2 else 'ies'})" if len(bad) > 1 else ""
-            raise _fail(f"{label(i)} to be {problem}", f"{label(i)} = {_describe(raw[i])}{more}")
-        value = tuple(spec.convert(x) for x, spec in zip(raw, specs))
-        bad_whole = whole(value) if whole else None
-        if bad_whole:
-            raise _fail(*bad_whole)
-        return value
-    return check
-
-
-def Vector(specs, label="entry", *, what="numbers", whole=None):
-    """An annotated fixed-length tuple; ``label`` names entry i (numbered from 1)."""
-    name = label if callable(label) else (lambda i, word=label: f"{word} {i + 1}")
-    expected_list = f"a list of {len(specs)} {what}"
-    check = _vector_check(tuple(specs), name, expected_list, whole)
-    return Annotated[tuple[float, ...], PlainValidator(check),
-                     Field(description=expected_list)]
-
-
-def _string(expected: str, ok: Callable[[str], bool] = lambda s: True):
-    def check(raw):
-        if not isinstance(raw, str) or not ok(raw):
-            raise _fail(expected)
-        return raw
-    return Annotated[str, PlainValidator(check), Field(description=expected)]
-
-
-def _boolean():
-    def check(raw):
-        if not isinstance(raw, bool):
-            raise _fail("a boolean (true or false)")
-        return raw
-    return Annotated[bool, PlainValidator(check), Field(description="a boolean (true or false)")]
-
-
-_SECTION = ConfigDict(extra="forbid")
-
-_GAMMA = _Spec("a positive number (Gamma must be positive definite)", "gamma")
-_THETA_HAT = _Spec("a number", "theta_hat0")
+_GAMMA = Spec("a positive number (Gamma must be positive definite)", "gamma")
+_THETA_HAT = Spec("a number", "theta_hat0")
 
 
 def _box_check(raw):
     """theta_hat_box: four [low, high] pairs with low < high."""
     expected = "a list of 4 pairs [low, high] (a box for theta_hat1..theta_hat4)"
     if not isinstance(raw, list) or len(raw) != 4:
-        raise _fail(expected)
+        raise fail(expected)
     out = []
     for i, pair in enumerate(raw):
         label = f"box {i + 1} (theta_hat{i + 1})"
         if not isinstance(pair, list) or len(pair) != 2:
-            raise _fail(f"{label} to be a pair [low, high]", f"{label} = {_describe(pair)}")
+            raise fail(f"{label} to be a pair [low, high]", f"{label} = {describe(pair)}")
         for x in pair:
             problem = _THETA_HAT.problem(x)
             if problem is not None:
-                raise _fail(f"{label} to hold two of {problem}", f"{label} = {_describe(pair)}")
+                raise fail(f"{label} to hold two of {problem}", f"{label} = {describe(pair)}")
         if not pair[0] < pair[1]:
-            raise _fail(f"{label} to have low < high", f"{label} = {_describe(pair)}")
+            raise fail(f"{label} to have low < high", f"{label} = {describe(pair)}")
         out.append((float(pair[0]), float(pair[1])))
     return tuple(out)
 
 
-_N_GAIN = _Spec("a positive number (diagonal of N)", "n_gain")
+_N_GAIN = Spec("a positive number (diagonal of N)", "n_gain")
 
 
 def _n_gain_check(raw):
     expected = "a positive number or a list of L = nnc.neurons positive numbers (diagonal of N)"
     if isinstance(raw, list):
         if len(raw) > ranges.MAX_NEURONS:
-            raise _fail(f"a list of at most MAX_NEURONS = {ranges.MAX_NEURONS} entries", _describe(raw))
-        return _vector_check([_N_GAIN] * len(raw), lambda i: f"entry {i + 1}",
+            raise fail(f"a list of at most MAX_NEURONS = {ranges.MAX_NEURONS} entries", describe(raw))
+        return vector_check([_N_GAIN] * len(raw), lambda i: f"entry {i + 1}",
                              f"a list of {len(raw)} numbers")(raw)
-    if not _is_number(raw):
-        raise _fail(expected)
-    return _scalar(_N_GAIN)(raw)
+    if not is_number(raw):
+        raise fail(expected)
+    return scalar_check(_N_GAIN)(raw)
 
 
 _COUNTS = "an integer number of counts per revolution"
 _SPEED = "a speed (encoder steps above speed x period are faults)"
 
 _PHYSICAL_SPECS = {
-    "m1": _Spec("a positive mass", "mass"), "I1": _Spec("a positive inertia", "inertia"),
-    "lc1": _Spec("a positive length", "length"), "l1": _Spec("a positive length", "length"),
-    "m2": _Spec("a positive mass", "mass"), "I2": _Spec("a positive inertia", "inertia"),
-    "fv1": _Spec("a non-negative friction", "friction"),
-    "fv2": _Spec("a non-negative friction", "friction"),
+    "m1": Spec("a positive mass", "mass"), "I1": Spec("a positive inertia", "inertia"),
+    "lc1": Spec("a positive length", "length"), "l1": Spec("a positive length", "length"),
+    "m2": Spec("a positive mass", "mass"), "I2": Spec("a positive inertia", "inertia"),
+    "fv1": Spec("a non-negative friction", "friction"),
+    "fv2": Spec("a non-negative friction", "friction"),
 }
-_GRAVITY = _Spec("a positive number", "gravity")
+_GRAVITY = Spec("a positive number", "gravity")
 
-# The field types of the sections: what each key must be (the intervals are param_ranges').
-Text = _string("a string")
-Name = _string("a non-empty string", bool)
-SetName = _string("the name of a plant set (a string)")
-PlantsFile = _string("a path to a plant set file, relative to the config file", bool)
-SignArgument = _string('"s" or "y" (the argument of sgn() in (22))', lambda s: s in ("s", "y"))
-Flag = _boolean()
-Mass = _number_type(_PHYSICAL_SPECS["m1"])
-Inertia = _number_type(_PHYSICAL_SPECS["I1"])
-Length = _number_type(_PHYSICAL_SPECS["l1"])
-Friction = _number_type(_PHYSICAL_SPECS["fv1"])
-Gravity = _number_type(_GRAVITY)
+# What each key must be (the intervals are param_ranges').
+Text = String("a string")
+Name = String("a non-empty string", bool)
+SetName = String("the name of a plant set (a string)")
+PlantsFile = String("a path to a plant set file, relative to the config file", bool)
+SignArgument = String('"s" or "y" (the argument of sgn() in (22))', lambda s: s in ("s", "y"))
+Flag = Boolean()
+Mass = number_type(_PHYSICAL_SPECS["m1"])
+Inertia = number_type(_PHYSICAL_SPECS["I1"])
+Length = number_type(_PHYSICAL_SPECS["l1"])
+Friction = number_type(_PHYSICAL_SPECS["fv1"])
+Gravity = number_type(_GRAVITY)
 Amplitude = Number("an amplitude", "ref_amplitude")
 Frequency = Number("a frequency", "ref_frequency")
 Offset = Number("an offset", "ref_offset")
@@ -319,18 +150,18 @@ MaxWheelSpeed = Number(_SPEED, "max_wheel_speed")
 # ---------------------------------------------------------------------------------------------
 
 _THETA_SPECS = (
-    _Spec("a positive number", "theta", positive=True),
-    _Spec("a non-negative number (pendulum friction)", "theta"),
-    _Spec("a non-negative number (wheel friction)", "theta"),
-    _Spec("a positive number", "theta", positive=True),
-    _Spec("a positive number", "theta5"),
+    Spec("a positive number", "theta", positive=True),
+    Spec("a non-negative number (pendulum friction)", "theta"),
+    Spec("a non-negative number (wheel friction)", "theta"),
+    Spec("a positive number", "theta", positive=True),
+    Spec("a positive number", "theta5"),
 )
 _PHI_SPECS = (
-    _Spec("a positive number (total inertia)", "phi", positive=True),
-    _Spec("a positive number (wheel inertia)", "phi", positive=True),
-    _Spec("a positive number", "phi", positive=True),
-    _Spec("a non-negative number (pendulum friction)", "phi"),
-    _Spec("a non-negative number (wheel friction)", "phi"),
+    Spec("a positive number (total inertia)", "phi", positive=True),
+    Spec("a positive number (wheel inertia)", "phi", positive=True),
+    Spec("a positive number", "phi", positive=True),
+    Spec("a non-negative number (pendulum friction)", "phi"),
+    Spec("a non-negative number (wheel friction)", "phi"),
 )
 _PHYSICAL_KEYS = tuple(_PHYSICAL_SPECS)  # the argument order of plant_maps.phi_of_physical
 
@@ -338,14 +169,14 @@ _PHYSICAL_KEYS = tuple(_PHYSICAL_SPECS)  # the argument order of plant_maps.phi_
 def _theta_problem(theta) -> tuple[str, str] | None:
     if theta[0] <= theta[4]:
         return ("theta1 > theta5 (theta1 <= theta5 is impossible: phi2/phi1 = theta5/theta1 must "
-                "be < 1)", f"theta1 = {_fmt(theta[0])}, theta5 = {_fmt(theta[4])}")
+                "be < 1)", f"theta1 = {fmt(theta[0])}, theta5 = {fmt(theta[4])}")
     return None
 
 
 def _phi_problem(phi) -> tuple[str, str] | None:
     if phi[0] <= phi[1]:
         return ("phi1 > phi2 (phi1 = I1 + I2 + ... contains the wheel inertia phi2 = I2, so "
-                "phi2/phi1 must be < 1)", f"phi1 = {_fmt(phi[0])}, phi2 = {_fmt(phi[1])}")
+                "phi2/phi1 must be < 1)", f"phi1 = {fmt(phi[0])}, phi2 = {fmt(phi[1])}")
     return None
 
 
@@ -354,7 +185,7 @@ Theta = Vector(_THETA_SPECS, lambda i: f"theta{i + 1}", what="numbers (theta1..t
 Phi = Vector(_PHI_SPECS, lambda i: f"phi{i + 1}", what="numbers (phi1..phi5)", whole=_phi_problem)
 
 
-@model(frozen=True, config=_SECTION)
+@model(frozen=True, config=SECTION)
 class _PlantSet:
     """One table of a plant set file."""
     theta: Theta
@@ -362,79 +193,17 @@ class _PlantSet:
     provenance: Text
 
 
-class _Problems:
-    """The problems of one source, one line each."""
-
-    def __init__(self, source: str):
-        self.source = source
-        self.items: list[str] = []
-
-    def add(self, key: str, expected: str, found: str):
-        prefix = f"{self.source}: {key}: " if key else f"{self.source}: "
-        self.items.append(f"{prefix}expected {expected}, got {found}")
-
-    def add_validation(self, err: ValidationError, prefix: str, cls):
-        for e in err.errors(include_url=False):
-            loc = [str(x) for x in e["loc"]]
-            key = ".".join([prefix, *loc] if prefix else loc)
-            name = loc[-1] if loc else ""
-            owner, table = cls, prefix
-            for part in loc[:-1]:  # the sub-table (e.g. [plant.physical]) the key sits in
-                owner = _subtable_model(owner, part)
-                table = f"{table}.{part}"
-            allowed = [f.name for f in fields(owner)] if is_dataclass(owner) else []
-            cls_of_key = owner
-            if e["type"] == "iwp":
-                self.add(key, e["ctx"]["expected"], e["ctx"].get("found") or _describe(e["input"]))
-            elif e["type"] in ("unexpected_keyword_argument", "extra_forbidden"):
-                self.add(key, f"one of the keys {', '.join(allowed)} of [{table}]",
-                         "an unknown key" + _did_you_mean(name, allowed))
-            elif e["type"] == "missing":
-                f = cls_of_key.__pydantic_fields__.get(name)
-                self.add(key, f.description if f and f.description else "a value",
-                         "nothing (missing key)")
-            else:  # a shape pydantic checks itself (e.g. a table where a value belongs)
-                self.add(key, e["msg"][0].lower() + e["msg"][1:], _describe(e["input"]))
-
-    def raise_if_any(self):
-        if self.items:
-            raise ConfigError(self.items, self.source)
-
-
-def _subtable_model(cls, name):
-    """The model of the sub-table ``name`` of ``cls`` (Optional[...] unwrapped)."""
-    f = cls.__pydantic_fields__.get(name)
-    if f is None:
-        return None
-    candidates = [f.annotation, *get_args(f.annotation)]
-    return next((c for c in candidates if is_dataclass(c)), None)
-
-
-def _did_you_mean(name: str, allowed) -> str:
-    close = difflib.get_close_matches(name, list(allowed), n=1, cutoff=0.5)
-    return f" (did you mean {close[0]}?)" if close else ""
-
-
-def _validate(cls, data, prefix: str, problems: _Problems):
-    """data -> cls instance, or None with the problems recorded."""
-    try:
-        return TypeAdapter(cls).validate_python(data)
-    except ValidationError as err:
-        problems.add_validation(err, prefix, cls)
-        return None
-
-
 def _read_plants_file(path: Path):
     """A plant set file -> {name: (theta, description, provenance)}, validated."""
     source = str(path)
     data = _read_toml_file(path, source, "plant set file")
-    problems = _Problems(source)
+    problems = Problems(source)
     sets = {}
     for name, table in data.items():
         if not isinstance(table, dict):
-            problems.add(name, "a table [name] with theta, description and provenance", _describe(table))
+            problems.add(name, "a table [name] with theta, description and provenance", describe(table))
             continue
-        entry = _validate(_PlantSet, table, name, problems)
+        entry = validate(_PlantSet, table, name, problems)
         if entry is not None:
             sets[name] = (entry.theta, entry.description, entry.provenance)
     if not data:
@@ -448,21 +217,21 @@ def plant_sets(path: Path | str | None = None) -> tuple[str, ...]:
     return tuple(_read_plants_file(Path(path) if path else PLANTS_FILE))
 
 
-def _one(source: str, key: str, spec: _Spec, raw):
-    problems = _Problems(source)
+def _one(source: str, key: str, spec: Spec, raw):
+    problems = Problems(source)
     problem = spec.problem(raw)
     if problem is not None:
-        problems.add(key, problem, _describe(raw))
+        problems.add(key, problem, describe(raw))
     problems.raise_if_any()
     return spec.convert(raw)
 
 
 def _checked_vector(source, key, raw, specs, label, problem_of):
     try:
-        return _vector_check(specs, label, f"a list of {len(specs)} numbers", problem_of)(list(raw))
+        return vector_check(specs, label, f"a list of {len(specs)} numbers", problem_of)(list(raw))
     except PydanticCustomError as err:
-        problems = _Problems(source)
-        problems.add(key, err.context["expected"], err.context.get("found") or _describe(list(raw)))
+        problems = Problems(source)
+        problems.add(key, err.context["expected"], err.context.get("found") or describe(list(raw)))
         problems.raise_if_any()
 
 
@@ -488,9 +257,9 @@ class Plant:
         path = Path(plants_file) if plants_file else PLANTS_FILE
         sets = _read_plants_file(path)
         if name not in sets:
-            problems = _Problems(_source or "Plant.from_set")
+            problems = Problems(_source or "Plant.from_set")
             problems.add(_key, f"one of the plant sets in {path.name} ({', '.join(sets)})",
-                         _describe(name) + _did_you_mean(str(name), sets))
+                         describe(name) + did_you_mean(str(name), sets))
             problems.raise_if_any()
         g = _one(_source or "Plant.from_set", "gravity", _GRAVITY, gravity)
         theta, description, provenance = sets[name]
@@ -515,12 +284,12 @@ class Plant:
     @classmethod
     def _from_phi(cls, ph, name, g, description, provenance, source, key) -> "Plant":
         theta = plant_maps.theta_of_phi(*ph)
-        problems = _Problems(source)
+        problems = Problems(source)
         for i, (x, spec) in enumerate(zip(theta, _THETA_SPECS)):
             problem = spec.problem(x)
             if problem is not None:
                 problems.add(key, f"a phi whose theta{i + 1} of (14)-(18) is {problem}",
-                             f"theta{i + 1} = {_fmt(x)}")
+                             f"theta{i + 1} = {fmt(x)}")
         problems.raise_if_any()
         return cls(name, theta, tuple(ph), g, description, provenance)
 
@@ -529,11 +298,11 @@ class Plant:
                       gravity: float = DEFAULT_GRAVITY, description: str = "",
                       provenance: str = "given as physical parameters (Table 1)") -> "Plant":
         values = dict(m1=m1, I1=I1, lc1=lc1, l1=l1, m2=m2, I2=I2, fv1=fv1, fv2=fv2)
-        problems = _Problems("Plant.from_physical")
+        problems = Problems("Plant.from_physical")
         for k, spec in _PHYSICAL_SPECS.items():
             problem = spec.problem(values[k])
             if problem is not None:
-                problems.add(k, problem, _describe(values[k]))
+                problems.add(k, problem, describe(values[k]))
         problems.raise_if_any()
         g = _one("Plant.from_physical", "gravity", _GRAVITY, gravity)
         ph = plant_maps.phi_of_physical(*(float(values[k]) for k in _PHYSICAL_KEYS))
@@ -548,18 +317,18 @@ class Plant:
         solved = plant_maps.physical_of_phi(*self.phi, chosen["m2"], chosen["l1"], chosen["lc1"])
         out = dict(zip(plant_maps.PHYSICAL_OF_PHI_NAMES, (float(v) for v in solved)))
         out.update(chosen)
-        args = f"m2 = {_fmt(chosen['m2'])}, l1 = {_fmt(chosen['l1'])}, lc1 = {_fmt(chosen['lc1'])}"
-        problems = _Problems(source)
+        args = f"m2 = {fmt(chosen['m2'])}, l1 = {fmt(chosen['l1'])}, lc1 = {fmt(chosen['lc1'])}"
+        problems = Problems(source)
         for k in ("m1", "I1", "I2"):
             problem = _PHYSICAL_SPECS[k].problem(out[k])
             if problem is not None:
                 problems.add(k, f"{problem} (no physical plant has this phi with {args})",
-                             _describe(out[k]))
+                             describe(out[k]))
         problems.raise_if_any()
         return out
 
 
-@model(frozen=True, config=_SECTION)
+@model(frozen=True, config=SECTION)
 class _Physical:
     m1: Mass
     I1: Inertia
@@ -571,7 +340,7 @@ class _Physical:
     fv2: Friction
 
 
-@model(frozen=True, config=_SECTION)
+@model(frozen=True, config=SECTION)
 class _PlantTable:
     """[plant]: exactly one of set, theta, phi, [plant.physical]; gravity; plants_file."""
     set: Optional[SetName] = None
@@ -585,17 +354,17 @@ class _PlantTable:
 _PLANT_KINDS = ("set", "theta", "phi", "physical")
 
 
-def _read_plant(data: dict, problems: _Problems, meta_name, base_dir: Path) -> Plant | None:
+def _read_plant(data: dict, problems: Problems, meta_name, base_dir: Path) -> Plant | None:
     given = [k for k in _PLANT_KINDS if k in data]
     if len(given) != 1:
         problems.add("plant", "exactly one of plant.set, plant.theta, plant.phi, [plant.physical]",
                      ", ".join(f"plant.{k}" for k in given) if given else "none of them")
     if "physical" in data and not isinstance(data["physical"], dict):
         problems.add("plant.physical", f"a table [plant.physical] with {', '.join(_PHYSICAL_KEYS)}",
-                     _describe(data["physical"]))
+                     describe(data["physical"]))
         data = {k: v for k, v in data.items() if k != "physical"}
         given = []
-    table = _validate(_PlantTable, data, "plant", problems)
+    table = validate(_PlantTable, data, "plant", problems)
     if table is None or len(given) != 1:
         return None
     (kind,) = given
@@ -608,7 +377,7 @@ def _read_plant(data: dict, problems: _Problems, meta_name, base_dir: Path) -> P
         plants_file = base_dir / table.plants_file if table.plants_file else None
         if plants_file is not None and not plants_file.is_file():
             problems.add("plant.plants_file", "an existing plant set file (relative to the config "
-                         "file)", f"{_describe(table.plants_file)}, which is "
+                         "file)", f"{describe(table.plants_file)}, which is "
                          f"{'a directory' if plants_file.is_dir() else 'not a file'} ({plants_file})")
             return None
         try:
@@ -635,13 +404,13 @@ def _read_plant(data: dict, problems: _Problems, meta_name, base_dir: Path) -> P
 # The other sections
 # ---------------------------------------------------------------------------------------------
 
-@model(frozen=True, config=_SECTION)
+@model(frozen=True, config=SECTION)
 class Meta:
     name: Name
     description: Text
 
 
-@model(frozen=True, config=_SECTION)
+@model(frozen=True, config=SECTION)
 class Trajectory:
     """(69): qd = amplitude sin(frequency t) + offset."""
     amplitude: Amplitude
@@ -649,7 +418,7 @@ class Trajectory:
     offset: Offset
 
 
-@model(frozen=True, config=_SECTION)
+@model(frozen=True, config=SECTION)
 class Initial:
     q1: Angle
     q2: Angle
@@ -657,7 +426,7 @@ class Initial:
     dq2: Speed
 
 
-@model(frozen=True, config=_SECTION)
+@model(frozen=True, config=SECTION)
 class Timing:
     period: Period
     duration: Duration
@@ -668,7 +437,7 @@ class Timing:
         return int(round(self.duration / self.period))
 
 
-@model(frozen=True, config=_SECTION)
+@model(frozen=True, config=SECTION)
 class Gains:
     kp: Kp
     kd: Kd
@@ -677,12 +446,12 @@ class Gains:
     delta: Delta
 
 
-@model(frozen=True, config=_SECTION)
+@model(frozen=True, config=SECTION)
 class ModelBased:
     sign_argument: SignArgument
 
 
-@model(frozen=True, config=_SECTION)
+@model(frozen=True, config=SECTION)
 class RAC:
     gamma: GammaDiagonal                 # diagonal of Gamma
     theta_hat0: ThetaHat0
@@ -692,7 +461,7 @@ class RAC:
     theta_hat_box: Optional[ThetaHatBox] = None
 
 
-@model(frozen=True, config=_SECTION)
+@model(frozen=True, config=SECTION)
 class NNC:
     neurons: Neurons
     seed: Seed
@@ -721,12 +490,12 @@ class NNC:
         return rng.uniform(-self.v_bound, self.v_bound, size=(5, self.neurons))
 
 
-@model(frozen=True, config=_SECTION)
+@model(frozen=True, config=SECTION)
 class Actuator:
     saturation: Saturation  # V
 
 
-@model(frozen=True, config=_SECTION)
+@model(frozen=True, config=SECTION)
 class Measurement:
     ideal: Flag
     pendulum_counts_per_rev: Counts
@@ -836,12 +605,12 @@ def _show(name, values) -> str:
     v = values[name]
     key = FIELD_KEYS.get(name, name)
     if isinstance(v, list):
-        shown = ", ".join(_fmt(float(x)) for x in v[:6]) + (", ..." if len(v) > 6 else "")
+        shown = ", ".join(fmt(float(x)) for x in v[:6]) + (", ..." if len(v) > 6 else "")
         return f"{key} = [{shown}]"
-    return f"{key} = {_fmt(v)}"
+    return f"{key} = {fmt(v)}"
 
 
-def _check_constraints(values: dict, problems: _Problems):
+def _check_constraints(values: dict, problems: Problems):
     """Every constraint of param_ranges whose names this config gives."""
     for c in (*ranges.CONSTRAINTS, *ranges.CONFIG_CONSTRAINTS):
         if not all(n in values for n in c.names) or ranges.evaluate(c.expr, values):
@@ -850,33 +619,33 @@ def _check_constraints(values: dict, problems: _Problems):
         problems.add(key, f"{c.expr} ({c.why})", ", ".join(_show(n, values) for n in c.names))
 
 
-def _check_timing(timing: Timing, problems: _Problems):
+def _check_timing(timing: Timing, problems: Problems):
     n = timing.duration / timing.period
     steps = ranges.CONFIG_INTERVALS["steps"]
     if n < 1 - DURATION_TOLERANCE:
-        problems.add("timing.duration", f"at least one period (timing.period = {_fmt(timing.period)} s)",
-                     _describe(timing.duration))
+        problems.add("timing.duration", f"at least one period (timing.period = {fmt(timing.period)} s)",
+                     describe(timing.duration))
     elif abs(n - round(n)) > DURATION_TOLERANCE * n:
         problems.add("timing.duration",
-                     f"an integer number of periods (timing.period = {_fmt(timing.period)} s)",
-                     f"{_describe(timing.duration)} ({n:.6g} periods)")
+                     f"an integer number of periods (timing.period = {fmt(timing.period)} s)",
+                     f"{describe(timing.duration)} ({n:.6g} periods)")
     elif not steps.contains(round(n)):
         problems.add("timing.duration", f"at most {steps.high:.0f} periods of timing.period = "
-                     f"{_fmt(timing.period)} s ({steps.why})",
-                     f"{_describe(timing.duration)} ({n:.6g} periods)")
+                     f"{fmt(timing.period)} s ({steps.why})",
+                     f"{describe(timing.duration)} ({n:.6g} periods)")
 
 
-def _check_nnc(nnc: NNC, problems: _Problems):
+def _check_nnc(nnc: NNC, problems: Problems):
     if isinstance(nnc.n_gain, tuple) and len(nnc.n_gain) != nnc.neurons:
         problems.add("nnc.n_gain", f"a list of L = nnc.neurons = {nnc.neurons} positive numbers",
                      f"a list of {len(nnc.n_gain)} items")
     v = ranges.PARAMETER_INTERVALS["v"]
     if not v.contains(nnc.v_bound):
-        problems.add("nnc.v_bound", f"a bound within the interval of V, {v}", _describe(nnc.v_bound))
+        problems.add("nnc.v_bound", f"a bound within the interval of V, {v}", describe(nnc.v_bound))
     _check_projection(problems, "nnc", nnc.projection, "w_hat_bound", nnc.w_hat_bound)
 
 
-def _check_rac(rac: RAC, problems: _Problems):
+def _check_rac(rac: RAC, problems: Problems):
     _check_projection(problems, "rac", rac.projection, "theta_hat_box", rac.theta_hat_box)
     if rac.projection and rac.theta_hat_box is not None:
         outside = [i for i, (x, (lo, hi)) in enumerate(zip(rac.theta_hat0, rac.theta_hat_box))
@@ -884,8 +653,8 @@ def _check_rac(rac: RAC, problems: _Problems):
         if outside:
             i = outside[0]
             problems.add("rac.theta_hat0", f"theta_hat{i + 1}(0) inside its rac.theta_hat_box "
-                         f"[{_fmt(rac.theta_hat_box[i][0])}, {_fmt(rac.theta_hat_box[i][1])}]",
-                         f"theta_hat{i + 1}(0) = {_fmt(rac.theta_hat0[i])}")
+                         f"[{fmt(rac.theta_hat_box[i][0])}, {fmt(rac.theta_hat_box[i][1])}]",
+                         f"theta_hat{i + 1}(0) = {fmt(rac.theta_hat0[i])}")
 
 
 def _check_projection(problems, section, on, key, bound):
@@ -897,21 +666,21 @@ def _check_projection(problems, section, on, key, bound):
                      "by the projection, off by default)", f"{section}.projection = false")
 
 
-def _read_sections(data: dict, problems: _Problems, base_dir: Path) -> dict:
+def _read_sections(data: dict, problems: Problems, base_dir: Path) -> dict:
     for name in data:
         if name not in Config.SECTIONS:
             problems.add(name, f"one of the sections {', '.join(Config.SECTIONS)}",
-                         "an unknown section" + _did_you_mean(name, Config.SECTIONS))
+                         "an unknown section" + did_you_mean(name, Config.SECTIONS))
     out = {}
     for name in Config.SECTIONS:
         if name not in data:
             problems.add(name, f"the section [{name}]", "nothing (missing section)")
             out[name] = None
         elif not isinstance(data[name], dict):
-            problems.add(name, f"the section [{name}] (a table)", _describe(data[name]))
+            problems.add(name, f"the section [{name}] (a table)", describe(data[name]))
             out[name] = None
         elif name != "plant":
-            out[name] = _validate(_SECTION_MODELS[name], data[name], name, problems)
+            out[name] = validate(_SECTION_MODELS[name], data[name], name, problems)
     if isinstance(data.get("plant"), dict):
         meta = out.get("meta")
         out["plant"] = _read_plant(data["plant"], problems, meta.name if meta else None, base_dir)
@@ -960,7 +729,7 @@ def _read_bytes(path: Path, source: str, what: str = "config file") -> bytes:
 
 
 def _config_from_data(data: dict, source: str, content_hash: str, base_dir: Path) -> Config:
-    problems = _Problems(source)
+    problems = Problems(source)
     sections = _read_sections(data, problems, base_dir)
     problems.raise_if_any()
     return Config(**sections, source=Path(source), content_hash=content_hash)
