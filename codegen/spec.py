@@ -69,9 +69,7 @@ def constraints(c, backend):
     dimension)."""
     fields = {p.name: p for p in c.params}
     out = []
-    for k in param_ranges.CONSTRAINTS:
-        if not all(name in fields for name in k.names):
-            continue
+    for k in param_ranges.constraints_for(fields):
         over = k.index_over
         out.append({"expr": k.expr, "why": k.why, "index_over": over,
                     "dims": list(fields[over].dims) if over else [],

@@ -98,8 +98,7 @@ def render(trace=None, progress=_silent):
     progress("derive: the NNC identities at L = 2 for display")
     if callable(trace):
         trace = trace()
-    bounds = (lyapunov.sylvester_bounds(lyapunov.eq45_weight_matrix(), "P")
-              + lyapunov.sylvester_bounds(lyapunov.eq47_dissipation_matrix(), "Q"))
+    bounds = lyapunov.weight_matrix_bounds() + lyapunov.dissipation_matrix_bounds()
     env = jinja2.Environment(loader=jinja2.FileSystemLoader(TEMPLATES), undefined=jinja2.StrictUndefined,
                              keep_trailing_newline=True)
     disagreeing = [c for c in equation_checks if not c.agrees]

@@ -728,6 +728,8 @@ def test_p1_theta1_1e300_in_a_plant_set_file(tmp_path):
     ("velocity_cutoff_hz = 50.0", "velocity_cutoff_hz = 1e-50", "measurement.velocity_cutoff_hz"),
     ("max_pendulum_speed = 100.0", "max_pendulum_speed = 1e-50", "measurement.max_pendulum_speed"),
     ("max_wheel_speed = 2000.0", "max_wheel_speed = 1e-50", "measurement.max_wheel_speed"),
+    ("v_bound = 1.0", "v_bound = 1e-50", "nnc.v_bound"),
+    ("kappa = 0.1", "kappa = 0.1\nprojection = true\nw_hat_bound = 1e-50", "nnc.w_hat_bound"),
 ])
 def test_p2_tiny_values_outside_the_physical_range(old, new, key):
     refused([(old, new)], key, r"in [\[(][^\n]*, got 1e-50")
@@ -838,7 +840,12 @@ def test_plants_file_relative_to_the_config(tmp_path):
     with pytest.raises(ConfigError, match=r"plant.set: expected one of the plant sets in identified.toml \(my-rig\)"):
         load_config(config)
     config.write_text(_in_text([('set = "paper-fit"', 'set = "my-rig"\nplants_file = "nope.toml"')]))
-    with pytest.raises(ConfigError, match=r"nope.toml: expected an existing plant set file, got no such file"):
+    with pytest.raises(ConfigError, match=r"c.toml: plant.plants_file: expected an existing plant set file "
+                                          r"\(relative to the config file\), got the string 'nope.toml', which "
+                                          r"is not a file \(.*rig/nope.toml\)"):
+        load_config(config)
+    config.write_text(_in_text([('set = "paper-fit"', 'set = "my-rig"\nplants_file = "."')]))
+    with pytest.raises(ConfigError, match=r"plant.plants_file: .*got the string '.', which is a directory"):
         load_config(config)
 
 
