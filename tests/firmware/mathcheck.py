@@ -1,0 +1,118 @@
+"""`make mathcheck`: the accuracy of the portable math (codegen/portable_math.py) against a
+correctly rounded reference, exhaustively over every float of each stated f32 range and over 10^7
+random doubles per f64 function (MPFR); asserts every maximum against the bound the generated
+comment states (portable_math.F32/F64.max_ulp) and writes results/portable_math.md.
+
+`--quick` samples instead (what `make test` runs, via tests/test_portable_math.py).
+The C side is tests/firmware/mathcheck.c; each run is one process (a few minutes at most).
+"""
+import argparse
+import platform
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(REPO))
+
+from codegen import portable_math  # noqa: E402
+
+FUNCTIONS = ("sin", "cos", "tanh", "exp")
+
+
+def build(folder):
+    """Render both precisions' functions and compile the checker; returns its path."""
+    folder.mkdir(parents=True, exist_ok=True)
+    for name in ("f32", "f64"):
+        portable_math.main(["--prefix", f"iwp_pm_{name}", "--precision", name, "--out", str(folder / f"pm_{name}.h")])
+    exe = folder / "mathcheck"
+    subprocess.run(["gcc", "-std=gnu99", "-O2", "-ffp-contract=off", "-Wall", "-Wno-unused-function", "-Werror",
+                    f"-I{folder}", str(REPO / "tests/firmware/mathcheck.c"), "-o", str(exe), "-lmpfr", "-lgmp", "-lm"],
+                   check=True)
+    return exe
+
+
+def ranges(name):
+    """The argument range each function is stated for (the generated comment's)."""
+    c = portable_math.constants(name)
+    big = 3.4028234663852886e38 if name == "f32" else 1.7976931348623157e308
+    return {
+        "sin": (-c["trig_range"], c["trig_range"]),
+        "cos": (-c["trig_range"], c["trig_range"]),
+        "tanh": (-big, big),
+        "exp": c["exp_normal"],
+    }
+
+
+def run(exe, precision, function, mode, n, seed=1):
+    lo, hi = ranges(precision)[function]
+    if mode == "exhaustive":
+        args = [str(exe), precision, function, "exhaustive", repr(lo), repr(hi)]
+    else:
+        args = [str(exe), precision, function, "sample", str(n), str(seed), repr(lo), repr(hi)]
+    start = time.perf_counter()
+    out = subprocess.run(args, capture_output=True, text=True, check=True).stdout.split()
+    seconds = time.perf_counter() - start
+    fields = dict(zip(out[0::2], out[1::2]))
+    return dict(precision=precision, function=function, mode=mode, lo=lo, hi=hi, max_ulp=float(fields["max_ulp"]),
+                at=fields["at"], count=int(fields["count"]), nonfinite=int(fields["nonfinite"]), seconds=seconds)
+
+
+def check(rows):
+    failures = []
+    for row in rows:
+        bound = portable_math.FORMATS[row["precision"]].max_ulp[row["function"]]
+        if row["max_ulp"] > bound or row["nonfinite"]:
+            failures.append(f"{row['precision']} {row['function']}: {row['max_ulp']} ulp at {row['at']} "
+                            f"({row['nonfinite']} non-finite) > stated {bound}")
+    return failures
+
+
+def report(rows):
+    lines = ["# Portable math: measured accuracy", "",
+             "Written by `make mathcheck` (tests/firmware/mathcheck.py; C side tests/firmware/mathcheck.c) on "
+             f"{platform.machine()}, {platform.system()}, gcc -O2 -ffp-contract=off. Error in ulp of the result's "
+             "binade against the exact value: f32 against glibc's double functions (correct to ~2^-52, far below "
+             "one float ulp), every float in the range; f64 against MPFR at 160 bits, random arguments (half "
+             "uniform in value, half uniform in the bit pattern, so every binade is sampled).", "",
+             "| precision | function | range | inputs | max error (ulp) | at | stated bound | seconds |",
+             "|---|---|---|---|---|---|---|---|"]
+    for row in rows:
+        bound = portable_math.FORMATS[row["precision"]].max_ulp[row["function"]]
+        what = "every float" if row["mode"] == "exhaustive" else "random"
+        lines.append(f"| {row['precision']} | {row['function']} | [{row['lo']}, {row['hi']}] | "
+                     f"{row['count']:,} ({what}) | {row['max_ulp']:.4f} | {row['at']} | {bound} | {row['seconds']:.0f} |")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="sampled (seconds), for make test")
+    parser.add_argument("--out", help="write the Markdown report here")
+    parser.add_argument("--build", default=str(REPO / "build" / "mathcheck"))
+    args = parser.parse_args(argv)
+    exe = build(Path(args.build))
+    rows = []
+    for function in FUNCTIONS:
+        if args.quick:
+            rows.append(run(exe, "f32", function, "sample", 1_000_000))
+            rows.append(run(exe, "f64", function, "sample", 50_000))
+        else:
+            rows.append(run(exe, "f32", function, "exhaustive", 0))
+            rows.append(run(exe, "f64", function, "sample", 10_000_000))
+        print(f"{rows[-2]['function']}: f32 {rows[-2]['max_ulp']:.4f} ulp ({rows[-2]['count']:,} inputs, "
+              f"{rows[-2]['seconds']:.0f} s), f64 {rows[-1]['max_ulp']:.4f} ulp ({rows[-1]['count']:,}, "
+              f"{rows[-1]['seconds']:.0f} s)", flush=True)
+    text = report(rows)
+    if args.out:
+        Path(args.out).write_text(text, encoding="utf-8")
+    failures = check(rows)
+    if failures:
+        print("mathcheck: errors above the stated bounds:\n  " + "\n  ".join(failures), file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
