@@ -6,9 +6,12 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 CONFIG ?= configs/paper.toml
-APT_PACKAGES := build-essential libeigen3-dev
+# the firmware checks of `make test` and `make firmware`: Cortex-M toolchain and newlib, QEMU,
+# cppcheck (MISRA addon), MPFR (the portable math's reference)
+FIRMWARE_APT_PACKAGES := gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm cppcheck libmpfr-dev
+APT_PACKAGES := build-essential libeigen3-dev $(FIRMWARE_APT_PACKAGES)
 
-.PHONY: setup system-deps generate build test bench report stability experiment clean
+.PHONY: setup system-deps generate build test bench report stability experiment firmware mathcheck misra clean
 
 system-deps:
 	@missing=""; \
@@ -17,7 +20,7 @@ system-deps:
 	if [ -n "$$missing" ]; then \
 	  echo "make: installing Debian packages:$$missing"; \
 	  sudo=""; [ "$$(id -u)" -eq 0 ] || sudo=sudo; \
-	  $$sudo apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$sudo apt-get install -y -qq $$missing; \
+	  $$sudo apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$sudo apt-get install -y -qq --no-install-recommends $$missing; \
 	fi
 
 $(STAMP): pyproject.toml
@@ -51,6 +54,20 @@ test: setup
 # Speed ratios measured side by side in one run (never asserted in tests).
 bench: generate
 	$(PY) tests/bench_speed.py
+
+# Every controller built for Cortex-M4F (f32) / Cortex-M7 (f64) at -O2 and -Os: sizes, worst-case
+# stack, undefined symbols, instructions per step on QEMU, the processor-in-the-loop comparison.
+firmware: build
+	$(PY) tests/firmware/firmware.py --out results/firmware.md
+
+# The portable math against a correctly rounded reference: every float of each f32 range, 10^7
+# random doubles per f64 function (MPFR); a few minutes of one core.
+mathcheck: setup
+	nice $(PY) tests/firmware/mathcheck.py --out results/portable_math.md
+
+# MISRA C:2012 (cppcheck's addon) on the generated f32 controllers, with the documented deviations.
+misra: generate
+	$(PY) tests/firmware/misra.py --report results/misra.md
 
 clean:
 	rm -rf .cache build .pytest_cache
