@@ -1,0 +1,169 @@
+"""MISRA C:2012 as far as cppcheck's misra addon checks it, on the generated controllers (both
+precisions) and on the portable math (codegen/portable_math.py, every function emitted).
+
+The deviations (rule, where, why) live in codegen/misra_deviations.toml; [[deviation]] becomes
+cppcheck's suppression list (--suppressions-list), [[pending]] lists the findings still to be
+fixed in the templates, with their count per controller. `findings()` gives what cppcheck reports
+beyond the deviations; tests/test_misra.py asserts it equals the pending list exactly.
+
+    python tests/firmware/misra.py [--report results/misra.md]
+"""
+import argparse
+import collections
+import re
+import shutil
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[2]
+if str(REPO) not in sys.path:
+    sys.path.insert(0, str(REPO))
+
+from codegen import portable_math  # noqa: E402
+from codegen.controllers import CONTROLLER_NAMES  # noqa: E402
+
+DEVIATIONS = REPO / "codegen" / "misra_deviations.toml"
+BUILD = REPO / "build" / "misra"
+PRECISIONS = ("f32", "f64")
+_FINDING = re.compile(r"^(?P<file>[^:]+):(?P<line>\d+):misra-c2012-(?P<rule>[\d.]+)$")
+
+
+class MisraError(RuntimeError):
+    """cppcheck missing or failing, or a malformed deviations file."""
+
+
+def deviations(path=DEVIATIONS):
+    try:
+        data = tomllib.loads(Path(path).read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as error:
+        raise MisraError(f"{path}: not valid TOML: {error}") from error
+    for section, needed in (("deviation", ("rule", "where", "why")), ("pending", ("rule", "counts", "fix"))):
+        for i, entry in enumerate(data.get(section, [])):
+            missing = [k for k in needed if not entry.get(k)]
+            if missing:
+                raise MisraError(f"{path}: [[{section}]] #{i + 1} ({entry.get('rule', '?')}) lacks {', '.join(missing)}")
+    return data
+
+
+def suppressions(data, folder):
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / "suppressions.txt"
+    path.write_text("".join(f"misra-c2012-{d['rule']}:{d['where']}\n" for d in data["deviation"]))
+    return path
+
+
+def _cppcheck(source, include, platform, suppress):
+    if shutil.which("cppcheck") is None:
+        raise MisraError("cppcheck not found: run `make setup` (it installs cppcheck)")
+    args = ["cppcheck", "--addon=misra", "--std=c99", f"--platform={platform}", f"-I{include}", "--quiet",
+            "--template={file}:{line}:{id}", "--error-exitcode=0"]
+    if suppress is not None:
+        args.append(f"--suppressions-list={suppress}")
+    result = subprocess.run([*args, str(source)], capture_output=True, text=True, timeout=300)
+    if result.returncode != 0:
+        raise MisraError(f"cppcheck failed on {source}:\n{result.stdout}{result.stderr}")
+    found = []
+    for line in result.stderr.splitlines():
+        m = _FINDING.match(line.strip())
+        if m:
+            found.append((Path(m["file"]).name, int(m["line"]), m["rule"]))
+        elif line.strip():
+            raise MisraError(f"cppcheck on {source}: unexpected output {line!r}")
+    return found
+
+
+def portable_math_unit(precision, folder):
+    """A translation unit using every portable function, so that all of them are checked."""
+    folder.mkdir(parents=True, exist_ok=True)
+    real = "float" if precision == "f32" else "double"
+    p = f"iwp_pm_{precision}"
+    header = folder / f"portable_math_{precision}.h"  # not matched by the controllers' *iwp_* deviations
+    header.write_text("\n".join([f"#ifndef {p.upper()}_H", f"#define {p.upper()}_H", portable_math.render_guard(),
+                                 "#include <stdint.h>", portable_math.render(p, precision), "#endif", ""]))
+    unit = folder / f"portable_math_{precision}_use.c"
+    unit.write_text(f'#include "portable_math_{precision}.h"\n{real} {p}_use({real} x);\n'
+                    f"{real} {p}_use({real} x)\n{{\n  {real} r = {p}_sin(x) + {p}_cos(x);\n"
+                    f"  r = r + {p}_tanh(x) + {p}_exp(x) + {p}_fabs(x);\n"
+                    f"  return ({p}_finite(r) != 0) ? r : ({real})0;\n}}\n")
+    return unit
+
+
+def findings(folder=BUILD, *, suppress=True):
+    """{file name: Counter(rule)} of the findings beyond the deviations (or all, suppress=False)."""
+    data = deviations()
+    supp = suppressions(data, folder) if suppress else None
+    result = {}
+    for precision in PRECISIONS:
+        platform = "unix32" if precision == "f32" else "unix64"
+        for controller in CONTROLLER_NAMES:
+            source = REPO / "generated" / controller / f"iwp_{controller}_{precision}.c"
+            for name, _line, rule in _cppcheck(source, source.parent, platform, supp):
+                result.setdefault(name, collections.Counter())[rule] += 1
+            result.setdefault(source.name, collections.Counter())
+        unit = portable_math_unit(precision, folder / "portable_math")
+        for name, _line, rule in _cppcheck(unit, unit.parent, platform, supp):
+            result.setdefault(name, collections.Counter())[rule] += 1
+        result.setdefault(f"portable_math_{precision}.h", collections.Counter())
+        result.setdefault(unit.name, collections.Counter())
+    return result
+
+
+def expected_pending():
+    """{file name: Counter(rule)} the pending template fixes account for."""
+    expected = {}
+    for entry in deviations().get("pending", []):
+        for controller, count in entry["counts"].items():
+            if controller not in CONTROLLER_NAMES:
+                raise MisraError(f"{DEVIATIONS}: pending {entry['rule']}: unknown controller {controller!r}")
+            for precision in PRECISIONS:
+                if count:
+                    expected.setdefault(f"iwp_{controller}_{precision}.c", collections.Counter())[entry["rule"]] += count
+    return expected
+
+
+def report(raw, left, data):
+    lines = ["# MISRA C:2012 (cppcheck misra addon)", "",
+             "Written by `make misra` (tests/firmware/misra.py) with "
+             + subprocess.run(["cppcheck", "--version"], capture_output=True, text=True).stdout.strip()
+             + ". Deviations: codegen/misra_deviations.toml (used as the suppression list). "
+             "The portable math is checked through a unit that uses every function.", "",
+             "| file | findings | beyond the deviations | by rule (beyond) |", "|---|---|---|---|"]
+    for name in sorted(raw):
+        by_rule = ", ".join(f"{r} x{n}" for r, n in sorted(left.get(name, {}).items())) or "-"
+        lines.append(f"| {name} | {sum(raw[name].values())} | {sum(left.get(name, {}).values())} | {by_rule} |")
+    lines += ["", "## Deviations", "", "| rule | where | why |", "|---|---|---|"]
+    lines += [f"| {d['rule']} | `{d['where']}` | {d['why']} |" for d in data["deviation"]]
+    lines += ["", "## Pending template fixes (codegen/templates/controller.c.j2)", "", "| rule | per controller | fix |",
+              "|---|---|---|"]
+    lines += [f"| {p['rule']} | {', '.join(f'{c} {n}' for c, n in p['counts'].items())} | {p['fix']} |"
+              for p in data.get("pending", [])]
+    return "\n".join(lines) + "\n"
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--report")
+    args = parser.parse_args(argv)
+    raw = findings(BUILD / "raw", suppress=False)
+    left = findings(BUILD)
+    for name in sorted(left):
+        print(f"{name}: {sum(raw[name].values())} findings, {sum(left[name].values())} beyond the deviations "
+              f"{dict(sorted(left[name].items()))}")
+    if args.report:
+        Path(args.report).write_text(report(raw, left, deviations()), encoding="utf-8")
+    unexplained = {n: c - expected_pending().get(n, collections.Counter()) for n, c in left.items()}
+    unexplained = {n: c for n, c in unexplained.items() if c}
+    if unexplained:
+        print(f"misra: findings neither deviated nor pending: {unexplained}", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    try:
+        sys.exit(main())
+    except MisraError as error:
+        print(error, file=sys.stderr)
+        sys.exit(2)
