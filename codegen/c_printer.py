@@ -44,13 +44,20 @@ _UNARY_MATH = {ca.OP_SIN: "sin", ca.OP_COS: "cos", ca.OP_TAN: "tan", ca.OP_TANH:
 _COMPARE = {ca.OP_LT: "<", ca.OP_LE: "<=", ca.OP_EQ: "==", ca.OP_NE: "!="}
 
 
-def function_body(function, precision, input_names, output_names, indent="  "):
+def function_body(function, precision, input_names, output_names, indent="  ", math_names=None):
     """C statements computing `function`.
 
     input_names[i][k]: C expression for nonzero k of input i (e.g. "x[0]", "p->kp");
     output_names[j][k]: C lvalue for nonzero k of output j. Returns (lines, work size).
+    math_names: {"sin": "iwp_rac_f32_sin", ...} calls those instead of libm (the portable math,
+    codegen.portable_math.names); a function missing from it keeps libm's name.
     """
     r = precision
+    math_names = math_names or {}
+
+    def math(name):
+        return math_names.get(name, r.math(name))
+
     lines = [f"{indent}{r.ctype} w[{max(function.sz_w(), 1)}];"]
     for k in range(function.n_instructions()):
         op = function.instruction_id(k)
@@ -76,7 +83,7 @@ def function_body(function, precision, input_names, output_names, indent="  "):
         elif op == ca.OP_INV:
             lines.append(f"{indent}w[{o}] = {r.number(1.0)} / w[{ins[0]}];")
         elif op in _UNARY_MATH:
-            lines.append(f"{indent}w[{o}] = {r.math(_UNARY_MATH[op])}(w[{ins[0]}]);")
+            lines.append(f"{indent}w[{o}] = {math(_UNARY_MATH[op])}(w[{ins[0]}]);")
         elif op == ca.OP_SIGN:
             a = f"w[{ins[0]}]"
             lines.append(f"{indent}w[{o}] = ({a} > {r.number(0)}) ? {r.number(1)} : "

@@ -208,3 +208,18 @@ def test_the_activation_loop_has_no_call_on_the_cortex_m4(tmp_path):
                           check=True).stdout
     act12 = text.split("<act12>:")[1].split(">:")[0]
     assert "\tbl\t" not in act12 and "vsqrt" not in act12, "the M4 activation loop calls out"
+
+
+def test_the_c_printer_calls_the_portable_names_when_given_them():
+    import casadi as ca
+
+    from codegen import c_printer
+
+    x = ca.SX.sym("x")
+    function = ca.Function("f", [x], [ca.sin(x) + ca.tanh(x) + ca.exp(x)])
+    names = portable_math.names("iwp_rac_f32")
+    body = "\n".join(c_printer.function_body(function, c_printer.FLOAT, [["x[0]"]], [["y[0]"]], math_names=names))
+    assert "iwp_rac_f32_sin(" in body and "iwp_rac_f32_tanh(" in body and "iwp_rac_f32_exp(" in body
+    assert "sinf(" not in body and "tanhf(" not in body and "expf(" not in body
+    plain = "\n".join(c_printer.function_body(function, c_printer.FLOAT, [["x[0]"]], [["y[0]"]]))
+    assert "sinf(" in plain
