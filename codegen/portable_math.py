@@ -35,7 +35,7 @@ from . import emit
 
 FUNCTIONS = ("sin", "cos", "tanh", "exp", "fabs", "finite")
 # what each public function needs besides itself (only what is used is emitted: -Wunused-function)
-_NEEDS = {"sin": ("trig", "from_bits"), "cos": ("trig", "from_bits"), "tanh": ("exp_kernel", "isnan"),
+_NEEDS = {"sin": ("trig", "from_bits"), "cos": ("trig", "from_bits"), "tanh": ("exp_kernel",),
           "exp": ("exp_kernel", "isnan"), "exp_kernel": ("from_bits",), "fabs": ("from_bits",),
           "isnan": (), "finite": (), "trig": (), "from_bits": ()}
 

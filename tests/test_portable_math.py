@@ -20,7 +20,7 @@ STRICT = ["-std=c99", "-O2", "-ffp-contract=off", "-Wall", "-Wextra", "-Wpedanti
 
 
 def _header(tmp_path, precision, functions=portable_math.FUNCTIONS, guard=True):
-    text = "\n".join([portable_math.render_guard() if guard else "#define IWP_INLINE inline",
+    text = "\n".join([portable_math.render_guard() if guard else "#define IWP_INLINE inline\n#define IWP_VECTOR_SELECT 1",
                       "#include <stdint.h>", "#include <string.h>",
                       portable_math.render(f"pm_{precision}", precision, functions)])
     path = tmp_path / f"pm_{precision}.h"
@@ -223,3 +223,40 @@ def test_the_c_printer_calls_the_portable_names_when_given_them():
     assert "sinf(" not in body and "tanhf(" not in body and "expf(" not in body
     plain = "\n".join(c_printer.function_body(function, c_printer.FLOAT, [["x[0]"]], [["y[0]"]]))
     assert "sinf(" in plain
+
+
+SELECT = r"""
+#include <stdio.h>
+#include "pm_f32.h"
+#include "pm_f64.h"
+int main(void)
+{
+  uint32_t b;
+  unsigned long long h = 1469598103934665603ull;
+  for (b = 0u; b < 0xffffffffu - 40009u; b += 40009u) { /* a spread of float bit patterns, NaNs included */
+    pm_f32_pun u;
+    pm_f64_pun d;
+    u.bits = b;
+    u.value = pm_f32_tanh(u.value);
+    d.bits = ((uint64_t)b << 32) | b;
+    d.value = pm_f64_tanh(d.value);
+    h = (h ^ u.bits) * 1099511628211ull;
+    h = (h ^ d.bits) * 1099511628211ull;
+  }
+  printf("%llx\n", h);
+  return 0;
+}
+"""
+
+
+def test_the_branching_and_the_selecting_tanh_give_the_same_bits(tmp_path):
+    """Scalar cores branch, SIMD hosts select: the outputs must not depend on which."""
+    _header(tmp_path, "f32", functions=("tanh",))
+    _header(tmp_path, "f64", functions=("tanh",))
+    digests = []
+    for select in ("0", "1"):
+        result, exe = _compile(tmp_path, SELECT, ["-std=c99", "-O2", "-ffp-contract=off", "-Wno-unused-function",
+                                                  f"-DIWP_VECTOR_SELECT={select}"], name=f"select{select}")
+        assert result.returncode == 0, result.stderr
+        digests.append(subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout)
+    assert digests[0] == digests[1]
