@@ -28,7 +28,6 @@ import struct
 from dataclasses import dataclass, field
 from functools import lru_cache
 
-import jinja2
 import mpmath as mp
 
 from . import emit
@@ -184,8 +183,7 @@ def constants(name):
 
 
 def _environment():
-    env = emit.environment()
-    return env
+    return emit.environment()
 
 
 def names(prefix):

@@ -28,7 +28,6 @@ import platform
 import re
 import shutil
 import statistics
-import struct
 import subprocess
 import sys
 from dataclasses import dataclass
