@@ -44,9 +44,10 @@ def checker(tmp_path_factory):
 
 
 @pytest.mark.parametrize("function", mathcheck.FUNCTIONS)
-@pytest.mark.parametrize("precision,n", [("f32", 400_000), ("f64", 30_000)])
-def test_sampled_error_is_within_the_stated_bound(checker, function, precision, n):
-    row = mathcheck.run(checker, precision, function, "sample", n, seed=7)
+@pytest.mark.parametrize("precision,n,core", [("f32", 400_000, False), ("f64", 30_000, False), ("f64", 30_000, True)])
+def test_sampled_error_is_within_the_stated_bound(checker, function, precision, n, core):
+    interval = mathcheck.CORE[function] if core else None
+    row = mathcheck.run(checker, precision, function, "sample", n, seed=7, interval=interval)
     assert row["nonfinite"] == 0, row
     assert row["max_ulp"] <= portable_math.FORMATS[precision].max_ulp[function], row
 

@@ -1,12 +1,14 @@
 """`make mathcheck`: the accuracy of the portable math (codegen/portable_math.py) against a
 correctly rounded reference, exhaustively over every float of each stated f32 range and over 10^7
-random doubles per f64 function (MPFR); asserts every maximum against the bound the generated
+random doubles per f64 function over its whole range and 10^7 more where the controllers' arguments
+lie (MPFR); asserts every maximum against the bound the generated
 comment states (portable_math.F32/F64.max_ulp) and writes results/portable_math.md.
 
 `--quick` samples instead (what `make test` runs, via tests/test_portable_math.py).
 The C side is tests/firmware/mathcheck.c; each run is one process (a few minutes at most).
 """
 import argparse
+import concurrent.futures
 import platform
 import subprocess
 import sys
@@ -45,8 +47,13 @@ def ranges(name):
     }
 
 
-def run(exe, precision, function, mode, n, seed=1):
-    lo, hi = ranges(precision)[function]
+# Where the controllers' arguments live (the NCO phase, q1 around the offset, the activations, the
+# low-pass gain): random doubles are drawn here too, so the wide ranges do not dilute them.
+CORE = {"sin": (-12.6, 12.6), "cos": (-12.6, 12.6), "tanh": (-20.0, 20.0), "exp": (-10.0, 10.0)}
+
+
+def run(exe, precision, function, mode, n, seed=1, interval=None):
+    lo, hi = interval or ranges(precision)[function]
     if mode == "exhaustive":
         args = [str(exe), precision, function, "exhaustive", repr(lo), repr(hi)]
     else:
@@ -91,19 +98,28 @@ def main(argv=None):
     parser.add_argument("--quick", action="store_true", help="sampled (seconds), for make test")
     parser.add_argument("--out", help="write the Markdown report here")
     parser.add_argument("--build", default=str(REPO / "build" / "mathcheck"))
+    parser.add_argument("--jobs", type=int, default=2, help="checker processes at a time")
     args = parser.parse_args(argv)
     exe = build(Path(args.build))
-    rows = []
+    jobs = []
     for function in FUNCTIONS:
         if args.quick:
-            rows.append(run(exe, "f32", function, "sample", 1_000_000))
-            rows.append(run(exe, "f64", function, "sample", 50_000))
+            jobs.append(("f32", function, "sample", 1_000_000, None))
+            jobs.append(("f64", function, "sample", 50_000, None))
+            jobs.append(("f64", function, "sample", 50_000, CORE[function]))
         else:
-            rows.append(run(exe, "f32", function, "exhaustive", 0))
-            rows.append(run(exe, "f64", function, "sample", 10_000_000))
-        print(f"{rows[-2]['function']}: f32 {rows[-2]['max_ulp']:.4f} ulp ({rows[-2]['count']:,} inputs, "
-              f"{rows[-2]['seconds']:.0f} s), f64 {rows[-1]['max_ulp']:.4f} ulp ({rows[-1]['count']:,}, "
-              f"{rows[-1]['seconds']:.0f} s)", flush=True)
+            jobs.append(("f32", function, "exhaustive", 0, None))
+            jobs.append(("f64", function, "sample", 10_000_000, None))
+            jobs.append(("f64", function, "sample", 10_000_000, CORE[function]))
+    # one process per job, two at a time (each well under the per-process CPU budget)
+    with concurrent.futures.ThreadPoolExecutor(max_workers=args.jobs) as pool:
+        futures = [pool.submit(run, exe, p, f, mode, n, 1, interval) for p, f, mode, n, interval in jobs]
+        rows = []
+        for future in futures:
+            rows.append(future.result())
+            row = rows[-1]
+            print(f"{row['precision']} {row['function']} [{row['lo']}, {row['hi']}]: {row['max_ulp']:.4f} ulp "
+                  f"({row['count']:,} inputs, {row['seconds']:.0f} s)", flush=True)
     text = report(rows)
     if args.out:
         Path(args.out).write_text(text, encoding="utf-8")
