@@ -6,7 +6,7 @@ in a template. `kernel_source` turns one controllers.Kernel into one static C fu
 supplies the algorithm (cse), c_printer the statements, this module the signature and the
 comment (the kernel's expressions in C spelling, wrapped at 100 columns).
 """
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 import re
 import textwrap
 from pathlib import Path
@@ -19,6 +19,7 @@ from sympy.printing.c import C99CodePrinter
 
 from . import c_printer, sympy_to_casadi
 
+INTEGER_LIMITS = {"uint32_t": (0, 2**32 - 1), "int32_t": (-2**31, 2**31 - 1), "uint8_t": (0, 255)}
 TEMPLATES = Path(__file__).resolve().parent / "templates"
 WIDTH = 100                 # columns of every generated comment line
 EXPRESSION_CHARS = 600      # a longer expression is shown up to here (at a token boundary)
@@ -103,6 +104,17 @@ class _CommentPrinter(C99CodePrinter):
 @dataclass(frozen=True)
 class CBackend:
     precision: c_printer.Precision
+    # the symbol prefix of the portable math this build calls (codegen/portable_math.py); None: libm
+    math_prefix: str | None = None
+
+    def portable(self, prefix):
+        """This backend calling the portable math emitted under prefix (config codegen.math)."""
+        return replace(self, math_prefix=prefix)
+
+    def math_names(self):
+        """{libm name: the C function called} for the portable math; {} for libm."""
+        from . import portable_math  # it renders through emit, which imports this module
+        return portable_math.names(self.math_prefix) if self.math_prefix else {}
 
     @property
     def name(self):
@@ -119,10 +131,18 @@ class CBackend:
     def literal(self, value, spec_type="real"):
         if spec_type == "real":
             return self.precision.number(value)
+        if spec_type == "int32_t":
+            return "(-2147483647 - 1)" if int(value) == -2**31 else f"{int(value)}"
         return f"{int(value)}u"
 
+    @staticmethod
+    def within_type(value, spec_type):
+        """True if a bound says nothing beyond the C type (a check would always hold: -Wtype-limits)."""
+        limits = INTEGER_LIMITS.get(spec_type)
+        return limits is not None and (value <= limits[0] or value >= limits[1])
+
     def math(self, name):
-        return self.precision.math(name)
+        return self.math_names().get(name, self.precision.math(name))
 
     def comment_expression(self, expr):
         alias = float32 if self.real == "float" else float64
@@ -191,7 +211,8 @@ class CBackend:
                 output_names.append([f"{arg}[{i}]" for i in range(len(exprs))])
                 signature.append(f"{real_t} {arg}[{arg_dims[arg]}]")
         function = sympy_to_casadi.sx_function(kernel.name, inputs, outputs, None)
-        body = c_printer.function_body(function, self.precision, input_names, output_names)
+        body = c_printer.function_body(function, self.precision, input_names, output_names,
+                                       math_names=self.math_names())
         if returns:
             body = body[:1] + [f"  {real_t} {outputs[0][0]};"] + body[1:] + [f"  return {outputs[0][0]};"]
         used = {function.instruction_input(k)[0] for k in range(function.n_instructions())

@@ -140,6 +140,8 @@ Mu = Number("a positive number", "mu")
 WHatBound = Number("a positive bound", "w_hat_bound")
 Saturation = Number("a positive voltage", "saturation")
 Counts = Number(_COUNTS, "counts_per_rev", integer=True)
+ZeroCount = Number("an integer count", "pendulum_zero_count", integer=True)
+CounterBits = Number("an integer number of bits", "counter_bits", integer=True)
 Cutoff = Number("a frequency", "velocity_cutoff_hz")
 MaxPendulumSpeed = Number(_SPEED, "max_pendulum_speed")
 MaxWheelSpeed = Number(_SPEED, "max_wheel_speed")
@@ -506,6 +508,19 @@ class Measurement:
     velocity_cutoff_hz: Cutoff
     max_pendulum_speed: MaxPendulumSpeed  # rad/s
     max_wheel_speed: MaxWheelSpeed        # rad/s
+    pendulum_zero_count: ZeroCount = 0    # the pendulum counter's reading at q1 = 0 (upright)
+    counter_bits: CounterBits = 32        # the hardware counters wrap at 2^counter_bits
+
+
+MATH_LIBRARIES = ("portable", "libm")
+MathLibrary = String('"portable" (the generated C99 sin, cos, tanh, exp: the same bits on every IEEE-754 '
+                     'target) or "libm" (the C library\'s)', lambda s: s in MATH_LIBRARIES)
+
+
+@model(frozen=True, config=SECTION)
+class Codegen:
+    """How the C is generated (optional section): which elementary functions it calls."""
+    math: MathLibrary = "portable"
 
 
 @dataclass(frozen=True)
@@ -521,11 +536,13 @@ class Config:
     nnc: NNC
     actuator: Actuator
     measurement: Measurement
+    codegen: Codegen
     source: Path = field(compare=False)
     content_hash: str = field(compare=False)  # sha256 of the file's bytes
 
     SECTIONS = ("meta", "plant", "trajectory", "initial", "timing", "gains", "model_based",
-                "rac", "nnc", "actuator", "measurement")
+                "rac", "nnc", "actuator", "measurement", "codegen")
+    OPTIONAL_SECTIONS = ("codegen",)  # a missing one takes its defaults
 
     def to_dict(self, *, include_source: bool = True) -> dict:
         """Plain dict (lists, floats, strings): every section, the plant with theta AND phi,
@@ -556,7 +573,7 @@ def _plain(obj):
 
 _SECTION_MODELS = {"meta": Meta, "trajectory": Trajectory, "initial": Initial, "timing": Timing,
                    "gains": Gains, "model_based": ModelBased, "rac": RAC, "nnc": NNC,
-                   "actuator": Actuator, "measurement": Measurement}
+                   "actuator": Actuator, "measurement": Measurement, "codegen": Codegen}
 
 # Where each C parameter field (and config-only constraint name) comes from in a config file.
 FIELD_KEYS = {
@@ -570,6 +587,8 @@ FIELD_KEYS = {
     "n_gain": "nnc.n_gain", "v": "nnc.v_bound",
     "pendulum_counts_per_rev": "measurement.pendulum_counts_per_rev",
     "wheel_counts_per_rev": "measurement.wheel_counts_per_rev",
+    "pendulum_zero_count": "measurement.pendulum_zero_count",
+    "counter_bits": "measurement.counter_bits",
     "dq1": "initial.dq1", "dq2": "initial.dq2",
 }
 
@@ -591,7 +610,8 @@ def _field_values(s) -> dict:
         out.update(velocity_cutoff_hz=m.velocity_cutoff_hz, max_pendulum_speed=m.max_pendulum_speed,
                    max_wheel_speed=m.max_wheel_speed,
                    pendulum_counts_per_rev=m.pendulum_counts_per_rev,
-                   wheel_counts_per_rev=m.wheel_counts_per_rev)
+                   wheel_counts_per_rev=m.wheel_counts_per_rev,
+                   pendulum_zero_count=m.pendulum_zero_count, counter_bits=m.counter_bits)
     if (g := get("gains")) is not None:
         out.update(kp=g.kp, kd=g.kd, ki=g.ki, alpha=g.alpha, delta=g.delta)
     if (r := get("rac")) is not None:
@@ -676,7 +696,9 @@ def _read_sections(data: dict, problems: Problems, base_dir: Path) -> dict:
                          "an unknown section" + did_you_mean(name, Config.SECTIONS))
     out = {}
     for name in Config.SECTIONS:
-        if name not in data:
+        if name not in data and name in Config.OPTIONAL_SECTIONS:
+            out[name] = _SECTION_MODELS[name]()
+        elif name not in data:
             problems.add(name, f"the section [{name}]", "nothing (missing section)")
             out[name] = None
         elif not isinstance(data[name], dict):

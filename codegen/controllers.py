@@ -162,7 +162,19 @@ def common_params(cfg):
                 meas.max_wheel_speed, key="measurement.max_wheel_speed"),
         _scalar("max_angle", "an encoder reading beyond +-max_angle is refused (FAULT_ANGLE_RANGE)", "rad",
                 MAX_ANGLE),
+        _counts("pendulum_counts_per_rev", "pendulum encoder counts per revolution (_step_counts)", "counts",
+                meas.pendulum_counts_per_rev),
+        _counts("wheel_counts_per_rev", "wheel encoder counts per revolution (_step_counts)", "counts",
+                meas.wheel_counts_per_rev),
+        _counts("pendulum_zero_count", "the pendulum counter's reading at q1 = 0, upright (_step_counts)",
+                "counts", meas.pendulum_zero_count, "int32_t"),
+        _counts("counter_bits", "width of both hardware counters: they wrap at 2^counter_bits (_step_counts)",
+                "bits", meas.counter_bits),
     )
+
+
+def _counts(name, doc, unit, value, ctype="uint32_t"):
+    return Param(name, doc, unit, (int(value),), interval=ANY, config_key=f"measurement.{name}", ctype=ctype)
 
 
 def common_kernels():
@@ -172,6 +184,9 @@ def common_kernels():
         Kernel("reference_eq69", "(69)", "qd, qd', qd'' of the desired trajectory at time t",
                (("t", (t,)), ("p", (reference.amplitude, reference.frequency, reference.offset))),
                (("ref", tuple(reference.eq69_reference())),)),
+        Kernel("reference_phase_eq69", "(69)", "qd, qd', qd'' at the phase phi = omega t (of the tick NCO)",
+               (("phase", (reference.phase,)), ("p", (reference.amplitude, reference.frequency, reference.offset))),
+               (("ref", tuple(reference.eq69_reference_of_phase())),)),
         Kernel("tracking_eq19", "(19), (20), (39)", "y = qd - q1, y' = qd' - q1', s = alpha y + y'",
                (("x", STATE), ("p", (alpha,))),
                (("y", (_measured(y),)), ("dy", (_measured(dy),)), ("s", (s_expr,)))),

@@ -23,7 +23,7 @@ from codegen import stability
 from codegen import config as config_module
 from derive.symbols import dq1, dq2, g, q1, q2, tau, theta
 
-from . import backend as backends, controllers, emit, spec as spec_module, traceability
+from . import backend as backends, controllers, emit, portable_math, spec as spec_module, traceability
 from .controllers import Kernel
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
@@ -50,16 +50,26 @@ def controller_files(cfg, controller, precision, violated=()):
     Precision or a backend.CBackend). violated: the stability conditions it breaks (generated
     with --allow-unstable), stated in the C files' banners."""
     backend = backends.of(precision)
-    spec = spec_module.build(cfg, controller, backend, stability.display_path(cfg.source))
-    p = spec["prefix"]
-    arg_dims = {arg: f"{spec['macro_prefix']}_{dim}" for arg, dim in controllers.ARG_DIMENSIONS.items()}
+    p = f"iwp_{controller.name}_{backend.name}"
+    if cfg.codegen.math == "portable":
+        backend = backend.portable(p)
+    arg_dims = {arg: f"{p.upper()}_{dim}" for arg, dim in controllers.ARG_DIMENSIONS.items()}
     kernels = [backend.kernel_source(k, controller.params, p, f"{p}_params", arg_dims) for k in controller.kernels]
+    # the portable functions the kernels call, plus fabs (the templates') and the bit-based finite
+    # check, which every build uses (no compiler flag can remove it)
+    called = [f for f in portable_math.FUNCTIONS if f"{p}_{f}(" in "\n".join(kernels)]
+    spec = spec_module.build(cfg, controller, backend, stability.display_path(cfg.source),
+                             math={"library": cfg.codegen.math,
+                                   "portable": sorted({*called, "fabs", "finite"} if backend.math_prefix
+                                                      else {"finite"})})
+    math_block = portable_math.render(p, backend.name, spec["math"]["portable"])
     purity = ("float: every literal, variable and math call is single precision (sinf, tanhf, 1.5f)"
               if backend.real == "float" else "double")
     extra = stability.violation_banner(violated) + (
         "Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.",)
     common = _banner_context(cfg, f"{spec['title']} {spec['equations']}", purity, extra)
-    context = dict(spec=spec, kernels=kernels, interval=spec_module.interval_text)
+    context = dict(spec=spec, kernels=kernels, interval=spec_module.interval_text, math_block=math_block,
+                   fp_guard=portable_math.render_guard())
     header = emit.with_banner(backend.render("controller.h.j2", **context), **common)
     source = emit.with_banner(backend.render("controller.c.j2", **context), **common)
     folder = controller.name

@@ -104,6 +104,10 @@ MAX_NEURONS_WHY = (
 
 _TURN = 2 * PI
 
+# Encoder counts per revolution: a C field of every controller and the config's check.
+COUNTS_PER_REV = Interval(1, 2**24, unit="counts", why=(
+    "encoder counts per revolution; 2^24 is beyond any optical encoder"))
+
 PARAMETER_INTERVALS: dict[str, Interval] = {
     "period": Interval(1e-5, 1.0, unit="s", why=(
         "ZOH sampling period: 10 us is beyond any encoder/DAQ loop rate of a lab rig; above 1 s "
@@ -133,6 +137,14 @@ PARAMETER_INTERVALS: dict[str, Interval] = {
         "an encoder reading beyond +-max_angle is refused, never the estimator's reference: in f32 "
         "the ulp at 1e6 rad is 0.06 rad (40 pendulum counts), so no velocity can be differenced "
         "there; the default 1e6 rad is 160 000 turns")),
+    "pendulum_counts_per_rev": COUNTS_PER_REV,
+    "wheel_counts_per_rev": COUNTS_PER_REV,
+    "pendulum_zero_count": Interval(-2**31, 2**31 - 1, unit="counts", why=(
+        "the pendulum counter's reading with the pendulum upright (q1 = 0); any int32 (the counter "
+        "is read modulo 2^counter_bits)")),
+    "counter_bits": Interval(8, 32, unit="bits", why=(
+        "the width of the hardware counters, which wrap at 2^counter_bits (16 and 32 are usual); "
+        "8 bits still hold one period's step at any valid speed for a coarse encoder")),
     "conditional_integration": Interval(0, 1, unit="flag", why=(
         "0: the PID integrates as (67) exactly; 1: conditional-integration anti-windup, beyond "
         "the paper")),
@@ -246,8 +258,7 @@ CONFIG_INTERVALS: dict[str, Interval] = {
         "sigma-modification alone keeps |W_hat| below ~1/kappa")),
     "neurons": Interval(1, MAX_NEURONS, unit="neurons", why=MAX_NEURONS_WHY),
     "seed": Interval(0, 2**63, why="the seed of numpy's default_rng that draws V (any 64-bit value)"),
-    "counts_per_rev": Interval(1, 2**24, why=(
-        "encoder counts per revolution; 2^24 is beyond any optical encoder")),
+    "counts_per_rev": COUNTS_PER_REV,
 }
 
 CONFIG_CONSTRAINTS: tuple[Constraint, ...] = (
@@ -400,10 +411,11 @@ def evaluate(expr: str, values: Mapping[str, float | Sequence[float]]) -> bool:
 
 
 def to_c(expr: str, struct_var: str = "p", literal: Callable[[float], str] = repr, *,
-         suffix: str = "", index: str = "i") -> str:
+         suffix: str = "", index: str = "i", math: Callable[[str], str] | None = None) -> str:
     """The expression as C: fields as ``struct_var->name`` (``struct_var->name[k]``), numbers
-    through ``literal``, abs/max/min as fabs/fmax/fmin + ``suffix`` ("f" for float builds),
-    a chained comparison as a conjunction. ``name[i]`` prints with the loop variable ``index``."""
+    through ``literal``, abs/max/min as fabs/fmax/fmin + ``suffix`` ("f" for float builds) or
+    as ``math("fabs")`` ... when given (a build's own names), a chained comparison as a
+    conjunction. ``name[i]`` prints with the loop variable ``index``."""
     tree = _parse(expr)
 
     def c(node) -> str:
@@ -419,7 +431,8 @@ def to_c(expr: str, struct_var: str = "p", literal: Callable[[float], str] = rep
         if isinstance(node, ast.BinOp):
             return f"({c(node.left)} {_BINOPS[type(node.op)]} {c(node.right)})"
         if isinstance(node, ast.Call):
-            fn = {"abs": "fabs", "max": "fmax", "min": "fmin"}[node.func.id] + suffix
+            base = {"abs": "fabs", "max": "fmax", "min": "fmin"}[node.func.id]
+            fn = math(base) if math is not None else base + suffix
             args = [c(a) for a in node.args]
             out = args[0]
             for a in args[1:]:  # fmax/fmin take two arguments: fold

@@ -30,7 +30,9 @@ from functools import lru_cache
 
 import mpmath as mp
 
-from . import emit
+import jinja2
+
+from .backend import TEMPLATES
 
 FUNCTIONS = ("sin", "cos", "tanh", "exp", "fabs", "finite")
 # what each public function needs besides itself (only what is used is emitted: -Wunused-function)
@@ -183,7 +185,8 @@ def constants(name):
 
 
 def _environment():
-    return emit.environment()
+    return jinja2.Environment(loader=jinja2.FileSystemLoader(TEMPLATES), undefined=jinja2.StrictUndefined,
+                              keep_trailing_newline=True, trim_blocks=True, lstrip_blocks=True)
 
 
 def names(prefix):

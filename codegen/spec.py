@@ -12,6 +12,7 @@ the status bits, the adaptive state, the kernels (paper equations, inputs, outpu
 and the fault contract. `SPEC_VERSION` changes whenever the meaning of a field does.
 """
 import json
+import math
 
 from . import controllers as controllers_module, param_ranges
 
@@ -27,6 +28,8 @@ STATUS_BITS = (
     ("FAULT_BAD_PARAMS", 16, "init or set_params refused the parameters"),
     ("FAULT_NOT_INITIALISED", 32, "no successful init yet: 0 V"),
     ("FAULT_ANGLE_RANGE", 64, "an encoder reading beyond +-max_angle: 0 V"),
+    ("FAULT_TICK", 128, "_step_counts: a tick that did not advance, or advanced so far that a valid "
+                        "encoder step could wrap half the counter: 0 V"),
 )
 FAULT_MASK = sum(value for name, value, _ in STATUS_BITS if name.startswith("FAULT_"))
 
@@ -44,6 +47,10 @@ FAULT_CONTRACT = {
               "consecutive_faults = 0) only once the whole step succeeded; SATURATED is not a fault.",
     "reference": "A reading that can never be valid (NaN, Inf, beyond +-max_angle) is refused and never "
                  "becomes the estimator's reference q_prev. Faults do not latch.",
+    "counts": "_step_counts keeps its own readings (count_prev, count_position, tick_prev, ref_phase, "
+              "counts_primed) and commits them with the rest; after a fault the next reading is "
+              "differenced against the last committed one over the ticks between them (so it never "
+              "moves consecutive_faults), and the reference phase advances by those ticks.",
     "params": "_init validates the parameters and copies them into the state; every step uses that "
               "copy, so editing the caller's struct after _init changes nothing. _set_params validates "
               "and swaps in new parameters between steps, keeping the estimator and the adaptive "
@@ -73,7 +80,7 @@ def constraints(c, backend):
         over = k.index_over
         out.append({"expr": k.expr, "why": k.why, "index_over": over,
                     "dims": list(fields[over].dims) if over else [],
-                    "c": param_ranges.to_c(k.expr, "p", backend.literal, suffix=backend.precision.suffix)})
+                    "c": param_ranges.to_c(k.expr, "p", backend.literal, math=backend.math)})
     return out
 
 
@@ -107,6 +114,20 @@ def state_layout(c, compensated):
             fields.append(_field("adaptive_comp", "real", "compensation terms: estimate = adaptive + adaptive_comp",
                                  ("NUM_ADAPTIVE",), na))
     fields += [_field("consecutive_faults", "uint32_t", "faulted steps since the last committed reading"),
+               _field("count_scale", "real", "2 pi / counts per revolution of each encoder (rad/count), "
+                      "from params", ("NUM_ENCODERS",), 2),
+               _field("count_prev", "uint32_t", "last committed counter readings (_step_counts)",
+                      ("NUM_ENCODERS",), 2),
+               _field("count_position", "uint32_t", "committed angles in counts within one revolution, "
+                      "[0, counts per revolution)", ("NUM_ENCODERS",), 2),
+               _field("pendulum_window_low", "int32_t", "the lowest pendulum count of the window [b - pi, "
+                      "b + pi) q1 is reduced to, from params"),
+               _field("ref_phase_increment", "uint32_t", "the NCO's phase step per tick, "
+                      "round(omega T 2^32 / (2 pi)) in two's complement, from params"),
+               _field("ref_phase", "uint32_t", "the NCO's phase at the last committed tick (2^32 is one "
+                      "cycle of (69), so it wraps exactly)"),
+               _field("tick_prev", "uint32_t", "the last committed tick (_step_counts)"),
+               _field("counts_primed", "uint8_t", "1 once _step_counts committed a reading"),
                _field("initialised", "uint8_t", "1 after a successful _init"),
                _field("primed", "uint8_t", "1 once a reading has been committed")]
     return fields
@@ -144,8 +165,27 @@ def _call(call):
     return {"kernel": call.kernel, "args": list(call.args), "result": call.result}
 
 
-def build(cfg, c, backend, config_path):
-    """The spec of controller c (a controllers.Controller of cfg) in backend's precision."""
+PHASE_BITS = 32  # the NCO's phase is a uint32_t: 2^32 is one cycle of (69)
+
+
+def nco(omega, period, backend):
+    """The tick NCO as the C computes it (per-operation rounding in the build's precision, no
+    contraction): the phase increment and the realised frequency against the configured one."""
+    import numpy as np
+    f = np.float32 if backend.real == "float" else np.float64
+    scaled = f(f(f(f(omega) * f(period)) * f(1.0 / (2.0 * math.pi))) * f(2.0 ** PHASE_BITS))
+    n = int(f(scaled + f(0.5))) if scaled >= 0 else -int(f(f(0.5) - scaled))
+    realised = n * 2.0 * math.pi / (2.0 ** PHASE_BITS * period)
+    return {"phase_bits": PHASE_BITS, "increment": n % 2 ** PHASE_BITS, "increment_signed": n,
+            "frequency": omega, "realised_frequency": realised, "frequency_error": realised - omega,
+            "quantisation_bound": math.pi / (2.0 ** PHASE_BITS * period),
+            "drift_per_day": (realised - omega) * 86400.0}
+
+
+def build(cfg, c, backend, config_path, math=None):
+    """The spec of controller c (a controllers.Controller of cfg) in backend's precision; math:
+    which elementary functions the C calls ({"library": "portable" or "libm", "portable": the
+    portable functions it emits})."""
     prefix = f"iwp_{c.name}_{backend.name}"
     compensated = backend.real == "float" and c.n_adaptive > 0
     adaptive = None
@@ -181,6 +221,8 @@ def build(cfg, c, backend, config_path):
         "step_plan": {"law": [_call(x) for x in c.law], "rate": [_call(x) for x in c.rate],
                       "locals": [{"name": n, "dim": d} for n, d in c.locals]},
         "fault_contract": FAULT_CONTRACT,
+        "math": math or {"library": "libm", "portable": ["finite"]},
+        "reference_nco": nco(cfg.trajectory.frequency, cfg.timing.period, backend),
         "notes": list(c.notes),
     }
 

@@ -6,6 +6,14 @@ import sympy as sp
 from .symbols import t
 
 amplitude, frequency, offset = sp.symbols("a omega b", real=True)
+phase = sp.Symbol("phi", real=True)  # phi = omega t, the NCO's angle
+
+
+def eq69_reference_of_phase():
+    """(69) with omega t = phi: qd = a sin(phi) + b, qd' = a omega cos(phi), qd'' = -a omega^2
+    sin(phi). The same expressions as eq69_reference, so a phase kept exactly (an integer phase
+    accumulator) gives the reference at any time without forming omega t."""
+    return eq69_reference().subs(t, phase / frequency)
 
 
 def eq69_reference():

@@ -14,8 +14,9 @@ EIGEN_INCLUDE ?= /usr/include/eigen3
 
 WARNINGS := -Wall -Wextra -Wpedantic -Wconversion -Wdouble-promotion -Wfloat-conversion \
             -Wmissing-prototypes -Wshadow -Werror
-CFLAGS_IWP := -std=c99 -O2 -fPIC $(WARNINGS)
-CXXFLAGS_IWP := -std=c++17 -O2 -fPIC -Wall -Wextra -Wpedantic -Werror -DEIGEN_NO_MALLOC \
+# no FMA contraction: the controllers compute the same bits on every IEEE-754 target
+CFLAGS_IWP := -std=c99 -O2 -fPIC -ffp-contract=off $(WARNINGS)
+CXXFLAGS_IWP := -std=c++17 -O2 -fPIC -ffp-contract=off -Wall -Wextra -Wpedantic -Werror -DEIGEN_NO_MALLOC \
                 -I$(EIGEN_INCLUDE) -I$(ROOT)/generated -I$(ROOT)/c_runtime
 INCLUDES := -I$(ROOT)/generated/pid -I$(ROOT)/generated/model_based -I$(ROOT)/generated/rac -I$(ROOT)/generated/nnc -I$(ROOT)/generated/runtime -I$(ROOT)/generated/plant
 # every header the C++ simulator and the build info see (generated and c_runtime)

@@ -39,7 +39,7 @@ RUN_BAD_PARAMS = -2
 
 _C_REAL = {"float": ctypes.c_float, "double": ctypes.c_double}
 _NP_REAL = {"float": np.float32, "double": np.float64}
-_C_INT = {"uint32_t": ctypes.c_uint32, "uint8_t": ctypes.c_uint8}
+_C_INT = {"uint32_t": ctypes.c_uint32, "int32_t": ctypes.c_int32, "uint8_t": ctypes.c_uint8}
 
 
 class LibraryError(RuntimeError):
@@ -360,6 +360,7 @@ class _Kind:
             "step": (u, [S, r, r, r, O]),
             "step_reference": (u, [S, r, r, R, O]),
             "step_full": (u, [S, R, O]),
+            "step_counts": (u, [S, ctypes.c_int32, ctypes.c_int32, u, O]),
             "reference": (None, [P, r, R]),
             "estimator": (None, [S, R, R]),
             "set_estimator": (u, [S, R, R]),
@@ -394,6 +395,12 @@ def _bind(dll, name, restype, argtypes):
     fn.restype = restype
     fn.argtypes = argtypes
     return fn
+
+
+def _int32(v):
+    """v modulo 2^32 as the int32_t a register holding its low 32 bits reads."""
+    v = int(v) % 2**32
+    return v - 2**32 if v >= 2**31 else v
 
 
 def _fmt(v):
@@ -447,6 +454,14 @@ class Controller:
         """One period from the encoder angles and the time: (tau, status, output dict)."""
         out = self._kind.Output()
         status = self._kind.fn["step"](ctypes.byref(self.state), q1, q2, t, ctypes.byref(out))
+        return self._result(status, out)
+
+    def step_counts(self, pendulum_count, wheel_count, tick):
+        """One period from the raw encoder counters and the period counter (ints, wrapped as the
+        C's int32_t / uint32_t): (tau, status, output dict)."""
+        out = self._kind.Output()
+        status = self._kind.fn["step_counts"](ctypes.byref(self.state), _int32(pendulum_count),
+                                              _int32(wheel_count), int(tick) % 2**32, ctypes.byref(out))
         return self._result(status, out)
 
     def step_reference(self, q1, q2, ref):

@@ -14,5 +14,6 @@
 #define IWP_DEFAULT_PARAMS IWP_NAME(default_params)
 #define IWP_INIT IWP_NAME(init)
 #define IWP_STEP IWP_NAME(step)
+#define IWP_STEP_COUNTS IWP_NAME(step_counts)
 
 #endif /* IWP_CONTROLLER_SELECT_H */

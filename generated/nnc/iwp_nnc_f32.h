@@ -5,10 +5,10 @@
  *   and Soft Computing (2016); equation numbers in comments refer to it.
  * Precision: float: every literal, variable and math call is single precision (sinf, tanhf, 1.5f)
  * Config: configs/paper.toml
- *   (sha256 8e31501660bac8a67fab2e4158b93371667c2d9681e52984a6d5165e12db085a)
+ *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   f6bb96eb874da91789f964e88b4f7f92e6d4b481ec722047716511c5d7a9befc
+ *   50872f1b1eace5e56fbd31aee8984f7413bf973594e545de599190063543d37e
  */
 #ifndef IWP_NNC_F32_H
 #define IWP_NNC_F32_H
@@ -37,6 +37,10 @@
  *     consecutive_faults = 0) only once the whole step succeeded; SATURATED is not a fault.
  *   - A reading that can never be valid (NaN, Inf, beyond +-max_angle) is refused and never becomes
  *     the estimator's reference q_prev. Faults do not latch.
+ *   - _step_counts keeps its own readings (count_prev, count_position, tick_prev, ref_phase,
+ *     counts_primed) and commits them with the rest; after a fault the next reading is differenced
+ *     against the last committed one over the ticks between them (so it never moves
+ *     consecutive_faults), and the reference phase advances by those ticks.
  *   - _init validates the parameters and copies them into the state; every step uses that copy, so
  *     editing the caller's struct after _init changes nothing. _set_params validates and swaps in
  *     new parameters between steps, keeping the estimator and the adaptive states; on
@@ -44,6 +48,34 @@
  * No heap, no recursion, no global mutable state: all state lives in iwp_nnc_f32_state, whose
  * fields are private (use the functions below).
  */
+
+/* The fault checks and the portable math rely on IEEE-754 semantics: NaN and Inf exist, no
+ * reassociation, no reciprocal approximations. -ffast-math / -ffinite-math-only would silently
+ * remove NaN handling, so such builds are refused here rather than trusted. */
+#if defined(__FAST_MATH__)
+#error "iwp: built with -ffast-math (__FAST_MATH__); the controllers need IEEE-754 semantics: drop -ffast-math"
+#endif
+#if defined(__FINITE_MATH_ONLY__) && (__FINITE_MATH_ONLY__ != 0)
+#error "iwp: built with -ffinite-math-only (__FINITE_MATH_ONLY__); NaN checks would be removed: drop the flag"
+#endif
+/* the activations must be inlined into the neuron loop for it to vectorise (gcc -O2 would not) */
+#if !defined(IWP_INLINE)
+#if defined(__GNUC__)
+#define IWP_INLINE inline __attribute__((always_inline))
+#else
+#define IWP_INLINE inline
+#endif
+#endif
+/* SIMD hosts compute both branches of tanh and select (vectorisable); scalar cores branch. The
+ * results are the same bits either way. */
+#if !defined(IWP_VECTOR_SELECT)
+#if defined(__SSE2__) || defined(__ARM_NEON) || defined(__aarch64__) || defined(__ALTIVEC__)
+#define IWP_VECTOR_SELECT 1
+#else
+#define IWP_VECTOR_SELECT 0
+#endif
+#endif
+
 
 #include <stdint.h>
 
@@ -75,7 +107,10 @@ extern "C" {
 #define IWP_NNC_F32_FAULT_NOT_INITIALISED 32u
 /* an encoder reading beyond +-max_angle: 0 V */
 #define IWP_NNC_F32_FAULT_ANGLE_RANGE 64u
-#define IWP_NNC_F32_FAULT_MASK 126u
+/* _step_counts: a tick that did not advance, or advanced so far that a valid encoder step could
+ * wrap half the counter: 0 V */
+#define IWP_NNC_F32_FAULT_TICK 128u
+#define IWP_NNC_F32_FAULT_MASK 254u
 
 typedef float iwp_nnc_f32_real;
 
@@ -101,6 +136,16 @@ typedef struct {
   float max_wheel_speed;
   /* an encoder reading beyond +-max_angle is refused (FAULT_ANGLE_RANGE) (rad), in [1, 1e+07] */
   float max_angle;
+  /* pendulum encoder counts per revolution (_step_counts) (counts), in [1, 1.67772e+07] */
+  uint32_t pendulum_counts_per_rev;
+  /* wheel encoder counts per revolution (_step_counts) (counts), in [1, 1.67772e+07] */
+  uint32_t wheel_counts_per_rev;
+  /* the pendulum counter's reading at q1 = 0, upright (_step_counts) (counts), in [-2.14748e+09,
+   * 2.14748e+09] */
+  int32_t pendulum_zero_count;
+  /* width of both hardware counters: they wrap at 2^counter_bits (_step_counts) (bits), in [8, 32]
+   */
+  uint32_t counter_bits;
   /* kp (V/rad), in (0, 100000] */
   float kp;
   /* kd (V s/rad), in (0, 10000] */
@@ -133,6 +178,22 @@ typedef struct {
   float adaptive_comp[IWP_NNC_F32_NUM_ADAPTIVE];
   /* faulted steps since the last committed reading */
   uint32_t consecutive_faults;
+  /* 2 pi / counts per revolution of each encoder (rad/count), from params */
+  float count_scale[IWP_NNC_F32_NUM_ENCODERS];
+  /* last committed counter readings (_step_counts) */
+  uint32_t count_prev[IWP_NNC_F32_NUM_ENCODERS];
+  /* committed angles in counts within one revolution, [0, counts per revolution) */
+  uint32_t count_position[IWP_NNC_F32_NUM_ENCODERS];
+  /* the lowest pendulum count of the window [b - pi, b + pi) q1 is reduced to, from params */
+  int32_t pendulum_window_low;
+  /* the NCO's phase step per tick, round(omega T 2^32 / (2 pi)) in two's complement, from params */
+  uint32_t ref_phase_increment;
+  /* the NCO's phase at the last committed tick (2^32 is one cycle of (69), so it wraps exactly) */
+  uint32_t ref_phase;
+  /* the last committed tick (_step_counts) */
+  uint32_t tick_prev;
+  /* 1 once _step_counts committed a reading */
+  uint8_t counts_primed;
   /* 1 after a successful _init */
   uint8_t initialised;
   /* 1 once a reading has been committed */
@@ -190,6 +251,21 @@ uint32_t iwp_nnc_f32_reset(iwp_nnc_f32_state *s);
  */
 uint32_t iwp_nnc_f32_step(iwp_nnc_f32_state *s, float q1, float q2, float t,
     iwp_nnc_f32_output *out);
+/* The way to embed: one period from the raw encoder counters and the period counter tick
+ * (incremented once per period T by the firmware). Angles are counts x 2 pi / counts_per_rev; q1 is
+ * reduced to [b - pi, b + pi) around the trajectory's offset, counting from pendulum_zero_count
+ * (upright). The velocities come from the counter differences modulo 2^counter_bits, so the
+ * hardware counters may wrap, divided by (tick - previous tick) T, so a missed period is a longer
+ * interval, not a speed (FAULT_TICK when the tick did not advance or a valid step could reach half
+ * the counter). The reference (69) comes from a 32-bit phase accumulator (an NCO): phase +=
+ * increment x (tick - previous tick), 2^32 = 2 pi, so its phase wraps exactly with the integer and
+ * never loses resolution. The increment is round(omega T 2^32 / (2 pi)) = 6835653 for the default
+ * omega = 10 rad/s and T = 0.001 s (computed in float): the realised omega is 10.0000003573 rad/s,
+ * an error of 3.57e-07 rad/s (0.0309 rad of phase per day against the configured omega; the
+ * quantisation alone bounds it by pi / (2^32 T) = 7.31e-07 rad/s). The trajectory starts (phase 0)
+ * at the first reading after _init or _reset. */
+uint32_t iwp_nnc_f32_step_counts(iwp_nnc_f32_state *s, int32_t pendulum_count, int32_t wheel_count,
+    uint32_t tick, iwp_nnc_f32_output *out);
 /* One period from the encoder angles and ref = [qd, qd', qd'']. */
 uint32_t iwp_nnc_f32_step_reference(iwp_nnc_f32_state *s, float q1, float q2,
     const float ref[IWP_NNC_F32_NUM_REF], iwp_nnc_f32_output *out);

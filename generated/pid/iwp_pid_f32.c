@@ -5,21 +5,194 @@
  *   and Soft Computing (2016); equation numbers in comments refer to it.
  * Precision: float: every literal, variable and math call is single precision (sinf, tanhf, 1.5f)
  * Config: configs/paper.toml
- *   (sha256 8e31501660bac8a67fab2e4158b93371667c2d9681e52984a6d5165e12db085a)
+ *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   40d81902dabec3d3dc2a92f00442a1d0770d91eda788b44db488bfe23236b0a5
+ *   e22de7cd41bb2c32261aae234c4bcde6ac1dd111faeebf9110ee925c6dee7618
  */
 #include "iwp_pid_f32.h"
 
-#include <math.h>
 
-/* v - v is 0 for finite v and NaN for NaN or Inf; no <math.h> classification macros needed. */
+/* Portable elementary functions in float (f32): plain C99 arithmetic, no libm, written by
+ * codegen/portable_math.py. Ranges (the range reduction is exact in all of them) and the maximum
+ * error measured by `make mathcheck` against a correctly rounded reference (every float in
+ * the range, glibc in double):
+ *   iwp_pid_f32_sin, _cos: |x| <= 1607.3173828125 (x = k pi/2 + r, |k| <= 1023, pi/2 in 4 pieces),
+ *     max 1.0 / 1.0 ulp; NaN outside the range (a controller then reports a fault).
+ *   iwp_pid_f32_exp: normal results for x in [-87.33654022216797, 88.72283172607422], max 1.0 ulp;
+ *     0 below -105.0, +Inf above 89.0.
+ *   iwp_pid_f32_fabs clears the sign bit.
+ *   iwp_pid_f32_finite reads the exponent bits.
+ * The same bits on every IEEE-754 target when compiled with -ffp-contract=off (no FMA contraction). */
+
+/* The IEEE-754 bits through a union (C99 6.5.2.3: the bytes reinterpreted): unlike memcpy it keeps
+ * MISRA's required rule 21.15, and gcc still vectorises it. */
+typedef union {
+  float value;
+  uint32_t bits;
+} iwp_pid_f32_pun;
+
+static inline uint32_t iwp_pid_f32_bits(float v)
+{
+  iwp_pid_f32_pun u;
+  u.value = v;
+  return u.bits;
+}
+
+static inline float iwp_pid_f32_from_bits(uint32_t b)
+{
+  iwp_pid_f32_pun u;
+  u.bits = b;
+  return u.value;
+}
+
+/* 1 for finite v, 0 for NaN or Inf: from the exponent bits, which no compiler flag can fold away. */
 static int iwp_pid_f32_finite(float v)
 {
-  float d = v - v;
-  return d == d;
+  return ((iwp_pid_f32_bits(v) & 0x7f800000u) != 0x7f800000u) ? 1 : 0;
 }
+
+static int iwp_pid_f32_isnan(float v)
+{
+  return ((iwp_pid_f32_bits(v) & 0x7fffffffu) > 0x7f800000u) ? 1 : 0;
+}
+
+static float iwp_pid_f32_fabs(float v)
+{
+  return iwp_pid_f32_from_bits(iwp_pid_f32_bits(v) & 0x7fffffffu);
+}
+
+/* x = k pi/2 + (hi + lo) for |x| <= 1607.3173828125; returns k mod 4. Every k * piece but the last
+ * is exact (the pieces have 14 bits, |k| < 2^10); the sums are exact two-sums. */
+static unsigned iwp_pid_f32_trig_reduce(float x, float *hi, float *lo)
+{
+  float kf = ((x * 0x1.45f306p-1f) + 0x1.8p+23f) - 0x1.8p+23f;
+  float h = x - (kf * 0x1.922p+0f); /* exact (Sterbenz) */
+  float l = 0.0f;
+  float p;
+  float s;
+  float v;
+  p = kf * 0x1.2afp-18f;
+  s = h + p;
+  v = s - h;
+  l = l + ((h - (s - v)) + (p - v));
+  h = s;
+  p = kf * -0x1.0b48p-34f;
+  s = h + p;
+  v = s - h;
+  l = l + ((h - (s - v)) + (p - v));
+  h = s;
+  p = kf * 0x1.ee59dap-50f;
+  s = h + p;
+  v = s - h;
+  l = l + ((h - (s - v)) + (p - v));
+  h = s;
+  s = h + l;
+  *lo = l - (s - h);
+  *hi = s;
+  return (unsigned)(int32_t)kf & 3u;
+}
+
+/* sin(hi + lo) for |hi| <= pi/4 */
+static float iwp_pid_f32_sin_kernel(float hi, float lo)
+{
+  float z = hi * hi;
+  float tail = (hi * z) * (-0x1.555556p-3f + (z * (0x1.11110ep-7f + (z * (-0x1.a013a2p-13f + (z *
+      (0x1.6dbbfap-19f)))))));
+  return hi + ((lo - (lo * z) * 0x1.0p-1f) + tail);
+}
+
+/* cos(hi + lo) for |hi| <= pi/4; hi^2 = z + e exactly (Dekker's product, no FMA needed) */
+static float iwp_pid_f32_cos_kernel(float hi, float lo)
+{
+  float c = 0x1.001p+12f * hi;
+  float a1 = c - (c - hi);
+  float a2 = hi - a1;
+  float z = hi * hi;
+  float e = (((a1 * a1) - z) + ((a1 + a1) * a2)) + (a2 * a2);
+  float h = 0x1.0p-1f * z;
+  float t = 0x1.0p+0f - h;
+  float te = (0x1.0p+0f - t) - h;
+  float tail = (z * z) * (0x1.555554p-5f + (z * (-0x1.6c12dp-10f + (z * (0x1.9bd67ep-16f)))));
+  return t + ((te - (0x1.0p-1f * e)) + (tail - (hi * lo)));
+}
+
+static float iwp_pid_f32_sin(float x)
+{
+  float hi;
+  float lo;
+  float r;
+  unsigned q;
+  uint32_t ba = iwp_pid_f32_bits(x) & 0x7fffffffu;
+  if (ba > iwp_pid_f32_bits(0x1.91d45p+10f)) {
+    r = iwp_pid_f32_from_bits(0x7fc00000u); /* NaN, Inf or outside the exact range */
+  } else if (ba < 0x39000000u) {
+    r = x; /* sin x rounds to x (and -0 stays -0) */
+  } else {
+    q = iwp_pid_f32_trig_reduce(x, &hi, &lo);
+    r = ((q & 1u) == 0u) ? iwp_pid_f32_sin_kernel(hi, lo) : iwp_pid_f32_cos_kernel(hi, lo);
+    r = ((q & 2u) == 0u) ? r : -r;
+  }
+  return r;
+}
+
+static float iwp_pid_f32_cos(float x)
+{
+  float hi;
+  float lo;
+  float r;
+  unsigned q;
+  if ((iwp_pid_f32_bits(x) & 0x7fffffffu) > iwp_pid_f32_bits(0x1.91d45p+10f)) {
+    r = iwp_pid_f32_from_bits(0x7fc00000u);
+  } else {
+    q = iwp_pid_f32_trig_reduce(x, &hi, &lo) + 1u; /* cos x = sin(x + pi/2) */
+    r = ((q & 1u) == 0u) ? iwp_pid_f32_sin_kernel(hi, lo) : iwp_pid_f32_cos_kernel(hi, lo);
+    r = ((q & 2u) == 0u) ? r : -r;
+  }
+  return r;
+}
+
+/* e^x = result + *lo (a double-word) for x in [-105.0, 89.0], no NaN: x = k ln2 + r,
+ * ln2 in two pieces (k * the first, 0x1.62e4p-1f, is exact), 2^k applied as two exact factors. */
+static IWP_INLINE float iwp_pid_f32_exp_kernel(float x, float *lo)
+{
+  float kf = ((x * 0x1.715476p+0f) + 0x1.8p+23f) - 0x1.8p+23f;
+  int32_t k = (int32_t)kf;
+  int32_t k1 = k / 2;
+  int32_t k2 = k - k1;
+  float rh = x - (kf * 0x1.62e4p-1f); /* exact (Sterbenz) */
+  float rl = kf * -0x1.7f7d1cp-20f;
+  float r = rh + rl;
+  float v = r - rh;
+  float rr = (rh - (r - v)) + (rl - v);
+  float s = r + (rr + (r * r) * (0x1.0p-1f + (r * (0x1.555556p-3f + (r * (0x1.555556p-5f + (r *
+      (0x1.1110c6p-7f + (r * (0x1.6c1686p-10f + (r * (0x1.a15206p-13f + (r *
+      (0x1.a1139p-16f))))))))))))));
+  float h = 0x1.0p+0f + s;
+  int32_t e1 = k1 + 127;
+  int32_t e2 = k2 + 127;
+  float f1 = iwp_pid_f32_from_bits((uint32_t)e1 << 23u);
+  float f2 = iwp_pid_f32_from_bits((uint32_t)e2 << 23u);
+  *lo = (((0x1.0p+0f - h) + s) * f1) * f2;
+  return (h * f1) * f2;
+}
+
+static float iwp_pid_f32_exp(float x)
+{
+  float lo;
+  float r;
+  float xc;
+  if (iwp_pid_f32_isnan(x) != 0) {
+    r = x;
+  } else {
+    xc = (x > 0x1.64p+6f) ? 0x1.64p+6f : x;
+    xc = (xc < -0x1.a4p+6f) ? -0x1.a4p+6f : xc;
+    r = iwp_pid_f32_exp_kernel(xc, &lo);
+  }
+  return r;
+}
+
+
 
 /* (69): qd, qd', qd'' of the desired trajectory at time t
  *   ref[0] = ref_amplitude*sinf(ref_frequency*t) + ref_offset
@@ -36,17 +209,46 @@ static void iwp_pid_f32_reference_eq69(float t, const iwp_pid_f32_params *p,
   w[2] = p->ref_frequency;
   w[3] = t;
   w[3] = w[2] * w[3];
-  w[4] = sinf(w[3]);
+  w[4] = iwp_pid_f32_sin(w[3]);
   w[5] = w[1] * w[4];
   w[0] = w[0] + w[5];
   ref[0] = w[0];
   w[0] = w[1] * w[2];
-  w[3] = cosf(w[3]);
+  w[3] = iwp_pid_f32_cos(w[3]);
   w[0] = w[0] * w[3];
   ref[1] = w[0];
   w[2] = w[2] * w[2];
   w[1] = w[1] * w[2];
   w[1] = w[1] * w[4];
+  w[1] = -w[1];
+  ref[2] = w[1];
+}
+
+/* (69): qd, qd', qd'' at the phase phi = omega t (of the tick NCO)
+ *   ref[0] = ref_amplitude*sinf(phase) + ref_offset
+ *   ref[1] = ref_amplitude*ref_frequency*cosf(phase)
+ *   ref[2] = -ref_amplitude*ref_frequency*ref_frequency*sinf(phase)
+ * 17 CasADi instructions after common-subexpression elimination.
+ */
+static void iwp_pid_f32_reference_phase_eq69(float phase, const iwp_pid_f32_params *p,
+    float ref[IWP_PID_F32_NUM_REF])
+{
+  float w[5];
+  w[0] = p->ref_offset;
+  w[1] = p->ref_amplitude;
+  w[2] = phase;
+  w[3] = iwp_pid_f32_sin(w[2]);
+  w[4] = w[1] * w[3];
+  w[0] = w[0] + w[4];
+  ref[0] = w[0];
+  w[0] = p->ref_frequency;
+  w[4] = w[1] * w[0];
+  w[2] = iwp_pid_f32_cos(w[2]);
+  w[4] = w[4] * w[2];
+  ref[1] = w[4];
+  w[0] = w[0] * w[0];
+  w[1] = w[1] * w[0];
+  w[1] = w[1] * w[3];
   w[1] = -w[1];
   ref[2] = w[1];
 }
@@ -91,7 +293,7 @@ static float iwp_pid_f32_lowpass_gain(const iwp_pid_f32_params *p)
   w[1] = w[1] * w[2];
   w[2] = p->period;
   w[1] = w[1] * w[2];
-  w[1] = expf(w[1]);
+  w[1] = iwp_pid_f32_exp(w[1]);
   w[0] = w[0] - w[1];
   gain = w[0];
   return gain;
@@ -170,7 +372,7 @@ static void iwp_pid_f32_rate_integral(const float x[IWP_PID_F32_NUM_STATE],
 static void iwp_pid_f32_accumulate(float *sum, float *comp, float increment)
 {
   float total = *sum + increment;
-  if (fabsf(*sum) >= fabsf(increment)) {
+  if (iwp_pid_f32_fabs(*sum) >= iwp_pid_f32_fabs(increment)) {
     *comp += (*sum - total) + increment;
   } else {
     *comp += (increment - total) + *sum;
@@ -217,6 +419,10 @@ void iwp_pid_f32_default_params(iwp_pid_f32_params *p)
   p->max_pendulum_speed = 100.0f;
   p->max_wheel_speed = 2000.0f;
   p->max_angle = 1000000.0f;
+  p->pendulum_counts_per_rev = 4000u;
+  p->wheel_counts_per_rev = 2000u;
+  p->pendulum_zero_count = 0;
+  p->counter_bits = 32u;
   p->kp = 10.0f;
   p->kd = 3.0f;
   p->ki = 10.0f;
@@ -245,6 +451,10 @@ uint32_t iwp_pid_f32_check_params(const iwp_pid_f32_params *p)
       && p->max_wheel_speed <= 10000.0f;
   ok = ok && iwp_pid_f32_finite(p->max_angle) && p->max_angle >= 1.0f
       && p->max_angle <= 10000000.0f;
+  ok = ok && p->pendulum_counts_per_rev >= 1u && p->pendulum_counts_per_rev <= 16777216u;
+  ok = ok && p->wheel_counts_per_rev >= 1u && p->wheel_counts_per_rev <= 16777216u;
+  ok = ok;
+  ok = ok && p->counter_bits >= 8u && p->counter_bits <= 32u;
   ok = ok && iwp_pid_f32_finite(p->kp) && p->kp > 0.0f && p->kp <= 100000.0f;
   ok = ok && iwp_pid_f32_finite(p->kd) && p->kd > 0.0f && p->kd <= 10000.0f;
   ok = ok && iwp_pid_f32_finite(p->ki) && p->ki >= 0.0f && p->ki <= 100000.0f;
@@ -256,10 +466,10 @@ uint32_t iwp_pid_f32_check_params(const iwp_pid_f32_params *p)
    * (1.2e-7), else the filtered velocity never moves */
   ok = ok && ((p->velocity_cutoff_hz * p->period) > 9.99999997e-07f);
   /* the reference (69) must be sampled at least 2 pi / 0.5 = 12.6 times per cycle */
-  ok = ok && ((fabsf(p->ref_frequency) * p->period) < 0.5f);
+  ok = ok && ((iwp_pid_f32_fabs(p->ref_frequency) * p->period) < 0.5f);
   /* the reference's peak speed |a w| must be a valid pendulum speed, else following it trips the
    * encoder-jump fault */
-  ok = ok && (fabsf((p->ref_amplitude * p->ref_frequency)) < p->max_pendulum_speed);
+  ok = ok && (iwp_pid_f32_fabs((p->ref_amplitude * p->ref_frequency)) < p->max_pendulum_speed);
   /* the sliding surface s = alpha y + y' has the time constant 1/alpha; it must be longer than one
    * sampling period to be reachable in discrete time */
   ok = ok && ((p->alpha * p->period) < 1.0f);
@@ -275,11 +485,42 @@ static void iwp_pid_f32_restart(iwp_pid_f32_state *s)
   for (i = 0u; i < IWP_PID_F32_NUM_ENCODERS; ++i) {
     s->q_prev[i] = 0.0f;
     s->dq_est[i] = 0.0f;
+    s->count_prev[i] = 0u;
+    s->count_position[i] = 0u;
   }
+  s->counts_primed = 0u;
+  s->tick_prev = 0u;
+  s->ref_phase = 0u;
   for (i = 0u; i < IWP_PID_F32_NUM_ADAPTIVE; ++i) {
     s->adaptive[i] = 0.0f;
     s->adaptive_comp[i] = 0.0f;
   }
+}
+
+/* What _step_counts derives from the parameters: rad per count, the window of q1, the NCO step. */
+static void iwp_pid_f32_count_setup(iwp_pid_f32_state *s)
+{
+  const iwp_pid_f32_params *p = &s->params;
+  float low;
+  float scaled;
+  int32_t n;
+  s->count_scale[0] = 6.28318548f / (float)p->pendulum_counts_per_rev;
+  s->count_scale[1] = 6.28318548f / (float)p->wheel_counts_per_rev;
+  /* ceil((b - pi) / scale): |b| <= 2 pi keeps it within +-1.5 counts per revolution */
+  low = (p->ref_offset - 3.14159274f) / s->count_scale[0];
+  n = (int32_t)low;
+  if ((float)n < low) {
+    n += 1;
+  }
+  s->pendulum_window_low = n;
+  /* omega T 2^32 / (2 pi), rounded half away from zero: |omega T| < 0.5 keeps it within int32 */
+  scaled = p->ref_frequency * p->period * 0.159154937f * 4.2949673e+09f;
+  if (scaled >= 0.0f) {
+    n = (int32_t)(scaled + 0.5f);
+  } else {
+    n = -(int32_t)(0.5f - scaled);
+  }
+  s->ref_phase_increment = (uint32_t)n;
 }
 
 uint32_t iwp_pid_f32_init(iwp_pid_f32_state *s, const iwp_pid_f32_params *p)
@@ -291,6 +532,7 @@ uint32_t iwp_pid_f32_init(iwp_pid_f32_state *s, const iwp_pid_f32_params *p)
   }
   s->params = *p;
   s->lowpass_gain = iwp_pid_f32_lowpass_gain(&s->params);
+  iwp_pid_f32_count_setup(s);
   iwp_pid_f32_restart(s);
   s->initialised = 1u;
   return status;
@@ -308,6 +550,7 @@ uint32_t iwp_pid_f32_set_params(iwp_pid_f32_state *s, const iwp_pid_f32_params *
   }
   s->params = *p;
   s->lowpass_gain = iwp_pid_f32_lowpass_gain(&s->params);
+  iwp_pid_f32_count_setup(s);
   return status;
 }
 
@@ -429,7 +672,7 @@ static uint32_t iwp_pid_f32_measure(const iwp_pid_f32_state *s,
     if (!iwp_pid_f32_finite(q[i])) {
       return IWP_PID_F32_FAULT_NONFINITE_INPUT;
     }
-    if (fabsf(q[i]) > p->max_angle) {
+    if (iwp_pid_f32_fabs(q[i]) > p->max_angle) {
       return IWP_PID_F32_FAULT_ANGLE_RANGE;
     }
     v[i] = s->dq_est[i];
@@ -442,7 +685,7 @@ static uint32_t iwp_pid_f32_measure(const iwp_pid_f32_state *s,
   max_speed[0] = p->max_pendulum_speed;
   max_speed[1] = p->max_wheel_speed;
   for (i = 0u; i < IWP_PID_F32_NUM_ENCODERS; ++i) {
-    if (fabsf(q[i] - s->q_prev[i]) > max_speed[i] * dt) {
+    if (iwp_pid_f32_fabs(q[i] - s->q_prev[i]) > max_speed[i] * dt) {
       return IWP_PID_F32_FAULT_ENCODER_JUMP;
     }
   }
@@ -511,6 +754,152 @@ uint32_t iwp_pid_f32_step(iwp_pid_f32_state *s, float q1, float q2, float t,
   return iwp_pid_f32_step_reference(s, q1, q2, ref, out);
 }
 
+/* a - b of two readings of a counter wrapping at 2^bits, in [-2^(bits - 1), 2^(bits - 1)) */
+static int32_t iwp_pid_f32_count_step(uint32_t a, uint32_t b, uint32_t bits)
+{
+  uint32_t mask = (bits >= 32u) ? 0xFFFFFFFFu : ((1u << bits) - 1u);
+  uint32_t half = (mask >> 1u) + 1u;
+  uint32_t w = (a - b) & mask;
+  int32_t d;
+  if (w < half) {
+    d = (int32_t)w;
+  } else {
+    d = -(int32_t)(mask - w) - 1;
+  }
+  return d;
+}
+
+/* (position + step) modulo counts, for a position in [0, counts) */
+static uint32_t iwp_pid_f32_wrap_position(uint32_t position, int32_t step, uint32_t counts)
+{
+  uint32_t r;
+  uint32_t next;
+  if (step >= 0) {
+    r = (uint32_t)step % counts;
+    next = position + r;
+    if (next >= counts) {
+      next -= counts;
+    }
+  } else {
+    r = ((uint32_t)(-(step + 1)) + 1u) % counts;
+    next = (position >= r) ? (position - r) : (position + (counts - r));
+  }
+  return next;
+}
+
+/* The NCO phase as an angle in [-pi, pi): the int32 it stands for times 2 pi / 2^32. */
+static float iwp_pid_f32_phase_angle(uint32_t phase)
+{
+  float turns;
+  if (phase < 0x80000000u) {
+    turns = (float)phase;
+  } else {
+    turns = -(float)(0u - phase);
+  }
+  return turns * 1.46291812e-09f;
+}
+
+uint32_t iwp_pid_f32_step_counts(iwp_pid_f32_state *s, int32_t pendulum_count,
+    int32_t wheel_count, uint32_t tick,
+    iwp_pid_f32_output *out)
+{
+  const iwp_pid_f32_params *p = &s->params;
+  const uint32_t counts[IWP_PID_F32_NUM_ENCODERS] = {p->pendulum_counts_per_rev,
+      p->wheel_counts_per_rev};
+  uint32_t raw[IWP_PID_F32_NUM_ENCODERS];
+  uint32_t position[IWP_PID_F32_NUM_ENCODERS] = {s->count_position[0], s->count_position[1]};
+  float x[IWP_PID_F32_NUM_STATE];
+  float v[IWP_PID_F32_NUM_ENCODERS];
+  float max_speed[IWP_PID_F32_NUM_ENCODERS];
+  float ref[IWP_PID_F32_NUM_REF];
+  float dt = 0.0f;
+  uint32_t ticks = 0u;
+  uint32_t phase = 0u;
+  uint32_t status = IWP_PID_F32_STATUS_OK;
+  uint32_t i;
+  int32_t centred;
+  float next[IWP_PID_F32_NUM_ADAPTIVE];
+  float next_comp[IWP_PID_F32_NUM_ADAPTIVE];
+  for (i = 0u; i < IWP_PID_F32_NUM_STATE; ++i) {
+    x[i] = 0.0f;
+  }
+  if (!s->initialised) {
+    iwp_pid_f32_clear(out, x);
+    return IWP_PID_F32_FAULT_NOT_INITIALISED;
+  }
+  raw[0] = (uint32_t)pendulum_count;
+  raw[1] = (uint32_t)wheel_count;
+  max_speed[0] = p->max_pendulum_speed;
+  max_speed[1] = p->max_wheel_speed;
+  for (i = 0u; i < IWP_PID_F32_NUM_ENCODERS; ++i) {
+    v[i] = s->dq_est[i];
+  }
+  if (!s->counts_primed) {
+    /* the first reading: angles from the zero count (the wheel's own zero is irrelevant) */
+    position[0] = iwp_pid_f32_wrap_position(0u,
+        iwp_pid_f32_count_step(raw[0], (uint32_t)p->pendulum_zero_count, p->counter_bits),
+            counts[0]);
+    position[1] = iwp_pid_f32_wrap_position(0u, iwp_pid_f32_count_step(raw[1], 0u,
+        p->counter_bits), counts[1]);
+  } else {
+    ticks = tick - s->tick_prev;
+    /* a step that could be half the counter is ambiguous: wrapped or not cannot be told */
+    dt = p->period * (float)ticks;
+    for (i = 0u; i < IWP_PID_F32_NUM_ENCODERS; ++i) {
+      if (ticks == 0u
+          || max_speed[i] * dt >= (float)(1u << (p->counter_bits - 1u)) * s->count_scale[i]) {
+        status = IWP_PID_F32_FAULT_TICK;
+      }
+    }
+    for (i = 0u; (i < IWP_PID_F32_NUM_ENCODERS) && (status == IWP_PID_F32_STATUS_OK); ++i) {
+      int32_t d = iwp_pid_f32_count_step(raw[i], s->count_prev[i], p->counter_bits);
+      float moved = (float)d * s->count_scale[i];
+      if (iwp_pid_f32_fabs(moved) > max_speed[i] * dt) {
+        status = IWP_PID_F32_FAULT_ENCODER_JUMP;
+      } else {
+        position[i] = iwp_pid_f32_wrap_position(s->count_position[i], d, counts[i]);
+        v[i] = iwp_pid_f32_velocity_estimate(moved, 0.0f, s->dq_est[i], dt, s->lowpass_gain);
+      }
+    }
+    phase = s->ref_phase + s->ref_phase_increment * ticks;
+  }
+  if (status != IWP_PID_F32_STATUS_OK) {
+    iwp_pid_f32_clear(out, x);
+    return status;
+  }
+  /* q1 in the window [b - pi, b + pi) of counts_per_rev counts from pendulum_window_low */
+  centred = (int32_t)position[0] - s->pendulum_window_low;
+  centred %= (int32_t)counts[0];
+  if (centred < 0) {
+    centred += (int32_t)counts[0];
+  }
+  centred += s->pendulum_window_low;
+  iwp_pid_f32_reference_phase_eq69(iwp_pid_f32_phase_angle(phase), p, ref);
+  x[0] = (float)centred * s->count_scale[0];
+  x[1] = v[0];
+  x[2] = v[1];
+  x[3] = ref[0];
+  x[4] = ref[1];
+  x[5] = ref[2];
+  status = iwp_pid_f32_evaluate(s, x, out, next, next_comp);
+  if ((status & IWP_PID_F32_FAULT_MASK) != 0u) {
+    return status;
+  }
+  for (i = 0u; i < IWP_PID_F32_NUM_ENCODERS; ++i) {
+    s->count_prev[i] = raw[i];
+    s->count_position[i] = position[i];
+    s->dq_est[i] = v[i];
+  }
+  s->q_prev[0] = x[0];
+  s->q_prev[1] = (float)position[1] * s->count_scale[1];
+  s->tick_prev = tick;
+  s->ref_phase = phase;
+  s->counts_primed = 1u;
+  s->consecutive_faults = 0u;
+  iwp_pid_f32_commit_adaptive(s, next, next_comp);
+  return status;
+}
+
 void iwp_pid_f32_estimator(const iwp_pid_f32_state *s, float q_prev[IWP_PID_F32_NUM_ENCODERS],
     float dq_est[IWP_PID_F32_NUM_ENCODERS])
 {
@@ -533,7 +922,7 @@ uint32_t iwp_pid_f32_set_estimator(iwp_pid_f32_state *s,
     if (!iwp_pid_f32_finite(q_prev[i]) || !iwp_pid_f32_finite(dq_est[i])) {
       return IWP_PID_F32_FAULT_NONFINITE_INPUT;
     }
-    if (fabsf(q_prev[i]) > s->params.max_angle) {
+    if (iwp_pid_f32_fabs(q_prev[i]) > s->params.max_angle) {
       return IWP_PID_F32_FAULT_ANGLE_RANGE;
     }
   }

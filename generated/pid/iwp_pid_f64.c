@@ -5,21 +5,198 @@
  *   and Soft Computing (2016); equation numbers in comments refer to it.
  * Precision: double
  * Config: configs/paper.toml
- *   (sha256 8e31501660bac8a67fab2e4158b93371667c2d9681e52984a6d5165e12db085a)
+ *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   0e7cb982e853194e7218add1a4506f2abd0581b782d8a87c46776c7c38074845
+ *   70bd8dca26ca53018bea0328148053ca7286e0bef211b693151d561aa5647268
  */
 #include "iwp_pid_f64.h"
 
-#include <math.h>
 
-/* v - v is 0 for finite v and NaN for NaN or Inf; no <math.h> classification macros needed. */
+/* Portable elementary functions in double (f64): plain C99 arithmetic, no libm, written by
+ * codegen/portable_math.py. Ranges (the range reduction is exact in all of them) and the maximum
+ * error measured by `make mathcheck` against a correctly rounded reference (10^7 random inputs, MPFR):
+ *   iwp_pid_f64_sin, _cos: |x| <= 1647098.1510680404 (x = k pi/2 + r, |k| <= 1048575, pi/2 in 4 pieces),
+ *     max 1.0 / 1.0 ulp; NaN outside the range (a controller then reports a fault).
+ *   iwp_pid_f64_exp: normal results for x in [-708.3964185322641, 709.782712893384], max 1.0 ulp;
+ *     0 below -746.0, +Inf above 710.0.
+ *   iwp_pid_f64_fabs clears the sign bit.
+ *   iwp_pid_f64_finite reads the exponent bits.
+ * The same bits on every IEEE-754 target when compiled with -ffp-contract=off (no FMA contraction). */
+
+/* The IEEE-754 bits through a union (C99 6.5.2.3: the bytes reinterpreted): unlike memcpy it keeps
+ * MISRA's required rule 21.15, and gcc still vectorises it. */
+typedef union {
+  double value;
+  uint64_t bits;
+} iwp_pid_f64_pun;
+
+static inline uint64_t iwp_pid_f64_bits(double v)
+{
+  iwp_pid_f64_pun u;
+  u.value = v;
+  return u.bits;
+}
+
+static inline double iwp_pid_f64_from_bits(uint64_t b)
+{
+  iwp_pid_f64_pun u;
+  u.bits = b;
+  return u.value;
+}
+
+/* 1 for finite v, 0 for NaN or Inf: from the exponent bits, which no compiler flag can fold away. */
 static int iwp_pid_f64_finite(double v)
 {
-  double d = v - v;
-  return d == d;
+  return ((iwp_pid_f64_bits(v) & 0x7ff0000000000000ull) != 0x7ff0000000000000ull) ? 1 : 0;
 }
+
+static int iwp_pid_f64_isnan(double v)
+{
+  return ((iwp_pid_f64_bits(v) & 0x7fffffffffffffffull) > 0x7ff0000000000000ull) ? 1 : 0;
+}
+
+static double iwp_pid_f64_fabs(double v)
+{
+  return iwp_pid_f64_from_bits(iwp_pid_f64_bits(v) & 0x7fffffffffffffffull);
+}
+
+/* x = k pi/2 + (hi + lo) for |x| <= 1647098.1510680404; returns k mod 4. Every k * piece but the last
+ * is exact (the pieces have 33 bits, |k| < 2^20); the sums are exact two-sums. */
+static unsigned iwp_pid_f64_trig_reduce(double x, double *hi, double *lo)
+{
+  double kf = ((x * 0x1.45f306dc9c883p-1) + 0x1.8p+52) - 0x1.8p+52;
+  double h = x - (kf * 0x1.921fb544p+0); /* exact (Sterbenz) */
+  double l = 0.0;
+  double p;
+  double s;
+  double v;
+  p = kf * -0x1.0b4611a6p-34;
+  s = h + p;
+  v = s - h;
+  l = l + ((h - (s - v)) + (p - v));
+  h = s;
+  p = kf * -0x1.3198a2ep-69;
+  s = h + p;
+  v = s - h;
+  l = l + ((h - (s - v)) + (p - v));
+  h = s;
+  p = kf * -0x1.b839a252049c1p-104;
+  s = h + p;
+  v = s - h;
+  l = l + ((h - (s - v)) + (p - v));
+  h = s;
+  s = h + l;
+  *lo = l - (s - h);
+  *hi = s;
+  return (unsigned)(int32_t)kf & 3u;
+}
+
+/* sin(hi + lo) for |hi| <= pi/4 */
+static double iwp_pid_f64_sin_kernel(double hi, double lo)
+{
+  double z = hi * hi;
+  double tail = (hi * z) * (-0x1.5555555555555p-3 + (z * (0x1.111111111111p-7 + (z *
+      (-0x1.a01a01a019927p-13 + (z * (0x1.71de3a545e7cfp-19 + (z * (-0x1.ae64540f2209ep-26 + (z *
+      (0x1.61217c2a1e369p-33 + (z * (-0x1.ab1621c546902p-41)))))))))))));
+  return hi + ((lo - (lo * z) * 0x1.0p-1) + tail);
+}
+
+/* cos(hi + lo) for |hi| <= pi/4; hi^2 = z + e exactly (Dekker's product, no FMA needed) */
+static double iwp_pid_f64_cos_kernel(double hi, double lo)
+{
+  double c = 0x1.0000002p+27 * hi;
+  double a1 = c - (c - hi);
+  double a2 = hi - a1;
+  double z = hi * hi;
+  double e = (((a1 * a1) - z) + ((a1 + a1) * a2)) + (a2 * a2);
+  double h = 0x1.0p-1 * z;
+  double t = 0x1.0p+0 - h;
+  double te = (0x1.0p+0 - t) - h;
+  double tail = (z * z) * (0x1.5555555555555p-5 + (z * (-0x1.6c16c16c1696p-10 + (z *
+      (0x1.a01a019f4d18ap-16 + (z * (-0x1.27e4fa15ca346p-22 + (z * (0x1.1eeb66c3b8406p-29 + (z *
+      (-0x1.907c17e2f080fp-37)))))))))));
+  return t + ((te - (0x1.0p-1 * e)) + (tail - (hi * lo)));
+}
+
+static double iwp_pid_f64_sin(double x)
+{
+  double hi;
+  double lo;
+  double r;
+  unsigned q;
+  uint64_t ba = iwp_pid_f64_bits(x) & 0x7fffffffffffffffull;
+  if (ba > iwp_pid_f64_bits(0x1.921fa26ac6525p+20)) {
+    r = iwp_pid_f64_from_bits(0x7ff8000000000000ull); /* NaN, Inf or outside the exact range */
+  } else if (ba < 0x3e30000000000000ull) {
+    r = x; /* sin x rounds to x (and -0 stays -0) */
+  } else {
+    q = iwp_pid_f64_trig_reduce(x, &hi, &lo);
+    r = ((q & 1u) == 0u) ? iwp_pid_f64_sin_kernel(hi, lo) : iwp_pid_f64_cos_kernel(hi, lo);
+    r = ((q & 2u) == 0u) ? r : -r;
+  }
+  return r;
+}
+
+static double iwp_pid_f64_cos(double x)
+{
+  double hi;
+  double lo;
+  double r;
+  unsigned q;
+  if ((iwp_pid_f64_bits(x) & 0x7fffffffffffffffull) > iwp_pid_f64_bits(0x1.921fa26ac6525p+20)) {
+    r = iwp_pid_f64_from_bits(0x7ff8000000000000ull);
+  } else {
+    q = iwp_pid_f64_trig_reduce(x, &hi, &lo) + 1u; /* cos x = sin(x + pi/2) */
+    r = ((q & 1u) == 0u) ? iwp_pid_f64_sin_kernel(hi, lo) : iwp_pid_f64_cos_kernel(hi, lo);
+    r = ((q & 2u) == 0u) ? r : -r;
+  }
+  return r;
+}
+
+/* e^x = result + *lo (a double-word) for x in [-746.0, 710.0], no NaN: x = k ln2 + r,
+ * ln2 in two pieces (k * the first, 0x1.62e42fefa38p-1, is exact), 2^k applied as two exact factors. */
+static IWP_INLINE double iwp_pid_f64_exp_kernel(double x, double *lo)
+{
+  double kf = ((x * 0x1.71547652b82fep+0) + 0x1.8p+52) - 0x1.8p+52;
+  int32_t k = (int32_t)kf;
+  int32_t k1 = k / 2;
+  int32_t k2 = k - k1;
+  double rh = x - (kf * 0x1.62e42fefa38p-1); /* exact (Sterbenz) */
+  double rl = kf * -0x1.ef35793c7673p-45;
+  double r = rh + rl;
+  double v = r - rh;
+  double rr = (rh - (r - v)) + (rl - v);
+  double s = r + (rr + (r * r) * (0x1.0p-1 + (r * (0x1.5555555555557p-3 + (r *
+      (0x1.5555555555556p-5 + (r * (0x1.11111111100bep-7 + (r * (0x1.6c16c16c162c3p-10 + (r *
+      (0x1.a01a01abf7ed6p-13 + (r * (0x1.a01a01a6e1a43p-16 + (r * (0x1.71de01ff19a6bp-19 + (r *
+      (0x1.27e4db47938d1p-22 + (r * (0x1.af4e5274a366cp-26 + (r *
+      (0x1.1f733f411b727p-29))))))))))))))))))))));
+  double h = 0x1.0p+0 + s;
+  int32_t e1 = k1 + 1023;
+  int32_t e2 = k2 + 1023;
+  double f1 = iwp_pid_f64_from_bits((uint64_t)e1 << 52u);
+  double f2 = iwp_pid_f64_from_bits((uint64_t)e2 << 52u);
+  *lo = (((0x1.0p+0 - h) + s) * f1) * f2;
+  return (h * f1) * f2;
+}
+
+static double iwp_pid_f64_exp(double x)
+{
+  double lo;
+  double r;
+  double xc;
+  if (iwp_pid_f64_isnan(x) != 0) {
+    r = x;
+  } else {
+    xc = (x > 0x1.63p+9) ? 0x1.63p+9 : x;
+    xc = (xc < -0x1.75p+9) ? -0x1.75p+9 : xc;
+    r = iwp_pid_f64_exp_kernel(xc, &lo);
+  }
+  return r;
+}
+
+
 
 /* (69): qd, qd', qd'' of the desired trajectory at time t
  *   ref[0] = ref_amplitude*sin(ref_frequency*t) + ref_offset
@@ -36,17 +213,46 @@ static void iwp_pid_f64_reference_eq69(double t, const iwp_pid_f64_params *p,
   w[2] = p->ref_frequency;
   w[3] = t;
   w[3] = w[2] * w[3];
-  w[4] = sin(w[3]);
+  w[4] = iwp_pid_f64_sin(w[3]);
   w[5] = w[1] * w[4];
   w[0] = w[0] + w[5];
   ref[0] = w[0];
   w[0] = w[1] * w[2];
-  w[3] = cos(w[3]);
+  w[3] = iwp_pid_f64_cos(w[3]);
   w[0] = w[0] * w[3];
   ref[1] = w[0];
   w[2] = w[2] * w[2];
   w[1] = w[1] * w[2];
   w[1] = w[1] * w[4];
+  w[1] = -w[1];
+  ref[2] = w[1];
+}
+
+/* (69): qd, qd', qd'' at the phase phi = omega t (of the tick NCO)
+ *   ref[0] = ref_amplitude*sin(phase) + ref_offset
+ *   ref[1] = ref_amplitude*ref_frequency*cos(phase)
+ *   ref[2] = -ref_amplitude*ref_frequency*ref_frequency*sin(phase)
+ * 17 CasADi instructions after common-subexpression elimination.
+ */
+static void iwp_pid_f64_reference_phase_eq69(double phase, const iwp_pid_f64_params *p,
+    double ref[IWP_PID_F64_NUM_REF])
+{
+  double w[5];
+  w[0] = p->ref_offset;
+  w[1] = p->ref_amplitude;
+  w[2] = phase;
+  w[3] = iwp_pid_f64_sin(w[2]);
+  w[4] = w[1] * w[3];
+  w[0] = w[0] + w[4];
+  ref[0] = w[0];
+  w[0] = p->ref_frequency;
+  w[4] = w[1] * w[0];
+  w[2] = iwp_pid_f64_cos(w[2]);
+  w[4] = w[4] * w[2];
+  ref[1] = w[4];
+  w[0] = w[0] * w[0];
+  w[1] = w[1] * w[0];
+  w[1] = w[1] * w[3];
   w[1] = -w[1];
   ref[2] = w[1];
 }
@@ -91,7 +297,7 @@ static double iwp_pid_f64_lowpass_gain(const iwp_pid_f64_params *p)
   w[1] = w[1] * w[2];
   w[2] = p->period;
   w[1] = w[1] * w[2];
-  w[1] = exp(w[1]);
+  w[1] = iwp_pid_f64_exp(w[1]);
   w[0] = w[0] - w[1];
   gain = w[0];
   return gain;
@@ -204,6 +410,10 @@ void iwp_pid_f64_default_params(iwp_pid_f64_params *p)
   p->max_pendulum_speed = 100.0;
   p->max_wheel_speed = 2000.0;
   p->max_angle = 1000000.0;
+  p->pendulum_counts_per_rev = 4000u;
+  p->wheel_counts_per_rev = 2000u;
+  p->pendulum_zero_count = 0;
+  p->counter_bits = 32u;
   p->kp = 10.0;
   p->kd = 3.0;
   p->ki = 10.0;
@@ -232,6 +442,10 @@ uint32_t iwp_pid_f64_check_params(const iwp_pid_f64_params *p)
   ok = ok && iwp_pid_f64_finite(p->max_wheel_speed) && p->max_wheel_speed >= 1.0
       && p->max_wheel_speed <= 10000.0;
   ok = ok && iwp_pid_f64_finite(p->max_angle) && p->max_angle >= 1.0 && p->max_angle <= 10000000.0;
+  ok = ok && p->pendulum_counts_per_rev >= 1u && p->pendulum_counts_per_rev <= 16777216u;
+  ok = ok && p->wheel_counts_per_rev >= 1u && p->wheel_counts_per_rev <= 16777216u;
+  ok = ok;
+  ok = ok && p->counter_bits >= 8u && p->counter_bits <= 32u;
   ok = ok && iwp_pid_f64_finite(p->kp) && p->kp > 0.0 && p->kp <= 100000.0;
   ok = ok && iwp_pid_f64_finite(p->kd) && p->kd > 0.0 && p->kd <= 10000.0;
   ok = ok && iwp_pid_f64_finite(p->ki) && p->ki >= 0.0 && p->ki <= 100000.0;
@@ -243,10 +457,10 @@ uint32_t iwp_pid_f64_check_params(const iwp_pid_f64_params *p)
    * (1.2e-7), else the filtered velocity never moves */
   ok = ok && ((p->velocity_cutoff_hz * p->period) > 9.9999999999999995e-07);
   /* the reference (69) must be sampled at least 2 pi / 0.5 = 12.6 times per cycle */
-  ok = ok && ((fabs(p->ref_frequency) * p->period) < 0.5);
+  ok = ok && ((iwp_pid_f64_fabs(p->ref_frequency) * p->period) < 0.5);
   /* the reference's peak speed |a w| must be a valid pendulum speed, else following it trips the
    * encoder-jump fault */
-  ok = ok && (fabs((p->ref_amplitude * p->ref_frequency)) < p->max_pendulum_speed);
+  ok = ok && (iwp_pid_f64_fabs((p->ref_amplitude * p->ref_frequency)) < p->max_pendulum_speed);
   /* the sliding surface s = alpha y + y' has the time constant 1/alpha; it must be longer than one
    * sampling period to be reachable in discrete time */
   ok = ok && ((p->alpha * p->period) < 1.0);
@@ -262,10 +476,41 @@ static void iwp_pid_f64_restart(iwp_pid_f64_state *s)
   for (i = 0u; i < IWP_PID_F64_NUM_ENCODERS; ++i) {
     s->q_prev[i] = 0.0;
     s->dq_est[i] = 0.0;
+    s->count_prev[i] = 0u;
+    s->count_position[i] = 0u;
   }
+  s->counts_primed = 0u;
+  s->tick_prev = 0u;
+  s->ref_phase = 0u;
   for (i = 0u; i < IWP_PID_F64_NUM_ADAPTIVE; ++i) {
     s->adaptive[i] = 0.0;
   }
+}
+
+/* What _step_counts derives from the parameters: rad per count, the window of q1, the NCO step. */
+static void iwp_pid_f64_count_setup(iwp_pid_f64_state *s)
+{
+  const iwp_pid_f64_params *p = &s->params;
+  double low;
+  double scaled;
+  int32_t n;
+  s->count_scale[0] = 6.2831853071795862 / (double)p->pendulum_counts_per_rev;
+  s->count_scale[1] = 6.2831853071795862 / (double)p->wheel_counts_per_rev;
+  /* ceil((b - pi) / scale): |b| <= 2 pi keeps it within +-1.5 counts per revolution */
+  low = (p->ref_offset - 3.1415926535897931) / s->count_scale[0];
+  n = (int32_t)low;
+  if ((double)n < low) {
+    n += 1;
+  }
+  s->pendulum_window_low = n;
+  /* omega T 2^32 / (2 pi), rounded half away from zero: |omega T| < 0.5 keeps it within int32 */
+  scaled = p->ref_frequency * p->period * 0.15915494309189535 * 4294967296.0;
+  if (scaled >= 0.0) {
+    n = (int32_t)(scaled + 0.5);
+  } else {
+    n = -(int32_t)(0.5 - scaled);
+  }
+  s->ref_phase_increment = (uint32_t)n;
 }
 
 uint32_t iwp_pid_f64_init(iwp_pid_f64_state *s, const iwp_pid_f64_params *p)
@@ -277,6 +522,7 @@ uint32_t iwp_pid_f64_init(iwp_pid_f64_state *s, const iwp_pid_f64_params *p)
   }
   s->params = *p;
   s->lowpass_gain = iwp_pid_f64_lowpass_gain(&s->params);
+  iwp_pid_f64_count_setup(s);
   iwp_pid_f64_restart(s);
   s->initialised = 1u;
   return status;
@@ -294,6 +540,7 @@ uint32_t iwp_pid_f64_set_params(iwp_pid_f64_state *s, const iwp_pid_f64_params *
   }
   s->params = *p;
   s->lowpass_gain = iwp_pid_f64_lowpass_gain(&s->params);
+  iwp_pid_f64_count_setup(s);
   return status;
 }
 
@@ -411,7 +658,7 @@ static uint32_t iwp_pid_f64_measure(const iwp_pid_f64_state *s,
     if (!iwp_pid_f64_finite(q[i])) {
       return IWP_PID_F64_FAULT_NONFINITE_INPUT;
     }
-    if (fabs(q[i]) > p->max_angle) {
+    if (iwp_pid_f64_fabs(q[i]) > p->max_angle) {
       return IWP_PID_F64_FAULT_ANGLE_RANGE;
     }
     v[i] = s->dq_est[i];
@@ -424,7 +671,7 @@ static uint32_t iwp_pid_f64_measure(const iwp_pid_f64_state *s,
   max_speed[0] = p->max_pendulum_speed;
   max_speed[1] = p->max_wheel_speed;
   for (i = 0u; i < IWP_PID_F64_NUM_ENCODERS; ++i) {
-    if (fabs(q[i] - s->q_prev[i]) > max_speed[i] * dt) {
+    if (iwp_pid_f64_fabs(q[i] - s->q_prev[i]) > max_speed[i] * dt) {
       return IWP_PID_F64_FAULT_ENCODER_JUMP;
     }
   }
@@ -492,6 +739,151 @@ uint32_t iwp_pid_f64_step(iwp_pid_f64_state *s, double q1, double q2, double t,
   return iwp_pid_f64_step_reference(s, q1, q2, ref, out);
 }
 
+/* a - b of two readings of a counter wrapping at 2^bits, in [-2^(bits - 1), 2^(bits - 1)) */
+static int32_t iwp_pid_f64_count_step(uint32_t a, uint32_t b, uint32_t bits)
+{
+  uint32_t mask = (bits >= 32u) ? 0xFFFFFFFFu : ((1u << bits) - 1u);
+  uint32_t half = (mask >> 1u) + 1u;
+  uint32_t w = (a - b) & mask;
+  int32_t d;
+  if (w < half) {
+    d = (int32_t)w;
+  } else {
+    d = -(int32_t)(mask - w) - 1;
+  }
+  return d;
+}
+
+/* (position + step) modulo counts, for a position in [0, counts) */
+static uint32_t iwp_pid_f64_wrap_position(uint32_t position, int32_t step, uint32_t counts)
+{
+  uint32_t r;
+  uint32_t next;
+  if (step >= 0) {
+    r = (uint32_t)step % counts;
+    next = position + r;
+    if (next >= counts) {
+      next -= counts;
+    }
+  } else {
+    r = ((uint32_t)(-(step + 1)) + 1u) % counts;
+    next = (position >= r) ? (position - r) : (position + (counts - r));
+  }
+  return next;
+}
+
+/* The NCO phase as an angle in [-pi, pi): the int32 it stands for times 2 pi / 2^32. */
+static double iwp_pid_f64_phase_angle(uint32_t phase)
+{
+  double turns;
+  if (phase < 0x80000000u) {
+    turns = (double)phase;
+  } else {
+    turns = -(double)(0u - phase);
+  }
+  return turns * 1.4629180792671596e-09;
+}
+
+uint32_t iwp_pid_f64_step_counts(iwp_pid_f64_state *s, int32_t pendulum_count,
+    int32_t wheel_count, uint32_t tick,
+    iwp_pid_f64_output *out)
+{
+  const iwp_pid_f64_params *p = &s->params;
+  const uint32_t counts[IWP_PID_F64_NUM_ENCODERS] = {p->pendulum_counts_per_rev,
+      p->wheel_counts_per_rev};
+  uint32_t raw[IWP_PID_F64_NUM_ENCODERS];
+  uint32_t position[IWP_PID_F64_NUM_ENCODERS] = {s->count_position[0], s->count_position[1]};
+  double x[IWP_PID_F64_NUM_STATE];
+  double v[IWP_PID_F64_NUM_ENCODERS];
+  double max_speed[IWP_PID_F64_NUM_ENCODERS];
+  double ref[IWP_PID_F64_NUM_REF];
+  double dt = 0.0;
+  uint32_t ticks = 0u;
+  uint32_t phase = 0u;
+  uint32_t status = IWP_PID_F64_STATUS_OK;
+  uint32_t i;
+  int32_t centred;
+  double next[IWP_PID_F64_NUM_ADAPTIVE];
+  for (i = 0u; i < IWP_PID_F64_NUM_STATE; ++i) {
+    x[i] = 0.0;
+  }
+  if (!s->initialised) {
+    iwp_pid_f64_clear(out, x);
+    return IWP_PID_F64_FAULT_NOT_INITIALISED;
+  }
+  raw[0] = (uint32_t)pendulum_count;
+  raw[1] = (uint32_t)wheel_count;
+  max_speed[0] = p->max_pendulum_speed;
+  max_speed[1] = p->max_wheel_speed;
+  for (i = 0u; i < IWP_PID_F64_NUM_ENCODERS; ++i) {
+    v[i] = s->dq_est[i];
+  }
+  if (!s->counts_primed) {
+    /* the first reading: angles from the zero count (the wheel's own zero is irrelevant) */
+    position[0] = iwp_pid_f64_wrap_position(0u,
+        iwp_pid_f64_count_step(raw[0], (uint32_t)p->pendulum_zero_count, p->counter_bits),
+            counts[0]);
+    position[1] = iwp_pid_f64_wrap_position(0u, iwp_pid_f64_count_step(raw[1], 0u,
+        p->counter_bits), counts[1]);
+  } else {
+    ticks = tick - s->tick_prev;
+    /* a step that could be half the counter is ambiguous: wrapped or not cannot be told */
+    dt = p->period * (double)ticks;
+    for (i = 0u; i < IWP_PID_F64_NUM_ENCODERS; ++i) {
+      if (ticks == 0u
+          || max_speed[i] * dt >= (double)(1u << (p->counter_bits - 1u)) * s->count_scale[i]) {
+        status = IWP_PID_F64_FAULT_TICK;
+      }
+    }
+    for (i = 0u; (i < IWP_PID_F64_NUM_ENCODERS) && (status == IWP_PID_F64_STATUS_OK); ++i) {
+      int32_t d = iwp_pid_f64_count_step(raw[i], s->count_prev[i], p->counter_bits);
+      double moved = (double)d * s->count_scale[i];
+      if (iwp_pid_f64_fabs(moved) > max_speed[i] * dt) {
+        status = IWP_PID_F64_FAULT_ENCODER_JUMP;
+      } else {
+        position[i] = iwp_pid_f64_wrap_position(s->count_position[i], d, counts[i]);
+        v[i] = iwp_pid_f64_velocity_estimate(moved, 0.0, s->dq_est[i], dt, s->lowpass_gain);
+      }
+    }
+    phase = s->ref_phase + s->ref_phase_increment * ticks;
+  }
+  if (status != IWP_PID_F64_STATUS_OK) {
+    iwp_pid_f64_clear(out, x);
+    return status;
+  }
+  /* q1 in the window [b - pi, b + pi) of counts_per_rev counts from pendulum_window_low */
+  centred = (int32_t)position[0] - s->pendulum_window_low;
+  centred %= (int32_t)counts[0];
+  if (centred < 0) {
+    centred += (int32_t)counts[0];
+  }
+  centred += s->pendulum_window_low;
+  iwp_pid_f64_reference_phase_eq69(iwp_pid_f64_phase_angle(phase), p, ref);
+  x[0] = (double)centred * s->count_scale[0];
+  x[1] = v[0];
+  x[2] = v[1];
+  x[3] = ref[0];
+  x[4] = ref[1];
+  x[5] = ref[2];
+  status = iwp_pid_f64_evaluate(s, x, out, next);
+  if ((status & IWP_PID_F64_FAULT_MASK) != 0u) {
+    return status;
+  }
+  for (i = 0u; i < IWP_PID_F64_NUM_ENCODERS; ++i) {
+    s->count_prev[i] = raw[i];
+    s->count_position[i] = position[i];
+    s->dq_est[i] = v[i];
+  }
+  s->q_prev[0] = x[0];
+  s->q_prev[1] = (double)position[1] * s->count_scale[1];
+  s->tick_prev = tick;
+  s->ref_phase = phase;
+  s->counts_primed = 1u;
+  s->consecutive_faults = 0u;
+  iwp_pid_f64_commit_adaptive(s, next);
+  return status;
+}
+
 void iwp_pid_f64_estimator(const iwp_pid_f64_state *s, double q_prev[IWP_PID_F64_NUM_ENCODERS],
     double dq_est[IWP_PID_F64_NUM_ENCODERS])
 {
@@ -514,7 +906,7 @@ uint32_t iwp_pid_f64_set_estimator(iwp_pid_f64_state *s,
     if (!iwp_pid_f64_finite(q_prev[i]) || !iwp_pid_f64_finite(dq_est[i])) {
       return IWP_PID_F64_FAULT_NONFINITE_INPUT;
     }
-    if (fabs(q_prev[i]) > s->params.max_angle) {
+    if (iwp_pid_f64_fabs(q_prev[i]) > s->params.max_angle) {
       return IWP_PID_F64_FAULT_ANGLE_RANGE;
     }
   }

@@ -5,7 +5,7 @@
  *   and Soft Computing (2016); equation numbers in comments refer to it.
  * Precision: both
  * Config: configs/paper.toml
- *   (sha256 8e31501660bac8a67fab2e4158b93371667c2d9681e52984a6d5165e12db085a)
+ *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Content sha256 (of everything below this comment):
  *   42785d42a59ee5dc1e632353812e7a58013dff27da8e7d16fb073262047fcacd
  */

@@ -1,0 +1,118 @@
+/* Closed loop through the counter and tick API (_step_counts), for the evidence tests and the
+ * 24-hour bench: the generated plant in double (RK4, ZOH) feeds ideal incremental encoders whose
+ * counters start at chosen values and wrap at 2^counter_bits; the controller (selected with
+ * -DIWP_CONTROLLER=rac -DIWP_PRECISION_TAG=f32 -include iwp_rac_f32.h) gets the raw counts and a
+ * period counter starting at tick0. Hand-written host harness, not firmware.
+ *
+ * counts_loop STEPS TICK0 PENDULUM0 WHEEL0 BITS THETA1..THETA5 GRAVITY Q1 Q2 DQ1 DQ2 [OUT|-]
+ *   OUT: every period's status and output struct, raw bytes (the bit-identity tests compare them);
+ *   "-": no record; always prints the e1 = qd - q1 RMS of the first minute, of every hour and of
+ *   the last minute (one line each). */
+#include <math.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "controller_select.h"
+#include "iwp_plant_f64.h"
+
+#define TWO_PI 6.283185307179586
+#define SUBSTEPS 4
+
+static void rk4(const double theta[5], double g, double x[4], double tau, double h)
+{
+  double k1[4], k2[4], k3[4], k4[4], y[4];
+  int i;
+  iwp_plant_f64_derivative(theta, g, x, tau, k1);
+  for (i = 0; i < 4; ++i) y[i] = x[i] + 0.5 * h * k1[i];
+  iwp_plant_f64_derivative(theta, g, y, tau, k2);
+  for (i = 0; i < 4; ++i) y[i] = x[i] + 0.5 * h * k2[i];
+  iwp_plant_f64_derivative(theta, g, y, tau, k3);
+  for (i = 0; i < 4; ++i) y[i] = x[i] + h * k3[i];
+  iwp_plant_f64_derivative(theta, g, y, tau, k4);
+  for (i = 0; i < 4; ++i) x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+}
+
+/* The counter an encoder of `counts` per revolution shows at `angle`, started at start, as the
+ * int32 a `bits`-wide hardware counter register reads (wrapped). */
+static int32_t counter(double angle, double counts, int64_t start, unsigned bits)
+{
+  int64_t c = start + (int64_t)floor(angle * counts / TWO_PI);
+  uint64_t mask = bits >= 32u ? 0xFFFFFFFFull : ((1ull << bits) - 1ull);
+  uint32_t u = (uint32_t)((uint64_t)c & mask);
+  int32_t v;
+  memcpy(&v, &u, sizeof v);
+  return v;
+}
+
+int main(int argc, char **argv)
+{
+  IWP_PARAMS params;
+  IWP_STATE state;
+  IWP_OUTPUT out;
+  double theta[5], g, x[4], period, sum = 0.0, hour = 0.0;
+  long steps, k, per_minute, per_hour;
+  uint32_t tick0, status;
+  int64_t p0, w0;
+  unsigned bits;
+  FILE *log = NULL;
+  int i;
+  if (argc < 16) {
+    fprintf(stderr, "usage: %s STEPS TICK0 PENDULUM0 WHEEL0 BITS THETA1..5 GRAVITY Q1 Q2 DQ1 DQ2 [OUT|-]\n", argv[0]);
+    return 2;
+  }
+  steps = atol(argv[1]);
+  tick0 = (uint32_t)strtoul(argv[2], NULL, 10);
+  p0 = strtoll(argv[3], NULL, 10);
+  w0 = strtoll(argv[4], NULL, 10);
+  bits = (unsigned)atoi(argv[5]);
+  for (i = 0; i < 5; ++i) theta[i] = atof(argv[6 + i]);
+  g = atof(argv[11]);
+  for (i = 0; i < 4; ++i) x[i] = atof(argv[12 + i]);
+  if (argc > 16 && strcmp(argv[16], "-") != 0 && (log = fopen(argv[16], "wb")) == NULL) {
+    fprintf(stderr, "counts_loop: cannot write %s\n", argv[16]);
+    return 2;
+  }
+  IWP_DEFAULT_PARAMS(&params);
+  params.counter_bits = bits;
+  /* the pendulum counter reads p0 + 0 upright (q1 = 0) */
+  params.pendulum_zero_count = counter(0.0, (double)params.pendulum_counts_per_rev, p0, bits);
+  if (IWP_INIT(&state, &params) != 0u) {
+    fprintf(stderr, "counts_loop: init refused the parameters\n");
+    return 3;
+  }
+  period = (double)params.period;
+  per_minute = (long)(60.0 / period + 0.5);
+  per_hour = 60 * per_minute;
+  for (k = 0; k < steps; ++k) {
+    int32_t pc = counter(x[0], (double)params.pendulum_counts_per_rev, p0, bits);
+    int32_t wc = counter(x[1], (double)params.wheel_counts_per_rev, w0, bits);
+    double e1;
+    memset(&out, 0, sizeof out);
+    status = IWP_STEP_COUNTS(&state, pc, wc, tick0 + (uint32_t)k, &out);
+    if (log != NULL && (fwrite(&status, sizeof status, 1, log) != 1 || fwrite(&out, sizeof out, 1, log) != 1)) {
+      fprintf(stderr, "counts_loop: short write\n");
+      return 4;
+    }
+    /* e1 = qd - q1 against the true angle, q1 taken within a turn of qd */
+    e1 = (double)out.x[3] - x[0];
+    e1 -= TWO_PI * floor(e1 / TWO_PI + 0.5);
+    sum += e1 * e1;
+    hour += e1 * e1;
+    if (k + 1 == per_minute) printf("first_minute_rms %.9g\n", sqrt(sum / (double)per_minute));
+    if ((k + 1) % per_hour == 0) {
+      printf("hour %ld rms %.9g\n", (k + 1) / per_hour, sqrt(hour / (double)per_hour));
+      hour = 0.0;
+    }
+    if (k >= steps - per_minute) {
+      static double last = 0.0;
+      last += e1 * e1;
+      if (k == steps - 1) printf("last_minute_rms %.9g\n", sqrt(last / (double)per_minute));
+    }
+    for (i = 0; i < SUBSTEPS; ++i) rk4(theta, g, x, (double)out.tau, period / SUBSTEPS);
+  }
+  printf("final_status %u\n", (unsigned)status);
+  if (log != NULL) fclose(log);
+  return 0;
+}
