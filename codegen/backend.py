@@ -80,6 +80,24 @@ def fold_long_lines(text, width=WIDTH):
     return "\n".join(out)
 
 
+def fold_comment_lines(text, width=WIDTH):
+    """Comment lines (" * ..." or "/* ...") longer than width broken at their last fitting space,
+    the rest continued as " *   ..." (for blocks written by other generators: the portable math)."""
+    out = []
+    for line in text.split("\n"):
+        stripped = line.lstrip()
+        indent = line[:len(line) - len(stripped)]
+        cont = indent + (" *   " if stripped.startswith("/*") else "*   ")
+        while len(line) > width and stripped.startswith(("/*", "*")):
+            cut = line.rfind(" ", 0, width)
+            if cut <= len(cont):
+                break
+            out.append(line[:cut].rstrip())
+            line = cont + line[cut + 1:]
+        out.append(line)
+    return "\n".join(out)
+
+
 def shorten(text, limit=EXPRESSION_CHARS):
     """text cut at the last space before `limit` characters, marked with ' ...'."""
     if len(text) <= limit:

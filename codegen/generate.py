@@ -62,7 +62,7 @@ def controller_files(cfg, controller, precision, violated=()):
                              math={"library": cfg.codegen.math,
                                    "portable": sorted({*called, "fabs", "finite"} if backend.math_prefix
                                                       else {"finite"})})
-    math_block = portable_math.render(p, backend.name, spec["math"]["portable"])
+    math_block = backends.fold_comment_lines(portable_math.render(p, backend.name, spec["math"]["portable"]))
     purity = ("float: every literal, variable and math call is single precision (sinf, tanhf, 1.5f)"
               if backend.real == "float" else "double")
     extra = stability.violation_banner(violated) + (

@@ -173,7 +173,8 @@ def _c_struct_fields(header, type_name):
     return fields
 
 
-C_TYPES = {ctypes.c_float: "float", ctypes.c_double: "double", ctypes.c_uint32: "uint32_t", ctypes.c_uint8: "uint8_t"}
+C_TYPES = {ctypes.c_float: "float", ctypes.c_double: "double", ctypes.c_uint32: "uint32_t", ctypes.c_uint8: "uint8_t",
+           ctypes.c_int32: "int32_t"}
 
 
 @pytest.mark.parametrize("precision", PRECISIONS)

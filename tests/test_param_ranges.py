@@ -20,7 +20,9 @@ def paper_values():
             "max_pendulum_speed": 100.0, "max_wheel_speed": 2000.0, "kp": 10.0, "kd": 3.0,
             "ki": 10.0, "alpha": 2.0, "delta": 0.1, "gamma": [0.01, 1e-5, 1e-5, 1.0],
             "theta": [0.377, 0.005, 0.0119, 2.356], "theta_hat0": [0.0] * 4, "kappa": 0.1,
-            "n_gain": [1.0] * 10, "v": [0.5] * 50, "max_angle": 1e6, "conditional_integration": 0}
+            "n_gain": [1.0] * 10, "v": [0.5] * 50, "max_angle": 1e6, "conditional_integration": 0,
+            "pendulum_counts_per_rev": 4000, "wheel_counts_per_rev": 2000, "pendulum_zero_count": 0,
+            "counter_bits": 32}
 
 
 def test_intervals_cover_exactly_the_generated_parameter_fields():

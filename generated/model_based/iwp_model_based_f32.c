@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   f8120c44cc5ec411e81a55fef5aa7329fb2deebda91e7f81cac4648df1ead8af
+ *   46a0b03d315f07cff257450b6a3e1db0b847ed7b873c92e1ad8cb7682997406b
  */
 #include "iwp_model_based_f32.h"
 
@@ -17,13 +17,16 @@
  * codegen/portable_math.py. Ranges (the range reduction is exact in all of them) and the maximum
  * error measured by `make mathcheck` against a correctly rounded reference (every float in
  * the range, glibc in double):
- *   iwp_model_based_f32_sin, _cos: |x| <= 1607.3173828125 (x = k pi/2 + r, |k| <= 1023, pi/2 in 4 pieces),
+ *   iwp_model_based_f32_sin, _cos: |x| <= 1607.3173828125 (x = k pi/2 + r, |k| <= 1023, pi/2 in 4
+ *   pieces),
  *     max 1.0 / 1.0 ulp; NaN outside the range (a controller then reports a fault).
- *   iwp_model_based_f32_exp: normal results for x in [-87.33654022216797, 88.72283172607422], max 1.0 ulp;
+ *   iwp_model_based_f32_exp: normal results for x in [-87.33654022216797, 88.72283172607422], max
+ *   1.0 ulp;
  *     0 below -105.0, +Inf above 89.0.
  *   iwp_model_based_f32_fabs clears the sign bit.
  *   iwp_model_based_f32_finite reads the exponent bits.
- * The same bits on every IEEE-754 target when compiled with -ffp-contract=off (no FMA contraction). */
+ * The same bits on every IEEE-754 target when compiled with -ffp-contract=off (no FMA
+ *   contraction). */
 
 /* The IEEE-754 bits through a union (C99 6.5.2.3: the bytes reinterpreted): unlike memcpy it keeps
  * MISRA's required rule 21.15, and gcc still vectorises it. */
@@ -46,7 +49,8 @@ static inline float iwp_model_based_f32_from_bits(uint32_t b)
   return u.value;
 }
 
-/* 1 for finite v, 0 for NaN or Inf: from the exponent bits, which no compiler flag can fold away. */
+/* 1 for finite v, 0 for NaN or Inf: from the exponent bits, which no compiler flag can fold away.
+ *   */
 static int iwp_model_based_f32_finite(float v)
 {
   return ((iwp_model_based_f32_bits(v) & 0x7f800000u) != 0x7f800000u) ? 1 : 0;
@@ -64,7 +68,7 @@ static float iwp_model_based_f32_fabs(float v)
 
 /* x = k pi/2 + (hi + lo) for |x| <= 1607.3173828125; returns k mod 4. Every k * piece but the last
  * is exact (the pieces have 14 bits, |k| < 2^10); the sums are exact two-sums. */
-static unsigned iwp_model_based_f32_trig_reduce(float x, float *hi, float *lo)
+static uint32_t iwp_model_based_f32_trig_reduce(float x, float *hi, float *lo)
 {
   float kf = ((x * 0x1.45f306p-1f) + 0x1.8p+23f) - 0x1.8p+23f;
   float h = x - (kf * 0x1.922p+0f); /* exact (Sterbenz) */
@@ -90,7 +94,7 @@ static unsigned iwp_model_based_f32_trig_reduce(float x, float *hi, float *lo)
   s = h + l;
   *lo = l - (s - h);
   *hi = s;
-  return (unsigned)(int32_t)kf & 3u;
+  return (uint32_t)(int32_t)kf & 3u;
 }
 
 /* sin(hi + lo) for |hi| <= pi/4 */
@@ -122,7 +126,7 @@ static float iwp_model_based_f32_sin(float x)
   float hi;
   float lo;
   float r;
-  unsigned q;
+  uint32_t q;
   uint32_t ba = iwp_model_based_f32_bits(x) & 0x7fffffffu;
   if (ba > iwp_model_based_f32_bits(0x1.91d45p+10f)) {
     r = iwp_model_based_f32_from_bits(0x7fc00000u); /* NaN, Inf or outside the exact range */
@@ -142,7 +146,7 @@ static float iwp_model_based_f32_cos(float x)
   float hi;
   float lo;
   float r;
-  unsigned q;
+  uint32_t q;
   if ((iwp_model_based_f32_bits(x) & 0x7fffffffu) > iwp_model_based_f32_bits(0x1.91d45p+10f)) {
     r = iwp_model_based_f32_from_bits(0x7fc00000u);
   } else {

@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   857870996849bac44bf97cae80cf1d084709d39985772b4a2757600b3adc0dac
+ *   4b81ef91ebe7ed90a7e0066fd14f526bc61775f14fbbe33f4253377750879604
  */
 #ifndef IWP_MODEL_BASED_F32_H
 #define IWP_MODEL_BASED_F32_H
@@ -51,10 +51,10 @@
  * reassociation, no reciprocal approximations. -ffast-math / -ffinite-math-only would silently
  * remove NaN handling, so such builds are refused here rather than trusted. */
 #if defined(__FAST_MATH__)
-#error "iwp: built with -ffast-math (__FAST_MATH__); the controllers need IEEE-754 semantics: drop -ffast-math"
+#error "iwp: -ffast-math (__FAST_MATH__) breaks the IEEE-754 semantics the controllers need"
 #endif
 #if defined(__FINITE_MATH_ONLY__) && (__FINITE_MATH_ONLY__ != 0)
-#error "iwp: built with -ffinite-math-only (__FINITE_MATH_ONLY__); NaN checks would be removed: drop the flag"
+#error "iwp: -ffinite-math-only (__FINITE_MATH_ONLY__) would remove the NaN checks"
 #endif
 /* the activations must be inlined into the neuron loop for it to vectorise (gcc -O2 would not) */
 #if !defined(IWP_INLINE)

@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   b1017590c2cf08d39f7dc22bbc3dd965a4fd99cc793050228b063aeaeda10595
+ *   ba6c9b4ccb7dc987c9820ba0b442048ed242d567cbb870e616c0cb2e879fd11a
  */
 #ifndef IWP_MODEL_BASED_F64_H
 #define IWP_MODEL_BASED_F64_H
@@ -51,10 +51,10 @@
  * reassociation, no reciprocal approximations. -ffast-math / -ffinite-math-only would silently
  * remove NaN handling, so such builds are refused here rather than trusted. */
 #if defined(__FAST_MATH__)
-#error "iwp: built with -ffast-math (__FAST_MATH__); the controllers need IEEE-754 semantics: drop -ffast-math"
+#error "iwp: -ffast-math (__FAST_MATH__) breaks the IEEE-754 semantics the controllers need"
 #endif
 #if defined(__FINITE_MATH_ONLY__) && (__FINITE_MATH_ONLY__ != 0)
-#error "iwp: built with -ffinite-math-only (__FINITE_MATH_ONLY__); NaN checks would be removed: drop the flag"
+#error "iwp: -ffinite-math-only (__FINITE_MATH_ONLY__) would remove the NaN checks"
 #endif
 /* the activations must be inlined into the neuron loop for it to vectorise (gcc -O2 would not) */
 #if !defined(IWP_INLINE)

@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   4e2762d859c150dbfc183c50253418bd05a35623139d91026bb4097d96e3c4e0
+ *   5ea9f383ca81011d4bee839c2414bf8a0cdc3cf5814dccfe874d63ee310db05a
  */
 #include "iwp_nnc_f32.h"
 
@@ -25,7 +25,8 @@
  *     0 below -105.0, +Inf above 89.0.
  *   iwp_nnc_f32_fabs clears the sign bit.
  *   iwp_nnc_f32_finite reads the exponent bits.
- * The same bits on every IEEE-754 target when compiled with -ffp-contract=off (no FMA contraction). */
+ * The same bits on every IEEE-754 target when compiled with -ffp-contract=off (no FMA
+ *   contraction). */
 
 /* The IEEE-754 bits through a union (C99 6.5.2.3: the bytes reinterpreted): unlike memcpy it keeps
  * MISRA's required rule 21.15, and gcc still vectorises it. */
@@ -48,7 +49,8 @@ static inline float iwp_nnc_f32_from_bits(uint32_t b)
   return u.value;
 }
 
-/* 1 for finite v, 0 for NaN or Inf: from the exponent bits, which no compiler flag can fold away. */
+/* 1 for finite v, 0 for NaN or Inf: from the exponent bits, which no compiler flag can fold away.
+ *   */
 static int iwp_nnc_f32_finite(float v)
 {
   return ((iwp_nnc_f32_bits(v) & 0x7f800000u) != 0x7f800000u) ? 1 : 0;
@@ -66,7 +68,7 @@ static float iwp_nnc_f32_fabs(float v)
 
 /* x = k pi/2 + (hi + lo) for |x| <= 1607.3173828125; returns k mod 4. Every k * piece but the last
  * is exact (the pieces have 14 bits, |k| < 2^10); the sums are exact two-sums. */
-static unsigned iwp_nnc_f32_trig_reduce(float x, float *hi, float *lo)
+static uint32_t iwp_nnc_f32_trig_reduce(float x, float *hi, float *lo)
 {
   float kf = ((x * 0x1.45f306p-1f) + 0x1.8p+23f) - 0x1.8p+23f;
   float h = x - (kf * 0x1.922p+0f); /* exact (Sterbenz) */
@@ -92,7 +94,7 @@ static unsigned iwp_nnc_f32_trig_reduce(float x, float *hi, float *lo)
   s = h + l;
   *lo = l - (s - h);
   *hi = s;
-  return (unsigned)(int32_t)kf & 3u;
+  return (uint32_t)(int32_t)kf & 3u;
 }
 
 /* sin(hi + lo) for |hi| <= pi/4 */
@@ -124,7 +126,7 @@ static float iwp_nnc_f32_sin(float x)
   float hi;
   float lo;
   float r;
-  unsigned q;
+  uint32_t q;
   uint32_t ba = iwp_nnc_f32_bits(x) & 0x7fffffffu;
   if (ba > iwp_nnc_f32_bits(0x1.91d45p+10f)) {
     r = iwp_nnc_f32_from_bits(0x7fc00000u); /* NaN, Inf or outside the exact range */
@@ -143,7 +145,7 @@ static float iwp_nnc_f32_cos(float x)
   float hi;
   float lo;
   float r;
-  unsigned q;
+  uint32_t q;
   if ((iwp_nnc_f32_bits(x) & 0x7fffffffu) > iwp_nnc_f32_bits(0x1.91d45p+10f)) {
     r = iwp_nnc_f32_from_bits(0x7fc00000u);
   } else {

@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   1ca743b27a0f5406172ae413cbd2a7b4828af64c89b9ad06a4414802a9dc94bd
+ *   11457c8ea16462ad8340b97aa25c3476814fd7843319c7826d6b818517d9a80c
  */
 #ifndef IWP_NNC_F64_H
 #define IWP_NNC_F64_H
@@ -51,10 +51,10 @@
  * reassociation, no reciprocal approximations. -ffast-math / -ffinite-math-only would silently
  * remove NaN handling, so such builds are refused here rather than trusted. */
 #if defined(__FAST_MATH__)
-#error "iwp: built with -ffast-math (__FAST_MATH__); the controllers need IEEE-754 semantics: drop -ffast-math"
+#error "iwp: -ffast-math (__FAST_MATH__) breaks the IEEE-754 semantics the controllers need"
 #endif
 #if defined(__FINITE_MATH_ONLY__) && (__FINITE_MATH_ONLY__ != 0)
-#error "iwp: built with -ffinite-math-only (__FINITE_MATH_ONLY__); NaN checks would be removed: drop the flag"
+#error "iwp: -ffinite-math-only (__FINITE_MATH_ONLY__) would remove the NaN checks"
 #endif
 /* the activations must be inlined into the neuron loop for it to vectorise (gcc -O2 would not) */
 #if !defined(IWP_INLINE)

@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   c3d734fb494b9c3b3d99a70e2bf66ff0d50da32c51cc908784c6babe43e21934
+ *   142b01df4c6e20b364a62a85d114c1d977044902c1b16cb7a41d59ce09ba971a
  */
 #ifndef IWP_PID_F32_H
 #define IWP_PID_F32_H
@@ -55,10 +55,10 @@
  * reassociation, no reciprocal approximations. -ffast-math / -ffinite-math-only would silently
  * remove NaN handling, so such builds are refused here rather than trusted. */
 #if defined(__FAST_MATH__)
-#error "iwp: built with -ffast-math (__FAST_MATH__); the controllers need IEEE-754 semantics: drop -ffast-math"
+#error "iwp: -ffast-math (__FAST_MATH__) breaks the IEEE-754 semantics the controllers need"
 #endif
 #if defined(__FINITE_MATH_ONLY__) && (__FINITE_MATH_ONLY__ != 0)
-#error "iwp: built with -ffinite-math-only (__FINITE_MATH_ONLY__); NaN checks would be removed: drop the flag"
+#error "iwp: -ffinite-math-only (__FINITE_MATH_ONLY__) would remove the NaN checks"
 #endif
 /* the activations must be inlined into the neuron loop for it to vectorise (gcc -O2 would not) */
 #if !defined(IWP_INLINE)

@@ -8,21 +8,24 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   cf10da55b59f7a4028d022023484a5f5db7e3315beaf64f8fafd7d66f49c9490
+ *   8c66ab71ae944c18ae6f7e80685a62979690ccd0540db8465aeeabcf9b11be8f
  */
 #include "iwp_rac_f64.h"
 
 
 /* Portable elementary functions in double (f64): plain C99 arithmetic, no libm, written by
  * codegen/portable_math.py. Ranges (the range reduction is exact in all of them) and the maximum
- * error measured by `make mathcheck` against a correctly rounded reference (10^7 random inputs, MPFR):
- *   iwp_rac_f64_sin, _cos: |x| <= 1647098.1510680404 (x = k pi/2 + r, |k| <= 1048575, pi/2 in 4 pieces),
+ * error measured by `make mathcheck` against a correctly rounded reference (10^7 random inputs,
+ *   MPFR):
+ *   iwp_rac_f64_sin, _cos: |x| <= 1647098.1510680404 (x = k pi/2 + r, |k| <= 1048575, pi/2 in 4
+ *   pieces),
  *     max 1.0 / 1.0 ulp; NaN outside the range (a controller then reports a fault).
  *   iwp_rac_f64_exp: normal results for x in [-708.3964185322641, 709.782712893384], max 1.0 ulp;
  *     0 below -746.0, +Inf above 710.0.
  *   iwp_rac_f64_fabs clears the sign bit.
  *   iwp_rac_f64_finite reads the exponent bits.
- * The same bits on every IEEE-754 target when compiled with -ffp-contract=off (no FMA contraction). */
+ * The same bits on every IEEE-754 target when compiled with -ffp-contract=off (no FMA
+ *   contraction). */
 
 /* The IEEE-754 bits through a union (C99 6.5.2.3: the bytes reinterpreted): unlike memcpy it keeps
  * MISRA's required rule 21.15, and gcc still vectorises it. */
@@ -45,7 +48,8 @@ static inline double iwp_rac_f64_from_bits(uint64_t b)
   return u.value;
 }
 
-/* 1 for finite v, 0 for NaN or Inf: from the exponent bits, which no compiler flag can fold away. */
+/* 1 for finite v, 0 for NaN or Inf: from the exponent bits, which no compiler flag can fold away.
+ *   */
 static int iwp_rac_f64_finite(double v)
 {
   return ((iwp_rac_f64_bits(v) & 0x7ff0000000000000ull) != 0x7ff0000000000000ull) ? 1 : 0;
@@ -61,9 +65,10 @@ static double iwp_rac_f64_fabs(double v)
   return iwp_rac_f64_from_bits(iwp_rac_f64_bits(v) & 0x7fffffffffffffffull);
 }
 
-/* x = k pi/2 + (hi + lo) for |x| <= 1647098.1510680404; returns k mod 4. Every k * piece but the last
+/* x = k pi/2 + (hi + lo) for |x| <= 1647098.1510680404; returns k mod 4. Every k * piece but the
+ *   last
  * is exact (the pieces have 33 bits, |k| < 2^20); the sums are exact two-sums. */
-static unsigned iwp_rac_f64_trig_reduce(double x, double *hi, double *lo)
+static uint32_t iwp_rac_f64_trig_reduce(double x, double *hi, double *lo)
 {
   double kf = ((x * 0x1.45f306dc9c883p-1) + 0x1.8p+52) - 0x1.8p+52;
   double h = x - (kf * 0x1.921fb544p+0); /* exact (Sterbenz) */
@@ -89,7 +94,7 @@ static unsigned iwp_rac_f64_trig_reduce(double x, double *hi, double *lo)
   s = h + l;
   *lo = l - (s - h);
   *hi = s;
-  return (unsigned)(int32_t)kf & 3u;
+  return (uint32_t)(int32_t)kf & 3u;
 }
 
 /* sin(hi + lo) for |hi| <= pi/4 */
@@ -124,7 +129,7 @@ static double iwp_rac_f64_sin(double x)
   double hi;
   double lo;
   double r;
-  unsigned q;
+  uint32_t q;
   uint64_t ba = iwp_rac_f64_bits(x) & 0x7fffffffffffffffull;
   if (ba > iwp_rac_f64_bits(0x1.921fa26ac6525p+20)) {
     r = iwp_rac_f64_from_bits(0x7ff8000000000000ull); /* NaN, Inf or outside the exact range */
@@ -143,7 +148,7 @@ static double iwp_rac_f64_cos(double x)
   double hi;
   double lo;
   double r;
-  unsigned q;
+  uint32_t q;
   if ((iwp_rac_f64_bits(x) & 0x7fffffffffffffffull) > iwp_rac_f64_bits(0x1.921fa26ac6525p+20)) {
     r = iwp_rac_f64_from_bits(0x7ff8000000000000ull);
   } else {
@@ -155,7 +160,8 @@ static double iwp_rac_f64_cos(double x)
 }
 
 /* e^x = result + *lo (a double-word) for x in [-746.0, 710.0], no NaN: x = k ln2 + r,
- * ln2 in two pieces (k * the first, 0x1.62e42fefa38p-1, is exact), 2^k applied as two exact factors. */
+ * ln2 in two pieces (k * the first, 0x1.62e42fefa38p-1, is exact), 2^k applied as two exact
+ *   factors. */
 static IWP_INLINE double iwp_rac_f64_exp_kernel(double x, double *lo)
 {
   double kf = ((x * 0x1.71547652b82fep+0) + 0x1.8p+52) - 0x1.8p+52;
