@@ -1,7 +1,8 @@
 /* Closed loop through the counter and tick API (_step_counts), for the evidence tests and the
  * 24-hour bench: the generated plant in double (RK4, ZOH) feeds ideal incremental encoders whose
  * counters start at chosen values and wrap at 2^counter_bits; the controller (selected with
- * -DIWP_CONTROLLER=rac -DIWP_PRECISION_TAG=f32 -include iwp_rac_f32.h) gets the raw counts and a
+ * -DIWP_CONTROLLER=rac -DIWP_PRECISION_TAG=f32 -DIWP_FAULT_MASK=<the spec's fault_mask>u -include
+ * iwp_rac_f32.h) gets the raw counts and a
  * period counter starting at tick0. Hand-written host harness, not firmware.
  *
  * counts_loop STEPS TICK0 PENDULUM0 WHEEL0 BITS THETA1..THETA5 GRAVITY Q1 Q2 DQ1 DQ2 [OUT|-]
@@ -52,7 +53,7 @@ int main(int argc, char **argv)
   IWP_STATE state;
   IWP_OUTPUT out;
   double theta[5], g, x[4], period, sum = 0.0, hour = 0.0;
-  long steps, k, per_minute, per_hour;
+  long steps, k, per_minute, per_hour, faults = 0;
   uint32_t tick0, status;
   int64_t p0, w0;
   unsigned bits;
@@ -95,6 +96,7 @@ int main(int argc, char **argv)
       fprintf(stderr, "counts_loop: short write\n");
       return 4;
     }
+    if ((status & IWP_FAULT_MASK) != 0u) ++faults;
     /* e1 = qd - q1 against the true angle, q1 taken within a turn of qd */
     e1 = (double)out.x[3] - x[0];
     e1 -= TWO_PI * floor(e1 / TWO_PI + 0.5);
@@ -112,7 +114,7 @@ int main(int argc, char **argv)
     }
     for (i = 0; i < SUBSTEPS; ++i) rk4(theta, g, x, (double)out.tau, period / SUBSTEPS);
   }
-  printf("final_status %u\n", (unsigned)status);
+  printf("faults %ld\n", faults);
   if (log != NULL) fclose(log);
   return 0;
 }

@@ -1,0 +1,194 @@
+"""The counter and tick API (_step_counts, issue 9.1): modular count differences, missed ticks,
+the q1 window, the NCO reference, the fault contract, and the evidence that a closed loop is the
+same bit for bit wherever the counters and the tick start (c_runtime/host/counts_loop.c)."""
+import ctypes
+import math
+import subprocess
+
+import numpy as np
+import pytest
+
+from codegen.config import load_config
+from codegen.controllers import CONTROLLER_NAMES
+from simulation import binding
+
+PRECISIONS = ("f32", "f64")
+CASES = [(c, p) for c in CONTROLLER_NAMES for p in PRECISIONS]
+INT32_MAX = 2**31 - 1
+
+
+def _controller(precision, name="rac", **changes):
+    lib = binding.load(precision)
+    kind = lib.controller(name)._kind
+    params = lib.default_params(name)
+    for key, value in changes.items():
+        setattr(params, key, value)
+    return binding.Controller(kind, params)
+
+
+def _state_bytes(ctl):
+    return bytes(ctl.state)
+
+
+def test_the_first_reading_starts_the_trajectory_and_q1_sits_in_the_window_around_b(c_build):
+    for precision in PRECISIONS:
+        ctl = _controller(precision, pendulum_zero_count=-777)
+        cpr = ctl.params.pendulum_counts_per_rev
+        b = ctl.params.ref_offset
+        # hanging (q1 = pi) five turns away from the zero count: still q1 = pi in [b - pi, b + pi)
+        _, status, out = ctl.step_counts(-777 + 5 * cpr + cpr // 2, 12345, 99)
+        assert status & binding.FAULT_MASK == 0
+        assert b - math.pi <= out["x"][0] < b + math.pi
+        assert out["x"][0] == pytest.approx(math.pi, abs=1e-6)
+        assert out["x"][3] == pytest.approx(b, abs=1e-6)  # qd at phase 0: a sin(0) + b
+
+
+def test_a_wrapping_counter_gives_the_speed_of_the_counts_it_moved(c_build):
+    for bits, before, after in ((16, 65530, 5), (32, INT32_MAX - 5, INT32_MAX + 6)):
+        ctl = _controller("f64", counter_bits=bits)
+        ref = _controller("f64", counter_bits=bits)
+        ctl.step_counts(2000, before, 0)
+        ref.step_counts(2000, 100, 0)
+        _, s1, out = ctl.step_counts(2000, after, 1)
+        _, s2, expected = ref.step_counts(2000, 111, 1)
+        assert s1 == s2 == 0 or (s1 & binding.FAULT_MASK) == 0
+        assert out["x"][2] == expected["x"][2] > 0  # +11 counts either way
+
+
+def test_a_missed_tick_is_a_longer_interval_not_a_speed(c_build):
+    ctl = _controller("f64")
+    p = ctl.params
+    steps = int(1.5 * p.max_wheel_speed * p.period * p.wheel_counts_per_rev / (2 * math.pi))
+    ctl.step_counts(2000, 0, 10)
+    # one period could not move this far (a jump), two periods can: the speed is over 2 T
+    _, status, out = ctl.step_counts(2000, steps, 12)
+    assert status & binding.FAULT_MASK == 0
+    gain = 1.0 - math.exp(-2.0 * math.pi * p.velocity_cutoff_hz * p.period)
+    raw = steps * 2.0 * math.pi / p.wheel_counts_per_rev / (2 * p.period)
+    assert out["x"][2] == pytest.approx(gain * raw, rel=1e-12)
+    # the reference advanced by two ticks
+    inc = ctl.state.ref_phase_increment
+    assert ctl.state.ref_phase == (2 * inc) % 2**32
+    jumped = _controller("f64")
+    jumped.step_counts(2000, 0, 10)
+    before = _state_bytes(jumped)
+    _, status, out = jumped.step_counts(2000, steps, 11)
+    assert status == binding.FAULT_ENCODER_JUMP and out["tau"] == 0.0
+    assert _state_bytes(jumped) == before
+
+
+def test_a_tick_that_did_not_advance_or_advanced_past_half_the_counter_is_refused(c_build):
+    ctl = _controller("f32", counter_bits=16)
+    p = ctl.params
+    ctl.step_counts(2000, 0, 7)
+    before = _state_bytes(ctl)
+    _, status, out = ctl.step_counts(2000, 0, 7)
+    assert status == binding.FAULT_TICK and out["tau"] == 0.0
+    assert _state_bytes(ctl) == before
+    # a valid wheel step over this many periods could wrap half of a 16-bit counter
+    ambiguous = math.ceil(2**15 * 2 * math.pi / p.wheel_counts_per_rev / (p.max_wheel_speed * p.period))
+    _, status, _ = ctl.step_counts(2000, 0, 7 + ambiguous)
+    assert status == binding.FAULT_TICK
+    assert _state_bytes(ctl) == before
+    _, status, _ = ctl.step_counts(2000, 0, 7 + ambiguous - 2)
+    assert status & binding.FAULT_MASK == 0
+    # the tick itself wraps: 2^32 - 1 -> 0 is one period
+    ctl = _controller("f32")
+    ctl.step_counts(2000, 0, 2**32 - 1)
+    _, status, _ = ctl.step_counts(2000, 1, 0)
+    assert status & binding.FAULT_MASK == 0 and ctl.state.tick_prev == 0
+
+
+def test_a_fault_leaves_every_field_as_it_was_and_the_next_reading_spans_the_gap(c_build):
+    """The fault contract for _step_counts: nothing moves (not even consecutive_faults)."""
+    for precision in PRECISIONS:
+        ctl = _controller(precision, "nnc")
+        for k in range(5):
+            ctl.step_counts(2000 + k, 3 * k, k)
+        before = _state_bytes(ctl)
+        _, status, _ = ctl.step_counts(2000 + 400, 15, 5)  # 400 pendulum counts in one period
+        assert status == binding.FAULT_ENCODER_JUMP
+        assert _state_bytes(ctl) == before
+        _, status, _ = ctl.step_counts(2000 + 6, 18, 6)
+        assert status & binding.FAULT_MASK == 0 and ctl.state.tick_prev == 6
+
+
+def test_the_nco_reference_is_the_specs_increment_and_wraps_exactly(c_build):
+    for precision in PRECISIONS:
+        ctl = _controller(precision, "pid")
+        spec = ctl._kind.spec
+        nco = spec["reference_nco"]
+        assert ctl.state.ref_phase_increment == nco["increment"]
+        assert abs(nco["frequency_error"]) <= 2 * nco["quantisation_bound"] + 2e-7 * abs(nco["frequency"])
+        a, b = ctl.params.ref_amplitude, ctl.params.ref_offset
+        tol = 2e-6 if precision == "f32" else 1e-12
+        start = 2**32 - 3
+        ctl.step_counts(2000, 0, start)
+        for k in range(1, 7):  # across the tick's wrap
+            _, status, out = ctl.step_counts(2000, 0, (start + k) % 2**32)
+            phi = 2 * math.pi * ((k * nco["increment"]) % 2**32) / 2**32
+            assert out["x"][3] == pytest.approx(a * math.sin(phi) + b, abs=tol)
+            # qd', qd'' use the configured omega (the realised one differs by frequency_error)
+            assert out["x"][4] == pytest.approx(a * nco["frequency"] * math.cos(phi), abs=50 * tol)
+
+
+def test_step_counts_before_init_and_bad_counter_parameters_are_refused(c_build):
+    for precision in PRECISIONS:
+        lib = binding.load(precision)
+        kind = lib.controller("model_based")._kind
+        state, out = kind.State(), kind.Output()
+        status = kind.fn["step_counts"](ctypes.byref(state), 0, 0, 0, ctypes.byref(out))
+        assert status == binding.FAULT_NOT_INITIALISED
+        for field, value in (("counter_bits", 7), ("counter_bits", 33), ("pendulum_counts_per_rev", 0),
+                             ("wheel_counts_per_rev", 2**24 + 1)):
+            params = lib.default_params("model_based")
+            setattr(params, field, value)
+            assert kind.fn["check_params"](ctypes.byref(params)) == binding.FAULT_BAD_PARAMS, field
+            assert any(field in problem for problem in binding.param_problems(kind, params)), field
+
+
+# --- the closed loop from anywhere: bit-identical ------------------------------------------
+
+def _plant_args(repo):
+    cfg = load_config(repo / "configs" / "paper.toml")
+    i = cfg.initial
+    return [repr(float(v)) for v in (*cfg.plant.theta, cfg.plant.gravity, i.q1, i.q2, i.dq1, i.dq2)]
+
+
+def build_loop(repo, controller, precision, folder, opt="-O2"):
+    """c_runtime/host/counts_loop.c against one generated controller: the executable."""
+    spec = binding.read_specs(repo, binding.read_manifest(repo), precision)[controller]
+    exe = folder / f"counts_loop_{controller}_{precision}"
+    subprocess.run(["gcc", "-std=c99", opt, "-ffp-contract=off", "-Wall", "-Wextra", "-Werror",
+                    f"-I{repo}/generated/{controller}", f"-I{repo}/generated/plant", f"-I{repo}/c_runtime/target",
+                    f"-DIWP_CONTROLLER={controller}", f"-DIWP_PRECISION_TAG={precision}",
+                    f"-DIWP_FAULT_MASK={spec['fault_mask']}u", "-include", f"iwp_{controller}_{precision}.h",
+                    str(repo / "c_runtime/host/counts_loop.c"), str(repo / f"generated/{controller}/{spec['prefix']}.c"),
+                    str(repo / "generated/plant/iwp_plant_f64.c"), "-lm", "-o", str(exe)], check=True)
+    return exe
+
+
+def run_loop(exe, repo, steps, tick0, pendulum0, wheel0, bits, out="-"):
+    result = subprocess.run([str(exe), str(steps), str(tick0), str(pendulum0), str(wheel0), str(bits),
+                             *_plant_args(repo), str(out)], capture_output=True, text=True, check=True)
+    return dict(line.rsplit(" ", 1) for line in result.stdout.splitlines())
+
+
+@pytest.mark.parametrize("controller,precision", CASES)
+def test_the_closed_loop_is_bit_identical_wherever_the_tick_and_the_counters_start(repo, tmp_path, controller,
+                                                                                   precision):
+    """10 s of the paper's loop through _step_counts from tick 0 with the counters at 0, and from
+    tick 2^32 - 5000 (it wraps after 5 s) with the counters just below INT32_MAX (32 bits) or
+    2^16 (16 bits), wrapping during the run: every status and output byte is the same."""
+    exe = build_loop(repo, controller, precision, tmp_path)
+    cpr = load_config(repo / "configs" / "paper.toml").measurement.pendulum_counts_per_rev
+    for bits, top in ((32, INT32_MAX), (16, 2**16 - 1)):
+        base = tmp_path / f"base{bits}.bin"
+        moved = tmp_path / f"moved{bits}.bin"
+        first = run_loop(exe, repo, 10000, 0, 0, 0, bits, base)
+        # hanging, the pendulum counter reads pendulum0 + cpr / 2: 20 counts below the top
+        second = run_loop(exe, repo, 10000, 2**32 - 5000, top - cpr // 2 - 20, top - 100, bits, moved)
+        assert first == second
+        assert int(first["faults"]) == 0
+        assert float(first["last_minute_rms"]) < 0.1  # tracking, not just identical
+        assert base.read_bytes() == moved.read_bytes(), f"{controller} {precision} {bits}-bit counters"
