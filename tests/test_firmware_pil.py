@@ -58,6 +58,17 @@ def test_every_output_bit_on_the_cortex_m4_equals_the_host(tools, c_build, pil_r
     assert status[n // 10] & binding.FAULT_NONFINITE_INPUT
     assert status[3 * n // 10] & binding.FAULT_ENCODER_JUMP
     assert not status[n // 10 + 5] & binding.FAULT_MASK
+    # _step_counts: a count jump and a repeated tick are refused, wraps and missed ticks are not
+    counts = (n - 1) + n // 10
+    assert inputs["mode"][counts] == 1 and inputs["mode"][counts - 1] == 0
+    assert status[counts + n // 7] == binding.FAULT_ENCODER_JUMP
+    assert status[counts + n // 3] == binding.FAULT_TICK
+    c32 = status[counts:counts + n - 5]
+    assert np.count_nonzero(c32 & binding.FAULT_MASK) == 2, "only the jump and the repeated tick fault"
+    sixteen = int(np.flatnonzero(inputs["mode"] == 2)[0])
+    c16 = status[sixteen + 1:]
+    assert status[sixteen] == 0 and np.count_nonzero(c16 & binding.FAULT_MASK) == 1
+    assert c16[n // 8] == binding.FAULT_ENCODER_JUMP
 
 
 @pytest.mark.parametrize("opt", firmware.OPT_LEVELS)

@@ -22,7 +22,8 @@ __attribute__((noinline)) void iwp_bench_step(IWP_STATE *s, const IWP_PARAMS *p,
 __attribute__((noinline)) void iwp_bench_step(IWP_STATE *s, const IWP_PARAMS *p, IWP_REAL q1, IWP_REAL q2,
                                               IWP_REAL t, IWP_OUTPUT *out)
 {
-  iwp_bench_sink = IWP_STEP(s, p, q1, q2, t, out);
+  (void)p; /* the state holds the parameters _init copied */
+  iwp_bench_sink = IWP_STEP(s, q1, q2, t, out);
 }
 
 __attribute__((noinline)) static void paint(uint32_t *bottom)

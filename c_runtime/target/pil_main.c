@@ -1,8 +1,10 @@
 /* Processor-in-the-loop harness, one source for the target (QEMU, semihosting) and the host
  * (stdio): the controller with its generated default parameters steps through the records of
- * pil_inputs.bin ({real q1, q2, t} per period) and writes, per period, the status and the raw
- * bytes of its output and state structs to pil_outputs.bin. The two files are compared byte for
- * byte by tests/test_firmware_pil.py. */
+ * pil_inputs.bin and writes, per period, the status and the raw bytes of its output and state
+ * structs to pil_outputs.bin. The two files are compared byte for byte by
+ * tests/test_firmware_pil.py. A record is one period: mode 1 calls _step_counts with the raw
+ * counters and the tick (the way to embed), mode 0 the float _step with q1, q2, t; mode 2 first
+ * re-initialises with counter_bits = 16 (the 16-bit counter cases). */
 #include <stdint.h>
 #include <string.h>
 
@@ -12,6 +14,10 @@
 #define CHUNK 64
 
 typedef struct {
+  uint32_t mode;
+  int32_t pendulum_count;
+  int32_t wheel_count;
+  uint32_t tick;
   IWP_REAL q1;
   IWP_REAL q2;
   IWP_REAL t;
@@ -46,8 +52,16 @@ int main(void)
     size_t n = got / sizeof inputs[0];
     size_t i;
     for (i = 0; i < n; ++i) {
+      const input_record *r = &inputs[i];
       memset(&outputs[i], 0, sizeof outputs[i]);
-      outputs[i].status = IWP_STEP(&state, &params, inputs[i].q1, inputs[i].q2, inputs[i].t, &outputs[i].out);
+      if (r->mode == 2u) {
+        params.counter_bits = 16u;
+        outputs[i].status = IWP_INIT(&state, &params);
+      } else if (r->mode == 1u) {
+        outputs[i].status = IWP_STEP_COUNTS(&state, r->pendulum_count, r->wheel_count, r->tick, &outputs[i].out);
+      } else {
+        outputs[i].status = IWP_STEP(&state, r->q1, r->q2, r->t, &outputs[i].out);
+      }
       outputs[i].state = state;
     }
     if (iwp_io_write(out, outputs, n * sizeof outputs[0]) != n * sizeof outputs[0]) {

@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   e1de098d4b4df6f39786a919582c06e3676e0a11214a97c89fb1e7e8cbd897fd
+ *   c129191c10f5c5913e5e23b9847858eccda96293b098ebb2d37817aa9917e289
  */
 #include "iwp_pid_f32.h"
 
@@ -759,14 +759,16 @@ uint32_t iwp_pid_f32_step(iwp_pid_f32_state *s, float q1, float q2, float t,
 /* a - b of two readings of a counter wrapping at 2^bits, in [-2^(bits - 1), 2^(bits - 1)) */
 static int32_t iwp_pid_f32_count_step(uint32_t a, uint32_t b, uint32_t bits)
 {
-  uint32_t mask = (bits >= 32u) ? 0xFFFFFFFFu : ((1u << bits) - 1u);
-  uint32_t half = (mask >> 1u) + 1u;
+  uint32_t half = 0x80000000u >> (32u - bits); /* bits in [8, 32]: a shift by 0 to 24 */
+  uint32_t mask = half + (half - 1u);
   uint32_t w = (a - b) & mask;
+  uint32_t below;
   int32_t d;
   if (w < half) {
     d = (int32_t)w;
   } else {
-    d = -(int32_t)(mask - w) - 1;
+    below = mask - w;
+    d = -(int32_t)below - 1;
   }
   return d;
 }
@@ -784,7 +786,11 @@ static uint32_t iwp_pid_f32_wrap_position(uint32_t position, int32_t step, uint3
     }
   } else {
     r = ((uint32_t)(-(step + 1)) + 1u) % counts;
-    next = (position >= r) ? (position - r) : (position + (counts - r));
+    if (position >= r) {
+      next = position - r;
+    } else {
+      next = position + (counts - r);
+    }
   }
   return next;
 }
@@ -793,10 +799,12 @@ static uint32_t iwp_pid_f32_wrap_position(uint32_t position, int32_t step, uint3
 static float iwp_pid_f32_phase_angle(uint32_t phase)
 {
   float turns;
+  uint32_t negated;
   if (phase < 0x80000000u) {
     turns = (float)phase;
   } else {
-    turns = -(float)(0u - phase);
+    negated = 0u - phase;
+    turns = -(float)negated;
   }
   return turns * 1.46291812e-09f;
 }
@@ -816,6 +824,7 @@ uint32_t iwp_pid_f32_step_counts(iwp_pid_f32_state *s, int32_t pendulum_count,
   float ref[IWP_PID_F32_NUM_REF];
   float dt = 0.0f;
   uint32_t ticks = 0u;
+  uint32_t half;
   uint32_t phase = 0u;
   uint32_t status = IWP_PID_F32_STATUS_OK;
   uint32_t i;
@@ -847,23 +856,23 @@ uint32_t iwp_pid_f32_step_counts(iwp_pid_f32_state *s, int32_t pendulum_count,
     ticks = tick - s->tick_prev;
     /* a step that could be half the counter is ambiguous: wrapped or not cannot be told */
     dt = p->period * (float)ticks;
+    half = 0x80000000u >> (32u - p->counter_bits);
     for (i = 0u; i < IWP_PID_F32_NUM_ENCODERS; ++i) {
-      if (ticks == 0u
-          || max_speed[i] * dt >= (float)(1u << (p->counter_bits - 1u)) * s->count_scale[i]) {
+      if ((ticks == 0u) || ((max_speed[i] * dt) >= ((float)half * s->count_scale[i]))) {
         status = IWP_PID_F32_FAULT_TICK;
       }
     }
     for (i = 0u; (i < IWP_PID_F32_NUM_ENCODERS) && (status == IWP_PID_F32_STATUS_OK); ++i) {
       int32_t d = iwp_pid_f32_count_step(raw[i], s->count_prev[i], p->counter_bits);
       float moved = (float)d * s->count_scale[i];
-      if (iwp_pid_f32_fabs(moved) > max_speed[i] * dt) {
+      if (iwp_pid_f32_fabs(moved) > (max_speed[i] * dt)) {
         status = IWP_PID_F32_FAULT_ENCODER_JUMP;
       } else {
         position[i] = iwp_pid_f32_wrap_position(s->count_position[i], d, counts[i]);
         v[i] = iwp_pid_f32_velocity_estimate(moved, 0.0f, s->dq_est[i], dt, s->lowpass_gain);
       }
     }
-    phase = s->ref_phase + s->ref_phase_increment * ticks;
+    phase = s->ref_phase + (s->ref_phase_increment * ticks);
   }
   if (status != IWP_PID_F32_STATUS_OK) {
     iwp_pid_f32_clear(out, x);

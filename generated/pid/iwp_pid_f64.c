@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   912109be91125c284535e198e458c7d5945491a0e699b848a8d12b4947f82b42
+ *   c152426bb64846a79c862c08a32efe2b26077e2e4adeab0c38e3383514fd2ad4
  */
 #include "iwp_pid_f64.h"
 
@@ -748,14 +748,16 @@ uint32_t iwp_pid_f64_step(iwp_pid_f64_state *s, double q1, double q2, double t,
 /* a - b of two readings of a counter wrapping at 2^bits, in [-2^(bits - 1), 2^(bits - 1)) */
 static int32_t iwp_pid_f64_count_step(uint32_t a, uint32_t b, uint32_t bits)
 {
-  uint32_t mask = (bits >= 32u) ? 0xFFFFFFFFu : ((1u << bits) - 1u);
-  uint32_t half = (mask >> 1u) + 1u;
+  uint32_t half = 0x80000000u >> (32u - bits); /* bits in [8, 32]: a shift by 0 to 24 */
+  uint32_t mask = half + (half - 1u);
   uint32_t w = (a - b) & mask;
+  uint32_t below;
   int32_t d;
   if (w < half) {
     d = (int32_t)w;
   } else {
-    d = -(int32_t)(mask - w) - 1;
+    below = mask - w;
+    d = -(int32_t)below - 1;
   }
   return d;
 }
@@ -773,7 +775,11 @@ static uint32_t iwp_pid_f64_wrap_position(uint32_t position, int32_t step, uint3
     }
   } else {
     r = ((uint32_t)(-(step + 1)) + 1u) % counts;
-    next = (position >= r) ? (position - r) : (position + (counts - r));
+    if (position >= r) {
+      next = position - r;
+    } else {
+      next = position + (counts - r);
+    }
   }
   return next;
 }
@@ -782,10 +788,12 @@ static uint32_t iwp_pid_f64_wrap_position(uint32_t position, int32_t step, uint3
 static double iwp_pid_f64_phase_angle(uint32_t phase)
 {
   double turns;
+  uint32_t negated;
   if (phase < 0x80000000u) {
     turns = (double)phase;
   } else {
-    turns = -(double)(0u - phase);
+    negated = 0u - phase;
+    turns = -(double)negated;
   }
   return turns * 1.4629180792671596e-09;
 }
@@ -805,6 +813,7 @@ uint32_t iwp_pid_f64_step_counts(iwp_pid_f64_state *s, int32_t pendulum_count,
   double ref[IWP_PID_F64_NUM_REF];
   double dt = 0.0;
   uint32_t ticks = 0u;
+  uint32_t half;
   uint32_t phase = 0u;
   uint32_t status = IWP_PID_F64_STATUS_OK;
   uint32_t i;
@@ -835,23 +844,23 @@ uint32_t iwp_pid_f64_step_counts(iwp_pid_f64_state *s, int32_t pendulum_count,
     ticks = tick - s->tick_prev;
     /* a step that could be half the counter is ambiguous: wrapped or not cannot be told */
     dt = p->period * (double)ticks;
+    half = 0x80000000u >> (32u - p->counter_bits);
     for (i = 0u; i < IWP_PID_F64_NUM_ENCODERS; ++i) {
-      if (ticks == 0u
-          || max_speed[i] * dt >= (double)(1u << (p->counter_bits - 1u)) * s->count_scale[i]) {
+      if ((ticks == 0u) || ((max_speed[i] * dt) >= ((double)half * s->count_scale[i]))) {
         status = IWP_PID_F64_FAULT_TICK;
       }
     }
     for (i = 0u; (i < IWP_PID_F64_NUM_ENCODERS) && (status == IWP_PID_F64_STATUS_OK); ++i) {
       int32_t d = iwp_pid_f64_count_step(raw[i], s->count_prev[i], p->counter_bits);
       double moved = (double)d * s->count_scale[i];
-      if (iwp_pid_f64_fabs(moved) > max_speed[i] * dt) {
+      if (iwp_pid_f64_fabs(moved) > (max_speed[i] * dt)) {
         status = IWP_PID_F64_FAULT_ENCODER_JUMP;
       } else {
         position[i] = iwp_pid_f64_wrap_position(s->count_position[i], d, counts[i]);
         v[i] = iwp_pid_f64_velocity_estimate(moved, 0.0, s->dq_est[i], dt, s->lowpass_gain);
       }
     }
-    phase = s->ref_phase + s->ref_phase_increment * ticks;
+    phase = s->ref_phase + (s->ref_phase_increment * ticks);
   }
   if (status != IWP_PID_F64_STATUS_OK) {
     iwp_pid_f64_clear(out, x);

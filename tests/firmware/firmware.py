@@ -345,10 +345,38 @@ def record_inputs(controller, steps=None):
     return records, log
 
 
+INPUT_RECORD = [("mode", "<u4"), ("pendulum_count", "<i4"), ("wheel_count", "<i4"), ("tick", "<u4"),
+                ("q1", "<f4"), ("q2", "<f4"), ("t", "<f4")]  # pil_main.c's input_record (f32)
+
+
+def _counts_records(records, offsets, tick0, bits):
+    """The recorded angles as the raw counters of encoders started at offsets (wrapped to bits)
+    and the tick from tick0: pil_main.c's mode-1 records."""
+    import numpy as np
+
+    from simulation import binding
+
+    spec = binding.read_specs(REPO, binding.read_manifest(REPO), "f32")["pid"]
+    cpr = {p["name"]: p["default"][0] for p in spec["params"]}
+    counts = [np.rint(records[:, i].astype(np.float64) * cpr[k] / (2 * math.pi)).astype(np.int64) + off
+              for i, (k, off) in enumerate(zip(("pendulum_counts_per_rev", "wheel_counts_per_rev"), offsets))]
+    out = np.zeros(len(records), dtype=INPUT_RECORD)
+    out["mode"] = 1
+    for field, c in zip(("pendulum_count", "wheel_count"), counts):
+        wrapped = c % (1 << bits)
+        out[field] = np.where(wrapped >= 2**31, wrapped - 2**32, wrapped).astype(np.int32)
+    out["tick"] = (tick0 + np.arange(len(records), dtype=np.int64)) % 2**32
+    return out
+
+
 def fault_cases(records):
-    """The recorded inputs with faults written in: NaN and Inf samples, encoder jumps, a missed
-    period (one record dropped), a huge time; the closed loop's continuation is replayed after
-    each, so the controller has to recover."""
+    """pil_main.c's input records: first the float _step over the recorded inputs with faults
+    written in (NaN and Inf samples, encoder jumps, a missed period, a huge time, a restart of the
+    trajectory); then _step_counts over the same run as raw counters started just below INT32_MAX
+    with the tick from 2^32 - n/2 (both wrap), with a count jump, a repeated tick, missed ticks
+    (one and five periods); then 16-bit counters started just below 2^16 (they wrap), with a jump
+    and a missed tick. The closed loop's continuation follows each fault, so the controller has to
+    recover."""
     import numpy as np
 
     r = records.copy()
@@ -362,7 +390,20 @@ def fault_cases(records):
     r[3 * n // 5, 2] = np.float32(1e6)           # a time far outside the reference's range
     r[7 * n // 10, 0] = np.float32(-0.0)         # a signed zero
     r = np.delete(r, 4 * n // 5, axis=0)         # a missed period
-    return np.concatenate([r, records[: n // 10]])  # and a restart of the trajectory (t jumps back)
+    r = np.concatenate([r, records[: n // 10]])  # and a restart of the trajectory (t jumps back)
+    floats = np.zeros(len(r), dtype=INPUT_RECORD)
+    floats["q1"], floats["q2"], floats["t"] = r[:, 0], r[:, 1], r[:, 2]
+    top = 2**31 - 1
+    c32 = _counts_records(records, (top - 2020, top - 100), 2**32 - n // 2, 32)
+    c32["pendulum_count"][n // 7] += 400               # a pendulum count jump (one sample)
+    c32 = np.insert(c32, n // 3, c32[n // 3 - 1])      # a repeated tick
+    c32 = np.delete(c32, [n // 2 + k for k in (0, 10, 11, 12, 13, 14)])  # missed: 1 and 5 periods
+    c16 = _counts_records(records[: n // 2], (2**16 - 2020, 2**16 - 100), 0, 16)
+    c16["wheel_count"][n // 8] ^= 0x4000                 # a wheel jump of a quarter of the counter
+    c16 = np.delete(c16, n // 6)                          # a missed period
+    reinit = np.zeros(1, dtype=INPUT_RECORD)
+    reinit["mode"] = 2
+    return np.concatenate([floats, c32, reinit, c16])
 
 
 def host_pil(controller, variant, folder):
