@@ -51,3 +51,17 @@ def test_the_exit_code_table_lists_the_codes_of_iwp_help(repo):
     assert sorted(table) == sorted(help_codes) == ["0", "1", "2", "3", "4"]
     for constant in (cli.EXIT_OK, cli.EXIT_BAD_CONFIG, cli.EXIT_UNSTABLE, cli.EXIT_NO_LIBRARY):
         assert str(constant) in table
+
+
+def test_the_embedding_example_compiles_against_the_generated_header(repo, tmp_path):
+    """The README's firmware snippet (the counter and tick API) is valid C99 under the strict flags."""
+    readme = (repo / "README.md").read_text()
+    block = re.search(r"```c\n(#include \"iwp_rac_f32.h\".*?)^```", readme, re.S | re.M).group(1)
+    assert "iwp_rac_f32_step_counts(" in block
+    source = tmp_path / "embed.c"
+    source.write_text(block)
+    result = subprocess.run(["gcc", "-std=c99", "-O2", "-ffp-contract=off", "-Wall", "-Wextra", "-Wpedantic",
+                             "-Wconversion", "-Wdouble-promotion", "-Werror", "-Wno-missing-prototypes",
+                             f"-I{repo}/generated/rac", "-c", str(source), "-o", str(tmp_path / "embed.o")],
+                            capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr

@@ -3,6 +3,7 @@ the q1 window, the NCO reference, the fault contract, and the evidence that a cl
 same bit for bit wherever the counters and the tick start (c_runtime/host/counts_loop.c)."""
 import ctypes
 import math
+import re
 import subprocess
 
 import numpy as np
@@ -192,3 +193,64 @@ def test_the_closed_loop_is_bit_identical_wherever_the_tick_and_the_counters_sta
         assert int(first["faults"]) == 0
         assert float(first["last_minute_rms"]) < 0.1  # tracking, not just identical
         assert base.read_bytes() == moved.read_bytes(), f"{controller} {precision} {bits}-bit counters"
+
+
+# --- the portable math wired in (issue 9.2) --------------------------------------------------
+
+def test_every_generated_object_is_free_of_libm_and_the_makefile_forbids_contraction(repo, c_build):
+    for controller in CONTROLLER_NAMES:
+        for precision in PRECISIONS:
+            obj = c_build / "obj" / controller / f"iwp_{controller}_{precision}.o"
+            undefined = subprocess.run(["nm", "-u", str(obj)], capture_output=True, text=True, check=True).stdout
+            assert undefined.split() == [], (obj.name, undefined)
+    assert "-ffp-contract=off" in (repo / "generated" / "Makefile").read_text().split("CFLAGS_IWP :=")[1].split("\n")[0]
+
+
+@pytest.mark.parametrize("flag", ["-ffast-math", "-ffinite-math-only"])
+def test_the_headers_refuse_fast_math(repo, tmp_path, flag):
+    source = tmp_path / "use.c"
+    source.write_text('#include "iwp_nnc_f32.h"\n')
+    result = subprocess.run(["gcc", "-std=c99", flag, f"-I{repo}/generated/nnc", "-c", str(source), "-o",
+                             str(tmp_path / "use.o")], capture_output=True, text=True)
+    assert result.returncode != 0 and "#error" in result.stderr and "iwp:" in result.stderr
+
+
+def test_the_finite_check_survives_finite_math_only(repo, tmp_path):
+    """With the guard taken out of a copy of the header, -ffinite-math-only -O2 still refuses a
+    NaN sample: the check reads the bits."""
+    header = (repo / "generated/rac/iwp_rac_f32.h").read_text()
+    guarded = re.sub(r"#if defined\(__FINITE_MATH_ONLY__\).*?#endif\n", "", header, flags=re.S)
+    (tmp_path / "iwp_rac_f32.h").write_text(guarded)
+    (tmp_path / "iwp_rac_f32.c").write_text((repo / "generated/rac/iwp_rac_f32.c").read_text())
+    (tmp_path / "main.c").write_text(
+        '#include "iwp_rac_f32.h"\n#include <stdio.h>\n'
+        "int main(void) {\n  iwp_rac_f32_params p; iwp_rac_f32_state s; iwp_rac_f32_output o;\n"
+        "  volatile float zero = 0.0f; float nan = zero / zero;\n"
+        "  iwp_rac_f32_default_params(&p); iwp_rac_f32_init(&s, &p);\n"
+        '  printf("%u\\n", (unsigned)iwp_rac_f32_step(&s, nan, 0.0f, 0.0f, &o));\n  return 0;\n}\n')
+    exe = tmp_path / "main"
+    subprocess.run(["gcc", "-std=c99", "-O2", "-ffinite-math-only", f"-I{tmp_path}", str(tmp_path / "main.c"),
+                    str(tmp_path / "iwp_rac_f32.c"), "-o", str(exe)], check=True,
+                   capture_output=True)
+    assert int(subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout) \
+        == binding.FAULT_NONFINITE_INPUT
+
+
+def test_codegen_math_libm_calls_the_c_library(repo, tmp_path):
+    from codegen import backend, generate
+    from codegen.config import load_config_text
+    from codegen.controllers import pid
+    text = (repo / "configs" / "paper.toml").read_text() + '\n[codegen]\nmath = "libm"\n'
+    cfg = load_config_text(text, "libm.toml", base_dir=repo / "configs")
+    files = dict(generate.controller_files(cfg, pid(cfg), backend.FLOAT))
+    source, header = files["pid/iwp_pid_f32.c"], files["pid/iwp_pid_f32.h"]
+    assert "#include <math.h>" in source and "sinf(" in source and "iwp_pid_f32_sin(" not in source
+    assert "iwp_pid_f32_finite(" in source  # the bit-based check stays
+    (tmp_path / "iwp_pid_f32.c").write_text(source)
+    (tmp_path / "iwp_pid_f32.h").write_text(header)
+    subprocess.run(["gcc", "-std=c99", "-O2", "-ffp-contract=off", "-Wall", "-Wextra", "-Wpedantic", "-Wconversion",
+                    "-Wdouble-promotion", "-Werror", "-c", str(tmp_path / "iwp_pid_f32.c"), "-o",
+                    str(tmp_path / "pid.o")], check=True)
+    undefined = subprocess.run(["nm", "-u", str(tmp_path / "pid.o")], capture_output=True, text=True).stdout.split()
+    assert {"expf"} <= set(undefined) and ({"sinf", "sincosf"} & set(undefined))
+    assert not {"sin", "exp", "fabs", "cos"} & set(undefined)  # float-pure

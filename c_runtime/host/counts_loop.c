@@ -5,7 +5,9 @@
  * iwp_rac_f32.h) gets the raw counts and a
  * period counter starting at tick0. Hand-written host harness, not firmware.
  *
- * counts_loop STEPS TICK0 PENDULUM0 WHEEL0 BITS THETA1..THETA5 GRAVITY Q1 Q2 DQ1 DQ2 [OUT|-]
+ * counts_loop STEPS TICK0 PENDULUM0 WHEEL0 BITS THETA1..THETA5 GRAVITY Q1 Q2 DQ1 DQ2 [OUT|-] [float]
+ *   float: the same loop through the float _step(q1, q2, t) instead (the angles of the same counts,
+ *   t = k T formed in double), to tell the counter API's long-run behaviour from the loop's own.
  *   OUT: every period's status and output struct, raw bytes (the bit-identity tests compare them);
  *   "-": no record; always prints the e1 = qd - q1 RMS of the first minute, of every hour and of
  *   the last minute (one line each). */
@@ -59,6 +61,7 @@ int main(int argc, char **argv)
   unsigned bits;
   FILE *log = NULL;
   int i;
+  int use_float = argc > 17 && strcmp(argv[17], "float") == 0;
   if (argc < 16) {
     fprintf(stderr, "usage: %s STEPS TICK0 PENDULUM0 WHEEL0 BITS THETA1..5 GRAVITY Q1 Q2 DQ1 DQ2 [OUT|-]\n", argv[0]);
     return 2;
@@ -91,7 +94,15 @@ int main(int argc, char **argv)
     int32_t wc = counter(x[1], (double)params.wheel_counts_per_rev, w0, bits);
     double e1;
     memset(&out, 0, sizeof out);
-    status = IWP_STEP_COUNTS(&state, pc, wc, tick0 + (uint32_t)k, &out);
+    if (use_float) {
+      double c1 = floor(x[0] * (double)params.pendulum_counts_per_rev / TWO_PI);
+      double c2 = floor(x[1] * (double)params.wheel_counts_per_rev / TWO_PI);
+      status = IWP_STEP(&state, (IWP_REAL)(c1 * TWO_PI / (double)params.pendulum_counts_per_rev),
+                        (IWP_REAL)(c2 * TWO_PI / (double)params.wheel_counts_per_rev), (IWP_REAL)((double)k * period),
+                        &out);
+    } else {
+      status = IWP_STEP_COUNTS(&state, pc, wc, tick0 + (uint32_t)k, &out);
+    }
     if (log != NULL && (fwrite(&status, sizeof status, 1, log) != 1 || fwrite(&out, sizeof out, 1, log) != 1)) {
       fprintf(stderr, "counts_loop: short write\n");
       return 4;
