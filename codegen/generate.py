@@ -17,7 +17,7 @@ from .controllers import Kernel
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 C_RUNTIME = ("c_runtime/iwp_runtime.h", "c_runtime/iwp_sim.hpp", "c_runtime/iwp_runner.cpp",
-             "c_runtime/iwp_build_info.c")
+             "c_runtime/iwp_build_info.c", "c_runtime/iwp_open_loop.h", "c_runtime/iwp_open_loop.cpp")
 
 
 def prefix(controller, precision):

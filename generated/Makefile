@@ -18,8 +18,8 @@ CXXFLAGS_IWP := -std=c++17 -O2 -fPIC -Wall -Wextra -Wpedantic -Werror -DEIGEN_NO
                 -I$(EIGEN_INCLUDE) -I$(ROOT)/generated -I$(ROOT)/c_runtime
 INCLUDES := -I$(ROOT)/generated/pid -I$(ROOT)/generated/model_based -I$(ROOT)/generated/rac -I$(ROOT)/generated/nnc -I$(ROOT)/generated/plant
 # every header the C++ simulator and the build info see (generated and c_runtime)
-HEADERS := $(ROOT)/generated/model_based/iwp_model_based_f32.h $(ROOT)/generated/model_based/iwp_model_based_f64.h $(ROOT)/generated/nnc/iwp_nnc_f32.h $(ROOT)/generated/nnc/iwp_nnc_f64.h $(ROOT)/generated/pid/iwp_pid_f32.h $(ROOT)/generated/pid/iwp_pid_f64.h $(ROOT)/generated/plant/iwp_plant_f64.h $(ROOT)/generated/rac/iwp_rac_f32.h $(ROOT)/generated/rac/iwp_rac_f64.h $(ROOT)/c_runtime/iwp_runtime.h 
-HASHED := $(ROOT)/generated/model_based/iwp_model_based_f32.c $(ROOT)/generated/model_based/iwp_model_based_f32.h $(ROOT)/generated/model_based/iwp_model_based_f64.c $(ROOT)/generated/model_based/iwp_model_based_f64.h $(ROOT)/generated/nnc/iwp_nnc_f32.c $(ROOT)/generated/nnc/iwp_nnc_f32.h $(ROOT)/generated/nnc/iwp_nnc_f64.c $(ROOT)/generated/nnc/iwp_nnc_f64.h $(ROOT)/generated/pid/iwp_pid_f32.c $(ROOT)/generated/pid/iwp_pid_f32.h $(ROOT)/generated/pid/iwp_pid_f64.c $(ROOT)/generated/pid/iwp_pid_f64.h $(ROOT)/generated/plant/iwp_plant_f64.c $(ROOT)/generated/plant/iwp_plant_f64.h $(ROOT)/generated/rac/iwp_rac_f32.c $(ROOT)/generated/rac/iwp_rac_f32.h $(ROOT)/generated/rac/iwp_rac_f64.c $(ROOT)/generated/rac/iwp_rac_f64.h $(ROOT)/c_runtime/iwp_runtime.h $(ROOT)/c_runtime/iwp_sim.hpp $(ROOT)/c_runtime/iwp_runner.cpp $(ROOT)/c_runtime/iwp_build_info.c 
+HEADERS := $(ROOT)/generated/model_based/iwp_model_based_f32.h $(ROOT)/generated/model_based/iwp_model_based_f64.h $(ROOT)/generated/nnc/iwp_nnc_f32.h $(ROOT)/generated/nnc/iwp_nnc_f64.h $(ROOT)/generated/pid/iwp_pid_f32.h $(ROOT)/generated/pid/iwp_pid_f64.h $(ROOT)/generated/plant/iwp_plant_f64.h $(ROOT)/generated/rac/iwp_rac_f32.h $(ROOT)/generated/rac/iwp_rac_f64.h $(ROOT)/c_runtime/iwp_runtime.h $(ROOT)/c_runtime/iwp_open_loop.h 
+HASHED := $(ROOT)/generated/model_based/iwp_model_based_f32.c $(ROOT)/generated/model_based/iwp_model_based_f32.h $(ROOT)/generated/model_based/iwp_model_based_f64.c $(ROOT)/generated/model_based/iwp_model_based_f64.h $(ROOT)/generated/nnc/iwp_nnc_f32.c $(ROOT)/generated/nnc/iwp_nnc_f32.h $(ROOT)/generated/nnc/iwp_nnc_f64.c $(ROOT)/generated/nnc/iwp_nnc_f64.h $(ROOT)/generated/pid/iwp_pid_f32.c $(ROOT)/generated/pid/iwp_pid_f32.h $(ROOT)/generated/pid/iwp_pid_f64.c $(ROOT)/generated/pid/iwp_pid_f64.h $(ROOT)/generated/plant/iwp_plant_f64.c $(ROOT)/generated/plant/iwp_plant_f64.h $(ROOT)/generated/rac/iwp_rac_f32.c $(ROOT)/generated/rac/iwp_rac_f32.h $(ROOT)/generated/rac/iwp_rac_f64.c $(ROOT)/generated/rac/iwp_rac_f64.h $(ROOT)/c_runtime/iwp_runtime.h $(ROOT)/c_runtime/iwp_sim.hpp $(ROOT)/c_runtime/iwp_runner.cpp $(ROOT)/c_runtime/iwp_build_info.c $(ROOT)/c_runtime/iwp_open_loop.h $(ROOT)/c_runtime/iwp_open_loop.cpp 
 SOURCES_HASH = $(shell cat $(HASHED) | sha256sum | cut -c1-64)
 
 F32_SRC := pid/iwp_pid_f32.c model_based/iwp_model_based_f32.c rac/iwp_rac_f32.c nnc/iwp_nnc_f32.c 
@@ -48,6 +48,12 @@ $(BUILD)/obj/runner_%.o: $(ROOT)/c_runtime/iwp_runner.cpp $(ROOT)/c_runtime/iwp_
 	@mkdir -p $(dir $@)
 	$(CXX) $(CXXFLAGS_IWP) $(INCLUDES) -DIWP_PRECISION=$(subst f,,$*) -c $< -o $@
 
+# the open-loop replay (plant only, double): the same object in both shared libraries
+OPEN_LOOP_OBJ := $(BUILD)/obj/open_loop.o
+$(OPEN_LOOP_OBJ): $(ROOT)/c_runtime/iwp_open_loop.cpp $(ROOT)/c_runtime/iwp_open_loop.h $(ROOT)/c_runtime/iwp_sim.hpp $(HEADERS)
+	@mkdir -p $(dir $@)
+	$(CXX) $(CXXFLAGS_IWP) $(INCLUDES) -c $< -o $@
+
 $(BUILD)/obj/build_info_%.o: $(HASHED)
 	@mkdir -p $(dir $@)
 	$(CC) $(CFLAGS_IWP) $(INCLUDES) -I$(ROOT)/c_runtime -DIWP_PRECISION=$(subst f,,$*) \
@@ -59,8 +65,8 @@ $(BUILD)/libiwp_f32.a: $(F32_OBJ)
 $(BUILD)/libiwp_f64.a: $(F64_OBJ)
 	rm -f $@ && $(AR) rcs $@ $^
 
-$(BUILD)/libiwp_%.so: $(BUILD)/libiwp_%.a $(PLANT_OBJ) $(BUILD)/obj/runner_%.o $(BUILD)/obj/build_info_%.o
-	$(CXX) -shared -o $@ $(BUILD)/obj/runner_$*.o $(BUILD)/obj/build_info_$*.o $(PLANT_OBJ) \
+$(BUILD)/libiwp_%.so: $(BUILD)/libiwp_%.a $(PLANT_OBJ) $(OPEN_LOOP_OBJ) $(BUILD)/obj/runner_%.o $(BUILD)/obj/build_info_%.o
+	$(CXX) -shared -o $@ $(BUILD)/obj/runner_$*.o $(BUILD)/obj/build_info_$*.o $(PLANT_OBJ) $(OPEN_LOOP_OBJ) \
 	  -Wl,--whole-archive $(BUILD)/libiwp_$*.a -Wl,--no-whole-archive
 
 clean:

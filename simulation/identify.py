@@ -1,0 +1,502 @@
+"""From a rig's log to its plant parameters: `iwp identify`.
+
+The estimator. (1) is linear in phi (Table 1): Y(q, q', q'') phi = u = [0, tau], with Y from
+derive.identification (derived from the model, not retyped). Only q is measured, so both sides
+are passed through the same state-variable filter F(s) = lambda^2/(s + lambda)^2: the columns
+need F{q''} = s^2 F q, F{q'} = s F q and F{h(q)}, all outputs of F's two states, so no angle is
+differentiated numerically. The filter is discretised exactly: with a first-order hold on the
+sampled angles (and on h(q)) and a zero-order hold on tau, which is what the rig applies. The
+filter starts at rest at each segment's first sample and that segment's first 12/lambda s
+(the filter's transient) are left out of the fit. Both rows are stacked and solved by least
+squares; row 1 has no input, so the scale of phi is fixed by row 2, the one holding tau. The
+rows are weighted by the inverse of their residual RMS (two passes); the standard errors are
+the heteroskedasticity- and autocorrelation-consistent (Newey-West) ones, because the filtered
+residuals are correlated over ~1/lambda. theta and its standard errors come from phi through
+(14)-(18) and their Jacobian, lambdified from derive.parameters.
+
+Refusals. A log is refused, with the reason and the parameters concerned, when the pendulum
+does not swing or the wheel does not turn (the parameters whose regressor columns vanish then
+are found by derive.identification.unexcited_parameters), when the scaled regression is
+singular (cond > MAX_CONDITION: the weakest direction names the parameters), and when a
+parameter's relative standard error exceeds max_relative_error (default 10 %).
+
+Noise and missing samples. Angle noise passes through F; its bias on the estimates is of the
+order of the noise power over the signal power in the filtered columns (a noise of 1e-3 rad on
+both angles, 4x a count of the pendulum encoder, is tested to stay within the tolerances). A
+missing sample (a gap in t, or a row with an empty field) splits the log: each segment is
+filtered on its own, nothing is interpolated.
+
+Validation. The identified plant is replayed with the logged tau (held through gaps) from the
+logged initial state (angles of the first sample, speeds from the slope of the first 10 ms)
+through the project's simulator with the log's encoder resolution (simulation.open_loop), and
+the normalised RMS error (RMS of the error over the standard deviation of the measured signal)
+of q1 and of the wheel speed (s F q2 of the logged and of the simulated encoder angles) is
+reported. No dependency beyond numpy is needed; scipy's expm would replace the 10-line one here.
+"""
+from __future__ import annotations
+
+import dataclasses
+import datetime
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+import sympy as sp
+
+from derive import identification, model, parameters
+from derive.symbols import g, phi as PHI, q1, q2, tau as TAU, theta as THETA
+
+from . import open_loop
+from .rig_log import RigLog
+
+DEFAULT_BANDWIDTH = 20.0      # rad/s, lambda of F(s): above the rig's modes, below the count noise
+SETTLE_LAMBDA_TIMES = 16.0    # transient left out per segment: 16/lambda s ((1 + 16 + 128) e^-16 ~ 2e-5)
+MAX_CONDITION = 1e6           # of the column-scaled regression
+DEFAULT_MAX_RELATIVE_ERROR = 0.10
+MIN_PENDULUM_SWING = 0.05     # rad peak to peak (32 counts of a 4000-count encoder)
+MIN_WHEEL_TURN = 1.0          # rad peak to peak
+NEWEY_WEST_LAMBDA_TIMES = 6.0  # lags of the HAC covariance: 6/lambda s
+INITIAL_SLOPE_TIME = 0.01     # s: initial speeds of the replay
+
+PHI_MEANING = ("total inertia", "wheel inertia", "gravity moment m1 lc1 + m2 l1", "pendulum friction",
+               "wheel friction")
+FRICTION_THETA = (1, 2)       # theta2 = phi4, theta3 = phi5: the issue's 5 % terms
+
+
+class NotExcitedError(ValueError):
+    """The logs do not determine every parameter; the message says which and why."""
+
+
+# --- the filter ------------------------------------------------------------------------------
+
+def _expm(a):
+    """exp(a) of a small matrix: scaling and squaring of a 20-term Taylor series."""
+    norm = np.linalg.norm(a, 1)
+    squarings = max(0, int(math.ceil(math.log2(norm))) + 1) if norm > 0.5 else 0
+    scaled = a / 2.0 ** squarings
+    out, term = np.eye(a.shape[0]), np.eye(a.shape[0])
+    for k in range(1, 21):
+        term = term @ scaled / k
+        out = out + term
+    for _ in range(squarings):
+        out = out @ out
+    return out
+
+
+@dataclass(frozen=True)
+class StateVariableFilter:
+    """F(s) = lambda^n/(s + lambda)^n with states x = [F u, s F u, ..., s^(n-1) F u], discretised
+    exactly for a held input. n = 3 (the default) gives F u, s F u and s^2 F u as states: with
+    n = 2, s^2 F u = lambda^2 (u - F u) - 2 lambda s F u feeds the interpolation error of the
+    sampled u through lambda^2, a relative error lambda^2 T^2/12 of the q'' columns that leaks
+    into the small friction terms (3 % on theta2 at lambda = 40 rad/s, measured)."""
+    bandwidth: float
+    period: float
+    order: int = 3
+
+    def _continuous(self):
+        lam, n = self.bandwidth, self.order
+        a = np.zeros((n, n))
+        a[:-1, 1:] = np.eye(n - 1)
+        a[-1] = [-math.comb(n, k) * lam ** (n - k) for k in range(n)]  # (s + lam)^n, companion form
+        b = np.zeros(n)
+        b[-1] = lam ** n
+        return a, b
+
+    @property
+    @lru_cache(maxsize=None)
+    def matrices(self):
+        """Phi, Gamma0, Gamma1: x[k+1] = Phi x[k] + Gamma0 u[k] + Gamma1 (u[k+1] - u[k])."""
+        a, b = self._continuous()
+        n = self.order
+        m = np.zeros((n + 2, n + 2))
+        m[:n, :n], m[:n, n], m[n, n + 1] = a, b, 1.0
+        e = _expm(m * self.period)
+        return e[:n, :n], e[:n, n], e[:n, n + 1] / self.period
+
+    def run(self, u, hold):
+        """Filter the columns of u (n, m) from rest at u[0]; hold 'first' (angles: linear between
+        samples) or 'zero' (tau: held over the period). Returns (F u, s F u, s^2 F u), each (n, m)."""
+        u = np.asarray(u, dtype=float)
+        phi_d, gamma0, gamma1 = self.matrices
+        du = np.zeros_like(u)
+        if hold == "first":
+            du[:-1] = u[1:] - u[:-1]
+        elif hold != "zero":
+            raise ValueError(hold)
+        drive = np.einsum("i,nm->nim", gamma0, u) + np.einsum("i,nm->nim", gamma1, du)
+        x = np.zeros((u.shape[0], self.order, u.shape[1]))
+        x[0, 0] = u[0]
+        for k in range(u.shape[0] - 1):
+            x[k + 1] = phi_d @ x[k] + drive[k]
+        return x[:, 0], x[:, 1], x[:, 2]
+
+
+# --- the regression --------------------------------------------------------------------------
+
+@lru_cache(maxsize=None)
+def _numeric_parts():
+    """The regressor split (derive.identification) as numbers and functions of (q1, q2, g)."""
+    a2, a1, y0 = identification.regressor_parts()
+    rows, cols = y0.shape
+    a2n = np.array([[[float(v) for v in a2[r][c]] for c in range(cols)] for r in range(rows)])
+    a1n = np.array([[[float(v) for v in a1[r][c]] for c in range(cols)] for r in range(rows)])
+    angle_terms = [(r, c, sp.lambdify((q1, q2, g), y0[r, c], "numpy"))
+                   for r in range(rows) for c in range(cols) if y0[r, c] != 0]
+    u = model.input_vector()
+    inputs = [(r, sp.lambdify(TAU, u[r], "numpy")) for r in range(u.shape[0]) if u[r] != 0]
+    return a2n, a1n, angle_terms, inputs
+
+
+@dataclass
+class Regression:
+    x: np.ndarray        # (n, rows, 5) filtered regressor
+    y: np.ndarray        # (n, rows) filtered input
+    q_range: np.ndarray  # (2,) peak-to-peak of q1, q2 over the logs (the largest segment range)
+    samples: int
+    skipped_segments: int
+
+
+def filtered_regression(logs, bandwidth=DEFAULT_BANDWIDTH, gravity=9.81) -> Regression:
+    """Rows F{Y} and F{u} of every segment of every log, the filter transients left out."""
+    a2, a1, angle_terms, inputs = _numeric_parts()
+    rows, cols = a2.shape[:2]
+    xs, ys, ranges, skipped = [], [], np.zeros(2), 0
+    for log in logs:
+        svf = StateVariableFilter(bandwidth, log.period)
+        settle = int(math.ceil(SETTLE_LAMBDA_TIMES / bandwidth / log.period))
+        for start, stop in log.segments:
+            if stop - start <= settle + 10:
+                skipped += 1
+                continue
+            q = log.q[start:stop]
+            ranges = np.maximum(ranges, np.ptp(q, axis=0))
+            h = np.stack([f(q[:, 0], q[:, 1], gravity) * np.ones(len(q)) for _, _, f in angle_terms], axis=1) \
+                if angle_terms else np.zeros((len(q), 0))
+            fq0, fq1, fq2 = svf.run(q, "first")
+            fh = svf.run(h, "first")[0] if angle_terms else h
+            u = np.stack([f(log.tau[start:stop]) * np.ones(len(q)) for _, f in inputs], axis=1)
+            fu = svf.run(u, "zero")[0]
+            x = np.einsum("rci,ni->nrc", a2, fq2) + np.einsum("rci,ni->nrc", a1, fq1)
+            for j, (r, c, _) in enumerate(angle_terms):
+                x[:, r, c] += fh[:, j]
+            y = np.zeros((len(q), rows))
+            for j, (r, _) in enumerate(inputs):
+                y[:, r] = fu[:, j]
+            xs.append(x[settle:])
+            ys.append(y[settle:])
+    if not xs:
+        raise NotExcitedError("no segment of the logs is longer than the filter's transient "
+                              f"({SETTLE_LAMBDA_TIMES / bandwidth:.3g} s)")
+    x, y = np.concatenate(xs), np.concatenate(ys)
+    return Regression(x, y, ranges, int(x.shape[0]), skipped)
+
+
+def with_offsets(x):
+    """The regressor with one constant column per row: nuisance offsets, a constant torque in
+    row 1 (what a pendulum encoder zero error delta makes of phi3 g sin q1 near hanging: about
+    phi3 g delta; the floor of the encoder gives delta ~ half a count) and a voltage offset of
+    the amplifier in row 2. Without them such a constant leaks into the small friction terms."""
+    n, rows, cols = x.shape
+    out = np.zeros((n, rows, cols + rows))
+    out[:, :, :cols] = x
+    for r in range(rows):
+        out[:, r, cols + r] = 1.0
+    return out
+
+
+def _solve(x, y, weights):
+    a = (x * weights[None, :, None]).reshape(-1, x.shape[2])
+    b = (y * weights[None, :]).reshape(-1)
+    solution, *_ = np.linalg.lstsq(a, b, rcond=None)
+    return solution
+
+
+def _hac_covariance(x, residual, weights, lags):
+    """Newey-West covariance of the weighted least-squares estimate (scores summed per time)."""
+    w2 = weights ** 2
+    hessian = np.einsum("nrc,nrd,r->cd", x, x, w2)
+    scores = np.einsum("nrc,nr,r->nc", x, residual, w2)
+    omega = scores.T @ scores
+    for lag in range(1, lags + 1):
+        gamma = scores[lag:].T @ scores[:-lag]
+        omega += (1.0 - lag / (lags + 1.0)) * (gamma + gamma.T)
+    inv = np.linalg.inv(hessian)
+    return inv @ omega @ inv
+
+
+@lru_cache(maxsize=None)
+def _theta_jacobian():
+    expr = parameters.eq14_18_theta_of_phi()
+    return sp.lambdify([PHI], expr.jacobian(sp.Matrix(PHI)), "numpy")
+
+
+@dataclass(frozen=True)
+class Identification:
+    phi: tuple[float, ...]
+    phi_se: tuple[float, ...]
+    theta: tuple[float, ...]
+    theta_se: tuple[float, ...]
+    condition_number: float
+    samples: int
+    residual_rms: tuple[float, float]
+    bandwidth: float
+    sources: tuple[str, ...]
+    timings: tuple[str, ...]
+    offsets: tuple[float, float] = (0.0, 0.0)     # constant terms of rows 1 and 2 (V), see with_offsets
+    offsets_se: tuple[float, float] = (0.0, 0.0)
+
+    def relative_se(self, which="theta"):
+        values, se = (self.theta, self.theta_se) if which == "theta" else (self.phi, self.phi_se)
+        return tuple(s / abs(v) if v else math.inf for v, s in zip(values, se))
+
+
+def _names(indices):
+    theta_of = _phi_to_theta_names()
+    return ", ".join(f"phi{i + 1} ({PHI_MEANING[i]}; enters {theta_of[i]})" for i in indices)
+
+
+@lru_cache(maxsize=None)
+def _phi_to_theta_names():
+    """Which theta each phi enters, from the structure of (14)-(18)."""
+    expr = parameters.eq14_18_theta_of_phi()
+    return {i: ", ".join(f"theta{j + 1}" for j in range(5) if expr[j].has(PHI[i])) for i in range(5)}
+
+
+def check_motion(regression, logs):
+    """Refuse logs in which the pendulum or the wheel does not move, naming what is lost."""
+    names = ", ".join(log.source for log in logs)
+    problems = []
+    swing, turn = regression.q_range
+    if swing < MIN_PENDULUM_SWING:
+        lost = identification.unexcited_parameters("pendulum")
+        problems.append(f"the pendulum does not swing: q1 spans {swing:.3g} rad peak to peak (at least "
+                        f"{MIN_PENDULUM_SWING:g} rad needed), so {_names(lost)} are not excited")
+    if turn < MIN_WHEEL_TURN:
+        lost = identification.unexcited_parameters("wheel")
+        problems.append(f"no wheel motion: q2 spans {turn:.3g} rad peak to peak (at least {MIN_WHEEL_TURN:g} "
+                        f"rad needed), so {_names(lost)} are not excited")
+    if problems:
+        raise NotExcitedError(f"{names}: refused, the log does not excite every parameter:\n  "
+                              + "\n  ".join(problems))
+
+
+def identify(logs, *, bandwidth=DEFAULT_BANDWIDTH, gravity=9.81,
+             max_relative_error=DEFAULT_MAX_RELATIVE_ERROR) -> Identification:
+    """phi and theta with standard errors from one or more logs of the same rig."""
+    logs = list(logs)
+    periods = {round(log.period, 12) for log in logs}
+    regression = filtered_regression(logs, bandwidth, gravity)
+    check_motion(regression, logs)
+    x, y = with_offsets(regression.x), regression.y
+    rows, n_phi = x.shape[1], regression.x.shape[2]
+    weights = np.ones(rows)
+    for _ in range(2):
+        estimate = _solve(x, y, weights)
+        residual = y - np.einsum("nrc,c->nr", x, estimate)
+        rms = np.sqrt(np.mean(residual ** 2, axis=0))
+        weights = 1.0 / np.maximum(rms, 1e-300)
+    estimate = _solve(x, y, weights)
+    residual = y - np.einsum("nrc,c->nr", x, estimate)
+    # Conditioning of the unweighted rows (in V): row 1 alone is singular along phi by (1) itself,
+    # so the weighted rows would report row 1's accuracy rather than what the log excites.
+    a = x.reshape(-1, x.shape[2])
+    scale = np.linalg.norm(a, axis=0)
+    names = ", ".join(log.source for log in logs)
+    if np.any(scale == 0):
+        zero = [i for i in range(len(scale)) if scale[i] == 0]
+        raise NotExcitedError(f"{names}: refused: the regressor columns of {_names([i for i in zero if i < n_phi])} "
+                              "are zero in the log")
+    _, singular, vt = np.linalg.svd(a / scale, full_matrices=False)
+    condition = float(singular[0] / singular[-1]) if singular[-1] > 0 else math.inf
+    if condition > MAX_CONDITION:
+        weak = [i for i in np.argsort(-np.abs(vt[-1])) if abs(vt[-1][i]) > 0.3 and i < n_phi]
+        raise NotExcitedError(f"{names}: refused: the regression is singular (condition number {condition:.3g} "
+                              f"> {MAX_CONDITION:g}): the log does not separate {_names(weak)}")
+    lags = int(math.ceil(NEWEY_WEST_LAMBDA_TIMES / bandwidth / min(periods)))
+    cov_phi = _hac_covariance(x, residual, weights, lags)
+    offsets, offsets_se = estimate[n_phi:], np.sqrt(np.maximum(np.diag(cov_phi)[n_phi:], 0.0))
+    estimate, cov_phi = estimate[:n_phi], cov_phi[:n_phi, :n_phi]
+    phi_se = np.sqrt(np.maximum(np.diag(cov_phi), 0.0))
+    jac = np.asarray(_theta_jacobian()(tuple(estimate)), dtype=float)
+    theta_se = np.sqrt(np.maximum(np.diag(jac @ cov_phi @ jac.T), 0.0))
+    theta = parameters.theta_from_phi(estimate)
+    result = Identification(tuple(map(float, estimate)), tuple(map(float, phi_se)), tuple(theta),
+                            tuple(map(float, theta_se)), condition, regression.samples,
+                            tuple(map(float, np.sqrt(np.mean(residual ** 2, axis=0)))), float(bandwidth),
+                            tuple(log.source for log in logs), tuple(log.timing.summary() for log in logs),
+                            tuple(map(float, offsets)), tuple(map(float, offsets_se)))
+    poor = [i for i, r in enumerate(result.relative_se("phi")) if not r <= max_relative_error]
+    if poor:
+        detail = "; ".join(f"phi{i + 1} = {result.phi[i]:.4g} +- {result.phi_se[i]:.2g} "
+                           f"({result.relative_se('phi')[i]:.1%})" for i in poor)
+        raise NotExcitedError(f"{names}: refused: {_names(poor)} not determined to {max_relative_error:.0%} "
+                              f"(relative standard error): {detail}; record a longer or richer excitation "
+                              "(iwp excite)")
+    bad = [f"phi{i + 1} = {v:.4g}" for i, v in enumerate(result.phi) if i < 3 and not v > 0]
+    if bad or not result.phi[0] > result.phi[1]:
+        raise NotExcitedError(f"{names}: refused: the estimate is not a physical plant ({', '.join(bad) or ''}"
+                              f"{'' if result.phi[0] > result.phi[1] else ' phi1 <= phi2'})")
+    return result
+
+
+# --- validation ------------------------------------------------------------------------------
+
+@dataclass
+class Validation:
+    source: str
+    t: np.ndarray
+    q1_measured: np.ndarray
+    q1_simulated: np.ndarray
+    wheel_speed_measured: np.ndarray
+    wheel_speed_simulated: np.ndarray
+    tau: np.ndarray
+    nrmse_q1: float
+    nrmse_wheel_speed: float
+
+
+def _nrmse(measured, simulated):
+    spread = np.std(measured)
+    return float(np.sqrt(np.mean((simulated - measured) ** 2)) / spread) if spread > 0 else math.inf
+
+
+def validate(result: Identification, log: RigLog, *, gravity=9.81, bandwidth=None) -> Validation:
+    """Free run of the identified plant under the logged tau, through the same measurement chain."""
+    period = log.period
+    k = np.rint((log.t - log.t[0]) / period).astype(np.int64)
+    n = int(k[-1]) + 1
+    held = np.searchsorted(k, np.arange(n), side="right") - 1   # last logged sample at or before
+    tau = log.tau[held]
+    m = max(1, int(round(INITIAL_SLOPE_TIME / period)))
+    m = min(m, log.segments[0][1] - 1)
+    dq0 = (log.q[m] - log.q[0]) / (log.t[m] - log.t[0])
+    x0 = (log.q[0, 0], log.q[0, 1], dq0[0], dq0[1])
+    sim = open_loop.replay(result.theta, tau, period=period, x0=x0, gravity=gravity, counts=log.counts)
+    q_sim = sim["qm"][k]
+    svf = StateVariableFilter(bandwidth or result.bandwidth, period)
+    speed_meas = np.zeros(len(k))
+    speed_sim = np.zeros(len(k))
+    for start, stop in log.segments:
+        speed_meas[start:stop] = svf.run(log.q[start:stop, 1:2], "first")[1][:, 0]
+        speed_sim[start:stop] = svf.run(q_sim[start:stop, 1:2], "first")[1][:, 0]
+    return Validation(log.source, log.t, log.q[:, 0], q_sim[:, 0], speed_meas, speed_sim, log.tau,
+                      _nrmse(log.q[:, 0], q_sim[:, 0]), _nrmse(speed_meas, speed_sim))
+
+
+# --- outputs ---------------------------------------------------------------------------------
+
+def _list(values, fmt=".6g"):
+    return "[" + ", ".join(format(v, fmt) for v in values) + "]"
+
+
+def plant_entry(result: Identification, name, *, date, validations=()):
+    """The plants.toml entry (theta, description, provenance) with phi and the errors as comments."""
+    logs = ", ".join(Path(s).name for s in result.sources)
+    fit = "; ".join(f"{Path(v.source).name}: NRMSE q1 {v.nrmse_q1:.3g}, wheel speed {v.nrmse_wheel_speed:.3g}"
+                    for v in validations)
+    lines = [
+        f"# Written by `iwp identify` from {logs} on {date}.",
+        f"# phi (Table 1) = {_list(result.phi)}",
+        f"# standard errors of phi = {_list(result.phi_se, '.2g')}",
+        f"# standard errors of theta = {_list(result.theta_se, '.2g')}",
+        f"# condition number {result.condition_number:.4g}, {result.samples} filtered samples, "
+        f"lambda = {result.bandwidth:g} rad/s" + (f"; replay fit: {fit}" if fit else ""),
+        f"[{name}]",
+        f"theta = {_list(result.theta, '.7g')}",
+        f'description = "identified from {logs} on {date}"',
+        f'provenance = "Identified by iwp identify (least squares on both rows of (1), state-variable filter) '
+        f'from {logs}; relative standard errors of theta up to {max(result.relative_se()):.2%}; a fit to the '
+        f'logs, not a measurement of the parts."',
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def figure(validation: Validation, path):
+    from matplotlib.figure import Figure  # Agg through Figure.savefig, no pyplot state
+    fig = Figure(figsize=(8, 6.5))
+    axes = fig.subplots(3, 1, sharex=True)
+    t = validation.t
+    axes[0].plot(t, validation.q1_measured - math.pi, lw=0.7, label="measured")
+    axes[0].plot(t, validation.q1_simulated - math.pi, lw=0.7, ls="--", label="simulated (identified plant)")
+    axes[0].set_ylabel("q1 - pi (rad)")
+    axes[0].legend(loc="upper right", fontsize=7)
+    axes[0].set_title(f"{Path(validation.source).name}: NRMSE q1 {validation.nrmse_q1:.3g}, "
+                      f"wheel speed {validation.nrmse_wheel_speed:.3g}", fontsize=9)
+    axes[1].plot(t, validation.wheel_speed_measured, lw=0.7, label="measured")
+    axes[1].plot(t, validation.wheel_speed_simulated, lw=0.7, ls="--", label="simulated")
+    axes[1].set_ylabel("q2' (rad/s)")
+    axes[2].plot(t, validation.tau, lw=0.5, color="k")
+    axes[2].set_ylabel("tau (V)")
+    axes[2].set_xlabel("t (s)")
+    for ax in axes:
+        ax.grid(True, lw=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110, format="png", metadata={"Software": None})
+    return Path(path)
+
+
+def report_markdown(result, name, entry, validations, figure_paths, *, date, stability_table=None):
+    rel_t, rel_p = result.relative_se("theta"), result.relative_se("phi")
+    lines = [f"# Plant `{name}`: identified from {', '.join(Path(s).name for s in result.sources)} on {date}", "",
+             "Least squares on both rows of the model (1) written in phi (Table 1), the regressor from "
+             "`derive/identification.py`, both sides filtered by lambda^2/(s + lambda)^2 "
+             f"(lambda = {result.bandwidth:g} rad/s), the scale fixed by the row holding tau.", "",
+             "## Logs", ""]
+    lines += [f"- `{Path(s).name}`: {timing}" for s, timing in zip(result.sources, result.timings)]
+    lines += ["", "## Parameters", "",
+              "| parameter | estimate | standard error | relative |", "|---|---|---|---|"]
+    for i in range(5):
+        lines.append(f"| phi{i + 1} ({PHI_MEANING[i]}) | {result.phi[i]:.6g} | {result.phi_se[i]:.2g} | {rel_p[i]:.2%} |")
+    for i in range(5):
+        lines.append(f"| theta{i + 1} | {result.theta[i]:.6g} | {result.theta_se[i]:.2g} | {rel_t[i]:.2%} |")
+    lines += ["", f"Condition number of the column-scaled regression: {result.condition_number:.4g}; "
+              f"{result.samples} filtered samples; residual RMS of row 1 {result.residual_rms[0]:.3g}, "
+              f"row 2 {result.residual_rms[1]:.3g} (V). Constant terms (nuisance: encoder zero, amplifier "
+              f"offset): row 1 {result.offsets[0]:.3g} +- {result.offsets_se[0]:.2g}, row 2 "
+              f"{result.offsets[1]:.3g} +- {result.offsets_se[1]:.2g} (V).", "",
+              "## Validation: free run of the identified plant under the logged tau", "",
+              "| log | NRMSE q1 | NRMSE wheel speed |", "|---|---|---|"]
+    lines += [f"| `{Path(v.source).name}` | {v.nrmse_q1:.4f} | {v.nrmse_wheel_speed:.4f} |" for v in validations]
+    lines += ["", "NRMSE = RMS(simulated - measured) / standard deviation of the measured signal; the wheel "
+              "speed of both is s F q2 of the encoder angles.", ""]
+    lines += [f"![measured against simulated: {Path(p).name}]({Path(p).name})" for p in figure_paths]
+    lines += ["", "## Entry for a plants file", "", "```toml", entry.rstrip(), "```", ""]
+    if stability_table:
+        lines += ["## Stability conditions for the config's gains on the identified plant", "", stability_table]
+    return "\n".join(lines).rstrip() + "\n"
+
+
+def today():
+    return datetime.datetime.now(datetime.timezone.utc).date().isoformat()
+
+
+def with_plant(cfg, result: Identification, name, description):
+    """The config with its plant replaced by the identified one (for the stability table)."""
+    from codegen import config as config_module
+    plant = config_module.Plant.from_theta(result.theta, name=name, gravity=cfg.plant.gravity,
+                                           description=description,
+                                           provenance=f"identified by iwp identify ({description})")
+    return dataclasses.replace(cfg, plant=plant)
+
+
+def write_outputs(result, logs, out, *, name="identified", date=None, config=None, gravity=9.81):
+    """plant.toml (the entry), <stem>.md (the report) and <stem>_fit[_i].png beside it."""
+    from codegen import stability
+    date = date or today()
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    validations = [validate(result, log, gravity=gravity) for log in logs]
+    entry = plant_entry(result, name, date=date, validations=validations)
+    out.write_text(entry)
+    figures = []
+    for i, v in enumerate(validations):
+        suffix = "" if len(validations) == 1 else f"_{i + 1}"
+        figures.append(figure(v, out.with_name(f"{out.stem}_fit{suffix}.png")))
+    table = None
+    if config is not None:
+        table = stability.table_markdown(with_plant(config, result, name, f"identified on {date}"))
+    report = out.with_suffix(".md")
+    report.write_text(report_markdown(result, name, entry, validations, figures, date=date, stability_table=table))
+    return [out, report, *figures], validations
