@@ -1,4 +1,4 @@
-"""The `iwp` command: generate, report, stability, experiment."""
+"""The `iwp` command: generate, report, stability, experiment, excite, identify."""
 import argparse
 import sys
 
@@ -11,6 +11,8 @@ from . import generate as generate_module
 EXIT_BAD_CONFIG = 2
 EXIT_UNSTABLE = 3
 EXIT_NO_LIBRARY = 4
+EXIT_BAD_LOG = 5
+EXIT_NOT_EXCITED = 6
 
 
 def _positive_int(text):
@@ -48,7 +50,122 @@ def _parser():
     exp.add_argument("--runs", type=_positive_int, default=5, help="runs per controller (default: 5, as the paper)")
     exp.add_argument("--allow-unstable", action="store_true",
                      help="run even if the config breaks the paper's stability conditions")
+    _identification_parsers(sub)
     return parser
+
+
+def _positive_float(text):
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from None
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
+    return value
+
+
+def _identification_parsers(sub):
+    exc = sub.add_parser("excite", help="write an excitation (multisine voltage) to play on a rig hanging down "
+                                        "and record for `iwp identify`")
+    exc.add_argument("--config", required=True, help="TOML configuration: period, saturation, prior plant")
+    exc.add_argument("--out", required=True, help="output folder: excitation.csv, iwp_excitation.{h,c}, excitation.md")
+    exc.add_argument("--duration", type=_positive_float, default=60.0, help="s (default: 60)")
+    exc.add_argument("--band", type=_positive_float, nargs=2, metavar=("LOW", "HIGH"), default=(0.1, 4.0),
+                     help="frequency band in Hz (default: 0.1 4)")
+    exc.add_argument("--max-swing", type=_positive_float, default=0.5,
+                     help="largest |q1 - pi| on the config's plant, rad (default: 0.5)")
+
+    rec = sub.add_parser("record", help="record a log on the simulated rig: the config's plant and encoders "
+                                        "playing an excitation (to try the workflow before a real rig)")
+    rec.add_argument("--config", required=True, help="TOML configuration: the plant and [measurement] to simulate")
+    rec.add_argument("--excitation", required=True, help="excitation.csv written by iwp excite")
+    rec.add_argument("--out", required=True, help="the log to write (t,pendulum_count,wheel_count,tau)")
+
+    idf = sub.add_parser("identify", help="fit the plant parameters theta (and phi) to rig logs; write a plants-file "
+                                          "entry, a report and a figure")
+    idf.add_argument("--log", required=True, action="append", help="CSV log t,q1,q2,tau or "
+                     "t,pendulum_count,wheel_count,tau (repeat to pool several logs of one rig)")
+    idf.add_argument("--out", required=True, help="the plants-file entry to write, e.g. plant.toml; the report "
+                     "(.md) and figure (_fit.png) go beside it")
+    idf.add_argument("--name", default="identified", help="name of the plant set (default: identified)")
+    idf.add_argument("--config", help="a config: its [measurement] counts per revolution and gravity, and its gains "
+                     "for the stability table of the report")
+    idf.add_argument("--pendulum-counts", type=_positive_int, help="pendulum encoder counts per revolution")
+    idf.add_argument("--wheel-counts", type=_positive_int, help="wheel encoder counts per revolution")
+    idf.add_argument("--pendulum-zero", choices=("upright", "hanging"), default="upright",
+                     help="where pendulum count 0 is (default: upright, q1 = 0)")
+    idf.add_argument("--bandwidth", type=_positive_float, default=20.0,
+                     help="lambda of the state-variable filter, rad/s (default: 20)")
+    idf.add_argument("--max-relative-error", type=_positive_float, default=0.10,
+                     help="refuse a parameter whose relative standard error is larger (default: 0.10)")
+    idf.add_argument("--date", help="date written into the entry (default: today, UTC)")
+
+
+def _excite(args):
+    from simulation import excite
+    cfg = config_module.load_config(args.config)
+    try:
+        exc = excite.design(cfg, duration=args.duration, band=tuple(args.band), max_swing=args.max_swing)
+    except excite.ExcitationError as error:
+        print(f"iwp: cannot design the excitation:\n{error}", file=sys.stderr)
+        return EXIT_BAD_CONFIG
+    for path in excite.write(exc, cfg, args.out):
+        print(f"wrote {path}")
+    print(f"multisine {exc.band[0]:g}-{exc.band[1]:g} Hz, {exc.t.size} samples at {exc.period * 1e3:g} ms, "
+          f"peak {exc.amplitude:.3f} V; on {exc.plant_name}: swing {exc.planned_swing:.3f} rad "
+          f"(stated maximum {exc.max_swing:g}), wheel speed {exc.planned_wheel_speed:.1f} rad/s")
+    return 0
+
+
+def _record(args):
+    from simulation import excite
+    cfg = config_module.load_config(args.config)
+    try:
+        path = excite.record_simulated(cfg, args.excitation, args.out)
+    except excite.ExcitationError as error:
+        print(f"iwp: bad excitation:\n{error}", file=sys.stderr)
+        return EXIT_BAD_LOG
+    print(f"wrote {path} (simulated rig: plant {cfg.plant.name}, encoders {cfg.measurement.pendulum_counts_per_rev}"
+          f"/{cfg.measurement.wheel_counts_per_rev} counts per revolution)")
+    return 0
+
+
+def _identify(args):
+    from simulation import identify, rig_log
+    cfg = config_module.load_config(args.config) if args.config else None
+    counts = None
+    if args.pendulum_counts or args.wheel_counts:
+        if not (args.pendulum_counts and args.wheel_counts):
+            print("iwp: bad arguments: give both --pendulum-counts and --wheel-counts", file=sys.stderr)
+            return EXIT_BAD_LOG
+        counts = (args.pendulum_counts, args.wheel_counts)
+    elif cfg is not None:
+        counts = (cfg.measurement.pendulum_counts_per_rev, cfg.measurement.wheel_counts_per_rev)
+    gravity = cfg.plant.gravity if cfg is not None else config_module.DEFAULT_GRAVITY
+    try:
+        logs = [rig_log.read_log(path, counts=counts, pendulum_zero=args.pendulum_zero) for path in args.log]
+    except rig_log.LogError as error:
+        print(f"iwp: bad log:\n{error}", file=sys.stderr)
+        return EXIT_BAD_LOG
+    for log in logs:
+        print(f"{log.source}: {log.timing.summary()}")
+    try:
+        result = identify.identify(logs, bandwidth=args.bandwidth, gravity=gravity,
+                                   max_relative_error=args.max_relative_error)
+    except identify.NotExcitedError as error:
+        print(f"iwp: {error}", file=sys.stderr)
+        return EXIT_NOT_EXCITED
+    paths, validations = identify.write_outputs(result, logs, args.out, name=args.name, date=args.date,
+                                                config=cfg, gravity=gravity)
+    rel = result.relative_se()
+    for i in range(5):
+        print(f"theta{i + 1} = {result.theta[i]:.6g} +- {result.theta_se[i]:.2g} ({rel[i]:.2%})")
+    print(f"condition number {result.condition_number:.4g}, {result.samples} filtered samples")
+    for v in validations:
+        print(f"{v.source}: replay NRMSE q1 {v.nrmse_q1:.4f}, wheel speed {v.nrmse_wheel_speed:.4f}")
+    for path in paths:
+        print(f"wrote {path}")
+    return 0
 
 
 def _experiment(args):
@@ -84,6 +201,12 @@ def main(argv=None):
                 return EXIT_UNSTABLE
         elif args.command == "experiment":
             return _experiment(args)
+        elif args.command == "excite":
+            return _excite(args)
+        elif args.command == "record":
+            return _record(args)
+        elif args.command == "identify":
+            return _identify(args)
     except config_module.ConfigError as error:
         print(f"iwp: bad configuration:\n{error}", file=sys.stderr)
         return EXIT_BAD_CONFIG

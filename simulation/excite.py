@@ -129,7 +129,7 @@ float iwp_excitation_tau(unsigned long k);
 
 #endif /* IWP_EXCITATION_H */
 """
-    values = ",\n".join("  " + ", ".join(f"{float(np.float32(v))!r}f" for v in exc.tau[i:i + 8])
+    values = ",\n".join("  " + ", ".join(f"{float(np.float32(v)) + 0.0!r}f" for v in exc.tau[i:i + 8])
                         for i in range(0, n, 8))
     body = f"""/* Written by `iwp excite` from {source}. */
 #include "iwp_excitation.h"
@@ -156,7 +156,7 @@ def write(exc: Excitation, cfg, out_dir):
         w = csv.writer(f)
         w.writerow(("t", "tau"))
         for t, v in zip(exc.t, exc.tau):
-            w.writerow((f"{t:.6f}", repr(float(np.float32(v)))))
+            w.writerow((f"{t:.6f}", repr(float(np.float32(v)) + 0.0)))  # no -0.0
     header, body = _c_table(exc, source)
     h_path, c_path = out / "iwp_excitation.h", out / "iwp_excitation.c"
     h_path.write_text(header)
@@ -186,3 +186,35 @@ seconds on the rig and stop if it swings further than the stated maximum.
     md_path = out / "excitation.md"
     md_path.write_text(md)
     return [csv_path, h_path, c_path, md_path]
+
+
+def read_plan(path):
+    """(t, tau) of an excitation.csv (the columns t,tau); ExcitationError naming the file otherwise."""
+    source = str(path)
+    try:
+        with open(path, newline="") as f:
+            rows = list(csv.reader(f))
+    except OSError as err:
+        raise ExcitationError(f"{source}: expected a readable excitation CSV, got {err.strerror}") from None
+    if not rows or [c.strip() for c in rows[0]] != ["t", "tau"]:
+        raise ExcitationError(f"{source}: line 1: expected the header t,tau")
+    try:
+        data = np.array([[float(v) for v in row] for row in rows[1:] if row], dtype=float)
+    except ValueError as err:
+        raise ExcitationError(f"{source}: expected numbers in every row, got {err}") from None
+    if data.ndim != 2 or data.shape[0] < 2 or data.shape[1] != 2 or not np.all(np.isfinite(data)):
+        raise ExcitationError(f"{source}: expected at least two rows of two finite numbers t,tau")
+    return data[:, 0], data[:, 1]
+
+
+def record_simulated(cfg, plan_path, out, *, phase=(0.0, 0.0)):
+    """The log a simulated rig records playing the plan: cfg's plant from hanging at rest, its
+    encoders (raw counts, count 0 upright), the plan's tau held over each period."""
+    from . import rig_log
+    t, tau = read_plan(plan_path)
+    period = float(np.median(np.diff(t)))
+    meas = cfg.measurement
+    counts = (meas.pendulum_counts_per_rev, meas.wheel_counts_per_rev)
+    sim = open_loop.replay(cfg.plant.theta, tau, period=period, x0=open_loop.hanging(), gravity=cfg.plant.gravity,
+                           counts=counts, phase=phase)
+    return rig_log.write_log(out, t, tau, count_values=rig_log.angles_to_counts(sim["qm"], counts))

@@ -2,36 +2,42 @@
 
 The estimator. (1) is linear in phi (Table 1): Y(q, q', q'') phi = u = [0, tau], with Y from
 derive.identification (derived from the model, not retyped). Only q is measured, so both sides
-are passed through the same state-variable filter F(s) = lambda^2/(s + lambda)^2: the columns
-need F{q''} = s^2 F q, F{q'} = s F q and F{h(q)}, all outputs of F's two states, so no angle is
-differentiated numerically. The filter is discretised exactly: with a first-order hold on the
-sampled angles (and on h(q)) and a zero-order hold on tau, which is what the rig applies. The
-filter starts at rest at each segment's first sample and that segment's first 12/lambda s
-(the filter's transient) are left out of the fit. Both rows are stacked and solved by least
-squares; row 1 has no input, so the scale of phi is fixed by row 2, the one holding tau. The
-rows are weighted by the inverse of their residual RMS (two passes); the standard errors are
-the heteroskedasticity- and autocorrelation-consistent (Newey-West) ones, because the filtered
-residuals are correlated over ~1/lambda. theta and its standard errors come from phi through
-(14)-(18) and their Jacobian, lambdified from derive.parameters.
+pass through the same state-variable filter F(s) = lambda^3/(s + lambda)^3: the columns need
+F{q''} = s^2 F q, F{q'} = s F q and F{h(q)}, all states of F, so no angle is differentiated
+numerically. F is discretised exactly: with a first-order hold on the sampled angles (and on
+h(q)) and a zero-order hold on tau, which is what the rig applies. The third order matters: with
+lambda^2/(s + lambda)^2, s^2 F q = lambda^2 (q - F q) - 2 lambda s F q passes the interpolation
+error of the samples through lambda^2, and that leaks into the small friction terms (theta2
+3 % off at lambda = 40 rad/s on an ideal log, measured; with the third order 0.001 %). The
+filter starts at rest at each segment's first sample, and that segment's first 16/lambda s
+(the filter's transient) are left out of the fit.
 
-Refusals. A log is refused, with the reason and the parameters concerned, when the pendulum
-does not swing or the wheel does not turn (the parameters whose regressor columns vanish then
-are found by derive.identification.unexcited_parameters), when the scaled regression is
-singular (cond > MAX_CONDITION: the weakest direction names the parameters), and when a
-parameter's relative standard error exceeds max_relative_error (default 10 %).
+Both rows are stacked, each with a constant nuisance column (with_offsets: an encoder zero
+error and an amplifier offset are constants near hanging; left out, they leak into the friction
+terms), and solved by least squares, weighted by the inverse of each row's residual RMS (two
+passes). Row 1 has no input, so the scale of phi is fixed by row 2, the one holding tau. The
+standard errors are the heteroskedasticity- and autocorrelation-consistent (Newey-West) ones,
+because the filtered residuals are correlated over ~1/lambda. theta and its standard errors come
+from phi through (14)-(18) and their Jacobian, lambdified from derive.parameters.
 
-Noise and missing samples. Angle noise passes through F; its bias on the estimates is of the
-order of the noise power over the signal power in the filtered columns (a noise of 1e-3 rad on
-both angles, 4x a count of the pendulum encoder, is tested to stay within the tolerances). A
-missing sample (a gap in t, or a row with an empty field) splits the log: each segment is
-filtered on its own, nothing is interpolated.
+Refusals (NotExcitedError, the reason and the parameters named). The pendulum does not swing or
+the wheel does not turn (the parameters whose regressor columns then vanish are found by
+derive.identification.unexcited_parameters); the column-scaled regression is singular
+(cond > MAX_CONDITION: its weakest direction names the parameters); a parameter's relative
+standard error exceeds max_relative_error (default 10 %); the estimate is not a physical plant.
+
+Noise and missing samples. Angle noise passes through F; its bias is of the order of the noise
+power over the signal power in the filtered columns (white noise of 1e-3 rad on both angles,
+4x a count of the pendulum encoder, is tested to stay within the tolerances). A missing sample
+(a gap in t, or a row with an empty field: simulation.rig_log) splits the log: each segment is
+filtered on its own, nothing is interpolated. Jitter is reported, not corrected.
 
 Validation. The identified plant is replayed with the logged tau (held through gaps) from the
-logged initial state (angles of the first sample, speeds from the slope of the first 10 ms)
-through the project's simulator with the log's encoder resolution (simulation.open_loop), and
-the normalised RMS error (RMS of the error over the standard deviation of the measured signal)
-of q1 and of the wheel speed (s F q2 of the logged and of the simulated encoder angles) is
-reported. No dependency beyond numpy is needed; scipy's expm would replace the 10-line one here.
+logged initial state (angles of the first sample, speeds from the slope over the first 10 ms)
+through the project's simulator with the log's encoder resolution (simulation.open_loop, encoder
+phase 0), and the normalised RMS error (RMS of the error over the standard deviation of the
+measured signal) of q1 and of the wheel speed (s F q2 of the logged and of the simulated encoder
+angles) is reported. numpy only: the 15-line matrix exponential here replaces scipy's expm.
 """
 from __future__ import annotations
 
@@ -116,17 +122,53 @@ class StateVariableFilter:
         e = _expm(m * self.period)
         return e[:n, :n], e[:n, n], e[:n, n + 1] / self.period
 
-    def run(self, u, hold):
-        """Filter the columns of u (n, m) from rest at u[0]; hold 'first' (angles: linear between
-        samples) or 'zero' (tau: held over the period). Returns (F u, s F u, s^2 F u), each (n, m)."""
-        u = np.asarray(u, dtype=float)
+    def powers(self, count):
+        """Phi^m for m = 0 .. count-1, (count, n, n), in closed form: A = -lambda I + N with N
+        nilpotent, so Phi^m = exp(A m T) = e^(-lambda m T) sum_j N^j (m T)^j / j!."""
+        a, _ = self._continuous()
+        n = self.order
+        nil = a + self.bandwidth * np.eye(n)
+        t = self.period * np.arange(count)
+        out = np.zeros((count, n, n))
+        term = np.eye(n)
+        for j in range(n):
+            out += (t ** j / math.factorial(j))[:, None, None] * term
+            term = term @ nil
+        return out * np.exp(-self.bandwidth * t)[:, None, None]
+
+    def _drive(self, u, hold):
         phi_d, gamma0, gamma1 = self.matrices
         du = np.zeros_like(u)
         if hold == "first":
             du[:-1] = u[1:] - u[:-1]
         elif hold != "zero":
-            raise ValueError(hold)
-        drive = np.einsum("i,nm->nim", gamma0, u) + np.einsum("i,nm->nim", gamma1, du)
+            raise ValueError(f"hold: expected 'first' or 'zero', got {hold!r}")
+        return np.einsum("i,nm->nim", gamma0, u) + np.einsum("i,nm->nim", gamma1, du)
+
+    def run(self, u, hold):
+        """Filter the columns of u (n, m) from rest at u[0]; hold 'first' (angles: linear between
+        samples) or 'zero' (tau: held over the period). Returns (F u, s F u, s^2 F u), each (n, m).
+
+        x[k] = rest(u[0]) + sum_{j<k} Phi^(k-1-j) drive(u - u[0])[j], a convolution done by FFT
+        (the recurrence, step by step, is `run_recurrence`; the tests compare the two)."""
+        u = np.asarray(u, dtype=float)
+        count = u.shape[0]
+        drive = self._drive(u - u[0], hold)                        # (n, order, m)
+        kernel = self.powers(count)                                 # (n, order, order)
+        size = 1 << int(math.ceil(math.log2(2 * count)))
+        k_hat = np.fft.rfft(kernel, size, axis=0)                   # (f, i, l)
+        d_hat = np.fft.rfft(drive, size, axis=0)                    # (f, l, m)
+        conv = np.fft.irfft(np.einsum("fil,flm->fim", k_hat, d_hat), size, axis=0)[:count]
+        x = np.zeros_like(conv)
+        x[1:] = conv[:-1]                                           # x[k] sums drives j < k
+        x[:, 0] += u[0]
+        return x[:, 0], x[:, 1], x[:, 2]
+
+    def run_recurrence(self, u, hold):
+        """As run, by the recurrence x[k+1] = Phi x[k] + drive[k] (slow: one step per sample)."""
+        u = np.asarray(u, dtype=float)
+        phi_d = self.matrices[0]
+        drive = self._drive(u, hold)
         x = np.zeros((u.shape[0], self.order, u.shape[1]))
         x[0, 0] = u[0]
         for k in range(u.shape[0] - 1):
@@ -208,21 +250,24 @@ def with_offsets(x):
 
 
 def _solve(x, y, weights):
-    a = (x * weights[None, :, None]).reshape(-1, x.shape[2])
-    b = (y * weights[None, :]).reshape(-1)
-    solution, *_ = np.linalg.lstsq(a, b, rcond=None)
-    return solution
+    """Weighted least squares through the normal equations (the scaled regression is well
+    conditioned, or refused, so squaring its condition number costs nothing that matters)."""
+    w2 = weights ** 2
+    normal = np.einsum("nrc,nrd,r->cd", x, x, w2)
+    return np.linalg.solve(normal, np.einsum("nrc,nr,r->c", x, y, w2))
 
 
 def _hac_covariance(x, residual, weights, lags):
-    """Newey-West covariance of the weighted least-squares estimate (scores summed per time)."""
+    """Newey-West covariance of the weighted least-squares estimate: scores summed per time,
+    Omega = sum_{t,s} k(t - s) score_t score_s^T with the Bartlett kernel k(l) = 1 - |l|/(lags + 1),
+    i.e. S^T (k * S), the convolution column by column."""
     w2 = weights ** 2
     hessian = np.einsum("nrc,nrd,r->cd", x, x, w2)
     scores = np.einsum("nrc,nr,r->nc", x, residual, w2)
-    omega = scores.T @ scores
-    for lag in range(1, lags + 1):
-        gamma = scores[lag:].T @ scores[:-lag]
-        omega += (1.0 - lag / (lags + 1.0)) * (gamma + gamma.T)
+    kernel = 1.0 - np.abs(np.arange(-lags, lags + 1)) / (lags + 1.0)
+    smoothed = np.stack([np.convolve(scores[:, c], kernel, mode="same") for c in range(scores.shape[1])], axis=1)
+    omega = scores.T @ smoothed
+    omega = 0.5 * (omega + omega.T)
     inv = np.linalg.inv(hessian)
     return inv @ omega @ inv
 
@@ -302,17 +347,18 @@ def identify(logs, *, bandwidth=DEFAULT_BANDWIDTH, gravity=9.81,
     residual = y - np.einsum("nrc,c->nr", x, estimate)
     # Conditioning of the unweighted rows (in V): row 1 alone is singular along phi by (1) itself,
     # so the weighted rows would report row 1's accuracy rather than what the log excites.
-    a = x.reshape(-1, x.shape[2])
-    scale = np.linalg.norm(a, axis=0)
+    gram = np.einsum("nrc,nrd->cd", x, x)
+    scale = np.sqrt(np.diag(gram))
     names = ", ".join(log.source for log in logs)
     if np.any(scale == 0):
         zero = [i for i in range(len(scale)) if scale[i] == 0]
         raise NotExcitedError(f"{names}: refused: the regressor columns of {_names([i for i in zero if i < n_phi])} "
                               "are zero in the log")
-    _, singular, vt = np.linalg.svd(a / scale, full_matrices=False)
-    condition = float(singular[0] / singular[-1]) if singular[-1] > 0 else math.inf
+    eigenvalues, vectors = np.linalg.eigh(gram / np.outer(scale, scale))  # ascending
+    condition = float(math.sqrt(eigenvalues[-1] / eigenvalues[0])) if eigenvalues[0] > 0 else math.inf
     if condition > MAX_CONDITION:
-        weak = [i for i in np.argsort(-np.abs(vt[-1])) if abs(vt[-1][i]) > 0.3 and i < n_phi]
+        weakest = vectors[:, 0]
+        weak = [i for i in np.argsort(-np.abs(weakest)) if abs(weakest[i]) > 0.3 and i < n_phi]
         raise NotExcitedError(f"{names}: refused: the regression is singular (condition number {condition:.3g} "
                               f"> {MAX_CONDITION:g}): the log does not separate {_names(weak)}")
     lags = int(math.ceil(NEWEY_WEST_LAMBDA_TIMES / bandwidth / min(periods)))
@@ -441,7 +487,7 @@ def report_markdown(result, name, entry, validations, figure_paths, *, date, sta
     rel_t, rel_p = result.relative_se("theta"), result.relative_se("phi")
     lines = [f"# Plant `{name}`: identified from {', '.join(Path(s).name for s in result.sources)} on {date}", "",
              "Least squares on both rows of the model (1) written in phi (Table 1), the regressor from "
-             "`derive/identification.py`, both sides filtered by lambda^2/(s + lambda)^2 "
+             "`derive/identification.py`, both sides filtered by lambda^3/(s + lambda)^3 "
              f"(lambda = {result.bandwidth:g} rad/s), the scale fixed by the row holding tau.", "",
              "## Logs", ""]
     lines += [f"- `{Path(s).name}`: {timing}" for s, timing in zip(result.sources, result.timings)]
@@ -477,7 +523,7 @@ def with_plant(cfg, result: Identification, name, description):
     from codegen import config as config_module
     plant = config_module.Plant.from_theta(result.theta, name=name, gravity=cfg.plant.gravity,
                                            description=description,
-                                           provenance=f"identified by iwp identify ({description})")
+                                           provenance=f"{description} by iwp identify")
     return dataclasses.replace(cfg, plant=plant)
 
 
@@ -496,7 +542,8 @@ def write_outputs(result, logs, out, *, name="identified", date=None, config=Non
         figures.append(figure(v, out.with_name(f"{out.stem}_fit{suffix}.png")))
     table = None
     if config is not None:
-        table = stability.table_markdown(with_plant(config, result, name, f"identified on {date}"))
+        logs_named = ", ".join(Path(s).name for s in result.sources)
+        table = stability.table_markdown(with_plant(config, result, name, f"identified from {logs_named} on {date}"))
     report = out.with_suffix(".md")
     report.write_text(report_markdown(result, name, entry, validations, figures, date=date, stability_table=table))
     return [out, report, *figures], validations
