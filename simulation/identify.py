@@ -59,7 +59,7 @@ from .rig_log import RigLog
 
 DEFAULT_BANDWIDTH = 20.0      # rad/s, lambda of F(s): above the rig's modes, below the count noise
 SETTLE_LAMBDA_TIMES = 16.0    # transient left out per segment: 16/lambda s ((1 + 16 + 128) e^-16 ~ 2e-5)
-MAX_CONDITION = 1e6           # of the column-scaled regression
+MAX_CONDITION = 100.0         # of the column-scaled regression (the multisine of iwp excite: 12 to 19)
 DEFAULT_MAX_RELATIVE_ERROR = 0.10
 MIN_PENDULUM_SWING = 0.05     # rad peak to peak (32 counts of a 4000-count encoder)
 MIN_WHEEL_TURN = 1.0          # rad peak to peak
