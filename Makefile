@@ -8,7 +8,7 @@ STAMP := $(VENV)/.installed
 CONFIG ?= configs/paper.toml
 APT_PACKAGES := build-essential libeigen3-dev
 
-.PHONY: setup system-deps generate build test bench report stability experiment clean
+.PHONY: setup system-deps generate build test bench report stability experiment identify-demo clean
 
 system-deps:
 	@missing=""; \
@@ -54,3 +54,15 @@ bench: generate
 
 clean:
 	rm -rf .cache build .pytest_cache
+
+# The identification workflow on a simulated rig (issue 14): excite with the config's prior plant,
+# record on RIG's plant (the "unknown" rig), identify, write results/identification/.
+RIG ?= configs/heavy-wheel.toml
+IDENT_BUILD := build/identification
+IDENT_OUT := results/identification
+identify-demo: generate
+	$(PY) -m codegen.cli excite --config $(CONFIG) --out $(IDENT_BUILD)
+	$(PY) -m codegen.cli record --config $(RIG) --excitation $(IDENT_BUILD)/excitation.csv --out $(IDENT_BUILD)/log.csv
+	$(PY) -m codegen.cli identify --log $(IDENT_BUILD)/log.csv --config $(CONFIG) --name identified \
+	  --out $(IDENT_OUT)/plant.toml
+	cp $(IDENT_BUILD)/excitation.md $(IDENT_OUT)/excitation.md
