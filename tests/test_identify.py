@@ -307,3 +307,10 @@ def test_cli_bad_log_exits_without_traceback(tmp_path, capsys):
     code = cli.main(["identify", "--log", str(tmp_path / "none.csv"), "--out", str(tmp_path / "p.toml")])
     err = capsys.readouterr().err
     assert code == cli.EXIT_BAD_LOG and "none.csv: expected an existing log file" in err and "Traceback" not in err
+
+
+def test_cli_record_refuses_a_missing_excitation(repo, tmp_path, capsys):
+    code = cli.main(["record", "--config", str(repo / "configs/paper.toml"), "--excitation",
+                     str(tmp_path / "none.csv"), "--out", str(tmp_path / "log.csv")])
+    err = capsys.readouterr().err
+    assert code == cli.EXIT_BAD_LOG and "none.csv: expected a readable excitation CSV" in err
