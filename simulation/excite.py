@@ -174,7 +174,7 @@ being the voltage applied from that row's t on. Then run `iwp identify --log LOG
 | | |
 |---|---|
 | signal | multisine, harmonics {exc.harmonics[0]}..{exc.harmonics[-1]} of 1/{exc.multisine_period:g} s ({exc.band[0]:g} to {exc.band[1]:g} Hz), Schroeder phases, 1 s fades |
-| duration | {exc.t.size * exc.period:g} s, {exc.t.size} samples |
+| duration | {exc.t.size * exc.period:g} s, {exc.t.size} samples (the C table: {4 * exc.t.size / 1024:.0f} KiB of float constants) |
 | peak voltage | {exc.amplitude:.4g} V (saturation {exc.saturation:g} V; at most {SATURATION_SHARE:.0%} of it) |
 | maximum swing (stated) | {exc.max_swing:g} rad = {math.degrees(exc.max_swing):.1f} deg of \\|q1 - pi\\| |
 | swing on `{exc.plant_name}` | {exc.planned_swing:.3f} rad |

@@ -314,3 +314,16 @@ def test_cli_record_refuses_a_missing_excitation(repo, tmp_path, capsys):
                      str(tmp_path / "none.csv"), "--out", str(tmp_path / "log.csv")])
     err = capsys.readouterr().err
     assert code == cli.EXIT_BAD_LOG and "none.csv: expected a readable excitation CSV" in err
+
+
+def test_pendulum_zero_hanging(recorded, tmp_path):
+    """A rig that zeroes its pendulum encoder hanging down: count - 2000, read with pendulum_zero."""
+    _, _, _, log = recorded["paper-fit"]
+    lines = log.read_text().splitlines()
+    shifted = [lines[0]] + [",".join([r.split(",")[0], str(int(r.split(",")[1]) - COUNTS[0] // 2)] + r.split(",")[2:])
+                            for r in lines[1:]]
+    path = tmp_path / "hanging.csv"
+    path.write_text("\n".join(shifted) + "\n")
+    a = rig_log.read_log(log, counts=COUNTS)
+    b = rig_log.read_log(path, counts=COUNTS, pendulum_zero="hanging")
+    assert np.allclose(a.q, b.q, rtol=0, atol=1e-12)
