@@ -52,7 +52,7 @@ import numpy as np
 import sympy as sp
 
 from derive import identification, model, parameters
-from derive.symbols import g, phi as PHI, q1, q2, tau as TAU, theta as THETA
+from derive.symbols import g, phi as PHI, q1, q2, tau as TAU
 
 from . import open_loop
 from .rig_log import RigLog
@@ -68,7 +68,6 @@ INITIAL_SLOPE_TIME = 0.01     # s: initial speeds of the replay
 
 PHI_MEANING = ("total inertia", "wheel inertia", "gravity moment m1 lc1 + m2 l1", "pendulum friction",
                "wheel friction")
-FRICTION_THETA = (1, 2)       # theta2 = phi4, theta3 = phi5: the 5 % terms
 
 
 class NotExcitedError(ValueError):
@@ -381,10 +380,12 @@ def identify(logs, *, bandwidth=DEFAULT_BANDWIDTH, gravity=9.81,
         raise NotExcitedError(f"{names}: refused: {_names(poor)} not determined to {max_relative_error:.0%} "
                               f"(relative standard error): {detail}; record a longer or richer excitation "
                               "(iwp excite)")
-    bad = [f"phi{i + 1} = {v:.4g}" for i, v in enumerate(result.phi) if i < 3 and not v > 0]
-    if bad or not result.phi[0] > result.phi[1]:
-        raise NotExcitedError(f"{names}: refused: the estimate is not a physical plant ({', '.join(bad) or ''}"
-                              f"{'' if result.phi[0] > result.phi[1] else ' phi1 <= phi2'})")
+    bad = [f"phi{i + 1} ({PHI_MEANING[i]}) = {v:.4g} {'<= 0' if i < 3 else '< 0'}"
+           for i, v in enumerate(result.phi) if not (v > 0 if i < 3 else v >= 0)]
+    if not result.phi[0] > result.phi[1]:
+        bad.append(f"phi1 = {result.phi[0]:.4g} <= phi2 = {result.phi[1]:.4g}")
+    if bad:
+        raise NotExcitedError(f"{names}: refused: the estimate is not a physical plant: {'; '.join(bad)}")
     return result
 
 
