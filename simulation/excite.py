@@ -27,6 +27,8 @@ from pathlib import Path
 
 import numpy as np
 
+from codegen.emit import SPDX
+
 from . import open_loop
 
 DEFAULT_BAND = (0.1, 4.0)     # Hz
@@ -114,7 +116,8 @@ def design(cfg, *, duration=DEFAULT_DURATION, band=DEFAULT_BAND, max_swing=DEFAU
 
 def _c_table(exc: Excitation, source):
     n = exc.tau.size
-    header = f"""/* Excitation voltages written by `iwp excite` from {source}; play back one per period.
+    header = f"""/* {SPDX}
+ * Excitation voltages written by `iwp excite` from {source}; play back one per period.
  * Multisine, harmonics {exc.harmonics[0]}..{exc.harmonics[-1]} of 1/{exc.multisine_period:g} s ({exc.band[0]:g} to {exc.band[1]:g} Hz),
  * peak {exc.amplitude:.4g} V, for a rig with the pendulum hanging down at rest at the start.
  */
@@ -131,7 +134,8 @@ float iwp_excitation_tau(unsigned long k);
 """
     values = ",\n".join("  " + ", ".join(f"{float(np.float32(v)) + 0.0!r}f" for v in exc.tau[i:i + 8])
                         for i in range(0, n, 8))
-    body = f"""/* Written by `iwp excite` from {source}. */
+    body = f"""/* {SPDX}
+ * Written by `iwp excite` from {source}. */
 #include "iwp_excitation.h"
 
 static const float iwp_excitation_table[IWP_EXCITATION_SAMPLES] = {{

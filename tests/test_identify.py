@@ -127,6 +127,8 @@ def test_excitation_within_saturation_and_swing(recorded, name):
 
 def test_excitation_c_table_compiles_strict_and_plays_the_csv(recorded, tmp_path):
     _, (t, u), folder, _ = recorded["paper-fit"]
+    for name in ("iwp_excitation.h", "iwp_excitation.c"):
+        assert "SPDX-License-Identifier: BSD-3-Clause" in (folder / "exc" / name).read_text().splitlines()[0]
     main = tmp_path / "main.c"
     main.write_text('#include <stdio.h>\n#include "iwp_excitation.h"\nint main(void)\n{\n  unsigned long k;\n'
                     '  for (k = 0; k <= IWP_EXCITATION_SAMPLES; ++k) printf("%.9g\\n", (double)iwp_excitation_tau(k));\n'
