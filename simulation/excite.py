@@ -98,18 +98,28 @@ def design(cfg, *, duration=DEFAULT_DURATION, band=DEFAULT_BAND, max_swing=DEFAU
     t, u, harmonics = multisine(period, duration, band, multisine_period)
     limit_v = SATURATION_SHARE * cfg.actuator.saturation
     limit_w = WHEEL_SPEED_SHARE * cfg.measurement.max_wheel_speed
-    amplitude = limit_v
-    for _ in range(6):
+    def peaks(amplitude):
         sim = open_loop.replay(cfg.plant.theta, amplitude * u, period=period, x0=open_loop.hanging(),
                                gravity=cfg.plant.gravity)
-        swing = float(np.max(np.abs(sim["q"][:, 0] - math.pi)))
-        wheel = float(np.max(np.abs(sim["dq"][:, 1])))
+        return float(np.max(np.abs(sim["q"][:, 0] - math.pi))), float(np.max(np.abs(sim["dq"][:, 1])))
+
+    # Rescale by the worst of the two ratios until the plan is inside both limits and within 2 %
+    # of one of them (or at the voltage limit); only a simulated, feasible amplitude is kept.
+    amplitude, best = limit_v, None
+    for _ in range(12):
+        swing, wheel = peaks(amplitude)
         factor = min(max_swing / swing if swing > 0 else math.inf, limit_w / wheel if wheel > 0 else math.inf)
-        if factor >= 1.0 and amplitude >= limit_v * (1 - 1e-12):
-            break
-        if 0.98 <= factor <= 1.0:
-            break
-        amplitude = min(limit_v, amplitude * factor * (0.99 if factor < 1 else 1.0))
+        if factor >= 1.0:
+            best = (amplitude, swing, wheel)
+            if factor <= 1.02 or amplitude >= limit_v:
+                break
+            amplitude = min(limit_v, amplitude * factor)
+        else:
+            amplitude *= 0.995 * factor
+    if best is None:
+        raise ExcitationError(f"{cfg.source}: no amplitude keeps the swing within {max_swing:g} rad and the wheel "
+                              f"speed within {limit_w:g} rad/s on plant {cfg.plant.name}")
+    amplitude, swing, wheel = best
     return Excitation(t, amplitude * u, period, tuple(band), harmonics, multisine_period, amplitude, max_swing,
                       swing, wheel, cfg.plant.name, cfg.actuator.saturation)
 

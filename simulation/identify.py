@@ -375,11 +375,15 @@ def identify(logs, *, bandwidth=DEFAULT_BANDWIDTH, gravity=9.81,
                             tuple(map(float, offsets)), tuple(map(float, offsets_se)))
     poor = [i for i, r in enumerate(result.relative_se("phi")) if not r <= max_relative_error]
     if poor:
-        detail = "; ".join(f"phi{i + 1} = {result.phi[i]:.4g} +- {result.phi_se[i]:.2g} "
-                           f"({result.relative_se('phi')[i]:.1%})" for i in poor)
+        def detail(i):
+            text = f"phi{i + 1} = {result.phi[i]:.4g} +- {result.phi_se[i]:.2g} ({result.relative_se('phi')[i]:.1%})"
+            if abs(result.phi[i]) < 2 * result.phi_se[i]:
+                text += (" is consistent with 0: if this term is truly negligible on the rig, accept it with a larger "
+                         "--max-relative-error")
+            return text
         raise NotExcitedError(f"{names}: refused: {_names(poor)} not determined to {max_relative_error:.0%} "
-                              f"(relative standard error): {detail}; record a longer or richer excitation "
-                              "(iwp excite)")
+                              f"(relative standard error): {'; '.join(detail(i) for i in poor)}; record a longer or "
+                              "richer excitation (iwp excite)")
     bad = [f"phi{i + 1} ({PHI_MEANING[i]}) = {v:.4g} {'<= 0' if i < 3 else '< 0'}"
            for i, v in enumerate(result.phi) if not (v > 0 if i < 3 else v >= 0)]
     if not result.phi[0] > result.phi[1]:

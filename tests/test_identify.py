@@ -329,3 +329,19 @@ def test_pendulum_zero_hanging(recorded, tmp_path):
     a = rig_log.read_log(log, counts=COUNTS)
     b = rig_log.read_log(path, counts=COUNTS, pendulum_zero="hanging")
     assert np.allclose(a.q, b.q, rtol=0, atol=1e-12)
+
+
+def test_a_zero_friction_is_refused_as_consistent_with_zero(recorded):
+    """spong-2001 has theta2 = 0: its relative error is unbounded, so it is refused by default, with
+    the hint; a larger --max-relative-error accepts it and the rest stays within the tolerances."""
+    spong = config_module.Plant.from_set("spong-2001")
+    _, (t, u), _, _ = recorded["paper-fit"]
+    sim = open_loop.replay(spong.theta, 1.3 * u, period=1e-3, x0=open_loop.hanging(), counts=COUNTS, phase=PHASE)
+    timing, segments = rig_log.check_timing(t)
+    log = rig_log.RigLog("spong", t, sim["qm"], 1.3 * u, timing, COUNTS, segments)
+    with pytest.raises(identify.NotExcitedError, match=r"phi4 \(pendulum friction.* is consistent with 0"):
+        identify.identify([log])
+    result = identify.identify([log], max_relative_error=math.inf)
+    assert abs(result.theta[1]) < 3 * result.theta_se[1]
+    others = [i for i in range(5) if i != 1]
+    assert all(abs(result.theta[i] / spong.theta[i] - 1) <= TOLERANCE[i] for i in others), result.theta
