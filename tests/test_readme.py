@@ -48,6 +48,6 @@ def test_the_exit_code_table_lists_the_codes_of_iwp_help(repo):
     readme = (repo / "README.md").read_text()
     table = dict(re.findall(r"^\| (\d) \| (.+?) \|$", readme, re.M))
     help_codes = re.findall(r"^  (\d)  ", cli.__doc__, re.M)
-    assert sorted(table) == sorted(help_codes) == ["0", "1", "2", "3", "4"]
-    for constant in (cli.EXIT_OK, cli.EXIT_BAD_CONFIG, cli.EXIT_UNSTABLE, cli.EXIT_NO_LIBRARY):
+    assert sorted(table) == sorted(help_codes) == ["0", "1", "2", "3", "4", "5"]
+    for constant in (cli.EXIT_OK, cli.EXIT_BAD_CONFIG, cli.EXIT_UNSTABLE, cli.EXIT_NO_LIBRARY, cli.EXIT_NOT_EXCITED):
         assert str(constant) in table
