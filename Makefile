@@ -13,6 +13,8 @@ ALLOW_UNSTABLE ?=
 GENERATE_FLAGS := $(if $(CONTROLLERS),--controllers $(CONTROLLERS)) \
                   $(if $(filter 1 yes true,$(ALLOW_UNSTABLE)),--allow-unstable)
 APT_PACKAGES := build-essential libeigen3-dev
+# the C build of generated/ compiles in parallel
+JOBS ?= $(shell nproc 2>/dev/null || echo 1)
 
 .PHONY: setup system-deps generate build test bench report stability experiment identify-demo clean
 
@@ -36,10 +38,10 @@ setup: system-deps $(STAMP)
 
 generate: setup
 	$(PY) -m codegen.cli generate --config $(CONFIG) --out generated $(GENERATE_FLAGS)
-	$(MAKE) -C generated BUILD=$(CURDIR)/build
+	$(MAKE) -j$(JOBS) -C generated BUILD=$(CURDIR)/build
 
 build: setup
-	$(MAKE) -C generated BUILD=$(CURDIR)/build
+	$(MAKE) -j$(JOBS) -C generated BUILD=$(CURDIR)/build
 
 report: setup
 	$(PY) -m codegen.cli report --out generated/derivation_report.md

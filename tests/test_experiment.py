@@ -229,7 +229,11 @@ def test_command_writes_every_file_with_a_progress_bar(c_build, repo, tmp_path, 
         text = (out / svg).read_text()
         assert text.startswith("<?xml") and "<dc:date>" not in text and "Matplotlib v" not in text, svg
     md = (out / "results.md").read_text()
-    assert "fitted, not measured" in md
+    # The headline and the captions follow the plant's provenance (plants.toml), not a fixed text.
+    provenance = config_module.load_config(repo / PAPER).plant.provenance
+    assert f"**The plant parameters are fitted, not measured.** plant 'paper-fit': {provenance} " in md
+    assert md.count("Simulation on plant 'paper-fit', whose parameters are fitted, not measured.*") == len(
+        experiment.FIGURES)
     for figure in experiment.FIGURES:
         assert f"]({figure})" in md, figure
         text = _png_text(out / figure)
