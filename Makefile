@@ -65,7 +65,8 @@ clean:
 	rm -rf .cache build .pytest_cache
 
 # The identification workflow on a simulated rig (issue 14): excite with the config's prior plant,
-# record on RIG's plant (the "unknown" rig), identify, write results/identification/.
+# record on RIG's plant (the "unknown" rig), identify, write results/identification/; then a copy
+# of the config naming the identified set (rig.toml): its stability table and its generated C.
 RIG ?= configs/heavy-wheel.toml
 IDENT_BUILD := build/identification
 IDENT_OUT := results/identification
@@ -75,3 +76,6 @@ identify-demo: generate
 	$(PY) -m codegen.cli identify --log $(IDENT_BUILD)/log.csv --config $(CONFIG) --name identified \
 	  --out $(IDENT_OUT)/plant.toml
 	cp $(IDENT_BUILD)/excitation.md $(IDENT_OUT)/excitation.md
+	sed 's/^set = .*/set = "identified"\nplants_file = "plant.toml"/' $(CONFIG) > $(IDENT_OUT)/rig.toml
+	$(PY) -m codegen.cli stability --config $(IDENT_OUT)/rig.toml
+	$(PY) -m codegen.cli generate --config $(IDENT_OUT)/rig.toml --out $(IDENT_BUILD)/generated

@@ -175,17 +175,20 @@ def test_identify_recovers_theta_and_writes_a_plant_set(recorded, name, capsys):
 
 
 @pytest.mark.parametrize("name", CONFIGS)
-def test_identified_entry_generates(recorded, name):
-    """The written entry is a plant set the generator takes (the config's gains, the new plant)."""
-    from codegen import generate
+def test_iwp_generate_accepts_the_written_entry_as_a_plant_set(recorded, name, tmp_path, capsys):
+    """A config naming the written entry ([plant] set + plants_file) generates, on the new plant."""
     cfg, _, folder, log = recorded[name]
-    out = folder / "gen.toml"
     result = identify.identify([rig_log.read_log(log, counts=COUNTS)])
-    out.write_text(identify.plant_entry(result, "fit", date="2026-01-01"))
-    plant = config_module.Plant.from_set("fit", plants_file=out)
-    files = dict(generate.outputs(dataclasses.replace(cfg, plant=plant)))
-    assert f"theta1 = {plant.theta[0]:g}" in files["stability.md"]
-    assert files["model_based/iwp_model_based_f64.c"]
+    (tmp_path / "plant.toml").write_text(identify.plant_entry(result, "rig", date="2026-01-01"))
+    text = cfg.source.read_text()
+    assert text.count(f'set = "{name}"') == 1
+    (tmp_path / "rig.toml").write_text(text.replace(f'set = "{name}"', 'set = "rig"\nplants_file = "plant.toml"'))
+    assert config_module.load_config(tmp_path / "rig.toml").plant.theta == tuple(
+        float(f"{v:.7g}") for v in result.theta)
+    code = cli.main(["generate", "--config", str(tmp_path / "rig.toml"), "--out", str(tmp_path / "gen"), "--quiet"])
+    assert code == cli.EXIT_OK, capsys.readouterr().err
+    assert f"theta1 = {float(f'{result.theta[0]:.7g}'):g}" in (tmp_path / "gen" / "stability.md").read_text()
+    assert (tmp_path / "gen" / "model_based" / "iwp_model_based_f64.c").is_file()
 
 
 def test_no_wheel_motion_is_refused_with_the_reason(recorded, tmp_path, capsys):
