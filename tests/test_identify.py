@@ -1,7 +1,6 @@
 """Identification (issue 14): the regressor from derive/, the filter, the open-loop replay, the
 excitation, and `iwp identify` on logs the project's own simulator records with the measurement
 chain (4000/2000-count encoders, raw counts, no low-pass)."""
-import dataclasses
 import math
 import subprocess
 
