@@ -6,7 +6,23 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 CONFIG ?= configs/paper.toml
-APT_PACKAGES := build-essential libeigen3-dev
+# The committed generated/ is the kit of configs/paper.toml; any other config goes, unless OUT is
+# given, to build/generated-<config name>/ (its libraries to <OUT>/build/), never over generated/.
+CONFIG_NAME := $(basename $(notdir $(CONFIG)))
+ifeq ($(abspath $(CONFIG)),$(abspath configs/paper.toml))
+OUT ?= generated
+else
+OUT ?= build/generated-$(CONFIG_NAME)
+endif
+# generated/'s libraries go to build/ (where the binding and the tests look); another kit's to its own build/
+ifeq ($(abspath $(OUT)),$(abspath generated))
+KIT_BUILD := BUILD=$(CURDIR)/build
+RESULTS ?= results
+else
+KIT_BUILD :=
+RESULTS ?= build/results-$(CONFIG_NAME)
+endif
+APT_PACKAGES := build-essential libeigen3-dev cmake
 
 .PHONY: setup system-deps generate build test bench report stability experiment clean
 
@@ -29,11 +45,11 @@ $(STAMP): pyproject.toml
 setup: system-deps $(STAMP)
 
 generate: setup
-	$(PY) -m codegen.cli generate --config $(CONFIG) --out generated
-	$(MAKE) -C generated BUILD=$(CURDIR)/build
+	$(PY) -m codegen.cli generate --config $(CONFIG) --out $(OUT)
+	$(MAKE) -C $(OUT) $(KIT_BUILD) all sim
 
 build: setup
-	$(MAKE) -C generated BUILD=$(CURDIR)/build
+	$(MAKE) -C $(OUT) $(KIT_BUILD) all sim
 
 report: setup
 	$(PY) -m codegen.cli report --out generated/derivation_report.md
@@ -43,7 +59,7 @@ stability: setup
 
 # The paper's experiment (section 6) on the generated C: results/ (committed) is its output.
 experiment: generate
-	$(PY) -m codegen.cli experiment --config $(CONFIG) --out results
+	$(PY) -m codegen.cli experiment --config $(CONFIG) --kit $(OUT) --out $(RESULTS)
 
 test: setup
 	$(PY) -m pytest -q

@@ -1,6 +1,6 @@
 // iwp-codegen closed-loop simulator: C++17, header-only, for the shared libraries and tests.
 //
-// The plant (generated/plant/iwp_plant_f64.h) is integrated in double with classic RK4,
+// The plant (plant/iwp_plant_f64.h of the kit) is integrated in double with classic RK4,
 // h = T / substeps, the controller's output held constant over each period (ZOH). The encoder
 // model is iwp_plant_f64_encoder per angle. Controllers are plugged in through a traits struct
 // (IWP_SIM_CONTROLLER below): static calls only, no virtual functions, no heap (Eigen
@@ -36,30 +36,13 @@ inline Plant plant_of(const iwp_sim_options &opt) {
   return plant;
 }
 
-// x' = f(x, tau), from the generated plant.
-inline Vec4 derivative(const Plant &plant, const Vec4 &x, double tau) {
-  Vec4 xdot;
-  iwp_plant_f64_derivative(plant.theta, plant.gravity, x.data(), tau, xdot.data());
-  return xdot;
-}
-
-// One classic fourth-order Runge-Kutta step of length h with tau constant.
-inline Vec4 rk4_step(const Plant &plant, const Vec4 &x, double tau, double h) {
-  const Vec4 k1 = derivative(plant, x, tau);
-  const Vec4 k2 = derivative(plant, x + (0.5 * h) * k1, tau);
-  const Vec4 k3 = derivative(plant, x + (0.5 * h) * k2, tau);
-  const Vec4 k4 = derivative(plant, x + h * k3, tau);
-  return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
-}
-
-// The plant over one sampling period [t, t + period) under the held input tau.
+// The plant over one sampling period [t, t + period) under the held input tau: the generated
+// iwp_plant_f64_rk4_period (classic RK4, h = period / substeps), which the kit's example mains
+// integrate with too, so both see the same trajectory to the bit.
 inline Vec4 integrate_period(const Plant &plant, const Vec4 &x0, double tau, double period,
                              int substeps) {
-  const double h = period / static_cast<double>(substeps);
   Vec4 x = x0;
-  for (int i = 0; i < substeps; ++i) {
-    x = rk4_step(plant, x, tau, h);
-  }
+  iwp_plant_f64_rk4_period(plant.theta, plant.gravity, x.data(), tau, period, substeps);
   return x;
 }
 

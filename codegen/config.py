@@ -24,13 +24,15 @@ import numpy as np
 
 from derive import parameters
 
+from . import resources
+
 __all__ = [
     "ConfigError", "Config", "Meta", "Plant", "Trajectory", "Initial", "Timing", "Gains",
     "ModelBased", "RAC", "NNC", "Actuator", "Measurement",
     "load_config", "load_config_text", "plant_sets", "PLANTS_FILE", "DEFAULT_GRAVITY",
 ]
 
-PLANTS_FILE = Path(__file__).resolve().parent.parent / "configs" / "plants.toml"
+PLANTS_FILE = resources.PLANTS_FILE  # the shipped plant sets, in a checkout or a wheel
 DEFAULT_GRAVITY = 9.81
 DURATION_TOLERANCE = 1e-9  # relative tolerance of "duration is an integer number of periods"
 

@@ -1,10 +1,11 @@
-"""`make generate`: validate the config, refuse unstable gains, write generated/.
+"""`iwp generate` / `make generate`: validate the config, refuse unstable gains, write the kit.
 
-The output folder is a pure function of derive/, codegen/, c_runtime/'s file list and the
-config: no timestamps, no absolute paths, so regenerating gives byte-identical files
-(tests/test_golden.py). The list of (file, text) pairs is built in `outputs`, in a fixed order.
+The output folder (generated/ in this repository, any DIR for `iwp generate --out DIR`) is a
+pure function of derive/, codegen/, c_runtime/ and the config: no timestamps, no absolute
+paths, so regenerating gives byte-identical files (tests/test_golden.py). The list of (file,
+text) pairs is built in `outputs`, in a fixed order; codegen/kit.py adds the kit's build and
+documentation files around the C.
 """
-import json
 from pathlib import Path
 
 from derive import model, measurement, report
@@ -12,12 +13,8 @@ from codegen import stability
 from codegen import config as config_module
 from derive.symbols import dq1, dq2, g, q1, q2, tau, theta
 
-from . import c_printer, controllers, emit
+from . import c_printer, controllers, emit, kit
 from .controllers import Kernel
-
-REPO_ROOT = Path(__file__).resolve().parents[1]
-C_RUNTIME = ("c_runtime/iwp_runtime.h", "c_runtime/iwp_sim.hpp", "c_runtime/iwp_runner.cpp",
-             "c_runtime/iwp_build_info.c")
 
 
 def prefix(controller, precision):
@@ -69,33 +66,16 @@ def plant_files(cfg):
             ("plant/iwp_plant_f64.c", emit.with_banner(env.get_template("plant.c.j2").render(kernels=kernels), **common))]
 
 
-def build_files(c_files, cfg):
-    """The generated Makefile (builds build/ from generated/ and c_runtime/) and the manifest the
-    Python binding uses to tell a stale library from a current one (and to find the config the
-    struct layouts come from)."""
-    by_precision = {prec.name: [f for f, _ in c_files if f.endswith(f"_{prec.name}.c") and not f.startswith("plant/")]
-                    for prec in c_printer.PRECISIONS}
-    hashed = sorted(f"generated/{f}" for f, _ in c_files) + list(C_RUNTIME)
-    env = emit.environment()
-    makefile = env.get_template("Makefile.j2").render(
-        controllers=by_precision, plant="plant/iwp_plant_f64.c", hashed=hashed,
-        names=[c for c in controllers.CONTROLLER_NAMES])
-    manifest = json.dumps({"config": {"path": stability.display_path(cfg.source), "sha256": cfg.content_hash},
-                           "hashed_sources": hashed, "libraries": {
-        prec: {"shared": f"build/libiwp_{prec}.so", "static": f"build/libiwp_{prec}.a"}
-        for prec in by_precision}}, indent=2) + "\n"
-    return [("Makefile", makefile), ("manifest.json", manifest)]
-
-
 def outputs(cfg):
     """The (relative path, text) pairs written to the output folder, in a fixed order."""
     files = [("derivation_report.md", report.render()), ("stability.md", stability.table_markdown(cfg))]
+    all_controllers = controllers.all_controllers(cfg)
     c_files = []
-    for controller in controllers.all_controllers(cfg):
+    for controller in all_controllers:
         for precision in c_printer.PRECISIONS:
             c_files += controller_files(cfg, controller, precision)
     c_files += plant_files(cfg)
-    return files + c_files + build_files(c_files, cfg)
+    return files + c_files + kit.files(cfg, all_controllers, c_files)
 
 
 def generate(config_path, out_dir, *, allow_unstable=False):

@@ -13,6 +13,8 @@ import sympy as sp
 from derive import internal_dynamics, lyapunov, parameters, reference
 from derive.symbols import eps_bar, g, kappa, kd, kp, mu, theta
 
+from . import resources
+
 CONTROLLERS_WITH_LYAPUNOV = ("model_based", "rac", "nnc")
 
 
@@ -120,16 +122,9 @@ def require_stable(config, allow_unstable=False):
     return conditions(config)
 
 
-REPO_ROOT = Path(__file__).resolve().parents[1]
-
-
 def display_path(path):
-    """The config's path relative to the repository (so generated files carry no absolute path)."""
-    path = Path(path)
-    try:
-        return path.resolve().relative_to(REPO_ROOT).as_posix()
-    except ValueError:
-        return path.name
+    """The config's path as generated files record it (no absolute path): see resources.display_path."""
+    return resources.display_path(path)
 
 
 def table_markdown(config):

@@ -2,6 +2,10 @@
 
 The key is a hash of every derive/*.py source, the SymPy version and the function's name and
 arguments, so an edit anywhere in derive/ (or a SymPy upgrade) recomputes everything.
+
+Where: $IWP_CACHE_DIR/derive if IWP_CACHE_DIR is set (IWP_CACHE_DIR=off: memory only, nothing
+written), else $XDG_CACHE_HOME/iwp-codegen/derive, else ~/.cache/iwp-codegen/derive: the user's
+cache directory, never the package's (which a pip install may not let us write).
 """
 import functools
 import hashlib
@@ -14,8 +18,20 @@ import sympy
 PACKAGE_DIR = Path(__file__).resolve().parent
 
 
+CACHE_ENV = "IWP_CACHE_DIR"
+
+
 def cache_dir():
-    return Path(os.environ.get("IWP_DERIVE_CACHE", PACKAGE_DIR.parent / ".cache" / "derive"))
+    override = os.environ.get(CACHE_ENV)
+    if override:
+        return Path(override).expanduser() / "derive"
+    xdg = os.environ.get("XDG_CACHE_HOME")
+    base = Path(xdg) if xdg and Path(xdg).is_absolute() else Path.home() / ".cache"  # an XDG path must be absolute
+    return base / "iwp-codegen" / "derive"
+
+
+def disabled():
+    return os.environ.get(CACHE_ENV) == "off"
 
 
 @functools.lru_cache(maxsize=None)
@@ -28,7 +44,7 @@ def source_fingerprint():
 
 
 def cached(function):
-    """Memoise `function` in memory and on disk (disabled by IWP_DERIVE_CACHE=off)."""
+    """Memoise `function` in memory and on disk (the disk part disabled by IWP_CACHE_DIR=off)."""
     memory = {}
 
     @functools.wraps(function)
@@ -37,7 +53,7 @@ def cached(function):
                              .encode()).hexdigest()
         if key in memory:
             return memory[key]
-        disk = None if os.environ.get("IWP_DERIVE_CACHE") == "off" else cache_dir() / f"{function.__name__}-{key[:24]}.pkl"
+        disk = None if disabled() else cache_dir() / f"{function.__name__}-{key[:24]}.pkl"
         if disk is not None and disk.exists():
             try:
                 memory[key] = pickle.loads(disk.read_bytes())

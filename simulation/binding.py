@@ -1,7 +1,12 @@
-"""ctypes + numpy binding of the simulation libraries build/libiwp_f32.so and build/libiwp_f64.so.
+"""ctypes + numpy binding of the simulation libraries libiwp_f32.so and libiwp_f64.so of a kit.
+
+A kit is the folder `iwp generate --out DIR` writes (this checkout's is generated/, whose
+libraries `make generate` builds into build/; another kit's are built by `make -C DIR sim` into
+DIR/build/). Every path the binding reads comes from the kit's manifest.json.
 
     from simulation import binding
     lib = binding.load("f64")                        # checks precision and sources hash
+    lib = binding.load("f64", kit="path/to/kit")     # the controllers generated for another rig
     params = lib.default_params("rac")               # ctypes struct, the generated defaults
     ctl = lib.controller("rac", params)              # one controller instance, initialised
     tau, status, out = ctl.step(q1, q2, t)
@@ -12,8 +17,8 @@
     params = lib.params_from_config("rac", "configs/heavy-wheel.toml")
 
 The ctypes structures are not typed by hand: the parameter struct of each controller is built
-from codegen.controllers (the same Param list the templates render, for the config recorded in
-generated/manifest.json), the state and output structs from the templates' fixed layout. At load
+from codegen.controllers (the same Param list the templates render, for the config the kit was
+generated from, its copy config.toml), the state and output structs from the templates' fixed layout. At load
 the binding checks that the library is of the precision asked for, that it was built from the
 current sources (sha256 of manifest.json's "hashed_sources", as the Makefile computes it), that
 its struct sizes equal the ctypes ones and that its default parameters are the config's.
@@ -29,6 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from codegen import c_printer, controllers as controllers_module
+from codegen import runs as runs_module
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 PRECISIONS = {p.name: p for p in c_printer.PRECISIONS}
@@ -114,7 +120,7 @@ def struct_to_dict(struct):
 
 # --- Simulation options ----------------------------------------------------------------------
 
-OPTION_DEFAULTS = {"substeps": 10, "encoder_phase": (0.0, 0.0), "t0": 0.0,
+OPTION_DEFAULTS = {"substeps": runs_module.SUBSTEPS, "encoder_phase": (0.0, 0.0), "t0": 0.0,
                    "pendulum_counts": 0.0, "wheel_counts": 0.0}
 OPTION_KEYS = ("theta", "gravity", "x0", "period", "substeps", "ideal_measurement", "pendulum_counts",
                "wheel_counts", "encoder_phase", "t0")
@@ -127,7 +133,7 @@ def _load_cfg(cfg):
     return cfg
 
 
-def sim_options_from_config(cfg, ideal=None, substeps=10, phase=(0, 0)):
+def sim_options_from_config(cfg, ideal=None, substeps=runs_module.SUBSTEPS, phase=(0, 0)):
     """The options dict of lib.run for a config (a Config or a path): its plant, initial state,
     period and encoders; ideal=None takes measurement.ideal from the config."""
     cfg = _load_cfg(cfg)
@@ -215,25 +221,48 @@ def make_sim_options(options):
 
 # --- Hashes, manifest, config ----------------------------------------------------------------
 
-def sources_hash(root, hashed_sources):
-    """sha256 of the concatenated bytes of the files (paths relative to root), in order: what the
-    Makefile's `cat $(HASHED) | sha256sum` gives."""
+REPO_KIT = REPO_ROOT / "generated"   # this checkout's kit (make generate); its libraries go to build/
+REPO_BUILD = REPO_ROOT / "build"
+
+
+def kit_folder(kit=None):
+    """The kit folder of `kit`: the folder itself or its manifest.json (default: this checkout's
+    generated/)."""
+    if kit is None:
+        return REPO_KIT
+    kit = Path(kit)
+    return kit.parent if kit.name == "manifest.json" else kit
+
+
+def sources_hash(kit, hashed_sources):
+    """sha256 of the concatenated bytes of the files (paths relative to the kit folder), in order:
+    what the kit's Makefile (`cat $(HASHED) | sha256sum`) and CMakeLists.txt compute."""
     digest = hashlib.sha256()
     for name in hashed_sources:
-        path = Path(root) / name
+        path = Path(kit) / name
         try:
             digest.update(path.read_bytes())
         except FileNotFoundError:
-            raise LibraryError(f"{path} (listed in generated/manifest.json) is missing: run make generate") from None
+            raise LibraryError(f"{path} (listed in {Path(kit) / 'manifest.json'}) is missing: "
+                               f"{_regenerate(kit)}") from None
     return digest.hexdigest()
 
 
-def read_manifest(root):
-    path = Path(root) / "generated" / "manifest.json"
+def _regenerate(kit):
+    return "run make generate" if Path(kit).resolve() == REPO_KIT else f"regenerate {kit} with iwp generate"
+
+
+def _rebuild(kit):
+    return "run make generate" if Path(kit).resolve() == REPO_KIT else f"run make -C {kit} sim"
+
+
+def read_manifest(kit=None):
+    """manifest.json of a kit (a folder or its manifest path; default this checkout's generated/)."""
+    path = kit_folder(kit) / "manifest.json"
     try:
         return json.loads(path.read_text())
     except FileNotFoundError:
-        raise LibraryError(f"{path} not found: run make generate") from None
+        raise LibraryError(f"{path} not found: {_regenerate(path.parent)}") from None
 
 
 @functools.lru_cache(maxsize=8)
@@ -245,21 +274,22 @@ def _controllers_for(config_path, config_hash):
     return {c.name: c for c in controllers_module.all_controllers(cfg)}
 
 
-def _resolve_config(root, manifest, config):
-    """The controllers of the config the generated sources were made from."""
+def _resolve_config(kit, manifest, config):
+    """The controllers of the config the kit was generated from (its copy in the kit, config.toml,
+    unless config= names another file with the same content)."""
     recorded = manifest.get("config") or {}
     if config is None:
-        if "path" not in recorded:
-            raise LibraryError("generated/manifest.json records no config: run make generate")
-        config = Path(root) / recorded["path"]
+        if "file" not in recorded:
+            raise LibraryError(f"{Path(kit) / 'manifest.json'} records no config file: {_regenerate(kit)}")
+        config = Path(kit) / recorded["file"]
     config = Path(config)
     try:
         digest = hashlib.sha256(config.read_bytes()).hexdigest()
     except FileNotFoundError:
-        raise LibraryError(f"config {config} (that generated/ was made from) not found; pass config=") from None
+        raise LibraryError(f"config {config} (that {kit} was generated from) not found; pass config=") from None
     if recorded.get("sha256") and digest != recorded["sha256"]:
-        raise LibraryError(f"{config} changed since generated/ was made from it (sha256 {digest}, manifest "
-                           f"{recorded['sha256']}): run make generate")
+        raise LibraryError(f"{config} changed since {kit} was generated from it (sha256 {digest}, manifest "
+                           f"{recorded['sha256']}): {_regenerate(kit)}")
     return _controllers_for(str(config.resolve()), digest)
 
 
@@ -408,8 +438,10 @@ def param_problems(kind, params):
 class Library:
     """One loaded libiwp_<precision>.so; see the module docstring."""
 
-    def __init__(self, dll, path, precision, controllers, sources_hash_value):
+    def __init__(self, dll, path, precision, controllers, sources_hash_value, *, kit=None, manifest=None):
         self.path = Path(path)
+        self.kit = kit            # the kit folder the library was checked against
+        self.manifest = manifest or {}
         self.precision = precision
         self.precision_bits = 32 if precision == "f32" else 64
         self.sources_hash = sources_hash_value
@@ -622,27 +654,32 @@ def _as_real(value, precision):
     return float(np.float32(value)) if precision.ctype == "float" else float(value)
 
 
-def load(precision="f64", build_dir=None, *, root=None, config=None):
-    """Load build/libiwp_<precision>.so (or <build_dir>/libiwp_<precision>.so) and check it.
+def load(precision="f64", build_dir=None, *, kit=None, config=None):
+    """Load libiwp_<precision>.so of a kit and check it against the kit's sources.
 
-    root: the repository (default: this checkout) whose generated/manifest.json lists the hashed
-    sources; config: the config generated/ was made from (default: the one the manifest records)."""
+    kit: a kit folder written by `iwp generate --out DIR` (or its manifest.json); default this
+    checkout's generated/. build_dir: where the library is; default build/ of this checkout for
+    generated/ (make generate builds there), else the kit's own build/ (`make -C DIR sim`; for a
+    CMake build pass its build folder). config: the config the kit was made from (default: the
+    kit's copy, config.toml)."""
     if precision not in PRECISIONS:
         raise ValueError(f"precision: expected one of {', '.join(PRECISIONS)}, got {precision!r}")
-    root = Path(root) if root is not None else REPO_ROOT
-    manifest = read_manifest(root)
+    kit = kit_folder(kit)
+    manifest = read_manifest(kit)
     if build_dir is not None:
         path = Path(build_dir) / f"libiwp_{precision}.so"
+    elif kit.resolve() == REPO_KIT:
+        path = REPO_BUILD / f"libiwp_{precision}.so"
     else:
-        path = root / manifest["libraries"][precision]["shared"]
+        path = kit / manifest["libraries"][precision]["shared"]
     if not path.is_file():
-        raise LibraryError(f"{path} not found: run make generate (it builds the libraries with make -C generated)")
-    expected = sources_hash(root, manifest["hashed_sources"])
-    controllers = _resolve_config(root, manifest, config)
+        raise LibraryError(f"{path} not found: {_rebuild(kit)} (it builds the libraries)")
+    expected = sources_hash(kit, manifest["hashed_sources"])
+    controllers = _resolve_config(kit, manifest, config)
     try:
         dll = ctypes.CDLL(str(path))
     except OSError as error:
-        raise LibraryError(f"{path} cannot be loaded ({error}): run make generate") from None
+        raise LibraryError(f"{path} cannot be loaded ({error}): {_rebuild(kit)}") from None
     bits_name = f"iwp_{precision}_precision_bits"
     if not hasattr(dll, bits_name):
         other = [p for p in PRECISIONS if p != precision and hasattr(dll, f"iwp_{p}_precision_bits")]
@@ -655,10 +692,10 @@ def load(precision="f64", build_dir=None, *, root=None, config=None):
         raise LibraryError(f"{path}: {bits_name}() is {bits()}, expected {want_bits}: wrong precision")
     hash_fn = getattr(dll, f"iwp_{precision}_sources_hash", None)
     if hash_fn is None:
-        raise LibraryError(f"{path} has no iwp_{precision}_sources_hash: run make generate")
+        raise LibraryError(f"{path} has no iwp_{precision}_sources_hash: {_rebuild(kit)}")
     hash_fn.restype, hash_fn.argtypes = ctypes.c_char_p, []
     built = hash_fn().decode("ascii")
     if built != expected:
         raise LibraryError(f"{path} is stale: built from sources with sha256 {built}, the current sources have "
-                           f"sha256 {expected}: run make generate")
-    return Library(dll, path, precision, controllers, built)
+                           f"sha256 {expected}: {_rebuild(kit)}")
+    return Library(dll, path, precision, controllers, built, kit=kit, manifest=manifest)

@@ -43,6 +43,7 @@ from codegen import stability
 from codegen import config as config_module
 
 from codegen import controllers as controllers_module
+from codegen import runs as runs_module
 
 from . import binding
 
@@ -50,11 +51,10 @@ CONTROLLERS = binding.CONTROLLERS  # pid, model_based, rac, nnc
 TITLES = {"pid": "PID (67)", "model_based": "model-based (22)", "rac": "RAC (51)", "nnc": "NNC (39)"}
 # Table 2 of the paper: RMS over 5 <= t <= 10 s of the best of five runs: (e1 in rad, tau in V).
 PAPER_TABLE2 = {"pid": (0.0809, 2.6321), "rac": (0.0116, 3.7409), "nnc": (0.0105, 4.2025)}
-WINDOW = (5.0, 10.0)  # s, the RMS window of Table 2
-PHASE_SEED = 0
+WINDOW = runs_module.WINDOW  # s, the RMS window of Table 2
+PHASE_SEED = runs_module.PHASE_SEED
 FIGURES = ("fig5_position.png", "fig6_error.png", "fig7_voltage.png", "fig8_nnc_weights.png",
            "fig9_rac_parameters.png", "fig10_rms_per_run.png")
-_WINDOW_EPS = 1e-9  # t_k = k T in floating point: 5000 * 0.001 may land a hair below 5
 
 
 class ExperimentError(RuntimeError):
@@ -125,9 +125,7 @@ class Experiment:
 
 # --- Running -----------------------------------------------------------------------------------
 
-def encoder_phases(runs, phase_seed=PHASE_SEED):
-    """(runs, 2) encoder phase offsets in [0, 1) counts: row i for run i + 1 of every controller."""
-    return np.random.default_rng(phase_seed).uniform(0.0, 1.0, size=(runs, 2))
+encoder_phases = runs_module.encoder_phases
 
 
 def input_weights(cfg, run_index):
@@ -152,17 +150,13 @@ def config_params(lib, cfg, cfg_controllers, name, **overrides):
 def _controllers_of(cfg, lib):
     """codegen.controllers' Controller of each name for cfg; the library's own when it was generated
     from this very config (the manifest's sha256), which saves building them again."""
-    try:
-        recorded = binding.read_manifest(binding.REPO_ROOT).get("config", {}).get("sha256")
-    except binding.LibraryError:
-        recorded = None
+    recorded = lib.manifest.get("config", {}).get("sha256")
     if recorded == cfg.content_hash:
         return {name: lib.kind(name).controller for name in CONTROLLERS}
     return {c.name: c for c in controllers_module.all_controllers(cfg)}
 
 
-def _window_mask(t):
-    return (t >= WINDOW[0] - _WINDOW_EPS) & (t <= WINDOW[1] + _WINDOW_EPS)
+_window_mask = runs_module.in_window
 
 
 def _rms(x):
@@ -183,13 +177,14 @@ def metrics(log):
 
 
 def run_experiment(config_path, runs=5, precision="f64", progress=None, *, controllers=CONTROLLERS,
-                   ideal=None, phase_seed=PHASE_SEED, allow_unstable=False, lib=None) -> Experiment:
+                   ideal=None, phase_seed=PHASE_SEED, allow_unstable=False, lib=None, kit=None) -> Experiment:
     """Run every controller `runs` times on the generated C (one lib.run per run).
 
     config_path: a config file (or a loaded Config); precision: "f32" or "f64"; progress: None or
     progress(done, total, label) called after each run; ideal: None takes measurement.ideal from
     the config, True gives the controllers the true state (no encoders); lib: a loaded
-    binding.Library (default binding.load(precision)). Raises ConfigError for a bad config,
+    binding.Library (default binding.load(precision, kit=kit)); kit: a kit folder (or its
+    manifest.json) written by `iwp generate --out DIR`, default this checkout's generated/. Raises ConfigError for a bad config,
     StabilityError if the config breaks the paper's conditions (unless allow_unstable),
     binding.LibraryError if the library is missing or stale, ExperimentError if its layout does
     not fit the config."""
@@ -201,7 +196,7 @@ def run_experiment(config_path, runs=5, precision="f64", progress=None, *, contr
         raise ValueError(f"controllers: expected some of {', '.join(CONTROLLERS)}, got {list(controllers)!r}")
     stability.require_stable(cfg, allow_unstable=allow_unstable)
     if lib is None:
-        lib = binding.load(precision)
+        lib = binding.load(precision, kit=kit)
     elif lib.precision != precision:
         raise ValueError(f"lib is a {lib.precision} library, precision is {precision!r}")
     cfg_controllers = _controllers_of(cfg, lib)

@@ -12,12 +12,12 @@ def repo():
 
 @pytest.fixture(scope="session")
 def c_build(repo):
-    """The C libraries in build/, built once per session by `make -C generated` (a no-op when they
-    are up to date); the build directory."""
+    """The C libraries in build/, built once per session by `make -C generated all sim` (a no-op
+    when they are up to date); the build directory."""
     import subprocess
     build = repo / "build"
-    result = subprocess.run(["make", "-C", str(repo / "generated"), f"BUILD={build}"], capture_output=True,
+    result = subprocess.run(["make", "-C", str(repo / "generated"), f"BUILD={build}", "all", "sim"], capture_output=True,
                             text=True)
     if result.returncode != 0:
-        pytest.fail(f"make -C generated failed:\n{result.stdout}\n{result.stderr}")
+        pytest.fail(f"make -C generated all sim failed:\n{result.stdout}\n{result.stderr}")
     return build

@@ -28,11 +28,10 @@ def cfg(repo):
 
 @pytest.fixture
 def repo_copy(repo, tmp_path):
-    """A copy of what the binding reads: generated/, c_runtime/ and configs/."""
-    root = tmp_path / "root"
-    for folder in ("generated", "c_runtime", "configs"):
-        shutil.copytree(repo / folder, root / folder)
-    return root
+    """A copy of the kit generated/: all the binding reads (the kit is self-contained)."""
+    kit = tmp_path / "kit"
+    shutil.copytree(repo / "generated", kit)
+    return kit
 
 
 # --- Loading -----------------------------------------------------------------------------------
@@ -64,45 +63,55 @@ def test_unknown_precision():
 
 
 def test_a_faithful_copy_of_the_sources_loads(repo_copy, c_build):
-    assert binding.load("f32", c_build, root=repo_copy).precision == "f32"
+    assert binding.load("f32", c_build, kit=repo_copy).precision == "f32"
 
 
 def test_stale_library_after_a_source_edit(repo_copy, c_build):
     built = binding.load("f64", c_build).sources_hash
-    path = repo_copy / "c_runtime/iwp_build_info.c"
+    path = repo_copy / "sim/iwp_build_info.c"
     path.write_text(path.read_text() + "/* edited */\n")
     with pytest.raises(binding.LibraryError) as error:
-        binding.load("f64", c_build, root=repo_copy)
+        binding.load("f64", c_build, kit=repo_copy)
     message = str(error.value)
-    manifest = json.loads((repo_copy / "generated/manifest.json").read_text())
+    manifest = json.loads((repo_copy / "manifest.json").read_text())
     current = binding.sources_hash(repo_copy, manifest["hashed_sources"])
     assert "stale" in message and built in message and current in message and current != built
-    assert "run make generate" in message
+    assert f"run make -C {repo_copy} sim" in message  # another kit than generated/: its own build
 
 
 def test_stale_library_after_a_manifest_edit(repo_copy, c_build):
-    path = repo_copy / "generated/manifest.json"
+    path = repo_copy / "manifest.json"
     manifest = json.loads(path.read_text())
     manifest["hashed_sources"] = manifest["hashed_sources"][::-1]  # same files, another order
     path.write_text(json.dumps(manifest))
-    with pytest.raises(binding.LibraryError, match="stale.*run make generate"):
-        binding.load("f32", c_build, root=repo_copy)
+    with pytest.raises(binding.LibraryError, match="stale.*run make -C .* sim"):
+        binding.load("f32", c_build, kit=repo_copy)
 
 
 def test_missing_manifest_and_missing_hashed_source(repo_copy, c_build):
-    (repo_copy / "c_runtime/iwp_sim.hpp").unlink()
-    with pytest.raises(binding.LibraryError, match="iwp_sim.hpp.*missing.*run make generate"):
-        binding.load("f64", c_build, root=repo_copy)
-    (repo_copy / "generated/manifest.json").unlink()
-    with pytest.raises(binding.LibraryError, match="manifest.json not found.*run make generate"):
-        binding.load("f64", c_build, root=repo_copy)
+    (repo_copy / "sim/iwp_sim.hpp").unlink()
+    with pytest.raises(binding.LibraryError, match="iwp_sim.hpp.*missing.*regenerate .* with iwp generate"):
+        binding.load("f64", c_build, kit=repo_copy)
+    (repo_copy / "manifest.json").unlink()
+    with pytest.raises(binding.LibraryError, match="manifest.json not found.*regenerate .* with iwp generate"):
+        binding.load("f64", c_build, kit=repo_copy)
+
+
+def test_the_repositorys_own_kit_says_make_generate(repo, monkeypatch, tmp_path):
+    monkeypatch.setattr(binding, "REPO_BUILD", tmp_path)  # no library there
+    with pytest.raises(binding.LibraryError, match="libiwp_f64.so not found: run make generate"):
+        binding.load("f64")
 
 
 def test_config_edited_after_generation(repo_copy, c_build):
-    path = repo_copy / PAPER
+    path = repo_copy / "config.toml"
     path.write_text(path.read_text().replace("neurons = 10", "neurons = 12"))
-    with pytest.raises(binding.LibraryError, match="paper.toml changed since generated/.*run make generate"):
-        binding.load("f64", c_build, root=repo_copy)
+    with pytest.raises(binding.LibraryError, match="config.toml changed since .* was generated.*regenerate"):
+        binding.load("f64", c_build, kit=repo_copy)
+
+
+def test_kit_given_by_its_manifest_path(repo_copy, c_build):
+    assert binding.load("f64", c_build, kit=repo_copy / "manifest.json").kit == repo_copy
 
 
 def test_layout_disagreement_is_refused(c_build, monkeypatch):

@@ -22,14 +22,25 @@ def _files(folder):
 
 @pytest.fixture
 def cache_dir(tmp_path, monkeypatch):
-    folder = tmp_path / "derive-cache"
-    monkeypatch.setenv("IWP_DERIVE_CACHE", str(folder))
+    monkeypatch.setenv("IWP_CACHE_DIR", str(tmp_path / "iwp-cache"))
     CALLS.clear()
-    return folder
+    return tmp_path / "iwp-cache" / "derive"
 
 
 def test_cache_dir_follows_the_environment(cache_dir):
     assert cache.cache_dir() == cache_dir
+
+
+def test_default_cache_dir_is_the_users(tmp_path, monkeypatch):
+    """XDG_CACHE_HOME, else ~/.cache; never inside the package (a pip install may be read-only)."""
+    monkeypatch.delenv("IWP_CACHE_DIR", raising=False)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    assert cache.cache_dir() == tmp_path / "xdg" / "iwp-codegen" / "derive"
+    monkeypatch.delenv("XDG_CACHE_HOME")
+    monkeypatch.setenv("HOME", str(tmp_path / "home"))
+    assert cache.cache_dir() == tmp_path / "home" / ".cache" / "iwp-codegen" / "derive"
+    monkeypatch.setenv("XDG_CACHE_HOME", "relative/path")  # the XDG spec: ignore a relative path
+    assert cache.cache_dir() == tmp_path / "home" / ".cache" / "iwp-codegen" / "derive"
 
 
 def test_computed_once_then_loaded_from_disk(cache_dir):
@@ -102,9 +113,11 @@ def test_truncated_file_is_recomputed(cache_dir):
 
 
 def test_off_writes_nothing(tmp_path, monkeypatch):
-    monkeypatch.setenv("IWP_DERIVE_CACHE", "off")
+    monkeypatch.setenv("IWP_CACHE_DIR", "off")
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    monkeypatch.setenv("HOME", str(tmp_path / "home"))
     monkeypatch.chdir(tmp_path)
-    default = cache.PACKAGE_DIR.parent / ".cache" / "derive"
+    default = tmp_path / "xdg" / "iwp-codegen" / "derive"
     before = set(default.glob("_slow_square-*")) if default.exists() else set()
     CALLS.clear()
     wrapper = cache.cached(_slow_square)

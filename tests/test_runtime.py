@@ -1,5 +1,5 @@
-"""c_runtime/: the build (generated/Makefile), the headers, the RK4 integrator, the encoder path and
-the closed-loop batch runner, through the shared libraries."""
+"""c_runtime/ (copied into the kit as generated/sim/): the build (generated/Makefile), the headers,
+the RK4 integrator, the encoder path and the closed-loop batch runner, through the shared libraries."""
 import ctypes
 import math
 import shutil
@@ -28,19 +28,23 @@ def paper_runs(libs, repo):
     return {(p, c): libs[p].run(c, options, n) for p in PRECISIONS for c in CONTROLLERS}
 
 
+STATIC = [f"libiwp_{c}_{p}.a" for c in CONTROLLERS for p in PRECISIONS]
+
+
 def _includes(repo):
-    return [f"-I{repo}/generated/{d}" for d in (*CONTROLLERS, "plant")] + [f"-I{repo}/c_runtime"]
+    return [f"-I{repo}/generated/{d}" for d in (*CONTROLLERS, "plant", "sim")]
 
 
 # --- Build --------------------------------------------------------------------------------------
 
 def test_build_produces_every_library(c_build):
-    for name in ("libiwp_f32.so", "libiwp_f64.so", "libiwp_f32.a", "libiwp_f64.a"):
+    for name in ("libiwp_f32.so", "libiwp_f64.so", *STATIC):
         assert (c_build / name).is_file(), name
 
 
 def _dry_run(repo, *extra):
-    result = subprocess.run(["make", "-n", "-C", str(repo / "generated"), f"BUILD={repo / 'build'}", *extra],
+    result = subprocess.run(["make", "-n", "-C", str(repo / "generated"), f"BUILD={repo / 'build'}", "all", "sim",
+                             *extra],
                             capture_output=True, text=True, check=True)
     return [line for line in result.stdout.splitlines() if line.startswith(("cc ", "gcc ", "g++ ", "c++ ", "rm -f", "ar "))
             or " -c " in line or " -shared " in line]
@@ -52,7 +56,7 @@ def test_second_make_rebuilds_nothing(repo, c_build):
 
 def test_static_libraries_do_not_depend_on_c_runtime(repo, c_build):
     for name in ("iwp_runner.cpp", "iwp_sim.hpp", "iwp_runtime.h", "iwp_build_info.c"):
-        commands = "\n".join(_dry_run(repo, "-W", str(repo / "c_runtime" / name)))
+        commands = "\n".join(_dry_run(repo, "-W", str(repo / "generated/sim" / name)))
         assert "ar rcs" not in commands, (name, commands)
         assert "libiwp_f32.so" in commands and "libiwp_f64.so" in commands, (name, commands)
 
@@ -61,18 +65,18 @@ def test_a_controller_source_rebuilds_only_its_precision(repo, c_build):
     """... of the controllers: every library embeds the sources hash, so both relink."""
     commands = _dry_run(repo, "-W", str(repo / "generated/rac/iwp_rac_f32.c"))
     text = "\n".join(commands)
-    assert "iwp_rac_f32.o" in text and "ar rcs" in text and "libiwp_f32.so" in text
+    assert "iwp_rac_f32.o" in text and "ar rcs" in text and "libiwp_rac_f32.a" in text and "libiwp_f32.so" in text
     assert not [c for c in commands if "_f64.o" in c and " -c " in c and "build_info" not in c], commands
-    assert not [c for c in commands if "ar rcs" in c and "libiwp_f64.a" in c], commands
+    assert not [c for c in commands if "ar rcs" in c and "libiwp_rac_f32.a" not in c], commands
 
 
 def test_clean_build_from_scratch(repo, tmp_path):
     """From an empty build folder, warning-free (-Werror), in parallel."""
-    result = subprocess.run(["make", "-j2", "-C", str(repo / "generated"), f"BUILD={tmp_path}"],
+    result = subprocess.run(["make", "-j2", "-C", str(repo / "generated"), f"BUILD={tmp_path}", "all", "sim"],
                             capture_output=True, text=True)
     assert result.returncode == 0, result.stdout + result.stderr
     assert "warning" not in result.stderr
-    for name in ("libiwp_f32.so", "libiwp_f64.so", "libiwp_f32.a", "libiwp_f64.a"):
+    for name in ("libiwp_f32.so", "libiwp_f64.so", *STATIC):
         assert (tmp_path / name).is_file()
 
 
@@ -101,15 +105,14 @@ def test_no_heap_in_runner_or_controllers(c_build):
     if shutil.which("nm") is None:
         pytest.skip("nm not available")
     heap = {"malloc", "calloc", "realloc", "free", "_Znwm", "_Znam", "_ZdlPv", "_ZdaPv", "_ZdlPvm"}
-    for obj in [c_build / "obj/runner_f32.o", c_build / "obj/runner_f64.o", c_build / "libiwp_f32.a",
-                c_build / "libiwp_f64.a"]:
+    for obj in [c_build / "sim/runner_f32.o", c_build / "sim/runner_f64.o", *(c_build / name for name in STATIC)]:
         undefined = subprocess.run(["nm", "-u", str(obj)], capture_output=True, text=True, check=True).stdout.split()
         assert not heap & set(undefined), (obj, heap & set(undefined))
 
 
 def test_precision_and_sources_hash(libs, repo):
-    manifest = binding.read_manifest(repo)
-    expected = binding.sources_hash(repo, manifest["hashed_sources"])
+    manifest = binding.read_manifest(repo / "generated")
+    expected = binding.sources_hash(repo / "generated", manifest["hashed_sources"])
     for p, lib in libs.items():
         bits = getattr(lib._dll, f"iwp_{p}_precision_bits")
         bits.restype = ctypes.c_int
@@ -289,13 +292,14 @@ def test_c_run_validates_its_options(libs, precision):
     assert _c_run(lib, "rac", _c_options(), 10, params=params) == binding.RUN_BAD_PARAMS
 
 
-@pytest.mark.parametrize("override,message", [
-    ("CC=/nonexistent/gcc", "C compiler '/nonexistent/gcc' not found: install build-essential"),
-    ("CXX=/nonexistent/g++", "C++ compiler '/nonexistent/g++' not found: install build-essential"),
-    ("EIGEN_INCLUDE=/nonexistent/eigen3", "Eigen not found in /nonexistent/eigen3: install libeigen3-dev"),
+@pytest.mark.parametrize("target,override,message", [
+    ("all", "CC=/nonexistent/gcc", "C compiler '/nonexistent/gcc' not found: install build-essential"),
+    ("sim", "CC=/nonexistent/gcc", "C compiler '/nonexistent/gcc' not found: install build-essential"),
+    ("sim", "CXX=/nonexistent/g++", "C++ compiler '/nonexistent/g++' not found: install build-essential"),
+    ("sim", "EIGEN_INCLUDE=/nonexistent/eigen3", "Eigen not found in /nonexistent/eigen3: install libeigen3-dev"),
 ])
-def test_a_missing_toolchain_is_a_clear_error(repo, tmp_path, override, message):
-    result = subprocess.run(["make", "-s", "-C", str(repo / "generated"), f"BUILD={tmp_path}", override],
+def test_a_missing_toolchain_is_a_clear_error(repo, tmp_path, target, override, message):
+    result = subprocess.run(["make", "-s", "-C", str(repo / "generated"), f"BUILD={tmp_path}", target, override],
                             capture_output=True, text=True)
     assert result.returncode != 0
     assert message in result.stderr

@@ -4,7 +4,7 @@
  *   and Soft Computing (2016); equation numbers in comments refer to it.
  * Precision: double
  * Config: configs/paper.toml (sha256 272131859aff9f89e40b85c84b87ee4560f630617d57acb8e2af27ad78a6fbcc)
- * Content sha256 (of everything below this comment): cc76c158f1e50e7a4509cb10c9c154cd15c285a7297a862b7ecec58e72d2f197
+ * Content sha256 (of everything below this comment): a4f5eed4e2dba0061ccdc8abbd8ea088c1225dd158ca1cc52f20fe314167290c
  */
 #include "iwp_plant_f64.h"
 
@@ -99,4 +99,30 @@ double iwp_plant_f64_encoder(double angle, double counts, double phase)
   in[2] = phase;
   iwp_plant_f64_encoder_quantisation(in, out);
   return out[0];
+}
+
+void iwp_plant_f64_rk4_period(const double theta[5], double gravity, double x[4], double tau, double period,
+    int substeps)
+{
+  const double h = period / (double)substeps;
+  double k1[4], k2[4], k3[4], k4[4], xt[4];
+  int i, j;
+  for (i = 0; i < substeps; ++i) {
+    iwp_plant_f64_derivative(theta, gravity, x, tau, k1);
+    for (j = 0; j < 4; ++j) {
+      xt[j] = x[j] + (0.5 * h) * k1[j];
+    }
+    iwp_plant_f64_derivative(theta, gravity, xt, tau, k2);
+    for (j = 0; j < 4; ++j) {
+      xt[j] = x[j] + (0.5 * h) * k2[j];
+    }
+    iwp_plant_f64_derivative(theta, gravity, xt, tau, k3);
+    for (j = 0; j < 4; ++j) {
+      xt[j] = x[j] + h * k3[j];
+    }
+    iwp_plant_f64_derivative(theta, gravity, xt, tau, k4);
+    for (j = 0; j < 4; ++j) {
+      x[j] = x[j] + (h / 6.0) * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j]);
+    }
+  }
 }

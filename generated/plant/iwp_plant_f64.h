@@ -4,7 +4,7 @@
  *   and Soft Computing (2016); equation numbers in comments refer to it.
  * Precision: double
  * Config: configs/paper.toml (sha256 272131859aff9f89e40b85c84b87ee4560f630617d57acb8e2af27ad78a6fbcc)
- * Content sha256 (of everything below this comment): e7b92046340d2369fd452cb997aa6c5b775e38ed8efe7455d70ca49f342e8e67
+ * Content sha256 (of everything below this comment): da02fc4b1117a476dc8ff540502400be357a0677bdc16b820e2dfa1f789f1116
  */
 #ifndef IWP_PLANT_F64_H
 #define IWP_PLANT_F64_H
@@ -14,6 +14,9 @@
  *     Euler-Lagrange model (1)-(8) in theta1..theta5 (14)-(18).
  *   iwp_plant_f64_encoder: the angle an incremental encoder with `counts` counts per revolution
  *     reports, floor-truncated, with its count edges at `phase` (in [0, 1)) of a count.
+ *   iwp_plant_f64_rk4_period: x over one sampling period under the held input tau (ZOH):
+ *     `substeps` classic fourth-order Runge-Kutta steps of h = period / substeps. The C++
+ *     simulator (sim/iwp_sim.hpp) and the example mains (examples/) both integrate with it.
  */
 
 #ifdef __cplusplus
@@ -23,6 +26,8 @@ extern "C" {
 void iwp_plant_f64_derivative(const double theta[5], double gravity, const double x[4], double tau,
     double xdot[4]);
 double iwp_plant_f64_encoder(double angle, double counts, double phase);
+void iwp_plant_f64_rk4_period(const double theta[5], double gravity, double x[4], double tau, double period,
+    int substeps);
 
 #ifdef __cplusplus
 }

@@ -1,0 +1,72 @@
+"""The kit's example mains: one per controller and precision (examples/<prefix>_example.c).
+
+Each is the shape of a firmware loop (setup, a timer tick reading the encoders, fault handling,
+writing the voltage) closed on the generated plant, and reproduces run 1 of the experiment of
+section 6 (simulation/experiment.py) for the config: the same plant, initial state, encoders with
+run 1's phase offsets (codegen/runs.py), the generated default parameters (the NNC's run 1 uses
+the generated V), the same number of periods, RK4 sub-steps and RMS window. The experiment's
+simulator (sim/iwp_sim.hpp) and the examples integrate with the same generated
+iwp_plant_f64_rk4_period, so both see the same trajectory and print the same e1 RMS.
+
+The lines between the "iwp-example-snippet" markers are the firmware part; the kit's README and
+the repository's README show them (tests/test_kit.py checks that they are copied exactly and
+compile on their own).
+"""
+from . import c_printer, emit, runs
+
+SNIPPET_BEGIN = "/* iwp-example-snippet: begin */\n"
+SNIPPET_END = "/* iwp-example-snippet: end */\n"
+README_EXAMPLE = ("rac", "f32")  # the example whose firmware part the READMEs show
+
+
+def example_path(controller_name, precision_name):
+    return f"examples/iwp_{controller_name}_{precision_name}_example.c"
+
+
+def controller_context(controller, precision):
+    """What an example needs to know of one controller in one precision: its names, real type and
+    description (the one place to read them from another description of the controllers)."""
+    prefix = f"iwp_{controller.name}_{precision.name}"
+    return dict(prefix=prefix, upper=prefix.upper(), real=precision.ctype, precision=precision.name,
+                title=controller.title, equations=controller.equations, zero=precision.number(0.0))
+
+
+def _c_double(value):
+    text = repr(float(value))  # round-trips: the C compiler reads back the same double
+    return text if any(ch in text for ch in ".en") else text + ".0"
+
+
+def run_context(cfg):
+    """Run 1 of the experiment for cfg, as C literals."""
+    phases = runs.encoder_phases(1)[0]
+    init, meas = cfg.initial, cfg.measurement
+    period = float(cfg.timing.period)
+    rate = 1.0 / period
+    return dict(
+        theta=[_c_double(v) for v in cfg.plant.theta], gravity=_c_double(cfg.plant.gravity),
+        period=_c_double(period), period_text=f"{period * 1e3:g} ms",
+        rate=f"{rate / 1e3:g} kHz" if rate >= 1e3 else f"{rate:g} Hz",
+        steps=cfg.timing.steps, substeps=runs.SUBSTEPS,
+        x0=[_c_double(v) for v in (init.q1, init.q2, init.dq1, init.dq2)],
+        pendulum_counts=_c_double(meas.pendulum_counts_per_rev), wheel_counts=_c_double(meas.wheel_counts_per_rev),
+        pendulum_counts_text=f"{meas.pendulum_counts_per_rev:g}", wheel_counts_text=f"{meas.wheel_counts_per_rev:g}",
+        phases=[_c_double(v) for v in phases],
+        window=[_c_double(v) for v in runs.WINDOW], window_eps=_c_double(runs.WINDOW_EPS),
+        window_text=f"{runs.WINDOW[0]:g}-{runs.WINDOW[1]:g} s", plant_name=cfg.plant.name)
+
+
+def example_files(cfg, controllers):
+    env = emit.environment()
+    template = env.get_template("kit/example.c.j2")
+    run = run_context(cfg)
+    return [(example_path(c.name, p.name), template.render(c=controller_context(c, p), run=run))
+            for c in controllers for p in c_printer.PRECISIONS]
+
+
+def snippet(example_text):
+    """The firmware part of an example (between the markers, without them)."""
+    head, sep, rest = example_text.partition(SNIPPET_BEGIN)
+    body, sep2, _ = rest.partition(SNIPPET_END)
+    if not sep or not sep2:
+        raise ValueError("example without its snippet markers")
+    return body

@@ -1,0 +1,60 @@
+"""Where the shipped data lives: the configs, the plant sets and the C++ simulator sources.
+
+In a checkout they are the repository's configs/ and c_runtime/. A wheel carries copies under
+codegen/_data/ (pyproject.toml maps configs/ and c_runtime/ there), so `pip install .` followed
+by `iwp generate --config paper --out DIR` works from any directory. Whichever of the two exists
+is used; nothing else in the package knows the difference.
+"""
+from pathlib import Path
+
+PACKAGE_DIR = Path(__file__).resolve().parent
+REPO_ROOT = PACKAGE_DIR.parent
+_INSTALLED = PACKAGE_DIR / "_data"
+
+
+def _data_dir(name):
+    installed = _INSTALLED / name
+    return installed if installed.is_dir() else REPO_ROOT / name
+
+
+CONFIGS_DIR = _data_dir("configs")
+C_RUNTIME_DIR = _data_dir("c_runtime")
+PLANTS_FILE = CONFIGS_DIR / "plants.toml"
+# The C++ simulator sources a kit carries (copied into <kit>/sim/ by codegen/kit.py).
+C_RUNTIME_FILES = ("iwp_runtime.h", "iwp_sim.hpp", "iwp_runner.cpp", "iwp_build_info.c")
+
+
+class UnknownConfig(ValueError):
+    """--config names neither an existing file nor a shipped config."""
+
+
+def shipped_configs():
+    """{name: path} of the shipped experiment configs (every configs/*.toml but the plant sets)."""
+    return {p.stem: p for p in sorted(CONFIGS_DIR.glob("*.toml")) if p != PLANTS_FILE}
+
+
+def resolve_config(name_or_path):
+    """A config file: an existing path as given, else the shipped config of that name ("paper",
+    or "paper.toml"). UnknownConfig names the argument and lists the shipped configs."""
+    path = Path(name_or_path)
+    if path.is_file():
+        return path
+    shipped = shipped_configs()
+    stem = path.name[:-5] if path.name.endswith(".toml") else path.name
+    if path.parent == Path(".") and stem in shipped:
+        return shipped[stem]
+    raise UnknownConfig(f"{name_or_path}: expected an existing config file or the name of a shipped config "
+                        f"({', '.join(shipped)}), got neither")
+
+
+def display_path(path):
+    """A config's path as generated files record it: configs/<name>.toml for a shipped config (in a
+    checkout and in a wheel alike, so both generate the same bytes), the path relative to the
+    repository for another file in it, else the bare file name (never an absolute path)."""
+    path = Path(path).resolve()
+    for base, shown in ((CONFIGS_DIR.resolve(), Path("configs")), (REPO_ROOT, Path("."))):
+        try:
+            return (shown / path.relative_to(base)).as_posix()
+        except ValueError:
+            continue
+    return path.name

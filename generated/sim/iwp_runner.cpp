@@ -1,0 +1,49 @@
+// The extern "C" closed-loop run functions of iwp_runtime.h for one precision: compiled once
+// with -DIWP_PRECISION=32 (iwp_f32_run_*) and once with -DIWP_PRECISION=64 (iwp_f64_run_*).
+#include "iwp_sim.hpp"
+
+#if !defined(IWP_PRECISION) || (IWP_PRECISION != 32 && IWP_PRECISION != 64)
+#error "compile iwp_runner.cpp with -DIWP_PRECISION=32 or -DIWP_PRECISION=64"
+#endif
+
+// The traits struct of controller C in precision P, iwp_P_run_C forwarding to iwp::run, the
+// one-step batches iwp_P_batch_step_full_C and iwp_P_batch_step_measured_C, and
+// iwp_P_struct_sizes_C for the binding's layout check.
+#define IWP_RUNNER_DEFINE(P, C, UPPER, HAS_ADAPTIVE)                                              \
+  namespace iwp {                                                                                 \
+  IWP_SIM_CONTROLLER(C##_##P, iwp_##C##_##P, UPPER, HAS_ADAPTIVE);                                \
+  }                                                                                               \
+  extern "C" long iwp_##P##_run_##C(const iwp_sim_options *opt, const iwp_##C##_##P##_params *params, \
+                                    long n_steps, iwp_sim_log *log) {                             \
+    return iwp::run<iwp::C##_##P>(opt, params, n_steps, log);                                     \
+  }                                                                                               \
+  extern "C" long iwp_##P##_batch_step_full_##C(                                                  \
+      const iwp_##C##_##P##_params *params, long n, const iwp_##C##_##P##_real *x,                \
+      const iwp_##C##_##P##_real *a, iwp_##C##_##P##_real *tau_unsat, iwp_##C##_##P##_real *tau,  \
+      iwp_##C##_##P##_real *a_next, unsigned *status) {                                           \
+    return iwp::batch_step_full<iwp::C##_##P>(params, n, x, a, tau_unsat, tau, a_next, status);   \
+  }                                                                                               \
+  extern "C" long iwp_##P##_batch_step_measured_##C(                                              \
+      const iwp_##C##_##P##_params *params, long n, const iwp_##C##_##P##_real *m,                \
+      const iwp_##C##_##P##_real *a, iwp_##C##_##P##_real *tau_unsat, iwp_##C##_##P##_real *tau,  \
+      iwp_##C##_##P##_real *a_next, iwp_##C##_##P##_real *v, unsigned *status) {                  \
+    return iwp::batch_step_measured<iwp::C##_##P>(params, n, m, a, tau_unsat, tau, a_next, v,     \
+                                                  status);                                        \
+  }                                                                                               \
+  extern "C" void iwp_##P##_struct_sizes_##C(size_t sizes[3]) {                                   \
+    sizes[0] = sizeof(iwp_##C##_##P##_params);                                                    \
+    sizes[1] = sizeof(iwp_##C##_##P##_state);                                                     \
+    sizes[2] = sizeof(iwp_##C##_##P##_output);                                                    \
+  }
+
+#if IWP_PRECISION == 32
+IWP_RUNNER_DEFINE(f32, pid, IWP_PID_F32, 1)
+IWP_RUNNER_DEFINE(f32, model_based, IWP_MODEL_BASED_F32, 0)
+IWP_RUNNER_DEFINE(f32, rac, IWP_RAC_F32, 1)
+IWP_RUNNER_DEFINE(f32, nnc, IWP_NNC_F32, 1)
+#else
+IWP_RUNNER_DEFINE(f64, pid, IWP_PID_F64, 1)
+IWP_RUNNER_DEFINE(f64, model_based, IWP_MODEL_BASED_F64, 0)
+IWP_RUNNER_DEFINE(f64, rac, IWP_RAC_F64, 1)
+IWP_RUNNER_DEFINE(f64, nnc, IWP_NNC_F64, 1)
+#endif

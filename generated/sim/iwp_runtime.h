@@ -1,0 +1,145 @@
+#ifndef IWP_RUNTIME_H
+#define IWP_RUNTIME_H
+
+/* iwp-codegen simulation runtime: closed-loop batch runs of the generated controllers against
+ * the generated plant (generated/plant/iwp_plant_f64.h), for the Python binding
+ * (simulation/binding.py) and for host-side tests. Hand-written; not firmware.
+ *
+ * One shared library per precision (build/libiwp_f32.so, build/libiwp_f64.so) exports, for its
+ * precision P in {f32, f64} and every controller C in {pid, model_based, rac, nnc}:
+ *   long iwp_P_run_C(opt, params, n_steps, log)   n_steps closed-loop periods
+ *   long iwp_P_batch_step_full_C(...)              one step_full per row of a batch
+ *   long iwp_P_batch_step_measured_C(...)          one step_reference (estimator + law) per row
+ *   int iwp_P_precision_bits(void)                 32 or 64
+ *   const char *iwp_P_sources_hash(void)           sha256 of the sources the library was built from
+ *   void iwp_P_struct_sizes_C(size_t sizes[3])     sizeof params, state, output of C (layout check)
+ *
+ * The plant is always simulated in double (RK4, opt->substeps steps per period, the input held
+ * constant over each period: zero-order hold); only the controller runs in P.
+ *
+ * Period k (t_k = t0 + k period), in this order:
+ *   1. log->adaptive[k] = the controller's adaptive estimates used at step k (before its update);
+ *   2. ideal_measurement = 1: the controller gets x = [q1, q1', q2', qd, qd', qd''] from the true
+ *      state and its own reference at t_k through _step_full;
+ *      ideal_measurement = 0: it gets the encoder angles (quantised with pendulum_counts and
+ *      wheel_counts counts per revolution, edges at encoder_phase) and t_k through _step;
+ *   3. log t_k, the true q and q' at t_k, qd = out.x[3], y = qd - q1 (true q1), tau, status;
+ *   4. the plant is integrated over [t_k, t_k + period) with tau (0 V after a controller fault:
+ *      a fault does not stop the run).
+ *
+ * Compiles as C99 and as C++17. Declares only the functions of IWP_PRECISION (32 or 64) when it
+ * is defined, both precisions otherwise.
+ */
+
+#include <stddef.h>
+
+#include "iwp_pid_f32.h"
+#include "iwp_pid_f64.h"
+#include "iwp_model_based_f32.h"
+#include "iwp_model_based_f64.h"
+#include "iwp_rac_f32.h"
+#include "iwp_rac_f64.h"
+#include "iwp_nnc_f32.h"
+#include "iwp_nnc_f64.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+/* Return values of the run functions other than n_steps. */
+#define IWP_RUN_BAD_OPTIONS (-1L)
+#define IWP_RUN_BAD_PARAMS (-2L)
+
+typedef struct {
+  double theta[5];          /* plant theta1..theta5 (14)-(18) */
+  double gravity;           /* g (m/s^2) */
+  double x0[4];             /* q1, q2, q1', q2' at t0 */
+  double period;            /* T (s), > 0 */
+  int substeps;             /* RK4 sub-steps per period, >= 1 */
+  int ideal_measurement;    /* 1: controller gets the true q, q' and the reference through _step_full;
+                               0: quantised encoders through _step(q1m, q2m, t_k) */
+  double pendulum_counts;   /* encoder counts per revolution (>= 1 when not ideal) */
+  double wheel_counts;
+  double encoder_phase[2];  /* count-edge offsets, in counts, [0,1) */
+  double t0;                /* time of the first period (s) */
+} iwp_sim_options;
+
+/* Every array is provided by the caller with n_steps entries (q, dq: 2 n_steps, q1 q2
+ * interleaved; adaptive: n_steps x NUM_ADAPTIVE, row-major). Any pointer may be NULL to skip
+ * that signal. */
+typedef struct {
+  double *t;
+  double *q;         /* 2n, q1 q2 interleaved */
+  double *dq;        /* 2n */
+  double *qd;
+  double *y;         /* qd - true q1 */
+  double *tau;       /* applied over [t_k, t_k + T) */
+  double *adaptive;  /* n x NUM_ADAPTIVE, the estimates used at step k (before its update);
+                        may be NULL when NUM_ADAPTIVE == 0 */
+  unsigned *status;
+} iwp_sim_log;
+
+/* Each run function returns n_steps on success, IWP_RUN_BAD_OPTIONS (-1) for bad options
+ * (NULL opt/params/log, substeps < 1, period <= 0 or non-finite, n_steps < 0, non-finite
+ * theta/gravity/x0/t0, and when not ideal: counts < 1 or non-finite, phase outside [0, 1)),
+ * IWP_RUN_BAD_PARAMS (-2) if the controller's _init rejects params. */
+
+/* One-step batches, for cross-checks against a reference implementation: one C call for n
+ * independent rows (real is the controller's real type, float for P = f32, double for f64;
+ * every array row-major, NA = the controller's NUM_ADAPTIVE).
+ *
+ * iwp_P_batch_step_full_C: for each row i, a fresh state (_init), its adaptive estimate set to
+ *   A[i] (n x NA; the float builds' compensation terms 0), then _step_full(X[i]) with
+ *   X (n x 6) = [q1, q1', q2', qd, qd', qd''].
+ * iwp_P_batch_step_measured_C: for each row i of M (n x 9) = [q1_prev, q2_prev, v1_prev,
+ *   v2_prev, q1, q2, qd, qd', qd''], a fresh state primed with q_prev = (q1_prev, q2_prev) and
+ *   the velocity estimates dq_est = (v1_prev, v2_prev), no faults pending, its adaptive estimate
+ *   A[i], then _step_reference(q1, q2, [qd, qd', qd'']): the velocity estimator and the law.
+ *   V (n x 2) receives the velocity estimates after the step (unchanged on a fault).
+ * Both record per row: tau_unsat[i] = out.tau_unsaturated, tau[i] = out.tau (0 on a fault),
+ * A_next[i] (n x NA) = the adaptive estimate after the step (_adaptive; A[i] on a fault) and
+ * status[i]. A may be NULL when NA == 0; every output pointer may be NULL to skip it.
+ * Return n, IWP_RUN_BAD_OPTIONS (-1) for NULL params, n < 0, a NULL X/M (n > 0) or a NULL A
+ * (NA > 0, n > 0), IWP_RUN_BAD_PARAMS (-2) if _init rejects params (then nothing is written). */
+
+/* The run, batch and layout functions of controller C in precision P (real = iwp_C_P_real). */
+#define IWP_RUNTIME_DECLARE(P, C)                                                              \
+  long iwp_##P##_run_##C(const iwp_sim_options *opt, const iwp_##C##_##P##_params *params,    \
+      long n_steps, iwp_sim_log *log);                                                         \
+  long iwp_##P##_batch_step_full_##C(const iwp_##C##_##P##_params *params, long n,            \
+      const iwp_##C##_##P##_real *X, const iwp_##C##_##P##_real *A,                            \
+      iwp_##C##_##P##_real *tau_unsat, iwp_##C##_##P##_real *tau, iwp_##C##_##P##_real *A_next, \
+      unsigned *status);                                                                       \
+  long iwp_##P##_batch_step_measured_##C(const iwp_##C##_##P##_params *params, long n,        \
+      const iwp_##C##_##P##_real *M, const iwp_##C##_##P##_real *A,                            \
+      iwp_##C##_##P##_real *tau_unsat, iwp_##C##_##P##_real *tau, iwp_##C##_##P##_real *A_next, \
+      iwp_##C##_##P##_real *V, unsigned *status);                                              \
+  void iwp_##P##_struct_sizes_##C(size_t sizes[3]) /* sizeof params, state, output */
+
+#if !defined(IWP_PRECISION) || IWP_PRECISION == 32
+IWP_RUNTIME_DECLARE(f32, pid);
+IWP_RUNTIME_DECLARE(f32, model_based);
+IWP_RUNTIME_DECLARE(f32, rac);
+IWP_RUNTIME_DECLARE(f32, nnc);
+int iwp_f32_precision_bits(void);
+const char *iwp_f32_sources_hash(void);
+#endif
+
+#if !defined(IWP_PRECISION) || IWP_PRECISION == 64
+IWP_RUNTIME_DECLARE(f64, pid);
+IWP_RUNTIME_DECLARE(f64, model_based);
+IWP_RUNTIME_DECLARE(f64, rac);
+IWP_RUNTIME_DECLARE(f64, nnc);
+int iwp_f64_precision_bits(void);
+const char *iwp_f64_sources_hash(void);
+#endif
+
+#if defined(IWP_PRECISION) && IWP_PRECISION != 32 && IWP_PRECISION != 64
+#error "IWP_PRECISION must be 32 or 64"
+#endif
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* IWP_RUNTIME_H */

@@ -1,0 +1,288 @@
+// iwp-codegen closed-loop simulator: C++17, header-only, for the shared libraries and tests.
+//
+// The plant (plant/iwp_plant_f64.h of the kit) is integrated in double with classic RK4,
+// h = T / substeps, the controller's output held constant over each period (ZOH). The encoder
+// model is iwp_plant_f64_encoder per angle. Controllers are plugged in through a traits struct
+// (IWP_SIM_CONTROLLER below): static calls only, no virtual functions, no heap (Eigen
+// fixed-size types only; the build defines EIGEN_NO_MALLOC, so any Eigen allocation asserts),
+// no recursion. See iwp_runtime.h for the order of events in a period.
+#ifndef IWP_SIM_HPP
+#define IWP_SIM_HPP
+
+#include <Eigen/Core>
+
+#include <cmath>
+#include <type_traits>
+#include <utility>
+
+#include "iwp_plant_f64.h"
+#include "iwp_runtime.h"
+
+namespace iwp {
+
+using Vec4 = Eigen::Matrix<double, 4, 1>;  // x = [q1, q2, q1', q2']
+
+struct Plant {
+  double theta[5];
+  double gravity;
+};
+
+inline Plant plant_of(const iwp_sim_options &opt) {
+  Plant plant{};
+  for (int i = 0; i < 5; ++i) {
+    plant.theta[i] = opt.theta[i];
+  }
+  plant.gravity = opt.gravity;
+  return plant;
+}
+
+// The plant over one sampling period [t, t + period) under the held input tau: the generated
+// iwp_plant_f64_rk4_period (classic RK4, h = period / substeps), which the kit's example mains
+// integrate with too, so both see the same trajectory to the bit.
+inline Vec4 integrate_period(const Plant &plant, const Vec4 &x0, double tau, double period,
+                             int substeps) {
+  Vec4 x = x0;
+  iwp_plant_f64_rk4_period(plant.theta, plant.gravity, x.data(), tau, period, substeps);
+  return x;
+}
+
+// The angle an encoder with `counts` counts per revolution reports.
+inline double encoder(double angle, double counts, double phase) {
+  return iwp_plant_f64_encoder(angle, counts, phase);
+}
+
+inline bool finite(double v) { return std::isfinite(v); }
+
+// IWP_RUN_BAD_OPTIONS conditions of iwp_runtime.h; true if the options can be run.
+inline bool valid_options(const iwp_sim_options *opt, long n_steps) {
+  if (opt == nullptr || n_steps < 0 || opt->substeps < 1) {
+    return false;
+  }
+  if (!finite(opt->period) || !(opt->period > 0.0) || !finite(opt->gravity) || !finite(opt->t0)) {
+    return false;
+  }
+  for (int i = 0; i < 5; ++i) {
+    if (!finite(opt->theta[i])) {
+      return false;
+    }
+  }
+  for (int i = 0; i < 4; ++i) {
+    if (!finite(opt->x0[i])) {
+      return false;
+    }
+  }
+  if (!opt->ideal_measurement) {
+    const double counts[2] = {opt->pendulum_counts, opt->wheel_counts};
+    for (int i = 0; i < 2; ++i) {
+      if (!finite(counts[i]) || !(counts[i] >= 1.0)) {
+        return false;
+      }
+      if (!finite(opt->encoder_phase[i]) || opt->encoder_phase[i] < 0.0 ||
+          !(opt->encoder_phase[i] < 1.0)) {
+        return false;
+      }
+    }
+  }
+  return true;
+}
+
+// The closed loop of iwp_runtime.h for n_steps periods; Controller is an IWP_SIM_CONTROLLER.
+template <class Controller>
+long run(const iwp_sim_options *opt, const typename Controller::params *params, long n_steps,
+         iwp_sim_log *log) {
+  using real = typename Controller::real;
+  constexpr int na = Controller::num_adaptive;
+  if (params == nullptr || log == nullptr || !valid_options(opt, n_steps)) {
+    return IWP_RUN_BAD_OPTIONS;
+  }
+  typename Controller::state state;
+  if (Controller::init(&state, params) != 0u) {
+    return IWP_RUN_BAD_PARAMS;
+  }
+  const Plant plant = plant_of(*opt);
+  Vec4 x(opt->x0[0], opt->x0[1], opt->x0[2], opt->x0[3]);
+  for (long k = 0; k < n_steps; ++k) {
+    const double t = opt->t0 + static_cast<double>(k) * opt->period;
+    if constexpr (na > 0) {
+      if (log->adaptive != nullptr) {
+        real estimate[na > 0 ? na : 1];
+        Controller::adaptive(&state, estimate);
+        for (int i = 0; i < na; ++i) {
+          log->adaptive[k * na + i] = static_cast<double>(estimate[i]);
+        }
+      }
+    }
+    typename Controller::output out;
+    unsigned status;
+    if (opt->ideal_measurement) {
+      real ref[3];
+      Controller::reference(params, static_cast<real>(t), ref);
+      const real full[6] = {static_cast<real>(x[0]), static_cast<real>(x[2]),
+                            static_cast<real>(x[3]), ref[0], ref[1], ref[2]};
+      status = Controller::step_full(&state, params, full, &out);
+    } else {
+      const double q1m = encoder(x[0], opt->pendulum_counts, opt->encoder_phase[0]);
+      const double q2m = encoder(x[1], opt->wheel_counts, opt->encoder_phase[1]);
+      status = Controller::step(&state, params, static_cast<real>(q1m), static_cast<real>(q2m),
+                                static_cast<real>(t), &out);
+    }
+    double tau = static_cast<double>(out.tau);
+    if ((status & Controller::fault_mask) != 0u || !finite(tau)) {
+      tau = 0.0;  // a fault does not stop the run: 0 V is applied
+    }
+    if (log->t != nullptr) log->t[k] = t;
+    if (log->q != nullptr) {
+      log->q[2 * k] = x[0];
+      log->q[2 * k + 1] = x[1];
+    }
+    if (log->dq != nullptr) {
+      log->dq[2 * k] = x[2];
+      log->dq[2 * k + 1] = x[3];
+    }
+    const double qd = static_cast<double>(out.x[3]);
+    if (log->qd != nullptr) log->qd[k] = qd;
+    if (log->y != nullptr) log->y[k] = qd - x[0];
+    if (log->tau != nullptr) log->tau[k] = tau;
+    if (log->status != nullptr) log->status[k] = status;
+    x = integrate_period(plant, x, tau, opt->period, opt->substeps);
+  }
+  return n_steps;
+}
+
+// --- One-step batches (iwp_P_batch_step_full_C, iwp_P_batch_step_measured_C) -----------------
+
+// Whether a state struct carries Neumaier compensation terms (the float builds do).
+template <class S, class = void>
+struct has_adaptive_comp : std::false_type {};
+template <class S>
+struct has_adaptive_comp<S, std::void_t<decltype(std::declval<S &>().adaptive_comp)>>
+    : std::true_type {};
+
+// Sets the adaptive estimate of an initialised state to a[0..NA) (compensation terms 0).
+template <class Controller>
+void set_adaptive(typename Controller::state &state, const typename Controller::real *a) {
+  if constexpr (Controller::num_adaptive > 0) {
+    for (int i = 0; i < Controller::num_adaptive; ++i) {
+      state.adaptive[i] = a[i];
+      if constexpr (has_adaptive_comp<typename Controller::state>::value) {
+        state.adaptive_comp[i] = typename Controller::real(0);
+      }
+    }
+  }
+}
+
+// Records one row of a batch: the law's values, the estimate after the step, the status.
+template <class Controller>
+void record_row(long i, const typename Controller::state &state,
+                const typename Controller::output &out, unsigned status,
+                typename Controller::real *tau_unsat, typename Controller::real *tau,
+                typename Controller::real *a_next, unsigned *status_out) {
+  constexpr int na = Controller::num_adaptive;
+  if (tau_unsat != nullptr) tau_unsat[i] = out.tau_unsaturated;
+  if (tau != nullptr) tau[i] = out.tau;
+  if constexpr (na > 0) {
+    if (a_next != nullptr) Controller::adaptive(&state, a_next + i * na);
+  }
+  if (status_out != nullptr) status_out[i] = status;
+}
+
+// For each row i of x (n x 6): a fresh state (init), adaptive estimate a[i] (n x NA), one
+// step_full; records tau_unsaturated, tau, the estimate after the step and the status.
+template <class Controller>
+long batch_step_full(const typename Controller::params *params, long n,
+                     const typename Controller::real *x, const typename Controller::real *a,
+                     typename Controller::real *tau_unsat, typename Controller::real *tau,
+                     typename Controller::real *a_next, unsigned *status) {
+  constexpr int na = Controller::num_adaptive;
+  if (params == nullptr || n < 0 || (n > 0 && x == nullptr) || (na > 0 && n > 0 && a == nullptr)) {
+    return IWP_RUN_BAD_OPTIONS;
+  }
+  typename Controller::state state;
+  if (Controller::init(&state, params) != 0u) {
+    return IWP_RUN_BAD_PARAMS;
+  }
+  for (long i = 0; i < n; ++i) {
+    Controller::init(&state, params);
+    if constexpr (na > 0) set_adaptive<Controller>(state, a + i * na);
+    typename Controller::output out;
+    const unsigned st = Controller::step_full(&state, params, x + 6 * i, &out);
+    record_row<Controller>(i, state, out, st, tau_unsat, tau, a_next, status);
+  }
+  return n;
+}
+
+// For each row i of m (n x 9: q1_prev, q2_prev, v1_prev, v2_prev, q1, q2, qd, qd', qd''): a
+// fresh state primed with q_prev and the velocity estimates v_prev (no faults pending),
+// adaptive estimate a[i], one step_reference(q1, q2, [qd, qd', qd'']); records as
+// batch_step_full and the velocity estimates after the step in v (n x 2).
+template <class Controller>
+long batch_step_measured(const typename Controller::params *params, long n,
+                         const typename Controller::real *m, const typename Controller::real *a,
+                         typename Controller::real *tau_unsat, typename Controller::real *tau,
+                         typename Controller::real *a_next, typename Controller::real *v,
+                         unsigned *status) {
+  constexpr int na = Controller::num_adaptive;
+  if (params == nullptr || n < 0 || (n > 0 && m == nullptr) || (na > 0 && n > 0 && a == nullptr)) {
+    return IWP_RUN_BAD_OPTIONS;
+  }
+  typename Controller::state state;
+  if (Controller::init(&state, params) != 0u) {
+    return IWP_RUN_BAD_PARAMS;
+  }
+  for (long i = 0; i < n; ++i) {
+    const typename Controller::real *row = m + 9 * i;
+    Controller::init(&state, params);
+    state.primed = 1;
+    state.consecutive_faults = 0u;
+    state.q_prev[0] = row[0];
+    state.q_prev[1] = row[1];
+    state.dq_est[0] = row[2];
+    state.dq_est[1] = row[3];
+    if constexpr (na > 0) set_adaptive<Controller>(state, a + i * na);
+    typename Controller::output out;
+    const unsigned st = Controller::step_reference(&state, params, row[4], row[5], row + 6, &out);
+    record_row<Controller>(i, state, out, st, tau_unsat, tau, a_next, status);
+    if (v != nullptr) {
+      v[2 * i] = state.dq_est[0];
+      v[2 * i + 1] = state.dq_est[1];
+    }
+  }
+  return n;
+}
+
+}  // namespace iwp
+
+// The adaptive-estimate accessor of a traits struct: HAS_ADAPTIVE 1 forwards to PREFIX_adaptive,
+// 0 declares none (the generated header has none when NUM_ADAPTIVE == 0).
+#define IWP_SIM_ADAPTIVE_1(PREFIX) \
+  static void adaptive(const state *s, real *estimate) { PREFIX##_adaptive(s, estimate); }
+#define IWP_SIM_ADAPTIVE_0(PREFIX)
+
+// A traits struct NAME for the generated controller PREFIX (e.g. iwp_rac_f32) whose macros
+// start with UPPER (e.g. IWP_RAC_F32). HAS_ADAPTIVE (0 or 1) is checked against UPPER_NUM_ADAPTIVE.
+#define IWP_SIM_CONTROLLER(NAME, PREFIX, UPPER, HAS_ADAPTIVE)                                      \
+  struct NAME {                                                                                   \
+    using real = PREFIX##_real;                                                                   \
+    using params = PREFIX##_params;                                                               \
+    using state = PREFIX##_state;                                                                 \
+    using output = PREFIX##_output;                                                               \
+    static constexpr int num_adaptive = UPPER##_NUM_ADAPTIVE;                                     \
+    static constexpr unsigned fault_mask = UPPER##_FAULT_MASK;                                    \
+    static_assert((num_adaptive > 0) == (HAS_ADAPTIVE != 0),                                      \
+                  #PREFIX ": HAS_ADAPTIVE disagrees with " #UPPER "_NUM_ADAPTIVE");               \
+    static unsigned init(state *s, const params *p) { return PREFIX##_init(s, p); }               \
+    static unsigned step(state *s, const params *p, real q1, real q2, real t, output *out) {      \
+      return PREFIX##_step(s, p, q1, q2, t, out);                                                 \
+    }                                                                                             \
+    static unsigned step_reference(state *s, const params *p, real q1, real q2, const real ref[3], \
+                                   output *out) {                                                 \
+      return PREFIX##_step_reference(s, p, q1, q2, ref, out);                                     \
+    }                                                                                             \
+    static unsigned step_full(state *s, const params *p, const real x[6], output *out) {          \
+      return PREFIX##_step_full(s, p, x, out);                                                    \
+    }                                                                                             \
+    static void reference(const params *p, real t, real ref[3]) { PREFIX##_reference(p, t, ref); } \
+    IWP_SIM_ADAPTIVE_##HAS_ADAPTIVE(PREFIX)                                                       \
+  }
+
+#endif  // IWP_SIM_HPP
