@@ -24,7 +24,7 @@ RESULTS ?= build/results-$(CONFIG_NAME)
 endif
 APT_PACKAGES := build-essential libeigen3-dev cmake
 
-.PHONY: setup system-deps generate build test bench report stability experiment clean
+.PHONY: setup system-deps generate build run-examples test bench report stability experiment clean
 
 system-deps:
 	@missing=""; \
@@ -50,6 +50,10 @@ generate: setup
 
 build: setup
 	$(MAKE) -C $(OUT) $(KIT_BUILD) all sim
+
+# The kit's example mains (one per controller and precision), each printing its e1 RMS and faults.
+run-examples: generate
+	$(MAKE) -s -C $(OUT) $(KIT_BUILD) run-examples
 
 report: setup
 	$(PY) -m codegen.cli report --out generated/derivation_report.md

@@ -1,0 +1,255 @@
+"""The kit folder (generated/ is the one of configs/paper.toml): self-contained, its Makefile and
+CMakeLists.txt, its example mains against the experiment, the README snippets, named configs and
+where `make generate` writes. tests/test_install.py does the same from a pip install."""
+import hashlib
+import json
+import math
+import re
+import shutil
+import subprocess
+
+import pytest
+
+from codegen import cli, examples, kit, resources, runs
+from simulation import experiment
+
+pytestmark = pytest.mark.skipif(shutil.which("gcc") is None or shutil.which("make") is None,
+                                reason="gcc and make are required (make setup installs them)")
+
+PRECISIONS = ("f32", "f64")
+PREFIXES = [f"iwp_{c}_{p}" for c in experiment.CONTROLLERS for p in PRECISIONS]
+STRICT = ["-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-Wmissing-prototypes", "-Wconversion",
+          "-Wdouble-promotion", "-Wshadow"]
+
+
+def parse_example_output(text):
+    """(e1 RMS, fault count) from an example main's output."""
+    e1 = re.search(r"^e1 RMS over [0-9.]+-[0-9.]+ s: (\S+) rad$", text, re.M)
+    faults = re.search(r"^faults: (\d+)$", text, re.M)
+    assert e1 and faults, text
+    return float(e1.group(1)), int(faults.group(1))
+
+
+def run_examples(build):
+    """{prefix: (e1 RMS, faults)} of the example mains built in build/examples/."""
+    out = {}
+    for prefix in PREFIXES:
+        result = subprocess.run([str(build / "examples" / f"{prefix}_example")], capture_output=True, text=True,
+                                check=True)
+        out[prefix] = parse_example_output(result.stdout)
+    return out
+
+
+def sequential_rms(log):
+    """The e1 RMS of a run summed in time order, as the example main sums it."""
+    y = log["y"][runs.in_window(log["t"])]
+    total = 0.0
+    for v in y:
+        total += float(v) * float(v)
+    return math.sqrt(total / len(y))
+
+
+def _tree_digest(root):
+    digest = hashlib.sha256()
+    for path in sorted(p for p in root.rglob("*") if p.is_file()):
+        digest.update(path.relative_to(root).as_posix().encode() + b"\0" + path.read_bytes())
+    return digest.hexdigest()
+
+
+@pytest.fixture(scope="module")
+def kit_copy(repo, tmp_path_factory):
+    """generated/ copied alone to a folder outside the repository."""
+    copy = tmp_path_factory.mktemp("kit") / "kit"
+    shutil.copytree(repo / "generated", copy)
+    return copy
+
+
+@pytest.fixture(scope="module")
+def built_examples(kit_copy):
+    """The copy's static libraries and examples, built with the C compiler alone (no C++, no Eigen)."""
+    result = subprocess.run(["make", "-j2", "-C", str(kit_copy), "all", "examples", "CXX=/nonexistent/g++",
+                             "EIGEN_INCLUDE=/nonexistent"], capture_output=True, text=True)
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert "warning" not in result.stderr
+    return kit_copy / "build"
+
+
+# --- The folder ------------------------------------------------------------------------------------
+
+def test_every_manifest_path_is_relative_and_inside_the_kit(repo):
+    root = repo / "generated"
+    manifest = json.loads((root / "manifest.json").read_text())
+    paths = [*manifest["hashed_sources"], manifest["config"]["file"], manifest["plant"]["header"],
+             manifest["plant"]["source"]]
+    for per_precision in manifest["controllers"].values():
+        for entry in per_precision.values():
+            paths += [entry["header"], entry["source"], entry["example"]]
+    for path in paths:
+        assert not path.startswith("/") and ".." not in path.split("/"), path
+        assert (root / path).is_file(), path
+    assert sorted(manifest["controllers"]) == sorted(experiment.CONTROLLERS)
+    assert manifest["numerics_flags"] == [flag for flag, _ in kit.NUMERICS_FLAGS]
+
+
+def test_no_file_of_the_kit_names_the_repository(repo):
+    for path in (repo / "generated").rglob("*"):
+        if path.is_file():
+            assert str(repo) not in path.read_text(), path
+
+
+def test_the_simulator_sources_are_copies_of_c_runtime(repo):
+    for name in resources.C_RUNTIME_FILES:
+        assert (repo / "generated/sim" / name).read_bytes() == (repo / "c_runtime" / name).read_bytes(), name
+
+
+def test_the_config_is_copied_byte_for_byte(repo):
+    assert (repo / "generated/config.toml").read_bytes() == (repo / "configs/paper.toml").read_bytes()
+
+
+def test_make_builds_one_static_library_per_controller_and_precision_without_cxx(built_examples):
+    for prefix in PREFIXES:
+        assert (built_examples / f"lib{prefix}.a").is_file(), prefix
+    assert not list(built_examples.glob("*.so"))
+
+
+def test_the_numerics_flags_reach_every_compile(kit_copy, built_examples):
+    commands = subprocess.run(["make", "-n", "-B", "-C", str(kit_copy), "all", "examples"], capture_output=True,
+                              text=True, check=True).stdout
+    compiles = [line for line in commands.splitlines() if " -c " in line]
+    assert compiles and all(flag in line for line in compiles for flag, _ in kit.NUMERICS_FLAGS)
+    mk = (kit_copy / "iwp_numerics.mk").read_text()
+    assert re.search(r"^IWP_NUMERICS_CFLAGS := -ffp-contract=off", mk, re.M)
+
+
+# --- The examples ------------------------------------------------------------------------------
+
+def test_examples_compile_strictly_on_their_own(kit_copy, tmp_path):
+    includes = [f"-I{kit_copy}/{d}" for d in (*experiment.CONTROLLERS, "plant")]
+    for prefix in PREFIXES:
+        source = kit_copy / examples.example_path(*prefix.split("_", 1)[1].rsplit("_", 1))
+        subprocess.run(["gcc", *STRICT, *includes, "-c", str(source), "-o", str(tmp_path / "x.o")], check=True)
+
+
+@pytest.fixture(scope="module")
+def experiment_run_1(c_build, repo):
+    """Run 1 of the experiment (the examples' matching run), per precision, on build/'s libraries."""
+    return {p: experiment.run_experiment(repo / "configs/paper.toml", runs=1, precision=p) for p in PRECISIONS}
+
+
+def test_each_example_prints_the_e1_rms_of_the_experiments_run_1(built_examples, experiment_run_1):
+    """Matching run: run 1 of `iwp experiment` for the kit's config and precision (same plant,
+    initial state, encoders and run 1's phase offsets, default parameters, so the generated V for the
+    NNC, RK4 sub-steps and window). The example sums e1^2 in time order, the experiment with
+    numpy's pairwise sum: the printed value equals the time-ordered sum of the experiment's own e1
+    to the last bit (the same trajectory) and its reported e1_rms to 1e-12."""
+    printed = run_examples(built_examples)
+    for prefix, (e1, faults) in printed.items():
+        name, precision = prefix[4:-4], prefix[-3:]
+        (run,) = experiment_run_1[precision].results[name]
+        assert e1 == sequential_rms(run.log), prefix
+        assert e1 == pytest.approx(run.e1_rms, rel=1e-12), prefix
+        assert faults == run.faults == 0, prefix
+
+
+def test_an_example_reports_faults(kit_copy, tmp_path):
+    """The fault path of the tick: an encoder that jumps every period (the wheel angle off by half a
+    turn every other tick) gives faults, counted and printed."""
+    source = (kit_copy / "examples/iwp_pid_f64_example.c").read_text()
+    broken = source.replace("*q2_rad = (double)iwp_plant_f64_encoder(plant_x[1], encoder_counts[1], encoder_phase[1]);",
+                            "*q2_rad = (double)iwp_plant_f64_encoder(plant_x[1], encoder_counts[1], encoder_phase[1])"
+                            " + (double)(tick_count % 2) * 3.0;")
+    assert broken != source
+    (tmp_path / "broken.c").write_text(broken)
+    exe = tmp_path / "broken"
+    subprocess.run(["gcc", *STRICT, f"-I{kit_copy}/pid", f"-I{kit_copy}/plant", str(tmp_path / "broken.c"),
+                    str(kit_copy / "pid/iwp_pid_f64.c"), str(kit_copy / "plant/iwp_plant_f64.c"), "-lm", "-o",
+                    str(exe)], check=True)
+    e1, faults = parse_example_output(subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout)
+    assert faults > 1000 and math.isfinite(e1)
+
+
+# --- The README snippets ------------------------------------------------------------------------
+
+def _c_blocks(markdown):
+    return re.findall(r"^```c\n(.*?)^```$", markdown, re.M | re.S)
+
+
+def _snippet(repo):
+    name, precision = examples.README_EXAMPLE
+    return examples.snippet((repo / "generated" / examples.example_path(name, precision)).read_text())
+
+
+@pytest.mark.parametrize("readme", ["README.md", "generated/README.md"])
+def test_the_readme_snippet_is_the_examples_and_compiles_as_shown(repo, tmp_path, readme):
+    snippet = _snippet(repo)
+    assert snippet in _c_blocks((repo / readme).read_text()), f"{readme} does not show the example's snippet"
+    (tmp_path / "snippet.c").write_text(snippet)
+    flags = [flag for flag, _ in kit.NUMERICS_FLAGS]
+    subprocess.run(["gcc", *STRICT, *flags, f"-I{repo}/generated/{examples.README_EXAMPLE[0]}", "-c",
+                    str(tmp_path / "snippet.c"), "-o", str(tmp_path / "snippet.o")], check=True)
+
+
+# --- CMake -------------------------------------------------------------------------------------------
+
+@pytest.mark.skipif(shutil.which("cmake") is None, reason="cmake is required (make setup installs it)")
+def test_cmake_builds_the_kit_and_its_examples(kit_copy, built_examples, tmp_path):
+    build = tmp_path / "cmake-build"
+    subprocess.run(["cmake", "-S", str(kit_copy), "-B", str(build), "-DCMAKE_BUILD_TYPE=Release"],
+                   capture_output=True, text=True, check=True)
+    result = subprocess.run(["cmake", "--build", str(build), "-j2"], capture_output=True, text=True)
+    assert result.returncode == 0, result.stdout + result.stderr
+    for prefix in PREFIXES:
+        assert (build / f"lib{prefix}.a").is_file()
+    by_cmake = {p: parse_example_output(subprocess.run([str(build / f"{p}_example")], capture_output=True,
+                                                       text=True, check=True).stdout) for p in PREFIXES}
+    assert by_cmake == run_examples(built_examples)
+
+
+# --- Named configs, the CLI, make generate ------------------------------------------------------------
+
+def test_named_configs(tmp_path, capsys):
+    assert resources.resolve_config("paper") == resources.CONFIGS_DIR / "paper.toml"
+    assert resources.resolve_config("heavy-wheel.toml") == resources.CONFIGS_DIR / "heavy-wheel.toml"
+    assert cli.main(["configs"]) == 0
+    out = capsys.readouterr().out
+    assert all(re.search(rf"^{name} ", out, re.M) for name in ("paper", "heavy-wheel", "spong-2001", "fast-small"))
+    assert "plants" not in [line.split()[0] for line in out.splitlines() if line.strip()]
+    assert "paper-fit" in out
+
+
+@pytest.mark.parametrize("argument", ["nosuch", "nosuch.toml", "sub/paper.toml"])
+def test_an_unknown_config_name_is_a_clear_error(argument, tmp_path, capsys):
+    assert cli.main(["generate", "--config", argument, "--out", str(tmp_path / "out")]) == cli.EXIT_BAD_CONFIG
+    err = capsys.readouterr().err
+    assert f"{argument}: expected an existing config file or the name of a shipped config (" in err
+    assert "paper" in err and not (tmp_path / "out").exists()
+
+
+def test_a_shipped_config_records_the_same_path_from_anywhere(repo, monkeypatch, tmp_path):
+    monkeypatch.chdir(tmp_path)
+    assert resources.display_path(resources.resolve_config("paper")) == "configs/paper.toml"
+    (tmp_path / "mine.toml").write_text("")
+    assert resources.display_path(tmp_path / "mine.toml") == "mine.toml"
+
+
+def test_make_generate_with_another_config_leaves_generated_untouched(repo):
+    before = _tree_digest(repo / "generated")
+    out = repo / "build/generated-heavy-wheel"
+    result = subprocess.run(["make", "-s", "generate", "CONFIG=configs/heavy-wheel.toml"], cwd=repo,
+                            capture_output=True, text=True)
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert _tree_digest(repo / "generated") == before
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["config"]["path"] == "configs/heavy-wheel.toml"
+    assert (out / "build/libiwp_f64.so").is_file() and (out / "build/libiwp_rac_f32.a").is_file()
+
+
+def test_make_generate_out_and_its_defaults(repo, tmp_path):
+    def variables(*args):
+        result = subprocess.run(["make", "-s", "--eval", "iwp-print: ; @echo $(OUT) $(RESULTS)", "iwp-print", *args],
+                                cwd=repo, capture_output=True, text=True, check=True)
+        return dict(zip(("OUT", "RESULTS"), result.stdout.split()))
+    assert variables()["OUT"] == "generated" and variables()["RESULTS"] == "results"
+    assert variables("CONFIG=configs/heavy-wheel.toml") == {"OUT": "build/generated-heavy-wheel",
+                                                            "RESULTS": "build/results-heavy-wheel"}
+    assert variables("CONFIG=configs/fast-small.toml", f"OUT={tmp_path}")["OUT"] == str(tmp_path)
