@@ -229,6 +229,9 @@ def kit_folder(kit=None):
     """The kit folder of `kit`: the folder itself or its manifest.json (default: this checkout's
     generated/)."""
     if kit is None:
+        if not REPO_KIT.is_dir():  # an installed package: there is no checkout's generated/
+            raise LibraryError("no kit given: pass kit= (iwp experiment --kit DIR), a folder written by "
+                               "`iwp generate --out DIR` whose libraries `make -C DIR sim` built")
         return REPO_KIT
     kit = Path(kit)
     return kit.parent if kit.name == "manifest.json" else kit

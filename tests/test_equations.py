@@ -1,7 +1,7 @@
 """The equation registry of derive/checks.py, and direct checks that do not trust it.
 
 The registry (checks.equation_checks(), checks.proofs()) is computed once per process through
-derive.cache (a disk cache under .cache/derive), so parametrising over it costs nothing per test.
+derive.cache (a disk cache in the user's cache directory), so parametrising over it costs nothing per test.
 The direct tests below recompute the key facts from derive/ and from NOTES.md's formulas.
 """
 import math

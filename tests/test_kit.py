@@ -121,6 +121,33 @@ def test_the_numerics_flags_reach_every_compile(kit_copy, built_examples):
     assert re.search(r"^IWP_NUMERICS_CFLAGS := -ffp-contract=off", mk, re.M)
 
 
+@pytest.mark.skipif(shutil.which("arm-none-eabi-gcc") is None, reason="arm-none-eabi-gcc is not installed")
+def test_make_cross_builds_the_static_libraries(kit_copy, tmp_path):
+    """The kit README's cross build, for a Cortex-M4F."""
+    result = subprocess.run(["make", "-j2", "-C", str(kit_copy), f"BUILD={tmp_path}", "CC=arm-none-eabi-gcc",
+                             "AR=arm-none-eabi-ar", "CFLAGS=-mcpu=cortex-m4 -mthumb -mfloat-abi=hard -mfpu=fpv4-sp-d16"],
+                            capture_output=True, text=True)
+    assert result.returncode == 0, result.stdout + result.stderr
+    objdump = subprocess.run(["arm-none-eabi-objdump", "-f", str(tmp_path / "libiwp_rac_f32.a")], capture_output=True,
+                             text=True, check=True).stdout
+    assert "elf32-littlearm" in objdump
+
+
+def test_experiment_on_a_kit_without_its_libraries_says_how_to_build_them(kit_copy, capsys, tmp_path):
+    code = cli.main(["experiment", "--config", str(kit_copy / "config.toml"), "--kit", str(kit_copy / "manifest.json"),
+                     "--runs", "1", "--out", str(tmp_path / "results")])
+    assert code == cli.EXIT_NO_LIBRARY
+    err = capsys.readouterr().err
+    assert f"{kit_copy / 'build/libiwp_f64.so'} not found: run make -C {kit_copy} sim" in err
+
+
+def test_without_a_checkout_the_binding_asks_for_a_kit(monkeypatch, tmp_path):
+    from simulation import binding
+    monkeypatch.setattr(binding, "REPO_KIT", tmp_path / "no-checkout" / "generated")
+    with pytest.raises(binding.LibraryError, match=r"no kit given: pass kit= \(iwp experiment --kit DIR\)"):
+        binding.load("f64")
+
+
 # --- The examples ------------------------------------------------------------------------------
 
 def test_examples_compile_strictly_on_their_own(kit_copy, tmp_path):
