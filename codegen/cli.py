@@ -48,7 +48,9 @@ def _parser():
 
     exp = sub.add_parser("experiment", help="run the paper's experiment (section 6) on the generated C and "
                                             "write the Table 2 comparison and Figures 5-10")
-    exp.add_argument("--config", required=True, help="TOML configuration file, or a shipped config's name (paper)")
+    exp.add_argument("--config", default=None,
+                     help="TOML configuration file, or a shipped config's name (paper); default with --kit: the "
+                          "kit's config.toml")
     exp.add_argument("--out", default="results", help="output folder (default: results)")
     exp.add_argument("--precision", choices=("f32", "f64"), default="f64",
                      help="the controllers' precision (default: f64)")
@@ -63,6 +65,12 @@ def _parser():
 
 def _experiment(args):
     from simulation import binding, experiment  # numpy, matplotlib: only for this command
+    if args.config is None:
+        if args.kit is None:
+            print("iwp experiment: expected --config FILE or --kit DIR (whose config.toml is then used), got neither",
+                  file=sys.stderr)
+            return EXIT_BAD_CONFIG
+        args.config = binding.kit_folder(args.kit) / "config.toml"
     try:
         exp = experiment.run_experiment(args.config, runs=args.runs, precision=args.precision,
                                         progress=experiment.TextProgress(sys.stderr),

@@ -112,7 +112,7 @@ def test_pip_install_generate_anywhere_build_with_make_and_cmake_and_simulate(re
     assert not (outside / "build" / "iwp" / "iwp_rac_f32_example").exists(), "no examples in a subproject"
 
     # the experiment through the installed package on the kit's libraries (make's and CMake's)
-    _run(["iwp", "experiment", "--config", kit / "config.toml", "--kit", kit, "--runs", "1", "--out",
+    _run(["iwp", "experiment", "--kit", kit, "--runs", "1", "--out",
           elsewhere / "results"], cwd=elsewhere, env=env)
     rows = {r.split(",")[1]: r.split(",") for r in (elsewhere / "results/results.csv").read_text().splitlines()
             if r.startswith("run,")}

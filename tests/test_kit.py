@@ -141,6 +141,11 @@ def test_experiment_on_a_kit_without_its_libraries_says_how_to_build_them(kit_co
     assert f"{kit_copy / 'build/libiwp_f64.so'} not found: run make -C {kit_copy} sim" in err
 
 
+def test_experiment_needs_a_config_or_a_kit(capsys):
+    assert cli.main(["experiment"]) == cli.EXIT_BAD_CONFIG
+    assert "expected --config FILE or --kit DIR" in capsys.readouterr().err
+
+
 def test_without_a_checkout_the_binding_asks_for_a_kit(monkeypatch, tmp_path):
     from simulation import binding
     monkeypatch.setattr(binding, "REPO_KIT", tmp_path / "no-checkout" / "generated")
