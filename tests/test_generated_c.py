@@ -19,7 +19,7 @@ pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc is requ
 
 
 def _sources(repo, precision=None):
-    files = sorted((repo / "generated").glob("*/*.c"))
+    files = sorted(f for folder in (*CONTROLLERS, "plant") for f in (repo / "generated" / folder).glob("*.c"))
     return [f for f in files if precision is None or f.stem.endswith(precision)]
 
 
