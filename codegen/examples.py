@@ -3,7 +3,7 @@
 Each is the shape of a firmware loop (setup, a timer tick reading the encoders, fault handling,
 writing the voltage) closed on the generated plant, and reproduces run 1 of the experiment of
 section 6 (simulation/experiment.py) for the config: the same plant, initial state, encoders with
-run 1's phase offsets (codegen/runs.py), the generated default parameters (the NNC's run 1 uses
+run 1's phase offsets (simulation/runs.py), the generated default parameters (the NNC's run 1 uses
 the generated V), the same number of periods, RK4 sub-steps and RMS window. The experiment's
 simulator (sim/iwp_sim.hpp) and the examples integrate with the same generated
 iwp_plant_f64_rk4_period, so both see the same trajectory and print the same e1 RMS.
@@ -12,7 +12,9 @@ The lines between the "iwp-example-snippet" markers are the firmware part; the k
 the repository's README show them (tests/test_kit.py checks that they are copied exactly and
 compile on their own).
 """
-from . import c_printer, emit, runs
+from simulation import runs
+
+from . import backend as backends
 
 SNIPPET_BEGIN = "/* iwp-example-snippet: begin */\n"
 SNIPPET_END = "/* iwp-example-snippet: end */\n"
@@ -23,12 +25,15 @@ def example_path(controller_name, precision_name):
     return f"examples/iwp_{controller_name}_{precision_name}_example.c"
 
 
-def controller_context(controller, precision):
-    """What an example needs to know of one controller in one precision: its names, real type and
-    description (the one place to read them from another description of the controllers)."""
-    prefix = f"iwp_{controller.name}_{precision.name}"
-    return dict(prefix=prefix, upper=prefix.upper(), real=precision.ctype, precision=precision.name,
-                title=controller.title, equations=controller.equations, zero=precision.number(0.0))
+def _backend(spec):
+    return {b.name: b for b in backends.BACKENDS}[spec["precision"]]
+
+
+def controller_context(spec):
+    """What an example needs to know of one controller in one precision, from its spec
+    (codegen/spec.py): its names, real type and description."""
+    return dict(prefix=spec["prefix"], upper=spec["macro_prefix"], real=spec["real"], precision=spec["precision"],
+                title=spec["title"], equations=spec["equations"], zero=_backend(spec).literal(0.0))
 
 
 def _c_double(value):
@@ -55,12 +60,10 @@ def run_context(cfg):
         window_text=f"{runs.WINDOW[0]:g}-{runs.WINDOW[1]:g} s", plant_name=cfg.plant.name)
 
 
-def example_files(cfg, controllers):
-    env = emit.environment()
-    template = env.get_template("kit/example.c.j2")
+def example_files(cfg, specs):
     run = run_context(cfg)
-    return [(example_path(c.name, p.name), template.render(c=controller_context(c, p), run=run))
-            for c in controllers for p in c_printer.PRECISIONS]
+    return [(example_path(s["controller"], s["precision"]),
+             _backend(s).render("kit/example.c.j2", c=controller_context(s), run=run)) for s in specs]
 
 
 def snippet(example_text):

@@ -3,8 +3,10 @@
 The output folder (generated/ in this repository, any DIR for `iwp generate --out DIR`) is a
 pure function of derive/, codegen/, c_runtime/ and the config: no timestamps, no absolute
 paths, so regenerating gives byte-identical files (tests/test_golden.py). The list of (file,
-text) pairs is built in `outputs`, in a fixed order; codegen/kit.py adds the kit's build and
-documentation files around the C.
+text) pairs is built in `outputs`, in a fixed order. Per controller and precision the spec
+(codegen/spec.py) is built first; the header, the source, the spec's JSON, c_runtime's
+controller list and the layout tables are all rendered from it, and codegen/kit.py adds the
+kit's build, examples and documentation around the C.
 """
 from pathlib import Path
 
@@ -13,33 +15,54 @@ from codegen import stability
 from codegen import config as config_module
 from derive.symbols import dq1, dq2, g, q1, q2, tau, theta
 
-from . import c_printer, controllers, emit, kit
+from . import backend as backends, controllers, emit, kit, spec as spec_module
 from .controllers import Kernel
 
-
-def prefix(controller, precision):
-    return f"iwp_{controller.name}_{precision.name}"
+RUNTIME_FOLDER = kit.SIM_DIR  # c_runtime's generated half lives beside its copy, in the kit's sim/
 
 
-def controller_files(cfg, controller, precision):
-    env = emit.environment()
-    env.filters["literal"] = precision.number
-    p = prefix(controller, precision)
-    params_type = f"{p}_params"
-    kernels = [emit.kernel_source(k, controller.params, precision, p, params_type) for k in controller.kernels]
-    compensated = precision.ctype == "float" and controller.n_adaptive > 0
-    context = dict(c=controller, prefix=p, real=precision.ctype, kernels=kernels, compensated=compensated,
-                   fabs=precision.math("fabs"), status_bits=controllers.STATUS_BITS,
-                   fault_mask=controllers.FAULT_MASK)
+def prefix(controller, backend):
+    return f"iwp_{controller.name}_{backend.name}"
+
+
+def spec_path(name, precision):
+    return f"{name}/iwp_{name}_{precision}.spec.json"
+
+
+def _banner_context(cfg, title, precision_text, extra=()):
+    return dict(controller_title=title, precision=precision_text, config_path=stability.display_path(cfg.source),
+                config_hash=cfg.content_hash, extra=extra)
+
+
+def controller_files(cfg, controller, backend):
+    """The spec, header and source of one controller in one precision, and the spec itself."""
+    spec = spec_module.build(cfg, controller, backend, stability.display_path(cfg.source))
+    p = spec["prefix"]
+    arg_dims = {arg: f"{spec['macro_prefix']}_{dim}" for arg, dim in controllers.ARG_DIMENSIONS.items()}
+    kernels = [backend.kernel_source(k, controller.params, p, f"{p}_params", arg_dims) for k in controller.kernels]
     purity = ("float: every literal, variable and math call is single precision (sinf, tanhf, 1.5f)"
-              if precision.ctype == "float" else "double")
-    extra = ("Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.",)
-    common = dict(controller_title=f"{controller.title} {controller.equations}", precision=purity,
-                  config_path=stability.display_path(cfg.source), config_hash=cfg.content_hash, extra=extra)
-    header = emit.with_banner(env.get_template("controller.h.j2").render(**context), **common)
-    source = emit.with_banner(env.get_template("controller.c.j2").render(**context), **common)
+              if backend.real == "float" else "double")
+    common = _banner_context(cfg, f"{spec['title']} {spec['equations']}", purity,
+                             ("Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.",))
+    context = dict(spec=spec, kernels=kernels, interval=spec_module.interval_text)
+    header = emit.with_banner(backend.render("controller.h.j2", **context), **common)
+    source = emit.with_banner(backend.render("controller.c.j2", **context), **common)
     folder = controller.name
-    return [(f"{folder}/{p}.h", header), (f"{folder}/{p}.c", source)]
+    files = [(spec_path(folder, backend.name), spec_module.to_json(spec)), (f"{folder}/{p}.h", header),
+             (f"{folder}/{p}.c", source)]
+    return files, spec
+
+
+def runtime_files(cfg, specs):
+    """c_runtime's generated half: the controller list and the layout table of every struct."""
+    by_precision = {b.name: [s for s in specs if s["precision"] == b.name] for b in backends.BACKENDS}
+    common = _banner_context(cfg, "the generated controllers, for c_runtime/ (simulation, not firmware)", "both")
+    files = [(f"{RUNTIME_FOLDER}/iwp_controllers.h",
+              emit.with_banner(backends.DOUBLE.render("controllers.h.j2", by_precision=by_precision), **common))]
+    for b in backends.BACKENDS:
+        text = b.render("layout.c.j2", specs=by_precision[b.name], precision=b.name)
+        files.append((f"{RUNTIME_FOLDER}/iwp_layout_{b.name}.c", emit.with_banner(text, **common)))
+    return files
 
 
 def plant_kernels():
@@ -47,35 +70,39 @@ def plant_kernels():
     return (
         Kernel("dynamics_eq2", "(1)-(8), (14)-(18)",
                "x' = [q1', q2', q1'', q2''] from M q'' + g(q) + fv(q') = [0, tau], in theta",
-               (("x", (q1, q2, dq1, dq2)), ("c", (*theta, g, tau))),
+               (("x", (q1, q2, dq1, dq2)), ("theta", tuple(theta)), ("gravity", (g,)), ("tau", (tau,))),
                (("xdot", (dq1, dq2, accelerations[0], accelerations[1])),)),
         Kernel("encoder_quantisation", "NOTES.md measurement chain",
                "whole counts, floor-truncated, edges at phase (in counts)",
-               (("m", (measurement.angle, measurement.counts, measurement.phase)),),
+               (("angle", (measurement.angle,)), ("counts", (measurement.counts,)), ("phase", (measurement.phase,))),
                (("q", (measurement.encoder_quantisation(),)),)),
     )
 
 
+PLANT_DIMENSIONS = {"x": "IWP_PLANT_F64_NUM_STATE", "theta": "IWP_PLANT_F64_NUM_THETA",
+                    "xdot": "IWP_PLANT_F64_NUM_STATE"}
+
+
 def plant_files(cfg):
-    precision = c_printer.DOUBLE
-    env = emit.environment()
-    kernels = [emit.kernel_source(k, (), precision, "iwp_plant_f64", "") for k in plant_kernels()]
-    common = dict(controller_title="IWP plant and encoder model for simulation", precision="double",
-                  config_path=stability.display_path(cfg.source), config_hash=cfg.content_hash)
-    return [("plant/iwp_plant_f64.h", emit.with_banner(env.get_template("plant.h.j2").render(), **common)),
-            ("plant/iwp_plant_f64.c", emit.with_banner(env.get_template("plant.c.j2").render(kernels=kernels), **common))]
+    backend = backends.DOUBLE
+    kernels = [backend.kernel_source(k, (), "iwp_plant_f64", "", PLANT_DIMENSIONS) for k in plant_kernels()]
+    common = _banner_context(cfg, "IWP plant and encoder model for simulation", "double")
+    return [("plant/iwp_plant_f64.h", emit.with_banner(backend.render("plant.h.j2"), **common)),
+            ("plant/iwp_plant_f64.c", emit.with_banner(backend.render("plant.c.j2", kernels=kernels), **common))]
 
 
 def outputs(cfg):
     """The (relative path, text) pairs written to the output folder, in a fixed order."""
     files = [("derivation_report.md", report.render()), ("stability.md", stability.table_markdown(cfg))]
-    all_controllers = controllers.all_controllers(cfg)
-    c_files = []
-    for controller in all_controllers:
-        for precision in c_printer.PRECISIONS:
-            c_files += controller_files(cfg, controller, precision)
+    c_files, specs = [], []
+    for controller in controllers.all_controllers(cfg):
+        for backend in backends.BACKENDS:
+            more, spec = controller_files(cfg, controller, backend)
+            c_files += more
+            specs.append(spec)
+    c_files += runtime_files(cfg, specs)
     c_files += plant_files(cfg)
-    return files + c_files + kit.files(cfg, all_controllers, c_files)
+    return files + c_files + kit.files(cfg, specs, c_files)
 
 
 def generate(config_path, out_dir, *, allow_unstable=False):

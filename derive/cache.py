@@ -69,5 +69,4 @@ def cached(function):
             tmp.replace(disk)
         return value
 
-    wrapper.cache_key_fingerprint = source_fingerprint
     return wrapper

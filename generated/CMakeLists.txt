@@ -100,7 +100,7 @@ if(IWP_BUILD_SIMULATOR)
   find_package(Eigen3 3.3 REQUIRED NO_MODULE)
   # The sha256 of the concatenated sources (manifest.json's hashed_sources, in order), as the
   # Makefile computes it: the binding refuses a library built from other sources.
-  set(_iwp_hashed model_based/iwp_model_based_f32.c model_based/iwp_model_based_f32.h model_based/iwp_model_based_f64.c model_based/iwp_model_based_f64.h nnc/iwp_nnc_f32.c nnc/iwp_nnc_f32.h nnc/iwp_nnc_f64.c nnc/iwp_nnc_f64.h pid/iwp_pid_f32.c pid/iwp_pid_f32.h pid/iwp_pid_f64.c pid/iwp_pid_f64.h plant/iwp_plant_f64.c plant/iwp_plant_f64.h rac/iwp_rac_f32.c rac/iwp_rac_f32.h rac/iwp_rac_f64.c rac/iwp_rac_f64.h sim/iwp_runtime.h sim/iwp_sim.hpp sim/iwp_runner.cpp sim/iwp_build_info.c)
+  set(_iwp_hashed model_based/iwp_model_based_f32.c model_based/iwp_model_based_f32.h model_based/iwp_model_based_f32.spec.json model_based/iwp_model_based_f64.c model_based/iwp_model_based_f64.h model_based/iwp_model_based_f64.spec.json nnc/iwp_nnc_f32.c nnc/iwp_nnc_f32.h nnc/iwp_nnc_f32.spec.json nnc/iwp_nnc_f64.c nnc/iwp_nnc_f64.h nnc/iwp_nnc_f64.spec.json pid/iwp_pid_f32.c pid/iwp_pid_f32.h pid/iwp_pid_f32.spec.json pid/iwp_pid_f64.c pid/iwp_pid_f64.h pid/iwp_pid_f64.spec.json plant/iwp_plant_f64.c plant/iwp_plant_f64.h rac/iwp_rac_f32.c rac/iwp_rac_f32.h rac/iwp_rac_f32.spec.json rac/iwp_rac_f64.c rac/iwp_rac_f64.h rac/iwp_rac_f64.spec.json sim/iwp_controllers.h sim/iwp_layout_f32.c sim/iwp_layout_f64.c sim/iwp_runtime.h sim/iwp_sim.hpp sim/iwp_runner.cpp sim/iwp_build_info.c)
   set(_iwp_all "")
   foreach(_f IN LISTS _iwp_hashed)
     file(READ ${CMAKE_CURRENT_SOURCE_DIR}/${_f} _text)
@@ -108,7 +108,8 @@ if(IWP_BUILD_SIMULATOR)
     set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${_f})
   endforeach()
   string(SHA256 _iwp_sources_hash "${_iwp_all}")
-  add_library(iwp_sim_f32 SHARED sim/iwp_runner.cpp sim/iwp_build_info.c plant/iwp_plant_f64.c
+  add_library(iwp_sim_f32 SHARED sim/iwp_runner.cpp sim/iwp_build_info.c sim/iwp_layout_f32.c
+    plant/iwp_plant_f64.c
     pid/iwp_pid_f32.c
     model_based/iwp_model_based_f32.c
     rac/iwp_rac_f32.c
@@ -120,7 +121,8 @@ if(IWP_BUILD_SIMULATOR)
   target_link_libraries(iwp_sim_f32 PRIVATE iwp_numerics Eigen3::Eigen)
   set_target_properties(iwp_sim_f32 PROPERTIES OUTPUT_NAME iwp_f32 C_STANDARD 99 CXX_STANDARD 17
     CXX_STANDARD_REQUIRED ON LIBRARY_OUTPUT_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
-  add_library(iwp_sim_f64 SHARED sim/iwp_runner.cpp sim/iwp_build_info.c plant/iwp_plant_f64.c
+  add_library(iwp_sim_f64 SHARED sim/iwp_runner.cpp sim/iwp_build_info.c sim/iwp_layout_f64.c
+    plant/iwp_plant_f64.c
     pid/iwp_pid_f64.c
     model_based/iwp_model_based_f64.c
     rac/iwp_rac_f64.c

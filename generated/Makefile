@@ -27,7 +27,7 @@ CXXFLAGS_SIM := -std=c++17 -O2 -fPIC -Wall -Wextra -Wpedantic -Werror -DEIGEN_NO
 INCLUDES := -I$(KIT)/pid -I$(KIT)/model_based -I$(KIT)/rac -I$(KIT)/nnc -I$(KIT)/plant 
 CONTROLLERS := iwp_pid_f32 iwp_pid_f64 iwp_model_based_f32 iwp_model_based_f64 iwp_rac_f32 iwp_rac_f64 iwp_nnc_f32 iwp_nnc_f64
 # every file the shared libraries are built from, in the order of manifest.json
-HASHED := model_based/iwp_model_based_f32.c model_based/iwp_model_based_f32.h model_based/iwp_model_based_f64.c model_based/iwp_model_based_f64.h nnc/iwp_nnc_f32.c nnc/iwp_nnc_f32.h nnc/iwp_nnc_f64.c nnc/iwp_nnc_f64.h pid/iwp_pid_f32.c pid/iwp_pid_f32.h pid/iwp_pid_f64.c pid/iwp_pid_f64.h plant/iwp_plant_f64.c plant/iwp_plant_f64.h rac/iwp_rac_f32.c rac/iwp_rac_f32.h rac/iwp_rac_f64.c rac/iwp_rac_f64.h sim/iwp_runtime.h sim/iwp_sim.hpp sim/iwp_runner.cpp sim/iwp_build_info.c
+HASHED := model_based/iwp_model_based_f32.c model_based/iwp_model_based_f32.h model_based/iwp_model_based_f32.spec.json model_based/iwp_model_based_f64.c model_based/iwp_model_based_f64.h model_based/iwp_model_based_f64.spec.json nnc/iwp_nnc_f32.c nnc/iwp_nnc_f32.h nnc/iwp_nnc_f32.spec.json nnc/iwp_nnc_f64.c nnc/iwp_nnc_f64.h nnc/iwp_nnc_f64.spec.json pid/iwp_pid_f32.c pid/iwp_pid_f32.h pid/iwp_pid_f32.spec.json pid/iwp_pid_f64.c pid/iwp_pid_f64.h pid/iwp_pid_f64.spec.json plant/iwp_plant_f64.c plant/iwp_plant_f64.h rac/iwp_rac_f32.c rac/iwp_rac_f32.h rac/iwp_rac_f32.spec.json rac/iwp_rac_f64.c rac/iwp_rac_f64.h rac/iwp_rac_f64.spec.json sim/iwp_controllers.h sim/iwp_layout_f32.c sim/iwp_layout_f64.c sim/iwp_runtime.h sim/iwp_sim.hpp sim/iwp_runner.cpp sim/iwp_build_info.c
 HEADERS := $(foreach f,$(filter %.h,$(HASHED)),$(KIT)/$(f))
 SOURCES_HASH = $(shell cd $(KIT) && cat $(HASHED) | sha256sum | cut -c1-64)
 
@@ -110,11 +110,18 @@ $(BUILD)/sim/build_info_%.o: $(foreach f,$(HASHED),$(KIT)/$(f))
 	$(CC) $(IWP_ALL_CFLAGS) -fPIC $(INCLUDES) -I$(KIT)/sim -DIWP_PRECISION=$(subst f,,$*) \
 	  -DIWP_SOURCES_HASH='"$(SOURCES_HASH)"' -c $(KIT)/sim/iwp_build_info.c -o $@
 
-$(BUILD)/libiwp_f32.so: $(BUILD)/sim/runner_f32.o $(BUILD)/sim/build_info_f32.o $(BUILD)/pic/plant/iwp_plant_f64.o \
+# the layout tables the binding checks its structs against (c_runtime's generated half)
+$(BUILD)/sim/layout_%.o: $(KIT)/sim/iwp_layout_%.c $(HEADERS)
+	@mkdir -p $(dir $@)
+	$(CC) $(IWP_ALL_CFLAGS) -fPIC $(INCLUDES) -I$(KIT)/sim -DIWP_PRECISION=$(subst f,,$*) -c $< -o $@
+
+$(BUILD)/libiwp_f32.so: $(BUILD)/sim/runner_f32.o $(BUILD)/sim/build_info_f32.o \
+  $(BUILD)/sim/layout_f32.o $(BUILD)/pic/plant/iwp_plant_f64.o \
 $(BUILD)/pic/pid/iwp_pid_f32.o $(BUILD)/pic/model_based/iwp_model_based_f32.o $(BUILD)/pic/rac/iwp_rac_f32.o $(BUILD)/pic/nnc/iwp_nnc_f32.o 
 	$(CXX) -shared -o $@ $^
 
-$(BUILD)/libiwp_f64.so: $(BUILD)/sim/runner_f64.o $(BUILD)/sim/build_info_f64.o $(BUILD)/pic/plant/iwp_plant_f64.o \
+$(BUILD)/libiwp_f64.so: $(BUILD)/sim/runner_f64.o $(BUILD)/sim/build_info_f64.o \
+  $(BUILD)/sim/layout_f64.o $(BUILD)/pic/plant/iwp_plant_f64.o \
 $(BUILD)/pic/pid/iwp_pid_f64.o $(BUILD)/pic/model_based/iwp_model_based_f64.o $(BUILD)/pic/rac/iwp_rac_f64.o $(BUILD)/pic/nnc/iwp_nnc_f64.o 
 	$(CXX) -shared -o $@ $^
 

@@ -128,7 +128,7 @@ def test_pip_install_generate_anywhere_build_with_make_and_cmake_and_simulate(re
 # Makefile's and on CMake's libraries (the binding checks both against the kit's sources).
 EXACT_CHECK = """
 import math, sys
-from codegen import runs
+from simulation import runs
 from simulation import binding, experiment
 kit, cmake_build = sys.argv[1], sys.argv[2]
 for precision in ("f32", "f64"):

@@ -10,7 +10,8 @@ import subprocess
 
 import pytest
 
-from codegen import cli, examples, kit, resources, runs
+from codegen import cli, examples, kit, resources
+from simulation import runs
 from simulation import experiment
 
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None or shutil.which("make") is None,

@@ -32,15 +32,16 @@ void board_write_voltage(double volts);
 int controller_setup(void);
 void controller_tick(void);
 
-static iwp_model_based_f64_params params;
-static iwp_model_based_f64_state state;
+static iwp_model_based_f64_state state;    /* the parameters, the estimator, the adaptive states */
 static iwp_model_based_f64_output last;   /* the last step's output (telemetry) */
 static unsigned long fault_count;
 
 /* Once at power-up, before the timer starts. Returns 0, or -1 if init refuses the parameters. */
 int controller_setup(void)
 {
-  iwp_model_based_f64_default_params(&params);   /* the config's gains, limits and T */
+  iwp_model_based_f64_params params;
+  iwp_model_based_f64_default_params(&params);   /* the config's gains,
+      limits and T; init copies them */
   return iwp_model_based_f64_init(&state, &params) == IWP_MODEL_BASED_F64_STATUS_OK ? 0 : -1;
 }
 
@@ -48,17 +49,18 @@ int controller_setup(void)
 void controller_tick(void)
 {
   double q1, q2;
-  unsigned status;
+  uint32_t status;
   board_read_encoders(&q1, &q2);
-  status = iwp_model_based_f64_step(&state, &params, q1, q2, board_time_s(), &last);
+  status = iwp_model_based_f64_step(&state, q1, q2, board_time_s(), &last);
   if (status & IWP_MODEL_BASED_F64_FAULT_MASK) {
-    /* a NaN/Inf reading or an impossible encoder jump: 0 V, the estimates are left untouched and
-     * the next good reading resumes (faults do not latch; trip the amplifier if they persist) */
+    /* a NaN/Inf or out-of-range reading or an impossible encoder jump: 0 V, the estimates are
+     * left untouched and the next good reading resumes (faults do not latch; trip the amplifier
+     * if they persist) */
     ++fault_count;
     board_write_voltage(0.0);
     return;
   }
-  board_write_voltage(last.tau);   /* |tau| <= params.saturation */
+  board_write_voltage(last.tau);   /* |tau| <= the saturation parameter */
 }
 /* iwp-example-snippet: end */
 
@@ -69,7 +71,8 @@ static const double period_s = 0.001;
 static const long n_periods = 10000L;
 static const int rk4_substeps = 10;
 static const double encoder_counts[2] = { 4000.0, 2000.0 };
-static const double encoder_phase[2] = { 0.6369616873214543, 0.2697867137638703 };   /* run 1's, in counts */
+static const double encoder_phase[2] = { 0.6369616873214543, 0.2697867137638703 };   /* run 1's,
+    in counts */
 static const double window_s[2] = { 5.0, 10.0 };   /* widened by 1e-09 s below */
 
 static double plant_x[4] = { 3.141592653589793, 0.0, 0.0, 0.0 };   /* q1, q2, q1', q2' */
@@ -97,7 +100,8 @@ int main(void)
   double sum_e1_squared = 0.0;
   long k, n_window = 0;
   if (controller_setup() != 0) {
-    fprintf(stderr, "iwp_model_based_f64_example: iwp_model_based_f64_init refused the default parameters\n");
+    fprintf(stderr,
+        "iwp_model_based_f64_example: iwp_model_based_f64_init refused the default parameters\n");
     return 1;
   }
   for (k = 0; k < n_periods; ++k) {
@@ -110,9 +114,11 @@ int main(void)
       sum_e1_squared += e1 * e1;
       ++n_window;
     }
-    iwp_plant_f64_rk4_period(plant_theta, plant_gravity, plant_x, applied_voltage, period_s, rk4_substeps);
+    iwp_plant_f64_rk4_period(plant_theta, plant_gravity, plant_x, applied_voltage, period_s,
+        rk4_substeps);
   }
-  printf("iwp_model_based_f64_example: %ld periods of %g s, plant paper-fit, encoders\n", n_periods, period_s);
+  printf("iwp_model_based_f64_example: %ld periods of %g s, plant paper-fit, encoders\n",
+      n_periods, period_s);
   printf("e1 RMS over 5-10 s: %.17g rad\n", sqrt(sum_e1_squared / (double)n_window));
   printf("faults: %lu\n", fault_count);
   return 0;

@@ -3,8 +3,10 @@
  * Paper: Moreno-Valenzuela, Aguilar-Avelar, Puga-Guzman, Santibanez, Intelligent Automation
  *   and Soft Computing (2016); equation numbers in comments refer to it.
  * Precision: double
- * Config: configs/paper.toml (sha256 272131859aff9f89e40b85c84b87ee4560f630617d57acb8e2af27ad78a6fbcc)
- * Content sha256 (of everything below this comment): da02fc4b1117a476dc8ff540502400be357a0677bdc16b820e2dfa1f789f1116
+ * Config: configs/paper.toml
+ *   (sha256 272131859aff9f89e40b85c84b87ee4560f630617d57acb8e2af27ad78a6fbcc)
+ * Content sha256 (of everything below this comment):
+ *   e6646dcebef4abaff7eedacd4bc9650a3888cf67412fdab88718fefd3c52d8ea
  */
 #ifndef IWP_PLANT_F64_H
 #define IWP_PLANT_F64_H
@@ -23,11 +25,14 @@
 extern "C" {
 #endif
 
-void iwp_plant_f64_derivative(const double theta[5], double gravity, const double x[4], double tau,
-    double xdot[4]);
+#define IWP_PLANT_F64_NUM_STATE 4 /* x = [q1, q2, q1', q2'] */
+#define IWP_PLANT_F64_NUM_THETA 5 /* theta1..theta5 of (14)-(18) */
+
+void iwp_plant_f64_derivative(const double theta[IWP_PLANT_F64_NUM_THETA], double gravity,
+    const double x[IWP_PLANT_F64_NUM_STATE], double tau, double xdot[IWP_PLANT_F64_NUM_STATE]);
 double iwp_plant_f64_encoder(double angle, double counts, double phase);
-void iwp_plant_f64_rk4_period(const double theta[5], double gravity, double x[4], double tau, double period,
-    int substeps);
+void iwp_plant_f64_rk4_period(const double theta[IWP_PLANT_F64_NUM_THETA], double gravity,
+    double x[IWP_PLANT_F64_NUM_STATE], double tau, double period, int substeps);
 
 #ifdef __cplusplus
 }
