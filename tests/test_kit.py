@@ -222,6 +222,18 @@ def test_the_readme_snippet_is_the_examples_and_compiles_as_shown(repo, tmp_path
                     str(tmp_path / "snippet.c"), "-o", str(tmp_path / "snippet.o")], check=True)
 
 
+def test_every_function_of_the_kit_readme_is_declared(repo):
+    """The C API table of the kit's README names only functions every header declares."""
+    text = (repo / "generated/README.md").read_text()
+    names = set(re.findall(r"<P>_([a-z_]+)\(", text))
+    assert {"init", "step", "step_reference", "step_full", "set_params", "reset"} <= names
+    for prefix in PREFIXES:
+        header = (repo / "generated" / prefix[4:-4] / f"{prefix}.h").read_text()
+        declared = set(re.findall(rf"\b{prefix}_([a-z_]+)\(", header))
+        missing = names - declared - ({"adaptive", "set_adaptive"} if "model_based" in prefix else set())
+        assert not missing, (prefix, missing)
+
+
 # --- CMake -------------------------------------------------------------------------------------------
 
 @pytest.mark.skipif(shutil.which("cmake") is None, reason="cmake is required (make setup installs it)")
