@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: BSD-3-Clause */
 #ifndef IWP_RUNTIME_H
 #define IWP_RUNTIME_H
 

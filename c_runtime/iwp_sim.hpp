@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: BSD-3-Clause
 // iwp-codegen closed-loop simulator: C++17, header-only, for the shared libraries and tests.
 //
 // The plant (plant/iwp_plant_f64.h of the kit) is integrated in double with classic RK4,

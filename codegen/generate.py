@@ -7,15 +7,23 @@ text) pairs is built in `outputs`, in a fixed order. Per controller and precisio
 (codegen/spec.py) is built first; the header, the source, the spec's JSON, c_runtime's
 controller list and the layout tables are all rendered from it, and codegen/kit.py adds the
 kit's build, examples and documentation around the C.
+
+    from codegen import generate
+    for w in generate.generate("configs/paper.toml", "generated", controllers=("pid",)):
+        print(w.path, "changed" if w.changed else "unchanged")
+
+A subset of the controllers (`controllers=`) gives their files and specs, the plant, and a kit
+(Makefile, CMakeLists, simulator list, manifest) of that subset only.
 """
 from pathlib import Path
+from typing import NamedTuple
 
 from derive import model, measurement, report
 from codegen import stability
 from codegen import config as config_module
 from derive.symbols import dq1, dq2, g, q1, q2, tau, theta
 
-from . import backend as backends, controllers, emit, kit, spec as spec_module
+from . import backend as backends, controllers, emit, kit, spec as spec_module, traceability
 from .controllers import Kernel
 
 RUNTIME_FOLDER = kit.SIM_DIR  # c_runtime's generated half lives beside its copy, in the kit's sim/
@@ -34,16 +42,19 @@ def _banner_context(cfg, title, precision_text, extra=()):
                 config_hash=cfg.content_hash, extra=extra)
 
 
-def controller_files(cfg, controller, backend):
-    """The spec, header and source of one controller in one precision, and the spec itself."""
+def controller_files(cfg, controller, backend, violated=()):
+    """The spec, header and source of one controller in one precision, and the spec itself.
+    violated: the stability conditions it breaks (generated with --allow-unstable), stated in the
+    banners of both files."""
     spec = spec_module.build(cfg, controller, backend, stability.display_path(cfg.source))
     p = spec["prefix"]
     arg_dims = {arg: f"{spec['macro_prefix']}_{dim}" for arg, dim in controllers.ARG_DIMENSIONS.items()}
     kernels = [backend.kernel_source(k, controller.params, p, f"{p}_params", arg_dims) for k in controller.kernels]
     purity = ("float: every literal, variable and math call is single precision (sinf, tanhf, 1.5f)"
               if backend.real == "float" else "double")
+    extra = ("Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.",)
     common = _banner_context(cfg, f"{spec['title']} {spec['equations']}", purity,
-                             ("Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.",))
+                             stability.violation_banner(violated) + extra)
     context = dict(spec=spec, kernels=kernels, interval=spec_module.interval_text)
     header = emit.with_banner(backend.render("controller.h.j2", **context), **common)
     source = emit.with_banner(backend.render("controller.c.j2", **context), **common)
@@ -83,37 +94,83 @@ PLANT_DIMENSIONS = {"x": "IWP_PLANT_F64_NUM_STATE", "theta": "IWP_PLANT_F64_NUM_
                     "xdot": "IWP_PLANT_F64_NUM_STATE"}
 
 
-def plant_files(cfg):
+def plant_files(cfg, kernels=None):
+    """The plant model's header and source; kernels: plant_kernels(), if already built."""
     backend = backends.DOUBLE
-    kernels = [backend.kernel_source(k, (), "iwp_plant_f64", "", PLANT_DIMENSIONS) for k in plant_kernels()]
+    kernels = [backend.kernel_source(k, (), "iwp_plant_f64", "", PLANT_DIMENSIONS) for k in (kernels or plant_kernels())]
     common = _banner_context(cfg, "IWP plant and encoder model for simulation", "double")
     return [("plant/iwp_plant_f64.h", emit.with_banner(backend.render("plant.h.j2"), **common)),
             ("plant/iwp_plant_f64.c", emit.with_banner(backend.render("plant.c.j2", kernels=kernels), **common))]
 
 
-def outputs(cfg):
-    """The (relative path, text) pairs written to the output folder, in a fixed order."""
-    files = [("derivation_report.md", report.render()), ("stability.md", stability.table_markdown(cfg))]
+def _silent(message):
+    pass
+
+
+def outputs(cfg, names=controllers.NAMES, progress=_silent):
+    """The (relative path, text) pairs written to the output folder, in a fixed order.
+    progress(message) is told each step (the derivation takes ~20 s with a cold cache)."""
+    built = {}  # the controllers and the plant kernels, built once (slow) for the report and the C
+
+    def build():
+        if not built:
+            progress("building the controllers' and the plant's expressions from derive/")
+            built["controllers"] = [c for c in controllers.all_controllers(cfg) if c.name in names]
+            built["plant"] = plant_kernels()
+        return built
+
+    report_text = report.render(lambda: traceability.trace(build()["controllers"], build()["plant"]),
+                                progress=progress)
+    files = [("derivation_report.md", report_text), ("stability.md", stability.table_markdown(cfg))]
+    violations = stability.violations_by_controller(cfg, names)
     c_files, specs = [], []
-    for controller in controllers.all_controllers(cfg):
+    for controller in build()["controllers"]:
+        progress(f"emitting C for {controller.name} {controller.equations}: "
+                 f"{len(controller.kernels)} kernels through CasADi, f32 and f64")
         for backend in backends.BACKENDS:
-            more, spec = controller_files(cfg, controller, backend)
+            more, spec = controller_files(cfg, controller, backend, violations[controller.name])
             c_files += more
             specs.append(spec)
     c_files += runtime_files(cfg, specs)
-    c_files += plant_files(cfg)
-    return files + c_files + kit.files(cfg, specs, c_files)
+    progress("emitting C for the plant and the encoder model (simulation only)")
+    c_files += plant_files(cfg, build()["plant"])
+    progress("writing the kit: examples, Makefile, CMakeLists.txt, README.md, manifest.json")
+    return files + c_files + kit.files(cfg, specs, c_files, violations)
 
 
-def generate(config_path, out_dir, *, allow_unstable=False):
+class Written(NamedTuple):
+    path: Path
+    changed: bool           # False: the file already had this content and was left untouched
+    removed: bool = False   # a controller's file left from an earlier run, not requested this time
+
+
+def generate(config_path, out_dir, *, allow_unstable=False, controllers=controllers.NAMES, progress=_silent):
+    """Load and validate the config, apply the stability gate to `controllers`, write the kit.
+
+    Returns a Written(path, changed) per output file. Raises ConfigError for a bad config,
+    StabilityError when a condition a requested controller needs is violated (unless
+    allow_unstable: the affected files then say so in their banners and in manifest.json)."""
+    from . import controllers as controllers_module  # the argument shadows the module's name
     cfg = config_module.load_config(config_path)
-    stability.require_stable(cfg, allow_unstable=allow_unstable)
+    stability.require_stable(cfg, allow_unstable=allow_unstable, controllers=tuple(controllers))
+    names = tuple(n for n in controllers_module.NAMES if n in controllers)
     out_dir = Path(out_dir)
     written = []
-    for name, text in outputs(cfg):
+    for name, text in outputs(cfg, names, progress):
         path = out_dir / name
         path.parent.mkdir(parents=True, exist_ok=True)
-        if not path.exists() or path.read_text() != text:  # keep timestamps: no needless C rebuild
+        changed = not path.exists() or path.read_text() != text
+        if changed:  # keep timestamps: no needless C rebuild
             path.write_text(text)
-        written.append(path)
+        written.append(Written(path, changed))
+    for name in controllers_module.NAMES:  # a subset: drop the other controllers' files of an earlier run
+        if name in names:
+            continue
+        for backend in backends.BACKENDS:
+            p = f"iwp_{name}_{backend.name}"
+            for stale in (out_dir / name / f"{p}.h", out_dir / name / f"{p}.c", out_dir / spec_path(name, backend.name),
+                          out_dir / kit.examples.example_path(name, backend.name)):
+                if stale.is_file():
+                    stale.unlink()
+                    written.append(Written(stale, True, removed=True))
     return written

@@ -11,7 +11,7 @@ systems pass on as usage requirements.
 import json
 from pathlib import Path
 
-from . import backend as backends, examples, resources
+from . import backend as backends, examples, resources, stability
 
 SIM_DIR = "sim"
 PLANT_STEM = "plant/iwp_plant_f64"
@@ -43,16 +43,18 @@ def _targets(specs):
                  precision=s["precision"], stem=f"{s['controller']}/{s['prefix']}", spec=s) for s in specs]
 
 
-def manifest(cfg, specs, c_files):
+def manifest(cfg, specs, c_files, violations):
     entries = {}
     for t in _targets(specs):
         entries.setdefault(t["dir"], {})[t["precision"]] = {
             "header": f"{t['stem']}.h", "source": f"{t['stem']}.c", "spec": f"{t['stem']}.spec.json",
             "static_library": f"build/lib{t['prefix']}.a", "cmake_target": f"iwp::{t['short']}",
             "example": examples.example_path(t["dir"], t["precision"])}
+    despite = {name: stability.violation_note(v) for name, v in violations.items() if v and name in entries}
     return json.dumps({
         "config": {"path": resources.display_path(cfg.source), "sha256": cfg.content_hash, "file": CONFIG_COPY},
         "controllers": entries,
+        **({"generated_despite_violated_conditions": despite} if despite else {}),
         "plant": {"header": f"{PLANT_STEM}.h", "source": f"{PLANT_STEM}.c", "cmake_target": "iwp::plant_f64"},
         "numerics_flags": [flag for flag, _ in NUMERICS_FLAGS],
         "hashed_sources": hashed_sources(c_files),
@@ -72,6 +74,8 @@ def _default_text(param):
 def readme(cfg, specs, example_texts):
     from .spec import interval_text
     first = examples.example_path(*examples.README_EXAMPLE)
+    if first not in example_texts:  # a subset without it: the first example generated
+        first = next(iter(example_texts))
     by_controller = {}
     for s in specs:  # one reference per controller (the defaults are the config's, in both precisions)
         by_controller.setdefault(s["controller"], s)
@@ -91,8 +95,9 @@ def config_text(cfg):
     return Path(cfg.source).read_bytes().decode("utf-8")
 
 
-def files(cfg, specs, c_files):
-    """(path, text) of everything in the kit but the C and specs generate.py writes (c_files)."""
+def files(cfg, specs, c_files, violations):
+    """(path, text) of everything in the kit but the C and specs generate.py writes (c_files);
+    violations: {controller: the stability conditions it was generated despite}."""
     render = backends.DOUBLE.render
     targets = _targets(specs)
     example_files = examples.example_files(cfg, specs)
@@ -106,4 +111,4 @@ def files(cfg, specs, c_files):
     return [*sim_files(), *example_files, (CONFIG_COPY, config_text(cfg)),
             ("Makefile", makefile), ("CMakeLists.txt", cmake), ("iwp_numerics.mk", numerics),
             ("README.md", readme(cfg, specs, dict(example_files))),
-            ("manifest.json", manifest(cfg, specs, c_files))]
+            ("manifest.json", manifest(cfg, specs, c_files, violations))]

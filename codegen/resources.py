@@ -1,24 +1,15 @@
 """Where the shipped data lives: the configs, the plant sets and the C++ simulator sources.
 
-In a checkout they are the repository's configs/ and c_runtime/. A wheel carries copies under
-codegen/_data/ (pyproject.toml maps configs/ and c_runtime/ there), so `pip install .` followed
-by `iwp generate --config paper --out DIR` works from any directory. Whichever of the two exists
-is used; nothing else in the package knows the difference.
+codegen/_data/configs and codegen/_data/c_runtime: in a checkout symlinks to the repository's
+configs/ and c_runtime/, in a wheel copies of them (pyproject.toml), so `pip install .` followed
+by `iwp generate --config paper --out DIR` works from any directory.
 """
 from pathlib import Path
 
 PACKAGE_DIR = Path(__file__).resolve().parent
 REPO_ROOT = PACKAGE_DIR.parent
-_INSTALLED = PACKAGE_DIR / "_data"
-
-
-def _data_dir(name):
-    installed = _INSTALLED / name
-    return installed if installed.is_dir() else REPO_ROOT / name
-
-
-CONFIGS_DIR = _data_dir("configs")
-C_RUNTIME_DIR = _data_dir("c_runtime")
+CONFIGS_DIR = PACKAGE_DIR / "_data" / "configs"
+C_RUNTIME_DIR = PACKAGE_DIR / "_data" / "c_runtime"
 PLANTS_FILE = CONFIGS_DIR / "plants.toml"
 # The C++ simulator sources a kit carries (copied into <kit>/sim/ by codegen/kit.py).
 C_RUNTIME_FILES = ("iwp_runtime.h", "iwp_sim.hpp", "iwp_runner.cpp", "iwp_build_info.c")

@@ -25,7 +25,7 @@ from simulation import experiment
 
 from test_kit import PREFIXES, parse_example_output
 
-PACKAGE_SOURCES = ("pyproject.toml", "README.md", "derive", "codegen", "simulation", "configs", "c_runtime")
+PACKAGE_SOURCES = ("pyproject.toml", "README.md", "LICENSE", "derive", "codegen", "simulation", "configs", "c_runtime")
 TOOLS = ("gcc", "g++", "make", "cmake")
 
 pytestmark = pytest.mark.skipif(any(shutil.which(t) is None for t in TOOLS),

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: BSD-3-Clause
 // The extern "C" closed-loop run functions of iwp_runtime.h for one precision: compiled once
 // with -DIWP_PRECISION=32 (iwp_f32_run_*) and once with -DIWP_PRECISION=64 (iwp_f64_run_*).
 #include "iwp_sim.hpp"
