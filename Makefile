@@ -29,8 +29,10 @@ ALLOW_UNSTABLE ?=
 GENERATE_FLAGS := $(if $(CONTROLLERS),--controllers $(CONTROLLERS)) \
                   $(if $(filter 1 yes true,$(ALLOW_UNSTABLE)),--allow-unstable)
 APT_PACKAGES := build-essential libeigen3-dev cmake
+# the C build of a kit compiles in parallel
+JOBS ?= $(shell nproc 2>/dev/null || echo 1)
 
-.PHONY: setup system-deps generate build run-examples test bench report stability experiment clean
+.PHONY: setup system-deps generate golden build run-examples test bench report stability experiment clean
 
 system-deps:
 	@missing=""; \
@@ -52,10 +54,15 @@ setup: system-deps $(STAMP)
 
 generate: setup
 	$(PY) -m codegen.cli generate --config $(CONFIG) --out $(OUT) $(GENERATE_FLAGS)
-	$(MAKE) -C $(OUT) $(KIT_BUILD) all sim
+	$(MAKE) -j$(JOBS) -C $(OUT) $(KIT_BUILD) all $(if $(CONTROLLERS),,sim)
+
+# Update the golden files (generated/, committed) from the current sources: test_golden's --update.
+golden: setup
+	$(PY) -m pytest -q tests/test_golden.py::test_regeneration_matches_committed_generated_folder --update-golden
+	$(MAKE) -j$(JOBS) -C generated BUILD=$(CURDIR)/build all sim
 
 build: setup
-	$(MAKE) -C $(OUT) $(KIT_BUILD) all sim
+	$(MAKE) -j$(JOBS) -C $(OUT) $(KIT_BUILD) all $(if $(CONTROLLERS),,sim)
 
 # The kit's example mains (one per controller and precision), each printing its e1 RMS and faults.
 run-examples: generate

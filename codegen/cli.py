@@ -19,7 +19,7 @@ from importlib import metadata
 from derive import report
 from codegen import stability
 from codegen import config as config_module
-from codegen.controllers import NAMES as CONTROLLER_NAMES
+from codegen.controllers import CONTROLLER_NAMES
 
 from . import generate as generate_module
 from . import resources

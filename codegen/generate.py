@@ -12,9 +12,11 @@ kit's build, examples and documentation around the C.
     for w in generate.generate("configs/paper.toml", "generated", controllers=("pid",)):
         print(w.path, "changed" if w.changed else "unchanged")
 
-A subset of the controllers (`controllers=`) gives their files and specs, the plant, and a kit
-(Makefile, CMakeLists, simulator list, manifest) of that subset only.
+A subset of the controllers (`controllers=`) gives their files, the plant and a kit whose build
+makes the static (firmware) libraries and examples only; the shared simulation libraries need all
+four (c_runtime's runner links every controller).
 """
+import json
 from pathlib import Path
 from typing import NamedTuple
 
@@ -29,8 +31,8 @@ from .controllers import Kernel
 RUNTIME_FOLDER = kit.SIM_DIR  # c_runtime's generated half lives beside its copy, in the kit's sim/
 
 
-def prefix(controller, backend):
-    return f"iwp_{controller.name}_{backend.name}"
+def prefix(controller, precision):
+    return f"iwp_{controller.name}_{precision.name}"
 
 
 def spec_path(name, precision):
@@ -42,26 +44,26 @@ def _banner_context(cfg, title, precision_text, extra=()):
                 config_hash=cfg.content_hash, extra=extra)
 
 
-def controller_files(cfg, controller, backend, violated=()):
-    """The spec, header and source of one controller in one precision, and the spec itself.
-    violated: the stability conditions it breaks (generated with --allow-unstable), stated in the
-    banners of both files."""
+def controller_files(cfg, controller, precision, violated=()):
+    """The spec (JSON), header and source of one controller in one precision (a c_printer
+    Precision or a backend.CBackend). violated: the stability conditions it breaks (generated
+    with --allow-unstable), stated in the C files' banners."""
+    backend = backends.of(precision)
     spec = spec_module.build(cfg, controller, backend, stability.display_path(cfg.source))
     p = spec["prefix"]
     arg_dims = {arg: f"{spec['macro_prefix']}_{dim}" for arg, dim in controllers.ARG_DIMENSIONS.items()}
     kernels = [backend.kernel_source(k, controller.params, p, f"{p}_params", arg_dims) for k in controller.kernels]
     purity = ("float: every literal, variable and math call is single precision (sinf, tanhf, 1.5f)"
               if backend.real == "float" else "double")
-    extra = ("Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.",)
-    common = _banner_context(cfg, f"{spec['title']} {spec['equations']}", purity,
-                             stability.violation_banner(violated) + extra)
+    extra = stability.violation_banner(violated) + (
+        "Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.",)
+    common = _banner_context(cfg, f"{spec['title']} {spec['equations']}", purity, extra)
     context = dict(spec=spec, kernels=kernels, interval=spec_module.interval_text)
     header = emit.with_banner(backend.render("controller.h.j2", **context), **common)
     source = emit.with_banner(backend.render("controller.c.j2", **context), **common)
     folder = controller.name
-    files = [(spec_path(folder, backend.name), spec_module.to_json(spec)), (f"{folder}/{p}.h", header),
-             (f"{folder}/{p}.c", source)]
-    return files, spec
+    return [(spec_path(folder, backend.name), spec_module.to_json(spec)), (f"{folder}/{p}.h", header),
+            (f"{folder}/{p}.c", source)]
 
 
 def runtime_files(cfg, specs):
@@ -97,7 +99,8 @@ PLANT_DIMENSIONS = {"x": "IWP_PLANT_F64_NUM_STATE", "theta": "IWP_PLANT_F64_NUM_
 def plant_files(cfg, kernels=None):
     """The plant model's header and source; kernels: plant_kernels(), if already built."""
     backend = backends.DOUBLE
-    kernels = [backend.kernel_source(k, (), "iwp_plant_f64", "", PLANT_DIMENSIONS) for k in (kernels or plant_kernels())]
+    kernels = [backend.kernel_source(k, (), "iwp_plant_f64", "", PLANT_DIMENSIONS)
+               for k in (kernels or plant_kernels())]
     common = _banner_context(cfg, "IWP plant and encoder model for simulation", "double")
     return [("plant/iwp_plant_f64.h", emit.with_banner(backend.render("plant.h.j2"), **common)),
             ("plant/iwp_plant_f64.c", emit.with_banner(backend.render("plant.c.j2", kernels=kernels), **common))]
@@ -107,7 +110,7 @@ def _silent(message):
     pass
 
 
-def outputs(cfg, names=controllers.NAMES, progress=_silent):
+def outputs(cfg, names=controllers.CONTROLLER_NAMES, progress=_silent):
     """The (relative path, text) pairs written to the output folder, in a fixed order.
     progress(message) is told each step (the derivation takes ~20 s with a cold cache)."""
     built = {}  # the controllers and the plant kernels, built once (slow) for the report and the C
@@ -128,14 +131,16 @@ def outputs(cfg, names=controllers.NAMES, progress=_silent):
         progress(f"emitting C for {controller.name} {controller.equations}: "
                  f"{len(controller.kernels)} kernels through CasADi, f32 and f64")
         for backend in backends.BACKENDS:
-            more, spec = controller_files(cfg, controller, backend, violations[controller.name])
+            more = controller_files(cfg, controller, backend, violations[controller.name])
+            specs.append(json.loads(more[0][1]))
             c_files += more
-            specs.append(spec)
-    c_files += runtime_files(cfg, specs)
+    if tuple(names) == tuple(controllers.CONTROLLER_NAMES):  # the simulator links every controller
+        c_files += runtime_files(cfg, specs)
     progress("emitting C for the plant and the encoder model (simulation only)")
     c_files += plant_files(cfg, build()["plant"])
     progress("writing the kit: examples, Makefile, CMakeLists.txt, README.md, manifest.json")
-    return files + c_files + kit.files(cfg, specs, c_files, violations)
+    simulator = tuple(names) == tuple(controllers.CONTROLLER_NAMES)
+    return files + c_files + kit.files(cfg, specs, c_files, violations, simulator)
 
 
 class Written(NamedTuple):
@@ -144,18 +149,22 @@ class Written(NamedTuple):
     removed: bool = False   # a controller's file left from an earlier run, not requested this time
 
 
-def generate(config_path, out_dir, *, allow_unstable=False, controllers=controllers.NAMES, progress=_silent):
-    """Load and validate the config, apply the stability gate to `controllers`, write the kit.
+CONTROLLER_ORDER = controllers.CONTROLLER_NAMES
+
+
+def generate(config_path, out_dir, *, allow_unstable=False, controllers=controllers.CONTROLLER_NAMES,
+             progress=_silent):
+    """Load and validate the config, apply the stability gate to `controllers`, write the output.
 
     Returns a Written(path, changed) per output file. Raises ConfigError for a bad config,
     StabilityError when a condition a requested controller needs is violated (unless
     allow_unstable: the affected files then say so in their banners and in manifest.json)."""
-    from . import controllers as controllers_module  # the argument shadows the module's name
     cfg = config_module.load_config(config_path)
     stability.require_stable(cfg, allow_unstable=allow_unstable, controllers=tuple(controllers))
-    names = tuple(n for n in controllers_module.NAMES if n in controllers)
+    names = tuple(n for n in CONTROLLER_ORDER if n in controllers)
     out_dir = Path(out_dir)
     written = []
+    produced = set()
     for name, text in outputs(cfg, names, progress):
         path = out_dir / name
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -163,14 +172,16 @@ def generate(config_path, out_dir, *, allow_unstable=False, controllers=controll
         if changed:  # keep timestamps: no needless C rebuild
             path.write_text(text)
         written.append(Written(path, changed))
-    for name in controllers_module.NAMES:  # a subset: drop the other controllers' files of an earlier run
-        if name in names:
-            continue
-        for backend in backends.BACKENDS:
-            p = f"iwp_{name}_{backend.name}"
-            for stale in (out_dir / name / f"{p}.h", out_dir / name / f"{p}.c", out_dir / spec_path(name, backend.name),
-                          out_dir / kit.examples.example_path(name, backend.name)):
-                if stale.is_file():
-                    stale.unlink()
-                    written.append(Written(stale, True, removed=True))
+        produced.add(path)
+    # a subset: drop the other controllers' files (and the simulator's list) of an earlier run
+    stale = [out_dir / n / f"iwp_{n}_{b.name}{ext}" for n in CONTROLLER_ORDER if n not in names
+             for b in backends.BACKENDS for ext in (".h", ".c", ".spec.json")]
+    stale += [out_dir / kit.examples.example_path(n, b.name) for n in CONTROLLER_ORDER if n not in names
+              for b in backends.BACKENDS]
+    stale += [out_dir / RUNTIME_FOLDER / f for f in ("iwp_controllers.h", "iwp_layout_f32.c", "iwp_layout_f64.c",
+                                                     *kit.resources.C_RUNTIME_FILES)]
+    for path in stale:
+        if path not in produced and path.is_file():
+            path.unlink()
+            written.append(Written(path, True, removed=True))
     return written

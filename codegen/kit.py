@@ -32,10 +32,10 @@ def sim_files():
     return [(f"{SIM_DIR}/{name}", (resources.C_RUNTIME_DIR / name).read_text()) for name in resources.C_RUNTIME_FILES]
 
 
-def hashed_sources(c_files):
+def hashed_sources(c_files, simulator=True):
     """The files the shared libraries are built from (and the specs describing them), in the order
     the sources hash reads them."""
-    return sorted(name for name, _ in c_files) + [f for f, _ in sim_files()]
+    return sorted(name for name, _ in c_files) + ([f for f, _ in sim_files()] if simulator else [])
 
 
 def _targets(specs):
@@ -43,7 +43,7 @@ def _targets(specs):
                  precision=s["precision"], stem=f"{s['controller']}/{s['prefix']}", spec=s) for s in specs]
 
 
-def manifest(cfg, specs, c_files, violations):
+def manifest(cfg, specs, c_files, violations, simulator):
     entries = {}
     for t in _targets(specs):
         entries.setdefault(t["dir"], {})[t["precision"]] = {
@@ -57,8 +57,8 @@ def manifest(cfg, specs, c_files, violations):
         **({"generated_despite_violated_conditions": despite} if despite else {}),
         "plant": {"header": f"{PLANT_STEM}.h", "source": f"{PLANT_STEM}.c", "cmake_target": "iwp::plant_f64"},
         "numerics_flags": [flag for flag, _ in NUMERICS_FLAGS],
-        "hashed_sources": hashed_sources(c_files),
-        "libraries": {b.name: {"shared": f"build/libiwp_{b.name}.so"} for b in backends.BACKENDS},
+        "hashed_sources": hashed_sources(c_files, simulator),
+        "libraries": {b.name: {"shared": f"build/libiwp_{b.name}.so"} for b in backends.BACKENDS} if simulator else {},
     }, indent=2) + "\n"
 
 
@@ -95,20 +95,22 @@ def config_text(cfg):
     return Path(cfg.source).read_bytes().decode("utf-8")
 
 
-def files(cfg, specs, c_files, violations):
+def files(cfg, specs, c_files, violations, simulator=True):
     """(path, text) of everything in the kit but the C and specs generate.py writes (c_files);
-    violations: {controller: the stability conditions it was generated despite}."""
+    violations: {controller: the stability conditions it was generated despite}; simulator: the
+    kit holds every controller, so its build can make the shared simulation libraries."""
     render = backends.DOUBLE.render
     targets = _targets(specs)
     example_files = examples.example_files(cfg, specs)
     shared = {b.name: [t for t in targets if t["precision"] == b.name] for b in backends.BACKENDS}
-    common = dict(static=targets, hashed=hashed_sources(c_files), flags=NUMERICS_FLAGS, sim_dir=SIM_DIR)
+    common = dict(static=targets, hashed=hashed_sources(c_files, simulator), flags=NUMERICS_FLAGS, sim_dir=SIM_DIR,
+                  simulator=simulator)
     makefile = render("kit/Makefile.j2", **common, prefixes=[t["prefix"] for t in targets], plant_stem=PLANT_STEM,
                       include_dirs=[*dict.fromkeys(t["dir"] for t in targets), "plant"],
                       shared={prec: [t["stem"] for t in members] for prec, members in shared.items()})
     cmake = render("kit/CMakeLists.txt.j2", **common, shared=shared)
     numerics = render("kit/iwp_numerics.mk.j2", flags=NUMERICS_FLAGS)
-    return [*sim_files(), *example_files, (CONFIG_COPY, config_text(cfg)),
+    return [*(sim_files() if simulator else []), *example_files, (CONFIG_COPY, config_text(cfg)),
             ("Makefile", makefile), ("CMakeLists.txt", cmake), ("iwp_numerics.mk", numerics),
             ("README.md", readme(cfg, specs, dict(example_files))),
-            ("manifest.json", manifest(cfg, specs, c_files, violations))]
+            ("manifest.json", manifest(cfg, specs, c_files, violations, simulator))]

@@ -30,7 +30,7 @@ from typing import Callable, Mapping, Sequence
 
 __all__ = ["Interval", "Constraint", "PARAMETER_INTERVALS", "CONSTRAINTS", "CONFIG_INTERVALS",
            "CONFIG_CONSTRAINTS", "MAX_NEURONS", "MAX_NEURONS_WHY", "FLT_MIN", "FLT_MAX",
-           "representable_f32", "evaluate", "to_c", "names", "ExpressionError"]
+           "representable_f32", "evaluate", "to_c", "names", "constraints_for", "ExpressionError"]
 
 FLT_MIN = 1.1754943508222875e-38   # smallest normal f32
 FLT_MAX = 3.4028234663852886e+38
@@ -97,9 +97,10 @@ class Constraint:
 MAX_NEURONS = 100
 MAX_NEURONS_WHY = (
     "every neuron is unrolled into the generated C (V has 5 L entries, (40) and (43) one tanh and "
-    "one update each) and derived symbolically: generation and the C grow linearly with L, and "
-    "the paper uses L = 10; 100 keeps the parameter struct under 3 kB in f32 and a cold generate "
-    "within minutes")
+    "one update each) and built symbolically, so generation and the C grow linearly with L "
+    "(measured: generate takes 2.7 s CPU at L = 100 against 1.4 s at L = 10 with a warm derivation "
+    "cache); the paper uses L = 10, 100 keeps V and N under 2.5 kB in f32, and a bound stops a typo "
+    "(L = 10**12 grew past 645 MB before it was refused)")
 
 _TURN = 2 * PI
 
@@ -128,6 +129,13 @@ PARAMETER_INTERVALS: dict[str, Interval] = {
         "1e4 rad/s (95 000 rpm) is beyond any rig")),
     "max_wheel_speed": Interval(1.0, 1e4, unit="rad/s", why=(
         "the wheel motor at 10 V reaches ~840 rad/s; 1e4 rad/s (95 000 rpm) is beyond any motor")),
+    "max_angle": Interval(1.0, 1e7, unit="rad", why=(
+        "an encoder reading beyond +-max_angle is refused, never the estimator's reference: in f32 "
+        "the ulp at 1e6 rad is 0.06 rad (40 pendulum counts), so no velocity can be differenced "
+        "there; the default 1e6 rad is 160 000 turns")),
+    "conditional_integration": Interval(0, 1, unit="flag", why=(
+        "0: the PID integrates as (67) exactly; 1: conditional-integration anti-windup, beyond "
+        "the paper")),
     "kp": Interval(0.0, 1e5, low_open=True, unit="V/rad", why=(
         "must be positive for (24); 1e5 V/rad saturates 10 V at 0.1 mrad, below one encoder "
         "count (1.6 mrad at 4000 counts/rev): a larger gain only amplifies quantisation")),
@@ -228,11 +236,14 @@ CONFIG_INTERVALS: dict[str, Interval] = {
     "friction": Interval(0.0, 1e3, unit="N m s/rad", why="viscous friction, non-negative"),
     "initial_angle": Interval(-1e4, 1e4, unit="rad", why="any angle within ~1600 turns"),
     "initial_speed": Interval(-1e4, 1e4, unit="rad/s", why="as max_pendulum_speed, max_wheel_speed"),
-    "v_bound": Interval(0.0, 100.0, low_open=True, why="V is drawn in [-v_bound, v_bound]: as v"),
+    "v_bound": Interval(1e-3, 100.0, why=(
+        "V is drawn in [-v_bound, v_bound], within v's interval; below 1e-3 tanh is linear over "
+        "any swing and the network learns nothing")),
     "eps_bar": Interval(0.0, 1e3, unit="V", why="bound of the approximation error of (40), (48)"),
     "mu": Interval(0.0, 1e3, low_open=True, why="assumed bound of the ideal weights |W| in (48)"),
-    "w_hat_bound": Interval(0.0, 1e3, low_open=True, why=(
-        "projection bound of |W_hat_i|; sigma-modification alone keeps |W_hat| below ~1/kappa")),
+    "w_hat_bound": Interval(1e-6, 1e3, why=(
+        "projection bound of |W_hat_i| (it will be a C parameter: an f32 from 1e-6 up); "
+        "sigma-modification alone keeps |W_hat| below ~1/kappa")),
     "neurons": Interval(1, MAX_NEURONS, unit="neurons", why=MAX_NEURONS_WHY),
     "seed": Interval(0, 2**63, why="the seed of numpy's default_rng that draws V (any 64-bit value)"),
     "counts_per_rev": Interval(1, 2**24, why=(
@@ -248,6 +259,13 @@ CONFIG_CONSTRAINTS: tuple[Constraint, ...] = (
     Constraint("abs(dq1) <= max_pendulum_speed", "the initial pendulum speed must be valid"),
     Constraint("abs(dq2) <= max_wheel_speed", "the initial wheel speed must be valid"),
 )
+
+def constraints_for(fields) -> tuple[Constraint, ...]:
+    """The CONSTRAINTS a parameter struct with these field names can check itself (the others
+    need a field it lacks, e.g. theta1 for the PID, and are checked by config loading)."""
+    fields = set(fields)
+    return tuple(c for c in CONSTRAINTS if set(c.names) <= fields)
+
 
 # ---------------------------------------------------------------------------------------------
 # The restricted expression language

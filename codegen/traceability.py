@@ -19,8 +19,9 @@ BEYOND_THE_PAPER = (
      "the output is clamped to +-actuator.saturation (the rig's +-10 V DAQ limit) and reported by the SATURATED bit; "
      "the laws (22), (39), (51), (67) have no limit"),
     ("fault handling", "every step",
-     "a NaN/Inf measurement, an encoder jump above the configured maximum speed or a non-finite law gives 0 V, "
-     "leaves the adaptive states untouched and sets a FAULT_ bit"),
+     "a NaN/Inf measurement, an angle beyond max_angle, an encoder jump above the configured maximum speed or a "
+     "non-finite law gives 0 V, leaves every state field but the consecutive-fault counter as it was (the step "
+     "commits only once it succeeded) and sets a FAULT_ bit"),
     ("compensated sums", "float builds of rac and nnc",
      "the forward-Euler updates of the adaptive states are summed with Neumaier compensation (Gamma = 1e-5 "
      "increments are below one ulp of theta_hat in float)"),

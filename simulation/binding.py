@@ -35,6 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from . import runs as runs_module
+from codegen import param_ranges  # pure Python: the constraints' evaluator (no SymPy, no CasADi)
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 REPO_KIT = REPO_ROOT / "generated"   # this checkout's kit (make generate); its libraries go to build/
@@ -76,7 +77,7 @@ def _repo_specs():
         return read_specs(REPO_KIT, read_manifest(REPO_KIT), "f64")
     from codegen import controllers as controllers_module, spec as spec_module
     bits = [{"name": n, "value": v, "doc": d} for n, v, d in spec_module.STATUS_BITS]
-    return {name: {"status_bits": bits, "fault_mask": spec_module.FAULT_MASK} for name in controllers_module.NAMES}
+    return {name: {"status_bits": bits, "fault_mask": spec_module.FAULT_MASK} for name in controllers_module.CONTROLLER_NAMES}
 
 
 def __getattr__(name):
@@ -559,12 +560,13 @@ def param_problems(kind, params):
                 problems.append(f"{name} = {v!r} is not finite")
             elif not _in_interval(v, p["interval"]):
                 problems.append(f"{name} = {_fmt(v)} must be {_interval_words(p['interval'])}")
+    if problems:
+        return problems
+    values = {p["name"]: (list(getattr(params, p["name"])) if p["dims"] else getattr(params, p["name"]))
+              for p in kind.spec["params"]}
     for c in kind.spec["constraints"]:
-        if all(hasattr(params, f) for f in c["product"]):
-            product = math.prod(getattr(params, f) for f in c["product"])
-            if math.isfinite(product) and not product < c["below"]:
-                problems.append(f"{' x '.join(c['product'])} = {_fmt(product)} must be < {c['below']:g} "
-                                f"({c['name'].capitalize()}: {c['doc']})")
+        if not param_ranges.evaluate(c["expr"], values):
+            problems.append(f"{c['expr']} does not hold ({c['why']})")
     return problems
 
 

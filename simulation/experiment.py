@@ -148,28 +148,27 @@ def config_params(lib, cfg, name, **overrides):
 
 def compatibility_problems(cfg, lib, names, precision):
     """Why the runs of `names` for cfg cannot use lib, one line each (empty: they can): the
-    precision, the controllers the library holds, and what the library's specs fix that the config
-    would change (the NNC's L, model_based.sign_argument: the specs' code_keys, checked by
-    params_from_config)."""
+    precision, the controllers the library holds, and the config values each controller's
+    generated code depends on (its spec's code_keys: the NNC's L, model_based.sign_argument)."""
     problems = []
     if lib.precision != precision:
         problems.append(f"the library is {lib.precision}, the experiment asks for {precision}")
     for name in names:
         try:
-            lib.kind(name)
+            spec = lib.spec(name)
         except ValueError:
             problems.append(f"{name}: not in the library {lib.path}")
             continue
-        try:
-            lib.params_from_config(name, cfg)
-        except ValueError as error:
-            problems.append(f"{name}: {str(error).removeprefix('params_from_config: ')}")
+        for key in spec["code_keys"]:
+            theirs = binding.config_value(cfg, key["key"])
+            if theirs != key["value"]:
+                what = "another layout" if key["fixes"] == "layout" else "other kernels"
+                problems.append(f"{name}: {cfg.source} needs {what}: {key['key']} = {theirs!r} "
+                                f"(library: {key['value']!r})")
     return problems
 
 
 _window_mask = runs_module.in_window
-
-
 
 
 def _rms(x):
@@ -614,6 +613,8 @@ def results_markdown(exp):
         runs_markdown(exp),
         "## Figures (the paper's Figures 5-10, best run of each controller)\n",
     ]
+    whose = ("whose parameters are fitted, not measured" if exp.fitted
+             else "whose parameters are not measured on the paper's rig")
     parts.append("Panels follow the paper's order (NNC, RAC, PID); the model-based controller, not in the paper's "
                  "experiment, comes last. The grey band in every time plot is the RMS window of Table 2 "
                  f"(5 <= t <= 10 s); the dotted lines of Figure 7 are the +-{cfg.actuator.saturation:g} V output "
@@ -622,7 +623,7 @@ def results_markdown(exp):
         number, caption = _CAPTIONS[name]
         more = f" Note: {PE_NOTE}." if name.startswith("fig9") else ""
         parts.append(f"![{number}: {_plain(caption)}]({name})\n\n*{number}: {caption}.{more} Simulation on plant "
-                     f"'{cfg.plant.name}', whose parameters are fitted, not measured.* "
+                     f"'{cfg.plant.name}', {whose}.* "
                      f"([SVG]({Path(name).with_suffix('.svg').name}))\n")
     return "\n".join(parts)
 

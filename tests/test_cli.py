@@ -65,7 +65,7 @@ def test_spong_2001_generates_pid_alone_and_it_builds(repo, tmp_path, capsys):
     assert cli.main(["generate", "--config", str(repo / "configs/spong-2001.toml"), "--out", str(out),
                      "--controllers", "pid"]) == 0
     captured = capsys.readouterr()
-    assert {p.name for p in out.iterdir()} == {"pid", "plant", "sim", "examples", "Makefile", "CMakeLists.txt",
+    assert {p.name for p in out.iterdir()} == {"pid", "plant", "examples", "Makefile", "CMakeLists.txt",
                                                "iwp_numerics.mk", "README.md", "config.toml", "manifest.json",
                                                "derivation_report.md", "stability.md"}
     manifest = json.loads((out / "manifest.json").read_text())
@@ -76,6 +76,9 @@ def test_spong_2001_generates_pid_alone_and_it_builds(repo, tmp_path, capsys):
                            text=True)
     assert build.returncode == 0, build.stdout + build.stderr
     assert sorted(p.name for p in (tmp_path / "build").glob("libiwp_*")) == ["libiwp_pid_f32.a", "libiwp_pid_f64.a"]
+    sim = subprocess.run(["make", "-s", "-C", str(out), f"BUILD={tmp_path / 'build'}", "sim"], capture_output=True,
+                         text=True)
+    assert sim.returncode != 0 and "subset of the controllers; the simulator links every one" in sim.stderr
 
 
 def test_allow_unstable_marks_every_affected_file_and_the_manifest(repo, tmp_path):
@@ -84,7 +87,7 @@ def test_allow_unstable_marks_every_affected_file_and_the_manifest(repo, tmp_pat
     assert code == 0
     assert "**NO**" in (tmp_path / "stability.md").read_text()
     for name in ("model_based", "rac", "nnc"):
-        for path in (tmp_path / name).glob("*.[ch]"):  # the C files (the specs are JSON, the manifest says it)
+        for path in (p for p in (tmp_path / name).iterdir() if p.suffix in (".h", ".c")):  # not the specs
             head = path.read_text().partition("\n */\n")[0]
             assert " * WARNING: generated despite violated conditions: (50)/(66), (49)/(50)\n" in head, path
             assert " *   (50)/(66) U' <= 0: alpha < kp kd/(kp theta1 + kd^2/4): alpha = 2, bound 1.34348\n" in head
@@ -122,9 +125,11 @@ def test_a_subset_removes_the_other_controllers_files_of_an_earlier_run(repo, tm
     assert cli.main(["generate", "--config", str(repo / "configs/paper.toml"), "--out", str(tmp_path),
                      "--controllers", "pid,nnc"]) == 0
     out = capsys.readouterr().out
-    # per controller and precision: the header, the source, the spec and the example main
-    assert out.count("removed ") == 16 and not list((tmp_path / "rac").iterdir())
-    assert not list((tmp_path / "examples").glob("iwp_rac_*")) and (tmp_path / "nnc" / "iwp_nnc_f64.c").is_file()
+    # model_based and rac: 2 precisions x (spec, .h, .c, example main) each, and the simulator's sim/
+    # (its generated list and layout tables, 3 files, and the copies of c_runtime/, 4)
+    assert out.count("removed ") == 23 and not list((tmp_path / "rac").iterdir())
+    assert not list((tmp_path / "sim").iterdir()) and not list((tmp_path / "examples").glob("iwp_rac_*"))
+    assert (tmp_path / "nnc" / "iwp_nnc_f64.c").is_file()
 
 
 def test_unknown_controller_is_a_usage_error(repo, capsys):

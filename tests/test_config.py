@@ -86,7 +86,7 @@ def test_paper_config_has_the_experiment_of_section_6():
     assert (c.trajectory.amplitude, c.trajectory.frequency, c.trajectory.offset) == (0.25, 10.0, math.pi)
     assert (c.initial.q1, c.initial.q2, c.initial.dq1, c.initial.dq2) == (math.pi, 0.0, 0.0, 0.0)
     assert (c.timing.period, c.timing.duration, c.timing.steps) == (0.001, 10.0, 10000)
-    assert dataclasses.astuple(c.gains) == (10.0, 3.0, 10.0, 2.0, 0.1)
+    assert dataclasses.astuple(c.gains) == (10.0, 3.0, 10.0, 2.0, 0.1, False)
     assert c.model_based.sign_argument == "s"
     assert c.rac.gamma == (0.01, 1e-5, 1e-5, 1.0)
     assert c.rac.theta_hat0 == (0.0, 0.0, 0.0, 0.0)
@@ -104,7 +104,7 @@ def test_heavy_wheel_config():
     assert c.plant.name == "heavy-wheel"
     assert (c.trajectory.amplitude, c.trajectory.frequency) == (0.15, 8.0)
     assert c.trajectory.offset == math.pi
-    assert dataclasses.astuple(c.gains) == (12.0, 3.5, 8.0, 1.5, 0.1)
+    assert dataclasses.astuple(c.gains) == (12.0, 3.5, 8.0, 1.5, 0.1, False)
     for section in ("initial", "timing", "model_based", "rac", "nnc", "actuator", "measurement"):
         assert getattr(c, section) == getattr(p, section), section
 
@@ -143,7 +143,8 @@ def test_to_dict_is_plain_and_complete():
     c = load_config(CONFIGS / "paper.toml")
     d = c.to_dict()
     assert json.loads(json.dumps(d)) == d
-    assert d["gains"] == {"kp": 10.0, "kd": 3.0, "ki": 10.0, "alpha": 2.0, "delta": 0.1}
+    assert d["gains"] == {"kp": 10.0, "kd": 3.0, "ki": 10.0, "alpha": 2.0, "delta": 0.1,
+                          "conditional_integration": False}
     assert d["plant"]["theta"] == list(c.plant.theta) and d["plant"]["phi"] == list(c.plant.phi)
     assert d["timing"]["steps"] == 10000
     assert d["content_hash"] == c.content_hash and d["source"] == str(c.source)
@@ -727,6 +728,8 @@ def test_p1_theta1_1e300_in_a_plant_set_file(tmp_path):
     ("velocity_cutoff_hz = 50.0", "velocity_cutoff_hz = 1e-50", "measurement.velocity_cutoff_hz"),
     ("max_pendulum_speed = 100.0", "max_pendulum_speed = 1e-50", "measurement.max_pendulum_speed"),
     ("max_wheel_speed = 2000.0", "max_wheel_speed = 1e-50", "measurement.max_wheel_speed"),
+    ("v_bound = 1.0", "v_bound = 1e-50", "nnc.v_bound"),
+    ("kappa = 0.1", "kappa = 0.1\nprojection = true\nw_hat_bound = 1e-50", "nnc.w_hat_bound"),
 ])
 def test_p2_tiny_values_outside_the_physical_range(old, new, key):
     refused([(old, new)], key, r"in [\[(][^\n]*, got 1e-50")
@@ -790,7 +793,7 @@ def test_every_shipped_config_meets_every_constraint():
 
 def test_unknown_key_suggests_the_closest(base):
     base["gains"]["kq"] = 1.0
-    err = raises(base, "gains.kq", r"one of the keys kp, kd, ki, alpha, delta of \[gains\], got an unknown key "
+    err = raises(base, "gains.kq", r"one of the keys kp, kd, ki, alpha, delta, conditional_integration of \[gains\], got an unknown key "
                                    r"\(did you mean kp\?\)")
     assert len(err.problems) == 1
     base["gains"].pop("kq")
@@ -837,7 +840,12 @@ def test_plants_file_relative_to_the_config(tmp_path):
     with pytest.raises(ConfigError, match=r"plant.set: expected one of the plant sets in identified.toml \(my-rig\)"):
         load_config(config)
     config.write_text(_in_text([('set = "paper-fit"', 'set = "my-rig"\nplants_file = "nope.toml"')]))
-    with pytest.raises(ConfigError, match=r"nope.toml: expected an existing plant set file, got no such file"):
+    with pytest.raises(ConfigError, match=r"c.toml: plant.plants_file: expected an existing plant set file "
+                                          r"\(relative to the config file\), got the string 'nope.toml', which "
+                                          r"is not a file \(.*rig/nope.toml\)"):
+        load_config(config)
+    config.write_text(_in_text([('set = "paper-fit"', 'set = "my-rig"\nplants_file = "."')]))
+    with pytest.raises(ConfigError, match=r"plant.plants_file: .*got the string '.', which is a directory"):
         load_config(config)
 
 

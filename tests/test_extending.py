@@ -2,6 +2,7 @@
 written) is generated in both precisions, compiled with the strict flags of the generated
 Makefile, and run in closed loop on the generated plant model through ctypes."""
 import ctypes
+import json
 import math
 import re
 import subprocess
@@ -52,25 +53,24 @@ def test_the_doc_generates_the_four_files(pd_build, repo, monkeypatch, capsys):
     monkeypatch.chdir(repo)
     for block in _doc_blocks(repo)[:2]:  # the declaration, then the doc's generation loop
         exec(compile(block, "docs/extending.md", "exec"), namespace)  # noqa: S102
-    assert capsys.readouterr().out.split() == ["pd/iwp_pd_f32.h", "pd/iwp_pd_f32.c", "pd/iwp_pd_f64.h",
-                                               "pd/iwp_pd_f64.c"]
-    assert sorted(p.name for p in files) == ["iwp_pd_f32.c", "iwp_pd_f32.h", "iwp_pd_f64.c", "iwp_pd_f64.h"]
+    assert capsys.readouterr().out.split() == ["pd/iwp_pd_f32.spec.json", "pd/iwp_pd_f32.h", "pd/iwp_pd_f32.c",
+                                               "pd/iwp_pd_f64.spec.json", "pd/iwp_pd_f64.h", "pd/iwp_pd_f64.c"]
+    assert sorted(p.name for p in files) == ["iwp_pd_f32.c", "iwp_pd_f32.h", "iwp_pd_f32.spec.json",
+                                             "iwp_pd_f64.c", "iwp_pd_f64.h", "iwp_pd_f64.spec.json"]
     source = next(p for p in files if p.name == "iwp_pd_f64.c").read_text()
-    assert "static void iwp_pd_f64_control_pd(" in source and "SPDX-License-Identifier: BSD-3-Clause" in source
+    assert "static double iwp_pd_f64_control_pd(" in source and "SPDX-License-Identifier: BSD-3-Clause" in source
 
 
 @pytest.mark.parametrize("precision_name", ["f64", "f32"])
 def test_the_pd_controller_runs_in_closed_loop(pd_build, precision_name):
-    cfg, pd, lib, _ = pd_build
-    precision = binding.PRECISIONS[precision_name]
-    Params, State, Output = (binding.params_struct(pd, precision), binding.state_struct(pd, precision),
-                             binding.output_struct(pd, precision))
-    real = ctypes.c_float if precision.ctype == "float" else ctypes.c_double
+    cfg, pd, lib, files = pd_build
+    spec = json.loads(next(p for p in files if p.name == f"iwp_pd_{precision_name}.spec.json").read_text())
+    Params, State, Output = binding.structures(spec)  # from the spec, as the binding does
+    real = ctypes.c_float if spec["real"] == "float" else ctypes.c_double
     prefix = f"iwp_pd_{precision_name}"
     step_full = getattr(lib, f"{prefix}_step_full")
-    step_full.restype = ctypes.c_uint
-    step_full.argtypes = [ctypes.POINTER(State), ctypes.POINTER(Params), ctypes.POINTER(real * 6),
-                          ctypes.POINTER(Output)]
+    step_full.restype = ctypes.c_uint32
+    step_full.argtypes = [ctypes.POINTER(State), ctypes.POINTER(real * 6), ctypes.POINTER(Output)]
     reference = getattr(lib, f"{prefix}_reference")
     reference.argtypes = [ctypes.POINTER(Params), real, ctypes.POINTER(real * 3)]
     derivative = lib.iwp_plant_f64_derivative
@@ -94,7 +94,7 @@ def test_the_pd_controller_runs_in_closed_loop(pd_build, precision_name):
         ref = (real * 3)()
         reference(ctypes.byref(params), real(k * T), ctypes.byref(ref))
         full = (real * 6)(x[0], x[2], x[3], ref[0], ref[1], ref[2])
-        status = step_full(ctypes.byref(state), ctypes.byref(params), ctypes.byref(full), ctypes.byref(out))
+        status = step_full(ctypes.byref(state), ctypes.byref(full), ctypes.byref(out))
         assert status & binding.FAULT_MASK == 0
         y, dy = ref[0] - full[0], ref[1] - full[1]
         law = -kp * y - kd * dy

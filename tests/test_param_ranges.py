@@ -20,7 +20,7 @@ def paper_values():
             "max_pendulum_speed": 100.0, "max_wheel_speed": 2000.0, "kp": 10.0, "kd": 3.0,
             "ki": 10.0, "alpha": 2.0, "delta": 0.1, "gamma": [0.01, 1e-5, 1e-5, 1.0],
             "theta": [0.377, 0.005, 0.0119, 2.356], "theta_hat0": [0.0] * 4, "kappa": 0.1,
-            "n_gain": [1.0] * 10, "v": [0.5] * 50}
+            "n_gain": [1.0] * 10, "v": [0.5] * 50, "max_angle": 1e6, "conditional_integration": 0}
 
 
 def test_intervals_cover_exactly_the_generated_parameter_fields():
@@ -106,6 +106,20 @@ def test_evaluate_arrays_and_chains():
 def test_the_expression_language_refuses_everything_else(expr):
     with pytest.raises(pr.ExpressionError):
         pr.evaluate(expr, {"a": 0.5, "b": [1.0]})
+
+
+def test_constraints_for_each_controller():
+    from codegen import config, controllers
+    cfg = config.load_config(ROOT / "configs" / "paper.toml")
+    by_name = {c.name: pr.constraints_for(p.name for p in c.params)
+               for c in controllers.all_controllers(cfg)}
+    exprs = {name: {c.expr for c in cs} for name, cs in by_name.items()}
+    assert "kp * period * period < 4 * theta[0]" in exprs["model_based"]  # it carries theta
+    assert "kp * period * period < 4 * theta[0]" not in exprs["pid"] | exprs["rac"] | exprs["nnc"]
+    assert any(c.index_over == "n_gain" for c in by_name["nnc"])
+    assert pr.RAC_CONSTRAINT not in by_name["rac"]  # needs theta1: config loading checks it
+    for cs in by_name.values():
+        assert "velocity_cutoff_hz * period < 0.5" in {c.expr for c in cs}
 
 
 def test_names_and_index_over():
