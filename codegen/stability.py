@@ -8,7 +8,6 @@ the manifest and the spec record when a violation was overridden (--allow-unstab
 """
 from dataclasses import dataclass
 from functools import lru_cache
-from pathlib import Path
 
 import sympy as sp
 
