@@ -62,12 +62,11 @@ def pipeline(with_test):
     config = REPO / "configs/paper.toml"
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        (tmp / "c_runtime").symlink_to(REPO / "c_runtime")  # what generated/Makefile finds at ../
-        env = dict(os.environ, IWP_DERIVE_CACHE=str(tmp / "cache"))
+        env = dict(os.environ, IWP_CACHE_DIR=str(tmp / "cache"))  # empty: cold
         generate = [sys.executable, "-m", "codegen.cli", "generate", "--config", str(config), "--out",
                     str(tmp / "generated"), "--quiet"]
         build = ["make", "-s", f"-j{os.cpu_count() or 1}", "-C", str(tmp / "generated"),
-                 f"BUILD={tmp / 'build'}"]  # as `make generate`
+                 f"BUILD={tmp / 'build'}", "all", "sim"]  # as `make generate` (the kit needs nothing else)
         rows = [(label, _timed(generate, env=env), _timed(build)) for label in ("cold", "warm")]
     print(f"make generate without the venv step on {machine()}, load average {os.getloadavg()[0]:.2f}")
     print("(targets: cold <= 6 s, warm <= 1.5 s; seconds, wall / CPU, one run each)")
