@@ -1,6 +1,7 @@
 """The `iwp` command line: exit codes, messages, the per-controller stability gate, progress."""
 import json
 import re
+import shutil
 import subprocess
 
 import pytest
@@ -79,6 +80,10 @@ def test_spong_2001_generates_pid_alone_and_it_builds(repo, tmp_path, capsys):
     sim = subprocess.run(["make", "-s", "-C", str(out), f"BUILD={tmp_path / 'build'}", "sim"], capture_output=True,
                          text=True)
     assert sim.returncode != 0 and "subset of the controllers; the simulator links every one" in sim.stderr
+    if shutil.which("cmake"):
+        cmake = subprocess.run(["cmake", "-S", str(out), "-B", str(tmp_path / "cmake"), "-DIWP_BUILD_SIMULATOR=ON"],
+                               capture_output=True, text=True)
+        assert cmake.returncode != 0 and "the simulator links every one" in cmake.stderr
 
 
 def test_allow_unstable_marks_every_affected_file_and_the_manifest(repo, tmp_path):
