@@ -83,7 +83,7 @@ def test_spong_2001_generates_pid_alone_and_it_builds(repo, tmp_path, capsys):
     if shutil.which("cmake"):
         cmake = subprocess.run(["cmake", "-S", str(out), "-B", str(tmp_path / "cmake"), "-DIWP_BUILD_SIMULATOR=ON"],
                                capture_output=True, text=True)
-        assert cmake.returncode != 0 and "the simulator links every one" in cmake.stderr
+        assert cmake.returncode != 0 and "the simulator links every" in " ".join(cmake.stderr.split())  # CMake wraps
 
 
 def test_allow_unstable_marks_every_affected_file_and_the_manifest(repo, tmp_path):
