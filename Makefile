@@ -6,17 +6,33 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 CONFIG ?= configs/paper.toml
+# The committed generated/ is the kit of configs/paper.toml; any other config goes, unless OUT is
+# given, to build/generated-<config name>/ (its libraries to <OUT>/build/), never over generated/.
+CONFIG_NAME := $(basename $(notdir $(CONFIG)))
+ifeq ($(abspath $(CONFIG)),$(abspath configs/paper.toml))
+OUT ?= generated
+else
+OUT ?= build/generated-$(CONFIG_NAME)
+endif
+# generated/'s libraries go to build/ (where the binding and the tests look); another kit's to its own build/
+ifeq ($(abspath $(OUT)),$(abspath generated))
+KIT_BUILD := BUILD=$(CURDIR)/build
+RESULTS ?= results
+else
+KIT_BUILD :=
+RESULTS ?= build/results-$(CONFIG_NAME)
+endif
 # make generate CONTROLLERS=pid: only those (comma-separated); ALLOW_UNSTABLE=1: generate despite a
 # violated stability condition (the affected files and generated/manifest.json say so).
 CONTROLLERS ?=
 ALLOW_UNSTABLE ?=
 GENERATE_FLAGS := $(if $(CONTROLLERS),--controllers $(CONTROLLERS)) \
                   $(if $(filter 1 yes true,$(ALLOW_UNSTABLE)),--allow-unstable)
-APT_PACKAGES := build-essential libeigen3-dev
-# the C build of generated/ compiles in parallel
+APT_PACKAGES := build-essential libeigen3-dev cmake
+# the C build of a kit compiles in parallel
 JOBS ?= $(shell nproc 2>/dev/null || echo 1)
 
-.PHONY: setup system-deps generate golden build test bench report stability experiment identify-demo clean
+.PHONY: setup system-deps generate golden build run-examples test bench report stability experiment identify-demo clean
 
 system-deps:
 	@missing=""; \
@@ -37,16 +53,20 @@ $(STAMP): pyproject.toml
 setup: system-deps $(STAMP)
 
 generate: setup
-	$(PY) -m codegen.cli generate --config $(CONFIG) --out generated $(GENERATE_FLAGS)
-	$(MAKE) -j$(JOBS) -C generated BUILD=$(CURDIR)/build
+	$(PY) -m codegen.cli generate --config $(CONFIG) --out $(OUT) $(GENERATE_FLAGS)
+	$(MAKE) -j$(JOBS) -C $(OUT) $(KIT_BUILD) all $(if $(CONTROLLERS),,sim)
 
 # Update the golden files (generated/, committed) from the current sources: test_golden's --update.
 golden: setup
 	$(PY) -m pytest -q tests/test_golden.py::test_regeneration_matches_committed_generated_folder --update-golden
-	$(MAKE) -C generated BUILD=$(CURDIR)/build
+	$(MAKE) -j$(JOBS) -C generated BUILD=$(CURDIR)/build all sim
 
 build: setup
-	$(MAKE) -j$(JOBS) -C generated BUILD=$(CURDIR)/build
+	$(MAKE) -j$(JOBS) -C $(OUT) $(KIT_BUILD) all $(if $(CONTROLLERS),,sim)
+
+# The kit's example mains (one per controller and precision), each printing its e1 RMS and faults.
+run-examples: generate
+	$(MAKE) -s -C $(OUT) $(KIT_BUILD) run-examples
 
 report: setup
 	$(PY) -m codegen.cli report --out generated/derivation_report.md
@@ -56,7 +76,7 @@ stability: setup
 
 # The paper's experiment (section 6) on the generated C: results/ (committed) is its output.
 experiment: generate
-	$(PY) -m codegen.cli experiment --config $(CONFIG) --out results $(if $(filter 1 yes true,$(ALLOW_UNSTABLE)),--allow-unstable)
+	$(PY) -m codegen.cli experiment --config $(CONFIG) --kit $(OUT) --out $(RESULTS) $(if $(filter 1 yes true,$(ALLOW_UNSTABLE)),--allow-unstable)
 
 test: setup
 	$(PY) -m pytest -q
