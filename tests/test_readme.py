@@ -48,15 +48,15 @@ def test_the_exit_code_table_lists_the_codes_of_iwp_help(repo):
     readme = (repo / "README.md").read_text()
     table = dict(re.findall(r"^\| (\d) \| (.+?) \|$", readme, re.M))
     help_codes = re.findall(r"^  (\d)  ", cli.__doc__, re.M)
-    assert sorted(table) == sorted(help_codes) == ["0", "1", "2", "3", "4"]
-    for constant in (cli.EXIT_OK, cli.EXIT_BAD_CONFIG, cli.EXIT_UNSTABLE, cli.EXIT_NO_LIBRARY):
+    assert sorted(table) == sorted(help_codes) == ["0", "1", "2", "3", "4", "5"]
+    for constant in (cli.EXIT_OK, cli.EXIT_BAD_CONFIG, cli.EXIT_UNSTABLE, cli.EXIT_NO_LIBRARY, cli.EXIT_NOT_EXCITED):
         assert str(constant) in table
 
 
 def test_the_embedding_example_compiles_against_the_generated_header(repo, tmp_path):
     """The README's firmware snippet (the counter and tick API) is valid C99 under the strict flags."""
     readme = (repo / "README.md").read_text()
-    block = re.search(r"```c\n(#include \"iwp_rac_f32.h\".*?)^```", readme, re.S | re.M).group(1)
+    block = next(b for b in re.findall(r"^```c\n(.*?)^```", readme, re.S | re.M) if "_step_counts(" in b)
     assert "iwp_rac_f32_step_counts(" in block
     source = tmp_path / "embed.c"
     source.write_text(block)

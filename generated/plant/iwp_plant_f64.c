@@ -7,7 +7,7 @@
  * Config: configs/paper.toml
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Content sha256 (of everything below this comment):
- *   c71f48266a848fb1a1c5b930cb8f77b3f85b62cf46a0a09b06747ba9826393a7
+ *   e5275a8784d80b98cf5c23e070e656ff9e6add743371a1fcd3609ef0ddbb3e3e
  */
 #include "iwp_plant_f64.h"
 
@@ -94,4 +94,31 @@ void iwp_plant_f64_derivative(const double theta[IWP_PLANT_F64_NUM_THETA], doubl
 double iwp_plant_f64_encoder(double angle, double counts, double phase)
 {
   return iwp_plant_f64_encoder_quantisation(angle, counts, phase);
+}
+
+void iwp_plant_f64_rk4_period(const double theta[IWP_PLANT_F64_NUM_THETA], double gravity,
+    double x[IWP_PLANT_F64_NUM_STATE], double tau, double period, int substeps)
+{
+  const double h = period / (double)substeps;
+  double k1[IWP_PLANT_F64_NUM_STATE], k2[IWP_PLANT_F64_NUM_STATE], k3[IWP_PLANT_F64_NUM_STATE],
+    k4[IWP_PLANT_F64_NUM_STATE], xt[IWP_PLANT_F64_NUM_STATE];
+  int i, j;
+  for (i = 0; i < substeps; ++i) {
+    iwp_plant_f64_derivative(theta, gravity, x, tau, k1);
+    for (j = 0; j < IWP_PLANT_F64_NUM_STATE; ++j) {
+      xt[j] = x[j] + (0.5 * h) * k1[j];
+    }
+    iwp_plant_f64_derivative(theta, gravity, xt, tau, k2);
+    for (j = 0; j < IWP_PLANT_F64_NUM_STATE; ++j) {
+      xt[j] = x[j] + (0.5 * h) * k2[j];
+    }
+    iwp_plant_f64_derivative(theta, gravity, xt, tau, k3);
+    for (j = 0; j < IWP_PLANT_F64_NUM_STATE; ++j) {
+      xt[j] = x[j] + h * k3[j];
+    }
+    iwp_plant_f64_derivative(theta, gravity, xt, tau, k4);
+    for (j = 0; j < IWP_PLANT_F64_NUM_STATE; ++j) {
+      x[j] = x[j] + (h / 6.0) * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j]);
+    }
+  }
 }
