@@ -6,7 +6,6 @@ import math
 import re
 import subprocess
 
-import numpy as np
 import pytest
 
 from codegen.config import load_config
@@ -158,7 +157,7 @@ def _plant_args(repo):
 
 def build_loop(repo, controller, precision, folder, opt="-O2"):
     """c_runtime/host/counts_loop.c against one generated controller: the executable."""
-    spec = binding.read_specs(repo, binding.read_manifest(repo), precision)[controller]
+    spec = binding.read_specs(repo / "generated", binding.read_manifest(repo / "generated"), precision)[controller]
     exe = folder / f"counts_loop_{controller}_{precision}"
     subprocess.run(["gcc", "-std=c99", opt, "-ffp-contract=off", "-Wall", "-Wextra", "-Werror",
                     f"-I{repo}/generated/{controller}", f"-I{repo}/generated/plant", f"-I{repo}/c_runtime/target",
@@ -197,13 +196,15 @@ def test_the_closed_loop_is_bit_identical_wherever_the_tick_and_the_counters_sta
 
 # --- the portable math wired in (issue 9.2) --------------------------------------------------
 
-def test_every_generated_object_is_free_of_libm_and_the_makefile_forbids_contraction(repo, c_build):
+def test_every_generated_object_is_free_of_libm_and_both_build_files_forbid_contraction(repo, c_build):
     for controller in CONTROLLER_NAMES:
         for precision in PRECISIONS:
             obj = c_build / "obj" / controller / f"iwp_{controller}_{precision}.o"
             undefined = subprocess.run(["nm", "-u", str(obj)], capture_output=True, text=True, check=True).stdout
             assert undefined.split() == [], (obj.name, undefined)
-    assert "-ffp-contract=off" in (repo / "generated" / "Makefile").read_text().split("CFLAGS_IWP :=")[1].split("\n")[0]
+    numerics = (repo / "generated" / "iwp_numerics.mk").read_text()
+    assert "-ffp-contract=off" in numerics.split("IWP_NUMERICS_CFLAGS :=")[1].split("\n")[0]
+    assert "-ffp-contract=off" in (repo / "generated" / "CMakeLists.txt").read_text()
 
 
 @pytest.mark.parametrize("flag", ["-ffast-math", "-ffinite-math-only"])

@@ -126,6 +126,7 @@ int main(int argc, char **argv)
     for (i = 0; i < SUBSTEPS; ++i) rk4(theta, g, x, (double)out.tau, period / SUBSTEPS);
   }
   printf("faults %ld\n", faults);
+  printf("final_wheel_speed %.6g\n", x[3]);
   if (log != NULL) fclose(log);
   return 0;
 }

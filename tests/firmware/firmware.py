@@ -356,7 +356,7 @@ def _counts_records(records, offsets, tick0, bits):
 
     from simulation import binding
 
-    spec = binding.read_specs(REPO, binding.read_manifest(REPO), "f32")["pid"]
+    spec = binding.read_specs(GENERATED, binding.read_manifest(GENERATED), "f32")["pid"]
     cpr = {p["name"]: p["default"][0] for p in spec["params"]}
     counts = [np.rint(records[:, i].astype(np.float64) * cpr[k] / (2 * math.pi)).astype(np.int64) + off
               for i, (k, off) in enumerate(zip(("pendulum_counts_per_rev", "wheel_counts_per_rev"), offsets))]
