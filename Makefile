@@ -35,7 +35,7 @@ APT_PACKAGES := build-essential libeigen3-dev cmake $(FIRMWARE_APT_PACKAGES)
 # the C build of a kit compiles in parallel
 JOBS ?= $(shell nproc 2>/dev/null || echo 1)
 
-.PHONY: setup system-deps generate golden build run-examples test bench report stability experiment identify-demo firmware mathcheck misra clean
+.PHONY: setup system-deps generate golden build run-examples test bench report stability experiment identify-demo firmware mathcheck misra bench-day clean
 
 system-deps:
 	@missing=""; \
@@ -88,6 +88,11 @@ test: setup
 # timings (generate cold and warm, the C build); BENCH_TEST=1 also times make test.
 bench: generate
 	$(PY) tests/bench_speed.py --pipeline $(if $(filter 1 yes true,$(BENCH_TEST)),--with-test)
+
+# 24 hours (8.64e7 periods) of every f32 controller's loop through _step_counts: e1 RMS of the
+# first minute, the hours and the last minute (a bench: minutes of CPU, not in make test).
+bench-day: build
+	nice $(PY) tests/bench_day.py
 
 # Every controller built for Cortex-M4F (f32) / Cortex-M7 (f64) at -O2 and -Os: sizes, worst-case
 # stack, undefined symbols, instructions per step on QEMU, the processor-in-the-loop comparison.
