@@ -60,7 +60,9 @@ def controller_files(cfg, controller, precision, violated=()):
     spec = spec_module.build(cfg, controller, backend, stability.display_path(cfg.source),
                              math={"library": cfg.codegen.math,
                                    "portable": sorted({*called, "fabs", "finite"} if backend.math_prefix
-                                                      else {"finite"})})
+                                                      else {"finite"}),
+                                   "trig_range": (float(portable_math.constants(backend.name)["trig_range"])
+                                                  if backend.math_prefix else None)})
     math_block = backends.fold_comment_lines(portable_math.render(p, backend.name, spec["math"]["portable"]))
     purity = ("float: every literal, variable and math call is single precision (sinf, tanhf, 1.5f)"
               if backend.real == "float" else "double")

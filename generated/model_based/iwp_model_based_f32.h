@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   4b81ef91ebe7ed90a7e0066fd14f526bc61775f14fbbe33f4253377750879604
+ *   7dfd7866b63b3b9cf4953109ee0ac9aac3a8951a0d6dc7f71dcecd1c2267eccf
  */
 #ifndef IWP_MODEL_BASED_F32_H
 #define IWP_MODEL_BASED_F32_H
@@ -240,6 +240,9 @@ uint32_t iwp_model_based_f32_reset(iwp_model_based_f32_state *s);
  * In float, t has a resolution of 6e-8 t: qd is off by up to ~2e-4 rad after 1000 s and ~2e-2 rad
  * after a day. For long runs pass t wrapped modulo the trajectory's period 2 pi/omega (from an
  * integer tick counter, in integer or double arithmetic), or use _step_reference.
+ * With the portable math the reference's sin and cos are exact for |omega t| <= 1607.3173828125 rad
+ * and NaN beyond, which this step reports as FAULT_NONFINITE_INPUT: pass t wrapped modulo 2
+ * pi/omega, or use _step_counts, whose phase never leaves [-pi, pi).
  */
 uint32_t iwp_model_based_f32_step(iwp_model_based_f32_state *s, float q1, float q2, float t,
     iwp_model_based_f32_output *out);

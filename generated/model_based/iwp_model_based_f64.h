@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   ba6c9b4ccb7dc987c9820ba0b442048ed242d567cbb870e616c0cb2e879fd11a
+ *   c154a02ae86332adddb25bded034f70b37b6d251c3158dc9b7620652cfefad92
  */
 #ifndef IWP_MODEL_BASED_F64_H
 #define IWP_MODEL_BASED_F64_H
@@ -237,6 +237,9 @@ uint32_t iwp_model_based_f64_set_params(iwp_model_based_f64_state *s,
 
 uint32_t iwp_model_based_f64_reset(iwp_model_based_f64_state *s);
 /* One period from the encoder angles (rad) and the time t (s).
+ * With the portable math the reference's sin and cos are exact for |omega t| <= 1647098.151068 rad
+ * and NaN beyond, which this step reports as FAULT_NONFINITE_INPUT: pass t wrapped modulo 2
+ * pi/omega, or use _step_counts, whose phase never leaves [-pi, pi).
  */
 uint32_t iwp_model_based_f64_step(iwp_model_based_f64_state *s, double q1, double q2, double t,
     iwp_model_based_f64_output *out);

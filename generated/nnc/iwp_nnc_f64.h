@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   11457c8ea16462ad8340b97aa25c3476814fd7843319c7826d6b818517d9a80c
+ *   d864072d954e0f1f9336bed037cf1c95c14d33cb62c430096df12edb33aa310d
  */
 #ifndef IWP_NNC_F64_H
 #define IWP_NNC_F64_H
@@ -241,6 +241,9 @@ uint32_t iwp_nnc_f64_set_params(iwp_nnc_f64_state *s, const iwp_nnc_f64_params *
 
 uint32_t iwp_nnc_f64_reset(iwp_nnc_f64_state *s);
 /* One period from the encoder angles (rad) and the time t (s).
+ * With the portable math the reference's sin and cos are exact for |omega t| <= 1647098.151068 rad
+ * and NaN beyond, which this step reports as FAULT_NONFINITE_INPUT: pass t wrapped modulo 2
+ * pi/omega, or use _step_counts, whose phase never leaves [-pi, pi).
  */
 uint32_t iwp_nnc_f64_step(iwp_nnc_f64_state *s, double q1, double q2, double t,
     iwp_nnc_f64_output *out);

@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   142b01df4c6e20b364a62a85d114c1d977044902c1b16cb7a41d59ce09ba971a
+ *   2db0f473163264cac1adbd1fa952286d93f29343fc91c58ff384a9ef42bb1b8d
  */
 #ifndef IWP_PID_F32_H
 #define IWP_PID_F32_H
@@ -239,6 +239,9 @@ uint32_t iwp_pid_f32_reset(iwp_pid_f32_state *s);
  * In float, t has a resolution of 6e-8 t: qd is off by up to ~2e-4 rad after 1000 s and ~2e-2 rad
  * after a day. For long runs pass t wrapped modulo the trajectory's period 2 pi/omega (from an
  * integer tick counter, in integer or double arithmetic), or use _step_reference.
+ * With the portable math the reference's sin and cos are exact for |omega t| <= 1607.3173828125 rad
+ * and NaN beyond, which this step reports as FAULT_NONFINITE_INPUT: pass t wrapped modulo 2
+ * pi/omega, or use _step_counts, whose phase never leaves [-pi, pi).
  */
 uint32_t iwp_pid_f32_step(iwp_pid_f32_state *s, float q1, float q2, float t,
     iwp_pid_f32_output *out);

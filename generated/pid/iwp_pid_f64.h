@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   847f2560ea109933b60e2ebef13b938b290fe1ea1b1f913f7ae021d2bda5cca9
+ *   60d6dc85fed97a4f2518a0e705403936eb7e599ff9d97b657f508fc11b5b9376
  */
 #ifndef IWP_PID_F64_H
 #define IWP_PID_F64_H
@@ -232,6 +232,9 @@ uint32_t iwp_pid_f64_set_params(iwp_pid_f64_state *s, const iwp_pid_f64_params *
 
 uint32_t iwp_pid_f64_reset(iwp_pid_f64_state *s);
 /* One period from the encoder angles (rad) and the time t (s).
+ * With the portable math the reference's sin and cos are exact for |omega t| <= 1647098.151068 rad
+ * and NaN beyond, which this step reports as FAULT_NONFINITE_INPUT: pass t wrapped modulo 2
+ * pi/omega, or use _step_counts, whose phase never leaves [-pi, pi).
  */
 uint32_t iwp_pid_f64_step(iwp_pid_f64_state *s, double q1, double q2, double t,
     iwp_pid_f64_output *out);

@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   26d2f0451afa1cd827f33daeb4c831cbe1c02e3916ecc1b5199ab770b9a2156f
+ *   85a5ea1d6809361928e15936373d6c4e5d76701c3ea4a1faba820a7bf11c315a
  */
 #ifndef IWP_RAC_F64_H
 #define IWP_RAC_F64_H
@@ -232,6 +232,9 @@ uint32_t iwp_rac_f64_set_params(iwp_rac_f64_state *s, const iwp_rac_f64_params *
 
 uint32_t iwp_rac_f64_reset(iwp_rac_f64_state *s);
 /* One period from the encoder angles (rad) and the time t (s).
+ * With the portable math the reference's sin and cos are exact for |omega t| <= 1647098.151068 rad
+ * and NaN beyond, which this step reports as FAULT_NONFINITE_INPUT: pass t wrapped modulo 2
+ * pi/omega, or use _step_counts, whose phase never leaves [-pi, pi).
  */
 uint32_t iwp_rac_f64_step(iwp_rac_f64_state *s, double q1, double q2, double t,
     iwp_rac_f64_output *out);
