@@ -463,6 +463,15 @@ class RAC:
     projection: Flag = False
     theta_hat_box: Optional[ThetaHatBox] = None
 
+    @property
+    def theta_hat_min(self) -> tuple[float, ...] | None:
+        """The lower ends of theta_hat_box (the C field theta_hat_min), None without a box."""
+        return None if self.theta_hat_box is None else tuple(lo for lo, _ in self.theta_hat_box)
+
+    @property
+    def theta_hat_max(self) -> tuple[float, ...] | None:
+        return None if self.theta_hat_box is None else tuple(hi for _, hi in self.theta_hat_box)
+
 
 @model(frozen=True, config=SECTION)
 class NNC:
@@ -567,7 +576,8 @@ FIELD_KEYS = {
     "max_wheel_speed": "measurement.max_wheel_speed", "kp": "gains.kp", "kd": "gains.kd",
     "ki": "gains.ki", "alpha": "gains.alpha", "delta": "gains.delta", "gamma": "rac.gamma",
     "theta": "plant theta", "theta_hat0": "rac.theta_hat0", "kappa": "nnc.kappa",
-    "n_gain": "nnc.n_gain", "v": "nnc.v_bound",
+    "n_gain": "nnc.n_gain", "v": "nnc.v_bound", "theta_hat_min": "rac.theta_hat_box",
+    "theta_hat_max": "rac.theta_hat_box", "w_hat_bound": "nnc.w_hat_bound", "mu": "nnc.mu",
     "pendulum_counts_per_rev": "measurement.pendulum_counts_per_rev",
     "wheel_counts_per_rev": "measurement.wheel_counts_per_rev",
     "dq1": "initial.dq1", "dq2": "initial.dq2",
@@ -596,9 +606,13 @@ def _field_values(s) -> dict:
         out.update(kp=g.kp, kd=g.kd, ki=g.ki, alpha=g.alpha, delta=g.delta)
     if (r := get("rac")) is not None:
         out.update(gamma=list(r.gamma), theta_hat0=list(r.theta_hat0))
+        if r.theta_hat_box is not None:
+            out.update(theta_hat_min=list(r.theta_hat_min), theta_hat_max=list(r.theta_hat_max))
     if (n := get("nnc")) is not None and (not isinstance(n.n_gain, tuple)
                                            or len(n.n_gain) == n.neurons):
         out.update(kappa=n.kappa, n_gain=list(n.n_diag), v=[n.v_bound])
+        if n.w_hat_bound is not None:
+            out.update(w_hat_bound=n.w_hat_bound, mu=n.mu)
     if (i := get("initial")) is not None:
         out.update(dq1=i.dq1, dq2=i.dq2)
     return out
@@ -649,15 +663,8 @@ def _check_nnc(nnc: NNC, problems: Problems):
 
 
 def _check_rac(rac: RAC, problems: Problems):
+    # theta_hat0 and the plant's theta inside the box: param_ranges' constraints
     _check_projection(problems, "rac", rac.projection, "theta_hat_box", rac.theta_hat_box)
-    if rac.projection and rac.theta_hat_box is not None:
-        outside = [i for i, (x, (lo, hi)) in enumerate(zip(rac.theta_hat0, rac.theta_hat_box))
-                   if not lo <= x <= hi]
-        if outside:
-            i = outside[0]
-            problems.add("rac.theta_hat0", f"theta_hat{i + 1}(0) inside its rac.theta_hat_box "
-                         f"[{fmt(rac.theta_hat_box[i][0])}, {fmt(rac.theta_hat_box[i][1])}]",
-                         f"theta_hat{i + 1}(0) = {fmt(rac.theta_hat0[i])}")
 
 
 def _check_projection(problems, section, on, key, bound):

@@ -89,6 +89,34 @@ class Call:
 
 
 @dataclass(frozen=True)
+class Bound:
+    """One end of a projection interval: params.<param>[i] (indexed) or params.<param>, negated
+    when negate (the lower end of a symmetric box)."""
+    param: str
+    indexed: bool = True
+    negate: bool = False
+
+
+@dataclass(frozen=True)
+class Projection:
+    """Beyond the paper, generated only with <section>.projection = true: after every update each
+    estimate is clipped to [lower, upper] and the step reports STATUS_PROJECTED."""
+    config_key: str                     # the config flag that switches it on, e.g. "rac.projection"
+    lower: Bound
+    upper: Bound
+    doc: str                            # why this projection keeps the Lyapunov argument
+
+
+# Why clipping each component keeps the paper's Lyapunov argument (the header says it).
+_PROJECTION_WHY = (
+    "With the diagonal gain {gain}, clipping each component to its interval is the projection onto "
+    "the box in the {gain}^-1-weighted norm of the Lyapunov function, the discrete form of the "
+    "standard projection operator: it removes only the part of an update that leaves the box, so for "
+    "{ideal} inside the box the estimate's distance to {ideal} in that norm never grows by it and the "
+    "Lyapunov argument of {eq} still holds ({check}). Off by default: the law is then the paper's.")
+
+
+@dataclass(frozen=True)
 class Adaptive:
     """The adaptive state: what it estimates, how it starts, how its update is summed."""
     name: str
@@ -97,6 +125,7 @@ class Adaptive:
     initial_param: str | None = None    # a parameter array it starts from, else 0
     compensation_note: str = ""         # why the float build sums it compensated
     hold_param: str | None = None       # a flag parameter enabling conditional integration
+    projection: Projection | None = None  # clip the estimates to a box (beyond the paper)
 
 
 @dataclass(frozen=True)
@@ -258,6 +287,19 @@ def rac(cfg):
                     config_key="rac.gamma"),
               Param("theta_hat0", "theta_hat(0)", "(14)-(17)", estimates, ("NUM_ADAPTIVE",), interval=ANY,
                     config_key="rac.theta_hat0"))
+    projection = None
+    if cfg.rac.projection:
+        params += (Param("theta_hat_min", "lower ends of the projection box of theta_hat (beyond the paper)",
+                         "(14)-(17)", cfg.rac.theta_hat_min, ("NUM_ADAPTIVE",), interval=ANY,
+                         config_key="rac.theta_hat_min"),
+                   Param("theta_hat_max", "upper ends of the projection box of theta_hat (beyond the paper)",
+                         "(14)-(17)", cfg.rac.theta_hat_max, ("NUM_ADAPTIVE",), interval=ANY,
+                         config_key="rac.theta_hat_max"))
+        projection = Projection(
+            "rac.projection", Bound("theta_hat_min"), Bound("theta_hat_max"),
+            "each theta_hat_i is clipped to [theta_hat_min[i], theta_hat_max[i]] after the update (63). "
+            + _PROJECTION_WHY.format(gain="Gamma", ideal="the plant's theta", eq="(63)",
+                                     check="config loading checks theta in the box"))
     rate = laws.eq63_rac_adaptation(regressor)
     return Controller(
         "rac", "adaptive regressor-based controller", "(51), (59), (63)", params,
@@ -274,8 +316,10 @@ def rac(cfg):
         adaptive=Adaptive("theta_hat", "theta_hat1..theta_hat4, the estimates of theta1..theta4 (60)",
                           "NUM_ADAPTIVE", initial_param="theta_hat0",
                           compensation_note=f"the increments T Gamma Phi^T s (Gamma down to {min(gamma):g}) can lie "
-                          "far below one ulp of theta_hat and would otherwise be rounded away"),
-        dimensions=(("NUM_ADAPTIVE", 4, "theta_hat1..theta_hat4 (60)"),))
+                          "far below one ulp of theta_hat and would otherwise be rounded away",
+                          projection=projection),
+        dimensions=(("NUM_ADAPTIVE", 4, "theta_hat1..theta_hat4 (60)"),),
+        code_keys=(("rac.projection", cfg.rac.projection, "layout"),))
 
 
 def flatten_input_weights(v):
@@ -302,6 +346,19 @@ def nnc(cfg):
                          f"uniform in [-{cfg.nnc.v_bound:g}, {cfg.nnc.v_bound:g}])", "1", v_flat,
                     ("NUM_NN_INPUTS", "NUM_NEURONS"), symbols=v_symbols, interval=ANY,
                     config_key="nnc.input_weights()"))
+    projection = None
+    if cfg.nnc.projection:
+        params += (_scalar("w_hat_bound", "projection box |W_hat_i| <= w_hat_bound (beyond the paper)", "V",
+                           cfg.nnc.w_hat_bound, key="nnc.w_hat_bound"),)
+        projection = Projection(
+            "nnc.projection", Bound("w_hat_bound", indexed=False, negate=True), Bound("w_hat_bound", indexed=False),
+            "each W_hat_i is clipped to [-w_hat_bound, w_hat_bound] after the update (43): a box, not the ball "
+            "||W_hat|| <= w_hat_bound, because with a diagonal N that is not a multiple of the identity the "
+            "N^-1-weighted projection onto a ball is no radial scaling (and has no closed form), while onto a "
+            "box it is exactly the per-component clip. "
+            + _PROJECTION_WHY.format(gain="N", ideal="the ideal weights W", eq="(43)",
+                                     check="||W|| <= mu of (48) gives |W_i| <= mu, and config loading checks "
+                                     "mu <= w_hat_bound"))
     control = laws.eq39_nnc_control(n).xreplace(to_sigma)
     rate = laws.eq43_nnc_adaptation(n).xreplace(to_sigma)
     return Controller(
@@ -319,12 +376,12 @@ def nnc(cfg):
         rate=(Call("rate_eq43", ("x", "sigma", "estimate", "p"), "rate"),),
         adaptive=Adaptive("w_hat", f"W_hat, the L = {n} output weights of (40)", "NUM_ADAPTIVE",
                           compensation_note="an increment T N (s sigma - kappa |s| W_hat) far below one ulp of "
-                          "W_hat would be lost"),
+                          "W_hat would be lost", projection=projection),
         dimensions=(("NUM_ADAPTIVE", n, "W_hat, the output weights of (40)"),
                     ("NUM_NEURONS", n, "L, the neurons of (40)"),
                     ("NUM_NN_INPUTS", 5, "x_bar = [1, q1, q1', q2', qd''] of (40)")),
         locals=(("sigma", "NUM_NEURONS"),),
-        code_keys=(("nnc.neurons", n, "layout"),))
+        code_keys=(("nnc.neurons", n, "layout"), ("nnc.projection", cfg.nnc.projection, "layout")))
 
 
 BUILDERS = (pid, model_based, rac, nnc)

@@ -160,6 +160,15 @@ PARAMETER_INTERVALS: dict[str, Interval] = {
         "sigma-modification of (43) needs kappa > 0; the forward-Euler bound is a constraint")),
     "n_gain": Interval(0.0, 1e4, low_open=True, why=(
         "N of (43) must be positive definite; the forward-Euler bound is a constraint")),
+    "theta_hat_min": Interval(-1e3, 1e3, unit="as theta", why=(
+        "the lower ends of the projection box of theta_hat (rac.theta_hat_box, only with "
+        "rac.projection = true): within the range theta_hat0 may have")),
+    "theta_hat_max": Interval(-1e3, 1e3, unit="as theta", why=(
+        "the upper ends of the projection box of theta_hat (rac.theta_hat_box), as theta_hat_min")),
+    "w_hat_bound": Interval(1e-6, 1e3, why=(
+        "the projection box |W_hat_i| <= w_hat_bound (only with nnc.projection = true): from 1e-6 "
+        "(an f32 far above its smallest normal) to 1e3, beyond which sigma-modification alone "
+        "keeps |W_hat| (below ~1/kappa)")),
     "v": Interval(-100.0, 100.0, why=(
         "V of (40): tanh saturates at |V^T x_bar| ~ 20, so weights beyond 100 on a one-radian "
         "input already make a sign function")),
@@ -213,6 +222,11 @@ CONSTRAINTS: tuple[Constraint, ...] = (
     Constraint("theta[0] > 0", "theta1 is an inertia (beta/phi2 of (14))"),
     Constraint("theta[3] > 0", "theta4 is the gravity torque coefficient (17)"),
     RAC_CONSTRAINT,
+    # The projection boxes (beyond the paper; the fields exist only with projection = true).
+    Constraint("theta_hat_min[i] < theta_hat_max[i]", (
+        "each projection interval [theta_hat_min_i, theta_hat_max_i] must be non-empty")),
+    Constraint("theta_hat_min[i] <= theta_hat0[i] <= theta_hat_max[i]", (
+        "theta_hat(0) must lie in the projection box (the projection then keeps it there)")),
 )
 
 # ---------------------------------------------------------------------------------------------
@@ -241,9 +255,6 @@ CONFIG_INTERVALS: dict[str, Interval] = {
         "any swing and the network learns nothing")),
     "eps_bar": Interval(0.0, 1e3, unit="V", why="bound of the approximation error of (40), (48)"),
     "mu": Interval(0.0, 1e3, low_open=True, why="assumed bound of the ideal weights |W| in (48)"),
-    "w_hat_bound": Interval(1e-6, 1e3, why=(
-        "projection bound of |W_hat_i| (it will be a C parameter: an f32 from 1e-6 up); "
-        "sigma-modification alone keeps |W_hat| below ~1/kappa")),
     "neurons": Interval(1, MAX_NEURONS, unit="neurons", why=MAX_NEURONS_WHY),
     "seed": Interval(0, 2**63, why="the seed of numpy's default_rng that draws V (any 64-bit value)"),
     "counts_per_rev": Interval(1, 2**24, why=(
@@ -258,6 +269,13 @@ CONFIG_CONSTRAINTS: tuple[Constraint, ...] = (
         "one wheel encoder count per period must be a valid step")),
     Constraint("abs(dq1) <= max_pendulum_speed", "the initial pendulum speed must be valid"),
     Constraint("abs(dq2) <= max_wheel_speed", "the initial wheel speed must be valid"),
+    # The projection keeps the Lyapunov argument only if the true parameters lie in the box.
+    Constraint("theta_hat_min[i] <= theta[i] <= theta_hat_max[i]", (
+        "the projection of theta_hat keeps the Lyapunov argument of (63) only if the plant's "
+        "theta lies in the box (then clipping never moves theta_hat away from it)")),
+    Constraint("w_hat_bound >= mu", (
+        "the projection of W_hat keeps the Lyapunov argument of (43) only if the ideal weights lie "
+        "in the box: ||W|| <= mu (48) gives |W_i| <= mu <= w_hat_bound")),
 )
 
 def constraints_for(fields) -> tuple[Constraint, ...]:

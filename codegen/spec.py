@@ -29,6 +29,10 @@ STATUS_BITS = (
     ("FAULT_ANGLE_RANGE", 64, "an encoder reading beyond +-max_angle: 0 V"),
 )
 FAULT_MASK = sum(value for name, value, _ in STATUS_BITS if name.startswith("FAULT_"))
+# Reported, and so declared in a spec, only by a controller generated with a projection (beyond
+# the paper, off by default: the other specs and their C stay the paper's law byte for byte).
+PROJECTED_BIT = ("STATUS_PROJECTED", 128, "an adaptive estimate left its projection box and was clipped "
+                 "onto it (not a fault)")
 
 # The fault contract, stated once; rendered into every header and README's section.
 FAULT_CONTRACT = {
@@ -140,6 +144,15 @@ def _kernel(k):
             "outputs": outputs, "returns": outputs[0]["name"] if returns else None}
 
 
+def _projection(projection):
+    """The box the estimates are clipped to after each update, or None (the paper's law)."""
+    if projection is None:
+        return None
+    bound = lambda b: {"param": b.param, "indexed": b.indexed, "negate": b.negate}  # noqa: E731
+    return {"config_key": projection.config_key, "lower": bound(projection.lower),
+            "upper": bound(projection.upper), "status_bit": PROJECTED_BIT[0], "doc": projection.doc}
+
+
 def _call(call):
     return {"kernel": call.kernel, "args": list(call.args), "result": call.result}
 
@@ -149,6 +162,7 @@ def build(cfg, c, backend, config_path):
     prefix = f"iwp_{c.name}_{backend.name}"
     compensated = backend.real == "float" and c.n_adaptive > 0
     adaptive = None
+    projected = c.adaptive is not None and c.adaptive.projection is not None
     if c.adaptive is not None:
         a = c.adaptive
         adaptive = {"name": a.name, "doc": a.doc, "dim": a.dim, "count": c.n_adaptive,
@@ -156,7 +170,7 @@ def build(cfg, c, backend, config_path):
                     "discretisation": "forward Euler at T: a[k+1] = a[k] + T rate(x[k], a[k])",
                     "compensated": compensated,
                     "compensation_note": a.compensation_note if compensated else "",
-                    "hold_param": a.hold_param}
+                    "hold_param": a.hold_param, "projection": _projection(a.projection)}
     dims = [{"name": n, "value": v, "doc": d} for n, v, d in (*controllers_module.COMMON_DIMENSIONS, *c.dimensions)]
     return {
         "spec_version": SPEC_VERSION,
@@ -174,7 +188,8 @@ def build(cfg, c, backend, config_path):
         "constraints": constraints(c, backend),
         "state": state_layout(c, compensated),
         "output": list(OUTPUT_LAYOUT),
-        "status_bits": [{"name": n, "value": v, "doc": d} for n, v, d in STATUS_BITS],
+        "status_bits": [{"name": n, "value": v, "doc": d}
+                        for n, v, d in (*STATUS_BITS, *((PROJECTED_BIT,) if projected else ()))],
         "fault_mask": FAULT_MASK,
         "adaptive": adaptive,
         "kernels": [_kernel(k) for k in c.kernels],

@@ -12,6 +12,8 @@ Independent of derive/ and codegen/: only the TOML data files are shared. The di
     gamma, theta_hat0           RAC: diag(Gamma), theta_hat(0) (4-tuples)
     neurons, seed, v_bound      NNC: L, the seed and the bound of V ~ U(-v_bound, v_bound)
     n_gain (L-tuple), kappa     NNC: diag(N), kappa
+    theta_hat_box, w_hat_bound  the projection boxes (beyond the paper), None unless
+                                rac.projection / nnc.projection
     saturation                  |tau| limit (V)
     ideal                       the config's measurement.ideal
     pendulum_counts, wheel_counts, velocity_cutoff_hz
@@ -98,6 +100,9 @@ def load(name_or_path: str | Path = "paper", plants: str | Path | None = None) -
         "v_bound": float(nnc["v_bound"]),
         "n_gain": n_gain,
         "kappa": float(nnc["kappa"]),
+        "theta_hat_box": (tuple((float(lo), float(hi)) for lo, hi in c["rac"]["theta_hat_box"])
+                          if c["rac"].get("projection", False) else None),
+        "w_hat_bound": float(nnc["w_hat_bound"]) if nnc.get("projection", False) else None,
         "saturation": float(c["actuator"]["saturation"]),
         "ideal": bool(meas.get("ideal", False)),
         "pendulum_counts": int(meas["pendulum_counts_per_rev"]),

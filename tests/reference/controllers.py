@@ -19,6 +19,10 @@ Adaptation, forward Euler at T with step k's values (NOTES' corrected signs):
          paper, off by default) frozen when (tau_unsat > sat and y_k < 0) or
          (tau_unsat < -sat and y_k > 0)  (conditional-integration anti-windup)
 
+Projection (beyond the paper, off by default; the config's rac.projection / nnc.projection): after
+the update each estimate is clipped to its box, [theta_hat_box[i][0], theta_hat_box[i][1]] (RAC) or
+[-w_hat_bound, w_hat_bound] (NNC); ``project`` says on which steps it acted.
+
 Each law is written ONCE, on "columns": the six inputs and the adaptive-state entries are either
 plain floats (the simulator's loop, with the ``SCALAR`` ops: math's libm, like the C) or 1-D
 numpy arrays (``one_step``, the vectorised batch API, with the ``NUMPY`` ops).
@@ -91,6 +95,7 @@ def prepare(controller: str, params: dict) -> SimpleNamespace:
         T=float(params["T"]), saturation=float(params["saturation"]),
         conditional_integration=bool(params.get("conditional_integration", False)),
     )
+    p.box = None  # (lower ends, upper ends) of the projection box, or None: the paper's law
     if controller == "model_based":
         p.theta = tuple(float(v) for v in params["theta"][:4])
         arg = params.get("sign_argument", "s")
@@ -101,6 +106,9 @@ def prepare(controller: str, params: dict) -> SimpleNamespace:
         p.gamma = tuple(float(v) for v in params["gamma"])
         if len(p.gamma) != 4:
             raise ValueError("gamma needs 4 entries")
+        if params.get("theta_hat_box") is not None:
+            box = tuple((float(lo), float(hi)) for lo, hi in params["theta_hat_box"])
+            p.box = (tuple(lo for lo, _ in box), tuple(hi for _, hi in box))
     elif controller == "nnc":
         V = nn_weights(params)
         p.L = V.shape[1]
@@ -111,7 +119,23 @@ def prepare(controller: str, params: dict) -> SimpleNamespace:
             raise ValueError(f"n_gain needs {p.L} entries")
         p.n_gain = ng
         p.kappa = float(params["kappa"])
+        if params.get("w_hat_bound") is not None:
+            b = float(params["w_hat_bound"])
+            p.box = ((-b,) * p.L, (b,) * p.L)
     return p
+
+
+def project(a_next, p, ops=SCALAR):
+    """(a_next clipped to p.box, whether a component was clipped); unchanged without a box."""
+    if p.box is None:
+        return a_next, ops.where(True, False, False)
+    lows, highs = p.box
+    out, acted = [], False
+    for v, lo, hi in zip(a_next, lows, highs):
+        outside = (v > hi) | (v < lo)
+        out.append(ops.where(v > hi, hi, ops.where(v < lo, lo, v)))
+        acted = acted | outside
+    return tuple(out), acted
 
 
 # ----------------------------------------------------------------------------------------------
@@ -174,12 +198,14 @@ def step_nnc(x, a, p, ops=SCALAR):
 STEPS = {"pid": step_pid, "model_based": step_model_based, "rac": step_rac, "nnc": step_nnc}
 
 
-def one_step(controller: str, params: dict, X, A=None, *, prepared: SimpleNamespace | None = None):
+def one_step(controller: str, params: dict, X, A=None, *, prepared: SimpleNamespace | None = None,
+             with_projected: bool = False):
     """Vectorised batch step: X (n, 6) inputs [q1m, v1, v2, qd, qd', qd''], A (n, NA) adaptive
     states (NA = 1, 0, 4, L for pid, model_based, rac, nnc; None allowed when NA = 0).
 
-    Returns (tau_unsat (n,), A_next (n, NA)). The PID's anti-windup decision uses tau_unsat and
-    params["saturation"]; nothing is clipped here.
+    Returns (tau_unsat (n,), A_next (n, NA)), and with_projected (n,) bool, the rows where the
+    projection clipped A_next. The PID's anti-windup decision uses tau_unsat and
+    params["saturation"]; tau is not clipped here.
     """
     p = prepared if prepared is not None else prepare(controller, params)
     X = np.asarray(X, dtype=float)
@@ -193,6 +219,9 @@ def one_step(controller: str, params: dict, X, A=None, *, prepared: SimpleNamesp
     x_cols = tuple(X[:, j] for j in range(6))
     a_cols = tuple(A[:, j] for j in range(na))
     tau, a_next = STEPS[controller](x_cols, a_cols, p, NUMPY)
+    a_next, projected = project(a_next, p, NUMPY)
     tau = np.broadcast_to(np.asarray(tau, dtype=float), (n,)).copy()
     A_next = np.column_stack(a_next) if na else np.zeros((n, 0))
+    if with_projected:
+        return tau, A_next, np.broadcast_to(np.asarray(projected, dtype=bool), (n,)).copy()
     return tau, A_next

@@ -26,7 +26,8 @@ def simulate(controller: str, params: dict, n_steps: int, *, ideal: bool, subste
     t (n,), q (n, 2) and dq (n, 2) true, qd (n,), y (n,) = qd - true q1, tau (n,) applied,
     tau_unsat (n,), adaptive (n, NA) the state USED at step k (before its update),
     x_ctrl (n, 6) the controller inputs, x_final (4,) the plant state at t0 + n T and
-    adaptive_final (NA,) the adaptive state after the last update.
+    adaptive_final (NA,) the adaptive state after the last update, projected (n,) whether the
+    projection (off unless the config's rac/nnc.projection) clipped step k's update.
 
     ``params`` is a dict as from ``config.load``; the plant is ``params["phi"]`` if present, else
     phi_from_theta(params["theta"]); the model-based law always uses params["theta"][:4].
@@ -54,6 +55,7 @@ def simulate(controller: str, params: dict, n_steps: int, *, ideal: bool, subste
 
     sin, cos = math.sin, math.cos
     log_t, log_x, log_ref, log_tau, log_tau_u, log_a, log_in = [], [], [], [], [], [], []
+    log_proj = []
     for k in range(n_steps):
         t = t0 + k * T
         q1, q2, dq1, dq2 = x
@@ -70,6 +72,8 @@ def simulate(controller: str, params: dict, n_steps: int, *, ideal: bool, subste
         ddqd = -aw2 * swt
         xin = (q1m, v1, v2, qd, dqd, ddqd)
         tau_u, adapt_next = step(xin, adapt, p, ops)
+        adapt_next, acted = ctl.project(adapt_next, p, ops)
+        log_proj.append(acted)
         tau = min(max(tau_u, -sat), sat)
         log_t.append(t)
         log_x.append(x)
@@ -93,6 +97,7 @@ def simulate(controller: str, params: dict, n_steps: int, *, ideal: bool, subste
         "tau_unsat": np.array(log_tau_u, dtype=float),
         "adaptive": np.array(log_a, dtype=float).reshape(n_steps, na),
         "x_ctrl": np.array(log_in, dtype=float).reshape(n_steps, 6),
+        "projected": np.array(log_proj, dtype=bool).reshape(n_steps),
         "x_final": np.array(x, dtype=float),
         "adaptive_final": np.array(adapt, dtype=float).reshape(na),
     }
