@@ -606,8 +606,6 @@ def _field_values(s) -> dict:
         out.update(kp=g.kp, kd=g.kd, ki=g.ki, alpha=g.alpha, delta=g.delta)
     if (r := get("rac")) is not None:
         out.update(gamma=list(r.gamma), theta_hat0=list(r.theta_hat0))
-        if r.theta_hat_box is not None:
-            out.update(theta_hat_min=list(r.theta_hat_min), theta_hat_max=list(r.theta_hat_max))
     if (n := get("nnc")) is not None and (not isinstance(n.n_gain, tuple)
                                            or len(n.n_gain) == n.neurons):
         out.update(kappa=n.kappa, n_gain=list(n.n_diag), v=[n.v_bound])
@@ -662,9 +660,22 @@ def _check_nnc(nnc: NNC, problems: Problems):
     _check_projection(problems, "nnc", nnc.projection, "w_hat_bound", nnc.w_hat_bound)
 
 
-def _check_rac(rac: RAC, problems: Problems):
-    # theta_hat0 and the plant's theta inside the box: param_ranges' constraints
+def _check_rac(rac: RAC, theta, problems: Problems):
     _check_projection(problems, "rac", rac.projection, "theta_hat_box", rac.theta_hat_box)
+    if not (rac.projection and rac.theta_hat_box is not None):
+        return
+    # theta_hat0 in the box (the C checks it too: param_ranges' constraint), and the plant's theta,
+    # which only config loading knows: the projection keeps the Lyapunov argument of (63) only then
+    checks = (("rac.theta_hat0", "theta_hat{}(0)", rac.theta_hat0, ""),
+              ("rac.theta_hat_box", "the plant's theta{}", theta,
+               " (the projection keeps the Lyapunov argument of (63) only for a theta inside)"))
+    for key, label, values, why in checks:
+        outside = [i for i, (x, (lo, hi)) in enumerate(zip(values, rac.theta_hat_box)) if not lo <= x <= hi]
+        if outside:
+            i = outside[0]
+            lo, hi = rac.theta_hat_box[i]
+            problems.add(key, f"{label.format(i + 1)} inside its rac.theta_hat_box [{fmt(lo)}, {fmt(hi)}]{why}",
+                         f"{label.format(i + 1)} = {fmt(values[i])}")
 
 
 def _check_projection(problems, section, on, key, bound):
@@ -699,7 +710,7 @@ def _read_sections(data: dict, problems: Problems, base_dir: Path) -> dict:
     if out["nnc"] is not None:
         _check_nnc(out["nnc"], problems)
     if out["rac"] is not None:
-        _check_rac(out["rac"], problems)
+        _check_rac(out["rac"], out["plant"].theta[:4] if out.get("plant") is not None else (), problems)
     _check_constraints(_field_values(out), problems)
     return out
 

@@ -269,10 +269,8 @@ CONFIG_CONSTRAINTS: tuple[Constraint, ...] = (
         "one wheel encoder count per period must be a valid step")),
     Constraint("abs(dq1) <= max_pendulum_speed", "the initial pendulum speed must be valid"),
     Constraint("abs(dq2) <= max_wheel_speed", "the initial wheel speed must be valid"),
-    # The projection keeps the Lyapunov argument only if the true parameters lie in the box.
-    Constraint("theta_hat_min[i] <= theta[i] <= theta_hat_max[i]", (
-        "the projection of theta_hat keeps the Lyapunov argument of (63) only if the plant's "
-        "theta lies in the box (then clipping never moves theta_hat away from it)")),
+    # The projection keeps the Lyapunov argument only if the ideal weights lie in the box (the
+    # RAC's theta in its box: codegen/config.py checks it, naming the component).
     Constraint("w_hat_bound >= mu", (
         "the projection of W_hat keeps the Lyapunov argument of (43) only if the ideal weights lie "
         "in the box: ||W|| <= mu (48) gives |W_i| <= mu <= w_hat_bound")),

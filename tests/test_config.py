@@ -784,7 +784,8 @@ def test_every_shipped_config_meets_every_constraint():
             continue
         values = load_config(path).parameter_values()
         for c in (*param_ranges.CONSTRAINTS, *param_ranges.CONFIG_CONSTRAINTS):
-            assert param_ranges.evaluate(c.expr, values), (path.name, c.expr)
+            if set(c.names) <= set(values):  # the projection boxes' only where the projection is on
+                assert param_ranges.evaluate(c.expr, values), (path.name, c.expr)
 
 
 # ---------------------------------------------------------------------------------------------

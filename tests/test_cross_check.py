@@ -16,7 +16,8 @@ One step (one C call per batch: iwp_<P>_batch_step_full_<C> and iwp_<P>_batch_st
   there, and everywhere the C must agree with itself (tau = clip(tau_unsat), the status bit).
 
 Whole runs (lib.run, 10 s): configs paper, heavy-wheel and fast-small (this test's config: another
-trajectory, gains, adaptation gains, NN draw, saturation and initial state).
+trajectory, gains, adaptation gains, NN draw, saturation and initial state); and configs/projection.toml
+(fast-small with the projection of the estimates on, beyond the paper) for rac and nnc in double.
   - per step on what the C logged: the reference's encoder, estimator, law, adaptation and RK4 plant
     applied to the C's logged state and adaptive estimates at every step must give the C's tau,
     its next adaptive estimates and its next state (double, tight: no divergence can accumulate);
@@ -723,6 +724,32 @@ def test_run_float_matches_the_reference(libs, controller, cfg, ideal):
     errors = run_errors(log, reference_run(controller, cfg, ideal))
     tol = TOLERANCES[("run", "f32", "ideal")] if ideal else TOLERANCES[("run", "any", "encoders")]
     assert_run_within(f"{controller} {cfg} f32 {'ideal' if ideal else 'encoders'}", errors, tol)
+
+
+# --- The projection (beyond the paper): configs/projection.toml, in its own library ----------------
+
+@pytest.mark.parametrize("controller", ("rac", "nnc"))
+def test_projection_run_double_matches_the_reference(projection_build, controller):
+    """The C with the projection on (aggressive Gamma and N, estimates clipped to their boxes) against
+    the reference's projection: free-running with ideal measurements as tight as the paper's law,
+    per step on the C's log (law, update, clip), and STATUS_PROJECTED on exactly the reference's
+    clipped steps."""
+    _, cfg, plibs = projection_build
+    lib = plibs["f64"]
+    log = lib.run(controller, binding.sim_options_from_config(cfg, ideal=True), binding.steps_from_config(cfg),
+                  params=lib.params_from_config(controller, cfg))
+    rp = R.load(cfg)
+    r = R.simulate(controller, rp, rp["n_steps"], ideal=True)
+    assert not (log["status"] & binding.FAULT_MASK).any()
+    assert_run_within(f"{controller} projection f64 ideal", run_errors(log, r), TOLERANCES[("run", "f64", "ideal")])
+    bit = next(b["value"] for b in lib.spec(controller)["status_bits"] if b["name"] == "STATUS_PROJECTED")
+    projected = (log["status"] & bit) != 0
+    assert projected.sum() > 50 and np.array_equal(projected, r["projected"])
+    X = np.column_stack([log["q"][:, 0], log["dq"], trajectory(rp, log["t"])])
+    _, A_next, clipped = R.one_step(controller, rp, X, log["adaptive"], with_projected=True)
+    assert_within(f"{controller} projection per-step adaptive", log["adaptive"][1:], A_next[:-1],
+                  TOLERANCES[("replay", "f64", "A_next")])
+    assert np.array_equal(clipped, projected)
 
 
 # --- Measuring the tolerances ----------------------------------------------------------------------

@@ -14,19 +14,24 @@ ROOT = Path(__file__).resolve().parent.parent
 
 
 def paper_values():
-    """The paper's experiment as C field values (configs/paper.toml, plant paper-fit)."""
+    """The paper's experiment as C field values (configs/paper.toml, plant paper-fit), plus a
+    projection box."""
     return {"period": 0.001, "saturation": 10.0, "gravity": 9.81, "ref_amplitude": 0.25,
             "ref_frequency": 10.0, "ref_offset": math.pi, "velocity_cutoff_hz": 50.0,
             "max_pendulum_speed": 100.0, "max_wheel_speed": 2000.0, "kp": 10.0, "kd": 3.0,
             "ki": 10.0, "alpha": 2.0, "delta": 0.1, "gamma": [0.01, 1e-5, 1e-5, 1.0],
             "theta": [0.377, 0.005, 0.0119, 2.356], "theta_hat0": [0.0] * 4, "kappa": 0.1,
-            "n_gain": [1.0] * 10, "v": [0.5] * 50, "max_angle": 1e6, "conditional_integration": 0}
+            "n_gain": [1.0] * 10, "v": [0.5] * 50, "max_angle": 1e6, "conditional_integration": 0,
+            # the projection boxes' fields (beyond the paper: not in its experiment)
+            "theta_hat_min": [-1.0] * 4, "theta_hat_max": [1.0] * 4, "w_hat_bound": 1.0}
 
 
 def test_intervals_cover_exactly_the_generated_parameter_fields():
     from codegen import config, controllers
-    cfg = config.load_config(ROOT / "configs" / "paper.toml")
-    fields = {p.name for c in controllers.all_controllers(cfg) for p in c.params}
+    fields = set()
+    for name in ("paper", "projection"):  # projection.toml: the projection boxes' fields too
+        cfg = config.load_config(ROOT / "configs" / f"{name}.toml")
+        fields |= {p.name for c in controllers.all_controllers(cfg) for p in c.params}
     assert set(pr.PARAMETER_INTERVALS) == fields
 
 
@@ -58,7 +63,7 @@ def test_constraints_read_only_known_names():
     for c in pr.CONSTRAINTS:
         assert set(c.names) <= known, c.expr
         assert len(c.why) > 20, c.expr
-    config_names = known | {"pendulum_counts_per_rev", "wheel_counts_per_rev", "dq1", "dq2"}
+    config_names = known | {"pendulum_counts_per_rev", "wheel_counts_per_rev", "dq1", "dq2", "mu", "theta"}
     for c in pr.CONFIG_CONSTRAINTS:
         assert set(c.names) <= config_names, c.expr
 
@@ -140,7 +145,7 @@ def test_to_c_prints_fields_literals_and_functions():
 def test_to_c_agrees_with_evaluate_when_compiled(tmp_path):
     """Every constraint printed as C and compiled gives evaluate's answer on random values
     (around the paper's, scaled over decades so both outcomes occur)."""
-    sizes = {"gamma": 4, "theta": 4, "theta_hat0": 4, "n_gain": 3, "v": 15}
+    sizes = {"gamma": 4, "theta": 4, "theta_hat0": 4, "n_gain": 3, "v": 15, "theta_hat_min": 4, "theta_hat_max": 4}
     fields = sorted(pr.PARAMETER_INTERVALS)
     rng = random.Random(12)
     base = paper_values()

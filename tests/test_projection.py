@@ -200,8 +200,9 @@ def _edited(repo, tmp_path, old, new):
 
 def test_a_box_without_the_plants_theta_is_refused(repo, tmp_path):
     path = _edited(repo, tmp_path, "[1.9, 2.8]]", "[1.9, 2.3]]")   # theta4 = 2.356
-    with pytest.raises(config_module.ConfigError, match=r"rac.theta_hat_box: expected theta_hat_min\[i\] <= "
-                                                        r"theta\[i\] <= theta_hat_max\[i\]"):
+    with pytest.raises(config_module.ConfigError, match=r"rac.theta_hat_box: expected the plant's theta4 inside "
+                                                        r"its rac.theta_hat_box \[1.9, 2.3\] .*, got the plant's "
+                                                        r"theta4 = 2.356"):
         config_module.load_config(path)
 
 
