@@ -32,8 +32,10 @@ BEYOND_THE_PAPER = (
      "every parameter is checked (finite, positive where the law needs it, ranges from physics); init refuses "
      "others with FAULT_BAD_PARAMS"),
     ("projection (optional, off)", "rac, nnc",
-     "the adaptive estimates can be projected onto a box from the config; the paper's laws have none, so off "
-     "by default"),
+     "with rac.projection / nnc.projection = true each estimate is clipped to its box after every update "
+     "(rac.theta_hat_box; |W_hat_i| <= nnc.w_hat_bound) and the step reports STATUS_PROJECTED; the clip only "
+     "removes the outward part of an update, so the Lyapunov argument holds for true parameters inside the "
+     "box; the paper's laws have none, so off by default, and the generated C is then the paper's law"),
 )
 
 _NUMBER = re.compile(r"\((\d+)\)(?:-\((\d+)\))?")

@@ -28,26 +28,32 @@ def c_build(repo):
     return build
 
 
-@pytest.fixture(scope="session")
-def projection_build(repo, tmp_path_factory):
-    """configs/projection.toml (the projection on, beyond the paper) generated and built in a copy of
-    the repository's configs/ and c_runtime/: (root, config path, {precision: loaded binding})."""
+def build_projection_library(repo, root):
+    """configs/projection.toml (the projection on, beyond the paper) generated and built in root, a
+    copy of the repository's configs/ and c_runtime/: (config path, {precision: loaded binding});
+    RuntimeError with the tool's output if a step fails."""
     import shutil
     import subprocess
     import sys
     from simulation import binding
-    root = tmp_path_factory.mktemp("projection") / "root"
     for folder in ("configs", "c_runtime"):
         shutil.copytree(repo / folder, root / folder)
-    generate = subprocess.run([sys.executable, "-m", "codegen.cli", "generate", "--config", "configs/projection.toml",
-                               "--out", "generated"], cwd=root, capture_output=True,
-                              text=True)
-    if generate.returncode != 0:
-        pytest.fail(f"generate from configs/projection.toml failed:\n{generate.stdout}\n{generate.stderr}")
-    build = subprocess.run(["make", "-C", str(root / "generated"), f"BUILD={root / 'build'}"], capture_output=True,
-                           text=True)
-    if build.returncode != 0:
-        pytest.fail(f"make -C generated failed:\n{build.stdout}\n{build.stderr}")
+    steps = ([sys.executable, "-m", "codegen.cli", "generate", "--config", "configs/projection.toml", "--out",
+              "generated"], ["make", "-C", str(root / "generated"), f"BUILD={root / 'build'}"])
+    for command in steps:
+        result = subprocess.run(command, cwd=root, capture_output=True, text=True)
+        if result.returncode != 0:
+            raise RuntimeError(f"{' '.join(command)} failed:\n{result.stdout}\n{result.stderr}")
     config = root / "configs" / "projection.toml"
-    libs = {p: binding.load(p, root / "build", root=root, config=config) for p in ("f32", "f64")}
+    return config, {p: binding.load(p, root / "build", root=root, config=config) for p in ("f32", "f64")}
+
+
+@pytest.fixture(scope="session")
+def projection_build(repo, tmp_path_factory):
+    """(root, config path, {precision: loaded binding}) of build_projection_library."""
+    root = tmp_path_factory.mktemp("projection") / "root"
+    try:
+        config, libs = build_projection_library(repo, root)
+    except RuntimeError as error:
+        pytest.fail(str(error))
     return root, config, libs

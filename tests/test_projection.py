@@ -210,3 +210,31 @@ def test_a_w_hat_bound_below_mu_is_refused(repo, tmp_path):
     path = _edited(repo, tmp_path, "w_hat_bound = 3.0", "w_hat_bound = 0.5")
     with pytest.raises(config_module.ConfigError, match=r"nnc.w_hat_bound: expected w_hat_bound >= mu"):
         config_module.load_config(path)
+
+
+def measure():  # pragma: no cover - run by hand: python tests/test_projection.py
+    """Print what README's projection section quotes: per controller and precision the steps the
+    clip acted on, rms(y) over 5..10 s, the estimates' range; the same without the projection."""
+    import tempfile
+    from conftest import REPO, build_projection_library
+    with tempfile.TemporaryDirectory() as tmp:
+        cfg, libs = build_projection_library(REPO, Path(tmp) / "root")
+        for precision in PRECISIONS:
+            for controller in ADAPTIVE:
+                lib = libs[precision]
+                log = lib.run(controller, binding.sim_options_from_config(cfg, ideal=True),
+                              binding.steps_from_config(cfg), params=lib.params_from_config(controller, cfg))
+                projected = (log["status"] & bit(lib.spec(controller), "STATUS_PROJECTED")) != 0
+                window = (log["t"] >= 5.0 - 1e-9) & (log["t"] <= 10.0 + 1e-9)
+                print(f"{controller} {precision}: projected on {projected.sum()} of {len(projected)} steps, "
+                      f"rms(y) 5..10 s = {np.sqrt(np.mean(log['y'][window] ** 2)):.3g} rad, estimates in "
+                      f"[{log['adaptive'].min():.4g}, {log['adaptive'].max():.4g}]")
+        rp = dict(R.load(cfg), theta_hat_box=None, w_hat_bound=None)
+        for controller in ADAPTIVE:
+            log = R.simulate(controller, rp, rp["n_steps"], ideal=True)
+            print(f"{controller} without the projection (numpy reference): rms(y) 5..10 s = {R.rms(log):.3g} rad, "
+                  f"estimates in [{log['adaptive'].min():.4g}, {log['adaptive'].max():.4g}]")
+
+
+if __name__ == "__main__":
+    measure()
