@@ -16,7 +16,7 @@ APT_PACKAGES := build-essential libeigen3-dev
 # the C build of generated/ compiles in parallel
 JOBS ?= $(shell nproc 2>/dev/null || echo 1)
 
-.PHONY: setup system-deps generate golden build test bench report stability experiment clean
+.PHONY: setup system-deps generate golden build test bench report stability experiment identify-demo clean
 
 system-deps:
 	@missing=""; \
@@ -68,3 +68,19 @@ bench: generate
 
 clean:
 	rm -rf .cache build .pytest_cache
+
+# The identification workflow on a simulated rig (issue 14): excite with the config's prior plant,
+# record on RIG's plant (the "unknown" rig), identify, write results/identification/; then a copy
+# of the config naming the identified set (rig.toml): its stability table and its generated C.
+RIG ?= configs/heavy-wheel.toml
+IDENT_BUILD := build/identification
+IDENT_OUT := results/identification
+identify-demo: generate
+	$(PY) -m codegen.cli excite --config $(CONFIG) --out $(IDENT_BUILD)
+	$(PY) -m codegen.cli record --config $(RIG) --excitation $(IDENT_BUILD)/excitation.csv --out $(IDENT_BUILD)/log.csv
+	$(PY) -m codegen.cli identify --log $(IDENT_BUILD)/log.csv --config $(CONFIG) --name identified \
+	  --out $(IDENT_OUT)/plant.toml
+	cp $(IDENT_BUILD)/excitation.md $(IDENT_OUT)/excitation.md
+	sed 's/^set = .*/set = "identified"\nplants_file = "plant.toml"/' $(CONFIG) > $(IDENT_OUT)/rig.toml
+	$(PY) -m codegen.cli stability --config $(IDENT_OUT)/rig.toml
+	$(PY) -m codegen.cli generate --config $(IDENT_OUT)/rig.toml --out $(IDENT_BUILD)/generated
