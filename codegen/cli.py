@@ -1,4 +1,7 @@
-"""The `iwp` command: generate, report, stability, experiment, excite, record, identify.
+"""The `iwp` command: generate, report, stability, experiment, configs, excite, record, identify.
+
+--config takes a file or the name of a shipped config (`iwp configs` lists them): `iwp generate
+--config paper --out DIR` works from any directory, from a checkout or a pip install.
 
 Exit codes (the README's table is this list):
   0  done
@@ -21,6 +24,7 @@ from codegen import config as config_module
 from codegen.controllers import CONTROLLER_NAMES
 
 from . import generate as generate_module
+from . import resources
 
 EXIT_OK = 0
 EXIT_BAD_CONFIG = 2
@@ -64,8 +68,8 @@ def _parser():
     sub = parser.add_subparsers(dest="command", required=True)
 
     gen = sub.add_parser("generate", help="derive, check the config and write generated/")
-    gen.add_argument("--config", required=True, help="TOML configuration, e.g. configs/paper.toml")
-    gen.add_argument("--out", default="generated", help="output folder (default: generated)")
+    gen.add_argument("--config", required=True, help="TOML configuration file, or a shipped config's name (paper)")
+    gen.add_argument("--out", default="generated", help="output folder, the kit (default: generated)")
     gen.add_argument("--controllers", type=_controller_list, default=CONTROLLER_NAMES, metavar="LIST",
                      help=f"comma-separated subset of {','.join(CONTROLLER_NAMES)} (default: all); the "
                           "stability gate checks only the conditions these need")
@@ -77,16 +81,20 @@ def _parser():
     rep = sub.add_parser("report", help="write the derivation report")
     rep.add_argument("--out", default="generated/derivation_report.md",
                      help="the Markdown file to write (default: generated/derivation_report.md)")
-    rep.add_argument("--config", default="configs/paper.toml",
-                     help="the config whose controllers' kernels the report traces to C (default: configs/paper.toml)")
+    rep.add_argument("--config", default="paper",
+                     help="the config whose controllers' kernels the report traces to C (default: the shipped paper)")
 
     stab = sub.add_parser("stability", help="print the stability-condition table of a config (exit 3 if one is "
                                             "violated)")
-    stab.add_argument("--config", required=True, help="TOML configuration, e.g. configs/spong-2001.toml")
+    stab.add_argument("--config", required=True, help="TOML configuration file, or a shipped config's name")
+
+    sub.add_parser("configs", help="list the shipped configs and plant sets")
 
     exp = sub.add_parser("experiment", help="run the paper's experiment (section 6) on the generated C and "
                                             "write the Table 2 comparison and Figures 5-10")
-    exp.add_argument("--config", required=True, help="TOML configuration, e.g. configs/paper.toml")
+    exp.add_argument("--config", default=None,
+                     help="TOML configuration file, or a shipped config's name (paper); default with --kit: the "
+                          "kit's config.toml")
     exp.add_argument("--out", default="results", help="output folder (default: results)")
     exp.add_argument("--precision", choices=("f32", "f64"), default="f64",
                      help="the controllers' precision (default: f64)")
@@ -95,6 +103,9 @@ def _parser():
                      help=f"comma-separated subset of {','.join(CONTROLLER_NAMES)} to run (default: all)")
     exp.add_argument("--allow-unstable", action="store_true",
                      help="run even if the config breaks a stability condition a requested controller needs")
+    exp.add_argument("--kit", default=None,
+                     help="a kit folder written by `iwp generate --out DIR` (or its manifest.json), with its "
+                          "libraries built by `make -C DIR sim` (default: this checkout's generated/ and build/)")
     _identification_parsers(sub)
     return parser
 
@@ -244,10 +255,16 @@ def _identify(args):
 
 def _experiment(args):
     from simulation import binding, experiment  # numpy, matplotlib: only for this command
+    if args.config is None:
+        if args.kit is None:
+            print("iwp experiment: expected --config FILE or --kit DIR (whose config.toml is then used), got neither",
+                  file=sys.stderr)
+            return EXIT_BAD_CONFIG
+        args.config = binding.kit_folder(args.kit) / "config.toml"
     try:
         exp = experiment.run_experiment(args.config, runs=args.runs, precision=args.precision,
                                         progress=experiment.TqdmProgress(sys.stderr), controllers=args.controllers,
-                                        allow_unstable=args.allow_unstable)
+                                        allow_unstable=args.allow_unstable, kit=args.kit)
     except (binding.LibraryError, experiment.ExperimentError) as error:
         print(f"iwp: cannot run the experiment:\n{error}", file=sys.stderr)
         return EXIT_NO_LIBRARY
@@ -270,9 +287,25 @@ def _with_library(args):
         return EXIT_NO_LIBRARY
 
 
+def _configs():
+    for name, path in resources.shipped_configs().items():
+        try:
+            description = config_module.load_config(path).meta.description
+        except config_module.ConfigError as error:  # a shipped file is tested; say so rather than crash
+            description = f"(invalid: {error.problems[0]})"
+        print(f"{name:12s} {description}")
+    print(f"\nplant sets ({resources.display_path(resources.PLANTS_FILE)}): {', '.join(config_module.plant_sets())}")
+    print(f"shipped in {resources.CONFIGS_DIR}")
+    return EXIT_OK
+
+
 def main(argv=None):
     args = _parser().parse_args(argv)
     try:
+        if getattr(args, "config", None) is not None:
+            args.config = resources.resolve_config(args.config)
+        if args.command == "configs":
+            return _configs()
         if args.command == "generate":
             return _generate(args)
         if args.command == "report":
@@ -288,7 +321,7 @@ def main(argv=None):
             return _experiment(args)
         elif args.command in ("excite", "record", "identify"):
             return _with_library(args)
-    except config_module.ConfigError as error:
+    except (config_module.ConfigError, resources.UnknownConfig) as error:
         print(f"iwp: bad configuration:\n{error}", file=sys.stderr)
         return EXIT_BAD_CONFIG
     except stability.StabilityError as error:

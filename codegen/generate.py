@@ -1,18 +1,20 @@
-"""`make generate`: validate the config, refuse unstable gains, write generated/.
+"""`iwp generate` / `make generate`: validate the config, refuse unstable gains, write the kit.
 
-The output folder is a pure function of derive/, codegen/, c_runtime/'s file list and the
-config: no timestamps, no absolute paths, so regenerating gives byte-identical files
-(tests/test_golden.py). The list of (file, text) pairs is built in `outputs`, in a fixed order.
-Per controller and precision the spec (codegen/spec.py) is built first; the header, the source,
-the spec's JSON, c_runtime's controller list and the layout tables are all rendered from it.
+The output folder (generated/ in this repository, any DIR for `iwp generate --out DIR`) is a
+pure function of derive/, codegen/, c_runtime/ and the config: no timestamps, no absolute
+paths, so regenerating gives byte-identical files (tests/test_golden.py). The list of (file,
+text) pairs is built in `outputs`, in a fixed order. Per controller and precision the spec
+(codegen/spec.py) is built first; the header, the source, the spec's JSON, c_runtime's
+controller list and the layout tables are all rendered from it, and codegen/kit.py adds the
+kit's build, examples and documentation around the C.
 
     from codegen import generate
     for w in generate.generate("configs/paper.toml", "generated", controllers=("pid",)):
         print(w.path, "changed" if w.changed else "unchanged")
 
-A subset of the controllers (`controllers=`) gives their files, the plant, a Makefile that builds
-the static (firmware) libraries only, and a manifest listing the subset; the shared simulation
-libraries need all four (c_runtime's runner links every controller).
+A subset of the controllers (`controllers=`) gives their files, the plant and a kit whose build
+makes the static (firmware) libraries and examples only; the shared simulation libraries need all
+four (c_runtime's runner links every controller).
 """
 import json
 from pathlib import Path
@@ -23,13 +25,10 @@ from codegen import stability
 from codegen import config as config_module
 from derive.symbols import dq1, dq2, g, q1, q2, tau, theta
 
-from . import backend as backends, controllers, emit, spec as spec_module, traceability
+from . import backend as backends, controllers, emit, kit, spec as spec_module, traceability
 from .controllers import Kernel
 
-REPO_ROOT = Path(__file__).resolve().parents[1]
-C_RUNTIME = ("c_runtime/iwp_runtime.h", "c_runtime/iwp_sim.hpp", "c_runtime/iwp_runner.cpp",
-             "c_runtime/iwp_build_info.c", "c_runtime/iwp_open_loop.h", "c_runtime/iwp_open_loop.cpp")
-RUNTIME_FOLDER = "runtime"
+RUNTIME_FOLDER = kit.SIM_DIR  # c_runtime's generated half lives beside its copy, in the kit's sim/
 
 
 def prefix(controller, precision):
@@ -107,34 +106,6 @@ def plant_files(cfg, kernels=None):
             ("plant/iwp_plant_f64.c", emit.with_banner(backend.render("plant.c.j2", kernels=kernels), **common))]
 
 
-def build_files(c_files, cfg, names=controllers.CONTROLLER_NAMES, violations=None):
-    """The generated Makefile (builds build/ from generated/ and c_runtime/) and the manifest the
-    Python binding reads: the controllers and their specs, the sources a library is built from
-    (to tell a stale library from a current one) and the config they came from; the manifest also
-    records, per controller, the stability conditions it was generated despite (--allow-unstable)."""
-    simulator = tuple(names) == tuple(controllers.CONTROLLER_NAMES)
-    violations = violations or {}
-    precisions = [b.name for b in backends.BACKENDS]
-    sources = {prec: [f for f, _ in c_files if f.endswith(f"_{prec}.c") and f.split("/")[0] in names]
-               for prec in precisions}
-    hashed = sorted(f"generated/{f}" for f, _ in c_files) + list(C_RUNTIME)
-    makefile = backends.DOUBLE.render(
-        "Makefile.j2", controllers=sources, plant="plant/iwp_plant_f64.c", hashed=hashed, names=list(names),
-        folders=[*names, RUNTIME_FOLDER] if simulator else list(names), simulator=simulator,
-        layout={prec: f"{RUNTIME_FOLDER}/iwp_layout_{prec}.c" for prec in precisions})
-    libraries = {prec: ({"shared": f"build/libiwp_{prec}.so"} if simulator else {}) | {"static": f"build/libiwp_{prec}.a"}
-                 for prec in precisions}
-    despite = {name: stability.violation_note(violations[name]) for name in names if violations.get(name)}
-    manifest = {"config": {"path": stability.display_path(cfg.source), "sha256": cfg.content_hash},
-                "controllers": list(names),
-                "specs": {prec: {name: spec_path(name, prec) for name in names} for prec in precisions}}
-    if despite:
-        manifest["generated_despite_violated_conditions"] = despite
-    manifest |= {"hashed_sources": hashed, "libraries": libraries}
-    manifest = json.dumps(manifest, indent=2) + "\n"
-    return [("Makefile", makefile), ("manifest.json", manifest)]
-
-
 def _silent(message):
     pass
 
@@ -167,7 +138,9 @@ def outputs(cfg, names=controllers.CONTROLLER_NAMES, progress=_silent):
         c_files += runtime_files(cfg, specs)
     progress("emitting C for the plant and the encoder model (simulation only)")
     c_files += plant_files(cfg, build()["plant"])
-    return files + c_files + build_files(c_files, cfg, names, violations)
+    progress("writing the kit: examples, Makefile, CMakeLists.txt, README.md, manifest.json")
+    simulator = tuple(names) == tuple(controllers.CONTROLLER_NAMES)
+    return files + c_files + kit.files(cfg, specs, c_files, violations, simulator)
 
 
 class Written(NamedTuple):
@@ -203,7 +176,10 @@ def generate(config_path, out_dir, *, allow_unstable=False, controllers=controll
     # a subset: drop the other controllers' files (and the simulator's list) of an earlier run
     stale = [out_dir / n / f"iwp_{n}_{b.name}{ext}" for n in CONTROLLER_ORDER if n not in names
              for b in backends.BACKENDS for ext in (".h", ".c", ".spec.json")]
-    stale += [out_dir / RUNTIME_FOLDER / f for f in ("iwp_controllers.h", "iwp_layout_f32.c", "iwp_layout_f64.c")]
+    stale += [out_dir / kit.examples.example_path(n, b.name) for n in CONTROLLER_ORDER if n not in names
+              for b in backends.BACKENDS]
+    stale += [out_dir / RUNTIME_FOLDER / f for f in ("iwp_controllers.h", "iwp_layout_f32.c", "iwp_layout_f64.c",
+                                                     *kit.resources.C_RUNTIME_FILES)]
     for path in stale:
         if path not in produced and path.is_file():
             path.unlink()

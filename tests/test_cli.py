@@ -1,6 +1,7 @@
 """The `iwp` command line: exit codes, messages, the per-controller stability gate, progress."""
 import json
 import re
+import shutil
 import subprocess
 
 import pytest
@@ -65,16 +66,24 @@ def test_spong_2001_generates_pid_alone_and_it_builds(repo, tmp_path, capsys):
     assert cli.main(["generate", "--config", str(repo / "configs/spong-2001.toml"), "--out", str(out),
                      "--controllers", "pid"]) == 0
     captured = capsys.readouterr()
-    assert {p.name for p in out.iterdir()} == {"pid", "plant", "Makefile", "manifest.json", "derivation_report.md",
-                                               "stability.md"}
+    assert {p.name for p in out.iterdir()} == {"pid", "plant", "examples", "Makefile", "CMakeLists.txt",
+                                               "iwp_numerics.mk", "README.md", "config.toml", "manifest.json",
+                                               "derivation_report.md", "stability.md"}
     manifest = json.loads((out / "manifest.json").read_text())
-    assert manifest["controllers"] == ["pid"] and "generated_despite_violated_conditions" not in manifest
+    assert list(manifest["controllers"]) == ["pid"] and "generated_despite_violated_conditions" not in manifest
     assert "despite" not in (out / "pid/iwp_pid_f64.h").read_text()
     assert "iwp: [" in captured.err and "derive: checking every equation" in captured.err and "emitting C for pid" in captured.err
     build = subprocess.run(["make", "-s", "-C", str(out), f"BUILD={tmp_path / 'build'}"], capture_output=True,
                            text=True)
     assert build.returncode == 0, build.stdout + build.stderr
-    assert sorted(p.name for p in (tmp_path / "build").glob("libiwp_*")) == ["libiwp_f32.a", "libiwp_f64.a"]
+    assert sorted(p.name for p in (tmp_path / "build").glob("libiwp_*")) == ["libiwp_pid_f32.a", "libiwp_pid_f64.a"]
+    sim = subprocess.run(["make", "-s", "-C", str(out), f"BUILD={tmp_path / 'build'}", "sim"], capture_output=True,
+                         text=True)
+    assert sim.returncode != 0 and "subset of the controllers; the simulator links every one" in sim.stderr
+    if shutil.which("cmake"):
+        cmake = subprocess.run(["cmake", "-S", str(out), "-B", str(tmp_path / "cmake"), "-DIWP_BUILD_SIMULATOR=ON"],
+                               capture_output=True, text=True)
+        assert cmake.returncode != 0 and "the simulator links every" in " ".join(cmake.stderr.split())  # CMake wraps
 
 
 def test_allow_unstable_marks_every_affected_file_and_the_manifest(repo, tmp_path):
@@ -108,12 +117,12 @@ def test_a_second_generate_reports_unchanged_files(repo, tmp_path, capsys):
     args = ["generate", "--config", str(repo / "configs/paper.toml"), "--out", str(tmp_path)]
     assert cli.main(args) == 0
     first = capsys.readouterr().out
-    # report, stability, 4 controllers x 2 precisions x (spec, .h, .c), runtime/ (3), plant (2), build (2)
-    assert first.count("wrote ") == 33 and first.endswith("0 files unchanged\n")
+    n = sum(1 for p in tmp_path.rglob("*") if p.is_file())
+    assert first.count("wrote ") == n and first.endswith("0 files unchanged\n")
     (tmp_path / "stability.md").write_text("edited\n")
     assert cli.main(args) == 0
     second = capsys.readouterr().out
-    assert second == f"wrote {tmp_path / 'stability.md'}\n32 files unchanged\n"
+    assert second == f"wrote {tmp_path / 'stability.md'}\n{n - 1} files unchanged\n"
 
 
 def test_a_subset_removes_the_other_controllers_files_of_an_earlier_run(repo, tmp_path, capsys):
@@ -121,9 +130,11 @@ def test_a_subset_removes_the_other_controllers_files_of_an_earlier_run(repo, tm
     assert cli.main(["generate", "--config", str(repo / "configs/paper.toml"), "--out", str(tmp_path),
                      "--controllers", "pid,nnc"]) == 0
     out = capsys.readouterr().out
-    # model_based and rac: 2 precisions x (spec, .h, .c) each, and the simulator's runtime/ (3 files)
-    assert out.count("removed ") == 15 and not list((tmp_path / "rac").iterdir())
-    assert not list((tmp_path / "runtime").iterdir())
+    # model_based and rac: 2 precisions x (spec, .h, .c, example main) each, and the simulator's sim/
+    # (its generated list and layout tables, 3 files, and the copies of c_runtime/)
+    from codegen import resources
+    assert out.count("removed ") == 2 * 2 * 4 + 3 + len(resources.C_RUNTIME_FILES) and not list((tmp_path / "rac").iterdir())
+    assert not list((tmp_path / "sim").iterdir()) and not list((tmp_path / "examples").glob("iwp_rac_*"))
     assert (tmp_path / "nnc" / "iwp_nnc_f64.c").is_file()
 
 
@@ -135,8 +146,9 @@ def test_unknown_controller_is_a_usage_error(repo, capsys):
 
 
 def test_make_passes_controllers_and_allow_unstable(repo):
+    # OUT=generated: make -n still runs the recursive make of the kit, which needs an existing folder
     dry = subprocess.run(["make", "-n", "-C", str(repo), "generate", "CONTROLLERS=pid", "ALLOW_UNSTABLE=1",
-                          "CONFIG=configs/spong-2001.toml"], capture_output=True, text=True)
+                          "CONFIG=configs/spong-2001.toml", "OUT=generated"], capture_output=True, text=True)
     assert dry.returncode == 0, dry.stderr
     line = next(l for l in dry.stdout.splitlines() if "codegen.cli generate" in l)
     assert "--config configs/spong-2001.toml" in line and "--controllers pid" in line and "--allow-unstable" in line

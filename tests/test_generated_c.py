@@ -14,20 +14,20 @@ STRICT_CXX = ["-std=c++17", "-Wall", "-Wextra", "-Wpedantic", "-Werror"]
 DOUBLE_MATH = {"sin", "cos", "tan", "tanh", "exp", "log", "sqrt", "fabs", "floor", "pow", "fmin", "fmax",
                "sincos", "atan2", "ceil", "round", "fmod", "sinh", "cosh", "asin", "acos", "atan"}
 CONTROLLERS = ("pid", "model_based", "rac", "nnc")
-RUNTIME_LAYOUTS = 2  # generated/runtime/iwp_layout_{f32,f64}.c
+RUNTIME_LAYOUTS = 2  # generated/sim/iwp_layout_{f32,f64}.c
 
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc is required (make setup installs it)")
 
 
 def _sources(repo, precision=None):
-    files = sorted((repo / "generated").glob("*/*.c"))
+    files = sorted([*(f for folder in (*CONTROLLERS, "plant") for f in (repo / "generated" / folder).glob("*.c")),
+                    *(repo / "generated/sim").glob("iwp_layout_*.c")])
     return [f for f in files if precision is None or f.stem.endswith(precision)]
 
 
 def _compile(source, out, extra=()):
     generated = source.parents[1]
     includes = [f"-I{folder}" for folder in sorted(generated.iterdir()) if folder.is_dir()]
-    includes.append(f"-I{generated.parent / 'c_runtime'}")
     result = subprocess.run(["gcc", *STRICT_C, *extra, *includes, "-c", str(source), "-o", str(out)],
                             capture_output=True, text=True)
     assert result.returncode == 0, f"{source.name} does not compile warning-free:\n{result.stderr}"
