@@ -28,30 +28,27 @@ def c_build(repo):
     return build
 
 
-def build_projection_library(repo, root):
-    """configs/projection.toml (the projection on, beyond the paper) generated and built in root, a
-    copy of the repository's configs/ and c_runtime/: (config path, {precision: loaded binding});
-    RuntimeError with the tool's output if a step fails."""
-    import shutil
+def build_projection_library(repo, kit):
+    """configs/projection.toml (the projection on, beyond the paper) generated as a kit into the
+    folder kit and built there (`make -C kit sim`): (the config's path, {precision: loaded
+    binding}); RuntimeError with the tool's output if a step fails."""
     import subprocess
     import sys
     from simulation import binding
-    for folder in ("configs", "c_runtime"):
-        shutil.copytree(repo / folder, root / folder)
-    steps = ([sys.executable, "-m", "codegen.cli", "generate", "--config", "configs/projection.toml", "--out",
-              "generated"], ["make", "-C", str(root / "generated"), f"BUILD={root / 'build'}"])
+    steps = ([sys.executable, "-m", "codegen.cli", "generate", "--config", str(repo / "configs" / "projection.toml"),
+              "--out", str(kit)], ["make", "-C", str(kit), f"BUILD={kit / 'build'}", "sim"])
     for command in steps:
-        result = subprocess.run(command, cwd=root, capture_output=True, text=True)
+        result = subprocess.run(command, cwd=repo, capture_output=True, text=True)
         if result.returncode != 0:
             raise RuntimeError(f"{' '.join(command)} failed:\n{result.stdout}\n{result.stderr}")
-    config = root / "configs" / "projection.toml"
-    return config, {p: binding.load(p, root / "build", root=root, config=config) for p in ("f32", "f64")}
+    libs = {p: binding.load(p, kit / "build", kit=kit) for p in ("f32", "f64")}
+    return repo / "configs" / "projection.toml", libs
 
 
 @pytest.fixture(scope="session")
 def projection_build(repo, tmp_path_factory):
-    """(root, config path, {precision: loaded binding}) of build_projection_library."""
-    root = tmp_path_factory.mktemp("projection") / "root"
+    """(kit folder, config path, {precision: loaded binding}) of build_projection_library."""
+    root = tmp_path_factory.mktemp("projection") / "kit"
     try:
         config, libs = build_projection_library(repo, root)
     except RuntimeError as error:

@@ -218,7 +218,7 @@ def measure():  # pragma: no cover - run by hand: python tests/test_projection.p
     import tempfile
     from conftest import REPO, build_projection_library
     with tempfile.TemporaryDirectory() as tmp:
-        cfg, libs = build_projection_library(REPO, Path(tmp) / "root")
+        cfg, libs = build_projection_library(REPO, Path(tmp) / "kit")
         for precision in PRECISIONS:
             for controller in ADAPTIVE:
                 lib = libs[precision]
