@@ -13,6 +13,8 @@ ALLOW_UNSTABLE ?=
 GENERATE_FLAGS := $(if $(CONTROLLERS),--controllers $(CONTROLLERS)) \
                   $(if $(filter 1 yes true,$(ALLOW_UNSTABLE)),--allow-unstable)
 APT_PACKAGES := build-essential libeigen3-dev
+# make bench counts instructions with callgrind
+BENCH_APT_PACKAGES := valgrind
 
 .PHONY: setup system-deps generate build test bench report stability experiment clean
 
@@ -57,6 +59,8 @@ test: setup
 # Speed ratios measured side by side in one run (never asserted in tests), after the pipeline's own
 # timings (generate cold and warm, the C build); BENCH_TEST=1 also times make test.
 bench: generate
+	@dpkg -s $(BENCH_APT_PACKAGES) >/dev/null 2>&1 || { sudo=""; [ "$$(id -u)" -eq 0 ] || sudo=sudo; \
+	  $$sudo apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$sudo apt-get install -y -qq $(BENCH_APT_PACKAGES); }
 	$(PY) tests/bench_speed.py --pipeline $(if $(filter 1 yes true,$(BENCH_TEST)),--with-test)
 
 clean:

@@ -2,6 +2,9 @@
 
     python tests/bench_speed.py [--repeat N] [--pipeline] [--with-test]
 
+First, the instructions per controller step (callgrind, deterministic) of the generated C
+against the straightforward hand-written C of tests/bench/ (same inputs: a recorded closed loop;
+the agreement is tests/test_bench_hand_written.py), per controller and precision, with the ratio.
 --pipeline first times the pipeline itself on this machine: `iwp generate` with an empty
 derivation cache (cold) and again with it warm, and the C build of generated/ into an empty build
 folder; --with-test also times `make test` (minutes). Then it prints, for a 10 s closed loop (10,000 periods, 10 RK4 sub-steps) of each controller:
@@ -25,6 +28,7 @@ sys.path.insert(0, str(REPO / "tests"))
 
 from simulation import binding  # noqa: E402
 import reference  # noqa: E402
+from bench import harness  # noqa: E402
 
 CONTROLLERS = ("pid", "model_based", "rac", "nnc")
 
@@ -71,6 +75,25 @@ def pipeline(with_test):
     print()
 
 
+def instruction_table():
+    """Callgrind Ir per step, generated against hand-written, over each controller's recorded loop."""
+    if not harness.have_valgrind():
+        print("instructions per step: valgrind not found (apt-get install valgrind), skipped\n")
+        return
+    print("instructions per step (callgrind Ir, gcc -O2, 10 s recorded closed loop), generated / hand-written")
+    print(f"{'controller':<12}{'precision':>10}{'generated':>11}{'hand':>9}{'ratio':>8}")
+    with tempfile.TemporaryDirectory() as tmp:
+        exe = harness.build(Path(tmp) / "build")
+        for name in CONTROLLERS:
+            for precision in harness.PRECISIONS:
+                path = Path(tmp) / f"{name}_{precision}.bin"
+                harness.record(name, precision, path)
+                gen = harness.instructions(exe, "gen", name, precision, path, tmp)
+                hand = harness.instructions(exe, "hand", name, precision, path, tmp)
+                print(f"{name:<12}{precision:>10}{gen:>11.0f}{hand:>9.0f}{gen / hand:>8.2f}")
+    print()
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=5)
@@ -79,6 +102,7 @@ def main(argv=None):
     args = parser.parse_args(argv)
     if args.pipeline:
         pipeline(args.with_test)
+    instruction_table()
     config = REPO / "configs/paper.toml"
     libs = {p: binding.load(p) for p in ("f32", "f64")}
     options = binding.sim_options_from_config(config)
