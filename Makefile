@@ -13,10 +13,12 @@ ALLOW_UNSTABLE ?=
 GENERATE_FLAGS := $(if $(CONTROLLERS),--controllers $(CONTROLLERS)) \
                   $(if $(filter 1 yes true,$(ALLOW_UNSTABLE)),--allow-unstable)
 APT_PACKAGES := build-essential libeigen3-dev
+# the C build of generated/ compiles in parallel
+JOBS ?= $(shell nproc 2>/dev/null || echo 1)
 # make bench counts instructions with callgrind
 BENCH_APT_PACKAGES := valgrind
 
-.PHONY: setup system-deps generate build test bench report stability experiment clean
+.PHONY: setup system-deps generate golden build test bench report stability experiment clean
 
 system-deps:
 	@missing=""; \
@@ -38,10 +40,15 @@ setup: system-deps $(STAMP)
 
 generate: setup
 	$(PY) -m codegen.cli generate --config $(CONFIG) --out generated $(GENERATE_FLAGS)
+	$(MAKE) -j$(JOBS) -C generated BUILD=$(CURDIR)/build
+
+# Update the golden files (generated/, committed) from the current sources: test_golden's --update.
+golden: setup
+	$(PY) -m pytest -q tests/test_golden.py::test_regeneration_matches_committed_generated_folder --update-golden
 	$(MAKE) -C generated BUILD=$(CURDIR)/build
 
 build: setup
-	$(MAKE) -C generated BUILD=$(CURDIR)/build
+	$(MAKE) -j$(JOBS) -C generated BUILD=$(CURDIR)/build
 
 report: setup
 	$(PY) -m codegen.cli report --out generated/derivation_report.md

@@ -145,8 +145,7 @@ def test_nnc_run_seeds(exp, cfg):
 def test_params_come_from_the_experiment_config(c_build, repo):
     lib = binding.load("f64")
     heavy = config_module.load_config(repo / "configs/heavy-wheel.toml")
-    ctls = {c.name: c for c in controllers_module.all_controllers(heavy)}
-    params = experiment.config_params(lib, heavy, ctls, "pid")
+    params = experiment.config_params(lib, heavy, "pid")
     assert (params.kp, params.ki, params.ref_amplitude) == (12.0, 8.0, 0.15)
 
 
@@ -158,7 +157,7 @@ def test_a_config_with_another_layout_is_refused_before_the_first_run(c_build, r
         experiment.run_experiment(other, runs=1, progress=lambda *a: calls.append(a))
     assert calls == [], "the layout must be checked before any controller runs"
     message = str(info.value)
-    assert "nnc: " in message and "n_gain[5] (library: [10])" in message and "nnc.neurons = 5" in message
+    assert "nnc: " in message and "needs another layout: nnc.neurons = 5 (library: 10)" in message
     assert "pid" not in message and "rac" not in message  # only what differs
     assert cli.main(["experiment", "--config", str(other), "--out", str(tmp_path / "out")]) == cli.EXIT_NO_LIBRARY
     err = capsys.readouterr().err
@@ -229,7 +228,11 @@ def test_command_writes_every_file_with_a_progress_bar(c_build, repo, tmp_path, 
         text = (out / svg).read_text()
         assert text.startswith("<?xml") and "<dc:date>" not in text and "Matplotlib v" not in text, svg
     md = (out / "results.md").read_text()
-    assert "fitted, not measured" in md
+    # The headline and the captions follow the plant's provenance (plants.toml), not a fixed text.
+    provenance = config_module.load_config(repo / PAPER).plant.provenance
+    assert f"**The plant parameters are fitted, not measured.** plant 'paper-fit': {provenance} " in md
+    assert md.count("Simulation on plant 'paper-fit', whose parameters are fitted, not measured.*") == len(
+        experiment.FIGURES)
     for figure in experiment.FIGURES:
         assert f"]({figure})" in md, figure
         text = _png_text(out / figure)
