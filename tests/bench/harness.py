@@ -1,0 +1,104 @@
+"""The hand-written yardstick of issue 10: build, record, replay, count instructions.
+
+    from bench import harness                         # with tests/ on sys.path
+    exe = harness.build(build_dir)                    # tests/bench/replay (generated + hand-written)
+    harness.record("rac", "f32", path)                # a closed loop through simulation.binding
+    harness.check(exe, "rac", "f32", path)            # both replayed side by side: differences
+    harness.instructions(exe, "gen", "rac", "f32", path)  # callgrind Ir per step
+
+The recorded inputs are what the C simulator gave the controller each period (t_k and the
+quantised encoder angles of the config's measurement chain), so the replay is the closed loop
+the generated code ran, with the hand-written step fed the same inputs. Instruction counts come
+from callgrind (deterministic, unlike time on a shared machine), collected only inside the
+step function (--toggle-collect, libm calls included) and divided by the number of steps.
+"""
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+REPO = HERE.parents[1]
+sys.path.insert(0, str(REPO))
+
+CONTROLLERS = ("pid", "model_based", "rac", "nnc")
+PRECISIONS = ("f32", "f64")
+CONFIG = REPO / "configs/paper.toml"
+# The generated library's compiler flags (generated/Makefile: gcc -O2, C99, strict warnings).
+CFLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Wpedantic", "-Wconversion", "-Wdouble-promotion",
+          "-Wfloat-conversion", "-Wshadow", "-Werror"]
+
+
+def build(build_dir, cc="gcc"):
+    """Compile tests/bench/replay with the generated controllers and the hand-written steps."""
+    build_dir = Path(build_dir)
+    build_dir.mkdir(parents=True, exist_ok=True)
+    generated = REPO / "generated"
+    includes = [f"-I{generated / c}" for c in CONTROLLERS] + [f"-I{HERE}"]
+    sources = [generated / c / f"iwp_{c}_{p}.c" for c in CONTROLLERS for p in PRECISIONS]
+    sources += [HERE / "hand_written_f32.c", HERE / "hand_written_f64.c"]
+    objects = []
+    for source in sources:
+        obj = build_dir / (source.stem + ".o")
+        _run([cc, *CFLAGS, *includes, "-c", str(source), "-o", str(obj)])
+        objects.append(obj)
+    # the driver itself reads a file and mallocs: not held to the firmware rules
+    exe = build_dir / "replay"
+    _run([cc, "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", *includes, str(HERE / "replay.c"),
+          *map(str, objects), "-lm", "-o", str(exe)])
+    return exe
+
+
+def _run(command, **kwargs):
+    result = subprocess.run([str(c) for c in command], capture_output=True, text=True, **kwargs)
+    if result.returncode != 0:
+        raise RuntimeError(f"{' '.join(map(str, command))} failed ({result.returncode}):\n"
+                           f"{result.stdout}{result.stderr}")
+    return result.stdout
+
+
+def record(controller, precision, path, config=CONFIG):
+    """Run the config's closed loop through the binding and write the controller's inputs:
+    rows (t_k, q1m, q2m, tau) as float64, the encoder angles recomputed from the logged true q
+    with the runtime's own encoder model (iwp_plant_f64_encoder)."""
+    from simulation import binding
+    lib = binding.load(precision)
+    options = binding.sim_options_from_config(config, ideal=False)
+    log = lib.run(controller, options, binding.steps_from_config(config))
+    phase = options["encoder_phase"]
+    q1m = [lib.encoder(q, options["pendulum_counts"], phase[0]) for q in log["q"][:, 0]]
+    q2m = [lib.encoder(q, options["wheel_counts"], phase[1]) for q in log["q"][:, 1]]
+    rows = np.column_stack([log["t"], q1m, q2m, log["tau"]]).astype(np.float64)
+    rows.tofile(path)
+    return rows
+
+
+def check(exe, controller, precision, path):
+    """Replay both implementations: dict of n, faults (steps the generated one faulted), status_mismatches, tau, tau_unsaturated,
+    adaptive_rel (max over steps and estimates, relative to the largest |estimate|) and recorded
+    (max |tau generated - tau the closed loop applied|: the recording is faithful when 0)."""
+    out = _run([exe, "check", controller, precision, path]).split()
+    return {key: (int(value) if key in ("n", "faults", "status_mismatches") else float(value))
+            for key, value in zip(out[0::2], out[1::2])}
+
+
+def have_valgrind():
+    return shutil.which("valgrind") is not None
+
+
+def instructions(exe, impl, controller, precision, path, out_dir):
+    """Callgrind instructions (Ir) per step of impl ("gen" or "hand"), collected inside the step
+    function only."""
+    function = (f"iwp_{controller}_{precision}_step" if impl == "gen" else f"hw_{controller}_{precision}_step")
+    rows = np.fromfile(path, dtype=np.float64).size // 4
+    out_file = Path(out_dir) / f"callgrind.{impl}.{controller}.{precision}"
+    _run(["valgrind", "--tool=callgrind", f"--callgrind-out-file={out_file}", f"--toggle-collect={function}",
+          exe, "run", impl, controller, precision, path])
+    text = out_file.read_text()
+    match = re.search(r"^(?:summary|totals):\s+(\d+)", text, re.M)
+    if match is None:
+        raise RuntimeError(f"callgrind wrote no totals to {out_file}")
+    return int(match.group(1)) / rows
