@@ -3,6 +3,8 @@
 #ifndef IWP_BENCH_HAND_WRITTEN_H
 #define IWP_BENCH_HAND_WRITTEN_H
 
+#include <stdint.h>
+
 #include "iwp_pid_f32.h"
 #include "iwp_pid_f64.h"
 #include "iwp_model_based_f32.h"
@@ -13,8 +15,8 @@
 #include "iwp_nnc_f64.h"
 
 #define HW_DECLARE(C, P, R)                                                                   \
-  unsigned hw_##C##_##P##_step(iwp_##C##_##P##_state *s, const iwp_##C##_##P##_params *p, R q1, \
-                               R q2, R t, iwp_##C##_##P##_output *out)
+  uint32_t hw_##C##_##P##_step(iwp_##C##_##P##_state *s, R q1, R q2, R t,                  \
+                               iwp_##C##_##P##_output *out)
 HW_DECLARE(pid, f32, float);
 HW_DECLARE(pid, f64, double);
 HW_DECLARE(model_based, f32, float);

@@ -60,8 +60,8 @@ static double max_abs(double a, double b) { return fabs(a) > b ? fabs(a) : b; }
     }                                                                                          \
     for (k = 0; k < n; ++k) {                                                                  \
       const double *r = rows + 4 * k;                                                          \
-      unsigned stg = iwp_##C##_##P##_step(&sg, &p, (R)r[1], (R)r[2], (R)r[0], &og);            \
-      unsigned sth = hw_##C##_##P##_step(&sh, &p, (R)r[1], (R)r[2], (R)r[0], &oh);             \
+      uint32_t stg = iwp_##C##_##P##_step(&sg, (R)r[1], (R)r[2], (R)r[0], &og);            \
+      uint32_t sth = hw_##C##_##P##_step(&sh, (R)r[1], (R)r[2], (R)r[0], &oh);             \
       mismatches += stg != sth;                                                                \
       faults += (stg & IWP_FAULT_MASK) != 0u;                                                  \
       d_tau = max_abs((double)og.tau - (double)oh.tau, d_tau);                                 \
@@ -91,9 +91,9 @@ static double max_abs(double a, double b) { return fabs(a) > b ? fabs(a) : b; }
     for (k = 0; k < n; ++k) {                                                                  \
       const double *r = rows + 4 * k;                                                          \
       if (hand) {                                                                              \
-        hw_##C##_##P##_step(&s, &p, (R)r[1], (R)r[2], (R)r[0], &o);                            \
+        hw_##C##_##P##_step(&s, (R)r[1], (R)r[2], (R)r[0], &o);                            \
       } else {                                                                                 \
-        iwp_##C##_##P##_step(&s, &p, (R)r[1], (R)r[2], (R)r[0], &o);                           \
+        iwp_##C##_##P##_step(&s, (R)r[1], (R)r[2], (R)r[0], &o);                           \
       }                                                                                        \
       sum += (double)o.tau;                                                                    \
     }                                                                                          \
