@@ -211,7 +211,7 @@ class CBackend:
         lines.append(f" * {function.n_instructions()} CasADi instructions after common-subexpression elimination.")
         lines.append(" */")
         result = real_t if returns else "void"
-        head = f"static {result} {prefix}_{kernel.name}("
+        head = f"static {'inline ' if kernel.inline else ''}{result} {prefix}_{kernel.name}("
         lines += _signature(head, signature)
         lines += ["{"] + body[:1] + unused + body[1:] + ["}"]
         return "\n".join(lines)

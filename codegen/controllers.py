@@ -27,7 +27,7 @@ COMMON_DIMENSIONS = (
 
 # The dimension macro of each array argument of a kernel (a size-1 argument is a scalar).
 ARG_DIMENSIONS = {"x": "NUM_STATE", "ref": "NUM_REF", "a": "NUM_ADAPTIVE", "rate": "NUM_ADAPTIVE",
-                  "sigma": "NUM_NEURONS"}
+                  "increment": "NUM_ADAPTIVE", "sigma": "NUM_NEURONS", "z": "NUM_NEURONS"}
 
 # A reading beyond this angle is no physical angle for an encoder the step can difference: in
 # float its ulp (0.06 rad at 1e6) dwarfs one count. It is refused, never the estimator's reference.
@@ -78,14 +78,17 @@ class Kernel:
     doc: str
     inputs: tuple                       # ((C argument name, (sympy symbols...)), ...), "p" = params
     outputs: tuple                      # ((C argument name, (sympy exprs...)), ...)
+    inline: bool = False                # `static inline`: called by all three step functions, and
+                                        # gcc -O2 inlines a static function with three callers only so
 
 
 @dataclass(frozen=True)
 class Call:
-    """One kernel call of the step plan: kernel(args...) -> result (a local of the step)."""
+    """One kernel call of the step plan: kernel(args...) -> results (the kernel's outputs in
+    order: y, dy, s and tau land in the step's output and its tau, arrays in locals)."""
     kernel: str
     args: tuple
-    result: str
+    results: tuple
 
 
 @dataclass(frozen=True)
@@ -106,8 +109,7 @@ class Controller:
     equations: str
     params: tuple
     kernels: tuple
-    law: tuple                          # Calls evaluating the law; the last returns tau
-    rate: tuple = ()                    # Calls evaluating the adaptation rate
+    law: tuple                          # Calls evaluating the step: y, y', s, tau and the increment
     adaptive: Adaptive | None = None
     dimensions: tuple = ()              # (name, value, doc) beyond COMMON_DIMENSIONS
     locals: tuple = ()                  # (name, dimension) arrays the plan passes between calls
@@ -188,6 +190,41 @@ def common_kernels():
     )
 
 
+def step_kernel(name, doc, *parts):
+    """One kernel for everything a step evaluates from x: the tracking signals y, y', s of
+    tracking_eq19, the law's tau and, for an adaptive controller, the increment T rate over one
+    period (forward Euler). One CasADi function, so its cse shares the terms the law and the rate
+    have in common (sin q1 in (51) and (63), s everywhere) and the step evaluates each once; the
+    parts stay the single definitions of their equations. Inputs are the union of the parts'
+    (by argument, in order), outputs theirs in order, a "rate" output becoming "increment"."""
+    tracking = next(k for k in common_kernels() if k.name == "tracking_eq19")
+    parts = (tracking, *parts)
+    inputs = {}
+    for part in parts:
+        for arg, symbols in part.inputs:
+            known = inputs.setdefault(arg, [])
+            known += [s for s in symbols if s not in known]
+    outputs = []
+    for part in parts:
+        for arg, exprs in part.outputs:
+            if arg == "rate":
+                inputs["p"] += [measurement.period] if measurement.period not in inputs["p"] else []
+                arg, exprs = "increment", tuple(measurement.period * e for e in exprs)
+            outputs.append((arg, tuple(exprs)))
+    equations = ", ".join(dict.fromkeys(e.strip() for part in parts for e in part.equations.split(",")))
+    return Kernel(name, equations, doc, tuple((a, tuple(v)) for a, v in inputs.items()), tuple(outputs),
+                  inline=True)
+
+
+def _kernel_args(kernel):
+    """The step's C names for a kernel's inputs: the estimate for the adaptive state a."""
+    return tuple("estimate" if arg == "a" else arg for arg, _ in kernel.inputs)
+
+
+def _call(kernel):
+    return Call(kernel.name, _kernel_args(kernel), tuple(arg for arg, _ in kernel.outputs))
+
+
 def _pd_params(cfg, with_robust=True):
     gains = cfg.gains
     params = [_scalar("kp", "kp", "V/rad", gains.kp, kp, key="gains.kp"),
@@ -199,8 +236,20 @@ def _pd_params(cfg, with_robust=True):
     return params
 
 
+def _shared_kernels():
+    """The common kernels a step calls on its own (tracking_eq19 is inside each step kernel)."""
+    return tuple(k for k in common_kernels() if k.name != "tracking_eq19")
+
+
 def pid(cfg):
     gains = cfg.gains
+    step = step_kernel(
+        "control_eq67", "tau = -kp y - ki z - kd y' and z' = y, with y, y', s",
+        Kernel("control_eq67", "(67)", "tau = -kp y - ki z - kd y'",
+               (("x", STATE), ("a", (z,)), ("p", (kp, ki, kd))),
+               (("tau", (_measured(laws.eq67_pid_control()),)),)),
+        Kernel("rate_integral", "(67)", "z' = y", (("x", STATE),),
+               (("rate", (_measured(laws.pid_integrator()),)),)))
     params = (*common_params(cfg), *_pd_params(cfg, with_robust=False),
               _scalar("ki", "ki", "V/(rad s)", gains.ki, ki, NONNEGATIVE, key="gains.ki"),
               _scalar("alpha", "alpha, only for the logged s = alpha y + y'", "1/s", gains.alpha, alpha,
@@ -211,14 +260,8 @@ def pid(cfg):
                     config_key="gains.conditional_integration", ctype="uint32_t"))
     return Controller(
         "pid", "linear PID baseline", "(67)", params,
-        kernels=(*common_kernels(),
-                 Kernel("control_eq67", "(67)", "tau = -kp y - ki z - kd y'",
-                        (("x", STATE), ("a", (z,)), ("p", (kp, ki, kd))),
-                        (("tau", (_measured(laws.eq67_pid_control()),)),)),
-                 Kernel("rate_integral", "(67)", "z' = y", (("x", STATE),),
-                        (("rate", (_measured(laws.pid_integrator()),)),))),
-        law=(Call("control_eq67", ("x", "estimate", "p"), "tau"),),
-        rate=(Call("rate_integral", ("x",), "rate"),),
+        kernels=(*_shared_kernels(), step),
+        law=(_call(step),),
         adaptive=Adaptive("integral", "z = int_0^t y (rad s), the integral of (67)", "NUM_ADAPTIVE",
                           compensation_note="an increment T y far below one ulp of z would be lost",
                           hold_param="conditional_integration"),
@@ -234,15 +277,17 @@ def model_based(cfg):
               Param("theta", "theta1..theta4 of (14)-(17), the plant's true parameters", "(14)-(17)",
                     tuple(float(v) for v in th[:4]), ("NUM_THETA",), symbols=tuple(theta[:4]),
                     interval=NONNEGATIVE, config_key="plant.theta[0:4]"))
+    step = step_kernel(
+        "control_eq22", "tau of (22) with y, y', s",
+        Kernel("control_eq22", "(22)",
+               f"tau = -kp y - kd y' - delta sgn({arg}) - theta1 qd'' - theta2 q1' + theta3 q2' "
+               "+ theta4 g sin q1",
+               (("x", STATE), ("p", (kp, kd, alpha, delta, *theta[:4], g))),
+               (("tau", (_measured(laws.eq22_model_based_control(arg)),)),)))
     return Controller(
         "model_based", "model-based input-output linearising controller", "(22)", params,
-        kernels=(*common_kernels(),
-                 Kernel("control_eq22", "(22)",
-                        f"tau = -kp y - kd y' - delta sgn({arg}) - theta1 qd'' - theta2 q1' + theta3 q2' "
-                        "+ theta4 g sin q1",
-                        (("x", STATE), ("p", (kp, kd, alpha, delta, *theta[:4], g))),
-                        (("tau", (_measured(laws.eq22_model_based_control(arg)),)),))),
-        law=(Call("control_eq22", ("x", "p"), "tau"),),
+        kernels=(*_shared_kernels(), step),
+        law=(_call(step),),
         dimensions=(("NUM_ADAPTIVE", 0, "no adaptive state"), ("NUM_THETA", 4, "theta1..theta4 of (14)-(17)")),
         code_keys=(("model_based.sign_argument", arg, "kernels"),),
         notes=(f"The argument of sgn() in (22) is {arg!r} (configs: model_based.sign_argument).",))
@@ -259,18 +304,19 @@ def rac(cfg):
               Param("theta_hat0", "theta_hat(0)", "(14)-(17)", estimates, ("NUM_ADAPTIVE",), interval=ANY,
                     config_key="rac.theta_hat0"))
     rate = laws.eq63_rac_adaptation(regressor)
+    step = step_kernel(
+        "control_eq51", "tau of (51) and the increment T theta_hat' of (63) with y, y', s",
+        Kernel("control_eq51", "(51)",
+               "tau = -kp y - kd y' - delta sgn(s) - Phi theta_hat, Phi of (59)",
+               (("x", STATE), ("a", tuple(theta_hat)), ("p", (kp, kd, alpha, delta, g))),
+               (("tau", (_measured(laws.eq51_rac_control()),)),)),
+        Kernel("rate_eq63", "(63), (59)", "theta_hat' = + Gamma Phi^T s (sign as corrected in NOTES.md)",
+               (("x", STATE), ("p", (alpha, g, *gamma_symbols))),
+               (("rate", tuple(_measured(e) for e in rate)),)))
     return Controller(
         "rac", "adaptive regressor-based controller", "(51), (59), (63)", params,
-        kernels=(*common_kernels(),
-                 Kernel("control_eq51", "(51)",
-                        "tau = -kp y - kd y' - delta sgn(s) - Phi theta_hat, Phi of (59)",
-                        (("x", STATE), ("a", tuple(theta_hat)), ("p", (kp, kd, alpha, delta, g))),
-                        (("tau", (_measured(laws.eq51_rac_control()),)),)),
-                 Kernel("rate_eq63", "(63), (59)", "theta_hat' = + Gamma Phi^T s (sign as corrected in NOTES.md)",
-                        (("x", STATE), ("p", (alpha, g, *gamma_symbols))),
-                        (("rate", tuple(_measured(e) for e in rate)),))),
-        law=(Call("control_eq51", ("x", "estimate", "p"), "tau"),),
-        rate=(Call("rate_eq63", ("x", "p"), "rate"),),
+        kernels=(*_shared_kernels(), step),
+        law=(_call(step),),
         adaptive=Adaptive("theta_hat", "theta_hat1..theta_hat4, the estimates of theta1..theta4 (60)",
                           "NUM_ADAPTIVE", initial_param="theta_hat0",
                           compensation_note=f"the increments T Gamma Phi^T s (Gamma down to {min(gamma):g}) can lie "
@@ -304,19 +350,20 @@ def nnc(cfg):
                     config_key="nnc.input_weights()"))
     control = laws.eq39_nnc_control(n).xreplace(to_sigma)
     rate = laws.eq43_nnc_adaptation(n).xreplace(to_sigma)
+    activation_kernel = Kernel("activation_eq40", "(40)", "sigma = tanh(V^T x_bar), x_bar = [1, q1, q1', q2', qd'']",
+                               (("x", STATE), ("p", v_symbols)), (("sigma", tuple(activation)),))
+    step = step_kernel(
+        "control_eq39", "tau of (39) and the increment T W_hat' of (43) with y, y', s",
+        Kernel("control_eq39", "(39), (40)", "tau = -W_hat^T sigma - kp y - kd y' - delta sgn(s)",
+               (("x", STATE), ("sigma", sigma_symbols), ("a", tuple(w_hat)), ("p", (kp, kd, alpha, delta))),
+               (("tau", (_measured(control),)),)),
+        Kernel("rate_eq43", "(43)", "W_hat' = s N sigma - kappa |s| N W_hat",
+               (("x", STATE), ("sigma", sigma_symbols), ("a", tuple(w_hat)), ("p", (alpha, kappa, *n_gains))),
+               (("rate", tuple(_measured(e) for e in rate)),)))
     return Controller(
         "nnc", "adaptive neural-network controller", "(39), (40), (43)", params,
-        kernels=(*common_kernels(),
-                 Kernel("activation_eq40", "(40)", "sigma = tanh(V^T x_bar), x_bar = [1, q1, q1', q2', qd'']",
-                        (("x", STATE), ("p", v_symbols)), (("sigma", tuple(activation)),)),
-                 Kernel("control_eq39", "(39), (40)", "tau = -W_hat^T sigma - kp y - kd y' - delta sgn(s)",
-                        (("x", STATE), ("sigma", sigma_symbols), ("a", tuple(w_hat)), ("p", (kp, kd, alpha, delta))),
-                        (("tau", (_measured(control),)),)),
-                 Kernel("rate_eq43", "(43)", "W_hat' = s N sigma - kappa |s| N W_hat",
-                        (("x", STATE), ("sigma", sigma_symbols), ("a", tuple(w_hat)), ("p", (alpha, kappa, *n_gains))),
-                        (("rate", tuple(_measured(e) for e in rate)),))),
-        law=(Call("activation_eq40", ("x", "p"), "sigma"), Call("control_eq39", ("x", "sigma", "estimate", "p"), "tau")),
-        rate=(Call("rate_eq43", ("x", "sigma", "estimate", "p"), "rate"),),
+        kernels=(*_shared_kernels(), activation_kernel, step),
+        law=(_call(activation_kernel), _call(step)),
         adaptive=Adaptive("w_hat", f"W_hat, the L = {n} output weights of (40)", "NUM_ADAPTIVE",
                           compensation_note="an increment T N (s sigma - kappa |s| W_hat) far below one ulp of "
                           "W_hat would be lost"),

@@ -15,7 +15,7 @@ import json
 
 from . import controllers as controllers_module, param_ranges
 
-SPEC_VERSION = 1
+SPEC_VERSION = 2  # 2: one step kernel per controller (step_plan.calls with results)
 
 # Status bits every generated step returns; bit values are part of the C ABI.
 STATUS_BITS = (
@@ -134,11 +134,11 @@ def _kernel(k):
     outputs = args(k.outputs, True)
     returns = len(outputs) == 1 and outputs[0]["kind"] == "scalar"
     return {"name": k.name, "equations": k.equations, "doc": k.doc, "inputs": args(k.inputs, False),
-            "outputs": outputs, "returns": outputs[0]["name"] if returns else None}
+            "outputs": outputs, "returns": outputs[0]["name"] if returns else None, "inline": k.inline}
 
 
 def _call(call):
-    return {"kernel": call.kernel, "args": list(call.args), "result": call.result}
+    return {"kernel": call.kernel, "args": list(call.args), "results": list(call.results)}
 
 
 def build(cfg, c, backend, config_path):
@@ -175,7 +175,7 @@ def build(cfg, c, backend, config_path):
         "fault_mask": FAULT_MASK,
         "adaptive": adaptive,
         "kernels": [_kernel(k) for k in c.kernels],
-        "step_plan": {"law": [_call(x) for x in c.law], "rate": [_call(x) for x in c.rate],
+        "step_plan": {"calls": [_call(x) for x in c.law],
                       "locals": [{"name": n, "dim": d} for n, d in c.locals]},
         "fault_contract": FAULT_CONTRACT,
         "notes": list(c.notes),

@@ -20,7 +20,7 @@ pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc is requ
 
 @pytest.fixture(scope="module")
 def rac_control(repo):
-    """The RAC's control kernel (51) as a CasADi Function with its inputs flattened."""
+    """The RAC's step kernel (y, y', s, tau of (51), the increment of (63)) as a CasADi Function."""
     cfg = config_module.load_config(repo / "configs/paper.toml")
     kernel = next(k for k in controllers.rac(cfg).kernels if k.name == "control_eq51")
     inputs = [(arg, list(symbols)) for arg, symbols in kernel.inputs]
@@ -54,7 +54,10 @@ def test_our_double_printer_agrees_with_casadis_generator(rac_control, tmp_path)
     kernel, function = rac_control
     casadi_source = _casadi_c(function, tmp_path, "double")
     names = [[f"in{i}[{k}]" for k in range(len(symbols))] for i, (_, symbols) in enumerate(kernel.inputs)]
-    body = c_printer.function_body(function, c_printer.DOUBLE, names, [["out[0]"]])
+    sizes_out = [len(exprs) for _, exprs in kernel.outputs]
+    offsets = np.cumsum([0] + sizes_out)
+    outputs = [[f"out[{offsets[j] + k}]" for k in range(n)] for j, n in enumerate(sizes_out)]
+    body = c_printer.function_body(function, c_printer.DOUBLE, names, outputs)
     ours = tmp_path / "ours.c"
     ours.write_text("void ours(const double *in0, const double *in1, const double *in2, double *out);\n"
                     "void ours(const double *in0, const double *in1, const double *in2, double *out)\n{\n"
@@ -66,14 +69,16 @@ def test_our_double_printer_agrees_with_casadis_generator(rac_control, tmp_path)
     dbl = ctypes.POINTER(ctypes.c_double)
     rng = np.random.default_rng(5)
     sizes = [len(symbols) for _, symbols in kernel.inputs]
+    assert len(sizes) == 3 and len(sizes_out) > 1
     for _ in range(200):
         ins = [np.ascontiguousarray(rng.uniform(-3, 3, n)) for n in sizes]
-        mine = np.zeros(1)
+        mine = np.zeros(offsets[-1])
         dll.ours(*[i.ctypes.data_as(dbl) for i in ins], mine.ctypes.data_as(dbl))
         arg = (dbl * 3)(*[i.ctypes.data_as(dbl) for i in ins])
-        theirs = np.zeros(1)
-        res = (dbl * 1)(theirs.ctypes.data_as(dbl))
+        theirs = [np.zeros(n) for n in sizes_out]
+        res = (dbl * len(theirs))(*[t.ctypes.data_as(dbl) for t in theirs])
         iw = (ctypes.c_int * 1)()
         w = (ctypes.c_double * max(function.sz_w(), 1))()
         assert dll.rac_control(arg, res, iw, w, 0) == 0
-        assert mine[0] == theirs[0] or abs(mine[0] - theirs[0]) <= 1e-15 * max(1.0, abs(theirs[0]))
+        theirs = np.concatenate(theirs)
+        assert np.all((mine == theirs) | (np.abs(mine - theirs) <= 1e-15 * np.maximum(1.0, np.abs(theirs))))

@@ -53,10 +53,11 @@ def test_every_spec_describes_its_controller(repo, name, precision):
         assert p["interval"]["why"], p["name"]
     kernels = {k["name"] for k in spec["kernels"]}
     plan = spec["step_plan"]
-    assert plan["law"][-1]["result"] == "tau"
-    assert {c["kernel"] for c in plan["law"] + plan["rate"]} <= kernels
+    # one step kernel evaluates y, y', s, tau and (adaptive) the increment together
+    assert plan["calls"][-1]["results"][:4] == ["y", "dy", "s", "tau"]
+    assert {c["kernel"] for c in plan["calls"]} <= kernels
     assert all(k["equations"] for k in spec["kernels"])
-    assert bool(spec["adaptive"]) == (dims["NUM_ADAPTIVE"] > 0) == bool(plan["rate"])
+    assert bool(spec["adaptive"]) == (dims["NUM_ADAPTIVE"] > 0) == ("increment" in plan["calls"][-1]["results"])
     assert [b["name"] for b in spec["status_bits"]][0] == "STATUS_OK"
 
 

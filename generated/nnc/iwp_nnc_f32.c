@@ -7,11 +7,12 @@
  *   (sha256 272131859aff9f89e40b85c84b87ee4560f630617d57acb8e2af27ad78a6fbcc)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   b42915ef7701cf46d13fa3a3f5fb8cb54d72038464a54a709008651c93a3a955
+ *   1dc3528a1fee20b4dbef57f205d102480661bd645b9d322f928e02fd14e01e07
  */
 #include "iwp_nnc_f32.h"
 
 #include <math.h>
+#include <stddef.h>
 
 /* v - v is 0 for finite v and NaN for NaN or Inf; no <math.h> classification macros needed. */
 static int iwp_nnc_f32_finite(float v)
@@ -48,31 +49,6 @@ static void iwp_nnc_f32_reference_eq69(float t, const iwp_nnc_f32_params *p,
   w[1] = w[1] * w[4];
   w[1] = -w[1];
   ref[2] = w[1];
-}
-
-/* (19), (20), (39): y = qd - q1, y' = qd' - q1', s = alpha y + y'
- *   y = -q1 + qd
- *   dy = -dq1 + dqd
- *   s = alpha*(-q1 + qd) - dq1 + dqd
- *   where x = [q1, dq1, dq2, qd, dqd, ddqd]
- * 12 CasADi instructions after common-subexpression elimination.
- */
-static void iwp_nnc_f32_tracking_eq19(const float x[IWP_NNC_F32_NUM_STATE],
-    const iwp_nnc_f32_params *p, float *y, float *dy, float *s)
-{
-  float w[3];
-  w[0] = x[3];
-  w[1] = x[0];
-  w[0] = w[0] - w[1];
-  *y = w[0];
-  w[1] = x[4];
-  w[2] = x[1];
-  w[1] = w[1] - w[2];
-  *dy = w[1];
-  w[2] = p->alpha;
-  w[2] = w[2] * w[0];
-  w[1] = w[1] + w[2];
-  *s = w[1];
 }
 
 /* NOTES.md measurement chain: a = 1 - exp(-2 pi fc T): first-order low-pass, zero-order-hold
@@ -293,230 +269,204 @@ static void iwp_nnc_f32_activation_eq40(const float x[IWP_NNC_F32_NUM_STATE],
   sigma[9] = w[0];
 }
 
-/* (39), (40): tau = -W_hat^T sigma - kp y - kd y' - delta sgn(s)
+/* (19), (20), (39), (40), (43): tau of (39) and the increment T W_hat' of (43) with y, y', s
+ *   y = -q1 + qd
+ *   dy = -dq1 + dqd
+ *   s = alpha*(-q1 + qd) - dq1 + dqd
  *   tau = -delta*sgn(alpha*(-q1 + qd) - dq1 + dqd) - kd*(-dq1 + dqd) - kp*(-q1 + qd) -
  *     sigma1*w_hat1 - sigma10*w_hat10 - sigma2*w_hat2 - sigma3*w_hat3 - sigma4*w_hat4 -
  *     sigma5*w_hat5 - sigma6*w_hat6 - sigma7*w_hat7 - sigma8*w_hat8 - sigma9*w_hat9
+ *   increment[0] = period*(-kappa*n_gain[0]*w_hat1*fabsf(alpha*(q1 - qd) + dq1 - dqd) +
+ *     n_gain[0]*sigma1*(alpha*(-q1 + qd) - dq1 + dqd))
+ *   increment[1] = period*(-kappa*n_gain[1]*w_hat2*fabsf(alpha*(q1 - qd) + dq1 - dqd) +
+ *     n_gain[1]*sigma2*(alpha*(-q1 + qd) - dq1 + dqd))
+ *   increment[2] = period*(-kappa*n_gain[2]*w_hat3*fabsf(alpha*(q1 - qd) + dq1 - dqd) +
+ *     n_gain[2]*sigma3*(alpha*(-q1 + qd) - dq1 + dqd))
+ *   increment[3] = period*(-kappa*n_gain[3]*w_hat4*fabsf(alpha*(q1 - qd) + dq1 - dqd) +
+ *     n_gain[3]*sigma4*(alpha*(-q1 + qd) - dq1 + dqd))
+ *   increment[4] = period*(-kappa*n_gain[4]*w_hat5*fabsf(alpha*(q1 - qd) + dq1 - dqd) +
+ *     n_gain[4]*sigma5*(alpha*(-q1 + qd) - dq1 + dqd))
+ *   increment[5] = period*(-kappa*n_gain[5]*w_hat6*fabsf(alpha*(q1 - qd) + dq1 - dqd) +
+ *     n_gain[5]*sigma6*(alpha*(-q1 + qd) - dq1 + dqd))
+ *   increment[6] = period*(-kappa*n_gain[6]*w_hat7*fabsf(alpha*(q1 - qd) + dq1 - dqd) +
+ *     n_gain[6]*sigma7*(alpha*(-q1 + qd) - dq1 + dqd))
+ *   increment[7] = period*(-kappa*n_gain[7]*w_hat8*fabsf(alpha*(q1 - qd) + dq1 - dqd) +
+ *     n_gain[7]*sigma8*(alpha*(-q1 + qd) - dq1 + dqd))
+ *   increment[8] = period*(-kappa*n_gain[8]*w_hat9*fabsf(alpha*(q1 - qd) + dq1 - dqd) +
+ *     n_gain[8]*sigma9*(alpha*(-q1 + qd) - dq1 + dqd))
+ *   increment[9] = period*(-kappa*n_gain[9]*w_hat10*fabsf(alpha*(q1 - qd) + dq1 - dqd) +
+ *     n_gain[9]*sigma10*(alpha*(-q1 + qd) - dq1 + dqd))
  *   where x = [q1, dq1, dq2, qd, dqd, ddqd]
  *   where sigma = [sigma1, sigma2, sigma3, sigma4, sigma5, sigma6, sigma7, sigma8, sigma9, sigma10]
  *   where a = [w_hat1, w_hat2, w_hat3, w_hat4, w_hat5, w_hat6, w_hat7, w_hat8, w_hat9, w_hat10]
- * 60 CasADi instructions after common-subexpression elimination.
+ * 160 CasADi instructions after common-subexpression elimination.
  */
-static float iwp_nnc_f32_control_eq39(const float x[IWP_NNC_F32_NUM_STATE],
-    const float sigma[IWP_NNC_F32_NUM_NEURONS], const float a[IWP_NNC_F32_NUM_ADAPTIVE],
-    const iwp_nnc_f32_params *p)
+static inline void iwp_nnc_f32_control_eq39(const float x[IWP_NNC_F32_NUM_STATE],
+    const iwp_nnc_f32_params *p, const float sigma[IWP_NNC_F32_NUM_NEURONS],
+    const float a[IWP_NNC_F32_NUM_ADAPTIVE], float *y, float *dy, float *s, float *tau,
+    float increment[IWP_NNC_F32_NUM_ADAPTIVE])
 {
-  float w[6];
-  float tau;
-  w[0] = sigma[0];
-  w[1] = a[0];
-  w[0] = w[0] * w[1];
-  w[1] = sigma[9];
-  w[2] = a[9];
-  w[1] = w[1] * w[2];
-  w[0] = w[0] + w[1];
-  w[1] = sigma[1];
-  w[2] = a[1];
-  w[1] = w[1] * w[2];
-  w[0] = w[0] + w[1];
-  w[1] = sigma[2];
-  w[2] = a[2];
-  w[1] = w[1] * w[2];
-  w[0] = w[0] + w[1];
-  w[1] = sigma[3];
-  w[2] = a[3];
-  w[1] = w[1] * w[2];
-  w[0] = w[0] + w[1];
-  w[1] = sigma[4];
-  w[2] = a[4];
-  w[1] = w[1] * w[2];
-  w[0] = w[0] + w[1];
-  w[1] = sigma[5];
-  w[2] = a[5];
-  w[1] = w[1] * w[2];
-  w[0] = w[0] + w[1];
-  w[1] = sigma[6];
-  w[2] = a[6];
-  w[1] = w[1] * w[2];
-  w[0] = w[0] + w[1];
-  w[1] = sigma[7];
-  w[2] = a[7];
-  w[1] = w[1] * w[2];
-  w[0] = w[0] + w[1];
-  w[1] = sigma[8];
-  w[2] = a[8];
-  w[1] = w[1] * w[2];
-  w[0] = w[0] + w[1];
-  w[1] = p->delta;
-  w[2] = x[4];
-  w[3] = x[1];
-  w[2] = w[2] - w[3];
-  w[3] = p->alpha;
-  w[4] = x[3];
-  w[5] = x[0];
-  w[4] = w[4] - w[5];
-  w[3] = w[3] * w[4];
-  w[3] = w[2] + w[3];
-  w[3] = (w[3] > 0.0f) ? 1.0f : ((w[3] < 0.0f) ? -1.0f : 0.0f);
-  w[1] = w[1] * w[3];
-  w[0] = w[0] + w[1];
-  w[1] = p->kd;
-  w[1] = w[1] * w[2];
-  w[0] = w[0] + w[1];
-  w[1] = p->kp;
-  w[1] = w[1] * w[4];
-  w[0] = w[0] + w[1];
-  w[0] = -w[0];
-  tau = w[0];
-  return tau;
-}
-
-/* (43): W_hat' = s N sigma - kappa |s| N W_hat
- *   rate[0] = -kappa*n_gain[0]*w_hat1*fabsf(alpha*(q1 - qd) + dq1 - dqd) +
- *     n_gain[0]*sigma1*(alpha*(-q1 + qd) - dq1 + dqd)
- *   rate[1] = -kappa*n_gain[1]*w_hat2*fabsf(alpha*(q1 - qd) + dq1 - dqd) +
- *     n_gain[1]*sigma2*(alpha*(-q1 + qd) - dq1 + dqd)
- *   rate[2] = -kappa*n_gain[2]*w_hat3*fabsf(alpha*(q1 - qd) + dq1 - dqd) +
- *     n_gain[2]*sigma3*(alpha*(-q1 + qd) - dq1 + dqd)
- *   rate[3] = -kappa*n_gain[3]*w_hat4*fabsf(alpha*(q1 - qd) + dq1 - dqd) +
- *     n_gain[3]*sigma4*(alpha*(-q1 + qd) - dq1 + dqd)
- *   rate[4] = -kappa*n_gain[4]*w_hat5*fabsf(alpha*(q1 - qd) + dq1 - dqd) +
- *     n_gain[4]*sigma5*(alpha*(-q1 + qd) - dq1 + dqd)
- *   rate[5] = -kappa*n_gain[5]*w_hat6*fabsf(alpha*(q1 - qd) + dq1 - dqd) +
- *     n_gain[5]*sigma6*(alpha*(-q1 + qd) - dq1 + dqd)
- *   rate[6] = -kappa*n_gain[6]*w_hat7*fabsf(alpha*(q1 - qd) + dq1 - dqd) +
- *     n_gain[6]*sigma7*(alpha*(-q1 + qd) - dq1 + dqd)
- *   rate[7] = -kappa*n_gain[7]*w_hat8*fabsf(alpha*(q1 - qd) + dq1 - dqd) +
- *     n_gain[7]*sigma8*(alpha*(-q1 + qd) - dq1 + dqd)
- *   rate[8] = -kappa*n_gain[8]*w_hat9*fabsf(alpha*(q1 - qd) + dq1 - dqd) +
- *     n_gain[8]*sigma9*(alpha*(-q1 + qd) - dq1 + dqd)
- *   rate[9] = -kappa*n_gain[9]*w_hat10*fabsf(alpha*(q1 - qd) + dq1 - dqd) +
- *     n_gain[9]*sigma10*(alpha*(-q1 + qd) - dq1 + dqd)
- *   where x = [q1, dq1, dq2, qd, dqd, ddqd]
- *   where sigma = [sigma1, sigma2, sigma3, sigma4, sigma5, sigma6, sigma7, sigma8, sigma9, sigma10]
- *   where a = [w_hat1, w_hat2, w_hat3, w_hat4, w_hat5, w_hat6, w_hat7, w_hat8, w_hat9, w_hat10]
- * 115 CasADi instructions after common-subexpression elimination.
- */
-static void iwp_nnc_f32_rate_eq43(const float x[IWP_NNC_F32_NUM_STATE],
-    const float sigma[IWP_NNC_F32_NUM_NEURONS], const float a[IWP_NNC_F32_NUM_ADAPTIVE],
-    const iwp_nnc_f32_params *p, float rate[IWP_NNC_F32_NUM_ADAPTIVE])
-{
-  float w[10];
-  w[0] = sigma[0];
-  w[1] = p->n_gain[0];
-  w[0] = w[0] * w[1];
-  w[2] = x[4];
-  w[3] = x[1];
-  w[4] = w[2] - w[3];
-  w[5] = p->alpha;
-  w[6] = x[3];
-  w[7] = x[0];
-  w[8] = w[6] - w[7];
-  w[8] = w[5] * w[8];
-  w[4] = w[4] + w[8];
-  w[0] = w[0] * w[4];
-  w[8] = a[0];
-  w[9] = p->kappa;
-  w[8] = w[8] * w[9];
-  w[8] = w[8] * w[1];
-  w[3] = w[3] - w[2];
-  w[7] = w[7] - w[6];
-  w[5] = w[5] * w[7];
-  w[3] = w[3] + w[5];
-  w[3] = fabsf(w[3]);
-  w[8] = w[8] * w[3];
-  w[0] = w[0] - w[8];
-  rate[0] = w[0];
-  w[0] = sigma[1];
+  float w[31];
+  w[0] = x[3];
+  w[1] = x[0];
+  w[2] = w[0] - w[1];
+  *y = w[2];
+  w[3] = x[4];
+  w[4] = x[1];
+  w[5] = w[3] - w[4];
+  *dy = w[5];
+  w[6] = p->alpha;
+  w[7] = w[6] * w[2];
+  w[7] = w[5] + w[7];
+  *s = w[7];
+  w[8] = sigma[0];
+  w[9] = a[0];
+  w[10] = w[8] * w[9];
+  w[11] = sigma[9];
+  w[12] = a[9];
+  w[13] = w[11] * w[12];
+  w[10] = w[10] + w[13];
+  w[13] = sigma[1];
+  w[14] = a[1];
+  w[15] = w[13] * w[14];
+  w[10] = w[10] + w[15];
+  w[15] = sigma[2];
+  w[16] = a[2];
+  w[17] = w[15] * w[16];
+  w[10] = w[10] + w[17];
+  w[17] = sigma[3];
+  w[18] = a[3];
+  w[19] = w[17] * w[18];
+  w[10] = w[10] + w[19];
+  w[19] = sigma[4];
+  w[20] = a[4];
+  w[21] = w[19] * w[20];
+  w[10] = w[10] + w[21];
+  w[21] = sigma[5];
+  w[22] = a[5];
+  w[23] = w[21] * w[22];
+  w[10] = w[10] + w[23];
+  w[23] = sigma[6];
+  w[24] = a[6];
+  w[25] = w[23] * w[24];
+  w[10] = w[10] + w[25];
+  w[25] = sigma[7];
+  w[26] = a[7];
+  w[27] = w[25] * w[26];
+  w[10] = w[10] + w[27];
+  w[27] = sigma[8];
+  w[28] = a[8];
+  w[29] = w[27] * w[28];
+  w[10] = w[10] + w[29];
+  w[29] = p->delta;
+  w[30] = (w[7] > 0.0f) ? 1.0f : ((w[7] < 0.0f) ? -1.0f : 0.0f);
+  w[29] = w[29] * w[30];
+  w[10] = w[10] + w[29];
+  w[29] = p->kd;
+  w[29] = w[29] * w[5];
+  w[10] = w[10] + w[29];
+  w[29] = p->kp;
+  w[29] = w[29] * w[2];
+  w[10] = w[10] + w[29];
+  w[10] = -w[10];
+  *tau = w[10];
+  w[10] = p->period;
+  w[29] = p->n_gain[0];
+  w[8] = w[8] * w[29];
+  w[8] = w[8] * w[7];
+  w[2] = p->kappa;
+  w[9] = w[9] * w[2];
+  w[9] = w[9] * w[29];
+  w[4] = w[4] - w[3];
+  w[1] = w[1] - w[0];
+  w[6] = w[6] * w[1];
+  w[4] = w[4] + w[6];
+  w[4] = fabsf(w[4]);
+  w[9] = w[9] * w[4];
+  w[8] = w[8] - w[9];
+  w[8] = w[10] * w[8];
+  increment[0] = w[8];
   w[8] = p->n_gain[1];
-  w[0] = w[0] * w[8];
-  w[0] = w[0] * w[4];
-  w[5] = a[1];
-  w[5] = w[5] * w[9];
-  w[5] = w[5] * w[8];
-  w[5] = w[5] * w[3];
-  w[0] = w[0] - w[5];
-  rate[1] = w[0];
-  w[0] = sigma[2];
-  w[5] = p->n_gain[2];
-  w[0] = w[0] * w[5];
-  w[0] = w[0] * w[4];
-  w[8] = a[2];
-  w[8] = w[8] * w[9];
-  w[8] = w[8] * w[5];
-  w[8] = w[8] * w[3];
-  w[0] = w[0] - w[8];
-  rate[2] = w[0];
-  w[0] = sigma[3];
-  w[8] = p->n_gain[3];
-  w[0] = w[0] * w[8];
-  w[0] = w[0] * w[4];
-  w[5] = a[3];
-  w[5] = w[5] * w[9];
-  w[5] = w[5] * w[8];
-  w[5] = w[5] * w[3];
-  w[0] = w[0] - w[5];
-  rate[3] = w[0];
-  w[0] = sigma[4];
-  w[5] = p->n_gain[4];
-  w[0] = w[0] * w[5];
-  w[0] = w[0] * w[4];
-  w[8] = a[4];
-  w[8] = w[8] * w[9];
-  w[8] = w[8] * w[5];
-  w[8] = w[8] * w[3];
-  w[0] = w[0] - w[8];
-  rate[4] = w[0];
-  w[0] = sigma[5];
-  w[8] = p->n_gain[5];
-  w[0] = w[0] * w[8];
-  w[0] = w[0] * w[4];
-  w[5] = a[5];
-  w[5] = w[5] * w[9];
-  w[5] = w[5] * w[8];
-  w[5] = w[5] * w[3];
-  w[0] = w[0] - w[5];
-  rate[5] = w[0];
-  w[0] = sigma[6];
-  w[5] = p->n_gain[6];
-  w[0] = w[0] * w[5];
-  w[0] = w[0] * w[4];
-  w[8] = a[6];
-  w[8] = w[8] * w[9];
-  w[8] = w[8] * w[5];
-  w[8] = w[8] * w[3];
-  w[0] = w[0] - w[8];
-  rate[6] = w[0];
-  w[0] = sigma[7];
-  w[8] = p->n_gain[7];
-  w[0] = w[0] * w[8];
-  w[0] = w[0] * w[4];
-  w[5] = a[7];
-  w[5] = w[5] * w[9];
-  w[5] = w[5] * w[8];
-  w[5] = w[5] * w[3];
-  w[0] = w[0] - w[5];
-  rate[7] = w[0];
-  w[0] = sigma[8];
-  w[5] = p->n_gain[8];
-  w[0] = w[0] * w[5];
-  w[0] = w[0] * w[4];
-  w[8] = a[8];
-  w[8] = w[8] * w[9];
-  w[8] = w[8] * w[5];
-  w[8] = w[8] * w[3];
-  w[0] = w[0] - w[8];
-  rate[8] = w[0];
-  w[0] = sigma[9];
-  w[8] = p->n_gain[9];
-  w[0] = w[0] * w[8];
-  w[0] = w[0] * w[4];
-  w[4] = a[9];
-  w[4] = w[4] * w[9];
-  w[4] = w[4] * w[8];
-  w[4] = w[4] * w[3];
-  w[0] = w[0] - w[4];
-  rate[9] = w[0];
+  w[13] = w[13] * w[8];
+  w[13] = w[13] * w[7];
+  w[14] = w[14] * w[2];
+  w[14] = w[14] * w[8];
+  w[14] = w[14] * w[4];
+  w[13] = w[13] - w[14];
+  w[13] = w[10] * w[13];
+  increment[1] = w[13];
+  w[13] = p->n_gain[2];
+  w[15] = w[15] * w[13];
+  w[15] = w[15] * w[7];
+  w[16] = w[16] * w[2];
+  w[16] = w[16] * w[13];
+  w[16] = w[16] * w[4];
+  w[15] = w[15] - w[16];
+  w[15] = w[10] * w[15];
+  increment[2] = w[15];
+  w[15] = p->n_gain[3];
+  w[17] = w[17] * w[15];
+  w[17] = w[17] * w[7];
+  w[18] = w[18] * w[2];
+  w[18] = w[18] * w[15];
+  w[18] = w[18] * w[4];
+  w[17] = w[17] - w[18];
+  w[17] = w[10] * w[17];
+  increment[3] = w[17];
+  w[17] = p->n_gain[4];
+  w[19] = w[19] * w[17];
+  w[19] = w[19] * w[7];
+  w[20] = w[20] * w[2];
+  w[20] = w[20] * w[17];
+  w[20] = w[20] * w[4];
+  w[19] = w[19] - w[20];
+  w[19] = w[10] * w[19];
+  increment[4] = w[19];
+  w[19] = p->n_gain[5];
+  w[21] = w[21] * w[19];
+  w[21] = w[21] * w[7];
+  w[22] = w[22] * w[2];
+  w[22] = w[22] * w[19];
+  w[22] = w[22] * w[4];
+  w[21] = w[21] - w[22];
+  w[21] = w[10] * w[21];
+  increment[5] = w[21];
+  w[21] = p->n_gain[6];
+  w[23] = w[23] * w[21];
+  w[23] = w[23] * w[7];
+  w[24] = w[24] * w[2];
+  w[24] = w[24] * w[21];
+  w[24] = w[24] * w[4];
+  w[23] = w[23] - w[24];
+  w[23] = w[10] * w[23];
+  increment[6] = w[23];
+  w[23] = p->n_gain[7];
+  w[25] = w[25] * w[23];
+  w[25] = w[25] * w[7];
+  w[26] = w[26] * w[2];
+  w[26] = w[26] * w[23];
+  w[26] = w[26] * w[4];
+  w[25] = w[25] - w[26];
+  w[25] = w[10] * w[25];
+  increment[7] = w[25];
+  w[25] = p->n_gain[8];
+  w[27] = w[27] * w[25];
+  w[27] = w[27] * w[7];
+  w[28] = w[28] * w[2];
+  w[28] = w[28] * w[25];
+  w[28] = w[28] * w[4];
+  w[27] = w[27] - w[28];
+  w[27] = w[10] * w[27];
+  increment[8] = w[27];
+  w[27] = p->n_gain[9];
+  w[11] = w[11] * w[27];
+  w[11] = w[11] * w[7];
+  w[12] = w[12] * w[2];
+  w[12] = w[12] * w[27];
+  w[12] = w[12] * w[4];
+  w[11] = w[11] - w[12];
+  w[10] = w[10] * w[11];
+  increment[9] = w[10];
 }
 
 /* Neumaier's compensated sum: *sum + *comp is the running total. */
@@ -719,10 +669,35 @@ uint32_t iwp_nnc_f32_reset(iwp_nnc_f32_state *s)
   return IWP_NNC_F32_STATUS_OK;
 }
 
-/* out as a step leaves it before the law runs: x recorded, every value 0. */
-static void iwp_nnc_f32_clear(iwp_nnc_f32_output *out, const float x[IWP_NNC_F32_NUM_STATE])
+/* A fault of a measured step also counts as a consecutive fault (it widens the next dt). */
+static uint32_t iwp_nnc_f32_fault(iwp_nnc_f32_state *s, uint32_t status)
 {
+  if (s->consecutive_faults < UINT32_MAX) {
+    s->consecutive_faults += 1u;
+  }
+  return status;
+}/* The three entry points: the estimator's readings (x = [q1, v1, v2, ref]) with ref = (69) at t
+ * or ref given, or the full state x; then the law and the adaptation in one kernel call.
+ * The state is committed only without a fault. */
+uint32_t iwp_nnc_f32_step_full(iwp_nnc_f32_state *s, const float full[IWP_NNC_F32_NUM_STATE],
+    iwp_nnc_f32_output *out)
+{
+  const iwp_nnc_f32_params *p = &s->params;
+  float x[IWP_NNC_F32_NUM_STATE];
+  float tau;
+  uint32_t status = IWP_NNC_F32_STATUS_OK;
   uint32_t i;
+  float estimate[IWP_NNC_F32_NUM_ADAPTIVE];
+  float increment[IWP_NNC_F32_NUM_ADAPTIVE];
+  float next[IWP_NNC_F32_NUM_ADAPTIVE];
+  float next_comp[IWP_NNC_F32_NUM_ADAPTIVE];
+  float sigma[IWP_NNC_F32_NUM_NEURONS];
+  x[0] = full[0];
+  x[1] = full[1];
+  x[2] = full[2];
+  x[3] = full[3];
+  x[4] = full[4];
+  x[5] = full[5];
   out->tau = 0.0f;
   out->tau_unsaturated = 0.0f;
   out->y = 0.0f;
@@ -731,34 +706,19 @@ static void iwp_nnc_f32_clear(iwp_nnc_f32_output *out, const float x[IWP_NNC_F32
   for (i = 0u; i < IWP_NNC_F32_NUM_STATE; ++i) {
     out->x[i] = x[i];
   }
-}
-
-/* The law at x into out and the adaptive states after this period into next; commits
- * nothing (the callers do, once the status holds no fault). On a fault out->tau is 0. */
-static uint32_t iwp_nnc_f32_evaluate(const iwp_nnc_f32_state *s,
-    const float x[IWP_NNC_F32_NUM_STATE], iwp_nnc_f32_output *out,
-    float next[IWP_NNC_F32_NUM_ADAPTIVE], float next_comp[IWP_NNC_F32_NUM_ADAPTIVE])
-{
-  const iwp_nnc_f32_params *p = &s->params;
-  float tau;
-  uint32_t status = IWP_NNC_F32_STATUS_OK;
-  uint32_t i;
-  float estimate[IWP_NNC_F32_NUM_ADAPTIVE];
-  float rate[IWP_NNC_F32_NUM_ADAPTIVE];
-  float sigma[IWP_NNC_F32_NUM_NEURONS];
-  iwp_nnc_f32_clear(out, x);
-  for (i = 0u; i < IWP_NNC_F32_NUM_STATE; ++i) {
-    if (!iwp_nnc_f32_finite(x[i])) {
-      return IWP_NNC_F32_FAULT_NONFINITE_INPUT;
-    }
+  if (!s->initialised) {
+    return IWP_NNC_F32_FAULT_NOT_INITIALISED;
   }
-  iwp_nnc_f32_tracking_eq19(x, p, &out->y, &out->dy, &out->s);
+  if (!iwp_nnc_f32_finite(x[0]) || !iwp_nnc_f32_finite(x[1]) || !iwp_nnc_f32_finite(x[2]) ||
+      !iwp_nnc_f32_finite(x[3]) || !iwp_nnc_f32_finite(x[4]) || !iwp_nnc_f32_finite(x[5])) {
+    return IWP_NNC_F32_FAULT_NONFINITE_INPUT;
+  }
   iwp_nnc_f32_adaptive(s, estimate);
   iwp_nnc_f32_activation_eq40(x, p, sigma);
-  tau = iwp_nnc_f32_control_eq39(x, sigma, estimate, p);
+  iwp_nnc_f32_control_eq39(x, p, sigma, estimate, &out->y, &out->dy, &out->s, &tau, increment);
   out->tau_unsaturated = tau;
   if (!iwp_nnc_f32_finite(tau)) {
-    return IWP_NNC_F32_FAULT_NONFINITE_OUTPUT;
+    return (IWP_NNC_F32_FAULT_NONFINITE_OUTPUT);
   }
   out->tau = tau;
   if (tau > p->saturation) {
@@ -768,129 +728,120 @@ static uint32_t iwp_nnc_f32_evaluate(const iwp_nnc_f32_state *s,
     out->tau = -p->saturation;
     status |= IWP_NNC_F32_STATUS_SATURATED;
   }
-  iwp_nnc_f32_rate_eq43(x, sigma, estimate, p, rate);
   for (i = 0u; i < IWP_NNC_F32_NUM_ADAPTIVE; ++i) {
-    rate[i] *= p->period; /* forward Euler: the increment over one period */
     next[i] = s->adaptive[i];
     next_comp[i] = s->adaptive_comp[i];
-    iwp_nnc_f32_accumulate(&next[i], &next_comp[i], rate[i]);
-    if (!iwp_nnc_f32_finite(rate[i]) || !iwp_nnc_f32_finite(next[i] + next_comp[i])) {
+    iwp_nnc_f32_accumulate(&next[i], &next_comp[i], increment[i]);
+    if (!iwp_nnc_f32_finite(increment[i]) || !iwp_nnc_f32_finite(next[i] + next_comp[i])) {
       out->tau = 0.0f;
-      return IWP_NNC_F32_FAULT_NONFINITE_OUTPUT;
+      return (IWP_NNC_F32_FAULT_NONFINITE_OUTPUT);
     }
   }
-  return status;
-}
-
-static void iwp_nnc_f32_commit_adaptive(iwp_nnc_f32_state *s,
-    const float next[IWP_NNC_F32_NUM_ADAPTIVE],
-    const float next_comp[IWP_NNC_F32_NUM_ADAPTIVE])
-{
-  uint32_t i;
   for (i = 0u; i < IWP_NNC_F32_NUM_ADAPTIVE; ++i) {
     s->adaptive[i] = next[i];
     s->adaptive_comp[i] = next_comp[i];
   }
-}
-
-uint32_t iwp_nnc_f32_step_full(iwp_nnc_f32_state *s, const float x[IWP_NNC_F32_NUM_STATE],
-    iwp_nnc_f32_output *out)
-{
-  uint32_t status;
-  float next[IWP_NNC_F32_NUM_ADAPTIVE];
-  float next_comp[IWP_NNC_F32_NUM_ADAPTIVE];
-  if (!s->initialised) {
-    iwp_nnc_f32_clear(out, x);
-    return IWP_NNC_F32_FAULT_NOT_INITIALISED;
-  }
-  status = iwp_nnc_f32_evaluate(s, x, out, next, next_comp);
-  if ((status & IWP_NNC_F32_FAULT_MASK) == 0u) {
-    iwp_nnc_f32_commit_adaptive(s, next, next_comp);
-  }
   return status;
 }
 
-/* Checks the readings q against the committed ones and estimates the velocities v; commits
- * nothing. */
-static uint32_t iwp_nnc_f32_measure(const iwp_nnc_f32_state *s,
-    const float q[IWP_NNC_F32_NUM_ENCODERS], float v[IWP_NNC_F32_NUM_ENCODERS])
-{
-  const iwp_nnc_f32_params *p = &s->params;
-  float max_speed[IWP_NNC_F32_NUM_ENCODERS];
-  float dt;
-  uint32_t i;
-  for (i = 0u; i < IWP_NNC_F32_NUM_ENCODERS; ++i) {
-    if (!iwp_nnc_f32_finite(q[i])) {
-      return IWP_NNC_F32_FAULT_NONFINITE_INPUT;
-    }
-    if (fabsf(q[i]) > p->max_angle) {
-      return IWP_NNC_F32_FAULT_ANGLE_RANGE;
-    }
-    v[i] = s->dq_est[i];
-  }
-  if (!s->primed) {
-    return IWP_NNC_F32_STATUS_OK;
-  }
-  /* a missed period widens both the allowed step and the difference quotient */
-  dt = p->period * (1.0f + (float)s->consecutive_faults);
-  max_speed[0] = p->max_pendulum_speed;
-  max_speed[1] = p->max_wheel_speed;
-  for (i = 0u; i < IWP_NNC_F32_NUM_ENCODERS; ++i) {
-    if (fabsf(q[i] - s->q_prev[i]) > max_speed[i] * dt) {
-      return IWP_NNC_F32_FAULT_ENCODER_JUMP;
-    }
-  }
-  for (i = 0u; i < IWP_NNC_F32_NUM_ENCODERS; ++i) {
-    v[i] = iwp_nnc_f32_velocity_estimate(q[i], s->q_prev[i], s->dq_est[i], dt, s->lowpass_gain);
-  }
-  return IWP_NNC_F32_STATUS_OK;
-}
 
 uint32_t iwp_nnc_f32_step_reference(iwp_nnc_f32_state *s, float q1, float q2,
     const float ref[IWP_NNC_F32_NUM_REF], iwp_nnc_f32_output *out)
 {
+  const iwp_nnc_f32_params *p = &s->params;
   float x[IWP_NNC_F32_NUM_STATE];
-  float q[IWP_NNC_F32_NUM_ENCODERS];
-  float v[IWP_NNC_F32_NUM_ENCODERS];
-  uint32_t status;
+  float tau;
+  uint32_t status = IWP_NNC_F32_STATUS_OK;
   uint32_t i;
+  float estimate[IWP_NNC_F32_NUM_ADAPTIVE];
+  float increment[IWP_NNC_F32_NUM_ADAPTIVE];
   float next[IWP_NNC_F32_NUM_ADAPTIVE];
   float next_comp[IWP_NNC_F32_NUM_ADAPTIVE];
-  q[0] = q1;
-  q[1] = q2;
+  float sigma[IWP_NNC_F32_NUM_NEURONS];
   x[0] = q1;
   x[1] = s->dq_est[0];
   x[2] = s->dq_est[1];
   x[3] = ref[0];
   x[4] = ref[1];
   x[5] = ref[2];
+  out->tau = 0.0f;
+  out->tau_unsaturated = 0.0f;
+  out->y = 0.0f;
+  out->dy = 0.0f;
+  out->s = 0.0f;
+  for (i = 0u; i < IWP_NNC_F32_NUM_STATE; ++i) {
+    out->x[i] = x[i];
+  }
   if (!s->initialised) {
-    iwp_nnc_f32_clear(out, x);
     return IWP_NNC_F32_FAULT_NOT_INITIALISED;
   }
-  status = iwp_nnc_f32_measure(s, q, v);
-  if (status == IWP_NNC_F32_STATUS_OK) {
-    x[1] = v[0];
-    x[2] = v[1];
-    status = iwp_nnc_f32_evaluate(s, x, out, next, next_comp);
-  } else {
-    iwp_nnc_f32_clear(out, x);
+  /* the readings: finite, within +-max_angle, steps within max speed x dt; a missed period
+   * widens both the allowed step and the difference quotient */
+  if (!iwp_nnc_f32_finite(q1)) {
+    return iwp_nnc_f32_fault(s, IWP_NNC_F32_FAULT_NONFINITE_INPUT);
   }
-  if ((status & IWP_NNC_F32_FAULT_MASK) != 0u) {
-    if (s->consecutive_faults < UINT32_MAX) {
-      s->consecutive_faults += 1u;
+  if (fabsf(q1) > p->max_angle) {
+    return iwp_nnc_f32_fault(s, IWP_NNC_F32_FAULT_ANGLE_RANGE);
+  }
+  if (!iwp_nnc_f32_finite(q2)) {
+    return iwp_nnc_f32_fault(s, IWP_NNC_F32_FAULT_NONFINITE_INPUT);
+  }
+  if (fabsf(q2) > p->max_angle) {
+    return iwp_nnc_f32_fault(s, IWP_NNC_F32_FAULT_ANGLE_RANGE);
+  }
+  if (s->primed) {
+    const float dt = p->period * (1.0f + (float)s->consecutive_faults);
+    if (fabsf(q1 - s->q_prev[0]) > p->max_pendulum_speed * dt ||
+        fabsf(q2 - s->q_prev[1]) > p->max_wheel_speed * dt) {
+      return iwp_nnc_f32_fault(s, IWP_NNC_F32_FAULT_ENCODER_JUMP);
     }
-    return status;
+    x[1] = iwp_nnc_f32_velocity_estimate(q1, s->q_prev[0], s->dq_est[0], dt, s->lowpass_gain);
+    x[2] = iwp_nnc_f32_velocity_estimate(q2, s->q_prev[1], s->dq_est[1], dt, s->lowpass_gain);
+    out->x[1] = x[1];
+    out->x[2] = x[2];
   }
-  for (i = 0u; i < IWP_NNC_F32_NUM_ENCODERS; ++i) {
-    s->q_prev[i] = q[i];
-    s->dq_est[i] = v[i];
+  /* x[0..2] are finite now: q1 was checked, and the jump check bounds each difference quotient
+   * by its max speed */
+  if (!iwp_nnc_f32_finite(x[3]) || !iwp_nnc_f32_finite(x[4]) || !iwp_nnc_f32_finite(x[5])) {
+    return iwp_nnc_f32_fault(s, IWP_NNC_F32_FAULT_NONFINITE_INPUT);
   }
+  iwp_nnc_f32_adaptive(s, estimate);
+  iwp_nnc_f32_activation_eq40(x, p, sigma);
+  iwp_nnc_f32_control_eq39(x, p, sigma, estimate, &out->y, &out->dy, &out->s, &tau, increment);
+  out->tau_unsaturated = tau;
+  if (!iwp_nnc_f32_finite(tau)) {
+    return iwp_nnc_f32_fault(s, IWP_NNC_F32_FAULT_NONFINITE_OUTPUT);
+  }
+  out->tau = tau;
+  if (tau > p->saturation) {
+    out->tau = p->saturation;
+    status |= IWP_NNC_F32_STATUS_SATURATED;
+  } else if (tau < -p->saturation) {
+    out->tau = -p->saturation;
+    status |= IWP_NNC_F32_STATUS_SATURATED;
+  }
+  for (i = 0u; i < IWP_NNC_F32_NUM_ADAPTIVE; ++i) {
+    next[i] = s->adaptive[i];
+    next_comp[i] = s->adaptive_comp[i];
+    iwp_nnc_f32_accumulate(&next[i], &next_comp[i], increment[i]);
+    if (!iwp_nnc_f32_finite(increment[i]) || !iwp_nnc_f32_finite(next[i] + next_comp[i])) {
+      out->tau = 0.0f;
+      return iwp_nnc_f32_fault(s, IWP_NNC_F32_FAULT_NONFINITE_OUTPUT);
+    }
+  }
+  s->q_prev[0] = q1;
+  s->q_prev[1] = q2;
+  s->dq_est[0] = x[1];
+  s->dq_est[1] = x[2];
   s->primed = 1u;
   s->consecutive_faults = 0u;
-  iwp_nnc_f32_commit_adaptive(s, next, next_comp);
+  for (i = 0u; i < IWP_NNC_F32_NUM_ADAPTIVE; ++i) {
+    s->adaptive[i] = next[i];
+    s->adaptive_comp[i] = next_comp[i];
+  }
   return status;
 }
+
 
 void iwp_nnc_f32_reference(const iwp_nnc_f32_params *p, float t, float ref[IWP_NNC_F32_NUM_REF])
 {
@@ -900,9 +851,96 @@ void iwp_nnc_f32_reference(const iwp_nnc_f32_params *p, float t, float ref[IWP_N
 uint32_t iwp_nnc_f32_step(iwp_nnc_f32_state *s, float q1, float q2, float t,
     iwp_nnc_f32_output *out)
 {
-  float ref[IWP_NNC_F32_NUM_REF];
-  iwp_nnc_f32_reference(&s->params, t, ref);
-  return iwp_nnc_f32_step_reference(s, q1, q2, ref, out);
+  const iwp_nnc_f32_params *p = &s->params;
+  float x[IWP_NNC_F32_NUM_STATE];
+  float tau;
+  uint32_t status = IWP_NNC_F32_STATUS_OK;
+  uint32_t i;
+  float estimate[IWP_NNC_F32_NUM_ADAPTIVE];
+  float increment[IWP_NNC_F32_NUM_ADAPTIVE];
+  float next[IWP_NNC_F32_NUM_ADAPTIVE];
+  float next_comp[IWP_NNC_F32_NUM_ADAPTIVE];
+  float sigma[IWP_NNC_F32_NUM_NEURONS];
+  x[0] = q1;
+  x[1] = s->dq_est[0];
+  x[2] = s->dq_est[1];
+  iwp_nnc_f32_reference_eq69(t, p, &x[3]);
+  out->tau = 0.0f;
+  out->tau_unsaturated = 0.0f;
+  out->y = 0.0f;
+  out->dy = 0.0f;
+  out->s = 0.0f;
+  for (i = 0u; i < IWP_NNC_F32_NUM_STATE; ++i) {
+    out->x[i] = x[i];
+  }
+  if (!s->initialised) {
+    return IWP_NNC_F32_FAULT_NOT_INITIALISED;
+  }
+  /* the readings: finite, within +-max_angle, steps within max speed x dt; a missed period
+   * widens both the allowed step and the difference quotient */
+  if (!iwp_nnc_f32_finite(q1)) {
+    return iwp_nnc_f32_fault(s, IWP_NNC_F32_FAULT_NONFINITE_INPUT);
+  }
+  if (fabsf(q1) > p->max_angle) {
+    return iwp_nnc_f32_fault(s, IWP_NNC_F32_FAULT_ANGLE_RANGE);
+  }
+  if (!iwp_nnc_f32_finite(q2)) {
+    return iwp_nnc_f32_fault(s, IWP_NNC_F32_FAULT_NONFINITE_INPUT);
+  }
+  if (fabsf(q2) > p->max_angle) {
+    return iwp_nnc_f32_fault(s, IWP_NNC_F32_FAULT_ANGLE_RANGE);
+  }
+  if (s->primed) {
+    const float dt = p->period * (1.0f + (float)s->consecutive_faults);
+    if (fabsf(q1 - s->q_prev[0]) > p->max_pendulum_speed * dt ||
+        fabsf(q2 - s->q_prev[1]) > p->max_wheel_speed * dt) {
+      return iwp_nnc_f32_fault(s, IWP_NNC_F32_FAULT_ENCODER_JUMP);
+    }
+    x[1] = iwp_nnc_f32_velocity_estimate(q1, s->q_prev[0], s->dq_est[0], dt, s->lowpass_gain);
+    x[2] = iwp_nnc_f32_velocity_estimate(q2, s->q_prev[1], s->dq_est[1], dt, s->lowpass_gain);
+    out->x[1] = x[1];
+    out->x[2] = x[2];
+  }
+  /* x[0..2] are finite now: q1 was checked, and the jump check bounds each difference quotient
+   * by its max speed */
+  if (!iwp_nnc_f32_finite(x[3]) || !iwp_nnc_f32_finite(x[4]) || !iwp_nnc_f32_finite(x[5])) {
+    return iwp_nnc_f32_fault(s, IWP_NNC_F32_FAULT_NONFINITE_INPUT);
+  }
+  iwp_nnc_f32_adaptive(s, estimate);
+  iwp_nnc_f32_activation_eq40(x, p, sigma);
+  iwp_nnc_f32_control_eq39(x, p, sigma, estimate, &out->y, &out->dy, &out->s, &tau, increment);
+  out->tau_unsaturated = tau;
+  if (!iwp_nnc_f32_finite(tau)) {
+    return iwp_nnc_f32_fault(s, IWP_NNC_F32_FAULT_NONFINITE_OUTPUT);
+  }
+  out->tau = tau;
+  if (tau > p->saturation) {
+    out->tau = p->saturation;
+    status |= IWP_NNC_F32_STATUS_SATURATED;
+  } else if (tau < -p->saturation) {
+    out->tau = -p->saturation;
+    status |= IWP_NNC_F32_STATUS_SATURATED;
+  }
+  for (i = 0u; i < IWP_NNC_F32_NUM_ADAPTIVE; ++i) {
+    next[i] = s->adaptive[i];
+    next_comp[i] = s->adaptive_comp[i];
+    iwp_nnc_f32_accumulate(&next[i], &next_comp[i], increment[i]);
+    if (!iwp_nnc_f32_finite(increment[i]) || !iwp_nnc_f32_finite(next[i] + next_comp[i])) {
+      out->tau = 0.0f;
+      return iwp_nnc_f32_fault(s, IWP_NNC_F32_FAULT_NONFINITE_OUTPUT);
+    }
+  }
+  s->q_prev[0] = q1;
+  s->q_prev[1] = q2;
+  s->dq_est[0] = x[1];
+  s->dq_est[1] = x[2];
+  s->primed = 1u;
+  s->consecutive_faults = 0u;
+  for (i = 0u; i < IWP_NNC_F32_NUM_ADAPTIVE; ++i) {
+    s->adaptive[i] = next[i];
+    s->adaptive_comp[i] = next_comp[i];
+  }
+  return status;
 }
 
 void iwp_nnc_f32_estimator(const iwp_nnc_f32_state *s, float q_prev[IWP_NNC_F32_NUM_ENCODERS],

@@ -7,7 +7,7 @@
  *   (sha256 272131859aff9f89e40b85c84b87ee4560f630617d57acb8e2af27ad78a6fbcc)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   f6bb96eb874da91789f964e88b4f7f92e6d4b481ec722047716511c5d7a9befc
+ *   9d1220d08adc6e60f3e62676db4597e94ecde54df14be09fb66e428a45bc81b2
  */
 #ifndef IWP_NNC_F32_H
 #define IWP_NNC_F32_H
@@ -21,7 +21,7 @@
  *   - Reference: (69) qd = a sin(omega t) + b and its derivatives.
  *   - Output: saturated to |tau| <= saturation; status bit SATURATED when clamped.
  *   - Adaptation: W_hat, the L = 10 output weights of (40); forward Euler at T: a[k+1] = a[k] + T
- *     rate(x[k], a[k]), the rate of rate_eq43.
+ *     rate(x[k], a[k]), the increment of control_eq39.
  *     The sum is compensated (Neumaier), carried in adaptive_comp: an increment T N (s sigma -
  *     kappa |s| W_hat) far below one ulp of W_hat would be lost.
  *

@@ -7,7 +7,7 @@
  *   (sha256 272131859aff9f89e40b85c84b87ee4560f630617d57acb8e2af27ad78a6fbcc)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   8357bd757ba1aa2c45c4941e0cdf96009ef35e0dccd84bf28d6aca781fa6f08c
+ *   78ab1136d12bb5b8f8fea450ac68ceca57d596626ebaf2e8c2ecb129355a0269
  */
 #ifndef IWP_NNC_F64_H
 #define IWP_NNC_F64_H
@@ -21,7 +21,7 @@
  *   - Reference: (69) qd = a sin(omega t) + b and its derivatives.
  *   - Output: saturated to |tau| <= saturation; status bit SATURATED when clamped.
  *   - Adaptation: W_hat, the L = 10 output weights of (40); forward Euler at T: a[k+1] = a[k] + T
- *     rate(x[k], a[k]), the rate of rate_eq43.
+ *     rate(x[k], a[k]), the increment of control_eq39.
  *
  * Fault contract:
  *   - A step that reports a fault bit outputs tau = 0 V and leaves every state field (parameters,

@@ -7,11 +7,12 @@
  *   (sha256 272131859aff9f89e40b85c84b87ee4560f630617d57acb8e2af27ad78a6fbcc)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   40d81902dabec3d3dc2a92f00442a1d0770d91eda788b44db488bfe23236b0a5
+ *   1576311aa0b71c5a269aff80e07b9921c3297404e355aded545325ebb41454a4
  */
 #include "iwp_pid_f32.h"
 
 #include <math.h>
+#include <stddef.h>
 
 /* v - v is 0 for finite v and NaN for NaN or Inf; no <math.h> classification macros needed. */
 static int iwp_pid_f32_finite(float v)
@@ -48,31 +49,6 @@ static void iwp_pid_f32_reference_eq69(float t, const iwp_pid_f32_params *p,
   w[1] = w[1] * w[4];
   w[1] = -w[1];
   ref[2] = w[1];
-}
-
-/* (19), (20), (39): y = qd - q1, y' = qd' - q1', s = alpha y + y'
- *   y = -q1 + qd
- *   dy = -dq1 + dqd
- *   s = alpha*(-q1 + qd) - dq1 + dqd
- *   where x = [q1, dq1, dq2, qd, dqd, ddqd]
- * 12 CasADi instructions after common-subexpression elimination.
- */
-static void iwp_pid_f32_tracking_eq19(const float x[IWP_PID_F32_NUM_STATE],
-    const iwp_pid_f32_params *p, float *y, float *dy, float *s)
-{
-  float w[3];
-  w[0] = x[3];
-  w[1] = x[0];
-  w[0] = w[0] - w[1];
-  *y = w[0];
-  w[1] = x[4];
-  w[2] = x[1];
-  w[1] = w[1] - w[2];
-  *dy = w[1];
-  w[2] = p->alpha;
-  w[2] = w[2] * w[0];
-  w[1] = w[1] + w[2];
-  *s = w[1];
 }
 
 /* NOTES.md measurement chain: a = 1 - exp(-2 pi fc T): first-order low-pass, zero-order-hold
@@ -119,50 +95,47 @@ static float iwp_pid_f32_velocity_estimate(float q, float q_prev, float v_prev, 
   return v;
 }
 
-/* (67): tau = -kp y - ki z - kd y'
+/* (19), (20), (39), (67): tau = -kp y - ki z - kd y' and z' = y, with y, y', s
+ *   y = -q1 + qd
+ *   dy = -dq1 + dqd
+ *   s = alpha*(-q1 + qd) - dq1 + dqd
  *   tau = -kd*(-dq1 + dqd) - ki*z - kp*(-q1 + qd)
+ *   increment[0] = period*(-q1 + qd)
  *   where x = [q1, dq1, dq2, qd, dqd, ddqd]
  *   where a = [z]
- * 17 CasADi instructions after common-subexpression elimination.
+ * 26 CasADi instructions after common-subexpression elimination.
  */
-static float iwp_pid_f32_control_eq67(const float x[IWP_PID_F32_NUM_STATE],
-    const float a[IWP_PID_F32_NUM_ADAPTIVE], const iwp_pid_f32_params *p)
+static inline void iwp_pid_f32_control_eq67(const float x[IWP_PID_F32_NUM_STATE],
+    const iwp_pid_f32_params *p, const float a[IWP_PID_F32_NUM_ADAPTIVE], float *y, float *dy,
+    float *s, float *tau, float increment[IWP_PID_F32_NUM_ADAPTIVE])
 {
   float w[4];
-  float tau;
-  w[0] = a[0];
-  w[1] = p->ki;
-  w[0] = w[0] * w[1];
-  w[1] = p->kd;
-  w[2] = x[4];
-  w[3] = x[1];
-  w[2] = w[2] - w[3];
-  w[1] = w[1] * w[2];
-  w[0] = w[0] + w[1];
-  w[1] = p->kp;
-  w[2] = x[3];
-  w[3] = x[0];
-  w[2] = w[2] - w[3];
-  w[1] = w[1] * w[2];
-  w[0] = w[0] + w[1];
-  w[0] = -w[0];
-  tau = w[0];
-  return tau;
-}
-
-/* (67): z' = y
- *   rate[0] = -q1 + qd
- *   where x = [q1, dq1, dq2, qd, dqd, ddqd]
- * 4 CasADi instructions after common-subexpression elimination.
- */
-static void iwp_pid_f32_rate_integral(const float x[IWP_PID_F32_NUM_STATE],
-    float rate[IWP_PID_F32_NUM_ADAPTIVE])
-{
-  float w[2];
   w[0] = x[3];
   w[1] = x[0];
   w[0] = w[0] - w[1];
-  rate[0] = w[0];
+  *y = w[0];
+  w[1] = x[4];
+  w[2] = x[1];
+  w[1] = w[1] - w[2];
+  *dy = w[1];
+  w[2] = p->alpha;
+  w[2] = w[2] * w[0];
+  w[2] = w[1] + w[2];
+  *s = w[2];
+  w[2] = a[0];
+  w[3] = p->ki;
+  w[2] = w[2] * w[3];
+  w[3] = p->kd;
+  w[3] = w[3] * w[1];
+  w[2] = w[2] + w[3];
+  w[3] = p->kp;
+  w[3] = w[3] * w[0];
+  w[2] = w[2] + w[3];
+  w[2] = -w[2];
+  *tau = w[2];
+  w[2] = p->period;
+  w[2] = w[2] * w[0];
+  increment[0] = w[2];
 }
 
 /* Neumaier's compensated sum: *sum + *comp is the running total. */
@@ -319,10 +292,34 @@ uint32_t iwp_pid_f32_reset(iwp_pid_f32_state *s)
   return IWP_PID_F32_STATUS_OK;
 }
 
-/* out as a step leaves it before the law runs: x recorded, every value 0. */
-static void iwp_pid_f32_clear(iwp_pid_f32_output *out, const float x[IWP_PID_F32_NUM_STATE])
+/* A fault of a measured step also counts as a consecutive fault (it widens the next dt). */
+static uint32_t iwp_pid_f32_fault(iwp_pid_f32_state *s, uint32_t status)
 {
+  if (s->consecutive_faults < UINT32_MAX) {
+    s->consecutive_faults += 1u;
+  }
+  return status;
+}/* The three entry points: the estimator's readings (x = [q1, v1, v2, ref]) with ref = (69) at t
+ * or ref given, or the full state x; then the law and the adaptation in one kernel call.
+ * The state is committed only without a fault. */
+uint32_t iwp_pid_f32_step_full(iwp_pid_f32_state *s, const float full[IWP_PID_F32_NUM_STATE],
+    iwp_pid_f32_output *out)
+{
+  const iwp_pid_f32_params *p = &s->params;
+  float x[IWP_PID_F32_NUM_STATE];
+  float tau;
+  uint32_t status = IWP_PID_F32_STATUS_OK;
   uint32_t i;
+  float estimate[IWP_PID_F32_NUM_ADAPTIVE];
+  float increment[IWP_PID_F32_NUM_ADAPTIVE];
+  float next[IWP_PID_F32_NUM_ADAPTIVE];
+  float next_comp[IWP_PID_F32_NUM_ADAPTIVE];
+  x[0] = full[0];
+  x[1] = full[1];
+  x[2] = full[2];
+  x[3] = full[3];
+  x[4] = full[4];
+  x[5] = full[5];
   out->tau = 0.0f;
   out->tau_unsaturated = 0.0f;
   out->y = 0.0f;
@@ -331,32 +328,18 @@ static void iwp_pid_f32_clear(iwp_pid_f32_output *out, const float x[IWP_PID_F32
   for (i = 0u; i < IWP_PID_F32_NUM_STATE; ++i) {
     out->x[i] = x[i];
   }
-}
-
-/* The law at x into out and the adaptive states after this period into next; commits
- * nothing (the callers do, once the status holds no fault). On a fault out->tau is 0. */
-static uint32_t iwp_pid_f32_evaluate(const iwp_pid_f32_state *s,
-    const float x[IWP_PID_F32_NUM_STATE], iwp_pid_f32_output *out,
-    float next[IWP_PID_F32_NUM_ADAPTIVE], float next_comp[IWP_PID_F32_NUM_ADAPTIVE])
-{
-  const iwp_pid_f32_params *p = &s->params;
-  float tau;
-  uint32_t status = IWP_PID_F32_STATUS_OK;
-  uint32_t i;
-  float estimate[IWP_PID_F32_NUM_ADAPTIVE];
-  float rate[IWP_PID_F32_NUM_ADAPTIVE];
-  iwp_pid_f32_clear(out, x);
-  for (i = 0u; i < IWP_PID_F32_NUM_STATE; ++i) {
-    if (!iwp_pid_f32_finite(x[i])) {
-      return IWP_PID_F32_FAULT_NONFINITE_INPUT;
-    }
+  if (!s->initialised) {
+    return IWP_PID_F32_FAULT_NOT_INITIALISED;
   }
-  iwp_pid_f32_tracking_eq19(x, p, &out->y, &out->dy, &out->s);
+  if (!iwp_pid_f32_finite(x[0]) || !iwp_pid_f32_finite(x[1]) || !iwp_pid_f32_finite(x[2]) ||
+      !iwp_pid_f32_finite(x[3]) || !iwp_pid_f32_finite(x[4]) || !iwp_pid_f32_finite(x[5])) {
+    return IWP_PID_F32_FAULT_NONFINITE_INPUT;
+  }
   iwp_pid_f32_adaptive(s, estimate);
-  tau = iwp_pid_f32_control_eq67(x, estimate, p);
+  iwp_pid_f32_control_eq67(x, p, estimate, &out->y, &out->dy, &out->s, &tau, increment);
   out->tau_unsaturated = tau;
   if (!iwp_pid_f32_finite(tau)) {
-    return IWP_PID_F32_FAULT_NONFINITE_OUTPUT;
+    return (IWP_PID_F32_FAULT_NONFINITE_OUTPUT);
   }
   out->tau = tau;
   if (tau > p->saturation) {
@@ -366,136 +349,134 @@ static uint32_t iwp_pid_f32_evaluate(const iwp_pid_f32_state *s,
     out->tau = -p->saturation;
     status |= IWP_PID_F32_STATUS_SATURATED;
   }
-  iwp_pid_f32_rate_integral(x, rate);
   for (i = 0u; i < IWP_PID_F32_NUM_ADAPTIVE; ++i) {
-    rate[i] *= p->period; /* forward Euler: the increment over one period */
     /* Conditional integration (beyond the paper, when p->conditional_integration = 1): tau falls as
      * the state grows, so freeze it while saturated high with a falling increment, or low with a
      * rising one. */
     if (p->conditional_integration != 0u &&
-        ((tau > p->saturation && rate[i] < 0.0f) || (tau < -p->saturation && rate[i] > 0.0f))) {
-      rate[i] = 0.0f;
+        ((tau > p->saturation && increment[i] < 0.0f) || (tau < -p->saturation
+            && increment[i] > 0.0f))) {
+      increment[i] = 0.0f;
     }
     next[i] = s->adaptive[i];
     next_comp[i] = s->adaptive_comp[i];
-    iwp_pid_f32_accumulate(&next[i], &next_comp[i], rate[i]);
-    if (!iwp_pid_f32_finite(rate[i]) || !iwp_pid_f32_finite(next[i] + next_comp[i])) {
+    iwp_pid_f32_accumulate(&next[i], &next_comp[i], increment[i]);
+    if (!iwp_pid_f32_finite(increment[i]) || !iwp_pid_f32_finite(next[i] + next_comp[i])) {
       out->tau = 0.0f;
-      return IWP_PID_F32_FAULT_NONFINITE_OUTPUT;
+      return (IWP_PID_F32_FAULT_NONFINITE_OUTPUT);
     }
   }
-  return status;
-}
-
-static void iwp_pid_f32_commit_adaptive(iwp_pid_f32_state *s,
-    const float next[IWP_PID_F32_NUM_ADAPTIVE],
-    const float next_comp[IWP_PID_F32_NUM_ADAPTIVE])
-{
-  uint32_t i;
   for (i = 0u; i < IWP_PID_F32_NUM_ADAPTIVE; ++i) {
     s->adaptive[i] = next[i];
     s->adaptive_comp[i] = next_comp[i];
   }
-}
-
-uint32_t iwp_pid_f32_step_full(iwp_pid_f32_state *s, const float x[IWP_PID_F32_NUM_STATE],
-    iwp_pid_f32_output *out)
-{
-  uint32_t status;
-  float next[IWP_PID_F32_NUM_ADAPTIVE];
-  float next_comp[IWP_PID_F32_NUM_ADAPTIVE];
-  if (!s->initialised) {
-    iwp_pid_f32_clear(out, x);
-    return IWP_PID_F32_FAULT_NOT_INITIALISED;
-  }
-  status = iwp_pid_f32_evaluate(s, x, out, next, next_comp);
-  if ((status & IWP_PID_F32_FAULT_MASK) == 0u) {
-    iwp_pid_f32_commit_adaptive(s, next, next_comp);
-  }
   return status;
 }
 
-/* Checks the readings q against the committed ones and estimates the velocities v; commits
- * nothing. */
-static uint32_t iwp_pid_f32_measure(const iwp_pid_f32_state *s,
-    const float q[IWP_PID_F32_NUM_ENCODERS], float v[IWP_PID_F32_NUM_ENCODERS])
-{
-  const iwp_pid_f32_params *p = &s->params;
-  float max_speed[IWP_PID_F32_NUM_ENCODERS];
-  float dt;
-  uint32_t i;
-  for (i = 0u; i < IWP_PID_F32_NUM_ENCODERS; ++i) {
-    if (!iwp_pid_f32_finite(q[i])) {
-      return IWP_PID_F32_FAULT_NONFINITE_INPUT;
-    }
-    if (fabsf(q[i]) > p->max_angle) {
-      return IWP_PID_F32_FAULT_ANGLE_RANGE;
-    }
-    v[i] = s->dq_est[i];
-  }
-  if (!s->primed) {
-    return IWP_PID_F32_STATUS_OK;
-  }
-  /* a missed period widens both the allowed step and the difference quotient */
-  dt = p->period * (1.0f + (float)s->consecutive_faults);
-  max_speed[0] = p->max_pendulum_speed;
-  max_speed[1] = p->max_wheel_speed;
-  for (i = 0u; i < IWP_PID_F32_NUM_ENCODERS; ++i) {
-    if (fabsf(q[i] - s->q_prev[i]) > max_speed[i] * dt) {
-      return IWP_PID_F32_FAULT_ENCODER_JUMP;
-    }
-  }
-  for (i = 0u; i < IWP_PID_F32_NUM_ENCODERS; ++i) {
-    v[i] = iwp_pid_f32_velocity_estimate(q[i], s->q_prev[i], s->dq_est[i], dt, s->lowpass_gain);
-  }
-  return IWP_PID_F32_STATUS_OK;
-}
 
 uint32_t iwp_pid_f32_step_reference(iwp_pid_f32_state *s, float q1, float q2,
     const float ref[IWP_PID_F32_NUM_REF], iwp_pid_f32_output *out)
 {
+  const iwp_pid_f32_params *p = &s->params;
   float x[IWP_PID_F32_NUM_STATE];
-  float q[IWP_PID_F32_NUM_ENCODERS];
-  float v[IWP_PID_F32_NUM_ENCODERS];
-  uint32_t status;
+  float tau;
+  uint32_t status = IWP_PID_F32_STATUS_OK;
   uint32_t i;
+  float estimate[IWP_PID_F32_NUM_ADAPTIVE];
+  float increment[IWP_PID_F32_NUM_ADAPTIVE];
   float next[IWP_PID_F32_NUM_ADAPTIVE];
   float next_comp[IWP_PID_F32_NUM_ADAPTIVE];
-  q[0] = q1;
-  q[1] = q2;
   x[0] = q1;
   x[1] = s->dq_est[0];
   x[2] = s->dq_est[1];
   x[3] = ref[0];
   x[4] = ref[1];
   x[5] = ref[2];
+  out->tau = 0.0f;
+  out->tau_unsaturated = 0.0f;
+  out->y = 0.0f;
+  out->dy = 0.0f;
+  out->s = 0.0f;
+  for (i = 0u; i < IWP_PID_F32_NUM_STATE; ++i) {
+    out->x[i] = x[i];
+  }
   if (!s->initialised) {
-    iwp_pid_f32_clear(out, x);
     return IWP_PID_F32_FAULT_NOT_INITIALISED;
   }
-  status = iwp_pid_f32_measure(s, q, v);
-  if (status == IWP_PID_F32_STATUS_OK) {
-    x[1] = v[0];
-    x[2] = v[1];
-    status = iwp_pid_f32_evaluate(s, x, out, next, next_comp);
-  } else {
-    iwp_pid_f32_clear(out, x);
+  /* the readings: finite, within +-max_angle, steps within max speed x dt; a missed period
+   * widens both the allowed step and the difference quotient */
+  if (!iwp_pid_f32_finite(q1)) {
+    return iwp_pid_f32_fault(s, IWP_PID_F32_FAULT_NONFINITE_INPUT);
   }
-  if ((status & IWP_PID_F32_FAULT_MASK) != 0u) {
-    if (s->consecutive_faults < UINT32_MAX) {
-      s->consecutive_faults += 1u;
+  if (fabsf(q1) > p->max_angle) {
+    return iwp_pid_f32_fault(s, IWP_PID_F32_FAULT_ANGLE_RANGE);
+  }
+  if (!iwp_pid_f32_finite(q2)) {
+    return iwp_pid_f32_fault(s, IWP_PID_F32_FAULT_NONFINITE_INPUT);
+  }
+  if (fabsf(q2) > p->max_angle) {
+    return iwp_pid_f32_fault(s, IWP_PID_F32_FAULT_ANGLE_RANGE);
+  }
+  if (s->primed) {
+    const float dt = p->period * (1.0f + (float)s->consecutive_faults);
+    if (fabsf(q1 - s->q_prev[0]) > p->max_pendulum_speed * dt ||
+        fabsf(q2 - s->q_prev[1]) > p->max_wheel_speed * dt) {
+      return iwp_pid_f32_fault(s, IWP_PID_F32_FAULT_ENCODER_JUMP);
     }
-    return status;
+    x[1] = iwp_pid_f32_velocity_estimate(q1, s->q_prev[0], s->dq_est[0], dt, s->lowpass_gain);
+    x[2] = iwp_pid_f32_velocity_estimate(q2, s->q_prev[1], s->dq_est[1], dt, s->lowpass_gain);
+    out->x[1] = x[1];
+    out->x[2] = x[2];
   }
-  for (i = 0u; i < IWP_PID_F32_NUM_ENCODERS; ++i) {
-    s->q_prev[i] = q[i];
-    s->dq_est[i] = v[i];
+  /* x[0..2] are finite now: q1 was checked, and the jump check bounds each difference quotient
+   * by its max speed */
+  if (!iwp_pid_f32_finite(x[3]) || !iwp_pid_f32_finite(x[4]) || !iwp_pid_f32_finite(x[5])) {
+    return iwp_pid_f32_fault(s, IWP_PID_F32_FAULT_NONFINITE_INPUT);
   }
+  iwp_pid_f32_adaptive(s, estimate);
+  iwp_pid_f32_control_eq67(x, p, estimate, &out->y, &out->dy, &out->s, &tau, increment);
+  out->tau_unsaturated = tau;
+  if (!iwp_pid_f32_finite(tau)) {
+    return iwp_pid_f32_fault(s, IWP_PID_F32_FAULT_NONFINITE_OUTPUT);
+  }
+  out->tau = tau;
+  if (tau > p->saturation) {
+    out->tau = p->saturation;
+    status |= IWP_PID_F32_STATUS_SATURATED;
+  } else if (tau < -p->saturation) {
+    out->tau = -p->saturation;
+    status |= IWP_PID_F32_STATUS_SATURATED;
+  }
+  for (i = 0u; i < IWP_PID_F32_NUM_ADAPTIVE; ++i) {
+    /* Conditional integration (beyond the paper, when p->conditional_integration = 1): tau falls as
+     * the state grows, so freeze it while saturated high with a falling increment, or low with a
+     * rising one. */
+    if (p->conditional_integration != 0u &&
+        ((tau > p->saturation && increment[i] < 0.0f) || (tau < -p->saturation
+            && increment[i] > 0.0f))) {
+      increment[i] = 0.0f;
+    }
+    next[i] = s->adaptive[i];
+    next_comp[i] = s->adaptive_comp[i];
+    iwp_pid_f32_accumulate(&next[i], &next_comp[i], increment[i]);
+    if (!iwp_pid_f32_finite(increment[i]) || !iwp_pid_f32_finite(next[i] + next_comp[i])) {
+      out->tau = 0.0f;
+      return iwp_pid_f32_fault(s, IWP_PID_F32_FAULT_NONFINITE_OUTPUT);
+    }
+  }
+  s->q_prev[0] = q1;
+  s->q_prev[1] = q2;
+  s->dq_est[0] = x[1];
+  s->dq_est[1] = x[2];
   s->primed = 1u;
   s->consecutive_faults = 0u;
-  iwp_pid_f32_commit_adaptive(s, next, next_comp);
+  for (i = 0u; i < IWP_PID_F32_NUM_ADAPTIVE; ++i) {
+    s->adaptive[i] = next[i];
+    s->adaptive_comp[i] = next_comp[i];
+  }
   return status;
 }
+
 
 void iwp_pid_f32_reference(const iwp_pid_f32_params *p, float t, float ref[IWP_PID_F32_NUM_REF])
 {
@@ -505,9 +486,102 @@ void iwp_pid_f32_reference(const iwp_pid_f32_params *p, float t, float ref[IWP_P
 uint32_t iwp_pid_f32_step(iwp_pid_f32_state *s, float q1, float q2, float t,
     iwp_pid_f32_output *out)
 {
-  float ref[IWP_PID_F32_NUM_REF];
-  iwp_pid_f32_reference(&s->params, t, ref);
-  return iwp_pid_f32_step_reference(s, q1, q2, ref, out);
+  const iwp_pid_f32_params *p = &s->params;
+  float x[IWP_PID_F32_NUM_STATE];
+  float tau;
+  uint32_t status = IWP_PID_F32_STATUS_OK;
+  uint32_t i;
+  float estimate[IWP_PID_F32_NUM_ADAPTIVE];
+  float increment[IWP_PID_F32_NUM_ADAPTIVE];
+  float next[IWP_PID_F32_NUM_ADAPTIVE];
+  float next_comp[IWP_PID_F32_NUM_ADAPTIVE];
+  x[0] = q1;
+  x[1] = s->dq_est[0];
+  x[2] = s->dq_est[1];
+  iwp_pid_f32_reference_eq69(t, p, &x[3]);
+  out->tau = 0.0f;
+  out->tau_unsaturated = 0.0f;
+  out->y = 0.0f;
+  out->dy = 0.0f;
+  out->s = 0.0f;
+  for (i = 0u; i < IWP_PID_F32_NUM_STATE; ++i) {
+    out->x[i] = x[i];
+  }
+  if (!s->initialised) {
+    return IWP_PID_F32_FAULT_NOT_INITIALISED;
+  }
+  /* the readings: finite, within +-max_angle, steps within max speed x dt; a missed period
+   * widens both the allowed step and the difference quotient */
+  if (!iwp_pid_f32_finite(q1)) {
+    return iwp_pid_f32_fault(s, IWP_PID_F32_FAULT_NONFINITE_INPUT);
+  }
+  if (fabsf(q1) > p->max_angle) {
+    return iwp_pid_f32_fault(s, IWP_PID_F32_FAULT_ANGLE_RANGE);
+  }
+  if (!iwp_pid_f32_finite(q2)) {
+    return iwp_pid_f32_fault(s, IWP_PID_F32_FAULT_NONFINITE_INPUT);
+  }
+  if (fabsf(q2) > p->max_angle) {
+    return iwp_pid_f32_fault(s, IWP_PID_F32_FAULT_ANGLE_RANGE);
+  }
+  if (s->primed) {
+    const float dt = p->period * (1.0f + (float)s->consecutive_faults);
+    if (fabsf(q1 - s->q_prev[0]) > p->max_pendulum_speed * dt ||
+        fabsf(q2 - s->q_prev[1]) > p->max_wheel_speed * dt) {
+      return iwp_pid_f32_fault(s, IWP_PID_F32_FAULT_ENCODER_JUMP);
+    }
+    x[1] = iwp_pid_f32_velocity_estimate(q1, s->q_prev[0], s->dq_est[0], dt, s->lowpass_gain);
+    x[2] = iwp_pid_f32_velocity_estimate(q2, s->q_prev[1], s->dq_est[1], dt, s->lowpass_gain);
+    out->x[1] = x[1];
+    out->x[2] = x[2];
+  }
+  /* x[0..2] are finite now: q1 was checked, and the jump check bounds each difference quotient
+   * by its max speed */
+  if (!iwp_pid_f32_finite(x[3]) || !iwp_pid_f32_finite(x[4]) || !iwp_pid_f32_finite(x[5])) {
+    return iwp_pid_f32_fault(s, IWP_PID_F32_FAULT_NONFINITE_INPUT);
+  }
+  iwp_pid_f32_adaptive(s, estimate);
+  iwp_pid_f32_control_eq67(x, p, estimate, &out->y, &out->dy, &out->s, &tau, increment);
+  out->tau_unsaturated = tau;
+  if (!iwp_pid_f32_finite(tau)) {
+    return iwp_pid_f32_fault(s, IWP_PID_F32_FAULT_NONFINITE_OUTPUT);
+  }
+  out->tau = tau;
+  if (tau > p->saturation) {
+    out->tau = p->saturation;
+    status |= IWP_PID_F32_STATUS_SATURATED;
+  } else if (tau < -p->saturation) {
+    out->tau = -p->saturation;
+    status |= IWP_PID_F32_STATUS_SATURATED;
+  }
+  for (i = 0u; i < IWP_PID_F32_NUM_ADAPTIVE; ++i) {
+    /* Conditional integration (beyond the paper, when p->conditional_integration = 1): tau falls as
+     * the state grows, so freeze it while saturated high with a falling increment, or low with a
+     * rising one. */
+    if (p->conditional_integration != 0u &&
+        ((tau > p->saturation && increment[i] < 0.0f) || (tau < -p->saturation
+            && increment[i] > 0.0f))) {
+      increment[i] = 0.0f;
+    }
+    next[i] = s->adaptive[i];
+    next_comp[i] = s->adaptive_comp[i];
+    iwp_pid_f32_accumulate(&next[i], &next_comp[i], increment[i]);
+    if (!iwp_pid_f32_finite(increment[i]) || !iwp_pid_f32_finite(next[i] + next_comp[i])) {
+      out->tau = 0.0f;
+      return iwp_pid_f32_fault(s, IWP_PID_F32_FAULT_NONFINITE_OUTPUT);
+    }
+  }
+  s->q_prev[0] = q1;
+  s->q_prev[1] = q2;
+  s->dq_est[0] = x[1];
+  s->dq_est[1] = x[2];
+  s->primed = 1u;
+  s->consecutive_faults = 0u;
+  for (i = 0u; i < IWP_PID_F32_NUM_ADAPTIVE; ++i) {
+    s->adaptive[i] = next[i];
+    s->adaptive_comp[i] = next_comp[i];
+  }
+  return status;
 }
 
 void iwp_pid_f32_estimator(const iwp_pid_f32_state *s, float q_prev[IWP_PID_F32_NUM_ENCODERS],

@@ -7,7 +7,7 @@
  *   (sha256 272131859aff9f89e40b85c84b87ee4560f630617d57acb8e2af27ad78a6fbcc)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   cab67817e0252c52918f87d422d1126bbf81d7ac1494670517cdf5d1b3ee9682
+ *   dd1ecded768d342f577ff10a65dab33767858f431495d0cd6aac23eca23e9993
  */
 #ifndef IWP_PID_F32_H
 #define IWP_PID_F32_H
@@ -21,7 +21,7 @@
  *   - Reference: (69) qd = a sin(omega t) + b and its derivatives.
  *   - Output: saturated to |tau| <= saturation; status bit SATURATED when clamped.
  *   - Adaptation: z = int_0^t y (rad s), the integral of (67); forward Euler at T: a[k+1] = a[k] +
- *     T rate(x[k], a[k]), the rate of rate_integral.
+ *     T rate(x[k], a[k]), the increment of control_eq67.
  *     The sum is compensated (Neumaier), carried in adaptive_comp: an increment T y far below one
  *     ulp of z would be lost.
  *   - Anti-windup (beyond the paper, off unless conditional_integration = 1): z is frozen while the

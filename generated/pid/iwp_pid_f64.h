@@ -7,7 +7,7 @@
  *   (sha256 272131859aff9f89e40b85c84b87ee4560f630617d57acb8e2af27ad78a6fbcc)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   89355de784b837dced9314206391663cef3d35b0a66f47ac399cc54e73bd1eb5
+ *   e6f179ed9125b2829297065df2f432e8ec0334d9dec7014c033a0aa2c11029fd
  */
 #ifndef IWP_PID_F64_H
 #define IWP_PID_F64_H
@@ -21,7 +21,7 @@
  *   - Reference: (69) qd = a sin(omega t) + b and its derivatives.
  *   - Output: saturated to |tau| <= saturation; status bit SATURATED when clamped.
  *   - Adaptation: z = int_0^t y (rad s), the integral of (67); forward Euler at T: a[k+1] = a[k] +
- *     T rate(x[k], a[k]), the rate of rate_integral.
+ *     T rate(x[k], a[k]), the increment of control_eq67.
  *   - Anti-windup (beyond the paper, off unless conditional_integration = 1): z is frozen while the
  *     output is saturated and integrating would drive it further into saturation.
  *

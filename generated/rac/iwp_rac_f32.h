@@ -7,7 +7,7 @@
  *   (sha256 272131859aff9f89e40b85c84b87ee4560f630617d57acb8e2af27ad78a6fbcc)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   46d70ad0eab6e00a195e01634121f4c5e1038a7fc395e4a7a1a45f25bb656e6e
+ *   7a649016c15cea9c8a10f00a5f7b11a619611139c702ca1239cb0d3b92fd4d69
  */
 #ifndef IWP_RAC_F32_H
 #define IWP_RAC_F32_H
@@ -21,7 +21,7 @@
  *   - Reference: (69) qd = a sin(omega t) + b and its derivatives.
  *   - Output: saturated to |tau| <= saturation; status bit SATURATED when clamped.
  *   - Adaptation: theta_hat1..theta_hat4, the estimates of theta1..theta4 (60); forward Euler at T:
- *     a[k+1] = a[k] + T rate(x[k], a[k]), the rate of rate_eq63.
+ *     a[k+1] = a[k] + T rate(x[k], a[k]), the increment of control_eq51.
  *     The sum is compensated (Neumaier), carried in adaptive_comp: the increments T Gamma Phi^T s
  *     (Gamma down to 1e-05) can lie far below one ulp of theta_hat and would otherwise be rounded
  *     away.

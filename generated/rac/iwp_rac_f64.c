@@ -7,11 +7,12 @@
  *   (sha256 272131859aff9f89e40b85c84b87ee4560f630617d57acb8e2af27ad78a6fbcc)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   faccbce69067a561b89e1778365c00358e0b0d2916039ebdf111637d84b4c6aa
+ *   61a972ad472f68e1ab7498515b59127e36561b3aaefb835b3b9d00e1f1be67f9
  */
 #include "iwp_rac_f64.h"
 
 #include <math.h>
+#include <stddef.h>
 
 /* v - v is 0 for finite v and NaN for NaN or Inf; no <math.h> classification macros needed. */
 static int iwp_rac_f64_finite(double v)
@@ -48,31 +49,6 @@ static void iwp_rac_f64_reference_eq69(double t, const iwp_rac_f64_params *p,
   w[1] = w[1] * w[4];
   w[1] = -w[1];
   ref[2] = w[1];
-}
-
-/* (19), (20), (39): y = qd - q1, y' = qd' - q1', s = alpha y + y'
- *   y = -q1 + qd
- *   dy = -dq1 + dqd
- *   s = alpha*(-q1 + qd) - dq1 + dqd
- *   where x = [q1, dq1, dq2, qd, dqd, ddqd]
- * 12 CasADi instructions after common-subexpression elimination.
- */
-static void iwp_rac_f64_tracking_eq19(const double x[IWP_RAC_F64_NUM_STATE],
-    const iwp_rac_f64_params *p, double *y, double *dy, double *s)
-{
-  double w[3];
-  w[0] = x[3];
-  w[1] = x[0];
-  w[0] = w[0] - w[1];
-  *y = w[0];
-  w[1] = x[4];
-  w[2] = x[1];
-  w[1] = w[1] - w[2];
-  *dy = w[1];
-  w[2] = p->alpha;
-  w[2] = w[2] * w[0];
-  w[1] = w[1] + w[2];
-  *s = w[1];
 }
 
 /* NOTES.md measurement chain: a = 1 - exp(-2 pi fc T): first-order low-pass, zero-order-hold
@@ -119,101 +95,89 @@ static double iwp_rac_f64_velocity_estimate(double q, double q_prev, double v_pr
   return v;
 }
 
-/* (51): tau = -kp y - kd y' - delta sgn(s) - Phi theta_hat, Phi of (59)
+/* (19), (20), (39), (51), (63), (59): tau of (51) and the increment T theta_hat' of (63) with y,
+ *   y', s
+ *   y = -q1 + qd
+ *   dy = -dq1 + dqd
+ *   s = alpha*(-q1 + qd) - dq1 + dqd
  *   tau = -ddqd*theta_hat1 - delta*sgn(alpha*(-q1 + qd) - dq1 + dqd) - dq1*theta_hat2 +
  *     dq2*theta_hat3 + gravity*theta_hat4*sin(q1) - kd*(-dq1 + dqd) - kp*(-q1 + qd)
+ *   increment[0] = ddqd*gamma[0]*period*(alpha*(-q1 + qd) - dq1 + dqd)
+ *   increment[1] = dq1*gamma[1]*period*(alpha*(-q1 + qd) - dq1 + dqd)
+ *   increment[2] = -dq2*gamma[2]*period*(alpha*(-q1 + qd) - dq1 + dqd)
+ *   increment[3] = -gamma[3]*gravity*period*(alpha*(-q1 + qd) - dq1 + dqd)*sin(q1)
  *   where x = [q1, dq1, dq2, qd, dqd, ddqd]
  *   where a = [theta_hat1, theta_hat2, theta_hat3, theta_hat4]
- * 36 CasADi instructions after common-subexpression elimination.
+ * 63 CasADi instructions after common-subexpression elimination.
  */
-static double iwp_rac_f64_control_eq51(const double x[IWP_RAC_F64_NUM_STATE],
-    const double a[IWP_RAC_F64_NUM_ADAPTIVE], const iwp_rac_f64_params *p)
+static inline void iwp_rac_f64_control_eq51(const double x[IWP_RAC_F64_NUM_STATE],
+    const iwp_rac_f64_params *p, const double a[IWP_RAC_F64_NUM_ADAPTIVE], double *y, double *dy,
+    double *s, double *tau, double increment[IWP_RAC_F64_NUM_ADAPTIVE])
 {
-  double w[6];
-  double tau;
-  w[0] = x[2];
-  w[1] = a[2];
-  w[0] = w[0] * w[1];
-  w[1] = x[5];
-  w[2] = a[0];
-  w[1] = w[1] * w[2];
+  double w[10];
+  w[0] = x[3];
+  w[1] = x[0];
   w[0] = w[0] - w[1];
-  w[1] = x[1];
-  w[2] = a[1];
-  w[2] = w[1] * w[2];
-  w[0] = w[0] - w[2];
-  w[2] = p->delta;
-  w[3] = x[4];
-  w[3] = w[3] - w[1];
-  w[1] = p->alpha;
-  w[4] = x[3];
-  w[5] = x[0];
-  w[4] = w[4] - w[5];
-  w[1] = w[1] * w[4];
-  w[1] = w[3] + w[1];
-  w[1] = (w[1] > 0.0) ? 1.0 : ((w[1] < 0.0) ? -1.0 : 0.0);
-  w[2] = w[2] * w[1];
-  w[0] = w[0] - w[2];
-  w[2] = p->kd;
-  w[2] = w[2] * w[3];
-  w[0] = w[0] - w[2];
-  w[2] = p->kp;
-  w[2] = w[2] * w[4];
-  w[0] = w[0] - w[2];
-  w[2] = a[3];
-  w[4] = p->gravity;
-  w[2] = w[2] * w[4];
-  w[5] = sin(w[5]);
-  w[2] = w[2] * w[5];
-  w[0] = w[0] + w[2];
-  tau = w[0];
-  return tau;
-}
-
-/* (63), (59): theta_hat' = + Gamma Phi^T s (sign as corrected in NOTES.md)
- *   rate[0] = ddqd*gamma[0]*(alpha*(-q1 + qd) - dq1 + dqd)
- *   rate[1] = dq1*gamma[1]*(alpha*(-q1 + qd) - dq1 + dqd)
- *   rate[2] = -dq2*gamma[2]*(alpha*(-q1 + qd) - dq1 + dqd)
- *   rate[3] = -gamma[3]*gravity*(alpha*(-q1 + qd) - dq1 + dqd)*sin(q1)
- *   where x = [q1, dq1, dq2, qd, dqd, ddqd]
- * 32 CasADi instructions after common-subexpression elimination.
- */
-static void iwp_rac_f64_rate_eq63(const double x[IWP_RAC_F64_NUM_STATE],
-    const iwp_rac_f64_params *p, double rate[IWP_RAC_F64_NUM_ADAPTIVE])
-{
-  double w[6];
-  w[0] = x[5];
-  w[1] = p->gamma[0];
-  w[0] = w[0] * w[1];
-  w[1] = x[4];
-  w[2] = x[1];
-  w[1] = w[1] - w[2];
-  w[3] = p->alpha;
-  w[4] = x[3];
-  w[5] = x[0];
-  w[4] = w[4] - w[5];
+  *y = w[0];
+  w[2] = x[4];
+  w[3] = x[1];
+  w[2] = w[2] - w[3];
+  *dy = w[2];
+  w[4] = p->alpha;
+  w[4] = w[4] * w[0];
+  w[4] = w[2] + w[4];
+  *s = w[4];
+  w[5] = x[2];
+  w[6] = a[2];
+  w[6] = w[5] * w[6];
+  w[7] = x[5];
+  w[8] = a[0];
+  w[8] = w[7] * w[8];
+  w[6] = w[6] - w[8];
+  w[8] = a[1];
+  w[8] = w[3] * w[8];
+  w[6] = w[6] - w[8];
+  w[8] = p->delta;
+  w[9] = (w[4] > 0.0) ? 1.0 : ((w[4] < 0.0) ? -1.0 : 0.0);
+  w[8] = w[8] * w[9];
+  w[6] = w[6] - w[8];
+  w[8] = p->kd;
+  w[8] = w[8] * w[2];
+  w[6] = w[6] - w[8];
+  w[8] = p->kp;
+  w[8] = w[8] * w[0];
+  w[6] = w[6] - w[8];
+  w[8] = a[3];
+  w[0] = p->gravity;
+  w[8] = w[8] * w[0];
+  w[1] = sin(w[1]);
+  w[8] = w[8] * w[1];
+  w[6] = w[6] + w[8];
+  *tau = w[6];
+  w[6] = p->period;
+  w[7] = w[7] * w[6];
+  w[8] = p->gamma[0];
+  w[7] = w[7] * w[8];
+  w[7] = w[7] * w[4];
+  increment[0] = w[7];
+  w[3] = w[3] * w[6];
+  w[7] = p->gamma[1];
+  w[3] = w[3] * w[7];
   w[3] = w[3] * w[4];
-  w[1] = w[1] + w[3];
-  w[0] = w[0] * w[1];
-  rate[0] = w[0];
-  w[0] = p->gamma[1];
-  w[2] = w[2] * w[0];
-  w[2] = w[2] * w[1];
-  rate[1] = w[2];
-  w[2] = x[2];
-  w[0] = p->gamma[2];
-  w[2] = w[2] * w[0];
-  w[2] = w[2] * w[1];
-  w[2] = -w[2];
-  rate[2] = w[2];
-  w[2] = p->gravity;
+  increment[1] = w[3];
+  w[5] = w[5] * w[6];
+  w[3] = p->gamma[2];
+  w[5] = w[5] * w[3];
+  w[5] = w[5] * w[4];
+  w[5] = -w[5];
+  increment[2] = w[5];
+  w[6] = w[6] * w[0];
   w[0] = p->gamma[3];
-  w[2] = w[2] * w[0];
-  w[2] = w[2] * w[1];
-  w[5] = sin(w[5]);
-  w[2] = w[2] * w[5];
-  w[2] = -w[2];
-  rate[3] = w[2];
+  w[6] = w[6] * w[0];
+  w[6] = w[6] * w[4];
+  w[6] = w[6] * w[1];
+  w[6] = -w[6];
+  increment[3] = w[6];
 }
 
 void iwp_rac_f64_adaptive(const iwp_rac_f64_state *s, double estimate[IWP_RAC_F64_NUM_ADAPTIVE])
@@ -379,10 +343,33 @@ uint32_t iwp_rac_f64_reset(iwp_rac_f64_state *s)
   return IWP_RAC_F64_STATUS_OK;
 }
 
-/* out as a step leaves it before the law runs: x recorded, every value 0. */
-static void iwp_rac_f64_clear(iwp_rac_f64_output *out, const double x[IWP_RAC_F64_NUM_STATE])
+/* A fault of a measured step also counts as a consecutive fault (it widens the next dt). */
+static uint32_t iwp_rac_f64_fault(iwp_rac_f64_state *s, uint32_t status)
 {
+  if (s->consecutive_faults < UINT32_MAX) {
+    s->consecutive_faults += 1u;
+  }
+  return status;
+}/* The three entry points: the estimator's readings (x = [q1, v1, v2, ref]) with ref = (69) at t
+ * or ref given, or the full state x; then the law and the adaptation in one kernel call.
+ * The state is committed only without a fault. */
+uint32_t iwp_rac_f64_step_full(iwp_rac_f64_state *s, const double full[IWP_RAC_F64_NUM_STATE],
+    iwp_rac_f64_output *out)
+{
+  const iwp_rac_f64_params *p = &s->params;
+  double x[IWP_RAC_F64_NUM_STATE];
+  double tau;
+  uint32_t status = IWP_RAC_F64_STATUS_OK;
   uint32_t i;
+  double estimate[IWP_RAC_F64_NUM_ADAPTIVE];
+  double increment[IWP_RAC_F64_NUM_ADAPTIVE];
+  double next[IWP_RAC_F64_NUM_ADAPTIVE];
+  x[0] = full[0];
+  x[1] = full[1];
+  x[2] = full[2];
+  x[3] = full[3];
+  x[4] = full[4];
+  x[5] = full[5];
   out->tau = 0.0;
   out->tau_unsaturated = 0.0;
   out->y = 0.0;
@@ -391,32 +378,18 @@ static void iwp_rac_f64_clear(iwp_rac_f64_output *out, const double x[IWP_RAC_F6
   for (i = 0u; i < IWP_RAC_F64_NUM_STATE; ++i) {
     out->x[i] = x[i];
   }
-}
-
-/* The law at x into out and the adaptive states after this period into next; commits
- * nothing (the callers do, once the status holds no fault). On a fault out->tau is 0. */
-static uint32_t iwp_rac_f64_evaluate(const iwp_rac_f64_state *s,
-    const double x[IWP_RAC_F64_NUM_STATE], iwp_rac_f64_output *out,
-    double next[IWP_RAC_F64_NUM_ADAPTIVE])
-{
-  const iwp_rac_f64_params *p = &s->params;
-  double tau;
-  uint32_t status = IWP_RAC_F64_STATUS_OK;
-  uint32_t i;
-  double estimate[IWP_RAC_F64_NUM_ADAPTIVE];
-  double rate[IWP_RAC_F64_NUM_ADAPTIVE];
-  iwp_rac_f64_clear(out, x);
-  for (i = 0u; i < IWP_RAC_F64_NUM_STATE; ++i) {
-    if (!iwp_rac_f64_finite(x[i])) {
-      return IWP_RAC_F64_FAULT_NONFINITE_INPUT;
-    }
+  if (!s->initialised) {
+    return IWP_RAC_F64_FAULT_NOT_INITIALISED;
   }
-  iwp_rac_f64_tracking_eq19(x, p, &out->y, &out->dy, &out->s);
+  if (!iwp_rac_f64_finite(x[0]) || !iwp_rac_f64_finite(x[1]) || !iwp_rac_f64_finite(x[2]) ||
+      !iwp_rac_f64_finite(x[3]) || !iwp_rac_f64_finite(x[4]) || !iwp_rac_f64_finite(x[5])) {
+    return IWP_RAC_F64_FAULT_NONFINITE_INPUT;
+  }
   iwp_rac_f64_adaptive(s, estimate);
-  tau = iwp_rac_f64_control_eq51(x, estimate, p);
+  iwp_rac_f64_control_eq51(x, p, estimate, &out->y, &out->dy, &out->s, &tau, increment);
   out->tau_unsaturated = tau;
   if (!iwp_rac_f64_finite(tau)) {
-    return IWP_RAC_F64_FAULT_NONFINITE_OUTPUT;
+    return (IWP_RAC_F64_FAULT_NONFINITE_OUTPUT);
   }
   out->tau = tau;
   if (tau > p->saturation) {
@@ -426,124 +399,113 @@ static uint32_t iwp_rac_f64_evaluate(const iwp_rac_f64_state *s,
     out->tau = -p->saturation;
     status |= IWP_RAC_F64_STATUS_SATURATED;
   }
-  iwp_rac_f64_rate_eq63(x, p, rate);
   for (i = 0u; i < IWP_RAC_F64_NUM_ADAPTIVE; ++i) {
-    rate[i] *= p->period; /* forward Euler: the increment over one period */
     next[i] = s->adaptive[i];
-    next[i] += rate[i];
-    if (!iwp_rac_f64_finite(rate[i]) || !iwp_rac_f64_finite(next[i])) {
+    next[i] += increment[i];
+    if (!iwp_rac_f64_finite(increment[i]) || !iwp_rac_f64_finite(next[i])) {
       out->tau = 0.0;
-      return IWP_RAC_F64_FAULT_NONFINITE_OUTPUT;
+      return (IWP_RAC_F64_FAULT_NONFINITE_OUTPUT);
     }
   }
-  return status;
-}
-
-static void iwp_rac_f64_commit_adaptive(iwp_rac_f64_state *s,
-    const double next[IWP_RAC_F64_NUM_ADAPTIVE])
-{
-  uint32_t i;
   for (i = 0u; i < IWP_RAC_F64_NUM_ADAPTIVE; ++i) {
     s->adaptive[i] = next[i];
   }
-}
-
-uint32_t iwp_rac_f64_step_full(iwp_rac_f64_state *s, const double x[IWP_RAC_F64_NUM_STATE],
-    iwp_rac_f64_output *out)
-{
-  uint32_t status;
-  double next[IWP_RAC_F64_NUM_ADAPTIVE];
-  if (!s->initialised) {
-    iwp_rac_f64_clear(out, x);
-    return IWP_RAC_F64_FAULT_NOT_INITIALISED;
-  }
-  status = iwp_rac_f64_evaluate(s, x, out, next);
-  if ((status & IWP_RAC_F64_FAULT_MASK) == 0u) {
-    iwp_rac_f64_commit_adaptive(s, next);
-  }
   return status;
 }
 
-/* Checks the readings q against the committed ones and estimates the velocities v; commits
- * nothing. */
-static uint32_t iwp_rac_f64_measure(const iwp_rac_f64_state *s,
-    const double q[IWP_RAC_F64_NUM_ENCODERS], double v[IWP_RAC_F64_NUM_ENCODERS])
-{
-  const iwp_rac_f64_params *p = &s->params;
-  double max_speed[IWP_RAC_F64_NUM_ENCODERS];
-  double dt;
-  uint32_t i;
-  for (i = 0u; i < IWP_RAC_F64_NUM_ENCODERS; ++i) {
-    if (!iwp_rac_f64_finite(q[i])) {
-      return IWP_RAC_F64_FAULT_NONFINITE_INPUT;
-    }
-    if (fabs(q[i]) > p->max_angle) {
-      return IWP_RAC_F64_FAULT_ANGLE_RANGE;
-    }
-    v[i] = s->dq_est[i];
-  }
-  if (!s->primed) {
-    return IWP_RAC_F64_STATUS_OK;
-  }
-  /* a missed period widens both the allowed step and the difference quotient */
-  dt = p->period * (1.0 + (double)s->consecutive_faults);
-  max_speed[0] = p->max_pendulum_speed;
-  max_speed[1] = p->max_wheel_speed;
-  for (i = 0u; i < IWP_RAC_F64_NUM_ENCODERS; ++i) {
-    if (fabs(q[i] - s->q_prev[i]) > max_speed[i] * dt) {
-      return IWP_RAC_F64_FAULT_ENCODER_JUMP;
-    }
-  }
-  for (i = 0u; i < IWP_RAC_F64_NUM_ENCODERS; ++i) {
-    v[i] = iwp_rac_f64_velocity_estimate(q[i], s->q_prev[i], s->dq_est[i], dt, s->lowpass_gain);
-  }
-  return IWP_RAC_F64_STATUS_OK;
-}
 
 uint32_t iwp_rac_f64_step_reference(iwp_rac_f64_state *s, double q1, double q2,
     const double ref[IWP_RAC_F64_NUM_REF], iwp_rac_f64_output *out)
 {
+  const iwp_rac_f64_params *p = &s->params;
   double x[IWP_RAC_F64_NUM_STATE];
-  double q[IWP_RAC_F64_NUM_ENCODERS];
-  double v[IWP_RAC_F64_NUM_ENCODERS];
-  uint32_t status;
+  double tau;
+  uint32_t status = IWP_RAC_F64_STATUS_OK;
   uint32_t i;
+  double estimate[IWP_RAC_F64_NUM_ADAPTIVE];
+  double increment[IWP_RAC_F64_NUM_ADAPTIVE];
   double next[IWP_RAC_F64_NUM_ADAPTIVE];
-  q[0] = q1;
-  q[1] = q2;
   x[0] = q1;
   x[1] = s->dq_est[0];
   x[2] = s->dq_est[1];
   x[3] = ref[0];
   x[4] = ref[1];
   x[5] = ref[2];
+  out->tau = 0.0;
+  out->tau_unsaturated = 0.0;
+  out->y = 0.0;
+  out->dy = 0.0;
+  out->s = 0.0;
+  for (i = 0u; i < IWP_RAC_F64_NUM_STATE; ++i) {
+    out->x[i] = x[i];
+  }
   if (!s->initialised) {
-    iwp_rac_f64_clear(out, x);
     return IWP_RAC_F64_FAULT_NOT_INITIALISED;
   }
-  status = iwp_rac_f64_measure(s, q, v);
-  if (status == IWP_RAC_F64_STATUS_OK) {
-    x[1] = v[0];
-    x[2] = v[1];
-    status = iwp_rac_f64_evaluate(s, x, out, next);
-  } else {
-    iwp_rac_f64_clear(out, x);
+  /* the readings: finite, within +-max_angle, steps within max speed x dt; a missed period
+   * widens both the allowed step and the difference quotient */
+  if (!iwp_rac_f64_finite(q1)) {
+    return iwp_rac_f64_fault(s, IWP_RAC_F64_FAULT_NONFINITE_INPUT);
   }
-  if ((status & IWP_RAC_F64_FAULT_MASK) != 0u) {
-    if (s->consecutive_faults < UINT32_MAX) {
-      s->consecutive_faults += 1u;
+  if (fabs(q1) > p->max_angle) {
+    return iwp_rac_f64_fault(s, IWP_RAC_F64_FAULT_ANGLE_RANGE);
+  }
+  if (!iwp_rac_f64_finite(q2)) {
+    return iwp_rac_f64_fault(s, IWP_RAC_F64_FAULT_NONFINITE_INPUT);
+  }
+  if (fabs(q2) > p->max_angle) {
+    return iwp_rac_f64_fault(s, IWP_RAC_F64_FAULT_ANGLE_RANGE);
+  }
+  if (s->primed) {
+    const double dt = p->period * (1.0 + (double)s->consecutive_faults);
+    if (fabs(q1 - s->q_prev[0]) > p->max_pendulum_speed * dt ||
+        fabs(q2 - s->q_prev[1]) > p->max_wheel_speed * dt) {
+      return iwp_rac_f64_fault(s, IWP_RAC_F64_FAULT_ENCODER_JUMP);
     }
-    return status;
+    x[1] = iwp_rac_f64_velocity_estimate(q1, s->q_prev[0], s->dq_est[0], dt, s->lowpass_gain);
+    x[2] = iwp_rac_f64_velocity_estimate(q2, s->q_prev[1], s->dq_est[1], dt, s->lowpass_gain);
+    out->x[1] = x[1];
+    out->x[2] = x[2];
   }
-  for (i = 0u; i < IWP_RAC_F64_NUM_ENCODERS; ++i) {
-    s->q_prev[i] = q[i];
-    s->dq_est[i] = v[i];
+  /* x[0..2] are finite now: q1 was checked, and the jump check bounds each difference quotient
+   * by its max speed */
+  if (!iwp_rac_f64_finite(x[3]) || !iwp_rac_f64_finite(x[4]) || !iwp_rac_f64_finite(x[5])) {
+    return iwp_rac_f64_fault(s, IWP_RAC_F64_FAULT_NONFINITE_INPUT);
   }
+  iwp_rac_f64_adaptive(s, estimate);
+  iwp_rac_f64_control_eq51(x, p, estimate, &out->y, &out->dy, &out->s, &tau, increment);
+  out->tau_unsaturated = tau;
+  if (!iwp_rac_f64_finite(tau)) {
+    return iwp_rac_f64_fault(s, IWP_RAC_F64_FAULT_NONFINITE_OUTPUT);
+  }
+  out->tau = tau;
+  if (tau > p->saturation) {
+    out->tau = p->saturation;
+    status |= IWP_RAC_F64_STATUS_SATURATED;
+  } else if (tau < -p->saturation) {
+    out->tau = -p->saturation;
+    status |= IWP_RAC_F64_STATUS_SATURATED;
+  }
+  for (i = 0u; i < IWP_RAC_F64_NUM_ADAPTIVE; ++i) {
+    next[i] = s->adaptive[i];
+    next[i] += increment[i];
+    if (!iwp_rac_f64_finite(increment[i]) || !iwp_rac_f64_finite(next[i])) {
+      out->tau = 0.0;
+      return iwp_rac_f64_fault(s, IWP_RAC_F64_FAULT_NONFINITE_OUTPUT);
+    }
+  }
+  s->q_prev[0] = q1;
+  s->q_prev[1] = q2;
+  s->dq_est[0] = x[1];
+  s->dq_est[1] = x[2];
   s->primed = 1u;
   s->consecutive_faults = 0u;
-  iwp_rac_f64_commit_adaptive(s, next);
+  for (i = 0u; i < IWP_RAC_F64_NUM_ADAPTIVE; ++i) {
+    s->adaptive[i] = next[i];
+  }
   return status;
 }
+
 
 void iwp_rac_f64_reference(const iwp_rac_f64_params *p, double t, double ref[IWP_RAC_F64_NUM_REF])
 {
@@ -553,9 +515,91 @@ void iwp_rac_f64_reference(const iwp_rac_f64_params *p, double t, double ref[IWP
 uint32_t iwp_rac_f64_step(iwp_rac_f64_state *s, double q1, double q2, double t,
     iwp_rac_f64_output *out)
 {
-  double ref[IWP_RAC_F64_NUM_REF];
-  iwp_rac_f64_reference(&s->params, t, ref);
-  return iwp_rac_f64_step_reference(s, q1, q2, ref, out);
+  const iwp_rac_f64_params *p = &s->params;
+  double x[IWP_RAC_F64_NUM_STATE];
+  double tau;
+  uint32_t status = IWP_RAC_F64_STATUS_OK;
+  uint32_t i;
+  double estimate[IWP_RAC_F64_NUM_ADAPTIVE];
+  double increment[IWP_RAC_F64_NUM_ADAPTIVE];
+  double next[IWP_RAC_F64_NUM_ADAPTIVE];
+  x[0] = q1;
+  x[1] = s->dq_est[0];
+  x[2] = s->dq_est[1];
+  iwp_rac_f64_reference_eq69(t, p, &x[3]);
+  out->tau = 0.0;
+  out->tau_unsaturated = 0.0;
+  out->y = 0.0;
+  out->dy = 0.0;
+  out->s = 0.0;
+  for (i = 0u; i < IWP_RAC_F64_NUM_STATE; ++i) {
+    out->x[i] = x[i];
+  }
+  if (!s->initialised) {
+    return IWP_RAC_F64_FAULT_NOT_INITIALISED;
+  }
+  /* the readings: finite, within +-max_angle, steps within max speed x dt; a missed period
+   * widens both the allowed step and the difference quotient */
+  if (!iwp_rac_f64_finite(q1)) {
+    return iwp_rac_f64_fault(s, IWP_RAC_F64_FAULT_NONFINITE_INPUT);
+  }
+  if (fabs(q1) > p->max_angle) {
+    return iwp_rac_f64_fault(s, IWP_RAC_F64_FAULT_ANGLE_RANGE);
+  }
+  if (!iwp_rac_f64_finite(q2)) {
+    return iwp_rac_f64_fault(s, IWP_RAC_F64_FAULT_NONFINITE_INPUT);
+  }
+  if (fabs(q2) > p->max_angle) {
+    return iwp_rac_f64_fault(s, IWP_RAC_F64_FAULT_ANGLE_RANGE);
+  }
+  if (s->primed) {
+    const double dt = p->period * (1.0 + (double)s->consecutive_faults);
+    if (fabs(q1 - s->q_prev[0]) > p->max_pendulum_speed * dt ||
+        fabs(q2 - s->q_prev[1]) > p->max_wheel_speed * dt) {
+      return iwp_rac_f64_fault(s, IWP_RAC_F64_FAULT_ENCODER_JUMP);
+    }
+    x[1] = iwp_rac_f64_velocity_estimate(q1, s->q_prev[0], s->dq_est[0], dt, s->lowpass_gain);
+    x[2] = iwp_rac_f64_velocity_estimate(q2, s->q_prev[1], s->dq_est[1], dt, s->lowpass_gain);
+    out->x[1] = x[1];
+    out->x[2] = x[2];
+  }
+  /* x[0..2] are finite now: q1 was checked, and the jump check bounds each difference quotient
+   * by its max speed */
+  if (!iwp_rac_f64_finite(x[3]) || !iwp_rac_f64_finite(x[4]) || !iwp_rac_f64_finite(x[5])) {
+    return iwp_rac_f64_fault(s, IWP_RAC_F64_FAULT_NONFINITE_INPUT);
+  }
+  iwp_rac_f64_adaptive(s, estimate);
+  iwp_rac_f64_control_eq51(x, p, estimate, &out->y, &out->dy, &out->s, &tau, increment);
+  out->tau_unsaturated = tau;
+  if (!iwp_rac_f64_finite(tau)) {
+    return iwp_rac_f64_fault(s, IWP_RAC_F64_FAULT_NONFINITE_OUTPUT);
+  }
+  out->tau = tau;
+  if (tau > p->saturation) {
+    out->tau = p->saturation;
+    status |= IWP_RAC_F64_STATUS_SATURATED;
+  } else if (tau < -p->saturation) {
+    out->tau = -p->saturation;
+    status |= IWP_RAC_F64_STATUS_SATURATED;
+  }
+  for (i = 0u; i < IWP_RAC_F64_NUM_ADAPTIVE; ++i) {
+    next[i] = s->adaptive[i];
+    next[i] += increment[i];
+    if (!iwp_rac_f64_finite(increment[i]) || !iwp_rac_f64_finite(next[i])) {
+      out->tau = 0.0;
+      return iwp_rac_f64_fault(s, IWP_RAC_F64_FAULT_NONFINITE_OUTPUT);
+    }
+  }
+  s->q_prev[0] = q1;
+  s->q_prev[1] = q2;
+  s->dq_est[0] = x[1];
+  s->dq_est[1] = x[2];
+  s->primed = 1u;
+  s->consecutive_faults = 0u;
+  for (i = 0u; i < IWP_RAC_F64_NUM_ADAPTIVE; ++i) {
+    s->adaptive[i] = next[i];
+  }
+  return status;
 }
 
 void iwp_rac_f64_estimator(const iwp_rac_f64_state *s, double q_prev[IWP_RAC_F64_NUM_ENCODERS],

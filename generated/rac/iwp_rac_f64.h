@@ -7,7 +7,7 @@
  *   (sha256 272131859aff9f89e40b85c84b87ee4560f630617d57acb8e2af27ad78a6fbcc)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   a2332cd1298cb1a863fae3b16f58b3a2ef080b81aef6c549d8bae892e7052388
+ *   0195e5bb1000475383b598c461e56fba30a7ce0b68b33571abd7142fe89d904c
  */
 #ifndef IWP_RAC_F64_H
 #define IWP_RAC_F64_H
@@ -21,7 +21,7 @@
  *   - Reference: (69) qd = a sin(omega t) + b and its derivatives.
  *   - Output: saturated to |tau| <= saturation; status bit SATURATED when clamped.
  *   - Adaptation: theta_hat1..theta_hat4, the estimates of theta1..theta4 (60); forward Euler at T:
- *     a[k+1] = a[k] + T rate(x[k], a[k]), the rate of rate_eq63.
+ *     a[k+1] = a[k] + T rate(x[k], a[k]), the increment of control_eq51.
  *
  * Fault contract:
  *   - A step that reports a fault bit outputs tau = 0 V and leaves every state field (parameters,
