@@ -92,6 +92,17 @@ class Call:
 
 
 @dataclass(frozen=True)
+class Map:
+    """One element-wise function of the step plan: result[i] = function(arg[i]) over a local array
+    of dimension dim, written as a loop of the portable math (codegen/portable_math.py), inlined,
+    so the loop has no call and vectorises (the NNC's L activations)."""
+    function: str
+    arg: str
+    result: str
+    dim: str
+
+
+@dataclass(frozen=True)
 class Adaptive:
     """The adaptive state: what it estimates, how it starts, how its update is summed."""
     name: str
@@ -109,7 +120,7 @@ class Controller:
     equations: str
     params: tuple
     kernels: tuple
-    law: tuple                          # Calls evaluating the step: y, y', s, tau and the increment
+    law: tuple                          # Calls (and Maps) evaluating the step: y, y', s, tau, the increment
     adaptive: Adaptive | None = None
     dimensions: tuple = ()              # (name, value, doc) beyond COMMON_DIMENSIONS
     locals: tuple = ()                  # (name, dimension) arrays the plan passes between calls
@@ -125,6 +136,15 @@ class Controller:
 
     def param(self, name):
         return next(p for p in self.params if p.name == name)
+
+    def portable_functions(self, real):
+        """The portable-math functions the step plan's Maps use in a build of C type `real`:
+        float only. In double the portable tanh costs more on x86-64 than libm's (SSE2 has no
+        64-bit integer compare, so its select does not vectorise: 1894 against 1638 Ir per NNC
+        step, tests/bench), so double keeps libm."""
+        if real != "float":
+            return ()
+        return tuple(dict.fromkeys(m.function for m in self.law if isinstance(m, Map)))
 
 
 def _measured(expr):
@@ -350,8 +370,14 @@ def nnc(cfg):
                     config_key="nnc.input_weights()"))
     control = laws.eq39_nnc_control(n).xreplace(to_sigma)
     rate = laws.eq43_nnc_adaptation(n).xreplace(to_sigma)
-    activation_kernel = Kernel("activation_eq40", "(40)", "sigma = tanh(V^T x_bar), x_bar = [1, q1, q1', q2', qd'']",
-                               (("x", STATE), ("p", v_symbols)), (("sigma", tuple(activation)),))
+    # sigma = tanh(z), z = V^T x_bar: the kernel computes z (the arguments of derive's tanh), a
+    # loop of the portable tanh the activations (no libm call in the loop, so it vectorises)
+    if not all(e.func == sp.tanh for e in activation):
+        raise ValueError("nnc: derive's activation is no longer tanh; update the step plan's Map")
+    hidden = tuple(e.args[0] for e in activation)
+    activation_kernel = Kernel("activation_eq40", "(40)",
+                               "z = V^T x_bar, x_bar = [1, q1, q1', q2', qd'']; then sigma = tanh(z) in a loop",
+                               (("x", STATE), ("p", v_symbols)), (("z", hidden),))
     step = step_kernel(
         "control_eq39", "tau of (39) and the increment T W_hat' of (43) with y, y', s",
         Kernel("control_eq39", "(39), (40)", "tau = -W_hat^T sigma - kp y - kd y' - delta sgn(s)",
@@ -363,14 +389,14 @@ def nnc(cfg):
     return Controller(
         "nnc", "adaptive neural-network controller", "(39), (40), (43)", params,
         kernels=(*_shared_kernels(), activation_kernel, step),
-        law=(_call(activation_kernel), _call(step)),
+        law=(_call(activation_kernel), Map("tanh", "z", "sigma", "NUM_NEURONS"), _call(step)),
         adaptive=Adaptive("w_hat", f"W_hat, the L = {n} output weights of (40)", "NUM_ADAPTIVE",
                           compensation_note="an increment T N (s sigma - kappa |s| W_hat) far below one ulp of "
                           "W_hat would be lost"),
         dimensions=(("NUM_ADAPTIVE", n, "W_hat, the output weights of (40)"),
                     ("NUM_NEURONS", n, "L, the neurons of (40)"),
                     ("NUM_NN_INPUTS", 5, "x_bar = [1, q1, q1', q2', qd''] of (40)")),
-        locals=(("sigma", "NUM_NEURONS"),),
+        locals=(("z", "NUM_NEURONS"), ("sigma", "NUM_NEURONS")),
         code_keys=(("nnc.neurons", n, "layout"),))
 
 

@@ -14,7 +14,7 @@ from codegen import stability
 from codegen import config as config_module
 from derive.symbols import dq1, dq2, g, q1, q2, tau, theta
 
-from . import backend as backends, controllers, emit, spec as spec_module
+from . import backend as backends, controllers, emit, portable_math, spec as spec_module
 from .controllers import Kernel
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
@@ -46,7 +46,10 @@ def controller_files(cfg, controller, backend):
               if backend.real == "float" else "double")
     common = _banner_context(cfg, f"{spec['title']} {spec['equations']}", purity,
                              ("Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.",))
-    context = dict(spec=spec, kernels=kernels, interval=spec_module.interval_text)
+    functions = controller.portable_functions(backend.real)
+    portable = (portable_math.render_guard() + "\n#include <stdint.h>\n\n" + portable_math.render(p, backend.name, functions)
+                if functions else "")
+    context = dict(spec=spec, kernels=kernels, interval=spec_module.interval_text, portable=portable)
     header = emit.with_banner(backend.render("controller.h.j2", **context), **common)
     source = emit.with_banner(backend.render("controller.c.j2", **context), **common)
     folder = controller.name

@@ -138,6 +138,8 @@ def _kernel(k):
 
 
 def _call(call):
+    if isinstance(call, controllers_module.Map):
+        return {"map": call.function, "arg": call.arg, "result": call.result, "dim": call.dim}
     return {"kernel": call.kernel, "args": list(call.args), "results": list(call.results)}
 
 
@@ -175,6 +177,7 @@ def build(cfg, c, backend, config_path):
         "fault_mask": FAULT_MASK,
         "adaptive": adaptive,
         "kernels": [_kernel(k) for k in c.kernels],
+        "portable_math": list(c.portable_functions(backend.real)),
         "step_plan": {"calls": [_call(x) for x in c.law],
                       "locals": [{"name": n, "dim": d} for n, d in c.locals]},
         "fault_contract": FAULT_CONTRACT,

@@ -55,7 +55,10 @@ def test_every_spec_describes_its_controller(repo, name, precision):
     plan = spec["step_plan"]
     # one step kernel evaluates y, y', s, tau and (adaptive) the increment together
     assert plan["calls"][-1]["results"][:4] == ["y", "dy", "s", "tau"]
-    assert {c["kernel"] for c in plan["calls"]} <= kernels
+    assert {c["kernel"] for c in plan["calls"] if "kernel" in c} <= kernels
+    # the element-wise maps use the portable math in float, libm in double (cheaper on x86-64)
+    maps = [c["map"] for c in plan["calls"] if "map" in c]
+    assert spec["portable_math"] == (maps if spec["real"] == "float" else [])
     assert all(k["equations"] for k in spec["kernels"])
     assert bool(spec["adaptive"]) == (dims["NUM_ADAPTIVE"] > 0) == ("increment" in plan["calls"][-1]["results"])
     assert [b["name"] for b in spec["status_bits"]][0] == "STATUS_OK"

@@ -7,12 +7,165 @@
  *   (sha256 272131859aff9f89e40b85c84b87ee4560f630617d57acb8e2af27ad78a6fbcc)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   1dc3528a1fee20b4dbef57f205d102480661bd645b9d322f928e02fd14e01e07
+ *   4f7852bdf7f44382cd6d55f67689a485e1281e400c38299b722f94e05962d1ae
  */
 #include "iwp_nnc_f32.h"
 
 #include <math.h>
 #include <stddef.h>
+
+/* The fault checks and the portable math rely on IEEE-754 semantics: NaN and Inf exist, no
+ * reassociation, no reciprocal approximations. -ffast-math / -ffinite-math-only would silently
+ * remove NaN handling, so such builds are refused here rather than trusted. */
+#if defined(__FAST_MATH__)
+#error "iwp: built with -ffast-math; the controllers need IEEE-754 semantics: drop the flag"
+#endif
+#if defined(__FINITE_MATH_ONLY__) && (__FINITE_MATH_ONLY__ != 0)
+#error "iwp: built with -ffinite-math-only; NaN checks would be removed: drop the flag"
+#endif
+/* the activations must be inlined into the neuron loop for it to vectorise (gcc -O2 would not) */
+#if !defined(IWP_INLINE)
+#if defined(__GNUC__)
+#define IWP_INLINE inline __attribute__((always_inline))
+#else
+#define IWP_INLINE inline
+#endif
+#endif
+/* SIMD hosts compute both branches of tanh and select (vectorisable); scalar cores branch. The
+ * results are the same bits either way. */
+#if !defined(IWP_VECTOR_SELECT)
+#if defined(__SSE2__) || defined(__ARM_NEON) || defined(__aarch64__) || defined(__ALTIVEC__)
+#define IWP_VECTOR_SELECT 1
+#else
+#define IWP_VECTOR_SELECT 0
+#endif
+#endif
+
+#include <stdint.h>
+
+/* Portable elementary functions in float (f32): plain C99 arithmetic, no libm, written by
+ * codegen/portable_math.py. Ranges (the range reduction is exact in all of them) and the maximum
+ * error measured by `make mathcheck` against a correctly rounded reference (every float in
+ * the range, glibc in double):
+ *   iwp_nnc_f32_tanh: every x (+-1 from |x| >= 9.25), max 1.5 ulp; no branch and no call
+ *     once inlined, so a loop over neurons vectorises.
+ * The same bits on every IEEE-754 target when compiled with -ffp-contract=off (no FMA
+ * contraction). */
+
+/* The IEEE-754 bits through a union (C99 6.5.2.3: the bytes reinterpreted): unlike memcpy it keeps
+ * MISRA's required rule 21.15, and gcc still vectorises it. */
+typedef union {
+  float value;
+  uint32_t bits;
+} iwp_nnc_f32_pun;
+
+static inline uint32_t iwp_nnc_f32_bits(float v)
+{
+  iwp_nnc_f32_pun u;
+  u.value = v;
+  return u.bits;
+}
+
+static inline float iwp_nnc_f32_from_bits(uint32_t b)
+{
+  iwp_nnc_f32_pun u;
+  u.bits = b;
+  return u.value;
+}
+
+
+
+
+
+
+
+
+
+/* e^x = result + *lo (a double-word) for x in [-105.0, 89.0], no NaN: x = k ln2 + r,
+ * ln2 in two pieces (k * the first, 0x1.62e4p-1f, is exact), 2^k applied as two exact factors. */
+static IWP_INLINE float iwp_nnc_f32_exp_kernel(float x, float *lo)
+{
+  float kf = ((x * 0x1.715476p+0f) + 0x1.8p+23f) - 0x1.8p+23f;
+  int32_t k = (int32_t)kf;
+  int32_t k1 = k / 2;
+  int32_t k2 = k - k1;
+  float rh = x - (kf * 0x1.62e4p-1f); /* exact (Sterbenz) */
+  float rl = kf * -0x1.7f7d1cp-20f;
+  float r = rh + rl;
+  float v = r - rh;
+  float rr = (rh - (r - v)) + (rl - v);
+  float s = r + (rr + (r * r) * (0x1.0p-1f + (r * (0x1.555556p-3f + (r * (0x1.555556p-5f + (r *
+      (0x1.1110c6p-7f + (r * (0x1.6c1686p-10f + (r * (0x1.a15206p-13f + (r *
+      (0x1.a1139p-16f))))))))))))));
+  float h = 0x1.0p+0f + s;
+  int32_t e1 = k1 + 127;
+  int32_t e2 = k2 + 127;
+  float f1 = iwp_nnc_f32_from_bits((uint32_t)e1 << 23u);
+  float f2 = iwp_nnc_f32_from_bits((uint32_t)e2 << 23u);
+  *lo = (((0x1.0p+0f - h) + s) * f1) * f2;
+  return (h * f1) * f2;
+}
+
+
+/* 1 - 2/(e^2a + 1) for a = |x| in [0, 9.25], with e^2a as a double-word */
+static IWP_INLINE float iwp_nnc_f32_tanh_rational(float ac)
+{
+  float el;
+  float eh = iwp_nnc_f32_exp_kernel(ac + ac, &el);
+  float dh = eh + 0x1.0p+0f;
+  float dl = ((eh - dh) + 0x1.0p+0f) + el;
+  float qh = 0x1.0p+1f / dh;
+  float ql = qh * (dl / dh); /* 2/(dh + dl) = qh - ql to first order */
+  float th = 0x1.0p+0f - qh;
+  float tl = ((0x1.0p+0f - th) - qh) + ql; /* 1 - q = th + tl */
+  return th + tl;
+}
+
+/* tanh x: x + x^3 T(x^2) below 0.5625, else the rational form. With IWP_VECTOR_SELECT (SIMD
+ * hosts) both are computed and one selected through bit masks (an FP compare could trap, which
+ * stops gcc's if-conversion), so once inlined a loop of activations has no branch and no call and
+ * vectorises; a scalar core (Cortex-M) branches instead. The bits are the same either way. */
+static IWP_INLINE float iwp_nnc_f32_tanh(float x)
+{
+  uint32_t bx = iwp_nnc_f32_bits(x);
+  uint32_t ba = bx & 0x7fffffffu;
+  /* |x| clamped where tanh rounds to 1 (NaN too, restored below); the bits compared as signed
+   * integers (all below 2^31), which SSE4.2 and NEON vectorise */
+  uint32_t bc = ((int32_t)ba < (int32_t)0x41140000u) ? ba : 0x41140000u;
+  float ac = iwp_nnc_f32_from_bits(bc);
+  float z = ac * ac;
+  float small = ac + ((ac * z) * (-0x1.555556p-2f + (z * (0x1.111102p-3f + (z * (-0x1.ba12d8p-5f +
+      (z * (0x1.655dcp-6f + (z * (-0x1.1680dcp-7f + (z * (0x1.460e8p-9f))))))))))));
+  uint32_t bt;
+#if IWP_VECTOR_SELECT
+  /* masks from the borrow of an unsigned subtraction (operands below 2^31): no compare
+   * result for gcc to turn back into a branch */
+  uint32_t use_small = 0x0u - ((bc - 0x3f100000u) >> 31u);
+  uint32_t is_nan = 0x0u - ((0x7f800000u - ba) >> 31u);
+  bt = (iwp_nnc_f32_bits(small) & use_small) | (iwp_nnc_f32_bits(iwp_nnc_f32_tanh_rational(ac)) &
+      ~use_small);
+  bt = (bx & is_nan) | ((bt | (bx & 0x80000000u)) & ~is_nan);
+#else
+  if (ba > 0x7f800000u) {
+    bt = bx; /* NaN */
+  } else if (bc < 0x3f100000u) {
+    bt = iwp_nnc_f32_bits(small) | (bx & 0x80000000u);
+  } else {
+    bt = iwp_nnc_f32_bits(iwp_nnc_f32_tanh_rational(ac)) | (bx & 0x80000000u);
+  }
+#endif
+  return iwp_nnc_f32_from_bits(bt);
+}
+
+/* The element-wise loops over IWP_NNC_F32_NUM_NEURONS run over
+ * IWP_NNC_F32_NUM_NEURONS_LANES entries: on SIMD hosts rounded up to a multiple of 4, since gcc -O2
+ * vectorises only loops without a scalar remainder (the extra entries compute on 0 and are not
+ * used); on scalar cores exactly. */
+#if IWP_VECTOR_SELECT
+#define IWP_NNC_F32_NUM_NEURONS_LANES (((IWP_NNC_F32_NUM_NEURONS) + 3u) / 4u * 4u)
+#else
+#define IWP_NNC_F32_NUM_NEURONS_LANES (IWP_NNC_F32_NUM_NEURONS)
+#endif
 
 /* v - v is 0 for finite v and NaN for NaN or Inf; no <math.h> classification macros needed. */
 static int iwp_nnc_f32_finite(float v)
@@ -95,22 +248,22 @@ static float iwp_nnc_f32_velocity_estimate(float q, float q_prev, float v_prev, 
   return v;
 }
 
-/* (40): sigma = tanh(V^T x_bar), x_bar = [1, q1, q1', q2', qd'']
- *   sigma[0] = tanhf(ddqd*v[40] + dq1*v[20] + dq2*v[30] + q1*v[10] + v[0])
- *   sigma[1] = tanhf(ddqd*v[41] + dq1*v[21] + dq2*v[31] + q1*v[11] + v[1])
- *   sigma[2] = tanhf(ddqd*v[42] + dq1*v[22] + dq2*v[32] + q1*v[12] + v[2])
- *   sigma[3] = tanhf(ddqd*v[43] + dq1*v[23] + dq2*v[33] + q1*v[13] + v[3])
- *   sigma[4] = tanhf(ddqd*v[44] + dq1*v[24] + dq2*v[34] + q1*v[14] + v[4])
- *   sigma[5] = tanhf(ddqd*v[45] + dq1*v[25] + dq2*v[35] + q1*v[15] + v[5])
- *   sigma[6] = tanhf(ddqd*v[46] + dq1*v[26] + dq2*v[36] + q1*v[16] + v[6])
- *   sigma[7] = tanhf(ddqd*v[47] + dq1*v[27] + dq2*v[37] + q1*v[17] + v[7])
- *   sigma[8] = tanhf(ddqd*v[48] + dq1*v[28] + dq2*v[38] + q1*v[18] + v[8])
- *   sigma[9] = tanhf(ddqd*v[49] + dq1*v[29] + dq2*v[39] + q1*v[19] + v[9])
+/* (40): z = V^T x_bar, x_bar = [1, q1, q1', q2', qd'']; then sigma = tanh(z) in a loop
+ *   z[0] = ddqd*v[40] + dq1*v[20] + dq2*v[30] + q1*v[10] + v[0]
+ *   z[1] = ddqd*v[41] + dq1*v[21] + dq2*v[31] + q1*v[11] + v[1]
+ *   z[2] = ddqd*v[42] + dq1*v[22] + dq2*v[32] + q1*v[12] + v[2]
+ *   z[3] = ddqd*v[43] + dq1*v[23] + dq2*v[33] + q1*v[13] + v[3]
+ *   z[4] = ddqd*v[44] + dq1*v[24] + dq2*v[34] + q1*v[14] + v[4]
+ *   z[5] = ddqd*v[45] + dq1*v[25] + dq2*v[35] + q1*v[15] + v[5]
+ *   z[6] = ddqd*v[46] + dq1*v[26] + dq2*v[36] + q1*v[16] + v[6]
+ *   z[7] = ddqd*v[47] + dq1*v[27] + dq2*v[37] + q1*v[17] + v[7]
+ *   z[8] = ddqd*v[48] + dq1*v[28] + dq2*v[38] + q1*v[18] + v[8]
+ *   z[9] = ddqd*v[49] + dq1*v[29] + dq2*v[39] + q1*v[19] + v[9]
  *   where x = [q1, dq1, dq2, qd, dqd, ddqd]
- * 154 CasADi instructions after common-subexpression elimination.
+ * 144 CasADi instructions after common-subexpression elimination.
  */
 static void iwp_nnc_f32_activation_eq40(const float x[IWP_NNC_F32_NUM_STATE],
-    const iwp_nnc_f32_params *p, float sigma[IWP_NNC_F32_NUM_NEURONS])
+    const iwp_nnc_f32_params *p, float z[IWP_NNC_F32_NUM_NEURONS])
 {
   float w[6];
   w[0] = p->v[0];
@@ -130,8 +283,7 @@ static void iwp_nnc_f32_activation_eq40(const float x[IWP_NNC_F32_NUM_STATE],
   w[5] = p->v[10];
   w[5] = w[4] * w[5];
   w[0] = w[0] + w[5];
-  w[0] = tanhf(w[0]);
-  sigma[0] = w[0];
+  z[0] = w[0];
   w[0] = p->v[1];
   w[5] = p->v[41];
   w[5] = w[1] * w[5];
@@ -145,8 +297,7 @@ static void iwp_nnc_f32_activation_eq40(const float x[IWP_NNC_F32_NUM_STATE],
   w[5] = p->v[11];
   w[5] = w[4] * w[5];
   w[0] = w[0] + w[5];
-  w[0] = tanhf(w[0]);
-  sigma[1] = w[0];
+  z[1] = w[0];
   w[0] = p->v[2];
   w[5] = p->v[42];
   w[5] = w[1] * w[5];
@@ -160,8 +311,7 @@ static void iwp_nnc_f32_activation_eq40(const float x[IWP_NNC_F32_NUM_STATE],
   w[5] = p->v[12];
   w[5] = w[4] * w[5];
   w[0] = w[0] + w[5];
-  w[0] = tanhf(w[0]);
-  sigma[2] = w[0];
+  z[2] = w[0];
   w[0] = p->v[3];
   w[5] = p->v[43];
   w[5] = w[1] * w[5];
@@ -175,8 +325,7 @@ static void iwp_nnc_f32_activation_eq40(const float x[IWP_NNC_F32_NUM_STATE],
   w[5] = p->v[13];
   w[5] = w[4] * w[5];
   w[0] = w[0] + w[5];
-  w[0] = tanhf(w[0]);
-  sigma[3] = w[0];
+  z[3] = w[0];
   w[0] = p->v[4];
   w[5] = p->v[44];
   w[5] = w[1] * w[5];
@@ -190,8 +339,7 @@ static void iwp_nnc_f32_activation_eq40(const float x[IWP_NNC_F32_NUM_STATE],
   w[5] = p->v[14];
   w[5] = w[4] * w[5];
   w[0] = w[0] + w[5];
-  w[0] = tanhf(w[0]);
-  sigma[4] = w[0];
+  z[4] = w[0];
   w[0] = p->v[5];
   w[5] = p->v[45];
   w[5] = w[1] * w[5];
@@ -205,8 +353,7 @@ static void iwp_nnc_f32_activation_eq40(const float x[IWP_NNC_F32_NUM_STATE],
   w[5] = p->v[15];
   w[5] = w[4] * w[5];
   w[0] = w[0] + w[5];
-  w[0] = tanhf(w[0]);
-  sigma[5] = w[0];
+  z[5] = w[0];
   w[0] = p->v[6];
   w[5] = p->v[46];
   w[5] = w[1] * w[5];
@@ -220,8 +367,7 @@ static void iwp_nnc_f32_activation_eq40(const float x[IWP_NNC_F32_NUM_STATE],
   w[5] = p->v[16];
   w[5] = w[4] * w[5];
   w[0] = w[0] + w[5];
-  w[0] = tanhf(w[0]);
-  sigma[6] = w[0];
+  z[6] = w[0];
   w[0] = p->v[7];
   w[5] = p->v[47];
   w[5] = w[1] * w[5];
@@ -235,8 +381,7 @@ static void iwp_nnc_f32_activation_eq40(const float x[IWP_NNC_F32_NUM_STATE],
   w[5] = p->v[17];
   w[5] = w[4] * w[5];
   w[0] = w[0] + w[5];
-  w[0] = tanhf(w[0]);
-  sigma[7] = w[0];
+  z[7] = w[0];
   w[0] = p->v[8];
   w[5] = p->v[48];
   w[5] = w[1] * w[5];
@@ -250,8 +395,7 @@ static void iwp_nnc_f32_activation_eq40(const float x[IWP_NNC_F32_NUM_STATE],
   w[5] = p->v[18];
   w[5] = w[4] * w[5];
   w[0] = w[0] + w[5];
-  w[0] = tanhf(w[0]);
-  sigma[8] = w[0];
+  z[8] = w[0];
   w[0] = p->v[9];
   w[5] = p->v[49];
   w[1] = w[1] * w[5];
@@ -265,8 +409,7 @@ static void iwp_nnc_f32_activation_eq40(const float x[IWP_NNC_F32_NUM_STATE],
   w[3] = p->v[19];
   w[4] = w[4] * w[3];
   w[0] = w[0] + w[4];
-  w[0] = tanhf(w[0]);
-  sigma[9] = w[0];
+  z[9] = w[0];
 }
 
 /* (19), (20), (39), (40), (43): tau of (39) and the increment T W_hat' of (43) with y, y', s
@@ -691,7 +834,8 @@ uint32_t iwp_nnc_f32_step_full(iwp_nnc_f32_state *s, const float full[IWP_NNC_F3
   float increment[IWP_NNC_F32_NUM_ADAPTIVE];
   float next[IWP_NNC_F32_NUM_ADAPTIVE];
   float next_comp[IWP_NNC_F32_NUM_ADAPTIVE];
-  float sigma[IWP_NNC_F32_NUM_NEURONS];
+  float z[IWP_NNC_F32_NUM_NEURONS_LANES];
+  float sigma[IWP_NNC_F32_NUM_NEURONS_LANES];
   x[0] = full[0];
   x[1] = full[1];
   x[2] = full[2];
@@ -714,7 +858,14 @@ uint32_t iwp_nnc_f32_step_full(iwp_nnc_f32_state *s, const float full[IWP_NNC_F3
     return IWP_NNC_F32_FAULT_NONFINITE_INPUT;
   }
   iwp_nnc_f32_adaptive(s, estimate);
-  iwp_nnc_f32_activation_eq40(x, p, sigma);
+  iwp_nnc_f32_activation_eq40(x, p, z);
+  for (i = IWP_NNC_F32_NUM_NEURONS; i < IWP_NNC_F32_NUM_NEURONS_LANES; ++i) {
+    z[i] = 0.0f;
+  }
+  /* the portable tanh, inlined: one loop with no call, vectorised on SIMD hosts */
+  for (i = 0u; i < IWP_NNC_F32_NUM_NEURONS_LANES; ++i) {
+    sigma[i] = iwp_nnc_f32_tanh(z[i]);
+  }
   iwp_nnc_f32_control_eq39(x, p, sigma, estimate, &out->y, &out->dy, &out->s, &tau, increment);
   out->tau_unsaturated = tau;
   if (!iwp_nnc_f32_finite(tau)) {
@@ -757,7 +908,8 @@ uint32_t iwp_nnc_f32_step_reference(iwp_nnc_f32_state *s, float q1, float q2,
   float increment[IWP_NNC_F32_NUM_ADAPTIVE];
   float next[IWP_NNC_F32_NUM_ADAPTIVE];
   float next_comp[IWP_NNC_F32_NUM_ADAPTIVE];
-  float sigma[IWP_NNC_F32_NUM_NEURONS];
+  float z[IWP_NNC_F32_NUM_NEURONS_LANES];
+  float sigma[IWP_NNC_F32_NUM_NEURONS_LANES];
   x[0] = q1;
   x[1] = s->dq_est[0];
   x[2] = s->dq_est[1];
@@ -806,7 +958,14 @@ uint32_t iwp_nnc_f32_step_reference(iwp_nnc_f32_state *s, float q1, float q2,
     return iwp_nnc_f32_fault(s, IWP_NNC_F32_FAULT_NONFINITE_INPUT);
   }
   iwp_nnc_f32_adaptive(s, estimate);
-  iwp_nnc_f32_activation_eq40(x, p, sigma);
+  iwp_nnc_f32_activation_eq40(x, p, z);
+  for (i = IWP_NNC_F32_NUM_NEURONS; i < IWP_NNC_F32_NUM_NEURONS_LANES; ++i) {
+    z[i] = 0.0f;
+  }
+  /* the portable tanh, inlined: one loop with no call, vectorised on SIMD hosts */
+  for (i = 0u; i < IWP_NNC_F32_NUM_NEURONS_LANES; ++i) {
+    sigma[i] = iwp_nnc_f32_tanh(z[i]);
+  }
   iwp_nnc_f32_control_eq39(x, p, sigma, estimate, &out->y, &out->dy, &out->s, &tau, increment);
   out->tau_unsaturated = tau;
   if (!iwp_nnc_f32_finite(tau)) {
@@ -860,7 +1019,8 @@ uint32_t iwp_nnc_f32_step(iwp_nnc_f32_state *s, float q1, float q2, float t,
   float increment[IWP_NNC_F32_NUM_ADAPTIVE];
   float next[IWP_NNC_F32_NUM_ADAPTIVE];
   float next_comp[IWP_NNC_F32_NUM_ADAPTIVE];
-  float sigma[IWP_NNC_F32_NUM_NEURONS];
+  float z[IWP_NNC_F32_NUM_NEURONS_LANES];
+  float sigma[IWP_NNC_F32_NUM_NEURONS_LANES];
   x[0] = q1;
   x[1] = s->dq_est[0];
   x[2] = s->dq_est[1];
@@ -907,7 +1067,14 @@ uint32_t iwp_nnc_f32_step(iwp_nnc_f32_state *s, float q1, float q2, float t,
     return iwp_nnc_f32_fault(s, IWP_NNC_F32_FAULT_NONFINITE_INPUT);
   }
   iwp_nnc_f32_adaptive(s, estimate);
-  iwp_nnc_f32_activation_eq40(x, p, sigma);
+  iwp_nnc_f32_activation_eq40(x, p, z);
+  for (i = IWP_NNC_F32_NUM_NEURONS; i < IWP_NNC_F32_NUM_NEURONS_LANES; ++i) {
+    z[i] = 0.0f;
+  }
+  /* the portable tanh, inlined: one loop with no call, vectorised on SIMD hosts */
+  for (i = 0u; i < IWP_NNC_F32_NUM_NEURONS_LANES; ++i) {
+    sigma[i] = iwp_nnc_f32_tanh(z[i]);
+  }
   iwp_nnc_f32_control_eq39(x, p, sigma, estimate, &out->y, &out->dy, &out->s, &tau, increment);
   out->tau_unsaturated = tau;
   if (!iwp_nnc_f32_finite(tau)) {

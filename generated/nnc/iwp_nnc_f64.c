@@ -7,7 +7,7 @@
  *   (sha256 272131859aff9f89e40b85c84b87ee4560f630617d57acb8e2af27ad78a6fbcc)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   a058a9e9788cd6372a40d820d071bf09150d01ae5fa30e62dfe2a75d0db9cda6
+ *   44255ac35319bf2e9d3e820c1197d37d36df8d9114224445bd290edac7269856
  */
 #include "iwp_nnc_f64.h"
 
@@ -95,22 +95,22 @@ static double iwp_nnc_f64_velocity_estimate(double q, double q_prev, double v_pr
   return v;
 }
 
-/* (40): sigma = tanh(V^T x_bar), x_bar = [1, q1, q1', q2', qd'']
- *   sigma[0] = tanh(ddqd*v[40] + dq1*v[20] + dq2*v[30] + q1*v[10] + v[0])
- *   sigma[1] = tanh(ddqd*v[41] + dq1*v[21] + dq2*v[31] + q1*v[11] + v[1])
- *   sigma[2] = tanh(ddqd*v[42] + dq1*v[22] + dq2*v[32] + q1*v[12] + v[2])
- *   sigma[3] = tanh(ddqd*v[43] + dq1*v[23] + dq2*v[33] + q1*v[13] + v[3])
- *   sigma[4] = tanh(ddqd*v[44] + dq1*v[24] + dq2*v[34] + q1*v[14] + v[4])
- *   sigma[5] = tanh(ddqd*v[45] + dq1*v[25] + dq2*v[35] + q1*v[15] + v[5])
- *   sigma[6] = tanh(ddqd*v[46] + dq1*v[26] + dq2*v[36] + q1*v[16] + v[6])
- *   sigma[7] = tanh(ddqd*v[47] + dq1*v[27] + dq2*v[37] + q1*v[17] + v[7])
- *   sigma[8] = tanh(ddqd*v[48] + dq1*v[28] + dq2*v[38] + q1*v[18] + v[8])
- *   sigma[9] = tanh(ddqd*v[49] + dq1*v[29] + dq2*v[39] + q1*v[19] + v[9])
+/* (40): z = V^T x_bar, x_bar = [1, q1, q1', q2', qd'']; then sigma = tanh(z) in a loop
+ *   z[0] = ddqd*v[40] + dq1*v[20] + dq2*v[30] + q1*v[10] + v[0]
+ *   z[1] = ddqd*v[41] + dq1*v[21] + dq2*v[31] + q1*v[11] + v[1]
+ *   z[2] = ddqd*v[42] + dq1*v[22] + dq2*v[32] + q1*v[12] + v[2]
+ *   z[3] = ddqd*v[43] + dq1*v[23] + dq2*v[33] + q1*v[13] + v[3]
+ *   z[4] = ddqd*v[44] + dq1*v[24] + dq2*v[34] + q1*v[14] + v[4]
+ *   z[5] = ddqd*v[45] + dq1*v[25] + dq2*v[35] + q1*v[15] + v[5]
+ *   z[6] = ddqd*v[46] + dq1*v[26] + dq2*v[36] + q1*v[16] + v[6]
+ *   z[7] = ddqd*v[47] + dq1*v[27] + dq2*v[37] + q1*v[17] + v[7]
+ *   z[8] = ddqd*v[48] + dq1*v[28] + dq2*v[38] + q1*v[18] + v[8]
+ *   z[9] = ddqd*v[49] + dq1*v[29] + dq2*v[39] + q1*v[19] + v[9]
  *   where x = [q1, dq1, dq2, qd, dqd, ddqd]
- * 154 CasADi instructions after common-subexpression elimination.
+ * 144 CasADi instructions after common-subexpression elimination.
  */
 static void iwp_nnc_f64_activation_eq40(const double x[IWP_NNC_F64_NUM_STATE],
-    const iwp_nnc_f64_params *p, double sigma[IWP_NNC_F64_NUM_NEURONS])
+    const iwp_nnc_f64_params *p, double z[IWP_NNC_F64_NUM_NEURONS])
 {
   double w[6];
   w[0] = p->v[0];
@@ -130,8 +130,7 @@ static void iwp_nnc_f64_activation_eq40(const double x[IWP_NNC_F64_NUM_STATE],
   w[5] = p->v[10];
   w[5] = w[4] * w[5];
   w[0] = w[0] + w[5];
-  w[0] = tanh(w[0]);
-  sigma[0] = w[0];
+  z[0] = w[0];
   w[0] = p->v[1];
   w[5] = p->v[41];
   w[5] = w[1] * w[5];
@@ -145,8 +144,7 @@ static void iwp_nnc_f64_activation_eq40(const double x[IWP_NNC_F64_NUM_STATE],
   w[5] = p->v[11];
   w[5] = w[4] * w[5];
   w[0] = w[0] + w[5];
-  w[0] = tanh(w[0]);
-  sigma[1] = w[0];
+  z[1] = w[0];
   w[0] = p->v[2];
   w[5] = p->v[42];
   w[5] = w[1] * w[5];
@@ -160,8 +158,7 @@ static void iwp_nnc_f64_activation_eq40(const double x[IWP_NNC_F64_NUM_STATE],
   w[5] = p->v[12];
   w[5] = w[4] * w[5];
   w[0] = w[0] + w[5];
-  w[0] = tanh(w[0]);
-  sigma[2] = w[0];
+  z[2] = w[0];
   w[0] = p->v[3];
   w[5] = p->v[43];
   w[5] = w[1] * w[5];
@@ -175,8 +172,7 @@ static void iwp_nnc_f64_activation_eq40(const double x[IWP_NNC_F64_NUM_STATE],
   w[5] = p->v[13];
   w[5] = w[4] * w[5];
   w[0] = w[0] + w[5];
-  w[0] = tanh(w[0]);
-  sigma[3] = w[0];
+  z[3] = w[0];
   w[0] = p->v[4];
   w[5] = p->v[44];
   w[5] = w[1] * w[5];
@@ -190,8 +186,7 @@ static void iwp_nnc_f64_activation_eq40(const double x[IWP_NNC_F64_NUM_STATE],
   w[5] = p->v[14];
   w[5] = w[4] * w[5];
   w[0] = w[0] + w[5];
-  w[0] = tanh(w[0]);
-  sigma[4] = w[0];
+  z[4] = w[0];
   w[0] = p->v[5];
   w[5] = p->v[45];
   w[5] = w[1] * w[5];
@@ -205,8 +200,7 @@ static void iwp_nnc_f64_activation_eq40(const double x[IWP_NNC_F64_NUM_STATE],
   w[5] = p->v[15];
   w[5] = w[4] * w[5];
   w[0] = w[0] + w[5];
-  w[0] = tanh(w[0]);
-  sigma[5] = w[0];
+  z[5] = w[0];
   w[0] = p->v[6];
   w[5] = p->v[46];
   w[5] = w[1] * w[5];
@@ -220,8 +214,7 @@ static void iwp_nnc_f64_activation_eq40(const double x[IWP_NNC_F64_NUM_STATE],
   w[5] = p->v[16];
   w[5] = w[4] * w[5];
   w[0] = w[0] + w[5];
-  w[0] = tanh(w[0]);
-  sigma[6] = w[0];
+  z[6] = w[0];
   w[0] = p->v[7];
   w[5] = p->v[47];
   w[5] = w[1] * w[5];
@@ -235,8 +228,7 @@ static void iwp_nnc_f64_activation_eq40(const double x[IWP_NNC_F64_NUM_STATE],
   w[5] = p->v[17];
   w[5] = w[4] * w[5];
   w[0] = w[0] + w[5];
-  w[0] = tanh(w[0]);
-  sigma[7] = w[0];
+  z[7] = w[0];
   w[0] = p->v[8];
   w[5] = p->v[48];
   w[5] = w[1] * w[5];
@@ -250,8 +242,7 @@ static void iwp_nnc_f64_activation_eq40(const double x[IWP_NNC_F64_NUM_STATE],
   w[5] = p->v[18];
   w[5] = w[4] * w[5];
   w[0] = w[0] + w[5];
-  w[0] = tanh(w[0]);
-  sigma[8] = w[0];
+  z[8] = w[0];
   w[0] = p->v[9];
   w[5] = p->v[49];
   w[1] = w[1] * w[5];
@@ -265,8 +256,7 @@ static void iwp_nnc_f64_activation_eq40(const double x[IWP_NNC_F64_NUM_STATE],
   w[3] = p->v[19];
   w[4] = w[4] * w[3];
   w[0] = w[0] + w[4];
-  w[0] = tanh(w[0]);
-  sigma[9] = w[0];
+  z[9] = w[0];
 }
 
 /* (19), (20), (39), (40), (43): tau of (39) and the increment T W_hat' of (43) with y, y', s
@@ -676,6 +666,7 @@ uint32_t iwp_nnc_f64_step_full(iwp_nnc_f64_state *s, const double full[IWP_NNC_F
   double estimate[IWP_NNC_F64_NUM_ADAPTIVE];
   double increment[IWP_NNC_F64_NUM_ADAPTIVE];
   double next[IWP_NNC_F64_NUM_ADAPTIVE];
+  double z[IWP_NNC_F64_NUM_NEURONS];
   double sigma[IWP_NNC_F64_NUM_NEURONS];
   x[0] = full[0];
   x[1] = full[1];
@@ -699,7 +690,12 @@ uint32_t iwp_nnc_f64_step_full(iwp_nnc_f64_state *s, const double full[IWP_NNC_F
     return IWP_NNC_F64_FAULT_NONFINITE_INPUT;
   }
   iwp_nnc_f64_adaptive(s, estimate);
-  iwp_nnc_f64_activation_eq40(x, p, sigma);
+  iwp_nnc_f64_activation_eq40(x, p, z);
+  /* libm's tanh: in double the portable one costs more on x86-64 (SSE2 has no 64-bit
+   * integer compare, so its loop does not vectorise) */
+  for (i = 0u; i < IWP_NNC_F64_NUM_NEURONS; ++i) {
+    sigma[i] = tanh(z[i]);
+  }
   iwp_nnc_f64_control_eq39(x, p, sigma, estimate, &out->y, &out->dy, &out->s, &tau, increment);
   out->tau_unsaturated = tau;
   if (!iwp_nnc_f64_finite(tau)) {
@@ -739,6 +735,7 @@ uint32_t iwp_nnc_f64_step_reference(iwp_nnc_f64_state *s, double q1, double q2,
   double estimate[IWP_NNC_F64_NUM_ADAPTIVE];
   double increment[IWP_NNC_F64_NUM_ADAPTIVE];
   double next[IWP_NNC_F64_NUM_ADAPTIVE];
+  double z[IWP_NNC_F64_NUM_NEURONS];
   double sigma[IWP_NNC_F64_NUM_NEURONS];
   x[0] = q1;
   x[1] = s->dq_est[0];
@@ -788,7 +785,12 @@ uint32_t iwp_nnc_f64_step_reference(iwp_nnc_f64_state *s, double q1, double q2,
     return iwp_nnc_f64_fault(s, IWP_NNC_F64_FAULT_NONFINITE_INPUT);
   }
   iwp_nnc_f64_adaptive(s, estimate);
-  iwp_nnc_f64_activation_eq40(x, p, sigma);
+  iwp_nnc_f64_activation_eq40(x, p, z);
+  /* libm's tanh: in double the portable one costs more on x86-64 (SSE2 has no 64-bit
+   * integer compare, so its loop does not vectorise) */
+  for (i = 0u; i < IWP_NNC_F64_NUM_NEURONS; ++i) {
+    sigma[i] = tanh(z[i]);
+  }
   iwp_nnc_f64_control_eq39(x, p, sigma, estimate, &out->y, &out->dy, &out->s, &tau, increment);
   out->tau_unsaturated = tau;
   if (!iwp_nnc_f64_finite(tau)) {
@@ -839,6 +841,7 @@ uint32_t iwp_nnc_f64_step(iwp_nnc_f64_state *s, double q1, double q2, double t,
   double estimate[IWP_NNC_F64_NUM_ADAPTIVE];
   double increment[IWP_NNC_F64_NUM_ADAPTIVE];
   double next[IWP_NNC_F64_NUM_ADAPTIVE];
+  double z[IWP_NNC_F64_NUM_NEURONS];
   double sigma[IWP_NNC_F64_NUM_NEURONS];
   x[0] = q1;
   x[1] = s->dq_est[0];
@@ -886,7 +889,12 @@ uint32_t iwp_nnc_f64_step(iwp_nnc_f64_state *s, double q1, double q2, double t,
     return iwp_nnc_f64_fault(s, IWP_NNC_F64_FAULT_NONFINITE_INPUT);
   }
   iwp_nnc_f64_adaptive(s, estimate);
-  iwp_nnc_f64_activation_eq40(x, p, sigma);
+  iwp_nnc_f64_activation_eq40(x, p, z);
+  /* libm's tanh: in double the portable one costs more on x86-64 (SSE2 has no 64-bit
+   * integer compare, so its loop does not vectorise) */
+  for (i = 0u; i < IWP_NNC_F64_NUM_NEURONS; ++i) {
+    sigma[i] = tanh(z[i]);
+  }
   iwp_nnc_f64_control_eq39(x, p, sigma, estimate, &out->y, &out->dy, &out->s, &tau, increment);
   out->tau_unsaturated = tau;
   if (!iwp_nnc_f64_finite(tau)) {

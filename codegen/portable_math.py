@@ -1,0 +1,268 @@
+"""Portable elementary functions for the generated C: sin, cos, tanh, exp, fabs and a bit-based
+finiteness test, as static C99 functions in plain arithmetic (no libm), float-pure for f32.
+
+Why our own and not libm: newlib and glibc differ by 1-2 ulp in sinf/cosf/tanhf (a rig's log then
+cannot be replayed bit for bit on the host), newlib's sinf takes a slow path once |x| > ~201 (the
+step cost depends on t), and a libm call stops gcc from vectorising the NNC's activations. With
+these functions and -ffp-contract=off every IEEE-754 target computes the same bits.
+
+Design (every constant below is derived here, with mpmath, at generation time; nothing measured
+is hard-coded except the error bounds, which `make mathcheck` re-measures and asserts):
+- sin/cos: x = k pi/2 + r, k = nearest integer of x 2/pi. Cody-Waite with pi/2 split in
+  `parts` pieces; every piece but the last has mant - kbits significant bits, so k * piece is exact
+  for |k| < 2^kbits; the remainder is carried as a double-word (hi + lo, exact two-sums), so the
+  reduction is exact to far below one ulp of r for every |x| <= trig_range (a range chosen so
+  the NCO phase in [-pi, pi], q1 in offset +- pi and float time up to trig_range/omega fit).
+  Outside it the functions return NaN, which the controllers' finiteness check turns into a fault.
+  Kernels: near-minimax (Chebyshev) polynomials on |r| <= pi/4 (1 + 2^-10 margin); cos uses an
+  exact r^2/2 (Dekker's product, no FMA) so 1 - r^2/2 loses nothing.
+- exp: x = k ln2 + r with ln2 split in two (the first piece exact times k), e^r = 1 + r + r^2 E(r),
+  scaled by 2^k in two exact power-of-two products (no exponent overflow in the factor).
+- tanh: branch-free, so a loop over neurons vectorises: |x| < tanh_split: x + x^3 T(x^2);
+  otherwise 1 - 2/(e^2|x| + 1) with e^2|x| as a double-word from the exp kernel; clamped where
+  tanh rounds to 1; the sign restored from the bits; NaN propagated by a select.
+- finite: reads the IEEE bits (through a union), so -ffinite-math-only cannot fold it away; the
+  header guard (fp_guard.h.j2) refuses __FAST_MATH__ and __FINITE_MATH_ONLY__ outright.
+"""
+import struct
+from pathlib import Path
+from dataclasses import dataclass, field
+from functools import lru_cache
+
+import jinja2
+import mpmath as mp
+
+TEMPLATES = Path(__file__).resolve().parent / "templates"
+
+FUNCTIONS = ("sin", "cos", "tanh", "exp", "fabs", "finite")
+# what each public function needs besides itself (only what is used is emitted: -Wunused-function)
+_NEEDS = {"sin": ("trig", "from_bits"), "cos": ("trig", "from_bits"), "tanh": ("exp_kernel",),
+          "exp": ("exp_kernel", "isnan"), "exp_kernel": ("from_bits",), "fabs": ("from_bits",),
+          "isnan": (), "finite": (), "trig": (), "from_bits": ()}
+
+
+@dataclass(frozen=True)
+class Format:
+    name: str          # "f32" / "f64"
+    ctype: str         # "float" / "double"
+    utype: str         # the same-width unsigned integer
+    mant: int          # significand bits including the hidden one
+    exp_bits: int
+    kbits: int         # |k| < 2^kbits in the trig reduction
+    trig_parts: int    # pieces of pi/2
+    literal: str       # literal suffix
+    # measured by `make mathcheck` (exhaustive f32 / 1e7 random f64 against MPFR); asserted there
+    max_ulp: dict = field(default_factory=dict, compare=False, hash=False)
+
+    @property
+    def ubits(self):
+        return 1 + self.exp_bits + self.mant - 1
+
+    @property
+    def bias(self):
+        return (1 << (self.exp_bits - 1)) - 1
+
+
+F32 = Format("f32", "float", "uint32_t", 24, 8, 10, 4, "f",
+             max_ulp={"sin": 1.0, "cos": 1.0, "tanh": 1.5, "exp": 1.0})
+F64 = Format("f64", "double", "uint64_t", 53, 11, 20, 4, "",
+             max_ulp={"sin": 1.0, "cos": 1.0, "tanh": 1.5, "exp": 1.0})
+FORMATS = {"f32": F32, "f64": F64}
+
+mp.mp.prec = 300
+
+
+def _round(x, bits):
+    """x rounded to nearest with `bits` significant bits, as a Python float (exact)."""
+    with mp.workprec(bits):
+        v = +mp.mpf(x)
+    return float(v)
+
+
+def _hex(value, fmt):
+    """An exact C hex-float literal of the format (checks that the value is representable)."""
+    if value == 0.0:
+        return "0.0" + fmt.literal
+    assert _round(value, fmt.mant) == value, value
+    text = float(value).hex()
+    sign = "-" if text.startswith("-") else ""
+    mantissa, exponent = text.lstrip("-").split("p")
+    mantissa = mantissa.rstrip("0").rstrip(".") if "." in mantissa else mantissa
+    if "." not in mantissa:
+        mantissa += ".0"
+    return f"{sign}{mantissa}p{exponent}{fmt.literal}"
+
+
+def _pi_half_split(fmt):
+    """pi/2 = sum of pieces; all but the last with mant - kbits bits (exact times any |k| < 2^kbits)."""
+    rest = mp.pi / 2
+    pieces = []
+    for i in range(fmt.trig_parts):
+        bits = fmt.mant if i == fmt.trig_parts - 1 else fmt.mant - fmt.kbits
+        piece = _round(rest, bits)
+        pieces.append(piece)
+        rest -= mp.mpf(piece)
+    return pieces, float(abs(rest) / (mp.pi / 2))
+
+
+def _fit(f, interval, fmt, target):
+    """Chebyshev fit of f on interval with the fewest terms below target; coefficients rounded to
+    the format, lowest degree first."""
+    for n in range(2, 30):
+        coeffs, err = mp.chebyfit(f, interval, n, error=True)
+        if err < target:
+            return [_round(c, fmt.mant) for c in reversed(coeffs)]
+    raise ValueError(f"no polynomial fit below {target}")
+
+
+@lru_cache(maxsize=None)
+def constants(name):
+    fmt = FORMATS[name]
+    eps = mp.mpf(2) ** (-fmt.mant)
+    pieces, split_error = _pi_half_split(fmt)
+    assert sum(fmt.mant - fmt.kbits for _ in pieces[:-1]) + fmt.mant >= 2 * fmt.mant + fmt.kbits + 8, \
+        "pi/2 split too short for an exact reduction"
+    kmax = 2 ** fmt.kbits - 1
+    # the largest x whose nearest integer to x 2/pi stays <= kmax, with room for the rounding of x 2/pi
+    trig_range = _round(mp.mpf(kmax) * mp.pi / 2 + mp.pi / 8, fmt.mant)
+    rmax = (mp.pi / 4) * (1 + mp.mpf(2) ** -10)
+    zmax = rmax ** 2
+
+    def sin_tail(z):  # (sin r - r) / r^3 with z = r^2
+        r = mp.sqrt(z)
+        return (mp.sin(r) - r) / (r * z)
+
+    def cos_tail(z):  # (cos r - 1 + r^2/2) / r^4
+        return (mp.cos(mp.sqrt(z)) - 1 + z / 2) / (z * z)
+
+    ln2 = mp.log(2)
+    # exp: |k| <= 2^11 for f64 (x >= -746), <= 2^8 for f32: ln2_hi exact times k
+    exp_kbits = 11 if fmt.mant > 24 else 8
+    ln2_hi = _round(ln2, fmt.mant - exp_kbits)
+    ln2_lo = _round(ln2 - mp.mpf(ln2_hi), fmt.mant)
+    emax = (ln2 / 2) * (1 + mp.mpf(2) ** -10)
+
+    def exp_tail(r):  # (e^r - 1 - r) / r^2
+        if r == 0:
+            return mp.mpf(1) / 2
+        return (mp.exp(r) - 1 - r) / (r * r)
+
+    tanh_split = 0.5625  # tanh(0.5625) > 0.5: the rational branch then has q = 2/(e^2a + 1) < 1/2
+
+    def tanh_tail(z):  # (tanh r - r) / r^3
+        r = mp.sqrt(z)
+        return (mp.tanh(r) - r) / (r * z)
+
+    # the smallest round a from which tanh(a) rounds to 1 (1 - tanh a < half an ulp of 1-)
+    tanh_clamp = float(mp.ceil(mp.atanh(1 - eps / 2) * 4) / 4)
+    # exp: arguments beyond which the result is 0 or overflows, and the normal-result range
+    exp_hi = float(mp.ceil(mp.log(mp.mpf(2) ** (fmt.bias + 1))))
+    exp_lo = float(mp.floor(mp.log(mp.mpf(2) ** (-fmt.bias - fmt.mant))))
+    exp_normal = (_round(mp.log(mp.mpf(2) ** (1 - fmt.bias)) * (1 - eps), fmt.mant),
+                  _round(mp.log(mp.mpf(2) ** (fmt.bias + 1)) * (1 - eps), fmt.mant))
+    return dict(
+        fmt=fmt,
+        pieces=pieces,
+        split_error=split_error,
+        trig_range=trig_range,
+        kmax=kmax,
+        two_over_pi=_round(2 / mp.pi, fmt.mant),
+        shifter=float(3 * 2 ** (fmt.mant - 2)),  # 1.5 2^(mant-1): x + s - s rounds x to an integer
+        split=float(2 ** ((fmt.mant + 1) // 2) + 1),  # Dekker's splitter
+        sin=_fit(sin_tail, [mp.mpf(0), zmax], fmt, eps / 32 / zmax),
+        cos=_fit(cos_tail, [mp.mpf(0), zmax], fmt, eps / 32 / (zmax * zmax)),
+        log2e=_round(1 / ln2, fmt.mant),
+        ln2_hi=ln2_hi,
+        ln2_lo=ln2_lo,
+        exp=_fit(exp_tail, [-emax, emax], fmt, eps / 32 / (emax * emax)),
+        exp_hi=exp_hi,
+        exp_lo=exp_lo,
+        exp_normal=exp_normal,
+        tanh_split=tanh_split,
+        tanh_clamp=tanh_clamp,
+        tanh=_fit(tanh_tail, [mp.mpf(0), mp.mpf(tanh_split) ** 2], fmt, eps / 32 / mp.mpf(tanh_split) ** 2),
+    )
+
+
+def _environment():
+    """The templates' Jinja settings, here so the module stands alone (emit moved in the spec
+    rewrite)."""
+    return jinja2.Environment(loader=jinja2.FileSystemLoader(TEMPLATES), undefined=jinja2.StrictUndefined,
+                              keep_trailing_newline=True, trim_blocks=True, lstrip_blocks=True)
+
+
+def names(prefix):
+    """C names of the portable functions for a symbol prefix: {"sin": "<prefix>_sin", ...}."""
+    return {f: f"{prefix}_{f}" for f in FUNCTIONS}
+
+
+def _closure(functions):
+    unknown = sorted(set(functions) - set(FUNCTIONS))
+    if unknown:
+        raise ValueError(f"portable math: no function {unknown}; expected some of {FUNCTIONS}")
+    need, todo = set(), list(functions)
+    while todo:
+        name = todo.pop()
+        if name not in need:
+            need.add(name)
+            todo.extend(_NEEDS[name])
+    return need
+
+
+def render(prefix, precision_name, functions=FUNCTIONS):
+    """The static C functions (a block for a .c file, after <stdint.h>): the
+    requested ones of FUNCTIONS and what they need, nothing unused."""
+    need = _closure(functions)
+    c = constants(precision_name)
+    fmt = c["fmt"]
+
+    def lit(v):
+        return _hex(v, fmt)
+
+    def horner(coeffs, var):
+        text = lit(coeffs[-1])
+        for coeff in reversed(coeffs[:-1]):
+            text = f"{lit(coeff)} + ({var} * ({text}))"
+        return text
+
+    env = _environment()
+    env.filters["lit"] = lit
+    sign = 1 << (fmt.ubits - 1)
+    exp_mask = ((1 << fmt.exp_bits) - 1) << (fmt.mant - 1)
+    u = "u" if fmt.ubits == 32 else "ull"
+
+    def bits_of(value):  # the IEEE bits of a non-negative constant, as an unsigned literal
+        raw = struct.pack("<f", value) if fmt.ubits == 32 else struct.pack("<d", value)
+        return f"0x{int.from_bytes(raw, 'little'):x}{u}"
+    return env.get_template("portable_math.c.j2").render(
+        P=prefix, R=fmt.ctype, S=f"int{fmt.ubits}_t", need=need, U=fmt.utype, c=c, fmt=fmt, horner=horner,
+        sign_mask=f"0x{sign:x}{u}", abs_mask=f"0x{sign - 1:x}{u}", exp_mask=f"0x{exp_mask:x}{u}",
+        nan_bits=f"0x{exp_mask | (1 << (fmt.mant - 2)):x}{u}", mant_shift=fmt.mant - 1, bias=fmt.bias,
+        all_ones=f"0x{(1 << fmt.ubits) - 1:x}{u}", no_bits=f"0x0{u}", clamp_bits=bits_of(c['tanh_clamp']), tiny_bits=bits_of(2.0 ** -((fmt.mant + 1) // 2 + 1)), split_bits=bits_of(c['tanh_split']), one=lit(1.0), zero=lit(0.0), half=lit(0.5), two=lit(2.0))
+
+
+def render_guard():
+    """The preprocessor guard refusing fast-math builds (for a header)."""
+    return _environment().get_template("fp_guard.h.j2").render()
+
+
+def main(argv=None):
+    """`python -m codegen.portable_math --prefix P --precision f32 --out file.h`: a standalone
+    header with the guard and the functions (for the PIL shim and `make mathcheck`)."""
+    import argparse
+
+    parser = argparse.ArgumentParser(description=main.__doc__)
+    parser.add_argument("--prefix", required=True)
+    parser.add_argument("--precision", choices=sorted(FORMATS), required=True)
+    parser.add_argument("--out", required=True)
+    args = parser.parse_args(argv)
+    guard = f"{args.prefix.upper()}_H"
+    text = (f"/* Generated by codegen/portable_math.py; do not edit. */\n#ifndef {guard}\n#define {guard}\n"
+            f"{render_guard()}\n#include <stdint.h>\n\n"
+            f"{render(args.prefix, args.precision)}\n#endif /* {guard} */\n")
+    with open(args.out, "w", encoding="utf-8") as handle:
+        handle.write(text)
+
+
+if __name__ == "__main__":
+    main()
