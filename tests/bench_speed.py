@@ -85,13 +85,16 @@ def pipeline(with_test):
     print()
 
 
+GOAL_RATIO = 1.05  # issue 10: generated at most 1.05x the hand-written instructions
+
+
 def instruction_table():
     """Callgrind Ir per step, generated against hand-written, over each controller's recorded loop."""
     if not harness.have_valgrind():
         print("instructions per step: valgrind not found (apt-get install valgrind), skipped\n")
         return
     print("instructions per step (callgrind Ir, gcc -O2, 10 s recorded closed loop), generated / hand-written")
-    print(f"{'controller':<12}{'precision':>10}{'generated':>11}{'hand':>9}{'ratio':>8}")
+    print(f"{'controller':<12}{'precision':>10}{'generated':>11}{'hand':>9}{'ratio':>8}   goal <= {GOAL_RATIO}")
     with tempfile.TemporaryDirectory() as tmp:
         exe = harness.build(Path(tmp) / "build")
         for name in CONTROLLERS:
@@ -100,8 +103,10 @@ def instruction_table():
                 harness.record(name, precision, path)
                 gen = harness.instructions(exe, "gen", name, precision, path, tmp)
                 hand = harness.instructions(exe, "hand", name, precision, path, tmp)
-                print(f"{name:<12}{precision:>10}{gen:>11.0f}{hand:>9.0f}{gen / hand:>8.2f}")
-    print()
+                met = "met" if gen / hand <= GOAL_RATIO else "MISSED"
+                print(f"{name:<12}{precision:>10}{gen:>11.0f}{hand:>9.0f}{gen / hand:>8.2f}   {met}")
+    print("(the hand-written steps call libm's sinf/tanhf; the generated float NNC runs its activations as a\n"
+          " vectorised loop of the portable tanh, so its ratio is also its gain over a libm-tanh step)\n")
 
 
 def main(argv=None):

@@ -37,15 +37,17 @@ def test_hand_written_agrees_over_a_recorded_closed_loop(replay, tmp_path, contr
 @pytest.mark.parametrize("precision", harness.PRECISIONS)
 @pytest.mark.parametrize("controller", harness.CONTROLLERS)
 def test_hand_written_faults_like_the_generated_step(replay, tmp_path, controller, precision):
-    """A NaN reading, an encoder jump and a missed period give the same status bits and outputs."""
+    """A NaN reading, an encoder jump, readings beyond max_angle and missed periods give the same
+    status bits and outputs."""
     path = tmp_path / "loop.bin"
     rows = harness.record(controller, precision, path)[:2000].copy()
     rows[500, 1] = math.nan
     rows[800, 2] += 10.0  # a wheel step far above max_wheel_speed x T
     rows[1200:1203, 1] = math.inf
+    rows[1500, 2] = 2e7  # beyond max_angle
     rows.tofile(path)
     result = harness.check(replay, controller, precision, path)
-    assert result["faults"] == 5, result
+    assert result["faults"] == 6, result
     assert result["status_mismatches"] == 0, result
     assert result["tau"] <= TOLERANCE[precision]["tau"], result
 
