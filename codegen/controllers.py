@@ -139,9 +139,9 @@ class Controller:
 
     def portable_functions(self, real):
         """The portable-math functions the step plan's Maps use in a build of C type `real`:
-        float only. In double the portable tanh costs more on x86-64 than libm's (SSE2 has no
-        64-bit integer compare, so its select does not vectorise: 1894 against 1638 Ir per NNC
-        step, tests/bench), so double keeps libm."""
+        float only. In double the portable tanh cost more on x86-64 than libm's when tried (SSE2
+        has no 64-bit integer compare, so its select does not vectorise; tests/bench counts the
+        step), so double keeps libm."""
         if real != "float":
             return ()
         return tuple(dict.fromkeys(m.function for m in self.law if isinstance(m, Map)))
