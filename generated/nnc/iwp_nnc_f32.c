@@ -8,7 +8,7 @@
  *   (sha256 8e31501660bac8a67fab2e4158b93371667c2d9681e52984a6d5165e12db085a)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   4f7852bdf7f44382cd6d55f67689a485e1281e400c38299b722f94e05962d1ae
+ *   29d91b94322bd79f326ac0425a558793c946208cbec505606ff83956d0284e83
  */
 #include "iwp_nnc_f32.h"
 
@@ -613,16 +613,34 @@ static inline void iwp_nnc_f32_control_eq39(const float x[IWP_NNC_F32_NUM_STATE]
   increment[9] = w[10];
 }
 
-/* Neumaier's compensated sum: *sum + *comp is the running total. */
-static void iwp_nnc_f32_accumulate(float *sum, float *comp, float increment)
+/* The adaptive sums run over IWP_NNC_F32_NUM_ADAPTIVE_WHOLE entries in whole 4-lane
+ * vectors, then the rest (gcc -O2 vectorises only loops without a scalar remainder). */
+#define IWP_NNC_F32_NUM_ADAPTIVE_WHOLE (IWP_NNC_F32_NUM_ADAPTIVE / 4u * 4u)
+
+/* next = the adaptive state plus the increment, Neumaier's compensated sum (next + next_comp is
+ * the running total); 1 if the increment or the result is not finite. The larger magnitude is
+ * chosen and finiteness read through the IEEE single bits (an FP compare could trap, which stops
+ * gcc's if-conversion), so a loop of these has no branch and vectorises. Float only, as the
+ * portable math whose bit helpers it uses; the same sums as the branching form. */
+static IWP_INLINE uint32_t iwp_nnc_f32_add(const iwp_nnc_f32_state *s, uint32_t i, float increment,
+    float next[IWP_NNC_F32_NUM_ADAPTIVE], float next_comp[IWP_NNC_F32_NUM_ADAPTIVE])
 {
-  float total = *sum + increment;
-  if (fabsf(*sum) >= fabsf(increment)) {
-    *comp += (*sum - total) + increment;
-  } else {
-    *comp += (increment - total) + *sum;
-  }
-  *sum = total;
+  const float sum = s->adaptive[i];
+  const float total = sum + increment;
+  const uint32_t bs = iwp_nnc_f32_bits(sum) & 0x7fffffffu;
+  const uint32_t bi = iwp_nnc_f32_bits(increment) & 0x7fffffffu;
+  /* all ones when |sum| >= |increment|: the borrow of bi - bs - 1 (both below 2^31) */
+  const uint32_t sum_larger = 0u - ((bi - bs - 1u) >> 31u);
+  const float from_sum = (sum - total) + increment;
+  const float from_increment = (increment - total) + sum;
+  float check;
+  next[i] = total;
+  next_comp[i] = s->adaptive_comp[i] + iwp_nnc_f32_from_bits((iwp_nnc_f32_bits(from_sum) &
+      sum_larger) |
+      (iwp_nnc_f32_bits(from_increment) & ~sum_larger));
+  check = total + next_comp[i];
+  return (uint32_t)((iwp_nnc_f32_bits(increment) & 0x7f800000u) == 0x7f800000u) |
+      (uint32_t)((iwp_nnc_f32_bits(check) & 0x7f800000u) == 0x7f800000u);
 }
 
 void iwp_nnc_f32_adaptive(const iwp_nnc_f32_state *s, float estimate[IWP_NNC_F32_NUM_ADAPTIVE])
@@ -831,6 +849,7 @@ uint32_t iwp_nnc_f32_step_full(iwp_nnc_f32_state *s, const float full[IWP_NNC_F3
   float tau;
   uint32_t status = IWP_NNC_F32_STATUS_OK;
   uint32_t i;
+  uint32_t bad;
   float estimate[IWP_NNC_F32_NUM_ADAPTIVE];
   float increment[IWP_NNC_F32_NUM_ADAPTIVE];
   float next[IWP_NNC_F32_NUM_ADAPTIVE];
@@ -880,14 +899,16 @@ uint32_t iwp_nnc_f32_step_full(iwp_nnc_f32_state *s, const float full[IWP_NNC_F3
     out->tau = -p->saturation;
     status |= IWP_NNC_F32_STATUS_SATURATED;
   }
-  for (i = 0u; i < IWP_NNC_F32_NUM_ADAPTIVE; ++i) {
-    next[i] = s->adaptive[i];
-    next_comp[i] = s->adaptive_comp[i];
-    iwp_nnc_f32_accumulate(&next[i], &next_comp[i], increment[i]);
-    if (!iwp_nnc_f32_finite(increment[i]) || !iwp_nnc_f32_finite(next[i] + next_comp[i])) {
-      out->tau = 0.0f;
-      return (IWP_NNC_F32_FAULT_NONFINITE_OUTPUT);
-    }
+  bad = 0u;
+  for (i = 0u; i < IWP_NNC_F32_NUM_ADAPTIVE_WHOLE; ++i) {
+    bad |= iwp_nnc_f32_add(s, i, increment[i], next, next_comp);
+  }
+  for (i = IWP_NNC_F32_NUM_ADAPTIVE_WHOLE; i < IWP_NNC_F32_NUM_ADAPTIVE; ++i) {
+    bad |= iwp_nnc_f32_add(s, i, increment[i], next, next_comp);
+  }
+  if (bad != 0u) {
+    out->tau = 0.0f;
+    return (IWP_NNC_F32_FAULT_NONFINITE_OUTPUT);
   }
   for (i = 0u; i < IWP_NNC_F32_NUM_ADAPTIVE; ++i) {
     s->adaptive[i] = next[i];
@@ -905,6 +926,7 @@ uint32_t iwp_nnc_f32_step_reference(iwp_nnc_f32_state *s, float q1, float q2,
   float tau;
   uint32_t status = IWP_NNC_F32_STATUS_OK;
   uint32_t i;
+  uint32_t bad;
   float estimate[IWP_NNC_F32_NUM_ADAPTIVE];
   float increment[IWP_NNC_F32_NUM_ADAPTIVE];
   float next[IWP_NNC_F32_NUM_ADAPTIVE];
@@ -980,14 +1002,16 @@ uint32_t iwp_nnc_f32_step_reference(iwp_nnc_f32_state *s, float q1, float q2,
     out->tau = -p->saturation;
     status |= IWP_NNC_F32_STATUS_SATURATED;
   }
-  for (i = 0u; i < IWP_NNC_F32_NUM_ADAPTIVE; ++i) {
-    next[i] = s->adaptive[i];
-    next_comp[i] = s->adaptive_comp[i];
-    iwp_nnc_f32_accumulate(&next[i], &next_comp[i], increment[i]);
-    if (!iwp_nnc_f32_finite(increment[i]) || !iwp_nnc_f32_finite(next[i] + next_comp[i])) {
-      out->tau = 0.0f;
-      return iwp_nnc_f32_fault(s, IWP_NNC_F32_FAULT_NONFINITE_OUTPUT);
-    }
+  bad = 0u;
+  for (i = 0u; i < IWP_NNC_F32_NUM_ADAPTIVE_WHOLE; ++i) {
+    bad |= iwp_nnc_f32_add(s, i, increment[i], next, next_comp);
+  }
+  for (i = IWP_NNC_F32_NUM_ADAPTIVE_WHOLE; i < IWP_NNC_F32_NUM_ADAPTIVE; ++i) {
+    bad |= iwp_nnc_f32_add(s, i, increment[i], next, next_comp);
+  }
+  if (bad != 0u) {
+    out->tau = 0.0f;
+    return iwp_nnc_f32_fault(s, IWP_NNC_F32_FAULT_NONFINITE_OUTPUT);
   }
   s->q_prev[0] = q1;
   s->q_prev[1] = q2;
@@ -1016,6 +1040,7 @@ uint32_t iwp_nnc_f32_step(iwp_nnc_f32_state *s, float q1, float q2, float t,
   float tau;
   uint32_t status = IWP_NNC_F32_STATUS_OK;
   uint32_t i;
+  uint32_t bad;
   float estimate[IWP_NNC_F32_NUM_ADAPTIVE];
   float increment[IWP_NNC_F32_NUM_ADAPTIVE];
   float next[IWP_NNC_F32_NUM_ADAPTIVE];
@@ -1089,14 +1114,16 @@ uint32_t iwp_nnc_f32_step(iwp_nnc_f32_state *s, float q1, float q2, float t,
     out->tau = -p->saturation;
     status |= IWP_NNC_F32_STATUS_SATURATED;
   }
-  for (i = 0u; i < IWP_NNC_F32_NUM_ADAPTIVE; ++i) {
-    next[i] = s->adaptive[i];
-    next_comp[i] = s->adaptive_comp[i];
-    iwp_nnc_f32_accumulate(&next[i], &next_comp[i], increment[i]);
-    if (!iwp_nnc_f32_finite(increment[i]) || !iwp_nnc_f32_finite(next[i] + next_comp[i])) {
-      out->tau = 0.0f;
-      return iwp_nnc_f32_fault(s, IWP_NNC_F32_FAULT_NONFINITE_OUTPUT);
-    }
+  bad = 0u;
+  for (i = 0u; i < IWP_NNC_F32_NUM_ADAPTIVE_WHOLE; ++i) {
+    bad |= iwp_nnc_f32_add(s, i, increment[i], next, next_comp);
+  }
+  for (i = IWP_NNC_F32_NUM_ADAPTIVE_WHOLE; i < IWP_NNC_F32_NUM_ADAPTIVE; ++i) {
+    bad |= iwp_nnc_f32_add(s, i, increment[i], next, next_comp);
+  }
+  if (bad != 0u) {
+    out->tau = 0.0f;
+    return iwp_nnc_f32_fault(s, IWP_NNC_F32_FAULT_NONFINITE_OUTPUT);
   }
   s->q_prev[0] = q1;
   s->q_prev[1] = q2;
