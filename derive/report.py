@@ -11,6 +11,7 @@ import jinja2
 import sympy as sp
 
 from . import checks, errata as errata_module, lyapunov
+from . import cache
 from .cache import source_fingerprint
 
 TEMPLATES = Path(__file__).resolve().parent / "templates"
@@ -88,8 +89,8 @@ def _silent(message):
 def render(trace=None, progress=_silent):
     """The report as Markdown. trace: codegen.traceability.trace(cfg) (or a function returning it,
     called once the checks are done), or None (no C column);
-    progress(message) is told each slow step (cached in .cache/derive after the first run)."""
-    progress("derive: checking every equation against the paper's printed form (cached in .cache/derive)")
+    progress(message) is told each slow step (cached in derive.cache.cache_dir() after the first run)."""
+    progress(f"derive: checking every equation against the paper's printed form (cached in {cache.cache_dir()})")
     equation_checks = checks.equation_checks()
     progress("derive: proofs (normal form, Lyapunov derivatives, bounds)")
     proofs = checks.proofs()
