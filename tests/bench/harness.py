@@ -27,9 +27,12 @@ sys.path.insert(0, str(REPO))
 CONTROLLERS = ("pid", "model_based", "rac", "nnc")
 PRECISIONS = ("f32", "f64")
 CONFIG = REPO / "configs/paper.toml"
-# The generated library's compiler flags (generated/Makefile: gcc -O2, C99, strict warnings).
-CFLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Wpedantic", "-Wconversion", "-Wdouble-promotion",
-          "-Wfloat-conversion", "-Wshadow", "-Werror"]
+# The generated library's compiler flags (generated/Makefile: gcc -O2, C99, strict warnings, and
+# the flags the numerics rely on, codegen/kit.py's NUMERICS_FLAGS).
+def _cflags():
+    from codegen import kit
+    return ["-std=c99", "-O2", "-Wall", "-Wextra", "-Wpedantic", "-Wconversion", "-Wdouble-promotion",
+            "-Wfloat-conversion", "-Wshadow", "-Werror", *(flag for flag, _ in kit.NUMERICS_FLAGS)]
 
 
 def build(build_dir, cc="gcc"):
@@ -43,11 +46,11 @@ def build(build_dir, cc="gcc"):
     objects = []
     for source in sources:
         obj = build_dir / (source.stem + ".o")
-        _run([cc, *CFLAGS, *includes, "-c", str(source), "-o", str(obj)])
+        _run([cc, *_cflags(), *includes, "-c", str(source), "-o", str(obj)])
         objects.append(obj)
     # the driver itself reads a file and mallocs: not held to the firmware rules
     exe = build_dir / "replay"
-    _run([cc, "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", *includes, str(HERE / "replay.c"),
+    _run([cc, "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", *_cflags()[-2:], *includes, str(HERE / "replay.c"),
           *map(str, objects), "-lm", "-o", str(exe)])
     return exe
 
