@@ -25,7 +25,7 @@ from codegen import stability
 from codegen import config as config_module
 from derive.symbols import dq1, dq2, g, q1, q2, tau, theta
 
-from . import backend as backends, controllers, emit, kit, spec as spec_module, traceability
+from . import backend as backends, controllers, emit, kit, portable_math, spec as spec_module, traceability
 from .controllers import Kernel
 
 RUNTIME_FOLDER = kit.SIM_DIR  # c_runtime's generated half lives beside its copy, in the kit's sim/
@@ -58,7 +58,10 @@ def controller_files(cfg, controller, precision, violated=()):
     extra = stability.violation_banner(violated) + (
         "Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.",)
     common = _banner_context(cfg, f"{spec['title']} {spec['equations']}", purity, extra)
-    context = dict(spec=spec, kernels=kernels, interval=spec_module.interval_text)
+    functions = controller.portable_functions(backend.real)
+    portable = (portable_math.render_guard() + "\n#include <stdint.h>\n\n" + portable_math.render(p, backend.name, functions)
+                if functions else "")
+    context = dict(spec=spec, kernels=kernels, interval=spec_module.interval_text, portable=portable)
     header = emit.with_banner(backend.render("controller.h.j2", **context), **common)
     source = emit.with_banner(backend.render("controller.c.j2", **context), **common)
     folder = controller.name

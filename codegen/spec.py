@@ -15,7 +15,7 @@ import json
 
 from . import controllers as controllers_module, param_ranges
 
-SPEC_VERSION = 1
+SPEC_VERSION = 2  # 2: one step kernel per controller (step_plan.calls with results)
 
 # Status bits every generated step returns; bit values are part of the C ABI.
 STATUS_BITS = (
@@ -141,7 +141,7 @@ def _kernel(k):
     outputs = args(k.outputs, True)
     returns = len(outputs) == 1 and outputs[0]["kind"] == "scalar"
     return {"name": k.name, "equations": k.equations, "doc": k.doc, "inputs": args(k.inputs, False),
-            "outputs": outputs, "returns": outputs[0]["name"] if returns else None}
+            "outputs": outputs, "returns": outputs[0]["name"] if returns else None, "inline": k.inline}
 
 
 def _projection(projection):
@@ -154,7 +154,9 @@ def _projection(projection):
 
 
 def _call(call):
-    return {"kernel": call.kernel, "args": list(call.args), "result": call.result}
+    if isinstance(call, controllers_module.Map):
+        return {"map": call.function, "arg": call.arg, "result": call.result, "dim": call.dim}
+    return {"kernel": call.kernel, "args": list(call.args), "results": list(call.results)}
 
 
 def build(cfg, c, backend, config_path):
@@ -193,7 +195,8 @@ def build(cfg, c, backend, config_path):
         "fault_mask": FAULT_MASK,
         "adaptive": adaptive,
         "kernels": [_kernel(k) for k in c.kernels],
-        "step_plan": {"law": [_call(x) for x in c.law], "rate": [_call(x) for x in c.rate],
+        "portable_math": list(c.portable_functions(backend.real)),
+        "step_plan": {"calls": [_call(x) for x in c.law],
                       "locals": [{"name": n, "dim": d} for n, d in c.locals]},
         "fault_contract": FAULT_CONTRACT,
         "notes": list(c.notes),
