@@ -22,24 +22,22 @@ namespace iwp {
 
 using Vec4 = Eigen::Matrix<double, 4, 1>;  // x = [q1, q2, q1', q2']
 
+// The plant as the RK4 stages use it: the coefficients A of q'' = A [q1', q2', sin q1, tau]
+// (iwp_plant_f64_coefficients), computed once per run, so a stage divides by nothing.
 struct Plant {
-  double theta[5];
-  double gravity;
+  double coef[IWP_PLANT_F64_NUM_COEFFICIENTS];
 };
 
 inline Plant plant_of(const iwp_sim_options &opt) {
   Plant plant{};
-  for (int i = 0; i < 5; ++i) {
-    plant.theta[i] = opt.theta[i];
-  }
-  plant.gravity = opt.gravity;
+  iwp_plant_f64_coefficients(opt.theta, opt.gravity, plant.coef);
   return plant;
 }
 
-// x' = f(x, tau), from the generated plant.
+// x' = f(x, tau), from the generated plant (inline in its header).
 inline Vec4 derivative(const Plant &plant, const Vec4 &x, double tau) {
   Vec4 xdot;
-  iwp_plant_f64_derivative(plant.theta, plant.gravity, x.data(), tau, xdot.data());
+  iwp_plant_f64_derivative_from(plant.coef, x.data(), tau, xdot.data());
   return xdot;
 }
 
@@ -52,7 +50,9 @@ inline Vec4 rk4_step(const Plant &plant, const Vec4 &x, double tau, double h) {
   return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
 }
 
-// The plant over one sampling period [t, t + period) under the held input tau.
+// The plant over one sampling period [t, t + period) under the held input tau, in `substeps`
+// RK4 steps. How many are enough (the binding's default, simulation/binding.py DEFAULT_SUBSTEPS,
+// and tests/test_substeps.py) is measured against 40 sub-steps: see simulation/accuracy.py.
 inline Vec4 integrate_period(const Plant &plant, const Vec4 &x0, double tau, double period,
                              int substeps) {
   const double h = period / static_cast<double>(substeps);

@@ -20,8 +20,8 @@ def _c_comment(text):
     return text.replace("*/", "* /")
 
 
-def kernel_source(kernel, params, precision, prefix, params_type):
-    """One static C function for one kernel (one paper equation)."""
+def kernel_source(kernel, params, precision, prefix, params_type, storage="static"):
+    """One C function for one kernel (one paper equation); storage "static inline" for a header."""
     symbol_to_c = {}
     for param in params:
         for symbol, c_name in zip(param.symbols, param.c_names()):
@@ -60,7 +60,7 @@ def kernel_source(kernel, params, precision, prefix, params_type):
     lines += [f" *   {_c_comment(e)}" for e in expressions]
     lines += [f" * where {_c_comment(w)}" for w in where]
     lines += [f" * {function.n_instructions()} CasADi instructions after common-subexpression elimination. */",
-              f"static void {prefix}_{kernel.name}({', '.join(signature)})", "{"]
+              f"{storage} void {prefix}_{kernel.name}({', '.join(signature)})", "{"]
     lines += body[:1] + unused + body[1:] + ["}"]
     return "\n".join(lines)
 

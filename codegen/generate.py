@@ -7,6 +7,8 @@ config: no timestamps, no absolute paths, so regenerating gives byte-identical f
 import json
 from pathlib import Path
 
+import sympy as sp
+
 from derive import model, measurement, report
 from codegen import stability
 from codegen import config as config_module
@@ -45,12 +47,38 @@ def controller_files(cfg, controller, precision):
     return [(f"{folder}/{p}.h", header), (f"{folder}/{p}.c", source)]
 
 
-def plant_kernels():
+# The plant's accelerations (1)-(8) are affine in q1', q2', sin q1 and tau with coefficients of
+# theta and g alone; the simulator computes those once per run (iwp_plant_f64_coefficients) and
+# not the divisions by theta1 and theta5 in every RK4 stage.
+PLANT_FACTORS = (dq1, dq2, sp.sin(q1), tau)
+PLANT_COEFFICIENTS = sp.symbols(f"a0:{2 * len(PLANT_FACTORS)}", real=True)
+
+
+def plant_coefficients():
+    """A (2 x 4) with q'' = A [q1', q2', sin q1, tau] for model.accelerations_theta(); an error if
+    the accelerations are not affine in those factors (then the coefficient form would be wrong)."""
     accelerations = model.accelerations_theta()
+    s = sp.Symbol("sin_q1")
+    affine = accelerations.subs(sp.sin(q1), s)
+    factors = (dq1, dq2, s, tau)
+    coefficients = affine.jacobian(factors).applyfunc(sp.simplify)
+    rest = (affine - coefficients * sp.Matrix(factors)).applyfunc(sp.simplify)
+    if any(c.free_symbols & {q1, q2, dq1, dq2, s, tau} for c in coefficients) or rest != sp.zeros(2, 1):
+        raise ValueError(f"the plant's accelerations are not affine in {PLANT_FACTORS}: {accelerations}")
+    return coefficients
+
+
+def plant_kernels():
+    coefficients = plant_coefficients()
+    a = sp.Matrix(2, len(PLANT_FACTORS), PLANT_COEFFICIENTS)
+    accelerations = a * sp.Matrix(PLANT_FACTORS)
     return (
+        Kernel("coefficients_eq2", "(1)-(8), (14)-(18)",
+               "A of q'' = A [q1', q2', sin q1, tau] from M q'' + g(q) + fv(q') = [0, tau], in theta",
+               (("c", (*theta, g)),), (("coef", tuple(coefficients)),)),
         Kernel("dynamics_eq2", "(1)-(8), (14)-(18)",
-               "x' = [q1', q2', q1'', q2''] from M q'' + g(q) + fv(q') = [0, tau], in theta",
-               (("x", (q1, q2, dq1, dq2)), ("c", (*theta, g, tau))),
+               "x' = [q1', q2', q1'', q2''], q'' = A [q1', q2', sin q1, tau], A = coef row-major",
+               (("x", (q1, q2, dq1, dq2)), ("coef", PLANT_COEFFICIENTS), ("u", (tau,))),
                (("xdot", (dq1, dq2, accelerations[0], accelerations[1])),)),
         Kernel("encoder_quantisation", "NOTES.md measurement chain",
                "whole counts, floor-truncated, edges at phase (in counts)",
@@ -62,11 +90,15 @@ def plant_kernels():
 def plant_files(cfg):
     precision = c_printer.DOUBLE
     env = emit.environment()
-    kernels = [emit.kernel_source(k, (), precision, "iwp_plant_f64", "") for k in plant_kernels()]
+    coefficients, dynamics, encoder = plant_kernels()
+    # the dynamics is inline in the header: the simulator's RK4 stages call it without a call
+    inline = emit.kernel_source(dynamics, (), precision, "iwp_plant_f64", "", storage="static inline")
+    kernels = [emit.kernel_source(k, (), precision, "iwp_plant_f64", "") for k in (coefficients, encoder)]
     common = dict(controller_title="IWP plant and encoder model for simulation", precision="double",
                   config_path=stability.display_path(cfg.source), config_hash=cfg.content_hash)
-    return [("plant/iwp_plant_f64.h", emit.with_banner(env.get_template("plant.h.j2").render(), **common)),
-            ("plant/iwp_plant_f64.c", emit.with_banner(env.get_template("plant.c.j2").render(kernels=kernels), **common))]
+    context = dict(kernels=kernels, dynamics=inline, n_coefficients=len(PLANT_COEFFICIENTS))
+    return [("plant/iwp_plant_f64.h", emit.with_banner(env.get_template("plant.h.j2").render(**context), **common)),
+            ("plant/iwp_plant_f64.c", emit.with_banner(env.get_template("plant.c.j2").render(**context), **common))]
 
 
 def build_files(c_files, cfg):

@@ -114,7 +114,13 @@ def struct_to_dict(struct):
 
 # --- Simulation options ----------------------------------------------------------------------
 
-OPTION_DEFAULTS = {"substeps": 10, "encoder_phase": (0.0, 0.0), "t0": 0.0,
+# RK4 sub-steps per period. One moves q1 by at most 7.6e-11 rad and q2 by 9.0e-7 rad from a
+# 40-sub-step run over 10 s (72 runs: every controller, ideal and with encoders, paper, heavy-wheel
+# and fast-small, theta x 0.8, 1, 1.2), against one encoder count of 1.6e-3 rad (q1) and 3.1e-3
+# rad (q2): simulation/accuracy.py measures it, tests/test_substeps.py keeps it so.
+DEFAULT_SUBSTEPS = 1
+
+OPTION_DEFAULTS = {"substeps": DEFAULT_SUBSTEPS, "encoder_phase": (0.0, 0.0), "t0": 0.0,
                    "pendulum_counts": 0.0, "wheel_counts": 0.0}
 OPTION_KEYS = ("theta", "gravity", "x0", "period", "substeps", "ideal_measurement", "pendulum_counts",
                "wheel_counts", "encoder_phase", "t0")
@@ -127,7 +133,7 @@ def _load_cfg(cfg):
     return cfg
 
 
-def sim_options_from_config(cfg, ideal=None, substeps=10, phase=(0, 0)):
+def sim_options_from_config(cfg, ideal=None, substeps=DEFAULT_SUBSTEPS, phase=(0, 0)):
     """The options dict of lib.run for a config (a Config or a path): its plant, initial state,
     period and encoders; ideal=None takes measurement.ideal from the config."""
     cfg = _load_cfg(cfg)
@@ -173,7 +179,7 @@ def _finite_number(options, key, *, positive=False, at_least=None):
 
 def make_sim_options(options):
     """Validate an options dict (see sim_options_from_config for the keys) into SimOptions; every
-    rejection is a ValueError naming the option. Defaults: substeps 10, encoder_phase (0, 0), t0 0;
+    rejection is a ValueError naming the option. Defaults: substeps DEFAULT_SUBSTEPS, encoder_phase (0, 0), t0 0;
     the encoder counts are needed only when ideal_measurement is false."""
     if not isinstance(options, dict):
         raise ValueError(f"run: options: expected a dict, got {type(options).__name__}")

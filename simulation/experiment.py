@@ -531,7 +531,7 @@ def results_markdown(exp):
         f"- Config `{exp.config_path}` (sha256 {cfg.content_hash[:16]}...), plant `{cfg.plant.name}`, "
         f"theta = ({th}).",
         f"- Controllers: the generated C in {exp.precision}, one closed-loop `lib.run` per run "
-        f"(plant in double, RK4 with 10 sub-steps per {cfg.timing.period * 1e3:g} ms ZOH period), "
+        f"(plant in double, RK4 with {binding.DEFAULT_SUBSTEPS} sub-step(s) per {cfg.timing.period * 1e3:g} ms ZOH period), "
         f"{cfg.timing.duration:g} s from q1 = {cfg.initial.q1:.4f} rad; library sources sha256 "
         f"{exp.sources_hash[:16]}....",
         f"- Measurement chain: {chain}.",

@@ -602,11 +602,11 @@ def reference_run(controller, cfg, ideal):
     key = ("reference", controller, cfg, ideal)
     if key not in _RUNS:
         rp = R.load(cfg)
-        _RUNS[key] = R.simulate(controller, rp, rp["n_steps"], ideal=ideal)
+        _RUNS[key] = R.simulate(controller, rp, rp["n_steps"], ideal=ideal, substeps=binding.DEFAULT_SUBSTEPS)
     return _RUNS[key]
 
 
-def replay(lib, controller, rp, log, ideal, phase=(0.0, 0.0), substeps=10):
+def replay(lib, controller, rp, log, ideal, phase=(0.0, 0.0), substeps=binding.DEFAULT_SUBSTEPS):
     """The reference's measurement chain, law, adaptation and plant applied, step by step, to what the
     C logged: its true state, its adaptive estimates and its applied tau at each step."""
     t, q, dq = log["t"], log["q"], log["dq"]

@@ -4,54 +4,51 @@
  *   and Soft Computing (2016); equation numbers in comments refer to it.
  * Precision: double
  * Config: configs/paper.toml (sha256 272131859aff9f89e40b85c84b87ee4560f630617d57acb8e2af27ad78a6fbcc)
- * Content sha256 (of everything below this comment): cc76c158f1e50e7a4509cb10c9c154cd15c285a7297a862b7ecec58e72d2f197
+ * Content sha256 (of everything below this comment): 1b0f6470688bc7a3e3af749b3c19b0b99088ee9761ebf7ac7ec0a8ee4c2cd5bc
  */
 #include "iwp_plant_f64.h"
 
 #include <math.h>
 
-/* (1)-(8), (14)-(18): x' = [q1', q2', q1'', q2''] from M q'' + g(q) + fv(q') = [0, tau], in theta
- *   xdot[0] = dq1
- *   xdot[1] = dq2
- *   xdot[2] = (-dq1*theta2 + dq2*theta3 + g*theta4*sin(q1) - tau)/theta1
- *   xdot[3] = dq1*theta2/theta1 - dq2*theta3/theta5 - g*theta4*sin(q1)/theta1 + tau/theta5
- * where x = [q1, q2, dq1, dq2]
- * where c = [theta1, theta2, theta3, theta4, theta5, g, tau]
- * 31 CasADi instructions after common-subexpression elimination. */
-static void iwp_plant_f64_dynamics_eq2(const double x[4], const double c[7], double xdot[4])
+/* (1)-(8), (14)-(18): A of q'' = A [q1', q2', sin q1, tau] from M q'' + g(q) + fv(q') = [0, tau], in theta
+ *   coef[0] = -theta2/theta1
+ *   coef[1] = theta3/theta1
+ *   coef[2] = g*theta4/theta1
+ *   coef[3] = -1/theta1
+ *   coef[4] = theta2/theta1
+ *   coef[5] = -theta3/theta5
+ *   coef[6] = -g*theta4/theta1
+ *   coef[7] = 1/theta5
+ * where c = [theta1, theta2, theta3, theta4, theta5, g]
+ * 25 CasADi instructions after common-subexpression elimination. */
+static void iwp_plant_f64_coefficients_eq2(const double c[6], double coef[8])
 {
-  double w[7];
-  w[0] = x[2];
-  xdot[0] = w[0];
-  w[1] = x[3];
-  xdot[1] = w[1];
+  double w[5];
+  w[0] = c[1];
+  w[1] = c[0];
+  w[0] = w[0] / w[1];
+  w[2] = -w[0];
+  coef[0] = w[2];
   w[2] = c[2];
-  w[1] = w[1] * w[2];
-  w[2] = c[6];
-  w[3] = w[1] - w[2];
-  w[4] = c[1];
-  w[0] = w[0] * w[4];
-  w[3] = w[3] - w[0];
-  w[4] = c[5];
-  w[5] = c[3];
-  w[4] = w[4] * w[5];
-  w[5] = x[0];
-  w[5] = sin(w[5]);
-  w[6] = w[4] * w[5];
-  w[3] = w[3] + w[6];
-  w[6] = c[0];
-  w[3] = w[3] / w[6];
-  xdot[2] = w[3];
-  w[3] = c[4];
-  w[2] = w[2] / w[3];
-  w[0] = w[0] / w[6];
-  w[2] = w[2] + w[0];
-  w[1] = w[1] / w[3];
-  w[2] = w[2] - w[1];
-  w[4] = w[4] / w[6];
-  w[4] = w[4] * w[5];
-  w[2] = w[2] - w[4];
-  xdot[3] = w[2];
+  w[3] = w[2] / w[1];
+  coef[1] = w[3];
+  w[3] = c[5];
+  w[4] = c[3];
+  w[3] = w[3] * w[4];
+  w[3] = w[3] / w[1];
+  coef[2] = w[3];
+  w[1] = 1.0 / w[1];
+  w[1] = -w[1];
+  coef[3] = w[1];
+  coef[4] = w[0];
+  w[0] = c[4];
+  w[2] = w[2] / w[0];
+  w[2] = -w[2];
+  coef[5] = w[2];
+  w[3] = -w[3];
+  coef[6] = w[3];
+  w[0] = 1.0 / w[0];
+  coef[7] = w[0];
 }
 
 /* NOTES.md measurement chain: whole counts, floor-truncated, edges at phase (in counts)
@@ -77,17 +74,24 @@ static void iwp_plant_f64_encoder_quantisation(const double m[3], double q[1])
   q[0] = w[0];
 }
 
-void iwp_plant_f64_derivative(const double theta[5], double gravity, const double x[4], double tau,
-    double xdot[4])
+void iwp_plant_f64_coefficients(const double theta[5], double gravity,
+    double coef[IWP_PLANT_F64_NUM_COEFFICIENTS])
 {
-  double args[7];
+  double args[6];
   int i;
   for (i = 0; i < 5; ++i) {
     args[i] = theta[i];
   }
   args[5] = gravity;
-  args[6] = tau;
-  iwp_plant_f64_dynamics_eq2(x, args, xdot);
+  iwp_plant_f64_coefficients_eq2(args, coef);
+}
+
+void iwp_plant_f64_derivative(const double theta[5], double gravity, const double x[4], double tau,
+    double xdot[4])
+{
+  double coef[IWP_PLANT_F64_NUM_COEFFICIENTS];
+  iwp_plant_f64_coefficients(theta, gravity, coef);
+  iwp_plant_f64_derivative_from(coef, x, tau, xdot);
 }
 
 double iwp_plant_f64_encoder(double angle, double counts, double phase)

@@ -4,7 +4,7 @@
  *   and Soft Computing (2016); equation numbers in comments refer to it.
  * Precision: double
  * Config: configs/paper.toml (sha256 272131859aff9f89e40b85c84b87ee4560f630617d57acb8e2af27ad78a6fbcc)
- * Content sha256 (of everything below this comment): e7b92046340d2369fd452cb997aa6c5b775e38ed8efe7455d70ca49f342e8e67
+ * Content sha256 (of everything below this comment): 0a6c192a3591ccd0f732326d7ea810431179321accbb895f975d77ab3f87f811
  */
 #ifndef IWP_PLANT_F64_H
 #define IWP_PLANT_F64_H
@@ -12,9 +12,16 @@
 /* The IWP plant for software-in-the-loop simulation, in double (a simulator, not firmware).
  *   iwp_plant_f64_derivative: x' for x = [q1, q2, q1', q2'] under the input tau, from the
  *     Euler-Lagrange model (1)-(8) in theta1..theta5 (14)-(18).
+ *   iwp_plant_f64_coefficients: A (2 x 4, row-major) of q'' = A [q1', q2', sin q1, tau], the
+ *     same model with every division by theta done once; iwp_plant_f64_derivative_from(A, ...)
+ *     is then x' without a division or a call (inline, for the simulator's RK4 stages).
  *   iwp_plant_f64_encoder: the angle an incremental encoder with `counts` counts per revolution
  *     reports, floor-truncated, with its count edges at `phase` (in [0, 1)) of a count.
  */
+
+#include <math.h>
+
+#define IWP_PLANT_F64_NUM_COEFFICIENTS 8
 
 #ifdef __cplusplus
 extern "C" {
@@ -22,7 +29,61 @@ extern "C" {
 
 void iwp_plant_f64_derivative(const double theta[5], double gravity, const double x[4], double tau,
     double xdot[4]);
+void iwp_plant_f64_coefficients(const double theta[5], double gravity,
+    double coef[IWP_PLANT_F64_NUM_COEFFICIENTS]);
 double iwp_plant_f64_encoder(double angle, double counts, double phase);
+
+/* (1)-(8), (14)-(18): x' = [q1', q2', q1'', q2''], q'' = A [q1', q2', sin q1, tau], A = coef row-major
+ *   xdot[0] = dq1
+ *   xdot[1] = dq2
+ *   xdot[2] = a0*dq1 + a1*dq2 + a2*sin(q1) + a3*tau
+ *   xdot[3] = a4*dq1 + a5*dq2 + a6*sin(q1) + a7*tau
+ * where x = [q1, q2, dq1, dq2]
+ * where coef = [a0, a1, a2, a3, a4, a5, a6, a7]
+ * where u = [tau]
+ * 31 CasADi instructions after common-subexpression elimination. */
+static inline void iwp_plant_f64_dynamics_eq2(const double x[4], const double coef[8], const double u[1], double xdot[4])
+{
+  double w[6];
+  w[0] = x[2];
+  xdot[0] = w[0];
+  w[1] = x[3];
+  xdot[1] = w[1];
+  w[2] = coef[0];
+  w[2] = w[2] * w[0];
+  w[3] = coef[1];
+  w[3] = w[3] * w[1];
+  w[2] = w[2] + w[3];
+  w[3] = coef[2];
+  w[4] = x[0];
+  w[4] = sin(w[4]);
+  w[3] = w[3] * w[4];
+  w[2] = w[2] + w[3];
+  w[3] = coef[3];
+  w[5] = u[0];
+  w[3] = w[3] * w[5];
+  w[2] = w[2] + w[3];
+  xdot[2] = w[2];
+  w[2] = coef[4];
+  w[2] = w[2] * w[0];
+  w[0] = coef[5];
+  w[0] = w[0] * w[1];
+  w[2] = w[2] + w[0];
+  w[0] = coef[6];
+  w[0] = w[0] * w[4];
+  w[2] = w[2] + w[0];
+  w[0] = coef[7];
+  w[0] = w[0] * w[5];
+  w[2] = w[2] + w[0];
+  xdot[3] = w[2];
+}
+
+static inline void iwp_plant_f64_derivative_from(const double coef[IWP_PLANT_F64_NUM_COEFFICIENTS],
+    const double x[4], double tau, double xdot[4])
+{
+  const double u[1] = {tau};
+  iwp_plant_f64_dynamics_eq2(x, coef, u, xdot);
+}
 
 #ifdef __cplusplus
 }
