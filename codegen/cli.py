@@ -1,4 +1,4 @@
-"""The `iwp` command: generate, report, stability, experiment."""
+"""The `iwp` command: generate, report, stability, experiment, sweep."""
 import argparse
 import sys
 
@@ -48,7 +48,39 @@ def _parser():
     exp.add_argument("--runs", type=_positive_int, default=5, help="runs per controller (default: 5, as the paper)")
     exp.add_argument("--allow-unstable", action="store_true",
                      help="run even if the config breaks the paper's stability conditions")
+    swp = sub.add_parser("sweep", help="a Monte-Carlo robustness study of the controllers (sweep.md, figures, "
+                                       "a Parquet/CSV table of every run)")
+    swp.add_argument("--config", required=True,
+                     help="sweep file naming its base config, e.g. configs/sweeps/robustness.toml")
+    swp.add_argument("--runs", type=_positive_int, help="samples (default: the sweep file's sweep.runs)")
+    swp.add_argument("--out", required=True, help="output folder; an interrupted sweep there resumes")
+    swp.add_argument("--scheduler", metavar="ADDRESS",
+                     help="run the chunks on this Dask scheduler (needs the [cluster] extra)")
+    swp.add_argument("--workers", type=_positive_int, help="local threads (default: every core)")
+    swp.add_argument("--format", choices=("parquet", "csv"),
+                     help="the table's format (default: parquet when pyarrow is installed, else csv)")
+    swp.add_argument("--no-progress", action="store_true", help="no progress bar")
     return parser
+
+
+def _sweep(args):
+    from simulation import binding, sweep, sweep_spec  # numpy, pydantic, matplotlib: only for this command
+    try:
+        study = sweep_spec.load_sweep(args.config, runs=args.runs)
+        path = sweep.run_sweep(study, args.out, scheduler=args.scheduler, workers=args.workers,
+                               progress=not args.no_progress, fmt=args.format)
+    except sweep_spec.SweepError as error:
+        print(f"iwp: bad sweep:\n{error}", file=sys.stderr)
+        return EXIT_BAD_CONFIG
+    except binding.LibraryError as error:
+        print(f"iwp: cannot run the sweep:\n{error}", file=sys.stderr)
+        return EXIT_NO_LIBRARY
+    except KeyboardInterrupt:
+        return 130
+    print(f"wrote {path}")
+    for name in ("sweep.md", "sweep_e1_rms.png", "sweep_e1_vs_input.png", "sweep_lost_map.png"):
+        print(f"wrote {path.parent / name}")
+    return 0
 
 
 def _experiment(args):
@@ -84,6 +116,8 @@ def main(argv=None):
                 return EXIT_UNSTABLE
         elif args.command == "experiment":
             return _experiment(args)
+        elif args.command == "sweep":
+            return _sweep(args)
     except config_module.ConfigError as error:
         print(f"iwp: bad configuration:\n{error}", file=sys.stderr)
         return EXIT_BAD_CONFIG

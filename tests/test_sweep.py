@@ -1,0 +1,327 @@
+"""`iwp sweep`: the sweep file, the design, the runs (locally and on a Dask LocalCluster), resume,
+the table formats and the report."""
+import math
+import json
+
+import numpy as np
+import pytest
+
+from codegen import cli
+from simulation import binding, experiment, sweep, sweep_report, sweep_spec
+
+ROBUSTNESS = "configs/sweeps/robustness.toml"
+
+
+def write_sweep(tmp_path, repo, body, name="s.toml", base=None):
+    base = base or (repo / "configs/paper.toml").as_posix()
+    path = tmp_path / name
+    path.write_text(f'[sweep]\nbase = "{base}"\n' + body)
+    return path
+
+
+SMALL = """runs = 6
+seed = 3
+chunk = 2
+controllers = ["pid", "rac", "nnc"]
+
+[inputs.plant]
+theta = { uniform = [-0.2, 0.2], relative = true }
+[inputs.encoder]
+pendulum_phase = { uniform = [0.0, 1.0] }
+[inputs.nnc]
+v_seed = { integers = [0, 1000] }
+"""
+
+
+@pytest.fixture(scope="module")
+def lib(c_build):
+    return binding.load("f64")
+
+
+@pytest.fixture
+def small(tmp_path, repo):
+    return sweep_spec.load_sweep(write_sweep(tmp_path, repo, SMALL))
+
+
+def _equal_tables(a, b):
+    assert list(a) == list(b)
+    for k in a:
+        assert np.array_equal(a[k], b[k]), k
+
+
+# --- The sweep file ------------------------------------------------------------------------------
+
+def test_the_worked_study_loads(repo):
+    study = sweep_spec.load_sweep(repo / ROBUSTNESS)
+    assert study.settings.runs == 1000 and study.settings.controllers == ("pid", "model_based", "rac", "nnc")
+    assert [i.key for i, _ in study.inputs][:5] == [f"plant.theta{k}" for k in range(1, 6)]
+    assert study.base.plant.name == "paper-fit" and study.base.actuator.saturation == 10.0
+    assert (study.base.measurement.pendulum_counts_per_rev, study.base.measurement.wheel_counts_per_rev) == (4000, 2000)
+    assert sweep_spec.load_sweep(repo / ROBUSTNESS, runs=7).settings.runs == 7
+
+
+@pytest.mark.parametrize("body, message", [
+    ("runs = 0\n", r"sweep\.runs: .*greater than or equal to 1"),
+    ("sampling = \"sobol\"\n", r"sweep\.sampling: .*'latin-hypercube' or 'random'"),
+    ("controllers = [\"pid\", \"pid\"]\n", "distinct names"),
+    ("colour = 1\n", r"sweep\.colour: Extra inputs are not permitted"),
+    ("[inputs.plant]\ntheta9 = { uniform = [0, 1] }\n", r"inputs\.plant\.theta9: unknown input; known: .*plant\.theta1"),
+    ("[inputs.plant]\ntheta1 = { uniform = [0.1, 0.2], normal = [0, 1] }\n", "exactly one of uniform, normal"),
+    ("[inputs.plant]\ntheta1 = { uniform = [0.3, 0.2] }\n", "needs low < high"),
+    ("[inputs.plant]\ntheta1 = { normal = [0.3, 0.05] }\n",
+     r"inputs\.plant\.theta1: every draw must satisfy 0 < plant\.theta1; a normal distribution is unbounded"),
+    ("[inputs.plant]\ntheta1 = { uniform = [-1.5, 0.2], relative = true }\n", r"draws span \[-0.1885, 0.4524\]"),
+    ("[inputs.encoder]\npendulum_phase = { uniform = [0.0, 1.5] }\n", r"0 <= encoder\.pendulum_phase < 1"),
+    ("[inputs.encoder]\nwheel_phase = { uniform = [0.0, 0.5], relative = true }\n", "needs a nominal value"),
+    ("[inputs.measurement]\nvelocity_cutoff_hz = { uniform = [10, 600] }\n", r"measurement\.velocity_cutoff_hz < 500"),
+    ("[inputs.nnc]\nv_seed = { integers = [5, 1] }\n", "needs low <= high"),
+    ("[inputs.plant]\ntheta = { uniform = [0, 0.1], relative = true }\ntheta2 = { value = 0.01 }\n",
+     r"plant\.theta2 is given twice"),
+    ("[verdict]\ntracked_e1_rms = 0.5\nlost_e1_rms = 0.1\n", "must be below lost_e1_rms"),
+])
+def test_bad_sweep_files_are_named_clearly(tmp_path, repo, body, message):
+    path = write_sweep(tmp_path, repo, body)
+    with pytest.raises(sweep_spec.SweepError, match=message) as info:
+        sweep_spec.load_sweep(path)
+    assert str(path) in str(info.value)
+
+
+def test_not_a_sweep_file_missing_file_and_bad_base(tmp_path, repo):
+    with pytest.raises(sweep_spec.SweepError, match="it looks like an experiment config"):
+        sweep_spec.load_sweep(repo / "configs/paper.toml")
+    with pytest.raises(sweep_spec.SweepError, match="no such sweep file"):
+        sweep_spec.load_sweep(tmp_path / "missing.toml")
+    bad = write_sweep(tmp_path, repo, "", base="nowhere.toml")
+    with pytest.raises(sweep_spec.SweepError, match="sweep.base = 'nowhere.toml': the base config is not usable"):
+        sweep_spec.load_sweep(bad)
+    (tmp_path / "broken.toml").write_text("[sweep\n")
+    with pytest.raises(sweep_spec.SweepError, match="not a valid TOML file"):
+        sweep_spec.load_sweep(tmp_path / "broken.toml")
+
+
+# --- The design ----------------------------------------------------------------------------------
+
+def test_latin_hypercube_puts_one_draw_in_each_stratum(tmp_path, repo):
+    body = "runs = 50\nseed = 9\n[inputs.plant]\ntheta = { uniform = [-0.2, 0.2], relative = true }\n" \
+           "[inputs.encoder]\nwheel_phase = { uniform = [0.0, 1.0] }\n"
+    study = sweep_spec.load_sweep(write_sweep(tmp_path, repo, body))
+    samples = sweep.sample(study)
+    strata = np.floor(samples["encoder_wheel_phase"] * 50)
+    assert sorted(strata) == list(range(50))
+    nominal = study.base.plant.theta[0]
+    rel = samples["plant_theta1"] / nominal - 1
+    assert sorted(np.floor((rel + 0.2) / 0.4 * 50)) == list(range(50))
+    again = sweep.sample(sweep_spec.load_sweep(write_sweep(tmp_path, repo, body)))
+    assert all(np.array_equal(samples[k], again[k]) for k in samples)
+    other = sweep.sample(study.replace(seed=10))
+    assert not np.array_equal(samples["plant_theta1"], other["plant_theta1"])
+    random = sweep.sample(study.replace(sampling="random"))
+    assert sorted(np.floor(random["encoder_wheel_phase"] * 50)) != list(range(50))
+
+
+def test_distributions_stay_in_their_ranges(tmp_path, repo):
+    body = """runs = 400
+[inputs.model]
+theta3 = { normal = [0.0, 0.1], clip = [-0.15, 0.3], relative = true }
+[inputs.nnc]
+v_seed = { integers = [10, 13] }
+[inputs.encoder]
+pendulum_counts = { uniform = [1000, 8000] }
+[inputs.actuator]
+saturation = { value = 8.0 }
+"""
+    study = sweep_spec.load_sweep(write_sweep(tmp_path, repo, body))
+    s = sweep.sample(study)
+    th3 = study.base.plant.theta[2]
+    assert np.all(s["model_theta3"] >= th3 * 0.85 - 1e-15) and np.all(s["model_theta3"] <= th3 * 1.3 + 1e-15)
+    assert abs(np.median(s["model_theta3"]) / th3 - 1) < 0.02
+    assert set(s["nnc_v_seed"]) == {10, 11, 12, 13} and s["nnc_v_seed"].dtype == np.int64
+    assert s["encoder_pendulum_counts"].dtype == np.int64 and 1000 <= s["encoder_pendulum_counts"].min()
+    assert np.all(s["actuator_saturation"] == 8.0)
+
+
+def test_jobs_give_the_controller_its_model_and_the_plant_its_theta(tmp_path, repo, lib):
+    """The plant's theta goes to the simulation options, the model's to the model-based controller's
+    params; RAC theta_hat(0), the NNC's V, saturation, cutoff and the trajectory to their fields."""
+    body = """runs = 3
+controllers = ["model_based", "rac", "nnc"]
+[inputs.plant]
+theta1 = { value = 0.5 }
+[inputs.model]
+theta4 = { value = 2.0 }
+[inputs.rac]
+theta_hat0 = { value = 0.25 }
+[inputs.nnc]
+v_seed = { integers = [77, 77] }
+[inputs.actuator]
+saturation = { value = 7.5 }
+[inputs.measurement]
+velocity_cutoff_hz = { value = 30.0 }
+[inputs.trajectory]
+amplitude = { value = 0.2 }
+frequency = { value = 8.0 }
+[inputs.encoder]
+wheel_counts = { value = 1024 }
+"""
+    study = sweep_spec.load_sweep(write_sweep(tmp_path, repo, body))
+    jobs = sweep.jobs(study, lib, sweep.sample(study), range(3))
+    assert len(jobs) == 9
+    by = {j["controller"]: j for j in jobs[:3]}
+    theta = study.base.plant.theta
+    for j in jobs:
+        assert j["options"]["theta"] == (0.5, *theta[1:]) and j["options"]["wheel_counts"] == 1024.0
+        f = j["fields"]
+        assert (f["saturation"], f["velocity_cutoff_hz"], f["ref_amplitude"], f["ref_frequency"]) == (7.5, 30.0, 0.2, 8.0)
+    assert list(by["model_based"]["fields"]["theta"]) == [*theta[:3], 2.0]   # the model, not the plant
+    assert list(by["rac"]["fields"]["theta_hat0"]) == [0.25] * 4
+    v77 = experiment.flatten_v(experiment.input_weights(study.base, 77 - study.base.nnc.seed + 1))
+    assert list(by["nnc"]["fields"]["v"]) == list(v77)
+    assert list(v77) != list(lib.default_params("nnc").v)
+
+
+# --- Runs ----------------------------------------------------------------------------------------
+
+def test_small_sweep_end_to_end(small, tmp_path, lib):
+    path = sweep.run_sweep(small, tmp_path / "out", progress=False, lib=lib)
+    assert path.name == "runs.parquet"
+    table = sweep.read_table(path, sweep.schema(small))
+    assert len(table["run"]) == 6 * 3
+    assert list(table["run"][:4]) == [0, 0, 0, 1] and list(table["controller"][:3]) == ["pid", "rac", "nnc"]
+    # a row is the run of lib.run with the row's inputs, reduced by experiment.metrics
+    jobs = sweep.jobs(small, lib, sweep.sample(small), [4])
+    nnc = next(j for j in jobs if j["controller"] == "nnc")
+    log = lib.run("nnc", nnc["options"], small.base.timing.steps, lib.params("nnc", **nnc["fields"]))
+    row = np.flatnonzero((table["run"] == 4) & (table["controller"] == "nnc"))[0]
+    m = experiment.metrics(log)
+    for k in ("e1_rms", "e1_max", "tau_rms", "saturated_fraction", "wheel_speed_peak", "faults", "finite"):
+        assert table[k][row] == m[k], k
+    assert table["nnc_v_seed"][row] == sweep.sample(small)["nnc_v_seed"][4]
+    for k in range(len(table["run"])):
+        out = {name: table[name][k] for name in sweep.OUTCOMES}
+        assert table["verdict"][k] == sweep.verdict(out, small.verdict)
+    assert set(table["verdict"]) <= set(sweep.VERDICTS)
+    md = (tmp_path / "out" / "sweep.md").read_text()
+    for text in ("## Verdicts", "## Outcomes: median [5 %, 95 %]", "## Which input matters", "PID (67)",
+                 "plant_theta1", "NOT measured", "sweep_lost_map.png"):
+        assert text in md
+    for name in sweep_report.FIGURES:
+        assert (tmp_path / "out" / name).read_bytes()[:4] == b"\x89PNG"
+
+
+def test_verdicts_follow_the_thresholds(small):
+    v = small.verdict
+    good = dict(e1_rms=0.01, e1_max=0.02, faults=0, finite=True)
+    assert sweep.verdict(good, v) == "tracked"
+    assert sweep.verdict({**good, "e1_rms": 0.05}, v) == "degraded"
+    assert sweep.verdict({**good, "e1_rms": 0.2}, v) == "lost"
+    assert sweep.verdict({**good, "e1_max": 2.0}, v) == "lost"
+    assert sweep.verdict({**good, "faults": 1}, v) == "lost"
+    assert sweep.verdict({**good, "finite": False}, v) == "lost"
+    assert sweep.verdict({**good, "e1_rms": math.nan}, v) == "lost"
+
+
+def test_csv_and_parquet_hold_the_same_rows(small, tmp_path, lib):
+    a = sweep.run_sweep(small, tmp_path / "p", progress=False, lib=lib, fmt="parquet", report=False)
+    b = sweep.run_sweep(small, tmp_path / "c", progress=False, lib=lib, fmt="csv", report=False)
+    kinds = sweep.schema(small)
+    _equal_tables(sweep.read_table(a, kinds), sweep.read_table(b, kinds))
+    with pytest.raises(sweep_spec.SweepError, match="format"):
+        sweep.run_sweep(small, tmp_path / "x", progress=False, lib=lib, fmt="xlsx")
+
+
+def test_an_interrupted_sweep_resumes(small, tmp_path, lib, monkeypatch):
+    whole = sweep.run_sweep(small, tmp_path / "whole", progress=False, lib=lib, report=False)
+    calls = []
+    real = sweep.run_chunk
+
+    def interrupted(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(sweep, "run_chunk", interrupted)
+    out = tmp_path / "resumed"
+    with pytest.raises(KeyboardInterrupt):
+        sweep.run_sweep(small, out, progress=False, lib=lib, report=False)
+    assert sorted(p.name for p in (out / "parts").iterdir()) == ["part-00000.parquet"]
+    assert not (out / "runs.parquet").exists()
+    first = (out / "parts" / "part-00000.parquet").stat().st_mtime_ns
+    monkeypatch.setattr(sweep, "run_chunk", real)
+    ran = []
+    monkeypatch.setattr(sweep, "run_chunk", lambda *a, **k: ran.append(1) or real(*a, **k))
+    path = sweep.run_sweep(small, out, progress=False, lib=lib, report=False)
+    assert len(ran) == 2                                     # chunks 1 and 2 only
+    assert (out / "parts" / "part-00000.parquet").stat().st_mtime_ns == first
+    kinds = sweep.schema(small)
+    _equal_tables(sweep.read_table(path, kinds), sweep.read_table(whole, kinds))
+
+
+def test_a_folder_of_another_sweep_is_refused(small, tmp_path, lib):
+    sweep.run_sweep(small, tmp_path / "o", progress=False, lib=lib, report=False)
+    with pytest.raises(sweep_spec.SweepError, match=r"holds another sweep \(seed: 3 there, 4 now"):
+        sweep.run_sweep(small.replace(seed=4), tmp_path / "o", progress=False, lib=lib, report=False)
+    manifest = json.loads((tmp_path / "o" / "sweep.json").read_text())
+    assert manifest["runs"] == 6 and manifest["library_sources_sha256"] == lib.sources_hash
+
+
+def test_a_local_cluster_gives_the_same_rows(small, tmp_path, lib):
+    distributed = pytest.importorskip("distributed")
+    local = sweep.run_sweep(small, tmp_path / "local", progress=False, lib=lib, report=False)
+    with distributed.LocalCluster(processes=False, n_workers=1, threads_per_worker=2,
+                                  dashboard_address=None) as cluster:
+        remote = sweep.run_sweep(small, tmp_path / "cluster", scheduler=cluster.scheduler_address,
+                                 progress=False, lib=lib, report=False)
+    kinds = sweep.schema(small)
+    _equal_tables(sweep.read_table(remote, kinds), sweep.read_table(local, kinds))
+
+
+def test_an_unreachable_scheduler_is_a_clear_error(small, tmp_path, lib, monkeypatch):
+    pytest.importorskip("distributed")
+    monkeypatch.setattr(sweep, "CONNECT_TIMEOUT", 1.0)
+    with pytest.raises(sweep_spec.SweepError, match="cannot reach the Dask scheduler 'tcp://127.0.0.1:9'"):
+        sweep.run_sweep(small.replace(chunk=6), tmp_path / "o", scheduler="tcp://127.0.0.1:9", progress=False,
+                        lib=lib, report=False)
+
+
+def test_the_command(small, tmp_path, repo, capsys):
+    out = tmp_path / "cmd"
+    code = cli.main(["sweep", "--config", str(small.source), "--runs", "3", "--out", str(out), "--no-progress",
+                     "--format", "csv"])
+    assert code == 0
+    assert f"wrote {out / 'runs.csv'}" in capsys.readouterr().out
+    table = sweep.read_table(out / "runs.csv", sweep.schema(small))
+    assert len(table["run"]) == 9 and "--runs 3" in (out / "sweep.md").read_text()
+    assert cli.main(["sweep", "--config", str(repo / "configs/paper.toml"), "--out", str(out)]) == cli.EXIT_BAD_CONFIG
+    assert "iwp: bad sweep:" in capsys.readouterr().err
+
+
+# --- The report ----------------------------------------------------------------------------------
+
+def test_rank_correlation():
+    x = np.array([1.0, 2.0, 3.0, 4.0, 5.0])
+    assert sweep_report.spearman(x, x ** 3) == pytest.approx(1.0)
+    assert sweep_report.spearman(x, -np.exp(x)) == pytest.approx(-1.0)
+    assert list(sweep_report.ranks([3.0, 1.0, 3.0, 2.0])) == [3.5, 1.0, 3.5, 2.0]
+    assert math.isnan(sweep_report.spearman(x, np.ones(5)))
+
+
+def test_the_report_finds_the_input_that_loses_runs(small):
+    """A made-up table where runs are lost exactly when plant_theta3 is large: the report says so."""
+    rng = np.random.default_rng(0)
+    n = 40
+    table = {"run": np.arange(n), "controller": np.array(["pid"] * n, dtype=object)}
+    for item, _ in small.inputs:
+        table[item.column] = rng.uniform(size=n)
+    table["plant_theta3"] = np.linspace(0, 1, n)
+    table["e1_rms"] = 0.01 + 0.2 * table["plant_theta3"] ** 2
+    table["e1_max"], table["tau_rms"] = 2 * table["e1_rms"], np.ones(n)
+    table["saturated_fraction"], table["wheel_speed_peak"] = np.zeros(n), np.full(n, 50.0)
+    table["faults"], table["finite"] = np.zeros(n, dtype=int), np.ones(n, dtype=bool)
+    table["verdict"] = np.array([sweep.verdict({k: table[k][i] for k in sweep.OUTCOMES}, small.verdict)
+                                 for i in range(n)], dtype=object)
+    info = sweep_report.summary(small.replace(controllers=("pid",)), table)["pid"]
+    assert info["influence"][0] == ("plant_theta3", pytest.approx(1.0))
+    assert info["lost_influence"][0][0] == "plant_theta3"
+    assert info["shares"]["lost"] == pytest.approx(np.mean(table["e1_rms"] > 0.1))
+    assert info["quantiles"]["e1_rms"][1] == pytest.approx(np.median(table["e1_rms"]))
