@@ -8,7 +8,7 @@ STAMP := $(VENV)/.installed
 CONFIG ?= configs/paper.toml
 APT_PACKAGES := build-essential libeigen3-dev
 
-.PHONY: setup system-deps generate build test bench report stability experiment clean
+.PHONY: setup system-deps generate build test bench report stability experiment sweep clean
 
 system-deps:
 	@missing=""; \
@@ -44,6 +44,12 @@ stability: setup
 # The paper's experiment (section 6) on the generated C: results/ (committed) is its output.
 experiment: generate
 	$(PY) -m codegen.cli experiment --config $(CONFIG) --out results
+
+# The worked robustness study (README, issue 11): results/sweep/ (committed) is its output; a fresh
+# run each time (an interrupted `iwp sweep` resumes, but not across a rebuilt library).
+sweep: generate
+	rm -rf results/sweep
+	$(PY) -m codegen.cli sweep --config configs/sweeps/robustness.toml --runs 1000 --out results/sweep
 
 test: setup
 	$(PY) -m pytest -q

@@ -21,8 +21,9 @@ so the rows are the same wherever and in whatever order they ran.
 
 Files in the output folder: sweep.json (what the sweep is: file hash, base config hash, runs,
 seed, chunk, library hash), parts/part-NNNNN.<fmt> as each chunk finishes, then runs.<fmt> (all
-rows in run order) and the report. An interrupted sweep resumes: the same command finds sweep.json
-and the finished parts and runs only the rest; a folder holding another sweep is refused. Parquet
+rows in run order; the parts are then removed) and the report. An interrupted sweep resumes: the
+same command finds sweep.json and the finished parts and runs only the rest; on a finished sweep
+it only writes the report again; a folder holding another sweep is refused. Parquet
 through pyarrow when it is installed, CSV otherwise (floats written with repr: exact round trip).
 """
 from __future__ import annotations
@@ -32,6 +33,7 @@ import functools
 import json
 import math
 import os
+import shutil
 import statistics
 import sys
 from pathlib import Path
@@ -319,6 +321,12 @@ def run_sweep(study: Sweep, out_dir, *, scheduler=None, workers=None, progress=T
     else:
         manifest_path.write_text(json.dumps(manifest, indent=2) + "\n")
     kinds = schema(study)
+    table_path = out / f"runs.{fmt}"
+    if table_path.exists():  # finished before: the same sweep (checked above), so only the report is redone
+        if report:
+            from . import sweep_report
+            sweep_report.write_report(study, read_table(table_path, kinds), out)
+        return table_path
     samples = sample(study)
     chunks = [range(a, min(a + s.chunk, s.runs)) for a in range(0, s.runs, s.chunk)]
     part_path = [parts / f"part-{k:05d}.{fmt}" for k in range(len(chunks))]
@@ -350,8 +358,9 @@ def run_sweep(study: Sweep, out_dir, *, scheduler=None, workers=None, progress=T
         raise
     bar.close()
     table = _concat([read_table(p, kinds) for p in part_path], kinds)
-    path = out / f"runs.{fmt}"
+    path = table_path
     write_table(table, path, fmt, kinds)
+    shutil.rmtree(parts)  # every row is in the table now
     if report:
         from . import sweep_report
         sweep_report.write_report(study, table, out)

@@ -1,8 +1,9 @@
 """The report of a sweep: DIR/sweep.md and three figures, from the table of runs.
 
 Per controller: the share of runs per verdict, each outcome's median, 5 % and 95 % quantile, and
-the Spearman rank correlation of every sampled input with e1 RMS and with being lost; the input
-with the largest |rho| is "the most influential". Figures: e1 RMS per controller (box plot, log
+the Spearman rank correlation of every sampled input (and, for one drawn relative to a nominal
+value, of its distance from it) with e1 RMS and with being lost; the one with the largest |rho| is
+"the most influential". Figures: e1 RMS per controller (box plot, log
 scale, the verdict thresholds drawn), e1 RMS against each controller's most influential input,
 and the runs over the two inputs that explain the losses best (lost runs marked).
 
@@ -47,19 +48,46 @@ def spearman(x, y):
 
 
 def _inputs(study):
-    return [(item, dist) for item, dist in study.inputs]
+    """The inputs with an order (a seed has none: it enters only through explained_share)."""
+    return [(item, dist) for item, dist in study.inputs if item.ordered]
+
+
+def features(study, table, rows):
+    """[(name, values)] the rank correlations look at: every ordered input, and for an input drawn
+    relative to a nominal value also its distance from it, |x - nominal| (a model error hurts both
+    ways: a monotone rank correlation misses a V-shaped effect)."""
+    out = []
+    for item, dist in _inputs(study):
+        x = table[item.column][rows].astype(float)
+        out.append((item.column, x))
+        if dist.relative:
+            out.append((f"|{item.column} - nominal|", np.abs(x - study.nominal(item))))
+    return out
+
+
+def explained_share(study, table, controller):
+    """R^2 of log e1 RMS fitted linearly on the ranks of the ordered inputs that vary: how much
+    of the spread the plant, encoder, ... inputs explain; the rest is the seeds' (V's draw) and
+    what a linear fit in ranks misses. nan with fewer runs than inputs + 2."""
+    rows = table["controller"] == controller
+    y = np.log(np.maximum(table["e1_rms"][rows].astype(float), 1e-12))
+    cols = [ranks(x) for _, x in features(study, table, rows) if np.ptp(x) > 0]
+    if len(y) < len(cols) + 2 or not np.all(np.isfinite(y)) or np.ptp(y) == 0:
+        return float("nan")
+    a = np.column_stack([np.ones(len(y)), *cols])
+    residual = y - a @ np.linalg.lstsq(a, y, rcond=None)[0]
+    return float(1.0 - residual.var() / y.var())
 
 
 def influence(study, table, controller, target="e1_rms"):
-    """[(column, rho)] of the inputs that vary, largest |rho| first; target "e1_rms" or "lost"."""
+    """[(feature, rho)] of the features that vary, largest |rho| first; target "e1_rms" or "lost"."""
     rows = table["controller"] == controller
     y = (table["verdict"][rows] == "lost").astype(float) if target == "lost" else table[target][rows]
     out = []
-    for item, _ in _inputs(study):
-        x = table[item.column][rows]
+    for name, x in features(study, table, rows):
         rho = spearman(x, y)
         if np.isfinite(rho):
-            out.append((item.column, rho))
+            out.append((name, rho))
     return sorted(out, key=lambda p: -abs(p[1]))
 
 
@@ -76,7 +104,8 @@ def summary(study, table):
         out[c] = dict(runs=n, shares=shares, quantiles=quantiles, lost=int(np.sum(verdicts == "lost")),
                       faulted_runs=int(np.sum(table["faults"][rows] > 0)),
                       nonfinite_runs=int(np.sum(~table["finite"][rows])),
-                      influence=influence(study, table, c), lost_influence=influence(study, table, c, "lost")
+                      influence=influence(study, table, c), explained=explained_share(study, table, c),
+                      lost_influence=influence(study, table, c, "lost")
                       if np.any(verdicts == "lost") and not np.all(verdicts == "lost") else [])
     return out
 
@@ -103,6 +132,11 @@ def _distribution_text(dist):
     else:
         text = f"fixed {dist.value:g}"
     return text + (", relative: nominal x (1 + draw)" if dist.relative else "")
+
+
+def _cell(text):
+    """Text for a Markdown table cell (a | would end the cell, even in code)."""
+    return text.replace("|", "\\|")
 
 
 def _title(c):
@@ -146,7 +180,7 @@ def markdown(study, table, command=None):
                      f"{100 * sh['lost']:.1f} % | {d['faulted_runs']} |")
     kinds = [k for k in OUTCOMES if k not in ("finite",)]
     lines += ["", "## Outcomes: median [5 %, 95 %]", "",
-              "| controller | " + " | ".join(_LABELS[k].replace("|", "\\|") for k in kinds) + " |",
+              "| controller | " + " | ".join(_cell(_LABELS[k]) for k in kinds) + " |",
               "|---|" + "---|" * len(kinds)]
     for c, d in info.items():
         cells = []
@@ -155,14 +189,19 @@ def markdown(study, table, command=None):
             cells.append(f"{_fmt(med, k)} [{_fmt(lo, k)}, {_fmt(hi, k)}]")
         lines.append(f"| {_title(c)} | " + " | ".join(cells) + " |")
     lines += ["", "## Which input matters", "",
-              "Spearman rank correlation of each sampled input with the run's e1 RMS, and with being lost "
-              "(where some runs of the controller are lost and some are not); the largest |rho| first.", "",
-              "| controller | with e1 RMS | with lost |", "|---|---|---|"]
+              "Spearman rank correlation of each sampled input (and of |x - nominal|, its distance from the "
+              "nominal value, for one drawn relative to it) with the run's e1 RMS, and with being lost "
+              "(where some runs of the controller are lost and some are not); the largest |rho| first. "
+              "R^2: the share of the spread of log e1 RMS that a linear fit in the ranks of these inputs explains; "
+              "the rest comes from the seeds (which have no order: "
+              f"{', '.join(f'`{i.column}`' for i, _ in study.inputs if not i.ordered) or 'none here'}) and from what "
+              "the fit misses.", "",
+              "| controller | with e1 RMS | R^2 | with lost |", "|---|---|---|---|"]
     for c, d in info.items():
-        top = ", ".join(f"`{col}` {rho:+.2f}" for col, rho in d["influence"][:3]) or "-"
-        lost = ", ".join(f"`{col}` {rho:+.2f}" for col, rho in d["lost_influence"][:3]) or \
+        top = ", ".join(f"`{_cell(col)}` {rho:+.2f}" for col, rho in d["influence"][:3]) or "-"
+        lost = ", ".join(f"`{_cell(col)}` {rho:+.2f}" for col, rho in d["lost_influence"][:3]) or \
             ("none lost" if d["lost"] == 0 else "all lost")
-        lines.append(f"| {_title(c)} | {top} | {lost} |")
+        lines.append(f"| {_title(c)} | {top} | {d['explained']:.2f} | {lost} |")
     lines += ["", "## Figures", "",
               "![e1 RMS per controller](sweep_e1_rms.png)", "",
               "![e1 RMS against the most influential input](sweep_e1_vs_input.png)", "",
@@ -225,7 +264,8 @@ def write_figures(study, table, out_dir):
                 ax.text(0.5, 0.5, "no input varies", ha="center", transform=ax.transAxes)
                 continue
             col, rho = info[c]["influence"][0]
-            _scatter_by_verdict(ax, table[col][rows], np.maximum(table["e1_rms"][rows], 1e-6), table["verdict"][rows])
+            x = dict(features(study, table, rows))[col]
+            _scatter_by_verdict(ax, x, np.maximum(table["e1_rms"][rows], 1e-6), table["verdict"][rows])
             ax.set_yscale("log")
             ax.set_xlabel(f"{col} (Spearman rho {rho:+.2f})")
             ax.set_ylabel("e1 RMS (rad)")
@@ -237,13 +277,14 @@ def write_figures(study, table, out_dir):
         for ax, c in zip(axes, controllers):
             rows = table["controller"] == c
             ranking = info[c]["lost_influence"] or info[c]["influence"]
-            why = "for losses" if info[c]["lost_influence"] else "for e1 RMS (no mixed losses)"
-            ax.set_title(f"{_title(c)}: {info[c]['lost']} lost; inputs ranked {why}", fontsize=8, loc="left")
+            why = "by losses" if info[c]["lost_influence"] else "by e1 RMS"
+            ax.set_title(f"{_title(c)}: {info[c]['lost']} lost; inputs ranked {why}", fontsize=9, loc="left")
             if len(ranking) < 2:
                 ax.text(0.5, 0.5, "fewer than two inputs vary", ha="center", transform=ax.transAxes)
                 continue
+            values = dict(features(study, table, rows))
             (cx, _), (cy, _) = ranking[0], ranking[1]
-            _scatter_by_verdict(ax, table[cx][rows], table[cy][rows], table["verdict"][rows])
+            _scatter_by_verdict(ax, values[cx], values[cy], table["verdict"][rows])
             ax.set_xlabel(cx)
             ax.set_ylabel(cy)
             ax.legend(fontsize=6, loc="best")

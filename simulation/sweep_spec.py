@@ -68,6 +68,7 @@ class Input:
     closed_low: bool = False
     integer: bool = False        # drawn values are rounded to integers (counts, seeds)
     relative_ok: bool = True     # the base config has a nominal value to scale
+    ordered: bool = True         # False for a seed: its values have no order (no rank correlation)
 
     @property
     def key(self):
@@ -111,7 +112,7 @@ INPUTS = {i.key: i for i in (
     Input("trajectory", "amplitude", "a of (69) (rad)"),
     Input("trajectory", "frequency", "omega of (69) (rad/s)"),
     Input("nnc", "v_seed", "the seed of the NNC's V draw", low=0.0, closed_low=True, integer=True,
-          relative_ok=False),
+          relative_ok=False, ordered=False),
 )}
 # `theta = {...}` in [inputs.plant] / [inputs.model] / `theta_hat0` in [inputs.rac]: every entry
 GROUP_SHORTHANDS = {("plant", "theta"): [f"theta{i}" for i in range(1, 6)],

@@ -1,15 +1,23 @@
 """`make bench`: speed ratios measured side by side in one run (never asserted in tests).
 
-    python tests/bench_speed.py [--repeat N]
+    python tests/bench_speed.py [--repeat N] [--sweep-runs N]
 
-Prints, for a 10 s closed loop (10,000 periods, 10 RK4 sub-steps) of each controller:
-the numpy reference against the C batch runner (one ctypes call per run), float against double,
-and one ctypes call per period against one call per run. Machines are shared and noisy: read
-the ratios, not the absolute times.
+Prints:
+  1. a 10 s closed loop (10,000 periods) of each controller: the numpy reference against the C
+     runner (one ctypes call per run) at the same sub-step count, float against double, one sub-step
+     (binding.DEFAULT_SUBSTEPS) against the former 10, and one ctypes call per period against one
+     call per run;
+  2. the sub-step accuracy behind the default (simulation/accuracy.py);
+  3. simulation.batch.run_many: runs per second on one thread and on every core;
+  4. `iwp sweep` of the worked study (configs/sweeps/robustness.toml) with --sweep-runs samples x 4
+     controllers, locally on every core: wall time (the goal: 10,000 runs within 60 s).
+Machines are shared and noisy: read the ratios, not the absolute times.
 """
 import argparse
 import math
+import os
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -17,7 +25,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 sys.path.insert(0, str(REPO / "tests"))
 
-from simulation import binding  # noqa: E402
+from simulation import accuracy, batch, binding, sweep, sweep_spec  # noqa: E402
 import reference  # noqa: E402
 
 CONTROLLERS = ("pid", "model_based", "rac", "nnc")
@@ -32,29 +40,75 @@ def best_of(repeat, function):
     return best
 
 
+def closed_loop(libs, config, repeat):
+    n = binding.steps_from_config(config)
+    options = binding.sim_options_from_config(config)
+    ten = {**options, "substeps": 10}
+    params = reference.load(config)
+    sub = binding.DEFAULT_SUBSTEPS
+    print(f"1. 10 s closed loop, {n} periods, encoders, best of {repeat} (ms); C and reference at {sub} RK4 "
+          "sub-step(s) per period unless marked")
+    print(f"{'controller':<12}{'numpy ref':>11}{'C f64':>9}{'C f32':>9}{'ref/C64':>9}{'f32/f64':>9}"
+          f"{'C f64 10 sub':>14}{'10/' + str(sub):>7}")
+    for name in CONTROLLERS:
+        t_ref = best_of(max(1, repeat // 2), lambda: reference.simulate(name, params, n, ideal=False, substeps=sub))
+        t64 = best_of(repeat, lambda: libs["f64"].run(name, options, n))
+        t32 = best_of(repeat, lambda: libs["f32"].run(name, options, n))
+        t10 = best_of(repeat, lambda: libs["f64"].run(name, ten, n))
+        print(f"{name:<12}{1e3 * t_ref:>11.1f}{1e3 * t64:>9.2f}{1e3 * t32:>9.2f}{t_ref / t64:>8.0f}x{t32 / t64:>9.2f}"
+              f"{1e3 * t10:>14.2f}{t10 / t64:>6.1f}x")
+    ctl = libs["f64"].controller("rac")
+    x = [math.pi, 0.1, 1.0, math.pi, 2.5, -1.0]
+    per_call = best_of(repeat, lambda: [ctl.step_full(x) for _ in range(n)])
+    t64 = best_of(repeat, lambda: libs["f64"].run("rac", options, n))
+    print(f"   RAC, {n} periods: one ctypes call per period {1e3 * per_call:.1f} ms, one call per run "
+          f"(plant included) {1e3 * t64:.2f} ms: ratio {per_call / t64:.0f}x "
+          f"({1e9 * per_call / n:.0f} ns per Python-side step)")
+
+
+def batches(lib, config, runs, repeat):
+    options = binding.sim_options_from_config(config)
+    n = binding.steps_from_config(config)
+    cores = batch.default_workers()
+    print(f"\n3. run_many, {runs} ten-second runs per controller, best of {repeat} (runs per second); "
+          f"{cores} cores, load average {os.getloadavg()[0]:.1f} at the start")
+    print(f"{'controller':<12}{'1 thread':>10}{f'{cores} threads':>12}{'ratio':>8}")
+    total = {1: 0.0, cores: 0.0}
+    for name in CONTROLLERS:
+        best = {}
+        for workers in (1, cores):
+            best[workers] = best_of(repeat, lambda: batch.run_many(lib, name, None, options, n, seeds=range(runs),
+                                                                    workers=workers))
+            total[workers] += best[workers]
+        print(f"{name:<12}{runs / best[1]:>10.0f}{runs / best[cores]:>12.0f}{best[1] / best[cores]:>7.2f}x")
+    print(f"{'all four':<12}{4 * runs / total[1]:>10.0f}{4 * runs / total[cores]:>12.0f}{total[1] / total[cores]:>7.2f}x")
+
+
+def sweep_time(sweep_runs):
+    study = sweep_spec.load_sweep(REPO / "configs/sweeps/robustness.toml", runs=sweep_runs)
+    rows = sweep_runs * len(study.settings.controllers)
+    with tempfile.TemporaryDirectory() as tmp:
+        start = time.perf_counter()
+        cpu = time.process_time()
+        sweep.run_sweep(study, Path(tmp) / "out", progress=False, report=False)
+        wall, cpu = time.perf_counter() - start, time.process_time() - cpu
+    print(f"\n4. iwp sweep (robustness.toml), {sweep_runs} samples x {len(study.settings.controllers)} controllers = "
+          f"{rows} ten-second runs on every core: {wall:.1f} s wall, {cpu:.1f} s CPU, {rows / wall:.0f} runs/s "
+          f"(goal: 10000 runs within 60 s); load average {os.getloadavg()[0]:.1f} after")
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=5)
+    parser.add_argument("--batch-runs", type=int, default=200)
+    parser.add_argument("--sweep-runs", type=int, default=2500)
     args = parser.parse_args(argv)
     config = REPO / "configs/paper.toml"
     libs = {p: binding.load(p) for p in ("f32", "f64")}
-    options = binding.sim_options_from_config(config)
-    n = binding.steps_from_config(config)
-    params = reference.load(config)
-    print(f"10 s closed loop, {n} periods, best of {args.repeat} (ms)")
-    print(f"{'controller':<12}{'numpy ref':>11}{'C f64':>9}{'C f32':>9}{'ref/C64':>10}{'f32/f64':>9}")
-    for name in CONTROLLERS:
-        t_ref = best_of(max(1, args.repeat // 2), lambda: reference.simulate(name, params, n, ideal=False))
-        t64 = best_of(args.repeat, lambda: libs["f64"].run(name, options, n))
-        t32 = best_of(args.repeat, lambda: libs["f32"].run(name, options, n))
-        print(f"{name:<12}{1e3 * t_ref:>11.1f}{1e3 * t64:>9.2f}{1e3 * t32:>9.2f}{t_ref / t64:>10.0f}x{t32 / t64:>8.2f}")
-    ctl = libs["f64"].controller("rac")
-    x = [math.pi, 0.1, 1.0, math.pi, 2.5, -1.0]
-    per_call = best_of(args.repeat, lambda: [ctl.step_full(x) for _ in range(n)])
-    t64 = best_of(args.repeat, lambda: libs["f64"].run("rac", options, n))
-    print(f"\nRAC, {n} periods: one ctypes call per period {1e3 * per_call:.1f} ms, one call per run "
-          f"(plant included) {1e3 * t64:.2f} ms: ratio {per_call / t64:.0f}x "
-          f"({1e9 * per_call / n:.0f} ns per Python-side step)")
+    closed_loop(libs, config, args.repeat)
+    print("\n2. " + accuracy.table((1, 2, 10), libs["f64"]))
+    batches(libs["f64"], config, args.batch_runs, max(1, args.repeat // 2))
+    sweep_time(args.sweep_runs)
     return 0
 
 

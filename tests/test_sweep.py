@@ -246,15 +246,15 @@ def test_an_interrupted_sweep_resumes(small, tmp_path, lib, monkeypatch):
         sweep.run_sweep(small, out, progress=False, lib=lib, report=False)
     assert sorted(p.name for p in (out / "parts").iterdir()) == ["part-00000.parquet"]
     assert not (out / "runs.parquet").exists()
-    first = (out / "parts" / "part-00000.parquet").stat().st_mtime_ns
-    monkeypatch.setattr(sweep, "run_chunk", real)
     ran = []
     monkeypatch.setattr(sweep, "run_chunk", lambda *a, **k: ran.append(1) or real(*a, **k))
     path = sweep.run_sweep(small, out, progress=False, lib=lib, report=False)
     assert len(ran) == 2                                     # chunks 1 and 2 only
-    assert (out / "parts" / "part-00000.parquet").stat().st_mtime_ns == first
     kinds = sweep.schema(small)
     _equal_tables(sweep.read_table(path, kinds), sweep.read_table(whole, kinds))
+    assert not (out / "parts").exists()                      # every row is in runs.parquet
+    assert sweep.run_sweep(small, out, progress=False, lib=lib, report=False) == path
+    assert len(ran) == 2                                     # finished: nothing runs again
 
 
 def test_a_folder_of_another_sweep_is_refused(small, tmp_path, lib):
