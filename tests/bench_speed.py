@@ -67,21 +67,32 @@ def closed_loop(libs, config, repeat):
 
 
 def batches(lib, config, runs, repeat):
+    """Wall-clock runs per second on one thread and on every core, and runs per CPU second (what a
+    core gives when it is not shared: on a busy machine the wall-clock ratio is noise)."""
     options = binding.sim_options_from_config(config)
     n = binding.steps_from_config(config)
     cores = batch.default_workers()
-    print(f"\n3. run_many, {runs} ten-second runs per controller, best of {repeat} (runs per second); "
-          f"{cores} cores, load average {os.getloadavg()[0]:.1f} at the start")
-    print(f"{'controller':<12}{'1 thread':>10}{f'{cores} threads':>12}{'ratio':>8}")
-    total = {1: 0.0, cores: 0.0}
+    print(f"\n3. run_many, {runs} ten-second runs per controller, best of {repeat}; {cores} cores, load average "
+          f"{os.getloadavg()[0]:.1f} at the start")
+    print(f"{'controller':<12}{'runs/s, 1 thread':>18}{f'{cores} threads':>11}{'ratio':>8}"
+          f"{'runs per CPU s, 1':>19}{f'{cores} threads':>11}")
+    total = {w: [0.0, 0.0] for w in (1, cores)}
     for name in CONTROLLERS:
         best = {}
         for workers in (1, cores):
-            best[workers] = best_of(repeat, lambda: batch.run_many(lib, name, None, options, n, seeds=range(runs),
-                                                                    workers=workers))
-            total[workers] += best[workers]
-        print(f"{name:<12}{runs / best[1]:>10.0f}{runs / best[cores]:>12.0f}{best[1] / best[cores]:>7.2f}x")
-    print(f"{'all four':<12}{4 * runs / total[1]:>10.0f}{4 * runs / total[cores]:>12.0f}{total[1] / total[cores]:>7.2f}x")
+            wall = cpu = math.inf
+            for _ in range(repeat):
+                w0, c0 = time.perf_counter(), time.process_time()
+                batch.run_many(lib, name, None, options, n, seeds=range(runs), workers=workers)
+                wall, cpu = min(wall, time.perf_counter() - w0), min(cpu, time.process_time() - c0)
+            best[workers] = (wall, cpu)
+            total[workers][0] += wall
+            total[workers][1] += cpu
+        (w1, c1), (wn, cn) = best[1], best[cores]
+        print(f"{name:<12}{runs / w1:>18.0f}{runs / wn:>11.0f}{w1 / wn:>7.2f}x{runs / c1:>19.0f}{runs / cn:>11.0f}")
+    (w1, c1), (wn, cn) = total[1], total[cores]
+    print(f"{'all four':<12}{4 * runs / w1:>18.0f}{4 * runs / wn:>11.0f}{w1 / wn:>7.2f}x{4 * runs / c1:>19.0f}"
+          f"{4 * runs / cn:>11.0f}")
 
 
 def sweep_time(sweep_runs):
