@@ -22,6 +22,7 @@ from .sweep import OUTCOMES, VERDICTS
 
 FIGURES = ("sweep_e1_rms.png", "sweep_e1_vs_input.png", "sweep_lost_map.png")
 QUANTILES = (0.05, 0.5, 0.95)
+SIDE_OUTCOMES = ("tau_rms", "saturated_fraction", "wheel_speed_peak")  # their top input is reported too
 _VERDICT_COLOURS = {"tracked": "tab:green", "degraded": "tab:orange", "lost": "tab:red"}
 _LABELS = {"e1_rms": "e1 RMS (rad)", "e1_max": "max |e1| (rad)", "tau_rms": "tau RMS (V)",
            "saturated_fraction": "time saturated (share)", "wheel_speed_peak": "peak |q2'| (rad/s)",
@@ -80,7 +81,7 @@ def explained_share(study, table, controller):
 
 
 def influence(study, table, controller, target="e1_rms"):
-    """[(feature, rho)] of the features that vary, largest |rho| first; target "e1_rms" or "lost"."""
+    """[(feature, rho)] of the features that vary, largest |rho| first; target an outcome or "lost"."""
     rows = table["controller"] == controller
     y = (table["verdict"][rows] == "lost").astype(float) if target == "lost" else table[target][rows]
     out = []
@@ -105,6 +106,7 @@ def summary(study, table):
                       faulted_runs=int(np.sum(table["faults"][rows] > 0)),
                       nonfinite_runs=int(np.sum(~table["finite"][rows])),
                       influence=influence(study, table, c), explained=explained_share(study, table, c),
+                      side_influence={k: influence(study, table, c, k) for k in SIDE_OUTCOMES},
                       lost_influence=influence(study, table, c, "lost")
                       if np.any(verdicts == "lost") and not np.all(verdicts == "lost") else [])
     return out
@@ -202,6 +204,15 @@ def markdown(study, table, command=None):
         lost = ", ".join(f"`{_cell(col)}` {rho:+.2f}" for col, rho in d["lost_influence"][:3]) or \
             ("none lost" if d["lost"] == 0 else "all lost")
         lines.append(f"| {_title(c)} | {top} | {d['explained']:.2f} | {lost} |")
+    lines += ["", "The input each other outcome follows most (largest |rho|):", "",
+              "| controller | " + " | ".join(_cell(_LABELS[k]) for k in SIDE_OUTCOMES) + " |",
+              "|---|" + "---|" * len(SIDE_OUTCOMES)]
+    for c, d in info.items():
+        cells = []
+        for k in SIDE_OUTCOMES:
+            top = d["side_influence"][k]
+            cells.append(f"`{_cell(top[0][0])}` {top[0][1]:+.2f}" if top else "-")
+        lines.append(f"| {_title(c)} | " + " | ".join(cells) + " |")
     lines += ["", "## Figures", "",
               "![e1 RMS per controller](sweep_e1_rms.png)", "",
               "![e1 RMS against the most influential input](sweep_e1_vs_input.png)", "",
