@@ -325,3 +325,22 @@ def test_the_report_finds_the_input_that_loses_runs(small):
     assert info["lost_influence"][0][0] == "plant_theta3"
     assert info["shares"]["lost"] == pytest.approx(np.mean(table["e1_rms"] > 0.1))
     assert info["quantiles"]["e1_rms"][1] == pytest.approx(np.median(table["e1_rms"]))
+
+
+def test_rows_from_another_build_are_refused(small, tmp_path, lib, monkeypatch):
+    """A worker (here: a patched chunk) whose library has another sources hash stops the sweep."""
+    real = sweep.run_chunk
+    monkeypatch.setattr(sweep, "run_chunk", lambda *a, **k: (real(*a, **k)[0], "f" * 64))
+    with pytest.raises(sweep_spec.SweepError, match="a worker ran a library built from other sources"):
+        sweep.run_sweep(small, tmp_path / "o", progress=False, lib=lib, report=False)
+    assert not list((tmp_path / "o" / "parts").iterdir())
+
+
+def test_a_float_sweep_runs_the_float_library(tmp_path, repo):
+    study = sweep_spec.load_sweep(write_sweep(tmp_path, repo, SMALL.replace("runs = 6", "runs = 2\nprecision = \"f32\"")))
+    lib32 = binding.load("f32")
+    path = sweep.run_sweep(study, tmp_path / "f32", progress=False, lib=lib32, report=False)
+    table = sweep.read_table(path, sweep.schema(study))
+    assert len(table["run"]) == 6 and np.all(table["finite"])
+    with pytest.raises(sweep_spec.SweepError, match="asks for f32 controllers, the library is f64"):
+        sweep.run_sweep(study, tmp_path / "x", progress=False, lib=binding.load("f64"), report=False)
