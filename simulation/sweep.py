@@ -260,7 +260,7 @@ def _concat(tables, kinds):
 def _manifest(study, fmt, sources_hash):
     s = study.settings
     return {"sweep_file": str(study.source), "sweep_sha256": study.content_hash,
-            "base_config": str(study.base.source), "base_sha256": study.base.content_hash,
+            "base_config": os.path.normpath(study.base.source), "base_sha256": study.base.content_hash,
             "runs": s.runs, "seed": s.seed, "sampling": s.sampling, "chunk": s.chunk,
             "controllers": list(s.controllers), "precision": s.precision, "format": fmt,
             "library_sources_sha256": sources_hash}
@@ -271,7 +271,7 @@ def _check_resume(path, manifest):
         found = json.loads(path.read_text())
     except (OSError, ValueError) as error:
         raise SweepError(f"{path}: unreadable ({error}): delete the folder or choose another --out") from None
-    differ = [k for k in manifest if k != "sweep_file" and found.get(k) != manifest[k]]
+    differ = [k for k in manifest if k not in ("sweep_file", "base_config") and found.get(k) != manifest[k]]
     if differ:
         what = "; ".join(f"{k}: {found.get(k)!r} there, {manifest[k]!r} now" for k in differ)
         raise SweepError(f"{path.parent} holds another sweep ({what}): choose another --out or delete it")

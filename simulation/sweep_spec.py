@@ -120,18 +120,18 @@ GROUP_SHORTHANDS = {("plant", "theta"): [f"theta{i}" for i in range(1, 6)],
                     ("rac", "theta_hat0"): [f"theta_hat0_{i}" for i in range(1, 5)]}
 
 
-def _pair(name):
-    return Field(default=None, description=name)
+def _optional(what):
+    return Field(default=None, description=what)
 
 
 class Distribution(BaseModel):
     """One input's distribution (exactly one of uniform, normal, integers, value)."""
     model_config = ConfigDict(extra="forbid", frozen=True)
-    uniform: tuple[float, float] | None = _pair("[low, high]")
-    normal: tuple[float, float] | None = _pair("[mean, std]")
-    integers: tuple[int, int] | None = _pair("[low, high], inclusive")
+    uniform: tuple[float, float] | None = _optional("[low, high]")
+    normal: tuple[float, float] | None = _optional("[mean, std]")
+    integers: tuple[int, int] | None = _optional("[low, high], inclusive")
     value: float | None = None
-    clip: tuple[float, float] | None = _pair("[low, high]: truncates a normal")
+    clip: tuple[float, float] | None = _optional("[low, high]: truncates a normal")
     relative: bool = False
 
     @model_validator(mode="after")
