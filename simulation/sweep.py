@@ -112,44 +112,45 @@ def _base_fields(study, lib):
     return {c: binding.struct_to_dict(experiment.config_params(lib, cfg, ctls, c)) for c in study.settings.controllers}
 
 
+def _set(target, key, index, value):
+    """target[key] = value, or its entry `index` (a tuple becomes a list, then a tuple again)."""
+    if index is None:
+        target[key] = value
+        return
+    entries = list(target[key])
+    entries[index] = value
+    target[key] = tuple(entries) if isinstance(target[key], tuple) else np.array(entries)
+
+
+def _v_of_seed(cfg, seed):
+    """params.v for V drawn with `seed` (experiment.input_weights(cfg, i) draws with nnc.seed + i - 1)."""
+    return np.array(experiment.flatten_v(experiment.input_weights(cfg, int(seed) - cfg.nnc.seed + 1)))
+
+
 def jobs(study: Sweep, lib, samples, runs):
-    """The settings of every (sample, controller) of the samples `runs`: plain data (picklable):
-    dicts with run, controller, options (lib.run's) and fields (every params field)."""
+    """The settings of every (sample, controller) of the samples `runs`, as plain (picklable) dicts:
+    run, controller, options (lib.run's), fields (every params field) and inputs (the sample). Each
+    input goes where its sweep_spec.Input says: an option of the run or a params field."""
     cfg = study.base
     base_options = binding.sim_options_from_config(cfg)
     base_fields = _base_fields(study, lib)
     out = []
     for i in runs:
-        value = {col: samples[col][i] for col in samples}
+        value = {item.column: samples[item.column][i] for item, _ in study.inputs}
         options = dict(base_options)
-        theta = list(options["theta"])
-        for k in range(5):
-            theta[k] = float(value.get(f"plant_theta{k + 1}", theta[k]))
-        options["theta"] = tuple(theta)
-        options["pendulum_counts"] = float(value.get("encoder_pendulum_counts", options["pendulum_counts"]))
-        options["wheel_counts"] = float(value.get("encoder_wheel_counts", options["wheel_counts"]))
-        phase = options["encoder_phase"]
-        options["encoder_phase"] = (float(value.get("encoder_pendulum_phase", phase[0])),
-                                    float(value.get("encoder_wheel_phase", phase[1])))
+        for item, _ in study.inputs:
+            if item.option is not None:
+                _set(options, item.option, item.index, float(value[item.column]))
         for controller in study.settings.controllers:
             fields = {k: (np.array(v) if isinstance(v, np.ndarray) else v) for k, v in base_fields[controller].items()}
-            for column, field in (("actuator_saturation", "saturation"),
-                                  ("measurement_velocity_cutoff_hz", "velocity_cutoff_hz"),
-                                  ("trajectory_amplitude", "ref_amplitude"), ("trajectory_frequency", "ref_frequency")):
-                if column in value:
-                    fields[field] = float(value[column])
-            if controller == "model_based":
-                for k in range(4):
-                    if f"model_theta{k + 1}" in value:
-                        fields["theta"][k] = float(value[f"model_theta{k + 1}"])
-            if controller == "rac":
-                for k in range(4):
-                    if f"rac_theta_hat0_{k + 1}" in value:
-                        fields["theta_hat0"][k] = float(value[f"rac_theta_hat0_{k + 1}"])
-            if controller == "nnc" and "nnc_v_seed" in value:
-                # experiment.input_weights(cfg, i) draws with seed nnc.seed + i - 1
-                v = experiment.input_weights(cfg, int(value["nnc_v_seed"]) - cfg.nnc.seed + 1)
-                fields["v"] = np.array(experiment.flatten_v(v))
+            for item, _ in study.inputs:
+                if item.field is None or item.controller not in (None, controller):
+                    continue
+                x = value[item.column]
+                if item.key == "nnc.v_seed":
+                    fields["v"] = _v_of_seed(cfg, x)
+                else:
+                    _set(fields, item.field, item.index, float(x))
             out.append({"run": int(i), "controller": controller, "options": options, "fields": fields,
                         "inputs": value})
     return out

@@ -69,6 +69,12 @@ class Input:
     integer: bool = False        # drawn values are rounded to integers (counts, seeds)
     relative_ok: bool = True     # the base config has a nominal value to scale
     ordered: bool = True         # False for a seed: its values have no order (no rank correlation)
+    # where a run takes it: lib.run's option `option` or the params field `field` (of `controller`
+    # only, when given), entry `index` of it when it is a vector (simulation.sweep.jobs)
+    option: str | None = None
+    field: str | None = None
+    index: int | None = None
+    controller: str | None = None
 
     @property
     def key(self):
@@ -88,31 +94,37 @@ class Input:
         return math.isfinite(x) and above and x < self.high
 
 
-def _theta_inputs(group, count, doc, nonnegative):
+def _theta_inputs(group, count, doc, nonnegative, **where):
     out = []
     for i in range(1, count + 1):
         positive = not (nonnegative or i == 2)   # theta2 (friction phi4) may be 0
-        out.append(Input(group, f"theta{i}", f"{doc} theta{i}", low=0.0, closed_low=not positive))
+        out.append(Input(group, f"theta{i}", f"{doc} theta{i}", low=0.0, closed_low=not positive, index=i - 1,
+                         **where))
     return out
 
 
 INPUTS = {i.key: i for i in (
-    *_theta_inputs("plant", 5, "the simulated plant's", nonnegative=False),
-    *_theta_inputs("model", 4, "the model-based controller's model", nonnegative=True),
-    *(Input("rac", f"theta_hat0_{i}", f"the RAC's theta_hat{i}(0)") for i in range(1, 5)),
+    *_theta_inputs("plant", 5, "the simulated plant's", nonnegative=False, option="theta"),
+    *_theta_inputs("model", 4, "the model-based controller's model", nonnegative=True, field="theta",
+                   controller="model_based"),
+    *(Input("rac", f"theta_hat0_{i}", f"the RAC's theta_hat{i}(0)", field="theta_hat0", index=i - 1,
+            controller="rac") for i in range(1, 5)),
     Input("encoder", "pendulum_counts", "pendulum encoder counts per revolution", low=1.0, closed_low=True,
-          integer=True),
-    Input("encoder", "wheel_counts", "wheel encoder counts per revolution", low=1.0, closed_low=True, integer=True),
+          integer=True, option="pendulum_counts"),
+    Input("encoder", "wheel_counts", "wheel encoder counts per revolution", low=1.0, closed_low=True, integer=True,
+          option="wheel_counts"),
     Input("encoder", "pendulum_phase", "pendulum encoder count-edge offset (counts)", low=0.0, high=1.0,
-          closed_low=True, relative_ok=False),
+          closed_low=True, relative_ok=False, option="encoder_phase", index=0),
     Input("encoder", "wheel_phase", "wheel encoder count-edge offset (counts)", low=0.0, high=1.0,
-          closed_low=True, relative_ok=False),
-    Input("measurement", "velocity_cutoff_hz", "velocity low-pass cutoff (Hz), below 1/(2T)", low=0.0),
-    Input("actuator", "saturation", "output limit (V)", low=0.0),
-    Input("trajectory", "amplitude", "a of (69) (rad)"),
-    Input("trajectory", "frequency", "omega of (69) (rad/s)"),
+          closed_low=True, relative_ok=False, option="encoder_phase", index=1),
+    Input("measurement", "velocity_cutoff_hz", "velocity low-pass cutoff (Hz), below 1/(2T)", low=0.0,
+          field="velocity_cutoff_hz"),
+    Input("actuator", "saturation", "output limit (V)", low=0.0, field="saturation"),
+    Input("trajectory", "amplitude", "a of (69) (rad)", field="ref_amplitude"),
+    Input("trajectory", "frequency", "omega of (69) (rad/s)", field="ref_frequency"),
+    # the seed becomes V (5 x L) by the config's draw: simulation.sweep.jobs
     Input("nnc", "v_seed", "the seed of the NNC's V draw", low=0.0, closed_low=True, integer=True,
-          relative_ok=False, ordered=False),
+          relative_ok=False, ordered=False, field="v", controller="nnc"),
 )}
 # `theta = {...}` in [inputs.plant] / [inputs.model] / `theta_hat0` in [inputs.rac]: every entry
 GROUP_SHORTHANDS = {("plant", "theta"): [f"theta{i}" for i in range(1, 6)],

@@ -179,6 +179,18 @@ wheel_counts = { value = 1024 }
     assert list(v77) != list(lib.default_params("nnc").v)
 
 
+def test_every_input_lands_in_an_option_or_a_params_field(lib):
+    for item in sweep_spec.INPUTS.values():
+        assert (item.option is None) != (item.field is None), item.key
+        if item.option is not None:
+            assert item.option in binding.OPTION_KEYS, item.key
+            continue
+        for c in [item.controller] if item.controller else binding.CONTROLLERS:
+            sizes = {p.name: p.size for p in lib.kind(c).controller.params}
+            assert item.field in sizes, (item.key, c)
+            assert (item.index is None) == (sizes[item.field] == 1 or item.key == "nnc.v_seed"), item.key
+
+
 # --- Runs ----------------------------------------------------------------------------------------
 
 def test_small_sweep_end_to_end(small, tmp_path, lib):
