@@ -51,8 +51,11 @@ inline Vec4 rk4_step(const Plant &plant, const Vec4 &x, double tau, double h) {
 }
 
 // The plant over one sampling period [t, t + period) under the held input tau, in `substeps`
-// RK4 steps. How many are enough (the binding's default, simulation/binding.py DEFAULT_SUBSTEPS,
-// and tests/test_substeps.py) is measured against 40 sub-steps: see simulation/accuracy.py.
+// RK4 steps. One is enough at T = 1 ms: over 10 s it moves q1 by at most 7.6e-11 rad and q2 by
+// 9.0e-7 rad from a 40-sub-step run (72 closed loops: every controller, ideal and encoders, three
+// configs, theta x 0.8..1.2), against one encoder count of 1.6e-3 rad (q1) and 3.1e-3 rad (q2).
+// simulation/accuracy.py measures it, simulation/binding.py DEFAULT_SUBSTEPS is the default,
+// tests/test_substeps.py keeps q1 within 1e-9 rad.
 inline Vec4 integrate_period(const Plant &plant, const Vec4 &x0, double tau, double period,
                              int substeps) {
   const double h = period / static_cast<double>(substeps);
