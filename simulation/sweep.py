@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import csv
 import functools
+import importlib.util
 import json
 import math
 import os
@@ -203,11 +204,8 @@ def _table(study, chunk_jobs, rows):
 # --- Files -----------------------------------------------------------------------------------
 
 def default_format():
-    try:
-        import pyarrow  # noqa: F401
-    except ImportError:
-        return "csv"
-    return "parquet"
+    """parquet when pyarrow is installed (the [parquet] extra), else csv."""
+    return "parquet" if importlib.util.find_spec("pyarrow") is not None else "csv"
 
 
 _NUMPY = {"int": np.int64, "float": np.float64, "bool": np.bool_, "str": object}

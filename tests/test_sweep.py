@@ -356,3 +356,11 @@ def test_a_float_sweep_runs_the_float_library(tmp_path, repo):
     assert len(table["run"]) == 6 and np.all(table["finite"])
     with pytest.raises(sweep_spec.SweepError, match="asks for f32 controllers, the library is f64"):
         sweep.run_sweep(study, tmp_path / "x", progress=False, lib=binding.load("f64"), report=False)
+
+
+def test_without_pyarrow_the_table_is_csv(small, tmp_path, lib, monkeypatch):
+    real = sweep.importlib.util.find_spec
+    monkeypatch.setattr(sweep.importlib.util, "find_spec", lambda name: None if name == "pyarrow" else real(name))
+    assert sweep.default_format() == "csv"
+    path = sweep.run_sweep(small.replace(runs=2), tmp_path / "o", progress=False, lib=lib, report=False)
+    assert path.name == "runs.csv"
