@@ -77,9 +77,15 @@ def _sweep(args):
         return EXIT_NO_LIBRARY
     except KeyboardInterrupt:
         return 130
+    from simulation import sweep_report
     print(f"wrote {path}")
-    for name in ("sweep.md", "sweep_e1_rms.png", "sweep_e1_vs_input.png", "sweep_lost_map.png"):
+    for name in ("sweep.md", *sweep_report.FIGURES):
         print(f"wrote {path.parent / name}")
+    info = sweep_report.summary(study, sweep.read_table(path, sweep.schema(study)))
+    for name, d in info.items():
+        sh, (lo, med, hi) = d["shares"], d["quantiles"]["e1_rms"]
+        print(f"{name:12s} tracked {100 * sh['tracked']:5.1f} %, degraded {100 * sh['degraded']:5.1f} %, lost "
+              f"{100 * sh['lost']:5.1f} %; e1 RMS median {med:.4f} rad [5 %: {lo:.4f}, 95 %: {hi:.4f}]")
     return 0
 
 

@@ -301,7 +301,9 @@ def test_the_command(small, tmp_path, repo, capsys):
     code = cli.main(["sweep", "--config", str(small.source), "--runs", "3", "--out", str(out), "--no-progress",
                      "--format", "csv"])
     assert code == 0
-    assert f"wrote {out / 'runs.csv'}" in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert f"wrote {out / 'runs.csv'}" in printed
+    assert sum(line.startswith(("pid ", "rac ", "nnc ")) and "tracked" in line for line in printed.splitlines()) == 3
     table = sweep.read_table(out / "runs.csv", sweep.schema(small))
     assert len(table["run"]) == 9 and "--runs 3" in (out / "sweep.md").read_text()
     assert cli.main(["sweep", "--config", str(repo / "configs/paper.toml"), "--out", str(out)]) == cli.EXIT_BAD_CONFIG
