@@ -46,6 +46,8 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 
 from codegen import config as config_module
 
+from . import experiment
+
 CONTROLLERS = ("pid", "model_based", "rac", "nnc")
 
 
@@ -362,6 +364,10 @@ def load_sweep(path, runs=None) -> Sweep:
         raise SweepError([f"{source}: sweep.base = {spec.sweep.base!r}: the base config is not usable:",
                           *error.problems]) from None
     pairs, problems = _expand(spec, source)
+    window = experiment.WINDOW
+    if not base.timing.duration > window[0]:
+        problems.append(f"{source}: sweep.base: the base config runs {base.timing.duration:g} s; the outcomes are "
+                        f"taken over {window[0]:g} <= t <= {window[1]:g} s, so it must run longer than {window[0]:g} s")
     sweep = Sweep(spec=spec, source=path, content_hash=hashlib.sha256(raw).hexdigest(), base=base,
                   inputs=tuple(pairs))
     problems += _check_domains(sweep, source)

@@ -94,6 +94,10 @@ def test_not_a_sweep_file_missing_file_and_bad_base(tmp_path, repo):
     bad = write_sweep(tmp_path, repo, "", base="nowhere.toml")
     with pytest.raises(sweep_spec.SweepError, match="sweep.base = 'nowhere.toml': the base config is not usable"):
         sweep_spec.load_sweep(bad)
+    short = tmp_path / "short.toml"
+    short.write_text((repo / "configs/paper.toml").read_text().replace("duration = 10.0", "duration = 4.0"))
+    with pytest.raises(sweep_spec.SweepError, match="runs 4 s; the outcomes are taken over 5 <= t <= 10 s"):
+        sweep_spec.load_sweep(write_sweep(tmp_path, repo, "", base=short.as_posix()))
     (tmp_path / "broken.toml").write_text("[sweep\n")
     with pytest.raises(sweep_spec.SweepError, match="not a valid TOML file"):
         sweep_spec.load_sweep(tmp_path / "broken.toml")
