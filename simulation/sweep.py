@@ -324,7 +324,7 @@ def run_sweep(study: Sweep, out_dir, *, scheduler=None, workers=None, progress=T
     if table_path.exists():  # finished before: the same sweep (checked above), so only the report is redone
         if report:
             from . import sweep_report
-            sweep_report.write_report(study, read_table(table_path, kinds), out)
+            sweep_report.write_report(study, read_table(table_path, kinds), out, sources_hash=lib.sources_hash)
         return table_path
     samples = sample(study)
     chunks = [range(a, min(a + s.chunk, s.runs)) for a in range(0, s.runs, s.chunk)]
@@ -362,7 +362,7 @@ def run_sweep(study: Sweep, out_dir, *, scheduler=None, workers=None, progress=T
     shutil.rmtree(parts)  # every row is in the table now
     if report:
         from . import sweep_report
-        sweep_report.write_report(study, table, out)
+        sweep_report.write_report(study, table, out, sources_hash=lib.sources_hash)
     return path
 
 

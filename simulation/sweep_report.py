@@ -145,7 +145,7 @@ def _title(c):
     return experiment.TITLES.get(c, c)
 
 
-def markdown(study, table, command=None):
+def markdown(study, table, command=None, sources_hash=None):
     s, v, cfg = study.settings, study.verdict, study.base
     info = summary(study, table)
     n_rows = len(table["run"])
@@ -161,7 +161,8 @@ def markdown(study, table, command=None):
         f"- Plant `{plant.name}`, theta = ({', '.join(f'{x:g}' for x in plant.theta)}): {plant.provenance}",
         f"- {s.runs} samples ({s.sampling}, seed {s.seed}), each run on {', '.join(s.controllers)}: {n_rows} "
         f"closed loops of {cfg.timing.duration:g} s ({cfg.timing.steps} periods of {cfg.timing.period * 1e3:g} ms), "
-        f"the generated C in {s.precision}, plant in double (RK4, {binding.DEFAULT_SUBSTEPS} sub-step(s) per period).",
+        f"the generated C in {s.precision}, plant in double (RK4, {binding.DEFAULT_SUBSTEPS} sub-step(s) per period)"
+        + (f"; library sources sha256 {sources_hash[:16]}...." if sources_hash else "."),
         f"- Unless sampled: encoders of {meas.pendulum_counts_per_rev}/{meas.wheel_counts_per_rev} counts/rev, a "
         f"{meas.velocity_cutoff_hz:g} Hz velocity low-pass, +-{cfg.actuator.saturation:g} V, the controllers' "
         "model and initial estimates of the base config (the model-based controller is given the nominal theta, "
@@ -304,10 +305,11 @@ def write_figures(study, table, out_dir):
     return [out_dir / f for f in FIGURES]
 
 
-def write_report(study, table, out_dir, command=None):
-    """sweep.md and the figures into out_dir; the paths written."""
+def write_report(study, table, out_dir, command=None, sources_hash=None):
+    """sweep.md and the figures into out_dir; the paths written. sources_hash: of the library the
+    runs used (shown in sweep.md)."""
     out_dir = Path(out_dir)
     if command is None:
         command = f"iwp sweep --config {study.source.as_posix()} --runs {study.settings.runs} --out {out_dir.as_posix()}"
-    (out_dir / "sweep.md").write_text(markdown(study, table, command))
+    (out_dir / "sweep.md").write_text(markdown(study, table, command, sources_hash))
     return [out_dir / "sweep.md", *write_figures(study, table, out_dir)]
