@@ -641,11 +641,13 @@ def results_markdown(exp):
                  "experiment, comes last. The grey band in every time plot is the RMS window of Table 2 "
                  f"(5 <= t <= 10 s); the dotted lines of Figure 7 are the +-{cfg.actuator.saturation:g} V output "
                  "limit. Each figure is also written as SVG beside the PNG.\n")
+    whose = ("whose parameters are fitted, not measured" if exp.fitted
+             else "whose parameters are not measured on the paper's rig")
     for name in FIGURES:
         number, caption = _CAPTIONS[name]
         more = f" Note: {PE_NOTE}." if name.startswith("fig9") else ""
         parts.append(f"![{number}: {_plain(caption)}]({name})\n\n*{number}: {caption}.{more} Simulation on plant "
-                     f"'{cfg.plant.name}', whose parameters are fitted, not measured.* "
+                     f"'{cfg.plant.name}', {whose}.* "
                      f"([SVG]({Path(name).with_suffix('.svg').name}))\n")
     return "\n".join(parts)
 
