@@ -16,7 +16,7 @@ APT_PACKAGES := build-essential libeigen3-dev
 # the C build of generated/ compiles in parallel
 JOBS ?= $(shell nproc 2>/dev/null || echo 1)
 
-.PHONY: setup system-deps generate build test bench report stability experiment sweep clean
+.PHONY: setup system-deps generate golden build test bench report stability experiment sweep clean
 
 system-deps:
 	@missing=""; \
@@ -39,6 +39,11 @@ setup: system-deps $(STAMP)
 generate: setup
 	$(PY) -m codegen.cli generate --config $(CONFIG) --out generated $(GENERATE_FLAGS)
 	$(MAKE) -j$(JOBS) -C generated BUILD=$(CURDIR)/build
+
+# Update the golden files (generated/, committed) from the current sources: test_golden's --update.
+golden: setup
+	$(PY) -m pytest -q tests/test_golden.py::test_regeneration_matches_committed_generated_folder --update-golden
+	$(MAKE) -C generated BUILD=$(CURDIR)/build
 
 build: setup
 	$(MAKE) -j$(JOBS) -C generated BUILD=$(CURDIR)/build

@@ -109,8 +109,7 @@ def schema(study: Sweep):
 def _base_fields(study, lib):
     """Every params field of each controller, from the base config (lib's layout)."""
     cfg = study.base
-    ctls = experiment._controllers_of(cfg, lib)
-    return {c: binding.struct_to_dict(experiment.config_params(lib, cfg, ctls, c)) for c in study.settings.controllers}
+    return {c: binding.struct_to_dict(experiment.config_params(lib, cfg, c)) for c in study.settings.controllers}
 
 
 def _set(target, key, index, value):

@@ -190,7 +190,7 @@ def test_every_input_lands_in_an_option_or_a_params_field(lib):
             assert item.option in binding.OPTION_KEYS, item.key
             continue
         for c in [item.controller] if item.controller else binding.CONTROLLERS:
-            sizes = {p.name: p.size for p in lib.kind(c).controller.params}
+            sizes = {p["name"]: p["count"] for p in lib.kind(c).spec["params"]}
             assert item.field in sizes, (item.key, c)
             assert (item.index is None) == (sizes[item.field] == 1 or item.key == "nnc.v_seed"), item.key
 

@@ -4,37 +4,42 @@
  * Paper: Moreno-Valenzuela, Aguilar-Avelar, Puga-Guzman, Santibanez, Intelligent Automation
  *   and Soft Computing (2016); equation numbers in comments refer to it.
  * Precision: double
- * Config: configs/paper.toml (sha256 8e31501660bac8a67fab2e4158b93371667c2d9681e52984a6d5165e12db085a)
- * Content sha256 (of everything below this comment): 1b0f6470688bc7a3e3af749b3c19b0b99088ee9761ebf7ac7ec0a8ee4c2cd5bc
+ * Config: configs/paper.toml
+ *   (sha256 8e31501660bac8a67fab2e4158b93371667c2d9681e52984a6d5165e12db085a)
+ * Content sha256 (of everything below this comment):
+ *   ed39f50b65d0d5c0c77c4689322b5aba97b10c51ed2b53b329fa8747eed3097f
  */
 #include "iwp_plant_f64.h"
 
 #include <math.h>
 
-/* (1)-(8), (14)-(18): A of q'' = A [q1', q2', sin q1, tau] from M q'' + g(q) + fv(q') = [0, tau], in theta
+/* (1)-(8), (14)-(18): A of q'' = A [q1', q2', sin q1, tau] from M q'' + g(q) + fv(q') = [0, tau],
+ *   in theta
  *   coef[0] = -theta2/theta1
  *   coef[1] = theta3/theta1
- *   coef[2] = g*theta4/theta1
+ *   coef[2] = gravity*theta4/theta1
  *   coef[3] = -1/theta1
  *   coef[4] = theta2/theta1
  *   coef[5] = -theta3/theta5
- *   coef[6] = -g*theta4/theta1
- *   coef[7] = 1/theta5
- * where c = [theta1, theta2, theta3, theta4, theta5, g]
- * 25 CasADi instructions after common-subexpression elimination. */
-static void iwp_plant_f64_coefficients_eq2(const double c[6], double coef[8])
+ *   coef[6] = -gravity*theta4/theta1
+ *   coef[7] = 1.0/theta5
+ *   where theta = [theta1, theta2, theta3, theta4, theta5]
+ * 25 CasADi instructions after common-subexpression elimination.
+ */
+static void iwp_plant_f64_coefficients_eq2(const double theta[IWP_PLANT_F64_NUM_THETA],
+    double gravity, double coef[IWP_PLANT_F64_NUM_COEFFICIENTS])
 {
   double w[5];
-  w[0] = c[1];
-  w[1] = c[0];
+  w[0] = theta[1];
+  w[1] = theta[0];
   w[0] = w[0] / w[1];
   w[2] = -w[0];
   coef[0] = w[2];
-  w[2] = c[2];
+  w[2] = theta[2];
   w[3] = w[2] / w[1];
   coef[1] = w[3];
-  w[3] = c[5];
-  w[4] = c[3];
+  w[3] = gravity;
+  w[4] = theta[3];
   w[3] = w[3] * w[4];
   w[3] = w[3] / w[1];
   coef[2] = w[3];
@@ -42,7 +47,7 @@ static void iwp_plant_f64_coefficients_eq2(const double c[6], double coef[8])
   w[1] = -w[1];
   coef[3] = w[1];
   coef[4] = w[0];
-  w[0] = c[4];
+  w[0] = theta[4];
   w[2] = w[2] / w[0];
   w[2] = -w[2];
   coef[5] = w[2];
@@ -53,42 +58,38 @@ static void iwp_plant_f64_coefficients_eq2(const double c[6], double coef[8])
 }
 
 /* NOTES.md measurement chain: whole counts, floor-truncated, edges at phase (in counts)
- *   q[0] = 2*pi*floor(angle*counts/(2*pi) + phase)/counts
- * where m = [angle, counts, phase]
- * 14 CasADi instructions after common-subexpression elimination. */
-static void iwp_plant_f64_encoder_quantisation(const double m[3], double q[1])
+ *   q = 2*M_PI*floor((1.0/2.0)*angle*counts/M_PI + phase)/counts
+ * 14 CasADi instructions after common-subexpression elimination.
+ */
+static double iwp_plant_f64_encoder_quantisation(double angle, double counts, double phase)
 {
   double w[6];
+  double q;
   w[0] = 6.2831853071795862;
-  w[1] = m[1];
+  w[1] = counts;
   w[0] = w[0] / w[1];
-  w[2] = m[2];
+  w[2] = phase;
   w[3] = 0.31830988618379069;
   w[4] = 0.5;
-  w[5] = m[0];
+  w[5] = angle;
   w[4] = w[4] * w[5];
   w[4] = w[4] * w[1];
   w[3] = w[3] * w[4];
   w[2] = w[2] + w[3];
   w[2] = floor(w[2]);
   w[0] = w[0] * w[2];
-  q[0] = w[0];
+  q = w[0];
+  return q;
 }
 
-void iwp_plant_f64_coefficients(const double theta[5], double gravity,
+void iwp_plant_f64_coefficients(const double theta[IWP_PLANT_F64_NUM_THETA], double gravity,
     double coef[IWP_PLANT_F64_NUM_COEFFICIENTS])
 {
-  double args[6];
-  int i;
-  for (i = 0; i < 5; ++i) {
-    args[i] = theta[i];
-  }
-  args[5] = gravity;
-  iwp_plant_f64_coefficients_eq2(args, coef);
+  iwp_plant_f64_coefficients_eq2(theta, gravity, coef);
 }
 
-void iwp_plant_f64_derivative(const double theta[5], double gravity, const double x[4], double tau,
-    double xdot[4])
+void iwp_plant_f64_derivative(const double theta[IWP_PLANT_F64_NUM_THETA], double gravity,
+    const double x[IWP_PLANT_F64_NUM_STATE], double tau, double xdot[IWP_PLANT_F64_NUM_STATE])
 {
   double coef[IWP_PLANT_F64_NUM_COEFFICIENTS];
   iwp_plant_f64_coefficients(theta, gravity, coef);
@@ -97,11 +98,5 @@ void iwp_plant_f64_derivative(const double theta[5], double gravity, const doubl
 
 double iwp_plant_f64_encoder(double angle, double counts, double phase)
 {
-  double in[3];
-  double out[1];
-  in[0] = angle;
-  in[1] = counts;
-  in[2] = phase;
-  iwp_plant_f64_encoder_quantisation(in, out);
-  return out[0];
+  return iwp_plant_f64_encoder_quantisation(angle, counts, phase);
 }

@@ -4,8 +4,10 @@
  * Paper: Moreno-Valenzuela, Aguilar-Avelar, Puga-Guzman, Santibanez, Intelligent Automation
  *   and Soft Computing (2016); equation numbers in comments refer to it.
  * Precision: double
- * Config: configs/paper.toml (sha256 8e31501660bac8a67fab2e4158b93371667c2d9681e52984a6d5165e12db085a)
- * Content sha256 (of everything below this comment): 0a6c192a3591ccd0f732326d7ea810431179321accbb895f975d77ab3f87f811
+ * Config: configs/paper.toml
+ *   (sha256 8e31501660bac8a67fab2e4158b93371667c2d9681e52984a6d5165e12db085a)
+ * Content sha256 (of everything below this comment):
+ *   ab9a1ff8abda25eaa3743c23255d7b0afbcaff5144ea50323e825b3f4bc235bf
  */
 #ifndef IWP_PLANT_F64_H
 #define IWP_PLANT_F64_H
@@ -22,28 +24,33 @@
 
 #include <math.h>
 
-#define IWP_PLANT_F64_NUM_COEFFICIENTS 8
-
 #ifdef __cplusplus
 extern "C" {
 #endif
 
-void iwp_plant_f64_derivative(const double theta[5], double gravity, const double x[4], double tau,
-    double xdot[4]);
-void iwp_plant_f64_coefficients(const double theta[5], double gravity,
+#define IWP_PLANT_F64_NUM_STATE 4 /* x = [q1, q2, q1', q2'] */
+#define IWP_PLANT_F64_NUM_THETA 5 /* theta1..theta5 of (14)-(18) */
+#define IWP_PLANT_F64_NUM_COEFFICIENTS 8 /* A of q'' = A [q1', q2', sin q1, tau] */
+
+void iwp_plant_f64_derivative(const double theta[IWP_PLANT_F64_NUM_THETA], double gravity,
+    const double x[IWP_PLANT_F64_NUM_STATE], double tau, double xdot[IWP_PLANT_F64_NUM_STATE]);
+void iwp_plant_f64_coefficients(const double theta[IWP_PLANT_F64_NUM_THETA], double gravity,
     double coef[IWP_PLANT_F64_NUM_COEFFICIENTS]);
 double iwp_plant_f64_encoder(double angle, double counts, double phase);
 
-/* (1)-(8), (14)-(18): x' = [q1', q2', q1'', q2''], q'' = A [q1', q2', sin q1, tau], A = coef row-major
+/* (1)-(8), (14)-(18): x' = [q1', q2', q1'', q2''], q'' = A [q1', q2', sin q1, tau], A = coef
+ *   row-major
  *   xdot[0] = dq1
  *   xdot[1] = dq2
  *   xdot[2] = a0*dq1 + a1*dq2 + a2*sin(q1) + a3*tau
  *   xdot[3] = a4*dq1 + a5*dq2 + a6*sin(q1) + a7*tau
- * where x = [q1, q2, dq1, dq2]
- * where coef = [a0, a1, a2, a3, a4, a5, a6, a7]
- * where u = [tau]
- * 31 CasADi instructions after common-subexpression elimination. */
-static inline void iwp_plant_f64_dynamics_eq2(const double x[4], const double coef[8], const double u[1], double xdot[4])
+ *   where x = [q1, q2, dq1, dq2]
+ *   where coef = [a0, a1, a2, a3, a4, a5, a6, a7]
+ * 31 CasADi instructions after common-subexpression elimination.
+ */
+static inline void iwp_plant_f64_dynamics_eq2(const double x[IWP_PLANT_F64_NUM_STATE],
+    const double coef[IWP_PLANT_F64_NUM_COEFFICIENTS], double tau,
+    double xdot[IWP_PLANT_F64_NUM_STATE])
 {
   double w[6];
   w[0] = x[2];
@@ -61,7 +68,7 @@ static inline void iwp_plant_f64_dynamics_eq2(const double x[4], const double co
   w[3] = w[3] * w[4];
   w[2] = w[2] + w[3];
   w[3] = coef[3];
-  w[5] = u[0];
+  w[5] = tau;
   w[3] = w[3] * w[5];
   w[2] = w[2] + w[3];
   xdot[2] = w[2];
@@ -80,10 +87,9 @@ static inline void iwp_plant_f64_dynamics_eq2(const double x[4], const double co
 }
 
 static inline void iwp_plant_f64_derivative_from(const double coef[IWP_PLANT_F64_NUM_COEFFICIENTS],
-    const double x[4], double tau, double xdot[4])
+    const double x[IWP_PLANT_F64_NUM_STATE], double tau, double xdot[IWP_PLANT_F64_NUM_STATE])
 {
-  const double u[1] = {tau};
-  iwp_plant_f64_dynamics_eq2(x, coef, u, xdot);
+  iwp_plant_f64_dynamics_eq2(x, coef, tau, xdot);
 }
 
 #ifdef __cplusplus
