@@ -8,8 +8,9 @@ both again as a second `make generate` does (warm: the cache is filled, unchange
 rewritten, so nothing is rebuilt); --with-test also times `make test` (minutes). Then it prints:
   1. a 10 s closed loop (10,000 periods) of each controller: the numpy reference against the C
      runner (one ctypes call per run) at the same sub-step count, float against double, one sub-step
-     (binding.DEFAULT_SUBSTEPS) against the former 10, and one ctypes call per period against one
-     call per run;
+     (binding.DEFAULT_SUBSTEPS) against the former 10, lib.run of 0 periods (the Python around
+     every run: option and parameter checks, the log arrays), and one ctypes call per period
+     against one call per run;
   2. the sub-step accuracy behind the default (simulation/accuracy.py);
   3. simulation.batch.run_many: runs per second on one thread and on every core;
   4. `iwp sweep` of the worked study (configs/sweeps/robustness.toml) with --sweep-runs samples x 4
@@ -96,14 +97,15 @@ def closed_loop(libs, config, repeat):
     print(f"1. 10 s closed loop, {n} periods, encoders, best of {repeat} (ms); C and reference at {sub} RK4 "
           "sub-step(s) per period unless marked")
     print(f"{'controller':<12}{'numpy ref':>11}{'C f64':>9}{'C f32':>9}{'ref/C64':>9}{'f32/f64':>9}"
-          f"{'C f64 10 sub':>14}{'10/' + str(sub):>7}")
+          f"{'C f64 10 sub':>14}{'10/' + str(sub):>7}{'0 periods':>11}")
     for name in CONTROLLERS:
         t_ref = best_of(max(1, repeat // 2), lambda: reference.simulate(name, params, n, ideal=False, substeps=sub))
         t64 = best_of(repeat, lambda: libs["f64"].run(name, options, n))
         t32 = best_of(repeat, lambda: libs["f32"].run(name, options, n))
         t10 = best_of(repeat, lambda: libs["f64"].run(name, ten, n))
+        t0 = best_of(repeat, lambda: libs["f64"].run(name, options, 0))  # the Python around a run
         print(f"{name:<12}{1e3 * t_ref:>11.1f}{1e3 * t64:>9.2f}{1e3 * t32:>9.2f}{t_ref / t64:>8.0f}x{t32 / t64:>9.2f}"
-              f"{1e3 * t10:>14.2f}{t10 / t64:>6.1f}x")
+              f"{1e3 * t10:>14.2f}{t10 / t64:>6.1f}x{1e3 * t0:>11.3f}")
     ctl = libs["f64"].controller("rac")
     x = [math.pi, 0.1, 1.0, math.pi, 2.5, -1.0]
     per_call = best_of(repeat, lambda: [ctl.step_full(x) for _ in range(n)])
