@@ -32,7 +32,8 @@ def test_exit_codes_are_listed_in_the_help(capsys):
     with pytest.raises(SystemExit):
         cli.main(["--help"])
     out = capsys.readouterr().out
-    for code in (cli.EXIT_OK, 1, cli.EXIT_BAD_CONFIG, cli.EXIT_UNSTABLE, cli.EXIT_NO_LIBRARY, cli.EXIT_INTERRUPTED):
+    for code in (cli.EXIT_OK, 1, cli.EXIT_BAD_CONFIG, cli.EXIT_UNSTABLE, cli.EXIT_NO_LIBRARY, cli.EXIT_NOT_EXCITED,
+                 cli.EXIT_INTERRUPTED):
         assert re.search(rf"^  {code}  ", out, re.M), (code, out)
 
 
