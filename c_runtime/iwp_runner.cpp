@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: BSD-3-Clause
 // The extern "C" closed-loop run functions of iwp_runtime.h for one precision: compiled once
 // with -DIWP_PRECISION=32 (iwp_f32_run_*) and once with -DIWP_PRECISION=64 (iwp_f64_run_*).
 #include "iwp_sim.hpp"
@@ -8,7 +9,7 @@
 
 // The traits struct of controller C in precision P, iwp_P_run_C forwarding to iwp::run and the
 // one-step batches iwp_P_batch_step_full_C and iwp_P_batch_step_measured_C, for every controller
-// of the generated list (generated/runtime/iwp_controllers.h).
+// of the generated list (the kit's sim/iwp_controllers.h).
 #define IWP_RUNNER_DEFINE(P, C, UPPER, HAS_ADAPTIVE)                                              \
   namespace iwp {                                                                                 \
   IWP_SIM_CONTROLLER(C##_##P, iwp_##C##_##P, UPPER, HAS_ADAPTIVE);                                \

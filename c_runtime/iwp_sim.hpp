@@ -1,6 +1,7 @@
+// SPDX-License-Identifier: BSD-3-Clause
 // iwp-codegen closed-loop simulator: C++17, header-only, for the shared libraries and tests.
 //
-// The plant (generated/plant/iwp_plant_f64.h) is integrated in double with classic RK4,
+// The plant (plant/iwp_plant_f64.h of the kit) is integrated in double with classic RK4,
 // h = T / substeps, the controller's output held constant over each period (ZOH). The encoder
 // model is iwp_plant_f64_encoder per angle. Controllers are plugged in through a traits struct
 // (IWP_SIM_CONTROLLER below): static calls only, no virtual functions, no heap (Eigen
@@ -33,35 +34,18 @@ inline Plant plant_of(const iwp_sim_options &opt) {
   return plant;
 }
 
-// x' = f(x, tau), from the generated plant (inline in its header).
-inline Vec4 derivative(const Plant &plant, const Vec4 &x, double tau) {
-  Vec4 xdot;
-  iwp_plant_f64_derivative_from(plant.coef, x.data(), tau, xdot.data());
-  return xdot;
-}
-
-// One classic fourth-order Runge-Kutta step of length h with tau constant.
-inline Vec4 rk4_step(const Plant &plant, const Vec4 &x, double tau, double h) {
-  const Vec4 k1 = derivative(plant, x, tau);
-  const Vec4 k2 = derivative(plant, x + (0.5 * h) * k1, tau);
-  const Vec4 k3 = derivative(plant, x + (0.5 * h) * k2, tau);
-  const Vec4 k4 = derivative(plant, x + h * k3, tau);
-  return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
-}
-
-// The plant over one sampling period [t, t + period) under the held input tau, in `substeps`
-// RK4 steps. One is enough at T = 1 ms: over 10 s it moves q1 by at most 7.6e-11 rad and q2 by
-// 9.0e-7 rad from a 40-sub-step run (72 closed loops: every controller, ideal and encoders, three
-// configs, theta x 0.8..1.2), against one encoder count of 1.6e-3 rad (q1) and 3.1e-3 rad (q2).
-// simulation/accuracy.py measures it, simulation/binding.py DEFAULT_SUBSTEPS is the default,
-// tests/test_substeps.py keeps q1 within 1e-9 rad.
+// The plant over one sampling period [t, t + period) under the held input tau: the generated
+// iwp_plant_f64_rk4_period_from (classic RK4, h = period / substeps, from the coefficients of the
+// run), the arithmetic of the iwp_plant_f64_rk4_period the kit's example mains integrate with,
+// so both see the same trajectory to the bit. One sub-step is enough at T = 1 ms: over 10 s it
+// moves q1 by at most 7.6e-11 rad and q2 by 9.0e-7 rad from a 40-sub-step run (72 closed loops:
+// every controller, ideal and encoders, three configs, theta x 0.8..1.2), against one encoder
+// count of 1.6e-3 rad (q1) and 3.1e-3 rad (q2). simulation/accuracy.py measures it,
+// simulation/runs.py SUBSTEPS is the default, tests/test_substeps.py keeps q1 within 1e-9 rad.
 inline Vec4 integrate_period(const Plant &plant, const Vec4 &x0, double tau, double period,
                              int substeps) {
-  const double h = period / static_cast<double>(substeps);
   Vec4 x = x0;
-  for (int i = 0; i < substeps; ++i) {
-    x = rk4_step(plant, x, tau, h);
-  }
+  iwp_plant_f64_rk4_period_from(plant.coef, x.data(), tau, period, substeps);
   return x;
 }
 

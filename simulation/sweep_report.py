@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import binding, experiment
+from . import experiment, runs
 from .sweep import OUTCOMES, VERDICTS
 
 FIGURES = ("sweep_e1_rms.png", "sweep_e1_vs_input.png", "sweep_lost_map.png")
@@ -161,7 +161,7 @@ def markdown(study, table, command=None, sources_hash=None):
         f"- Plant `{plant.name}`, theta = ({', '.join(f'{x:g}' for x in plant.theta)}): {plant.provenance}",
         f"- {s.runs} samples ({s.sampling}, seed {s.seed}), each run on {', '.join(s.controllers)}: {n_rows} "
         f"closed loops of {cfg.timing.duration:g} s ({cfg.timing.steps} periods of {cfg.timing.period * 1e3:g} ms), "
-        f"the generated C in {s.precision}, plant in double (RK4, {binding.DEFAULT_SUBSTEPS} sub-step(s) per period)"
+        f"the generated C in {s.precision}, plant in double (RK4, {runs.SUBSTEPS} sub-step(s) per period)"
         + (f"; library sources sha256 {sources_hash[:16]}...." if sources_hash else "."),
         f"- Unless sampled: encoders of {meas.pendulum_counts_per_rev}/{meas.wheel_counts_per_rev} counts/rev, a "
         f"{meas.velocity_cutoff_hz:g} Hz velocity low-pass, +-{cfg.actuator.saturation:g} V, the controllers' "

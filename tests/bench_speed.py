@@ -8,7 +8,7 @@ both again as a second `make generate` does (warm: the cache is filled, unchange
 rewritten, so nothing is rebuilt); --with-test also times `make test` (minutes). Then it prints:
   1. a 10 s closed loop (10,000 periods) of each controller: the numpy reference against the C
      runner (one ctypes call per run) at the same sub-step count, float against double, one sub-step
-     (binding.DEFAULT_SUBSTEPS) against the former 10, lib.run of 0 periods (the Python around
+     (runs.SUBSTEPS) against the former 10, lib.run of 0 periods (the Python around
      every run: option and parameter checks, the log arrays), and one ctypes call per period
      against one call per run;
   2. the sub-step accuracy behind the default (simulation/accuracy.py);
@@ -32,7 +32,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 sys.path.insert(0, str(REPO / "tests"))
 
-from simulation import accuracy, batch, binding, sweep, sweep_spec  # noqa: E402
+from simulation import accuracy, batch, binding, runs, sweep, sweep_spec  # noqa: E402
 import reference  # noqa: E402
 
 CONTROLLERS = ("pid", "model_based", "rac", "nnc")
@@ -69,12 +69,11 @@ def pipeline(with_test):
     config = REPO / "configs/paper.toml"
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        (tmp / "c_runtime").symlink_to(REPO / "c_runtime")  # what generated/Makefile finds at ../
-        env = dict(os.environ, IWP_DERIVE_CACHE=str(tmp / "cache"))
+        env = dict(os.environ, IWP_CACHE_DIR=str(tmp / "cache"))  # empty: cold
         generate = [sys.executable, "-m", "codegen.cli", "generate", "--config", str(config), "--out",
                     str(tmp / "generated"), "--quiet"]
         build = ["make", "-s", f"-j{os.cpu_count() or 1}", "-C", str(tmp / "generated"),
-                 f"BUILD={tmp / 'build'}"]  # as `make generate`
+                 f"BUILD={tmp / 'build'}", "all", "sim"]  # as `make generate` (the kit needs nothing else)
         rows = [(label, _timed(generate, env=env), _timed(build)) for label in ("cold", "warm")]
     print(f"make generate without the venv step on {machine()}, load average {os.getloadavg()[0]:.2f}")
     print("(targets: cold <= 6 s, warm <= 1.5 s; seconds, wall / CPU, one run each)")
@@ -93,7 +92,7 @@ def closed_loop(libs, config, repeat):
     options = binding.sim_options_from_config(config)
     ten = {**options, "substeps": 10}
     params = reference.load(config)
-    sub = binding.DEFAULT_SUBSTEPS
+    sub = runs.SUBSTEPS
     print(f"1. 10 s closed loop, {n} periods, encoders, best of {repeat} (ms); C and reference at {sub} RK4 "
           "sub-step(s) per period unless marked")
     print(f"{'controller':<12}{'numpy ref':>11}{'C f64':>9}{'C f32':>9}{'ref/C64':>9}{'f32/f64':>9}"

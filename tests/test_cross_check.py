@@ -35,7 +35,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from simulation import binding
+from simulation import binding, runs
 from codegen import config as config_module
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -600,11 +600,11 @@ def reference_run(controller, cfg, ideal):
     key = ("reference", controller, cfg, ideal)
     if key not in _RUNS:
         rp = R.load(cfg)
-        _RUNS[key] = R.simulate(controller, rp, rp["n_steps"], ideal=ideal, substeps=binding.DEFAULT_SUBSTEPS)
+        _RUNS[key] = R.simulate(controller, rp, rp["n_steps"], ideal=ideal, substeps=runs.SUBSTEPS)
     return _RUNS[key]
 
 
-def replay(lib, controller, rp, log, ideal, phase=(0.0, 0.0), substeps=binding.DEFAULT_SUBSTEPS):
+def replay(lib, controller, rp, log, ideal, phase=(0.0, 0.0), substeps=runs.SUBSTEPS):
     """The reference's measurement chain, law, adaptation and plant applied, step by step, to what the
     C logged: its true state, its adaptive estimates and its applied tau at each step."""
     t, q, dq = log["t"], log["q"], log["dq"]

@@ -1,7 +1,7 @@
 """The simulator's default RK4 sub-step count is enough: measured against 40 sub-steps."""
 import pytest
 
-from simulation import accuracy, binding
+from simulation import accuracy, binding, runs
 
 
 @pytest.fixture(scope="module")
@@ -10,7 +10,7 @@ def lib(c_build):
 
 
 def test_default_substeps_track_forty_substeps(lib):
-    d = accuracy.measure(binding.DEFAULT_SUBSTEPS, lib)
+    d = accuracy.measure(runs.SUBSTEPS, lib)
     assert d.cases == len(accuracy.CONFIGS) * len(binding.CONTROLLERS) * 2 * len(accuracy.THETA_SCALES)
     assert d.q1 < 1e-9, d            # the issue's bound, far below one count (1.6e-3 rad)
     assert d.q2 < 1e-3 * d.count_q2, d

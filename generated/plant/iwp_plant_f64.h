@@ -7,7 +7,7 @@
  * Config: configs/paper.toml
  *   (sha256 8e31501660bac8a67fab2e4158b93371667c2d9681e52984a6d5165e12db085a)
  * Content sha256 (of everything below this comment):
- *   ab9a1ff8abda25eaa3743c23255d7b0afbcaff5144ea50323e825b3f4bc235bf
+ *   6225e4c36de75a5f73a092c1b5d879b199207fcd0b6fed0d180c1c0cb3e3a77c
  */
 #ifndef IWP_PLANT_F64_H
 #define IWP_PLANT_F64_H
@@ -20,6 +20,10 @@
  *     is then x' without a division or a call (inline, for the simulator's RK4 stages).
  *   iwp_plant_f64_encoder: the angle an incremental encoder with `counts` counts per revolution
  *     reports, floor-truncated, with its count edges at `phase` (in [0, 1)) of a count.
+ *   iwp_plant_f64_rk4_period: x over one sampling period under the held input tau (ZOH):
+ *     `substeps` classic fourth-order Runge-Kutta steps of h = period / substeps. The C++
+ *     simulator (sim/iwp_sim.hpp) and the example mains (examples/) both integrate with it;
+ *     iwp_plant_f64_rk4_period_from(A, ...) is the same from coefficients computed once per run.
  */
 
 #include <math.h>
@@ -37,6 +41,10 @@ void iwp_plant_f64_derivative(const double theta[IWP_PLANT_F64_NUM_THETA], doubl
 void iwp_plant_f64_coefficients(const double theta[IWP_PLANT_F64_NUM_THETA], double gravity,
     double coef[IWP_PLANT_F64_NUM_COEFFICIENTS]);
 double iwp_plant_f64_encoder(double angle, double counts, double phase);
+void iwp_plant_f64_rk4_period(const double theta[IWP_PLANT_F64_NUM_THETA], double gravity,
+    double x[IWP_PLANT_F64_NUM_STATE], double tau, double period, int substeps);
+void iwp_plant_f64_rk4_period_from(const double coef[IWP_PLANT_F64_NUM_COEFFICIENTS],
+    double x[IWP_PLANT_F64_NUM_STATE], double tau, double period, int substeps);
 
 /* (1)-(8), (14)-(18): x' = [q1', q2', q1'', q2''], q'' = A [q1', q2', sin q1, tau], A = coef
  *   row-major
