@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: BSD-3-Clause
 // Open-loop replay of the plant under a logged or planned input (iwp_open_loop.h). It reuses
 // the closed-loop simulator's integrator and encoder model (iwp_sim.hpp), so a replay and a
 // closed-loop run of the same plant integrate identically.

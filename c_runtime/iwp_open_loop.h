@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: BSD-3-Clause */
 #ifndef IWP_OPEN_LOOP_H
 #define IWP_OPEN_LOOP_H
 
