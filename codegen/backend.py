@@ -146,10 +146,9 @@ class CBackend:
 
     # --- kernels -------------------------------------------------------------------------------
 
-    def kernel_source(self, kernel, params, prefix, params_type, arg_dims, storage="static"):
+    def kernel_source(self, kernel, params, prefix, params_type, arg_dims):
         """One static C function for one kernel: scalars as scalars, arrays sized by the header's
-        dimension macros (arg_dims: argument name -> macro), a single scalar output returned;
-        storage "static inline" for one defined in a header."""
+        dimension macros (arg_dims: argument name -> macro), a single scalar output returned."""
         symbol_to_c, param_comment, symbol_to_comment = {}, {}, {}
         for param in params:
             for symbol, c_name, shown in zip(param.symbols, param.c_names(), param.comment_names()):
@@ -212,7 +211,7 @@ class CBackend:
         lines.append(f" * {function.n_instructions()} CasADi instructions after common-subexpression elimination.")
         lines.append(" */")
         result = real_t if returns else "void"
-        head = f"{storage} {result} {prefix}_{kernel.name}("
+        head = f"static {'inline ' if kernel.inline else ''}{result} {prefix}_{kernel.name}("
         lines += _signature(head, signature)
         lines += ["{"] + body[:1] + unused + body[1:] + ["}"]
         return "\n".join(lines)

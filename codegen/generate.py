@@ -16,6 +16,7 @@ A subset of the controllers (`controllers=`) gives their files, the plant and a 
 makes the static (firmware) libraries and examples only; the shared simulation libraries need all
 four (c_runtime's runner links every controller).
 """
+import dataclasses
 import json
 from pathlib import Path
 from typing import NamedTuple
@@ -27,7 +28,7 @@ from codegen import stability
 from codegen import config as config_module
 from derive.symbols import dq1, dq2, g, q1, q2, tau, theta
 
-from . import backend as backends, controllers, emit, kit, spec as spec_module, traceability
+from . import backend as backends, controllers, emit, kit, portable_math, spec as spec_module, traceability
 from .controllers import Kernel
 
 RUNTIME_FOLDER = kit.SIM_DIR  # c_runtime's generated half lives beside its copy, in the kit's sim/
@@ -60,7 +61,10 @@ def controller_files(cfg, controller, precision, violated=()):
     extra = stability.violation_banner(violated) + (
         "Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.",)
     common = _banner_context(cfg, f"{spec['title']} {spec['equations']}", purity, extra)
-    context = dict(spec=spec, kernels=kernels, interval=spec_module.interval_text)
+    functions = controller.portable_functions(backend.real)
+    portable = (portable_math.render_guard() + "\n#include <stdint.h>\n\n" + portable_math.render(p, backend.name, functions)
+                if functions else "")
+    context = dict(spec=spec, kernels=kernels, interval=spec_module.interval_text, portable=portable)
     header = emit.with_banner(backend.render("controller.h.j2", **context), **common)
     source = emit.with_banner(backend.render("controller.c.j2", **context), **common)
     folder = controller.name
@@ -131,7 +135,7 @@ def plant_files(cfg, kernels=None):
     """The plant model's header and source; kernels: plant_kernels(), if already built."""
     backend = backends.DOUBLE
     kernels = kernels or plant_kernels()
-    inline = [backend.kernel_source(k, (), "iwp_plant_f64", "", PLANT_DIMENSIONS, storage="static inline")
+    inline = [backend.kernel_source(dataclasses.replace(k, inline=True), (), "iwp_plant_f64", "", PLANT_DIMENSIONS)
               for k in kernels if k.name in PLANT_HEADER_KERNELS]
     static = [backend.kernel_source(k, (), "iwp_plant_f64", "", PLANT_DIMENSIONS)
               for k in kernels if k.name not in PLANT_HEADER_KERNELS]
