@@ -6,9 +6,11 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 CONFIG ?= configs/paper.toml
-APT_PACKAGES := build-essential libeigen3-dev
+# clang and its libFuzzer/sanitizer runtime (libclang-rt-14-dev): the fuzz targets of c_runtime/fuzz
+APT_PACKAGES := build-essential libeigen3-dev clang libclang-rt-14-dev
+FUZZ_SECONDS ?= 600
 
-.PHONY: setup system-deps generate build test bench report stability experiment clean
+.PHONY: setup system-deps generate build test bench report stability experiment fuzz clean
 
 system-deps:
 	@missing=""; \
@@ -47,6 +49,10 @@ experiment: generate
 
 test: setup
 	$(PY) -m pytest -q
+
+# libFuzzer + ASan + UBSan on every generated controller, FUZZ_SECONDS each (c_runtime/fuzz/).
+fuzz: generate
+	$(PY) c_runtime/fuzz/fuzz.py run --seconds $(FUZZ_SECONDS)
 
 # Speed ratios measured side by side in one run (never asserted in tests).
 bench: generate

@@ -1,0 +1,207 @@
+"""The fault contract of one generated controller, as the fuzz target checks it.
+
+Read from the generated files, never typed here: the status bits (every `#define <PREFIX>_STATUS_*`
+and `_FAULT_*` of the header, and FAULT_MASK), the parameter and state struct layouts (the
+header's typedefs). When the generated spec (generated/<c>/iwp_<c>_<p>.spec.json) exists, its
+status bits must equal the header's, and it may state two things the header does not:
+
+    "fault_moves":   {"<state field>": "plus1_on_measurement_fault" | "never"}
+    "max_abs_angle": a number: no reading beyond it may become the estimator's reference
+
+Without them the contract is the one the current header states in words: a fault leaves every
+state field as it was, except consecutive_faults, which counts measurement faults (NaN/Inf input
+or encoder jump) and widens the allowed step by one period each; and a reading whose rounding
+exceeds a whole revolution (|q| > 2 pi / eps of the precision) carries no angle at all, so it can
+never be a valid reference.
+
+`write_target_header` renders the C glue (fuzz_target.h) the harness fuzz_controller.c includes.
+"""
+import json
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+MOVE_RULES = ("never", "plus1_on_measurement_fault")
+MEASUREMENT_FAULTS = ("FAULT_NONFINITE_INPUT", "FAULT_ENCODER_JUMP")
+REQUIRED_BITS = ("STATUS_SATURATED", "FAULT_NOT_INITIALISED", "FAULT_BAD_PARAMS") + MEASUREMENT_FAULTS
+# 2 pi / EPSILON is the angle whose rounding is a whole revolution
+EPSILON = {"f32": 2.0 ** -23, "f64": 2.0 ** -52}
+DEFAULT_MOVES = {"consecutive_faults": "plus1_on_measurement_fault"}
+
+
+class ContractError(ValueError):
+    """The generated header (or spec) is not what the fuzz target can check."""
+
+
+@dataclass(frozen=True)
+class Field:
+    name: str
+    ctype: str
+    count: int
+
+
+@dataclass(frozen=True)
+class Contract:
+    controller: str
+    precision: str
+    prefix: str
+    header: Path
+    bits: tuple            # ((name without prefix, value), ...), in header order
+    fault_mask: int
+    params: tuple          # Field, in struct order
+    state: tuple           # Field, in struct order
+    moves: dict            # state field -> rule (MOVE_RULES)
+    max_abs_angle: float
+    source: str            # "header" or the spec path: where moves/max_abs_angle came from
+
+    @property
+    def real(self):
+        return "float" if self.precision == "f32" else "double"
+
+    @property
+    def param_scalars(self):
+        return sum(f.count for f in self.params)
+
+    def param_index(self, name):
+        """(field index, size) of a parameter field, for the corpus encoder."""
+        for i, f in enumerate(self.params):
+            if f.name == name:
+                return i, f.count
+        raise KeyError(name)
+
+
+def _struct(text, type_name):
+    match = re.search(r"typedef struct \{([^{}]*)\}\s*" + re.escape(type_name) + r"\s*;", text, re.S)
+    if not match:
+        raise ContractError(f"no struct {type_name} in the header")
+    fields = []
+    for line in match.group(1).splitlines():
+        line = re.sub(r"/\*.*?\*/", "", line).strip()
+        if not line:
+            continue
+        m = re.fullmatch(r"((?:unsigned\s+)?\w+)\s+(\w+)(?:\[(\d+)\])?\s*;", line)
+        if not m:
+            raise ContractError(f"{type_name}: cannot read the field line {line!r}")
+        fields.append(Field(m.group(2), m.group(1), int(m.group(3) or 1)))
+    return tuple(fields)
+
+
+def _bits(text, upper):
+    bits = tuple((m.group(1), int(m.group(2))) for m in
+                 re.finditer(rf"#define {upper}_((?:STATUS|FAULT)_\w+?) (\d+)u", text) if m.group(1) != "FAULT_MASK")
+    mask = re.search(rf"#define {upper}_FAULT_MASK (\d+)u", text)
+    if not mask:
+        raise ContractError(f"no {upper}_FAULT_MASK in the header")
+    names = {n for n, _ in bits}
+    missing = [b for b in REQUIRED_BITS if b not in names]
+    if missing:
+        raise ContractError(f"the header declares no {', '.join(missing)}")
+    return bits, int(mask.group(1))
+
+
+def _spec_overrides(spec_path, bits):
+    spec = json.loads(spec_path.read_text())
+    declared = spec.get("status_bits")
+    if declared is not None:
+        pairs = (sorted(declared.items()) if isinstance(declared, dict) else
+                 sorted((b["name"], b["value"]) for b in declared))
+        ours = sorted(bits)
+        theirs = [(re.sub(r"^IWP_\w+?_F(32|64)_", "", n), int(v)) for n, v in pairs]
+        if sorted(theirs) != ours:
+            raise ContractError(f"{spec_path}: status bits {sorted(theirs)} differ from the header's {ours}")
+    moves = spec.get("fault_moves")
+    return moves, spec.get("max_abs_angle")
+
+
+def load(generated, controller, precision):
+    """The contract of generated/<controller>/iwp_<controller>_<precision>.h (and .spec.json)."""
+    prefix = f"iwp_{controller}_{precision}"
+    header = Path(generated) / controller / f"{prefix}.h"
+    text = header.read_text()
+    bits, mask = _bits(text, prefix.upper())
+    params = _struct(text, f"{prefix}_params")
+    state = _struct(text, f"{prefix}_state")
+    if "saturation" not in {f.name for f in params}:
+        raise ContractError(f"{header}: the params have no saturation field")
+    for name in ("initialised", "q_prev", "primed"):
+        if name not in {f.name for f in state}:
+            raise ContractError(f"{header}: the state has no {name} field")
+    moves, max_abs_angle, source = dict(DEFAULT_MOVES), None, "header"
+    spec = header.with_suffix(".spec.json")
+    if spec.exists():
+        spec_moves, spec_angle = _spec_overrides(spec, bits)
+        if spec_moves is not None:
+            moves, source = dict(spec_moves), str(spec)
+        if spec_angle is not None:
+            max_abs_angle, source = float(spec_angle), str(spec)
+    state_names = {f.name for f in state}
+    for name, rule in moves.items():
+        if name not in state_names or rule not in MOVE_RULES:
+            raise ContractError(f"{source}: fault move {name!r}: {rule!r} (state fields: {sorted(state_names)}, "
+                                f"rules: {MOVE_RULES})")
+    if max_abs_angle is None:
+        max_abs_angle = 2 * 3.141592653589793 / EPSILON[precision]
+    return Contract(controller, precision, prefix, header, bits, mask, params, state, moves,
+                    max_abs_angle, source)
+
+
+def target_header(contract):
+    """The C glue for fuzz_controller.c: names, bits, layouts and the move rules of one build."""
+    p, upper, real = contract.prefix, contract.prefix.upper(), contract.real
+    declared = 0
+    for _, value in contract.bits:
+        declared |= value
+    meas = " | ".join(f"{upper}_{b}" for b in MEASUREMENT_FAULTS)
+    suffix = "f" if real == "float" else ""
+    lines = [
+        f"/* Written by c_runtime/fuzz/contract.py from {contract.header.name}; contract source: "
+        f"{Path(contract.source).name}. */",
+        f'#include "{p}.h"',
+        "#include <float.h>",
+        "#include <stddef.h>",
+        f"#define FZ(name) {p}_##name",
+        f'#define FZ_NAME "{p}"',
+        f"typedef {real} fz_real;",
+        f"#define FZ_IS_FLOAT {1 if real == 'float' else 0}",
+        f"#define FZ_REAL_MAX {'FLT_MAX' if real == 'float' else 'DBL_MAX'}",
+        f"#define FZ_REAL_TRUE_MIN {'FLT_TRUE_MIN' if real == 'float' else 'DBL_TRUE_MIN'}",
+        f"#define FZ_REAL_MIN {'FLT_MIN' if real == 'float' else 'DBL_MIN'}",
+        f"#define FZ_HUGE ((fz_real)1e{30 if real == 'float' else 300})",
+        f"#define FZ_DECLARED_BITS {declared}u",
+        f"#define FZ_FAULT_MASK {upper}_FAULT_MASK",
+        f"#define FZ_SATURATED {upper}_STATUS_SATURATED",
+        f"#define FZ_NOT_INITIALISED {upper}_FAULT_NOT_INITIALISED",
+        f"#define FZ_BAD_PARAMS {upper}_FAULT_BAD_PARAMS",
+        f"#define FZ_MEASUREMENT_FAULTS ({meas})",
+        f"#define FZ_MAX_ABS_ANGLE ((fz_real){contract.max_abs_angle!r}{suffix})",
+        f"#define FZ_HAS_ADAPTIVE {1 if any(f.name == 'adaptive' for f in contract.state) else 0}",
+        f"enum {{ FZ_MOVE_NEVER = 0, FZ_MOVE_PLUS1_ON_MEASUREMENT_FAULT = 1 }};",
+        "typedef struct { const char *name; size_t offset; size_t size; size_t count; int real; int move; } "
+        "fz_field;",
+        f"typedef {p}_params fz_params;",
+        f"typedef {p}_state fz_state;",
+        f"typedef {p}_output fz_output;",
+        "static const fz_field fz_param_fields[] = {",
+    ]
+    for f in contract.params:
+        lines.append(f'  {{"{f.name}", offsetof(fz_params, {f.name}), sizeof(((fz_params *)0)->{f.name}), '
+                     f"{f.count}, 1, FZ_MOVE_NEVER}},")
+    lines += ["};", "static const fz_field fz_state_fields[] = {"]
+    for f in contract.state:
+        rule = "FZ_MOVE_PLUS1_ON_MEASUREMENT_FAULT" if contract.moves.get(f.name) == MOVE_RULES[1] else "FZ_MOVE_NEVER"
+        is_real = 1 if f.ctype == real else 0
+        lines.append(f'  {{"{f.name}", offsetof(fz_state, {f.name}), sizeof(((fz_state *)0)->{f.name}), '
+                     f"{f.count}, {is_real}, {rule}}},")
+    lines += ["};",
+              "#define FZ_N_PARAM_FIELDS (sizeof fz_param_fields / sizeof fz_param_fields[0])",
+              "#define FZ_N_STATE_FIELDS (sizeof fz_state_fields / sizeof fz_state_fields[0])", ""]
+    return "\n".join(lines)
+
+
+def write_target_header(contract, path):
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    text = target_header(contract)
+    if not path.exists() or path.read_text() != text:
+        path.write_text(text)
+    return path

@@ -1,0 +1,182 @@
+"""Build, run and replay the fuzz targets: one per controller and precision in generated/.
+
+    python c_runtime/fuzz/fuzz.py build                 # build/fuzz/<prefix>/fuzz
+    python c_runtime/fuzz/fuzz.py run --seconds 600     # libFuzzer per target, one after another
+    python c_runtime/fuzz/fuzz.py replay                # the regression corpus, every build
+
+Each target is the harness fuzz_controller.c with the glue contract.py writes from the generated
+header, compiled with clang -fsanitize=fuzzer,address,undefined (UBSan aborts; no recovery)
+against the generated controller source. `run` seeds each target's corpus (build/fuzz/<prefix>/
+corpus) with the regression inputs and the raw reproducers of corpus/<prefix>/; libFuzzer saves
+what it finds in build/fuzz/<prefix>/artifacts/. The classes in known_open.txt are tolerated by
+`run` (they stop the input instead of aborting): they are open issues the regression corpus
+already holds as strict xfails.
+"""
+import argparse
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+
+import contract as contract_module  # noqa: E402
+import regression  # noqa: E402
+
+REPO = HERE.parents[1]
+GENERATED = REPO / "generated"
+BUILD = REPO / "build" / "fuzz"
+CONTROLLERS = ("pid", "model_based", "rac", "nnc")
+PRECISIONS = ("f32", "f64")
+CLANG = os.environ.get("IWP_FUZZ_CC", "clang")
+CFLAGS = ("-g", "-O1", "-std=c11", "-fsanitize=fuzzer,address,undefined", "-fno-sanitize-recover=all",
+          "-Wall", "-Wextra", "-Werror")
+
+
+class FuzzError(RuntimeError):
+    """A target cannot be built (no clang, no libFuzzer runtime) or the run went wrong."""
+
+
+def targets(generated=GENERATED):
+    return [(c, p) for c in CONTROLLERS for p in PRECISIONS]
+
+
+def known_open():
+    """{class: reason} from known_open.txt: violation classes with an open fix elsewhere."""
+    classes = {}
+    for line in (HERE / "known_open.txt").read_text().splitlines():
+        line = line.split("#", 1)[0].strip()
+        if line:
+            name, _, reason = line.partition(" ")
+            classes[name] = reason.strip()
+    return classes
+
+
+def target_dir(contract, build=BUILD):
+    return Path(build) / contract.prefix
+
+
+def build_target(controller, precision, *, generated=GENERATED, build=BUILD, source=None):
+    """Compile one fuzz target; its executable path. source: another controller .c (tests)."""
+    contract = contract_module.load(generated, controller, precision)
+    folder = target_dir(contract, build)
+    contract_module.write_target_header(contract, folder / "fuzz_target.h")
+    exe = folder / "fuzz"
+    source = Path(source) if source else contract.header.with_suffix(".c")
+    inputs = [HERE / "fuzz_controller.c", source, folder / "fuzz_target.h", contract.header]
+    if exe.exists() and all(exe.stat().st_mtime >= p.stat().st_mtime for p in inputs):
+        return exe
+    command = [CLANG, *CFLAGS, f"-I{folder}", f"-I{contract.header.parent}", str(HERE / "fuzz_controller.c"),
+               str(source), "-lm", "-o", str(exe)]
+    try:
+        result = subprocess.run(command, capture_output=True, text=True)
+    except FileNotFoundError:
+        raise FuzzError(f"{CLANG} not found: run make setup (it installs clang and libclang-rt-14-dev)") from None
+    if result.returncode != 0:
+        raise FuzzError(f"building {exe} failed:\n{' '.join(command)}\n{result.stderr}")
+    return exe
+
+
+def regression_inputs(contract, build=BUILD):
+    """(case or None, path) of every regression input of one build: the encoded cases, then the raw
+    reproducers of corpus/<prefix>/."""
+    folder = target_dir(contract, build) / "regression"
+    folder.mkdir(parents=True, exist_ok=True)
+    inputs = []
+    for case in regression.CASES:
+        if contract.controller in case.controllers:
+            path = folder / case.name
+            data = regression.encode(case, contract)
+            if not path.exists() or path.read_bytes() != data:
+                path.write_bytes(data)
+            inputs.append((case, path))
+    raw = HERE / "corpus" / contract.prefix
+    if raw.is_dir():
+        inputs += [(None, p) for p in sorted(raw.iterdir()) if p.is_file()]
+    return inputs
+
+
+def replay(exe, path, *, tolerate=()):
+    """Run one input; (return code, stderr)."""
+    env = dict(os.environ, IWP_FUZZ_TOLERATE=",".join(tolerate))
+    result = subprocess.run([str(exe), str(path)], capture_output=True, text=True, env=env)
+    return result.returncode, result.stderr
+
+
+def fuzz(exe, contract, seconds, *, build=BUILD, tolerate=(), extra=()):
+    """One libFuzzer campaign of `seconds`; (return code, stderr)."""
+    folder = target_dir(contract, build)
+    corpus, artifacts = folder / "corpus", folder / "artifacts"
+    corpus.mkdir(exist_ok=True)
+    artifacts.mkdir(exist_ok=True)
+    seeds = [p for _, p in regression_inputs(contract, build)]
+    env = dict(os.environ, IWP_FUZZ_TOLERATE=",".join(tolerate))
+    command = [str(exe), f"-max_total_time={seconds}", "-max_len=16384", "-timeout=10", "-rss_limit_mb=1024",
+               f"-artifact_prefix={artifacts}/", "-print_final_stats=1", *extra, str(corpus),
+               *sorted({str(p.parent) for p in seeds})]
+    result = subprocess.run(command, capture_output=True, text=True, env=env)
+    return result.returncode, result.stderr
+
+
+def _select(names):
+    chosen = targets()
+    if names:
+        wanted = set(names)
+        chosen = [(c, p) for c, p in chosen if f"iwp_{c}_{p}" in wanted or c in wanted]
+        if not chosen:
+            raise FuzzError(f"no target named {', '.join(names)}; targets: "
+                            + ", ".join(f"iwp_{c}_{p}" for c, p in targets()))
+    return chosen
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(prog="fuzz.py", description=__doc__.split("\n\n")[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    for name in ("build", "run", "replay"):
+        cmd = sub.add_parser(name)
+        cmd.add_argument("targets", nargs="*", help="iwp_<controller>_<precision> or a controller (default: all)")
+        if name == "run":
+            cmd.add_argument("--seconds", type=int, default=600, help="per target (default 600)")
+    args = parser.parse_args(argv)
+    try:
+        chosen = _select(args.targets)
+        failed = []
+        tolerate = tuple(known_open())
+        for controller, precision in chosen:
+            exe = build_target(controller, precision)
+            contract = contract_module.load(GENERATED, controller, precision)
+            if args.command == "build":
+                print(f"built {exe}")
+            elif args.command == "run":
+                print(f"fuzzing {contract.prefix} for {args.seconds} s (tolerated: {', '.join(tolerate) or 'none'})",
+                      flush=True)
+                code, err = fuzz(exe, contract, args.seconds, tolerate=tolerate)
+                stats = [line for line in err.splitlines() if line.startswith(("stat::", "iwp-fuzz", "Done"))]
+                print("\n".join(stats))
+                if code != 0:
+                    failed.append(contract.prefix)
+                    print(err[-4000:])
+            else:
+                for case, path in regression_inputs(contract):
+                    code, err = replay(exe, path)
+                    verdict = "ok" if code == 0 else "VIOLATION"
+                    reason = case.expected_failure(contract.prefix) if case else ""
+                    expected = f" (expected: {reason})" if reason else ""
+                    print(f"{contract.prefix} {path.name}: {verdict}{expected}")
+                    if code != 0:
+                        print("  " + next((line for line in err.splitlines() if "iwp-fuzz" in line or "ERROR" in line),
+                                          err[-500:]))
+                        if not reason:
+                            failed.append(f"{contract.prefix}/{path.name}")
+        if failed:
+            print(f"fuzz.py: failures in {', '.join(failed)}", file=sys.stderr)
+            return 1
+        return 0
+    except (FuzzError, contract_module.ContractError) as error:
+        print(f"fuzz.py: {error}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,439 @@
+/* libFuzzer target for one generated controller in one precision.
+ *
+ * The input bytes drive a sequence of at most FZ_MAX_STEPS steps: encoder readings (plausible ones
+ * near the last reading, and NaN, Inf, the largest finite, huge, denormal, -0, raw bits), the time
+ * or the reference, the full state, parameter edits after init, re-init. After every step it
+ * checks the fault contract (see contract.py, which writes fuzz_target.h from the generated header
+ * and spec):
+ *   - the status has only declared bits; tau is finite and |tau| <= the saturation init validated;
+ *     on a fault tau is 0;
+ *   - on a fault every state field is unchanged, except a field the contract lets move (by its
+ *     rule);
+ *   - no reading beyond FZ_MAX_ABS_ANGLE (never a valid angle) becomes the estimator's reference;
+ *   - every real state field stays finite;
+ *   - after the params were edited to values check_params refuses, a step either faults or gives
+ *     exactly what the params init validated give (a twin step from the same state).
+ * A violation prints one line naming its class and aborts (libFuzzer then saves the input).
+ * IWP_FUZZ_TOLERATE=C1,C4 makes those classes stop the input instead (known open issues; see
+ * c_runtime/fuzz/known_open.txt).
+ */
+#include "fuzz_target.h"
+
+#include <math.h>
+#include <stdarg.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#define FZ_MAX_STEPS 4000u
+
+enum { FZ_C1 = 1, FZ_C4 = 2, FZ_OTHER = 4 };
+enum { OP_STEP, OP_STEP_REFERENCE, OP_STEP_FULL, OP_EDIT, OP_INIT, OP_DEFAULTS, OP_TRACK, OP_EDIT_INIT };
+
+static const char *const op_names[] = {"step", "step_reference", "step_full", "edit", "init", "defaults",
+                                       "track", "edit+init"};
+
+static unsigned tolerated_classes;
+static unsigned long tolerated_hits[3];
+
+typedef struct {
+  const uint8_t *data;
+  size_t size;
+} fz_input;
+
+typedef struct {
+  fz_params params;    /* what the steps are passed: edits after init land here */
+  fz_params validated; /* the params of the last init that returned OK */
+  int has_validated;
+  fz_state state;
+  fz_state twin;
+  fz_real t;
+  fz_real q[2]; /* the base of plausible readings: the last reading a step accepted */
+  unsigned steps;
+  int op;
+  int edited_field; /* the last edited parameter field, for the messages */
+} fz_run;
+
+static void report_tolerated(void)
+{
+  if (tolerated_hits[0] + tolerated_hits[1] + tolerated_hits[2]) {
+    fprintf(stderr, "iwp-fuzz: %s: inputs stopped at a tolerated violation: C1 %lu, C4 %lu\n", FZ_NAME,
+            tolerated_hits[0], tolerated_hits[1]);
+  }
+}
+
+int LLVMFuzzerInitialize(int *argc, char ***argv);
+int LLVMFuzzerInitialize(int *argc, char ***argv)
+{
+  const char *tolerate = getenv("IWP_FUZZ_TOLERATE");
+  (void)argc;
+  (void)argv;
+  if (tolerate) {
+    tolerated_classes |= strstr(tolerate, "C1") ? (unsigned)FZ_C1 : 0u;
+    tolerated_classes |= strstr(tolerate, "C4") ? (unsigned)FZ_C4 : 0u;
+  }
+  atexit(report_tolerated);
+  return 0;
+}
+
+/* One violation: 1 (stop this input) when its class is tolerated, else abort. */
+static int violation(const fz_run *r, unsigned cls, const char *fmt, ...)
+{
+  va_list args;
+  if (cls & tolerated_classes) {
+    tolerated_hits[cls == FZ_C1 ? 0 : 1] += 1;
+    return 1;
+  }
+  fprintf(stderr, "iwp-fuzz: %s: contract violation [%s] at step %u (%s): ", FZ_NAME,
+          cls == FZ_C1 ? "C1" : cls == FZ_C4 ? "C4" : "contract", r->steps, op_names[r->op]);
+  va_start(args, fmt);
+  vfprintf(stderr, fmt, args);
+  va_end(args);
+  fputc('\n', stderr);
+  abort();
+}
+
+static int take(fz_input *in, uint8_t *b)
+{
+  if (in->size == 0) {
+    return 0;
+  }
+  *b = *in->data++;
+  in->size--;
+  return 1;
+}
+
+/* One value: a byte picks a class; plausible values are base + scale x (small signed) x 2^k. */
+static int value(fz_input *in, fz_real base, fz_real scale, fz_real *v)
+{
+  uint8_t c, b;
+  if (!take(in, &c)) {
+    return 0;
+  }
+  switch (c & 15u) {
+  case 0: *v = (fz_real)NAN; break;
+  case 1: *v = (fz_real)INFINITY; break;
+  case 2: *v = -(fz_real)INFINITY; break;
+  case 3: *v = FZ_REAL_MAX; break;
+  case 4: *v = -FZ_REAL_MAX; break;
+  case 5: *v = (c & 16u) ? -FZ_REAL_TRUE_MIN : FZ_REAL_TRUE_MIN; break;
+  case 6: *v = (fz_real)((c & 16u) ? -0.5 : 0.5) * FZ_REAL_MIN; break; /* a larger denormal */
+  case 7: *v = -(fz_real)0; break;
+  case 8: *v = (c & 16u) ? -FZ_HUGE : FZ_HUGE; break;
+  case 9:
+    if (in->size < sizeof(fz_real)) {
+      return 0;
+    }
+    memcpy(v, in->data, sizeof(fz_real));
+    in->data += sizeof(fz_real);
+    in->size -= sizeof(fz_real);
+    break;
+  default:
+    if (!take(in, &b)) {
+      return 0;
+    }
+    *v = base + scale * (fz_real)((double)((int)b - 128) / 128.0 * ldexp(1.0, (int)(c >> 4) - 4));
+    break;
+  }
+  return 1;
+}
+
+static fz_real field_value(const fz_params *p, size_t field, size_t element)
+{
+  fz_real v;
+  memcpy(&v, (const char *)p + fz_param_fields[field].offset + element * sizeof(fz_real), sizeof v);
+  return v;
+}
+
+static const fz_params *step_params(const fz_run *r)
+{
+  return r->has_validated ? &r->validated : &r->params;
+}
+
+static fz_real max_step(const fz_run *r, int i)
+{
+  const fz_params *p = step_params(r);
+  fz_real s = (i == 0 ? p->max_pendulum_speed : p->max_wheel_speed) * p->period;
+  return isfinite(s) && s > 0 ? s : (fz_real)1;
+}
+
+static unsigned call(int kind, fz_state *s, const fz_params *p, fz_real q1, fz_real q2, fz_real t,
+                     const fz_real ref[3], const fz_real x[6], fz_output *out)
+{
+  memset(out, 0, sizeof *out);
+  switch (kind) {
+  case OP_STEP_REFERENCE: return FZ(step_reference)(s, p, q1, q2, ref, out);
+  case OP_STEP_FULL: return FZ(step_full)(s, p, x, out);
+  default: return FZ(step)(s, p, q1, q2, t, out);
+  }
+}
+
+static int field_equal(const fz_state *a, const fz_state *b, const fz_field *f)
+{
+  return memcmp((const char *)a + f->offset, (const char *)b + f->offset, f->size) == 0;
+}
+
+static double state_real(const fz_state *s, const fz_field *f, size_t i)
+{
+  fz_real v;
+  memcpy(&v, (const char *)s + f->offset + i * sizeof(fz_real), sizeof v);
+  return (double)v;
+}
+
+static int check_state_finite(const fz_run *r, unsigned cls)
+{
+  size_t i, k;
+  for (i = 0; i < FZ_N_STATE_FIELDS; ++i) {
+    const fz_field *f = &fz_state_fields[i];
+    for (k = 0; f->real && k < f->count; ++k) {
+      double v = state_real(&r->state, f, k);
+      if (!isfinite(v)) {
+        return violation(r, cls, "state field %s[%zu] = %g is not finite", f->name, k, v);
+      }
+    }
+  }
+  return 0;
+}
+
+/* The contract after one step; 1 stops the input (a tolerated violation). */
+static int check_step(fz_run *r, const fz_state *pre, unsigned status, const fz_output *out, int edited,
+                      int twin_ran, unsigned twin_status, const fz_output *twin_out)
+{
+  unsigned cls = edited ? FZ_C4 : FZ_OTHER;
+  size_t i;
+  double tau = (double)out->tau;
+  if (status & ~FZ_DECLARED_BITS) {
+    return violation(r, cls, "status %u has bits outside the declared set %u", status, FZ_DECLARED_BITS);
+  }
+  if (!isfinite(tau)) {
+    return violation(r, cls, "tau = %g is not finite (status %u)", tau, status);
+  }
+  if ((status & FZ_FAULT_MASK) && tau != 0.0) {
+    return violation(r, cls, "tau = %g on a fault (status %u): must be 0", tau, status);
+  }
+  if (r->has_validated && !(fabs(tau) <= (double)r->validated.saturation)) {
+    return violation(r, cls, "|tau| = %g exceeds the saturation %g init validated (status %u, edited field %s)",
+                     fabs(tau), (double)r->validated.saturation, status,
+                     edited ? fz_param_fields[r->edited_field].name : "none");
+  }
+  if (status & FZ_FAULT_MASK) {
+    for (i = 0; i < FZ_N_STATE_FIELDS; ++i) {
+      const fz_field *f = &fz_state_fields[i];
+      if (field_equal(pre, &r->state, f)) {
+        continue;
+      }
+      if (f->move == FZ_MOVE_PLUS1_ON_MEASUREMENT_FAULT && (status & FZ_MEASUREMENT_FAULTS) &&
+          f->size == sizeof(unsigned)) {
+        unsigned before, after;
+        memcpy(&before, (const char *)pre + f->offset, sizeof before);
+        memcpy(&after, (const char *)&r->state + f->offset, sizeof after);
+        if (after == before + 1u) {
+          continue;
+        }
+      }
+      if (f->real) {
+        return violation(r, FZ_C1, "state field %s moved on a fault (status %u): [0] %.9g -> %.9g", f->name,
+                         status, state_real(pre, f, 0), state_real(&r->state, f, 0));
+      }
+      return violation(r, FZ_C1, "state field %s moved on a fault (status %u)", f->name, status);
+    }
+  }
+  if (r->state.primed && memcmp(pre->q_prev, r->state.q_prev, sizeof pre->q_prev) != 0) {
+    for (i = 0; i < 2; ++i) {
+      if (!(fabs((double)r->state.q_prev[i]) <= (double)FZ_MAX_ABS_ANGLE)) {
+        return violation(r, FZ_C1, "q_prev[%zu] = %g became the estimator's reference (status %u); "
+                         "|q| > %g is never a valid angle", i, (double)r->state.q_prev[i], status,
+                         (double)FZ_MAX_ABS_ANGLE);
+      }
+    }
+  }
+  if (check_state_finite(r, cls)) {
+    return 1;
+  }
+  if (twin_ran && !(status & FZ_FAULT_MASK)) {
+    int same = status == twin_status && memcmp(&out->tau, &twin_out->tau, sizeof out->tau) == 0 &&
+               memcmp(&out->tau_unsaturated, &twin_out->tau_unsaturated, sizeof out->tau) == 0;
+    for (i = 0; same && i < FZ_N_STATE_FIELDS; ++i) {
+      same = field_equal(&r->state, &r->twin, &fz_state_fields[i]);
+    }
+    if (!same) {
+      return violation(r, FZ_C4, "params edited after init (%s = %g) that check_params refuses were used: "
+                       "status %u, tau %g; the validated params give status %u, tau %g",
+                       fz_param_fields[r->edited_field].name,
+                       (double)field_value(&r->params, (size_t)r->edited_field, 0), status, tau, twin_status,
+                       (double)twin_out->tau);
+    }
+  }
+  return 0;
+}
+
+static int do_step(fz_run *r, int kind, fz_real q1, fz_real q2, fz_real t, const fz_real ref[3], const fz_real x[6])
+{
+  fz_state pre = r->state;
+  fz_output out, twin_out;
+  unsigned status, twin_status = 0u;
+  int edited = r->has_validated && memcmp(&r->params, &r->validated, sizeof r->params) != 0;
+  int twin_ran = edited && FZ(check_params)(&r->params) != 0u;
+  memset(&twin_out, 0, sizeof twin_out);
+  r->steps++;
+  status = call(kind, &r->state, &r->params, q1, q2, t, ref, x, &out);
+  if (twin_ran) {
+    r->twin = pre;
+    twin_status = call(kind, &r->twin, &r->validated, q1, q2, t, ref, x, &twin_out);
+  }
+  if (check_step(r, &pre, status, &out, edited, twin_ran, twin_status, &twin_out)) {
+    return 0;
+  }
+  if (!(status & FZ_FAULT_MASK)) {
+    if (kind != OP_STEP_FULL) {
+      r->q[0] = q1;
+      r->q[1] = q2;
+    }
+    if (kind == OP_STEP) {
+      r->t = t;
+    }
+  }
+  return 1;
+}
+
+static int do_init(fz_run *r)
+{
+  unsigned check = FZ(check_params)(&r->params);
+  unsigned status = FZ(init)(&r->state, &r->params);
+  if (status & ~FZ_DECLARED_BITS) {
+    return !violation(r, FZ_OTHER, "init returned %u: bits outside the declared set", status);
+  }
+  if ((status == 0u) != (check == 0u)) {
+    return !violation(r, FZ_OTHER, "init returned %u but check_params %u", status, check);
+  }
+  if (status == 0u) {
+    r->validated = r->params;
+    r->has_validated = 1;
+    return !check_state_finite(r, FZ_OTHER);
+  }
+  if (!(status & FZ_BAD_PARAMS) || r->state.initialised) {
+    return !violation(r, FZ_OTHER, "init refused the params with status %u, initialised = %d", status,
+                      r->state.initialised);
+  }
+  return 1;
+}
+
+static int do_edit(fz_run *r, fz_input *in)
+{
+  uint8_t f, e;
+  fz_real current, v;
+  size_t field, element;
+  if (!take(in, &f) || !take(in, &e)) {
+    return 0;
+  }
+  field = f % FZ_N_PARAM_FIELDS;
+  element = e % fz_param_fields[field].count;
+  current = field_value(&r->params, field, element);
+  if (!value(in, current, isfinite(current) && current != 0 ? (fz_real)fabs((double)current) : (fz_real)1, &v)) {
+    return 0;
+  }
+  memcpy((char *)&r->params + fz_param_fields[field].offset + element * sizeof(fz_real), &v, sizeof v);
+  r->edited_field = (int)field;
+  return 1;
+}
+
+int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
+int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
+{
+  static fz_run run;
+  fz_run *r = &run;
+  fz_input in;
+  uint8_t b;
+  fz_real ref[3];
+  in.data = data;
+  in.size = size;
+  memset(r, 0, sizeof *r);
+  FZ(default_params)(&r->params);
+  if (!do_init(r) || !r->has_validated) {
+    return 0;
+  }
+  FZ(reference)(&r->params, 0, ref);
+  r->q[0] = ref[0];
+  while (r->steps < FZ_MAX_STEPS && take(&in, &b)) {
+    fz_real q1, q2, t, x[6];
+    const fz_params *p = step_params(r);
+    r->op = (int)(b % 8u);
+    switch (r->op) {
+    case OP_STEP:
+      if (!value(&in, r->q[0], max_step(r, 0), &q1) || !value(&in, r->q[1], max_step(r, 1), &q2) ||
+          !value(&in, r->t + p->period, p->period, &t) || !do_step(r, OP_STEP, q1, q2, t, ref, x)) {
+        return 0;
+      }
+      break;
+    case OP_STEP_REFERENCE:
+      FZ(reference)(p, r->t + p->period, ref);
+      if (!value(&in, r->q[0], max_step(r, 0), &q1) || !value(&in, r->q[1], max_step(r, 1), &q2) ||
+          !value(&in, ref[0], 1, &ref[0]) || !value(&in, ref[1], 1, &ref[1]) || !value(&in, ref[2], 1, &ref[2]) ||
+          !do_step(r, OP_STEP_REFERENCE, q1, q2, 0, ref, x)) {
+        return 0;
+      }
+      r->t += p->period;
+      break;
+    case OP_STEP_FULL: {
+      int i;
+      FZ(reference)(p, r->t + p->period, ref);
+      if (!value(&in, r->q[0], 1, &x[0]) || !value(&in, r->state.dq_est[0], 1, &x[1]) ||
+          !value(&in, r->state.dq_est[1], 1, &x[2])) {
+        return 0;
+      }
+      for (i = 0; i < 3; ++i) {
+        if (!value(&in, ref[i], 1, &x[3 + i])) {
+          return 0;
+        }
+      }
+      if (!do_step(r, OP_STEP_FULL, 0, 0, 0, ref, x)) {
+        return 0;
+      }
+      r->t += p->period;
+      break;
+    }
+    case OP_EDIT:
+      if (!do_edit(r, &in)) {
+        return 0;
+      }
+      break;
+    case OP_INIT:
+      if (!do_init(r)) {
+        return 0;
+      }
+      break;
+    case OP_DEFAULTS:
+      FZ(default_params)(&r->params);
+      if (!do_init(r)) {
+        return 0;
+      }
+      break;
+    case OP_TRACK: {
+      /* 1..256 periods, the wheel still and the pendulum on the reference (or, with bit 3 of the
+       * op byte, held at the last reading) */
+      uint8_t n;
+      unsigned k;
+      int hold = (b >> 3) & 1;
+      if (!take(&in, &n)) {
+        return 0;
+      }
+      for (k = 0; k <= n && r->steps < FZ_MAX_STEPS; ++k) {
+        t = r->t + p->period;
+        FZ(reference)(p, t, ref);
+        if (!do_step(r, OP_STEP, hold ? r->q[0] : ref[0], r->q[1], t, ref, x)) {
+          return 0;
+        }
+        r->t = t;
+      }
+      break;
+    }
+    default: /* OP_EDIT_INIT */
+      if (!do_edit(r, &in) || !do_init(r)) {
+        return 0;
+      }
+      break;
+    }
+  }
+  return 0;
+}

@@ -1,0 +1,114 @@
+"""The regression corpus: every reproducer of issue 12 as a readable list of operations, encoded
+into the fuzz target's input bytes for one build (encode). Raw inputs the fuzzer found live beside
+it in corpus/<prefix>/ and are replayed as they are.
+
+Operations (the byte format of fuzz_controller.c):
+    ("step", q1, q2, t)                 one step from the encoder angles and the time
+    ("step_reference", q1, q2, (qd, qd', qd''))
+    ("edit", field, element, value)     change one parameter after init (no re-init); element "*":
+                                        every element of the field
+    ("edit_init", field, element, value)  change it and init again
+    ("init",) / ("defaults",)           init with the current / the default params
+    ("track", n) / ("hold", n)          n periods (1..256), the pendulum on the reference / held
+A value is a number (encoded as raw bits of the build's precision) or one of VALUE_CLASSES.
+"""
+import math
+import struct
+from dataclasses import dataclass
+
+OPS = {"step": 0, "step_reference": 1, "step_full": 2, "edit": 3, "init": 4, "defaults": 5, "track": 6,
+       "edit_init": 7}
+VALUE_CLASSES = {"nan": 0, "inf": 1, "-inf": 2, "max": 3, "-max": 4, "tiny": 5, "-tiny": 5 | 16, "-0": 7,
+                 "huge": 8, "-huge": 8 | 16}
+RAW = 9
+XFAIL_C1_C4 = "C1/C4: fixed by the spec branch"
+
+
+@dataclass(frozen=True)
+class Case:
+    name: str
+    issue: str          # the item of issue 12 it reproduces
+    ops: tuple
+    controllers: tuple = ("pid", "model_based", "rac", "nnc")
+    xfail: str = ""     # reason, when the current controllers are known to violate the contract
+    xfail_in: tuple = ()  # the builds (prefixes) the xfail is for; () = every build
+
+    def expected_failure(self, prefix):
+        return self.xfail if self.xfail and (not self.xfail_in or prefix in self.xfail_in) else ""
+
+
+def _value(v, precision):
+    if isinstance(v, str):
+        return bytes([VALUE_CLASSES[v]])
+    return bytes([RAW]) + struct.pack("<f" if precision == "f32" else "<d", float(v))
+
+
+def encode(case, contract):
+    """The input bytes of case for one build (its parameter layout from the contract)."""
+    out = bytearray()
+    for op in case.ops:
+        name, args = op[0], op[1:]
+        if name in ("track", "hold"):
+            n = args[0]
+            if not 1 <= n <= 256:
+                raise ValueError(f"{case.name}: {name} {n}: expected 1..256 periods")
+            out += bytes([OPS["track"] | (8 if name == "hold" else 0), n - 1])
+            continue
+        out.append(OPS[name])
+        if name == "step":
+            for v in args:
+                out += _value(v, contract.precision)
+        elif name == "step_reference":
+            q1, q2, ref = args
+            for v in (q1, q2, *ref):
+                out += _value(v, contract.precision)
+        elif name in ("edit", "edit_init"):
+            field, element, v = args
+            index, size = contract.param_index(field)
+            if element == "*" and name == "edit_init":
+                raise ValueError(f"{case.name}: edit_init of every element: use edit, then init")
+            elements = range(size) if element == "*" else (element,)
+            for k, e in enumerate(elements):
+                if not 0 <= e < size:
+                    raise ValueError(f"{case.name}: {field}[{e}]: the field has {size} elements")
+                if k:
+                    out.append(OPS["edit"])
+                out += bytes([index, e]) + _value(v, contract.precision)
+        elif args:
+            raise ValueError(f"{case.name}: {name} takes no arguments")
+    return bytes(out)
+
+
+def _steps(q1, n, t0=0.001, period=0.001):
+    """n steps at q1 (rad), the wheel at 0, t = t0, t0 + T, ..."""
+    return tuple(("step", q1, 0.0, t0 + k * period) for k in range(n))
+
+
+PI = math.pi
+HELD = (("hold", 256),) * 8  # 2048 periods with the pendulum hanging while qd swings
+CASES = [
+    Case("c1_max_first_reading", "C1", (("step", "max", 0.0, 0.001), *_steps(PI, 200, t0=0.002)),
+         xfail=XFAIL_C1_C4),
+    Case("c1_max_reference", "C1", (("step", PI, 0.0, 0.001), ("step_reference", 3.1417, 0.0, ("max", 0.0, 0.0)),
+                                    *_steps(PI, 50, t0=0.003)),
+         xfail=XFAIL_C1_C4),
+    # the fault contract holds on these (the issue: absurd but accepted), except where noted
+    *[Case(f"c2_{field}_{tag}", "C2", (("edit_init", field, 0, value), *HELD),
+           # float RAC: (63) overflows on the first step, which still primes the estimator (C1)
+           **(dict(xfail=XFAIL_C1_C4, xfail_in=("iwp_rac_f32",)) if field == "ref_amplitude" else {}))
+      for field, value, tag in (("gravity", 1e30, "1e30"), ("ref_amplitude", 1e30, "1e30"),
+                                ("ref_frequency", 1e30, "1e30"), ("period", 1e-9, "1e-9"),
+                                ("max_pendulum_speed", 1e-9, "1e-9"), ("max_wheel_speed", 1e-9, "1e-9"),
+                                ("velocity_cutoff_hz", 1e-30, "1e-30"), ("saturation", 1.4e-45, "1.4e-45"))],
+    Case("c3_nnc_kappa_1e5", "C3", (("edit_init", "kappa", 0, 1e5), *HELD), controllers=("nnc",)),
+    Case("c3_nnc_n_gain_1e6", "C3", (("edit", "n_gain", "*", 1e6), ("init",), *HELD),
+         controllers=("nnc",)),
+    Case("c4_saturation_nan_after_init", "C4",
+         (("step", PI, 0.0, 0.001), ("edit", "saturation", 0, "nan"),
+          ("step_reference", PI, 0.0, (PI + 5.0, 0.0, 0.0)), ("track", 50)),
+         xfail=XFAIL_C1_C4),
+    Case("c4_saturation_negative_after_init", "C4",
+         (("step", PI, 0.0, 0.001), ("edit", "saturation", 0, -1.0),
+          ("step_reference", PI, 0.0, (PI + 5.0, 0.0, 0.0)), ("track", 50)),
+         xfail=XFAIL_C1_C4),
+]
