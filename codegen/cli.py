@@ -6,11 +6,16 @@ from derive import report
 from codegen import stability
 from codegen import config as config_module
 
+from . import atomic_output
 from . import generate as generate_module
 
+# Every non-zero exit code (README, "Hardening and the fault contract"); 2 is also argparse's for a
+# malformed command line.
 EXIT_BAD_CONFIG = 2
 EXIT_UNSTABLE = 3
 EXIT_NO_LIBRARY = 4
+EXIT_CANNOT_WRITE = 5
+EXIT_INTERRUPTED = 130  # 128 + SIGINT, as a shell reports it
 
 
 def _positive_int(text):
@@ -60,7 +65,11 @@ def _experiment(args):
     except (binding.LibraryError, experiment.ExperimentError) as error:
         print(f"iwp: cannot run the experiment:\n{error}", file=sys.stderr)
         return EXIT_NO_LIBRARY
-    for path in experiment.write_results(exp, args.out):
+    try:
+        paths = experiment.write_results(exp, args.out)
+    except OSError as error:
+        raise atomic_output.OutputError(f"{args.out}: cannot write: {error.strerror or error}") from None
+    for path in paths:
         print(f"wrote {path}")
     for name in exp.controllers:
         best = exp.best(name)
@@ -76,7 +85,7 @@ def main(argv=None):
             for path in generate_module.generate(args.config, args.out, allow_unstable=args.allow_unstable):
                 print(f"wrote {path}")
         elif args.command == "report":
-            print(f"wrote {report.write(args.out)}")
+            print(f"wrote {atomic_output.write_file(args.out, report.render())}")
         elif args.command == "stability":
             cfg = config_module.load_config(args.config)
             print(stability.table_markdown(cfg), end="")
@@ -90,6 +99,12 @@ def main(argv=None):
     except stability.StabilityError as error:
         print(f"iwp: refused:\n{error}", file=sys.stderr)
         return EXIT_UNSTABLE
+    except atomic_output.OutputError as error:
+        print(f"iwp: {error}", file=sys.stderr)
+        return EXIT_CANNOT_WRITE
+    except KeyboardInterrupt:
+        print("iwp: interrupted (generate leaves its output folder as it was)", file=sys.stderr)
+        return EXIT_INTERRUPTED
     return 0
 
 

@@ -12,10 +12,11 @@ from codegen import stability
 from codegen import config as config_module
 from derive.symbols import dq1, dq2, g, q1, q2, tau, theta
 
-from . import c_printer, controllers, emit
+from . import atomic_output, c_printer, controllers, emit
 from .controllers import Kernel
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
+MARKER = "manifest.json"  # every generated folder has it; write_tree replaces no folder without it
 C_RUNTIME = ("c_runtime/iwp_runtime.h", "c_runtime/iwp_sim.hpp", "c_runtime/iwp_runner.cpp",
              "c_runtime/iwp_build_info.c")
 
@@ -99,14 +100,8 @@ def outputs(cfg):
 
 
 def generate(config_path, out_dir, *, allow_unstable=False):
+    atomic_output.check_target(out_dir, MARKER)  # before the long work: a bad --out fails at once
     cfg = config_module.load_config(config_path)
     stability.require_stable(cfg, allow_unstable=allow_unstable)
-    out_dir = Path(out_dir)
-    written = []
-    for name, text in outputs(cfg):
-        path = out_dir / name
-        path.parent.mkdir(parents=True, exist_ok=True)
-        if not path.exists() or path.read_text() != text:  # keep timestamps: no needless C rebuild
-            path.write_text(text)
-        written.append(path)
-    return written
+    # the whole folder or nothing (a full disk or an interrupt leaves the old one)
+    return atomic_output.write_tree(out_dir, outputs(cfg), marker=MARKER)

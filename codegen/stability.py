@@ -13,6 +13,8 @@ import sympy as sp
 from derive import internal_dynamics, lyapunov, parameters, reference
 from derive.symbols import eps_bar, g, kappa, kd, kp, mu, theta
 
+from . import escape
+
 CONTROLLERS_WITH_LYAPUNOV = ("model_based", "rac", "nnc")
 
 
@@ -135,8 +137,9 @@ def display_path(path):
 def table_markdown(config):
     """The condition table as Markdown (equation, bound, value, margin, holds)."""
     lines = [
-        f"Stability conditions for `{display_path(config.source)}` (plant `{config.plant.name}`, "
-        f"theta1 = {config.plant.theta[0]:g}). Plant: {config.plant.provenance}",
+        f"Stability conditions for {escape.md_code(display_path(config.source))} (plant "
+        f"{escape.md_code(config.plant.name)}, theta1 = {config.plant.theta[0]:g}). Plant: "
+        f"{escape.md_text(config.plant.provenance)}",
         "",
         "| equation | controllers | condition | value | bound | margin | holds |",
         "|---|---|---|---|---|---|---|",

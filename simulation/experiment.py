@@ -39,7 +39,7 @@ from pathlib import Path
 
 import numpy as np
 
-from codegen import stability
+from codegen import escape, stability
 from codegen import config as config_module
 
 from codegen import controllers as controllers_module
@@ -522,13 +522,15 @@ def results_markdown(exp):
                 else "The plant parameters are not measured on the paper's rig")
     parts = [
         "# The experiment of section 6, simulated\n",
-        f"**{headline}.** {exp.provenance} The paper publishes no "
+        f"**{headline}.** {escape.md_text(exp.provenance)} The paper publishes no "
         "parameters of its rig; these numbers come from a simulation of the generated C controllers on that "
         "plant, not from the rig.\n",
-        "Regenerate with `make experiment` (or `iwp experiment --config "
-        f"{exp.config_path} --out results --precision {exp.precision} --runs {exp.runs}`).\n",
+        "Regenerate with `make experiment` (or "
+        + escape.md_code(f"iwp experiment --config {exp.config_path} --out results --precision {exp.precision} "
+                         f"--runs {exp.runs}") + ").\n",
         "## Setup\n",
-        f"- Config `{exp.config_path}` (sha256 {cfg.content_hash[:16]}...), plant `{cfg.plant.name}`, "
+        f"- Config {escape.md_code(exp.config_path)} (sha256 {cfg.content_hash[:16]}...), plant "
+        f"{escape.md_code(cfg.plant.name)}, "
         f"theta = ({th}).",
         f"- Controllers: the generated C in {exp.precision}, one closed-loop `lib.run` per run "
         f"(plant in double, RK4 with 10 sub-steps per {cfg.timing.period * 1e3:g} ms ZOH period), "
@@ -555,7 +557,7 @@ def results_markdown(exp):
     ]
     for name in FIGURES:
         number, caption = _CAPTIONS[name]
-        parts.append(f"![{number}]({name})\n\n*{number}: {caption}. Simulation on plant '{cfg.plant.name}', "
+        parts.append(f"![{number}]({name})\n\n*{number}: {caption}. Simulation on plant '{escape.md_text(cfg.plant.name)}', "
                      "whose parameters are fitted, not measured.*\n")
     return "\n".join(parts)
 
