@@ -33,7 +33,7 @@ def c_comment(text):
     """text as one line of ASCII that is safe inside /* ... */."""
     text = _controls(str(text), ascii_only=True)
     # one pass, so that escaping one sequence cannot create another ("*//*", "???/")
-    return re.sub(r"\*/|/\*|\?\?", lambda m: {"*/": "*\\/", "/*": "/\\*", "??": "?\\?"}[m.group(0)], text)
+    return re.sub(r"\*/|/\*|\?(?=\?)", lambda m: {"*/": "*\\/", "/*": "/\\*", "?": "?\\"}[m.group(0)], text)
 
 
 def md_text(text):
