@@ -30,6 +30,8 @@ import numpy as np
 
 from codegen import c_printer, controllers as controllers_module
 
+from . import validate
+
 REPO_ROOT = Path(__file__).resolve().parents[1]
 PRECISIONS = {p.name: p for p in c_printer.PRECISIONS}
 CONTROLLERS = controllers_module.CONTROLLER_NAMES
@@ -193,6 +195,7 @@ def make_sim_options(options):
     opt = SimOptions()
     opt.theta[:] = _finite_vector(merged, "theta", 5)
     opt.gravity = _finite_number(merged, "gravity")
+    validate.plant("run: options['theta'], options['gravity']", opt.theta[:], opt.gravity)
     opt.x0[:] = _finite_vector(merged, "x0", 4)
     opt.period = _finite_number(merged, "period", positive=True)
     opt.substeps = int(substeps)
@@ -340,22 +343,23 @@ class Controller:
         return status
 
     def _vector(self, values, n, what):
-        arr = np.ascontiguousarray(values, dtype=self._kind.np_real).reshape(-1)
-        if arr.size != n:
-            raise ValueError(f"{self._kind.prefix}: {what}: expected {n} values, got {arr.size}")
-        return arr
+        checked = validate.param_values(f"{self._kind.prefix}: {what}", values, n, self._kind.precision.ctype,
+                                        broadcast=False)
+        return np.ascontiguousarray(checked, dtype=self._kind.np_real)
 
     def _result(self, status, out):
         return float(out.tau), int(status), struct_to_dict(out)
 
     def step(self, q1, q2, t):
         """One period from the encoder angles and the time: (tau, status, output dict)."""
+        q1, q2, t = validate.step_inputs(f"{self._kind.prefix}_step", self._kind.precision.ctype, q1=q1, q2=q2, t=t)
         out = self._kind.Output()
         status = self._kind.fn["step"](ctypes.byref(self.state), ctypes.byref(self.params), q1, q2, t,
                                        ctypes.byref(out))
         return self._result(status, out)
 
     def step_reference(self, q1, q2, ref):
+        q1, q2 = validate.step_inputs(f"{self._kind.prefix}_step_reference", self._kind.precision.ctype, q1=q1, q2=q2)
         ref = self._vector(ref, 3, "ref")
         out = self._kind.Output()
         status = self._kind.fn["step_reference"](ctypes.byref(self.state), ctypes.byref(self.params), q1, q2,
@@ -462,14 +466,16 @@ class Library:
         """The default params with some fields replaced (scalars or sequences of the field's size)."""
         kind = self.kind(controller)
         params = self.default_params(controller)
-        sizes = {p.name: p.size for p in kind.controller.params}
+        fields = {p.name: p for p in kind.controller.params}
         for name, value in overrides.items():
-            if name not in sizes:
-                raise ValueError(f"{kind.prefix}_params has no field {name!r}; fields: {', '.join(sizes)}")
-            if sizes[name] == 1:
-                setattr(params, name, float(value))
+            if name not in fields:
+                raise ValueError(f"{kind.prefix}_params has no field {name!r}; fields: {', '.join(fields)}")
+            param = fields[name]
+            values = validate.param_values(f"{kind.prefix}_params.{name}", value, param.size,
+                                           kind.precision.ctype, validate.param_rule(param))
+            if param.size == 1:
+                setattr(params, name, values[0])
             else:
-                values = [float(v) for v in np.broadcast_to(np.asarray(value, dtype=float), (sizes[name],))]
                 getattr(params, name)[:] = values
         return params
 
@@ -615,7 +621,8 @@ class Library:
         return xdot
 
     def encoder(self, angle, counts, phase=0.0):
-        return float(self.encoder_fn(angle, counts, phase))
+        """The angle an encoder with `counts` counts per revolution reports (iwp_plant_f64_encoder)."""
+        return float(self.encoder_fn(*validate.encoder(angle, counts, phase)))
 
 
 def _as_real(value, precision):

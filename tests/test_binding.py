@@ -188,7 +188,7 @@ def test_each_controller_steps(libs, precision, name):
     assert status & binding.FAULT_NONFINITE_INPUT and tau == 0.0
     ctl.init()
     assert np.array_equal(ctl.adaptive(), np.zeros(na))
-    with pytest.raises(ValueError, match="expected 6 values"):
+    with pytest.raises(ValueError, match="expected 6 real numbers"):
         ctl.step_full([0.0] * 5)
 
 

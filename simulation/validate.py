@@ -1,0 +1,114 @@
+"""Checks of what a caller hands the binding (issue 12, B1), before anything reaches ctypes.
+
+ctypes and numpy accept much they then change silently or report without naming the field: a
+string ('abc' -> a numpy message), 10**400 (OverflowError), a complex array (the imaginary part
+dropped), 1e39 into a float field (stored as inf), three values for a field of fifty. Every check
+here raises ValueError naming the field and what it accepts.
+
+The parameter fields accept any real number the C type can hold, NaN and +-Inf included: which
+values are *valid* is check_params' decision (and the tests of it need invalid ones), not the
+binding's. The plant of a simulation run is checked with the config's rules (codegen.config
+Plant.from_theta), the encoder's counts and phase with the ranges iwp_sim's encoder needs.
+"""
+import math
+import numbers
+
+import numpy as np
+
+REAL_MAX = {"float": float(np.finfo(np.float32).max), "double": float(np.finfo(np.float64).max)}
+
+
+def _describe(value):
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def _real_range(ctype):
+    return f"a real number of the C {ctype} range (|x| <= {REAL_MAX[ctype]:.6g}, or NaN/Inf)"
+
+
+def real_number(where, value, ctype="double"):
+    """value as a float the C type holds exactly as given (rounded to float for "float")."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
+        raise ValueError(f"{where}: expected {_real_range(ctype)}, got {_describe(value)} "
+                         f"({type(value).__name__})")
+    try:
+        number = float(value)
+    except OverflowError:
+        raise ValueError(f"{where}: expected {_real_range(ctype)}, got {_describe(value)} (too large for "
+                         "any float)") from None
+    if math.isfinite(number) and abs(number) > REAL_MAX[ctype]:
+        raise ValueError(f"{where}: expected {_real_range(ctype)}, got {number!r} (it would be stored as "
+                         f"{'-' if number < 0 else ''}inf)")
+    return number
+
+
+def param_values(where, value, size, ctype, rule="", *, broadcast=True):
+    """A parameter field of `size` elements: a real number (for every element, if broadcast) or
+    `size` of them. rule: what check_params will require, for the message."""
+    many = f"{size} real numbers" + (" (or one for every element)" if broadcast else "")
+    need = (f"{'one real number' if size == 1 else many} "
+            f"of the C {ctype} range (|x| <= {REAL_MAX[ctype]:.6g}){'; check_params needs ' + rule if rule else ''}")
+    if isinstance(value, (str, bytes)) or value is None:
+        raise ValueError(f"{where}: expected {need}, got {_describe(value)}")
+    if isinstance(value, numbers.Number) or np.ndim(value) == 0:
+        items = [value.item() if isinstance(value, np.generic) else value]
+        if size > 1 and not broadcast:
+            raise ValueError(f"{where}: expected {need}, got {_describe(value)}")
+    else:
+        try:
+            array = np.asarray(value, dtype=object).reshape(-1)
+        except (TypeError, ValueError):
+            raise ValueError(f"{where}: expected {need}, got {_describe(value)}") from None
+        items = [v.item() if isinstance(v, np.generic) else v for v in array]
+        if len(items) != size:
+            raise ValueError(f"{where}: expected {need}, got {len(items)} values")
+    if any(isinstance(v, numbers.Complex) and not isinstance(v, numbers.Real) for v in items):
+        raise ValueError(f"{where}: expected {need}, got complex values {_describe(value)}")
+    values = []
+    for i, v in enumerate(items):
+        at = where if len(items) == 1 else f"{where}[{i}]"
+        try:
+            values.append(real_number(at, v, ctype))
+        except ValueError as error:
+            raise ValueError(f"{error}; {where} takes {need}") from None
+    return values * size if len(values) == 1 and size > 1 else values
+
+
+def param_rule(param):
+    """What check_params requires of a codegen.controllers.Param, in words."""
+    if param.positive:
+        return "finite and > 0"
+    if param.nonnegative:
+        return "finite and >= 0"
+    return "finite"
+
+
+def plant(where, theta, gravity):
+    """theta (5) and gravity of a simulation run, by the config's rules for a plant."""
+    from codegen import config as config_module
+    try:
+        config_module.Plant.from_theta(tuple(theta), gravity=gravity)
+    except config_module.ConfigError as error:
+        detail = "; ".join(line.split(": ", 1)[-1] for line in str(error).splitlines() if line.strip())
+        raise ValueError(f"{where}: {detail}") from None
+
+
+def encoder(angle, counts, phase):
+    """The arguments of lib.encoder: a finite angle, counts >= 1 per revolution, phase in [0, 1)."""
+    angle = real_number("encoder: angle", angle)
+    counts = real_number("encoder: counts", counts)
+    phase = real_number("encoder: phase", phase)
+    if not math.isfinite(angle):
+        raise ValueError(f"encoder: angle: expected a finite number (rad), got {angle!r}")
+    if not (math.isfinite(counts) and counts >= 1):
+        raise ValueError(f"encoder: counts: expected a finite number >= 1 (counts per revolution), got {counts!r}")
+    if not 0.0 <= phase < 1.0:
+        raise ValueError(f"encoder: phase: expected a number in [0, 1) (counts), got {phase!r}")
+    return angle, counts, phase
+
+
+def step_inputs(where, ctype, **values):
+    """The measurement arguments of a step: real numbers of the C type's range (NaN and Inf are
+    the fault path's to judge)."""
+    return [real_number(f"{where}: {name}", value, ctype) for name, value in values.items()]

@@ -1,0 +1,108 @@
+"""B1 of issue 12: what a caller hands the binding is checked by simulation/validate.py, and every
+rejection names the field and what it accepts (no numpy message, no OverflowError, no silent
+loss of an imaginary part, no NaN trajectories)."""
+import math
+
+import numpy as np
+import pytest
+
+from simulation import binding, validate
+
+PAPER = "configs/paper.toml"
+
+
+@pytest.fixture(scope="module")
+def libs(c_build):
+    return {p: binding.load(p) for p in ("f32", "f64")}
+
+
+@pytest.mark.parametrize("precision", ("f32", "f64"))
+@pytest.mark.parametrize("overrides, field, words", [
+    (dict(kp="abc"), "kp", ("real number", "'abc'", "> 0")),
+    (dict(kp=10 ** 400), "kp", ("too large",)),
+    (dict(kp=None), "kp", ("real number",)),
+    (dict(kp=True), "kp", ("real number", "bool")),
+    (dict(kp=1 + 2j), "kp", ("complex",)),
+    (dict(gamma=np.array([1 + 1j, 1, 1, 1])), "gamma", ("complex", "4 real numbers")),
+    (dict(gamma=[1, 2, 3]), "gamma", ("4 real numbers", "got 3 values")),
+    (dict(gamma=[[1, 2], [3, "x"]]), "gamma", ("gamma[3]", "'x'")),
+    (dict(theta_hat0={"a": 1}), "theta_hat0", ("real number",)),
+])
+def test_params_errors_name_the_field(libs, precision, overrides, field, words):
+    with pytest.raises(ValueError) as error:
+        libs[precision].params("rac", **overrides)
+    message = str(error.value)
+    assert f"iwp_rac_{precision}_params.{field}" in message
+    assert "|x| <=" in message  # the range
+    for word in words:
+        assert word in message, message
+
+
+def test_params_v_of_the_wrong_size(libs):
+    size = libs["f64"].kind("nnc").controller.param("v").size
+    with pytest.raises(ValueError, match=rf"iwp_nnc_f64_params\.v: expected {size} real numbers .* got 3 values"):
+        libs["f64"].params("nnc", v=[1, 2, 3])
+
+
+def test_a_float_field_refuses_what_float_cannot_hold(libs):
+    with pytest.raises(ValueError, match=r"iwp_rac_f32_params\.kp: .*3\.40282e\+38.*stored as inf"):
+        libs["f32"].params("rac", kp=1e39)
+    assert libs["f64"].params("rac", kp=1e39).kp == 1e39
+
+
+def test_params_still_take_values_check_params_refuses(libs):
+    """NaN or a negative gain are for check_params to refuse (and for its tests to pass)."""
+    lib = libs["f64"]
+    for value in (math.nan, -1.0, math.inf):
+        params = lib.params("rac", kp=value)
+        assert lib.check_params("rac", params) == binding.FAULT_BAD_PARAMS
+    params = lib.params("rac", gamma=np.float32(0.5), theta_hat0=np.arange(4))
+    assert list(params.gamma) == [0.5] * 4 and list(params.theta_hat0) == [0, 1, 2, 3]
+
+
+def test_run_refuses_an_impossible_plant(libs):
+    options = binding.sim_options_from_config(PAPER)
+    with pytest.raises(ValueError, match=r"run: options\['theta'\].*theta1.*positive"):
+        libs["f64"].run("pid", dict(options, theta=(0, 0, 0, 0, 0)), 10)
+    theta = list(options["theta"])
+    theta[4] = theta[0] * 2
+    with pytest.raises(ValueError, match=r"theta1 > theta5"):
+        libs["f64"].run("pid", dict(options, theta=tuple(theta)), 10)
+    with pytest.raises(ValueError, match=r"gravity"):
+        libs["f64"].run("pid", dict(options, gravity=-9.81), 10)
+
+
+@pytest.mark.parametrize("args, words", [
+    ((1.0, 0), ("counts", ">= 1")),
+    ((1.0, math.nan), ("counts",)),
+    ((1.0, 4000, 1.0), ("phase", "[0, 1)")),
+    ((math.inf, 4000), ("angle", "finite")),
+    (("x", 4000), ("angle", "real number")),
+])
+def test_encoder_arguments(libs, args, words):
+    with pytest.raises(ValueError) as error:
+        libs["f64"].encoder(*args)
+    for word in words:
+        assert word in str(error.value)
+    assert libs["f64"].encoder(0.01, 4000) == pytest.approx(2 * math.pi / 4000 * 6)
+
+
+def test_step_arguments(libs):
+    ctl = libs["f32"].controller("rac")
+    with pytest.raises(ValueError, match=r"iwp_rac_f32_step: q1: expected a real number"):
+        ctl.step("abc", 0.0, 0.0)
+    with pytest.raises(ValueError, match=r"iwp_rac_f32_step: t: .*stored as inf"):
+        ctl.step(math.pi, 0.0, 1e39)
+    with pytest.raises(ValueError, match=r"iwp_rac_f32: ref: .*complex"):
+        ctl.step_reference(math.pi, 0.0, np.array([1j, 0, 0]))
+    with pytest.raises(ValueError, match=r"iwp_rac_f32: x: expected 6 real numbers"):
+        ctl.step_full(0.0)
+    _, status, _ = ctl.step(math.nan, 0.0, 0.0)  # NaN is a measurement: the fault path's
+    assert status & binding.FAULT_NONFINITE_INPUT
+
+
+def test_validate_alone():
+    assert validate.param_values("f", 2, 3, "double") == [2.0, 2.0, 2.0]
+    assert validate.param_values("f", (1, 2), 2, "float") == [1.0, 2.0]
+    with pytest.raises(ValueError, match="f: expected 2 real numbers of the C float range"):
+        validate.param_values("f", 1, 2, "float", broadcast=False)
