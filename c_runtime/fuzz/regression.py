@@ -89,6 +89,10 @@ HELD = (("hold", 256),) * 8  # 2048 periods with the pendulum hanging while qd s
 CASES = [
     Case("c1_max_first_reading", "C1", (("step", "max", 0.0, 0.001), *_steps(PI, 200, t0=0.002)),
          xfail=XFAIL_C1_C4),
+    # found by the fuzzer: the wheel angle is not in the law, so the step reports OK (or SATURATED)
+    # and the largest float becomes the wheel's reference: every later reading is an encoder jump
+    Case("c1_max_first_wheel_reading", "C1", (("step", PI, "max", 0.001), *_steps(PI, 50, t0=0.002)),
+         xfail=XFAIL_C1_C4),
     Case("c1_max_reference", "C1", (("step", PI, 0.0, 0.001), ("step_reference", 3.1417, 0.0, ("max", 0.0, 0.0)),
                                     *_steps(PI, 50, t0=0.003)),
          xfail=XFAIL_C1_C4),
