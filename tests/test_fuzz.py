@@ -59,7 +59,7 @@ def test_every_reproducer_of_the_issue_is_in_the_corpus():
     assert sum(case.issue == "C1" for case in regression.CASES) >= 2
 
 
-def test_known_open_classes_are_exactly_the_xfailed_ones():
+def test_every_known_open_class_has_a_strict_xfail_reproducer():
     """A tolerated class without a strict xfail reproducer would hide a regression for good."""
     open_classes = set(driver.known_open())
     xfailed = {case.issue for case in regression.CASES if case.xfail}
@@ -70,7 +70,7 @@ def test_known_open_classes_are_exactly_the_xfailed_ones():
 def test_short_fuzz_run(executables, prefix, tmp_path):
     contract = _contract(prefix)
     code, err = driver.fuzz(executables[prefix], contract, SECONDS, tolerate=tuple(driver.known_open()),
-                            extra=(f"-seed={1 + TARGETS.index(prefix)}",))
+                            extra=(f"-seed={1 + TARGETS.index(prefix)}",), corpus=tmp_path / "corpus")
     assert code == 0, f"{prefix}:\n{err[-4000:]}"
     assert "Done" in err and "stat::number_of_executed_units" in err
 

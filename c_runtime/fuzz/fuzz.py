@@ -38,7 +38,7 @@ class FuzzError(RuntimeError):
     """A target cannot be built (no clang, no libFuzzer runtime) or the run went wrong."""
 
 
-def targets(generated=GENERATED):
+def targets():
     return [(c, p) for c in CONTROLLERS for p in PRECISIONS]
 
 
@@ -104,11 +104,13 @@ def replay(exe, path, *, tolerate=()):
     return result.returncode, result.stderr
 
 
-def fuzz(exe, contract, seconds, *, build=BUILD, tolerate=(), extra=()):
-    """One libFuzzer campaign of `seconds`; (return code, stderr)."""
+def fuzz(exe, contract, seconds, *, build=BUILD, tolerate=(), extra=(), corpus=None):
+    """One libFuzzer campaign of `seconds`; (return code, stderr). corpus: the folder new inputs
+    go to (default build/fuzz/<prefix>/corpus, kept from one campaign to the next)."""
     folder = target_dir(contract, build)
-    corpus, artifacts = folder / "corpus", folder / "artifacts"
-    corpus.mkdir(exist_ok=True)
+    corpus = Path(corpus) if corpus else folder / "corpus"
+    artifacts = folder / "artifacts"
+    corpus.mkdir(parents=True, exist_ok=True)
     artifacts.mkdir(exist_ok=True)
     seeds = [p for _, p in regression_inputs(contract, build)]
     env = dict(os.environ, IWP_FUZZ_TOLERATE=",".join(tolerate))
