@@ -116,3 +116,25 @@ def test_contract_takes_moves_and_angle_from_the_spec_and_checks_its_bits(tmp_pa
     spec.write_text(json.dumps({"status_bits": bits[:-1]}))
     with pytest.raises(contract_module.ContractError, match="differ from the header"):
         contract_module.load(generated, "pid", "f64")
+
+
+def test_contract_reads_the_spec_fault_contract_and_defined_array_sizes(tmp_path):
+    """The spec's fault_contract.moves (a list of fields) and sizes written as #defined names
+    (and their products), as the spec's headers write them."""
+    generated = tmp_path / "generated"
+    shutil.copytree(REPO / "generated" / "nnc", generated / "nnc")
+    header = generated / "nnc" / "iwp_nnc_f64.h"
+    base = contract_module.load(generated, "nnc", "f64")
+    sizes = {f.name: f.count for f in base.params}
+    text = header.read_text().replace(f"double v[{sizes['v']}];", f"double v[5 * IWP_NNC_F64_NUM_ADAPTIVE];")
+    text = text.replace(f"double adaptive[{sizes['n_gain']}];", "double adaptive[IWP_NNC_F64_NUM_ADAPTIVE];")
+    header.write_text(text)
+    bits = [{"name": n, "value": v, "doc": ""} for n, v in base.bits]
+    (generated / "nnc" / "iwp_nnc_f64.spec.json").write_text(json.dumps(
+        {"status_bits": bits, "fault_contract": {"moves": [{"field": "consecutive_faults", "when": "", "why": ""}]}}))
+    contract = contract_module.load(generated, "nnc", "f64")
+    assert {f.name: f.count for f in contract.params}["v"] == sizes["v"] == 5 * sizes["n_gain"]
+    assert {f.name: f.count for f in contract.state}["adaptive"] == sizes["n_gain"]
+    assert contract.moves == {"consecutive_faults": "plus1_on_fault"}
+    assert contract.step_takes_params and not contract.has_set_params
+    assert "FZ_MOVE_PLUS1_ON_FAULT, 0}" in contract_module.target_header(contract)

@@ -2,17 +2,17 @@
 
 Read from the generated files, never typed here: the status bits (every `#define <PREFIX>_STATUS_*`
 and `_FAULT_*` of the header, and FAULT_MASK), the parameter and state struct layouts (the
-header's typedefs). When the generated spec (generated/<c>/iwp_<c>_<p>.spec.json) exists, its
-status bits must equal the header's, and it may state two things the header does not:
+header's typedefs, array sizes through the header's #defines), the step API (whether a step takes
+the params or uses the copy init stored in the state; whether there is a _set_params). When the
+generated spec (generated/<c>/iwp_<c>_<p>.spec.json) exists, its status bits must equal the
+header's, and its fault_contract.moves name the state fields a fault may move (a counter that
+rises by one on a fault of _step or _step_reference, stopping at its maximum).
 
-    "fault_moves":   {"<state field>": "plus1_on_measurement_fault" | "never"}
-    "max_abs_angle": a number: no reading beyond it may become the estimator's reference
-
-Without them the contract is the one the current header states in words: a fault leaves every
-state field as it was, except consecutive_faults, which counts measurement faults (NaN/Inf input
-or encoder jump) and widens the allowed step by one period each; and a reading whose rounding
-exceeds a whole revolution (|q| > 2 pi / eps of the precision) carries no angle at all, so it can
-never be a valid reference.
+Without a spec the contract is the one the header states in words: a fault leaves every state
+field as it was, except consecutive_faults, which counts measurement faults (NaN/Inf input or
+encoder jump) and widens the allowed step by one period each. No reading beyond the params'
+max_angle (where the params have one), else beyond 2 pi / eps of the precision (where one ulp is
+a whole revolution, so the reading carries no angle at all), may become the estimator's reference.
 
 `write_target_header` renders the C glue (fuzz_target.h) the harness fuzz_controller.c includes.
 """
@@ -21,9 +21,12 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
-MOVE_RULES = ("never", "plus1_on_measurement_fault")
+MOVE_RULES = ("never", "plus1_on_measurement_fault", "plus1_on_fault")
 MEASUREMENT_FAULTS = ("FAULT_NONFINITE_INPUT", "FAULT_ENCODER_JUMP")
 REQUIRED_BITS = ("STATUS_SATURATED", "FAULT_NOT_INITIALISED", "FAULT_BAD_PARAMS") + MEASUREMENT_FAULTS
+# set_params keeps the estimator and the adaptive states: only the params and what init derives
+# from them may change
+SET_PARAMS_MOVES = ("params", "lowpass_gain")
 # 2 pi / EPSILON is the angle whose rounding is a whole revolution
 EPSILON = {"f32": 2.0 ** -23, "f64": 2.0 ** -52}
 DEFAULT_MOVES = {"consecutive_faults": "plus1_on_measurement_fault"}
@@ -53,6 +56,8 @@ class Contract:
     moves: dict            # state field -> rule (MOVE_RULES)
     max_abs_angle: float
     source: str            # "header" or the spec path: where moves/max_abs_angle came from
+    step_takes_params: bool  # the step API of main before the spec: step(s, p, ...)
+    has_set_params: bool
 
     @property
     def real(self):
@@ -64,7 +69,7 @@ class Contract:
 
     def param_index(self, name):
         """(field index, size) of a parameter field, for the corpus encoder."""
-        for i, f in enumerate(self.params):
+        for i, f in enumerate(f for f in self.params if f.ctype == self.real):  # the C table's order
             if f.name == name:
                 return i, f.count
         raise KeyError(name)
@@ -74,15 +79,23 @@ def _struct(text, type_name):
     match = re.search(r"typedef struct \{([^{}]*)\}\s*" + re.escape(type_name) + r"\s*;", text, re.S)
     if not match:
         raise ContractError(f"no struct {type_name} in the header")
+    body = re.sub(r"/\*.*?\*/", "", match.group(1), flags=re.S)
+    defines = {m.group(1): int(m.group(2)) for m in re.finditer(r"#define (\w+) (\d+)u?\b", text)}
     fields = []
-    for line in match.group(1).splitlines():
-        line = re.sub(r"/\*.*?\*/", "", line).strip()
+    for line in body.splitlines():
+        line = line.strip()
         if not line:
             continue
-        m = re.fullmatch(r"((?:unsigned\s+)?\w+)\s+(\w+)(?:\[(\d+)\])?\s*;", line)
+        m = re.fullmatch(r"((?:unsigned\s+)?\w+)\s+(\w+)(?:\[([\w\s*]+)\])?\s*;", line)
         if not m:
             raise ContractError(f"{type_name}: cannot read the field line {line!r}")
-        fields.append(Field(m.group(2), m.group(1), int(m.group(3) or 1)))
+        count = 1
+        for factor in (m.group(3) or "1").split("*"):  # N, A, or A * B of #defined sizes
+            factor = factor.strip()
+            if not factor.isdigit() and factor not in defines:
+                raise ContractError(f"{type_name}.{m.group(2)}: array size {factor} is not #defined in the header")
+            count *= int(factor) if factor.isdigit() else defines[factor]
+        fields.append(Field(m.group(2), m.group(1), count))
     return tuple(fields)
 
 
@@ -110,6 +123,9 @@ def _spec_overrides(spec_path, bits):
         if sorted(theirs) != ours:
             raise ContractError(f"{spec_path}: status bits {sorted(theirs)} differ from the header's {ours}")
     moves = spec.get("fault_moves")
+    contract_moves = (spec.get("fault_contract") or {}).get("moves")
+    if moves is None and contract_moves is not None:
+        moves = {m["field"]: "plus1_on_fault" for m in contract_moves}
     return moves, spec.get("max_abs_angle")
 
 
@@ -141,8 +157,10 @@ def load(generated, controller, precision):
                                 f"rules: {MOVE_RULES})")
     if max_abs_angle is None:
         max_abs_angle = 2 * 3.141592653589793 / EPSILON[precision]
+    takes_params = re.search(rf"\b{prefix}_step\(\s*{prefix}_state \*s,\s*const {prefix}_params \*p", text)
+    has_set_params = re.search(rf"\b{prefix}_set_params\(", text) is not None
     return Contract(controller, precision, prefix, header, bits, mask, params, state, moves,
-                    max_abs_angle, source)
+                    max_abs_angle, source, takes_params is not None, has_set_params)
 
 
 def target_header(contract):
@@ -174,24 +192,36 @@ def target_header(contract):
         f"#define FZ_BAD_PARAMS {upper}_FAULT_BAD_PARAMS",
         f"#define FZ_MEASUREMENT_FAULTS ({meas})",
         f"#define FZ_MAX_ABS_ANGLE ((fz_real){contract.max_abs_angle!r}{suffix})",
-        f"#define FZ_HAS_ADAPTIVE {1 if any(f.name == 'adaptive' for f in contract.state) else 0}",
-        f"enum {{ FZ_MOVE_NEVER = 0, FZ_MOVE_PLUS1_ON_MEASUREMENT_FAULT = 1 }};",
-        "typedef struct { const char *name; size_t offset; size_t size; size_t count; int real; int move; } "
-        "fz_field;",
+        f"#define FZ_HAS_MAX_ANGLE {1 if any(f.name == 'max_angle' for f in contract.params) else 0}",
+        f"#define FZ_HAS_SET_PARAMS {1 if contract.has_set_params else 0}",
+        *(["#define FZ_STEP(s, p, q1, q2, t, out) FZ(step)(s, p, q1, q2, t, out)",
+           "#define FZ_STEP_REFERENCE(s, p, q1, q2, ref, out) FZ(step_reference)(s, p, q1, q2, ref, out)",
+           "#define FZ_STEP_FULL(s, p, x, out) FZ(step_full)(s, p, x, out)"] if contract.step_takes_params else
+          ["/* the steps use the params init copied into the state */",
+           "#define FZ_STEP(s, p, q1, q2, t, out) ((void)(p), FZ(step)(s, q1, q2, t, out))",
+           "#define FZ_STEP_REFERENCE(s, p, q1, q2, ref, out) ((void)(p), FZ(step_reference)(s, q1, q2, ref, out))",
+           "#define FZ_STEP_FULL(s, p, x, out) ((void)(p), FZ(step_full)(s, x, out))"]),
+        "enum { FZ_MOVE_NEVER = 0, FZ_MOVE_PLUS1_ON_MEASUREMENT_FAULT = 1, FZ_MOVE_PLUS1_ON_FAULT = 2 };",
+        "typedef struct { const char *name; size_t offset; size_t size; size_t count; int real; int move; "
+        "int set_params_moves; } fz_field;",
         f"typedef {p}_params fz_params;",
         f"typedef {p}_state fz_state;",
         f"typedef {p}_output fz_output;",
         "static const fz_field fz_param_fields[] = {",
     ]
     for f in contract.params:
+        if f.ctype != real:
+            continue  # the edits change real fields only
         lines.append(f'  {{"{f.name}", offsetof(fz_params, {f.name}), sizeof(((fz_params *)0)->{f.name}), '
-                     f"{f.count}, 1, FZ_MOVE_NEVER}},")
+                     f"{f.count}, 1, FZ_MOVE_NEVER, 0}},")
     lines += ["};", "static const fz_field fz_state_fields[] = {"]
+    rules = {"never": "FZ_MOVE_NEVER", "plus1_on_measurement_fault": "FZ_MOVE_PLUS1_ON_MEASUREMENT_FAULT",
+             "plus1_on_fault": "FZ_MOVE_PLUS1_ON_FAULT"}
     for f in contract.state:
-        rule = "FZ_MOVE_PLUS1_ON_MEASUREMENT_FAULT" if contract.moves.get(f.name) == MOVE_RULES[1] else "FZ_MOVE_NEVER"
+        rule = rules[contract.moves.get(f.name, "never")]
         is_real = 1 if f.ctype == real else 0
         lines.append(f'  {{"{f.name}", offsetof(fz_state, {f.name}), sizeof(((fz_state *)0)->{f.name}), '
-                     f"{f.count}, {is_real}, {rule}}},")
+                     f"{f.count}, {is_real}, {rule}, {1 if f.name in SET_PARAMS_MOVES else 0}}},")
     lines += ["};",
               "#define FZ_N_PARAM_FIELDS (sizeof fz_param_fields / sizeof fz_param_fields[0])",
               "#define FZ_N_STATE_FIELDS (sizeof fz_state_fields / sizeof fz_state_fields[0])", ""]

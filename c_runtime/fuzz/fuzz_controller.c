@@ -8,7 +8,7 @@
  *   - the status has only declared bits; tau is finite and |tau| <= the saturation init validated;
  *     on a fault tau is 0;
  *   - on a fault every state field is unchanged, except a field the contract lets move (by its
- *     rule);
+ *     rule); _set_params (where there is one) moves only the params, or nothing when it refuses;
  *   - no reading beyond FZ_MAX_ABS_ANGLE (never a valid angle) becomes the estimator's reference;
  *   - every real state field stays finite;
  *   - after the params were edited to values check_params refuses, a step either faults or gives
@@ -163,9 +163,9 @@ static unsigned call(int kind, fz_state *s, const fz_params *p, fz_real q1, fz_r
 {
   memset(out, 0, sizeof *out);
   switch (kind) {
-  case OP_STEP_REFERENCE: return FZ(step_reference)(s, p, q1, q2, ref, out);
-  case OP_STEP_FULL: return FZ(step_full)(s, p, x, out);
-  default: return FZ(step)(s, p, q1, q2, t, out);
+  case OP_STEP_REFERENCE: return FZ_STEP_REFERENCE(s, p, q1, q2, ref, out);
+  case OP_STEP_FULL: return FZ_STEP_FULL(s, p, x, out);
+  default: return FZ_STEP(s, p, q1, q2, t, out);
   }
 }
 
@@ -197,7 +197,32 @@ static int check_state_finite(const fz_run *r, unsigned cls)
 }
 
 /* The contract after one step; 1 stops the input (a tolerated violation). */
-static int check_step(fz_run *r, const fz_state *pre, unsigned status, const fz_output *out, int edited,
+static double reference_bound(const fz_run *r)
+{
+#if FZ_HAS_MAX_ANGLE
+  if (r->has_validated) {
+    return (double)r->validated.max_angle;
+  }
+#endif
+  (void)r;
+  return (double)FZ_MAX_ABS_ANGLE;
+}
+
+/* May field f have moved from pre to post on a faulted step of this kind? */
+static int allowed_move(const fz_field *f, const fz_state *pre, const fz_state *post, int kind, unsigned status)
+{
+  unsigned before, after;
+  int rule_applies = (f->move == FZ_MOVE_PLUS1_ON_FAULT) ||
+                     (f->move == FZ_MOVE_PLUS1_ON_MEASUREMENT_FAULT && (status & FZ_MEASUREMENT_FAULTS));
+  if (!rule_applies || kind == OP_STEP_FULL || f->size != sizeof(unsigned)) {
+    return 0;
+  }
+  memcpy(&before, (const char *)pre + f->offset, sizeof before);
+  memcpy(&after, (const char *)post + f->offset, sizeof after);
+  return after == before + 1u;
+}
+
+static int check_step(fz_run *r, int kind, const fz_state *pre, unsigned status, const fz_output *out, int edited,
                       int twin_ran, unsigned twin_status, const fz_output *twin_out)
 {
   unsigned cls = edited ? FZ_C4 : FZ_OTHER;
@@ -220,17 +245,8 @@ static int check_step(fz_run *r, const fz_state *pre, unsigned status, const fz_
   if (status & FZ_FAULT_MASK) {
     for (i = 0; i < FZ_N_STATE_FIELDS; ++i) {
       const fz_field *f = &fz_state_fields[i];
-      if (field_equal(pre, &r->state, f)) {
+      if (field_equal(pre, &r->state, f) || allowed_move(f, pre, &r->state, kind, status)) {
         continue;
-      }
-      if (f->move == FZ_MOVE_PLUS1_ON_MEASUREMENT_FAULT && (status & FZ_MEASUREMENT_FAULTS) &&
-          f->size == sizeof(unsigned)) {
-        unsigned before, after;
-        memcpy(&before, (const char *)pre + f->offset, sizeof before);
-        memcpy(&after, (const char *)&r->state + f->offset, sizeof after);
-        if (after == before + 1u) {
-          continue;
-        }
       }
       if (f->real) {
         return violation(r, FZ_C1, "state field %s moved on a fault (status %u): [0] %.9g -> %.9g", f->name,
@@ -241,10 +257,10 @@ static int check_step(fz_run *r, const fz_state *pre, unsigned status, const fz_
   }
   if (r->state.primed && memcmp(pre->q_prev, r->state.q_prev, sizeof pre->q_prev) != 0) {
     for (i = 0; i < 2; ++i) {
-      if (!(fabs((double)r->state.q_prev[i]) <= (double)FZ_MAX_ABS_ANGLE)) {
+      if (!(fabs((double)r->state.q_prev[i]) <= reference_bound(r))) {
         return violation(r, FZ_C1, "q_prev[%zu] = %g became the estimator's reference (status %u); "
                          "|q| > %g is never a valid angle", i, (double)r->state.q_prev[i], status,
-                         (double)FZ_MAX_ABS_ANGLE);
+                         reference_bound(r));
       }
     }
   }
@@ -282,7 +298,7 @@ static int do_step(fz_run *r, int kind, fz_real q1, fz_real q2, fz_real t, const
     r->twin = pre;
     twin_status = call(kind, &r->twin, &r->validated, q1, q2, t, ref, x, &twin_out);
   }
-  if (check_step(r, &pre, status, &out, edited, twin_ran, twin_status, &twin_out)) {
+  if (check_step(r, kind, &pre, status, &out, edited, twin_ran, twin_status, &twin_out)) {
     return 0;
   }
   if (!(status & FZ_FAULT_MASK)) {
@@ -318,6 +334,35 @@ static int do_init(fz_run *r)
   }
   return 1;
 }
+
+#if FZ_HAS_SET_PARAMS
+/* _set_params: on success only the params (and what init derives from them) change; on a
+ * refusal nothing does. */
+static int do_set_params(fz_run *r)
+{
+  fz_state pre = r->state;
+  unsigned check = FZ(check_params)(&r->params);
+  unsigned status = FZ(set_params)(&r->state, &r->params);
+  size_t i;
+  if (status & ~FZ_DECLARED_BITS) {
+    return !violation(r, FZ_OTHER, "set_params returned %u: bits outside the declared set", status);
+  }
+  if (status == 0u && check != 0u) {
+    return !violation(r, FZ_OTHER, "set_params accepted params check_params refuses (%u)", check);
+  }
+  for (i = 0; i < FZ_N_STATE_FIELDS; ++i) {
+    const fz_field *f = &fz_state_fields[i];
+    if (!field_equal(&pre, &r->state, f) && (status != 0u || !f->set_params_moves)) {
+      return !violation(r, FZ_OTHER, "set_params (status %u) moved state field %s", status, f->name);
+    }
+  }
+  if (status == 0u) {
+    r->validated = r->params;
+    r->has_validated = 1;
+  }
+  return 1;
+}
+#endif
 
 static int do_edit(fz_run *r, fz_input *in)
 {
@@ -399,6 +444,14 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
       }
       break;
     case OP_INIT:
+#if FZ_HAS_SET_PARAMS
+      if ((b >> 3) & 1) { /* bit 3: set_params instead of init */
+        if (!do_set_params(r)) {
+          return 0;
+        }
+        break;
+      }
+#endif
       if (!do_init(r)) {
         return 0;
       }
