@@ -63,43 +63,47 @@ def check_target(out_dir, marker=None):
                           f"but no {marker})")
 
 
-def _same_tree(out_dir, files):
+def _existing(out_dir):
     if not out_dir.is_dir():
-        return False
-    existing = sorted(str(p.relative_to(out_dir)) for p in out_dir.rglob("*") if p.is_file() or p.is_symlink())
-    if existing != sorted(name for name, _ in files):
-        return False
-    return all((out_dir / name).read_bytes() == text.encode() for name, text in files)
+        return []
+    return sorted(p.relative_to(out_dir).as_posix() for p in out_dir.rglob("*") if p.is_file() or p.is_symlink())
+
+
+def _unchanged(old, text):
+    return old.is_file() and not old.is_symlink() and old.read_bytes() == text.encode()
 
 
 def _fill(temp, out_dir, files):
     for name, text in files:
         target = temp / name
         target.parent.mkdir(parents=True, exist_ok=True)
-        old = out_dir / name
-        data = text.encode()
-        if old.is_file() and not old.is_symlink() and old.read_bytes() == data:
-            shutil.copy2(old, target)  # same content: keep the timestamp
+        if _unchanged(out_dir / name, text):
+            shutil.copy2(out_dir / name, target)  # same content: keep the timestamp
         else:
-            target.write_bytes(data)
+            target.write_bytes(text.encode())
 
 
 def write_tree(out_dir, files, *, marker=None):
-    """Make out_dir hold exactly `files` ((relative path, text) pairs); the paths, in order.
+    """Make out_dir hold exactly `files` ((relative path, text) pairs). Returns (path, state) per
+    file in order, state "changed" or "unchanged", then (path, "removed") for each file of the old
+    folder that is not among them.
 
     marker: a file name every generated folder holds; an existing non-empty folder without it is
     not replaced (so --out pointing at the wrong folder cannot wipe it). OutputError on any
     failure, with out_dir left as it was; KeyboardInterrupt is re-raised after the cleanup."""
     out_dir = Path(out_dir)
-    paths = [out_dir / name for name, _ in files]
     for name, _ in files:
         if Path(name).is_absolute() or ".." in Path(name).parts:
             raise ValueError(f"write_tree: {name!r} is not a path inside the output folder")
     check_target(out_dir, marker)
     work = Path(os.path.abspath(out_dir))  # "." or "x/.." have no name to make a sibling of
     try:
-        if _same_tree(work, files):
-            return paths
+        names = {name for name, _ in files}
+        result = [(out_dir / name, "unchanged" if _unchanged(work / name, text) else "changed")
+                  for name, text in files]
+        result += [(out_dir / name, "removed") for name in _existing(work) if name not in names]
+        if all(state == "unchanged" for _, state in result):
+            return result
         work.parent.mkdir(parents=True, exist_ok=True)
     except OSError as error:
         raise OutputError(f"{out_dir}: cannot write: {_reason(error)}") from None
@@ -114,7 +118,7 @@ def write_tree(out_dir, files, *, marker=None):
     finally:
         if temp is not None and temp.exists():
             shutil.rmtree(temp, ignore_errors=True)
-    return paths
+    return result
 
 
 def _umask():

@@ -27,7 +27,7 @@ def paper_outputs():
 @pytest.fixture
 def fast_outputs(monkeypatch, paper_outputs):
     """generate with the outputs of paper.toml computed once (the writing is what is tested)."""
-    monkeypatch.setattr(generate_module, "outputs", lambda cfg: paper_outputs)
+    monkeypatch.setattr(generate_module, "outputs", lambda cfg, *args, **kwargs: paper_outputs)
     return paper_outputs
 
 
@@ -122,7 +122,7 @@ def test_full_disk_leaves_the_old_folder_whole(tmpfs, capsys, fast_outputs, monk
     assert _generate(capsys, out)[0] == 0
     old = _tree(out)
     changed = [(name, text + "/* changed */\n") for name, text in fast_outputs]
-    monkeypatch.setattr(generate_module, "outputs", lambda cfg: changed)
+    monkeypatch.setattr(generate_module, "outputs", lambda cfg, *args, **kwargs: changed)
     code, err = _generate(capsys, out)
     assert code == cli.EXIT_CANNOT_WRITE
     _one_line_error(err, "No space left on device", "unchanged")
@@ -135,7 +135,7 @@ def test_failure_mid_write_leaves_the_old_folder_whole(tmp_path, capsys, fast_ou
     assert _generate(capsys, out)[0] == 0
     old = _tree(out)
     changed = [(name, text + "\n") for name, text in fast_outputs]
-    monkeypatch.setattr(generate_module, "outputs", lambda cfg: changed)
+    monkeypatch.setattr(generate_module, "outputs", lambda cfg, *args, **kwargs: changed)
     calls = []
     real = Path.write_bytes
 
@@ -161,7 +161,7 @@ def test_generate_replaces_the_folder_whole_and_keeps_unchanged_timestamps(tmp_p
     os.utime(kept, (1_000_000, 1_000_000))
     changed = list(fast_outputs)
     changed[-1] = (changed[-1][0], changed[-1][1] + "\n")
-    monkeypatch.setattr(generate_module, "outputs", lambda cfg: changed)
+    monkeypatch.setattr(generate_module, "outputs", lambda cfg, *args, **kwargs: changed)
     assert _generate(capsys, out)[0] == 0
     assert _tree(out) == {name: text.encode() for name, text in changed}
     assert kept.stat().st_mtime == 1_000_000

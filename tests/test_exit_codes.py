@@ -7,7 +7,6 @@ import re
 import resource
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
 
@@ -126,8 +125,8 @@ def test_a_malformed_command_line_exits_2(capsys):
 
 def test_the_readme_documents_every_exit_code():
     readme = (REPO / "README.md").read_text()
-    section = readme.split("## Hardening and the fault contract", 1)[1]
     codes = {name: value for name, value in vars(cli).items() if name.startswith("EXIT_")}
+    assert {"EXIT_CANNOT_WRITE", "EXIT_INTERRUPTED"} <= set(codes)
     for name, value in codes.items():
-        assert re.search(rf"^\| {value} \|", section, re.M), f"{name} = {value} is not in the README's table"
-    assert Path(REPO / "README.md").exists()
+        assert re.search(rf"^\| {value} \| ", readme, re.M), f"{name} = {value} is not in the README's table"
+        assert re.search(rf"^  {value}  ", cli.__doc__, re.M), f"{name} = {value} is not in iwp --help"

@@ -38,8 +38,10 @@ class FuzzError(RuntimeError):
     """A target cannot be built (no clang, no libFuzzer runtime) or the run went wrong."""
 
 
-def targets():
-    return [(c, p) for c in CONTROLLERS for p in PRECISIONS]
+def targets(generated=GENERATED):
+    """(controller, precision) of every controller header in generated/ (a subset after
+    make generate CONTROLLERS=...)."""
+    return [(c, p) for c in CONTROLLERS for p in PRECISIONS if (Path(generated) / c / f"iwp_{c}_{p}.h").exists()]
 
 
 def known_open():
