@@ -130,3 +130,12 @@ def test_the_readme_documents_every_exit_code():
     for name, value in codes.items():
         assert re.search(rf"^\| {value} \| ", readme, re.M), f"{name} = {value} is not in the README's table"
         assert re.search(rf"^  {value}  ", cli.__doc__, re.M), f"{name} = {value} is not in iwp --help"
+
+
+def test_p4_experiment_out_naming_a_file_exits_5(tmp_path, capsys, c_build):
+    target = tmp_path / "results"
+    target.write_text("x")
+    code, err = _run(capsys, ["experiment", "--config", str(REPO / "configs" / "paper.toml"), "--out", str(target),
+                              "--runs", "1", "--controllers", "pid"])
+    assert code == cli.EXIT_CANNOT_WRITE and "Traceback" not in err
+    assert err.strip().splitlines()[-1].startswith(f"iwp: {target}: cannot write")
