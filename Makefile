@@ -15,8 +15,10 @@ GENERATE_FLAGS := $(if $(CONTROLLERS),--controllers $(CONTROLLERS)) \
 # clang and its libFuzzer/sanitizer runtime (libclang-rt-14-dev): the fuzz targets of c_runtime/fuzz
 APT_PACKAGES := build-essential libeigen3-dev clang libclang-rt-14-dev
 FUZZ_SECONDS ?= 600
+# the C build of generated/ compiles in parallel
+JOBS ?= $(shell nproc 2>/dev/null || echo 1)
 
-.PHONY: setup system-deps generate build test bench report stability experiment fuzz clean
+.PHONY: setup system-deps generate golden build test bench report stability experiment fuzz clean
 
 system-deps:
 	@missing=""; \
@@ -38,10 +40,15 @@ setup: system-deps $(STAMP)
 
 generate: setup
 	$(PY) -m codegen.cli generate --config $(CONFIG) --out generated $(GENERATE_FLAGS)
+	$(MAKE) -j$(JOBS) -C generated BUILD=$(CURDIR)/build
+
+# Update the golden files (generated/, committed) from the current sources: test_golden's --update.
+golden: setup
+	$(PY) -m pytest -q tests/test_golden.py::test_regeneration_matches_committed_generated_folder --update-golden
 	$(MAKE) -C generated BUILD=$(CURDIR)/build
 
 build: setup
-	$(MAKE) -C generated BUILD=$(CURDIR)/build
+	$(MAKE) -j$(JOBS) -C generated BUILD=$(CURDIR)/build
 
 report: setup
 	$(PY) -m codegen.cli report --out generated/derivation_report.md

@@ -75,15 +75,6 @@ def param_values(where, value, size, ctype, rule="", *, broadcast=True):
     return values * size if len(values) == 1 and size > 1 else values
 
 
-def param_rule(param):
-    """What check_params requires of a codegen.controllers.Param, in words."""
-    if param.positive:
-        return "finite and > 0"
-    if param.nonnegative:
-        return "finite and >= 0"
-    return "finite"
-
-
 def plant(where, theta, gravity):
     """theta (5) and gravity of a simulation run, by the config's rules for a plant."""
     from codegen import config as config_module

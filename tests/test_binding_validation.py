@@ -39,7 +39,7 @@ def test_params_errors_name_the_field(libs, precision, overrides, field, words):
 
 
 def test_params_v_of_the_wrong_size(libs):
-    size = libs["f64"].kind("nnc").controller.param("v").size
+    size = libs["f64"].kind("nnc").params_spec["v"]["count"]
     with pytest.raises(ValueError, match=rf"iwp_nnc_f64_params\.v: expected {size} real numbers .* got 3 values"):
         libs["f64"].params("nnc", v=[1, 2, 3])
 

@@ -83,7 +83,7 @@ def test_allow_unstable_marks_every_affected_file_and_the_manifest(repo, tmp_pat
     assert code == 0
     assert "**NO**" in (tmp_path / "stability.md").read_text()
     for name in ("model_based", "rac", "nnc"):
-        for path in (tmp_path / name).iterdir():
+        for path in (p for p in (tmp_path / name).iterdir() if p.suffix in (".h", ".c")):  # not the specs
             head = path.read_text().partition("\n */\n")[0]
             assert " * WARNING: generated despite violated conditions: (50)/(66), (49)/(50)\n" in head, path
             assert " *   (50)/(66) U' <= 0: alpha < kp kd/(kp theta1 + kd^2/4): alpha = 2, bound 1.34348\n" in head
@@ -108,11 +108,12 @@ def test_a_second_generate_reports_unchanged_files(repo, tmp_path, capsys):
     args = ["generate", "--config", str(repo / "configs/paper.toml"), "--out", str(tmp_path)]
     assert cli.main(args) == 0
     first = capsys.readouterr().out
-    assert first.count("wrote ") == 22 and first.endswith("0 files unchanged\n")
+    # report, stability, 4 controllers x 2 precisions x (spec, .h, .c), runtime/ (3), plant (2), build (2)
+    assert first.count("wrote ") == 33 and first.endswith("0 files unchanged\n")
     (tmp_path / "stability.md").write_text("edited\n")
     assert cli.main(args) == 0
     second = capsys.readouterr().out
-    assert second == f"wrote {tmp_path / 'stability.md'}\n21 files unchanged\n"
+    assert second == f"wrote {tmp_path / 'stability.md'}\n32 files unchanged\n"
 
 
 def test_a_subset_removes_the_other_controllers_files_of_an_earlier_run(repo, tmp_path, capsys):
@@ -120,7 +121,9 @@ def test_a_subset_removes_the_other_controllers_files_of_an_earlier_run(repo, tm
     assert cli.main(["generate", "--config", str(repo / "configs/paper.toml"), "--out", str(tmp_path),
                      "--controllers", "pid,nnc"]) == 0
     out = capsys.readouterr().out
-    assert out.count("removed ") == 8 and not list((tmp_path / "rac").glob("*"))
+    # model_based and rac: 2 precisions x (spec, .h, .c) each, and the simulator's runtime/ (3 files)
+    assert out.count("removed ") == 15 and not list((tmp_path / "rac").glob("*"))
+    assert not list((tmp_path / "runtime").glob("*"))
     assert (tmp_path / "nnc" / "iwp_nnc_f64.c").is_file()
 
 

@@ -69,9 +69,10 @@ def test_generate_from_configs_evil_star(tmp_path, capsys, evil_config):
     assert cli.main(["generate", "--config", str(evil_config), "--out", str(out)]) == 0, capsys.readouterr().err
     header = (out / "rac" / "iwp_rac_f32.h").read_text()
     assert "Config: configs/evil*\\/paper.toml" in header
+    includes = [f"-I{folder}" for folder in sorted(out.iterdir()) if folder.is_dir()] + [f"-I{REPO / 'c_runtime'}"]
     for c_file in sorted(out.glob("*/*.c")):
         result = subprocess.run(["gcc", "-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-O1",
-                                 f"-I{c_file.parent}", "-c", str(c_file), "-o", str(tmp_path / "x.o")],
+                                 *includes, "-c", str(c_file), "-o", str(tmp_path / "x.o")],
                                 capture_output=True, text=True)
         assert result.returncode == 0, f"{c_file}:\n{result.stderr}"
     stability = (out / "stability.md").read_text().splitlines()[0]

@@ -1,8 +1,5 @@
 """Every user mistake of issue 12 (P1-P5) gives the exit code the README's table documents and an
-error naming the file or key, never a traceback. (B1 is the Python API: tests/test_binding_validation.py.)
-
-P1-P3 are the config branch's (parameter ranges in codegen/config.py): on this branch they are
-strict xfails, so they flip loudly when it lands."""
+error naming the file or key, never a traceback. (B1 is the Python API: tests/test_binding_validation.py.)"""
 import re
 import resource
 import subprocess
@@ -14,7 +11,6 @@ from codegen import cli
 from conftest import REPO
 
 PAPER = (REPO / "configs" / "paper.toml").read_text()
-XFAIL_CONFIG = pytest.mark.xfail(strict=True, reason="P1-P3: fixed by the config branch")
 
 
 def _set(key, value, text=PAPER):
@@ -53,7 +49,6 @@ def _run(capsys, argv):
     return code, capsys.readouterr().err
 
 
-@XFAIL_CONFIG
 @pytest.mark.parametrize("item, key, text", CONFIG_CASES, ids=[f"{i}-{k}-{n}" for n, (i, k, _) in
                                                                enumerate(CONFIG_CASES)])
 def test_config_errors_exit_2_naming_the_key(tmp_path, capsys, item, key, text):
@@ -65,7 +60,6 @@ def test_config_errors_exit_2_naming_the_key(tmp_path, capsys, item, key, text):
     assert not (tmp_path / "out").exists()
 
 
-@XFAIL_CONFIG
 def test_p3_too_many_neurons_exits_2_at_once(tmp_path):
     """neurons = 10**12 must be refused by the config check, not grow past the memory (a limit
     of 2 GB of address space and 60 s keeps a failing run harmless)."""

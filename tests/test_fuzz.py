@@ -81,7 +81,7 @@ def test_the_fuzzer_finds_a_planted_bug(tmp_path):
     clamp = "out->tau = p->saturation;"
     assert clamp in source
     mutated = tmp_path / "iwp_rac_f64.c"
-    mutated.write_text(source.replace(clamp, "out->tau = tau[0];"))
+    mutated.write_text(source.replace(clamp, "out->tau = out->tau_unsaturated;"))
     exe = driver.build_target("rac", "f64", build=tmp_path / "build", source=mutated)
     code, err = driver.fuzz(exe, _contract("iwp_rac_f64"), 60, build=tmp_path / "build",
                             tolerate=tuple(driver.known_open()), extra=("-seed=1",))
@@ -92,13 +92,18 @@ def test_the_fuzzer_finds_a_planted_bug(tmp_path):
 def test_contract_reads_the_status_bits_and_layout_from_the_header(tmp_path):
     generated = tmp_path / "generated"
     shutil.copytree(REPO / "generated" / "pid", generated / "pid")
+    for spec in (generated / "pid").glob("*.spec.json"):
+        spec.unlink()  # the header alone
     header = generated / "pid" / "iwp_pid_f32.h"
     text = header.read_text()
     header.write_text(text.replace("#define IWP_PID_F32_FAULT_MASK",
-                                   "#define IWP_PID_F32_STATUS_PROJECTED 64u /* test */\n#define IWP_PID_F32_FAULT_MASK"))
+                                   "#define IWP_PID_F32_STATUS_PROJECTED 1024u /* test */\n#define IWP_PID_F32_FAULT_MASK"))
     contract = contract_module.load(generated, "pid", "f32")
-    assert ("STATUS_PROJECTED", 64) in contract.bits
-    assert "#define FZ_DECLARED_BITS 127u" in contract_module.target_header(contract)
+    declared = 0
+    for _, value in contract.bits:
+        declared |= value
+    assert ("STATUS_PROJECTED", 1024) in contract.bits and declared & 1024
+    assert f"#define FZ_DECLARED_BITS {declared}u" in contract_module.target_header(contract)
     assert [f.name for f in contract.params][:2] == ["period", "saturation"]
     assert ("adaptive", 1) in [(f.name, f.count) for f in contract.state]
     assert contract.moves == {"consecutive_faults": "plus1_on_measurement_fault"}
@@ -118,23 +123,19 @@ def test_contract_takes_moves_and_angle_from_the_spec_and_checks_its_bits(tmp_pa
         contract_module.load(generated, "pid", "f64")
 
 
-def test_contract_reads_the_spec_fault_contract_and_defined_array_sizes(tmp_path):
-    """The spec's fault_contract.moves (a list of fields) and sizes written as #defined names
-    (and their products), as the spec's headers write them."""
-    generated = tmp_path / "generated"
-    shutil.copytree(REPO / "generated" / "nnc", generated / "nnc")
-    header = generated / "nnc" / "iwp_nnc_f64.h"
-    base = contract_module.load(generated, "nnc", "f64")
-    sizes = {f.name: f.count for f in base.params}
-    text = header.read_text().replace(f"double v[{sizes['v']}];", f"double v[5 * IWP_NNC_F64_NUM_ADAPTIVE];")
-    text = text.replace(f"double adaptive[{sizes['n_gain']}];", "double adaptive[IWP_NNC_F64_NUM_ADAPTIVE];")
-    header.write_text(text)
-    bits = [{"name": n, "value": v, "doc": ""} for n, v in base.bits]
-    (generated / "nnc" / "iwp_nnc_f64.spec.json").write_text(json.dumps(
-        {"status_bits": bits, "fault_contract": {"moves": [{"field": "consecutive_faults", "when": "", "why": ""}]}}))
-    contract = contract_module.load(generated, "nnc", "f64")
-    assert {f.name: f.count for f in contract.params}["v"] == sizes["v"] == 5 * sizes["n_gain"]
-    assert {f.name: f.count for f in contract.state}["adaptive"] == sizes["n_gain"]
-    assert contract.moves == {"consecutive_faults": "plus1_on_fault"}
-    assert contract.step_takes_params and not contract.has_set_params
-    assert "FZ_MOVE_PLUS1_ON_FAULT, 0}" in contract_module.target_header(contract)
+def test_contract_reads_the_spec_fault_contract_and_defined_array_sizes():
+    """The generated spec's fault_contract.moves, and array sizes written as #defined names and
+    their products (NUM_NN_INPUTS * NUM_NEURONS), agree with the spec's own counts."""
+    for controller, precision in driver.targets():
+        contract = contract_module.load(driver.GENERATED, controller, precision)
+        spec_path = contract.header.with_suffix(".spec.json")
+        if not spec_path.exists():
+            pytest.skip("generated/ has no specs")
+        spec = json.loads(spec_path.read_text())
+        assert {f.name: f.count for f in contract.params} == {p["name"]: p["count"] for p in spec["params"]}
+        assert {f.name: f.count for f in contract.state} == {p["name"]: p["count"] for p in spec["state"]}
+        assert contract.moves == {m["field"]: "plus1_on_fault" for m in spec["fault_contract"]["moves"]}
+        glue = contract_module.target_header(contract)
+        if not contract.step_takes_params:  # the steps use the params init copied into the state
+            assert f"FZ(step)(s, q1, q2, t, out)" in glue
+        assert ("#define FZ_HAS_SET_PARAMS 1" in glue) == contract.has_set_params

@@ -21,7 +21,6 @@ OPS = {"step": 0, "step_reference": 1, "step_full": 2, "edit": 3, "init": 4, "de
 VALUE_CLASSES = {"nan": 0, "inf": 1, "-inf": 2, "max": 3, "-max": 4, "tiny": 5, "-tiny": 5 | 16, "-0": 7,
                  "huge": 8, "-huge": 8 | 16}
 RAW = 9
-XFAIL_C1_C4 = "C1/C4: fixed by the spec branch"
 
 
 @dataclass(frozen=True)
@@ -87,19 +86,15 @@ def _steps(q1, n, t0=0.001, period=0.001):
 PI = math.pi
 HELD = (("hold", 256),) * 8  # 2048 periods with the pendulum hanging while qd swings
 CASES = [
-    Case("c1_max_first_reading", "C1", (("step", "max", 0.0, 0.001), *_steps(PI, 200, t0=0.002)),
-         xfail=XFAIL_C1_C4),
+    Case("c1_max_first_reading", "C1", (("step", "max", 0.0, 0.001), *_steps(PI, 200, t0=0.002))),
     # found by the fuzzer: the wheel angle is not in the law, so the step reports OK (or SATURATED)
     # and the largest float becomes the wheel's reference: every later reading is an encoder jump
-    Case("c1_max_first_wheel_reading", "C1", (("step", PI, "max", 0.001), *_steps(PI, 50, t0=0.002)),
-         xfail=XFAIL_C1_C4),
+    Case("c1_max_first_wheel_reading", "C1", (("step", PI, "max", 0.001), *_steps(PI, 50, t0=0.002))),
     Case("c1_max_reference", "C1", (("step", PI, 0.0, 0.001), ("step_reference", 3.1417, 0.0, ("max", 0.0, 0.0)),
-                                    *_steps(PI, 50, t0=0.003)),
-         xfail=XFAIL_C1_C4),
-    # the fault contract holds on these (the issue: absurd but accepted), except where noted
-    *[Case(f"c2_{field}_{tag}", "C2", (("edit_init", field, 0, value), *HELD),
-           # float RAC: (63) overflows on the first step, which still primes the estimator (C1)
-           **(dict(xfail=XFAIL_C1_C4, xfail_in=("iwp_rac_f32",)) if field == "ref_amplitude" else {}))
+                                    *_steps(PI, 50, t0=0.003))),
+    # absurd values the controllers used to accept (on the float RAC, ref_amplitude = 1e30 also
+    # primed the estimator on a faulted step, C1): init refuses them now, and the contract holds
+    *[Case(f"c2_{field}_{tag}", "C2", (("edit_init", field, 0, value), *HELD))
       for field, value, tag in (("gravity", 1e30, "1e30"), ("ref_amplitude", 1e30, "1e30"),
                                 ("ref_frequency", 1e30, "1e30"), ("period", 1e-9, "1e-9"),
                                 ("max_pendulum_speed", 1e-9, "1e-9"), ("max_wheel_speed", 1e-9, "1e-9"),
@@ -109,10 +104,8 @@ CASES = [
          controllers=("nnc",)),
     Case("c4_saturation_nan_after_init", "C4",
          (("step", PI, 0.0, 0.001), ("edit", "saturation", 0, "nan"),
-          ("step_reference", PI, 0.0, (PI + 5.0, 0.0, 0.0)), ("track", 50)),
-         xfail=XFAIL_C1_C4),
+          ("step_reference", PI, 0.0, (PI + 5.0, 0.0, 0.0)), ("track", 50))),
     Case("c4_saturation_negative_after_init", "C4",
          (("step", PI, 0.0, 0.001), ("edit", "saturation", 0, -1.0),
-          ("step_reference", PI, 0.0, (PI + 5.0, 0.0, 0.0)), ("track", 50)),
-         xfail=XFAIL_C1_C4),
+          ("step_reference", PI, 0.0, (PI + 5.0, 0.0, 0.0)), ("track", 50))),
 ]
