@@ -137,5 +137,5 @@ def test_contract_reads_the_spec_fault_contract_and_defined_array_sizes():
         assert contract.moves == {m["field"]: "plus1_on_fault" for m in spec["fault_contract"]["moves"]}
         glue = contract_module.target_header(contract)
         if not contract.step_takes_params:  # the steps use the params init copied into the state
-            assert f"FZ(step)(s, q1, q2, t, out)" in glue
+            assert "FZ(step)(s, q1, q2, t, out)" in glue
         assert ("#define FZ_HAS_SET_PARAMS 1" in glue) == contract.has_set_params
