@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: BSD-3-Clause */
 #ifndef IWP_RUNTIME_H
 #define IWP_RUNTIME_H
 
@@ -6,7 +7,7 @@
  * (simulation/binding.py) and for host-side tests. Hand-written; not firmware.
  *
  * One shared library per precision (build/libiwp_f32.so, build/libiwp_f64.so) exports, for its
- * precision P in {f32, f64} and every controller C of generated/runtime/iwp_controllers.h:
+ * precision P in {f32, f64} and every controller C of the kit's sim/iwp_controllers.h:
  *   long iwp_P_run_C(opt, params, n_steps, log)   n_steps closed-loop periods
  *   long iwp_P_batch_step_full_C(...)              one step_full per row of a batch
  *   long iwp_P_batch_step_measured_C(...)          one step_reference (estimator + law) per row
@@ -74,7 +75,7 @@ typedef struct {
   uint32_t *status;
 } iwp_sim_log;
 
-/* One row of a layout table (generated/runtime/iwp_layout_P.c): field of struct ("params",
+/* One row of a layout table (the kit's sim/iwp_layout_P.c): field of struct ("params",
  * "state" or "output") lies at offset and takes size bytes; field "" gives sizeof the struct. */
 typedef struct {
   const char *structure;

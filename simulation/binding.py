@@ -1,7 +1,12 @@
-"""ctypes + numpy binding of the simulation libraries build/libiwp_f32.so and build/libiwp_f64.so.
+"""ctypes + numpy binding of the simulation libraries libiwp_f32.so and libiwp_f64.so of a kit.
+
+A kit is the folder `iwp generate --out DIR` writes (this checkout's is generated/, whose
+libraries `make generate` builds into build/; another kit's are built by `make -C DIR sim` into
+DIR/build/). Every path the binding reads comes from the kit's manifest.json.
 
     from simulation import binding
     lib = binding.load("f64")                        # checks precision, sources hash, layouts
+    lib = binding.load("f64", kit="path/to/kit")     # the controllers generated for another rig
     params = lib.default_params("rac")               # ctypes struct, the generated defaults
     ctl = lib.controller("rac", params)              # one controller instance, initialised
     tau, status, out = ctl.step(q1, q2, t)
@@ -12,12 +17,12 @@
     params = lib.params_from_config("rac", "configs/heavy-wheel.toml")
 
 Nothing here is typed by hand and nothing needs SymPy or CasADi: the controllers, their status
-bits and every struct come from the specs generated/manifest.json lists
-(generated/<c>/iwp_<c>_<p>.spec.json, written by codegen/spec.py). At load the binding checks
-that the library is of the precision asked for, that it was built from the current sources
-(sha256 of manifest.json's "hashed_sources", as the Makefile computes it), that every field of
-every struct lies at the offset and has the size the library's layout table
-(generated/runtime/iwp_layout_<p>.c) reports, and that its default parameters are the spec's.
+bits and every struct come from the specs the kit's manifest.json lists
+(<kit>/<c>/iwp_<c>_<p>.spec.json, written by codegen/spec.py). At load the binding checks
+that the library is of the precision asked for, that it was built from the kit's current sources
+(sha256 of manifest.json's "hashed_sources", as the kit's Makefile and CMakeLists compute it),
+that every field of every struct lies at the offset and has the size the library's layout table
+(<kit>/sim/iwp_layout_<p>.c) reports, and that its default parameters are the spec's.
 """
 import ctypes
 import functools
@@ -29,11 +34,14 @@ from pathlib import Path
 
 import numpy as np
 
+from . import runs as runs_module
 from codegen import param_ranges  # pure Python: the constraints' evaluator (no SymPy, no CasADi)
 
 from . import validate
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
+REPO_KIT = REPO_ROOT / "generated"   # this checkout's kit (make generate); its libraries go to build/
+REPO_BUILD = REPO_ROOT / "build"
 PRECISIONS = {"f32": "float", "f64": "double"}
 
 RUN_BAD_OPTIONS = -1
@@ -50,29 +58,28 @@ class LibraryError(RuntimeError):
 
 # --- Specs -----------------------------------------------------------------------------------
 
-def read_manifest(root):
-    path = Path(root) / "generated" / "manifest.json"
-    try:
-        return json.loads(path.read_text())
-    except FileNotFoundError:
-        raise LibraryError(f"{path} not found: run make generate") from None
-
-
-def read_specs(root, manifest, precision):
-    """{controller: spec dict} of one precision, in the manifest's order."""
+def read_specs(kit, manifest, precision):
+    """{controller: spec dict} of one precision of a kit, in the manifest's order."""
     specs = {}
-    for name, rel in manifest["specs"][precision].items():
-        path = Path(root) / "generated" / rel
+    for name, per_precision in manifest["controllers"].items():
+        path = Path(kit) / per_precision[precision]["spec"]
         try:
             specs[name] = json.loads(path.read_text())
         except FileNotFoundError:
-            raise LibraryError(f"{path} (listed in generated/manifest.json) is missing: run make generate") from None
+            raise LibraryError(f"{path} (listed in {Path(kit) / 'manifest.json'}) is missing: "
+                               f"{_regenerate(kit)}") from None
     return specs
 
 
 @functools.lru_cache(maxsize=1)
 def _repo_specs():
-    return read_specs(REPO_ROOT, read_manifest(REPO_ROOT), "f64")
+    """This checkout's specs; an installed package has no generated/, and then the controller
+    list and the status bits come from codegen.spec, the one place the specs take them from."""
+    if REPO_KIT.is_dir():
+        return read_specs(REPO_KIT, read_manifest(REPO_KIT), "f64")
+    from codegen import controllers as controllers_module, spec as spec_module
+    bits = [{"name": n, "value": v, "doc": d} for n, v, d in spec_module.STATUS_BITS]
+    return {name: {"status_bits": bits, "fault_mask": spec_module.FAULT_MASK} for name in controllers_module.CONTROLLER_NAMES}
 
 
 def __getattr__(name):
@@ -176,7 +183,7 @@ def struct_to_dict(struct):
 
 # --- Simulation options ----------------------------------------------------------------------
 
-OPTION_DEFAULTS = {"substeps": 10, "encoder_phase": (0.0, 0.0), "t0": 0.0,
+OPTION_DEFAULTS = {"substeps": runs_module.SUBSTEPS, "encoder_phase": (0.0, 0.0), "t0": 0.0,
                    "pendulum_counts": 0.0, "wheel_counts": 0.0}
 OPTION_KEYS = ("theta", "gravity", "x0", "period", "substeps", "ideal_measurement", "pendulum_counts",
                "wheel_counts", "encoder_phase", "t0")
@@ -189,7 +196,7 @@ def _load_cfg(cfg):
     return cfg
 
 
-def sim_options_from_config(cfg, ideal=None, substeps=10, phase=(0, 0)):
+def sim_options_from_config(cfg, ideal=None, substeps=runs_module.SUBSTEPS, phase=(0, 0)):
     """The options dict of lib.run for a config (a Config or a path): its plant, initial state,
     period and encoders; ideal=None takes measurement.ideal from the config."""
     cfg = _load_cfg(cfg)
@@ -278,34 +285,67 @@ def make_sim_options(options):
 
 # --- Hashes, manifest, config ----------------------------------------------------------------
 
-def sources_hash(root, hashed_sources):
-    """sha256 of the concatenated bytes of the files (paths relative to root), in order: what the
-    Makefile's `cat $(HASHED) | sha256sum` gives."""
+
+
+def kit_folder(kit=None):
+    """The kit folder of `kit`: the folder itself or its manifest.json (default: this checkout's
+    generated/)."""
+    if kit is None:
+        if not REPO_KIT.is_dir():  # an installed package: there is no checkout's generated/
+            raise LibraryError("no kit given: pass kit= (iwp experiment --kit DIR), a folder written by "
+                               "`iwp generate --out DIR` whose libraries `make -C DIR sim` built")
+        return REPO_KIT
+    kit = Path(kit)
+    return kit.parent if kit.name == "manifest.json" else kit
+
+
+def sources_hash(kit, hashed_sources):
+    """sha256 of the concatenated bytes of the files (paths relative to the kit folder), in order:
+    what the kit's Makefile (`cat $(HASHED) | sha256sum`) and CMakeLists.txt compute."""
     digest = hashlib.sha256()
     for name in hashed_sources:
-        path = Path(root) / name
+        path = Path(kit) / name
         try:
             digest.update(path.read_bytes())
         except FileNotFoundError:
-            raise LibraryError(f"{path} (listed in generated/manifest.json) is missing: run make generate") from None
+            raise LibraryError(f"{path} (listed in {Path(kit) / 'manifest.json'}) is missing: "
+                               f"{_regenerate(kit)}") from None
     return digest.hexdigest()
 
 
-def _check_config(root, manifest, config):
-    """The config generated/ was made from must be unchanged (its sha256 against the manifest's)."""
+def _regenerate(kit):
+    return "run make generate" if Path(kit).resolve() == REPO_KIT else f"regenerate {kit} with iwp generate"
+
+
+def _rebuild(kit):
+    return "run make generate" if Path(kit).resolve() == REPO_KIT else f"run make -C {kit} sim"
+
+
+def read_manifest(kit=None):
+    """manifest.json of a kit (a folder or its manifest path; default this checkout's generated/)."""
+    path = kit_folder(kit) / "manifest.json"
+    try:
+        return json.loads(path.read_text())
+    except FileNotFoundError:
+        raise LibraryError(f"{path} not found: {_regenerate(path.parent)}") from None
+
+
+def _check_config(kit, manifest, config):
+    """The config the kit was generated from (its copy, config.toml, unless config= names another
+    file) must be unchanged: its sha256 against the manifest's."""
     recorded = manifest.get("config") or {}
     if config is None:
-        if "path" not in recorded:
-            raise LibraryError("generated/manifest.json records no config: run make generate")
-        config = Path(root) / recorded["path"]
+        if "file" not in recorded:
+            raise LibraryError(f"{Path(kit) / 'manifest.json'} records no config file: {_regenerate(kit)}")
+        config = Path(kit) / recorded["file"]
     config = Path(config)
     try:
         digest = hashlib.sha256(config.read_bytes()).hexdigest()
     except FileNotFoundError:
-        raise LibraryError(f"config {config} (that generated/ was made from) not found; pass config=") from None
+        raise LibraryError(f"config {config} (that {kit} was generated from) not found; pass config=") from None
     if recorded.get("sha256") and digest != recorded["sha256"]:
-        raise LibraryError(f"{config} changed since generated/ was made from it (sha256 {digest}, manifest "
-                           f"{recorded['sha256']}): run make generate")
+        raise LibraryError(f"{config} changed since {kit} was generated from it (sha256 {digest}, manifest "
+                           f"{recorded['sha256']}): {_regenerate(kit)}")
 
 
 _MISSING = object()
@@ -537,8 +577,10 @@ def param_problems(kind, params):
 class Library:
     """One loaded libiwp_<precision>.so; see the module docstring."""
 
-    def __init__(self, dll, path, precision, specs, sources_hash_value):
+    def __init__(self, dll, path, precision, specs, sources_hash_value, *, kit=None, manifest=None):
         self.path = Path(path)
+        self.kit = kit            # the kit folder the library was checked against
+        self.manifest = manifest or {}
         self.precision = precision
         self.precision_bits = 32 if precision == "f32" else 64
         self.sources_hash = sources_hash_value
@@ -783,29 +825,33 @@ class Library:
         return float(self.encoder_fn(*validate.encoder(angle, counts, phase)))
 
 
-def load(precision="f64", build_dir=None, *, root=None, config=None):
-    """Load build/libiwp_<precision>.so (or <build_dir>/libiwp_<precision>.so) and check it.
+def load(precision="f64", build_dir=None, *, kit=None, config=None):
+    """Load libiwp_<precision>.so of a kit and check it against the kit's sources.
 
-    root: the repository (default: this checkout) whose generated/manifest.json lists the specs and
-    the hashed sources; config: the config generated/ was made from (default: the one the
-    manifest records; only its sha256 is checked)."""
+    kit: a kit folder written by `iwp generate --out DIR` (or its manifest.json); default this
+    checkout's generated/. build_dir: where the library is; default build/ of this checkout for
+    generated/ (make generate builds there), else the kit's own build/ (`make -C DIR sim`; for a
+    CMake build pass its build folder). config: the config the kit was made from (default: the
+    kit's copy, config.toml)."""
     if precision not in PRECISIONS:
         raise ValueError(f"precision: expected one of {', '.join(PRECISIONS)}, got {precision!r}")
-    root = Path(root) if root is not None else REPO_ROOT
-    manifest = read_manifest(root)
+    kit = kit_folder(kit)
+    manifest = read_manifest(kit)
     if build_dir is not None:
         path = Path(build_dir) / f"libiwp_{precision}.so"
+    elif kit.resolve() == REPO_KIT:
+        path = REPO_BUILD / f"libiwp_{precision}.so"
     else:
-        path = root / manifest["libraries"][precision]["shared"]
+        path = kit / manifest["libraries"][precision]["shared"]
     if not path.is_file():
-        raise LibraryError(f"{path} not found: run make generate (it builds the libraries with make -C generated)")
-    expected = sources_hash(root, manifest["hashed_sources"])
-    _check_config(root, manifest, config)
-    specs = read_specs(root, manifest, precision)
+        raise LibraryError(f"{path} not found: {_rebuild(kit)} (it builds the libraries)")
+    expected = sources_hash(kit, manifest["hashed_sources"])
+    _check_config(kit, manifest, config)
+    specs = read_specs(kit, manifest, precision)
     try:
         dll = ctypes.CDLL(str(path))
     except OSError as error:
-        raise LibraryError(f"{path} cannot be loaded ({error}): run make generate") from None
+        raise LibraryError(f"{path} cannot be loaded ({error}): {_rebuild(kit)}") from None
     bits_name = f"iwp_{precision}_precision_bits"
     if not hasattr(dll, bits_name):
         other = [p for p in PRECISIONS if p != precision and hasattr(dll, f"iwp_{p}_precision_bits")]
@@ -818,10 +864,10 @@ def load(precision="f64", build_dir=None, *, root=None, config=None):
         raise LibraryError(f"{path}: {bits_name}() is {bits()}, expected {want_bits}: wrong precision")
     hash_fn = getattr(dll, f"iwp_{precision}_sources_hash", None)
     if hash_fn is None:
-        raise LibraryError(f"{path} has no iwp_{precision}_sources_hash: run make generate")
+        raise LibraryError(f"{path} has no iwp_{precision}_sources_hash: {_rebuild(kit)}")
     hash_fn.restype, hash_fn.argtypes = ctypes.c_char_p, []
     built = hash_fn().decode("ascii")
     if built != expected:
         raise LibraryError(f"{path} is stale: built from sources with sha256 {built}, the current sources have "
-                           f"sha256 {expected}: run make generate")
-    return Library(dll, path, precision, specs, built)
+                           f"sha256 {expected}: {_rebuild(kit)}")
+    return Library(dll, path, precision, specs, built, kit=kit, manifest=manifest)

@@ -70,10 +70,14 @@ def test_generate_from_configs_evil_star(tmp_path, capsys, evil_config):
     header = (out / "rac" / "iwp_rac_f32.h").read_text()
     assert "Config: configs/evil*\\/paper.toml" in header
     includes = [f"-I{folder}" for folder in sorted(out.iterdir()) if folder.is_dir()] + [f"-I{REPO / 'c_runtime'}"]
-    for c_file in sorted(out.glob("*/*.c")):
+    # every generated C file that carries the config path (sim/ holds copies of c_runtime/, built by the kit)
+    for c_file in sorted(c for c in out.glob("*/*.c") if c.parent.name != "sim"):
         result = subprocess.run(["gcc", "-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-O1",
                                  *includes, "-c", str(c_file), "-o", str(tmp_path / "x.o")],
                                 capture_output=True, text=True)
         assert result.returncode == 0, f"{c_file}:\n{result.stderr}"
     stability = (out / "stability.md").read_text().splitlines()[0]
     assert "`configs/evil*/paper.toml`" in stability
+    kit_readme = out / "README.md"
+    if kit_readme.exists():
+        assert kit_readme.read_text().splitlines()[0].endswith("`configs/evil*/paper.toml`")

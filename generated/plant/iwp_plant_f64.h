@@ -7,7 +7,7 @@
  * Config: configs/paper.toml
  *   (sha256 8e31501660bac8a67fab2e4158b93371667c2d9681e52984a6d5165e12db085a)
  * Content sha256 (of everything below this comment):
- *   0a17cd3f8b3296e4e8821bb8e58a0db847b1ff38ee8a665cea3e0cbb0b443eaf
+ *   e6646dcebef4abaff7eedacd4bc9650a3888cf67412fdab88718fefd3c52d8ea
  */
 #ifndef IWP_PLANT_F64_H
 #define IWP_PLANT_F64_H
@@ -17,6 +17,9 @@
  *     Euler-Lagrange model (1)-(8) in theta1..theta5 (14)-(18).
  *   iwp_plant_f64_encoder: the angle an incremental encoder with `counts` counts per revolution
  *     reports, floor-truncated, with its count edges at `phase` (in [0, 1)) of a count.
+ *   iwp_plant_f64_rk4_period: x over one sampling period under the held input tau (ZOH):
+ *     `substeps` classic fourth-order Runge-Kutta steps of h = period / substeps. The C++
+ *     simulator (sim/iwp_sim.hpp) and the example mains (examples/) both integrate with it.
  */
 
 #ifdef __cplusplus
@@ -29,6 +32,8 @@ extern "C" {
 void iwp_plant_f64_derivative(const double theta[IWP_PLANT_F64_NUM_THETA], double gravity,
     const double x[IWP_PLANT_F64_NUM_STATE], double tau, double xdot[IWP_PLANT_F64_NUM_STATE]);
 double iwp_plant_f64_encoder(double angle, double counts, double phase);
+void iwp_plant_f64_rk4_period(const double theta[IWP_PLANT_F64_NUM_THETA], double gravity,
+    double x[IWP_PLANT_F64_NUM_STATE], double tau, double period, int substeps);
 
 #ifdef __cplusplus
 }
