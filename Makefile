@@ -33,6 +33,8 @@ APT_PACKAGES := build-essential libeigen3-dev cmake clang libclang-rt-14-dev
 FUZZ_SECONDS ?= 600
 # the C build of a kit compiles in parallel
 JOBS ?= $(shell nproc 2>/dev/null || echo 1)
+# make bench counts instructions with callgrind
+BENCH_APT_PACKAGES := valgrind
 
 .PHONY: setup system-deps generate golden build run-examples test bench report stability experiment identify-demo fuzz clean
 
@@ -90,6 +92,8 @@ fuzz: generate
 # Speed ratios measured side by side in one run (never asserted in tests), after the pipeline's own
 # timings (generate cold and warm, the C build); BENCH_TEST=1 also times make test.
 bench: generate
+	@dpkg -s $(BENCH_APT_PACKAGES) >/dev/null 2>&1 || { sudo=""; [ "$$(id -u)" -eq 0 ] || sudo=sudo; \
+	  $$sudo apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$sudo apt-get install -y -qq $(BENCH_APT_PACKAGES); }
 	$(PY) tests/bench_speed.py --pipeline $(if $(filter 1 yes true,$(BENCH_TEST)),--with-test)
 
 clean:

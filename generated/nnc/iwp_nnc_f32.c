@@ -8,11 +8,165 @@
  *   (sha256 8e31501660bac8a67fab2e4158b93371667c2d9681e52984a6d5165e12db085a)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   b42915ef7701cf46d13fa3a3f5fb8cb54d72038464a54a709008651c93a3a955
+ *   29d91b94322bd79f326ac0425a558793c946208cbec505606ff83956d0284e83
  */
 #include "iwp_nnc_f32.h"
 
 #include <math.h>
+#include <stddef.h>
+
+/* The fault checks and the portable math rely on IEEE-754 semantics: NaN and Inf exist, no
+ * reassociation, no reciprocal approximations. -ffast-math / -ffinite-math-only would silently
+ * remove NaN handling, so such builds are refused here rather than trusted. */
+#if defined(__FAST_MATH__)
+#error "iwp: built with -ffast-math; the controllers need IEEE-754 semantics: drop the flag"
+#endif
+#if defined(__FINITE_MATH_ONLY__) && (__FINITE_MATH_ONLY__ != 0)
+#error "iwp: built with -ffinite-math-only; NaN checks would be removed: drop the flag"
+#endif
+/* the activations must be inlined into the neuron loop for it to vectorise (gcc -O2 would not) */
+#if !defined(IWP_INLINE)
+#if defined(__GNUC__)
+#define IWP_INLINE inline __attribute__((always_inline))
+#else
+#define IWP_INLINE inline
+#endif
+#endif
+/* SIMD hosts compute both branches of tanh and select (vectorisable); scalar cores branch. The
+ * results are the same bits either way. */
+#if !defined(IWP_VECTOR_SELECT)
+#if defined(__SSE2__) || defined(__ARM_NEON) || defined(__aarch64__) || defined(__ALTIVEC__)
+#define IWP_VECTOR_SELECT 1
+#else
+#define IWP_VECTOR_SELECT 0
+#endif
+#endif
+
+#include <stdint.h>
+
+/* Portable elementary functions in float (f32): plain C99 arithmetic, no libm, written by
+ * codegen/portable_math.py. Ranges (the range reduction is exact in all of them) and the maximum
+ * error measured by `make mathcheck` against a correctly rounded reference (every float in
+ * the range, glibc in double):
+ *   iwp_nnc_f32_tanh: every x (+-1 from |x| >= 9.25), max 1.5 ulp; no branch and no call
+ *     once inlined, so a loop over neurons vectorises.
+ * The same bits on every IEEE-754 target when compiled with -ffp-contract=off (no FMA
+ * contraction). */
+
+/* The IEEE-754 bits through a union (C99 6.5.2.3: the bytes reinterpreted): unlike memcpy it keeps
+ * MISRA's required rule 21.15, and gcc still vectorises it. */
+typedef union {
+  float value;
+  uint32_t bits;
+} iwp_nnc_f32_pun;
+
+static inline uint32_t iwp_nnc_f32_bits(float v)
+{
+  iwp_nnc_f32_pun u;
+  u.value = v;
+  return u.bits;
+}
+
+static inline float iwp_nnc_f32_from_bits(uint32_t b)
+{
+  iwp_nnc_f32_pun u;
+  u.bits = b;
+  return u.value;
+}
+
+
+
+
+
+
+
+
+
+/* e^x = result + *lo (a double-word) for x in [-105.0, 89.0], no NaN: x = k ln2 + r,
+ * ln2 in two pieces (k * the first, 0x1.62e4p-1f, is exact), 2^k applied as two exact factors. */
+static IWP_INLINE float iwp_nnc_f32_exp_kernel(float x, float *lo)
+{
+  float kf = ((x * 0x1.715476p+0f) + 0x1.8p+23f) - 0x1.8p+23f;
+  int32_t k = (int32_t)kf;
+  int32_t k1 = k / 2;
+  int32_t k2 = k - k1;
+  float rh = x - (kf * 0x1.62e4p-1f); /* exact (Sterbenz) */
+  float rl = kf * -0x1.7f7d1cp-20f;
+  float r = rh + rl;
+  float v = r - rh;
+  float rr = (rh - (r - v)) + (rl - v);
+  float s = r + (rr + (r * r) * (0x1.0p-1f + (r * (0x1.555556p-3f + (r * (0x1.555556p-5f + (r *
+      (0x1.1110c6p-7f + (r * (0x1.6c1686p-10f + (r * (0x1.a15206p-13f + (r *
+      (0x1.a1139p-16f))))))))))))));
+  float h = 0x1.0p+0f + s;
+  int32_t e1 = k1 + 127;
+  int32_t e2 = k2 + 127;
+  float f1 = iwp_nnc_f32_from_bits((uint32_t)e1 << 23u);
+  float f2 = iwp_nnc_f32_from_bits((uint32_t)e2 << 23u);
+  *lo = (((0x1.0p+0f - h) + s) * f1) * f2;
+  return (h * f1) * f2;
+}
+
+
+/* 1 - 2/(e^2a + 1) for a = |x| in [0, 9.25], with e^2a as a double-word */
+static IWP_INLINE float iwp_nnc_f32_tanh_rational(float ac)
+{
+  float el;
+  float eh = iwp_nnc_f32_exp_kernel(ac + ac, &el);
+  float dh = eh + 0x1.0p+0f;
+  float dl = ((eh - dh) + 0x1.0p+0f) + el;
+  float qh = 0x1.0p+1f / dh;
+  float ql = qh * (dl / dh); /* 2/(dh + dl) = qh - ql to first order */
+  float th = 0x1.0p+0f - qh;
+  float tl = ((0x1.0p+0f - th) - qh) + ql; /* 1 - q = th + tl */
+  return th + tl;
+}
+
+/* tanh x: x + x^3 T(x^2) below 0.5625, else the rational form. With IWP_VECTOR_SELECT (SIMD
+ * hosts) both are computed and one selected through bit masks (an FP compare could trap, which
+ * stops gcc's if-conversion), so once inlined a loop of activations has no branch and no call and
+ * vectorises; a scalar core (Cortex-M) branches instead. The bits are the same either way. */
+static IWP_INLINE float iwp_nnc_f32_tanh(float x)
+{
+  uint32_t bx = iwp_nnc_f32_bits(x);
+  uint32_t ba = bx & 0x7fffffffu;
+  /* |x| clamped where tanh rounds to 1 (NaN too, restored below); the bits compared as signed
+   * integers (all below 2^31), which SSE4.2 and NEON vectorise */
+  uint32_t bc = ((int32_t)ba < (int32_t)0x41140000u) ? ba : 0x41140000u;
+  float ac = iwp_nnc_f32_from_bits(bc);
+  float z = ac * ac;
+  float small = ac + ((ac * z) * (-0x1.555556p-2f + (z * (0x1.111102p-3f + (z * (-0x1.ba12d8p-5f +
+      (z * (0x1.655dcp-6f + (z * (-0x1.1680dcp-7f + (z * (0x1.460e8p-9f))))))))))));
+  uint32_t bt;
+#if IWP_VECTOR_SELECT
+  /* masks from the borrow of an unsigned subtraction (operands below 2^31): no compare
+   * result for gcc to turn back into a branch */
+  uint32_t use_small = 0x0u - ((bc - 0x3f100000u) >> 31u);
+  uint32_t is_nan = 0x0u - ((0x7f800000u - ba) >> 31u);
+  bt = (iwp_nnc_f32_bits(small) & use_small) | (iwp_nnc_f32_bits(iwp_nnc_f32_tanh_rational(ac)) &
+      ~use_small);
+  bt = (bx & is_nan) | ((bt | (bx & 0x80000000u)) & ~is_nan);
+#else
+  if (ba > 0x7f800000u) {
+    bt = bx; /* NaN */
+  } else if (bc < 0x3f100000u) {
+    bt = iwp_nnc_f32_bits(small) | (bx & 0x80000000u);
+  } else {
+    bt = iwp_nnc_f32_bits(iwp_nnc_f32_tanh_rational(ac)) | (bx & 0x80000000u);
+  }
+#endif
+  return iwp_nnc_f32_from_bits(bt);
+}
+
+/* The element-wise loops over IWP_NNC_F32_NUM_NEURONS run over
+ * IWP_NNC_F32_NUM_NEURONS_LANES entries: on SIMD hosts rounded up to a multiple of 4, since gcc -O2
+ * vectorises only loops without a scalar remainder (the extra entries compute on 0 and are not
+ * used); on scalar cores exactly. */
+#if IWP_VECTOR_SELECT
+#define IWP_NNC_F32_NUM_NEURONS_LANES (((IWP_NNC_F32_NUM_NEURONS) + 3u) / 4u * 4u)
+#else
+#define IWP_NNC_F32_NUM_NEURONS_LANES (IWP_NNC_F32_NUM_NEURONS)
+#endif
 
 /* v - v is 0 for finite v and NaN for NaN or Inf; no <math.h> classification macros needed. */
 static int iwp_nnc_f32_finite(float v)
@@ -49,31 +203,6 @@ static void iwp_nnc_f32_reference_eq69(float t, const iwp_nnc_f32_params *p,
   w[1] = w[1] * w[4];
   w[1] = -w[1];
   ref[2] = w[1];
-}
-
-/* (19), (20), (39): y = qd - q1, y' = qd' - q1', s = alpha y + y'
- *   y = -q1 + qd
- *   dy = -dq1 + dqd
- *   s = alpha*(-q1 + qd) - dq1 + dqd
- *   where x = [q1, dq1, dq2, qd, dqd, ddqd]
- * 12 CasADi instructions after common-subexpression elimination.
- */
-static void iwp_nnc_f32_tracking_eq19(const float x[IWP_NNC_F32_NUM_STATE],
-    const iwp_nnc_f32_params *p, float *y, float *dy, float *s)
-{
-  float w[3];
-  w[0] = x[3];
-  w[1] = x[0];
-  w[0] = w[0] - w[1];
-  *y = w[0];
-  w[1] = x[4];
-  w[2] = x[1];
-  w[1] = w[1] - w[2];
-  *dy = w[1];
-  w[2] = p->alpha;
-  w[2] = w[2] * w[0];
-  w[1] = w[1] + w[2];
-  *s = w[1];
 }
 
 /* NOTES.md measurement chain: a = 1 - exp(-2 pi fc T): first-order low-pass, zero-order-hold
@@ -120,22 +249,22 @@ static float iwp_nnc_f32_velocity_estimate(float q, float q_prev, float v_prev, 
   return v;
 }
 
-/* (40): sigma = tanh(V^T x_bar), x_bar = [1, q1, q1', q2', qd'']
- *   sigma[0] = tanhf(ddqd*v[40] + dq1*v[20] + dq2*v[30] + q1*v[10] + v[0])
- *   sigma[1] = tanhf(ddqd*v[41] + dq1*v[21] + dq2*v[31] + q1*v[11] + v[1])
- *   sigma[2] = tanhf(ddqd*v[42] + dq1*v[22] + dq2*v[32] + q1*v[12] + v[2])
- *   sigma[3] = tanhf(ddqd*v[43] + dq1*v[23] + dq2*v[33] + q1*v[13] + v[3])
- *   sigma[4] = tanhf(ddqd*v[44] + dq1*v[24] + dq2*v[34] + q1*v[14] + v[4])
- *   sigma[5] = tanhf(ddqd*v[45] + dq1*v[25] + dq2*v[35] + q1*v[15] + v[5])
- *   sigma[6] = tanhf(ddqd*v[46] + dq1*v[26] + dq2*v[36] + q1*v[16] + v[6])
- *   sigma[7] = tanhf(ddqd*v[47] + dq1*v[27] + dq2*v[37] + q1*v[17] + v[7])
- *   sigma[8] = tanhf(ddqd*v[48] + dq1*v[28] + dq2*v[38] + q1*v[18] + v[8])
- *   sigma[9] = tanhf(ddqd*v[49] + dq1*v[29] + dq2*v[39] + q1*v[19] + v[9])
+/* (40): z = V^T x_bar, x_bar = [1, q1, q1', q2', qd'']; then sigma = tanh(z) in a loop
+ *   z[0] = ddqd*v[40] + dq1*v[20] + dq2*v[30] + q1*v[10] + v[0]
+ *   z[1] = ddqd*v[41] + dq1*v[21] + dq2*v[31] + q1*v[11] + v[1]
+ *   z[2] = ddqd*v[42] + dq1*v[22] + dq2*v[32] + q1*v[12] + v[2]
+ *   z[3] = ddqd*v[43] + dq1*v[23] + dq2*v[33] + q1*v[13] + v[3]
+ *   z[4] = ddqd*v[44] + dq1*v[24] + dq2*v[34] + q1*v[14] + v[4]
+ *   z[5] = ddqd*v[45] + dq1*v[25] + dq2*v[35] + q1*v[15] + v[5]
+ *   z[6] = ddqd*v[46] + dq1*v[26] + dq2*v[36] + q1*v[16] + v[6]
+ *   z[7] = ddqd*v[47] + dq1*v[27] + dq2*v[37] + q1*v[17] + v[7]
+ *   z[8] = ddqd*v[48] + dq1*v[28] + dq2*v[38] + q1*v[18] + v[8]
+ *   z[9] = ddqd*v[49] + dq1*v[29] + dq2*v[39] + q1*v[19] + v[9]
  *   where x = [q1, dq1, dq2, qd, dqd, ddqd]
- * 154 CasADi instructions after common-subexpression elimination.
+ * 144 CasADi instructions after common-subexpression elimination.
  */
 static void iwp_nnc_f32_activation_eq40(const float x[IWP_NNC_F32_NUM_STATE],
-    const iwp_nnc_f32_params *p, float sigma[IWP_NNC_F32_NUM_NEURONS])
+    const iwp_nnc_f32_params *p, float z[IWP_NNC_F32_NUM_NEURONS])
 {
   float w[6];
   w[0] = p->v[0];
@@ -155,8 +284,7 @@ static void iwp_nnc_f32_activation_eq40(const float x[IWP_NNC_F32_NUM_STATE],
   w[5] = p->v[10];
   w[5] = w[4] * w[5];
   w[0] = w[0] + w[5];
-  w[0] = tanhf(w[0]);
-  sigma[0] = w[0];
+  z[0] = w[0];
   w[0] = p->v[1];
   w[5] = p->v[41];
   w[5] = w[1] * w[5];
@@ -170,8 +298,7 @@ static void iwp_nnc_f32_activation_eq40(const float x[IWP_NNC_F32_NUM_STATE],
   w[5] = p->v[11];
   w[5] = w[4] * w[5];
   w[0] = w[0] + w[5];
-  w[0] = tanhf(w[0]);
-  sigma[1] = w[0];
+  z[1] = w[0];
   w[0] = p->v[2];
   w[5] = p->v[42];
   w[5] = w[1] * w[5];
@@ -185,8 +312,7 @@ static void iwp_nnc_f32_activation_eq40(const float x[IWP_NNC_F32_NUM_STATE],
   w[5] = p->v[12];
   w[5] = w[4] * w[5];
   w[0] = w[0] + w[5];
-  w[0] = tanhf(w[0]);
-  sigma[2] = w[0];
+  z[2] = w[0];
   w[0] = p->v[3];
   w[5] = p->v[43];
   w[5] = w[1] * w[5];
@@ -200,8 +326,7 @@ static void iwp_nnc_f32_activation_eq40(const float x[IWP_NNC_F32_NUM_STATE],
   w[5] = p->v[13];
   w[5] = w[4] * w[5];
   w[0] = w[0] + w[5];
-  w[0] = tanhf(w[0]);
-  sigma[3] = w[0];
+  z[3] = w[0];
   w[0] = p->v[4];
   w[5] = p->v[44];
   w[5] = w[1] * w[5];
@@ -215,8 +340,7 @@ static void iwp_nnc_f32_activation_eq40(const float x[IWP_NNC_F32_NUM_STATE],
   w[5] = p->v[14];
   w[5] = w[4] * w[5];
   w[0] = w[0] + w[5];
-  w[0] = tanhf(w[0]);
-  sigma[4] = w[0];
+  z[4] = w[0];
   w[0] = p->v[5];
   w[5] = p->v[45];
   w[5] = w[1] * w[5];
@@ -230,8 +354,7 @@ static void iwp_nnc_f32_activation_eq40(const float x[IWP_NNC_F32_NUM_STATE],
   w[5] = p->v[15];
   w[5] = w[4] * w[5];
   w[0] = w[0] + w[5];
-  w[0] = tanhf(w[0]);
-  sigma[5] = w[0];
+  z[5] = w[0];
   w[0] = p->v[6];
   w[5] = p->v[46];
   w[5] = w[1] * w[5];
@@ -245,8 +368,7 @@ static void iwp_nnc_f32_activation_eq40(const float x[IWP_NNC_F32_NUM_STATE],
   w[5] = p->v[16];
   w[5] = w[4] * w[5];
   w[0] = w[0] + w[5];
-  w[0] = tanhf(w[0]);
-  sigma[6] = w[0];
+  z[6] = w[0];
   w[0] = p->v[7];
   w[5] = p->v[47];
   w[5] = w[1] * w[5];
@@ -260,8 +382,7 @@ static void iwp_nnc_f32_activation_eq40(const float x[IWP_NNC_F32_NUM_STATE],
   w[5] = p->v[17];
   w[5] = w[4] * w[5];
   w[0] = w[0] + w[5];
-  w[0] = tanhf(w[0]);
-  sigma[7] = w[0];
+  z[7] = w[0];
   w[0] = p->v[8];
   w[5] = p->v[48];
   w[5] = w[1] * w[5];
@@ -275,8 +396,7 @@ static void iwp_nnc_f32_activation_eq40(const float x[IWP_NNC_F32_NUM_STATE],
   w[5] = p->v[18];
   w[5] = w[4] * w[5];
   w[0] = w[0] + w[5];
-  w[0] = tanhf(w[0]);
-  sigma[8] = w[0];
+  z[8] = w[0];
   w[0] = p->v[9];
   w[5] = p->v[49];
   w[1] = w[1] * w[5];
@@ -290,246 +410,237 @@ static void iwp_nnc_f32_activation_eq40(const float x[IWP_NNC_F32_NUM_STATE],
   w[3] = p->v[19];
   w[4] = w[4] * w[3];
   w[0] = w[0] + w[4];
-  w[0] = tanhf(w[0]);
-  sigma[9] = w[0];
+  z[9] = w[0];
 }
 
-/* (39), (40): tau = -W_hat^T sigma - kp y - kd y' - delta sgn(s)
+/* (19), (20), (39), (40), (43): tau of (39) and the increment T W_hat' of (43) with y, y', s
+ *   y = -q1 + qd
+ *   dy = -dq1 + dqd
+ *   s = alpha*(-q1 + qd) - dq1 + dqd
  *   tau = -delta*sgn(alpha*(-q1 + qd) - dq1 + dqd) - kd*(-dq1 + dqd) - kp*(-q1 + qd) -
  *     sigma1*w_hat1 - sigma10*w_hat10 - sigma2*w_hat2 - sigma3*w_hat3 - sigma4*w_hat4 -
  *     sigma5*w_hat5 - sigma6*w_hat6 - sigma7*w_hat7 - sigma8*w_hat8 - sigma9*w_hat9
+ *   increment[0] = period*(-kappa*n_gain[0]*w_hat1*fabsf(alpha*(q1 - qd) + dq1 - dqd) +
+ *     n_gain[0]*sigma1*(alpha*(-q1 + qd) - dq1 + dqd))
+ *   increment[1] = period*(-kappa*n_gain[1]*w_hat2*fabsf(alpha*(q1 - qd) + dq1 - dqd) +
+ *     n_gain[1]*sigma2*(alpha*(-q1 + qd) - dq1 + dqd))
+ *   increment[2] = period*(-kappa*n_gain[2]*w_hat3*fabsf(alpha*(q1 - qd) + dq1 - dqd) +
+ *     n_gain[2]*sigma3*(alpha*(-q1 + qd) - dq1 + dqd))
+ *   increment[3] = period*(-kappa*n_gain[3]*w_hat4*fabsf(alpha*(q1 - qd) + dq1 - dqd) +
+ *     n_gain[3]*sigma4*(alpha*(-q1 + qd) - dq1 + dqd))
+ *   increment[4] = period*(-kappa*n_gain[4]*w_hat5*fabsf(alpha*(q1 - qd) + dq1 - dqd) +
+ *     n_gain[4]*sigma5*(alpha*(-q1 + qd) - dq1 + dqd))
+ *   increment[5] = period*(-kappa*n_gain[5]*w_hat6*fabsf(alpha*(q1 - qd) + dq1 - dqd) +
+ *     n_gain[5]*sigma6*(alpha*(-q1 + qd) - dq1 + dqd))
+ *   increment[6] = period*(-kappa*n_gain[6]*w_hat7*fabsf(alpha*(q1 - qd) + dq1 - dqd) +
+ *     n_gain[6]*sigma7*(alpha*(-q1 + qd) - dq1 + dqd))
+ *   increment[7] = period*(-kappa*n_gain[7]*w_hat8*fabsf(alpha*(q1 - qd) + dq1 - dqd) +
+ *     n_gain[7]*sigma8*(alpha*(-q1 + qd) - dq1 + dqd))
+ *   increment[8] = period*(-kappa*n_gain[8]*w_hat9*fabsf(alpha*(q1 - qd) + dq1 - dqd) +
+ *     n_gain[8]*sigma9*(alpha*(-q1 + qd) - dq1 + dqd))
+ *   increment[9] = period*(-kappa*n_gain[9]*w_hat10*fabsf(alpha*(q1 - qd) + dq1 - dqd) +
+ *     n_gain[9]*sigma10*(alpha*(-q1 + qd) - dq1 + dqd))
  *   where x = [q1, dq1, dq2, qd, dqd, ddqd]
  *   where sigma = [sigma1, sigma2, sigma3, sigma4, sigma5, sigma6, sigma7, sigma8, sigma9, sigma10]
  *   where a = [w_hat1, w_hat2, w_hat3, w_hat4, w_hat5, w_hat6, w_hat7, w_hat8, w_hat9, w_hat10]
- * 60 CasADi instructions after common-subexpression elimination.
+ * 160 CasADi instructions after common-subexpression elimination.
  */
-static float iwp_nnc_f32_control_eq39(const float x[IWP_NNC_F32_NUM_STATE],
-    const float sigma[IWP_NNC_F32_NUM_NEURONS], const float a[IWP_NNC_F32_NUM_ADAPTIVE],
-    const iwp_nnc_f32_params *p)
+static inline void iwp_nnc_f32_control_eq39(const float x[IWP_NNC_F32_NUM_STATE],
+    const iwp_nnc_f32_params *p, const float sigma[IWP_NNC_F32_NUM_NEURONS],
+    const float a[IWP_NNC_F32_NUM_ADAPTIVE], float *y, float *dy, float *s, float *tau,
+    float increment[IWP_NNC_F32_NUM_ADAPTIVE])
 {
-  float w[6];
-  float tau;
-  w[0] = sigma[0];
-  w[1] = a[0];
-  w[0] = w[0] * w[1];
-  w[1] = sigma[9];
-  w[2] = a[9];
-  w[1] = w[1] * w[2];
-  w[0] = w[0] + w[1];
-  w[1] = sigma[1];
-  w[2] = a[1];
-  w[1] = w[1] * w[2];
-  w[0] = w[0] + w[1];
-  w[1] = sigma[2];
-  w[2] = a[2];
-  w[1] = w[1] * w[2];
-  w[0] = w[0] + w[1];
-  w[1] = sigma[3];
-  w[2] = a[3];
-  w[1] = w[1] * w[2];
-  w[0] = w[0] + w[1];
-  w[1] = sigma[4];
-  w[2] = a[4];
-  w[1] = w[1] * w[2];
-  w[0] = w[0] + w[1];
-  w[1] = sigma[5];
-  w[2] = a[5];
-  w[1] = w[1] * w[2];
-  w[0] = w[0] + w[1];
-  w[1] = sigma[6];
-  w[2] = a[6];
-  w[1] = w[1] * w[2];
-  w[0] = w[0] + w[1];
-  w[1] = sigma[7];
-  w[2] = a[7];
-  w[1] = w[1] * w[2];
-  w[0] = w[0] + w[1];
-  w[1] = sigma[8];
-  w[2] = a[8];
-  w[1] = w[1] * w[2];
-  w[0] = w[0] + w[1];
-  w[1] = p->delta;
-  w[2] = x[4];
-  w[3] = x[1];
-  w[2] = w[2] - w[3];
-  w[3] = p->alpha;
-  w[4] = x[3];
-  w[5] = x[0];
-  w[4] = w[4] - w[5];
-  w[3] = w[3] * w[4];
-  w[3] = w[2] + w[3];
-  w[3] = (w[3] > 0.0f) ? 1.0f : ((w[3] < 0.0f) ? -1.0f : 0.0f);
-  w[1] = w[1] * w[3];
-  w[0] = w[0] + w[1];
-  w[1] = p->kd;
-  w[1] = w[1] * w[2];
-  w[0] = w[0] + w[1];
-  w[1] = p->kp;
-  w[1] = w[1] * w[4];
-  w[0] = w[0] + w[1];
-  w[0] = -w[0];
-  tau = w[0];
-  return tau;
-}
-
-/* (43): W_hat' = s N sigma - kappa |s| N W_hat
- *   rate[0] = -kappa*n_gain[0]*w_hat1*fabsf(alpha*(q1 - qd) + dq1 - dqd) +
- *     n_gain[0]*sigma1*(alpha*(-q1 + qd) - dq1 + dqd)
- *   rate[1] = -kappa*n_gain[1]*w_hat2*fabsf(alpha*(q1 - qd) + dq1 - dqd) +
- *     n_gain[1]*sigma2*(alpha*(-q1 + qd) - dq1 + dqd)
- *   rate[2] = -kappa*n_gain[2]*w_hat3*fabsf(alpha*(q1 - qd) + dq1 - dqd) +
- *     n_gain[2]*sigma3*(alpha*(-q1 + qd) - dq1 + dqd)
- *   rate[3] = -kappa*n_gain[3]*w_hat4*fabsf(alpha*(q1 - qd) + dq1 - dqd) +
- *     n_gain[3]*sigma4*(alpha*(-q1 + qd) - dq1 + dqd)
- *   rate[4] = -kappa*n_gain[4]*w_hat5*fabsf(alpha*(q1 - qd) + dq1 - dqd) +
- *     n_gain[4]*sigma5*(alpha*(-q1 + qd) - dq1 + dqd)
- *   rate[5] = -kappa*n_gain[5]*w_hat6*fabsf(alpha*(q1 - qd) + dq1 - dqd) +
- *     n_gain[5]*sigma6*(alpha*(-q1 + qd) - dq1 + dqd)
- *   rate[6] = -kappa*n_gain[6]*w_hat7*fabsf(alpha*(q1 - qd) + dq1 - dqd) +
- *     n_gain[6]*sigma7*(alpha*(-q1 + qd) - dq1 + dqd)
- *   rate[7] = -kappa*n_gain[7]*w_hat8*fabsf(alpha*(q1 - qd) + dq1 - dqd) +
- *     n_gain[7]*sigma8*(alpha*(-q1 + qd) - dq1 + dqd)
- *   rate[8] = -kappa*n_gain[8]*w_hat9*fabsf(alpha*(q1 - qd) + dq1 - dqd) +
- *     n_gain[8]*sigma9*(alpha*(-q1 + qd) - dq1 + dqd)
- *   rate[9] = -kappa*n_gain[9]*w_hat10*fabsf(alpha*(q1 - qd) + dq1 - dqd) +
- *     n_gain[9]*sigma10*(alpha*(-q1 + qd) - dq1 + dqd)
- *   where x = [q1, dq1, dq2, qd, dqd, ddqd]
- *   where sigma = [sigma1, sigma2, sigma3, sigma4, sigma5, sigma6, sigma7, sigma8, sigma9, sigma10]
- *   where a = [w_hat1, w_hat2, w_hat3, w_hat4, w_hat5, w_hat6, w_hat7, w_hat8, w_hat9, w_hat10]
- * 115 CasADi instructions after common-subexpression elimination.
- */
-static void iwp_nnc_f32_rate_eq43(const float x[IWP_NNC_F32_NUM_STATE],
-    const float sigma[IWP_NNC_F32_NUM_NEURONS], const float a[IWP_NNC_F32_NUM_ADAPTIVE],
-    const iwp_nnc_f32_params *p, float rate[IWP_NNC_F32_NUM_ADAPTIVE])
-{
-  float w[10];
-  w[0] = sigma[0];
-  w[1] = p->n_gain[0];
-  w[0] = w[0] * w[1];
-  w[2] = x[4];
-  w[3] = x[1];
-  w[4] = w[2] - w[3];
-  w[5] = p->alpha;
-  w[6] = x[3];
-  w[7] = x[0];
-  w[8] = w[6] - w[7];
-  w[8] = w[5] * w[8];
-  w[4] = w[4] + w[8];
-  w[0] = w[0] * w[4];
-  w[8] = a[0];
-  w[9] = p->kappa;
-  w[8] = w[8] * w[9];
-  w[8] = w[8] * w[1];
-  w[3] = w[3] - w[2];
-  w[7] = w[7] - w[6];
-  w[5] = w[5] * w[7];
-  w[3] = w[3] + w[5];
-  w[3] = fabsf(w[3]);
-  w[8] = w[8] * w[3];
-  w[0] = w[0] - w[8];
-  rate[0] = w[0];
-  w[0] = sigma[1];
+  float w[31];
+  w[0] = x[3];
+  w[1] = x[0];
+  w[2] = w[0] - w[1];
+  *y = w[2];
+  w[3] = x[4];
+  w[4] = x[1];
+  w[5] = w[3] - w[4];
+  *dy = w[5];
+  w[6] = p->alpha;
+  w[7] = w[6] * w[2];
+  w[7] = w[5] + w[7];
+  *s = w[7];
+  w[8] = sigma[0];
+  w[9] = a[0];
+  w[10] = w[8] * w[9];
+  w[11] = sigma[9];
+  w[12] = a[9];
+  w[13] = w[11] * w[12];
+  w[10] = w[10] + w[13];
+  w[13] = sigma[1];
+  w[14] = a[1];
+  w[15] = w[13] * w[14];
+  w[10] = w[10] + w[15];
+  w[15] = sigma[2];
+  w[16] = a[2];
+  w[17] = w[15] * w[16];
+  w[10] = w[10] + w[17];
+  w[17] = sigma[3];
+  w[18] = a[3];
+  w[19] = w[17] * w[18];
+  w[10] = w[10] + w[19];
+  w[19] = sigma[4];
+  w[20] = a[4];
+  w[21] = w[19] * w[20];
+  w[10] = w[10] + w[21];
+  w[21] = sigma[5];
+  w[22] = a[5];
+  w[23] = w[21] * w[22];
+  w[10] = w[10] + w[23];
+  w[23] = sigma[6];
+  w[24] = a[6];
+  w[25] = w[23] * w[24];
+  w[10] = w[10] + w[25];
+  w[25] = sigma[7];
+  w[26] = a[7];
+  w[27] = w[25] * w[26];
+  w[10] = w[10] + w[27];
+  w[27] = sigma[8];
+  w[28] = a[8];
+  w[29] = w[27] * w[28];
+  w[10] = w[10] + w[29];
+  w[29] = p->delta;
+  w[30] = (w[7] > 0.0f) ? 1.0f : ((w[7] < 0.0f) ? -1.0f : 0.0f);
+  w[29] = w[29] * w[30];
+  w[10] = w[10] + w[29];
+  w[29] = p->kd;
+  w[29] = w[29] * w[5];
+  w[10] = w[10] + w[29];
+  w[29] = p->kp;
+  w[29] = w[29] * w[2];
+  w[10] = w[10] + w[29];
+  w[10] = -w[10];
+  *tau = w[10];
+  w[10] = p->period;
+  w[29] = p->n_gain[0];
+  w[8] = w[8] * w[29];
+  w[8] = w[8] * w[7];
+  w[2] = p->kappa;
+  w[9] = w[9] * w[2];
+  w[9] = w[9] * w[29];
+  w[4] = w[4] - w[3];
+  w[1] = w[1] - w[0];
+  w[6] = w[6] * w[1];
+  w[4] = w[4] + w[6];
+  w[4] = fabsf(w[4]);
+  w[9] = w[9] * w[4];
+  w[8] = w[8] - w[9];
+  w[8] = w[10] * w[8];
+  increment[0] = w[8];
   w[8] = p->n_gain[1];
-  w[0] = w[0] * w[8];
-  w[0] = w[0] * w[4];
-  w[5] = a[1];
-  w[5] = w[5] * w[9];
-  w[5] = w[5] * w[8];
-  w[5] = w[5] * w[3];
-  w[0] = w[0] - w[5];
-  rate[1] = w[0];
-  w[0] = sigma[2];
-  w[5] = p->n_gain[2];
-  w[0] = w[0] * w[5];
-  w[0] = w[0] * w[4];
-  w[8] = a[2];
-  w[8] = w[8] * w[9];
-  w[8] = w[8] * w[5];
-  w[8] = w[8] * w[3];
-  w[0] = w[0] - w[8];
-  rate[2] = w[0];
-  w[0] = sigma[3];
-  w[8] = p->n_gain[3];
-  w[0] = w[0] * w[8];
-  w[0] = w[0] * w[4];
-  w[5] = a[3];
-  w[5] = w[5] * w[9];
-  w[5] = w[5] * w[8];
-  w[5] = w[5] * w[3];
-  w[0] = w[0] - w[5];
-  rate[3] = w[0];
-  w[0] = sigma[4];
-  w[5] = p->n_gain[4];
-  w[0] = w[0] * w[5];
-  w[0] = w[0] * w[4];
-  w[8] = a[4];
-  w[8] = w[8] * w[9];
-  w[8] = w[8] * w[5];
-  w[8] = w[8] * w[3];
-  w[0] = w[0] - w[8];
-  rate[4] = w[0];
-  w[0] = sigma[5];
-  w[8] = p->n_gain[5];
-  w[0] = w[0] * w[8];
-  w[0] = w[0] * w[4];
-  w[5] = a[5];
-  w[5] = w[5] * w[9];
-  w[5] = w[5] * w[8];
-  w[5] = w[5] * w[3];
-  w[0] = w[0] - w[5];
-  rate[5] = w[0];
-  w[0] = sigma[6];
-  w[5] = p->n_gain[6];
-  w[0] = w[0] * w[5];
-  w[0] = w[0] * w[4];
-  w[8] = a[6];
-  w[8] = w[8] * w[9];
-  w[8] = w[8] * w[5];
-  w[8] = w[8] * w[3];
-  w[0] = w[0] - w[8];
-  rate[6] = w[0];
-  w[0] = sigma[7];
-  w[8] = p->n_gain[7];
-  w[0] = w[0] * w[8];
-  w[0] = w[0] * w[4];
-  w[5] = a[7];
-  w[5] = w[5] * w[9];
-  w[5] = w[5] * w[8];
-  w[5] = w[5] * w[3];
-  w[0] = w[0] - w[5];
-  rate[7] = w[0];
-  w[0] = sigma[8];
-  w[5] = p->n_gain[8];
-  w[0] = w[0] * w[5];
-  w[0] = w[0] * w[4];
-  w[8] = a[8];
-  w[8] = w[8] * w[9];
-  w[8] = w[8] * w[5];
-  w[8] = w[8] * w[3];
-  w[0] = w[0] - w[8];
-  rate[8] = w[0];
-  w[0] = sigma[9];
-  w[8] = p->n_gain[9];
-  w[0] = w[0] * w[8];
-  w[0] = w[0] * w[4];
-  w[4] = a[9];
-  w[4] = w[4] * w[9];
-  w[4] = w[4] * w[8];
-  w[4] = w[4] * w[3];
-  w[0] = w[0] - w[4];
-  rate[9] = w[0];
+  w[13] = w[13] * w[8];
+  w[13] = w[13] * w[7];
+  w[14] = w[14] * w[2];
+  w[14] = w[14] * w[8];
+  w[14] = w[14] * w[4];
+  w[13] = w[13] - w[14];
+  w[13] = w[10] * w[13];
+  increment[1] = w[13];
+  w[13] = p->n_gain[2];
+  w[15] = w[15] * w[13];
+  w[15] = w[15] * w[7];
+  w[16] = w[16] * w[2];
+  w[16] = w[16] * w[13];
+  w[16] = w[16] * w[4];
+  w[15] = w[15] - w[16];
+  w[15] = w[10] * w[15];
+  increment[2] = w[15];
+  w[15] = p->n_gain[3];
+  w[17] = w[17] * w[15];
+  w[17] = w[17] * w[7];
+  w[18] = w[18] * w[2];
+  w[18] = w[18] * w[15];
+  w[18] = w[18] * w[4];
+  w[17] = w[17] - w[18];
+  w[17] = w[10] * w[17];
+  increment[3] = w[17];
+  w[17] = p->n_gain[4];
+  w[19] = w[19] * w[17];
+  w[19] = w[19] * w[7];
+  w[20] = w[20] * w[2];
+  w[20] = w[20] * w[17];
+  w[20] = w[20] * w[4];
+  w[19] = w[19] - w[20];
+  w[19] = w[10] * w[19];
+  increment[4] = w[19];
+  w[19] = p->n_gain[5];
+  w[21] = w[21] * w[19];
+  w[21] = w[21] * w[7];
+  w[22] = w[22] * w[2];
+  w[22] = w[22] * w[19];
+  w[22] = w[22] * w[4];
+  w[21] = w[21] - w[22];
+  w[21] = w[10] * w[21];
+  increment[5] = w[21];
+  w[21] = p->n_gain[6];
+  w[23] = w[23] * w[21];
+  w[23] = w[23] * w[7];
+  w[24] = w[24] * w[2];
+  w[24] = w[24] * w[21];
+  w[24] = w[24] * w[4];
+  w[23] = w[23] - w[24];
+  w[23] = w[10] * w[23];
+  increment[6] = w[23];
+  w[23] = p->n_gain[7];
+  w[25] = w[25] * w[23];
+  w[25] = w[25] * w[7];
+  w[26] = w[26] * w[2];
+  w[26] = w[26] * w[23];
+  w[26] = w[26] * w[4];
+  w[25] = w[25] - w[26];
+  w[25] = w[10] * w[25];
+  increment[7] = w[25];
+  w[25] = p->n_gain[8];
+  w[27] = w[27] * w[25];
+  w[27] = w[27] * w[7];
+  w[28] = w[28] * w[2];
+  w[28] = w[28] * w[25];
+  w[28] = w[28] * w[4];
+  w[27] = w[27] - w[28];
+  w[27] = w[10] * w[27];
+  increment[8] = w[27];
+  w[27] = p->n_gain[9];
+  w[11] = w[11] * w[27];
+  w[11] = w[11] * w[7];
+  w[12] = w[12] * w[2];
+  w[12] = w[12] * w[27];
+  w[12] = w[12] * w[4];
+  w[11] = w[11] - w[12];
+  w[10] = w[10] * w[11];
+  increment[9] = w[10];
 }
 
-/* Neumaier's compensated sum: *sum + *comp is the running total. */
-static void iwp_nnc_f32_accumulate(float *sum, float *comp, float increment)
+/* The adaptive sums run over IWP_NNC_F32_NUM_ADAPTIVE_WHOLE entries in whole 4-lane
+ * vectors, then the rest (gcc -O2 vectorises only loops without a scalar remainder). */
+#define IWP_NNC_F32_NUM_ADAPTIVE_WHOLE (IWP_NNC_F32_NUM_ADAPTIVE / 4u * 4u)
+
+/* next = the adaptive state plus the increment, Neumaier's compensated sum (next + next_comp is
+ * the running total); 1 if the increment or the result is not finite. The larger magnitude is
+ * chosen and finiteness read through the IEEE single bits (an FP compare could trap, which stops
+ * gcc's if-conversion), so a loop of these has no branch and vectorises. Float only, as the
+ * portable math whose bit helpers it uses; the same sums as the branching form. */
+static IWP_INLINE uint32_t iwp_nnc_f32_add(const iwp_nnc_f32_state *s, uint32_t i, float increment,
+    float next[IWP_NNC_F32_NUM_ADAPTIVE], float next_comp[IWP_NNC_F32_NUM_ADAPTIVE])
 {
-  float total = *sum + increment;
-  if (fabsf(*sum) >= fabsf(increment)) {
-    *comp += (*sum - total) + increment;
-  } else {
-    *comp += (increment - total) + *sum;
-  }
-  *sum = total;
+  const float sum = s->adaptive[i];
+  const float total = sum + increment;
+  const uint32_t bs = iwp_nnc_f32_bits(sum) & 0x7fffffffu;
+  const uint32_t bi = iwp_nnc_f32_bits(increment) & 0x7fffffffu;
+  /* all ones when |sum| >= |increment|: the borrow of bi - bs - 1 (both below 2^31) */
+  const uint32_t sum_larger = 0u - ((bi - bs - 1u) >> 31u);
+  const float from_sum = (sum - total) + increment;
+  const float from_increment = (increment - total) + sum;
+  float check;
+  next[i] = total;
+  next_comp[i] = s->adaptive_comp[i] + iwp_nnc_f32_from_bits((iwp_nnc_f32_bits(from_sum) &
+      sum_larger) |
+      (iwp_nnc_f32_bits(from_increment) & ~sum_larger));
+  check = total + next_comp[i];
+  return (uint32_t)((iwp_nnc_f32_bits(increment) & 0x7f800000u) == 0x7f800000u) |
+      (uint32_t)((iwp_nnc_f32_bits(check) & 0x7f800000u) == 0x7f800000u);
 }
 
 void iwp_nnc_f32_adaptive(const iwp_nnc_f32_state *s, float estimate[IWP_NNC_F32_NUM_ADAPTIVE])
@@ -720,10 +831,37 @@ uint32_t iwp_nnc_f32_reset(iwp_nnc_f32_state *s)
   return IWP_NNC_F32_STATUS_OK;
 }
 
-/* out as a step leaves it before the law runs: x recorded, every value 0. */
-static void iwp_nnc_f32_clear(iwp_nnc_f32_output *out, const float x[IWP_NNC_F32_NUM_STATE])
+/* A fault of a measured step also counts as a consecutive fault (it widens the next dt). */
+static uint32_t iwp_nnc_f32_fault(iwp_nnc_f32_state *s, uint32_t status)
 {
+  if (s->consecutive_faults < UINT32_MAX) {
+    s->consecutive_faults += 1u;
+  }
+  return status;
+}/* The three entry points: the estimator's readings (x = [q1, v1, v2, ref]) with ref = (69) at t
+ * or ref given, or the full state x; then the law and the adaptation in one kernel call.
+ * The state is committed only without a fault. */
+uint32_t iwp_nnc_f32_step_full(iwp_nnc_f32_state *s, const float full[IWP_NNC_F32_NUM_STATE],
+    iwp_nnc_f32_output *out)
+{
+  const iwp_nnc_f32_params *p = &s->params;
+  float x[IWP_NNC_F32_NUM_STATE];
+  float tau;
+  uint32_t status = IWP_NNC_F32_STATUS_OK;
   uint32_t i;
+  uint32_t bad;
+  float estimate[IWP_NNC_F32_NUM_ADAPTIVE];
+  float increment[IWP_NNC_F32_NUM_ADAPTIVE];
+  float next[IWP_NNC_F32_NUM_ADAPTIVE];
+  float next_comp[IWP_NNC_F32_NUM_ADAPTIVE];
+  float z[IWP_NNC_F32_NUM_NEURONS_LANES];
+  float sigma[IWP_NNC_F32_NUM_NEURONS_LANES];
+  x[0] = full[0];
+  x[1] = full[1];
+  x[2] = full[2];
+  x[3] = full[3];
+  x[4] = full[4];
+  x[5] = full[5];
   out->tau = 0.0f;
   out->tau_unsaturated = 0.0f;
   out->y = 0.0f;
@@ -732,34 +870,26 @@ static void iwp_nnc_f32_clear(iwp_nnc_f32_output *out, const float x[IWP_NNC_F32
   for (i = 0u; i < IWP_NNC_F32_NUM_STATE; ++i) {
     out->x[i] = x[i];
   }
-}
-
-/* The law at x into out and the adaptive states after this period into next; commits
- * nothing (the callers do, once the status holds no fault). On a fault out->tau is 0. */
-static uint32_t iwp_nnc_f32_evaluate(const iwp_nnc_f32_state *s,
-    const float x[IWP_NNC_F32_NUM_STATE], iwp_nnc_f32_output *out,
-    float next[IWP_NNC_F32_NUM_ADAPTIVE], float next_comp[IWP_NNC_F32_NUM_ADAPTIVE])
-{
-  const iwp_nnc_f32_params *p = &s->params;
-  float tau;
-  uint32_t status = IWP_NNC_F32_STATUS_OK;
-  uint32_t i;
-  float estimate[IWP_NNC_F32_NUM_ADAPTIVE];
-  float rate[IWP_NNC_F32_NUM_ADAPTIVE];
-  float sigma[IWP_NNC_F32_NUM_NEURONS];
-  iwp_nnc_f32_clear(out, x);
-  for (i = 0u; i < IWP_NNC_F32_NUM_STATE; ++i) {
-    if (!iwp_nnc_f32_finite(x[i])) {
-      return IWP_NNC_F32_FAULT_NONFINITE_INPUT;
-    }
+  if (!s->initialised) {
+    return IWP_NNC_F32_FAULT_NOT_INITIALISED;
   }
-  iwp_nnc_f32_tracking_eq19(x, p, &out->y, &out->dy, &out->s);
+  if (!iwp_nnc_f32_finite(x[0]) || !iwp_nnc_f32_finite(x[1]) || !iwp_nnc_f32_finite(x[2]) ||
+      !iwp_nnc_f32_finite(x[3]) || !iwp_nnc_f32_finite(x[4]) || !iwp_nnc_f32_finite(x[5])) {
+    return IWP_NNC_F32_FAULT_NONFINITE_INPUT;
+  }
   iwp_nnc_f32_adaptive(s, estimate);
-  iwp_nnc_f32_activation_eq40(x, p, sigma);
-  tau = iwp_nnc_f32_control_eq39(x, sigma, estimate, p);
+  iwp_nnc_f32_activation_eq40(x, p, z);
+  for (i = IWP_NNC_F32_NUM_NEURONS; i < IWP_NNC_F32_NUM_NEURONS_LANES; ++i) {
+    z[i] = 0.0f;
+  }
+  /* the portable tanh, inlined: one loop with no call, vectorised on SIMD hosts */
+  for (i = 0u; i < IWP_NNC_F32_NUM_NEURONS_LANES; ++i) {
+    sigma[i] = iwp_nnc_f32_tanh(z[i]);
+  }
+  iwp_nnc_f32_control_eq39(x, p, sigma, estimate, &out->y, &out->dy, &out->s, &tau, increment);
   out->tau_unsaturated = tau;
   if (!iwp_nnc_f32_finite(tau)) {
-    return IWP_NNC_F32_FAULT_NONFINITE_OUTPUT;
+    return (IWP_NNC_F32_FAULT_NONFINITE_OUTPUT);
   }
   out->tau = tau;
   if (tau > p->saturation) {
@@ -769,129 +899,133 @@ static uint32_t iwp_nnc_f32_evaluate(const iwp_nnc_f32_state *s,
     out->tau = -p->saturation;
     status |= IWP_NNC_F32_STATUS_SATURATED;
   }
-  iwp_nnc_f32_rate_eq43(x, sigma, estimate, p, rate);
-  for (i = 0u; i < IWP_NNC_F32_NUM_ADAPTIVE; ++i) {
-    rate[i] *= p->period; /* forward Euler: the increment over one period */
-    next[i] = s->adaptive[i];
-    next_comp[i] = s->adaptive_comp[i];
-    iwp_nnc_f32_accumulate(&next[i], &next_comp[i], rate[i]);
-    if (!iwp_nnc_f32_finite(rate[i]) || !iwp_nnc_f32_finite(next[i] + next_comp[i])) {
-      out->tau = 0.0f;
-      return IWP_NNC_F32_FAULT_NONFINITE_OUTPUT;
-    }
+  bad = 0u;
+  for (i = 0u; i < IWP_NNC_F32_NUM_ADAPTIVE_WHOLE; ++i) {
+    bad |= iwp_nnc_f32_add(s, i, increment[i], next, next_comp);
   }
-  return status;
-}
-
-static void iwp_nnc_f32_commit_adaptive(iwp_nnc_f32_state *s,
-    const float next[IWP_NNC_F32_NUM_ADAPTIVE],
-    const float next_comp[IWP_NNC_F32_NUM_ADAPTIVE])
-{
-  uint32_t i;
+  for (i = IWP_NNC_F32_NUM_ADAPTIVE_WHOLE; i < IWP_NNC_F32_NUM_ADAPTIVE; ++i) {
+    bad |= iwp_nnc_f32_add(s, i, increment[i], next, next_comp);
+  }
+  if (bad != 0u) {
+    out->tau = 0.0f;
+    return (IWP_NNC_F32_FAULT_NONFINITE_OUTPUT);
+  }
   for (i = 0u; i < IWP_NNC_F32_NUM_ADAPTIVE; ++i) {
     s->adaptive[i] = next[i];
     s->adaptive_comp[i] = next_comp[i];
   }
-}
-
-uint32_t iwp_nnc_f32_step_full(iwp_nnc_f32_state *s, const float x[IWP_NNC_F32_NUM_STATE],
-    iwp_nnc_f32_output *out)
-{
-  uint32_t status;
-  float next[IWP_NNC_F32_NUM_ADAPTIVE];
-  float next_comp[IWP_NNC_F32_NUM_ADAPTIVE];
-  if (!s->initialised) {
-    iwp_nnc_f32_clear(out, x);
-    return IWP_NNC_F32_FAULT_NOT_INITIALISED;
-  }
-  status = iwp_nnc_f32_evaluate(s, x, out, next, next_comp);
-  if ((status & IWP_NNC_F32_FAULT_MASK) == 0u) {
-    iwp_nnc_f32_commit_adaptive(s, next, next_comp);
-  }
   return status;
 }
 
-/* Checks the readings q against the committed ones and estimates the velocities v; commits
- * nothing. */
-static uint32_t iwp_nnc_f32_measure(const iwp_nnc_f32_state *s,
-    const float q[IWP_NNC_F32_NUM_ENCODERS], float v[IWP_NNC_F32_NUM_ENCODERS])
-{
-  const iwp_nnc_f32_params *p = &s->params;
-  float max_speed[IWP_NNC_F32_NUM_ENCODERS];
-  float dt;
-  uint32_t i;
-  for (i = 0u; i < IWP_NNC_F32_NUM_ENCODERS; ++i) {
-    if (!iwp_nnc_f32_finite(q[i])) {
-      return IWP_NNC_F32_FAULT_NONFINITE_INPUT;
-    }
-    if (fabsf(q[i]) > p->max_angle) {
-      return IWP_NNC_F32_FAULT_ANGLE_RANGE;
-    }
-    v[i] = s->dq_est[i];
-  }
-  if (!s->primed) {
-    return IWP_NNC_F32_STATUS_OK;
-  }
-  /* a missed period widens both the allowed step and the difference quotient */
-  dt = p->period * (1.0f + (float)s->consecutive_faults);
-  max_speed[0] = p->max_pendulum_speed;
-  max_speed[1] = p->max_wheel_speed;
-  for (i = 0u; i < IWP_NNC_F32_NUM_ENCODERS; ++i) {
-    if (fabsf(q[i] - s->q_prev[i]) > max_speed[i] * dt) {
-      return IWP_NNC_F32_FAULT_ENCODER_JUMP;
-    }
-  }
-  for (i = 0u; i < IWP_NNC_F32_NUM_ENCODERS; ++i) {
-    v[i] = iwp_nnc_f32_velocity_estimate(q[i], s->q_prev[i], s->dq_est[i], dt, s->lowpass_gain);
-  }
-  return IWP_NNC_F32_STATUS_OK;
-}
 
 uint32_t iwp_nnc_f32_step_reference(iwp_nnc_f32_state *s, float q1, float q2,
     const float ref[IWP_NNC_F32_NUM_REF], iwp_nnc_f32_output *out)
 {
+  const iwp_nnc_f32_params *p = &s->params;
   float x[IWP_NNC_F32_NUM_STATE];
-  float q[IWP_NNC_F32_NUM_ENCODERS];
-  float v[IWP_NNC_F32_NUM_ENCODERS];
-  uint32_t status;
+  float tau;
+  uint32_t status = IWP_NNC_F32_STATUS_OK;
   uint32_t i;
+  uint32_t bad;
+  float estimate[IWP_NNC_F32_NUM_ADAPTIVE];
+  float increment[IWP_NNC_F32_NUM_ADAPTIVE];
   float next[IWP_NNC_F32_NUM_ADAPTIVE];
   float next_comp[IWP_NNC_F32_NUM_ADAPTIVE];
-  q[0] = q1;
-  q[1] = q2;
+  float z[IWP_NNC_F32_NUM_NEURONS_LANES];
+  float sigma[IWP_NNC_F32_NUM_NEURONS_LANES];
   x[0] = q1;
   x[1] = s->dq_est[0];
   x[2] = s->dq_est[1];
   x[3] = ref[0];
   x[4] = ref[1];
   x[5] = ref[2];
+  out->tau = 0.0f;
+  out->tau_unsaturated = 0.0f;
+  out->y = 0.0f;
+  out->dy = 0.0f;
+  out->s = 0.0f;
+  for (i = 0u; i < IWP_NNC_F32_NUM_STATE; ++i) {
+    out->x[i] = x[i];
+  }
   if (!s->initialised) {
-    iwp_nnc_f32_clear(out, x);
     return IWP_NNC_F32_FAULT_NOT_INITIALISED;
   }
-  status = iwp_nnc_f32_measure(s, q, v);
-  if (status == IWP_NNC_F32_STATUS_OK) {
-    x[1] = v[0];
-    x[2] = v[1];
-    status = iwp_nnc_f32_evaluate(s, x, out, next, next_comp);
-  } else {
-    iwp_nnc_f32_clear(out, x);
+  /* the readings: finite, within +-max_angle, steps within max speed x dt; a missed period
+   * widens both the allowed step and the difference quotient */
+  if (!iwp_nnc_f32_finite(q1)) {
+    return iwp_nnc_f32_fault(s, IWP_NNC_F32_FAULT_NONFINITE_INPUT);
   }
-  if ((status & IWP_NNC_F32_FAULT_MASK) != 0u) {
-    if (s->consecutive_faults < UINT32_MAX) {
-      s->consecutive_faults += 1u;
+  if (fabsf(q1) > p->max_angle) {
+    return iwp_nnc_f32_fault(s, IWP_NNC_F32_FAULT_ANGLE_RANGE);
+  }
+  if (!iwp_nnc_f32_finite(q2)) {
+    return iwp_nnc_f32_fault(s, IWP_NNC_F32_FAULT_NONFINITE_INPUT);
+  }
+  if (fabsf(q2) > p->max_angle) {
+    return iwp_nnc_f32_fault(s, IWP_NNC_F32_FAULT_ANGLE_RANGE);
+  }
+  if (s->primed) {
+    const float dt = p->period * (1.0f + (float)s->consecutive_faults);
+    if (fabsf(q1 - s->q_prev[0]) > p->max_pendulum_speed * dt ||
+        fabsf(q2 - s->q_prev[1]) > p->max_wheel_speed * dt) {
+      return iwp_nnc_f32_fault(s, IWP_NNC_F32_FAULT_ENCODER_JUMP);
     }
-    return status;
+    x[1] = iwp_nnc_f32_velocity_estimate(q1, s->q_prev[0], s->dq_est[0], dt, s->lowpass_gain);
+    x[2] = iwp_nnc_f32_velocity_estimate(q2, s->q_prev[1], s->dq_est[1], dt, s->lowpass_gain);
+    out->x[1] = x[1];
+    out->x[2] = x[2];
   }
-  for (i = 0u; i < IWP_NNC_F32_NUM_ENCODERS; ++i) {
-    s->q_prev[i] = q[i];
-    s->dq_est[i] = v[i];
+  /* x[0..2] are finite now: q1 was checked, and the jump check bounds each difference quotient
+   * by its max speed */
+  if (!iwp_nnc_f32_finite(x[3]) || !iwp_nnc_f32_finite(x[4]) || !iwp_nnc_f32_finite(x[5])) {
+    return iwp_nnc_f32_fault(s, IWP_NNC_F32_FAULT_NONFINITE_INPUT);
   }
+  iwp_nnc_f32_adaptive(s, estimate);
+  iwp_nnc_f32_activation_eq40(x, p, z);
+  for (i = IWP_NNC_F32_NUM_NEURONS; i < IWP_NNC_F32_NUM_NEURONS_LANES; ++i) {
+    z[i] = 0.0f;
+  }
+  /* the portable tanh, inlined: one loop with no call, vectorised on SIMD hosts */
+  for (i = 0u; i < IWP_NNC_F32_NUM_NEURONS_LANES; ++i) {
+    sigma[i] = iwp_nnc_f32_tanh(z[i]);
+  }
+  iwp_nnc_f32_control_eq39(x, p, sigma, estimate, &out->y, &out->dy, &out->s, &tau, increment);
+  out->tau_unsaturated = tau;
+  if (!iwp_nnc_f32_finite(tau)) {
+    return iwp_nnc_f32_fault(s, IWP_NNC_F32_FAULT_NONFINITE_OUTPUT);
+  }
+  out->tau = tau;
+  if (tau > p->saturation) {
+    out->tau = p->saturation;
+    status |= IWP_NNC_F32_STATUS_SATURATED;
+  } else if (tau < -p->saturation) {
+    out->tau = -p->saturation;
+    status |= IWP_NNC_F32_STATUS_SATURATED;
+  }
+  bad = 0u;
+  for (i = 0u; i < IWP_NNC_F32_NUM_ADAPTIVE_WHOLE; ++i) {
+    bad |= iwp_nnc_f32_add(s, i, increment[i], next, next_comp);
+  }
+  for (i = IWP_NNC_F32_NUM_ADAPTIVE_WHOLE; i < IWP_NNC_F32_NUM_ADAPTIVE; ++i) {
+    bad |= iwp_nnc_f32_add(s, i, increment[i], next, next_comp);
+  }
+  if (bad != 0u) {
+    out->tau = 0.0f;
+    return iwp_nnc_f32_fault(s, IWP_NNC_F32_FAULT_NONFINITE_OUTPUT);
+  }
+  s->q_prev[0] = q1;
+  s->q_prev[1] = q2;
+  s->dq_est[0] = x[1];
+  s->dq_est[1] = x[2];
   s->primed = 1u;
   s->consecutive_faults = 0u;
-  iwp_nnc_f32_commit_adaptive(s, next, next_comp);
+  for (i = 0u; i < IWP_NNC_F32_NUM_ADAPTIVE; ++i) {
+    s->adaptive[i] = next[i];
+    s->adaptive_comp[i] = next_comp[i];
+  }
   return status;
 }
+
 
 void iwp_nnc_f32_reference(const iwp_nnc_f32_params *p, float t, float ref[IWP_NNC_F32_NUM_REF])
 {
@@ -901,9 +1035,107 @@ void iwp_nnc_f32_reference(const iwp_nnc_f32_params *p, float t, float ref[IWP_N
 uint32_t iwp_nnc_f32_step(iwp_nnc_f32_state *s, float q1, float q2, float t,
     iwp_nnc_f32_output *out)
 {
-  float ref[IWP_NNC_F32_NUM_REF];
-  iwp_nnc_f32_reference(&s->params, t, ref);
-  return iwp_nnc_f32_step_reference(s, q1, q2, ref, out);
+  const iwp_nnc_f32_params *p = &s->params;
+  float x[IWP_NNC_F32_NUM_STATE];
+  float tau;
+  uint32_t status = IWP_NNC_F32_STATUS_OK;
+  uint32_t i;
+  uint32_t bad;
+  float estimate[IWP_NNC_F32_NUM_ADAPTIVE];
+  float increment[IWP_NNC_F32_NUM_ADAPTIVE];
+  float next[IWP_NNC_F32_NUM_ADAPTIVE];
+  float next_comp[IWP_NNC_F32_NUM_ADAPTIVE];
+  float z[IWP_NNC_F32_NUM_NEURONS_LANES];
+  float sigma[IWP_NNC_F32_NUM_NEURONS_LANES];
+  x[0] = q1;
+  x[1] = s->dq_est[0];
+  x[2] = s->dq_est[1];
+  iwp_nnc_f32_reference_eq69(t, p, &x[3]);
+  out->tau = 0.0f;
+  out->tau_unsaturated = 0.0f;
+  out->y = 0.0f;
+  out->dy = 0.0f;
+  out->s = 0.0f;
+  for (i = 0u; i < IWP_NNC_F32_NUM_STATE; ++i) {
+    out->x[i] = x[i];
+  }
+  if (!s->initialised) {
+    return IWP_NNC_F32_FAULT_NOT_INITIALISED;
+  }
+  /* the readings: finite, within +-max_angle, steps within max speed x dt; a missed period
+   * widens both the allowed step and the difference quotient */
+  if (!iwp_nnc_f32_finite(q1)) {
+    return iwp_nnc_f32_fault(s, IWP_NNC_F32_FAULT_NONFINITE_INPUT);
+  }
+  if (fabsf(q1) > p->max_angle) {
+    return iwp_nnc_f32_fault(s, IWP_NNC_F32_FAULT_ANGLE_RANGE);
+  }
+  if (!iwp_nnc_f32_finite(q2)) {
+    return iwp_nnc_f32_fault(s, IWP_NNC_F32_FAULT_NONFINITE_INPUT);
+  }
+  if (fabsf(q2) > p->max_angle) {
+    return iwp_nnc_f32_fault(s, IWP_NNC_F32_FAULT_ANGLE_RANGE);
+  }
+  if (s->primed) {
+    const float dt = p->period * (1.0f + (float)s->consecutive_faults);
+    if (fabsf(q1 - s->q_prev[0]) > p->max_pendulum_speed * dt ||
+        fabsf(q2 - s->q_prev[1]) > p->max_wheel_speed * dt) {
+      return iwp_nnc_f32_fault(s, IWP_NNC_F32_FAULT_ENCODER_JUMP);
+    }
+    x[1] = iwp_nnc_f32_velocity_estimate(q1, s->q_prev[0], s->dq_est[0], dt, s->lowpass_gain);
+    x[2] = iwp_nnc_f32_velocity_estimate(q2, s->q_prev[1], s->dq_est[1], dt, s->lowpass_gain);
+    out->x[1] = x[1];
+    out->x[2] = x[2];
+  }
+  /* x[0..2] are finite now: q1 was checked, and the jump check bounds each difference quotient
+   * by its max speed */
+  if (!iwp_nnc_f32_finite(x[3]) || !iwp_nnc_f32_finite(x[4]) || !iwp_nnc_f32_finite(x[5])) {
+    return iwp_nnc_f32_fault(s, IWP_NNC_F32_FAULT_NONFINITE_INPUT);
+  }
+  iwp_nnc_f32_adaptive(s, estimate);
+  iwp_nnc_f32_activation_eq40(x, p, z);
+  for (i = IWP_NNC_F32_NUM_NEURONS; i < IWP_NNC_F32_NUM_NEURONS_LANES; ++i) {
+    z[i] = 0.0f;
+  }
+  /* the portable tanh, inlined: one loop with no call, vectorised on SIMD hosts */
+  for (i = 0u; i < IWP_NNC_F32_NUM_NEURONS_LANES; ++i) {
+    sigma[i] = iwp_nnc_f32_tanh(z[i]);
+  }
+  iwp_nnc_f32_control_eq39(x, p, sigma, estimate, &out->y, &out->dy, &out->s, &tau, increment);
+  out->tau_unsaturated = tau;
+  if (!iwp_nnc_f32_finite(tau)) {
+    return iwp_nnc_f32_fault(s, IWP_NNC_F32_FAULT_NONFINITE_OUTPUT);
+  }
+  out->tau = tau;
+  if (tau > p->saturation) {
+    out->tau = p->saturation;
+    status |= IWP_NNC_F32_STATUS_SATURATED;
+  } else if (tau < -p->saturation) {
+    out->tau = -p->saturation;
+    status |= IWP_NNC_F32_STATUS_SATURATED;
+  }
+  bad = 0u;
+  for (i = 0u; i < IWP_NNC_F32_NUM_ADAPTIVE_WHOLE; ++i) {
+    bad |= iwp_nnc_f32_add(s, i, increment[i], next, next_comp);
+  }
+  for (i = IWP_NNC_F32_NUM_ADAPTIVE_WHOLE; i < IWP_NNC_F32_NUM_ADAPTIVE; ++i) {
+    bad |= iwp_nnc_f32_add(s, i, increment[i], next, next_comp);
+  }
+  if (bad != 0u) {
+    out->tau = 0.0f;
+    return iwp_nnc_f32_fault(s, IWP_NNC_F32_FAULT_NONFINITE_OUTPUT);
+  }
+  s->q_prev[0] = q1;
+  s->q_prev[1] = q2;
+  s->dq_est[0] = x[1];
+  s->dq_est[1] = x[2];
+  s->primed = 1u;
+  s->consecutive_faults = 0u;
+  for (i = 0u; i < IWP_NNC_F32_NUM_ADAPTIVE; ++i) {
+    s->adaptive[i] = next[i];
+    s->adaptive_comp[i] = next_comp[i];
+  }
+  return status;
 }
 
 void iwp_nnc_f32_estimator(const iwp_nnc_f32_state *s, float q_prev[IWP_NNC_F32_NUM_ENCODERS],
