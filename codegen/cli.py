@@ -13,7 +13,10 @@ Exit codes (the README's table is this list):
   4  `experiment` or `sweep` cannot run: the library is missing, stale, or was built for another layout
      (also `excite`, `record`, `identify`, which simulate through it)
   5  `identify` refused: the logs do not excite every parameter (the message names which and why)
-  130  `sweep` interrupted (Ctrl-C): the same command resumes it
+  6  the output cannot be written (--out names a file, a path under a file, a read-only or full
+     file system, a folder that was not generated): one line naming the path; nothing changed
+  130  interrupted (SIGINT): generate leaves its output folder as it was; the same `sweep`
+       command resumes it
 """
 import argparse
 import sys
@@ -25,6 +28,7 @@ from codegen import stability
 from codegen import config as config_module
 from codegen.controllers import CONTROLLER_NAMES
 
+from . import atomic_output
 from . import generate as generate_module
 from . import resources
 
@@ -34,7 +38,8 @@ EXIT_UNSTABLE = 3
 EXIT_NO_LIBRARY = 4
 EXIT_NOT_EXCITED = 5
 EXIT_BAD_LOG = EXIT_BAD_CONFIG  # a bad log or excitation file is bad input too
-EXIT_INTERRUPTED = 130
+EXIT_CANNOT_WRITE = 6
+EXIT_INTERRUPTED = 130  # 128 + SIGINT, as a shell reports it
 
 
 def version():
@@ -284,7 +289,11 @@ def _experiment(args):
     except (binding.LibraryError, experiment.ExperimentError) as error:
         print(f"iwp: cannot run the experiment:\n{error}", file=sys.stderr)
         return EXIT_NO_LIBRARY
-    for path in experiment.write_results(exp, args.out):
+    try:
+        paths = experiment.write_results(exp, args.out)
+    except OSError as error:
+        raise atomic_output.OutputError(f"{args.out}: cannot write: {error.strerror or error}") from None
+    for path in paths:
         print(f"wrote {path}")
     for name in exp.controllers:
         best = exp.best(name)
@@ -352,7 +361,8 @@ def main(argv=None):
         if args.command == "report":
             from . import traceability
             cfg = config_module.load_config(args.config)
-            print(f"wrote {report.write(args.out, traceability.trace_of_config(cfg))}")
+            text = report.render(traceability.trace_of_config(cfg))
+            print(f"wrote {atomic_output.write_file(args.out, text)}")
         elif args.command == "stability":
             cfg = config_module.load_config(args.config)
             print(stability.table_markdown(cfg), end="")
@@ -370,6 +380,12 @@ def main(argv=None):
     except stability.StabilityError as error:
         print(f"iwp: refused:\n{error}", file=sys.stderr)
         return EXIT_UNSTABLE
+    except atomic_output.OutputError as error:
+        print(f"iwp: {error}", file=sys.stderr)
+        return EXIT_CANNOT_WRITE
+    except KeyboardInterrupt:
+        print("iwp: interrupted (generate leaves its output folder as it was)", file=sys.stderr)
+        return EXIT_INTERRUPTED
     return EXIT_OK
 
 

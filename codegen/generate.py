@@ -28,9 +28,10 @@ from codegen import stability
 from codegen import config as config_module
 from derive.symbols import dq1, dq2, g, q1, q2, tau, theta
 
-from . import backend as backends, controllers, emit, kit, portable_math, spec as spec_module, traceability
+from . import atomic_output, backend as backends, controllers, emit, kit, portable_math, spec as spec_module, traceability
 from .controllers import Kernel
 
+MARKER = "manifest.json"  # every generated folder has it; write_tree replaces no folder without it
 RUNTIME_FOLDER = kit.SIM_DIR  # c_runtime's generated half lives beside its copy, in the kit's sim/
 
 
@@ -197,30 +198,13 @@ def generate(config_path, out_dir, *, allow_unstable=False, controllers=controll
 
     Returns a Written(path, changed) per output file. Raises ConfigError for a bad config,
     StabilityError when a condition a requested controller needs is violated (unless
-    allow_unstable: the affected files then say so in their banners and in manifest.json)."""
+    allow_unstable: the affected files then say so in their banners and in manifest.json), OutputError
+    when out_dir cannot be written (codegen/atomic_output.py)."""
+    atomic_output.check_target(out_dir, MARKER)  # before the long work: a bad --out fails at once
     cfg = config_module.load_config(config_path)
     stability.require_stable(cfg, allow_unstable=allow_unstable, controllers=tuple(controllers))
     names = tuple(n for n in CONTROLLER_ORDER if n in controllers)
-    out_dir = Path(out_dir)
-    written = []
-    produced = set()
-    for name, text in outputs(cfg, names, progress):
-        path = out_dir / name
-        path.parent.mkdir(parents=True, exist_ok=True)
-        changed = not path.exists() or path.read_text() != text
-        if changed:  # keep timestamps: no needless C rebuild
-            path.write_text(text)
-        written.append(Written(path, changed))
-        produced.add(path)
-    # a subset: drop the other controllers' files (and the simulator's list) of an earlier run
-    stale = [out_dir / n / f"iwp_{n}_{b.name}{ext}" for n in CONTROLLER_ORDER if n not in names
-             for b in backends.BACKENDS for ext in (".h", ".c", ".spec.json")]
-    stale += [out_dir / kit.examples.example_path(n, b.name) for n in CONTROLLER_ORDER if n not in names
-              for b in backends.BACKENDS]
-    stale += [out_dir / RUNTIME_FOLDER / f for f in ("iwp_controllers.h", "iwp_layout_f32.c", "iwp_layout_f64.c",
-                                                     *kit.resources.C_RUNTIME_FILES)]
-    for path in stale:
-        if path not in produced and path.is_file():
-            path.unlink()
-            written.append(Written(path, True, removed=True))
-    return written
+    # the whole folder or nothing (a full disk or an interrupt leaves the old one); a subset drops
+    # the other controllers' files of an earlier run with it
+    return [Written(path, state != "unchanged", state == "removed")
+            for path, state in atomic_output.write_tree(out_dir, outputs(cfg, names, progress), marker=MARKER)]

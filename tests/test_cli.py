@@ -134,8 +134,9 @@ def test_a_subset_removes_the_other_controllers_files_of_an_earlier_run(repo, tm
     # model_based and rac: 2 precisions x (spec, .h, .c, example main) each, and the simulator's sim/
     # (its generated list and layout tables, 3 files, and the copies of c_runtime/)
     from codegen import resources
-    assert out.count("removed ") == 2 * 2 * 4 + 3 + len(resources.C_RUNTIME_FILES) and not list((tmp_path / "rac").iterdir())
-    assert not list((tmp_path / "sim").iterdir()) and not list((tmp_path / "examples").glob("iwp_rac_*"))
+    assert out.count("removed ") == 2 * 2 * 4 + 3 + len(resources.C_RUNTIME_FILES)
+    assert not list((tmp_path / "rac").glob("*"))
+    assert not list((tmp_path / "sim").glob("*")) and not list((tmp_path / "examples").glob("iwp_rac_*"))
     assert (tmp_path / "nnc" / "iwp_nnc_f64.c").is_file()
 
 

@@ -46,8 +46,10 @@ def test_readme_commands_run_from_the_venv_or_make(repo):
 def test_the_exit_code_table_lists_the_codes_of_iwp_help(repo):
     from codegen import cli
     readme = (repo / "README.md").read_text()
-    table = dict(re.findall(r"^\| (\d) \| (.+?) \|$", readme, re.M))
-    help_codes = re.findall(r"^  (\d)  ", cli.__doc__, re.M)
-    assert sorted(table) == sorted(help_codes) == ["0", "1", "2", "3", "4", "5"]
-    for constant in (cli.EXIT_OK, cli.EXIT_BAD_CONFIG, cli.EXIT_UNSTABLE, cli.EXIT_NO_LIBRARY, cli.EXIT_NOT_EXCITED):
+    block = readme.split("| code | meaning |\n", 1)[1].split("\n\n", 1)[0]  # the exit-code table alone
+    table = dict(re.findall(r"^\| (\d+) \| (.+?) \|$", block, re.M))
+    help_codes = re.findall(r"^  (\d+)  ", cli.__doc__, re.M)
+    assert sorted(table, key=int) == sorted(help_codes, key=int) == ["0", "1", "2", "3", "4", "5", "6", "130"]
+    for constant in (cli.EXIT_OK, cli.EXIT_BAD_CONFIG, cli.EXIT_UNSTABLE, cli.EXIT_NO_LIBRARY, cli.EXIT_NOT_EXCITED,
+                     cli.EXIT_CANNOT_WRITE, cli.EXIT_INTERRUPTED):
         assert str(constant) in table
