@@ -28,13 +28,15 @@ CONTROLLERS ?=
 ALLOW_UNSTABLE ?=
 GENERATE_FLAGS := $(if $(CONTROLLERS),--controllers $(CONTROLLERS)) \
                   $(if $(filter 1 yes true,$(ALLOW_UNSTABLE)),--allow-unstable)
-APT_PACKAGES := build-essential libeigen3-dev cmake
+# clang and its libFuzzer/sanitizer runtime (libclang-rt-14-dev): the fuzz targets of c_runtime/fuzz
+APT_PACKAGES := build-essential libeigen3-dev cmake clang libclang-rt-14-dev
+FUZZ_SECONDS ?= 600
 # the C build of a kit compiles in parallel
 JOBS ?= $(shell nproc 2>/dev/null || echo 1)
 # make bench counts instructions with callgrind
 BENCH_APT_PACKAGES := valgrind
 
-.PHONY: setup system-deps generate golden build run-examples test bench report stability experiment identify-demo clean
+.PHONY: setup system-deps generate golden build run-examples test bench report stability experiment sweep identify-demo fuzz clean
 
 system-deps:
 	@missing=""; \
@@ -80,8 +82,18 @@ stability: setup
 experiment: generate
 	$(PY) -m codegen.cli experiment --config $(CONFIG) --kit $(OUT) --out $(RESULTS) $(if $(filter 1 yes true,$(ALLOW_UNSTABLE)),--allow-unstable)
 
+# The worked robustness study (README, issue 11): results/sweep/ (committed) is its output; a fresh
+# run each time (an interrupted `iwp sweep` resumes, but not across a rebuilt library).
+sweep: generate
+	rm -rf results/sweep
+	$(PY) -m codegen.cli sweep --config configs/sweeps/robustness.toml --runs 1000 --out results/sweep
+
 test: setup
 	$(PY) -m pytest -q
+
+# libFuzzer + ASan + UBSan on every generated controller, FUZZ_SECONDS each (c_runtime/fuzz/).
+fuzz: generate
+	$(PY) c_runtime/fuzz/fuzz.py run --seconds $(FUZZ_SECONDS)
 
 # Speed ratios measured side by side in one run (never asserted in tests), after the pipeline's own
 # timings (generate cold and warm, the C build); BENCH_TEST=1 also times make test.

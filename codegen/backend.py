@@ -17,7 +17,7 @@ import sympy as sp
 from sympy.codegen.ast import float32, float64, real
 from sympy.printing.c import C99CodePrinter
 
-from . import c_printer, sympy_to_casadi
+from . import c_printer, escape, sympy_to_casadi
 
 TEMPLATES = Path(__file__).resolve().parent / "templates"
 WIDTH = 100                 # columns of every generated comment line
@@ -25,7 +25,8 @@ EXPRESSION_CHARS = 600      # a longer expression is shown up to here (at a toke
 
 
 def c_comment(text):
-    return text.replace("*/", "* /").replace("/*", "/ *")
+    """text safe inside a C block comment (codegen/escape.py: also newlines, trigraphs, non-ASCII)."""
+    return escape.c_comment(text)
 
 
 def wrap(text, indent, first=None, width=WIDTH):

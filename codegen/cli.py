@@ -1,4 +1,5 @@
-"""The `iwp` command: generate, report, stability, experiment, configs, excite, record, identify.
+"""The `iwp` command: generate, report, stability, experiment, configs, excite, record, identify,
+sweep.
 
 --config takes a file or the name of a shipped config (`iwp configs` lists them): `iwp generate
 --config paper --out DIR` works from any directory, from a checkout or a pip install.
@@ -6,12 +7,16 @@
 Exit codes (the README's table is this list):
   0  done
   1  an unexpected internal error (a bug: please report the traceback)
-  2  bad input: the config file, a command-line option (argparse also exits 2 for bad usage)
+  2  bad input: the config or sweep file, a command-line option (argparse also exits 2 for bad usage)
   3  refused: the config breaks a stability condition a requested controller needs
      (`stability`: at least one condition is violated)
-  4  `experiment` cannot run: the library is missing, stale, or was built for another layout
+  4  `experiment` or `sweep` cannot run: the library is missing, stale, or was built for another layout
      (also `excite`, `record`, `identify`, which simulate through it)
   5  `identify` refused: the logs do not excite every parameter (the message names which and why)
+  6  the output cannot be written (--out names a file, a path under a file, a read-only or full
+     file system, a folder that was not generated): one line naming the path; nothing changed
+  130  interrupted (SIGINT): generate leaves its output folder as it was; the same `sweep`
+       command resumes it
 """
 import argparse
 import sys
@@ -23,6 +28,7 @@ from codegen import stability
 from codegen import config as config_module
 from codegen.controllers import CONTROLLER_NAMES
 
+from . import atomic_output
 from . import generate as generate_module
 from . import resources
 
@@ -32,6 +38,8 @@ EXIT_UNSTABLE = 3
 EXIT_NO_LIBRARY = 4
 EXIT_NOT_EXCITED = 5
 EXIT_BAD_LOG = EXIT_BAD_CONFIG  # a bad log or excitation file is bad input too
+EXIT_CANNOT_WRITE = 6
+EXIT_INTERRUPTED = 130  # 128 + SIGINT, as a shell reports it
 
 
 def version():
@@ -107,6 +115,19 @@ def _parser():
                      help="a kit folder written by `iwp generate --out DIR` (or its manifest.json), with its "
                           "libraries built by `make -C DIR sim` (default: this checkout's generated/ and build/)")
     _identification_parsers(sub)
+
+    swp = sub.add_parser("sweep", help="a Monte-Carlo robustness study of the controllers (sweep.md, figures, "
+                                       "a Parquet/CSV table of every run)")
+    swp.add_argument("--config", required=True,
+                     help="sweep file naming its base config, e.g. configs/sweeps/robustness.toml")
+    swp.add_argument("--runs", type=_positive_int, help="samples (default: the sweep file's sweep.runs)")
+    swp.add_argument("--out", required=True, help="output folder; an interrupted sweep there resumes")
+    swp.add_argument("--scheduler", metavar="ADDRESS",
+                     help="run the chunks on this Dask scheduler (needs the [cluster] extra)")
+    swp.add_argument("--workers", type=_positive_int, help="local threads (default: every core)")
+    swp.add_argument("--format", choices=("parquet", "csv"),
+                     help="the table's format (default: parquet when pyarrow is installed, else csv)")
+    swp.add_argument("--no-progress", action="store_true", help="no progress bar")
     return parser
 
 
@@ -268,7 +289,11 @@ def _experiment(args):
     except (binding.LibraryError, experiment.ExperimentError) as error:
         print(f"iwp: cannot run the experiment:\n{error}", file=sys.stderr)
         return EXIT_NO_LIBRARY
-    for path in experiment.write_results(exp, args.out):
+    try:
+        paths = experiment.write_results(exp, args.out)
+    except OSError as error:
+        raise atomic_output.OutputError(f"{args.out}: cannot write: {error.strerror or error}") from None
+    for path in paths:
         print(f"wrote {path}")
     for name in exp.controllers:
         best = exp.best(name)
@@ -285,6 +310,31 @@ def _with_library(args):
     except binding.LibraryError as error:
         print(f"iwp: cannot simulate:\n{error}", file=sys.stderr)
         return EXIT_NO_LIBRARY
+
+
+def _sweep(args):
+    from simulation import binding, sweep, sweep_report, sweep_spec  # numpy, pydantic, matplotlib: only here
+    try:
+        study = sweep_spec.load_sweep(args.config, runs=args.runs)
+        path = sweep.run_sweep(study, args.out, scheduler=args.scheduler, workers=args.workers,
+                               progress=not args.no_progress, fmt=args.format)
+    except sweep_spec.SweepError as error:
+        print(f"iwp: bad sweep:\n{error}", file=sys.stderr)
+        return EXIT_BAD_CONFIG
+    except binding.LibraryError as error:
+        print(f"iwp: cannot run the sweep:\n{error}", file=sys.stderr)
+        return EXIT_NO_LIBRARY
+    except KeyboardInterrupt:
+        return EXIT_INTERRUPTED
+    print(f"wrote {path}")
+    for name in ("sweep.md", *sweep_report.FIGURES):
+        print(f"wrote {path.parent / name}")
+    info = sweep_report.summary(study, sweep.read_table(path, sweep.schema(study)))
+    for name, d in info.items():
+        sh, (lo, med, hi) = d["shares"], d["quantiles"]["e1_rms"]
+        print(f"{name:12s} tracked {100 * sh['tracked']:5.1f} %, degraded {100 * sh['degraded']:5.1f} %, lost "
+              f"{100 * sh['lost']:5.1f} %; e1 RMS median {med:.4f} rad [5 %: {lo:.4f}, 95 %: {hi:.4f}]")
+    return EXIT_OK
 
 
 def _configs():
@@ -311,7 +361,8 @@ def main(argv=None):
         if args.command == "report":
             from . import traceability
             cfg = config_module.load_config(args.config)
-            print(f"wrote {report.write(args.out, traceability.trace_of_config(cfg))}")
+            text = report.render(traceability.trace_of_config(cfg))
+            print(f"wrote {atomic_output.write_file(args.out, text)}")
         elif args.command == "stability":
             cfg = config_module.load_config(args.config)
             print(stability.table_markdown(cfg), end="")
@@ -321,12 +372,20 @@ def main(argv=None):
             return _experiment(args)
         elif args.command in ("excite", "record", "identify"):
             return _with_library(args)
+        elif args.command == "sweep":
+            return _sweep(args)
     except (config_module.ConfigError, resources.UnknownConfig) as error:
         print(f"iwp: bad configuration:\n{error}", file=sys.stderr)
         return EXIT_BAD_CONFIG
     except stability.StabilityError as error:
         print(f"iwp: refused:\n{error}", file=sys.stderr)
         return EXIT_UNSTABLE
+    except atomic_output.OutputError as error:
+        print(f"iwp: {error}", file=sys.stderr)
+        return EXIT_CANNOT_WRITE
+    except KeyboardInterrupt:
+        print("iwp: interrupted (generate leaves its output folder as it was)", file=sys.stderr)
+        return EXIT_INTERRUPTED
     return EXIT_OK
 
 

@@ -13,7 +13,11 @@ binding can import it without SymPy or codegen):
 """
 import numpy as np
 
-SUBSTEPS = 10
+# RK4 sub-steps per period. One moves q1 by at most 7.6e-11 rad and q2 by 9.0e-7 rad from a
+# 40-sub-step run over 10 s (72 runs: every controller, ideal and with encoders, paper, heavy-wheel
+# and fast-small, theta x 0.8, 1, 1.2), against one encoder count of 1.6e-3 rad (q1) and 3.1e-3
+# rad (q2): simulation/accuracy.py measures it, tests/test_substeps.py keeps it so.
+SUBSTEPS = 1
 PHASE_SEED = 0
 WINDOW = (5.0, 10.0)  # s
 WINDOW_EPS = 1e-9
