@@ -95,6 +95,11 @@ TOLERANCES = {
     # measured <= 8.7e-14 on every signal (tau), t and qd identical.
     ("run", "f64", "ideal"): {"t": 0.0, "q": 1e-12, "dq": 1e-12, "qd": 1e-12, "y": 1e-12, "tau": 1e-12,
                               "tau_mean": 1e-12, "adaptive": 1e-12},
+    # configs/projection.toml (Gamma 200-500x, N 10x fast-small's): the aggressive adaptation amplifies
+    # the plant integrators' last-bit differences over 10 s; measured 1.8e-9 (nnc tau), 5.1e-10
+    # (nnc adaptive), 1.5e-10 (rac tau). The per-step check on the C's log stays tight.
+    ("run", "f64", "projection"): {"t": 0.0, "q": 1e-8, "dq": 1e-8, "qd": 1e-12, "y": 1e-8, "tau": 1e-8,
+                                   "tau_mean": 1e-8, "adaptive": 1e-8},
     # float, ideal measurements, vs the (double) reference: measured q 5.6e-4 (the wheel angle), dq
     # 1.0e-3, qd 6.4e-7 (float's t and sin), y 4.5e-4, adaptive 4.9e-4, tau_mean 5.5e-4, tau 4.7e-2:
     # in sliding s hovers near 0 (model_based: rms y ~ 3e-6 rad), where float decides sgn(s)
@@ -731,9 +736,9 @@ def test_run_float_matches_the_reference(libs, controller, cfg, ideal):
 @pytest.mark.parametrize("controller", ("rac", "nnc"))
 def test_projection_run_double_matches_the_reference(projection_build, controller):
     """The C with the projection on (aggressive Gamma and N, estimates clipped to their boxes) against
-    the reference's projection: free-running with ideal measurements as tight as the paper's law,
-    per step on the C's log (law, update, clip), and STATUS_PROJECTED on exactly the reference's
-    clipped steps."""
+    the reference's projection: free-running with ideal measurements (TOLERANCES' projection row),
+    per step on the C's log (law, update, clip) tightly, and STATUS_PROJECTED on exactly the
+    reference's clipped steps."""
     _, cfg, plibs = projection_build
     lib = plibs["f64"]
     log = lib.run(controller, binding.sim_options_from_config(cfg, ideal=True), binding.steps_from_config(cfg),
@@ -741,7 +746,8 @@ def test_projection_run_double_matches_the_reference(projection_build, controlle
     rp = R.load(cfg)
     r = R.simulate(controller, rp, rp["n_steps"], ideal=True)
     assert not (log["status"] & binding.FAULT_MASK).any()
-    assert_run_within(f"{controller} projection f64 ideal", run_errors(log, r), TOLERANCES[("run", "f64", "ideal")])
+    assert_run_within(f"{controller} projection f64 ideal", run_errors(log, r),
+                      TOLERANCES[("run", "f64", "projection")])
     bit = next(b["value"] for b in lib.spec(controller)["status_bits"] if b["name"] == "STATUS_PROJECTED")
     projected = (log["status"] & bit) != 0
     assert projected.sum() > 50 and np.array_equal(projected, r["projected"])
