@@ -49,8 +49,11 @@ class Format:
     kbits: int         # |k| < 2^kbits in the trig reduction
     trig_parts: int    # pieces of pi/2
     literal: str       # literal suffix
-    # measured by `make mathcheck` (exhaustive f32 / 1e7 random f64 against MPFR); asserted there
+    # the bound `make mathcheck` asserts (the aim: 1 ulp) ...
     max_ulp: dict = field(default_factory=dict, compare=False, hash=False)
+    # ... and the maxima it measured, rounded up to 0.01 ulp: every float of each range for f32,
+    # 2 x 10^7 random doubles for f64 (results/portable_math.md); mathcheck fails if they change
+    measured: dict = field(default_factory=dict, compare=False, hash=False)
 
     @property
     def ubits(self):
@@ -61,10 +64,11 @@ class Format:
         return (1 << (self.exp_bits - 1)) - 1
 
 
-F32 = Format("f32", "float", "uint32_t", 24, 8, 10, 4, "f",
-             max_ulp={"sin": 1.0, "cos": 1.0, "tanh": 1.5, "exp": 1.0})
-F64 = Format("f64", "double", "uint64_t", 53, 11, 20, 4, "",
-             max_ulp={"sin": 1.0, "cos": 1.0, "tanh": 1.5, "exp": 1.0})
+_BOUND = {"sin": 1.0, "cos": 1.0, "tanh": 1.0, "exp": 1.0}
+F32 = Format("f32", "float", "uint32_t", 24, 8, 10, 4, "f", max_ulp=_BOUND,
+             measured={"sin": 0.80, "cos": 0.81, "tanh": 0.88, "exp": 0.87})
+F64 = Format("f64", "double", "uint64_t", 53, 11, 20, 4, "", max_ulp=_BOUND,
+             measured={"sin": 0.79, "cos": 0.78, "tanh": 0.85, "exp": 0.86})
 FORMATS = {"f32": F32, "f64": F64}
 
 mp.mp.prec = 300

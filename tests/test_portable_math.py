@@ -49,14 +49,14 @@ def test_sampled_error_is_within_the_stated_bound(checker, function, precision, 
     interval = mathcheck.CORE[function] if core else None
     row = mathcheck.run(checker, precision, function, "sample", n, seed=7, interval=interval)
     assert row["nonfinite"] == 0, row
-    assert row["max_ulp"] <= portable_math.FORMATS[precision].max_ulp[function], row
+    assert row["max_ulp"] <= portable_math.FORMATS[precision].measured[function], row
 
 
 def test_the_generated_comment_states_the_ranges_and_bounds():
     text = portable_math.render("pm", "f32")
     c = portable_math.constants("f32")
     assert f"|x| <= {c['trig_range']}" in text
-    for function, bound in portable_math.F32.max_ulp.items():
+    for function, bound in portable_math.F32.measured.items():
         assert f"max {bound}" in text or f"/ {bound} ulp" in text, function
 
 

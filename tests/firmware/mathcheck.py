@@ -8,6 +8,7 @@ comment states (portable_math.F32/F64.max_ulp) and writes results/portable_math.
 The C side is tests/firmware/mathcheck.c; each run is one process (a few minutes at most).
 """
 import argparse
+import math
 import concurrent.futures
 import platform
 import subprocess
@@ -67,17 +68,27 @@ def run(exe, precision, function, mode, n, seed=1, interval=None):
 
 
 def check(rows):
-    failures = []
+    """Every maximum below the bound, and the maxima the generated comment states still right."""
+    failures, maxima = [], {}
     for row in rows:
-        bound = portable_math.FORMATS[row["precision"]].max_ulp[row["function"]]
-        if row["max_ulp"] > bound or row["nonfinite"]:
+        fmt = portable_math.FORMATS[row["precision"]]
+        key = (row["precision"], row["function"])
+        maxima[key] = max(maxima.get(key, 0.0), row["max_ulp"])
+        if row["max_ulp"] >= fmt.max_ulp[row["function"]] or row["nonfinite"]:
             failures.append(f"{row['precision']} {row['function']}: {row['max_ulp']} ulp at {row['at']} "
-                            f"({row['nonfinite']} non-finite) > stated {bound}")
+                            f"({row['nonfinite']} non-finite), bound {fmt.max_ulp[row['function']]}")
+    for (precision, function), worst in maxima.items():
+        stated = portable_math.FORMATS[precision].measured[function]
+        if math.ceil(worst * 100) / 100 != stated:
+            failures.append(f"{precision} {function}: measured {worst:.4f} ulp, the comment states {stated}: "
+                            "update measured= in codegen/portable_math.py")
     return failures
 
 
 def report(rows):
     lines = ["# Portable math: measured accuracy", "",
+             "Every maximum must be below 1 ulp, and the maxima rounded up to 0.01 ulp are what the generated "
+             "comment states (codegen/portable_math.py, measured=).", "",
              "Written by `make mathcheck` (tests/firmware/mathcheck.py; C side tests/firmware/mathcheck.c) on "
              f"{platform.machine()}, {platform.system()}, gcc -O2 -ffp-contract=off. Error in ulp of the result's "
              "binade against the exact value: f32 against glibc's double functions (correct to ~2^-52, far below "
