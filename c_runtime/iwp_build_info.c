@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: BSD-3-Clause */
 /* Build identification of one shared library, compiled once per precision (C99):
  * -DIWP_PRECISION=32|64 and -DIWP_SOURCES_HASH="<sha256>", the sha256 of the concatenated bytes
  * of generated/manifest.json's "hashed_sources" as the Makefile computed them at build time.

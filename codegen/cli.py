@@ -1,4 +1,7 @@
-"""The `iwp` command: generate, report, stability, experiment.
+"""The `iwp` command: generate, report, stability, experiment, configs, excite, record, identify.
+
+--config takes a file or the name of a shipped config (`iwp configs` lists them): `iwp generate
+--config paper --out DIR` works from any directory, from a checkout or a pip install.
 
 Exit codes (the README's table is this list):
   0  done
@@ -7,6 +10,8 @@ Exit codes (the README's table is this list):
   3  refused: the config breaks a stability condition a requested controller needs
      (`stability`: at least one condition is violated)
   4  `experiment` cannot run: the library is missing, stale, or was built for another layout
+     (also `excite`, `record`, `identify`, which simulate through it)
+  5  `identify` refused: the logs do not excite every parameter (the message names which and why)
 """
 import argparse
 import sys
@@ -19,11 +24,14 @@ from codegen import config as config_module
 from codegen.controllers import CONTROLLER_NAMES
 
 from . import generate as generate_module
+from . import resources
 
 EXIT_OK = 0
 EXIT_BAD_CONFIG = 2
 EXIT_UNSTABLE = 3
 EXIT_NO_LIBRARY = 4
+EXIT_NOT_EXCITED = 5
+EXIT_BAD_LOG = EXIT_BAD_CONFIG  # a bad log or excitation file is bad input too
 
 
 def version():
@@ -60,8 +68,8 @@ def _parser():
     sub = parser.add_subparsers(dest="command", required=True)
 
     gen = sub.add_parser("generate", help="derive, check the config and write generated/")
-    gen.add_argument("--config", required=True, help="TOML configuration, e.g. configs/paper.toml")
-    gen.add_argument("--out", default="generated", help="output folder (default: generated)")
+    gen.add_argument("--config", required=True, help="TOML configuration file, or a shipped config's name (paper)")
+    gen.add_argument("--out", default="generated", help="output folder, the kit (default: generated)")
     gen.add_argument("--controllers", type=_controller_list, default=CONTROLLER_NAMES, metavar="LIST",
                      help=f"comma-separated subset of {','.join(CONTROLLER_NAMES)} (default: all); the "
                           "stability gate checks only the conditions these need")
@@ -73,16 +81,20 @@ def _parser():
     rep = sub.add_parser("report", help="write the derivation report")
     rep.add_argument("--out", default="generated/derivation_report.md",
                      help="the Markdown file to write (default: generated/derivation_report.md)")
-    rep.add_argument("--config", default="configs/paper.toml",
-                     help="the config whose controllers' kernels the report traces to C (default: configs/paper.toml)")
+    rep.add_argument("--config", default="paper",
+                     help="the config whose controllers' kernels the report traces to C (default: the shipped paper)")
 
     stab = sub.add_parser("stability", help="print the stability-condition table of a config (exit 3 if one is "
                                             "violated)")
-    stab.add_argument("--config", required=True, help="TOML configuration, e.g. configs/spong-2001.toml")
+    stab.add_argument("--config", required=True, help="TOML configuration file, or a shipped config's name")
+
+    sub.add_parser("configs", help="list the shipped configs and plant sets")
 
     exp = sub.add_parser("experiment", help="run the paper's experiment (section 6) on the generated C and "
                                             "write the Table 2 comparison and Figures 5-10")
-    exp.add_argument("--config", required=True, help="TOML configuration, e.g. configs/paper.toml")
+    exp.add_argument("--config", default=None,
+                     help="TOML configuration file, or a shipped config's name (paper); default with --kit: the "
+                          "kit's config.toml")
     exp.add_argument("--out", default="results", help="output folder (default: results)")
     exp.add_argument("--precision", choices=("f32", "f64"), default="f64",
                      help="the controllers' precision (default: f64)")
@@ -91,6 +103,10 @@ def _parser():
                      help=f"comma-separated subset of {','.join(CONTROLLER_NAMES)} to run (default: all)")
     exp.add_argument("--allow-unstable", action="store_true",
                      help="run even if the config breaks a stability condition a requested controller needs")
+    exp.add_argument("--kit", default=None,
+                     help="a kit folder written by `iwp generate --out DIR` (or its manifest.json), with its "
+                          "libraries built by `make -C DIR sim` (default: this checkout's generated/ and build/)")
+    _identification_parsers(sub)
     return parser
 
 
@@ -123,12 +139,132 @@ def _generate(args):
     return EXIT_OK
 
 
+def _positive_float(text):
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from None
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
+    return value
+
+
+def _identification_parsers(sub):
+    exc = sub.add_parser("excite", help="write an excitation (multisine voltage) to play on a rig hanging down "
+                                        "and record for `iwp identify`")
+    exc.add_argument("--config", required=True, help="TOML configuration: period, saturation, prior plant")
+    exc.add_argument("--out", required=True, help="output folder: excitation.csv, iwp_excitation.{h,c}, excitation.md")
+    exc.add_argument("--duration", type=_positive_float, default=60.0, help="s (default: 60)")
+    exc.add_argument("--band", type=_positive_float, nargs=2, metavar=("LOW", "HIGH"), default=(0.1, 4.0),
+                     help="frequency band in Hz (default: 0.1 4)")
+    exc.add_argument("--max-swing", type=_positive_float, default=0.5,
+                     help="largest |q1 - pi| on the config's plant, rad (default: 0.5)")
+
+    rec = sub.add_parser("record", help="record a log on the simulated rig: the config's plant and encoders "
+                                        "playing an excitation (to try the workflow before a real rig)")
+    rec.add_argument("--config", required=True, help="TOML configuration: the plant and [measurement] to simulate")
+    rec.add_argument("--excitation", required=True, help="excitation.csv written by iwp excite")
+    rec.add_argument("--out", required=True, help="the log to write (t,pendulum_count,wheel_count,tau)")
+
+    idf = sub.add_parser("identify", help="fit the plant parameters theta (and phi) to rig logs; write a plants-file "
+                                          "entry, a report and a figure")
+    idf.add_argument("--log", required=True, action="append", help="CSV log t,q1,q2,tau or "
+                     "t,pendulum_count,wheel_count,tau (repeat to pool several logs of one rig)")
+    idf.add_argument("--out", required=True, help="the plants-file entry to write, e.g. plant.toml; the report "
+                     "(.md) and figure (_fit.png) go beside it")
+    idf.add_argument("--name", default="identified", help="name of the plant set (default: identified)")
+    idf.add_argument("--config", help="a config: its [measurement] counts per revolution and gravity, and its gains "
+                     "for the stability table of the report")
+    idf.add_argument("--pendulum-counts", type=_positive_int, help="pendulum encoder counts per revolution")
+    idf.add_argument("--wheel-counts", type=_positive_int, help="wheel encoder counts per revolution")
+    idf.add_argument("--pendulum-zero", choices=("upright", "hanging"), default="upright",
+                     help="where pendulum count 0 is (default: upright, q1 = 0)")
+    idf.add_argument("--bandwidth", type=_positive_float, default=20.0,
+                     help="lambda of the state-variable filter, rad/s (default: 20)")
+    idf.add_argument("--max-relative-error", type=_positive_float, default=0.10,
+                     help="refuse a parameter whose relative standard error is larger (default: 0.10)")
+    idf.add_argument("--date", help="date written into the entry (default: today, UTC)")
+
+
+def _excite(args):
+    from simulation import excite
+    cfg = config_module.load_config(args.config)
+    try:
+        exc = excite.design(cfg, duration=args.duration, band=tuple(args.band), max_swing=args.max_swing)
+    except excite.ExcitationError as error:
+        print(f"iwp: cannot design the excitation:\n{error}", file=sys.stderr)
+        return EXIT_BAD_CONFIG
+    for path in excite.write(exc, cfg, args.out):
+        print(f"wrote {path}")
+    print(f"multisine {exc.band[0]:g}-{exc.band[1]:g} Hz, {exc.t.size} samples at {exc.period * 1e3:g} ms, "
+          f"peak {exc.amplitude:.3f} V; on {exc.plant_name}: swing {exc.planned_swing:.3f} rad "
+          f"(stated maximum {exc.max_swing:g}), wheel speed {exc.planned_wheel_speed:.1f} rad/s")
+    return EXIT_OK
+
+
+def _record(args):
+    from simulation import excite
+    cfg = config_module.load_config(args.config)
+    try:
+        path = excite.record_simulated(cfg, args.excitation, args.out)
+    except excite.ExcitationError as error:
+        print(f"iwp: bad excitation:\n{error}", file=sys.stderr)
+        return EXIT_BAD_LOG
+    print(f"wrote {path} (simulated rig: plant {cfg.plant.name}, encoders {cfg.measurement.pendulum_counts_per_rev}"
+          f"/{cfg.measurement.wheel_counts_per_rev} counts per revolution)")
+    return EXIT_OK
+
+
+def _identify(args):
+    from simulation import identify, rig_log
+    cfg = config_module.load_config(args.config) if args.config else None
+    counts = None
+    if args.pendulum_counts or args.wheel_counts:
+        if not (args.pendulum_counts and args.wheel_counts):
+            print("iwp: bad arguments: give both --pendulum-counts and --wheel-counts", file=sys.stderr)
+            return EXIT_BAD_LOG
+        counts = (args.pendulum_counts, args.wheel_counts)
+    elif cfg is not None:
+        counts = (cfg.measurement.pendulum_counts_per_rev, cfg.measurement.wheel_counts_per_rev)
+    gravity = cfg.plant.gravity if cfg is not None else config_module.DEFAULT_GRAVITY
+    try:
+        logs = [rig_log.read_log(path, counts=counts, pendulum_zero=args.pendulum_zero) for path in args.log]
+    except rig_log.LogError as error:
+        print(f"iwp: bad log:\n{error}", file=sys.stderr)
+        return EXIT_BAD_LOG
+    for log in logs:
+        print(f"{log.source}: {log.timing.summary()}")
+    try:
+        result = identify.identify(logs, bandwidth=args.bandwidth, gravity=gravity,
+                                   max_relative_error=args.max_relative_error)
+    except identify.NotExcitedError as error:
+        print(f"iwp: {error}", file=sys.stderr)
+        return EXIT_NOT_EXCITED
+    paths, validations = identify.write_outputs(result, logs, args.out, name=args.name, date=args.date,
+                                                config=cfg, gravity=gravity)
+    rel = result.relative_se()
+    for i in range(5):
+        print(f"theta{i + 1} = {result.theta[i]:.6g} +- {result.theta_se[i]:.2g} ({rel[i]:.2%})")
+    print(f"condition number {result.condition_number:.4g}, {result.samples} filtered samples")
+    for v in validations:
+        print(f"{v.source}: replay NRMSE q1 {v.nrmse_q1:.4f}, wheel speed {v.nrmse_wheel_speed:.4f}")
+    for path in paths:
+        print(f"wrote {path}")
+    return EXIT_OK
+
+
 def _experiment(args):
     from simulation import binding, experiment  # numpy, matplotlib: only for this command
+    if args.config is None:
+        if args.kit is None:
+            print("iwp experiment: expected --config FILE or --kit DIR (whose config.toml is then used), got neither",
+                  file=sys.stderr)
+            return EXIT_BAD_CONFIG
+        args.config = binding.kit_folder(args.kit) / "config.toml"
     try:
         exp = experiment.run_experiment(args.config, runs=args.runs, precision=args.precision,
                                         progress=experiment.TqdmProgress(sys.stderr), controllers=args.controllers,
-                                        allow_unstable=args.allow_unstable)
+                                        allow_unstable=args.allow_unstable, kit=args.kit)
     except (binding.LibraryError, experiment.ExperimentError) as error:
         print(f"iwp: cannot run the experiment:\n{error}", file=sys.stderr)
         return EXIT_NO_LIBRARY
@@ -141,9 +277,35 @@ def _experiment(args):
     return EXIT_OK
 
 
+def _with_library(args):
+    from simulation import binding
+    run = {"excite": _excite, "record": _record, "identify": _identify}[args.command]
+    try:
+        return run(args)
+    except binding.LibraryError as error:
+        print(f"iwp: cannot simulate:\n{error}", file=sys.stderr)
+        return EXIT_NO_LIBRARY
+
+
+def _configs():
+    for name, path in resources.shipped_configs().items():
+        try:
+            description = config_module.load_config(path).meta.description
+        except config_module.ConfigError as error:  # a shipped file is tested; say so rather than crash
+            description = f"(invalid: {error.problems[0]})"
+        print(f"{name:12s} {description}")
+    print(f"\nplant sets ({resources.display_path(resources.PLANTS_FILE)}): {', '.join(config_module.plant_sets())}")
+    print(f"shipped in {resources.CONFIGS_DIR}")
+    return EXIT_OK
+
+
 def main(argv=None):
     args = _parser().parse_args(argv)
     try:
+        if getattr(args, "config", None) is not None:
+            args.config = resources.resolve_config(args.config)
+        if args.command == "configs":
+            return _configs()
         if args.command == "generate":
             return _generate(args)
         if args.command == "report":
@@ -157,7 +319,9 @@ def main(argv=None):
                 return EXIT_UNSTABLE
         elif args.command == "experiment":
             return _experiment(args)
-    except config_module.ConfigError as error:
+        elif args.command in ("excite", "record", "identify"):
+            return _with_library(args)
+    except (config_module.ConfigError, resources.UnknownConfig) as error:
         print(f"iwp: bad configuration:\n{error}", file=sys.stderr)
         return EXIT_BAD_CONFIG
     except stability.StabilityError as error:

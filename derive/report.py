@@ -11,6 +11,7 @@ import jinja2
 import sympy as sp
 
 from . import checks, errata as errata_module, lyapunov
+from . import cache
 from .cache import source_fingerprint
 
 TEMPLATES = Path(__file__).resolve().parent / "templates"
@@ -88,8 +89,8 @@ def _silent(message):
 def render(trace=None, progress=_silent):
     """The report as Markdown. trace: codegen.traceability.trace(cfg) (or a function returning it,
     called once the checks are done), or None (no C column);
-    progress(message) is told each slow step (cached in .cache/derive after the first run)."""
-    progress("derive: checking every equation against the paper's printed form (cached in .cache/derive)")
+    progress(message) is told each slow step (cached in derive.cache.cache_dir() after the first run)."""
+    progress(f"derive: checking every equation against the paper's printed form (cached in {cache.cache_dir()})")
     equation_checks = checks.equation_checks()
     progress("derive: proofs (normal form, Lyapunov derivatives, bounds)")
     proofs = checks.proofs()
@@ -98,8 +99,7 @@ def render(trace=None, progress=_silent):
     progress("derive: the NNC identities at L = 2 for display")
     if callable(trace):
         trace = trace()
-    bounds = (lyapunov.sylvester_bounds(lyapunov.eq45_weight_matrix(), "P")
-              + lyapunov.sylvester_bounds(lyapunov.eq47_dissipation_matrix(), "Q"))
+    bounds = lyapunov.weight_matrix_bounds() + lyapunov.dissipation_matrix_bounds()
     env = jinja2.Environment(loader=jinja2.FileSystemLoader(TEMPLATES), undefined=jinja2.StrictUndefined,
                              keep_trailing_newline=True)
     disagreeing = [c for c in equation_checks if not c.agrees]

@@ -9,8 +9,8 @@ on the shared library of the chosen precision. What differs between the runs of 
   every controller (paired runs), and the first rows do not depend on `runs`;
 * for the NNC, the draw of V: run i (from 1) uses the config's draw function
   (codegen.config.NNC.input_weights) with seed nnc.seed + i - 1, uniform in [-v_bound, v_bound],
-  shape (5, L), flattened row-major into params.v exactly as codegen/controllers.py flattens
-  the default V. Run 1 is therefore the generated default V.
+  shape (5, L), flattened row-major into params.v exactly as the default V (the spec's layout).
+  Run 1 is therefore the generated default V.
 
 Metrics per run (Table 2 of the paper): RMS of e1 = y = qd - q1 (true q1) and of the applied
 voltage tau over the samples t_k with 5 <= t_k <= 10 s, max |e1| over the same window, the peak
@@ -18,9 +18,9 @@ wheel speed |q2'| over the whole run, the largest |estimate| of each adaptive st
 saturated periods and the number of faulted periods. The best run of a controller is the one
 with the lowest e1 RMS (the paper's "best performance").
 
-The library's parameter structs are filled from the experiment's config (every field, from the
-same codegen.controllers Param lists as the generated defaults), so a config with another plant
-or other gains runs on the libraries as built, as long as its struct layout (L) is the same.
+The library's parameter structs are filled from the experiment's config (every field from the
+config key its spec names, as the generated defaults), so a config with another plant or other
+gains runs on the libraries as built, as long as its struct layout (L) is the same.
 
     from simulation import experiment
     exp = experiment.run_experiment("configs/paper.toml", runs=5, precision="f64")
@@ -42,7 +42,7 @@ import numpy as np
 from codegen import stability
 from codegen import config as config_module
 
-from codegen import controllers as controllers_module
+from . import runs as runs_module
 
 from . import binding
 
@@ -50,11 +50,10 @@ CONTROLLERS = binding.CONTROLLERS  # pid, model_based, rac, nnc
 TITLES = {"pid": "PID (67)", "model_based": "model-based (22)", "rac": "RAC (51)", "nnc": "NNC (39)"}
 # Table 2 of the paper: RMS over 5 <= t <= 10 s of the best of five runs: (e1 in rad, tau in V).
 PAPER_TABLE2 = {"pid": (0.0809, 2.6321), "rac": (0.0116, 3.7409), "nnc": (0.0105, 4.2025)}
-WINDOW = (5.0, 10.0)  # s, the RMS window of Table 2
-PHASE_SEED = 0
+WINDOW = runs_module.WINDOW  # s, the RMS window of Table 2
+PHASE_SEED = runs_module.PHASE_SEED
 FIGURES = ("fig5_position.png", "fig6_error.png", "fig7_voltage.png", "fig8_nnc_weights.png",
            "fig9_rac_parameters.png", "fig10_rms_per_run.png")
-_WINDOW_EPS = 1e-9  # t_k = k T in floating point: 5000 * 0.001 may land a hair below 5
 
 
 class ExperimentError(RuntimeError):
@@ -125,9 +124,7 @@ class Experiment:
 
 # --- Running -----------------------------------------------------------------------------------
 
-def encoder_phases(runs, phase_seed=PHASE_SEED):
-    """(runs, 2) encoder phase offsets in [0, 1) counts: row i for run i + 1 of every controller."""
-    return np.random.default_rng(phase_seed).uniform(0.0, 1.0, size=(runs, 2))
+encoder_phases = runs_module.encoder_phases
 
 
 def input_weights(cfg, run_index):
@@ -136,63 +133,42 @@ def input_weights(cfg, run_index):
 
 
 def flatten_v(v):
-    """V (5 x L) -> params.v (codegen.controllers' layout)."""
-    return controllers_module.flatten_input_weights(np.asarray(v, dtype=float))
+    """V (5 x L) -> params.v: row-major, row 0 = thresholds (the layout the spec's v documents)."""
+    return tuple(float(x) for x in np.ravel(np.asarray(v, dtype=float)))
 
 
-def config_params(lib, cfg, cfg_controllers, name, **overrides):
+def config_params(lib, cfg, name, **overrides):
     """A params struct of lib for controller `name` with every field from the experiment config
     (then overrides): the library may have been generated from another config."""
     try:
-        return lib.params_from_config(name, cfg, controllers=cfg_controllers, **overrides)
+        return lib.params_from_config(name, cfg, **overrides)
     except ValueError as error:
         raise ExperimentError(str(error)) from None
 
 
-def _layout(controller):
-    return [(p.name, p.size) for p in controller.params]
-
-
-def compatibility_problems(cfg, lib, cfg_controllers, names, precision):
+def compatibility_problems(cfg, lib, names, precision):
     """Why the runs of `names` for cfg cannot use lib, one line each (empty: they can): the
-    precision, the controllers the library holds, and each controller's parameter layout (e.g. the
-    NNC's L) and kernels against the config's."""
+    precision, the controllers the library holds, and the config values each controller's
+    generated code depends on (its spec's code_keys: the NNC's L, model_based.sign_argument)."""
     problems = []
     if lib.precision != precision:
         problems.append(f"the library is {lib.precision}, the experiment asks for {precision}")
     for name in names:
         try:
-            theirs = lib.kind(name).controller
+            spec = lib.spec(name)
         except ValueError:
             problems.append(f"{name}: not in the library {lib.path}")
             continue
-        ours = cfg_controllers[name]
-        if _layout(ours) != _layout(theirs):
-            differ = [f"{a[0]}[{a[1]}] (library: [{b[1]}])" for a, b in zip(_layout(ours), _layout(theirs)) if a != b]
-            if len(_layout(ours)) != len(_layout(theirs)):
-                differ.append(f"{len(_layout(ours))} fields (library: {len(_layout(theirs))})")
-            extra = f" (nnc.neurons = {cfg.nnc.neurons})" if name == "nnc" else ""
-            problems.append(f"{name}: {cfg.source} needs {', '.join(differ)}{extra}")
-        elif ours is not theirs and ours.kernels != theirs.kernels:
-            problems.append(f"{name}: {cfg.source} needs other kernels than the library's "
-                            "(e.g. another model_based.sign_argument)")
+        for key in spec["code_keys"]:
+            theirs = binding.config_value(cfg, key["key"])
+            if theirs != key["value"]:
+                what = "another layout" if key["fixes"] == "layout" else "other kernels"
+                problems.append(f"{name}: {cfg.source} needs {what}: {key['key']} = {theirs!r} "
+                                f"(library: {key['value']!r})")
     return problems
 
 
-def _controllers_of(cfg, lib):
-    """codegen.controllers' Controller of each name for cfg; the library's own when it was generated
-    from this very config (the manifest's sha256), which saves building them again."""
-    try:
-        recorded = binding.read_manifest(binding.REPO_ROOT).get("config", {}).get("sha256")
-    except binding.LibraryError:
-        recorded = None
-    if recorded == cfg.content_hash:
-        return {name: lib.kind(name).controller for name in CONTROLLERS}
-    return {c.name: c for c in controllers_module.all_controllers(cfg)}
-
-
-def _window_mask(t):
-    return (t >= WINDOW[0] - _WINDOW_EPS) & (t <= WINDOW[1] + _WINDOW_EPS)
+_window_mask = runs_module.in_window
 
 
 def _rms(x):
@@ -213,13 +189,14 @@ def metrics(log):
 
 
 def run_experiment(config_path, runs=5, precision="f64", progress=None, *, controllers=CONTROLLERS,
-                   ideal=None, phase_seed=PHASE_SEED, allow_unstable=False, lib=None) -> Experiment:
+                   ideal=None, phase_seed=PHASE_SEED, allow_unstable=False, lib=None, kit=None) -> Experiment:
     """Run every controller `runs` times on the generated C (one lib.run per run).
 
     config_path: a config file (or a loaded Config); precision: "f32" or "f64"; progress: None or
     progress(done, total, label) called after each run; ideal: None takes measurement.ideal from
     the config, True gives the controllers the true state (no encoders); lib: a loaded
-    binding.Library (default binding.load(precision)). Raises ConfigError for a bad config,
+    binding.Library (default binding.load(precision, kit=kit)); kit: a kit folder (or its
+    manifest.json) written by `iwp generate --out DIR`, default this checkout's generated/. Raises ConfigError for a bad config,
     StabilityError if the config breaks the paper's conditions (unless allow_unstable),
     binding.LibraryError if the library is missing or stale, ExperimentError if its layout does
     not fit the config."""
@@ -231,9 +208,8 @@ def run_experiment(config_path, runs=5, precision="f64", progress=None, *, contr
         raise ValueError(f"controllers: expected some of {', '.join(CONTROLLERS)}, got {list(controllers)!r}")
     stability.require_stable(cfg, allow_unstable=allow_unstable, controllers=tuple(controllers))
     if lib is None:
-        lib = binding.load(precision)
-    cfg_controllers = _controllers_of(cfg, lib)
-    problems = compatibility_problems(cfg, lib, cfg_controllers, controllers, precision)
+        lib = binding.load(precision, kit=kit)
+    problems = compatibility_problems(cfg, lib, controllers, precision)
     if problems:
         raise ExperimentError("the library was generated for another layout than this config needs:\n"
                               + "\n".join(f"  {p}" for p in problems)
@@ -251,7 +227,7 @@ def run_experiment(config_path, runs=5, precision="f64", progress=None, *, contr
             if name == "nnc":
                 v_seed = cfg.nnc.seed + i - 1
                 overrides["v"] = flatten_v(input_weights(cfg, i))
-            params = config_params(lib, cfg, cfg_controllers, name, **overrides)
+            params = config_params(lib, cfg, name, **overrides)
             options = binding.sim_options_from_config(cfg, ideal=ideal, phase=phase)
             log = lib.run(name, options, n_steps, params)
             out.append(Run(controller=name, index=i, encoder_phase=phase, v_seed=v_seed, log=log, **metrics(log)))
@@ -637,6 +613,8 @@ def results_markdown(exp):
         runs_markdown(exp),
         "## Figures (the paper's Figures 5-10, best run of each controller)\n",
     ]
+    whose = ("whose parameters are fitted, not measured" if exp.fitted
+             else "whose parameters are not measured on the paper's rig")
     parts.append("Panels follow the paper's order (NNC, RAC, PID); the model-based controller, not in the paper's "
                  "experiment, comes last. The grey band in every time plot is the RMS window of Table 2 "
                  f"(5 <= t <= 10 s); the dotted lines of Figure 7 are the +-{cfg.actuator.saturation:g} V output "
@@ -645,7 +623,7 @@ def results_markdown(exp):
         number, caption = _CAPTIONS[name]
         more = f" Note: {PE_NOTE}." if name.startswith("fig9") else ""
         parts.append(f"![{number}: {_plain(caption)}]({name})\n\n*{number}: {caption}.{more} Simulation on plant "
-                     f"'{cfg.plant.name}', whose parameters are fitted, not measured.* "
+                     f"'{cfg.plant.name}', {whose}.* "
                      f"([SVG]({Path(name).with_suffix('.svg').name}))\n")
     return "\n".join(parts)
 

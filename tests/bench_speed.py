@@ -2,9 +2,10 @@
 
     python tests/bench_speed.py [--repeat N] [--pipeline] [--with-test]
 
---pipeline first times the pipeline itself on this machine: `iwp generate` with an empty
-derivation cache (cold) and again with it warm, and the C build of generated/ into an empty build
-folder; --with-test also times `make test` (minutes). Then it prints, for a 10 s closed loop (10,000 periods, 10 RK4 sub-steps) of each controller:
+--pipeline first times `make generate` without the venv step on this machine, wall clock and CPU:
+`iwp generate` with an empty derivation cache and the C build into an empty folder (cold), then
+both again as a second `make generate` does (warm: the cache is filled, unchanged files are not
+rewritten, so nothing is rebuilt); --with-test also times `make test` (minutes). Then it prints, for a 10 s closed loop (10,000 periods, 10 RK4 sub-steps) of each controller:
 the numpy reference against the C batch runner (one ctypes call per run), float against double,
 and one ctypes call per period against one call per run. Machines are shared and noisy: read
 the ratios, not the absolute times.
@@ -13,6 +14,7 @@ import argparse
 import math
 import os
 import platform
+import resource
 import subprocess
 import sys
 import tempfile
@@ -39,11 +41,15 @@ def best_of(repeat, function):
 
 
 def _timed(command, **kwargs):
+    """(wall s, CPU s of the child processes) of one command."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
     result = subprocess.run(command, cwd=REPO, capture_output=True, text=True, **kwargs)
     if result.returncode != 0:
         raise SystemExit(f"bench: {' '.join(map(str, command))} failed:\n{result.stdout}\n{result.stderr}")
-    return time.perf_counter() - start
+    wall = time.perf_counter() - start
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
 
 
 def machine():
@@ -51,23 +57,26 @@ def machine():
 
 
 def pipeline(with_test):
-    """Wall-clock seconds of the pipeline steps, each measured once (the machine is shared: load
-    shows up here, so the numbers are printed with the load average)."""
+    """`make generate`'s two steps into a temporary folder, cold then warm (the machine is shared:
+    load shows up in the wall clock, so the CPU seconds and the load average are printed too)."""
     config = REPO / "configs/paper.toml"
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        env = dict(os.environ, IWP_DERIVE_CACHE=str(tmp / "cache"))
+        env = dict(os.environ, IWP_CACHE_DIR=str(tmp / "cache"))  # empty: cold
         generate = [sys.executable, "-m", "codegen.cli", "generate", "--config", str(config), "--out",
                     str(tmp / "generated"), "--quiet"]
-        cold = _timed(generate, env=env)
-        warm = _timed(generate, env=env)
-        build = _timed(["make", "-s", "-C", str(REPO / "generated"), f"BUILD={tmp / 'build'}"])
-    print(f"pipeline on {machine()}, load average {os.getloadavg()[0]:.2f} (wall clock, one run each)")
-    print(f"  iwp generate, empty derivation cache (cold): {cold:6.1f} s")
-    print(f"  iwp generate, warm cache:                    {warm:6.1f} s")
-    print(f"  C build of generated/ into an empty folder:  {build:6.1f} s")
+        build = ["make", "-s", f"-j{os.cpu_count() or 1}", "-C", str(tmp / "generated"),
+                 f"BUILD={tmp / 'build'}", "all", "sim"]  # as `make generate` (the kit needs nothing else)
+        rows = [(label, _timed(generate, env=env), _timed(build)) for label in ("cold", "warm")]
+    print(f"make generate without the venv step on {machine()}, load average {os.getloadavg()[0]:.2f}")
+    print("(targets: cold <= 6 s, warm <= 1.5 s; seconds, wall / CPU, one run each)")
+    print(f"{'':<6}{'iwp generate':>16}{'C build':>16}{'total':>16}")
+    for label, (gen_wall, gen_cpu), (c_wall, c_cpu) in rows:
+        print(f"{label:<6}{gen_wall:>8.1f} /{gen_cpu:>5.1f}{c_wall:>10.1f} /{c_cpu:>5.1f}"
+              f"{gen_wall + c_wall:>10.1f} /{gen_cpu + c_cpu:>5.1f}")
     if with_test:
-        print(f"  make test:                                   {_timed(['make', 'test']):6.1f} s")
+        wall, cpu = _timed(["make", "test"])
+        print(f"make test: {wall:.1f} s wall / {cpu:.1f} s CPU")
     print()
 
 

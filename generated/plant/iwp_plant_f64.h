@@ -4,8 +4,10 @@
  * Paper: Moreno-Valenzuela, Aguilar-Avelar, Puga-Guzman, Santibanez, Intelligent Automation
  *   and Soft Computing (2016); equation numbers in comments refer to it.
  * Precision: double
- * Config: configs/paper.toml (sha256 8e31501660bac8a67fab2e4158b93371667c2d9681e52984a6d5165e12db085a)
- * Content sha256 (of everything below this comment): e7b92046340d2369fd452cb997aa6c5b775e38ed8efe7455d70ca49f342e8e67
+ * Config: configs/paper.toml
+ *   (sha256 8e31501660bac8a67fab2e4158b93371667c2d9681e52984a6d5165e12db085a)
+ * Content sha256 (of everything below this comment):
+ *   e6646dcebef4abaff7eedacd4bc9650a3888cf67412fdab88718fefd3c52d8ea
  */
 #ifndef IWP_PLANT_F64_H
 #define IWP_PLANT_F64_H
@@ -15,15 +17,23 @@
  *     Euler-Lagrange model (1)-(8) in theta1..theta5 (14)-(18).
  *   iwp_plant_f64_encoder: the angle an incremental encoder with `counts` counts per revolution
  *     reports, floor-truncated, with its count edges at `phase` (in [0, 1)) of a count.
+ *   iwp_plant_f64_rk4_period: x over one sampling period under the held input tau (ZOH):
+ *     `substeps` classic fourth-order Runge-Kutta steps of h = period / substeps. The C++
+ *     simulator (sim/iwp_sim.hpp) and the example mains (examples/) both integrate with it.
  */
 
 #ifdef __cplusplus
 extern "C" {
 #endif
 
-void iwp_plant_f64_derivative(const double theta[5], double gravity, const double x[4], double tau,
-    double xdot[4]);
+#define IWP_PLANT_F64_NUM_STATE 4 /* x = [q1, q2, q1', q2'] */
+#define IWP_PLANT_F64_NUM_THETA 5 /* theta1..theta5 of (14)-(18) */
+
+void iwp_plant_f64_derivative(const double theta[IWP_PLANT_F64_NUM_THETA], double gravity,
+    const double x[IWP_PLANT_F64_NUM_STATE], double tau, double xdot[IWP_PLANT_F64_NUM_STATE]);
 double iwp_plant_f64_encoder(double angle, double counts, double phase);
+void iwp_plant_f64_rk4_period(const double theta[IWP_PLANT_F64_NUM_THETA], double gravity,
+    double x[IWP_PLANT_F64_NUM_STATE], double tau, double period, int substeps);
 
 #ifdef __cplusplus
 }
