@@ -27,10 +27,12 @@ is hard-coded except the error bounds, which `make mathcheck` re-measures and as
 import struct
 from dataclasses import dataclass, field
 from functools import lru_cache
+from pathlib import Path
 
+import jinja2
 import mpmath as mp
 
-from . import emit
+TEMPLATES = Path(__file__).resolve().parent / "templates"
 
 FUNCTIONS = ("sin", "cos", "tanh", "exp", "fabs", "finite")
 # what each public function needs besides itself (only what is used is emitted: -Wunused-function)
@@ -187,7 +189,8 @@ def constants(name):
 
 
 def _environment():
-    return emit.environment()
+    return jinja2.Environment(loader=jinja2.FileSystemLoader(TEMPLATES), undefined=jinja2.StrictUndefined,
+                              keep_trailing_newline=True, trim_blocks=True, lstrip_blocks=True)
 
 
 def names(prefix):

@@ -17,12 +17,10 @@
 
 volatile uint32_t iwp_bench_sink;
 
-__attribute__((noinline)) void iwp_bench_step(IWP_STATE *s, const IWP_PARAMS *p, IWP_REAL q1, IWP_REAL q2,
-                                              IWP_REAL t, IWP_OUTPUT *out);
-__attribute__((noinline)) void iwp_bench_step(IWP_STATE *s, const IWP_PARAMS *p, IWP_REAL q1, IWP_REAL q2,
-                                              IWP_REAL t, IWP_OUTPUT *out)
+__attribute__((noinline)) void iwp_bench_step(IWP_STATE *s, IWP_REAL q1, IWP_REAL q2, IWP_REAL t, IWP_OUTPUT *out);
+__attribute__((noinline)) void iwp_bench_step(IWP_STATE *s, IWP_REAL q1, IWP_REAL q2, IWP_REAL t, IWP_OUTPUT *out)
 {
-  iwp_bench_sink = IWP_STEP(s, p, q1, q2, t, out);
+  iwp_bench_sink = IWP_STEP(s, q1, q2, t, out);
 }
 
 __attribute__((noinline)) static void paint(uint32_t *bottom)
@@ -55,14 +53,14 @@ static void print_unsigned(const char *label, uint32_t v)
   iwp_io_print(text);
 }
 
-static void run(IWP_STATE *state, const IWP_PARAMS *params, IWP_REAL t0)
+static void run(IWP_STATE *state, IWP_REAL t0)
 {
   IWP_OUTPUT out;
   int k;
   /* a pendulum near its offset pi, a wheel spinning at 50 rad/s: encoder-sized steps */
   for (k = 0; k < STEPS; ++k) {
     IWP_REAL kt = (IWP_REAL)k * (IWP_REAL)0.001;
-    iwp_bench_step(state, params, (IWP_REAL)3.1400 + (IWP_REAL)0.0016 * (IWP_REAL)k, (IWP_REAL)0.05 * (IWP_REAL)k,
+    iwp_bench_step(state, (IWP_REAL)3.1400 + (IWP_REAL)0.0016 * (IWP_REAL)k, (IWP_REAL)0.05 * (IWP_REAL)k,
                    t0 + kt, &out);
   }
 }
@@ -78,9 +76,9 @@ int main(void)
   paint(bottom);
   IWP_DEFAULT_PARAMS(&params);
   (void)IWP_INIT(&state, &params);
-  run(&state, &params, (IWP_REAL)0);
+  run(&state, (IWP_REAL)0);
   (void)IWP_INIT(&state, &params);
-  run(&state, &params, (IWP_REAL)IWP_BENCH_T_LATE);
+  run(&state, (IWP_REAL)IWP_BENCH_T_LATE);
   for (i = 0u; i < PAINT_WORDS && bottom[i] == PAINT; ++i) {
   }
   print_unsigned("stack_bytes_below_main ", (uint32_t)((uintptr_t)&marker - (uintptr_t)&bottom[i]));

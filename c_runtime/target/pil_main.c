@@ -1,5 +1,5 @@
 /* Processor-in-the-loop harness, one source for the target (QEMU, semihosting) and the host
- * (stdio): the controller with its generated default parameters steps through the records of
+ * (stdio): the controller, initialised with its generated default parameters, steps through the records of
  * pil_inputs.bin ({real q1, q2, t} per period) and writes, per period, the status and the raw
  * bytes of its output and state structs to pil_outputs.bin. The two files are compared byte for
  * byte by tests/test_firmware_pil.py. */
@@ -47,7 +47,7 @@ int main(void)
     size_t i;
     for (i = 0; i < n; ++i) {
       memset(&outputs[i], 0, sizeof outputs[i]);
-      outputs[i].status = IWP_STEP(&state, &params, inputs[i].q1, inputs[i].q2, inputs[i].t, &outputs[i].out);
+      outputs[i].status = IWP_STEP(&state, inputs[i].q1, inputs[i].q2, inputs[i].t, &outputs[i].out);
       outputs[i].state = state;
     }
     if (iwp_io_write(out, outputs, n * sizeof outputs[0]) != n * sizeof outputs[0]) {
