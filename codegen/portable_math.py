@@ -189,6 +189,8 @@ def constants(name):
 
 
 def _environment():
+    """The templates' Jinja settings, here so the module stands alone (emit moved in the spec
+    rewrite)."""
     return jinja2.Environment(loader=jinja2.FileSystemLoader(TEMPLATES), undefined=jinja2.StrictUndefined,
                               keep_trailing_newline=True, trim_blocks=True, lstrip_blocks=True)
 

@@ -122,7 +122,8 @@ def test_unknown_function_is_a_clear_error():
         portable_math.render("pm", "f32", ("sin", "atan2"))
 
 
-@pytest.mark.parametrize("flag,macro", [("-ffast-math", "__FAST_MATH__"), ("-ffinite-math-only", "__FINITE_MATH_ONLY__")])
+@pytest.mark.parametrize("flag,macro", [("-ffast-math", "built with -ffast-math"),
+                                        ("-ffinite-math-only", "built with -ffinite-math-only")])
 def test_fast_math_builds_are_refused(tmp_path, flag, macro):
     _header(tmp_path, "f32", functions=("finite",))
     source = '#include "pm_f32.h"\nint f(float v);\nint f(float v) { return pm_f32_finite(v); }\n'
