@@ -114,11 +114,12 @@ def expected_pending():
     """{file name: Counter(rule)} the pending template fixes account for."""
     expected = {}
     for entry in deviations().get("pending", []):
-        for controller, count in entry["counts"].items():
+        for key, count in entry["counts"].items():
+            controller, _, only = key.rpartition("_") if key.endswith(PRECISIONS) else (key, "", "")
             if controller not in CONTROLLER_NAMES:
-                raise MisraError(f"{DEVIATIONS}: pending {entry['rule']}: unknown controller {controller!r}")
+                raise MisraError(f"{DEVIATIONS}: pending {entry['rule']}: unknown controller {key!r}")
             for precision in PRECISIONS:
-                if count:
+                if count and only in ("", precision):
                     expected.setdefault(f"iwp_{controller}_{precision}.c", collections.Counter())[entry["rule"]] += count
     return expected
 
