@@ -111,7 +111,7 @@ def test_each_header_is_about_its_own_controller(repo):
 
 
 def test_every_macro_of_a_header_is_used(repo):
-    runtime = "".join(p.read_text() for p in (repo / "c_runtime").glob("*"))
+    runtime = "".join(p.read_text() for p in (repo / "c_runtime").glob("*") if p.is_file())
     for name, precision in CASES:
         prefix = f"iwp_{name}_{precision}"
         header = (repo / "generated" / name / f"{prefix}.h").read_text()
