@@ -16,18 +16,22 @@ A subset of the controllers (`controllers=`) gives their files, the plant and a 
 makes the static (firmware) libraries and examples only; the shared simulation libraries need all
 four (c_runtime's runner links every controller).
 """
+import dataclasses
 import json
 from pathlib import Path
 from typing import NamedTuple
+
+import sympy as sp
 
 from derive import model, measurement, report
 from codegen import stability
 from codegen import config as config_module
 from derive.symbols import dq1, dq2, g, q1, q2, tau, theta
 
-from . import backend as backends, controllers, emit, kit, portable_math, spec as spec_module, traceability
+from . import atomic_output, backend as backends, controllers, emit, kit, portable_math, spec as spec_module, traceability
 from .controllers import Kernel
 
+MARKER = "manifest.json"  # every generated folder has it; write_tree replaces no folder without it
 RUNTIME_FOLDER = kit.SIM_DIR  # c_runtime's generated half lives beside its copy, in the kit's sim/
 
 
@@ -81,12 +85,41 @@ def runtime_files(cfg, specs):
     return files
 
 
-def plant_kernels():
+# The plant's accelerations (1)-(8) are affine in q1', q2', sin q1 and tau with coefficients of
+# theta and g alone; the simulator computes those once per run (iwp_plant_f64_coefficients) and
+# not the divisions by theta1 and theta5 in every RK4 stage.
+PLANT_FACTORS = (dq1, dq2, sp.sin(q1), tau)
+PLANT_COEFFICIENTS = sp.symbols(f"a0:{2 * len(PLANT_FACTORS)}", real=True)
+# static inline in the plant's header, the rest static in its source: the RK4 stages call the
+# dynamics without a function call (c_runtime/iwp_sim.hpp)
+PLANT_HEADER_KERNELS = ("dynamics_eq2",)
+
+
+def plant_coefficients():
+    """A (2 x 4) with q'' = A [q1', q2', sin q1, tau] for model.accelerations_theta(); an error if
+    the accelerations are not affine in those factors (then the coefficient form would be wrong)."""
     accelerations = model.accelerations_theta()
+    s = sp.Symbol("sin_q1")
+    affine = accelerations.subs(sp.sin(q1), s)
+    factors = (dq1, dq2, s, tau)
+    coefficients = affine.jacobian(factors).applyfunc(sp.simplify)
+    rest = (affine - coefficients * sp.Matrix(factors)).applyfunc(sp.simplify)
+    if any(c.free_symbols & {q1, q2, dq1, dq2, s, tau} for c in coefficients) or rest != sp.zeros(2, 1):
+        raise ValueError(f"the plant's accelerations are not affine in {PLANT_FACTORS}: {accelerations}")
+    return coefficients
+
+
+def plant_kernels():
+    coefficients = plant_coefficients()
+    a = sp.Matrix(2, len(PLANT_FACTORS), PLANT_COEFFICIENTS)
+    accelerations = a * sp.Matrix(PLANT_FACTORS)
     return (
+        Kernel("coefficients_eq2", "(1)-(8), (14)-(18)",
+               "A of q'' = A [q1', q2', sin q1, tau] from M q'' + g(q) + fv(q') = [0, tau], in theta",
+               (("theta", tuple(theta)), ("gravity", (g,))), (("coef", tuple(coefficients)),)),
         Kernel("dynamics_eq2", "(1)-(8), (14)-(18)",
-               "x' = [q1', q2', q1'', q2''] from M q'' + g(q) + fv(q') = [0, tau], in theta",
-               (("x", (q1, q2, dq1, dq2)), ("theta", tuple(theta)), ("gravity", (g,)), ("tau", (tau,))),
+               "x' = [q1', q2', q1'', q2''], q'' = A [q1', q2', sin q1, tau], A = coef row-major",
+               (("x", (q1, q2, dq1, dq2)), ("coef", PLANT_COEFFICIENTS), ("tau", (tau,))),
                (("xdot", (dq1, dq2, accelerations[0], accelerations[1])),)),
         Kernel("encoder_quantisation", "NOTES.md measurement chain",
                "whole counts, floor-truncated, edges at phase (in counts)",
@@ -96,17 +129,21 @@ def plant_kernels():
 
 
 PLANT_DIMENSIONS = {"x": "IWP_PLANT_F64_NUM_STATE", "theta": "IWP_PLANT_F64_NUM_THETA",
-                    "xdot": "IWP_PLANT_F64_NUM_STATE"}
+                    "xdot": "IWP_PLANT_F64_NUM_STATE", "coef": "IWP_PLANT_F64_NUM_COEFFICIENTS"}
 
 
 def plant_files(cfg, kernels=None):
     """The plant model's header and source; kernels: plant_kernels(), if already built."""
     backend = backends.DOUBLE
-    kernels = [backend.kernel_source(k, (), "iwp_plant_f64", "", PLANT_DIMENSIONS)
-               for k in (kernels or plant_kernels())]
+    kernels = kernels or plant_kernels()
+    inline = [backend.kernel_source(dataclasses.replace(k, inline=True), (), "iwp_plant_f64", "", PLANT_DIMENSIONS)
+              for k in kernels if k.name in PLANT_HEADER_KERNELS]
+    static = [backend.kernel_source(k, (), "iwp_plant_f64", "", PLANT_DIMENSIONS)
+              for k in kernels if k.name not in PLANT_HEADER_KERNELS]
     common = _banner_context(cfg, "IWP plant and encoder model for simulation", "double")
-    return [("plant/iwp_plant_f64.h", emit.with_banner(backend.render("plant.h.j2"), **common)),
-            ("plant/iwp_plant_f64.c", emit.with_banner(backend.render("plant.c.j2", kernels=kernels), **common))]
+    context = dict(kernels=static, header_kernels=inline, n_coefficients=len(PLANT_COEFFICIENTS))
+    return [("plant/iwp_plant_f64.h", emit.with_banner(backend.render("plant.h.j2", **context), **common)),
+            ("plant/iwp_plant_f64.c", emit.with_banner(backend.render("plant.c.j2", **context), **common))]
 
 
 def _silent(message):
@@ -161,30 +198,13 @@ def generate(config_path, out_dir, *, allow_unstable=False, controllers=controll
 
     Returns a Written(path, changed) per output file. Raises ConfigError for a bad config,
     StabilityError when a condition a requested controller needs is violated (unless
-    allow_unstable: the affected files then say so in their banners and in manifest.json)."""
+    allow_unstable: the affected files then say so in their banners and in manifest.json), OutputError
+    when out_dir cannot be written (codegen/atomic_output.py)."""
+    atomic_output.check_target(out_dir, MARKER)  # before the long work: a bad --out fails at once
     cfg = config_module.load_config(config_path)
     stability.require_stable(cfg, allow_unstable=allow_unstable, controllers=tuple(controllers))
     names = tuple(n for n in CONTROLLER_ORDER if n in controllers)
-    out_dir = Path(out_dir)
-    written = []
-    produced = set()
-    for name, text in outputs(cfg, names, progress):
-        path = out_dir / name
-        path.parent.mkdir(parents=True, exist_ok=True)
-        changed = not path.exists() or path.read_text() != text
-        if changed:  # keep timestamps: no needless C rebuild
-            path.write_text(text)
-        written.append(Written(path, changed))
-        produced.add(path)
-    # a subset: drop the other controllers' files (and the simulator's list) of an earlier run
-    stale = [out_dir / n / f"iwp_{n}_{b.name}{ext}" for n in CONTROLLER_ORDER if n not in names
-             for b in backends.BACKENDS for ext in (".h", ".c", ".spec.json")]
-    stale += [out_dir / kit.examples.example_path(n, b.name) for n in CONTROLLER_ORDER if n not in names
-              for b in backends.BACKENDS]
-    stale += [out_dir / RUNTIME_FOLDER / f for f in ("iwp_controllers.h", "iwp_layout_f32.c", "iwp_layout_f64.c",
-                                                     *kit.resources.C_RUNTIME_FILES)]
-    for path in stale:
-        if path not in produced and path.is_file():
-            path.unlink()
-            written.append(Written(path, True, removed=True))
-    return written
+    # the whole folder or nothing (a full disk or an interrupt leaves the old one); a subset drops
+    # the other controllers' files of an earlier run with it
+    return [Written(path, state != "unchanged", state == "removed")
+            for path, state in atomic_output.write_tree(out_dir, outputs(cfg, names, progress), marker=MARKER)]

@@ -15,7 +15,7 @@ from derive import internal_dynamics, lyapunov, reference
 from derive.symbols import eps_bar, g, kappa, kd, kp, mu, theta
 from codegen.controllers import CONTROLLER_NAMES
 
-from . import resources
+from . import escape, resources
 
 CONTROLLERS_WITH_LYAPUNOV = ("model_based", "rac", "nnc")
 
@@ -174,8 +174,9 @@ def display_path(path):
 def table_markdown(config):
     """The condition table as Markdown (equation, bound, value, margin, holds)."""
     lines = [
-        f"Stability conditions for `{display_path(config.source)}` (plant `{config.plant.name}`, "
-        f"theta1 = {config.plant.theta[0]:g}). Plant: {config.plant.provenance}",
+        f"Stability conditions for {escape.md_code(display_path(config.source))} (plant "
+        f"{escape.md_code(config.plant.name)}, theta1 = {config.plant.theta[0]:g}). Plant: "
+        f"{escape.md_text(config.plant.provenance)}",
         "",
         "| equation | controllers | condition | value | bound | margin | holds |",
         "|---|---|---|---|---|---|---|",

@@ -58,7 +58,8 @@ def kernel_locations(built, plant_kernels=()):
 def _where(kernel, owners):
     """Markdown: the f64 C function(s) and file(s) of one kernel (f32 has the same under _f32)."""
     if owners == ["plant"]:
-        return f"`iwp_plant_f64_{kernel}` in `generated/plant/iwp_plant_f64.c`"
+        from .generate import PLANT_HEADER_KERNELS  # generate imports this module
+        return f"`iwp_plant_f64_{kernel}` in `generated/plant/iwp_plant_f64.{'h' if kernel in PLANT_HEADER_KERNELS else 'c'}`"
     if len(owners) == 1:
         c = owners[0]
         return f"`iwp_{c}_f64_{kernel}` in `generated/{c}/iwp_{c}_f64.c`"

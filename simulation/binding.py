@@ -37,6 +37,8 @@ import numpy as np
 from . import runs as runs_module
 from codegen import param_ranges  # pure Python: the constraints' evaluator (no SymPy, no CasADi)
 
+from . import validate
+
 REPO_ROOT = Path(__file__).resolve().parents[1]
 REPO_KIT = REPO_ROOT / "generated"   # this checkout's kit (make generate); its libraries go to build/
 REPO_BUILD = REPO_ROOT / "build"
@@ -240,7 +242,7 @@ def _finite_number(options, key, *, positive=False, at_least=None):
 
 def make_sim_options(options):
     """Validate an options dict (see sim_options_from_config for the keys) into SimOptions; every
-    rejection is a ValueError naming the option. Defaults: substeps 10, encoder_phase (0, 0), t0 0;
+    rejection is a ValueError naming the option. Defaults: substeps runs.SUBSTEPS, encoder_phase (0, 0), t0 0;
     the encoder counts are needed only when ideal_measurement is false."""
     if not isinstance(options, dict):
         raise ValueError(f"run: options: expected a dict, got {type(options).__name__}")
@@ -260,6 +262,7 @@ def make_sim_options(options):
     opt = SimOptions()
     opt.theta[:] = _finite_vector(merged, "theta", 5)
     opt.gravity = _finite_number(merged, "gravity")
+    validate.plant("run: options['theta'], options['gravity']", opt.theta[:], opt.gravity)
     opt.x0[:] = _finite_vector(merged, "x0", 4)
     opt.period = _finite_number(merged, "period", positive=True)
     opt.substeps = int(substeps)
@@ -472,10 +475,9 @@ class Controller:
         return int(self._kind.fn["reset"](ctypes.byref(self.state)))
 
     def _vector(self, values, n, what):
-        arr = np.ascontiguousarray(values, dtype=self._kind.np_real).reshape(-1)
-        if arr.size != n:
-            raise ValueError(f"{self._kind.prefix}: {what}: expected {n} values, got {arr.size}")
-        return arr
+        checked = validate.param_values(f"{self._kind.prefix}: {what}", values, n, self._kind.spec["real"],
+                                        broadcast=False)
+        return np.ascontiguousarray(checked, dtype=self._kind.np_real)
 
     def _ptr(self, array):
         return array.ctypes.data_as(ctypes.POINTER(self._kind.real))
@@ -485,11 +487,13 @@ class Controller:
 
     def step(self, q1, q2, t):
         """One period from the encoder angles and the time: (tau, status, output dict)."""
+        q1, q2, t = validate.step_inputs(f"{self._kind.prefix}_step", self._kind.spec["real"], q1=q1, q2=q2, t=t)
         out = self._kind.Output()
         status = self._kind.fn["step"](ctypes.byref(self.state), q1, q2, t, ctypes.byref(out))
         return self._result(status, out)
 
     def step_reference(self, q1, q2, ref):
+        q1, q2 = validate.step_inputs(f"{self._kind.prefix}_step_reference", self._kind.spec["real"], q1=q1, q2=q2)
         ref = self._vector(ref, self._kind.dims["NUM_REF"], "ref")
         out = self._kind.Output()
         status = self._kind.fn["step_reference"](ctypes.byref(self.state), q1, q2, self._ptr(ref), ctypes.byref(out))
@@ -637,12 +641,15 @@ class Library:
             p = kind.params_spec.get(name)
             if p is None:
                 raise ValueError(f"{kind.prefix}_params has no field {name!r}; fields: {', '.join(kind.params_spec)}")
-            convert = float if p["ctype"] == "real" else int
-            if not p["dims"]:
-                setattr(params, name, convert(value))
+            if p["ctype"] == "real":
+                values = validate.param_values(f"{kind.prefix}_params.{name}", value, p["count"], kind.spec["real"],
+                                               f"finite and {_interval_words(p['interval'])}")
             else:
-                values = np.broadcast_to(np.asarray(value, dtype=float), (p["count"],))
-                getattr(params, name)[:] = [convert(v) for v in values]
+                values = [int(v) for v in np.broadcast_to(np.asarray(value), (p["count"],))]
+            if not p["dims"]:
+                setattr(params, name, values[0])
+            else:
+                getattr(params, name)[:] = values
         return params
 
     def check_params(self, controller, params):
@@ -814,7 +821,8 @@ class Library:
         return xdot
 
     def encoder(self, angle, counts, phase=0.0):
-        return float(self.encoder_fn(angle, counts, phase))
+        """The angle an encoder with `counts` counts per revolution reports (iwp_plant_f64_encoder)."""
+        return float(self.encoder_fn(*validate.encoder(angle, counts, phase)))
 
 
 def load(precision="f64", build_dir=None, *, kit=None, config=None):

@@ -33,7 +33,8 @@ def test_exit_codes_are_listed_in_the_help(capsys):
     with pytest.raises(SystemExit):
         cli.main(["--help"])
     out = capsys.readouterr().out
-    for code in (cli.EXIT_OK, 1, cli.EXIT_BAD_CONFIG, cli.EXIT_UNSTABLE, cli.EXIT_NO_LIBRARY):
+    for code in (cli.EXIT_OK, 1, cli.EXIT_BAD_CONFIG, cli.EXIT_UNSTABLE, cli.EXIT_NO_LIBRARY, cli.EXIT_NOT_EXCITED,
+                 cli.EXIT_INTERRUPTED):
         assert re.search(rf"^  {code}  ", out, re.M), (code, out)
 
 
@@ -133,8 +134,9 @@ def test_a_subset_removes_the_other_controllers_files_of_an_earlier_run(repo, tm
     # model_based and rac: 2 precisions x (spec, .h, .c, example main) each, and the simulator's sim/
     # (its generated list and layout tables, 3 files, and the copies of c_runtime/)
     from codegen import resources
-    assert out.count("removed ") == 2 * 2 * 4 + 3 + len(resources.C_RUNTIME_FILES) and not list((tmp_path / "rac").iterdir())
-    assert not list((tmp_path / "sim").iterdir()) and not list((tmp_path / "examples").glob("iwp_rac_*"))
+    assert out.count("removed ") == 2 * 2 * 4 + 3 + len(resources.C_RUNTIME_FILES)
+    assert not list((tmp_path / "rac").glob("*"))
+    assert not list((tmp_path / "sim").glob("*")) and not list((tmp_path / "examples").glob("iwp_rac_*"))
     assert (tmp_path / "nnc" / "iwp_nnc_f64.c").is_file()
 
 

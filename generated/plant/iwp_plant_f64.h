@@ -7,7 +7,7 @@
  * Config: configs/paper.toml
  *   (sha256 8e31501660bac8a67fab2e4158b93371667c2d9681e52984a6d5165e12db085a)
  * Content sha256 (of everything below this comment):
- *   e6646dcebef4abaff7eedacd4bc9650a3888cf67412fdab88718fefd3c52d8ea
+ *   6225e4c36de75a5f73a092c1b5d879b199207fcd0b6fed0d180c1c0cb3e3a77c
  */
 #ifndef IWP_PLANT_F64_H
 #define IWP_PLANT_F64_H
@@ -15,12 +15,18 @@
 /* The IWP plant for software-in-the-loop simulation, in double (a simulator, not firmware).
  *   iwp_plant_f64_derivative: x' for x = [q1, q2, q1', q2'] under the input tau, from the
  *     Euler-Lagrange model (1)-(8) in theta1..theta5 (14)-(18).
+ *   iwp_plant_f64_coefficients: A (2 x 4, row-major) of q'' = A [q1', q2', sin q1, tau], the
+ *     same model with every division by theta done once; iwp_plant_f64_derivative_from(A, ...)
+ *     is then x' without a division or a call (inline, for the simulator's RK4 stages).
  *   iwp_plant_f64_encoder: the angle an incremental encoder with `counts` counts per revolution
  *     reports, floor-truncated, with its count edges at `phase` (in [0, 1)) of a count.
  *   iwp_plant_f64_rk4_period: x over one sampling period under the held input tau (ZOH):
  *     `substeps` classic fourth-order Runge-Kutta steps of h = period / substeps. The C++
- *     simulator (sim/iwp_sim.hpp) and the example mains (examples/) both integrate with it.
+ *     simulator (sim/iwp_sim.hpp) and the example mains (examples/) both integrate with it;
+ *     iwp_plant_f64_rk4_period_from(A, ...) is the same from coefficients computed once per run.
  */
+
+#include <math.h>
 
 #ifdef __cplusplus
 extern "C" {
@@ -28,12 +34,71 @@ extern "C" {
 
 #define IWP_PLANT_F64_NUM_STATE 4 /* x = [q1, q2, q1', q2'] */
 #define IWP_PLANT_F64_NUM_THETA 5 /* theta1..theta5 of (14)-(18) */
+#define IWP_PLANT_F64_NUM_COEFFICIENTS 8 /* A of q'' = A [q1', q2', sin q1, tau] */
 
 void iwp_plant_f64_derivative(const double theta[IWP_PLANT_F64_NUM_THETA], double gravity,
     const double x[IWP_PLANT_F64_NUM_STATE], double tau, double xdot[IWP_PLANT_F64_NUM_STATE]);
+void iwp_plant_f64_coefficients(const double theta[IWP_PLANT_F64_NUM_THETA], double gravity,
+    double coef[IWP_PLANT_F64_NUM_COEFFICIENTS]);
 double iwp_plant_f64_encoder(double angle, double counts, double phase);
 void iwp_plant_f64_rk4_period(const double theta[IWP_PLANT_F64_NUM_THETA], double gravity,
     double x[IWP_PLANT_F64_NUM_STATE], double tau, double period, int substeps);
+void iwp_plant_f64_rk4_period_from(const double coef[IWP_PLANT_F64_NUM_COEFFICIENTS],
+    double x[IWP_PLANT_F64_NUM_STATE], double tau, double period, int substeps);
+
+/* (1)-(8), (14)-(18): x' = [q1', q2', q1'', q2''], q'' = A [q1', q2', sin q1, tau], A = coef
+ *   row-major
+ *   xdot[0] = dq1
+ *   xdot[1] = dq2
+ *   xdot[2] = a0*dq1 + a1*dq2 + a2*sin(q1) + a3*tau
+ *   xdot[3] = a4*dq1 + a5*dq2 + a6*sin(q1) + a7*tau
+ *   where x = [q1, q2, dq1, dq2]
+ *   where coef = [a0, a1, a2, a3, a4, a5, a6, a7]
+ * 31 CasADi instructions after common-subexpression elimination.
+ */
+static inline void iwp_plant_f64_dynamics_eq2(const double x[IWP_PLANT_F64_NUM_STATE],
+    const double coef[IWP_PLANT_F64_NUM_COEFFICIENTS], double tau,
+    double xdot[IWP_PLANT_F64_NUM_STATE])
+{
+  double w[6];
+  w[0] = x[2];
+  xdot[0] = w[0];
+  w[1] = x[3];
+  xdot[1] = w[1];
+  w[2] = coef[0];
+  w[2] = w[2] * w[0];
+  w[3] = coef[1];
+  w[3] = w[3] * w[1];
+  w[2] = w[2] + w[3];
+  w[3] = coef[2];
+  w[4] = x[0];
+  w[4] = sin(w[4]);
+  w[3] = w[3] * w[4];
+  w[2] = w[2] + w[3];
+  w[3] = coef[3];
+  w[5] = tau;
+  w[3] = w[3] * w[5];
+  w[2] = w[2] + w[3];
+  xdot[2] = w[2];
+  w[2] = coef[4];
+  w[2] = w[2] * w[0];
+  w[0] = coef[5];
+  w[0] = w[0] * w[1];
+  w[2] = w[2] + w[0];
+  w[0] = coef[6];
+  w[0] = w[0] * w[4];
+  w[2] = w[2] + w[0];
+  w[0] = coef[7];
+  w[0] = w[0] * w[5];
+  w[2] = w[2] + w[0];
+  xdot[3] = w[2];
+}
+
+static inline void iwp_plant_f64_derivative_from(const double coef[IWP_PLANT_F64_NUM_COEFFICIENTS],
+    const double x[IWP_PLANT_F64_NUM_STATE], double tau, double xdot[IWP_PLANT_F64_NUM_STATE])
+{
+  iwp_plant_f64_dynamics_eq2(x, coef, tau, xdot);
+}
 
 #ifdef __cplusplus
 }
