@@ -121,7 +121,7 @@ def _trajectory_condition(config):
     wheel = drift / config.plant.theta[4]               # eta2 = theta5 q2' on y' = 0
     return Condition("(9)", CONTROLLERS_WITH_LYAPUNOV,
                      "int sin(qd) bounded: the mean of sin(qd) over a period must be 0",
-                     "|mean sin(qd)|", abs(mean), MEAN_SIN_TOLERANCE,
+                     "abs(mean sin(qd))", abs(mean), MEAN_SIN_TOLERANCE,
                      f"a = {traj.amplitude:g}, b = {traj.offset:g}; else the wheel speed drifts by "
                      f"{wheel:.3g} rad/s^2 (35)", relative=False)
 

@@ -1,5 +1,6 @@
 """The stability-condition table and the refusal of configs that break it."""
 import math
+from pathlib import Path
 
 import pytest
 
@@ -96,3 +97,12 @@ def test_trajectory_condition_9_holds_about_either_vertical(repo, offset):
     text = (repo / "configs" / "paper.toml").read_text().replace("offset = 3.141592653589793", f"offset = {offset!r}")
     cfg = config.load_config_text(text, "vertical.toml")
     assert "(9)" not in {c.equation for c in stability.violated(cfg)}
+
+
+def test_every_row_of_the_markdown_table_has_the_header_s_cells():
+    """A '|' inside a cell (once: |mean sin(qd)|) splits it and shifts the columns."""
+    for name in ("paper.toml", "spong-2001.toml", "heavy-wheel.toml"):
+        cfg = config.load_config(Path(__file__).resolve().parents[1] / "configs" / name)
+        rows = [line for line in stability.table_markdown(cfg).splitlines() if line.startswith("|")]
+        widths = {len(row.replace("\\|", "").split("|")) for row in rows}
+        assert len(rows) > 3 and len(widths) == 1, (name, widths)
