@@ -28,15 +28,19 @@ CONTROLLERS ?=
 ALLOW_UNSTABLE ?=
 GENERATE_FLAGS := $(if $(CONTROLLERS),--controllers $(CONTROLLERS)) \
                   $(if $(filter 1 yes true,$(ALLOW_UNSTABLE)),--allow-unstable)
+# the firmware checks of `make test` and `make firmware`: Cortex-M toolchain and newlib, QEMU,
+# cppcheck (MISRA addon), MPFR (the portable math's reference)
+FIRMWARE_APT_PACKAGES := gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm cppcheck libmpfr-dev
 # clang and its libFuzzer/sanitizer runtime (libclang-rt-14-dev): the fuzz targets of c_runtime/fuzz
-APT_PACKAGES := build-essential libeigen3-dev cmake clang libclang-rt-14-dev
+APT_PACKAGES := build-essential libeigen3-dev cmake clang libclang-rt-14-dev $(FIRMWARE_APT_PACKAGES)
 FUZZ_SECONDS ?= 600
 # the C build of a kit compiles in parallel
 JOBS ?= $(shell nproc 2>/dev/null || echo 1)
 # make bench counts instructions with callgrind
 BENCH_APT_PACKAGES := valgrind
 
-.PHONY: setup system-deps generate golden build run-examples test bench report stability experiment sweep identify-demo fuzz clean
+.PHONY: setup system-deps generate golden build run-examples test bench report stability experiment sweep identify-demo \
+        fuzz firmware mathcheck misra clean
 
 system-deps:
 	@missing=""; \
@@ -45,7 +49,7 @@ system-deps:
 	if [ -n "$$missing" ]; then \
 	  echo "make: installing Debian packages:$$missing"; \
 	  sudo=""; [ "$$(id -u)" -eq 0 ] || sudo=sudo; \
-	  $$sudo apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$sudo apt-get install -y -qq $$missing; \
+	  $$sudo apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$sudo apt-get install -y -qq --no-install-recommends $$missing; \
 	fi
 
 $(STAMP): pyproject.toml
@@ -101,6 +105,20 @@ bench: generate
 	@dpkg -s $(BENCH_APT_PACKAGES) >/dev/null 2>&1 || { sudo=""; [ "$$(id -u)" -eq 0 ] || sudo=sudo; \
 	  $$sudo apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$sudo apt-get install -y -qq $(BENCH_APT_PACKAGES); }
 	$(PY) tests/bench_speed.py --pipeline $(if $(filter 1 yes true,$(BENCH_TEST)),--with-test)
+
+# Every controller built for Cortex-M4F (f32) / Cortex-M7 (f64) at -O2 and -Os: sizes, worst-case
+# stack, undefined symbols, instructions per step on QEMU, the processor-in-the-loop comparison.
+firmware: build
+	$(PY) tests/firmware/firmware.py --out results/firmware.md
+
+# The portable math against a correctly rounded reference: every float of each f32 range, 10^7
+# random doubles per f64 function (MPFR); a few minutes of one core.
+mathcheck: setup
+	nice $(PY) tests/firmware/mathcheck.py --out results/portable_math.md
+
+# MISRA C:2012 (cppcheck's addon) on the generated f32 controllers, with the documented deviations.
+misra: generate
+	$(PY) tests/firmware/misra.py --report results/misra.md
 
 clean:
 	rm -rf .cache build .pytest_cache
