@@ -17,7 +17,7 @@ import sympy as sp
 from sympy.codegen.ast import float32, float64, real
 from sympy.printing.c import C99CodePrinter
 
-from . import c_printer, sympy_to_casadi
+from . import c_printer, escape, sympy_to_casadi
 
 INTEGER_LIMITS = {"uint32_t": (0, 2**32 - 1), "int32_t": (-2**31, 2**31 - 1), "uint8_t": (0, 255)}
 TEMPLATES = Path(__file__).resolve().parent / "templates"
@@ -26,7 +26,8 @@ EXPRESSION_CHARS = 600      # a longer expression is shown up to here (at a toke
 
 
 def c_comment(text):
-    return text.replace("*/", "* /").replace("/*", "/ *")
+    """text safe inside a C block comment (codegen/escape.py: also newlines, trigraphs, non-ASCII)."""
+    return escape.c_comment(text)
 
 
 def wrap(text, indent, first=None, width=WIDTH):
@@ -250,7 +251,7 @@ class CBackend:
         lines.append(f" * {function.n_instructions()} CasADi instructions after common-subexpression elimination.")
         lines.append(" */")
         result = real_t if returns else "void"
-        head = f"static {result} {prefix}_{kernel.name}("
+        head = f"static {'inline ' if kernel.inline else ''}{result} {prefix}_{kernel.name}("
         lines += _signature(head, signature)
         lines += ["{"] + body[:1] + unused + body[1:] + ["}"]
         return "\n".join(lines)

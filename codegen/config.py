@@ -467,6 +467,15 @@ class RAC:
     projection: Flag = False
     theta_hat_box: Optional[ThetaHatBox] = None
 
+    @property
+    def theta_hat_min(self) -> tuple[float, ...] | None:
+        """The lower ends of theta_hat_box (the C field theta_hat_min), None without a box."""
+        return None if self.theta_hat_box is None else tuple(lo for lo, _ in self.theta_hat_box)
+
+    @property
+    def theta_hat_max(self) -> tuple[float, ...] | None:
+        return None if self.theta_hat_box is None else tuple(hi for _, hi in self.theta_hat_box)
+
 
 @model(frozen=True, config=SECTION)
 class NNC:
@@ -586,7 +595,8 @@ FIELD_KEYS = {
     "max_wheel_speed": "measurement.max_wheel_speed", "kp": "gains.kp", "kd": "gains.kd",
     "ki": "gains.ki", "alpha": "gains.alpha", "delta": "gains.delta", "gamma": "rac.gamma",
     "theta": "plant theta", "theta_hat0": "rac.theta_hat0", "kappa": "nnc.kappa",
-    "n_gain": "nnc.n_gain", "v": "nnc.v_bound",
+    "n_gain": "nnc.n_gain", "v": "nnc.v_bound", "theta_hat_min": "rac.theta_hat_box",
+    "theta_hat_max": "rac.theta_hat_box", "w_hat_bound": "nnc.w_hat_bound", "mu": "nnc.mu",
     "pendulum_counts_per_rev": "measurement.pendulum_counts_per_rev",
     "wheel_counts_per_rev": "measurement.wheel_counts_per_rev",
     "pendulum_zero_count": "measurement.pendulum_zero_count",
@@ -621,6 +631,8 @@ def _field_values(s) -> dict:
     if (n := get("nnc")) is not None and (not isinstance(n.n_gain, tuple)
                                            or len(n.n_gain) == n.neurons):
         out.update(kappa=n.kappa, n_gain=list(n.n_diag), v=[n.v_bound])
+        if n.w_hat_bound is not None:
+            out.update(w_hat_bound=n.w_hat_bound, mu=n.mu)
     if (i := get("initial")) is not None:
         out.update(dq1=i.dq1, dq2=i.dq2)
     return out
@@ -670,16 +682,22 @@ def _check_nnc(nnc: NNC, problems: Problems):
     _check_projection(problems, "nnc", nnc.projection, "w_hat_bound", nnc.w_hat_bound)
 
 
-def _check_rac(rac: RAC, problems: Problems):
+def _check_rac(rac: RAC, theta, problems: Problems):
     _check_projection(problems, "rac", rac.projection, "theta_hat_box", rac.theta_hat_box)
-    if rac.projection and rac.theta_hat_box is not None:
-        outside = [i for i, (x, (lo, hi)) in enumerate(zip(rac.theta_hat0, rac.theta_hat_box))
-                   if not lo <= x <= hi]
+    if not (rac.projection and rac.theta_hat_box is not None):
+        return
+    # theta_hat0 in the box (the C checks it too: param_ranges' constraint), and the plant's theta,
+    # which only config loading knows: the projection keeps the Lyapunov argument of (63) only then
+    checks = (("rac.theta_hat0", "theta_hat{}(0)", rac.theta_hat0, ""),
+              ("rac.theta_hat_box", "the plant's theta{}", theta,
+               " (the projection keeps the Lyapunov argument of (63) only for a theta inside)"))
+    for key, label, values, why in checks:
+        outside = [i for i, (x, (lo, hi)) in enumerate(zip(values, rac.theta_hat_box)) if not lo <= x <= hi]
         if outside:
             i = outside[0]
-            problems.add("rac.theta_hat0", f"theta_hat{i + 1}(0) inside its rac.theta_hat_box "
-                         f"[{fmt(rac.theta_hat_box[i][0])}, {fmt(rac.theta_hat_box[i][1])}]",
-                         f"theta_hat{i + 1}(0) = {fmt(rac.theta_hat0[i])}")
+            lo, hi = rac.theta_hat_box[i]
+            problems.add(key, f"{label.format(i + 1)} inside its rac.theta_hat_box [{fmt(lo)}, {fmt(hi)}]{why}",
+                         f"{label.format(i + 1)} = {fmt(values[i])}")
 
 
 def _check_projection(problems, section, on, key, bound):
@@ -716,7 +734,7 @@ def _read_sections(data: dict, problems: Problems, base_dir: Path) -> dict:
     if out["nnc"] is not None:
         _check_nnc(out["nnc"], problems)
     if out["rac"] is not None:
-        _check_rac(out["rac"], problems)
+        _check_rac(out["rac"], out["plant"].theta[:4] if out.get("plant") is not None else (), problems)
     _check_constraints(_field_values(out), problems)
     return out
 

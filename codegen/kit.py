@@ -11,7 +11,7 @@ systems pass on as usage requirements.
 import json
 from pathlib import Path
 
-from . import backend as backends, examples, resources, stability
+from . import backend as backends, escape, examples, resources, stability
 
 SIM_DIR = "sim"
 PLANT_STEM = "plant/iwp_plant_f64"
@@ -83,7 +83,8 @@ def readme(cfg, specs, example_texts):
                                    for p in s["params"]]) for s in by_controller.values()]
     any_spec = specs[0]
     return backends.DOUBLE.render(
-        "kit/README.md.j2", cfg=cfg, config_path=resources.display_path(cfg.source), targets=_targets(specs),
+        "kit/README.md.j2", cfg=cfg, config_path=escape.md_code(resources.display_path(cfg.source)),
+        plant_name=escape.md_code(cfg.plant.name), plant_provenance=escape.md_text(cfg.plant.provenance), targets=_targets(specs),
         controllers=reference, flags=NUMERICS_FLAGS, status_bits=any_spec["status_bits"],
         fault_mask=any_spec["fault_mask"], fault_contract=any_spec["fault_contract"],
         snippet=examples.snippet(example_texts[first]), snippet_example=first,

@@ -16,9 +16,10 @@ import math
 
 from . import controllers as controllers_module, param_ranges
 
-SPEC_VERSION = 1
+SPEC_VERSION = 2  # 2: one step kernel per controller (step_plan.calls with results)
 
-# Status bits every generated step returns; bit values are part of the C ABI.
+# Status bits every generated step returns; bit values are part of the C ABI (128 is
+# PROJECTED_BIT below, declared only with a projection, so FAULT_TICK is 256).
 STATUS_BITS = (
     ("STATUS_OK", 0, "the output is the control law's value"),
     ("STATUS_SATURATED", 1, "the output was clamped to +-saturation"),
@@ -28,10 +29,14 @@ STATUS_BITS = (
     ("FAULT_BAD_PARAMS", 16, "init or set_params refused the parameters"),
     ("FAULT_NOT_INITIALISED", 32, "no successful init yet: 0 V"),
     ("FAULT_ANGLE_RANGE", 64, "an encoder reading beyond +-max_angle: 0 V"),
-    ("FAULT_TICK", 128, "_step_counts: a tick that did not advance, or advanced so far that a valid "
+    ("FAULT_TICK", 256, "_step_counts: a tick that did not advance, or advanced so far that a valid "
                         "encoder step could wrap half the counter: 0 V"),
 )
 FAULT_MASK = sum(value for name, value, _ in STATUS_BITS if name.startswith("FAULT_"))
+# Reported, and so declared in a spec, only by a controller generated with a projection (beyond
+# the paper, off by default: the other specs and their C stay the paper's law byte for byte).
+PROJECTED_BIT = ("STATUS_PROJECTED", 128, "an adaptive estimate left its projection box and was clipped "
+                 "onto it (not a fault)")
 
 # The fault contract, stated once; rendered into every header and README's section.
 FAULT_CONTRACT = {
@@ -55,6 +60,9 @@ FAULT_CONTRACT = {
               "copy, so editing the caller's struct after _init changes nothing. _set_params validates "
               "and swaps in new parameters between steps, keeping the estimator and the adaptive "
               "states; on FAULT_BAD_PARAMS the state is left as it was.",
+    # the state fields a successful _set_params may change: the params and what is derived from
+    # them (the low-pass gain; _step_counts' rad per count, q1 window and NCO step)
+    "set_params_moves": ["params", "lowpass_gain", "count_scale", "pendulum_window_low", "ref_phase_increment"],
 }
 
 
@@ -158,11 +166,22 @@ def _kernel(k):
     outputs = args(k.outputs, True)
     returns = len(outputs) == 1 and outputs[0]["kind"] == "scalar"
     return {"name": k.name, "equations": k.equations, "doc": k.doc, "inputs": args(k.inputs, False),
-            "outputs": outputs, "returns": outputs[0]["name"] if returns else None}
+            "outputs": outputs, "returns": outputs[0]["name"] if returns else None, "inline": k.inline}
+
+
+def _projection(projection):
+    """The box the estimates are clipped to after each update, or None (the paper's law)."""
+    if projection is None:
+        return None
+    bound = lambda b: {"param": b.param, "indexed": b.indexed, "negate": b.negate}  # noqa: E731
+    return {"config_key": projection.config_key, "lower": bound(projection.lower),
+            "upper": bound(projection.upper), "status_bit": PROJECTED_BIT[0], "doc": projection.doc}
 
 
 def _call(call):
-    return {"kernel": call.kernel, "args": list(call.args), "result": call.result}
+    if isinstance(call, controllers_module.Map):
+        return {"map": call.function, "arg": call.arg, "result": call.result, "dim": call.dim}
+    return {"kernel": call.kernel, "args": list(call.args), "results": list(call.results)}
 
 
 PHASE_BITS = 32  # the NCO's phase is a uint32_t: 2^32 is one cycle of (69)
@@ -189,6 +208,7 @@ def build(cfg, c, backend, config_path, math=None):
     prefix = f"iwp_{c.name}_{backend.name}"
     compensated = backend.real == "float" and c.n_adaptive > 0
     adaptive = None
+    projected = c.adaptive is not None and c.adaptive.projection is not None
     if c.adaptive is not None:
         a = c.adaptive
         adaptive = {"name": a.name, "doc": a.doc, "dim": a.dim, "count": c.n_adaptive,
@@ -196,7 +216,7 @@ def build(cfg, c, backend, config_path, math=None):
                     "discretisation": "forward Euler at T: a[k+1] = a[k] + T rate(x[k], a[k])",
                     "compensated": compensated,
                     "compensation_note": a.compensation_note if compensated else "",
-                    "hold_param": a.hold_param}
+                    "hold_param": a.hold_param, "projection": _projection(a.projection)}
     dims = [{"name": n, "value": v, "doc": d} for n, v, d in (*controllers_module.COMMON_DIMENSIONS, *c.dimensions)]
     return {
         "spec_version": SPEC_VERSION,
@@ -214,11 +234,13 @@ def build(cfg, c, backend, config_path, math=None):
         "constraints": constraints(c, backend),
         "state": state_layout(c, compensated),
         "output": list(OUTPUT_LAYOUT),
-        "status_bits": [{"name": n, "value": v, "doc": d} for n, v, d in STATUS_BITS],
+        "status_bits": [{"name": n, "value": v, "doc": d}
+                        for n, v, d in (*STATUS_BITS, *((PROJECTED_BIT,) if projected else ()))],
         "fault_mask": FAULT_MASK,
         "adaptive": adaptive,
         "kernels": [_kernel(k) for k in c.kernels],
-        "step_plan": {"law": [_call(x) for x in c.law], "rate": [_call(x) for x in c.rate],
+        "portable_math": list(c.portable_functions(backend.real)),
+        "step_plan": {"calls": [_call(x) for x in c.law],
                       "locals": [{"name": n, "dim": d} for n, d in c.locals]},
         "fault_contract": FAULT_CONTRACT,
         "math": math or {"library": "libm", "portable": ["finite"]},

@@ -15,7 +15,7 @@ from derive import internal_dynamics, lyapunov, reference
 from derive.symbols import eps_bar, g, kappa, kd, kp, mu, theta
 from codegen.controllers import CONTROLLER_NAMES
 
-from . import resources
+from . import escape, resources
 
 CONTROLLERS_WITH_LYAPUNOV = ("model_based", "rac", "nnc")
 
@@ -121,7 +121,7 @@ def _trajectory_condition(config):
     wheel = drift / config.plant.theta[4]               # eta2 = theta5 q2' on y' = 0
     return Condition("(9)", CONTROLLERS_WITH_LYAPUNOV,
                      "int sin(qd) bounded: the mean of sin(qd) over a period must be 0",
-                     "|mean sin(qd)|", abs(mean), MEAN_SIN_TOLERANCE,
+                     "abs(mean sin(qd))", abs(mean), MEAN_SIN_TOLERANCE,
                      f"a = {traj.amplitude:g}, b = {traj.offset:g}; else the wheel speed drifts by "
                      f"{wheel:.3g} rad/s^2 (35)", relative=False)
 
@@ -174,8 +174,9 @@ def display_path(path):
 def table_markdown(config):
     """The condition table as Markdown (equation, bound, value, margin, holds)."""
     lines = [
-        f"Stability conditions for `{display_path(config.source)}` (plant `{config.plant.name}`, "
-        f"theta1 = {config.plant.theta[0]:g}). Plant: {config.plant.provenance}",
+        f"Stability conditions for {escape.md_code(display_path(config.source))} (plant "
+        f"{escape.md_code(config.plant.name)}, theta1 = {config.plant.theta[0]:g}). Plant: "
+        f"{escape.md_text(config.plant.provenance)}",
         "",
         "| equation | controllers | condition | value | bound | margin | holds |",
         "|---|---|---|---|---|---|---|",

@@ -16,7 +16,8 @@ One step (one C call per batch: iwp_<P>_batch_step_full_<C> and iwp_<P>_batch_st
   there, and everywhere the C must agree with itself (tau = clip(tau_unsat), the status bit).
 
 Whole runs (lib.run, 10 s): configs paper, heavy-wheel and fast-small (this test's config: another
-trajectory, gains, adaptation gains, NN draw, saturation and initial state).
+trajectory, gains, adaptation gains, NN draw, saturation and initial state); and configs/projection.toml
+(fast-small with the projection of the estimates on, beyond the paper) for rac and nnc in double.
   - per step on what the C logged: the reference's encoder, estimator, law, adaptation and RK4 plant
     applied to the C's logged state and adaptive estimates at every step must give the C's tau,
     its next adaptive estimates and its next state (double, tight: no divergence can accumulate);
@@ -35,7 +36,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from simulation import binding
+from simulation import binding, runs
 from codegen import config as config_module
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -94,6 +95,11 @@ TOLERANCES = {
     # measured <= 8.7e-14 on every signal (tau), t and qd identical.
     ("run", "f64", "ideal"): {"t": 0.0, "q": 1e-12, "dq": 1e-12, "qd": 1e-12, "y": 1e-12, "tau": 1e-12,
                               "tau_mean": 1e-12, "adaptive": 1e-12},
+    # configs/projection.toml (Gamma 200-500x, N 10x fast-small's): the aggressive adaptation amplifies
+    # the plant integrators' last-bit differences over 10 s; measured 1.8e-9 (nnc tau), 5.1e-10
+    # (nnc adaptive), 1.5e-10 (rac tau). The per-step check on the C's log stays tight.
+    ("run", "f64", "projection"): {"t": 0.0, "q": 1e-8, "dq": 1e-8, "qd": 1e-12, "y": 1e-8, "tau": 1e-8,
+                                   "tau_mean": 1e-8, "adaptive": 1e-8},
     # float, ideal measurements, vs the (double) reference: measured q 5.6e-4 (the wheel angle), dq
     # 1.0e-3, qd 6.4e-7 (float's t and sin), y 4.5e-4, adaptive 4.9e-4, tau_mean 5.5e-4, tau 4.7e-2:
     # in sliding s hovers near 0 (model_based: rms y ~ 3e-6 rad), where float decides sgn(s)
@@ -600,11 +606,11 @@ def reference_run(controller, cfg, ideal):
     key = ("reference", controller, cfg, ideal)
     if key not in _RUNS:
         rp = R.load(cfg)
-        _RUNS[key] = R.simulate(controller, rp, rp["n_steps"], ideal=ideal)
+        _RUNS[key] = R.simulate(controller, rp, rp["n_steps"], ideal=ideal, substeps=runs.SUBSTEPS)
     return _RUNS[key]
 
 
-def replay(lib, controller, rp, log, ideal, phase=(0.0, 0.0), substeps=10):
+def replay(lib, controller, rp, log, ideal, phase=(0.0, 0.0), substeps=runs.SUBSTEPS):
     """The reference's measurement chain, law, adaptation and plant applied, step by step, to what the
     C logged: its true state, its adaptive estimates and its applied tau at each step."""
     t, q, dq = log["t"], log["q"], log["dq"]
@@ -723,6 +729,33 @@ def test_run_float_matches_the_reference(libs, controller, cfg, ideal):
     errors = run_errors(log, reference_run(controller, cfg, ideal))
     tol = TOLERANCES[("run", "f32", "ideal")] if ideal else TOLERANCES[("run", "any", "encoders")]
     assert_run_within(f"{controller} {cfg} f32 {'ideal' if ideal else 'encoders'}", errors, tol)
+
+
+# --- The projection (beyond the paper): configs/projection.toml, in its own library ----------------
+
+@pytest.mark.parametrize("controller", ("rac", "nnc"))
+def test_projection_run_double_matches_the_reference(projection_build, controller):
+    """The C with the projection on (aggressive Gamma and N, estimates clipped to their boxes) against
+    the reference's projection: free-running with ideal measurements (TOLERANCES' projection row),
+    per step on the C's log (law, update, clip) tightly, and STATUS_PROJECTED on exactly the
+    reference's clipped steps."""
+    _, cfg, plibs = projection_build
+    lib = plibs["f64"]
+    log = lib.run(controller, binding.sim_options_from_config(cfg, ideal=True), binding.steps_from_config(cfg),
+                  params=lib.params_from_config(controller, cfg))
+    rp = R.load(cfg)
+    r = R.simulate(controller, rp, rp["n_steps"], ideal=True)
+    assert not (log["status"] & binding.FAULT_MASK).any()
+    assert_run_within(f"{controller} projection f64 ideal", run_errors(log, r),
+                      TOLERANCES[("run", "f64", "projection")])
+    bit = next(b["value"] for b in lib.spec(controller)["status_bits"] if b["name"] == "STATUS_PROJECTED")
+    projected = (log["status"] & bit) != 0
+    assert projected.sum() > 50 and np.array_equal(projected, r["projected"])
+    X = np.column_stack([log["q"][:, 0], log["dq"], trajectory(rp, log["t"])])
+    _, A_next, clipped = R.one_step(controller, rp, X, log["adaptive"], with_projected=True)
+    assert_within(f"{controller} projection per-step adaptive", log["adaptive"][1:], A_next[:-1],
+                  TOLERANCES[("replay", "f64", "A_next")])
+    assert np.array_equal(clipped, projected)
 
 
 # --- Measuring the tolerances ----------------------------------------------------------------------

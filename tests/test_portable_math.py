@@ -49,14 +49,14 @@ def test_sampled_error_is_within_the_stated_bound(checker, function, precision, 
     interval = mathcheck.CORE[function] if core else None
     row = mathcheck.run(checker, precision, function, "sample", n, seed=7, interval=interval)
     assert row["nonfinite"] == 0, row
-    assert row["max_ulp"] <= portable_math.FORMATS[precision].max_ulp[function], row
+    assert row["max_ulp"] <= portable_math.FORMATS[precision].measured[function], row
 
 
 def test_the_generated_comment_states_the_ranges_and_bounds():
     text = portable_math.render("pm", "f32")
     c = portable_math.constants("f32")
     assert f"|x| <= {c['trig_range']}" in text
-    for function, bound in portable_math.F32.max_ulp.items():
+    for function, bound in portable_math.F32.measured.items():
         assert f"max {bound}" in text or f"/ {bound} ulp" in text, function
 
 
@@ -122,7 +122,8 @@ def test_unknown_function_is_a_clear_error():
         portable_math.render("pm", "f32", ("sin", "atan2"))
 
 
-@pytest.mark.parametrize("flag,macro", [("-ffast-math", "__FAST_MATH__"), ("-ffinite-math-only", "__FINITE_MATH_ONLY__")])
+@pytest.mark.parametrize("flag,macro", [("-ffast-math", "built with -ffast-math"),
+                                        ("-ffinite-math-only", "built with -ffinite-math-only")])
 def test_fast_math_builds_are_refused(tmp_path, flag, macro):
     _header(tmp_path, "f32", functions=("finite",))
     source = '#include "pm_f32.h"\nint f(float v);\nint f(float v) { return pm_f32_finite(v); }\n'

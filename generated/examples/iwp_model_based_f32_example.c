@@ -6,7 +6,7 @@
  * power-up, then controller_tick() from a 1 kHz timer interrupt (T = 1 ms): read the
  * two encoders, one controller step, fault handling, write the voltage. The board_* functions it
  * calls are your HAL; below the line they are a host simulation of the rig (the generated plant,
- * plant/iwp_plant_f64.h, RK4 with 10 sub-steps per period, the encoder model), so this runs
+ * plant/iwp_plant_f64.h, RK4 with 1 sub-steps per period, the encoder model), so this runs
  * on a PC and prints the e1 RMS over 5-10 s and the fault count.
  *
  * It reproduces run 1 of `iwp experiment` for the kit's config in f32: the same plant
@@ -70,7 +70,7 @@ static const double plant_theta[5] = { 0.377, 0.005, 0.0119, 2.356, 0.00754 };
 static const double plant_gravity = 9.81;
 static const double period_s = 0.001;
 static const long n_periods = 10000L;
-static const int rk4_substeps = 10;
+static const int rk4_substeps = 1;
 static const double encoder_counts[2] = { 4000.0, 2000.0 };
 static const double encoder_phase[2] = { 0.6369616873214543, 0.2697867137638703 };   /* run 1's,
     in counts */

@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   c154a02ae86332adddb25bded034f70b37b6d251c3158dc9b7620652cfefad92
+ *   507989be2f94f93e35868fca662cdf58084dff41599b26e4cb1b4653aa6dd30e
  */
 #ifndef IWP_MODEL_BASED_F64_H
 #define IWP_MODEL_BASED_F64_H
@@ -51,10 +51,10 @@
  * reassociation, no reciprocal approximations. -ffast-math / -ffinite-math-only would silently
  * remove NaN handling, so such builds are refused here rather than trusted. */
 #if defined(__FAST_MATH__)
-#error "iwp: -ffast-math (__FAST_MATH__) breaks the IEEE-754 semantics the controllers need"
+#error "iwp: built with -ffast-math; the controllers need IEEE-754 semantics: drop the flag"
 #endif
 #if defined(__FINITE_MATH_ONLY__) && (__FINITE_MATH_ONLY__ != 0)
-#error "iwp: -ffinite-math-only (__FINITE_MATH_ONLY__) would remove the NaN checks"
+#error "iwp: built with -ffinite-math-only; NaN checks would be removed: drop the flag"
 #endif
 /* the activations must be inlined into the neuron loop for it to vectorise (gcc -O2 would not) */
 #if !defined(IWP_INLINE)
@@ -106,8 +106,8 @@ extern "C" {
 #define IWP_MODEL_BASED_F64_FAULT_ANGLE_RANGE 64u
 /* _step_counts: a tick that did not advance, or advanced so far that a valid encoder step could
  * wrap half the counter: 0 V */
-#define IWP_MODEL_BASED_F64_FAULT_TICK 128u
-#define IWP_MODEL_BASED_F64_FAULT_MASK 254u
+#define IWP_MODEL_BASED_F64_FAULT_TICK 256u
+#define IWP_MODEL_BASED_F64_FAULT_MASK 382u
 
 typedef double iwp_model_based_f64_real;
 

@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   9001a3d0ba0d831ba6a88b8b10c8011b3047949c1d13343517ea9d8303677836
+ *   f7164537c5465546918237065a9636f08645c80a1ad4abf2d914eb042c1fbd6b
  */
 #ifndef IWP_NNC_F32_H
 #define IWP_NNC_F32_H
@@ -22,7 +22,7 @@
  *   - Reference: (69) qd = a sin(omega t) + b and its derivatives.
  *   - Output: saturated to |tau| <= saturation; status bit SATURATED when clamped.
  *   - Adaptation: W_hat, the L = 10 output weights of (40); forward Euler at T: a[k+1] = a[k] + T
- *     rate(x[k], a[k]), the rate of rate_eq43.
+ *     rate(x[k], a[k]), the increment of control_eq39.
  *     The sum is compensated (Neumaier), carried in adaptive_comp: an increment T N (s sigma -
  *     kappa |s| W_hat) far below one ulp of W_hat would be lost.
  *
@@ -53,10 +53,10 @@
  * reassociation, no reciprocal approximations. -ffast-math / -ffinite-math-only would silently
  * remove NaN handling, so such builds are refused here rather than trusted. */
 #if defined(__FAST_MATH__)
-#error "iwp: -ffast-math (__FAST_MATH__) breaks the IEEE-754 semantics the controllers need"
+#error "iwp: built with -ffast-math; the controllers need IEEE-754 semantics: drop the flag"
 #endif
 #if defined(__FINITE_MATH_ONLY__) && (__FINITE_MATH_ONLY__ != 0)
-#error "iwp: -ffinite-math-only (__FINITE_MATH_ONLY__) would remove the NaN checks"
+#error "iwp: built with -ffinite-math-only; NaN checks would be removed: drop the flag"
 #endif
 /* the activations must be inlined into the neuron loop for it to vectorise (gcc -O2 would not) */
 #if !defined(IWP_INLINE)
@@ -109,8 +109,8 @@ extern "C" {
 #define IWP_NNC_F32_FAULT_ANGLE_RANGE 64u
 /* _step_counts: a tick that did not advance, or advanced so far that a valid encoder step could
  * wrap half the counter: 0 V */
-#define IWP_NNC_F32_FAULT_TICK 128u
-#define IWP_NNC_F32_FAULT_MASK 254u
+#define IWP_NNC_F32_FAULT_TICK 256u
+#define IWP_NNC_F32_FAULT_MASK 382u
 
 typedef float iwp_nnc_f32_real;
 

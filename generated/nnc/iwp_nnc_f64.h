@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   d864072d954e0f1f9336bed037cf1c95c14d33cb62c430096df12edb33aa310d
+ *   b799764249d5a66b5b97bd5210d25bedeb4f8e22b4390912b32f2614909dcb2d
  */
 #ifndef IWP_NNC_F64_H
 #define IWP_NNC_F64_H
@@ -22,7 +22,7 @@
  *   - Reference: (69) qd = a sin(omega t) + b and its derivatives.
  *   - Output: saturated to |tau| <= saturation; status bit SATURATED when clamped.
  *   - Adaptation: W_hat, the L = 10 output weights of (40); forward Euler at T: a[k+1] = a[k] + T
- *     rate(x[k], a[k]), the rate of rate_eq43.
+ *     rate(x[k], a[k]), the increment of control_eq39.
  *
  * Fault contract:
  *   - A step that reports a fault bit outputs tau = 0 V and leaves every state field (parameters,
@@ -51,10 +51,10 @@
  * reassociation, no reciprocal approximations. -ffast-math / -ffinite-math-only would silently
  * remove NaN handling, so such builds are refused here rather than trusted. */
 #if defined(__FAST_MATH__)
-#error "iwp: -ffast-math (__FAST_MATH__) breaks the IEEE-754 semantics the controllers need"
+#error "iwp: built with -ffast-math; the controllers need IEEE-754 semantics: drop the flag"
 #endif
 #if defined(__FINITE_MATH_ONLY__) && (__FINITE_MATH_ONLY__ != 0)
-#error "iwp: -ffinite-math-only (__FINITE_MATH_ONLY__) would remove the NaN checks"
+#error "iwp: built with -ffinite-math-only; NaN checks would be removed: drop the flag"
 #endif
 /* the activations must be inlined into the neuron loop for it to vectorise (gcc -O2 would not) */
 #if !defined(IWP_INLINE)
@@ -107,8 +107,8 @@ extern "C" {
 #define IWP_NNC_F64_FAULT_ANGLE_RANGE 64u
 /* _step_counts: a tick that did not advance, or advanced so far that a valid encoder step could
  * wrap half the counter: 0 V */
-#define IWP_NNC_F64_FAULT_TICK 128u
-#define IWP_NNC_F64_FAULT_MASK 254u
+#define IWP_NNC_F64_FAULT_TICK 256u
+#define IWP_NNC_F64_FAULT_MASK 382u
 
 typedef double iwp_nnc_f64_real;
 

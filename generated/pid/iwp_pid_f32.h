@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   2db0f473163264cac1adbd1fa952286d93f29343fc91c58ff384a9ef42bb1b8d
+ *   0282cb5d585918b58e87bdd795e33e6afd7d492739188c73b79129945977f649
  */
 #ifndef IWP_PID_F32_H
 #define IWP_PID_F32_H
@@ -22,7 +22,7 @@
  *   - Reference: (69) qd = a sin(omega t) + b and its derivatives.
  *   - Output: saturated to |tau| <= saturation; status bit SATURATED when clamped.
  *   - Adaptation: z = int_0^t y (rad s), the integral of (67); forward Euler at T: a[k+1] = a[k] +
- *     T rate(x[k], a[k]), the rate of rate_integral.
+ *     T rate(x[k], a[k]), the increment of control_eq67.
  *     The sum is compensated (Neumaier), carried in adaptive_comp: an increment T y far below one
  *     ulp of z would be lost.
  *   - Anti-windup (beyond the paper, off unless conditional_integration = 1): z is frozen while the
@@ -55,10 +55,10 @@
  * reassociation, no reciprocal approximations. -ffast-math / -ffinite-math-only would silently
  * remove NaN handling, so such builds are refused here rather than trusted. */
 #if defined(__FAST_MATH__)
-#error "iwp: -ffast-math (__FAST_MATH__) breaks the IEEE-754 semantics the controllers need"
+#error "iwp: built with -ffast-math; the controllers need IEEE-754 semantics: drop the flag"
 #endif
 #if defined(__FINITE_MATH_ONLY__) && (__FINITE_MATH_ONLY__ != 0)
-#error "iwp: -ffinite-math-only (__FINITE_MATH_ONLY__) would remove the NaN checks"
+#error "iwp: built with -ffinite-math-only; NaN checks would be removed: drop the flag"
 #endif
 /* the activations must be inlined into the neuron loop for it to vectorise (gcc -O2 would not) */
 #if !defined(IWP_INLINE)
@@ -109,8 +109,8 @@ extern "C" {
 #define IWP_PID_F32_FAULT_ANGLE_RANGE 64u
 /* _step_counts: a tick that did not advance, or advanced so far that a valid encoder step could
  * wrap half the counter: 0 V */
-#define IWP_PID_F32_FAULT_TICK 128u
-#define IWP_PID_F32_FAULT_MASK 254u
+#define IWP_PID_F32_FAULT_TICK 256u
+#define IWP_PID_F32_FAULT_MASK 382u
 
 typedef float iwp_pid_f32_real;
 

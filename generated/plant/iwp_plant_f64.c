@@ -7,57 +7,54 @@
  * Config: configs/paper.toml
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Content sha256 (of everything below this comment):
- *   e5275a8784d80b98cf5c23e070e656ff9e6add743371a1fcd3609ef0ddbb3e3e
+ *   691aff39d9488ecac76348a109aeca95014f1251065627012117ddde2b9df4ea
  */
 #include "iwp_plant_f64.h"
 
 #include <math.h>
 
-/* (1)-(8), (14)-(18): x' = [q1', q2', q1'', q2''] from M q'' + g(q) + fv(q') = [0, tau], in theta
- *   xdot[0] = dq1
- *   xdot[1] = dq2
- *   xdot[2] = (-dq1*theta2 + dq2*theta3 + gravity*theta4*sin(q1) - tau)/theta1
- *   xdot[3] = dq1*theta2/theta1 - dq2*theta3/theta5 - gravity*theta4*sin(q1)/theta1 + tau/theta5
- *   where x = [q1, q2, dq1, dq2]
+/* (1)-(8), (14)-(18): A of q'' = A [q1', q2', sin q1, tau] from M q'' + g(q) + fv(q') = [0, tau],
+ *   in theta
+ *   coef[0] = -theta2/theta1
+ *   coef[1] = theta3/theta1
+ *   coef[2] = gravity*theta4/theta1
+ *   coef[3] = -1/theta1
+ *   coef[4] = theta2/theta1
+ *   coef[5] = -theta3/theta5
+ *   coef[6] = -gravity*theta4/theta1
+ *   coef[7] = 1.0/theta5
  *   where theta = [theta1, theta2, theta3, theta4, theta5]
- * 31 CasADi instructions after common-subexpression elimination.
+ * 25 CasADi instructions after common-subexpression elimination.
  */
-static void iwp_plant_f64_dynamics_eq2(const double x[IWP_PLANT_F64_NUM_STATE],
-    const double theta[IWP_PLANT_F64_NUM_THETA], double gravity, double tau,
-    double xdot[IWP_PLANT_F64_NUM_STATE])
+static void iwp_plant_f64_coefficients_eq2(const double theta[IWP_PLANT_F64_NUM_THETA],
+    double gravity, double coef[IWP_PLANT_F64_NUM_COEFFICIENTS])
 {
-  double w[7];
-  w[0] = x[2];
-  xdot[0] = w[0];
-  w[1] = x[3];
-  xdot[1] = w[1];
+  double w[5];
+  w[0] = theta[1];
+  w[1] = theta[0];
+  w[0] = w[0] / w[1];
+  w[2] = -w[0];
+  coef[0] = w[2];
   w[2] = theta[2];
-  w[1] = w[1] * w[2];
-  w[2] = tau;
-  w[3] = w[1] - w[2];
-  w[4] = theta[1];
-  w[0] = w[0] * w[4];
-  w[3] = w[3] - w[0];
-  w[4] = gravity;
-  w[5] = theta[3];
-  w[4] = w[4] * w[5];
-  w[5] = x[0];
-  w[5] = sin(w[5]);
-  w[6] = w[4] * w[5];
-  w[3] = w[3] + w[6];
-  w[6] = theta[0];
-  w[3] = w[3] / w[6];
-  xdot[2] = w[3];
-  w[3] = theta[4];
-  w[2] = w[2] / w[3];
-  w[0] = w[0] / w[6];
-  w[2] = w[2] + w[0];
-  w[1] = w[1] / w[3];
-  w[2] = w[2] - w[1];
-  w[4] = w[4] / w[6];
-  w[4] = w[4] * w[5];
-  w[2] = w[2] - w[4];
-  xdot[3] = w[2];
+  w[3] = w[2] / w[1];
+  coef[1] = w[3];
+  w[3] = gravity;
+  w[4] = theta[3];
+  w[3] = w[3] * w[4];
+  w[3] = w[3] / w[1];
+  coef[2] = w[3];
+  w[1] = 1.0 / w[1];
+  w[1] = -w[1];
+  coef[3] = w[1];
+  coef[4] = w[0];
+  w[0] = theta[4];
+  w[2] = w[2] / w[0];
+  w[2] = -w[2];
+  coef[5] = w[2];
+  w[3] = -w[3];
+  coef[6] = w[3];
+  w[0] = 1.0 / w[0];
+  coef[7] = w[0];
 }
 
 /* NOTES.md measurement chain: whole counts, floor-truncated, edges at phase (in counts)
@@ -85,10 +82,18 @@ static double iwp_plant_f64_encoder_quantisation(double angle, double counts, do
   return q;
 }
 
+void iwp_plant_f64_coefficients(const double theta[IWP_PLANT_F64_NUM_THETA], double gravity,
+    double coef[IWP_PLANT_F64_NUM_COEFFICIENTS])
+{
+  iwp_plant_f64_coefficients_eq2(theta, gravity, coef);
+}
+
 void iwp_plant_f64_derivative(const double theta[IWP_PLANT_F64_NUM_THETA], double gravity,
     const double x[IWP_PLANT_F64_NUM_STATE], double tau, double xdot[IWP_PLANT_F64_NUM_STATE])
 {
-  iwp_plant_f64_dynamics_eq2(x, theta, gravity, tau, xdot);
+  double coef[IWP_PLANT_F64_NUM_COEFFICIENTS];
+  iwp_plant_f64_coefficients(theta, gravity, coef);
+  iwp_plant_f64_derivative_from(coef, x, tau, xdot);
 }
 
 double iwp_plant_f64_encoder(double angle, double counts, double phase)
@@ -96,7 +101,7 @@ double iwp_plant_f64_encoder(double angle, double counts, double phase)
   return iwp_plant_f64_encoder_quantisation(angle, counts, phase);
 }
 
-void iwp_plant_f64_rk4_period(const double theta[IWP_PLANT_F64_NUM_THETA], double gravity,
+void iwp_plant_f64_rk4_period_from(const double coef[IWP_PLANT_F64_NUM_COEFFICIENTS],
     double x[IWP_PLANT_F64_NUM_STATE], double tau, double period, int substeps)
 {
   const double h = period / (double)substeps;
@@ -104,21 +109,29 @@ void iwp_plant_f64_rk4_period(const double theta[IWP_PLANT_F64_NUM_THETA], doubl
     k4[IWP_PLANT_F64_NUM_STATE], xt[IWP_PLANT_F64_NUM_STATE];
   int i, j;
   for (i = 0; i < substeps; ++i) {
-    iwp_plant_f64_derivative(theta, gravity, x, tau, k1);
+    iwp_plant_f64_derivative_from(coef, x, tau, k1);
     for (j = 0; j < IWP_PLANT_F64_NUM_STATE; ++j) {
       xt[j] = x[j] + (0.5 * h) * k1[j];
     }
-    iwp_plant_f64_derivative(theta, gravity, xt, tau, k2);
+    iwp_plant_f64_derivative_from(coef, xt, tau, k2);
     for (j = 0; j < IWP_PLANT_F64_NUM_STATE; ++j) {
       xt[j] = x[j] + (0.5 * h) * k2[j];
     }
-    iwp_plant_f64_derivative(theta, gravity, xt, tau, k3);
+    iwp_plant_f64_derivative_from(coef, xt, tau, k3);
     for (j = 0; j < IWP_PLANT_F64_NUM_STATE; ++j) {
       xt[j] = x[j] + h * k3[j];
     }
-    iwp_plant_f64_derivative(theta, gravity, xt, tau, k4);
+    iwp_plant_f64_derivative_from(coef, xt, tau, k4);
     for (j = 0; j < IWP_PLANT_F64_NUM_STATE; ++j) {
       x[j] = x[j] + (h / 6.0) * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j]);
     }
   }
+}
+
+void iwp_plant_f64_rk4_period(const double theta[IWP_PLANT_F64_NUM_THETA], double gravity,
+    double x[IWP_PLANT_F64_NUM_STATE], double tau, double period, int substeps)
+{
+  double coef[IWP_PLANT_F64_NUM_COEFFICIENTS];
+  iwp_plant_f64_coefficients(theta, gravity, coef);
+  iwp_plant_f64_rk4_period_from(coef, x, tau, period, substeps);
 }

@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   85a5ea1d6809361928e15936373d6c4e5d76701c3ea4a1faba820a7bf11c315a
+ *   6f3d8b4d9776e7e618abf4e135486400a1c8b02264c6ab30bd14febf2dd3071a
  */
 #ifndef IWP_RAC_F64_H
 #define IWP_RAC_F64_H
@@ -22,7 +22,7 @@
  *   - Reference: (69) qd = a sin(omega t) + b and its derivatives.
  *   - Output: saturated to |tau| <= saturation; status bit SATURATED when clamped.
  *   - Adaptation: theta_hat1..theta_hat4, the estimates of theta1..theta4 (60); forward Euler at T:
- *     a[k+1] = a[k] + T rate(x[k], a[k]), the rate of rate_eq63.
+ *     a[k+1] = a[k] + T rate(x[k], a[k]), the increment of control_eq51.
  *
  * Fault contract:
  *   - A step that reports a fault bit outputs tau = 0 V and leaves every state field (parameters,
@@ -51,10 +51,10 @@
  * reassociation, no reciprocal approximations. -ffast-math / -ffinite-math-only would silently
  * remove NaN handling, so such builds are refused here rather than trusted. */
 #if defined(__FAST_MATH__)
-#error "iwp: -ffast-math (__FAST_MATH__) breaks the IEEE-754 semantics the controllers need"
+#error "iwp: built with -ffast-math; the controllers need IEEE-754 semantics: drop the flag"
 #endif
 #if defined(__FINITE_MATH_ONLY__) && (__FINITE_MATH_ONLY__ != 0)
-#error "iwp: -ffinite-math-only (__FINITE_MATH_ONLY__) would remove the NaN checks"
+#error "iwp: built with -ffinite-math-only; NaN checks would be removed: drop the flag"
 #endif
 /* the activations must be inlined into the neuron loop for it to vectorise (gcc -O2 would not) */
 #if !defined(IWP_INLINE)
@@ -105,8 +105,8 @@ extern "C" {
 #define IWP_RAC_F64_FAULT_ANGLE_RANGE 64u
 /* _step_counts: a tick that did not advance, or advanced so far that a valid encoder step could
  * wrap half the counter: 0 V */
-#define IWP_RAC_F64_FAULT_TICK 128u
-#define IWP_RAC_F64_FAULT_MASK 254u
+#define IWP_RAC_F64_FAULT_TICK 256u
+#define IWP_RAC_F64_FAULT_MASK 382u
 
 typedef double iwp_rac_f64_real;
 

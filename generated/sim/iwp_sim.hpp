@@ -22,27 +22,30 @@ namespace iwp {
 
 using Vec4 = Eigen::Matrix<double, 4, 1>;  // x = [q1, q2, q1', q2']
 
+// The plant as the RK4 stages use it: the coefficients A of q'' = A [q1', q2', sin q1, tau]
+// (iwp_plant_f64_coefficients), computed once per run, so a stage divides by nothing.
 struct Plant {
-  double theta[5];
-  double gravity;
+  double coef[IWP_PLANT_F64_NUM_COEFFICIENTS];
 };
 
 inline Plant plant_of(const iwp_sim_options &opt) {
   Plant plant{};
-  for (int i = 0; i < 5; ++i) {
-    plant.theta[i] = opt.theta[i];
-  }
-  plant.gravity = opt.gravity;
+  iwp_plant_f64_coefficients(opt.theta, opt.gravity, plant.coef);
   return plant;
 }
 
 // The plant over one sampling period [t, t + period) under the held input tau: the generated
-// iwp_plant_f64_rk4_period (classic RK4, h = period / substeps), which the kit's example mains
-// integrate with too, so both see the same trajectory to the bit.
+// iwp_plant_f64_rk4_period_from (classic RK4, h = period / substeps, from the coefficients of the
+// run), the arithmetic of the iwp_plant_f64_rk4_period the kit's example mains integrate with,
+// so both see the same trajectory to the bit. One sub-step is enough at T = 1 ms: over 10 s it
+// moves q1 by at most 7.6e-11 rad and q2 by 9.0e-7 rad from a 40-sub-step run (72 closed loops:
+// every controller, ideal and encoders, three configs, theta x 0.8..1.2), against one encoder
+// count of 1.6e-3 rad (q1) and 3.1e-3 rad (q2). simulation/accuracy.py measures it,
+// simulation/runs.py SUBSTEPS is the default, tests/test_substeps.py keeps q1 within 1e-9 rad.
 inline Vec4 integrate_period(const Plant &plant, const Vec4 &x0, double tau, double period,
                              int substeps) {
   Vec4 x = x0;
-  iwp_plant_f64_rk4_period(plant.theta, plant.gravity, x.data(), tau, period, substeps);
+  iwp_plant_f64_rk4_period_from(plant.coef, x.data(), tau, period, substeps);
   return x;
 }
 
