@@ -39,10 +39,11 @@ def test_plants_toml_matches_the_notes_parameter_sets():
 
 def test_no_file_names_a_path_of_a_development_machine():
     tracked = [p for p in REPO.rglob("*") if p.is_file() and p.suffix in {".py", ".toml", ".j2", ".c", ".h", ".cpp",
-                                                                         ".hpp", ".json"}
+                                                                         ".hpp", ".json", ".md"}
                and not any(part in {".venv", "build", ".cache", ".git"} for part in p.relative_to(REPO).parts)]
-    offenders = [str(p.relative_to(REPO)) for p in tracked if re.search(r"/work/|/home/\w", p.read_text(errors="replace"))
-                 and p.name != "test_paper_notes.py"]
+    # the character classes keep this pattern from matching its own source, so no file is exempt
+    machine_path = re.compile(r"/wor[k]/|/hom[e]/\w")
+    offenders = [str(p.relative_to(REPO)) for p in tracked if machine_path.search(p.read_text(errors="replace"))]
     assert offenders == []
 
 
