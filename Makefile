@@ -34,6 +34,10 @@ FIRMWARE_APT_PACKAGES := gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-a
 # clang and its libFuzzer/sanitizer runtime (libclang-rt-14-dev): the fuzz targets of c_runtime/fuzz
 APT_PACKAGES := build-essential libeigen3-dev cmake clang libclang-rt-14-dev $(FIRMWARE_APT_PACKAGES)
 FUZZ_SECONDS ?= 600
+FUZZ_CONFIG ?=
+FUZZ_TARGETS ?=
+FUZZ_CONFIG_FILE := $(if $(filter %.toml,$(FUZZ_CONFIG)),$(FUZZ_CONFIG),configs/$(FUZZ_CONFIG).toml)
+FUZZ_KIT := build/generated-$(basename $(notdir $(FUZZ_CONFIG_FILE)))
 # the C build of a kit compiles in parallel
 JOBS ?= $(shell nproc 2>/dev/null || echo 1)
 # make bench counts instructions with callgrind
@@ -95,9 +99,17 @@ sweep: generate
 test: setup
 	$(PY) -m pytest -q
 
-# libFuzzer + ASan + UBSan on every generated controller, FUZZ_SECONDS each (c_runtime/fuzz/).
+# libFuzzer + ASan + UBSan on every generated controller, FUZZ_SECONDS each (c_runtime/fuzz/):
+# generated/ by default; FUZZ_CONFIG=projection (a name in configs/ or a .toml path) generates
+# that config's kit into build/generated-<name>/ first and fuzzes it (FUZZ_TARGETS: a subset).
+ifeq ($(FUZZ_CONFIG),)
 fuzz: generate
-	$(PY) c_runtime/fuzz/fuzz.py run --seconds $(FUZZ_SECONDS)
+	$(PY) c_runtime/fuzz/fuzz.py run --seconds $(FUZZ_SECONDS) $(FUZZ_TARGETS)
+else
+fuzz: setup
+	$(PY) -m codegen.cli generate --config $(FUZZ_CONFIG_FILE) --out $(FUZZ_KIT) --quiet $(GENERATE_FLAGS)
+	$(PY) c_runtime/fuzz/fuzz.py run --generated $(FUZZ_KIT) --seconds $(FUZZ_SECONDS) $(FUZZ_TARGETS)
+endif
 
 # Speed ratios measured side by side in one run (never asserted in tests), after the pipeline's own
 # timings (generate cold and warm, the C build); BENCH_TEST=1 also times make test.

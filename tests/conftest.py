@@ -28,29 +28,50 @@ def c_build(repo):
     return build
 
 
-def build_projection_library(repo, kit):
-    """configs/projection.toml (the projection on, beyond the paper) generated as a kit into the
-    folder kit and built there (`make -C kit sim`): (the config's path, {precision: loaded
-    binding}); RuntimeError with the tool's output if a step fails."""
+def _run_or_raise(repo, command):
     import subprocess
+    result = subprocess.run(command, cwd=repo, capture_output=True, text=True)
+    if result.returncode != 0:
+        raise RuntimeError(f"{' '.join(map(str, command))} failed:\n{result.stdout}\n{result.stderr}")
+
+
+def generate_projection_kit(repo, kit):
+    """configs/projection.toml (the projection on, beyond the paper) generated as a kit into the
+    folder kit (C sources only); the config's path. RuntimeError with the tool's output on failure."""
     import sys
+    config = repo / "configs" / "projection.toml"
+    _run_or_raise(repo, [sys.executable, "-m", "codegen.cli", "generate", "--config", str(config), "--out", str(kit),
+                         "--quiet"])
+    return config
+
+
+def build_projection_library(repo, kit, generated=False):
+    """generate_projection_kit (unless generated) and its simulator built there (`make -C kit
+    sim`): (the config's path, {precision: loaded binding}); RuntimeError if a step fails."""
     from simulation import binding
-    steps = ([sys.executable, "-m", "codegen.cli", "generate", "--config", str(repo / "configs" / "projection.toml"),
-              "--out", str(kit)], ["make", "-C", str(kit), f"BUILD={kit / 'build'}", "sim"])
-    for command in steps:
-        result = subprocess.run(command, cwd=repo, capture_output=True, text=True)
-        if result.returncode != 0:
-            raise RuntimeError(f"{' '.join(command)} failed:\n{result.stdout}\n{result.stderr}")
+    config = repo / "configs" / "projection.toml" if generated else generate_projection_kit(repo, kit)
+    _run_or_raise(repo, ["make", "-C", str(kit), f"BUILD={kit / 'build'}", "sim"])
     libs = {p: binding.load(p, kit / "build", kit=kit) for p in ("f32", "f64")}
-    return repo / "configs" / "projection.toml", libs
+    return config, libs
 
 
 @pytest.fixture(scope="session")
-def projection_build(repo, tmp_path_factory):
-    """(kit folder, config path, {precision: loaded binding}) of build_projection_library."""
+def projection_kit(repo, tmp_path_factory):
+    """The folder of generate_projection_kit, generated once per session (its C sources; the fuzz
+    targets of tests/test_fuzz.py build from them, projection_build adds the simulator)."""
     root = tmp_path_factory.mktemp("projection") / "kit"
     try:
-        config, libs = build_projection_library(repo, root)
+        generate_projection_kit(repo, root)
     except RuntimeError as error:
         pytest.fail(str(error))
-    return root, config, libs
+    return root
+
+
+@pytest.fixture(scope="session")
+def projection_build(repo, projection_kit):
+    """(kit folder, config path, {precision: loaded binding}) of build_projection_library."""
+    try:
+        config, libs = build_projection_library(repo, projection_kit, generated=True)
+    except RuntimeError as error:
+        pytest.fail(str(error))
+    return projection_kit, config, libs

@@ -1,9 +1,13 @@
 """The fuzz targets of c_runtime/fuzz/ (clang libFuzzer + ASan + UBSan), one per controller and
 precision: the regression corpus of issue 12 replayed on every build, a few seconds of fuzzing
-per build (IWP_FUZZ_TEST_SECONDS, default 3), and a planted bug the fuzzer must find."""
+per build (IWP_FUZZ_TEST_SECONDS, default 3), and a planted bug the fuzzer must find; the same
+corpus and short runs on the kit of configs/projection.toml (the projection on: its box checked
+after every step), and a planted unclipped estimate the box check must find."""
 import json
 import os
+import re
 import shutil
+import subprocess
 import sys
 
 import pytest
@@ -35,7 +39,7 @@ def _regression_params():
     for prefix in TARGETS:
         contract = _contract(prefix)
         for case in regression.CASES:
-            if contract.controller not in case.controllers:
+            if not case.applies(contract):
                 continue
             reason = case.expected_failure(prefix)
             marks = [pytest.mark.xfail(strict=True, reason=reason)] if reason else []
@@ -139,3 +143,135 @@ def test_contract_reads_the_spec_fault_contract_and_defined_array_sizes():
         if not contract.step_takes_params:  # the steps use the params init copied into the state
             assert "FZ(step)(s, q1, q2, t, out)" in glue
         assert ("#define FZ_HAS_SET_PARAMS 1" in glue) == contract.has_set_params
+
+
+# ---------------------------------------------------------------------------------------------
+# The kit of configs/projection.toml (conftest.projection_kit): rac and nnc clip their estimates
+# to a box and report STATUS_PROJECTED; the target checks the box after every step.
+# ---------------------------------------------------------------------------------------------
+
+ALL_TARGETS = [(c, p) for c in driver.CONTROLLERS for p in driver.PRECISIONS]
+PROJECTED = [(c, p) for c, p in ALL_TARGETS if c in ("rac", "nnc")]
+
+
+@pytest.fixture(scope="module")
+def projection_targets(projection_kit, tmp_path_factory):
+    """(kit, build folder, {prefix: executable}) of the projection kit's 8 targets."""
+    build = tmp_path_factory.mktemp("fuzz-projection")
+    assert driver.targets(projection_kit) == ALL_TARGETS
+    return projection_kit, build, {f"iwp_{c}_{p}": driver.build_target(c, p, generated=projection_kit, build=build)
+                                   for c, p in ALL_TARGETS}
+
+
+@pytest.mark.parametrize("controller, precision", ALL_TARGETS, ids=[f"iwp_{c}_{p}" for c, p in ALL_TARGETS])
+def test_projection_kit_regression_corpus(projection_targets, controller, precision):
+    """Every case that applies to the build (the projection cases need its box fields) and the raw
+    reproducers: a strict xfail case must still fail, every other input pass."""
+    kit, build, exes = projection_targets
+    contract = contract_module.load(kit, controller, precision)
+    results = []
+    for case, path in driver.regression_inputs(contract, build):
+        code, err = driver.replay(exes[contract.prefix], path)
+        expected = case.expected_failure(contract.prefix) if case else ""
+        if (code != 0) != bool(expected):
+            results.append(f"{path.name}: rc {code}{' (expected to fail: ' + expected + ')' if expected else ''}\n"
+                           f"{err[-1500:]}")
+    assert not results, f"{contract.prefix}:\n" + "\n".join(results)
+    if controller in ("rac", "nnc"):
+        assert f"projection_{controller}_box_narrowed" in {p.name for _, p in driver.regression_inputs(contract, build)}
+
+
+# (pid and model_based of this kit differ from generated/'s only in their default params: the
+# short runs are for the builds with the projection)
+@pytest.mark.parametrize("controller, precision", PROJECTED, ids=[f"iwp_{c}_{p}" for c, p in PROJECTED])
+def test_projection_kit_short_fuzz_run(projection_targets, controller, precision, tmp_path):
+    kit, build, exes = projection_targets
+    contract = contract_module.load(kit, controller, precision)
+    code, err = driver.fuzz(exes[contract.prefix], contract, SECONDS, build=build, tolerate=tuple(driver.known_open()),
+                            extra=(f"-seed={1 + PROJECTED.index((controller, precision))}",),
+                            corpus=tmp_path / "corpus")
+    assert code == 0, f"{contract.prefix}:\n{err[-4000:]}"
+    assert "Done" in err and "stat::number_of_executed_units" in err
+
+
+def _stats(exe, path):
+    result = subprocess.run([str(exe), str(path)], capture_output=True, text=True, env=dict(os.environ, IWP_FUZZ_STATS="1"))
+    assert result.returncode == 0, result.stderr[-3000:]
+    match = re.search(r"steps (\d+), faulted (\d+), saturated (\d+), projected (\d+); set_params accepted (\d+), "
+                      r"refused (\d+)", result.stderr)
+    assert match, result.stderr[-2000:]
+    return dict(zip(("steps", "faulted", "saturated", "projected", "accepted", "refused"), map(int, match.groups())))
+
+
+@pytest.mark.parametrize("controller, precision", PROJECTED, ids=[f"iwp_{c}_{p}" for c, p in PROJECTED])
+def test_the_projection_cases_drive_the_estimates_onto_the_box(projection_targets, controller, precision):
+    """Not a vacuous check: the corpus's projection case makes the clip act, and its _set_params
+    (the narrowed box) is accepted; the case does not apply to the default kit (no box fields)."""
+    kit, build, exes = projection_targets
+    contract = contract_module.load(kit, controller, precision)
+    assert contract.projection is not None
+    name = f"projection_{controller}_box_narrowed"
+    path = {p.name: p for _, p in driver.regression_inputs(contract, build)}[name]
+    stats = _stats(exes[contract.prefix], path)
+    assert stats["steps"] == 2048 and stats["faulted"] == 0 and stats["projected"] > 100, stats
+    assert (stats["accepted"], stats["refused"]) == (1, 0), stats
+    assert name not in {p.name for _, p in driver.regression_inputs(_contract(contract.prefix))}
+
+
+def test_the_box_check_finds_an_unclipped_estimate(projection_kit, tmp_path):
+    """The clip removed (the bit still reported): the projection case must fail on the box (the
+    NNC's, whose lower end is the negated scalar w_hat_bound; test_the_contract_reads_the_
+    projection_box checks the RAC's indexed ends in the glue)."""
+    controller = "nnc"
+    source = (projection_kit / controller / f"iwp_{controller}_f32.c").read_text()
+    clip = "next[i] = value > high ? high : low;"
+    assert clip in source
+    mutated = tmp_path / f"iwp_{controller}_f32.c"
+    mutated.write_text(source.replace(clip, "next[i] = value;"))
+    exe = driver.build_target(controller, "f32", generated=projection_kit, build=tmp_path / "build", source=mutated)
+    contract = contract_module.load(projection_kit, controller, "f32")
+    path = {p.name: p for _, p in driver.regression_inputs(contract, tmp_path / "build")}[
+        f"projection_{controller}_box_narrowed"]
+    code, err = driver.replay(exe, path)
+    assert code != 0 and "lies outside its projection box" in err, err[-2000:]
+
+
+def test_the_contract_reads_the_projection_box(projection_kit, tmp_path):
+    for controller, precision in ALL_TARGETS:
+        on = contract_module.load(projection_kit, controller, precision)
+        off = contract_module.load(driver.GENERATED, controller, precision)
+        assert off.projection is None
+        assert "#define FZ_HAS_PROJECTION 0" in contract_module.target_header(off)
+        if controller == "pid" or controller == "model_based":
+            assert on.projection is None
+            continue
+        glue = contract_module.target_header(on)
+        assert "#define FZ_HAS_PROJECTION 1" in glue
+        assert ("STATUS_PROJECTED", 128) in on.bits and not on.fault_mask & 128
+    rac = contract_module.load(projection_kit, "rac", "f64")
+    assert (rac.projection.lower, rac.projection.upper) == (("theta_hat_min", True, False), ("theta_hat_max", True, False))
+    assert "#define FZ_BOX_LOW(p, i) ((p)->theta_hat_min[i])" in contract_module.target_header(rac)
+    nnc = contract_module.load(projection_kit, "nnc", "f32")
+    assert (nnc.projection.lower, nnc.projection.upper) == (("w_hat_bound", False, True), ("w_hat_bound", False, False))
+    assert "#define FZ_BOX_LOW(p, i) (-(p)->w_hat_bound)" in contract_module.target_header(nnc)
+    # a spec whose box names no params field is refused, not skipped
+    kit = tmp_path / "kit"
+    shutil.copytree(projection_kit / "rac", kit / "rac")
+    spec_path = kit / "rac" / "iwp_rac_f64.spec.json"
+    spec = json.loads(spec_path.read_text())
+    spec["adaptive"]["projection"]["upper"]["param"] = "theta_hat_top"
+    spec_path.write_text(json.dumps(spec))
+    with pytest.raises(contract_module.ContractError, match=r"adaptive.projection.upper .*no such params field"):
+        contract_module.load(kit, "rac", "f64")
+    spec["adaptive"]["projection"] = None
+    spec_path.write_text(json.dumps(spec))
+    with pytest.raises(contract_module.ContractError, match=r"STATUS_PROJECTED is declared"):
+        contract_module.load(kit, "rac", "f64")
+
+
+def test_fuzz_py_names_a_folder_that_is_no_kit(tmp_path):
+    result = subprocess.run([sys.executable, str(FUZZ / "fuzz.py"), "replay", "--generated", str(tmp_path)],
+                            capture_output=True, text=True)
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert result.stderr.strip() == f"fuzz.py: {tmp_path}: not a generated kit (no manifest.json): run iwp generate " \
+                                    f"--out {tmp_path}"

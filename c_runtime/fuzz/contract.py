@@ -6,7 +6,9 @@ header's typedefs, array sizes through the header's #defines), the step API (whe
 the params or uses the copy init stored in the state; whether there is a _set_params). When the
 generated spec (generated/<c>/iwp_<c>_<p>.spec.json) exists, its status bits must equal the
 header's, and its fault_contract.moves name the state fields a fault may move (a counter that
-rises by one on a fault of _step or _step_reference, stopping at its maximum).
+rises by one on a fault of _step or _step_reference, stopping at its maximum). A kit generated
+with a projection (configs/projection.toml) has a spec whose adaptive.projection names the box:
+the params fields of its lower and upper ends; the target then checks the estimates against it.
 
 Without a spec the contract is the one the header states in words: a fault leaves every state
 field as it was, except consecutive_faults, which counts measurement faults (NaN/Inf input or
@@ -59,6 +61,7 @@ class Contract:
     step_takes_params: bool  # the step API of main before the spec: step(s, p, ...)
     has_set_params: bool
     set_params_moves: tuple = SET_PARAMS_MOVES  # the spec's fault_contract.set_params_moves
+    projection: "Projection | None" = None  # the spec's adaptive.projection (a kit generated with one)
 
     @property
     def real(self):
@@ -74,6 +77,40 @@ class Contract:
             if f.name == name:
                 return i, f.count
         raise KeyError(name)
+
+
+@dataclass(frozen=True)
+class Projection:
+    """The box the estimates (the header's _adaptive accessor) must stay in: each end a params
+    field, indexed by the estimate's index or one scalar, possibly negated."""
+    lower: tuple           # (param, indexed, negate)
+    upper: tuple
+    count: int             # NUM_ADAPTIVE
+
+    def c_end(self, end):
+        param, indexed, negate = end
+        return f"({'-' if negate else ''}(p)->{param}{'[i]' if indexed else ''})"
+
+
+def _projection(spec_path, params):
+    """The projection of the spec's adaptive entry, or None (no adaptation, or generated without)."""
+    adaptive = json.loads(spec_path.read_text()).get("adaptive") or {}
+    projection = adaptive.get("projection")
+    if not projection:
+        return None
+    fields = {f.name: f for f in params}
+    ends = []
+    for which in ("lower", "upper"):
+        end = projection.get(which) or {}
+        param, indexed, negate = end.get("param"), bool(end.get("indexed")), bool(end.get("negate"))
+        if param not in fields or (fields[param].count != (adaptive.get("count") if indexed else 1)):
+            raise ContractError(f"{spec_path}: adaptive.projection.{which} = {end!r}: no such params field of "
+                                f"{'NUM_ADAPTIVE elements' if indexed else 'one element'} (params: {sorted(fields)})")
+        ends.append((param, indexed, negate))
+    if projection.get("status_bit") != "STATUS_PROJECTED":
+        raise ContractError(f"{spec_path}: adaptive.projection.status_bit is {projection.get('status_bit')!r}, "
+                            "expected STATUS_PROJECTED")
+    return Projection(ends[0], ends[1], int(adaptive["count"]))
 
 
 def _struct(text, type_name):
@@ -160,12 +197,30 @@ def load(generated, controller, precision):
         if name not in state_names or rule not in MOVE_RULES:
             raise ContractError(f"{source}: fault move {name!r}: {rule!r} (state fields: {sorted(state_names)}, "
                                 f"rules: {MOVE_RULES})")
+    projection = _projection(spec, params) if spec.exists() else None
+    if spec.exists() and "STATUS_PROJECTED" in {n for n, _ in bits} and projection is None:
+        raise ContractError(f"{header}: STATUS_PROJECTED is declared but {spec.name} has no adaptive.projection")
     if max_abs_angle is None:
         max_abs_angle = 2 * 3.141592653589793 / EPSILON[precision]
     takes_params = re.search(rf"\b{prefix}_step\(\s*{prefix}_state \*s,\s*const {prefix}_params \*p", text)
     has_set_params = re.search(rf"\b{prefix}_set_params\(", text) is not None
     return Contract(controller, precision, prefix, header, bits, mask, params, state, moves,
-                    max_abs_angle, source, takes_params is not None, has_set_params, set_params_moves)
+                    max_abs_angle, source, takes_params is not None, has_set_params, set_params_moves,
+                    projection)
+
+
+def _projection_glue(contract):
+    """FZ_HAS_PROJECTION and, with a projection, the box ends of estimate i from the params p."""
+    box = contract.projection
+    if box is None:
+        return ["#define FZ_HAS_PROJECTION 0"]
+    upper = contract.prefix.upper()
+    return ["#define FZ_HAS_PROJECTION 1",
+            f"#define FZ_PROJECTED {upper}_STATUS_PROJECTED",
+            f"#define FZ_NUM_ADAPTIVE {box.count}u",
+            "#define FZ_ADAPTIVE(s, estimate) FZ(adaptive)(s, estimate)",
+            f"#define FZ_BOX_LOW(p, i) {box.c_end(box.lower)}",
+            f"#define FZ_BOX_HIGH(p, i) {box.c_end(box.upper)}"]
 
 
 def target_header(contract):
@@ -206,6 +261,7 @@ def target_header(contract):
            "#define FZ_STEP(s, p, q1, q2, t, out) ((void)(p), FZ(step)(s, q1, q2, t, out))",
            "#define FZ_STEP_REFERENCE(s, p, q1, q2, ref, out) ((void)(p), FZ(step_reference)(s, q1, q2, ref, out))",
            "#define FZ_STEP_FULL(s, p, x, out) ((void)(p), FZ(step_full)(s, x, out))"]),
+        *_projection_glue(contract),
         "enum { FZ_MOVE_NEVER = 0, FZ_MOVE_PLUS1_ON_MEASUREMENT_FAULT = 1, FZ_MOVE_PLUS1_ON_FAULT = 2 };",
         "typedef struct { const char *name; size_t offset; size_t size; size_t count; int real; int move; "
         "int set_params_moves; } fz_field;",

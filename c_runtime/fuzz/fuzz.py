@@ -1,8 +1,14 @@
-"""Build, run and replay the fuzz targets: one per controller and precision in generated/.
+"""Build, run and replay the fuzz targets: one per controller and precision of a generated kit.
 
     python c_runtime/fuzz/fuzz.py build                 # build/fuzz/<prefix>/fuzz
     python c_runtime/fuzz/fuzz.py run --seconds 600     # libFuzzer per target, one after another
     python c_runtime/fuzz/fuzz.py replay                # the regression corpus, every build
+    python c_runtime/fuzz/fuzz.py run --generated build/generated-projection   # another kit
+
+The kit is generated/ (configs/paper.toml, the projection off) unless --generated names another
+(`make fuzz FUZZ_CONFIG=projection` generates configs/projection.toml into
+build/generated-projection and fuzzes that); its targets are built in build/fuzz/<kit folder's
+name>/<prefix>/ (generated/'s in build/fuzz/<prefix>/) unless --build says otherwise.
 
 Each target is the harness fuzz_controller.c with the glue contract.py writes from the generated
 header, compiled with clang -fsanitize=fuzzer,address,undefined (UBSan aborts; no recovery)
@@ -55,6 +61,12 @@ def known_open():
     return classes
 
 
+def default_build(generated):
+    """Where the targets of a kit are built: build/fuzz for generated/, else a folder of its own."""
+    generated = Path(generated).resolve()
+    return BUILD if generated == GENERATED.resolve() else BUILD / generated.name
+
+
 def target_dir(contract, build=BUILD):
     return Path(build) / contract.prefix
 
@@ -87,7 +99,7 @@ def regression_inputs(contract, build=BUILD):
     folder.mkdir(parents=True, exist_ok=True)
     inputs = []
     for case in regression.CASES:
-        if contract.controller in case.controllers:
+        if case.applies(contract):
             path = folder / case.name
             data = regression.encode(case, contract)
             if not path.exists() or path.read_bytes() != data:
@@ -123,14 +135,18 @@ def fuzz(exe, contract, seconds, *, build=BUILD, tolerate=(), extra=(), corpus=N
     return result.returncode, result.stderr
 
 
-def _select(names):
-    chosen = targets()
+def _select(names, generated=GENERATED):
+    if not (Path(generated) / "manifest.json").is_file():
+        raise FuzzError(f"{generated}: not a generated kit (no manifest.json): run iwp generate --out {generated}")
+    chosen = targets(generated)
+    if not chosen:
+        raise FuzzError(f"{generated}: the kit has no controller header <controller>/iwp_<controller>_<f32|f64>.h")
     if names:
         wanted = set(names)
         chosen = [(c, p) for c, p in chosen if f"iwp_{c}_{p}" in wanted or c in wanted]
         if not chosen:
             raise FuzzError(f"no target named {', '.join(names)}; targets: "
-                            + ", ".join(f"iwp_{c}_{p}" for c, p in targets()))
+                            + ", ".join(f"iwp_{c}_{p}" for c, p in targets(generated)))
     return chosen
 
 
@@ -140,29 +156,36 @@ def main(argv=None):
     for name in ("build", "run", "replay"):
         cmd = sub.add_parser(name)
         cmd.add_argument("targets", nargs="*", help="iwp_<controller>_<precision> or a controller (default: all)")
+        cmd.add_argument("--generated", type=Path, default=GENERATED, metavar="DIR",
+                         help="the generated kit to fuzz (default: generated/)")
+        cmd.add_argument("--build", type=Path, metavar="DIR",
+                         help="where its targets are built (default: build/fuzz, or build/fuzz/<kit folder name> "
+                              "for another kit)")
         if name == "run":
             cmd.add_argument("--seconds", type=int, default=600, help="per target (default 600)")
     args = parser.parse_args(argv)
+    generated = args.generated
+    build = args.build or default_build(generated)
     try:
-        chosen = _select(args.targets)
+        chosen = _select(args.targets, generated)
         failed = []
         tolerate = tuple(known_open())
         for controller, precision in chosen:
-            exe = build_target(controller, precision)
-            contract = contract_module.load(GENERATED, controller, precision)
+            exe = build_target(controller, precision, generated=generated, build=build)
+            contract = contract_module.load(generated, controller, precision)
             if args.command == "build":
                 print(f"built {exe}")
             elif args.command == "run":
                 print(f"fuzzing {contract.prefix} for {args.seconds} s (tolerated: {', '.join(tolerate) or 'none'})",
                       flush=True)
-                code, err = fuzz(exe, contract, args.seconds, tolerate=tolerate)
+                code, err = fuzz(exe, contract, args.seconds, build=build, tolerate=tolerate)
                 stats = [line for line in err.splitlines() if line.startswith(("stat::", "iwp-fuzz", "Done"))]
                 print("\n".join(stats))
                 if code != 0:
                     failed.append(contract.prefix)
                     print(err[-4000:])
             else:
-                for case, path in regression_inputs(contract):
+                for case, path in regression_inputs(contract, build):
                     code, err = replay(exe, path)
                     verdict = "ok" if code == 0 else "VIOLATION"
                     reason = case.expected_failure(contract.prefix) if case else ""

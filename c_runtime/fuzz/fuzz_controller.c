@@ -12,10 +12,17 @@
  *   - no reading beyond FZ_MAX_ABS_ANGLE (never a valid angle) becomes the estimator's reference;
  *   - every real state field stays finite;
  *   - after the params were edited to values check_params refuses, a step either faults or gives
- *     exactly what the params init validated give (a twin step from the same state).
+ *     exactly what the params init validated give (a twin step from the same state);
+ *   - with a projection (FZ_HAS_PROJECTION: the kit was generated with one): STATUS_PROJECTED is
+ *     no fault bit and never comes with one; after init and after every step that commits, every
+ *     estimate lies in the box of the validated params, and on one of its ends when the step
+ *     reported STATUS_PROJECTED (set_params keeps the estimates, so the box of new params holds
+ *     from the next committed step on).
  * A violation prints one line naming its class and aborts (libFuzzer then saves the input).
  * IWP_FUZZ_TOLERATE=C1,C4 makes those classes stop the input instead (known open issues; see
- * c_runtime/fuzz/known_open.txt).
+ * c_runtime/fuzz/known_open.txt). IWP_FUZZ_STATS=1 prints at exit how many steps ran, faulted,
+ * saturated and were projected, and how many _set_params were accepted and refused (the tests use
+ * it to see that an input reaches what it is for).
  */
 #include "fuzz_target.h"
 
@@ -36,6 +43,11 @@ static const char *const op_names[] = {"step", "step_reference", "step_full", "e
 
 static unsigned tolerated_classes;
 static unsigned long tolerated_hits[3];
+static unsigned long step_counts[6]; /* steps, faulted, saturated, projected; set_params accepted, refused */
+
+#if FZ_HAS_PROJECTION
+_Static_assert((FZ_PROJECTED & FZ_FAULT_MASK) == 0u, "STATUS_PROJECTED must not be a fault bit");
+#endif
 
 typedef struct {
   const uint8_t *data;
@@ -54,6 +66,13 @@ typedef struct {
   int op;
   int edited_field; /* the last edited parameter field, for the messages */
 } fz_run;
+
+static void report_stats(void)
+{
+  fprintf(stderr, "iwp-fuzz: %s: steps %lu, faulted %lu, saturated %lu, projected %lu; set_params accepted %lu, "
+          "refused %lu\n", FZ_NAME, step_counts[0], step_counts[1], step_counts[2], step_counts[3], step_counts[4],
+          step_counts[5]);
+}
 
 static void report_tolerated(void)
 {
@@ -74,6 +93,9 @@ int LLVMFuzzerInitialize(int *argc, char ***argv)
     tolerated_classes |= strstr(tolerate, "C4") ? (unsigned)FZ_C4 : 0u;
   }
   atexit(report_tolerated);
+  if (getenv("IWP_FUZZ_STATS")) {
+    atexit(report_stats);
+  }
   return 0;
 }
 
@@ -222,6 +244,27 @@ static int allowed_move(const fz_field *f, const fz_state *pre, const fz_state *
   return after == before + 1u;
 }
 
+#if FZ_HAS_PROJECTION
+/* Every estimate in the box of the validated params; on_bound: one lies on an end of it. */
+static int check_box(const fz_run *r, unsigned cls, unsigned status, int *on_bound)
+{
+  const fz_params *p = &r->validated;
+  fz_real estimate[FZ_NUM_ADAPTIVE];
+  size_t i;
+  FZ_ADAPTIVE(&r->state, estimate);
+  *on_bound = 0;
+  for (i = 0; i < FZ_NUM_ADAPTIVE; ++i) {
+    fz_real low = FZ_BOX_LOW(p, i), high = FZ_BOX_HIGH(p, i);
+    if (!(low <= estimate[i] && estimate[i] <= high)) {
+      return violation(r, cls, "estimate %zu = %.9g lies outside its projection box [%.9g, %.9g] (status %u)", i,
+                       (double)estimate[i], (double)low, (double)high, status);
+    }
+    *on_bound |= estimate[i] == low || estimate[i] == high;
+  }
+  return 0;
+}
+#endif
+
 static int check_step(fz_run *r, int kind, const fz_state *pre, unsigned status, const fz_output *out, int edited,
                       int twin_ran, unsigned twin_status, const fz_output *twin_out)
 {
@@ -267,6 +310,20 @@ static int check_step(fz_run *r, int kind, const fz_state *pre, unsigned status,
   if (check_state_finite(r, cls)) {
     return 1;
   }
+#if FZ_HAS_PROJECTION
+  if ((status & FZ_PROJECTED) && (status & FZ_FAULT_MASK)) {
+    return violation(r, cls, "STATUS_PROJECTED on a faulted step (status %u): nothing was committed", status);
+  }
+  if (!(status & FZ_FAULT_MASK)) {
+    int on_bound;
+    if (check_box(r, cls, status, &on_bound)) {
+      return 1;
+    }
+    if ((status & FZ_PROJECTED) && !on_bound) {
+      return violation(r, cls, "STATUS_PROJECTED (status %u) but no estimate lies on an end of its box", status);
+    }
+  }
+#endif
   if (twin_ran && !(status & FZ_FAULT_MASK)) {
     int same = status == twin_status && memcmp(&out->tau, &twin_out->tau, sizeof out->tau) == 0 &&
                memcmp(&out->tau_unsaturated, &twin_out->tau_unsaturated, sizeof out->tau) == 0;
@@ -294,6 +351,12 @@ static int do_step(fz_run *r, int kind, fz_real q1, fz_real q2, fz_real t, const
   memset(&twin_out, 0, sizeof twin_out);
   r->steps++;
   status = call(kind, &r->state, &r->params, q1, q2, t, ref, x, &out);
+  step_counts[0] += 1;
+  step_counts[1] += (status & FZ_FAULT_MASK) ? 1u : 0u;
+  step_counts[2] += (status & FZ_SATURATED) ? 1u : 0u;
+#if FZ_HAS_PROJECTION
+  step_counts[3] += (status & FZ_PROJECTED) ? 1u : 0u;
+#endif
   if (twin_ran) {
     r->twin = pre;
     twin_status = call(kind, &r->twin, &r->validated, q1, q2, t, ref, x, &twin_out);
@@ -324,8 +387,16 @@ static int do_init(fz_run *r)
     return !violation(r, FZ_OTHER, "init returned %u but check_params %u", status, check);
   }
   if (status == 0u) {
+#if FZ_HAS_PROJECTION
+    int on_bound;
+#endif
     r->validated = r->params;
     r->has_validated = 1;
+#if FZ_HAS_PROJECTION
+    if (check_box(r, FZ_OTHER, status, &on_bound)) {
+      return 0;
+    }
+#endif
     return !check_state_finite(r, FZ_OTHER);
   }
   if (!(status & FZ_BAD_PARAMS) || r->state.initialised) {
@@ -350,6 +421,7 @@ static int do_set_params(fz_run *r)
   if (status == 0u && check != 0u) {
     return !violation(r, FZ_OTHER, "set_params accepted params check_params refuses (%u)", check);
   }
+  step_counts[status == 0u ? 4 : 5] += 1;
   for (i = 0; i < FZ_N_STATE_FIELDS; ++i) {
     const fz_field *f = &fz_state_fields[i];
     if (!field_equal(&pre, &r->state, f) && (status != 0u || !f->set_params_moves)) {

@@ -9,6 +9,7 @@ Operations (the byte format of fuzz_controller.c):
                                         every element of the field
     ("edit_init", field, element, value)  change it and init again
     ("init",) / ("defaults",)           init with the current / the default params
+    ("set_params",)                     _set_params with the current params (estimates kept)
     ("track", n) / ("hold", n)          n periods (1..256), the pendulum on the reference / held
 A value is a number (encoded as raw bits of the build's precision) or one of VALUE_CLASSES.
 """
@@ -17,7 +18,7 @@ import struct
 from dataclasses import dataclass
 
 OPS = {"step": 0, "step_reference": 1, "step_full": 2, "edit": 3, "init": 4, "defaults": 5, "track": 6,
-       "edit_init": 7}
+       "edit_init": 7, "set_params": 4 | 8}  # bit 3 of the init op: _set_params
 VALUE_CLASSES = {"nan": 0, "inf": 1, "-inf": 2, "max": 3, "-max": 4, "tiny": 5, "-tiny": 5 | 16, "-0": 7,
                  "huge": 8, "-huge": 8 | 16}
 RAW = 9
@@ -31,6 +32,11 @@ class Case:
     controllers: tuple = ("pid", "model_based", "rac", "nnc")
     xfail: str = ""     # reason, when the current controllers are known to violate the contract
     xfail_in: tuple = ()  # the builds (prefixes) the xfail is for; () = every build
+    needs: tuple = ()   # params fields the build must have (the projection's box: a kit with one)
+
+    def applies(self, contract):
+        names = {f.name for f in contract.params}
+        return contract.controller in self.controllers and all(n in names for n in self.needs)
 
     def expected_failure(self, prefix):
         return self.xfail if self.xfail and (not self.xfail_in or prefix in self.xfail_in) else ""
@@ -108,4 +114,14 @@ CASES = [
     Case("c4_saturation_negative_after_init", "C4",
          (("step", PI, 0.0, 0.001), ("edit", "saturation", 0, -1.0),
           ("step_reference", PI, 0.0, (PI + 5.0, 0.0, 0.0)), ("track", 50))),
+    # The projection (a kit generated with one, configs/projection.toml; C3's bound on a run-away
+    # adaptation): the pendulum held while qd swings drives the estimates onto their box, then
+    # _set_params narrows the box (the estimates kept) and the next committed steps must clip them
+    # into the new one.
+    Case("projection_rac_box_narrowed", "C3",
+         (*HELD[:4], ("edit", "theta_hat_min", 0, 0.25), ("edit", "theta_hat_max", 3, 2.1), ("set_params",),
+          *HELD[:4]), controllers=("rac",), needs=("theta_hat_min", "theta_hat_max")),
+    Case("projection_nnc_box_narrowed", "C3",
+         (*HELD[:4], ("edit", "w_hat_bound", 0, 1.0), ("set_params",), *HELD[:4]), controllers=("nnc",),
+         needs=("w_hat_bound",)),
 ]
