@@ -218,26 +218,40 @@ def _is_real(v):
     return isinstance(v, numbers.Real) and not isinstance(v, bool)
 
 
+def _finite_float(v):
+    """float(v) for a real number (numpy's included) a double holds finite, else None (no complex
+    value loses its imaginary part, no 10**400 raises OverflowError)."""
+    if isinstance(v, np.generic):
+        v = v.item()
+    if not _is_real(v):
+        return None
+    try:
+        number = float(v)
+    except OverflowError:
+        return None
+    return number if math.isfinite(number) else None
+
+
 def _finite_vector(options, key, n):
     value = options[key]
     try:
-        values = [float(v) for v in value] if not isinstance(value, (str, bytes)) else None
-    except (TypeError, ValueError):
+        values = [_finite_float(v) for v in value] if not isinstance(value, (str, bytes)) else None
+    except TypeError:
         values = None
-    if values is None or len(values) != n or not all(math.isfinite(v) for v in values):
-        raise ValueError(f"run: options[{key!r}]: expected {n} finite numbers, got {value!r}")
+    if values is None or len(values) != n or None in values:
+        raise ValueError(f"run: options[{key!r}]: expected {n} finite numbers, got {validate.describe(value)}")
     return values
 
 
 def _finite_number(options, key, *, positive=False, at_least=None):
     value = options[key]
-    ok = _is_real(value) and math.isfinite(float(value))
-    ok = ok and (not positive or float(value) > 0) and (at_least is None or float(value) >= at_least)
+    number = _finite_float(value)
+    ok = number is not None and (not positive or number > 0) and (at_least is None or number >= at_least)
     if not ok:
         want = ("a positive finite number" if positive else
                 f"a finite number >= {at_least:g}" if at_least is not None else "a finite number")
-        raise ValueError(f"run: options[{key!r}]: expected {want}, got {value!r}")
-    return float(value)
+        raise ValueError(f"run: options[{key!r}]: expected {want}, got {validate.describe(value)}")
+    return number
 
 
 def make_sim_options(options):
@@ -254,11 +268,11 @@ def make_sim_options(options):
     if missing:
         raise ValueError(f"run: missing option(s) {', '.join(map(repr, missing))}")
     ideal = merged["ideal_measurement"]
-    if not isinstance(ideal, (bool, np.bool_)) and ideal not in (0, 1):
-        raise ValueError(f"run: options['ideal_measurement']: expected a bool, got {ideal!r}")
+    if not (isinstance(ideal, (bool, np.bool_)) or (isinstance(ideal, numbers.Integral) and ideal in (0, 1))):
+        raise ValueError(f"run: options['ideal_measurement']: expected a bool, got {validate.describe(ideal)}")
     substeps = merged["substeps"]
     if not isinstance(substeps, numbers.Integral) or isinstance(substeps, bool) or not 1 <= substeps <= 2**31 - 1:
-        raise ValueError(f"run: options['substeps']: expected an integer >= 1, got {substeps!r}")
+        raise ValueError(f"run: options['substeps']: expected an integer >= 1, got {validate.describe(substeps)}")
     opt = SimOptions()
     opt.theta[:] = _finite_vector(merged, "theta", 5)
     opt.gravity = _finite_number(merged, "gravity")
@@ -278,7 +292,8 @@ def make_sim_options(options):
     else:
         for key in ("pendulum_counts", "wheel_counts"):
             value = merged[key]
-            setattr(opt, key, float(value) if _is_real(value) and math.isfinite(float(value)) else 0.0)
+            number = _finite_float(value)
+            setattr(opt, key, 0.0 if number is None else number)
     opt.encoder_phase[:] = phase
     return opt
 
@@ -474,6 +489,9 @@ class Controller:
 
     def set_params(self, params):
         """New parameters between steps (estimator and adaptive states kept); ValueError if refused."""
+        if not isinstance(params, self._kind.Params):
+            raise TypeError(f"set_params: expected {self._kind.Params.__name__} (lib.default_params("
+                            f"{self._kind.name!r})), got {type(params).__name__}")
         self._check(self._kind.fn["set_params"](ctypes.byref(self.state), ctypes.byref(params)),
                     "set_params", params)
         self.params = params
@@ -502,6 +520,11 @@ class Controller:
     def step_counts(self, pendulum_count, wheel_count, tick):
         """One period from the raw encoder counters and the period counter (ints, wrapped as the
         C's int32_t / uint32_t): (tau, status, output dict)."""
+        where = f"{self._kind.prefix}_step_counts"
+        for name, value in (("pendulum_count", pendulum_count), ("wheel_count", wheel_count), ("tick", tick)):
+            if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral):
+                raise ValueError(f"{where}: {name}: expected an integer (wrapped to the C's 32 bits), got "
+                                 f"{validate.describe(value)} ({type(value).__name__})")
         out = self._kind.Output()
         status = self._kind.fn["step_counts"](ctypes.byref(self.state), _int32(pendulum_count),
                                               _int32(wheel_count), int(tick) % 2**32, ctypes.byref(out))
@@ -522,6 +545,7 @@ class Controller:
         return self._result(status, out)
 
     def reference(self, t):
+        (t,) = validate.step_inputs(f"{self._kind.prefix}_reference", self._kind.spec["real"], t=t)
         ref = np.zeros(self._kind.dims["NUM_REF"], dtype=self._kind.np_real)
         self._kind.fn["reference"](ctypes.byref(self.state.params), t, self._ptr(ref))
         return ref
@@ -534,6 +558,8 @@ class Controller:
         return estimate
 
     def set_adaptive(self, estimate):
+        if not self._kind.n_adaptive:
+            raise ValueError(f"{self._kind.prefix}: set_adaptive: {self._kind.name} has no adaptive states")
         estimate = self._vector(estimate, self._kind.n_adaptive, "estimate")
         return int(self._kind.fn["set_adaptive"](ctypes.byref(self.state), self._ptr(estimate)))
 
@@ -660,7 +686,8 @@ class Library:
                 values = validate.param_values(f"{kind.prefix}_params.{name}", value, p["count"], kind.spec["real"],
                                                f"finite and {_interval_words(p['interval'])}")
             else:
-                values = [int(v) for v in np.broadcast_to(np.asarray(value), (p["count"],))]
+                values = validate.int_values(f"{kind.prefix}_params.{name}", value, p["count"], p["ctype"],
+                                             _interval_words(p["interval"]))
             if not p["dims"]:
                 setattr(params, name, values[0])
             else:
@@ -704,7 +731,7 @@ class Library:
         kind = self.kind(controller)
         params = self._own(kind, params, "run")
         if not isinstance(n_steps, numbers.Integral) or isinstance(n_steps, bool) or n_steps < 0:
-            raise ValueError(f"run: n_steps: expected an integer >= 0, got {n_steps!r}")
+            raise ValueError(f"run: n_steps: expected an integer >= 0, got {validate.describe(n_steps)}")
         n = int(n_steps)
         opt = make_sim_options(options)
         if self._as_real(opt.period) != params.period:
@@ -814,7 +841,11 @@ class Library:
             if value is _MISSING:
                 values[p["name"]] = p["default"] if p["dims"] else p["default"][0]
                 continue
-            flat = np.ravel(np.asarray(value, dtype=float))
+            if p["ctype"] == "real":
+                flat = np.ravel(np.asarray(value, dtype=float))
+            else:  # an integer field (a config flag is a bool: 0 or 1)
+                flat = np.array([int(v) if isinstance(v, bool) else v for v in np.ravel(np.asarray(value, dtype=object))],
+                                dtype=object)
             if flat.size != p["count"]:
                 raise ValueError(f"params_from_config: {kind.prefix}_params of {source} have another layout than "
                                  f"the library's: {p['config_key']} has {flat.size} entries, {p['name']} "

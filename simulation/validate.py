@@ -2,8 +2,9 @@
 
 ctypes and numpy accept much they then change silently or report without naming the field: a
 string ('abc' -> a numpy message), 10**400 (OverflowError), a complex array (the imaginary part
-dropped), 1e39 into a float field (stored as inf), three values for a field of fifty. Every check
-here raises ValueError naming the field and what it accepts.
+dropped), 1e39 into a float field (stored as inf), three values for a field of fifty, 2**40 or 1.5
+into a uint32_t field (stored modulo 2^32 / truncated). Every check here raises ValueError naming
+the field and what it accepts, in one line.
 
 The parameter fields accept any real number the C type can hold, NaN and +-Inf included: which
 values are *valid* is check_params' decision (and the tests of it need invalid ones), not the
@@ -16,11 +17,15 @@ import numbers
 import numpy as np
 
 REAL_MAX = {"float": float(np.finfo(np.float32).max), "double": float(np.finfo(np.float64).max)}
+# the integer C types of the params and the step arguments: (lowest, highest)
+INT_RANGE = {"uint32_t": (0, 2 ** 32 - 1), "int32_t": (-2 ** 31, 2 ** 31 - 1), "uint8_t": (0, 255)}
 
 
-def _describe(value):
-    text = repr(value)
+def describe(value):
+    """A value for a message: its repr on one line (a numpy array's spans several), at most 60 characters."""
+    text = " ".join(repr(value).split())
     return text if len(text) <= 60 else text[:57] + "..."
+
 
 
 def _real_range(ctype):
@@ -30,12 +35,12 @@ def _real_range(ctype):
 def real_number(where, value, ctype="double"):
     """value as a float the C type holds exactly as given (rounded to float for "float")."""
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
-        raise ValueError(f"{where}: expected {_real_range(ctype)}, got {_describe(value)} "
+        raise ValueError(f"{where}: expected {_real_range(ctype)}, got {describe(value)} "
                          f"({type(value).__name__})")
     try:
         number = float(value)
     except OverflowError:
-        raise ValueError(f"{where}: expected {_real_range(ctype)}, got {_describe(value)} (too large for "
+        raise ValueError(f"{where}: expected {_real_range(ctype)}, got {describe(value)} (too large for "
                          "any float)") from None
     if math.isfinite(number) and abs(number) > REAL_MAX[ctype]:
         raise ValueError(f"{where}: expected {_real_range(ctype)}, got {number!r} (it would be stored as "
@@ -50,21 +55,21 @@ def param_values(where, value, size, ctype, rule="", *, broadcast=True):
     need = (f"{'one real number' if size == 1 else many} "
             f"of the C {ctype} range (|x| <= {REAL_MAX[ctype]:.6g}){'; check_params needs ' + rule if rule else ''}")
     if isinstance(value, (str, bytes)) or value is None:
-        raise ValueError(f"{where}: expected {need}, got {_describe(value)}")
+        raise ValueError(f"{where}: expected {need}, got {describe(value)}")
     if isinstance(value, numbers.Number) or np.ndim(value) == 0:
         items = [value.item() if isinstance(value, np.generic) else value]
         if size > 1 and not broadcast:
-            raise ValueError(f"{where}: expected {need}, got {_describe(value)}")
+            raise ValueError(f"{where}: expected {need}, got {describe(value)}")
     else:
         try:
             array = np.asarray(value, dtype=object).reshape(-1)
         except (TypeError, ValueError):
-            raise ValueError(f"{where}: expected {need}, got {_describe(value)}") from None
+            raise ValueError(f"{where}: expected {need}, got {describe(value)}") from None
         items = [v.item() if isinstance(v, np.generic) else v for v in array]
         if len(items) != size:
             raise ValueError(f"{where}: expected {need}, got {len(items)} values")
     if any(isinstance(v, numbers.Complex) and not isinstance(v, numbers.Real) for v in items):
-        raise ValueError(f"{where}: expected {need}, got complex values {_describe(value)}")
+        raise ValueError(f"{where}: expected {need}, got complex values {describe(value)}")
     values = []
     for i, v in enumerate(items):
         at = where if len(items) == 1 else f"{where}[{i}]"
@@ -72,6 +77,39 @@ def param_values(where, value, size, ctype, rule="", *, broadcast=True):
             values.append(real_number(at, v, ctype))
         except ValueError as error:
             raise ValueError(f"{error}; {where} takes {need}") from None
+    return values * size if len(values) == 1 and size > 1 else values
+
+
+def integer(where, value, ctype):
+    """value as an int of the C integer type's range: an integer (Python or numpy), never a bool,
+    a float or a string (ctypes would truncate 1.5 and wrap 2**40 silently)."""
+    low, high = INT_RANGE[ctype]
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral) or not low <= value <= high:
+        raise ValueError(f"{where}: expected an integer of the C {ctype} range [{low}, {high}], got "
+                         f"{describe(value)} ({type(value).__name__})")
+    return int(value)
+
+
+def int_values(where, value, size, ctype, rule=""):
+    """An integer parameter field of `size` elements: one integer (for every element) or `size`."""
+    items = [value] if isinstance(value, numbers.Number) or np.ndim(value) == 0 else None
+    if items is None and not isinstance(value, (str, bytes)):
+        try:
+            items = list(np.asarray(value, dtype=object).reshape(-1))
+        except (TypeError, ValueError):
+            items = None
+    low, high = INT_RANGE[ctype]
+    need = (f"{'an integer' if size == 1 else f'{size} integers (or one for every element)'} of the C {ctype} "
+            f"range [{low}, {high}]{'; check_params needs ' + rule if rule else ''}")
+    if items is None or len(items) not in (1, size):
+        raise ValueError(f"{where}: expected {need}, got {describe(value)}")
+    values = []
+    for i, v in enumerate(items):
+        try:
+            values.append(integer(where if len(items) == 1 else f"{where}[{i}]", v, ctype))
+        except ValueError as error:
+            suffix = (f"; check_params needs {rule}" if rule else "") if size == 1 else f"; {where} takes {need}"
+            raise ValueError(f"{error}{suffix}") from None
     return values * size if len(values) == 1 and size > 1 else values
 
 

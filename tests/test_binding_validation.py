@@ -106,3 +106,76 @@ def test_validate_alone():
     assert validate.param_values("f", (1, 2), 2, "float") == [1.0, 2.0]
     with pytest.raises(ValueError, match="f: expected 2 real numbers of the C float range"):
         validate.param_values("f", 1, 2, "float", broadcast=False)
+
+
+# What the integer fields, _step_counts, reference, set_params and run's options took unchecked
+# after the issue's list was fixed (found by trying every malformed value on every entry point).
+
+@pytest.mark.parametrize("value, words", [
+    ("abc", ("'abc'", "str")), (None, ("None",)), (1.5, ("1.5", "float")), (2 ** 40, ("1099511627776",)),
+    (math.inf, ("inf",)), (True, ("bool",)), (-1, ("-1",)), (1 + 0j, ("complex",)), ([8, 16], ("got [8, 16]",)),
+])
+def test_integer_fields_refuse_what_ctypes_would_truncate_or_wrap(libs, value, words):
+    with pytest.raises(ValueError) as error:
+        libs["f32"].params("pid", counter_bits=value)
+    message = str(error.value)
+    assert message.startswith("iwp_pid_f32_params.counter_bits: expected an integer of the C uint32_t range "
+                              "[0, 4294967295]") and "\n" not in message, message
+    assert "check_params needs >= 8 and <= 32" in message  # the field's own interval
+    for word in words:
+        assert word in message, message
+
+
+def test_integer_fields_take_the_c_types_whole_range(libs):
+    lib = libs["f64"]
+    params = lib.params("pid", pendulum_zero_count=-2 ** 31, counter_bits=np.uint8(16), wheel_counts_per_rev=0)
+    assert (params.pendulum_zero_count, params.counter_bits, params.wheel_counts_per_rev) == (-2 ** 31, 16, 0)
+    assert lib.check_params("pid", params) == binding.FAULT_BAD_PARAMS  # 0 counts: check_params' to refuse
+    with pytest.raises(ValueError, match=r"pendulum_zero_count: expected an integer of the C int32_t range "
+                                         r"\[-2147483648, 2147483647\], got 2147483648"):
+        lib.params("pid", pendulum_zero_count=2 ** 31)
+
+
+@pytest.mark.parametrize("call, pattern", [
+    (lambda c: c.step_counts(None, 0, 1), r"iwp_rac_f32_step_counts: pendulum_count: expected an integer .*None"),
+    (lambda c: c.step_counts(0, 1.5, 1), r"iwp_rac_f32_step_counts: wheel_count: expected an integer .*1\.5"),
+    (lambda c: c.step_counts(0, 0, math.inf), r"iwp_rac_f32_step_counts: tick: expected an integer .*inf"),
+    (lambda c: c.reference("abc"), r"iwp_rac_f32_reference: t: expected a real number"),
+    (lambda c: c.reference(1e39), r"iwp_rac_f32_reference: t: .*stored as inf"),
+    (lambda c: c.step(np.ones((2, 2)), 0.0, 0.0), r"^iwp_rac_f32_step: q1: expected a real number .*got array\(\[\[1\., "
+                                                  r"1\.\], \[1\., 1\.\]\]\) \(ndarray\)$"),
+])
+def test_step_entry_points_name_the_argument_in_one_line(libs, call, pattern):
+    with pytest.raises(ValueError, match=pattern):
+        call(libs["f32"].controller("rac"))
+
+
+def test_set_params_and_set_adaptive_say_what_they_take(libs):
+    lib = libs["f64"]
+    with pytest.raises(TypeError, match=r"set_params: expected iwp_rac_f64_params \(lib.default_params\('rac'\)\), "
+                                        r"got str"):
+        lib.controller("rac").set_params("abc")
+    with pytest.raises(ValueError, match=r"iwp_model_based_f64: set_adaptive: model_based has no adaptive states"):
+        lib.controller("model_based").set_adaptive([])
+    ctl = lib.controller("rac")
+    ctl.step_counts(np.int32(5), 0, 1)  # numpy integers are integers
+    assert ctl.state.counts_primed == 1
+
+
+@pytest.mark.parametrize("key, value, pattern", [
+    ("gravity", 10 ** 400, r"options\['gravity'\]: expected a finite number, got 1000000"),
+    ("period", np.float64(-1.0), r"options\['period'\]: expected a positive finite number, got np.float64\(-1.0\)"),
+    ("theta", np.array([0.377, 0.005, 0.0119, 2.356, 0.00754]) * (1 + 1j),
+     r"options\['theta'\]: expected 5 finite numbers, got array\(\[0\.377"),
+    ("x0", [0.0, 0.0, 10 ** 400, 0.0], r"options\['x0'\]: expected 4 finite numbers"),
+    ("ideal_measurement", np.ones((2, 2)), r"options\['ideal_measurement'\]: expected a bool, got array\(\[\[1\., 1\.\], "),
+    ("wheel_counts", 10 ** 400, r"options\['wheel_counts'\]: expected a finite number >= 1"),
+])
+def test_run_options_refuse_huge_integers_complex_values_and_arrays(libs, key, value, pattern):
+    import warnings
+    options = binding.sim_options_from_config(PAPER)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # a complex value must not be cast with a ComplexWarning
+        with pytest.raises(ValueError, match=pattern) as error:
+            libs["f64"].run("pid", dict(options, **{key: value}), 10)
+    assert "\n" not in str(error.value)

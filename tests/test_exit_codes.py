@@ -56,8 +56,10 @@ def test_config_errors_exit_2_naming_the_key(tmp_path, capsys, item, key, text):
     config.write_text(text)
     code, err = _run(capsys, ["generate", "--config", str(config), "--out", str(tmp_path / "out")])
     assert code == cli.EXIT_BAD_CONFIG, err
-    assert "bad.toml" in err and key in err
-    assert not (tmp_path / "out").exists()
+    assert "Traceback" not in err and not (tmp_path / "out").exists()
+    # one line per problem: the file, section.key, what was expected with its interval, the value
+    problem = rf"^{re.escape(str(config))}: \w+\.{re.escape(key)}: expected [^\n]* in [\[(][^\n,]+, [^\n]+[\])][^\n]*, got "
+    assert re.search(problem, err, re.M), err
 
 
 def test_p3_too_many_neurons_exits_2_at_once(tmp_path):
@@ -75,10 +77,11 @@ def test_p3_too_many_neurons_exits_2_at_once(tmp_path):
     except subprocess.TimeoutExpired:
         pytest.fail("neurons = 10**12 still ran after 60 s")
     assert result.returncode == cli.EXIT_BAD_CONFIG and "Traceback" not in result.stderr, result.stderr[-2000:]
-    assert "neurons" in result.stderr
+    assert re.search(rf"^{re.escape(str(config))}: nnc.neurons: expected [^\n]* in \[1, 100\], got 1000000000000$",
+                     result.stderr, re.M), result.stderr
 
 
-def test_p4_bad_out_exits_5_in_a_real_process(tmp_path):
+def test_p4_bad_out_exits_6_in_a_real_process(tmp_path):
     (tmp_path / "file").write_text("x")
     for out in (tmp_path / "file", tmp_path / "file" / "sub"):
         result = subprocess.run([sys.executable, "-m", "codegen.cli", "generate", "--config",
@@ -126,7 +129,7 @@ def test_the_readme_documents_every_exit_code():
         assert re.search(rf"^  {value}  ", cli.__doc__, re.M), f"{name} = {value} is not in iwp --help"
 
 
-def test_p4_experiment_out_naming_a_file_exits_5(tmp_path, capsys, c_build):
+def test_p4_experiment_out_naming_a_file_exits_6(tmp_path, capsys, c_build):
     target = tmp_path / "results"
     target.write_text("x")
     code, err = _run(capsys, ["experiment", "--config", str(REPO / "configs" / "paper.toml"), "--out", str(target),

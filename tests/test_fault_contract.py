@@ -120,11 +120,12 @@ def test_every_fault_leaves_the_state_but_the_counter(libs, precision, name):
 
 
 @pytest.mark.parametrize("precision", PRECISIONS)
-def test_issue_12_c4_params_edited_after_init_are_not_used(libs, precision):
+@pytest.mark.parametrize("saturation", [float("nan"), -1.0])  # the issue's two: tau -41.6 V / SATURATED at +1
+def test_issue_12_c4_params_edited_after_init_are_not_used(libs, precision, saturation):
     lib = libs[precision]
     for name in lib.controllers:
         ctl, reference = lib.controller(name), lib.controller(name)
-        ctl.params.saturation = float("nan")
+        ctl.params.saturation = saturation
         ctl.params.kp = -1.0
         x = [math.pi + 2.0, 0.0, 0.0, math.pi, 0.0, 0.0]  # y = -2: tau = +kp 2 + ... saturates at +10
         assert ctl.step_full(x)[:2] == reference.step_full(x)[:2], name
