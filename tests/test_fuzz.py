@@ -93,6 +93,16 @@ def test_the_fuzzer_finds_a_planted_bug(tmp_path):
     assert "contract violation [contract]" in err and "exceeds the saturation" in err
 
 
+@pytest.mark.parametrize("prefix", TARGETS)
+def test_the_counts_case_reaches_step_counts_faults(executables, prefix):
+    """The corpus's _step_counts case is what it says: 9 steps, 4 of them faults (tick unchanged,
+    tick back, two counter jumps), the rest, a wrap through 2^31 included, committed."""
+    assert "#define FZ_HAS_STEP_COUNTS 1" in contract_module.target_header(_contract(prefix))
+    path = {p.name: p for _, p in driver.regression_inputs(_contract(prefix))}["counts_tick_and_jump_faults"]
+    stats = _stats(executables[prefix], path)
+    assert (stats["steps"], stats["faulted"]) == (9, 4), stats
+
+
 def test_contract_reads_the_status_bits_and_layout_from_the_header(tmp_path):
     generated = tmp_path / "generated"
     shutil.copytree(REPO / "generated" / "pid", generated / "pid")

@@ -62,6 +62,7 @@ class Contract:
     has_set_params: bool
     set_params_moves: tuple = SET_PARAMS_MOVES  # the spec's fault_contract.set_params_moves
     projection: "Projection | None" = None  # the spec's adaptive.projection (a kit generated with one)
+    has_step_counts: bool = False  # the header has _step_counts (raw counters and a tick)
 
     @property
     def real(self):
@@ -204,9 +205,11 @@ def load(generated, controller, precision):
         max_abs_angle = 2 * 3.141592653589793 / EPSILON[precision]
     takes_params = re.search(rf"\b{prefix}_step\(\s*{prefix}_state \*s,\s*const {prefix}_params \*p", text)
     has_set_params = re.search(rf"\b{prefix}_set_params\(", text) is not None
+    has_step_counts = re.search(rf"\b{prefix}_step_counts\(\s*{prefix}_state \*s,\s*int32_t \w+,\s*int32_t \w+,"
+                                rf"\s*uint32_t \w+,\s*{prefix}_output \*out\)", text) is not None
     return Contract(controller, precision, prefix, header, bits, mask, params, state, moves,
                     max_abs_angle, source, takes_params is not None, has_set_params, set_params_moves,
-                    projection)
+                    projection, has_step_counts)
 
 
 def _projection_glue(contract):
@@ -254,6 +257,9 @@ def target_header(contract):
         f"#define FZ_MAX_ABS_ANGLE ((fz_real){contract.max_abs_angle!r}{suffix})",
         f"#define FZ_HAS_MAX_ANGLE {1 if any(f.name == 'max_angle' for f in contract.params) else 0}",
         f"#define FZ_HAS_SET_PARAMS {1 if contract.has_set_params else 0}",
+        f"#define FZ_HAS_STEP_COUNTS {1 if contract.has_step_counts else 0}",
+        *(["#define FZ_STEP_COUNTS(s, p, pendulum, wheel, tick, out) ((void)(p), FZ(step_counts)(s, pendulum, wheel, "
+           "tick, out))"] if contract.has_step_counts else []),
         *(["#define FZ_STEP(s, p, q1, q2, t, out) FZ(step)(s, p, q1, q2, t, out)",
            "#define FZ_STEP_REFERENCE(s, p, q1, q2, ref, out) FZ(step_reference)(s, p, q1, q2, ref, out)",
            "#define FZ_STEP_FULL(s, p, x, out) FZ(step_full)(s, p, x, out)"] if contract.step_takes_params else

@@ -2,7 +2,9 @@
  *
  * The input bytes drive a sequence of at most FZ_MAX_STEPS steps: encoder readings (plausible ones
  * near the last reading, and NaN, Inf, the largest finite, huge, denormal, -0, raw bits), the time
- * or the reference, the full state, parameter edits after init, re-init. After every step it
+ * or the reference, the full state, raw counter readings and ticks (_step_counts, where the header
+ * has it: counts near the last committed ones, the extremes of int32, raw bits; the tick one or a
+ * few periods on, unchanged, back, or raw), parameter edits after init, re-init. After every step it
  * checks the fault contract (see contract.py, which writes fuzz_target.h from the generated header
  * and spec):
  *   - the status has only declared bits; tau is finite and |tau| <= the saturation init validated;
@@ -36,10 +38,18 @@
 #define FZ_MAX_STEPS 4000u
 
 enum { FZ_C1 = 1, FZ_C4 = 2, FZ_OTHER = 4 };
-enum { OP_STEP, OP_STEP_REFERENCE, OP_STEP_FULL, OP_EDIT, OP_INIT, OP_DEFAULTS, OP_TRACK, OP_EDIT_INIT };
+/* the op byte: its low 3 bits pick the op; bit 3 a variant (OP_STEP: _step_counts instead; OP_INIT:
+ * _set_params; OP_TRACK: hold the pendulum) */
+enum { OP_STEP, OP_STEP_REFERENCE, OP_STEP_FULL, OP_EDIT, OP_INIT, OP_DEFAULTS, OP_TRACK, OP_EDIT_INIT,
+       OP_STEP_COUNTS };
 
 static const char *const op_names[] = {"step", "step_reference", "step_full", "edit", "init", "defaults",
-                                       "track", "edit+init"};
+                                       "track", "edit+init", "step_counts"};
+
+typedef struct {
+  int32_t count[2];
+  uint32_t tick;
+} fz_counts;
 
 static unsigned tolerated_classes;
 static unsigned long tolerated_hits[3];
@@ -62,6 +72,7 @@ typedef struct {
   fz_state twin;
   fz_real t;
   fz_real q[2]; /* the base of plausible readings: the last reading a step accepted */
+  fz_counts counts; /* the same for _step_counts: the last counts and tick it committed */
   unsigned steps;
   int op;
   int edited_field; /* the last edited parameter field, for the messages */
@@ -181,13 +192,16 @@ static fz_real max_step(const fz_run *r, int i)
 }
 
 static unsigned call(int kind, fz_state *s, const fz_params *p, fz_real q1, fz_real q2, fz_real t,
-                     const fz_real ref[3], const fz_real x[6], fz_output *out)
+                     const fz_real ref[3], const fz_real x[6], const fz_counts *c, fz_output *out)
 {
   memset(out, 0, sizeof *out);
   switch (kind) {
   case OP_STEP_REFERENCE: return FZ_STEP_REFERENCE(s, p, q1, q2, ref, out);
   case OP_STEP_FULL: return FZ_STEP_FULL(s, p, x, out);
-  default: return FZ_STEP(s, p, q1, q2, t, out);
+#if FZ_HAS_STEP_COUNTS
+  case OP_STEP_COUNTS: return FZ_STEP_COUNTS(s, p, c->count[0], c->count[1], c->tick, out);
+#endif
+  default: (void)c; return FZ_STEP(s, p, q1, q2, t, out);
   }
 }
 
@@ -236,7 +250,9 @@ static int allowed_move(const fz_field *f, const fz_state *pre, const fz_state *
   unsigned before, after;
   int rule_applies = (f->move == FZ_MOVE_PLUS1_ON_FAULT) ||
                      (f->move == FZ_MOVE_PLUS1_ON_MEASUREMENT_FAULT && (status & FZ_MEASUREMENT_FAULTS));
-  if (!rule_applies || kind == OP_STEP_FULL || f->size != sizeof(unsigned)) {
+  /* the moves are for _step and _step_reference (the contract: _step_full has no reading to count,
+   * _step_counts differences its counts over the ticks instead) */
+  if (!rule_applies || (kind != OP_STEP && kind != OP_STEP_REFERENCE) || f->size != sizeof(unsigned)) {
     return 0;
   }
   memcpy(&before, (const char *)pre + f->offset, sizeof before);
@@ -341,7 +357,10 @@ static int check_step(fz_run *r, int kind, const fz_state *pre, unsigned status,
   return 0;
 }
 
-static int do_step(fz_run *r, int kind, fz_real q1, fz_real q2, fz_real t, const fz_real ref[3], const fz_real x[6])
+/* One step of any kind (c: the counter readings of OP_STEP_COUNTS), the contract checked; 0 stops
+ * the input. */
+static int step_any(fz_run *r, int kind, fz_real q1, fz_real q2, fz_real t, const fz_real ref[3], const fz_real x[6],
+                    const fz_counts *c)
 {
   fz_state pre = r->state;
   fz_output out, twin_out;
@@ -350,7 +369,7 @@ static int do_step(fz_run *r, int kind, fz_real q1, fz_real q2, fz_real t, const
   int twin_ran = edited && FZ(check_params)(&r->params) != 0u;
   memset(&twin_out, 0, sizeof twin_out);
   r->steps++;
-  status = call(kind, &r->state, &r->params, q1, q2, t, ref, x, &out);
+  status = call(kind, &r->state, &r->params, q1, q2, t, ref, x, c, &out);
   step_counts[0] += 1;
   step_counts[1] += (status & FZ_FAULT_MASK) ? 1u : 0u;
   step_counts[2] += (status & FZ_SATURATED) ? 1u : 0u;
@@ -359,13 +378,16 @@ static int do_step(fz_run *r, int kind, fz_real q1, fz_real q2, fz_real t, const
 #endif
   if (twin_ran) {
     r->twin = pre;
-    twin_status = call(kind, &r->twin, &r->validated, q1, q2, t, ref, x, &twin_out);
+    twin_status = call(kind, &r->twin, &r->validated, q1, q2, t, ref, x, c, &twin_out);
   }
   if (check_step(r, kind, &pre, status, &out, edited, twin_ran, twin_status, &twin_out)) {
     return 0;
   }
   if (!(status & FZ_FAULT_MASK)) {
-    if (kind != OP_STEP_FULL) {
+    if (kind == OP_STEP_COUNTS) {
+      r->counts = *c;
+      memcpy(r->q, r->state.q_prev, sizeof r->q); /* the angles it committed, for the next readings */
+    } else if (kind != OP_STEP_FULL) {
       r->q[0] = q1;
       r->q[1] = q2;
     }
@@ -375,6 +397,83 @@ static int do_step(fz_run *r, int kind, fz_real q1, fz_real q2, fz_real t, const
   }
   return 1;
 }
+
+static int do_step(fz_run *r, int kind, fz_real q1, fz_real q2, fz_real t, const fz_real ref[3], const fz_real x[6])
+{
+  return step_any(r, kind, q1, q2, t, ref, x, &r->counts);
+}
+
+#if FZ_HAS_STEP_COUNTS
+/* A counter reading: near the last committed one (d x 2^k counts, |d| <= 128, k <= 15: the
+ * per-period step at the default speeds and resolutions is tens of counts), the int32 extremes,
+ * unchanged, or raw. */
+static int count_value(fz_input *in, int32_t last, int32_t *v)
+{
+  uint8_t c, b;
+  uint32_t raw;
+  if (!take(in, &c)) {
+    return 0;
+  }
+  switch (c & 7u) {
+  case 0: *v = INT32_MAX; break;
+  case 1: *v = INT32_MIN; break;
+  case 2: *v = last; break;
+  case 3:
+    if (in->size < sizeof raw) {
+      return 0;
+    }
+    memcpy(&raw, in->data, sizeof raw);
+    in->data += sizeof raw;
+    in->size -= sizeof raw;
+    *v = (int32_t)raw;
+    break;
+  default:
+    if (!take(in, &b)) {
+      return 0;
+    }
+    /* wraps like the hardware counter: computed in uint32_t */
+    *v = (int32_t)((uint32_t)last + (uint32_t)(((int32_t)b - 128) * ((int32_t)1 << ((c >> 3) & 15u))));
+    break;
+  }
+  return 1;
+}
+
+/* The tick: 1 to 4 periods on, unchanged (FAULT_TICK), one back (2^32 - 1 periods on), or raw. */
+static int tick_value(fz_input *in, uint32_t last, uint32_t *v)
+{
+  uint8_t c;
+  uint32_t raw;
+  if (!take(in, &c)) {
+    return 0;
+  }
+  switch (c & 7u) {
+  case 0: *v = last; break;
+  case 1: *v = last - 1u; break;
+  case 2:
+    if (in->size < sizeof raw) {
+      return 0;
+    }
+    memcpy(&raw, in->data, sizeof raw);
+    in->data += sizeof raw;
+    in->size -= sizeof raw;
+    *v = raw;
+    break;
+  default: *v = last + 1u + ((c >> 3) & 3u); break;
+  }
+  return 1;
+}
+
+static int do_step_counts(fz_run *r, fz_input *in)
+{
+  fz_counts c;
+  fz_real unused[6] = {0, 0, 0, 0, 0, 0};
+  if (!count_value(in, r->counts.count[0], &c.count[0]) || !count_value(in, r->counts.count[1], &c.count[1]) ||
+      !tick_value(in, r->counts.tick, &c.tick)) {
+    return 0;
+  }
+  return step_any(r, OP_STEP_COUNTS, 0, 0, 0, unused, unused, &c);
+}
+#endif
 
 static int do_init(fz_run *r)
 {
@@ -478,6 +577,15 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     r->op = (int)(b % 8u);
     switch (r->op) {
     case OP_STEP:
+#if FZ_HAS_STEP_COUNTS
+      if ((b >> 3) & 1) { /* bit 3: _step_counts */
+        r->op = OP_STEP_COUNTS;
+        if (!do_step_counts(r, &in)) {
+          return 0;
+        }
+        break;
+      }
+#endif
       if (!value(&in, r->q[0], max_step(r, 0), &q1) || !value(&in, r->q[1], max_step(r, 1), &q2) ||
           !value(&in, r->t + p->period, p->period, &t) || !do_step(r, OP_STEP, q1, q2, t, ref, x)) {
         return 0;

@@ -5,6 +5,7 @@ it in corpus/<prefix>/ and are replayed as they are.
 Operations (the byte format of fuzz_controller.c):
     ("step", q1, q2, t)                 one step from the encoder angles and the time
     ("step_reference", q1, q2, (qd, qd', qd''))
+    ("step_counts", pendulum, wheel, tick)  raw counter readings (int32) and the period tick (uint32)
     ("edit", field, element, value)     change one parameter after init (no re-init); element "*":
                                         every element of the field
     ("edit_init", field, element, value)  change it and init again
@@ -18,7 +19,8 @@ import struct
 from dataclasses import dataclass
 
 OPS = {"step": 0, "step_reference": 1, "step_full": 2, "edit": 3, "init": 4, "defaults": 5, "track": 6,
-       "edit_init": 7, "set_params": 4 | 8}  # bit 3 of the init op: _set_params
+       "edit_init": 7, "set_params": 4 | 8, "step_counts": 0 | 8}  # bit 3: _set_params, _step_counts
+COUNT_RAW, TICK_RAW = 3, 2  # the harness's classes of a raw int32 count and a raw uint32 tick
 VALUE_CLASSES = {"nan": 0, "inf": 1, "-inf": 2, "max": 3, "-max": 4, "tiny": 5, "-tiny": 5 | 16, "-0": 7,
                  "huge": 8, "-huge": 8 | 16}
 RAW = 9
@@ -63,6 +65,13 @@ def encode(case, contract):
         if name == "step":
             for v in args:
                 out += _value(v, contract.precision)
+        elif name == "step_counts":
+            pendulum, wheel, tick = args
+            for v in (pendulum, wheel):
+                if not -2 ** 31 <= v < 2 ** 31:
+                    raise ValueError(f"{case.name}: step_counts: count {v} is no int32")
+                out += bytes([COUNT_RAW]) + struct.pack("<i", v)
+            out += bytes([TICK_RAW]) + struct.pack("<I", tick % 2 ** 32)
         elif name == "step_reference":
             q1, q2, ref = args
             for v in (q1, q2, *ref):
@@ -114,6 +123,15 @@ CASES = [
     Case("c4_saturation_negative_after_init", "C4",
          (("step", PI, 0.0, 0.001), ("edit", "saturation", 0, -1.0),
           ("step_reference", PI, 0.0, (PI + 5.0, 0.0, 0.0)), ("track", 50))),
+    # _step_counts: a tick that did not advance, one that went back (2^32 - 1 periods on), a
+    # counter that jumped to the int32 extremes: 4 faults that move nothing (not even
+    # consecutive_faults) between good readings; then, after init, the counters wrap through 2^31
+    # (40 counts, a valid step) and go on: 5 good readings (tests/test_fuzz.py counts them).
+    Case("counts_tick_and_jump_faults", "C1",
+         (("step_counts", 0, 0, 1), ("step_counts", 10, 0, 1), ("step_counts", 10, 0, 0),
+          ("step_counts", 2 ** 31 - 1, 0, 2), ("step_counts", -2 ** 31, 5, 2), ("step_counts", 10, 5, 2),
+          ("init",), ("step_counts", 2 ** 31 - 20, 0, 100), ("step_counts", -2 ** 31 + 20, 0, 101),
+          ("step_counts", -2 ** 31 + 40, 3, 102))),
     # The projection (a kit generated with one, configs/projection.toml; C3's bound on a run-away
     # adaptation): the pendulum held while qd swings drives the estimates onto their box, then
     # _set_params narrows the box (the estimates kept) and the next committed steps must clip them
