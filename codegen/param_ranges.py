@@ -133,10 +133,13 @@ PARAMETER_INTERVALS: dict[str, Interval] = {
         "1e4 rad/s (95 000 rpm) is beyond any rig")),
     "max_wheel_speed": Interval(1.0, 1e4, unit="rad/s", why=(
         "the wheel motor at 10 V reaches ~840 rad/s; 1e4 rad/s (95 000 rpm) is beyond any motor")),
-    "max_angle": Interval(1.0, 1e7, unit="rad", why=(
+    "max_angle": Interval(10.0, 1e7, unit="rad", why=(
         "an encoder reading beyond +-max_angle is refused, never the estimator's reference: in f32 "
         "the ulp at 1e6 rad is 0.06 rad (40 pendulum counts), so no velocity can be differenced "
-        "there; the default 1e6 rad is 160 000 turns")),
+        "there; the default 1e6 rad is 160 000 turns. At least 10 rad: _step_counts commits q1 in "
+        "[b - pi, b + pi) (|b| <= 2 pi) and q2 in [0, 2 pi), all within 3 pi = 9.42 rad, and they "
+        "must be readings _step accepts (a smaller bound let the counts make an angle _step "
+        "refuses the estimator's reference: found by fuzzing)")),
     "pendulum_counts_per_rev": COUNTS_PER_REV,
     "wheel_counts_per_rev": COUNTS_PER_REV,
     "pendulum_zero_count": Interval(-2**31, 2**31 - 1, unit="counts", why=(

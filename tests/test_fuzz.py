@@ -285,3 +285,17 @@ def test_fuzz_py_names_a_folder_that_is_no_kit(tmp_path):
     assert result.returncode == 2 and "Traceback" not in result.stderr
     assert result.stderr.strip() == f"fuzz.py: {tmp_path}: not a generated kit (no manifest.json): run iwp generate " \
                                     f"--out {tmp_path}"
+
+
+@pytest.mark.parametrize("config, kit", [("projection", "build/generated-projection"),
+                                         ("configs/fast-small.toml", "build/generated-fast-small")])
+def test_make_fuzz_generates_another_config_into_build_first(config, kit):
+    result = subprocess.run(["make", "-n", "fuzz", f"FUZZ_CONFIG={config}", "FUZZ_SECONDS=7", "FUZZ_TARGETS=rac"],
+                            cwd=REPO, capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+    lines = result.stdout.splitlines()
+    toml = config if config.endswith(".toml") else f"configs/{config}.toml"
+    generate = next(i for i, line in enumerate(lines) if "codegen.cli generate" in line)
+    assert f"--config {toml} --out {kit}" in lines[generate]
+    assert f"c_runtime/fuzz/fuzz.py run --generated {kit} --seconds 7 rac" in lines[generate + 1]
+    assert "make generate" not in result.stdout and " -C generated" not in result.stdout  # generated/ untouched

@@ -54,3 +54,14 @@ def test_the_defaults_are_accepted(libs, precision):
     for controller in binding.CONTROLLERS:
         lib = libs[precision]
         assert lib.check_params(controller, lib.default_params(controller)) == binding.STATUS_OK
+
+
+@pytest.mark.parametrize("precision", PRECISIONS)
+def test_a_max_angle_below_the_angles_step_counts_commits_is_refused(libs, precision):
+    """Found by fuzzing _step_counts: max_angle = 4 rad was accepted, and a wheel count of 1900 of
+    2000 (q2 = 5.97 rad; _step_counts keeps q2 in [0, 2 pi) and q1 within pi of b, |b| <= 2 pi)
+    became the estimator's reference, a reading _step refuses. The interval starts at 10 rad."""
+    for controller in binding.CONTROLLERS:
+        refused(libs[precision], controller, "max_angle", 4.0, r"max_angle = 4 must be >= 10 and <= 1e\+07")
+        lib = libs[precision]
+        assert lib.check_params(controller, lib.params(controller, max_angle=10.0)) == 0

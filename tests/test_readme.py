@@ -67,3 +67,18 @@ def test_the_embedding_example_compiles_against_the_generated_header(repo, tmp_p
                              f"-I{repo}/generated/rac", "-c", str(source), "-o", str(tmp_path / "embed.o")],
                             capture_output=True, text=True)
     assert result.returncode == 0, result.stderr
+
+
+def test_the_readme_states_the_fault_contract_of_the_spec(repo):
+    """The README's list under "The fault contract" is the spec's text, clause by clause (the
+    spec is the one source; a change there must show here)."""
+    from codegen.spec import FAULT_CONTRACT
+
+    def words(text):
+        return " ".join(text.replace("`", "").split())
+    text = (repo / "README.md").read_text()
+    readme = words(text.split("**The fault contract**", 1)[1].split("How the contract is checked", 1)[0])
+    clauses = [FAULT_CONTRACT[k] for k in ("on_fault", "commit", "reference", "counts", "params")]
+    clauses += [f"{m['field']} moves on {m['when']}: {m['why']}" for m in FAULT_CONTRACT["moves"]]
+    for clause in clauses:
+        assert words(clause) in readme, clause[:60]

@@ -314,7 +314,8 @@ static int check_step(fz_run *r, int kind, const fz_state *pre, unsigned status,
       return violation(r, FZ_C1, "state field %s moved on a fault (status %u)", f->name, status);
     }
   }
-  if (r->state.primed && memcmp(pre->q_prev, r->state.q_prev, sizeof pre->q_prev) != 0) {
+  /* a q_prev that changed was committed (by any step: _step_counts commits without priming) */
+  if (memcmp(pre->q_prev, r->state.q_prev, sizeof pre->q_prev) != 0) {
     for (i = 0; i < 2; ++i) {
       if (!(fabs((double)r->state.q_prev[i]) <= reference_bound(r))) {
         return violation(r, FZ_C1, "q_prev[%zu] = %g became the estimator's reference (status %u); "

@@ -132,6 +132,11 @@ CASES = [
           ("step_counts", 2 ** 31 - 1, 0, 2), ("step_counts", -2 ** 31, 5, 2), ("step_counts", 10, 5, 2),
           ("init",), ("step_counts", 2 ** 31 - 20, 0, 100), ("step_counts", -2 ** 31 + 20, 0, 101),
           ("step_counts", -2 ** 31 + 40, 3, 102))),
+    # Found by fuzzing _step_counts: init accepted max_angle = 4 rad (its interval began at 1), and a
+    # wheel count of 1900 of 2000 (q2 = 5.97 rad, _step_counts keeps q2 in [0, 2 pi)) became the
+    # estimator's reference, a reading _step refuses; max_angle's interval starts at 10 rad now.
+    Case("counts_angle_beyond_max_angle", "C1",
+         (("edit_init", "max_angle", 0, 4.0), ("step_counts", 0, 1900, 1), ("step_counts", 0, 1900, 2))),
     # The projection (a kit generated with one, configs/projection.toml; C3's bound on a run-away
     # adaptation): the pendulum held while qd swings drives the estimates onto their box, then
     # _set_params narrows the box (the estimates kept) and the next committed steps must clip them

@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   99512bdea480ca4fd470800eea080883d5adbbad4fa5ba8036e7964eafec6e7d
+ *   3c16f2d8a96de3baac228ab2652045dd47d6740a8571ec314fe907c03b7a8b4e
  */
 #include "iwp_model_based_f32.h"
 
@@ -410,7 +410,7 @@ uint32_t iwp_model_based_f32_check_params(const iwp_model_based_f32_params *p)
       && p->max_pendulum_speed >= 1.0f && p->max_pendulum_speed <= 10000.0f;
   ok = ok && iwp_model_based_f32_finite(p->max_wheel_speed) && p->max_wheel_speed >= 1.0f
       && p->max_wheel_speed <= 10000.0f;
-  ok = ok && iwp_model_based_f32_finite(p->max_angle) && p->max_angle >= 1.0f
+  ok = ok && iwp_model_based_f32_finite(p->max_angle) && p->max_angle >= 10.0f
       && p->max_angle <= 10000000.0f;
   ok = ok && p->pendulum_counts_per_rev >= 1u && p->pendulum_counts_per_rev <= 16777216u;
   ok = ok && p->wheel_counts_per_rev >= 1u && p->wheel_counts_per_rev <= 16777216u;

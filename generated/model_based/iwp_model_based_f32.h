@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   d0e628da79b4eed661ed2c3cf700ee8f8a815b30360aa7e28447a0393e70fd58
+ *   213b5b91596970ed894b386c9a2a37dc89427c8e2df5c1e011650a7fc3eeadea
  */
 #ifndef IWP_MODEL_BASED_F32_H
 #define IWP_MODEL_BASED_F32_H
@@ -131,7 +131,7 @@ typedef struct {
   float max_pendulum_speed;
   /* a wheel encoder step above this speed x T is a fault (rad/s), in [1, 10000] */
   float max_wheel_speed;
-  /* an encoder reading beyond +-max_angle is refused (FAULT_ANGLE_RANGE) (rad), in [1, 1e+07] */
+  /* an encoder reading beyond +-max_angle is refused (FAULT_ANGLE_RANGE) (rad), in [10, 1e+07] */
   float max_angle;
   /* pendulum encoder counts per revolution (_step_counts) (counts), in [1, 1.67772e+07] */
   uint32_t pendulum_counts_per_rev;

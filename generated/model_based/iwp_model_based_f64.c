@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   be4c68ae20fe8062b06b67f2ac8977f4dbf308b79736764e0a018ba9c6d5381c
+ *   2d9083d935071f13e14b4046168d6d74a4362b5002a5cf2104bb56c4d111e7e8
  */
 #include "iwp_model_based_f64.h"
 
@@ -419,7 +419,7 @@ uint32_t iwp_model_based_f64_check_params(const iwp_model_based_f64_params *p)
       && p->max_pendulum_speed >= 1.0 && p->max_pendulum_speed <= 10000.0;
   ok = ok && iwp_model_based_f64_finite(p->max_wheel_speed) && p->max_wheel_speed >= 1.0
       && p->max_wheel_speed <= 10000.0;
-  ok = ok && iwp_model_based_f64_finite(p->max_angle) && p->max_angle >= 1.0
+  ok = ok && iwp_model_based_f64_finite(p->max_angle) && p->max_angle >= 10.0
       && p->max_angle <= 10000000.0;
   ok = ok && p->pendulum_counts_per_rev >= 1u && p->pendulum_counts_per_rev <= 16777216u;
   ok = ok && p->wheel_counts_per_rev >= 1u && p->wheel_counts_per_rev <= 16777216u;

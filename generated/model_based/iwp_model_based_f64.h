@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   507989be2f94f93e35868fca662cdf58084dff41599b26e4cb1b4653aa6dd30e
+ *   f786ff717b940da7c853baf8b146f77222499939f34e9643c1ff2109b8a08fdc
  */
 #ifndef IWP_MODEL_BASED_F64_H
 #define IWP_MODEL_BASED_F64_H
@@ -131,7 +131,7 @@ typedef struct {
   double max_pendulum_speed;
   /* a wheel encoder step above this speed x T is a fault (rad/s), in [1, 10000] */
   double max_wheel_speed;
-  /* an encoder reading beyond +-max_angle is refused (FAULT_ANGLE_RANGE) (rad), in [1, 1e+07] */
+  /* an encoder reading beyond +-max_angle is refused (FAULT_ANGLE_RANGE) (rad), in [10, 1e+07] */
   double max_angle;
   /* pendulum encoder counts per revolution (_step_counts) (counts), in [1, 1.67772e+07] */
   uint32_t pendulum_counts_per_rev;

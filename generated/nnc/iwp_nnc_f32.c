@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   bb07daa92ee2bf7ede8588e910f943e954b38b0e803077fcecc30106ae1310f3
+ *   e89efd1daf2e003537bfef2b5304511091455a7836d8f40128dd2c92ec595ac7
  */
 #include "iwp_nnc_f32.h"
 
@@ -853,7 +853,7 @@ uint32_t iwp_nnc_f32_check_params(const iwp_nnc_f32_params *p)
       && p->max_pendulum_speed <= 10000.0f;
   ok = ok && iwp_nnc_f32_finite(p->max_wheel_speed) && p->max_wheel_speed >= 1.0f
       && p->max_wheel_speed <= 10000.0f;
-  ok = ok && iwp_nnc_f32_finite(p->max_angle) && p->max_angle >= 1.0f
+  ok = ok && iwp_nnc_f32_finite(p->max_angle) && p->max_angle >= 10.0f
       && p->max_angle <= 10000000.0f;
   ok = ok && p->pendulum_counts_per_rev >= 1u && p->pendulum_counts_per_rev <= 16777216u;
   ok = ok && p->wheel_counts_per_rev >= 1u && p->wheel_counts_per_rev <= 16777216u;

@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   bcac9b098a60c9f1cfac5ad7f18df3bdb5fe1d0b93158d70fbe1b0eba96a78ee
+ *   b060c291b0370fb6164ac5a5d24b2a6b52fc05f325e3aa96d31ff18aaa8b9abf
  */
 #include "iwp_nnc_f64.h"
 
@@ -825,7 +825,7 @@ uint32_t iwp_nnc_f64_check_params(const iwp_nnc_f64_params *p)
       && p->max_pendulum_speed <= 10000.0;
   ok = ok && iwp_nnc_f64_finite(p->max_wheel_speed) && p->max_wheel_speed >= 1.0
       && p->max_wheel_speed <= 10000.0;
-  ok = ok && iwp_nnc_f64_finite(p->max_angle) && p->max_angle >= 1.0 && p->max_angle <= 10000000.0;
+  ok = ok && iwp_nnc_f64_finite(p->max_angle) && p->max_angle >= 10.0 && p->max_angle <= 10000000.0;
   ok = ok && p->pendulum_counts_per_rev >= 1u && p->pendulum_counts_per_rev <= 16777216u;
   ok = ok && p->wheel_counts_per_rev >= 1u && p->wheel_counts_per_rev <= 16777216u;
   /* pendulum_zero_count: any int32_t is valid */

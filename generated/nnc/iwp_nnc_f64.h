@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   b799764249d5a66b5b97bd5210d25bedeb4f8e22b4390912b32f2614909dcb2d
+ *   1b94226ef20dcc0fdbed683f2d0b96c668397a511175867c0799e0e3fb8b369a
  */
 #ifndef IWP_NNC_F64_H
 #define IWP_NNC_F64_H
@@ -132,7 +132,7 @@ typedef struct {
   double max_pendulum_speed;
   /* a wheel encoder step above this speed x T is a fault (rad/s), in [1, 10000] */
   double max_wheel_speed;
-  /* an encoder reading beyond +-max_angle is refused (FAULT_ANGLE_RANGE) (rad), in [1, 1e+07] */
+  /* an encoder reading beyond +-max_angle is refused (FAULT_ANGLE_RANGE) (rad), in [10, 1e+07] */
   double max_angle;
   /* pendulum encoder counts per revolution (_step_counts) (counts), in [1, 1.67772e+07] */
   uint32_t pendulum_counts_per_rev;

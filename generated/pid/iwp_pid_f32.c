@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   48fe508c7d08af95e5d75c4ab721e0fe7216335f5fad4f4fbb2fa896262443bf
+ *   487375de59d97723825331becf9c63ac7ba97672455738916262b88359d89b61
  */
 #include "iwp_pid_f32.h"
 
@@ -424,7 +424,7 @@ uint32_t iwp_pid_f32_check_params(const iwp_pid_f32_params *p)
       && p->max_pendulum_speed <= 10000.0f;
   ok = ok && iwp_pid_f32_finite(p->max_wheel_speed) && p->max_wheel_speed >= 1.0f
       && p->max_wheel_speed <= 10000.0f;
-  ok = ok && iwp_pid_f32_finite(p->max_angle) && p->max_angle >= 1.0f
+  ok = ok && iwp_pid_f32_finite(p->max_angle) && p->max_angle >= 10.0f
       && p->max_angle <= 10000000.0f;
   ok = ok && p->pendulum_counts_per_rev >= 1u && p->pendulum_counts_per_rev <= 16777216u;
   ok = ok && p->wheel_counts_per_rev >= 1u && p->wheel_counts_per_rev <= 16777216u;

@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   61fda71aefc388b4e680a84ab8b4f7364175b6c779e64785b93da359cdc1716c
+ *   61c3815893f781d8ce5c4a206e6e19b618fe29170c82adf8bbaa2c28a7fac23b
  */
 #include "iwp_pid_f64.h"
 
@@ -420,7 +420,7 @@ uint32_t iwp_pid_f64_check_params(const iwp_pid_f64_params *p)
       && p->max_pendulum_speed <= 10000.0;
   ok = ok && iwp_pid_f64_finite(p->max_wheel_speed) && p->max_wheel_speed >= 1.0
       && p->max_wheel_speed <= 10000.0;
-  ok = ok && iwp_pid_f64_finite(p->max_angle) && p->max_angle >= 1.0 && p->max_angle <= 10000000.0;
+  ok = ok && iwp_pid_f64_finite(p->max_angle) && p->max_angle >= 10.0 && p->max_angle <= 10000000.0;
   ok = ok && p->pendulum_counts_per_rev >= 1u && p->pendulum_counts_per_rev <= 16777216u;
   ok = ok && p->wheel_counts_per_rev >= 1u && p->wheel_counts_per_rev <= 16777216u;
   /* pendulum_zero_count: any int32_t is valid */

@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   5072766adb9b4c374de3ae21a9445b201eed1fc042a7458f1625985de8067cc6
+ *   4ba4a932f322d25a51c85673237743a1543cae9cab946e54b39c1a4ae2ac319f
  */
 #ifndef IWP_PID_F64_H
 #define IWP_PID_F64_H
@@ -132,7 +132,7 @@ typedef struct {
   double max_pendulum_speed;
   /* a wheel encoder step above this speed x T is a fault (rad/s), in [1, 10000] */
   double max_wheel_speed;
-  /* an encoder reading beyond +-max_angle is refused (FAULT_ANGLE_RANGE) (rad), in [1, 1e+07] */
+  /* an encoder reading beyond +-max_angle is refused (FAULT_ANGLE_RANGE) (rad), in [10, 1e+07] */
   double max_angle;
   /* pendulum encoder counts per revolution (_step_counts) (counts), in [1, 1.67772e+07] */
   uint32_t pendulum_counts_per_rev;

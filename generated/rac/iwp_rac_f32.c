@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   12500b54a9b5a1ca8dd2277957d05f6d86c234d8bf9380c067d045763ba43d2e
+ *   f50acfcda8c92c5aefd86db45a41d6487d2f9b740ca8b7104e0374f60c321e52
  */
 #include "iwp_rac_f32.h"
 
@@ -481,7 +481,7 @@ uint32_t iwp_rac_f32_check_params(const iwp_rac_f32_params *p)
       && p->max_pendulum_speed <= 10000.0f;
   ok = ok && iwp_rac_f32_finite(p->max_wheel_speed) && p->max_wheel_speed >= 1.0f
       && p->max_wheel_speed <= 10000.0f;
-  ok = ok && iwp_rac_f32_finite(p->max_angle) && p->max_angle >= 1.0f
+  ok = ok && iwp_rac_f32_finite(p->max_angle) && p->max_angle >= 10.0f
       && p->max_angle <= 10000000.0f;
   ok = ok && p->pendulum_counts_per_rev >= 1u && p->pendulum_counts_per_rev <= 16777216u;
   ok = ok && p->wheel_counts_per_rev >= 1u && p->wheel_counts_per_rev <= 16777216u;

@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   92f3a2f8ba7577f16230f10f68f6ea7519d469006c5b6993e3abf9b58e7ef42a
+ *   663343d1b73b96d23a98fac10a203f7cc32a07a9ddf0cef082b5e8def0980519
  */
 #include "iwp_rac_f64.h"
 
@@ -477,7 +477,7 @@ uint32_t iwp_rac_f64_check_params(const iwp_rac_f64_params *p)
       && p->max_pendulum_speed <= 10000.0;
   ok = ok && iwp_rac_f64_finite(p->max_wheel_speed) && p->max_wheel_speed >= 1.0
       && p->max_wheel_speed <= 10000.0;
-  ok = ok && iwp_rac_f64_finite(p->max_angle) && p->max_angle >= 1.0 && p->max_angle <= 10000000.0;
+  ok = ok && iwp_rac_f64_finite(p->max_angle) && p->max_angle >= 10.0 && p->max_angle <= 10000000.0;
   ok = ok && p->pendulum_counts_per_rev >= 1u && p->pendulum_counts_per_rev <= 16777216u;
   ok = ok && p->wheel_counts_per_rev >= 1u && p->wheel_counts_per_rev <= 16777216u;
   /* pendulum_zero_count: any int32_t is valid */

@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   6f3d8b4d9776e7e618abf4e135486400a1c8b02264c6ab30bd14febf2dd3071a
+ *   7b1190021a8c8071bb9d4777fcd5323c8b428898d6aeb21f8a35280fac234c30
  */
 #ifndef IWP_RAC_F64_H
 #define IWP_RAC_F64_H
@@ -130,7 +130,7 @@ typedef struct {
   double max_pendulum_speed;
   /* a wheel encoder step above this speed x T is a fault (rad/s), in [1, 10000] */
   double max_wheel_speed;
-  /* an encoder reading beyond +-max_angle is refused (FAULT_ANGLE_RANGE) (rad), in [1, 1e+07] */
+  /* an encoder reading beyond +-max_angle is refused (FAULT_ANGLE_RANGE) (rad), in [10, 1e+07] */
   double max_angle;
   /* pendulum encoder counts per revolution (_step_counts) (counts), in [1, 1.67772e+07] */
   uint32_t pendulum_counts_per_rev;
