@@ -2,7 +2,6 @@
 c_runtime/target/) over the inputs of the host's closed-loop paper run plus fault cases, bit for
 bit against the same harness on x86-64; and the M4 builds themselves (strict flags, no double
 helpers, bounded stack). The full measurement is `make firmware` (tests/firmware/firmware.py)."""
-import shutil
 import struct
 import sys
 from pathlib import Path
@@ -77,10 +76,28 @@ def test_the_m4_float_build_is_strict_clean_and_free_of_double_helpers(tools, pi
     for variant in firmware.VARIANTS:
         build = firmware.compile_controller(controller, firmware.M4, opt, variant, root=pil_root / "builds")
         assert firmware.forbidden_symbols(build) == [], build.label
+        called = set(firmware.undefined(build.obj))
         if variant == "portable":
             # no libm left; large struct copies may still call the C library's memcpy/memset
-            assert set(firmware.undefined(build.obj)) <= {"memcpy", "memset"}, \
-                f"{build.label} still calls {firmware.undefined(build.obj)}"
+            assert called <= {"memcpy", "memset"}, f"{build.label} still calls {called}"
+        else:
+            assert {"sinf", "cosf"} <= called, f"{build.label} does not call newlib's math: {called}"
+
+
+def test_the_libm_variant_is_a_kit_generated_with_math_libm(tools):
+    assert firmware.kit("portable") == firmware.GENERATED
+    folder = firmware.kit("libm")
+    assert (folder / "manifest.json").is_file() and folder != firmware.GENERATED
+    assert 'math = "libm"' in (folder / "config.toml").read_text()
+    with pytest.raises(firmware.FirmwareError, match="unknown variant 'fast'"):
+        firmware.kit("fast")
+
+
+def test_the_math_override_keeps_the_rest_of_the_config():
+    base = '[meta]\nname = "x"\n'
+    assert firmware.with_math(base, "libm") == base + '\n[codegen]\nmath = "libm"\n'
+    assert firmware.with_math('[codegen]\nmath = "portable"\n', "libm") == '[codegen]\nmath = "libm"\n'
+    assert firmware.with_math('[codegen] # c\n[nnc]\n', "libm") == '[codegen] # c\nmath = "libm"\n[nnc]\n'
 
 
 def test_the_stack_bound_follows_the_call_graph_and_refuses_recursion():
@@ -95,13 +112,19 @@ def test_the_stack_bound_follows_the_call_graph_and_refuses_recursion():
         firmware.worst_stack(functions, {}, "a")
 
 
-@pytest.mark.skipif(shutil.which("arm-none-eabi-gcc") is None, reason="make setup installs the ARM toolchain")
-def test_the_m4_step_stack_is_bounded(tools, pil_root):
-    """The worst-case stack of the portable rac step from the call graph (the deepest caller of
-    sin), and QEMU's painted high-water mark agrees that the bound is not exceeded."""
-    build = firmware.compile_controller("rac", firmware.M4, "-O2", "portable", root=pil_root / "stack")
-    early, late, painted, elf = firmware.measure_cost(build, 1.0)
-    stack, path = firmware.worst_stack(firmware.disassembly(elf), firmware.su_frames([build.su]), "iwp_rac_f32_step")
-    assert path[0] == "iwp_rac_f32_step" and stack > 0
-    assert stack <= 256, f"worst-case stack {stack} B along {path}"
-    assert len(early) == len(late) == 8 and min(early[1:]) > 100
+def test_the_call_counter_splits_the_trace_at_the_returns():
+    # entry 0x100; the caller's range 0x200-0x20f; two calls of 3 and 2 instructions
+    pcs = [0x200, 0x100, 0x104, 0x300, 0x204, 0x100, 0x102, 0x208]
+    assert firmware.instructions_per_call(pcs, 0x100, (0x200, 0x10)) == [3, 2]
+
+
+def test_the_m4_cost_harness_counts_both_apis_without_faults(tools, pil_root):
+    """bench_main.c on QEMU: _step_counts at tick 0 and after one day, and _step, each call counted
+    (the harness refuses a faulted period); the stack bounds of both entry points follow the call
+    graph. The figures and their goals are `make firmware`'s and `make bench`'s, not asserted here."""
+    row = firmware.measure("rac", firmware.M4, "-O2", "portable", root=pil_root / "cost")
+    cost = row["cost"]
+    assert [len(c) for c in (cost.counts_tick0, cost.counts_day, cost.step_t0, cost.step_late)] == [8] * 4
+    assert min(cost.counts_tick0[1:] + cost.counts_day + cost.step_t0[1:] + cost.step_late) > 100
+    for name, (stack, path) in row["stacks"].items():
+        assert path[0] == f"iwp_rac_f32_{name}" and stack > 0
