@@ -5,6 +5,9 @@
 First, the instructions per controller step (callgrind, deterministic) of the generated C
 against the straightforward hand-written C of tests/bench/ (same inputs: a recorded closed loop;
 the agreement is tests/test_bench_hand_written.py), per controller and precision, with the ratio.
+Beside it, the Cortex-M4 instructions per step and stack of the f32 controllers (-O2, _step_counts
+at tick 0 and after one day, on QEMU: tests/firmware/firmware.py bench_table, `make firmware`'s
+measurement) against issue 9's goals; one line instead when the ARM tools are missing.
 --pipeline first times `make generate` without the venv step on this machine, wall clock and CPU:
 `iwp generate` with an empty derivation cache and the C build into an empty folder (cold), then
 both again as a second `make generate` does (warm: the cache is filled, unchanged files are not
@@ -38,6 +41,7 @@ sys.path.insert(0, str(REPO / "tests"))
 from simulation import accuracy, batch, binding, runs, sweep, sweep_spec  # noqa: E402
 import reference  # noqa: E402
 from bench import harness  # noqa: E402
+from firmware import firmware  # noqa: E402
 
 CONTROLLERS = ("pid", "model_based", "rac", "nnc")
 
@@ -195,6 +199,7 @@ def main(argv=None):
     if args.pipeline:
         pipeline(args.with_test)
     instruction_table()
+    firmware.bench_table()
     config = REPO / "configs/paper.toml"
     libs = {p: binding.load(p) for p in ("f32", "f64")}
     closed_loop(libs, config, args.repeat)

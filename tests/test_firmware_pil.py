@@ -128,3 +128,10 @@ def test_the_m4_cost_harness_counts_both_apis_without_faults(tools, pil_root):
     assert min(cost.counts_tick0[1:] + cost.counts_day + cost.step_t0[1:] + cost.step_late) > 100
     for name, (stack, path) in row["stacks"].items():
         assert path[0] == f"iwp_rac_f32_{name}" and stack > 0
+
+
+def test_the_bench_section_skips_in_one_line_without_the_arm_tools(monkeypatch, capsys):
+    monkeypatch.setattr(firmware.shutil, "which", lambda tool: None)
+    firmware.bench_table()
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert len(lines) == 1 and "skipped, missing Debian packages" in lines[0] and "make setup" in lines[0]

@@ -608,7 +608,7 @@ def main(argv=None):
         for variant in VARIANTS:
             target, host = run_pil(controller, faulted, variant)
             pil_rows.append(dict(controller=controller, variant=variant, n=len(faulted),
-                                 counts=int((faulted["mode"] != 0).sum()),
+                                 counts=int((faulted["mode"] == 1).sum()),
                                  differ=differing_records(target, host, len(faulted))))
     Path(args.out).write_text(report(rows, pil_rows, problems, gcc_version, qemu_version), encoding="utf-8")
     print(f"wrote {args.out}")
@@ -723,15 +723,14 @@ def bench_table(opt="-O2"):
     print(f"{title}; {gcc_version}, {qemu_version}")
     print(f"(median / max of {STEPS - 1} periods from tick 0 and after one day; stack: worst case over the call "
           f"graph of _step_counts and _step; goals: issue 9)")
-    print(f"{'controller':<12}{'tick 0':>12}{'one day':>12}{'goal':>6}{'':>8}{'day/0':>7}{'':>8}"
-          f"{'stack B':>9}{'':>8}")
+    print(f"{'controller':<12}{'tick 0':>13}{'one day':>13}{'goal':>6}{'':>8}{'day/0':>7}{'':>8}{'stack B':>9}{'':>8}")
     for controller in CONTROLLER_NAMES:
         row = measure(controller, M4, opt, variant)
         m, st = row["summary"], row["stacks"]
         worst = max(m["counts_max0"], m["counts_max_day"])
         stack = max(st["step_counts"][0], st["step"][0])
-        print(f"{controller:<12}{m['counts_median0']:>6.0f} /{m['counts_max0']:>4}"
-              f"{m['counts_median_day']:>6.0f} /{m['counts_max_day']:>4}{GOALS[controller]:>6}"
+        print(f"{controller:<12}{m['counts_median0']:>6.0f} /{m['counts_max0']:>5}"
+              f"{m['counts_median_day']:>6.0f} /{m['counts_max_day']:>5}{GOALS[controller]:>6}"
               f"{'met' if worst <= GOALS[controller] else 'MISSED':>8}{m['counts_ratio']:>7.3f}"
               f"{ratio_verdict(m['counts_ratio']):>8}{stack:>9}{stack_verdict(stack):>8}")
     print(f"(goals: day/0 within {100 * LATE_GOAL:.0f} %, stack <= {STACK_GOAL} B; `make firmware` writes the "
