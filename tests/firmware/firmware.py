@@ -10,7 +10,7 @@ generated C99 sin/cos/tanh/exp of codegen/portable_math.py), and libm, a kit gen
 config with `math = "libm"` into build/firmware/kit-libm (newlib's sinf/cosf/expf/tanhf on the
 target). Measured per build:
 - .text/.data/.bss of the controller's object (arm-none-eabi-size) and the code of everything
-  its step reaches once linked (libm included);
+  _step_counts and _step reach once linked (libm included);
 - worst-case stack of _step_counts and of _step: frame sizes from -fstack-usage (.su) for our code and
   from the prologues (push/vpush/sub sp) of the linked library code, summed over the call graph
   read from the linked ELF's disassembly (bl / b.w to a symbol); an indirect call or a cycle is
