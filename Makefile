@@ -121,7 +121,7 @@ firmware: build
 mathcheck: setup
 	nice $(PY) tests/firmware/mathcheck.py --out results/portable_math.md
 
-# MISRA C:2012 (cppcheck's addon) on the generated f32 controllers, with the documented deviations.
+# MISRA C:2012 (cppcheck's addon) on the generated controllers (f32, f64) and the portable math, with the documented deviations.
 misra: generate
 	$(PY) tests/firmware/misra.py --report results/misra.md
 

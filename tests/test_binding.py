@@ -172,7 +172,7 @@ def test_importing_the_binding_imports_neither_sympy_nor_casadi(repo):
 def _c_struct_fields(header, type_name):
     """(C type, field, count) of `typedef struct { ... } type_name;` in a generated header, the
     dimension macros resolved with the header's own #defines."""
-    macros = {m.group(1): int(m.group(2)) for m in re.finditer(r"#define (\w+) (\d+)\b", header)}
+    macros = {m.group(1): int(m.group(2)) for m in re.finditer(r"#define (\w+) (\d+)u?\b", header)}
     body = re.search(r"typedef struct \{([^{}]*)\} " + type_name + ";", header).group(1)
     body = re.sub(r"/\*.*?\*/", "", body, flags=re.S)
     fields = []

@@ -1,7 +1,5 @@
 """MISRA C:2012 as far as cppcheck checks it: the generated controllers and the portable math
-have no finding beyond the documented deviations (codegen/misra_deviations.toml) other than the
-pending template fixes listed there, exactly (a fix made without updating the list fails too)."""
-import collections
+have no finding beyond the documented deviations (codegen/misra_deviations.toml)."""
 import sys
 from pathlib import Path
 
@@ -24,15 +22,16 @@ def raw(tmp_path_factory):
     return misra.findings(tmp_path_factory.mktemp("misra_raw"), suppress=False)
 
 
-def test_findings_beyond_the_deviations_are_exactly_the_pending_template_fixes(left):
-    expected = misra.expected_pending()
-    actual = {name: counts for name, counts in left.items() if counts}
-    assert actual == expected
+def test_no_finding_beyond_the_deviations(left):
+    assert {name: dict(counts) for name, counts in left.items() if counts} == {}
 
 
-def test_the_portable_math_has_no_finding_beyond_the_deviations(left):
+def test_every_generated_controller_and_the_portable_math_are_checked(left):
+    for controller in misra.CONTROLLER_NAMES:
+        for precision in misra.PRECISIONS:
+            assert f"iwp_{controller}_{precision}.c" in left
     for name in ("portable_math_f32.h", "portable_math_f64.h", "portable_math_f32_use.c", "portable_math_f64_use.c"):
-        assert left[name] == collections.Counter(), name
+        assert name in left
 
 
 def test_every_deviation_states_rule_place_and_reason_and_is_used(raw):
@@ -47,4 +46,11 @@ def test_a_malformed_deviations_file_is_a_clear_error(tmp_path):
     bad = tmp_path / "dev.toml"
     bad.write_text('[[deviation]]\nrule = "15.5"\nwhere = "*"\n')
     with pytest.raises(misra.MisraError, match=r"\[\[deviation\]\] #1 \(15.5\) lacks why"):
+        misra.deviations(bad)
+
+
+def test_a_section_other_than_deviation_is_a_clear_error(tmp_path):
+    bad = tmp_path / "dev.toml"
+    bad.write_text('[[pending]]\nrule = "10.3"\nfix = "later"\n')
+    with pytest.raises(misra.MisraError, match=r"unknown section pending: expected only \[\[deviation\]\]"):
         misra.deviations(bad)

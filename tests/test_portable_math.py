@@ -21,7 +21,7 @@ STRICT = ["-std=c99", "-O2", "-ffp-contract=off", "-Wall", "-Wextra", "-Wpedanti
 
 def _header(tmp_path, precision, functions=portable_math.FUNCTIONS, guard=True):
     text = "\n".join([portable_math.render_guard() if guard else "#define IWP_INLINE inline\n#define IWP_VECTOR_SELECT 1",
-                      "#include <stdint.h>", "#include <string.h>",
+                      "#include <stdbool.h>", "#include <stdint.h>", "#include <string.h>",
                       portable_math.render(f"pm_{precision}", precision, functions)])
     path = tmp_path / f"pm_{precision}.h"
     path.write_text(text)

@@ -71,7 +71,7 @@ def test_the_spec_json_is_the_header(repo):
         header = (repo / "generated" / name / f"{spec['prefix']}.h").read_text()
         code = re.sub(r"/\*.*?\*/", "", header, flags=re.S)
         for d in spec["dimensions"]:
-            assert re.search(rf"#define {spec['macro_prefix']}_{d['name']} {d['value']}\s", code), d
+            assert re.search(rf"#define {spec['macro_prefix']}_{d['name']} {d['value']}u\s", code), d
         for b in spec["status_bits"]:
             assert re.search(rf"#define {spec['macro_prefix']}_{b['name']} {b['value']}u\s", code), b
         for struct in ("params", "state", "output"):

@@ -8,10 +8,11 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   99512bdea480ca4fd470800eea080883d5adbbad4fa5ba8036e7964eafec6e7d
+ *   50f4fa1931950ff38a6807e6e5288aac3d2487d7907fe69954e1a8a80cbe5bc4
  */
 #include "iwp_model_based_f32.h"
 
+#include <stdbool.h>
 #include <stddef.h>
 
 /* Portable elementary functions in float (f32): plain C99 arithmetic, no libm, written by
@@ -50,16 +51,16 @@ static inline float iwp_model_based_f32_from_bits(uint32_t b)
   return u.value;
 }
 
-/* 1 for finite v, 0 for NaN or Inf: from the exponent bits, which no compiler flag can fold away.
- *   */
-static int iwp_model_based_f32_finite(float v)
+/* true for finite v, false for NaN or Inf: from the exponent bits, which no compiler flag can fold
+ * away. */
+static bool iwp_model_based_f32_finite(float v)
 {
-  return ((iwp_model_based_f32_bits(v) & 0x7f800000u) != 0x7f800000u) ? 1 : 0;
+  return (iwp_model_based_f32_bits(v) & 0x7f800000u) != 0x7f800000u;
 }
 
-static int iwp_model_based_f32_isnan(float v)
+static bool iwp_model_based_f32_isnan(float v)
 {
-  return ((iwp_model_based_f32_bits(v) & 0x7fffffffu) > 0x7f800000u) ? 1 : 0;
+  return (iwp_model_based_f32_bits(v) & 0x7fffffffu) > 0x7f800000u;
 }
 
 static float iwp_model_based_f32_fabs(float v)
@@ -189,7 +190,7 @@ static float iwp_model_based_f32_exp(float x)
   float lo;
   float r;
   float xc;
-  if (iwp_model_based_f32_isnan(x) != 0) {
+  if (iwp_model_based_f32_isnan(x)) {
     r = x;
   } else {
     xc = (x > 0x1.64p+6f) ? 0x1.64p+6f : x;
@@ -358,12 +359,11 @@ static inline void iwp_model_based_f32_control_eq22(const float x[IWP_MODEL_BASE
   *tau = w[5];
 }
 
-static const float iwp_model_based_f32_default_theta[IWP_MODEL_BASED_F32_NUM_THETA] = {
-0.377000004f, 0.00499999989f, 0.0119000003f, 2.35599995f
-};
-
 void iwp_model_based_f32_default_params(iwp_model_based_f32_params *p)
 {
+  static const float iwp_model_based_f32_default_theta[IWP_MODEL_BASED_F32_NUM_THETA] = {
+    0.377000004f, 0.00499999989f, 0.0119000003f, 2.35599995f
+  };
   uint32_t i;
   p->period = 0.00100000005f;
   p->saturation = 10.0f;
@@ -390,39 +390,39 @@ void iwp_model_based_f32_default_params(iwp_model_based_f32_params *p)
 
 uint32_t iwp_model_based_f32_check_params(const iwp_model_based_f32_params *p)
 {
-  int ok = 1;
+  bool ok = true;
   uint32_t i;
-  ok = ok && iwp_model_based_f32_finite(p->period) && p->period >= 9.99999975e-06f
-      && p->period <= 1.0f;
-  ok = ok && iwp_model_based_f32_finite(p->saturation) && p->saturation >= 0.00100000005f
-      && p->saturation <= 1000.0f;
-  ok = ok && iwp_model_based_f32_finite(p->gravity) && p->gravity >= 0.100000001f
-      && p->gravity <= 300.0f;
-  ok = ok && iwp_model_based_f32_finite(p->ref_amplitude) && p->ref_amplitude >= -6.28318548f
-      && p->ref_amplitude <= 6.28318548f;
-  ok = ok && iwp_model_based_f32_finite(p->ref_frequency) && p->ref_frequency >= -1000.0f
-      && p->ref_frequency <= 1000.0f;
-  ok = ok && iwp_model_based_f32_finite(p->ref_offset) && p->ref_offset >= -6.28318548f
-      && p->ref_offset <= 6.28318548f;
+  ok = ok && iwp_model_based_f32_finite(p->period) && (p->period >= 9.99999975e-06f)
+      && (p->period <= 1.0f);
+  ok = ok && iwp_model_based_f32_finite(p->saturation) && (p->saturation >= 0.00100000005f)
+      && (p->saturation <= 1000.0f);
+  ok = ok && iwp_model_based_f32_finite(p->gravity) && (p->gravity >= 0.100000001f)
+      && (p->gravity <= 300.0f);
+  ok = ok && iwp_model_based_f32_finite(p->ref_amplitude)
+      && (p->ref_amplitude >= -6.28318548f) && (p->ref_amplitude <= 6.28318548f);
+  ok = ok && iwp_model_based_f32_finite(p->ref_frequency) && (p->ref_frequency >= -1000.0f)
+      && (p->ref_frequency <= 1000.0f);
+  ok = ok && iwp_model_based_f32_finite(p->ref_offset) && (p->ref_offset >= -6.28318548f)
+      && (p->ref_offset <= 6.28318548f);
   ok = ok && iwp_model_based_f32_finite(p->velocity_cutoff_hz)
-      && p->velocity_cutoff_hz >= 0.100000001f && p->velocity_cutoff_hz <= 50000.0f;
+      && (p->velocity_cutoff_hz >= 0.100000001f) && (p->velocity_cutoff_hz <= 50000.0f);
   ok = ok && iwp_model_based_f32_finite(p->max_pendulum_speed)
-      && p->max_pendulum_speed >= 1.0f && p->max_pendulum_speed <= 10000.0f;
-  ok = ok && iwp_model_based_f32_finite(p->max_wheel_speed) && p->max_wheel_speed >= 1.0f
-      && p->max_wheel_speed <= 10000.0f;
-  ok = ok && iwp_model_based_f32_finite(p->max_angle) && p->max_angle >= 1.0f
-      && p->max_angle <= 10000000.0f;
-  ok = ok && p->pendulum_counts_per_rev >= 1u && p->pendulum_counts_per_rev <= 16777216u;
-  ok = ok && p->wheel_counts_per_rev >= 1u && p->wheel_counts_per_rev <= 16777216u;
+      && (p->max_pendulum_speed >= 1.0f) && (p->max_pendulum_speed <= 10000.0f);
+  ok = ok && iwp_model_based_f32_finite(p->max_wheel_speed) && (p->max_wheel_speed >= 1.0f)
+      && (p->max_wheel_speed <= 10000.0f);
+  ok = ok && iwp_model_based_f32_finite(p->max_angle) && (p->max_angle >= 1.0f)
+      && (p->max_angle <= 10000000.0f);
+  ok = ok && (p->pendulum_counts_per_rev >= 1u) && (p->pendulum_counts_per_rev <= 16777216u);
+  ok = ok && (p->wheel_counts_per_rev >= 1u) && (p->wheel_counts_per_rev <= 16777216u);
   /* pendulum_zero_count: any int32_t is valid */
-  ok = ok && p->counter_bits >= 8u && p->counter_bits <= 32u;
-  ok = ok && iwp_model_based_f32_finite(p->kp) && p->kp > 0.0f && p->kp <= 100000.0f;
-  ok = ok && iwp_model_based_f32_finite(p->kd) && p->kd > 0.0f && p->kd <= 10000.0f;
-  ok = ok && iwp_model_based_f32_finite(p->alpha) && p->alpha > 0.0f && p->alpha <= 10000.0f;
-  ok = ok && iwp_model_based_f32_finite(p->delta) && p->delta > 0.0f && p->delta <= 1000.0f;
+  ok = ok && (p->counter_bits >= 8u) && (p->counter_bits <= 32u);
+  ok = ok && iwp_model_based_f32_finite(p->kp) && (p->kp > 0.0f) && (p->kp <= 100000.0f);
+  ok = ok && iwp_model_based_f32_finite(p->kd) && (p->kd > 0.0f) && (p->kd <= 10000.0f);
+  ok = ok && iwp_model_based_f32_finite(p->alpha) && (p->alpha > 0.0f) && (p->alpha <= 10000.0f);
+  ok = ok && iwp_model_based_f32_finite(p->delta) && (p->delta > 0.0f) && (p->delta <= 1000.0f);
   for (i = 0u; i < IWP_MODEL_BASED_F32_NUM_THETA; ++i) {
-    ok = ok && iwp_model_based_f32_finite(p->theta[i]) && p->theta[i] >= 0.0f
-        && p->theta[i] <= 1000.0f;
+    ok = ok && iwp_model_based_f32_finite(p->theta[i]) && (p->theta[i] >= 0.0f)
+        && (p->theta[i] <= 1000.0f);
   }
   /* Nyquist: the velocity low-pass cutoff must be below 1/(2 T) */
   ok = ok && ((p->velocity_cutoff_hz * p->period) < 0.5f);
@@ -589,6 +589,8 @@ uint32_t iwp_model_based_f32_step_full(iwp_model_based_f32_state *s,
   } else if (tau < -p->saturation) {
     out->tau = -p->saturation;
     status |= IWP_MODEL_BASED_F32_STATUS_SATURATED;
+  } else {
+    /* within the limits: out->tau = tau */
   }
   return status;
 }
@@ -633,10 +635,10 @@ uint32_t iwp_model_based_f32_step_reference(iwp_model_based_f32_state *s, float 
   if (iwp_model_based_f32_fabs(q2) > p->max_angle) {
     return iwp_model_based_f32_fault(s, IWP_MODEL_BASED_F32_FAULT_ANGLE_RANGE);
   }
-  if (s->primed) {
+  if (s->primed != 0u) {
     const float dt = p->period * (1.0f + (float)s->consecutive_faults);
-    if (iwp_model_based_f32_fabs(q1 - s->q_prev[0]) > p->max_pendulum_speed * dt ||
-        iwp_model_based_f32_fabs(q2 - s->q_prev[1]) > p->max_wheel_speed * dt) {
+    if ((iwp_model_based_f32_fabs(q1 - s->q_prev[0]) > (p->max_pendulum_speed * dt)) ||
+        (iwp_model_based_f32_fabs(q2 - s->q_prev[1]) > (p->max_wheel_speed * dt))) {
       return iwp_model_based_f32_fault(s, IWP_MODEL_BASED_F32_FAULT_ENCODER_JUMP);
     }
     x[1] = iwp_model_based_f32_velocity_estimate(q1, s->q_prev[0], s->dq_est[0], dt,
@@ -664,6 +666,8 @@ uint32_t iwp_model_based_f32_step_reference(iwp_model_based_f32_state *s, float 
   } else if (tau < -p->saturation) {
     out->tau = -p->saturation;
     status |= IWP_MODEL_BASED_F32_STATUS_SATURATED;
+  } else {
+    /* within the limits: out->tau = tau */
   }
   s->q_prev[0] = q1;
   s->q_prev[1] = q2;
@@ -718,10 +722,10 @@ uint32_t iwp_model_based_f32_step(iwp_model_based_f32_state *s, float q1, float 
   if (iwp_model_based_f32_fabs(q2) > p->max_angle) {
     return iwp_model_based_f32_fault(s, IWP_MODEL_BASED_F32_FAULT_ANGLE_RANGE);
   }
-  if (s->primed) {
+  if (s->primed != 0u) {
     const float dt = p->period * (1.0f + (float)s->consecutive_faults);
-    if (iwp_model_based_f32_fabs(q1 - s->q_prev[0]) > p->max_pendulum_speed * dt ||
-        iwp_model_based_f32_fabs(q2 - s->q_prev[1]) > p->max_wheel_speed * dt) {
+    if ((iwp_model_based_f32_fabs(q1 - s->q_prev[0]) > (p->max_pendulum_speed * dt)) ||
+        (iwp_model_based_f32_fabs(q2 - s->q_prev[1]) > (p->max_wheel_speed * dt))) {
       return iwp_model_based_f32_fault(s, IWP_MODEL_BASED_F32_FAULT_ENCODER_JUMP);
     }
     x[1] = iwp_model_based_f32_velocity_estimate(q1, s->q_prev[0], s->dq_est[0], dt,
@@ -749,6 +753,8 @@ uint32_t iwp_model_based_f32_step(iwp_model_based_f32_state *s, float q1, float 
   } else if (tau < -p->saturation) {
     out->tau = -p->saturation;
     status |= IWP_MODEL_BASED_F32_STATUS_SATURATED;
+  } else {
+    /* within the limits: out->tau = tau */
   }
   s->q_prev[0] = q1;
   s->q_prev[1] = q2;
@@ -921,6 +927,8 @@ uint32_t iwp_model_based_f32_step_counts(iwp_model_based_f32_state *s, int32_t p
   } else if (tau < -p->saturation) {
     out->tau = -p->saturation;
     status |= IWP_MODEL_BASED_F32_STATUS_SATURATED;
+  } else {
+    /* within the limits: out->tau = tau */
   }
   for (i = 0u; i < IWP_MODEL_BASED_F32_NUM_ENCODERS; ++i) {
     s->count_prev[i] = raw[i];

@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   d0e628da79b4eed661ed2c3cf700ee8f8a815b30360aa7e28447a0393e70fd58
+ *   0f05670bbc9a4cfeda318684d68f8fd2872a2d057122cdc55ca78a6a300becc1
  */
 #ifndef IWP_MODEL_BASED_F32_H
 #define IWP_MODEL_BASED_F32_H
@@ -81,11 +81,11 @@
 extern "C" {
 #endif
 
-#define IWP_MODEL_BASED_F32_NUM_STATE 6 /* x = [q1, q1', q2', qd, qd', qd''] */
-#define IWP_MODEL_BASED_F32_NUM_REF 3 /* ref = [qd, qd', qd''] of (69) */
-#define IWP_MODEL_BASED_F32_NUM_ENCODERS 2 /* encoder angles q1 (pendulum), q2 (wheel) */
-#define IWP_MODEL_BASED_F32_NUM_ADAPTIVE 0 /* no adaptive state */
-#define IWP_MODEL_BASED_F32_NUM_THETA 4 /* theta1..theta4 of (14)-(17) */
+#define IWP_MODEL_BASED_F32_NUM_STATE 6u /* x = [q1, q1', q2', qd, qd', qd''] */
+#define IWP_MODEL_BASED_F32_NUM_REF 3u /* ref = [qd, qd', qd''] of (69) */
+#define IWP_MODEL_BASED_F32_NUM_ENCODERS 2u /* encoder angles q1 (pendulum), q2 (wheel) */
+#define IWP_MODEL_BASED_F32_NUM_ADAPTIVE 0u /* no adaptive state */
+#define IWP_MODEL_BASED_F32_NUM_THETA 4u /* theta1..theta4 of (14)-(17) */
 
 /* Status bits of every function returning uint32_t. */
 /* the output is the control law's value */

@@ -8,10 +8,11 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   be4c68ae20fe8062b06b67f2ac8977f4dbf308b79736764e0a018ba9c6d5381c
+ *   b2aa059766fcd502fb8d96507de2ced00e7bb574a5fe946d77703c9799a526cb
  */
 #include "iwp_model_based_f64.h"
 
+#include <stdbool.h>
 #include <stddef.h>
 
 /* Portable elementary functions in double (f64): plain C99 arithmetic, no libm, written by
@@ -50,16 +51,16 @@ static inline double iwp_model_based_f64_from_bits(uint64_t b)
   return u.value;
 }
 
-/* 1 for finite v, 0 for NaN or Inf: from the exponent bits, which no compiler flag can fold away.
- *   */
-static int iwp_model_based_f64_finite(double v)
+/* true for finite v, false for NaN or Inf: from the exponent bits, which no compiler flag can fold
+ * away. */
+static bool iwp_model_based_f64_finite(double v)
 {
-  return ((iwp_model_based_f64_bits(v) & 0x7ff0000000000000ull) != 0x7ff0000000000000ull) ? 1 : 0;
+  return (iwp_model_based_f64_bits(v) & 0x7ff0000000000000ull) != 0x7ff0000000000000ull;
 }
 
-static int iwp_model_based_f64_isnan(double v)
+static bool iwp_model_based_f64_isnan(double v)
 {
-  return ((iwp_model_based_f64_bits(v) & 0x7fffffffffffffffull) > 0x7ff0000000000000ull) ? 1 : 0;
+  return (iwp_model_based_f64_bits(v) & 0x7fffffffffffffffull) > 0x7ff0000000000000ull;
 }
 
 static double iwp_model_based_f64_fabs(double v)
@@ -198,7 +199,7 @@ static double iwp_model_based_f64_exp(double x)
   double lo;
   double r;
   double xc;
-  if (iwp_model_based_f64_isnan(x) != 0) {
+  if (iwp_model_based_f64_isnan(x)) {
     r = x;
   } else {
     xc = (x > 0x1.63p+9) ? 0x1.63p+9 : x;
@@ -367,12 +368,11 @@ static inline void iwp_model_based_f64_control_eq22(const double x[IWP_MODEL_BAS
   *tau = w[5];
 }
 
-static const double iwp_model_based_f64_default_theta[IWP_MODEL_BASED_F64_NUM_THETA] = {
-0.377, 0.0050000000000000001, 0.011900000000000001, 2.3559999999999999
-};
-
 void iwp_model_based_f64_default_params(iwp_model_based_f64_params *p)
 {
+  static const double iwp_model_based_f64_default_theta[IWP_MODEL_BASED_F64_NUM_THETA] = {
+    0.377, 0.0050000000000000001, 0.011900000000000001, 2.3559999999999999
+  };
   uint32_t i;
   p->period = 0.001;
   p->saturation = 10.0;
@@ -399,39 +399,39 @@ void iwp_model_based_f64_default_params(iwp_model_based_f64_params *p)
 
 uint32_t iwp_model_based_f64_check_params(const iwp_model_based_f64_params *p)
 {
-  int ok = 1;
+  bool ok = true;
   uint32_t i;
-  ok = ok && iwp_model_based_f64_finite(p->period) && p->period >= 1.0000000000000001e-05
-      && p->period <= 1.0;
-  ok = ok && iwp_model_based_f64_finite(p->saturation) && p->saturation >= 0.001
-      && p->saturation <= 1000.0;
-  ok = ok && iwp_model_based_f64_finite(p->gravity) && p->gravity >= 0.10000000000000001
-      && p->gravity <= 300.0;
+  ok = ok && iwp_model_based_f64_finite(p->period) && (p->period >= 1.0000000000000001e-05)
+      && (p->period <= 1.0);
+  ok = ok && iwp_model_based_f64_finite(p->saturation) && (p->saturation >= 0.001)
+      && (p->saturation <= 1000.0);
+  ok = ok && iwp_model_based_f64_finite(p->gravity) && (p->gravity >= 0.10000000000000001)
+      && (p->gravity <= 300.0);
   ok = ok && iwp_model_based_f64_finite(p->ref_amplitude)
-      && p->ref_amplitude >= -6.2831853071795862 && p->ref_amplitude <= 6.2831853071795862;
-  ok = ok && iwp_model_based_f64_finite(p->ref_frequency) && p->ref_frequency >= -1000.0
-      && p->ref_frequency <= 1000.0;
+      && (p->ref_amplitude >= -6.2831853071795862) && (p->ref_amplitude <= 6.2831853071795862);
+  ok = ok && iwp_model_based_f64_finite(p->ref_frequency) && (p->ref_frequency >= -1000.0)
+      && (p->ref_frequency <= 1000.0);
   ok = ok && iwp_model_based_f64_finite(p->ref_offset)
-      && p->ref_offset >= -6.2831853071795862 && p->ref_offset <= 6.2831853071795862;
+      && (p->ref_offset >= -6.2831853071795862) && (p->ref_offset <= 6.2831853071795862);
   ok = ok && iwp_model_based_f64_finite(p->velocity_cutoff_hz)
-      && p->velocity_cutoff_hz >= 0.10000000000000001 && p->velocity_cutoff_hz <= 50000.0;
+      && (p->velocity_cutoff_hz >= 0.10000000000000001) && (p->velocity_cutoff_hz <= 50000.0);
   ok = ok && iwp_model_based_f64_finite(p->max_pendulum_speed)
-      && p->max_pendulum_speed >= 1.0 && p->max_pendulum_speed <= 10000.0;
-  ok = ok && iwp_model_based_f64_finite(p->max_wheel_speed) && p->max_wheel_speed >= 1.0
-      && p->max_wheel_speed <= 10000.0;
-  ok = ok && iwp_model_based_f64_finite(p->max_angle) && p->max_angle >= 1.0
-      && p->max_angle <= 10000000.0;
-  ok = ok && p->pendulum_counts_per_rev >= 1u && p->pendulum_counts_per_rev <= 16777216u;
-  ok = ok && p->wheel_counts_per_rev >= 1u && p->wheel_counts_per_rev <= 16777216u;
+      && (p->max_pendulum_speed >= 1.0) && (p->max_pendulum_speed <= 10000.0);
+  ok = ok && iwp_model_based_f64_finite(p->max_wheel_speed) && (p->max_wheel_speed >= 1.0)
+      && (p->max_wheel_speed <= 10000.0);
+  ok = ok && iwp_model_based_f64_finite(p->max_angle) && (p->max_angle >= 1.0)
+      && (p->max_angle <= 10000000.0);
+  ok = ok && (p->pendulum_counts_per_rev >= 1u) && (p->pendulum_counts_per_rev <= 16777216u);
+  ok = ok && (p->wheel_counts_per_rev >= 1u) && (p->wheel_counts_per_rev <= 16777216u);
   /* pendulum_zero_count: any int32_t is valid */
-  ok = ok && p->counter_bits >= 8u && p->counter_bits <= 32u;
-  ok = ok && iwp_model_based_f64_finite(p->kp) && p->kp > 0.0 && p->kp <= 100000.0;
-  ok = ok && iwp_model_based_f64_finite(p->kd) && p->kd > 0.0 && p->kd <= 10000.0;
-  ok = ok && iwp_model_based_f64_finite(p->alpha) && p->alpha > 0.0 && p->alpha <= 10000.0;
-  ok = ok && iwp_model_based_f64_finite(p->delta) && p->delta > 0.0 && p->delta <= 1000.0;
+  ok = ok && (p->counter_bits >= 8u) && (p->counter_bits <= 32u);
+  ok = ok && iwp_model_based_f64_finite(p->kp) && (p->kp > 0.0) && (p->kp <= 100000.0);
+  ok = ok && iwp_model_based_f64_finite(p->kd) && (p->kd > 0.0) && (p->kd <= 10000.0);
+  ok = ok && iwp_model_based_f64_finite(p->alpha) && (p->alpha > 0.0) && (p->alpha <= 10000.0);
+  ok = ok && iwp_model_based_f64_finite(p->delta) && (p->delta > 0.0) && (p->delta <= 1000.0);
   for (i = 0u; i < IWP_MODEL_BASED_F64_NUM_THETA; ++i) {
-    ok = ok && iwp_model_based_f64_finite(p->theta[i]) && p->theta[i] >= 0.0
-        && p->theta[i] <= 1000.0;
+    ok = ok && iwp_model_based_f64_finite(p->theta[i]) && (p->theta[i] >= 0.0)
+        && (p->theta[i] <= 1000.0);
   }
   /* Nyquist: the velocity low-pass cutoff must be below 1/(2 T) */
   ok = ok && ((p->velocity_cutoff_hz * p->period) < 0.5);
@@ -598,6 +598,8 @@ uint32_t iwp_model_based_f64_step_full(iwp_model_based_f64_state *s,
   } else if (tau < -p->saturation) {
     out->tau = -p->saturation;
     status |= IWP_MODEL_BASED_F64_STATUS_SATURATED;
+  } else {
+    /* within the limits: out->tau = tau */
   }
   return status;
 }
@@ -642,10 +644,10 @@ uint32_t iwp_model_based_f64_step_reference(iwp_model_based_f64_state *s, double
   if (iwp_model_based_f64_fabs(q2) > p->max_angle) {
     return iwp_model_based_f64_fault(s, IWP_MODEL_BASED_F64_FAULT_ANGLE_RANGE);
   }
-  if (s->primed) {
+  if (s->primed != 0u) {
     const double dt = p->period * (1.0 + (double)s->consecutive_faults);
-    if (iwp_model_based_f64_fabs(q1 - s->q_prev[0]) > p->max_pendulum_speed * dt ||
-        iwp_model_based_f64_fabs(q2 - s->q_prev[1]) > p->max_wheel_speed * dt) {
+    if ((iwp_model_based_f64_fabs(q1 - s->q_prev[0]) > (p->max_pendulum_speed * dt)) ||
+        (iwp_model_based_f64_fabs(q2 - s->q_prev[1]) > (p->max_wheel_speed * dt))) {
       return iwp_model_based_f64_fault(s, IWP_MODEL_BASED_F64_FAULT_ENCODER_JUMP);
     }
     x[1] = iwp_model_based_f64_velocity_estimate(q1, s->q_prev[0], s->dq_est[0], dt,
@@ -673,6 +675,8 @@ uint32_t iwp_model_based_f64_step_reference(iwp_model_based_f64_state *s, double
   } else if (tau < -p->saturation) {
     out->tau = -p->saturation;
     status |= IWP_MODEL_BASED_F64_STATUS_SATURATED;
+  } else {
+    /* within the limits: out->tau = tau */
   }
   s->q_prev[0] = q1;
   s->q_prev[1] = q2;
@@ -727,10 +731,10 @@ uint32_t iwp_model_based_f64_step(iwp_model_based_f64_state *s, double q1, doubl
   if (iwp_model_based_f64_fabs(q2) > p->max_angle) {
     return iwp_model_based_f64_fault(s, IWP_MODEL_BASED_F64_FAULT_ANGLE_RANGE);
   }
-  if (s->primed) {
+  if (s->primed != 0u) {
     const double dt = p->period * (1.0 + (double)s->consecutive_faults);
-    if (iwp_model_based_f64_fabs(q1 - s->q_prev[0]) > p->max_pendulum_speed * dt ||
-        iwp_model_based_f64_fabs(q2 - s->q_prev[1]) > p->max_wheel_speed * dt) {
+    if ((iwp_model_based_f64_fabs(q1 - s->q_prev[0]) > (p->max_pendulum_speed * dt)) ||
+        (iwp_model_based_f64_fabs(q2 - s->q_prev[1]) > (p->max_wheel_speed * dt))) {
       return iwp_model_based_f64_fault(s, IWP_MODEL_BASED_F64_FAULT_ENCODER_JUMP);
     }
     x[1] = iwp_model_based_f64_velocity_estimate(q1, s->q_prev[0], s->dq_est[0], dt,
@@ -758,6 +762,8 @@ uint32_t iwp_model_based_f64_step(iwp_model_based_f64_state *s, double q1, doubl
   } else if (tau < -p->saturation) {
     out->tau = -p->saturation;
     status |= IWP_MODEL_BASED_F64_STATUS_SATURATED;
+  } else {
+    /* within the limits: out->tau = tau */
   }
   s->q_prev[0] = q1;
   s->q_prev[1] = q2;
@@ -929,6 +935,8 @@ uint32_t iwp_model_based_f64_step_counts(iwp_model_based_f64_state *s, int32_t p
   } else if (tau < -p->saturation) {
     out->tau = -p->saturation;
     status |= IWP_MODEL_BASED_F64_STATUS_SATURATED;
+  } else {
+    /* within the limits: out->tau = tau */
   }
   for (i = 0u; i < IWP_MODEL_BASED_F64_NUM_ENCODERS; ++i) {
     s->count_prev[i] = raw[i];

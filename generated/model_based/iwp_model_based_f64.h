@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   507989be2f94f93e35868fca662cdf58084dff41599b26e4cb1b4653aa6dd30e
+ *   cd89f4e9db53b3aec81cf93bede259731a909881224bd3233194e6d95fa1d7e3
  */
 #ifndef IWP_MODEL_BASED_F64_H
 #define IWP_MODEL_BASED_F64_H
@@ -81,11 +81,11 @@
 extern "C" {
 #endif
 
-#define IWP_MODEL_BASED_F64_NUM_STATE 6 /* x = [q1, q1', q2', qd, qd', qd''] */
-#define IWP_MODEL_BASED_F64_NUM_REF 3 /* ref = [qd, qd', qd''] of (69) */
-#define IWP_MODEL_BASED_F64_NUM_ENCODERS 2 /* encoder angles q1 (pendulum), q2 (wheel) */
-#define IWP_MODEL_BASED_F64_NUM_ADAPTIVE 0 /* no adaptive state */
-#define IWP_MODEL_BASED_F64_NUM_THETA 4 /* theta1..theta4 of (14)-(17) */
+#define IWP_MODEL_BASED_F64_NUM_STATE 6u /* x = [q1, q1', q2', qd, qd', qd''] */
+#define IWP_MODEL_BASED_F64_NUM_REF 3u /* ref = [qd, qd', qd''] of (69) */
+#define IWP_MODEL_BASED_F64_NUM_ENCODERS 2u /* encoder angles q1 (pendulum), q2 (wheel) */
+#define IWP_MODEL_BASED_F64_NUM_ADAPTIVE 0u /* no adaptive state */
+#define IWP_MODEL_BASED_F64_NUM_THETA 4u /* theta1..theta4 of (14)-(17) */
 
 /* Status bits of every function returning uint32_t. */
 /* the output is the control law's value */

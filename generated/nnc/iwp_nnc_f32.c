@@ -8,10 +8,11 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   bb07daa92ee2bf7ede8588e910f943e954b38b0e803077fcecc30106ae1310f3
+ *   3561e383095fc26577414194e17f8fdc05de7f8ebde00c78fc1e7f11e4230542
  */
 #include "iwp_nnc_f32.h"
 
+#include <stdbool.h>
 #include <stddef.h>
 
 /* Portable elementary functions in float (f32): plain C99 arithmetic, no libm, written by
@@ -50,16 +51,16 @@ static inline float iwp_nnc_f32_from_bits(uint32_t b)
   return u.value;
 }
 
-/* 1 for finite v, 0 for NaN or Inf: from the exponent bits, which no compiler flag can fold away.
- *   */
-static int iwp_nnc_f32_finite(float v)
+/* true for finite v, false for NaN or Inf: from the exponent bits, which no compiler flag can fold
+ * away. */
+static bool iwp_nnc_f32_finite(float v)
 {
-  return ((iwp_nnc_f32_bits(v) & 0x7f800000u) != 0x7f800000u) ? 1 : 0;
+  return (iwp_nnc_f32_bits(v) & 0x7f800000u) != 0x7f800000u;
 }
 
-static int iwp_nnc_f32_isnan(float v)
+static bool iwp_nnc_f32_isnan(float v)
 {
-  return ((iwp_nnc_f32_bits(v) & 0x7fffffffu) > 0x7f800000u) ? 1 : 0;
+  return (iwp_nnc_f32_bits(v) & 0x7fffffffu) > 0x7f800000u;
 }
 
 static float iwp_nnc_f32_fabs(float v)
@@ -187,7 +188,7 @@ static float iwp_nnc_f32_exp(float x)
   float lo;
   float r;
   float xc;
-  if (iwp_nnc_f32_isnan(x) != 0) {
+  if (iwp_nnc_f32_isnan(x)) {
     r = x;
   } else {
     xc = (x > 0x1.64p+6f) ? 0x1.64p+6f : x;
@@ -750,8 +751,8 @@ static IWP_INLINE uint32_t iwp_nnc_f32_add(const iwp_nnc_f32_state *s, uint32_t 
       sum_larger) |
       (iwp_nnc_f32_bits(from_increment) & ~sum_larger));
   check = total + next_comp[i];
-  return (uint32_t)((iwp_nnc_f32_bits(increment) & 0x7f800000u) == 0x7f800000u) |
-      (uint32_t)((iwp_nnc_f32_bits(check) & 0x7f800000u) == 0x7f800000u);
+  return (((iwp_nnc_f32_bits(increment) & 0x7f800000u) == 0x7f800000u) ? 1u : 0u) |
+      (((iwp_nnc_f32_bits(check) & 0x7f800000u) == 0x7f800000u) ? 1u : 0u);
 }
 
 void iwp_nnc_f32_adaptive(const iwp_nnc_f32_state *s, float estimate[IWP_NNC_F32_NUM_ADAPTIVE])
@@ -781,30 +782,28 @@ uint32_t iwp_nnc_f32_set_adaptive(iwp_nnc_f32_state *s,
   return IWP_NNC_F32_STATUS_OK;
 }
 
-static const float iwp_nnc_f32_default_n_gain[IWP_NNC_F32_NUM_NEURONS] = {
-1.0f, 1.0f, 1.0f, 1.0f,
-1.0f, 1.0f, 1.0f, 1.0f,
-1.0f, 1.0f
-};
-
-static const float iwp_nnc_f32_default_v[IWP_NNC_F32_NUM_NN_INPUTS * IWP_NNC_F32_NUM_NEURONS] = {
-0.93437773f, -0.320648253f, -0.488668829f, -0.193129838f,
-0.398070514f, 0.896349669f, 0.831181526f, 0.0129135232f,
--0.287901312f, -0.397939652f, -0.0753320232f, -0.899855554f,
-0.283557057f, -0.454845786f, 0.826013088f, -0.118788004f,
--0.935602427f, -0.31292218f, -0.0857946277f, -0.932905853f,
--0.942504942f, -0.689974487f, -0.295095116f, -0.638023973f,
--0.590230405f, 0.405828238f, -0.209174797f, -0.705884159f,
--0.152524456f, -0.890890598f, -0.0844724923f, 0.581897438f,
-0.0841512084f, -0.573134542f, -0.18968454f, 0.951111615f,
--0.898321927f, 0.687049866f, 0.201088145f, 0.990441203f,
-0.714604318f, -0.0702433586f, -0.648518384f, -0.996425986f,
-0.971185029f, 0.996974945f, -0.685603857f, 0.441496491f,
-0.14119865f, -0.941812515f
-};
-
 void iwp_nnc_f32_default_params(iwp_nnc_f32_params *p)
 {
+  static const float iwp_nnc_f32_default_n_gain[IWP_NNC_F32_NUM_NEURONS] = {
+    1.0f, 1.0f, 1.0f, 1.0f,
+    1.0f, 1.0f, 1.0f, 1.0f,
+    1.0f, 1.0f
+  };
+  static const float iwp_nnc_f32_default_v[IWP_NNC_F32_NUM_NN_INPUTS * IWP_NNC_F32_NUM_NEURONS] = {
+    0.93437773f, -0.320648253f, -0.488668829f, -0.193129838f,
+    0.398070514f, 0.896349669f, 0.831181526f, 0.0129135232f,
+    -0.287901312f, -0.397939652f, -0.0753320232f, -0.899855554f,
+    0.283557057f, -0.454845786f, 0.826013088f, -0.118788004f,
+    -0.935602427f, -0.31292218f, -0.0857946277f, -0.932905853f,
+    -0.942504942f, -0.689974487f, -0.295095116f, -0.638023973f,
+    -0.590230405f, 0.405828238f, -0.209174797f, -0.705884159f,
+    -0.152524456f, -0.890890598f, -0.0844724923f, 0.581897438f,
+    0.0841512084f, -0.573134542f, -0.18968454f, 0.951111615f,
+    -0.898321927f, 0.687049866f, 0.201088145f, 0.990441203f,
+    0.714604318f, -0.0702433586f, -0.648518384f, -0.996425986f,
+    0.971185029f, 0.996974945f, -0.685603857f, 0.441496491f,
+    0.14119865f, -0.941812515f
+  };
   uint32_t i;
   p->period = 0.00100000005f;
   p->saturation = 10.0f;
@@ -828,47 +827,49 @@ void iwp_nnc_f32_default_params(iwp_nnc_f32_params *p)
   for (i = 0u; i < IWP_NNC_F32_NUM_NEURONS; ++i) {
     p->n_gain[i] = iwp_nnc_f32_default_n_gain[i];
   }
-  for (i = 0u; i < IWP_NNC_F32_NUM_NN_INPUTS * IWP_NNC_F32_NUM_NEURONS; ++i) {
+  for (i = 0u; i < (IWP_NNC_F32_NUM_NN_INPUTS * IWP_NNC_F32_NUM_NEURONS); ++i) {
     p->v[i] = iwp_nnc_f32_default_v[i];
   }
 }
 
 uint32_t iwp_nnc_f32_check_params(const iwp_nnc_f32_params *p)
 {
-  int ok = 1;
+  bool ok = true;
   uint32_t i;
-  ok = ok && iwp_nnc_f32_finite(p->period) && p->period >= 9.99999975e-06f && p->period <= 1.0f;
-  ok = ok && iwp_nnc_f32_finite(p->saturation) && p->saturation >= 0.00100000005f
-      && p->saturation <= 1000.0f;
-  ok = ok && iwp_nnc_f32_finite(p->gravity) && p->gravity >= 0.100000001f && p->gravity <= 300.0f;
-  ok = ok && iwp_nnc_f32_finite(p->ref_amplitude) && p->ref_amplitude >= -6.28318548f
-      && p->ref_amplitude <= 6.28318548f;
-  ok = ok && iwp_nnc_f32_finite(p->ref_frequency) && p->ref_frequency >= -1000.0f
-      && p->ref_frequency <= 1000.0f;
-  ok = ok && iwp_nnc_f32_finite(p->ref_offset) && p->ref_offset >= -6.28318548f
-      && p->ref_offset <= 6.28318548f;
+  ok = ok && iwp_nnc_f32_finite(p->period) && (p->period >= 9.99999975e-06f) && (p->period <= 1.0f);
+  ok = ok && iwp_nnc_f32_finite(p->saturation) && (p->saturation >= 0.00100000005f)
+      && (p->saturation <= 1000.0f);
+  ok = ok && iwp_nnc_f32_finite(p->gravity) && (p->gravity >= 0.100000001f)
+      && (p->gravity <= 300.0f);
+  ok = ok && iwp_nnc_f32_finite(p->ref_amplitude) && (p->ref_amplitude >= -6.28318548f)
+      && (p->ref_amplitude <= 6.28318548f);
+  ok = ok && iwp_nnc_f32_finite(p->ref_frequency) && (p->ref_frequency >= -1000.0f)
+      && (p->ref_frequency <= 1000.0f);
+  ok = ok && iwp_nnc_f32_finite(p->ref_offset) && (p->ref_offset >= -6.28318548f)
+      && (p->ref_offset <= 6.28318548f);
   ok = ok && iwp_nnc_f32_finite(p->velocity_cutoff_hz)
-      && p->velocity_cutoff_hz >= 0.100000001f && p->velocity_cutoff_hz <= 50000.0f;
-  ok = ok && iwp_nnc_f32_finite(p->max_pendulum_speed) && p->max_pendulum_speed >= 1.0f
-      && p->max_pendulum_speed <= 10000.0f;
-  ok = ok && iwp_nnc_f32_finite(p->max_wheel_speed) && p->max_wheel_speed >= 1.0f
-      && p->max_wheel_speed <= 10000.0f;
-  ok = ok && iwp_nnc_f32_finite(p->max_angle) && p->max_angle >= 1.0f
-      && p->max_angle <= 10000000.0f;
-  ok = ok && p->pendulum_counts_per_rev >= 1u && p->pendulum_counts_per_rev <= 16777216u;
-  ok = ok && p->wheel_counts_per_rev >= 1u && p->wheel_counts_per_rev <= 16777216u;
+      && (p->velocity_cutoff_hz >= 0.100000001f) && (p->velocity_cutoff_hz <= 50000.0f);
+  ok = ok && iwp_nnc_f32_finite(p->max_pendulum_speed) && (p->max_pendulum_speed >= 1.0f)
+      && (p->max_pendulum_speed <= 10000.0f);
+  ok = ok && iwp_nnc_f32_finite(p->max_wheel_speed) && (p->max_wheel_speed >= 1.0f)
+      && (p->max_wheel_speed <= 10000.0f);
+  ok = ok && iwp_nnc_f32_finite(p->max_angle) && (p->max_angle >= 1.0f)
+      && (p->max_angle <= 10000000.0f);
+  ok = ok && (p->pendulum_counts_per_rev >= 1u) && (p->pendulum_counts_per_rev <= 16777216u);
+  ok = ok && (p->wheel_counts_per_rev >= 1u) && (p->wheel_counts_per_rev <= 16777216u);
   /* pendulum_zero_count: any int32_t is valid */
-  ok = ok && p->counter_bits >= 8u && p->counter_bits <= 32u;
-  ok = ok && iwp_nnc_f32_finite(p->kp) && p->kp > 0.0f && p->kp <= 100000.0f;
-  ok = ok && iwp_nnc_f32_finite(p->kd) && p->kd > 0.0f && p->kd <= 10000.0f;
-  ok = ok && iwp_nnc_f32_finite(p->alpha) && p->alpha > 0.0f && p->alpha <= 10000.0f;
-  ok = ok && iwp_nnc_f32_finite(p->delta) && p->delta > 0.0f && p->delta <= 1000.0f;
-  ok = ok && iwp_nnc_f32_finite(p->kappa) && p->kappa > 0.0f && p->kappa <= 1000.0f;
+  ok = ok && (p->counter_bits >= 8u) && (p->counter_bits <= 32u);
+  ok = ok && iwp_nnc_f32_finite(p->kp) && (p->kp > 0.0f) && (p->kp <= 100000.0f);
+  ok = ok && iwp_nnc_f32_finite(p->kd) && (p->kd > 0.0f) && (p->kd <= 10000.0f);
+  ok = ok && iwp_nnc_f32_finite(p->alpha) && (p->alpha > 0.0f) && (p->alpha <= 10000.0f);
+  ok = ok && iwp_nnc_f32_finite(p->delta) && (p->delta > 0.0f) && (p->delta <= 1000.0f);
+  ok = ok && iwp_nnc_f32_finite(p->kappa) && (p->kappa > 0.0f) && (p->kappa <= 1000.0f);
   for (i = 0u; i < IWP_NNC_F32_NUM_NEURONS; ++i) {
-    ok = ok && iwp_nnc_f32_finite(p->n_gain[i]) && p->n_gain[i] > 0.0f && p->n_gain[i] <= 10000.0f;
+    ok = ok && iwp_nnc_f32_finite(p->n_gain[i]) && (p->n_gain[i] > 0.0f)
+        && (p->n_gain[i] <= 10000.0f);
   }
-  for (i = 0u; i < IWP_NNC_F32_NUM_NN_INPUTS * IWP_NNC_F32_NUM_NEURONS; ++i) {
-    ok = ok && iwp_nnc_f32_finite(p->v[i]) && p->v[i] >= -100.0f && p->v[i] <= 100.0f;
+  for (i = 0u; i < (IWP_NNC_F32_NUM_NN_INPUTS * IWP_NNC_F32_NUM_NEURONS); ++i) {
+    ok = ok && iwp_nnc_f32_finite(p->v[i]) && (p->v[i] >= -100.0f) && (p->v[i] <= 100.0f);
   }
   /* Nyquist: the velocity low-pass cutoff must be below 1/(2 T) */
   ok = ok && ((p->velocity_cutoff_hz * p->period) < 0.5f);
@@ -1050,6 +1051,8 @@ uint32_t iwp_nnc_f32_step_full(iwp_nnc_f32_state *s, const float full[IWP_NNC_F3
   } else if (tau < -p->saturation) {
     out->tau = -p->saturation;
     status |= IWP_NNC_F32_STATUS_SATURATED;
+  } else {
+    /* within the limits: out->tau = tau */
   }
   bad = 0u;
   for (i = 0u; i < IWP_NNC_F32_NUM_ADAPTIVE_WHOLE; ++i) {
@@ -1116,10 +1119,10 @@ uint32_t iwp_nnc_f32_step_reference(iwp_nnc_f32_state *s, float q1, float q2,
   if (iwp_nnc_f32_fabs(q2) > p->max_angle) {
     return iwp_nnc_f32_fault(s, IWP_NNC_F32_FAULT_ANGLE_RANGE);
   }
-  if (s->primed) {
+  if (s->primed != 0u) {
     const float dt = p->period * (1.0f + (float)s->consecutive_faults);
-    if (iwp_nnc_f32_fabs(q1 - s->q_prev[0]) > p->max_pendulum_speed * dt ||
-        iwp_nnc_f32_fabs(q2 - s->q_prev[1]) > p->max_wheel_speed * dt) {
+    if ((iwp_nnc_f32_fabs(q1 - s->q_prev[0]) > (p->max_pendulum_speed * dt)) ||
+        (iwp_nnc_f32_fabs(q2 - s->q_prev[1]) > (p->max_wheel_speed * dt))) {
       return iwp_nnc_f32_fault(s, IWP_NNC_F32_FAULT_ENCODER_JUMP);
     }
     x[1] = iwp_nnc_f32_velocity_estimate(q1, s->q_prev[0], s->dq_est[0], dt, s->lowpass_gain);
@@ -1153,6 +1156,8 @@ uint32_t iwp_nnc_f32_step_reference(iwp_nnc_f32_state *s, float q1, float q2,
   } else if (tau < -p->saturation) {
     out->tau = -p->saturation;
     status |= IWP_NNC_F32_STATUS_SATURATED;
+  } else {
+    /* within the limits: out->tau = tau */
   }
   bad = 0u;
   for (i = 0u; i < IWP_NNC_F32_NUM_ADAPTIVE_WHOLE; ++i) {
@@ -1228,10 +1233,10 @@ uint32_t iwp_nnc_f32_step(iwp_nnc_f32_state *s, float q1, float q2, float t,
   if (iwp_nnc_f32_fabs(q2) > p->max_angle) {
     return iwp_nnc_f32_fault(s, IWP_NNC_F32_FAULT_ANGLE_RANGE);
   }
-  if (s->primed) {
+  if (s->primed != 0u) {
     const float dt = p->period * (1.0f + (float)s->consecutive_faults);
-    if (iwp_nnc_f32_fabs(q1 - s->q_prev[0]) > p->max_pendulum_speed * dt ||
-        iwp_nnc_f32_fabs(q2 - s->q_prev[1]) > p->max_wheel_speed * dt) {
+    if ((iwp_nnc_f32_fabs(q1 - s->q_prev[0]) > (p->max_pendulum_speed * dt)) ||
+        (iwp_nnc_f32_fabs(q2 - s->q_prev[1]) > (p->max_wheel_speed * dt))) {
       return iwp_nnc_f32_fault(s, IWP_NNC_F32_FAULT_ENCODER_JUMP);
     }
     x[1] = iwp_nnc_f32_velocity_estimate(q1, s->q_prev[0], s->dq_est[0], dt, s->lowpass_gain);
@@ -1265,6 +1270,8 @@ uint32_t iwp_nnc_f32_step(iwp_nnc_f32_state *s, float q1, float q2, float t,
   } else if (tau < -p->saturation) {
     out->tau = -p->saturation;
     status |= IWP_NNC_F32_STATUS_SATURATED;
+  } else {
+    /* within the limits: out->tau = tau */
   }
   bad = 0u;
   for (i = 0u; i < IWP_NNC_F32_NUM_ADAPTIVE_WHOLE; ++i) {
@@ -1464,6 +1471,8 @@ uint32_t iwp_nnc_f32_step_counts(iwp_nnc_f32_state *s, int32_t pendulum_count,
   } else if (tau < -p->saturation) {
     out->tau = -p->saturation;
     status |= IWP_NNC_F32_STATUS_SATURATED;
+  } else {
+    /* within the limits: out->tau = tau */
   }
   bad = 0u;
   for (i = 0u; i < IWP_NNC_F32_NUM_ADAPTIVE_WHOLE; ++i) {

@@ -8,10 +8,11 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   bcac9b098a60c9f1cfac5ad7f18df3bdb5fe1d0b93158d70fbe1b0eba96a78ee
+ *   8a7845ac92290d485f6cc9535bda99c9883d1e895f299e6a53f27cc639d7d209
  */
 #include "iwp_nnc_f64.h"
 
+#include <stdbool.h>
 #include <stddef.h>
 
 /* Portable elementary functions in double (f64): plain C99 arithmetic, no libm, written by
@@ -51,16 +52,16 @@ static inline double iwp_nnc_f64_from_bits(uint64_t b)
   return u.value;
 }
 
-/* 1 for finite v, 0 for NaN or Inf: from the exponent bits, which no compiler flag can fold away.
- *   */
-static int iwp_nnc_f64_finite(double v)
+/* true for finite v, false for NaN or Inf: from the exponent bits, which no compiler flag can fold
+ * away. */
+static bool iwp_nnc_f64_finite(double v)
 {
-  return ((iwp_nnc_f64_bits(v) & 0x7ff0000000000000ull) != 0x7ff0000000000000ull) ? 1 : 0;
+  return (iwp_nnc_f64_bits(v) & 0x7ff0000000000000ull) != 0x7ff0000000000000ull;
 }
 
-static int iwp_nnc_f64_isnan(double v)
+static bool iwp_nnc_f64_isnan(double v)
 {
-  return ((iwp_nnc_f64_bits(v) & 0x7fffffffffffffffull) > 0x7ff0000000000000ull) ? 1 : 0;
+  return (iwp_nnc_f64_bits(v) & 0x7fffffffffffffffull) > 0x7ff0000000000000ull;
 }
 
 static double iwp_nnc_f64_fabs(double v)
@@ -195,7 +196,7 @@ static double iwp_nnc_f64_exp(double x)
   double lo;
   double r;
   double xc;
-  if (iwp_nnc_f64_isnan(x) != 0) {
+  if (iwp_nnc_f64_isnan(x)) {
     r = x;
   } else {
     xc = (x > 0x1.63p+9) ? 0x1.63p+9 : x;
@@ -752,30 +753,28 @@ uint32_t iwp_nnc_f64_set_adaptive(iwp_nnc_f64_state *s,
   return IWP_NNC_F64_STATUS_OK;
 }
 
-static const double iwp_nnc_f64_default_n_gain[IWP_NNC_F64_NUM_NEURONS] = {
-1.0, 1.0, 1.0, 1.0,
-1.0, 1.0, 1.0, 1.0,
-1.0, 1.0
-};
-
-static const double iwp_nnc_f64_default_v[IWP_NNC_F64_NUM_NN_INPUTS * IWP_NNC_F64_NUM_NEURONS] = {
-0.93437770018887734, -0.3206482391511174, -0.48866882891891805, -0.19312984299188307,
-0.39807050894228158, 0.89634966379980896, 0.83118155215522327, 0.01291352303904425,
--0.28790129806972486, -0.39793963843038793, -0.075332023512949764, -0.89985556212021445,
-0.28355705603114045, -0.4548457965098831, 0.82601307569186821, -0.11878800387681787,
--0.93560244596869047, -0.31292216884958779, -0.085794630793854854, -0.93290587560227323,
--0.94250495890100794, -0.68997445852128725, -0.29509510804235517, -0.63802397145901479,
--0.59023040099117607, 0.40582822686464626, -0.20917479434751596, -0.70588417503424727,
--0.15252445964411465, -0.89089057599406241, -0.08447249419020797, 0.58189745673392901,
-0.084151210655043274, -0.57313454030688482, -0.18968453849428202, 0.95111161644564057,
--0.89832191379569792, 0.68704987578675469, 0.20108815106799516, 0.99044120045788997,
-0.71460431275890013, -0.070243360264536037, -0.64851841294891788, -0.99642599934598586,
-0.97118500890233372, 0.99697492827323453, -0.68560387445328108, 0.441496480854769,
-0.14119865648507668, -0.94181252136586591
-};
-
 void iwp_nnc_f64_default_params(iwp_nnc_f64_params *p)
 {
+  static const double iwp_nnc_f64_default_n_gain[IWP_NNC_F64_NUM_NEURONS] = {
+    1.0, 1.0, 1.0, 1.0,
+    1.0, 1.0, 1.0, 1.0,
+    1.0, 1.0
+  };
+  static const double iwp_nnc_f64_default_v[IWP_NNC_F64_NUM_NN_INPUTS * IWP_NNC_F64_NUM_NEURONS] = {
+    0.93437770018887734, -0.3206482391511174, -0.48866882891891805, -0.19312984299188307,
+    0.39807050894228158, 0.89634966379980896, 0.83118155215522327, 0.01291352303904425,
+    -0.28790129806972486, -0.39793963843038793, -0.075332023512949764, -0.89985556212021445,
+    0.28355705603114045, -0.4548457965098831, 0.82601307569186821, -0.11878800387681787,
+    -0.93560244596869047, -0.31292216884958779, -0.085794630793854854, -0.93290587560227323,
+    -0.94250495890100794, -0.68997445852128725, -0.29509510804235517, -0.63802397145901479,
+    -0.59023040099117607, 0.40582822686464626, -0.20917479434751596, -0.70588417503424727,
+    -0.15252445964411465, -0.89089057599406241, -0.08447249419020797, 0.58189745673392901,
+    0.084151210655043274, -0.57313454030688482, -0.18968453849428202, 0.95111161644564057,
+    -0.89832191379569792, 0.68704987578675469, 0.20108815106799516, 0.99044120045788997,
+    0.71460431275890013, -0.070243360264536037, -0.64851841294891788, -0.99642599934598586,
+    0.97118500890233372, 0.99697492827323453, -0.68560387445328108, 0.441496480854769,
+    0.14119865648507668, -0.94181252136586591
+  };
   uint32_t i;
   p->period = 0.001;
   p->saturation = 10.0;
@@ -799,47 +798,50 @@ void iwp_nnc_f64_default_params(iwp_nnc_f64_params *p)
   for (i = 0u; i < IWP_NNC_F64_NUM_NEURONS; ++i) {
     p->n_gain[i] = iwp_nnc_f64_default_n_gain[i];
   }
-  for (i = 0u; i < IWP_NNC_F64_NUM_NN_INPUTS * IWP_NNC_F64_NUM_NEURONS; ++i) {
+  for (i = 0u; i < (IWP_NNC_F64_NUM_NN_INPUTS * IWP_NNC_F64_NUM_NEURONS); ++i) {
     p->v[i] = iwp_nnc_f64_default_v[i];
   }
 }
 
 uint32_t iwp_nnc_f64_check_params(const iwp_nnc_f64_params *p)
 {
-  int ok = 1;
+  bool ok = true;
   uint32_t i;
-  ok = ok && iwp_nnc_f64_finite(p->period) && p->period >= 1.0000000000000001e-05
-      && p->period <= 1.0;
-  ok = ok && iwp_nnc_f64_finite(p->saturation) && p->saturation >= 0.001 && p->saturation <= 1000.0;
-  ok = ok && iwp_nnc_f64_finite(p->gravity) && p->gravity >= 0.10000000000000001
-      && p->gravity <= 300.0;
-  ok = ok && iwp_nnc_f64_finite(p->ref_amplitude) && p->ref_amplitude >= -6.2831853071795862
-      && p->ref_amplitude <= 6.2831853071795862;
-  ok = ok && iwp_nnc_f64_finite(p->ref_frequency) && p->ref_frequency >= -1000.0
-      && p->ref_frequency <= 1000.0;
-  ok = ok && iwp_nnc_f64_finite(p->ref_offset) && p->ref_offset >= -6.2831853071795862
-      && p->ref_offset <= 6.2831853071795862;
+  ok = ok && iwp_nnc_f64_finite(p->period) && (p->period >= 1.0000000000000001e-05)
+      && (p->period <= 1.0);
+  ok = ok && iwp_nnc_f64_finite(p->saturation) && (p->saturation >= 0.001)
+      && (p->saturation <= 1000.0);
+  ok = ok && iwp_nnc_f64_finite(p->gravity) && (p->gravity >= 0.10000000000000001)
+      && (p->gravity <= 300.0);
+  ok = ok && iwp_nnc_f64_finite(p->ref_amplitude)
+      && (p->ref_amplitude >= -6.2831853071795862) && (p->ref_amplitude <= 6.2831853071795862);
+  ok = ok && iwp_nnc_f64_finite(p->ref_frequency) && (p->ref_frequency >= -1000.0)
+      && (p->ref_frequency <= 1000.0);
+  ok = ok && iwp_nnc_f64_finite(p->ref_offset) && (p->ref_offset >= -6.2831853071795862)
+      && (p->ref_offset <= 6.2831853071795862);
   ok = ok && iwp_nnc_f64_finite(p->velocity_cutoff_hz)
-      && p->velocity_cutoff_hz >= 0.10000000000000001 && p->velocity_cutoff_hz <= 50000.0;
-  ok = ok && iwp_nnc_f64_finite(p->max_pendulum_speed) && p->max_pendulum_speed >= 1.0
-      && p->max_pendulum_speed <= 10000.0;
-  ok = ok && iwp_nnc_f64_finite(p->max_wheel_speed) && p->max_wheel_speed >= 1.0
-      && p->max_wheel_speed <= 10000.0;
-  ok = ok && iwp_nnc_f64_finite(p->max_angle) && p->max_angle >= 1.0 && p->max_angle <= 10000000.0;
-  ok = ok && p->pendulum_counts_per_rev >= 1u && p->pendulum_counts_per_rev <= 16777216u;
-  ok = ok && p->wheel_counts_per_rev >= 1u && p->wheel_counts_per_rev <= 16777216u;
+      && (p->velocity_cutoff_hz >= 0.10000000000000001) && (p->velocity_cutoff_hz <= 50000.0);
+  ok = ok && iwp_nnc_f64_finite(p->max_pendulum_speed) && (p->max_pendulum_speed >= 1.0)
+      && (p->max_pendulum_speed <= 10000.0);
+  ok = ok && iwp_nnc_f64_finite(p->max_wheel_speed) && (p->max_wheel_speed >= 1.0)
+      && (p->max_wheel_speed <= 10000.0);
+  ok = ok && iwp_nnc_f64_finite(p->max_angle) && (p->max_angle >= 1.0)
+      && (p->max_angle <= 10000000.0);
+  ok = ok && (p->pendulum_counts_per_rev >= 1u) && (p->pendulum_counts_per_rev <= 16777216u);
+  ok = ok && (p->wheel_counts_per_rev >= 1u) && (p->wheel_counts_per_rev <= 16777216u);
   /* pendulum_zero_count: any int32_t is valid */
-  ok = ok && p->counter_bits >= 8u && p->counter_bits <= 32u;
-  ok = ok && iwp_nnc_f64_finite(p->kp) && p->kp > 0.0 && p->kp <= 100000.0;
-  ok = ok && iwp_nnc_f64_finite(p->kd) && p->kd > 0.0 && p->kd <= 10000.0;
-  ok = ok && iwp_nnc_f64_finite(p->alpha) && p->alpha > 0.0 && p->alpha <= 10000.0;
-  ok = ok && iwp_nnc_f64_finite(p->delta) && p->delta > 0.0 && p->delta <= 1000.0;
-  ok = ok && iwp_nnc_f64_finite(p->kappa) && p->kappa > 0.0 && p->kappa <= 1000.0;
+  ok = ok && (p->counter_bits >= 8u) && (p->counter_bits <= 32u);
+  ok = ok && iwp_nnc_f64_finite(p->kp) && (p->kp > 0.0) && (p->kp <= 100000.0);
+  ok = ok && iwp_nnc_f64_finite(p->kd) && (p->kd > 0.0) && (p->kd <= 10000.0);
+  ok = ok && iwp_nnc_f64_finite(p->alpha) && (p->alpha > 0.0) && (p->alpha <= 10000.0);
+  ok = ok && iwp_nnc_f64_finite(p->delta) && (p->delta > 0.0) && (p->delta <= 1000.0);
+  ok = ok && iwp_nnc_f64_finite(p->kappa) && (p->kappa > 0.0) && (p->kappa <= 1000.0);
   for (i = 0u; i < IWP_NNC_F64_NUM_NEURONS; ++i) {
-    ok = ok && iwp_nnc_f64_finite(p->n_gain[i]) && p->n_gain[i] > 0.0 && p->n_gain[i] <= 10000.0;
+    ok = ok && iwp_nnc_f64_finite(p->n_gain[i]) && (p->n_gain[i] > 0.0)
+        && (p->n_gain[i] <= 10000.0);
   }
-  for (i = 0u; i < IWP_NNC_F64_NUM_NN_INPUTS * IWP_NNC_F64_NUM_NEURONS; ++i) {
-    ok = ok && iwp_nnc_f64_finite(p->v[i]) && p->v[i] >= -100.0 && p->v[i] <= 100.0;
+  for (i = 0u; i < (IWP_NNC_F64_NUM_NN_INPUTS * IWP_NNC_F64_NUM_NEURONS); ++i) {
+    ok = ok && iwp_nnc_f64_finite(p->v[i]) && (p->v[i] >= -100.0) && (p->v[i] <= 100.0);
   }
   /* Nyquist: the velocity low-pass cutoff must be below 1/(2 T) */
   ok = ok && ((p->velocity_cutoff_hz * p->period) < 0.5);
@@ -1016,6 +1018,8 @@ uint32_t iwp_nnc_f64_step_full(iwp_nnc_f64_state *s, const double full[IWP_NNC_F
   } else if (tau < -p->saturation) {
     out->tau = -p->saturation;
     status |= IWP_NNC_F64_STATUS_SATURATED;
+  } else {
+    /* within the limits: out->tau = tau */
   }
   for (i = 0u; i < IWP_NNC_F64_NUM_ADAPTIVE; ++i) {
     next[i] = s->adaptive[i];
@@ -1076,10 +1080,10 @@ uint32_t iwp_nnc_f64_step_reference(iwp_nnc_f64_state *s, double q1, double q2,
   if (iwp_nnc_f64_fabs(q2) > p->max_angle) {
     return iwp_nnc_f64_fault(s, IWP_NNC_F64_FAULT_ANGLE_RANGE);
   }
-  if (s->primed) {
+  if (s->primed != 0u) {
     const double dt = p->period * (1.0 + (double)s->consecutive_faults);
-    if (iwp_nnc_f64_fabs(q1 - s->q_prev[0]) > p->max_pendulum_speed * dt ||
-        iwp_nnc_f64_fabs(q2 - s->q_prev[1]) > p->max_wheel_speed * dt) {
+    if ((iwp_nnc_f64_fabs(q1 - s->q_prev[0]) > (p->max_pendulum_speed * dt)) ||
+        (iwp_nnc_f64_fabs(q2 - s->q_prev[1]) > (p->max_wheel_speed * dt))) {
       return iwp_nnc_f64_fault(s, IWP_NNC_F64_FAULT_ENCODER_JUMP);
     }
     x[1] = iwp_nnc_f64_velocity_estimate(q1, s->q_prev[0], s->dq_est[0], dt, s->lowpass_gain);
@@ -1111,6 +1115,8 @@ uint32_t iwp_nnc_f64_step_reference(iwp_nnc_f64_state *s, double q1, double q2,
   } else if (tau < -p->saturation) {
     out->tau = -p->saturation;
     status |= IWP_NNC_F64_STATUS_SATURATED;
+  } else {
+    /* within the limits: out->tau = tau */
   }
   for (i = 0u; i < IWP_NNC_F64_NUM_ADAPTIVE; ++i) {
     next[i] = s->adaptive[i];
@@ -1180,10 +1186,10 @@ uint32_t iwp_nnc_f64_step(iwp_nnc_f64_state *s, double q1, double q2, double t,
   if (iwp_nnc_f64_fabs(q2) > p->max_angle) {
     return iwp_nnc_f64_fault(s, IWP_NNC_F64_FAULT_ANGLE_RANGE);
   }
-  if (s->primed) {
+  if (s->primed != 0u) {
     const double dt = p->period * (1.0 + (double)s->consecutive_faults);
-    if (iwp_nnc_f64_fabs(q1 - s->q_prev[0]) > p->max_pendulum_speed * dt ||
-        iwp_nnc_f64_fabs(q2 - s->q_prev[1]) > p->max_wheel_speed * dt) {
+    if ((iwp_nnc_f64_fabs(q1 - s->q_prev[0]) > (p->max_pendulum_speed * dt)) ||
+        (iwp_nnc_f64_fabs(q2 - s->q_prev[1]) > (p->max_wheel_speed * dt))) {
       return iwp_nnc_f64_fault(s, IWP_NNC_F64_FAULT_ENCODER_JUMP);
     }
     x[1] = iwp_nnc_f64_velocity_estimate(q1, s->q_prev[0], s->dq_est[0], dt, s->lowpass_gain);
@@ -1215,6 +1221,8 @@ uint32_t iwp_nnc_f64_step(iwp_nnc_f64_state *s, double q1, double q2, double t,
   } else if (tau < -p->saturation) {
     out->tau = -p->saturation;
     status |= IWP_NNC_F64_STATUS_SATURATED;
+  } else {
+    /* within the limits: out->tau = tau */
   }
   for (i = 0u; i < IWP_NNC_F64_NUM_ADAPTIVE; ++i) {
     next[i] = s->adaptive[i];
@@ -1406,6 +1414,8 @@ uint32_t iwp_nnc_f64_step_counts(iwp_nnc_f64_state *s, int32_t pendulum_count,
   } else if (tau < -p->saturation) {
     out->tau = -p->saturation;
     status |= IWP_NNC_F64_STATUS_SATURATED;
+  } else {
+    /* within the limits: out->tau = tau */
   }
   for (i = 0u; i < IWP_NNC_F64_NUM_ADAPTIVE; ++i) {
     next[i] = s->adaptive[i];

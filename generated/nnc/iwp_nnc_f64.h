@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   b799764249d5a66b5b97bd5210d25bedeb4f8e22b4390912b32f2614909dcb2d
+ *   c0d5233b5957a82bc9c865404dbf0638499d985053c3608f2ab2058af4915716
  */
 #ifndef IWP_NNC_F64_H
 #define IWP_NNC_F64_H
@@ -81,12 +81,12 @@
 extern "C" {
 #endif
 
-#define IWP_NNC_F64_NUM_STATE 6 /* x = [q1, q1', q2', qd, qd', qd''] */
-#define IWP_NNC_F64_NUM_REF 3 /* ref = [qd, qd', qd''] of (69) */
-#define IWP_NNC_F64_NUM_ENCODERS 2 /* encoder angles q1 (pendulum), q2 (wheel) */
-#define IWP_NNC_F64_NUM_ADAPTIVE 10 /* W_hat, the output weights of (40) */
-#define IWP_NNC_F64_NUM_NEURONS 10 /* L, the neurons of (40) */
-#define IWP_NNC_F64_NUM_NN_INPUTS 5 /* x_bar = [1, q1, q1', q2', qd''] of (40) */
+#define IWP_NNC_F64_NUM_STATE 6u /* x = [q1, q1', q2', qd, qd', qd''] */
+#define IWP_NNC_F64_NUM_REF 3u /* ref = [qd, qd', qd''] of (69) */
+#define IWP_NNC_F64_NUM_ENCODERS 2u /* encoder angles q1 (pendulum), q2 (wheel) */
+#define IWP_NNC_F64_NUM_ADAPTIVE 10u /* W_hat, the output weights of (40) */
+#define IWP_NNC_F64_NUM_NEURONS 10u /* L, the neurons of (40) */
+#define IWP_NNC_F64_NUM_NN_INPUTS 5u /* x_bar = [1, q1, q1', q2', qd''] of (40) */
 
 /* Status bits of every function returning uint32_t. */
 /* the output is the control law's value */

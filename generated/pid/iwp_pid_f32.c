@@ -8,10 +8,11 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   48fe508c7d08af95e5d75c4ab721e0fe7216335f5fad4f4fbb2fa896262443bf
+ *   c56690913752735c1697bda74c192b01927611b864e62ac5985b49f8397bf76b
  */
 #include "iwp_pid_f32.h"
 
+#include <stdbool.h>
 #include <stddef.h>
 
 /* Portable elementary functions in float (f32): plain C99 arithmetic, no libm, written by
@@ -48,16 +49,16 @@ static inline float iwp_pid_f32_from_bits(uint32_t b)
   return u.value;
 }
 
-/* 1 for finite v, 0 for NaN or Inf: from the exponent bits, which no compiler flag can fold away.
- *   */
-static int iwp_pid_f32_finite(float v)
+/* true for finite v, false for NaN or Inf: from the exponent bits, which no compiler flag can fold
+ * away. */
+static bool iwp_pid_f32_finite(float v)
 {
-  return ((iwp_pid_f32_bits(v) & 0x7f800000u) != 0x7f800000u) ? 1 : 0;
+  return (iwp_pid_f32_bits(v) & 0x7f800000u) != 0x7f800000u;
 }
 
-static int iwp_pid_f32_isnan(float v)
+static bool iwp_pid_f32_isnan(float v)
 {
-  return ((iwp_pid_f32_bits(v) & 0x7fffffffu) > 0x7f800000u) ? 1 : 0;
+  return (iwp_pid_f32_bits(v) & 0x7fffffffu) > 0x7f800000u;
 }
 
 static float iwp_pid_f32_fabs(float v)
@@ -185,7 +186,7 @@ static float iwp_pid_f32_exp(float x)
   float lo;
   float r;
   float xc;
-  if (iwp_pid_f32_isnan(x) != 0) {
+  if (iwp_pid_f32_isnan(x)) {
     r = x;
   } else {
     xc = (x > 0x1.64p+6f) ? 0x1.64p+6f : x;
@@ -407,34 +408,35 @@ void iwp_pid_f32_default_params(iwp_pid_f32_params *p)
 
 uint32_t iwp_pid_f32_check_params(const iwp_pid_f32_params *p)
 {
-  int ok = 1;
-  ok = ok && iwp_pid_f32_finite(p->period) && p->period >= 9.99999975e-06f && p->period <= 1.0f;
-  ok = ok && iwp_pid_f32_finite(p->saturation) && p->saturation >= 0.00100000005f
-      && p->saturation <= 1000.0f;
-  ok = ok && iwp_pid_f32_finite(p->gravity) && p->gravity >= 0.100000001f && p->gravity <= 300.0f;
-  ok = ok && iwp_pid_f32_finite(p->ref_amplitude) && p->ref_amplitude >= -6.28318548f
-      && p->ref_amplitude <= 6.28318548f;
-  ok = ok && iwp_pid_f32_finite(p->ref_frequency) && p->ref_frequency >= -1000.0f
-      && p->ref_frequency <= 1000.0f;
-  ok = ok && iwp_pid_f32_finite(p->ref_offset) && p->ref_offset >= -6.28318548f
-      && p->ref_offset <= 6.28318548f;
+  bool ok = true;
+  ok = ok && iwp_pid_f32_finite(p->period) && (p->period >= 9.99999975e-06f) && (p->period <= 1.0f);
+  ok = ok && iwp_pid_f32_finite(p->saturation) && (p->saturation >= 0.00100000005f)
+      && (p->saturation <= 1000.0f);
+  ok = ok && iwp_pid_f32_finite(p->gravity) && (p->gravity >= 0.100000001f)
+      && (p->gravity <= 300.0f);
+  ok = ok && iwp_pid_f32_finite(p->ref_amplitude) && (p->ref_amplitude >= -6.28318548f)
+      && (p->ref_amplitude <= 6.28318548f);
+  ok = ok && iwp_pid_f32_finite(p->ref_frequency) && (p->ref_frequency >= -1000.0f)
+      && (p->ref_frequency <= 1000.0f);
+  ok = ok && iwp_pid_f32_finite(p->ref_offset) && (p->ref_offset >= -6.28318548f)
+      && (p->ref_offset <= 6.28318548f);
   ok = ok && iwp_pid_f32_finite(p->velocity_cutoff_hz)
-      && p->velocity_cutoff_hz >= 0.100000001f && p->velocity_cutoff_hz <= 50000.0f;
-  ok = ok && iwp_pid_f32_finite(p->max_pendulum_speed) && p->max_pendulum_speed >= 1.0f
-      && p->max_pendulum_speed <= 10000.0f;
-  ok = ok && iwp_pid_f32_finite(p->max_wheel_speed) && p->max_wheel_speed >= 1.0f
-      && p->max_wheel_speed <= 10000.0f;
-  ok = ok && iwp_pid_f32_finite(p->max_angle) && p->max_angle >= 1.0f
-      && p->max_angle <= 10000000.0f;
-  ok = ok && p->pendulum_counts_per_rev >= 1u && p->pendulum_counts_per_rev <= 16777216u;
-  ok = ok && p->wheel_counts_per_rev >= 1u && p->wheel_counts_per_rev <= 16777216u;
+      && (p->velocity_cutoff_hz >= 0.100000001f) && (p->velocity_cutoff_hz <= 50000.0f);
+  ok = ok && iwp_pid_f32_finite(p->max_pendulum_speed) && (p->max_pendulum_speed >= 1.0f)
+      && (p->max_pendulum_speed <= 10000.0f);
+  ok = ok && iwp_pid_f32_finite(p->max_wheel_speed) && (p->max_wheel_speed >= 1.0f)
+      && (p->max_wheel_speed <= 10000.0f);
+  ok = ok && iwp_pid_f32_finite(p->max_angle) && (p->max_angle >= 1.0f)
+      && (p->max_angle <= 10000000.0f);
+  ok = ok && (p->pendulum_counts_per_rev >= 1u) && (p->pendulum_counts_per_rev <= 16777216u);
+  ok = ok && (p->wheel_counts_per_rev >= 1u) && (p->wheel_counts_per_rev <= 16777216u);
   /* pendulum_zero_count: any int32_t is valid */
-  ok = ok && p->counter_bits >= 8u && p->counter_bits <= 32u;
-  ok = ok && iwp_pid_f32_finite(p->kp) && p->kp > 0.0f && p->kp <= 100000.0f;
-  ok = ok && iwp_pid_f32_finite(p->kd) && p->kd > 0.0f && p->kd <= 10000.0f;
-  ok = ok && iwp_pid_f32_finite(p->ki) && p->ki >= 0.0f && p->ki <= 100000.0f;
-  ok = ok && iwp_pid_f32_finite(p->alpha) && p->alpha > 0.0f && p->alpha <= 10000.0f;
-  ok = ok && p->conditional_integration <= 1u;
+  ok = ok && (p->counter_bits >= 8u) && (p->counter_bits <= 32u);
+  ok = ok && iwp_pid_f32_finite(p->kp) && (p->kp > 0.0f) && (p->kp <= 100000.0f);
+  ok = ok && iwp_pid_f32_finite(p->kd) && (p->kd > 0.0f) && (p->kd <= 10000.0f);
+  ok = ok && iwp_pid_f32_finite(p->ki) && (p->ki >= 0.0f) && (p->ki <= 100000.0f);
+  ok = ok && iwp_pid_f32_finite(p->alpha) && (p->alpha > 0.0f) && (p->alpha <= 10000.0f);
+  ok = ok && (p->conditional_integration <= 1u);
   /* Nyquist: the velocity low-pass cutoff must be below 1/(2 T) */
   ok = ok && ((p->velocity_cutoff_hz * p->period) < 0.5f);
   /* the low-pass gain 1 - exp(-2 pi fc T) ~ 2 pi fc T must stay well above the f32 epsilon
@@ -594,14 +596,16 @@ uint32_t iwp_pid_f32_step_full(iwp_pid_f32_state *s, const float full[IWP_PID_F3
   } else if (tau < -p->saturation) {
     out->tau = -p->saturation;
     status |= IWP_PID_F32_STATUS_SATURATED;
+  } else {
+    /* within the limits: out->tau = tau */
   }
   for (i = 0u; i < IWP_PID_F32_NUM_ADAPTIVE; ++i) {
     /* Conditional integration (beyond the paper, when p->conditional_integration = 1): tau falls as
      * the state grows, so freeze it while saturated high with a falling increment, or low with a
      * rising one. */
-    if (p->conditional_integration != 0u &&
-        ((tau > p->saturation && increment[i] < 0.0f) || (tau < -p->saturation
-            && increment[i] > 0.0f))) {
+    if ((p->conditional_integration != 0u) &&
+        (((tau > p->saturation) && (increment[i] < 0.0f)) ||
+         ((tau < -p->saturation) && (increment[i] > 0.0f)))) {
       increment[i] = 0.0f;
     }
     next[i] = s->adaptive[i];
@@ -663,10 +667,10 @@ uint32_t iwp_pid_f32_step_reference(iwp_pid_f32_state *s, float q1, float q2,
   if (iwp_pid_f32_fabs(q2) > p->max_angle) {
     return iwp_pid_f32_fault(s, IWP_PID_F32_FAULT_ANGLE_RANGE);
   }
-  if (s->primed) {
+  if (s->primed != 0u) {
     const float dt = p->period * (1.0f + (float)s->consecutive_faults);
-    if (iwp_pid_f32_fabs(q1 - s->q_prev[0]) > p->max_pendulum_speed * dt ||
-        iwp_pid_f32_fabs(q2 - s->q_prev[1]) > p->max_wheel_speed * dt) {
+    if ((iwp_pid_f32_fabs(q1 - s->q_prev[0]) > (p->max_pendulum_speed * dt)) ||
+        (iwp_pid_f32_fabs(q2 - s->q_prev[1]) > (p->max_wheel_speed * dt))) {
       return iwp_pid_f32_fault(s, IWP_PID_F32_FAULT_ENCODER_JUMP);
     }
     x[1] = iwp_pid_f32_velocity_estimate(q1, s->q_prev[0], s->dq_est[0], dt, s->lowpass_gain);
@@ -692,14 +696,16 @@ uint32_t iwp_pid_f32_step_reference(iwp_pid_f32_state *s, float q1, float q2,
   } else if (tau < -p->saturation) {
     out->tau = -p->saturation;
     status |= IWP_PID_F32_STATUS_SATURATED;
+  } else {
+    /* within the limits: out->tau = tau */
   }
   for (i = 0u; i < IWP_PID_F32_NUM_ADAPTIVE; ++i) {
     /* Conditional integration (beyond the paper, when p->conditional_integration = 1): tau falls as
      * the state grows, so freeze it while saturated high with a falling increment, or low with a
      * rising one. */
-    if (p->conditional_integration != 0u &&
-        ((tau > p->saturation && increment[i] < 0.0f) || (tau < -p->saturation
-            && increment[i] > 0.0f))) {
+    if ((p->conditional_integration != 0u) &&
+        (((tau > p->saturation) && (increment[i] < 0.0f)) ||
+         ((tau < -p->saturation) && (increment[i] > 0.0f)))) {
       increment[i] = 0.0f;
     }
     next[i] = s->adaptive[i];
@@ -770,10 +776,10 @@ uint32_t iwp_pid_f32_step(iwp_pid_f32_state *s, float q1, float q2, float t,
   if (iwp_pid_f32_fabs(q2) > p->max_angle) {
     return iwp_pid_f32_fault(s, IWP_PID_F32_FAULT_ANGLE_RANGE);
   }
-  if (s->primed) {
+  if (s->primed != 0u) {
     const float dt = p->period * (1.0f + (float)s->consecutive_faults);
-    if (iwp_pid_f32_fabs(q1 - s->q_prev[0]) > p->max_pendulum_speed * dt ||
-        iwp_pid_f32_fabs(q2 - s->q_prev[1]) > p->max_wheel_speed * dt) {
+    if ((iwp_pid_f32_fabs(q1 - s->q_prev[0]) > (p->max_pendulum_speed * dt)) ||
+        (iwp_pid_f32_fabs(q2 - s->q_prev[1]) > (p->max_wheel_speed * dt))) {
       return iwp_pid_f32_fault(s, IWP_PID_F32_FAULT_ENCODER_JUMP);
     }
     x[1] = iwp_pid_f32_velocity_estimate(q1, s->q_prev[0], s->dq_est[0], dt, s->lowpass_gain);
@@ -799,14 +805,16 @@ uint32_t iwp_pid_f32_step(iwp_pid_f32_state *s, float q1, float q2, float t,
   } else if (tau < -p->saturation) {
     out->tau = -p->saturation;
     status |= IWP_PID_F32_STATUS_SATURATED;
+  } else {
+    /* within the limits: out->tau = tau */
   }
   for (i = 0u; i < IWP_PID_F32_NUM_ADAPTIVE; ++i) {
     /* Conditional integration (beyond the paper, when p->conditional_integration = 1): tau falls as
      * the state grows, so freeze it while saturated high with a falling increment, or low with a
      * rising one. */
-    if (p->conditional_integration != 0u &&
-        ((tau > p->saturation && increment[i] < 0.0f) || (tau < -p->saturation
-            && increment[i] > 0.0f))) {
+    if ((p->conditional_integration != 0u) &&
+        (((tau > p->saturation) && (increment[i] < 0.0f)) ||
+         ((tau < -p->saturation) && (increment[i] > 0.0f)))) {
       increment[i] = 0.0f;
     }
     next[i] = s->adaptive[i];
@@ -993,14 +1001,16 @@ uint32_t iwp_pid_f32_step_counts(iwp_pid_f32_state *s, int32_t pendulum_count,
   } else if (tau < -p->saturation) {
     out->tau = -p->saturation;
     status |= IWP_PID_F32_STATUS_SATURATED;
+  } else {
+    /* within the limits: out->tau = tau */
   }
   for (i = 0u; i < IWP_PID_F32_NUM_ADAPTIVE; ++i) {
     /* Conditional integration (beyond the paper, when p->conditional_integration = 1): tau falls as
      * the state grows, so freeze it while saturated high with a falling increment, or low with a
      * rising one. */
-    if (p->conditional_integration != 0u &&
-        ((tau > p->saturation && increment[i] < 0.0f) || (tau < -p->saturation
-            && increment[i] > 0.0f))) {
+    if ((p->conditional_integration != 0u) &&
+        (((tau > p->saturation) && (increment[i] < 0.0f)) ||
+         ((tau < -p->saturation) && (increment[i] > 0.0f)))) {
       increment[i] = 0.0f;
     }
     next[i] = s->adaptive[i];

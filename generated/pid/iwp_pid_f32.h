@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   0282cb5d585918b58e87bdd795e33e6afd7d492739188c73b79129945977f649
+ *   98aa02e6c90566c3e5c08998bbd5040697990778af4c430e7a50036f3841ead6
  */
 #ifndef IWP_PID_F32_H
 #define IWP_PID_F32_H
@@ -85,10 +85,10 @@
 extern "C" {
 #endif
 
-#define IWP_PID_F32_NUM_STATE 6 /* x = [q1, q1', q2', qd, qd', qd''] */
-#define IWP_PID_F32_NUM_REF 3 /* ref = [qd, qd', qd''] of (69) */
-#define IWP_PID_F32_NUM_ENCODERS 2 /* encoder angles q1 (pendulum), q2 (wheel) */
-#define IWP_PID_F32_NUM_ADAPTIVE 1 /* z, the integral of (67) */
+#define IWP_PID_F32_NUM_STATE 6u /* x = [q1, q1', q2', qd, qd', qd''] */
+#define IWP_PID_F32_NUM_REF 3u /* ref = [qd, qd', qd''] of (69) */
+#define IWP_PID_F32_NUM_ENCODERS 2u /* encoder angles q1 (pendulum), q2 (wheel) */
+#define IWP_PID_F32_NUM_ADAPTIVE 1u /* z, the integral of (67) */
 
 /* Status bits of every function returning uint32_t. */
 /* the output is the control law's value */

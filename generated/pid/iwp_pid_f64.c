@@ -8,10 +8,11 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   61fda71aefc388b4e680a84ab8b4f7364175b6c779e64785b93da359cdc1716c
+ *   6d1d80c8d8777ce4fd002853c95d9a9101b300e9ef85f389e91728f1c31d6d9f
  */
 #include "iwp_pid_f64.h"
 
+#include <stdbool.h>
 #include <stddef.h>
 
 /* Portable elementary functions in double (f64): plain C99 arithmetic, no libm, written by
@@ -49,16 +50,16 @@ static inline double iwp_pid_f64_from_bits(uint64_t b)
   return u.value;
 }
 
-/* 1 for finite v, 0 for NaN or Inf: from the exponent bits, which no compiler flag can fold away.
- *   */
-static int iwp_pid_f64_finite(double v)
+/* true for finite v, false for NaN or Inf: from the exponent bits, which no compiler flag can fold
+ * away. */
+static bool iwp_pid_f64_finite(double v)
 {
-  return ((iwp_pid_f64_bits(v) & 0x7ff0000000000000ull) != 0x7ff0000000000000ull) ? 1 : 0;
+  return (iwp_pid_f64_bits(v) & 0x7ff0000000000000ull) != 0x7ff0000000000000ull;
 }
 
-static int iwp_pid_f64_isnan(double v)
+static bool iwp_pid_f64_isnan(double v)
 {
-  return ((iwp_pid_f64_bits(v) & 0x7fffffffffffffffull) > 0x7ff0000000000000ull) ? 1 : 0;
+  return (iwp_pid_f64_bits(v) & 0x7fffffffffffffffull) > 0x7ff0000000000000ull;
 }
 
 static double iwp_pid_f64_fabs(double v)
@@ -193,7 +194,7 @@ static double iwp_pid_f64_exp(double x)
   double lo;
   double r;
   double xc;
-  if (iwp_pid_f64_isnan(x) != 0) {
+  if (iwp_pid_f64_isnan(x)) {
     r = x;
   } else {
     xc = (x > 0x1.63p+9) ? 0x1.63p+9 : x;
@@ -402,34 +403,36 @@ void iwp_pid_f64_default_params(iwp_pid_f64_params *p)
 
 uint32_t iwp_pid_f64_check_params(const iwp_pid_f64_params *p)
 {
-  int ok = 1;
-  ok = ok && iwp_pid_f64_finite(p->period) && p->period >= 1.0000000000000001e-05
-      && p->period <= 1.0;
-  ok = ok && iwp_pid_f64_finite(p->saturation) && p->saturation >= 0.001 && p->saturation <= 1000.0;
-  ok = ok && iwp_pid_f64_finite(p->gravity) && p->gravity >= 0.10000000000000001
-      && p->gravity <= 300.0;
-  ok = ok && iwp_pid_f64_finite(p->ref_amplitude) && p->ref_amplitude >= -6.2831853071795862
-      && p->ref_amplitude <= 6.2831853071795862;
-  ok = ok && iwp_pid_f64_finite(p->ref_frequency) && p->ref_frequency >= -1000.0
-      && p->ref_frequency <= 1000.0;
-  ok = ok && iwp_pid_f64_finite(p->ref_offset) && p->ref_offset >= -6.2831853071795862
-      && p->ref_offset <= 6.2831853071795862;
+  bool ok = true;
+  ok = ok && iwp_pid_f64_finite(p->period) && (p->period >= 1.0000000000000001e-05)
+      && (p->period <= 1.0);
+  ok = ok && iwp_pid_f64_finite(p->saturation) && (p->saturation >= 0.001)
+      && (p->saturation <= 1000.0);
+  ok = ok && iwp_pid_f64_finite(p->gravity) && (p->gravity >= 0.10000000000000001)
+      && (p->gravity <= 300.0);
+  ok = ok && iwp_pid_f64_finite(p->ref_amplitude)
+      && (p->ref_amplitude >= -6.2831853071795862) && (p->ref_amplitude <= 6.2831853071795862);
+  ok = ok && iwp_pid_f64_finite(p->ref_frequency) && (p->ref_frequency >= -1000.0)
+      && (p->ref_frequency <= 1000.0);
+  ok = ok && iwp_pid_f64_finite(p->ref_offset) && (p->ref_offset >= -6.2831853071795862)
+      && (p->ref_offset <= 6.2831853071795862);
   ok = ok && iwp_pid_f64_finite(p->velocity_cutoff_hz)
-      && p->velocity_cutoff_hz >= 0.10000000000000001 && p->velocity_cutoff_hz <= 50000.0;
-  ok = ok && iwp_pid_f64_finite(p->max_pendulum_speed) && p->max_pendulum_speed >= 1.0
-      && p->max_pendulum_speed <= 10000.0;
-  ok = ok && iwp_pid_f64_finite(p->max_wheel_speed) && p->max_wheel_speed >= 1.0
-      && p->max_wheel_speed <= 10000.0;
-  ok = ok && iwp_pid_f64_finite(p->max_angle) && p->max_angle >= 1.0 && p->max_angle <= 10000000.0;
-  ok = ok && p->pendulum_counts_per_rev >= 1u && p->pendulum_counts_per_rev <= 16777216u;
-  ok = ok && p->wheel_counts_per_rev >= 1u && p->wheel_counts_per_rev <= 16777216u;
+      && (p->velocity_cutoff_hz >= 0.10000000000000001) && (p->velocity_cutoff_hz <= 50000.0);
+  ok = ok && iwp_pid_f64_finite(p->max_pendulum_speed) && (p->max_pendulum_speed >= 1.0)
+      && (p->max_pendulum_speed <= 10000.0);
+  ok = ok && iwp_pid_f64_finite(p->max_wheel_speed) && (p->max_wheel_speed >= 1.0)
+      && (p->max_wheel_speed <= 10000.0);
+  ok = ok && iwp_pid_f64_finite(p->max_angle) && (p->max_angle >= 1.0)
+      && (p->max_angle <= 10000000.0);
+  ok = ok && (p->pendulum_counts_per_rev >= 1u) && (p->pendulum_counts_per_rev <= 16777216u);
+  ok = ok && (p->wheel_counts_per_rev >= 1u) && (p->wheel_counts_per_rev <= 16777216u);
   /* pendulum_zero_count: any int32_t is valid */
-  ok = ok && p->counter_bits >= 8u && p->counter_bits <= 32u;
-  ok = ok && iwp_pid_f64_finite(p->kp) && p->kp > 0.0 && p->kp <= 100000.0;
-  ok = ok && iwp_pid_f64_finite(p->kd) && p->kd > 0.0 && p->kd <= 10000.0;
-  ok = ok && iwp_pid_f64_finite(p->ki) && p->ki >= 0.0 && p->ki <= 100000.0;
-  ok = ok && iwp_pid_f64_finite(p->alpha) && p->alpha > 0.0 && p->alpha <= 10000.0;
-  ok = ok && p->conditional_integration <= 1u;
+  ok = ok && (p->counter_bits >= 8u) && (p->counter_bits <= 32u);
+  ok = ok && iwp_pid_f64_finite(p->kp) && (p->kp > 0.0) && (p->kp <= 100000.0);
+  ok = ok && iwp_pid_f64_finite(p->kd) && (p->kd > 0.0) && (p->kd <= 10000.0);
+  ok = ok && iwp_pid_f64_finite(p->ki) && (p->ki >= 0.0) && (p->ki <= 100000.0);
+  ok = ok && iwp_pid_f64_finite(p->alpha) && (p->alpha > 0.0) && (p->alpha <= 10000.0);
+  ok = ok && (p->conditional_integration <= 1u);
   /* Nyquist: the velocity low-pass cutoff must be below 1/(2 T) */
   ok = ok && ((p->velocity_cutoff_hz * p->period) < 0.5);
   /* the low-pass gain 1 - exp(-2 pi fc T) ~ 2 pi fc T must stay well above the f32 epsilon
@@ -587,14 +590,16 @@ uint32_t iwp_pid_f64_step_full(iwp_pid_f64_state *s, const double full[IWP_PID_F
   } else if (tau < -p->saturation) {
     out->tau = -p->saturation;
     status |= IWP_PID_F64_STATUS_SATURATED;
+  } else {
+    /* within the limits: out->tau = tau */
   }
   for (i = 0u; i < IWP_PID_F64_NUM_ADAPTIVE; ++i) {
     /* Conditional integration (beyond the paper, when p->conditional_integration = 1): tau falls as
      * the state grows, so freeze it while saturated high with a falling increment, or low with a
      * rising one. */
-    if (p->conditional_integration != 0u &&
-        ((tau > p->saturation && increment[i] < 0.0) || (tau < -p->saturation
-            && increment[i] > 0.0))) {
+    if ((p->conditional_integration != 0u) &&
+        (((tau > p->saturation) && (increment[i] < 0.0)) ||
+         ((tau < -p->saturation) && (increment[i] > 0.0)))) {
       increment[i] = 0.0;
     }
     next[i] = s->adaptive[i];
@@ -653,10 +658,10 @@ uint32_t iwp_pid_f64_step_reference(iwp_pid_f64_state *s, double q1, double q2,
   if (iwp_pid_f64_fabs(q2) > p->max_angle) {
     return iwp_pid_f64_fault(s, IWP_PID_F64_FAULT_ANGLE_RANGE);
   }
-  if (s->primed) {
+  if (s->primed != 0u) {
     const double dt = p->period * (1.0 + (double)s->consecutive_faults);
-    if (iwp_pid_f64_fabs(q1 - s->q_prev[0]) > p->max_pendulum_speed * dt ||
-        iwp_pid_f64_fabs(q2 - s->q_prev[1]) > p->max_wheel_speed * dt) {
+    if ((iwp_pid_f64_fabs(q1 - s->q_prev[0]) > (p->max_pendulum_speed * dt)) ||
+        (iwp_pid_f64_fabs(q2 - s->q_prev[1]) > (p->max_wheel_speed * dt))) {
       return iwp_pid_f64_fault(s, IWP_PID_F64_FAULT_ENCODER_JUMP);
     }
     x[1] = iwp_pid_f64_velocity_estimate(q1, s->q_prev[0], s->dq_est[0], dt, s->lowpass_gain);
@@ -682,14 +687,16 @@ uint32_t iwp_pid_f64_step_reference(iwp_pid_f64_state *s, double q1, double q2,
   } else if (tau < -p->saturation) {
     out->tau = -p->saturation;
     status |= IWP_PID_F64_STATUS_SATURATED;
+  } else {
+    /* within the limits: out->tau = tau */
   }
   for (i = 0u; i < IWP_PID_F64_NUM_ADAPTIVE; ++i) {
     /* Conditional integration (beyond the paper, when p->conditional_integration = 1): tau falls as
      * the state grows, so freeze it while saturated high with a falling increment, or low with a
      * rising one. */
-    if (p->conditional_integration != 0u &&
-        ((tau > p->saturation && increment[i] < 0.0) || (tau < -p->saturation
-            && increment[i] > 0.0))) {
+    if ((p->conditional_integration != 0u) &&
+        (((tau > p->saturation) && (increment[i] < 0.0)) ||
+         ((tau < -p->saturation) && (increment[i] > 0.0)))) {
       increment[i] = 0.0;
     }
     next[i] = s->adaptive[i];
@@ -757,10 +764,10 @@ uint32_t iwp_pid_f64_step(iwp_pid_f64_state *s, double q1, double q2, double t,
   if (iwp_pid_f64_fabs(q2) > p->max_angle) {
     return iwp_pid_f64_fault(s, IWP_PID_F64_FAULT_ANGLE_RANGE);
   }
-  if (s->primed) {
+  if (s->primed != 0u) {
     const double dt = p->period * (1.0 + (double)s->consecutive_faults);
-    if (iwp_pid_f64_fabs(q1 - s->q_prev[0]) > p->max_pendulum_speed * dt ||
-        iwp_pid_f64_fabs(q2 - s->q_prev[1]) > p->max_wheel_speed * dt) {
+    if ((iwp_pid_f64_fabs(q1 - s->q_prev[0]) > (p->max_pendulum_speed * dt)) ||
+        (iwp_pid_f64_fabs(q2 - s->q_prev[1]) > (p->max_wheel_speed * dt))) {
       return iwp_pid_f64_fault(s, IWP_PID_F64_FAULT_ENCODER_JUMP);
     }
     x[1] = iwp_pid_f64_velocity_estimate(q1, s->q_prev[0], s->dq_est[0], dt, s->lowpass_gain);
@@ -786,14 +793,16 @@ uint32_t iwp_pid_f64_step(iwp_pid_f64_state *s, double q1, double q2, double t,
   } else if (tau < -p->saturation) {
     out->tau = -p->saturation;
     status |= IWP_PID_F64_STATUS_SATURATED;
+  } else {
+    /* within the limits: out->tau = tau */
   }
   for (i = 0u; i < IWP_PID_F64_NUM_ADAPTIVE; ++i) {
     /* Conditional integration (beyond the paper, when p->conditional_integration = 1): tau falls as
      * the state grows, so freeze it while saturated high with a falling increment, or low with a
      * rising one. */
-    if (p->conditional_integration != 0u &&
-        ((tau > p->saturation && increment[i] < 0.0) || (tau < -p->saturation
-            && increment[i] > 0.0))) {
+    if ((p->conditional_integration != 0u) &&
+        (((tau > p->saturation) && (increment[i] < 0.0)) ||
+         ((tau < -p->saturation) && (increment[i] > 0.0)))) {
       increment[i] = 0.0;
     }
     next[i] = s->adaptive[i];
@@ -977,14 +986,16 @@ uint32_t iwp_pid_f64_step_counts(iwp_pid_f64_state *s, int32_t pendulum_count,
   } else if (tau < -p->saturation) {
     out->tau = -p->saturation;
     status |= IWP_PID_F64_STATUS_SATURATED;
+  } else {
+    /* within the limits: out->tau = tau */
   }
   for (i = 0u; i < IWP_PID_F64_NUM_ADAPTIVE; ++i) {
     /* Conditional integration (beyond the paper, when p->conditional_integration = 1): tau falls as
      * the state grows, so freeze it while saturated high with a falling increment, or low with a
      * rising one. */
-    if (p->conditional_integration != 0u &&
-        ((tau > p->saturation && increment[i] < 0.0) || (tau < -p->saturation
-            && increment[i] > 0.0))) {
+    if ((p->conditional_integration != 0u) &&
+        (((tau > p->saturation) && (increment[i] < 0.0)) ||
+         ((tau < -p->saturation) && (increment[i] > 0.0)))) {
       increment[i] = 0.0;
     }
     next[i] = s->adaptive[i];

@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   5072766adb9b4c374de3ae21a9445b201eed1fc042a7458f1625985de8067cc6
+ *   54acd4e0f2dca622d787d5da68f5fa6a54e1d9a23f9dd58eca3166199c7c8e0a
  */
 #ifndef IWP_PID_F64_H
 #define IWP_PID_F64_H
@@ -83,10 +83,10 @@
 extern "C" {
 #endif
 
-#define IWP_PID_F64_NUM_STATE 6 /* x = [q1, q1', q2', qd, qd', qd''] */
-#define IWP_PID_F64_NUM_REF 3 /* ref = [qd, qd', qd''] of (69) */
-#define IWP_PID_F64_NUM_ENCODERS 2 /* encoder angles q1 (pendulum), q2 (wheel) */
-#define IWP_PID_F64_NUM_ADAPTIVE 1 /* z, the integral of (67) */
+#define IWP_PID_F64_NUM_STATE 6u /* x = [q1, q1', q2', qd, qd', qd''] */
+#define IWP_PID_F64_NUM_REF 3u /* ref = [qd, qd', qd''] of (69) */
+#define IWP_PID_F64_NUM_ENCODERS 2u /* encoder angles q1 (pendulum), q2 (wheel) */
+#define IWP_PID_F64_NUM_ADAPTIVE 1u /* z, the integral of (67) */
 
 /* Status bits of every function returning uint32_t. */
 /* the output is the control law's value */

@@ -8,10 +8,11 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   12500b54a9b5a1ca8dd2277957d05f6d86c234d8bf9380c067d045763ba43d2e
+ *   cdf0ef16aea5eea420b505a289b464714c363102cc3a0e3442655f6060d39880
  */
 #include "iwp_rac_f32.h"
 
+#include <stdbool.h>
 #include <stddef.h>
 
 /* Portable elementary functions in float (f32): plain C99 arithmetic, no libm, written by
@@ -48,16 +49,16 @@ static inline float iwp_rac_f32_from_bits(uint32_t b)
   return u.value;
 }
 
-/* 1 for finite v, 0 for NaN or Inf: from the exponent bits, which no compiler flag can fold away.
- *   */
-static int iwp_rac_f32_finite(float v)
+/* true for finite v, false for NaN or Inf: from the exponent bits, which no compiler flag can fold
+ * away. */
+static bool iwp_rac_f32_finite(float v)
 {
-  return ((iwp_rac_f32_bits(v) & 0x7f800000u) != 0x7f800000u) ? 1 : 0;
+  return (iwp_rac_f32_bits(v) & 0x7f800000u) != 0x7f800000u;
 }
 
-static int iwp_rac_f32_isnan(float v)
+static bool iwp_rac_f32_isnan(float v)
 {
-  return ((iwp_rac_f32_bits(v) & 0x7fffffffu) > 0x7f800000u) ? 1 : 0;
+  return (iwp_rac_f32_bits(v) & 0x7fffffffu) > 0x7f800000u;
 }
 
 static float iwp_rac_f32_fabs(float v)
@@ -185,7 +186,7 @@ static float iwp_rac_f32_exp(float x)
   float lo;
   float r;
   float xc;
-  if (iwp_rac_f32_isnan(x) != 0) {
+  if (iwp_rac_f32_isnan(x)) {
     r = x;
   } else {
     xc = (x > 0x1.64p+6f) ? 0x1.64p+6f : x;
@@ -424,16 +425,14 @@ uint32_t iwp_rac_f32_set_adaptive(iwp_rac_f32_state *s,
   return IWP_RAC_F32_STATUS_OK;
 }
 
-static const float iwp_rac_f32_default_gamma[IWP_RAC_F32_NUM_ADAPTIVE] = {
-0.00999999978f, 9.99999975e-06f, 9.99999975e-06f, 1.0f
-};
-
-static const float iwp_rac_f32_default_theta_hat0[IWP_RAC_F32_NUM_ADAPTIVE] = {
-0.0f, 0.0f, 0.0f, 0.0f
-};
-
 void iwp_rac_f32_default_params(iwp_rac_f32_params *p)
 {
+  static const float iwp_rac_f32_default_gamma[IWP_RAC_F32_NUM_ADAPTIVE] = {
+    0.00999999978f, 9.99999975e-06f, 9.99999975e-06f, 1.0f
+  };
+  static const float iwp_rac_f32_default_theta_hat0[IWP_RAC_F32_NUM_ADAPTIVE] = {
+    0.0f, 0.0f, 0.0f, 0.0f
+  };
   uint32_t i;
   p->period = 0.00100000005f;
   p->saturation = 10.0f;
@@ -463,40 +462,41 @@ void iwp_rac_f32_default_params(iwp_rac_f32_params *p)
 
 uint32_t iwp_rac_f32_check_params(const iwp_rac_f32_params *p)
 {
-  int ok = 1;
+  bool ok = true;
   uint32_t i;
-  ok = ok && iwp_rac_f32_finite(p->period) && p->period >= 9.99999975e-06f && p->period <= 1.0f;
-  ok = ok && iwp_rac_f32_finite(p->saturation) && p->saturation >= 0.00100000005f
-      && p->saturation <= 1000.0f;
-  ok = ok && iwp_rac_f32_finite(p->gravity) && p->gravity >= 0.100000001f && p->gravity <= 300.0f;
-  ok = ok && iwp_rac_f32_finite(p->ref_amplitude) && p->ref_amplitude >= -6.28318548f
-      && p->ref_amplitude <= 6.28318548f;
-  ok = ok && iwp_rac_f32_finite(p->ref_frequency) && p->ref_frequency >= -1000.0f
-      && p->ref_frequency <= 1000.0f;
-  ok = ok && iwp_rac_f32_finite(p->ref_offset) && p->ref_offset >= -6.28318548f
-      && p->ref_offset <= 6.28318548f;
+  ok = ok && iwp_rac_f32_finite(p->period) && (p->period >= 9.99999975e-06f) && (p->period <= 1.0f);
+  ok = ok && iwp_rac_f32_finite(p->saturation) && (p->saturation >= 0.00100000005f)
+      && (p->saturation <= 1000.0f);
+  ok = ok && iwp_rac_f32_finite(p->gravity) && (p->gravity >= 0.100000001f)
+      && (p->gravity <= 300.0f);
+  ok = ok && iwp_rac_f32_finite(p->ref_amplitude) && (p->ref_amplitude >= -6.28318548f)
+      && (p->ref_amplitude <= 6.28318548f);
+  ok = ok && iwp_rac_f32_finite(p->ref_frequency) && (p->ref_frequency >= -1000.0f)
+      && (p->ref_frequency <= 1000.0f);
+  ok = ok && iwp_rac_f32_finite(p->ref_offset) && (p->ref_offset >= -6.28318548f)
+      && (p->ref_offset <= 6.28318548f);
   ok = ok && iwp_rac_f32_finite(p->velocity_cutoff_hz)
-      && p->velocity_cutoff_hz >= 0.100000001f && p->velocity_cutoff_hz <= 50000.0f;
-  ok = ok && iwp_rac_f32_finite(p->max_pendulum_speed) && p->max_pendulum_speed >= 1.0f
-      && p->max_pendulum_speed <= 10000.0f;
-  ok = ok && iwp_rac_f32_finite(p->max_wheel_speed) && p->max_wheel_speed >= 1.0f
-      && p->max_wheel_speed <= 10000.0f;
-  ok = ok && iwp_rac_f32_finite(p->max_angle) && p->max_angle >= 1.0f
-      && p->max_angle <= 10000000.0f;
-  ok = ok && p->pendulum_counts_per_rev >= 1u && p->pendulum_counts_per_rev <= 16777216u;
-  ok = ok && p->wheel_counts_per_rev >= 1u && p->wheel_counts_per_rev <= 16777216u;
+      && (p->velocity_cutoff_hz >= 0.100000001f) && (p->velocity_cutoff_hz <= 50000.0f);
+  ok = ok && iwp_rac_f32_finite(p->max_pendulum_speed) && (p->max_pendulum_speed >= 1.0f)
+      && (p->max_pendulum_speed <= 10000.0f);
+  ok = ok && iwp_rac_f32_finite(p->max_wheel_speed) && (p->max_wheel_speed >= 1.0f)
+      && (p->max_wheel_speed <= 10000.0f);
+  ok = ok && iwp_rac_f32_finite(p->max_angle) && (p->max_angle >= 1.0f)
+      && (p->max_angle <= 10000000.0f);
+  ok = ok && (p->pendulum_counts_per_rev >= 1u) && (p->pendulum_counts_per_rev <= 16777216u);
+  ok = ok && (p->wheel_counts_per_rev >= 1u) && (p->wheel_counts_per_rev <= 16777216u);
   /* pendulum_zero_count: any int32_t is valid */
-  ok = ok && p->counter_bits >= 8u && p->counter_bits <= 32u;
-  ok = ok && iwp_rac_f32_finite(p->kp) && p->kp > 0.0f && p->kp <= 100000.0f;
-  ok = ok && iwp_rac_f32_finite(p->kd) && p->kd > 0.0f && p->kd <= 10000.0f;
-  ok = ok && iwp_rac_f32_finite(p->alpha) && p->alpha > 0.0f && p->alpha <= 10000.0f;
-  ok = ok && iwp_rac_f32_finite(p->delta) && p->delta > 0.0f && p->delta <= 1000.0f;
+  ok = ok && (p->counter_bits >= 8u) && (p->counter_bits <= 32u);
+  ok = ok && iwp_rac_f32_finite(p->kp) && (p->kp > 0.0f) && (p->kp <= 100000.0f);
+  ok = ok && iwp_rac_f32_finite(p->kd) && (p->kd > 0.0f) && (p->kd <= 10000.0f);
+  ok = ok && iwp_rac_f32_finite(p->alpha) && (p->alpha > 0.0f) && (p->alpha <= 10000.0f);
+  ok = ok && iwp_rac_f32_finite(p->delta) && (p->delta > 0.0f) && (p->delta <= 1000.0f);
   for (i = 0u; i < IWP_RAC_F32_NUM_ADAPTIVE; ++i) {
-    ok = ok && iwp_rac_f32_finite(p->gamma[i]) && p->gamma[i] > 0.0f && p->gamma[i] <= 10000.0f;
+    ok = ok && iwp_rac_f32_finite(p->gamma[i]) && (p->gamma[i] > 0.0f) && (p->gamma[i] <= 10000.0f);
   }
   for (i = 0u; i < IWP_RAC_F32_NUM_ADAPTIVE; ++i) {
-    ok = ok && iwp_rac_f32_finite(p->theta_hat0[i]) && p->theta_hat0[i] >= -1000.0f
-        && p->theta_hat0[i] <= 1000.0f;
+    ok = ok && iwp_rac_f32_finite(p->theta_hat0[i]) && (p->theta_hat0[i] >= -1000.0f)
+        && (p->theta_hat0[i] <= 1000.0f);
   }
   /* Nyquist: the velocity low-pass cutoff must be below 1/(2 T) */
   ok = ok && ((p->velocity_cutoff_hz * p->period) < 0.5f);
@@ -659,6 +659,8 @@ uint32_t iwp_rac_f32_step_full(iwp_rac_f32_state *s, const float full[IWP_RAC_F3
   } else if (tau < -p->saturation) {
     out->tau = -p->saturation;
     status |= IWP_RAC_F32_STATUS_SATURATED;
+  } else {
+    /* within the limits: out->tau = tau */
   }
   for (i = 0u; i < IWP_RAC_F32_NUM_ADAPTIVE; ++i) {
     next[i] = s->adaptive[i];
@@ -720,10 +722,10 @@ uint32_t iwp_rac_f32_step_reference(iwp_rac_f32_state *s, float q1, float q2,
   if (iwp_rac_f32_fabs(q2) > p->max_angle) {
     return iwp_rac_f32_fault(s, IWP_RAC_F32_FAULT_ANGLE_RANGE);
   }
-  if (s->primed) {
+  if (s->primed != 0u) {
     const float dt = p->period * (1.0f + (float)s->consecutive_faults);
-    if (iwp_rac_f32_fabs(q1 - s->q_prev[0]) > p->max_pendulum_speed * dt ||
-        iwp_rac_f32_fabs(q2 - s->q_prev[1]) > p->max_wheel_speed * dt) {
+    if ((iwp_rac_f32_fabs(q1 - s->q_prev[0]) > (p->max_pendulum_speed * dt)) ||
+        (iwp_rac_f32_fabs(q2 - s->q_prev[1]) > (p->max_wheel_speed * dt))) {
       return iwp_rac_f32_fault(s, IWP_RAC_F32_FAULT_ENCODER_JUMP);
     }
     x[1] = iwp_rac_f32_velocity_estimate(q1, s->q_prev[0], s->dq_est[0], dt, s->lowpass_gain);
@@ -749,6 +751,8 @@ uint32_t iwp_rac_f32_step_reference(iwp_rac_f32_state *s, float q1, float q2,
   } else if (tau < -p->saturation) {
     out->tau = -p->saturation;
     status |= IWP_RAC_F32_STATUS_SATURATED;
+  } else {
+    /* within the limits: out->tau = tau */
   }
   for (i = 0u; i < IWP_RAC_F32_NUM_ADAPTIVE; ++i) {
     next[i] = s->adaptive[i];
@@ -819,10 +823,10 @@ uint32_t iwp_rac_f32_step(iwp_rac_f32_state *s, float q1, float q2, float t,
   if (iwp_rac_f32_fabs(q2) > p->max_angle) {
     return iwp_rac_f32_fault(s, IWP_RAC_F32_FAULT_ANGLE_RANGE);
   }
-  if (s->primed) {
+  if (s->primed != 0u) {
     const float dt = p->period * (1.0f + (float)s->consecutive_faults);
-    if (iwp_rac_f32_fabs(q1 - s->q_prev[0]) > p->max_pendulum_speed * dt ||
-        iwp_rac_f32_fabs(q2 - s->q_prev[1]) > p->max_wheel_speed * dt) {
+    if ((iwp_rac_f32_fabs(q1 - s->q_prev[0]) > (p->max_pendulum_speed * dt)) ||
+        (iwp_rac_f32_fabs(q2 - s->q_prev[1]) > (p->max_wheel_speed * dt))) {
       return iwp_rac_f32_fault(s, IWP_RAC_F32_FAULT_ENCODER_JUMP);
     }
     x[1] = iwp_rac_f32_velocity_estimate(q1, s->q_prev[0], s->dq_est[0], dt, s->lowpass_gain);
@@ -848,6 +852,8 @@ uint32_t iwp_rac_f32_step(iwp_rac_f32_state *s, float q1, float q2, float t,
   } else if (tau < -p->saturation) {
     out->tau = -p->saturation;
     status |= IWP_RAC_F32_STATUS_SATURATED;
+  } else {
+    /* within the limits: out->tau = tau */
   }
   for (i = 0u; i < IWP_RAC_F32_NUM_ADAPTIVE; ++i) {
     next[i] = s->adaptive[i];
@@ -1034,6 +1040,8 @@ uint32_t iwp_rac_f32_step_counts(iwp_rac_f32_state *s, int32_t pendulum_count,
   } else if (tau < -p->saturation) {
     out->tau = -p->saturation;
     status |= IWP_RAC_F32_STATUS_SATURATED;
+  } else {
+    /* within the limits: out->tau = tau */
   }
   for (i = 0u; i < IWP_RAC_F32_NUM_ADAPTIVE; ++i) {
     next[i] = s->adaptive[i];

@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   999ebee5e817dd6c8782f2bd82e7e51349c350b14156da86f6f5fa6599e7f695
+ *   df1be9a830212620972a59c2200f873dfd0a73328d3636faae7497b129d50ae6
  */
 #ifndef IWP_RAC_F32_H
 #define IWP_RAC_F32_H
@@ -84,10 +84,10 @@
 extern "C" {
 #endif
 
-#define IWP_RAC_F32_NUM_STATE 6 /* x = [q1, q1', q2', qd, qd', qd''] */
-#define IWP_RAC_F32_NUM_REF 3 /* ref = [qd, qd', qd''] of (69) */
-#define IWP_RAC_F32_NUM_ENCODERS 2 /* encoder angles q1 (pendulum), q2 (wheel) */
-#define IWP_RAC_F32_NUM_ADAPTIVE 4 /* theta_hat1..theta_hat4 (60) */
+#define IWP_RAC_F32_NUM_STATE 6u /* x = [q1, q1', q2', qd, qd', qd''] */
+#define IWP_RAC_F32_NUM_REF 3u /* ref = [qd, qd', qd''] of (69) */
+#define IWP_RAC_F32_NUM_ENCODERS 2u /* encoder angles q1 (pendulum), q2 (wheel) */
+#define IWP_RAC_F32_NUM_ADAPTIVE 4u /* theta_hat1..theta_hat4 (60) */
 
 /* Status bits of every function returning uint32_t. */
 /* the output is the control law's value */

@@ -8,10 +8,11 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   92f3a2f8ba7577f16230f10f68f6ea7519d469006c5b6993e3abf9b58e7ef42a
+ *   4a1c3329fd86ba0f81dceb30d3db324a7e6e824b0584d9c549305d00c9a883ec
  */
 #include "iwp_rac_f64.h"
 
+#include <stdbool.h>
 #include <stddef.h>
 
 /* Portable elementary functions in double (f64): plain C99 arithmetic, no libm, written by
@@ -49,16 +50,16 @@ static inline double iwp_rac_f64_from_bits(uint64_t b)
   return u.value;
 }
 
-/* 1 for finite v, 0 for NaN or Inf: from the exponent bits, which no compiler flag can fold away.
- *   */
-static int iwp_rac_f64_finite(double v)
+/* true for finite v, false for NaN or Inf: from the exponent bits, which no compiler flag can fold
+ * away. */
+static bool iwp_rac_f64_finite(double v)
 {
-  return ((iwp_rac_f64_bits(v) & 0x7ff0000000000000ull) != 0x7ff0000000000000ull) ? 1 : 0;
+  return (iwp_rac_f64_bits(v) & 0x7ff0000000000000ull) != 0x7ff0000000000000ull;
 }
 
-static int iwp_rac_f64_isnan(double v)
+static bool iwp_rac_f64_isnan(double v)
 {
-  return ((iwp_rac_f64_bits(v) & 0x7fffffffffffffffull) > 0x7ff0000000000000ull) ? 1 : 0;
+  return (iwp_rac_f64_bits(v) & 0x7fffffffffffffffull) > 0x7ff0000000000000ull;
 }
 
 static double iwp_rac_f64_fabs(double v)
@@ -193,7 +194,7 @@ static double iwp_rac_f64_exp(double x)
   double lo;
   double r;
   double xc;
-  if (iwp_rac_f64_isnan(x) != 0) {
+  if (iwp_rac_f64_isnan(x)) {
     r = x;
   } else {
     xc = (x > 0x1.63p+9) ? 0x1.63p+9 : x;
@@ -419,16 +420,14 @@ uint32_t iwp_rac_f64_set_adaptive(iwp_rac_f64_state *s,
   return IWP_RAC_F64_STATUS_OK;
 }
 
-static const double iwp_rac_f64_default_gamma[IWP_RAC_F64_NUM_ADAPTIVE] = {
-0.01, 1.0000000000000001e-05, 1.0000000000000001e-05, 1.0
-};
-
-static const double iwp_rac_f64_default_theta_hat0[IWP_RAC_F64_NUM_ADAPTIVE] = {
-0.0, 0.0, 0.0, 0.0
-};
-
 void iwp_rac_f64_default_params(iwp_rac_f64_params *p)
 {
+  static const double iwp_rac_f64_default_gamma[IWP_RAC_F64_NUM_ADAPTIVE] = {
+    0.01, 1.0000000000000001e-05, 1.0000000000000001e-05, 1.0
+  };
+  static const double iwp_rac_f64_default_theta_hat0[IWP_RAC_F64_NUM_ADAPTIVE] = {
+    0.0, 0.0, 0.0, 0.0
+  };
   uint32_t i;
   p->period = 0.001;
   p->saturation = 10.0;
@@ -458,40 +457,42 @@ void iwp_rac_f64_default_params(iwp_rac_f64_params *p)
 
 uint32_t iwp_rac_f64_check_params(const iwp_rac_f64_params *p)
 {
-  int ok = 1;
+  bool ok = true;
   uint32_t i;
-  ok = ok && iwp_rac_f64_finite(p->period) && p->period >= 1.0000000000000001e-05
-      && p->period <= 1.0;
-  ok = ok && iwp_rac_f64_finite(p->saturation) && p->saturation >= 0.001 && p->saturation <= 1000.0;
-  ok = ok && iwp_rac_f64_finite(p->gravity) && p->gravity >= 0.10000000000000001
-      && p->gravity <= 300.0;
-  ok = ok && iwp_rac_f64_finite(p->ref_amplitude) && p->ref_amplitude >= -6.2831853071795862
-      && p->ref_amplitude <= 6.2831853071795862;
-  ok = ok && iwp_rac_f64_finite(p->ref_frequency) && p->ref_frequency >= -1000.0
-      && p->ref_frequency <= 1000.0;
-  ok = ok && iwp_rac_f64_finite(p->ref_offset) && p->ref_offset >= -6.2831853071795862
-      && p->ref_offset <= 6.2831853071795862;
+  ok = ok && iwp_rac_f64_finite(p->period) && (p->period >= 1.0000000000000001e-05)
+      && (p->period <= 1.0);
+  ok = ok && iwp_rac_f64_finite(p->saturation) && (p->saturation >= 0.001)
+      && (p->saturation <= 1000.0);
+  ok = ok && iwp_rac_f64_finite(p->gravity) && (p->gravity >= 0.10000000000000001)
+      && (p->gravity <= 300.0);
+  ok = ok && iwp_rac_f64_finite(p->ref_amplitude)
+      && (p->ref_amplitude >= -6.2831853071795862) && (p->ref_amplitude <= 6.2831853071795862);
+  ok = ok && iwp_rac_f64_finite(p->ref_frequency) && (p->ref_frequency >= -1000.0)
+      && (p->ref_frequency <= 1000.0);
+  ok = ok && iwp_rac_f64_finite(p->ref_offset) && (p->ref_offset >= -6.2831853071795862)
+      && (p->ref_offset <= 6.2831853071795862);
   ok = ok && iwp_rac_f64_finite(p->velocity_cutoff_hz)
-      && p->velocity_cutoff_hz >= 0.10000000000000001 && p->velocity_cutoff_hz <= 50000.0;
-  ok = ok && iwp_rac_f64_finite(p->max_pendulum_speed) && p->max_pendulum_speed >= 1.0
-      && p->max_pendulum_speed <= 10000.0;
-  ok = ok && iwp_rac_f64_finite(p->max_wheel_speed) && p->max_wheel_speed >= 1.0
-      && p->max_wheel_speed <= 10000.0;
-  ok = ok && iwp_rac_f64_finite(p->max_angle) && p->max_angle >= 1.0 && p->max_angle <= 10000000.0;
-  ok = ok && p->pendulum_counts_per_rev >= 1u && p->pendulum_counts_per_rev <= 16777216u;
-  ok = ok && p->wheel_counts_per_rev >= 1u && p->wheel_counts_per_rev <= 16777216u;
+      && (p->velocity_cutoff_hz >= 0.10000000000000001) && (p->velocity_cutoff_hz <= 50000.0);
+  ok = ok && iwp_rac_f64_finite(p->max_pendulum_speed) && (p->max_pendulum_speed >= 1.0)
+      && (p->max_pendulum_speed <= 10000.0);
+  ok = ok && iwp_rac_f64_finite(p->max_wheel_speed) && (p->max_wheel_speed >= 1.0)
+      && (p->max_wheel_speed <= 10000.0);
+  ok = ok && iwp_rac_f64_finite(p->max_angle) && (p->max_angle >= 1.0)
+      && (p->max_angle <= 10000000.0);
+  ok = ok && (p->pendulum_counts_per_rev >= 1u) && (p->pendulum_counts_per_rev <= 16777216u);
+  ok = ok && (p->wheel_counts_per_rev >= 1u) && (p->wheel_counts_per_rev <= 16777216u);
   /* pendulum_zero_count: any int32_t is valid */
-  ok = ok && p->counter_bits >= 8u && p->counter_bits <= 32u;
-  ok = ok && iwp_rac_f64_finite(p->kp) && p->kp > 0.0 && p->kp <= 100000.0;
-  ok = ok && iwp_rac_f64_finite(p->kd) && p->kd > 0.0 && p->kd <= 10000.0;
-  ok = ok && iwp_rac_f64_finite(p->alpha) && p->alpha > 0.0 && p->alpha <= 10000.0;
-  ok = ok && iwp_rac_f64_finite(p->delta) && p->delta > 0.0 && p->delta <= 1000.0;
+  ok = ok && (p->counter_bits >= 8u) && (p->counter_bits <= 32u);
+  ok = ok && iwp_rac_f64_finite(p->kp) && (p->kp > 0.0) && (p->kp <= 100000.0);
+  ok = ok && iwp_rac_f64_finite(p->kd) && (p->kd > 0.0) && (p->kd <= 10000.0);
+  ok = ok && iwp_rac_f64_finite(p->alpha) && (p->alpha > 0.0) && (p->alpha <= 10000.0);
+  ok = ok && iwp_rac_f64_finite(p->delta) && (p->delta > 0.0) && (p->delta <= 1000.0);
   for (i = 0u; i < IWP_RAC_F64_NUM_ADAPTIVE; ++i) {
-    ok = ok && iwp_rac_f64_finite(p->gamma[i]) && p->gamma[i] > 0.0 && p->gamma[i] <= 10000.0;
+    ok = ok && iwp_rac_f64_finite(p->gamma[i]) && (p->gamma[i] > 0.0) && (p->gamma[i] <= 10000.0);
   }
   for (i = 0u; i < IWP_RAC_F64_NUM_ADAPTIVE; ++i) {
-    ok = ok && iwp_rac_f64_finite(p->theta_hat0[i]) && p->theta_hat0[i] >= -1000.0
-        && p->theta_hat0[i] <= 1000.0;
+    ok = ok && iwp_rac_f64_finite(p->theta_hat0[i]) && (p->theta_hat0[i] >= -1000.0)
+        && (p->theta_hat0[i] <= 1000.0);
   }
   /* Nyquist: the velocity low-pass cutoff must be below 1/(2 T) */
   ok = ok && ((p->velocity_cutoff_hz * p->period) < 0.5);
@@ -652,6 +653,8 @@ uint32_t iwp_rac_f64_step_full(iwp_rac_f64_state *s, const double full[IWP_RAC_F
   } else if (tau < -p->saturation) {
     out->tau = -p->saturation;
     status |= IWP_RAC_F64_STATUS_SATURATED;
+  } else {
+    /* within the limits: out->tau = tau */
   }
   for (i = 0u; i < IWP_RAC_F64_NUM_ADAPTIVE; ++i) {
     next[i] = s->adaptive[i];
@@ -710,10 +713,10 @@ uint32_t iwp_rac_f64_step_reference(iwp_rac_f64_state *s, double q1, double q2,
   if (iwp_rac_f64_fabs(q2) > p->max_angle) {
     return iwp_rac_f64_fault(s, IWP_RAC_F64_FAULT_ANGLE_RANGE);
   }
-  if (s->primed) {
+  if (s->primed != 0u) {
     const double dt = p->period * (1.0 + (double)s->consecutive_faults);
-    if (iwp_rac_f64_fabs(q1 - s->q_prev[0]) > p->max_pendulum_speed * dt ||
-        iwp_rac_f64_fabs(q2 - s->q_prev[1]) > p->max_wheel_speed * dt) {
+    if ((iwp_rac_f64_fabs(q1 - s->q_prev[0]) > (p->max_pendulum_speed * dt)) ||
+        (iwp_rac_f64_fabs(q2 - s->q_prev[1]) > (p->max_wheel_speed * dt))) {
       return iwp_rac_f64_fault(s, IWP_RAC_F64_FAULT_ENCODER_JUMP);
     }
     x[1] = iwp_rac_f64_velocity_estimate(q1, s->q_prev[0], s->dq_est[0], dt, s->lowpass_gain);
@@ -739,6 +742,8 @@ uint32_t iwp_rac_f64_step_reference(iwp_rac_f64_state *s, double q1, double q2,
   } else if (tau < -p->saturation) {
     out->tau = -p->saturation;
     status |= IWP_RAC_F64_STATUS_SATURATED;
+  } else {
+    /* within the limits: out->tau = tau */
   }
   for (i = 0u; i < IWP_RAC_F64_NUM_ADAPTIVE; ++i) {
     next[i] = s->adaptive[i];
@@ -806,10 +811,10 @@ uint32_t iwp_rac_f64_step(iwp_rac_f64_state *s, double q1, double q2, double t,
   if (iwp_rac_f64_fabs(q2) > p->max_angle) {
     return iwp_rac_f64_fault(s, IWP_RAC_F64_FAULT_ANGLE_RANGE);
   }
-  if (s->primed) {
+  if (s->primed != 0u) {
     const double dt = p->period * (1.0 + (double)s->consecutive_faults);
-    if (iwp_rac_f64_fabs(q1 - s->q_prev[0]) > p->max_pendulum_speed * dt ||
-        iwp_rac_f64_fabs(q2 - s->q_prev[1]) > p->max_wheel_speed * dt) {
+    if ((iwp_rac_f64_fabs(q1 - s->q_prev[0]) > (p->max_pendulum_speed * dt)) ||
+        (iwp_rac_f64_fabs(q2 - s->q_prev[1]) > (p->max_wheel_speed * dt))) {
       return iwp_rac_f64_fault(s, IWP_RAC_F64_FAULT_ENCODER_JUMP);
     }
     x[1] = iwp_rac_f64_velocity_estimate(q1, s->q_prev[0], s->dq_est[0], dt, s->lowpass_gain);
@@ -835,6 +840,8 @@ uint32_t iwp_rac_f64_step(iwp_rac_f64_state *s, double q1, double q2, double t,
   } else if (tau < -p->saturation) {
     out->tau = -p->saturation;
     status |= IWP_RAC_F64_STATUS_SATURATED;
+  } else {
+    /* within the limits: out->tau = tau */
   }
   for (i = 0u; i < IWP_RAC_F64_NUM_ADAPTIVE; ++i) {
     next[i] = s->adaptive[i];
@@ -1018,6 +1025,8 @@ uint32_t iwp_rac_f64_step_counts(iwp_rac_f64_state *s, int32_t pendulum_count,
   } else if (tau < -p->saturation) {
     out->tau = -p->saturation;
     status |= IWP_RAC_F64_STATUS_SATURATED;
+  } else {
+    /* within the limits: out->tau = tau */
   }
   for (i = 0u; i < IWP_RAC_F64_NUM_ADAPTIVE; ++i) {
     next[i] = s->adaptive[i];

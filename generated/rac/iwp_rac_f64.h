@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   6f3d8b4d9776e7e618abf4e135486400a1c8b02264c6ab30bd14febf2dd3071a
+ *   ff9c01e46980b70ce81a59fa19b1b7c8288909427992f4a56f4aa22b7451ce6d
  */
 #ifndef IWP_RAC_F64_H
 #define IWP_RAC_F64_H
@@ -81,10 +81,10 @@
 extern "C" {
 #endif
 
-#define IWP_RAC_F64_NUM_STATE 6 /* x = [q1, q1', q2', qd, qd', qd''] */
-#define IWP_RAC_F64_NUM_REF 3 /* ref = [qd, qd', qd''] of (69) */
-#define IWP_RAC_F64_NUM_ENCODERS 2 /* encoder angles q1 (pendulum), q2 (wheel) */
-#define IWP_RAC_F64_NUM_ADAPTIVE 4 /* theta_hat1..theta_hat4 (60) */
+#define IWP_RAC_F64_NUM_STATE 6u /* x = [q1, q1', q2', qd, qd', qd''] */
+#define IWP_RAC_F64_NUM_REF 3u /* ref = [qd, qd', qd''] of (69) */
+#define IWP_RAC_F64_NUM_ENCODERS 2u /* encoder angles q1 (pendulum), q2 (wheel) */
+#define IWP_RAC_F64_NUM_ADAPTIVE 4u /* theta_hat1..theta_hat4 (60) */
 
 /* Status bits of every function returning uint32_t. */
 /* the output is the control law's value */

@@ -100,7 +100,7 @@ def shim(precision, folder):
              " * libm's names, for controllers generated before the templates call it directly. */",
              f"#ifndef IWP_PORTABLE_SHIM_{precision.upper()}_H", f"#define IWP_PORTABLE_SHIM_{precision.upper()}_H",
              portable_math.render_guard(), "#include <math.h> /* first, so its declarations keep libm's names */",
-             "#include <stdint.h>", "#include <string.h>",
+             "#include <stdbool.h>", "#include <stdint.h>", "#include <string.h>",
              "#pragma GCC diagnostic push", "#pragma GCC diagnostic ignored \"-Wunused-function\"",
              portable_math.render(prefix, precision, names), "#pragma GCC diagnostic pop"]
     lines += [f"#define {n}{suffix} {prefix}_{n}" for n in names]

@@ -1,10 +1,10 @@
 """MISRA C:2012 as far as cppcheck's misra addon checks it, on the generated controllers (both
 precisions) and on the portable math (codegen/portable_math.py, every function emitted).
 
-The deviations (rule, where, why) live in codegen/misra_deviations.toml; [[deviation]] becomes
-cppcheck's suppression list (--suppressions-list), [[pending]] lists the findings still to be
-fixed in the templates, with their count per controller. `findings()` gives what cppcheck reports
-beyond the deviations; tests/test_misra.py asserts it equals the pending list exactly.
+The deviations (rule, where, why) live in codegen/misra_deviations.toml; each [[deviation]]
+becomes a line of cppcheck's suppression list (--suppressions-list). `findings()` gives what
+cppcheck reports beyond the deviations; tests/test_misra.py asserts there is none, and the
+command exits 1 when there is any.
 
     python tests/firmware/misra.py [--report results/misra.md]
 """
@@ -39,11 +39,15 @@ def deviations(path=DEVIATIONS):
         data = tomllib.loads(Path(path).read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as error:
         raise MisraError(f"{path}: not valid TOML: {error}") from error
-    for section, needed in (("deviation", ("rule", "where", "why")), ("pending", ("rule", "counts", "fix"))):
-        for i, entry in enumerate(data.get(section, [])):
-            missing = [k for k in needed if not entry.get(k)]
-            if missing:
-                raise MisraError(f"{path}: [[{section}]] #{i + 1} ({entry.get('rule', '?')}) lacks {', '.join(missing)}")
+    unknown = sorted(set(data) - {"deviation"})
+    if unknown:
+        raise MisraError(f"{path}: unknown section {', '.join(unknown)}: expected only [[deviation]] entries "
+                         "(rule, where, why); a finding is either deviated or fixed in the templates")
+    for i, entry in enumerate(data.get("deviation", [])):
+        missing = [k for k in ("rule", "where", "why") if not entry.get(k)]
+        if missing:
+            raise MisraError(f"{path}: [[deviation]] #{i + 1} ({entry.get('rule', '?')}) lacks {', '.join(missing)}")
+    data.setdefault("deviation", [])
     return data
 
 
@@ -81,12 +85,12 @@ def portable_math_unit(precision, folder):
     p = f"iwp_pm_{precision}"
     header = folder / f"portable_math_{precision}.h"  # not matched by the controllers' *iwp_* deviations
     header.write_text("\n".join([f"#ifndef {p.upper()}_H", f"#define {p.upper()}_H", portable_math.render_guard(),
-                                 "#include <stdint.h>", portable_math.render(p, precision), "#endif", ""]))
+                                 "#include <stdbool.h>", "#include <stdint.h>", portable_math.render(p, precision), "#endif", ""]))
     unit = folder / f"portable_math_{precision}_use.c"
     unit.write_text(f'#include "portable_math_{precision}.h"\n{real} {p}_use({real} x);\n'
                     f"{real} {p}_use({real} x)\n{{\n  {real} r = {p}_sin(x) + {p}_cos(x);\n"
                     f"  r = r + {p}_tanh(x) + {p}_exp(x) + {p}_fabs(x);\n"
-                    f"  return ({p}_finite(r) != 0) ? r : ({real})0;\n}}\n")
+                    f"  return {p}_finite(r) ? r : ({real})0;\n}}\n")
     return unit
 
 
@@ -110,18 +114,8 @@ def findings(folder=BUILD, *, suppress=True):
     return result
 
 
-def expected_pending():
-    """{file name: Counter(rule)} the pending template fixes account for."""
-    expected = {}
-    for entry in deviations().get("pending", []):
-        for key, count in entry["counts"].items():
-            controller, _, only = key.rpartition("_") if key.endswith(PRECISIONS) else (key, "", "")
-            if controller not in CONTROLLER_NAMES:
-                raise MisraError(f"{DEVIATIONS}: pending {entry['rule']}: unknown controller {key!r}")
-            for precision in PRECISIONS:
-                if count and only in ("", precision):
-                    expected.setdefault(f"iwp_{controller}_{precision}.c", collections.Counter())[entry["rule"]] += count
-    return expected
+def _rule_key(rule):
+    return tuple(int(part) for part in rule.split("."))
 
 
 def report(raw, left, data):
@@ -130,16 +124,15 @@ def report(raw, left, data):
              + subprocess.run(["cppcheck", "--version"], capture_output=True, text=True).stdout.strip()
              + ". Deviations: codegen/misra_deviations.toml (used as the suppression list). "
              "The portable math is checked through a unit that uses every function.", "",
-             "| file | findings | beyond the deviations | by rule (beyond) |", "|---|---|---|---|"]
+             "| file | findings | by rule | beyond the deviations | by rule (beyond) |", "|---|---|---|---|---|"]
+
+    def by_rule(counts):
+        return ", ".join(f"{r} x{n}" for r, n in sorted(counts.items(), key=lambda i: _rule_key(i[0]))) or "-"
     for name in sorted(raw):
-        by_rule = ", ".join(f"{r} x{n}" for r, n in sorted(left.get(name, {}).items())) or "-"
-        lines.append(f"| {name} | {sum(raw[name].values())} | {sum(left.get(name, {}).values())} | {by_rule} |")
+        lines.append(f"| {name} | {sum(raw[name].values())} | {by_rule(raw[name])} | "
+                     f"{sum(left.get(name, {}).values())} | {by_rule(left.get(name, {}))} |")
     lines += ["", "## Deviations", "", "| rule | where | why |", "|---|---|---|"]
     lines += [f"| {d['rule']} | `{d['where']}` | {d['why']} |" for d in data["deviation"]]
-    lines += ["", "## Pending template fixes (codegen/templates/controller.c.j2)", "", "| rule | per controller | fix |",
-              "|---|---|---|"]
-    lines += [f"| {p['rule']} | {', '.join(f'{c} {n}' for c, n in p['counts'].items())} | {p['fix']} |"
-              for p in data.get("pending", [])]
     return "\n".join(lines) + "\n"
 
 
@@ -154,10 +147,9 @@ def main(argv=None):
               f"{dict(sorted(left[name].items()))}")
     if args.report:
         Path(args.report).write_text(report(raw, left, deviations()), encoding="utf-8")
-    unexplained = {n: c - expected_pending().get(n, collections.Counter()) for n, c in left.items()}
-    unexplained = {n: c for n, c in unexplained.items() if c}
+    unexplained = {n: dict(sorted(c.items())) for n, c in left.items() if c}
     if unexplained:
-        print(f"misra: findings neither deviated nor pending: {unexplained}", file=sys.stderr)
+        print(f"misra: findings beyond the deviations: {unexplained}", file=sys.stderr)
         return 1
     return 0
 
