@@ -14,6 +14,8 @@ and the fault contract. `SPEC_VERSION` changes whenever the meaning of a field d
 import json
 import math
 
+from derive import measurement, reference
+
 from . import controllers as controllers_module, param_ranges
 
 SPEC_VERSION = 2  # 2: one step kernel per controller (step_plan.calls with results)
@@ -61,8 +63,9 @@ FAULT_CONTRACT = {
               "and swaps in new parameters between steps, keeping the estimator and the adaptive "
               "states; on FAULT_BAD_PARAMS the state is left as it was.",
     # the state fields a successful _set_params may change: the params and what is derived from
-    # them (the low-pass gain; _step_counts' rad per count, q1 window and NCO step)
-    "set_params_moves": ["params", "lowpass_gain", "count_scale", "pendulum_window_low", "ref_phase_increment"],
+    # them (the low-pass gain; _step_counts' rad per count, q1 window, NCO step and its omega)
+    "set_params_moves": ["params", "lowpass_gain", "count_scale", "pendulum_window_low", "ref_phase_increment",
+                         "ref_frequency_nco"],
 }
 
 
@@ -132,6 +135,8 @@ def state_layout(c, compensated):
                       "b + pi) q1 is reduced to, from params"),
                _field("ref_phase_increment", "uint32_t", "the NCO's phase step per tick, "
                       "round(omega T 2^32 / (2 pi)) in two's complement, from params"),
+               _field("ref_frequency_nco", "real", "the omega the NCO realises, 2 pi increment / (2^32 T) "
+                      "(rad/s), from params: qd' and qd'' of _step_counts use it"),
                _field("ref_phase", "uint32_t", "the NCO's phase at the last committed tick (2^32 is one "
                       "cycle of (69), so it wraps exactly)"),
                _field("tick_prev", "uint32_t", "the last committed tick (_step_counts)"),
@@ -184,17 +189,18 @@ def _call(call):
     return {"kernel": call.kernel, "args": list(call.args), "results": list(call.results)}
 
 
-PHASE_BITS = 32  # the NCO's phase is a uint32_t: 2^32 is one cycle of (69)
+PHASE_BITS = reference.PHASE_BITS
 
 
 def nco(omega, period, backend):
     """The tick NCO as the C computes it (per-operation rounding in the build's precision, no
-    contraction): the phase increment and the realised frequency against the configured one."""
+    contraction): the phase increment and the realised frequency (derive/reference.py, which the
+    C's nco_frequency kernel evaluates too) against the configured one."""
     import numpy as np
     f = np.float32 if backend.real == "float" else np.float64
     scaled = f(f(f(f(omega) * f(period)) * f(1.0 / (2.0 * math.pi))) * f(2.0 ** PHASE_BITS))
     n = int(f(scaled + f(0.5))) if scaled >= 0 else -int(f(f(0.5) - scaled))
-    realised = n * 2.0 * math.pi / (2.0 ** PHASE_BITS * period)
+    realised = float(reference.nco_realised_frequency().subs({reference.phase_step: n, measurement.period: period}))
     return {"phase_bits": PHASE_BITS, "increment": n % 2 ** PHASE_BITS, "increment_signed": n,
             "frequency": omega, "realised_frequency": realised, "frequency_error": realised - omega,
             "quantisation_bound": math.pi / (2.0 ** PHASE_BITS * period),

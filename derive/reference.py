@@ -3,17 +3,28 @@ from functools import lru_cache
 
 import sympy as sp
 
+from .measurement import period
 from .symbols import t
 
 amplitude, frequency, offset = sp.symbols("a omega b", real=True)
 phase = sp.Symbol("phi", real=True)  # phi = omega t, the NCO's angle
+PHASE_BITS = 32  # the tick NCO's phase is a uint32_t: 2^32 is one cycle of (69)
+phase_step = sp.Symbol("n", integer=True)  # the NCO's phase step per period T, in 2^-32 cycles
 
 
 def eq69_reference_of_phase():
     """(69) with omega t = phi: qd = a sin(phi) + b, qd' = a omega cos(phi), qd'' = -a omega^2
     sin(phi). The same expressions as eq69_reference, so a phase kept exactly (an integer phase
-    accumulator) gives the reference at any time without forming omega t."""
+    accumulator) gives the reference at any time without forming omega t. With the NCO's phase,
+    omega is the NCO's realised frequency (nco_realised_frequency), so qd' and qd'' are the
+    derivatives of qd along the phase it actually advances."""
     return eq69_reference().subs(t, phase / frequency)
+
+
+def nco_realised_frequency():
+    """The omega of (69) the tick NCO realises: its phase advances by exactly 2 pi n / 2^32 per
+    period T (n = round(omega T 2^32 / (2 pi)), so within pi / (2^32 T) of the configured omega)."""
+    return 2 * sp.pi * phase_step / (2 ** PHASE_BITS * period)
 
 
 def eq69_reference():

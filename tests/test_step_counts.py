@@ -120,6 +120,12 @@ def test_the_nco_reference_is_the_specs_increment_and_wraps_exactly(c_build):
         nco = spec["reference_nco"]
         assert ctl.state.ref_phase_increment == nco["increment"]
         assert abs(nco["frequency_error"]) <= 2 * nco["quantisation_bound"] + 2e-7 * abs(nco["frequency"])
+        # the realised omega the header states is the one the state keeps (rounded to its precision,
+        # with T in it: in float T itself is 5e-8 off)
+        period = next(p["default"][0] for p in spec["params"] if p["name"] == "period")
+        omega = nco["realised_frequency"]
+        assert omega == pytest.approx(2 * math.pi * nco["increment_signed"] / (2**32 * period), rel=1e-15)
+        assert ctl.state.ref_frequency_nco == pytest.approx(omega, rel=2e-7 if precision == "f32" else 1e-15)
         a, b = ctl.params.ref_amplitude, ctl.params.ref_offset
         tol = 2e-6 if precision == "f32" else 1e-12
         start = 2**32 - 3
@@ -128,8 +134,41 @@ def test_the_nco_reference_is_the_specs_increment_and_wraps_exactly(c_build):
             _, status, out = ctl.step_counts(2000, 0, (start + k) % 2**32)
             phi = 2 * math.pi * ((k * nco["increment"]) % 2**32) / 2**32
             assert out["x"][3] == pytest.approx(a * math.sin(phi) + b, abs=tol)
-            # qd', qd'' use the configured omega (the realised one differs by frequency_error)
-            assert out["x"][4] == pytest.approx(a * nco["frequency"] * math.cos(phi), abs=50 * tol)
+            # qd', qd'' with the realised omega: the derivatives of qd along the phase the NCO advances
+            assert out["x"][4] == pytest.approx(a * omega * math.cos(phi), abs=omega * tol)
+            assert out["x"][5] == pytest.approx(-a * omega**2 * math.sin(phi), abs=omega**2 * tol)
+
+
+def test_qd_derivatives_follow_the_realised_omega_not_the_configured_one(c_build):
+    """In double the configured omega would put qd' off by a (realised - configured) cos(phi),
+    far above rounding: the step's qd' is the realised omega's."""
+    ctl = _controller("f64", "pid")
+    nco = ctl._kind.spec["reference_nco"]
+    a = ctl.params.ref_amplitude
+    ctl.step_counts(2000, 0, 0)
+    _, _, out = ctl.step_counts(2000, 0, 1)  # phi = 2 pi n / 2^32, cos(phi) ~ 1
+    phi = 2 * math.pi * nco["increment"] / 2**32
+    assert abs(a * nco["frequency_error"] * math.cos(phi)) > 1e6 * 1e-15 * abs(a * nco["frequency"])
+    assert out["x"][4] == pytest.approx(a * nco["realised_frequency"] * math.cos(phi), rel=1e-14)
+    assert out["x"][4] != pytest.approx(a * nco["frequency"] * math.cos(phi), rel=1e-9)
+
+
+def test_set_params_recomputes_the_nco_step_and_its_realised_omega(c_build):
+    """The increment and the omega qd' and qd'' use are derived from the params, so a new omega
+    by _set_params moves both (and the fault contract lists both as set_params moves)."""
+    for precision in PRECISIONS:
+        ctl = _controller(precision, "pid")
+        assert {"ref_phase_increment", "ref_frequency_nco"} <= set(
+            ctl._kind.spec["fault_contract"]["set_params_moves"])
+        params = binding.load(precision).default_params("pid")
+        params.ref_frequency = 3.0
+        ctl.set_params(params)  # raises if refused
+        n = ctl.state.ref_phase_increment
+        n = n - 2**32 if n >= 2**31 else n
+        # round(omega T 2^32 / (2 pi)), computed in the build's precision
+        assert abs(n - 3.0 * ctl.params.period * 2**32 / (2 * math.pi)) <= 0.5 + 2e-7 * abs(n)
+        realised = 2 * math.pi * n / (2**32 * ctl.params.period)
+        assert ctl.state.ref_frequency_nco == pytest.approx(realised, rel=2e-7 if precision == "f32" else 1e-15)
 
 
 def test_step_counts_before_init_and_bad_counter_parameters_are_refused(c_build):

@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   8a7845ac92290d485f6cc9535bda99c9883d1e895f299e6a53f27cc639d7d209
+ *   fe2c8b11ba8aeae7f9b3ce4e2976db9eaf5fc6cb36c3bf8335fd641ebc3ab41f
  */
 #include "iwp_nnc_f64.h"
 
@@ -290,14 +290,14 @@ static void iwp_nnc_f64_reference_eq69(double t, const iwp_nnc_f64_params *p,
   ref[2] = w[1];
 }
 
-/* (69): qd, qd', qd'' at the phase phi = omega t (of the tick NCO)
+/* (69): qd, qd', qd'' at the phase phi of the tick NCO, with omega the NCO's realised frequency
  *   ref[0] = ref_amplitude*sin(phase) + ref_offset
- *   ref[1] = ref_amplitude*ref_frequency*cos(phase)
- *   ref[2] = -ref_amplitude*ref_frequency*ref_frequency*sin(phase)
+ *   ref[1] = omega*ref_amplitude*cos(phase)
+ *   ref[2] = -omega*omega*ref_amplitude*sin(phase)
  * 17 CasADi instructions after common-subexpression elimination.
  */
-static void iwp_nnc_f64_reference_phase_eq69(double phase, const iwp_nnc_f64_params *p,
-    double ref[IWP_NNC_F64_NUM_REF])
+static void iwp_nnc_f64_reference_phase_eq69(double phase, double omega,
+    const iwp_nnc_f64_params *p, double ref[IWP_NNC_F64_NUM_REF])
 {
   double w[5];
   w[0] = p->ref_offset;
@@ -307,7 +307,7 @@ static void iwp_nnc_f64_reference_phase_eq69(double phase, const iwp_nnc_f64_par
   w[4] = w[1] * w[3];
   w[0] = w[0] + w[4];
   ref[0] = w[0];
-  w[0] = p->ref_frequency;
+  w[0] = omega;
   w[4] = w[1] * w[0];
   w[2] = iwp_nnc_f64_cos(w[2]);
   w[4] = w[4] * w[2];
@@ -317,6 +317,23 @@ static void iwp_nnc_f64_reference_phase_eq69(double phase, const iwp_nnc_f64_par
   w[1] = w[1] * w[3];
   w[1] = -w[1];
   ref[2] = w[1];
+}
+
+/* (69): the omega the tick NCO realises with its phase step n per period T
+ *   omega = (1.0/2147483648.0)*M_PI*phase_step/period
+ * 6 CasADi instructions after common-subexpression elimination.
+ */
+static double iwp_nnc_f64_nco_frequency(double phase_step, const iwp_nnc_f64_params *p)
+{
+  double w[2];
+  double omega;
+  w[0] = 1.4629180792671596e-09;
+  w[1] = phase_step;
+  w[0] = w[0] * w[1];
+  w[1] = p->period;
+  w[0] = w[0] / w[1];
+  omega = w[0];
+  return omega;
 }
 
 /* NOTES.md measurement chain: a = 1 - exp(-2 pi fc T): first-order low-pass, zero-order-hold
@@ -889,7 +906,8 @@ static void iwp_nnc_f64_restart(iwp_nnc_f64_state *s)
   }
 }
 
-/* What _step_counts derives from the parameters: rad per count, the window of q1, the NCO step. */
+/* What _step_counts derives from the parameters: rad per count, the window of q1, the NCO step
+ * and the omega it realises. */
 static void iwp_nnc_f64_count_setup(iwp_nnc_f64_state *s)
 {
   const iwp_nnc_f64_params *p = &s->params;
@@ -913,6 +931,7 @@ static void iwp_nnc_f64_count_setup(iwp_nnc_f64_state *s)
     n = -(int32_t)(0.5 - scaled);
   }
   s->ref_phase_increment = (uint32_t)n;
+  s->ref_frequency_nco = iwp_nnc_f64_nco_frequency((double)n, p);
 }
 
 uint32_t iwp_nnc_f64_init(iwp_nnc_f64_state *s, const iwp_nnc_f64_params *p)
@@ -1384,7 +1403,7 @@ uint32_t iwp_nnc_f64_step_counts(iwp_nnc_f64_state *s, int32_t pendulum_count,
     centred += (int32_t)counts[0];
   }
   centred += s->pendulum_window_low;
-  iwp_nnc_f64_reference_phase_eq69(iwp_nnc_f64_phase_angle(phase), p, &x[3]);
+  iwp_nnc_f64_reference_phase_eq69(iwp_nnc_f64_phase_angle(phase), s->ref_frequency_nco, p, &x[3]);
   x[0] = (double)centred * s->count_scale[0];
   x[1] = v[0];
   x[2] = v[1];

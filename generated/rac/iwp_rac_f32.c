@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   cdf0ef16aea5eea420b505a289b464714c363102cc3a0e3442655f6060d39880
+ *   d061b6822d1b724131bcc9d93217a57ca2c26bd34236587dd61ed13cf65ed1a4
  */
 #include "iwp_rac_f32.h"
 
@@ -228,13 +228,13 @@ static void iwp_rac_f32_reference_eq69(float t, const iwp_rac_f32_params *p,
   ref[2] = w[1];
 }
 
-/* (69): qd, qd', qd'' at the phase phi = omega t (of the tick NCO)
+/* (69): qd, qd', qd'' at the phase phi of the tick NCO, with omega the NCO's realised frequency
  *   ref[0] = ref_amplitude*sinf(phase) + ref_offset
- *   ref[1] = ref_amplitude*ref_frequency*cosf(phase)
- *   ref[2] = -ref_amplitude*ref_frequency*ref_frequency*sinf(phase)
+ *   ref[1] = omega*ref_amplitude*cosf(phase)
+ *   ref[2] = -omega*omega*ref_amplitude*sinf(phase)
  * 17 CasADi instructions after common-subexpression elimination.
  */
-static void iwp_rac_f32_reference_phase_eq69(float phase, const iwp_rac_f32_params *p,
+static void iwp_rac_f32_reference_phase_eq69(float phase, float omega, const iwp_rac_f32_params *p,
     float ref[IWP_RAC_F32_NUM_REF])
 {
   float w[5];
@@ -245,7 +245,7 @@ static void iwp_rac_f32_reference_phase_eq69(float phase, const iwp_rac_f32_para
   w[4] = w[1] * w[3];
   w[0] = w[0] + w[4];
   ref[0] = w[0];
-  w[0] = p->ref_frequency;
+  w[0] = omega;
   w[4] = w[1] * w[0];
   w[2] = iwp_rac_f32_cos(w[2]);
   w[4] = w[4] * w[2];
@@ -255,6 +255,23 @@ static void iwp_rac_f32_reference_phase_eq69(float phase, const iwp_rac_f32_para
   w[1] = w[1] * w[3];
   w[1] = -w[1];
   ref[2] = w[1];
+}
+
+/* (69): the omega the tick NCO realises with its phase step n per period T
+ *   omega = (1.0f/2147483648.0f)*M_PI*phase_step/period
+ * 6 CasADi instructions after common-subexpression elimination.
+ */
+static float iwp_rac_f32_nco_frequency(float phase_step, const iwp_rac_f32_params *p)
+{
+  float w[2];
+  float omega;
+  w[0] = 1.46291812e-09f;
+  w[1] = phase_step;
+  w[0] = w[0] * w[1];
+  w[1] = p->period;
+  w[0] = w[0] / w[1];
+  omega = w[0];
+  return omega;
 }
 
 /* NOTES.md measurement chain: a = 1 - exp(-2 pi fc T): first-order low-pass, zero-order-hold
@@ -537,7 +554,8 @@ static void iwp_rac_f32_restart(iwp_rac_f32_state *s)
   }
 }
 
-/* What _step_counts derives from the parameters: rad per count, the window of q1, the NCO step. */
+/* What _step_counts derives from the parameters: rad per count, the window of q1, the NCO step
+ * and the omega it realises. */
 static void iwp_rac_f32_count_setup(iwp_rac_f32_state *s)
 {
   const iwp_rac_f32_params *p = &s->params;
@@ -561,6 +579,7 @@ static void iwp_rac_f32_count_setup(iwp_rac_f32_state *s)
     n = -(int32_t)(0.5f - scaled);
   }
   s->ref_phase_increment = (uint32_t)n;
+  s->ref_frequency_nco = iwp_rac_f32_nco_frequency((float)n, p);
 }
 
 uint32_t iwp_rac_f32_init(iwp_rac_f32_state *s, const iwp_rac_f32_params *p)
@@ -1016,7 +1035,7 @@ uint32_t iwp_rac_f32_step_counts(iwp_rac_f32_state *s, int32_t pendulum_count,
     centred += (int32_t)counts[0];
   }
   centred += s->pendulum_window_low;
-  iwp_rac_f32_reference_phase_eq69(iwp_rac_f32_phase_angle(phase), p, &x[3]);
+  iwp_rac_f32_reference_phase_eq69(iwp_rac_f32_phase_angle(phase), s->ref_frequency_nco, p, &x[3]);
   x[0] = (float)centred * s->count_scale[0];
   x[1] = v[0];
   x[2] = v[1];

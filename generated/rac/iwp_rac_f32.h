@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   df1be9a830212620972a59c2200f873dfd0a73328d3636faae7497b129d50ae6
+ *   05eccd8a89ac70028a4cb94d4122337879b12016dbd17ae1902b776c5a23c8ac
  */
 #ifndef IWP_RAC_F32_H
 #define IWP_RAC_F32_H
@@ -184,6 +184,9 @@ typedef struct {
   int32_t pendulum_window_low;
   /* the NCO's phase step per tick, round(omega T 2^32 / (2 pi)) in two's complement, from params */
   uint32_t ref_phase_increment;
+  /* the omega the NCO realises, 2 pi increment / (2^32 T) (rad/s), from params: qd' and qd'' of
+   * _step_counts use it */
+  float ref_frequency_nco;
   /* the NCO's phase at the last committed tick (2^32 is one cycle of (69), so it wraps exactly) */
   uint32_t ref_phase;
   /* the last committed tick (_step_counts) */
@@ -257,8 +260,9 @@ uint32_t iwp_rac_f32_step(iwp_rac_f32_state *s, float q1, float q2, float t,
  * never loses resolution. The increment is round(omega T 2^32 / (2 pi)) = 6835653 for the default
  * omega = 10 rad/s and T = 0.001 s (computed in float): the realised omega is 10.0000003573 rad/s,
  * an error of 3.57e-07 rad/s (0.0309 rad of phase per day against the configured omega; the
- * quantisation alone bounds it by pi / (2^32 T) = 7.31e-07 rad/s). The trajectory starts (phase 0)
- * at the first reading after _init or _reset. */
+ * quantisation alone bounds it by pi / (2^32 T) = 7.31e-07 rad/s). qd' and qd'' use the realised
+ * omega too (kept in the state, in float), so the three are the trajectory the phase actually
+ * follows. The trajectory starts (phase 0) at the first reading after _init or _reset. */
 uint32_t iwp_rac_f32_step_counts(iwp_rac_f32_state *s, int32_t pendulum_count, int32_t wheel_count,
     uint32_t tick, iwp_rac_f32_output *out);
 /* One period from the encoder angles and ref = [qd, qd', qd'']. */

@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   4a1c3329fd86ba0f81dceb30d3db324a7e6e824b0584d9c549305d00c9a883ec
+ *   9bf5545bc5ad9b53e549347462f8bc2fb197a35b06adcf0ee44f615e2d306ec7
  */
 #include "iwp_rac_f64.h"
 
@@ -236,14 +236,14 @@ static void iwp_rac_f64_reference_eq69(double t, const iwp_rac_f64_params *p,
   ref[2] = w[1];
 }
 
-/* (69): qd, qd', qd'' at the phase phi = omega t (of the tick NCO)
+/* (69): qd, qd', qd'' at the phase phi of the tick NCO, with omega the NCO's realised frequency
  *   ref[0] = ref_amplitude*sin(phase) + ref_offset
- *   ref[1] = ref_amplitude*ref_frequency*cos(phase)
- *   ref[2] = -ref_amplitude*ref_frequency*ref_frequency*sin(phase)
+ *   ref[1] = omega*ref_amplitude*cos(phase)
+ *   ref[2] = -omega*omega*ref_amplitude*sin(phase)
  * 17 CasADi instructions after common-subexpression elimination.
  */
-static void iwp_rac_f64_reference_phase_eq69(double phase, const iwp_rac_f64_params *p,
-    double ref[IWP_RAC_F64_NUM_REF])
+static void iwp_rac_f64_reference_phase_eq69(double phase, double omega,
+    const iwp_rac_f64_params *p, double ref[IWP_RAC_F64_NUM_REF])
 {
   double w[5];
   w[0] = p->ref_offset;
@@ -253,7 +253,7 @@ static void iwp_rac_f64_reference_phase_eq69(double phase, const iwp_rac_f64_par
   w[4] = w[1] * w[3];
   w[0] = w[0] + w[4];
   ref[0] = w[0];
-  w[0] = p->ref_frequency;
+  w[0] = omega;
   w[4] = w[1] * w[0];
   w[2] = iwp_rac_f64_cos(w[2]);
   w[4] = w[4] * w[2];
@@ -263,6 +263,23 @@ static void iwp_rac_f64_reference_phase_eq69(double phase, const iwp_rac_f64_par
   w[1] = w[1] * w[3];
   w[1] = -w[1];
   ref[2] = w[1];
+}
+
+/* (69): the omega the tick NCO realises with its phase step n per period T
+ *   omega = (1.0/2147483648.0)*M_PI*phase_step/period
+ * 6 CasADi instructions after common-subexpression elimination.
+ */
+static double iwp_rac_f64_nco_frequency(double phase_step, const iwp_rac_f64_params *p)
+{
+  double w[2];
+  double omega;
+  w[0] = 1.4629180792671596e-09;
+  w[1] = phase_step;
+  w[0] = w[0] * w[1];
+  w[1] = p->period;
+  w[0] = w[0] / w[1];
+  omega = w[0];
+  return omega;
 }
 
 /* NOTES.md measurement chain: a = 1 - exp(-2 pi fc T): first-order low-pass, zero-order-hold
@@ -532,7 +549,8 @@ static void iwp_rac_f64_restart(iwp_rac_f64_state *s)
   }
 }
 
-/* What _step_counts derives from the parameters: rad per count, the window of q1, the NCO step. */
+/* What _step_counts derives from the parameters: rad per count, the window of q1, the NCO step
+ * and the omega it realises. */
 static void iwp_rac_f64_count_setup(iwp_rac_f64_state *s)
 {
   const iwp_rac_f64_params *p = &s->params;
@@ -556,6 +574,7 @@ static void iwp_rac_f64_count_setup(iwp_rac_f64_state *s)
     n = -(int32_t)(0.5 - scaled);
   }
   s->ref_phase_increment = (uint32_t)n;
+  s->ref_frequency_nco = iwp_rac_f64_nco_frequency((double)n, p);
 }
 
 uint32_t iwp_rac_f64_init(iwp_rac_f64_state *s, const iwp_rac_f64_params *p)
@@ -1001,7 +1020,7 @@ uint32_t iwp_rac_f64_step_counts(iwp_rac_f64_state *s, int32_t pendulum_count,
     centred += (int32_t)counts[0];
   }
   centred += s->pendulum_window_low;
-  iwp_rac_f64_reference_phase_eq69(iwp_rac_f64_phase_angle(phase), p, &x[3]);
+  iwp_rac_f64_reference_phase_eq69(iwp_rac_f64_phase_angle(phase), s->ref_frequency_nco, p, &x[3]);
   x[0] = (double)centred * s->count_scale[0];
   x[1] = v[0];
   x[2] = v[1];

@@ -85,7 +85,8 @@ def portable_math_unit(precision, folder):
     p = f"iwp_pm_{precision}"
     header = folder / f"portable_math_{precision}.h"  # not matched by the controllers' *iwp_* deviations
     header.write_text("\n".join([f"#ifndef {p.upper()}_H", f"#define {p.upper()}_H", portable_math.render_guard(),
-                                 "#include <stdbool.h>", "#include <stdint.h>", portable_math.render(p, precision), "#endif", ""]))
+                                 "#include <stdbool.h>", "#include <stdint.h>", portable_math.render(p, precision),
+                                 "#endif", ""]))
     unit = folder / f"portable_math_{precision}_use.c"
     unit.write_text(f'#include "portable_math_{precision}.h"\n{real} {p}_use({real} x);\n'
                     f"{real} {p}_use({real} x)\n{{\n  {real} r = {p}_sin(x) + {p}_cos(x);\n"
