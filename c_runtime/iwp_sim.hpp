@@ -89,10 +89,53 @@ inline bool valid_options(const iwp_sim_options *opt, long n_steps) {
   return true;
 }
 
+// The outcome of one run that simulation.experiment.metrics needs and that does not depend on
+// the order of a sum (maxima, counts, finiteness: exact in any order); the RMS values are the
+// caller's, from the window's samples (numpy's pairwise sums, the one definition). Filled period
+// by period: a batch records no log unless asked.
+struct Summary {
+  double lo, hi;             // the window: lo <= t_k <= hi
+  double *y_window, *tau_window;  // the window's y and tau, in order (NULL: not kept)
+  long count = 0;            // samples in the window
+  double e1_max = -1.0;      // max |y| over the window; NaN once any is NaN
+  double wheel_peak = -1.0;  // max |q2'| over the run
+  long saturated = 0, faults = 0;
+  bool finite = true;        // t, q, q', qd, y, tau and the adaptive estimates
+
+  // max that keeps a NaN once seen (numpy's max propagates NaN)
+  static void raise_to(double &m, double a) {
+    if (a > m || a != a) {
+      if (m == m) m = a;
+    }
+  }
+  void adaptive(const double *a, int n) {
+    for (int i = 0; i < n; ++i) finite = finite && std::isfinite(a[i]);
+  }
+  void period(double t, const double *x, double qd, double y, double tau, uint32_t status,
+              uint32_t saturated_bit, uint32_t fault_mask) {
+    finite = finite && std::isfinite(t) && std::isfinite(x[0]) && std::isfinite(x[1]) &&
+             std::isfinite(x[2]) && std::isfinite(x[3]) && std::isfinite(qd) && std::isfinite(y) &&
+             std::isfinite(tau);
+    raise_to(wheel_peak, std::fabs(x[3]));
+    saturated += (status & saturated_bit) != 0u;
+    faults += (status & fault_mask) != 0u;
+    if (t >= lo && t <= hi) {
+      raise_to(e1_max, std::fabs(y));
+      if (y_window != nullptr) y_window[count] = y;
+      if (tau_window != nullptr) tau_window[count] = tau;
+      ++count;
+    }
+  }
+  // the maxima of nothing are NaN (numpy's empty max raises; metrics reports NaN)
+  double e1_max_or_nan() const { return count > 0 ? e1_max : std::nan(""); }
+  double wheel_peak_or_nan(long n_steps) const { return n_steps > 0 ? wheel_peak : std::nan(""); }
+};
+
 // The closed loop of iwp_runtime.h for n_steps periods; Controller is an IWP_SIM_CONTROLLER.
+// Records into log (any pointer NULL to skip it) and, if summary is not NULL, into it.
 template <class Controller>
 long run(const iwp_sim_options *opt, const typename Controller::params *params, long n_steps,
-         iwp_sim_log *log) {
+         const iwp_sim_log *log, Summary *summary = nullptr) {
   using real = typename Controller::real;
   constexpr int na = Controller::num_adaptive;
   if (params == nullptr || log == nullptr || !valid_options(opt, n_steps)) {
@@ -103,29 +146,38 @@ long run(const iwp_sim_options *opt, const typename Controller::params *params, 
     return IWP_RUN_BAD_PARAMS;
   }
   const Plant plant = plant_of(*opt);
+  const bool ideal = opt->ideal_measurement != 0;
+  const double t0 = opt->t0, period = opt->period;
+  const double pendulum_counts = opt->pendulum_counts, wheel_counts = opt->wheel_counts;
+  const double pendulum_phase = opt->encoder_phase[0], wheel_phase = opt->encoder_phase[1];
+  const int substeps = opt->substeps;
+  const iwp_sim_log lg = *log;
   Vec4 x(opt->x0[0], opt->x0[1], opt->x0[2], opt->x0[3]);
   for (long k = 0; k < n_steps; ++k) {
-    const double t = opt->t0 + static_cast<double>(k) * opt->period;
+    const double t = t0 + static_cast<double>(k) * period;
     if constexpr (na > 0) {
-      if (log->adaptive != nullptr) {
+      if (lg.adaptive != nullptr || summary != nullptr) {
         real estimate[na > 0 ? na : 1];
         Controller::adaptive(&state, estimate);
-        for (int i = 0; i < na; ++i) {
-          log->adaptive[k * na + i] = static_cast<double>(estimate[i]);
+        double as_double[na > 0 ? na : 1];
+        for (int i = 0; i < na; ++i) as_double[i] = static_cast<double>(estimate[i]);
+        if (lg.adaptive != nullptr) {
+          for (int i = 0; i < na; ++i) lg.adaptive[k * na + i] = as_double[i];
         }
+        if (summary != nullptr) summary->adaptive(as_double, na);
       }
     }
     typename Controller::output out;
     uint32_t status;
-    if (opt->ideal_measurement) {
+    if (ideal) {
       real ref[Controller::num_ref];
       Controller::reference(params, static_cast<real>(t), ref);
       const real full[Controller::num_state] = {static_cast<real>(x[0]), static_cast<real>(x[2]),
                                                 static_cast<real>(x[3]), ref[0], ref[1], ref[2]};
       status = Controller::step_full(&state, full, &out);
     } else {
-      const double q1m = encoder(x[0], opt->pendulum_counts, opt->encoder_phase[0]);
-      const double q2m = encoder(x[1], opt->wheel_counts, opt->encoder_phase[1]);
+      const double q1m = encoder(x[0], pendulum_counts, pendulum_phase);
+      const double q2m = encoder(x[1], wheel_counts, wheel_phase);
       status = Controller::step(&state, static_cast<real>(q1m), static_cast<real>(q2m),
                                 static_cast<real>(t), &out);
     }
@@ -133,23 +185,75 @@ long run(const iwp_sim_options *opt, const typename Controller::params *params, 
     if ((status & Controller::fault_mask) != 0u || !finite(tau)) {
       tau = 0.0;  // a fault does not stop the run: 0 V is applied
     }
-    if (log->t != nullptr) log->t[k] = t;
-    if (log->q != nullptr) {
-      log->q[2 * k] = x[0];
-      log->q[2 * k + 1] = x[1];
-    }
-    if (log->dq != nullptr) {
-      log->dq[2 * k] = x[2];
-      log->dq[2 * k + 1] = x[3];
-    }
     const double qd = static_cast<double>(out.x[3]);
-    if (log->qd != nullptr) log->qd[k] = qd;
-    if (log->y != nullptr) log->y[k] = qd - x[0];
-    if (log->tau != nullptr) log->tau[k] = tau;
-    if (log->status != nullptr) log->status[k] = status;
-    x = integrate_period(plant, x, tau, opt->period, opt->substeps);
+    const double y = qd - x[0];
+    if (lg.t != nullptr) lg.t[k] = t;
+    if (lg.q != nullptr) {
+      lg.q[2 * k] = x[0];
+      lg.q[2 * k + 1] = x[1];
+    }
+    if (lg.dq != nullptr) {
+      lg.dq[2 * k] = x[2];
+      lg.dq[2 * k + 1] = x[3];
+    }
+    if (lg.qd != nullptr) lg.qd[k] = qd;
+    if (lg.y != nullptr) lg.y[k] = y;
+    if (lg.tau != nullptr) lg.tau[k] = tau;
+    if (lg.status != nullptr) lg.status[k] = status;
+    if (summary != nullptr) {
+      summary->period(t, x.data(), qd, y, tau, status, Controller::saturated_bit,
+                      Controller::fault_mask);
+    }
+    x = integrate_period(plant, x, tau, period, substeps);
   }
   return n_steps;
+}
+
+// The log of run i of a batch: each array of log advanced by i runs (NULL stays NULL).
+inline iwp_sim_log log_of_run(const iwp_sim_log *log, long i, long n_steps, int num_adaptive) {
+  iwp_sim_log one{};
+  if (log == nullptr) return one;
+  auto at = [&](double *base, long width) { return base == nullptr ? nullptr : base + i * n_steps * width; };
+  one.t = at(log->t, 1);
+  one.q = at(log->q, 2);
+  one.dq = at(log->dq, 2);
+  one.qd = at(log->qd, 1);
+  one.y = at(log->y, 1);
+  one.tau = at(log->tau, 1);
+  one.adaptive = at(log->adaptive, num_adaptive);
+  one.status = log->status == nullptr ? nullptr : log->status + i * n_steps;
+  return one;
+}
+
+// n_runs closed loops (iwp_P_run_batch_C of iwp_runtime.h): run i with opts[i] and
+// params[i * params_stride], into the i-th part of logs and summary; codes[i] = its return.
+template <class Controller>
+long run_batch(const iwp_sim_options *opts, const typename Controller::params *params,
+               long params_stride, long n_runs, long n_steps, const iwp_sim_log *logs,
+               const iwp_sim_summary *summary, long *codes) {
+  if (opts == nullptr || params == nullptr || codes == nullptr || n_runs < 0 || n_steps < 0 ||
+      (params_stride != 0 && params_stride != 1)) {
+    return IWP_RUN_BAD_OPTIONS;
+  }
+  for (long i = 0; i < n_runs; ++i) {
+    const iwp_sim_log log = log_of_run(logs, i, n_steps, Controller::num_adaptive);
+    const typename Controller::params *p = params + i * params_stride;
+    if (summary == nullptr) {
+      codes[i] = run<Controller>(opts + i, p, n_steps, &log);
+      continue;
+    }
+    Summary s{summary->window[0], summary->window[1],
+              summary->y_window == nullptr ? nullptr : summary->y_window + i * n_steps,
+              summary->tau_window == nullptr ? nullptr : summary->tau_window + i * n_steps};
+    codes[i] = run<Controller>(opts + i, p, n_steps, &log, &s);
+    if (summary->window_count != nullptr) summary->window_count[i] = s.count;
+    if (summary->e1_max != nullptr) summary->e1_max[i] = s.e1_max_or_nan();
+    if (summary->wheel_speed_peak != nullptr) summary->wheel_speed_peak[i] = s.wheel_peak_or_nan(n_steps);
+    if (summary->saturated != nullptr) summary->saturated[i] = s.saturated;
+    if (summary->faults != nullptr) summary->faults[i] = s.faults;
+    if (summary->finite != nullptr) summary->finite[i] = s.finite ? 1u : 0u;
+  }
+  return n_runs;
 }
 
 // --- One-step batches (iwp_P_batch_step_full_C, iwp_P_batch_step_measured_C) -----------------
@@ -267,6 +371,7 @@ long batch_step_measured(const typename Controller::params *params, long n,
     static constexpr int num_ref = UPPER##_NUM_REF;                                               \
     static constexpr int num_encoders = UPPER##_NUM_ENCODERS;                                     \
     static constexpr uint32_t fault_mask = UPPER##_FAULT_MASK;                                    \
+    static constexpr uint32_t saturated_bit = UPPER##_STATUS_SATURATED;                           \
     static_assert((num_adaptive > 0) == (HAS_ADAPTIVE != 0),                                      \
                   #PREFIX ": HAS_ADAPTIVE disagrees with " #UPPER "_NUM_ADAPTIVE");               \
     static uint32_t init(state *s, const params *p) { return PREFIX##_init(s, p); }               \

@@ -167,6 +167,17 @@ class SimLog(ctypes.Structure):
                 ("adaptive", _PD), ("status", ctypes.POINTER(ctypes.c_uint32))]
 
 
+class SimSummary(ctypes.Structure):
+    """iwp_sim_summary of c_runtime/iwp_runtime.h."""
+    _fields_ = [("window", ctypes.c_double * 2), ("y_window", _PD), ("tau_window", _PD),
+                ("window_count", ctypes.POINTER(ctypes.c_long)), ("e1_max", _PD), ("wheel_speed_peak", _PD),
+                ("saturated", ctypes.POINTER(ctypes.c_long)), ("faults", ctypes.POINTER(ctypes.c_long)),
+                ("finite", ctypes.POINTER(ctypes.c_uint8))]
+
+
+OPTIONS_DTYPE = np.dtype(SimOptions)  # an array of iwp_sim_options, one per run of a batch
+
+
 def struct_to_dict(struct):
     """A ctypes struct as {field: number or numpy array} (nested structs as dicts)."""
     out = {}
@@ -240,6 +251,13 @@ def _finite_number(options, key, *, positive=False, at_least=None):
     return float(value)
 
 
+@functools.lru_cache(maxsize=4096)
+def _check_plant(theta, gravity):
+    """The config's rules for the plant of a run (a pure function of its values: a batch of runs on
+    one plant, or the same run again, checks it once)."""
+    validate.plant("run: options['theta'], options['gravity']", theta, gravity)
+
+
 def make_sim_options(options):
     """Validate an options dict (see sim_options_from_config for the keys) into SimOptions; every
     rejection is a ValueError naming the option. Defaults: substeps runs.SUBSTEPS, encoder_phase (0, 0), t0 0;
@@ -262,7 +280,7 @@ def make_sim_options(options):
     opt = SimOptions()
     opt.theta[:] = _finite_vector(merged, "theta", 5)
     opt.gravity = _finite_number(merged, "gravity")
-    validate.plant("run: options['theta'], options['gravity']", opt.theta[:], opt.gravity)
+    _check_plant(tuple(opt.theta[:]), opt.gravity)
     opt.x0[:] = _finite_vector(merged, "x0", 4)
     opt.period = _finite_number(merged, "period", positive=True)
     opt.substeps = int(substeps)
@@ -281,6 +299,94 @@ def make_sim_options(options):
             setattr(opt, key, float(value) if _is_real(value) and math.isfinite(float(value)) else 0.0)
     opt.encoder_phase[:] = phase
     return opt
+
+
+def _column(options, key):
+    """The values of one option over a batch of option dicts (defaults filled in), as numpy makes them."""
+    default = OPTION_DEFAULTS.get(key)
+    return np.asarray([o.get(key, default) for o in options])
+
+
+def _numeric(array, shape):
+    return array.dtype.kind in "fiu" and array.shape == shape
+
+
+def _options_fast(options):
+    """The (n,) OPTIONS_DTYPE array of n option dicts checked column by column, or None when some
+    run needs the per-run checks (make_sim_options): the columns accept exactly what it accepts, for
+    the plain values a batch holds (numbers, tuples of numbers, bools); anything else takes that path."""
+    n = len(options)
+    keys, required = set(OPTION_KEYS), set(OPTION_KEYS) - set(OPTION_DEFAULTS)
+    if not all(isinstance(o, dict) and o.keys() <= keys and required <= o.keys() for o in options):
+        return None
+    try:
+        cols = {k: _column(options, k) for k in OPTION_KEYS}
+    except (TypeError, ValueError):  # ragged or odd values: the per-run checks say which
+        return None
+    shapes = {"theta": (n, 5), "x0": (n, 4), "encoder_phase": (n, 2)}
+    if not all(_numeric(cols[k], shapes.get(k, (n,))) for k in OPTION_KEYS if k != "ideal_measurement"):
+        return None
+    ideal, substeps = cols["ideal_measurement"], cols["substeps"]
+    if ideal.shape != (n,) or not (ideal.dtype.kind == "b" or (ideal.dtype.kind in "fiu" and np.all((ideal == 0) | (ideal == 1)))):
+        return None
+    if substeps.dtype.kind not in "iu" or not np.all((substeps >= 1) & (substeps <= 2**31 - 1)):
+        return None
+    ideal = ideal.astype(bool)
+    real = {k: cols[k].astype(np.float64) for k in OPTION_KEYS if k not in ("ideal_measurement", "substeps")}
+    finite = {k: np.isfinite(v) for k, v in real.items()}
+    encoders = ~ideal
+    ok = all(np.all(finite[k]) for k in ("theta", "x0", "gravity", "period", "t0", "encoder_phase"))
+    ok = ok and np.all(real["period"] > 0)
+    for key in ("pendulum_counts", "wheel_counts"):
+        ok = ok and np.all(~encoders | (finite[key] & (real[key] >= 1)))
+    phase = real["encoder_phase"]
+    ok = ok and np.all(~encoders[:, None] | ((phase >= 0.0) & (phase < 1.0)))
+    if not ok:
+        return None
+    plants = np.unique(np.column_stack([real["theta"], real["gravity"]]), axis=0)
+    try:
+        for row in plants:
+            _check_plant(tuple(float(v) for v in row[:5]), float(row[5]))
+    except ValueError:
+        return None
+    out = np.zeros(n, OPTIONS_DTYPE)
+    for key in ("theta", "gravity", "x0", "period", "t0", "encoder_phase"):
+        out[key] = real[key]
+    out["substeps"] = substeps
+    out["ideal_measurement"] = ideal
+    for key in ("pendulum_counts", "wheel_counts"):
+        out[key] = np.where(finite[key], real[key], 0.0)
+    return out
+
+
+def sim_options_array(options, n, phases=None):
+    """The options of n runs as one (n,) OPTIONS_DTYPE array, checked once for the batch.
+
+    options: one options dict (every run) or a sequence of n; phases: None or (n, 2) encoder phases
+    in place of the options' encoder_phase. A rejected run is a ValueError "run i: <what
+    make_sim_options says of it>"; the checks and the numbers are make_sim_options'."""
+    if isinstance(options, dict):
+        one = make_sim_options(options)
+        out = np.frombuffer(bytes(one), OPTIONS_DTYPE).repeat(n)
+    else:
+        options = list(options)
+        out = _options_fast(options) if len(options) == n else None
+        if out is None:
+            out = np.zeros(n, OPTIONS_DTYPE)
+            for i, o in enumerate(options):
+                try:
+                    out[i] = np.frombuffer(bytes(make_sim_options(o)), OPTIONS_DTYPE)[0]
+                except ValueError as error:
+                    raise ValueError(f"run {i}: {error}") from None
+    if phases is not None:
+        phases = np.asarray(phases, dtype=np.float64)
+        inside = np.all((phases >= 0.0) & (phases < 1.0), axis=1) | (out["ideal_measurement"] != 0)
+        if phases.shape != (n, 2) or not np.all(inside):
+            bad = int(np.flatnonzero(~inside)[0]) if phases.shape == (n, 2) else 0
+            raise ValueError(f"run {bad}: run: encoder phases: expected two numbers in [0, 1), got "
+                             f"{phases[bad].tolist() if phases.shape == (n, 2) else phases.shape}")
+        out["encoder_phase"] = phases
+    return out
 
 
 # --- Hashes, manifest, config ----------------------------------------------------------------
@@ -416,6 +522,9 @@ class _Kind:
         p = self.precision
         self.run = _bind(dll, f"iwp_{p}_run_{self.name}", ctypes.c_long,
                          [ctypes.POINTER(SimOptions), P, ctypes.c_long, ctypes.POINTER(SimLog)])
+        self.run_batch = _bind(dll, f"iwp_{p}_run_batch_{self.name}", ctypes.c_long,
+                               [ctypes.POINTER(SimOptions), P, ctypes.c_long, ctypes.c_long, ctypes.c_long,
+                                ctypes.POINTER(SimLog), ctypes.POINTER(SimSummary), ctypes.POINTER(ctypes.c_long)])
         status = ctypes.POINTER(ctypes.c_uint32)
         self.batch_full = _bind(dll, f"iwp_{p}_batch_step_full_{self.name}", ctypes.c_long,
                                 [P, ctypes.c_long, R, R, R, R, R, status])
@@ -711,9 +820,7 @@ class Library:
             raise ValueError(f"run: params.period = {_fmt(params.period)} s but options['period'] = "
                              f"{_fmt(opt.period)} s: the controller would adapt at one period while the plant "
                              "runs at another; make them equal")
-        problems = param_problems(kind, params)
-        if problems:
-            raise ValueError(f"run: {kind.prefix} params rejected: " + "; ".join(problems))
+        self._check_run_params(kind, params, "run")
         result = {"t": np.zeros(n), "q": np.zeros((n, 2)), "dq": np.zeros((n, 2)), "qd": np.zeros(n),
                   "y": np.zeros(n), "tau": np.zeros(n), "adaptive": np.zeros((n, kind.n_adaptive)),
                   "status": np.zeros(n, dtype=np.uint32)}
@@ -730,6 +837,66 @@ class Library:
         if code != n:
             raise RuntimeError(f"run: iwp_{self.precision}_run_{kind.name} returned {code}, expected {n}")
         return result
+
+    def _check_run_params(self, kind, params, where):
+        """ValueError naming the failed checks unless the C check_params accepts params (the
+        generated checks decide; param_problems, the spec's reading of the same rules, words it)."""
+        if kind.fn["check_params"](ctypes.byref(params)) != 0:
+            problems = param_problems(kind, params) or ["see check_params"]
+            raise ValueError(f"{where}: {kind.prefix} params rejected: " + "; ".join(problems))
+
+    # batches of runs (simulation.batch.run_many drives them)
+    def params_array(self, controller, params, n, options):
+        """The params of n runs as one C array, checked once for the batch: (array, stride), stride 0
+        when one params serves every run (params: None for the defaults, one struct, or a sequence of
+        n). options: the runs' OPTIONS_DTYPE array (each run's period must be its params'). A rejected
+        run is a ValueError "run i: <what lib.run says of it>"."""
+        kind = self.kind(controller)
+        if params is None or isinstance(params, kind.Params):
+            array, stride = (kind.Params * 1)(self._own(kind, params, "run")), 0
+        else:
+            params = list(params)
+            for i, p in enumerate(params):
+                if not isinstance(p, kind.Params):
+                    try:
+                        self._own(kind, p, "run")
+                    except (TypeError, ValueError) as error:
+                        raise type(error)(f"run {i}: {error}") from None
+            array, stride = (kind.Params * n)(*params), 1
+        check = kind.fn["check_params"]
+        for i in range(len(array)):
+            if check(ctypes.byref(array[i])) != 0:
+                try:
+                    self._check_run_params(kind, array[i], "run")
+                except ValueError as error:
+                    raise ValueError(f"run {i}: {error}" if stride else str(error)) from None
+        period = np.frombuffer(array, dtype=np.dtype(kind.Params))["period"]
+        mismatch = np.flatnonzero(options["period"].astype(kind.np_real) != (period if stride else period[0]))
+        if mismatch.size:
+            i = int(mismatch[0])
+            raise ValueError(f"run {i}: run: params.period = {_fmt(float(period[i * stride]))} s but options['period'] = "
+                             f"{_fmt(float(options['period'][i]))} s: the controller would adapt at one period while the "
+                             "plant runs at another; make them equal")
+        return array, stride
+
+    def run_batch(self, controller, options, params, stride, start, stop, n_steps, logs=None, summary=None,
+                  codes=None):
+        """Runs start..stop-1 of a batch in one C call (iwp_<precision>_run_batch_<controller>, the GIL
+        released throughout): options an OPTIONS_DTYPE array, (params, stride) from params_array,
+        logs a SimLog and summary a SimSummary for these runs (or None), codes an (n,) int array of
+        the whole batch (each run's return is written at its index). Returns codes."""
+        kind = self.kind(controller)
+        n = stop - start
+        if codes is None:
+            codes = np.zeros(stop, dtype=np.dtype(ctypes.c_long))
+        opts = options[start:stop]
+        done = kind.run_batch(opts.ctypes.data_as(ctypes.POINTER(SimOptions)), ctypes.pointer(params[start * stride]),
+                              stride, n, n_steps, None if logs is None else ctypes.byref(logs),
+                              None if summary is None else ctypes.byref(summary),
+                              codes[start:stop].ctypes.data_as(ctypes.POINTER(ctypes.c_long)))
+        if done != n:
+            raise RuntimeError(f"run_batch: iwp_{self.precision}_run_batch_{kind.name} returned {done}, expected {n}")
+        return codes
 
     # one-step batches
     def _batch_inputs(self, kind, name, rows, width, adaptive):

@@ -171,8 +171,14 @@ def compatibility_problems(cfg, lib, names, precision):
 _window_mask = runs_module.in_window
 
 
+def rms_rows(x):
+    """The RMS of each row of a 2-D array: numpy's pairwise sum along the row, so a row gives the
+    same bits alone as in a batch (simulation.batch takes a batch's RMS values from here)."""
+    return np.sqrt(np.mean(np.square(x), axis=-1))
+
+
 def _rms(x):
-    return float(np.sqrt(np.mean(np.square(x)))) if x.size else float("nan")
+    return float(rms_rows(x[None, :])[0]) if x.size else float("nan")
 
 
 def metrics(log):

@@ -7,9 +7,10 @@
 #error "compile iwp_runner.cpp with -DIWP_PRECISION=32 or -DIWP_PRECISION=64"
 #endif
 
-// The traits struct of controller C in precision P, iwp_P_run_C forwarding to iwp::run and the
-// one-step batches iwp_P_batch_step_full_C and iwp_P_batch_step_measured_C, for every controller
-// of the generated list (the kit's sim/iwp_controllers.h).
+// The traits struct of controller C in precision P, iwp_P_run_C forwarding to iwp::run,
+// iwp_P_run_batch_C to iwp::run_batch and the one-step batches iwp_P_batch_step_full_C and
+// iwp_P_batch_step_measured_C, for every controller of the generated list (the kit's
+// sim/iwp_controllers.h).
 #define IWP_RUNNER_DEFINE(P, C, UPPER, HAS_ADAPTIVE)                                              \
   namespace iwp {                                                                                 \
   IWP_SIM_CONTROLLER(C##_##P, iwp_##C##_##P, UPPER, HAS_ADAPTIVE);                                \
@@ -17,6 +18,13 @@
   extern "C" long iwp_##P##_run_##C(const iwp_sim_options *opt, const iwp_##C##_##P##_params *params, \
                                     long n_steps, iwp_sim_log *log) {                             \
     return iwp::run<iwp::C##_##P>(opt, params, n_steps, log);                                     \
+  }                                                                                               \
+  extern "C" long iwp_##P##_run_batch_##C(const iwp_sim_options *opts,                            \
+                                          const iwp_##C##_##P##_params *params, long params_stride, \
+                                          long n_runs, long n_steps, const iwp_sim_log *logs,     \
+                                          const iwp_sim_summary *summary, long *codes) {          \
+    return iwp::run_batch<iwp::C##_##P>(opts, params, params_stride, n_runs, n_steps, logs,       \
+                                        summary, codes);                                          \
   }                                                                                               \
   extern "C" long iwp_##P##_batch_step_full_##C(                                                  \
       const iwp_##C##_##P##_params *params, long n, const iwp_##C##_##P##_real *x,                \

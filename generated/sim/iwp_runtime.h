@@ -9,6 +9,7 @@
  * One shared library per precision (build/libiwp_f32.so, build/libiwp_f64.so) exports, for its
  * precision P in {f32, f64} and every controller C of the kit's sim/iwp_controllers.h:
  *   long iwp_P_run_C(opt, params, n_steps, log)   n_steps closed-loop periods
+ *   long iwp_P_run_batch_C(...)                    n_runs such runs in one call (below)
  *   long iwp_P_batch_step_full_C(...)              one step_full per row of a batch
  *   long iwp_P_batch_step_measured_C(...)          one step_reference (estimator + law) per row
  *   int iwp_P_precision_bits(void)                 32 or 64
@@ -75,6 +76,23 @@ typedef struct {
   uint32_t *status;
 } iwp_sim_log;
 
+/* What a batch run records per run beside (or instead of) its log: the parts of the Table 2
+ * metrics (simulation.experiment.metrics) that are exact in any order, and the window's samples
+ * of y and tau for the RMS values (the caller sums them: numpy's pairwise sums are the metrics').
+ * Every pointer may be NULL to skip it; arrays hold n_runs entries (y_window, tau_window: n_runs x
+ * n_steps, row i for run i, its first window_count[i] entries written). */
+typedef struct {
+  double window[2];          /* the metrics window: the periods with window[0] <= t_k <= window[1] */
+  double *y_window;          /* y of the window's periods, in order */
+  double *tau_window;        /* tau of the window's periods, in order */
+  long *window_count;        /* periods in the window */
+  double *e1_max;            /* max |y| over the window; NaN if any is NaN or the window is empty */
+  double *wheel_speed_peak;  /* max |q2'| over the run; NaN if any is NaN or n_steps = 0 */
+  long *saturated;           /* periods whose status has SATURATED */
+  long *faults;              /* periods whose status has a fault bit */
+  uint8_t *finite;           /* 1 if t, q, q', qd, y, tau and the adaptive estimates stayed finite */
+} iwp_sim_summary;
+
 /* One row of a layout table (the kit's sim/iwp_layout_P.c): field of struct ("params",
  * "state" or "output") lies at offset and takes size bytes; field "" gives sizeof the struct. */
 typedef struct {
@@ -88,6 +106,15 @@ typedef struct {
  * (NULL opt/params/log, substeps < 1, period <= 0 or non-finite, n_steps < 0, non-finite
  * theta/gravity/x0/t0, and when not ideal: counts < 1 or non-finite, phase outside [0, 1)),
  * IWP_RUN_BAD_PARAMS (-2) if the controller's _init rejects params. */
+
+/* iwp_P_run_batch_C(opts, params, params_stride, n_runs, n_steps, logs, summary, codes): n_runs
+ * runs of n_steps periods, one after another in the calling thread (a caller runs batches on
+ * several threads at once: nothing is shared but the inputs, read-only). Run i takes opts[i] and
+ * params[i * params_stride] (params_stride 0: one params for every run, 1: one each), records into
+ * logs (NULL, or an iwp_sim_log whose every array holds n_runs logs, run i's at i x its size) and
+ * summary (NULL or above), and codes[i] receives what iwp_P_run_C would return for it. Returns
+ * n_runs, IWP_RUN_BAD_OPTIONS for NULL opts/params/codes, n_runs or n_steps < 0, or a stride
+ * other than 0 and 1 (then nothing is run). */
 
 /* One-step batches, for cross-checks against a reference implementation: one C call for n
  * independent rows (real is the controller's real type, float for P = f32, double for f64;
@@ -113,6 +140,9 @@ typedef struct {
 #define IWP_RUNTIME_DECLARE(P, C, UPPER, HAS_ADAPTIVE)                                          \
   long iwp_##P##_run_##C(const iwp_sim_options *opt, const iwp_##C##_##P##_params *params,    \
       long n_steps, iwp_sim_log *log);                                                         \
+  long iwp_##P##_run_batch_##C(const iwp_sim_options *opts, const iwp_##C##_##P##_params *params, \
+      long params_stride, long n_runs, long n_steps, const iwp_sim_log *logs,                   \
+      const iwp_sim_summary *summary, long *codes);                                              \
   long iwp_##P##_batch_step_full_##C(const iwp_##C##_##P##_params *params, long n,            \
       const iwp_##C##_##P##_real *X, const iwp_##C##_##P##_real *A,                            \
       iwp_##C##_##P##_real *tau_unsat, iwp_##C##_##P##_real *tau, iwp_##C##_##P##_real *A_next, \
