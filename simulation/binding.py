@@ -301,10 +301,17 @@ def make_sim_options(options):
     return opt
 
 
+_VECTOR_OPTIONS = ("theta", "x0", "encoder_phase")  # sequences of numbers (float() of each, as _finite_vector)
+
+
 def _column(options, key):
-    """The values of one option over a batch of option dicts (defaults filled in), as numpy makes them."""
+    """The values of one option over a batch of option dicts (defaults filled in), as numpy makes
+    them; None if a number option holds a bool (numpy would make it 0 or 1, _is_real refuses it)."""
     default = OPTION_DEFAULTS.get(key)
-    return np.asarray([o.get(key, default) for o in options])
+    values = [o.get(key, default) for o in options]
+    if key not in _VECTOR_OPTIONS + ("ideal_measurement",) and not {bool, np.bool_}.isdisjoint(map(type, values)):
+        return None
+    return np.asarray(values)
 
 
 def _numeric(array, shape):
@@ -322,6 +329,8 @@ def _options_fast(options):
     try:
         cols = {k: _column(options, k) for k in OPTION_KEYS}
     except (TypeError, ValueError):  # ragged or odd values: the per-run checks say which
+        return None
+    if any(c is None for c in cols.values()):
         return None
     shapes = {"theta": (n, 5), "x0": (n, 4), "encoder_phase": (n, 2)}
     if not all(_numeric(cols[k], shapes.get(k, (n,))) for k in OPTION_KEYS if k != "ideal_measurement"):
