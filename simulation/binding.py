@@ -776,7 +776,7 @@ class Library:
                 raise ValueError(f"{kind.prefix}_params has no field {name!r}; fields: {', '.join(kind.params_spec)}")
             if p["ctype"] == "real":
                 values = validate.param_values(f"{kind.prefix}_params.{name}", value, p["count"], kind.spec["real"],
-                                               f"finite and {_interval_words(p['interval'])}")
+                                               lambda p=p: f"finite and {_interval_words(p['interval'])}")
             else:
                 values = [int(v) for v in np.broadcast_to(np.asarray(value), (p["count"],))]
             if not p["dims"]:

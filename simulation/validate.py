@@ -43,9 +43,34 @@ def real_number(where, value, ctype="double"):
     return number
 
 
+def _plain_values(value, size, ctype, broadcast):
+    """param_values' result for the plain values a caller usually holds (a float or int, a real
+    numpy array of the field's size) when all lie in the C type's range; None for anything else,
+    which takes the checks of param_values (the same numbers, or its message)."""
+    if type(value) in (float, int):
+        if size > 1 and not broadcast:
+            return None
+        number = float(value) if abs(value) <= 1e300 or type(value) is float else None
+        if number is None or (math.isfinite(number) and abs(number) > REAL_MAX[ctype]):
+            return None
+        return [number] * size
+    if type(value) is np.ndarray and value.dtype.kind in "fiu" and value.size == size:
+        array = value.astype(np.float64).reshape(-1)
+        if np.any(np.isfinite(array) & (np.abs(array) > REAL_MAX[ctype])):
+            return None
+        return array.tolist()
+    return None
+
+
 def param_values(where, value, size, ctype, rule="", *, broadcast=True):
     """A parameter field of `size` elements: a real number (for every element, if broadcast) or
-    `size` of them. rule: what check_params will require, for the message."""
+    `size` of them. rule: what check_params will require, for the message (a string, or a callable
+    giving it: it is only needed when the value is refused)."""
+    plain = _plain_values(value, size, ctype, broadcast)
+    if plain is not None:
+        return plain
+    if callable(rule):
+        rule = rule()
     many = f"{size} real numbers" + (" (or one for every element)" if broadcast else "")
     need = (f"{'one real number' if size == 1 else many} "
             f"of the C {ctype} range (|x| <= {REAL_MAX[ctype]:.6g}){'; check_params needs ' + rule if rule else ''}")

@@ -106,3 +106,23 @@ def test_validate_alone():
     assert validate.param_values("f", (1, 2), 2, "float") == [1.0, 2.0]
     with pytest.raises(ValueError, match="f: expected 2 real numbers of the C float range"):
         validate.param_values("f", 1, 2, "float", broadcast=False)
+
+
+@pytest.mark.parametrize("precision", ("f32", "f64"))
+def test_plain_values_take_the_same_checks(libs, precision):
+    """A float, an int or a real numpy array (the fast path of param_values) gives the struct that
+    the same values as a list give, and is refused the same way outside the C type's range."""
+    lib = libs[precision]
+    size = lib.kind("nnc").params_spec["v"]["count"]
+    v = np.linspace(-1.0, 1.0, size)
+    as_array = lib.params("nnc", v=v, kp=3, kd=np.float64(2.5), n_gain=0.5)
+    as_lists = lib.params("nnc", v=list(v), kp=3.0, kd=2.5, n_gain=[0.5] * lib.kind("nnc").params_spec["n_gain"]["count"])
+    assert bytes(as_array) == bytes(as_lists)
+    assert bytes(lib.params("nnc", v=np.arange(size))) == bytes(lib.params("nnc", v=[float(i) for i in range(size)]))
+    if precision == "f32":
+        with pytest.raises(ValueError, match=r"iwp_nnc_f32_params\.v\[3\]: .*stored as inf"):
+            lib.params("nnc", v=np.where(np.arange(size) == 3, 1e39, 0.0))
+        with pytest.raises(ValueError, match=r"iwp_nnc_f32_params\.kp: .*stored as inf"):
+            lib.params("nnc", kp=10 ** 39)
+    with pytest.raises(ValueError, match=r"iwp_nnc_.*_params\.kp: .*too large"):
+        lib.params("nnc", kp=10 ** 400)
