@@ -108,14 +108,18 @@ struct Summary {
       if (m == m) m = a;
     }
   }
+  // v - v is 0 for a finite v and NaN for NaN or +-Inf, so a sum of them is 0 exactly when every
+  // v is finite: no branch per value (the build keeps IEEE semantics: -fno-fast-math)
   void adaptive(const double *a, int n) {
-    for (int i = 0; i < n; ++i) finite = finite && std::isfinite(a[i]);
+    double zero = 0.0;
+    for (int i = 0; i < n; ++i) zero += a[i] - a[i];
+    finite = finite && zero == 0.0;
   }
   void period(double t, const double *x, double qd, double y, double tau, uint32_t status,
               uint32_t saturated_bit, uint32_t fault_mask) {
-    finite = finite && std::isfinite(t) && std::isfinite(x[0]) && std::isfinite(x[1]) &&
-             std::isfinite(x[2]) && std::isfinite(x[3]) && std::isfinite(qd) && std::isfinite(y) &&
-             std::isfinite(tau);
+    const double zero = (((t - t) + (x[0] - x[0])) + ((x[1] - x[1]) + (x[2] - x[2]))) +
+                        (((x[3] - x[3]) + (qd - qd)) + ((y - y) + (tau - tau)));
+    finite = finite && zero == 0.0;
     raise_to(wheel_peak, std::fabs(x[3]));
     saturated += (status & saturated_bit) != 0u;
     faults += (status & fault_mask) != 0u;
