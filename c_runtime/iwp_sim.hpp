@@ -110,10 +110,12 @@ struct Summary {
   }
   // v - v is 0 for a finite v and NaN for NaN or +-Inf, so a sum of them is 0 exactly when every
   // v is finite: no branch per value (the build keeps IEEE semantics: -fno-fast-math)
-  void adaptive(const double *a, int n) {
-    double zero = 0.0;
+  // (in the controller's real type: a float is finite exactly when its double is)
+  template <class Real>
+  void adaptive(const Real *a, int n) {
+    Real zero = 0;
     for (int i = 0; i < n; ++i) zero += a[i] - a[i];
-    finite = finite && zero == 0.0;
+    finite = finite && zero == Real(0);
   }
   void period(double t, const double *x, double qd, double y, double tau, uint32_t status,
               uint32_t saturated_bit, uint32_t fault_mask) {
@@ -163,12 +165,10 @@ long run(const iwp_sim_options *opt, const typename Controller::params *params, 
       if (lg.adaptive != nullptr || summary != nullptr) {
         real estimate[na > 0 ? na : 1];
         Controller::adaptive(&state, estimate);
-        double as_double[na > 0 ? na : 1];
-        for (int i = 0; i < na; ++i) as_double[i] = static_cast<double>(estimate[i]);
         if (lg.adaptive != nullptr) {
-          for (int i = 0; i < na; ++i) lg.adaptive[k * na + i] = as_double[i];
+          for (int i = 0; i < na; ++i) lg.adaptive[k * na + i] = static_cast<double>(estimate[i]);
         }
-        if (summary != nullptr) summary->adaptive(as_double, na);
+        if (summary != nullptr) summary->adaptive(estimate, na);
       }
     }
     typename Controller::output out;

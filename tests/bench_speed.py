@@ -10,12 +10,16 @@ the agreement is tests/test_bench_hand_written.py), per controller and precision
 both again as a second `make generate` does (warm: the cache is filled, unchanged files are not
 rewritten, so nothing is rebuilt); --with-test also times `make test` (minutes). Then it prints:
   1. a 10 s closed loop (10,000 periods) of each controller: the numpy reference against the C
-     runner (one ctypes call per run) at the same sub-step count, float against double, one sub-step
-     (runs.SUBSTEPS) against the former 10, lib.run of 0 periods (the Python around
-     every run: option and parameter checks, the log arrays), and one ctypes call per period
-     against one call per run;
+     runner (lib.run: one ctypes call per run, with its checks and log arrays; run_many: the time
+     per run of a batch, no Python per run) at the same sub-step count, float against double, one
+     sub-step (runs.SUBSTEPS) against the former 10, lib.run of 0 periods (the Python around every
+     run: option and parameter checks, the log arrays), one ctypes call per period against one
+     call per run, and callgrind's split of a run into the controller step, the plant, the encoder
+     model and the rest (tests/bench/closed_loop.py), with the time the run would take without its
+     step;
   2. the sub-step accuracy behind the default (simulation/accuracy.py);
-  3. simulation.batch.run_many: runs per second on one thread and on every core;
+  3. simulation.batch.run_many: runs per second on one thread and on every core, against the goals
+     (>= 1000 runs/s, >= 1.8x), and the ceiling of the cores (cores x runs per CPU second);
   4. `iwp sweep` of the worked study (configs/sweeps/robustness.toml) with --sweep-runs samples x 4
      controllers, locally on every core: wall time (the goal: 10,000 runs within 60 s).
 Machines are shared and noisy: read the ratios, not the absolute times.
@@ -38,6 +42,7 @@ sys.path.insert(0, str(REPO / "tests"))
 from simulation import accuracy, batch, binding, runs, sweep, sweep_spec  # noqa: E402
 import reference  # noqa: E402
 from bench import harness  # noqa: E402
+from bench import closed_loop as closed_loop_profile  # noqa: E402
 
 CONTROLLERS = ("pid", "model_based", "rac", "nnc")
 
@@ -48,6 +53,17 @@ def best_of(repeat, function):
         start = time.perf_counter()
         function()
         best = min(best, time.perf_counter() - start)
+    return best
+
+
+def best_cpu(repeat, function):
+    """The least CPU time of this process over repeat calls (a loaded machine stretches the wall
+    clock of a long call, not the CPU time it needs)."""
+    best = math.inf
+    for _ in range(repeat):
+        start = time.process_time()
+        function()
+        best = min(best, time.process_time() - start)
     return best
 
 
@@ -114,24 +130,41 @@ def instruction_table():
     print("(the hand-written steps call libm's sinf/tanhf; the generated float NNC runs its activations as a\n"
           " vectorised loop of the portable tanh, so its ratio is also its gain over a libm-tanh step)\n")
 
+GOAL_RUN_MS = 2.0        # issue 10: a 10 s closed loop in at most 2 ms
+GOAL_RUNS_PER_S = 1000   # issue 10: run_many, ten-second runs per second on this machine
+GOAL_SCALING = 1.8       # issue 10: all cores against one, on 2 idle cores
+
+
+def _met(ok):
+    return "met" if ok else "MISSED"
+
+
 def closed_loop(libs, config, repeat):
     n = binding.steps_from_config(config)
     options = binding.sim_options_from_config(config)
     ten = {**options, "substeps": 10}
     params = reference.load(config)
     sub = runs.SUBSTEPS
+    per_batch = 20  # run_many: the time of one run without the Python around it
     print(f"1. 10 s closed loop, {n} periods, encoders, best of {repeat} (ms); C and reference at {sub} RK4 "
-          "sub-step(s) per period unless marked")
-    print(f"{'controller':<12}{'numpy ref':>11}{'C f64':>9}{'C f32':>9}{'ref/C64':>9}{'f32/f64':>9}"
-          f"{'C f64 10 sub':>14}{'10/' + str(sub):>7}{'0 periods':>11}")
+          f"sub-step(s) per period unless marked; run_many: CPU time per run of a batch of {per_batch} on 1 thread; "
+          f"goal <= {GOAL_RUN_MS:g} ms")
+    print(f"{'controller':<12}{'numpy ref':>11}{'lib.run f64':>12}{'f32':>7}{'run_many f64':>13}{'f32':>7}"
+          f"{'ref/C64':>9}{'f32/f64':>8}{'C f64 10 sub':>13}{'10/' + str(sub):>6}{'0 periods':>10}   goal")
+    per_run = {}
     for name in CONTROLLERS:
         t_ref = best_of(max(1, repeat // 2), lambda: reference.simulate(name, params, n, ideal=False, substeps=sub))
         t64 = best_of(repeat, lambda: libs["f64"].run(name, options, n))
         t32 = best_of(repeat, lambda: libs["f32"].run(name, options, n))
+        for p in ("f64", "f32"):
+            per_run[name, p] = best_cpu(max(2, repeat // 2), lambda: batch.run_many(
+                libs[p], name, None, options, n, seeds=range(per_batch), workers=1)) / per_batch
         t10 = best_of(repeat, lambda: libs["f64"].run(name, ten, n))
         t0 = best_of(repeat, lambda: libs["f64"].run(name, options, 0))  # the Python around a run
-        print(f"{name:<12}{1e3 * t_ref:>11.1f}{1e3 * t64:>9.2f}{1e3 * t32:>9.2f}{t_ref / t64:>8.0f}x{t32 / t64:>9.2f}"
-              f"{1e3 * t10:>14.2f}{t10 / t64:>6.1f}x{1e3 * t0:>11.3f}")
+        worst = max(t64, t32, per_run[name, "f64"], per_run[name, "f32"])
+        print(f"{name:<12}{1e3 * t_ref:>11.1f}{1e3 * t64:>12.2f}{1e3 * t32:>7.2f}{1e3 * per_run[name, 'f64']:>13.2f}"
+              f"{1e3 * per_run[name, 'f32']:>7.2f}{t_ref / t64:>8.0f}x{t32 / t64:>8.2f}{1e3 * t10:>13.2f}"
+              f"{t10 / t64:>5.1f}x{1e3 * t0:>10.3f}   {_met(1e3 * worst <= GOAL_RUN_MS)}")
     ctl = libs["f64"].controller("rac")
     x = [math.pi, 0.1, 1.0, math.pi, 2.5, -1.0]
     per_call = best_of(repeat, lambda: [ctl.step_full(x) for _ in range(n)])
@@ -139,6 +172,27 @@ def closed_loop(libs, config, repeat):
     print(f"   RAC, {n} periods: one ctypes call per period {1e3 * per_call:.1f} ms, one call per run "
           f"(plant included) {1e3 * t64:.2f} ms: ratio {per_call / t64:.0f}x "
           f"({1e9 * per_call / n:.0f} ns per Python-side step)")
+    run_split(libs, options, n, per_run)
+
+
+def run_split(libs, options, n, per_run):
+    """Callgrind's split of one run_many run: how much of it is the controller's step."""
+    if not harness.have_valgrind():
+        print("   instructions per period: valgrind not found (apt-get install valgrind), skipped")
+        return
+    print(f"   instructions per period of that run (callgrind Ir; plant = RK4 with its 4 sin calls; adaptive = the "
+          f"estimate reads of the finiteness check; rest = loop, summary, init) and the time the run would take "
+          f"without its step (the share of Ir off the run_many time)")
+    print(f"   {'controller':<12}{'precision':>10}{'total':>7}{'step':>7}{'plant':>7}{'encoder':>8}{'adaptive':>9}"
+          f"{'rest':>6}{'step share':>11}{'ms without step':>16}")
+    with tempfile.TemporaryDirectory() as tmp:
+        exe = closed_loop_profile.build(Path(tmp) / "build")
+        for name in CONTROLLERS:
+            for p in ("f64", "f32"):
+                ir = closed_loop_profile.split(exe, libs[p], name, options, libs[p].default_params(name), n, tmp)
+                share = ir["step"] / ir["total"]
+                print(f"   {name:<12}{p:>10}{ir['total']:>7.0f}{ir['step']:>7.0f}{ir['plant']:>7.0f}{ir['encoder']:>8.0f}"
+                      f"{ir['adaptive']:>9.0f}{ir['rest']:>6.0f}{100 * share:>10.0f}%{1e3 * per_run[name, p] * (1 - share):>16.2f}")
 
 
 def batches(lib, config, runs, repeat):
@@ -148,10 +202,18 @@ def batches(lib, config, runs, repeat):
     n = binding.steps_from_config(config)
     cores = batch.default_workers()
     print(f"\n3. run_many, {runs} ten-second runs per controller, best of {repeat}; {cores} cores, load average "
-          f"{os.getloadavg()[0]:.1f} at the start")
+          f"{os.getloadavg()[0]:.1f} at the start (the machine is shared: other loads take cores from the "
+          f"{cores}-thread figures)")
+    print(f"   goals: >= {GOAL_RUNS_PER_S} runs/s on {cores} threads, >= {GOAL_SCALING}x on {cores} cores against 1; "
+          f"ceiling = {cores} x runs per CPU s on 1 thread (what {cores} idle cores could give)")
     print(f"{'controller':<12}{'runs/s, 1 thread':>18}{f'{cores} threads':>11}{'ratio':>8}"
-          f"{'runs per CPU s, 1':>19}{f'{cores} threads':>11}")
+          f"{'runs per CPU s, 1':>19}{f'{cores} threads':>11}{'ceiling':>9}   goals (runs/s, ratio)")
     total = {w: [0.0, 0.0] for w in (1, cores)}
+
+    def row(label, k, w1, c1, wn, cn):
+        print(f"{label:<12}{k / w1:>18.0f}{k / wn:>11.0f}{w1 / wn:>7.2f}x{k / c1:>19.0f}{k / cn:>11.0f}"
+              f"{cores * k / c1:>9.0f}   {_met(k / wn >= GOAL_RUNS_PER_S)}, {_met(w1 / wn >= GOAL_SCALING)}")
+
     for name in CONTROLLERS:
         best = {}
         for workers in (1, cores):
@@ -163,11 +225,8 @@ def batches(lib, config, runs, repeat):
             best[workers] = (wall, cpu)
             total[workers][0] += wall
             total[workers][1] += cpu
-        (w1, c1), (wn, cn) = best[1], best[cores]
-        print(f"{name:<12}{runs / w1:>18.0f}{runs / wn:>11.0f}{w1 / wn:>7.2f}x{runs / c1:>19.0f}{runs / cn:>11.0f}")
-    (w1, c1), (wn, cn) = total[1], total[cores]
-    print(f"{'all four':<12}{4 * runs / w1:>18.0f}{4 * runs / wn:>11.0f}{w1 / wn:>7.2f}x{4 * runs / c1:>19.0f}"
-          f"{4 * runs / cn:>11.0f}")
+        row(name, runs, *best[1], *best[cores])
+    row("all four", 4 * runs, *total[1], *total[cores])
 
 
 def sweep_time(sweep_runs):
@@ -179,8 +238,9 @@ def sweep_time(sweep_runs):
         sweep.run_sweep(study, Path(tmp) / "out", progress=False, report=False)
         wall, cpu = time.perf_counter() - start, time.process_time() - cpu
     print(f"\n4. iwp sweep (robustness.toml), {sweep_runs} samples x {len(study.settings.controllers)} controllers = "
-          f"{rows} ten-second runs on every core: {wall:.1f} s wall, {cpu:.1f} s CPU, {rows / wall:.0f} runs/s "
-          f"(goal: 10000 runs within 60 s); load average {os.getloadavg()[0]:.1f} after")
+          f"{rows} ten-second runs on every core: {wall:.1f} s wall, {cpu:.1f} s CPU, {rows / wall:.0f} runs/s, "
+          f"{rows / cpu:.0f} runs per CPU s; 10000 runs would take {10000 / rows * wall:.1f} s "
+          f"(goal: within 60 s: {_met(10000 / rows * wall <= 60.0)}); load average {os.getloadavg()[0]:.1f} after")
 
 
 
