@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import ctypes
 import itertools
+import numbers
 import os
 import queue
 import threading
@@ -89,11 +90,11 @@ def run_many(lib, controller, params, options, n_steps, *, seeds=None, reduce=ta
         raise ValueError(f"run_many: the sequences have different lengths: {lengths}")
     n = next(iter(lengths.values()))
     workers = default_workers() if workers is None else workers
-    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+    if isinstance(workers, bool) or not isinstance(workers, numbers.Integral) or workers < 1:
         raise ValueError(f"run_many: workers: expected an integer >= 1, got {workers!r}")
-    if isinstance(n_steps, bool) or not isinstance(n_steps, (int, np.integer)) or n_steps < 0:
+    if isinstance(n_steps, bool) or not isinstance(n_steps, numbers.Integral) or n_steps < 0:
         raise ValueError(f"run_many: n_steps: expected an integer >= 0, got {n_steps!r}")
-    n_steps = int(n_steps)
+    workers, n_steps = int(workers), int(n_steps)
     phases = None if seeds is None else np.array([phases_from_seed(s) for s in seeds]).reshape(n, 2)
     try:
         opts = binding.sim_options_array(options, n, phases)
