@@ -389,11 +389,13 @@ def sim_options_array(options, n, phases=None):
                     raise ValueError(f"run {i}: {error}") from None
     if phases is not None:
         phases = np.asarray(phases, dtype=np.float64)
-        inside = np.all((phases >= 0.0) & (phases < 1.0), axis=1) | (out["ideal_measurement"] != 0)
-        if phases.shape != (n, 2) or not np.all(inside):
-            bad = int(np.flatnonzero(~inside)[0]) if phases.shape == (n, 2) else 0
-            raise ValueError(f"run {bad}: run: encoder phases: expected two numbers in [0, 1), got "
-                             f"{phases[bad].tolist() if phases.shape == (n, 2) else phases.shape}")
+        if phases.shape != (n, 2):
+            raise ValueError(f"encoder phases: expected shape ({n}, 2), got {phases.shape}")
+        inside = np.all(np.isfinite(phases), axis=1) & (
+            np.all((phases >= 0.0) & (phases < 1.0), axis=1) | (out["ideal_measurement"] != 0))
+        if not np.all(inside):
+            bad = int(np.flatnonzero(~inside)[0])
+            raise ValueError(f"run {bad}: run: encoder phases: expected two numbers in [0, 1), got {phases[bad].tolist()}")
         out["encoder_phase"] = phases
     return out
 

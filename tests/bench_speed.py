@@ -180,9 +180,9 @@ def run_split(libs, options, n, per_run):
     if not harness.have_valgrind():
         print("   instructions per period: valgrind not found (apt-get install valgrind), skipped")
         return
-    print(f"   instructions per period of that run (callgrind Ir; plant = RK4 with its 4 sin calls; adaptive = the "
-          f"estimate reads of the finiteness check; rest = loop, summary, init) and the time the run would take "
-          f"without its step (the share of Ir off the run_many time)")
+    print("   instructions per period of that run (callgrind Ir; plant = RK4 with its 4 sin calls; adaptive = the "
+          "estimate reads of the finiteness check; rest = loop, summary, init) and the time the run would take "
+          "without its step (the share of Ir off the run_many time)")
     print(f"   {'controller':<12}{'precision':>10}{'total':>7}{'step':>7}{'plant':>7}{'encoder':>8}{'adaptive':>9}"
           f"{'rest':>6}{'step share':>11}{'ms without step':>16}")
     with tempfile.TemporaryDirectory() as tmp:

@@ -172,3 +172,32 @@ def test_batch_options_are_make_sim_options_run_by_run(options):
         assert got[i].tobytes() == bytes(binding.make_sim_options(o)), i
     phases = np.array([[0.1, 0.2]] * len(cases))
     assert np.array_equal(binding.sim_options_array(options, len(cases), phases)["encoder_phase"], phases)
+
+
+def test_run_batch_c_contract(lib, options):
+    """iwp_P_run_batch_C: a run's code is what iwp_P_run_C returns for it (bad options -1, params
+    refused by init -2, else n_steps); bad batch arguments run nothing."""
+    import ctypes
+    kind = lib.kind("pid")
+    opts = binding.sim_options_array([options, {**options, "x0": (0.1, 0.0, 0.0, 0.0)}, options], 3)
+    opts["substeps"][1] = 0  # past the Python checks: the C's own
+    params = (kind.Params * 3)(lib.default_params("pid"), lib.default_params("pid"), lib.default_params("pid"))
+    params[2].kp = -1.0
+    codes = lib.run_batch("pid", opts, params, 1, 0, 3, 20)
+    assert codes.tolist() == [20, binding.RUN_BAD_OPTIONS, binding.RUN_BAD_PARAMS]
+    out = np.zeros(3, dtype=batch.LONG)
+    ptr = out.ctypes.data_as(ctypes.POINTER(ctypes.c_long))
+    o = opts.ctypes.data_as(ctypes.POINTER(binding.SimOptions))
+    for stride, n_runs, n_steps, code_ptr in ((2, 3, 20, ptr), (1, -1, 20, ptr), (1, 3, -1, ptr), (1, 3, 20, None)):
+        assert kind.run_batch(o, ctypes.pointer(params[0]), stride, n_runs, n_steps, None, None, code_ptr) == \
+            binding.RUN_BAD_OPTIONS
+    assert not out.any()
+
+
+def test_batch_phases_are_checked(options):
+    with pytest.raises(ValueError, match=r"^run 1: run: encoder phases: expected two numbers in \[0, 1\), got \[0.5, 1.0\]"):
+        binding.sim_options_array(options, 2, [[0.0, 0.0], [0.5, 1.0]])
+    with pytest.raises(ValueError, match=r"^run 0: .*got \[nan, 0.0\]"):
+        binding.sim_options_array({**options, "ideal_measurement": True}, 1, [[float("nan"), 0.0]])
+    with pytest.raises(ValueError, match=r"^encoder phases: expected shape \(2, 2\)"):
+        binding.sim_options_array(options, 2, [[0.0, 0.0]])

@@ -11,7 +11,6 @@ encoder model, the adaptive-estimate reads of the summary's finiteness check, an
 runner's loop, the summary, init).
 """
 import re
-import subprocess
 from pathlib import Path
 
 from . import harness
