@@ -8,10 +8,11 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   3c16f2d8a96de3baac228ab2652045dd47d6740a8571ec314fe907c03b7a8b4e
+ *   2a730f2c9e9e4fa3d6dadb38434ab17d585835026399db6df34db2ae6e4fd27b
  */
 #include "iwp_model_based_f32.h"
 
+#include <stdbool.h>
 #include <stddef.h>
 
 /* Portable elementary functions in float (f32): plain C99 arithmetic, no libm, written by
@@ -50,16 +51,16 @@ static inline float iwp_model_based_f32_from_bits(uint32_t b)
   return u.value;
 }
 
-/* 1 for finite v, 0 for NaN or Inf: from the exponent bits, which no compiler flag can fold away.
- *   */
-static int iwp_model_based_f32_finite(float v)
+/* true for finite v, false for NaN or Inf: from the exponent bits, which no compiler flag can fold
+ * away. */
+static bool iwp_model_based_f32_finite(float v)
 {
-  return ((iwp_model_based_f32_bits(v) & 0x7f800000u) != 0x7f800000u) ? 1 : 0;
+  return (iwp_model_based_f32_bits(v) & 0x7f800000u) != 0x7f800000u;
 }
 
-static int iwp_model_based_f32_isnan(float v)
+static bool iwp_model_based_f32_isnan(float v)
 {
-  return ((iwp_model_based_f32_bits(v) & 0x7fffffffu) > 0x7f800000u) ? 1 : 0;
+  return (iwp_model_based_f32_bits(v) & 0x7fffffffu) > 0x7f800000u;
 }
 
 static float iwp_model_based_f32_fabs(float v)
@@ -189,7 +190,7 @@ static float iwp_model_based_f32_exp(float x)
   float lo;
   float r;
   float xc;
-  if (iwp_model_based_f32_isnan(x) != 0) {
+  if (iwp_model_based_f32_isnan(x)) {
     r = x;
   } else {
     xc = (x > 0x1.64p+6f) ? 0x1.64p+6f : x;
@@ -231,13 +232,13 @@ static void iwp_model_based_f32_reference_eq69(float t, const iwp_model_based_f3
   ref[2] = w[1];
 }
 
-/* (69): qd, qd', qd'' at the phase phi = omega t (of the tick NCO)
+/* (69): qd, qd', qd'' at the phase phi of the tick NCO, with omega the NCO's realised frequency
  *   ref[0] = ref_amplitude*sinf(phase) + ref_offset
- *   ref[1] = ref_amplitude*ref_frequency*cosf(phase)
- *   ref[2] = -ref_amplitude*ref_frequency*ref_frequency*sinf(phase)
+ *   ref[1] = omega*ref_amplitude*cosf(phase)
+ *   ref[2] = -omega*omega*ref_amplitude*sinf(phase)
  * 17 CasADi instructions after common-subexpression elimination.
  */
-static void iwp_model_based_f32_reference_phase_eq69(float phase,
+static void iwp_model_based_f32_reference_phase_eq69(float phase, float omega,
     const iwp_model_based_f32_params *p, float ref[IWP_MODEL_BASED_F32_NUM_REF])
 {
   float w[5];
@@ -248,7 +249,7 @@ static void iwp_model_based_f32_reference_phase_eq69(float phase,
   w[4] = w[1] * w[3];
   w[0] = w[0] + w[4];
   ref[0] = w[0];
-  w[0] = p->ref_frequency;
+  w[0] = omega;
   w[4] = w[1] * w[0];
   w[2] = iwp_model_based_f32_cos(w[2]);
   w[4] = w[4] * w[2];
@@ -258,6 +259,24 @@ static void iwp_model_based_f32_reference_phase_eq69(float phase,
   w[1] = w[1] * w[3];
   w[1] = -w[1];
   ref[2] = w[1];
+}
+
+/* (69): the omega the tick NCO realises with its phase step n per period T
+ *   omega = (1.0f/2147483648.0f)*M_PI*phase_step/period
+ * 6 CasADi instructions after common-subexpression elimination.
+ */
+static float iwp_model_based_f32_nco_frequency(float phase_step,
+    const iwp_model_based_f32_params *p)
+{
+  float w[2];
+  float omega;
+  w[0] = 1.46291812e-09f;
+  w[1] = phase_step;
+  w[0] = w[0] * w[1];
+  w[1] = p->period;
+  w[0] = w[0] / w[1];
+  omega = w[0];
+  return omega;
 }
 
 /* NOTES.md measurement chain: a = 1 - exp(-2 pi fc T): first-order low-pass, zero-order-hold
@@ -358,12 +377,11 @@ static inline void iwp_model_based_f32_control_eq22(const float x[IWP_MODEL_BASE
   *tau = w[5];
 }
 
-static const float iwp_model_based_f32_default_theta[IWP_MODEL_BASED_F32_NUM_THETA] = {
-0.377000004f, 0.00499999989f, 0.0119000003f, 2.35599995f
-};
-
 void iwp_model_based_f32_default_params(iwp_model_based_f32_params *p)
 {
+  static const float iwp_model_based_f32_default_theta[IWP_MODEL_BASED_F32_NUM_THETA] = {
+    0.377000004f, 0.00499999989f, 0.0119000003f, 2.35599995f
+  };
   uint32_t i;
   p->period = 0.00100000005f;
   p->saturation = 10.0f;
@@ -390,39 +408,39 @@ void iwp_model_based_f32_default_params(iwp_model_based_f32_params *p)
 
 uint32_t iwp_model_based_f32_check_params(const iwp_model_based_f32_params *p)
 {
-  int ok = 1;
+  bool ok = true;
   uint32_t i;
-  ok = ok && iwp_model_based_f32_finite(p->period) && p->period >= 9.99999975e-06f
-      && p->period <= 1.0f;
-  ok = ok && iwp_model_based_f32_finite(p->saturation) && p->saturation >= 0.00100000005f
-      && p->saturation <= 1000.0f;
-  ok = ok && iwp_model_based_f32_finite(p->gravity) && p->gravity >= 0.100000001f
-      && p->gravity <= 300.0f;
-  ok = ok && iwp_model_based_f32_finite(p->ref_amplitude) && p->ref_amplitude >= -6.28318548f
-      && p->ref_amplitude <= 6.28318548f;
-  ok = ok && iwp_model_based_f32_finite(p->ref_frequency) && p->ref_frequency >= -1000.0f
-      && p->ref_frequency <= 1000.0f;
-  ok = ok && iwp_model_based_f32_finite(p->ref_offset) && p->ref_offset >= -6.28318548f
-      && p->ref_offset <= 6.28318548f;
+  ok = ok && iwp_model_based_f32_finite(p->period) && (p->period >= 9.99999975e-06f)
+      && (p->period <= 1.0f);
+  ok = ok && iwp_model_based_f32_finite(p->saturation) && (p->saturation >= 0.00100000005f)
+      && (p->saturation <= 1000.0f);
+  ok = ok && iwp_model_based_f32_finite(p->gravity) && (p->gravity >= 0.100000001f)
+      && (p->gravity <= 300.0f);
+  ok = ok && iwp_model_based_f32_finite(p->ref_amplitude)
+      && (p->ref_amplitude >= -6.28318548f) && (p->ref_amplitude <= 6.28318548f);
+  ok = ok && iwp_model_based_f32_finite(p->ref_frequency) && (p->ref_frequency >= -1000.0f)
+      && (p->ref_frequency <= 1000.0f);
+  ok = ok && iwp_model_based_f32_finite(p->ref_offset) && (p->ref_offset >= -6.28318548f)
+      && (p->ref_offset <= 6.28318548f);
   ok = ok && iwp_model_based_f32_finite(p->velocity_cutoff_hz)
-      && p->velocity_cutoff_hz >= 0.100000001f && p->velocity_cutoff_hz <= 50000.0f;
+      && (p->velocity_cutoff_hz >= 0.100000001f) && (p->velocity_cutoff_hz <= 50000.0f);
   ok = ok && iwp_model_based_f32_finite(p->max_pendulum_speed)
-      && p->max_pendulum_speed >= 1.0f && p->max_pendulum_speed <= 10000.0f;
-  ok = ok && iwp_model_based_f32_finite(p->max_wheel_speed) && p->max_wheel_speed >= 1.0f
-      && p->max_wheel_speed <= 10000.0f;
-  ok = ok && iwp_model_based_f32_finite(p->max_angle) && p->max_angle >= 10.0f
-      && p->max_angle <= 10000000.0f;
-  ok = ok && p->pendulum_counts_per_rev >= 1u && p->pendulum_counts_per_rev <= 16777216u;
-  ok = ok && p->wheel_counts_per_rev >= 1u && p->wheel_counts_per_rev <= 16777216u;
+      && (p->max_pendulum_speed >= 1.0f) && (p->max_pendulum_speed <= 10000.0f);
+  ok = ok && iwp_model_based_f32_finite(p->max_wheel_speed) && (p->max_wheel_speed >= 1.0f)
+      && (p->max_wheel_speed <= 10000.0f);
+  ok = ok && iwp_model_based_f32_finite(p->max_angle) && (p->max_angle >= 10.0f)
+      && (p->max_angle <= 10000000.0f);
+  ok = ok && (p->pendulum_counts_per_rev >= 1u) && (p->pendulum_counts_per_rev <= 16777216u);
+  ok = ok && (p->wheel_counts_per_rev >= 1u) && (p->wheel_counts_per_rev <= 16777216u);
   /* pendulum_zero_count: any int32_t is valid */
-  ok = ok && p->counter_bits >= 8u && p->counter_bits <= 32u;
-  ok = ok && iwp_model_based_f32_finite(p->kp) && p->kp > 0.0f && p->kp <= 100000.0f;
-  ok = ok && iwp_model_based_f32_finite(p->kd) && p->kd > 0.0f && p->kd <= 10000.0f;
-  ok = ok && iwp_model_based_f32_finite(p->alpha) && p->alpha > 0.0f && p->alpha <= 10000.0f;
-  ok = ok && iwp_model_based_f32_finite(p->delta) && p->delta > 0.0f && p->delta <= 1000.0f;
+  ok = ok && (p->counter_bits >= 8u) && (p->counter_bits <= 32u);
+  ok = ok && iwp_model_based_f32_finite(p->kp) && (p->kp > 0.0f) && (p->kp <= 100000.0f);
+  ok = ok && iwp_model_based_f32_finite(p->kd) && (p->kd > 0.0f) && (p->kd <= 10000.0f);
+  ok = ok && iwp_model_based_f32_finite(p->alpha) && (p->alpha > 0.0f) && (p->alpha <= 10000.0f);
+  ok = ok && iwp_model_based_f32_finite(p->delta) && (p->delta > 0.0f) && (p->delta <= 1000.0f);
   for (i = 0u; i < IWP_MODEL_BASED_F32_NUM_THETA; ++i) {
-    ok = ok && iwp_model_based_f32_finite(p->theta[i]) && p->theta[i] >= 0.0f
-        && p->theta[i] <= 1000.0f;
+    ok = ok && iwp_model_based_f32_finite(p->theta[i]) && (p->theta[i] >= 0.0f)
+        && (p->theta[i] <= 1000.0f);
   }
   /* Nyquist: the velocity low-pass cutoff must be below 1/(2 T) */
   ok = ok && ((p->velocity_cutoff_hz * p->period) < 0.5f);
@@ -470,7 +488,8 @@ static void iwp_model_based_f32_restart(iwp_model_based_f32_state *s)
   s->ref_phase = 0u;
 }
 
-/* What _step_counts derives from the parameters: rad per count, the window of q1, the NCO step. */
+/* What _step_counts derives from the parameters: rad per count, the window of q1, the NCO step
+ * and the omega it realises. */
 static void iwp_model_based_f32_count_setup(iwp_model_based_f32_state *s)
 {
   const iwp_model_based_f32_params *p = &s->params;
@@ -494,6 +513,7 @@ static void iwp_model_based_f32_count_setup(iwp_model_based_f32_state *s)
     n = -(int32_t)(0.5f - scaled);
   }
   s->ref_phase_increment = (uint32_t)n;
+  s->ref_frequency_nco = iwp_model_based_f32_nco_frequency((float)n, p);
 }
 
 uint32_t iwp_model_based_f32_init(iwp_model_based_f32_state *s, const iwp_model_based_f32_params *p)
@@ -589,6 +609,8 @@ uint32_t iwp_model_based_f32_step_full(iwp_model_based_f32_state *s,
   } else if (tau < -p->saturation) {
     out->tau = -p->saturation;
     status |= IWP_MODEL_BASED_F32_STATUS_SATURATED;
+  } else {
+    /* within the limits: out->tau = tau */
   }
   return status;
 }
@@ -633,10 +655,10 @@ uint32_t iwp_model_based_f32_step_reference(iwp_model_based_f32_state *s, float 
   if (iwp_model_based_f32_fabs(q2) > p->max_angle) {
     return iwp_model_based_f32_fault(s, IWP_MODEL_BASED_F32_FAULT_ANGLE_RANGE);
   }
-  if (s->primed) {
+  if (s->primed != 0u) {
     const float dt = p->period * (1.0f + (float)s->consecutive_faults);
-    if (iwp_model_based_f32_fabs(q1 - s->q_prev[0]) > p->max_pendulum_speed * dt ||
-        iwp_model_based_f32_fabs(q2 - s->q_prev[1]) > p->max_wheel_speed * dt) {
+    if ((iwp_model_based_f32_fabs(q1 - s->q_prev[0]) > (p->max_pendulum_speed * dt)) ||
+        (iwp_model_based_f32_fabs(q2 - s->q_prev[1]) > (p->max_wheel_speed * dt))) {
       return iwp_model_based_f32_fault(s, IWP_MODEL_BASED_F32_FAULT_ENCODER_JUMP);
     }
     x[1] = iwp_model_based_f32_velocity_estimate(q1, s->q_prev[0], s->dq_est[0], dt,
@@ -664,6 +686,8 @@ uint32_t iwp_model_based_f32_step_reference(iwp_model_based_f32_state *s, float 
   } else if (tau < -p->saturation) {
     out->tau = -p->saturation;
     status |= IWP_MODEL_BASED_F32_STATUS_SATURATED;
+  } else {
+    /* within the limits: out->tau = tau */
   }
   s->q_prev[0] = q1;
   s->q_prev[1] = q2;
@@ -718,10 +742,10 @@ uint32_t iwp_model_based_f32_step(iwp_model_based_f32_state *s, float q1, float 
   if (iwp_model_based_f32_fabs(q2) > p->max_angle) {
     return iwp_model_based_f32_fault(s, IWP_MODEL_BASED_F32_FAULT_ANGLE_RANGE);
   }
-  if (s->primed) {
+  if (s->primed != 0u) {
     const float dt = p->period * (1.0f + (float)s->consecutive_faults);
-    if (iwp_model_based_f32_fabs(q1 - s->q_prev[0]) > p->max_pendulum_speed * dt ||
-        iwp_model_based_f32_fabs(q2 - s->q_prev[1]) > p->max_wheel_speed * dt) {
+    if ((iwp_model_based_f32_fabs(q1 - s->q_prev[0]) > (p->max_pendulum_speed * dt)) ||
+        (iwp_model_based_f32_fabs(q2 - s->q_prev[1]) > (p->max_wheel_speed * dt))) {
       return iwp_model_based_f32_fault(s, IWP_MODEL_BASED_F32_FAULT_ENCODER_JUMP);
     }
     x[1] = iwp_model_based_f32_velocity_estimate(q1, s->q_prev[0], s->dq_est[0], dt,
@@ -749,6 +773,8 @@ uint32_t iwp_model_based_f32_step(iwp_model_based_f32_state *s, float q1, float 
   } else if (tau < -p->saturation) {
     out->tau = -p->saturation;
     status |= IWP_MODEL_BASED_F32_STATUS_SATURATED;
+  } else {
+    /* within the limits: out->tau = tau */
   }
   s->q_prev[0] = q1;
   s->q_prev[1] = q2;
@@ -897,7 +923,8 @@ uint32_t iwp_model_based_f32_step_counts(iwp_model_based_f32_state *s, int32_t p
     centred += (int32_t)counts[0];
   }
   centred += s->pendulum_window_low;
-  iwp_model_based_f32_reference_phase_eq69(iwp_model_based_f32_phase_angle(phase), p, &x[3]);
+  iwp_model_based_f32_reference_phase_eq69(iwp_model_based_f32_phase_angle(phase),
+      s->ref_frequency_nco, p, &x[3]);
   x[0] = (float)centred * s->count_scale[0];
   x[1] = v[0];
   x[2] = v[1];
@@ -921,6 +948,8 @@ uint32_t iwp_model_based_f32_step_counts(iwp_model_based_f32_state *s, int32_t p
   } else if (tau < -p->saturation) {
     out->tau = -p->saturation;
     status |= IWP_MODEL_BASED_F32_STATUS_SATURATED;
+  } else {
+    /* within the limits: out->tau = tau */
   }
   for (i = 0u; i < IWP_MODEL_BASED_F32_NUM_ENCODERS; ++i) {
     s->count_prev[i] = raw[i];
