@@ -286,7 +286,7 @@ def make_sim_options(options):
     if missing:
         raise ValueError(f"run: missing option(s) {', '.join(map(repr, missing))}")
     ideal = merged["ideal_measurement"]
-    if not (isinstance(ideal, (bool, np.bool_)) or (isinstance(ideal, numbers.Integral) and ideal in (0, 1))):
+    if not (isinstance(ideal, (bool, np.bool_)) or (_is_real(ideal) and ideal in (0, 1))):
         raise ValueError(f"run: options['ideal_measurement']: expected a bool, got {validate.describe(ideal)}")
     substeps = merged["substeps"]
     if not isinstance(substeps, numbers.Integral) or isinstance(substeps, bool) or not 1 <= substeps <= 2**31 - 1:

@@ -234,10 +234,10 @@ def test_the_box_check_finds_an_unclipped_estimate(projection_kit, tmp_path):
     projection_box checks the RAC's indexed ends in the glue)."""
     controller = "nnc"
     source = (projection_kit / controller / f"iwp_{controller}_f32.c").read_text()
-    clip = "next[i] = value > high ? high : low;"
-    assert clip in source
+    unclipped, n = re.subn(r"next\[i\] = \(?value > high\)? \? high : low;", "next[i] = value;", source)
+    assert n >= 1, "the clip of the projection is not in the generated source"
     mutated = tmp_path / f"iwp_{controller}_f32.c"
-    mutated.write_text(source.replace(clip, "next[i] = value;"))
+    mutated.write_text(unclipped)
     exe = driver.build_target(controller, "f32", generated=projection_kit, build=tmp_path / "build", source=mutated)
     contract = contract_module.load(projection_kit, controller, "f32")
     path = {p.name: p for _, p in driver.regression_inputs(contract, tmp_path / "build")}[
