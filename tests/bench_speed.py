@@ -95,24 +95,31 @@ GOAL_RATIO = 1.05  # issue 10: generated at most 1.05x the hand-written instruct
 
 
 def instruction_table():
-    """Callgrind Ir per step, generated against hand-written, over each controller's recorded loop."""
+    """Callgrind Ir per step, generated against hand-written, over each controller's recorded loop:
+    first the committed kit (portable math) against the hand-written steps calling the same portable
+    math, then a kit generated with math = "libm" against the hand-written steps calling libm."""
     if not harness.have_valgrind():
         print("instructions per step: valgrind not found (apt-get install valgrind), skipped\n")
         return
-    print("instructions per step (callgrind Ir, gcc -O2, 10 s recorded closed loop), generated / hand-written")
-    print(f"{'controller':<12}{'precision':>10}{'generated':>11}{'hand':>9}{'ratio':>8}   goal <= {GOAL_RATIO}")
+    print("instructions per step (callgrind Ir, gcc -O2, 10 s recorded closed loop), generated / hand-written;\n"
+          "both sides call the same elementary functions (math: portable = codegen/portable_math.py, libm = glibc)")
+    print(f"{'controller':<12}{'precision':>10}{'math':>10}{'generated':>11}{'hand':>9}{'ratio':>8}   goal <= {GOAL_RATIO}")
     with tempfile.TemporaryDirectory() as tmp:
-        exe = harness.build(Path(tmp) / "build")
-        for name in CONTROLLERS:
-            for precision in harness.PRECISIONS:
-                path = Path(tmp) / f"{name}_{precision}.bin"
-                harness.record(name, precision, path)
-                gen = harness.instructions(exe, "gen", name, precision, path, tmp)
-                hand = harness.instructions(exe, "hand", name, precision, path, tmp)
-                met = "met" if gen / hand <= GOAL_RATIO else "MISSED"
-                print(f"{name:<12}{precision:>10}{gen:>11.0f}{hand:>9.0f}{gen / hand:>8.2f}   {met}")
-    print("(the hand-written steps call libm's sinf/tanhf; the generated float NNC runs its activations as a\n"
-          " vectorised loop of the portable tanh, so its ratio is also its gain over a libm-tanh step)\n")
+        tmp = Path(tmp)
+        builds = {"portable": harness.build(tmp / "portable"),
+                  "libm": harness.build(tmp / "libm", kit=harness.libm_kit(tmp / "libm-kit"), libm=True)}
+        for math_name, exe in builds.items():
+            for name in CONTROLLERS:
+                for precision in harness.PRECISIONS:
+                    path = tmp / f"{name}_{precision}.bin"
+                    if not path.exists():
+                        harness.record(name, precision, path)
+                    gen = harness.instructions(exe, "gen", name, precision, path, tmp)
+                    hand = harness.instructions(exe, "hand", name, precision, path, tmp)
+                    met = "met" if gen / hand <= GOAL_RATIO else "MISSED"
+                    print(f"{name:<12}{precision:>10}{math_name:>10}{gen:>11.0f}{hand:>9.0f}{gen / hand:>8.2f}   {met}")
+    print("(the recorded loop is the portable kit's; the libm rows replay the same inputs)\n")
+
 
 def closed_loop(libs, config, repeat):
     n = binding.steps_from_config(config)

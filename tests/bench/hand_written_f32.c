@@ -1,15 +1,25 @@
-/* The hand-written steps in float (hand_written.inc): float math only. */
-#include <math.h>
-
+/* The hand-written steps in float (hand_written.inc): float math only. The elementary functions
+ * are those the generated kit calls: the portable ones (hw_math_f32.h, rendered by
+ * tests/bench/harness.py from codegen/portable_math.py) or, with -DHW_LIBM, libm's. */
 #include "hand_written.h"
 
-#define R float
-#define P f32
-#define UP F32
+#if defined(HW_LIBM)
+#include <math.h>
 #define SIN sinf
 #define COS cosf
 #define TANH tanhf
 #define FABS fabsf
+#else
+#include "hw_math_f32.h"
+#define SIN hw_pm_f32_sin
+#define COS hw_pm_f32_cos
+#define TANH hw_pm_f32_tanh
+#define FABS hw_pm_f32_fabs
+#endif
+
+#define R float
+#define P f32
+#define UP F32
 #define ZERO 0.0f
 #define ONE 1.0f
 #define COMPENSATED 1

@@ -1,15 +1,25 @@
-/* The hand-written steps in double (hand_written.inc). */
-#include <math.h>
-
+/* The hand-written steps in double (hand_written.inc). The elementary functions are those the
+ * generated kit calls: the portable ones (hw_math_f64.h, rendered by tests/bench/harness.py from
+ * codegen/portable_math.py) or, with -DHW_LIBM, libm's. */
 #include "hand_written.h"
 
-#define R double
-#define P f64
-#define UP F64
+#if defined(HW_LIBM)
+#include <math.h>
 #define SIN sin
 #define COS cos
 #define TANH tanh
 #define FABS fabs
+#else
+#include "hw_math_f64.h"
+#define SIN hw_pm_f64_sin
+#define COS hw_pm_f64_cos
+#define TANH hw_pm_f64_tanh
+#define FABS hw_pm_f64_fabs
+#endif
+
+#define R double
+#define P f64
+#define UP F64
 #define ZERO 0.0
 #define ONE 1.0
 #define COMPENSATED 0

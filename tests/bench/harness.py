@@ -11,6 +11,12 @@ quantised encoder angles of the config's measurement chain), so the replay is th
 the generated code ran, with the hand-written step fed the same inputs. Instruction counts come
 from callgrind (deterministic, unlike time on a shared machine), collected only inside the
 step function (--toggle-collect, libm calls included) and divided by the number of steps.
+
+Like for like: the hand-written steps call the elementary functions the generated kit calls. For
+the committed kit (`[codegen] math = "portable"`) that is the portable math, rendered here from
+codegen/portable_math.py into hw_math_<p>.h under a hand-written prefix (never copied by hand);
+for a kit generated with math = "libm" (libm_kit) the hand-written side is built with -DHW_LIBM
+and calls libm too.
 """
 import re
 import shutil
@@ -35,18 +41,55 @@ def _cflags():
             "-Wfloat-conversion", "-Wshadow", "-Werror", *(flag for flag, _ in kit.NUMERICS_FLAGS)]
 
 
-def build(build_dir, cc="gcc"):
-    """Compile tests/bench/replay with the generated controllers and the hand-written steps."""
+# the elementary functions the hand-written steps call (all of them, so no -Wunused-function)
+HW_MATH = ("sin", "cos", "tanh", "fabs")
+LIBM_CONFIG_LINE = '\n[codegen]\nmath = "libm"\n'
+
+
+def render_math(build_dir):
+    """hw_math_f32.h and hw_math_f64.h in build_dir: the portable math of codegen/portable_math.py
+    under the prefix hw_pm_<p> (the same functions, constants and bits as the generated kit's)."""
+    from codegen import portable_math
+    for precision in PRECISIONS:
+        guard = f"IWP_BENCH_HW_MATH_{precision.upper()}_H"
+        text = (f"/* Rendered by tests/bench/harness.py from codegen/portable_math.py; do not edit. */\n"
+                f"#ifndef {guard}\n#define {guard}\n{portable_math.render_guard()}\n#include <stdint.h>\n\n"
+                f"{portable_math.render(f'hw_pm_{precision}', precision, HW_MATH)}\n#endif /* {guard} */\n")
+        (Path(build_dir) / f"hw_math_{precision}.h").write_text(text)
+
+
+def libm_kit(out_dir, config=CONFIG):
+    """A kit generated from config with `[codegen] math = "libm"` (the C library's sin, cos, tanh,
+    exp) into out_dir/generated; its folder."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    text = Path(config).read_text()
+    if "[codegen]" in text:
+        raise RuntimeError(f"{config} has a [codegen] section: the libm kit appends its own")
+    libm_config = out_dir / "libm.toml"
+    libm_config.write_text(text + LIBM_CONFIG_LINE)
+    kit = out_dir / "generated"
+    _run([sys.executable, "-m", "codegen.cli", "generate", "--config", libm_config, "--out", kit, "--quiet"],
+         cwd=REPO)
+    return kit
+
+
+def build(build_dir, cc="gcc", kit=None, libm=False):
+    """Compile tests/bench/replay with the controllers of kit (default: the committed generated/)
+    and the hand-written steps, which call the portable math (libm with libm=True: for a kit
+    generated with math = "libm")."""
     build_dir = Path(build_dir)
     build_dir.mkdir(parents=True, exist_ok=True)
-    generated = REPO / "generated"
-    includes = [f"-I{generated / c}" for c in CONTROLLERS] + [f"-I{HERE}"]
+    render_math(build_dir)
+    generated = Path(kit) if kit is not None else REPO / "generated"
+    includes = [f"-I{generated / c}" for c in CONTROLLERS] + [f"-I{HERE}", f"-I{build_dir}"]
     sources = [generated / c / f"iwp_{c}_{p}.c" for c in CONTROLLERS for p in PRECISIONS]
-    sources += [HERE / "hand_written_f32.c", HERE / "hand_written_f64.c"]
+    hand = [HERE / "hand_written_f32.c", HERE / "hand_written_f64.c"]
     objects = []
-    for source in sources:
+    for source in sources + hand:
         obj = build_dir / (source.stem + ".o")
-        _run([cc, *_cflags(), *includes, "-c", str(source), "-o", str(obj)])
+        select = ["-DHW_LIBM"] if libm and source in hand else []
+        _run([cc, *_cflags(), *select, *includes, "-c", str(source), "-o", str(obj)])
         objects.append(obj)
     # the driver itself reads a file and mallocs: not held to the firmware rules
     exe = build_dir / "replay"
