@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   99512bdea480ca4fd470800eea080883d5adbbad4fa5ba8036e7964eafec6e7d
+ *   997101638a72494a664bfd26f5f86dd157663415b1fddc8e02c4e544fa4eb415
  */
 #include "iwp_model_based_f32.h"
 
@@ -69,7 +69,7 @@ static float iwp_model_based_f32_fabs(float v)
 
 /* x = k pi/2 + (hi + lo) for |x| <= 1607.3173828125; returns k mod 4. Every k * piece but the last
  * is exact (the pieces have 14 bits, |k| < 2^10); the sums are exact two-sums. */
-static uint32_t iwp_model_based_f32_trig_reduce(float x, float *hi, float *lo)
+static IWP_INLINE uint32_t iwp_model_based_f32_trig_reduce(float x, float *hi, float *lo)
 {
   float kf = ((x * 0x1.45f306p-1f) + 0x1.8p+23f) - 0x1.8p+23f;
   float h = x - (kf * 0x1.922p+0f); /* exact (Sterbenz) */
@@ -99,7 +99,7 @@ static uint32_t iwp_model_based_f32_trig_reduce(float x, float *hi, float *lo)
 }
 
 /* sin(hi + lo) for |hi| <= pi/4 */
-static float iwp_model_based_f32_sin_kernel(float hi, float lo)
+static IWP_INLINE float iwp_model_based_f32_sin_kernel(float hi, float lo)
 {
   float z = hi * hi;
   float tail = (hi * z) * (-0x1.555556p-3f + (z * (0x1.11110ep-7f + (z * (-0x1.a013a2p-13f + (z *
@@ -108,7 +108,7 @@ static float iwp_model_based_f32_sin_kernel(float hi, float lo)
 }
 
 /* cos(hi + lo) for |hi| <= pi/4; hi^2 = z + e exactly (Dekker's product, no FMA needed) */
-static float iwp_model_based_f32_cos_kernel(float hi, float lo)
+static IWP_INLINE float iwp_model_based_f32_cos_kernel(float hi, float lo)
 {
   float c = 0x1.001p+12f * hi;
   float a1 = c - (c - hi);
@@ -122,41 +122,36 @@ static float iwp_model_based_f32_cos_kernel(float hi, float lo)
   return t + ((te - (0x1.0p-1f * e)) + (tail - (hi * lo)));
 }
 
-static float iwp_model_based_f32_sin(float x)
+/* sin and cos reduce unconditionally and pick the kernel and the special cases by selects: once
+ * inlined, a sin and a cos of the same argument (the reference (69)) share one reduction and one
+ * evaluation of each kernel (gcc's CSE), instead of two calls of each. */
+static IWP_INLINE float iwp_model_based_f32_sin(float x)
 {
   float hi;
   float lo;
-  float r;
-  uint32_t q;
+  uint32_t q = iwp_model_based_f32_trig_reduce(x, &hi, &lo);
+  float ks = iwp_model_based_f32_sin_kernel(hi, lo);
+  float kc = iwp_model_based_f32_cos_kernel(hi, lo);
+  float r = ((q & 1u) == 0u) ? ks : kc;
   uint32_t ba = iwp_model_based_f32_bits(x) & 0x7fffffffu;
-  if (ba > iwp_model_based_f32_bits(0x1.91d45p+10f)) {
-    r = iwp_model_based_f32_from_bits(0x7fc00000u); /* NaN, Inf or outside the exact range */
-  } else if (ba < 0x39000000u) {
-    r = x; /* sin x rounds to x (and -0 stays -0) */
-  } else {
-    q = iwp_model_based_f32_trig_reduce(x, &hi, &lo);
-    r = ((q & 1u) == 0u) ? iwp_model_based_f32_sin_kernel(hi,
-        lo) : iwp_model_based_f32_cos_kernel(hi, lo);
-    r = ((q & 2u) == 0u) ? r : -r;
-  }
-  return r;
+  r = ((q & 2u) == 0u) ? r : -r;
+  r = (ba < 0x39000000u) ? x : r; /* sin x rounds to x (and -0 stays -0) */
+  /* NaN, Inf or outside the exact range */
+  return (ba > iwp_model_based_f32_bits(0x1.91d45p+10f)) ?
+      iwp_model_based_f32_from_bits(0x7fc00000u) : r;
 }
 
-static float iwp_model_based_f32_cos(float x)
+static IWP_INLINE float iwp_model_based_f32_cos(float x)
 {
   float hi;
   float lo;
-  float r;
-  uint32_t q;
-  if ((iwp_model_based_f32_bits(x) & 0x7fffffffu) > iwp_model_based_f32_bits(0x1.91d45p+10f)) {
-    r = iwp_model_based_f32_from_bits(0x7fc00000u);
-  } else {
-    q = iwp_model_based_f32_trig_reduce(x, &hi, &lo) + 1u; /* cos x = sin(x + pi/2) */
-    r = ((q & 1u) == 0u) ? iwp_model_based_f32_sin_kernel(hi,
-        lo) : iwp_model_based_f32_cos_kernel(hi, lo);
-    r = ((q & 2u) == 0u) ? r : -r;
-  }
-  return r;
+  uint32_t q = iwp_model_based_f32_trig_reduce(x, &hi, &lo);
+  float ks = iwp_model_based_f32_sin_kernel(hi, lo);
+  float kc = iwp_model_based_f32_cos_kernel(hi, lo);
+  float r = ((q & 1u) == 0u) ? kc : ks; /* cos x = sin(x + pi/2) */
+  r = (((q + 1u) & 2u) == 0u) ? r : -r;
+  return ((iwp_model_based_f32_bits(x) & 0x7fffffffu) > iwp_model_based_f32_bits(0x1.91d45p+10f)) ?
+      iwp_model_based_f32_from_bits(0x7fc00000u) : r;
 }
 
 /* e^x = result + *lo (a double-word) for x in [-105.0, 89.0], no NaN: x = k ln2 + r,

@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   be4c68ae20fe8062b06b67f2ac8977f4dbf308b79736764e0a018ba9c6d5381c
+ *   702452c29b87e30a4800f982e025714ae10eb67cddd1724bf7b705cdf54d4ec7
  */
 #include "iwp_model_based_f64.h"
 
@@ -70,7 +70,7 @@ static double iwp_model_based_f64_fabs(double v)
 /* x = k pi/2 + (hi + lo) for |x| <= 1647098.1510680404; returns k mod 4. Every k * piece but the
  *   last
  * is exact (the pieces have 33 bits, |k| < 2^20); the sums are exact two-sums. */
-static uint32_t iwp_model_based_f64_trig_reduce(double x, double *hi, double *lo)
+static IWP_INLINE uint32_t iwp_model_based_f64_trig_reduce(double x, double *hi, double *lo)
 {
   double kf = ((x * 0x1.45f306dc9c883p-1) + 0x1.8p+52) - 0x1.8p+52;
   double h = x - (kf * 0x1.921fb544p+0); /* exact (Sterbenz) */
@@ -100,7 +100,7 @@ static uint32_t iwp_model_based_f64_trig_reduce(double x, double *hi, double *lo
 }
 
 /* sin(hi + lo) for |hi| <= pi/4 */
-static double iwp_model_based_f64_sin_kernel(double hi, double lo)
+static IWP_INLINE double iwp_model_based_f64_sin_kernel(double hi, double lo)
 {
   double z = hi * hi;
   double tail = (hi * z) * (-0x1.5555555555555p-3 + (z * (0x1.111111111111p-7 + (z *
@@ -110,7 +110,7 @@ static double iwp_model_based_f64_sin_kernel(double hi, double lo)
 }
 
 /* cos(hi + lo) for |hi| <= pi/4; hi^2 = z + e exactly (Dekker's product, no FMA needed) */
-static double iwp_model_based_f64_cos_kernel(double hi, double lo)
+static IWP_INLINE double iwp_model_based_f64_cos_kernel(double hi, double lo)
 {
   double c = 0x1.0000002p+27 * hi;
   double a1 = c - (c - hi);
@@ -126,43 +126,37 @@ static double iwp_model_based_f64_cos_kernel(double hi, double lo)
   return t + ((te - (0x1.0p-1 * e)) + (tail - (hi * lo)));
 }
 
-static double iwp_model_based_f64_sin(double x)
+/* sin and cos reduce unconditionally and pick the kernel and the special cases by selects: once
+ * inlined, a sin and a cos of the same argument (the reference (69)) share one reduction and one
+ * evaluation of each kernel (gcc's CSE), instead of two calls of each. */
+static IWP_INLINE double iwp_model_based_f64_sin(double x)
 {
   double hi;
   double lo;
-  double r;
-  uint32_t q;
+  uint32_t q = iwp_model_based_f64_trig_reduce(x, &hi, &lo);
+  double ks = iwp_model_based_f64_sin_kernel(hi, lo);
+  double kc = iwp_model_based_f64_cos_kernel(hi, lo);
+  double r = ((q & 1u) == 0u) ? ks : kc;
   uint64_t ba = iwp_model_based_f64_bits(x) & 0x7fffffffffffffffull;
-  if (ba > iwp_model_based_f64_bits(0x1.921fa26ac6525p+20)) {
-    r = iwp_model_based_f64_from_bits(0x7ff8000000000000ull); /* NaN,
-        Inf or outside the exact range */
-  } else if (ba < 0x3e30000000000000ull) {
-    r = x; /* sin x rounds to x (and -0 stays -0) */
-  } else {
-    q = iwp_model_based_f64_trig_reduce(x, &hi, &lo);
-    r = ((q & 1u) == 0u) ? iwp_model_based_f64_sin_kernel(hi,
-        lo) : iwp_model_based_f64_cos_kernel(hi, lo);
-    r = ((q & 2u) == 0u) ? r : -r;
-  }
-  return r;
+  r = ((q & 2u) == 0u) ? r : -r;
+  r = (ba < 0x3e30000000000000ull) ? x : r; /* sin x rounds to x (and -0 stays -0) */
+  /* NaN, Inf or outside the exact range */
+  return (ba > iwp_model_based_f64_bits(0x1.921fa26ac6525p+20)) ?
+      iwp_model_based_f64_from_bits(0x7ff8000000000000ull) : r;
 }
 
-static double iwp_model_based_f64_cos(double x)
+static IWP_INLINE double iwp_model_based_f64_cos(double x)
 {
   double hi;
   double lo;
-  double r;
-  uint32_t q;
-  if ((iwp_model_based_f64_bits(x) & 0x7fffffffffffffffull) >
-      iwp_model_based_f64_bits(0x1.921fa26ac6525p+20)) {
-    r = iwp_model_based_f64_from_bits(0x7ff8000000000000ull);
-  } else {
-    q = iwp_model_based_f64_trig_reduce(x, &hi, &lo) + 1u; /* cos x = sin(x + pi/2) */
-    r = ((q & 1u) == 0u) ? iwp_model_based_f64_sin_kernel(hi,
-        lo) : iwp_model_based_f64_cos_kernel(hi, lo);
-    r = ((q & 2u) == 0u) ? r : -r;
-  }
-  return r;
+  uint32_t q = iwp_model_based_f64_trig_reduce(x, &hi, &lo);
+  double ks = iwp_model_based_f64_sin_kernel(hi, lo);
+  double kc = iwp_model_based_f64_cos_kernel(hi, lo);
+  double r = ((q & 1u) == 0u) ? kc : ks; /* cos x = sin(x + pi/2) */
+  r = (((q + 1u) & 2u) == 0u) ? r : -r;
+  return ((iwp_model_based_f64_bits(x) & 0x7fffffffffffffffull) >
+      iwp_model_based_f64_bits(0x1.921fa26ac6525p+20)) ?
+      iwp_model_based_f64_from_bits(0x7ff8000000000000ull) : r;
 }
 
 /* e^x = result + *lo (a double-word) for x in [-746.0, 710.0], no NaN: x = k ln2 + r,
