@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   9060664b98b0cfe359f98fd217102253bdc056959dc2847d9a7e23fbc408fa55
+ *   9346238206af0c48747ba961d79dc793567d9044235fce295bca1374d1c2c581
  */
 #include "iwp_nnc_f32.h"
 
@@ -734,17 +734,26 @@ static IWP_INLINE uint32_t iwp_nnc_f32_add(const iwp_nnc_f32_state *s, uint32_t 
 {
   const float sum = s->adaptive[i];
   const float total = sum + increment;
+  float check;
+#if IWP_VECTOR_SELECT
   const uint32_t bs = iwp_nnc_f32_bits(sum) & 0x7fffffffu;
   const uint32_t bi = iwp_nnc_f32_bits(increment) & 0x7fffffffu;
   /* all ones when |sum| >= |increment|: the borrow of bi - bs - 1 (both below 2^31) */
   const uint32_t sum_larger = 0u - ((bi - bs - 1u) >> 31u);
   const float from_sum = (sum - total) + increment;
   const float from_increment = (increment - total) + sum;
-  float check;
-  next[i] = total;
   next_comp[i] = s->adaptive_comp[i] + iwp_nnc_f32_from_bits((iwp_nnc_f32_bits(from_sum) &
       sum_larger) |
       (iwp_nnc_f32_bits(from_increment) & ~sum_larger));
+#else
+  /* a scalar core (Cortex-M): a branch is cheaper than the masks; the same sums */
+  if (iwp_nnc_f32_fabs(sum) >= iwp_nnc_f32_fabs(increment)) {
+    next_comp[i] = s->adaptive_comp[i] + ((sum - total) + increment);
+  } else {
+    next_comp[i] = s->adaptive_comp[i] + ((increment - total) + sum);
+  }
+#endif
+  next[i] = total;
   check = total + next_comp[i];
   return (uint32_t)((iwp_nnc_f32_bits(increment) & 0x7f800000u) == 0x7f800000u) |
       (uint32_t)((iwp_nnc_f32_bits(check) & 0x7f800000u) == 0x7f800000u);
@@ -1000,10 +1009,12 @@ uint32_t iwp_nnc_f32_step_full(iwp_nnc_f32_state *s, const float full[IWP_NNC_F3
   uint32_t bad;
   float estimate[IWP_NNC_F32_NUM_ADAPTIVE];
   float increment[IWP_NNC_F32_NUM_ADAPTIVE];
-  float next[IWP_NNC_F32_NUM_ADAPTIVE];
-  float next_comp[IWP_NNC_F32_NUM_ADAPTIVE];
+  /* the stack a firmware step may use is small: the new estimates overwrite the old ones, which
+   * the law has read, and each compensation its increment, read just before */
+  float *const next = estimate;
+  float *const next_comp = increment;
   float z[IWP_NNC_F32_NUM_NEURONS_LANES];
-  float sigma[IWP_NNC_F32_NUM_NEURONS_LANES];
+  float *const sigma = z; /* in place: z is not read after the tanh */
   x[0] = full[0];
   x[1] = full[1];
   x[2] = full[2];
@@ -1077,10 +1088,12 @@ uint32_t iwp_nnc_f32_step_reference(iwp_nnc_f32_state *s, float q1, float q2,
   uint32_t bad;
   float estimate[IWP_NNC_F32_NUM_ADAPTIVE];
   float increment[IWP_NNC_F32_NUM_ADAPTIVE];
-  float next[IWP_NNC_F32_NUM_ADAPTIVE];
-  float next_comp[IWP_NNC_F32_NUM_ADAPTIVE];
+  /* the stack a firmware step may use is small: the new estimates overwrite the old ones, which
+   * the law has read, and each compensation its increment, read just before */
+  float *const next = estimate;
+  float *const next_comp = increment;
   float z[IWP_NNC_F32_NUM_NEURONS_LANES];
-  float sigma[IWP_NNC_F32_NUM_NEURONS_LANES];
+  float *const sigma = z; /* in place: z is not read after the tanh */
   x[0] = q1;
   x[1] = s->dq_est[0];
   x[2] = s->dq_est[1];
@@ -1191,10 +1204,12 @@ uint32_t iwp_nnc_f32_step(iwp_nnc_f32_state *s, float q1, float q2, float t,
   uint32_t bad;
   float estimate[IWP_NNC_F32_NUM_ADAPTIVE];
   float increment[IWP_NNC_F32_NUM_ADAPTIVE];
-  float next[IWP_NNC_F32_NUM_ADAPTIVE];
-  float next_comp[IWP_NNC_F32_NUM_ADAPTIVE];
+  /* the stack a firmware step may use is small: the new estimates overwrite the old ones, which
+   * the law has read, and each compensation its increment, read just before */
+  float *const next = estimate;
+  float *const next_comp = increment;
   float z[IWP_NNC_F32_NUM_NEURONS_LANES];
-  float sigma[IWP_NNC_F32_NUM_NEURONS_LANES];
+  float *const sigma = z; /* in place: z is not read after the tanh */
   x[0] = q1;
   x[1] = s->dq_est[0];
   x[2] = s->dq_est[1];
@@ -1363,10 +1378,12 @@ uint32_t iwp_nnc_f32_step_counts(iwp_nnc_f32_state *s, int32_t pendulum_count,
   uint32_t bad;
   float estimate[IWP_NNC_F32_NUM_ADAPTIVE];
   float increment[IWP_NNC_F32_NUM_ADAPTIVE];
-  float next[IWP_NNC_F32_NUM_ADAPTIVE];
-  float next_comp[IWP_NNC_F32_NUM_ADAPTIVE];
+  /* the stack a firmware step may use is small: the new estimates overwrite the old ones, which
+   * the law has read, and each compensation its increment, read just before */
+  float *const next = estimate;
+  float *const next_comp = increment;
   float z[IWP_NNC_F32_NUM_NEURONS_LANES];
-  float sigma[IWP_NNC_F32_NUM_NEURONS_LANES];
+  float *const sigma = z; /* in place: z is not read after the tanh */
   /* the angles, velocities and reference come from the counts once they pass the checks */
   for (i = 0u; i < IWP_NNC_F32_NUM_STATE; ++i) {
     x[i] = 0.0f;

@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   ef009d7894be906ef5cfdb71467228c25aa18d25dadf0c234ec1cff0ffbf9976
+ *   d29c456279014dec4900fa0a521a749d282ac8ae5e1085f1ed364a75a51b34ec
  */
 #include "iwp_nnc_f64.h"
 
@@ -968,9 +968,12 @@ uint32_t iwp_nnc_f64_step_full(iwp_nnc_f64_state *s, const double full[IWP_NNC_F
   double tau;
   uint32_t status = IWP_NNC_F64_STATUS_OK;
   uint32_t i;
+  double inc;
   double estimate[IWP_NNC_F64_NUM_ADAPTIVE];
   double increment[IWP_NNC_F64_NUM_ADAPTIVE];
-  double next[IWP_NNC_F64_NUM_ADAPTIVE];
+  /* the stack a firmware step may use is small: the new estimates overwrite the old ones, which
+   * the law has read, and each compensation its increment, read just before */
+  double *const next = estimate;
   double z[IWP_NNC_F64_NUM_NEURONS];
   double sigma[IWP_NNC_F64_NUM_NEURONS];
   x[0] = full[0];
@@ -1015,9 +1018,10 @@ uint32_t iwp_nnc_f64_step_full(iwp_nnc_f64_state *s, const double full[IWP_NNC_F
     status |= IWP_NNC_F64_STATUS_SATURATED;
   }
   for (i = 0u; i < IWP_NNC_F64_NUM_ADAPTIVE; ++i) {
+    inc = increment[i];
     next[i] = s->adaptive[i];
-    next[i] += increment[i];
-    if (!iwp_nnc_f64_finite(increment[i]) || !iwp_nnc_f64_finite(next[i])) {
+    next[i] += inc;
+    if (!iwp_nnc_f64_finite(inc) || !iwp_nnc_f64_finite(next[i])) {
       out->tau = 0.0;
       return (IWP_NNC_F64_FAULT_NONFINITE_OUTPUT);
     }
@@ -1037,9 +1041,12 @@ uint32_t iwp_nnc_f64_step_reference(iwp_nnc_f64_state *s, double q1, double q2,
   double tau;
   uint32_t status = IWP_NNC_F64_STATUS_OK;
   uint32_t i;
+  double inc;
   double estimate[IWP_NNC_F64_NUM_ADAPTIVE];
   double increment[IWP_NNC_F64_NUM_ADAPTIVE];
-  double next[IWP_NNC_F64_NUM_ADAPTIVE];
+  /* the stack a firmware step may use is small: the new estimates overwrite the old ones, which
+   * the law has read, and each compensation its increment, read just before */
+  double *const next = estimate;
   double z[IWP_NNC_F64_NUM_NEURONS];
   double sigma[IWP_NNC_F64_NUM_NEURONS];
   x[0] = q1;
@@ -1110,9 +1117,10 @@ uint32_t iwp_nnc_f64_step_reference(iwp_nnc_f64_state *s, double q1, double q2,
     status |= IWP_NNC_F64_STATUS_SATURATED;
   }
   for (i = 0u; i < IWP_NNC_F64_NUM_ADAPTIVE; ++i) {
+    inc = increment[i];
     next[i] = s->adaptive[i];
-    next[i] += increment[i];
-    if (!iwp_nnc_f64_finite(increment[i]) || !iwp_nnc_f64_finite(next[i])) {
+    next[i] += inc;
+    if (!iwp_nnc_f64_finite(inc) || !iwp_nnc_f64_finite(next[i])) {
       out->tau = 0.0;
       return iwp_nnc_f64_fault(s, IWP_NNC_F64_FAULT_NONFINITE_OUTPUT);
     }
@@ -1143,9 +1151,12 @@ uint32_t iwp_nnc_f64_step(iwp_nnc_f64_state *s, double q1, double q2, double t,
   double tau;
   uint32_t status = IWP_NNC_F64_STATUS_OK;
   uint32_t i;
+  double inc;
   double estimate[IWP_NNC_F64_NUM_ADAPTIVE];
   double increment[IWP_NNC_F64_NUM_ADAPTIVE];
-  double next[IWP_NNC_F64_NUM_ADAPTIVE];
+  /* the stack a firmware step may use is small: the new estimates overwrite the old ones, which
+   * the law has read, and each compensation its increment, read just before */
+  double *const next = estimate;
   double z[IWP_NNC_F64_NUM_NEURONS];
   double sigma[IWP_NNC_F64_NUM_NEURONS];
   x[0] = q1;
@@ -1214,9 +1225,10 @@ uint32_t iwp_nnc_f64_step(iwp_nnc_f64_state *s, double q1, double q2, double t,
     status |= IWP_NNC_F64_STATUS_SATURATED;
   }
   for (i = 0u; i < IWP_NNC_F64_NUM_ADAPTIVE; ++i) {
+    inc = increment[i];
     next[i] = s->adaptive[i];
-    next[i] += increment[i];
-    if (!iwp_nnc_f64_finite(increment[i]) || !iwp_nnc_f64_finite(next[i])) {
+    next[i] += inc;
+    if (!iwp_nnc_f64_finite(inc) || !iwp_nnc_f64_finite(next[i])) {
       out->tau = 0.0;
       return iwp_nnc_f64_fault(s, IWP_NNC_F64_FAULT_NONFINITE_OUTPUT);
     }
@@ -1307,9 +1319,12 @@ uint32_t iwp_nnc_f64_step_counts(iwp_nnc_f64_state *s, int32_t pendulum_count,
   uint32_t half;
   uint32_t phase = 0u;
   int32_t centred;
+  double inc;
   double estimate[IWP_NNC_F64_NUM_ADAPTIVE];
   double increment[IWP_NNC_F64_NUM_ADAPTIVE];
-  double next[IWP_NNC_F64_NUM_ADAPTIVE];
+  /* the stack a firmware step may use is small: the new estimates overwrite the old ones, which
+   * the law has read, and each compensation its increment, read just before */
+  double *const next = estimate;
   double z[IWP_NNC_F64_NUM_NEURONS];
   double sigma[IWP_NNC_F64_NUM_NEURONS];
   /* the angles, velocities and reference come from the counts once they pass the checks */
@@ -1405,9 +1420,10 @@ uint32_t iwp_nnc_f64_step_counts(iwp_nnc_f64_state *s, int32_t pendulum_count,
     status |= IWP_NNC_F64_STATUS_SATURATED;
   }
   for (i = 0u; i < IWP_NNC_F64_NUM_ADAPTIVE; ++i) {
+    inc = increment[i];
     next[i] = s->adaptive[i];
-    next[i] += increment[i];
-    if (!iwp_nnc_f64_finite(increment[i]) || !iwp_nnc_f64_finite(next[i])) {
+    next[i] += inc;
+    if (!iwp_nnc_f64_finite(inc) || !iwp_nnc_f64_finite(next[i])) {
       out->tau = 0.0;
       return (IWP_NNC_F64_FAULT_NONFINITE_OUTPUT);
     }

@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   7e8e8e6ee94a82bd624faa13e5836846321dbe5f64b58f3215a8380c3481acf2
+ *   c83db1ad5aca59fa351195a0abf26efc81bb94410422a9344ea520c9df79416f
  */
 #include "iwp_pid_f32.h"
 
@@ -552,10 +552,13 @@ uint32_t iwp_pid_f32_step_full(iwp_pid_f32_state *s, const float full[IWP_PID_F3
   float tau;
   uint32_t status = IWP_PID_F32_STATUS_OK;
   uint32_t i;
+  float inc;
   float estimate[IWP_PID_F32_NUM_ADAPTIVE];
   float increment[IWP_PID_F32_NUM_ADAPTIVE];
-  float next[IWP_PID_F32_NUM_ADAPTIVE];
-  float next_comp[IWP_PID_F32_NUM_ADAPTIVE];
+  /* the stack a firmware step may use is small: the new estimates overwrite the old ones, which
+   * the law has read, and each compensation its increment, read just before */
+  float *const next = estimate;
+  float *const next_comp = increment;
   x[0] = full[0];
   x[1] = full[1];
   x[2] = full[2];
@@ -600,10 +603,11 @@ uint32_t iwp_pid_f32_step_full(iwp_pid_f32_state *s, const float full[IWP_PID_F3
             && increment[i] > 0.0f))) {
       increment[i] = 0.0f;
     }
+    inc = increment[i];
     next[i] = s->adaptive[i];
     next_comp[i] = s->adaptive_comp[i];
-    iwp_pid_f32_accumulate(&next[i], &next_comp[i], increment[i]);
-    if (!iwp_pid_f32_finite(increment[i]) || !iwp_pid_f32_finite(next[i] + next_comp[i])) {
+    iwp_pid_f32_accumulate(&next[i], &next_comp[i], inc);
+    if (!iwp_pid_f32_finite(inc) || !iwp_pid_f32_finite(next[i] + next_comp[i])) {
       out->tau = 0.0f;
       return (IWP_PID_F32_FAULT_NONFINITE_OUTPUT);
     }
@@ -624,10 +628,13 @@ uint32_t iwp_pid_f32_step_reference(iwp_pid_f32_state *s, float q1, float q2,
   float tau;
   uint32_t status = IWP_PID_F32_STATUS_OK;
   uint32_t i;
+  float inc;
   float estimate[IWP_PID_F32_NUM_ADAPTIVE];
   float increment[IWP_PID_F32_NUM_ADAPTIVE];
-  float next[IWP_PID_F32_NUM_ADAPTIVE];
-  float next_comp[IWP_PID_F32_NUM_ADAPTIVE];
+  /* the stack a firmware step may use is small: the new estimates overwrite the old ones, which
+   * the law has read, and each compensation its increment, read just before */
+  float *const next = estimate;
+  float *const next_comp = increment;
   x[0] = q1;
   x[1] = s->dq_est[0];
   x[2] = s->dq_est[1];
@@ -698,10 +705,11 @@ uint32_t iwp_pid_f32_step_reference(iwp_pid_f32_state *s, float q1, float q2,
             && increment[i] > 0.0f))) {
       increment[i] = 0.0f;
     }
+    inc = increment[i];
     next[i] = s->adaptive[i];
     next_comp[i] = s->adaptive_comp[i];
-    iwp_pid_f32_accumulate(&next[i], &next_comp[i], increment[i]);
-    if (!iwp_pid_f32_finite(increment[i]) || !iwp_pid_f32_finite(next[i] + next_comp[i])) {
+    iwp_pid_f32_accumulate(&next[i], &next_comp[i], inc);
+    if (!iwp_pid_f32_finite(inc) || !iwp_pid_f32_finite(next[i] + next_comp[i])) {
       out->tau = 0.0f;
       return iwp_pid_f32_fault(s, IWP_PID_F32_FAULT_NONFINITE_OUTPUT);
     }
@@ -733,10 +741,13 @@ uint32_t iwp_pid_f32_step(iwp_pid_f32_state *s, float q1, float q2, float t,
   float tau;
   uint32_t status = IWP_PID_F32_STATUS_OK;
   uint32_t i;
+  float inc;
   float estimate[IWP_PID_F32_NUM_ADAPTIVE];
   float increment[IWP_PID_F32_NUM_ADAPTIVE];
-  float next[IWP_PID_F32_NUM_ADAPTIVE];
-  float next_comp[IWP_PID_F32_NUM_ADAPTIVE];
+  /* the stack a firmware step may use is small: the new estimates overwrite the old ones, which
+   * the law has read, and each compensation its increment, read just before */
+  float *const next = estimate;
+  float *const next_comp = increment;
   x[0] = q1;
   x[1] = s->dq_est[0];
   x[2] = s->dq_est[1];
@@ -805,10 +816,11 @@ uint32_t iwp_pid_f32_step(iwp_pid_f32_state *s, float q1, float q2, float t,
             && increment[i] > 0.0f))) {
       increment[i] = 0.0f;
     }
+    inc = increment[i];
     next[i] = s->adaptive[i];
     next_comp[i] = s->adaptive_comp[i];
-    iwp_pid_f32_accumulate(&next[i], &next_comp[i], increment[i]);
-    if (!iwp_pid_f32_finite(increment[i]) || !iwp_pid_f32_finite(next[i] + next_comp[i])) {
+    iwp_pid_f32_accumulate(&next[i], &next_comp[i], inc);
+    if (!iwp_pid_f32_finite(inc) || !iwp_pid_f32_finite(next[i] + next_comp[i])) {
       out->tau = 0.0f;
       return iwp_pid_f32_fault(s, IWP_PID_F32_FAULT_NONFINITE_OUTPUT);
     }
@@ -900,10 +912,13 @@ uint32_t iwp_pid_f32_step_counts(iwp_pid_f32_state *s, int32_t pendulum_count,
   uint32_t half;
   uint32_t phase = 0u;
   int32_t centred;
+  float inc;
   float estimate[IWP_PID_F32_NUM_ADAPTIVE];
   float increment[IWP_PID_F32_NUM_ADAPTIVE];
-  float next[IWP_PID_F32_NUM_ADAPTIVE];
-  float next_comp[IWP_PID_F32_NUM_ADAPTIVE];
+  /* the stack a firmware step may use is small: the new estimates overwrite the old ones, which
+   * the law has read, and each compensation its increment, read just before */
+  float *const next = estimate;
+  float *const next_comp = increment;
   /* the angles, velocities and reference come from the counts once they pass the checks */
   for (i = 0u; i < IWP_PID_F32_NUM_STATE; ++i) {
     x[i] = 0.0f;
@@ -999,10 +1014,11 @@ uint32_t iwp_pid_f32_step_counts(iwp_pid_f32_state *s, int32_t pendulum_count,
             && increment[i] > 0.0f))) {
       increment[i] = 0.0f;
     }
+    inc = increment[i];
     next[i] = s->adaptive[i];
     next_comp[i] = s->adaptive_comp[i];
-    iwp_pid_f32_accumulate(&next[i], &next_comp[i], increment[i]);
-    if (!iwp_pid_f32_finite(increment[i]) || !iwp_pid_f32_finite(next[i] + next_comp[i])) {
+    iwp_pid_f32_accumulate(&next[i], &next_comp[i], inc);
+    if (!iwp_pid_f32_finite(inc) || !iwp_pid_f32_finite(next[i] + next_comp[i])) {
       out->tau = 0.0f;
       return (IWP_PID_F32_FAULT_NONFINITE_OUTPUT);
     }

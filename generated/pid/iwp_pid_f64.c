@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   f77cac29419bcf0844fa756bbb21f75929c27ee1bfc5853830980213edbd86c4
+ *   212d5e8757331acdab1edf1a6a6ac7a87f1d0006101b37b02496ac9863100110
  */
 #include "iwp_pid_f64.h"
 
@@ -547,9 +547,12 @@ uint32_t iwp_pid_f64_step_full(iwp_pid_f64_state *s, const double full[IWP_PID_F
   double tau;
   uint32_t status = IWP_PID_F64_STATUS_OK;
   uint32_t i;
+  double inc;
   double estimate[IWP_PID_F64_NUM_ADAPTIVE];
   double increment[IWP_PID_F64_NUM_ADAPTIVE];
-  double next[IWP_PID_F64_NUM_ADAPTIVE];
+  /* the stack a firmware step may use is small: the new estimates overwrite the old ones, which
+   * the law has read, and each compensation its increment, read just before */
+  double *const next = estimate;
   x[0] = full[0];
   x[1] = full[1];
   x[2] = full[2];
@@ -594,9 +597,10 @@ uint32_t iwp_pid_f64_step_full(iwp_pid_f64_state *s, const double full[IWP_PID_F
             && increment[i] > 0.0))) {
       increment[i] = 0.0;
     }
+    inc = increment[i];
     next[i] = s->adaptive[i];
-    next[i] += increment[i];
-    if (!iwp_pid_f64_finite(increment[i]) || !iwp_pid_f64_finite(next[i])) {
+    next[i] += inc;
+    if (!iwp_pid_f64_finite(inc) || !iwp_pid_f64_finite(next[i])) {
       out->tau = 0.0;
       return (IWP_PID_F64_FAULT_NONFINITE_OUTPUT);
     }
@@ -616,9 +620,12 @@ uint32_t iwp_pid_f64_step_reference(iwp_pid_f64_state *s, double q1, double q2,
   double tau;
   uint32_t status = IWP_PID_F64_STATUS_OK;
   uint32_t i;
+  double inc;
   double estimate[IWP_PID_F64_NUM_ADAPTIVE];
   double increment[IWP_PID_F64_NUM_ADAPTIVE];
-  double next[IWP_PID_F64_NUM_ADAPTIVE];
+  /* the stack a firmware step may use is small: the new estimates overwrite the old ones, which
+   * the law has read, and each compensation its increment, read just before */
+  double *const next = estimate;
   x[0] = q1;
   x[1] = s->dq_est[0];
   x[2] = s->dq_est[1];
@@ -689,9 +696,10 @@ uint32_t iwp_pid_f64_step_reference(iwp_pid_f64_state *s, double q1, double q2,
             && increment[i] > 0.0))) {
       increment[i] = 0.0;
     }
+    inc = increment[i];
     next[i] = s->adaptive[i];
-    next[i] += increment[i];
-    if (!iwp_pid_f64_finite(increment[i]) || !iwp_pid_f64_finite(next[i])) {
+    next[i] += inc;
+    if (!iwp_pid_f64_finite(inc) || !iwp_pid_f64_finite(next[i])) {
       out->tau = 0.0;
       return iwp_pid_f64_fault(s, IWP_PID_F64_FAULT_NONFINITE_OUTPUT);
     }
@@ -722,9 +730,12 @@ uint32_t iwp_pid_f64_step(iwp_pid_f64_state *s, double q1, double q2, double t,
   double tau;
   uint32_t status = IWP_PID_F64_STATUS_OK;
   uint32_t i;
+  double inc;
   double estimate[IWP_PID_F64_NUM_ADAPTIVE];
   double increment[IWP_PID_F64_NUM_ADAPTIVE];
-  double next[IWP_PID_F64_NUM_ADAPTIVE];
+  /* the stack a firmware step may use is small: the new estimates overwrite the old ones, which
+   * the law has read, and each compensation its increment, read just before */
+  double *const next = estimate;
   x[0] = q1;
   x[1] = s->dq_est[0];
   x[2] = s->dq_est[1];
@@ -793,9 +804,10 @@ uint32_t iwp_pid_f64_step(iwp_pid_f64_state *s, double q1, double q2, double t,
             && increment[i] > 0.0))) {
       increment[i] = 0.0;
     }
+    inc = increment[i];
     next[i] = s->adaptive[i];
-    next[i] += increment[i];
-    if (!iwp_pid_f64_finite(increment[i]) || !iwp_pid_f64_finite(next[i])) {
+    next[i] += inc;
+    if (!iwp_pid_f64_finite(inc) || !iwp_pid_f64_finite(next[i])) {
       out->tau = 0.0;
       return iwp_pid_f64_fault(s, IWP_PID_F64_FAULT_NONFINITE_OUTPUT);
     }
@@ -886,9 +898,12 @@ uint32_t iwp_pid_f64_step_counts(iwp_pid_f64_state *s, int32_t pendulum_count,
   uint32_t half;
   uint32_t phase = 0u;
   int32_t centred;
+  double inc;
   double estimate[IWP_PID_F64_NUM_ADAPTIVE];
   double increment[IWP_PID_F64_NUM_ADAPTIVE];
-  double next[IWP_PID_F64_NUM_ADAPTIVE];
+  /* the stack a firmware step may use is small: the new estimates overwrite the old ones, which
+   * the law has read, and each compensation its increment, read just before */
+  double *const next = estimate;
   /* the angles, velocities and reference come from the counts once they pass the checks */
   for (i = 0u; i < IWP_PID_F64_NUM_STATE; ++i) {
     x[i] = 0.0;
@@ -984,9 +999,10 @@ uint32_t iwp_pid_f64_step_counts(iwp_pid_f64_state *s, int32_t pendulum_count,
             && increment[i] > 0.0))) {
       increment[i] = 0.0;
     }
+    inc = increment[i];
     next[i] = s->adaptive[i];
-    next[i] += increment[i];
-    if (!iwp_pid_f64_finite(increment[i]) || !iwp_pid_f64_finite(next[i])) {
+    next[i] += inc;
+    if (!iwp_pid_f64_finite(inc) || !iwp_pid_f64_finite(next[i])) {
       out->tau = 0.0;
       return (IWP_PID_F64_FAULT_NONFINITE_OUTPUT);
     }

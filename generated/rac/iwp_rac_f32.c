@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   db3276752c20241cb35594eca09054761c55e52e66837869d7e1cfb4bf94156c
+ *   81831eedc19610486462baa21df25c9f8a2a3dd2b3d3032ec8606d7c4d04ba97
  */
 #include "iwp_rac_f32.h"
 
@@ -617,10 +617,13 @@ uint32_t iwp_rac_f32_step_full(iwp_rac_f32_state *s, const float full[IWP_RAC_F3
   float tau;
   uint32_t status = IWP_RAC_F32_STATUS_OK;
   uint32_t i;
+  float inc;
   float estimate[IWP_RAC_F32_NUM_ADAPTIVE];
   float increment[IWP_RAC_F32_NUM_ADAPTIVE];
-  float next[IWP_RAC_F32_NUM_ADAPTIVE];
-  float next_comp[IWP_RAC_F32_NUM_ADAPTIVE];
+  /* the stack a firmware step may use is small: the new estimates overwrite the old ones, which
+   * the law has read, and each compensation its increment, read just before */
+  float *const next = estimate;
+  float *const next_comp = increment;
   x[0] = full[0];
   x[1] = full[1];
   x[2] = full[2];
@@ -657,10 +660,11 @@ uint32_t iwp_rac_f32_step_full(iwp_rac_f32_state *s, const float full[IWP_RAC_F3
     status |= IWP_RAC_F32_STATUS_SATURATED;
   }
   for (i = 0u; i < IWP_RAC_F32_NUM_ADAPTIVE; ++i) {
+    inc = increment[i];
     next[i] = s->adaptive[i];
     next_comp[i] = s->adaptive_comp[i];
-    iwp_rac_f32_accumulate(&next[i], &next_comp[i], increment[i]);
-    if (!iwp_rac_f32_finite(increment[i]) || !iwp_rac_f32_finite(next[i] + next_comp[i])) {
+    iwp_rac_f32_accumulate(&next[i], &next_comp[i], inc);
+    if (!iwp_rac_f32_finite(inc) || !iwp_rac_f32_finite(next[i] + next_comp[i])) {
       out->tau = 0.0f;
       return (IWP_RAC_F32_FAULT_NONFINITE_OUTPUT);
     }
@@ -681,10 +685,13 @@ uint32_t iwp_rac_f32_step_reference(iwp_rac_f32_state *s, float q1, float q2,
   float tau;
   uint32_t status = IWP_RAC_F32_STATUS_OK;
   uint32_t i;
+  float inc;
   float estimate[IWP_RAC_F32_NUM_ADAPTIVE];
   float increment[IWP_RAC_F32_NUM_ADAPTIVE];
-  float next[IWP_RAC_F32_NUM_ADAPTIVE];
-  float next_comp[IWP_RAC_F32_NUM_ADAPTIVE];
+  /* the stack a firmware step may use is small: the new estimates overwrite the old ones, which
+   * the law has read, and each compensation its increment, read just before */
+  float *const next = estimate;
+  float *const next_comp = increment;
   x[0] = q1;
   x[1] = s->dq_est[0];
   x[2] = s->dq_est[1];
@@ -747,10 +754,11 @@ uint32_t iwp_rac_f32_step_reference(iwp_rac_f32_state *s, float q1, float q2,
     status |= IWP_RAC_F32_STATUS_SATURATED;
   }
   for (i = 0u; i < IWP_RAC_F32_NUM_ADAPTIVE; ++i) {
+    inc = increment[i];
     next[i] = s->adaptive[i];
     next_comp[i] = s->adaptive_comp[i];
-    iwp_rac_f32_accumulate(&next[i], &next_comp[i], increment[i]);
-    if (!iwp_rac_f32_finite(increment[i]) || !iwp_rac_f32_finite(next[i] + next_comp[i])) {
+    iwp_rac_f32_accumulate(&next[i], &next_comp[i], inc);
+    if (!iwp_rac_f32_finite(inc) || !iwp_rac_f32_finite(next[i] + next_comp[i])) {
       out->tau = 0.0f;
       return iwp_rac_f32_fault(s, IWP_RAC_F32_FAULT_NONFINITE_OUTPUT);
     }
@@ -782,10 +790,13 @@ uint32_t iwp_rac_f32_step(iwp_rac_f32_state *s, float q1, float q2, float t,
   float tau;
   uint32_t status = IWP_RAC_F32_STATUS_OK;
   uint32_t i;
+  float inc;
   float estimate[IWP_RAC_F32_NUM_ADAPTIVE];
   float increment[IWP_RAC_F32_NUM_ADAPTIVE];
-  float next[IWP_RAC_F32_NUM_ADAPTIVE];
-  float next_comp[IWP_RAC_F32_NUM_ADAPTIVE];
+  /* the stack a firmware step may use is small: the new estimates overwrite the old ones, which
+   * the law has read, and each compensation its increment, read just before */
+  float *const next = estimate;
+  float *const next_comp = increment;
   x[0] = q1;
   x[1] = s->dq_est[0];
   x[2] = s->dq_est[1];
@@ -846,10 +857,11 @@ uint32_t iwp_rac_f32_step(iwp_rac_f32_state *s, float q1, float q2, float t,
     status |= IWP_RAC_F32_STATUS_SATURATED;
   }
   for (i = 0u; i < IWP_RAC_F32_NUM_ADAPTIVE; ++i) {
+    inc = increment[i];
     next[i] = s->adaptive[i];
     next_comp[i] = s->adaptive_comp[i];
-    iwp_rac_f32_accumulate(&next[i], &next_comp[i], increment[i]);
-    if (!iwp_rac_f32_finite(increment[i]) || !iwp_rac_f32_finite(next[i] + next_comp[i])) {
+    iwp_rac_f32_accumulate(&next[i], &next_comp[i], inc);
+    if (!iwp_rac_f32_finite(inc) || !iwp_rac_f32_finite(next[i] + next_comp[i])) {
       out->tau = 0.0f;
       return iwp_rac_f32_fault(s, IWP_RAC_F32_FAULT_NONFINITE_OUTPUT);
     }
@@ -941,10 +953,13 @@ uint32_t iwp_rac_f32_step_counts(iwp_rac_f32_state *s, int32_t pendulum_count,
   uint32_t half;
   uint32_t phase = 0u;
   int32_t centred;
+  float inc;
   float estimate[IWP_RAC_F32_NUM_ADAPTIVE];
   float increment[IWP_RAC_F32_NUM_ADAPTIVE];
-  float next[IWP_RAC_F32_NUM_ADAPTIVE];
-  float next_comp[IWP_RAC_F32_NUM_ADAPTIVE];
+  /* the stack a firmware step may use is small: the new estimates overwrite the old ones, which
+   * the law has read, and each compensation its increment, read just before */
+  float *const next = estimate;
+  float *const next_comp = increment;
   /* the angles, velocities and reference come from the counts once they pass the checks */
   for (i = 0u; i < IWP_RAC_F32_NUM_STATE; ++i) {
     x[i] = 0.0f;
@@ -1032,10 +1047,11 @@ uint32_t iwp_rac_f32_step_counts(iwp_rac_f32_state *s, int32_t pendulum_count,
     status |= IWP_RAC_F32_STATUS_SATURATED;
   }
   for (i = 0u; i < IWP_RAC_F32_NUM_ADAPTIVE; ++i) {
+    inc = increment[i];
     next[i] = s->adaptive[i];
     next_comp[i] = s->adaptive_comp[i];
-    iwp_rac_f32_accumulate(&next[i], &next_comp[i], increment[i]);
-    if (!iwp_rac_f32_finite(increment[i]) || !iwp_rac_f32_finite(next[i] + next_comp[i])) {
+    iwp_rac_f32_accumulate(&next[i], &next_comp[i], inc);
+    if (!iwp_rac_f32_finite(inc) || !iwp_rac_f32_finite(next[i] + next_comp[i])) {
       out->tau = 0.0f;
       return (IWP_RAC_F32_FAULT_NONFINITE_OUTPUT);
     }

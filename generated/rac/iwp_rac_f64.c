@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   13f19c6127b52f19e4caab1c4250ec84a9ae49467060166c745fa0abd1c621e5
+ *   eb801f913935644a779362bbc14dfe4c05fcc0a0bdbd6cfa76abab04d808d32b
  */
 #include "iwp_rac_f64.h"
 
@@ -612,9 +612,12 @@ uint32_t iwp_rac_f64_step_full(iwp_rac_f64_state *s, const double full[IWP_RAC_F
   double tau;
   uint32_t status = IWP_RAC_F64_STATUS_OK;
   uint32_t i;
+  double inc;
   double estimate[IWP_RAC_F64_NUM_ADAPTIVE];
   double increment[IWP_RAC_F64_NUM_ADAPTIVE];
-  double next[IWP_RAC_F64_NUM_ADAPTIVE];
+  /* the stack a firmware step may use is small: the new estimates overwrite the old ones, which
+   * the law has read, and each compensation its increment, read just before */
+  double *const next = estimate;
   x[0] = full[0];
   x[1] = full[1];
   x[2] = full[2];
@@ -651,9 +654,10 @@ uint32_t iwp_rac_f64_step_full(iwp_rac_f64_state *s, const double full[IWP_RAC_F
     status |= IWP_RAC_F64_STATUS_SATURATED;
   }
   for (i = 0u; i < IWP_RAC_F64_NUM_ADAPTIVE; ++i) {
+    inc = increment[i];
     next[i] = s->adaptive[i];
-    next[i] += increment[i];
-    if (!iwp_rac_f64_finite(increment[i]) || !iwp_rac_f64_finite(next[i])) {
+    next[i] += inc;
+    if (!iwp_rac_f64_finite(inc) || !iwp_rac_f64_finite(next[i])) {
       out->tau = 0.0;
       return (IWP_RAC_F64_FAULT_NONFINITE_OUTPUT);
     }
@@ -673,9 +677,12 @@ uint32_t iwp_rac_f64_step_reference(iwp_rac_f64_state *s, double q1, double q2,
   double tau;
   uint32_t status = IWP_RAC_F64_STATUS_OK;
   uint32_t i;
+  double inc;
   double estimate[IWP_RAC_F64_NUM_ADAPTIVE];
   double increment[IWP_RAC_F64_NUM_ADAPTIVE];
-  double next[IWP_RAC_F64_NUM_ADAPTIVE];
+  /* the stack a firmware step may use is small: the new estimates overwrite the old ones, which
+   * the law has read, and each compensation its increment, read just before */
+  double *const next = estimate;
   x[0] = q1;
   x[1] = s->dq_est[0];
   x[2] = s->dq_est[1];
@@ -738,9 +745,10 @@ uint32_t iwp_rac_f64_step_reference(iwp_rac_f64_state *s, double q1, double q2,
     status |= IWP_RAC_F64_STATUS_SATURATED;
   }
   for (i = 0u; i < IWP_RAC_F64_NUM_ADAPTIVE; ++i) {
+    inc = increment[i];
     next[i] = s->adaptive[i];
-    next[i] += increment[i];
-    if (!iwp_rac_f64_finite(increment[i]) || !iwp_rac_f64_finite(next[i])) {
+    next[i] += inc;
+    if (!iwp_rac_f64_finite(inc) || !iwp_rac_f64_finite(next[i])) {
       out->tau = 0.0;
       return iwp_rac_f64_fault(s, IWP_RAC_F64_FAULT_NONFINITE_OUTPUT);
     }
@@ -771,9 +779,12 @@ uint32_t iwp_rac_f64_step(iwp_rac_f64_state *s, double q1, double q2, double t,
   double tau;
   uint32_t status = IWP_RAC_F64_STATUS_OK;
   uint32_t i;
+  double inc;
   double estimate[IWP_RAC_F64_NUM_ADAPTIVE];
   double increment[IWP_RAC_F64_NUM_ADAPTIVE];
-  double next[IWP_RAC_F64_NUM_ADAPTIVE];
+  /* the stack a firmware step may use is small: the new estimates overwrite the old ones, which
+   * the law has read, and each compensation its increment, read just before */
+  double *const next = estimate;
   x[0] = q1;
   x[1] = s->dq_est[0];
   x[2] = s->dq_est[1];
@@ -834,9 +845,10 @@ uint32_t iwp_rac_f64_step(iwp_rac_f64_state *s, double q1, double q2, double t,
     status |= IWP_RAC_F64_STATUS_SATURATED;
   }
   for (i = 0u; i < IWP_RAC_F64_NUM_ADAPTIVE; ++i) {
+    inc = increment[i];
     next[i] = s->adaptive[i];
-    next[i] += increment[i];
-    if (!iwp_rac_f64_finite(increment[i]) || !iwp_rac_f64_finite(next[i])) {
+    next[i] += inc;
+    if (!iwp_rac_f64_finite(inc) || !iwp_rac_f64_finite(next[i])) {
       out->tau = 0.0;
       return iwp_rac_f64_fault(s, IWP_RAC_F64_FAULT_NONFINITE_OUTPUT);
     }
@@ -927,9 +939,12 @@ uint32_t iwp_rac_f64_step_counts(iwp_rac_f64_state *s, int32_t pendulum_count,
   uint32_t half;
   uint32_t phase = 0u;
   int32_t centred;
+  double inc;
   double estimate[IWP_RAC_F64_NUM_ADAPTIVE];
   double increment[IWP_RAC_F64_NUM_ADAPTIVE];
-  double next[IWP_RAC_F64_NUM_ADAPTIVE];
+  /* the stack a firmware step may use is small: the new estimates overwrite the old ones, which
+   * the law has read, and each compensation its increment, read just before */
+  double *const next = estimate;
   /* the angles, velocities and reference come from the counts once they pass the checks */
   for (i = 0u; i < IWP_RAC_F64_NUM_STATE; ++i) {
     x[i] = 0.0;
@@ -1017,9 +1032,10 @@ uint32_t iwp_rac_f64_step_counts(iwp_rac_f64_state *s, int32_t pendulum_count,
     status |= IWP_RAC_F64_STATUS_SATURATED;
   }
   for (i = 0u; i < IWP_RAC_F64_NUM_ADAPTIVE; ++i) {
+    inc = increment[i];
     next[i] = s->adaptive[i];
-    next[i] += increment[i];
-    if (!iwp_rac_f64_finite(increment[i]) || !iwp_rac_f64_finite(next[i])) {
+    next[i] += inc;
+    if (!iwp_rac_f64_finite(inc) || !iwp_rac_f64_finite(next[i])) {
       out->tau = 0.0;
       return (IWP_RAC_F64_FAULT_NONFINITE_OUTPUT);
     }
