@@ -251,7 +251,8 @@ class CBackend:
         lines.append(f" * {function.n_instructions()} CasADi instructions after common-subexpression elimination.")
         lines.append(" */")
         result = real_t if returns else "void"
-        head = f"static {'inline ' if kernel.inline else ''}{result} {prefix}_{kernel.name}("
+        storage = "static IWP_INLINE " if kernel.force_inline else ("static inline " if kernel.inline else "static ")
+        head = f"{storage}{result} {prefix}_{kernel.name}("
         lines += _signature(head, signature)
         lines += ["{"] + body[:1] + unused + body[1:] + ["}"]
         return "\n".join(lines)

@@ -78,8 +78,11 @@ class Kernel:
     doc: str
     inputs: tuple                       # ((C argument name, (sympy symbols...)), ...), "p" = params
     outputs: tuple                      # ((C argument name, (sympy exprs...)), ...)
-    inline: bool = False                # `static inline`: called by all three step functions, and
-                                        # gcc -O2 inlines a static function with three callers only so
+    inline: bool = False                # `static inline` (the plant's header kernels)
+    # `static IWP_INLINE` (always_inline under gcc): the step kernel and the references, one call in
+    # each of the four step functions, which gcc -O2 would not inline; inlined, a step is one
+    # function like hand-written C (no call, no results through pointers, one stack frame)
+    force_inline: bool = False
 
 
 @dataclass(frozen=True)
@@ -234,10 +237,10 @@ def common_kernels():
     return (
         Kernel("reference_eq69", "(69)", "qd, qd', qd'' of the desired trajectory at time t",
                (("t", (t,)), ("p", (reference.amplitude, reference.frequency, reference.offset))),
-               (("ref", tuple(reference.eq69_reference())),)),
+               (("ref", tuple(reference.eq69_reference())),), force_inline=True),
         Kernel("reference_phase_eq69", "(69)", "qd, qd', qd'' at the phase phi = omega t (of the tick NCO)",
                (("phase", (reference.phase,)), ("p", (reference.amplitude, reference.frequency, reference.offset))),
-               (("ref", tuple(reference.eq69_reference_of_phase())),)),
+               (("ref", tuple(reference.eq69_reference_of_phase())),), force_inline=True),
         Kernel("tracking_eq19", "(19), (20), (39)", "y = qd - q1, y' = qd' - q1', s = alpha y + y'",
                (("x", STATE), ("p", (alpha,))),
                (("y", (_measured(y),)), ("dy", (_measured(dy),)), ("s", (s_expr,)))),
@@ -277,7 +280,7 @@ def step_kernel(name, doc, *parts):
             outputs.append((arg, tuple(exprs)))
     equations = ", ".join(dict.fromkeys(e.strip() for part in parts for e in part.equations.split(",")))
     return Kernel(name, equations, doc, tuple((a, tuple(v)) for a, v in inputs.items()), tuple(outputs),
-                  inline=True)
+                  force_inline=True)
 
 
 def _kernel_args(kernel):

@@ -166,7 +166,8 @@ def _kernel(k):
     outputs = args(k.outputs, True)
     returns = len(outputs) == 1 and outputs[0]["kind"] == "scalar"
     return {"name": k.name, "equations": k.equations, "doc": k.doc, "inputs": args(k.inputs, False),
-            "outputs": outputs, "returns": outputs[0]["name"] if returns else None, "inline": k.inline}
+            "outputs": outputs, "returns": outputs[0]["name"] if returns else None,
+            "inline": bool(k.inline or k.force_inline)}
 
 
 def _projection(projection):

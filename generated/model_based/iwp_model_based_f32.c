@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   997101638a72494a664bfd26f5f86dd157663415b1fddc8e02c4e544fa4eb415
+ *   fb9b69e454aa64af15b86f77229aa710d7f50b7e2fb57b493e874f45c819caad
  */
 #include "iwp_model_based_f32.h"
 
@@ -202,8 +202,8 @@ static float iwp_model_based_f32_exp(float x)
  *   ref[2] = -ref_amplitude*ref_frequency*ref_frequency*sinf(ref_frequency*t)
  * 18 CasADi instructions after common-subexpression elimination.
  */
-static void iwp_model_based_f32_reference_eq69(float t, const iwp_model_based_f32_params *p,
-    float ref[IWP_MODEL_BASED_F32_NUM_REF])
+static IWP_INLINE void iwp_model_based_f32_reference_eq69(float t,
+    const iwp_model_based_f32_params *p, float ref[IWP_MODEL_BASED_F32_NUM_REF])
 {
   float w[6];
   w[0] = p->ref_offset;
@@ -232,7 +232,7 @@ static void iwp_model_based_f32_reference_eq69(float t, const iwp_model_based_f3
  *   ref[2] = -ref_amplitude*ref_frequency*ref_frequency*sinf(phase)
  * 17 CasADi instructions after common-subexpression elimination.
  */
-static void iwp_model_based_f32_reference_phase_eq69(float phase,
+static IWP_INLINE void iwp_model_based_f32_reference_phase_eq69(float phase,
     const iwp_model_based_f32_params *p, float ref[IWP_MODEL_BASED_F32_NUM_REF])
 {
   float w[5];
@@ -308,7 +308,8 @@ static float iwp_model_based_f32_velocity_estimate(float q, float q_prev, float 
  *   where x = [q1, dq1, dq2, qd, dqd, ddqd]
  * 39 CasADi instructions after common-subexpression elimination.
  */
-static inline void iwp_model_based_f32_control_eq22(const float x[IWP_MODEL_BASED_F32_NUM_STATE],
+static IWP_INLINE void iwp_model_based_f32_control_eq22(const float
+    x[IWP_MODEL_BASED_F32_NUM_STATE],
     const iwp_model_based_f32_params *p, float *y, float *dy, float *s, float *tau)
 {
   float w[8];

@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   702452c29b87e30a4800f982e025714ae10eb67cddd1724bf7b705cdf54d4ec7
+ *   89fb14c79bd3f3ad0e3cc7e951507a378c2e11c9cefa3a66c5b16a5247afad94
  */
 #include "iwp_model_based_f64.h"
 
@@ -210,8 +210,8 @@ static double iwp_model_based_f64_exp(double x)
  *   ref[2] = -ref_amplitude*ref_frequency*ref_frequency*sin(ref_frequency*t)
  * 18 CasADi instructions after common-subexpression elimination.
  */
-static void iwp_model_based_f64_reference_eq69(double t, const iwp_model_based_f64_params *p,
-    double ref[IWP_MODEL_BASED_F64_NUM_REF])
+static IWP_INLINE void iwp_model_based_f64_reference_eq69(double t,
+    const iwp_model_based_f64_params *p, double ref[IWP_MODEL_BASED_F64_NUM_REF])
 {
   double w[6];
   w[0] = p->ref_offset;
@@ -240,7 +240,7 @@ static void iwp_model_based_f64_reference_eq69(double t, const iwp_model_based_f
  *   ref[2] = -ref_amplitude*ref_frequency*ref_frequency*sin(phase)
  * 17 CasADi instructions after common-subexpression elimination.
  */
-static void iwp_model_based_f64_reference_phase_eq69(double phase,
+static IWP_INLINE void iwp_model_based_f64_reference_phase_eq69(double phase,
     const iwp_model_based_f64_params *p, double ref[IWP_MODEL_BASED_F64_NUM_REF])
 {
   double w[5];
@@ -316,7 +316,8 @@ static double iwp_model_based_f64_velocity_estimate(double q, double q_prev, dou
  *   where x = [q1, dq1, dq2, qd, dqd, ddqd]
  * 39 CasADi instructions after common-subexpression elimination.
  */
-static inline void iwp_model_based_f64_control_eq22(const double x[IWP_MODEL_BASED_F64_NUM_STATE],
+static IWP_INLINE void iwp_model_based_f64_control_eq22(const double
+    x[IWP_MODEL_BASED_F64_NUM_STATE],
     const iwp_model_based_f64_params *p, double *y, double *dy, double *s, double *tau)
 {
   double w[8];

@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   9346238206af0c48747ba961d79dc793567d9044235fce295bca1374d1c2c581
+ *   b4c69a702a5a83fdb8b75697ccaa767c4cdb37b87774733ab957b8b74ca2cbc1
  */
 #include "iwp_nnc_f32.h"
 
@@ -259,7 +259,7 @@ static IWP_INLINE float iwp_nnc_f32_tanh(float x)
  *   ref[2] = -ref_amplitude*ref_frequency*ref_frequency*sinf(ref_frequency*t)
  * 18 CasADi instructions after common-subexpression elimination.
  */
-static void iwp_nnc_f32_reference_eq69(float t, const iwp_nnc_f32_params *p,
+static IWP_INLINE void iwp_nnc_f32_reference_eq69(float t, const iwp_nnc_f32_params *p,
     float ref[IWP_NNC_F32_NUM_REF])
 {
   float w[6];
@@ -289,7 +289,7 @@ static void iwp_nnc_f32_reference_eq69(float t, const iwp_nnc_f32_params *p,
  *   ref[2] = -ref_amplitude*ref_frequency*ref_frequency*sinf(phase)
  * 17 CasADi instructions after common-subexpression elimination.
  */
-static void iwp_nnc_f32_reference_phase_eq69(float phase, const iwp_nnc_f32_params *p,
+static IWP_INLINE void iwp_nnc_f32_reference_phase_eq69(float phase, const iwp_nnc_f32_params *p,
     float ref[IWP_NNC_F32_NUM_REF])
 {
   float w[5];
@@ -552,7 +552,7 @@ static void iwp_nnc_f32_activation_eq40(const float x[IWP_NNC_F32_NUM_STATE],
  *   where a = [w_hat1, w_hat2, w_hat3, w_hat4, w_hat5, w_hat6, w_hat7, w_hat8, w_hat9, w_hat10]
  * 160 CasADi instructions after common-subexpression elimination.
  */
-static inline void iwp_nnc_f32_control_eq39(const float x[IWP_NNC_F32_NUM_STATE],
+static IWP_INLINE void iwp_nnc_f32_control_eq39(const float x[IWP_NNC_F32_NUM_STATE],
     const iwp_nnc_f32_params *p, const float sigma[IWP_NNC_F32_NUM_NEURONS],
     const float a[IWP_NNC_F32_NUM_ADAPTIVE], float *y, float *dy, float *s, float *tau,
     float increment[IWP_NNC_F32_NUM_ADAPTIVE])

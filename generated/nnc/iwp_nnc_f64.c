@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   d29c456279014dec4900fa0a521a749d282ac8ae5e1085f1ed364a75a51b34ec
+ *   1e97db5f050dbb240d4f3f2bfd20dc19458c8e7198c0a6f2740d2eec86bfe3e3
  */
 #include "iwp_nnc_f64.h"
 
@@ -262,7 +262,7 @@ static IWP_INLINE double iwp_nnc_f64_tanh(double x)
  *   ref[2] = -ref_amplitude*ref_frequency*ref_frequency*sin(ref_frequency*t)
  * 18 CasADi instructions after common-subexpression elimination.
  */
-static void iwp_nnc_f64_reference_eq69(double t, const iwp_nnc_f64_params *p,
+static IWP_INLINE void iwp_nnc_f64_reference_eq69(double t, const iwp_nnc_f64_params *p,
     double ref[IWP_NNC_F64_NUM_REF])
 {
   double w[6];
@@ -292,7 +292,7 @@ static void iwp_nnc_f64_reference_eq69(double t, const iwp_nnc_f64_params *p,
  *   ref[2] = -ref_amplitude*ref_frequency*ref_frequency*sin(phase)
  * 17 CasADi instructions after common-subexpression elimination.
  */
-static void iwp_nnc_f64_reference_phase_eq69(double phase, const iwp_nnc_f64_params *p,
+static IWP_INLINE void iwp_nnc_f64_reference_phase_eq69(double phase, const iwp_nnc_f64_params *p,
     double ref[IWP_NNC_F64_NUM_REF])
 {
   double w[5];
@@ -555,7 +555,7 @@ static void iwp_nnc_f64_activation_eq40(const double x[IWP_NNC_F64_NUM_STATE],
  *   where a = [w_hat1, w_hat2, w_hat3, w_hat4, w_hat5, w_hat6, w_hat7, w_hat8, w_hat9, w_hat10]
  * 160 CasADi instructions after common-subexpression elimination.
  */
-static inline void iwp_nnc_f64_control_eq39(const double x[IWP_NNC_F64_NUM_STATE],
+static IWP_INLINE void iwp_nnc_f64_control_eq39(const double x[IWP_NNC_F64_NUM_STATE],
     const iwp_nnc_f64_params *p, const double sigma[IWP_NNC_F64_NUM_NEURONS],
     const double a[IWP_NNC_F64_NUM_ADAPTIVE], double *y, double *dy, double *s, double *tau,
     double increment[IWP_NNC_F64_NUM_ADAPTIVE])

@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   c83db1ad5aca59fa351195a0abf26efc81bb94410422a9344ea520c9df79416f
+ *   dae96bbb40ca6223b99a377535866f3d4bb7b5011372bdee965f6858c099c25a
  */
 #include "iwp_pid_f32.h"
 
@@ -199,7 +199,7 @@ static float iwp_pid_f32_exp(float x)
  *   ref[2] = -ref_amplitude*ref_frequency*ref_frequency*sinf(ref_frequency*t)
  * 18 CasADi instructions after common-subexpression elimination.
  */
-static void iwp_pid_f32_reference_eq69(float t, const iwp_pid_f32_params *p,
+static IWP_INLINE void iwp_pid_f32_reference_eq69(float t, const iwp_pid_f32_params *p,
     float ref[IWP_PID_F32_NUM_REF])
 {
   float w[6];
@@ -229,7 +229,7 @@ static void iwp_pid_f32_reference_eq69(float t, const iwp_pid_f32_params *p,
  *   ref[2] = -ref_amplitude*ref_frequency*ref_frequency*sinf(phase)
  * 17 CasADi instructions after common-subexpression elimination.
  */
-static void iwp_pid_f32_reference_phase_eq69(float phase, const iwp_pid_f32_params *p,
+static IWP_INLINE void iwp_pid_f32_reference_phase_eq69(float phase, const iwp_pid_f32_params *p,
     float ref[IWP_PID_F32_NUM_REF])
 {
   float w[5];
@@ -306,7 +306,7 @@ static float iwp_pid_f32_velocity_estimate(float q, float q_prev, float v_prev, 
  *   where a = [z]
  * 26 CasADi instructions after common-subexpression elimination.
  */
-static inline void iwp_pid_f32_control_eq67(const float x[IWP_PID_F32_NUM_STATE],
+static IWP_INLINE void iwp_pid_f32_control_eq67(const float x[IWP_PID_F32_NUM_STATE],
     const iwp_pid_f32_params *p, const float a[IWP_PID_F32_NUM_ADAPTIVE], float *y, float *dy,
     float *s, float *tau, float increment[IWP_PID_F32_NUM_ADAPTIVE])
 {

@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   212d5e8757331acdab1edf1a6a6ac7a87f1d0006101b37b02496ac9863100110
+ *   baf7f0db62a63fb8e92229183834a47e93b233582a8200cac638b8df9f6522fd
  */
 #include "iwp_pid_f64.h"
 
@@ -208,7 +208,7 @@ static double iwp_pid_f64_exp(double x)
  *   ref[2] = -ref_amplitude*ref_frequency*ref_frequency*sin(ref_frequency*t)
  * 18 CasADi instructions after common-subexpression elimination.
  */
-static void iwp_pid_f64_reference_eq69(double t, const iwp_pid_f64_params *p,
+static IWP_INLINE void iwp_pid_f64_reference_eq69(double t, const iwp_pid_f64_params *p,
     double ref[IWP_PID_F64_NUM_REF])
 {
   double w[6];
@@ -238,7 +238,7 @@ static void iwp_pid_f64_reference_eq69(double t, const iwp_pid_f64_params *p,
  *   ref[2] = -ref_amplitude*ref_frequency*ref_frequency*sin(phase)
  * 17 CasADi instructions after common-subexpression elimination.
  */
-static void iwp_pid_f64_reference_phase_eq69(double phase, const iwp_pid_f64_params *p,
+static IWP_INLINE void iwp_pid_f64_reference_phase_eq69(double phase, const iwp_pid_f64_params *p,
     double ref[IWP_PID_F64_NUM_REF])
 {
   double w[5];
@@ -315,7 +315,7 @@ static double iwp_pid_f64_velocity_estimate(double q, double q_prev, double v_pr
  *   where a = [z]
  * 26 CasADi instructions after common-subexpression elimination.
  */
-static inline void iwp_pid_f64_control_eq67(const double x[IWP_PID_F64_NUM_STATE],
+static IWP_INLINE void iwp_pid_f64_control_eq67(const double x[IWP_PID_F64_NUM_STATE],
     const iwp_pid_f64_params *p, const double a[IWP_PID_F64_NUM_ADAPTIVE], double *y, double *dy,
     double *s, double *tau, double increment[IWP_PID_F64_NUM_ADAPTIVE])
 {

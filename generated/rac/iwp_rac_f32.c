@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   81831eedc19610486462baa21df25c9f8a2a3dd2b3d3032ec8606d7c4d04ba97
+ *   c0404172d058bc50814efc49e8f47ce04d13e72f1697693d812a9d7ce0edb158
  */
 #include "iwp_rac_f32.h"
 
@@ -199,7 +199,7 @@ static float iwp_rac_f32_exp(float x)
  *   ref[2] = -ref_amplitude*ref_frequency*ref_frequency*sinf(ref_frequency*t)
  * 18 CasADi instructions after common-subexpression elimination.
  */
-static void iwp_rac_f32_reference_eq69(float t, const iwp_rac_f32_params *p,
+static IWP_INLINE void iwp_rac_f32_reference_eq69(float t, const iwp_rac_f32_params *p,
     float ref[IWP_RAC_F32_NUM_REF])
 {
   float w[6];
@@ -229,7 +229,7 @@ static void iwp_rac_f32_reference_eq69(float t, const iwp_rac_f32_params *p,
  *   ref[2] = -ref_amplitude*ref_frequency*ref_frequency*sinf(phase)
  * 17 CasADi instructions after common-subexpression elimination.
  */
-static void iwp_rac_f32_reference_phase_eq69(float phase, const iwp_rac_f32_params *p,
+static IWP_INLINE void iwp_rac_f32_reference_phase_eq69(float phase, const iwp_rac_f32_params *p,
     float ref[IWP_RAC_F32_NUM_REF])
 {
   float w[5];
@@ -311,7 +311,7 @@ static float iwp_rac_f32_velocity_estimate(float q, float q_prev, float v_prev, 
  *   where a = [theta_hat1, theta_hat2, theta_hat3, theta_hat4]
  * 63 CasADi instructions after common-subexpression elimination.
  */
-static inline void iwp_rac_f32_control_eq51(const float x[IWP_RAC_F32_NUM_STATE],
+static IWP_INLINE void iwp_rac_f32_control_eq51(const float x[IWP_RAC_F32_NUM_STATE],
     const iwp_rac_f32_params *p, const float a[IWP_RAC_F32_NUM_ADAPTIVE], float *y, float *dy,
     float *s, float *tau, float increment[IWP_RAC_F32_NUM_ADAPTIVE])
 {

@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   eb801f913935644a779362bbc14dfe4c05fcc0a0bdbd6cfa76abab04d808d32b
+ *   406dcda763468f6ae31ee4c0aba48ea146d6f2e23c107bbf5cb38a990fcbfdb0
  */
 #include "iwp_rac_f64.h"
 
@@ -208,7 +208,7 @@ static double iwp_rac_f64_exp(double x)
  *   ref[2] = -ref_amplitude*ref_frequency*ref_frequency*sin(ref_frequency*t)
  * 18 CasADi instructions after common-subexpression elimination.
  */
-static void iwp_rac_f64_reference_eq69(double t, const iwp_rac_f64_params *p,
+static IWP_INLINE void iwp_rac_f64_reference_eq69(double t, const iwp_rac_f64_params *p,
     double ref[IWP_RAC_F64_NUM_REF])
 {
   double w[6];
@@ -238,7 +238,7 @@ static void iwp_rac_f64_reference_eq69(double t, const iwp_rac_f64_params *p,
  *   ref[2] = -ref_amplitude*ref_frequency*ref_frequency*sin(phase)
  * 17 CasADi instructions after common-subexpression elimination.
  */
-static void iwp_rac_f64_reference_phase_eq69(double phase, const iwp_rac_f64_params *p,
+static IWP_INLINE void iwp_rac_f64_reference_phase_eq69(double phase, const iwp_rac_f64_params *p,
     double ref[IWP_RAC_F64_NUM_REF])
 {
   double w[5];
@@ -320,7 +320,7 @@ static double iwp_rac_f64_velocity_estimate(double q, double q_prev, double v_pr
  *   where a = [theta_hat1, theta_hat2, theta_hat3, theta_hat4]
  * 63 CasADi instructions after common-subexpression elimination.
  */
-static inline void iwp_rac_f64_control_eq51(const double x[IWP_RAC_F64_NUM_STATE],
+static IWP_INLINE void iwp_rac_f64_control_eq51(const double x[IWP_RAC_F64_NUM_STATE],
     const iwp_rac_f64_params *p, const double a[IWP_RAC_F64_NUM_ADAPTIVE], double *y, double *dy,
     double *s, double *tau, double increment[IWP_RAC_F64_NUM_ADAPTIVE])
 {

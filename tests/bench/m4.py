@@ -61,7 +61,8 @@ def main(argv=None):
         r = measure(controller, args.opt)
         med = {k: statistics.median(r[k][1:]) for k in ("step", "day0", "day1")}
         mx = {k: max(r[k][1:]) for k in ("step", "day0", "day1")}
-        (s1, p1), (s2, p2) = r["stacks"]["step"], r["stacks"]["step_counts"]
+        s1 = r["stacks"]["step"][0]
+        s2, p2 = r["stacks"]["step_counts"]
         print(f"{controller:<12}{med['step']:>6.0f} ({mx['step']:>3}){med['day0']:>6.0f} ({mx['day0']:>3})"
               f"{med['day1']:>6.0f} ({mx['day1']:>3}){med['day1'] / med['day0']:>8.3f}{GOALS[controller]:>6}"
               f"{s1:>12}{s2:>14}{r['text']:>7}   {' > '.join(p2)}")
