@@ -62,7 +62,8 @@ FAULT_CONTRACT = {
               "states; on FAULT_BAD_PARAMS the state is left as it was.",
     # the state fields a successful _set_params may change: the params and what is derived from
     # them (the low-pass gain; _step_counts' rad per count, q1 window and NCO step)
-    "set_params_moves": ["params", "lowpass_gain", "count_scale", "pendulum_window_low", "ref_phase_increment"],
+    "set_params_moves": ["params", "lowpass_gain", "count_scale", "pendulum_window_low", "ref_phase_increment",
+                         "tick_span"],
 }
 
 
@@ -132,6 +133,8 @@ def state_layout(c, compensated):
                       "b + pi) q1 is reduced to, from params"),
                _field("ref_phase_increment", "uint32_t", "the NCO's phase step per tick, "
                       "round(omega T 2^32 / (2 pi)) in two's complement, from params"),
+               _field("tick_span", "uint32_t", "_step_counts' valid tick steps: 1 to tick_span (a longer step "
+                      "could be half a counter for some encoder: FAULT_TICK), from params"),
                _field("ref_phase", "uint32_t", "the NCO's phase at the last committed tick (2^32 is one "
                       "cycle of (69), so it wraps exactly)"),
                _field("tick_prev", "uint32_t", "the last committed tick (_step_counts)"),

@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   d0e628da79b4eed661ed2c3cf700ee8f8a815b30360aa7e28447a0393e70fd58
+ *   5a0d3a826312a948144e08a1039d3dde788108410835a5b476658210d2c1e044
  */
 #ifndef IWP_MODEL_BASED_F32_H
 #define IWP_MODEL_BASED_F32_H
@@ -176,6 +176,9 @@ typedef struct {
   int32_t pendulum_window_low;
   /* the NCO's phase step per tick, round(omega T 2^32 / (2 pi)) in two's complement, from params */
   uint32_t ref_phase_increment;
+  /* _step_counts' valid tick steps: 1 to tick_span (a longer step could be half a counter for some
+   * encoder: FAULT_TICK), from params */
+  uint32_t tick_span;
   /* the NCO's phase at the last committed tick (2^32 is one cycle of (69), so it wraps exactly) */
   uint32_t ref_phase;
   /* the last committed tick (_step_counts) */

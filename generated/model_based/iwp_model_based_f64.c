@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   89fb14c79bd3f3ad0e3cc7e951507a378c2e11c9cefa3a66c5b16a5247afad94
+ *   bae75bcb0042771982545c3155d2b60bc0ada26234629cbd7910202d519873ae
  */
 #include "iwp_model_based_f64.h"
 
@@ -133,30 +133,31 @@ static IWP_INLINE double iwp_model_based_f64_sin(double x)
 {
   double hi;
   double lo;
-  uint32_t q = iwp_model_based_f64_trig_reduce(x, &hi, &lo);
-  double ks = iwp_model_based_f64_sin_kernel(hi, lo);
-  double kc = iwp_model_based_f64_cos_kernel(hi, lo);
+  const uint64_t ba = iwp_model_based_f64_bits(x) & 0x7fffffffffffffffull;
+  const uint64_t range = iwp_model_based_f64_bits(0x1.921fa26ac6525p+20); /* NaN,
+      Inf and beyond: NaN */
+  /* reduce 0 instead of an argument outside the range (no float-to-int conversion out of range) */
+  const uint32_t q = iwp_model_based_f64_trig_reduce((ba > range) ? 0.0 : x, &hi, &lo);
+  const double ks = iwp_model_based_f64_sin_kernel(hi, lo);
+  const double kc = iwp_model_based_f64_cos_kernel(hi, lo);
   double r = ((q & 1u) == 0u) ? ks : kc;
-  uint64_t ba = iwp_model_based_f64_bits(x) & 0x7fffffffffffffffull;
   r = ((q & 2u) == 0u) ? r : -r;
   r = (ba < 0x3e30000000000000ull) ? x : r; /* sin x rounds to x (and -0 stays -0) */
-  /* NaN, Inf or outside the exact range */
-  return (ba > iwp_model_based_f64_bits(0x1.921fa26ac6525p+20)) ?
-      iwp_model_based_f64_from_bits(0x7ff8000000000000ull) : r;
+  return (ba > range) ? iwp_model_based_f64_from_bits(0x7ff8000000000000ull) : r;
 }
 
 static IWP_INLINE double iwp_model_based_f64_cos(double x)
 {
   double hi;
   double lo;
-  uint32_t q = iwp_model_based_f64_trig_reduce(x, &hi, &lo);
-  double ks = iwp_model_based_f64_sin_kernel(hi, lo);
-  double kc = iwp_model_based_f64_cos_kernel(hi, lo);
+  const uint64_t ba = iwp_model_based_f64_bits(x) & 0x7fffffffffffffffull;
+  const uint64_t range = iwp_model_based_f64_bits(0x1.921fa26ac6525p+20);
+  const uint32_t q = iwp_model_based_f64_trig_reduce((ba > range) ? 0.0 : x, &hi, &lo);
+  const double ks = iwp_model_based_f64_sin_kernel(hi, lo);
+  const double kc = iwp_model_based_f64_cos_kernel(hi, lo);
   double r = ((q & 1u) == 0u) ? kc : ks; /* cos x = sin(x + pi/2) */
   r = (((q + 1u) & 2u) == 0u) ? r : -r;
-  return ((iwp_model_based_f64_bits(x) & 0x7fffffffffffffffull) >
-      iwp_model_based_f64_bits(0x1.921fa26ac6525p+20)) ?
-      iwp_model_based_f64_from_bits(0x7ff8000000000000ull) : r;
+  return (ba > range) ? iwp_model_based_f64_from_bits(0x7ff8000000000000ull) : r;
 }
 
 /* e^x = result + *lo (a double-word) for x in [-746.0, 710.0], no NaN: x = k ln2 + r,
@@ -475,12 +476,27 @@ static void iwp_model_based_f64_restart(iwp_model_based_f64_state *s)
 }
 
 /* What _step_counts derives from the parameters: rad per count, the window of q1, the NCO step. */
+/* 1 when a step over ticks periods could be half the counter for some encoder: then a wrapped
+ * and an unwrapped reading cannot be told apart. */
+static int iwp_model_based_f64_tick_ambiguous(const iwp_model_based_f64_state *s, uint32_t ticks)
+{
+  const iwp_model_based_f64_params *p = &s->params;
+  const double dt = p->period * (double)ticks;
+  const uint32_t half_count = 0x80000000u >> (32u - p->counter_bits);
+  const double half = (double)half_count;
+  return (((p->max_pendulum_speed * dt) >= (half * s->count_scale[0])) ||
+      ((p->max_wheel_speed * dt) >= (half * s->count_scale[1]))) ? 1 : 0;
+}
+
 static void iwp_model_based_f64_count_setup(iwp_model_based_f64_state *s)
 {
   const iwp_model_based_f64_params *p = &s->params;
   double low;
   double scaled;
   int32_t n;
+  uint32_t valid = 0u;
+  uint32_t ambiguous = 0xffffffffu;
+  uint32_t middle;
   s->count_scale[0] = 6.2831853071795862 / (double)p->pendulum_counts_per_rev;
   s->count_scale[1] = 6.2831853071795862 / (double)p->wheel_counts_per_rev;
   /* ceil((b - pi) / scale): |b| <= 2 pi keeps it within +-1.5 counts per revolution */
@@ -498,6 +514,22 @@ static void iwp_model_based_f64_count_setup(iwp_model_based_f64_state *s)
     n = -(int32_t)(0.5 - scaled);
   }
   s->ref_phase_increment = (uint32_t)n;
+  /* tick_span: the most ticks of one unambiguous step. The step's test grows with ticks, so
+   * bisect for the first ambiguous count (none below 2^32: every nonzero step is valid) once
+   * here instead of testing every step. */
+  if (iwp_model_based_f64_tick_ambiguous(s, ambiguous) == 0) {
+    valid = ambiguous;
+  } else {
+    while ((ambiguous - valid) > 1u) {
+      middle = valid + ((ambiguous - valid) / 2u);
+      if (iwp_model_based_f64_tick_ambiguous(s, middle) != 0) {
+        ambiguous = middle;
+      } else {
+        valid = middle;
+      }
+    }
+  }
+  s->tick_span = valid;
 }
 
 uint32_t iwp_model_based_f64_init(iwp_model_based_f64_state *s, const iwp_model_based_f64_params *p)
@@ -835,7 +867,6 @@ uint32_t iwp_model_based_f64_step_counts(iwp_model_based_f64_state *s, int32_t p
   double max_speed[IWP_MODEL_BASED_F64_NUM_ENCODERS];
   double dt = 0.0;
   uint32_t ticks = 0u;
-  uint32_t half;
   uint32_t phase = 0u;
   int32_t centred;
   /* the angles, velocities and reference come from the counts once they pass the checks */
@@ -869,13 +900,11 @@ uint32_t iwp_model_based_f64_step_counts(iwp_model_based_f64_state *s, int32_t p
         p->counter_bits), counts[1]);
   } else {
     ticks = tick - s->tick_prev;
-    /* a step that could be half the counter is ambiguous: wrapped or not cannot be told */
+    /* no advance, or a step that could be half the counter (ambiguous: wrapped or not cannot be
+     * told; tick_span from _count_setup): ticks - 1 wraps for 0 */
     dt = p->period * (double)ticks;
-    half = 0x80000000u >> (32u - p->counter_bits);
-    for (i = 0u; i < IWP_MODEL_BASED_F64_NUM_ENCODERS; ++i) {
-      if ((ticks == 0u) || ((max_speed[i] * dt) >= ((double)half * s->count_scale[i]))) {
-        status = IWP_MODEL_BASED_F64_FAULT_TICK;
-      }
+    if ((ticks - 1u) >= s->tick_span) {
+      status = IWP_MODEL_BASED_F64_FAULT_TICK;
     }
     for (i = 0u; (i < IWP_MODEL_BASED_F64_NUM_ENCODERS)
         && (status == IWP_MODEL_BASED_F64_STATUS_OK); ++i) {
@@ -907,11 +936,9 @@ uint32_t iwp_model_based_f64_step_counts(iwp_model_based_f64_state *s, int32_t p
   for (i = 0u; i < IWP_MODEL_BASED_F64_NUM_STATE; ++i) {
     out->x[i] = x[i];
   }
-  if (!iwp_model_based_f64_finite(x[0]) || !iwp_model_based_f64_finite(x[1]) ||
-      !iwp_model_based_f64_finite(x[2]) || !iwp_model_based_f64_finite(x[3]) ||
-      !iwp_model_based_f64_finite(x[4]) || !iwp_model_based_f64_finite(x[5])) {
-    return IWP_MODEL_BASED_F64_FAULT_NONFINITE_INPUT;
-  }
+  /* x is finite without a check: counts times count_scale; velocities from committed finite
+   * estimates and steps bounded by max speed x dt; (69) of a phase in [-pi, pi) with validated
+   * parameters */
   iwp_model_based_f64_control_eq22(x, p, &out->y, &out->dy, &out->s, &tau);
   out->tau_unsaturated = tau;
   if (!iwp_model_based_f64_finite(tau)) {

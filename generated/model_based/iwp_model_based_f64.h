@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   507989be2f94f93e35868fca662cdf58084dff41599b26e4cb1b4653aa6dd30e
+ *   185aa275ec964f34f76442d61703a28c3e56b64353fe14eb19da6ec150a26c0c
  */
 #ifndef IWP_MODEL_BASED_F64_H
 #define IWP_MODEL_BASED_F64_H
@@ -176,6 +176,9 @@ typedef struct {
   int32_t pendulum_window_low;
   /* the NCO's phase step per tick, round(omega T 2^32 / (2 pi)) in two's complement, from params */
   uint32_t ref_phase_increment;
+  /* _step_counts' valid tick steps: 1 to tick_span (a longer step could be half a counter for some
+   * encoder: FAULT_TICK), from params */
+  uint32_t tick_span;
   /* the NCO's phase at the last committed tick (2^32 is one cycle of (69), so it wraps exactly) */
   uint32_t ref_phase;
   /* the last committed tick (_step_counts) */

@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   b4c69a702a5a83fdb8b75697ccaa767c4cdb37b87774733ab957b8b74ca2cbc1
+ *   5a1bdc71247c2aa23aa4c15b69fe52748cf2e70f821bf341aa2dcf05579c83b0
  */
 #include "iwp_nnc_f32.h"
 
@@ -129,28 +129,30 @@ static IWP_INLINE float iwp_nnc_f32_sin(float x)
 {
   float hi;
   float lo;
-  uint32_t q = iwp_nnc_f32_trig_reduce(x, &hi, &lo);
-  float ks = iwp_nnc_f32_sin_kernel(hi, lo);
-  float kc = iwp_nnc_f32_cos_kernel(hi, lo);
+  const uint32_t ba = iwp_nnc_f32_bits(x) & 0x7fffffffu;
+  const uint32_t range = iwp_nnc_f32_bits(0x1.91d45p+10f); /* NaN, Inf and beyond: NaN */
+  /* reduce 0 instead of an argument outside the range (no float-to-int conversion out of range) */
+  const uint32_t q = iwp_nnc_f32_trig_reduce((ba > range) ? 0.0f : x, &hi, &lo);
+  const float ks = iwp_nnc_f32_sin_kernel(hi, lo);
+  const float kc = iwp_nnc_f32_cos_kernel(hi, lo);
   float r = ((q & 1u) == 0u) ? ks : kc;
-  uint32_t ba = iwp_nnc_f32_bits(x) & 0x7fffffffu;
   r = ((q & 2u) == 0u) ? r : -r;
   r = (ba < 0x39000000u) ? x : r; /* sin x rounds to x (and -0 stays -0) */
-  /* NaN, Inf or outside the exact range */
-  return (ba > iwp_nnc_f32_bits(0x1.91d45p+10f)) ? iwp_nnc_f32_from_bits(0x7fc00000u) : r;
+  return (ba > range) ? iwp_nnc_f32_from_bits(0x7fc00000u) : r;
 }
 
 static IWP_INLINE float iwp_nnc_f32_cos(float x)
 {
   float hi;
   float lo;
-  uint32_t q = iwp_nnc_f32_trig_reduce(x, &hi, &lo);
-  float ks = iwp_nnc_f32_sin_kernel(hi, lo);
-  float kc = iwp_nnc_f32_cos_kernel(hi, lo);
+  const uint32_t ba = iwp_nnc_f32_bits(x) & 0x7fffffffu;
+  const uint32_t range = iwp_nnc_f32_bits(0x1.91d45p+10f);
+  const uint32_t q = iwp_nnc_f32_trig_reduce((ba > range) ? 0.0f : x, &hi, &lo);
+  const float ks = iwp_nnc_f32_sin_kernel(hi, lo);
+  const float kc = iwp_nnc_f32_cos_kernel(hi, lo);
   float r = ((q & 1u) == 0u) ? kc : ks; /* cos x = sin(x + pi/2) */
   r = (((q + 1u) & 2u) == 0u) ? r : -r;
-  return ((iwp_nnc_f32_bits(x) & 0x7fffffffu) > iwp_nnc_f32_bits(0x1.91d45p+10f)) ?
-      iwp_nnc_f32_from_bits(0x7fc00000u) : r;
+  return (ba > range) ? iwp_nnc_f32_from_bits(0x7fc00000u) : r;
 }
 
 /* e^x = result + *lo (a double-word) for x in [-105.0, 89.0], no NaN: x = k ln2 + r,
@@ -725,10 +727,11 @@ static IWP_INLINE void iwp_nnc_f32_control_eq39(const float x[IWP_NNC_F32_NUM_ST
 #define IWP_NNC_F32_NUM_ADAPTIVE_WHOLE (IWP_NNC_F32_NUM_ADAPTIVE / 4u * 4u)
 
 /* next = the adaptive state plus the increment, Neumaier's compensated sum (next + next_comp is
- * the running total); 1 if the increment or the result is not finite. The larger magnitude is
- * chosen and finiteness read through the IEEE single bits (an FP compare could trap, which stops
- * gcc's if-conversion), so a loop of these has no branch and vectorises. Float only, as the
- * portable math whose bit helpers it uses; the same sums as the branching form. */
+ * the running total); 1 if the result is not finite (a non-finite increment makes it so). The
+ * larger magnitude is chosen and finiteness read through the IEEE single bits (an FP compare
+ * could trap, which stops gcc's if-conversion), so a loop of these has no branch and
+ * vectorises. Float only, as the portable math whose bit helpers it uses; the same sums as the
+ * branching form. */
 static IWP_INLINE uint32_t iwp_nnc_f32_add(const iwp_nnc_f32_state *s, uint32_t i, float increment,
     float next[IWP_NNC_F32_NUM_ADAPTIVE], float next_comp[IWP_NNC_F32_NUM_ADAPTIVE])
 {
@@ -755,8 +758,9 @@ static IWP_INLINE uint32_t iwp_nnc_f32_add(const iwp_nnc_f32_state *s, uint32_t 
 #endif
   next[i] = total;
   check = total + next_comp[i];
-  return (uint32_t)((iwp_nnc_f32_bits(increment) & 0x7f800000u) == 0x7f800000u) |
-      (uint32_t)((iwp_nnc_f32_bits(check) & 0x7f800000u) == 0x7f800000u);
+  /* a non-finite increment makes the check NaN or Inf too (the committed sum and compensation
+   * are finite) */
+  return (uint32_t)((iwp_nnc_f32_bits(check) & 0x7f800000u) == 0x7f800000u);
 }
 
 void iwp_nnc_f32_adaptive(const iwp_nnc_f32_state *s, float estimate[IWP_NNC_F32_NUM_ADAPTIVE])
@@ -923,12 +927,27 @@ static void iwp_nnc_f32_restart(iwp_nnc_f32_state *s)
 }
 
 /* What _step_counts derives from the parameters: rad per count, the window of q1, the NCO step. */
+/* 1 when a step over ticks periods could be half the counter for some encoder: then a wrapped
+ * and an unwrapped reading cannot be told apart. */
+static int iwp_nnc_f32_tick_ambiguous(const iwp_nnc_f32_state *s, uint32_t ticks)
+{
+  const iwp_nnc_f32_params *p = &s->params;
+  const float dt = p->period * (float)ticks;
+  const uint32_t half_count = 0x80000000u >> (32u - p->counter_bits);
+  const float half = (float)half_count;
+  return (((p->max_pendulum_speed * dt) >= (half * s->count_scale[0])) ||
+      ((p->max_wheel_speed * dt) >= (half * s->count_scale[1]))) ? 1 : 0;
+}
+
 static void iwp_nnc_f32_count_setup(iwp_nnc_f32_state *s)
 {
   const iwp_nnc_f32_params *p = &s->params;
   float low;
   float scaled;
   int32_t n;
+  uint32_t valid = 0u;
+  uint32_t ambiguous = 0xffffffffu;
+  uint32_t middle;
   s->count_scale[0] = 6.28318548f / (float)p->pendulum_counts_per_rev;
   s->count_scale[1] = 6.28318548f / (float)p->wheel_counts_per_rev;
   /* ceil((b - pi) / scale): |b| <= 2 pi keeps it within +-1.5 counts per revolution */
@@ -946,6 +965,22 @@ static void iwp_nnc_f32_count_setup(iwp_nnc_f32_state *s)
     n = -(int32_t)(0.5f - scaled);
   }
   s->ref_phase_increment = (uint32_t)n;
+  /* tick_span: the most ticks of one unambiguous step. The step's test grows with ticks, so
+   * bisect for the first ambiguous count (none below 2^32: every nonzero step is valid) once
+   * here instead of testing every step. */
+  if (iwp_nnc_f32_tick_ambiguous(s, ambiguous) == 0) {
+    valid = ambiguous;
+  } else {
+    while ((ambiguous - valid) > 1u) {
+      middle = valid + ((ambiguous - valid) / 2u);
+      if (iwp_nnc_f32_tick_ambiguous(s, middle) != 0) {
+        ambiguous = middle;
+      } else {
+        valid = middle;
+      }
+    }
+  }
+  s->tick_span = valid;
 }
 
 uint32_t iwp_nnc_f32_init(iwp_nnc_f32_state *s, const iwp_nnc_f32_params *p)
@@ -1372,7 +1407,6 @@ uint32_t iwp_nnc_f32_step_counts(iwp_nnc_f32_state *s, int32_t pendulum_count,
   float max_speed[IWP_NNC_F32_NUM_ENCODERS];
   float dt = 0.0f;
   uint32_t ticks = 0u;
-  uint32_t half;
   uint32_t phase = 0u;
   int32_t centred;
   uint32_t bad;
@@ -1415,13 +1449,11 @@ uint32_t iwp_nnc_f32_step_counts(iwp_nnc_f32_state *s, int32_t pendulum_count,
         p->counter_bits), counts[1]);
   } else {
     ticks = tick - s->tick_prev;
-    /* a step that could be half the counter is ambiguous: wrapped or not cannot be told */
+    /* no advance, or a step that could be half the counter (ambiguous: wrapped or not cannot be
+     * told; tick_span from _count_setup): ticks - 1 wraps for 0 */
     dt = p->period * (float)ticks;
-    half = 0x80000000u >> (32u - p->counter_bits);
-    for (i = 0u; i < IWP_NNC_F32_NUM_ENCODERS; ++i) {
-      if ((ticks == 0u) || ((max_speed[i] * dt) >= ((float)half * s->count_scale[i]))) {
-        status = IWP_NNC_F32_FAULT_TICK;
-      }
+    if ((ticks - 1u) >= s->tick_span) {
+      status = IWP_NNC_F32_FAULT_TICK;
     }
     for (i = 0u; (i < IWP_NNC_F32_NUM_ENCODERS) && (status == IWP_NNC_F32_STATUS_OK); ++i) {
       int32_t d = iwp_nnc_f32_count_step(raw[i], s->count_prev[i], p->counter_bits);
@@ -1452,10 +1484,9 @@ uint32_t iwp_nnc_f32_step_counts(iwp_nnc_f32_state *s, int32_t pendulum_count,
   for (i = 0u; i < IWP_NNC_F32_NUM_STATE; ++i) {
     out->x[i] = x[i];
   }
-  if (!iwp_nnc_f32_finite(x[0]) || !iwp_nnc_f32_finite(x[1]) || !iwp_nnc_f32_finite(x[2]) ||
-      !iwp_nnc_f32_finite(x[3]) || !iwp_nnc_f32_finite(x[4]) || !iwp_nnc_f32_finite(x[5])) {
-    return IWP_NNC_F32_FAULT_NONFINITE_INPUT;
-  }
+  /* x is finite without a check: counts times count_scale; velocities from committed finite
+   * estimates and steps bounded by max speed x dt; (69) of a phase in [-pi, pi) with validated
+   * parameters */
   iwp_nnc_f32_adaptive(s, estimate);
   iwp_nnc_f32_activation_eq40(x, p, z);
   for (i = IWP_NNC_F32_NUM_NEURONS; i < IWP_NNC_F32_NUM_NEURONS_LANES; ++i) {

@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   1e97db5f050dbb240d4f3f2bfd20dc19458c8e7198c0a6f2740d2eec86bfe3e3
+ *   46bb349de26957b7399ebfdb07f3adbda63f9fe3d9e4658a0976e04838c1e0cc
  */
 #include "iwp_nnc_f64.h"
 
@@ -134,29 +134,30 @@ static IWP_INLINE double iwp_nnc_f64_sin(double x)
 {
   double hi;
   double lo;
-  uint32_t q = iwp_nnc_f64_trig_reduce(x, &hi, &lo);
-  double ks = iwp_nnc_f64_sin_kernel(hi, lo);
-  double kc = iwp_nnc_f64_cos_kernel(hi, lo);
+  const uint64_t ba = iwp_nnc_f64_bits(x) & 0x7fffffffffffffffull;
+  const uint64_t range = iwp_nnc_f64_bits(0x1.921fa26ac6525p+20); /* NaN, Inf and beyond: NaN */
+  /* reduce 0 instead of an argument outside the range (no float-to-int conversion out of range) */
+  const uint32_t q = iwp_nnc_f64_trig_reduce((ba > range) ? 0.0 : x, &hi, &lo);
+  const double ks = iwp_nnc_f64_sin_kernel(hi, lo);
+  const double kc = iwp_nnc_f64_cos_kernel(hi, lo);
   double r = ((q & 1u) == 0u) ? ks : kc;
-  uint64_t ba = iwp_nnc_f64_bits(x) & 0x7fffffffffffffffull;
   r = ((q & 2u) == 0u) ? r : -r;
   r = (ba < 0x3e30000000000000ull) ? x : r; /* sin x rounds to x (and -0 stays -0) */
-  /* NaN, Inf or outside the exact range */
-  return (ba > iwp_nnc_f64_bits(0x1.921fa26ac6525p+20)) ?
-      iwp_nnc_f64_from_bits(0x7ff8000000000000ull) : r;
+  return (ba > range) ? iwp_nnc_f64_from_bits(0x7ff8000000000000ull) : r;
 }
 
 static IWP_INLINE double iwp_nnc_f64_cos(double x)
 {
   double hi;
   double lo;
-  uint32_t q = iwp_nnc_f64_trig_reduce(x, &hi, &lo);
-  double ks = iwp_nnc_f64_sin_kernel(hi, lo);
-  double kc = iwp_nnc_f64_cos_kernel(hi, lo);
+  const uint64_t ba = iwp_nnc_f64_bits(x) & 0x7fffffffffffffffull;
+  const uint64_t range = iwp_nnc_f64_bits(0x1.921fa26ac6525p+20);
+  const uint32_t q = iwp_nnc_f64_trig_reduce((ba > range) ? 0.0 : x, &hi, &lo);
+  const double ks = iwp_nnc_f64_sin_kernel(hi, lo);
+  const double kc = iwp_nnc_f64_cos_kernel(hi, lo);
   double r = ((q & 1u) == 0u) ? kc : ks; /* cos x = sin(x + pi/2) */
   r = (((q + 1u) & 2u) == 0u) ? r : -r;
-  return ((iwp_nnc_f64_bits(x) & 0x7fffffffffffffffull) > iwp_nnc_f64_bits(0x1.921fa26ac6525p+20)) ?
-      iwp_nnc_f64_from_bits(0x7ff8000000000000ull) : r;
+  return (ba > range) ? iwp_nnc_f64_from_bits(0x7ff8000000000000ull) : r;
 }
 
 /* e^x = result + *lo (a double-word) for x in [-746.0, 710.0], no NaN: x = k ln2 + r,
@@ -885,12 +886,27 @@ static void iwp_nnc_f64_restart(iwp_nnc_f64_state *s)
 }
 
 /* What _step_counts derives from the parameters: rad per count, the window of q1, the NCO step. */
+/* 1 when a step over ticks periods could be half the counter for some encoder: then a wrapped
+ * and an unwrapped reading cannot be told apart. */
+static int iwp_nnc_f64_tick_ambiguous(const iwp_nnc_f64_state *s, uint32_t ticks)
+{
+  const iwp_nnc_f64_params *p = &s->params;
+  const double dt = p->period * (double)ticks;
+  const uint32_t half_count = 0x80000000u >> (32u - p->counter_bits);
+  const double half = (double)half_count;
+  return (((p->max_pendulum_speed * dt) >= (half * s->count_scale[0])) ||
+      ((p->max_wheel_speed * dt) >= (half * s->count_scale[1]))) ? 1 : 0;
+}
+
 static void iwp_nnc_f64_count_setup(iwp_nnc_f64_state *s)
 {
   const iwp_nnc_f64_params *p = &s->params;
   double low;
   double scaled;
   int32_t n;
+  uint32_t valid = 0u;
+  uint32_t ambiguous = 0xffffffffu;
+  uint32_t middle;
   s->count_scale[0] = 6.2831853071795862 / (double)p->pendulum_counts_per_rev;
   s->count_scale[1] = 6.2831853071795862 / (double)p->wheel_counts_per_rev;
   /* ceil((b - pi) / scale): |b| <= 2 pi keeps it within +-1.5 counts per revolution */
@@ -908,6 +924,22 @@ static void iwp_nnc_f64_count_setup(iwp_nnc_f64_state *s)
     n = -(int32_t)(0.5 - scaled);
   }
   s->ref_phase_increment = (uint32_t)n;
+  /* tick_span: the most ticks of one unambiguous step. The step's test grows with ticks, so
+   * bisect for the first ambiguous count (none below 2^32: every nonzero step is valid) once
+   * here instead of testing every step. */
+  if (iwp_nnc_f64_tick_ambiguous(s, ambiguous) == 0) {
+    valid = ambiguous;
+  } else {
+    while ((ambiguous - valid) > 1u) {
+      middle = valid + ((ambiguous - valid) / 2u);
+      if (iwp_nnc_f64_tick_ambiguous(s, middle) != 0) {
+        ambiguous = middle;
+      } else {
+        valid = middle;
+      }
+    }
+  }
+  s->tick_span = valid;
 }
 
 uint32_t iwp_nnc_f64_init(iwp_nnc_f64_state *s, const iwp_nnc_f64_params *p)
@@ -1021,7 +1053,7 @@ uint32_t iwp_nnc_f64_step_full(iwp_nnc_f64_state *s, const double full[IWP_NNC_F
     inc = increment[i];
     next[i] = s->adaptive[i];
     next[i] += inc;
-    if (!iwp_nnc_f64_finite(inc) || !iwp_nnc_f64_finite(next[i])) {
+    if (!iwp_nnc_f64_finite(next[i])) {
       out->tau = 0.0;
       return (IWP_NNC_F64_FAULT_NONFINITE_OUTPUT);
     }
@@ -1120,7 +1152,7 @@ uint32_t iwp_nnc_f64_step_reference(iwp_nnc_f64_state *s, double q1, double q2,
     inc = increment[i];
     next[i] = s->adaptive[i];
     next[i] += inc;
-    if (!iwp_nnc_f64_finite(inc) || !iwp_nnc_f64_finite(next[i])) {
+    if (!iwp_nnc_f64_finite(next[i])) {
       out->tau = 0.0;
       return iwp_nnc_f64_fault(s, IWP_NNC_F64_FAULT_NONFINITE_OUTPUT);
     }
@@ -1228,7 +1260,7 @@ uint32_t iwp_nnc_f64_step(iwp_nnc_f64_state *s, double q1, double q2, double t,
     inc = increment[i];
     next[i] = s->adaptive[i];
     next[i] += inc;
-    if (!iwp_nnc_f64_finite(inc) || !iwp_nnc_f64_finite(next[i])) {
+    if (!iwp_nnc_f64_finite(next[i])) {
       out->tau = 0.0;
       return iwp_nnc_f64_fault(s, IWP_NNC_F64_FAULT_NONFINITE_OUTPUT);
     }
@@ -1316,7 +1348,6 @@ uint32_t iwp_nnc_f64_step_counts(iwp_nnc_f64_state *s, int32_t pendulum_count,
   double max_speed[IWP_NNC_F64_NUM_ENCODERS];
   double dt = 0.0;
   uint32_t ticks = 0u;
-  uint32_t half;
   uint32_t phase = 0u;
   int32_t centred;
   double inc;
@@ -1358,13 +1389,11 @@ uint32_t iwp_nnc_f64_step_counts(iwp_nnc_f64_state *s, int32_t pendulum_count,
         p->counter_bits), counts[1]);
   } else {
     ticks = tick - s->tick_prev;
-    /* a step that could be half the counter is ambiguous: wrapped or not cannot be told */
+    /* no advance, or a step that could be half the counter (ambiguous: wrapped or not cannot be
+     * told; tick_span from _count_setup): ticks - 1 wraps for 0 */
     dt = p->period * (double)ticks;
-    half = 0x80000000u >> (32u - p->counter_bits);
-    for (i = 0u; i < IWP_NNC_F64_NUM_ENCODERS; ++i) {
-      if ((ticks == 0u) || ((max_speed[i] * dt) >= ((double)half * s->count_scale[i]))) {
-        status = IWP_NNC_F64_FAULT_TICK;
-      }
+    if ((ticks - 1u) >= s->tick_span) {
+      status = IWP_NNC_F64_FAULT_TICK;
     }
     for (i = 0u; (i < IWP_NNC_F64_NUM_ENCODERS) && (status == IWP_NNC_F64_STATUS_OK); ++i) {
       int32_t d = iwp_nnc_f64_count_step(raw[i], s->count_prev[i], p->counter_bits);
@@ -1395,10 +1424,9 @@ uint32_t iwp_nnc_f64_step_counts(iwp_nnc_f64_state *s, int32_t pendulum_count,
   for (i = 0u; i < IWP_NNC_F64_NUM_STATE; ++i) {
     out->x[i] = x[i];
   }
-  if (!iwp_nnc_f64_finite(x[0]) || !iwp_nnc_f64_finite(x[1]) || !iwp_nnc_f64_finite(x[2]) ||
-      !iwp_nnc_f64_finite(x[3]) || !iwp_nnc_f64_finite(x[4]) || !iwp_nnc_f64_finite(x[5])) {
-    return IWP_NNC_F64_FAULT_NONFINITE_INPUT;
-  }
+  /* x is finite without a check: counts times count_scale; velocities from committed finite
+   * estimates and steps bounded by max speed x dt; (69) of a phase in [-pi, pi) with validated
+   * parameters */
   iwp_nnc_f64_adaptive(s, estimate);
   iwp_nnc_f64_activation_eq40(x, p, z);
   /* libm's tanh: in double the portable one costs more on x86-64 (SSE2 has no 64-bit
@@ -1423,7 +1451,7 @@ uint32_t iwp_nnc_f64_step_counts(iwp_nnc_f64_state *s, int32_t pendulum_count,
     inc = increment[i];
     next[i] = s->adaptive[i];
     next[i] += inc;
-    if (!iwp_nnc_f64_finite(inc) || !iwp_nnc_f64_finite(next[i])) {
+    if (!iwp_nnc_f64_finite(next[i])) {
       out->tau = 0.0;
       return (IWP_NNC_F64_FAULT_NONFINITE_OUTPUT);
     }

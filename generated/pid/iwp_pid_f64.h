@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   5072766adb9b4c374de3ae21a9445b201eed1fc042a7458f1625985de8067cc6
+ *   b4775c807c0afd942667533be7126229db480750a9a0bac2ec4186a413c13ecb
  */
 #ifndef IWP_PID_F64_H
 #define IWP_PID_F64_H
@@ -180,6 +180,9 @@ typedef struct {
   int32_t pendulum_window_low;
   /* the NCO's phase step per tick, round(omega T 2^32 / (2 pi)) in two's complement, from params */
   uint32_t ref_phase_increment;
+  /* _step_counts' valid tick steps: 1 to tick_span (a longer step could be half a counter for some
+   * encoder: FAULT_TICK), from params */
+  uint32_t tick_span;
   /* the NCO's phase at the last committed tick (2^32 is one cycle of (69), so it wraps exactly) */
   uint32_t ref_phase;
   /* the last committed tick (_step_counts) */

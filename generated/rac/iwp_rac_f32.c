@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   c0404172d058bc50814efc49e8f47ce04d13e72f1697693d812a9d7ce0edb158
+ *   4910678d7df5a2ec1f4a27128d7c48fbcf1952dd6d7754d217baeac8605ff4d8
  */
 #include "iwp_rac_f32.h"
 
@@ -127,28 +127,30 @@ static IWP_INLINE float iwp_rac_f32_sin(float x)
 {
   float hi;
   float lo;
-  uint32_t q = iwp_rac_f32_trig_reduce(x, &hi, &lo);
-  float ks = iwp_rac_f32_sin_kernel(hi, lo);
-  float kc = iwp_rac_f32_cos_kernel(hi, lo);
+  const uint32_t ba = iwp_rac_f32_bits(x) & 0x7fffffffu;
+  const uint32_t range = iwp_rac_f32_bits(0x1.91d45p+10f); /* NaN, Inf and beyond: NaN */
+  /* reduce 0 instead of an argument outside the range (no float-to-int conversion out of range) */
+  const uint32_t q = iwp_rac_f32_trig_reduce((ba > range) ? 0.0f : x, &hi, &lo);
+  const float ks = iwp_rac_f32_sin_kernel(hi, lo);
+  const float kc = iwp_rac_f32_cos_kernel(hi, lo);
   float r = ((q & 1u) == 0u) ? ks : kc;
-  uint32_t ba = iwp_rac_f32_bits(x) & 0x7fffffffu;
   r = ((q & 2u) == 0u) ? r : -r;
   r = (ba < 0x39000000u) ? x : r; /* sin x rounds to x (and -0 stays -0) */
-  /* NaN, Inf or outside the exact range */
-  return (ba > iwp_rac_f32_bits(0x1.91d45p+10f)) ? iwp_rac_f32_from_bits(0x7fc00000u) : r;
+  return (ba > range) ? iwp_rac_f32_from_bits(0x7fc00000u) : r;
 }
 
 static IWP_INLINE float iwp_rac_f32_cos(float x)
 {
   float hi;
   float lo;
-  uint32_t q = iwp_rac_f32_trig_reduce(x, &hi, &lo);
-  float ks = iwp_rac_f32_sin_kernel(hi, lo);
-  float kc = iwp_rac_f32_cos_kernel(hi, lo);
+  const uint32_t ba = iwp_rac_f32_bits(x) & 0x7fffffffu;
+  const uint32_t range = iwp_rac_f32_bits(0x1.91d45p+10f);
+  const uint32_t q = iwp_rac_f32_trig_reduce((ba > range) ? 0.0f : x, &hi, &lo);
+  const float ks = iwp_rac_f32_sin_kernel(hi, lo);
+  const float kc = iwp_rac_f32_cos_kernel(hi, lo);
   float r = ((q & 1u) == 0u) ? kc : ks; /* cos x = sin(x + pi/2) */
   r = (((q + 1u) & 2u) == 0u) ? r : -r;
-  return ((iwp_rac_f32_bits(x) & 0x7fffffffu) > iwp_rac_f32_bits(0x1.91d45p+10f)) ?
-      iwp_rac_f32_from_bits(0x7fc00000u) : r;
+  return (ba > range) ? iwp_rac_f32_from_bits(0x7fc00000u) : r;
 }
 
 /* e^x = result + *lo (a double-word) for x in [-105.0, 89.0], no NaN: x = k ln2 + r,
@@ -534,12 +536,27 @@ static void iwp_rac_f32_restart(iwp_rac_f32_state *s)
 }
 
 /* What _step_counts derives from the parameters: rad per count, the window of q1, the NCO step. */
+/* 1 when a step over ticks periods could be half the counter for some encoder: then a wrapped
+ * and an unwrapped reading cannot be told apart. */
+static int iwp_rac_f32_tick_ambiguous(const iwp_rac_f32_state *s, uint32_t ticks)
+{
+  const iwp_rac_f32_params *p = &s->params;
+  const float dt = p->period * (float)ticks;
+  const uint32_t half_count = 0x80000000u >> (32u - p->counter_bits);
+  const float half = (float)half_count;
+  return (((p->max_pendulum_speed * dt) >= (half * s->count_scale[0])) ||
+      ((p->max_wheel_speed * dt) >= (half * s->count_scale[1]))) ? 1 : 0;
+}
+
 static void iwp_rac_f32_count_setup(iwp_rac_f32_state *s)
 {
   const iwp_rac_f32_params *p = &s->params;
   float low;
   float scaled;
   int32_t n;
+  uint32_t valid = 0u;
+  uint32_t ambiguous = 0xffffffffu;
+  uint32_t middle;
   s->count_scale[0] = 6.28318548f / (float)p->pendulum_counts_per_rev;
   s->count_scale[1] = 6.28318548f / (float)p->wheel_counts_per_rev;
   /* ceil((b - pi) / scale): |b| <= 2 pi keeps it within +-1.5 counts per revolution */
@@ -557,6 +574,22 @@ static void iwp_rac_f32_count_setup(iwp_rac_f32_state *s)
     n = -(int32_t)(0.5f - scaled);
   }
   s->ref_phase_increment = (uint32_t)n;
+  /* tick_span: the most ticks of one unambiguous step. The step's test grows with ticks, so
+   * bisect for the first ambiguous count (none below 2^32: every nonzero step is valid) once
+   * here instead of testing every step. */
+  if (iwp_rac_f32_tick_ambiguous(s, ambiguous) == 0) {
+    valid = ambiguous;
+  } else {
+    while ((ambiguous - valid) > 1u) {
+      middle = valid + ((ambiguous - valid) / 2u);
+      if (iwp_rac_f32_tick_ambiguous(s, middle) != 0) {
+        ambiguous = middle;
+      } else {
+        valid = middle;
+      }
+    }
+  }
+  s->tick_span = valid;
 }
 
 uint32_t iwp_rac_f32_init(iwp_rac_f32_state *s, const iwp_rac_f32_params *p)
@@ -664,7 +697,8 @@ uint32_t iwp_rac_f32_step_full(iwp_rac_f32_state *s, const float full[IWP_RAC_F3
     next[i] = s->adaptive[i];
     next_comp[i] = s->adaptive_comp[i];
     iwp_rac_f32_accumulate(&next[i], &next_comp[i], inc);
-    if (!iwp_rac_f32_finite(inc) || !iwp_rac_f32_finite(next[i] + next_comp[i])) {
+    /* a non-finite increment makes the new state non-finite too (the committed one is finite) */
+    if (!iwp_rac_f32_finite(next[i] + next_comp[i])) {
       out->tau = 0.0f;
       return (IWP_RAC_F32_FAULT_NONFINITE_OUTPUT);
     }
@@ -758,7 +792,8 @@ uint32_t iwp_rac_f32_step_reference(iwp_rac_f32_state *s, float q1, float q2,
     next[i] = s->adaptive[i];
     next_comp[i] = s->adaptive_comp[i];
     iwp_rac_f32_accumulate(&next[i], &next_comp[i], inc);
-    if (!iwp_rac_f32_finite(inc) || !iwp_rac_f32_finite(next[i] + next_comp[i])) {
+    /* a non-finite increment makes the new state non-finite too (the committed one is finite) */
+    if (!iwp_rac_f32_finite(next[i] + next_comp[i])) {
       out->tau = 0.0f;
       return iwp_rac_f32_fault(s, IWP_RAC_F32_FAULT_NONFINITE_OUTPUT);
     }
@@ -861,7 +896,8 @@ uint32_t iwp_rac_f32_step(iwp_rac_f32_state *s, float q1, float q2, float t,
     next[i] = s->adaptive[i];
     next_comp[i] = s->adaptive_comp[i];
     iwp_rac_f32_accumulate(&next[i], &next_comp[i], inc);
-    if (!iwp_rac_f32_finite(inc) || !iwp_rac_f32_finite(next[i] + next_comp[i])) {
+    /* a non-finite increment makes the new state non-finite too (the committed one is finite) */
+    if (!iwp_rac_f32_finite(next[i] + next_comp[i])) {
       out->tau = 0.0f;
       return iwp_rac_f32_fault(s, IWP_RAC_F32_FAULT_NONFINITE_OUTPUT);
     }
@@ -950,7 +986,6 @@ uint32_t iwp_rac_f32_step_counts(iwp_rac_f32_state *s, int32_t pendulum_count,
   float max_speed[IWP_RAC_F32_NUM_ENCODERS];
   float dt = 0.0f;
   uint32_t ticks = 0u;
-  uint32_t half;
   uint32_t phase = 0u;
   int32_t centred;
   float inc;
@@ -991,13 +1026,11 @@ uint32_t iwp_rac_f32_step_counts(iwp_rac_f32_state *s, int32_t pendulum_count,
         p->counter_bits), counts[1]);
   } else {
     ticks = tick - s->tick_prev;
-    /* a step that could be half the counter is ambiguous: wrapped or not cannot be told */
+    /* no advance, or a step that could be half the counter (ambiguous: wrapped or not cannot be
+     * told; tick_span from _count_setup): ticks - 1 wraps for 0 */
     dt = p->period * (float)ticks;
-    half = 0x80000000u >> (32u - p->counter_bits);
-    for (i = 0u; i < IWP_RAC_F32_NUM_ENCODERS; ++i) {
-      if ((ticks == 0u) || ((max_speed[i] * dt) >= ((float)half * s->count_scale[i]))) {
-        status = IWP_RAC_F32_FAULT_TICK;
-      }
+    if ((ticks - 1u) >= s->tick_span) {
+      status = IWP_RAC_F32_FAULT_TICK;
     }
     for (i = 0u; (i < IWP_RAC_F32_NUM_ENCODERS) && (status == IWP_RAC_F32_STATUS_OK); ++i) {
       int32_t d = iwp_rac_f32_count_step(raw[i], s->count_prev[i], p->counter_bits);
@@ -1028,10 +1061,9 @@ uint32_t iwp_rac_f32_step_counts(iwp_rac_f32_state *s, int32_t pendulum_count,
   for (i = 0u; i < IWP_RAC_F32_NUM_STATE; ++i) {
     out->x[i] = x[i];
   }
-  if (!iwp_rac_f32_finite(x[0]) || !iwp_rac_f32_finite(x[1]) || !iwp_rac_f32_finite(x[2]) ||
-      !iwp_rac_f32_finite(x[3]) || !iwp_rac_f32_finite(x[4]) || !iwp_rac_f32_finite(x[5])) {
-    return IWP_RAC_F32_FAULT_NONFINITE_INPUT;
-  }
+  /* x is finite without a check: counts times count_scale; velocities from committed finite
+   * estimates and steps bounded by max speed x dt; (69) of a phase in [-pi, pi) with validated
+   * parameters */
   iwp_rac_f32_adaptive(s, estimate);
   iwp_rac_f32_control_eq51(x, p, estimate, &out->y, &out->dy, &out->s, &tau, increment);
   out->tau_unsaturated = tau;
@@ -1051,7 +1083,8 @@ uint32_t iwp_rac_f32_step_counts(iwp_rac_f32_state *s, int32_t pendulum_count,
     next[i] = s->adaptive[i];
     next_comp[i] = s->adaptive_comp[i];
     iwp_rac_f32_accumulate(&next[i], &next_comp[i], inc);
-    if (!iwp_rac_f32_finite(inc) || !iwp_rac_f32_finite(next[i] + next_comp[i])) {
+    /* a non-finite increment makes the new state non-finite too (the committed one is finite) */
+    if (!iwp_rac_f32_finite(next[i] + next_comp[i])) {
       out->tau = 0.0f;
       return (IWP_RAC_F32_FAULT_NONFINITE_OUTPUT);
     }

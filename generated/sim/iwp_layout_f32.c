@@ -7,7 +7,7 @@
  * Config: configs/paper.toml
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Content sha256 (of everything below this comment):
- *   42909234e3cee1f72e1b3d462d4abb7eb9fb30ae5646a8278d38209b85740aa9
+ *   8951a40771a8f4605fc817b84ad83231d885a0bcf2a5772fab80f878b4cc1f65
  */
 /* The layout of every struct of the f32 controllers, rendered from their specs: the
  * binding (simulation/binding.py) compares each row with the ctypes structure it builds from the
@@ -54,6 +54,7 @@ static const iwp_layout_field iwp_f32_layout_pid_fields[] = {
   IWP_FIELD("state", iwp_pid_f32_state, count_position),
   IWP_FIELD("state", iwp_pid_f32_state, pendulum_window_low),
   IWP_FIELD("state", iwp_pid_f32_state, ref_phase_increment),
+  IWP_FIELD("state", iwp_pid_f32_state, tick_span),
   IWP_FIELD("state", iwp_pid_f32_state, ref_phase),
   IWP_FIELD("state", iwp_pid_f32_state, tick_prev),
   IWP_FIELD("state", iwp_pid_f32_state, counts_primed),
@@ -106,6 +107,7 @@ static const iwp_layout_field iwp_f32_layout_model_based_fields[] = {
   IWP_FIELD("state", iwp_model_based_f32_state, count_position),
   IWP_FIELD("state", iwp_model_based_f32_state, pendulum_window_low),
   IWP_FIELD("state", iwp_model_based_f32_state, ref_phase_increment),
+  IWP_FIELD("state", iwp_model_based_f32_state, tick_span),
   IWP_FIELD("state", iwp_model_based_f32_state, ref_phase),
   IWP_FIELD("state", iwp_model_based_f32_state, tick_prev),
   IWP_FIELD("state", iwp_model_based_f32_state, counts_primed),
@@ -161,6 +163,7 @@ static const iwp_layout_field iwp_f32_layout_rac_fields[] = {
   IWP_FIELD("state", iwp_rac_f32_state, count_position),
   IWP_FIELD("state", iwp_rac_f32_state, pendulum_window_low),
   IWP_FIELD("state", iwp_rac_f32_state, ref_phase_increment),
+  IWP_FIELD("state", iwp_rac_f32_state, tick_span),
   IWP_FIELD("state", iwp_rac_f32_state, ref_phase),
   IWP_FIELD("state", iwp_rac_f32_state, tick_prev),
   IWP_FIELD("state", iwp_rac_f32_state, counts_primed),
@@ -217,6 +220,7 @@ static const iwp_layout_field iwp_f32_layout_nnc_fields[] = {
   IWP_FIELD("state", iwp_nnc_f32_state, count_position),
   IWP_FIELD("state", iwp_nnc_f32_state, pendulum_window_low),
   IWP_FIELD("state", iwp_nnc_f32_state, ref_phase_increment),
+  IWP_FIELD("state", iwp_nnc_f32_state, tick_span),
   IWP_FIELD("state", iwp_nnc_f32_state, ref_phase),
   IWP_FIELD("state", iwp_nnc_f32_state, tick_prev),
   IWP_FIELD("state", iwp_nnc_f32_state, counts_primed),
