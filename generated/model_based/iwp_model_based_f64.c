@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   bae75bcb0042771982545c3155d2b60bc0ada26234629cbd7910202d519873ae
+ *   ea60734cb8498a03f3be13ddb1006689b35dd9d78ef15fc7fedb9bed7adaf9b4
  */
 #include "iwp_model_based_f64.h"
 
@@ -72,7 +72,11 @@ static double iwp_model_based_f64_fabs(double v)
  * is exact (the pieces have 33 bits, |k| < 2^20); the sums are exact two-sums. */
 static IWP_INLINE uint32_t iwp_model_based_f64_trig_reduce(double x, double *hi, double *lo)
 {
-  double kf = ((x * 0x1.45f306dc9c883p-1) + 0x1.8p+52) - 0x1.8p+52;
+  /* t = shifter + k exactly, with k in its low mantissa bits (an integer there for any x, so an
+   * argument outside the range reduces to garbage, selected away, without a float-to-int
+   * conversion out of range) */
+  double t = (x * 0x1.45f306dc9c883p-1) + 0x1.8p+52;
+  double kf = t - 0x1.8p+52;
   double h = x - (kf * 0x1.921fb544p+0); /* exact (Sterbenz) */
   double l = 0.0;
   double p;
@@ -96,7 +100,7 @@ static IWP_INLINE uint32_t iwp_model_based_f64_trig_reduce(double x, double *hi,
   s = h + l;
   *lo = l - (s - h);
   *hi = s;
-  return (uint32_t)(int32_t)kf & 3u;
+  return (uint32_t)(iwp_model_based_f64_bits(t) & 0x3ull);
 }
 
 /* sin(hi + lo) for |hi| <= pi/4 */
@@ -136,8 +140,7 @@ static IWP_INLINE double iwp_model_based_f64_sin(double x)
   const uint64_t ba = iwp_model_based_f64_bits(x) & 0x7fffffffffffffffull;
   const uint64_t range = iwp_model_based_f64_bits(0x1.921fa26ac6525p+20); /* NaN,
       Inf and beyond: NaN */
-  /* reduce 0 instead of an argument outside the range (no float-to-int conversion out of range) */
-  const uint32_t q = iwp_model_based_f64_trig_reduce((ba > range) ? 0.0 : x, &hi, &lo);
+  const uint32_t q = iwp_model_based_f64_trig_reduce(x, &hi, &lo);
   const double ks = iwp_model_based_f64_sin_kernel(hi, lo);
   const double kc = iwp_model_based_f64_cos_kernel(hi, lo);
   double r = ((q & 1u) == 0u) ? ks : kc;
@@ -152,7 +155,7 @@ static IWP_INLINE double iwp_model_based_f64_cos(double x)
   double lo;
   const uint64_t ba = iwp_model_based_f64_bits(x) & 0x7fffffffffffffffull;
   const uint64_t range = iwp_model_based_f64_bits(0x1.921fa26ac6525p+20);
-  const uint32_t q = iwp_model_based_f64_trig_reduce((ba > range) ? 0.0 : x, &hi, &lo);
+  const uint32_t q = iwp_model_based_f64_trig_reduce(x, &hi, &lo);
   const double ks = iwp_model_based_f64_sin_kernel(hi, lo);
   const double kc = iwp_model_based_f64_cos_kernel(hi, lo);
   double r = ((q & 1u) == 0u) ? kc : ks; /* cos x = sin(x + pi/2) */

@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   4910678d7df5a2ec1f4a27128d7c48fbcf1952dd6d7754d217baeac8605ff4d8
+ *   4774198d428f04b8c2c1bcf0273b94ec59566665b17cdfce1951145b79542863
  */
 #include "iwp_rac_f32.h"
 
@@ -69,7 +69,11 @@ static float iwp_rac_f32_fabs(float v)
  * is exact (the pieces have 14 bits, |k| < 2^10); the sums are exact two-sums. */
 static IWP_INLINE uint32_t iwp_rac_f32_trig_reduce(float x, float *hi, float *lo)
 {
-  float kf = ((x * 0x1.45f306p-1f) + 0x1.8p+23f) - 0x1.8p+23f;
+  /* t = shifter + k exactly, with k in its low mantissa bits (an integer there for any x, so an
+   * argument outside the range reduces to garbage, selected away, without a float-to-int
+   * conversion out of range) */
+  float t = (x * 0x1.45f306p-1f) + 0x1.8p+23f;
+  float kf = t - 0x1.8p+23f;
   float h = x - (kf * 0x1.922p+0f); /* exact (Sterbenz) */
   float l = 0.0f;
   float p;
@@ -93,7 +97,7 @@ static IWP_INLINE uint32_t iwp_rac_f32_trig_reduce(float x, float *hi, float *lo
   s = h + l;
   *lo = l - (s - h);
   *hi = s;
-  return (uint32_t)(int32_t)kf & 3u;
+  return (uint32_t)(iwp_rac_f32_bits(t) & 0x3u);
 }
 
 /* sin(hi + lo) for |hi| <= pi/4 */
@@ -129,8 +133,7 @@ static IWP_INLINE float iwp_rac_f32_sin(float x)
   float lo;
   const uint32_t ba = iwp_rac_f32_bits(x) & 0x7fffffffu;
   const uint32_t range = iwp_rac_f32_bits(0x1.91d45p+10f); /* NaN, Inf and beyond: NaN */
-  /* reduce 0 instead of an argument outside the range (no float-to-int conversion out of range) */
-  const uint32_t q = iwp_rac_f32_trig_reduce((ba > range) ? 0.0f : x, &hi, &lo);
+  const uint32_t q = iwp_rac_f32_trig_reduce(x, &hi, &lo);
   const float ks = iwp_rac_f32_sin_kernel(hi, lo);
   const float kc = iwp_rac_f32_cos_kernel(hi, lo);
   float r = ((q & 1u) == 0u) ? ks : kc;
@@ -145,7 +148,7 @@ static IWP_INLINE float iwp_rac_f32_cos(float x)
   float lo;
   const uint32_t ba = iwp_rac_f32_bits(x) & 0x7fffffffu;
   const uint32_t range = iwp_rac_f32_bits(0x1.91d45p+10f);
-  const uint32_t q = iwp_rac_f32_trig_reduce((ba > range) ? 0.0f : x, &hi, &lo);
+  const uint32_t q = iwp_rac_f32_trig_reduce(x, &hi, &lo);
   const float ks = iwp_rac_f32_sin_kernel(hi, lo);
   const float kc = iwp_rac_f32_cos_kernel(hi, lo);
   float r = ((q & 1u) == 0u) ? kc : ks; /* cos x = sin(x + pi/2) */

@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   0cf512cabc6b68ccf0e4e61ad2d3ed51e66e7320968c34558c4e26e80d10cb3e
+ *   498556a949a4cf6df2490ce1bcef0fff901aecc7ddefeff5afd819dfd749d9ef
  */
 #include "iwp_rac_f64.h"
 
@@ -71,7 +71,11 @@ static double iwp_rac_f64_fabs(double v)
  * is exact (the pieces have 33 bits, |k| < 2^20); the sums are exact two-sums. */
 static IWP_INLINE uint32_t iwp_rac_f64_trig_reduce(double x, double *hi, double *lo)
 {
-  double kf = ((x * 0x1.45f306dc9c883p-1) + 0x1.8p+52) - 0x1.8p+52;
+  /* t = shifter + k exactly, with k in its low mantissa bits (an integer there for any x, so an
+   * argument outside the range reduces to garbage, selected away, without a float-to-int
+   * conversion out of range) */
+  double t = (x * 0x1.45f306dc9c883p-1) + 0x1.8p+52;
+  double kf = t - 0x1.8p+52;
   double h = x - (kf * 0x1.921fb544p+0); /* exact (Sterbenz) */
   double l = 0.0;
   double p;
@@ -95,7 +99,7 @@ static IWP_INLINE uint32_t iwp_rac_f64_trig_reduce(double x, double *hi, double 
   s = h + l;
   *lo = l - (s - h);
   *hi = s;
-  return (uint32_t)(int32_t)kf & 3u;
+  return (uint32_t)(iwp_rac_f64_bits(t) & 0x3ull);
 }
 
 /* sin(hi + lo) for |hi| <= pi/4 */
@@ -134,8 +138,7 @@ static IWP_INLINE double iwp_rac_f64_sin(double x)
   double lo;
   const uint64_t ba = iwp_rac_f64_bits(x) & 0x7fffffffffffffffull;
   const uint64_t range = iwp_rac_f64_bits(0x1.921fa26ac6525p+20); /* NaN, Inf and beyond: NaN */
-  /* reduce 0 instead of an argument outside the range (no float-to-int conversion out of range) */
-  const uint32_t q = iwp_rac_f64_trig_reduce((ba > range) ? 0.0 : x, &hi, &lo);
+  const uint32_t q = iwp_rac_f64_trig_reduce(x, &hi, &lo);
   const double ks = iwp_rac_f64_sin_kernel(hi, lo);
   const double kc = iwp_rac_f64_cos_kernel(hi, lo);
   double r = ((q & 1u) == 0u) ? ks : kc;
@@ -150,7 +153,7 @@ static IWP_INLINE double iwp_rac_f64_cos(double x)
   double lo;
   const uint64_t ba = iwp_rac_f64_bits(x) & 0x7fffffffffffffffull;
   const uint64_t range = iwp_rac_f64_bits(0x1.921fa26ac6525p+20);
-  const uint32_t q = iwp_rac_f64_trig_reduce((ba > range) ? 0.0 : x, &hi, &lo);
+  const uint32_t q = iwp_rac_f64_trig_reduce(x, &hi, &lo);
   const double ks = iwp_rac_f64_sin_kernel(hi, lo);
   const double kc = iwp_rac_f64_cos_kernel(hi, lo);
   double r = ((q & 1u) == 0u) ? kc : ks; /* cos x = sin(x + pi/2) */
