@@ -17,6 +17,7 @@ makes the static (firmware) libraries and examples only; the shared simulation l
 four (c_runtime's runner links every controller).
 """
 import dataclasses
+import re
 import json
 from pathlib import Path
 from typing import NamedTuple
@@ -79,12 +80,35 @@ def controller_files(cfg, controller, precision, violated=()):
         "Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.",)
     common = _banner_context(cfg, f"{spec['title']} {spec['equations']}", purity, extra)
     context = dict(spec=spec, kernels=kernels, interval=spec_module.interval_text, math_block=math_block,
-                   fp_guard=portable_math.render_guard())
+                   fp_guard=portable_math.render_guard(), storage_reuse=storage_reuse(controller, kernels, p))
     header = emit.with_banner(backend.render("controller.h.j2", **context), **common)
     source = emit.with_banner(backend.render("controller.c.j2", **context), **common)
     folder = controller.name
     return [(spec_path(folder, backend.name), spec_module.to_json(spec)), (f"{folder}/{p}.h", header),
             (f"{folder}/{p}.c", source)]
+
+
+def storage_reuse(controller, kernels, prefix):
+    """{output array: {"name": input, "storage": its array}} for the step: the last kernel's
+    increment output may use the storage of a map's result it reads (the NNC's sigma, in z) when,
+    in the kernel's C, every read of that input comes before the first write of the output (one
+    array fewer on a firmware stack). Checked on the emitted text, so a different CasADi
+    instruction order only loses the reuse."""
+    maps = [m for m in controller.law if isinstance(m, controllers.Map)]
+    calls = [c for c in controller.law if isinstance(c, controllers.Call)]
+    if not maps or not calls or "increment" not in calls[-1].results:
+        return {}
+    source = next(k for k in kernels if f" {prefix}_{calls[-1].kernel}(" in k)
+    body = source[source.index("{"):].splitlines()
+    write = [i for i, line in enumerate(body) if re.match(r"\s*increment\[\d+\] =", line)]
+    sizes = {name: value for name, value, _doc in controller.dimensions}
+    for m in maps:
+        if m.result not in calls[-1].args or sizes.get(m.dim, 0) < controller.n_adaptive:
+            continue
+        reads = [i for i, line in enumerate(body) if re.search(rf"= {m.result}\[\d+\];", line)]
+        if reads and write and max(reads) < min(write):
+            return {"increment": {"name": m.result, "storage": m.arg}}
+    return {}
 
 
 def runtime_files(cfg, specs):

@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   ea60734cb8498a03f3be13ddb1006689b35dd9d78ef15fc7fedb9bed7adaf9b4
+ *   48df13e788b9d85f215e047936bf9bf8c160f9e51edfb6d0697fd8522c30adbd
  */
 #include "iwp_model_based_f64.h"
 
@@ -594,6 +594,8 @@ uint32_t iwp_model_based_f64_step_full(iwp_model_based_f64_state *s,
   double tau;
   uint32_t status = IWP_MODEL_BASED_F64_STATUS_OK;
   uint32_t i;
+  /* the stack a firmware step may use is small: arrays share storage where one is dead before
+   * the other is written */
   x[0] = full[0];
   x[1] = full[1];
   x[2] = full[2];
@@ -641,6 +643,8 @@ uint32_t iwp_model_based_f64_step_reference(iwp_model_based_f64_state *s, double
   double tau;
   uint32_t status = IWP_MODEL_BASED_F64_STATUS_OK;
   uint32_t i;
+  /* the stack a firmware step may use is small: arrays share storage where one is dead before
+   * the other is written */
   x[0] = q1;
   x[1] = s->dq_est[0];
   x[2] = s->dq_est[1];
@@ -728,6 +732,8 @@ uint32_t iwp_model_based_f64_step(iwp_model_based_f64_state *s, double q1, doubl
   double tau;
   uint32_t status = IWP_MODEL_BASED_F64_STATUS_OK;
   uint32_t i;
+  /* the stack a firmware step may use is small: arrays share storage where one is dead before
+   * the other is written */
   x[0] = q1;
   x[1] = s->dq_est[0];
   x[2] = s->dq_est[1];
@@ -861,17 +867,16 @@ uint32_t iwp_model_based_f64_step_counts(iwp_model_based_f64_state *s, int32_t p
   double tau;
   uint32_t status = IWP_MODEL_BASED_F64_STATUS_OK;
   uint32_t i;
-  const uint32_t counts[IWP_MODEL_BASED_F64_NUM_ENCODERS] = {p->pendulum_counts_per_rev,
-      p->wheel_counts_per_rev};
-  uint32_t raw[IWP_MODEL_BASED_F64_NUM_ENCODERS];
+  /* per encoder i (0 the pendulum, 1 the wheel): raw counts, counts per revolution, max speed by
+   * selects, not local arrays (stack) */
   uint32_t position[IWP_MODEL_BASED_F64_NUM_ENCODERS] = {s->count_position[0],
       s->count_position[1]};
-  double v[IWP_MODEL_BASED_F64_NUM_ENCODERS];
-  double max_speed[IWP_MODEL_BASED_F64_NUM_ENCODERS];
   double dt = 0.0;
   uint32_t ticks = 0u;
   uint32_t phase = 0u;
   int32_t centred;
+  /* the stack a firmware step may use is small: arrays share storage where one is dead before
+   * the other is written */
   /* the angles, velocities and reference come from the counts once they pass the checks */
   for (i = 0u; i < IWP_MODEL_BASED_F64_NUM_STATE; ++i) {
     x[i] = 0.0;
@@ -887,20 +892,17 @@ uint32_t iwp_model_based_f64_step_counts(iwp_model_based_f64_state *s, int32_t p
   if (!s->initialised) {
     return IWP_MODEL_BASED_F64_FAULT_NOT_INITIALISED;
   }
-  raw[0] = (uint32_t)pendulum_count;
-  raw[1] = (uint32_t)wheel_count;
-  max_speed[0] = p->max_pendulum_speed;
-  max_speed[1] = p->max_wheel_speed;
-  for (i = 0u; i < IWP_MODEL_BASED_F64_NUM_ENCODERS; ++i) {
-    v[i] = s->dq_est[i];
-  }
+  /* the velocity estimates, x[1] and x[2], as committed until the counts move them */
+  x[1] = s->dq_est[0];
+  x[2] = s->dq_est[1];
   if (!s->counts_primed) {
     /* the first reading: angles from the zero count (the wheel's own zero is irrelevant) */
     position[0] = iwp_model_based_f64_wrap_position(0u,
-        iwp_model_based_f64_count_step(raw[0], (uint32_t)p->pendulum_zero_count, p->counter_bits),
-            counts[0]);
-    position[1] = iwp_model_based_f64_wrap_position(0u, iwp_model_based_f64_count_step(raw[1], 0u,
-        p->counter_bits), counts[1]);
+        iwp_model_based_f64_count_step((uint32_t)pendulum_count,
+        (uint32_t)p->pendulum_zero_count, p->counter_bits), p->pendulum_counts_per_rev);
+    position[1] = iwp_model_based_f64_wrap_position(0u,
+        iwp_model_based_f64_count_step((uint32_t)wheel_count, 0u, p->counter_bits),
+        p->wheel_counts_per_rev);
   } else {
     ticks = tick - s->tick_prev;
     /* no advance, or a step that could be half the counter (ambiguous: wrapped or not cannot be
@@ -911,13 +913,17 @@ uint32_t iwp_model_based_f64_step_counts(iwp_model_based_f64_state *s, int32_t p
     }
     for (i = 0u; (i < IWP_MODEL_BASED_F64_NUM_ENCODERS)
         && (status == IWP_MODEL_BASED_F64_STATUS_OK); ++i) {
-      int32_t d = iwp_model_based_f64_count_step(raw[i], s->count_prev[i], p->counter_bits);
-      double moved = (double)d * s->count_scale[i];
-      if (iwp_model_based_f64_fabs(moved) > (max_speed[i] * dt)) {
+      const uint32_t raw = (i == 0u) ? (uint32_t)pendulum_count : (uint32_t)wheel_count;
+      const double max_speed = (i == 0u) ? p->max_pendulum_speed : p->max_wheel_speed;
+      const int32_t d = iwp_model_based_f64_count_step(raw, s->count_prev[i], p->counter_bits);
+      const double moved = (double)d * s->count_scale[i];
+      if (iwp_model_based_f64_fabs(moved) > (max_speed * dt)) {
         status = IWP_MODEL_BASED_F64_FAULT_ENCODER_JUMP;
       } else {
-        position[i] = iwp_model_based_f64_wrap_position(s->count_position[i], d, counts[i]);
-        v[i] = iwp_model_based_f64_velocity_estimate(moved, 0.0, s->dq_est[i], dt, s->lowpass_gain);
+        position[i] = iwp_model_based_f64_wrap_position(s->count_position[i], d,
+            (i == 0u) ? p->pendulum_counts_per_rev : p->wheel_counts_per_rev);
+        x[1u + i] = iwp_model_based_f64_velocity_estimate(moved, 0.0, s->dq_est[i], dt,
+            s->lowpass_gain);
       }
     }
     phase = s->ref_phase + (s->ref_phase_increment * ticks);
@@ -927,15 +933,13 @@ uint32_t iwp_model_based_f64_step_counts(iwp_model_based_f64_state *s, int32_t p
   }
   /* q1 in the window [b - pi, b + pi) of counts_per_rev counts from pendulum_window_low */
   centred = (int32_t)position[0] - s->pendulum_window_low;
-  centred %= (int32_t)counts[0];
+  centred %= (int32_t)p->pendulum_counts_per_rev;
   if (centred < 0) {
-    centred += (int32_t)counts[0];
+    centred += (int32_t)p->pendulum_counts_per_rev;
   }
   centred += s->pendulum_window_low;
   iwp_model_based_f64_reference_phase_eq69(iwp_model_based_f64_phase_angle(phase), p, &x[3]);
   x[0] = (double)centred * s->count_scale[0];
-  x[1] = v[0];
-  x[2] = v[1];
   for (i = 0u; i < IWP_MODEL_BASED_F64_NUM_STATE; ++i) {
     out->x[i] = x[i];
   }
@@ -955,10 +959,11 @@ uint32_t iwp_model_based_f64_step_counts(iwp_model_based_f64_state *s, int32_t p
     out->tau = -p->saturation;
     status |= IWP_MODEL_BASED_F64_STATUS_SATURATED;
   }
+  s->count_prev[0] = (uint32_t)pendulum_count;
+  s->count_prev[1] = (uint32_t)wheel_count;
   for (i = 0u; i < IWP_MODEL_BASED_F64_NUM_ENCODERS; ++i) {
-    s->count_prev[i] = raw[i];
     s->count_position[i] = position[i];
-    s->dq_est[i] = v[i];
+    s->dq_est[i] = x[1u + i];
   }
   s->q_prev[0] = x[0];
   s->q_prev[1] = (double)position[1] * s->count_scale[1];

@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   94c435721731ed032dc3d9d33ada3bd715e3b891972a4e3140b3c1429e57f76e
+ *   3e4656e3c2ead3bf36eede3444943df194b5044988047faa0b072dc8b0c370f2
  */
 #include "iwp_nnc_f32.h"
 
@@ -1046,13 +1046,16 @@ uint32_t iwp_nnc_f32_step_full(iwp_nnc_f32_state *s, const float full[IWP_NNC_F3
   uint32_t i;
   uint32_t bad;
   float estimate[IWP_NNC_F32_NUM_ADAPTIVE];
-  float increment[IWP_NNC_F32_NUM_ADAPTIVE];
-  /* the stack a firmware step may use is small: the new estimates overwrite the old ones, which
-   * the law has read, and each compensation its increment, read just before */
+  float z[IWP_NNC_F32_NUM_NEURONS_LANES];
+  /* the stack a firmware step may use is small: arrays share storage where one is dead before
+   * the other is written */
+  float *const sigma = z; /* in place: z is not read after the tanh */
+  /* the law reads all of sigma before it writes increment (checked at generation) */
+  float *const increment = z;
+  /* the new estimates overwrite the old ones, which the law has read, and each compensation its
+   * increment, read just before */
   float *const next = estimate;
   float *const next_comp = increment;
-  float z[IWP_NNC_F32_NUM_NEURONS_LANES];
-  float *const sigma = z; /* in place: z is not read after the tanh */
   x[0] = full[0];
   x[1] = full[1];
   x[2] = full[2];
@@ -1125,13 +1128,16 @@ uint32_t iwp_nnc_f32_step_reference(iwp_nnc_f32_state *s, float q1, float q2,
   uint32_t i;
   uint32_t bad;
   float estimate[IWP_NNC_F32_NUM_ADAPTIVE];
-  float increment[IWP_NNC_F32_NUM_ADAPTIVE];
-  /* the stack a firmware step may use is small: the new estimates overwrite the old ones, which
-   * the law has read, and each compensation its increment, read just before */
+  float z[IWP_NNC_F32_NUM_NEURONS_LANES];
+  /* the stack a firmware step may use is small: arrays share storage where one is dead before
+   * the other is written */
+  float *const sigma = z; /* in place: z is not read after the tanh */
+  /* the law reads all of sigma before it writes increment (checked at generation) */
+  float *const increment = z;
+  /* the new estimates overwrite the old ones, which the law has read, and each compensation its
+   * increment, read just before */
   float *const next = estimate;
   float *const next_comp = increment;
-  float z[IWP_NNC_F32_NUM_NEURONS_LANES];
-  float *const sigma = z; /* in place: z is not read after the tanh */
   x[0] = q1;
   x[1] = s->dq_est[0];
   x[2] = s->dq_est[1];
@@ -1241,13 +1247,16 @@ uint32_t iwp_nnc_f32_step(iwp_nnc_f32_state *s, float q1, float q2, float t,
   uint32_t i;
   uint32_t bad;
   float estimate[IWP_NNC_F32_NUM_ADAPTIVE];
-  float increment[IWP_NNC_F32_NUM_ADAPTIVE];
-  /* the stack a firmware step may use is small: the new estimates overwrite the old ones, which
-   * the law has read, and each compensation its increment, read just before */
+  float z[IWP_NNC_F32_NUM_NEURONS_LANES];
+  /* the stack a firmware step may use is small: arrays share storage where one is dead before
+   * the other is written */
+  float *const sigma = z; /* in place: z is not read after the tanh */
+  /* the law reads all of sigma before it writes increment (checked at generation) */
+  float *const increment = z;
+  /* the new estimates overwrite the old ones, which the law has read, and each compensation its
+   * increment, read just before */
   float *const next = estimate;
   float *const next_comp = increment;
-  float z[IWP_NNC_F32_NUM_NEURONS_LANES];
-  float *const sigma = z; /* in place: z is not read after the tanh */
   x[0] = q1;
   x[1] = s->dq_est[0];
   x[2] = s->dq_est[1];
@@ -1402,25 +1411,25 @@ uint32_t iwp_nnc_f32_step_counts(iwp_nnc_f32_state *s, int32_t pendulum_count,
   float tau;
   uint32_t status = IWP_NNC_F32_STATUS_OK;
   uint32_t i;
-  const uint32_t counts[IWP_NNC_F32_NUM_ENCODERS] = {p->pendulum_counts_per_rev,
-      p->wheel_counts_per_rev};
-  uint32_t raw[IWP_NNC_F32_NUM_ENCODERS];
+  /* per encoder i (0 the pendulum, 1 the wheel): raw counts, counts per revolution, max speed by
+   * selects, not local arrays (stack) */
   uint32_t position[IWP_NNC_F32_NUM_ENCODERS] = {s->count_position[0], s->count_position[1]};
-  float v[IWP_NNC_F32_NUM_ENCODERS];
-  float max_speed[IWP_NNC_F32_NUM_ENCODERS];
   float dt = 0.0f;
   uint32_t ticks = 0u;
   uint32_t phase = 0u;
   int32_t centred;
   uint32_t bad;
   float estimate[IWP_NNC_F32_NUM_ADAPTIVE];
-  float increment[IWP_NNC_F32_NUM_ADAPTIVE];
-  /* the stack a firmware step may use is small: the new estimates overwrite the old ones, which
-   * the law has read, and each compensation its increment, read just before */
+  float z[IWP_NNC_F32_NUM_NEURONS_LANES];
+  /* the stack a firmware step may use is small: arrays share storage where one is dead before
+   * the other is written */
+  float *const sigma = z; /* in place: z is not read after the tanh */
+  /* the law reads all of sigma before it writes increment (checked at generation) */
+  float *const increment = z;
+  /* the new estimates overwrite the old ones, which the law has read, and each compensation its
+   * increment, read just before */
   float *const next = estimate;
   float *const next_comp = increment;
-  float z[IWP_NNC_F32_NUM_NEURONS_LANES];
-  float *const sigma = z; /* in place: z is not read after the tanh */
   /* the angles, velocities and reference come from the counts once they pass the checks */
   for (i = 0u; i < IWP_NNC_F32_NUM_STATE; ++i) {
     x[i] = 0.0f;
@@ -1436,20 +1445,16 @@ uint32_t iwp_nnc_f32_step_counts(iwp_nnc_f32_state *s, int32_t pendulum_count,
   if (!s->initialised) {
     return IWP_NNC_F32_FAULT_NOT_INITIALISED;
   }
-  raw[0] = (uint32_t)pendulum_count;
-  raw[1] = (uint32_t)wheel_count;
-  max_speed[0] = p->max_pendulum_speed;
-  max_speed[1] = p->max_wheel_speed;
-  for (i = 0u; i < IWP_NNC_F32_NUM_ENCODERS; ++i) {
-    v[i] = s->dq_est[i];
-  }
+  /* the velocity estimates, x[1] and x[2], as committed until the counts move them */
+  x[1] = s->dq_est[0];
+  x[2] = s->dq_est[1];
   if (!s->counts_primed) {
     /* the first reading: angles from the zero count (the wheel's own zero is irrelevant) */
-    position[0] = iwp_nnc_f32_wrap_position(0u,
-        iwp_nnc_f32_count_step(raw[0], (uint32_t)p->pendulum_zero_count, p->counter_bits),
-            counts[0]);
-    position[1] = iwp_nnc_f32_wrap_position(0u, iwp_nnc_f32_count_step(raw[1], 0u,
-        p->counter_bits), counts[1]);
+    position[0] = iwp_nnc_f32_wrap_position(0u, iwp_nnc_f32_count_step((uint32_t)pendulum_count,
+        (uint32_t)p->pendulum_zero_count, p->counter_bits), p->pendulum_counts_per_rev);
+    position[1] = iwp_nnc_f32_wrap_position(0u, iwp_nnc_f32_count_step((uint32_t)wheel_count, 0u,
+        p->counter_bits),
+        p->wheel_counts_per_rev);
   } else {
     ticks = tick - s->tick_prev;
     /* no advance, or a step that could be half the counter (ambiguous: wrapped or not cannot be
@@ -1459,13 +1464,16 @@ uint32_t iwp_nnc_f32_step_counts(iwp_nnc_f32_state *s, int32_t pendulum_count,
       status = IWP_NNC_F32_FAULT_TICK;
     }
     for (i = 0u; (i < IWP_NNC_F32_NUM_ENCODERS) && (status == IWP_NNC_F32_STATUS_OK); ++i) {
-      int32_t d = iwp_nnc_f32_count_step(raw[i], s->count_prev[i], p->counter_bits);
-      float moved = (float)d * s->count_scale[i];
-      if (iwp_nnc_f32_fabs(moved) > (max_speed[i] * dt)) {
+      const uint32_t raw = (i == 0u) ? (uint32_t)pendulum_count : (uint32_t)wheel_count;
+      const float max_speed = (i == 0u) ? p->max_pendulum_speed : p->max_wheel_speed;
+      const int32_t d = iwp_nnc_f32_count_step(raw, s->count_prev[i], p->counter_bits);
+      const float moved = (float)d * s->count_scale[i];
+      if (iwp_nnc_f32_fabs(moved) > (max_speed * dt)) {
         status = IWP_NNC_F32_FAULT_ENCODER_JUMP;
       } else {
-        position[i] = iwp_nnc_f32_wrap_position(s->count_position[i], d, counts[i]);
-        v[i] = iwp_nnc_f32_velocity_estimate(moved, 0.0f, s->dq_est[i], dt, s->lowpass_gain);
+        position[i] = iwp_nnc_f32_wrap_position(s->count_position[i], d,
+            (i == 0u) ? p->pendulum_counts_per_rev : p->wheel_counts_per_rev);
+        x[1u + i] = iwp_nnc_f32_velocity_estimate(moved, 0.0f, s->dq_est[i], dt, s->lowpass_gain);
       }
     }
     phase = s->ref_phase + (s->ref_phase_increment * ticks);
@@ -1475,15 +1483,13 @@ uint32_t iwp_nnc_f32_step_counts(iwp_nnc_f32_state *s, int32_t pendulum_count,
   }
   /* q1 in the window [b - pi, b + pi) of counts_per_rev counts from pendulum_window_low */
   centred = (int32_t)position[0] - s->pendulum_window_low;
-  centred %= (int32_t)counts[0];
+  centred %= (int32_t)p->pendulum_counts_per_rev;
   if (centred < 0) {
-    centred += (int32_t)counts[0];
+    centred += (int32_t)p->pendulum_counts_per_rev;
   }
   centred += s->pendulum_window_low;
   iwp_nnc_f32_reference_phase_eq69(iwp_nnc_f32_phase_angle(phase), p, &x[3]);
   x[0] = (float)centred * s->count_scale[0];
-  x[1] = v[0];
-  x[2] = v[1];
   for (i = 0u; i < IWP_NNC_F32_NUM_STATE; ++i) {
     out->x[i] = x[i];
   }
@@ -1523,10 +1529,11 @@ uint32_t iwp_nnc_f32_step_counts(iwp_nnc_f32_state *s, int32_t pendulum_count,
     out->tau = 0.0f;
     return (IWP_NNC_F32_FAULT_NONFINITE_OUTPUT);
   }
+  s->count_prev[0] = (uint32_t)pendulum_count;
+  s->count_prev[1] = (uint32_t)wheel_count;
   for (i = 0u; i < IWP_NNC_F32_NUM_ENCODERS; ++i) {
-    s->count_prev[i] = raw[i];
     s->count_position[i] = position[i];
-    s->dq_est[i] = v[i];
+    s->dq_est[i] = x[1u + i];
   }
   s->q_prev[0] = x[0];
   s->q_prev[1] = (float)position[1] * s->count_scale[1];

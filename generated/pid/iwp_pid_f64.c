@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   5a3aee8b1259367922ca2b80ea372df9b285b7ca9c8006e9ce8845d473eaa0ff
+ *   2e085a6896e5cd639ed78a894bbc889c848348ea9ea3f3163bcf13eb07c92489
  */
 #include "iwp_pid_f64.h"
 
@@ -585,8 +585,10 @@ uint32_t iwp_pid_f64_step_full(iwp_pid_f64_state *s, const double full[IWP_PID_F
   double inc;
   double estimate[IWP_PID_F64_NUM_ADAPTIVE];
   double increment[IWP_PID_F64_NUM_ADAPTIVE];
-  /* the stack a firmware step may use is small: the new estimates overwrite the old ones, which
-   * the law has read, and each compensation its increment, read just before */
+  /* the stack a firmware step may use is small: arrays share storage where one is dead before
+   * the other is written */
+  /* the new estimates overwrite the old ones, which the law has read, and each compensation its
+   * increment, read just before */
   double *const next = estimate;
   x[0] = full[0];
   x[1] = full[1];
@@ -658,8 +660,10 @@ uint32_t iwp_pid_f64_step_reference(iwp_pid_f64_state *s, double q1, double q2,
   double inc;
   double estimate[IWP_PID_F64_NUM_ADAPTIVE];
   double increment[IWP_PID_F64_NUM_ADAPTIVE];
-  /* the stack a firmware step may use is small: the new estimates overwrite the old ones, which
-   * the law has read, and each compensation its increment, read just before */
+  /* the stack a firmware step may use is small: arrays share storage where one is dead before
+   * the other is written */
+  /* the new estimates overwrite the old ones, which the law has read, and each compensation its
+   * increment, read just before */
   double *const next = estimate;
   x[0] = q1;
   x[1] = s->dq_est[0];
@@ -768,8 +772,10 @@ uint32_t iwp_pid_f64_step(iwp_pid_f64_state *s, double q1, double q2, double t,
   double inc;
   double estimate[IWP_PID_F64_NUM_ADAPTIVE];
   double increment[IWP_PID_F64_NUM_ADAPTIVE];
-  /* the stack a firmware step may use is small: the new estimates overwrite the old ones, which
-   * the law has read, and each compensation its increment, read just before */
+  /* the stack a firmware step may use is small: arrays share storage where one is dead before
+   * the other is written */
+  /* the new estimates overwrite the old ones, which the law has read, and each compensation its
+   * increment, read just before */
   double *const next = estimate;
   x[0] = q1;
   x[1] = s->dq_est[0];
@@ -922,12 +928,9 @@ uint32_t iwp_pid_f64_step_counts(iwp_pid_f64_state *s, int32_t pendulum_count,
   double tau;
   uint32_t status = IWP_PID_F64_STATUS_OK;
   uint32_t i;
-  const uint32_t counts[IWP_PID_F64_NUM_ENCODERS] = {p->pendulum_counts_per_rev,
-      p->wheel_counts_per_rev};
-  uint32_t raw[IWP_PID_F64_NUM_ENCODERS];
+  /* per encoder i (0 the pendulum, 1 the wheel): raw counts, counts per revolution, max speed by
+   * selects, not local arrays (stack) */
   uint32_t position[IWP_PID_F64_NUM_ENCODERS] = {s->count_position[0], s->count_position[1]};
-  double v[IWP_PID_F64_NUM_ENCODERS];
-  double max_speed[IWP_PID_F64_NUM_ENCODERS];
   double dt = 0.0;
   uint32_t ticks = 0u;
   uint32_t phase = 0u;
@@ -935,8 +938,10 @@ uint32_t iwp_pid_f64_step_counts(iwp_pid_f64_state *s, int32_t pendulum_count,
   double inc;
   double estimate[IWP_PID_F64_NUM_ADAPTIVE];
   double increment[IWP_PID_F64_NUM_ADAPTIVE];
-  /* the stack a firmware step may use is small: the new estimates overwrite the old ones, which
-   * the law has read, and each compensation its increment, read just before */
+  /* the stack a firmware step may use is small: arrays share storage where one is dead before
+   * the other is written */
+  /* the new estimates overwrite the old ones, which the law has read, and each compensation its
+   * increment, read just before */
   double *const next = estimate;
   /* the angles, velocities and reference come from the counts once they pass the checks */
   for (i = 0u; i < IWP_PID_F64_NUM_STATE; ++i) {
@@ -953,20 +958,16 @@ uint32_t iwp_pid_f64_step_counts(iwp_pid_f64_state *s, int32_t pendulum_count,
   if (!s->initialised) {
     return IWP_PID_F64_FAULT_NOT_INITIALISED;
   }
-  raw[0] = (uint32_t)pendulum_count;
-  raw[1] = (uint32_t)wheel_count;
-  max_speed[0] = p->max_pendulum_speed;
-  max_speed[1] = p->max_wheel_speed;
-  for (i = 0u; i < IWP_PID_F64_NUM_ENCODERS; ++i) {
-    v[i] = s->dq_est[i];
-  }
+  /* the velocity estimates, x[1] and x[2], as committed until the counts move them */
+  x[1] = s->dq_est[0];
+  x[2] = s->dq_est[1];
   if (!s->counts_primed) {
     /* the first reading: angles from the zero count (the wheel's own zero is irrelevant) */
-    position[0] = iwp_pid_f64_wrap_position(0u,
-        iwp_pid_f64_count_step(raw[0], (uint32_t)p->pendulum_zero_count, p->counter_bits),
-            counts[0]);
-    position[1] = iwp_pid_f64_wrap_position(0u, iwp_pid_f64_count_step(raw[1], 0u,
-        p->counter_bits), counts[1]);
+    position[0] = iwp_pid_f64_wrap_position(0u, iwp_pid_f64_count_step((uint32_t)pendulum_count,
+        (uint32_t)p->pendulum_zero_count, p->counter_bits), p->pendulum_counts_per_rev);
+    position[1] = iwp_pid_f64_wrap_position(0u, iwp_pid_f64_count_step((uint32_t)wheel_count, 0u,
+        p->counter_bits),
+        p->wheel_counts_per_rev);
   } else {
     ticks = tick - s->tick_prev;
     /* no advance, or a step that could be half the counter (ambiguous: wrapped or not cannot be
@@ -976,13 +977,16 @@ uint32_t iwp_pid_f64_step_counts(iwp_pid_f64_state *s, int32_t pendulum_count,
       status = IWP_PID_F64_FAULT_TICK;
     }
     for (i = 0u; (i < IWP_PID_F64_NUM_ENCODERS) && (status == IWP_PID_F64_STATUS_OK); ++i) {
-      int32_t d = iwp_pid_f64_count_step(raw[i], s->count_prev[i], p->counter_bits);
-      double moved = (double)d * s->count_scale[i];
-      if (iwp_pid_f64_fabs(moved) > (max_speed[i] * dt)) {
+      const uint32_t raw = (i == 0u) ? (uint32_t)pendulum_count : (uint32_t)wheel_count;
+      const double max_speed = (i == 0u) ? p->max_pendulum_speed : p->max_wheel_speed;
+      const int32_t d = iwp_pid_f64_count_step(raw, s->count_prev[i], p->counter_bits);
+      const double moved = (double)d * s->count_scale[i];
+      if (iwp_pid_f64_fabs(moved) > (max_speed * dt)) {
         status = IWP_PID_F64_FAULT_ENCODER_JUMP;
       } else {
-        position[i] = iwp_pid_f64_wrap_position(s->count_position[i], d, counts[i]);
-        v[i] = iwp_pid_f64_velocity_estimate(moved, 0.0, s->dq_est[i], dt, s->lowpass_gain);
+        position[i] = iwp_pid_f64_wrap_position(s->count_position[i], d,
+            (i == 0u) ? p->pendulum_counts_per_rev : p->wheel_counts_per_rev);
+        x[1u + i] = iwp_pid_f64_velocity_estimate(moved, 0.0, s->dq_est[i], dt, s->lowpass_gain);
       }
     }
     phase = s->ref_phase + (s->ref_phase_increment * ticks);
@@ -992,15 +996,13 @@ uint32_t iwp_pid_f64_step_counts(iwp_pid_f64_state *s, int32_t pendulum_count,
   }
   /* q1 in the window [b - pi, b + pi) of counts_per_rev counts from pendulum_window_low */
   centred = (int32_t)position[0] - s->pendulum_window_low;
-  centred %= (int32_t)counts[0];
+  centred %= (int32_t)p->pendulum_counts_per_rev;
   if (centred < 0) {
-    centred += (int32_t)counts[0];
+    centred += (int32_t)p->pendulum_counts_per_rev;
   }
   centred += s->pendulum_window_low;
   iwp_pid_f64_reference_phase_eq69(iwp_pid_f64_phase_angle(phase), p, &x[3]);
   x[0] = (double)centred * s->count_scale[0];
-  x[1] = v[0];
-  x[2] = v[1];
   for (i = 0u; i < IWP_PID_F64_NUM_STATE; ++i) {
     out->x[i] = x[i];
   }
@@ -1038,10 +1040,11 @@ uint32_t iwp_pid_f64_step_counts(iwp_pid_f64_state *s, int32_t pendulum_count,
       return (IWP_PID_F64_FAULT_NONFINITE_OUTPUT);
     }
   }
+  s->count_prev[0] = (uint32_t)pendulum_count;
+  s->count_prev[1] = (uint32_t)wheel_count;
   for (i = 0u; i < IWP_PID_F64_NUM_ENCODERS; ++i) {
-    s->count_prev[i] = raw[i];
     s->count_position[i] = position[i];
-    s->dq_est[i] = v[i];
+    s->dq_est[i] = x[1u + i];
   }
   s->q_prev[0] = x[0];
   s->q_prev[1] = (double)position[1] * s->count_scale[1];
