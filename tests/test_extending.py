@@ -58,7 +58,7 @@ def test_the_doc_generates_the_four_files(pd_build, repo, monkeypatch, capsys):
     assert sorted(p.name for p in files) == ["iwp_pd_f32.c", "iwp_pd_f32.h", "iwp_pd_f32.spec.json",
                                              "iwp_pd_f64.c", "iwp_pd_f64.h", "iwp_pd_f64.spec.json"]
     source = next(p for p in files if p.name == "iwp_pd_f64.c").read_text()
-    assert "static inline void iwp_pd_f64_control_pd(" in source and "SPDX-License-Identifier: BSD-3-Clause" in source
+    assert "static IWP_INLINE void iwp_pd_f64_control_pd(" in source and "SPDX-License-Identifier: BSD-3-Clause" in source
 
 
 @pytest.mark.parametrize("precision_name", ["f64", "f32"])

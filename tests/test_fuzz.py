@@ -3,6 +3,7 @@ precision: the regression corpus of issue 12 replayed on every build, a few seco
 per build (IWP_FUZZ_TEST_SECONDS, default 3), and a planted bug the fuzzer must find."""
 import json
 import os
+import re
 import shutil
 import sys
 
@@ -86,7 +87,9 @@ def test_the_fuzzer_finds_a_planted_bug(tmp_path):
     code, err = driver.fuzz(exe, _contract("iwp_rac_f64"), 60, build=tmp_path / "build",
                             tolerate=tuple(driver.known_open()), extra=("-seed=1",))
     assert code != 0
-    assert "contract violation [contract]" in err and "exceeds the saturation" in err
+    # the first input to reach it may be a plain run ([contract]) or one that edited a parameter
+    # first ([C4]): which comes first depends on libFuzzer's timing, not on the bug
+    assert re.search(r"contract violation \[(contract|C4)\]", err) and "exceeds the saturation" in err
 
 
 def test_contract_reads_the_status_bits_and_layout_from_the_header(tmp_path):
