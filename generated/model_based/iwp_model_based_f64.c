@@ -8,10 +8,11 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   48df13e788b9d85f215e047936bf9bf8c160f9e51edfb6d0697fd8522c30adbd
+ *   59bb88f0c322dab59710571f4f18337d634b5b269769471a18c4e85108799759
  */
 #include "iwp_model_based_f64.h"
 
+#include <stdbool.h>
 #include <stddef.h>
 
 /* Portable elementary functions in double (f64): plain C99 arithmetic, no libm, written by
@@ -50,16 +51,16 @@ static inline double iwp_model_based_f64_from_bits(uint64_t b)
   return u.value;
 }
 
-/* 1 for finite v, 0 for NaN or Inf: from the exponent bits, which no compiler flag can fold away.
- *   */
-static int iwp_model_based_f64_finite(double v)
+/* true for finite v, false for NaN or Inf: from the exponent bits, which no compiler flag can fold
+ * away. */
+static bool iwp_model_based_f64_finite(double v)
 {
-  return ((iwp_model_based_f64_bits(v) & 0x7ff0000000000000ull) != 0x7ff0000000000000ull) ? 1 : 0;
+  return (iwp_model_based_f64_bits(v) & 0x7ff0000000000000ull) != 0x7ff0000000000000ull;
 }
 
-static int iwp_model_based_f64_isnan(double v)
+static bool iwp_model_based_f64_isnan(double v)
 {
-  return ((iwp_model_based_f64_bits(v) & 0x7fffffffffffffffull) > 0x7ff0000000000000ull) ? 1 : 0;
+  return (iwp_model_based_f64_bits(v) & 0x7fffffffffffffffull) > 0x7ff0000000000000ull;
 }
 
 static double iwp_model_based_f64_fabs(double v)
@@ -196,7 +197,7 @@ static double iwp_model_based_f64_exp(double x)
   double lo;
   double r;
   double xc;
-  if (iwp_model_based_f64_isnan(x) != 0) {
+  if (iwp_model_based_f64_isnan(x)) {
     r = x;
   } else {
     xc = (x > 0x1.63p+9) ? 0x1.63p+9 : x;
@@ -238,13 +239,13 @@ static IWP_INLINE void iwp_model_based_f64_reference_eq69(double t,
   ref[2] = w[1];
 }
 
-/* (69): qd, qd', qd'' at the phase phi = omega t (of the tick NCO)
+/* (69): qd, qd', qd'' at the phase phi of the tick NCO, with omega the NCO's realised frequency
  *   ref[0] = ref_amplitude*sin(phase) + ref_offset
- *   ref[1] = ref_amplitude*ref_frequency*cos(phase)
- *   ref[2] = -ref_amplitude*ref_frequency*ref_frequency*sin(phase)
+ *   ref[1] = omega*ref_amplitude*cos(phase)
+ *   ref[2] = -omega*omega*ref_amplitude*sin(phase)
  * 17 CasADi instructions after common-subexpression elimination.
  */
-static IWP_INLINE void iwp_model_based_f64_reference_phase_eq69(double phase,
+static IWP_INLINE void iwp_model_based_f64_reference_phase_eq69(double phase, double omega,
     const iwp_model_based_f64_params *p, double ref[IWP_MODEL_BASED_F64_NUM_REF])
 {
   double w[5];
@@ -255,7 +256,7 @@ static IWP_INLINE void iwp_model_based_f64_reference_phase_eq69(double phase,
   w[4] = w[1] * w[3];
   w[0] = w[0] + w[4];
   ref[0] = w[0];
-  w[0] = p->ref_frequency;
+  w[0] = omega;
   w[4] = w[1] * w[0];
   w[2] = iwp_model_based_f64_cos(w[2]);
   w[4] = w[4] * w[2];
@@ -265,6 +266,24 @@ static IWP_INLINE void iwp_model_based_f64_reference_phase_eq69(double phase,
   w[1] = w[1] * w[3];
   w[1] = -w[1];
   ref[2] = w[1];
+}
+
+/* (69): the omega the tick NCO realises with its phase step n per period T
+ *   omega = (1.0/2147483648.0)*M_PI*phase_step/period
+ * 6 CasADi instructions after common-subexpression elimination.
+ */
+static double iwp_model_based_f64_nco_frequency(double phase_step,
+    const iwp_model_based_f64_params *p)
+{
+  double w[2];
+  double omega;
+  w[0] = 1.4629180792671596e-09;
+  w[1] = phase_step;
+  w[0] = w[0] * w[1];
+  w[1] = p->period;
+  w[0] = w[0] / w[1];
+  omega = w[0];
+  return omega;
 }
 
 /* NOTES.md measurement chain: a = 1 - exp(-2 pi fc T): first-order low-pass, zero-order-hold
@@ -366,12 +385,11 @@ static IWP_INLINE void iwp_model_based_f64_control_eq22(const double
   *tau = w[5];
 }
 
-static const double iwp_model_based_f64_default_theta[IWP_MODEL_BASED_F64_NUM_THETA] = {
-0.377, 0.0050000000000000001, 0.011900000000000001, 2.3559999999999999
-};
-
 void iwp_model_based_f64_default_params(iwp_model_based_f64_params *p)
 {
+  static const double iwp_model_based_f64_default_theta[IWP_MODEL_BASED_F64_NUM_THETA] = {
+    0.377, 0.0050000000000000001, 0.011900000000000001, 2.3559999999999999
+  };
   uint32_t i;
   p->period = 0.001;
   p->saturation = 10.0;
@@ -398,39 +416,39 @@ void iwp_model_based_f64_default_params(iwp_model_based_f64_params *p)
 
 uint32_t iwp_model_based_f64_check_params(const iwp_model_based_f64_params *p)
 {
-  int ok = 1;
+  bool ok = true;
   uint32_t i;
-  ok = ok && iwp_model_based_f64_finite(p->period) && p->period >= 1.0000000000000001e-05
-      && p->period <= 1.0;
-  ok = ok && iwp_model_based_f64_finite(p->saturation) && p->saturation >= 0.001
-      && p->saturation <= 1000.0;
-  ok = ok && iwp_model_based_f64_finite(p->gravity) && p->gravity >= 0.10000000000000001
-      && p->gravity <= 300.0;
+  ok = ok && iwp_model_based_f64_finite(p->period) && (p->period >= 1.0000000000000001e-05)
+      && (p->period <= 1.0);
+  ok = ok && iwp_model_based_f64_finite(p->saturation) && (p->saturation >= 0.001)
+      && (p->saturation <= 1000.0);
+  ok = ok && iwp_model_based_f64_finite(p->gravity) && (p->gravity >= 0.10000000000000001)
+      && (p->gravity <= 300.0);
   ok = ok && iwp_model_based_f64_finite(p->ref_amplitude)
-      && p->ref_amplitude >= -6.2831853071795862 && p->ref_amplitude <= 6.2831853071795862;
-  ok = ok && iwp_model_based_f64_finite(p->ref_frequency) && p->ref_frequency >= -1000.0
-      && p->ref_frequency <= 1000.0;
+      && (p->ref_amplitude >= -6.2831853071795862) && (p->ref_amplitude <= 6.2831853071795862);
+  ok = ok && iwp_model_based_f64_finite(p->ref_frequency) && (p->ref_frequency >= -1000.0)
+      && (p->ref_frequency <= 1000.0);
   ok = ok && iwp_model_based_f64_finite(p->ref_offset)
-      && p->ref_offset >= -6.2831853071795862 && p->ref_offset <= 6.2831853071795862;
+      && (p->ref_offset >= -6.2831853071795862) && (p->ref_offset <= 6.2831853071795862);
   ok = ok && iwp_model_based_f64_finite(p->velocity_cutoff_hz)
-      && p->velocity_cutoff_hz >= 0.10000000000000001 && p->velocity_cutoff_hz <= 50000.0;
+      && (p->velocity_cutoff_hz >= 0.10000000000000001) && (p->velocity_cutoff_hz <= 50000.0);
   ok = ok && iwp_model_based_f64_finite(p->max_pendulum_speed)
-      && p->max_pendulum_speed >= 1.0 && p->max_pendulum_speed <= 10000.0;
-  ok = ok && iwp_model_based_f64_finite(p->max_wheel_speed) && p->max_wheel_speed >= 1.0
-      && p->max_wheel_speed <= 10000.0;
-  ok = ok && iwp_model_based_f64_finite(p->max_angle) && p->max_angle >= 1.0
-      && p->max_angle <= 10000000.0;
-  ok = ok && p->pendulum_counts_per_rev >= 1u && p->pendulum_counts_per_rev <= 16777216u;
-  ok = ok && p->wheel_counts_per_rev >= 1u && p->wheel_counts_per_rev <= 16777216u;
+      && (p->max_pendulum_speed >= 1.0) && (p->max_pendulum_speed <= 10000.0);
+  ok = ok && iwp_model_based_f64_finite(p->max_wheel_speed) && (p->max_wheel_speed >= 1.0)
+      && (p->max_wheel_speed <= 10000.0);
+  ok = ok && iwp_model_based_f64_finite(p->max_angle) && (p->max_angle >= 1.0)
+      && (p->max_angle <= 10000000.0);
+  ok = ok && (p->pendulum_counts_per_rev >= 1u) && (p->pendulum_counts_per_rev <= 16777216u);
+  ok = ok && (p->wheel_counts_per_rev >= 1u) && (p->wheel_counts_per_rev <= 16777216u);
   /* pendulum_zero_count: any int32_t is valid */
-  ok = ok && p->counter_bits >= 8u && p->counter_bits <= 32u;
-  ok = ok && iwp_model_based_f64_finite(p->kp) && p->kp > 0.0 && p->kp <= 100000.0;
-  ok = ok && iwp_model_based_f64_finite(p->kd) && p->kd > 0.0 && p->kd <= 10000.0;
-  ok = ok && iwp_model_based_f64_finite(p->alpha) && p->alpha > 0.0 && p->alpha <= 10000.0;
-  ok = ok && iwp_model_based_f64_finite(p->delta) && p->delta > 0.0 && p->delta <= 1000.0;
+  ok = ok && (p->counter_bits >= 8u) && (p->counter_bits <= 32u);
+  ok = ok && iwp_model_based_f64_finite(p->kp) && (p->kp > 0.0) && (p->kp <= 100000.0);
+  ok = ok && iwp_model_based_f64_finite(p->kd) && (p->kd > 0.0) && (p->kd <= 10000.0);
+  ok = ok && iwp_model_based_f64_finite(p->alpha) && (p->alpha > 0.0) && (p->alpha <= 10000.0);
+  ok = ok && iwp_model_based_f64_finite(p->delta) && (p->delta > 0.0) && (p->delta <= 1000.0);
   for (i = 0u; i < IWP_MODEL_BASED_F64_NUM_THETA; ++i) {
-    ok = ok && iwp_model_based_f64_finite(p->theta[i]) && p->theta[i] >= 0.0
-        && p->theta[i] <= 1000.0;
+    ok = ok && iwp_model_based_f64_finite(p->theta[i]) && (p->theta[i] >= 0.0)
+        && (p->theta[i] <= 1000.0);
   }
   /* Nyquist: the velocity low-pass cutoff must be below 1/(2 T) */
   ok = ok && ((p->velocity_cutoff_hz * p->period) < 0.5);
@@ -478,7 +496,6 @@ static void iwp_model_based_f64_restart(iwp_model_based_f64_state *s)
   s->ref_phase = 0u;
 }
 
-/* What _step_counts derives from the parameters: rad per count, the window of q1, the NCO step. */
 /* 1 when a step over ticks periods could be half the counter for some encoder: then a wrapped
  * and an unwrapped reading cannot be told apart. */
 static int iwp_model_based_f64_tick_ambiguous(const iwp_model_based_f64_state *s, uint32_t ticks)
@@ -491,6 +508,8 @@ static int iwp_model_based_f64_tick_ambiguous(const iwp_model_based_f64_state *s
       ((p->max_wheel_speed * dt) >= (half * s->count_scale[1]))) ? 1 : 0;
 }
 
+/* What _step_counts derives from the parameters: rad per count, the window of q1, the NCO step
+ * and the omega it realises, the longest tick step. */
 static void iwp_model_based_f64_count_setup(iwp_model_based_f64_state *s)
 {
   const iwp_model_based_f64_params *p = &s->params;
@@ -517,6 +536,7 @@ static void iwp_model_based_f64_count_setup(iwp_model_based_f64_state *s)
     n = -(int32_t)(0.5 - scaled);
   }
   s->ref_phase_increment = (uint32_t)n;
+  s->ref_frequency_nco = iwp_model_based_f64_nco_frequency((double)n, p);
   /* tick_span: the most ticks of one unambiguous step. The step's test grows with ticks, so
    * bisect for the first ambiguous count (none below 2^32: every nonzero step is valid) once
    * here instead of testing every step. */
@@ -630,6 +650,8 @@ uint32_t iwp_model_based_f64_step_full(iwp_model_based_f64_state *s,
   } else if (tau < -p->saturation) {
     out->tau = -p->saturation;
     status |= IWP_MODEL_BASED_F64_STATUS_SATURATED;
+  } else {
+    /* within the limits: out->tau = tau */
   }
   return status;
 }
@@ -676,10 +698,10 @@ uint32_t iwp_model_based_f64_step_reference(iwp_model_based_f64_state *s, double
   if (iwp_model_based_f64_fabs(q2) > p->max_angle) {
     return iwp_model_based_f64_fault(s, IWP_MODEL_BASED_F64_FAULT_ANGLE_RANGE);
   }
-  if (s->primed) {
+  if (s->primed != 0u) {
     const double dt = p->period * (1.0 + (double)s->consecutive_faults);
-    if (iwp_model_based_f64_fabs(q1 - s->q_prev[0]) > p->max_pendulum_speed * dt ||
-        iwp_model_based_f64_fabs(q2 - s->q_prev[1]) > p->max_wheel_speed * dt) {
+    if ((iwp_model_based_f64_fabs(q1 - s->q_prev[0]) > (p->max_pendulum_speed * dt)) ||
+        (iwp_model_based_f64_fabs(q2 - s->q_prev[1]) > (p->max_wheel_speed * dt))) {
       return iwp_model_based_f64_fault(s, IWP_MODEL_BASED_F64_FAULT_ENCODER_JUMP);
     }
     x[1] = iwp_model_based_f64_velocity_estimate(q1, s->q_prev[0], s->dq_est[0], dt,
@@ -707,6 +729,8 @@ uint32_t iwp_model_based_f64_step_reference(iwp_model_based_f64_state *s, double
   } else if (tau < -p->saturation) {
     out->tau = -p->saturation;
     status |= IWP_MODEL_BASED_F64_STATUS_SATURATED;
+  } else {
+    /* within the limits: out->tau = tau */
   }
   s->q_prev[0] = q1;
   s->q_prev[1] = q2;
@@ -763,10 +787,10 @@ uint32_t iwp_model_based_f64_step(iwp_model_based_f64_state *s, double q1, doubl
   if (iwp_model_based_f64_fabs(q2) > p->max_angle) {
     return iwp_model_based_f64_fault(s, IWP_MODEL_BASED_F64_FAULT_ANGLE_RANGE);
   }
-  if (s->primed) {
+  if (s->primed != 0u) {
     const double dt = p->period * (1.0 + (double)s->consecutive_faults);
-    if (iwp_model_based_f64_fabs(q1 - s->q_prev[0]) > p->max_pendulum_speed * dt ||
-        iwp_model_based_f64_fabs(q2 - s->q_prev[1]) > p->max_wheel_speed * dt) {
+    if ((iwp_model_based_f64_fabs(q1 - s->q_prev[0]) > (p->max_pendulum_speed * dt)) ||
+        (iwp_model_based_f64_fabs(q2 - s->q_prev[1]) > (p->max_wheel_speed * dt))) {
       return iwp_model_based_f64_fault(s, IWP_MODEL_BASED_F64_FAULT_ENCODER_JUMP);
     }
     x[1] = iwp_model_based_f64_velocity_estimate(q1, s->q_prev[0], s->dq_est[0], dt,
@@ -794,6 +818,8 @@ uint32_t iwp_model_based_f64_step(iwp_model_based_f64_state *s, double q1, doubl
   } else if (tau < -p->saturation) {
     out->tau = -p->saturation;
     status |= IWP_MODEL_BASED_F64_STATUS_SATURATED;
+  } else {
+    /* within the limits: out->tau = tau */
   }
   s->q_prev[0] = q1;
   s->q_prev[1] = q2;
@@ -938,7 +964,8 @@ uint32_t iwp_model_based_f64_step_counts(iwp_model_based_f64_state *s, int32_t p
     centred += (int32_t)p->pendulum_counts_per_rev;
   }
   centred += s->pendulum_window_low;
-  iwp_model_based_f64_reference_phase_eq69(iwp_model_based_f64_phase_angle(phase), p, &x[3]);
+  iwp_model_based_f64_reference_phase_eq69(iwp_model_based_f64_phase_angle(phase),
+      s->ref_frequency_nco, p, &x[3]);
   x[0] = (double)centred * s->count_scale[0];
   for (i = 0u; i < IWP_MODEL_BASED_F64_NUM_STATE; ++i) {
     out->x[i] = x[i];
@@ -958,6 +985,8 @@ uint32_t iwp_model_based_f64_step_counts(iwp_model_based_f64_state *s, int32_t p
   } else if (tau < -p->saturation) {
     out->tau = -p->saturation;
     status |= IWP_MODEL_BASED_F64_STATUS_SATURATED;
+  } else {
+    /* within the limits: out->tau = tau */
   }
   s->count_prev[0] = (uint32_t)pendulum_count;
   s->count_prev[1] = (uint32_t)wheel_count;

@@ -8,10 +8,11 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   c8ed62115f866f2dc918618d1b83015da6ce72828c979c26c3d20ef79dfaa935
+ *   37bff438884287e20dcdd38ed799baa99b9e5d1bb447add9992ed5c0c86f6723
  */
 #include "iwp_nnc_f64.h"
 
+#include <stdbool.h>
 #include <stddef.h>
 
 /* Portable elementary functions in double (f64): plain C99 arithmetic, no libm, written by
@@ -51,16 +52,16 @@ static inline double iwp_nnc_f64_from_bits(uint64_t b)
   return u.value;
 }
 
-/* 1 for finite v, 0 for NaN or Inf: from the exponent bits, which no compiler flag can fold away.
- *   */
-static int iwp_nnc_f64_finite(double v)
+/* true for finite v, false for NaN or Inf: from the exponent bits, which no compiler flag can fold
+ * away. */
+static bool iwp_nnc_f64_finite(double v)
 {
-  return ((iwp_nnc_f64_bits(v) & 0x7ff0000000000000ull) != 0x7ff0000000000000ull) ? 1 : 0;
+  return (iwp_nnc_f64_bits(v) & 0x7ff0000000000000ull) != 0x7ff0000000000000ull;
 }
 
-static int iwp_nnc_f64_isnan(double v)
+static bool iwp_nnc_f64_isnan(double v)
 {
-  return ((iwp_nnc_f64_bits(v) & 0x7fffffffffffffffull) > 0x7ff0000000000000ull) ? 1 : 0;
+  return (iwp_nnc_f64_bits(v) & 0x7fffffffffffffffull) > 0x7ff0000000000000ull;
 }
 
 static double iwp_nnc_f64_fabs(double v)
@@ -196,7 +197,7 @@ static double iwp_nnc_f64_exp(double x)
   double lo;
   double r;
   double xc;
-  if (iwp_nnc_f64_isnan(x) != 0) {
+  if (iwp_nnc_f64_isnan(x)) {
     r = x;
   } else {
     xc = (x > 0x1.63p+9) ? 0x1.63p+9 : x;
@@ -290,14 +291,14 @@ static IWP_INLINE void iwp_nnc_f64_reference_eq69(double t, const iwp_nnc_f64_pa
   ref[2] = w[1];
 }
 
-/* (69): qd, qd', qd'' at the phase phi = omega t (of the tick NCO)
+/* (69): qd, qd', qd'' at the phase phi of the tick NCO, with omega the NCO's realised frequency
  *   ref[0] = ref_amplitude*sin(phase) + ref_offset
- *   ref[1] = ref_amplitude*ref_frequency*cos(phase)
- *   ref[2] = -ref_amplitude*ref_frequency*ref_frequency*sin(phase)
+ *   ref[1] = omega*ref_amplitude*cos(phase)
+ *   ref[2] = -omega*omega*ref_amplitude*sin(phase)
  * 17 CasADi instructions after common-subexpression elimination.
  */
-static IWP_INLINE void iwp_nnc_f64_reference_phase_eq69(double phase, const iwp_nnc_f64_params *p,
-    double ref[IWP_NNC_F64_NUM_REF])
+static IWP_INLINE void iwp_nnc_f64_reference_phase_eq69(double phase, double omega,
+    const iwp_nnc_f64_params *p, double ref[IWP_NNC_F64_NUM_REF])
 {
   double w[5];
   w[0] = p->ref_offset;
@@ -307,7 +308,7 @@ static IWP_INLINE void iwp_nnc_f64_reference_phase_eq69(double phase, const iwp_
   w[4] = w[1] * w[3];
   w[0] = w[0] + w[4];
   ref[0] = w[0];
-  w[0] = p->ref_frequency;
+  w[0] = omega;
   w[4] = w[1] * w[0];
   w[2] = iwp_nnc_f64_cos(w[2]);
   w[4] = w[4] * w[2];
@@ -317,6 +318,23 @@ static IWP_INLINE void iwp_nnc_f64_reference_phase_eq69(double phase, const iwp_
   w[1] = w[1] * w[3];
   w[1] = -w[1];
   ref[2] = w[1];
+}
+
+/* (69): the omega the tick NCO realises with its phase step n per period T
+ *   omega = (1.0/2147483648.0)*M_PI*phase_step/period
+ * 6 CasADi instructions after common-subexpression elimination.
+ */
+static double iwp_nnc_f64_nco_frequency(double phase_step, const iwp_nnc_f64_params *p)
+{
+  double w[2];
+  double omega;
+  w[0] = 1.4629180792671596e-09;
+  w[1] = phase_step;
+  w[0] = w[0] * w[1];
+  w[1] = p->period;
+  w[0] = w[0] / w[1];
+  omega = w[0];
+  return omega;
 }
 
 /* NOTES.md measurement chain: a = 1 - exp(-2 pi fc T): first-order low-pass, zero-order-hold
@@ -753,30 +771,28 @@ uint32_t iwp_nnc_f64_set_adaptive(iwp_nnc_f64_state *s,
   return IWP_NNC_F64_STATUS_OK;
 }
 
-static const double iwp_nnc_f64_default_n_gain[IWP_NNC_F64_NUM_NEURONS] = {
-1.0, 1.0, 1.0, 1.0,
-1.0, 1.0, 1.0, 1.0,
-1.0, 1.0
-};
-
-static const double iwp_nnc_f64_default_v[IWP_NNC_F64_NUM_NN_INPUTS * IWP_NNC_F64_NUM_NEURONS] = {
-0.93437770018887734, -0.3206482391511174, -0.48866882891891805, -0.19312984299188307,
-0.39807050894228158, 0.89634966379980896, 0.83118155215522327, 0.01291352303904425,
--0.28790129806972486, -0.39793963843038793, -0.075332023512949764, -0.89985556212021445,
-0.28355705603114045, -0.4548457965098831, 0.82601307569186821, -0.11878800387681787,
--0.93560244596869047, -0.31292216884958779, -0.085794630793854854, -0.93290587560227323,
--0.94250495890100794, -0.68997445852128725, -0.29509510804235517, -0.63802397145901479,
--0.59023040099117607, 0.40582822686464626, -0.20917479434751596, -0.70588417503424727,
--0.15252445964411465, -0.89089057599406241, -0.08447249419020797, 0.58189745673392901,
-0.084151210655043274, -0.57313454030688482, -0.18968453849428202, 0.95111161644564057,
--0.89832191379569792, 0.68704987578675469, 0.20108815106799516, 0.99044120045788997,
-0.71460431275890013, -0.070243360264536037, -0.64851841294891788, -0.99642599934598586,
-0.97118500890233372, 0.99697492827323453, -0.68560387445328108, 0.441496480854769,
-0.14119865648507668, -0.94181252136586591
-};
-
 void iwp_nnc_f64_default_params(iwp_nnc_f64_params *p)
 {
+  static const double iwp_nnc_f64_default_n_gain[IWP_NNC_F64_NUM_NEURONS] = {
+    1.0, 1.0, 1.0, 1.0,
+    1.0, 1.0, 1.0, 1.0,
+    1.0, 1.0
+  };
+  static const double iwp_nnc_f64_default_v[IWP_NNC_F64_NUM_NN_INPUTS * IWP_NNC_F64_NUM_NEURONS] = {
+    0.93437770018887734, -0.3206482391511174, -0.48866882891891805, -0.19312984299188307,
+    0.39807050894228158, 0.89634966379980896, 0.83118155215522327, 0.01291352303904425,
+    -0.28790129806972486, -0.39793963843038793, -0.075332023512949764, -0.89985556212021445,
+    0.28355705603114045, -0.4548457965098831, 0.82601307569186821, -0.11878800387681787,
+    -0.93560244596869047, -0.31292216884958779, -0.085794630793854854, -0.93290587560227323,
+    -0.94250495890100794, -0.68997445852128725, -0.29509510804235517, -0.63802397145901479,
+    -0.59023040099117607, 0.40582822686464626, -0.20917479434751596, -0.70588417503424727,
+    -0.15252445964411465, -0.89089057599406241, -0.08447249419020797, 0.58189745673392901,
+    0.084151210655043274, -0.57313454030688482, -0.18968453849428202, 0.95111161644564057,
+    -0.89832191379569792, 0.68704987578675469, 0.20108815106799516, 0.99044120045788997,
+    0.71460431275890013, -0.070243360264536037, -0.64851841294891788, -0.99642599934598586,
+    0.97118500890233372, 0.99697492827323453, -0.68560387445328108, 0.441496480854769,
+    0.14119865648507668, -0.94181252136586591
+  };
   uint32_t i;
   p->period = 0.001;
   p->saturation = 10.0;
@@ -800,47 +816,50 @@ void iwp_nnc_f64_default_params(iwp_nnc_f64_params *p)
   for (i = 0u; i < IWP_NNC_F64_NUM_NEURONS; ++i) {
     p->n_gain[i] = iwp_nnc_f64_default_n_gain[i];
   }
-  for (i = 0u; i < IWP_NNC_F64_NUM_NN_INPUTS * IWP_NNC_F64_NUM_NEURONS; ++i) {
+  for (i = 0u; i < (IWP_NNC_F64_NUM_NN_INPUTS * IWP_NNC_F64_NUM_NEURONS); ++i) {
     p->v[i] = iwp_nnc_f64_default_v[i];
   }
 }
 
 uint32_t iwp_nnc_f64_check_params(const iwp_nnc_f64_params *p)
 {
-  int ok = 1;
+  bool ok = true;
   uint32_t i;
-  ok = ok && iwp_nnc_f64_finite(p->period) && p->period >= 1.0000000000000001e-05
-      && p->period <= 1.0;
-  ok = ok && iwp_nnc_f64_finite(p->saturation) && p->saturation >= 0.001 && p->saturation <= 1000.0;
-  ok = ok && iwp_nnc_f64_finite(p->gravity) && p->gravity >= 0.10000000000000001
-      && p->gravity <= 300.0;
-  ok = ok && iwp_nnc_f64_finite(p->ref_amplitude) && p->ref_amplitude >= -6.2831853071795862
-      && p->ref_amplitude <= 6.2831853071795862;
-  ok = ok && iwp_nnc_f64_finite(p->ref_frequency) && p->ref_frequency >= -1000.0
-      && p->ref_frequency <= 1000.0;
-  ok = ok && iwp_nnc_f64_finite(p->ref_offset) && p->ref_offset >= -6.2831853071795862
-      && p->ref_offset <= 6.2831853071795862;
+  ok = ok && iwp_nnc_f64_finite(p->period) && (p->period >= 1.0000000000000001e-05)
+      && (p->period <= 1.0);
+  ok = ok && iwp_nnc_f64_finite(p->saturation) && (p->saturation >= 0.001)
+      && (p->saturation <= 1000.0);
+  ok = ok && iwp_nnc_f64_finite(p->gravity) && (p->gravity >= 0.10000000000000001)
+      && (p->gravity <= 300.0);
+  ok = ok && iwp_nnc_f64_finite(p->ref_amplitude)
+      && (p->ref_amplitude >= -6.2831853071795862) && (p->ref_amplitude <= 6.2831853071795862);
+  ok = ok && iwp_nnc_f64_finite(p->ref_frequency) && (p->ref_frequency >= -1000.0)
+      && (p->ref_frequency <= 1000.0);
+  ok = ok && iwp_nnc_f64_finite(p->ref_offset) && (p->ref_offset >= -6.2831853071795862)
+      && (p->ref_offset <= 6.2831853071795862);
   ok = ok && iwp_nnc_f64_finite(p->velocity_cutoff_hz)
-      && p->velocity_cutoff_hz >= 0.10000000000000001 && p->velocity_cutoff_hz <= 50000.0;
-  ok = ok && iwp_nnc_f64_finite(p->max_pendulum_speed) && p->max_pendulum_speed >= 1.0
-      && p->max_pendulum_speed <= 10000.0;
-  ok = ok && iwp_nnc_f64_finite(p->max_wheel_speed) && p->max_wheel_speed >= 1.0
-      && p->max_wheel_speed <= 10000.0;
-  ok = ok && iwp_nnc_f64_finite(p->max_angle) && p->max_angle >= 1.0 && p->max_angle <= 10000000.0;
-  ok = ok && p->pendulum_counts_per_rev >= 1u && p->pendulum_counts_per_rev <= 16777216u;
-  ok = ok && p->wheel_counts_per_rev >= 1u && p->wheel_counts_per_rev <= 16777216u;
+      && (p->velocity_cutoff_hz >= 0.10000000000000001) && (p->velocity_cutoff_hz <= 50000.0);
+  ok = ok && iwp_nnc_f64_finite(p->max_pendulum_speed) && (p->max_pendulum_speed >= 1.0)
+      && (p->max_pendulum_speed <= 10000.0);
+  ok = ok && iwp_nnc_f64_finite(p->max_wheel_speed) && (p->max_wheel_speed >= 1.0)
+      && (p->max_wheel_speed <= 10000.0);
+  ok = ok && iwp_nnc_f64_finite(p->max_angle) && (p->max_angle >= 1.0)
+      && (p->max_angle <= 10000000.0);
+  ok = ok && (p->pendulum_counts_per_rev >= 1u) && (p->pendulum_counts_per_rev <= 16777216u);
+  ok = ok && (p->wheel_counts_per_rev >= 1u) && (p->wheel_counts_per_rev <= 16777216u);
   /* pendulum_zero_count: any int32_t is valid */
-  ok = ok && p->counter_bits >= 8u && p->counter_bits <= 32u;
-  ok = ok && iwp_nnc_f64_finite(p->kp) && p->kp > 0.0 && p->kp <= 100000.0;
-  ok = ok && iwp_nnc_f64_finite(p->kd) && p->kd > 0.0 && p->kd <= 10000.0;
-  ok = ok && iwp_nnc_f64_finite(p->alpha) && p->alpha > 0.0 && p->alpha <= 10000.0;
-  ok = ok && iwp_nnc_f64_finite(p->delta) && p->delta > 0.0 && p->delta <= 1000.0;
-  ok = ok && iwp_nnc_f64_finite(p->kappa) && p->kappa > 0.0 && p->kappa <= 1000.0;
+  ok = ok && (p->counter_bits >= 8u) && (p->counter_bits <= 32u);
+  ok = ok && iwp_nnc_f64_finite(p->kp) && (p->kp > 0.0) && (p->kp <= 100000.0);
+  ok = ok && iwp_nnc_f64_finite(p->kd) && (p->kd > 0.0) && (p->kd <= 10000.0);
+  ok = ok && iwp_nnc_f64_finite(p->alpha) && (p->alpha > 0.0) && (p->alpha <= 10000.0);
+  ok = ok && iwp_nnc_f64_finite(p->delta) && (p->delta > 0.0) && (p->delta <= 1000.0);
+  ok = ok && iwp_nnc_f64_finite(p->kappa) && (p->kappa > 0.0) && (p->kappa <= 1000.0);
   for (i = 0u; i < IWP_NNC_F64_NUM_NEURONS; ++i) {
-    ok = ok && iwp_nnc_f64_finite(p->n_gain[i]) && p->n_gain[i] > 0.0 && p->n_gain[i] <= 10000.0;
+    ok = ok && iwp_nnc_f64_finite(p->n_gain[i]) && (p->n_gain[i] > 0.0)
+        && (p->n_gain[i] <= 10000.0);
   }
-  for (i = 0u; i < IWP_NNC_F64_NUM_NN_INPUTS * IWP_NNC_F64_NUM_NEURONS; ++i) {
-    ok = ok && iwp_nnc_f64_finite(p->v[i]) && p->v[i] >= -100.0 && p->v[i] <= 100.0;
+  for (i = 0u; i < (IWP_NNC_F64_NUM_NN_INPUTS * IWP_NNC_F64_NUM_NEURONS); ++i) {
+    ok = ok && iwp_nnc_f64_finite(p->v[i]) && (p->v[i] >= -100.0) && (p->v[i] <= 100.0);
   }
   /* Nyquist: the velocity low-pass cutoff must be below 1/(2 T) */
   ok = ok && ((p->velocity_cutoff_hz * p->period) < 0.5);
@@ -888,7 +907,6 @@ static void iwp_nnc_f64_restart(iwp_nnc_f64_state *s)
   }
 }
 
-/* What _step_counts derives from the parameters: rad per count, the window of q1, the NCO step. */
 /* 1 when a step over ticks periods could be half the counter for some encoder: then a wrapped
  * and an unwrapped reading cannot be told apart. */
 static int iwp_nnc_f64_tick_ambiguous(const iwp_nnc_f64_state *s, uint32_t ticks)
@@ -901,6 +919,8 @@ static int iwp_nnc_f64_tick_ambiguous(const iwp_nnc_f64_state *s, uint32_t ticks
       ((p->max_wheel_speed * dt) >= (half * s->count_scale[1]))) ? 1 : 0;
 }
 
+/* What _step_counts derives from the parameters: rad per count, the window of q1, the NCO step
+ * and the omega it realises, the longest tick step. */
 static void iwp_nnc_f64_count_setup(iwp_nnc_f64_state *s)
 {
   const iwp_nnc_f64_params *p = &s->params;
@@ -927,6 +947,7 @@ static void iwp_nnc_f64_count_setup(iwp_nnc_f64_state *s)
     n = -(int32_t)(0.5 - scaled);
   }
   s->ref_phase_increment = (uint32_t)n;
+  s->ref_frequency_nco = iwp_nnc_f64_nco_frequency((double)n, p);
   /* tick_span: the most ticks of one unambiguous step. The step's test grows with ticks, so
    * bisect for the first ambiguous count (none below 2^32: every nonzero step is valid) once
    * here instead of testing every step. */
@@ -1054,6 +1075,8 @@ uint32_t iwp_nnc_f64_step_full(iwp_nnc_f64_state *s, const double full[IWP_NNC_F
   } else if (tau < -p->saturation) {
     out->tau = -p->saturation;
     status |= IWP_NNC_F64_STATUS_SATURATED;
+  } else {
+    /* within the limits: out->tau = tau */
   }
   for (i = 0u; i < IWP_NNC_F64_NUM_ADAPTIVE; ++i) {
     inc = increment[i];
@@ -1121,10 +1144,10 @@ uint32_t iwp_nnc_f64_step_reference(iwp_nnc_f64_state *s, double q1, double q2,
   if (iwp_nnc_f64_fabs(q2) > p->max_angle) {
     return iwp_nnc_f64_fault(s, IWP_NNC_F64_FAULT_ANGLE_RANGE);
   }
-  if (s->primed) {
+  if (s->primed != 0u) {
     const double dt = p->period * (1.0 + (double)s->consecutive_faults);
-    if (iwp_nnc_f64_fabs(q1 - s->q_prev[0]) > p->max_pendulum_speed * dt ||
-        iwp_nnc_f64_fabs(q2 - s->q_prev[1]) > p->max_wheel_speed * dt) {
+    if ((iwp_nnc_f64_fabs(q1 - s->q_prev[0]) > (p->max_pendulum_speed * dt)) ||
+        (iwp_nnc_f64_fabs(q2 - s->q_prev[1]) > (p->max_wheel_speed * dt))) {
       return iwp_nnc_f64_fault(s, IWP_NNC_F64_FAULT_ENCODER_JUMP);
     }
     x[1] = iwp_nnc_f64_velocity_estimate(q1, s->q_prev[0], s->dq_est[0], dt, s->lowpass_gain);
@@ -1156,6 +1179,8 @@ uint32_t iwp_nnc_f64_step_reference(iwp_nnc_f64_state *s, double q1, double q2,
   } else if (tau < -p->saturation) {
     out->tau = -p->saturation;
     status |= IWP_NNC_F64_STATUS_SATURATED;
+  } else {
+    /* within the limits: out->tau = tau */
   }
   for (i = 0u; i < IWP_NNC_F64_NUM_ADAPTIVE; ++i) {
     inc = increment[i];
@@ -1232,10 +1257,10 @@ uint32_t iwp_nnc_f64_step(iwp_nnc_f64_state *s, double q1, double q2, double t,
   if (iwp_nnc_f64_fabs(q2) > p->max_angle) {
     return iwp_nnc_f64_fault(s, IWP_NNC_F64_FAULT_ANGLE_RANGE);
   }
-  if (s->primed) {
+  if (s->primed != 0u) {
     const double dt = p->period * (1.0 + (double)s->consecutive_faults);
-    if (iwp_nnc_f64_fabs(q1 - s->q_prev[0]) > p->max_pendulum_speed * dt ||
-        iwp_nnc_f64_fabs(q2 - s->q_prev[1]) > p->max_wheel_speed * dt) {
+    if ((iwp_nnc_f64_fabs(q1 - s->q_prev[0]) > (p->max_pendulum_speed * dt)) ||
+        (iwp_nnc_f64_fabs(q2 - s->q_prev[1]) > (p->max_wheel_speed * dt))) {
       return iwp_nnc_f64_fault(s, IWP_NNC_F64_FAULT_ENCODER_JUMP);
     }
     x[1] = iwp_nnc_f64_velocity_estimate(q1, s->q_prev[0], s->dq_est[0], dt, s->lowpass_gain);
@@ -1267,6 +1292,8 @@ uint32_t iwp_nnc_f64_step(iwp_nnc_f64_state *s, double q1, double q2, double t,
   } else if (tau < -p->saturation) {
     out->tau = -p->saturation;
     status |= IWP_NNC_F64_STATUS_SATURATED;
+  } else {
+    /* within the limits: out->tau = tau */
   }
   for (i = 0u; i < IWP_NNC_F64_NUM_ADAPTIVE; ++i) {
     inc = increment[i];
@@ -1428,7 +1455,7 @@ uint32_t iwp_nnc_f64_step_counts(iwp_nnc_f64_state *s, int32_t pendulum_count,
     centred += (int32_t)p->pendulum_counts_per_rev;
   }
   centred += s->pendulum_window_low;
-  iwp_nnc_f64_reference_phase_eq69(iwp_nnc_f64_phase_angle(phase), p, &x[3]);
+  iwp_nnc_f64_reference_phase_eq69(iwp_nnc_f64_phase_angle(phase), s->ref_frequency_nco, p, &x[3]);
   x[0] = (double)centred * s->count_scale[0];
   for (i = 0u; i < IWP_NNC_F64_NUM_STATE; ++i) {
     out->x[i] = x[i];
@@ -1455,6 +1482,8 @@ uint32_t iwp_nnc_f64_step_counts(iwp_nnc_f64_state *s, int32_t pendulum_count,
   } else if (tau < -p->saturation) {
     out->tau = -p->saturation;
     status |= IWP_NNC_F64_STATUS_SATURATED;
+  } else {
+    /* within the limits: out->tau = tau */
   }
   for (i = 0u; i < IWP_NNC_F64_NUM_ADAPTIVE; ++i) {
     inc = increment[i];

@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   1a68e7c7b8e7b014b07c6cd8d58c098725fd94d514a6671259af398195a61656
+ *   709f0f337896ae03da7cb9cc1272dfb5e95b625708c2fbfcd392ca51b6618379
  */
 #ifndef IWP_NNC_F64_H
 #define IWP_NNC_F64_H
@@ -81,12 +81,12 @@
 extern "C" {
 #endif
 
-#define IWP_NNC_F64_NUM_STATE 6 /* x = [q1, q1', q2', qd, qd', qd''] */
-#define IWP_NNC_F64_NUM_REF 3 /* ref = [qd, qd', qd''] of (69) */
-#define IWP_NNC_F64_NUM_ENCODERS 2 /* encoder angles q1 (pendulum), q2 (wheel) */
-#define IWP_NNC_F64_NUM_ADAPTIVE 10 /* W_hat, the output weights of (40) */
-#define IWP_NNC_F64_NUM_NEURONS 10 /* L, the neurons of (40) */
-#define IWP_NNC_F64_NUM_NN_INPUTS 5 /* x_bar = [1, q1, q1', q2', qd''] of (40) */
+#define IWP_NNC_F64_NUM_STATE 6u /* x = [q1, q1', q2', qd, qd', qd''] */
+#define IWP_NNC_F64_NUM_REF 3u /* ref = [qd, qd', qd''] of (69) */
+#define IWP_NNC_F64_NUM_ENCODERS 2u /* encoder angles q1 (pendulum), q2 (wheel) */
+#define IWP_NNC_F64_NUM_ADAPTIVE 10u /* W_hat, the output weights of (40) */
+#define IWP_NNC_F64_NUM_NEURONS 10u /* L, the neurons of (40) */
+#define IWP_NNC_F64_NUM_NN_INPUTS 5u /* x_bar = [1, q1, q1', q2', qd''] of (40) */
 
 /* Status bits of every function returning uint32_t. */
 /* the output is the control law's value */
@@ -184,6 +184,9 @@ typedef struct {
   int32_t pendulum_window_low;
   /* the NCO's phase step per tick, round(omega T 2^32 / (2 pi)) in two's complement, from params */
   uint32_t ref_phase_increment;
+  /* the omega the NCO realises, 2 pi increment / (2^32 T) (rad/s), from params: qd' and qd'' of
+   * _step_counts use it */
+  double ref_frequency_nco;
   /* _step_counts' valid tick steps: 1 to tick_span (a longer step could be half a counter for some
    * encoder: FAULT_TICK), from params */
   uint32_t tick_span;
@@ -261,8 +264,9 @@ uint32_t iwp_nnc_f64_step(iwp_nnc_f64_state *s, double q1, double q2, double t,
  * never loses resolution. The increment is round(omega T 2^32 / (2 pi)) = 6835653 for the default
  * omega = 10 rad/s and T = 0.001 s (computed in double): the realised omega is 10.0000003573 rad/s,
  * an error of 3.57e-07 rad/s (0.0309 rad of phase per day against the configured omega; the
- * quantisation alone bounds it by pi / (2^32 T) = 7.31e-07 rad/s). The trajectory starts (phase 0)
- * at the first reading after _init or _reset. */
+ * quantisation alone bounds it by pi / (2^32 T) = 7.31e-07 rad/s). qd' and qd'' use the realised
+ * omega too (kept in the state, in double), so the three are the trajectory the phase actually
+ * follows. The trajectory starts (phase 0) at the first reading after _init or _reset. */
 uint32_t iwp_nnc_f64_step_counts(iwp_nnc_f64_state *s, int32_t pendulum_count, int32_t wheel_count,
     uint32_t tick, iwp_nnc_f64_output *out);
 /* One period from the encoder angles and ref = [qd, qd', qd'']. */

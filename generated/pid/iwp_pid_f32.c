@@ -8,10 +8,11 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   5a2eb067eb3615322ed9d380f3a68331734eb6d41b73170079a1087b33426988
+ *   29d01c74ba2a25fbcda7d63ff7757893cc9460fd4a72fa9cc75be40fcf016ec2
  */
 #include "iwp_pid_f32.h"
 
+#include <stdbool.h>
 #include <stddef.h>
 
 /* Portable elementary functions in float (f32): plain C99 arithmetic, no libm, written by
@@ -48,16 +49,16 @@ static inline float iwp_pid_f32_from_bits(uint32_t b)
   return u.value;
 }
 
-/* 1 for finite v, 0 for NaN or Inf: from the exponent bits, which no compiler flag can fold away.
- *   */
-static int iwp_pid_f32_finite(float v)
+/* true for finite v, false for NaN or Inf: from the exponent bits, which no compiler flag can fold
+ * away. */
+static bool iwp_pid_f32_finite(float v)
 {
-  return ((iwp_pid_f32_bits(v) & 0x7f800000u) != 0x7f800000u) ? 1 : 0;
+  return (iwp_pid_f32_bits(v) & 0x7f800000u) != 0x7f800000u;
 }
 
-static int iwp_pid_f32_isnan(float v)
+static bool iwp_pid_f32_isnan(float v)
 {
-  return ((iwp_pid_f32_bits(v) & 0x7fffffffu) > 0x7f800000u) ? 1 : 0;
+  return (iwp_pid_f32_bits(v) & 0x7fffffffu) > 0x7f800000u;
 }
 
 static float iwp_pid_f32_fabs(float v)
@@ -186,7 +187,7 @@ static float iwp_pid_f32_exp(float x)
   float lo;
   float r;
   float xc;
-  if (iwp_pid_f32_isnan(x) != 0) {
+  if (iwp_pid_f32_isnan(x)) {
     r = x;
   } else {
     xc = (x > 0x1.64p+6f) ? 0x1.64p+6f : x;
@@ -228,14 +229,14 @@ static IWP_INLINE void iwp_pid_f32_reference_eq69(float t, const iwp_pid_f32_par
   ref[2] = w[1];
 }
 
-/* (69): qd, qd', qd'' at the phase phi = omega t (of the tick NCO)
+/* (69): qd, qd', qd'' at the phase phi of the tick NCO, with omega the NCO's realised frequency
  *   ref[0] = ref_amplitude*sinf(phase) + ref_offset
- *   ref[1] = ref_amplitude*ref_frequency*cosf(phase)
- *   ref[2] = -ref_amplitude*ref_frequency*ref_frequency*sinf(phase)
+ *   ref[1] = omega*ref_amplitude*cosf(phase)
+ *   ref[2] = -omega*omega*ref_amplitude*sinf(phase)
  * 17 CasADi instructions after common-subexpression elimination.
  */
-static IWP_INLINE void iwp_pid_f32_reference_phase_eq69(float phase, const iwp_pid_f32_params *p,
-    float ref[IWP_PID_F32_NUM_REF])
+static IWP_INLINE void iwp_pid_f32_reference_phase_eq69(float phase, float omega,
+    const iwp_pid_f32_params *p, float ref[IWP_PID_F32_NUM_REF])
 {
   float w[5];
   w[0] = p->ref_offset;
@@ -245,7 +246,7 @@ static IWP_INLINE void iwp_pid_f32_reference_phase_eq69(float phase, const iwp_p
   w[4] = w[1] * w[3];
   w[0] = w[0] + w[4];
   ref[0] = w[0];
-  w[0] = p->ref_frequency;
+  w[0] = omega;
   w[4] = w[1] * w[0];
   w[2] = iwp_pid_f32_cos(w[2]);
   w[4] = w[4] * w[2];
@@ -255,6 +256,23 @@ static IWP_INLINE void iwp_pid_f32_reference_phase_eq69(float phase, const iwp_p
   w[1] = w[1] * w[3];
   w[1] = -w[1];
   ref[2] = w[1];
+}
+
+/* (69): the omega the tick NCO realises with its phase step n per period T
+ *   omega = (1.0f/2147483648.0f)*M_PI*phase_step/period
+ * 6 CasADi instructions after common-subexpression elimination.
+ */
+static float iwp_pid_f32_nco_frequency(float phase_step, const iwp_pid_f32_params *p)
+{
+  float w[2];
+  float omega;
+  w[0] = 1.46291812e-09f;
+  w[1] = phase_step;
+  w[0] = w[0] * w[1];
+  w[1] = p->period;
+  w[0] = w[0] / w[1];
+  omega = w[0];
+  return omega;
 }
 
 /* NOTES.md measurement chain: a = 1 - exp(-2 pi fc T): first-order low-pass, zero-order-hold
@@ -408,34 +426,35 @@ void iwp_pid_f32_default_params(iwp_pid_f32_params *p)
 
 uint32_t iwp_pid_f32_check_params(const iwp_pid_f32_params *p)
 {
-  int ok = 1;
-  ok = ok && iwp_pid_f32_finite(p->period) && p->period >= 9.99999975e-06f && p->period <= 1.0f;
-  ok = ok && iwp_pid_f32_finite(p->saturation) && p->saturation >= 0.00100000005f
-      && p->saturation <= 1000.0f;
-  ok = ok && iwp_pid_f32_finite(p->gravity) && p->gravity >= 0.100000001f && p->gravity <= 300.0f;
-  ok = ok && iwp_pid_f32_finite(p->ref_amplitude) && p->ref_amplitude >= -6.28318548f
-      && p->ref_amplitude <= 6.28318548f;
-  ok = ok && iwp_pid_f32_finite(p->ref_frequency) && p->ref_frequency >= -1000.0f
-      && p->ref_frequency <= 1000.0f;
-  ok = ok && iwp_pid_f32_finite(p->ref_offset) && p->ref_offset >= -6.28318548f
-      && p->ref_offset <= 6.28318548f;
+  bool ok = true;
+  ok = ok && iwp_pid_f32_finite(p->period) && (p->period >= 9.99999975e-06f) && (p->period <= 1.0f);
+  ok = ok && iwp_pid_f32_finite(p->saturation) && (p->saturation >= 0.00100000005f)
+      && (p->saturation <= 1000.0f);
+  ok = ok && iwp_pid_f32_finite(p->gravity) && (p->gravity >= 0.100000001f)
+      && (p->gravity <= 300.0f);
+  ok = ok && iwp_pid_f32_finite(p->ref_amplitude) && (p->ref_amplitude >= -6.28318548f)
+      && (p->ref_amplitude <= 6.28318548f);
+  ok = ok && iwp_pid_f32_finite(p->ref_frequency) && (p->ref_frequency >= -1000.0f)
+      && (p->ref_frequency <= 1000.0f);
+  ok = ok && iwp_pid_f32_finite(p->ref_offset) && (p->ref_offset >= -6.28318548f)
+      && (p->ref_offset <= 6.28318548f);
   ok = ok && iwp_pid_f32_finite(p->velocity_cutoff_hz)
-      && p->velocity_cutoff_hz >= 0.100000001f && p->velocity_cutoff_hz <= 50000.0f;
-  ok = ok && iwp_pid_f32_finite(p->max_pendulum_speed) && p->max_pendulum_speed >= 1.0f
-      && p->max_pendulum_speed <= 10000.0f;
-  ok = ok && iwp_pid_f32_finite(p->max_wheel_speed) && p->max_wheel_speed >= 1.0f
-      && p->max_wheel_speed <= 10000.0f;
-  ok = ok && iwp_pid_f32_finite(p->max_angle) && p->max_angle >= 1.0f
-      && p->max_angle <= 10000000.0f;
-  ok = ok && p->pendulum_counts_per_rev >= 1u && p->pendulum_counts_per_rev <= 16777216u;
-  ok = ok && p->wheel_counts_per_rev >= 1u && p->wheel_counts_per_rev <= 16777216u;
+      && (p->velocity_cutoff_hz >= 0.100000001f) && (p->velocity_cutoff_hz <= 50000.0f);
+  ok = ok && iwp_pid_f32_finite(p->max_pendulum_speed) && (p->max_pendulum_speed >= 1.0f)
+      && (p->max_pendulum_speed <= 10000.0f);
+  ok = ok && iwp_pid_f32_finite(p->max_wheel_speed) && (p->max_wheel_speed >= 1.0f)
+      && (p->max_wheel_speed <= 10000.0f);
+  ok = ok && iwp_pid_f32_finite(p->max_angle) && (p->max_angle >= 1.0f)
+      && (p->max_angle <= 10000000.0f);
+  ok = ok && (p->pendulum_counts_per_rev >= 1u) && (p->pendulum_counts_per_rev <= 16777216u);
+  ok = ok && (p->wheel_counts_per_rev >= 1u) && (p->wheel_counts_per_rev <= 16777216u);
   /* pendulum_zero_count: any int32_t is valid */
-  ok = ok && p->counter_bits >= 8u && p->counter_bits <= 32u;
-  ok = ok && iwp_pid_f32_finite(p->kp) && p->kp > 0.0f && p->kp <= 100000.0f;
-  ok = ok && iwp_pid_f32_finite(p->kd) && p->kd > 0.0f && p->kd <= 10000.0f;
-  ok = ok && iwp_pid_f32_finite(p->ki) && p->ki >= 0.0f && p->ki <= 100000.0f;
-  ok = ok && iwp_pid_f32_finite(p->alpha) && p->alpha > 0.0f && p->alpha <= 10000.0f;
-  ok = ok && p->conditional_integration <= 1u;
+  ok = ok && (p->counter_bits >= 8u) && (p->counter_bits <= 32u);
+  ok = ok && iwp_pid_f32_finite(p->kp) && (p->kp > 0.0f) && (p->kp <= 100000.0f);
+  ok = ok && iwp_pid_f32_finite(p->kd) && (p->kd > 0.0f) && (p->kd <= 10000.0f);
+  ok = ok && iwp_pid_f32_finite(p->ki) && (p->ki >= 0.0f) && (p->ki <= 100000.0f);
+  ok = ok && iwp_pid_f32_finite(p->alpha) && (p->alpha > 0.0f) && (p->alpha <= 10000.0f);
+  ok = ok && (p->conditional_integration <= 1u);
   /* Nyquist: the velocity low-pass cutoff must be below 1/(2 T) */
   ok = ok && ((p->velocity_cutoff_hz * p->period) < 0.5f);
   /* the low-pass gain 1 - exp(-2 pi fc T) ~ 2 pi fc T must stay well above the f32 epsilon
@@ -473,7 +492,6 @@ static void iwp_pid_f32_restart(iwp_pid_f32_state *s)
   }
 }
 
-/* What _step_counts derives from the parameters: rad per count, the window of q1, the NCO step. */
 /* 1 when a step over ticks periods could be half the counter for some encoder: then a wrapped
  * and an unwrapped reading cannot be told apart. */
 static int iwp_pid_f32_tick_ambiguous(const iwp_pid_f32_state *s, uint32_t ticks)
@@ -486,6 +504,8 @@ static int iwp_pid_f32_tick_ambiguous(const iwp_pid_f32_state *s, uint32_t ticks
       ((p->max_wheel_speed * dt) >= (half * s->count_scale[1]))) ? 1 : 0;
 }
 
+/* What _step_counts derives from the parameters: rad per count, the window of q1, the NCO step
+ * and the omega it realises, the longest tick step. */
 static void iwp_pid_f32_count_setup(iwp_pid_f32_state *s)
 {
   const iwp_pid_f32_params *p = &s->params;
@@ -512,6 +532,7 @@ static void iwp_pid_f32_count_setup(iwp_pid_f32_state *s)
     n = -(int32_t)(0.5f - scaled);
   }
   s->ref_phase_increment = (uint32_t)n;
+  s->ref_frequency_nco = iwp_pid_f32_nco_frequency((float)n, p);
   /* tick_span: the most ticks of one unambiguous step. The step's test grows with ticks, so
    * bisect for the first ambiguous count (none below 2^32: every nonzero step is valid) once
    * here instead of testing every step. */
@@ -631,14 +652,16 @@ uint32_t iwp_pid_f32_step_full(iwp_pid_f32_state *s, const float full[IWP_PID_F3
   } else if (tau < -p->saturation) {
     out->tau = -p->saturation;
     status |= IWP_PID_F32_STATUS_SATURATED;
+  } else {
+    /* within the limits: out->tau = tau */
   }
   for (i = 0u; i < IWP_PID_F32_NUM_ADAPTIVE; ++i) {
     /* Conditional integration (beyond the paper, when p->conditional_integration = 1): tau falls as
      * the state grows, so freeze it while saturated high with a falling increment, or low with a
      * rising one. */
-    if (p->conditional_integration != 0u &&
-        ((tau > p->saturation && increment[i] < 0.0f) || (tau < -p->saturation
-            && increment[i] > 0.0f))) {
+    if ((p->conditional_integration != 0u) &&
+        (((tau > p->saturation) && (increment[i] < 0.0f)) ||
+         ((tau < -p->saturation) && (increment[i] > 0.0f)))) {
       increment[i] = 0.0f;
     }
     inc = increment[i];
@@ -707,10 +730,10 @@ uint32_t iwp_pid_f32_step_reference(iwp_pid_f32_state *s, float q1, float q2,
   if (iwp_pid_f32_fabs(q2) > p->max_angle) {
     return iwp_pid_f32_fault(s, IWP_PID_F32_FAULT_ANGLE_RANGE);
   }
-  if (s->primed) {
+  if (s->primed != 0u) {
     const float dt = p->period * (1.0f + (float)s->consecutive_faults);
-    if (iwp_pid_f32_fabs(q1 - s->q_prev[0]) > p->max_pendulum_speed * dt ||
-        iwp_pid_f32_fabs(q2 - s->q_prev[1]) > p->max_wheel_speed * dt) {
+    if ((iwp_pid_f32_fabs(q1 - s->q_prev[0]) > (p->max_pendulum_speed * dt)) ||
+        (iwp_pid_f32_fabs(q2 - s->q_prev[1]) > (p->max_wheel_speed * dt))) {
       return iwp_pid_f32_fault(s, IWP_PID_F32_FAULT_ENCODER_JUMP);
     }
     x[1] = iwp_pid_f32_velocity_estimate(q1, s->q_prev[0], s->dq_est[0], dt, s->lowpass_gain);
@@ -736,14 +759,16 @@ uint32_t iwp_pid_f32_step_reference(iwp_pid_f32_state *s, float q1, float q2,
   } else if (tau < -p->saturation) {
     out->tau = -p->saturation;
     status |= IWP_PID_F32_STATUS_SATURATED;
+  } else {
+    /* within the limits: out->tau = tau */
   }
   for (i = 0u; i < IWP_PID_F32_NUM_ADAPTIVE; ++i) {
     /* Conditional integration (beyond the paper, when p->conditional_integration = 1): tau falls as
      * the state grows, so freeze it while saturated high with a falling increment, or low with a
      * rising one. */
-    if (p->conditional_integration != 0u &&
-        ((tau > p->saturation && increment[i] < 0.0f) || (tau < -p->saturation
-            && increment[i] > 0.0f))) {
+    if ((p->conditional_integration != 0u) &&
+        (((tau > p->saturation) && (increment[i] < 0.0f)) ||
+         ((tau < -p->saturation) && (increment[i] > 0.0f)))) {
       increment[i] = 0.0f;
     }
     inc = increment[i];
@@ -821,10 +846,10 @@ uint32_t iwp_pid_f32_step(iwp_pid_f32_state *s, float q1, float q2, float t,
   if (iwp_pid_f32_fabs(q2) > p->max_angle) {
     return iwp_pid_f32_fault(s, IWP_PID_F32_FAULT_ANGLE_RANGE);
   }
-  if (s->primed) {
+  if (s->primed != 0u) {
     const float dt = p->period * (1.0f + (float)s->consecutive_faults);
-    if (iwp_pid_f32_fabs(q1 - s->q_prev[0]) > p->max_pendulum_speed * dt ||
-        iwp_pid_f32_fabs(q2 - s->q_prev[1]) > p->max_wheel_speed * dt) {
+    if ((iwp_pid_f32_fabs(q1 - s->q_prev[0]) > (p->max_pendulum_speed * dt)) ||
+        (iwp_pid_f32_fabs(q2 - s->q_prev[1]) > (p->max_wheel_speed * dt))) {
       return iwp_pid_f32_fault(s, IWP_PID_F32_FAULT_ENCODER_JUMP);
     }
     x[1] = iwp_pid_f32_velocity_estimate(q1, s->q_prev[0], s->dq_est[0], dt, s->lowpass_gain);
@@ -850,14 +875,16 @@ uint32_t iwp_pid_f32_step(iwp_pid_f32_state *s, float q1, float q2, float t,
   } else if (tau < -p->saturation) {
     out->tau = -p->saturation;
     status |= IWP_PID_F32_STATUS_SATURATED;
+  } else {
+    /* within the limits: out->tau = tau */
   }
   for (i = 0u; i < IWP_PID_F32_NUM_ADAPTIVE; ++i) {
     /* Conditional integration (beyond the paper, when p->conditional_integration = 1): tau falls as
      * the state grows, so freeze it while saturated high with a falling increment, or low with a
      * rising one. */
-    if (p->conditional_integration != 0u &&
-        ((tau > p->saturation && increment[i] < 0.0f) || (tau < -p->saturation
-            && increment[i] > 0.0f))) {
+    if ((p->conditional_integration != 0u) &&
+        (((tau > p->saturation) && (increment[i] < 0.0f)) ||
+         ((tau < -p->saturation) && (increment[i] > 0.0f)))) {
       increment[i] = 0.0f;
     }
     inc = increment[i];
@@ -1020,7 +1047,7 @@ uint32_t iwp_pid_f32_step_counts(iwp_pid_f32_state *s, int32_t pendulum_count,
     centred += (int32_t)p->pendulum_counts_per_rev;
   }
   centred += s->pendulum_window_low;
-  iwp_pid_f32_reference_phase_eq69(iwp_pid_f32_phase_angle(phase), p, &x[3]);
+  iwp_pid_f32_reference_phase_eq69(iwp_pid_f32_phase_angle(phase), s->ref_frequency_nco, p, &x[3]);
   x[0] = (float)centred * s->count_scale[0];
   for (i = 0u; i < IWP_PID_F32_NUM_STATE; ++i) {
     out->x[i] = x[i];
@@ -1041,14 +1068,16 @@ uint32_t iwp_pid_f32_step_counts(iwp_pid_f32_state *s, int32_t pendulum_count,
   } else if (tau < -p->saturation) {
     out->tau = -p->saturation;
     status |= IWP_PID_F32_STATUS_SATURATED;
+  } else {
+    /* within the limits: out->tau = tau */
   }
   for (i = 0u; i < IWP_PID_F32_NUM_ADAPTIVE; ++i) {
     /* Conditional integration (beyond the paper, when p->conditional_integration = 1): tau falls as
      * the state grows, so freeze it while saturated high with a falling increment, or low with a
      * rising one. */
-    if (p->conditional_integration != 0u &&
-        ((tau > p->saturation && increment[i] < 0.0f) || (tau < -p->saturation
-            && increment[i] > 0.0f))) {
+    if ((p->conditional_integration != 0u) &&
+        (((tau > p->saturation) && (increment[i] < 0.0f)) ||
+         ((tau < -p->saturation) && (increment[i] > 0.0f)))) {
       increment[i] = 0.0f;
     }
     inc = increment[i];

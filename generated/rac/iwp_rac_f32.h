@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   d3b25ecc9cce102e005d8628a3134c30830e94076f21d521cb3d155dcae307e4
+ *   4812a282363d2769535da4e2e98bc20979f08e14a90262065c9552333be71112
  */
 #ifndef IWP_RAC_F32_H
 #define IWP_RAC_F32_H
@@ -84,10 +84,10 @@
 extern "C" {
 #endif
 
-#define IWP_RAC_F32_NUM_STATE 6 /* x = [q1, q1', q2', qd, qd', qd''] */
-#define IWP_RAC_F32_NUM_REF 3 /* ref = [qd, qd', qd''] of (69) */
-#define IWP_RAC_F32_NUM_ENCODERS 2 /* encoder angles q1 (pendulum), q2 (wheel) */
-#define IWP_RAC_F32_NUM_ADAPTIVE 4 /* theta_hat1..theta_hat4 (60) */
+#define IWP_RAC_F32_NUM_STATE 6u /* x = [q1, q1', q2', qd, qd', qd''] */
+#define IWP_RAC_F32_NUM_REF 3u /* ref = [qd, qd', qd''] of (69) */
+#define IWP_RAC_F32_NUM_ENCODERS 2u /* encoder angles q1 (pendulum), q2 (wheel) */
+#define IWP_RAC_F32_NUM_ADAPTIVE 4u /* theta_hat1..theta_hat4 (60) */
 
 /* Status bits of every function returning uint32_t. */
 /* the output is the control law's value */
@@ -184,6 +184,9 @@ typedef struct {
   int32_t pendulum_window_low;
   /* the NCO's phase step per tick, round(omega T 2^32 / (2 pi)) in two's complement, from params */
   uint32_t ref_phase_increment;
+  /* the omega the NCO realises, 2 pi increment / (2^32 T) (rad/s), from params: qd' and qd'' of
+   * _step_counts use it */
+  float ref_frequency_nco;
   /* _step_counts' valid tick steps: 1 to tick_span (a longer step could be half a counter for some
    * encoder: FAULT_TICK), from params */
   uint32_t tick_span;
@@ -260,8 +263,9 @@ uint32_t iwp_rac_f32_step(iwp_rac_f32_state *s, float q1, float q2, float t,
  * never loses resolution. The increment is round(omega T 2^32 / (2 pi)) = 6835653 for the default
  * omega = 10 rad/s and T = 0.001 s (computed in float): the realised omega is 10.0000003573 rad/s,
  * an error of 3.57e-07 rad/s (0.0309 rad of phase per day against the configured omega; the
- * quantisation alone bounds it by pi / (2^32 T) = 7.31e-07 rad/s). The trajectory starts (phase 0)
- * at the first reading after _init or _reset. */
+ * quantisation alone bounds it by pi / (2^32 T) = 7.31e-07 rad/s). qd' and qd'' use the realised
+ * omega too (kept in the state, in float), so the three are the trajectory the phase actually
+ * follows. The trajectory starts (phase 0) at the first reading after _init or _reset. */
 uint32_t iwp_rac_f32_step_counts(iwp_rac_f32_state *s, int32_t pendulum_count, int32_t wheel_count,
     uint32_t tick, iwp_rac_f32_output *out);
 /* One period from the encoder angles and ref = [qd, qd', qd'']. */

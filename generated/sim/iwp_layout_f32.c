@@ -7,7 +7,7 @@
  * Config: configs/paper.toml
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Content sha256 (of everything below this comment):
- *   8951a40771a8f4605fc817b84ad83231d885a0bcf2a5772fab80f878b4cc1f65
+ *   48b0827383fdb7223b9655b9d74ed6ca1a4fc9ea9e1785e9dee0a0817f51f601
  */
 /* The layout of every struct of the f32 controllers, rendered from their specs: the
  * binding (simulation/binding.py) compares each row with the ctypes structure it builds from the
@@ -54,6 +54,7 @@ static const iwp_layout_field iwp_f32_layout_pid_fields[] = {
   IWP_FIELD("state", iwp_pid_f32_state, count_position),
   IWP_FIELD("state", iwp_pid_f32_state, pendulum_window_low),
   IWP_FIELD("state", iwp_pid_f32_state, ref_phase_increment),
+  IWP_FIELD("state", iwp_pid_f32_state, ref_frequency_nco),
   IWP_FIELD("state", iwp_pid_f32_state, tick_span),
   IWP_FIELD("state", iwp_pid_f32_state, ref_phase),
   IWP_FIELD("state", iwp_pid_f32_state, tick_prev),
@@ -107,6 +108,7 @@ static const iwp_layout_field iwp_f32_layout_model_based_fields[] = {
   IWP_FIELD("state", iwp_model_based_f32_state, count_position),
   IWP_FIELD("state", iwp_model_based_f32_state, pendulum_window_low),
   IWP_FIELD("state", iwp_model_based_f32_state, ref_phase_increment),
+  IWP_FIELD("state", iwp_model_based_f32_state, ref_frequency_nco),
   IWP_FIELD("state", iwp_model_based_f32_state, tick_span),
   IWP_FIELD("state", iwp_model_based_f32_state, ref_phase),
   IWP_FIELD("state", iwp_model_based_f32_state, tick_prev),
@@ -163,6 +165,7 @@ static const iwp_layout_field iwp_f32_layout_rac_fields[] = {
   IWP_FIELD("state", iwp_rac_f32_state, count_position),
   IWP_FIELD("state", iwp_rac_f32_state, pendulum_window_low),
   IWP_FIELD("state", iwp_rac_f32_state, ref_phase_increment),
+  IWP_FIELD("state", iwp_rac_f32_state, ref_frequency_nco),
   IWP_FIELD("state", iwp_rac_f32_state, tick_span),
   IWP_FIELD("state", iwp_rac_f32_state, ref_phase),
   IWP_FIELD("state", iwp_rac_f32_state, tick_prev),
@@ -220,6 +223,7 @@ static const iwp_layout_field iwp_f32_layout_nnc_fields[] = {
   IWP_FIELD("state", iwp_nnc_f32_state, count_position),
   IWP_FIELD("state", iwp_nnc_f32_state, pendulum_window_low),
   IWP_FIELD("state", iwp_nnc_f32_state, ref_phase_increment),
+  IWP_FIELD("state", iwp_nnc_f32_state, ref_frequency_nco),
   IWP_FIELD("state", iwp_nnc_f32_state, tick_span),
   IWP_FIELD("state", iwp_nnc_f32_state, ref_phase),
   IWP_FIELD("state", iwp_nnc_f32_state, tick_prev),

@@ -7,7 +7,7 @@
  * Config: configs/paper.toml
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Content sha256 (of everything below this comment):
- *   b6a228b02813f22566ff10475c50fae732af209dbc2288e87f3cd577a95717b2
+ *   2eb8f02a849dfe53aa46a57d34a4c17dc65b72e2eeadac9f808df45e7818153f
  */
 /* The layout of every struct of the f64 controllers, rendered from their specs: the
  * binding (simulation/binding.py) compares each row with the ctypes structure it builds from the
@@ -53,6 +53,7 @@ static const iwp_layout_field iwp_f64_layout_pid_fields[] = {
   IWP_FIELD("state", iwp_pid_f64_state, count_position),
   IWP_FIELD("state", iwp_pid_f64_state, pendulum_window_low),
   IWP_FIELD("state", iwp_pid_f64_state, ref_phase_increment),
+  IWP_FIELD("state", iwp_pid_f64_state, ref_frequency_nco),
   IWP_FIELD("state", iwp_pid_f64_state, tick_span),
   IWP_FIELD("state", iwp_pid_f64_state, ref_phase),
   IWP_FIELD("state", iwp_pid_f64_state, tick_prev),
@@ -106,6 +107,7 @@ static const iwp_layout_field iwp_f64_layout_model_based_fields[] = {
   IWP_FIELD("state", iwp_model_based_f64_state, count_position),
   IWP_FIELD("state", iwp_model_based_f64_state, pendulum_window_low),
   IWP_FIELD("state", iwp_model_based_f64_state, ref_phase_increment),
+  IWP_FIELD("state", iwp_model_based_f64_state, ref_frequency_nco),
   IWP_FIELD("state", iwp_model_based_f64_state, tick_span),
   IWP_FIELD("state", iwp_model_based_f64_state, ref_phase),
   IWP_FIELD("state", iwp_model_based_f64_state, tick_prev),
@@ -161,6 +163,7 @@ static const iwp_layout_field iwp_f64_layout_rac_fields[] = {
   IWP_FIELD("state", iwp_rac_f64_state, count_position),
   IWP_FIELD("state", iwp_rac_f64_state, pendulum_window_low),
   IWP_FIELD("state", iwp_rac_f64_state, ref_phase_increment),
+  IWP_FIELD("state", iwp_rac_f64_state, ref_frequency_nco),
   IWP_FIELD("state", iwp_rac_f64_state, tick_span),
   IWP_FIELD("state", iwp_rac_f64_state, ref_phase),
   IWP_FIELD("state", iwp_rac_f64_state, tick_prev),
@@ -217,6 +220,7 @@ static const iwp_layout_field iwp_f64_layout_nnc_fields[] = {
   IWP_FIELD("state", iwp_nnc_f64_state, count_position),
   IWP_FIELD("state", iwp_nnc_f64_state, pendulum_window_low),
   IWP_FIELD("state", iwp_nnc_f64_state, ref_phase_increment),
+  IWP_FIELD("state", iwp_nnc_f64_state, ref_frequency_nco),
   IWP_FIELD("state", iwp_nnc_f64_state, tick_span),
   IWP_FIELD("state", iwp_nnc_f64_state, ref_phase),
   IWP_FIELD("state", iwp_nnc_f64_state, tick_prev),
