@@ -78,8 +78,11 @@ class Kernel:
     doc: str
     inputs: tuple                       # ((C argument name, (sympy symbols...)), ...), "p" = params
     outputs: tuple                      # ((C argument name, (sympy exprs...)), ...)
-    inline: bool = False                # `static inline`: called by all three step functions, and
-                                        # gcc -O2 inlines a static function with three callers only so
+    inline: bool = False                # `static inline` (the plant's header kernels)
+    # `static IWP_INLINE` (always_inline under gcc): the step kernel and the references, one call in
+    # each of the four step functions, which gcc -O2 would not inline; inlined, a step is one
+    # function like hand-written C (no call, no results through pointers, one stack frame)
+    force_inline: bool = False
 
 
 @dataclass(frozen=True)
@@ -234,12 +237,12 @@ def common_kernels():
     return (
         Kernel("reference_eq69", "(69)", "qd, qd', qd'' of the desired trajectory at time t",
                (("t", (t,)), ("p", (reference.amplitude, reference.frequency, reference.offset))),
-               (("ref", tuple(reference.eq69_reference())),)),
+               (("ref", tuple(reference.eq69_reference())),), force_inline=True),
         Kernel("reference_phase_eq69", "(69)",
                "qd, qd', qd'' at the phase phi of the tick NCO, with omega the NCO's realised frequency",
                (("phase", (reference.phase,)), ("omega", (reference.frequency,)),
                 ("p", (reference.amplitude, reference.offset))),
-               (("ref", tuple(reference.eq69_reference_of_phase())),)),
+               (("ref", tuple(reference.eq69_reference_of_phase())),), force_inline=True),
         Kernel("nco_frequency", "(69)", "the omega the tick NCO realises with its phase step n per period T",
                (("phase_step", (reference.phase_step,)), ("p", (measurement.period,))),
                (("omega", (reference.nco_realised_frequency(),)),)),
@@ -282,7 +285,7 @@ def step_kernel(name, doc, *parts):
             outputs.append((arg, tuple(exprs)))
     equations = ", ".join(dict.fromkeys(e.strip() for part in parts for e in part.equations.split(",")))
     return Kernel(name, equations, doc, tuple((a, tuple(v)) for a, v in inputs.items()), tuple(outputs),
-                  inline=True)
+                  force_inline=True)
 
 
 def _kernel_args(kernel):

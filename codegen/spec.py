@@ -63,9 +63,10 @@ FAULT_CONTRACT = {
               "and swaps in new parameters between steps, keeping the estimator and the adaptive "
               "states; on FAULT_BAD_PARAMS the state is left as it was.",
     # the state fields a successful _set_params may change: the params and what is derived from
-    # them (the low-pass gain; _step_counts' rad per count, q1 window, NCO step and its omega)
+    # them (the low-pass gain; _step_counts' rad per count, q1 window, NCO step and its omega, tick
+    # span)
     "set_params_moves": ["params", "lowpass_gain", "count_scale", "pendulum_window_low", "ref_phase_increment",
-                         "ref_frequency_nco"],
+                         "ref_frequency_nco", "tick_span"],
 }
 
 
@@ -137,6 +138,8 @@ def state_layout(c, compensated):
                       "round(omega T 2^32 / (2 pi)) in two's complement, from params"),
                _field("ref_frequency_nco", "real", "the omega the NCO realises, 2 pi increment / (2^32 T) "
                       "(rad/s), from params: qd' and qd'' of _step_counts use it"),
+               _field("tick_span", "uint32_t", "_step_counts' valid tick steps: 1 to tick_span (a longer step "
+                      "could be half a counter for some encoder: FAULT_TICK), from params"),
                _field("ref_phase", "uint32_t", "the NCO's phase at the last committed tick (2^32 is one "
                       "cycle of (69), so it wraps exactly)"),
                _field("tick_prev", "uint32_t", "the last committed tick (_step_counts)"),
@@ -171,7 +174,8 @@ def _kernel(k):
     outputs = args(k.outputs, True)
     returns = len(outputs) == 1 and outputs[0]["kind"] == "scalar"
     return {"name": k.name, "equations": k.equations, "doc": k.doc, "inputs": args(k.inputs, False),
-            "outputs": outputs, "returns": outputs[0]["name"] if returns else None, "inline": k.inline}
+            "outputs": outputs, "returns": outputs[0]["name"] if returns else None,
+            "inline": bool(k.inline or k.force_inline)}
 
 
 def _projection(projection):

@@ -90,7 +90,9 @@ def test_the_fuzzer_finds_a_planted_bug(tmp_path):
     code, err = driver.fuzz(exe, _contract("iwp_rac_f64"), 60, build=tmp_path / "build",
                             tolerate=tuple(driver.known_open()), extra=("-seed=1",))
     assert code != 0
-    assert "contract violation [contract]" in err and "exceeds the saturation" in err
+    # the first input to reach it may be a plain run ([contract]) or one that edited a parameter
+    # first ([C4]): which comes first depends on libFuzzer's timing, not on the bug
+    assert re.search(r"contract violation \[(contract|C4)\]", err) and "exceeds the saturation" in err
 
 
 @pytest.mark.parametrize("prefix", TARGETS)

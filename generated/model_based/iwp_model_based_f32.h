@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   e80eda91ceb088239ac6959e6aaf499c82ce778dfe36dea4410a34ed4bb238a8
+ *   d683deb1892ff5ff9ee9bdcb3e4078465f1f7721faa1360c36cc183cd700d347
  */
 #ifndef IWP_MODEL_BASED_F32_H
 #define IWP_MODEL_BASED_F32_H
@@ -179,6 +179,9 @@ typedef struct {
   /* the omega the NCO realises, 2 pi increment / (2^32 T) (rad/s), from params: qd' and qd'' of
    * _step_counts use it */
   float ref_frequency_nco;
+  /* _step_counts' valid tick steps: 1 to tick_span (a longer step could be half a counter for some
+   * encoder: FAULT_TICK), from params */
+  uint32_t tick_span;
   /* the NCO's phase at the last committed tick (2^32 is one cycle of (69), so it wraps exactly) */
   uint32_t ref_phase;
   /* the last committed tick (_step_counts) */

@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   686bdea4aaf34669cd68fcb836d6934d00aa323f589f783d4836a53787905959
+ *   bfe92662de2b363f3928e141601209a15bad4f8b0d05f9387c8dfcbbc0cbf9b3
  */
 #ifndef IWP_MODEL_BASED_F64_H
 #define IWP_MODEL_BASED_F64_H
@@ -179,6 +179,9 @@ typedef struct {
   /* the omega the NCO realises, 2 pi increment / (2^32 T) (rad/s), from params: qd' and qd'' of
    * _step_counts use it */
   double ref_frequency_nco;
+  /* _step_counts' valid tick steps: 1 to tick_span (a longer step could be half a counter for some
+   * encoder: FAULT_TICK), from params */
+  uint32_t tick_span;
   /* the NCO's phase at the last committed tick (2^32 is one cycle of (69), so it wraps exactly) */
   uint32_t ref_phase;
   /* the last committed tick (_step_counts) */

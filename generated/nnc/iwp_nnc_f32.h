@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   ab37c341040048f5a652476bb33d70057b1e58b57cda22d95d106d84f4479f86
+ *   54f9cece491376122815bf30e0b1a1ca4075efbaa04c3574fadb95a7a37f622e
  */
 #ifndef IWP_NNC_F32_H
 #define IWP_NNC_F32_H
@@ -191,6 +191,9 @@ typedef struct {
   /* the omega the NCO realises, 2 pi increment / (2^32 T) (rad/s), from params: qd' and qd'' of
    * _step_counts use it */
   float ref_frequency_nco;
+  /* _step_counts' valid tick steps: 1 to tick_span (a longer step could be half a counter for some
+   * encoder: FAULT_TICK), from params */
+  uint32_t tick_span;
   /* the NCO's phase at the last committed tick (2^32 is one cycle of (69), so it wraps exactly) */
   uint32_t ref_phase;
   /* the last committed tick (_step_counts) */

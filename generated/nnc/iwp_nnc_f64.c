@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   fde34d6dfe7b1b77fbf412f6e5469006efdcb5e85029b696da98e35d556be725
+ *   d77c1500a1edc3a513f25a91068f7272b4d4aca8d71182195aba4180fb637b2f
  */
 #include "iwp_nnc_f64.h"
 
@@ -72,9 +72,13 @@ static double iwp_nnc_f64_fabs(double v)
 /* x = k pi/2 + (hi + lo) for |x| <= 1647098.1510680404; returns k mod 4. Every k * piece but the
  *   last
  * is exact (the pieces have 33 bits, |k| < 2^20); the sums are exact two-sums. */
-static uint32_t iwp_nnc_f64_trig_reduce(double x, double *hi, double *lo)
+static IWP_INLINE uint32_t iwp_nnc_f64_trig_reduce(double x, double *hi, double *lo)
 {
-  double kf = ((x * 0x1.45f306dc9c883p-1) + 0x1.8p+52) - 0x1.8p+52;
+  /* t = shifter + k exactly, with k in its low mantissa bits (an integer there for any x, so an
+   * argument outside the range reduces to garbage, selected away, without a float-to-int
+   * conversion out of range) */
+  double t = (x * 0x1.45f306dc9c883p-1) + 0x1.8p+52;
+  double kf = t - 0x1.8p+52;
   double h = x - (kf * 0x1.921fb544p+0); /* exact (Sterbenz) */
   double l = 0.0;
   double p;
@@ -98,11 +102,11 @@ static uint32_t iwp_nnc_f64_trig_reduce(double x, double *hi, double *lo)
   s = h + l;
   *lo = l - (s - h);
   *hi = s;
-  return (uint32_t)(int32_t)kf & 3u;
+  return (uint32_t)(iwp_nnc_f64_bits(t) & 0x3ull);
 }
 
 /* sin(hi + lo) for |hi| <= pi/4 */
-static double iwp_nnc_f64_sin_kernel(double hi, double lo)
+static IWP_INLINE double iwp_nnc_f64_sin_kernel(double hi, double lo)
 {
   double z = hi * hi;
   double tail = (hi * z) * (-0x1.5555555555555p-3 + (z * (0x1.111111111111p-7 + (z *
@@ -112,7 +116,7 @@ static double iwp_nnc_f64_sin_kernel(double hi, double lo)
 }
 
 /* cos(hi + lo) for |hi| <= pi/4; hi^2 = z + e exactly (Dekker's product, no FMA needed) */
-static double iwp_nnc_f64_cos_kernel(double hi, double lo)
+static IWP_INLINE double iwp_nnc_f64_cos_kernel(double hi, double lo)
 {
   double c = 0x1.0000002p+27 * hi;
   double a1 = c - (c - hi);
@@ -128,39 +132,36 @@ static double iwp_nnc_f64_cos_kernel(double hi, double lo)
   return t + ((te - (0x1.0p-1 * e)) + (tail - (hi * lo)));
 }
 
-static double iwp_nnc_f64_sin(double x)
+/* sin and cos reduce unconditionally and pick the kernel and the special cases by selects: once
+ * inlined, a sin and a cos of the same argument (the reference (69)) share one reduction and one
+ * evaluation of each kernel (gcc's CSE), instead of two calls of each. */
+static IWP_INLINE double iwp_nnc_f64_sin(double x)
 {
   double hi;
   double lo;
-  double r;
-  uint32_t q;
-  uint64_t ba = iwp_nnc_f64_bits(x) & 0x7fffffffffffffffull;
-  if (ba > iwp_nnc_f64_bits(0x1.921fa26ac6525p+20)) {
-    r = iwp_nnc_f64_from_bits(0x7ff8000000000000ull); /* NaN, Inf or outside the exact range */
-  } else if (ba < 0x3e30000000000000ull) {
-    r = x; /* sin x rounds to x (and -0 stays -0) */
-  } else {
-    q = iwp_nnc_f64_trig_reduce(x, &hi, &lo);
-    r = ((q & 1u) == 0u) ? iwp_nnc_f64_sin_kernel(hi, lo) : iwp_nnc_f64_cos_kernel(hi, lo);
-    r = ((q & 2u) == 0u) ? r : -r;
-  }
-  return r;
+  const uint64_t ba = iwp_nnc_f64_bits(x) & 0x7fffffffffffffffull;
+  const uint64_t range = iwp_nnc_f64_bits(0x1.921fa26ac6525p+20); /* NaN, Inf and beyond: NaN */
+  const uint32_t q = iwp_nnc_f64_trig_reduce(x, &hi, &lo);
+  const double ks = iwp_nnc_f64_sin_kernel(hi, lo);
+  const double kc = iwp_nnc_f64_cos_kernel(hi, lo);
+  double r = ((q & 1u) == 0u) ? ks : kc;
+  r = ((q & 2u) == 0u) ? r : -r;
+  r = (ba < 0x3e30000000000000ull) ? x : r; /* sin x rounds to x (and -0 stays -0) */
+  return (ba > range) ? iwp_nnc_f64_from_bits(0x7ff8000000000000ull) : r;
 }
 
-static double iwp_nnc_f64_cos(double x)
+static IWP_INLINE double iwp_nnc_f64_cos(double x)
 {
   double hi;
   double lo;
-  double r;
-  uint32_t q;
-  if ((iwp_nnc_f64_bits(x) & 0x7fffffffffffffffull) > iwp_nnc_f64_bits(0x1.921fa26ac6525p+20)) {
-    r = iwp_nnc_f64_from_bits(0x7ff8000000000000ull);
-  } else {
-    q = iwp_nnc_f64_trig_reduce(x, &hi, &lo) + 1u; /* cos x = sin(x + pi/2) */
-    r = ((q & 1u) == 0u) ? iwp_nnc_f64_sin_kernel(hi, lo) : iwp_nnc_f64_cos_kernel(hi, lo);
-    r = ((q & 2u) == 0u) ? r : -r;
-  }
-  return r;
+  const uint64_t ba = iwp_nnc_f64_bits(x) & 0x7fffffffffffffffull;
+  const uint64_t range = iwp_nnc_f64_bits(0x1.921fa26ac6525p+20);
+  const uint32_t q = iwp_nnc_f64_trig_reduce(x, &hi, &lo);
+  const double ks = iwp_nnc_f64_sin_kernel(hi, lo);
+  const double kc = iwp_nnc_f64_cos_kernel(hi, lo);
+  double r = ((q & 1u) == 0u) ? kc : ks; /* cos x = sin(x + pi/2) */
+  r = (((q + 1u) & 2u) == 0u) ? r : -r;
+  return (ba > range) ? iwp_nnc_f64_from_bits(0x7ff8000000000000ull) : r;
 }
 
 /* e^x = result + *lo (a double-word) for x in [-746.0, 710.0], no NaN: x = k ln2 + r,
@@ -266,7 +267,7 @@ static IWP_INLINE double iwp_nnc_f64_tanh(double x)
  *   ref[2] = -ref_amplitude*ref_frequency*ref_frequency*sin(ref_frequency*t)
  * 18 CasADi instructions after common-subexpression elimination.
  */
-static void iwp_nnc_f64_reference_eq69(double t, const iwp_nnc_f64_params *p,
+static IWP_INLINE void iwp_nnc_f64_reference_eq69(double t, const iwp_nnc_f64_params *p,
     double ref[IWP_NNC_F64_NUM_REF])
 {
   double w[6];
@@ -296,7 +297,7 @@ static void iwp_nnc_f64_reference_eq69(double t, const iwp_nnc_f64_params *p,
  *   ref[2] = -omega*omega*ref_amplitude*sin(phase)
  * 17 CasADi instructions after common-subexpression elimination.
  */
-static void iwp_nnc_f64_reference_phase_eq69(double phase, double omega,
+static IWP_INLINE void iwp_nnc_f64_reference_phase_eq69(double phase, double omega,
     const iwp_nnc_f64_params *p, double ref[IWP_NNC_F64_NUM_REF])
 {
   double w[5];
@@ -576,7 +577,7 @@ static void iwp_nnc_f64_activation_eq40(const double x[IWP_NNC_F64_NUM_STATE],
  *   where a = [w_hat1, w_hat2, w_hat3, w_hat4, w_hat5, w_hat6, w_hat7, w_hat8, w_hat9, w_hat10]
  * 160 CasADi instructions after common-subexpression elimination.
  */
-static inline void iwp_nnc_f64_control_eq39(const double x[IWP_NNC_F64_NUM_STATE],
+static IWP_INLINE void iwp_nnc_f64_control_eq39(const double x[IWP_NNC_F64_NUM_STATE],
     const iwp_nnc_f64_params *p, const double sigma[IWP_NNC_F64_NUM_NEURONS],
     const double a[IWP_NNC_F64_NUM_ADAPTIVE], double *y, double *dy, double *s, double *tau,
     double increment[IWP_NNC_F64_NUM_ADAPTIVE])
@@ -906,14 +907,29 @@ static void iwp_nnc_f64_restart(iwp_nnc_f64_state *s)
   }
 }
 
+/* 1 when a step over ticks periods could be half the counter for some encoder: then a wrapped
+ * and an unwrapped reading cannot be told apart. */
+static int iwp_nnc_f64_tick_ambiguous(const iwp_nnc_f64_state *s, uint32_t ticks)
+{
+  const iwp_nnc_f64_params *p = &s->params;
+  const double dt = p->period * (double)ticks;
+  const uint32_t half_count = 0x80000000u >> (32u - p->counter_bits);
+  const double half = (double)half_count;
+  return (((p->max_pendulum_speed * dt) >= (half * s->count_scale[0])) ||
+      ((p->max_wheel_speed * dt) >= (half * s->count_scale[1]))) ? 1 : 0;
+}
+
 /* What _step_counts derives from the parameters: rad per count, the window of q1, the NCO step
- * and the omega it realises. */
+ * and the omega it realises, the longest tick step. */
 static void iwp_nnc_f64_count_setup(iwp_nnc_f64_state *s)
 {
   const iwp_nnc_f64_params *p = &s->params;
   double low;
   double scaled;
   int32_t n;
+  uint32_t valid = 0u;
+  uint32_t ambiguous = 0xffffffffu;
+  uint32_t middle;
   s->count_scale[0] = 6.2831853071795862 / (double)p->pendulum_counts_per_rev;
   s->count_scale[1] = 6.2831853071795862 / (double)p->wheel_counts_per_rev;
   /* ceil((b - pi) / scale): |b| <= 2 pi keeps it within +-1.5 counts per revolution */
@@ -932,6 +948,22 @@ static void iwp_nnc_f64_count_setup(iwp_nnc_f64_state *s)
   }
   s->ref_phase_increment = (uint32_t)n;
   s->ref_frequency_nco = iwp_nnc_f64_nco_frequency((double)n, p);
+  /* tick_span: the most ticks of one unambiguous step. The step's test grows with ticks, so
+   * bisect for the first ambiguous count (none below 2^32: every nonzero step is valid) once
+   * here instead of testing every step. */
+  if (iwp_nnc_f64_tick_ambiguous(s, ambiguous) == 0) {
+    valid = ambiguous;
+  } else {
+    while ((ambiguous - valid) > 1u) {
+      middle = valid + ((ambiguous - valid) / 2u);
+      if (iwp_nnc_f64_tick_ambiguous(s, middle) != 0) {
+        ambiguous = middle;
+      } else {
+        valid = middle;
+      }
+    }
+  }
+  s->tick_span = valid;
 }
 
 uint32_t iwp_nnc_f64_init(iwp_nnc_f64_state *s, const iwp_nnc_f64_params *p)
@@ -992,11 +1024,17 @@ uint32_t iwp_nnc_f64_step_full(iwp_nnc_f64_state *s, const double full[IWP_NNC_F
   double tau;
   uint32_t status = IWP_NNC_F64_STATUS_OK;
   uint32_t i;
+  double inc;
   double estimate[IWP_NNC_F64_NUM_ADAPTIVE];
-  double increment[IWP_NNC_F64_NUM_ADAPTIVE];
-  double next[IWP_NNC_F64_NUM_ADAPTIVE];
   double z[IWP_NNC_F64_NUM_NEURONS];
   double sigma[IWP_NNC_F64_NUM_NEURONS];
+  /* the stack a firmware step may use is small: arrays share storage where one is dead before
+   * the other is written */
+  /* the law reads all of sigma before it writes increment (checked at generation) */
+  double *const increment = z;
+  /* the new estimates overwrite the old ones, which the law has read, and each compensation its
+   * increment, read just before */
+  double *const next = estimate;
   x[0] = full[0];
   x[1] = full[1];
   x[2] = full[2];
@@ -1041,9 +1079,10 @@ uint32_t iwp_nnc_f64_step_full(iwp_nnc_f64_state *s, const double full[IWP_NNC_F
     /* within the limits: out->tau = tau */
   }
   for (i = 0u; i < IWP_NNC_F64_NUM_ADAPTIVE; ++i) {
+    inc = increment[i];
     next[i] = s->adaptive[i];
-    next[i] += increment[i];
-    if (!iwp_nnc_f64_finite(increment[i]) || !iwp_nnc_f64_finite(next[i])) {
+    next[i] += inc;
+    if (!iwp_nnc_f64_finite(next[i])) {
       out->tau = 0.0;
       return (IWP_NNC_F64_FAULT_NONFINITE_OUTPUT);
     }
@@ -1063,11 +1102,17 @@ uint32_t iwp_nnc_f64_step_reference(iwp_nnc_f64_state *s, double q1, double q2,
   double tau;
   uint32_t status = IWP_NNC_F64_STATUS_OK;
   uint32_t i;
+  double inc;
   double estimate[IWP_NNC_F64_NUM_ADAPTIVE];
-  double increment[IWP_NNC_F64_NUM_ADAPTIVE];
-  double next[IWP_NNC_F64_NUM_ADAPTIVE];
   double z[IWP_NNC_F64_NUM_NEURONS];
   double sigma[IWP_NNC_F64_NUM_NEURONS];
+  /* the stack a firmware step may use is small: arrays share storage where one is dead before
+   * the other is written */
+  /* the law reads all of sigma before it writes increment (checked at generation) */
+  double *const increment = z;
+  /* the new estimates overwrite the old ones, which the law has read, and each compensation its
+   * increment, read just before */
+  double *const next = estimate;
   x[0] = q1;
   x[1] = s->dq_est[0];
   x[2] = s->dq_est[1];
@@ -1138,9 +1183,10 @@ uint32_t iwp_nnc_f64_step_reference(iwp_nnc_f64_state *s, double q1, double q2,
     /* within the limits: out->tau = tau */
   }
   for (i = 0u; i < IWP_NNC_F64_NUM_ADAPTIVE; ++i) {
+    inc = increment[i];
     next[i] = s->adaptive[i];
-    next[i] += increment[i];
-    if (!iwp_nnc_f64_finite(increment[i]) || !iwp_nnc_f64_finite(next[i])) {
+    next[i] += inc;
+    if (!iwp_nnc_f64_finite(next[i])) {
       out->tau = 0.0;
       return iwp_nnc_f64_fault(s, IWP_NNC_F64_FAULT_NONFINITE_OUTPUT);
     }
@@ -1171,11 +1217,17 @@ uint32_t iwp_nnc_f64_step(iwp_nnc_f64_state *s, double q1, double q2, double t,
   double tau;
   uint32_t status = IWP_NNC_F64_STATUS_OK;
   uint32_t i;
+  double inc;
   double estimate[IWP_NNC_F64_NUM_ADAPTIVE];
-  double increment[IWP_NNC_F64_NUM_ADAPTIVE];
-  double next[IWP_NNC_F64_NUM_ADAPTIVE];
   double z[IWP_NNC_F64_NUM_NEURONS];
   double sigma[IWP_NNC_F64_NUM_NEURONS];
+  /* the stack a firmware step may use is small: arrays share storage where one is dead before
+   * the other is written */
+  /* the law reads all of sigma before it writes increment (checked at generation) */
+  double *const increment = z;
+  /* the new estimates overwrite the old ones, which the law has read, and each compensation its
+   * increment, read just before */
+  double *const next = estimate;
   x[0] = q1;
   x[1] = s->dq_est[0];
   x[2] = s->dq_est[1];
@@ -1244,9 +1296,10 @@ uint32_t iwp_nnc_f64_step(iwp_nnc_f64_state *s, double q1, double q2, double t,
     /* within the limits: out->tau = tau */
   }
   for (i = 0u; i < IWP_NNC_F64_NUM_ADAPTIVE; ++i) {
+    inc = increment[i];
     next[i] = s->adaptive[i];
-    next[i] += increment[i];
-    if (!iwp_nnc_f64_finite(increment[i]) || !iwp_nnc_f64_finite(next[i])) {
+    next[i] += inc;
+    if (!iwp_nnc_f64_finite(next[i])) {
       out->tau = 0.0;
       return iwp_nnc_f64_fault(s, IWP_NNC_F64_FAULT_NONFINITE_OUTPUT);
     }
@@ -1326,22 +1379,24 @@ uint32_t iwp_nnc_f64_step_counts(iwp_nnc_f64_state *s, int32_t pendulum_count,
   double tau;
   uint32_t status = IWP_NNC_F64_STATUS_OK;
   uint32_t i;
-  const uint32_t counts[IWP_NNC_F64_NUM_ENCODERS] = {p->pendulum_counts_per_rev,
-      p->wheel_counts_per_rev};
-  uint32_t raw[IWP_NNC_F64_NUM_ENCODERS];
+  /* per encoder i (0 the pendulum, 1 the wheel): raw counts, counts per revolution, max speed by
+   * selects, not local arrays (stack) */
   uint32_t position[IWP_NNC_F64_NUM_ENCODERS] = {s->count_position[0], s->count_position[1]};
-  double v[IWP_NNC_F64_NUM_ENCODERS];
-  double max_speed[IWP_NNC_F64_NUM_ENCODERS];
   double dt = 0.0;
   uint32_t ticks = 0u;
-  uint32_t half;
   uint32_t phase = 0u;
   int32_t centred;
+  double inc;
   double estimate[IWP_NNC_F64_NUM_ADAPTIVE];
-  double increment[IWP_NNC_F64_NUM_ADAPTIVE];
-  double next[IWP_NNC_F64_NUM_ADAPTIVE];
   double z[IWP_NNC_F64_NUM_NEURONS];
   double sigma[IWP_NNC_F64_NUM_NEURONS];
+  /* the stack a firmware step may use is small: arrays share storage where one is dead before
+   * the other is written */
+  /* the law reads all of sigma before it writes increment (checked at generation) */
+  double *const increment = z;
+  /* the new estimates overwrite the old ones, which the law has read, and each compensation its
+   * increment, read just before */
+  double *const next = estimate;
   /* the angles, velocities and reference come from the counts once they pass the checks */
   for (i = 0u; i < IWP_NNC_F64_NUM_STATE; ++i) {
     x[i] = 0.0;
@@ -1357,38 +1412,35 @@ uint32_t iwp_nnc_f64_step_counts(iwp_nnc_f64_state *s, int32_t pendulum_count,
   if (!s->initialised) {
     return IWP_NNC_F64_FAULT_NOT_INITIALISED;
   }
-  raw[0] = (uint32_t)pendulum_count;
-  raw[1] = (uint32_t)wheel_count;
-  max_speed[0] = p->max_pendulum_speed;
-  max_speed[1] = p->max_wheel_speed;
-  for (i = 0u; i < IWP_NNC_F64_NUM_ENCODERS; ++i) {
-    v[i] = s->dq_est[i];
-  }
+  /* the velocity estimates, x[1] and x[2], as committed until the counts move them */
+  x[1] = s->dq_est[0];
+  x[2] = s->dq_est[1];
   if (!s->counts_primed) {
     /* the first reading: angles from the zero count (the wheel's own zero is irrelevant) */
-    position[0] = iwp_nnc_f64_wrap_position(0u,
-        iwp_nnc_f64_count_step(raw[0], (uint32_t)p->pendulum_zero_count, p->counter_bits),
-            counts[0]);
-    position[1] = iwp_nnc_f64_wrap_position(0u, iwp_nnc_f64_count_step(raw[1], 0u,
-        p->counter_bits), counts[1]);
+    position[0] = iwp_nnc_f64_wrap_position(0u, iwp_nnc_f64_count_step((uint32_t)pendulum_count,
+        (uint32_t)p->pendulum_zero_count, p->counter_bits), p->pendulum_counts_per_rev);
+    position[1] = iwp_nnc_f64_wrap_position(0u, iwp_nnc_f64_count_step((uint32_t)wheel_count, 0u,
+        p->counter_bits),
+        p->wheel_counts_per_rev);
   } else {
     ticks = tick - s->tick_prev;
-    /* a step that could be half the counter is ambiguous: wrapped or not cannot be told */
+    /* no advance, or a step that could be half the counter (ambiguous: wrapped or not cannot be
+     * told; tick_span from _count_setup): ticks - 1 wraps for 0 */
     dt = p->period * (double)ticks;
-    half = 0x80000000u >> (32u - p->counter_bits);
-    for (i = 0u; i < IWP_NNC_F64_NUM_ENCODERS; ++i) {
-      if ((ticks == 0u) || ((max_speed[i] * dt) >= ((double)half * s->count_scale[i]))) {
-        status = IWP_NNC_F64_FAULT_TICK;
-      }
+    if ((ticks - 1u) >= s->tick_span) {
+      status = IWP_NNC_F64_FAULT_TICK;
     }
     for (i = 0u; (i < IWP_NNC_F64_NUM_ENCODERS) && (status == IWP_NNC_F64_STATUS_OK); ++i) {
-      int32_t d = iwp_nnc_f64_count_step(raw[i], s->count_prev[i], p->counter_bits);
-      double moved = (double)d * s->count_scale[i];
-      if (iwp_nnc_f64_fabs(moved) > (max_speed[i] * dt)) {
+      const uint32_t raw = (i == 0u) ? (uint32_t)pendulum_count : (uint32_t)wheel_count;
+      const double max_speed = (i == 0u) ? p->max_pendulum_speed : p->max_wheel_speed;
+      const int32_t d = iwp_nnc_f64_count_step(raw, s->count_prev[i], p->counter_bits);
+      const double moved = (double)d * s->count_scale[i];
+      if (iwp_nnc_f64_fabs(moved) > (max_speed * dt)) {
         status = IWP_NNC_F64_FAULT_ENCODER_JUMP;
       } else {
-        position[i] = iwp_nnc_f64_wrap_position(s->count_position[i], d, counts[i]);
-        v[i] = iwp_nnc_f64_velocity_estimate(moved, 0.0, s->dq_est[i], dt, s->lowpass_gain);
+        position[i] = iwp_nnc_f64_wrap_position(s->count_position[i], d,
+            (i == 0u) ? p->pendulum_counts_per_rev : p->wheel_counts_per_rev);
+        x[1u + i] = iwp_nnc_f64_velocity_estimate(moved, 0.0, s->dq_est[i], dt, s->lowpass_gain);
       }
     }
     phase = s->ref_phase + (s->ref_phase_increment * ticks);
@@ -1398,22 +1450,19 @@ uint32_t iwp_nnc_f64_step_counts(iwp_nnc_f64_state *s, int32_t pendulum_count,
   }
   /* q1 in the window [b - pi, b + pi) of counts_per_rev counts from pendulum_window_low */
   centred = (int32_t)position[0] - s->pendulum_window_low;
-  centred %= (int32_t)counts[0];
+  centred %= (int32_t)p->pendulum_counts_per_rev;
   if (centred < 0) {
-    centred += (int32_t)counts[0];
+    centred += (int32_t)p->pendulum_counts_per_rev;
   }
   centred += s->pendulum_window_low;
   iwp_nnc_f64_reference_phase_eq69(iwp_nnc_f64_phase_angle(phase), s->ref_frequency_nco, p, &x[3]);
   x[0] = (double)centred * s->count_scale[0];
-  x[1] = v[0];
-  x[2] = v[1];
   for (i = 0u; i < IWP_NNC_F64_NUM_STATE; ++i) {
     out->x[i] = x[i];
   }
-  if (!iwp_nnc_f64_finite(x[0]) || !iwp_nnc_f64_finite(x[1]) || !iwp_nnc_f64_finite(x[2]) ||
-      !iwp_nnc_f64_finite(x[3]) || !iwp_nnc_f64_finite(x[4]) || !iwp_nnc_f64_finite(x[5])) {
-    return IWP_NNC_F64_FAULT_NONFINITE_INPUT;
-  }
+  /* x is finite without a check: counts times count_scale; velocities from committed finite
+   * estimates and steps bounded by max speed x dt; (69) of a phase in [-pi, pi) with validated
+   * parameters */
   iwp_nnc_f64_adaptive(s, estimate);
   iwp_nnc_f64_activation_eq40(x, p, z);
   /* libm's tanh: in double the portable one costs more on x86-64 (SSE2 has no 64-bit
@@ -1437,17 +1486,19 @@ uint32_t iwp_nnc_f64_step_counts(iwp_nnc_f64_state *s, int32_t pendulum_count,
     /* within the limits: out->tau = tau */
   }
   for (i = 0u; i < IWP_NNC_F64_NUM_ADAPTIVE; ++i) {
+    inc = increment[i];
     next[i] = s->adaptive[i];
-    next[i] += increment[i];
-    if (!iwp_nnc_f64_finite(increment[i]) || !iwp_nnc_f64_finite(next[i])) {
+    next[i] += inc;
+    if (!iwp_nnc_f64_finite(next[i])) {
       out->tau = 0.0;
       return (IWP_NNC_F64_FAULT_NONFINITE_OUTPUT);
     }
   }
+  s->count_prev[0] = (uint32_t)pendulum_count;
+  s->count_prev[1] = (uint32_t)wheel_count;
   for (i = 0u; i < IWP_NNC_F64_NUM_ENCODERS; ++i) {
-    s->count_prev[i] = raw[i];
     s->count_position[i] = position[i];
-    s->dq_est[i] = v[i];
+    s->dq_est[i] = x[1u + i];
   }
   s->q_prev[0] = x[0];
   s->q_prev[1] = (double)position[1] * s->count_scale[1];

@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   bf1b3ca0b80f57af641f33ccccd358028527e5eb66c160f722a44beae577edc3
+ *   b20136c8293f7dfaed75da7f83a1c1407f119fb26d54614d8c56dc108b2fcb3c
  */
 #include "iwp_pid_f32.h"
 
@@ -68,9 +68,13 @@ static float iwp_pid_f32_fabs(float v)
 
 /* x = k pi/2 + (hi + lo) for |x| <= 1607.3173828125; returns k mod 4. Every k * piece but the last
  * is exact (the pieces have 14 bits, |k| < 2^10); the sums are exact two-sums. */
-static uint32_t iwp_pid_f32_trig_reduce(float x, float *hi, float *lo)
+static IWP_INLINE uint32_t iwp_pid_f32_trig_reduce(float x, float *hi, float *lo)
 {
-  float kf = ((x * 0x1.45f306p-1f) + 0x1.8p+23f) - 0x1.8p+23f;
+  /* t = shifter + k exactly, with k in its low mantissa bits (an integer there for any x, so an
+   * argument outside the range reduces to garbage, selected away, without a float-to-int
+   * conversion out of range) */
+  float t = (x * 0x1.45f306p-1f) + 0x1.8p+23f;
+  float kf = t - 0x1.8p+23f;
   float h = x - (kf * 0x1.922p+0f); /* exact (Sterbenz) */
   float l = 0.0f;
   float p;
@@ -94,11 +98,11 @@ static uint32_t iwp_pid_f32_trig_reduce(float x, float *hi, float *lo)
   s = h + l;
   *lo = l - (s - h);
   *hi = s;
-  return (uint32_t)(int32_t)kf & 3u;
+  return (uint32_t)(iwp_pid_f32_bits(t) & 0x3u);
 }
 
 /* sin(hi + lo) for |hi| <= pi/4 */
-static float iwp_pid_f32_sin_kernel(float hi, float lo)
+static IWP_INLINE float iwp_pid_f32_sin_kernel(float hi, float lo)
 {
   float z = hi * hi;
   float tail = (hi * z) * (-0x1.555556p-3f + (z * (0x1.11110ep-7f + (z * (-0x1.a013a2p-13f + (z *
@@ -107,7 +111,7 @@ static float iwp_pid_f32_sin_kernel(float hi, float lo)
 }
 
 /* cos(hi + lo) for |hi| <= pi/4; hi^2 = z + e exactly (Dekker's product, no FMA needed) */
-static float iwp_pid_f32_cos_kernel(float hi, float lo)
+static IWP_INLINE float iwp_pid_f32_cos_kernel(float hi, float lo)
 {
   float c = 0x1.001p+12f * hi;
   float a1 = c - (c - hi);
@@ -121,39 +125,36 @@ static float iwp_pid_f32_cos_kernel(float hi, float lo)
   return t + ((te - (0x1.0p-1f * e)) + (tail - (hi * lo)));
 }
 
-static float iwp_pid_f32_sin(float x)
+/* sin and cos reduce unconditionally and pick the kernel and the special cases by selects: once
+ * inlined, a sin and a cos of the same argument (the reference (69)) share one reduction and one
+ * evaluation of each kernel (gcc's CSE), instead of two calls of each. */
+static IWP_INLINE float iwp_pid_f32_sin(float x)
 {
   float hi;
   float lo;
-  float r;
-  uint32_t q;
-  uint32_t ba = iwp_pid_f32_bits(x) & 0x7fffffffu;
-  if (ba > iwp_pid_f32_bits(0x1.91d45p+10f)) {
-    r = iwp_pid_f32_from_bits(0x7fc00000u); /* NaN, Inf or outside the exact range */
-  } else if (ba < 0x39000000u) {
-    r = x; /* sin x rounds to x (and -0 stays -0) */
-  } else {
-    q = iwp_pid_f32_trig_reduce(x, &hi, &lo);
-    r = ((q & 1u) == 0u) ? iwp_pid_f32_sin_kernel(hi, lo) : iwp_pid_f32_cos_kernel(hi, lo);
-    r = ((q & 2u) == 0u) ? r : -r;
-  }
-  return r;
+  const uint32_t ba = iwp_pid_f32_bits(x) & 0x7fffffffu;
+  const uint32_t range = iwp_pid_f32_bits(0x1.91d45p+10f); /* NaN, Inf and beyond: NaN */
+  const uint32_t q = iwp_pid_f32_trig_reduce(x, &hi, &lo);
+  const float ks = iwp_pid_f32_sin_kernel(hi, lo);
+  const float kc = iwp_pid_f32_cos_kernel(hi, lo);
+  float r = ((q & 1u) == 0u) ? ks : kc;
+  r = ((q & 2u) == 0u) ? r : -r;
+  r = (ba < 0x39000000u) ? x : r; /* sin x rounds to x (and -0 stays -0) */
+  return (ba > range) ? iwp_pid_f32_from_bits(0x7fc00000u) : r;
 }
 
-static float iwp_pid_f32_cos(float x)
+static IWP_INLINE float iwp_pid_f32_cos(float x)
 {
   float hi;
   float lo;
-  float r;
-  uint32_t q;
-  if ((iwp_pid_f32_bits(x) & 0x7fffffffu) > iwp_pid_f32_bits(0x1.91d45p+10f)) {
-    r = iwp_pid_f32_from_bits(0x7fc00000u);
-  } else {
-    q = iwp_pid_f32_trig_reduce(x, &hi, &lo) + 1u; /* cos x = sin(x + pi/2) */
-    r = ((q & 1u) == 0u) ? iwp_pid_f32_sin_kernel(hi, lo) : iwp_pid_f32_cos_kernel(hi, lo);
-    r = ((q & 2u) == 0u) ? r : -r;
-  }
-  return r;
+  const uint32_t ba = iwp_pid_f32_bits(x) & 0x7fffffffu;
+  const uint32_t range = iwp_pid_f32_bits(0x1.91d45p+10f);
+  const uint32_t q = iwp_pid_f32_trig_reduce(x, &hi, &lo);
+  const float ks = iwp_pid_f32_sin_kernel(hi, lo);
+  const float kc = iwp_pid_f32_cos_kernel(hi, lo);
+  float r = ((q & 1u) == 0u) ? kc : ks; /* cos x = sin(x + pi/2) */
+  r = (((q + 1u) & 2u) == 0u) ? r : -r;
+  return (ba > range) ? iwp_pid_f32_from_bits(0x7fc00000u) : r;
 }
 
 /* e^x = result + *lo (a double-word) for x in [-105.0, 89.0], no NaN: x = k ln2 + r,
@@ -204,7 +205,7 @@ static float iwp_pid_f32_exp(float x)
  *   ref[2] = -ref_amplitude*ref_frequency*ref_frequency*sinf(ref_frequency*t)
  * 18 CasADi instructions after common-subexpression elimination.
  */
-static void iwp_pid_f32_reference_eq69(float t, const iwp_pid_f32_params *p,
+static IWP_INLINE void iwp_pid_f32_reference_eq69(float t, const iwp_pid_f32_params *p,
     float ref[IWP_PID_F32_NUM_REF])
 {
   float w[6];
@@ -234,8 +235,8 @@ static void iwp_pid_f32_reference_eq69(float t, const iwp_pid_f32_params *p,
  *   ref[2] = -omega*omega*ref_amplitude*sinf(phase)
  * 17 CasADi instructions after common-subexpression elimination.
  */
-static void iwp_pid_f32_reference_phase_eq69(float phase, float omega, const iwp_pid_f32_params *p,
-    float ref[IWP_PID_F32_NUM_REF])
+static IWP_INLINE void iwp_pid_f32_reference_phase_eq69(float phase, float omega,
+    const iwp_pid_f32_params *p, float ref[IWP_PID_F32_NUM_REF])
 {
   float w[5];
   w[0] = p->ref_offset;
@@ -328,7 +329,7 @@ static float iwp_pid_f32_velocity_estimate(float q, float q_prev, float v_prev, 
  *   where a = [z]
  * 26 CasADi instructions after common-subexpression elimination.
  */
-static inline void iwp_pid_f32_control_eq67(const float x[IWP_PID_F32_NUM_STATE],
+static IWP_INLINE void iwp_pid_f32_control_eq67(const float x[IWP_PID_F32_NUM_STATE],
     const iwp_pid_f32_params *p, const float a[IWP_PID_F32_NUM_ADAPTIVE], float *y, float *dy,
     float *s, float *tau, float increment[IWP_PID_F32_NUM_ADAPTIVE])
 {
@@ -491,14 +492,29 @@ static void iwp_pid_f32_restart(iwp_pid_f32_state *s)
   }
 }
 
+/* 1 when a step over ticks periods could be half the counter for some encoder: then a wrapped
+ * and an unwrapped reading cannot be told apart. */
+static int iwp_pid_f32_tick_ambiguous(const iwp_pid_f32_state *s, uint32_t ticks)
+{
+  const iwp_pid_f32_params *p = &s->params;
+  const float dt = p->period * (float)ticks;
+  const uint32_t half_count = 0x80000000u >> (32u - p->counter_bits);
+  const float half = (float)half_count;
+  return (((p->max_pendulum_speed * dt) >= (half * s->count_scale[0])) ||
+      ((p->max_wheel_speed * dt) >= (half * s->count_scale[1]))) ? 1 : 0;
+}
+
 /* What _step_counts derives from the parameters: rad per count, the window of q1, the NCO step
- * and the omega it realises. */
+ * and the omega it realises, the longest tick step. */
 static void iwp_pid_f32_count_setup(iwp_pid_f32_state *s)
 {
   const iwp_pid_f32_params *p = &s->params;
   float low;
   float scaled;
   int32_t n;
+  uint32_t valid = 0u;
+  uint32_t ambiguous = 0xffffffffu;
+  uint32_t middle;
   s->count_scale[0] = 6.28318548f / (float)p->pendulum_counts_per_rev;
   s->count_scale[1] = 6.28318548f / (float)p->wheel_counts_per_rev;
   /* ceil((b - pi) / scale): |b| <= 2 pi keeps it within +-1.5 counts per revolution */
@@ -517,6 +533,22 @@ static void iwp_pid_f32_count_setup(iwp_pid_f32_state *s)
   }
   s->ref_phase_increment = (uint32_t)n;
   s->ref_frequency_nco = iwp_pid_f32_nco_frequency((float)n, p);
+  /* tick_span: the most ticks of one unambiguous step. The step's test grows with ticks, so
+   * bisect for the first ambiguous count (none below 2^32: every nonzero step is valid) once
+   * here instead of testing every step. */
+  if (iwp_pid_f32_tick_ambiguous(s, ambiguous) == 0) {
+    valid = ambiguous;
+  } else {
+    while ((ambiguous - valid) > 1u) {
+      middle = valid + ((ambiguous - valid) / 2u);
+      if (iwp_pid_f32_tick_ambiguous(s, middle) != 0) {
+        ambiguous = middle;
+      } else {
+        valid = middle;
+      }
+    }
+  }
+  s->tick_span = valid;
 }
 
 uint32_t iwp_pid_f32_init(iwp_pid_f32_state *s, const iwp_pid_f32_params *p)
@@ -577,10 +609,15 @@ uint32_t iwp_pid_f32_step_full(iwp_pid_f32_state *s, const float full[IWP_PID_F3
   float tau;
   uint32_t status = IWP_PID_F32_STATUS_OK;
   uint32_t i;
+  float inc;
   float estimate[IWP_PID_F32_NUM_ADAPTIVE];
   float increment[IWP_PID_F32_NUM_ADAPTIVE];
-  float next[IWP_PID_F32_NUM_ADAPTIVE];
-  float next_comp[IWP_PID_F32_NUM_ADAPTIVE];
+  /* the stack a firmware step may use is small: arrays share storage where one is dead before
+   * the other is written */
+  /* the new estimates overwrite the old ones, which the law has read, and each compensation its
+   * increment, read just before */
+  float *const next = estimate;
+  float *const next_comp = increment;
   x[0] = full[0];
   x[1] = full[1];
   x[2] = full[2];
@@ -627,10 +664,12 @@ uint32_t iwp_pid_f32_step_full(iwp_pid_f32_state *s, const float full[IWP_PID_F3
          ((tau < -p->saturation) && (increment[i] > 0.0f)))) {
       increment[i] = 0.0f;
     }
+    inc = increment[i];
     next[i] = s->adaptive[i];
     next_comp[i] = s->adaptive_comp[i];
-    iwp_pid_f32_accumulate(&next[i], &next_comp[i], increment[i]);
-    if (!iwp_pid_f32_finite(increment[i]) || !iwp_pid_f32_finite(next[i] + next_comp[i])) {
+    iwp_pid_f32_accumulate(&next[i], &next_comp[i], inc);
+    /* a non-finite increment makes the new state non-finite too (the committed one is finite) */
+    if (!iwp_pid_f32_finite(next[i] + next_comp[i])) {
       out->tau = 0.0f;
       return (IWP_PID_F32_FAULT_NONFINITE_OUTPUT);
     }
@@ -651,10 +690,15 @@ uint32_t iwp_pid_f32_step_reference(iwp_pid_f32_state *s, float q1, float q2,
   float tau;
   uint32_t status = IWP_PID_F32_STATUS_OK;
   uint32_t i;
+  float inc;
   float estimate[IWP_PID_F32_NUM_ADAPTIVE];
   float increment[IWP_PID_F32_NUM_ADAPTIVE];
-  float next[IWP_PID_F32_NUM_ADAPTIVE];
-  float next_comp[IWP_PID_F32_NUM_ADAPTIVE];
+  /* the stack a firmware step may use is small: arrays share storage where one is dead before
+   * the other is written */
+  /* the new estimates overwrite the old ones, which the law has read, and each compensation its
+   * increment, read just before */
+  float *const next = estimate;
+  float *const next_comp = increment;
   x[0] = q1;
   x[1] = s->dq_est[0];
   x[2] = s->dq_est[1];
@@ -727,10 +771,12 @@ uint32_t iwp_pid_f32_step_reference(iwp_pid_f32_state *s, float q1, float q2,
          ((tau < -p->saturation) && (increment[i] > 0.0f)))) {
       increment[i] = 0.0f;
     }
+    inc = increment[i];
     next[i] = s->adaptive[i];
     next_comp[i] = s->adaptive_comp[i];
-    iwp_pid_f32_accumulate(&next[i], &next_comp[i], increment[i]);
-    if (!iwp_pid_f32_finite(increment[i]) || !iwp_pid_f32_finite(next[i] + next_comp[i])) {
+    iwp_pid_f32_accumulate(&next[i], &next_comp[i], inc);
+    /* a non-finite increment makes the new state non-finite too (the committed one is finite) */
+    if (!iwp_pid_f32_finite(next[i] + next_comp[i])) {
       out->tau = 0.0f;
       return iwp_pid_f32_fault(s, IWP_PID_F32_FAULT_NONFINITE_OUTPUT);
     }
@@ -762,10 +808,15 @@ uint32_t iwp_pid_f32_step(iwp_pid_f32_state *s, float q1, float q2, float t,
   float tau;
   uint32_t status = IWP_PID_F32_STATUS_OK;
   uint32_t i;
+  float inc;
   float estimate[IWP_PID_F32_NUM_ADAPTIVE];
   float increment[IWP_PID_F32_NUM_ADAPTIVE];
-  float next[IWP_PID_F32_NUM_ADAPTIVE];
-  float next_comp[IWP_PID_F32_NUM_ADAPTIVE];
+  /* the stack a firmware step may use is small: arrays share storage where one is dead before
+   * the other is written */
+  /* the new estimates overwrite the old ones, which the law has read, and each compensation its
+   * increment, read just before */
+  float *const next = estimate;
+  float *const next_comp = increment;
   x[0] = q1;
   x[1] = s->dq_est[0];
   x[2] = s->dq_est[1];
@@ -836,10 +887,12 @@ uint32_t iwp_pid_f32_step(iwp_pid_f32_state *s, float q1, float q2, float t,
          ((tau < -p->saturation) && (increment[i] > 0.0f)))) {
       increment[i] = 0.0f;
     }
+    inc = increment[i];
     next[i] = s->adaptive[i];
     next_comp[i] = s->adaptive_comp[i];
-    iwp_pid_f32_accumulate(&next[i], &next_comp[i], increment[i]);
-    if (!iwp_pid_f32_finite(increment[i]) || !iwp_pid_f32_finite(next[i] + next_comp[i])) {
+    iwp_pid_f32_accumulate(&next[i], &next_comp[i], inc);
+    /* a non-finite increment makes the new state non-finite too (the committed one is finite) */
+    if (!iwp_pid_f32_finite(next[i] + next_comp[i])) {
       out->tau = 0.0f;
       return iwp_pid_f32_fault(s, IWP_PID_F32_FAULT_NONFINITE_OUTPUT);
     }
@@ -920,21 +973,22 @@ uint32_t iwp_pid_f32_step_counts(iwp_pid_f32_state *s, int32_t pendulum_count,
   float tau;
   uint32_t status = IWP_PID_F32_STATUS_OK;
   uint32_t i;
-  const uint32_t counts[IWP_PID_F32_NUM_ENCODERS] = {p->pendulum_counts_per_rev,
-      p->wheel_counts_per_rev};
-  uint32_t raw[IWP_PID_F32_NUM_ENCODERS];
+  /* per encoder i (0 the pendulum, 1 the wheel): raw counts, counts per revolution, max speed by
+   * selects, not local arrays (stack) */
   uint32_t position[IWP_PID_F32_NUM_ENCODERS] = {s->count_position[0], s->count_position[1]};
-  float v[IWP_PID_F32_NUM_ENCODERS];
-  float max_speed[IWP_PID_F32_NUM_ENCODERS];
   float dt = 0.0f;
   uint32_t ticks = 0u;
-  uint32_t half;
   uint32_t phase = 0u;
   int32_t centred;
+  float inc;
   float estimate[IWP_PID_F32_NUM_ADAPTIVE];
   float increment[IWP_PID_F32_NUM_ADAPTIVE];
-  float next[IWP_PID_F32_NUM_ADAPTIVE];
-  float next_comp[IWP_PID_F32_NUM_ADAPTIVE];
+  /* the stack a firmware step may use is small: arrays share storage where one is dead before
+   * the other is written */
+  /* the new estimates overwrite the old ones, which the law has read, and each compensation its
+   * increment, read just before */
+  float *const next = estimate;
+  float *const next_comp = increment;
   /* the angles, velocities and reference come from the counts once they pass the checks */
   for (i = 0u; i < IWP_PID_F32_NUM_STATE; ++i) {
     x[i] = 0.0f;
@@ -950,38 +1004,35 @@ uint32_t iwp_pid_f32_step_counts(iwp_pid_f32_state *s, int32_t pendulum_count,
   if (!s->initialised) {
     return IWP_PID_F32_FAULT_NOT_INITIALISED;
   }
-  raw[0] = (uint32_t)pendulum_count;
-  raw[1] = (uint32_t)wheel_count;
-  max_speed[0] = p->max_pendulum_speed;
-  max_speed[1] = p->max_wheel_speed;
-  for (i = 0u; i < IWP_PID_F32_NUM_ENCODERS; ++i) {
-    v[i] = s->dq_est[i];
-  }
+  /* the velocity estimates, x[1] and x[2], as committed until the counts move them */
+  x[1] = s->dq_est[0];
+  x[2] = s->dq_est[1];
   if (!s->counts_primed) {
     /* the first reading: angles from the zero count (the wheel's own zero is irrelevant) */
-    position[0] = iwp_pid_f32_wrap_position(0u,
-        iwp_pid_f32_count_step(raw[0], (uint32_t)p->pendulum_zero_count, p->counter_bits),
-            counts[0]);
-    position[1] = iwp_pid_f32_wrap_position(0u, iwp_pid_f32_count_step(raw[1], 0u,
-        p->counter_bits), counts[1]);
+    position[0] = iwp_pid_f32_wrap_position(0u, iwp_pid_f32_count_step((uint32_t)pendulum_count,
+        (uint32_t)p->pendulum_zero_count, p->counter_bits), p->pendulum_counts_per_rev);
+    position[1] = iwp_pid_f32_wrap_position(0u, iwp_pid_f32_count_step((uint32_t)wheel_count, 0u,
+        p->counter_bits),
+        p->wheel_counts_per_rev);
   } else {
     ticks = tick - s->tick_prev;
-    /* a step that could be half the counter is ambiguous: wrapped or not cannot be told */
+    /* no advance, or a step that could be half the counter (ambiguous: wrapped or not cannot be
+     * told; tick_span from _count_setup): ticks - 1 wraps for 0 */
     dt = p->period * (float)ticks;
-    half = 0x80000000u >> (32u - p->counter_bits);
-    for (i = 0u; i < IWP_PID_F32_NUM_ENCODERS; ++i) {
-      if ((ticks == 0u) || ((max_speed[i] * dt) >= ((float)half * s->count_scale[i]))) {
-        status = IWP_PID_F32_FAULT_TICK;
-      }
+    if ((ticks - 1u) >= s->tick_span) {
+      status = IWP_PID_F32_FAULT_TICK;
     }
     for (i = 0u; (i < IWP_PID_F32_NUM_ENCODERS) && (status == IWP_PID_F32_STATUS_OK); ++i) {
-      int32_t d = iwp_pid_f32_count_step(raw[i], s->count_prev[i], p->counter_bits);
-      float moved = (float)d * s->count_scale[i];
-      if (iwp_pid_f32_fabs(moved) > (max_speed[i] * dt)) {
+      const uint32_t raw = (i == 0u) ? (uint32_t)pendulum_count : (uint32_t)wheel_count;
+      const float max_speed = (i == 0u) ? p->max_pendulum_speed : p->max_wheel_speed;
+      const int32_t d = iwp_pid_f32_count_step(raw, s->count_prev[i], p->counter_bits);
+      const float moved = (float)d * s->count_scale[i];
+      if (iwp_pid_f32_fabs(moved) > (max_speed * dt)) {
         status = IWP_PID_F32_FAULT_ENCODER_JUMP;
       } else {
-        position[i] = iwp_pid_f32_wrap_position(s->count_position[i], d, counts[i]);
-        v[i] = iwp_pid_f32_velocity_estimate(moved, 0.0f, s->dq_est[i], dt, s->lowpass_gain);
+        position[i] = iwp_pid_f32_wrap_position(s->count_position[i], d,
+            (i == 0u) ? p->pendulum_counts_per_rev : p->wheel_counts_per_rev);
+        x[1u + i] = iwp_pid_f32_velocity_estimate(moved, 0.0f, s->dq_est[i], dt, s->lowpass_gain);
       }
     }
     phase = s->ref_phase + (s->ref_phase_increment * ticks);
@@ -991,22 +1042,19 @@ uint32_t iwp_pid_f32_step_counts(iwp_pid_f32_state *s, int32_t pendulum_count,
   }
   /* q1 in the window [b - pi, b + pi) of counts_per_rev counts from pendulum_window_low */
   centred = (int32_t)position[0] - s->pendulum_window_low;
-  centred %= (int32_t)counts[0];
+  centred %= (int32_t)p->pendulum_counts_per_rev;
   if (centred < 0) {
-    centred += (int32_t)counts[0];
+    centred += (int32_t)p->pendulum_counts_per_rev;
   }
   centred += s->pendulum_window_low;
   iwp_pid_f32_reference_phase_eq69(iwp_pid_f32_phase_angle(phase), s->ref_frequency_nco, p, &x[3]);
   x[0] = (float)centred * s->count_scale[0];
-  x[1] = v[0];
-  x[2] = v[1];
   for (i = 0u; i < IWP_PID_F32_NUM_STATE; ++i) {
     out->x[i] = x[i];
   }
-  if (!iwp_pid_f32_finite(x[0]) || !iwp_pid_f32_finite(x[1]) || !iwp_pid_f32_finite(x[2]) ||
-      !iwp_pid_f32_finite(x[3]) || !iwp_pid_f32_finite(x[4]) || !iwp_pid_f32_finite(x[5])) {
-    return IWP_PID_F32_FAULT_NONFINITE_INPUT;
-  }
+  /* x is finite without a check: counts times count_scale; velocities from committed finite
+   * estimates and steps bounded by max speed x dt; (69) of a phase in [-pi, pi) with validated
+   * parameters */
   iwp_pid_f32_adaptive(s, estimate);
   iwp_pid_f32_control_eq67(x, p, estimate, &out->y, &out->dy, &out->s, &tau, increment);
   out->tau_unsaturated = tau;
@@ -1032,18 +1080,21 @@ uint32_t iwp_pid_f32_step_counts(iwp_pid_f32_state *s, int32_t pendulum_count,
          ((tau < -p->saturation) && (increment[i] > 0.0f)))) {
       increment[i] = 0.0f;
     }
+    inc = increment[i];
     next[i] = s->adaptive[i];
     next_comp[i] = s->adaptive_comp[i];
-    iwp_pid_f32_accumulate(&next[i], &next_comp[i], increment[i]);
-    if (!iwp_pid_f32_finite(increment[i]) || !iwp_pid_f32_finite(next[i] + next_comp[i])) {
+    iwp_pid_f32_accumulate(&next[i], &next_comp[i], inc);
+    /* a non-finite increment makes the new state non-finite too (the committed one is finite) */
+    if (!iwp_pid_f32_finite(next[i] + next_comp[i])) {
       out->tau = 0.0f;
       return (IWP_PID_F32_FAULT_NONFINITE_OUTPUT);
     }
   }
+  s->count_prev[0] = (uint32_t)pendulum_count;
+  s->count_prev[1] = (uint32_t)wheel_count;
   for (i = 0u; i < IWP_PID_F32_NUM_ENCODERS; ++i) {
-    s->count_prev[i] = raw[i];
     s->count_position[i] = position[i];
-    s->dq_est[i] = v[i];
+    s->dq_est[i] = x[1u + i];
   }
   s->q_prev[0] = x[0];
   s->q_prev[1] = (float)position[1] * s->count_scale[1];

@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   0f0eef2a515dfd3eb9ba01e4a7061ee2810a8dc257495725b417fb399b9eac77
+ *   0f8052f526b9bb69e479af29aeb4ee099086a2f40e6b56e11735f91452aa45e2
  */
 #ifndef IWP_PID_F64_H
 #define IWP_PID_F64_H
@@ -183,6 +183,9 @@ typedef struct {
   /* the omega the NCO realises, 2 pi increment / (2^32 T) (rad/s), from params: qd' and qd'' of
    * _step_counts use it */
   double ref_frequency_nco;
+  /* _step_counts' valid tick steps: 1 to tick_span (a longer step could be half a counter for some
+   * encoder: FAULT_TICK), from params */
+  uint32_t tick_span;
   /* the NCO's phase at the last committed tick (2^32 is one cycle of (69), so it wraps exactly) */
   uint32_t ref_phase;
   /* the last committed tick (_step_counts) */

@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   311c74ad42af7e41bbf64d6b8605587017cdaf96387d88b641d34b76b2626a9d
+ *   afda94e4ff073cb5320ad00ba3e138969abd4f1886573d06eed659595fec0a36
  */
 #ifndef IWP_RAC_F64_H
 #define IWP_RAC_F64_H
@@ -182,6 +182,9 @@ typedef struct {
   /* the omega the NCO realises, 2 pi increment / (2^32 T) (rad/s), from params: qd' and qd'' of
    * _step_counts use it */
   double ref_frequency_nco;
+  /* _step_counts' valid tick steps: 1 to tick_span (a longer step could be half a counter for some
+   * encoder: FAULT_TICK), from params */
+  uint32_t tick_span;
   /* the NCO's phase at the last committed tick (2^32 is one cycle of (69), so it wraps exactly) */
   uint32_t ref_phase;
   /* the last committed tick (_step_counts) */
