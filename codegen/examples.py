@@ -9,7 +9,7 @@ simulator (sim/iwp_sim.hpp) and the examples integrate with the same generated
 iwp_plant_f64_rk4_period, so both see the same trajectory and print the same e1 RMS.
 
 The lines between the "iwp-example-snippet" markers are the firmware part; the kit's README and
-the repository's README show them (tests/test_kit.py checks that they are copied exactly and
+docs/c-api.md show them (tests/test_kit.py checks that they are copied exactly and
 compile on their own).
 """
 from simulation import runs

@@ -4,7 +4,7 @@
 equations it implements) and the file layout of codegen/generate.py, so a renamed kernel or file
 shows up here without a copy to keep in step. The derivation report renders the rows beside each
 equation's derive/ function; `BEYOND_THE_PAPER` is the one list of what the generated runtime adds
-to the paper's laws (the README's "Beyond the paper" section names the same items, tested).
+to the paper's laws ("Beyond the paper" in docs/paper-and-stability.md names the same items, tested).
 """
 import re
 

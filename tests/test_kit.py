@@ -212,7 +212,7 @@ def _snippet(repo):
     return examples.snippet((repo / "generated" / examples.example_path(name, precision)).read_text())
 
 
-@pytest.mark.parametrize("readme", ["README.md", "generated/README.md"])
+@pytest.mark.parametrize("readme", ["docs/c-api.md", "generated/README.md"])
 def test_the_readme_snippet_is_the_examples_and_compiles_as_shown(repo, tmp_path, readme):
     snippet = _snippet(repo)
     assert snippet in _c_blocks((repo / readme).read_text()), f"{readme} does not show the example's snippet"

@@ -12,9 +12,14 @@ def _block_after(text, marker):
     return re.search(r"^```\n(.*?)^```", rest, re.S | re.M).group(1)
 
 
+def documentation(repo):
+    """README.md and every docs/*.md, in that order: what a reader of the repository reads."""
+    return "\n".join(p.read_text() for p in [repo / "README.md", *sorted((repo / "docs").glob("*.md"))])
+
+
 def test_the_quoted_config_error_is_the_real_one(repo, tmp_path):
-    readme = (repo / "README.md").read_text()
-    assert BAD_CONFIG_EXAMPLE in readme, "the README's bad-config example moved: update this test with it"
+    readme = (repo / "docs" / "configuration.md").read_text()
+    assert BAD_CONFIG_EXAMPLE in readme, "docs/configuration.md's bad-config example moved: update this test with it"
     after_commands = readme.split(BAD_CONFIG_EXAMPLE, 1)[1].split("```\n", 1)[1]
     quoted = _block_after(after_commands, "\n")
     text = (repo / "configs" / "paper.toml").read_text()
@@ -28,7 +33,7 @@ def test_the_quoted_config_error_is_the_real_one(repo, tmp_path):
 
 
 def test_the_quoted_refusal_is_the_real_one(repo):
-    readme = (repo / "README.md").read_text()
+    readme = (repo / "docs" / "paper-and-stability.md").read_text()
     quoted = _block_after(readme, "(`make generate CONFIG=configs/spong-2001.toml`):\n\n")
     result = subprocess.run([sys.executable, "-m", "codegen.cli", "generate", "--config", "configs/spong-2001.toml",
                              "--out", "/nonexistent-never-written"], cwd=repo, capture_output=True, text=True)
@@ -37,10 +42,10 @@ def test_the_quoted_refusal_is_the_real_one(repo):
 
 
 def test_readme_commands_run_from_the_venv_or_make(repo):
-    readme = (repo / "README.md").read_text()
+    readme = documentation(repo)
     bare = [line for line in re.findall(r"```sh\n(.*?)```", readme, re.S) for line in line.splitlines()
             if re.match(r"\s*iwp\b", line)]
-    assert bare == [], f"README shows `iwp ...` without .venv/bin/: {bare}"
+    assert bare == [], f"the documentation shows `iwp ...` without .venv/bin/: {bare}"
 
 
 def test_the_exit_code_table_lists_the_codes_of_iwp_help(repo):
@@ -82,3 +87,28 @@ def test_the_readme_states_the_fault_contract_of_the_spec(repo):
     clauses += [f"{m['field']} moves on {m['when']}: {m['why']}" for m in FAULT_CONTRACT["moves"]]
     for clause in clauses:
         assert words(clause) in readme, clause[:60]
+
+
+def _slug(heading):
+    """GitHub's anchor of a Markdown heading: lower case, punctuation but - and _ dropped, spaces to -."""
+    return re.sub(r"[^\w\- ]", "", heading.strip().lower()).replace(" ", "-")
+
+
+def test_every_link_of_the_documentation_resolves(repo):
+    """Relative links of README.md and docs/*.md name files that exist, and anchors name headings of
+    the file they point into (the README was split into docs/: a moved section breaks a link)."""
+    broken = []
+    for page in [repo / "README.md", *sorted((repo / "docs").glob("*.md"))]:
+        text = re.sub(r"^```.*?^```", "", page.read_text(), flags=re.S | re.M)
+        for target in re.findall(r"\]\(([^)\s]+)\)", text):
+            if re.match(r"[a-z]+:", target):
+                continue
+            path, _, anchor = target.partition("#")
+            file = (page.parent / path).resolve() if path else page
+            if not file.exists():
+                broken.append(f"{page.name}: {target} (no such file)")
+            elif anchor and file.suffix == ".md":
+                slugs = {_slug(h) for h in re.findall(r"^#+ (.*)$", file.read_text(), re.M)}
+                if anchor not in slugs:
+                    broken.append(f"{page.name}: {target} (no such heading)")
+    assert not broken, broken

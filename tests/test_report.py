@@ -75,8 +75,8 @@ def test_equation_numbers_of_kernel_labels():
     assert traceability.equation_numbers("NOTES.md measurement chain") == set()
 
 
-def test_beyond_the_paper_is_listed_in_the_report_and_the_readme(repo, report_text):
-    readme = (repo / "README.md").read_text()
+def test_beyond_the_paper_is_listed_in_the_report_and_the_docs(repo, report_text):
+    readme = (repo / "docs" / "paper-and-stability.md").read_text()
     section = readme.split("## Beyond the paper", 1)[1].split("\n## ", 1)[0]
     for name, _, _ in traceability.BEYOND_THE_PAPER:
         assert f"| {name} |" in report_text, name
