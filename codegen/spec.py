@@ -62,11 +62,6 @@ FAULT_CONTRACT = {
               "copy, so editing the caller's struct after _init changes nothing. _set_params validates "
               "and swaps in new parameters between steps, keeping the estimator and the adaptive "
               "states; on FAULT_BAD_PARAMS the state is left as it was.",
-    # the state fields a successful _set_params may change: the params and what is derived from
-    # them (the low-pass gain; _step_counts' rad per count, q1 window, NCO step and its omega, tick
-    # span)
-    "set_params_moves": ["params", "lowpass_gain", "count_scale", "pendulum_window_low", "ref_phase_increment",
-                         "ref_frequency_nco", "tick_span"],
 }
 
 
@@ -114,38 +109,51 @@ def _field(name, ctype, doc, dims=(), count=1):
     return {"name": name, "ctype": ctype, "dims": list(dims), "count": count, "doc": doc}
 
 
+def _state_field(name, ctype, doc, dims=(), count=1, from_params=False):
+    """A state field; from_params: _init and _set_params derive it from the parameters (and only
+    those fields may move on a successful _set_params: the fault contract's set_params_moves)."""
+    return {**_field(name, ctype, doc, dims, count), "from_params": from_params}
+
+
+def set_params_moves(state):
+    """The state fields a successful _set_params may change: the params and what is derived from
+    them, read off the layout so a new derived field cannot be left out."""
+    return [f["name"] for f in state if f["from_params"]]
+
+
 def state_layout(c, compensated):
     na = c.n_adaptive
-    fields = [_field("params", "params", "the parameters _init validated; every step uses these"),
-              _field("lowpass_gain", "real", "a of the velocity low-pass, from params"),
-              _field("q_prev", "real", "last committed encoder angles q1, q2 (rad)", ("NUM_ENCODERS",), 2),
-              _field("dq_est", "real", "estimated q1', q2' (rad/s)", ("NUM_ENCODERS",), 2)]
+    fields = [_state_field("params", "params", "the parameters _init validated; every step uses these",
+                           from_params=True),
+              _state_field("lowpass_gain", "real", "a of the velocity low-pass, from params", from_params=True),
+              _state_field("q_prev", "real", "last committed encoder angles q1, q2 (rad)", ("NUM_ENCODERS",), 2),
+              _state_field("dq_est", "real", "estimated q1', q2' (rad/s)", ("NUM_ENCODERS",), 2)]
     if na:
-        fields.append(_field("adaptive", "real", c.adaptive.doc, ("NUM_ADAPTIVE",), na))
+        fields.append(_state_field("adaptive", "real", c.adaptive.doc, ("NUM_ADAPTIVE",), na))
         if compensated:
-            fields.append(_field("adaptive_comp", "real", "compensation terms: estimate = adaptive + adaptive_comp",
-                                 ("NUM_ADAPTIVE",), na))
-    fields += [_field("consecutive_faults", "uint32_t", "faulted steps since the last committed reading"),
-               _field("count_scale", "real", "2 pi / counts per revolution of each encoder (rad/count), "
-                      "from params", ("NUM_ENCODERS",), 2),
-               _field("count_prev", "uint32_t", "last committed counter readings (_step_counts)",
-                      ("NUM_ENCODERS",), 2),
-               _field("count_position", "uint32_t", "committed angles in counts within one revolution, "
-                      "[0, counts per revolution)", ("NUM_ENCODERS",), 2),
-               _field("pendulum_window_low", "int32_t", "the lowest pendulum count of the window [b - pi, "
-                      "b + pi) q1 is reduced to, from params"),
-               _field("ref_phase_increment", "uint32_t", "the NCO's phase step per tick, "
-                      "round(omega T 2^32 / (2 pi)) in two's complement, from params"),
-               _field("ref_frequency_nco", "real", "the omega the NCO realises, 2 pi increment / (2^32 T) "
-                      "(rad/s), from params: qd' and qd'' of _step_counts use it"),
-               _field("tick_span", "uint32_t", "_step_counts' valid tick steps: 1 to tick_span (a longer step "
-                      "could be half a counter for some encoder: FAULT_TICK), from params"),
-               _field("ref_phase", "uint32_t", "the NCO's phase at the last committed tick (2^32 is one "
-                      "cycle of (69), so it wraps exactly)"),
-               _field("tick_prev", "uint32_t", "the last committed tick (_step_counts)"),
-               _field("counts_primed", "uint8_t", "1 once _step_counts committed a reading"),
-               _field("initialised", "uint8_t", "1 after a successful _init"),
-               _field("primed", "uint8_t", "1 once a reading has been committed")]
+            fields.append(_state_field("adaptive_comp", "real",
+                                   "compensation terms: estimate = adaptive + adaptive_comp", ("NUM_ADAPTIVE",), na))
+    fields += [_state_field("consecutive_faults", "uint32_t", "faulted steps since the last committed reading"),
+               _state_field("count_scale", "real", "2 pi / counts per revolution of each encoder (rad/count), "
+                            "from params", ("NUM_ENCODERS",), 2, from_params=True),
+               _state_field("count_prev", "uint32_t", "last committed counter readings (_step_counts)",
+                            ("NUM_ENCODERS",), 2),
+               _state_field("count_position", "uint32_t", "committed angles in counts within one revolution, "
+                            "[0, counts per revolution)", ("NUM_ENCODERS",), 2),
+               _state_field("pendulum_window_low", "int32_t", "the lowest pendulum count of the window [b - pi, "
+                            "b + pi) q1 is reduced to, from params", from_params=True),
+               _state_field("ref_phase_increment", "uint32_t", "the NCO's phase step per tick, "
+                            "round(omega T 2^32 / (2 pi)) in two's complement, from params", from_params=True),
+               _state_field("ref_frequency_nco", "real", "the omega the NCO realises, 2 pi increment / (2^32 T) "
+                            "(rad/s), from params: qd' and qd'' of _step_counts use it", from_params=True),
+               _state_field("tick_span", "uint32_t", "_step_counts' valid tick steps: 1 to tick_span (a longer step "
+                            "could be half a counter for some encoder: FAULT_TICK), from params", from_params=True),
+               _state_field("ref_phase", "uint32_t", "the NCO's phase at the last committed tick (2^32 is one "
+                            "cycle of (69), so it wraps exactly)"),
+               _state_field("tick_prev", "uint32_t", "the last committed tick (_step_counts)"),
+               _state_field("counts_primed", "uint8_t", "1 once _step_counts committed a reading"),
+               _state_field("initialised", "uint8_t", "1 after a successful _init"),
+               _state_field("primed", "uint8_t", "1 once a reading has been committed")]
     return fields
 
 
@@ -228,6 +236,7 @@ def build(cfg, c, backend, config_path, math=None):
                     "compensation_note": a.compensation_note if compensated else "",
                     "hold_param": a.hold_param, "projection": _projection(a.projection)}
     dims = [{"name": n, "value": v, "doc": d} for n, v, d in (*controllers_module.COMMON_DIMENSIONS, *c.dimensions)]
+    state = state_layout(c, compensated)
     return {
         "spec_version": SPEC_VERSION,
         "controller": c.name,
@@ -242,7 +251,7 @@ def build(cfg, c, backend, config_path, math=None):
         "dimensions": dims,
         "params": [_param(p) for p in c.params],
         "constraints": constraints(c, backend),
-        "state": state_layout(c, compensated),
+        "state": state,
         "output": list(OUTPUT_LAYOUT),
         "status_bits": [{"name": n, "value": v, "doc": d}
                         for n, v, d in (*STATUS_BITS, *((PROJECTED_BIT,) if projected else ()))],
@@ -252,7 +261,7 @@ def build(cfg, c, backend, config_path, math=None):
         "portable_math": list(c.portable_functions(backend.real)),
         "step_plan": {"calls": [_call(x) for x in c.law],
                       "locals": [{"name": n, "dim": d} for n, d in c.locals]},
-        "fault_contract": FAULT_CONTRACT,
+        "fault_contract": {**FAULT_CONTRACT, "set_params_moves": set_params_moves(state)},
         "math": math or {"library": "libm", "portable": ["finite"]},
         "reference_nco": nco(cfg.trajectory.frequency, cfg.timing.period, backend),
         "notes": list(c.notes),

@@ -141,3 +141,16 @@ def test_pyflakes_finds_nothing(repo):
     count = api.checkRecursive([str(repo / d) for d in ("derive", "codegen", "simulation", "tests")],
                                     reporter.Reporter(out, err))
     assert count == 0, out.getvalue() + err.getvalue()
+
+
+def test_set_params_moves_are_the_fields_derived_from_params(repo):
+    """The fault contract's set_params_moves is read off the state layout (from_params), so a new
+    derived field cannot be left out of it (the fuzzer found one that was: ref_frequency_nco)."""
+    import json
+    for spec_path in sorted((repo / "generated").glob("*/iwp_*_f*.spec.json")):
+        spec = json.loads(spec_path.read_text())
+        derived = [f["name"] for f in spec["state"] if f["from_params"]]
+        assert spec["fault_contract"]["set_params_moves"] == derived, spec_path.name
+        assert "params" in derived and "q_prev" not in derived and "adaptive" not in derived
+        # every field whose doc says it is derived from the params is flagged, and only those
+        assert derived == [f["name"] for f in spec["state"] if f["name"] == "params" or "from params" in f["doc"]]
