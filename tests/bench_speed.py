@@ -128,6 +128,7 @@ def instruction_table():
         tmp = Path(tmp)
         builds = {"portable": harness.build(tmp / "portable"),
                   "libm": harness.build(tmp / "libm", kit=harness.libm_kit(tmp / "libm-kit"), libm=True)}
+        nnc_f32 = None
         for math_name, exe in builds.items():
             for name in CONTROLLERS:
                 for precision in harness.PRECISIONS:
@@ -138,9 +139,21 @@ def instruction_table():
                     hand = harness.instructions(exe, "hand", name, precision, path, tmp)
                     met = "met" if gen / hand <= GOAL_RATIO else "MISSED"
                     print(f"{name:<12}{precision:>10}{math_name:>10}{gen:>11.0f}{hand:>9.0f}{gen / hand:>8.2f}   {met}")
-    print("(the recorded loop is the portable kit's; the libm rows replay the same inputs)\n")
+                    if (name, precision, math_name) == ("nnc", "f32", "portable"):
+                        nnc_f32 = gen
+    print("(the recorded loop is the portable kit's; the libm rows replay the same inputs)")
+    if nnc_f32 is not None:
+        print(f"NNC f32 step, issue 10.2: {nnc_f32:.0f} Ir = {nnc_f32 / NNC_F32_IR_BEFORE:.2f}x of the "
+              f"{NNC_F32_IR_BEFORE} Ir issue 10 measured (goal <= {NNC_GOAL_FACTOR}x: "
+              f"{_met(nnc_f32 <= NNC_GOAL_FACTOR * NNC_F32_IR_BEFORE)}); the ten activations are one vectorised loop "
+              "of the < 1 ulp portable tanh and the step is at the hand-written limit (the ratio above): what is left is "
+              "that tanh and the 50-entry V work (docs/speed.md)")
+    print()
 
 
+NNC_F32_IR_BEFORE = 1685  # issue 10: the f32 NNC step (callgrind Ir) when the issue was filed
+NNC_F32_M4_BEFORE = 1934  # issue 9: the f32 NNC step on the M4 (newlib, t < 0.2 s) when it was filed
+NNC_GOAL_FACTOR = 0.5     # issue 10.2: at most half of those, on x86-64 and on the Cortex-M4
 GOAL_RUN_MS = 2.0        # issue 10: a 10 s closed loop in at most 2 ms
 GOAL_RUNS_PER_S = 1000   # issue 10: run_many, ten-second runs per second on this machine
 GOAL_SCALING = 1.8       # issue 10: all cores against one, on 2 idle cores
@@ -266,7 +279,14 @@ def main(argv=None):
     if args.pipeline:
         pipeline(args.with_test)
     instruction_table()
-    firmware.bench_table()
+    m4 = firmware.bench_table()
+    if m4 and "nnc" in m4:
+        m = m4["nnc"]["summary"]
+        step, counts = m["step_median0"], m["counts_median0"]
+        print(f"NNC f32 on the Cortex-M4, issue 10.2: _step {step:.0f} = {step / NNC_F32_M4_BEFORE:.2f}x, _step_counts "
+              f"{counts:.0f} = {counts / NNC_F32_M4_BEFORE:.2f}x of the {NNC_F32_M4_BEFORE} issue 9 measured (goal <= "
+              f"{NNC_GOAL_FACTOR}x: {_met(max(step, counts) <= NNC_GOAL_FACTOR * NNC_F32_M4_BEFORE)}); why: the ten "
+              "portable tanh are about 860 of them on a scalar core (docs/firmware.md, from a QEMU trace)\n")
     config = REPO / "configs/paper.toml"
     libs = {p: binding.load(p) for p in ("f32", "f64")}
     closed_loop(libs, config, args.repeat)

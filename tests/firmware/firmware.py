@@ -711,21 +711,22 @@ def report(rows, pil_rows, problems, gcc_version, qemu_version):
 def bench_table(opt="-O2"):
     """`make bench`'s Cortex-M4 section: each f32 controller of generated/ (the default math) with
     _step_counts at tick 0 and after one day, and its stack, beside issue 9's goals; one line and no
-    table without the ARM tools."""
+    table without the ARM tools. Returns {controller: measure(...)'s row}, or None when skipped."""
     variant = config_module.load_config(GENERATED / "config.toml").codegen.math
     title = f"instructions per step on the Cortex-M4 (QEMU mps2-an386, f32, {opt}, {variant} math, _step_counts)"
     try:
         check_tools()
     except FirmwareError as error:
         print(f"{title}: skipped, {str(error).removeprefix('firmware: ')}\n")
-        return
+        return None
+    rows = {}
     gcc_version, qemu_version = tool_versions()
     print(f"{title}; {gcc_version}, {qemu_version}")
     print(f"(median / max of {STEPS - 1} periods from tick 0 and after one day; stack: worst case over the call "
           f"graph of _step_counts and _step; goals: issue 9)")
     print(f"{'controller':<12}{'tick 0':>13}{'one day':>13}{'goal':>6}{'':>8}{'day/0':>7}{'':>8}{'stack B':>9}{'':>8}")
     for controller in CONTROLLER_NAMES:
-        row = measure(controller, M4, opt, variant)
+        row = rows[controller] = measure(controller, M4, opt, variant)
         m, st = row["summary"], row["stacks"]
         worst = max(m["counts_max0"], m["counts_max_day"])
         stack = max(st["step_counts"][0], st["step"][0])
@@ -735,6 +736,7 @@ def bench_table(opt="-O2"):
               f"{ratio_verdict(m['counts_ratio']):>8}{stack:>9}{stack_verdict(stack):>8}")
     print(f"(goals: day/0 within {100 * LATE_GOAL:.0f} %, stack <= {STACK_GOAL} B; `make firmware` writes the "
           "full table, -Os, libm and the Cortex-M7, to results/firmware.md)\n")
+    return rows
 
 
 if __name__ == "__main__":
