@@ -418,7 +418,6 @@ def sim_options_array(options, n, phases=None):
 # --- Hashes, manifest, config ----------------------------------------------------------------
 
 
-
 def kit_folder(kit=None):
     """The kit folder of `kit`: the folder itself or its manifest.json (default: this checkout's
     generated/)."""

@@ -27,7 +27,6 @@ def describe(value):
     return text if len(text) <= 60 else text[:57] + "..."
 
 
-
 def _real_range(ctype):
     return f"a real number of the C {ctype} range (|x| <= {REAL_MAX[ctype]:.6g}, or NaN/Inf)"
 
