@@ -60,7 +60,8 @@ def controller_files(cfg, controller, precision, violated=()):
     arg_dims = {arg: f"{p.upper()}_{dim}" for arg, dim in controllers.ARG_DIMENSIONS.items()}
     kernels = [backend.kernel_source(k, controller.params, p, f"{p}_params", arg_dims) for k in controller.kernels]
     # the portable functions the kernels call, plus fabs (the templates') and the bit-based finite
-    # check, which every build uses (no compiler flag can remove it)
+    # check, which every build uses (no compiler flag can remove it), and the NCO phase's sin/cos
+    # of _step_counts (with either math library: it needs no range reduction, so no libm call)
     called = [f for f in portable_math.FUNCTIONS if f"{p}_{f}(" in "\n".join(kernels)]
     # the float step plan's element-wise maps run the portable function inlined in a loop (speed),
     # with either math library
@@ -69,10 +70,13 @@ def controller_files(cfg, controller, precision, violated=()):
         loops += [m.function for m in controller.law if isinstance(m, controllers.Map)]
     spec = spec_module.build(cfg, controller, backend, stability.display_path(cfg.source),
                              math={"library": cfg.codegen.math,
-                                   "portable": sorted({*called, *loops, "fabs", "finite"} if backend.math_prefix
-                                                      else {*loops, "finite"}),
+                                   "portable": sorted({*called, *loops, "fabs", "finite", "phase_sincos"}
+                                                      if backend.math_prefix
+                                                      else {*loops, "finite", "phase_sincos"}),
                                    "trig_range": (float(portable_math.constants(backend.name)["trig_range"])
-                                                  if backend.math_prefix else None)})
+                                                  if backend.math_prefix else None),
+                                   "phase_error": {f: portable_math.FORMATS[backend.name].measured[f"phase_{f}"]
+                                                   for f in ("sin", "cos")}})
     math_block = backends.fold_comment_lines(portable_math.render(p, backend.name, spec["math"]["portable"]))
     purity = ("float: every literal, variable and math call is single precision (sinf, tanhf, 1.5f)"
               if backend.real == "float" else "double")

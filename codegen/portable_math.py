@@ -21,6 +21,10 @@ is hard-coded except the error bounds, which `make mathcheck` re-measures and as
 - tanh: branch-free, so a loop over neurons vectorises: |x| < tanh_split: x + x^3 T(x^2);
   otherwise 1 - 2/(e^2|x| + 1) with e^2|x| as a double-word from the exp kernel; clamped where
   tanh rounds to 1; the sign restored from the bits; NaN propagated by a select.
+- phase_sincos: sin and cos of the NCO phase 2 pi n / 2^32 (n a uint32_t) with no float range
+  reduction: the quadrant is the top two bits of n + 2^29 (exact), the rest an exact integer r in
+  [-2^29, 2^29) whose angle is formed as a double-word from exact products of r's parts with
+  short pieces of 2 pi / 2^32 (two-sums, renormalised). Then the sin/cos kernels directly.
 - finite: reads the IEEE bits (through a union), so -ffinite-math-only cannot fold it away; the
   header guard (fp_guard.h.j2) refuses __FAST_MATH__ and __FINITE_MATH_ONLY__ outright.
 """
@@ -34,11 +38,14 @@ import mpmath as mp
 
 TEMPLATES = Path(__file__).resolve().parent / "templates"
 
-FUNCTIONS = ("sin", "cos", "tanh", "exp", "fabs", "finite")
+FUNCTIONS = ("sin", "cos", "tanh", "exp", "fabs", "finite", "phase_sincos")
 # what each public function needs besides itself (only what is used is emitted: -Wunused-function)
-_NEEDS = {"sin": ("trig", "from_bits"), "cos": ("trig", "from_bits"), "tanh": ("exp_kernel",),
-          "exp": ("exp_kernel", "isnan"), "exp_kernel": ("from_bits",), "fabs": ("from_bits",),
-          "isnan": (), "finite": (), "trig": (), "from_bits": ()}
+_NEEDS = {"sin": ("trig", "trig_kernels", "from_bits"), "cos": ("trig", "trig_kernels", "from_bits"),
+          "tanh": ("exp_kernel",), "exp": ("exp_kernel", "isnan"), "exp_kernel": ("from_bits",),
+          "fabs": ("from_bits",), "isnan": (), "finite": (), "trig": (), "trig_kernels": (), "from_bits": (),
+          "phase_sincos": ("trig_kernels",)}
+# the NCO phase of _step_counts: a uint32_t, 2^32 = one cycle (derive/reference.py PHASE_BITS)
+PHASE_BITS = 32
 
 
 @dataclass(frozen=True)
@@ -66,11 +73,11 @@ class Format:
         return (1 << (self.exp_bits - 1)) - 1
 
 
-_BOUND = {"sin": 1.0, "cos": 1.0, "tanh": 1.0, "exp": 1.0}
+_BOUND = {"sin": 1.0, "cos": 1.0, "tanh": 1.0, "exp": 1.0, "phase_sin": 1.0, "phase_cos": 1.0}
 F32 = Format("f32", "float", "uint32_t", 24, 8, 10, 4, "f", max_ulp=_BOUND,
-             measured={"sin": 0.80, "cos": 0.81, "tanh": 0.88, "exp": 0.87})
+             measured={"sin": 0.80, "cos": 0.81, "tanh": 0.88, "exp": 0.87, "phase_sin": 0.81, "phase_cos": 0.60})
 F64 = Format("f64", "double", "uint64_t", 53, 11, 20, 4, "", max_ulp=_BOUND,
-             measured={"sin": 0.79, "cos": 0.78, "tanh": 0.85, "exp": 0.86})
+             measured={"sin": 0.79, "cos": 0.78, "tanh": 0.85, "exp": 0.86, "phase_sin": 0.78, "phase_cos": 0.79})
 FORMATS = {"f32": F32, "f64": F64}
 
 mp.mp.prec = 300
@@ -164,8 +171,23 @@ def constants(name):
     exp_lo = float(mp.floor(mp.log(mp.mpf(2) ** (-fmt.bias - fmt.mant))))
     exp_normal = (_round(mp.log(mp.mpf(2) ** (1 - fmt.bias)) * (1 - eps), fmt.mant),
                   _round(mp.log(mp.mpf(2) ** (fmt.bias + 1)) * (1 - eps), fmt.mant))
+    # phase_sincos: the remainder r (|r| <= 2^29) times 2 pi / 2^32 as exact products. f32: r = r_hi +
+    # r_lo, r_hi a multiple of 2^18 (<= 11 significant bits) times a 13-bit piece of the scale,
+    # r_lo (<= 18 bits) times a 6-bit piece; f64: r (<= 29 bits) times a 24-bit piece. The rest of
+    # the scale times r is small and carried in the low word.
+    phase_scale = 2 * mp.pi / mp.mpf(2) ** PHASE_BITS
+    phase_split = 18 if name == "f32" else 0
+    phase_bits = PHASE_BITS - 3 - phase_split  # significant bits of r_hi (of r without a split)
+    phase_hi = _round(phase_scale, fmt.mant - phase_bits)
+    phase_hi2 = _round(phase_scale, fmt.mant - phase_split)
     return dict(
         fmt=fmt,
+        phase_split=phase_split,
+        phase_bits=phase_bits,
+        phase_scale_hi=phase_hi,
+        phase_scale_lo=_round(phase_scale - mp.mpf(phase_hi), fmt.mant),
+        phase_scale_hi2=phase_hi2,
+        phase_scale_lo2=_round(phase_scale - mp.mpf(phase_hi2), fmt.mant),
         pieces=pieces,
         split_error=split_error,
         trig_range=trig_range,

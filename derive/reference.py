@@ -10,6 +10,8 @@ amplitude, frequency, offset = sp.symbols("a omega b", real=True)
 phase = sp.Symbol("phi", real=True)  # phi = omega t, the NCO's angle
 PHASE_BITS = 32  # the tick NCO's phase is a uint32_t: 2^32 is one cycle of (69)
 phase_step = sp.Symbol("n", integer=True)  # the NCO's phase step per period T, in 2^-32 cycles
+# sin(phi) and cos(phi), which the step computes from the integer phase (no float angle to reduce)
+phase_sin, phase_cos = sp.symbols("sin_phi cos_phi", real=True)
 
 
 def eq69_reference_of_phase():
@@ -19,6 +21,13 @@ def eq69_reference_of_phase():
     omega is the NCO's realised frequency (nco_realised_frequency), so qd' and qd'' are the
     derivatives of qd along the phase it actually advances."""
     return eq69_reference().subs(t, phase / frequency)
+
+
+def eq69_reference_of_phase_sincos():
+    """eq69_reference_of_phase with sin(phi) and cos(phi) given (phase_sin, phase_cos): the tick
+    NCO's phase is an integer, reduced to a quadrant and an exact remainder in integers, so the
+    step evaluates the two from it directly instead of reducing a float angle."""
+    return eq69_reference_of_phase().subs({sp.sin(phase): phase_sin, sp.cos(phase): phase_cos})
 
 
 def nco_realised_frequency():

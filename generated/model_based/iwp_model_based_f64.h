@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   bfe92662de2b363f3928e141601209a15bad4f8b0d05f9387c8dfcbbc0cbf9b3
+ *   a834d1ccefb6e9abfdf6641628d90312d311c86ec3d9364a2a083d0f58e6c151
  */
 #ifndef IWP_MODEL_BASED_F64_H
 #define IWP_MODEL_BASED_F64_H
@@ -262,7 +262,12 @@ uint32_t iwp_model_based_f64_step(iwp_model_based_f64_state *s, double q1, doubl
  * an error of 3.57e-07 rad/s (0.0309 rad of phase per day against the configured omega; the
  * quantisation alone bounds it by pi / (2^32 T) = 7.31e-07 rad/s). qd' and qd'' use the realised
  * omega too (kept in the state, in double), so the three are the trajectory the phase actually
- * follows. The trajectory starts (phase 0) at the first reading after _init or _reset. */
+ * follows. sin and cos of the phase come from the integer itself: the quadrant from its top two
+ * bits, the remainder an exact integer turned once into an angle in [-pi/4, pi/4] (a double-word of
+ * exact products), then the sin and cos kernels with no float range reduction (with either math
+ * library): within 0.78 / 0.79 ulp of the exact sin and cos of 2 pi phase / 2^32 for every phase
+ * (make mathcheck, which also measures qd, qd' and qd'' against their exact values). The trajectory
+ * starts (phase 0) at the first reading after _init or _reset. */
 uint32_t iwp_model_based_f64_step_counts(iwp_model_based_f64_state *s, int32_t pendulum_count,
     int32_t wheel_count, uint32_t tick, iwp_model_based_f64_output *out);
 /* One period from the encoder angles and ref = [qd, qd', qd'']. */

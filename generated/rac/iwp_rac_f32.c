@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   8ef7de4cb7f6efa5d6e7b7061a1cf27eea7334c6257406c5a7822c442f6d9432
+ *   c1fb1bfdac535420935b62bcf59bbd9f83191ba391339ffa78f3a39f05e8e890
  */
 #include "iwp_rac_f32.h"
 
@@ -23,6 +23,9 @@
  *     max 0.80 / 0.81 ulp; NaN outside the range (a controller then reports a fault).
  *   iwp_rac_f32_exp: normal results for x in [-87.33654022216797, 88.72283172607422], max 0.87 ulp;
  *     0 below -105.0, +Inf above 89.0.
+ *   iwp_rac_f32_phase_sincos: sin and cos of 2 pi n / 2^32 for every uint32_t n (the NCO phase),
+ *   reduced in
+ *     integers, max 0.81 / 0.60 ulp.
  *   iwp_rac_f32_fabs clears the sign bit.
  *   iwp_rac_f32_finite reads the exponent bits.
  * The same bits on every IEEE-754 target when compiled with -ffp-contract=off (no FMA
@@ -157,6 +160,37 @@ static IWP_INLINE float iwp_rac_f32_cos(float x)
   return (ba > range) ? iwp_rac_f32_from_bits(0x7fc00000u) : r;
 }
 
+/* sin and cos of the NCO phase 2 pi n / 2^32 for every uint32_t n, with no float range reduction:
+ * the quadrant q is the top two bits of n + 2^29 (exact), the rest r = n - q 2^30 an exact integer
+ * in [-2^29, 2^29), its angle r 2 pi / 2^32 (in [-pi/4, pi/4]) a double-word hi + lo from exact
+ * products: r = r_hi + r_lo, r_hi the nearest multiple of 2^18 (at most 11 significant bits) times
+ * the scale's first 13 bits, r_lo (at most 18 bits) times its first 6; the rest of the
+ * scale is small, in the low word. Max error (make mathcheck, every n) 0.81 / 0.60 ulp. */
+static IWP_INLINE void iwp_rac_f32_phase_sincos(uint32_t n, float *sin_out, float *cos_out)
+{
+  const uint32_t shifted = n + 0x20000000u;
+  const uint32_t q = shifted >> 30u;
+  const uint32_t u = shifted & 0x3fffffffu; /* r + 2^29 */
+  const uint32_t u_hi = (u + 0x20000u) & 0x7ffc0000u; /* nearest multiple of 2^18, <= 2^30 */
+  const int32_t n_hi = (int32_t)u_hi - 0x20000000;
+  const int32_t n_lo = (int32_t)u - (int32_t)u_hi; /* in [-2^17, 2^17] */
+  const float r_hi = (float)n_hi;
+  const float r_lo = (float)n_lo;
+  const float a = r_hi * 0x1.922p-30f; /* exact */
+  const float b = r_lo * 0x1.9p-30f; /* exact */
+  /* |a| >= 2 |b| unless a = 0: fast two-sums */
+  const float h = a + b;
+  const float l = (b - (h - a)) + ((r_hi * -0x1.2aeef4p-48f) + (r_lo * 0x1.0fdaa2p-37f));
+  const float hi = h + l;
+  const float lo = l - (hi - h);
+  const float ks = iwp_rac_f32_sin_kernel(hi, lo);
+  const float kc = iwp_rac_f32_cos_kernel(hi, lo);
+  const float sv = ((q & 1u) == 0u) ? ks : kc;
+  const float cv = ((q & 1u) == 0u) ? kc : ks;
+  *sin_out = ((q & 2u) == 0u) ? sv : -sv;
+  *cos_out = (((q + 1u) & 2u) == 0u) ? cv : -cv;
+}
+
 /* e^x = result + *lo (a double-word) for x in [-105.0, 89.0], no NaN: x = k ln2 + r,
  * ln2 in two pieces (k * the first, 0x1.62e4p-1f, is exact), 2^k applied as two exact factors. */
 static IWP_INLINE float iwp_rac_f32_exp_kernel(float x, float *lo)
@@ -229,33 +263,32 @@ static IWP_INLINE void iwp_rac_f32_reference_eq69(float t, const iwp_rac_f32_par
   ref[2] = w[1];
 }
 
-/* (69): qd, qd', qd'' at the phase phi of the tick NCO, with omega the NCO's realised frequency
- *   ref[0] = ref_amplitude*sinf(phase) + ref_offset
- *   ref[1] = omega*ref_amplitude*cosf(phase)
- *   ref[2] = -omega*omega*ref_amplitude*sinf(phase)
- * 17 CasADi instructions after common-subexpression elimination.
+/* (69): qd, qd', qd'' from sin and cos of the tick NCO's phase phi, with omega the NCO's realised
+ *   frequency
+ *   ref[0] = ref_amplitude*sin_phase + ref_offset
+ *   ref[1] = cos_phase*omega*ref_amplitude
+ *   ref[2] = -omega*omega*ref_amplitude*sin_phase
+ * 15 CasADi instructions after common-subexpression elimination.
  */
-static IWP_INLINE void iwp_rac_f32_reference_phase_eq69(float phase, float omega,
-    const iwp_rac_f32_params *p, float ref[IWP_RAC_F32_NUM_REF])
+static IWP_INLINE void iwp_rac_f32_reference_phase_eq69(float sin_phase, float cos_phase,
+    float omega, const iwp_rac_f32_params *p, float ref[IWP_RAC_F32_NUM_REF])
 {
-  float w[5];
+  float w[3];
   w[0] = p->ref_offset;
   w[1] = p->ref_amplitude;
-  w[2] = phase;
-  w[3] = iwp_rac_f32_sin(w[2]);
-  w[4] = w[1] * w[3];
-  w[0] = w[0] + w[4];
+  w[2] = sin_phase;
+  w[2] = w[1] * w[2];
+  w[0] = w[0] + w[2];
   ref[0] = w[0];
-  w[0] = omega;
-  w[4] = w[1] * w[0];
-  w[2] = iwp_rac_f32_cos(w[2]);
-  w[4] = w[4] * w[2];
-  ref[1] = w[4];
-  w[0] = w[0] * w[0];
+  w[0] = cos_phase;
   w[1] = w[1] * w[0];
-  w[1] = w[1] * w[3];
-  w[1] = -w[1];
-  ref[2] = w[1];
+  w[0] = omega;
+  w[1] = w[1] * w[0];
+  ref[1] = w[1];
+  w[0] = w[0] * w[0];
+  w[2] = w[2] * w[0];
+  w[2] = -w[2];
+  ref[2] = w[2];
 }
 
 /* (69): the omega the tick NCO realises with its phase step n per period T
@@ -989,20 +1022,6 @@ static uint32_t iwp_rac_f32_wrap_position(uint32_t position, int32_t step, uint3
   return next;
 }
 
-/* The NCO phase as an angle in [-pi, pi): the int32 it stands for times 2 pi / 2^32. */
-static float iwp_rac_f32_phase_angle(uint32_t phase)
-{
-  float turns;
-  uint32_t negated;
-  if (phase < 0x80000000u) {
-    turns = (float)phase;
-  } else {
-    negated = 0u - phase;
-    turns = -(float)negated;
-  }
-  return turns * 1.46291812e-09f;
-}
-
 uint32_t iwp_rac_f32_step_counts(iwp_rac_f32_state *s, int32_t pendulum_count,
     int32_t wheel_count, uint32_t tick,
     iwp_rac_f32_output *out)
@@ -1019,6 +1038,8 @@ uint32_t iwp_rac_f32_step_counts(iwp_rac_f32_state *s, int32_t pendulum_count,
   uint32_t ticks = 0u;
   uint32_t phase = 0u;
   int32_t centred;
+  float sin_phase;
+  float cos_phase;
   float inc;
   float estimate[IWP_RAC_F32_NUM_ADAPTIVE];
   float increment[IWP_RAC_F32_NUM_ADAPTIVE];
@@ -1086,13 +1107,15 @@ uint32_t iwp_rac_f32_step_counts(iwp_rac_f32_state *s, int32_t pendulum_count,
     centred += (int32_t)p->pendulum_counts_per_rev;
   }
   centred += s->pendulum_window_low;
-  iwp_rac_f32_reference_phase_eq69(iwp_rac_f32_phase_angle(phase), s->ref_frequency_nco, p, &x[3]);
+  /* sin and cos of the phase from its integer (quadrant and remainder), no float reduction */
+  iwp_rac_f32_phase_sincos(phase, &sin_phase, &cos_phase);
+  iwp_rac_f32_reference_phase_eq69(sin_phase, cos_phase, s->ref_frequency_nco, p, &x[3]);
   x[0] = (float)centred * s->count_scale[0];
   for (i = 0u; i < IWP_RAC_F32_NUM_STATE; ++i) {
     out->x[i] = x[i];
   }
   /* x is finite without a check: counts times count_scale; velocities from committed finite
-   * estimates and steps bounded by max speed x dt; (69) of a phase in [-pi, pi) with validated
+   * estimates and steps bounded by max speed x dt; (69) of the phase's sin and cos with validated
    * parameters */
   iwp_rac_f32_adaptive(s, estimate);
   iwp_rac_f32_control_eq51(x, p, estimate, &out->y, &out->dy, &out->s, &tau, increment);

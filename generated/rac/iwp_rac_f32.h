@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   47401c3352007dd1eab026dad34a285932a10bac5ccde31925b569c52ed41846
+ *   e69282c21385d7bb0ee9e345e94dfb2f4c0cdba9a5b24c309cf1441d20806695
  */
 #ifndef IWP_RAC_F32_H
 #define IWP_RAC_F32_H
@@ -265,7 +265,12 @@ uint32_t iwp_rac_f32_step(iwp_rac_f32_state *s, float q1, float q2, float t,
  * an error of 3.57e-07 rad/s (0.0309 rad of phase per day against the configured omega; the
  * quantisation alone bounds it by pi / (2^32 T) = 7.31e-07 rad/s). qd' and qd'' use the realised
  * omega too (kept in the state, in float), so the three are the trajectory the phase actually
- * follows. The trajectory starts (phase 0) at the first reading after _init or _reset. */
+ * follows. sin and cos of the phase come from the integer itself: the quadrant from its top two
+ * bits, the remainder an exact integer turned once into an angle in [-pi/4, pi/4] (a double-word of
+ * exact products), then the sin and cos kernels with no float range reduction (with either math
+ * library): within 0.81 / 0.60 ulp of the exact sin and cos of 2 pi phase / 2^32 for every phase
+ * (make mathcheck, which also measures qd, qd' and qd'' against their exact values). The trajectory
+ * starts (phase 0) at the first reading after _init or _reset. */
 uint32_t iwp_rac_f32_step_counts(iwp_rac_f32_state *s, int32_t pendulum_count, int32_t wheel_count,
     uint32_t tick, iwp_rac_f32_output *out);
 /* One period from the encoder angles and ref = [qd, qd', qd'']. */

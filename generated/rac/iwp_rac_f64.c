@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   b0306ae05aac25b11c5497c7511fde5269a058ff49f2c99441d7ddaf6d0bd99e
+ *   a7d85c1e1298309e8b732113eca033c6438e7aba77fae47d9b0d6dd8733ebfc2
  */
 #include "iwp_rac_f64.h"
 
@@ -24,6 +24,9 @@
  *     max 0.79 / 0.78 ulp; NaN outside the range (a controller then reports a fault).
  *   iwp_rac_f64_exp: normal results for x in [-708.3964185322641, 709.782712893384], max 0.86 ulp;
  *     0 below -746.0, +Inf above 710.0.
+ *   iwp_rac_f64_phase_sincos: sin and cos of 2 pi n / 2^32 for every uint32_t n (the NCO phase),
+ *   reduced in
+ *     integers, max 0.78 / 0.79 ulp.
  *   iwp_rac_f64_fabs clears the sign bit.
  *   iwp_rac_f64_finite reads the exponent bits.
  * The same bits on every IEEE-754 target when compiled with -ffp-contract=off (no FMA
@@ -162,6 +165,30 @@ static IWP_INLINE double iwp_rac_f64_cos(double x)
   return (ba > range) ? iwp_rac_f64_from_bits(0x7ff8000000000000ull) : r;
 }
 
+/* sin and cos of the NCO phase 2 pi n / 2^32 for every uint32_t n, with no float range reduction:
+ * the quadrant q is the top two bits of n + 2^29 (exact), the rest r = n - q 2^30 an exact integer
+ * in [-2^29, 2^29), its angle r 2 pi / 2^32 (in [-pi/4, pi/4]) a double-word hi + lo from exact
+ * products: r (at most 29 significant bits) times the scale's first 24 bits; the rest of the
+ * scale is small, in the low word. Max error (make mathcheck, 10^7 random n) 0.78 / 0.79 ulp. */
+static IWP_INLINE void iwp_rac_f64_phase_sincos(uint32_t n, double *sin_out, double *cos_out)
+{
+  const uint32_t shifted = n + 0x20000000u;
+  const uint32_t q = shifted >> 30u;
+  const uint32_t u = shifted & 0x3fffffffu; /* r + 2^29 */
+  const int32_t n_r = (int32_t)u - 0x20000000;
+  const double r = (double)n_r;
+  const double h = r * 0x1.921fb6p-30; /* exact */
+  const double l = r * -0x1.777a5cf72cecep-55;
+  const double hi = h + l;
+  const double lo = l - (hi - h);
+  const double ks = iwp_rac_f64_sin_kernel(hi, lo);
+  const double kc = iwp_rac_f64_cos_kernel(hi, lo);
+  const double sv = ((q & 1u) == 0u) ? ks : kc;
+  const double cv = ((q & 1u) == 0u) ? kc : ks;
+  *sin_out = ((q & 2u) == 0u) ? sv : -sv;
+  *cos_out = (((q + 1u) & 2u) == 0u) ? cv : -cv;
+}
+
 /* e^x = result + *lo (a double-word) for x in [-746.0, 710.0], no NaN: x = k ln2 + r,
  * ln2 in two pieces (k * the first, 0x1.62e42fefa38p-1, is exact), 2^k applied as two exact
  *   factors. */
@@ -237,33 +264,32 @@ static IWP_INLINE void iwp_rac_f64_reference_eq69(double t, const iwp_rac_f64_pa
   ref[2] = w[1];
 }
 
-/* (69): qd, qd', qd'' at the phase phi of the tick NCO, with omega the NCO's realised frequency
- *   ref[0] = ref_amplitude*sin(phase) + ref_offset
- *   ref[1] = omega*ref_amplitude*cos(phase)
- *   ref[2] = -omega*omega*ref_amplitude*sin(phase)
- * 17 CasADi instructions after common-subexpression elimination.
+/* (69): qd, qd', qd'' from sin and cos of the tick NCO's phase phi, with omega the NCO's realised
+ *   frequency
+ *   ref[0] = ref_amplitude*sin_phase + ref_offset
+ *   ref[1] = cos_phase*omega*ref_amplitude
+ *   ref[2] = -omega*omega*ref_amplitude*sin_phase
+ * 15 CasADi instructions after common-subexpression elimination.
  */
-static IWP_INLINE void iwp_rac_f64_reference_phase_eq69(double phase, double omega,
-    const iwp_rac_f64_params *p, double ref[IWP_RAC_F64_NUM_REF])
+static IWP_INLINE void iwp_rac_f64_reference_phase_eq69(double sin_phase, double cos_phase,
+    double omega, const iwp_rac_f64_params *p, double ref[IWP_RAC_F64_NUM_REF])
 {
-  double w[5];
+  double w[3];
   w[0] = p->ref_offset;
   w[1] = p->ref_amplitude;
-  w[2] = phase;
-  w[3] = iwp_rac_f64_sin(w[2]);
-  w[4] = w[1] * w[3];
-  w[0] = w[0] + w[4];
+  w[2] = sin_phase;
+  w[2] = w[1] * w[2];
+  w[0] = w[0] + w[2];
   ref[0] = w[0];
-  w[0] = omega;
-  w[4] = w[1] * w[0];
-  w[2] = iwp_rac_f64_cos(w[2]);
-  w[4] = w[4] * w[2];
-  ref[1] = w[4];
-  w[0] = w[0] * w[0];
+  w[0] = cos_phase;
   w[1] = w[1] * w[0];
-  w[1] = w[1] * w[3];
-  w[1] = -w[1];
-  ref[2] = w[1];
+  w[0] = omega;
+  w[1] = w[1] * w[0];
+  ref[1] = w[1];
+  w[0] = w[0] * w[0];
+  w[2] = w[2] * w[0];
+  w[2] = -w[2];
+  ref[2] = w[2];
 }
 
 /* (69): the omega the tick NCO realises with its phase step n per period T
@@ -972,20 +998,6 @@ static uint32_t iwp_rac_f64_wrap_position(uint32_t position, int32_t step, uint3
   return next;
 }
 
-/* The NCO phase as an angle in [-pi, pi): the int32 it stands for times 2 pi / 2^32. */
-static double iwp_rac_f64_phase_angle(uint32_t phase)
-{
-  double turns;
-  uint32_t negated;
-  if (phase < 0x80000000u) {
-    turns = (double)phase;
-  } else {
-    negated = 0u - phase;
-    turns = -(double)negated;
-  }
-  return turns * 1.4629180792671596e-09;
-}
-
 uint32_t iwp_rac_f64_step_counts(iwp_rac_f64_state *s, int32_t pendulum_count,
     int32_t wheel_count, uint32_t tick,
     iwp_rac_f64_output *out)
@@ -1002,6 +1014,8 @@ uint32_t iwp_rac_f64_step_counts(iwp_rac_f64_state *s, int32_t pendulum_count,
   uint32_t ticks = 0u;
   uint32_t phase = 0u;
   int32_t centred;
+  double sin_phase;
+  double cos_phase;
   double inc;
   double estimate[IWP_RAC_F64_NUM_ADAPTIVE];
   double increment[IWP_RAC_F64_NUM_ADAPTIVE];
@@ -1068,13 +1082,15 @@ uint32_t iwp_rac_f64_step_counts(iwp_rac_f64_state *s, int32_t pendulum_count,
     centred += (int32_t)p->pendulum_counts_per_rev;
   }
   centred += s->pendulum_window_low;
-  iwp_rac_f64_reference_phase_eq69(iwp_rac_f64_phase_angle(phase), s->ref_frequency_nco, p, &x[3]);
+  /* sin and cos of the phase from its integer (quadrant and remainder), no float reduction */
+  iwp_rac_f64_phase_sincos(phase, &sin_phase, &cos_phase);
+  iwp_rac_f64_reference_phase_eq69(sin_phase, cos_phase, s->ref_frequency_nco, p, &x[3]);
   x[0] = (double)centred * s->count_scale[0];
   for (i = 0u; i < IWP_RAC_F64_NUM_STATE; ++i) {
     out->x[i] = x[i];
   }
   /* x is finite without a check: counts times count_scale; velocities from committed finite
-   * estimates and steps bounded by max speed x dt; (69) of a phase in [-pi, pi) with validated
+   * estimates and steps bounded by max speed x dt; (69) of the phase's sin and cos with validated
    * parameters */
   iwp_rac_f64_adaptive(s, estimate);
   iwp_rac_f64_control_eq51(x, p, estimate, &out->y, &out->dy, &out->s, &tau, increment);

@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   afda94e4ff073cb5320ad00ba3e138969abd4f1886573d06eed659595fec0a36
+ *   14c750c74146fa6b78bafc00421fd1722c133828a23104d30dec0689d301bd69
  */
 #ifndef IWP_RAC_F64_H
 #define IWP_RAC_F64_H
@@ -257,7 +257,12 @@ uint32_t iwp_rac_f64_step(iwp_rac_f64_state *s, double q1, double q2, double t,
  * an error of 3.57e-07 rad/s (0.0309 rad of phase per day against the configured omega; the
  * quantisation alone bounds it by pi / (2^32 T) = 7.31e-07 rad/s). qd' and qd'' use the realised
  * omega too (kept in the state, in double), so the three are the trajectory the phase actually
- * follows. The trajectory starts (phase 0) at the first reading after _init or _reset. */
+ * follows. sin and cos of the phase come from the integer itself: the quadrant from its top two
+ * bits, the remainder an exact integer turned once into an angle in [-pi/4, pi/4] (a double-word of
+ * exact products), then the sin and cos kernels with no float range reduction (with either math
+ * library): within 0.78 / 0.79 ulp of the exact sin and cos of 2 pi phase / 2^32 for every phase
+ * (make mathcheck, which also measures qd, qd' and qd'' against their exact values). The trajectory
+ * starts (phase 0) at the first reading after _init or _reset. */
 uint32_t iwp_rac_f64_step_counts(iwp_rac_f64_state *s, int32_t pendulum_count, int32_t wheel_count,
     uint32_t tick, iwp_rac_f64_output *out);
 /* One period from the encoder angles and ref = [qd, qd', qd'']. */

@@ -2,6 +2,11 @@
  *   mathcheck f32 FUNC exhaustive LO HI       every float in [LO, HI], reference: glibc in double
  *   mathcheck f32 FUNC sample N SEED LO HI    N random floats in [LO, HI] (uniform in value and in bits)
  *   mathcheck f64 FUNC sample N SEED LO HI    N random doubles, reference: MPFR at 160 bits
+ *   mathcheck f32|f64 phase_sin|phase_cos exhaustive|sample N SEED
+ *                                             the NCO phase's sin/cos at 2 pi n / 2^32: every n in
+ *                                             [-2^29, 3 2^29) (two quadrants, so both kernels: the
+ *                                             other two are their exact negations), or N
+ *                                             random uint32 n; reference: f32 glibc in double, f64 MPFR
  * Prints: max_ulp <value> at <argument (hex)> count <n> nonfinite <n>
  * Error in ulp = |y - ref| / ulp(ref), ulp of the result's binade in the tested format. */
 #include <math.h>
@@ -86,6 +91,64 @@ static double double_in(uint64_t r, double lo, double hi)
   }
 }
 
+/* the error of the portable sin or cos of the NCO phase n (2 pi n / 2^32) against MPFR */
+static double phase_error(int is_f64, int is_cos, uint32_t n, mpfr_t ref, mpfr_t diff, mpfr_t arg)
+{
+  double y;
+  long e;
+  if (is_f64) {
+    double s, c;
+    iwp_pm_f64_phase_sincos(n, &s, &c);
+    y = is_cos ? c : s;
+  } else {
+    /* f32 against glibc in double (the angle pi n / 2^31 exact to 2^-53): every n in seconds */
+    float s, c;
+    double x = ldexp(3.141592653589793, -31) * (double)(int32_t)n;
+    iwp_pm_f32_phase_sincos(n, &s, &c);
+    return ulp_error_f32(is_cos ? c : s, is_cos ? cos(x) : sin(x));
+  }
+  mpfr_const_pi(arg, MPFR_RNDN);
+  mpfr_mul_si(arg, arg, (long)(int32_t)n, MPFR_RNDN); /* exact at 160 bits */
+  mpfr_div_2ui(arg, arg, 31, MPFR_RNDN);
+  if (is_cos) mpfr_cos(ref, arg, MPFR_RNDN); else mpfr_sin(ref, arg, MPFR_RNDN);
+  if (isnan(y)) return INFINITY;
+  if (mpfr_zero_p(ref)) return (y == 0.0) ? 0.0 : INFINITY;
+  e = mpfr_get_exp(ref);
+  mpfr_set_d(diff, y, MPFR_RNDN);
+  mpfr_sub(diff, diff, ref, MPFR_RNDN);
+  mpfr_mul_2si(diff, diff, 53 - e, MPFR_RNDN);
+  return fabs(mpfr_get_d(diff, MPFR_RNDN));
+}
+
+static int phase_main(int argc, char **argv)
+{
+  int is_f64 = strcmp(argv[1], "f64") == 0, is_cos = strcmp(argv[2], "phase_cos") == 0;
+  double max_err = 0.0, err;
+  uint32_t worst = 0u, n;
+  unsigned long long count = 0, nonfinite = 0, k, total;
+  mpfr_t ref, diff, arg;
+  mpfr_inits2(160, ref, diff, arg, (mpfr_ptr)0);
+  if (strcmp(argv[3], "exhaustive") == 0) {
+    total = 1ull << 31;
+  } else if (argc >= 6) {
+    total = strtoull(argv[4], NULL, 10);
+    rng_state = strtoull(argv[5], NULL, 10);
+  } else {
+    fprintf(stderr, "mathcheck: bad phase mode\n");
+    return 2;
+  }
+  for (k = 0; k < total; ++k) {
+    n = (strcmp(argv[3], "exhaustive") == 0) ? (uint32_t)(k - (1ull << 29)) : (uint32_t)(next_random() >> 32);
+    err = phase_error(is_f64, is_cos, n, ref, diff, arg);
+    if (isinf(err)) ++nonfinite;
+    if (err > max_err) { max_err = err; worst = n; }
+    ++count;
+  }
+  mpfr_clears(ref, diff, arg, (mpfr_ptr)0);
+  printf("max_ulp %.4f at 0x%08x count %llu nonfinite %llu\n", max_err, (unsigned)worst, count, nonfinite);
+  return 0;
+}
+
 int main(int argc, char **argv)
 {
   const char *fmt, *name, *mode;
@@ -93,6 +156,7 @@ int main(int argc, char **argv)
   double max_err = 0.0, worst = 0.0;
   unsigned long long count = 0, nonfinite = 0;
   size_t i;
+  if (argc >= 4 && strncmp(argv[2], "phase_", 6) == 0) return phase_main(argc, argv);
   if (argc < 6) { fprintf(stderr, "usage: see the comment in mathcheck.c\n"); return 2; }
   fmt = argv[1]; name = argv[2]; mode = argv[3];
   for (i = 0; i < sizeof FUNCS / sizeof FUNCS[0]; ++i) if (strcmp(FUNCS[i].name, name) == 0) fi = (int)i;

@@ -4,6 +4,10 @@ random doubles per f64 function over its whole range and 10^7 more where the con
 lie (MPFR); asserts every maximum against the bound the generated
 comment states (portable_math.F32/F64.max_ulp) and writes results/portable_math.md.
 
+Then the reference (69) of _step_counts from the NCO phase (tests/firmware/refcheck.c: the generated
+phase_sincos and reference_phase_eq69 of generated/pid, both precisions) against long double over
+10^7 random phases: qd, qd', qd'' in ulp, asserted against REFERENCE_MEASURED.
+
 `--quick` samples instead (what `make test` runs, via tests/test_portable_math.py).
 The C side is tests/firmware/mathcheck.c; each run is one process (a few minutes at most).
 """
@@ -21,7 +25,9 @@ sys.path.insert(0, str(REPO))
 
 from codegen import portable_math  # noqa: E402
 
-FUNCTIONS = ("sin", "cos", "tanh", "exp")
+FUNCTIONS = ("sin", "cos", "tanh", "exp", "phase_sin", "phase_cos")
+# phase_sin/_cos: sin and cos of the NCO phase 2 pi n / 2^32 (phase_sincos), argument the uint32_t n
+PHASE = ("phase_sin", "phase_cos")
 
 
 def build(folder):
@@ -36,6 +42,43 @@ def build(folder):
     return exe
 
 
+# qd, qd', qd'' of generated/ (configs/paper.toml) from the NCO phase: max error in ulp over 10^7
+# random phases (seed 1), rounded up to 0.01; the full run fails if they change, --quick if exceeded
+REFERENCE_MEASURED = {("f32", "qd"): 0.55, ("f32", "qd'"): 1.49, ("f32", "qd''"): 1.55,
+                      ("f64", "qd"): 0.55, ("f64", "qd'"): 1.41, ("f64", "qd''"): 1.52}
+REFERENCE_KIT = REPO / "generated" / "pid"
+
+
+def build_reference(folder, kit=REFERENCE_KIT):
+    """Compile tests/firmware/refcheck.c against a kit's pid sources; returns its path."""
+    folder.mkdir(parents=True, exist_ok=True)
+    exe = folder / "refcheck"
+    subprocess.run(["gcc", "-std=gnu99", "-O2", "-ffp-contract=off", "-Wall", "-Wno-unused-function", "-Werror",
+                    f"-I{kit}", str(REPO / "tests/firmware/refcheck.c"), "-o", str(exe), "-lm"], check=True)
+    return exe
+
+
+def run_reference(exe, n, seed=1):
+    """{(precision, output): (max ulp, max abs)} of qd, qd', qd'' over n random phases."""
+    out = subprocess.run([str(exe), str(n), str(seed)], capture_output=True, text=True, check=True).stdout
+    rows = {}
+    for line in out.splitlines():
+        precision, output, _, ulp, _, err = line.split()
+        rows[(precision, output)] = (float(ulp), float(err))
+    return rows
+
+
+def check_reference(rows, exact):
+    failures = []
+    for key, (ulp, _) in rows.items():
+        stated = REFERENCE_MEASURED[key]
+        measured = math.ceil(ulp * 100) / 100
+        if (measured != stated) if exact else (measured > stated):
+            failures.append(f"reference {key[0]} {key[1]}: measured {ulp:.4f} ulp, stated {stated}: update "
+                            "REFERENCE_MEASURED in tests/firmware/mathcheck.py")
+    return failures
+
+
 def ranges(name):
     """The argument range each function is stated for (the generated comment's)."""
     c = portable_math.constants(name)
@@ -45,17 +88,23 @@ def ranges(name):
         "cos": (-c["trig_range"], c["trig_range"]),
         "tanh": (-big, big),
         "exp": c["exp_normal"],
+        # every n; exhaustive walks two quadrants (both kernels; the other two are exact negations)
+        "phase_sin": (0, 2 ** 32 - 1),
+        "phase_cos": (0, 2 ** 32 - 1),
     }
 
 
 # Where the controllers' arguments live (the NCO phase, q1 around the offset, the activations, the
 # low-pass gain): random doubles are drawn here too, so the wide ranges do not dilute them.
-CORE = {"sin": (-12.6, 12.6), "cos": (-12.6, 12.6), "tanh": (-20.0, 20.0), "exp": (-10.0, 10.0)}
+CORE = {"sin": (-12.6, 12.6), "cos": (-12.6, 12.6), "tanh": (-20.0, 20.0), "exp": (-10.0, 10.0),
+        "phase_sin": None, "phase_cos": None}
 
 
 def run(exe, precision, function, mode, n, seed=1, interval=None):
     lo, hi = interval or ranges(precision)[function]
-    if mode == "exhaustive":
+    if function in PHASE:
+        args = [str(exe), precision, function, mode] + ([str(n), str(seed)] if mode == "sample" else [])
+    elif mode == "exhaustive":
         args = [str(exe), precision, function, "exhaustive", repr(lo), repr(hi)]
     else:
         args = [str(exe), precision, function, "sample", str(n), str(seed), repr(lo), repr(hi)]
@@ -98,9 +147,21 @@ def report(rows):
              "|---|---|---|---|---|---|---|---|"]
     for row in rows:
         bound = portable_math.FORMATS[row["precision"]].max_ulp[row["function"]]
-        what = "every float" if row["mode"] == "exhaustive" else "random"
+        what = ("every n" if row["function"] in PHASE else "every float") if row["mode"] == "exhaustive" else "random"
         lines.append(f"| {row['precision']} | {row['function']} | [{row['lo']}, {row['hi']}] | "
                      f"{row['count']:,} ({what}) | {row['max_ulp']:.4f} | {row['at']} | {bound} | {row['seconds']:.0f} |")
+    return "\n".join(lines) + "\n"
+
+
+def reference_report(reference, n):
+    lines = ["", "## The reference (69) of _step_counts from the NCO phase", "",
+             f"tests/firmware/refcheck.c: qd = a sin(phi) + b, qd' = a omega cos(phi), qd'' = -a omega^2 sin(phi) at "
+             f"phi = 2 pi n / 2^32 for n = 0, +-2^29, 2^31 and {n:,} random n, from generated/pid's phase_sincos and "
+             "reference_phase_eq69 (the same in every controller), against long double (the quadrant by exact "
+             "identities) with the controller's a, b and realised omega (configs/paper.toml) taken as exact.", "",
+             "| precision | output | max error (ulp) | max error (abs) |", "|---|---|---|---|"]
+    for (precision, output), (ulp, err) in reference.items():
+        lines.append(f"| {precision} | {output} | {ulp:.4f} | {err:.3e} |")
     return "\n".join(lines) + "\n"
 
 
@@ -117,11 +178,13 @@ def main(argv=None):
         if args.quick:
             jobs.append(("f32", function, "sample", 1_000_000, None))
             jobs.append(("f64", function, "sample", 50_000, None))
-            jobs.append(("f64", function, "sample", 50_000, CORE[function]))
+            if CORE[function]:
+                jobs.append(("f64", function, "sample", 50_000, CORE[function]))
         else:
             jobs.append(("f32", function, "exhaustive", 0, None))
             jobs.append(("f64", function, "sample", 10_000_000, None))
-            jobs.append(("f64", function, "sample", 10_000_000, CORE[function]))
+            if CORE[function]:
+                jobs.append(("f64", function, "sample", 10_000_000, CORE[function]))
     # one process per job, two at a time (each well under the per-process CPU budget)
     with concurrent.futures.ThreadPoolExecutor(max_workers=args.jobs) as pool:
         futures = [pool.submit(run, exe, p, f, mode, n, 1, interval) for p, f, mode, n, interval in jobs]
@@ -131,10 +194,12 @@ def main(argv=None):
             row = rows[-1]
             print(f"{row['precision']} {row['function']} [{row['lo']}, {row['hi']}]: {row['max_ulp']:.4f} ulp "
                   f"({row['count']:,} inputs, {row['seconds']:.0f} s)", flush=True)
-    text = report(rows)
+    n_ref = 100_000 if args.quick else 10_000_000
+    reference = run_reference(build_reference(Path(args.build)), n_ref)
+    text = report(rows) + reference_report(reference, n_ref)
     if args.out:
         Path(args.out).write_text(text, encoding="utf-8")
-    failures = check(rows)
+    failures = check(rows) + check_reference(reference, exact=not args.quick)
     if failures:
         print("mathcheck: errors above the stated bounds:\n  " + "\n  ".join(failures), file=sys.stderr)
         return 1
