@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   1d7e8b65ed02e6904a5bc6771f157fff379d01cbf4acfbe2cdd0a77badfefce6
+ *   83449fafe518de2d6385af886a3b6c3ad550826a150679bd0351bbd060735422
  */
 #include "iwp_nnc_f64.h"
 
@@ -1391,8 +1391,7 @@ uint32_t iwp_nnc_f64_step_counts(iwp_nnc_f64_state *s, int32_t pendulum_count,
   double tau;
   uint32_t status = IWP_NNC_F64_STATUS_OK;
   uint32_t i;
-  /* per encoder i (0 the pendulum, 1 the wheel): raw counts, counts per revolution, max speed by
-   * selects, not local arrays (stack) */
+  /* per encoder (0 the pendulum, 1 the wheel): its angle in counts within one revolution */
   uint32_t position[IWP_NNC_F64_NUM_ENCODERS] = {s->count_position[0], s->count_position[1]};
   double dt = 0.0;
   uint32_t ticks = 0u;
@@ -1411,17 +1410,15 @@ uint32_t iwp_nnc_f64_step_counts(iwp_nnc_f64_state *s, int32_t pendulum_count,
   /* the new estimates overwrite the old ones, which the law has read, and each compensation its
    * increment, read just before */
   double *const next = estimate;
-  /* the angles, velocities and reference come from the counts once they pass the checks */
-  for (i = 0u; i < IWP_NNC_F64_NUM_STATE; ++i) {
-    x[i] = 0.0;
-  }
+  /* x: the angles, velocities and reference come from the counts once they pass the checks (out->x
+   * is 0 until then) */
   out->tau = 0.0;
   out->tau_unsaturated = 0.0;
   out->y = 0.0;
   out->dy = 0.0;
   out->s = 0.0;
   for (i = 0u; i < IWP_NNC_F64_NUM_STATE; ++i) {
-    out->x[i] = x[i];
+    out->x[i] = 0.0;
   }
   if (!s->initialised) {
     return IWP_NNC_F64_FAULT_NOT_INITIALISED;
@@ -1444,17 +1441,29 @@ uint32_t iwp_nnc_f64_step_counts(iwp_nnc_f64_state *s, int32_t pendulum_count,
     if ((ticks - 1u) >= s->tick_span) {
       status = IWP_NNC_F64_FAULT_TICK;
     }
-    for (i = 0u; (i < IWP_NNC_F64_NUM_ENCODERS) && (status == IWP_NNC_F64_STATUS_OK); ++i) {
-      const uint32_t raw = (i == 0u) ? (uint32_t)pendulum_count : (uint32_t)wheel_count;
-      const double max_speed = (i == 0u) ? p->max_pendulum_speed : p->max_wheel_speed;
-      const int32_t d = iwp_nnc_f64_count_step(raw, s->count_prev[i], p->counter_bits);
-      const double moved = (double)d * s->count_scale[i];
-      if (iwp_nnc_f64_fabs(moved) > (max_speed * dt)) {
+    /* the pendulum encoder (0), written out: no selects between the two */
+    if (status == IWP_NNC_F64_STATUS_OK) {
+      const int32_t d = iwp_nnc_f64_count_step((uint32_t)pendulum_count, s->count_prev[0],
+          p->counter_bits);
+      const double moved = (double)d * s->count_scale[0];
+      if (iwp_nnc_f64_fabs(moved) > (p->max_pendulum_speed * dt)) {
         status = IWP_NNC_F64_FAULT_ENCODER_JUMP;
       } else {
-        position[i] = iwp_nnc_f64_wrap_position(s->count_position[i], d,
-            (i == 0u) ? p->pendulum_counts_per_rev : p->wheel_counts_per_rev);
-        x[1u + i] = iwp_nnc_f64_velocity_estimate(moved, 0.0, s->dq_est[i], dt, s->lowpass_gain);
+        position[0] = iwp_nnc_f64_wrap_position(s->count_position[0], d,
+            p->pendulum_counts_per_rev);
+        x[1] = iwp_nnc_f64_velocity_estimate(moved, 0.0, s->dq_est[0], dt, s->lowpass_gain);
+      }
+    }
+    /* the wheel encoder (1), written out: no selects between the two */
+    if (status == IWP_NNC_F64_STATUS_OK) {
+      const int32_t d = iwp_nnc_f64_count_step((uint32_t)wheel_count, s->count_prev[1],
+          p->counter_bits);
+      const double moved = (double)d * s->count_scale[1];
+      if (iwp_nnc_f64_fabs(moved) > (p->max_wheel_speed * dt)) {
+        status = IWP_NNC_F64_FAULT_ENCODER_JUMP;
+      } else {
+        position[1] = iwp_nnc_f64_wrap_position(s->count_position[1], d, p->wheel_counts_per_rev);
+        x[2] = iwp_nnc_f64_velocity_estimate(moved, 0.0, s->dq_est[1], dt, s->lowpass_gain);
       }
     }
     phase = s->ref_phase + (s->ref_phase_increment * ticks);

@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   66ae0be5eff451ab309c51367a04dc30509410525f3c21be7600d53655443d61
+ *   0ff6c242a918e35172735f9db650480df3deed7f8b6af8931323c82383ffc11d
  */
 #include "iwp_pid_f32.h"
 
@@ -992,8 +992,7 @@ uint32_t iwp_pid_f32_step_counts(iwp_pid_f32_state *s, int32_t pendulum_count,
   float tau;
   uint32_t status = IWP_PID_F32_STATUS_OK;
   uint32_t i;
-  /* per encoder i (0 the pendulum, 1 the wheel): raw counts, counts per revolution, max speed by
-   * selects, not local arrays (stack) */
+  /* per encoder (0 the pendulum, 1 the wheel): its angle in counts within one revolution */
   uint32_t position[IWP_PID_F32_NUM_ENCODERS] = {s->count_position[0], s->count_position[1]};
   float dt = 0.0f;
   uint32_t ticks = 0u;
@@ -1010,17 +1009,15 @@ uint32_t iwp_pid_f32_step_counts(iwp_pid_f32_state *s, int32_t pendulum_count,
    * increment, read just before */
   float *const next = estimate;
   float *const next_comp = increment;
-  /* the angles, velocities and reference come from the counts once they pass the checks */
-  for (i = 0u; i < IWP_PID_F32_NUM_STATE; ++i) {
-    x[i] = 0.0f;
-  }
+  /* x: the angles, velocities and reference come from the counts once they pass the checks (out->x
+   * is 0 until then) */
   out->tau = 0.0f;
   out->tau_unsaturated = 0.0f;
   out->y = 0.0f;
   out->dy = 0.0f;
   out->s = 0.0f;
   for (i = 0u; i < IWP_PID_F32_NUM_STATE; ++i) {
-    out->x[i] = x[i];
+    out->x[i] = 0.0f;
   }
   if (!s->initialised) {
     return IWP_PID_F32_FAULT_NOT_INITIALISED;
@@ -1043,17 +1040,29 @@ uint32_t iwp_pid_f32_step_counts(iwp_pid_f32_state *s, int32_t pendulum_count,
     if ((ticks - 1u) >= s->tick_span) {
       status = IWP_PID_F32_FAULT_TICK;
     }
-    for (i = 0u; (i < IWP_PID_F32_NUM_ENCODERS) && (status == IWP_PID_F32_STATUS_OK); ++i) {
-      const uint32_t raw = (i == 0u) ? (uint32_t)pendulum_count : (uint32_t)wheel_count;
-      const float max_speed = (i == 0u) ? p->max_pendulum_speed : p->max_wheel_speed;
-      const int32_t d = iwp_pid_f32_count_step(raw, s->count_prev[i], p->counter_bits);
-      const float moved = (float)d * s->count_scale[i];
-      if (iwp_pid_f32_fabs(moved) > (max_speed * dt)) {
+    /* the pendulum encoder (0), written out: no selects between the two */
+    if (status == IWP_PID_F32_STATUS_OK) {
+      const int32_t d = iwp_pid_f32_count_step((uint32_t)pendulum_count, s->count_prev[0],
+          p->counter_bits);
+      const float moved = (float)d * s->count_scale[0];
+      if (iwp_pid_f32_fabs(moved) > (p->max_pendulum_speed * dt)) {
         status = IWP_PID_F32_FAULT_ENCODER_JUMP;
       } else {
-        position[i] = iwp_pid_f32_wrap_position(s->count_position[i], d,
-            (i == 0u) ? p->pendulum_counts_per_rev : p->wheel_counts_per_rev);
-        x[1u + i] = iwp_pid_f32_velocity_estimate(moved, 0.0f, s->dq_est[i], dt, s->lowpass_gain);
+        position[0] = iwp_pid_f32_wrap_position(s->count_position[0], d,
+            p->pendulum_counts_per_rev);
+        x[1] = iwp_pid_f32_velocity_estimate(moved, 0.0f, s->dq_est[0], dt, s->lowpass_gain);
+      }
+    }
+    /* the wheel encoder (1), written out: no selects between the two */
+    if (status == IWP_PID_F32_STATUS_OK) {
+      const int32_t d = iwp_pid_f32_count_step((uint32_t)wheel_count, s->count_prev[1],
+          p->counter_bits);
+      const float moved = (float)d * s->count_scale[1];
+      if (iwp_pid_f32_fabs(moved) > (p->max_wheel_speed * dt)) {
+        status = IWP_PID_F32_FAULT_ENCODER_JUMP;
+      } else {
+        position[1] = iwp_pid_f32_wrap_position(s->count_position[1], d, p->wheel_counts_per_rev);
+        x[2] = iwp_pid_f32_velocity_estimate(moved, 0.0f, s->dq_est[1], dt, s->lowpass_gain);
       }
     }
     phase = s->ref_phase + (s->ref_phase_increment * ticks);
