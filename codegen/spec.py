@@ -142,6 +142,11 @@ def state_layout(c, compensated):
                             "[0, counts per revolution)", ("NUM_ENCODERS",), 2),
                _state_field("pendulum_window_low", "int32_t", "the lowest pendulum count of the window [b - pi, "
                             "b + pi) q1 is reduced to, from params", from_params=True),
+               _state_field("pendulum_window_shift", "uint32_t", "(-pendulum_window_low) modulo the pendulum's "
+                            "counts per revolution: q1's count is ((position + shift) mod counts) + low, from params",
+                            from_params=True),
+               _state_field("counter_mask", "uint32_t", "2^counter_bits - 1: the counters' modular differences, "
+                            "from params", from_params=True),
                _state_field("ref_phase_increment", "uint32_t", "the NCO's phase step per tick, "
                             "round(omega T 2^32 / (2 pi)) in two's complement, from params", from_params=True),
                _state_field("ref_frequency_nco", "real", "the omega the NCO realises, 2 pi increment / (2^32 T) "

@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   282d5db53163414437d99c40074b09793c6d830a7e5c75cce0de90bacc779e0a
+ *   7725b26e29ba9b65c13aca6adb26f741d5243741ec0c1c572418527bbdabf546
  */
 #ifndef IWP_MODEL_BASED_F32_H
 #define IWP_MODEL_BASED_F32_H
@@ -174,6 +174,11 @@ typedef struct {
   uint32_t count_position[IWP_MODEL_BASED_F32_NUM_ENCODERS];
   /* the lowest pendulum count of the window [b - pi, b + pi) q1 is reduced to, from params */
   int32_t pendulum_window_low;
+  /* (-pendulum_window_low) modulo the pendulum's counts per revolution: q1's count is ((position +
+   * shift) mod counts) + low, from params */
+  uint32_t pendulum_window_shift;
+  /* 2^counter_bits - 1: the counters' modular differences, from params */
+  uint32_t counter_mask;
   /* the NCO's phase step per tick, round(omega T 2^32 / (2 pi)) in two's complement, from params */
   uint32_t ref_phase_increment;
   /* the omega the NCO realises, 2 pi increment / (2^32 T) (rad/s), from params: qd' and qd'' of

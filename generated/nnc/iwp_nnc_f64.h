@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   665d31d493194bbff4e477933d01a2132b06f5402a4a5d193ccf2f7dcc4639db
+ *   1f99f0c48b26ff45ce96d290d645fe0645efa0e78cede215c85744758a47774c
  */
 #ifndef IWP_NNC_F64_H
 #define IWP_NNC_F64_H
@@ -182,6 +182,11 @@ typedef struct {
   uint32_t count_position[IWP_NNC_F64_NUM_ENCODERS];
   /* the lowest pendulum count of the window [b - pi, b + pi) q1 is reduced to, from params */
   int32_t pendulum_window_low;
+  /* (-pendulum_window_low) modulo the pendulum's counts per revolution: q1's count is ((position +
+   * shift) mod counts) + low, from params */
+  uint32_t pendulum_window_shift;
+  /* 2^counter_bits - 1: the counters' modular differences, from params */
+  uint32_t counter_mask;
   /* the NCO's phase step per tick, round(omega T 2^32 / (2 pi)) in two's complement, from params */
   uint32_t ref_phase_increment;
   /* the omega the NCO realises, 2 pi increment / (2^32 T) (rad/s), from params: qd' and qd'' of

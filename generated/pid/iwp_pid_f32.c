@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   0ff6c242a918e35172735f9db650480df3deed7f8b6af8931323c82383ffc11d
+ *   1eb857841ce17437efac4089f25591633acdcf11718d91feeb47263ee0e6f15f
  */
 #include "iwp_pid_f32.h"
 
@@ -557,6 +557,17 @@ static void iwp_pid_f32_count_setup(iwp_pid_f32_state *s)
     n += 1;
   }
   s->pendulum_window_low = n;
+  /* (-n) mod counts, in [0, counts): |n| <= 1.5 counts, so two steps at most */
+  n = -n;
+  while (n < 0) {
+    n += (int32_t)p->pendulum_counts_per_rev;
+  }
+  while (n >= (int32_t)p->pendulum_counts_per_rev) {
+    n -= (int32_t)p->pendulum_counts_per_rev;
+  }
+  s->pendulum_window_shift = (uint32_t)n;
+  s->counter_mask = 0xffffffffu >> (32u - p->counter_bits); /* bits in [8,
+      32]: a shift by 0 to 24 */
   /* omega T 2^32 / (2 pi), rounded half away from zero: |omega T| < 0.5 keeps it within int32 */
   scaled = p->ref_frequency * p->period * 0.159154937f * 4.2949673e+09f;
   if (scaled >= 0.0f) {
@@ -944,11 +955,11 @@ uint32_t iwp_pid_f32_step(iwp_pid_f32_state *s, float q1, float q2, float t,
 }
 
 
-/* a - b of two readings of a counter wrapping at 2^bits, in [-2^(bits - 1), 2^(bits - 1)) */
-static int32_t iwp_pid_f32_count_step(uint32_t a, uint32_t b, uint32_t bits)
+/* a - b of two readings of a counter wrapping at 2^bits (mask = 2^bits - 1), in
+ * [-2^(bits - 1), 2^(bits - 1)) */
+static int32_t iwp_pid_f32_count_step(uint32_t a, uint32_t b, uint32_t mask)
 {
-  uint32_t half = 0x80000000u >> (32u - bits); /* bits in [8, 32]: a shift by 0 to 24 */
-  uint32_t mask = half + (half - 1u);
+  uint32_t half = (mask >> 1u) + 1u;
   uint32_t w = (a - b) & mask;
   uint32_t below;
   int32_t d;
@@ -997,6 +1008,7 @@ uint32_t iwp_pid_f32_step_counts(iwp_pid_f32_state *s, int32_t pendulum_count,
   float dt = 0.0f;
   uint32_t ticks = 0u;
   uint32_t phase = 0u;
+  uint32_t window;
   int32_t centred;
   float sin_phase;
   float cos_phase;
@@ -1028,9 +1040,9 @@ uint32_t iwp_pid_f32_step_counts(iwp_pid_f32_state *s, int32_t pendulum_count,
   if (!s->counts_primed) {
     /* the first reading: angles from the zero count (the wheel's own zero is irrelevant) */
     position[0] = iwp_pid_f32_wrap_position(0u, iwp_pid_f32_count_step((uint32_t)pendulum_count,
-        (uint32_t)p->pendulum_zero_count, p->counter_bits), p->pendulum_counts_per_rev);
+        (uint32_t)p->pendulum_zero_count, s->counter_mask), p->pendulum_counts_per_rev);
     position[1] = iwp_pid_f32_wrap_position(0u, iwp_pid_f32_count_step((uint32_t)wheel_count, 0u,
-        p->counter_bits),
+        s->counter_mask),
         p->wheel_counts_per_rev);
   } else {
     ticks = tick - s->tick_prev;
@@ -1043,7 +1055,7 @@ uint32_t iwp_pid_f32_step_counts(iwp_pid_f32_state *s, int32_t pendulum_count,
     /* the pendulum encoder (0), written out: no selects between the two */
     if (status == IWP_PID_F32_STATUS_OK) {
       const int32_t d = iwp_pid_f32_count_step((uint32_t)pendulum_count, s->count_prev[0],
-          p->counter_bits);
+          s->counter_mask);
       const float moved = (float)d * s->count_scale[0];
       if (iwp_pid_f32_fabs(moved) > (p->max_pendulum_speed * dt)) {
         status = IWP_PID_F32_FAULT_ENCODER_JUMP;
@@ -1056,7 +1068,7 @@ uint32_t iwp_pid_f32_step_counts(iwp_pid_f32_state *s, int32_t pendulum_count,
     /* the wheel encoder (1), written out: no selects between the two */
     if (status == IWP_PID_F32_STATUS_OK) {
       const int32_t d = iwp_pid_f32_count_step((uint32_t)wheel_count, s->count_prev[1],
-          p->counter_bits);
+          s->counter_mask);
       const float moved = (float)d * s->count_scale[1];
       if (iwp_pid_f32_fabs(moved) > (p->max_wheel_speed * dt)) {
         status = IWP_PID_F32_FAULT_ENCODER_JUMP;
@@ -1070,13 +1082,13 @@ uint32_t iwp_pid_f32_step_counts(iwp_pid_f32_state *s, int32_t pendulum_count,
   if (status != IWP_PID_F32_STATUS_OK) {
     return status;
   }
-  /* q1 in the window [b - pi, b + pi) of counts_per_rev counts from pendulum_window_low */
-  centred = (int32_t)position[0] - s->pendulum_window_low;
-  centred %= (int32_t)p->pendulum_counts_per_rev;
-  if (centred < 0) {
-    centred += (int32_t)p->pendulum_counts_per_rev;
+  /* q1 in the window [b - pi, b + pi) of counts_per_rev counts from pendulum_window_low:
+   * ((position - low) mod counts) + low, with position + shift in [0, 2 counts) */
+  window = position[0] + s->pendulum_window_shift;
+  if (window >= p->pendulum_counts_per_rev) {
+    window -= p->pendulum_counts_per_rev;
   }
-  centred += s->pendulum_window_low;
+  centred = (int32_t)window + s->pendulum_window_low;
   /* sin and cos of the phase from its integer (quadrant and remainder), no float reduction */
   iwp_pid_f32_phase_sincos(phase, &sin_phase, &cos_phase);
   iwp_pid_f32_reference_phase_eq69(sin_phase, cos_phase, s->ref_frequency_nco, p, &x[3]);

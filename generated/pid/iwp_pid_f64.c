@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   fdd7b4cf2a72d1ca9a038bfca06d48dd62d3ee7c6cce25e846e0cbd11c750cc3
+ *   a578c0b1010167a8a605672a5fa439efcf566e5c81a3e450187877126bb74fb9
  */
 #include "iwp_pid_f64.h"
 
@@ -545,6 +545,17 @@ static void iwp_pid_f64_count_setup(iwp_pid_f64_state *s)
     n += 1;
   }
   s->pendulum_window_low = n;
+  /* (-n) mod counts, in [0, counts): |n| <= 1.5 counts, so two steps at most */
+  n = -n;
+  while (n < 0) {
+    n += (int32_t)p->pendulum_counts_per_rev;
+  }
+  while (n >= (int32_t)p->pendulum_counts_per_rev) {
+    n -= (int32_t)p->pendulum_counts_per_rev;
+  }
+  s->pendulum_window_shift = (uint32_t)n;
+  s->counter_mask = 0xffffffffu >> (32u - p->counter_bits); /* bits in [8,
+      32]: a shift by 0 to 24 */
   /* omega T 2^32 / (2 pi), rounded half away from zero: |omega T| < 0.5 keeps it within int32 */
   scaled = p->ref_frequency * p->period * 0.15915494309189535 * 4294967296.0;
   if (scaled >= 0.0) {
@@ -920,11 +931,11 @@ uint32_t iwp_pid_f64_step(iwp_pid_f64_state *s, double q1, double q2, double t,
 }
 
 
-/* a - b of two readings of a counter wrapping at 2^bits, in [-2^(bits - 1), 2^(bits - 1)) */
-static int32_t iwp_pid_f64_count_step(uint32_t a, uint32_t b, uint32_t bits)
+/* a - b of two readings of a counter wrapping at 2^bits (mask = 2^bits - 1), in
+ * [-2^(bits - 1), 2^(bits - 1)) */
+static int32_t iwp_pid_f64_count_step(uint32_t a, uint32_t b, uint32_t mask)
 {
-  uint32_t half = 0x80000000u >> (32u - bits); /* bits in [8, 32]: a shift by 0 to 24 */
-  uint32_t mask = half + (half - 1u);
+  uint32_t half = (mask >> 1u) + 1u;
   uint32_t w = (a - b) & mask;
   uint32_t below;
   int32_t d;
@@ -973,6 +984,7 @@ uint32_t iwp_pid_f64_step_counts(iwp_pid_f64_state *s, int32_t pendulum_count,
   double dt = 0.0;
   uint32_t ticks = 0u;
   uint32_t phase = 0u;
+  uint32_t window;
   int32_t centred;
   double sin_phase;
   double cos_phase;
@@ -1003,9 +1015,9 @@ uint32_t iwp_pid_f64_step_counts(iwp_pid_f64_state *s, int32_t pendulum_count,
   if (!s->counts_primed) {
     /* the first reading: angles from the zero count (the wheel's own zero is irrelevant) */
     position[0] = iwp_pid_f64_wrap_position(0u, iwp_pid_f64_count_step((uint32_t)pendulum_count,
-        (uint32_t)p->pendulum_zero_count, p->counter_bits), p->pendulum_counts_per_rev);
+        (uint32_t)p->pendulum_zero_count, s->counter_mask), p->pendulum_counts_per_rev);
     position[1] = iwp_pid_f64_wrap_position(0u, iwp_pid_f64_count_step((uint32_t)wheel_count, 0u,
-        p->counter_bits),
+        s->counter_mask),
         p->wheel_counts_per_rev);
   } else {
     ticks = tick - s->tick_prev;
@@ -1018,7 +1030,7 @@ uint32_t iwp_pid_f64_step_counts(iwp_pid_f64_state *s, int32_t pendulum_count,
     /* the pendulum encoder (0), written out: no selects between the two */
     if (status == IWP_PID_F64_STATUS_OK) {
       const int32_t d = iwp_pid_f64_count_step((uint32_t)pendulum_count, s->count_prev[0],
-          p->counter_bits);
+          s->counter_mask);
       const double moved = (double)d * s->count_scale[0];
       if (iwp_pid_f64_fabs(moved) > (p->max_pendulum_speed * dt)) {
         status = IWP_PID_F64_FAULT_ENCODER_JUMP;
@@ -1031,7 +1043,7 @@ uint32_t iwp_pid_f64_step_counts(iwp_pid_f64_state *s, int32_t pendulum_count,
     /* the wheel encoder (1), written out: no selects between the two */
     if (status == IWP_PID_F64_STATUS_OK) {
       const int32_t d = iwp_pid_f64_count_step((uint32_t)wheel_count, s->count_prev[1],
-          p->counter_bits);
+          s->counter_mask);
       const double moved = (double)d * s->count_scale[1];
       if (iwp_pid_f64_fabs(moved) > (p->max_wheel_speed * dt)) {
         status = IWP_PID_F64_FAULT_ENCODER_JUMP;
@@ -1045,13 +1057,13 @@ uint32_t iwp_pid_f64_step_counts(iwp_pid_f64_state *s, int32_t pendulum_count,
   if (status != IWP_PID_F64_STATUS_OK) {
     return status;
   }
-  /* q1 in the window [b - pi, b + pi) of counts_per_rev counts from pendulum_window_low */
-  centred = (int32_t)position[0] - s->pendulum_window_low;
-  centred %= (int32_t)p->pendulum_counts_per_rev;
-  if (centred < 0) {
-    centred += (int32_t)p->pendulum_counts_per_rev;
+  /* q1 in the window [b - pi, b + pi) of counts_per_rev counts from pendulum_window_low:
+   * ((position - low) mod counts) + low, with position + shift in [0, 2 counts) */
+  window = position[0] + s->pendulum_window_shift;
+  if (window >= p->pendulum_counts_per_rev) {
+    window -= p->pendulum_counts_per_rev;
   }
-  centred += s->pendulum_window_low;
+  centred = (int32_t)window + s->pendulum_window_low;
   /* sin and cos of the phase from its integer (quadrant and remainder), no float reduction */
   iwp_pid_f64_phase_sincos(phase, &sin_phase, &cos_phase);
   iwp_pid_f64_reference_phase_eq69(sin_phase, cos_phase, s->ref_frequency_nco, p, &x[3]);

@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   0c3008ce795db587c18764c7bb69c7d28b8c0b4806c3a26e60400769b794f024
+ *   8b67408dbd1fe6e2434592e20744ebfc1e12ec48e80cab58df56e3f7b66c4eb9
  */
 #ifndef IWP_PID_F64_H
 #define IWP_PID_F64_H
@@ -178,6 +178,11 @@ typedef struct {
   uint32_t count_position[IWP_PID_F64_NUM_ENCODERS];
   /* the lowest pendulum count of the window [b - pi, b + pi) q1 is reduced to, from params */
   int32_t pendulum_window_low;
+  /* (-pendulum_window_low) modulo the pendulum's counts per revolution: q1's count is ((position +
+   * shift) mod counts) + low, from params */
+  uint32_t pendulum_window_shift;
+  /* 2^counter_bits - 1: the counters' modular differences, from params */
+  uint32_t counter_mask;
   /* the NCO's phase step per tick, round(omega T 2^32 / (2 pi)) in two's complement, from params */
   uint32_t ref_phase_increment;
   /* the omega the NCO realises, 2 pi increment / (2^32 T) (rad/s), from params: qd' and qd'' of

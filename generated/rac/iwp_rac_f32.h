@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   e69282c21385d7bb0ee9e345e94dfb2f4c0cdba9a5b24c309cf1441d20806695
+ *   0064c12fd041a5781bd98e2fb5106663d322854d4fde8cbafe364268b5c9a7f6
  */
 #ifndef IWP_RAC_F32_H
 #define IWP_RAC_F32_H
@@ -182,6 +182,11 @@ typedef struct {
   uint32_t count_position[IWP_RAC_F32_NUM_ENCODERS];
   /* the lowest pendulum count of the window [b - pi, b + pi) q1 is reduced to, from params */
   int32_t pendulum_window_low;
+  /* (-pendulum_window_low) modulo the pendulum's counts per revolution: q1's count is ((position +
+   * shift) mod counts) + low, from params */
+  uint32_t pendulum_window_shift;
+  /* 2^counter_bits - 1: the counters' modular differences, from params */
+  uint32_t counter_mask;
   /* the NCO's phase step per tick, round(omega T 2^32 / (2 pi)) in two's complement, from params */
   uint32_t ref_phase_increment;
   /* the omega the NCO realises, 2 pi increment / (2^32 T) (rad/s), from params: qd' and qd'' of

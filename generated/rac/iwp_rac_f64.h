@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   14c750c74146fa6b78bafc00421fd1722c133828a23104d30dec0689d301bd69
+ *   27c33d5e43979853aee9bf717714c67e9aacb1edc67d91d2d63e99ac99f1d763
  */
 #ifndef IWP_RAC_F64_H
 #define IWP_RAC_F64_H
@@ -177,6 +177,11 @@ typedef struct {
   uint32_t count_position[IWP_RAC_F64_NUM_ENCODERS];
   /* the lowest pendulum count of the window [b - pi, b + pi) q1 is reduced to, from params */
   int32_t pendulum_window_low;
+  /* (-pendulum_window_low) modulo the pendulum's counts per revolution: q1's count is ((position +
+   * shift) mod counts) + low, from params */
+  uint32_t pendulum_window_shift;
+  /* 2^counter_bits - 1: the counters' modular differences, from params */
+  uint32_t counter_mask;
   /* the NCO's phase step per tick, round(omega T 2^32 / (2 pi)) in two's complement, from params */
   uint32_t ref_phase_increment;
   /* the omega the NCO realises, 2 pi increment / (2^32 T) (rad/s), from params: qd' and qd'' of

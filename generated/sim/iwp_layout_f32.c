@@ -7,7 +7,7 @@
  * Config: configs/paper.toml
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Content sha256 (of everything below this comment):
- *   48b0827383fdb7223b9655b9d74ed6ca1a4fc9ea9e1785e9dee0a0817f51f601
+ *   bf20b3b8d4f5b46a5211e4ba291f6c3f1173eb66fa3f73caf6cb41c9c2bde1de
  */
 /* The layout of every struct of the f32 controllers, rendered from their specs: the
  * binding (simulation/binding.py) compares each row with the ctypes structure it builds from the
@@ -53,6 +53,8 @@ static const iwp_layout_field iwp_f32_layout_pid_fields[] = {
   IWP_FIELD("state", iwp_pid_f32_state, count_prev),
   IWP_FIELD("state", iwp_pid_f32_state, count_position),
   IWP_FIELD("state", iwp_pid_f32_state, pendulum_window_low),
+  IWP_FIELD("state", iwp_pid_f32_state, pendulum_window_shift),
+  IWP_FIELD("state", iwp_pid_f32_state, counter_mask),
   IWP_FIELD("state", iwp_pid_f32_state, ref_phase_increment),
   IWP_FIELD("state", iwp_pid_f32_state, ref_frequency_nco),
   IWP_FIELD("state", iwp_pid_f32_state, tick_span),
@@ -107,6 +109,8 @@ static const iwp_layout_field iwp_f32_layout_model_based_fields[] = {
   IWP_FIELD("state", iwp_model_based_f32_state, count_prev),
   IWP_FIELD("state", iwp_model_based_f32_state, count_position),
   IWP_FIELD("state", iwp_model_based_f32_state, pendulum_window_low),
+  IWP_FIELD("state", iwp_model_based_f32_state, pendulum_window_shift),
+  IWP_FIELD("state", iwp_model_based_f32_state, counter_mask),
   IWP_FIELD("state", iwp_model_based_f32_state, ref_phase_increment),
   IWP_FIELD("state", iwp_model_based_f32_state, ref_frequency_nco),
   IWP_FIELD("state", iwp_model_based_f32_state, tick_span),
@@ -164,6 +168,8 @@ static const iwp_layout_field iwp_f32_layout_rac_fields[] = {
   IWP_FIELD("state", iwp_rac_f32_state, count_prev),
   IWP_FIELD("state", iwp_rac_f32_state, count_position),
   IWP_FIELD("state", iwp_rac_f32_state, pendulum_window_low),
+  IWP_FIELD("state", iwp_rac_f32_state, pendulum_window_shift),
+  IWP_FIELD("state", iwp_rac_f32_state, counter_mask),
   IWP_FIELD("state", iwp_rac_f32_state, ref_phase_increment),
   IWP_FIELD("state", iwp_rac_f32_state, ref_frequency_nco),
   IWP_FIELD("state", iwp_rac_f32_state, tick_span),
@@ -222,6 +228,8 @@ static const iwp_layout_field iwp_f32_layout_nnc_fields[] = {
   IWP_FIELD("state", iwp_nnc_f32_state, count_prev),
   IWP_FIELD("state", iwp_nnc_f32_state, count_position),
   IWP_FIELD("state", iwp_nnc_f32_state, pendulum_window_low),
+  IWP_FIELD("state", iwp_nnc_f32_state, pendulum_window_shift),
+  IWP_FIELD("state", iwp_nnc_f32_state, counter_mask),
   IWP_FIELD("state", iwp_nnc_f32_state, ref_phase_increment),
   IWP_FIELD("state", iwp_nnc_f32_state, ref_frequency_nco),
   IWP_FIELD("state", iwp_nnc_f32_state, tick_span),

@@ -7,7 +7,7 @@
  * Config: configs/paper.toml
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Content sha256 (of everything below this comment):
- *   2eb8f02a849dfe53aa46a57d34a4c17dc65b72e2eeadac9f808df45e7818153f
+ *   cb831a8f076cca10a71446b86830639943be8ed3be89e0147a13260494912400
  */
 /* The layout of every struct of the f64 controllers, rendered from their specs: the
  * binding (simulation/binding.py) compares each row with the ctypes structure it builds from the
@@ -52,6 +52,8 @@ static const iwp_layout_field iwp_f64_layout_pid_fields[] = {
   IWP_FIELD("state", iwp_pid_f64_state, count_prev),
   IWP_FIELD("state", iwp_pid_f64_state, count_position),
   IWP_FIELD("state", iwp_pid_f64_state, pendulum_window_low),
+  IWP_FIELD("state", iwp_pid_f64_state, pendulum_window_shift),
+  IWP_FIELD("state", iwp_pid_f64_state, counter_mask),
   IWP_FIELD("state", iwp_pid_f64_state, ref_phase_increment),
   IWP_FIELD("state", iwp_pid_f64_state, ref_frequency_nco),
   IWP_FIELD("state", iwp_pid_f64_state, tick_span),
@@ -106,6 +108,8 @@ static const iwp_layout_field iwp_f64_layout_model_based_fields[] = {
   IWP_FIELD("state", iwp_model_based_f64_state, count_prev),
   IWP_FIELD("state", iwp_model_based_f64_state, count_position),
   IWP_FIELD("state", iwp_model_based_f64_state, pendulum_window_low),
+  IWP_FIELD("state", iwp_model_based_f64_state, pendulum_window_shift),
+  IWP_FIELD("state", iwp_model_based_f64_state, counter_mask),
   IWP_FIELD("state", iwp_model_based_f64_state, ref_phase_increment),
   IWP_FIELD("state", iwp_model_based_f64_state, ref_frequency_nco),
   IWP_FIELD("state", iwp_model_based_f64_state, tick_span),
@@ -162,6 +166,8 @@ static const iwp_layout_field iwp_f64_layout_rac_fields[] = {
   IWP_FIELD("state", iwp_rac_f64_state, count_prev),
   IWP_FIELD("state", iwp_rac_f64_state, count_position),
   IWP_FIELD("state", iwp_rac_f64_state, pendulum_window_low),
+  IWP_FIELD("state", iwp_rac_f64_state, pendulum_window_shift),
+  IWP_FIELD("state", iwp_rac_f64_state, counter_mask),
   IWP_FIELD("state", iwp_rac_f64_state, ref_phase_increment),
   IWP_FIELD("state", iwp_rac_f64_state, ref_frequency_nco),
   IWP_FIELD("state", iwp_rac_f64_state, tick_span),
@@ -219,6 +225,8 @@ static const iwp_layout_field iwp_f64_layout_nnc_fields[] = {
   IWP_FIELD("state", iwp_nnc_f64_state, count_prev),
   IWP_FIELD("state", iwp_nnc_f64_state, count_position),
   IWP_FIELD("state", iwp_nnc_f64_state, pendulum_window_low),
+  IWP_FIELD("state", iwp_nnc_f64_state, pendulum_window_shift),
+  IWP_FIELD("state", iwp_nnc_f64_state, counter_mask),
   IWP_FIELD("state", iwp_nnc_f64_state, ref_phase_increment),
   IWP_FIELD("state", iwp_nnc_f64_state, ref_frequency_nco),
   IWP_FIELD("state", iwp_nnc_f64_state, tick_span),

@@ -101,16 +101,28 @@ static double phase_error(int is_f64, int is_cos, uint32_t n, mpfr_t ref, mpfr_t
     iwp_pm_f64_phase_sincos(n, &s, &c);
     y = is_cos ? c : s;
   } else {
-    /* f32 against glibc in double (the angle pi n / 2^31 exact to 2^-53): every n in seconds */
+    /* f32 against glibc in double (the angle pi r / 2^31 of the remainder r exact to 2^-53, the
+     * quadrant q by exact identities, so sin pi = 0 exactly): every n in seconds */
     float s, c;
-    double x = ldexp(3.141592653589793, -31) * (double)(int32_t)n;
+    uint32_t q = (n + 0x20000000u) >> 30;
+    double x = ldexp(3.141592653589793, -31) * (double)((int32_t)((n + 0x20000000u) & 0x3fffffffu) - 0x20000000);
+    double sr = sin(x), cr = cos(x);
+    double sn = (q == 0u) ? sr : (q == 1u) ? cr : (q == 2u) ? -sr : -cr;
+    double cs = (q == 0u) ? cr : (q == 1u) ? -sr : (q == 2u) ? -cr : sr;
     iwp_pm_f32_phase_sincos(n, &s, &c);
-    return ulp_error_f32(is_cos ? c : s, is_cos ? cos(x) : sin(x));
+    return ulp_error_f32(is_cos ? c : s, is_cos ? cs : sn);
   }
-  mpfr_const_pi(arg, MPFR_RNDN);
-  mpfr_mul_si(arg, arg, (long)(int32_t)n, MPFR_RNDN); /* exact at 160 bits */
-  mpfr_div_2ui(arg, arg, 31, MPFR_RNDN);
-  if (is_cos) mpfr_cos(ref, arg, MPFR_RNDN); else mpfr_sin(ref, arg, MPFR_RNDN);
+  {
+    /* the remainder's angle at 160 bits and the quadrant by exact identities (sin pi = 0) */
+    uint32_t q = (n + 0x20000000u) >> 30;
+    int use_cos = is_cos ? ((q & 1u) == 0u) : ((q & 1u) != 0u);
+    int negate = is_cos ? (((q + 1u) & 2u) != 0u) : ((q & 2u) != 0u);
+    mpfr_const_pi(arg, MPFR_RNDN);
+    mpfr_mul_si(arg, arg, (long)((int32_t)((n + 0x20000000u) & 0x3fffffffu) - 0x20000000), MPFR_RNDN);
+    mpfr_div_2ui(arg, arg, 31, MPFR_RNDN);
+    if (use_cos) mpfr_cos(ref, arg, MPFR_RNDN); else mpfr_sin(ref, arg, MPFR_RNDN);
+    if (negate) mpfr_neg(ref, ref, MPFR_RNDN);
+  }
   if (isnan(y)) return INFINITY;
   if (mpfr_zero_p(ref)) return (y == 0.0) ? 0.0 : INFINITY;
   e = mpfr_get_exp(ref);
