@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   d0a3d94df5dc91df1886fedc46144055ee4178176d64a5495cb836f5a3f4a7fe
+ *   31b9e68b3fcb51c2e1d4f7896c63f28160d2cea44831ca21025aa1b9a49bca00
  */
 #include "iwp_model_based_f32.h"
 
@@ -928,16 +928,16 @@ uint32_t iwp_model_based_f32_step_counts(iwp_model_based_f32_state *s, int32_t p
   /* the stack a firmware step may use is small: arrays share storage where one is dead before
    * the other is written */
   /* x: the angles, velocities and reference come from the counts once they pass the checks (out->x
-   * is 0 until then) */
+   * is 0 on a fault before that) */
   out->tau = 0.0f;
   out->tau_unsaturated = 0.0f;
   out->y = 0.0f;
   out->dy = 0.0f;
   out->s = 0.0f;
-  for (i = 0u; i < IWP_MODEL_BASED_F32_NUM_STATE; ++i) {
-    out->x[i] = 0.0f;
-  }
   if (!s->initialised) {
+    for (i = 0u; i < IWP_MODEL_BASED_F32_NUM_STATE; ++i) {
+      out->x[i] = 0.0f;
+    }
     return IWP_MODEL_BASED_F32_FAULT_NOT_INITIALISED;
   }
   /* the velocity estimates, x[1] and x[2], as committed until the counts move them */
@@ -990,6 +990,9 @@ uint32_t iwp_model_based_f32_step_counts(iwp_model_based_f32_state *s, int32_t p
     phase = s->ref_phase + (s->ref_phase_increment * ticks);
   }
   if (status != IWP_MODEL_BASED_F32_STATUS_OK) {
+    for (i = 0u; i < IWP_MODEL_BASED_F32_NUM_STATE; ++i) {
+      out->x[i] = 0.0f; /* out->x is written once on either path */
+    }
     return status;
   }
   /* q1 in the window [b - pi, b + pi) of counts_per_rev counts from pendulum_window_low:

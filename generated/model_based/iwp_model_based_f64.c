@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   b8e1a20261251fab8ec3312ae1d4a16a08bff79cf30915e20b1f8b7bd299dce5
+ *   902d3ab5215d223ba6355fb262ff1321a69b96f5eb18a8177de1c599b3d86ea8
  */
 #include "iwp_model_based_f64.h"
 
@@ -930,16 +930,16 @@ uint32_t iwp_model_based_f64_step_counts(iwp_model_based_f64_state *s, int32_t p
   /* the stack a firmware step may use is small: arrays share storage where one is dead before
    * the other is written */
   /* x: the angles, velocities and reference come from the counts once they pass the checks (out->x
-   * is 0 until then) */
+   * is 0 on a fault before that) */
   out->tau = 0.0;
   out->tau_unsaturated = 0.0;
   out->y = 0.0;
   out->dy = 0.0;
   out->s = 0.0;
-  for (i = 0u; i < IWP_MODEL_BASED_F64_NUM_STATE; ++i) {
-    out->x[i] = 0.0;
-  }
   if (!s->initialised) {
+    for (i = 0u; i < IWP_MODEL_BASED_F64_NUM_STATE; ++i) {
+      out->x[i] = 0.0;
+    }
     return IWP_MODEL_BASED_F64_FAULT_NOT_INITIALISED;
   }
   /* the velocity estimates, x[1] and x[2], as committed until the counts move them */
@@ -990,6 +990,9 @@ uint32_t iwp_model_based_f64_step_counts(iwp_model_based_f64_state *s, int32_t p
     phase = s->ref_phase + (s->ref_phase_increment * ticks);
   }
   if (status != IWP_MODEL_BASED_F64_STATUS_OK) {
+    for (i = 0u; i < IWP_MODEL_BASED_F64_NUM_STATE; ++i) {
+      out->x[i] = 0.0; /* out->x is written once on either path */
+    }
     return status;
   }
   /* q1 in the window [b - pi, b + pi) of counts_per_rev counts from pendulum_window_low:

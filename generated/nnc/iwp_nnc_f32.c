@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   ddd2edec90aac8c4dda6e0d24dccce6c922e5268c379a3a69c0efa302f5d2f70
+ *   9ca935d98071e61556ef3a46d01ff5a6b5ab8691b2ac3c0e481598f66f82d0d1
  */
 #include "iwp_nnc_f32.h"
 
@@ -1489,16 +1489,16 @@ uint32_t iwp_nnc_f32_step_counts(iwp_nnc_f32_state *s, int32_t pendulum_count,
   float *const next = estimate;
   float *const next_comp = increment;
   /* x: the angles, velocities and reference come from the counts once they pass the checks (out->x
-   * is 0 until then) */
+   * is 0 on a fault before that) */
   out->tau = 0.0f;
   out->tau_unsaturated = 0.0f;
   out->y = 0.0f;
   out->dy = 0.0f;
   out->s = 0.0f;
-  for (i = 0u; i < IWP_NNC_F32_NUM_STATE; ++i) {
-    out->x[i] = 0.0f;
-  }
   if (!s->initialised) {
+    for (i = 0u; i < IWP_NNC_F32_NUM_STATE; ++i) {
+      out->x[i] = 0.0f;
+    }
     return IWP_NNC_F32_FAULT_NOT_INITIALISED;
   }
   /* the velocity estimates, x[1] and x[2], as committed until the counts move them */
@@ -1547,6 +1547,9 @@ uint32_t iwp_nnc_f32_step_counts(iwp_nnc_f32_state *s, int32_t pendulum_count,
     phase = s->ref_phase + (s->ref_phase_increment * ticks);
   }
   if (status != IWP_NNC_F32_STATUS_OK) {
+    for (i = 0u; i < IWP_NNC_F32_NUM_STATE; ++i) {
+      out->x[i] = 0.0f; /* out->x is written once on either path */
+    }
     return status;
   }
   /* q1 in the window [b - pi, b + pi) of counts_per_rev counts from pendulum_window_low:

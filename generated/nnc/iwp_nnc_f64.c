@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   46a2676787f28e59f2d8cfd2f0df71508387447cd62eb6526e5b4e4549616a92
+ *   4afc69265fdc068c8b5adf01764ff9c9a91144284053e681b85bc968985c2b19
  */
 #include "iwp_nnc_f64.h"
 
@@ -1423,16 +1423,16 @@ uint32_t iwp_nnc_f64_step_counts(iwp_nnc_f64_state *s, int32_t pendulum_count,
    * increment, read just before */
   double *const next = estimate;
   /* x: the angles, velocities and reference come from the counts once they pass the checks (out->x
-   * is 0 until then) */
+   * is 0 on a fault before that) */
   out->tau = 0.0;
   out->tau_unsaturated = 0.0;
   out->y = 0.0;
   out->dy = 0.0;
   out->s = 0.0;
-  for (i = 0u; i < IWP_NNC_F64_NUM_STATE; ++i) {
-    out->x[i] = 0.0;
-  }
   if (!s->initialised) {
+    for (i = 0u; i < IWP_NNC_F64_NUM_STATE; ++i) {
+      out->x[i] = 0.0;
+    }
     return IWP_NNC_F64_FAULT_NOT_INITIALISED;
   }
   /* the velocity estimates, x[1] and x[2], as committed until the counts move them */
@@ -1481,6 +1481,9 @@ uint32_t iwp_nnc_f64_step_counts(iwp_nnc_f64_state *s, int32_t pendulum_count,
     phase = s->ref_phase + (s->ref_phase_increment * ticks);
   }
   if (status != IWP_NNC_F64_STATUS_OK) {
+    for (i = 0u; i < IWP_NNC_F64_NUM_STATE; ++i) {
+      out->x[i] = 0.0; /* out->x is written once on either path */
+    }
     return status;
   }
   /* q1 in the window [b - pi, b + pi) of counts_per_rev counts from pendulum_window_low:

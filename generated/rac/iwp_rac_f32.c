@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   3a2996b0c509031a34927fc7a645afa3e05ce57c85bdd8d4bab2e1e0ca3fa0da
+ *   9566030158913c7c266da35cede81682b942ed6a08474c9d3e9b5960c12a789b
  */
 #include "iwp_rac_f32.h"
 
@@ -1061,16 +1061,16 @@ uint32_t iwp_rac_f32_step_counts(iwp_rac_f32_state *s, int32_t pendulum_count,
   float *const next = estimate;
   float *const next_comp = increment;
   /* x: the angles, velocities and reference come from the counts once they pass the checks (out->x
-   * is 0 until then) */
+   * is 0 on a fault before that) */
   out->tau = 0.0f;
   out->tau_unsaturated = 0.0f;
   out->y = 0.0f;
   out->dy = 0.0f;
   out->s = 0.0f;
-  for (i = 0u; i < IWP_RAC_F32_NUM_STATE; ++i) {
-    out->x[i] = 0.0f;
-  }
   if (!s->initialised) {
+    for (i = 0u; i < IWP_RAC_F32_NUM_STATE; ++i) {
+      out->x[i] = 0.0f;
+    }
     return IWP_RAC_F32_FAULT_NOT_INITIALISED;
   }
   /* the velocity estimates, x[1] and x[2], as committed until the counts move them */
@@ -1119,6 +1119,9 @@ uint32_t iwp_rac_f32_step_counts(iwp_rac_f32_state *s, int32_t pendulum_count,
     phase = s->ref_phase + (s->ref_phase_increment * ticks);
   }
   if (status != IWP_RAC_F32_STATUS_OK) {
+    for (i = 0u; i < IWP_RAC_F32_NUM_STATE; ++i) {
+      out->x[i] = 0.0f; /* out->x is written once on either path */
+    }
     return status;
   }
   /* q1 in the window [b - pi, b + pi) of counts_per_rev counts from pendulum_window_low:
