@@ -75,7 +75,7 @@ class Format:
 
 _BOUND = {"sin": 1.0, "cos": 1.0, "tanh": 1.0, "exp": 1.0, "phase_sin": 1.0, "phase_cos": 1.0}
 F32 = Format("f32", "float", "uint32_t", 24, 8, 10, 4, "f", max_ulp=_BOUND,
-             measured={"sin": 0.80, "cos": 0.81, "tanh": 0.88, "exp": 0.87, "phase_sin": 0.81, "phase_cos": 0.60})
+             measured={"sin": 0.80, "cos": 0.81, "tanh": 0.88, "exp": 0.87, "phase_sin": 0.81, "phase_cos": 0.81})
 F64 = Format("f64", "double", "uint64_t", 53, 11, 20, 4, "", max_ulp=_BOUND,
              measured={"sin": 0.79, "cos": 0.78, "tanh": 0.85, "exp": 0.86, "phase_sin": 0.78, "phase_cos": 0.79})
 FORMATS = {"f32": F32, "f64": F64}

@@ -262,3 +262,31 @@ def test_the_branching_and_the_selecting_tanh_give_the_same_bits(tmp_path):
         assert result.returncode == 0, result.stderr
         digests.append(subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout)
     assert digests[0] == digests[1]
+
+
+def test_the_phase_scale_pieces_make_exact_products():
+    """phase_sincos: r_hi (a multiple of 2^split, at most phase_bits bits) times the scale's high
+    piece, and r_lo (at most split bits) times its second piece, are exact in the format; the
+    pieces sum to 2 pi / 2^32 within 1/16 ulp of the angle."""
+    for precision in ("f32", "f64"):
+        c = portable_math.constants(precision)
+        fmt = c["fmt"]
+
+        def bits(value):
+            numerator = Fraction(value).numerator
+            return (abs(numerator) // (abs(numerator) & -abs(numerator))).bit_length()
+        assert bits(c["phase_scale_hi"]) + c["phase_bits"] <= fmt.mant, precision
+        assert bits(c["phase_scale_hi2"]) + c["phase_split"] <= fmt.mant, precision
+        mp = portable_math.mp
+        exact = 2 * mp.pi / 2 ** 32
+        for hi, lo in (("phase_scale_hi", "phase_scale_lo"), ("phase_scale_hi2", "phase_scale_lo2")):
+            if c["phase_split"] or hi == "phase_scale_hi":
+                assert abs(mp.mpf(c[hi]) + mp.mpf(c[lo]) - exact) < exact * mp.mpf(2) ** -(fmt.mant + 4)
+
+
+def test_the_reference_from_the_phase_is_within_the_stated_error(tmp_path):
+    """qd, qd', qd'' of _step_counts from the NCO phase (generated/pid) against long double on
+    sampled phases: within what `make mathcheck` measured over 10^7 (REFERENCE_MEASURED)."""
+    rows = mathcheck.run_reference(mathcheck.build_reference(tmp_path), 200_000, seed=5)
+    assert set(rows) == set(mathcheck.REFERENCE_MEASURED)
+    assert mathcheck.check_reference(rows, exact=False) == [], rows

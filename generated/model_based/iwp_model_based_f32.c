@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   31b9e68b3fcb51c2e1d4f7896c63f28160d2cea44831ca21025aa1b9a49bca00
+ *   efe206cd06137bbb2a2d2373915a6f909a9438efd1b2f1b22fd78e5cc3a5a190
  */
 #include "iwp_model_based_f32.h"
 
@@ -27,7 +27,7 @@
  *     0 below -105.0, +Inf above 89.0.
  *   iwp_model_based_f32_phase_sincos: sin and cos of 2 pi n / 2^32 for every uint32_t n (the NCO
  *   phase), reduced in
- *     integers, max 0.81 / 0.60 ulp.
+ *     integers, max 0.81 / 0.81 ulp.
  *   iwp_model_based_f32_fabs clears the sign bit.
  *   iwp_model_based_f32_finite reads the exponent bits.
  * The same bits on every IEEE-754 target when compiled with -ffp-contract=off (no FMA
@@ -167,7 +167,7 @@ static IWP_INLINE float iwp_model_based_f32_cos(float x)
  * in [-2^29, 2^29), its angle r 2 pi / 2^32 (in [-pi/4, pi/4]) a double-word hi + lo from exact
  * products: r = r_hi + r_lo, r_hi the nearest multiple of 2^18 (at most 11 significant bits) times
  * the scale's first 13 bits, r_lo (at most 18 bits) times its first 6; the rest of the
- * scale is small, in the low word. Max error (make mathcheck, every n) 0.81 / 0.60 ulp. */
+ * scale is small, in the low word. Max error (make mathcheck, every n) 0.81 / 0.81 ulp. */
 static IWP_INLINE void iwp_model_based_f32_phase_sincos(uint32_t n, float *sin_out, float *cos_out)
 {
   const uint32_t shifted = n + 0x20000000u;

@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   7725b26e29ba9b65c13aca6adb26f741d5243741ec0c1c572418527bbdabf546
+ *   fb0fdfd58cad81fa737f19dd402def1362e56807c50431e058679415b29be6ab
  */
 #ifndef IWP_MODEL_BASED_F32_H
 #define IWP_MODEL_BASED_F32_H
@@ -273,7 +273,7 @@ uint32_t iwp_model_based_f32_step(iwp_model_based_f32_state *s, float q1, float 
  * follows. sin and cos of the phase come from the integer itself: the quadrant from its top two
  * bits, the remainder an exact integer turned once into an angle in [-pi/4, pi/4] (a double-word of
  * exact products), then the sin and cos kernels with no float range reduction (with either math
- * library): within 0.81 / 0.60 ulp of the exact sin and cos of 2 pi phase / 2^32 for every phase
+ * library): within 0.81 / 0.81 ulp of the exact sin and cos of 2 pi phase / 2^32 for every phase
  * (make mathcheck, which also measures qd, qd' and qd'' against their exact values). The trajectory
  * starts (phase 0) at the first reading after _init or _reset. */
 uint32_t iwp_model_based_f32_step_counts(iwp_model_based_f32_state *s, int32_t pendulum_count,

@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   cd4e27e1850cb311c6d2ae4936d726539be5503c8c9f0beecdb40a1cae3bbae1
+ *   8c688dac614dd7f5af4c6915a5c3e098cd04ead9a4ebb417de413dd32a4e01d9
  */
 #ifndef IWP_PID_F32_H
 #define IWP_PID_F32_H
@@ -272,7 +272,7 @@ uint32_t iwp_pid_f32_step(iwp_pid_f32_state *s, float q1, float q2, float t,
  * follows. sin and cos of the phase come from the integer itself: the quadrant from its top two
  * bits, the remainder an exact integer turned once into an angle in [-pi/4, pi/4] (a double-word of
  * exact products), then the sin and cos kernels with no float range reduction (with either math
- * library): within 0.81 / 0.60 ulp of the exact sin and cos of 2 pi phase / 2^32 for every phase
+ * library): within 0.81 / 0.81 ulp of the exact sin and cos of 2 pi phase / 2^32 for every phase
  * (make mathcheck, which also measures qd, qd' and qd'' against their exact values). The trajectory
  * starts (phase 0) at the first reading after _init or _reset. */
 uint32_t iwp_pid_f32_step_counts(iwp_pid_f32_state *s, int32_t pendulum_count, int32_t wheel_count,

@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   9566030158913c7c266da35cede81682b942ed6a08474c9d3e9b5960c12a789b
+ *   8b0faa3e10214cc9d3b1d6596acab4b0809193037058c52983da63bd96671463
  */
 #include "iwp_rac_f32.h"
 
@@ -25,7 +25,7 @@
  *     0 below -105.0, +Inf above 89.0.
  *   iwp_rac_f32_phase_sincos: sin and cos of 2 pi n / 2^32 for every uint32_t n (the NCO phase),
  *   reduced in
- *     integers, max 0.81 / 0.60 ulp.
+ *     integers, max 0.81 / 0.81 ulp.
  *   iwp_rac_f32_fabs clears the sign bit.
  *   iwp_rac_f32_finite reads the exponent bits.
  * The same bits on every IEEE-754 target when compiled with -ffp-contract=off (no FMA
@@ -165,7 +165,7 @@ static IWP_INLINE float iwp_rac_f32_cos(float x)
  * in [-2^29, 2^29), its angle r 2 pi / 2^32 (in [-pi/4, pi/4]) a double-word hi + lo from exact
  * products: r = r_hi + r_lo, r_hi the nearest multiple of 2^18 (at most 11 significant bits) times
  * the scale's first 13 bits, r_lo (at most 18 bits) times its first 6; the rest of the
- * scale is small, in the low word. Max error (make mathcheck, every n) 0.81 / 0.60 ulp. */
+ * scale is small, in the low word. Max error (make mathcheck, every n) 0.81 / 0.81 ulp. */
 static IWP_INLINE void iwp_rac_f32_phase_sincos(uint32_t n, float *sin_out, float *cos_out)
 {
   const uint32_t shifted = n + 0x20000000u;
