@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   fb0fdfd58cad81fa737f19dd402def1362e56807c50431e058679415b29be6ab
+ *   65dafa5f456a854c78e100e584799535ade59a16bd2a9825ddd7e7fecbb09eff
  */
 #ifndef IWP_MODEL_BASED_F32_H
 #define IWP_MODEL_BASED_F32_H
@@ -253,7 +253,7 @@ uint32_t iwp_model_based_f32_reset(iwp_model_based_f32_state *s);
  * integer tick counter, in integer or double arithmetic), or use _step_reference.
  * With the portable math the reference's sin and cos are exact for |omega t| <= 1607.3173828125 rad
  * and NaN beyond, which this step reports as FAULT_NONFINITE_INPUT: pass t wrapped modulo 2
- * pi/omega, or use _step_counts, whose phase never leaves [-pi, pi).
+ * pi/omega, or use _step_counts, whose phase is an integer reduced exactly at any tick.
  */
 uint32_t iwp_model_based_f32_step(iwp_model_based_f32_state *s, float q1, float q2, float t,
     iwp_model_based_f32_output *out);

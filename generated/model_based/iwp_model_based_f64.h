@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   324cd14870301ec40b726c6e6503ebfc9a66a73988d579d4842248c9621248d7
+ *   56db293ef7956b11c8a2f01efeeb3ed2a36b997bae622a4968fdb7feed21738d
  */
 #ifndef IWP_MODEL_BASED_F64_H
 #define IWP_MODEL_BASED_F64_H
@@ -250,7 +250,7 @@ uint32_t iwp_model_based_f64_reset(iwp_model_based_f64_state *s);
 /* One period from the encoder angles (rad) and the time t (s).
  * With the portable math the reference's sin and cos are exact for |omega t| <= 1647098.151068 rad
  * and NaN beyond, which this step reports as FAULT_NONFINITE_INPUT: pass t wrapped modulo 2
- * pi/omega, or use _step_counts, whose phase never leaves [-pi, pi).
+ * pi/omega, or use _step_counts, whose phase is an integer reduced exactly at any tick.
  */
 uint32_t iwp_model_based_f64_step(iwp_model_based_f64_state *s, double q1, double q2, double t,
     iwp_model_based_f64_output *out);

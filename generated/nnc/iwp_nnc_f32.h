@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   5bb6f6e8f3bc789d839b49f960709eaa231c8481c5a7f832a919dd23dab34c08
+ *   99f93c952d0ec35bbfde79637d2a7d2d45ea2b6ee5e7ade5956eb69333e06893
  */
 #ifndef IWP_NNC_F32_H
 #define IWP_NNC_F32_H
@@ -261,7 +261,7 @@ uint32_t iwp_nnc_f32_reset(iwp_nnc_f32_state *s);
  * integer tick counter, in integer or double arithmetic), or use _step_reference.
  * With the portable math the reference's sin and cos are exact for |omega t| <= 1607.3173828125 rad
  * and NaN beyond, which this step reports as FAULT_NONFINITE_INPUT: pass t wrapped modulo 2
- * pi/omega, or use _step_counts, whose phase never leaves [-pi, pi).
+ * pi/omega, or use _step_counts, whose phase is an integer reduced exactly at any tick.
  */
 uint32_t iwp_nnc_f32_step(iwp_nnc_f32_state *s, float q1, float q2, float t,
     iwp_nnc_f32_output *out);

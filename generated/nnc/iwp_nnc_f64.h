@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   1f99f0c48b26ff45ce96d290d645fe0645efa0e78cede215c85744758a47774c
+ *   0727bf9b5a58321964763a83465876f4463b45147feac87a2a9600f787716556
  */
 #ifndef IWP_NNC_F64_H
 #define IWP_NNC_F64_H
@@ -254,7 +254,7 @@ uint32_t iwp_nnc_f64_reset(iwp_nnc_f64_state *s);
 /* One period from the encoder angles (rad) and the time t (s).
  * With the portable math the reference's sin and cos are exact for |omega t| <= 1647098.151068 rad
  * and NaN beyond, which this step reports as FAULT_NONFINITE_INPUT: pass t wrapped modulo 2
- * pi/omega, or use _step_counts, whose phase never leaves [-pi, pi).
+ * pi/omega, or use _step_counts, whose phase is an integer reduced exactly at any tick.
  */
 uint32_t iwp_nnc_f64_step(iwp_nnc_f64_state *s, double q1, double q2, double t,
     iwp_nnc_f64_output *out);

@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   8c688dac614dd7f5af4c6915a5c3e098cd04ead9a4ebb417de413dd32a4e01d9
+ *   770b2faaff7654b1f78d74da662e5254b87912e9e8b1f224080498feb1c18a4d
  */
 #ifndef IWP_PID_F32_H
 #define IWP_PID_F32_H
@@ -252,7 +252,7 @@ uint32_t iwp_pid_f32_reset(iwp_pid_f32_state *s);
  * integer tick counter, in integer or double arithmetic), or use _step_reference.
  * With the portable math the reference's sin and cos are exact for |omega t| <= 1607.3173828125 rad
  * and NaN beyond, which this step reports as FAULT_NONFINITE_INPUT: pass t wrapped modulo 2
- * pi/omega, or use _step_counts, whose phase never leaves [-pi, pi).
+ * pi/omega, or use _step_counts, whose phase is an integer reduced exactly at any tick.
  */
 uint32_t iwp_pid_f32_step(iwp_pid_f32_state *s, float q1, float q2, float t,
     iwp_pid_f32_output *out);

@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   0bd23c81f99a01fd43b740c1802fbf239a1a0d30e00149877439385a9e935534
+ *   b5ac880713c12e3542a3cdc1e6c617e16e907c113d5c482f4ccd6da727a8ef9e
  */
 #ifndef IWP_RAC_F32_H
 #define IWP_RAC_F32_H
@@ -253,7 +253,7 @@ uint32_t iwp_rac_f32_reset(iwp_rac_f32_state *s);
  * integer tick counter, in integer or double arithmetic), or use _step_reference.
  * With the portable math the reference's sin and cos are exact for |omega t| <= 1607.3173828125 rad
  * and NaN beyond, which this step reports as FAULT_NONFINITE_INPUT: pass t wrapped modulo 2
- * pi/omega, or use _step_counts, whose phase never leaves [-pi, pi).
+ * pi/omega, or use _step_counts, whose phase is an integer reduced exactly at any tick.
  */
 uint32_t iwp_rac_f32_step(iwp_rac_f32_state *s, float q1, float q2, float t,
     iwp_rac_f32_output *out);

@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   27c33d5e43979853aee9bf717714c67e9aacb1edc67d91d2d63e99ac99f1d763
+ *   f092ea380bd1011ac4141a4b24a1635d820e9072b4ed9879d8afdcfd54b4529c
  */
 #ifndef IWP_RAC_F64_H
 #define IWP_RAC_F64_H
@@ -245,7 +245,7 @@ uint32_t iwp_rac_f64_reset(iwp_rac_f64_state *s);
 /* One period from the encoder angles (rad) and the time t (s).
  * With the portable math the reference's sin and cos are exact for |omega t| <= 1647098.151068 rad
  * and NaN beyond, which this step reports as FAULT_NONFINITE_INPUT: pass t wrapped modulo 2
- * pi/omega, or use _step_counts, whose phase never leaves [-pi, pi).
+ * pi/omega, or use _step_counts, whose phase is an integer reduced exactly at any tick.
  */
 uint32_t iwp_rac_f64_step(iwp_rac_f64_state *s, double q1, double q2, double t,
     iwp_rac_f64_output *out);
