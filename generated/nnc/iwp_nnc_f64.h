@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   62f2c7036ff19d7d2fea713b47f8e0a101743deb7616ed2599aa1e4bab89964d
+ *   0727bf9b5a58321964763a83465876f4463b45147feac87a2a9600f787716556
  */
 #ifndef IWP_NNC_F64_H
 #define IWP_NNC_F64_H
@@ -182,6 +182,11 @@ typedef struct {
   uint32_t count_position[IWP_NNC_F64_NUM_ENCODERS];
   /* the lowest pendulum count of the window [b - pi, b + pi) q1 is reduced to, from params */
   int32_t pendulum_window_low;
+  /* (-pendulum_window_low) modulo the pendulum's counts per revolution: q1's count is ((position +
+   * shift) mod counts) + low, from params */
+  uint32_t pendulum_window_shift;
+  /* 2^counter_bits - 1: the counters' modular differences, from params */
+  uint32_t counter_mask;
   /* the NCO's phase step per tick, round(omega T 2^32 / (2 pi)) in two's complement, from params */
   uint32_t ref_phase_increment;
   /* the omega the NCO realises, 2 pi increment / (2^32 T) (rad/s), from params: qd' and qd'' of
@@ -249,7 +254,7 @@ uint32_t iwp_nnc_f64_reset(iwp_nnc_f64_state *s);
 /* One period from the encoder angles (rad) and the time t (s).
  * With the portable math the reference's sin and cos are exact for |omega t| <= 1647098.151068 rad
  * and NaN beyond, which this step reports as FAULT_NONFINITE_INPUT: pass t wrapped modulo 2
- * pi/omega, or use _step_counts, whose phase never leaves [-pi, pi).
+ * pi/omega, or use _step_counts, whose phase is an integer reduced exactly at any tick.
  */
 uint32_t iwp_nnc_f64_step(iwp_nnc_f64_state *s, double q1, double q2, double t,
     iwp_nnc_f64_output *out);
@@ -266,7 +271,12 @@ uint32_t iwp_nnc_f64_step(iwp_nnc_f64_state *s, double q1, double q2, double t,
  * an error of 3.57e-07 rad/s (0.0309 rad of phase per day against the configured omega; the
  * quantisation alone bounds it by pi / (2^32 T) = 7.31e-07 rad/s). qd' and qd'' use the realised
  * omega too (kept in the state, in double), so the three are the trajectory the phase actually
- * follows. The trajectory starts (phase 0) at the first reading after _init or _reset. */
+ * follows. sin and cos of the phase come from the integer itself: the quadrant from its top two
+ * bits, the remainder an exact integer turned once into an angle in [-pi/4, pi/4] (a double-word of
+ * exact products), then the sin and cos kernels with no float range reduction (with either math
+ * library): within 0.78 / 0.79 ulp of the exact sin and cos of 2 pi phase / 2^32 for every phase
+ * (make mathcheck, which also measures qd, qd' and qd'' against their exact values). The trajectory
+ * starts (phase 0) at the first reading after _init or _reset. */
 uint32_t iwp_nnc_f64_step_counts(iwp_nnc_f64_state *s, int32_t pendulum_count, int32_t wheel_count,
     uint32_t tick, iwp_nnc_f64_output *out);
 /* One period from the encoder angles and ref = [qd, qd', qd'']. */
