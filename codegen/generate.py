@@ -84,7 +84,8 @@ def controller_files(cfg, controller, precision, violated=()):
         "Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.",)
     common = _banner_context(cfg, f"{spec['title']} {spec['equations']}", purity, extra)
     context = dict(spec=spec, kernels=kernels, interval=spec_module.interval_text, math_block=math_block,
-                   fp_guard=portable_math.render_guard(), storage_reuse=storage_reuse(controller, kernels, p))
+                   fp_guard=portable_math.render_guard(portable_math.uses_vector_select(backend.name, spec["math"]["portable"])), storage_reuse=storage_reuse(controller, kernels, p),
+                   vector_maps=[f for f in spec["portable_math"] if portable_math.vectorises(f, backend.name)])
     header = emit.with_banner(backend.render("controller.h.j2", **context), **common)
     source = emit.with_banner(backend.render("controller.c.j2", **context), **common)
     folder = controller.name

@@ -18,9 +18,16 @@ is hard-coded except the error bounds, which `make mathcheck` re-measures and as
   exact r^2/2 (Dekker's product, no FMA) so 1 - r^2/2 loses nothing.
 - exp: x = k ln2 + r with ln2 split in two (the first piece exact times k), e^r = 1 + r + r^2 E(r),
   scaled by 2^k in two exact power-of-two products (no exponent overflow in the factor).
-- tanh: branch-free, so a loop over neurons vectorises: |x| < tanh_split: x + x^3 T(x^2);
-  otherwise 1 - 2/(e^2|x| + 1) with e^2|x| as a double-word from the exp kernel; clamped where
-  tanh rounds to 1; the sign restored from the bits; NaN propagated by a select.
+- tanh: |x| < tanh_split: x + x^3 T(x^2); above it, clamped where tanh rounds to 1:
+  - f64 (the rational form): 1 - 2/(e^2|x| + 1) with e^2|x| as a double-word from the exp
+    kernel, branch-free so a loop over neurons vectorises on SIMD hosts;
+  - f32 (a table, `tanh_step`): |x| in intervals of width h, each a row (x0, tanh x0 rounded,
+    a Chebyshev fit of the rest in d = |x| - x0, exact by Sterbenz), so c0 + P(d) rounds once
+    onto a c0 the correction moves by less than a tenth: < 1 ulp in about 35 instructions on a
+    scalar core against about 85 for the rational form (the NNC's ten activations on a
+    Cortex-M4). The f64 table would need twice the terms and 8 bytes each, and loses the SIMD
+    loop, so f64 keeps the rational form.
+  The sign is restored from the bits; NaN propagated.
 - phase_sincos: sin and cos of the NCO phase 2 pi n / 2^32 (n a uint32_t) with no float range
   reduction: the quadrant is the top two bits of n + 2^29 (exact), the rest an exact integer r in
   [-2^29, 2^29) whose angle is formed as a double-word from exact products of r's parts with
@@ -58,6 +65,7 @@ class Format:
     kbits: int         # |k| < 2^kbits in the trig reduction
     trig_parts: int    # pieces of pi/2
     literal: str       # literal suffix
+    tanh_step: float   # the width of tanh's table intervals; 0: the rational form instead
     # the bound `make mathcheck` asserts (the aim: 1 ulp) ...
     max_ulp: dict = field(default_factory=dict, compare=False, hash=False)
     # ... and the maxima it measured, rounded up to 0.01 ulp: every float of each range for f32,
@@ -74,9 +82,9 @@ class Format:
 
 
 _BOUND = {"sin": 1.0, "cos": 1.0, "tanh": 1.0, "exp": 1.0, "phase_sin": 1.0, "phase_cos": 1.0}
-F32 = Format("f32", "float", "uint32_t", 24, 8, 10, 4, "f", max_ulp=_BOUND,
-             measured={"sin": 0.80, "cos": 0.81, "tanh": 0.88, "exp": 0.87, "phase_sin": 0.81, "phase_cos": 0.81})
-F64 = Format("f64", "double", "uint64_t", 53, 11, 20, 4, "", max_ulp=_BOUND,
+F32 = Format("f32", "float", "uint32_t", 24, 8, 10, 4, "f", 0.125, max_ulp=_BOUND,
+             measured={"sin": 0.80, "cos": 0.81, "tanh": 0.83, "exp": 0.87, "phase_sin": 0.81, "phase_cos": 0.81})
+F64 = Format("f64", "double", "uint64_t", 53, 11, 20, 4, "", 0.0, max_ulp=_BOUND,
              measured={"sin": 0.79, "cos": 0.78, "tanh": 0.85, "exp": 0.86, "phase_sin": 0.78, "phase_cos": 0.79})
 FORMATS = {"f32": F32, "f64": F64}
 
@@ -124,6 +132,29 @@ def _fit(f, interval, fmt, target):
         if err < target:
             return [_round(c, fmt.mant) for c in reversed(coeffs)]
     raise ValueError(f"no polynomial fit below {target}")
+
+
+def _tanh_table(fmt, split, clamp, eps):
+    """Rows (x0, c0, p0, p1, ...) for |x| in [lo + i h, lo + (i + 1) h), lo = split rounded down to
+    a multiple of h, up to the interval holding clamp: c0 = tanh x0 rounded, p the fewest Chebyshev
+    terms (the same count in every row) of tanh(x0 + d) - c0 on |d| <= h/2 within a 32nd of an ulp
+    of c0 (the rest of the budget is the final rounding and the correction's own)."""
+    h = mp.mpf(fmt.tanh_step)
+    lo = mp.floor(mp.mpf(split) / h) * h
+    rows = int(mp.floor((mp.mpf(clamp) - lo) / h)) + 1
+    centres = [lo + (i + mp.mpf(1) / 2) * h for i in range(rows)]
+    c0s = [_round(mp.tanh(x0), fmt.mant) for x0 in centres]
+    for n in range(2, 30):
+        fits = []
+        for x0, c0 in zip(centres, c0s):
+            coeffs, err = mp.chebyfit(lambda d: mp.tanh(x0 + d) - c0, [-h / 2, h / 2], n, error=True)
+            ulp = mp.mpf(2) ** (mp.floor(mp.log(c0, 2)) + 1) * eps if c0 < 1 else eps
+            if err >= ulp / 32:
+                break
+            fits.append([_round(c, fmt.mant) for c in reversed(coeffs)])
+        else:
+            return dict(lo=float(lo), rows=[[float(x0), c0, *f] for x0, c0, f in zip(centres, c0s, fits)])
+    raise ValueError("no tanh table fit")
 
 
 @lru_cache(maxsize=None)
@@ -207,6 +238,7 @@ def constants(name):
         tanh_split=tanh_split,
         tanh_clamp=tanh_clamp,
         tanh=_fit(tanh_tail, [mp.mpf(0), mp.mpf(tanh_split) ** 2], fmt, eps / 32 / mp.mpf(tanh_split) ** 2),
+        tanh_table=_tanh_table(fmt, tanh_split, tanh_clamp, eps) if fmt.tanh_step else None,
     )
 
 
@@ -222,7 +254,19 @@ def names(prefix):
     return {f: f"{prefix}_{f}" for f in FUNCTIONS}
 
 
-def _closure(functions):
+def vectorises(function, precision):
+    """Whether a loop of `function` calls vectorises on SIMD hosts (gcc -O2 with
+    IWP_VECTOR_SELECT): tanh's rational form is branch-free, its table lookup (f32) is not."""
+    return function == "tanh" and not FORMATS[precision].tanh_step
+
+
+def _needs(name, fmt):
+    if name == "tanh" and fmt.tanh_step:  # the table form: no exp
+        return ("from_bits",)
+    return _NEEDS[name]
+
+
+def _closure(functions, fmt):
     unknown = sorted(set(functions) - set(FUNCTIONS))
     if unknown:
         raise ValueError(f"portable math: no function {unknown}; expected some of {FUNCTIONS}")
@@ -231,16 +275,16 @@ def _closure(functions):
         name = todo.pop()
         if name not in need:
             need.add(name)
-            todo.extend(_NEEDS[name])
+            todo.extend(_needs(name, fmt))
     return need
 
 
 def render(prefix, precision_name, functions=FUNCTIONS):
     """The static C functions (a block for a .c file, after <stdint.h> and <stdbool.h>): the
     requested ones of FUNCTIONS and what they need, nothing unused."""
-    need = _closure(functions)
     c = constants(precision_name)
     fmt = c["fmt"]
+    need = _closure(functions, fmt)
 
     def lit(v):
         return _hex(v, fmt)
@@ -249,6 +293,12 @@ def render(prefix, precision_name, functions=FUNCTIONS):
         text = lit(coeffs[-1])
         for coeff in reversed(coeffs[:-1]):
             text = f"{lit(coeff)} + ({var} * ({text}))"
+        return text
+
+    def row_horner(cols):  # p0 + (d * (p1 + (d * (...)))) of a tanh table row (x0, c0, p0, ...)
+        text = f"row[{cols - 1}]"
+        for k in range(cols - 2, 1, -1):
+            text = f"row[{k}] + (d * ({text}))"
         return text
 
     env = _environment()
@@ -264,12 +314,20 @@ def render(prefix, precision_name, functions=FUNCTIONS):
         P=prefix, R=fmt.ctype, S=f"int{fmt.ubits}_t", need=need, U=fmt.utype, c=c, fmt=fmt, horner=horner,
         sign_mask=f"0x{sign:x}{u}", abs_mask=f"0x{sign - 1:x}{u}", exp_mask=f"0x{exp_mask:x}{u}",
         nan_bits=f"0x{exp_mask | (1 << (fmt.mant - 2)):x}{u}", mant_shift=fmt.mant - 1, bias=fmt.bias,
-        all_ones=f"0x{(1 << fmt.ubits) - 1:x}{u}", no_bits=f"0x0{u}", three_bits=f"0x3{u}", clamp_bits=bits_of(c['tanh_clamp']), tiny_bits=bits_of(2.0 ** -((fmt.mant + 1) // 2 + 1)), split_bits=bits_of(c['tanh_split']), one=lit(1.0), zero=lit(0.0), half=lit(0.5), two=lit(2.0))
+        all_ones=f"0x{(1 << fmt.ubits) - 1:x}{u}", no_bits=f"0x0{u}", three_bits=f"0x3{u}", clamp_bits=bits_of(c['tanh_clamp']), tiny_bits=bits_of(2.0 ** -((fmt.mant + 1) // 2 + 1)), split_bits=bits_of(c['tanh_split']), one=lit(1.0), zero=lit(0.0), half=lit(0.5), two=lit(2.0),
+        row_horner=row_horner(len(c["tanh_table"]["rows"][0])) if c["tanh_table"] else "")
 
 
-def render_guard():
-    """The preprocessor guard refusing fast-math builds (for a header)."""
-    return _environment().get_template("fp_guard.h.j2").render()
+def uses_vector_select(precision, functions=FUNCTIONS):
+    """Whether code with these portable functions reads IWP_VECTOR_SELECT (tanh's rational form;
+    a controller's padded loops need a function that vectorises, so the same)."""
+    return any(vectorises(f, precision) for f in functions)
+
+
+def render_guard(vector_select=True):
+    """The preprocessor guard refusing fast-math builds (for a header); with vector_select also
+    the IWP_VECTOR_SELECT default (only where something reads it: MISRA 2.5)."""
+    return _environment().get_template("fp_guard.h.j2").render(vector_select=vector_select)
 
 
 def main(argv=None):
@@ -284,7 +342,7 @@ def main(argv=None):
     args = parser.parse_args(argv)
     guard = f"{args.prefix.upper()}_H"
     text = (f"/* Generated by codegen/portable_math.py; do not edit. */\n#ifndef {guard}\n#define {guard}\n"
-            f"{render_guard()}\n#include <stdbool.h>\n#include <stdint.h>\n\n"
+            f"{render_guard(uses_vector_select(args.precision))}\n#include <stdbool.h>\n#include <stdint.h>\n\n"
             f"{render(args.prefix, args.precision)}\n#endif /* {guard} */\n")
     with open(args.out, "w", encoding="utf-8") as handle:
         handle.write(text)

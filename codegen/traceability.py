@@ -22,8 +22,8 @@ BEYOND_THE_PAPER = (
      "a NaN/Inf measurement, an angle beyond max_angle, an encoder jump above the configured maximum speed or a "
      "non-finite law gives 0 V, leaves every state field but the consecutive-fault counter as it was (the step "
      "commits only once it succeeded) and sets a FAULT_ bit"),
-    ("compensated sums", "float builds of rac and nnc",
-     "the forward-Euler updates of the adaptive states are summed with Neumaier compensation (Gamma = 1e-5 "
+    ("compensated sums", "float builds of pid, rac and nnc",
+     "the forward-Euler updates of the adaptive states are summed with Kahan compensation (Gamma = 1e-5 "
      "increments are below one ulp of theta_hat in float)"),
     ("anti-windup (optional, off)", "pid",
      "conditional integration of the PID's integral while saturated; not in (67), so off by default and the "

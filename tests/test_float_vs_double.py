@@ -24,13 +24,14 @@ def _runs(libs, repo, name, ideal, **overrides):
     return {p: libs[p].run(name, options, n, params=libs[p].params(name, **overrides)) for p in libs}
 
 
-def _neumaier(start, increments):
+def _kahan(start, increments):
     total, comp = start.astype(np.float32), np.zeros_like(start, dtype=np.float32)
     for d in increments:
-        t = total + d
-        comp = comp + np.where(np.abs(total) >= np.abs(d), (total - t) + d, (d - t) + total)
+        y = d - comp
+        t = total + y
+        comp = (t - total) - y
         total = t
-    return (total + comp).astype(np.float64)
+    return total.astype(np.float64)
 
 
 def _naive(start, increments):
@@ -62,7 +63,7 @@ def test_naive_float_summation_would_lose_the_small_steps(libs, repo):
     change = a64[-1, 1] - a64[0, 1]
     start = a64[0].astype(np.float32).astype(np.float64)
     naive_error = abs(_naive(a64[0], increments)[1] - start[1] - change) / abs(change)
-    compensated_error = abs(_neumaier(a64[0], increments)[1] - start[1] - change) / abs(change)
+    compensated_error = abs(_kahan(a64[0], increments)[1] - start[1] - change) / abs(change)
     c_float_error = abs((a32[-1, 1] - a32[0, 1]) - change) / abs(change)
     assert naive_error > 10 * compensated_error
     assert c_float_error < naive_error / 10

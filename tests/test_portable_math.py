@@ -184,16 +184,18 @@ def _vectorised_lines(tmp_path, flags):
     return lines, disassembly
 
 
-def test_a_loop_of_float_tanh_vectorises_at_O2_and_O3_and_calls_nothing(tmp_path):
+def test_tanh_loops_call_nothing_and_vectorise_where_the_math_says(tmp_path):
+    """The float tanh's table keeps its loop scalar, the double's rational form vectorises (with
+    SSE4.2's 64-bit compares): as portable_math.vectorises states, which the controllers' padded
+    loops follow."""
     _header(tmp_path, "f32", functions=("tanh",))
     _header(tmp_path, "f64", functions=("tanh",))
     lines, disassembly = _vectorised_lines(tmp_path, ["-O2"])
-    assert 5 in lines, "the 12-neuron float loop did not vectorise at -O2"
-    assert "call" not in disassembly, "an activation loop calls a function"
-    lines, _ = _vectorised_lines(tmp_path, ["-O3"])
-    assert {5, 7} <= lines, "the float loops did not vectorise at -O3"
+    assert "\tcall" not in disassembly, "an activation loop calls a function"
+    assert (5 in lines) == portable_math.vectorises("tanh", "f32")
     lines, _ = _vectorised_lines(tmp_path, ["-O3", "-msse4.2"])  # 64-bit integer compares
-    assert 9 in lines, "the double loop did not vectorise at -O3 -msse4.2"
+    assert ({5, 7} <= lines) == portable_math.vectorises("tanh", "f32")
+    assert (9 in lines) == portable_math.vectorises("tanh", "f64") is True, "the double loop did not vectorise"
 
 
 @pytest.mark.skipif(shutil.which("arm-none-eabi-gcc") is None, reason="make setup installs gcc-arm-none-eabi")

@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   b95e4e6df4702835934431727e656414e0ba5a950ef6102072d7f5d49def48c9
+ *   408dff3185b3505dfbf77b3a42dd55f8bcb3f0c13b2d4abe2bbb8fe9ebf43a07
  */
 #include "iwp_nnc_f32.h"
 
@@ -21,8 +21,8 @@
  * the range; it asserts < 1 ulp):
  *   iwp_nnc_f32_sin, _cos: |x| <= 1607.3173828125 (x = k pi/2 + r, |k| <= 1023, pi/2 in 4 pieces),
  *     max 0.80 / 0.81 ulp; NaN outside the range (a controller then reports a fault).
- *   iwp_nnc_f32_tanh: every x (+-1 from |x| >= 9.25), max 0.88 ulp; no branch and no call
- *     once inlined, so a loop over neurons vectorises.
+ *   iwp_nnc_f32_tanh: every x (+-1 from |x| >= 9.25), max 0.83 ulp; above 0.5625 a table of
+ *     71 rows of 8 (intervals of 0.125, 2272 bytes of const data).
  *   iwp_nnc_f32_exp: normal results for x in [-87.33654022216797, 88.72283172607422], max 0.87 ulp;
  *     0 below -105.0, +Inf above 89.0.
  *   iwp_nnc_f32_phase_sincos: sin and cos of 2 pi n / 2^32 for every uint32_t n (the NCO phase),
@@ -233,65 +233,183 @@ static float iwp_nnc_f32_exp(float x)
   return r;
 }
 
-/* 1 - 2/(e^2a + 1) for a = |x| in [0, 9.25], with e^2a as a double-word */
-static IWP_INLINE float iwp_nnc_f32_tanh_rational(float ac)
-{
-  float el;
-  float eh = iwp_nnc_f32_exp_kernel(ac + ac, &el);
-  float dh = eh + 0x1.0p+0f;
-  float dl = ((eh - dh) + 0x1.0p+0f) + el;
-  float qh = 0x1.0p+1f / dh;
-  float ql = qh * (dl / dh); /* 2/(dh + dl) = qh - ql to first order */
-  float th = 0x1.0p+0f - qh;
-  float tl = ((0x1.0p+0f - th) - qh) + ql; /* 1 - q = th + tl */
-  return th + tl;
-}
-
-/* tanh x: x + x^3 T(x^2) below 0.5625, else the rational form. With IWP_VECTOR_SELECT (SIMD
- * hosts) both are computed and one selected through bit masks (an FP compare could trap, which
- * stops gcc's if-conversion), so once inlined a loop of activations has no branch and no call and
- * vectorises; a scalar core (Cortex-M) branches instead. The bits are the same either way. */
+/* tanh x: x + x^3 T(x^2) below 0.5625; above, row i = trunc(|x| / 0.125) - 4 of a table
+ * (x0, c0 = tanh x0 rounded, p0..p5): c0 + P(d), d = |x| - x0 exact (Sterbenz), |d| <= 0.0625, so
+ *   the one
+ * rounding onto c0 dominates. Scalar on every target (a table lookup does not vectorise); the
+ * bits are the same everywhere. */
+#define IWP_NNC_F32_TANH_ROWS 71u
+#define IWP_NNC_F32_TANH_COLS 8u
 static IWP_INLINE float iwp_nnc_f32_tanh(float x)
 {
+  static const float table[IWP_NNC_F32_TANH_ROWS][IWP_NNC_F32_TANH_COLS] = {
+    { 0x1.2p-1f, 0x1.05087p-1f, -0x1.a256a8p-26f, 0x1.7aeae6p-1f, -0x1.825de4p-2f,
+        -0x1.bd0b34p-5f, 0x1.39dad4p-3f, -0x1.6469cep-5f },
+    { 0x1.6p-1f, 0x1.3157ep-1f, -0x1.6386d4p-29f, 0x1.49e6cp-1f, -0x1.897d22p-2f, 0x1.d76bb6p-7f,
+        0x1.e93af8p-4f, -0x1.f8946ap-5f },
+    { 0x1.ap-1f, 0x1.5789p-1f, -0x1.de1f76p-26f, 0x1.197fcep-1f, -0x1.79c0e6p-2f, 0x1.072cdep-4f,
+        0x1.47435ep-4f, -0x1.00c184p-4f },
+    { 0x1.ep-1f, 0x1.77d838p-1f, 0x1.c70bd8p-26f, 0x1.d834d2p-2f, -0x1.5aa224p-2f, 0x1.8434a4p-4f,
+        0x1.633ac2p-5f, -0x1.b2b782p-5f },
+    { 0x1.1p+0f, 0x1.92bfb4p-1f, -0x1.1daeacp-26f, 0x1.86616p-2f, -0x1.3314aap-2f, 0x1.bdb6d6p-4f,
+        0x1.da5eeap-7f, -0x1.40538ap-5f },
+    { 0x1.3p+0f, 0x1.a8dbccp-1f, -0x1.e50b2cp-28f, 0x1.3ee73p-2f, -0x1.08a064p-2f, 0x1.c5255ep-4f,
+        -0x1.6c69ap-8f, -0x1.9e3a52p-6f },
+    { 0x1.5p+0f, 0x1.bad50ap-1f, 0x1.2a794ap-27f, 0x1.01fba8p-2f, -0x1.be433ep-3f, 0x1.abf936p-4f,
+        -0x1.2156b4p-6f, -0x1.c81286p-7f },
+    { 0x1.7p+0f, 0x1.c950a4p-1f, -0x1.979dacp-26f, 0x1.9e1ep-3f, -0x1.71e30ap-3f, 0x1.80aec8p-4f,
+        -0x1.832934p-6f, -0x1.748e26p-8f },
+    { 0x1.9p+0f, 0x1.d4e6f4p-1f, 0x1.90fb74p-27f, 0x1.4a4584p-3f, -0x1.2e788cp-3f, 0x1.4dd6e6p-4f,
+        -0x1.9fd69ap-6f, -0x1.5abca8p-12f },
+    { 0x1.bp+0f, 0x1.de1eb6p-1f, -0x1.b1fb92p-27f, 0x1.06129cp-3f, -0x1.e97638p-4f,
+        0x1.1a5ba6p-4f, -0x1.91cc48p-6f, 0x1.6ad93ap-9f },
+    { 0x1.dp+0f, 0x1.e56b7p-1f, -0x1.820074p-26f, 0x1.9e3efep-4f, -0x1.88bd9ap-4f, 0x1.d48a0ap-5f,
+        -0x1.6ca884p-6f, 0x1.189daep-8f },
+    { 0x1.fp+0f, 0x1.eb2dfep-1f, 0x1.babf0ep-26f, 0x1.465a2p-4f, -0x1.3914cp-4f, 0x1.7f21a4p-5f,
+        -0x1.3da4eap-6f, 0x1.38fc16p-8f },
+    { 0x1.08p+1f, 0x1.efb63cp-1f, 0x1.f31f6ap-29f, 0x1.007708p-4f, -0x1.f09cb6p-5f,
+        0x1.35d642p-5f, -0x1.0cec86p-6f, 0x1.321acp-8f },
+    { 0x1.18p+1f, 0x1.f3451ep-1f, 0x1.12e3cep-30f, 0x1.924bd2p-5f, -0x1.884b3p-5f, 0x1.f0e1f6p-6f,
+        -0x1.be20d6p-7f, 0x1.16c176p-8f },
+    { 0x1.28p+1f, 0x1.f60efcp-1f, -0x1.a7e13ap-26f, 0x1.3b09fp-5f, -0x1.34ebf4p-5f,
+        0x1.8bd22ap-6f, -0x1.6c859p-7f, 0x1.e5ab04p-9f },
+    { 0x1.38p+1f, 0x1.f83dacp-1f, -0x1.b89f4p-30f, 0x1.ecd1c2p-6f, -0x1.e559dp-6f, 0x1.39b8fap-6f,
+        -0x1.26835ap-7f, 0x1.9ab1bap-9f },
+    { 0x1.48p+1f, 0x1.f9f272p-1f, 0x1.c49a3ap-26f, 0x1.811912p-6f, -0x1.7c8b9p-6f, 0x1.ef5c5ep-7f,
+        -0x1.d7e088p-8f, 0x1.542222p-9f },
+    { 0x1.58p+1f, 0x1.fb47ap-1f, 0x1.b1e8ccp-26f, 0x1.2cb34ep-6f, -0x1.29ed9ap-6f, 0x1.85e56ap-7f,
+        -0x1.7797cep-8f, 0x1.157d06p-9f },
+    { 0x1.68p+1f, 0x1.fc51f6p-1f, -0x1.2c831cp-26f, 0x1.d553f8p-7f, -0x1.d1f468p-7f,
+        0x1.3229cap-7f, -0x1.297b12p-8f, 0x1.bfc4fap-10f },
+    { 0x1.78p+1f, 0x1.fd21cp-1f, 0x1.f2356ap-26f, 0x1.6e1846p-7f, -0x1.6c0b3cp-7f, 0x1.dff234p-8f,
+        -0x1.d5709ep-9f, 0x1.664a2ap-10f },
+    { 0x1.88p+1f, 0x1.fdc3dp-1f, 0x1.83fdc8p-27f, 0x1.1d77f2p-7f, -0x1.1c38e6p-7f, 0x1.77a69ap-8f,
+        -0x1.715114p-9f, 0x1.1ce6f4p-10f },
+    { 0x1.98p+1f, 0x1.fe422ap-1f, 0x1.cdcbbp-27f, 0x1.bd137p-8f, -0x1.bb8fd8p-8f, 0x1.25b1d2p-8f,
+        -0x1.21e41cp-9f, 0x1.c2f0b2p-11f },
+    { 0x1.a8p+1f, 0x1.fea4a8p-1f, -0x1.7f9816p-26f, 0x1.5ae2eep-8f, -0x1.59f79p-8f,
+        0x1.cad7cep-9f, -0x1.c64bf6p-10f, 0x1.6392eap-11f },
+    { 0x1.b8p+1f, 0x1.fef168p-1f, 0x1.2e8b8cp-28f, 0x1.0e505ap-8f, -0x1.0dc176p-8f,
+        0x1.663042p-9f, -0x1.637cd2p-10f, 0x1.17979ep-11f },
+    { 0x1.c8p+1f, 0x1.ff2d36p-1f, 0x1.699f3ep-26f, 0x1.a53bcep-9f, -0x1.a48e5ap-9f,
+        0x1.1777f8p-9f, -0x1.15e052p-10f, 0x1.b6bf14p-12f },
+    { 0x1.d8p+1f, 0x1.ff5bdp-1f, -0x1.25ce98p-26f, 0x1.482c7ep-9f, -0x1.47c33ap-9f,
+        0x1.b3ebf2p-10f, -0x1.b21028p-11f, 0x1.57acdep-12f },
+    { 0x1.e8p+1f, 0x1.ff801cp-1f, 0x1.d9cb8ap-27f, 0x1.ff4e42p-10f, -0x1.fece8p-10f,
+        0x1.53df86p-10f, -0x1.52cdb8p-11f, 0x1.0cdbap-12f },
+    { 0x1.f8p+1f, 0x1.ff9c64p-1f, -0x1.510698p-27f, 0x1.8e4a8ep-10f, -0x1.8dfd08p-10f,
+        0x1.08ec1cp-10f, -0x1.0851a8p-11f, 0x1.a43c6ap-13f },
+    { 0x1.04p+2f, 0x1.ffb26ap-1f, 0x1.4f0288p-26f, 0x1.363ddep-10f, -0x1.360ed4p-10f,
+        0x1.9cebd2p-11f, -0x1.9c42a2p-12f, 0x1.482b2p-13f },
+    { 0x1.0cp+2f, 0x1.ffc392p-1f, 0x1.e956c6p-26f, 0x1.e34bd4p-11f, -0x1.e312bep-11f,
+        0x1.41c07ep-11f, -0x1.416812p-12f, 0x1.001e06p-13f },
+    { 0x1.14p+2f, 0x1.ffd0fp-1f, 0x1.4f8a3cp-29f, 0x1.786e0ap-11f, -0x1.784b68p-11f,
+        0x1.f55da8p-12f, -0x1.f5089p-13f, 0x1.8f9568p-14f },
+    { 0x1.1cp+2f, 0x1.ffdb58p-1f, 0x1.660fd8p-26f, 0x1.252fe8p-11f, -0x1.251ae4p-11f,
+        0x1.869696p-12f, -0x1.86744p-13f, 0x1.3797f2p-14f },
+    { 0x1.24p+2f, 0x1.ffe374p-1f, 0x1.aa96bp-30f, 0x1.c8b27p-12f, -0x1.c898eep-12f,
+        0x1.304406p-12f, -0x1.303caap-13f, 0x1.e5d232p-15f },
+    { 0x1.2cp+2f, 0x1.ffe9c4p-1f, 0x1.b59722p-27f, 0x1.63b17p-12f, -0x1.63a1f6p-12f,
+        0x1.da042p-13f, -0x1.da102ep-14f, 0x1.7aa68cp-15f },
+    { 0x1.34p+2f, 0x1.ffeebp-1f, -0x1.5e6a8ep-26f, 0x1.150644p-12f, -0x1.14fcdep-12f,
+        0x1.713834p-13f, -0x1.714fdcp-14f, 0x1.27122cp-15f },
+    { 0x1.3cp+2f, 0x1.fff284p-1f, -0x1.d405aep-28f, 0x1.af81a2p-13f, -0x1.af763ap-13f,
+        0x1.1f9504p-13f, -0x1.1fb018p-14f, 0x1.cbd18ep-16f },
+    { 0x1.44p+2f, 0x1.fff58p-1f, -0x1.41fbb8p-26f, 0x1.5010aep-13f, -0x1.5009cp-13f,
+        0x1.bffaa4p-14f, -0x1.c02f54p-15f, 0x1.663cep-16f },
+    { 0x1.4cp+2f, 0x1.fff7d2p-1f, 0x1.33e6e6p-29f, 0x1.05bb8p-13f, -0x1.05b74cp-13f,
+        0x1.5ce944p-14f, -0x1.5d18aap-15f, 0x1.17134p-16f },
+    { 0x1.54p+2f, 0x1.fff9a2p-1f, -0x1.85ea14p-26f, 0x1.97ae34p-14f, -0x1.97a918p-14f,
+        0x1.0fbf5p-14f, -0x1.0fe818p-15f, 0x1.b2c8cp-17f },
+    { 0x1.5cp+2f, 0x1.fffb0ap-1f, -0x1.724758p-30f, 0x1.3d815ap-14f, -0x1.3d7e4p-14f,
+        0x1.a74adp-15f, -0x1.a78f06p-16f, 0x1.52ab2cp-17f },
+    { 0x1.64p+2f, 0x1.fffc22p-1f, 0x1.c46f7ap-26f, 0x1.ee8d06p-15f, -0x1.ee893ep-15f,
+        0x1.49abep-15f, -0x1.49e3d6p-16f, 0x1.07ca72p-17f },
+    { 0x1.6cp+2f, 0x1.fffcfep-1f, -0x1.4ef07cp-27f, 0x1.8128bcp-15f, -0x1.81267p-15f,
+        0x1.00c14ap-15f, -0x1.00ee98p-16f, 0x1.9aec86p-18f },
+    { 0x1.74p+2f, 0x1.fffda8p-1f, 0x1.12fd98p-29f, 0x1.2bf6b8p-15f, -0x1.2bf552p-15f,
+        0x1.8fee1ep-16f, -0x1.9036c8p-17f, 0x1.400dcep-18f },
+    { 0x1.7cp+2f, 0x1.fffe2cp-1f, 0x1.8ab25ep-26f, 0x1.d339d2p-16f, -0x1.d3381cp-16f,
+        0x1.37788ap-16f, -0x1.37b266p-17f, 0x1.f28c5p-19f },
+    { 0x1.84p+2f, 0x1.fffe94p-1f, 0x1.efcc5cp-29f, 0x1.6be082p-16f, -0x1.6bdf76p-16f,
+        0x1.e52748p-17f, -0x1.e582f2p-18f, 0x1.8449fp-19f },
+    { 0x1.8cp+2f, 0x1.fffee4p-1f, 0x1.388c32p-26f, 0x1.1b636cp-16f, -0x1.1b62c8p-16f,
+        0x1.79d76ep-17f, -0x1.7a1fcp-18f, 0x1.2e6948p-19f },
+    { 0x1.94p+2f, 0x1.ffff24p-1f, -0x1.688eb6p-26f, 0x1.b9683p-17f, -0x1.b96766p-17f,
+        0x1.2643f6p-17f, -0x1.267cdap-18f, 0x1.d70ce4p-20f },
+    { 0x1.9cp+2f, 0x1.ffff54p-1f, 0x1.d81b5p-29f, 0x1.57c4c2p-17f, -0x1.57c446p-17f,
+        0x1.ca59dcp-18f, -0x1.cab328p-19f, 0x1.6edceap-20f },
+    { 0x1.a4p+2f, 0x1.ffff7ap-1f, 0x1.166f4p-28f, 0x1.0bba42p-17f, -0x1.0bb9f4p-17f,
+        0x1.64f73cp-18f, -0x1.653d32p-19f, 0x1.1db7e4p-20f },
+    { 0x1.acp+2f, 0x1.ffff98p-1f, -0x1.038d86p-27f, 0x1.a10364p-18f, -0x1.a10304p-18f,
+        0x1.160196p-18f, -0x1.163852p-19f, 0x1.bd0aa8p-21f },
+    { 0x1.b4p+2f, 0x1.ffffaep-1f, 0x1.9d54e6p-26f, 0x1.44c53cp-18f, -0x1.44c5p-18f,
+        0x1.b10628p-19f, -0x1.b15bbap-20f, 0x1.5a9a42p-21f },
+    { 0x1.bcp+2f, 0x1.ffffcp-1f, 0x1.88b8e6p-26f, 0x1.f9dcfep-19f, -0x1.f9dcb2p-19f,
+        0x1.513d7ep-19f, -0x1.518052p-20f, 0x1.0defcap-21f },
+    { 0x1.c4p+2f, 0x1.ffffcep-1f, 0x1.821a64p-26f, 0x1.89f784p-19f, -0x1.89f754p-19f,
+        0x1.06a4b4p-19f, -0x1.06d8dcp-20f, 0x1.a474e4p-22f },
+    { 0x1.ccp+2f, 0x1.ffffdap-1f, -0x1.69363p-27f, 0x1.32d26p-19f, -0x1.32d242p-19f,
+        0x1.99182p-20f, -0x1.996982p-21f, 0x1.477422p-22f },
+    { 0x1.d4p+2f, 0x1.ffffe2p-1f, 0x1.0bf9ecp-28f, 0x1.dde7fep-20f, -0x1.dde7d6p-20f,
+        0x1.3e9a6ep-20f, -0x1.3ed9e4p-21f, 0x1.fe0b5ap-23f },
+    { 0x1.dcp+2f, 0x1.ffffe8p-1f, 0x1.79cb38p-26f, 0x1.74319ep-20f, -0x1.743184p-20f,
+        0x1.f041dep-21f, -0x1.f0a4d2p-22f, 0x1.8d3964p-23f },
+    { 0x1.e4p+2f, 0x1.ffffeep-1f, -0x1.dd6dc8p-29f, 0x1.21dd68p-20f, -0x1.21dd58p-20f,
+        0x1.827c5ep-21f, -0x1.82c97ep-22f, 0x1.355bfap-23f },
+    { 0x1.ecp+2f, 0x1.fffff2p-1f, -0x1.bf3fe2p-29f, 0x1.c37e7ap-21f, -0x1.c37e62p-21f,
+        0x1.2cfeep-21f, -0x1.2d3afap-22f, 0x1.e1dc02p-24f },
+    { 0x1.f4p+2f, 0x1.fffff6p-1f, -0x1.f9fbecp-26f, 0x1.5f9fbap-21f, -0x1.5f9faap-21f,
+        0x1.d4d4d6p-22f, -0x1.d5327ep-23f, 0x1.7745e6p-24f },
+    { 0x1.fcp+2f, 0x1.fffff8p-1f, -0x1.1d855ep-26f, 0x1.11d854p-21f, -0x1.11d848p-21f,
+        0x1.6d205ap-22f, -0x1.6d695p-23f, 0x1.244366p-24f },
+    { 0x1.02p+3f, 0x1.fffffap-1f, -0x1.5455p-26f, 0x1.aa8a9ep-22f, -0x1.aa8a8ep-22f,
+        0x1.1c5c5ap-22f, -0x1.1c9532p-23f, 0x1.c73aecp-25f },
+    { 0x1.06p+3f, 0x1.fffffap-1f, 0x1.9e791cp-26f, 0x1.4c30dap-22f, -0x1.4c30dp-22f,
+        0x1.baebbcp-23f, -0x1.bb444cp-24f, 0x1.6288aap-25f },
+    { 0x1.0ap+3f, 0x1.fffffcp-1f, -0x1.5af204p-30f, 0x1.02b5e4p-22f, -0x1.02b5dap-22f,
+        0x1.58f278p-23f, -0x1.593774p-24f, 0x1.141c84p-25f },
+    { 0x1.0ep+3f, 0x1.fffffcp-1f, 0x1.b420dep-26f, 0x1.92f7c8p-23f, -0x1.92f7bap-23f,
+        0x1.0ca528p-23f, -0x1.0cdae2p-24f, 0x1.ae125cp-26f },
+    { 0x1.12p+3f, 0x1.fffffep-1f, -0x1.cea75ep-27f, 0x1.39d4eap-23f, -0x1.39d4e2p-23f,
+        0x1.a2712ep-24f, -0x1.a2c4e2p-25f, 0x1.4ef0b8p-26f },
+    { 0x1.16p+3f, 0x1.fffffep-1f, 0x1.72cdbp-29f, 0x1.e8d324p-24f, -0x1.e8d316p-24f,
+        0x1.45e21p-24f, -0x1.462342p-25f, 0x1.04da12p-26f },
+    { 0x1.1ap+3f, 0x1.fffffep-1f, 0x1.069b12p-26f, 0x1.7cb276p-24f, -0x1.7cb26cp-24f,
+        0x1.fb9894p-25f, -0x1.fbfe2p-26f, 0x1.964da6p-27f },
+    { 0x1.1ep+3f, 0x1.fffffep-1f, 0x1.af068ap-26f, 0x1.287cbap-24f, -0x1.287cb2p-24f,
+        0x1.8b50f2p-25f, -0x1.8ba008p-26f, 0x1.3c6decp-27f },
+    { 0x1.22p+3f, 0x1.0p+0f, -0x1.cdcf18p-26f, 0x1.cdcf18p-25f, -0x1.cdcf0cp-25f, 0x1.33df6p-25f,
+        -0x1.341cfap-26f, 0x1.ecdef8p-28f },
+    { 0x1.26p+3f, 0x1.0p+0f, -0x1.67a83ep-26f, 0x1.67a83cp-25f, -0x1.67a834p-25f, 0x1.df8af4p-26f,
+        -0x1.dfeae8p-27f, 0x1.7fd92cp-28f },
+    { 0x1.2ap+3f, 0x1.0p+0f, -0x1.1819eep-26f, 0x1.1819eep-25f, -0x1.1819e8p-25f, 0x1.7577e4p-26f,
+        -0x1.75c29ep-27f, 0x1.2af1p-28f }
+  };
   uint32_t bx = iwp_nnc_f32_bits(x);
   uint32_t ba = bx & 0x7fffffffu;
-  /* |x| clamped where tanh rounds to 1 (NaN too, restored below); the bits compared as signed
-   * integers (all below 2^31), which SSE4.2 and NEON vectorise */
-  uint32_t bc = ((int32_t)ba < (int32_t)0x41140000u) ? ba : 0x41140000u;
+  /* |x| clamped where tanh rounds to 1 (NaN is handled first) */
+  uint32_t bc = (ba < 0x41140000u) ? ba : 0x41140000u;
   float ac = iwp_nnc_f32_from_bits(bc);
-  float z = ac * ac;
-  float small = ac + ((ac * z) * (-0x1.555556p-2f + (z * (0x1.111102p-3f + (z * (-0x1.ba12d8p-5f +
-      (z * (0x1.655dcp-6f + (z * (-0x1.1680dcp-7f + (z * (0x1.460e8p-9f))))))))))));
   uint32_t bt;
-#if IWP_VECTOR_SELECT
-  /* masks from the borrow of an unsigned subtraction (operands below 2^31): no compare
-   * result for gcc to turn back into a branch */
-  uint32_t use_small = 0x0u - ((bc - 0x3f100000u) >> 31u);
-  uint32_t is_nan = 0x0u - ((0x7f800000u - ba) >> 31u);
-  bt = (iwp_nnc_f32_bits(small) & use_small) | (iwp_nnc_f32_bits(iwp_nnc_f32_tanh_rational(ac)) &
-      ~use_small);
-  bt = (bx & is_nan) | ((bt | (bx & 0x80000000u)) & ~is_nan);
-#else
   if (ba > 0x7f800000u) {
     bt = bx; /* NaN */
   } else if (bc < 0x3f100000u) {
+    float z = ac * ac;
+    float small = ac + ((ac * z) * (-0x1.555556p-2f + (z * (0x1.111102p-3f + (z * (-0x1.ba12d8p-5f
+        + (z * (0x1.655dcp-6f + (z * (-0x1.1680dcp-7f + (z * (0x1.460e8p-9f))))))))))));
     bt = iwp_nnc_f32_bits(small) | (bx & 0x80000000u);
   } else {
-    bt = iwp_nnc_f32_bits(iwp_nnc_f32_tanh_rational(ac)) | (bx & 0x80000000u);
+    float scaled = ac * 0x1.0p+3f;
+    const float *row = table[(uint32_t)scaled - 4u];
+    float d = ac - row[0];
+    float r = row[1] + (row[2] + (d * (row[3] + (d * (row[4] + (d * (row[5] + (d * (row[6] + (d *
+        (row[7])))))))))));
+    bt = iwp_nnc_f32_bits(r) | (bx & 0x80000000u);
   }
-#endif
   return iwp_nnc_f32_from_bits(bt);
 }
 
-/* The element-wise loops over IWP_NNC_F32_NUM_NEURONS run over
- * IWP_NNC_F32_NUM_NEURONS_LANES entries: on SIMD hosts rounded up to a multiple of 4, since gcc -O2
- * vectorises only loops without a scalar remainder (the extra entries compute on 0 and are not
- * used); on scalar cores exactly. */
-#if IWP_VECTOR_SELECT
-#define IWP_NNC_F32_NUM_NEURONS_LANES (((IWP_NNC_F32_NUM_NEURONS) + 3u) / 4u * 4u)
-#else
-#define IWP_NNC_F32_NUM_NEURONS_LANES (IWP_NNC_F32_NUM_NEURONS)
-#endif
 
 /* (69): qd, qd', qd'' of the desired trajectory at time t
  *   ref[0] = ref_amplitude*sinf(ref_frequency*t) + ref_offset
@@ -780,48 +898,28 @@ static IWP_INLINE void iwp_nnc_f32_control_eq39(const float x[IWP_NNC_F32_NUM_ST
  * vectors, then the rest (gcc -O2 vectorises only loops without a scalar remainder). */
 #define IWP_NNC_F32_NUM_ADAPTIVE_WHOLE (IWP_NNC_F32_NUM_ADAPTIVE / 4u * 4u)
 
-/* next = the adaptive state plus the increment, Neumaier's compensated sum (next + next_comp is
- * the running total); 1 if the result is not finite (a non-finite increment makes it so). The
- * larger magnitude is chosen and finiteness read through the IEEE single bits (an FP compare
- * could trap, which stops gcc's if-conversion), so a loop of these has no branch and
- * vectorises. Float only, as the portable math whose bit helpers it uses; the same sums as the
- * branching form. */
+/* next = the adaptive state plus the increment, Kahan's compensated sum: next_comp is what the
+ * addition lost (negated), fed back into the next increment, so next itself stays within about
+ * an ulp of the exact running total and the law reads it as it is (an increment far below one
+ * ulp of the state accumulates in the correction until it moves the sum). 1 if the result is not
+ * finite: an Inf or NaN increment, or an overflowing sum, makes the correction Inf or NaN. No
+ * branch, so a loop of these vectorises on SIMD hosts. */
 static IWP_INLINE uint32_t iwp_nnc_f32_add(const iwp_nnc_f32_state *s, uint32_t i, float increment,
     float next[IWP_NNC_F32_NUM_ADAPTIVE], float next_comp[IWP_NNC_F32_NUM_ADAPTIVE])
 {
   const float sum = s->adaptive[i];
-  const float total = sum + increment;
-  float check;
-#if IWP_VECTOR_SELECT
-  const uint32_t bs = iwp_nnc_f32_bits(sum) & 0x7fffffffu;
-  const uint32_t bi = iwp_nnc_f32_bits(increment) & 0x7fffffffu;
-  /* all ones when |sum| >= |increment|: the borrow of bi - bs - 1 (both below 2^31) */
-  const uint32_t sum_larger = 0u - ((bi - bs - 1u) >> 31u);
-  const float from_sum = (sum - total) + increment;
-  const float from_increment = (increment - total) + sum;
-  next_comp[i] = s->adaptive_comp[i] + iwp_nnc_f32_from_bits((iwp_nnc_f32_bits(from_sum) &
-      sum_larger) |
-      (iwp_nnc_f32_bits(from_increment) & ~sum_larger));
-#else
-  /* a scalar core (Cortex-M): a branch is cheaper than the masks; the same sums */
-  if (iwp_nnc_f32_fabs(sum) >= iwp_nnc_f32_fabs(increment)) {
-    next_comp[i] = s->adaptive_comp[i] + ((sum - total) + increment);
-  } else {
-    next_comp[i] = s->adaptive_comp[i] + ((increment - total) + sum);
-  }
-#endif
+  const float y = increment - s->adaptive_comp[i];
+  const float total = sum + y;
+  next_comp[i] = (total - sum) - y;
   next[i] = total;
-  check = total + next_comp[i];
-  /* a non-finite increment makes the check NaN or Inf too (the committed sum and compensation
-   * are finite) */
-  return (((iwp_nnc_f32_bits(check) & 0x7f800000u) == 0x7f800000u) ? 1u : 0u);
+  return (iwp_nnc_f32_finite(next_comp[i]) ? 0u : 1u);
 }
 
 void iwp_nnc_f32_adaptive(const iwp_nnc_f32_state *s, float estimate[IWP_NNC_F32_NUM_ADAPTIVE])
 {
   uint32_t i;
   for (i = 0u; i < IWP_NNC_F32_NUM_ADAPTIVE; ++i) {
-    estimate[i] = s->adaptive[i] + s->adaptive_comp[i];
+    estimate[i] = s->adaptive[i];
   }
 }
 
@@ -1110,7 +1208,7 @@ uint32_t iwp_nnc_f32_step_full(iwp_nnc_f32_state *s, const float full[IWP_NNC_F3
   uint32_t i;
   uint32_t bad;
   float estimate[IWP_NNC_F32_NUM_ADAPTIVE];
-  float z[IWP_NNC_F32_NUM_NEURONS_LANES];
+  float z[IWP_NNC_F32_NUM_NEURONS];
   /* the stack a firmware step may use is small: arrays share storage where one is dead before
    * the other is written */
   float *const sigma = z; /* in place: z is not read after the tanh */
@@ -1143,11 +1241,9 @@ uint32_t iwp_nnc_f32_step_full(iwp_nnc_f32_state *s, const float full[IWP_NNC_F3
   }
   iwp_nnc_f32_adaptive(s, estimate);
   iwp_nnc_f32_activation_eq40(x, p, z);
-  for (i = IWP_NNC_F32_NUM_NEURONS; i < IWP_NNC_F32_NUM_NEURONS_LANES; ++i) {
-    z[i] = 0.0f;
-  }
-  /* the portable tanh, inlined: one loop with no call, vectorised on SIMD hosts */
-  for (i = 0u; i < IWP_NNC_F32_NUM_NEURONS_LANES; ++i) {
+  /* the portable tanh, inlined (with either math library: it is the cheaper one; its
+   * table lookup keeps the loop scalar) */
+  for (i = 0u; i < IWP_NNC_F32_NUM_NEURONS; ++i) {
     sigma[i] = iwp_nnc_f32_tanh(z[i]);
   }
   iwp_nnc_f32_control_eq39(x, p, sigma, estimate, &out->y, &out->dy, &out->s, &tau, increment);
@@ -1194,7 +1290,7 @@ uint32_t iwp_nnc_f32_step_reference(iwp_nnc_f32_state *s, float q1, float q2,
   uint32_t i;
   uint32_t bad;
   float estimate[IWP_NNC_F32_NUM_ADAPTIVE];
-  float z[IWP_NNC_F32_NUM_NEURONS_LANES];
+  float z[IWP_NNC_F32_NUM_NEURONS];
   /* the stack a firmware step may use is small: arrays share storage where one is dead before
    * the other is written */
   float *const sigma = z; /* in place: z is not read after the tanh */
@@ -1253,11 +1349,9 @@ uint32_t iwp_nnc_f32_step_reference(iwp_nnc_f32_state *s, float q1, float q2,
   }
   iwp_nnc_f32_adaptive(s, estimate);
   iwp_nnc_f32_activation_eq40(x, p, z);
-  for (i = IWP_NNC_F32_NUM_NEURONS; i < IWP_NNC_F32_NUM_NEURONS_LANES; ++i) {
-    z[i] = 0.0f;
-  }
-  /* the portable tanh, inlined: one loop with no call, vectorised on SIMD hosts */
-  for (i = 0u; i < IWP_NNC_F32_NUM_NEURONS_LANES; ++i) {
+  /* the portable tanh, inlined (with either math library: it is the cheaper one; its
+   * table lookup keeps the loop scalar) */
+  for (i = 0u; i < IWP_NNC_F32_NUM_NEURONS; ++i) {
     sigma[i] = iwp_nnc_f32_tanh(z[i]);
   }
   iwp_nnc_f32_control_eq39(x, p, sigma, estimate, &out->y, &out->dy, &out->s, &tau, increment);
@@ -1315,7 +1409,7 @@ uint32_t iwp_nnc_f32_step(iwp_nnc_f32_state *s, float q1, float q2, float t,
   uint32_t i;
   uint32_t bad;
   float estimate[IWP_NNC_F32_NUM_ADAPTIVE];
-  float z[IWP_NNC_F32_NUM_NEURONS_LANES];
+  float z[IWP_NNC_F32_NUM_NEURONS];
   /* the stack a firmware step may use is small: arrays share storage where one is dead before
    * the other is written */
   float *const sigma = z; /* in place: z is not read after the tanh */
@@ -1372,11 +1466,9 @@ uint32_t iwp_nnc_f32_step(iwp_nnc_f32_state *s, float q1, float q2, float t,
   }
   iwp_nnc_f32_adaptive(s, estimate);
   iwp_nnc_f32_activation_eq40(x, p, z);
-  for (i = IWP_NNC_F32_NUM_NEURONS; i < IWP_NNC_F32_NUM_NEURONS_LANES; ++i) {
-    z[i] = 0.0f;
-  }
-  /* the portable tanh, inlined: one loop with no call, vectorised on SIMD hosts */
-  for (i = 0u; i < IWP_NNC_F32_NUM_NEURONS_LANES; ++i) {
+  /* the portable tanh, inlined (with either math library: it is the cheaper one; its
+   * table lookup keeps the loop scalar) */
+  for (i = 0u; i < IWP_NNC_F32_NUM_NEURONS; ++i) {
     sigma[i] = iwp_nnc_f32_tanh(z[i]);
   }
   iwp_nnc_f32_control_eq39(x, p, sigma, estimate, &out->y, &out->dy, &out->s, &tau, increment);
@@ -1478,7 +1570,7 @@ uint32_t iwp_nnc_f32_step_counts(iwp_nnc_f32_state *s, int32_t pendulum_count,
   float cos_phase;
   uint32_t bad;
   float estimate[IWP_NNC_F32_NUM_ADAPTIVE];
-  float z[IWP_NNC_F32_NUM_NEURONS_LANES];
+  float z[IWP_NNC_F32_NUM_NEURONS];
   /* the stack a firmware step may use is small: arrays share storage where one is dead before
    * the other is written */
   float *const sigma = z; /* in place: z is not read after the tanh */
@@ -1571,11 +1663,9 @@ uint32_t iwp_nnc_f32_step_counts(iwp_nnc_f32_state *s, int32_t pendulum_count,
    * parameters */
   iwp_nnc_f32_adaptive(s, estimate);
   iwp_nnc_f32_activation_eq40(x, p, z);
-  for (i = IWP_NNC_F32_NUM_NEURONS; i < IWP_NNC_F32_NUM_NEURONS_LANES; ++i) {
-    z[i] = 0.0f;
-  }
-  /* the portable tanh, inlined: one loop with no call, vectorised on SIMD hosts */
-  for (i = 0u; i < IWP_NNC_F32_NUM_NEURONS_LANES; ++i) {
+  /* the portable tanh, inlined (with either math library: it is the cheaper one; its
+   * table lookup keeps the loop scalar) */
+  for (i = 0u; i < IWP_NNC_F32_NUM_NEURONS; ++i) {
     sigma[i] = iwp_nnc_f32_tanh(z[i]);
   }
   iwp_nnc_f32_control_eq39(x, p, sigma, estimate, &out->y, &out->dy, &out->s, &tau, increment);

@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   99f93c952d0ec35bbfde79637d2a7d2d45ea2b6ee5e7ade5956eb69333e06893
+ *   f4a31882849c53148e26d5b8744733a6f14fa29cb587f02db36a076f52717b8c
  */
 #ifndef IWP_NNC_F32_H
 #define IWP_NNC_F32_H
@@ -23,8 +23,9 @@
  *   - Output: saturated to |tau| <= saturation; status bit SATURATED when clamped.
  *   - Adaptation: W_hat, the L = 10 output weights of (40); forward Euler at T: a[k+1] = a[k] + T
  *     rate(x[k], a[k]), the increment of control_eq39.
- *     The sum is compensated (Neumaier), carried in adaptive_comp: an increment T N (s sigma -
- *     kappa |s| W_hat) far below one ulp of W_hat would be lost.
+ *     The sum is compensated (Kahan): adaptive_comp carries what each addition lost into the next,
+ *     so adaptive stays within about an ulp of the exact sum and is the estimate: an increment T N
+ *     (s sigma - kappa |s| W_hat) far below one ulp of W_hat would be lost.
  *
  * Fault contract:
  *   - A step that reports a fault bit outputs tau = 0 V and leaves every state field (parameters,
@@ -64,15 +65,6 @@
 #define IWP_INLINE inline __attribute__((always_inline))
 #else
 #define IWP_INLINE inline
-#endif
-#endif
-/* SIMD hosts compute both branches of tanh and select (vectorisable); scalar cores branch. The
- * results are the same bits either way. */
-#if !defined(IWP_VECTOR_SELECT)
-#if defined(__SSE2__) || defined(__ARM_NEON) || defined(__aarch64__) || defined(__ALTIVEC__)
-#define IWP_VECTOR_SELECT 1
-#else
-#define IWP_VECTOR_SELECT 0
 #endif
 #endif
 
@@ -174,7 +166,8 @@ typedef struct {
   float dq_est[IWP_NNC_F32_NUM_ENCODERS];
   /* W_hat, the L = 10 output weights of (40) */
   float adaptive[IWP_NNC_F32_NUM_ADAPTIVE];
-  /* compensation terms: estimate = adaptive + adaptive_comp */
+  /* Kahan corrections: what the last addition to adaptive lost, negated (adaptive is the estimate)
+   */
   float adaptive_comp[IWP_NNC_F32_NUM_ADAPTIVE];
   /* faulted steps since the last committed reading */
   uint32_t consecutive_faults;
@@ -303,7 +296,7 @@ uint32_t iwp_nnc_f32_set_estimator(iwp_nnc_f32_state *s,
     const float q_prev[IWP_NNC_F32_NUM_ENCODERS], const float dq_est[IWP_NNC_F32_NUM_ENCODERS]);
 /* The current adaptive estimates. */
 void iwp_nnc_f32_adaptive(const iwp_nnc_f32_state *s, float estimate[IWP_NNC_F32_NUM_ADAPTIVE]);
-/* Sets the adaptive estimates (for replay and simulation; compensation terms 0);
+/* Sets the adaptive estimates (for replay and simulation; Kahan corrections 0);
  * FAULT_NONFINITE_INPUT leaves the state unchanged. */
 uint32_t iwp_nnc_f32_set_adaptive(iwp_nnc_f32_state *s,
     const float estimate[IWP_NNC_F32_NUM_ADAPTIVE]);

@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   4afc69265fdc068c8b5adf01764ff9c9a91144284053e681b85bc968985c2b19
+ *   7656d0e9cd59057b3dc8a4b18257d1b62f004e5df0d57bd8de4fb14ddfbbe8dd
  */
 #include "iwp_nnc_f64.h"
 
@@ -1061,7 +1061,7 @@ uint32_t iwp_nnc_f64_step_full(iwp_nnc_f64_state *s, const double full[IWP_NNC_F
   double tau;
   uint32_t status = IWP_NNC_F64_STATUS_OK;
   uint32_t i;
-  double inc;
+  uint32_t bad;
   double estimate[IWP_NNC_F64_NUM_ADAPTIVE];
   double z[IWP_NNC_F64_NUM_NEURONS];
   double sigma[IWP_NNC_F64_NUM_NEURONS];
@@ -1095,8 +1095,7 @@ uint32_t iwp_nnc_f64_step_full(iwp_nnc_f64_state *s, const double full[IWP_NNC_F
   }
   iwp_nnc_f64_adaptive(s, estimate);
   iwp_nnc_f64_activation_eq40(x, p, z);
-  /* libm's tanh: in double the portable one costs more on x86-64 (SSE2 has no 64-bit
-   * integer compare, so its loop does not vectorise) */
+  /* the portable tanh (math = "portable") */
   for (i = 0u; i < IWP_NNC_F64_NUM_NEURONS; ++i) {
     sigma[i] = iwp_nnc_f64_tanh(z[i]);
   }
@@ -1115,14 +1114,15 @@ uint32_t iwp_nnc_f64_step_full(iwp_nnc_f64_state *s, const double full[IWP_NNC_F
   } else {
     /* within the limits: out->tau = tau */
   }
+  bad = 0u;
   for (i = 0u; i < IWP_NNC_F64_NUM_ADAPTIVE; ++i) {
-    inc = increment[i];
-    next[i] = s->adaptive[i];
-    next[i] += inc;
-    if (!iwp_nnc_f64_finite(next[i])) {
-      out->tau = 0.0;
-      return (IWP_NNC_F64_FAULT_NONFINITE_OUTPUT);
-    }
+    next[i] = s->adaptive[i] + increment[i];
+    bad |= (iwp_nnc_f64_finite(next[i]) ? 0u : 1u);
+  }
+  /* a non-finite increment makes the new state non-finite too (the committed one is finite) */
+  if (bad != 0u) {
+    out->tau = 0.0;
+    return (IWP_NNC_F64_FAULT_NONFINITE_OUTPUT);
   }
   for (i = 0u; i < IWP_NNC_F64_NUM_ADAPTIVE; ++i) {
     s->adaptive[i] = next[i];
@@ -1139,7 +1139,7 @@ uint32_t iwp_nnc_f64_step_reference(iwp_nnc_f64_state *s, double q1, double q2,
   double tau;
   uint32_t status = IWP_NNC_F64_STATUS_OK;
   uint32_t i;
-  double inc;
+  uint32_t bad;
   double estimate[IWP_NNC_F64_NUM_ADAPTIVE];
   double z[IWP_NNC_F64_NUM_NEURONS];
   double sigma[IWP_NNC_F64_NUM_NEURONS];
@@ -1199,8 +1199,7 @@ uint32_t iwp_nnc_f64_step_reference(iwp_nnc_f64_state *s, double q1, double q2,
   }
   iwp_nnc_f64_adaptive(s, estimate);
   iwp_nnc_f64_activation_eq40(x, p, z);
-  /* libm's tanh: in double the portable one costs more on x86-64 (SSE2 has no 64-bit
-   * integer compare, so its loop does not vectorise) */
+  /* the portable tanh (math = "portable") */
   for (i = 0u; i < IWP_NNC_F64_NUM_NEURONS; ++i) {
     sigma[i] = iwp_nnc_f64_tanh(z[i]);
   }
@@ -1219,14 +1218,15 @@ uint32_t iwp_nnc_f64_step_reference(iwp_nnc_f64_state *s, double q1, double q2,
   } else {
     /* within the limits: out->tau = tau */
   }
+  bad = 0u;
   for (i = 0u; i < IWP_NNC_F64_NUM_ADAPTIVE; ++i) {
-    inc = increment[i];
-    next[i] = s->adaptive[i];
-    next[i] += inc;
-    if (!iwp_nnc_f64_finite(next[i])) {
-      out->tau = 0.0;
-      return iwp_nnc_f64_fault(s, IWP_NNC_F64_FAULT_NONFINITE_OUTPUT);
-    }
+    next[i] = s->adaptive[i] + increment[i];
+    bad |= (iwp_nnc_f64_finite(next[i]) ? 0u : 1u);
+  }
+  /* a non-finite increment makes the new state non-finite too (the committed one is finite) */
+  if (bad != 0u) {
+    out->tau = 0.0;
+    return iwp_nnc_f64_fault(s, IWP_NNC_F64_FAULT_NONFINITE_OUTPUT);
   }
   s->q_prev[0] = q1;
   s->q_prev[1] = q2;
@@ -1254,7 +1254,7 @@ uint32_t iwp_nnc_f64_step(iwp_nnc_f64_state *s, double q1, double q2, double t,
   double tau;
   uint32_t status = IWP_NNC_F64_STATUS_OK;
   uint32_t i;
-  double inc;
+  uint32_t bad;
   double estimate[IWP_NNC_F64_NUM_ADAPTIVE];
   double z[IWP_NNC_F64_NUM_NEURONS];
   double sigma[IWP_NNC_F64_NUM_NEURONS];
@@ -1312,8 +1312,7 @@ uint32_t iwp_nnc_f64_step(iwp_nnc_f64_state *s, double q1, double q2, double t,
   }
   iwp_nnc_f64_adaptive(s, estimate);
   iwp_nnc_f64_activation_eq40(x, p, z);
-  /* libm's tanh: in double the portable one costs more on x86-64 (SSE2 has no 64-bit
-   * integer compare, so its loop does not vectorise) */
+  /* the portable tanh (math = "portable") */
   for (i = 0u; i < IWP_NNC_F64_NUM_NEURONS; ++i) {
     sigma[i] = iwp_nnc_f64_tanh(z[i]);
   }
@@ -1332,14 +1331,15 @@ uint32_t iwp_nnc_f64_step(iwp_nnc_f64_state *s, double q1, double q2, double t,
   } else {
     /* within the limits: out->tau = tau */
   }
+  bad = 0u;
   for (i = 0u; i < IWP_NNC_F64_NUM_ADAPTIVE; ++i) {
-    inc = increment[i];
-    next[i] = s->adaptive[i];
-    next[i] += inc;
-    if (!iwp_nnc_f64_finite(next[i])) {
-      out->tau = 0.0;
-      return iwp_nnc_f64_fault(s, IWP_NNC_F64_FAULT_NONFINITE_OUTPUT);
-    }
+    next[i] = s->adaptive[i] + increment[i];
+    bad |= (iwp_nnc_f64_finite(next[i]) ? 0u : 1u);
+  }
+  /* a non-finite increment makes the new state non-finite too (the committed one is finite) */
+  if (bad != 0u) {
+    out->tau = 0.0;
+    return iwp_nnc_f64_fault(s, IWP_NNC_F64_FAULT_NONFINITE_OUTPUT);
   }
   s->q_prev[0] = q1;
   s->q_prev[1] = q2;
@@ -1411,7 +1411,7 @@ uint32_t iwp_nnc_f64_step_counts(iwp_nnc_f64_state *s, int32_t pendulum_count,
   int32_t centred;
   double sin_phase;
   double cos_phase;
-  double inc;
+  uint32_t bad;
   double estimate[IWP_NNC_F64_NUM_ADAPTIVE];
   double z[IWP_NNC_F64_NUM_NEURONS];
   double sigma[IWP_NNC_F64_NUM_NEURONS];
@@ -1505,8 +1505,7 @@ uint32_t iwp_nnc_f64_step_counts(iwp_nnc_f64_state *s, int32_t pendulum_count,
    * parameters */
   iwp_nnc_f64_adaptive(s, estimate);
   iwp_nnc_f64_activation_eq40(x, p, z);
-  /* libm's tanh: in double the portable one costs more on x86-64 (SSE2 has no 64-bit
-   * integer compare, so its loop does not vectorise) */
+  /* the portable tanh (math = "portable") */
   for (i = 0u; i < IWP_NNC_F64_NUM_NEURONS; ++i) {
     sigma[i] = iwp_nnc_f64_tanh(z[i]);
   }
@@ -1525,14 +1524,15 @@ uint32_t iwp_nnc_f64_step_counts(iwp_nnc_f64_state *s, int32_t pendulum_count,
   } else {
     /* within the limits: out->tau = tau */
   }
+  bad = 0u;
   for (i = 0u; i < IWP_NNC_F64_NUM_ADAPTIVE; ++i) {
-    inc = increment[i];
-    next[i] = s->adaptive[i];
-    next[i] += inc;
-    if (!iwp_nnc_f64_finite(next[i])) {
-      out->tau = 0.0;
-      return (IWP_NNC_F64_FAULT_NONFINITE_OUTPUT);
-    }
+    next[i] = s->adaptive[i] + increment[i];
+    bad |= (iwp_nnc_f64_finite(next[i]) ? 0u : 1u);
+  }
+  /* a non-finite increment makes the new state non-finite too (the committed one is finite) */
+  if (bad != 0u) {
+    out->tau = 0.0;
+    return (IWP_NNC_F64_FAULT_NONFINITE_OUTPUT);
   }
   s->count_prev[0] = (uint32_t)pendulum_count;
   s->count_prev[1] = (uint32_t)wheel_count;

@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   0727bf9b5a58321964763a83465876f4463b45147feac87a2a9600f787716556
+ *   f5f968a1c0a36c2fd206362fb012dc8ec19239bb0626773fec02b15fb0d732fe
  */
 #ifndef IWP_NNC_F64_H
 #define IWP_NNC_F64_H
@@ -296,7 +296,7 @@ uint32_t iwp_nnc_f64_set_estimator(iwp_nnc_f64_state *s,
     const double q_prev[IWP_NNC_F64_NUM_ENCODERS], const double dq_est[IWP_NNC_F64_NUM_ENCODERS]);
 /* The current adaptive estimates. */
 void iwp_nnc_f64_adaptive(const iwp_nnc_f64_state *s, double estimate[IWP_NNC_F64_NUM_ADAPTIVE]);
-/* Sets the adaptive estimates (for replay and simulation; compensation terms 0);
+/* Sets the adaptive estimates (for replay and simulation; Kahan corrections 0);
  * FAULT_NONFINITE_INPUT leaves the state unchanged. */
 uint32_t iwp_nnc_f64_set_adaptive(iwp_nnc_f64_state *s,
     const double estimate[IWP_NNC_F64_NUM_ADAPTIVE]);

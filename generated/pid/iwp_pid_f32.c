@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   753632243a316dc41a04b99ceaa6e595fd33a2f21c427ce7ebcf6d823ffe1337
+ *   f82572afd637ec18f6259cd4c6764e5fb8d6b746ce8ec3d80b6bd6739de14172
  */
 #include "iwp_pid_f32.h"
 
@@ -395,23 +395,29 @@ static IWP_INLINE void iwp_pid_f32_control_eq67(const float x[IWP_PID_F32_NUM_ST
   increment[0] = w[2];
 }
 
-/* Neumaier's compensated sum: *sum + *comp is the running total. */
-static void iwp_pid_f32_accumulate(float *sum, float *comp, float increment)
+
+/* next = the adaptive state plus the increment, Kahan's compensated sum: next_comp is what the
+ * addition lost (negated), fed back into the next increment, so next itself stays within about
+ * an ulp of the exact running total and the law reads it as it is (an increment far below one
+ * ulp of the state accumulates in the correction until it moves the sum). 1 if the result is not
+ * finite: an Inf or NaN increment, or an overflowing sum, makes the correction Inf or NaN. No
+ * branch, so a loop of these vectorises on SIMD hosts. */
+static IWP_INLINE uint32_t iwp_pid_f32_add(const iwp_pid_f32_state *s, uint32_t i, float increment,
+    float next[IWP_PID_F32_NUM_ADAPTIVE], float next_comp[IWP_PID_F32_NUM_ADAPTIVE])
 {
-  float total = *sum + increment;
-  if (iwp_pid_f32_fabs(*sum) >= iwp_pid_f32_fabs(increment)) {
-    *comp += (*sum - total) + increment;
-  } else {
-    *comp += (increment - total) + *sum;
-  }
-  *sum = total;
+  const float sum = s->adaptive[i];
+  const float y = increment - s->adaptive_comp[i];
+  const float total = sum + y;
+  next_comp[i] = (total - sum) - y;
+  next[i] = total;
+  return (iwp_pid_f32_finite(next_comp[i]) ? 0u : 1u);
 }
 
 void iwp_pid_f32_adaptive(const iwp_pid_f32_state *s, float estimate[IWP_PID_F32_NUM_ADAPTIVE])
 {
   uint32_t i;
   for (i = 0u; i < IWP_PID_F32_NUM_ADAPTIVE; ++i) {
-    estimate[i] = s->adaptive[i] + s->adaptive_comp[i];
+    estimate[i] = s->adaptive[i];
   }
 }
 
@@ -653,7 +659,7 @@ uint32_t iwp_pid_f32_step_full(iwp_pid_f32_state *s, const float full[IWP_PID_F3
   float tau;
   uint32_t status = IWP_PID_F32_STATUS_OK;
   uint32_t i;
-  float inc;
+  uint32_t bad;
   float estimate[IWP_PID_F32_NUM_ADAPTIVE];
   float increment[IWP_PID_F32_NUM_ADAPTIVE];
   /* the stack a firmware step may use is small: arrays share storage where one is dead before
@@ -708,15 +714,14 @@ uint32_t iwp_pid_f32_step_full(iwp_pid_f32_state *s, const float full[IWP_PID_F3
          ((tau < -p->saturation) && (increment[i] > 0.0f)))) {
       increment[i] = 0.0f;
     }
-    inc = increment[i];
-    next[i] = s->adaptive[i];
-    next_comp[i] = s->adaptive_comp[i];
-    iwp_pid_f32_accumulate(&next[i], &next_comp[i], inc);
-    /* a non-finite increment makes the new state non-finite too (the committed one is finite) */
-    if (!iwp_pid_f32_finite(next[i] + next_comp[i])) {
-      out->tau = 0.0f;
-      return (IWP_PID_F32_FAULT_NONFINITE_OUTPUT);
-    }
+  }
+  bad = 0u;
+  for (i = 0u; i < IWP_PID_F32_NUM_ADAPTIVE; ++i) {
+    bad |= iwp_pid_f32_add(s, i, increment[i], next, next_comp);
+  }
+  if (bad != 0u) {
+    out->tau = 0.0f;
+    return (IWP_PID_F32_FAULT_NONFINITE_OUTPUT);
   }
   for (i = 0u; i < IWP_PID_F32_NUM_ADAPTIVE; ++i) {
     s->adaptive[i] = next[i];
@@ -734,7 +739,7 @@ uint32_t iwp_pid_f32_step_reference(iwp_pid_f32_state *s, float q1, float q2,
   float tau;
   uint32_t status = IWP_PID_F32_STATUS_OK;
   uint32_t i;
-  float inc;
+  uint32_t bad;
   float estimate[IWP_PID_F32_NUM_ADAPTIVE];
   float increment[IWP_PID_F32_NUM_ADAPTIVE];
   /* the stack a firmware step may use is small: arrays share storage where one is dead before
@@ -815,15 +820,14 @@ uint32_t iwp_pid_f32_step_reference(iwp_pid_f32_state *s, float q1, float q2,
          ((tau < -p->saturation) && (increment[i] > 0.0f)))) {
       increment[i] = 0.0f;
     }
-    inc = increment[i];
-    next[i] = s->adaptive[i];
-    next_comp[i] = s->adaptive_comp[i];
-    iwp_pid_f32_accumulate(&next[i], &next_comp[i], inc);
-    /* a non-finite increment makes the new state non-finite too (the committed one is finite) */
-    if (!iwp_pid_f32_finite(next[i] + next_comp[i])) {
-      out->tau = 0.0f;
-      return iwp_pid_f32_fault(s, IWP_PID_F32_FAULT_NONFINITE_OUTPUT);
-    }
+  }
+  bad = 0u;
+  for (i = 0u; i < IWP_PID_F32_NUM_ADAPTIVE; ++i) {
+    bad |= iwp_pid_f32_add(s, i, increment[i], next, next_comp);
+  }
+  if (bad != 0u) {
+    out->tau = 0.0f;
+    return iwp_pid_f32_fault(s, IWP_PID_F32_FAULT_NONFINITE_OUTPUT);
   }
   s->q_prev[0] = q1;
   s->q_prev[1] = q2;
@@ -852,7 +856,7 @@ uint32_t iwp_pid_f32_step(iwp_pid_f32_state *s, float q1, float q2, float t,
   float tau;
   uint32_t status = IWP_PID_F32_STATUS_OK;
   uint32_t i;
-  float inc;
+  uint32_t bad;
   float estimate[IWP_PID_F32_NUM_ADAPTIVE];
   float increment[IWP_PID_F32_NUM_ADAPTIVE];
   /* the stack a firmware step may use is small: arrays share storage where one is dead before
@@ -931,15 +935,14 @@ uint32_t iwp_pid_f32_step(iwp_pid_f32_state *s, float q1, float q2, float t,
          ((tau < -p->saturation) && (increment[i] > 0.0f)))) {
       increment[i] = 0.0f;
     }
-    inc = increment[i];
-    next[i] = s->adaptive[i];
-    next_comp[i] = s->adaptive_comp[i];
-    iwp_pid_f32_accumulate(&next[i], &next_comp[i], inc);
-    /* a non-finite increment makes the new state non-finite too (the committed one is finite) */
-    if (!iwp_pid_f32_finite(next[i] + next_comp[i])) {
-      out->tau = 0.0f;
-      return iwp_pid_f32_fault(s, IWP_PID_F32_FAULT_NONFINITE_OUTPUT);
-    }
+  }
+  bad = 0u;
+  for (i = 0u; i < IWP_PID_F32_NUM_ADAPTIVE; ++i) {
+    bad |= iwp_pid_f32_add(s, i, increment[i], next, next_comp);
+  }
+  if (bad != 0u) {
+    out->tau = 0.0f;
+    return iwp_pid_f32_fault(s, IWP_PID_F32_FAULT_NONFINITE_OUTPUT);
   }
   s->q_prev[0] = q1;
   s->q_prev[1] = q2;
@@ -1012,7 +1015,7 @@ uint32_t iwp_pid_f32_step_counts(iwp_pid_f32_state *s, int32_t pendulum_count,
   int32_t centred;
   float sin_phase;
   float cos_phase;
-  float inc;
+  uint32_t bad;
   float estimate[IWP_PID_F32_NUM_ADAPTIVE];
   float increment[IWP_PID_F32_NUM_ADAPTIVE];
   /* the stack a firmware step may use is small: arrays share storage where one is dead before
@@ -1127,15 +1130,14 @@ uint32_t iwp_pid_f32_step_counts(iwp_pid_f32_state *s, int32_t pendulum_count,
          ((tau < -p->saturation) && (increment[i] > 0.0f)))) {
       increment[i] = 0.0f;
     }
-    inc = increment[i];
-    next[i] = s->adaptive[i];
-    next_comp[i] = s->adaptive_comp[i];
-    iwp_pid_f32_accumulate(&next[i], &next_comp[i], inc);
-    /* a non-finite increment makes the new state non-finite too (the committed one is finite) */
-    if (!iwp_pid_f32_finite(next[i] + next_comp[i])) {
-      out->tau = 0.0f;
-      return (IWP_PID_F32_FAULT_NONFINITE_OUTPUT);
-    }
+  }
+  bad = 0u;
+  for (i = 0u; i < IWP_PID_F32_NUM_ADAPTIVE; ++i) {
+    bad |= iwp_pid_f32_add(s, i, increment[i], next, next_comp);
+  }
+  if (bad != 0u) {
+    out->tau = 0.0f;
+    return (IWP_PID_F32_FAULT_NONFINITE_OUTPUT);
   }
   s->count_prev[0] = (uint32_t)pendulum_count;
   s->count_prev[1] = (uint32_t)wheel_count;

@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   770b2faaff7654b1f78d74da662e5254b87912e9e8b1f224080498feb1c18a4d
+ *   948ba7895ee49918d89e54eed26d07fda220fe3f83381f557144042a2c7a926c
  */
 #ifndef IWP_PID_F32_H
 #define IWP_PID_F32_H
@@ -23,8 +23,9 @@
  *   - Output: saturated to |tau| <= saturation; status bit SATURATED when clamped.
  *   - Adaptation: z = int_0^t y (rad s), the integral of (67); forward Euler at T: a[k+1] = a[k] +
  *     T rate(x[k], a[k]), the increment of control_eq67.
- *     The sum is compensated (Neumaier), carried in adaptive_comp: an increment T y far below one
- *     ulp of z would be lost.
+ *     The sum is compensated (Kahan): adaptive_comp carries what each addition lost into the next,
+ *     so adaptive stays within about an ulp of the exact sum and is the estimate: an increment T y
+ *     far below one ulp of z would be lost.
  *   - Anti-windup (beyond the paper, off unless conditional_integration = 1): z is frozen while the
  *     output is saturated and integrating would drive it further into saturation.
  *
@@ -66,15 +67,6 @@
 #define IWP_INLINE inline __attribute__((always_inline))
 #else
 #define IWP_INLINE inline
-#endif
-#endif
-/* SIMD hosts compute both branches of tanh and select (vectorisable); scalar cores branch. The
- * results are the same bits either way. */
-#if !defined(IWP_VECTOR_SELECT)
-#if defined(__SSE2__) || defined(__ARM_NEON) || defined(__aarch64__) || defined(__ALTIVEC__)
-#define IWP_VECTOR_SELECT 1
-#else
-#define IWP_VECTOR_SELECT 0
 #endif
 #endif
 
@@ -170,7 +162,8 @@ typedef struct {
   float dq_est[IWP_PID_F32_NUM_ENCODERS];
   /* z = int_0^t y (rad s), the integral of (67) */
   float adaptive[IWP_PID_F32_NUM_ADAPTIVE];
-  /* compensation terms: estimate = adaptive + adaptive_comp */
+  /* Kahan corrections: what the last addition to adaptive lost, negated (adaptive is the estimate)
+   */
   float adaptive_comp[IWP_PID_F32_NUM_ADAPTIVE];
   /* faulted steps since the last committed reading */
   uint32_t consecutive_faults;
@@ -294,7 +287,7 @@ uint32_t iwp_pid_f32_set_estimator(iwp_pid_f32_state *s,
     const float q_prev[IWP_PID_F32_NUM_ENCODERS], const float dq_est[IWP_PID_F32_NUM_ENCODERS]);
 /* The current adaptive estimates. */
 void iwp_pid_f32_adaptive(const iwp_pid_f32_state *s, float estimate[IWP_PID_F32_NUM_ADAPTIVE]);
-/* Sets the adaptive estimates (for replay and simulation; compensation terms 0);
+/* Sets the adaptive estimates (for replay and simulation; Kahan corrections 0);
  * FAULT_NONFINITE_INPUT leaves the state unchanged. */
 uint32_t iwp_pid_f32_set_adaptive(iwp_pid_f32_state *s,
     const float estimate[IWP_PID_F32_NUM_ADAPTIVE]);

@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   47eaeab314edea39153e72f5fba61aa57dacc8859a3321ed99e1f44e92d704b6
+ *   b0a7581ff91cac590195c336f191ec9c4feb801223abebeed5a2ec5efbe09ea5
  */
 #include "iwp_pid_f64.h"
 
@@ -641,7 +641,7 @@ uint32_t iwp_pid_f64_step_full(iwp_pid_f64_state *s, const double full[IWP_PID_F
   double tau;
   uint32_t status = IWP_PID_F64_STATUS_OK;
   uint32_t i;
-  double inc;
+  uint32_t bad;
   double estimate[IWP_PID_F64_NUM_ADAPTIVE];
   double increment[IWP_PID_F64_NUM_ADAPTIVE];
   /* the stack a firmware step may use is small: arrays share storage where one is dead before
@@ -695,13 +695,16 @@ uint32_t iwp_pid_f64_step_full(iwp_pid_f64_state *s, const double full[IWP_PID_F
          ((tau < -p->saturation) && (increment[i] > 0.0)))) {
       increment[i] = 0.0;
     }
-    inc = increment[i];
-    next[i] = s->adaptive[i];
-    next[i] += inc;
-    if (!iwp_pid_f64_finite(next[i])) {
-      out->tau = 0.0;
-      return (IWP_PID_F64_FAULT_NONFINITE_OUTPUT);
-    }
+  }
+  bad = 0u;
+  for (i = 0u; i < IWP_PID_F64_NUM_ADAPTIVE; ++i) {
+    next[i] = s->adaptive[i] + increment[i];
+    bad |= (iwp_pid_f64_finite(next[i]) ? 0u : 1u);
+  }
+  /* a non-finite increment makes the new state non-finite too (the committed one is finite) */
+  if (bad != 0u) {
+    out->tau = 0.0;
+    return (IWP_PID_F64_FAULT_NONFINITE_OUTPUT);
   }
   for (i = 0u; i < IWP_PID_F64_NUM_ADAPTIVE; ++i) {
     s->adaptive[i] = next[i];
@@ -718,7 +721,7 @@ uint32_t iwp_pid_f64_step_reference(iwp_pid_f64_state *s, double q1, double q2,
   double tau;
   uint32_t status = IWP_PID_F64_STATUS_OK;
   uint32_t i;
-  double inc;
+  uint32_t bad;
   double estimate[IWP_PID_F64_NUM_ADAPTIVE];
   double increment[IWP_PID_F64_NUM_ADAPTIVE];
   /* the stack a firmware step may use is small: arrays share storage where one is dead before
@@ -798,13 +801,16 @@ uint32_t iwp_pid_f64_step_reference(iwp_pid_f64_state *s, double q1, double q2,
          ((tau < -p->saturation) && (increment[i] > 0.0)))) {
       increment[i] = 0.0;
     }
-    inc = increment[i];
-    next[i] = s->adaptive[i];
-    next[i] += inc;
-    if (!iwp_pid_f64_finite(next[i])) {
-      out->tau = 0.0;
-      return iwp_pid_f64_fault(s, IWP_PID_F64_FAULT_NONFINITE_OUTPUT);
-    }
+  }
+  bad = 0u;
+  for (i = 0u; i < IWP_PID_F64_NUM_ADAPTIVE; ++i) {
+    next[i] = s->adaptive[i] + increment[i];
+    bad |= (iwp_pid_f64_finite(next[i]) ? 0u : 1u);
+  }
+  /* a non-finite increment makes the new state non-finite too (the committed one is finite) */
+  if (bad != 0u) {
+    out->tau = 0.0;
+    return iwp_pid_f64_fault(s, IWP_PID_F64_FAULT_NONFINITE_OUTPUT);
   }
   s->q_prev[0] = q1;
   s->q_prev[1] = q2;
@@ -832,7 +838,7 @@ uint32_t iwp_pid_f64_step(iwp_pid_f64_state *s, double q1, double q2, double t,
   double tau;
   uint32_t status = IWP_PID_F64_STATUS_OK;
   uint32_t i;
-  double inc;
+  uint32_t bad;
   double estimate[IWP_PID_F64_NUM_ADAPTIVE];
   double increment[IWP_PID_F64_NUM_ADAPTIVE];
   /* the stack a firmware step may use is small: arrays share storage where one is dead before
@@ -910,13 +916,16 @@ uint32_t iwp_pid_f64_step(iwp_pid_f64_state *s, double q1, double q2, double t,
          ((tau < -p->saturation) && (increment[i] > 0.0)))) {
       increment[i] = 0.0;
     }
-    inc = increment[i];
-    next[i] = s->adaptive[i];
-    next[i] += inc;
-    if (!iwp_pid_f64_finite(next[i])) {
-      out->tau = 0.0;
-      return iwp_pid_f64_fault(s, IWP_PID_F64_FAULT_NONFINITE_OUTPUT);
-    }
+  }
+  bad = 0u;
+  for (i = 0u; i < IWP_PID_F64_NUM_ADAPTIVE; ++i) {
+    next[i] = s->adaptive[i] + increment[i];
+    bad |= (iwp_pid_f64_finite(next[i]) ? 0u : 1u);
+  }
+  /* a non-finite increment makes the new state non-finite too (the committed one is finite) */
+  if (bad != 0u) {
+    out->tau = 0.0;
+    return iwp_pid_f64_fault(s, IWP_PID_F64_FAULT_NONFINITE_OUTPUT);
   }
   s->q_prev[0] = q1;
   s->q_prev[1] = q2;
@@ -988,7 +997,7 @@ uint32_t iwp_pid_f64_step_counts(iwp_pid_f64_state *s, int32_t pendulum_count,
   int32_t centred;
   double sin_phase;
   double cos_phase;
-  double inc;
+  uint32_t bad;
   double estimate[IWP_PID_F64_NUM_ADAPTIVE];
   double increment[IWP_PID_F64_NUM_ADAPTIVE];
   /* the stack a firmware step may use is small: arrays share storage where one is dead before
@@ -1102,13 +1111,16 @@ uint32_t iwp_pid_f64_step_counts(iwp_pid_f64_state *s, int32_t pendulum_count,
          ((tau < -p->saturation) && (increment[i] > 0.0)))) {
       increment[i] = 0.0;
     }
-    inc = increment[i];
-    next[i] = s->adaptive[i];
-    next[i] += inc;
-    if (!iwp_pid_f64_finite(next[i])) {
-      out->tau = 0.0;
-      return (IWP_PID_F64_FAULT_NONFINITE_OUTPUT);
-    }
+  }
+  bad = 0u;
+  for (i = 0u; i < IWP_PID_F64_NUM_ADAPTIVE; ++i) {
+    next[i] = s->adaptive[i] + increment[i];
+    bad |= (iwp_pid_f64_finite(next[i]) ? 0u : 1u);
+  }
+  /* a non-finite increment makes the new state non-finite too (the committed one is finite) */
+  if (bad != 0u) {
+    out->tau = 0.0;
+    return (IWP_PID_F64_FAULT_NONFINITE_OUTPUT);
   }
   s->count_prev[0] = (uint32_t)pendulum_count;
   s->count_prev[1] = (uint32_t)wheel_count;

@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   1556e4f4b439f9a96ed11d2b9e28ea0b72b1b682534c1523bb438fea82301def
+ *   6c9b319e0615e11005de616798d83327c865de74f380875160907160e96dfcee
  */
 #ifndef IWP_PID_F64_H
 #define IWP_PID_F64_H
@@ -64,15 +64,6 @@
 #define IWP_INLINE inline __attribute__((always_inline))
 #else
 #define IWP_INLINE inline
-#endif
-#endif
-/* SIMD hosts compute both branches of tanh and select (vectorisable); scalar cores branch. The
- * results are the same bits either way. */
-#if !defined(IWP_VECTOR_SELECT)
-#if defined(__SSE2__) || defined(__ARM_NEON) || defined(__aarch64__) || defined(__ALTIVEC__)
-#define IWP_VECTOR_SELECT 1
-#else
-#define IWP_VECTOR_SELECT 0
 #endif
 #endif
 
@@ -287,7 +278,7 @@ uint32_t iwp_pid_f64_set_estimator(iwp_pid_f64_state *s,
     const double q_prev[IWP_PID_F64_NUM_ENCODERS], const double dq_est[IWP_PID_F64_NUM_ENCODERS]);
 /* The current adaptive estimates. */
 void iwp_pid_f64_adaptive(const iwp_pid_f64_state *s, double estimate[IWP_PID_F64_NUM_ADAPTIVE]);
-/* Sets the adaptive estimates (for replay and simulation; compensation terms 0);
+/* Sets the adaptive estimates (for replay and simulation; Kahan corrections 0);
  * FAULT_NONFINITE_INPUT leaves the state unchanged. */
 uint32_t iwp_pid_f64_set_adaptive(iwp_pid_f64_state *s,
     const double estimate[IWP_PID_F64_NUM_ADAPTIVE]);

@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   8b0faa3e10214cc9d3b1d6596acab4b0809193037058c52983da63bd96671463
+ *   6348960a21e9ead6f82cfe520554c29dcee3157d784082752ea849348af0865c
  */
 #include "iwp_rac_f32.h"
 
@@ -437,23 +437,32 @@ static IWP_INLINE void iwp_rac_f32_control_eq51(const float x[IWP_RAC_F32_NUM_ST
   increment[3] = w[6];
 }
 
-/* Neumaier's compensated sum: *sum + *comp is the running total. */
-static void iwp_rac_f32_accumulate(float *sum, float *comp, float increment)
+/* The adaptive sums run over IWP_RAC_F32_NUM_ADAPTIVE_WHOLE entries in whole 4-lane
+ * vectors, then the rest (gcc -O2 vectorises only loops without a scalar remainder). */
+#define IWP_RAC_F32_NUM_ADAPTIVE_WHOLE (IWP_RAC_F32_NUM_ADAPTIVE / 4u * 4u)
+
+/* next = the adaptive state plus the increment, Kahan's compensated sum: next_comp is what the
+ * addition lost (negated), fed back into the next increment, so next itself stays within about
+ * an ulp of the exact running total and the law reads it as it is (an increment far below one
+ * ulp of the state accumulates in the correction until it moves the sum). 1 if the result is not
+ * finite: an Inf or NaN increment, or an overflowing sum, makes the correction Inf or NaN. No
+ * branch, so a loop of these vectorises on SIMD hosts. */
+static IWP_INLINE uint32_t iwp_rac_f32_add(const iwp_rac_f32_state *s, uint32_t i, float increment,
+    float next[IWP_RAC_F32_NUM_ADAPTIVE], float next_comp[IWP_RAC_F32_NUM_ADAPTIVE])
 {
-  float total = *sum + increment;
-  if (iwp_rac_f32_fabs(*sum) >= iwp_rac_f32_fabs(increment)) {
-    *comp += (*sum - total) + increment;
-  } else {
-    *comp += (increment - total) + *sum;
-  }
-  *sum = total;
+  const float sum = s->adaptive[i];
+  const float y = increment - s->adaptive_comp[i];
+  const float total = sum + y;
+  next_comp[i] = (total - sum) - y;
+  next[i] = total;
+  return (iwp_rac_f32_finite(next_comp[i]) ? 0u : 1u);
 }
 
 void iwp_rac_f32_adaptive(const iwp_rac_f32_state *s, float estimate[IWP_RAC_F32_NUM_ADAPTIVE])
 {
   uint32_t i;
   for (i = 0u; i < IWP_RAC_F32_NUM_ADAPTIVE; ++i) {
-    estimate[i] = s->adaptive[i] + s->adaptive_comp[i];
+    estimate[i] = s->adaptive[i];
   }
 }
 
@@ -716,7 +725,7 @@ uint32_t iwp_rac_f32_step_full(iwp_rac_f32_state *s, const float full[IWP_RAC_F3
   float tau;
   uint32_t status = IWP_RAC_F32_STATUS_OK;
   uint32_t i;
-  float inc;
+  uint32_t bad;
   float estimate[IWP_RAC_F32_NUM_ADAPTIVE];
   float increment[IWP_RAC_F32_NUM_ADAPTIVE];
   /* the stack a firmware step may use is small: arrays share storage where one is dead before
@@ -762,16 +771,16 @@ uint32_t iwp_rac_f32_step_full(iwp_rac_f32_state *s, const float full[IWP_RAC_F3
   } else {
     /* within the limits: out->tau = tau */
   }
-  for (i = 0u; i < IWP_RAC_F32_NUM_ADAPTIVE; ++i) {
-    inc = increment[i];
-    next[i] = s->adaptive[i];
-    next_comp[i] = s->adaptive_comp[i];
-    iwp_rac_f32_accumulate(&next[i], &next_comp[i], inc);
-    /* a non-finite increment makes the new state non-finite too (the committed one is finite) */
-    if (!iwp_rac_f32_finite(next[i] + next_comp[i])) {
-      out->tau = 0.0f;
-      return (IWP_RAC_F32_FAULT_NONFINITE_OUTPUT);
-    }
+  bad = 0u;
+  for (i = 0u; i < IWP_RAC_F32_NUM_ADAPTIVE_WHOLE; ++i) {
+    bad |= iwp_rac_f32_add(s, i, increment[i], next, next_comp);
+  }
+  for (i = IWP_RAC_F32_NUM_ADAPTIVE_WHOLE; i < IWP_RAC_F32_NUM_ADAPTIVE; ++i) {
+    bad |= iwp_rac_f32_add(s, i, increment[i], next, next_comp);
+  }
+  if (bad != 0u) {
+    out->tau = 0.0f;
+    return (IWP_RAC_F32_FAULT_NONFINITE_OUTPUT);
   }
   for (i = 0u; i < IWP_RAC_F32_NUM_ADAPTIVE; ++i) {
     s->adaptive[i] = next[i];
@@ -789,7 +798,7 @@ uint32_t iwp_rac_f32_step_reference(iwp_rac_f32_state *s, float q1, float q2,
   float tau;
   uint32_t status = IWP_RAC_F32_STATUS_OK;
   uint32_t i;
-  float inc;
+  uint32_t bad;
   float estimate[IWP_RAC_F32_NUM_ADAPTIVE];
   float increment[IWP_RAC_F32_NUM_ADAPTIVE];
   /* the stack a firmware step may use is small: arrays share storage where one is dead before
@@ -861,16 +870,16 @@ uint32_t iwp_rac_f32_step_reference(iwp_rac_f32_state *s, float q1, float q2,
   } else {
     /* within the limits: out->tau = tau */
   }
-  for (i = 0u; i < IWP_RAC_F32_NUM_ADAPTIVE; ++i) {
-    inc = increment[i];
-    next[i] = s->adaptive[i];
-    next_comp[i] = s->adaptive_comp[i];
-    iwp_rac_f32_accumulate(&next[i], &next_comp[i], inc);
-    /* a non-finite increment makes the new state non-finite too (the committed one is finite) */
-    if (!iwp_rac_f32_finite(next[i] + next_comp[i])) {
-      out->tau = 0.0f;
-      return iwp_rac_f32_fault(s, IWP_RAC_F32_FAULT_NONFINITE_OUTPUT);
-    }
+  bad = 0u;
+  for (i = 0u; i < IWP_RAC_F32_NUM_ADAPTIVE_WHOLE; ++i) {
+    bad |= iwp_rac_f32_add(s, i, increment[i], next, next_comp);
+  }
+  for (i = IWP_RAC_F32_NUM_ADAPTIVE_WHOLE; i < IWP_RAC_F32_NUM_ADAPTIVE; ++i) {
+    bad |= iwp_rac_f32_add(s, i, increment[i], next, next_comp);
+  }
+  if (bad != 0u) {
+    out->tau = 0.0f;
+    return iwp_rac_f32_fault(s, IWP_RAC_F32_FAULT_NONFINITE_OUTPUT);
   }
   s->q_prev[0] = q1;
   s->q_prev[1] = q2;
@@ -899,7 +908,7 @@ uint32_t iwp_rac_f32_step(iwp_rac_f32_state *s, float q1, float q2, float t,
   float tau;
   uint32_t status = IWP_RAC_F32_STATUS_OK;
   uint32_t i;
-  float inc;
+  uint32_t bad;
   float estimate[IWP_RAC_F32_NUM_ADAPTIVE];
   float increment[IWP_RAC_F32_NUM_ADAPTIVE];
   /* the stack a firmware step may use is small: arrays share storage where one is dead before
@@ -969,16 +978,16 @@ uint32_t iwp_rac_f32_step(iwp_rac_f32_state *s, float q1, float q2, float t,
   } else {
     /* within the limits: out->tau = tau */
   }
-  for (i = 0u; i < IWP_RAC_F32_NUM_ADAPTIVE; ++i) {
-    inc = increment[i];
-    next[i] = s->adaptive[i];
-    next_comp[i] = s->adaptive_comp[i];
-    iwp_rac_f32_accumulate(&next[i], &next_comp[i], inc);
-    /* a non-finite increment makes the new state non-finite too (the committed one is finite) */
-    if (!iwp_rac_f32_finite(next[i] + next_comp[i])) {
-      out->tau = 0.0f;
-      return iwp_rac_f32_fault(s, IWP_RAC_F32_FAULT_NONFINITE_OUTPUT);
-    }
+  bad = 0u;
+  for (i = 0u; i < IWP_RAC_F32_NUM_ADAPTIVE_WHOLE; ++i) {
+    bad |= iwp_rac_f32_add(s, i, increment[i], next, next_comp);
+  }
+  for (i = IWP_RAC_F32_NUM_ADAPTIVE_WHOLE; i < IWP_RAC_F32_NUM_ADAPTIVE; ++i) {
+    bad |= iwp_rac_f32_add(s, i, increment[i], next, next_comp);
+  }
+  if (bad != 0u) {
+    out->tau = 0.0f;
+    return iwp_rac_f32_fault(s, IWP_RAC_F32_FAULT_NONFINITE_OUTPUT);
   }
   s->q_prev[0] = q1;
   s->q_prev[1] = q2;
@@ -1051,7 +1060,7 @@ uint32_t iwp_rac_f32_step_counts(iwp_rac_f32_state *s, int32_t pendulum_count,
   int32_t centred;
   float sin_phase;
   float cos_phase;
-  float inc;
+  uint32_t bad;
   float estimate[IWP_RAC_F32_NUM_ADAPTIVE];
   float increment[IWP_RAC_F32_NUM_ADAPTIVE];
   /* the stack a firmware step may use is small: arrays share storage where one is dead before
@@ -1157,16 +1166,16 @@ uint32_t iwp_rac_f32_step_counts(iwp_rac_f32_state *s, int32_t pendulum_count,
   } else {
     /* within the limits: out->tau = tau */
   }
-  for (i = 0u; i < IWP_RAC_F32_NUM_ADAPTIVE; ++i) {
-    inc = increment[i];
-    next[i] = s->adaptive[i];
-    next_comp[i] = s->adaptive_comp[i];
-    iwp_rac_f32_accumulate(&next[i], &next_comp[i], inc);
-    /* a non-finite increment makes the new state non-finite too (the committed one is finite) */
-    if (!iwp_rac_f32_finite(next[i] + next_comp[i])) {
-      out->tau = 0.0f;
-      return (IWP_RAC_F32_FAULT_NONFINITE_OUTPUT);
-    }
+  bad = 0u;
+  for (i = 0u; i < IWP_RAC_F32_NUM_ADAPTIVE_WHOLE; ++i) {
+    bad |= iwp_rac_f32_add(s, i, increment[i], next, next_comp);
+  }
+  for (i = IWP_RAC_F32_NUM_ADAPTIVE_WHOLE; i < IWP_RAC_F32_NUM_ADAPTIVE; ++i) {
+    bad |= iwp_rac_f32_add(s, i, increment[i], next, next_comp);
+  }
+  if (bad != 0u) {
+    out->tau = 0.0f;
+    return (IWP_RAC_F32_FAULT_NONFINITE_OUTPUT);
   }
   s->count_prev[0] = (uint32_t)pendulum_count;
   s->count_prev[1] = (uint32_t)wheel_count;

@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   b5ac880713c12e3542a3cdc1e6c617e16e907c113d5c482f4ccd6da727a8ef9e
+ *   ce1a40f089729230ee6d7f2184b8a9ea51d7b8405d1113c4e2f03461632395d9
  */
 #ifndef IWP_RAC_F32_H
 #define IWP_RAC_F32_H
@@ -23,9 +23,10 @@
  *   - Output: saturated to |tau| <= saturation; status bit SATURATED when clamped.
  *   - Adaptation: theta_hat1..theta_hat4, the estimates of theta1..theta4 (60); forward Euler at T:
  *     a[k+1] = a[k] + T rate(x[k], a[k]), the increment of control_eq51.
- *     The sum is compensated (Neumaier), carried in adaptive_comp: the increments T Gamma Phi^T s
- *     (Gamma down to 1e-05) can lie far below one ulp of theta_hat and would otherwise be rounded
- *     away.
+ *     The sum is compensated (Kahan): adaptive_comp carries what each addition lost into the next,
+ *     so adaptive stays within about an ulp of the exact sum and is the estimate: the increments T
+ *     Gamma Phi^T s (Gamma down to 1e-05) can lie far below one ulp of theta_hat and would
+ *     otherwise be rounded away.
  *
  * Fault contract:
  *   - A step that reports a fault bit outputs tau = 0 V and leaves every state field (parameters,
@@ -65,15 +66,6 @@
 #define IWP_INLINE inline __attribute__((always_inline))
 #else
 #define IWP_INLINE inline
-#endif
-#endif
-/* SIMD hosts compute both branches of tanh and select (vectorisable); scalar cores branch. The
- * results are the same bits either way. */
-#if !defined(IWP_VECTOR_SELECT)
-#if defined(__SSE2__) || defined(__ARM_NEON) || defined(__aarch64__) || defined(__ALTIVEC__)
-#define IWP_VECTOR_SELECT 1
-#else
-#define IWP_VECTOR_SELECT 0
 #endif
 #endif
 
@@ -170,7 +162,8 @@ typedef struct {
   float dq_est[IWP_RAC_F32_NUM_ENCODERS];
   /* theta_hat1..theta_hat4, the estimates of theta1..theta4 (60) */
   float adaptive[IWP_RAC_F32_NUM_ADAPTIVE];
-  /* compensation terms: estimate = adaptive + adaptive_comp */
+  /* Kahan corrections: what the last addition to adaptive lost, negated (adaptive is the estimate)
+   */
   float adaptive_comp[IWP_RAC_F32_NUM_ADAPTIVE];
   /* faulted steps since the last committed reading */
   uint32_t consecutive_faults;
@@ -295,7 +288,7 @@ uint32_t iwp_rac_f32_set_estimator(iwp_rac_f32_state *s,
     const float q_prev[IWP_RAC_F32_NUM_ENCODERS], const float dq_est[IWP_RAC_F32_NUM_ENCODERS]);
 /* The current adaptive estimates. */
 void iwp_rac_f32_adaptive(const iwp_rac_f32_state *s, float estimate[IWP_RAC_F32_NUM_ADAPTIVE]);
-/* Sets the adaptive estimates (for replay and simulation; compensation terms 0);
+/* Sets the adaptive estimates (for replay and simulation; Kahan corrections 0);
  * FAULT_NONFINITE_INPUT leaves the state unchanged. */
 uint32_t iwp_rac_f32_set_adaptive(iwp_rac_f32_state *s,
     const float estimate[IWP_RAC_F32_NUM_ADAPTIVE]);

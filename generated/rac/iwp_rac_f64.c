@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   0e66127fa8049844b36a367f9ce231bf46a2f906d76e33bf9d8db62ffc983737
+ *   96c58ae9287c7e24938888e80cc832e004e7a54f901bf301908b3486ed62b1da
  */
 #include "iwp_rac_f64.h"
 
@@ -704,7 +704,7 @@ uint32_t iwp_rac_f64_step_full(iwp_rac_f64_state *s, const double full[IWP_RAC_F
   double tau;
   uint32_t status = IWP_RAC_F64_STATUS_OK;
   uint32_t i;
-  double inc;
+  uint32_t bad;
   double estimate[IWP_RAC_F64_NUM_ADAPTIVE];
   double increment[IWP_RAC_F64_NUM_ADAPTIVE];
   /* the stack a firmware step may use is small: arrays share storage where one is dead before
@@ -749,14 +749,15 @@ uint32_t iwp_rac_f64_step_full(iwp_rac_f64_state *s, const double full[IWP_RAC_F
   } else {
     /* within the limits: out->tau = tau */
   }
+  bad = 0u;
   for (i = 0u; i < IWP_RAC_F64_NUM_ADAPTIVE; ++i) {
-    inc = increment[i];
-    next[i] = s->adaptive[i];
-    next[i] += inc;
-    if (!iwp_rac_f64_finite(next[i])) {
-      out->tau = 0.0;
-      return (IWP_RAC_F64_FAULT_NONFINITE_OUTPUT);
-    }
+    next[i] = s->adaptive[i] + increment[i];
+    bad |= (iwp_rac_f64_finite(next[i]) ? 0u : 1u);
+  }
+  /* a non-finite increment makes the new state non-finite too (the committed one is finite) */
+  if (bad != 0u) {
+    out->tau = 0.0;
+    return (IWP_RAC_F64_FAULT_NONFINITE_OUTPUT);
   }
   for (i = 0u; i < IWP_RAC_F64_NUM_ADAPTIVE; ++i) {
     s->adaptive[i] = next[i];
@@ -773,7 +774,7 @@ uint32_t iwp_rac_f64_step_reference(iwp_rac_f64_state *s, double q1, double q2,
   double tau;
   uint32_t status = IWP_RAC_F64_STATUS_OK;
   uint32_t i;
-  double inc;
+  uint32_t bad;
   double estimate[IWP_RAC_F64_NUM_ADAPTIVE];
   double increment[IWP_RAC_F64_NUM_ADAPTIVE];
   /* the stack a firmware step may use is small: arrays share storage where one is dead before
@@ -844,14 +845,15 @@ uint32_t iwp_rac_f64_step_reference(iwp_rac_f64_state *s, double q1, double q2,
   } else {
     /* within the limits: out->tau = tau */
   }
+  bad = 0u;
   for (i = 0u; i < IWP_RAC_F64_NUM_ADAPTIVE; ++i) {
-    inc = increment[i];
-    next[i] = s->adaptive[i];
-    next[i] += inc;
-    if (!iwp_rac_f64_finite(next[i])) {
-      out->tau = 0.0;
-      return iwp_rac_f64_fault(s, IWP_RAC_F64_FAULT_NONFINITE_OUTPUT);
-    }
+    next[i] = s->adaptive[i] + increment[i];
+    bad |= (iwp_rac_f64_finite(next[i]) ? 0u : 1u);
+  }
+  /* a non-finite increment makes the new state non-finite too (the committed one is finite) */
+  if (bad != 0u) {
+    out->tau = 0.0;
+    return iwp_rac_f64_fault(s, IWP_RAC_F64_FAULT_NONFINITE_OUTPUT);
   }
   s->q_prev[0] = q1;
   s->q_prev[1] = q2;
@@ -879,7 +881,7 @@ uint32_t iwp_rac_f64_step(iwp_rac_f64_state *s, double q1, double q2, double t,
   double tau;
   uint32_t status = IWP_RAC_F64_STATUS_OK;
   uint32_t i;
-  double inc;
+  uint32_t bad;
   double estimate[IWP_RAC_F64_NUM_ADAPTIVE];
   double increment[IWP_RAC_F64_NUM_ADAPTIVE];
   /* the stack a firmware step may use is small: arrays share storage where one is dead before
@@ -948,14 +950,15 @@ uint32_t iwp_rac_f64_step(iwp_rac_f64_state *s, double q1, double q2, double t,
   } else {
     /* within the limits: out->tau = tau */
   }
+  bad = 0u;
   for (i = 0u; i < IWP_RAC_F64_NUM_ADAPTIVE; ++i) {
-    inc = increment[i];
-    next[i] = s->adaptive[i];
-    next[i] += inc;
-    if (!iwp_rac_f64_finite(next[i])) {
-      out->tau = 0.0;
-      return iwp_rac_f64_fault(s, IWP_RAC_F64_FAULT_NONFINITE_OUTPUT);
-    }
+    next[i] = s->adaptive[i] + increment[i];
+    bad |= (iwp_rac_f64_finite(next[i]) ? 0u : 1u);
+  }
+  /* a non-finite increment makes the new state non-finite too (the committed one is finite) */
+  if (bad != 0u) {
+    out->tau = 0.0;
+    return iwp_rac_f64_fault(s, IWP_RAC_F64_FAULT_NONFINITE_OUTPUT);
   }
   s->q_prev[0] = q1;
   s->q_prev[1] = q2;
@@ -1027,7 +1030,7 @@ uint32_t iwp_rac_f64_step_counts(iwp_rac_f64_state *s, int32_t pendulum_count,
   int32_t centred;
   double sin_phase;
   double cos_phase;
-  double inc;
+  uint32_t bad;
   double estimate[IWP_RAC_F64_NUM_ADAPTIVE];
   double increment[IWP_RAC_F64_NUM_ADAPTIVE];
   /* the stack a firmware step may use is small: arrays share storage where one is dead before
@@ -1132,14 +1135,15 @@ uint32_t iwp_rac_f64_step_counts(iwp_rac_f64_state *s, int32_t pendulum_count,
   } else {
     /* within the limits: out->tau = tau */
   }
+  bad = 0u;
   for (i = 0u; i < IWP_RAC_F64_NUM_ADAPTIVE; ++i) {
-    inc = increment[i];
-    next[i] = s->adaptive[i];
-    next[i] += inc;
-    if (!iwp_rac_f64_finite(next[i])) {
-      out->tau = 0.0;
-      return (IWP_RAC_F64_FAULT_NONFINITE_OUTPUT);
-    }
+    next[i] = s->adaptive[i] + increment[i];
+    bad |= (iwp_rac_f64_finite(next[i]) ? 0u : 1u);
+  }
+  /* a non-finite increment makes the new state non-finite too (the committed one is finite) */
+  if (bad != 0u) {
+    out->tau = 0.0;
+    return (IWP_RAC_F64_FAULT_NONFINITE_OUTPUT);
   }
   s->count_prev[0] = (uint32_t)pendulum_count;
   s->count_prev[1] = (uint32_t)wheel_count;

@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   f092ea380bd1011ac4141a4b24a1635d820e9072b4ed9879d8afdcfd54b4529c
+ *   78f22b3c171a83e37abef2421567a48e56624b0c6ff3ceb7b2426d7aecbfaabf
  */
 #ifndef IWP_RAC_F64_H
 #define IWP_RAC_F64_H
@@ -62,15 +62,6 @@
 #define IWP_INLINE inline __attribute__((always_inline))
 #else
 #define IWP_INLINE inline
-#endif
-#endif
-/* SIMD hosts compute both branches of tanh and select (vectorisable); scalar cores branch. The
- * results are the same bits either way. */
-#if !defined(IWP_VECTOR_SELECT)
-#if defined(__SSE2__) || defined(__ARM_NEON) || defined(__aarch64__) || defined(__ALTIVEC__)
-#define IWP_VECTOR_SELECT 1
-#else
-#define IWP_VECTOR_SELECT 0
 #endif
 #endif
 
@@ -287,7 +278,7 @@ uint32_t iwp_rac_f64_set_estimator(iwp_rac_f64_state *s,
     const double q_prev[IWP_RAC_F64_NUM_ENCODERS], const double dq_est[IWP_RAC_F64_NUM_ENCODERS]);
 /* The current adaptive estimates. */
 void iwp_rac_f64_adaptive(const iwp_rac_f64_state *s, double estimate[IWP_RAC_F64_NUM_ADAPTIVE]);
-/* Sets the adaptive estimates (for replay and simulation; compensation terms 0);
+/* Sets the adaptive estimates (for replay and simulation; Kahan corrections 0);
  * FAULT_NONFINITE_INPUT leaves the state unchanged. */
 uint32_t iwp_rac_f64_set_adaptive(iwp_rac_f64_state *s,
     const double estimate[IWP_RAC_F64_NUM_ADAPTIVE]);

@@ -25,15 +25,13 @@ static int hw_finite(R v)
 }
 
 #if COMPENSATED
-/* Neumaier's compensated sum (float only: T Gamma Phi s is ~1e-9 against estimates ~0.2). */
+/* Kahan's compensated sum (float only: T Gamma Phi s is ~1e-9 against estimates ~0.2): *comp
+ * carries what the last addition lost into the next one, and *sum is the estimate. */
 static void hw_add(R *sum, R *comp, R increment)
 {
-  R total = *sum + increment;
-  if (FABS(*sum) >= FABS(increment)) {
-    *comp += (*sum - total) + increment;
-  } else {
-    *comp += (increment - total) + *sum;
-  }
+  const R y = increment - *comp;
+  const R total = *sum + y;
+  *comp = (total - *sum) - y;
   *sum = total;
 }
 #endif
@@ -140,13 +138,13 @@ static R hw_sign(R v)
 }
 
 #if COMPENSATED
-#define HW_ESTIMATE(s, i) ((s)->adaptive[i] + (s)->adaptive_comp[i])
+#define HW_ESTIMATE(s, i) ((s)->adaptive[i])
 /* next, next_comp: the adaptive state after adding inc to element i */
 #define HW_NEXT(s, i, inc)                                                                    \
   next[i] = (s)->adaptive[i];                                                                 \
   next_comp[i] = (s)->adaptive_comp[i];                                                       \
   hw_add(&next[i], &next_comp[i], (inc))
-#define HW_NEXT_FINITE(i) hw_finite(next[i] + next_comp[i])
+#define HW_NEXT_FINITE(i) hw_finite(next_comp[i])
 #define HW_COMMIT(s, i) ((s)->adaptive[i] = next[i], (s)->adaptive_comp[i] = next_comp[i])
 #define HW_NEXT_DECLARE(n) R next[n], next_comp[n]
 #else

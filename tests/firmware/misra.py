@@ -84,7 +84,7 @@ def portable_math_unit(precision, folder):
     real = "float" if precision == "f32" else "double"
     p = f"iwp_pm_{precision}"
     header = folder / f"portable_math_{precision}.h"  # not matched by the controllers' *iwp_* deviations
-    header.write_text("\n".join([f"#ifndef {p.upper()}_H", f"#define {p.upper()}_H", portable_math.render_guard(),
+    header.write_text("\n".join([f"#ifndef {p.upper()}_H", f"#define {p.upper()}_H", portable_math.render_guard(portable_math.uses_vector_select(precision)),
                                  "#include <stdbool.h>", "#include <stdint.h>", portable_math.render(p, precision),
                                  "#endif", ""]))
     unit = folder / f"portable_math_{precision}_use.c"
