@@ -209,16 +209,38 @@ def _call(call):
 PHASE_BITS = reference.PHASE_BITS
 
 
-def nco(omega, period, backend):
-    """The tick NCO as the C computes it (per-operation rounding in the build's precision, no
-    contraction): the phase increment and the realised frequency (derive/reference.py, which the
-    C's nco_frequency kernel evaluates too) against the configured one."""
+def nco_factors(c):
+    """reference.nco_phase_step_factors as the C's operands, in order: {"param": name} for a
+    controller parameter, {"value": v} for a constant."""
+    by_symbol = {p.symbols[0]: p.name for p in c.params if len(p.symbols) == 1}
+    return [{"param": by_symbol[f]} if f in by_symbol else {"value": float(f)}
+            for f in reference.nco_phase_step_factors()]
+
+
+def nco_phase_step(factors, values, real):
+    """The signed phase step the C's _init/_set_params derives: the factors (nco_factors; a
+    parameter's value from values) multiplied left to right in `real` ("float" or "double"),
+    each product rounded, then rounded half away from zero."""
     import numpy as np
-    f = np.float32 if backend.real == "float" else np.float64
-    scaled = f(f(f(f(omega) * f(period)) * f(1.0 / (2.0 * math.pi))) * f(2.0 ** PHASE_BITS))
-    n = int(f(scaled + f(0.5))) if scaled >= 0 else -int(f(f(0.5) - scaled))
+    f = np.float32 if real == "float" else np.float64
+    scaled = None
+    for factor in factors:
+        v = f(values[factor["param"]] if "param" in factor else factor["value"])
+        scaled = v if scaled is None else f(scaled * v)
+    return int(f(scaled + f(0.5))) if scaled >= 0 else -int(f(f(0.5) - scaled))
+
+
+def nco(c, backend):
+    """The tick NCO as the C computes it from c's default parameters (the factors multiplied left
+    to right, each product rounded in the build's precision, no contraction; then rounded half
+    away from zero): the phase increment and the realised frequency (derive/reference.py, which
+    the C's nco_frequency kernel evaluates too) against the configured one."""
+    values = {p.name: p.default[0] for p in c.params if p.count == 1}
+    omega, period = values["ref_frequency"], values["period"]
+    factors = nco_factors(c)
+    n = nco_phase_step(factors, values, backend.real)
     realised = float(reference.nco_realised_frequency().subs({reference.phase_step: n, measurement.period: period}))
-    return {"phase_bits": PHASE_BITS, "increment": n % 2 ** PHASE_BITS, "increment_signed": n,
+    return {"phase_bits": PHASE_BITS, "factors": factors, "increment": n % 2 ** PHASE_BITS, "increment_signed": n,
             "frequency": omega, "realised_frequency": realised, "frequency_error": realised - omega,
             "quantisation_bound": math.pi / (2.0 ** PHASE_BITS * period),
             "drift_per_day": (realised - omega) * 86400.0}
@@ -268,7 +290,7 @@ def build(cfg, c, backend, config_path, math=None):
                       "locals": [{"name": n, "dim": d} for n, d in c.locals]},
         "fault_contract": {**FAULT_CONTRACT, "set_params_moves": set_params_moves(state)},
         "math": math or {"library": "libm", "portable": ["finite"]},
-        "reference_nco": nco(cfg.trajectory.frequency, cfg.timing.period, backend),
+        "reference_nco": nco(c, backend),
         "notes": list(c.notes),
     }
 

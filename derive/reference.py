@@ -30,6 +30,13 @@ def eq69_reference_of_phase_sincos():
     return eq69_reference_of_phase().subs({sp.sin(phase): phase_sin, sp.cos(phase): phase_cos})
 
 
+def nco_phase_step_factors():
+    """n before its rounding (half away from zero), omega T 2^32 / (2 pi), as the factors the C
+    multiplies left to right: in float the order fixes the rounding, so codegen's mirror of the
+    NCO (codegen/spec.py nco) folds this same list."""
+    return (frequency, period, 1 / (2 * sp.pi), sp.Integer(2) ** PHASE_BITS)
+
+
 def nco_realised_frequency():
     """The omega of (69) the tick NCO realises: its phase advances by exactly 2 pi n / 2^32 per
     period T (n = round(omega T 2^32 / (2 pi)), so within pi / (2^32 T) of the configured omega)."""

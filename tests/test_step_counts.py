@@ -6,6 +6,7 @@ import math
 import re
 import subprocess
 
+import numpy as np
 import pytest
 
 from codegen.config import load_config
@@ -137,6 +138,27 @@ def test_the_nco_reference_is_the_specs_increment_and_wraps_exactly(c_build):
             # qd', qd'' with the realised omega: the derivatives of qd along the phase the NCO advances
             assert out["x"][4] == pytest.approx(a * omega * math.cos(phi), abs=omega * tol)
             assert out["x"][5] == pytest.approx(-a * omega**2 * math.sin(phi), abs=omega**2 * tol)
+
+
+def test_the_specs_nco_mirror_is_the_cs_phase_step_for_any_omega_and_period(c_build):
+    """The C multiplies the spec's factors (derive/reference.py nco_phase_step_factors) in its
+    precision; the mirror folds the same list: equal steps over random omega and T, where in float
+    the rounding of each product decides the last count."""
+    from codegen import spec as spec_module
+    rng = np.random.default_rng(7)
+    for precision in PRECISIONS:
+        ctl = _controller(precision, "pid")
+        factors = ctl._kind.spec["reference_nco"]["factors"]
+        real = ctl._kind.spec["real"]
+        for _ in range(200):
+            values = {"ref_frequency": float(rng.uniform(-60.0, 60.0)), "period": float(rng.uniform(2e-4, 5e-3))}
+            params = ctl.params
+            params.ref_frequency, params.period = values["ref_frequency"], values["period"]
+            ctl.set_params(params)
+            f = np.float32 if real == "float" else np.float64
+            stored = {k: float(f(v)) for k, v in values.items()}  # what the params struct holds
+            step = spec_module.nco_phase_step(factors, stored, real)
+            assert ctl.state.ref_phase_increment == step % 2**32, (precision, values)
 
 
 def test_qd_derivatives_follow_the_realised_omega_not_the_configured_one(c_build):
