@@ -254,13 +254,39 @@ def _finite_vector(options, key, n):
     return values
 
 
-def _finite_number(options, key, *, positive=False, at_least=None):
+# The real-valued options and their rules, declared once: make_sim_options checks one run with
+# them, _options_fast the columns of a batch. key: (length, or None for a number; rule). A rule is
+# (holds: elementwise on float64 values and "the run has encoders", what a number must be); the
+# encoder rules bind only runs with encoders (ideal_measurement false).
+_RULES = {
+    "finite": (lambda v, encoders: np.isfinite(v), "a finite number"),
+    "positive": (lambda v, encoders: np.isfinite(v) & (v > 0), "a positive finite number"),
+    "count": (lambda v, encoders: ~encoders | (np.isfinite(v) & (v >= 1)), "a finite number >= 1"),
+    "phase": (lambda v, encoders: np.isfinite(v) & (~encoders | ((v >= 0.0) & (v < 1.0))), "a number in [0, 1)"),
+}
+_REAL_OPTIONS = {"theta": (5, "finite"), "gravity": (None, "finite"), "x0": (4, "finite"),
+                 "period": (None, "positive"), "t0": (None, "finite"), "encoder_phase": (2, "phase"),
+                 "pendulum_counts": (None, "count"), "wheel_counts": (None, "count")}
+
+
+def _real_option(options, key, encoders):
+    """An option's value(s) as floats, checked by its rule in _REAL_OPTIONS (a ValueError naming
+    it otherwise); an encoder count of a run without encoders is 0 unless it is a finite number."""
+    length, rule = _REAL_OPTIONS[key]
+    holds, want = _RULES[rule]
     value = options[key]
+    if rule == "count" and not encoders:
+        number = _finite_float(value)
+        return 0.0 if number is None else number
+    if length:
+        values = _finite_vector(options, key, length)
+        ok = holds(np.asarray(values), np.bool_(encoders))
+        if not np.all(ok):
+            i = int(np.argmin(ok))
+            raise ValueError(f"run: options[{key!r}][{i}]: expected {want}, got {values[i]!r}")
+        return values
     number = _finite_float(value)
-    ok = number is not None and (not positive or number > 0) and (at_least is None or number >= at_least)
-    if not ok:
-        want = ("a positive finite number" if positive else
-                f"a finite number >= {at_least:g}" if at_least is not None else "a finite number")
+    if number is None or not holds(np.float64(number), np.bool_(encoders)):
         raise ValueError(f"run: options[{key!r}]: expected {want}, got {validate.describe(value)}")
     return number
 
@@ -292,31 +318,19 @@ def make_sim_options(options):
     if not isinstance(substeps, numbers.Integral) or isinstance(substeps, bool) or not 1 <= substeps <= 2**31 - 1:
         raise ValueError(f"run: options['substeps']: expected an integer >= 1, got {validate.describe(substeps)}")
     opt = SimOptions()
-    opt.theta[:] = _finite_vector(merged, "theta", 5)
-    opt.gravity = _finite_number(merged, "gravity")
-    _check_plant(tuple(opt.theta[:]), opt.gravity)
-    opt.x0[:] = _finite_vector(merged, "x0", 4)
-    opt.period = _finite_number(merged, "period", positive=True)
+    real = {key: _real_option(merged, key, not ideal) for key in _REAL_OPTIONS}
+    _check_plant(tuple(real["theta"]), real["gravity"])
+    for key, value in real.items():
+        if _REAL_OPTIONS[key][0]:
+            getattr(opt, key)[:] = value
+        else:
+            setattr(opt, key, value)
     opt.substeps = int(substeps)
     opt.ideal_measurement = 1 if ideal else 0
-    opt.t0 = _finite_number(merged, "t0")
-    phase = _finite_vector(merged, "encoder_phase", 2)
-    if not ideal:
-        opt.pendulum_counts = _finite_number(merged, "pendulum_counts", at_least=1)
-        opt.wheel_counts = _finite_number(merged, "wheel_counts", at_least=1)
-        for i, v in enumerate(phase):
-            if not 0.0 <= v < 1.0:
-                raise ValueError(f"run: options['encoder_phase'][{i}]: expected a number in [0, 1), got {v!r}")
-    else:
-        for key in ("pendulum_counts", "wheel_counts"):
-            value = merged[key]
-            number = _finite_float(value)
-            setattr(opt, key, 0.0 if number is None else number)
-    opt.encoder_phase[:] = phase
     return opt
 
 
-_VECTOR_OPTIONS = ("theta", "x0", "encoder_phase")  # sequences of numbers (float() of each, as _finite_vector)
+_VECTOR_OPTIONS = tuple(k for k, (length, _) in _REAL_OPTIONS.items() if length)  # sequences of numbers
 
 
 def _column(options, key):
@@ -347,7 +361,7 @@ def _options_fast(options):
         return None
     if any(c is None for c in cols.values()):
         return None
-    shapes = {"theta": (n, 5), "x0": (n, 4), "encoder_phase": (n, 2)}
+    shapes = {k: (n, length) for k, (length, _) in _REAL_OPTIONS.items() if length}
     if not all(_numeric(cols[k], shapes.get(k, (n,))) for k in OPTION_KEYS if k != "ideal_measurement"):
         return None
     ideal, substeps = cols["ideal_measurement"], cols["substeps"]
@@ -356,17 +370,11 @@ def _options_fast(options):
     if substeps.dtype.kind not in "iu" or not np.all((substeps >= 1) & (substeps <= 2**31 - 1)):
         return None
     ideal = ideal.astype(bool)
-    real = {k: cols[k].astype(np.float64) for k in OPTION_KEYS if k not in ("ideal_measurement", "substeps")}
-    finite = {k: np.isfinite(v) for k, v in real.items()}
+    real = {k: cols[k].astype(np.float64) for k in _REAL_OPTIONS}
     encoders = ~ideal
-    ok = all(np.all(finite[k]) for k in ("theta", "x0", "gravity", "period", "t0", "encoder_phase"))
-    ok = ok and np.all(real["period"] > 0)
-    for key in ("pendulum_counts", "wheel_counts"):
-        ok = ok and np.all(~encoders | (finite[key] & (real[key] >= 1)))
-    phase = real["encoder_phase"]
-    ok = ok and np.all(~encoders[:, None] | ((phase >= 0.0) & (phase < 1.0)))
-    if not ok:
-        return None
+    for key, (length, rule) in _REAL_OPTIONS.items():
+        if not np.all(_RULES[rule][0](real[key], encoders[:, None] if length else encoders)):
+            return None
     plants = np.unique(np.column_stack([real["theta"], real["gravity"]]), axis=0)
     try:
         for row in plants:
@@ -379,7 +387,7 @@ def _options_fast(options):
     out["substeps"] = substeps
     out["ideal_measurement"] = ideal
     for key in ("pendulum_counts", "wheel_counts"):
-        out[key] = np.where(finite[key], real[key], 0.0)
+        out[key] = np.where(np.isfinite(real[key]), real[key], 0.0)
     return out
 
 

@@ -174,6 +174,21 @@ def test_batch_options_are_make_sim_options_run_by_run(options):
     assert np.array_equal(binding.sim_options_array(options, len(cases), phases)["encoder_phase"], phases)
 
 
+@pytest.mark.parametrize("key", list(binding._REAL_OPTIONS))
+def test_both_paths_refuse_what_each_options_rule_refuses(options, key):
+    """Every rule of binding._REAL_OPTIONS, broken in one run with encoders: make_sim_options names
+    the option and the column checks leave the batch to it (no second copy of a rule to drift)."""
+    length, rule = binding._REAL_OPTIONS[key]
+    bad = {"finite": float("nan"), "positive": -1.0, "count": 0.5, "phase": 1.0}[rule]
+    value = tuple([bad] + [0.0] * (length - 1)) if length else bad
+    case = {**options, "ideal_measurement": False, key: value}
+    with pytest.raises(ValueError, match=rf"options\['{key}'\]"):
+        binding.make_sim_options(case)
+    assert binding._options_fast([options, case]) is None
+    with pytest.raises(ValueError, match=rf"^run 1: run: options\['{key}'\]"):
+        binding.sim_options_array([options, case], 2)
+
+
 def test_run_batch_c_contract(lib, options):
     """iwp_P_run_batch_C: a run's code is what iwp_P_run_C returns for it (bad options -1, params
     refused by init -2, else n_steps); bad batch arguments run nothing."""
