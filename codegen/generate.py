@@ -17,11 +17,11 @@ makes the static (firmware) libraries and examples only; the shared simulation l
 four (c_runtime's runner links every controller).
 """
 import dataclasses
-import re
 import json
 from pathlib import Path
 from typing import NamedTuple
 
+import casadi as ca
 import sympy as sp
 
 from derive import model, measurement, report
@@ -30,6 +30,7 @@ from codegen import config as config_module
 from derive.symbols import dq1, dq2, g, q1, q2, tau, theta
 
 from . import atomic_output, backend as backends, controllers, emit, kit, portable_math, spec as spec_module, traceability
+from . import sympy_to_casadi
 from .controllers import Kernel
 
 MARKER = "manifest.json"  # every generated folder has it; write_tree replaces no folder without it
@@ -84,7 +85,7 @@ def controller_files(cfg, controller, precision, violated=()):
         "Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.",)
     common = _banner_context(cfg, f"{spec['title']} {spec['equations']}", purity, extra)
     context = dict(spec=spec, kernels=kernels, interval=spec_module.interval_text, math_block=math_block,
-                   fp_guard=portable_math.render_guard(portable_math.uses_vector_select(backend.name, spec["math"]["portable"])), storage_reuse=storage_reuse(controller, kernels, p),
+                   fp_guard=portable_math.render_guard(portable_math.uses_vector_select(backend.name, spec["math"]["portable"])), storage_reuse=storage_reuse(controller),
                    vector_maps=[f for f in spec["portable_math"] if portable_math.vectorises(f, backend.name)])
     header = emit.with_banner(backend.render("controller.h.j2", **context), **common)
     source = emit.with_banner(backend.render("controller.c.j2", **context), **common)
@@ -93,24 +94,30 @@ def controller_files(cfg, controller, precision, violated=()):
             (f"{folder}/{p}.c", source)]
 
 
-def storage_reuse(controller, kernels, prefix):
+def storage_reuse(controller):
     """{output array: {"name": input, "storage": its array}} for the step: the last kernel's
-    increment output may use the storage of a map's result it reads (the NNC's sigma, in z) when,
-    in the kernel's C, every read of that input comes before the first write of the output (one
-    array fewer on a firmware stack). Checked on the emitted text, so a different CasADi
-    instruction order only loses the reuse."""
+    increment output may use the storage of a map's result it reads (the NNC's sigma, in z) when
+    every read of that input comes before the first write of the output (one array fewer on a
+    firmware stack). Read from the kernel's CasADi instruction list, in the order the C printer
+    emits it (one statement per instruction), so a different order only loses the reuse."""
     maps = [m for m in controller.law if isinstance(m, controllers.Map)]
     calls = [c for c in controller.law if isinstance(c, controllers.Call)]
     if not maps or not calls or "increment" not in calls[-1].results:
         return {}
-    source = next(k for k in kernels if f" {prefix}_{calls[-1].kernel}(" in k)
-    body = source[source.index("{"):].splitlines()
-    write = [i for i, line in enumerate(body) if re.match(r"\s*increment\[\d+\] =", line)]
+    call = calls[-1]
+    kernel = next(k for k in controller.kernels if k.name == call.kernel)
+    function = sympy_to_casadi.sx_function(kernel.name, [(n, list(s)) for n, s in kernel.inputs],
+                                           [(n, list(e)) for n, e in kernel.outputs], None)
+    ops = [(function.instruction_id(k), function.instruction_input(k), function.instruction_output(k))
+           for k in range(function.n_instructions())]
+    increment = [name for name, _ in kernel.outputs].index("increment")
+    write = [k for k, (op, _, outs) in enumerate(ops) if op == ca.OP_OUTPUT and outs[0] == increment]
     sizes = {name: value for name, value, _doc in controller.dimensions}
     for m in maps:
-        if m.result not in calls[-1].args or sizes.get(m.dim, 0) < controller.n_adaptive:
+        if m.result not in call.args or sizes.get(m.dim, 0) < controller.n_adaptive:
             continue
-        reads = [i for i, line in enumerate(body) if re.search(rf"= {m.result}\[\d+\];", line)]
+        argument = call.args.index(m.result)  # the kernel's input it is passed as
+        reads = [k for k, (op, ins, _) in enumerate(ops) if op == ca.OP_INPUT and ins[0] == argument]
         if reads and write and max(reads) < min(write):
             return {"increment": {"name": m.result, "storage": m.arg}}
     return {}

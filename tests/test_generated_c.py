@@ -152,3 +152,22 @@ def test_no_heap_no_globals_no_recursion(repo):
         functions = re.findall(r"^\w[\w\s\*]*\b(\w+)\(([^;]*?)\)\s*\{(.*?)^\}", code, flags=re.S | re.M)
         for name, _, body in functions:
             assert not re.search(rf"\b{name}\s*\(", body), f"{src.name}: {name} is recursive"
+
+
+def test_storage_reuse_follows_the_kernels_instruction_order():
+    """The NNC's increment may take the activations' array (sigma, in z) because its step kernel
+    reads every sigma before it writes an increment; a kernel whose output comes before a read
+    (the same law, outputs swapped so the increment's instructions come first) gets no reuse."""
+    import dataclasses
+
+    from codegen import config as config_module, controllers, generate
+    from pathlib import Path
+    cfg = config_module.load_config(Path(__file__).resolve().parents[1] / "configs" / "paper.toml")
+    built = {c.name: c for c in controllers.all_controllers(cfg)}
+    assert generate.storage_reuse(built["nnc"]) == {"increment": {"name": "sigma", "storage": "z"}}
+    assert all(generate.storage_reuse(built[n]) == {} for n in ("pid", "model_based", "rac"))
+    nnc = built["nnc"]
+    step = nnc.law[-1].kernel
+    kernels = tuple(dataclasses.replace(k, outputs=tuple(reversed(k.outputs))) if k.name == step else k
+                    for k in nnc.kernels)
+    assert generate.storage_reuse(dataclasses.replace(nnc, kernels=kernels)) == {}
