@@ -298,6 +298,12 @@ def _check_plant(theta, gravity):
     validate.plant("run: options['theta'], options['gravity']", theta, gravity)
 
 
+@functools.lru_cache(maxsize=4096)
+def _check_integrable(theta, gravity, period, substeps):
+    validate.integrable("run: options['theta'], options['period'], options['substeps']", theta, gravity, period,
+                        substeps)
+
+
 def make_sim_options(options):
     """Validate an options dict (see sim_options_from_config for the keys) into SimOptions; every
     rejection is a ValueError naming the option. Defaults: substeps runs.SUBSTEPS, encoder_phase (0, 0), t0 0;
@@ -320,6 +326,7 @@ def make_sim_options(options):
     opt = SimOptions()
     real = {key: _real_option(merged, key, not ideal) for key in _REAL_OPTIONS}
     _check_plant(tuple(real["theta"]), real["gravity"])
+    _check_integrable(tuple(real["theta"]), real["gravity"], real["period"], int(substeps))
     for key, value in real.items():
         if _REAL_OPTIONS[key][0]:
             getattr(opt, key)[:] = value
@@ -375,10 +382,11 @@ def _options_fast(options):
     for key, (length, rule) in _REAL_OPTIONS.items():
         if not np.all(_RULES[rule][0](real[key], encoders[:, None] if length else encoders)):
             return None
-    plants = np.unique(np.column_stack([real["theta"], real["gravity"]]), axis=0)
+    runs = np.unique(np.column_stack([real["theta"], real["gravity"], real["period"], substeps]), axis=0)
     try:
-        for row in plants:
+        for row in runs:
             _check_plant(tuple(float(v) for v in row[:5]), float(row[5]))
+            _check_integrable(tuple(float(v) for v in row[:5]), float(row[5]), float(row[6]), int(row[7]))
     except ValueError:
         return None
     out = np.zeros(n, OPTIONS_DTYPE)

@@ -11,6 +11,7 @@ values are *valid* is check_params' decision (and the tests of it need invalid o
 binding's. The plant of a simulation run is checked with the config's rules (codegen.config
 Plant.from_theta), the encoder's counts and phase with the ranges iwp_sim's encoder needs.
 """
+import functools
 import math
 import numbers
 
@@ -150,6 +151,64 @@ def plant(where, theta, gravity):
     except config_module.ConfigError as error:
         detail = "; ".join(line.split(": ", 1)[-1] for line in str(error).splitlines() if line.strip())
         raise ValueError(f"{where}: {detail}") from None
+
+
+# RK4 multiplies a mode exp(lambda t) per sub-step h by R(lambda h); a decaying mode needs |R| <= 1
+MAX_SUBSTEPS = 2 ** 31 - 1
+
+
+def _rk4_factor(z):
+    return abs(1 + z + z * z / 2 + z ** 3 / 6 + z ** 4 / 24)
+
+
+@functools.lru_cache(maxsize=1)
+def _plant_coefficients():
+    """A(theta, g) of q'' = A [q1', q2', sin q1, tau] (codegen.generate.plant_coefficients, from
+    derive's model: the matrix the C simulator's coefficients kernel prints), as a numpy function."""
+    import sympy as sp
+
+    from codegen.generate import plant_coefficients
+    from derive.symbols import g, theta
+    return sp.lambdify((tuple(theta), g), plant_coefficients(), "numpy")
+
+
+def _decaying_modes(theta, gravity):
+    """The eigenvalues with a negative real part of the plant's linearisation x' = J x over the
+    state [q1, q2, q1', q2'], at cos q1 = 1 and -1 (hanging and upright bound every angle's)."""
+    a = np.array(_plant_coefficients()(tuple(theta), gravity), dtype=float)
+    modes = []
+    for cos_q1 in (1.0, -1.0):
+        jacobian = np.zeros((4, 4))
+        jacobian[0, 2] = jacobian[1, 3] = 1.0
+        jacobian[2:, 2:] = a[:, :2]
+        jacobian[2:, 0] = a[:, 2] * cos_q1
+        modes += [lam for lam in np.linalg.eigvals(jacobian) if lam.real < 0]
+    return modes
+
+
+def integrable(where, theta, gravity, period, substeps):
+    """The simulator's RK4 sub-step h = period / substeps damps every decaying mode of the plant
+    (a plant whose wheel friction over its inertia, theta3/theta5, is fast against h would grow
+    instead and the run end in NaN rather than simulate the plant): a ValueError naming the
+    options and the sub-steps it needs otherwise."""
+    modes = _decaying_modes(theta, gravity)
+
+    def stable(n):
+        return all(_rk4_factor(lam * period / n) <= 1.0 + 1e-12 for lam in modes)
+    if stable(substeps):
+        return
+    fastest = min(modes, key=lambda lam: lam.real)
+    n = substeps
+    while n < MAX_SUBSTEPS and not stable(n):
+        n = min(2 * n, MAX_SUBSTEPS)
+    low = n // 2
+    while n - low > 1 and stable(n):  # the fewest sub-steps that are stable
+        mid = (low + n) // 2
+        low, n = (low, mid) if stable(mid) else (mid, n)
+    need = f"substeps >= {n}" if stable(n) else "a plant whose modes a sub-step can follow"
+    raise ValueError(f"{where}: the plant's mode lambda = {fastest.real:.4g} 1/s grows under the simulator's RK4 at "
+                     f"h = period / substeps = {period / substeps:.4g} s (|R(lambda h)| = "
+                     f"{_rk4_factor(fastest * period / substeps):.3g} > 1: the run would end in NaN); expected {need}")
 
 
 def encoder(angle, counts, phase):

@@ -72,6 +72,25 @@ def test_run_refuses_an_impossible_plant(libs):
         libs["f64"].run("pid", dict(options, gravity=-9.81), 10)
 
 
+def test_run_refuses_a_plant_its_rk4_sub_step_cannot_follow(libs, monkeypatch):
+    """theta5 = 1e-6 (a wheel of a millionth the inertia) puts a -1.19e4 1/s wheel-friction mode
+    in the plant: the 1 ms RK4 sub-step multiplies it by 615 a step. The run is refused with the
+    sub-steps it needs (5), the batch path refuses it too, and the figure is right: with the check
+    bypassed, 4 sub-steps end in overflow and 5 follow the plant."""
+    options = dict(binding.sim_options_from_config(PAPER, ideal=True), substeps=1)
+    stiff = dict(options, theta=tuple(options["theta"][:4]) + (1e-6,))
+    words = r"options\['theta'\], options\['period'\], options\['substeps'\]: the plant's mode lambda = -1.19e\+04"
+    with pytest.raises(ValueError, match=words + r".*expected substeps >= 5$"):
+        libs["f64"].run("pid", stiff, 10)
+    with pytest.raises(ValueError, match=r"^run 1: run: " + words):
+        binding.sim_options_array([options, stiff], 2)
+    with pytest.raises(ValueError, match=r"expected a plant whose modes a sub-step can follow"):
+        libs["f64"].run("pid", dict(stiff, theta=tuple(options["theta"][:4]) + (1e-50,)), 10)
+    assert np.isfinite(libs["f64"].run("pid", dict(stiff, substeps=5), 3000)["dq"]).all()
+    monkeypatch.setattr(binding, "_check_integrable", lambda *args: None)
+    assert not np.isfinite(libs["f64"].run("pid", dict(stiff, substeps=4), 3000)["dq"]).all()
+
+
 @pytest.mark.parametrize("args, words", [
     ((1.0, 0), ("counts", ">= 1")),
     ((1.0, math.nan), ("counts",)),
