@@ -99,6 +99,7 @@ def run_many(lib, controller, params, options, n_steps, *, seeds=None, reduce=ta
     try:
         opts = binding.sim_options_array(options, n, phases)
         c_params, stride = lib.params_array(controller, params, n, opts)
+        lib.check_time_range(controller, c_params, stride, opts, n_steps)
     except ValueError as error:
         raise ValueError(f"run_many: {error}") from None
     if reduce is table_metrics:

@@ -874,6 +874,8 @@ class Library:
                              f"{_fmt(opt.period)} s: the controller would adapt at one period while the plant "
                              "runs at another; make them equal")
         self._check_run_params(kind, params, "run")
+        self.check_time_range(controller, (kind.Params * 1)(params), 0,
+                              np.frombuffer(bytes(opt), OPTIONS_DTYPE), n, "run: ")
         result = {"t": np.zeros(n), "q": np.zeros((n, 2)), "dq": np.zeros((n, 2)), "qd": np.zeros(n),
                   "y": np.zeros(n), "tau": np.zeros(n), "adaptive": np.zeros((n, kind.n_adaptive)),
                   "status": np.zeros(n, dtype=np.uint32)}
@@ -931,6 +933,29 @@ class Library:
                              f"{_fmt(float(options['period'][i]))} s: the controller would adapt at one period while the "
                              "plant runs at another; make them equal")
         return array, stride
+
+    def check_time_range(self, controller, params, stride, options, n_steps, where=""):
+        """ValueError when a run's float time t = t0 + k T would leave the range in which the build's
+        portable sin is exact (|omega t| <= the spec's trig_range, stated in the header): beyond it
+        the step returns FAULT_NONFINITE_INPUT every period, so the run would silently stop
+        controlling. params, stride: as params_array gives them; options an OPTIONS_DTYPE array."""
+        kind = self.kind(controller)
+        limit = kind.spec["math"].get("trig_range")
+        if limit is None or n_steps == 0:
+            return
+        omega = np.abs(np.frombuffer(params, dtype=np.dtype(kind.Params))["ref_frequency"].astype(np.float64))
+        omega = omega if stride else np.repeat(omega[:1], len(options))
+        t0, period = options["t0"], options["period"]
+        last = np.maximum(np.abs(t0), np.abs(t0 + (n_steps - 1) * period))
+        beyond = np.flatnonzero(omega * last > limit)
+        if beyond.size:
+            i = int(beyond[0])
+            run = f"run {i}: " if len(options) > 1 else ""
+            raise ValueError(f"{where}{run}the float time reaches t = {last[i]:.6g} s, where |omega t| = "
+                             f"{omega[i] * last[i]:.6g} rad is beyond the {limit:g} rad within which "
+                             f"{kind.prefix}'s portable sin is exact: its step would fault from t = "
+                             f"{limit / omega[i]:.6g} s on; expected a shorter run (n_steps), a t0 wrapped modulo "
+                             "2 pi / omega, or the f64 build")
 
     def run_batch(self, controller, options, params, stride, start, stop, n_steps, logs=None, summary=None,
                   codes=None):

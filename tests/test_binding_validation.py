@@ -91,6 +91,27 @@ def test_run_refuses_a_plant_its_rk4_sub_step_cannot_follow(libs, monkeypatch):
     assert not np.isfinite(libs["f64"].run("pid", dict(stiff, substeps=4), 3000)["dq"]).all()
 
 
+def test_run_refuses_a_float_time_beyond_the_portable_sins_range(libs, monkeypatch):
+    """The f32 step's sin(omega t) is exact for |omega t| <= 1607.32 rad (the header's range) and
+    NaN beyond, so a run past t = 160.7 s (omega = 10) would fault every later period: refused
+    with the time it would fault from. With the check bypassed, the faults start exactly there;
+    the f64 build (1.65e6 rad) runs it."""
+    options = binding.sim_options_from_config(PAPER)
+    lib = libs["f32"]
+    words = r"beyond the 1607.32 rad within which iwp_pid_f32's portable sin is exact: its step would fault from t = 160.732 s"
+    with pytest.raises(ValueError, match=r"^run: the float time reaches t = 161 s, .*" + words):
+        lib.run("pid", options, 161001)
+    from simulation import batch
+    with pytest.raises(ValueError, match=r"^run_many: run 1: the float time reaches t = 170.9"):
+        batch.run_many(lib, "pid", None, [options, dict(options, t0=170.0)], 1000, workers=1)
+    monkeypatch.setattr(binding.Library, "check_time_range", lambda *args, **kwargs: None)
+    log = lib.run("pid", options, 161001)
+    faulted = np.flatnonzero(log["status"] & 2)
+    assert faulted.size and log["t"][faulted[0]] == pytest.approx(160.732, abs=2e-3)
+    assert (log["status"][faulted[0]:] & 2).all()
+    assert (libs["f64"].run("pid", options, 161001)["status"] & binding.FAULT_MASK == 0).all()
+
+
 @pytest.mark.parametrize("args, words", [
     ((1.0, 0), ("counts", ">= 1")),
     ((1.0, math.nan), ("counts",)),
