@@ -100,6 +100,16 @@ CORE = {"sin": (-12.6, 12.6), "cos": (-12.6, 12.6), "tanh": (-20.0, 20.0), "exp"
         "phase_sin": None, "phase_cos": None}
 
 
+def f32_parts():
+    """Sub-ranges of the f32 functions measured on their own as well (every float, a few seconds):
+    the tanh table's intervals, whose maximum the small-|x| polynomial's would hide."""
+    c = portable_math.constants("f32")
+    table = c["tanh_table"]
+    if not table:
+        return {}
+    return {"tanh": (c["tanh_split"], table["lo"] + len(table["rows"]) * portable_math.F32.tanh_step)}
+
+
 def run(exe, precision, function, mode, n, seed=1, interval=None):
     lo, hi = interval or ranges(precision)[function]
     if function in PHASE:
@@ -182,6 +192,8 @@ def main(argv=None):
                 jobs.append(("f64", function, "sample", 50_000, CORE[function]))
         else:
             jobs.append(("f32", function, "exhaustive", 0, None))
+            if function in f32_parts():
+                jobs.append(("f32", function, "exhaustive", 0, f32_parts()[function]))
             jobs.append(("f64", function, "sample", 10_000_000, None))
             if CORE[function]:
                 jobs.append(("f64", function, "sample", 10_000_000, CORE[function]))
