@@ -30,14 +30,7 @@ static const struct { const char *name; f32_fn f32; double (*ref32)(double); f64
   {"exp", iwp_pm_f32_exp, exp, iwp_pm_f64_exp, mpfr_exp},
 };
 
-static uint64_t rng_state;
-static uint64_t next_random(void)
-{ /* splitmix64 */
-  uint64_t z = (rng_state += 0x9e3779b97f4a7c15ull);
-  z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
-  z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
-  return z ^ (z >> 31);
-}
+#include "splitmix64.h"
 
 static double ulp_error_f32(float y, double ref)
 {

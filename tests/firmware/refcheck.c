@@ -13,14 +13,7 @@
 #include "iwp_pid_f32.c"
 #include "iwp_pid_f64.c"
 
-static uint64_t rng_state;
-static uint64_t next_random(void)
-{ /* splitmix64 */
-  uint64_t z = (rng_state += 0x9e3779b97f4a7c15ull);
-  z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
-  z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
-  return z ^ (z >> 31);
-}
+#include "splitmix64.h"
 
 static long double ulp_of(long double ref, int bits)
 {
