@@ -256,13 +256,19 @@ def _finite_vector(options, key, n):
 
 # The real-valued options and their rules, declared once: make_sim_options checks one run with
 # them, _options_fast the columns of a batch. key: (length, or None for a number; rule). A rule is
-# (holds: elementwise on float64 values and "the run has encoders", what a number must be); the
-# encoder rules bind only runs with encoders (ideal_measurement false).
+# (holds, what a number must be); holds(values, encoders) takes Python floats and a bool (one
+# run: no numpy per scalar) or float64 arrays and a bool array (a batch's columns) alike, hence
+# the operators only (`e ^ True`: not e, for both); the encoder rules bind only runs with
+# encoders (ideal_measurement false).
+def _finite_values(v):
+    return (v == v) & (abs(v) < math.inf)
+
+
 _RULES = {
-    "finite": (lambda v, encoders: np.isfinite(v), "a finite number"),
-    "positive": (lambda v, encoders: np.isfinite(v) & (v > 0), "a positive finite number"),
-    "count": (lambda v, encoders: ~encoders | (np.isfinite(v) & (v >= 1)), "a finite number >= 1"),
-    "phase": (lambda v, encoders: np.isfinite(v) & (~encoders | ((v >= 0.0) & (v < 1.0))), "a number in [0, 1)"),
+    "finite": (lambda v, e: _finite_values(v), "a finite number"),
+    "positive": (lambda v, e: _finite_values(v) & (v > 0), "a positive finite number"),
+    "count": (lambda v, e: (e ^ True) | (_finite_values(v) & (v >= 1)), "a finite number >= 1"),
+    "phase": (lambda v, e: _finite_values(v) & ((e ^ True) | ((v >= 0.0) & (v < 1.0))), "a number in [0, 1)"),
 }
 _REAL_OPTIONS = {"theta": (5, "finite"), "gravity": (None, "finite"), "x0": (4, "finite"),
                  "period": (None, "positive"), "t0": (None, "finite"), "encoder_phase": (2, "phase"),
@@ -280,13 +286,12 @@ def _real_option(options, key, encoders):
         return 0.0 if number is None else number
     if length:
         values = _finite_vector(options, key, length)
-        ok = holds(np.asarray(values), np.bool_(encoders))
-        if not np.all(ok):
-            i = int(np.argmin(ok))
-            raise ValueError(f"run: options[{key!r}][{i}]: expected {want}, got {values[i]!r}")
+        for i, v in enumerate(values):
+            if not holds(v, encoders):
+                raise ValueError(f"run: options[{key!r}][{i}]: expected {want}, got {v!r}")
         return values
     number = _finite_float(value)
-    if number is None or not holds(np.float64(number), np.bool_(encoders)):
+    if number is None or not holds(number, encoders):
         raise ValueError(f"run: options[{key!r}]: expected {want}, got {validate.describe(value)}")
     return number
 
@@ -874,8 +879,11 @@ class Library:
                              f"{_fmt(opt.period)} s: the controller would adapt at one period while the plant "
                              "runs at another; make them equal")
         self._check_run_params(kind, params, "run")
-        self.check_time_range(controller, (kind.Params * 1)(params), 0,
-                              np.frombuffer(bytes(opt), OPTIONS_DTYPE), n, "run: ")
+        limit = kind.spec["math"].get("trig_range")
+        if limit is not None and n and abs(float(params.ref_frequency)) * max(
+                abs(opt.t0), abs(opt.t0 + (n - 1) * opt.period)) > limit:  # the batch check's words
+            self.check_time_range(controller, (kind.Params * 1)(params), 0,
+                                  np.frombuffer(bytes(opt), OPTIONS_DTYPE), n, "run: ")
         result = {"t": np.zeros(n), "q": np.zeros((n, 2)), "dq": np.zeros((n, 2)), "qd": np.zeros(n),
                   "y": np.zeros(n), "tau": np.zeros(n), "adaptive": np.zeros((n, kind.n_adaptive)),
                   "status": np.zeros(n, dtype=np.uint32)}

@@ -145,9 +145,9 @@ def instruction_table():
     if nnc_f32 is not None:
         print(f"NNC f32 step, issue 10.2: {nnc_f32:.0f} Ir = {nnc_f32 / NNC_F32_IR_BEFORE:.2f}x of the "
               f"{NNC_F32_IR_BEFORE} Ir issue 10 measured (goal <= {NNC_GOAL_FACTOR}x: "
-              f"{_met(nnc_f32 <= NNC_GOAL_FACTOR * NNC_F32_IR_BEFORE)}); the ten activations are one vectorised loop "
-              "of the < 1 ulp portable tanh and the step is at the hand-written limit (the ratio above): what is left is "
-              "that tanh and the 50-entry V work (docs/speed.md)")
+              f"{_met(nnc_f32 <= NNC_GOAL_FACTOR * NNC_F32_IR_BEFORE)}); the step is at the hand-written limit (the "
+              "ratio above, the same < 1 ulp portable tanh on both sides): what is left is the ten tanh, the 50-entry "
+              "V^T x_bar and the ten increments (docs/speed.md)")
     print()
 
 
@@ -285,8 +285,9 @@ def main(argv=None):
         step, counts = m["step_median0"], m["counts_median0"]
         print(f"NNC f32 on the Cortex-M4, issue 10.2: _step {step:.0f} = {step / NNC_F32_M4_BEFORE:.2f}x, _step_counts "
               f"{counts:.0f} = {counts / NNC_F32_M4_BEFORE:.2f}x of the {NNC_F32_M4_BEFORE} issue 9 measured (goal <= "
-              f"{NNC_GOAL_FACTOR}x: {_met(max(step, counts) <= NNC_GOAL_FACTOR * NNC_F32_M4_BEFORE)}); why: the ten "
-              "portable tanh are about 860 of them on a scalar core (docs/firmware.md, from a QEMU trace)\n")
+              f"{NNC_GOAL_FACTOR}x: {_met(max(step, counts) <= NNC_GOAL_FACTOR * NNC_F32_M4_BEFORE)}); why: without its "
+              "ten < 1 ulp tanh the step alone is near the 900 goal (docs/firmware.md: a QEMU trace attributed to the "
+              "inlined functions)\n")
     config = REPO / "configs/paper.toml"
     libs = {p: binding.load(p) for p in ("f32", "f64")}
     closed_loop(libs, config, args.repeat)
