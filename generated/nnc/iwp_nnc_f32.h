@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   f4a31882849c53148e26d5b8744733a6f14fa29cb587f02db36a076f52717b8c
+ *   58f0cf8b1ce6b2289c2046fc4866fdc19f4a272b16e8bbf7efce37c2d00db12a
  */
 #ifndef IWP_NNC_F32_H
 #define IWP_NNC_F32_H
@@ -166,8 +166,7 @@ typedef struct {
   float dq_est[IWP_NNC_F32_NUM_ENCODERS];
   /* W_hat, the L = 10 output weights of (40) */
   float adaptive[IWP_NNC_F32_NUM_ADAPTIVE];
-  /* Kahan corrections: what the last addition to adaptive lost, negated (adaptive is the estimate)
-   */
+  /* Kahan corrections: the last rounding error of each sum (adaptive is the estimate) */
   float adaptive_comp[IWP_NNC_F32_NUM_ADAPTIVE];
   /* faulted steps since the last committed reading */
   uint32_t consecutive_faults;

@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   948ba7895ee49918d89e54eed26d07fda220fe3f83381f557144042a2c7a926c
+ *   b61714bcc43bcac8cb33a609f2d1e91b3c8cdfa7179d7c1870fc598d6545b393
  */
 #ifndef IWP_PID_F32_H
 #define IWP_PID_F32_H
@@ -162,8 +162,7 @@ typedef struct {
   float dq_est[IWP_PID_F32_NUM_ENCODERS];
   /* z = int_0^t y (rad s), the integral of (67) */
   float adaptive[IWP_PID_F32_NUM_ADAPTIVE];
-  /* Kahan corrections: what the last addition to adaptive lost, negated (adaptive is the estimate)
-   */
+  /* Kahan corrections: the last rounding error of each sum (adaptive is the estimate) */
   float adaptive_comp[IWP_PID_F32_NUM_ADAPTIVE];
   /* faulted steps since the last committed reading */
   uint32_t consecutive_faults;

@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   ce1a40f089729230ee6d7f2184b8a9ea51d7b8405d1113c4e2f03461632395d9
+ *   f3212603565fca7ab6c0a489ffbad6cf81eb09ee652d3e41a92f83fe0e2a9550
  */
 #ifndef IWP_RAC_F32_H
 #define IWP_RAC_F32_H
@@ -162,8 +162,7 @@ typedef struct {
   float dq_est[IWP_RAC_F32_NUM_ENCODERS];
   /* theta_hat1..theta_hat4, the estimates of theta1..theta4 (60) */
   float adaptive[IWP_RAC_F32_NUM_ADAPTIVE];
-  /* Kahan corrections: what the last addition to adaptive lost, negated (adaptive is the estimate)
-   */
+  /* Kahan corrections: the last rounding error of each sum (adaptive is the estimate) */
   float adaptive_comp[IWP_RAC_F32_NUM_ADAPTIVE];
   /* faulted steps since the last committed reading */
   uint32_t consecutive_faults;
