@@ -309,6 +309,19 @@ def _check_integrable(theta, gravity, period, substeps):
                         substeps)
 
 
+def _last_time(t0, period, n_steps):
+    """The farthest float time from 0 of a run of n_steps periods from t0 (numbers or arrays)."""
+    return np.maximum(np.abs(t0), np.abs(t0 + (n_steps - 1) * period))
+
+
+def _time_beyond(kind, omega, t0, period, n_steps):
+    """Whether |omega t| of a run passes the trig_range of kind's portable sin (None with libm)."""
+    limit = kind.spec["math"].get("trig_range")
+    if limit is None or n_steps == 0:
+        return np.zeros(np.shape(t0), dtype=bool)
+    return omega * _last_time(t0, period, n_steps) > limit
+
+
 def make_sim_options(options):
     """Validate an options dict (see sim_options_from_config for the keys) into SimOptions; every
     rejection is a ValueError naming the option. Defaults: substeps runs.SUBSTEPS, encoder_phase (0, 0), t0 0;
@@ -879,11 +892,7 @@ class Library:
                              f"{_fmt(opt.period)} s: the controller would adapt at one period while the plant "
                              "runs at another; make them equal")
         self._check_run_params(kind, params, "run")
-        limit = kind.spec["math"].get("trig_range")
-        if limit is not None and n and abs(float(params.ref_frequency)) * max(
-                abs(opt.t0), abs(opt.t0 + (n - 1) * opt.period)) > limit:  # the batch check's words
-            self.check_time_range(controller, (kind.Params * 1)(params), 0,
-                                  np.frombuffer(bytes(opt), OPTIONS_DTYPE), n, "run: ")
+        self._check_time(kind, abs(float(params.ref_frequency)), opt.t0, opt.period, n, "run: ")
         result = {"t": np.zeros(n), "q": np.zeros((n, 2)), "dq": np.zeros((n, 2)), "qd": np.zeros(n),
                   "y": np.zeros(n), "tau": np.zeros(n), "adaptive": np.zeros((n, kind.n_adaptive)),
                   "status": np.zeros(n, dtype=np.uint32)}
@@ -942,28 +951,29 @@ class Library:
                              "plant runs at another; make them equal")
         return array, stride
 
-    def check_time_range(self, controller, params, stride, options, n_steps, where=""):
-        """ValueError when a run's float time t = t0 + k T would leave the range in which the build's
-        portable sin is exact (|omega t| <= the spec's trig_range, stated in the header): beyond it
-        the step returns FAULT_NONFINITE_INPUT every period, so the run would silently stop
-        controlling. params, stride: as params_array gives them; options an OPTIONS_DTYPE array."""
+    def check_time_range(self, controller, params, stride, options, n_steps):
+        """What run refuses of a float time, for each run of a batch (params, stride: as
+        params_array gives them; options an OPTIONS_DTYPE array): "run i: ..." of the first."""
         kind = self.kind(controller)
-        limit = kind.spec["math"].get("trig_range")
-        if limit is None or n_steps == 0:
-            return
         omega = np.abs(np.frombuffer(params, dtype=np.dtype(kind.Params))["ref_frequency"].astype(np.float64))
         omega = omega if stride else np.repeat(omega[:1], len(options))
-        t0, period = options["t0"], options["period"]
-        last = np.maximum(np.abs(t0), np.abs(t0 + (n_steps - 1) * period))
-        beyond = np.flatnonzero(omega * last > limit)
-        if beyond.size:
-            i = int(beyond[0])
-            run = f"run {i}: " if len(options) > 1 else ""
-            raise ValueError(f"{where}{run}the float time reaches t = {last[i]:.6g} s, where |omega t| = "
-                             f"{omega[i] * last[i]:.6g} rad is beyond the {limit:g} rad within which "
-                             f"{kind.prefix}'s portable sin is exact: its step would fault from t = "
-                             f"{limit / omega[i]:.6g} s on; expected a shorter run (n_steps), a t0 wrapped modulo "
-                             "2 pi / omega, or the f64 build")
+        for i in np.flatnonzero(_time_beyond(kind, omega, options["t0"], options["period"], n_steps))[:1]:
+            self._check_time(kind, float(omega[i]), float(options["t0"][i]), float(options["period"][i]), n_steps,
+                             f"run {i}: " if len(options) > 1 else "")
+
+    @staticmethod
+    def _check_time(kind, omega, t0, period, n_steps, where):
+        """ValueError when the float time t = t0 + k T of a run would leave the range in which the
+        build's portable sin is exact (|omega t| <= the spec's trig_range, stated in the header):
+        beyond it the step returns FAULT_NONFINITE_INPUT every period, so the run would silently
+        stop controlling."""
+        if _time_beyond(kind, omega, t0, period, n_steps):
+            limit = kind.spec["math"]["trig_range"]
+            last = _last_time(t0, period, n_steps)
+            raise ValueError(f"{where}the float time reaches t = {last:.6g} s, where |omega t| = {omega * last:.6g} rad "
+                             f"is beyond the {limit:g} rad within which {kind.prefix}'s portable sin is exact: its "
+                             f"step would fault from t = {limit / omega:.6g} s on; expected a shorter run (n_steps), a "
+                             "t0 wrapped modulo 2 pi / omega, or the f64 build")
 
     def run_batch(self, controller, options, params, stride, start, stop, n_steps, logs=None, summary=None,
                   codes=None):

@@ -104,7 +104,7 @@ def test_run_refuses_a_float_time_beyond_the_portable_sins_range(libs, monkeypat
     from simulation import batch
     with pytest.raises(ValueError, match=r"^run_many: run 1: the float time reaches t = 170.9"):
         batch.run_many(lib, "pid", None, [options, dict(options, t0=170.0)], 1000, workers=1)
-    monkeypatch.setattr(binding.Library, "check_time_range", lambda *args, **kwargs: None)
+    monkeypatch.setattr(binding.Library, "_check_time", staticmethod(lambda *args, **kwargs: None))
     log = lib.run("pid", options, 161001)
     faulted = np.flatnonzero(log["status"] & 2)
     assert faulted.size and log["t"][faulted[0]] == pytest.approx(160.732, abs=2e-3)

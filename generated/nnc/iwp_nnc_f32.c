@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   408dff3185b3505dfbf77b3a42dd55f8bcb3f0c13b2d4abe2bbb8fe9ebf43a07
+ *   fefe873826f55a26d491daad821e1c760c26884bb8fbd9882d90aef6201bf10f
  */
 #include "iwp_nnc_f32.h"
 
@@ -233,14 +233,13 @@ static float iwp_nnc_f32_exp(float x)
   return r;
 }
 
-/* tanh x: x + x^3 T(x^2) below 0.5625; above, row i = trunc(|x| / 0.125) - 4 of a table
- * (x0, c0 = tanh x0 rounded, p0..p5): c0 + P(d), d = |x| - x0 exact (Sterbenz), |d| <= 0.0625, so
- *   the one
- * rounding onto c0 dominates. Scalar on every target (a table lookup does not vectorise); the
- * bits are the same everywhere. */
 #define IWP_NNC_F32_TANH_ROWS 71u
 #define IWP_NNC_F32_TANH_COLS 8u
-static IWP_INLINE float iwp_nnc_f32_tanh(float x)
+/* tanh a for a = |x| in [0.5625, 9.25]: row i = trunc(a / 0.125) - 4 of a table (x0, c0 = tanh x0
+ * rounded, p0..p5), c0 + P(d), d = a - x0 exact (Sterbenz), |d| <= 0.0625, so the one rounding
+ *   onto c0
+ * dominates. A lookup per call: a loop of these stays scalar on every target. */
+static IWP_INLINE float iwp_nnc_f32_tanh_large(float ac)
 {
   static const float table[IWP_NNC_F32_TANH_ROWS][IWP_NNC_F32_TANH_COLS] = {
     { 0x1.2p-1f, 0x1.05087p-1f, -0x1.a256a8p-26f, 0x1.7aeae6p-1f, -0x1.825de4p-2f,
@@ -386,10 +385,22 @@ static IWP_INLINE float iwp_nnc_f32_tanh(float x)
     { 0x1.2ap+3f, 0x1.0p+0f, -0x1.1819eep-26f, 0x1.1819eep-25f, -0x1.1819e8p-25f, 0x1.7577e4p-26f,
         -0x1.75c29ep-27f, 0x1.2af1p-28f }
   };
+  float scaled = ac * 0x1.0p+3f;
+  const float *row = table[(uint32_t)scaled - 4u];
+  float d = ac - row[0];
+  return row[1] + (row[2] + (d * (row[3] + (d * (row[4] + (d * (row[5] + (d * (row[6] + (d *
+      (row[7])))))))))));
+}
+
+/* tanh x: x + x^3 T(x^2) below 0.5625, else tanh_large of |x|; the sign restored from the bits.
+ * The table's lookup keeps a loop of these scalar, so it branches everywhere. */
+static IWP_INLINE float iwp_nnc_f32_tanh(float x)
+{
   uint32_t bx = iwp_nnc_f32_bits(x);
   uint32_t ba = bx & 0x7fffffffu;
-  /* |x| clamped where tanh rounds to 1 (NaN is handled first) */
-  uint32_t bc = (ba < 0x41140000u) ? ba : 0x41140000u;
+  /* |x| clamped where tanh rounds to 1 (NaN too, handled below); the bits compared as signed
+   * integers (all below 2^31), which SSE4.2 and NEON vectorise */
+  uint32_t bc = ((int32_t)ba < (int32_t)0x41140000u) ? ba : 0x41140000u;
   float ac = iwp_nnc_f32_from_bits(bc);
   uint32_t bt;
   if (ba > 0x7f800000u) {
@@ -400,12 +411,7 @@ static IWP_INLINE float iwp_nnc_f32_tanh(float x)
         + (z * (0x1.655dcp-6f + (z * (-0x1.1680dcp-7f + (z * (0x1.460e8p-9f))))))))))));
     bt = iwp_nnc_f32_bits(small) | (bx & 0x80000000u);
   } else {
-    float scaled = ac * 0x1.0p+3f;
-    const float *row = table[(uint32_t)scaled - 4u];
-    float d = ac - row[0];
-    float r = row[1] + (row[2] + (d * (row[3] + (d * (row[4] + (d * (row[5] + (d * (row[6] + (d *
-        (row[7])))))))))));
-    bt = iwp_nnc_f32_bits(r) | (bx & 0x80000000u);
+    bt = iwp_nnc_f32_bits(iwp_nnc_f32_tanh_large(ac)) | (bx & 0x80000000u);
   }
   return iwp_nnc_f32_from_bits(bt);
 }
@@ -1241,8 +1247,8 @@ uint32_t iwp_nnc_f32_step_full(iwp_nnc_f32_state *s, const float full[IWP_NNC_F3
   }
   iwp_nnc_f32_adaptive(s, estimate);
   iwp_nnc_f32_activation_eq40(x, p, z);
-  /* the portable tanh, inlined (with either math library: it is the cheaper one; its
-   * table lookup keeps the loop scalar) */
+  /* the portable tanh, inlined (with either math library: it is the cheaper one), in a
+   * loop that does not vectorise (portable_math.vectorises), so not padded */
   for (i = 0u; i < IWP_NNC_F32_NUM_NEURONS; ++i) {
     sigma[i] = iwp_nnc_f32_tanh(z[i]);
   }
@@ -1349,8 +1355,8 @@ uint32_t iwp_nnc_f32_step_reference(iwp_nnc_f32_state *s, float q1, float q2,
   }
   iwp_nnc_f32_adaptive(s, estimate);
   iwp_nnc_f32_activation_eq40(x, p, z);
-  /* the portable tanh, inlined (with either math library: it is the cheaper one; its
-   * table lookup keeps the loop scalar) */
+  /* the portable tanh, inlined (with either math library: it is the cheaper one), in a
+   * loop that does not vectorise (portable_math.vectorises), so not padded */
   for (i = 0u; i < IWP_NNC_F32_NUM_NEURONS; ++i) {
     sigma[i] = iwp_nnc_f32_tanh(z[i]);
   }
@@ -1466,8 +1472,8 @@ uint32_t iwp_nnc_f32_step(iwp_nnc_f32_state *s, float q1, float q2, float t,
   }
   iwp_nnc_f32_adaptive(s, estimate);
   iwp_nnc_f32_activation_eq40(x, p, z);
-  /* the portable tanh, inlined (with either math library: it is the cheaper one; its
-   * table lookup keeps the loop scalar) */
+  /* the portable tanh, inlined (with either math library: it is the cheaper one), in a
+   * loop that does not vectorise (portable_math.vectorises), so not padded */
   for (i = 0u; i < IWP_NNC_F32_NUM_NEURONS; ++i) {
     sigma[i] = iwp_nnc_f32_tanh(z[i]);
   }
@@ -1663,8 +1669,8 @@ uint32_t iwp_nnc_f32_step_counts(iwp_nnc_f32_state *s, int32_t pendulum_count,
    * parameters */
   iwp_nnc_f32_adaptive(s, estimate);
   iwp_nnc_f32_activation_eq40(x, p, z);
-  /* the portable tanh, inlined (with either math library: it is the cheaper one; its
-   * table lookup keeps the loop scalar) */
+  /* the portable tanh, inlined (with either math library: it is the cheaper one), in a
+   * loop that does not vectorise (portable_math.vectorises), so not padded */
   for (i = 0u; i < IWP_NNC_F32_NUM_NEURONS; ++i) {
     sigma[i] = iwp_nnc_f32_tanh(z[i]);
   }

@@ -8,7 +8,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   7656d0e9cd59057b3dc8a4b18257d1b62f004e5df0d57bd8de4fb14ddfbbe8dd
+ *   44f5598a479f40cb1c550f920358099cb72ec77992e3f5b3f0cbf476ac92dce2
  */
 #include "iwp_nnc_f64.h"
 
@@ -234,8 +234,8 @@ static double iwp_nnc_f64_exp(double x)
   return r;
 }
 
-/* 1 - 2/(e^2a + 1) for a = |x| in [0, 19.25], with e^2a as a double-word */
-static IWP_INLINE double iwp_nnc_f64_tanh_rational(double ac)
+/* tanh a = 1 - 2/(e^2a + 1) for a = |x| in [0.5625, 19.25], with e^2a as a double-word */
+static IWP_INLINE double iwp_nnc_f64_tanh_large(double ac)
 {
   double el;
   double eh = iwp_nnc_f64_exp_kernel(ac + ac, &el);
@@ -248,40 +248,47 @@ static IWP_INLINE double iwp_nnc_f64_tanh_rational(double ac)
   return th + tl;
 }
 
-/* tanh x: x + x^3 T(x^2) below 0.5625, else the rational form. With IWP_VECTOR_SELECT (SIMD
- * hosts) both are computed and one selected through bit masks (an FP compare could trap, which
- * stops gcc's if-conversion), so once inlined a loop of activations has no branch and no call and
- * vectorises; a scalar core (Cortex-M) branches instead. The bits are the same either way. */
+/* tanh x: x + x^3 T(x^2) below 0.5625, else tanh_large of |x|; the sign restored from the bits.
+ * With IWP_VECTOR_SELECT (SIMD hosts) both are computed and one selected through bit masks (an FP
+ * compare could trap, which stops gcc's if-conversion), so once inlined a loop of activations has
+ * no branch and no call and vectorises; a scalar core (Cortex-M) branches instead. The bits are
+ * the same either way. */
 static IWP_INLINE double iwp_nnc_f64_tanh(double x)
 {
   uint64_t bx = iwp_nnc_f64_bits(x);
   uint64_t ba = bx & 0x7fffffffffffffffull;
-  /* |x| clamped where tanh rounds to 1 (NaN too, restored below); the bits compared as signed
+  /* |x| clamped where tanh rounds to 1 (NaN too, handled below); the bits compared as signed
    * integers (all below 2^63), which SSE4.2 and NEON vectorise */
   uint64_t bc = ((int64_t)ba < (int64_t)0x4033400000000000ull) ? ba : 0x4033400000000000ull;
   double ac = iwp_nnc_f64_from_bits(bc);
+  uint64_t bt;
+#if IWP_VECTOR_SELECT
   double z = ac * ac;
   double small = ac + ((ac * z) * (-0x1.5555555555555p-2 + (z * (0x1.1111111111105p-3 + (z *
       (-0x1.ba1ba1ba19d5dp-5 + (z * (0x1.664f4881ec346p-6 + (z * (-0x1.226e352b6a427p-7 + (z *
       (0x1.d6d3c26abcbe7p-9 + (z * (-0x1.7da216499f72dp-10 + (z * (0x1.354431e18ea6cp-11 + (z *
       (-0x1.f3e303d937561p-13 + (z * (0x1.8b6e011d560bfp-14 + (z * (-0x1.1798f633d339fp-15 + (z *
       (0x1.002b1e55e95d8p-17))))))))))))))))))))))));
-  uint64_t bt;
-#if IWP_VECTOR_SELECT
   /* masks from the borrow of an unsigned subtraction (operands below 2^63): no compare
    * result for gcc to turn back into a branch */
   uint64_t use_small = 0x0ull - ((bc - 0x3fe2000000000000ull) >> 63u);
   uint64_t is_nan = 0x0ull - ((0x7ff0000000000000ull - ba) >> 63u);
-  bt = (iwp_nnc_f64_bits(small) & use_small) | (iwp_nnc_f64_bits(iwp_nnc_f64_tanh_rational(ac)) &
+  bt = (iwp_nnc_f64_bits(small) & use_small) | (iwp_nnc_f64_bits(iwp_nnc_f64_tanh_large(ac)) &
       ~use_small);
   bt = (bx & is_nan) | ((bt | (bx & 0x8000000000000000ull)) & ~is_nan);
 #else
   if (ba > 0x7ff0000000000000ull) {
     bt = bx; /* NaN */
   } else if (bc < 0x3fe2000000000000ull) {
+    double z = ac * ac;
+    double small = ac + ((ac * z) * (-0x1.5555555555555p-2 + (z * (0x1.1111111111105p-3 + (z *
+        (-0x1.ba1ba1ba19d5dp-5 + (z * (0x1.664f4881ec346p-6 + (z * (-0x1.226e352b6a427p-7 + (z *
+        (0x1.d6d3c26abcbe7p-9 + (z * (-0x1.7da216499f72dp-10 + (z * (0x1.354431e18ea6cp-11 + (z *
+        (-0x1.f3e303d937561p-13 + (z * (0x1.8b6e011d560bfp-14 + (z * (-0x1.1798f633d339fp-15 + (z *
+        (0x1.002b1e55e95d8p-17))))))))))))))))))))))));
     bt = iwp_nnc_f64_bits(small) | (bx & 0x8000000000000000ull);
   } else {
-    bt = iwp_nnc_f64_bits(iwp_nnc_f64_tanh_rational(ac)) | (bx & 0x8000000000000000ull);
+    bt = iwp_nnc_f64_bits(iwp_nnc_f64_tanh_large(ac)) | (bx & 0x8000000000000000ull);
   }
 #endif
   return iwp_nnc_f64_from_bits(bt);
