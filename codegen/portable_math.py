@@ -314,7 +314,9 @@ def render(prefix, precision_name, functions=FUNCTIONS):
         P=prefix, R=fmt.ctype, S=f"int{fmt.ubits}_t", need=need, U=fmt.utype, c=c, fmt=fmt, horner=horner,
         sign_mask=f"0x{sign:x}{u}", abs_mask=f"0x{sign - 1:x}{u}", exp_mask=f"0x{exp_mask:x}{u}",
         nan_bits=f"0x{exp_mask | (1 << (fmt.mant - 2)):x}{u}", mant_shift=fmt.mant - 1, bias=fmt.bias,
-        all_ones=f"0x{(1 << fmt.ubits) - 1:x}{u}", no_bits=f"0x0{u}", three_bits=f"0x3{u}", clamp_bits=bits_of(c['tanh_clamp']), tiny_bits=bits_of(2.0 ** -((fmt.mant + 1) // 2 + 1)), split_bits=bits_of(c['tanh_split']), one=lit(1.0), zero=lit(0.0), half=lit(0.5), two=lit(2.0),
+        all_ones=f"0x{(1 << fmt.ubits) - 1:x}{u}", no_bits=f"0x0{u}", three_bits=f"0x3{u}",
+        clamp_bits=bits_of(c['tanh_clamp']), tiny_bits=bits_of(2.0 ** -((fmt.mant + 1) // 2 + 1)),
+        split_bits=bits_of(c['tanh_split']), one=lit(1.0), zero=lit(0.0), half=lit(0.5), two=lit(2.0),
         row_horner=row_horner(len(c["tanh_table"]["rows"][0])) if c["tanh_table"] else "")
 
 

@@ -131,8 +131,8 @@ def state_layout(c, compensated):
     if na:
         fields.append(_state_field("adaptive", "real", c.adaptive.doc, ("NUM_ADAPTIVE",), na))
         if compensated:
-            fields.append(_state_field("adaptive_comp", "real",
-                                   "Kahan corrections: the last rounding error of each sum (adaptive is the estimate)", ("NUM_ADAPTIVE",), na))
+            fields.append(_state_field("adaptive_comp", "real", "Kahan corrections: the last rounding error "
+                                       "of each sum (adaptive is the estimate)", ("NUM_ADAPTIVE",), na))
     fields += [_state_field("consecutive_faults", "uint32_t", "faulted steps since the last committed reading"),
                _state_field("count_scale", "real", "2 pi / counts per revolution of each encoder (rad/count), "
                             "from params", ("NUM_ENCODERS",), 2, from_params=True),

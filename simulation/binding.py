@@ -390,7 +390,8 @@ def _options_fast(options):
     if not all(_numeric(cols[k], shapes.get(k, (n,))) for k in OPTION_KEYS if k != "ideal_measurement"):
         return None
     ideal, substeps = cols["ideal_measurement"], cols["substeps"]
-    if ideal.shape != (n,) or not (ideal.dtype.kind == "b" or (ideal.dtype.kind in "fiu" and np.all((ideal == 0) | (ideal == 1)))):
+    flag = ideal.dtype.kind == "b" or (ideal.dtype.kind in "fiu" and np.all((ideal == 0) | (ideal == 1)))
+    if ideal.shape != (n,) or not flag:
         return None
     if substeps.dtype.kind not in "iu" or not np.all((substeps >= 1) & (substeps <= 2**31 - 1)):
         return None
