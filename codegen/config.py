@@ -141,6 +141,7 @@ Kappa = Number("a positive number", "kappa")
 EpsBar = Number("a non-negative number", "eps_bar")
 Mu = Number("a positive number", "mu")
 WHatBound = Number("a positive bound", "w_hat_bound")
+WheelRegulation = Number("a gain in rad per rad/s", "wheel_regulation")
 Saturation = Number("a positive voltage", "saturation")
 Counts = Number(_COUNTS, "counts_per_rev", integer=True)
 ZeroCount = Number("an integer count", "pendulum_zero_count", integer=True)
@@ -460,6 +461,9 @@ class Gains:
     # PID anti-windup (beyond the paper, off by default so the PID is (67) exactly): freeze the
     # integral while saturated and integrating would drive it further into saturation.
     conditional_integration: Flag = False
+    # PID wheel-speed regulation (beyond the paper, 0 by default so the PID is (67) exactly): k_w of
+    # z' = y + k_w q2' (rad per rad/s), derive.control_laws.pid_integrator_wheel_regulated
+    wheel_regulation: WheelRegulation = 0.0
 
 
 @model(frozen=True, config=SECTION)

@@ -324,21 +324,56 @@ def shared_kernels():
     return tuple(k for k in common_kernels() if k.name != "tracking_eq19")
 
 
+REGULATION_NOTE = ("Wheel-speed regulation (beyond the paper, gains.wheel_regulation = k_w): the integral of "
+                   "(67) integrates y + k_w q2' (derive.control_laws.pid_integrator_wheel_regulated), so a "
+                   "spinning wheel tilts the pendulum's mean angle and its gravity torque decelerates the wheel: "
+                   "the averaged wheel speed decays at {rate:.3g} 1/s on this plant and reference "
+                   "(derive.internal_dynamics.wheel_regulation_rate) instead of drifting.")
+
+
+def wheel_regulation_rate(cfg, gain):
+    """lambda of derive.internal_dynamics.wheel_regulation_rate for this config's plant and reference."""
+    from derive import internal_dynamics
+    th = cfg.plant.theta
+    values = {theta[0]: th[0], theta[3]: th[3], theta[4]: th[4], g: cfg.plant.gravity,
+              reference.amplitude: cfg.trajectory.amplitude, reference.offset: cfg.trajectory.offset,
+              laws.wheel_regulation_gain: gain}
+    return float(internal_dynamics.wheel_regulation_rate().subs(values).evalf())
+
+
 def pid(cfg):
     gains = cfg.gains
+    regulate = gains.wheel_regulation != 0.0  # beyond the paper: only generated with a nonzero gain
+    integrand, rate_inputs, rate_text = laws.pid_integrator(), (("x", STATE),), "z' = y"
+    if regulate:
+        integrand = laws.pid_integrator_wheel_regulated()
+        rate_inputs = (("x", STATE), (PARAMS, (laws.wheel_regulation_gain,)))
+        rate_text = "z' = y + k_w q2' (the wheel-speed regulation, beyond the paper)"
     step = step_kernel(
-        "control_eq67", "tau = -kp y - ki z - kd y' and z' = y, with y, y', s",
+        "control_eq67", f"tau = -kp y - ki z - kd y' and {rate_text}, with y, y', s",
         Kernel("control_eq67", "(67)", "tau = -kp y - ki z - kd y'",
                (("x", STATE), ("a", (z,)), (PARAMS, (kp, ki, kd))),
                (("tau", (_measured(laws.eq67_pid_control()),)),)),
-        Kernel("rate_integral", "(67)", "z' = y", (("x", STATE),),
-               (("rate", (_measured(laws.pid_integrator()),)),)))
+        Kernel("rate_integral", "(67)", rate_text, rate_inputs,
+               (("rate", (_measured(integrand),)),)))
     params = (*common_params(cfg), *_pd_params(cfg, with_robust=False),
               _scalar("ki", "ki", "V/(rad s)", gains.ki, ki, NONNEGATIVE),
               _scalar("alpha", "alpha, only for the logged s = alpha y + y'", "1/s", gains.alpha, alpha),
               Param("conditional_integration", "1: freeze z while saturated and integrating would drive it "
                     "further into saturation (beyond the paper); 0: (67) exactly", "1",
                     (1 if cfg.gains.conditional_integration else 0,), interval=FLAG, ctype="uint32_t"))
+    notes = ("Anti-windup (beyond the paper, off unless conditional_integration = 1): z is frozen while "
+             "the output is saturated and integrating would drive it further into saturation.",)
+    if regulate:
+        rate = wheel_regulation_rate(cfg, gains.wheel_regulation)
+        if not rate > 0.0:
+            raise ValueError(f"gains.wheel_regulation: expected a k_w whose averaged wheel-speed rate "
+                             f"(derive.internal_dynamics.wheel_regulation_rate) is positive, got "
+                             f"{gains.wheel_regulation:g} giving {rate:.3g} 1/s (k_w > 0 about the hanging "
+                             f"position, k_w < 0 upright): the wheel's drift would grow, not decay")
+        params += (_scalar("wheel_regulation", "k_w of the wheel-speed regulation z' = y + k_w q2' (beyond "
+                           "the paper)", "rad/(rad/s)", gains.wheel_regulation, laws.wheel_regulation_gain, ANY),)
+        notes += (REGULATION_NOTE.format(rate=rate),)
     return Controller(
         "pid", "linear PID baseline", "(67)", params,
         kernels=(*shared_kernels(), step),
@@ -347,8 +382,8 @@ def pid(cfg):
                           compensation_note="an increment T y far below one ulp of z would be lost",
                           hold_param="conditional_integration"),
         dimensions=(("NUM_ADAPTIVE", 1, "z, the integral of (67)"),),
-        notes=("Anti-windup (beyond the paper, off unless conditional_integration = 1): z is frozen while "
-               "the output is saturated and integrating would drive it further into saturation.",))
+        code_keys=(("gains.wheel_regulation", True, "kernels"),) if regulate else (),
+        notes=notes)
 
 
 COMPENSATION_TEXT = " + c2 tanh(q2'/eps) - c1 tanh(q1'/eps)"

@@ -158,6 +158,11 @@ PARAMETER_INTERVALS: dict[str, Interval] = {
     "conditional_integration": Interval(0, 1, unit="flag", why=(
         "0: the PID integrates as (67) exactly; 1: conditional-integration anti-windup, beyond "
         "the paper")),
+    "wheel_regulation": Interval(-0.01, 0.01, unit="rad/(rad/s)", why=(
+        "k_w of the PID's wheel-speed regulation z' = y + k_w q2' (beyond the paper; 0: (67) "
+        "exactly); its sign must make derive.internal_dynamics.wheel_regulation_rate positive "
+        "(k_w > 0 about the hanging position); 0.01 rad per rad/s already tilts the pendulum by a "
+        "radian at 100 rad/s of wheel")),
     "kp": Interval(0.0, 1e5, low_open=True, unit="V/rad", why=(
         "must be positive for (24); 1e5 V/rad saturates 10 V at 0.1 mrad, below one encoder "
         "count (1.6 mrad at 4000 counts/rev): a larger gain only amplifies quantisation")),

@@ -32,7 +32,8 @@ PARAMETER_SOURCES = {
     **{name: FieldSource(f"measurement.{name}") for name in (
         "velocity_cutoff_hz", "max_pendulum_speed", "max_wheel_speed", "pendulum_counts_per_rev",
         "wheel_counts_per_rev", "pendulum_zero_count", "counter_bits", "reprime_after_faults")},
-    **{name: FieldSource(f"gains.{name}") for name in ("kp", "kd", "ki", "alpha", "delta", "conditional_integration")},
+    **{name: FieldSource(f"gains.{name}") for name in ("kp", "kd", "ki", "alpha", "delta", "conditional_integration",
+                                                           "wheel_regulation")},
     "theta": FieldSource("plant.theta[0:4]", "plant theta"), "coulomb": FieldSource("plant.coulomb"),
     "gamma": FieldSource("rac.gamma"), "theta_hat0": FieldSource("rac.theta_hat0"),
     "theta_hat_min": FieldSource("rac.theta_hat_min", "rac.theta_hat_box", in_constraints=False),

@@ -92,6 +92,21 @@ def pid_integrator():
     return y
 
 
+# Beyond the paper (configs: gains.wheel_regulation; 0, the paper's (67), by default): k_w in rad
+# per rad/s of wheel speed.
+wheel_regulation_gain = sp.Symbol("k_w", real=True)
+
+
+def pid_integrator_wheel_regulated():
+    """Wheel-speed regulation of the PID (beyond the paper): z' = y + k_w q2'. The integral of (67)
+    then forces the period mean <y> = -k_w <q2'> instead of <y> = 0: a spinning wheel tilts the
+    pendulum's mean angle, whose gravity torque the wheel must balance, and that decelerates it.
+    Its effect on the zero dynamics (34), which alone only integrate (the wheel speed has no
+    restoring term, so any bias of <y> drifts it to the back-EMF limit), is derived in
+    derive.internal_dynamics.wheel_regulation_rate: the averaged wheel speed decays at that rate."""
+    return y + wheel_regulation_gain * dq2
+
+
 # --- Neural network controller (39), (40), (43) -------------------------------------------
 
 def nn_input():

@@ -10,6 +10,8 @@ import sympy as sp
 
 from . import model, parameters
 from .cache import cached
+from . import reference
+from .control_laws import wheel_regulation_gain
 from .symbols import (ddqd, dq1, dq2, dqd, dy, eta2, g, q1, q2, qd, t, tau, theta, y)
 
 e1, de1 = sp.symbols("e1 de1", real=True)
@@ -123,3 +125,41 @@ def eq35_residual(reference=None):
     rate = sp.simplify(value.diff(t).doit() - eq34_zero_dynamics().subs(along))
     start = sp.simplify(value.subs(t, 0).doit() - sp.Symbol("eta2_0", real=True))
     return rate, start
+
+
+# --- The wheel-speed regulation (beyond the paper): its effect on the zero dynamics ----------
+
+def period_average_over_reference(expr):
+    """The mean of expr over one period of (69), qd = a sin(u) + b, u = omega t, for an expr
+    linear in cos(qd) and sin(qd) (the coefficients free of qd): by Bessel's integral
+    (1/2 pi) int cos(a sin u) du = J0(a), and sin(a sin u) is odd in u, so <cos qd> = J0(a) cos b,
+    <sin qd> = J0(a) sin b."""
+    a, b = reference.amplitude, reference.offset
+    expr = sp.expand(sp.expand_trig(expr))
+    cos_part, sin_part = expr.coeff(sp.cos(qd)), expr.coeff(sp.sin(qd))
+    rest = sp.expand(expr - cos_part * sp.cos(qd) - sin_part * sp.sin(qd))
+    if qd in (cos_part.free_symbols | sin_part.free_symbols | rest.free_symbols):
+        raise ValueError(f"period_average_over_reference: not linear in cos(qd), sin(qd): {expr}")
+    return sp.simplify(rest + sp.besselj(0, a) * (cos_part * sp.cos(b) + sin_part * sp.sin(b)))
+
+
+def eta2_rate_per_output_offset():
+    """G = d<eta2'>/d<y>: how a constant offset y of the output (q1 = qd - y) moves the period mean
+    of (32) (y' = 0; the terms in qd', qd'' average to zero). g theta4 (1 - theta5/theta1) J0(a)
+    (-cos b): positive about the hanging position (b = pi), negative upright."""
+    slope = sp.diff(eq32_eta2_dot().subs(dy, 0), y).subs(y, 0)
+    return period_average_over_reference(slope)
+
+
+def wheel_regulation_rate():
+    """lambda of <q2'>' = -lambda <q2'> + d/theta5 under the PID's regulated integral
+    z' = y + k_w q2' (derive.control_laws.pid_integrator_wheel_regulated). In the period mean
+    <e1'> = 0, so <eta2> = theta5 <q2'> (28); the integral holds <y> = -k_w <q2'>; hence
+    theta5 <q2'>' = G <y> + d = -G k_w <q2'> + d, with G of eta2_rate_per_output_offset and d any
+    bias of (32) (an encoder's half count, the velocity filter's lag, Coulomb friction). The paper's
+    zero dynamics are lambda = 0: d integrates, the wheel drifts. With k_w G > 0 the mean wheel
+    speed settles at d/(G k_w) while the pendulum holds <y> = -d/G, the offset whose gravity
+    torque balances d (the same for any k_w): the internal dynamics become exponentially stable
+    in the mean, the output's tracking unchanged but for that offset and the ripple k_w q2'
+    puts through the integral (ki k_w |q2'~|/omega volts at the reference's frequency)."""
+    return sp.simplify(eta2_rate_per_output_offset() * wheel_regulation_gain / theta[4])

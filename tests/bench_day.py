@@ -1,11 +1,15 @@
-"""24 hours of the paper's closed loop through the counter and tick API (issue 9.1's long-run
+"""24 hours of closed loop through the counter and tick API (issue 9.1's and issue 21.6's long-run
 evidence; minutes of CPU, so a bench outside `make test`): every controller's f32 build (or those
-named) runs 8.64e7 periods of c_runtime/host/counts_loop.c with 32-bit counters started near
-INT32_MAX and the tick near 2^32 (both wrap during the run). Prints the e1 = qd - q1 RMS of the
-first minute, of the first and the 24th hour and of the last minute; fails (exit 1) when the last
-minute's RMS exceeds the first minute's by more than 1 %.
+named) of a kit runs 8.64e7 periods of c_runtime/host/counts_loop.c with 32-bit counters started
+near INT32_MAX and the tick near 2^32 (both wrap during the run), on the config's plant and on the
+same plant with Coulomb friction. Prints the e1 = qd - q1 RMS of the first minute, of the first
+and the last hour and of the last minute; fails (exit 1) when a last minute's RMS exceeds its
+first minute's by more than 1 % or a step faults. With --doc, rewrites the table between the
+markers of that file (docs/c-api.md: the rig profile's table, `make bench-day`).
 
-    .venv/bin/python tests/bench_day.py [--controllers rac,nnc] [--precision f32] [--hours 24]
+    .venv/bin/python tests/bench_day.py [--kit build/generated-rig --config configs/rig.toml]
+        [--coulomb 0,0 --coulomb 0.002,0.1] [--controllers rac,nnc] [--precision f32] [--hours 24]
+        [--doc docs/c-api.md]
 """
 import argparse
 import sys
@@ -22,38 +26,67 @@ from test_step_counts import build_loop, run_loop  # noqa: E402
 
 INT32_MAX = 2**31 - 1
 TOLERANCE = 0.01
+BEGIN = "<!-- bench-day: begin (make bench-day: tests/bench_day.py) -->"
+END = "<!-- bench-day: end -->"
+
+
+def day(exe, config, coulomb, steps):
+    """One long run: (first minute, hour 1, last hour, last minute, faults, wall s)."""
+    begin = time.time()
+    out = run_loop(exe, ROOT, steps, 2**32 - 5000, INT32_MAX - 3000, INT32_MAX - 100, 32, config=config,
+                   coulomb=coulomb)
+    hours = [float(out[k]) for k in sorted((k for k in out if k.startswith("hour ")), key=lambda k: int(k.split()[1]))]
+    return (float(out["first_minute_rms"]), hours[0] if hours else float("nan"),
+            hours[-1] if hours else float("nan"), float(out["last_minute_rms"]), int(out["faults"]),
+            float(out["final_wheel_speed"]), time.time() - begin)
 
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--kit", default=str(ROOT / "generated"))
+    parser.add_argument("--config", default=str(ROOT / "configs" / "paper.toml"),
+                        help="the config whose plant, gravity and initial state the loop simulates")
+    parser.add_argument("--coulomb", action="append", default=None,
+                        help="c1,c2 (V): a plant's Coulomb levels; repeat for several plants (default 0,0)")
     parser.add_argument("--controllers", default=",".join(CONTROLLER_NAMES))
     parser.add_argument("--precision", default="f32", choices=("f32", "f64"))
     parser.add_argument("--hours", type=float, default=24.0)
+    parser.add_argument("--doc", default=None, help="rewrite the table between the bench-day markers of this file")
     args = parser.parse_args(argv)
+    plants = [tuple(float(v) for v in c.split(",")) for c in (args.coulomb or ["0,0"])]
     steps = int(round(args.hours * 3600 / 0.001))
+    kit = Path(args.kit)
     failed = []
-    print(f"{steps} periods of T = 1 ms ({args.hours:g} h) per controller, {args.precision}, "
-          "32-bit counters from INT32_MAX - 3000, tick from 2^32 - 5000")
-    print("| controller | first minute | hour 1 | last hour | last minute | last / first minute | wall s |")
-    print("|---|---|---|---|---|---|---|")
+    lines = [f"{steps} periods of T = 1 ms ({args.hours:g} h) per controller and plant, {args.precision}, kit "
+             f"{kit.resolve().relative_to(ROOT) if kit.resolve().is_relative_to(ROOT) else kit}, plant of "
+             f"{Path(args.config).resolve().relative_to(ROOT)}, 32-bit counters from INT32_MAX - 3000, "
+             "tick from 2^32 - 5000:", "",
+             "| controller | Coulomb c1, c2 (V) | first minute | hour 1 | last hour | last minute | last / first "
+             "minute | faults | wheel speed at the end (rad/s) |", "|---|---|---|---|---|---|---|---|---|"]
+    print("\n".join(lines), flush=True)
     with tempfile.TemporaryDirectory() as folder:
         for controller in args.controllers.split(","):
-            exe = build_loop(ROOT, controller, args.precision, Path(folder))
-            begin = time.time()
-            out = run_loop(exe, ROOT, steps, 2**32 - 5000, INT32_MAX - 3000, INT32_MAX - 100, 32)
-            wall = time.time() - begin
-            first, last = float(out["first_minute_rms"]), float(out["last_minute_rms"])
-            hours = sorted((k for k in out if k.startswith("hour ")), key=lambda k: int(k.split()[1]))
-            hour = [out[k] for k in hours]
-            ratio = last / first
-            print(f"| {controller} | {first:.6g} | {float(hour[0]) if hour else float('nan'):.6g} | "
-                  f"{float(hour[-1]) if hour else float('nan'):.6g} | {last:.6g} | {ratio:.4f} | {wall:.0f} |")
-            if ratio > 1 + TOLERANCE or int(out["faults"]) != 0:
-                failed.append(controller)
-    if failed:
-        print(f"e1 RMS of the last minute above 1.01 x the first minute's (or faults): {', '.join(failed)}")
-        return 1
-    return 0
+            exe = build_loop(ROOT, controller, args.precision, Path(folder), kit=kit)
+            for coulomb in plants:
+                first, hour1, last_hour, last, faults, wheel, wall = day(exe, args.config, coulomb, steps)
+                ratio = last / first
+                line = (f"| {controller} | {coulomb[0]:g}, {coulomb[1]:g} | {first:.6g} | {hour1:.6g} | "
+                        f"{last_hour:.6g} | {last:.6g} | {ratio:.4f} | {faults} | {wheel:.3g} |")
+                lines.append(line)
+                print(line, f"({wall:.0f} s)", flush=True)
+                if ratio > 1 + TOLERANCE or faults != 0:
+                    failed.append(f"{controller} ({coulomb[0]:g}, {coulomb[1]:g})")
+    verdict = ("every last minute within 1.01 x its first minute, no fault" if not failed else
+               f"e1 RMS of the last minute above 1.01 x the first minute's (or faults): {', '.join(failed)}")
+    lines += ["", verdict]
+    print(verdict)
+    if args.doc:
+        doc = Path(args.doc)
+        text = doc.read_text()
+        start, end = text.index(BEGIN), text.index(END) + len(END)
+        doc.write_text(text[:start] + "\n".join([BEGIN, *lines, END]) + text[end:])
+        print(f"wrote {doc}")
+    return 1 if failed else 0
 
 
 if __name__ == "__main__":

@@ -5,6 +5,7 @@ import ctypes
 import math
 import re
 import subprocess
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -223,28 +224,33 @@ def test_step_counts_before_init_and_bad_counter_parameters_are_refused(c_build)
 
 # --- the closed loop from anywhere: bit-identical ------------------------------------------
 
-def _plant_args(repo):
-    cfg = load_config(repo / "configs" / "paper.toml")
+def _plant_args(repo, config=None):
+    cfg = load_config(config if config is not None else repo / "configs" / "paper.toml")
     i = cfg.initial
     return [repr(float(v)) for v in (*cfg.plant.theta, cfg.plant.gravity, i.q1, i.q2, i.dq1, i.dq2)]
 
 
-def build_loop(repo, controller, precision, folder, opt="-O2"):
-    """c_runtime/host/counts_loop.c against one generated controller: the executable."""
-    spec = binding.read_specs(repo / "generated", binding.read_manifest(repo / "generated"), precision)[controller]
+def build_loop(repo, controller, precision, folder, opt="-O2", kit=None):
+    """c_runtime/host/counts_loop.c against one generated controller of kit (generated/ by default):
+    the executable."""
+    kit = Path(kit) if kit is not None else repo / "generated"
+    spec = binding.read_specs(kit, binding.read_manifest(kit), precision)[controller]
     exe = folder / f"counts_loop_{controller}_{precision}"
     subprocess.run(["gcc", "-std=c99", opt, "-ffp-contract=off", "-Wall", "-Wextra", "-Werror",
-                    f"-I{repo}/generated/{controller}", f"-I{repo}/generated/plant", f"-I{repo}/c_runtime/target",
+                    f"-I{kit}/{controller}", f"-I{kit}/plant", f"-I{repo}/c_runtime/target",
                     f"-DIWP_CONTROLLER={controller}", f"-DIWP_PRECISION_TAG={precision}",
                     f"-DIWP_FAULT_MASK={spec['fault_mask']}u", "-include", f"iwp_{controller}_{precision}.h",
-                    str(repo / "c_runtime/host/counts_loop.c"), str(repo / f"generated/{controller}/{spec['prefix']}.c"),
-                    str(repo / "generated/plant/iwp_plant_f64.c"), "-lm", "-o", str(exe)], check=True)
+                    str(repo / "c_runtime/host/counts_loop.c"), str(kit / f"{controller}/{spec['prefix']}.c"),
+                    str(kit / "plant/iwp_plant_f64.c"), "-lm", "-o", str(exe)], check=True)
     return exe
 
 
-def run_loop(exe, repo, steps, tick0, pendulum0, wheel0, bits, out="-"):
+def run_loop(exe, repo, steps, tick0, pendulum0, wheel0, bits, out="-", config=None, coulomb=(0.0, 0.0)):
+    """counts_loop on the plant of config (configs/paper.toml by default) with the Coulomb levels
+    coulomb (V, pendulum then wheel): its printed lines as a dict."""
     result = subprocess.run([str(exe), str(steps), str(tick0), str(pendulum0), str(wheel0), str(bits),
-                             *_plant_args(repo), str(out)], capture_output=True, text=True, check=True)
+                             *_plant_args(repo, config), str(out), "counts", *map(repr, map(float, coulomb))],
+                            capture_output=True, text=True, check=True)
     return dict(line.rsplit(" ", 1) for line in result.stdout.splitlines())
 
 
