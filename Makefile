@@ -181,4 +181,4 @@ identify-demo: generate
 # The Coulomb study of docs/identification.md (issue 21): identify with and without the Coulomb
 # terms on logs of the independent simulator (tests/reference/rig.py); results/coulomb/.
 coulomb-study: build
-	nice $(PY) tests/coulomb_study.py --out results/coulomb
+	nice $(PY) tests/coulomb_study.py --out results/coulomb --doc docs/identification.md

@@ -38,7 +38,7 @@ def day(exe, config, coulomb, steps):
     hours = [float(out[k]) for k in sorted((k for k in out if k.startswith("hour ")), key=lambda k: int(k.split()[1]))]
     return (float(out["first_minute_rms"]), hours[0] if hours else float("nan"),
             hours[-1] if hours else float("nan"), float(out["last_minute_rms"]), int(out["faults"]),
-            float(out["final_wheel_speed"]), time.time() - begin)
+            float(out["last_minute_wheel_speed"]), time.time() - begin)
 
 
 def main(argv=None):
@@ -62,7 +62,7 @@ def main(argv=None):
              f"{Path(args.config).resolve().relative_to(ROOT)}, 32-bit counters from INT32_MAX - 3000, "
              "tick from 2^32 - 5000:", "",
              "| controller | Coulomb c1, c2 (V) | first minute | hour 1 | last hour | last minute | last / first "
-             "minute | faults | wheel speed at the end (rad/s) |", "|---|---|---|---|---|---|---|---|---|"]
+             "minute | faults | last minute's mean wheel speed (rad/s) |", "|---|---|---|---|---|---|---|---|---|"]
     print("\n".join(lines), flush=True)
     with tempfile.TemporaryDirectory() as folder:
         for controller in args.controllers.split(","):

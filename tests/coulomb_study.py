@@ -5,7 +5,9 @@ plant, `iwp excite`'s 60 s multisine) with Coulomb friction 0, (0.002, 0.1) and 
 and without 3e-3 rad of white noise on the angles. Writes results/coulomb/study.md (the table) and
 the replay-error figures of the large level, and prints the table.
 
-    .venv/bin/python tests/coulomb_study.py [--out results/coulomb]
+    .venv/bin/python tests/coulomb_study.py [--out results/coulomb] [--doc docs/identification.md]
+
+With --doc, the table also replaces the block between the coulomb-study markers of that file.
 """
 import argparse
 import math
@@ -26,6 +28,18 @@ CONFIG = REPO / "configs" / "heavy-wheel.toml"
 LEVELS = (("none", (0.0, 0.0)), ("small", (0.002, 0.1)), ("large", (0.01, 0.3)))
 NOISE = 3e-3
 COUNTS = (4000, 2000)
+BEGIN = "<!-- coulomb-study: begin (make coulomb-study: tests/coulomb_study.py) -->"
+END = "<!-- coulomb-study: end -->"
+
+
+def table_of(text):
+    """The Markdown table (its lines starting with |) of a study.md or of the doc's marked block."""
+    return "\n".join(line for line in text.splitlines() if line.startswith("|"))
+
+
+def marked_block(doc_text):
+    start, end = doc_text.index(BEGIN), doc_text.index(END) + len(END)
+    return start, end
 
 
 def _pct(x):
@@ -35,6 +49,7 @@ def _pct(x):
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default=str(REPO / "results" / "coulomb"))
+    parser.add_argument("--doc", default=None, help="rewrite the table between the coulomb-study markers of this file")
     args = parser.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -82,6 +97,12 @@ def main(argv=None):
         f"when the replay is over {adequacy.REPLAY_FLOOR_RATIO:g}x and the correlation over "
         f"{adequacy.MAX_LONG_CORRELATION:g}).\n\n" + table + "\n")
     print(table)
+    if args.doc:
+        doc = Path(args.doc)
+        text = doc.read_text()
+        start, end = marked_block(text)
+        doc.write_text(text[:start] + "\n".join([BEGIN, table, END]) + text[end:])
+        print(f"wrote {doc}")
     return 0
 
 

@@ -254,3 +254,15 @@ def test_friction_compensation_recovers_the_true_plant_tracking(logs, repo, tmp_
     print(f"e1 RMS model_based: identified + compensation {identified:.5g}, true + compensation {with_truth:.5g}, "
           f"true theta uncompensated {uncompensated_truth:.5g}; rac compensated {rac[0]:.5g}, paper's rac {rac[1]:.5g}")
     assert rac[0] <= rac[1], rac
+
+
+def test_the_documented_study_is_the_commands_output(repo):
+    """docs/identification.md's Coulomb table is the block `make coulomb-study` writes (the same
+    table as results/coulomb/study.md), and the residual panels it shows exist."""
+    import coulomb_study
+    doc = (repo / "docs" / "identification.md").read_text()
+    start, end = coulomb_study.marked_block(doc)
+    table = coulomb_study.table_of(doc[start:end])
+    assert table and table == coulomb_study.table_of((repo / "results" / "coulomb" / "study.md").read_text())
+    for figure in ("large_paper_class.png", "large_coulomb.png"):
+        assert f"../results/coulomb/{figure}" in doc and (repo / "results" / "coulomb" / figure).is_file()

@@ -13,7 +13,7 @@
  *   t = k T formed in double), to tell the counter API's long-run behaviour from the loop's own.
  *   OUT: every period's status and output struct, raw bytes (the bit-identity tests compare them);
  *   "-": no record; always prints the e1 = qd - q1 RMS of the first minute, of every hour and of
- *   the last minute (one line each). */
+ *   the last minute, and the last minute's mean wheel speed (one line each). */
 #include <math.h>
 #include <stdint.h>
 #include <stdio.h>
@@ -99,9 +99,13 @@ int main(int argc, char **argv)
       hour = 0.0;
     }
     if (k >= steps - per_minute) {
-      static double last = 0.0;
+      static double last = 0.0, wheel = 0.0;
       last += e1 * e1;
-      if (k == steps - 1) printf("last_minute_rms %.9g\n", sqrt(last / (double)per_minute));
+      wheel += x[3];
+      if (k == steps - 1) {
+        printf("last_minute_rms %.9g\n", sqrt(last / (double)per_minute));
+        printf("last_minute_wheel_speed %.6g\n", wheel / (double)per_minute);
+      }
     }
     for (i = 0; i < SUBSTEPS; ++i) rk4(theta, g, coulomb, x, (double)out.tau, period / SUBSTEPS);
   }
