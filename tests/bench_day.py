@@ -12,7 +12,9 @@ markers of that file (docs/c-api.md: the rig profile's table, `make bench-day`).
         [--doc docs/c-api.md]
 """
 import argparse
+import os
 import sys
+from concurrent.futures import ThreadPoolExecutor
 import tempfile
 import time
 from pathlib import Path
@@ -51,6 +53,8 @@ def main(argv=None):
     parser.add_argument("--controllers", default=",".join(CONTROLLER_NAMES))
     parser.add_argument("--precision", default="f32", choices=("f32", "f64"))
     parser.add_argument("--hours", type=float, default=24.0)
+    parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1,
+                        help="loops run at once (each is one process; default: the CPUs)")
     parser.add_argument("--doc", default=None, help="rewrite the table between the bench-day markers of this file")
     args = parser.parse_args(argv)
     plants = [tuple(float(v) for v in c.split(",")) for c in (args.coulomb or ["0,0"])]
@@ -65,17 +69,18 @@ def main(argv=None):
              "minute | faults | last minute's mean wheel speed (rad/s) |", "|---|---|---|---|---|---|---|---|---|"]
     print("\n".join(lines), flush=True)
     with tempfile.TemporaryDirectory() as folder:
-        for controller in args.controllers.split(","):
-            exe = build_loop(ROOT, controller, args.precision, Path(folder), kit=kit)
-            for coulomb in plants:
-                first, hour1, last_hour, last, faults, wheel, wall = day(exe, args.config, coulomb, steps)
-                ratio = last / first
-                line = (f"| {controller} | {coulomb[0]:g}, {coulomb[1]:g} | {first:.6g} | {hour1:.6g} | "
-                        f"{last_hour:.6g} | {last:.6g} | {ratio:.4f} | {faults} | {wheel:.3g} |")
-                lines.append(line)
-                print(line, f"({wall:.0f} s)", flush=True)
-                if ratio > 1 + TOLERANCE or faults != 0:
-                    failed.append(f"{controller} ({coulomb[0]:g}, {coulomb[1]:g})")
+        exes = {c: build_loop(ROOT, c, args.precision, Path(folder), kit=kit) for c in args.controllers.split(",")}
+        cases = [(c, coulomb) for c in exes for coulomb in plants]
+        with ThreadPoolExecutor(max_workers=max(1, args.jobs)) as pool:
+            results = list(pool.map(lambda case: day(exes[case[0]], args.config, case[1], steps), cases))
+        for (controller, coulomb), (first, hour1, last_hour, last, faults, wheel, wall) in zip(cases, results):
+            ratio = last / first
+            line = (f"| {controller} | {coulomb[0]:g}, {coulomb[1]:g} | {first:.6g} | {hour1:.6g} | "
+                    f"{last_hour:.6g} | {last:.6g} | {ratio:.4f} | {faults} | {wheel:.3g} |")
+            lines.append(line)
+            print(line, f"({wall:.0f} s)", flush=True)
+            if ratio > 1 + TOLERANCE or faults != 0:
+                failed.append(f"{controller} ({coulomb[0]:g}, {coulomb[1]:g})")
     verdict = ("every last minute within 1.01 x its first minute, no fault" if not failed else
                f"e1 RMS of the last minute above 1.01 x the first minute's (or faults): {', '.join(failed)}")
     lines += ["", verdict]
