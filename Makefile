@@ -131,12 +131,13 @@ bench: generate
 # 24 hours (8.64e7 periods) of every f32 controller's loop of the rig profile (configs/rig.toml, its
 # kit in build/generated-rig) through _step_counts, on paper-fit and on paper-fit with Coulomb
 # friction (0.002, 0.1) V: e1 RMS of the first minute, the hours and the last minute, written into
-# docs/c-api.md (a bench: half an hour of CPU in 8 processes, not in make test).
+# docs/c-api.md (a bench: half an hour of CPU in 8 processes, not in make test; BENCH_HOURS=4: a shorter run).
 RIG_PROFILE := configs/rig.toml
+BENCH_HOURS ?= 24
 bench-day: setup
 	$(PY) -m app.cli generate --config $(RIG_PROFILE) --out build/generated-rig --quiet
 	nice $(PY) tests/bench_day.py --kit build/generated-rig --config $(RIG_PROFILE) --coulomb 0,0 \
-	  --coulomb 0.002,0.1 --jobs 8 --doc docs/c-api.md
+	  --coulomb 0.002,0.1 --jobs 8 --hours $(BENCH_HOURS) --doc docs/c-api.md
 
 # Every controller built for Cortex-M4F (f32) / Cortex-M7 (f64) at -O2 and -Os: sizes, worst-case
 # stack, undefined symbols, instructions per step on QEMU, the processor-in-the-loop comparison.

@@ -28,6 +28,10 @@ CONFIG = REPO / "configs" / "heavy-wheel.toml"
 LEVELS = (("none", (0.0, 0.0)), ("small", (0.002, 0.1)), ("large", (0.01, 0.3)))
 NOISE = 3e-3
 COUNTS = (4000, 2000)
+SEEDS = range(1, 9)          # the noise draws of the theta2 spread table
+BANDWIDTHS = (20.0, 12.0)    # identify's default lambda and a lower one
+SEED_BEGIN = "<!-- coulomb-seeds: begin (make coulomb-study: tests/coulomb_study.py) -->"
+SEED_END = "<!-- coulomb-seeds: end -->"
 BEGIN = "<!-- coulomb-study: begin (make coulomb-study: tests/coulomb_study.py) -->"
 END = "<!-- coulomb-study: end -->"
 
@@ -37,9 +41,33 @@ def table_of(text):
     return "\n".join(line for line in text.splitlines() if line.startswith("|"))
 
 
-def marked_block(doc_text):
-    start, end = doc_text.index(BEGIN), doc_text.index(END) + len(END)
-    return start, end
+def marked_block(doc_text, begin=BEGIN, end=END):
+    start, stop = doc_text.index(begin), doc_text.index(end) + len(end)
+    return start, stop
+
+
+def seed_table(t, tau, theta, tmp):
+    """theta2 on the smaller Coulomb level with 3e-3 rad of noise, over the noise draws SEEDS, at each
+    filter bandwidth of BANDWIDTHS: is the +6.7 % of the main table a bias or one draw of a spread?"""
+    c = LEVELS[1][1]
+    states = rig.simulate(theta, tau, coulomb=c)
+    logs = [rig_log.read_log(rig.write_noisy_log(tmp / f"seed{seed}.csv", t, tau, states, NOISE, seed=seed),
+                             counts=COUNTS) for seed in SEEDS]
+    lines = ["| lambda (rad/s) | theta2 error per noise seed 1..8 | mean | spread (std) | within 5 % | "
+             "mean SE theta2 | c1 error, mean and spread |", "|---|---|---|---|---|---|---|"]
+    for bandwidth in BANDWIDTHS:
+        fits = [identify.identify([log], max_relative_error=math.inf, bandwidth=bandwidth) for log in logs]
+        e2 = [r.theta[1] / theta[1] - 1 for r in fits]
+        ec = [r.coulomb[0] / c[0] - 1 for r in fits]
+        se = [r.relative_se()[1] for r in fits]
+        mean = sum(e2) / len(e2)
+        std = math.sqrt(sum((e - mean) ** 2 for e in e2) / len(e2))
+        cmean = sum(ec) / len(ec)
+        cstd = math.sqrt(sum((e - cmean) ** 2 for e in ec) / len(ec))
+        lines.append(f"| {bandwidth:g} | {', '.join(_pct(e) for e in e2)} | {_pct(mean)} | {std:.1%} | "
+                     f"{sum(abs(e) <= 0.05 for e in e2)} of {len(e2)} | {sum(se) / len(se):.1%} | "
+                     f"{_pct(cmean)} +- {cstd:.0%} |")
+    return "\n".join(lines)
 
 
 def _pct(x):
@@ -78,6 +106,7 @@ def main(argv=None):
                     rows.append((level, c, noisy, coulomb, err, cerr, max(z), r.relative_se()[1], f, a))
                     if level == "large" and not noisy:
                         identify.figure(v, out / f"large_{'coulomb' if coulomb else 'paper_class'}.png", f)
+        seeds = seed_table(t, tau, theta, tmp)
     head = ("| Coulomb (V) | noise | fit | theta1 | theta2 | theta3 | theta4 | theta5 | c1 | c2 | "
             "max \\|error\\|/SE | SE theta2 | replay / floor (q1, q2') | long correlation | adequate |")
     lines = [head, "|" + "---|" * 15]
@@ -95,13 +124,18 @@ def main(argv=None):
         "|error|/standard error over theta (and c when fitted); the replay NRMSE over its noise floor and "
         "the equation error's correlation beyond the filter's memory (simulation/adequacy.py: inadequate "
         f"when the replay is over {adequacy.REPLAY_FLOOR_RATIO:g}x and the correlation over "
-        f"{adequacy.MAX_LONG_CORRELATION:g}).\n\n" + table + "\n")
+        f"{adequacy.MAX_LONG_CORRELATION:g}).\n\n" + table + "\n\n"
+        f"theta2 on the smaller level with {NOISE:g} rad of noise over noise draws (seeds) and filter "
+        "bandwidths:\n\n" + seeds + "\n")
     print(table)
+    print(seeds)
     if args.doc:
         doc = Path(args.doc)
         text = doc.read_text()
         start, end = marked_block(text)
-        doc.write_text(text[:start] + "\n".join([BEGIN, table, END]) + text[end:])
+        text = text[:start] + "\n".join([BEGIN, table, END]) + text[end:]
+        start, end = marked_block(text, SEED_BEGIN, SEED_END)
+        doc.write_text(text[:start] + "\n".join([SEED_BEGIN, seeds, SEED_END]) + text[end:])
         print(f"wrote {doc}")
     return 0
 

@@ -131,4 +131,4 @@ def test_the_documented_day_is_the_benchs_and_meets_the_criterion(repo):
     assert {(r[0].strip("| "), r[1]) for r in rows} == {(c, p) for c in controllers.CONTROLLER_NAMES
                                                         for p in ("0, 0", "0.002, 0.1")}
     assert all(float(r[6]) <= 1.01 and r[7] == "0" for r in rows), rows
-    assert "86400000 periods" in block and "configs/rig.toml" in block
+    assert "periods of T = 1 ms" in block and "configs/rig.toml" in block
