@@ -382,7 +382,7 @@ def pid(cfg):
                           compensation_note="an increment T y far below one ulp of z would be lost",
                           hold_param="conditional_integration"),
         dimensions=(("NUM_ADAPTIVE", 1, "z, the integral of (67)"),),
-        code_keys=(("gains.wheel_regulation", True, "kernels"),) if regulate else (),
+        code_keys=(("gains.wheel_regulation", gains.wheel_regulation, "layout"),) if regulate else (),
         notes=notes)
 
 

@@ -60,7 +60,7 @@ class ConfigRef(_Record):
 @dataclass(frozen=True)
 class CodeKey(_Record):
     key: str
-    value: bool | int | str
+    value: bool | int | float | str
     fixes: str
 
 

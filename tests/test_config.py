@@ -86,7 +86,7 @@ def test_paper_config_has_the_experiment_of_section_6():
     assert (c.trajectory.amplitude, c.trajectory.frequency, c.trajectory.offset) == (0.25, 10.0, math.pi)
     assert (c.initial.q1, c.initial.q2, c.initial.dq1, c.initial.dq2) == (math.pi, 0.0, 0.0, 0.0)
     assert (c.timing.period, c.timing.duration, c.timing.steps) == (0.001, 10.0, 10000)
-    assert dataclasses.astuple(c.gains) == (10.0, 3.0, 10.0, 2.0, 0.1, False)
+    assert dataclasses.astuple(c.gains) == (10.0, 3.0, 10.0, 2.0, 0.1, False, 0.0)
     assert c.model_based.sign_argument == "s"
     assert c.rac.gamma == (0.01, 1e-5, 1e-5, 1.0)
     assert c.rac.theta_hat0 == (0.0, 0.0, 0.0, 0.0)
@@ -104,7 +104,7 @@ def test_heavy_wheel_config():
     assert c.plant.name == "heavy-wheel"
     assert (c.trajectory.amplitude, c.trajectory.frequency) == (0.15, 8.0)
     assert c.trajectory.offset == math.pi
-    assert dataclasses.astuple(c.gains) == (12.0, 3.5, 8.0, 1.5, 0.1, False)
+    assert dataclasses.astuple(c.gains) == (12.0, 3.5, 8.0, 1.5, 0.1, False, 0.0)
     for section in ("initial", "timing", "model_based", "rac", "nnc", "actuator", "measurement"):
         assert getattr(c, section) == getattr(p, section), section
 
@@ -144,7 +144,7 @@ def test_to_dict_is_plain_and_complete():
     d = c.to_dict()
     assert json.loads(json.dumps(d)) == d
     assert d["gains"] == {"kp": 10.0, "kd": 3.0, "ki": 10.0, "alpha": 2.0, "delta": 0.1,
-                          "conditional_integration": False}
+                          "conditional_integration": False, "wheel_regulation": 0.0}
     assert d["plant"]["theta"] == list(c.plant.theta) and d["plant"]["phi"] == list(c.plant.phi)
     assert d["timing"]["steps"] == 10000
     assert d["content_hash"] == c.content_hash and d["source"] == str(c.source)
@@ -806,7 +806,7 @@ def test_every_shipped_config_meets_every_constraint():
 
 def test_unknown_key_suggests_the_closest(base):
     base["gains"]["kq"] = 1.0
-    err = raises(base, "gains.kq", r"one of the keys kp, kd, ki, alpha, delta, conditional_integration of \[gains\], got an unknown key "
+    err = raises(base, "gains.kq", r"one of the keys kp, kd, ki, alpha, delta, conditional_integration, wheel_regulation of \[gains\], got an unknown key "
                                    r"\(did you mean kp\?\)")
     assert len(err.problems) == 1
     base["gains"].pop("kq")

@@ -26,13 +26,15 @@ def paper_values():
             "counter_bits": 32, "reprime_after_faults": 3,
 
             # the projection boxes' fields (beyond the paper: not in its experiment)
-            "theta_hat_min": [-1.0] * 4, "theta_hat_max": [1.0] * 4, "w_hat_bound": 1.0}
+            "theta_hat_min": [-1.0] * 4, "theta_hat_max": [1.0] * 4, "w_hat_bound": 1.0,
+            # the PID's wheel-speed regulation (beyond the paper; configs/rig.toml's gain)
+            "wheel_regulation": 3e-5}
 
 
 def test_intervals_cover_exactly_the_generated_parameter_fields():
     from codegen import config, controllers
     fields = set()
-    for name in ("paper", "projection"):  # projection.toml: the projection boxes' fields too
+    for name in ("paper", "projection", "rig"):  # the projection boxes' fields, the wheel regulation's
         cfg = config.load_config(ROOT / "configs" / f"{name}.toml")
         fields |= {p.name for c in controllers.all_controllers(cfg) for p in c.params}
     assert set(pr.PARAMETER_INTERVALS) == fields
