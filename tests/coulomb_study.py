@@ -36,9 +36,16 @@ BEGIN = "<!-- coulomb-study: begin (make coulomb-study: tests/coulomb_study.py) 
 END = "<!-- coulomb-study: end -->"
 
 
-def table_of(text):
-    """The Markdown table (its lines starting with |) of a study.md or of the doc's marked block."""
-    return "\n".join(line for line in text.splitlines() if line.startswith("|"))
+def tables_of(text):
+    """The Markdown tables (runs of lines starting with |) of a study.md or of a doc's marked block."""
+    tables, current = [], []
+    for line in [*text.splitlines(), ""]:
+        if line.startswith("|"):
+            current.append(line)
+        elif current:
+            tables.append("\n".join(current))
+            current = []
+    return tables
 
 
 def marked_block(doc_text, begin=BEGIN, end=END):

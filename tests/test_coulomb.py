@@ -257,12 +257,14 @@ def test_friction_compensation_recovers_the_true_plant_tracking(logs, repo, tmp_
 
 
 def test_the_documented_study_is_the_commands_output(repo):
-    """docs/identification.md's Coulomb table is the block `make coulomb-study` writes (the same
-    table as results/coulomb/study.md), and the residual panels it shows exist."""
+    """docs/identification.md's Coulomb table and theta2-spread table are the blocks `make
+    coulomb-study` writes (the tables of results/coulomb/study.md), and the residual panels it shows
+    exist."""
     import coulomb_study
     doc = (repo / "docs" / "identification.md").read_text()
-    start, end = coulomb_study.marked_block(doc)
-    table = coulomb_study.table_of(doc[start:end])
-    assert table and table == coulomb_study.table_of((repo / "results" / "coulomb" / "study.md").read_text())
+    blocks = [coulomb_study.marked_block(doc), coulomb_study.marked_block(doc, coulomb_study.SEED_BEGIN,
+                                                                          coulomb_study.SEED_END)]
+    tables = [t for start, end in blocks for t in coulomb_study.tables_of(doc[start:end])]
+    assert len(tables) == 2 and tables == coulomb_study.tables_of((repo / "results" / "coulomb" / "study.md").read_text())
     for figure in ("large_paper_class.png", "large_coulomb.png"):
         assert f"../results/coulomb/{figure}" in doc and (repo / "results" / "coulomb" / figure).is_file()
