@@ -144,9 +144,10 @@ def test_identify_with_coulomb_on_noisy_logs(logs, level):
     assert abs(result.coulomb[1] / c[1] - 1) <= 0.10
     if level == "large":
         assert abs(result.coulomb[0] / c[0] - 1) <= 0.25
-    paths, _ = logs
-    with pytest.raises(identify.NotExcitedError, match=r"phi4 \(pendulum friction"):
-        identify.identify([rig_log.read_log(paths[level, True], counts=COUNTS)])
+        # the refusal once (a whole refit: the larger level's 19 % is the clearer case)
+        paths, _ = logs
+        with pytest.raises(identify.NotExcitedError, match=r"phi4 \(pendulum friction"):
+            identify.identify([rig_log.read_log(paths[level, True], counts=COUNTS)])
 
 
 @pytest.mark.parametrize("case", [("none", False), ("small", False), ("small", True), ("large", False),
