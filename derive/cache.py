@@ -1,7 +1,8 @@
 """A disk cache for the slow derivations, invalidated whenever any file of derive/ changes.
 
-The key is a hash of every derive/*.py source, the SymPy version and the function's name and
-arguments, so an edit anywhere in derive/ (or a SymPy upgrade) recomputes everything.
+The key is a hash of every .py source under derive/ (its subpackages too: derive/plants/ holds the
+PlantModels the derivations read), the SymPy version and the function's name and arguments, so an
+edit anywhere in derive/ (or a SymPy upgrade) recomputes everything.
 
 Where: $IWP_CACHE_DIR/derive if IWP_CACHE_DIR is set (IWP_CACHE_DIR=off: memory only, nothing
 written), else $XDG_CACHE_HOME/iwp-codegen/derive, else ~/.cache/iwp-codegen/derive: the user's
@@ -37,8 +38,8 @@ def disabled():
 @functools.lru_cache(maxsize=None)
 def source_fingerprint():
     digest = hashlib.sha256(sympy.__version__.encode())
-    for path in sorted(PACKAGE_DIR.glob("*.py")):
-        digest.update(path.name.encode())
+    for path in sorted(PACKAGE_DIR.rglob("*.py")):
+        digest.update(path.relative_to(PACKAGE_DIR).as_posix().encode())
         digest.update(path.read_bytes())
     return digest.hexdigest()
 

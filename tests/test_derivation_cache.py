@@ -76,20 +76,22 @@ def test_changed_source_changes_the_key_and_recomputes(cache_dir, monkeypatch):
 
 
 def test_fingerprint_covers_the_derive_sources(tmp_path, monkeypatch):
-    """Copy derive/ elsewhere, edit one file: the fingerprint changes."""
+    """Copy derive/ elsewhere, edit one file (at the top or in derive/plants/): the fingerprint changes."""
     copy = tmp_path / "derive"
-    copy.mkdir()
-    for path in cache.PACKAGE_DIR.glob("*.py"):
-        (copy / path.name).write_bytes(path.read_bytes())
+    for path in cache.PACKAGE_DIR.rglob("*.py"):
+        target = copy / path.relative_to(cache.PACKAGE_DIR)
+        target.parent.mkdir(parents=True, exist_ok=True)
+        target.write_bytes(path.read_bytes())
     fingerprint = cache.source_fingerprint.__wrapped__
     monkeypatch.setattr(cache, "PACKAGE_DIR", copy)
-    unchanged = fingerprint()
-    with open(copy / "model.py", "a") as handle:
-        handle.write("\n# an edit\n")
-    edited = fingerprint()
-    assert edited != unchanged
-    (copy / "new_module.py").write_text("x = 1\n")
-    assert fingerprint() not in (unchanged, edited)
+    seen = [fingerprint()]
+    for edited in (copy / "model.py", copy / "plants" / "iwp.py"):
+        with open(edited, "a") as handle:
+            handle.write("\n# an edit\n")
+        seen.append(fingerprint())
+    (copy / "plants" / "new_plant.py").write_text("x = 1\n")
+    seen.append(fingerprint())
+    assert len(set(seen)) == len(seen)
 
 
 def test_corrupt_file_is_recomputed_and_overwritten(cache_dir):
