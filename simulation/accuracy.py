@@ -37,10 +37,11 @@ class Deviation:
     worst: str         # the case with the largest q1 deviation
 
 
-def measure(substeps, lib=None, configs=CONFIGS, scales=THETA_SCALES, controllers=binding.CONTROLLERS):
+def measure(substeps, lib=None, configs=CONFIGS, scales=THETA_SCALES, controllers=None):
     """The largest deviation of `substeps` from REFERENCE_SUBSTEPS over every case (see above)."""
     from codegen import config as config_module
     lib = lib if lib is not None else binding.load("f64")
+    controllers = lib.controllers if controllers is None else controllers  # default: every one of the kit's
     worst_q1, worst_q2, worst, cases = 0.0, 0.0, "", 0
     counts = [math.inf, math.inf]
     root = binding.REPO_ROOT

@@ -51,7 +51,10 @@ __all__ = ["Controller", "REPO_KIT", "REPO_ROOT", "LibraryError", "kit_folder", 
 
 
 def __getattr__(name):
-    """CONTROLLERS, STATUS_* and FAULT_* of this checkout's specs (read on first use)."""
+    """CONTROLLERS, STATUS_* and FAULT_* of this checkout's specs (read on first use; an installed
+    package has none: LibraryError, a kit's are lib.controllers and lib.spec(c))."""
+    if name != "CONTROLLERS" and not name.startswith(("STATUS_", "FAULT_")):
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
     specs = kit_files.repo_specs()
     if name == "CONTROLLERS":
         return tuple(specs)

@@ -42,7 +42,18 @@ from codegen import config as config_module, run_protocol as runs_module, stabil
 
 from . import binding
 
-CONTROLLERS = binding.CONTROLLERS  # pid, model_based, rac, nnc
+
+
+def __getattr__(name):
+    """CONTROLLERS: this checkout's kit's controllers (generated/manifest.json, read on first use);
+    a run on another kit takes lib.controllers."""
+    if name == "CONTROLLERS":
+        return binding.CONTROLLERS
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+# The short labels of the paper's controllers in tables and legends; another controller (one a
+# user added, docs/extending.md) is labelled by its name (title()).
 TITLES = {"pid": "PID (67)", "model_based": "model-based (22)", "rac": "RAC (51)", "nnc": "NNC (39)"}
 # Table 2 of the paper: RMS over 5 <= t <= 10 s of the best of five runs: (e1 in rad, tau in V).
 PAPER_TABLE2 = {"pid": (0.0809, 2.6321), "rac": (0.0116, 3.7409), "nnc": (0.0105, 4.2025)}
@@ -50,6 +61,11 @@ WINDOW = runs_module.WINDOW  # s, the RMS window of Table 2
 PHASE_SEED = runs_module.PHASE_SEED
 FIGURES = ("fig5_position.png", "fig6_error.png", "fig7_voltage.png", "fig8_nnc_weights.png",
            "fig9_rac_parameters.png", "fig10_rms_per_run.png")
+
+
+def title(controller):
+    """The label of a controller in tables and legends."""
+    return TITLES.get(controller, controller)
 
 
 class ExperimentError(RuntimeError):
@@ -180,8 +196,11 @@ def _rms(x):
     return float(rms_rows(x[None, :])[0]) if x.size else float("nan")
 
 
-def metrics(log):
-    """The metrics of Run from one lib.run log."""
+def metrics(log, spec=None):
+    """The metrics of Run from one lib.run log; the status bits are those of `spec` (the run's
+    controller's spec_schema.Spec, default this checkout's kit's)."""
+    saturated = binding.STATUS_SATURATED if spec is None else _bit(spec, "STATUS_SATURATED")
+    fault_mask = binding.FAULT_MASK if spec is None else spec.fault_mask
     mask = _window_mask(log["t"])
     y, tau = log["y"][mask], log["tau"][mask]
     adaptive = log["adaptive"]
@@ -189,17 +208,22 @@ def metrics(log):
     return dict(e1_rms=_rms(y), tau_rms=_rms(tau), e1_max=float(np.max(np.abs(y))) if y.size else float("nan"),
                 wheel_speed_peak=float(np.max(np.abs(log["dq"][:, 1]))) if len(log["dq"]) else float("nan"),
                 adaptive_peak=tuple(float(v) for v in np.max(np.abs(adaptive), axis=0)) if adaptive.size else (),
-                saturated_fraction=float(np.mean((log["status"] & binding.STATUS_SATURATED) != 0)),
-                faults=int(np.count_nonzero(log["status"] & binding.FAULT_MASK)), finite=finite)
+                saturated_fraction=float(np.mean((log["status"] & saturated) != 0)),
+                faults=int(np.count_nonzero(log["status"] & fault_mask)), finite=finite)
 
 
-def run_experiment(config_path, runs=5, precision="f64", progress=None, *, controllers=CONTROLLERS,
+def _bit(spec, name):
+    return next(b.value for b in spec.status_bits if b.name == name)
+
+
+def run_experiment(config_path, runs=5, precision="f64", progress=None, *, controllers=None,
                    ideal=None, phase_seed=PHASE_SEED, allow_unstable=False, lib=None, kit=None) -> Experiment:
     """Run every controller `runs` times on the generated C (one lib.run per run).
 
     config_path: a config file (or a loaded Config); precision: "f32" or "f64"; progress: None or
     progress(done, total, label) called after each run; ideal: None takes measurement.ideal from
-    the config, True gives the controllers the true state (no encoders); lib: a loaded
+    the config, True gives the controllers the true state (no encoders); controllers: some of the
+    kit's (default all of them, in its manifest's order); lib: a loaded
     binding.Library (default binding.load(precision, kit=kit)); kit: a kit folder (or its
     manifest.json) written by `iwp generate --out DIR`, default this checkout's generated/. Raises ConfigError for a bad config,
     StabilityError if the config breaks the paper's conditions (unless allow_unstable),
@@ -208,12 +232,13 @@ def run_experiment(config_path, runs=5, precision="f64", progress=None, *, contr
     cfg = config_path if isinstance(config_path, config_module.Config) else config_module.load_config(config_path)
     if not isinstance(runs, int) or isinstance(runs, bool) or runs < 1:
         raise ValueError(f"runs: expected an integer >= 1, got {runs!r}")
-    unknown = [c for c in controllers if c not in CONTROLLERS]
-    if unknown or not controllers:
-        raise ValueError(f"controllers: expected some of {', '.join(CONTROLLERS)}, got {list(controllers)!r}")
-    stability.require_stable(cfg, allow_unstable=allow_unstable, controllers=tuple(controllers))
     if lib is None:
         lib = binding.load(precision, kit=kit)
+    controllers = lib.controllers if controllers is None else tuple(controllers)
+    unknown = [c for c in controllers if c not in lib.controllers]
+    if unknown or not controllers:
+        raise ValueError(f"controllers: expected some of {', '.join(lib.controllers)}, got {list(controllers)!r}")
+    stability.require_stable(cfg, allow_unstable=allow_unstable, controllers=controllers)
     problems = compatibility_problems(cfg, lib, controllers, precision)
     if problems:
         raise ExperimentError("the library was generated for another layout than this config needs:\n"
@@ -238,7 +263,7 @@ def run_experiment(config_path, runs=5, precision="f64", progress=None, *, contr
             params = config_params(lib, cfg, name, **overrides)
             options = binding.sim_options_from_config(cfg, ideal=ideal, phase=phase)
             log = lib.run(name, options, n_steps, params)
-            out.append(Run(controller=name, index=i, encoder_phase=phase, v_seed=v_seed, log=log, **metrics(log)))
+            out.append(Run(controller=name, index=i, encoder_phase=phase, v_seed=v_seed, log=log, **metrics(log, lib.spec(name))))
             done += 1
             if progress is not None:
                 progress(done, total, f"{name}{' (V fixed)' if fixed_v else ''} run {i}")

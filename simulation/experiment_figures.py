@@ -12,11 +12,10 @@ from . import experiment
 
 # --- Figures -----------------------------------------------------------------------------------
 
-# The paper's panel order (Figures 5-7: NNC, RAC, PID); the model-based controller, which is not in
-# the paper's experiment, comes last and says so.
-PANEL_ORDER = ("nnc", "rac", "pid", "model_based")
-MATH_TITLES = {"pid": "PID (67)", "model_based": "model-based (22), not in the paper's experiment",
-               "rac": "RAC (51)", "nnc": "NNC (39)"}
+# The paper's panel order (Figures 5-7: NNC, RAC, PID); the kit's other controllers (the model-based
+# one, not in the paper's experiment, says so) follow in the kit's order.
+PAPER_PANEL_ORDER = ("nnc", "rac", "pid")
+MATH_TITLES = {**experiment.TITLES, "model_based": "model-based (22), not in the paper's experiment"}
 # Persistent excitation (erratum 8 of docs/paper_notes.md). The paper claims only that the estimates stay
 # bounded ("the boundedness of ... the estimated parameters is verified in Figures 8-9", section 6).
 PE_NOTE = ("the estimates need not converge to the true values without persistent excitation: a single "
@@ -39,6 +38,17 @@ _PLAIN = {"$q_1(t)$": "q1(t)", "$q_d(t)$": "qd(t)", "$e_1(t) = y(t) = q_d - q_1$
           r"$5 \leq t \leq 10$": "5 <= t <= 10"}
 WINDOW_LABEL = "RMS window of Table 2 (5-10 s)"
 _COLOURS = {"pid": "tab:red", "model_based": "tab:gray", "rac": "tab:blue", "nnc": "tab:green"}
+_OTHER_COLOURS = ("tab:purple", "tab:brown", "tab:pink", "tab:olive", "tab:cyan", "tab:orange")
+_MARKERS = {"pid": "o", "model_based": "D", "rac": "s", "nnc": "^"}
+
+
+def _colour(exp, ctl):
+    others = [c for c in exp.controllers if c not in _COLOURS]
+    return _COLOURS.get(ctl) or _OTHER_COLOURS[others.index(ctl) % len(_OTHER_COLOURS)]
+
+
+def _math_title(ctl):
+    return MATH_TITLES.get(ctl, experiment.title(ctl))
 _DPI = 100
 _LEGEND = dict(fontsize=8.5, framealpha=0.9)
 
@@ -50,7 +60,8 @@ def _plain(caption):
 
 
 def _panel_order(exp):
-    return tuple(c for c in PANEL_ORDER if c in exp.results)
+    paper = tuple(c for c in PAPER_PANEL_ORDER if c in exp.results)
+    return paper + tuple(c for c in exp.controllers if c not in paper)
 
 
 def _figure(exp, name, n_panels, height_per_panel=2.0, sharex=True):
@@ -92,7 +103,7 @@ def _per_controller(exp, name, plot, ylabel):
         _shade_window(ax)
         plot(ax, ctl, run)
         ax.set_ylabel(ylabel)
-        ax.set_title(f"{MATH_TITLES[ctl]}, run {run.index}", fontsize=9, loc="left")
+        ax.set_title(f"{_math_title(ctl)}, run {run.index}", fontsize=9, loc="left")
         ax.grid(True, lw=0.4, alpha=0.6)
         _outside_legend(ax)
     axes[-1].set_xlabel("$t$ (s)")
@@ -104,13 +115,13 @@ def _fig5(exp, path):
     def plot(ax, ctl, run):
         log = run.log
         ax.plot(log["t"], log["qd"], color="k", lw=0.9, ls="--", label="$q_d$")
-        ax.plot(log["t"], log["q"][:, 0], color=_COLOURS[ctl], lw=0.9, label="$q_1$")
+        ax.plot(log["t"], log["q"][:, 0], color=_colour(exp, ctl), lw=0.9, label="$q_1$")
     _save(_per_controller(exp, "fig5_position.png", plot, "angle (rad)"), path, exp)
 
 
 def _fig6(exp, path):
     def plot(ax, ctl, run):
-        ax.plot(run.log["t"], run.log["y"], color=_COLOURS[ctl], lw=0.8, label="$e_1$")
+        ax.plot(run.log["t"], run.log["y"], color=_colour(exp, ctl), lw=0.8, label="$e_1$")
         ax.axhline(0, color="k", lw=0.5)
         ax.plot([], [], ls="none", label=f"$e_1$ RMS (5-10 s)\n= {run.e1_rms:.4f} rad")
     _save(_per_controller(exp, "fig6_error.png", plot, "$e_1$ (rad)"), path, exp)
@@ -120,7 +131,7 @@ def _fig7(exp, path):
     sat = exp.config.actuator.saturation
 
     def plot(ax, ctl, run):
-        ax.plot(run.log["t"], run.log["tau"], color=_COLOURS[ctl], lw=0.5, label=r"$\tau$")
+        ax.plot(run.log["t"], run.log["tau"], color=_colour(exp, ctl), lw=0.5, label=r"$\tau$")
         ax.axhline(sat, color="k", lw=0.7, ls=":", label=rf"$\pm{sat:g}$ V output limit")
         ax.axhline(-sat, color="k", lw=0.7, ls=":")
         ax.set_ylim(-1.15 * sat, 1.15 * sat)
@@ -183,14 +194,13 @@ def _fig9(exp, path):
 
 def _fig10(exp, path):
     fig, (ax,) = _figure(exp, "fig10_rms_per_run.png", 1, height_per_panel=4.5)
-    markers = {"pid": "o", "model_based": "D", "rac": "s", "nnc": "^"}
     runs = np.arange(1, exp.runs + 1)
     for ctl in _panel_order(exp):
         values = [r.e1_rms for r in exp.results[ctl]]
-        ax.plot(runs, values, ls="none", marker=markers[ctl], color=_COLOURS[ctl], ms=7, label=MATH_TITLES[ctl])
+        ax.plot(runs, values, ls="none", marker=_MARKERS.get(ctl, "v"), color=_colour(exp, ctl), ms=7, label=_math_title(ctl))
         if ctl in experiment.PAPER_TABLE2:
-            ax.axhline(experiment.PAPER_TABLE2[ctl][0], color=_COLOURS[ctl], lw=0.8, ls="--",
-                       label=f"{experiment.TITLES[ctl]}: the paper's best run")
+            ax.axhline(experiment.PAPER_TABLE2[ctl][0], color=_colour(exp, ctl), lw=0.8, ls="--",
+                       label=f"{experiment.title(ctl)}: the paper's best run")
     from matplotlib.ticker import FormatStrFormatter
     ax.set_yscale("log")
     ax.yaxis.set_major_formatter(FormatStrFormatter("%g"))

@@ -84,7 +84,7 @@ def table_markdown(exp):
         best = exp.best(name)
         paper = experiment.PAPER_TABLE2.get(name)
         pe, pt = (_f(paper[0]), _f(paper[1])) if paper else ("not in the paper", "not in the paper")
-        lines.append(f"| {experiment.TITLES[name]} | {_f(best.e1_rms)} | {_f(exp.mean(name, 'e1_rms'))} | {pe} "
+        lines.append(f"| {experiment.title(name)} | {_f(best.e1_rms)} | {_f(exp.mean(name, 'e1_rms'))} | {pe} "
                      f"| {_f(best.tau_rms)} | {_f(exp.mean(name, 'tau_rms'))} | {pt} "
                      f"| {best.wheel_speed_peak:.1f} / {exp.max(name, 'wheel_speed_peak'):.1f} |")
     return "\n".join(lines) + "\n"
@@ -96,10 +96,10 @@ def reduction_markdown(exp):
         return ""
     pid = exp.best("pid").e1_rms
     lines = ["| best e1 RMS below the PID's | this simulation | paper |", "|---|---|---|"]
-    for name in ("model_based", "rac", "nnc"):
-        if name in exp.results:
+    for name in exp.controllers:
+        if name != "pid":
             paper = _reduction(experiment.PAPER_TABLE2[name][0], experiment.PAPER_TABLE2["pid"][0]) if name in experiment.PAPER_TABLE2 else "not in the paper"
-            lines.append(f"| {experiment.TITLES[name]} | {_reduction(exp.best(name).e1_rms, pid)} | {paper} |")
+            lines.append(f"| {experiment.title(name)} | {_reduction(exp.best(name).e1_rms, pid)} | {paper} |")
     return "\n".join(lines) + "\n"
 
 
@@ -133,7 +133,7 @@ def runs_markdown(exp):
         best = exp.best(name).index
         for r in exp.results[name]:
             mark = " (best)" if r.index == best else ""
-            lines.append(f"| {experiment.TITLES[name]} | {r.index}{mark} | {r.encoder_phase[0]:.3f}, {r.encoder_phase[1]:.3f} "
+            lines.append(f"| {experiment.title(name)} | {r.index}{mark} | {r.encoder_phase[0]:.3f}, {r.encoder_phase[1]:.3f} "
                          f"| {'' if r.v_seed is None else r.v_seed} | {r.e1_rms:.5f} | {r.tau_rms:.4f} | {r.e1_max:.5f} "
                          f"| {r.wheel_speed_peak:.1f} | {100 * r.saturated_fraction:.1f} % | {r.faults} |")
     return "\n".join(lines) + "\n"

@@ -37,14 +37,13 @@ def read_specs(kit, manifest, precision):
 @functools.lru_cache(maxsize=1)
 def repo_specs():
     """This checkout's specs (the controller list and the status bits are the kit's, never
-    typed here). An installed package has no checkout's generated/: then they come from
-    codegen.spec, where the specs take them from (that loads SymPy: issue 24 leaves it open)."""
-    if REPO_KIT.is_dir():
-        return read_specs(REPO_KIT, read_manifest(REPO_KIT), "f64")
-    from codegen import controllers as controllers_module, spec as spec_module
-    bits = [{"name": n, "value": v, "doc": d} for n, v, d in spec_module.STATUS_BITS]
-    return {name: {"status_bits": bits, "fault_mask": spec_module.FAULT_MASK}
-            for name in controllers_module.CONTROLLER_NAMES}
+    typed here). An installed package has no checkout's generated/: then there is nothing to
+    read and a LibraryError says to name a kit (lib.controllers and lib.spec(c) are its)."""
+    if not REPO_KIT.is_dir():
+        raise LibraryError(f"{REPO_KIT} does not exist (an installed package has no checkout's kit): the "
+                           "controllers and status bits are a kit's: load one with binding.load(precision, "
+                           "kit=DIR) and read lib.controllers and lib.spec(controller), or pass --kit DIR")
+    return read_specs(REPO_KIT, read_manifest(REPO_KIT), "f64")
 
 
 def kit_folder(kit=None):

@@ -88,11 +88,13 @@ def jobs(study: Sweep, lib, runs):
     """The settings of every (sample, controller) of the samples `runs` (a range), as plain
     dicts: run, controller, options (lib.run's), fields (every params field) and inputs (the
     sample). Each input goes where its sweep_spec.Input says: an option of the run or a params field."""
+    study = study.for_library(lib)
     return jobs_from_values(study, lib, runs, sweep_design.sample(study, runs.start, runs.stop))
 
 
 def jobs_from_values(study: Sweep, lib, runs, samples):
     """jobs() of given input values: samples[column][k] is the value of run runs[k]."""
+    study = study.for_library(lib)
     cfg = study.base
     base_options = binding.sim_options_from_config(cfg)
     base_fields = _base_fields(study, lib)
@@ -359,10 +361,11 @@ def run_sweep(study: Sweep, out_dir, *, scheduler=None, workers=None, progress=T
     fmt = fmt or sweep_table.default_format()
     if fmt not in FORMATS:
         raise SweepError(f"format: expected one of {', '.join(FORMATS)}, got {fmt!r}")
+    lib = lib if lib is not None else binding.load(study.settings.precision)
+    if lib.precision != study.settings.precision:
+        raise SweepError(f"the sweep asks for {study.settings.precision} controllers, the library is {lib.precision}")
+    study = study.for_library(lib)
     s = study.settings
-    lib = lib if lib is not None else binding.load(s.precision)
-    if lib.precision != s.precision:
-        raise SweepError(f"the sweep asks for {s.precision} controllers, the library is {lib.precision}")
     out = Path(out_dir)
     dataset = out / sweep_table.DATASET
     manifest = _manifest(study, fmt, lib.sources_hash)

@@ -78,6 +78,7 @@ def margins(study, lib, workers=None):
     relative deviation (negative for down) at which the run is lost; "domain": not lost up to
     `deviation`, beyond which the input leaves its domain (a plant lib.run refuses); "limit": not
     lost up to MAX_DEVIATION (or DOMAIN_GUARD down)."""
+    study = study.for_library(lib)
     searches = []
     for c in study.settings.controllers:
         for item, dist in _relative_inputs(study):
@@ -123,6 +124,7 @@ def widening(study, lib, workers=None):
     """{controller: {"factor", "lost", "probes"} or None}: the first WIDEN factor at which at
     least one of the first PROBE samples (every relative range scaled by it) is lost; None if none
     is lost up to the last factor."""
+    study = study.for_library(lib)
     relative = {item.column for item, _ in _relative_inputs(study)}
     n = min(PROBE, max(1, study.settings.runs))
     out, pending = {}, list(study.settings.controllers)
@@ -154,6 +156,7 @@ def widening(study, lib, workers=None):
 
 def search(study, lib, workers=None):
     """{"margins": margins(), "widening": widening()}; empty when no input is drawn relative."""
+    study = study.for_library(lib)
     if not _relative_inputs(study):
         return {"margins": {}, "widening": {}}
     return {"margins": margins(study, lib, workers), "widening": widening(study, lib, workers)}
@@ -190,7 +193,7 @@ def markdown(study, found):
         w = found["widening"].get(c)
         cells.append(f"x{w['factor']:g} (+-{100 * widest * w['factor']:.0f} %): {w['lost']} of {w['probes']} lost"
                      if w else f"none lost up to x{WIDEN[-1]:g} (+-{100 * widest * WIDEN[-1]:.0f} %)")
-        lines.append(f"| {experiment.TITLES.get(c, c)} | " + " | ".join(cells) + " |")
+        lines.append(f"| {experiment.title(c)} | " + " | ".join(cells) + " |")
     return lines
 
 
@@ -211,7 +214,7 @@ def write_figure(study, found, path):
                 y = i + (j - (len(controllers) - 1) / 2) * height
                 lo, hi = 100 * down["deviation"], 100 * up["deviation"]
                 ax.barh(y, hi - lo, left=lo, height=height * 0.9, color=f"C{j}",
-                        label=experiment.TITLES.get(c, c) if i == 0 else None, alpha=0.8,
+                        label=experiment.title(c) if i == 0 else None, alpha=0.8,
                         hatch=None if down["kind"] == up["kind"] == "lost" else "//")
         ax.set_yticks(range(len(relative)), [item.column for item, _ in relative])
         ax.axvline(0.0, color="k", lw=0.8)

@@ -203,7 +203,7 @@ def _cell(text):
 
 
 def _title(c):
-    return experiment.TITLES.get(c, c)
+    return experiment.title(c)
 
 
 def _pct(share):

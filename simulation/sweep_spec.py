@@ -49,7 +49,6 @@ from codegen import config as config_module
 
 from . import experiment
 
-CONTROLLERS = ("pid", "model_based", "rac", "nnc")
 # what one run of a sweep measures (e1 over the window of codegen/run_protocol.py) and the verdicts
 # [verdict] grades it with: the columns of the table (simulation/sweep.py) and of the report
 # (simulation/sweep_report.py), declared here so that neither imports the other for them
@@ -217,7 +216,8 @@ class Verdict(BaseModel):
 class SweepSection(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
     base: str = Field(description="the config every run starts from, relative to the sweep file")
-    controllers: tuple[Literal["pid", "model_based", "rac", "nnc"], ...] = CONTROLLERS
+    # None: every controller of the kit the sweep runs on (its manifest's list, Sweep.for_library)
+    controllers: tuple[str, ...] | None = None
     runs: int = Field(100, ge=1)
     seed: int = Field(0, ge=0)
     sampling: Literal["sobol", "random", "latin-hypercube"] = "sobol"
@@ -226,9 +226,9 @@ class SweepSection(BaseModel):
 
     @model_validator(mode="after")
     def _distinct(self):
-        if not self.controllers or len(set(self.controllers)) != len(self.controllers):
-            raise ValueError(f"controllers: expected distinct names of {', '.join(CONTROLLERS)}, got "
-                             f"{list(self.controllers)}")
+        if self.controllers is not None and (not self.controllers
+                                             or len(set(self.controllers)) != len(self.controllers)):
+            raise ValueError(f"controllers: expected distinct names of controllers, got {list(self.controllers)}")
         return self
 
 
@@ -262,6 +262,18 @@ class Sweep:
             raise SweepError(_pydantic_problems(error, str(self.source))) from None
         return Sweep(spec=spec, source=self.source, content_hash=self.content_hash, base=self.base,
                      inputs=self.inputs)
+
+    def for_library(self, lib):
+        """The sweep on `lib`'s kit: no controllers given means every controller of the kit (its
+        manifest's, in its order); a name the kit does not have is a SweepError."""
+        chosen = self.settings.controllers
+        if chosen is None:
+            return self.replace(controllers=tuple(lib.controllers))
+        unknown = [c for c in chosen if c not in lib.controllers]
+        if unknown:
+            raise SweepError(f"{self.source}: sweep.controllers: expected names of the kit's controllers "
+                             f"({', '.join(lib.controllers)}), got {', '.join(map(repr, unknown))}")
+        return self
 
     @property
     def verdict(self):

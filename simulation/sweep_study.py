@@ -19,6 +19,8 @@ from . import binding, sweep, sweep_boundary, sweep_report
 def run(study, out_dir, *, scheduler=None, workers=None, progress=True, fmt=None, lib=None, command=None):
     """sweep.run_sweep, then the boundaries and the report; the dataset folder."""
     lib = lib if lib is not None else binding.load(study.settings.precision)
+    if lib.precision == study.settings.precision:  # else run_sweep refuses it
+        study = study.for_library(lib)
     dataset = sweep.run_sweep(study, out_dir, scheduler=scheduler, workers=workers, progress=progress, fmt=fmt, lib=lib)
     boundaries = sweep_boundary.search(study, lib, workers)
     sweep.write_json(Path(out_dir) / "boundaries.json", boundaries)

@@ -167,14 +167,14 @@ for precision in ("f32", "f64"):
     for build in (None, cmake_build):
         lib = binding.load(precision, build, kit=kit)
         exp = experiment.run_experiment(kit + "/config.toml", runs=1, precision=precision, lib=lib)
-        for name in experiment.CONTROLLERS:
+        for name in lib.controllers:  # the kit's (an installed package has no checkout's generated/)
             (run,) = exp.results[name]
             y = run.log["y"][runs.in_window(run.log["t"])]
             total = 0.0
             for v in y:
                 total += float(v) * float(v)
             seen.add(f"iwp_{name}_{precision} {math.sqrt(total / len(y))!r} {run.faults}")
-    assert len(seen) == len(experiment.CONTROLLERS), seen  # make's and CMake's libraries agree
+    assert len(seen) == len(lib.controllers), seen  # make's and CMake's libraries agree
     print("\\n".join(sorted(seen)))
 """
 

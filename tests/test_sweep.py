@@ -61,6 +61,18 @@ def test_the_worked_study_loads(repo):
     assert sweep_spec.load_sweep(repo / ROBUSTNESS, runs=7).settings.runs == 7
 
 
+def test_the_controllers_default_to_the_kits(tmp_path, repo):
+    """No controllers in the file: every controller of the kit the sweep runs on (never a list
+    typed in the sweep's code); a name the kit lacks is refused naming the kit's."""
+    class Kit:
+        controllers = ("pid", "extra")
+    study = sweep_spec.load_sweep(write_sweep(tmp_path, repo, SMALL.replace('controllers = ["pid", "rac", "nnc"]\n', "")))
+    assert study.settings.controllers is None
+    assert study.for_library(Kit).settings.controllers == ("pid", "extra")
+    with pytest.raises(sweep_spec.SweepError, match=r"kit's controllers \(pid, extra\), got 'rac', 'nnc'"):
+        sweep_spec.load_sweep(write_sweep(tmp_path, repo, SMALL)).for_library(Kit)
+
+
 @pytest.mark.parametrize("body, message", [
     ("runs = 0\n", r"sweep\.runs: .*greater than or equal to 1"),
     ("sampling = \"halton\"\n", r"sweep\.sampling: .*'sobol', 'random' or 'latin-hypercube'"),
