@@ -136,16 +136,16 @@ bench-day: build
 # Every controller built for Cortex-M4F (f32) / Cortex-M7 (f64) at -O2 and -Os: sizes, worst-case
 # stack, undefined symbols, instructions per step on QEMU, the processor-in-the-loop comparison.
 firmware: build
-	$(PY) tests/firmware/firmware.py --out results/firmware.md
+	$(PY) c_runtime/firmware/firmware.py --out results/firmware.md
 
 # The portable math against a correctly rounded reference: every float of each f32 range, 10^7
 # random doubles per f64 function (MPFR); a few minutes of one core.
 mathcheck: setup
-	nice $(PY) tests/firmware/mathcheck.py --out results/portable_math.md
+	nice $(PY) c_runtime/firmware/mathcheck.py --out results/portable_math.md
 
 # MISRA C:2012 (cppcheck's addon) on the generated controllers (f32, f64) and the portable math, with the documented deviations.
 misra: generate
-	$(PY) tests/firmware/misra.py --report results/misra.md
+	$(PY) c_runtime/firmware/misra.py --report results/misra.md
 
 # The tables of docs/ that the code prints (docs/kit.md: the example mains' e1 RMS); tests check them.
 docs: build

@@ -8,7 +8,7 @@ against the straightforward hand-written C of tests/bench/ (same inputs: a recor
 the agreement is tests/test_bench_hand_written.py), per controller and precision, with the ratio.
 Beside it, the Cortex-M4 instructions per step and stack of the f32 controllers (-O2 and -Os, _step_counts:
 median and max over a closed loop of recorded readings, the goals judged on the max, and at tick 0 and after
-one day, on QEMU: tests/firmware/firmware.py bench_table, `make firmware`'s
+one day, on QEMU: c_runtime/firmware/firmware.py bench_table, `make firmware`'s
 measurement) against issue 9's goals; one line instead when the ARM tools are missing.
 --pipeline first times `make generate` without the venv step on this machine, wall clock and CPU:
 `iwp generate` with an empty derivation cache and the C build into an empty folder (cold), then
@@ -52,9 +52,10 @@ from simulation import accuracy, batch, binding, sweep, sweep_spec  # noqa: E402
 import reference  # noqa: E402
 from bench import harness  # noqa: E402
 from bench import closed_loop as closed_loop_profile  # noqa: E402
-from firmware import firmware  # noqa: E402
+sys.path.insert(0, str(REPO / "c_runtime" / "firmware"))
+import firmware  # noqa: E402
 
-CONTROLLERS = ("pid", "model_based", "rac", "nnc")
+CONTROLLERS = binding.CONTROLLERS
 
 
 def best_of(repeat, function):

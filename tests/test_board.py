@@ -1,12 +1,12 @@
 """The kit's board example (board/: an STM32F4 application of the f32 RAC, issue 22) builds for the
 Cortex-M4F with the kit's CMake and toolchain file, -Werror on, with nothing undefined, its vector
-table in place, and the footprint results/firmware.md reports (tests/firmware/board.py)."""
+table in place, and the footprint results/firmware.md reports (c_runtime/firmware/board.py)."""
 import sys
 from pathlib import Path
 
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parent / "firmware"))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "c_runtime" / "firmware"))
 import board  # noqa: E402
 
 pytestmark = pytest.mark.skipif(bool(board.tools_missing()), reason="cmake and arm-none-eabi-gcc are required "
@@ -37,7 +37,7 @@ def test_gc_sections_dropped_what_the_application_does_not_call(elves):
 
 def test_results_firmware_md_reports_this_footprint(repo, elves):
     text = (repo / "results" / "firmware.md").read_text()
-    assert board.HEADING in text, "run make firmware (or python tests/firmware/board.py --out results/firmware.md)"
+    assert board.HEADING in text, "run make firmware (or python c_runtime/firmware/board.py --out results/firmware.md)"
     section = text[text.index(board.HEADING):]
     for opt, elf in elves.items():
         f = board.footprint(elf)

@@ -3,13 +3,13 @@ the standards and optimisation levels with -march=native, every unsafe float fla
 arm-none-eabi-gcc -std=gnu11 on the Cortex-M4 under QEMU; every build of every controller and
 precision is refused at compile time (#error), refused by _init (FAULT_BUILD_FLAGS) or
 bit-identical to the reference build over the processor-in-the-loop inputs
-(tests/firmware/build_matrix.py; `make firmware` writes the table into results/firmware.md)."""
+(c_runtime/firmware/build_matrix.py; `make firmware` writes the table into results/firmware.md)."""
 import sys
 from pathlib import Path
 
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parent / "firmware"))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "c_runtime" / "firmware"))
 import build_matrix  # noqa: E402
 import firmware  # noqa: E402
 

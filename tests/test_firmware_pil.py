@@ -1,7 +1,7 @@
 """Processor in the loop: every f32 controller on an emulated Cortex-M4F (QEMU mps2-an386,
 c_runtime/target/) over the inputs of the host's closed-loop paper run plus fault cases, bit for
 bit against the same harness on x86-64; and the M4 builds themselves (strict flags, no double
-helpers, bounded stack). The full measurement is `make firmware` (tests/firmware/firmware.py)."""
+helpers, bounded stack). The full measurement is `make firmware` (c_runtime/firmware/firmware.py)."""
 import struct
 import sys
 from pathlib import Path
@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parent / "firmware"))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "c_runtime" / "firmware"))
 import firmware  # noqa: E402
 
 from codegen.controllers import CONTROLLER_NAMES  # noqa: E402

@@ -5,7 +5,7 @@ from pathlib import Path
 
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parent / "firmware"))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "c_runtime" / "firmware"))
 import misra  # noqa: E402
 
 

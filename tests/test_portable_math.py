@@ -11,7 +11,7 @@ import pytest
 
 from codegen import portable_math
 
-sys.path.insert(0, str(__import__("pathlib").Path(__file__).resolve().parent / "firmware"))
+sys.path.insert(0, str(__import__("pathlib").Path(__file__).resolve().parents[1] / "c_runtime" / "firmware"))
 import mathcheck  # noqa: E402
 
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc is required (make setup installs it)")

@@ -15,7 +15,7 @@ sys.path.insert(0, str(REPO / "c_runtime" / "prove"))
 import driver  # noqa: E402
 import prove  # noqa: E402
 
-CONTROLLERS = ("pid", "model_based", "rac", "nnc")
+CONTROLLERS = prove.kit_controllers()
 needs_frama_c = pytest.mark.skipif(shutil.which(prove.FRAMA_C) is None,
                                    reason="frama-c not installed (make setup installs frama-c-base)")
 

@@ -111,9 +111,10 @@ def test_each_header_is_about_its_own_controller(repo):
 
 
 def test_every_macro_of_a_header_is_used(repo):
-    # the C sources only (c_runtime/fuzz holds corpus files; c_runtime/host the counts loop)
+    # the C sources only (c_runtime/fuzz holds corpus files; c_runtime/host the counts loop), not
+    # the checking tools' own C (c_runtime/firmware: mathcheck.c, refcheck.c)
     runtime = "".join(p.read_text() for p in (repo / "c_runtime").rglob("*")
-                      if p.is_file() and p.suffix in {".c", ".h", ".cpp", ".hpp"})
+                      if p.is_file() and p.suffix in {".c", ".h", ".cpp", ".hpp"} and "firmware" not in p.parts)
     for name, precision in CASES:
         prefix = f"iwp_{name}_{precision}"
         header = (repo / "generated" / name / f"{prefix}.h").read_text()

@@ -4,7 +4,7 @@ flash = the vector table, code, constants and the initial values of .data; RAM =
 stack the linker script reserves. `make firmware` writes the table into results/firmware.md
 (firmware.py calls board_section); tests/test_board.py builds it in `make test`.
 
-    python tests/firmware/board.py [--kit generated] [--out results/firmware.md]   # the section alone
+    python c_runtime/firmware/board.py [--kit generated] [--out results/firmware.md]   # the section alone
 """
 import argparse
 import re
@@ -102,7 +102,7 @@ def board_section(kit=REPO / "generated", root=REPO / "build" / "board"):
         "toolchain file (cmake/arm-none-eabi-cortex-m4f.cmake: " + flags + ", `-ffunction-sections "
         "-fdata-sections`, linked `-Wl,--gc-sections` with newlib-nano). Bytes from the linker map: flash = "
         "vectors + code and constants + .data's initial values, RAM = .data + .bss + the 4 KiB stack the "
-        "linker script reserves (tests/firmware/board.py).", "",
+        "linker script reserves (c_runtime/firmware/board.py).", "",
         "| build | flash B | RAM B | vectors | .text (code, constants) | .data | .bss | stack |",
         "|---|---|---|---|---|---|---|---|", *rows, ""])
 

@@ -3,7 +3,7 @@ it, each build judged refused at compile time (the headers' #error), refused by 
 (FAULT_BUILD_FLAGS: the contraction and reassociation probe) or bit-identical to the reference
 build over the processor-in-the-loop input set.
 
-    python tests/firmware/build_matrix.py        # prints the table (make firmware writes it)
+    python c_runtime/firmware/build_matrix.py        # prints the table (make firmware writes it)
 
 Builds: gcc 12 and clang 14 on x86-64 over a sample of -std=c99/gnu99/gnu11/gnu17 x -O0/-O2/-O3/-Os
 (each standard and each level at least twice per compiler, -march=native on all but two), every
@@ -11,7 +11,7 @@ unsafe float flag on both compilers, and arm-none-eabi-gcc -std=gnu11 (no -ffp-c
 the Cortex-M4F under QEMU. The reference: gcc -std=c99 -O2 -ffp-contract=off on x86-64. One
 build compiles every controller of both precisions into one executable (c_runtime/target/
 matrix_main.c), so the matrix costs one compiler process per build. Inputs: per controller the
-PIL records of tests/firmware/firmware.py (its closed loop with NaN/Inf samples, jumps, missed
+PIL records of c_runtime/firmware/firmware.py (its closed loop with NaN/Inf samples, jumps, missed
 periods, a restart; raw 32-bit and 16-bit counters that wrap, a count jump, a repeated tick,
 missed ticks) plus a pause longer than tick_span on the 16-bit counters (a re-prime).
 """
@@ -251,10 +251,10 @@ def report_section(outcomes, n_records):
     """results/firmware.md's section (its own function: make firmware appends it)."""
     versions = tool_versions()
     lines = ["## Build matrix: the kit compiled as a user's project might compile it", "",
-             "Written by `make firmware` (tests/firmware/build_matrix.py; `make test` runs the same matrix in "
+             "Written by `make firmware` (c_runtime/firmware/build_matrix.py; `make test` runs the same matrix in "
              "tests/test_build_matrix.py). Each build compiles every controller of both precisions (the M4: f32) "
              "with only the flags shown into one executable (c_runtime/target/matrix_main.c) and runs the "
-             "processor-in-the-loop input set of each controller (tests/firmware/firmware.py fault_cases: "
+             "processor-in-the-loop input set of each controller (c_runtime/firmware/firmware.py fault_cases: "
              f"{', '.join(f'{c} {n}' for c, n in n_records.items())} periods: NaN/Inf samples, jumps, missed "
              "periods, a restart, 32- and 16-bit counters that wrap, a count jump, a repeated tick, missed "
              f"ticks) plus a pause of {PAUSE} periods on the 16-bit counters (beyond tick_span: a re-prime). "

@@ -1,6 +1,6 @@
 """`make firmware`: the generated controllers built for Cortex-M, measured, and run on QEMU.
 
-    python tests/firmware/firmware.py --out results/firmware.md
+    python c_runtime/firmware/firmware.py --out results/firmware.md
 
 Every f32 controller is built for a Cortex-M4F (-mcpu=cortex-m4 -mfpu=fpv4-sp-d16
 -mfloat-abi=hard) and every f64 one for a Cortex-M7 (fpv5-d16), at -O2 and -Os, with the
@@ -57,7 +57,7 @@ from codegen import portable_math  # noqa: E402
 from codegen.controllers import CONTROLLER_NAMES  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-import board  # noqa: E402  (tests/firmware/board.py: the kit's board example, its own section)
+import board  # noqa: E402  (c_runtime/firmware/board.py: the kit's board example, its own section)
 
 TARGET_DIR = REPO / "c_runtime" / "target"
 GENERATED = REPO / "generated"
@@ -794,7 +794,7 @@ def profile_lines(profile, controller="nnc", opt="-O2"):
 def report(rows, pil_rows, problems, gcc_version, qemu_version, profile=None):
     trig = f"{portable_math.constants('f32')['trig_range']:.0f}"
     lines = ["# Firmware builds, sizes, stack and cost on Cortex-M", "",
-             f"Written by `make firmware` (tests/firmware/firmware.py) with {gcc_version} (newlib) and "
+             f"Written by `make firmware` (c_runtime/firmware/firmware.py) with {gcc_version} (newlib) and "
              f"{qemu_version}, on {machine()}. f32 controllers for the Cortex-M4F "
              "(-mcpu=cortex-m4 -mfpu=fpv4-sp-d16 -mfloat-abi=hard), f64 ones for the Cortex-M7 (-mfpu=fpv5-d16), "
              "`" + " ".join(STRICT) + "`. The two variants of `[codegen] math`: *portable*, the kit as "
@@ -860,7 +860,7 @@ def report(rows, pil_rows, problems, gcc_version, qemu_version, profile=None):
                             m["step_max_late"], f"{m['step_ratio']:.3f}", ratio_verdict(m["step_ratio"]),
                             f"{r['cost'].late:.6g}"))
     lines += ["", "## Processor in the loop (Cortex-M4F on QEMU mps2-an386 against x86-64)", "",
-              "Inputs (tests/firmware/firmware.py fault_cases): the f32 controller's encoder angles and times per "
+              "Inputs (c_runtime/firmware/firmware.py fault_cases): the f32 controller's encoder angles and times per "
               "period of the host's closed-loop run of configs/paper.toml (quantised encoders) through the float "
               "_step, with fault cases written in (NaN, Inf, encoder jumps, an absurd angle, a far time, -0, a "
               "missed period, a restart); then the same run as raw 32-bit counters through _step_counts, started "

@@ -4,12 +4,12 @@ random doubles per f64 function over its whole range and 10^7 more where the con
 lie (MPFR); asserts every maximum against the bound the generated
 comment states (portable_math.F32/F64.max_ulp) and writes results/portable_math.md.
 
-Then the reference (69) of _step_counts from the NCO phase (tests/firmware/refcheck.c: the generated
+Then the reference (69) of _step_counts from the NCO phase (c_runtime/firmware/refcheck.c: the generated
 phase_sincos and reference_phase_eq69 of generated/pid, both precisions) against long double over
 10^7 random phases: qd, qd', qd'' in ulp, asserted against REFERENCE_MEASURED.
 
 `--quick` samples instead (what `make test` runs, via tests/test_portable_math.py).
-The C side is tests/firmware/mathcheck.c; each run is one process (a few minutes at most).
+The C side is c_runtime/firmware/mathcheck.c; each run is one process (a few minutes at most).
 """
 import argparse
 import math
@@ -37,7 +37,7 @@ def build(folder):
         portable_math.main(["--prefix", f"iwp_pm_{name}", "--precision", name, "--out", str(folder / f"pm_{name}.h")])
     exe = folder / "mathcheck"
     subprocess.run(["gcc", "-std=gnu99", "-O2", "-ffp-contract=off", "-Wall", "-Wno-unused-function", "-Werror",
-                    f"-I{folder}", str(REPO / "tests/firmware/mathcheck.c"), "-o", str(exe), "-lmpfr", "-lgmp", "-lm"],
+                    f"-I{folder}", str(REPO / "c_runtime/firmware/mathcheck.c"), "-o", str(exe), "-lmpfr", "-lgmp", "-lm"],
                    check=True)
     return exe
 
@@ -50,11 +50,11 @@ REFERENCE_KIT = REPO / "generated" / "pid"
 
 
 def build_reference(folder, kit=REFERENCE_KIT):
-    """Compile tests/firmware/refcheck.c against a kit's pid sources; returns its path."""
+    """Compile c_runtime/firmware/refcheck.c against a kit's pid sources; returns its path."""
     folder.mkdir(parents=True, exist_ok=True)
     exe = folder / "refcheck"
     subprocess.run(["gcc", "-std=gnu99", "-O2", "-ffp-contract=off", "-Wall", "-Wno-unused-function", "-Werror",
-                    f"-I{kit}", str(REPO / "tests/firmware/refcheck.c"), "-o", str(exe), "-lm"], check=True)
+                    f"-I{kit}", str(REPO / "c_runtime/firmware/refcheck.c"), "-o", str(exe), "-lm"], check=True)
     return exe
 
 
@@ -75,7 +75,7 @@ def check_reference(rows, exact):
         measured = math.ceil(ulp * 100) / 100
         if (measured != stated) if exact else (measured > stated):
             failures.append(f"reference {key[0]} {key[1]}: measured {ulp:.4f} ulp, stated {stated}: update "
-                            "REFERENCE_MEASURED in tests/firmware/mathcheck.py")
+                            "REFERENCE_MEASURED in c_runtime/firmware/mathcheck.py")
     return failures
 
 
@@ -148,7 +148,7 @@ def report(rows):
     lines = ["# Portable math: measured accuracy", "",
              "Every maximum must be below 1 ulp, and the maxima rounded up to 0.01 ulp are what the generated "
              "comment states (codegen/portable_math.py, measured=).", "",
-             "Written by `make mathcheck` (tests/firmware/mathcheck.py; C side tests/firmware/mathcheck.c) on "
+             "Written by `make mathcheck` (c_runtime/firmware/mathcheck.py; C side c_runtime/firmware/mathcheck.c) on "
              f"{platform.machine()}, {platform.system()}, gcc -O2 -ffp-contract=off. Error in ulp of the result's "
              "binade against the exact value: f32 against glibc's double functions (correct to ~2^-52, far below "
              "one float ulp), every float in the range; f64 against MPFR at 160 bits, random arguments (half "
@@ -165,7 +165,7 @@ def report(rows):
 
 def reference_report(reference, n):
     lines = ["", "## The reference (69) of _step_counts from the NCO phase", "",
-             f"tests/firmware/refcheck.c: qd = a sin(phi) + b, qd' = a omega cos(phi), qd'' = -a omega^2 sin(phi) at "
+             f"c_runtime/firmware/refcheck.c: qd = a sin(phi) + b, qd' = a omega cos(phi), qd'' = -a omega^2 sin(phi) at "
              f"phi = 2 pi n / 2^32 for n = 0, +-2^29, 2^31 and {n:,} random n, from generated/pid's phase_sincos and "
              "reference_phase_eq69 (the same in every controller), against long double (the quadrant by exact "
              "identities) with the controller's a, b and realised omega (configs/paper.toml) taken as exact.", "",

@@ -6,7 +6,7 @@ a cppcheck suppression (misra-c2012-RULE:PATTERN), applied in `deviated` to one 
 checks each unit once). `findings()` gives what cppcheck reports beyond the deviations;
 tests/test_misra.py asserts there is none, and the command exits 1 when there is any.
 
-    python tests/firmware/misra.py [--report results/misra.md]
+    python c_runtime/firmware/misra.py [--report results/misra.md]
 """
 import argparse
 import collections
@@ -132,7 +132,7 @@ def _rule_key(rule):
 
 def report(raw, left, data):
     lines = ["# MISRA C:2012 (cppcheck misra addon)", "",
-             "Written by `make misra` (tests/firmware/misra.py) with "
+             "Written by `make misra` (c_runtime/firmware/misra.py) with "
              + subprocess.run(["cppcheck", "--version"], capture_output=True, text=True).stdout.strip()
              + ". Deviations: codegen/misra_deviations.toml (cppcheck's suppression patterns, applied to one raw run). "
              "The portable math is checked through a unit that uses every function.", "",

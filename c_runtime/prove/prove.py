@@ -33,7 +33,6 @@ import driver  # noqa: E402
 REPO = HERE.parents[1]
 GENERATED = REPO / "generated"
 BUILD = REPO / "build" / "prove"
-CONTROLLERS = ("pid", "model_based", "rac", "nnc")
 PRECISIONS = ("f32", "f64")
 FRAMA_C = os.environ.get("IWP_FRAMA_C", "frama-c")
 # IEEE semantics (Inf and NaN are values, not alarms: the properties say where they may not be),
@@ -231,9 +230,14 @@ def report(results, version, command):
     return "\n".join(lines) + "\n"
 
 
+def kit_controllers(generated=GENERATED):
+    """The controllers of a kit, in its manifest.json's order (the list is the kit's, never typed here)."""
+    return list(json.loads((Path(generated) / "manifest.json").read_text())["controllers"])
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description="make prove: Frama-C Eva on the generated controllers")
-    parser.add_argument("controllers", nargs="*", default=list(CONTROLLERS))
+    parser.add_argument("controllers", nargs="*", help="default: every controller of the kit (--generated)")
     parser.add_argument("--precisions", default=",".join(PRECISIONS))
     parser.add_argument("--modes", default=",".join(driver.MODES))
     parser.add_argument("--generated", default=str(GENERATED))
@@ -244,7 +248,7 @@ def main(argv=None):
     args = parser.parse_args(argv)
     version = frama_c_version()
     results = []
-    for controller in args.controllers:
+    for controller in args.controllers or kit_controllers(args.generated):
         for precision in args.precisions.split(","):
             for mode in args.modes.split(","):
                 r = cached(controller, precision, mode, args.generated, args.build) if args.reuse else None

@@ -1,5 +1,5 @@
 /* Cost harness for the target. The instructions of each call are counted outside, from QEMU's
- * per-instruction trace (tests/firmware/firmware.py): from the entry of the step function to the
+ * per-instruction trace (c_runtime/firmware/firmware.py): from the entry of the step function to the
  * return into its wrapper (iwp_bench_step_counts, iwp_bench_step). In this order:
  *   1. _step_counts, STEPS periods from tick 0 with both counters at 0 (power-up, the pendulum
  *      hanging: pendulum_zero_count is half a revolution, so count 0 reads q1 = pi);

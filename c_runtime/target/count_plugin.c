@@ -1,6 +1,6 @@
 /* QEMU TCG plugin: the instructions each call of one or more functions executes, from the entry
  * to the return into the caller's address range, written one line per call ("<entry index>
- * <instructions>") to out=PATH. Used by tests/firmware/firmware.py to count every period of a
+ * <instructions>") to out=PATH. Used by c_runtime/firmware/firmware.py to count every period of a
  * closed loop of 10^4+ calls: the per-instruction exec log does the same for a handful of calls
  * but writes a line per instruction (flushed), which is minutes for a long loop.
  *

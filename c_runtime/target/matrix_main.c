@@ -1,4 +1,4 @@
-/* The build matrix's harness (tests/firmware/build_matrix.py), one source for the host (stdio)
+/* The build matrix's harness (c_runtime/firmware/build_matrix.py), one source for the host (stdio)
  * and the Cortex-M4 on QEMU (semihosting): every generated controller of the build (both
  * precisions, or those IWP_MATRIX_F64 leaves in) with its default parameters steps through the
  * records of matrix_<controller>.bin and writes, per period, the status and the raw bytes of its

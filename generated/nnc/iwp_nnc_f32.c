@@ -9,7 +9,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   abfac53bc8fc2a088e6bc5c39b1b9f07c4393e21eff005f7b109a506386ccd7a
+ *   9f4ba77cf150da18bf64d0eb5a0828f8ccf5e08c02a2e13482647f6fb9ee1ba3
  */
 #include "iwp_nnc_f32.h"
 
@@ -19,7 +19,7 @@
 /* The bits of every step are the same on every IEEE-754 target only without contraction (a * b + c
  * fused into an FMA), reassociation and reciprocal math; a project may compile this file in a GNU
  * mode (-std=gnu11, gcc's default: -ffp-contract=fast) or with clang (contraction on by default),
- * so the file switches them off itself. Measured by tests/firmware/build_matrix.py
+ * so the file switches them off itself. Measured by c_runtime/firmware/build_matrix.py
  * (results/firmware.md); _init's probe reports FAULT_BUILD_FLAGS where they do not hold. */
 #if defined(__clang__)
 #pragma float_control(precise, on)

@@ -9,7 +9,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   25de1e6c2abf9106fef72da4ef6b7672a26dca542a3175da141e572b6a645310
+ *   d5e6b30c4c477878ad19b8a6cca87bdeea9605640b9fc86394b7d260806ecc4a
  */
 #include "iwp_pid_f32.h"
 
@@ -19,7 +19,7 @@
 /* The bits of every step are the same on every IEEE-754 target only without contraction (a * b + c
  * fused into an FMA), reassociation and reciprocal math; a project may compile this file in a GNU
  * mode (-std=gnu11, gcc's default: -ffp-contract=fast) or with clang (contraction on by default),
- * so the file switches them off itself. Measured by tests/firmware/build_matrix.py
+ * so the file switches them off itself. Measured by c_runtime/firmware/build_matrix.py
  * (results/firmware.md); _init's probe reports FAULT_BUILD_FLAGS where they do not hold. */
 #if defined(__clang__)
 #pragma float_control(precise, on)

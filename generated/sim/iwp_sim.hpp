@@ -42,7 +42,7 @@ inline Plant plant_of(const iwp_sim_options &opt) {
 // moves q1 by at most 7.6e-11 rad and q2 by 9.0e-7 rad from a 40-sub-step run (72 closed loops:
 // every controller, ideal and encoders, three configs, theta x 0.8..1.2), against one encoder
 // count of 1.6e-3 rad (q1) and 3.1e-3 rad (q2). simulation/accuracy.py measures it,
-// simulation/runs.py SUBSTEPS is the default, tests/test_substeps.py keeps q1 within 1e-9 rad.
+// codegen/run_protocol.py SUBSTEPS is the default, tests/test_substeps.py keeps q1 within 1e-9 rad.
 inline Vec4 integrate_period(const Plant &plant, const Vec4 &x0, double tau, double period,
                              int substeps) {
   Vec4 x = x0;
