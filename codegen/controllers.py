@@ -15,7 +15,7 @@ from derive import control_laws as laws, friction, measurement, output_dynamics,
 from derive.symbols import (alpha, ddqd, delta, dq1, dq2, dqd, dy, g, kappa, kd, ki, kp, q1, qd,
                             sliding_variable, t, theta, theta_hat, y, z)
 
-from . import param_sources
+from . import param_sources, param_table
 from .spec_schema import PARAMS_ARGUMENT as PARAMS  # the kernel input that is the params struct
 
 # The full state every kernel sees: x = [q1, q1', q2', qd, qd', qd''] (y = qd - q1 from it).
@@ -37,7 +37,7 @@ ARG_DIMENSIONS = {"x": "NUM_STATE", "ref": "NUM_REF", "a": "NUM_ADAPTIVE", "rate
 MAX_ANGLE = 1.0e6
 
 # Coarse sign classes of the fields (lower, lower inclusive, upper, upper inclusive); the valid
-# intervals the C checks are codegen/param_ranges.PARAMETER_INTERVALS' (spec.py), from physics.
+# intervals the C checks are codegen/param_table.PARAMETERS' (spec.py), from physics.
 POSITIVE = (0.0, False, None, False)
 NONNEGATIVE = (0.0, True, None, False)
 ANY = (None, False, None, False)
@@ -49,17 +49,22 @@ class Param:
     """One field of the generated parameter struct."""
     name: str
     doc: str
-    unit: str
+    unit: str | None          # None: the unit of its row in param_table.PARAMETERS (the one table)
     default: tuple            # flat tuple of numbers (len = count)
     dims: tuple = ()          # dimension names whose product is the count; () for a scalar
     symbols: tuple = ()       # the SymPy symbols it stands for, one per element
     interval: tuple = POSITIVE  # valid interval of every element (see POSITIVE ...)
     # where a config holds it ("gains.kp", "plant.theta[0:4]", "nnc.input_weights()"); None: the
-    # row of its name in param_sources.PARAMETER_SOURCES, the one table of them (none: a code constant)
+    # row of its name in param_table.PARAMETERS, the one table of them (none: a code constant)
     config_key: str | None = None
     ctype: str = "real"       # "real" (the build's float or double) or "uint32_t"
 
     def __post_init__(self):
+        if self.unit is None:
+            row = param_table.PARAMETERS.get(self.name)
+            if row is None or row.interval is None or not row.interval.unit:
+                raise ValueError(f"Param {self.name!r}: unit None but codegen/param_table.py gives it no unit")
+            object.__setattr__(self, "unit", row.interval.unit)
         if self.config_key is None and self.name in param_sources.PARAMETER_SOURCES:
             object.__setattr__(self, "config_key", param_sources.PARAMETER_SOURCES[self.name].path)
 
@@ -206,32 +211,32 @@ lowpass_a = sp.Symbol("gain", real=True)
 def common_params(cfg):
     traj, meas = cfg.trajectory, cfg.measurement
     return (
-        _scalar("period", "sampling period T; the adaptation is forward Euler at T", "s", cfg.timing.period,
+        _scalar("period", "sampling period T; the adaptation is forward Euler at T", None, cfg.timing.period,
                 measurement.period),
-        _scalar("saturation", "output limit |tau| <= saturation", "V", cfg.actuator.saturation, saturation_s),
-        _scalar("gravity", "g", "m/s^2", cfg.plant.gravity, g),
-        _scalar("ref_amplitude", "a of (69)", "rad", traj.amplitude, reference.amplitude, ANY),
-        _scalar("ref_frequency", "omega of (69)", "rad/s", traj.frequency, reference.frequency, ANY),
-        _scalar("ref_offset", "b of (69)", "rad", traj.offset, reference.offset, ANY),
-        _scalar("velocity_cutoff_hz", "cutoff of the first-order velocity low-pass, below 1/(2T)", "Hz",
+        _scalar("saturation", "output limit |tau| <= saturation", None, cfg.actuator.saturation, saturation_s),
+        _scalar("gravity", "g", None, cfg.plant.gravity, g),
+        _scalar("ref_amplitude", "a of (69)", None, traj.amplitude, reference.amplitude, ANY),
+        _scalar("ref_frequency", "omega of (69)", None, traj.frequency, reference.frequency, ANY),
+        _scalar("ref_offset", "b of (69)", None, traj.offset, reference.offset, ANY),
+        _scalar("velocity_cutoff_hz", "cutoff of the first-order velocity low-pass, below 1/(2T)", None,
                 meas.velocity_cutoff_hz, measurement.cutoff_hz),
-        _scalar("max_pendulum_speed", "a pendulum encoder step above this speed x T is a fault", "rad/s",
+        _scalar("max_pendulum_speed", "a pendulum encoder step above this speed x T is a fault", None,
                 meas.max_pendulum_speed),
-        _scalar("max_wheel_speed", "a wheel encoder step above this speed x T is a fault", "rad/s",
+        _scalar("max_wheel_speed", "a wheel encoder step above this speed x T is a fault", None,
                 meas.max_wheel_speed),
-        _scalar("max_angle", "an encoder reading beyond +-max_angle is refused (FAULT_ANGLE_RANGE)", "rad",
+        _scalar("max_angle", "an encoder reading beyond +-max_angle is refused (FAULT_ANGLE_RANGE)", None,
                 MAX_ANGLE),
-        _counts("pendulum_counts_per_rev", "pendulum encoder counts per revolution (_step_counts)", "counts",
+        _counts("pendulum_counts_per_rev", "pendulum encoder counts per revolution (_step_counts)", None,
                 meas.pendulum_counts_per_rev),
-        _counts("wheel_counts_per_rev", "wheel encoder counts per revolution (_step_counts)", "counts",
+        _counts("wheel_counts_per_rev", "wheel encoder counts per revolution (_step_counts)", None,
                 meas.wheel_counts_per_rev),
         _counts("pendulum_zero_count", "the pendulum counter's reading at q1 = 0, upright (_step_counts)",
-                "counts", meas.pendulum_zero_count, "int32_t"),
+                None, meas.pendulum_zero_count, "int32_t"),
         _counts("counter_bits", "width of both hardware counters: they wrap at 2^counter_bits (_step_counts)",
-                "bits", meas.counter_bits),
+                None, meas.counter_bits),
         _counts("reprime_after_faults", "K: after K consecutive faulted steps the next reading that can be valid "
                 "re-primes the measurement chain (STATUS_REPRIMED) instead of passing a wider jump check",
-                "periods", meas.reprime_after_faults),
+                None, meas.reprime_after_faults),
     )
 
 
@@ -311,11 +316,11 @@ def call(kernel):
 
 def _pd_params(cfg, with_robust=True):
     gains = cfg.gains
-    params = [_scalar("kp", "kp", "V/rad", gains.kp, kp),
-              _scalar("kd", "kd", "V s/rad", gains.kd, kd)]
+    params = [_scalar("kp", "kp", None, gains.kp, kp),
+              _scalar("kd", "kd", None, gains.kd, kd)]
     if with_robust:
-        params += [_scalar("alpha", "alpha of s = alpha y + y'", "1/s", gains.alpha, alpha),
-                   _scalar("delta", "delta of the robust term delta sgn(s)", "V", gains.delta, delta)]
+        params += [_scalar("alpha", "alpha of s = alpha y + y'", None, gains.alpha, alpha),
+                   _scalar("delta", "delta of the robust term delta sgn(s)", None, gains.delta, delta)]
     return params
 
 
@@ -334,8 +339,8 @@ def pid(cfg):
         Kernel("rate_integral", "(67)", "z' = y", (("x", STATE),),
                (("rate", (_measured(laws.pid_integrator()),)),)))
     params = (*common_params(cfg), *_pd_params(cfg, with_robust=False),
-              _scalar("ki", "ki", "V/(rad s)", gains.ki, ki, NONNEGATIVE),
-              _scalar("alpha", "alpha, only for the logged s = alpha y + y'", "1/s", gains.alpha, alpha),
+              _scalar("ki", "ki", None, gains.ki, ki, NONNEGATIVE),
+              _scalar("alpha", "alpha, only for the logged s = alpha y + y'", None, gains.alpha, alpha),
               Param("conditional_integration", "1: freeze z while saturated and integrating would drive it "
                     "further into saturation (beyond the paper); 0: (67) exactly", "1",
                     (1 if cfg.gains.conditional_integration else 0,), interval=FLAG, ctype="uint32_t"))

@@ -1,10 +1,11 @@
-"""The valid ranges of every controller parameter: declared once, here, and read by config
-loading (codegen/config.py) and by the generated check_params.
+"""The valid ranges of every controller parameter and the bounds between them, read by config
+loading (codegen/config.py) and by the generated check_params; the per-field intervals are the one
+parameter table's (codegen/param_table.py: PARAMETER_INTERVALS is its view).
 
 Pure Python on purpose (no SymPy, no NumPy): the config loader and the binding import it.
 
 - ``PARAMETER_INTERVALS``: one ``Interval`` per field of the generated parameter struct (an
-  array field's interval holds for each entry). Every bound is from physics (``why``) and is
+  array field's interval holds for each entry), from codegen/param_table.py. Every bound is from physics (``why``) and is
   representable in f32; ``representable_f32`` refuses what an f32 build cannot hold.
 - ``CONSTRAINTS``: bounds between fields (Nyquist, forward-Euler stability of each update at
   the configured period; the encoder counts against the counter width and the max speeds),
@@ -29,46 +30,20 @@ import math
 from dataclasses import dataclass
 from typing import Callable, Mapping, Sequence
 
+from codegen.param_table import COUNTS_PER_REV, MAX_NEURONS, MAX_NEURONS_WHY, PARAMETERS, Interval, plant_interval
+
 __all__ = ["Interval", "Constraint", "PARAMETER_INTERVALS", "CONSTRAINTS", "CONFIG_INTERVALS",
            "CONFIG_CONSTRAINTS", "MAX_NEURONS", "MAX_NEURONS_WHY", "FLT_MIN", "FLT_MAX",
            "representable_f32", "evaluate", "to_c", "names", "constraints_for", "ExpressionError"]
 
 FLT_MIN = 1.1754943508222875e-38   # smallest normal f32
 FLT_MAX = 3.4028234663852886e+38
-PI = 3.141592653589793
 
 
 def representable_f32(x: float) -> bool:
     """x survives the f32 build: zero, or a normal f32 magnitude (a subnormal or an overflow
     would print as 0.0f or inf and fail the f32 check_params)."""
     return x == 0.0 or FLT_MIN <= abs(x) <= FLT_MAX
-
-
-@dataclass(frozen=True)
-class Interval:
-    """low..high with open or closed ends, in ``unit``; ``why`` gives the physics."""
-    low: float
-    high: float
-    low_open: bool = False
-    high_open: bool = False
-    unit: str = ""
-    why: str = ""
-
-    def contains(self, x: float) -> bool:
-        if isinstance(x, float) and not math.isfinite(x):  # an int is finite (and may be huge)
-            return False
-        above = x > self.low if self.low_open else x >= self.low
-        below = x < self.high if self.high_open else x <= self.high
-        return above and below
-
-    def __str__(self) -> str:
-        text = (f"{'(' if self.low_open else '['}{_g(self.low)}, {_g(self.high)}"
-                f"{')' if self.high_open else ']'}")
-        return f"{text} {self.unit}".rstrip()
-
-
-def _g(x: float) -> str:
-    return f"{x:g}"
 
 
 @dataclass(frozen=True)
@@ -95,106 +70,10 @@ class Constraint:
 # The intervals of the generated parameter struct's fields
 # ---------------------------------------------------------------------------------------------
 
-MAX_NEURONS = 100
-MAX_NEURONS_WHY = (
-    "every neuron is unrolled into the generated C (V has 5 L entries, (40) and (43) one tanh and "
-    "one update each) and built symbolically, so generation and the C grow linearly with L "
-    "(measured: generate takes 2.7 s CPU at L = 100 against 1.4 s at L = 10 with a warm derivation "
-    "cache); the paper uses L = 10, 100 keeps V and N under 2.5 kB in f32, and a bound stops a typo "
-    "(L = 10**12 grew past 645 MB before it was refused)")
-
-_TURN = 2 * PI
-
-# Encoder counts per revolution: a C field of every controller and the config's check.
-COUNTS_PER_REV = Interval(1, 2**24, unit="counts", why=(
-    "encoder counts per revolution; 2^24 is beyond any optical encoder"))
-
-PARAMETER_INTERVALS: dict[str, Interval] = {
-    "period": Interval(1e-5, 1.0, unit="s", why=(
-        "ZOH sampling period: 10 us is beyond any encoder/DAQ loop rate of a lab rig; above 1 s "
-        "the pendulum (hanging natural frequency ~8 rad/s, about 1.3 Hz) is not sampled at all")),
-    "saturation": Interval(1e-3, 1e3, unit="V", why=(
-        "servo-amplifier command limit: below 1 mV is below any DAC's resolution, above 1 kV no "
-        "DAQ analog output exists")),
-    "gravity": Interval(0.1, 300.0, unit="m/s^2", why=(
-        "from a small moon (Pluto 0.62) to beyond the Sun's surface (274)")),
-    "ref_amplitude": Interval(-_TURN, _TURN, unit="rad", why=(
-        "a of (69): a swing beyond one turn either way is not a pendulum trajectory")),
-    "ref_frequency": Interval(-1e3, 1e3, unit="rad/s", why=(
-        "omega of (69): a negative frequency is a phase flip; 1000 rad/s is far beyond the "
-        "bandwidth of any inertia wheel pendulum (the sampling bound is a constraint)")),
-    "ref_offset": Interval(-_TURN, _TURN, unit="rad", why=(
-        "b of (69): any angle is equivalent to one within a turn (pi hangs, 0 is upright)")),
-    "velocity_cutoff_hz": Interval(0.1, 5e4, unit="Hz", why=(
-        "below 0.1 Hz the velocity estimate lags by more than a second, longer than a swing "
-        "of the pendulum; 50 kHz is Nyquist at the shortest period (the Nyquist bound for the "
-        "configured period is a constraint)")),
-    "max_pendulum_speed": Interval(1.0, 1e4, unit="rad/s", why=(
-        "a pendulum falling from upright reaches ~10 rad/s; below 1 rad/s normal swings fault, "
-        "1e4 rad/s (95 000 rpm) is beyond any rig")),
-    "max_wheel_speed": Interval(1.0, 1e4, unit="rad/s", why=(
-        "the wheel motor at 10 V reaches ~840 rad/s; 1e4 rad/s (95 000 rpm) is beyond any motor")),
-    "max_angle": Interval(10.0, 1e7, unit="rad", why=(
-        "an encoder reading beyond +-max_angle is refused, never the estimator's reference: in f32 "
-        "the ulp at 1e6 rad is 0.06 rad (40 pendulum counts), so no velocity can be differenced "
-        "there; the default 1e6 rad is 160 000 turns. At least 10 rad: _step_counts commits q1 in "
-        "[b - pi, b + pi) (|b| <= 2 pi) and q2 in [0, 2 pi), all within 3 pi = 9.42 rad, and they "
-        "must be readings _step accepts (a smaller bound let the counts make an angle _step "
-        "refuses the estimator's reference: found by fuzzing)")),
-    "pendulum_counts_per_rev": COUNTS_PER_REV,
-    "wheel_counts_per_rev": COUNTS_PER_REV,
-    "pendulum_zero_count": Interval(-2**31, 2**31 - 1, unit="counts", why=(
-        "the pendulum counter's reading with the pendulum upright (q1 = 0); any int32 (the counter "
-        "is read modulo 2^counter_bits)")),
-    "counter_bits": Interval(8, 32, unit="bits", why=(
-        "the width of the hardware counters, which wrap at 2^counter_bits (16 and 32 are usual); "
-        "8 bits still hold one period's step at any valid speed for a coarse encoder")),
-    "reprime_after_faults": Interval(1, 1000, unit="periods", why=(
-        "K of the plausibility policy: after K consecutive faulted steps the next reading that can "
-        "be valid re-primes the measurement chain (velocity estimates 0, STATUS_REPRIMED) instead "
-        "of being checked against a window widened by every unanswered period; at least 1 (one "
-        "faulted reading is a glitch the next good one answers), at most 1000 periods (1 s at the "
-        "paper's 1 ms: a difference quotient over longer than a pendulum swing carries no speed)")),
-    "conditional_integration": Interval(0, 1, unit="flag", why=(
-        "0: the PID integrates as (67) exactly; 1: conditional-integration anti-windup, beyond "
-        "the paper")),
-    "kp": Interval(0.0, 1e5, low_open=True, unit="V/rad", why=(
-        "must be positive for (24); 1e5 V/rad saturates 10 V at 0.1 mrad, below one encoder "
-        "count (1.6 mrad at 4000 counts/rev): a larger gain only amplifies quantisation")),
-    "kd": Interval(0.0, 1e4, low_open=True, unit="V s/rad", why=(
-        "must be positive for (24); 1e4 V s/rad saturates 10 V at 1 mrad/s; the sampling bound "
-        "is a constraint")),
-    "ki": Interval(0.0, 1e5, unit="V/(rad s)", why=(
-        "zero disables the integral of (67); 1e5 as kp")),
-    "alpha": Interval(0.0, 1e4, low_open=True, unit="1/s", why=(
-        "s = alpha y + y' needs alpha > 0; the sampling bound is a constraint")),
-    "delta": Interval(0.0, 1e3, low_open=True, unit="V", why=(
-        "the robust term delta sgn(s) must be positive (48); it cannot exceed the largest "
-        "saturation")),
-    "gamma": Interval(0.0, 1e4, low_open=True, why=(
-        "Gamma of (63) must be positive definite; the forward-Euler bound is a constraint")),
-    "theta": Interval(0.0, 1e3, unit="volt-based units of (14)-(17)", why=(
-        "theta1 (inertia), theta4 (gravity torque) positive, theta2, theta3 (frictions) "
-        "non-negative; 1e3 is 2600 times the paper-fit plant's theta1 and 400 times its theta4")),
-    "theta_hat0": Interval(-1e3, 1e3, unit="as theta", why=(
-        "an initial estimate of theta within the range theta may have, of either sign")),
-    "kappa": Interval(0.0, 1e3, low_open=True, why=(
-        "sigma-modification of (43) needs kappa > 0; the forward-Euler bound is a constraint")),
-    "n_gain": Interval(0.0, 1e4, low_open=True, why=(
-        "N of (43) must be positive definite; the forward-Euler bound is a constraint")),
-    "theta_hat_min": Interval(-1e3, 1e3, unit="as theta", why=(
-        "the lower ends of the projection box of theta_hat (rac.theta_hat_box, only with "
-        "rac.projection = true): within the range theta_hat0 may have")),
-    "theta_hat_max": Interval(-1e3, 1e3, unit="as theta", why=(
-        "the upper ends of the projection box of theta_hat (rac.theta_hat_box), as theta_hat_min")),
-    "w_hat_bound": Interval(1e-6, 1e3, why=(
-        "the projection box |W_hat_i| <= w_hat_bound (only with nnc.projection = true): from 1e-6 "
-        "(an f32 far above its smallest normal) to 1e3, beyond which sigma-modification alone "
-        "keeps |W_hat| (below ~1/kappa)")),
-    "v": Interval(-100.0, 100.0, why=(
-        "V of (40): tanh saturates at |V^T x_bar| ~ 20, so weights beyond 100 on a one-radian "
-        "input already make a sign function")),
-}
+# One Interval per field of the generated parameter struct: a view of the one parameter table
+# (codegen/param_table.py), whose theta bounds are the plant's (its plant.spec.json).
+PARAMETER_INTERVALS: dict[str, Interval] = {name: row.interval for name, row in PARAMETERS.items()
+                                            if row.interval is not None}
 
 # s_max: the bound on |s| stated in the module docstring.
 _S_MAX = "(alpha * 3.141592653589793 + abs(ref_amplitude * ref_frequency) + max_pendulum_speed)"
@@ -279,8 +158,7 @@ CONFIG_INTERVALS: dict[str, Interval] = {
         "one experiment run; the simulator logs every step, and an hour is 3.6e6 steps at 1 ms")),
     "steps": Interval(1, 1e7, why=(
         "duration / period: the simulator keeps about ten doubles per step, 1e7 steps ~ 1 GB")),
-    "theta5": Interval(0.0, 1e3, low_open=True, unit="volt-based", why=(
-        "theta5 = beta/phi1 (18) is positive; " + _PLANT_SCALE)),
+    "theta5": plant_interval((4,), low_open=True),  # the plant's theta5 (plant.spec.json), positive
     "phi": Interval(0.0, 1e3, unit="volt-based", why=(
         "phi1..phi3 positive, phi4, phi5 (frictions) non-negative; " + _PLANT_SCALE)),
     "mass": Interval(0.0, 1e3, low_open=True, unit="kg", why="a pendulum or wheel mass, up to a tonne"),

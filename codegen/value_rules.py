@@ -1,5 +1,5 @@
 """The rules a number of a config obeys (a Spec: what it must be, its interval from
-codegen/param_ranges.py), the plant's rules (theta, gravity) and the one-line wording of a value in
+the one parameter table, codegen/param_table.py, through param_ranges' views), the plant's rules (theta, gravity) and the one-line wording of a value in
 a message: pure Python, so the binding checks a simulation run's plant by the config's rules
 without pydantic (simulation/validate.py). codegen/config_fields.py builds the pydantic field
 types on these.

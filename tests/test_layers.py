@@ -140,13 +140,16 @@ def test_a_run_loads_neither_sympy_nor_casadi(repo):
     assert "LOADED []" in result.stdout, result.stdout[-2000:]
 
 
-PURE_MODULES = ("codegen/spec_schema.py", "codegen/sim_abi.py", "codegen/param_sources.py")
+PURE_MODULES = ("codegen/spec_schema.py", "codegen/sim_abi.py", "codegen/param_sources.py", "codegen/param_table.py")
 
 
 def test_the_modules_every_reader_shares_import_only_the_standard_library():
     """The spec's types, the simulator's ABI and the parameter table are read by the binding, the
-    fuzz contract and the kit: nothing but the standard library, so reading them costs no SymPy,
-    CasADi, NumPy or pydantic."""
+    fuzz contract and the kit: nothing but the standard library (and each other), so reading them
+    costs no SymPy, CasADi, NumPy or pydantic."""
+    pure = {name.removesuffix(".py").replace("/", ".") for name in PURE_MODULES}
     for name in PURE_MODULES:
-        packages = {package for _, package in imported_packages(ROOT / name)}
-        assert packages <= set(sys.stdlib_module_names), (name, packages - set(sys.stdlib_module_names))
+        modules = {module for _, module in imported_modules(ROOT / name)}
+        others = {m for m in modules if m.split(".")[0] not in sys.stdlib_module_names
+                  and m.rpartition(".")[0] not in pure}  # `from a import b` also gives a.b
+        assert others <= pure, (name, others - pure)

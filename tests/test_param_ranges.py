@@ -225,3 +225,25 @@ def test_param_ranges_imports_no_sympy_or_numpy():
             "print(', '.join(bad)); sys.exit(1 if bad else 0)")
     result = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True)
     assert result.returncode == 0, result.stdout + result.stderr
+
+
+def test_the_plants_theta_comes_from_its_plant_spec(tmp_path, monkeypatch):
+    """theta's bounds are the plant's plant.spec.json rows; a missing or broken file, or theta
+    entries of one C field with different bounds, are refused naming the file."""
+    import json
+    from codegen import param_table
+    rows = param_table.plant_theta("iwp")
+    assert [r["name"] for r in rows] == [f"theta{i}" for i in range(1, 6)]
+    assert pr.CONFIG_INTERVALS["theta5"].unit == rows[4]["unit"] and pr.CONFIG_INTERVALS["theta5"].low_open
+
+    spec = json.loads(param_table.plant_spec_path("iwp").read_text())
+    spec["theta"][1]["interval"] = [0.0, 5.0]
+    (tmp_path / "odd.plant.spec.json").write_text(json.dumps(spec))
+    (tmp_path / "broken.plant.spec.json").write_text('{"theta": [{"unit": "V"}]}')
+    monkeypatch.setattr(param_table, "PLANTS_DIR", tmp_path)
+    with pytest.raises(param_table.PlantSpecError, match=r"theta1, theta2, theta3, theta4 share one C field"):
+        param_table.plant_interval(range(4), plant="odd")
+    with pytest.raises(param_table.PlantSpecError, match=r"broken\.plant\.spec\.json: expected a plant\.spec\.json"):
+        param_table.plant_theta("broken")
+    with pytest.raises(param_table.PlantSpecError, match=r"missing\.plant\.spec\.json not found: .*derive\.plants missing"):
+        param_table.plant_theta("missing")

@@ -124,11 +124,15 @@ def test_not_json_is_refused():
         from_json("{")
 
 
-def test_iwp_declarations_match_codegen(plant):
-    """derive/ may not import codegen/, so the IWP's intervals and keys are mirrored: they must agree."""
-    from codegen import config, param_ranges
+def test_iwp_declarations_reach_codegen(plant):
+    """codegen's parameter table reads theta from the committed plant.spec.json (no SymPy at a
+    run): the file must be this derivation's, and the table's theta bounds the plant's."""
+    from codegen import config, param_ranges, param_table
+    path = param_table.plant_spec_path("iwp")
+    assert path.read_text() == plant.to_json(), f"stale {path}: python -m derive.plants iwp > {path}"
     intervals = [param_ranges.PARAMETER_INTERVALS["theta"]] * 4 + [param_ranges.CONFIG_INTERVALS["theta5"]]
     assert [p.interval for p in plant.theta] == [(i.low, i.high) for i in intervals]
+    assert [r["config_key"] for r in param_table.plant_theta("iwp")] == [p.config_key for p in plant.theta]
     fields = set(config.Measurement.__annotations__)
     for channel in plant.channels:
         for key in (channel.counts_key, channel.speed_limit_key):

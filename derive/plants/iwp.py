@@ -2,9 +2,11 @@
 
 M and the gravity and friction vectors of (1) come from model.eq1_model() in phi and are mapped
 to theta by the inverse of (14)-(18) (parameters.phi_of_theta); the friction coefficients are
-read off fv as d fv_i / d q'_i. The intervals, config keys and encoder keys mirror
-codegen/param_ranges.py and codegen/config.py (tests/test_plant_model.py checks they agree,
-since derive/ may not import codegen/).
+read off fv as d fv_i / d q'_i. theta's intervals, units, config keys and reasons are declared
+here only: codegen's parameter table (codegen/param_table.py) reads them from this plant's
+plant.spec.json (derive/plants/iwp.plant.spec.json, `python -m derive.plants iwp`; tests/
+test_plant_model.py keeps the file equal to plant()). The encoder keys name codegen/config.py's
+fields (the same test checks they exist, since derive/ may not import codegen/).
 """
 from functools import lru_cache
 
@@ -16,7 +18,9 @@ from ..plant_model import (Channel, Condition, Constant, Coordinate, Friction, I
 from ..symbols import (alpha, ddq1, ddq2, ddqd, delta, dq1, dq2, dqd, eps_bar, g, kappa, kd, ki, kp, mu, phi,
                        q1, q2, qd, t, tau, theta)
 
-THETA_INTERVAL = (0.0, 1e3)  # codegen/param_ranges.py CONFIG_INTERVALS["theta"]
+# 1e3 is thousands of times any lab inertia wheel pendulum's value (2600 times the paper-fit
+# plant's theta1, 400 times its theta4); positivity of theta1, theta4, theta5 is the symbols' own
+THETA_INTERVAL = (0.0, 1e3)
 THETA_UNITS = ("V s^2/rad", "V s/rad", "V s/rad", "V s^2/m", "V s^2/rad")
 THETA_WHY = (
     "theta1 = beta/phi2 (14): the output's inertia in (21), 1/b",
