@@ -946,12 +946,12 @@ def test_deeply_nested_arrays_are_a_config_error_not_a_recursion_error(key, dept
 
 def test_configuration_md_documents_every_plant_key_with_units(repo):
     """Issue 22: plant.theta, plant.phi and [plant.physical] (each key and its unit) are in the doc."""
-    from codegen import config as config_module
+    from codegen import config_plant
     from codegen.param_ranges import CONFIG_INTERVALS
     doc = (repo / "docs" / "configuration.md").read_text()
     section = doc[doc.index("### The plant: `[plant]`"):doc.index("### Valid parameter ranges")]
     for key in ("plant.set", "plant.theta", "plant.phi", "[plant.physical]", "gravity", "plants_file"):
         assert f"`{key}`" in section, key
-    for key, spec in config_module._PHYSICAL_SPECS.items():
+    for key, spec in config_plant._PHYSICAL_SPECS.items():
         assert f"`{key}`" in section, key
         assert CONFIG_INTERVALS[spec.key].unit in section, (key, spec.key)
