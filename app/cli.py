@@ -354,7 +354,7 @@ def _needs(*modules):
 
 def _identify(args):
     _needs("matplotlib")
-    from simulation import identify, rig_log
+    from simulation import identify, identify_results, rig_log
     cfg = config_module.load_config(args.config) if args.config else None
     counts = None
     if args.pendulum_counts or args.wheel_counts:
@@ -379,8 +379,8 @@ def _identify(args):
         print(f"iwp: {error}", file=sys.stderr)
         return EXIT_NOT_EXCITED
     kit = _study_kit(args, args.config or resources.resolve_config("paper"))  # the replay's simulator
-    written = identify.write_outputs(result, logs, args.out, name=args.name, date=args.date,
-                                     config=cfg, gravity=gravity, kit=kit)
+    written = identify_results.write_outputs(result, logs, args.out, name=args.name, date=args.date,
+                                             config=cfg, gravity=gravity, kit=kit)
     rel = result.relative_se()
     for i in range(5):
         print(f"theta{i + 1} = {result.theta[i]:.6g} +- {result.theta_se[i]:.2g} ({rel[i]:.2%})")

@@ -5,7 +5,7 @@ wrong (a fit without Coulomb terms on a rig with Coulomb friction) the estimate 
 standard errors and nothing in the fit itself says so. Two residual tests do:
 
 * Replay against the noise floor. The identified plant, replayed under the logged tau through the
-  log's encoders (identify.validate), can only be as close to the log as the measurement noise
+  log's encoders (identify_results.validate), can only be as close to the log as the measurement noise
   allows: the floor of the q1 NRMSE is the noise of the angle over the spread of q1, that of the
   wheel speed the same noise through the speed filter s F(s) over the spread of the speed. The
   noise is measured from the log itself (third differences: a smooth signal's vanish at 1 ms,
@@ -80,7 +80,7 @@ class ReplayFloor:
 
 
 def replay_floor(validation, log, speed_filter):
-    """The NRMSE floors of one replay (identify.Validation) and how far above them it is;
+    """The NRMSE floors of one replay (identify_results.Validation) and how far above them it is;
     speed_filter: the filter whose run(u, "first")[1] made the replay's wheel speeds."""
     sigma = noise_level(log.q, log.counts)
     floor_q1 = float(sigma[0] / np.std(validation.q1_measured)) if np.std(validation.q1_measured) > 0 else math.inf
@@ -119,7 +119,7 @@ class Adequacy:
 
 def check(result, logs, validations, speed_filters) -> Adequacy:
     """The verdict on an identification (identify.Identification) from its replays of the logs;
-    speed_filters: per log, the filter of its replay's wheel speeds (identify.check_adequacy)."""
+    speed_filters: per log, the filter of its replay's wheel speeds (identify_results.check_adequacy)."""
     floors = tuple(replay_floor(v, log, f) for v, log, f in zip(validations, logs, speed_filters))
     replay_fails = any(max(f.ratio_q1, f.ratio_wheel_speed) > REPLAY_FLOOR_RATIO for f in floors)
     return Adequacy(floors, result.long_correlation, replay_fails, result.long_correlation > MAX_LONG_CORRELATION)

@@ -20,7 +20,7 @@ sys.path.insert(0, str(REPO))
 from app import cli  # noqa: E402
 from codegen import config as config_module  # noqa: E402
 from reference import rig  # noqa: E402
-from simulation import adequacy, excite, identify, rig_log  # noqa: E402
+from simulation import adequacy, excite, identify, identify_results, rig_log  # noqa: E402
 
 CONFIG = REPO / "configs" / "heavy-wheel.toml"
 LEVELS = (("none", (0.0, 0.0)), ("small", (0.002, 0.1)), ("large", (0.01, 0.3)))
@@ -52,8 +52,8 @@ def main(argv=None):
                 log = rig_log.read_log(path, counts=COUNTS)
                 for coulomb in (True, False):
                     r = identify.identify([log], max_relative_error=math.inf, coulomb=coulomb)
-                    v = identify.validate(r, log)
-                    a = identify.check_adequacy(r, [log], [v])
+                    v = identify_results.validate(r, log)
+                    a = identify_results.check_adequacy(r, [log], [v])
                     err = [x / y - 1 for x, y in zip(r.theta, theta)]
                     cerr = [x / y - 1 if y else math.nan for x, y in zip(r.coulomb, c)] if coulomb else None
                     z = [abs(x - y) / s for x, y, s in zip(r.theta, theta, r.theta_se)]
@@ -62,7 +62,7 @@ def main(argv=None):
                     f = a.floors[0]
                     rows.append((level, c, noisy, coulomb, err, cerr, max(z), r.relative_se()[1], f, a))
                     if level == "large" and not noisy:
-                        identify.figure(v, out / f"large_{'coulomb' if coulomb else 'paper_class'}.png", f)
+                        identify_results.figure(v, out / f"large_{'coulomb' if coulomb else 'paper_class'}.png", f)
     head = ("| Coulomb (V) | noise | fit | theta1 | theta2 | theta3 | theta4 | theta5 | c1 | c2 | "
             "max \\|error\\|/SE | SE theta2 | replay / floor (q1, q2') | long correlation | adequate |")
     lines = [head, "|" + "---|" * 15]

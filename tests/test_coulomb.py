@@ -15,7 +15,7 @@ import pytest
 from app import cli
 from codegen import config as config_module
 from derive import friction
-from simulation import binding, excite, identify, open_loop, rig_log
+from simulation import binding, excite, identify, identify_results, open_loop, rig_log
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from reference import plant as reference_plant  # noqa: E402
@@ -165,7 +165,7 @@ def test_standard_errors_cover_the_real_error(logs, case):
 def test_adequacy_check_flags_the_paper_class_on_a_coulomb_rig(logs, case):
     log, with_coulomb = _fit(logs, *case)
     _, without = _fit(logs, *case, coulomb=False)
-    verdicts = [identify.check_adequacy(r, [log], [identify.validate(r, log)]) for r in (with_coulomb, without)]
+    verdicts = [identify_results.check_adequacy(r, [log], [identify_results.validate(r, log)]) for r in (with_coulomb, without)]
     assert verdicts[0].adequate, verdicts[0].summary()
     assert verdicts[1].adequate == (case[0] == "none"), verdicts[1].summary()
     if case[0] != "none":  # both tests fire, each on its own

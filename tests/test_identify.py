@@ -13,7 +13,7 @@ from app import cli
 from codegen import config as config_module
 from derive import identification, model
 from derive.symbols import ddq1, ddq2, phi, tau
-from simulation import binding, excite, identify, open_loop, rig_log
+from simulation import binding, excite, identify, identify_results, open_loop, rig_log
 
 CONFIGS = {"paper-fit": "configs/paper.toml", "heavy-wheel": "configs/heavy-wheel.toml"}
 PHASE = (0.37, 0.61)           # encoder count edges off the true zero, as on a rig
@@ -180,7 +180,7 @@ def test_iwp_generate_accepts_the_written_entry_as_a_plant_set(recorded, name, t
     """A config naming the written entry ([plant] set + plants_file) generates, on the new plant."""
     cfg, _, folder, log = recorded[name]
     result = identify.identify([rig_log.read_log(log, counts=COUNTS)])
-    (tmp_path / "plant.toml").write_text(identify.plant_entry(result, "rig", date="2026-01-01"))
+    (tmp_path / "plant.toml").write_text(identify_results.plant_entry(result, "rig", date="2026-01-01"))
     text = cfg.source.read_text()
     assert text.count(f'set = "{name}"') == 1
     (tmp_path / "rig.toml").write_text(text.replace(f'set = "{name}"', 'set = "rig"\nplants_file = "plant.toml"'))
@@ -263,7 +263,7 @@ def test_missing_samples_split_the_log_and_are_reported(recorded, tmp_path):
     assert "2 gap(s), 2 missing sample(s)" in summary and "1 row(s) with a missing value dropped" in summary
     result = identify.identify([parsed])
     assert all(_within(result.theta, cfg.plant.theta)), result.theta
-    validation = identify.validate(result, parsed)
+    validation = identify_results.validate(result, parsed)
     assert validation.nrmse_q1 < 0.02
 
 
