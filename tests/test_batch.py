@@ -30,7 +30,7 @@ def _assert_rows_equal(got, want, what):
         assert np.array_equal(got[k], want[k], equal_nan=got[k].dtype.kind == "f"), (what, k)
 
 
-@pytest.mark.parametrize("controller", ["pid", "model_based", "rac", "nnc"])
+@pytest.mark.parametrize("controller", binding.CONTROLLERS)
 def test_run_many_equals_runs_one_at_a_time(lib, options, controller):
     kps = [6.0, 8.0, 10.0, 12.0, 14.0]
     params = [lib.params(controller, kp=kp) for kp in kps]

@@ -89,7 +89,7 @@ BAD_READINGS = [(float("nan"), 0.0), (0.0, float("inf")), (FLT_MAX, 0.0), (-2e6,
 
 
 @pytest.mark.parametrize("precision", PRECISIONS)
-@pytest.mark.parametrize("name", ["pid", "model_based", "rac", "nnc"])
+@pytest.mark.parametrize("name", binding.CONTROLLERS)
 def test_every_fault_leaves_the_state_but_the_counter(libs, precision, name):
     """Faults of every kind in a running loop: the state's bytes equal those before the step,
     consecutive_faults + 1 for a measured step and unchanged for _step_full."""

@@ -6,6 +6,7 @@ import subprocess
 import pytest
 
 from codegen import emit
+from simulation import binding
 
 STRICT_C = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Wpedantic", "-Wconversion", "-Wdouble-promotion",
             "-Wfloat-conversion", "-Wmissing-prototypes", "-Wshadow", "-Werror"]
@@ -13,7 +14,7 @@ STRICT_CXX = ["-std=c++17", "-Wall", "-Wextra", "-Wpedantic", "-Werror"]
 # Every libm function in double; a float object must reference none of them.
 DOUBLE_MATH = {"sin", "cos", "tan", "tanh", "exp", "log", "sqrt", "fabs", "floor", "pow", "fmin", "fmax",
                "sincos", "atan2", "ceil", "round", "fmod", "sinh", "cosh", "asin", "acos", "atan"}
-CONTROLLERS = ("pid", "model_based", "rac", "nnc")
+CONTROLLERS = binding.CONTROLLERS  # the kit's (generated/manifest.json)
 RUNTIME_LAYOUTS = 2  # generated/sim/iwp_layout_{f32,f64}.c
 
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc is required (make setup installs it)")
