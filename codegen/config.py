@@ -20,6 +20,7 @@ loading a config imports no SymPy and runs no solver.
 """
 import dataclasses
 import hashlib
+from functools import lru_cache
 import tomllib
 from dataclasses import dataclass, field, fields, is_dataclass
 from pathlib import Path
@@ -179,6 +180,8 @@ def _phi_problem(phi) -> tuple[str, str] | None:
 _COULOMB_SPECS = (Spec("a non-negative Coulomb level (V, the units of tau)", "coulomb"),) * 2
 Coulomb = Vector(_COULOMB_SPECS, lambda i: ("pendulum", "wheel")[i], what="numbers [pendulum, wheel] (V)")
 NO_COULOMB = (0.0, 0.0)  # the paper's plant: viscous friction only
+IWP_MODEL = "iwp"        # [plant] model: the paper's inertia wheel pendulum unless a config names another
+IWP_CHANNELS = ("pendulum", "wheel")  # its encoder channels, in the order of derive/plants/iwp.py
 
 Theta = Vector(_THETA_SPECS, lambda i: f"theta{i + 1}", what="numbers (theta1..theta5)",
                whole=_theta_problem)
@@ -242,8 +245,8 @@ class Plant:
     """One plant: theta (14)-(18) and phi (Table 1), always both, consistent with each other."""
 
     name: str
-    theta: tuple[float, float, float, float, float]
-    phi: tuple[float, float, float, float, float]
+    theta: tuple[float, ...]  # the IWP's five of (14)-(18), or the plant model's NTHETA
+    phi: tuple[float, ...]    # Table 1's five (the IWP); () for another plant model
     gravity: float = DEFAULT_GRAVITY
     description: str = ""
     provenance: str = ""
@@ -252,6 +255,8 @@ class Plant:
     # Coulomb friction levels (V), pendulum then wheel: c tanh(q'/eps) of derive/friction.py, beyond
     # the paper (0: the paper's plant); the simulator's, not the controllers' (they model none)
     coulomb: tuple[float, float] = NO_COULOMB
+    # the plant model (derive/plants): "iwp", the paper's, or another plant package by name
+    model: str = IWP_MODEL
 
     @property
     def wheel_ratio(self) -> float:
@@ -359,12 +364,85 @@ class _PlantTable:
     gravity: Gravity = DEFAULT_GRAVITY
     plants_file: Optional[PlantsFile] = None
     coulomb: Optional[Coulomb] = None   # beyond the paper; for plant.set, in place of the set's own
+    model: Optional[String("the name of a plant model (derive/plants)", bool)] = None
 
 
 _PLANT_KINDS = ("set", "theta", "phi", "physical")
 
 
+def plant_declaration(model_name):
+    """The plant.spec.json of a plant model other than the IWP (derive/plants), plain JSON."""
+    from derive import plants  # json only: derive/plants/__init__ imports no plant and no SymPy
+    return plants.declaration(model_name)
+
+
+def plant_models():
+    from derive import plants
+    return (IWP_MODEL, *sorted(plants.DECLARATIONS))
+
+
+def channel_names(plant_model=IWP_MODEL):
+    """The encoder channels of a plant model, in order (the passive coordinate's first)."""
+    if plant_model == IWP_MODEL:
+        return IWP_CHANNELS
+    return tuple(c["name"] for c in plant_declaration(plant_model)["channels"])
+
+
+def _read_model_plant(data: dict, problems: Problems, meta_name) -> Plant | None:
+    """[plant] of a plant model other than the IWP: model, theta (its NTHETA grouped parameters, each
+    in the interval its plant.spec.json declares), gravity, coulomb."""
+    model_name = data["model"]
+    if not isinstance(model_name, str) or model_name not in plant_models():
+        problems.add("plant.model", f"one of the plant models {', '.join(plant_models())}",
+                     describe(model_name) + (did_you_mean(model_name, plant_models())
+                                             if isinstance(model_name, str) else ""))
+        return None
+    declared = plant_declaration(model_name)
+    channels = tuple(c["name"] for c in declared["channels"])
+    allowed = ("model", "theta", "gravity", "coulomb")
+    for key in data:
+        if key not in allowed:
+            problems.add(f"plant.{key}", f"one of {', '.join('plant.' + k for k in allowed)} for plant.model = "
+                         f"{model_name!r}", "an unknown key" + did_you_mean(key, allowed))
+    entries = declared["theta"]
+    raw = data.get("theta")
+    names = [e["symbol"]["name"] for e in entries]
+    if not isinstance(raw, list) or len(raw) != len(entries):
+        problems.add("plant.theta", f"a list of {len(entries)} numbers ({', '.join(names)}) of the "
+                     f"{declared['name']}", describe(raw) if raw is not None else "nothing (missing key)")
+        return None
+    theta = []
+    for name, entry, x in zip(names, entries, raw):
+        low, high = entry["interval"]
+        positive = entry["symbol"]["assumption"] == "positive"
+        ok = is_number(x) and low <= x <= high and (x > 0 if positive else x >= 0)
+        if not ok:
+            problems.add("plant.theta", f"{name} a {'positive' if positive else 'non-negative'} number in "
+                         f"[{fmt(low)}, {fmt(high)}] {entry['unit']} ({entry['why']})", f"{name} = {describe(x)}")
+        theta.append(float(x) if is_number(x) else float("nan"))
+    gravity = data.get("gravity", DEFAULT_GRAVITY)
+    problem = _GRAVITY.problem(gravity)
+    if problem is not None:
+        problems.add("plant.gravity", problem, describe(gravity))
+    coulomb = data.get("coulomb", list(NO_COULOMB))
+    try:
+        coulomb = vector_check(_COULOMB_SPECS, lambda i: channels[i], "a list of 2 numbers [" + ", ".join(channels)
+                               + "] (V)")(coulomb)
+    except PydanticCustomError as err:
+        problems.add("plant.coulomb", err.context["expected"], err.context.get("found") or describe(coulomb))
+        return None
+    if problems.items:
+        return None
+    name = meta_name if isinstance(meta_name, str) else model_name
+    return Plant(name, tuple(theta), (), float(gravity), declared["name"],
+                 f"{declared['name']} (derive/plants/{model_name}), theta given in {problems.source}",
+                 coulomb=tuple(float(c) for c in coulomb), model=model_name)
+
+
 def _read_plant(data: dict, problems: Problems, meta_name, base_dir: Path) -> Plant | None:
+    if data.get("model", IWP_MODEL) != IWP_MODEL:
+        return _read_model_plant(data, problems, meta_name)
+    data = {k: v for k, v in data.items() if k != "model"}
     given = [k for k in _PLANT_KINDS if k in data]
     if len(given) != 1:
         problems.add("plant", "exactly one of plant.set, plant.theta, plant.phi, [plant.physical]",
@@ -540,6 +618,31 @@ class Measurement:
     reprime_after_faults: ReprimeAfterFaults = 3
 
 
+def measurement_section(channels=IWP_CHANNELS):
+    """The [measurement] section's model for a plant's encoder channels: the IWP's Measurement, or
+    the same fields with each channel's keys named after it (<channel>_counts_per_rev,
+    max_<channel>_speed; <first channel>_zero_count for the passive coordinate's counter)."""
+    channels = tuple(channels)
+    if channels == IWP_CHANNELS:
+        return Measurement
+    return _measurement_section(channels)
+
+
+@lru_cache(maxsize=None)
+def _measurement_section(channels):
+    speeds = (MaxPendulumSpeed, *([MaxWheelSpeed] * (len(channels) - 1)))  # their intervals: passive, actuated
+    fields_ = [("ideal", Flag),
+               *((f"{c}_counts_per_rev", Counts) for c in channels),
+               ("velocity_cutoff_hz", Cutoff),
+               *((f"max_{c}_speed", speed) for c, speed in zip(channels, speeds)),
+               (f"{channels[0]}_zero_count", ZeroCount, dataclasses.field(default=0)),
+               ("counter_bits", CounterBits, dataclasses.field(default=32)),
+               ("reprime_after_faults", ReprimeAfterFaults, dataclasses.field(default=3))]
+    cls = dataclasses.make_dataclass("Measurement_" + "_".join(channels), fields_, frozen=True)
+    cls.__doc__ = f"[measurement] for the encoder channels {', '.join(channels)}."
+    return model(frozen=True, config=SECTION)(cls)
+
+
 MATH_LIBRARIES = ("portable", "libm")
 MathLibrary = String('"portable" (the generated C99 sin, cos, tanh, exp: the same bits on every IEEE-754 '
                      'target) or "libm" (the C library\'s)', lambda s: s in MATH_LIBRARIES)
@@ -571,6 +674,11 @@ class Config:
     SECTIONS = ("meta", "plant", "trajectory", "initial", "timing", "gains", "model_based",
                 "rac", "nnc", "actuator", "measurement", "codegen")
     OPTIONAL_SECTIONS = ("codegen",)  # a missing one takes its defaults
+
+    @property
+    def channels(self) -> tuple[str, ...]:
+        """The plant's encoder channels in order (the IWP's pendulum and wheel)."""
+        return channel_names(self.plant.model)
 
     def to_dict(self, *, include_source: bool = True) -> dict:
         """Plain dict (lists, floats, strings): every section, the plant with theta AND phi,
@@ -701,6 +809,12 @@ def _read_sections(data: dict, problems: Problems, base_dir: Path) -> dict:
             problems.add(name, f"one of the sections {', '.join(Config.SECTIONS)}",
                          "an unknown section" + did_you_mean(name, Config.SECTIONS))
     out = {}
+    plant_table = data.get("plant") if isinstance(data.get("plant"), dict) else {}
+    plant_model = plant_table.get("model", IWP_MODEL)
+    try:
+        models = {**_SECTION_MODELS, "measurement": measurement_section(channel_names(plant_model))}
+    except KeyError:  # an unknown plant.model: _read_plant names it; the IWP's keys meanwhile
+        models = _SECTION_MODELS
     for name in Config.SECTIONS:
         if name not in data and name in Config.OPTIONAL_SECTIONS:
             out[name] = _SECTION_MODELS[name]()
@@ -711,7 +825,7 @@ def _read_sections(data: dict, problems: Problems, base_dir: Path) -> dict:
             problems.add(name, f"the section [{name}] (a table)", describe(data[name]))
             out[name] = None
         elif name != "plant":
-            out[name] = validate(_SECTION_MODELS[name], data[name], name, problems)
+            out[name] = validate(models[name], data[name], name, problems)
     if isinstance(data.get("plant"), dict):
         meta = out.get("meta")
         out["plant"] = _read_plant(data["plant"], problems, meta.name if meta else None, base_dir)

@@ -22,11 +22,20 @@ from .spec_schema import PARAMS_ARGUMENT as PARAMS  # the kernel input that is t
 STATE = (q1, dq1, dq2, qd, dqd, ddqd)
 
 # Dimensions every controller shares (each rendered as a <PREFIX>_<NAME> macro).
-COMMON_DIMENSIONS = (
-    ("NUM_STATE", len(STATE), "x = [q1, q1', q2', qd, qd', qd'']"),
-    ("NUM_REF", 3, "ref = [qd, qd', qd''] of (69)"),
-    ("NUM_ENCODERS", 2, "encoder angles q1 (pendulum), q2 (wheel)"),
-)
+IWP_CHANNELS = ("pendulum", "wheel")  # codegen/config.py's IWP_CHANNELS (this module imports no config)
+
+
+def common_dimensions(channels=IWP_CHANNELS):
+    """The dimensions every controller of a plant with these encoder channels shares."""
+    return (
+        ("NUM_STATE", len(STATE), "x = [q1, q1', q2', qd, qd', qd'']"),
+        ("NUM_REF", 3, "ref = [qd, qd', qd''] of (69)"),
+        ("NUM_ENCODERS", len(channels),
+         "encoder angles " + ", ".join(f"q{i + 1} ({c})" for i, c in enumerate(channels))),
+    )
+
+
+COMMON_DIMENSIONS = common_dimensions()
 
 # The dimension macro of each array argument of a kernel (a size-1 argument is a scalar).
 ARG_DIMENSIONS = {"x": "NUM_STATE", "ref": "NUM_REF", "a": "NUM_ADAPTIVE", "rate": "NUM_ADAPTIVE",
@@ -167,13 +176,20 @@ class Controller:
     locals: tuple = ()                  # (name, dimension) arrays the plan passes between calls
     code_keys: tuple = ()               # (config key, value, "layout" or "kernels"): config values the code depends on
     notes: tuple = field(default_factory=tuple)
+    channels: tuple = IWP_CHANNELS      # the plant's encoder channels, in order (the measurement chain's loop)
+    plant: str = "iwp"                  # the plant model (derive/plants) the law was derived for
+    c_prefix: str = "iwp_"              # its C prefix (the PlantModel's): every symbol, file and macro
 
     @property
     def n_adaptive(self):
         return self.dimension("NUM_ADAPTIVE")
 
+    @property
+    def common_dimensions(self):
+        return common_dimensions(self.channels)
+
     def dimension(self, name):
-        return dict((n, v) for n, v, _ in (*COMMON_DIMENSIONS, *self.dimensions)).get(name, 0)
+        return dict((n, v) for n, v, _ in (*self.common_dimensions, *self.dimensions)).get(name, 0)
 
     def param(self, name):
         return next(p for p in self.params if p.name == name)
@@ -193,8 +209,9 @@ def _measured(expr):
     return sp.sympify(expr).subs({y: output_dynamics.eq19_output(), dy: dqd - dq1})
 
 
-def _scalar(name, doc, unit, value, symbol=None, interval=POSITIVE):
-    return Param(name, doc, unit, (value,), symbols=(symbol,) if symbol is not None else (), interval=interval)
+def _scalar(name, doc, unit, value, symbol=None, interval=POSITIVE, config_key=None):
+    return Param(name, doc, unit, (value,), symbols=(symbol,) if symbol is not None else (), interval=interval,
+                 config_key=config_key if name not in param_sources.PARAMETER_SOURCES else None)
 
 
 # --- Parameters shared by every controller -------------------------------------------------
@@ -205,6 +222,8 @@ lowpass_a = sp.Symbol("gain", real=True)
 
 def common_params(cfg):
     traj, meas = cfg.trajectory, cfg.measurement
+    channels = getattr(cfg, "channels", IWP_CHANNELS)
+    first = channels[0]
     return (
         _scalar("period", "sampling period T; the adaptation is forward Euler at T", "s", cfg.timing.period,
                 measurement.period),
@@ -215,18 +234,16 @@ def common_params(cfg):
         _scalar("ref_offset", "b of (69)", "rad", traj.offset, reference.offset, ANY),
         _scalar("velocity_cutoff_hz", "cutoff of the first-order velocity low-pass, below 1/(2T)", "Hz",
                 meas.velocity_cutoff_hz, measurement.cutoff_hz),
-        _scalar("max_pendulum_speed", "a pendulum encoder step above this speed x T is a fault", "rad/s",
-                meas.max_pendulum_speed),
-        _scalar("max_wheel_speed", "a wheel encoder step above this speed x T is a fault", "rad/s",
-                meas.max_wheel_speed),
+        *(_scalar(f"max_{c}_speed", f"a {c} encoder step above this speed x T is a fault", "rad/s",
+                  getattr(meas, f"max_{c}_speed"), config_key=f"measurement.max_{c}_speed") for c in channels),
         _scalar("max_angle", "an encoder reading beyond +-max_angle is refused (FAULT_ANGLE_RANGE)", "rad",
                 MAX_ANGLE),
-        _counts("pendulum_counts_per_rev", "pendulum encoder counts per revolution (_step_counts)", "counts",
-                meas.pendulum_counts_per_rev),
-        _counts("wheel_counts_per_rev", "wheel encoder counts per revolution (_step_counts)", "counts",
-                meas.wheel_counts_per_rev),
-        _counts("pendulum_zero_count", "the pendulum counter's reading at q1 = 0, upright (_step_counts)",
-                "counts", meas.pendulum_zero_count, "int32_t"),
+        *(_counts(f"{c}_counts_per_rev", f"{c} encoder counts per revolution (_step_counts)", "counts",
+                  getattr(meas, f"{c}_counts_per_rev"), config_key=f"measurement.{c}_counts_per_rev")
+          for c in channels),
+        _counts(f"{first}_zero_count", f"the {first} counter's reading at q1 = 0, "
+                f"{'upright' if first == 'pendulum' and channels == IWP_CHANNELS else 'hanging'} (_step_counts)",
+                "counts", getattr(meas, f"{first}_zero_count"), "int32_t", config_key=f"measurement.{first}_zero_count"),
         _counts("counter_bits", "width of both hardware counters: they wrap at 2^counter_bits (_step_counts)",
                 "bits", meas.counter_bits),
         _counts("reprime_after_faults", "K: after K consecutive faulted steps the next reading that can be valid "
@@ -235,8 +252,9 @@ def common_params(cfg):
     )
 
 
-def _counts(name, doc, unit, value, ctype="uint32_t"):
-    return Param(name, doc, unit, (int(value),), interval=ANY, ctype=ctype)
+def _counts(name, doc, unit, value, ctype="uint32_t", config_key=None):
+    return Param(name, doc, unit, (int(value),), interval=ANY, ctype=ctype,
+                 config_key=config_key if name not in param_sources.PARAMETER_SOURCES else None)
 
 
 def common_kernels():
@@ -518,5 +536,111 @@ BUILDERS = (pid, model_based, rac, nnc)
 CONTROLLER_NAMES = tuple(build.__name__ for build in BUILDERS)  # the one list of controllers
 
 
+# --- Another plant model (derive/plants): the laws whose derivation carries over ---------------
+
+def _plant_model(cfg):
+    from derive import plants  # SymPy: only generating for another plant model imports its derivation
+    return plants.load(cfg.plant.model)
+
+
+def _measured_for(plant, expr):
+    """y, y' through the state for the plant's output y = h(q1, qd) (affine, io_linearisation)."""
+    out = plant.output.expression
+    qd_, dqd_, _ = plant.output.reference_symbols
+    passive = plant.coordinates[0]
+    rate = out.diff(passive.q) * passive.dq + out.diff(qd_) * dqd_
+    return sp.sympify(expr).subs({y: out, dy: rate})
+
+
+def _with_plant(controller, cfg):
+    """A controller generated for another plant model: its channels and plant named."""
+    import dataclasses
+    return dataclasses.replace(controller, channels=tuple(cfg.channels), plant=cfg.plant.model,
+                               c_prefix=_c_prefix(cfg))
+
+
+def _c_prefix(cfg):
+    from derive import plants
+    return plants.declaration(cfg.plant.model)["c_prefix"]
+
+
+def plant_pid(cfg):
+    """(67) for another plant model: the law is model-free (its x, y, y' are the plant's, as the IWP's)."""
+    return _with_plant(pid(cfg), cfg)
+
+
+def output_inertia_value(plant, theta_values):
+    """theta_y = 1/b at the passive coordinate's zero (hanging or upright as the plant defines it): the
+    constant of (24) for a plant whose decoupling term b(q) is not constant (derive/io_linearisation)."""
+    from derive import io_linearisation
+    b = io_linearisation.decoupling_term(plant)
+    at = {plant.coordinates[0].q: 0, **{p.symbol: v for p, v in zip(plant.theta, theta_values)}}
+    return float(1 / b.subs(at))
+
+
+def plant_model_based(cfg):
+    """(22) for another plant model, by derive/io_linearisation's generic code: u = (v/theta_y - a)/b with
+    y'' = a(x) + b(q) u, so that theta_y y'' = -kp y - kd y' - delta sgn(.) exactly (the IWP's (24))."""
+    from derive import io_linearisation
+    plant = _plant_model(cfg)
+    arg = cfg.model_based.sign_argument
+    if cfg.model_based.friction_compensation:
+        raise ValueError(f"model_based.friction_compensation: not derived for the {plant.name} "
+                         "(the compensation is the IWP's, derive/control_laws.py)")
+    theta_y = io_linearisation.output_gain_symbol()
+    symbols = tuple(p.symbol for p in plant.theta)
+    law = _measured_for(plant, io_linearisation.model_based_law(plant, theta_y, arg, expand=False))
+    extra = sorted(law.free_symbols - set(STATE) - {kp, kd, alpha, delta, theta_y, *symbols, g}, key=str)
+    if extra:
+        raise ValueError(f"(22) for the {plant.name} depends on {extra}, beyond x = {list(STATE)} and the params")
+    n = len(symbols)
+    th = tuple(float(v) for v in cfg.plant.theta)
+    params = (*common_params(cfg), *_pd_params(cfg),
+              Param("theta", f"theta1..theta{n} of the {plant.name} (derive/plants/{cfg.plant.model})",
+                    "grouped", th, ("NUM_THETA",), symbols=symbols, interval=NONNEGATIVE, config_key="plant.theta"),
+              Param("theta_y", "theta_y of (24): the output's inertia 1/b at q1 = 0, the constant the "
+                    "linearised output y'' = v / theta_y has (from theta)", "V s^2/rad",
+                    (output_inertia_value(plant, th),), symbols=(theta_y,)))
+    singular = sorted(float(a) for a in io_linearisation.singular_angles(plant))
+    step = step_kernel(
+        "control_eq22", "tau of (22) with y, y', s",
+        Kernel("control_eq22", "(22)",
+               f"tau = (v / theta_y - a(x)) / b(q), v = -kp y - kd y' - delta sgn({arg}), "
+               f"y'' = a(x) + b(q) tau of the {plant.name}",
+               (("x", STATE), (PARAMS, (kp, kd, alpha, delta, *symbols, theta_y, g))),
+               (("tau", (law,)),)))
+    return Controller(
+        "model_based", "model-based input-output linearising controller", "(22)", params,
+        kernels=(*shared_kernels(), step),
+        law=(call(step),),
+        dimensions=(("NUM_ADAPTIVE", 0, "no adaptive state"), ("NUM_THETA", n, f"theta1..theta{n}")),
+        code_keys=(("model_based.sign_argument", arg, "kernels"),),
+        notes=(f"The argument of sgn() in (22) is {arg!r} (configs: model_based.sign_argument).",
+               f"(22) for the {plant.name} divides by b(q), which vanishes at q1 in "
+               f"{[round(a, 6) for a in singular]} rad: near there the law's voltage grows without bound "
+               "and is clamped to +-saturation (a non-finite value at the singularity itself is "
+               "FAULT_NONFINITE_OUTPUT, 0 V)."),
+        channels=tuple(cfg.channels), plant=cfg.plant.model, c_prefix=_c_prefix(cfg))
+
+
+# Per plant model, the controllers whose derivation carries over (docs/furuta.md says which step of
+# the RAC's and the NNC's does not for the Furuta pendulum: the Lyapunov step on a state-dependent 1/b).
+PLANT_BUILDERS = {"iwp": BUILDERS}
+GENERIC_BUILDERS = (plant_pid, plant_model_based)
+
+
+def builders(plant_model):
+    return PLANT_BUILDERS.get(plant_model, GENERIC_BUILDERS)
+
+
+def controller_names(plant_model="iwp"):
+    """The controllers generated for a plant model, in order."""
+    return tuple(_name(build) for build in builders(plant_model))
+
+
+def _name(build):
+    return build.__name__.removeprefix("plant_")
+
+
 def all_controllers(cfg):
-    return tuple(build(cfg) for build in BUILDERS)
+    return tuple(build(cfg) for build in builders(getattr(cfg.plant, "model", "iwp")))

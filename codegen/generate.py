@@ -29,6 +29,7 @@ from codegen import config as config_module
 
 from . import atomic_output, backend as backends, controllers, emit, kit, portable_math, spec as spec_module, traceability
 from . import plant, render, resources, spec_schema, sympy_to_casadi
+from . import controllers as controllers_module  # generate()'s argument shadows the module's name
 
 MARKER = "manifest.json"  # every generated folder has it; write_tree replaces no folder without it
 RUNTIME_FOLDER = render.RUNTIME_FOLDER
@@ -46,7 +47,7 @@ def controller_spec(cfg, controller, precision, violated=()):
     backend.CBackend), with everything its C is rendered from (codegen/render.py). violated: the
     stability conditions it breaks (generated with --allow-unstable), stated in the banners."""
     backend = backends.of(precision)
-    p = spec_schema.symbol_prefix(controller.name, backend.name)
+    p = spec_schema.symbol_prefix(controller.name, backend.name, controller.c_prefix)
     if cfg.codegen.math == "portable":
         backend = backend.portable(p)
     arg_dims = {arg: f"{p.upper()}_{dim}" for arg, dim in controllers.ARG_DIMENSIONS.items()}
@@ -77,7 +78,8 @@ def controller_spec(cfg, controller, precision, violated=()):
 def controller_files(cfg, controller, precision, violated=()):
     """The spec (JSON), header and source of one controller in one precision (controller_spec)."""
     spec = controller_spec(cfg, controller, precision, violated)
-    return [(spec_path(controller.name, spec.precision), spec.to_json()), *render.controller_files(spec)]
+    return [(spec_path(controller.name, spec.precision, controller.c_prefix), spec.to_json()),
+            *render.controller_files(spec)]
 
 
 def storage_reuse(controller):
@@ -136,9 +138,44 @@ def _silent(message):
     pass
 
 
+def _plant_model(cfg):
+    return getattr(cfg.plant, "model", "iwp")
+
+
+def model_outputs(cfg, names, progress=_silent):
+    """outputs() for a plant model other than the IWP (derive/plants/<model>): its plant.spec.json
+    and stability gate, the controllers whose derivation carries over, the plant's simulation C
+    (codegen/plant_kernels.py) and the kit. No derivation report (the IWP paper's) and no shared
+    simulation libraries (c_runtime's simulator is the IWP's): the kit's build makes the firmware
+    libraries and the closed-loop examples."""
+    from derive import plants
+    from . import plant_kernels  # the plant side's kernels of any PlantModel
+    progress(f"building the controllers of the {cfg.plant.description} from derive/plants/{_plant_model(cfg)}")
+    built = [c for c in controllers.all_controllers(cfg) if c.name in names]
+    files = [("plant.spec.json", plants.DECLARATIONS[_plant_model(cfg)].read_text()),
+             ("stability.md", stability.table_markdown(cfg))]
+    violations = stability.violations_by_controller(cfg, names)
+    c_files, specs = [], []
+    for controller in built:
+        progress(f"emitting C for {controller.name} {controller.equations}: "
+                 f"{len(controller.kernels)} kernels through CasADi, f32 and f64")
+        for backend in backends.BACKENDS:
+            more = controller_files(cfg, controller, backend, violations[controller.name])
+            specs.append(spec_schema.loads(more[0][1], more[0][0]))
+            c_files += more
+    progress("emitting C for the plant and the encoder model (simulation only)")
+    config = spec_schema.ConfigRef(stability.display_path(cfg.source), cfg.content_hash,
+                                    resources.regenerate_command(cfg.source))
+    c_files += plant_kernels.plant_files_for(plants.load(_plant_model(cfg)), config)
+    progress("writing the kit: examples, Makefile, CMakeLists.txt, README.md, manifest.json")
+    return files + c_files + kit.files(cfg, specs, c_files, violations, simulator=False)
+
+
 def outputs(cfg, names=controllers.CONTROLLER_NAMES, progress=_silent):
     """The (relative path, text) pairs written to the output folder, in a fixed order.
     progress(message) is told each step (the derivation takes ~20 s with a cold cache)."""
+    if _plant_model(cfg) != "iwp":
+        return model_outputs(cfg, names, progress)
     built = {}  # the controllers and the plant kernels, built once (slow) for the report and the C
 
     def build():
@@ -178,8 +215,7 @@ class Written(NamedTuple):
 CONTROLLER_ORDER = controllers.CONTROLLER_NAMES
 
 
-def generate(config_path, out_dir, *, allow_unstable=False, controllers=controllers.CONTROLLER_NAMES,
-             progress=_silent):
+def generate(config_path, out_dir, *, allow_unstable=False, controllers=None, progress=_silent):
     """Load and validate the config, apply the stability gate to `controllers`, write the output.
 
     Returns a Written(path, changed) per output file. Raises ConfigError for a bad config,
@@ -188,8 +224,10 @@ def generate(config_path, out_dir, *, allow_unstable=False, controllers=controll
     when out_dir cannot be written (codegen/atomic_output.py)."""
     atomic_output.check_target(out_dir, MARKER)  # before the long work: a bad --out fails at once
     cfg = config_module.load_config(config_path)
+    order = controllers_module.controller_names(_plant_model(cfg))  # the plant model's (the IWP's four)
+    controllers = order if controllers is None else controllers
     stability.require_stable(cfg, allow_unstable=allow_unstable, controllers=tuple(controllers))
-    names = tuple(n for n in CONTROLLER_ORDER if n in controllers)
+    names = tuple(n for n in order if n in controllers)
     # the whole folder or nothing (a full disk or an interrupt leaves the old one); a subset drops
     # the other controllers' files of an earlier run with it
     return [Written(path, state != "unchanged", state == "removed")

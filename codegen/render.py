@@ -12,8 +12,8 @@ from . import backend as backends, emit, portable_math, sim_abi, spec_schema
 RUNTIME_FOLDER = "sim"  # c_runtime's generated half lives beside its copy, in the kit's sim/
 
 
-def spec_path(name, precision):
-    return f"{name}/{spec_schema.symbol_prefix(name, precision)}.spec.json"
+def spec_path(name, precision, c_prefix=spec_schema.IWP_C_PREFIX):
+    return f"{name}/{spec_schema.symbol_prefix(name, precision, c_prefix)}.spec.json"
 
 
 def banner_context(title, precision_text, config, extra=()):

@@ -47,7 +47,11 @@ PROJECTED_BIT = ("STATUS_PROJECTED", 128, "an adaptive estimate left its project
 
 # The measurement parameters whose change by _set_params re-primes _step_counts (the counts
 # change meaning: count_position is in the old resolution, from the old zero, modulo the old width).
-COUNT_MEANING = ("pendulum_counts_per_rev", "wheel_counts_per_rev", "pendulum_zero_count", "counter_bits")
+def count_meaning(channels=controllers_module.IWP_CHANNELS):
+    return (*(f"{c}_counts_per_rev" for c in channels), f"{channels[0]}_zero_count", "counter_bits")
+
+
+COUNT_MEANING = count_meaning()
 
 # The fault contract, stated once; rendered into every header and README's section.
 FAULT_CONTRACT = {
@@ -74,7 +78,7 @@ FAULT_CONTRACT = {
                "than tick_span periods after the last committed one (a pause the counters cannot resolve: "
                "a breakpoint, a flash erase, a tick counter that went back), where the angles continue by "
                "the counters' shortest differences; and at the first _step_counts reading after a "
-               "_set_params that changed " + ", ".join(COUNT_MEANING) + ", where the angles are read "
+               "_set_params that changed {count_meaning}, where the angles are read "
                "from the counters as at the first reading.",
     "recovery": [
         {"bit": "FAULT_NONFINITE_INPUT", "next": "that reading only: the next good reading is accepted, "
@@ -112,6 +116,17 @@ FAULT_CONTRACT = {
 }
 
 
+_REPRIME_TEXT = FAULT_CONTRACT["reprime"]
+FAULT_CONTRACT["reprime"] = _REPRIME_TEXT.format(count_meaning=", ".join(COUNT_MEANING))  # the IWP's
+
+
+def fault_contract(channels, moves):
+    """FAULT_CONTRACT for a plant's encoder channels, with the state fields a _set_params moves."""
+    meaning = count_meaning(channels)
+    return {**FAULT_CONTRACT, "reprime": _REPRIME_TEXT.format(count_meaning=", ".join(meaning)),
+            "set_params_moves": moves, "count_meaning": list(meaning)}
+
+
 def _interval(p):
     """The valid interval of a field: codegen/param_ranges' (physics, with its reason), else the
     Param's own (an extension's field param_ranges does not name)."""
@@ -137,7 +152,7 @@ def constraints(c, backend):
                     "dims": list(fields[over].dims) if over else [],
                     "c": param_ranges.to_c(k.expr, PARAMS_ARGUMENT, backend.literal, math=backend.math, real=backend.real,
                                            integers=integers,
-                                           half_counter=f"iwp_{c.name}_{backend.name}_half_counter")})
+                                           half_counter=f"{c.c_prefix}{c.name}_{backend.name}_half_counter")})
     return out
 
 
@@ -166,6 +181,7 @@ def set_params_moves(state):
 
 def state_layout(c, compensated):
     na = c.n_adaptive
+    first = c.channels[0]  # the passive coordinate's encoder: its angle is reduced to the window about b
     fields = [_state_field("params", "params", "the parameters _init validated; every step uses these",
                            from_params=True),
               _state_field("lowpass_gain", "real", "a of the velocity low-pass, from params", from_params=True),
@@ -183,9 +199,9 @@ def state_layout(c, compensated):
                             ("NUM_ENCODERS",), 2),
                _state_field("count_position", "uint32_t", "committed angles in counts within one revolution, "
                             "[0, counts per revolution)", ("NUM_ENCODERS",), 2),
-               _state_field("pendulum_window_low", "int32_t", "the lowest pendulum count of the window [b - pi, "
+               _state_field(f"{first}_window_low", "int32_t", f"the lowest {first} count of the window [b - pi, "
                             "b + pi) q1 is reduced to, from params", from_params=True),
-               _state_field("pendulum_window_shift", "uint32_t", "(-pendulum_window_low) modulo the pendulum's "
+               _state_field(f"{first}_window_shift", "uint32_t", f"(-{first}_window_low) modulo the {first}'s "
                             "counts per revolution: q1's count is ((position + shift) mod counts) + low, from params",
                             from_params=True),
                _state_field("counter_mask", "uint32_t", "2^counter_bits - 1: the counters' modular differences, "
@@ -200,7 +216,7 @@ def state_layout(c, compensated):
                             "cycle of (69), so it wraps exactly)"),
                _state_field("tick_prev", "uint32_t", "the last committed tick (_step_counts)"),
                _state_field("counts_primed", "uint8_t", "0 before _step_counts committed a reading, 1 after; 2, "
-                            "from params, when a _set_params changed " + ", ".join(COUNT_MEANING) + " (the next "
+                            "from params, when a _set_params changed " + ", ".join(count_meaning(c.channels)) + " (the next "
                             "reading re-primes from the counters)", from_params=True),
                _state_field("initialised", "uint8_t", "1 after a successful _init"),
                _state_field("primed", "uint8_t", "1 once a reading has been committed")]
@@ -294,7 +310,7 @@ def build(cfg, c, backend, config_path, math, kernel_sources, storage_reuse=None
     backend's precision; math: which elementary functions the C calls (spec_schema.Math's keys);
     kernel_sources: each kernel's printed C function, in c.kernels' order; storage_reuse,
     vector_maps, banner_notes: what the templates read besides (spec_schema.Spec)."""
-    prefix = spec_schema.symbol_prefix(c.name, backend.name)
+    prefix = spec_schema.symbol_prefix(c.name, backend.name, c.c_prefix)
     compensated = backend.real == "float" and c.n_adaptive > 0
     adaptive = None
     projected = c.adaptive is not None and c.adaptive.projection is not None
@@ -306,7 +322,7 @@ def build(cfg, c, backend, config_path, math, kernel_sources, storage_reuse=None
                     "compensated": compensated,
                     "compensation_note": a.compensation_note if compensated else "",
                     "hold_param": a.hold_param, "projection": _projection(a.projection)}
-    dims = [{"name": n, "value": v, "doc": d} for n, v, d in (*controllers_module.COMMON_DIMENSIONS, *c.dimensions)]
+    dims = [{"name": n, "value": v, "doc": d} for n, v, d in (*c.common_dimensions, *c.dimensions)]
     state = state_layout(c, compensated)
     return spec_schema.from_dict({
         "spec_version": SPEC_VERSION,
@@ -333,8 +349,7 @@ def build(cfg, c, backend, config_path, math, kernel_sources, storage_reuse=None
         "portable_math": list(c.portable_functions(backend.real)),
         "step_plan": {"calls": [_call(x) for x in c.law],
                       "locals": [{"name": n, "dim": d} for n, d in c.locals]},
-        "fault_contract": {**FAULT_CONTRACT, "set_params_moves": set_params_moves(state),
-                           "count_meaning": list(COUNT_MEANING)},
+        "fault_contract": fault_contract(c.channels, set_params_moves(state)),
         "math": math,
         "reference_nco": nco(c, backend),
         "notes": list(c.notes),

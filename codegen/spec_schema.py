@@ -22,9 +22,13 @@ SUPPORTED_VERSIONS = (SPEC_VERSION,)
 PARAMS_ARGUMENT = "p"  # the kernel input that is the parameter struct (a Kernel's inputs name it)
 
 
-def symbol_prefix(controller, precision):
-    """The prefix of every C symbol, file and macro (upper case) of one controller build."""
-    return f"iwp_{controller}_{precision}"
+IWP_C_PREFIX = "iwp_"  # the paper's plant's; another plant's is its PlantModel's c_prefix
+
+
+def symbol_prefix(controller, precision, c_prefix=IWP_C_PREFIX):
+    """The prefix of every C symbol, file and macro (upper case) of one controller build: the
+    plant's C prefix, the controller, the precision."""
+    return f"{c_prefix}{controller}_{precision}"
 
 
 class SpecError(ValueError):
@@ -311,6 +315,12 @@ class Spec(_Record):
     storage_reuse: dict[str, Reuse]   # output array -> the input whose storage it takes
     vector_maps: tuple[str, ...]      # the step plan's maps run as vector loops
     banner_notes: tuple[str, ...]     # lines of the C files' banners (violated conditions, discretisation)
+
+    @property
+    def channels(self):
+        """The plant's encoder channels in order (the passive coordinate's first), read off the
+        <channel>_counts_per_rev parameters: what the measurement chain's template loops over."""
+        return tuple(p.name.removesuffix("_counts_per_rev") for p in self.params if p.name.endswith("_counts_per_rev"))
 
     def dimension_values(self):
         return {d.name: d.value for d in self.dimensions}

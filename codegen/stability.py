@@ -84,8 +84,60 @@ def _bound_functions():
     }
 
 
+IWP_MODEL = "iwp"
+
+
+def _model(config):
+    return getattr(config.plant, "model", IWP_MODEL)
+
+
+@lru_cache(maxsize=None)
+def _plant_gate(model_name):
+    """The stability entries of another plant model (derive/plants: its plant.spec.json's gate)."""
+    from derive import plants
+    return plants.load(model_name).stability
+
+
+def gate(config):
+    """{controller: (status, note)}: "derived" for the IWP's paper arguments; another plant model's
+    entries say "derived", "partly derived" or "none derived" (derive/plants/<plant>/stability.py)."""
+    if _model(config) == IWP_MODEL:
+        return {n: ("none derived" if n not in CONTROLLERS_WITH_LYAPUNOV else "derived",
+                    "the paper gives no stability argument for (67)" if n not in CONTROLLERS_WITH_LYAPUNOV
+                    else "the paper's Lyapunov argument") for n in CONTROLLER_NAMES}
+    return {e.controller: (e.status, e.note) for e in _plant_gate(_model(config))}
+
+
+def _plant_conditions(config):
+    """The derived conditions of another plant model, evaluated at the config's gains and theta (theta_y
+    from theta, codegen/controllers.output_inertia_value): value < bound for each `lhs < rhs`."""
+    from derive import io_linearisation, plants
+    from .controllers import output_inertia_value
+    plant = plants.load(_model(config))
+    theta_y = output_inertia_value(plant, config.plant.theta)
+    gains = config.gains
+    values = {io_linearisation.output_gain_symbol(): theta_y,
+              **{p.symbol: v for p, v in zip(plant.theta, config.plant.theta)}}
+    by_name = {"alpha": gains.alpha, "k_p": gains.kp, "k_d": gains.kd, "k_i": gains.ki, "delta": gains.delta}
+    inputs = f"kp = {gains.kp:g}, kd = {gains.kd:g}, theta_y = {theta_y:g}"
+    rows = []
+    for entry in plant.stability:
+        for c in entry.conditions:
+            rel = c.expression
+            subs = {**values, **{s: by_name[s.name] for s in rel.free_symbols if s.name in by_name}}
+            lhs, rhs = float(rel.lhs.subs(subs)), float(rel.rhs.subs(subs))
+            sense = "<" if isinstance(rel, (sp.StrictLessThan, sp.LessThan)) else ">"
+            rows.append(Condition(c.source.split(" ")[0], (entry.controller,),
+                                  f"{sp.sstr(rel.lhs)} {sense} {sp.sstr(rel.rhs)} ({c.source})",
+                                  sp.sstr(rel.lhs), lhs, rhs, inputs, sense=sense))
+    return rows
+
+
 def conditions(config):
-    """Every condition of sections 3-5 for `config`, in the order of the paper."""
+    """Every condition of sections 3-5 for `config`, in the order of the paper (another plant model:
+    the conditions its stability entries derive)."""
+    if _model(config) != IWP_MODEL:
+        return _plant_conditions(config)
     f = _bound_functions()
     gains, nnc = config.gains, config.nnc
     theta1 = config.plant.theta[0]
@@ -165,9 +217,12 @@ def unstable_lines(config, controllers=CONTROLLER_NAMES):
 def require_stable(config, allow_unstable=False, controllers=CONTROLLER_NAMES):
     """Raise StabilityError naming each violated condition that concerns one of `controllers`,
     unless allow_unstable; return every condition."""
-    unknown = [n for n in controllers if n not in CONTROLLER_NAMES]
+    from .controllers import controller_names
+    names = controller_names(_model(config))
+    unknown = [n for n in controllers if n not in names]
     if unknown or not controllers:
-        raise ValueError(f"controllers: expected some of {', '.join(CONTROLLER_NAMES)}, got {list(controllers)!r}")
+        raise ValueError(f"controllers: expected some of {', '.join(names)} (plant model {_model(config)!r}), "
+                         f"got {list(controllers)!r}")
     bad = [c for c in violated(config) if any(n in c.controllers for n in controllers)]
     if bad and not allow_unstable:
         raise StabilityError(config.source, bad, controllers)
@@ -193,6 +248,10 @@ def table_markdown(config):
         margin = f"{c.relative_margin:+.1%}" if c.relative else f"{c.margin:+.3g}"
         lines.append(f"| {c.equation} | {', '.join(c.controllers)} | {c.statement} | {c.quantity} = {c.value:.6g} | "
                      f"{c.sense} {c.bound:.6g} | {margin} | {'yes' if c.holds else '**NO**'} |")
+    if _model(config) != IWP_MODEL:
+        lines += ["", "The gate per controller (derive/plants/" + _model(config) + "/stability.py):", "",
+                  "| controller | gate | note |", "|---|---|---|"]
+        lines += [f"| {name} | {status} | {escape.md_text(note)} |" for name, (status, note) in gate(config).items()]
     if config.model_based.sign_argument != "s":
         lines += ["", "Note: model_based.sign_argument = \"y\": the Lyapunov argument behind (46)-(50) covers "
                       "the robust term only on s = alpha y + y'; with sgn(y) it is not covered."]

@@ -75,11 +75,13 @@ def singular_angles(plant):
     return zeros
 
 
-def model_based_law(plant, output_inertia, sign_argument="s"):
-    """(22) for this plant: u = (v/theta1 - a)/b with v = -kp y - kd y' - delta sgn(.)."""
+def model_based_law(plant, output_inertia, sign_argument="s", expand=True):
+    """(22) for this plant: u = (v/theta1 - a)/b with v = -kp y - kd y' - delta sgn(.); expand=False
+    keeps it in that factored form (codegen's: one division by b, a's terms shared by the cse)."""
     a, b = output_dynamics(plant)
     v = control_laws.pd_robust_part(sign_argument)
-    return sp.expand((v / output_inertia - a) / b)
+    law = (v / output_inertia - a) / b
+    return sp.expand(law) if expand else law
 
 
 def closed_loop_output(plant, law):

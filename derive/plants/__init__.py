@@ -7,8 +7,14 @@ furuta: the Furuta pendulum (Cazzolato and Prime 2011) with the Quanser QUBE-Ser
 plants import derive's generic modules, never the other way round).
 """
 import importlib
+import json
+from pathlib import Path
 
 PLANTS = {"iwp": "derive.plants.iwp", "furuta": "derive.plants.furuta.plant"}
+# A plant package's plant.spec.json, committed beside its derivation (`python -m derive.plants NAME >
+# derive/plants/NAME/plant.spec.json`; tests/test_furuta.py keeps it current): config loading reads
+# a plant's theta, intervals and encoder channels from it with json alone (no SymPy at a run).
+DECLARATIONS = {"furuta": Path(__file__).parent / "furuta" / "plant.spec.json"}
 
 
 def load(name):
@@ -16,3 +22,10 @@ def load(name):
     if name not in PLANTS:
         raise KeyError(f"plant {name!r}: expected one of {sorted(PLANTS)}")
     return importlib.import_module(PLANTS[name]).plant()
+
+
+def declaration(name):
+    """The committed plant.spec.json of the plant called `name`, as plain JSON (no SymPy)."""
+    if name not in DECLARATIONS:
+        raise KeyError(f"plant {name!r}: expected one of {sorted(DECLARATIONS)}")
+    return json.loads(DECLARATIONS[name].read_text())
