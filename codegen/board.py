@@ -31,7 +31,7 @@ def timer_setting(period, clock=TIMER_CLOCK_HZ):
 def files(cfg, specs):
     """(path, text) of board/, or nothing when no f32 controller was generated."""
     spec = board_spec(specs)
-    if spec is None:
+    if spec is None or cfg.plant.model != "iwp":  # its zero count and encoder wiring are the IWP rig's
         return []
     backend = backends.FLOAT
     lit = backend.literal

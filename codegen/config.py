@@ -182,6 +182,7 @@ Coulomb = Vector(_COULOMB_SPECS, lambda i: ("pendulum", "wheel")[i], what="numbe
 NO_COULOMB = (0.0, 0.0)  # the paper's plant: viscous friction only
 IWP_MODEL = "iwp"        # [plant] model: the paper's inertia wheel pendulum unless a config names another
 IWP_CHANNELS = ("pendulum", "wheel")  # its encoder channels, in the order of derive/plants/iwp.py
+IWP_C_PREFIX = "iwp_"                 # its C prefix (derive/plants/iwp.py's c_prefix)
 
 Theta = Vector(_THETA_SPECS, lambda i: f"theta{i + 1}", what="numbers (theta1..theta5)",
                whole=_theta_problem)
@@ -679,6 +680,11 @@ class Config:
     def channels(self) -> tuple[str, ...]:
         """The plant's encoder channels in order (the IWP's pendulum and wheel)."""
         return channel_names(self.plant.model)
+
+    @property
+    def c_prefix(self) -> str:
+        """The plant's C prefix (its PlantModel's): every generated symbol, file and macro starts with it."""
+        return IWP_C_PREFIX if self.plant.model == IWP_MODEL else plant_declaration(self.plant.model)["c_prefix"]
 
     def to_dict(self, *, include_source: bool = True) -> dict:
         """Plain dict (lists, floats, strings): every section, the plant with theta AND phi,

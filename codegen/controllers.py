@@ -560,8 +560,7 @@ def _with_plant(controller, cfg):
 
 
 def _c_prefix(cfg):
-    from derive import plants
-    return plants.declaration(cfg.plant.model)["c_prefix"]
+    return cfg.c_prefix
 
 
 def plant_pid(cfg):

@@ -19,8 +19,8 @@ SNIPPET_END = "/* iwp-example-snippet: end */\n"
 README_EXAMPLE = ("rac", "f32")  # the example whose firmware part the READMEs show
 
 
-def example_path(controller_name, precision_name):
-    return f"examples/iwp_{controller_name}_{precision_name}_example.c"
+def example_path(controller_name, precision_name, c_prefix="iwp_"):
+    return f"examples/{c_prefix}{controller_name}_{precision_name}_example.c"
 
 
 def _backend(spec):
@@ -39,10 +39,12 @@ def _c_double(value):
     return text if any(ch in text for ch in ".en") else text + ".0"
 
 
-def run_context(cfg):
+def run_context(cfg, c_prefix="iwp_"):
     """Run 1 of the experiment for cfg, as C literals."""
     phases = runs.encoder_phases(1)[0]
     init, meas = cfg.initial, cfg.measurement
+    channels = tuple(getattr(cfg, "channels", ("pendulum", "wheel")))
+    counts = [getattr(meas, f"{c}_counts_per_rev") for c in channels]
     period = float(cfg.timing.period)
     rate = 1.0 / period
     return dict(
@@ -52,16 +54,16 @@ def run_context(cfg):
         rate=f"{rate / 1e3:g} kHz" if rate >= 1e3 else f"{rate:g} Hz",
         steps=cfg.timing.steps, substeps=runs.SUBSTEPS,
         x0=[_c_double(v) for v in (init.q1, init.q2, init.dq1, init.dq2)],
-        pendulum_counts=_c_double(meas.pendulum_counts_per_rev), wheel_counts=_c_double(meas.wheel_counts_per_rev),
-        pendulum_counts_text=f"{meas.pendulum_counts_per_rev:g}", wheel_counts_text=f"{meas.wheel_counts_per_rev:g}",
+        channels=channels, counts=[_c_double(n) for n in counts], counts_text=[f"{n:g}" for n in counts],
+        plant_prefix=c_prefix,
         phases=[_c_double(v) for v in phases],
         window=[_c_double(v) for v in runs.WINDOW], window_eps=_c_double(runs.WINDOW_EPS),
         window_text=f"{runs.WINDOW[0]:g}-{runs.WINDOW[1]:g} s", plant_name=cfg.plant.name)
 
 
-def example_files(cfg, specs):
-    run = run_context(cfg)
-    return [(example_path(s["controller"], s["precision"]),
+def example_files(cfg, specs, c_prefix="iwp_"):
+    run = run_context(cfg, c_prefix)
+    return [(example_path(s["controller"], s["precision"], c_prefix),
              _backend(s).render("kit/example.c.j2", c=controller_context(s), run=run,
                                 regenerate=s["config"]["regenerate"])) for s in specs]
 

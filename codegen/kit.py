@@ -13,7 +13,11 @@ from pathlib import Path
 
 from . import backend as backends, board, escape, examples, resources, stability
 from .render import RUNTIME_FOLDER as SIM_DIR
-PLANT_STEM = "plant/iwp_plant_f64"
+PLANT_STEM = "plant/iwp_plant_f64"  # the IWP's; plant_stem(cfg) for any plant
+
+
+def plant_stem(cfg):
+    return f"plant/{getattr(cfg, 'c_prefix', 'iwp_')}plant_f64"
 CONFIG_COPY = "config.toml"
 TOOLCHAIN_FILE = "cmake/arm-none-eabi-cortex-m4f.cmake"
 # The flags every compile of the kit's sources needs (GCC/Clang spelling), and why.
@@ -49,7 +53,7 @@ def manifest(cfg, specs, c_files, violations, simulator):
         entries.setdefault(t["dir"], {})[t["precision"]] = {
             "header": f"{t['stem']}.h", "source": f"{t['stem']}.c", "spec": f"{t['stem']}.spec.json",
             "static_library": f"build/lib{t['prefix']}.a", "cmake_target": f"iwp::{t['short']}",
-            "example": examples.example_path(t["dir"], t["precision"])}
+            "example": examples.example_path(t["dir"], t["precision"], cfg.c_prefix)}
     despite = {name: stability.violation_note(v) for name, v in violations.items() if v and name in entries}
     return json.dumps({
         "generator": {"name": "iwp-codegen", "version": resources.generator_version(),
@@ -57,7 +61,11 @@ def manifest(cfg, specs, c_files, violations, simulator):
         "config": {"path": resources.display_path(cfg.source), "sha256": cfg.content_hash, "file": CONFIG_COPY},
         "controllers": entries,
         **({"generated_despite_violated_conditions": despite} if despite else {}),
-        "plant": {"header": f"{PLANT_STEM}.h", "source": f"{PLANT_STEM}.c", "cmake_target": "iwp::plant_f64"},
+        "plant": {"header": f"{plant_stem(cfg)}.h", "source": f"{plant_stem(cfg)}.c", "cmake_target": "iwp::plant_f64",
+                  **({} if cfg.plant.model == "iwp" else {"model": cfg.plant.model, "spec": "plant.spec.json"})},
+        **({} if cfg.plant.model == "iwp" else {"stability": {
+            name: {"gate": status, "note": note} for name, (status, note) in stability.gate(cfg).items()
+            if name in entries}}),
         "numerics_flags": [flag for flag, _ in NUMERICS_FLAGS],
         "hashed_sources": hashed_sources(c_files, simulator),
         "libraries": {b.name: {"shared": f"build/libiwp_{b.name}.so"} for b in backends.BACKENDS} if simulator else {},
@@ -82,7 +90,7 @@ def by_precision(specs):
 
 
 def readme(cfg, specs, example_texts, violations=None):
-    first = examples.example_path(*examples.README_EXAMPLE)
+    first = examples.example_path(*examples.README_EXAMPLE, cfg.c_prefix)
     if first not in example_texts:  # a subset without it: the first example generated
         first = next(iter(example_texts))
     by_controller = {}
@@ -91,9 +99,16 @@ def readme(cfg, specs, example_texts, violations=None):
     reference = [dict(s=s, params=[dict(p=p, default=_default_text(p), interval=p.interval.text())
                                    for p in s["params"]]) for s in by_controller.values()]
     any_spec = specs[0]
+    targets = _targets(specs)
+    shown = next((t for t in targets if (t["dir"], t["precision"]) == examples.README_EXAMPLE), targets[0])
+    model_plant = cfg.plant.model != "iwp"
     return backends.DOUBLE.render(
         "kit/README.md.j2", cfg=cfg, regenerate=resources.regenerate_command(cfg.source), config_path=escape.md_code(resources.display_path(cfg.source)),
-        plant_name=escape.md_code(cfg.plant.name), plant_provenance=escape.md_text(cfg.plant.provenance), targets=_targets(specs),
+        plant_name=escape.md_code(cfg.plant.name), plant_provenance=escape.md_text(cfg.plant.provenance), targets=targets,
+        kit_title=f"{cfg.plant.description} controllers" if model_plant else "IWP controllers",
+        plant_model=cfg.plant.model if model_plant else None, plant_title=cfg.plant.description,
+        generated_names=", ".join(f"`{name}`" for name in by_controller), shown=shown, c_prefix=cfg.c_prefix,
+        plant_stem=plant_stem(cfg), channels=cfg.channels,
         controllers=reference, flags=NUMERICS_FLAGS, status_bits=any_spec["status_bits"],
         fault_mask=any_spec["fault_mask"], fault_contract=any_spec["fault_contract"],
         snippet=examples.snippet(example_texts[first]), snippet_example=first,
@@ -115,16 +130,16 @@ def files(cfg, specs, c_files, violations, simulator=True):
     kit holds every controller, so its build can make the shared simulation libraries."""
     render = backends.DOUBLE.render
     targets = _targets(specs)
-    example_files = examples.example_files(cfg, specs)
+    example_files = examples.example_files(cfg, specs, cfg.c_prefix)
     shared = {b.name: [t for t in targets if t["precision"] == b.name] for b in backends.BACKENDS}
     regenerate = resources.regenerate_command(cfg.source)
     common = dict(static=targets, hashed=hashed_sources(c_files, simulator), flags=NUMERICS_FLAGS, sim_dir=SIM_DIR,
                   simulator=simulator, regenerate=regenerate, version=resources.generator_version(),
-                  config_sha256=cfg.content_hash)
-    makefile = render("kit/Makefile.j2", **common, prefixes=[t["prefix"] for t in targets], plant_stem=PLANT_STEM,
+                  config_sha256=cfg.content_hash, c_prefix=cfg.c_prefix)
+    makefile = render("kit/Makefile.j2", **common, prefixes=[t["prefix"] for t in targets], plant_stem=plant_stem(cfg),
                       include_dirs=[*dict.fromkeys(t["dir"] for t in targets), "plant"],
                       shared={prec: [t["stem"] for t in members] for prec, members in shared.items()})
-    board_spec = board.board_spec(specs)
+    board_spec = board.board_spec(specs) if board.files(cfg, specs) else None
     cmake = render("kit/CMakeLists.txt.j2", **common, shared=shared,
                    board=None if board_spec is None else f"{board_spec['controller']}_{board_spec['precision']}")
     toolchain = render("kit/arm-none-eabi-cortex-m4f.cmake.j2", regenerate=regenerate)
