@@ -64,8 +64,8 @@ def manifest(cfg, specs, c_files, violations, simulator):
         "plant": {"header": f"{plant_stem(cfg)}.h", "source": f"{plant_stem(cfg)}.c", "cmake_target": "iwp::plant_f64",
                   **({} if cfg.plant.model == "iwp" else {"model": cfg.plant.model, "spec": "plant.spec.json"})},
         **({} if cfg.plant.model == "iwp" else {"stability": {
-            name: {"gate": status, "note": note} for name, (status, note) in stability.gate(cfg).items()
-            if name in entries}}),
+            name: {"gate": status, "note": note, "generated": name in entries}
+            for name, (status, note) in stability.gate(cfg).items()}}),
         "numerics_flags": [flag for flag, _ in NUMERICS_FLAGS],
         "hashed_sources": hashed_sources(c_files, simulator),
         "libraries": {b.name: {"shared": f"build/libiwp_{b.name}.so"} for b in backends.BACKENDS} if simulator else {},
