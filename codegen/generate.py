@@ -167,6 +167,7 @@ def model_outputs(cfg, names, progress=_silent):
     config = spec_schema.ConfigRef(stability.display_path(cfg.source), cfg.content_hash,
                                     resources.regenerate_command(cfg.source))
     c_files += plant_kernels.plant_files_for(plants.load(_plant_model(cfg)), config)
+    c_files += plant_kernels.simulator_files(plants.load(_plant_model(cfg)), config, specs)
     progress("writing the kit: examples, Makefile, CMakeLists.txt, README.md, manifest.json")
     return files + c_files + kit.files(cfg, specs, c_files, violations, simulator=False)
 

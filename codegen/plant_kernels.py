@@ -152,3 +152,33 @@ def sim_files(plant, config_ref):
                peak_field=f"{s.actuated_channel}_speed_peak")
     common = render.banner_context(f"{plant.name}: the simulator's ABI", "double", config_ref)
     return [(SIM_HEADER, emit.with_banner(backends.DOUBLE.render("plant_sim.h.j2", **ctx), **common))]
+
+
+# c_runtime's plant-generic simulator sources a model plant's kit carries in sim/ (byte for byte)
+PLANT_RUNTIME_FILES = ("plant_sim.hpp", "plant_runner.cpp")
+CONTROLLERS_HEADER = "sim/plant_sim_controllers.h"
+
+
+def controllers_header(plant, specs, config_ref):
+    """(sim/plant_sim_controllers.h, text): PLANT_SIM_CONTROLLERS(X), one X(PREFIX, UPPER,
+    HAS_ADAPTIVE, precision, controller) per generated controller spec, for plant_runner.cpp."""
+    includes, rows = [], []
+    for spec in specs:
+        adaptive = next(d.value for d in spec.dimensions if d.name == "NUM_ADAPTIVE")
+        includes.append(f'#include "{spec.prefix}.h"')
+        rows.append(f"  X({spec.prefix}, {spec.macro_prefix}, {1 if adaptive else 0}, {spec.precision}, "
+                    f"{spec.controller})")
+    body = ("#ifndef PLANT_SIM_CONTROLLERS_H\n#define PLANT_SIM_CONTROLLERS_H\n\n"
+            f"/* The {plant.name}'s generated controllers whose closed loops plant_runner.cpp exports. */\n\n"
+            + "\n".join(includes) + "\n\n#define PLANT_SIM_CONTROLLERS(X) \\\n" + " \\\n".join(rows)
+            + "\n\n#endif /* PLANT_SIM_CONTROLLERS_H */\n")
+    common = render.banner_context(f"{plant.name}: the simulator's controller list", "both", config_ref)
+    return CONTROLLERS_HEADER, emit.with_banner(body, **common)
+
+
+def simulator_files(plant, config_ref, specs):
+    """Every sim/ file a model plant's kit needs for its simulator library: the ABI header, the
+    controller list and c_runtime's plant-generic sources."""
+    from . import resources
+    return [*sim_files(plant, config_ref), controllers_header(plant, specs, config_ref),
+            *((f"sim/{name}", (resources.C_RUNTIME_DIR / name).read_text()) for name in PLANT_RUNTIME_FILES)]

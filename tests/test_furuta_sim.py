@@ -1,0 +1,176 @@
+"""The Furuta pendulum's simulator (codegen/plant_kernels.py, c_runtime/plant_sim.hpp,
+simulation/plant_sim.py) against the independent numpy reference tests/reference/furuta.py:
+open loops and the closed loops of the generated pid (67) and model_based (22), whole trajectories
+inside C (one call per batch), the reference's controllers written from the equations."""
+import ctypes
+import math
+
+import numpy as np
+import pytest
+
+from reference import furuta as ref
+
+T = 1e-3
+THETA = None  # the config's theta, read from the kit's spec (the rig's: derive/plants/furuta/rig.py)
+
+
+def _theta(kit_sim):
+    import tomllib
+    kit, _sim = kit_sim
+    return tuple(tomllib.loads((kit / "config.toml").read_text())["plant"]["theta"])
+
+
+def _reference_open_loop(x0, tau, substeps):
+    p = ref.qube_servo2()
+    x, xs = np.array(x0, dtype=float), []
+    for u in tau:
+        xs.append(x.copy())
+        for _ in range(substeps):
+            x = ref.rk4_step(x, u, p, T / substeps)
+    return np.array(xs)
+
+
+def test_open_loop_batch_matches_the_reference(furuta_build):
+    """Two open loops in one C call (a chirp that swings the pendulum to 0.9 rad and the arm at 12
+    rad/s, and a step from a tilted start) equal the reference's RK4 to rounding."""
+    _kit, sim = furuta_build
+    theta = _theta(furuta_build)
+    n = 1500
+    t = np.arange(n) * T
+    taus = np.array([3.0 * np.sin(2 * np.pi * (0.5 + 2 * t) * t), np.where(t > 0.2, -2.0, 0.0)])
+    x0s = [(0.3, 0.0, 0.0, 0.0), (2.5, 1.0, -1.0, 0.5)]
+    out = sim.open_loop_many([sim.options(theta=theta, x0=x0, period=T, substeps=2) for x0 in x0s], taus)
+    for i, x0 in enumerate(x0s):
+        want = _reference_open_loop(x0, taus[i], 2)
+        assert np.abs(out["q"][i] - want[:, :2]).max() < 1e-11
+        assert np.abs(out["dq"][i] - want[:, 2:]).max() < 1e-10
+        assert np.ptp(want[:, 0]) > 0.5  # the run moves: not a test of rest
+    assert np.array_equal(out["qm"], out["q"])  # ideal measurement: the true angles
+
+
+def test_encoders_quantise_per_channel(furuta_build):
+    """With encoders, each channel reports floor(q counts / 2 pi + phase) 2 pi / counts with its
+    own counts and phase (the options' per-channel fields from sim_abi)."""
+    _kit, sim = furuta_build
+    counts, phase = {"pendulum": 2048, "arm": 512}, (0.25, 0.5)
+    opt = sim.options(theta=_theta(furuta_build), x0=(0.3, -0.2, 0.0, 0.0), period=T, counts=counts, phase=phase)
+    out = sim.open_loop(opt, np.full(400, 1.5))
+    for j, c in enumerate(("pendulum", "arm")):
+        r = 2 * np.pi / counts[c]
+        assert np.array_equal(out["qm"][:, j], r * np.floor(out["q"][:, j] / r + phase[j]))
+
+
+def _pid(kp, kd, ki, saturation):
+    z = [0.0]
+
+    def control(x, qd, dqd, _ddqd):
+        y, dy = qd - x[0], dqd - x[2]
+        u = -kp * y - ki * z[0] - kd * dy
+        z[0] += T * y
+        return min(max(u, -saturation), saturation)
+    return control
+
+
+def _model_based(kp, kd, delta, alpha, theta_y, saturation):
+    """(22) from the reference's own dynamics: q1'' = f0 + g0 v, y = qd - q1; v such that
+    theta_y y'' = -kp y - kd y' - delta sgn(s), s = alpha y + y'."""
+    p = ref.qube_servo2()
+
+    def control(x, qd, dqd, ddqd):
+        f0 = ref.deriv(x, 0.0, p)[2]
+        g0 = ref.deriv(x, 1.0, p)[2] - f0
+        y, dy = qd - x[0], dqd - x[2]
+        s = alpha * y + dy
+        wanted = (-kp * y - kd * dy - delta * math.copysign(1.0, s)) / theta_y
+        u = (ddqd - f0 - wanted) / g0
+        return min(max(u, -saturation), saturation)
+    return control
+
+
+@pytest.mark.parametrize("controller", ["pid", "model_based"])
+@pytest.mark.parametrize("precision", ["f64", "f32"])
+def test_closed_loop_matches_the_reference(furuta_build, controller, precision):
+    """The generated controller's closed loop (ideal measurement, 3 s, one C call) against the
+    reference plant under the reference's controller: the pendulum's angles agree to 1e-9 rad in
+    double (1e-3 rad in float), and the loop tracks (its RMS error is the reference's)."""
+    _kit, sim = furuta_build
+    params = sim.default_params(controller, precision)
+    n = 3000
+    got = sim.run(controller, sim.options(theta=_theta(furuta_build), x0=(0.0, 0.0, 0.0, 0.0), period=T), n,
+                  params, precision)
+    gains = {k: float(getattr(params, k)) for k in ("kp", "kd", "saturation")}
+    if controller == "pid":
+        law = _pid(gains["kp"], gains["kd"], float(params.ki), gains["saturation"])
+    else:
+        law = _model_based(gains["kp"], gains["kd"], float(params.delta), float(params.alpha),
+                           float(params.theta_y), gains["saturation"])
+    _t, xs, us = ref.simulate(law, ref.qube_servo2(), (0.0, 0.0, 0.0, 0.0), float(params.ref_amplitude),
+                              float(params.ref_frequency), T, n, substeps=1)
+    tolerance = 1e-9 if precision == "f64" else 1e-3
+    assert np.abs(got["q"][:, 0] - xs[:, 0]).max() < tolerance
+    assert np.abs(got["tau"] - np.clip(us, -10, 10)).max() < (1e-6 if precision == "f64" else 5e-2)
+    late = got["t"] > 1.0
+    e_rms = math.sqrt(np.mean(got["y"][late] ** 2))
+    assert e_rms < 0.5 * float(params.ref_amplitude)  # it tracks: well below the reference's amplitude
+
+
+def test_run_many_is_one_call_with_its_summary(furuta_build):
+    """run_many: three runs (theta x 0.9, 1, 1.1) in one C call; the summary's window RMS and
+    maxima are the logs'."""
+    _kit, sim = furuta_build
+    theta = np.array(_theta(furuta_build))
+    opts = [sim.options(theta=tuple(theta * s), x0=(0.0, 0.0, 0.0, 0.0), period=T,
+                        counts={"pendulum": 2048, "arm": 2048}) for s in (0.9, 1.0, 1.1)]
+    out = sim.run_many("model_based", opts, 2000, window=(1.0, math.inf))
+    for i in range(3):
+        y = out["y"][i][out["t"][i] >= 1.0]
+        assert out["e1_rms"][i] == pytest.approx(math.sqrt(np.mean(y ** 2)), rel=1e-12)
+        assert out["e1_max"][i] == np.abs(y).max()
+        assert out["actuated_speed_peak"][i] == np.abs(out["dq"][i][:, 1]).max()
+    assert out["finite"].all() and (out["faults"] == 0).all()
+
+
+@pytest.mark.parametrize("change, message", [
+    ({"theta": (0.02, 0.01, 0.2, 0.3, 0.08, -1.0)}, r"theta theta6 = -1.0: expected in \[0.0, 1000.0\]"),
+    ({"coulomb": (0.0, -0.1)}, r"coulomb: expected a finite number >= 0"),
+    ({"counts": {"pendulum": 2048}}, r"counts: expected one entry per channel \['pendulum', 'arm'\]"),
+    ({"period": 0.0}, r"period: expected a positive finite number"),
+    ({"x0": (0.0, 0.0, 0.0)}, r"x0: expected 4 number"),
+])
+def test_bad_options_are_named(furuta_build, change, message):
+    _kit, sim = furuta_build
+    options = {"theta": _theta(furuta_build), "x0": (0.0, 0.0, 0.0, 0.0), "period": T, **change}
+    with pytest.raises(ValueError, match=message):
+        sim.options(**options)
+
+
+def test_the_generic_kernel_reproduces_the_iwp_coefficient_form(c_build, tmp_path):
+    """codegen/plant_kernels.py on the IWP's PlantModel (M constant, solved by LDL^T in the kernel)
+    gives the x' of generated/plant/'s coefficient form (codegen/plant.py) to rounding, Coulomb
+    levels included: the generic path is the IWP's model, not another one."""
+    import subprocess
+    from codegen import plant_kernels, spec_schema
+    from derive import plants
+    files = plant_kernels.plant_files_for(plants.load("iwp"), spec_schema.ConfigRef("x", "0" * 64, "x"))
+    for path, text in files:
+        (tmp_path / path.split("/")[-1]).write_text(text)
+    library = tmp_path / "libgeneric.so"
+    subprocess.run(["gcc", "-std=c99", "-O2", "-fPIC", "-shared", "-Wall", "-Werror", "-ffp-contract=off",
+                    str(tmp_path / "iwp_plant_f64.c"), "-o", str(library), "-lm"],
+                   check=True)
+    PD = ctypes.POINTER(ctypes.c_double)
+    generic = ctypes.CDLL(str(library), mode=ctypes.RTLD_LOCAL).iwp_plant_f64_derivative
+    shipped = ctypes.CDLL(str(c_build / "libiwp_f64.so"), mode=ctypes.RTLD_LOCAL).iwp_plant_f64_derivative
+    rng = np.random.default_rng(25)
+    for fn in (generic, shipped):
+        fn.restype, fn.argtypes = None, [PD, ctypes.c_double, PD, PD, ctypes.c_double, PD]
+    worst = 0.0
+    for _ in range(50):
+        theta = np.array([0.377, 0.0126, 0.0018, 0.84, 0.0105]) * rng.uniform(0.8, 1.2, 5)
+        x, coulomb, tau = rng.uniform(-3, 3, 4), rng.uniform(0, 0.05, 2), rng.uniform(-10, 10)
+        out = [np.zeros(4), np.zeros(4)]
+        for fn, xd in zip((generic, shipped), out):
+            fn(theta.ctypes.data_as(PD), 9.81, coulomb.ctypes.data_as(PD), x.ctypes.data_as(PD), tau,
+               xd.ctypes.data_as(PD))
+        worst = max(worst, float(np.max(np.abs(out[0] - out[1]) / (1 + np.abs(out[1])))))
+    assert worst < 1e-12
