@@ -79,43 +79,16 @@ def projection_build(repo, projection_kit):
     return projection_kit, config, libs
 
 
-def build_plant_simulator(kit, build):
-    """The simulator library of a model plant's kit (iwp generate --config furuta): sim/plant_runner.cpp
-    with the kit's controllers and plant, strict and -Werror, as lib<prefix>f64.so in build; its path."""
-    import json
-    import subprocess
-    build.mkdir(parents=True, exist_ok=True)
-    spec = json.loads((kit / "plant.spec.json").read_text())
-    folders = sorted({p.parent.name for p in kit.glob("*/*.c")} - {"examples", "board"})
-    includes = [f"-I{kit / f}" for f in folders + ["sim"]]
-    numerics = ["-ffp-contract=off", "-fno-fast-math"]
-    warnings = ["-Wall", "-Wextra", "-Wpedantic", "-Werror"]
-    objects = []
-    for source in sorted(p for f in folders for p in (kit / f).glob("*.c")):
-        obj = build / f"{source.stem}.o"
-        _run_or_raise(kit, ["gcc", "-std=c99", "-O2", "-fPIC", *warnings, "-Wconversion", "-Wdouble-promotion",
-                            "-Wmissing-prototypes", "-Wshadow", *numerics, *includes, "-c", str(source), "-o", str(obj)])
-        objects.append(str(obj))
-    runner = build / "plant_runner.o"
-    _run_or_raise(kit, ["g++", "-std=c++17", "-O2", "-fPIC", *warnings, "-DEIGEN_NO_MALLOC", *numerics,
-                        "-I/usr/include/eigen3", *includes, "-c", str(kit / "sim" / "plant_runner.cpp"), "-o", str(runner)])
-    library = build / f"lib{spec['c_prefix']}f64.so"
-    _run_or_raise(kit, ["g++", "-shared", "-o", str(library), str(runner), *objects, "-lm"])
-    return library
-
-
 @pytest.fixture(scope="session")
 def furuta_build(repo, tmp_path_factory):
-    """configs/furuta.toml's kit (pid and model_based) and its simulator built once per session:
-    (kit folder, the loaded simulation.plant_sim.PlantSimulator)."""
+    """configs/furuta.toml's kit (pid and model_based) and its simulator built once per session
+    (simulation/plant_build.py): (kit folder, the loaded simulation.plant_sim.PlantSimulator)."""
     import sys
-    from simulation import plant_sim
+    from simulation import plant_build
     kit = tmp_path_factory.mktemp("furuta") / "kit"
     try:
         _run_or_raise(repo, [sys.executable, "-m", "app.cli", "generate", "--config", str(repo / "configs" / "furuta.toml"),
                              "--out", str(kit), "--controllers", "pid,model_based", "--quiet"])
-        library = build_plant_simulator(kit, kit / "build")
+        return kit, plant_build.load_kit(kit)
     except RuntimeError as error:
         pytest.fail(str(error))
-    specs = sorted(kit.glob("*/*.spec.json"))
-    return kit, plant_sim.load(library, kit / "plant.spec.json", specs)
