@@ -453,8 +453,12 @@ def _sweep(args):
     from simulation import binding, sweep_report, sweep_spec, sweep_study  # numpy, pydantic, matplotlib: only here
     try:
         study = sweep_spec.load_sweep(args.config, runs=args.runs)
-        kit = _study_kit(args, study.base.source)
-        lib = binding.load(study.settings.precision, kit=kit) if kit is not None else None
+        if getattr(study.base.plant, "model", "iwp") != "iwp":  # a model plant: its own simulator
+            from simulation import plant_sweep
+            lib = plant_sweep.library_for(study, args.kit)
+        else:
+            kit = _study_kit(args, study.base.source)
+            lib = binding.load(study.settings.precision, kit=kit) if kit is not None else None
         path = sweep_study.run(study, args.out, scheduler=args.scheduler, workers=args.workers,
                                progress=not args.no_progress, fmt=args.format, lib=lib)
     except sweep_spec.SweepError as error:

@@ -67,7 +67,7 @@ def accelerations(plant):
 def dimensions(plant):
     upper = prefix(plant).upper()
     return {"x": f"{upper}_NUM_STATE", "xdot": f"{upper}_NUM_STATE", "theta": f"{upper}_NUM_THETA",
-            "coulomb": f"{upper}_NUM_Q"}
+            "coulomb": f"{upper}_NUM_Q", "angles": f"{upper}_NUM_Q", "mass": f"{upper}_NUM_MASS"}
 
 
 def kernels(plant):
@@ -83,6 +83,11 @@ def kernels(plant):
                   (("theta", tuple(p.symbol for p in plant.theta)), *constants, ("coulomb", coulomb_symbols(plant)),
                    ("x", tuple(q + dq)), (str(plant.input.symbol), (plant.input.symbol,))),
                   (("xdot", tuple(dq) + tuple(ddq)),))]
+    mass = sp.Matrix(plant.mass_matrix)
+    out.append(Kernel("mass_matrix_kernel", "M(q) of plant.spec.json",
+                      "M(q) row-major, for the options' check that M is positive definite (simulation/plant_sim.py)",
+                      (("theta", tuple(p.symbol for p in plant.theta)), ("angles", tuple(q))),
+                      (("mass", tuple(mass[i, j] for i in range(mass.rows) for j in range(mass.cols))),)))
     kinds = sorted({c.kind for c in plant.channels})
     if "rotary" in kinds:
         out.append(Kernel("quantise_rotary", "NOTES.md measurement chain",

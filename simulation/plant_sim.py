@@ -64,6 +64,10 @@ class PlantSimulator:
         self._open = self._bind(f"{p}open_loop_run", [ctypes.POINTER(self.Options), PD, ctypes.c_long, PD, PD, PD])
         self._open_batch = self._bind(f"{p}open_loop_batch", [ctypes.POINTER(self.Options), ctypes.c_long, PD,
                                                               ctypes.c_long, PD, PD, PD, PL])
+        self._mass = getattr(dll, f"{p}plant_f64_mass_matrix", None)
+        if self._mass is not None:
+            self._mass.restype, self._mass.argtypes = None, [PD, PD, PD]
+        self._mass_grid = _configuration_grid(plant_spec)
         self.controllers = {}
         for spec in controller_specs:
             Params, _state, _output = structs.structures(spec)
@@ -123,10 +127,28 @@ class PlantSimulator:
             if not low <= value <= high:
                 raise ValueError(f"options: theta {t['symbol']['name']} = {value!r}: expected in [{low}, {high}] "
                                  f"{t['unit']} ({t['config_key']} of plant.spec.json)")
+        self._check_mass(opt.theta)
         if not isinstance(substeps, int) or isinstance(substeps, bool) or substeps < sim_abi.SUBSTEPS_MIN:
             raise ValueError(f"options: substeps: expected an integer >= {sim_abi.SUBSTEPS_MIN}, got {substeps!r}")
         opt.substeps, opt.ideal_measurement = substeps, 1 if ideal else 0
         return opt
+
+    def _check_mass(self, theta):
+        """ValueError unless M(q) is positive definite (Cholesky) at every q of the configuration
+        grid: else the plant's accelerations are not those of a mechanical system (theta6^2 >=
+        theta1 theta5 for the Furuta pendulum), and the LDL^T of the kernel divides by a pivot <= 0."""
+        if self._mass is None:
+            return
+        nq = self.dims["NQ"]
+        th = np.ascontiguousarray(theta[:], dtype=np.float64)
+        mass = np.zeros(nq * nq)
+        for q in self._mass_grid:
+            self._mass(th.ctypes.data_as(PD), q.ctypes.data_as(PD), mass.ctypes.data_as(PD))
+            try:
+                np.linalg.cholesky(mass.reshape(nq, nq))
+            except np.linalg.LinAlgError:
+                raise ValueError(f"options: theta = {list(th)}: M(q) is not positive definite at q = {list(q)} "
+                                 f"(M = {mass.reshape(nq, nq).tolist()}): not a mechanical plant") from None
 
     # --- open loop ----------------------------------------------------------------------------
     def open_loop(self, opt, tau):
@@ -218,6 +240,26 @@ class PlantSimulator:
         out.update(codes=codes, e1_rms=rms, tau_rms=tau_rms, e1_max=e1_max, actuated_speed_peak=peak,
                    saturated=saturated, faults=faults, finite=finite.astype(bool))
         return out
+
+
+GRID_POINTS = 48  # per coordinate M depends on, over one revolution
+
+
+def _configuration_grid(plant_spec):
+    """q at which the options' check evaluates M: GRID_POINTS angles over [-pi, pi) for each
+    coordinate whose symbol M's entries name (read from plant.spec.json's text), 0 for the others."""
+    import itertools
+    import re
+    names = [c["q"]["name"] for c in plant_spec["coordinates"]]
+    text = " ".join(e for row in plant_spec["dynamics"]["mass_matrix"] for e in row)
+    used = [i for i, n in enumerate(names) if re.search(rf"\b{re.escape(n)}\b", text)]
+    angles = -math.pi + 2 * math.pi * np.arange(GRID_POINTS) / GRID_POINTS
+    grid = []
+    for values in itertools.product(angles, repeat=len(used)):
+        q = np.zeros(len(names))
+        q[used] = values
+        grid.append(q)
+    return grid or [np.zeros(len(names))]
 
 
 def load(library, plant_spec, controller_specs=()):

@@ -66,6 +66,8 @@ CHUNK_LOG = "chunks.csv"
 def _base_fields(study, lib):
     """Every params field of each controller, from the base config (lib's layout)."""
     cfg = study.base
+    if hasattr(lib, "config_fields"):  # a model plant's library (simulation/plant_sweep.py)
+        return {c: lib.config_fields(cfg, c) for c in study.settings.controllers}
     return {c: binding.struct_to_dict(experiment.config_params(lib, cfg, c)) for c in study.settings.controllers}
 
 
@@ -94,7 +96,7 @@ def jobs(study: Sweep, lib, runs):
 def jobs_from_values(study: Sweep, lib, runs, samples):
     """jobs() of given input values: samples[column][k] is the value of run runs[k]."""
     cfg = study.base
-    base_options = binding.sim_options_from_config(cfg)
+    base_options = lib.base_options(cfg) if hasattr(lib, "base_options") else binding.sim_options_from_config(cfg)
     base_fields = _base_fields(study, lib)
     out = []
     untouched = {c: not any(item.field is not None and item.controller in (None, c) for item, _ in study.inputs)
@@ -167,7 +169,10 @@ def run_chunk(precision, chunk_jobs, n_steps, workers=None, progress=None, lib=N
         if len(made) == 1:
             params = params[0]  # run_many: one params struct for every run
         options = [chunk_jobs[k]["options"] for k in ks]
-        out = batch.run_many(lib, controller, params, options, n_steps, workers=workers, progress=progress)
+        if hasattr(lib, "run_outcomes"):  # a model plant's library: one C call per controller
+            out = lib.run_outcomes(controller, params, options, n_steps)
+        else:
+            out = batch.run_many(lib, controller, params, options, n_steps, workers=workers, progress=progress)
         for j, k in enumerate(ks):
             rows[k] = {name: out[name][j].item() for name in OUTCOMES}
     return rows, lib.sources_hash

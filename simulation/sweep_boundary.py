@@ -57,7 +57,7 @@ def _lost(study, lib, values, controllers, workers):
     valid = []
     for job in chosen:
         try:
-            binding.make_sim_options(job["options"])
+            (lib.check_options if hasattr(lib, "check_options") else binding.make_sim_options)(job["options"])
             lib.params(job["controller"], **job["fields"])
             valid.append(True)
         except ValueError:

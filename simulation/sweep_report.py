@@ -236,7 +236,9 @@ def markdown(study, table, command=None, sources_hash=None, total=None, boundari
         f"closed loops of {cfg.timing.duration:g} s ({cfg.timing.steps} periods of {cfg.timing.period * 1e3:g} ms), "
         f"the generated C in {s.precision}, plant in double (RK4, {runs.SUBSTEPS} sub-step(s) per period)"
         + (f"; library sources sha256 {sources_hash[:16]}...." if sources_hash else "."),
-        f"- Unless sampled: encoders of {meas.pendulum_counts_per_rev}/{meas.wheel_counts_per_rev} counts/rev, a "
+        f"- Unless sampled: encoders of "
+        f"{'/'.join(str(getattr(meas, f'{c}_counts_per_rev')) for c in getattr(cfg, 'channels', ('pendulum', 'wheel')))}"
+        " counts/rev, a "
         f"{meas.velocity_cutoff_hz:g} Hz velocity low-pass, +-{cfg.actuator.saturation:g} V, the controllers' "
         "model and initial estimates of the base config (the model-based controller is given the nominal theta, "
         "whatever plant it meets).",

@@ -142,6 +142,35 @@ GROUP_SHORTHANDS = {("plant", "theta"): [f"theta{i}" for i in range(1, 6)],
                     ("rac", "theta_hat0"): [f"theta_hat0_{i}" for i in range(1, 5)]}
 
 
+
+def model_plant_inputs(cfg):
+    """(INPUTS, GROUP_SHORTHANDS) of a base config on a plant model other than the IWP
+    (cfg.plant.model, derive/plants): its NTHETA theta (the simulated plant's, and the
+    model-based controller's model), its channels' counts and phases, the measurement, actuator
+    and trajectory entries the IWP's table has; its sweep runs on simulation/plant_sweep.py."""
+    channels = config_module.channel_names(cfg.plant.model)
+    n = len(cfg.plant.theta)
+    items = (
+        *_theta_inputs("plant", n, "the simulated plant's", nonnegative=False, option="theta"),
+        *_theta_inputs("model", n, "the model-based controller's model", nonnegative=True, field="theta",
+                       controller="model_based"),
+        *(Input("encoder", f"{c}_counts", f"{c} encoder counts per revolution", low=1.0, closed_low=True,
+                integer=True, option=f"{c}_counts") for c in channels),
+        *(Input("encoder", f"{c}_phase", f"{c} encoder count-edge offset (counts)", low=0.0, high=1.0,
+                closed_low=True, relative_ok=False, option="encoder_phase", index=i) for i, c in enumerate(channels)),
+        *(i for i in INPUTS.values() if i.group in ("measurement", "actuator", "trajectory")),
+    )
+    shorthands = {("plant", "theta"): [f"theta{i}" for i in range(1, n + 1)],
+                  ("model", "theta"): [f"theta{i}" for i in range(1, n + 1)]}
+    return {i.key: i for i in items}, shorthands
+
+
+def inputs_of(cfg):
+    """(INPUTS, GROUP_SHORTHANDS) a sweep on the base config cfg may vary."""
+    if getattr(cfg.plant, "model", "iwp") == "iwp":
+        return INPUTS, GROUP_SHORTHANDS
+    return model_plant_inputs(cfg)
+
 def _optional(what):
     return Field(default=None, description=what)
 
@@ -278,8 +307,8 @@ class Sweep:
             return float(cfg.rac.theta_hat0[int(item.name.rsplit("_", 1)[1]) - 1])
         if item.group == "encoder":
             meas = cfg.measurement
-            return {"pendulum_counts": float(meas.pendulum_counts_per_rev),
-                    "wheel_counts": float(meas.wheel_counts_per_rev)}.get(item.name)
+            counts = getattr(meas, item.name.removesuffix("_counts") + "_counts_per_rev", None)
+            return float(counts) if item.name.endswith("_counts") and counts is not None else None
         if item.key == "measurement.velocity_cutoff_hz":
             return float(cfg.measurement.velocity_cutoff_hz)
         if item.key == "actuator.saturation":
@@ -299,8 +328,11 @@ def _pydantic_problems(error: ValidationError, source):
     return out
 
 
-def _expand(spec: SweepFile, source):
-    """(Input, Distribution) pairs in file order, shorthands expanded; unknown names are problems."""
+def _expand(spec: SweepFile, source, base=None):
+    """(Input, Distribution) pairs in file order, shorthands expanded; unknown names are problems.
+    base: the base config, whose plant decides the inputs (inputs_of; None: the IWP's)."""
+    INPUTS, GROUP_SHORTHANDS = inputs_of(base) if base is not None else (globals()["INPUTS"],
+                                                                          globals()["GROUP_SHORTHANDS"])
     pairs, problems, seen = [], [], set()
     for group, entries in spec.inputs.items():
         for name, dist in entries.items():
@@ -375,7 +407,7 @@ def load_sweep(path, runs=None) -> Sweep:
     except config_module.ConfigError as error:
         raise SweepError([f"{source}: sweep.base = {spec.sweep.base!r}: the base config is not usable:",
                           *error.problems]) from None
-    pairs, problems = _expand(spec, source)
+    pairs, problems = _expand(spec, source, base)
     window = experiment.WINDOW
     if not base.timing.duration > window[0]:
         problems.append(f"{source}: sweep.base: the base config runs {base.timing.duration:g} s; the outcomes are "

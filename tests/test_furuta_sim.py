@@ -174,3 +174,23 @@ def test_the_generic_kernel_reproduces_the_iwp_coefficient_form(c_build, tmp_pat
                xd.ctypes.data_as(PD))
         worst = max(worst, float(np.max(np.abs(out[0] - out[1]) / (1 + np.abs(out[1])))))
     assert worst < 1e-12
+
+
+def test_the_furuta_sweep_runs_on_its_simulator(furuta_build, tmp_path):
+    """configs/sweeps/furuta-robustness.toml whole (8 samples x pid, model_based: 16 closed loops of
+    10 s, one C call per controller) on the plant's simulator: the inputs are the Furuta's (theta1..6,
+    the arm's encoder), every row is finite and fault-free, and the model-based law tracks better
+    than the PID on every sample, as on the nominal plant (results/furuta/e1.md)."""
+    import pyarrow.dataset as pds
+    from simulation import plant_sweep, sweep, sweep_spec
+    kit, sim = furuta_build
+    study = sweep_spec.load_sweep("configs/sweeps/furuta-robustness.toml")
+    assert [i.key for i, _ in study.inputs] == [*(f"plant.theta{i}" for i in range(1, 7)),
+                                                 "encoder.pendulum_phase", "encoder.arm_phase"]
+    lib = plant_sweep.SweepLibrary(kit, sim=sim)
+    table = pds.dataset(str(sweep.run_sweep(study, tmp_path / "out", lib=lib, progress=False))).to_table().to_pandas()
+    assert len(table) == 16 and table["finite"].all() and (table["faults"] == 0).all()
+    e1 = table.pivot(index="run", columns="controller", values="e1_rms")
+    assert (e1["model_based"] < e1["pid"]).all()
+    with pytest.raises(ValueError, match="M\\(q\\) is not positive definite"):
+        lib.check_options({**lib.base_options(study.base), "theta": (0.0266, 0.01, 0.242, 0.31, 0.0814, 0.05)})
