@@ -314,9 +314,69 @@ def _study_kit(args, config_path):
     return kit_cache.ensure_kit(config_path, allow_unstable=getattr(args, "allow_unstable", False))
 
 
+def _model_plant(cfg):
+    """Whether cfg is on a plant model other than the IWP (its commands run simulation/plant_*)."""
+    return cfg is not None and getattr(cfg.plant, "model", "iwp") != "iwp"
+
+
+def _excite_model(args, cfg):
+    from simulation import plant_build, plant_identify
+    sim = plant_build.kit_simulator(args.config, args.kit)
+    try:
+        plan = plant_identify.design(sim, cfg, duration=args.duration, band=tuple(args.band), max_swing=args.max_swing)
+    except ValueError as error:
+        print(f"iwp: cannot design the excitation:\n{error}", file=sys.stderr)
+        return EXIT_BAD_CONFIG
+    print(f"wrote {plant_identify.write_plan(plan, args.out)}")
+    print(f"multisine {args.band[0]:g}-{args.band[1]:g} Hz, {plan.t.size} samples, peak {plan.amplitude:.3f} V; "
+          f"on {cfg.plant.description}: swing {plan.swing:.3f} rad (stated maximum {args.max_swing:g}), "
+          f"{sim.shape.actuated_channel} speed {plan.actuated_speed:.1f} rad/s")
+    return EXIT_OK
+
+
+def _record_model(args, cfg):
+    from simulation import plant_build, plant_identify
+    sim = plant_build.kit_simulator(args.config, args.kit)
+    try:
+        path = plant_identify.record_simulated(sim, cfg, args.excitation, args.out)
+    except ValueError as error:
+        print(f"iwp: bad excitation:\n{error}", file=sys.stderr)
+        return EXIT_BAD_LOG
+    counts = "/".join(str(getattr(cfg.measurement, f"{c}_counts_per_rev")) for c in sim.shape.channels)
+    print(f"wrote {path} (simulated rig: plant {cfg.plant.description}, encoders {counts} counts per revolution)")
+    return EXIT_OK
+
+
+def _identify_model(args, cfg):
+    from pathlib import Path
+    from simulation import plant_build, plant_identify, rig_log
+    sim = plant_build.kit_simulator(args.config, args.kit)
+    counts = tuple(getattr(cfg.measurement, f"{c}_counts_per_rev") for c in sim.shape.channels)
+    try:
+        logs = [rig_log.read_log(path, counts=counts, pendulum_zero=args.pendulum_zero) for path in args.log]
+        result = plant_identify.identify(sim, logs, gravity=cfg.plant.gravity, max_relative_error=args.max_relative_error)
+    except rig_log.LogError as error:
+        print(f"iwp: bad log:\n{error}", file=sys.stderr)
+        return EXIT_BAD_LOG
+    except plant_identify.IdentificationError as error:
+        print(f"iwp: {error}", file=sys.stderr)
+        return EXIT_NOT_EXCITED
+    nrmse = [plant_identify.validate(sim, result, log) for log in logs]
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    text = plant_identify.report(result, nrmse)
+    (out / "identification.md").write_text(f"# {cfg.plant.description}: identified from "
+                                           f"{', '.join(Path(p).name for p in args.log)}\n\n" + text)
+    sys.stdout.write(text)
+    print(f"wrote {out / 'identification.md'}")
+    return EXIT_OK
+
+
 def _excite(args):
     from simulation import excite
     cfg = config_module.load_config(args.config)
+    if _model_plant(cfg):
+        return _excite_model(args, cfg)
     kit = _study_kit(args, args.config)
     try:
         exc = excite.design(cfg, duration=args.duration, band=tuple(args.band), max_swing=args.max_swing, kit=kit)
@@ -334,6 +394,8 @@ def _excite(args):
 def _record(args):
     from simulation import excite
     cfg = config_module.load_config(args.config)
+    if _model_plant(cfg):
+        return _record_model(args, cfg)
     kit = _study_kit(args, args.config)
     try:
         path = excite.record_simulated(cfg, args.excitation, args.out, kit=kit)
@@ -356,6 +418,8 @@ def _identify(args):
     _needs("matplotlib")
     from simulation import identify, rig_log
     cfg = config_module.load_config(args.config) if args.config else None
+    if _model_plant(cfg):
+        return _identify_model(args, cfg)
     counts = None
     if args.pendulum_counts or args.wheel_counts:
         if not (args.pendulum_counts and args.wheel_counts):

@@ -64,10 +64,28 @@ def accelerations(plant):
     return ldl_solve(sp.Matrix(plant.mass_matrix), rhs)
 
 
+def regressor_of(plant):
+    """(Y entries row-major, B) with M(q) q'' - rhs(q, q', 0) = Y theta and B = d rhs/du, when the
+    dynamics are linear in theta (the Furuta's grouping); None otherwise (the IWP's M has
+    theta1^2/(theta1 - theta5): it identifies in phi, simulation/identify.py)."""
+    theta = [p.symbol for p in plant.theta]
+    mass, rhs = sp.Matrix(plant.mass_matrix), plant.rhs()
+    u = plant.input.symbol
+    lhs = (mass * sp.Matrix([c.ddq for c in plant.coordinates]) - rhs.subs(u, 0)).applyfunc(sp.expand)
+    Y = lhs.jacobian(theta)
+    if any(e.free_symbols & set(theta) for e in Y) or (lhs - Y * sp.Matrix(theta)).applyfunc(sp.expand) != sp.zeros(*lhs.shape):
+        return None
+    B = rhs.diff(u)
+    if any(e.free_symbols for e in B):
+        return None
+    return [Y[i, j] for i in range(Y.rows) for j in range(Y.cols)], list(B)
+
+
 def dimensions(plant):
     upper = prefix(plant).upper()
     return {"x": f"{upper}_NUM_STATE", "xdot": f"{upper}_NUM_STATE", "theta": f"{upper}_NUM_THETA",
-            "coulomb": f"{upper}_NUM_Q", "angles": f"{upper}_NUM_Q", "mass": f"{upper}_NUM_MASS"}
+            "coulomb": f"{upper}_NUM_Q", "angles": f"{upper}_NUM_Q", "mass": f"{upper}_NUM_MASS",
+            "ddq": f"{upper}_NUM_Q", "regressor": f"{upper}_NUM_REGRESSOR", "input_column": f"{upper}_NUM_Q"}
 
 
 def kernels(plant):
@@ -88,6 +106,14 @@ def kernels(plant):
                       "M(q) row-major, for the options' check that M is positive definite (simulation/plant_sim.py)",
                       (("theta", tuple(p.symbol for p in plant.theta)), ("angles", tuple(q))),
                       (("mass", tuple(mass[i, j] for i in range(mass.rows) for j in range(mass.cols))),)))
+    regressor = regressor_of(plant)
+    if regressor is not None:
+        ddq_symbols = tuple(c.ddq for c in plant.coordinates)
+        out.append(Kernel("regressor_kernel", "M(q) q'' - rhs(q, q', 0) = Y(q, q', q'') theta",
+                          "Y row-major (NQ x NTHETA) and the input's column B = d rhs/du: Y theta = B u "
+                          "(identification, simulation/plant_identify.py)",
+                          (*constants, ("x", tuple(q + dq)), ("ddq", ddq_symbols)),
+                          (("regressor", tuple(regressor[0])), ("input_column", tuple(regressor[1])))))
     kinds = sorted({c.kind for c in plant.channels})
     if "rotary" in kinds:
         out.append(Kernel("quantise_rotary", "NOTES.md measurement chain",
@@ -127,7 +153,8 @@ def plant_files_for(plant, config_ref):
     ctx.update(header_kernels=[backend.kernel_source(Kernel(**{**k.__dict__, "inline": True}), (), p, "", dims)
                                for k in built if k.name == "dynamics"],
                kernels=[backend.kernel_source(k, (), p, "", dims) for k in built if k.name != "dynamics"],
-               encoder_kinds=sorted({c.kind for c in plant.channels}))
+               encoder_kinds=sorted({c.kind for c in plant.channels}),
+               has_regressor=any(k.name == "regressor_kernel" for k in built))
     common = render.banner_context(f"{plant.name}: plant and encoder model for simulation", "double", config_ref)
     return [(f"plant/{p}.h", emit.with_banner(backend.render("plant_model.h.j2", **ctx), **common)),
             (f"plant/{p}.c", emit.with_banner(backend.render("plant_model.c.j2", **ctx), **common))]

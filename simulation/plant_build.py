@@ -8,14 +8,16 @@ import json
 import subprocess
 from pathlib import Path
 
+from .kit_files import LibraryError
+
 EIGEN_INCLUDE = "/usr/include/eigen3"
 NUMERICS = ("-ffp-contract=off", "-fno-fast-math")
 WARNINGS = ("-Wall", "-Wextra", "-Wpedantic", "-Werror")
 C_WARNINGS = ("-Wconversion", "-Wdouble-promotion", "-Wmissing-prototypes", "-Wshadow")
 
 
-class BuildError(RuntimeError):
-    """A compiler step failed: the command and its output."""
+class BuildError(LibraryError):
+    """A compiler step failed: the command and its output (a LibraryError: no library to simulate on)."""
 
 
 def _run(command, cwd):
@@ -51,3 +53,20 @@ def load_kit(kit, build_dir=None):
     from . import plant_sim
     kit = Path(kit)
     return plant_sim.load(build(kit, build_dir), kit / "plant.spec.json", sorted(kit.glob("*/*.spec.json")))
+
+
+def kit_simulator(config_path, kit=None, controllers=None):
+    """The PlantSimulator of a model plant's config: the kit `kit` (generated from it) built here,
+    else the config's kit generated now (every controller its plant has, codegen.controllers.
+    controller_names) into a temporary folder removed with the simulator."""
+    import tempfile
+    if kit is not None:
+        return load_kit(kit)
+    from codegen import config as config_module, controllers as controller_module, generate  # SymPy: this step only
+    cfg = config_module.load_config(config_path)
+    names = controllers or controller_module.controller_names(cfg.plant.model)
+    folder = tempfile.TemporaryDirectory(prefix="iwp-plant-kit-")
+    generate.generate(config_path, Path(folder.name) / "kit", controllers=tuple(names))
+    sim = load_kit(Path(folder.name) / "kit")
+    sim._folder = folder  # the kit lives as long as the simulator (its library is loaded from it)
+    return sim

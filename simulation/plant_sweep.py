@@ -84,15 +84,9 @@ class SweepLibrary:
 
 
 
+
 def library_for(study, kit=None):
     """The SweepLibrary of a sweep on a model plant: the kit `kit` (one generated from the sweep's
-    base config), else that kit generated now into a temporary folder kept as long as the library."""
-    import tempfile
-    if kit is not None:
-        return SweepLibrary(kit, study.settings.precision)
-    from codegen import generate  # the kit's C from the base config (SymPy, CasADi: the CLI's step only)
-    folder = tempfile.TemporaryDirectory(prefix="iwp-plant-kit-")
-    generate.generate(study.base.source, Path(folder.name) / "kit", controllers=study.settings.controllers)
-    lib = SweepLibrary(Path(folder.name) / "kit", study.settings.precision)
-    lib._folder = folder  # removed with the library
-    return lib
+    base config), else that kit generated now (plant_build.kit_simulator)."""
+    sim = plant_build.kit_simulator(study.base.source, kit, study.settings.controllers)
+    return SweepLibrary(sim.path.parent.parent if kit is None else kit, study.settings.precision, sim=sim)

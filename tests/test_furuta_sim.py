@@ -194,3 +194,22 @@ def test_the_furuta_sweep_runs_on_its_simulator(furuta_build, tmp_path):
     assert (e1["model_based"] < e1["pid"]).all()
     with pytest.raises(ValueError, match="M\\(q\\) is not positive definite"):
         lib.check_options({**lib.base_options(study.base), "theta": (0.0266, 0.01, 0.242, 0.31, 0.0814, 0.05)})
+
+
+def test_excite_record_identify_the_furuta_plant(furuta_build, tmp_path):
+    """iwp excite / record / identify's steps for the Furuta (simulation/plant_identify.py): a 15 s
+    multisine scaled on the plant (swing <= 0.5 rad, |tau| <= 8 V), recorded through 2048-count
+    encoders with unlucky phases, identifies theta1..6 within 1 % of the simulated plant's (measured
+    0.5 % worst), and the identified plant replays the log's pendulum within 5 % NRMSE."""
+    from codegen import config as config_module
+    from simulation import plant_identify, rig_log
+    _kit, sim = furuta_build
+    cfg = config_module.load_config("configs/furuta.toml")
+    plan = plant_identify.design(sim, cfg, duration=15.0)
+    assert plan.swing <= 0.5 and np.abs(plan.tau).max() <= 8.0 + 1e-12
+    log_path = plant_identify.record_simulated(sim, cfg, plant_identify.write_plan(plan, tmp_path), tmp_path / "log.csv",
+                                               phase=(0.3, 0.7))
+    log = rig_log.read_log(log_path)
+    result = plant_identify.identify(sim, [log], gravity=cfg.plant.gravity)
+    assert np.abs(result.theta / np.array(cfg.plant.theta) - 1).max() < 0.01
+    assert plant_identify.validate(sim, result, log) < 0.05
