@@ -5,7 +5,9 @@ Makefile (`make sim`); a model plant's kit Makefile has no simulator target yet 
 controller side), so this is its one build recipe.
 """
 import json
+import os
 import subprocess
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 from .kit_files import LibraryError
@@ -34,15 +36,18 @@ def build(kit, build_dir=None, eigen=EIGEN_INCLUDE):
     spec = json.loads((kit / "plant.spec.json").read_text())
     folders = sorted({p.parent.name for p in kit.glob("*/*.c")} - {"examples", "board"})
     includes = [f"-I{kit / f}" for f in [*folders, "sim"]]
-    objects = []
+    commands, objects = [], []
     for source in sorted(p for f in folders for p in (kit / f).glob("*.c")):
         obj = build_dir / f"{source.stem}.o"
-        _run(["gcc", "-std=c99", "-O2", "-fPIC", *WARNINGS, *C_WARNINGS, *NUMERICS, *includes, "-c", source,
-              "-o", obj], kit)
+        commands.append(["gcc", "-std=c99", "-O2", "-fPIC", *WARNINGS, *C_WARNINGS, *NUMERICS, *includes, "-c", source,
+                         "-o", obj])
         objects.append(obj)
     runner = build_dir / "plant_runner.o"
-    _run(["g++", "-std=c++17", "-O2", "-fPIC", *WARNINGS, "-DEIGEN_NO_MALLOC", *NUMERICS, f"-I{eigen}", *includes,
-          "-c", kit / "sim" / "plant_runner.cpp", "-o", runner], kit)
+    commands.insert(0, ["g++", "-std=c++17", "-O2", "-fPIC", *WARNINGS, "-DEIGEN_NO_MALLOC", *NUMERICS, f"-I{eigen}",
+                        *includes, "-c", kit / "sim" / "plant_runner.cpp", "-o", runner])  # the longest first
+    with ThreadPoolExecutor(max_workers=max(1, os.cpu_count() or 1)) as pool:  # as make -j: one compiler per core
+        for future in [pool.submit(_run, c, kit) for c in commands]:
+            future.result()
     library = build_dir / f"lib{spec['c_prefix']}f64.so"
     _run(["g++", "-shared", "-o", library, runner, *objects, "-lm"], kit)
     return library

@@ -81,17 +81,19 @@ def test_clean_build_from_scratch(repo, tmp_path):
         assert (tmp_path / name).is_file()
 
 
-@pytest.mark.parametrize("define", [None, "32", "64"])
-def test_runtime_header_compiles_as_c99_and_cxx17(repo, tmp_path, define):
-    flags = [f"-DIWP_PRECISION={define}"] if define else []
+def test_runtime_header_compiles_as_c99_and_cxx17(repo, tmp_path):
+    """iwp_runtime.h as C99 with each IWP_PRECISION (none, 32, 64: the declarations each selects),
+    and with iwp_sim.hpp as C++17 once with none (both precisions declared: the superset of the
+    other two; an Eigen parse is ~7 s, so not three)."""
     (tmp_path / "t.c").write_text('#include "iwp_runtime.h"\n')
     (tmp_path / "t.cpp").write_text('#include "iwp_runtime.h"\n#include "iwp_sim.hpp"\n')
     c = ["gcc", "-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Wconversion", "-Wdouble-promotion",
          "-Wfloat-conversion", "-Wmissing-prototypes", "-Wshadow", "-Werror", "-fsyntax-only"]
-    subprocess.run([*c, *flags, *_includes(repo), str(tmp_path / "t.c")], check=True)
+    for flags in ([], ["-DIWP_PRECISION=32"], ["-DIWP_PRECISION=64"]):
+        subprocess.run([*c, *flags, *_includes(repo), str(tmp_path / "t.c")], check=True)
     cxx = ["g++", "-std=c++17", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-fsyntax-only", "-DEIGEN_NO_MALLOC",
            "-I/usr/include/eigen3"]
-    subprocess.run([*cxx, *flags, *_includes(repo), str(tmp_path / "t.cpp")], check=True)
+    subprocess.run([*cxx, *_includes(repo), str(tmp_path / "t.cpp")], check=True)
 
 
 def test_header_declares_only_its_precision(repo, tmp_path):

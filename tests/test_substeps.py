@@ -11,8 +11,10 @@ def lib(c_build):
 
 
 def test_default_substeps_track_forty_substeps(lib):
-    d = accuracy.measure(runs.SUBSTEPS, lib)
-    assert d.cases == len(accuracy.CONFIGS) * len(binding.CONTROLLERS) * 2 * len(accuracy.THETA_SCALES)
+    """A third of simulation/accuracy.py's matrix (every config, controller and measurement, theta x
+    0.8: the fastest plant); `python -m simulation.accuracy` measures all 72 cases."""
+    d = accuracy.measure(runs.SUBSTEPS, lib, scales=(0.8,))
+    assert d.cases == len(accuracy.CONFIGS) * len(binding.CONTROLLERS) * 2
     assert d.q1 < 1e-9, d            # the issue's bound, far below one count (1.6e-3 rad)
     assert d.q2 < 1e-3 * d.count_q2, d
 
