@@ -144,8 +144,9 @@ def _parser():
     gen = _add_command(sub, "generate", "derive, check the config and write generated/")
     gen.add_argument("--config", required=True, help="TOML configuration file, or a shipped config's name (paper)")
     gen.add_argument("--out", default="generated", help="output folder, the kit (default: generated)")
-    gen.add_argument("--controllers", type=_controller_list, default=CONTROLLER_NAMES, metavar="LIST",
-                     help=f"comma-separated subset of {','.join(CONTROLLER_NAMES)} (default: all); the "
+    gen.add_argument("--controllers", type=_controller_list, default=None, metavar="LIST",
+                     help=f"comma-separated subset of {','.join(CONTROLLER_NAMES)} (default: all the config's plant "
+                          "has: the Furuta pendulum's are pid,model_based); the "
                           "stability gate checks only the conditions these need")
     gen.add_argument("--allow-unstable", action="store_true",
                      help="generate even if the config breaks a stability condition a requested controller "
@@ -221,7 +222,7 @@ def _warn_unstable(args, config_path, controllers, what):
 
 
 def _generate(args):
-    _warn_unstable(args, args.config, args.controllers, "generating")
+    _warn_unstable(args, args.config, args.controllers or CONTROLLER_NAMES, "generating")
     progress = (lambda message: None) if args.quiet else _StepPrinter(sys.stderr)
     written = generate_module.generate(args.config, args.out, allow_unstable=args.allow_unstable,
                                        controllers=args.controllers, progress=progress)
