@@ -5,6 +5,8 @@ On a difference the test prints a unified diff of what moved. `make golden` (or
 """
 import difflib
 
+import pytest
+
 from codegen import generate
 
 DIFF_LINES = 200  # at most this many diff lines per failure
@@ -28,17 +30,23 @@ def unified_diff(committed, fresh):
     return "".join(lines)
 
 
-def test_regeneration_matches_committed_generated_folder(repo, tmp_path, request):
-    generate.generate(repo / "configs/paper.toml", tmp_path)
-    fresh, committed = _tree(tmp_path), _tree(repo / "generated")
+# Each committed kit and its config: generated/ is the paper's; the Furuta pendulum's kit is a sibling
+# (a kit is self-contained, so generated/ stays exactly the paper's and holds no second one).
+GOLDEN = (("configs/paper.toml", "generated"), ("configs/furuta.toml", "generated-furuta"))
+
+
+@pytest.mark.parametrize("config, folder", GOLDEN, ids=[folder for _, folder in GOLDEN])
+def test_regeneration_matches_committed_generated_folder(repo, tmp_path, request, config, folder):
+    generate.generate(repo / config, tmp_path)
+    fresh, committed = _tree(tmp_path), _tree(repo / folder)
     if request.config.getoption("--update-golden"):  # rewrite what changed, drop what went
         for name in set(committed) - set(fresh):
-            (repo / "generated" / name).unlink()
-        generate.generate(repo / "configs/paper.toml", repo / "generated")
+            (repo / folder / name).unlink()
+        generate.generate(repo / config, repo / folder)
         return
     diff = unified_diff(committed, fresh)
     shown = "".join(diff.splitlines(keepends=True)[:DIFF_LINES])
-    assert not diff, ("generated/ is stale: derive/ or codegen/ changed; run `make golden` (or make generate) "
+    assert not diff, (f"{folder}/ is stale: derive/ or codegen/ changed; run `make golden` (or make generate) "
                       f"and commit. What moved:\n{shown}")
 
 
