@@ -226,6 +226,13 @@ def generate(config_path, out_dir, *, allow_unstable=False, controllers=None, pr
     cfg = config_module.load_config(config_path)
     order = controllers_module.controller_names(_plant_model(cfg))  # the plant model's (the IWP's four)
     controllers = order if controllers is None else controllers
+    refused = [n for n in controllers if n not in order]
+    if refused:  # a controller whose derivation does not carry over to this plant (its stability gate says why)
+        why = "; ".join(f"{n}: {stability.gate(cfg)[n][1]}" for n in refused if n in stability.gate(cfg))
+        raise config_module.ConfigError(
+            [f"{cfg.source}: --controllers: expected some of {', '.join(order)} for the {cfg.plant.description} "
+             f"(plant.model = {_plant_model(cfg)!r}), got {', '.join(refused)}, not derived for it ({why})"],
+            str(cfg.source))
     stability.require_stable(cfg, allow_unstable=allow_unstable, controllers=tuple(controllers))
     names = tuple(n for n in order if n in controllers)
     # the whole folder or nothing (a full disk or an interrupt leaves the old one); a subset drops

@@ -91,11 +91,10 @@ def _model(config):
     return getattr(config.plant, "model", IWP_MODEL)
 
 
-@lru_cache(maxsize=None)
 def _plant_gate(model_name):
-    """The stability entries of another plant model (derive/plants: its plant.spec.json's gate)."""
-    from derive import plants
-    return plants.load(model_name).stability
+    """The stability entries of another plant model: its plant.spec.json's (derive/plants), plain JSON."""
+    from derive import plants  # json only
+    return plants.declaration(model_name)["stability"]
 
 
 def gate(config):
@@ -105,7 +104,7 @@ def gate(config):
         return {n: ("none derived" if n not in CONTROLLERS_WITH_LYAPUNOV else "derived",
                     "the paper gives no stability argument for (67)" if n not in CONTROLLERS_WITH_LYAPUNOV
                     else "the paper's Lyapunov argument") for n in CONTROLLER_NAMES}
-    return {e.controller: (e.status, e.note) for e in _plant_gate(_model(config))}
+    return {e["controller"]: (e["status"], e["note"]) for e in _plant_gate(_model(config))}
 
 
 def _plant_conditions(config):

@@ -271,7 +271,7 @@ def test_named_configs(tmp_path, capsys):
     assert resources.resolve_config("heavy-wheel.toml") == resources.CONFIGS_DIR / "heavy-wheel.toml"
     assert cli.main(["configs"]) == 0
     out = capsys.readouterr().out
-    assert all(re.search(rf"^{name} ", out, re.M) for name in ("paper", "heavy-wheel", "spong-2001", "fast-small"))
+    assert all(re.search(rf"^{name} ", out, re.M) for name in ("paper", "heavy-wheel", "spong-2001", "fast-small", "furuta"))
     assert "plants" not in [line.split()[0] for line in out.splitlines() if line.strip()]
     assert "paper-fit" in out
 
