@@ -69,6 +69,8 @@ def manifest(cfg, specs, c_files, violations, simulator):
         "numerics_flags": [flag for flag, _ in NUMERICS_FLAGS],
         "hashed_sources": hashed_sources(c_files, simulator),
         "libraries": {b.name: {"shared": f"build/libiwp_{b.name}.so"} for b in backends.BACKENDS} if simulator else {},
+        **({"plant_simulator": {"shared": f"build/lib{sim['library']}", "spec": "plant.spec.json"}}
+           if (sim := _plant_simulator(cfg, c_files)) else {}),
     }, indent=2) + "\n"
 
 
@@ -119,6 +121,15 @@ def readme(cfg, specs, example_texts, violations=None):
                      if s["math"].get("trig_range")})
 
 
+def _plant_simulator(cfg, c_files):
+    """A model plant's kit with its simulator's sources (sim/plant_runner.cpp): the library `make sim`
+    builds, {library}; None for the IWP (its simulator is sim/iwp_runner.cpp) or without them."""
+    if cfg.plant.model == "iwp" or not any(name == f"{SIM_DIR}/plant_runner.cpp" for name, _ in c_files):
+        return None
+    return {"library": f"{cfg.c_prefix}f64.so", "plant_source": f"{plant_stem(cfg)}.c",
+            "dirs": list(dict.fromkeys(name.split("/")[0] for name, _ in c_files if name.endswith(".spec.json")))}
+
+
 def config_text(cfg):
     """The config file the kit was generated from, byte for byte (its sha256 is in the manifest)."""
     return Path(cfg.source).read_bytes().decode("utf-8")
@@ -138,9 +149,10 @@ def files(cfg, specs, c_files, violations, simulator=True):
                   config_sha256=cfg.content_hash, c_prefix=cfg.c_prefix)
     makefile = render("kit/Makefile.j2", **common, prefixes=[t["prefix"] for t in targets], plant_stem=plant_stem(cfg),
                       include_dirs=[*dict.fromkeys(t["dir"] for t in targets), "plant"],
-                      shared={prec: [t["stem"] for t in members] for prec, members in shared.items()})
+                      shared={prec: [t["stem"] for t in members] for prec, members in shared.items()},
+                      plant_simulator=_plant_simulator(cfg, c_files))
     board_spec = board.board_spec(specs) if board.files(cfg, specs) else None
-    cmake = render("kit/CMakeLists.txt.j2", **common, shared=shared,
+    cmake = render("kit/CMakeLists.txt.j2", **common, shared=shared, plant_simulator=_plant_simulator(cfg, c_files),
                    board=None if board_spec is None else f"{board_spec['controller']}_{board_spec['precision']}")
     toolchain = render("kit/arm-none-eabi-cortex-m4f.cmake.j2", regenerate=regenerate)
     numerics = render("kit/iwp_numerics.mk.j2", flags=NUMERICS_FLAGS, regenerate=regenerate)

@@ -120,5 +120,18 @@ endif()
 
 
 if(IWP_BUILD_SIMULATOR)
-  message(FATAL_ERROR "iwp: this kit holds a subset of the controllers; the simulator links every one: regenerate it without --controllers")
+  # the plant's simulator: sim/plant_runner.cpp with every controller of the kit (simulation/plant_sim.py)
+  enable_language(CXX)
+  find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+  add_library(iwp_plant_sim SHARED sim/plant_runner.cpp plant/furuta_plant_f64.c
+    pid/furuta_pid_f32.c
+    pid/furuta_pid_f64.c
+    model_based/furuta_model_based_f32.c
+    model_based/furuta_model_based_f64.c
+  )
+  target_compile_definitions(iwp_plant_sim PRIVATE EIGEN_NO_MALLOC)
+  target_include_directories(iwp_plant_sim PRIVATE sim plant pid model_based)
+  target_link_libraries(iwp_plant_sim PRIVATE iwp_numerics Eigen3::Eigen)
+  set_target_properties(iwp_plant_sim PROPERTIES OUTPUT_NAME furuta_f64
+    C_STANDARD 99 CXX_STANDARD 17 CXX_STANDARD_REQUIRED ON LIBRARY_OUTPUT_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
 endif()

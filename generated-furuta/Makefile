@@ -33,7 +33,7 @@ CXXFLAGS_SIM := -std=c++17 -O2 -fPIC -Wall -Wextra -Wpedantic $(IWP_WERROR) -DEI
 INCLUDES := -I$(KIT)/pid -I$(KIT)/model_based -I$(KIT)/plant 
 IWP_CONTROLLERS := furuta_pid_f32 furuta_pid_f64 furuta_model_based_f32 furuta_model_based_f64
 # every file the shared libraries are built from, in the order of manifest.json
-HASHED := model_based/furuta_model_based_f32.c model_based/furuta_model_based_f32.h model_based/furuta_model_based_f32.spec.json model_based/furuta_model_based_f64.c model_based/furuta_model_based_f64.h model_based/furuta_model_based_f64.spec.json pid/furuta_pid_f32.c pid/furuta_pid_f32.h pid/furuta_pid_f32.spec.json pid/furuta_pid_f64.c pid/furuta_pid_f64.h pid/furuta_pid_f64.spec.json plant/furuta_plant_f64.c plant/furuta_plant_f64.h
+HASHED := model_based/furuta_model_based_f32.c model_based/furuta_model_based_f32.h model_based/furuta_model_based_f32.spec.json model_based/furuta_model_based_f64.c model_based/furuta_model_based_f64.h model_based/furuta_model_based_f64.spec.json pid/furuta_pid_f32.c pid/furuta_pid_f32.h pid/furuta_pid_f32.spec.json pid/furuta_pid_f64.c pid/furuta_pid_f64.h pid/furuta_pid_f64.spec.json plant/furuta_plant_f64.c plant/furuta_plant_f64.h sim/plant_runner.cpp sim/plant_sim.hpp sim/plant_sim_abi.h sim/plant_sim_controllers.h
 HEADERS := $(foreach f,$(filter %.h,$(HASHED)),$(KIT)/$(f))
 # the first SHA-256 tool there is: each prints the digest first (coreutils, perl's shasum on macOS
 # and BSD, OpenSSL, Python)
@@ -52,8 +52,9 @@ SHARED := $(BUILD)/libiwp_f32.so $(BUILD)/libiwp_f64.so
 # keep every object: make would otherwise delete those only pattern rules name as intermediate
 .SECONDARY:
 all: c-toolchain $(STATIC)
-sim:
-	@echo "iwp: this kit holds a subset of the controllers; the simulator links every one: regenerate it without --controllers" >&2; exit 1
+# the plant's simulator (sim/plant_runner.cpp, one library for both precisions' controllers)
+PLANT_SIM := $(BUILD)/libfuruta_f64.so
+sim: c-toolchain sim-toolchain $(PLANT_SIM)
 examples: c-toolchain $(EXAMPLES)
 run-examples: examples
 	@set -e; for p in $(IWP_CONTROLLERS); do $(BUILD)/examples/$${p}_example; done
@@ -118,15 +119,13 @@ $(BUILD)/sim/layout_%.o: $(KIT)/sim/iwp_layout_%.c $(HEADERS)
 	@mkdir -p $(dir $@)
 	$(CC) $(IWP_ALL_CFLAGS) -fPIC $(INCLUDES) -I$(KIT)/sim -DIWP_PRECISION=$(subst f,,$*) -c $< -o $@
 
-$(BUILD)/libiwp_f32.so: $(BUILD)/sim/runner_f32.o $(BUILD)/sim/build_info_f32.o \
-  $(BUILD)/sim/layout_f32.o $(BUILD)/sim/open_loop.o $(BUILD)/pic/plant/furuta_plant_f64.o \
-$(BUILD)/pic/pid/furuta_pid_f32.o $(BUILD)/pic/model_based/furuta_model_based_f32.o 
-	$(CXX) -shared -o $@ $^
+$(BUILD)/sim/plant_runner.o: $(KIT)/sim/plant_runner.cpp $(KIT)/sim/plant_sim.hpp $(HEADERS)
+	@mkdir -p $(dir $@)
+	$(CXX) $(CXXFLAGS_SIM) $(INCLUDES) -c $< -o $@
 
-$(BUILD)/libiwp_f64.so: $(BUILD)/sim/runner_f64.o $(BUILD)/sim/build_info_f64.o \
-  $(BUILD)/sim/layout_f64.o $(BUILD)/sim/open_loop.o $(BUILD)/pic/plant/furuta_plant_f64.o \
-$(BUILD)/pic/pid/furuta_pid_f64.o $(BUILD)/pic/model_based/furuta_model_based_f64.o 
-	$(CXX) -shared -o $@ $^
+$(PLANT_SIM): $(BUILD)/sim/plant_runner.o $(BUILD)/pic/plant/furuta_plant_f64.o \
+$(BUILD)/pic/pid/furuta_pid_f32.o $(BUILD)/pic/pid/furuta_pid_f64.o $(BUILD)/pic/model_based/furuta_model_based_f32.o $(BUILD)/pic/model_based/furuta_model_based_f64.o 
+	$(CXX) -shared -o $@ $^ -lm
 
 clean:
 	rm -rf $(BUILD)
