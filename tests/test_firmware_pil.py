@@ -48,6 +48,28 @@ def test_every_output_bit_on_the_cortex_m4_equals_the_host(tools, c_build, pil_r
     records, _ = firmware.record_inputs(controller)
     inputs = firmware.fault_cases(records)
     target, host = firmware.run_pil(controller, inputs, variant="portable", root=pil_root)
+    _assert_bit_identical_through_the_faults(controller, records, inputs, target, host)
+
+
+# The Furuta pendulum's controller of a new shape (pid's C is the IWP pid's template): its (22) divides by b(q)
+FURUTA_PIL = ("model_based",)
+
+
+@pytest.mark.parametrize("controller", FURUTA_PIL)
+def test_every_output_bit_of_the_furuta_pendulum_on_the_cortex_m4_equals_the_host(tools, furuta_build, pil_root,
+                                                                                   controller):
+    """The same harness, fault cases and assertions over the Furuta kit's closed loop (the plant's simulator,
+    configs/furuta.toml with its encoders): its controller with its C prefix on the M4 and on x86-64."""
+    kit, sim = furuta_build
+    records, log = firmware.record_plant_inputs(sim, controller, kit / "config.toml")
+    assert not np.any(log["status"] & binding.FAULT_MASK), "the recorded closed loop itself faulted"
+    inputs = firmware.fault_cases(records, kit)
+    target, host = firmware.run_pil(controller, inputs, variant="portable", root=pil_root, kit_folder=kit,
+                                    c_prefix="furuta_")
+    _assert_bit_identical_through_the_faults(f"furuta {controller}", records, inputs, target, host)
+
+
+def _assert_bit_identical_through_the_faults(controller, records, inputs, target, host):
     assert len(target) == len(host) and len(target) % len(inputs) == 0 and target, "missing PIL output records"
     differing = firmware.differing_records(target, host, len(inputs))
     assert differing == 0, f"{controller}: {differing} of {len(inputs)} periods differ between the M4 and x86-64"

@@ -1,11 +1,15 @@
 /* Names of the controller a harness is built for: -DIWP_CONTROLLER=rac -DIWP_PRECISION_TAG=f32
- * and -include of its header (the build passes -include iwp_<c>_<p>.h). */
+ * and -include of its header (the build passes -include <prefix><c>_<p>.h); -DIWP_C_PREFIX=furuta_
+ * for another plant's controllers (the plant's C prefix, iwp_ by default). */
 #ifndef IWP_CONTROLLER_SELECT_H
 #define IWP_CONTROLLER_SELECT_H
 
 #define IWP_CAT4_(a, b, c, d) a##b##c##d
 #define IWP_CAT4(a, b, c, d) IWP_CAT4_(a, b, c, d)
-#define IWP_NAME(suffix) IWP_CAT4(iwp_, IWP_CONTROLLER, IWP_CAT4(_, IWP_PRECISION_TAG, _, suffix), )
+#ifndef IWP_C_PREFIX
+#define IWP_C_PREFIX iwp_
+#endif
+#define IWP_NAME(suffix) IWP_CAT4(IWP_C_PREFIX, IWP_CONTROLLER, IWP_CAT4(_, IWP_PRECISION_TAG, _, suffix), )
 
 #define IWP_PARAMS IWP_NAME(params)
 #define IWP_STATE IWP_NAME(state)

@@ -35,6 +35,7 @@ The processor-in-the-loop check (run_pil, used by tests/test_firmware_pil.py) is
 Tools (Debian): gcc-arm-none-eabi, libnewlib-arm-none-eabi, qemu-system-arm (make setup).
 """
 import argparse
+import json
 import functools
 import math
 import os
@@ -159,28 +160,36 @@ class Build:
     folder: Path
     obj: Path
     su: Path
+    kit_folder: Path | None = None   # another kit than the variant's (a second plant's)
+    c_prefix: str = "iwp_"           # its plant's C prefix
 
     @property
     def label(self):
         return f"{self.controller} {self.precision} {self.target.name} {self.opt} {self.variant}"
 
     def symbol(self, suffix):
-        return f"iwp_{self.controller}_{self.precision}_{suffix}"
+        return f"{self.c_prefix}{self.controller}_{self.precision}_{suffix}"
 
     @property
     def headers(self):
-        return kit(self.variant) / self.controller
+        return (self.kit_folder or kit(self.variant)) / self.controller
 
 
-def compile_controller(controller, target, opt, variant, root=BUILD, extra=()):
+def _build_name(controller, c_prefix):
+    """A build's folder: the controller's name for the IWP's (as ever), prefixed for another plant's."""
+    return controller if c_prefix == "iwp_" else f"{c_prefix}{controller}"
+
+
+def compile_controller(controller, target, opt, variant, root=BUILD, extra=(), kit_folder=None, c_prefix="iwp_"):
+    """One controller of the variant's kit (or of kit_folder, whose plant's C prefix is c_prefix) for target."""
     precision = target.precision
-    folder = root / target.name / opt.lstrip("-") / variant / controller
+    folder = root / target.name / opt.lstrip("-") / variant / _build_name(controller, c_prefix)
     folder.mkdir(parents=True, exist_ok=True)
-    source = kit(variant) / controller / f"iwp_{controller}_{precision}.c"
-    obj = folder / f"iwp_{controller}_{precision}.o"
+    source = (kit_folder or kit(variant)) / controller / f"{c_prefix}{controller}_{precision}.c"
+    obj = folder / f"{c_prefix}{controller}_{precision}.o"
     _run([CC, *target.cpu, opt, *STRICT, *extra, "-fstack-usage", f"-I{source.parent}", "-c", source, "-o", obj],
          cwd=folder)
-    return Build(controller, precision, target, opt, variant, folder, obj, obj.with_suffix(".su"))
+    return Build(controller, precision, target, opt, variant, folder, obj, obj.with_suffix(".su"), kit_folder, c_prefix)
 
 
 def _harness_objects(build, harness, defines=()):
@@ -194,8 +203,8 @@ def _harness_objects(build, harness, defines=()):
         objs.append(out)
     out = build.folder / f"{harness}.o"
     select = [f"-DIWP_CONTROLLER={build.controller}", f"-DIWP_PRECISION_TAG={build.precision}",
-              f"-DIWP_FAULT_MASK={build.symbol('FAULT_MASK').upper()}",
-              "-include", f"iwp_{build.controller}_{build.precision}.h", *defines]
+              f"-DIWP_C_PREFIX={build.c_prefix}", f"-DIWP_FAULT_MASK={build.symbol('FAULT_MASK').upper()}",
+              "-include", f"{build.c_prefix}{build.controller}_{build.precision}.h", *defines]
     _run([*common, *select, "-c", TARGET_DIR / f"{harness}.c", "-o", out], cwd=build.folder)
     objs.append(out)
     return objs
@@ -610,21 +619,46 @@ def record_inputs(controller, steps=None):
     return records, log
 
 
+def record_plant_inputs(sim, controller, config_path, steps=None):
+    """As record_inputs for another plant's kit: the f32 controller's encoder angles (q1, q2) and t per
+    period of the plant simulator's closed loop (simulation/plant_sim.py: sim) of the config, with
+    run 1's encoder phases; the records and the log."""
+    import numpy as np
+
+    from codegen import run_protocol
+
+    cfg = config_module.load_config(config_path)
+    counts = {c: getattr(cfg.measurement, f"{c}_counts_per_rev") for c in cfg.channels}
+    phase = run_protocol.encoder_phases(1)[0]
+    init = cfg.initial
+    opt = sim.options(theta=cfg.plant.theta, x0=(init.q1, init.q2, init.dq1, init.dq2), period=cfg.timing.period,
+                      counts=counts, phase=tuple(phase), substeps=run_protocol.SUBSTEPS, gravity=cfg.plant.gravity)
+    log = sim.run(controller, opt, cfg.timing.steps if steps is None else steps, precision="f32")
+    scale = [2 * math.pi / counts[c] for c in cfg.channels]
+    measured = [np.floor(log["q"][:, i] / scale[i] + phase[i]) * scale[i] for i in range(len(scale))]
+    records = np.stack([*measured, log["t"]], axis=1).astype(np.float32)
+    return records, log
+
+
 INPUT_RECORD = [("mode", "<u4"), ("pendulum_count", "<i4"), ("wheel_count", "<i4"), ("tick", "<u4"),
                 ("q1", "<f4"), ("q2", "<f4"), ("t", "<f4")]  # pil_main.c's input_record (f32)
 
 
-def _counts_records(records, offsets, tick0, bits):
+def _counts_per_rev(kit_folder=None):
+    """Each encoder's counts per revolution, in channel order, from the kit's pid spec (generated/ by default)."""
+    folder = kit_folder or GENERATED
+    manifest = json.loads((folder / "manifest.json").read_text())
+    spec = json.loads((folder / manifest["controllers"]["pid"]["f32"]["spec"]).read_text())
+    return [p["default"][0] for p in spec["params"] if p["name"].endswith("_counts_per_rev")]
+
+
+def _counts_records(records, offsets, tick0, bits, kit_folder=None):
     """The recorded angles as the raw counters of encoders started at offsets (wrapped to bits)
-    and the tick from tick0: pil_main.c's mode-1 records."""
+    and the tick from tick0: pil_main.c's mode-1 records (encoder 0 the passive coordinate's)."""
     import numpy as np
 
-    from simulation import binding
-
-    spec = binding.read_specs(GENERATED, binding.read_manifest(GENERATED), "f32")["pid"]
-    cpr = {p["name"]: p["default"][0] for p in spec["params"]}
-    counts = [np.rint(records[:, i].astype(np.float64) * cpr[k] / (2 * math.pi)).astype(np.int64) + off
-              for i, (k, off) in enumerate(zip(("pendulum_counts_per_rev", "wheel_counts_per_rev"), offsets))]
+    counts = [np.rint(records[:, i].astype(np.float64) * cpr / (2 * math.pi)).astype(np.int64) + off
+              for i, (cpr, off) in enumerate(zip(_counts_per_rev(kit_folder), offsets))]
     out = np.zeros(len(records), dtype=INPUT_RECORD)
     out["mode"] = 1
     for field, c in zip(("pendulum_count", "wheel_count"), counts):
@@ -634,7 +668,7 @@ def _counts_records(records, offsets, tick0, bits):
     return out
 
 
-def fault_cases(records):
+def fault_cases(records, kit_folder=None):
     """pil_main.c's input records: first the float _step over the recorded inputs with faults
     written in (NaN and Inf samples, encoder jumps, a missed period, a huge time, a restart of the
     trajectory); then _step_counts over the same run as raw counters started just below INT32_MAX
@@ -659,11 +693,11 @@ def fault_cases(records):
     floats = np.zeros(len(r), dtype=INPUT_RECORD)
     floats["q1"], floats["q2"], floats["t"] = r[:, 0], r[:, 1], r[:, 2]
     top = 2**31 - 1
-    c32 = _counts_records(records, (top - 2020, top - 100), 2**32 - n // 2, 32)
+    c32 = _counts_records(records, (top - 2020, top - 100), 2**32 - n // 2, 32, kit_folder)
     c32["pendulum_count"][n // 7] += 400               # a pendulum count jump (one sample)
     c32 = np.insert(c32, n // 3, c32[n // 3 - 1])      # a repeated tick
     c32 = np.delete(c32, [n // 2 + k for k in (0, 10, 11, 12, 13, 14)])  # missed: 1 and 5 periods
-    c16 = _counts_records(records[: n // 2], (2**16 - 2020, 2**16 - 100), 0, 16)
+    c16 = _counts_records(records[: n // 2], (2**16 - 2020, 2**16 - 100), 0, 16, kit_folder)
     c16["wheel_count"][n // 8] ^= 0x4000                 # a wheel jump of a quarter of the counter
     c16 = np.delete(c16, n // 6)                          # a missed period
     reinit = np.zeros(1, dtype=INPUT_RECORD)
@@ -671,28 +705,28 @@ def fault_cases(records):
     return np.concatenate([floats, c32, reinit, c16])
 
 
-def host_pil(controller, variant, folder):
+def host_pil(controller, variant, folder, kit_folder=None, c_prefix="iwp_"):
     """The PIL harness built for the host (x86-64 gcc, -ffp-contract=off); its executable."""
     folder.mkdir(parents=True, exist_ok=True)
-    source = kit(variant) / controller / f"iwp_{controller}_f32.c"
+    source = (kit_folder or kit(variant)) / controller / f"{c_prefix}{controller}_f32.c"
     exe = folder / "pil_host"
     _run(["gcc", *HOST_CFLAGS, f"-I{TARGET_DIR}", f"-I{source.parent}", "-c", source, "-o", folder / "ctl.o"])
     _run(["gcc", *HOST_CFLAGS, f"-I{TARGET_DIR}", f"-I{source.parent}", f"-DIWP_CONTROLLER={controller}",
-          "-DIWP_PRECISION_TAG=f32", "-include", f"iwp_{controller}_f32.h", TARGET_DIR / "pil_main.c",
-          TARGET_DIR / "io_host.c", folder / "ctl.o", "-o", exe, "-lm"])
+          "-DIWP_PRECISION_TAG=f32", f"-DIWP_C_PREFIX={c_prefix}", "-include", f"{c_prefix}{controller}_f32.h",
+          TARGET_DIR / "pil_main.c", TARGET_DIR / "io_host.c", folder / "ctl.o", "-o", exe, "-lm"])
     return exe
 
 
-def run_pil(controller, records, variant="portable", opt="-O2", root=BUILD / "pil"):
+def run_pil(controller, records, variant="portable", opt="-O2", root=BUILD / "pil", kit_folder=None, c_prefix="iwp_"):
     """The same inputs through the controller on QEMU (Cortex-M4F) and on the host: (target bytes,
-    host bytes, record size)."""
-    build = compile_controller(controller, M4, opt, variant, root=root)
+    host bytes, record size). kit_folder, c_prefix: another plant's kit (default: the variant's)."""
+    build = compile_controller(controller, M4, opt, variant, root=root, kit_folder=kit_folder, c_prefix=c_prefix)
     elf = link(build, "pil_main")
     (build.folder / "pil_inputs.bin").write_bytes(records.tobytes())
     qemu(elf, M4.machine, build.folder)
     target = (build.folder / "pil_outputs.bin").read_bytes()
-    host_dir = root / "host" / variant / controller
-    exe = host_pil(controller, variant, host_dir)
+    host_dir = root / "host" / variant / _build_name(controller, c_prefix)
+    exe = host_pil(controller, variant, host_dir, kit_folder, c_prefix)
     (host_dir / "pil_inputs.bin").write_bytes(records.tobytes())
     _run([exe], cwd=host_dir)
     host = (host_dir / "pil_outputs.bin").read_bytes()
