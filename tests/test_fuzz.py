@@ -4,6 +4,7 @@ per build (IWP_FUZZ_TEST_SECONDS, default 3), and a planted bug the fuzzer must 
 corpus and short runs on the kit of configs/projection.toml (the projection on: its box checked
 after every step), and a planted unclipped estimate the box check must find."""
 import json
+import math
 import os
 import re
 import shutil
@@ -298,3 +299,33 @@ def test_make_fuzz_generates_another_config_into_build_first(config, kit):
     assert f"--config {toml} --out {kit}" in lines[generate]
     assert f"c_runtime/fuzz/fuzz.py run --generated {kit} --seconds 7 rac" in lines[generate + 1]
     assert "make generate" not in result.stdout and " -C generated" not in result.stdout  # generated/ untouched
+
+
+# --- The Furuta pendulum's kit (generated-furuta/): its C prefix, channels and controllers ----------------
+# One build, the new law's shape ((22) divided by b(q); its pid is the IWP pid's template): the regression
+# corpus, the counts case's faults and a short run (the whole kit: fuzz.py replay --generated generated-furuta).
+FURUTA = REPO / "generated-furuta"
+
+
+def test_the_furuta_model_based_target_keeps_the_contract(tmp_path):
+    contract = contract_module.load(FURUTA, "model_based", "f32")
+    assert contract.prefix == "furuta_model_based_f32" and contract.channels == ("pendulum", "arm")
+    assert "(p)->max_arm_speed" in contract_module.target_header(contract)
+    exe = driver.build_target("model_based", "f32", generated=FURUTA, build=tmp_path)
+    inputs = driver.regression_inputs(contract, tmp_path)
+    assert len(inputs) >= 10 and not any(case.name.endswith("max_wheel_speed_1e-9") for case, _ in inputs)
+    for case, path in inputs:
+        code, err = driver.replay(exe, path)
+        assert code == 0 or (case and case.expected_failure(contract.prefix)), f"{path.name}:\n{err[-3000:]}"
+    # the case's wrap through 2^31 steps the pendulum by 40 counts in one period: 0.123 rad of the QUBE's
+    # 2048-count encoder, beyond max_pendulum_speed T + one count (0.103 rad), so a 4th fault (the IWP's
+    # 4000-count encoder: 0.063 rad, valid)
+    spec = json.loads((FURUTA / "model_based" / "furuta_model_based_f32.spec.json").read_text())
+    value = {p["name"]: p["default"][0] for p in spec["params"]}
+    scale = 2 * math.pi / value["pendulum_counts_per_rev"]
+    assert 40 * scale > value["max_pendulum_speed"] * value["period"] + scale
+    counts = {p.name: p for _, p in inputs}["counts_tick_and_jump_faults"]
+    assert (lambda s: (s["steps"], s["faulted"]))(_stats(exe, counts)) == (9, 4)
+    code, err = driver.fuzz(exe, contract, SECONDS, build=tmp_path, tolerate=tuple(driver.known_open()),
+                            extra=("-seed=1",), corpus=tmp_path / "corpus")
+    assert code == 0 and "stat::number_of_executed_units" in err, err[-4000:]

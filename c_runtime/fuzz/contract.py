@@ -16,6 +16,7 @@ so the reading carries no angle at all), may become the estimator's reference.
 
 `write_target_header` renders the C glue (fuzz_target.h) the harness fuzz_controller.c includes.
 """
+import json
 import re
 import sys
 from dataclasses import dataclass
@@ -60,6 +61,7 @@ class Contract:
     set_params_moves: tuple  # the spec's fault_contract.set_params_moves
     projection: "Projection | None" = None  # the spec's adaptive.projection (a kit generated with one)
     has_step_counts: bool = False  # the header has _step_counts (raw counters and a tick)
+    channels: tuple = ("pendulum", "wheel")  # the plant's encoder channels (the spec's), in order
 
     @property
     def real(self):
@@ -168,10 +170,21 @@ def _check_against_header(spec_path, spec, bits, params, state):
                                 f"the header's {[(f.name, f.count) for f in parsed]}")
 
 
+def header_path(generated, controller, precision):
+    """The kit's header of one build: the manifest's (its plant's C prefix), else <controller>/
+    iwp_<controller>_<precision>.h (a folder copied without its manifest)."""
+    manifest = Path(generated) / "manifest.json"
+    if manifest.is_file():
+        builds = json.loads(manifest.read_text())["controllers"]
+        if controller in builds and precision in builds[controller]:
+            return Path(generated) / builds[controller][precision]["header"]
+    return Path(generated) / controller / f"{spec_schema.symbol_prefix(controller, precision)}.h"
+
+
 def load(generated, controller, precision):
-    """The contract of generated/<controller>/iwp_<controller>_<precision>.h and its .spec.json."""
-    prefix = spec_schema.symbol_prefix(controller, precision)
-    header = Path(generated) / controller / f"{prefix}.h"
+    """The contract of generated/<controller>/<prefix><controller>_<precision>.h and its .spec.json."""
+    header = header_path(generated, controller, precision)
+    prefix = header.stem
     text = header.read_text()
     bits, mask = _bits(text, prefix.upper())
     params = _struct(text, f"{prefix}_params")
@@ -200,7 +213,7 @@ def load(generated, controller, precision):
                                 rf"\s*uint32_t \w+,\s*{prefix}_output \*out\)", text) is not None
     return Contract(controller, precision, prefix, header, bits, mask, params, state, moves,
                     max_abs_angle, str(spec_path), takes_params is not None, has_set_params,
-                    tuple(spec.fault_contract.set_params_moves), projection, has_step_counts)
+                    tuple(spec.fault_contract.set_params_moves), projection, has_step_counts, spec.channels)
 
 
 def _projection_glue(contract):
@@ -249,6 +262,9 @@ def target_header(contract):
         f"#define FZ_HAS_MAX_ANGLE {1 if any(f.name == 'max_angle' for f in contract.params) else 0}",
         f"#define FZ_HAS_SET_PARAMS {1 if contract.has_set_params else 0}",
         f"#define FZ_HAS_STEP_COUNTS {1 if contract.has_step_counts else 0}",
+        # the largest valid speed of encoder i (0 the passive coordinate's), by the plant's channel names
+        "#define FZ_MAX_SPEED(p, i) ((i) == 0 ? (p)->max_" + contract.channels[0] + "_speed : (p)->max_"
+        + contract.channels[1] + "_speed)",
         *(["#define FZ_STEP_COUNTS(s, p, pendulum, wheel, tick, out) ((void)(p), FZ(step_counts)(s, pendulum, wheel, "
            "tick, out))"] if contract.has_step_counts else []),
         *(["#define FZ_STEP(s, p, q1, q2, t, out) FZ(step)(s, p, q1, q2, t, out)",

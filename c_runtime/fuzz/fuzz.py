@@ -136,18 +136,23 @@ def fuzz(exe, contract, seconds, *, build=BUILD, tolerate=(), extra=(), corpus=N
     return result.returncode, result.stderr
 
 
+def _prefix(generated, controller, precision):
+    """A build's C prefix as the kit names it (its plant's: iwp_ for generated/)."""
+    return contract_module.header_path(generated, controller, precision).stem
+
+
 def _select(names, generated=GENERATED):
     if not (Path(generated) / "manifest.json").is_file():
         raise FuzzError(f"{generated}: not a generated kit (no manifest.json): run iwp generate --out {generated}")
     chosen = targets(generated)
     if not chosen:
-        raise FuzzError(f"{generated}: the kit has no controller header <controller>/iwp_<controller>_<f32|f64>.h")
+        raise FuzzError(f"{generated}: the kit has no controller header <controller>/<prefix><controller>_<f32|f64>.h")
     if names:
         wanted = set(names)
-        chosen = [(c, p) for c, p in chosen if spec_schema.symbol_prefix(c, p) in wanted or c in wanted]
+        chosen = [(c, p) for c, p in chosen if _prefix(generated, c, p) in wanted or c in wanted]
         if not chosen:
             raise FuzzError(f"no target named {', '.join(names)}; targets: "
-                            + ", ".join(spec_schema.symbol_prefix(c, p) for c, p in targets(generated)))
+                            + ", ".join(_prefix(generated, c, p) for c, p in targets(generated)))
     return chosen
 
 

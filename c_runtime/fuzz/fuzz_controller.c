@@ -187,7 +187,7 @@ static const fz_params *step_params(const fz_run *r)
 static fz_real max_step(const fz_run *r, int i)
 {
   const fz_params *p = step_params(r);
-  fz_real s = (i == 0 ? p->max_pendulum_speed : p->max_wheel_speed) * p->period;
+  fz_real s = FZ_MAX_SPEED(p, i) * p->period;
   return isfinite(s) && s > 0 ? s : (fz_real)1;
 }
 

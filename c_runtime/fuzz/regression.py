@@ -110,7 +110,7 @@ CASES = [
                                     *_steps(PI, 50, t0=0.003))),
     # absurd values the controllers used to accept (on the float RAC, ref_amplitude = 1e30 also
     # primed the estimator on a faulted step, C1): init refuses them now, and the contract holds
-    *[Case(f"c2_{field}_{tag}", "C2", (("edit_init", field, 0, value), *HELD))
+    *[Case(f"c2_{field}_{tag}", "C2", (("edit_init", field, 0, value), *HELD), needs=(field,))
       for field, value, tag in (("gravity", 1e30, "1e30"), ("ref_amplitude", 1e30, "1e30"),
                                 ("ref_frequency", 1e30, "1e30"), ("period", 1e-9, "1e-9"),
                                 ("max_pendulum_speed", 1e-9, "1e-9"), ("max_wheel_speed", 1e-9, "1e-9"),
