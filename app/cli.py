@@ -145,8 +145,8 @@ def _parser():
     gen.add_argument("--config", required=True, help="TOML configuration file, or a shipped config's name (paper)")
     gen.add_argument("--out", default="generated", help="output folder, the kit (default: generated)")
     gen.add_argument("--controllers", type=_controller_list, default=None, metavar="LIST",
-                     help=f"comma-separated subset of {','.join(CONTROLLER_NAMES)} (default: all the config's plant "
-                          "has: the Furuta pendulum's are pid,model_based); the "
+                     help=f"comma-separated subset of {','.join(CONTROLLER_NAMES)} (default: every controller derived "
+                          "for the config's plant: plant.spec.json's gate says which); the "
                           "stability gate checks only the conditions these need")
     gen.add_argument("--allow-unstable", action="store_true",
                      help="generate even if the config breaks a stability condition a requested controller "

@@ -622,8 +622,9 @@ def plant_model_based(cfg):
         channels=tuple(cfg.channels), plant=cfg.plant.model, c_prefix=_c_prefix(cfg))
 
 
-# Per plant model, the controllers whose derivation carries over (docs/furuta.md says which step of
-# the RAC's and the NNC's does not for the Furuta pendulum: the Lyapunov step on a state-dependent 1/b).
+# Per plant model, the controllers whose derivation carries over: another plant gets (67) and (22) from
+# the generic code; where the RAC's and the NNC's Lyapunov steps fail for it is its stability gate's
+# note (derive/plants/<plant>/stability.py, its plant.spec.json).
 PLANT_BUILDERS = {"iwp": BUILDERS}
 GENERIC_BUILDERS = (plant_pid, plant_model_based)
 

@@ -1,4 +1,5 @@
-"""`python -m tests.measure_seam`: the files of the existing layers that still hard-code the IWP.
+"""`python -m tests.measure_seam`: the files of the existing layers that still hard-code the IWP;
+`python -m tests.measure_seam --plant furuta`: the files a plant needed outside its own places.
 
 The measure issue 25 asks for: a second plant needs every listed file touched (or generalised).
 A file counts when it names the IWP's bodies, prefix, parameter count, fixed state size or
@@ -40,5 +41,56 @@ def report():
     return "\n".join(lines) + "\n\nFiles:\n\n" + "\n".join(f"- `{p}`" for p in hits) + "\n"
 
 
+# What a plant of its own may hold: its package, its configs, tests and docs, its golden kit. Anything
+# else naming it is a file the plant needed outside them (the seam's goal: none).
+OWN = ("configs/", "tests/", "docs/", "results/", "README.md")
+
+
+def _code_only(path, text):
+    """The text without comments and docstrings (a mention there is an example, not a need)."""
+    if path.endswith(".py"):
+        import ast
+        import io
+        import tokenize
+        docstrings = {(n.body[0].value.lineno, n.body[0].value.col_offset) for n in ast.walk(ast.parse(text))
+                      if isinstance(n, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef))
+                      and n.body and isinstance(n.body[0], ast.Expr) and isinstance(n.body[0].value, ast.Constant)
+                      and isinstance(n.body[0].value.value, str)}
+        return " ".join(t.string for t in tokenize.generate_tokens(io.StringIO(text).readline)
+                        if t.type != tokenize.COMMENT and not (t.type == tokenize.STRING and t.start in docstrings))
+    if path.endswith((".c", ".h", ".cpp", ".hpp", ".j2")):
+        return re.sub(r"//[^\n]*", "", re.sub(r"/\*.*?\*/", "", text, flags=re.S))
+    return re.sub(r"(?m)#.*$", "", text)
+
+
+def plant_mentions(plant):
+    """(in code, in comments only): the files outside the plant's own places (derive/plants/<plant>/,
+    generated-<plant>/, OWN) that name it, case-insensitively."""
+    own = (f"derive/plants/{plant}/", f"generated-{plant}/", *OWN)
+    listed = subprocess.run(["git", "ls-files"], cwd=REPO, capture_output=True, text=True, check=True).stdout.split()
+    name = re.compile(re.escape(plant), re.I)
+    code, comments = [], []
+    for path in listed:
+        if path.startswith(own) or not (REPO / path).is_file():
+            continue
+        text = (REPO / path).read_text(errors="replace")
+        if name.search(text):
+            (code if name.search(_code_only(path, text)) else comments).append(path)
+    return code, comments
+
+
+def plant_report(plant):
+    code, comments = plant_mentions(plant)
+    lines = [f"Files outside derive/plants/{plant}/, generated-{plant}/, configs/, tests/, docs/, results/ and README.md that "
+             f"name the {plant} plant: {len(code)} in code, {len(comments)} in comments or docstrings only."]
+    lines += ["", "In code:", ""] + [f"- `{p}`" for p in code] if code else ["", "In code: none."]
+    lines += ["", "In comments only (examples):", ""] + [f"- `{p}`" for p in comments] if comments else []
+    return "\n".join(lines) + "\n"
+
+
 if __name__ == "__main__":
-    print(report(), end="")
+    import sys
+    if len(sys.argv) == 3 and sys.argv[1] == "--plant":
+        print(plant_report(sys.argv[2]), end="")
+    else:
+        print(report(), end="")

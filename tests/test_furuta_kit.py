@@ -85,3 +85,11 @@ def test_a_controller_not_derived_for_the_plant_is_refused_by_name(tmp_path, cap
     err = capsys.readouterr().err
     assert "--controllers: expected some of pid, model_based for the Furuta pendulum" in err
     assert "got rac, not derived for it (rac: U' of (61)" in err
+
+
+def test_the_committed_plant_declaration_is_the_derivation(repo):
+    """derive/plants/furuta/plant.spec.json (what config loading and the kit read, no SymPy) is the
+    PlantModel's JSON: regenerate it with `python -m derive.plants furuta > derive/plants/furuta/plant.spec.json`."""
+    from derive import plants
+    assert plants.DECLARATIONS["furuta"].read_text() == plants.load("furuta").to_json()
+    assert (repo / KIT / "plant.spec.json").read_text() == plants.DECLARATIONS["furuta"].read_text()

@@ -1,6 +1,6 @@
 /* Names of the controller a harness is built for: -DIWP_CONTROLLER=rac -DIWP_PRECISION_TAG=f32
- * and -include of its header (the build passes -include <prefix><c>_<p>.h); -DIWP_C_PREFIX=furuta_
- * for another plant's controllers (the plant's C prefix, iwp_ by default). */
+ * and -include of its header (the build passes -include <prefix><c>_<p>.h); -DIWP_C_PREFIX=<prefix>
+ * for another plant's controllers (its plant.spec.json's c_prefix, iwp_ by default). */
 #ifndef IWP_CONTROLLER_SELECT_H
 #define IWP_CONTROLLER_SELECT_H
 

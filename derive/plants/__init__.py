@@ -1,7 +1,7 @@
 """One package per plant, each a PlantModel (derive/plant_model.py) built from its own derivation.
 
 iwp: the paper's inertia wheel pendulum, read from derive/model.py (not moved yet: issue 25, part 1).
-furuta: the Furuta pendulum (Cazzolato and Prime 2011) with the Quanser QUBE-Servo 2's parameters.
+Every other plant is a package of its own here (docs/extending.md, "Add a plant").
 
 `load(name)` imports a plant's module by name, so that this package imports no plant itself (the
 plants import derive's generic modules, never the other way round).
@@ -10,11 +10,14 @@ import importlib
 import json
 from pathlib import Path
 
-PLANTS = {"iwp": "derive.plants.iwp", "furuta": "derive.plants.furuta.plant"}
-# A plant package's plant.spec.json, committed beside its derivation (`python -m derive.plants NAME >
-# derive/plants/NAME/plant.spec.json`; tests/test_furuta.py keeps it current): config loading reads
-# a plant's theta, intervals and encoder channels from it with json alone (no SymPy at a run).
-DECLARATIONS = {"furuta": Path(__file__).parent / "furuta" / "plant.spec.json"}
+HERE = Path(__file__).parent
+# The paper's plant is a module (derive/model.py's, read by iwp.py); every other plant is a package
+# derive/plants/NAME/ whose plant.py has plant() and beside it its plant.spec.json, committed
+# (`python -m derive.plants NAME > derive/plants/NAME/plant.spec.json`; tests keep it current): config
+# loading reads a plant's theta, intervals and encoder channels from it with json alone (no SymPy).
+# A new plant package is found here by its folder: nothing in this file names it.
+DECLARATIONS = {p.parent.name: p for p in sorted(HERE.glob("*/plant.spec.json")) if (p.parent / "plant.py").is_file()}
+PLANTS = {"iwp": "derive.plants.iwp", **{name: f"derive.plants.{name}.plant" for name in DECLARATIONS}}
 
 
 def load(name):
