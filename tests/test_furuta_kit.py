@@ -93,3 +93,12 @@ def test_the_committed_plant_declaration_is_the_derivation(repo):
     from derive import plants
     assert plants.DECLARATIONS["furuta"].read_text() == plants.load("furuta").to_json()
     assert (repo / KIT / "plant.spec.json").read_text() == plants.DECLARATIONS["furuta"].read_text()
+
+
+def test_the_derived_conditions_gate_the_model_based_law_only(repo, tmp_path, capsys):
+    bad = tmp_path / "fast.toml"
+    bad.write_text((repo / "configs" / "furuta.toml").read_text().replace("alpha = 2.0", "alpha = 20.0"))
+    assert cli.main(["generate", "--config", str(bad), "--out", str(tmp_path / "out")]) == cli.EXIT_UNSTABLE
+    err = capsys.readouterr().err
+    assert "(46) (model_based): alpha < sqrt(k_p)/sqrt(theta_y)" in err and "alpha = 20 must be < 13.3631" in err
+    assert "these conditions do not concern pid" in err and not (tmp_path / "out").exists()
