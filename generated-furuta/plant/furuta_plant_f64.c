@@ -8,11 +8,109 @@
  * Config: configs/furuta.toml
  *   (sha256 8ebb01e6d9939172816abbe6f18f1c5a4b1e47c89e51dae7d61405eb5b7e91f3)
  * Content sha256 (of everything below this comment):
- *   0689572b352b44f83ee0aa77c61c00c7e1413dd8d7c3733e0c6ae09403a708bf
+ *   6e60492bea06874d6eb549b98c1fb7c24aee1e38a6b7c8bc902b42b7d94cf81d
  */
 #include "furuta_plant_f64.h"
 
 #include <math.h>
+
+/* M(q) of plant.spec.json: M(q) row-major, for the options' check that M is positive definite
+ *   (simulation/plant_sim.py)
+ *   mass[0] = theta1
+ *   mass[1] = theta6*cos(q1)
+ *   mass[2] = theta6*cos(q1)
+ *   mass[3] = theta1*(sin(q1))*(sin(q1)) + theta5
+ *   where theta = [theta1, theta2, theta3, theta4, theta5, theta6]
+ *   where angles = [q1, q2]
+ * 14 CasADi instructions after common-subexpression elimination.
+ */
+static void furuta_plant_f64_mass_matrix_kernel(const double theta[FURUTA_PLANT_F64_NUM_THETA],
+    const double angles[FURUTA_PLANT_F64_NUM_Q], double mass[FURUTA_PLANT_F64_NUM_MASS])
+{
+  double w[4];
+  w[0] = theta[0];
+  mass[0] = w[0];
+  w[1] = theta[5];
+  w[2] = angles[0];
+  w[3] = cos(w[2]);
+  w[1] = w[1] * w[3];
+  mass[1] = w[1];
+  mass[2] = w[1];
+  w[1] = theta[4];
+  w[2] = sin(w[2]);
+  w[2] = w[2] * w[2];
+  w[0] = w[0] * w[2];
+  w[1] = w[1] + w[0];
+  mass[3] = w[1];
+}
+
+/* M(q) q'' - rhs(q, q', 0) = Y(q, q', q'') theta: Y row-major (NQ x NTHETA) and the input's column
+ *   B = d rhs/du: Y theta = B u (identification, simulation/plant_identify.py)
+ *   regressor[0] = ddq1 - dq2*dq2*sin(q1)*cos(q1)
+ *   regressor[1] = dq1
+ *   regressor[2] = 0
+ *   regressor[3] = gravity*sin(q1)
+ *   regressor[4] = 0
+ *   regressor[5] = ddq2*cos(q1)
+ *   regressor[6] = ddq2*(sin(q1))*(sin(q1)) + 2*dq1*dq2*sin(q1)*cos(q1)
+ *   regressor[7] = 0
+ *   regressor[8] = dq2
+ *   regressor[9] = 0
+ *   regressor[10] = ddq2
+ *   regressor[11] = ddq1*cos(q1) - dq1*dq1*sin(q1)
+ *   input_column[0] = 0
+ *   input_column[1] = 1
+ *   where x = [q1, q2, dq1, dq2]
+ *   where ddq = [ddq1, ddq2]
+ * 41 CasADi instructions after common-subexpression elimination.
+ */
+static void furuta_plant_f64_regressor_kernel(double gravity,
+    const double x[FURUTA_PLANT_F64_NUM_STATE], const double ddq[FURUTA_PLANT_F64_NUM_Q],
+    double regressor[FURUTA_PLANT_F64_NUM_REGRESSOR], double input_column[FURUTA_PLANT_F64_NUM_Q])
+{
+  double w[9];
+  w[0] = ddq[0];
+  w[1] = x[3];
+  w[2] = w[1] * w[1];
+  w[3] = x[0];
+  w[4] = cos(w[3]);
+  w[2] = w[2] * w[4];
+  w[3] = sin(w[3]);
+  w[2] = w[2] * w[3];
+  w[2] = w[0] - w[2];
+  regressor[0] = w[2];
+  w[2] = x[2];
+  regressor[1] = w[2];
+  w[5] = 0.0;
+  regressor[2] = w[5];
+  w[6] = gravity;
+  w[6] = w[6] * w[3];
+  regressor[3] = w[6];
+  regressor[4] = w[5];
+  w[6] = ddq[1];
+  w[7] = w[6] * w[4];
+  regressor[5] = w[7];
+  w[7] = w[3] * w[3];
+  w[7] = w[6] * w[7];
+  w[8] = w[2] + w[2];
+  w[8] = w[8] * w[1];
+  w[8] = w[8] * w[4];
+  w[8] = w[8] * w[3];
+  w[7] = w[7] + w[8];
+  regressor[6] = w[7];
+  regressor[7] = w[5];
+  regressor[8] = w[1];
+  regressor[9] = w[5];
+  regressor[10] = w[6];
+  w[0] = w[0] * w[4];
+  w[2] = w[2] * w[2];
+  w[2] = w[2] * w[3];
+  w[0] = w[0] - w[2];
+  regressor[11] = w[0];
+  input_column[0] = w[5];
+  w[5] = 1.0;
+  input_column[1] = w[5];
+}
 
 /* NOTES.md measurement chain: whole counts per revolution, floor-truncated, edges at phase (in
  *   counts)
@@ -46,6 +144,25 @@ void furuta_plant_f64_derivative(const double theta[FURUTA_PLANT_F64_NUM_THETA],
     double xdot[FURUTA_PLANT_F64_NUM_STATE])
 {
   furuta_plant_f64_dynamics(theta, gravity, coulomb, x, tau, xdot);
+}
+
+void furuta_plant_f64_mass_matrix(const double theta[FURUTA_PLANT_F64_NUM_THETA],
+    const double q[FURUTA_PLANT_F64_NUM_Q],
+    double mass[FURUTA_PLANT_F64_NUM_MASS])
+{
+  furuta_plant_f64_mass_matrix_kernel(theta, q, mass);
+}
+
+long furuta_plant_f64_regressor_rows(long n, double gravity, const double *x, const double *ddq,
+    double *regressor, double input_column[FURUTA_PLANT_F64_NUM_Q])
+{
+  long k;
+  for (k = 0; k < n; ++k) {
+    furuta_plant_f64_regressor_kernel(gravity, x + k * FURUTA_PLANT_F64_NUM_STATE,
+        ddq + k * FURUTA_PLANT_F64_NUM_Q,
+      regressor + k * FURUTA_PLANT_F64_NUM_REGRESSOR, input_column);
+  }
+  return n;
 }
 
 double furuta_plant_f64_encoder(double angle, double counts, double phase)

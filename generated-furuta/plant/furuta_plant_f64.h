@@ -8,7 +8,7 @@
  * Config: configs/furuta.toml
  *   (sha256 8ebb01e6d9939172816abbe6f18f1c5a4b1e47c89e51dae7d61405eb5b7e91f3)
  * Content sha256 (of everything below this comment):
- *   1c90cd9a8a2761176cec8763dac2912dedebb0d9b0d374ca8ec4a0c47c3a644b
+ *   aa78df0eb2fd2d34e92f887def317cb428a6756e05745d9f2b3d3fafa6a61a94
  */
 #ifndef FURUTA_PLANT_F64_H
 #define FURUTA_PLANT_F64_H
@@ -24,6 +24,9 @@
  *     per coordinate (q1, q2; V; zeros: the model as declared).
  *   furuta_plant_f64_encoder: what an incremental encoder with `counts` counts per revolution
  *     reports, floor-truncated, with its count edges at `phase` (in [0, 1)) of a count.
+ *   furuta_plant_f64_mass_matrix: M(q), row-major (a check that it is positive definite).
+ *   furuta_plant_f64_regressor_rows: Y (NQ x NTHETA per sample) of M(q) q'' - rhs(q, q', 0) = Y theta
+ *     for n samples x (n x NUM_STATE), ddq (n x NUM_Q) in one call, and B = d rhs/du (identification).
  *   furuta_plant_f64_rk4_period: x over one sampling period under the held input (ZOH): `substeps`
  *     classic fourth-order Runge-Kutta steps of h = period / substeps.
  */
@@ -37,12 +40,19 @@ extern "C" {
 #define FURUTA_PLANT_F64_NUM_Q 2 /* q = [q1, q2], passive first */
 #define FURUTA_PLANT_F64_NUM_STATE 4 /* x = [q1, q2, dq1, dq2] */
 #define FURUTA_PLANT_F64_NUM_THETA 6 /* theta = [theta1, theta2, theta3, theta4, theta5, theta6] */
+#define FURUTA_PLANT_F64_NUM_MASS 4 /* M(q), row-major */
+#define FURUTA_PLANT_F64_NUM_REGRESSOR 12 /* Y of M q'' - rhs(q, q', 0) = Y theta, row-major */
 #define FURUTA_PLANT_F64_NUM_ENCODERS 2 /* pendulum (rotary, on q1), arm (rotary, on q2) */
 
 void furuta_plant_f64_derivative(const double theta[FURUTA_PLANT_F64_NUM_THETA], double gravity,
        const double coulomb[FURUTA_PLANT_F64_NUM_Q], const double x[FURUTA_PLANT_F64_NUM_STATE],
     double tau,
     double xdot[FURUTA_PLANT_F64_NUM_STATE]);
+void furuta_plant_f64_mass_matrix(const double theta[FURUTA_PLANT_F64_NUM_THETA],
+    const double q[FURUTA_PLANT_F64_NUM_Q],
+    double mass[FURUTA_PLANT_F64_NUM_MASS]);
+long furuta_plant_f64_regressor_rows(long n, double gravity, const double *x, const double *ddq,
+    double *regressor, double input_column[FURUTA_PLANT_F64_NUM_Q]);
 double furuta_plant_f64_encoder(double angle, double counts, double phase);
 void furuta_plant_f64_rk4_period(const double theta[FURUTA_PLANT_F64_NUM_THETA], double gravity,
        const double coulomb[FURUTA_PLANT_F64_NUM_Q], double x[FURUTA_PLANT_F64_NUM_STATE],
