@@ -1,55 +1,38 @@
-"""Building a model plant's simulator library from its kit (`iwp generate --config furuta`):
-sim/plant_runner.cpp with the kit's controllers and plant, strict warnings as errors, the IEEE
-numerics of the kit's iwp_numerics.mk, as build/lib<prefix>f64.so. The IWP's kit builds with its
-Makefile (`make sim`); a model plant's kit Makefile has no simulator target yet (issue 25's
-controller side), so this is its one build recipe.
+"""Building a model plant's simulator library from its kit (`iwp generate --config furuta`) with
+the kit's own Makefile (`make -C KIT BUILD=DIR IWP_WERROR=-Werror sim`: sim/plant_runner.cpp with
+the kit's controllers and plant, strict, the IEEE numerics of iwp_numerics.mk): the one recipe,
+which manifest.json's plant_simulator names the result of; and loading it (simulation/plant_sim.py).
 """
 import json
 import os
 import subprocess
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 from .kit_files import LibraryError
 
-EIGEN_INCLUDE = "/usr/include/eigen3"
-NUMERICS = ("-ffp-contract=off", "-fno-fast-math")
-WARNINGS = ("-Wall", "-Wextra", "-Wpedantic", "-Werror")
-C_WARNINGS = ("-Wconversion", "-Wdouble-promotion", "-Wmissing-prototypes", "-Wshadow")
-
 
 class BuildError(LibraryError):
-    """A compiler step failed: the command and its output (a LibraryError: no library to simulate on)."""
+    """The kit's build failed or makes no plant simulator (a LibraryError: nothing to simulate on)."""
 
 
-def _run(command, cwd):
-    result = subprocess.run([str(c) for c in command], cwd=cwd, capture_output=True, text=True)
-    if result.returncode != 0:
-        raise BuildError(f"{' '.join(map(str, command))} failed:\n{result.stdout}\n{result.stderr}")
-
-
-def build(kit, build_dir=None, eigen=EIGEN_INCLUDE):
-    """Compile the kit's simulator into build_dir (default kit/build); the library's path."""
+def build(kit, build_dir=None, werror=True):
+    """`make sim` of the kit into build_dir (default kit/build); the library's path."""
     kit = Path(kit)
     build_dir = Path(build_dir) if build_dir is not None else kit / "build"
-    build_dir.mkdir(parents=True, exist_ok=True)
-    spec = json.loads((kit / "plant.spec.json").read_text())
-    folders = sorted({p.parent.name for p in kit.glob("*/*.c")} - {"examples", "board"})
-    includes = [f"-I{kit / f}" for f in [*folders, "sim"]]
-    commands, objects = [], []
-    for source in sorted(p for f in folders for p in (kit / f).glob("*.c")):
-        obj = build_dir / f"{source.stem}.o"
-        commands.append(["gcc", "-std=c99", "-O2", "-fPIC", *WARNINGS, *C_WARNINGS, *NUMERICS, *includes, "-c", source,
-                         "-o", obj])
-        objects.append(obj)
-    runner = build_dir / "plant_runner.o"
-    commands.insert(0, ["g++", "-std=c++17", "-O2", "-fPIC", *WARNINGS, "-DEIGEN_NO_MALLOC", *NUMERICS, f"-I{eigen}",
-                        *includes, "-c", kit / "sim" / "plant_runner.cpp", "-o", runner])  # the longest first
-    with ThreadPoolExecutor(max_workers=max(1, os.cpu_count() or 1)) as pool:  # as make -j: one compiler per core
-        for future in [pool.submit(_run, c, kit) for c in commands]:
-            future.result()
-    library = build_dir / f"lib{spec['c_prefix']}f64.so"
-    _run(["g++", "-shared", "-o", library, runner, *objects, "-lm"], kit)
+    manifest = json.loads((kit / "manifest.json").read_text())
+    simulator = manifest.get("plant_simulator")
+    if simulator is None:
+        raise BuildError(f"{kit}: manifest.json names no plant_simulator: not a model plant's kit with its "
+                         "simulator (regenerate it with iwp generate)")
+    command = ["make", f"-j{os.cpu_count() or 1}", "-C", str(kit), f"BUILD={build_dir.resolve()}", "sim"]
+    if werror:
+        command.insert(-1, "IWP_WERROR=-Werror")
+    result = subprocess.run(command, capture_output=True, text=True)
+    if result.returncode != 0:
+        raise BuildError(f"{' '.join(command)} failed:\n{result.stdout}\n{result.stderr}")
+    library = build_dir / Path(simulator["shared"]).name
+    if not library.is_file():
+        raise BuildError(f"{' '.join(command)} made no {library}")
     return library
 
 
