@@ -27,8 +27,6 @@ from pathlib import Path
 
 import numpy as np
 
-from codegen.emit import SPDX
-
 from . import open_loop
 
 DEFAULT_BAND = (0.1, 4.0)     # Hz
@@ -126,6 +124,7 @@ def design(cfg, *, duration=DEFAULT_DURATION, band=DEFAULT_BAND, max_swing=DEFAU
 
 
 def _c_table(exc: Excitation, source):
+    from codegen.emit import SPDX  # here: codegen.emit imports the printer's SymPy, a plan needs none
     n = exc.tau.size
     header = f"""/* {SPDX}
  * Excitation voltages written by `iwp excite` from {source}; play back one per period.

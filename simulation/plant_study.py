@@ -5,13 +5,10 @@ the e1 RMS table (results/<plant>/e1.md, window [duration/2, duration] as the IW
 tracking-error figure (fig_error.png, .svg). Every number in the table is printed by this command.
 """
 import argparse
-import math
 import sys
-import tempfile
 import tomllib
 from pathlib import Path
 
-import numpy as np
 
 from . import plant_build
 
@@ -76,13 +73,8 @@ def main(argv=None):
     parser.add_argument("--out", default="results/furuta")
     args = parser.parse_args(argv)
     cfg = _config(args.config)
-    with tempfile.TemporaryDirectory() as tmp:
-        kit = Path(args.kit) if args.kit else Path(tmp) / "kit"
-        if not args.kit:
-            from codegen import generate
-            generate.generate(args.config, kit, controllers=_generated_controllers(args.config))
-        sim = plant_build.load_kit(kit, Path(tmp) / "build")
-        results = runs(sim, cfg)
+    sim = plant_build.kit_simulator(args.config, args.kit)
+    results = runs(sim, cfg)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     text = table(results, cfg)
@@ -91,14 +83,6 @@ def main(argv=None):
     figure(results, out)
     sys.stdout.write(text)
     return 0
-
-
-def _generated_controllers(config):
-    from codegen import stability
-    from codegen import config as config_module
-    cfg = config_module.load_config(config)
-    return tuple(n for n in ("pid", "model_based", "rac", "nnc") if n in stability.generated_controllers(cfg)) \
-        if hasattr(stability, "generated_controllers") else ("pid", "model_based")
 
 
 if __name__ == "__main__":

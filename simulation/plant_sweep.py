@@ -12,7 +12,9 @@ from pathlib import Path
 
 import numpy as np
 
-from . import experiment, plant_build
+from codegen import run_protocol
+
+from . import plant_build
 
 
 class SweepLibrary:
@@ -77,7 +79,7 @@ class SweepLibrary:
         opts = [self._options(o) for o in options]
         params = params if isinstance(params, list) else [params] * len(opts)
         out = self.sim.run_many(controller, opts, n_steps, params, self.precision, logs=False,
-                                window=experiment.WINDOW)
+                                window=run_protocol.WINDOW)
         return {"e1_rms": out["e1_rms"], "e1_max": out["e1_max"], "tau_rms": out["tau_rms"],
                 "saturated_fraction": out["saturated"] / max(int(n_steps), 1),
                 "wheel_speed_peak": out["actuated_speed_peak"], "faults": out["faults"], "finite": out["finite"]}

@@ -213,3 +213,20 @@ def test_excite_record_identify_the_furuta_plant(furuta_build, tmp_path):
     result = plant_identify.identify(sim, [log], gravity=cfg.plant.gravity)
     assert np.abs(result.theta / np.array(cfg.plant.theta) - 1).max() < 0.01
     assert plant_identify.validate(sim, result, log) < 0.05
+
+
+def test_a_plant_run_loads_neither_sympy_nor_casadi(furuta_build):
+    """The plant's simulator, its sweep library and identification import neither SymPy nor CasADi
+    (a fresh process; the kit is built, so no generation)."""
+    import subprocess
+    import sys
+    kit, sim = furuta_build
+    script = (f"import sys\nfrom simulation import plant_sim, plant_sweep, plant_identify\n"
+              f"sim = plant_sim.load({str(sim.path)!r}, {str(kit / 'plant.spec.json')!r}, "
+              f"{[str(p) for p in sorted(kit.glob('*/*.spec.json'))]!r})\n"
+              "opt = sim.options(theta=(0.0266, 0.01, 0.242, 0.31, 0.0814, 0.0263), x0=(0, 0, 0, 0), period=1e-3)\n"
+              "assert sim.run('model_based', opt, 100)['t'].size == 100\n"
+              "print('LOADED', sorted(m for m in sys.modules if m.split('.')[0] in ('sympy', 'casadi')))\n")
+    result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr[-3000:]
+    assert "LOADED []" in result.stdout
