@@ -70,16 +70,17 @@ def main(argv=None):
     parser = argparse.ArgumentParser(prog="python -m simulation.plant_study", description=__doc__.split("\n\n")[0])
     parser.add_argument("--config", default="configs/furuta.toml")
     parser.add_argument("--kit", help="a kit generated from the config (default: generated into a temporary folder)")
+    parser.add_argument("--build", help="where the kit's simulator is built (default: the kit's build/)")
     parser.add_argument("--out", default="results/furuta")
     args = parser.parse_args(argv)
     cfg = _config(args.config)
-    sim = plant_build.kit_simulator(args.config, args.kit)
+    sim = plant_build.load_kit(args.kit, args.build) if args.kit else plant_build.kit_simulator(args.config)
     results = runs(sim, cfg)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     text = table(results, cfg)
-    (out / "e1.md").write_text(f"# {cfg['meta']['name']}: e1 RMS (python -m simulation.plant_study --config "
-                               f"{args.config} --out {args.out})\n\n" + text)
+    (out / "e1.md").write_text(f"# {cfg['meta']['name']}: e1 RMS (`make furuta-study`: python -m "
+                               f"simulation.plant_study --config {args.config} --out {args.out})\n\n" + text)
     figure(results, out)
     sys.stdout.write(text)
     return 0
