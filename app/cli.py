@@ -280,8 +280,9 @@ def _identification_parsers(sub):
                      "for the stability table of the report")
     idf.add_argument("--pendulum-counts", type=_positive_int, help="pendulum encoder counts per revolution")
     idf.add_argument("--wheel-counts", type=_positive_int, help="wheel encoder counts per revolution")
-    idf.add_argument("--pendulum-zero", choices=("upright", "hanging"), default="upright",
-                     help="where pendulum count 0 is (default: upright, q1 = 0)")
+    idf.add_argument("--pendulum-zero", choices=("upright", "hanging"), default=None,
+                     help="where pendulum count 0 is (default: upright, q1 = 0; the IWP's: a model plant's "
+                          "count 0 is its own q1 = 0)")
     idf.add_argument("--bandwidth", type=_positive_float, default=20.0,
                      help="lambda of the state-variable filter, rad/s (default: 20)")
     idf.add_argument("--max-relative-error", type=_positive_float, default=0.10,
@@ -354,7 +355,10 @@ def _identify_model(args, cfg):
     sim = plant_build.kit_simulator(args.config, args.kit)
     counts = tuple(getattr(cfg.measurement, f"{c}_counts_per_rev") for c in sim.shape.channels)
     try:
-        logs = [rig_log.read_log(path, counts=counts, pendulum_zero=args.pendulum_zero) for path in args.log]
+        if args.pendulum_zero is not None:
+            raise rig_log.LogError(f"--pendulum-zero {args.pendulum_zero}: the IWP's option; a {cfg.plant.description} "
+                                   "log's pendulum count 0 is its q1 = 0 (docs/furuta-simulation.md): leave it out")
+        logs = [rig_log.read_log(path, counts=counts) for path in args.log]
         result = plant_identify.identify(sim, logs, gravity=cfg.plant.gravity, max_relative_error=args.max_relative_error)
     except rig_log.LogError as error:
         print(f"iwp: bad log:\n{error}", file=sys.stderr)
@@ -431,7 +435,8 @@ def _identify(args):
         counts = (cfg.measurement.pendulum_counts_per_rev, cfg.measurement.wheel_counts_per_rev)
     gravity = cfg.plant.gravity if cfg is not None else config_module.DEFAULT_GRAVITY
     try:
-        logs = [rig_log.read_log(path, counts=counts, pendulum_zero=args.pendulum_zero) for path in args.log]
+        logs = [rig_log.read_log(path, counts=counts, pendulum_zero=args.pendulum_zero or "upright")
+                for path in args.log]
     except rig_log.LogError as error:
         print(f"iwp: bad log:\n{error}", file=sys.stderr)
         return EXIT_BAD_LOG

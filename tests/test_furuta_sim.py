@@ -230,3 +230,30 @@ def test_a_plant_run_loads_neither_sympy_nor_casadi(furuta_build):
     result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True)
     assert result.returncode == 0, result.stderr[-3000:]
     assert "LOADED []" in result.stdout
+
+
+def test_identify_a_furuta_log_refuses_the_iwps_pendulum_zero(furuta_build, tmp_path, capsys):
+    """iwp identify --config furuta: --pendulum-zero (the IWP's upright/hanging) is refused with the
+    reason (the Furuta's count 0 is its own q1 = 0), before any fit."""
+    from app import cli
+    kit, _sim = furuta_build
+    log = tmp_path / "log.csv"
+    log.write_text("t,q1,q2,tau\n" + "".join(f"{k * 1e-3:.6f},0.0,0.0,0.0\n" for k in range(200)))
+    code = cli.main(["identify", "--config", "configs/furuta.toml", "--kit", str(kit), "--log", str(log),
+                     "--pendulum-zero", "hanging", "--out", str(tmp_path / "id")])
+    assert code == cli.EXIT_BAD_LOG
+    assert "--pendulum-zero hanging: the IWP's option" in capsys.readouterr().err
+
+
+def test_plant_simulator_inputs_are_named(furuta_build):
+    """open_loop_many and run_many name what is wrong with their arrays and controllers."""
+    _kit, sim = furuta_build
+    opt = sim.options(theta=_theta(furuta_build), x0=(0.0, 0.0, 0.0, 0.0), period=T)
+    with pytest.raises(ValueError, match=r"tau: expected \(2, n_steps\) inputs"):
+        sim.open_loop_many([opt, opt], np.zeros((3, 10)))
+    with pytest.raises(ValueError, match="tau: expected finite inputs"):
+        sim.open_loop(opt, [0.0, math.nan])
+    with pytest.raises(ValueError, match=r"no closed loop for 'rac' in f64"):
+        sim.run("rac", opt, 10)
+    with pytest.raises(ValueError, match=r"params: expected 2 \(one per run\), got 1"):
+        sim.run_many("pid", [opt, opt], 10, [sim.default_params("pid")])
