@@ -352,12 +352,13 @@ def _record_model(args, cfg):
 def _identify_model(args, cfg):
     from pathlib import Path
     from simulation import plant_build, plant_identify, rig_log
+    if args.pendulum_zero is not None:  # before the kit's build: nothing to wait for
+        print(f"iwp: bad log:\n--pendulum-zero {args.pendulum_zero}: the IWP's option; a {cfg.plant.description} "
+              "log's pendulum count 0 is its q1 = 0 (docs/furuta-simulation.md): leave it out", file=sys.stderr)
+        return EXIT_BAD_LOG
     sim = plant_build.kit_simulator(args.config, args.kit)
     counts = tuple(getattr(cfg.measurement, f"{c}_counts_per_rev") for c in sim.shape.channels)
     try:
-        if args.pendulum_zero is not None:
-            raise rig_log.LogError(f"--pendulum-zero {args.pendulum_zero}: the IWP's option; a {cfg.plant.description} "
-                                   "log's pendulum count 0 is its q1 = 0 (docs/furuta-simulation.md): leave it out")
         logs = [rig_log.read_log(path, counts=counts) for path in args.log]
         result = plant_identify.identify(sim, logs, gravity=cfg.plant.gravity, max_relative_error=args.max_relative_error)
     except rig_log.LogError as error:

@@ -80,15 +80,13 @@ def projection_build(repo, projection_kit):
 
 
 @pytest.fixture(scope="session")
-def furuta_build(repo, tmp_path_factory):
-    """configs/furuta.toml's kit (pid and model_based) and its simulator built once per session
-    (simulation/plant_build.py): (kit folder, the loaded simulation.plant_sim.PlantSimulator)."""
-    import sys
+def furuta_build(repo):
+    """The committed Furuta kit generated-furuta/ (configs/furuta.toml: pid and model_based;
+    tests/test_golden.py keeps it current) and its simulator built once per session by the kit's
+    `make sim` into build/generated-furuta (make golden's folder: a no-op when up to date), as c_build
+    does for generated/: (kit folder, the loaded simulation.plant_sim.PlantSimulator). Read-only."""
     from simulation import plant_build
-    kit = tmp_path_factory.mktemp("furuta") / "kit"
     try:
-        _run_or_raise(repo, [sys.executable, "-m", "app.cli", "generate", "--config", str(repo / "configs" / "furuta.toml"),
-                             "--out", str(kit), "--controllers", "pid,model_based", "--quiet"])
-        return kit, plant_build.load_kit(kit)
+        return repo / "generated-furuta", plant_build.load_kit(repo / "generated-furuta", repo / "build" / "generated-furuta")
     except RuntimeError as error:
         pytest.fail(str(error))
