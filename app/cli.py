@@ -483,6 +483,10 @@ def _experiment(args):
                   file=sys.stderr)
             return EXIT_BAD_CONFIG
         args.config = binding.kit_folder(args.kit) / "config.toml"
+    if _model_plant(config_module.load_config(args.config)):  # the plant's study (simulation/plant_study.py)
+        from simulation import plant_study
+        argv = ["--config", str(args.config), "--out", str(args.out)] + (["--kit", str(args.kit)] if args.kit else [])
+        return plant_study.main(argv)
     _warn_unstable(args, args.config, args.controllers, "running")
     try:
         kit = _study_kit(args, args.config)

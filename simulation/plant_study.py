@@ -79,8 +79,9 @@ def main(argv=None):
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     text = table(results, cfg)
+    shown = Path(args.config).name if Path(args.config).is_absolute() else args.config  # no checkout path
     (out / "e1.md").write_text(f"# {cfg['meta']['name']}: e1 RMS (`make furuta-study`: python -m "
-                               f"simulation.plant_study --config {args.config} --out {args.out})\n\n" + text)
+                               f"simulation.plant_study --config {shown} --out {args.out})\n\n" + text)
     figure(results, out)
     sys.stdout.write(text)
     return 0
