@@ -12,8 +12,15 @@ Friction: the PlantModel's terms (viscous, Coulomb as tanh(q'/eps) of derive/fri
 beyond the model, the run's Coulomb levels c_i tanh(q_i'/eps) per coordinate (V, the input's units),
 as the IWP's simulator takes them (sim option `coulomb`; 0 is the model as declared).
 
+Beside the dynamics: M(q) itself (the binding refuses a theta whose M is not positive definite),
+the regressor Y of M q'' - rhs(q, q', 0) = Y theta when the dynamics are linear in theta (the
+identification's), and the encoder per channel kind.
+
     plant_files_for(plant, config_ref) -> [(path, text)] of plant/<prefix>plant_f64.h and .c
+    simulator_files(plant, config_ref, specs) -> the kit's sim/: the ABI header (sim_files), the
+        controller list (controllers_header) and c_runtime's plant_sim.hpp, plant_runner.cpp
 """
+import dataclasses
 import json
 
 import sympy as sp
@@ -150,7 +157,7 @@ def plant_files_for(plant, config_ref):
     dims = dimensions(plant)
     built = kernels(plant)
     ctx = context(plant)
-    ctx.update(header_kernels=[backend.kernel_source(Kernel(**{**k.__dict__, "inline": True}), (), p, "", dims)
+    ctx.update(header_kernels=[backend.kernel_source(dataclasses.replace(k, inline=True), (), p, "", dims)
                                for k in built if k.name == "dynamics"],
                kernels=[backend.kernel_source(k, (), p, "", dims) for k in built if k.name != "dynamics"],
                encoder_kinds=sorted({c.kind for c in plant.channels}),
