@@ -1,4 +1,7 @@
-"""Golden files: regenerating into a temporary folder reproduces the committed generated/.
+"""Golden files: regenerating into a temporary folder reproduces the committed generated/ (and the
+Furuta pendulum's generated-furuta/). This is also the determinism check: the committed files were
+written by another process (another hash seed, another cache state), so a generator whose output
+depends on either fails here; two generations in one process could not show that.
 
 On a difference the test prints a unified diff of what moved. `make golden` (or
 `pytest tests/test_golden.py --update-golden`) rewrites generated/ from the current sources.
@@ -35,11 +38,22 @@ def unified_diff(committed, fresh):
 GOLDEN = (("configs/paper.toml", "generated"), ("configs/furuta.toml", "generated-furuta"))
 
 
+# A session fixture that already generated a kit from the config (its build/ left out): compared instead
+# of generating it again (the plant side's furuta_build, shared with its simulator and PIL tests).
+SHARED = {"generated-furuta": "furuta_build"}
+
+
 @pytest.mark.parametrize("config, folder", GOLDEN, ids=[folder for _, folder in GOLDEN])
 def test_regeneration_matches_committed_generated_folder(repo, tmp_path, request, config, folder):
-    generate.generate(repo / config, tmp_path)
-    fresh, committed = _tree(tmp_path), _tree(repo / folder)
-    if request.config.getoption("--update-golden"):  # rewrite what changed, drop what went
+    updating = request.config.getoption("--update-golden")
+    if folder in SHARED and not updating:
+        kit = request.getfixturevalue(SHARED[folder])[0]
+        fresh = {name: data for name, data in _tree(kit).items() if not name.startswith("build/")}
+    else:
+        generate.generate(repo / config, tmp_path)
+        fresh = _tree(tmp_path)
+    committed = _tree(repo / folder)
+    if updating:  # rewrite what changed, drop what went
         for name in set(committed) - set(fresh):
             (repo / folder / name).unlink()
         generate.generate(repo / config, repo / folder)
@@ -56,8 +70,3 @@ def test_the_diff_shows_what_moved():
     assert "--- /dev/null\n+++ fresh/new.h" in diff
     assert unified_diff({"a": b"1"}, {"a": b"1"}) == ""
 
-
-def test_generation_is_deterministic(repo, tmp_path):
-    generate.generate(repo / "configs/paper.toml", tmp_path / "a")
-    generate.generate(repo / "configs/paper.toml", tmp_path / "b")
-    assert _tree(tmp_path / "a") == _tree(tmp_path / "b")

@@ -9,6 +9,7 @@ tests/test_misra.py asserts there is none, and the command exits 1 when there is
     python tests/firmware/misra.py [--report results/misra.md]
 """
 import argparse
+import json
 import collections
 import fnmatch
 import re
@@ -52,11 +53,13 @@ def deviations(path=DEVIATIONS):
     return data
 
 
-def deviated(path, rule, data):
+def deviated(path, rule, data, prefixes=("iwp_",)):
     """Whether a finding of rule in file path is a deviation: cppcheck's own suppression match
-    (misra-c2012-RULE:PATTERN, a glob over the path as cppcheck reports it), applied to one raw
-    run so that cppcheck checks the kit once, not once with and once without the list."""
-    return any(d["rule"] == rule and fnmatch.fnmatchcase(path, d["where"]) for d in data["deviation"])
+    (misra-c2012-RULE:PATTERN, a glob over the path as cppcheck reports it, {prefix} each checked
+    kit's C prefix), applied to one raw run so that cppcheck checks the kit once, not once with and
+    once without the list."""
+    return any(d["rule"] == rule and fnmatch.fnmatchcase(path, d["where"].format(prefix=p))
+               for d in data["deviation"] for p in prefixes)
 
 
 def _cppcheck(source, include, platform):
@@ -94,14 +97,34 @@ def portable_math_unit(precision, folder):
     return unit
 
 
-def raw_findings(folder=BUILD):
+# The kits checked: the paper's (tests/test_misra.py) and, in `make misra`, every golden kit of
+# another plant (generated-<config>/: its controllers under its plant's C prefix).
+KITS = (REPO / "generated",)
+
+
+def all_kits():
+    return (*KITS, *sorted(p for p in REPO.glob("generated-*") if (p / "manifest.json").is_file()))
+
+
+def kit_sources(kit, precision):
+    """The controller sources of one precision a kit's manifest lists (generated/: every controller)."""
+    manifest = json.loads((kit / "manifest.json").read_text())
+    return [kit / builds[precision]["source"] for builds in manifest["controllers"].values() if precision in builds]
+
+
+def prefixes(kits=KITS):
+    """The C prefixes of the kits' controllers (iwp_ for generated/), for the deviations' {prefix}."""
+    return tuple(sorted({json.loads((k / "plant.spec.json").read_text())["c_prefix"]
+                         if (k / "plant.spec.json").is_file() else "iwp_" for k in kits}))
+
+
+def raw_findings(folder=BUILD, kits=KITS):
     """[(file path, line, rule)] of every finding, deviations included: one cppcheck run per
-    translation unit (the controllers of both precisions and a portable math unit each)."""
+    translation unit (the controllers of both precisions of each kit and a portable math unit each)."""
     found, checked = [], []
     for precision in PRECISIONS:
         platform = "unix32" if precision == "f32" else "unix64"
-        for controller in CONTROLLER_NAMES:
-            source = REPO / "generated" / controller / f"iwp_{controller}_{precision}.c"
+        for source in (s for kit in kits for s in kit_sources(kit, precision)):
             found += _cppcheck(source, source.parent, platform)
             checked.append(source.name)
         unit = portable_math_unit(precision, folder / "portable_math")
@@ -110,12 +133,13 @@ def raw_findings(folder=BUILD):
     return found, checked
 
 
-def counts(found, checked, data=None):
+def counts(found, checked, data=None, kits=KITS):
     """{file name: Counter(rule)} of the findings (beyond the deviations, given data), every
     checked file present."""
     result = {name: collections.Counter() for name in checked}
+    known = prefixes(kits)
     for path, _line, rule in found:
-        if data is None or not deviated(path, rule, data):
+        if data is None or not deviated(path, rule, data, known):
             result.setdefault(Path(path).name, collections.Counter())[rule] += 1
     return result
 
@@ -153,8 +177,9 @@ def main(argv=None):
     parser.add_argument("--report")
     args = parser.parse_args(argv)
     data = deviations()
-    found, checked = raw_findings(BUILD)
-    raw, left = counts(found, checked), counts(found, checked, data)
+    kits = all_kits()
+    found, checked = raw_findings(BUILD, kits)
+    raw, left = counts(found, checked, kits=kits), counts(found, checked, data, kits)
     for name in sorted(left):
         print(f"{name}: {sum(raw[name].values())} findings, {sum(left[name].values())} beyond the deviations "
               f"{dict(sorted(left[name].items()))}")
