@@ -436,7 +436,8 @@ def _read_model_plant(data: dict, problems: Problems, meta_name) -> Plant | None
         return None
     name = meta_name if isinstance(meta_name, str) else model_name
     return Plant(name, tuple(theta), (), float(gravity), declared["name"],
-                 f"{declared['name']} (derive/plants/{model_name}), theta given in {problems.source}",
+                 f"{declared['name']} (derive/plants/{model_name}), theta given in "
+                 f"{resources.display_path(problems.source)}",
                  coulomb=tuple(float(c) for c in coulomb), model=model_name)
 
 

@@ -62,6 +62,12 @@ def test_the_manifest_and_stability_md_state_the_gate_per_controller(repo):
     assert "| rac | none derived |" in table and "| nnc | none derived |" in table
 
 
+def test_no_file_of_the_kit_names_the_checkout(repo):
+    for path in (repo / KIT).rglob("*"):
+        if path.is_file():
+            assert str(repo) not in path.read_text(), path
+
+
 def test_the_furuta_config_is_checked_against_the_plant_declaration(repo, tmp_path):
     text = (repo / "configs" / "furuta.toml").read_text()
     cfg = config.load_config_text(text, "furuta.toml")

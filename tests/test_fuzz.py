@@ -71,7 +71,12 @@ def test_every_known_open_class_has_a_strict_xfail_reproducer():
     assert open_classes <= xfailed
 
 
-@pytest.mark.parametrize("prefix", TARGETS)
+# The short campaigns run on the f32 builds (a sample: the f64 builds replay the whole corpus above, and
+# `make fuzz` runs every build's campaign for 600 s).
+SHORT_RUN_TARGETS = [t for t in TARGETS if t.endswith("_f32")]
+
+
+@pytest.mark.parametrize("prefix", SHORT_RUN_TARGETS)
 def test_short_fuzz_run(executables, prefix, tmp_path):
     contract = _contract(prefix)
     code, err = driver.fuzz(executables[prefix], contract, SECONDS, tolerate=tuple(driver.known_open()),
