@@ -108,6 +108,7 @@ _GRAVITY = value_rules.GRAVITY
 Text = String("a string")
 Name = String("a non-empty string", bool)
 SetName = String("the name of a plant set (a string)")
+PlantModelName = String("the name of a plant model (derive/plants)", bool)
 PlantsFile = String("a path to a plant set file, relative to the config file", bool)
 SignArgument = String('"s" or "y" (the argument of sgn() in (22))', lambda s: s in ("s", "y"))
 Flag = Boolean()
@@ -365,7 +366,7 @@ class _PlantTable:
     gravity: Gravity = DEFAULT_GRAVITY
     plants_file: Optional[PlantsFile] = None
     coulomb: Optional[Coulomb] = None   # beyond the paper; for plant.set, in place of the set's own
-    model: Optional[String("the name of a plant model (derive/plants)", bool)] = None
+    model: Optional[PlantModelName] = None  # another plant than the paper's (derive/plants/<model>/)
 
 
 _PLANT_KINDS = ("set", "theta", "phi", "physical")

@@ -7,6 +7,7 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent / "firmware"))
 import misra  # noqa: E402
+from codegen.controllers import CONTROLLER_NAMES  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -33,7 +34,7 @@ def test_no_finding_beyond_the_deviations(left):
 
 
 def test_every_generated_controller_and_the_portable_math_are_checked(left):
-    for controller in misra.CONTROLLER_NAMES:
+    for controller in CONTROLLER_NAMES:
         for precision in misra.PRECISIONS:
             assert f"iwp_{controller}_{precision}.c" in left
     for name in ("portable_math_f32.h", "portable_math_f64.h", "portable_math_f32_use.c", "portable_math_f64_use.c"):

@@ -24,7 +24,6 @@ if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 
 from codegen import portable_math  # noqa: E402
-from codegen.controllers import CONTROLLER_NAMES  # noqa: E402
 
 DEVIATIONS = REPO / "codegen" / "misra_deviations.toml"
 BUILD = REPO / "build" / "misra"
