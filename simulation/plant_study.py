@@ -5,13 +5,10 @@ the e1 RMS table (results/<plant>/e1.md, window [duration/2, duration] as the IW
 tracking-error figure (fig_error.png, .svg). Every number in the table is printed by this command.
 """
 import argparse
-import math
 import sys
-import tempfile
 import tomllib
 from pathlib import Path
 
-import numpy as np
 
 from . import plant_build
 
@@ -73,32 +70,20 @@ def main(argv=None):
     parser = argparse.ArgumentParser(prog="python -m simulation.plant_study", description=__doc__.split("\n\n")[0])
     parser.add_argument("--config", default="configs/furuta.toml")
     parser.add_argument("--kit", help="a kit generated from the config (default: generated into a temporary folder)")
+    parser.add_argument("--build", help="where the kit's simulator is built (default: the kit's build/)")
     parser.add_argument("--out", default="results/furuta")
     args = parser.parse_args(argv)
     cfg = _config(args.config)
-    with tempfile.TemporaryDirectory() as tmp:
-        kit = Path(args.kit) if args.kit else Path(tmp) / "kit"
-        if not args.kit:
-            from codegen import generate
-            generate.generate(args.config, kit, controllers=_generated_controllers(args.config))
-        sim = plant_build.load_kit(kit, Path(tmp) / "build")
-        results = runs(sim, cfg)
+    sim = plant_build.load_kit(args.kit, args.build) if args.kit else plant_build.kit_simulator(args.config)
+    results = runs(sim, cfg)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     text = table(results, cfg)
-    (out / "e1.md").write_text(f"# {cfg['meta']['name']}: e1 RMS (python -m simulation.plant_study --config "
-                               f"{args.config} --out {args.out})\n\n" + text)
+    (out / "e1.md").write_text(f"# {cfg['meta']['name']}: e1 RMS (`make furuta-study`: python -m "
+                               f"simulation.plant_study --config {args.config} --out {args.out})\n\n" + text)
     figure(results, out)
     sys.stdout.write(text)
     return 0
-
-
-def _generated_controllers(config):
-    from codegen import stability
-    from codegen import config as config_module
-    cfg = config_module.load_config(config)
-    return tuple(n for n in ("pid", "model_based", "rac", "nnc") if n in stability.generated_controllers(cfg)) \
-        if hasattr(stability, "generated_controllers") else ("pid", "model_based")
 
 
 if __name__ == "__main__":

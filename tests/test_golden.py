@@ -38,22 +38,11 @@ def unified_diff(committed, fresh):
 GOLDEN = (("configs/paper.toml", "generated"), ("configs/furuta.toml", "generated-furuta"))
 
 
-# A session fixture that already generated a kit from the config (its build/ left out): compared instead
-# of generating it again (the plant side's furuta_build, shared with its simulator and PIL tests).
-SHARED = {"generated-furuta": "furuta_build"}
-
-
 @pytest.mark.parametrize("config, folder", GOLDEN, ids=[folder for _, folder in GOLDEN])
 def test_regeneration_matches_committed_generated_folder(repo, tmp_path, request, config, folder):
-    updating = request.config.getoption("--update-golden")
-    if folder in SHARED and not updating:
-        kit = request.getfixturevalue(SHARED[folder])[0]
-        fresh = {name: data for name, data in _tree(kit).items() if not name.startswith("build/")}
-    else:
-        generate.generate(repo / config, tmp_path)
-        fresh = _tree(tmp_path)
-    committed = _tree(repo / folder)
-    if updating:  # rewrite what changed, drop what went
+    generate.generate(repo / config, tmp_path)
+    fresh, committed = _tree(tmp_path), _tree(repo / folder)
+    if request.config.getoption("--update-golden"):  # rewrite what changed, drop what went
         for name in set(committed) - set(fresh):
             (repo / folder / name).unlink()
         generate.generate(repo / config, repo / folder)
