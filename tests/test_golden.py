@@ -1,4 +1,7 @@
-"""Golden files: regenerating into a temporary folder reproduces the committed generated/.
+"""Golden files: regenerating into a temporary folder reproduces the committed generated/ (and the
+Furuta pendulum's generated-furuta/). This is also the determinism check: the committed files were
+written by another process (another hash seed, another cache state), so a generator whose output
+depends on either fails here; two generations in one process could not show that.
 
 On a difference the test prints a unified diff of what moved. `make golden` (or
 `pytest tests/test_golden.py --update-golden`) rewrites generated/ from the current sources.
@@ -56,8 +59,3 @@ def test_the_diff_shows_what_moved():
     assert "--- /dev/null\n+++ fresh/new.h" in diff
     assert unified_diff({"a": b"1"}, {"a": b"1"}) == ""
 
-
-def test_generation_is_deterministic(repo, tmp_path):
-    generate.generate(repo / "configs/paper.toml", tmp_path / "a")
-    generate.generate(repo / "configs/paper.toml", tmp_path / "b")
-    assert _tree(tmp_path / "a") == _tree(tmp_path / "b")
