@@ -93,9 +93,9 @@ stability: setup
 	$(PY) -m app.cli stability --config $(CONFIG)
 
 # The Furuta pendulum's experiment-like study (results/furuta/: e1 RMS table, error figure) on its
-# committed kit generated-furuta/, built into build/ (simulation/plant_study.py).
+# committed kit generated-furuta/, built into build/golden/ as make golden does (simulation/plant_study.py).
 furuta-study: setup
-	$(PY) -m simulation.plant_study --config configs/furuta.toml --kit generated-furuta --build build/furuta-study --out results/furuta
+	$(PY) -m simulation.plant_study --config configs/furuta.toml --kit generated-furuta --build build/golden/generated-furuta --out results/furuta
 
 # The paper's experiment (section 6) on the generated C: results/ (committed) is its output.
 experiment: generate
