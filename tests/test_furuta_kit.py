@@ -19,20 +19,20 @@ ENCODER_COUNT = 2 * 3.141592653589793 / 2048  # one QUBE-Servo 2 encoder count (
 
 
 @pytest.fixture(scope="module")
-def examples_output(repo, tmp_path_factory):
-    """generated-furuta/ copied alone and its examples built with the C compiler only, -Werror; each one's
-    (e1 RMS, faults)."""
+def examples_output(repo):
+    """generated-furuta/'s examples built with the C compiler only, -Werror, into build/generated-furuta
+    (the folder make golden and the plant side's furuta_build build it in: up to date, nothing is
+    recompiled), and run; each one's (e1 RMS, faults)."""
     if shutil.which("gcc") is None or shutil.which("make") is None:
         pytest.skip("gcc and make are required (make setup installs them)")
-    kit = tmp_path_factory.mktemp("furuta") / "kit"
-    shutil.copytree(repo / KIT, kit)
-    result = subprocess.run(["make", "-j2", "-C", str(kit), "run-examples", "IWP_WERROR=-Werror", "CXX=/nonexistent/g++"],
-                            capture_output=True, text=True)
+    build = repo / "build" / KIT
+    result = subprocess.run(["make", "-j2", "-C", str(repo / KIT), f"BUILD={build}", "run-examples",
+                             "IWP_WERROR=-Werror", "CXX=/nonexistent/g++"], capture_output=True, text=True)
     assert result.returncode == 0 and "warning" not in result.stderr, result.stdout + result.stderr
     blocks = result.stdout.split("_example: ")[1:]
     printed = {}
     for prefix in PREFIXES:
-        exe = kit / "build" / "examples" / f"{prefix}_example"
+        exe = build / "examples" / f"{prefix}_example"
         assert exe.is_file(), prefix
     for block, prefix in zip(blocks, PREFIXES):
         printed[prefix] = parse_example_output(block)
