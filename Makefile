@@ -77,7 +77,7 @@ generate: setup
 golden: setup
 	$(PY) -m pytest -q tests/test_golden.py::test_regeneration_matches_committed_generated_folder --update-golden
 	$(MAKE) -j$(JOBS) -C generated BUILD=$(CURDIR)/build $(KIT_STRICT) all sim
-	for kit in $(wildcard generated-*); do $(MAKE) -j$(JOBS) -C $$kit BUILD=$(CURDIR)/build/$$kit $(KIT_STRICT) all || exit 1; done
+	for kit in $(wildcard generated-*); do $(MAKE) -j$(JOBS) -C $$kit BUILD=$(CURDIR)/build/golden/$$kit $(KIT_STRICT) all || exit 1; done
 
 build: setup
 	$(MAKE) -j$(JOBS) -C $(OUT) $(KIT_BUILD) all $(if $(CONTROLLERS),,sim)

@@ -83,10 +83,11 @@ def projection_build(repo, projection_kit):
 def furuta_build(repo):
     """The committed Furuta kit generated-furuta/ (configs/furuta.toml: pid and model_based;
     tests/test_golden.py keeps it current) and its simulator built once per session by the kit's
-    `make sim` into build/generated-furuta (make golden's folder: a no-op when up to date), as c_build
+    `make sim` into build/golden/generated-furuta (make golden's folder: a no-op when up to date; not
+    build/generated-furuta, where `make generate CONFIG=configs/furuta.toml` writes a kit), as c_build
     does for generated/: (kit folder, the loaded simulation.plant_sim.PlantSimulator). Read-only."""
     from simulation import plant_build
     try:
-        return repo / "generated-furuta", plant_build.load_kit(repo / "generated-furuta", repo / "build" / "generated-furuta")
+        return repo / "generated-furuta", plant_build.load_kit(repo / "generated-furuta", repo / "build" / "golden" / "generated-furuta")
     except RuntimeError as error:
         pytest.fail(str(error))

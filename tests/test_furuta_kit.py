@@ -20,12 +20,12 @@ ENCODER_COUNT = 2 * 3.141592653589793 / 2048  # one QUBE-Servo 2 encoder count (
 
 @pytest.fixture(scope="module")
 def examples_output(repo):
-    """generated-furuta/'s examples built with the C compiler only, -Werror, into build/generated-furuta
+    """generated-furuta/'s examples built with the C compiler only, -Werror, into build/golden/generated-furuta
     (the folder make golden and the plant side's furuta_build build it in: up to date, nothing is
     recompiled), and run; each one's (e1 RMS, faults)."""
     if shutil.which("gcc") is None or shutil.which("make") is None:
         pytest.skip("gcc and make are required (make setup installs them)")
-    build = repo / "build" / KIT
+    build = repo / "build" / "golden" / KIT
     result = subprocess.run(["make", "-j2", "-C", str(repo / KIT), f"BUILD={build}", "run-examples",
                              "IWP_WERROR=-Werror", "CXX=/nonexistent/g++"], capture_output=True, text=True)
     assert result.returncode == 0 and "warning" not in result.stderr, result.stdout + result.stderr

@@ -292,15 +292,17 @@ def test_a_shipped_config_records_the_same_path_from_anywhere(repo, monkeypatch,
 
 
 def test_make_generate_with_another_config_leaves_generated_untouched(repo):
+    """make generate with another config (the Furuta pendulum's: another plant, the user's path for it,
+    and a kit of five libraries to build where heavy-wheel's had eighteen) writes its own folder."""
     before = _tree_digest(repo / "generated")
-    out = repo / "build/generated-heavy-wheel"
-    result = subprocess.run(["make", "-s", "generate", "CONFIG=configs/heavy-wheel.toml"], cwd=repo,
+    out = repo / "build/generated-furuta"
+    result = subprocess.run(["make", "-s", "generate", "CONFIG=configs/furuta.toml"], cwd=repo,
                             capture_output=True, text=True)
     assert result.returncode == 0, result.stdout + result.stderr
     assert _tree_digest(repo / "generated") == before
     manifest = json.loads((out / "manifest.json").read_text())
-    assert manifest["config"]["path"] == "configs/heavy-wheel.toml"
-    assert (out / "build/libiwp_f64.so").is_file() and (out / "build/libiwp_rac_f32.a").is_file()
+    assert manifest["config"]["path"] == "configs/furuta.toml"
+    assert (out / "build/libfuruta_f64.so").is_file() and (out / "build/libfuruta_model_based_f32.a").is_file()
 
 
 def test_make_generate_out_and_its_defaults(repo, tmp_path):
