@@ -9,7 +9,7 @@
  *   (sha256 8ebb01e6d9939172816abbe6f18f1c5a4b1e47c89e51dae7d61405eb5b7e91f3)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   cc6b770145fb5cf80b628071d4d99afb972850f35b8f422b10e0bd1d91c40f49
+ *   fdc9cc430e7f55c1f359eb236fc9bbc6fc451663bc4434646cf1857880817b43
  */
 #ifndef FURUTA_MODEL_BASED_F32_H
 #define FURUTA_MODEL_BASED_F32_H
@@ -97,7 +97,7 @@
 /* The fault checks and the portable math rely on IEEE-754 semantics: NaN and Inf exist, no
  * reassociation, no reciprocal approximations. -ffast-math / -ffinite-math-only would silently
  * remove NaN handling, so such builds are refused here rather than trusted (what each compiler
- * flag does: tests/firmware/build_matrix.py, results/firmware.md). */
+ * flag does: c_runtime/firmware/build_matrix.py, results/firmware.md). */
 #if defined(__FAST_MATH__)
 #error "iwp: built with -ffast-math; the controllers need IEEE-754 semantics: drop the flag"
 #endif
