@@ -34,7 +34,7 @@ from codegen import param_sources
 from codegen.config_fields import (SECTION, Boolean, ConfigError, Number, Problems, String, Vector, did_you_mean,
                                    fail, scalar_check, validate, vector_check)
 from codegen.config_plant import (DEFAULT_GRAVITY, IWP_C_PREFIX, IWP_CHANNELS, IWP_MODEL, PLANTS_FILE, Plant,
-                                  Text, _read_plant, channel_names, plant_declaration, plant_models, plant_sets)
+                                  Text, _read_plant, channel_names, plant_declaration, plant_sets)
 from codegen.value_rules import Spec, describe, fmt, is_number
 
 __all__ = [
