@@ -9,7 +9,7 @@
  *   (sha256 8ebb01e6d9939172816abbe6f18f1c5a4b1e47c89e51dae7d61405eb5b7e91f3)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   73370a599d071c29215c5ca52c81f8026b3e631ed12e7801a83ed663af67565c
+ *   7963d648c6088e0cba0daea60a60c31252d2bd6804d16033075db22b9a0ddb86
  */
 #include "furuta_model_based_f64.h"
 
@@ -19,7 +19,7 @@
 /* The bits of every step are the same on every IEEE-754 target only without contraction (a * b + c
  * fused into an FMA), reassociation and reciprocal math; a project may compile this file in a GNU
  * mode (-std=gnu11, gcc's default: -ffp-contract=fast) or with clang (contraction on by default),
- * so the file switches them off itself. Measured by tests/firmware/build_matrix.py
+ * so the file switches them off itself. Measured by c_runtime/firmware/build_matrix.py
  * (results/firmware.md); _init's probe reports FAULT_BUILD_FLAGS where they do not hold. */
 #if defined(__clang__)
 #pragma float_control(precise, on)

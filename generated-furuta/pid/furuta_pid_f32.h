@@ -9,7 +9,7 @@
  *   (sha256 8ebb01e6d9939172816abbe6f18f1c5a4b1e47c89e51dae7d61405eb5b7e91f3)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   d2c01bc0ffbf5b30d83a252161b4f063e976dc2e525fc56fdb30f00aafea61b9
+ *   c2dd4c1394bcd2cb66baa71901d1a382b0d3acd2abaeef77fff11b9b6e5923a7
  */
 #ifndef FURUTA_PID_F32_H
 #define FURUTA_PID_F32_H
@@ -99,7 +99,7 @@
 /* The fault checks and the portable math rely on IEEE-754 semantics: NaN and Inf exist, no
  * reassociation, no reciprocal approximations. -ffast-math / -ffinite-math-only would silently
  * remove NaN handling, so such builds are refused here rather than trusted (what each compiler
- * flag does: tests/firmware/build_matrix.py, results/firmware.md). */
+ * flag does: c_runtime/firmware/build_matrix.py, results/firmware.md). */
 #if defined(__FAST_MATH__)
 #error "iwp: built with -ffast-math; the controllers need IEEE-754 semantics: drop the flag"
 #endif

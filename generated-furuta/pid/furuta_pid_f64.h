@@ -9,7 +9,7 @@
  *   (sha256 8ebb01e6d9939172816abbe6f18f1c5a4b1e47c89e51dae7d61405eb5b7e91f3)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   0567c235c1b5563f79ed72225f374dba214e54cda1456bc75f209e84a2f84687
+ *   8c9b143091893dd25e8ec8cf8bf49d7e793a1a08e4abdf63e148d29504ab78b7
  */
 #ifndef FURUTA_PID_F64_H
 #define FURUTA_PID_F64_H
@@ -96,7 +96,7 @@
 /* The fault checks and the portable math rely on IEEE-754 semantics: NaN and Inf exist, no
  * reassociation, no reciprocal approximations. -ffast-math / -ffinite-math-only would silently
  * remove NaN handling, so such builds are refused here rather than trusted (what each compiler
- * flag does: tests/firmware/build_matrix.py, results/firmware.md). */
+ * flag does: c_runtime/firmware/build_matrix.py, results/firmware.md). */
 #if defined(__FAST_MATH__)
 #error "iwp: built with -ffast-math; the controllers need IEEE-754 semantics: drop the flag"
 #endif
