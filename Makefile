@@ -48,7 +48,7 @@ JOBS ?= $(shell nproc 2>/dev/null || echo 1)
 # make bench counts instructions with callgrind
 BENCH_APT_PACKAGES := valgrind
 
-.PHONY: setup system-deps generate golden build run-examples test bench report stability experiment furuta-study sweep identify-demo \
+.PHONY: setup system-deps generate golden build run-examples test bench report stability experiment plant-studies sweep identify-demo \
         coulomb-study fuzz firmware mathcheck misra prove bench-day docs clean
 
 system-deps:
@@ -92,10 +92,11 @@ report: setup
 stability: setup
 	$(PY) -m app.cli stability --config $(CONFIG)
 
-# The Furuta pendulum's experiment-like study (results/furuta/: e1 RMS table, error figure) on its
-# committed kit generated-furuta/, built into build/golden/ as make golden does (simulation/plant_study.py).
-furuta-study: setup
-	$(PY) -m simulation.plant_study --config configs/furuta.toml --kit generated-furuta --build build/golden/generated-furuta --out results/furuta
+# Every committed model-plant kit's experiment-like study (simulation/plant_study.py): generated-<name>/
+# (built into build/golden/ as make golden does) into results/<name>/ (e1 RMS table, error figure).
+plant-studies: setup
+	for kit in $(wildcard generated-*); do $(PY) -m simulation.plant_study --config $$kit/config.toml --kit $$kit \
+	  --build build/golden/$$kit --out results/$${kit#generated-} || exit 1; done
 
 # The paper's experiment (section 6) on the generated C: results/ (committed) is its output.
 experiment: generate

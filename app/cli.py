@@ -354,7 +354,7 @@ def _identify_model(args, cfg):
     from simulation import plant_build, plant_identify, rig_log
     if args.pendulum_zero is not None:  # before the kit's build: nothing to wait for
         print(f"iwp: bad log:\n--pendulum-zero {args.pendulum_zero}: the IWP's option; a {cfg.plant.description} "
-              "log's pendulum count 0 is its q1 = 0 (docs/furuta-simulation.md): leave it out", file=sys.stderr)
+              "log's pendulum count 0 is its own q1 = 0: leave it out", file=sys.stderr)
         return EXIT_BAD_LOG
     sim = plant_build.kit_simulator(args.config, args.kit)
     counts = tuple(getattr(cfg.measurement, f"{c}_counts_per_rev") for c in sim.shape.channels)

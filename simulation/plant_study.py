@@ -1,5 +1,6 @@
-"""`python -m simulation.plant_study --config configs/furuta.toml --out results/furuta`: the
-experiment-like study of a model plant (the Furuta pendulum): every generated controller in f32 and
+"""`python -m simulation.plant_study --config CONFIG --kit KIT --out DIR` (`make plant-studies`: every
+committed model-plant kit generated-<name>/ into results/<name>/): the experiment-like study of a
+model plant (the Furuta pendulum's is results/furuta/): every generated controller in f32 and
 f64, ideal measurement and the config's encoders, over the config's duration from its initial state;
 the e1 RMS table (results/<plant>/e1.md, window [duration/2, duration] as the IWP's e1 table) and the
 tracking-error figure (fig_error.png, .svg). Every number in the table is printed by this command.
@@ -47,7 +48,7 @@ def table(results, cfg):
     return "\n".join(rows) + "\n"
 
 
-def figure(results, out):
+def figure(results, out, title):
     from matplotlib import rcParams
     from matplotlib.figure import Figure
     rcParams["svg.hashsalt"] = "iwp-codegen"
@@ -58,7 +59,7 @@ def figure(results, out):
             ax.plot(r["t"][0], r["y"][0], lw=0.8, label=f"{controller}, {measurement}")
     ax.set_xlabel("t (s)")
     ax.set_ylabel("e1 = qd - q1 (rad)")
-    ax.set_title("Furuta pendulum: tracking error, f64 controllers")
+    ax.set_title(f"{title}: tracking error, f64 controllers")
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
     for suffix in ("png", "svg"):
@@ -68,7 +69,7 @@ def figure(results, out):
 
 def main(argv=None):
     parser = argparse.ArgumentParser(prog="python -m simulation.plant_study", description=__doc__.split("\n\n")[0])
-    parser.add_argument("--config", default="configs/furuta.toml")
+    parser.add_argument("--config", required=True, help="the model plant's config (the kit's own: KIT/config.toml)")
     parser.add_argument("--kit", help="a kit generated from the config (default: generated into a temporary folder)")
     parser.add_argument("--build", help="where the kit's simulator is built (default: the kit's build/)")
     parser.add_argument("--out", default="results/furuta")
@@ -80,9 +81,9 @@ def main(argv=None):
     out.mkdir(parents=True, exist_ok=True)
     text = table(results, cfg)
     shown = Path(args.config).name if Path(args.config).is_absolute() else args.config  # no checkout path
-    (out / "e1.md").write_text(f"# {cfg['meta']['name']}: e1 RMS (`make furuta-study`: python -m "
+    (out / "e1.md").write_text(f"# {cfg['meta']['name']}: e1 RMS (`make plant-studies`: python -m "
                                f"simulation.plant_study --config {shown} --out {args.out})\n\n" + text)
-    figure(results, out)
+    figure(results, out, sim.plant["name"])
     sys.stdout.write(text)
     return 0
 
