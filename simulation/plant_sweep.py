@@ -33,6 +33,8 @@ class SweepLibrary:
                 digest.update(name.encode() + b"\0" + path.read_bytes())
         self.sources_hash = digest.hexdigest()
         self.shape = self.sim.shape
+        # the kit's controllers at this precision, in its spec files' order (Sweep.for_library reads them)
+        self.controllers = tuple(c for c, p in self.sim.controllers if p == precision)
 
     # --- what sweep.jobs_from_values reads ------------------------------------------------------
     def base_options(self, cfg):
