@@ -21,6 +21,7 @@ Exit codes (the README's table is this list):
        command resumes it
 """
 import argparse
+from pathlib import Path
 import difflib
 import importlib
 import sys
@@ -350,7 +351,6 @@ def _record_model(args, cfg):
 
 
 def _identify_model(args, cfg):
-    from pathlib import Path
     from simulation import plant_build, plant_identify, rig_log
     if args.pendulum_zero is not None:  # before the kit's build: nothing to wait for
         print(f"iwp: bad log:\n--pendulum-zero {args.pendulum_zero}: the IWP's option; a {cfg.plant.description} "
@@ -483,10 +483,11 @@ def _experiment(args):
                   file=sys.stderr)
             return EXIT_BAD_CONFIG
         args.config = binding.kit_folder(args.kit) / "config.toml"
-    if _model_plant(config_module.load_config(args.config)):  # the plant's study (simulation/plant_study.py)
+    cfg = config_module.load_config(args.config)
+    if _model_plant(cfg):  # the plant's study (simulation/plant_study.py) into OUT/<plant model>/
         from simulation import plant_study
-        argv = ["--config", str(args.config), "--out", str(args.out)] + (["--kit", str(args.kit)] if args.kit else [])
-        return plant_study.main(argv)
+        argv = ["--config", str(args.config), "--out", str(Path(args.out) / cfg.plant.model)]
+        return plant_study.main(argv + (["--kit", str(args.kit)] if args.kit else []))
     _warn_unstable(args, args.config, args.controllers, "running")
     try:
         kit = _study_kit(args, args.config)

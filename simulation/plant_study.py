@@ -72,7 +72,7 @@ def main(argv=None):
     parser.add_argument("--config", required=True, help="the model plant's config (the kit's own: KIT/config.toml)")
     parser.add_argument("--kit", help="a kit generated from the config (default: generated into a temporary folder)")
     parser.add_argument("--build", help="where the kit's simulator is built (default: the kit's build/)")
-    parser.add_argument("--out", default="results/furuta")
+    parser.add_argument("--out", required=True, help="the folder of e1.md and the figures (results/<name>/)")
     args = parser.parse_args(argv)
     cfg = _config(args.config)
     sim = plant_build.load_kit(args.kit, args.build) if args.kit else plant_build.kit_simulator(args.config)
