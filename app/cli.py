@@ -21,13 +21,13 @@ Exit codes (the README's table is this list):
        command resumes it
 """
 import argparse
-from pathlib import Path
 import difflib
 import importlib
 import sys
 import textwrap
 import time
 from importlib import metadata
+from pathlib import Path
 
 from derive import report
 from codegen import stability
