@@ -19,7 +19,9 @@ codegen/config_plant.py's (re-exported here: Plant, plant_sets), reading the TOM
 codegen/config_toml.py's; this module holds the other sections, the bounds between them and
 loading. Loading a config imports no SymPy and runs no solver.
 """
+import dataclasses
 import hashlib
+from functools import lru_cache
 from dataclasses import dataclass, field, fields, is_dataclass
 from pathlib import Path
 from typing import Annotated, Optional, Union
@@ -31,8 +33,8 @@ from codegen import config_toml, param_ranges as ranges
 from codegen import param_sources
 from codegen.config_fields import (SECTION, Boolean, ConfigError, Number, Problems, String, Vector, did_you_mean,
                                    fail, scalar_check, validate, vector_check)
-from codegen.config_plant import (DEFAULT_GRAVITY, PLANTS_FILE, Plant,
-                                  Text, _read_plant, plant_sets)
+from codegen.config_plant import (DEFAULT_GRAVITY, IWP_C_PREFIX, IWP_CHANNELS, IWP_MODEL, PLANTS_FILE, Plant,
+                                  Text, _read_plant, channel_names, plant_declaration, plant_sets)
 from codegen.value_rules import Spec, describe, fmt, is_number
 
 __all__ = [
@@ -262,6 +264,31 @@ class Measurement:
     reprime_after_faults: ReprimeAfterFaults = 3
 
 
+def measurement_section(channels=IWP_CHANNELS):
+    """The [measurement] section's model for a plant's encoder channels: the IWP's Measurement, or
+    the same fields with each channel's keys named after it (<channel>_counts_per_rev,
+    max_<channel>_speed; <first channel>_zero_count for the passive coordinate's counter)."""
+    channels = tuple(channels)
+    if channels == IWP_CHANNELS:
+        return Measurement
+    return _measurement_section(channels)
+
+
+@lru_cache(maxsize=None)
+def _measurement_section(channels):
+    speeds = (MaxPendulumSpeed, *([MaxWheelSpeed] * (len(channels) - 1)))  # their intervals: passive, actuated
+    fields_ = [("ideal", Flag),
+               *((f"{c}_counts_per_rev", Counts) for c in channels),
+               ("velocity_cutoff_hz", Cutoff),
+               *((f"max_{c}_speed", speed) for c, speed in zip(channels, speeds)),
+               (f"{channels[0]}_zero_count", ZeroCount, dataclasses.field(default=0)),
+               ("counter_bits", CounterBits, dataclasses.field(default=32)),
+               ("reprime_after_faults", ReprimeAfterFaults, dataclasses.field(default=3))]
+    cls = dataclasses.make_dataclass("Measurement_" + "_".join(channels), fields_, frozen=True)
+    cls.__doc__ = f"[measurement] for the encoder channels {', '.join(channels)}."
+    return model(frozen=True, config=SECTION)(cls)
+
+
 MATH_LIBRARIES = ("portable", "libm")
 MathLibrary = String('"portable" (the generated C99 sin, cos, tanh, exp: the same bits on every IEEE-754 '
                      'target) or "libm" (the C library\'s)', lambda s: s in MATH_LIBRARIES)
@@ -293,6 +320,16 @@ class Config:
     SECTIONS = ("meta", "plant", "trajectory", "initial", "timing", "gains", "model_based",
                 "rac", "nnc", "actuator", "measurement", "codegen")
     OPTIONAL_SECTIONS = ("codegen",)  # a missing one takes its defaults
+
+    @property
+    def channels(self) -> tuple[str, ...]:
+        """The plant's encoder channels in order (the IWP's pendulum and wheel)."""
+        return channel_names(self.plant.model)
+
+    @property
+    def c_prefix(self) -> str:
+        """The plant's C prefix (its PlantModel's): every generated symbol, file and macro starts with it."""
+        return IWP_C_PREFIX if self.plant.model == IWP_MODEL else plant_declaration(self.plant.model)["c_prefix"]
 
     def to_dict(self, *, include_source: bool = True) -> dict:
         """Plain dict (lists, floats, strings): every section, the plant with theta AND phi,
@@ -423,6 +460,12 @@ def _read_sections(data: dict, problems: Problems, base_dir: Path) -> dict:
             problems.add(name, f"one of the sections {', '.join(Config.SECTIONS)}",
                          "an unknown section" + did_you_mean(name, Config.SECTIONS))
     out = {}
+    plant_table = data.get("plant") if isinstance(data.get("plant"), dict) else {}
+    plant_model = plant_table.get("model", IWP_MODEL)
+    try:
+        models = {**_SECTION_MODELS, "measurement": measurement_section(channel_names(plant_model))}
+    except KeyError:  # an unknown plant.model: _read_plant names it; the IWP's keys meanwhile
+        models = _SECTION_MODELS
     for name in Config.SECTIONS:
         if name not in data and name in Config.OPTIONAL_SECTIONS:
             out[name] = _SECTION_MODELS[name]()
@@ -433,7 +476,7 @@ def _read_sections(data: dict, problems: Problems, base_dir: Path) -> dict:
             problems.add(name, f"the section [{name}] (a table)", describe(data[name]))
             out[name] = None
         elif name != "plant":
-            out[name] = validate(_SECTION_MODELS[name], data[name], name, problems)
+            out[name] = validate(models[name], data[name], name, problems)
     if isinstance(data.get("plant"), dict):
         meta = out.get("meta")
         out["plant"] = _read_plant(data["plant"], problems, meta.name if meta else None, base_dir)
