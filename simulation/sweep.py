@@ -39,6 +39,7 @@ finished sweep runs nothing; a folder holding another sweep is refused.
 """
 from __future__ import annotations
 
+import collections
 import functools
 import hashlib
 import json
@@ -59,14 +60,26 @@ FORMATS = sweep_table.FORMATS
 CONNECT_TIMEOUT = 20.0  # s to reach a Dask scheduler
 WINDOW_PER_THREAD = 2   # tasks in flight per worker thread: one running, one queued behind it
 CHUNK_LOG = "chunks.csv"
+LOW_LEVEL_LOG = 10      # messages a Dask client keeps of what it sent (its default 1000: each task's pickled args)
 
 
 # --- Runs ------------------------------------------------------------------------------------
 
+_BASE_FIELDS = {}  # a worker's cache: (base config's values, library sources, precision, controllers) -> fields
+
+
 def _base_fields(study, lib):
-    """Every params field of each controller, from the base config (lib's layout)."""
+    """Every params field of each controller, from the base config (lib's layout); built once per
+    worker and base config (every chunk of a sweep needs the same; nothing mutates them)."""
     cfg = study.base
-    return {c: binding.struct_to_dict(experiment.config_params(lib, cfg, c)) for c in study.settings.controllers}
+    key = (json.dumps(cfg.to_dict(include_source=False), sort_keys=True, default=repr), lib.sources_hash,
+           lib.precision, tuple(study.settings.controllers))  # the values, not the file's hash: a base may be edited
+    if key not in _BASE_FIELDS:
+        if len(_BASE_FIELDS) > 8:
+            _BASE_FIELDS.clear()
+        _BASE_FIELDS[key] = {c: binding.struct_to_dict(experiment.config_params(lib, cfg, c))
+                             for c in study.settings.controllers}
+    return _BASE_FIELDS[key]
 
 
 def _set(target, key, index, value):
@@ -86,8 +99,9 @@ def _v_of_seed(cfg, seed):
 
 def jobs(study: Sweep, lib, runs):
     """The settings of every (sample, controller) of the samples `runs` (a range), as plain
-    dicts: run, controller, options (lib.run's), fields (every params field) and inputs (the
-    sample). Each input goes where its sweep_spec.Input says: an option of the run or a params field."""
+    dicts: run, controller, options (lib.run's), fields (every params field: a mapping), base (the base
+    config's fields, one dict per controller), changed (the names of the fields an input moved off
+    base) and inputs (the sample). Each input goes where its sweep_spec.Input says: an option of the run or a params field."""
     return jobs_from_values(study, lib, runs, sweep_design.sample(study, runs.start, runs.stop))
 
 
@@ -106,11 +120,12 @@ def jobs_from_values(study: Sweep, lib, runs, samples):
             if item.option is not None:
                 _set(options, item.option, item.index, float(value[item.column]))
         for controller in study.settings.controllers:
+            base = base_fields[controller]
             if untouched[controller]:
                 out.append({"run": int(i), "controller": controller, "options": options,
-                            "fields": base_fields[controller], "inputs": value})
+                            "fields": base, "base": base, "changed": (), "inputs": value})
                 continue
-            fields = {k: (np.array(v) if isinstance(v, np.ndarray) else v) for k, v in base_fields[controller].items()}
+            fields = collections.ChainMap({}, base)  # reads fall through to base, writes stay in the run's own
             for item, _ in study.inputs:
                 if item.field is None or item.controller not in (None, controller):
                     continue
@@ -120,7 +135,7 @@ def jobs_from_values(study: Sweep, lib, runs, samples):
                 else:
                     _set(fields, item.field, item.index, float(x))
             out.append({"run": int(i), "controller": controller, "options": options, "fields": fields,
-                        "inputs": value})
+                        "base": base, "changed": tuple(fields.maps[0]), "inputs": value})
     return out
 
 
@@ -131,10 +146,11 @@ def _library(precision):
 
 class _TimedLibrary:
     """A library whose run_batch calls add up their CPU time (thread_time: the C's own time, per
-    calling thread) into c_seconds; every other attribute is the library's."""
+    calling thread) into c_seconds (run_chunk adds the CPU time inside batch.run_many, the C and
+    run_many's own Python, into batch_seconds); every other attribute is the library's."""
 
     def __init__(self, lib):
-        self._lib, self.c_seconds, self._lock = lib, 0.0, threading.Lock()
+        self._lib, self.c_seconds, self.batch_seconds, self._lock = lib, 0.0, 0.0, threading.Lock()
 
     def __getattr__(self, name):
         return getattr(self._lib, name)
@@ -146,6 +162,22 @@ class _TimedLibrary:
         finally:
             with self._lock:
                 self.c_seconds += time.thread_time() - start
+
+
+def _params(lib, controller, job, made):
+    """The params struct of a job: a copy of the base config's struct (built and checked once per
+    chunk, kept in `made` by the base dict's id) with only the changed fields checked and replaced
+    (checking every field of every run was most of a chunk's Python)."""
+    base = job.get("base")
+    if base is None or base is job["fields"]:
+        return lib.params(controller, **job["fields"])
+    if id(base) not in made:
+        made[id(base)] = lib.params(controller, **base)
+    checked = lib.params(controller, **{name: job["fields"][name] for name in job["changed"]})
+    params = type(made[id(base)]).from_buffer_copy(made[id(base)])
+    for name in job["changed"]:
+        setattr(params, name, getattr(checked, name))
+    return params
 
 
 def run_chunk(precision, chunk_jobs, n_steps, workers=None, progress=None, lib=None):
@@ -160,14 +192,18 @@ def run_chunk(precision, chunk_jobs, n_steps, workers=None, progress=None, lib=N
         made = {}  # one params struct per distinct fields dict (jobs() shares the untouched ones)
         params = []
         for k in ks:
-            fields = chunk_jobs[k]["fields"]
+            job = chunk_jobs[k]
+            fields = job["fields"]
             if id(fields) not in made:
-                made[id(fields)] = lib.params(controller, **fields)
+                made[id(fields)] = _params(lib, controller, job, made)
             params.append(made[id(fields)])
         if len(made) == 1:
             params = params[0]  # run_many: one params struct for every run
         options = [chunk_jobs[k]["options"] for k in ks]
+        cpu = time.thread_time() if workers == 1 else time.process_time()
         out = batch.run_many(lib, controller, params, options, n_steps, workers=workers, progress=progress)
+        if isinstance(lib, _TimedLibrary):
+            lib.batch_seconds += (time.thread_time() if workers == 1 else time.process_time()) - cpu
         for j, k in enumerate(ks):
             rows[k] = {name: out[name][j].item() for name in OUTCOMES}
     return rows, lib.sources_hash
@@ -231,7 +267,7 @@ def run_range(study: Sweep, start, stop, dataset, fmt, sources_hash, workers=1, 
     return {"start": start, "stop": stop, "rows": len(rows), "worker": _worker_name(),
             "seconds": time.perf_counter() - wall,
             "cpu_seconds": (time.thread_time() if workers == 1 else time.process_time()) - cpu,
-            "c_seconds": timed.c_seconds, "sources": sources}
+            "c_seconds": timed.c_seconds, "batch_seconds": timed.batch_seconds, "sources": sources}
 
 
 # --- Files -----------------------------------------------------------------------------------
@@ -297,7 +333,7 @@ def task_digest(study, sources_hash, fmt, dataset):
 class _ChunkLog:
     """chunks.csv (one line per finished chunk, appended and flushed as it finishes) and the
     per-worker totals of sweep.json: O(workers) in memory."""
-    COLUMNS = ("start", "stop", "rows", "worker", "seconds", "cpu_seconds", "c_seconds")
+    COLUMNS = ("start", "stop", "rows", "worker", "seconds", "cpu_seconds", "batch_seconds", "c_seconds")
 
     def __init__(self, path, workers):
         new = not path.exists()
@@ -310,10 +346,11 @@ class _ChunkLog:
         self.file.write(",".join(str(meta[k]) if k != "worker" else json.dumps(meta[k]) for k in self.COLUMNS) + "\n")
         self.file.flush()
         w = self.workers.setdefault(meta["worker"], {"chunks": 0, "rows": 0, "seconds": 0.0, "cpu_seconds": 0.0,
-                                                     "c_seconds": 0.0, "slowest_chunk_seconds": 0.0})
+                                                     "batch_seconds": 0.0, "c_seconds": 0.0,
+                                                     "slowest_chunk_seconds": 0.0})
         w["chunks"] += 1
         w["rows"] += meta["rows"]
-        for k in ("seconds", "cpu_seconds", "c_seconds"):
+        for k in ("seconds", "cpu_seconds", "batch_seconds", "c_seconds"):
             w[k] = round(w[k] + meta[k], 3)
         w["slowest_chunk_seconds"] = round(max(w["slowest_chunk_seconds"], meta["seconds"]), 3)
 
@@ -414,9 +451,11 @@ def _run_on_cluster(scheduler, study, todo, dataset, fmt, sources_hash, finish, 
         from dask.distributed import Client, as_completed
     except ImportError:
         raise SweepError("--scheduler needs dask.distributed: pip install 'iwp-codegen[cluster]'") from None
+    import dask
     own = not hasattr(scheduler, "submit")
     try:
-        client = Client(scheduler, timeout=CONNECT_TIMEOUT, set_as_default=False) if own else scheduler
+        with dask.config.set({"distributed.admin.low-level-log-length": LOW_LEVEL_LOG}):
+            client = Client(scheduler, timeout=CONNECT_TIMEOUT, set_as_default=False) if own else scheduler
     except (OSError, TimeoutError, ValueError) as error:
         raise SweepError(f"cannot reach the Dask scheduler {scheduler!r}: {error}") from None
     try:
