@@ -54,6 +54,7 @@ from pathlib import Path
 import numpy as np
 
 from . import batch, binding, experiment, sweep_design, sweep_table
+from .kit_files import REPO_BUILD, REPO_KIT
 from .sweep_spec import OUTCOMES, Sweep, SweepError
 
 FORMATS = sweep_table.FORMATS
@@ -139,9 +140,25 @@ def jobs_from_values(study: Sweep, lib, runs, samples):
     return out
 
 
-@functools.lru_cache(maxsize=2)
-def _library(precision):
-    return binding.load(precision)
+@functools.lru_cache(maxsize=4)
+def _library(precision, where=None):
+    """A worker's library: this checkout's build (where None) or (kit folder, build folder) of
+    library_location."""
+    if where is None:
+        return binding.load(precision)
+    kit, build = where
+    return binding.load(precision, build, kit=kit)
+
+
+def library_location(lib):
+    """What a task names for a worker to load the client's library: None for this checkout's build
+    (each worker loads its own checkout's, wherever it is), else the client's kit and build folders
+    (`iwp sweep --kit DIR --scheduler ...`: the workers load that kit's library, so the kit must be
+    on a file system they see, as the output folder)."""
+    if lib.kit is None or (Path(lib.kit).resolve() == REPO_KIT
+                           and lib.path.parent.resolve() == REPO_BUILD):
+        return None
+    return str(Path(lib.kit).resolve()), str(lib.path.parent.resolve())
 
 
 class _TimedLibrary:
@@ -248,13 +265,15 @@ def _worker_name():
         return f"local {socket.gethostname()}:{os.getpid()}"
 
 
-def run_range(study: Sweep, start, stop, dataset, fmt, sources_hash, workers=1, lib=None, progress=None):
+def run_range(study: Sweep, start, stop, dataset, fmt, sources_hash, workers=1, lib=None, progress=None,
+              library=None):
     """The unit of work of a local chunk and of a Dask task: draw samples start..stop-1, run them
     on every controller (`workers` threads), write their part into the folder `dataset`; returns
     what the chunk log records (run range, rows, worker, wall/CPU/C seconds, the sources hash).
-    Raises SweepError, writing nothing, when the library is not built from sources_hash."""
+    lib: the library (a task: None, the worker loads library_location's `library`). Raises
+    SweepError, writing nothing, when the library is not built from sources_hash."""
     wall, cpu = time.perf_counter(), (time.thread_time() if workers == 1 else time.process_time())
-    timed = _TimedLibrary(lib if lib is not None else _library(study.settings.precision))
+    timed = _TimedLibrary(lib if lib is not None else _library(study.settings.precision, library))
     chunk_jobs = jobs(study, timed, range(start, stop))
     rows, sources = run_chunk(study.settings.precision, chunk_jobs, study.base.timing.steps, workers=workers,
                               progress=progress, lib=timed)
@@ -429,7 +448,7 @@ def run_sweep(study: Sweep, out_dir, *, scheduler=None, workers=None, progress=T
                     log.add(meta)
             else:
                 manifest["dashboard"] = _run_on_cluster(scheduler, study, todo, dataset, fmt, lib.sources_hash,
-                                                        finish, window, progress)
+                                                        finish, window, progress, library_location(lib))
         except KeyboardInterrupt:
             bar.close()
             print(f"iwp sweep: interrupted with {len(sweep_table.parts(dataset, fmt))} chunks in {dataset}: run the "
@@ -444,7 +463,7 @@ def run_sweep(study: Sweep, out_dir, *, scheduler=None, workers=None, progress=T
     return dataset
 
 
-def _run_on_cluster(scheduler, study, todo, dataset, fmt, sources_hash, finish, window, progress):
+def _run_on_cluster(scheduler, study, todo, dataset, fmt, sources_hash, finish, window, progress, library):
     """One Dask task per chunk (run_range on one worker thread, which writes its part); at most
     `window` in flight; each future is let go of once its part is written. The dashboard's address."""
     try:
@@ -471,7 +490,7 @@ def _run_on_cluster(scheduler, study, todo, dataset, fmt, sources_hash, finish, 
             if chunk is not None:
                 a, b = chunk
                 running.add(client.submit(run_range, study, a, b, str(dataset), fmt, sources_hash, 1,
-                                          key=f"iwp-sweep-{digest}-{a}-{b}", pure=False))
+                                          library=library, key=f"iwp-sweep-{digest}-{a}-{b}", pure=False))
 
         for _ in range(window):
             submit_next()

@@ -8,7 +8,7 @@ import pytest
 
 from app import cli
 from simulation import (binding, experiment, sweep, sweep_boundary, sweep_design, sweep_report, sweep_spec,
-                        sweep_stats, sweep_study, sweep_table)
+                        sweep_stats, sweep_table)
 
 ROBUSTNESS = "configs/sweeps/robustness.toml"
 
@@ -199,9 +199,18 @@ def test_every_input_lands_in_an_option_or_a_params_field(lib):
 
 # --- Runs ----------------------------------------------------------------------------------------
 
-def test_small_sweep_end_to_end(small, tmp_path, lib):
-    path = sweep_study.run(small, tmp_path / "out", progress=False, lib=lib)
-    assert path.name == "runs"
+def test_small_sweep_end_to_end_by_the_command(small, tmp_path, repo, lib, capsys):
+    """`iwp sweep` as a user runs it (runs, boundaries, report: the costly part, once for the file)."""
+    out = tmp_path / "out"
+    code = cli.main(["sweep", "--config", str(small.source), "--runs", "6", "--out", str(out), "--no-progress"])
+    assert code == 0
+    printed = capsys.readouterr().out
+    path = out / "runs"
+    assert f"wrote {path}" in printed
+    assert sum(line.startswith(("pid ", "rac ", "nnc ")) and "tracked" in line for line in printed.splitlines()) == 3
+    assert "--runs 6" in (out / "sweep.md").read_text()
+    assert cli.main(["sweep", "--config", str(repo / "configs/paper.toml"), "--out", str(out)]) == cli.EXIT_BAD_CONFIG
+    assert "iwp: bad sweep:" in capsys.readouterr().err
     assert sorted(p.name for p in path.iterdir()) == [f"part-{a:010d}-{a + 2:010d}.parquet" for a in (0, 2, 4)]
     table = sweep_table.read_table(path, sweep_table.schema(small))
     assert len(table["run"]) == 6 * 3
@@ -295,37 +304,12 @@ def test_a_folder_of_another_sweep_is_refused(small, tmp_path, lib):
     assert manifest["runs"] == 6 and manifest["library_sources_sha256"] == lib.sources_hash
 
 
-def test_a_local_cluster_gives_the_same_rows(small, tmp_path, lib):
-    distributed = pytest.importorskip("distributed")
-    local = sweep.run_sweep(small, tmp_path / "local", progress=False, lib=lib)
-    with distributed.LocalCluster(processes=False, n_workers=1, threads_per_worker=2,
-                                  dashboard_address=None) as cluster:
-        remote = sweep.run_sweep(small, tmp_path / "cluster", scheduler=cluster.scheduler_address,
-                                 progress=False, lib=lib)
-    kinds = sweep_table.schema(small)
-    _equal_tables(sweep_table.read_table(remote, kinds), sweep_table.read_table(local, kinds))
-
-
 def test_an_unreachable_scheduler_is_a_clear_error(small, tmp_path, lib, monkeypatch):
     pytest.importorskip("distributed")
     monkeypatch.setattr(sweep, "CONNECT_TIMEOUT", 1.0)
     with pytest.raises(sweep_spec.SweepError, match="cannot reach the Dask scheduler 'tcp://127.0.0.1:9'"):
         sweep.run_sweep(small.replace(chunk=6), tmp_path / "o", scheduler="tcp://127.0.0.1:9", progress=False,
                         lib=lib)
-
-
-def test_the_command(small, tmp_path, repo, capsys):
-    out = tmp_path / "cmd"
-    code = cli.main(["sweep", "--config", str(small.source), "--runs", "3", "--out", str(out), "--no-progress",
-                     "--format", "csv"])
-    assert code == 0
-    printed = capsys.readouterr().out
-    assert f"wrote {out / 'runs'}" in printed
-    assert sum(line.startswith(("pid ", "rac ", "nnc ")) and "tracked" in line for line in printed.splitlines()) == 3
-    table = sweep_table.read_table(out / "runs", sweep_table.schema(small))
-    assert len(table["run"]) == 9 and "--runs 3" in (out / "sweep.md").read_text()
-    assert cli.main(["sweep", "--config", str(repo / "configs/paper.toml"), "--out", str(out)]) == cli.EXIT_BAD_CONFIG
-    assert "iwp: bad sweep:" in capsys.readouterr().err
 
 
 # --- The report ----------------------------------------------------------------------------------

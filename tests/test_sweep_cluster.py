@@ -7,6 +7,7 @@ at a gate the test opens and logs every execution: the test waits on those event
 scheduler's task states, never on a sleep."""
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -44,6 +45,7 @@ class Cluster:
         self.gate.mkdir()
         dask = Path(sys.executable).with_name("dask")
         env = {**os.environ, "IWP_TEST_GATE": str(self.gate), "PYTHONPATH": str(repo)}
+        self.repo, self.env, self.dask = repo, env, dask
         file = folder / "scheduler.json"
         self.procs = {"scheduler": subprocess.Popen(
             [dask, "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard", "--scheduler-file", file],
@@ -51,12 +53,18 @@ class Cluster:
         _wait("the scheduler file", lambda: file.exists() and file.stat().st_size > 0)
         self.address = json.loads(file.read_text())["address"]
         for name in names:
-            self.procs[name] = subprocess.Popen(
-                [dask, "worker", self.address, "--name", name, "--nthreads", "1", "--no-nanny", "--no-dashboard",
-                 "--preload", repo / "tests" / "sweep_gate.py"],
-                cwd=repo, env=env, stdout=subprocess.DEVNULL, stderr=open(folder / f"{name}.log", "w"))
+            self.start_worker(name)
         self.client = distributed.Client(self.address, timeout=DEADLINE)
         self.client.wait_for_workers(len(names), timeout=DEADLINE)
+
+    def start_worker(self, name):
+        self.procs[name] = subprocess.Popen(
+            [self.dask, "worker", self.address, "--name", name, "--nthreads", "1", "--no-nanny", "--no-dashboard",
+             "--preload", self.repo / "tests" / "sweep_gate.py"],
+            cwd=self.repo, env=self.env, stdout=subprocess.DEVNULL, stderr=open(self.folder / f"{name}.log", "w"))
+
+    def alive(self, name):
+        return name in self.procs and self.procs[name].poll() is None
 
     def worker_address(self, name):
         return next(a for a, w in self.client.scheduler_info()["workers"].items() if w["name"] == name)
@@ -74,17 +82,19 @@ class Cluster:
                 proc.wait()
 
 
-@pytest.fixture
-def cluster_of(repo, tmp_path):
-    started = []
+@pytest.fixture(scope="module")
+def shared_cluster(repo, tmp_path_factory):
+    """One scheduler and the workers "keep" and "victim" for this module's tests (starting the
+    processes was most of their time); each test resets the gate (reset_gate)."""
+    cluster = Cluster(repo, tmp_path_factory.mktemp("cluster"), ("keep", "victim"))
+    yield cluster
+    cluster.stop()
 
-    def start(*names):
-        started.append(Cluster(repo, tmp_path, names))
-        return started[-1]
 
-    yield start
-    for c in started:
-        c.stop()
+def reset_gate(cluster):
+    for name in ("open", "hold_from", "attempts.log"):
+        (cluster.gate / name).unlink(missing_ok=True)
+    return cluster
 
 
 def _study(folder, repo, body, base_text=None):
@@ -135,10 +145,10 @@ def _same(a, b):
         assert np.array_equal(a[k], b[k]), k
 
 
-def test_two_sweeps_of_one_file_on_different_bases_get_their_own_rows(cluster_of, repo, tmp_path, lib):
+def test_two_sweeps_of_one_file_on_different_bases_get_their_own_rows(shared_cluster, repo, tmp_path, lib):
     """The same sweep file (so the same file hash) over two base configs that differ in kp, run at
     the same time on one scheduler: keys naming only the file would hand B A's rows."""
-    cluster = cluster_of("w1")
+    cluster = reset_gate(shared_cluster)
     paper = (repo / "configs/paper.toml").read_text()
     a = _study(tmp_path / "a", repo, BODY.format(runs=4, chunk=2))
     b = _study(tmp_path / "b", repo, BODY.format(runs=4, chunk=2), paper.replace("kp = 10.0", "kp = 14.0", 1))
@@ -161,8 +171,35 @@ def test_two_sweeps_of_one_file_on_different_bases_get_their_own_rows(cluster_of
     assert not np.array_equal(_rows(a, remote[0])["e1_rms"], _rows(b, remote[1])["e1_rms"])
 
 
-def test_a_killed_worker_costs_only_its_chunks_in_flight(cluster_of, repo, tmp_path, lib):
-    cluster = cluster_of("keep", "victim")
+def test_a_kit_s_library_is_the_one_the_workers_load(shared_cluster, repo, tmp_path, lib):
+    """`iwp sweep --kit DIR --scheduler ...`: each task names the client's kit, and the worker maps
+    that kit's libiwp_f64.so (not this checkout's build/, which the workers also see)."""
+    cluster = reset_gate(shared_cluster)
+    kit = tmp_path / "kit"
+    shutil.copytree(repo / "generated", kit)
+    (kit / "build").mkdir(exist_ok=True)
+    shutil.copy2(repo / "build" / "libiwp_f64.so", kit / "build" / "libiwp_f64.so")
+    kit_lib = binding.load("f64", kit=kit)
+    assert sweep.library_location(kit_lib) is not None and sweep.library_location(lib) is None
+    study = _study(tmp_path / "s", repo, BODY.format(runs=4, chunk=1))
+    out = sweep.run_sweep(study, tmp_path / "out", scheduler=cluster.address, progress=False, lib=kit_lib)
+    names = set(json.loads((tmp_path / "out" / "sweep.json").read_text())["workers"])
+
+    def mapped():
+        return Path("/proc/self/maps").read_text()
+
+    maps = {cluster.client.scheduler_info()["workers"][a]["name"]: text
+            for a, text in cluster.client.run(mapped).items()}
+    assert names and all(str((kit / "build" / "libiwp_f64.so").resolve()) in maps[n] for n in names), names
+    _same(_rows(study, out), _rows(study, sweep.run_sweep(study, tmp_path / "local", progress=False, lib=lib)))
+
+
+def test_a_killed_worker_costs_only_its_chunks_in_flight(shared_cluster, repo, tmp_path, lib):
+    cluster = reset_gate(shared_cluster)
+    if not cluster.alive("victim"):  # run after a test that killed it: a fresh one
+        cluster.start_worker("victim")
+        _wait("the victim worker", lambda: any(w["name"] == "victim"
+                                               for w in cluster.client.scheduler_info()["workers"].values()))
     study = _study(tmp_path / "s", repo, BODY.format(runs=10, chunk=1))
     hold = 4
     (cluster.gate / "hold_from").write_text(str(hold))  # chunks 0-3 run freely, the rest wait at the gate
