@@ -26,6 +26,7 @@ import importlib
 import sys
 import textwrap
 import time
+from pathlib import Path
 from importlib import metadata
 
 from derive import report
@@ -187,6 +188,9 @@ def _parser():
                           "(robustness)")
     swp.add_argument("--runs", type=_positive_int, help="samples (default: the sweep file's sweep.runs)")
     swp.add_argument("--out", required=True, help="output folder; an interrupted sweep there resumes")
+    swp.add_argument("--dataset", metavar="URL",
+                     help="where the runs' Parquet/CSV parts go (default OUT/runs): a folder or an fsspec URL "
+                          "(file:///shared/x, s3://bucket/x with s3fs installed) the workers write to directly")
     swp.add_argument("--scheduler", metavar="ADDRESS",
                      help="run the chunks on this Dask scheduler (needs the [cluster] extra)")
     swp.add_argument("--workers", type=_positive_int, help="local threads (default: every core)")
@@ -456,7 +460,7 @@ def _sweep(args):
         kit = _study_kit(args, study.base.source)
         lib = binding.load(study.settings.precision, kit=kit) if kit is not None else None
         path = sweep_study.run(study, args.out, scheduler=args.scheduler, workers=args.workers,
-                               progress=not args.no_progress, fmt=args.format, lib=lib)
+                               progress=not args.no_progress, fmt=args.format, lib=lib, dataset=args.dataset)
     except sweep_spec.SweepError as error:
         print(f"iwp: bad sweep:\n{error}", file=sys.stderr)
         return EXIT_BAD_CONFIG
@@ -468,7 +472,7 @@ def _sweep(args):
     print(f"wrote {path}")
     for name in ("sweep.json", "chunks.csv", "boundaries.json", "sweep.md", *sweep_report.FIGURES,
                  sweep_report.BOUNDARY_FIGURE):
-        print(f"wrote {path.parent / name}")
+        print(f"wrote {Path(args.out) / name}")
     info = sweep_report.summary(study, *reversed(sweep_report.gather(study, path)))
     for name, d in info.items():
         sh, (lo, med, hi) = d["shares"], d["quantiles"]["e1_rms"]

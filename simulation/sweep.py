@@ -281,7 +281,7 @@ def run_range(study: Sweep, start, stop, dataset, fmt, sources_hash, workers=1, 
         raise SweepError(f"a worker ({_worker_name()}) ran a library built from other sources (sha256 {sources}, "
                          f"the client's {sources_hash}): build the same sources on every worker")
     kinds = sweep_table.schema(study)
-    sweep_table.write_table(_table(study, chunk_jobs, rows), Path(dataset) / sweep_table.part_name(start, stop, fmt),
+    sweep_table.write_table(_table(study, chunk_jobs, rows), sweep_table.join(dataset, sweep_table.part_name(start, stop, fmt)),
                             fmt, kinds)
     return {"start": start, "stop": stop, "rows": len(rows), "worker": _worker_name(),
             "seconds": time.perf_counter() - wall,
@@ -300,7 +300,7 @@ def _manifest(study, fmt, sources_hash):
             "library_sources_sha256": sources_hash, "complete": False}
 
 
-_NOT_COMPARED = ("sweep_file", "base_config", "runs", "complete", "workers", "dashboard")
+_NOT_COMPARED = ("sweep_file", "base_config", "runs", "complete", "workers", "dashboard", "dataset", "chunk_log")
 
 
 def _check_resume(path, manifest):
@@ -345,7 +345,8 @@ def task_digest(study, sources_hash, fmt, dataset):
         settings["sweep"].pop("runs")
     settings["sweep"].pop("chunk")
     content = {"sweep": settings, "base": study.base.to_dict(include_source=False), "sources": sources_hash,
-               "precision": study.settings.precision, "format": fmt, "dataset": str(Path(dataset).resolve())}
+               "precision": study.settings.precision, "format": fmt,
+               "dataset": str(dataset) if sweep_table.is_url(dataset) else str(Path(dataset).resolve())}
     return hashlib.sha256(json.dumps(content, sort_keys=True, default=repr).encode()).hexdigest()
 
 
@@ -372,6 +373,7 @@ class _ChunkLog:
         for k in ("seconds", "cpu_seconds", "batch_seconds", "c_seconds"):
             w[k] = round(w[k] + meta[k], 3)
         w["slowest_chunk_seconds"] = round(max(w["slowest_chunk_seconds"], meta["seconds"]), 3)
+        w["mean_chunk_seconds"] = round(w["seconds"] / w["chunks"], 3)
 
     def close(self):
         self.file.close()
@@ -405,13 +407,14 @@ def write_json(path, data):
 
 
 def run_sweep(study: Sweep, out_dir, *, scheduler=None, workers=None, progress=True, fmt=None, lib=None,
-              window=None):
+              window=None, dataset=None):
     """Run (or resume, or extend) the sweep into out_dir; returns the dataset folder of every row
     (DIR/runs). See the module docstring; the report is simulation.sweep_study's. scheduler: a
     Dask scheduler address (or a dask.distributed Client); workers: local threads (default every core); fmt: "parquet" or "csv"
     (default parquet when pyarrow is installed); window: tasks in flight on a cluster (default
-    WINDOW_PER_THREAD per worker thread). Raises SweepError for a folder of another sweep or a
-    worker of another build."""
+    WINDOW_PER_THREAD per worker thread); dataset: where the parts go (default out_dir/runs; a folder
+    or an fsspec URL, e.g. file:///shared/sweep or s3://bucket/sweep: simulation.sweep_table).
+    Raises SweepError for a folder of another sweep or a worker of another build."""
     fmt = fmt or sweep_table.default_format()
     if fmt not in FORMATS:
         raise SweepError(f"format: expected one of {', '.join(FORMATS)}, got {fmt!r}")
@@ -420,13 +423,16 @@ def run_sweep(study: Sweep, out_dir, *, scheduler=None, workers=None, progress=T
     if lib.precision != s.precision:
         raise SweepError(f"the sweep asks for {s.precision} controllers, the library is {lib.precision}")
     out = Path(out_dir)
-    dataset = out / sweep_table.DATASET
+    dataset = sweep_table.location(dataset) if dataset is not None else out / sweep_table.DATASET
     manifest = _manifest(study, fmt, lib.sources_hash)
     manifest_path = out / "sweep.json"
     found = _check_resume(manifest_path, manifest) if manifest_path.exists() else {}
-    dataset.mkdir(parents=True, exist_ok=True)
+    out.mkdir(parents=True, exist_ok=True)
+    sweep_table.make_folder(dataset)
     finished = found.get("complete") and found.get("runs") == s.runs
     manifest["workers"] = found.get("workers", {})
+    manifest["dataset"] = str(dataset)
+    manifest["chunk_log"] = CHUNK_LOG  # every chunk's run range, worker and seconds; "workers" sums them
     if not finished:
         write_json(manifest_path, {**manifest, "runs": max(s.runs, found.get("runs", 0))})
         done = [(a, b) for a, b, _ in sweep_table.parts(dataset, fmt)]

@@ -16,10 +16,12 @@ from pathlib import Path
 from . import binding, sweep, sweep_boundary, sweep_report
 
 
-def run(study, out_dir, *, scheduler=None, workers=None, progress=True, fmt=None, lib=None, command=None):
-    """sweep.run_sweep, then the boundaries and the report; the dataset folder."""
+def run(study, out_dir, *, scheduler=None, workers=None, progress=True, fmt=None, lib=None, command=None,
+        dataset=None):
+    """sweep.run_sweep, then the boundaries and the report; the dataset folder (or URL)."""
     lib = lib if lib is not None else binding.load(study.settings.precision)
-    dataset = sweep.run_sweep(study, out_dir, scheduler=scheduler, workers=workers, progress=progress, fmt=fmt, lib=lib)
+    dataset = sweep.run_sweep(study, out_dir, scheduler=scheduler, workers=workers, progress=progress, fmt=fmt, lib=lib,
+                              dataset=dataset)
     boundaries = sweep_boundary.search(study, lib, workers)
     sweep.write_json(Path(out_dir) / "boundaries.json", boundaries)
     sweep_report.write_report(study, dataset, out_dir, command=command, sources_hash=lib.sources_hash,

@@ -10,7 +10,8 @@ OUT/client_rss.csv, so a growth shows where it starts). Printed per size: the cl
 the CPU of the client and of the workers, split from chunks.csv into the C (the run_batch calls'
 thread time), run_many's own Python (simulation.batch: options, params arrays, RMS), the sweep's
 Python in the task (drawing samples, params, the part file) and the rest of the worker processes
-(Dask, imports, the library's load), and the report's time (streamed: sweep_report.write_report
+(Dask, imports, the library's load; the workers' statistical profiler is turned off, as
+DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED=False does for `dask worker`), and the report's time (streamed: sweep_report.write_report
 on the dataset; the boundary search, whose cost does not depend on the runs, is timed apart).
 When --large is below the goal's size the goal's figures are printed as an EXTRAPOLATION, marked
 as such (RSS and report time linear in the runs, the shares constant). Machines are shared and
@@ -112,9 +113,9 @@ def measure(cluster, dask_client, samples, folder):
         trace = list(csv.DictReader(f))
     figures["rss_trace"] = [(int(r["chunks"]), float(r["rss_mb"])) for r in trace[::max(1, len(trace) // 8)]]
     study = sweep_spec.load_sweep(STUDY, runs=samples)
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     sweep_report.write_report(study, out / "runs", out)
-    figures["report"] = time.perf_counter() - start
+    figures["report"], figures["report_cpu"] = time.perf_counter() - start, time.process_time() - cpu
     figures["samples"], figures["runs"] = samples, samples * len(study.settings.controllers)
     return figures
 
@@ -123,7 +124,7 @@ def _line(f):
     return (f"{f['samples']:>9d} samples ({f['runs']:>9d} runs): {f['wall']:7.1f} s wall, client peak RSS "
             f"{f['rss_mb']:6.0f} MB, CPU client {f['cpu']:6.1f} s + workers {f['worker_cpu']:7.1f} s, of which C "
             f"{f['c_seconds']:7.1f} s: Python and the rest {100 * f['python_share']:4.1f} % (" +
-            ", ".join(f"{k} {100 * v:.1f} %" for k, v in f["split"].items()) + f"); report {f['report']:5.1f} s\n"
+            ", ".join(f"{k} {100 * v:.1f} %" for k, v in f["split"].items()) + f"); report {f['report']:5.1f} s (CPU {f['report_cpu']:.1f} s)\n"
             f"      client RSS (chunks finished, MB) as it ran: " +
             " ".join(f"{c}:{m:.0f}" for c, m in f["rss_trace"]))
 
@@ -138,7 +139,11 @@ def main(argv=None):
     if args.client:
         client(args.client[0], int(args.client[1]), args.client[2])
         return 0
+    import dask
     from dask.distributed import Client, LocalCluster
+    # the workers' statistical profiler samples every thread's stack every 10 ms: on a loaded machine,
+    # where the wall time is many times the CPU time, it was most of the workers' CPU outside the tasks
+    dask.config.set({"distributed.worker.profile.enabled": False})
     binding.load("f64")  # a missing or stale library is an error here, not in a worker
     print(f"\n5. iwp sweep at scale (robustness.toml) on 2 local Dask workers (1 thread each); goal at "
           f"{GOAL_RUNS} runs: {GOALS}; load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")

@@ -419,6 +419,35 @@ def test_the_dataset_reads_in_pandas_pyarrow_and_dask_without_a_merge(small, tmp
     assert np.array_equal(dd.read_parquet(str(path)).compute()["run"].to_numpy(), ours["run"])
 
 
+@pytest.mark.parametrize("scheme", ["file", "memory"])
+def test_the_parts_go_to_an_fsspec_url(small, tmp_path, lib, scheme, monkeypatch):
+    """--dataset URL: each chunk's part is written through fsspec (file:// and the in-process
+    memory:// filesystem), listed for a resume and read back for the report as a folder is."""
+    fsspec = pytest.importorskip("fsspec")
+    url = f"file://{tmp_path / 'elsewhere'}" if scheme == "file" else f"memory://iwp-test-{tmp_path.name}/runs"
+    local = sweep_table.read_table(sweep.run_sweep(small, tmp_path / "local", progress=False, lib=lib),
+                                   sweep_table.schema(small))
+    calls = []
+    real = sweep.run_chunk
+    monkeypatch.setattr(sweep, "run_chunk", lambda *a, **k: calls.append(1) or real(*a, **k))
+    assert sweep.run_sweep(small, tmp_path / "o", progress=False, lib=lib, dataset=url) == url
+    fs, root = fsspec.core.url_to_fs(url)
+    assert sorted(p.rsplit("/", 1)[-1] for p in fs.ls(root, detail=False)) == [
+        sweep_table.part_name(a, a + 2, "parquet") for a in (0, 2, 4)]
+    assert not (tmp_path / "o" / "runs").exists()
+    _equal_tables(sweep_table.read_table(url, sweep_table.schema(small)), local)
+    assert json.loads((tmp_path / "o" / "sweep.json").read_text())["dataset"] == url
+    assert sweep.run_sweep(small.replace(runs=8), tmp_path / "o", progress=False, lib=lib, dataset=url) == url
+    assert len(calls) == 4                                   # the extension ran chunk 6-8 only
+    _, table = sweep_report.gather(small.replace(runs=8), url)
+    assert len(table["run"]) == 8 * 3
+    if scheme == "file":
+        pd = pytest.importorskip("pandas")
+        assert len(pd.read_parquet(url)) == 8 * 3
+    else:
+        fs.rm(root, recursive=True)
+
+
 def test_task_keys_name_the_content(small, tmp_path, lib, repo):
     """Every input of a part changes the key's digest; the total number of runs of an extendable
     design does not (sample i is the same)."""

@@ -234,5 +234,8 @@ def test_a_killed_worker_costs_only_its_chunks_in_flight(shared_cluster, repo, t
     manifest = json.loads((out / "sweep.json").read_text())
     assert manifest["complete"] and "keep" in manifest["workers"]
     assert sum(w["chunks"] for w in manifest["workers"].values()) == 10
+    for w in manifest["workers"].values():  # per worker name: its chunks' timings
+        assert 0 < w["mean_chunk_seconds"] <= w["slowest_chunk_seconds"] and w["c_seconds"] <= w["cpu_seconds"]
+    assert manifest["chunk_log"] == sweep.CHUNK_LOG
     local = sweep.run_sweep(study, tmp_path / "local", progress=False, lib=lib)
     _same(_rows(study, path), _rows(study, local))
