@@ -17,8 +17,10 @@ A task carries only its run range: run_range draws the chunk's samples, builds i
 them (simulation.batch.run_many) and writes its own part into DIR/runs/ (on a cluster the output
 folder must be one the workers see, e.g. a shared file system). Locally the chunks run one after
 another, each on every core; with a scheduler address each chunk is one Dask task
-(dask.distributed, the `[cluster]` extra) on one worker thread, which loads its own build of the
-library and refuses to run when its sources hash is not the client's. The client keeps a bounded
+(dask.distributed, the `[cluster]` extra) on one worker thread, which loads the library the task
+names (library_location: its own checkout's build, or the client's kit) and refuses to run when
+its sources hash is not the client's. The parts go to DIR/runs or to the `dataset` folder or
+fsspec URL (simulation.sweep_table). The client keeps a bounded
 window of tasks in flight (WINDOW_PER_THREAD per worker thread), lets go of each future as soon as
 its part is written, and so holds O(window) state whatever the number of runs; a lost worker costs
 only the tasks it had in flight. Task keys name everything a part depends on (the sweep's
