@@ -44,6 +44,15 @@ def small(tmp_path, repo):
     return sweep_spec.load_sweep(write_sweep(tmp_path, repo, SMALL))
 
 
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory, repo, lib):
+    """SMALL run once locally into its own folder (read-only for the tests): (dataset, rows)."""
+    folder = tmp_path_factory.mktemp("reference")
+    study = sweep_spec.load_sweep(write_sweep(folder, repo, SMALL))
+    dataset = sweep.run_sweep(study, folder / "out", progress=False, lib=lib)
+    return dataset, sweep_table.read_table(dataset, sweep_table.schema(study))
+
+
 def _equal_tables(a, b):
     assert list(a) == list(b)
     for k in a:
@@ -258,17 +267,16 @@ def test_verdicts_follow_the_thresholds(small):
     assert sweep.verdict({**good, "e1_rms": math.nan}, v) == "lost"
 
 
-def test_csv_and_parquet_hold_the_same_rows(small, tmp_path, lib):
-    a = sweep.run_sweep(small, tmp_path / "p", progress=False, lib=lib, fmt="parquet")
+def test_csv_and_parquet_hold_the_same_rows(small, tmp_path, lib, reference):
     b = sweep.run_sweep(small, tmp_path / "c", progress=False, lib=lib, fmt="csv")
     kinds = sweep_table.schema(small)
-    _equal_tables(sweep_table.read_table(a, kinds), sweep_table.read_table(b, kinds))
+    assert reference[0].name == "runs" and sweep_table.parts(reference[0], "parquet")
+    _equal_tables(reference[1], sweep_table.read_table(b, kinds))
     with pytest.raises(sweep_spec.SweepError, match="format"):
         sweep.run_sweep(small, tmp_path / "x", progress=False, lib=lib, fmt="xlsx")
 
 
-def test_an_interrupted_sweep_resumes(small, tmp_path, lib, monkeypatch):
-    whole = sweep.run_sweep(small, tmp_path / "whole", progress=False, lib=lib)
+def test_an_interrupted_sweep_resumes(small, tmp_path, lib, monkeypatch, reference):
     calls = []
     real = sweep.run_chunk
 
@@ -289,7 +297,7 @@ def test_an_interrupted_sweep_resumes(small, tmp_path, lib, monkeypatch):
     path = sweep.run_sweep(small, out, progress=False, lib=lib)
     assert len(ran) == 2                                     # chunks 1 and 2 only
     kinds = sweep_table.schema(small)
-    _equal_tables(sweep_table.read_table(path, kinds), sweep_table.read_table(whole, kinds))
+    _equal_tables(sweep_table.read_table(path, kinds), reference[1])
     assert len(list((out / "runs").iterdir())) == 3          # the dataset is the parts: no merge
     assert json.loads((out / "sweep.json").read_text())["complete"] is True
     assert sweep.run_sweep(small, out, progress=False, lib=lib) == path
@@ -407,9 +415,8 @@ def test_a_larger_runs_keeps_the_first_runs_and_adds_the_rest(small, tmp_path, l
         sweep.run_sweep(lhs.replace(runs=6), tmp_path / "lhs", progress=False, lib=lib)
 
 
-def test_the_dataset_reads_in_pandas_pyarrow_and_dask_without_a_merge(small, tmp_path, lib):
-    path = sweep.run_sweep(small, tmp_path / "o", progress=False, lib=lib)
-    ours = sweep_table.read_table(path, sweep_table.schema(small))
+def test_the_dataset_reads_in_pandas_pyarrow_and_dask_without_a_merge(reference):
+    path, ours = reference
     pd = pytest.importorskip("pandas")
     frame = pd.read_parquet(path)
     assert list(frame.columns) == list(ours) and np.array_equal(frame["e1_rms"].to_numpy(), ours["e1_rms"])
@@ -420,13 +427,12 @@ def test_the_dataset_reads_in_pandas_pyarrow_and_dask_without_a_merge(small, tmp
 
 
 @pytest.mark.parametrize("scheme", ["file", "memory"])
-def test_the_parts_go_to_an_fsspec_url(small, tmp_path, lib, scheme, monkeypatch):
+def test_the_parts_go_to_an_fsspec_url(small, tmp_path, lib, scheme, monkeypatch, reference):
     """--dataset URL: each chunk's part is written through fsspec (file:// and the in-process
     memory:// filesystem), listed for a resume and read back for the report as a folder is."""
     fsspec = pytest.importorskip("fsspec")
     url = f"file://{tmp_path / 'elsewhere'}" if scheme == "file" else f"memory://iwp-test-{tmp_path.name}/runs"
-    local = sweep_table.read_table(sweep.run_sweep(small, tmp_path / "local", progress=False, lib=lib),
-                                   sweep_table.schema(small))
+    local = reference[1]
     calls = []
     real = sweep.run_chunk
     monkeypatch.setattr(sweep, "run_chunk", lambda *a, **k: calls.append(1) or real(*a, **k))
