@@ -29,7 +29,7 @@ rewritten, so nothing is rebuilt); --with-test also times `make test` (minutes).
      controllers, locally on every core: wall time (the goal: 10,000 runs within 60 s);
   5. `iwp sweep` at scale on two local Dask workers (tests/bench_sweep_scale.py): client peak RSS,
      the Python share of the CPU and the report's time at --scale-small and --scale-large samples,
-     and the figures at 10^6 samples (measured, or extrapolated and marked so).
+     and the figures at 10^6 runs (measured at the default --scale-large, else extrapolated and marked so).
 Machines are shared and noisy: read the ratios, not the absolute times.
 """
 import argparse
@@ -287,7 +287,9 @@ def main(argv=None):
     parser.add_argument("--batch-runs", type=int, default=200)
     parser.add_argument("--sweep-runs", type=int, default=2500)
     parser.add_argument("--scale-small", type=int, default=2500, help="samples of the small sweep of part 5")
-    parser.add_argument("--scale-large", type=int, default=10000, help="samples of the large sweep of part 5")
+    parser.add_argument("--scale-large", type=int, default=250000,
+                        help="samples of the large sweep of part 5 (default: the goal's 10^6 runs of 4 controllers; "
+                             "about half an hour of two idle cores)")
     args = parser.parse_args(argv)
     if args.pipeline:
         pipeline(args.with_test)
