@@ -75,6 +75,8 @@ def _base_fields(study, lib):
     """Every params field of each controller, from the base config (lib's layout); built once per
     worker and base config (every chunk of a sweep needs the same; nothing mutates them)."""
     cfg = study.base
+    if hasattr(lib, "config_fields"):  # a model plant's library (simulation/plant_sweep.py)
+        return {c: lib.config_fields(cfg, c) for c in study.settings.controllers}
     key = (json.dumps(cfg.to_dict(include_source=False), sort_keys=True, default=repr), lib.sources_hash,
            lib.precision, tuple(study.settings.controllers))  # the values, not the file's hash: a base may be edited
     if key not in _BASE_FIELDS:
@@ -114,7 +116,7 @@ def jobs_from_values(study: Sweep, lib, runs, samples):
     """jobs() of given input values: samples[column][k] is the value of run runs[k]."""
     study = study.for_library(lib)
     cfg = study.base
-    base_options = binding.sim_options_from_config(cfg)
+    base_options = lib.base_options(cfg) if hasattr(lib, "base_options") else binding.sim_options_from_config(cfg)
     base_fields = _base_fields(study, lib)
     out = []
     untouched = {c: not any(item.field is not None and item.controller in (None, c) for item, _ in study.inputs)
@@ -160,10 +162,11 @@ def library_location(lib):
     (each worker loads its own checkout's, wherever it is), else the client's kit and build folders
     (`iwp sweep --kit DIR --scheduler ...`: the workers load that kit's library, so the kit must be
     on a file system they see, as the output folder)."""
-    if lib.kit is None or (Path(lib.kit).resolve() == REPO_KIT
-                           and lib.path.parent.resolve() == REPO_BUILD):
+    path = getattr(lib, "path", None)  # a model plant's library (plant_sweep) has none: the workers' own
+    if lib.kit is None or path is None or (Path(lib.kit).resolve() == REPO_KIT
+                                           and path.parent.resolve() == REPO_BUILD):
         return None
-    return str(Path(lib.kit).resolve()), str(lib.path.parent.resolve())
+    return str(Path(lib.kit).resolve()), str(path.parent.resolve())
 
 
 class _TimedLibrary:
@@ -223,7 +226,10 @@ def run_chunk(precision, chunk_jobs, n_steps, workers=None, progress=None, lib=N
             params = params[0]  # run_many: one params struct for every run
         options = [chunk_jobs[k]["options"] for k in ks]
         cpu = time.thread_time() if workers == 1 else time.process_time()
-        out = batch.run_many(lib, controller, params, options, n_steps, workers=workers, progress=progress)
+        if hasattr(lib, "run_outcomes"):  # a model plant's library: one C call per controller
+            out = lib.run_outcomes(controller, params, options, n_steps)
+        else:
+            out = batch.run_many(lib, controller, params, options, n_steps, workers=workers, progress=progress)
         if isinstance(lib, _TimedLibrary):
             lib.batch_seconds += (time.thread_time() if workers == 1 else time.process_time()) - cpu
         for j, k in enumerate(ks):
