@@ -27,6 +27,7 @@ import sys
 import textwrap
 import time
 from importlib import metadata
+from pathlib import Path
 
 from derive import report
 from codegen import stability
@@ -350,11 +351,10 @@ def _record_model(args, cfg):
 
 
 def _identify_model(args, cfg):
-    from pathlib import Path
     from simulation import plant_build, plant_identify, rig_log
     if args.pendulum_zero is not None:  # before the kit's build: nothing to wait for
         print(f"iwp: bad log:\n--pendulum-zero {args.pendulum_zero}: the IWP's option; a {cfg.plant.description} "
-              "log's pendulum count 0 is its q1 = 0 (docs/furuta-simulation.md): leave it out", file=sys.stderr)
+              "log's pendulum count 0 is its own q1 = 0: leave it out", file=sys.stderr)
         return EXIT_BAD_LOG
     sim = plant_build.kit_simulator(args.config, args.kit)
     counts = tuple(getattr(cfg.measurement, f"{c}_counts_per_rev") for c in sim.shape.channels)
@@ -483,6 +483,11 @@ def _experiment(args):
                   file=sys.stderr)
             return EXIT_BAD_CONFIG
         args.config = binding.kit_folder(args.kit) / "config.toml"
+    cfg = config_module.load_config(args.config)
+    if _model_plant(cfg):  # the plant's study (simulation/plant_study.py) into OUT/<plant model>/
+        from simulation import plant_study
+        argv = ["--config", str(args.config), "--out", str(Path(args.out) / cfg.plant.model)]
+        return plant_study.main(argv + (["--kit", str(args.kit)] if args.kit else []))
     _warn_unstable(args, args.config, args.controllers, "running")
     try:
         kit = _study_kit(args, args.config)
