@@ -26,7 +26,6 @@ import importlib
 import sys
 import textwrap
 import time
-from pathlib import Path
 from importlib import metadata
 from pathlib import Path
 

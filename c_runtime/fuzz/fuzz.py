@@ -29,7 +29,6 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
 import contract as contract_module  # noqa: E402  (it puts the checkout on sys.path)
-from codegen import spec_schema  # noqa: E402
 import regression  # noqa: E402
 
 REPO = HERE.parents[1]
