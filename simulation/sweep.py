@@ -17,8 +17,10 @@ A task carries only its run range: run_range draws the chunk's samples, builds i
 them (simulation.batch.run_many) and writes its own part into DIR/runs/ (on a cluster the output
 folder must be one the workers see, e.g. a shared file system). Locally the chunks run one after
 another, each on every core; with a scheduler address each chunk is one Dask task
-(dask.distributed, the `[cluster]` extra) on one worker thread, which loads its own build of the
-library and refuses to run when its sources hash is not the client's. The client keeps a bounded
+(dask.distributed, the `[cluster]` extra) on one worker thread, which loads the library the task
+names (library_location: its own checkout's build, or the client's kit) and refuses to run when
+its sources hash is not the client's. The parts go to DIR/runs or to the `dataset` folder or
+fsspec URL (simulation.sweep_table). The client keeps a bounded
 window of tasks in flight (WINDOW_PER_THREAD per worker thread), lets go of each future as soon as
 its part is written, and so holds O(window) state whatever the number of runs; a lost worker costs
 only the tasks it had in flight. Task keys name everything a part depends on (the sweep's
@@ -39,6 +41,7 @@ finished sweep runs nothing; a folder holding another sweep is refused.
 """
 from __future__ import annotations
 
+import collections
 import functools
 import hashlib
 import json
@@ -53,22 +56,35 @@ from pathlib import Path
 import numpy as np
 
 from . import batch, binding, experiment, sweep_design, sweep_table
+from .kit_files import REPO_BUILD, REPO_KIT
 from .sweep_spec import OUTCOMES, Sweep, SweepError
 
 FORMATS = sweep_table.FORMATS
 CONNECT_TIMEOUT = 20.0  # s to reach a Dask scheduler
 WINDOW_PER_THREAD = 2   # tasks in flight per worker thread: one running, one queued behind it
 CHUNK_LOG = "chunks.csv"
+LOW_LEVEL_LOG = 10      # messages a Dask client keeps of what it sent (its default 1000: each task's pickled args)
 
 
 # --- Runs ------------------------------------------------------------------------------------
 
+_BASE_FIELDS = {}  # a worker's cache: (base config's values, library sources, precision, controllers) -> fields
+
+
 def _base_fields(study, lib):
-    """Every params field of each controller, from the base config (lib's layout)."""
+    """Every params field of each controller, from the base config (lib's layout); built once per
+    worker and base config (every chunk of a sweep needs the same; nothing mutates them)."""
     cfg = study.base
     if hasattr(lib, "config_fields"):  # a model plant's library (simulation/plant_sweep.py)
         return {c: lib.config_fields(cfg, c) for c in study.settings.controllers}
-    return {c: binding.struct_to_dict(experiment.config_params(lib, cfg, c)) for c in study.settings.controllers}
+    key = (json.dumps(cfg.to_dict(include_source=False), sort_keys=True, default=repr), lib.sources_hash,
+           lib.precision, tuple(study.settings.controllers))  # the values, not the file's hash: a base may be edited
+    if key not in _BASE_FIELDS:
+        if len(_BASE_FIELDS) > 8:
+            _BASE_FIELDS.clear()
+        _BASE_FIELDS[key] = {c: binding.struct_to_dict(experiment.config_params(lib, cfg, c))
+                             for c in study.settings.controllers}
+    return _BASE_FIELDS[key]
 
 
 def _set(target, key, index, value):
@@ -88,8 +104,10 @@ def _v_of_seed(cfg, seed):
 
 def jobs(study: Sweep, lib, runs):
     """The settings of every (sample, controller) of the samples `runs` (a range), as plain
-    dicts: run, controller, options (lib.run's), fields (every params field) and inputs (the
-    sample). Each input goes where its sweep_spec.Input says: an option of the run or a params field."""
+    dicts: run, controller, options (lib.run's), fields (every params field: a mapping), base (the
+    base config's fields, one dict per controller), changed (the names of the fields an input moved
+    off base) and inputs (the sample). Each input goes where its sweep_spec.Input says: an option of
+    the run or a params field."""
     study = study.for_library(lib)
     return jobs_from_values(study, lib, runs, sweep_design.sample(study, runs.start, runs.stop))
 
@@ -110,11 +128,12 @@ def jobs_from_values(study: Sweep, lib, runs, samples):
             if item.option is not None:
                 _set(options, item.option, item.index, float(value[item.column]))
         for controller in study.settings.controllers:
+            base = base_fields[controller]
             if untouched[controller]:
                 out.append({"run": int(i), "controller": controller, "options": options,
-                            "fields": base_fields[controller], "inputs": value})
+                            "fields": base, "base": base, "changed": (), "inputs": value})
                 continue
-            fields = {k: (np.array(v) if isinstance(v, np.ndarray) else v) for k, v in base_fields[controller].items()}
+            fields = collections.ChainMap({}, base)  # reads fall through to base, writes stay in the run's own
             for item, _ in study.inputs:
                 if item.field is None or item.controller not in (None, controller):
                     continue
@@ -124,21 +143,39 @@ def jobs_from_values(study: Sweep, lib, runs, samples):
                 else:
                     _set(fields, item.field, item.index, float(x))
             out.append({"run": int(i), "controller": controller, "options": options, "fields": fields,
-                        "inputs": value})
+                        "base": base, "changed": tuple(fields.maps[0]), "inputs": value})
     return out
 
 
-@functools.lru_cache(maxsize=2)
-def _library(precision):
-    return binding.load(precision)
+@functools.lru_cache(maxsize=4)
+def _library(precision, where=None):
+    """A worker's library: this checkout's build (where None) or (kit folder, build folder) of
+    library_location."""
+    if where is None:
+        return binding.load(precision)
+    kit, build = where
+    return binding.load(precision, build, kit=kit)
+
+
+def library_location(lib):
+    """What a task names for a worker to load the client's library: None for this checkout's build
+    (each worker loads its own checkout's, wherever it is), else the client's kit and build folders
+    (`iwp sweep --kit DIR --scheduler ...`: the workers load that kit's library, so the kit must be
+    on a file system they see, as the output folder)."""
+    path = getattr(lib, "path", None)  # a model plant's library (plant_sweep) has none: the workers' own
+    if lib.kit is None or path is None or (Path(lib.kit).resolve() == REPO_KIT
+                                           and path.parent.resolve() == REPO_BUILD):
+        return None
+    return str(Path(lib.kit).resolve()), str(path.parent.resolve())
 
 
 class _TimedLibrary:
     """A library whose run_batch calls add up their CPU time (thread_time: the C's own time, per
-    calling thread) into c_seconds; every other attribute is the library's."""
+    calling thread) into c_seconds (run_chunk adds the CPU time inside batch.run_many, the C and
+    run_many's own Python, into batch_seconds); every other attribute is the library's."""
 
     def __init__(self, lib):
-        self._lib, self.c_seconds, self._lock = lib, 0.0, threading.Lock()
+        self._lib, self.c_seconds, self.batch_seconds, self._lock = lib, 0.0, 0.0, threading.Lock()
 
     def __getattr__(self, name):
         return getattr(self._lib, name)
@@ -150,6 +187,22 @@ class _TimedLibrary:
         finally:
             with self._lock:
                 self.c_seconds += time.thread_time() - start
+
+
+def _params(lib, controller, job, made):
+    """The params struct of a job: a copy of the base config's struct (built and checked once per
+    chunk, kept in `made` by the base dict's id) with only the changed fields checked and replaced
+    (checking every field of every run was most of a chunk's Python)."""
+    base = job.get("base")
+    if base is None or base is job["fields"]:
+        return lib.params(controller, **job["fields"])
+    if id(base) not in made:
+        made[id(base)] = lib.params(controller, **base)
+    checked = lib.params(controller, **{name: job["fields"][name] for name in job["changed"]})
+    params = type(made[id(base)]).from_buffer_copy(made[id(base)])
+    for name in job["changed"]:
+        setattr(params, name, getattr(checked, name))
+    return params
 
 
 def run_chunk(precision, chunk_jobs, n_steps, workers=None, progress=None, lib=None):
@@ -164,17 +217,21 @@ def run_chunk(precision, chunk_jobs, n_steps, workers=None, progress=None, lib=N
         made = {}  # one params struct per distinct fields dict (jobs() shares the untouched ones)
         params = []
         for k in ks:
-            fields = chunk_jobs[k]["fields"]
+            job = chunk_jobs[k]
+            fields = job["fields"]
             if id(fields) not in made:
-                made[id(fields)] = lib.params(controller, **fields)
+                made[id(fields)] = _params(lib, controller, job, made)
             params.append(made[id(fields)])
         if len(made) == 1:
             params = params[0]  # run_many: one params struct for every run
         options = [chunk_jobs[k]["options"] for k in ks]
+        cpu = time.thread_time() if workers == 1 else time.process_time()
         if hasattr(lib, "run_outcomes"):  # a model plant's library: one C call per controller
             out = lib.run_outcomes(controller, params, options, n_steps)
         else:
             out = batch.run_many(lib, controller, params, options, n_steps, workers=workers, progress=progress)
+        if isinstance(lib, _TimedLibrary):
+            lib.batch_seconds += (time.thread_time() if workers == 1 else time.process_time()) - cpu
         for j, k in enumerate(ks):
             rows[k] = {name: out[name][j].item() for name in OUTCOMES}
     return rows, lib.sources_hash
@@ -219,13 +276,15 @@ def _worker_name():
         return f"local {socket.gethostname()}:{os.getpid()}"
 
 
-def run_range(study: Sweep, start, stop, dataset, fmt, sources_hash, workers=1, lib=None, progress=None):
+def run_range(study: Sweep, start, stop, dataset, fmt, sources_hash, workers=1, lib=None, progress=None,
+              library=None):
     """The unit of work of a local chunk and of a Dask task: draw samples start..stop-1, run them
     on every controller (`workers` threads), write their part into the folder `dataset`; returns
     what the chunk log records (run range, rows, worker, wall/CPU/C seconds, the sources hash).
-    Raises SweepError, writing nothing, when the library is not built from sources_hash."""
+    lib: the library (a task: None, the worker loads library_location's `library`). Raises
+    SweepError, writing nothing, when the library is not built from sources_hash."""
     wall, cpu = time.perf_counter(), (time.thread_time() if workers == 1 else time.process_time())
-    timed = _TimedLibrary(lib if lib is not None else _library(study.settings.precision))
+    timed = _TimedLibrary(lib if lib is not None else _library(study.settings.precision, library))
     chunk_jobs = jobs(study, timed, range(start, stop))
     rows, sources = run_chunk(study.settings.precision, chunk_jobs, study.base.timing.steps, workers=workers,
                               progress=progress, lib=timed)
@@ -233,12 +292,12 @@ def run_range(study: Sweep, start, stop, dataset, fmt, sources_hash, workers=1, 
         raise SweepError(f"a worker ({_worker_name()}) ran a library built from other sources (sha256 {sources}, "
                          f"the client's {sources_hash}): build the same sources on every worker")
     kinds = sweep_table.schema(study)
-    sweep_table.write_table(_table(study, chunk_jobs, rows), Path(dataset) / sweep_table.part_name(start, stop, fmt),
+    sweep_table.write_table(_table(study, chunk_jobs, rows), sweep_table.join(dataset, sweep_table.part_name(start, stop, fmt)),
                             fmt, kinds)
     return {"start": start, "stop": stop, "rows": len(rows), "worker": _worker_name(),
             "seconds": time.perf_counter() - wall,
             "cpu_seconds": (time.thread_time() if workers == 1 else time.process_time()) - cpu,
-            "c_seconds": timed.c_seconds, "sources": sources}
+            "c_seconds": timed.c_seconds, "batch_seconds": timed.batch_seconds, "sources": sources}
 
 
 # --- Files -----------------------------------------------------------------------------------
@@ -252,7 +311,7 @@ def _manifest(study, fmt, sources_hash):
             "library_sources_sha256": sources_hash, "complete": False}
 
 
-_NOT_COMPARED = ("sweep_file", "base_config", "runs", "complete", "workers", "dashboard")
+_NOT_COMPARED = ("sweep_file", "base_config", "runs", "complete", "workers", "dashboard", "dataset", "chunk_log")
 
 
 def _check_resume(path, manifest):
@@ -297,14 +356,15 @@ def task_digest(study, sources_hash, fmt, dataset):
         settings["sweep"].pop("runs")
     settings["sweep"].pop("chunk")
     content = {"sweep": settings, "base": study.base.to_dict(include_source=False), "sources": sources_hash,
-               "precision": study.settings.precision, "format": fmt, "dataset": str(Path(dataset).resolve())}
+               "precision": study.settings.precision, "format": fmt,
+               "dataset": str(dataset) if sweep_table.is_url(dataset) else str(Path(dataset).resolve())}
     return hashlib.sha256(json.dumps(content, sort_keys=True, default=repr).encode()).hexdigest()
 
 
 class _ChunkLog:
     """chunks.csv (one line per finished chunk, appended and flushed as it finishes) and the
     per-worker totals of sweep.json: O(workers) in memory."""
-    COLUMNS = ("start", "stop", "rows", "worker", "seconds", "cpu_seconds", "c_seconds")
+    COLUMNS = ("start", "stop", "rows", "worker", "seconds", "cpu_seconds", "batch_seconds", "c_seconds")
 
     def __init__(self, path, workers):
         new = not path.exists()
@@ -317,12 +377,14 @@ class _ChunkLog:
         self.file.write(",".join(str(meta[k]) if k != "worker" else json.dumps(meta[k]) for k in self.COLUMNS) + "\n")
         self.file.flush()
         w = self.workers.setdefault(meta["worker"], {"chunks": 0, "rows": 0, "seconds": 0.0, "cpu_seconds": 0.0,
-                                                     "c_seconds": 0.0, "slowest_chunk_seconds": 0.0})
+                                                     "batch_seconds": 0.0, "c_seconds": 0.0,
+                                                     "slowest_chunk_seconds": 0.0})
         w["chunks"] += 1
         w["rows"] += meta["rows"]
-        for k in ("seconds", "cpu_seconds", "c_seconds"):
+        for k in ("seconds", "cpu_seconds", "batch_seconds", "c_seconds"):
             w[k] = round(w[k] + meta[k], 3)
         w["slowest_chunk_seconds"] = round(max(w["slowest_chunk_seconds"], meta["seconds"]), 3)
+        w["mean_chunk_seconds"] = round(w["seconds"] / w["chunks"], 3)
 
     def close(self):
         self.file.close()
@@ -356,13 +418,14 @@ def write_json(path, data):
 
 
 def run_sweep(study: Sweep, out_dir, *, scheduler=None, workers=None, progress=True, fmt=None, lib=None,
-              window=None):
+              window=None, dataset=None):
     """Run (or resume, or extend) the sweep into out_dir; returns the dataset folder of every row
     (DIR/runs). See the module docstring; the report is simulation.sweep_study's. scheduler: a
     Dask scheduler address (or a dask.distributed Client); workers: local threads (default every core); fmt: "parquet" or "csv"
     (default parquet when pyarrow is installed); window: tasks in flight on a cluster (default
-    WINDOW_PER_THREAD per worker thread). Raises SweepError for a folder of another sweep or a
-    worker of another build."""
+    WINDOW_PER_THREAD per worker thread); dataset: where the parts go (default out_dir/runs; a folder
+    or an fsspec URL, e.g. file:///shared/sweep or s3://bucket/sweep: simulation.sweep_table).
+    Raises SweepError for a folder of another sweep or a worker of another build."""
     fmt = fmt or sweep_table.default_format()
     if fmt not in FORMATS:
         raise SweepError(f"format: expected one of {', '.join(FORMATS)}, got {fmt!r}")
@@ -372,13 +435,16 @@ def run_sweep(study: Sweep, out_dir, *, scheduler=None, workers=None, progress=T
     study = study.for_library(lib)
     s = study.settings
     out = Path(out_dir)
-    dataset = out / sweep_table.DATASET
+    dataset = sweep_table.location(dataset) if dataset is not None else out / sweep_table.DATASET
     manifest = _manifest(study, fmt, lib.sources_hash)
     manifest_path = out / "sweep.json"
     found = _check_resume(manifest_path, manifest) if manifest_path.exists() else {}
-    dataset.mkdir(parents=True, exist_ok=True)
+    out.mkdir(parents=True, exist_ok=True)
+    sweep_table.make_folder(dataset)
     finished = found.get("complete") and found.get("runs") == s.runs
     manifest["workers"] = found.get("workers", {})
+    manifest["dataset"] = str(dataset)
+    manifest["chunk_log"] = CHUNK_LOG  # every chunk's run range, worker and seconds; "workers" sums them
     if not finished:
         write_json(manifest_path, {**manifest, "runs": max(s.runs, found.get("runs", 0))})
         done = [(a, b) for a, b, _ in sweep_table.parts(dataset, fmt)]
@@ -400,7 +466,7 @@ def run_sweep(study: Sweep, out_dir, *, scheduler=None, workers=None, progress=T
                     log.add(meta)
             else:
                 manifest["dashboard"] = _run_on_cluster(scheduler, study, todo, dataset, fmt, lib.sources_hash,
-                                                        finish, window, progress)
+                                                        finish, window, progress, library_location(lib))
         except KeyboardInterrupt:
             bar.close()
             print(f"iwp sweep: interrupted with {len(sweep_table.parts(dataset, fmt))} chunks in {dataset}: run the "
@@ -415,16 +481,18 @@ def run_sweep(study: Sweep, out_dir, *, scheduler=None, workers=None, progress=T
     return dataset
 
 
-def _run_on_cluster(scheduler, study, todo, dataset, fmt, sources_hash, finish, window, progress):
+def _run_on_cluster(scheduler, study, todo, dataset, fmt, sources_hash, finish, window, progress, library):
     """One Dask task per chunk (run_range on one worker thread, which writes its part); at most
     `window` in flight; each future is let go of once its part is written. The dashboard's address."""
     try:
         from dask.distributed import Client, as_completed
     except ImportError:
         raise SweepError("--scheduler needs dask.distributed: pip install 'iwp-codegen[cluster]'") from None
+    import dask
     own = not hasattr(scheduler, "submit")
     try:
-        client = Client(scheduler, timeout=CONNECT_TIMEOUT, set_as_default=False) if own else scheduler
+        with dask.config.set({"distributed.admin.low-level-log-length": LOW_LEVEL_LOG}):
+            client = Client(scheduler, timeout=CONNECT_TIMEOUT, set_as_default=False) if own else scheduler
     except (OSError, TimeoutError, ValueError) as error:
         raise SweepError(f"cannot reach the Dask scheduler {scheduler!r}: {error}") from None
     try:
@@ -440,7 +508,7 @@ def _run_on_cluster(scheduler, study, todo, dataset, fmt, sources_hash, finish, 
             if chunk is not None:
                 a, b = chunk
                 running.add(client.submit(run_range, study, a, b, str(dataset), fmt, sources_hash, 1,
-                                          key=f"iwp-sweep-{digest}-{a}-{b}", pure=False))
+                                          library=library, key=f"iwp-sweep-{digest}-{a}-{b}", pure=False))
 
         for _ in range(window):
             submit_next()

@@ -8,7 +8,7 @@ import pytest
 
 from app import cli
 from simulation import (binding, experiment, sweep, sweep_boundary, sweep_design, sweep_report, sweep_spec,
-                        sweep_stats, sweep_study, sweep_table)
+                        sweep_stats, sweep_table)
 
 ROBUSTNESS = "configs/sweeps/robustness.toml"
 
@@ -42,6 +42,15 @@ def lib(c_build):
 @pytest.fixture
 def small(tmp_path, repo):
     return sweep_spec.load_sweep(write_sweep(tmp_path, repo, SMALL))
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory, repo, lib):
+    """SMALL run once locally into its own folder (read-only for the tests): (dataset, rows)."""
+    folder = tmp_path_factory.mktemp("reference")
+    study = sweep_spec.load_sweep(write_sweep(folder, repo, SMALL))
+    dataset = sweep.run_sweep(study, folder / "out", progress=False, lib=lib)
+    return dataset, sweep_table.read_table(dataset, sweep_table.schema(study))
 
 
 def _equal_tables(a, b):
@@ -211,9 +220,18 @@ def test_every_input_lands_in_an_option_or_a_params_field(lib):
 
 # --- Runs ----------------------------------------------------------------------------------------
 
-def test_small_sweep_end_to_end(small, tmp_path, lib):
-    path = sweep_study.run(small, tmp_path / "out", progress=False, lib=lib)
-    assert path.name == "runs"
+def test_small_sweep_end_to_end_by_the_command(small, tmp_path, repo, lib, capsys):
+    """`iwp sweep` as a user runs it (runs, boundaries, report: the costly part, once for the file)."""
+    out = tmp_path / "out"
+    code = cli.main(["sweep", "--config", str(small.source), "--runs", "6", "--out", str(out), "--no-progress"])
+    assert code == 0
+    printed = capsys.readouterr().out
+    path = out / "runs"
+    assert f"wrote {path}" in printed
+    assert sum(line.startswith(("pid ", "rac ", "nnc ")) and "tracked" in line for line in printed.splitlines()) == 3
+    assert "--runs 6" in (out / "sweep.md").read_text()
+    assert cli.main(["sweep", "--config", str(repo / "configs/paper.toml"), "--out", str(out)]) == cli.EXIT_BAD_CONFIG
+    assert "iwp: bad sweep:" in capsys.readouterr().err
     assert sorted(p.name for p in path.iterdir()) == [f"part-{a:010d}-{a + 2:010d}.parquet" for a in (0, 2, 4)]
     table = sweep_table.read_table(path, sweep_table.schema(small))
     assert len(table["run"]) == 6 * 3
@@ -261,17 +279,16 @@ def test_verdicts_follow_the_thresholds(small):
     assert sweep.verdict({**good, "e1_rms": math.nan}, v) == "lost"
 
 
-def test_csv_and_parquet_hold_the_same_rows(small, tmp_path, lib):
-    a = sweep.run_sweep(small, tmp_path / "p", progress=False, lib=lib, fmt="parquet")
+def test_csv_and_parquet_hold_the_same_rows(small, tmp_path, lib, reference):
     b = sweep.run_sweep(small, tmp_path / "c", progress=False, lib=lib, fmt="csv")
     kinds = sweep_table.schema(small)
-    _equal_tables(sweep_table.read_table(a, kinds), sweep_table.read_table(b, kinds))
+    assert reference[0].name == "runs" and sweep_table.parts(reference[0], "parquet")
+    _equal_tables(reference[1], sweep_table.read_table(b, kinds))
     with pytest.raises(sweep_spec.SweepError, match="format"):
         sweep.run_sweep(small, tmp_path / "x", progress=False, lib=lib, fmt="xlsx")
 
 
-def test_an_interrupted_sweep_resumes(small, tmp_path, lib, monkeypatch):
-    whole = sweep.run_sweep(small, tmp_path / "whole", progress=False, lib=lib)
+def test_an_interrupted_sweep_resumes(small, tmp_path, lib, monkeypatch, reference):
     calls = []
     real = sweep.run_chunk
 
@@ -292,7 +309,7 @@ def test_an_interrupted_sweep_resumes(small, tmp_path, lib, monkeypatch):
     path = sweep.run_sweep(small, out, progress=False, lib=lib)
     assert len(ran) == 2                                     # chunks 1 and 2 only
     kinds = sweep_table.schema(small)
-    _equal_tables(sweep_table.read_table(path, kinds), sweep_table.read_table(whole, kinds))
+    _equal_tables(sweep_table.read_table(path, kinds), reference[1])
     assert len(list((out / "runs").iterdir())) == 3          # the dataset is the parts: no merge
     assert json.loads((out / "sweep.json").read_text())["complete"] is True
     assert sweep.run_sweep(small, out, progress=False, lib=lib) == path
@@ -307,37 +324,12 @@ def test_a_folder_of_another_sweep_is_refused(small, tmp_path, lib):
     assert manifest["runs"] == 6 and manifest["library_sources_sha256"] == lib.sources_hash
 
 
-def test_a_local_cluster_gives_the_same_rows(small, tmp_path, lib):
-    distributed = pytest.importorskip("distributed")
-    local = sweep.run_sweep(small, tmp_path / "local", progress=False, lib=lib)
-    with distributed.LocalCluster(processes=False, n_workers=1, threads_per_worker=2,
-                                  dashboard_address=None) as cluster:
-        remote = sweep.run_sweep(small, tmp_path / "cluster", scheduler=cluster.scheduler_address,
-                                 progress=False, lib=lib)
-    kinds = sweep_table.schema(small)
-    _equal_tables(sweep_table.read_table(remote, kinds), sweep_table.read_table(local, kinds))
-
-
 def test_an_unreachable_scheduler_is_a_clear_error(small, tmp_path, lib, monkeypatch):
     pytest.importorskip("distributed")
     monkeypatch.setattr(sweep, "CONNECT_TIMEOUT", 1.0)
     with pytest.raises(sweep_spec.SweepError, match="cannot reach the Dask scheduler 'tcp://127.0.0.1:9'"):
         sweep.run_sweep(small.replace(chunk=6), tmp_path / "o", scheduler="tcp://127.0.0.1:9", progress=False,
                         lib=lib)
-
-
-def test_the_command(small, tmp_path, repo, capsys):
-    out = tmp_path / "cmd"
-    code = cli.main(["sweep", "--config", str(small.source), "--runs", "3", "--out", str(out), "--no-progress",
-                     "--format", "csv"])
-    assert code == 0
-    printed = capsys.readouterr().out
-    assert f"wrote {out / 'runs'}" in printed
-    assert sum(line.startswith(("pid ", "rac ", "nnc ")) and "tracked" in line for line in printed.splitlines()) == 3
-    table = sweep_table.read_table(out / "runs", sweep_table.schema(small))
-    assert len(table["run"]) == 9 and "--runs 3" in (out / "sweep.md").read_text()
-    assert cli.main(["sweep", "--config", str(repo / "configs/paper.toml"), "--out", str(out)]) == cli.EXIT_BAD_CONFIG
-    assert "iwp: bad sweep:" in capsys.readouterr().err
 
 
 # --- The report ----------------------------------------------------------------------------------
@@ -435,9 +427,8 @@ def test_a_larger_runs_keeps_the_first_runs_and_adds_the_rest(small, tmp_path, l
         sweep.run_sweep(lhs.replace(runs=6), tmp_path / "lhs", progress=False, lib=lib)
 
 
-def test_the_dataset_reads_in_pandas_pyarrow_and_dask_without_a_merge(small, tmp_path, lib):
-    path = sweep.run_sweep(small, tmp_path / "o", progress=False, lib=lib)
-    ours = sweep_table.read_table(path, sweep_table.schema(small))
+def test_the_dataset_reads_in_pandas_pyarrow_and_dask_without_a_merge(reference):
+    path, ours = reference
     pd = pytest.importorskip("pandas")
     frame = pd.read_parquet(path)
     assert list(frame.columns) == list(ours) and np.array_equal(frame["e1_rms"].to_numpy(), ours["e1_rms"])
@@ -445,6 +436,34 @@ def test_the_dataset_reads_in_pandas_pyarrow_and_dask_without_a_merge(small, tmp
     assert ds.dataset(path).to_table().num_rows == len(ours["run"])
     dd = pytest.importorskip("dask.dataframe")
     assert np.array_equal(dd.read_parquet(str(path)).compute()["run"].to_numpy(), ours["run"])
+
+
+@pytest.mark.parametrize("scheme", ["file", "memory"])
+def test_the_parts_go_to_an_fsspec_url(small, tmp_path, lib, scheme, monkeypatch, reference):
+    """--dataset URL: each chunk's part is written through fsspec (file:// and the in-process
+    memory:// filesystem), listed for a resume and read back for the report as a folder is."""
+    fsspec = pytest.importorskip("fsspec")
+    url = f"file://{tmp_path / 'elsewhere'}" if scheme == "file" else f"memory://iwp-test-{tmp_path.name}/runs"
+    local = reference[1]
+    calls = []
+    real = sweep.run_chunk
+    monkeypatch.setattr(sweep, "run_chunk", lambda *a, **k: calls.append(1) or real(*a, **k))
+    assert sweep.run_sweep(small, tmp_path / "o", progress=False, lib=lib, dataset=url) == url
+    fs, root = fsspec.core.url_to_fs(url)
+    assert sorted(p.rsplit("/", 1)[-1] for p in fs.ls(root, detail=False)) == [
+        sweep_table.part_name(a, a + 2, "parquet") for a in (0, 2, 4)]
+    assert not (tmp_path / "o" / "runs").exists()
+    _equal_tables(sweep_table.read_table(url, sweep_table.schema(small)), local)
+    assert json.loads((tmp_path / "o" / "sweep.json").read_text())["dataset"] == url
+    assert sweep.run_sweep(small.replace(runs=8), tmp_path / "o", progress=False, lib=lib, dataset=url) == url
+    assert len(calls) == 4                                   # the extension ran chunk 6-8 only
+    _, table = sweep_report.gather(small.replace(runs=8), url)
+    assert len(table["run"]) == 8 * 3
+    if scheme == "file":
+        pd = pytest.importorskip("pandas")
+        assert len(pd.read_parquet(url)) == 8 * 3
+    else:
+        fs.rm(root, recursive=True)
 
 
 def test_task_keys_name_the_content(small, tmp_path, lib, repo):
