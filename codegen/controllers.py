@@ -452,6 +452,25 @@ def flatten_input_weights(v):
     return tuple(float(v[j][i]) for j in range(rows) for i in range(cols))
 
 
+def _eq43_evaluation_order(rates, n_gains, sigmas, w_hats):
+    """derive's (43), W_hat_i' = s n_i sigma_i - kappa |s| n_i W_hat_i, evaluated as n_i (sigma_i s
+    - W_hat_i (kappa |s|)): kappa |s| once for all neurons and |s| of the s the law computes (SymPy
+    writes it |-s| otherwise, which CasADi evaluates again), 5 operations a neuron with T instead of
+    7. The same equation (checked by expansion), its own roundings: bit-identical on every target."""
+    s = _measured(sliding_variable())
+    kappa_abs_s = sp.Mul(kappa, sp.Abs(s, evaluate=False), evaluate=False)
+    ordered = []
+    for rate, n_i, sigma_i, w_i in zip(rates, n_gains, sigmas, w_hats):
+        term = sp.Add(sp.Mul(sigma_i, s, evaluate=False),
+                      sp.Mul(sp.S.NegativeOne, sp.Mul(w_i, kappa_abs_s, evaluate=False), evaluate=False),
+                      evaluate=False)
+        form = sp.Mul(n_i, term, evaluate=False)
+        if sp.expand(form.doit() - rate) != 0:
+            raise ValueError(f"nnc: the evaluation order of (43) differs from derive's: {form} vs {rate}")
+        ordered.append(form)
+    return tuple(ordered)
+
+
 def nnc(cfg):
     n = cfg.nnc.neurons
     v_matrix = laws.nn_input_weights(n)
@@ -499,7 +518,8 @@ def nnc(cfg):
                (("tau", (_measured(control),)),)),
         Kernel("rate_eq43", "(43)", "W_hat' = s N sigma - kappa |s| N W_hat",
                (("x", STATE), ("sigma", sigma_symbols), ("a", tuple(w_hat)), (PARAMS, (alpha, kappa, *n_gains))),
-               (("rate", tuple(_measured(e) for e in rate)),)))
+               (("rate", _eq43_evaluation_order(tuple(_measured(e) for e in rate), n_gains, sigma_symbols,
+                                                tuple(w_hat))),)))
     return Controller(
         "nnc", "adaptive neural-network controller", "(39), (40), (43)", params,
         kernels=(*shared_kernels(), activation_kernel, step),

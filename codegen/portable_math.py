@@ -21,12 +21,17 @@ is hard-coded except the error bounds, which `make mathcheck` re-measures and as
 - tanh: |x| < tanh_split: x + x^3 T(x^2); above it, clamped where tanh rounds to 1:
   - f64 (the rational form): 1 - 2/(e^2|x| + 1) with e^2|x| as a double-word from the exp
     kernel, branch-free so a loop over neurons vectorises on SIMD hosts;
-  - f32 (a table, `tanh_step`): |x| in intervals of width h, each a row (x0, tanh x0 rounded,
-    a Chebyshev fit of the rest in d = |x| - x0, exact by Sterbenz), so c0 + P(d) rounds once
-    onto a c0 the correction moves by less than a tenth: < 1 ulp in about 35 instructions on a
-    scalar core against about 85 for the rational form (the NNC's ten activations on a
-    Cortex-M4). The f64 table would need twice the terms and 8 bytes each, and loses the SIMD
-    loop, so f64 keeps the rational form.
+  - f32 (a table, `tanh_bits`): |x| in [1/16, 8.5) in 2^tanh_bits intervals per binade, so a
+    row's index is the bits of |x| shifted right minus a constant (no float-to-int conversion:
+    the range check's operand is the index); Gal's accurate tables: each row (x0 near its
+    interval's midpoint with tanh x0 within 1/64 ulp of a float c0, and Q) gives c0 + d Q(d),
+    d = |x| - x0 exact (one binade), one rounding onto a c0 the correction moves by little:
+    0.55 ulp in 27 instructions per activation on a Cortex-M4 (about 85 for the rational form).
+    Below 1/16, x + x^3 T(x^2) with 2 terms costs about the same (the worst step has every
+    activation in the dearer branch); from 8.5 tanh rounds to the float below 1 or to 1 (a
+    compare). 226 rows of 8 (x0, c0, 4 terms, 2 zeros: a row of 32 bytes), 7232 bytes of const
+    data. The f64 table would need twice the terms and 8 bytes each, and loses the SIMD loop,
+    so f64 keeps the rational form.
   The sign is restored from the bits; NaN propagated.
 - phase_sincos: sin and cos of the NCO phase 2 pi n / 2^32 (n a uint32_t) with no float range
   reduction: the quadrant is the top two bits of n + 2^29 (exact), the rest an exact integer r in
@@ -68,7 +73,7 @@ class Format:
     kbits: int         # |k| < 2^kbits in the trig reduction
     trig_parts: int    # pieces of pi/2
     literal: str       # literal suffix
-    tanh_step: float   # the width of tanh's table intervals; 0: the rational form instead
+    tanh_bits: int     # tanh's table has 2^tanh_bits intervals per binade; 0: the rational form instead
     # the bound `make mathcheck` asserts (the aim: 1 ulp) ...
     max_ulp: dict = field(default_factory=dict, compare=False, hash=False)
     # ... and the maxima it measured, rounded up to 0.01 ulp: every float of each range for f32,
@@ -85,9 +90,9 @@ class Format:
 
 
 _BOUND = {"sin": 1.0, "cos": 1.0, "tanh": 1.0, "exp": 1.0, "phase_sin": 1.0, "phase_cos": 1.0}
-F32 = Format("f32", "float", "uint32_t", 24, 8, 10, 4, "f", 0.125, max_ulp=_BOUND,
-             measured={"sin": 0.80, "cos": 0.81, "tanh": 0.83, "exp": 0.87, "phase_sin": 0.81, "phase_cos": 0.81})
-F64 = Format("f64", "double", "uint64_t", 53, 11, 20, 4, "", 0.0, max_ulp=_BOUND,
+F32 = Format("f32", "float", "uint32_t", 24, 8, 10, 4, "f", 5, max_ulp=_BOUND,
+             measured={"sin": 0.80, "cos": 0.81, "tanh": 0.55, "exp": 0.87, "phase_sin": 0.81, "phase_cos": 0.81})
+F64 = Format("f64", "double", "uint64_t", 53, 11, 20, 4, "", 0, max_ulp=_BOUND,
              measured={"sin": 0.79, "cos": 0.78, "tanh": 0.85, "exp": 0.86, "phase_sin": 0.78, "phase_cos": 0.79})
 FORMATS = {"f32": F32, "f64": F64}
 
@@ -137,26 +142,96 @@ def _fit(f, interval, fmt, target):
     raise ValueError(f"no polynomial fit below {target}")
 
 
-def _tanh_table(fmt, split, clamp, eps):
-    """Rows (x0, c0, p0, p1, ...) for |x| in [lo + i h, lo + (i + 1) h), lo = split rounded down to
-    a multiple of h, up to the interval holding clamp: c0 = tanh x0 rounded, p the fewest Chebyshev
-    terms (the same count in every row) of tanh(x0 + d) - c0 on |d| <= h/2 within a 32nd of an ulp
-    of c0 (the rest of the budget is the final rounding and the correction's own)."""
-    h = mp.mpf(fmt.tanh_step)
-    lo = mp.floor(mp.mpf(split) / h) * h
-    rows = int(mp.floor((mp.mpf(clamp) - lo) / h)) + 1
-    centres = [lo + (i + mp.mpf(1) / 2) * h for i in range(rows)]
-    c0s = [_round(mp.tanh(x0), fmt.mant) for x0 in centres]
-    for n in range(2, 30):
+def _tanh_table(fmt, split, eps):
+    """Rows (x0, c0, q0, q1, ..., 0 pads) for |x| from split up to `end`, the first interval edge
+    from which tanh rounds to the float below 1 or to 1 (both on interval edges), 2^tanh_bits
+    intervals per binade, so row i holds the floats whose bits shifted right by `shift` are
+    first_row + i. Gal's accurate tables: x0 is the float nearest the interval's midpoint whose
+    tanh lies within a 64th of an ulp of a float, c0 (so the table needs no low word of c0), and
+    tanh(x0 + d) = c0 + d Q(d) with Q the fewest Chebyshev terms (the same count in every row) of
+    (tanh(x0 + d) - tanh x0) / d on the interval such that both errors together stay within a 32nd
+    of an ulp of c0 (the rest of the budget is the final rounding and the correction's own);
+    d = |x| - x0 is exact (one binade). Each row padded with zeros to a power-of-two length (an
+    index shift). From end, tanh rounds to the float below 1 up to `one`, the first float whose
+    tanh rounds to 1."""
+    shift = fmt.mant - 1 - fmt.tanh_bits
+    ubits = fmt.ubits
+
+    def bits(v):
+        return int.from_bytes(struct.pack("<f" if ubits == 32 else "<d", v), "little")
+
+    def value(b):
+        return struct.unpack("<f" if ubits == 32 else "<d", b.to_bytes(ubits // 8, "little"))[0]
+
+    def ulp(c):
+        return mp.mpf(2) ** (mp.floor(mp.log(c, 2)) + 1) * eps if c < 1 else eps
+
+    def accurate_point(i):
+        """The float x0 of row i nearest its midpoint (first among the floats beside it, then the
+        floats nearest atanh of the floats c near tanh of the midpoint, for where tanh is flat)
+        whose tanh is within a 64th of an ulp of a float c0."""
+        first, stop = base + (i << shift), base + ((i + 1) << shift)
+        mid = first + (1 << (shift - 1))
+
+        def accurate(b):
+            t = mp.tanh(value(b))
+            c0 = _round(t, fmt.mant)
+            return (value(b), c0) if first <= b < stop and abs(t - c0) < ulp(c0) / 64 else None
+
+        for step in range(256):
+            for b in (mid + step, mid - step):
+                found = accurate(b)
+                if found:
+                    return found
+        c_mid = mp.mpf(_round(mp.tanh(value(mid)), fmt.mant))
+        for k in range(1 << 12):
+            for c in (c_mid + k * ulp(c_mid), c_mid - k * ulp(c_mid)):
+                if not 0 < c < 1:
+                    continue
+                b = bits(float(mp.atanh(c)))
+                for found in map(accurate, (b, b - 1, b + 1)):
+                    if found:
+                        return found
+        raise ValueError(f"no accurate tanh table point in row {i}")
+
+    base = bits(split)
+    below_one = 1 - eps  # the float below 1 (eps: the spacing of the floats below 1)
+    end_value = mp.atanh(1 - 3 * eps / 2)  # tanh rounds to below_one or 1 from here
+    end = ((bits(float(end_value)) >> shift) + 1) << shift
+    one = bits(float(mp.atanh(1 - eps / 2)))
+    while mp.tanh(value(one)) < 1 - eps / 2:
+        one += 1
+    while mp.tanh(value(one - 1)) >= 1 - eps / 2:
+        one -= 1
+    if base % (1 << shift):
+        raise ValueError(f"tanh_split {split} is not on an interval edge of 2^{fmt.tanh_bits} per binade")
+    rows = (end - base) >> shift
+    points = [accurate_point(i) for i in range(rows)]
+    edges = [(mp.mpf(value(base + (i << shift))), mp.mpf(value(base + ((i + 1) << shift)))) for i in range(rows)]
+    for n in range(1, 30):
         fits = []
-        for x0, c0 in zip(centres, c0s):
-            coeffs, err = mp.chebyfit(lambda d: mp.tanh(x0 + d) - c0, [-h / 2, h / 2], n, error=True)
-            ulp = mp.mpf(2) ** (mp.floor(mp.log(c0, 2)) + 1) * eps if c0 < 1 else eps
-            if err >= ulp / 32:
+        for (lo, hi), (x0, c0) in zip(edges, points):
+            t0 = mp.tanh(x0)
+            slope = 1 - t0 * t0
+
+            def quotient(d, x0=x0, t0=t0, slope=slope):
+                return (mp.tanh(x0 + d) - t0) / d if d != 0 else slope
+
+            coeffs = mp.chebyfit(quotient, [lo - x0, hi - x0], n)
+            fit = [_round(c, fmt.mant) for c in reversed(coeffs)]
+            # the error of c0 + d Q(d), Q's coefficients rounded, over the interval (sampled: the
+            # error estimate chebyfit returns is unreliable for this quotient)
+            ds = [lo - x0 + (hi - lo) * k / 256 for k in range(257)]
+            err = max(abs(c0 + d * mp.polyval(fit[::-1], d) - mp.tanh(x0 + d)) for d in ds)
+            if err >= ulp(c0) / 32:
                 break
-            fits.append([_round(c, fmt.mant) for c in reversed(coeffs)])
+            fits.append(fit)
         else:
-            return dict(lo=float(lo), rows=[[float(x0), c0, *f] for x0, c0, f in zip(centres, c0s, fits)])
+            cols = 1 << (n + 1).bit_length()  # x0, c0 and n terms, padded to a power of two
+            return dict(shift=shift, first_row=base >> shift, end_row=rows, lo=float(split),
+                        hi=value(end), end_bits=end, one_bits=one, one=value(one), below_one=float(below_one),
+                        terms=n, cols=cols,
+                        rows=[[x0, c0, *f] + [0.0] * (cols - 2 - n) for (x0, c0), f in zip(points, fits)])
     raise ValueError("no tanh table fit")
 
 
@@ -215,7 +290,10 @@ def _constants(name):
             return mp.mpf(1) / 2
         return (mp.exp(r) - 1 - r) / (r * r)
 
-    tanh_split = 0.5625  # tanh(0.5625) > 0.5: the rational branch then has q = 2/(e^2a + 1) < 1/2
+    # the rational form (f64): tanh(0.5625) > 0.5, so its branch has q = 2/(e^2a + 1) < 1/2; the
+    # table (f32) reaches down to 1/16, where x + x^3 T(x^2) takes 3 terms: its branch then costs
+    # about what a table row does (the worst step has every activation in the dearer branch)
+    tanh_split = 0.0625 if fmt.tanh_bits else 0.5625
 
     def tanh_tail(z):  # (tanh r - r) / r^3
         r = mp.sqrt(z)
@@ -264,7 +342,7 @@ def _constants(name):
         tanh_split=tanh_split,
         tanh_clamp=tanh_clamp,
         tanh=_fit(tanh_tail, [mp.mpf(0), mp.mpf(tanh_split) ** 2], fmt, eps / 32 / mp.mpf(tanh_split) ** 2),
-        tanh_table=_tanh_table(fmt, tanh_split, tanh_clamp, eps) if fmt.tanh_step else None,
+        tanh_table=_tanh_table(fmt, tanh_split, eps) if fmt.tanh_bits else None,
     )
 
 
@@ -292,11 +370,11 @@ def names(prefix):
 def vectorises(function, precision):
     """Whether a loop of `function` calls vectorises on SIMD hosts (gcc -O2 with
     IWP_VECTOR_SELECT): tanh's rational form is branch-free, its table lookup (f32) is not."""
-    return function == "tanh" and not FORMATS[precision].tanh_step
+    return function == "tanh" and not FORMATS[precision].tanh_bits
 
 
 def _needs(name, fmt):
-    if name == "tanh" and fmt.tanh_step:  # the table form: no exp
+    if name == "tanh" and fmt.tanh_bits:  # the table form: no exp
         return ("from_bits",)
     return _NEEDS[name]
 
@@ -330,11 +408,11 @@ def render(prefix, precision_name, functions=FUNCTIONS):
             text = f"{lit(coeff)} + ({var} * ({text}))"
         return text
 
-    def row_horner(cols):  # p0 + (d * (p1 + (d * (...)))) of a tanh table row (x0, c0, p0, ...)
-        text = f"row[{cols - 1}]"
-        for k in range(cols - 2, 1, -1):
+    def row_horner(terms):  # d * (q0 + (d * (q1 + (d * (...))))) of a tanh table row (x0, c0, q0, ...)
+        text = f"row[{terms + 1}]"
+        for k in range(terms, 1, -1):
             text = f"row[{k}] + (d * ({text}))"
-        return text
+        return f"d * ({text})"
 
     env = _environment()
     sign = 1 << (fmt.ubits - 1)
@@ -351,7 +429,7 @@ def render(prefix, precision_name, functions=FUNCTIONS):
         all_ones=f"0x{(1 << fmt.ubits) - 1:x}{u}", no_bits=f"0x0{u}", three_bits=f"0x3{u}",
         clamp_bits=bits_of(c['tanh_clamp']), tiny_bits=bits_of(2.0 ** -((fmt.mant + 1) // 2 + 1)),
         split_bits=bits_of(c['tanh_split']), one=lit(1.0), zero=lit(0.0), half=lit(0.5), two=lit(2.0),
-        row_horner=row_horner(len(c["tanh_table"]["rows"][0])) if c["tanh_table"] else "")
+        row_horner=row_horner(c["tanh_table"]["terms"]) if c["tanh_table"] else "")
 
 
 def uses_vector_select(precision, functions=FUNCTIONS):

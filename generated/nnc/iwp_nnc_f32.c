@@ -9,7 +9,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   abfac53bc8fc2a088e6bc5c39b1b9f07c4393e21eff005f7b109a506386ccd7a
+ *   e7235aa8720cced0689480ec70486ddf38af1d765f68d4f82b20cf474f183fc3
  */
 #include "iwp_nnc_f32.h"
 
@@ -35,8 +35,9 @@
  * the range; it asserts < 1 ulp):
  *   iwp_nnc_f32_sin, _cos: |x| <= 1607.3173828125 (x = k pi/2 + r, |k| <= 1023, pi/2 in 4 pieces),
  *     max 0.80 / 0.81 ulp; NaN outside the range (a controller then reports a fault).
- *   iwp_nnc_f32_tanh: every x (+-1 from |x| >= 9.25), max 0.83 ulp; above 0.5625 a table of
- *     71 rows of 8 (intervals of 0.125, 2272 bytes of const data).
+ *   iwp_nnc_f32_tanh: every x (+-1 from |x| >= 9.010913848876953), max 0.55 ulp; in [0.0625, 8.5)
+ *   a table of
+ *     226 rows of 8 (32 intervals per binade, 7232 bytes of const data).
  *   iwp_nnc_f32_exp: normal results for x in [-87.33654022216797, 88.72283172607422], max 0.87 ulp;
  *     0 below -105.0, +Inf above 89.0.
  *   iwp_nnc_f32_phase_sincos: sin and cos of 2 pi n / 2^32 for every uint32_t n (the NCO phase),
@@ -247,189 +248,498 @@ static float iwp_nnc_f32_exp(float x)
   return r;
 }
 
-#define IWP_NNC_F32_TANH_ROWS 71u
+#define IWP_NNC_F32_TANH_ROWS 226u
 #define IWP_NNC_F32_TANH_COLS 8u
-/* tanh a for a = |x| in [0.5625, 9.25]: row i = trunc(a / 0.125) - 4 of a table (x0, c0 = tanh x0
- * rounded, p0..p5), c0 + P(d), d = a - x0 exact (Sterbenz), |d| <= 0.0625, so the one rounding
- *   onto c0
- * dominates. A lookup per call: a loop of these stays scalar on every target. */
-static IWP_INLINE float iwp_nnc_f32_tanh_large(float ac)
+/* tanh a for a = |x| in [0.0625, 8.5) from row row_index = (bits of a >> 18) - 3936
+ * (32 intervals per binade) of a table (Gal's accurate tables: x0 near the interval's midpoint
+ * with tanh x0 within 1/64 ulp of the float c0, q0..q3, zeros padding a row to 8): c0 + d Q(d),
+ * d = a - x0 exact (one binade), so the one rounding onto c0 dominates. The row index is the
+ * range check's operand: no float-to-int conversion. A lookup per call: a loop of these stays
+ * scalar on every target. */
+static IWP_INLINE float iwp_nnc_f32_tanh_large(float ac, uint32_t row_index)
 {
   static const float table[IWP_NNC_F32_TANH_ROWS][IWP_NNC_F32_TANH_COLS] = {
-    { 0x1.2p-1f, 0x1.05087p-1f, -0x1.a256a8p-26f, 0x1.7aeae6p-1f, -0x1.825de4p-2f,
-        -0x1.bd0b34p-5f, 0x1.39dad4p-3f, -0x1.6469cep-5f },
-    { 0x1.6p-1f, 0x1.3157ep-1f, -0x1.6386d4p-29f, 0x1.49e6cp-1f, -0x1.897d22p-2f, 0x1.d76bb6p-7f,
-        0x1.e93af8p-4f, -0x1.f8946ap-5f },
-    { 0x1.ap-1f, 0x1.5789p-1f, -0x1.de1f76p-26f, 0x1.197fcep-1f, -0x1.79c0e6p-2f, 0x1.072cdep-4f,
-        0x1.47435ep-4f, -0x1.00c184p-4f },
-    { 0x1.ep-1f, 0x1.77d838p-1f, 0x1.c70bd8p-26f, 0x1.d834d2p-2f, -0x1.5aa224p-2f, 0x1.8434a4p-4f,
-        0x1.633ac2p-5f, -0x1.b2b782p-5f },
-    { 0x1.1p+0f, 0x1.92bfb4p-1f, -0x1.1daeacp-26f, 0x1.86616p-2f, -0x1.3314aap-2f, 0x1.bdb6d6p-4f,
-        0x1.da5eeap-7f, -0x1.40538ap-5f },
-    { 0x1.3p+0f, 0x1.a8dbccp-1f, -0x1.e50b2cp-28f, 0x1.3ee73p-2f, -0x1.08a064p-2f, 0x1.c5255ep-4f,
-        -0x1.6c69ap-8f, -0x1.9e3a52p-6f },
-    { 0x1.5p+0f, 0x1.bad50ap-1f, 0x1.2a794ap-27f, 0x1.01fba8p-2f, -0x1.be433ep-3f, 0x1.abf936p-4f,
-        -0x1.2156b4p-6f, -0x1.c81286p-7f },
-    { 0x1.7p+0f, 0x1.c950a4p-1f, -0x1.979dacp-26f, 0x1.9e1ep-3f, -0x1.71e30ap-3f, 0x1.80aec8p-4f,
-        -0x1.832934p-6f, -0x1.748e26p-8f },
-    { 0x1.9p+0f, 0x1.d4e6f4p-1f, 0x1.90fb74p-27f, 0x1.4a4584p-3f, -0x1.2e788cp-3f, 0x1.4dd6e6p-4f,
-        -0x1.9fd69ap-6f, -0x1.5abca8p-12f },
-    { 0x1.bp+0f, 0x1.de1eb6p-1f, -0x1.b1fb92p-27f, 0x1.06129cp-3f, -0x1.e97638p-4f,
-        0x1.1a5ba6p-4f, -0x1.91cc48p-6f, 0x1.6ad93ap-9f },
-    { 0x1.dp+0f, 0x1.e56b7p-1f, -0x1.820074p-26f, 0x1.9e3efep-4f, -0x1.88bd9ap-4f, 0x1.d48a0ap-5f,
-        -0x1.6ca884p-6f, 0x1.189daep-8f },
-    { 0x1.fp+0f, 0x1.eb2dfep-1f, 0x1.babf0ep-26f, 0x1.465a2p-4f, -0x1.3914cp-4f, 0x1.7f21a4p-5f,
-        -0x1.3da4eap-6f, 0x1.38fc16p-8f },
-    { 0x1.08p+1f, 0x1.efb63cp-1f, 0x1.f31f6ap-29f, 0x1.007708p-4f, -0x1.f09cb6p-5f,
-        0x1.35d642p-5f, -0x1.0cec86p-6f, 0x1.321acp-8f },
-    { 0x1.18p+1f, 0x1.f3451ep-1f, 0x1.12e3cep-30f, 0x1.924bd2p-5f, -0x1.884b3p-5f, 0x1.f0e1f6p-6f,
-        -0x1.be20d6p-7f, 0x1.16c176p-8f },
-    { 0x1.28p+1f, 0x1.f60efcp-1f, -0x1.a7e13ap-26f, 0x1.3b09fp-5f, -0x1.34ebf4p-5f,
-        0x1.8bd22ap-6f, -0x1.6c859p-7f, 0x1.e5ab04p-9f },
-    { 0x1.38p+1f, 0x1.f83dacp-1f, -0x1.b89f4p-30f, 0x1.ecd1c2p-6f, -0x1.e559dp-6f, 0x1.39b8fap-6f,
-        -0x1.26835ap-7f, 0x1.9ab1bap-9f },
-    { 0x1.48p+1f, 0x1.f9f272p-1f, 0x1.c49a3ap-26f, 0x1.811912p-6f, -0x1.7c8b9p-6f, 0x1.ef5c5ep-7f,
-        -0x1.d7e088p-8f, 0x1.542222p-9f },
-    { 0x1.58p+1f, 0x1.fb47ap-1f, 0x1.b1e8ccp-26f, 0x1.2cb34ep-6f, -0x1.29ed9ap-6f, 0x1.85e56ap-7f,
-        -0x1.7797cep-8f, 0x1.157d06p-9f },
-    { 0x1.68p+1f, 0x1.fc51f6p-1f, -0x1.2c831cp-26f, 0x1.d553f8p-7f, -0x1.d1f468p-7f,
-        0x1.3229cap-7f, -0x1.297b12p-8f, 0x1.bfc4fap-10f },
-    { 0x1.78p+1f, 0x1.fd21cp-1f, 0x1.f2356ap-26f, 0x1.6e1846p-7f, -0x1.6c0b3cp-7f, 0x1.dff234p-8f,
-        -0x1.d5709ep-9f, 0x1.664a2ap-10f },
-    { 0x1.88p+1f, 0x1.fdc3dp-1f, 0x1.83fdc8p-27f, 0x1.1d77f2p-7f, -0x1.1c38e6p-7f, 0x1.77a69ap-8f,
-        -0x1.715114p-9f, 0x1.1ce6f4p-10f },
-    { 0x1.98p+1f, 0x1.fe422ap-1f, 0x1.cdcbbp-27f, 0x1.bd137p-8f, -0x1.bb8fd8p-8f, 0x1.25b1d2p-8f,
-        -0x1.21e41cp-9f, 0x1.c2f0b2p-11f },
-    { 0x1.a8p+1f, 0x1.fea4a8p-1f, -0x1.7f9816p-26f, 0x1.5ae2eep-8f, -0x1.59f79p-8f,
-        0x1.cad7cep-9f, -0x1.c64bf6p-10f, 0x1.6392eap-11f },
-    { 0x1.b8p+1f, 0x1.fef168p-1f, 0x1.2e8b8cp-28f, 0x1.0e505ap-8f, -0x1.0dc176p-8f,
-        0x1.663042p-9f, -0x1.637cd2p-10f, 0x1.17979ep-11f },
-    { 0x1.c8p+1f, 0x1.ff2d36p-1f, 0x1.699f3ep-26f, 0x1.a53bcep-9f, -0x1.a48e5ap-9f,
-        0x1.1777f8p-9f, -0x1.15e052p-10f, 0x1.b6bf14p-12f },
-    { 0x1.d8p+1f, 0x1.ff5bdp-1f, -0x1.25ce98p-26f, 0x1.482c7ep-9f, -0x1.47c33ap-9f,
-        0x1.b3ebf2p-10f, -0x1.b21028p-11f, 0x1.57acdep-12f },
-    { 0x1.e8p+1f, 0x1.ff801cp-1f, 0x1.d9cb8ap-27f, 0x1.ff4e42p-10f, -0x1.fece8p-10f,
-        0x1.53df86p-10f, -0x1.52cdb8p-11f, 0x1.0cdbap-12f },
-    { 0x1.f8p+1f, 0x1.ff9c64p-1f, -0x1.510698p-27f, 0x1.8e4a8ep-10f, -0x1.8dfd08p-10f,
-        0x1.08ec1cp-10f, -0x1.0851a8p-11f, 0x1.a43c6ap-13f },
-    { 0x1.04p+2f, 0x1.ffb26ap-1f, 0x1.4f0288p-26f, 0x1.363ddep-10f, -0x1.360ed4p-10f,
-        0x1.9cebd2p-11f, -0x1.9c42a2p-12f, 0x1.482b2p-13f },
-    { 0x1.0cp+2f, 0x1.ffc392p-1f, 0x1.e956c6p-26f, 0x1.e34bd4p-11f, -0x1.e312bep-11f,
-        0x1.41c07ep-11f, -0x1.416812p-12f, 0x1.001e06p-13f },
-    { 0x1.14p+2f, 0x1.ffd0fp-1f, 0x1.4f8a3cp-29f, 0x1.786e0ap-11f, -0x1.784b68p-11f,
-        0x1.f55da8p-12f, -0x1.f5089p-13f, 0x1.8f9568p-14f },
-    { 0x1.1cp+2f, 0x1.ffdb58p-1f, 0x1.660fd8p-26f, 0x1.252fe8p-11f, -0x1.251ae4p-11f,
-        0x1.869696p-12f, -0x1.86744p-13f, 0x1.3797f2p-14f },
-    { 0x1.24p+2f, 0x1.ffe374p-1f, 0x1.aa96bp-30f, 0x1.c8b27p-12f, -0x1.c898eep-12f,
-        0x1.304406p-12f, -0x1.303caap-13f, 0x1.e5d232p-15f },
-    { 0x1.2cp+2f, 0x1.ffe9c4p-1f, 0x1.b59722p-27f, 0x1.63b17p-12f, -0x1.63a1f6p-12f,
-        0x1.da042p-13f, -0x1.da102ep-14f, 0x1.7aa68cp-15f },
-    { 0x1.34p+2f, 0x1.ffeebp-1f, -0x1.5e6a8ep-26f, 0x1.150644p-12f, -0x1.14fcdep-12f,
-        0x1.713834p-13f, -0x1.714fdcp-14f, 0x1.27122cp-15f },
-    { 0x1.3cp+2f, 0x1.fff284p-1f, -0x1.d405aep-28f, 0x1.af81a2p-13f, -0x1.af763ap-13f,
-        0x1.1f9504p-13f, -0x1.1fb018p-14f, 0x1.cbd18ep-16f },
-    { 0x1.44p+2f, 0x1.fff58p-1f, -0x1.41fbb8p-26f, 0x1.5010aep-13f, -0x1.5009cp-13f,
-        0x1.bffaa4p-14f, -0x1.c02f54p-15f, 0x1.663cep-16f },
-    { 0x1.4cp+2f, 0x1.fff7d2p-1f, 0x1.33e6e6p-29f, 0x1.05bb8p-13f, -0x1.05b74cp-13f,
-        0x1.5ce944p-14f, -0x1.5d18aap-15f, 0x1.17134p-16f },
-    { 0x1.54p+2f, 0x1.fff9a2p-1f, -0x1.85ea14p-26f, 0x1.97ae34p-14f, -0x1.97a918p-14f,
-        0x1.0fbf5p-14f, -0x1.0fe818p-15f, 0x1.b2c8cp-17f },
-    { 0x1.5cp+2f, 0x1.fffb0ap-1f, -0x1.724758p-30f, 0x1.3d815ap-14f, -0x1.3d7e4p-14f,
-        0x1.a74adp-15f, -0x1.a78f06p-16f, 0x1.52ab2cp-17f },
-    { 0x1.64p+2f, 0x1.fffc22p-1f, 0x1.c46f7ap-26f, 0x1.ee8d06p-15f, -0x1.ee893ep-15f,
-        0x1.49abep-15f, -0x1.49e3d6p-16f, 0x1.07ca72p-17f },
-    { 0x1.6cp+2f, 0x1.fffcfep-1f, -0x1.4ef07cp-27f, 0x1.8128bcp-15f, -0x1.81267p-15f,
-        0x1.00c14ap-15f, -0x1.00ee98p-16f, 0x1.9aec86p-18f },
-    { 0x1.74p+2f, 0x1.fffda8p-1f, 0x1.12fd98p-29f, 0x1.2bf6b8p-15f, -0x1.2bf552p-15f,
-        0x1.8fee1ep-16f, -0x1.9036c8p-17f, 0x1.400dcep-18f },
-    { 0x1.7cp+2f, 0x1.fffe2cp-1f, 0x1.8ab25ep-26f, 0x1.d339d2p-16f, -0x1.d3381cp-16f,
-        0x1.37788ap-16f, -0x1.37b266p-17f, 0x1.f28c5p-19f },
-    { 0x1.84p+2f, 0x1.fffe94p-1f, 0x1.efcc5cp-29f, 0x1.6be082p-16f, -0x1.6bdf76p-16f,
-        0x1.e52748p-17f, -0x1.e582f2p-18f, 0x1.8449fp-19f },
-    { 0x1.8cp+2f, 0x1.fffee4p-1f, 0x1.388c32p-26f, 0x1.1b636cp-16f, -0x1.1b62c8p-16f,
-        0x1.79d76ep-17f, -0x1.7a1fcp-18f, 0x1.2e6948p-19f },
-    { 0x1.94p+2f, 0x1.ffff24p-1f, -0x1.688eb6p-26f, 0x1.b9683p-17f, -0x1.b96766p-17f,
-        0x1.2643f6p-17f, -0x1.267cdap-18f, 0x1.d70ce4p-20f },
-    { 0x1.9cp+2f, 0x1.ffff54p-1f, 0x1.d81b5p-29f, 0x1.57c4c2p-17f, -0x1.57c446p-17f,
-        0x1.ca59dcp-18f, -0x1.cab328p-19f, 0x1.6edceap-20f },
-    { 0x1.a4p+2f, 0x1.ffff7ap-1f, 0x1.166f4p-28f, 0x1.0bba42p-17f, -0x1.0bb9f4p-17f,
-        0x1.64f73cp-18f, -0x1.653d32p-19f, 0x1.1db7e4p-20f },
-    { 0x1.acp+2f, 0x1.ffff98p-1f, -0x1.038d86p-27f, 0x1.a10364p-18f, -0x1.a10304p-18f,
-        0x1.160196p-18f, -0x1.163852p-19f, 0x1.bd0aa8p-21f },
-    { 0x1.b4p+2f, 0x1.ffffaep-1f, 0x1.9d54e6p-26f, 0x1.44c53cp-18f, -0x1.44c5p-18f,
-        0x1.b10628p-19f, -0x1.b15bbap-20f, 0x1.5a9a42p-21f },
-    { 0x1.bcp+2f, 0x1.ffffcp-1f, 0x1.88b8e6p-26f, 0x1.f9dcfep-19f, -0x1.f9dcb2p-19f,
-        0x1.513d7ep-19f, -0x1.518052p-20f, 0x1.0defcap-21f },
-    { 0x1.c4p+2f, 0x1.ffffcep-1f, 0x1.821a64p-26f, 0x1.89f784p-19f, -0x1.89f754p-19f,
-        0x1.06a4b4p-19f, -0x1.06d8dcp-20f, 0x1.a474e4p-22f },
-    { 0x1.ccp+2f, 0x1.ffffdap-1f, -0x1.69363p-27f, 0x1.32d26p-19f, -0x1.32d242p-19f,
-        0x1.99182p-20f, -0x1.996982p-21f, 0x1.477422p-22f },
-    { 0x1.d4p+2f, 0x1.ffffe2p-1f, 0x1.0bf9ecp-28f, 0x1.dde7fep-20f, -0x1.dde7d6p-20f,
-        0x1.3e9a6ep-20f, -0x1.3ed9e4p-21f, 0x1.fe0b5ap-23f },
-    { 0x1.dcp+2f, 0x1.ffffe8p-1f, 0x1.79cb38p-26f, 0x1.74319ep-20f, -0x1.743184p-20f,
-        0x1.f041dep-21f, -0x1.f0a4d2p-22f, 0x1.8d3964p-23f },
-    { 0x1.e4p+2f, 0x1.ffffeep-1f, -0x1.dd6dc8p-29f, 0x1.21dd68p-20f, -0x1.21dd58p-20f,
-        0x1.827c5ep-21f, -0x1.82c97ep-22f, 0x1.355bfap-23f },
-    { 0x1.ecp+2f, 0x1.fffff2p-1f, -0x1.bf3fe2p-29f, 0x1.c37e7ap-21f, -0x1.c37e62p-21f,
-        0x1.2cfeep-21f, -0x1.2d3afap-22f, 0x1.e1dc02p-24f },
-    { 0x1.f4p+2f, 0x1.fffff6p-1f, -0x1.f9fbecp-26f, 0x1.5f9fbap-21f, -0x1.5f9faap-21f,
-        0x1.d4d4d6p-22f, -0x1.d5327ep-23f, 0x1.7745e6p-24f },
-    { 0x1.fcp+2f, 0x1.fffff8p-1f, -0x1.1d855ep-26f, 0x1.11d854p-21f, -0x1.11d848p-21f,
-        0x1.6d205ap-22f, -0x1.6d695p-23f, 0x1.244366p-24f },
-    { 0x1.02p+3f, 0x1.fffffap-1f, -0x1.5455p-26f, 0x1.aa8a9ep-22f, -0x1.aa8a8ep-22f,
-        0x1.1c5c5ap-22f, -0x1.1c9532p-23f, 0x1.c73aecp-25f },
-    { 0x1.06p+3f, 0x1.fffffap-1f, 0x1.9e791cp-26f, 0x1.4c30dap-22f, -0x1.4c30dp-22f,
-        0x1.baebbcp-23f, -0x1.bb444cp-24f, 0x1.6288aap-25f },
-    { 0x1.0ap+3f, 0x1.fffffcp-1f, -0x1.5af204p-30f, 0x1.02b5e4p-22f, -0x1.02b5dap-22f,
-        0x1.58f278p-23f, -0x1.593774p-24f, 0x1.141c84p-25f },
-    { 0x1.0ep+3f, 0x1.fffffcp-1f, 0x1.b420dep-26f, 0x1.92f7c8p-23f, -0x1.92f7bap-23f,
-        0x1.0ca528p-23f, -0x1.0cdae2p-24f, 0x1.ae125cp-26f },
-    { 0x1.12p+3f, 0x1.fffffep-1f, -0x1.cea75ep-27f, 0x1.39d4eap-23f, -0x1.39d4e2p-23f,
-        0x1.a2712ep-24f, -0x1.a2c4e2p-25f, 0x1.4ef0b8p-26f },
-    { 0x1.16p+3f, 0x1.fffffep-1f, 0x1.72cdbp-29f, 0x1.e8d324p-24f, -0x1.e8d316p-24f,
-        0x1.45e21p-24f, -0x1.462342p-25f, 0x1.04da12p-26f },
-    { 0x1.1ap+3f, 0x1.fffffep-1f, 0x1.069b12p-26f, 0x1.7cb276p-24f, -0x1.7cb26cp-24f,
-        0x1.fb9894p-25f, -0x1.fbfe2p-26f, 0x1.964da6p-27f },
-    { 0x1.1ep+3f, 0x1.fffffep-1f, 0x1.af068ap-26f, 0x1.287cbap-24f, -0x1.287cb2p-24f,
-        0x1.8b50f2p-25f, -0x1.8ba008p-26f, 0x1.3c6decp-27f },
-    { 0x1.22p+3f, 0x1.0p+0f, -0x1.cdcf18p-26f, 0x1.cdcf18p-25f, -0x1.cdcf0cp-25f, 0x1.33df6p-25f,
-        -0x1.341cfap-26f, 0x1.ecdef8p-28f },
-    { 0x1.26p+3f, 0x1.0p+0f, -0x1.67a83ep-26f, 0x1.67a83cp-25f, -0x1.67a834p-25f, 0x1.df8af4p-26f,
-        -0x1.dfeae8p-27f, 0x1.7fd92cp-28f },
-    { 0x1.2ap+3f, 0x1.0p+0f, -0x1.1819eep-26f, 0x1.1819eep-25f, -0x1.1819e8p-25f, 0x1.7577e4p-26f,
-        -0x1.75c29ep-27f, 0x1.2af1p-28f }
+    { 0x1.03ff74p-4f, 0x1.03a634p-4f, 0x1.fdf14cp-1f, -0x1.029b1ap-4f, -0x1.4fddp-2f,
+        0x1.56bb4p-5f, 0.0f, 0.0f },
+    { 0x1.0bff5ap-4f, 0x1.0b9d9ep-4f, 0x1.fdd07cp-1f, -0x1.0a792ap-4f, -0x1.4f8608p-2f,
+        0x1.61066ep-5f, 0.0f, 0.0f },
+    { 0x1.13ffeap-4f, 0x1.13952cp-4f, 0x1.fdaeacp-1f, -0x1.1255dp-4f, -0x1.4f2c78p-2f,
+        0x1.6b4bf8p-5f, 0.0f, 0.0f },
+    { 0x1.1bff7ap-4f, 0x1.1b8b32p-4f, 0x1.fd8be6p-1f, -0x1.1a2f5ap-4f, -0x1.4ed062p-2f,
+        0x1.758b46p-5f, 0.0f, 0.0f },
+    { 0x1.23ffc6p-4f, 0x1.238166p-4f, 0x1.fd6822p-1f, -0x1.22076ep-4f, -0x1.4e71b4p-2f,
+        0x1.7fc4a2p-5f, 0.0f, 0.0f },
+    { 0x1.2bff4ep-4f, 0x1.2b7646p-4f, 0x1.fd4366p-1f, -0x1.29dc8p-4f, -0x1.4e1082p-2f,
+        0x1.89f77cp-5f, 0.0f, 0.0f },
+    { 0x1.33ffap-4f, 0x1.336b5ap-4f, 0x1.fd1daap-1f, -0x1.31b00ap-4f, -0x1.4dacbcp-2f,
+        0x1.942412p-5f, 0.0f, 0.0f },
+    { 0x1.3c00a4p-4f, 0x1.3b6086p-4f, 0x1.fcf6f2p-1f, -0x1.3981e2p-4f, -0x1.4d466p-2f,
+        0x1.9e4a32p-5f, 0.0f, 0.0f },
+    { 0x1.43ffe6p-4f, 0x1.435356p-4f, 0x1.fccf4ap-1f, -0x1.414f96p-4f, -0x1.4cdd94p-2f,
+        0x1.a86916p-5f, 0.0f, 0.0f },
+    { 0x1.4cp-4f, 0x1.4b465cp-4f, 0x1.fca6a2p-1f, -0x1.491bap-4f, -0x1.4c7234p-2f, 0x1.b2813ap-5f,
+        0.0f, 0.0f },
+    { 0x1.53ffc6p-4f, 0x1.53386ap-4f, 0x1.fc7d04p-1f, -0x1.50e4ccp-4f, -0x1.4c0456p-2f,
+        0x1.bc922cp-5f, 0.0f, 0.0f },
+    { 0x1.5c0062p-4f, 0x1.5b2aa4p-4f, 0x1.fc5266p-1f, -0x1.58ac2ep-4f, -0x1.4b93e6p-2f,
+        0x1.c69c0cp-5f, 0.0f, 0.0f },
+    { 0x1.63ffc8p-4f, 0x1.631afep-4f, 0x1.fc26d8p-1f, -0x1.606fb8p-4f, -0x1.4b2108p-2f,
+        0x1.d09e3p-5f, 0.0f, 0.0f },
+    { 0x1.6c0012p-4f, 0x1.6b0b8ap-4f, 0x1.fbfa4cp-1f, -0x1.683168p-4f, -0x1.4aab9cp-2f,
+        0x1.da98f2p-5f, 0.0f, 0.0f },
+    { 0x1.74004ep-4f, 0x1.72fb54p-4f, 0x1.fbcccap-1f, -0x1.6ff042p-4f, -0x1.4a33b4p-2f,
+        0x1.e48bf2p-5f, 0.0f, 0.0f },
+    { 0x1.7bffa6p-4f, 0x1.7ae984p-4f, 0x1.fb9e54p-1f, -0x1.77ab68p-4f, -0x1.49b95ep-2f,
+        0x1.ee76dp-5f, 0.0f, 0.0f },
+    { 0x1.83fff8p-4f, 0x1.82d7fp-4f, 0x1.fb6eep-1f, -0x1.7f649ap-4f, -0x1.493c7ep-2f,
+        0x1.f859dap-5f, 0.0f, 0.0f },
+    { 0x1.8c006p-4f, 0x1.8ac5b2p-4f, 0x1.fb3e76p-1f, -0x1.871aecp-4f, -0x1.48bd26p-2f,
+        0x1.011a58p-4f, 0.0f, 0.0f },
+    { 0x1.940026p-4f, 0x1.92b21p-4f, 0x1.fb0d18p-1f, -0x1.8ecdap-4f, -0x1.483b62p-2f,
+        0x1.06038p-4f, 0.0f, 0.0f },
+    { 0x1.9c002ap-4f, 0x1.9a9de4p-4f, 0x1.fadac4p-1f, -0x1.967d7cp-4f, -0x1.47b726p-2f,
+        0x1.0ae86cp-4f, 0.0f, 0.0f },
+    { 0x1.a3ffbap-4f, 0x1.a2887ap-4f, 0x1.faa77cp-1f, -0x1.9e29cap-4f, -0x1.473082p-2f,
+        0x1.0fc8f2p-4f, 0.0f, 0.0f },
+    { 0x1.ac0058p-4f, 0x1.aa734cp-4f, 0x1.fa7338p-1f, -0x1.a5d3eap-4f, -0x1.46a75cp-2f,
+        0x1.14a52ep-4f, 0.0f, 0.0f },
+    { 0x1.b3fffp-4f, 0x1.b25c48p-4f, 0x1.fa3e06p-1f, -0x1.ad79d2p-4f, -0x1.461bdap-2f,
+        0x1.197ccep-4f, 0.0f, 0.0f },
+    { 0x1.bbfff8p-4f, 0x1.ba44dcp-4f, 0x1.fa07dcp-1f, -0x1.b51cd8p-4f, -0x1.458de6p-2f,
+        0x1.1e4feap-4f, 0.0f, 0.0f },
+    { 0x1.c3ffdp-4f, 0x1.c22c66p-4f, 0x1.f9d0cp-1f, -0x1.bcbc56p-4f, -0x1.44fd8cp-2f,
+        0x1.231e5cp-4f, 0.0f, 0.0f },
+    { 0x1.cc002cp-4f, 0x1.ca1394p-4f, 0x1.f998acp-1f, -0x1.c458e8p-4f, -0x1.446ac4p-2f,
+        0x1.27e826p-4f, 0.0f, 0.0f },
+    { 0x1.d3ffdep-4f, 0x1.d1f938p-4f, 0x1.f95faap-1f, -0x1.cbf16p-4f, -0x1.43d5a4p-2f,
+        0x1.2cad12p-4f, 0.0f, 0.0f },
+    { 0x1.dc0028p-4f, 0x1.d9de8cp-4f, 0x1.f925bp-1f, -0x1.d386e2p-4f, -0x1.433e18p-2f,
+        0x1.316d36p-4f, 0.0f, 0.0f },
+    { 0x1.e3fff4p-4f, 0x1.e1c27ap-4f, 0x1.f8eac8p-1f, -0x1.db185ap-4f, -0x1.42a436p-2f,
+        0x1.36285ap-4f, 0.0f, 0.0f },
+    { 0x1.ebffep-4f, 0x1.e9a59ap-4f, 0x1.f8aeecp-1f, -0x1.e2a64cp-4f, -0x1.4207f6p-2f,
+        0x1.3ade82p-4f, 0.0f, 0.0f },
+    { 0x1.f3fffap-4f, 0x1.f187f6p-4f, 0x1.f8721ep-1f, -0x1.ea30bap-4f, -0x1.416958p-2f,
+        0x1.3f8f9cp-4f, 0.0f, 0.0f },
+    { 0x1.fbffccp-4f, 0x1.f96916p-4f, 0x1.f8346p-1f, -0x1.f1b726p-4f, -0x1.40c86ap-2f,
+        0x1.443b8ap-4f, 0.0f, 0.0f },
+    { 0x1.040028p-3f, 0x1.029cdcp-3f, 0x1.f7d5fcp-1f, -0x1.fcfa6p-4f, -0x1.3fd27ep-2f,
+        0x1.4b3394p-4f, 0.0f, 0.0f },
+    { 0x1.0bffecp-3f, 0x1.0a7af8p-3f, 0x1.f754e2p-1f, -0x1.05f7fcp-3f, -0x1.3e82b6p-2f,
+        0x1.546baep-4f, 0.0f, 0.0f },
+    { 0x1.140026p-3f, 0x1.12577cp-3f, 0x1.f6d004p-1f, -0x1.0d6b3cp-3f, -0x1.3d29aep-2f,
+        0x1.5d8e1p-4f, 0.0f, 0.0f },
+    { 0x1.1c003p-3f, 0x1.1a31b6p-3f, 0x1.f64774p-1f, -0x1.14d62p-3f, -0x1.3bc796p-2f,
+        0x1.669a0ap-4f, 0.0f, 0.0f },
+    { 0x1.23ffe6p-3f, 0x1.220974p-3f, 0x1.f5bb34p-1f, -0x1.1c384cp-3f, -0x1.3a5c8cp-2f,
+        0x1.6f8f0cp-4f, 0.0f, 0.0f },
+    { 0x1.2bffeep-3f, 0x1.29df4ap-3f, 0x1.f52b42p-1f, -0x1.239228p-3f, -0x1.38e88cp-2f,
+        0x1.786cb8p-4f, 0.0f, 0.0f },
+    { 0x1.34001ap-3f, 0x1.31b2fcp-3f, 0x1.f497ap-1f, -0x1.2ae352p-3f, -0x1.376bb2p-2f,
+        0x1.813282p-4f, 0.0f, 0.0f },
+    { 0x1.3bfff8p-3f, 0x1.39840cp-3f, 0x1.f4005ep-1f, -0x1.322b2ep-3f, -0x1.35e62ep-2f,
+        0x1.89dfdp-4f, 0.0f, 0.0f },
+    { 0x1.44001cp-3f, 0x1.4152fcp-3f, 0x1.f36576p-1f, -0x1.396a0ep-3f, -0x1.3457fap-2f,
+        0x1.927444p-4f, 0.0f, 0.0f },
+    { 0x1.4c001cp-3f, 0x1.491f56p-3f, 0x1.f2c6f4p-1f, -0x1.409f5ep-3f, -0x1.32c146p-2f,
+        0x1.9aef4ep-4f, 0.0f, 0.0f },
+    { 0x1.53fffp-3f, 0x1.50e904p-3f, 0x1.f224dcp-1f, -0x1.47cae6p-3f, -0x1.31222ep-2f,
+        0x1.a35078p-4f, 0.0f, 0.0f },
+    { 0x1.5c001cp-3f, 0x1.58b078p-3f, 0x1.f17f2ap-1f, -0x1.4eece8p-3f, -0x1.2f7aaep-2f,
+        0x1.ab9764p-4f, 0.0f, 0.0f },
+    { 0x1.640008p-3f, 0x1.60751p-3f, 0x1.f0d5eep-1f, -0x1.5604acp-3f, -0x1.2dcb02p-2f,
+        0x1.b3c382p-4f, 0.0f, 0.0f },
+    { 0x1.6bfff2p-3f, 0x1.6836fap-3f, 0x1.f0292ap-1f, -0x1.5d1238p-3f, -0x1.2c133ap-2f,
+        0x1.bbd47p-4f, 0.0f, 0.0f },
+    { 0x1.74001ap-3f, 0x1.6ff666p-3f, 0x1.ef78dcp-1f, -0x1.641594p-3f, -0x1.2a536p-2f,
+        0x1.c3c9cep-4f, 0.0f, 0.0f },
+    { 0x1.7c0038p-3f, 0x1.77b3p-3f, 0x1.eec51p-1f, -0x1.6b0e5p-3f, -0x1.288bap-2f, 0x1.cba324p-4f,
+        0.0f, 0.0f },
+    { 0x1.840018p-3f, 0x1.7f6c88p-3f, 0x1.ee0ddp-1f, -0x1.71fc1p-3f, -0x1.26bc24p-2f,
+        0x1.d36004p-4f, 0.0f, 0.0f },
+    { 0x1.8bfffcp-3f, 0x1.87233p-3f, 0x1.ed531cp-1f, -0x1.78deep-3f, -0x1.24e4f8p-2f,
+        0x1.db0012p-4f, 0.0f, 0.0f },
+    { 0x1.93ffeap-3f, 0x1.8ed6fp-3f, 0x1.ec94f8p-1f, -0x1.7fb696p-3f, -0x1.230638p-2f,
+        0x1.e282f4p-4f, 0.0f, 0.0f },
+    { 0x1.9c001ap-3f, 0x1.9687fp-3f, 0x1.ebd364p-1f, -0x1.868336p-3f, -0x1.211ff4p-2f,
+        0x1.e9e852p-4f, 0.0f, 0.0f },
+    { 0x1.a3fffcp-3f, 0x1.9e3598p-3f, 0x1.eb0e74p-1f, -0x1.8d4418p-3f, -0x1.1f326cp-2f,
+        0x1.f12fbap-4f, 0.0f, 0.0f },
+    { 0x1.ac0004p-3f, 0x1.a5e04ap-3f, 0x1.ea4624p-1f, -0x1.93f972p-3f, -0x1.1d3da4p-2f,
+        0x1.f858eap-4f, 0.0f, 0.0f },
+    { 0x1.b4000cp-3f, 0x1.ad87d4p-3f, 0x1.e97a7cp-1f, -0x1.9aa2fcp-3f, -0x1.1b41c2p-2f,
+        0x1.ff6384p-4f, 0.0f, 0.0f },
+    { 0x1.bbfff8p-3f, 0x1.b52c0ep-3f, 0x1.e8ab84p-1f, -0x1.a1407p-3f, -0x1.193eeap-2f,
+        0x1.03279ap-3f, 0.0f, 0.0f },
+    { 0x1.c40006p-3f, 0x1.bccd26p-3f, 0x1.e7d93ep-1f, -0x1.a7d1dcp-3f, -0x1.17353p-2f,
+        0x1.068ddap-3f, 0.0f, 0.0f },
+    { 0x1.cbfffp-3f, 0x1.c46accp-3f, 0x1.e703b6p-1f, -0x1.ae56dcp-3f, -0x1.1524cp-2f,
+        0x1.09e456p-3f, 0.0f, 0.0f },
+    { 0x1.d3ffdp-3f, 0x1.cc050cp-3f, 0x1.e62aeep-1f, -0x1.b4cf5ep-3f, -0x1.130db6p-2f,
+        0x1.0d2afp-3f, 0.0f, 0.0f },
+    { 0x1.dbffdep-3f, 0x1.d39c0ep-3f, 0x1.e54eeap-1f, -0x1.bb3b66p-3f, -0x1.10f024p-2f,
+        0x1.106186p-3f, 0.0f, 0.0f },
+    { 0x1.e3ffe4p-3f, 0x1.db2f92p-3f, 0x1.e46fb4p-1f, -0x1.c19aa4p-3f, -0x1.0ecc36p-2f,
+        0x1.1387f4p-3f, 0.0f, 0.0f },
+    { 0x1.ebfff8p-3f, 0x1.e2bfap-3f, 0x1.e38d4ep-1f, -0x1.c7ed02p-3f, -0x1.0ca208p-2f,
+        0x1.169e1ep-3f, 0.0f, 0.0f },
+    { 0x1.f3ffeap-3f, 0x1.ea4bfep-3f, 0x1.e2a7c8p-1f, -0x1.ce3236p-3f, -0x1.0a71c8p-2f,
+        0x1.19a3e2p-3f, 0.0f, 0.0f },
+    { 0x1.fbfff8p-3f, 0x1.f1d4dap-3f, 0x1.e1bf1ep-1f, -0x1.d46a4cp-3f, -0x1.083b84p-2f,
+        0x1.1c9926p-3f, 0.0f, 0.0f },
+    { 0x1.03ffbap-2f, 0x1.fd1ab4p-3f, 0x1.e05c66p-1f, -0x1.dda4eap-3f, -0x1.04df26p-2f,
+        0x1.20e96ep-3f, 0.0f, 0.0f },
+    { 0x1.0bfffap-2f, 0x1.060b44p-2f, 0x1.de789ep-1f, -0x1.e9c48p-3f, -0x1.00503ap-2f,
+        0x1.266fc8p-3f, 0.0f, 0.0f },
+    { 0x1.140008p-2f, 0x1.0d8158p-2f, 0x1.dc88dep-1f, -0x1.f5ac96p-3f, -0x1.f757bp-3f,
+        0x1.2bb27p-3f, 0.0f, 0.0f },
+    { 0x1.1c000cp-2f, 0x1.14ef8cp-2f, 0x1.da8d54p-1f, -0x1.00ae36p-2f, -0x1.ede5f2p-3f,
+        0x1.30b0dcp-3f, 0.0f, 0.0f },
+    { 0x1.23fffep-2f, 0x1.1c55aap-2f, 0x1.d8863ap-1f, -0x1.066984p-2f, -0x1.e44d6ap-3f,
+        0x1.356a8cp-3f, 0.0f, 0.0f },
+    { 0x1.2bfffap-2f, 0x1.23b39ep-2f, 0x1.d673c6p-1f, -0x1.0c07d8p-2f, -0x1.da901cp-3f,
+        0x1.39df24p-3f, 0.0f, 0.0f },
+    { 0x1.33ffdep-2f, 0x1.2b091cp-2f, 0x1.d45638p-1f, -0x1.1188aep-2f, -0x1.d0b05cp-3f,
+        0x1.3e0e58p-3f, 0.0f, 0.0f },
+    { 0x1.3c0032p-2f, 0x1.325674p-2f, 0x1.d22da6p-1f, -0x1.16ecp-2f, -0x1.c6afaep-3f,
+        0x1.41f802p-3f, 0.0f, 0.0f },
+    { 0x1.43fffp-2f, 0x1.399a8cp-2f, 0x1.cffa98p-1f, -0x1.1c30bep-2f, -0x1.bc9186p-3f,
+        0x1.459bf4p-3f, 0.0f, 0.0f },
+    { 0x1.4c002p-2f, 0x1.40d62ap-2f, 0x1.cdbcfcp-1f, -0x1.215742p-2f, -0x1.b256c2p-3f,
+        0x1.48fa46p-3f, 0.0f, 0.0f },
+    { 0x1.53ffe4p-2f, 0x1.48085cp-2f, 0x1.cb7552p-1f, -0x1.265eaap-2f, -0x1.a802bp-3f,
+        0x1.4c12fap-3f, 0.0f, 0.0f },
+    { 0x1.5c0002p-2f, 0x1.4f31acp-2f, 0x1.c9239ep-1f, -0x1.2b4728p-2f, -0x1.9d9678p-3f,
+        0x1.4ee652p-3f, 0.0f, 0.0f },
+    { 0x1.64004p-2f, 0x1.5651bep-2f, 0x1.c6c83p-1f, -0x1.301054p-2f, -0x1.93148ep-3f,
+        0x1.51748ap-3f, 0.0f, 0.0f },
+    { 0x1.6c002p-2f, 0x1.5d67fcp-2f, 0x1.c4636ap-1f, -0x1.34b9a4p-2f, -0x1.887fc4p-3f,
+        0x1.53bdfap-3f, 0.0f, 0.0f },
+    { 0x1.73fff4p-2f, 0x1.64748ap-2f, 0x1.c1f576p-1f, -0x1.394316p-2f, -0x1.7dd9cep-3f,
+        0x1.55c314p-3f, 0.0f, 0.0f },
+    { 0x1.7c003ap-2f, 0x1.6b77b2p-2f, 0x1.bf7e6ap-1f, -0x1.3dacbep-2f, -0x1.732428p-3f,
+        0x1.578468p-3f, 0.0f, 0.0f },
+    { 0x1.840034p-2f, 0x1.7270aap-2f, 0x1.bcfec4p-1f, -0x1.41f608p-2f, -0x1.6861eap-3f,
+        0x1.590284p-3f, 0.0f, 0.0f },
+    { 0x1.8c0014p-2f, 0x1.795f7cp-2f, 0x1.ba76b4p-1f, -0x1.461eecp-2f, -0x1.5d94e8p-3f,
+        0x1.5a3e1ap-3f, 0.0f, 0.0f },
+    { 0x1.93fffep-2f, 0x1.804426p-2f, 0x1.b7e67p-1f, -0x1.4a276p-2f, -0x1.52bf04p-3f,
+        0x1.5b37ecp-3f, 0.0f, 0.0f },
+    { 0x1.9bffe2p-2f, 0x1.871e7ap-2f, 0x1.b54e3cp-1f, -0x1.4e0f46p-2f, -0x1.47e25ep-3f,
+        0x1.5bf0cap-3f, 0.0f, 0.0f },
+    { 0x1.a3fffap-2f, 0x1.8dee8ap-2f, 0x1.b2ae4ap-1f, -0x1.51d6a8p-2f, -0x1.3d00acp-3f,
+        0x1.5c699ep-3f, 0.0f, 0.0f },
+    { 0x1.abffe6p-2f, 0x1.94b3e6p-2f, 0x1.b006f6p-1f, -0x1.557d4ap-2f, -0x1.321c6cp-3f,
+        0x1.5ca358p-3f, 0.0f, 0.0f },
+    { 0x1.b40012p-2f, 0x1.9b6eccp-2f, 0x1.ad5862p-1f, -0x1.59035cp-2f, -0x1.2737p-3f,
+        0x1.5c9efep-3f, 0.0f, 0.0f },
+    { 0x1.bbfd3cp-2f, 0x1.a21c68p-2f, 0x1.aaa3e8p-1f, -0x1.5c677cp-2f, -0x1.1c56c4p-3f,
+        0x1.5c5dacp-3f, 0.0f, 0.0f },
+    { 0x1.c4000ap-2f, 0x1.a8c3d4p-2f, 0x1.a7e6d8p-1f, -0x1.5fad4cp-2f, -0x1.1171d4p-3f,
+        0x1.5be072p-3f, 0.0f, 0.0f },
+    { 0x1.cbfff6p-2f, 0x1.af5ddcp-2f, 0x1.a5245ap-1f, -0x1.62d14ep-2f, -0x1.0695a6p-3f,
+        0x1.5b2894p-3f, 0.0f, 0.0f },
+    { 0x1.d40038p-2f, 0x1.b5ed14p-2f, 0x1.a25b98p-1f, -0x1.65d4e4p-2f, -0x1.f77f54p-4f,
+        0x1.5a3744p-3f, 0.0f, 0.0f },
+    { 0x1.dbfff4p-2f, 0x1.bc70bp-2f, 0x1.9f8d1ep-1f, -0x1.68b7d6p-2f, -0x1.e1e59cp-4f,
+        0x1.590dd4p-3f, 0.0f, 0.0f },
+    { 0x1.e40012p-2f, 0x1.c2e956p-2f, 0x1.9cb8dcp-1f, -0x1.6b7a9p-2f, -0x1.cc5f2cp-4f,
+        0x1.57ad92p-3f, 0.0f, 0.0f },
+    { 0x1.ec0008p-2f, 0x1.c9568p-2f, 0x1.99df42p-1f, -0x1.6e1d06p-2f, -0x1.b6f0d8p-4f,
+        0x1.5617ep-3f, 0.0f, 0.0f },
+    { 0x1.f40004p-2f, 0x1.cfb83ep-2f, 0x1.970082p-1f, -0x1.709f6ap-2f, -0x1.a19d72p-4f,
+        0x1.544e26p-3f, 0.0f, 0.0f },
+    { 0x1.fbfffcp-2f, 0x1.d60e74p-2f, 0x1.941cdep-1f, -0x1.7301e8p-2f, -0x1.8c6848p-4f,
+        0x1.5251d4p-3f, 0.0f, 0.0f },
+    { 0x1.03fffp-1f, 0x1.df79f6p-2f, 0x1.8fbeccp-1f, -0x1.765a38p-2f, -0x1.6cd986p-4f,
+        0x1.4efa8cp-3f, 0.0f, 0.0f },
+    { 0x1.0c002ep-1f, 0x1.ebe0dp-2f, 0x1.89dcfcp-1f, -0x1.7a625cp-2f, -0x1.434886p-4f,
+        0x1.49e4bp-3f, 0.0f, 0.0f },
+    { 0x1.13ffe4p-1f, 0x1.f8178ep-2f, 0x1.83ec68p-1f, -0x1.7dee8ep-2f, -0x1.1a680cp-4f,
+        0x1.441fep-3f, 0.0f, 0.0f },
+    { 0x1.1c0006p-1f, 0x1.020f9ap-1f, 0x1.7dee46p-1f, -0x1.81016ap-2f, -0x1.e4909cp-5f,
+        0x1.3db89cp-3f, 0.0f, 0.0f },
+    { 0x1.24003ap-1f, 0x1.07fb6ap-1f, 0x1.77e4bap-1f, -0x1.839d24p-2f, -0x1.95fd42p-5f,
+        0x1.36bbc6p-3f, 0.0f, 0.0f },
+    { 0x1.2bfeep-1f, 0x1.0dcdep-1f, 0x1.71d2d8p-1f, -0x1.85c3f8p-2f, -0x1.494944p-5f,
+        0x1.2f369ap-3f, 0.0f, 0.0f },
+    { 0x1.33ffe8p-1f, 0x1.1389b4p-1f, 0x1.6bb76ep-1f, -0x1.8779bp-2f, -0x1.fcdf66p-6f,
+        0x1.273544p-3f, 0.0f, 0.0f },
+    { 0x1.3bfff6p-1f, 0x1.192c5cp-1f, 0x1.6596ccp-1f, -0x1.88c07cp-2f, -0x1.6b5b9cp-6f,
+        0x1.1ec544p-3f, 0.0f, 0.0f },
+    { 0x1.43fff8p-1f, 0x1.1eb67p-1f, 0x1.5f71eep-1f, -0x1.899bbcp-2f, -0x1.bc537p-7f,
+        0x1.15f322p-3f, 0.0f, 0.0f },
+    { 0x1.4bfff6p-1f, 0x1.2427e8p-1f, 0x1.594a78p-1f, -0x1.8a0ec4p-2f, -0x1.55dc42p-8f,
+        0x1.0ccb6p-3f, 0.0f, 0.0f },
+    { 0x1.540046p-1f, 0x1.2980f6p-1f, 0x1.5321c2p-1f, -0x1.8a1dp-2f, 0x1.74d0a4p-9f,
+        0x1.035a2p-3f, 0.0f, 0.0f },
+    { 0x1.5bfff8p-1f, 0x1.2ec0fap-1f, 0x1.4cfa1p-1f, -0x1.89cap-2f, 0x1.5bb194p-7f,
+        0x1.f35706p-4f, 0.0f, 0.0f },
+    { 0x1.640018p-1f, 0x1.33e8aap-1f, 0x1.46d412p-1f, -0x1.89195cp-2f, 0x1.283a04p-6f,
+        0x1.df959ap-4f, 0.0f, 0.0f },
+    { 0x1.6c0008p-1f, 0x1.38f7aap-1f, 0x1.40b1bp-1f, -0x1.880edp-2f, 0x1.9d9de8p-6f,
+        0x1.cb8678p-4f, 0.0f, 0.0f },
+    { 0x1.73ffc4p-1f, 0x1.3dee0ap-1f, 0x1.3a944ep-1f, -0x1.86ae28p-2f, 0x1.06f9e8p-5f,
+        0x1.b73ee8p-4f, 0.0f, 0.0f },
+    { 0x1.7c002ep-1f, 0x1.42cc6ap-1f, 0x1.347c92p-1f, -0x1.84fb02p-2f, 0x1.3c9e0ep-5f,
+        0x1.a2d2cp-4f, 0.0f, 0.0f },
+    { 0x1.83fffcp-1f, 0x1.47921cp-1f, 0x1.2e6cb4p-1f, -0x1.82f976p-2f, 0x1.6faf68p-5f,
+        0x1.8e55e8p-4f, 0.0f, 0.0f },
+    { 0x1.8bfffp-1f, 0x1.4c3fb6p-1f, 0x1.286558p-1f, -0x1.80ad32p-2f, 0x1.a0320ap-5f,
+        0x1.79da2ep-4f, 0.0f, 0.0f },
+    { 0x1.940004p-1f, 0x1.50d558p-1f, 0x1.2267a4p-1f, -0x1.7e1a0ap-2f, 0x1.ce26e8p-5f,
+        0x1.6570a4p-4f, 0.0f, 0.0f },
+    { 0x1.9bfdf8p-1f, 0x1.5551eap-1f, 0x1.1c7656p-1f, -0x1.7b44a6p-2f, 0x1.f98554p-5f,
+        0x1.512a64p-4f, 0.0f, 0.0f },
+    { 0x1.a3fffcp-1f, 0x1.59b90ap-1f, 0x1.168ddep-1f, -0x1.782e88p-2f, 0x1.113996p-4f,
+        0x1.3d132p-4f, 0.0f, 0.0f },
+    { 0x1.abffc6p-1f, 0x1.5e076cp-1f, 0x1.10b3dap-1f, -0x1.74ddccp-2f, 0x1.246b38p-4f,
+        0x1.293bbp-4f, 0.0f, 0.0f },
+    { 0x1.b4p-1f, 0x1.623ebcp-1f, 0x1.0ae738p-1f, -0x1.715524p-2f, 0x1.3662aep-4f, 0x1.15af4cp-4f,
+        0.0f, 0.0f },
+    { 0x1.bcp-1f, 0x1.665ed8p-1f, 0x1.05294cp-1f, -0x1.6d9882p-2f, 0x1.472382p-4f, 0x1.0279bap-4f,
+        0.0f, 0.0f },
+    { 0x1.c3ff5ep-1f, 0x1.6a67cap-1f, 0x1.fef64ep-2f, -0x1.69abbap-2f, 0x1.56b2cap-4f,
+        0x1.df4afep-5f, 0.0f, 0.0f },
+    { 0x1.cc0006p-1f, 0x1.6e5ac6p-1f, 0x1.f3b852p-2f, -0x1.65915ap-2f, 0x1.651a78p-4f,
+        0x1.ba75fp-5f, 0.0f, 0.0f },
+    { 0x1.d3ffeap-1f, 0x1.723708p-1f, 0x1.e89cep-2f, -0x1.614de4p-2f, 0x1.725da8p-4f,
+        0x1.9686a8p-5f, 0.0f, 0.0f },
+    { 0x1.dbffbp-1f, 0x1.75fd28p-1f, 0x1.dda45p-2f, -0x1.5ce45ep-2f, 0x1.7e84fcp-4f,
+        0x1.738af8p-5f, 0.0f, 0.0f },
+    { 0x1.e40016p-1f, 0x1.79adc4p-1f, 0x1.d2cebep-2f, -0x1.5857aap-2f, 0x1.89994ep-4f,
+        0x1.518ebcp-5f, 0.0f, 0.0f },
+    { 0x1.ec0006p-1f, 0x1.7d48a4p-1f, 0x1.c81eb4p-2f, -0x1.53ab8ep-2f, 0x1.93a13ep-4f,
+        0x1.309d88p-5f, 0.0f, 0.0f },
+    { 0x1.f3fff2p-1f, 0x1.80ce48p-1f, 0x1.bd9482p-2f, -0x1.4ee2e6p-2f, 0x1.9ca5ecp-4f,
+        0x1.10bfd2p-5f, 0.0f, 0.0f },
+    { 0x1.fbfffep-1f, 0x1.843f0cp-1f, 0x1.b330d4p-2f, -0x1.4a0098p-2f, 0x1.a4b036p-4f,
+        0x1.e3f966p-6f, 0.0f, 0.0f },
+    { 0x1.040016p+0f, 0x1.8941aap-1f, 0x1.a3e554p-2f, -0x1.42836p-2f, 0x1.aef4fcp-4f,
+        0x1.8bfa5p-6f, 0.0f, 0.0f },
+    { 0x1.0c001cp+0f, 0x1.8fa96p-1f, 0x1.900e96p-2f, -0x1.3847b6p-2f, 0x1.b99982p-4f,
+        0x1.1e9ddap-6f, 0.0f, 0.0f },
+    { 0x1.13fffep+0f, 0x1.95c2eap-1f, 0x1.7cddb4p-2f, -0x1.2dd65cp-2f, 0x1.c0f81p-4f,
+        0x1.750ab6p-7f, 0.0f, 0.0f },
+    { 0x1.1cp+0f, 0x1.9b9118p-1f, 0x1.6a54cap-2f, -0x1.2341bep-2f, 0x1.c55ae6p-4f, 0x1.7e899ap-8f,
+        0.0f, 0.0f },
+    { 0x1.24002p+0f, 0x1.a1168ap-1f, 0x1.58759p-2f, -0x1.189aeap-2f, 0x1.c70aeep-4f,
+        0x1.b907fp-11f, 0.0f, 0.0f },
+    { 0x1.2bfffp+0f, 0x1.a655ap-1f, 0x1.474198p-2f, -0x1.0df1cap-2f, 0x1.c64f66p-4f,
+        -0x1.da751ap-9f, 0.0f, 0.0f },
+    { 0x1.33fff4p+0f, 0x1.ab515cp-1f, 0x1.36b77ep-2f, -0x1.035366p-2f, 0x1.c36d02p-4f,
+        -0x1.eff79ap-8f, 0.0f, 0.0f },
+    { 0x1.3c001ap+0f, 0x1.b00c56p-1f, 0x1.26d65ep-2f, -0x1.f197f2p-3f, 0x1.bea548p-4f,
+        -0x1.695f2ap-7f, 0.0f, 0.0f },
+    { 0x1.440014p+0f, 0x1.b48902p-1f, 0x1.179d08p-2f, -0x1.dccd16p-3f, 0x1.b8368ap-4f,
+        -0x1.cbb1c4p-7f, 0.0f, 0.0f },
+    { 0x1.4c001ap+0f, 0x1.b8ca1ap-1f, 0x1.0908a8p-2f, -0x1.c8581ap-3f, 0x1.b05af4p-4f,
+        -0x1.0ff75ap-6f, 0.0f, 0.0f },
+    { 0x1.53fff4p+0f, 0x1.bcd21p-1f, 0x1.f62d58p-3f, -0x1.b4495ap-3f, 0x1.a74914p-4f,
+        -0x1.338c76p-6f, 0.0f, 0.0f },
+    { 0x1.5bffep+0f, 0x1.c0a386p-1f, 0x1.db8684p-3f, -0x1.a0ad94p-3f, 0x1.9d32e8p-4f,
+        -0x1.511bc4p-6f, 0.0f, 0.0f },
+    { 0x1.63ffdep+0f, 0x1.c440eep-1f, 0x1.c2154ep-3f, -0x1.8d8fe4p-3f, 0x1.924688p-4f,
+        -0x1.6927f2p-6f, 0.0f, 0.0f },
+    { 0x1.6bffb4p+0f, 0x1.c7ac92p-1f, 0x1.a9d23ap-3f, -0x1.7af9d8p-3f, 0x1.86ae6p-4f,
+        -0x1.7c311ap-6f, 0.0f, 0.0f },
+    { 0x1.740006p+0f, 0x1.cae908p-1f, 0x1.92b2b6p-3f, -0x1.68f126p-3f, 0x1.7a8f9ap-4f,
+        -0x1.8ab3bap-6f, 0.0f, 0.0f },
+    { 0x1.7cp+0f, 0x1.cdf83ap-1f, 0x1.7cb01cp-3f, -0x1.577d22p-3f, 0x1.6e0dccp-4f,
+        -0x1.952698p-6f, 0.0f, 0.0f },
+    { 0x1.84000ep+0f, 0x1.d0dc82p-1f, 0x1.67bfd6p-3f, -0x1.46a0cap-3f, 0x1.614708p-4f,
+        -0x1.9bfb02p-6f, 0.0f, 0.0f },
+    { 0x1.8bffa4p+0f, 0x1.d397ccp-1f, 0x1.53d9a8p-3f, -0x1.365fc8p-3f, 0x1.545772p-4f,
+        -0x1.9f9b72p-6f, 0.0f, 0.0f },
+    { 0x1.93fff2p+0f, 0x1.d62c86p-1f, 0x1.40f0f8p-3f, -0x1.26b91cp-3f, 0x1.47552ep-4f,
+        -0x1.a06b98p-6f, 0.0f, 0.0f },
+    { 0x1.9bfff4p+0f, 0x1.d89c4ep-1f, 0x1.2efe82p-3f, -0x1.17af2p-3f, 0x1.3a56ecp-4f,
+        -0x1.9ec7d2p-6f, 0.0f, 0.0f },
+    { 0x1.a4000ap+0f, 0x1.dae924p-1f, 0x1.1df7a4p-3f, -0x1.09407ap-3f, 0x1.2d6e54p-4f,
+        -0x1.9b0564p-6f, 0.0f, 0.0f },
+    { 0x1.abfff4p+0f, 0x1.dd14c4p-1f, 0x1.0dd338p-3f, -0x1.f6d872p-4f, 0x1.20ab8ap-4f,
+        -0x1.957278p-6f, 0.0f, 0.0f },
+    { 0x1.b40008p+0f, 0x1.df21p-1f, 0x1.fd0df6p-4f, -0x1.dc5f6p-4f, 0x1.141b64p-4f,
+        -0x1.8e5638p-6f, 0.0f, 0.0f },
+    { 0x1.bbfffap+0f, 0x1.e10f6cp-1f, 0x1.e0142ep-4f, -0x1.c3116ap-4f, 0x1.07c99ep-4f,
+        -0x1.85f13cp-6f, 0.0f, 0.0f },
+    { 0x1.c3ffcp+0f, 0x1.e2e19cp-1f, 0x1.c4a6a8p-4f, -0x1.aae858p-4f, 0x1.f77f3ep-5f,
+        -0x1.7c7db2p-6f, 0.0f, 0.0f },
+    { 0x1.cbfff2p+0f, 0x1.e49934p-1f, 0x1.aab15ep-4f, -0x1.93db5ap-4f, 0x1.e00848p-5f,
+        -0x1.722f9ap-6f, 0.0f, 0.0f },
+    { 0x1.d40026p+0f, 0x1.e6378cp-1f, 0x1.922432p-4f, -0x1.7de3fcp-4f, 0x1.c93bccp-5f,
+        -0x1.67359p-6f, 0.0f, 0.0f },
+    { 0x1.dc0008p+0f, 0x1.e7bdf4p-1f, 0x1.7aeef4p-4f, -0x1.68fadep-4f, 0x1.b3242p-5f,
+        -0x1.5bb8e8p-6f, 0.0f, 0.0f },
+    { 0x1.e3fff8p+0f, 0x1.e92dcep-1f, 0x1.64ffecp-4f, -0x1.55165cp-4f, 0x1.9dc732p-5f,
+        -0x1.4fdde8p-6f, 0.0f, 0.0f },
+    { 0x1.ebfff6p+0f, 0x1.ea8858p-1f, 0x1.50471ap-4f, -0x1.422d98p-4f, 0x1.8929e6p-5f,
+        -0x1.43c476p-6f, 0.0f, 0.0f },
+    { 0x1.f40002p+0f, 0x1.ebcecp-1f, 0x1.3cb512p-4f, -0x1.303788p-4f, 0x1.754f46p-5f,
+        -0x1.37885ep-6f, 0.0f, 0.0f },
+    { 0x1.fc0006p+0f, 0x1.ed0222p-1f, 0x1.2a3b24p-4f, -0x1.1f2b3p-4f, 0x1.6238ecp-5f,
+        -0x1.2b41b6p-6f, 0.0f, 0.0f },
+    { 0x1.040028p+1f, 0x1.eeade6p-1f, 0x1.107198p-4f, -0x1.073a22p-4f, 0x1.470da2p-5f,
+        -0x1.18f11cp-6f, 0.0f, 0.0f },
+    { 0x1.0c001ep+1f, 0x1.f0af1ep-1f, 0x1.e2c7ap-5f, -0x1.d45682p-5f, 0x1.25702ep-5f,
+        -0x1.010876p-6f, 0.0f, 0.0f },
+    { 0x1.13ffe6p+1f, 0x1.f275b2p-1f, 0x1.ab8f0ap-5f, -0x1.a0406ap-5f, 0x1.06c24ap-5f,
+        -0x1.d41ebep-7f, 0.0f, 0.0f },
+    { 0x1.1c000ep+1f, 0x1.f40844p-1f, 0x1.7a7db2p-5f, -0x1.71a4dcp-5f, 0x1.d5bf04p-6f,
+        -0x1.a89182p-7f, 0.0f, 0.0f },
+    { 0x1.24001cp+1f, 0x1.f56c8ep-1f, 0x1.4eef72p-5f, -0x1.48045p-5f, 0x1.a341p-6f,
+        -0x1.7fbca6p-7f, 0.0f, 0.0f },
+    { 0x1.2bfffap+1f, 0x1.f6a7c4p-1f, 0x1.284cecp-5f, -0x1.22e482p-5f, 0x1.75b0b2p-6f,
+        -0x1.59cb9ap-7f, 0.0f, 0.0f },
+    { 0x1.340018p+1f, 0x1.f7be9cp-1f, 0x1.060b48p-5f, -0x1.01d1a4p-5f, 0x1.4cae1ap-6f,
+        -0x1.36cbbcp-7f, 0.0f, 0.0f },
+    { 0x1.3c002cp+1f, 0x1.f8b52ep-1f, 0x1.cf61aap-6f, -0x1.c8c81ep-6f, 0x1.27dd02p-6f,
+        -0x1.16b576p-7f, 0.0f, 0.0f },
+    { 0x1.440002p+1f, 0x1.f98f24p-1f, 0x1.999f3ep-6f, -0x1.947816p-6f, 0x1.06e244p-6f,
+        -0x1.f2e358p-8f, 0.0f, 0.0f },
+    { 0x1.4c0008p+1f, 0x1.fa4fdp-1f, 0x1.6a064cp-6f, -0x1.6600a8p-6f, 0x1.d2c79cp-7f,
+        -0x1.bdbcd2p-8f, 0.0f, 0.0f },
+    { 0x1.54001cp+1f, 0x1.fafa16p-1f, 0x1.3fe6ccp-6f, -0x1.3cc35ap-6f, 0x1.9e1d4cp-7f,
+        -0x1.8da71p-8f, 0.0f, 0.0f },
+    { 0x1.5bffe6p+1f, 0x1.fb9084p-1f, 0x1.1aa438p-6f, -0x1.183164p-6f, 0x1.6f2af6p-7f,
+        -0x1.624a74p-8f, 0.0f, 0.0f },
+    { 0x1.64000cp+1f, 0x1.fc157p-1f, 0x1.f35d38p-7f, -0x1.ef8b68p-7f, 0x1.455b6ep-7f,
+        -0x1.3b4b24p-8f, 0.0f, 0.0f },
+    { 0x1.6c000cp+1f, 0x1.fc8ad8p-1f, 0x1.b9156ap-7f, -0x1.b61adep-7f, 0x1.202b9p-7f,
+        -0x1.184e7cp-8f, 0.0f, 0.0f },
+    { 0x1.73fffap+1f, 0x1.fcf28ap-1f, 0x1.8590d2p-7f, -0x1.833e3ap-7f, 0x1.fe402cp-8f,
+        -0x1.f1f6c2p-9f, 0.0f, 0.0f },
+    { 0x1.7c001p+1f, 0x1.fd4e2p-1f, 0x1.58079ap-7f, -0x1.56380ep-7f, 0x1.c390a2p-8f,
+        -0x1.b9f8cp-9f, 0.0f, 0.0f },
+    { 0x1.840016p+1f, 0x1.fd9fp-1f, 0x1.2fcae6p-7f, -0x1.2e618cp-7f, 0x1.8f7f5cp-8f,
+        -0x1.880214p-9f, 0.0f, 0.0f },
+    { 0x1.8bffe4p+1f, 0x1.fde668p-1f, 0x1.0c3eep-7f, -0x1.0b2538p-7f, 0x1.6155a8p-8f,
+        -0x1.5b7c36p-9f, 0.0f, 0.0f },
+    { 0x1.93ffe4p+1f, 0x1.fe2576p-1f, 0x1.d9ae1ap-8f, -0x1.d7f716p-8f, 0x1.386be4p-8f,
+        -0x1.33db1cp-9f, 0.0f, 0.0f },
+    { 0x1.9bfffp+1f, 0x1.fe5d22p-1f, 0x1.a232aap-8f, -0x1.a0dc8ap-8f, 0x1.142e9p-8f,
+        -0x1.109e94p-9f, 0.0f, 0.0f },
+    { 0x1.a3ffecp+1f, 0x1.fe8e48p-1f, 0x1.713284p-8f, -0x1.7027ecp-8f, 0x1.e8320cp-9f,
+        -0x1.e2a2a4p-10f, 0.0f, 0.0f },
+    { 0x1.acp+1f, 0x1.feb9acp-1f, 0x1.45ec06p-8f, -0x1.451c4cp-8f, 0x1.af6712p-9f,
+        -0x1.ab10cep-10f, 0.0f, 0.0f },
+    { 0x1.b40022p+1f, 0x1.fedffap-1f, 0x1.1fb4fcp-8f, -0x1.1f1322p-8f, 0x1.7d27dap-9f,
+        -0x1.79c634p-10f, 0.0f, 0.0f },
+    { 0x1.bc003cp+1f, 0x1.ff01cap-1f, 0x1.fbedd4p-9f, -0x1.faf1a4p-9f, 0x1.50b71ap-9f,
+        -0x1.4e142ep-10f, 0.0f, 0.0f },
+    { 0x1.c40024p+1f, 0x1.ff1fa2p-1f, 0x1.c059bap-9f, -0x1.bf9542p-9f, 0x1.296c7p-9f,
+        -0x1.275d92p-10f, 0.0f, 0.0f },
+    { 0x1.cc002p+1f, 0x1.ff39fap-1f, 0x1.8bbf76p-9f, -0x1.8b2668p-9f, 0x1.06affcp-9f,
+        -0x1.0514dep-10f, 0.0f, 0.0f },
+    { 0x1.d3ffep+1f, 0x1.ff513ap-1f, 0x1.5d504ap-9f, -0x1.5cd90ep-9f, 0x1.cffa92p-10f,
+        -0x1.cd7792p-11f, 0.0f, 0.0f },
+    { 0x1.dbffc8p+1f, 0x1.ff65cp-1f, 0x1.34517ap-9f, -0x1.33f498p-9f, 0x1.99b82cp-10f,
+        -0x1.97c1c6p-11f, 0.0f, 0.0f },
+    { 0x1.e3fffep+1f, 0x1.ff77dep-1f, 0x1.101fc2p-9f, -0x1.0fd768p-9f, 0x1.69c59cp-10f,
+        -0x1.683e48p-11f, 0.0f, 0.0f },
+    { 0x1.ec0072p+1f, 0x1.ff87dcp-1f, 0x1.e057b4p-10f, -0x1.dfe6fep-10f, 0x1.3f68f2p-10f,
+        -0x1.3e393cp-11f, 0.0f, 0.0f },
+    { 0x1.f4002ap+1f, 0x1.ff95f8p-1f, 0x1.a7f42cp-10f, -0x1.a79c6p-10f, 0x1.1a0138p-10f,
+        -0x1.19133ep-11f, 0.0f, 0.0f },
+    { 0x1.fbfff2p+1f, 0x1.ffa26cp-1f, 0x1.762dbp-10f, -0x1.75e94cp-10f, 0x1.f1eedp-11f,
+        -0x1.f079cep-12f, 0.0f, 0.0f },
+    { 0x1.03ffbep+2f, 0x1.ffb26ap-1f, 0x1.36405ap-10f, -0x1.36115ap-10f, 0x1.9d412ep-11f,
+        -0x1.9c2836p-12f, 0.0f, 0.0f },
+    { 0x1.0bff82p+2f, 0x1.ffc392p-1f, 0x1.e3533ap-11f, -0x1.e31a34p-11f, 0x1.420576p-11f,
+        -0x1.4153ep-12f, 0.0f, 0.0f },
+    { 0x1.13fff6p+2f, 0x1.ffd0fp-1f, 0x1.786e7ap-11f, -0x1.784be4p-11f, 0x1.f5c22ap-12f,
+        -0x1.f4e794p-13f, 0.0f, 0.0f },
+    { 0x1.1bff6ap+2f, 0x1.ffdb58p-1f, 0x1.253542p-11f, -0x1.252048p-11f, 0x1.86eba2p-12f,
+        -0x1.865bd4p-13f, 0.0f, 0.0f },
+    { 0x1.23fffap+2f, 0x1.ffe374p-1f, 0x1.c8b2bep-12f, -0x1.c8994cp-12f, 0x1.3080f8p-12f,
+        -0x1.30288ap-13f, 0.0f, 0.0f },
+    { 0x1.2bff6ep+2f, 0x1.ffe9c4p-1f, 0x1.63b7c2p-12f, -0x1.63a854p-12f, 0x1.da6b3cp-13f,
+        -0x1.d9f266p-14f, 0.0f, 0.0f },
+    { 0x1.340136p+2f, 0x1.ffeebp-1f, 0x1.14fbc4p-12f, -0x1.14f268p-12f, 0x1.7173fep-13f,
+        -0x1.713488p-14f, 0.0f, 0.0f },
+    { 0x1.3c0078p+2f, 0x1.fff284p-1f, 0x1.af7b48p-13f, -0x1.af6feep-13f, 0x1.1fca46p-13f,
+        -0x1.1f9c2p-14f, 0.0f, 0.0f },
+    { 0x1.4401d4p+2f, 0x1.fff58p-1f, 0x1.4ffd76p-13f, -0x1.4ff692p-13f, 0x1.c03a9ap-14f,
+        -0x1.c00c66p-15f, 0.0f, 0.0f },
+    { 0x1.4bffd4p+2f, 0x1.fff7d2p-1f, 0x1.05bce4p-13f, -0x1.05b8bap-13f, 0x1.5d30e8p-14f,
+        -0x1.5d01dp-15f, 0.0f, 0.0f },
+    { 0x1.5403d4p+2f, 0x1.fff9a2p-1f, 0x1.977d6cp-14f, -0x1.977858p-14f, 0x1.0fd524p-14f,
+        -0x1.0fcf7ep-15f, 0.0f, 0.0f },
+    { 0x1.5c0018p+2f, 0x1.fffb0ap-1f, 0x1.3d8068p-14f, -0x1.3d7d58p-14f, 0x1.a79e3ep-15f,
+        -0x1.a77292p-16f, 0.0f, 0.0f },
+    { 0x1.63f8bp+2f, 0x1.fffc22p-1f, 0x1.eefe0ep-15f, -0x1.eefa64p-15f, 0x1.4a3932p-15f,
+        -0x1.49dcfp-16f, 0.0f, 0.0f },
+    { 0x1.6c037ap+2f, 0x1.fffcfep-1f, 0x1.80feep-15f, -0x1.80fc9cp-15f, 0x1.00d8bep-15f,
+        -0x1.00d7e6p-16f, 0.0f, 0.0f },
+    { 0x1.73ff82p+2f, 0x1.fffda8p-1f, 0x1.2bfb5p-15f, -0x1.2bf9f4p-15f, 0x1.904448p-16f,
+        -0x1.901d5ap-17f, 0.0f, 0.0f },
+    { 0x1.7bf27ep+2f, 0x1.fffe2cp-1f, 0x1.d3ff2cp-16f, -0x1.d3fdap-16f, 0x1.383a7p-16f,
+        -0x1.37b7fp-17f, 0.0f, 0.0f },
+    { 0x1.83fd46p+2f, 0x1.fffe94p-1f, 0x1.6bff7ep-16f, -0x1.6bfe84p-16f, 0x1.e5b1b6p-17f,
+        -0x1.e56adep-18f, 0.0f, 0.0f },
+    { 0x1.8bee6p+2f, 0x1.fffee4p-1f, 0x1.1bffa8p-16f, -0x1.1bff22p-16f, 0x1.7af354p-17f,
+        -0x1.7a3034p-18f, 0.0f, 0.0f },
+    { 0x1.941a2ep+2f, 0x1.ffff24p-1f, 0x1.b7ff9ep-17f, -0x1.b7feb6p-17f, 0x1.258e22p-17f,
+        -0x1.263916p-18f, 0.0f, 0.0f },
+    { 0x1.9bfa82p+2f, 0x1.ffff54p-1f, 0x1.57ffc2p-17f, -0x1.57ff5ap-17f, 0x1.cb044ap-18f,
+        -0x1.caa456p-19f, 0.0f, 0.0f },
+    { 0x1.a3f7bp+2f, 0x1.ffff7ap-1f, 0x1.0bffd2p-17f, -0x1.0bff98p-17f, 0x1.659b74p-18f,
+        -0x1.6537f2p-19f, 0.0f, 0.0f },
+    { 0x1.ac13fp+2f, 0x1.ffff98p-1f, 0x1.9fffdcp-18f, -0x1.9fff6ap-18f, 0x1.158cp-18f,
+        -0x1.160324p-19f, 0.0f, 0.0f },
+    { 0x1.b3aef4p+2f, 0x1.ffffaep-1f, 0x1.47ffd8p-18f, -0x1.480014p-18f, 0x1.b5a844p-19f,
+        -0x1.b21aa2p-20f, 0.0f, 0.0f },
+    { 0x1.bb9d3ap+2f, 0x1.ffffcp-1f, 0x1.ffffd6p-19f, -0x1.000034p-18f, 0x1.5594fap-19f,
+        -0x1.523a82p-20f, 0.0f, 0.0f },
+    { 0x1.c38382p+2f, 0x1.ffffcep-1f, 0x1.8fffep-19f, -0x1.900084p-19f, 0x1.0adaaep-19f,
+        -0x1.07944ap-20f, 0.0f, 0.0f },
+    { 0x1.cc4bb2p+2f, 0x1.ffffdap-1f, 0x1.2fffecp-19f, -0x1.2fff7ap-19f, 0x1.95a392p-20f,
+        -0x1.988ceap-21f, 0.0f, 0.0f },
+    { 0x1.d3dc32p+2f, 0x1.ffffe2p-1f, 0x1.dfffdcp-20f, -0x1.e0000cp-20f, 0x1.403f2ap-20f,
+        -0x1.3f0c04p-21f, 0.0f, 0.0f },
+    { 0x1.db003p+2f, 0x1.ffffe8p-1f, 0x1.7fffeap-20f, -0x1.80013ap-20f, 0x1.001fa6p-20f,
+        -0x1.f3a196p-22f, 0.0f, 0.0f },
+    { 0x1.e434ep+2f, 0x1.ffffeep-1f, 0x1.1ffffap-20f, -0x1.1fffb4p-20f, 0x1.804b98p-21f,
+        -0x1.823016p-22f, 0.0f, 0.0f },
+    { 0x1.ec3fa6p+2f, 0x1.fffff2p-1f, 0x1.bfffe6p-21f, -0x1.bfff68p-21f, 0x1.2ae50ap-21f,
+        -0x1.2caf46p-22f, 0.0f, 0.0f },
+    { 0x1.f70406p+2f, 0x1.fffff6p-1f, 0x1.400008p-21f, -0x1.400094p-21f, 0x1.a9cfd6p-22f,
+        -0x1.cc5f48p-23f, 0.0f, 0.0f },
+    { 0x1.fe2804p+2f, 0x1.fffff8p-1f, 0x1.000006p-21f, -0x1.fffdfcp-22f, 0x1.551f8p-22f,
+        -0x1.6872ccp-23f, 0.0f, 0.0f },
+    { 0x1.03ae5ap+3f, 0x1.fffffap-1f, 0x1.7fffb2p-22f, -0x1.8003eap-22f, 0x1.00c3fcp-22f,
+        -0x1.f8f3b4p-24f, 0.0f, 0.0f },
+    { 0x1.0a2b24p+3f, 0x1.fffffcp-1f, 0x1.000012p-22f, -0x1.00086ep-22f, 0x1.5519ap-23f,
+        -0x1.382a12p-24f, 0.0f, 0.0f }
   };
-  float scaled = ac * 0x1.0p+3f;
-  /* truncated through a 32-bit signed conversion (scaled is positive, below 2^31): with the
-   * multiply by a power of two that is one fixed-point vcvt on a Cortex-M4F (the unsigned one three
-   * instructions), and no 64-bit helper call in double */
-  int32_t k = (int32_t)scaled;
-  const float *row = table[(uint32_t)k - 4u];
+  const float *row = table[row_index];
   float d = ac - row[0];
-  return row[1] + (row[2] + (d * (row[3] + (d * (row[4] + (d * (row[5] + (d * (row[6] + (d *
-      (row[7])))))))))));
+  return row[1] + (d * (row[2] + (d * (row[3] + (d * (row[4] + (d * (row[5]))))))));
 }
 
-/* tanh x: tanh_large of |x| in the table's range [0.5625, 9.25) (one unsigned compare
- * of the bits), else x + x^3 T(x^2) below 0.5625, else tanh_large(9.25) = 1 up to Inf, else NaN;
- * the sign restored by a negation (r >= +0 or a NaN of x's payload: -r sets just the sign bit).
- *   The table's
- * lookup keeps a loop of these scalar, so it branches everywhere: the common case first, no clamp
- * (issue 26: the same bits as clamping |x| first, 4 fewer M4 instructions per call). */
+/* tanh x: tanh_large of |x| in the table's range [0.0625, 8.5) (one unsigned compare
+ * of the row index), else x + x^3 T(x^2) below 0.0625, else the float below 1 up to
+ *   9.010913848876953 (where
+ * tanh rounds to it) and 1 from there up to Inf (the correctly rounded values), else NaN; the sign
+ * restored by a negation (r >= +0 or a NaN of x's payload: -r sets just the sign bit). The table's
+ * lookup keeps a loop of these scalar, so it branches everywhere: the common case first. */
 static IWP_INLINE float iwp_nnc_f32_tanh(float x)
 {
   uint32_t bx = iwp_nnc_f32_bits(x);
   uint32_t ba = bx & 0x7fffffffu;
+  /* the table's row of |x| when it lies in the table's range (both ends on row edges) */
+  uint32_t row = (ba >> 18u) - 3936u;
   float r;
-  if ((ba - 0x3f100000u) < (0x41140000u - 0x3f100000u)) {
-    r = iwp_nnc_f32_tanh_large(iwp_nnc_f32_from_bits(ba));
-  } else if (ba < 0x3f100000u) {
+  if (row < 226u) {
+    r = iwp_nnc_f32_tanh_large(iwp_nnc_f32_from_bits(ba), row);
+  } else if (ba < 0x3d800000u) {
     float ac = iwp_nnc_f32_from_bits(ba);
     float z = ac * ac;
-    r = ac + ((ac * z) * (-0x1.555556p-2f + (z * (0x1.111102p-3f + (z * (-0x1.ba12d8p-5f + (z *
-        (0x1.655dcp-6f + (z * (-0x1.1680dcp-7f + (z * (0x1.460e8p-9f))))))))))));
+    r = ac + ((ac * z) * (-0x1.55554ep-2f + (z * (0x1.10a2b2p-3f))));
+  } else if (ba < 0x41102cb4u) {
+    r = 0x1.fffffep-1f;
   } else if (ba <= 0x7f800000u) {
-    r = iwp_nnc_f32_tanh_large(iwp_nnc_f32_from_bits(0x41140000u));
+    r = 0x1.0p+0f;
   } else {
     r = iwp_nnc_f32_from_bits(ba); /* NaN: x itself once the sign is restored */
   }
@@ -727,197 +1037,174 @@ static IWP_INLINE void iwp_nnc_f32_activation_eq40(const float x[IWP_NNC_F32_NUM
  *   tau = -delta*sgn(alpha*(-q1 + qd) - dq1 + dqd) - kd*(-dq1 + dqd) - kp*(-q1 + qd) -
  *     sigma1*w_hat1 - sigma10*w_hat10 - sigma2*w_hat2 - sigma3*w_hat3 - sigma4*w_hat4 -
  *     sigma5*w_hat5 - sigma6*w_hat6 - sigma7*w_hat7 - sigma8*w_hat8 - sigma9*w_hat9
- *   increment[0] = period*(-kappa*n_gain[0]*w_hat1*fabsf(alpha*(q1 - qd) + dq1 - dqd) +
- *     n_gain[0]*sigma1*(alpha*(-q1 + qd) - dq1 + dqd))
- *   increment[1] = period*(-kappa*n_gain[1]*w_hat2*fabsf(alpha*(q1 - qd) + dq1 - dqd) +
- *     n_gain[1]*sigma2*(alpha*(-q1 + qd) - dq1 + dqd))
- *   increment[2] = period*(-kappa*n_gain[2]*w_hat3*fabsf(alpha*(q1 - qd) + dq1 - dqd) +
- *     n_gain[2]*sigma3*(alpha*(-q1 + qd) - dq1 + dqd))
- *   increment[3] = period*(-kappa*n_gain[3]*w_hat4*fabsf(alpha*(q1 - qd) + dq1 - dqd) +
- *     n_gain[3]*sigma4*(alpha*(-q1 + qd) - dq1 + dqd))
- *   increment[4] = period*(-kappa*n_gain[4]*w_hat5*fabsf(alpha*(q1 - qd) + dq1 - dqd) +
- *     n_gain[4]*sigma5*(alpha*(-q1 + qd) - dq1 + dqd))
- *   increment[5] = period*(-kappa*n_gain[5]*w_hat6*fabsf(alpha*(q1 - qd) + dq1 - dqd) +
- *     n_gain[5]*sigma6*(alpha*(-q1 + qd) - dq1 + dqd))
- *   increment[6] = period*(-kappa*n_gain[6]*w_hat7*fabsf(alpha*(q1 - qd) + dq1 - dqd) +
- *     n_gain[6]*sigma7*(alpha*(-q1 + qd) - dq1 + dqd))
- *   increment[7] = period*(-kappa*n_gain[7]*w_hat8*fabsf(alpha*(q1 - qd) + dq1 - dqd) +
- *     n_gain[7]*sigma8*(alpha*(-q1 + qd) - dq1 + dqd))
- *   increment[8] = period*(-kappa*n_gain[8]*w_hat9*fabsf(alpha*(q1 - qd) + dq1 - dqd) +
- *     n_gain[8]*sigma9*(alpha*(-q1 + qd) - dq1 + dqd))
- *   increment[9] = period*(-kappa*n_gain[9]*w_hat10*fabsf(alpha*(q1 - qd) + dq1 - dqd) +
- *     n_gain[9]*sigma10*(alpha*(-q1 + qd) - dq1 + dqd))
+ *   increment[0] = n_gain[0]*period*(-kappa*w_hat1*fabsf(alpha*(q1 - qd) + dq1 - dqd) +
+ *     sigma1*(alpha*(-q1 + qd) - dq1 + dqd))
+ *   increment[1] = n_gain[1]*period*(-kappa*w_hat2*fabsf(alpha*(q1 - qd) + dq1 - dqd) +
+ *     sigma2*(alpha*(-q1 + qd) - dq1 + dqd))
+ *   increment[2] = n_gain[2]*period*(-kappa*w_hat3*fabsf(alpha*(q1 - qd) + dq1 - dqd) +
+ *     sigma3*(alpha*(-q1 + qd) - dq1 + dqd))
+ *   increment[3] = n_gain[3]*period*(-kappa*w_hat4*fabsf(alpha*(q1 - qd) + dq1 - dqd) +
+ *     sigma4*(alpha*(-q1 + qd) - dq1 + dqd))
+ *   increment[4] = n_gain[4]*period*(-kappa*w_hat5*fabsf(alpha*(q1 - qd) + dq1 - dqd) +
+ *     sigma5*(alpha*(-q1 + qd) - dq1 + dqd))
+ *   increment[5] = n_gain[5]*period*(-kappa*w_hat6*fabsf(alpha*(q1 - qd) + dq1 - dqd) +
+ *     sigma6*(alpha*(-q1 + qd) - dq1 + dqd))
+ *   increment[6] = n_gain[6]*period*(-kappa*w_hat7*fabsf(alpha*(q1 - qd) + dq1 - dqd) +
+ *     sigma7*(alpha*(-q1 + qd) - dq1 + dqd))
+ *   increment[7] = n_gain[7]*period*(-kappa*w_hat8*fabsf(alpha*(q1 - qd) + dq1 - dqd) +
+ *     sigma8*(alpha*(-q1 + qd) - dq1 + dqd))
+ *   increment[8] = n_gain[8]*period*(-kappa*w_hat9*fabsf(alpha*(q1 - qd) + dq1 - dqd) +
+ *     sigma9*(alpha*(-q1 + qd) - dq1 + dqd))
+ *   increment[9] = n_gain[9]*period*(-kappa*w_hat10*fabsf(alpha*(q1 - qd) + dq1 - dqd) +
+ *     sigma10*(alpha*(-q1 + qd) - dq1 + dqd))
  *   where x = [q1, dq1, dq2, qd, dqd, ddqd]
  *   where sigma = [sigma1, sigma2, sigma3, sigma4, sigma5, sigma6, sigma7, sigma8, sigma9, sigma10]
  *   where a = [w_hat1, w_hat2, w_hat3, w_hat4, w_hat5, w_hat6, w_hat7, w_hat8, w_hat9, w_hat10]
- * 160 CasADi instructions after common-subexpression elimination.
+ * 137 CasADi instructions after common-subexpression elimination.
  */
 static IWP_INLINE void iwp_nnc_f32_control_eq39(const float x[IWP_NNC_F32_NUM_STATE],
     const iwp_nnc_f32_params *p, const float sigma[IWP_NNC_F32_NUM_NEURONS],
     const float a[IWP_NNC_F32_NUM_ADAPTIVE], float *y, float *dy, float *s, float *tau,
     float increment[IWP_NNC_F32_NUM_ADAPTIVE])
 {
-  float w[31];
+  float w[26];
   w[0] = x[3];
   w[1] = x[0];
-  w[2] = w[0] - w[1];
-  *y = w[2];
-  w[3] = x[4];
-  w[4] = x[1];
-  w[5] = w[3] - w[4];
-  *dy = w[5];
-  w[6] = p->alpha;
-  w[7] = w[6] * w[2];
-  w[7] = w[5] + w[7];
-  *s = w[7];
-  w[8] = sigma[0];
-  w[9] = a[0];
+  w[0] = w[0] - w[1];
+  *y = w[0];
+  w[1] = x[4];
+  w[2] = x[1];
+  w[1] = w[1] - w[2];
+  *dy = w[1];
+  w[2] = p->alpha;
+  w[2] = w[2] * w[0];
+  w[2] = w[1] + w[2];
+  *s = w[2];
+  w[3] = sigma[0];
+  w[4] = a[0];
+  w[5] = w[3] * w[4];
+  w[6] = sigma[9];
+  w[7] = a[9];
+  w[8] = w[6] * w[7];
+  w[5] = w[5] + w[8];
+  w[8] = sigma[1];
+  w[9] = a[1];
   w[10] = w[8] * w[9];
-  w[11] = sigma[9];
-  w[12] = a[9];
-  w[13] = w[11] * w[12];
-  w[10] = w[10] + w[13];
-  w[13] = sigma[1];
-  w[14] = a[1];
-  w[15] = w[13] * w[14];
-  w[10] = w[10] + w[15];
-  w[15] = sigma[2];
-  w[16] = a[2];
-  w[17] = w[15] * w[16];
-  w[10] = w[10] + w[17];
-  w[17] = sigma[3];
-  w[18] = a[3];
-  w[19] = w[17] * w[18];
-  w[10] = w[10] + w[19];
-  w[19] = sigma[4];
-  w[20] = a[4];
-  w[21] = w[19] * w[20];
-  w[10] = w[10] + w[21];
-  w[21] = sigma[5];
-  w[22] = a[5];
-  w[23] = w[21] * w[22];
-  w[10] = w[10] + w[23];
-  w[23] = sigma[6];
-  w[24] = a[6];
-  w[25] = w[23] * w[24];
-  w[10] = w[10] + w[25];
-  w[25] = sigma[7];
-  w[26] = a[7];
-  w[27] = w[25] * w[26];
-  w[10] = w[10] + w[27];
-  w[27] = sigma[8];
-  w[28] = a[8];
-  w[29] = w[27] * w[28];
-  w[10] = w[10] + w[29];
-  w[29] = p->delta;
-  w[30] = (w[7] > 0.0f) ? 1.0f : ((w[7] < 0.0f) ? -1.0f : 0.0f);
-  w[29] = w[29] * w[30];
-  w[10] = w[10] + w[29];
-  w[29] = p->kd;
-  w[29] = w[29] * w[5];
-  w[10] = w[10] + w[29];
-  w[29] = p->kp;
-  w[29] = w[29] * w[2];
-  w[10] = w[10] + w[29];
-  w[10] = -w[10];
-  *tau = w[10];
-  w[10] = p->period;
-  w[29] = p->n_gain[0];
-  w[8] = w[8] * w[29];
-  w[8] = w[8] * w[7];
-  w[2] = p->kappa;
-  w[9] = w[9] * w[2];
-  w[9] = w[9] * w[29];
-  w[4] = w[4] - w[3];
-  w[1] = w[1] - w[0];
-  w[6] = w[6] * w[1];
-  w[4] = w[4] + w[6];
-  w[4] = iwp_nnc_f32_fabs(w[4]);
-  w[9] = w[9] * w[4];
+  w[5] = w[5] + w[10];
+  w[10] = sigma[2];
+  w[11] = a[2];
+  w[12] = w[10] * w[11];
+  w[5] = w[5] + w[12];
+  w[12] = sigma[3];
+  w[13] = a[3];
+  w[14] = w[12] * w[13];
+  w[5] = w[5] + w[14];
+  w[14] = sigma[4];
+  w[15] = a[4];
+  w[16] = w[14] * w[15];
+  w[5] = w[5] + w[16];
+  w[16] = sigma[5];
+  w[17] = a[5];
+  w[18] = w[16] * w[17];
+  w[5] = w[5] + w[18];
+  w[18] = sigma[6];
+  w[19] = a[6];
+  w[20] = w[18] * w[19];
+  w[5] = w[5] + w[20];
+  w[20] = sigma[7];
+  w[21] = a[7];
+  w[22] = w[20] * w[21];
+  w[5] = w[5] + w[22];
+  w[22] = sigma[8];
+  w[23] = a[8];
+  w[24] = w[22] * w[23];
+  w[5] = w[5] + w[24];
+  w[24] = p->delta;
+  w[25] = (w[2] > 0.0f) ? 1.0f : ((w[2] < 0.0f) ? -1.0f : 0.0f);
+  w[24] = w[24] * w[25];
+  w[5] = w[5] + w[24];
+  w[24] = p->kd;
+  w[24] = w[24] * w[1];
+  w[5] = w[5] + w[24];
+  w[24] = p->kp;
+  w[24] = w[24] * w[0];
+  w[5] = w[5] + w[24];
+  w[5] = -w[5];
+  *tau = w[5];
+  w[5] = p->period;
+  w[24] = p->n_gain[0];
+  w[24] = w[5] * w[24];
+  w[3] = w[3] * w[2];
+  w[0] = p->kappa;
+  w[1] = iwp_nnc_f32_fabs(w[2]);
+  w[0] = w[0] * w[1];
+  w[4] = w[4] * w[0];
+  w[3] = w[3] - w[4];
+  w[24] = w[24] * w[3];
+  increment[0] = w[24];
+  w[24] = p->n_gain[1];
+  w[24] = w[5] * w[24];
+  w[8] = w[8] * w[2];
+  w[9] = w[9] * w[0];
   w[8] = w[8] - w[9];
-  w[8] = w[10] * w[8];
-  increment[0] = w[8];
-  w[8] = p->n_gain[1];
-  w[13] = w[13] * w[8];
-  w[13] = w[13] * w[7];
-  w[14] = w[14] * w[2];
-  w[14] = w[14] * w[8];
-  w[14] = w[14] * w[4];
-  w[13] = w[13] - w[14];
-  w[13] = w[10] * w[13];
-  increment[1] = w[13];
-  w[13] = p->n_gain[2];
-  w[15] = w[15] * w[13];
-  w[15] = w[15] * w[7];
-  w[16] = w[16] * w[2];
-  w[16] = w[16] * w[13];
-  w[16] = w[16] * w[4];
-  w[15] = w[15] - w[16];
-  w[15] = w[10] * w[15];
-  increment[2] = w[15];
-  w[15] = p->n_gain[3];
-  w[17] = w[17] * w[15];
-  w[17] = w[17] * w[7];
-  w[18] = w[18] * w[2];
-  w[18] = w[18] * w[15];
-  w[18] = w[18] * w[4];
-  w[17] = w[17] - w[18];
-  w[17] = w[10] * w[17];
-  increment[3] = w[17];
-  w[17] = p->n_gain[4];
-  w[19] = w[19] * w[17];
-  w[19] = w[19] * w[7];
-  w[20] = w[20] * w[2];
-  w[20] = w[20] * w[17];
-  w[20] = w[20] * w[4];
-  w[19] = w[19] - w[20];
-  w[19] = w[10] * w[19];
-  increment[4] = w[19];
-  w[19] = p->n_gain[5];
-  w[21] = w[21] * w[19];
-  w[21] = w[21] * w[7];
-  w[22] = w[22] * w[2];
-  w[22] = w[22] * w[19];
-  w[22] = w[22] * w[4];
-  w[21] = w[21] - w[22];
-  w[21] = w[10] * w[21];
-  increment[5] = w[21];
-  w[21] = p->n_gain[6];
-  w[23] = w[23] * w[21];
-  w[23] = w[23] * w[7];
-  w[24] = w[24] * w[2];
-  w[24] = w[24] * w[21];
-  w[24] = w[24] * w[4];
-  w[23] = w[23] - w[24];
-  w[23] = w[10] * w[23];
-  increment[6] = w[23];
-  w[23] = p->n_gain[7];
-  w[25] = w[25] * w[23];
-  w[25] = w[25] * w[7];
-  w[26] = w[26] * w[2];
-  w[26] = w[26] * w[23];
-  w[26] = w[26] * w[4];
-  w[25] = w[25] - w[26];
-  w[25] = w[10] * w[25];
-  increment[7] = w[25];
-  w[25] = p->n_gain[8];
-  w[27] = w[27] * w[25];
-  w[27] = w[27] * w[7];
-  w[28] = w[28] * w[2];
-  w[28] = w[28] * w[25];
-  w[28] = w[28] * w[4];
-  w[27] = w[27] - w[28];
-  w[27] = w[10] * w[27];
-  increment[8] = w[27];
-  w[27] = p->n_gain[9];
-  w[11] = w[11] * w[27];
-  w[11] = w[11] * w[7];
+  w[24] = w[24] * w[8];
+  increment[1] = w[24];
+  w[24] = p->n_gain[2];
+  w[24] = w[5] * w[24];
+  w[10] = w[10] * w[2];
+  w[11] = w[11] * w[0];
+  w[10] = w[10] - w[11];
+  w[24] = w[24] * w[10];
+  increment[2] = w[24];
+  w[24] = p->n_gain[3];
+  w[24] = w[5] * w[24];
   w[12] = w[12] * w[2];
-  w[12] = w[12] * w[27];
-  w[12] = w[12] * w[4];
-  w[11] = w[11] - w[12];
-  w[10] = w[10] * w[11];
-  increment[9] = w[10];
+  w[13] = w[13] * w[0];
+  w[12] = w[12] - w[13];
+  w[24] = w[24] * w[12];
+  increment[3] = w[24];
+  w[24] = p->n_gain[4];
+  w[24] = w[5] * w[24];
+  w[14] = w[14] * w[2];
+  w[15] = w[15] * w[0];
+  w[14] = w[14] - w[15];
+  w[24] = w[24] * w[14];
+  increment[4] = w[24];
+  w[24] = p->n_gain[5];
+  w[24] = w[5] * w[24];
+  w[16] = w[16] * w[2];
+  w[17] = w[17] * w[0];
+  w[16] = w[16] - w[17];
+  w[24] = w[24] * w[16];
+  increment[5] = w[24];
+  w[24] = p->n_gain[6];
+  w[24] = w[5] * w[24];
+  w[18] = w[18] * w[2];
+  w[19] = w[19] * w[0];
+  w[18] = w[18] - w[19];
+  w[24] = w[24] * w[18];
+  increment[6] = w[24];
+  w[24] = p->n_gain[7];
+  w[24] = w[5] * w[24];
+  w[20] = w[20] * w[2];
+  w[21] = w[21] * w[0];
+  w[20] = w[20] - w[21];
+  w[24] = w[24] * w[20];
+  increment[7] = w[24];
+  w[24] = p->n_gain[8];
+  w[24] = w[5] * w[24];
+  w[22] = w[22] * w[2];
+  w[23] = w[23] * w[0];
+  w[22] = w[22] - w[23];
+  w[24] = w[24] * w[22];
+  increment[8] = w[24];
+  w[24] = p->n_gain[9];
+  w[5] = w[5] * w[24];
+  w[6] = w[6] * w[2];
+  w[7] = w[7] * w[0];
+  w[6] = w[6] - w[7];
+  w[5] = w[5] * w[6];
+  increment[9] = w[5];
 }
 
 /* The adaptive sums run over IWP_NNC_F32_NUM_ADAPTIVE_WHOLE entries in whole 4-lane
@@ -939,6 +1226,22 @@ static IWP_INLINE uint32_t iwp_nnc_f32_add(const iwp_nnc_f32_state *s, uint32_t 
   next_comp[i] = (total - sum) - y;
   next[i] = total;
   return (iwp_nnc_f32_finite(next_comp[i]) ? 0u : 1u);
+}
+
+/* The same sum, returning the correction: the firmware step adds up the corrections and tests
+ * that total once. Any Inf or NaN correction makes it Inf or NaN, and finite ones cannot overflow
+ * it: each is at most about an ulp of a finite sum, so the IWP_NNC_F32_NUM_ADAPTIVE of them stay below
+ * IWP_NNC_F32_NUM_ADAPTIVE x 2^-22 of the largest finite float. */
+static IWP_INLINE float iwp_nnc_f32_add_lost(const iwp_nnc_f32_state *s, uint32_t i,
+    float increment,
+    float next[IWP_NNC_F32_NUM_ADAPTIVE], float next_comp[IWP_NNC_F32_NUM_ADAPTIVE])
+{
+  const float sum = s->adaptive[i];
+  const float y = increment - s->adaptive_comp[i];
+  const float total = sum + y;
+  next_comp[i] = (total - sum) - y;
+  next[i] = total;
+  return next_comp[i];
 }
 
 void iwp_nnc_f32_adaptive(const iwp_nnc_f32_state *s, float estimate[IWP_NNC_F32_NUM_ADAPTIVE])
@@ -1693,7 +1996,8 @@ uint32_t iwp_nnc_f32_step_counts(iwp_nnc_f32_state *s, int32_t pendulum_count,
   int32_t centred;
   float sin_phase;
   float cos_phase;
-  uint32_t bad;
+  /* the sum of the Kahan corrections: one finiteness test for all estimates */
+  float lost;
   /* the new estimates (the law reads the committed ones in place, s->adaptive) */
   float next[IWP_NNC_F32_NUM_ADAPTIVE];
   float z[IWP_NNC_F32_NUM_NEURONS];
@@ -1829,6 +2133,22 @@ uint32_t iwp_nnc_f32_step_counts(iwp_nnc_f32_state *s, int32_t pendulum_count,
   sigma[9] = iwp_nnc_f32_tanh(z[9]);
   iwp_nnc_f32_control_eq39(x, p, sigma, s->adaptive, &out->y, &out->dy, &out->s, &tau, increment);
   out->tau_unsaturated = tau;
+  /* written out in the firmware step: with constant indices the new estimates and compensations
+   * stay in registers until the commit (no stack copy) */
+  lost = iwp_nnc_f32_add_lost(s, 0u, increment[0], next, next_comp);
+  lost = lost + iwp_nnc_f32_add_lost(s, 1u, increment[1], next, next_comp);
+  lost = lost + iwp_nnc_f32_add_lost(s, 2u, increment[2], next, next_comp);
+  lost = lost + iwp_nnc_f32_add_lost(s, 3u, increment[3], next, next_comp);
+  lost = lost + iwp_nnc_f32_add_lost(s, 4u, increment[4], next, next_comp);
+  lost = lost + iwp_nnc_f32_add_lost(s, 5u, increment[5], next, next_comp);
+  lost = lost + iwp_nnc_f32_add_lost(s, 6u, increment[6], next, next_comp);
+  lost = lost + iwp_nnc_f32_add_lost(s, 7u, increment[7], next, next_comp);
+  lost = lost + iwp_nnc_f32_add_lost(s, 8u, increment[8], next, next_comp);
+  lost = lost + iwp_nnc_f32_add_lost(s, 9u, increment[9], next, next_comp);
+  if (!iwp_nnc_f32_finite(lost)) {
+    out->tau = 0.0f;
+    return (IWP_NNC_F32_FAULT_NONFINITE_OUTPUT);
+  }
   /* tau != tau repeats the bit test's NaN case for IEEE-754: a value analysis (make prove) learns
    * nothing from the bits, and the clamp below keeps an infinity within +-saturation */
   if (!iwp_nnc_f32_finite(tau) || (tau != tau)) {
@@ -1843,23 +2163,6 @@ uint32_t iwp_nnc_f32_step_counts(iwp_nnc_f32_state *s, int32_t pendulum_count,
     status |= IWP_NNC_F32_STATUS_SATURATED;
   } else {
     /* within the limits: out->tau = tau */
-  }
-  /* written out in the firmware step: with constant indices the new estimates and compensations
-   * stay in registers until the commit (no stack copy) */
-  bad = 0u;
-  bad |= iwp_nnc_f32_add(s, 0u, increment[0], next, next_comp);
-  bad |= iwp_nnc_f32_add(s, 1u, increment[1], next, next_comp);
-  bad |= iwp_nnc_f32_add(s, 2u, increment[2], next, next_comp);
-  bad |= iwp_nnc_f32_add(s, 3u, increment[3], next, next_comp);
-  bad |= iwp_nnc_f32_add(s, 4u, increment[4], next, next_comp);
-  bad |= iwp_nnc_f32_add(s, 5u, increment[5], next, next_comp);
-  bad |= iwp_nnc_f32_add(s, 6u, increment[6], next, next_comp);
-  bad |= iwp_nnc_f32_add(s, 7u, increment[7], next, next_comp);
-  bad |= iwp_nnc_f32_add(s, 8u, increment[8], next, next_comp);
-  bad |= iwp_nnc_f32_add(s, 9u, increment[9], next, next_comp);
-  if (bad != 0u) {
-    out->tau = 0.0f;
-    return (IWP_NNC_F32_FAULT_NONFINITE_OUTPUT);
   }
   s->count_prev[0] = (uint32_t)pendulum_count;
   s->count_prev[1] = (uint32_t)wheel_count;

@@ -9,7 +9,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   f349175c45ba93e4a19282dba133230ffc2fcacf15354b9819a2f9997a23f99d
+ *   761331a6540ab63edd2d78752f61ea79dedaa69b069d00dfc323056feb98ceda
  */
 #include "iwp_nnc_f64.h"
 
@@ -601,197 +601,174 @@ static IWP_INLINE void iwp_nnc_f64_activation_eq40(const double x[IWP_NNC_F64_NU
  *   tau = -delta*sgn(alpha*(-q1 + qd) - dq1 + dqd) - kd*(-dq1 + dqd) - kp*(-q1 + qd) -
  *     sigma1*w_hat1 - sigma10*w_hat10 - sigma2*w_hat2 - sigma3*w_hat3 - sigma4*w_hat4 -
  *     sigma5*w_hat5 - sigma6*w_hat6 - sigma7*w_hat7 - sigma8*w_hat8 - sigma9*w_hat9
- *   increment[0] = period*(-kappa*n_gain[0]*w_hat1*fabs(alpha*(q1 - qd) + dq1 - dqd) +
- *     n_gain[0]*sigma1*(alpha*(-q1 + qd) - dq1 + dqd))
- *   increment[1] = period*(-kappa*n_gain[1]*w_hat2*fabs(alpha*(q1 - qd) + dq1 - dqd) +
- *     n_gain[1]*sigma2*(alpha*(-q1 + qd) - dq1 + dqd))
- *   increment[2] = period*(-kappa*n_gain[2]*w_hat3*fabs(alpha*(q1 - qd) + dq1 - dqd) +
- *     n_gain[2]*sigma3*(alpha*(-q1 + qd) - dq1 + dqd))
- *   increment[3] = period*(-kappa*n_gain[3]*w_hat4*fabs(alpha*(q1 - qd) + dq1 - dqd) +
- *     n_gain[3]*sigma4*(alpha*(-q1 + qd) - dq1 + dqd))
- *   increment[4] = period*(-kappa*n_gain[4]*w_hat5*fabs(alpha*(q1 - qd) + dq1 - dqd) +
- *     n_gain[4]*sigma5*(alpha*(-q1 + qd) - dq1 + dqd))
- *   increment[5] = period*(-kappa*n_gain[5]*w_hat6*fabs(alpha*(q1 - qd) + dq1 - dqd) +
- *     n_gain[5]*sigma6*(alpha*(-q1 + qd) - dq1 + dqd))
- *   increment[6] = period*(-kappa*n_gain[6]*w_hat7*fabs(alpha*(q1 - qd) + dq1 - dqd) +
- *     n_gain[6]*sigma7*(alpha*(-q1 + qd) - dq1 + dqd))
- *   increment[7] = period*(-kappa*n_gain[7]*w_hat8*fabs(alpha*(q1 - qd) + dq1 - dqd) +
- *     n_gain[7]*sigma8*(alpha*(-q1 + qd) - dq1 + dqd))
- *   increment[8] = period*(-kappa*n_gain[8]*w_hat9*fabs(alpha*(q1 - qd) + dq1 - dqd) +
- *     n_gain[8]*sigma9*(alpha*(-q1 + qd) - dq1 + dqd))
- *   increment[9] = period*(-kappa*n_gain[9]*w_hat10*fabs(alpha*(q1 - qd) + dq1 - dqd) +
- *     n_gain[9]*sigma10*(alpha*(-q1 + qd) - dq1 + dqd))
+ *   increment[0] = n_gain[0]*period*(-kappa*w_hat1*fabs(alpha*(q1 - qd) + dq1 - dqd) +
+ *     sigma1*(alpha*(-q1 + qd) - dq1 + dqd))
+ *   increment[1] = n_gain[1]*period*(-kappa*w_hat2*fabs(alpha*(q1 - qd) + dq1 - dqd) +
+ *     sigma2*(alpha*(-q1 + qd) - dq1 + dqd))
+ *   increment[2] = n_gain[2]*period*(-kappa*w_hat3*fabs(alpha*(q1 - qd) + dq1 - dqd) +
+ *     sigma3*(alpha*(-q1 + qd) - dq1 + dqd))
+ *   increment[3] = n_gain[3]*period*(-kappa*w_hat4*fabs(alpha*(q1 - qd) + dq1 - dqd) +
+ *     sigma4*(alpha*(-q1 + qd) - dq1 + dqd))
+ *   increment[4] = n_gain[4]*period*(-kappa*w_hat5*fabs(alpha*(q1 - qd) + dq1 - dqd) +
+ *     sigma5*(alpha*(-q1 + qd) - dq1 + dqd))
+ *   increment[5] = n_gain[5]*period*(-kappa*w_hat6*fabs(alpha*(q1 - qd) + dq1 - dqd) +
+ *     sigma6*(alpha*(-q1 + qd) - dq1 + dqd))
+ *   increment[6] = n_gain[6]*period*(-kappa*w_hat7*fabs(alpha*(q1 - qd) + dq1 - dqd) +
+ *     sigma7*(alpha*(-q1 + qd) - dq1 + dqd))
+ *   increment[7] = n_gain[7]*period*(-kappa*w_hat8*fabs(alpha*(q1 - qd) + dq1 - dqd) +
+ *     sigma8*(alpha*(-q1 + qd) - dq1 + dqd))
+ *   increment[8] = n_gain[8]*period*(-kappa*w_hat9*fabs(alpha*(q1 - qd) + dq1 - dqd) +
+ *     sigma9*(alpha*(-q1 + qd) - dq1 + dqd))
+ *   increment[9] = n_gain[9]*period*(-kappa*w_hat10*fabs(alpha*(q1 - qd) + dq1 - dqd) +
+ *     sigma10*(alpha*(-q1 + qd) - dq1 + dqd))
  *   where x = [q1, dq1, dq2, qd, dqd, ddqd]
  *   where sigma = [sigma1, sigma2, sigma3, sigma4, sigma5, sigma6, sigma7, sigma8, sigma9, sigma10]
  *   where a = [w_hat1, w_hat2, w_hat3, w_hat4, w_hat5, w_hat6, w_hat7, w_hat8, w_hat9, w_hat10]
- * 160 CasADi instructions after common-subexpression elimination.
+ * 137 CasADi instructions after common-subexpression elimination.
  */
 static IWP_INLINE void iwp_nnc_f64_control_eq39(const double x[IWP_NNC_F64_NUM_STATE],
     const iwp_nnc_f64_params *p, const double sigma[IWP_NNC_F64_NUM_NEURONS],
     const double a[IWP_NNC_F64_NUM_ADAPTIVE], double *y, double *dy, double *s, double *tau,
     double increment[IWP_NNC_F64_NUM_ADAPTIVE])
 {
-  double w[31];
+  double w[26];
   w[0] = x[3];
   w[1] = x[0];
-  w[2] = w[0] - w[1];
-  *y = w[2];
-  w[3] = x[4];
-  w[4] = x[1];
-  w[5] = w[3] - w[4];
-  *dy = w[5];
-  w[6] = p->alpha;
-  w[7] = w[6] * w[2];
-  w[7] = w[5] + w[7];
-  *s = w[7];
-  w[8] = sigma[0];
-  w[9] = a[0];
+  w[0] = w[0] - w[1];
+  *y = w[0];
+  w[1] = x[4];
+  w[2] = x[1];
+  w[1] = w[1] - w[2];
+  *dy = w[1];
+  w[2] = p->alpha;
+  w[2] = w[2] * w[0];
+  w[2] = w[1] + w[2];
+  *s = w[2];
+  w[3] = sigma[0];
+  w[4] = a[0];
+  w[5] = w[3] * w[4];
+  w[6] = sigma[9];
+  w[7] = a[9];
+  w[8] = w[6] * w[7];
+  w[5] = w[5] + w[8];
+  w[8] = sigma[1];
+  w[9] = a[1];
   w[10] = w[8] * w[9];
-  w[11] = sigma[9];
-  w[12] = a[9];
-  w[13] = w[11] * w[12];
-  w[10] = w[10] + w[13];
-  w[13] = sigma[1];
-  w[14] = a[1];
-  w[15] = w[13] * w[14];
-  w[10] = w[10] + w[15];
-  w[15] = sigma[2];
-  w[16] = a[2];
-  w[17] = w[15] * w[16];
-  w[10] = w[10] + w[17];
-  w[17] = sigma[3];
-  w[18] = a[3];
-  w[19] = w[17] * w[18];
-  w[10] = w[10] + w[19];
-  w[19] = sigma[4];
-  w[20] = a[4];
-  w[21] = w[19] * w[20];
-  w[10] = w[10] + w[21];
-  w[21] = sigma[5];
-  w[22] = a[5];
-  w[23] = w[21] * w[22];
-  w[10] = w[10] + w[23];
-  w[23] = sigma[6];
-  w[24] = a[6];
-  w[25] = w[23] * w[24];
-  w[10] = w[10] + w[25];
-  w[25] = sigma[7];
-  w[26] = a[7];
-  w[27] = w[25] * w[26];
-  w[10] = w[10] + w[27];
-  w[27] = sigma[8];
-  w[28] = a[8];
-  w[29] = w[27] * w[28];
-  w[10] = w[10] + w[29];
-  w[29] = p->delta;
-  w[30] = (w[7] > 0.0) ? 1.0 : ((w[7] < 0.0) ? -1.0 : 0.0);
-  w[29] = w[29] * w[30];
-  w[10] = w[10] + w[29];
-  w[29] = p->kd;
-  w[29] = w[29] * w[5];
-  w[10] = w[10] + w[29];
-  w[29] = p->kp;
-  w[29] = w[29] * w[2];
-  w[10] = w[10] + w[29];
-  w[10] = -w[10];
-  *tau = w[10];
-  w[10] = p->period;
-  w[29] = p->n_gain[0];
-  w[8] = w[8] * w[29];
-  w[8] = w[8] * w[7];
-  w[2] = p->kappa;
-  w[9] = w[9] * w[2];
-  w[9] = w[9] * w[29];
-  w[4] = w[4] - w[3];
-  w[1] = w[1] - w[0];
-  w[6] = w[6] * w[1];
-  w[4] = w[4] + w[6];
-  w[4] = iwp_nnc_f64_fabs(w[4]);
-  w[9] = w[9] * w[4];
+  w[5] = w[5] + w[10];
+  w[10] = sigma[2];
+  w[11] = a[2];
+  w[12] = w[10] * w[11];
+  w[5] = w[5] + w[12];
+  w[12] = sigma[3];
+  w[13] = a[3];
+  w[14] = w[12] * w[13];
+  w[5] = w[5] + w[14];
+  w[14] = sigma[4];
+  w[15] = a[4];
+  w[16] = w[14] * w[15];
+  w[5] = w[5] + w[16];
+  w[16] = sigma[5];
+  w[17] = a[5];
+  w[18] = w[16] * w[17];
+  w[5] = w[5] + w[18];
+  w[18] = sigma[6];
+  w[19] = a[6];
+  w[20] = w[18] * w[19];
+  w[5] = w[5] + w[20];
+  w[20] = sigma[7];
+  w[21] = a[7];
+  w[22] = w[20] * w[21];
+  w[5] = w[5] + w[22];
+  w[22] = sigma[8];
+  w[23] = a[8];
+  w[24] = w[22] * w[23];
+  w[5] = w[5] + w[24];
+  w[24] = p->delta;
+  w[25] = (w[2] > 0.0) ? 1.0 : ((w[2] < 0.0) ? -1.0 : 0.0);
+  w[24] = w[24] * w[25];
+  w[5] = w[5] + w[24];
+  w[24] = p->kd;
+  w[24] = w[24] * w[1];
+  w[5] = w[5] + w[24];
+  w[24] = p->kp;
+  w[24] = w[24] * w[0];
+  w[5] = w[5] + w[24];
+  w[5] = -w[5];
+  *tau = w[5];
+  w[5] = p->period;
+  w[24] = p->n_gain[0];
+  w[24] = w[5] * w[24];
+  w[3] = w[3] * w[2];
+  w[0] = p->kappa;
+  w[1] = iwp_nnc_f64_fabs(w[2]);
+  w[0] = w[0] * w[1];
+  w[4] = w[4] * w[0];
+  w[3] = w[3] - w[4];
+  w[24] = w[24] * w[3];
+  increment[0] = w[24];
+  w[24] = p->n_gain[1];
+  w[24] = w[5] * w[24];
+  w[8] = w[8] * w[2];
+  w[9] = w[9] * w[0];
   w[8] = w[8] - w[9];
-  w[8] = w[10] * w[8];
-  increment[0] = w[8];
-  w[8] = p->n_gain[1];
-  w[13] = w[13] * w[8];
-  w[13] = w[13] * w[7];
-  w[14] = w[14] * w[2];
-  w[14] = w[14] * w[8];
-  w[14] = w[14] * w[4];
-  w[13] = w[13] - w[14];
-  w[13] = w[10] * w[13];
-  increment[1] = w[13];
-  w[13] = p->n_gain[2];
-  w[15] = w[15] * w[13];
-  w[15] = w[15] * w[7];
-  w[16] = w[16] * w[2];
-  w[16] = w[16] * w[13];
-  w[16] = w[16] * w[4];
-  w[15] = w[15] - w[16];
-  w[15] = w[10] * w[15];
-  increment[2] = w[15];
-  w[15] = p->n_gain[3];
-  w[17] = w[17] * w[15];
-  w[17] = w[17] * w[7];
-  w[18] = w[18] * w[2];
-  w[18] = w[18] * w[15];
-  w[18] = w[18] * w[4];
-  w[17] = w[17] - w[18];
-  w[17] = w[10] * w[17];
-  increment[3] = w[17];
-  w[17] = p->n_gain[4];
-  w[19] = w[19] * w[17];
-  w[19] = w[19] * w[7];
-  w[20] = w[20] * w[2];
-  w[20] = w[20] * w[17];
-  w[20] = w[20] * w[4];
-  w[19] = w[19] - w[20];
-  w[19] = w[10] * w[19];
-  increment[4] = w[19];
-  w[19] = p->n_gain[5];
-  w[21] = w[21] * w[19];
-  w[21] = w[21] * w[7];
-  w[22] = w[22] * w[2];
-  w[22] = w[22] * w[19];
-  w[22] = w[22] * w[4];
-  w[21] = w[21] - w[22];
-  w[21] = w[10] * w[21];
-  increment[5] = w[21];
-  w[21] = p->n_gain[6];
-  w[23] = w[23] * w[21];
-  w[23] = w[23] * w[7];
-  w[24] = w[24] * w[2];
-  w[24] = w[24] * w[21];
-  w[24] = w[24] * w[4];
-  w[23] = w[23] - w[24];
-  w[23] = w[10] * w[23];
-  increment[6] = w[23];
-  w[23] = p->n_gain[7];
-  w[25] = w[25] * w[23];
-  w[25] = w[25] * w[7];
-  w[26] = w[26] * w[2];
-  w[26] = w[26] * w[23];
-  w[26] = w[26] * w[4];
-  w[25] = w[25] - w[26];
-  w[25] = w[10] * w[25];
-  increment[7] = w[25];
-  w[25] = p->n_gain[8];
-  w[27] = w[27] * w[25];
-  w[27] = w[27] * w[7];
-  w[28] = w[28] * w[2];
-  w[28] = w[28] * w[25];
-  w[28] = w[28] * w[4];
-  w[27] = w[27] - w[28];
-  w[27] = w[10] * w[27];
-  increment[8] = w[27];
-  w[27] = p->n_gain[9];
-  w[11] = w[11] * w[27];
-  w[11] = w[11] * w[7];
+  w[24] = w[24] * w[8];
+  increment[1] = w[24];
+  w[24] = p->n_gain[2];
+  w[24] = w[5] * w[24];
+  w[10] = w[10] * w[2];
+  w[11] = w[11] * w[0];
+  w[10] = w[10] - w[11];
+  w[24] = w[24] * w[10];
+  increment[2] = w[24];
+  w[24] = p->n_gain[3];
+  w[24] = w[5] * w[24];
   w[12] = w[12] * w[2];
-  w[12] = w[12] * w[27];
-  w[12] = w[12] * w[4];
-  w[11] = w[11] - w[12];
-  w[10] = w[10] * w[11];
-  increment[9] = w[10];
+  w[13] = w[13] * w[0];
+  w[12] = w[12] - w[13];
+  w[24] = w[24] * w[12];
+  increment[3] = w[24];
+  w[24] = p->n_gain[4];
+  w[24] = w[5] * w[24];
+  w[14] = w[14] * w[2];
+  w[15] = w[15] * w[0];
+  w[14] = w[14] - w[15];
+  w[24] = w[24] * w[14];
+  increment[4] = w[24];
+  w[24] = p->n_gain[5];
+  w[24] = w[5] * w[24];
+  w[16] = w[16] * w[2];
+  w[17] = w[17] * w[0];
+  w[16] = w[16] - w[17];
+  w[24] = w[24] * w[16];
+  increment[5] = w[24];
+  w[24] = p->n_gain[6];
+  w[24] = w[5] * w[24];
+  w[18] = w[18] * w[2];
+  w[19] = w[19] * w[0];
+  w[18] = w[18] - w[19];
+  w[24] = w[24] * w[18];
+  increment[6] = w[24];
+  w[24] = p->n_gain[7];
+  w[24] = w[5] * w[24];
+  w[20] = w[20] * w[2];
+  w[21] = w[21] * w[0];
+  w[20] = w[20] - w[21];
+  w[24] = w[24] * w[20];
+  increment[7] = w[24];
+  w[24] = p->n_gain[8];
+  w[24] = w[5] * w[24];
+  w[22] = w[22] * w[2];
+  w[23] = w[23] * w[0];
+  w[22] = w[22] - w[23];
+  w[24] = w[24] * w[22];
+  increment[8] = w[24];
+  w[24] = p->n_gain[9];
+  w[5] = w[5] * w[24];
+  w[6] = w[6] * w[2];
+  w[7] = w[7] * w[0];
+  w[6] = w[6] - w[7];
+  w[5] = w[5] * w[6];
+  increment[9] = w[5];
 }
 
 void iwp_nnc_f64_adaptive(const iwp_nnc_f64_state *s, double estimate[IWP_NNC_F64_NUM_ADAPTIVE])

@@ -9,7 +9,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   25de1e6c2abf9106fef72da4ef6b7672a26dca542a3175da141e572b6a645310
+ *   d35d6b8510773b1ff0646b8e37570ca815bc384c98b375d3d8c5e846dc4cc6a7
  */
 #include "iwp_pid_f32.h"
 
@@ -425,6 +425,22 @@ static IWP_INLINE uint32_t iwp_pid_f32_add(const iwp_pid_f32_state *s, uint32_t 
   next_comp[i] = (total - sum) - y;
   next[i] = total;
   return (iwp_pid_f32_finite(next_comp[i]) ? 0u : 1u);
+}
+
+/* The same sum, returning the correction: the firmware step adds up the corrections and tests
+ * that total once. Any Inf or NaN correction makes it Inf or NaN, and finite ones cannot overflow
+ * it: each is at most about an ulp of a finite sum, so the IWP_PID_F32_NUM_ADAPTIVE of them stay below
+ * IWP_PID_F32_NUM_ADAPTIVE x 2^-22 of the largest finite float. */
+static IWP_INLINE float iwp_pid_f32_add_lost(const iwp_pid_f32_state *s, uint32_t i,
+    float increment,
+    float next[IWP_PID_F32_NUM_ADAPTIVE], float next_comp[IWP_PID_F32_NUM_ADAPTIVE])
+{
+  const float sum = s->adaptive[i];
+  const float y = increment - s->adaptive_comp[i];
+  const float total = sum + y;
+  next_comp[i] = (total - sum) - y;
+  next[i] = total;
+  return next_comp[i];
 }
 
 void iwp_pid_f32_adaptive(const iwp_pid_f32_state *s, float estimate[IWP_PID_F32_NUM_ADAPTIVE])
@@ -1126,7 +1142,8 @@ uint32_t iwp_pid_f32_step_counts(iwp_pid_f32_state *s, int32_t pendulum_count,
   int32_t centred;
   float sin_phase;
   float cos_phase;
-  uint32_t bad;
+  /* the sum of the Kahan corrections: one finiteness test for all estimates */
+  float lost;
   /* the new estimates (the law reads the committed ones in place, s->adaptive) */
   float next[IWP_PID_F32_NUM_ADAPTIVE];
   float increment[IWP_PID_F32_NUM_ADAPTIVE];
@@ -1271,9 +1288,8 @@ uint32_t iwp_pid_f32_step_counts(iwp_pid_f32_state *s, int32_t pendulum_count,
   }
   /* written out in the firmware step: with constant indices the new estimates and compensations
    * stay in registers until the commit (no stack copy) */
-  bad = 0u;
-  bad |= iwp_pid_f32_add(s, 0u, increment[0], next, next_comp);
-  if (bad != 0u) {
+  lost = iwp_pid_f32_add_lost(s, 0u, increment[0], next, next_comp);
+  if (!iwp_pid_f32_finite(lost)) {
     out->tau = 0.0f;
     return (IWP_PID_F32_FAULT_NONFINITE_OUTPUT);
   }

@@ -9,7 +9,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   5d4bac6cbc6652d1206e13fd5617b770db44be0f0058889952c80e40ff56c83a
+ *   6b31dfc6421d726324b380e4ff490f0b76933516a0e12d417534d15429404676
  */
 #include "iwp_rac_f32.h"
 
@@ -469,6 +469,22 @@ static IWP_INLINE uint32_t iwp_rac_f32_add(const iwp_rac_f32_state *s, uint32_t 
   next_comp[i] = (total - sum) - y;
   next[i] = total;
   return (iwp_rac_f32_finite(next_comp[i]) ? 0u : 1u);
+}
+
+/* The same sum, returning the correction: the firmware step adds up the corrections and tests
+ * that total once. Any Inf or NaN correction makes it Inf or NaN, and finite ones cannot overflow
+ * it: each is at most about an ulp of a finite sum, so the IWP_RAC_F32_NUM_ADAPTIVE of them stay below
+ * IWP_RAC_F32_NUM_ADAPTIVE x 2^-22 of the largest finite float. */
+static IWP_INLINE float iwp_rac_f32_add_lost(const iwp_rac_f32_state *s, uint32_t i,
+    float increment,
+    float next[IWP_RAC_F32_NUM_ADAPTIVE], float next_comp[IWP_RAC_F32_NUM_ADAPTIVE])
+{
+  const float sum = s->adaptive[i];
+  const float y = increment - s->adaptive_comp[i];
+  const float total = sum + y;
+  next_comp[i] = (total - sum) - y;
+  next[i] = total;
+  return next_comp[i];
 }
 
 void iwp_rac_f32_adaptive(const iwp_rac_f32_state *s, float estimate[IWP_RAC_F32_NUM_ADAPTIVE])
@@ -1171,7 +1187,8 @@ uint32_t iwp_rac_f32_step_counts(iwp_rac_f32_state *s, int32_t pendulum_count,
   int32_t centred;
   float sin_phase;
   float cos_phase;
-  uint32_t bad;
+  /* the sum of the Kahan corrections: one finiteness test for all estimates */
+  float lost;
   /* the new estimates (the law reads the committed ones in place, s->adaptive) */
   float next[IWP_RAC_F32_NUM_ADAPTIVE];
   float increment[IWP_RAC_F32_NUM_ADAPTIVE];
@@ -1289,6 +1306,16 @@ uint32_t iwp_rac_f32_step_counts(iwp_rac_f32_state *s, int32_t pendulum_count,
    * parameters */
   iwp_rac_f32_control_eq51(x, p, s->adaptive, &out->y, &out->dy, &out->s, &tau, increment);
   out->tau_unsaturated = tau;
+  /* written out in the firmware step: with constant indices the new estimates and compensations
+   * stay in registers until the commit (no stack copy) */
+  lost = iwp_rac_f32_add_lost(s, 0u, increment[0], next, next_comp);
+  lost = lost + iwp_rac_f32_add_lost(s, 1u, increment[1], next, next_comp);
+  lost = lost + iwp_rac_f32_add_lost(s, 2u, increment[2], next, next_comp);
+  lost = lost + iwp_rac_f32_add_lost(s, 3u, increment[3], next, next_comp);
+  if (!iwp_rac_f32_finite(lost)) {
+    out->tau = 0.0f;
+    return (IWP_RAC_F32_FAULT_NONFINITE_OUTPUT);
+  }
   /* tau != tau repeats the bit test's NaN case for IEEE-754: a value analysis (make prove) learns
    * nothing from the bits, and the clamp below keeps an infinity within +-saturation */
   if (!iwp_rac_f32_finite(tau) || (tau != tau)) {
@@ -1303,17 +1330,6 @@ uint32_t iwp_rac_f32_step_counts(iwp_rac_f32_state *s, int32_t pendulum_count,
     status |= IWP_RAC_F32_STATUS_SATURATED;
   } else {
     /* within the limits: out->tau = tau */
-  }
-  /* written out in the firmware step: with constant indices the new estimates and compensations
-   * stay in registers until the commit (no stack copy) */
-  bad = 0u;
-  bad |= iwp_rac_f32_add(s, 0u, increment[0], next, next_comp);
-  bad |= iwp_rac_f32_add(s, 1u, increment[1], next, next_comp);
-  bad |= iwp_rac_f32_add(s, 2u, increment[2], next, next_comp);
-  bad |= iwp_rac_f32_add(s, 3u, increment[3], next, next_comp);
-  if (bad != 0u) {
-    out->tau = 0.0f;
-    return (IWP_RAC_F32_FAULT_NONFINITE_OUTPUT);
   }
   s->count_prev[0] = (uint32_t)pendulum_count;
   s->count_prev[1] = (uint32_t)wheel_count;

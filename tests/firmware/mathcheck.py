@@ -107,7 +107,7 @@ def f32_parts():
     table = c["tanh_table"]
     if not table:
         return {}
-    return {"tanh": (c["tanh_split"], table["lo"] + len(table["rows"]) * portable_math.F32.tanh_step)}
+    return {"tanh": (table["lo"], table["hi"])}
 
 
 def run(exe, precision, function, mode, n, seed=1, interval=None):
