@@ -41,6 +41,7 @@ is hard-coded except the error bounds, which `make mathcheck` re-measures and as
   header guard (fp_guard.h.j2) refuses __FAST_MATH__ and __FINITE_MATH_ONLY__ outright.
 """
 import hashlib
+import math
 import os
 import pickle
 import struct
@@ -154,6 +155,21 @@ def _tanh_table(fmt, split, eps):
     d = |x| - x0 is exact (one binade). Each row padded with zeros to a power-of-two length (an
     index shift). From end, tanh rounds to the float below 1 up to `one`, the first float whose
     tanh rounds to 1."""
+    if fmt.ubits != 32:
+        raise ValueError("the tanh table is fitted for float: it judges errors in double")
+    with mp.workprec(4 * fmt.mant):  # the Chebyshev fits; the errors in double (2^-53 << ulp/64)
+        return _tanh_table_fit(fmt, split, float(eps))
+
+
+def _poly(coeffs, x):
+    """coeffs[0] + x (coeffs[1] + x (...)) in double."""
+    total = 0.0
+    for c in reversed(coeffs):
+        total = total * x + c
+    return total
+
+
+def _tanh_table_fit(fmt, split, eps):
     shift = fmt.mant - 1 - fmt.tanh_bits
     ubits = fmt.ubits
 
@@ -163,8 +179,11 @@ def _tanh_table(fmt, split, eps):
     def value(b):
         return struct.unpack("<f" if ubits == 32 else "<d", b.to_bytes(ubits // 8, "little"))[0]
 
-    def ulp(c):
-        return mp.mpf(2) ** (mp.floor(mp.log(c, 2)) + 1) * eps if c < 1 else eps
+    def ulp(c):  # of the floats below c (c > 0)
+        return math.ldexp(eps, math.frexp(c)[1]) if c < 1 else eps
+
+    def to_float(v):  # a double rounded to the nearest float
+        return struct.unpack("<f", struct.pack("<f", v))[0]
 
     def accurate_point(i):
         """The float x0 of row i nearest its midpoint (first among the floats beside it, then the
@@ -174,8 +193,8 @@ def _tanh_table(fmt, split, eps):
         mid = first + (1 << (shift - 1))
 
         def accurate(b):
-            t = mp.tanh(value(b))
-            c0 = _round(t, fmt.mant)
+            t = math.tanh(value(b))
+            c0 = to_float(t)
             return (value(b), c0) if first <= b < stop and abs(t - c0) < ulp(c0) / 64 else None
 
         for step in range(256):
@@ -183,12 +202,12 @@ def _tanh_table(fmt, split, eps):
                 found = accurate(b)
                 if found:
                     return found
-        c_mid = mp.mpf(_round(mp.tanh(value(mid)), fmt.mant))
+        c_mid = to_float(math.tanh(value(mid)))
         for k in range(1 << 12):
             for c in (c_mid + k * ulp(c_mid), c_mid - k * ulp(c_mid)):
                 if not 0 < c < 1:
                     continue
-                b = bits(float(mp.atanh(c)))
+                b = bits(to_float(math.atanh(c)))
                 for found in map(accurate, (b, b - 1, b + 1)):
                     if found:
                         return found
@@ -196,12 +215,12 @@ def _tanh_table(fmt, split, eps):
 
     base = bits(split)
     below_one = 1 - eps  # the float below 1 (eps: the spacing of the floats below 1)
-    end_value = mp.atanh(1 - 3 * eps / 2)  # tanh rounds to below_one or 1 from here
-    end = ((bits(float(end_value)) >> shift) + 1) << shift
-    one = bits(float(mp.atanh(1 - eps / 2)))
-    while mp.tanh(value(one)) < 1 - eps / 2:
+    end_value = math.atanh(1 - 3 * eps / 2)  # tanh rounds to below_one or 1 from here
+    end = ((bits(to_float(end_value)) >> shift) + 1) << shift
+    one = bits(to_float(math.atanh(1 - eps / 2)))
+    while mp.tanh(value(one)) < 1 - mp.mpf(eps) / 2:
         one += 1
-    while mp.tanh(value(one - 1)) >= 1 - eps / 2:
+    while mp.tanh(value(one - 1)) >= 1 - mp.mpf(eps) / 2:
         one -= 1
     if base % (1 << shift):
         raise ValueError(f"tanh_split {split} is not on an interval edge of 2^{fmt.tanh_bits} per binade")
@@ -221,8 +240,8 @@ def _tanh_table(fmt, split, eps):
             fit = [_round(c, fmt.mant) for c in reversed(coeffs)]
             # the error of c0 + d Q(d), Q's coefficients rounded, over the interval (sampled: the
             # error estimate chebyfit returns is unreliable for this quotient)
-            ds = [lo - x0 + (hi - lo) * k / 256 for k in range(257)]
-            err = max(abs(c0 + d * mp.polyval(fit[::-1], d) - mp.tanh(x0 + d)) for d in ds)
+            ds = [float(lo - x0) + float(hi - lo) * k / 64 for k in range(65)]
+            err = max(abs(c0 + d * _poly(fit, d) - math.tanh(x0 + d)) for d in ds)
             if err >= ulp(c0) / 32:
                 break
             fits.append(fit)
