@@ -9,7 +9,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   d35d6b8510773b1ff0646b8e37570ca815bc384c98b375d3d8c5e846dc4cc6a7
+ *   62af92ed583261c74566927140c430380ad01291d8abfe2f100e600d195dc74e
  */
 #include "iwp_pid_f32.h"
 
@@ -766,7 +766,8 @@ uint32_t iwp_pid_f32_step_full(iwp_pid_f32_state *s, const float full[IWP_PID_F3
   float tau;
   uint32_t status = IWP_PID_F32_STATUS_OK;
   uint32_t i;
-  uint32_t bad;
+  /* the sum of the Kahan corrections: one finiteness test for all estimates */
+  float lost;
   /* the new estimates (the law reads the committed ones in place, s->adaptive) */
   float next[IWP_PID_F32_NUM_ADAPTIVE];
   float increment[IWP_PID_F32_NUM_ADAPTIVE];
@@ -822,18 +823,15 @@ uint32_t iwp_pid_f32_step_full(iwp_pid_f32_state *s, const float full[IWP_PID_F3
       increment[i] = 0.0f;
     }
   }
-  bad = 0u;
-  for (i = 0u; i < IWP_PID_F32_NUM_ADAPTIVE; ++i) {
-    bad |= iwp_pid_f32_add(s, i, increment[i], next, next_comp);
-  }
-  if (bad != 0u) {
+  /* written out in the firmware step: with constant indices the new estimates and compensations
+   * stay in registers until the commit (no stack copy) */
+  lost = iwp_pid_f32_add_lost(s, 0u, increment[0], next, next_comp);
+  if (!iwp_pid_f32_finite(lost)) {
     out->tau = 0.0f;
     return (IWP_PID_F32_FAULT_NONFINITE_OUTPUT);
   }
-  for (i = 0u; i < IWP_PID_F32_NUM_ADAPTIVE; ++i) {
-    s->adaptive[i] = next[i];
-    s->adaptive_comp[i] = next_comp[i];
-  }
+  s->adaptive[0] = next[0];
+  s->adaptive_comp[0] = next_comp[0];
   return status;
 }
 
@@ -846,7 +844,8 @@ uint32_t iwp_pid_f32_step_reference(iwp_pid_f32_state *s, float q1, float q2,
   float tau;
   uint32_t status = IWP_PID_F32_STATUS_OK;
   uint32_t i;
-  uint32_t bad;
+  /* the sum of the Kahan corrections: one finiteness test for all estimates */
+  float lost;
   /* the new estimates (the law reads the committed ones in place, s->adaptive) */
   float next[IWP_PID_F32_NUM_ADAPTIVE];
   float increment[IWP_PID_F32_NUM_ADAPTIVE];
@@ -938,11 +937,10 @@ uint32_t iwp_pid_f32_step_reference(iwp_pid_f32_state *s, float q1, float q2,
       increment[i] = 0.0f;
     }
   }
-  bad = 0u;
-  for (i = 0u; i < IWP_PID_F32_NUM_ADAPTIVE; ++i) {
-    bad |= iwp_pid_f32_add(s, i, increment[i], next, next_comp);
-  }
-  if (bad != 0u) {
+  /* written out in the firmware step: with constant indices the new estimates and compensations
+   * stay in registers until the commit (no stack copy) */
+  lost = iwp_pid_f32_add_lost(s, 0u, increment[0], next, next_comp);
+  if (!iwp_pid_f32_finite(lost)) {
     out->tau = 0.0f;
     return iwp_pid_f32_fault(s, IWP_PID_F32_FAULT_NONFINITE_OUTPUT);
   }
@@ -952,10 +950,8 @@ uint32_t iwp_pid_f32_step_reference(iwp_pid_f32_state *s, float q1, float q2,
   s->dq_est[1] = x[2];
   s->primed = 1u;
   s->consecutive_faults = 0u;
-  for (i = 0u; i < IWP_PID_F32_NUM_ADAPTIVE; ++i) {
-    s->adaptive[i] = next[i];
-    s->adaptive_comp[i] = next_comp[i];
-  }
+  s->adaptive[0] = next[0];
+  s->adaptive_comp[0] = next_comp[0];
   return status;
 }
 
@@ -973,7 +969,8 @@ uint32_t iwp_pid_f32_step(iwp_pid_f32_state *s, float q1, float q2, float t,
   float tau;
   uint32_t status = IWP_PID_F32_STATUS_OK;
   uint32_t i;
-  uint32_t bad;
+  /* the sum of the Kahan corrections: one finiteness test for all estimates */
+  float lost;
   /* the new estimates (the law reads the committed ones in place, s->adaptive) */
   float next[IWP_PID_F32_NUM_ADAPTIVE];
   float increment[IWP_PID_F32_NUM_ADAPTIVE];
@@ -1063,11 +1060,10 @@ uint32_t iwp_pid_f32_step(iwp_pid_f32_state *s, float q1, float q2, float t,
       increment[i] = 0.0f;
     }
   }
-  bad = 0u;
-  for (i = 0u; i < IWP_PID_F32_NUM_ADAPTIVE; ++i) {
-    bad |= iwp_pid_f32_add(s, i, increment[i], next, next_comp);
-  }
-  if (bad != 0u) {
+  /* written out in the firmware step: with constant indices the new estimates and compensations
+   * stay in registers until the commit (no stack copy) */
+  lost = iwp_pid_f32_add_lost(s, 0u, increment[0], next, next_comp);
+  if (!iwp_pid_f32_finite(lost)) {
     out->tau = 0.0f;
     return iwp_pid_f32_fault(s, IWP_PID_F32_FAULT_NONFINITE_OUTPUT);
   }
@@ -1077,10 +1073,8 @@ uint32_t iwp_pid_f32_step(iwp_pid_f32_state *s, float q1, float q2, float t,
   s->dq_est[1] = x[2];
   s->primed = 1u;
   s->consecutive_faults = 0u;
-  for (i = 0u; i < IWP_PID_F32_NUM_ADAPTIVE; ++i) {
-    s->adaptive[i] = next[i];
-    s->adaptive_comp[i] = next_comp[i];
-  }
+  s->adaptive[0] = next[0];
+  s->adaptive_comp[0] = next_comp[0];
   return status;
 }
 

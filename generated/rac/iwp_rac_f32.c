@@ -9,7 +9,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   6b31dfc6421d726324b380e4ff490f0b76933516a0e12d417534d15429404676
+ *   96491020994628e9e50190d5fedb7ceb1bc66a3217bc8bf03f11d1bab4f9f80f
  */
 #include "iwp_rac_f32.h"
 
@@ -832,7 +832,8 @@ uint32_t iwp_rac_f32_step_full(iwp_rac_f32_state *s, const float full[IWP_RAC_F3
   float tau;
   uint32_t status = IWP_RAC_F32_STATUS_OK;
   uint32_t i;
-  uint32_t bad;
+  /* the sum of the Kahan corrections: one finiteness test for all estimates */
+  float lost;
   /* the new estimates (the law reads the committed ones in place, s->adaptive) */
   float next[IWP_RAC_F32_NUM_ADAPTIVE];
   float increment[IWP_RAC_F32_NUM_ADAPTIVE];
@@ -863,6 +864,16 @@ uint32_t iwp_rac_f32_step_full(iwp_rac_f32_state *s, const float full[IWP_RAC_F3
   }
   iwp_rac_f32_control_eq51(x, p, s->adaptive, &out->y, &out->dy, &out->s, &tau, increment);
   out->tau_unsaturated = tau;
+  /* written out in the firmware step: with constant indices the new estimates and compensations
+   * stay in registers until the commit (no stack copy) */
+  lost = iwp_rac_f32_add_lost(s, 0u, increment[0], next, next_comp);
+  lost = lost + iwp_rac_f32_add_lost(s, 1u, increment[1], next, next_comp);
+  lost = lost + iwp_rac_f32_add_lost(s, 2u, increment[2], next, next_comp);
+  lost = lost + iwp_rac_f32_add_lost(s, 3u, increment[3], next, next_comp);
+  if (!iwp_rac_f32_finite(lost)) {
+    out->tau = 0.0f;
+    return (IWP_RAC_F32_FAULT_NONFINITE_OUTPUT);
+  }
   /* tau != tau repeats the bit test's NaN case for IEEE-754: a value analysis (make prove) learns
    * nothing from the bits, and the clamp below keeps an infinity within +-saturation */
   if (!iwp_rac_f32_finite(tau) || (tau != tau)) {
@@ -878,21 +889,14 @@ uint32_t iwp_rac_f32_step_full(iwp_rac_f32_state *s, const float full[IWP_RAC_F3
   } else {
     /* within the limits: out->tau = tau */
   }
-  bad = 0u;
-  for (i = 0u; i < IWP_RAC_F32_NUM_ADAPTIVE_WHOLE; ++i) {
-    bad |= iwp_rac_f32_add(s, i, increment[i], next, next_comp);
-  }
-  for (i = IWP_RAC_F32_NUM_ADAPTIVE_WHOLE; i < IWP_RAC_F32_NUM_ADAPTIVE; ++i) {
-    bad |= iwp_rac_f32_add(s, i, increment[i], next, next_comp);
-  }
-  if (bad != 0u) {
-    out->tau = 0.0f;
-    return (IWP_RAC_F32_FAULT_NONFINITE_OUTPUT);
-  }
-  for (i = 0u; i < IWP_RAC_F32_NUM_ADAPTIVE; ++i) {
-    s->adaptive[i] = next[i];
-    s->adaptive_comp[i] = next_comp[i];
-  }
+  s->adaptive[0] = next[0];
+  s->adaptive_comp[0] = next_comp[0];
+  s->adaptive[1] = next[1];
+  s->adaptive_comp[1] = next_comp[1];
+  s->adaptive[2] = next[2];
+  s->adaptive_comp[2] = next_comp[2];
+  s->adaptive[3] = next[3];
+  s->adaptive_comp[3] = next_comp[3];
   return status;
 }
 
@@ -905,7 +909,8 @@ uint32_t iwp_rac_f32_step_reference(iwp_rac_f32_state *s, float q1, float q2,
   float tau;
   uint32_t status = IWP_RAC_F32_STATUS_OK;
   uint32_t i;
-  uint32_t bad;
+  /* the sum of the Kahan corrections: one finiteness test for all estimates */
+  float lost;
   /* the new estimates (the law reads the committed ones in place, s->adaptive) */
   float next[IWP_RAC_F32_NUM_ADAPTIVE];
   float increment[IWP_RAC_F32_NUM_ADAPTIVE];
@@ -972,6 +977,16 @@ uint32_t iwp_rac_f32_step_reference(iwp_rac_f32_state *s, float q1, float q2,
   }
   iwp_rac_f32_control_eq51(x, p, s->adaptive, &out->y, &out->dy, &out->s, &tau, increment);
   out->tau_unsaturated = tau;
+  /* written out in the firmware step: with constant indices the new estimates and compensations
+   * stay in registers until the commit (no stack copy) */
+  lost = iwp_rac_f32_add_lost(s, 0u, increment[0], next, next_comp);
+  lost = lost + iwp_rac_f32_add_lost(s, 1u, increment[1], next, next_comp);
+  lost = lost + iwp_rac_f32_add_lost(s, 2u, increment[2], next, next_comp);
+  lost = lost + iwp_rac_f32_add_lost(s, 3u, increment[3], next, next_comp);
+  if (!iwp_rac_f32_finite(lost)) {
+    out->tau = 0.0f;
+    return iwp_rac_f32_fault(s, IWP_RAC_F32_FAULT_NONFINITE_OUTPUT);
+  }
   /* tau != tau repeats the bit test's NaN case for IEEE-754: a value analysis (make prove) learns
    * nothing from the bits, and the clamp below keeps an infinity within +-saturation */
   if (!iwp_rac_f32_finite(tau) || (tau != tau)) {
@@ -987,27 +1002,20 @@ uint32_t iwp_rac_f32_step_reference(iwp_rac_f32_state *s, float q1, float q2,
   } else {
     /* within the limits: out->tau = tau */
   }
-  bad = 0u;
-  for (i = 0u; i < IWP_RAC_F32_NUM_ADAPTIVE_WHOLE; ++i) {
-    bad |= iwp_rac_f32_add(s, i, increment[i], next, next_comp);
-  }
-  for (i = IWP_RAC_F32_NUM_ADAPTIVE_WHOLE; i < IWP_RAC_F32_NUM_ADAPTIVE; ++i) {
-    bad |= iwp_rac_f32_add(s, i, increment[i], next, next_comp);
-  }
-  if (bad != 0u) {
-    out->tau = 0.0f;
-    return iwp_rac_f32_fault(s, IWP_RAC_F32_FAULT_NONFINITE_OUTPUT);
-  }
   s->q_prev[0] = q1;
   s->q_prev[1] = q2;
   s->dq_est[0] = x[1];
   s->dq_est[1] = x[2];
   s->primed = 1u;
   s->consecutive_faults = 0u;
-  for (i = 0u; i < IWP_RAC_F32_NUM_ADAPTIVE; ++i) {
-    s->adaptive[i] = next[i];
-    s->adaptive_comp[i] = next_comp[i];
-  }
+  s->adaptive[0] = next[0];
+  s->adaptive_comp[0] = next_comp[0];
+  s->adaptive[1] = next[1];
+  s->adaptive_comp[1] = next_comp[1];
+  s->adaptive[2] = next[2];
+  s->adaptive_comp[2] = next_comp[2];
+  s->adaptive[3] = next[3];
+  s->adaptive_comp[3] = next_comp[3];
   return status;
 }
 
@@ -1025,7 +1033,8 @@ uint32_t iwp_rac_f32_step(iwp_rac_f32_state *s, float q1, float q2, float t,
   float tau;
   uint32_t status = IWP_RAC_F32_STATUS_OK;
   uint32_t i;
-  uint32_t bad;
+  /* the sum of the Kahan corrections: one finiteness test for all estimates */
+  float lost;
   /* the new estimates (the law reads the committed ones in place, s->adaptive) */
   float next[IWP_RAC_F32_NUM_ADAPTIVE];
   float increment[IWP_RAC_F32_NUM_ADAPTIVE];
@@ -1090,6 +1099,16 @@ uint32_t iwp_rac_f32_step(iwp_rac_f32_state *s, float q1, float q2, float t,
   }
   iwp_rac_f32_control_eq51(x, p, s->adaptive, &out->y, &out->dy, &out->s, &tau, increment);
   out->tau_unsaturated = tau;
+  /* written out in the firmware step: with constant indices the new estimates and compensations
+   * stay in registers until the commit (no stack copy) */
+  lost = iwp_rac_f32_add_lost(s, 0u, increment[0], next, next_comp);
+  lost = lost + iwp_rac_f32_add_lost(s, 1u, increment[1], next, next_comp);
+  lost = lost + iwp_rac_f32_add_lost(s, 2u, increment[2], next, next_comp);
+  lost = lost + iwp_rac_f32_add_lost(s, 3u, increment[3], next, next_comp);
+  if (!iwp_rac_f32_finite(lost)) {
+    out->tau = 0.0f;
+    return iwp_rac_f32_fault(s, IWP_RAC_F32_FAULT_NONFINITE_OUTPUT);
+  }
   /* tau != tau repeats the bit test's NaN case for IEEE-754: a value analysis (make prove) learns
    * nothing from the bits, and the clamp below keeps an infinity within +-saturation */
   if (!iwp_rac_f32_finite(tau) || (tau != tau)) {
@@ -1105,27 +1124,20 @@ uint32_t iwp_rac_f32_step(iwp_rac_f32_state *s, float q1, float q2, float t,
   } else {
     /* within the limits: out->tau = tau */
   }
-  bad = 0u;
-  for (i = 0u; i < IWP_RAC_F32_NUM_ADAPTIVE_WHOLE; ++i) {
-    bad |= iwp_rac_f32_add(s, i, increment[i], next, next_comp);
-  }
-  for (i = IWP_RAC_F32_NUM_ADAPTIVE_WHOLE; i < IWP_RAC_F32_NUM_ADAPTIVE; ++i) {
-    bad |= iwp_rac_f32_add(s, i, increment[i], next, next_comp);
-  }
-  if (bad != 0u) {
-    out->tau = 0.0f;
-    return iwp_rac_f32_fault(s, IWP_RAC_F32_FAULT_NONFINITE_OUTPUT);
-  }
   s->q_prev[0] = q1;
   s->q_prev[1] = q2;
   s->dq_est[0] = x[1];
   s->dq_est[1] = x[2];
   s->primed = 1u;
   s->consecutive_faults = 0u;
-  for (i = 0u; i < IWP_RAC_F32_NUM_ADAPTIVE; ++i) {
-    s->adaptive[i] = next[i];
-    s->adaptive_comp[i] = next_comp[i];
-  }
+  s->adaptive[0] = next[0];
+  s->adaptive_comp[0] = next_comp[0];
+  s->adaptive[1] = next[1];
+  s->adaptive_comp[1] = next_comp[1];
+  s->adaptive[2] = next[2];
+  s->adaptive_comp[2] = next_comp[2];
+  s->adaptive[3] = next[3];
+  s->adaptive_comp[3] = next_comp[3];
   return status;
 }
 
