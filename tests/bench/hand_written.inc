@@ -11,7 +11,8 @@
  *   commits nothing (estimator and adaptive states as before, one more consecutive fault).
  * The checks are the generated step's, in their leanest form (issue 26: no more, no fewer): the
  *   velocity estimates untested (finite by the jump bound), one finiteness test of each new
- *   estimate (its compensation in float) and one fault branch after the adaptive loop.
+ *   estimate in double, of the compensations' sum in float (any Inf or NaN makes it non-finite,
+ *   finite ones cannot overflow it), and one fault branch after the adaptive loop.
  * Included by hand_written_f32.c and hand_written_f64.c, which define:
  *   R (the real type), P (f32 or f64), UP (F32 or F64), SIN, COS, TANH, FABS, ZERO, ONE,
  *   COMPENSATED (1: the state carries adaptive_comp). */
@@ -156,13 +157,18 @@ static R hw_sign(R v)
   hw_add(&next[i], &next_comp[i], (inc))
 #define HW_NEXT_FINITE(i) hw_finite(next_comp[i])
 #define HW_COMMIT(s, i) ((s)->adaptive[i] = next[i], (s)->adaptive_comp[i] = next_comp[i])
-#define HW_NEXT_DECLARE(n) R next[n], next_comp[n]
+#define HW_NEXT_DECLARE(n) R next[n], next_comp[n]; R lost = ZERO
+/* the adaptive loop's finiteness test: the compensations summed, one test after the loop */
+#define HW_NEXT_CHECK(i) (lost += next_comp[i])
+#define HW_NEXT_BAD() (!hw_finite(lost))
 #else
 #define HW_ESTIMATE(s, i) ((s)->adaptive[i])
 #define HW_NEXT(s, i, inc) next[i] = (s)->adaptive[i] + (inc)
 #define HW_NEXT_FINITE(i) hw_finite(next[i])
 #define HW_COMMIT(s, i) ((s)->adaptive[i] = next[i])
-#define HW_NEXT_DECLARE(n) R next[n]
+#define HW_NEXT_DECLARE(n) R next[n]; int bad = 0
+#define HW_NEXT_CHECK(i) (bad |= !HW_NEXT_FINITE(i))
+#define HW_NEXT_BAD() (bad)
 #endif
 
 /* PID (67): tau = -kp y - ki z - kd y', z' = y; with conditional_integration z is frozen while
@@ -181,7 +187,8 @@ uint32_t HW(pid)(TYPE(pid, _state) *s, R q1, R q2, R t, TYPE(pid, _output) *out)
     inc = ZERO;
   }
   HW_NEXT(s, 0, inc);
-  if (!HW_NEXT_FINITE(0)) { /* a non-finite increment makes it non-finite too */
+  HW_NEXT_CHECK(0);
+  if (HW_NEXT_BAD()) { /* a non-finite increment makes it non-finite too */
     out->tau = ZERO;
     return hw_fault(&s->consecutive_faults, BIT(PID, _FAULT_NONFINITE_OUTPUT));
   }
@@ -209,7 +216,6 @@ uint32_t HW(rac)(TYPE(rac, _state) *s, R q1, R q2, R t, TYPE(rac, _output) *out)
   const TYPE(rac, _params) *p = &s->params;
   R phi[4];
   int i;
-  int bad = 0;
   HW_NEXT_DECLARE(4);
   HW_MEASURE(RAC);
   phi[0] = x[5];
@@ -224,9 +230,9 @@ uint32_t HW(rac)(TYPE(rac, _state) *s, R q1, R q2, R t, TYPE(rac, _output) *out)
   for (i = 0; i < 4; ++i) {
     const R inc = p->period * (p->gamma[i] * phi[i] * sv);
     HW_NEXT(s, i, inc);
-    bad |= !HW_NEXT_FINITE(i);
+    HW_NEXT_CHECK(i);
   }
-  if (bad) { /* one test after the loop, as the generated step: a fault is rare */
+  if (HW_NEXT_BAD()) { /* one test after the loop, as the generated step: a fault is rare */
     out->tau = ZERO;
     return hw_fault(&s->consecutive_faults, BIT(RAC, _FAULT_NONFINITE_OUTPUT));
   }
@@ -247,7 +253,6 @@ uint32_t HW(nnc)(TYPE(nnc, _state) *s, R q1, R q2, R t, TYPE(nnc, _output) *out)
   R w[HW_L];
   R abs_s;
   int i;
-  int bad = 0;
   HW_NEXT_DECLARE(HW_L);
   HW_MEASURE(NNC);
   tau = -p->kp * y - p->kd * dy - p->delta * hw_sign(sv);
@@ -262,9 +267,9 @@ uint32_t HW(nnc)(TYPE(nnc, _state) *s, R q1, R q2, R t, TYPE(nnc, _output) *out)
   for (i = 0; i < HW_L; ++i) {
     const R inc = p->period * (p->n_gain[i] * (sigma[i] * sv - p->kappa * abs_s * w[i]));
     HW_NEXT(s, i, inc);
-    bad |= !HW_NEXT_FINITE(i);
+    HW_NEXT_CHECK(i);
   }
-  if (bad) {
+  if (HW_NEXT_BAD()) {
     out->tau = ZERO;
     return hw_fault(&s->consecutive_faults, BIT(NNC, _FAULT_NONFINITE_OUTPUT));
   }
