@@ -9,7 +9,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   f04fa658fad23b0e606d83458c682db64c20c8e99d7bb6b85c62b56c6330650c
+ *   aa91e5f05844a54670712aeb81b8c49439688eeec9c4b90756c2484fe78acc1f
  */
 #include "iwp_nnc_f32.h"
 
@@ -1230,8 +1230,9 @@ static IWP_INLINE uint32_t iwp_nnc_f32_add(const iwp_nnc_f32_state *s, uint32_t 
 
 /* The same sum, returning the correction: the firmware step adds up the corrections and tests
  * that total once. Any Inf or NaN correction makes it Inf or NaN, and finite ones cannot overflow
- * it: each is at most about an ulp of a finite sum, so the IWP_NNC_F32_NUM_ADAPTIVE of them stay below
- * IWP_NNC_F32_NUM_ADAPTIVE x 2^-22 of the largest finite float. */
+ * it: each is at most about an ulp of a finite sum, about 2^-22 of the largest
+ * finite float, so a few of them stay far below it. (The float _step keeps the loop of _add:
+ * written out there it costs an x86-64 host 100 instructions a step in the NNC.) */
 static IWP_INLINE float iwp_nnc_f32_add_lost(const iwp_nnc_f32_state *s, uint32_t i,
     float increment,
     float next[IWP_NNC_F32_NUM_ADAPTIVE], float next_comp[IWP_NNC_F32_NUM_ADAPTIVE])
@@ -1614,8 +1615,7 @@ uint32_t iwp_nnc_f32_step_full(iwp_nnc_f32_state *s, const float full[IWP_NNC_F3
   float tau;
   uint32_t status = IWP_NNC_F32_STATUS_OK;
   uint32_t i;
-  /* the sum of the Kahan corrections: one finiteness test for all estimates */
-  float lost;
+  uint32_t bad;
   /* the new estimates (the law reads the committed ones in place, s->adaptive) */
   float next[IWP_NNC_F32_NUM_ADAPTIVE];
   float z[IWP_NNC_F32_NUM_NEURONS];
@@ -1648,38 +1648,13 @@ uint32_t iwp_nnc_f32_step_full(iwp_nnc_f32_state *s, const float full[IWP_NNC_F3
     return IWP_NNC_F32_FAULT_NONFINITE_INPUT;
   }
   iwp_nnc_f32_activation_eq40(x, p, z);
-  /* the portable tanh, inlined (with either math library: it is the cheaper one), written
-   * out per element in the firmware step: it does not vectorise (portable_math.vectorises), and
-   * written out, the activations and their results stay in registers for the law (the float-t
-   * steps keep the loop: less code) */
-  sigma[0] = iwp_nnc_f32_tanh(z[0]);
-  sigma[1] = iwp_nnc_f32_tanh(z[1]);
-  sigma[2] = iwp_nnc_f32_tanh(z[2]);
-  sigma[3] = iwp_nnc_f32_tanh(z[3]);
-  sigma[4] = iwp_nnc_f32_tanh(z[4]);
-  sigma[5] = iwp_nnc_f32_tanh(z[5]);
-  sigma[6] = iwp_nnc_f32_tanh(z[6]);
-  sigma[7] = iwp_nnc_f32_tanh(z[7]);
-  sigma[8] = iwp_nnc_f32_tanh(z[8]);
-  sigma[9] = iwp_nnc_f32_tanh(z[9]);
+  /* the portable tanh, inlined (with either math library: it is the cheaper one), in a
+   * loop that does not vectorise (portable_math.vectorises), so not padded */
+  for (i = 0u; i < IWP_NNC_F32_NUM_NEURONS; ++i) {
+    sigma[i] = iwp_nnc_f32_tanh(z[i]);
+  }
   iwp_nnc_f32_control_eq39(x, p, sigma, s->adaptive, &out->y, &out->dy, &out->s, &tau, increment);
   out->tau_unsaturated = tau;
-  /* written out in the firmware step: with constant indices the new estimates and compensations
-   * stay in registers until the commit (no stack copy) */
-  lost = iwp_nnc_f32_add_lost(s, 0u, increment[0], next, next_comp);
-  lost = lost + iwp_nnc_f32_add_lost(s, 1u, increment[1], next, next_comp);
-  lost = lost + iwp_nnc_f32_add_lost(s, 2u, increment[2], next, next_comp);
-  lost = lost + iwp_nnc_f32_add_lost(s, 3u, increment[3], next, next_comp);
-  lost = lost + iwp_nnc_f32_add_lost(s, 4u, increment[4], next, next_comp);
-  lost = lost + iwp_nnc_f32_add_lost(s, 5u, increment[5], next, next_comp);
-  lost = lost + iwp_nnc_f32_add_lost(s, 6u, increment[6], next, next_comp);
-  lost = lost + iwp_nnc_f32_add_lost(s, 7u, increment[7], next, next_comp);
-  lost = lost + iwp_nnc_f32_add_lost(s, 8u, increment[8], next, next_comp);
-  lost = lost + iwp_nnc_f32_add_lost(s, 9u, increment[9], next, next_comp);
-  if (!iwp_nnc_f32_finite(lost)) {
-    out->tau = 0.0f;
-    return (IWP_NNC_F32_FAULT_NONFINITE_OUTPUT);
-  }
   /* tau != tau repeats the bit test's NaN case for IEEE-754: a value analysis (make prove) learns
    * nothing from the bits, and the clamp below keeps an infinity within +-saturation */
   if (!iwp_nnc_f32_finite(tau) || (tau != tau)) {
@@ -1695,26 +1670,21 @@ uint32_t iwp_nnc_f32_step_full(iwp_nnc_f32_state *s, const float full[IWP_NNC_F3
   } else {
     /* within the limits: out->tau = tau */
   }
-  s->adaptive[0] = next[0];
-  s->adaptive_comp[0] = next_comp[0];
-  s->adaptive[1] = next[1];
-  s->adaptive_comp[1] = next_comp[1];
-  s->adaptive[2] = next[2];
-  s->adaptive_comp[2] = next_comp[2];
-  s->adaptive[3] = next[3];
-  s->adaptive_comp[3] = next_comp[3];
-  s->adaptive[4] = next[4];
-  s->adaptive_comp[4] = next_comp[4];
-  s->adaptive[5] = next[5];
-  s->adaptive_comp[5] = next_comp[5];
-  s->adaptive[6] = next[6];
-  s->adaptive_comp[6] = next_comp[6];
-  s->adaptive[7] = next[7];
-  s->adaptive_comp[7] = next_comp[7];
-  s->adaptive[8] = next[8];
-  s->adaptive_comp[8] = next_comp[8];
-  s->adaptive[9] = next[9];
-  s->adaptive_comp[9] = next_comp[9];
+  bad = 0u;
+  for (i = 0u; i < IWP_NNC_F32_NUM_ADAPTIVE_WHOLE; ++i) {
+    bad |= iwp_nnc_f32_add(s, i, increment[i], next, next_comp);
+  }
+  for (i = IWP_NNC_F32_NUM_ADAPTIVE_WHOLE; i < IWP_NNC_F32_NUM_ADAPTIVE; ++i) {
+    bad |= iwp_nnc_f32_add(s, i, increment[i], next, next_comp);
+  }
+  if (bad != 0u) {
+    out->tau = 0.0f;
+    return (IWP_NNC_F32_FAULT_NONFINITE_OUTPUT);
+  }
+  for (i = 0u; i < IWP_NNC_F32_NUM_ADAPTIVE; ++i) {
+    s->adaptive[i] = next[i];
+    s->adaptive_comp[i] = next_comp[i];
+  }
   return status;
 }
 
@@ -1727,8 +1697,7 @@ uint32_t iwp_nnc_f32_step_reference(iwp_nnc_f32_state *s, float q1, float q2,
   float tau;
   uint32_t status = IWP_NNC_F32_STATUS_OK;
   uint32_t i;
-  /* the sum of the Kahan corrections: one finiteness test for all estimates */
-  float lost;
+  uint32_t bad;
   /* the new estimates (the law reads the committed ones in place, s->adaptive) */
   float next[IWP_NNC_F32_NUM_ADAPTIVE];
   float z[IWP_NNC_F32_NUM_NEURONS];
@@ -1797,38 +1766,13 @@ uint32_t iwp_nnc_f32_step_reference(iwp_nnc_f32_state *s, float q1, float q2,
     return iwp_nnc_f32_fault(s, IWP_NNC_F32_FAULT_NONFINITE_INPUT);
   }
   iwp_nnc_f32_activation_eq40(x, p, z);
-  /* the portable tanh, inlined (with either math library: it is the cheaper one), written
-   * out per element in the firmware step: it does not vectorise (portable_math.vectorises), and
-   * written out, the activations and their results stay in registers for the law (the float-t
-   * steps keep the loop: less code) */
-  sigma[0] = iwp_nnc_f32_tanh(z[0]);
-  sigma[1] = iwp_nnc_f32_tanh(z[1]);
-  sigma[2] = iwp_nnc_f32_tanh(z[2]);
-  sigma[3] = iwp_nnc_f32_tanh(z[3]);
-  sigma[4] = iwp_nnc_f32_tanh(z[4]);
-  sigma[5] = iwp_nnc_f32_tanh(z[5]);
-  sigma[6] = iwp_nnc_f32_tanh(z[6]);
-  sigma[7] = iwp_nnc_f32_tanh(z[7]);
-  sigma[8] = iwp_nnc_f32_tanh(z[8]);
-  sigma[9] = iwp_nnc_f32_tanh(z[9]);
+  /* the portable tanh, inlined (with either math library: it is the cheaper one), in a
+   * loop that does not vectorise (portable_math.vectorises), so not padded */
+  for (i = 0u; i < IWP_NNC_F32_NUM_NEURONS; ++i) {
+    sigma[i] = iwp_nnc_f32_tanh(z[i]);
+  }
   iwp_nnc_f32_control_eq39(x, p, sigma, s->adaptive, &out->y, &out->dy, &out->s, &tau, increment);
   out->tau_unsaturated = tau;
-  /* written out in the firmware step: with constant indices the new estimates and compensations
-   * stay in registers until the commit (no stack copy) */
-  lost = iwp_nnc_f32_add_lost(s, 0u, increment[0], next, next_comp);
-  lost = lost + iwp_nnc_f32_add_lost(s, 1u, increment[1], next, next_comp);
-  lost = lost + iwp_nnc_f32_add_lost(s, 2u, increment[2], next, next_comp);
-  lost = lost + iwp_nnc_f32_add_lost(s, 3u, increment[3], next, next_comp);
-  lost = lost + iwp_nnc_f32_add_lost(s, 4u, increment[4], next, next_comp);
-  lost = lost + iwp_nnc_f32_add_lost(s, 5u, increment[5], next, next_comp);
-  lost = lost + iwp_nnc_f32_add_lost(s, 6u, increment[6], next, next_comp);
-  lost = lost + iwp_nnc_f32_add_lost(s, 7u, increment[7], next, next_comp);
-  lost = lost + iwp_nnc_f32_add_lost(s, 8u, increment[8], next, next_comp);
-  lost = lost + iwp_nnc_f32_add_lost(s, 9u, increment[9], next, next_comp);
-  if (!iwp_nnc_f32_finite(lost)) {
-    out->tau = 0.0f;
-    return iwp_nnc_f32_fault(s, IWP_NNC_F32_FAULT_NONFINITE_OUTPUT);
-  }
   /* tau != tau repeats the bit test's NaN case for IEEE-754: a value analysis (make prove) learns
    * nothing from the bits, and the clamp below keeps an infinity within +-saturation */
   if (!iwp_nnc_f32_finite(tau) || (tau != tau)) {
@@ -1844,32 +1788,27 @@ uint32_t iwp_nnc_f32_step_reference(iwp_nnc_f32_state *s, float q1, float q2,
   } else {
     /* within the limits: out->tau = tau */
   }
+  bad = 0u;
+  for (i = 0u; i < IWP_NNC_F32_NUM_ADAPTIVE_WHOLE; ++i) {
+    bad |= iwp_nnc_f32_add(s, i, increment[i], next, next_comp);
+  }
+  for (i = IWP_NNC_F32_NUM_ADAPTIVE_WHOLE; i < IWP_NNC_F32_NUM_ADAPTIVE; ++i) {
+    bad |= iwp_nnc_f32_add(s, i, increment[i], next, next_comp);
+  }
+  if (bad != 0u) {
+    out->tau = 0.0f;
+    return iwp_nnc_f32_fault(s, IWP_NNC_F32_FAULT_NONFINITE_OUTPUT);
+  }
   s->q_prev[0] = q1;
   s->q_prev[1] = q2;
   s->dq_est[0] = x[1];
   s->dq_est[1] = x[2];
   s->primed = 1u;
   s->consecutive_faults = 0u;
-  s->adaptive[0] = next[0];
-  s->adaptive_comp[0] = next_comp[0];
-  s->adaptive[1] = next[1];
-  s->adaptive_comp[1] = next_comp[1];
-  s->adaptive[2] = next[2];
-  s->adaptive_comp[2] = next_comp[2];
-  s->adaptive[3] = next[3];
-  s->adaptive_comp[3] = next_comp[3];
-  s->adaptive[4] = next[4];
-  s->adaptive_comp[4] = next_comp[4];
-  s->adaptive[5] = next[5];
-  s->adaptive_comp[5] = next_comp[5];
-  s->adaptive[6] = next[6];
-  s->adaptive_comp[6] = next_comp[6];
-  s->adaptive[7] = next[7];
-  s->adaptive_comp[7] = next_comp[7];
-  s->adaptive[8] = next[8];
-  s->adaptive_comp[8] = next_comp[8];
-  s->adaptive[9] = next[9];
-  s->adaptive_comp[9] = next_comp[9];
+  for (i = 0u; i < IWP_NNC_F32_NUM_ADAPTIVE; ++i) {
+    s->adaptive[i] = next[i];
+    s->adaptive_comp[i] = next_comp[i];
+  }
   return status;
 }
 
@@ -1887,8 +1826,7 @@ uint32_t iwp_nnc_f32_step(iwp_nnc_f32_state *s, float q1, float q2, float t,
   float tau;
   uint32_t status = IWP_NNC_F32_STATUS_OK;
   uint32_t i;
-  /* the sum of the Kahan corrections: one finiteness test for all estimates */
-  float lost;
+  uint32_t bad;
   /* the new estimates (the law reads the committed ones in place, s->adaptive) */
   float next[IWP_NNC_F32_NUM_ADAPTIVE];
   float z[IWP_NNC_F32_NUM_NEURONS];
@@ -1955,38 +1893,13 @@ uint32_t iwp_nnc_f32_step(iwp_nnc_f32_state *s, float q1, float q2, float t,
     return iwp_nnc_f32_fault(s, IWP_NNC_F32_FAULT_NONFINITE_INPUT);
   }
   iwp_nnc_f32_activation_eq40(x, p, z);
-  /* the portable tanh, inlined (with either math library: it is the cheaper one), written
-   * out per element in the firmware step: it does not vectorise (portable_math.vectorises), and
-   * written out, the activations and their results stay in registers for the law (the float-t
-   * steps keep the loop: less code) */
-  sigma[0] = iwp_nnc_f32_tanh(z[0]);
-  sigma[1] = iwp_nnc_f32_tanh(z[1]);
-  sigma[2] = iwp_nnc_f32_tanh(z[2]);
-  sigma[3] = iwp_nnc_f32_tanh(z[3]);
-  sigma[4] = iwp_nnc_f32_tanh(z[4]);
-  sigma[5] = iwp_nnc_f32_tanh(z[5]);
-  sigma[6] = iwp_nnc_f32_tanh(z[6]);
-  sigma[7] = iwp_nnc_f32_tanh(z[7]);
-  sigma[8] = iwp_nnc_f32_tanh(z[8]);
-  sigma[9] = iwp_nnc_f32_tanh(z[9]);
+  /* the portable tanh, inlined (with either math library: it is the cheaper one), in a
+   * loop that does not vectorise (portable_math.vectorises), so not padded */
+  for (i = 0u; i < IWP_NNC_F32_NUM_NEURONS; ++i) {
+    sigma[i] = iwp_nnc_f32_tanh(z[i]);
+  }
   iwp_nnc_f32_control_eq39(x, p, sigma, s->adaptive, &out->y, &out->dy, &out->s, &tau, increment);
   out->tau_unsaturated = tau;
-  /* written out in the firmware step: with constant indices the new estimates and compensations
-   * stay in registers until the commit (no stack copy) */
-  lost = iwp_nnc_f32_add_lost(s, 0u, increment[0], next, next_comp);
-  lost = lost + iwp_nnc_f32_add_lost(s, 1u, increment[1], next, next_comp);
-  lost = lost + iwp_nnc_f32_add_lost(s, 2u, increment[2], next, next_comp);
-  lost = lost + iwp_nnc_f32_add_lost(s, 3u, increment[3], next, next_comp);
-  lost = lost + iwp_nnc_f32_add_lost(s, 4u, increment[4], next, next_comp);
-  lost = lost + iwp_nnc_f32_add_lost(s, 5u, increment[5], next, next_comp);
-  lost = lost + iwp_nnc_f32_add_lost(s, 6u, increment[6], next, next_comp);
-  lost = lost + iwp_nnc_f32_add_lost(s, 7u, increment[7], next, next_comp);
-  lost = lost + iwp_nnc_f32_add_lost(s, 8u, increment[8], next, next_comp);
-  lost = lost + iwp_nnc_f32_add_lost(s, 9u, increment[9], next, next_comp);
-  if (!iwp_nnc_f32_finite(lost)) {
-    out->tau = 0.0f;
-    return iwp_nnc_f32_fault(s, IWP_NNC_F32_FAULT_NONFINITE_OUTPUT);
-  }
   /* tau != tau repeats the bit test's NaN case for IEEE-754: a value analysis (make prove) learns
    * nothing from the bits, and the clamp below keeps an infinity within +-saturation */
   if (!iwp_nnc_f32_finite(tau) || (tau != tau)) {
@@ -2002,32 +1915,27 @@ uint32_t iwp_nnc_f32_step(iwp_nnc_f32_state *s, float q1, float q2, float t,
   } else {
     /* within the limits: out->tau = tau */
   }
+  bad = 0u;
+  for (i = 0u; i < IWP_NNC_F32_NUM_ADAPTIVE_WHOLE; ++i) {
+    bad |= iwp_nnc_f32_add(s, i, increment[i], next, next_comp);
+  }
+  for (i = IWP_NNC_F32_NUM_ADAPTIVE_WHOLE; i < IWP_NNC_F32_NUM_ADAPTIVE; ++i) {
+    bad |= iwp_nnc_f32_add(s, i, increment[i], next, next_comp);
+  }
+  if (bad != 0u) {
+    out->tau = 0.0f;
+    return iwp_nnc_f32_fault(s, IWP_NNC_F32_FAULT_NONFINITE_OUTPUT);
+  }
   s->q_prev[0] = q1;
   s->q_prev[1] = q2;
   s->dq_est[0] = x[1];
   s->dq_est[1] = x[2];
   s->primed = 1u;
   s->consecutive_faults = 0u;
-  s->adaptive[0] = next[0];
-  s->adaptive_comp[0] = next_comp[0];
-  s->adaptive[1] = next[1];
-  s->adaptive_comp[1] = next_comp[1];
-  s->adaptive[2] = next[2];
-  s->adaptive_comp[2] = next_comp[2];
-  s->adaptive[3] = next[3];
-  s->adaptive_comp[3] = next_comp[3];
-  s->adaptive[4] = next[4];
-  s->adaptive_comp[4] = next_comp[4];
-  s->adaptive[5] = next[5];
-  s->adaptive_comp[5] = next_comp[5];
-  s->adaptive[6] = next[6];
-  s->adaptive_comp[6] = next_comp[6];
-  s->adaptive[7] = next[7];
-  s->adaptive_comp[7] = next_comp[7];
-  s->adaptive[8] = next[8];
-  s->adaptive_comp[8] = next_comp[8];
-  s->adaptive[9] = next[9];
-  s->adaptive_comp[9] = next_comp[9];
+  for (i = 0u; i < IWP_NNC_F32_NUM_ADAPTIVE; ++i) {
+    s->adaptive[i] = next[i];
+    s->adaptive_comp[i] = next_comp[i];
+  }
   return status;
 }
 

@@ -9,7 +9,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   62af92ed583261c74566927140c430380ad01291d8abfe2f100e600d195dc74e
+ *   d3a1d6b59ca0b92c227618396ec5c711857350170789a5696390df3916a7860a
  */
 #include "iwp_pid_f32.h"
 
@@ -429,8 +429,9 @@ static IWP_INLINE uint32_t iwp_pid_f32_add(const iwp_pid_f32_state *s, uint32_t 
 
 /* The same sum, returning the correction: the firmware step adds up the corrections and tests
  * that total once. Any Inf or NaN correction makes it Inf or NaN, and finite ones cannot overflow
- * it: each is at most about an ulp of a finite sum, so the IWP_PID_F32_NUM_ADAPTIVE of them stay below
- * IWP_PID_F32_NUM_ADAPTIVE x 2^-22 of the largest finite float. */
+ * it: each is at most about an ulp of a finite sum, about 2^-22 of the largest
+ * finite float, so a few of them stay far below it. (The float _step keeps the loop of _add:
+ * written out there it costs an x86-64 host 100 instructions a step in the NNC.) */
 static IWP_INLINE float iwp_pid_f32_add_lost(const iwp_pid_f32_state *s, uint32_t i,
     float increment,
     float next[IWP_PID_F32_NUM_ADAPTIVE], float next_comp[IWP_PID_F32_NUM_ADAPTIVE])
@@ -766,8 +767,7 @@ uint32_t iwp_pid_f32_step_full(iwp_pid_f32_state *s, const float full[IWP_PID_F3
   float tau;
   uint32_t status = IWP_PID_F32_STATUS_OK;
   uint32_t i;
-  /* the sum of the Kahan corrections: one finiteness test for all estimates */
-  float lost;
+  uint32_t bad;
   /* the new estimates (the law reads the committed ones in place, s->adaptive) */
   float next[IWP_PID_F32_NUM_ADAPTIVE];
   float increment[IWP_PID_F32_NUM_ADAPTIVE];
@@ -823,15 +823,18 @@ uint32_t iwp_pid_f32_step_full(iwp_pid_f32_state *s, const float full[IWP_PID_F3
       increment[i] = 0.0f;
     }
   }
-  /* written out in the firmware step: with constant indices the new estimates and compensations
-   * stay in registers until the commit (no stack copy) */
-  lost = iwp_pid_f32_add_lost(s, 0u, increment[0], next, next_comp);
-  if (!iwp_pid_f32_finite(lost)) {
+  bad = 0u;
+  for (i = 0u; i < IWP_PID_F32_NUM_ADAPTIVE; ++i) {
+    bad |= iwp_pid_f32_add(s, i, increment[i], next, next_comp);
+  }
+  if (bad != 0u) {
     out->tau = 0.0f;
     return (IWP_PID_F32_FAULT_NONFINITE_OUTPUT);
   }
-  s->adaptive[0] = next[0];
-  s->adaptive_comp[0] = next_comp[0];
+  for (i = 0u; i < IWP_PID_F32_NUM_ADAPTIVE; ++i) {
+    s->adaptive[i] = next[i];
+    s->adaptive_comp[i] = next_comp[i];
+  }
   return status;
 }
 
@@ -844,8 +847,7 @@ uint32_t iwp_pid_f32_step_reference(iwp_pid_f32_state *s, float q1, float q2,
   float tau;
   uint32_t status = IWP_PID_F32_STATUS_OK;
   uint32_t i;
-  /* the sum of the Kahan corrections: one finiteness test for all estimates */
-  float lost;
+  uint32_t bad;
   /* the new estimates (the law reads the committed ones in place, s->adaptive) */
   float next[IWP_PID_F32_NUM_ADAPTIVE];
   float increment[IWP_PID_F32_NUM_ADAPTIVE];
@@ -937,10 +939,11 @@ uint32_t iwp_pid_f32_step_reference(iwp_pid_f32_state *s, float q1, float q2,
       increment[i] = 0.0f;
     }
   }
-  /* written out in the firmware step: with constant indices the new estimates and compensations
-   * stay in registers until the commit (no stack copy) */
-  lost = iwp_pid_f32_add_lost(s, 0u, increment[0], next, next_comp);
-  if (!iwp_pid_f32_finite(lost)) {
+  bad = 0u;
+  for (i = 0u; i < IWP_PID_F32_NUM_ADAPTIVE; ++i) {
+    bad |= iwp_pid_f32_add(s, i, increment[i], next, next_comp);
+  }
+  if (bad != 0u) {
     out->tau = 0.0f;
     return iwp_pid_f32_fault(s, IWP_PID_F32_FAULT_NONFINITE_OUTPUT);
   }
@@ -950,8 +953,10 @@ uint32_t iwp_pid_f32_step_reference(iwp_pid_f32_state *s, float q1, float q2,
   s->dq_est[1] = x[2];
   s->primed = 1u;
   s->consecutive_faults = 0u;
-  s->adaptive[0] = next[0];
-  s->adaptive_comp[0] = next_comp[0];
+  for (i = 0u; i < IWP_PID_F32_NUM_ADAPTIVE; ++i) {
+    s->adaptive[i] = next[i];
+    s->adaptive_comp[i] = next_comp[i];
+  }
   return status;
 }
 
@@ -969,8 +974,7 @@ uint32_t iwp_pid_f32_step(iwp_pid_f32_state *s, float q1, float q2, float t,
   float tau;
   uint32_t status = IWP_PID_F32_STATUS_OK;
   uint32_t i;
-  /* the sum of the Kahan corrections: one finiteness test for all estimates */
-  float lost;
+  uint32_t bad;
   /* the new estimates (the law reads the committed ones in place, s->adaptive) */
   float next[IWP_PID_F32_NUM_ADAPTIVE];
   float increment[IWP_PID_F32_NUM_ADAPTIVE];
@@ -1060,10 +1064,11 @@ uint32_t iwp_pid_f32_step(iwp_pid_f32_state *s, float q1, float q2, float t,
       increment[i] = 0.0f;
     }
   }
-  /* written out in the firmware step: with constant indices the new estimates and compensations
-   * stay in registers until the commit (no stack copy) */
-  lost = iwp_pid_f32_add_lost(s, 0u, increment[0], next, next_comp);
-  if (!iwp_pid_f32_finite(lost)) {
+  bad = 0u;
+  for (i = 0u; i < IWP_PID_F32_NUM_ADAPTIVE; ++i) {
+    bad |= iwp_pid_f32_add(s, i, increment[i], next, next_comp);
+  }
+  if (bad != 0u) {
     out->tau = 0.0f;
     return iwp_pid_f32_fault(s, IWP_PID_F32_FAULT_NONFINITE_OUTPUT);
   }
@@ -1073,8 +1078,10 @@ uint32_t iwp_pid_f32_step(iwp_pid_f32_state *s, float q1, float q2, float t,
   s->dq_est[1] = x[2];
   s->primed = 1u;
   s->consecutive_faults = 0u;
-  s->adaptive[0] = next[0];
-  s->adaptive_comp[0] = next_comp[0];
+  for (i = 0u; i < IWP_PID_F32_NUM_ADAPTIVE; ++i) {
+    s->adaptive[i] = next[i];
+    s->adaptive_comp[i] = next_comp[i];
+  }
   return status;
 }
 

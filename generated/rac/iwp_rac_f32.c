@@ -9,7 +9,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   96491020994628e9e50190d5fedb7ceb1bc66a3217bc8bf03f11d1bab4f9f80f
+ *   1acb401f73290781682b2726ccf534380da7a99076f2c4dae84ff778f55faf9c
  */
 #include "iwp_rac_f32.h"
 
@@ -473,8 +473,9 @@ static IWP_INLINE uint32_t iwp_rac_f32_add(const iwp_rac_f32_state *s, uint32_t 
 
 /* The same sum, returning the correction: the firmware step adds up the corrections and tests
  * that total once. Any Inf or NaN correction makes it Inf or NaN, and finite ones cannot overflow
- * it: each is at most about an ulp of a finite sum, so the IWP_RAC_F32_NUM_ADAPTIVE of them stay below
- * IWP_RAC_F32_NUM_ADAPTIVE x 2^-22 of the largest finite float. */
+ * it: each is at most about an ulp of a finite sum, about 2^-22 of the largest
+ * finite float, so a few of them stay far below it. (The float _step keeps the loop of _add:
+ * written out there it costs an x86-64 host 100 instructions a step in the NNC.) */
 static IWP_INLINE float iwp_rac_f32_add_lost(const iwp_rac_f32_state *s, uint32_t i,
     float increment,
     float next[IWP_RAC_F32_NUM_ADAPTIVE], float next_comp[IWP_RAC_F32_NUM_ADAPTIVE])
@@ -832,8 +833,7 @@ uint32_t iwp_rac_f32_step_full(iwp_rac_f32_state *s, const float full[IWP_RAC_F3
   float tau;
   uint32_t status = IWP_RAC_F32_STATUS_OK;
   uint32_t i;
-  /* the sum of the Kahan corrections: one finiteness test for all estimates */
-  float lost;
+  uint32_t bad;
   /* the new estimates (the law reads the committed ones in place, s->adaptive) */
   float next[IWP_RAC_F32_NUM_ADAPTIVE];
   float increment[IWP_RAC_F32_NUM_ADAPTIVE];
@@ -864,16 +864,6 @@ uint32_t iwp_rac_f32_step_full(iwp_rac_f32_state *s, const float full[IWP_RAC_F3
   }
   iwp_rac_f32_control_eq51(x, p, s->adaptive, &out->y, &out->dy, &out->s, &tau, increment);
   out->tau_unsaturated = tau;
-  /* written out in the firmware step: with constant indices the new estimates and compensations
-   * stay in registers until the commit (no stack copy) */
-  lost = iwp_rac_f32_add_lost(s, 0u, increment[0], next, next_comp);
-  lost = lost + iwp_rac_f32_add_lost(s, 1u, increment[1], next, next_comp);
-  lost = lost + iwp_rac_f32_add_lost(s, 2u, increment[2], next, next_comp);
-  lost = lost + iwp_rac_f32_add_lost(s, 3u, increment[3], next, next_comp);
-  if (!iwp_rac_f32_finite(lost)) {
-    out->tau = 0.0f;
-    return (IWP_RAC_F32_FAULT_NONFINITE_OUTPUT);
-  }
   /* tau != tau repeats the bit test's NaN case for IEEE-754: a value analysis (make prove) learns
    * nothing from the bits, and the clamp below keeps an infinity within +-saturation */
   if (!iwp_rac_f32_finite(tau) || (tau != tau)) {
@@ -889,14 +879,21 @@ uint32_t iwp_rac_f32_step_full(iwp_rac_f32_state *s, const float full[IWP_RAC_F3
   } else {
     /* within the limits: out->tau = tau */
   }
-  s->adaptive[0] = next[0];
-  s->adaptive_comp[0] = next_comp[0];
-  s->adaptive[1] = next[1];
-  s->adaptive_comp[1] = next_comp[1];
-  s->adaptive[2] = next[2];
-  s->adaptive_comp[2] = next_comp[2];
-  s->adaptive[3] = next[3];
-  s->adaptive_comp[3] = next_comp[3];
+  bad = 0u;
+  for (i = 0u; i < IWP_RAC_F32_NUM_ADAPTIVE_WHOLE; ++i) {
+    bad |= iwp_rac_f32_add(s, i, increment[i], next, next_comp);
+  }
+  for (i = IWP_RAC_F32_NUM_ADAPTIVE_WHOLE; i < IWP_RAC_F32_NUM_ADAPTIVE; ++i) {
+    bad |= iwp_rac_f32_add(s, i, increment[i], next, next_comp);
+  }
+  if (bad != 0u) {
+    out->tau = 0.0f;
+    return (IWP_RAC_F32_FAULT_NONFINITE_OUTPUT);
+  }
+  for (i = 0u; i < IWP_RAC_F32_NUM_ADAPTIVE; ++i) {
+    s->adaptive[i] = next[i];
+    s->adaptive_comp[i] = next_comp[i];
+  }
   return status;
 }
 
@@ -909,8 +906,7 @@ uint32_t iwp_rac_f32_step_reference(iwp_rac_f32_state *s, float q1, float q2,
   float tau;
   uint32_t status = IWP_RAC_F32_STATUS_OK;
   uint32_t i;
-  /* the sum of the Kahan corrections: one finiteness test for all estimates */
-  float lost;
+  uint32_t bad;
   /* the new estimates (the law reads the committed ones in place, s->adaptive) */
   float next[IWP_RAC_F32_NUM_ADAPTIVE];
   float increment[IWP_RAC_F32_NUM_ADAPTIVE];
@@ -977,16 +973,6 @@ uint32_t iwp_rac_f32_step_reference(iwp_rac_f32_state *s, float q1, float q2,
   }
   iwp_rac_f32_control_eq51(x, p, s->adaptive, &out->y, &out->dy, &out->s, &tau, increment);
   out->tau_unsaturated = tau;
-  /* written out in the firmware step: with constant indices the new estimates and compensations
-   * stay in registers until the commit (no stack copy) */
-  lost = iwp_rac_f32_add_lost(s, 0u, increment[0], next, next_comp);
-  lost = lost + iwp_rac_f32_add_lost(s, 1u, increment[1], next, next_comp);
-  lost = lost + iwp_rac_f32_add_lost(s, 2u, increment[2], next, next_comp);
-  lost = lost + iwp_rac_f32_add_lost(s, 3u, increment[3], next, next_comp);
-  if (!iwp_rac_f32_finite(lost)) {
-    out->tau = 0.0f;
-    return iwp_rac_f32_fault(s, IWP_RAC_F32_FAULT_NONFINITE_OUTPUT);
-  }
   /* tau != tau repeats the bit test's NaN case for IEEE-754: a value analysis (make prove) learns
    * nothing from the bits, and the clamp below keeps an infinity within +-saturation */
   if (!iwp_rac_f32_finite(tau) || (tau != tau)) {
@@ -1002,20 +988,27 @@ uint32_t iwp_rac_f32_step_reference(iwp_rac_f32_state *s, float q1, float q2,
   } else {
     /* within the limits: out->tau = tau */
   }
+  bad = 0u;
+  for (i = 0u; i < IWP_RAC_F32_NUM_ADAPTIVE_WHOLE; ++i) {
+    bad |= iwp_rac_f32_add(s, i, increment[i], next, next_comp);
+  }
+  for (i = IWP_RAC_F32_NUM_ADAPTIVE_WHOLE; i < IWP_RAC_F32_NUM_ADAPTIVE; ++i) {
+    bad |= iwp_rac_f32_add(s, i, increment[i], next, next_comp);
+  }
+  if (bad != 0u) {
+    out->tau = 0.0f;
+    return iwp_rac_f32_fault(s, IWP_RAC_F32_FAULT_NONFINITE_OUTPUT);
+  }
   s->q_prev[0] = q1;
   s->q_prev[1] = q2;
   s->dq_est[0] = x[1];
   s->dq_est[1] = x[2];
   s->primed = 1u;
   s->consecutive_faults = 0u;
-  s->adaptive[0] = next[0];
-  s->adaptive_comp[0] = next_comp[0];
-  s->adaptive[1] = next[1];
-  s->adaptive_comp[1] = next_comp[1];
-  s->adaptive[2] = next[2];
-  s->adaptive_comp[2] = next_comp[2];
-  s->adaptive[3] = next[3];
-  s->adaptive_comp[3] = next_comp[3];
+  for (i = 0u; i < IWP_RAC_F32_NUM_ADAPTIVE; ++i) {
+    s->adaptive[i] = next[i];
+    s->adaptive_comp[i] = next_comp[i];
+  }
   return status;
 }
 
@@ -1033,8 +1026,7 @@ uint32_t iwp_rac_f32_step(iwp_rac_f32_state *s, float q1, float q2, float t,
   float tau;
   uint32_t status = IWP_RAC_F32_STATUS_OK;
   uint32_t i;
-  /* the sum of the Kahan corrections: one finiteness test for all estimates */
-  float lost;
+  uint32_t bad;
   /* the new estimates (the law reads the committed ones in place, s->adaptive) */
   float next[IWP_RAC_F32_NUM_ADAPTIVE];
   float increment[IWP_RAC_F32_NUM_ADAPTIVE];
@@ -1099,16 +1091,6 @@ uint32_t iwp_rac_f32_step(iwp_rac_f32_state *s, float q1, float q2, float t,
   }
   iwp_rac_f32_control_eq51(x, p, s->adaptive, &out->y, &out->dy, &out->s, &tau, increment);
   out->tau_unsaturated = tau;
-  /* written out in the firmware step: with constant indices the new estimates and compensations
-   * stay in registers until the commit (no stack copy) */
-  lost = iwp_rac_f32_add_lost(s, 0u, increment[0], next, next_comp);
-  lost = lost + iwp_rac_f32_add_lost(s, 1u, increment[1], next, next_comp);
-  lost = lost + iwp_rac_f32_add_lost(s, 2u, increment[2], next, next_comp);
-  lost = lost + iwp_rac_f32_add_lost(s, 3u, increment[3], next, next_comp);
-  if (!iwp_rac_f32_finite(lost)) {
-    out->tau = 0.0f;
-    return iwp_rac_f32_fault(s, IWP_RAC_F32_FAULT_NONFINITE_OUTPUT);
-  }
   /* tau != tau repeats the bit test's NaN case for IEEE-754: a value analysis (make prove) learns
    * nothing from the bits, and the clamp below keeps an infinity within +-saturation */
   if (!iwp_rac_f32_finite(tau) || (tau != tau)) {
@@ -1124,20 +1106,27 @@ uint32_t iwp_rac_f32_step(iwp_rac_f32_state *s, float q1, float q2, float t,
   } else {
     /* within the limits: out->tau = tau */
   }
+  bad = 0u;
+  for (i = 0u; i < IWP_RAC_F32_NUM_ADAPTIVE_WHOLE; ++i) {
+    bad |= iwp_rac_f32_add(s, i, increment[i], next, next_comp);
+  }
+  for (i = IWP_RAC_F32_NUM_ADAPTIVE_WHOLE; i < IWP_RAC_F32_NUM_ADAPTIVE; ++i) {
+    bad |= iwp_rac_f32_add(s, i, increment[i], next, next_comp);
+  }
+  if (bad != 0u) {
+    out->tau = 0.0f;
+    return iwp_rac_f32_fault(s, IWP_RAC_F32_FAULT_NONFINITE_OUTPUT);
+  }
   s->q_prev[0] = q1;
   s->q_prev[1] = q2;
   s->dq_est[0] = x[1];
   s->dq_est[1] = x[2];
   s->primed = 1u;
   s->consecutive_faults = 0u;
-  s->adaptive[0] = next[0];
-  s->adaptive_comp[0] = next_comp[0];
-  s->adaptive[1] = next[1];
-  s->adaptive_comp[1] = next_comp[1];
-  s->adaptive[2] = next[2];
-  s->adaptive_comp[2] = next_comp[2];
-  s->adaptive[3] = next[3];
-  s->adaptive_comp[3] = next_comp[3];
+  for (i = 0u; i < IWP_RAC_F32_NUM_ADAPTIVE; ++i) {
+    s->adaptive[i] = next[i];
+    s->adaptive_comp[i] = next_comp[i];
+  }
   return status;
 }
 
