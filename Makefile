@@ -48,7 +48,7 @@ JOBS ?= $(shell nproc 2>/dev/null || echo 1)
 # make bench counts instructions with callgrind
 BENCH_APT_PACKAGES := valgrind
 
-.PHONY: setup system-deps generate golden build run-examples test bench report stability experiment sweep identify-demo \
+.PHONY: setup system-deps generate golden build run-examples test bench report stability experiment plant-studies sweep identify-demo \
         coulomb-study fuzz firmware mathcheck misra prove bench-day docs clean
 
 system-deps:
@@ -77,6 +77,7 @@ generate: setup
 golden: setup
 	$(PY) -m pytest -q tests/test_golden.py::test_regeneration_matches_committed_generated_folder --update-golden
 	$(MAKE) -j$(JOBS) -C generated BUILD=$(CURDIR)/build $(KIT_STRICT) all sim
+	for kit in $(wildcard generated-*); do $(MAKE) -j$(JOBS) -C $$kit BUILD=$(CURDIR)/build/golden/$$kit $(KIT_STRICT) all || exit 1; done
 
 build: setup
 	$(MAKE) -j$(JOBS) -C $(OUT) $(KIT_BUILD) all $(if $(CONTROLLERS),,sim)
@@ -90,6 +91,12 @@ report: setup
 
 stability: setup
 	$(PY) -m app.cli stability --config $(CONFIG)
+
+# Every committed model-plant kit's experiment-like study (simulation/plant_study.py): generated-<name>/
+# (built into build/golden/ as make golden does) into results/<name>/ (e1 RMS table, error figure).
+plant-studies: setup
+	for kit in $(wildcard generated-*); do $(PY) -m simulation.plant_study --config $$kit/config.toml --kit $$kit \
+	  --build build/golden/$$kit --out results/$${kit#generated-} || exit 1; done
 
 # The paper's experiment (section 6) on the generated C: results/ (committed) is its output.
 experiment: generate
@@ -136,16 +143,16 @@ bench-day: build
 # Every controller built for Cortex-M4F (f32) / Cortex-M7 (f64) at -O2 and -Os: sizes, worst-case
 # stack, undefined symbols, instructions per step on QEMU, the processor-in-the-loop comparison.
 firmware: build
-	$(PY) tests/firmware/firmware.py --out results/firmware.md
+	$(PY) c_runtime/firmware/firmware.py --out results/firmware.md
 
 # The portable math against a correctly rounded reference: every float of each f32 range, 10^7
 # random doubles per f64 function (MPFR); a few minutes of one core.
 mathcheck: setup
-	nice $(PY) tests/firmware/mathcheck.py --out results/portable_math.md
+	nice $(PY) c_runtime/firmware/mathcheck.py --out results/portable_math.md
 
 # MISRA C:2012 (cppcheck's addon) on the generated controllers (f32, f64) and the portable math, with the documented deviations.
 misra: generate
-	$(PY) tests/firmware/misra.py --report results/misra.md
+	$(PY) c_runtime/firmware/misra.py --report results/misra.md
 
 # The tables of docs/ that the code prints (docs/kit.md: the example mains' e1 RMS); tests check them.
 docs: build

@@ -27,6 +27,7 @@ import sys
 import textwrap
 import time
 from importlib import metadata
+from pathlib import Path
 
 from derive import report
 from codegen import stability
@@ -144,8 +145,9 @@ def _parser():
     gen = _add_command(sub, "generate", "derive, check the config and write generated/")
     gen.add_argument("--config", required=True, help="TOML configuration file, or a shipped config's name (paper)")
     gen.add_argument("--out", default="generated", help="output folder, the kit (default: generated)")
-    gen.add_argument("--controllers", type=_controller_list, default=CONTROLLER_NAMES, metavar="LIST",
-                     help=f"comma-separated subset of {','.join(CONTROLLER_NAMES)} (default: all); the "
+    gen.add_argument("--controllers", type=_controller_list, default=None, metavar="LIST",
+                     help=f"comma-separated subset of {','.join(CONTROLLER_NAMES)} (default: every controller derived "
+                          "for the config's plant: plant.spec.json's gate says which); the "
                           "stability gate checks only the conditions these need")
     gen.add_argument("--allow-unstable", action="store_true",
                      help="generate even if the config breaks a stability condition a requested controller "
@@ -221,7 +223,7 @@ def _warn_unstable(args, config_path, controllers, what):
 
 
 def _generate(args):
-    _warn_unstable(args, args.config, args.controllers, "generating")
+    _warn_unstable(args, args.config, args.controllers or CONTROLLER_NAMES, "generating")
     progress = (lambda message: None) if args.quiet else _StepPrinter(sys.stderr)
     written = generate_module.generate(args.config, args.out, allow_unstable=args.allow_unstable,
                                        controllers=args.controllers, progress=progress)
@@ -279,8 +281,9 @@ def _identification_parsers(sub):
                      "for the stability table of the report")
     idf.add_argument("--pendulum-counts", type=_positive_int, help="pendulum encoder counts per revolution")
     idf.add_argument("--wheel-counts", type=_positive_int, help="wheel encoder counts per revolution")
-    idf.add_argument("--pendulum-zero", choices=("upright", "hanging"), default="upright",
-                     help="where pendulum count 0 is (default: upright, q1 = 0)")
+    idf.add_argument("--pendulum-zero", choices=("upright", "hanging"), default=None,
+                     help="where pendulum count 0 is (default: upright, q1 = 0; the IWP's: a model plant's "
+                          "count 0 is its own q1 = 0)")
     idf.add_argument("--bandwidth", type=_positive_float, default=20.0,
                      help="lambda of the state-variable filter, rad/s (default: 20)")
     idf.add_argument("--max-relative-error", type=_positive_float, default=0.10,
@@ -314,9 +317,72 @@ def _study_kit(args, config_path):
     return kit_cache.ensure_kit(config_path, allow_unstable=getattr(args, "allow_unstable", False))
 
 
+def _model_plant(cfg):
+    """Whether cfg is on a plant model other than the IWP (its commands run simulation/plant_*)."""
+    return cfg is not None and getattr(cfg.plant, "model", "iwp") != "iwp"
+
+
+def _excite_model(args, cfg):
+    from simulation import plant_build, plant_identify
+    sim = plant_build.kit_simulator(args.config, args.kit)
+    try:
+        plan = plant_identify.design(sim, cfg, duration=args.duration, band=tuple(args.band), max_swing=args.max_swing)
+    except ValueError as error:
+        print(f"iwp: cannot design the excitation:\n{error}", file=sys.stderr)
+        return EXIT_BAD_CONFIG
+    print(f"wrote {plant_identify.write_plan(plan, args.out)}")
+    print(f"multisine {args.band[0]:g}-{args.band[1]:g} Hz, {plan.t.size} samples, peak {plan.amplitude:.3f} V; "
+          f"on {cfg.plant.description}: swing {plan.swing:.3f} rad (stated maximum {args.max_swing:g}), "
+          f"{sim.shape.actuated_channel} speed {plan.actuated_speed:.1f} rad/s")
+    return EXIT_OK
+
+
+def _record_model(args, cfg):
+    from simulation import plant_build, plant_identify
+    sim = plant_build.kit_simulator(args.config, args.kit)
+    try:
+        path = plant_identify.record_simulated(sim, cfg, args.excitation, args.out)
+    except ValueError as error:
+        print(f"iwp: bad excitation:\n{error}", file=sys.stderr)
+        return EXIT_BAD_LOG
+    counts = "/".join(str(getattr(cfg.measurement, f"{c}_counts_per_rev")) for c in sim.shape.channels)
+    print(f"wrote {path} (simulated rig: plant {cfg.plant.description}, encoders {counts} counts per revolution)")
+    return EXIT_OK
+
+
+def _identify_model(args, cfg):
+    from simulation import plant_build, plant_identify, rig_log
+    if args.pendulum_zero is not None:  # before the kit's build: nothing to wait for
+        print(f"iwp: bad log:\n--pendulum-zero {args.pendulum_zero}: the IWP's option; a {cfg.plant.description} "
+              "log's pendulum count 0 is its own q1 = 0: leave it out", file=sys.stderr)
+        return EXIT_BAD_LOG
+    sim = plant_build.kit_simulator(args.config, args.kit)
+    counts = tuple(getattr(cfg.measurement, f"{c}_counts_per_rev") for c in sim.shape.channels)
+    try:
+        logs = [rig_log.read_log(path, counts=counts) for path in args.log]
+        result = plant_identify.identify(sim, logs, gravity=cfg.plant.gravity, max_relative_error=args.max_relative_error)
+    except rig_log.LogError as error:
+        print(f"iwp: bad log:\n{error}", file=sys.stderr)
+        return EXIT_BAD_LOG
+    except plant_identify.IdentificationError as error:
+        print(f"iwp: {error}", file=sys.stderr)
+        return EXIT_NOT_EXCITED
+    nrmse = [plant_identify.validate(sim, result, log) for log in logs]
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    text = plant_identify.report(result, nrmse)
+    (out / "identification.md").write_text(f"# {cfg.plant.description}: identified from "
+                                           f"{', '.join(Path(p).name for p in args.log)}\n\n" + text)
+    sys.stdout.write(text)
+    print(f"wrote {out / 'identification.md'}")
+    return EXIT_OK
+
+
 def _excite(args):
     from simulation import excite
     cfg = config_module.load_config(args.config)
+    if _model_plant(cfg):
+        return _excite_model(args, cfg)
     kit = _study_kit(args, args.config)
     try:
         exc = excite.design(cfg, duration=args.duration, band=tuple(args.band), max_swing=args.max_swing, kit=kit)
@@ -334,6 +400,8 @@ def _excite(args):
 def _record(args):
     from simulation import excite
     cfg = config_module.load_config(args.config)
+    if _model_plant(cfg):
+        return _record_model(args, cfg)
     kit = _study_kit(args, args.config)
     try:
         path = excite.record_simulated(cfg, args.excitation, args.out, kit=kit)
@@ -354,8 +422,10 @@ def _needs(*modules):
 
 def _identify(args):
     _needs("matplotlib")
-    from simulation import identify, rig_log
+    from simulation import identify, identify_results, rig_log
     cfg = config_module.load_config(args.config) if args.config else None
+    if _model_plant(cfg):
+        return _identify_model(args, cfg)
     counts = None
     if args.pendulum_counts or args.wheel_counts:
         if not (args.pendulum_counts and args.wheel_counts):
@@ -366,7 +436,8 @@ def _identify(args):
         counts = (cfg.measurement.pendulum_counts_per_rev, cfg.measurement.wheel_counts_per_rev)
     gravity = cfg.plant.gravity if cfg is not None else config_module.DEFAULT_GRAVITY
     try:
-        logs = [rig_log.read_log(path, counts=counts, pendulum_zero=args.pendulum_zero) for path in args.log]
+        logs = [rig_log.read_log(path, counts=counts, pendulum_zero=args.pendulum_zero or "upright")
+                for path in args.log]
     except rig_log.LogError as error:
         print(f"iwp: bad log:\n{error}", file=sys.stderr)
         return EXIT_BAD_LOG
@@ -379,8 +450,8 @@ def _identify(args):
         print(f"iwp: {error}", file=sys.stderr)
         return EXIT_NOT_EXCITED
     kit = _study_kit(args, args.config or resources.resolve_config("paper"))  # the replay's simulator
-    written = identify.write_outputs(result, logs, args.out, name=args.name, date=args.date,
-                                     config=cfg, gravity=gravity, kit=kit)
+    written = identify_results.write_outputs(result, logs, args.out, name=args.name, date=args.date,
+                                             config=cfg, gravity=gravity, kit=kit)
     rel = result.relative_se()
     for i in range(5):
         print(f"theta{i + 1} = {result.theta[i]:.6g} +- {result.theta_se[i]:.2g} ({rel[i]:.2%})")
@@ -412,6 +483,11 @@ def _experiment(args):
                   file=sys.stderr)
             return EXIT_BAD_CONFIG
         args.config = binding.kit_folder(args.kit) / "config.toml"
+    cfg = config_module.load_config(args.config)
+    if _model_plant(cfg):  # the plant's study (simulation/plant_study.py) into OUT/<plant model>/
+        from simulation import plant_study
+        argv = ["--config", str(args.config), "--out", str(Path(args.out) / cfg.plant.model)]
+        return plant_study.main(argv + (["--kit", str(args.kit)] if args.kit else []))
     _warn_unstable(args, args.config, args.controllers, "running")
     try:
         kit = _study_kit(args, args.config)
@@ -453,8 +529,12 @@ def _sweep(args):
     from simulation import binding, sweep_report, sweep_spec, sweep_study  # numpy, pydantic, matplotlib: only here
     try:
         study = sweep_spec.load_sweep(args.config, runs=args.runs)
-        kit = _study_kit(args, study.base.source)
-        lib = binding.load(study.settings.precision, kit=kit) if kit is not None else None
+        if getattr(study.base.plant, "model", "iwp") != "iwp":  # a model plant: its own simulator
+            from simulation import plant_sweep
+            lib = plant_sweep.library_for(study, args.kit)
+        else:
+            kit = _study_kit(args, study.base.source)
+            lib = binding.load(study.settings.precision, kit=kit) if kit is not None else None
         path = sweep_study.run(study, args.out, scheduler=args.scheduler, workers=args.workers,
                                progress=not args.no_progress, fmt=args.format, lib=lib)
     except sweep_spec.SweepError as error:

@@ -15,18 +15,27 @@ from derive import control_laws as laws, friction, measurement, output_dynamics,
 from derive.symbols import (alpha, ddqd, delta, dq1, dq2, dqd, dy, g, kappa, kd, ki, kp, q1, qd,
                             sliding_variable, t, theta, theta_hat, y, z)
 
-from . import param_sources
+from . import param_sources, param_table
 from .spec_schema import PARAMS_ARGUMENT as PARAMS  # the kernel input that is the params struct
 
 # The full state every kernel sees: x = [q1, q1', q2', qd, qd', qd''] (y = qd - q1 from it).
 STATE = (q1, dq1, dq2, qd, dqd, ddqd)
 
 # Dimensions every controller shares (each rendered as a <PREFIX>_<NAME> macro).
-COMMON_DIMENSIONS = (
-    ("NUM_STATE", len(STATE), "x = [q1, q1', q2', qd, qd', qd'']"),
-    ("NUM_REF", 3, "ref = [qd, qd', qd''] of (69)"),
-    ("NUM_ENCODERS", 2, "encoder angles q1 (pendulum), q2 (wheel)"),
-)
+IWP_CHANNELS = ("pendulum", "wheel")  # codegen/config.py's IWP_CHANNELS (this module imports no config)
+
+
+def common_dimensions(channels=IWP_CHANNELS):
+    """The dimensions every controller of a plant with these encoder channels shares."""
+    return (
+        ("NUM_STATE", len(STATE), "x = [q1, q1', q2', qd, qd', qd'']"),
+        ("NUM_REF", 3, "ref = [qd, qd', qd''] of (69)"),
+        ("NUM_ENCODERS", len(channels),
+         "encoder angles " + ", ".join(f"q{i + 1} ({c})" for i, c in enumerate(channels))),
+    )
+
+
+COMMON_DIMENSIONS = common_dimensions()
 
 # The dimension macro of each array argument of a kernel (a size-1 argument is a scalar).
 ARG_DIMENSIONS = {"x": "NUM_STATE", "ref": "NUM_REF", "a": "NUM_ADAPTIVE", "rate": "NUM_ADAPTIVE",
@@ -37,7 +46,7 @@ ARG_DIMENSIONS = {"x": "NUM_STATE", "ref": "NUM_REF", "a": "NUM_ADAPTIVE", "rate
 MAX_ANGLE = 1.0e6
 
 # Coarse sign classes of the fields (lower, lower inclusive, upper, upper inclusive); the valid
-# intervals the C checks are codegen/param_ranges.PARAMETER_INTERVALS' (spec.py), from physics.
+# intervals the C checks are codegen/param_table.PARAMETERS' (spec.py), from physics.
 POSITIVE = (0.0, False, None, False)
 NONNEGATIVE = (0.0, True, None, False)
 ANY = (None, False, None, False)
@@ -49,17 +58,22 @@ class Param:
     """One field of the generated parameter struct."""
     name: str
     doc: str
-    unit: str
+    unit: str | None          # None: the unit of its row in param_table.PARAMETERS (the one table)
     default: tuple            # flat tuple of numbers (len = count)
     dims: tuple = ()          # dimension names whose product is the count; () for a scalar
     symbols: tuple = ()       # the SymPy symbols it stands for, one per element
     interval: tuple = POSITIVE  # valid interval of every element (see POSITIVE ...)
     # where a config holds it ("gains.kp", "plant.theta[0:4]", "nnc.input_weights()"); None: the
-    # row of its name in param_sources.PARAMETER_SOURCES, the one table of them (none: a code constant)
+    # row of its name in param_table.PARAMETERS, the one table of them (none: a code constant)
     config_key: str | None = None
     ctype: str = "real"       # "real" (the build's float or double) or "uint32_t"
 
     def __post_init__(self):
+        if self.unit is None:
+            row = param_table.PARAMETERS.get(self.name)
+            if row is None or row.interval is None or not row.interval.unit:
+                raise ValueError(f"Param {self.name!r}: unit None but codegen/param_table.py gives it no unit")
+            object.__setattr__(self, "unit", row.interval.unit)
         if self.config_key is None and self.name in param_sources.PARAMETER_SOURCES:
             object.__setattr__(self, "config_key", param_sources.PARAMETER_SOURCES[self.name].path)
 
@@ -167,13 +181,20 @@ class Controller:
     locals: tuple = ()                  # (name, dimension) arrays the plan passes between calls
     code_keys: tuple = ()               # (config key, value, "layout" or "kernels"): config values the code depends on
     notes: tuple = field(default_factory=tuple)
+    channels: tuple = IWP_CHANNELS      # the plant's encoder channels, in order (the measurement chain's loop)
+    plant: str = "iwp"                  # the plant model (derive/plants) the law was derived for
+    c_prefix: str = "iwp_"              # its C prefix (the PlantModel's): every symbol, file and macro
 
     @property
     def n_adaptive(self):
         return self.dimension("NUM_ADAPTIVE")
 
+    @property
+    def common_dimensions(self):
+        return common_dimensions(self.channels)
+
     def dimension(self, name):
-        return dict((n, v) for n, v, _ in (*COMMON_DIMENSIONS, *self.dimensions)).get(name, 0)
+        return dict((n, v) for n, v, _ in (*self.common_dimensions, *self.dimensions)).get(name, 0)
 
     def param(self, name):
         return next(p for p in self.params if p.name == name)
@@ -193,8 +214,9 @@ def _measured(expr):
     return sp.sympify(expr).subs({y: output_dynamics.eq19_output(), dy: dqd - dq1})
 
 
-def _scalar(name, doc, unit, value, symbol=None, interval=POSITIVE):
-    return Param(name, doc, unit, (value,), symbols=(symbol,) if symbol is not None else (), interval=interval)
+def _scalar(name, doc, unit, value, symbol=None, interval=POSITIVE, config_key=None):
+    return Param(name, doc, unit, (value,), symbols=(symbol,) if symbol is not None else (), interval=interval,
+                 config_key=config_key if name not in param_sources.PARAMETER_SOURCES else None)
 
 
 # --- Parameters shared by every controller -------------------------------------------------
@@ -205,38 +227,45 @@ lowpass_a = sp.Symbol("gain", real=True)
 
 def common_params(cfg):
     traj, meas = cfg.trajectory, cfg.measurement
+    channels = getattr(cfg, "channels", IWP_CHANNELS)
+    first = channels[0]
     return (
-        _scalar("period", "sampling period T; the adaptation is forward Euler at T", "s", cfg.timing.period,
+        _scalar("period", "sampling period T; the adaptation is forward Euler at T", None, cfg.timing.period,
                 measurement.period),
-        _scalar("saturation", "output limit |tau| <= saturation", "V", cfg.actuator.saturation, saturation_s),
-        _scalar("gravity", "g", "m/s^2", cfg.plant.gravity, g),
-        _scalar("ref_amplitude", "a of (69)", "rad", traj.amplitude, reference.amplitude, ANY),
-        _scalar("ref_frequency", "omega of (69)", "rad/s", traj.frequency, reference.frequency, ANY),
-        _scalar("ref_offset", "b of (69)", "rad", traj.offset, reference.offset, ANY),
-        _scalar("velocity_cutoff_hz", "cutoff of the first-order velocity low-pass, below 1/(2T)", "Hz",
+        _scalar("saturation", "output limit |tau| <= saturation", None, cfg.actuator.saturation, saturation_s),
+        _scalar("gravity", "g", None, cfg.plant.gravity, g),
+        _scalar("ref_amplitude", "a of (69)", None, traj.amplitude, reference.amplitude, ANY),
+        _scalar("ref_frequency", "omega of (69)", None, traj.frequency, reference.frequency, ANY),
+        _scalar("ref_offset", "b of (69)", None, traj.offset, reference.offset, ANY),
+        _scalar("velocity_cutoff_hz", "cutoff of the first-order velocity low-pass, below 1/(2T)", None,
                 meas.velocity_cutoff_hz, measurement.cutoff_hz),
-        _scalar("max_pendulum_speed", "a pendulum encoder step above this speed x T is a fault", "rad/s",
-                meas.max_pendulum_speed),
-        _scalar("max_wheel_speed", "a wheel encoder step above this speed x T is a fault", "rad/s",
-                meas.max_wheel_speed),
-        _scalar("max_angle", "an encoder reading beyond +-max_angle is refused (FAULT_ANGLE_RANGE)", "rad",
+        *(_scalar(f"max_{c}_speed", f"a {c} encoder step above this speed x T is a fault", _unit(f"max_{c}_speed", "rad/s"),
+                  getattr(meas, f"max_{c}_speed"), config_key=f"measurement.max_{c}_speed") for c in channels),
+        _scalar("max_angle", "an encoder reading beyond +-max_angle is refused (FAULT_ANGLE_RANGE)", None,
                 MAX_ANGLE),
-        _counts("pendulum_counts_per_rev", "pendulum encoder counts per revolution (_step_counts)", "counts",
-                meas.pendulum_counts_per_rev),
-        _counts("wheel_counts_per_rev", "wheel encoder counts per revolution (_step_counts)", "counts",
-                meas.wheel_counts_per_rev),
-        _counts("pendulum_zero_count", "the pendulum counter's reading at q1 = 0, upright (_step_counts)",
-                "counts", meas.pendulum_zero_count, "int32_t"),
+        *(_counts(f"{c}_counts_per_rev", f"{c} encoder counts per revolution (_step_counts)",
+                  _unit(f"{c}_counts_per_rev", "counts"), getattr(meas, f"{c}_counts_per_rev"),
+                  config_key=f"measurement.{c}_counts_per_rev") for c in channels),
+        _counts(f"{first}_zero_count", f"the {first} counter's reading at q1 = 0, "
+                f"{'upright' if channels == IWP_CHANNELS else 'hanging'} (_step_counts)",
+                _unit(f"{first}_zero_count", "counts"), getattr(meas, f"{first}_zero_count"), "int32_t",
+                config_key=f"measurement.{first}_zero_count"),
         _counts("counter_bits", "width of both hardware counters: they wrap at 2^counter_bits (_step_counts)",
-                "bits", meas.counter_bits),
+                None, meas.counter_bits),
         _counts("reprime_after_faults", "K: after K consecutive faulted steps the next reading that can be valid "
                 "re-primes the measurement chain (STATUS_REPRIMED) instead of passing a wider jump check",
-                "periods", meas.reprime_after_faults),
+                None, meas.reprime_after_faults),
     )
 
 
-def _counts(name, doc, unit, value, ctype="uint32_t"):
-    return Param(name, doc, unit, (int(value),), interval=ANY, ctype=ctype)
+def _unit(name, fallback):
+    """None (the one parameter table's unit) for a field the table has, else the channel field's own."""
+    return None if name in param_table.PARAMETERS else fallback
+
+
+def _counts(name, doc, unit, value, ctype="uint32_t", config_key=None):
+    return Param(name, doc, unit, (int(value),), interval=ANY, ctype=ctype,
+                 config_key=config_key if name not in param_sources.PARAMETER_SOURCES else None)
 
 
 def common_kernels():
@@ -311,11 +340,11 @@ def call(kernel):
 
 def _pd_params(cfg, with_robust=True):
     gains = cfg.gains
-    params = [_scalar("kp", "kp", "V/rad", gains.kp, kp),
-              _scalar("kd", "kd", "V s/rad", gains.kd, kd)]
+    params = [_scalar("kp", "kp", None, gains.kp, kp),
+              _scalar("kd", "kd", None, gains.kd, kd)]
     if with_robust:
-        params += [_scalar("alpha", "alpha of s = alpha y + y'", "1/s", gains.alpha, alpha),
-                   _scalar("delta", "delta of the robust term delta sgn(s)", "V", gains.delta, delta)]
+        params += [_scalar("alpha", "alpha of s = alpha y + y'", None, gains.alpha, alpha),
+                   _scalar("delta", "delta of the robust term delta sgn(s)", None, gains.delta, delta)]
     return params
 
 
@@ -334,8 +363,8 @@ def pid(cfg):
         Kernel("rate_integral", "(67)", "z' = y", (("x", STATE),),
                (("rate", (_measured(laws.pid_integrator()),)),)))
     params = (*common_params(cfg), *_pd_params(cfg, with_robust=False),
-              _scalar("ki", "ki", "V/(rad s)", gains.ki, ki, NONNEGATIVE),
-              _scalar("alpha", "alpha, only for the logged s = alpha y + y'", "1/s", gains.alpha, alpha),
+              _scalar("ki", "ki", None, gains.ki, ki, NONNEGATIVE),
+              _scalar("alpha", "alpha, only for the logged s = alpha y + y'", None, gains.alpha, alpha),
               Param("conditional_integration", "1: freeze z while saturated and integrating would drive it "
                     "further into saturation (beyond the paper); 0: (67) exactly", "1",
                     (1 if cfg.gains.conditional_integration else 0,), interval=FLAG, ctype="uint32_t"))
@@ -538,5 +567,111 @@ BUILDERS = (pid, model_based, rac, nnc)
 CONTROLLER_NAMES = tuple(build.__name__ for build in BUILDERS)  # the one list of controllers
 
 
+# --- Another plant model (derive/plants): the laws whose derivation carries over ---------------
+
+def _plant_model(cfg):
+    from derive import plants  # SymPy: only generating for another plant model imports its derivation
+    return plants.load(cfg.plant.model)
+
+
+def _measured_for(plant, expr):
+    """y, y' through the state for the plant's output y = h(q1, qd) (affine, io_linearisation)."""
+    out = plant.output.expression
+    qd_, dqd_, _ = plant.output.reference_symbols
+    passive = plant.coordinates[0]
+    rate = out.diff(passive.q) * passive.dq + out.diff(qd_) * dqd_
+    return sp.sympify(expr).subs({y: out, dy: rate})
+
+
+def _with_plant(controller, cfg):
+    """A controller generated for another plant model: its channels and plant named."""
+    import dataclasses
+    return dataclasses.replace(controller, channels=tuple(cfg.channels), plant=cfg.plant.model,
+                               c_prefix=_c_prefix(cfg))
+
+
+def _c_prefix(cfg):
+    return cfg.c_prefix
+
+
+def plant_pid(cfg):
+    """(67) for another plant model: the law is model-free (its x, y, y' are the plant's, as the IWP's)."""
+    return _with_plant(pid(cfg), cfg)
+
+
+def output_inertia_value(plant, theta_values):
+    """theta_y = 1/b at the passive coordinate's zero (hanging or upright as the plant defines it): the
+    constant of (24) for a plant whose decoupling term b(q) is not constant (derive/io_linearisation)."""
+    from derive import io_linearisation
+    b = io_linearisation.decoupling_term(plant)
+    at = {plant.coordinates[0].q: 0, **{p.symbol: v for p, v in zip(plant.theta, theta_values)}}
+    return float(1 / b.subs(at))
+
+
+def plant_model_based(cfg):
+    """(22) for another plant model, by derive/io_linearisation's generic code: u = (v/theta_y - a)/b with
+    y'' = a(x) + b(q) u, so that theta_y y'' = -kp y - kd y' - delta sgn(.) exactly (the IWP's (24))."""
+    from derive import io_linearisation
+    plant = _plant_model(cfg)
+    arg = cfg.model_based.sign_argument
+    if cfg.model_based.friction_compensation:
+        raise ValueError(f"model_based.friction_compensation: not derived for the {plant.name} "
+                         "(the compensation is the IWP's, derive/control_laws.py)")
+    theta_y = io_linearisation.output_gain_symbol()
+    symbols = tuple(p.symbol for p in plant.theta)
+    law = _measured_for(plant, io_linearisation.model_based_law(plant, theta_y, arg, expand=False))
+    extra = sorted(law.free_symbols - set(STATE) - {kp, kd, alpha, delta, theta_y, *symbols, g}, key=str)
+    if extra:
+        raise ValueError(f"(22) for the {plant.name} depends on {extra}, beyond x = {list(STATE)} and the params")
+    n = len(symbols)
+    th = tuple(float(v) for v in cfg.plant.theta)
+    params = (*common_params(cfg), *_pd_params(cfg),
+              Param("theta", f"theta1..theta{n} of the {plant.name} (derive/plants/{cfg.plant.model})",
+                    "grouped", th, ("NUM_THETA",), symbols=symbols, interval=NONNEGATIVE, config_key="plant.theta"),
+              Param("theta_y", "theta_y of (24): the output's inertia 1/b at q1 = 0, the constant the "
+                    "linearised output y'' = v / theta_y has (from theta)", "V s^2/rad",
+                    (output_inertia_value(plant, th),), symbols=(theta_y,)))
+    singular = sorted(float(a) for a in io_linearisation.singular_angles(plant))
+    step = step_kernel(
+        "control_eq22", "tau of (22) with y, y', s",
+        Kernel("control_eq22", "(22)",
+               f"tau = (v / theta_y - a(x)) / b(q), v = -kp y - kd y' - delta sgn({arg}), "
+               f"y'' = a(x) + b(q) tau of the {plant.name}",
+               (("x", STATE), (PARAMS, (kp, kd, alpha, delta, *symbols, theta_y, g))),
+               (("tau", (law,)),)))
+    return Controller(
+        "model_based", "model-based input-output linearising controller", "(22)", params,
+        kernels=(*shared_kernels(), step),
+        law=(call(step),),
+        dimensions=(("NUM_ADAPTIVE", 0, "no adaptive state"), ("NUM_THETA", n, f"theta1..theta{n}")),
+        code_keys=(("model_based.sign_argument", arg, "kernels"),),
+        notes=(f"The argument of sgn() in (22) is {arg!r} (configs: model_based.sign_argument).",
+               f"(22) for the {plant.name} divides by b(q), which vanishes at q1 in "
+               f"{[round(a, 6) for a in singular]} rad: near there the law's voltage grows without bound "
+               "and is clamped to +-saturation (a non-finite value at the singularity itself is "
+               "FAULT_NONFINITE_OUTPUT, 0 V)."),
+        channels=tuple(cfg.channels), plant=cfg.plant.model, c_prefix=_c_prefix(cfg))
+
+
+# Per plant model, the controllers whose derivation carries over: another plant gets (67) and (22) from
+# the generic code; where the RAC's and the NNC's Lyapunov steps fail for it is its stability gate's
+# note (derive/plants/<plant>/stability.py, its plant.spec.json).
+PLANT_BUILDERS = {"iwp": BUILDERS}
+GENERIC_BUILDERS = (plant_pid, plant_model_based)
+
+
+def builders(plant_model):
+    return PLANT_BUILDERS.get(plant_model, GENERIC_BUILDERS)
+
+
+def controller_names(plant_model="iwp"):
+    """The controllers generated for a plant model, in order."""
+    return tuple(_name(build) for build in builders(plant_model))
+
+
+def _name(build):
+    return build.__name__.removeprefix("plant_")
+
+
 def all_controllers(cfg):
-    return tuple(build(cfg) for build in BUILDERS)
+    return tuple(build(cfg) for build in builders(getattr(cfg.plant, "model", "iwp")))

@@ -66,6 +66,8 @@ CHUNK_LOG = "chunks.csv"
 def _base_fields(study, lib):
     """Every params field of each controller, from the base config (lib's layout)."""
     cfg = study.base
+    if hasattr(lib, "config_fields"):  # a model plant's library (simulation/plant_sweep.py)
+        return {c: lib.config_fields(cfg, c) for c in study.settings.controllers}
     return {c: binding.struct_to_dict(experiment.config_params(lib, cfg, c)) for c in study.settings.controllers}
 
 
@@ -88,13 +90,15 @@ def jobs(study: Sweep, lib, runs):
     """The settings of every (sample, controller) of the samples `runs` (a range), as plain
     dicts: run, controller, options (lib.run's), fields (every params field) and inputs (the
     sample). Each input goes where its sweep_spec.Input says: an option of the run or a params field."""
+    study = study.for_library(lib)
     return jobs_from_values(study, lib, runs, sweep_design.sample(study, runs.start, runs.stop))
 
 
 def jobs_from_values(study: Sweep, lib, runs, samples):
     """jobs() of given input values: samples[column][k] is the value of run runs[k]."""
+    study = study.for_library(lib)
     cfg = study.base
-    base_options = binding.sim_options_from_config(cfg)
+    base_options = lib.base_options(cfg) if hasattr(lib, "base_options") else binding.sim_options_from_config(cfg)
     base_fields = _base_fields(study, lib)
     out = []
     untouched = {c: not any(item.field is not None and item.controller in (None, c) for item, _ in study.inputs)
@@ -167,7 +171,10 @@ def run_chunk(precision, chunk_jobs, n_steps, workers=None, progress=None, lib=N
         if len(made) == 1:
             params = params[0]  # run_many: one params struct for every run
         options = [chunk_jobs[k]["options"] for k in ks]
-        out = batch.run_many(lib, controller, params, options, n_steps, workers=workers, progress=progress)
+        if hasattr(lib, "run_outcomes"):  # a model plant's library: one C call per controller
+            out = lib.run_outcomes(controller, params, options, n_steps)
+        else:
+            out = batch.run_many(lib, controller, params, options, n_steps, workers=workers, progress=progress)
         for j, k in enumerate(ks):
             rows[k] = {name: out[name][j].item() for name in OUTCOMES}
     return rows, lib.sources_hash
@@ -359,10 +366,11 @@ def run_sweep(study: Sweep, out_dir, *, scheduler=None, workers=None, progress=T
     fmt = fmt or sweep_table.default_format()
     if fmt not in FORMATS:
         raise SweepError(f"format: expected one of {', '.join(FORMATS)}, got {fmt!r}")
+    lib = lib if lib is not None else binding.load(study.settings.precision)
+    if lib.precision != study.settings.precision:
+        raise SweepError(f"the sweep asks for {study.settings.precision} controllers, the library is {lib.precision}")
+    study = study.for_library(lib)
     s = study.settings
-    lib = lib if lib is not None else binding.load(s.precision)
-    if lib.precision != s.precision:
-        raise SweepError(f"the sweep asks for {s.precision} controllers, the library is {lib.precision}")
     out = Path(out_dir)
     dataset = out / sweep_table.DATASET
     manifest = _manifest(study, fmt, lib.sources_hash)
