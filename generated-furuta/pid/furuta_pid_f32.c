@@ -9,7 +9,7 @@
  *   (sha256 8ebb01e6d9939172816abbe6f18f1c5a4b1e47c89e51dae7d61405eb5b7e91f3)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   fd91a97f75b8ba43e3591e5be63bea717afd7a22f5feb9711bc343c7f87ad16f
+ *   00830c1eeb8556327881f489488e7b1cdcaeb00d5f42da5ab1d7dcba1498bd03
  */
 #include "furuta_pid_f32.h"
 
@@ -434,7 +434,7 @@ static IWP_INLINE uint32_t furuta_pid_f32_add(const furuta_pid_f32_state *s, uin
  * that total once. Any Inf or NaN correction makes it Inf or NaN, and finite ones cannot overflow
  * it: each is at most about an ulp of a finite sum, about 2^-22 of the largest
  * finite float, so a few of them stay far below it. (The float _step keeps the loop of _add:
- * written out there it costs an x86-64 host 100 instructions a step in the NNC.) */
+ * written out there it costs an x86-64 host about 100 instructions a step with ten estimates.) */
 static IWP_INLINE float furuta_pid_f32_add_lost(const furuta_pid_f32_state *s, uint32_t i,
     float increment,
     float next[FURUTA_PID_F32_NUM_ADAPTIVE], float next_comp[FURUTA_PID_F32_NUM_ADAPTIVE])

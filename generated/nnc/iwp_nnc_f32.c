@@ -9,7 +9,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   d8f67d6e88a8b94b33097a7f3d7bc21ca5cee2f46947ef2df5d76bf51dd02f77
+ *   f48f7b837b88fdbe724be146fb485325b4d6c465ee1f32189f73d88eee047f7a
  */
 #include "iwp_nnc_f32.h"
 
@@ -1232,7 +1232,7 @@ static IWP_INLINE uint32_t iwp_nnc_f32_add(const iwp_nnc_f32_state *s, uint32_t 
  * that total once. Any Inf or NaN correction makes it Inf or NaN, and finite ones cannot overflow
  * it: each is at most about an ulp of a finite sum, about 2^-22 of the largest
  * finite float, so a few of them stay far below it. (The float _step keeps the loop of _add:
- * written out there it costs an x86-64 host 100 instructions a step in the NNC.) */
+ * written out there it costs an x86-64 host about 100 instructions a step with ten estimates.) */
 static IWP_INLINE float iwp_nnc_f32_add_lost(const iwp_nnc_f32_state *s, uint32_t i,
     float increment,
     float next[IWP_NNC_F32_NUM_ADAPTIVE], float next_comp[IWP_NNC_F32_NUM_ADAPTIVE])

@@ -9,7 +9,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   01ec4e62d5b35fa95e122e7575da1432cebd1dca2419cdb1ed0ba914e19fe6a7
+ *   0a5257a32553c51fb77e8837e7bbcc9ec9442c495ce5b925ee948f16ec756b6b
  */
 #include "iwp_pid_f32.h"
 
@@ -431,7 +431,7 @@ static IWP_INLINE uint32_t iwp_pid_f32_add(const iwp_pid_f32_state *s, uint32_t 
  * that total once. Any Inf or NaN correction makes it Inf or NaN, and finite ones cannot overflow
  * it: each is at most about an ulp of a finite sum, about 2^-22 of the largest
  * finite float, so a few of them stay far below it. (The float _step keeps the loop of _add:
- * written out there it costs an x86-64 host 100 instructions a step in the NNC.) */
+ * written out there it costs an x86-64 host about 100 instructions a step with ten estimates.) */
 static IWP_INLINE float iwp_pid_f32_add_lost(const iwp_pid_f32_state *s, uint32_t i,
     float increment,
     float next[IWP_PID_F32_NUM_ADAPTIVE], float next_comp[IWP_PID_F32_NUM_ADAPTIVE])

@@ -9,7 +9,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   c6af01bfa5eccb1dd847cc269269741580c59eb9070b7ad0b2b4b1d5e75b9bb4
+ *   2d0a7de918fb03523da8a46e2846d12d62ed73ab9447c32c4b205bc6e4c30592
  */
 #include "iwp_rac_f32.h"
 
@@ -475,7 +475,7 @@ static IWP_INLINE uint32_t iwp_rac_f32_add(const iwp_rac_f32_state *s, uint32_t 
  * that total once. Any Inf or NaN correction makes it Inf or NaN, and finite ones cannot overflow
  * it: each is at most about an ulp of a finite sum, about 2^-22 of the largest
  * finite float, so a few of them stay far below it. (The float _step keeps the loop of _add:
- * written out there it costs an x86-64 host 100 instructions a step in the NNC.) */
+ * written out there it costs an x86-64 host about 100 instructions a step with ten estimates.) */
 static IWP_INLINE float iwp_rac_f32_add_lost(const iwp_rac_f32_state *s, uint32_t i,
     float increment,
     float next[IWP_RAC_F32_NUM_ADAPTIVE], float next_comp[IWP_RAC_F32_NUM_ADAPTIVE])
