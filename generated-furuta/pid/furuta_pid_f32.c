@@ -9,7 +9,7 @@
  *   (sha256 8ebb01e6d9939172816abbe6f18f1c5a4b1e47c89e51dae7d61405eb5b7e91f3)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   d2704dcf2203b143c6ad0b188d1786c52439e00ce3107a1d2128678e00e51cbb
+ *   00830c1eeb8556327881f489488e7b1cdcaeb00d5f42da5ab1d7dcba1498bd03
  */
 #include "furuta_pid_f32.h"
 
@@ -428,6 +428,23 @@ static IWP_INLINE uint32_t furuta_pid_f32_add(const furuta_pid_f32_state *s, uin
   next_comp[i] = (total - sum) - y;
   next[i] = total;
   return (furuta_pid_f32_finite(next_comp[i]) ? 0u : 1u);
+}
+
+/* The same sum, returning the correction: the firmware step adds up the corrections and tests
+ * that total once. Any Inf or NaN correction makes it Inf or NaN, and finite ones cannot overflow
+ * it: each is at most about an ulp of a finite sum, about 2^-22 of the largest
+ * finite float, so a few of them stay far below it. (The float _step keeps the loop of _add:
+ * written out there it costs an x86-64 host about 100 instructions a step with ten estimates.) */
+static IWP_INLINE float furuta_pid_f32_add_lost(const furuta_pid_f32_state *s, uint32_t i,
+    float increment,
+    float next[FURUTA_PID_F32_NUM_ADAPTIVE], float next_comp[FURUTA_PID_F32_NUM_ADAPTIVE])
+{
+  const float sum = s->adaptive[i];
+  const float y = increment - s->adaptive_comp[i];
+  const float total = sum + y;
+  next_comp[i] = (total - sum) - y;
+  next[i] = total;
+  return next_comp[i];
 }
 
 void furuta_pid_f32_adaptive(const furuta_pid_f32_state *s,
@@ -1130,7 +1147,8 @@ uint32_t furuta_pid_f32_step_counts(furuta_pid_f32_state *s, int32_t pendulum_co
   int32_t centred;
   float sin_phase;
   float cos_phase;
-  uint32_t bad;
+  /* the sum of the Kahan corrections: one finiteness test for all estimates */
+  float lost;
   /* the new estimates (the law reads the committed ones in place, s->adaptive) */
   float next[FURUTA_PID_F32_NUM_ADAPTIVE];
   float increment[FURUTA_PID_F32_NUM_ADAPTIVE];
@@ -1277,9 +1295,8 @@ uint32_t furuta_pid_f32_step_counts(furuta_pid_f32_state *s, int32_t pendulum_co
   }
   /* written out in the firmware step: with constant indices the new estimates and compensations
    * stay in registers until the commit (no stack copy) */
-  bad = 0u;
-  bad |= furuta_pid_f32_add(s, 0u, increment[0], next, next_comp);
-  if (bad != 0u) {
+  lost = furuta_pid_f32_add_lost(s, 0u, increment[0], next, next_comp);
+  if (!furuta_pid_f32_finite(lost)) {
     out->tau = 0.0f;
     return (FURUTA_PID_F32_FAULT_NONFINITE_OUTPUT);
   }
