@@ -89,8 +89,10 @@ FAULT_CONTRACT = {
         {"bit": "FAULT_TICK", "next": "that call only: the next reading whose tick advanced is accepted "
          "(within K + 1 periods, as any fault)"},
         {"bit": "FAULT_NOT_INITIALISED", "next": "every step until a successful _init"},
-        {"bit": "FAULT_BAD_PARAMS", "next": "that _init or _set_params only: the state is as it was (after a "
-         "refused _set_params the steps run on the previous parameters)"},
+        {"bit": "FAULT_BAD_PARAMS", "next": "that _init, _set_params or _stage_params only: the state is as it "
+         "was (after a refused _set_params or _stage_params the steps run on the previous parameters); from "
+         "_take_params (a writer that preempts the stepping context staged three times during one copy) "
+         "every step until _init"},
         {"bit": "FAULT_BUILD_FLAGS", "next": "every _init of that build: the state stays uninitialised (its steps "
          "report FAULT_NOT_INITIALISED) until the file is rebuilt without the flag"},
     ],
@@ -99,12 +101,19 @@ FAULT_CONTRACT = {
               "differenced against the last committed one over the ticks between them, and the reference "
               "phase advances by those ticks (a re-prime too: the trajectory keeps its phase).",
     "contexts": "One context per state: no function is reentrant on a state, so call them from one context "
-                "at a time (the step from the timer interrupt). To change the parameters from another context "
-                "(a task), call _set_params inside a critical section that masks the stepping interrupt (on a "
-                "Cortex-M __disable_irq() and __enable_irq(), or that IRQ masked in the NVIC; it holds the "
-                "interrupt off for one copy of the params struct and its derived fields), or hand the validated "
-                "struct to the interrupt, which calls _set_params before its next step. *out is written during "
-                "the step: read it from another context in the same critical section.",
+                "at a time (the steps from the timer interrupt). A writer in another context (a task) changes the "
+                "parameters through the staged slot: it calls _stage_params, which validates the set "
+                "(FAULT_BAD_PARAMS: nothing staged) and copies it into the state between two writes of a "
+                "sequence counter, and the interrupt calls _take_params at the start of every period, before the "
+                "step, which swaps in a whole set it has not taken yet and leaves the parameters alone while the "
+                "writer is copying: the interrupt may preempt the writer at any instruction and a step never runs "
+                "on a mix of two sets (the slot is volatile; on one core no barrier instruction is needed; a "
+                "writer on another core would need a DMB). Or call _set_params inside a critical section that "
+                "masks the stepping interrupt (on a Cortex-M __disable_irq() and __enable_irq(), or that IRQ "
+                "masked in the NVIC; it holds the interrupt off for one copy of the params struct and its "
+                "derived fields), which also suits a writer that preempts the steps. Each step writes *out "
+                "once, at its end: read it from another context in the same critical section, or copy it in "
+                "the interrupt.",
     "params": "_init validates the parameters and copies them into the state; every step uses that "
               "copy, so editing the caller's struct after _init changes nothing. _set_params validates "
               "and swaps in new parameters between steps, keeping the estimator and the adaptive "
@@ -203,7 +212,13 @@ def state_layout(c, compensated):
                             "from params, when a _set_params changed " + ", ".join(COUNT_MEANING) + " (the next "
                             "reading re-primes from the counters)", from_params=True),
                _state_field("initialised", "uint8_t", "1 after a successful _init"),
-               _state_field("primed", "uint8_t", "1 once a reading has been committed")]
+               _state_field("primed", "uint8_t", "1 once a reading has been committed"),
+               _state_field("staged_sequence", "uint32_t", "the staged slot's sequence: odd while _stage_params "
+                            "copies a set into staged, even once it is whole (0 after _init: empty)"),
+               _state_field("staged_taken", "uint32_t", "the sequence of the last staged set _take_params swapped "
+                            "in"),
+               _state_field("staged", "params", "the staged slot: the set _stage_params validated in another "
+                            "context, swapped in by _take_params")]
     return fields
 
 

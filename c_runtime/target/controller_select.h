@@ -14,6 +14,8 @@
 #define IWP_DEFAULT_PARAMS IWP_NAME(default_params)
 #define IWP_INIT IWP_NAME(init)
 #define IWP_SET_PARAMS IWP_NAME(set_params)
+#define IWP_STAGE_PARAMS IWP_NAME(stage_params)
+#define IWP_TAKE_PARAMS IWP_NAME(take_params)
 #define IWP_STEP IWP_NAME(step)
 #define IWP_STEP_COUNTS IWP_NAME(step_counts)
 
