@@ -9,7 +9,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   d87dc190d3b55bac3301b4598419d50e472a5e15fe2946aa2e5990291300b29e
+ *   233b1e172e5d7033c1cc2328aa46fd3c397c03fc5586bff8cab320b8efa24bcf
  */
 #include "iwp_model_based_f64.h"
 
@@ -690,6 +690,8 @@ uint32_t iwp_model_based_f64_init(iwp_model_based_f64_state *s, const iwp_model_
   s->lowpass_gain = iwp_model_based_f64_lowpass_gain(&s->params);
   iwp_model_based_f64_count_setup(s);
   iwp_model_based_f64_restart(s);
+  s->staged_sequence = 0u; /* the slot empty: nothing to take */
+  s->staged_taken = 0u;
   s->initialised = 1u;
   return status;
 }
@@ -720,6 +722,130 @@ uint32_t iwp_model_based_f64_set_params(iwp_model_based_f64_state *s,
   return status;
 }
 
+/* The staged parameter slot (the fault contract's two contexts): the writer's context validates a
+ * set and copies it into s->staged between two writes of s->staged_sequence, odd while it copies
+ * and even once the set is whole; the stepping context takes a whole set it has not taken yet at
+ * the start of its period. Every access to the slot is volatile, so the compiler keeps them in
+ * program order (a compiler barrier, no more, on one core: an interrupt sees the memory as the
+ * interrupted code left it; another core or a DMA writer would need a DMB between the sequence
+ * and the set). */
+uint32_t iwp_model_based_f64_stage_params(iwp_model_based_f64_state *s,
+    const iwp_model_based_f64_params *p)
+{
+  volatile uint32_t *const sequence = &s->staged_sequence;
+  volatile iwp_model_based_f64_params *const slot = &s->staged;
+  uint32_t status;
+  uint32_t odd;
+  uint32_t i;
+  if (!s->initialised) {
+    return IWP_MODEL_BASED_F64_FAULT_NOT_INITIALISED;
+  }
+  status = iwp_model_based_f64_check_params(p);
+  if (status != IWP_MODEL_BASED_F64_STATUS_OK) {
+    return status; /* nothing staged: the steps keep the set they run on */
+  }
+  odd = *sequence | 1u;
+  *sequence = odd; /* a copy in progress: the stepping context leaves the slot alone */
+  slot->period = p->period;
+  slot->saturation = p->saturation;
+  slot->gravity = p->gravity;
+  slot->ref_amplitude = p->ref_amplitude;
+  slot->ref_frequency = p->ref_frequency;
+  slot->ref_offset = p->ref_offset;
+  slot->velocity_cutoff_hz = p->velocity_cutoff_hz;
+  slot->max_pendulum_speed = p->max_pendulum_speed;
+  slot->max_wheel_speed = p->max_wheel_speed;
+  slot->max_angle = p->max_angle;
+  slot->pendulum_counts_per_rev = p->pendulum_counts_per_rev;
+  slot->wheel_counts_per_rev = p->wheel_counts_per_rev;
+  slot->pendulum_zero_count = p->pendulum_zero_count;
+  slot->counter_bits = p->counter_bits;
+  slot->reprime_after_faults = p->reprime_after_faults;
+  slot->kp = p->kp;
+  slot->kd = p->kd;
+  slot->alpha = p->alpha;
+  slot->delta = p->delta;
+  for (i = 0u; i < IWP_MODEL_BASED_F64_NUM_THETA; ++i) {
+    slot->theta[i] = p->theta[i];
+  }
+  *sequence = odd + 1u; /* a whole set, not taken yet */
+  return IWP_MODEL_BASED_F64_STATUS_OK;
+}
+
+uint32_t iwp_model_based_f64_take_params(iwp_model_based_f64_state *s)
+{
+  const volatile uint32_t *const sequence = &s->staged_sequence;
+  const volatile iwp_model_based_f64_params *const slot = &s->staged;
+  uint32_t before;
+  uint32_t after;
+  uint32_t copies = 0u;
+  bool moved;
+  uint32_t old_pendulum_counts_per_rev;
+  uint32_t old_wheel_counts_per_rev;
+  int32_t old_pendulum_zero_count;
+  uint32_t old_counter_bits;
+  uint32_t i;
+  if (!s->initialised) {
+    return IWP_MODEL_BASED_F64_FAULT_NOT_INITIALISED;
+  }
+  before = *sequence;
+  if (((before & 1u) != 0u) || (before == s->staged_taken)) {
+    return IWP_MODEL_BASED_F64_STATUS_OK; /* the writer is copying,
+        or no new set: the current one stays */
+  }
+  old_pendulum_counts_per_rev = s->params.pendulum_counts_per_rev;
+  old_wheel_counts_per_rev = s->params.wheel_counts_per_rev;
+  old_pendulum_zero_count = s->params.pendulum_zero_count;
+  old_counter_bits = s->params.counter_bits;
+  do {
+    s->params.period = slot->period;
+    s->params.saturation = slot->saturation;
+    s->params.gravity = slot->gravity;
+    s->params.ref_amplitude = slot->ref_amplitude;
+    s->params.ref_frequency = slot->ref_frequency;
+    s->params.ref_offset = slot->ref_offset;
+    s->params.velocity_cutoff_hz = slot->velocity_cutoff_hz;
+    s->params.max_pendulum_speed = slot->max_pendulum_speed;
+    s->params.max_wheel_speed = slot->max_wheel_speed;
+    s->params.max_angle = slot->max_angle;
+    s->params.pendulum_counts_per_rev = slot->pendulum_counts_per_rev;
+    s->params.wheel_counts_per_rev = slot->wheel_counts_per_rev;
+    s->params.pendulum_zero_count = slot->pendulum_zero_count;
+    s->params.counter_bits = slot->counter_bits;
+    s->params.reprime_after_faults = slot->reprime_after_faults;
+    s->params.kp = slot->kp;
+    s->params.kd = slot->kd;
+    s->params.alpha = slot->alpha;
+    s->params.delta = slot->delta;
+    for (i = 0u; i < IWP_MODEL_BASED_F64_NUM_THETA; ++i) {
+      s->params.theta[i] = slot->theta[i];
+    }
+    after = *sequence;
+    copies += 1u;
+    /* a changed sequence: a writer that preempts this context staged again during the copy;
+     * copy the set it finished, a few times at most */
+    moved = (after != before);
+    before = after;
+  } while (moved && ((after & 1u) == 0u) && (copies < 3u));
+  if (moved) {
+    /* params may mix two sets: step nothing on them (FAULT_NOT_INITIALISED until _init) */
+    s->initialised = 0u;
+    return IWP_MODEL_BASED_F64_FAULT_BAD_PARAMS;
+  }
+  s->staged_taken = after;
+  /* as _set_params: counts of a new meaning re-prime at the next _step_counts reading */
+  if ((s->counts_primed != 0u)
+      && ((s->params.pendulum_counts_per_rev != old_pendulum_counts_per_rev) ||
+      (s->params.wheel_counts_per_rev != old_wheel_counts_per_rev) ||
+      (s->params.pendulum_zero_count != old_pendulum_zero_count) ||
+      (s->params.counter_bits != old_counter_bits))) {
+    s->counts_primed = 2u;
+  }
+  s->lowpass_gain = iwp_model_based_f64_lowpass_gain(&s->params);
+  iwp_model_based_f64_count_setup(s);
+  return IWP_MODEL_BASED_F64_STATUS_OK;
+}
+
 uint32_t iwp_model_based_f64_reset(iwp_model_based_f64_state *s)
 {
   if (!s->initialised) {
@@ -727,6 +853,25 @@ uint32_t iwp_model_based_f64_reset(iwp_model_based_f64_state *s)
   }
   iwp_model_based_f64_restart(s);
   return IWP_MODEL_BASED_F64_STATUS_OK;
+}
+
+/* *out, written once per step on every path (a fault's and a re-prime's too) from the step's
+ * locals: a reader in another context, or a DMA, never sees a field the step later overwrites. */
+static IWP_INLINE void iwp_model_based_f64_put_output(iwp_model_based_f64_output *out,
+    const double x[IWP_MODEL_BASED_F64_NUM_STATE], double tau, double tau_unsaturated,
+    double y, double dy, double sliding)
+{
+  out->tau = tau;
+  out->tau_unsaturated = tau_unsaturated;
+  out->y = y;
+  out->dy = dy;
+  out->s = sliding;
+  out->x[0] = x[0];
+  out->x[1] = x[1];
+  out->x[2] = x[2];
+  out->x[3] = x[3];
+  out->x[4] = x[4];
+  out->x[5] = x[5];
 }
 
 /* A fault of a measured step also counts as a consecutive fault (it widens the next dt). */
@@ -744,9 +889,14 @@ uint32_t iwp_model_based_f64_step_full(iwp_model_based_f64_state *s,
 {
   const iwp_model_based_f64_params *p = &s->params;
   double x[IWP_MODEL_BASED_F64_NUM_STATE];
-  double tau;
+  /* the output's fields until _put_output writes *out once: 0 until the law sets them (tau is
+   * also tau_unsaturated) */
+  double tau = 0.0;
+  double out_tau = 0.0;
+  double out_y = 0.0;
+  double out_dy = 0.0;
+  double out_s = 0.0;
   uint32_t status = IWP_MODEL_BASED_F64_STATUS_OK;
-  uint32_t i;
   /* the stack a firmware step may use is small: arrays share storage where one is dead before
    * the other is written */
   x[0] = full[0];
@@ -755,39 +905,34 @@ uint32_t iwp_model_based_f64_step_full(iwp_model_based_f64_state *s,
   x[3] = full[3];
   x[4] = full[4];
   x[5] = full[5];
-  out->tau = 0.0;
-  out->tau_unsaturated = 0.0;
-  out->y = 0.0;
-  out->dy = 0.0;
-  out->s = 0.0;
-  for (i = 0u; i < IWP_MODEL_BASED_F64_NUM_STATE; ++i) {
-    out->x[i] = x[i];
-  }
   if (!s->initialised) {
+    iwp_model_based_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return IWP_MODEL_BASED_F64_FAULT_NOT_INITIALISED;
   }
   if (!iwp_model_based_f64_finite(x[0]) || !iwp_model_based_f64_finite(x[1]) ||
       !iwp_model_based_f64_finite(x[2]) || !iwp_model_based_f64_finite(x[3]) ||
       !iwp_model_based_f64_finite(x[4]) || !iwp_model_based_f64_finite(x[5])) {
+    iwp_model_based_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return IWP_MODEL_BASED_F64_FAULT_NONFINITE_INPUT;
   }
-  iwp_model_based_f64_control_eq22(x, p, &out->y, &out->dy, &out->s, &tau);
-  out->tau_unsaturated = tau;
+  iwp_model_based_f64_control_eq22(x, p, &out_y, &out_dy, &out_s, &tau);
   /* tau != tau repeats the bit test's NaN case for IEEE-754: a value analysis (make prove) learns
    * nothing from the bits, and the clamp below keeps an infinity within +-saturation */
   if (!iwp_model_based_f64_finite(tau) || (tau != tau)) {
+    iwp_model_based_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return (IWP_MODEL_BASED_F64_FAULT_NONFINITE_OUTPUT);
   }
-  out->tau = tau;
+  out_tau = tau;
   if (tau > p->saturation) {
-    out->tau = p->saturation;
+    out_tau = p->saturation;
     status |= IWP_MODEL_BASED_F64_STATUS_SATURATED;
   } else if (tau < -p->saturation) {
-    out->tau = -p->saturation;
+    out_tau = -p->saturation;
     status |= IWP_MODEL_BASED_F64_STATUS_SATURATED;
   } else {
-    /* within the limits: out->tau = tau */
+    /* within the limits: out_tau = tau */
   }
+  iwp_model_based_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
   return status;
 }
 
@@ -797,9 +942,14 @@ uint32_t iwp_model_based_f64_step_reference(iwp_model_based_f64_state *s, double
 {
   const iwp_model_based_f64_params *p = &s->params;
   double x[IWP_MODEL_BASED_F64_NUM_STATE];
-  double tau;
+  /* the output's fields until _put_output writes *out once: 0 until the law sets them (tau is
+   * also tau_unsaturated) */
+  double tau = 0.0;
+  double out_tau = 0.0;
+  double out_y = 0.0;
+  double out_dy = 0.0;
+  double out_s = 0.0;
   uint32_t status = IWP_MODEL_BASED_F64_STATUS_OK;
-  uint32_t i;
   /* the stack a firmware step may use is small: arrays share storage where one is dead before
    * the other is written */
   x[0] = q1;
@@ -808,29 +958,26 @@ uint32_t iwp_model_based_f64_step_reference(iwp_model_based_f64_state *s, double
   x[3] = ref[0];
   x[4] = ref[1];
   x[5] = ref[2];
-  out->tau = 0.0;
-  out->tau_unsaturated = 0.0;
-  out->y = 0.0;
-  out->dy = 0.0;
-  out->s = 0.0;
-  for (i = 0u; i < IWP_MODEL_BASED_F64_NUM_STATE; ++i) {
-    out->x[i] = x[i];
-  }
   if (!s->initialised) {
+    iwp_model_based_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return IWP_MODEL_BASED_F64_FAULT_NOT_INITIALISED;
   }
   /* the readings: finite, within +-max_angle, steps within max speed x dt; a missed period
    * widens both the allowed step and the difference quotient */
   if (!iwp_model_based_f64_finite(q1)) {
+    iwp_model_based_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return iwp_model_based_f64_fault(s, IWP_MODEL_BASED_F64_FAULT_NONFINITE_INPUT);
   }
   if (iwp_model_based_f64_fabs(q1) > p->max_angle) {
+    iwp_model_based_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return iwp_model_based_f64_fault(s, IWP_MODEL_BASED_F64_FAULT_ANGLE_RANGE);
   }
   if (!iwp_model_based_f64_finite(q2)) {
+    iwp_model_based_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return iwp_model_based_f64_fault(s, IWP_MODEL_BASED_F64_FAULT_NONFINITE_INPUT);
   }
   if (iwp_model_based_f64_fabs(q2) > p->max_angle) {
+    iwp_model_based_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return iwp_model_based_f64_fault(s, IWP_MODEL_BASED_F64_FAULT_ANGLE_RANGE);
   }
   if ((s->primed != 0u) && (s->consecutive_faults >= p->reprime_after_faults)) {
@@ -838,21 +985,18 @@ uint32_t iwp_model_based_f64_step_reference(iwp_model_based_f64_state *s, double
      * widened by every unanswered period; the velocity estimates start again from 0 */
     x[1] = 0.0;
     x[2] = 0.0;
-    out->x[1] = 0.0;
-    out->x[2] = 0.0;
     status = IWP_MODEL_BASED_F64_STATUS_REPRIMED;
   } else if (s->primed != 0u) {
     const double dt = p->period * (1.0 + (double)s->consecutive_faults);
     if ((iwp_model_based_f64_fabs(q1 - s->q_prev[0]) > (p->max_pendulum_speed * dt)) ||
         (iwp_model_based_f64_fabs(q2 - s->q_prev[1]) > (p->max_wheel_speed * dt))) {
+      iwp_model_based_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
       return iwp_model_based_f64_fault(s, IWP_MODEL_BASED_F64_FAULT_ENCODER_JUMP);
     }
     x[1] = iwp_model_based_f64_velocity_estimate(q1, s->q_prev[0], s->dq_est[0], dt,
         s->lowpass_gain);
     x[2] = iwp_model_based_f64_velocity_estimate(q2, s->q_prev[1], s->dq_est[1], dt,
         s->lowpass_gain);
-    out->x[1] = x[1];
-    out->x[2] = x[2];
   } else {
     /* the first reading: the velocity estimates as committed (0 after _init and _reset) */
   }
@@ -860,24 +1004,25 @@ uint32_t iwp_model_based_f64_step_reference(iwp_model_based_f64_state *s, double
    * by its max speed */
   if (!iwp_model_based_f64_finite(x[3]) || !iwp_model_based_f64_finite(x[4]) ||
       !iwp_model_based_f64_finite(x[5])) {
+    iwp_model_based_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return iwp_model_based_f64_fault(s, IWP_MODEL_BASED_F64_FAULT_NONFINITE_INPUT);
   }
-  iwp_model_based_f64_control_eq22(x, p, &out->y, &out->dy, &out->s, &tau);
-  out->tau_unsaturated = tau;
+  iwp_model_based_f64_control_eq22(x, p, &out_y, &out_dy, &out_s, &tau);
   /* tau != tau repeats the bit test's NaN case for IEEE-754: a value analysis (make prove) learns
    * nothing from the bits, and the clamp below keeps an infinity within +-saturation */
   if (!iwp_model_based_f64_finite(tau) || (tau != tau)) {
+    iwp_model_based_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return iwp_model_based_f64_fault(s, IWP_MODEL_BASED_F64_FAULT_NONFINITE_OUTPUT);
   }
-  out->tau = tau;
+  out_tau = tau;
   if (tau > p->saturation) {
-    out->tau = p->saturation;
+    out_tau = p->saturation;
     status |= IWP_MODEL_BASED_F64_STATUS_SATURATED;
   } else if (tau < -p->saturation) {
-    out->tau = -p->saturation;
+    out_tau = -p->saturation;
     status |= IWP_MODEL_BASED_F64_STATUS_SATURATED;
   } else {
-    /* within the limits: out->tau = tau */
+    /* within the limits: out_tau = tau */
   }
   s->q_prev[0] = q1;
   s->q_prev[1] = q2;
@@ -885,6 +1030,7 @@ uint32_t iwp_model_based_f64_step_reference(iwp_model_based_f64_state *s, double
   s->dq_est[1] = x[2];
   s->primed = 1u;
   s->consecutive_faults = 0u;
+  iwp_model_based_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
   return status;
 }
 
@@ -900,38 +1046,40 @@ uint32_t iwp_model_based_f64_step(iwp_model_based_f64_state *s, double q1, doubl
 {
   const iwp_model_based_f64_params *p = &s->params;
   double x[IWP_MODEL_BASED_F64_NUM_STATE];
-  double tau;
+  /* the output's fields until _put_output writes *out once: 0 until the law sets them (tau is
+   * also tau_unsaturated) */
+  double tau = 0.0;
+  double out_tau = 0.0;
+  double out_y = 0.0;
+  double out_dy = 0.0;
+  double out_s = 0.0;
   uint32_t status = IWP_MODEL_BASED_F64_STATUS_OK;
-  uint32_t i;
   /* the stack a firmware step may use is small: arrays share storage where one is dead before
    * the other is written */
   x[0] = q1;
   x[1] = s->dq_est[0];
   x[2] = s->dq_est[1];
   iwp_model_based_f64_reference_eq69(t, p, &x[3]);
-  out->tau = 0.0;
-  out->tau_unsaturated = 0.0;
-  out->y = 0.0;
-  out->dy = 0.0;
-  out->s = 0.0;
-  for (i = 0u; i < IWP_MODEL_BASED_F64_NUM_STATE; ++i) {
-    out->x[i] = x[i];
-  }
   if (!s->initialised) {
+    iwp_model_based_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return IWP_MODEL_BASED_F64_FAULT_NOT_INITIALISED;
   }
   /* the readings: finite, within +-max_angle, steps within max speed x dt; a missed period
    * widens both the allowed step and the difference quotient */
   if (!iwp_model_based_f64_finite(q1)) {
+    iwp_model_based_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return iwp_model_based_f64_fault(s, IWP_MODEL_BASED_F64_FAULT_NONFINITE_INPUT);
   }
   if (iwp_model_based_f64_fabs(q1) > p->max_angle) {
+    iwp_model_based_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return iwp_model_based_f64_fault(s, IWP_MODEL_BASED_F64_FAULT_ANGLE_RANGE);
   }
   if (!iwp_model_based_f64_finite(q2)) {
+    iwp_model_based_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return iwp_model_based_f64_fault(s, IWP_MODEL_BASED_F64_FAULT_NONFINITE_INPUT);
   }
   if (iwp_model_based_f64_fabs(q2) > p->max_angle) {
+    iwp_model_based_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return iwp_model_based_f64_fault(s, IWP_MODEL_BASED_F64_FAULT_ANGLE_RANGE);
   }
   if ((s->primed != 0u) && (s->consecutive_faults >= p->reprime_after_faults)) {
@@ -939,21 +1087,18 @@ uint32_t iwp_model_based_f64_step(iwp_model_based_f64_state *s, double q1, doubl
      * widened by every unanswered period; the velocity estimates start again from 0 */
     x[1] = 0.0;
     x[2] = 0.0;
-    out->x[1] = 0.0;
-    out->x[2] = 0.0;
     status = IWP_MODEL_BASED_F64_STATUS_REPRIMED;
   } else if (s->primed != 0u) {
     const double dt = p->period * (1.0 + (double)s->consecutive_faults);
     if ((iwp_model_based_f64_fabs(q1 - s->q_prev[0]) > (p->max_pendulum_speed * dt)) ||
         (iwp_model_based_f64_fabs(q2 - s->q_prev[1]) > (p->max_wheel_speed * dt))) {
+      iwp_model_based_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
       return iwp_model_based_f64_fault(s, IWP_MODEL_BASED_F64_FAULT_ENCODER_JUMP);
     }
     x[1] = iwp_model_based_f64_velocity_estimate(q1, s->q_prev[0], s->dq_est[0], dt,
         s->lowpass_gain);
     x[2] = iwp_model_based_f64_velocity_estimate(q2, s->q_prev[1], s->dq_est[1], dt,
         s->lowpass_gain);
-    out->x[1] = x[1];
-    out->x[2] = x[2];
   } else {
     /* the first reading: the velocity estimates as committed (0 after _init and _reset) */
   }
@@ -961,24 +1106,25 @@ uint32_t iwp_model_based_f64_step(iwp_model_based_f64_state *s, double q1, doubl
    * by its max speed */
   if (!iwp_model_based_f64_finite(x[3]) || !iwp_model_based_f64_finite(x[4]) ||
       !iwp_model_based_f64_finite(x[5])) {
+    iwp_model_based_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return iwp_model_based_f64_fault(s, IWP_MODEL_BASED_F64_FAULT_NONFINITE_INPUT);
   }
-  iwp_model_based_f64_control_eq22(x, p, &out->y, &out->dy, &out->s, &tau);
-  out->tau_unsaturated = tau;
+  iwp_model_based_f64_control_eq22(x, p, &out_y, &out_dy, &out_s, &tau);
   /* tau != tau repeats the bit test's NaN case for IEEE-754: a value analysis (make prove) learns
    * nothing from the bits, and the clamp below keeps an infinity within +-saturation */
   if (!iwp_model_based_f64_finite(tau) || (tau != tau)) {
+    iwp_model_based_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return iwp_model_based_f64_fault(s, IWP_MODEL_BASED_F64_FAULT_NONFINITE_OUTPUT);
   }
-  out->tau = tau;
+  out_tau = tau;
   if (tau > p->saturation) {
-    out->tau = p->saturation;
+    out_tau = p->saturation;
     status |= IWP_MODEL_BASED_F64_STATUS_SATURATED;
   } else if (tau < -p->saturation) {
-    out->tau = -p->saturation;
+    out_tau = -p->saturation;
     status |= IWP_MODEL_BASED_F64_STATUS_SATURATED;
   } else {
-    /* within the limits: out->tau = tau */
+    /* within the limits: out_tau = tau */
   }
   s->q_prev[0] = q1;
   s->q_prev[1] = q2;
@@ -986,6 +1132,7 @@ uint32_t iwp_model_based_f64_step(iwp_model_based_f64_state *s, double q1, doubl
   s->dq_est[1] = x[2];
   s->primed = 1u;
   s->consecutive_faults = 0u;
+  iwp_model_based_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
   return status;
 }
 
@@ -1035,7 +1182,13 @@ uint32_t iwp_model_based_f64_step_counts(iwp_model_based_f64_state *s, int32_t p
 {
   const iwp_model_based_f64_params *p = &s->params;
   double x[IWP_MODEL_BASED_F64_NUM_STATE];
-  double tau;
+  /* the output's fields until _put_output writes *out once: 0 until the law sets them (tau is
+   * also tau_unsaturated) */
+  double tau = 0.0;
+  double out_tau = 0.0;
+  double out_y = 0.0;
+  double out_dy = 0.0;
+  double out_s = 0.0;
   uint32_t status = IWP_MODEL_BASED_F64_STATUS_OK;
   uint32_t i;
   /* per encoder (0 the pendulum, 1 the wheel): its angle in counts within one revolution */
@@ -1052,15 +1205,11 @@ uint32_t iwp_model_based_f64_step_counts(iwp_model_based_f64_state *s, int32_t p
    * the other is written */
   /* x: the angles, velocities and reference come from the counts once they pass the checks (out->x
    * is 0 on a fault before that) */
-  out->tau = 0.0;
-  out->tau_unsaturated = 0.0;
-  out->y = 0.0;
-  out->dy = 0.0;
-  out->s = 0.0;
   if (!s->initialised) {
     for (i = 0u; i < IWP_MODEL_BASED_F64_NUM_STATE; ++i) {
-      out->x[i] = 0.0;
+      x[i] = 0.0;
     }
+    iwp_model_based_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return IWP_MODEL_BASED_F64_FAULT_NOT_INITIALISED;
   }
   /* the velocity estimates, x[1] and x[2], as committed until the counts move them */
@@ -1135,8 +1284,9 @@ uint32_t iwp_model_based_f64_step_counts(iwp_model_based_f64_state *s, int32_t p
   }
   if ((status & IWP_MODEL_BASED_F64_FAULT_MASK) != 0u) {
     for (i = 0u; i < IWP_MODEL_BASED_F64_NUM_STATE; ++i) {
-      out->x[i] = 0.0; /* out->x is written once on either path */
+      x[i] = 0.0; /* out->x is 0 on a fault of the counts */
     }
+    iwp_model_based_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return iwp_model_based_f64_fault(s, status);
   }
   /* q1 in the window [b - pi, b + pi) of counts_per_rev counts from pendulum_window_low:
@@ -1153,31 +1303,25 @@ uint32_t iwp_model_based_f64_step_counts(iwp_model_based_f64_state *s, int32_t p
   iwp_model_based_f64_phase_sincos(phase, &sin_phase, &cos_phase);
   iwp_model_based_f64_reference_phase_eq69(sin_phase, cos_phase, s->ref_frequency_nco, p, &x[3]);
   x[0] = (double)centred * s->count_scale[0];
-  out->x[0] = x[0];
-  out->x[1] = x[1];
-  out->x[2] = x[2];
-  out->x[3] = x[3];
-  out->x[4] = x[4];
-  out->x[5] = x[5];
   /* x is finite without a check: counts times count_scale; velocities from committed finite
    * estimates and steps bounded by max speed x dt; (69) of the phase's sin and cos with validated
    * parameters */
-  iwp_model_based_f64_control_eq22(x, p, &out->y, &out->dy, &out->s, &tau);
-  out->tau_unsaturated = tau;
+  iwp_model_based_f64_control_eq22(x, p, &out_y, &out_dy, &out_s, &tau);
   /* tau != tau repeats the bit test's NaN case for IEEE-754: a value analysis (make prove) learns
    * nothing from the bits, and the clamp below keeps an infinity within +-saturation */
   if (!iwp_model_based_f64_finite(tau) || (tau != tau)) {
+    iwp_model_based_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return (IWP_MODEL_BASED_F64_FAULT_NONFINITE_OUTPUT);
   }
-  out->tau = tau;
+  out_tau = tau;
   if (tau > p->saturation) {
-    out->tau = p->saturation;
+    out_tau = p->saturation;
     status |= IWP_MODEL_BASED_F64_STATUS_SATURATED;
   } else if (tau < -p->saturation) {
-    out->tau = -p->saturation;
+    out_tau = -p->saturation;
     status |= IWP_MODEL_BASED_F64_STATUS_SATURATED;
   } else {
-    /* within the limits: out->tau = tau */
+    /* within the limits: out_tau = tau */
   }
   s->count_prev[0] = (uint32_t)pendulum_count;
   s->count_prev[1] = (uint32_t)wheel_count;
@@ -1191,6 +1335,7 @@ uint32_t iwp_model_based_f64_step_counts(iwp_model_based_f64_state *s, int32_t p
   s->ref_phase = phase;
   s->counts_primed = 1u;
   s->consecutive_faults = 0u;
+  iwp_model_based_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
   return status;
 }
 

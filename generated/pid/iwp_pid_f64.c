@@ -9,7 +9,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   0a2adcadccd53b9ce05ba20c05bb2c322e4efd888bb29195148c99274585999b
+ *   97e0d075d2904a2ace17614f33237251729dddaa09e5872eb3509295b41dfbcc
  */
 #include "iwp_pid_f64.h"
 
@@ -675,6 +675,8 @@ uint32_t iwp_pid_f64_init(iwp_pid_f64_state *s, const iwp_pid_f64_params *p)
   s->lowpass_gain = iwp_pid_f64_lowpass_gain(&s->params);
   iwp_pid_f64_count_setup(s);
   iwp_pid_f64_restart(s);
+  s->staged_sequence = 0u; /* the slot empty: nothing to take */
+  s->staged_taken = 0u;
   s->initialised = 1u;
   return status;
 }
@@ -704,6 +706,122 @@ uint32_t iwp_pid_f64_set_params(iwp_pid_f64_state *s, const iwp_pid_f64_params *
   return status;
 }
 
+/* The staged parameter slot (the fault contract's two contexts): the writer's context validates a
+ * set and copies it into s->staged between two writes of s->staged_sequence, odd while it copies
+ * and even once the set is whole; the stepping context takes a whole set it has not taken yet at
+ * the start of its period. Every access to the slot is volatile, so the compiler keeps them in
+ * program order (a compiler barrier, no more, on one core: an interrupt sees the memory as the
+ * interrupted code left it; another core or a DMA writer would need a DMB between the sequence
+ * and the set). */
+uint32_t iwp_pid_f64_stage_params(iwp_pid_f64_state *s, const iwp_pid_f64_params *p)
+{
+  volatile uint32_t *const sequence = &s->staged_sequence;
+  volatile iwp_pid_f64_params *const slot = &s->staged;
+  uint32_t status;
+  uint32_t odd;
+  if (!s->initialised) {
+    return IWP_PID_F64_FAULT_NOT_INITIALISED;
+  }
+  status = iwp_pid_f64_check_params(p);
+  if (status != IWP_PID_F64_STATUS_OK) {
+    return status; /* nothing staged: the steps keep the set they run on */
+  }
+  odd = *sequence | 1u;
+  *sequence = odd; /* a copy in progress: the stepping context leaves the slot alone */
+  slot->period = p->period;
+  slot->saturation = p->saturation;
+  slot->gravity = p->gravity;
+  slot->ref_amplitude = p->ref_amplitude;
+  slot->ref_frequency = p->ref_frequency;
+  slot->ref_offset = p->ref_offset;
+  slot->velocity_cutoff_hz = p->velocity_cutoff_hz;
+  slot->max_pendulum_speed = p->max_pendulum_speed;
+  slot->max_wheel_speed = p->max_wheel_speed;
+  slot->max_angle = p->max_angle;
+  slot->pendulum_counts_per_rev = p->pendulum_counts_per_rev;
+  slot->wheel_counts_per_rev = p->wheel_counts_per_rev;
+  slot->pendulum_zero_count = p->pendulum_zero_count;
+  slot->counter_bits = p->counter_bits;
+  slot->reprime_after_faults = p->reprime_after_faults;
+  slot->kp = p->kp;
+  slot->kd = p->kd;
+  slot->ki = p->ki;
+  slot->alpha = p->alpha;
+  slot->conditional_integration = p->conditional_integration;
+  *sequence = odd + 1u; /* a whole set, not taken yet */
+  return IWP_PID_F64_STATUS_OK;
+}
+
+uint32_t iwp_pid_f64_take_params(iwp_pid_f64_state *s)
+{
+  const volatile uint32_t *const sequence = &s->staged_sequence;
+  const volatile iwp_pid_f64_params *const slot = &s->staged;
+  uint32_t before;
+  uint32_t after;
+  uint32_t copies = 0u;
+  bool moved;
+  uint32_t old_pendulum_counts_per_rev;
+  uint32_t old_wheel_counts_per_rev;
+  int32_t old_pendulum_zero_count;
+  uint32_t old_counter_bits;
+  if (!s->initialised) {
+    return IWP_PID_F64_FAULT_NOT_INITIALISED;
+  }
+  before = *sequence;
+  if (((before & 1u) != 0u) || (before == s->staged_taken)) {
+    return IWP_PID_F64_STATUS_OK; /* the writer is copying, or no new set: the current one stays */
+  }
+  old_pendulum_counts_per_rev = s->params.pendulum_counts_per_rev;
+  old_wheel_counts_per_rev = s->params.wheel_counts_per_rev;
+  old_pendulum_zero_count = s->params.pendulum_zero_count;
+  old_counter_bits = s->params.counter_bits;
+  do {
+    s->params.period = slot->period;
+    s->params.saturation = slot->saturation;
+    s->params.gravity = slot->gravity;
+    s->params.ref_amplitude = slot->ref_amplitude;
+    s->params.ref_frequency = slot->ref_frequency;
+    s->params.ref_offset = slot->ref_offset;
+    s->params.velocity_cutoff_hz = slot->velocity_cutoff_hz;
+    s->params.max_pendulum_speed = slot->max_pendulum_speed;
+    s->params.max_wheel_speed = slot->max_wheel_speed;
+    s->params.max_angle = slot->max_angle;
+    s->params.pendulum_counts_per_rev = slot->pendulum_counts_per_rev;
+    s->params.wheel_counts_per_rev = slot->wheel_counts_per_rev;
+    s->params.pendulum_zero_count = slot->pendulum_zero_count;
+    s->params.counter_bits = slot->counter_bits;
+    s->params.reprime_after_faults = slot->reprime_after_faults;
+    s->params.kp = slot->kp;
+    s->params.kd = slot->kd;
+    s->params.ki = slot->ki;
+    s->params.alpha = slot->alpha;
+    s->params.conditional_integration = slot->conditional_integration;
+    after = *sequence;
+    copies += 1u;
+    /* a changed sequence: a writer that preempts this context staged again during the copy;
+     * copy the set it finished, a few times at most */
+    moved = (after != before);
+    before = after;
+  } while (moved && ((after & 1u) == 0u) && (copies < 3u));
+  if (moved) {
+    /* params may mix two sets: step nothing on them (FAULT_NOT_INITIALISED until _init) */
+    s->initialised = 0u;
+    return IWP_PID_F64_FAULT_BAD_PARAMS;
+  }
+  s->staged_taken = after;
+  /* as _set_params: counts of a new meaning re-prime at the next _step_counts reading */
+  if ((s->counts_primed != 0u)
+      && ((s->params.pendulum_counts_per_rev != old_pendulum_counts_per_rev) ||
+      (s->params.wheel_counts_per_rev != old_wheel_counts_per_rev) ||
+      (s->params.pendulum_zero_count != old_pendulum_zero_count) ||
+      (s->params.counter_bits != old_counter_bits))) {
+    s->counts_primed = 2u;
+  }
+  s->lowpass_gain = iwp_pid_f64_lowpass_gain(&s->params);
+  iwp_pid_f64_count_setup(s);
+  return IWP_PID_F64_STATUS_OK;
+}
+
 uint32_t iwp_pid_f64_reset(iwp_pid_f64_state *s)
 {
   if (!s->initialised) {
@@ -711,6 +829,25 @@ uint32_t iwp_pid_f64_reset(iwp_pid_f64_state *s)
   }
   iwp_pid_f64_restart(s);
   return IWP_PID_F64_STATUS_OK;
+}
+
+/* *out, written once per step on every path (a fault's and a re-prime's too) from the step's
+ * locals: a reader in another context, or a DMA, never sees a field the step later overwrites. */
+static IWP_INLINE void iwp_pid_f64_put_output(iwp_pid_f64_output *out,
+    const double x[IWP_PID_F64_NUM_STATE], double tau, double tau_unsaturated,
+    double y, double dy, double sliding)
+{
+  out->tau = tau;
+  out->tau_unsaturated = tau_unsaturated;
+  out->y = y;
+  out->dy = dy;
+  out->s = sliding;
+  out->x[0] = x[0];
+  out->x[1] = x[1];
+  out->x[2] = x[2];
+  out->x[3] = x[3];
+  out->x[4] = x[4];
+  out->x[5] = x[5];
 }
 
 /* A fault of a measured step also counts as a consecutive fault (it widens the next dt). */
@@ -728,7 +865,13 @@ uint32_t iwp_pid_f64_step_full(iwp_pid_f64_state *s, const double full[IWP_PID_F
 {
   const iwp_pid_f64_params *p = &s->params;
   double x[IWP_PID_F64_NUM_STATE];
-  double tau;
+  /* the output's fields until _put_output writes *out once: 0 until the law sets them (tau is
+   * also tau_unsaturated) */
+  double tau = 0.0;
+  double out_tau = 0.0;
+  double out_y = 0.0;
+  double out_dy = 0.0;
+  double out_s = 0.0;
   uint32_t status = IWP_PID_F64_STATUS_OK;
   uint32_t i;
   uint32_t bad;
@@ -743,37 +886,31 @@ uint32_t iwp_pid_f64_step_full(iwp_pid_f64_state *s, const double full[IWP_PID_F
   x[3] = full[3];
   x[4] = full[4];
   x[5] = full[5];
-  out->tau = 0.0;
-  out->tau_unsaturated = 0.0;
-  out->y = 0.0;
-  out->dy = 0.0;
-  out->s = 0.0;
-  for (i = 0u; i < IWP_PID_F64_NUM_STATE; ++i) {
-    out->x[i] = x[i];
-  }
   if (!s->initialised) {
+    iwp_pid_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return IWP_PID_F64_FAULT_NOT_INITIALISED;
   }
   if (!iwp_pid_f64_finite(x[0]) || !iwp_pid_f64_finite(x[1]) || !iwp_pid_f64_finite(x[2]) ||
       !iwp_pid_f64_finite(x[3]) || !iwp_pid_f64_finite(x[4]) || !iwp_pid_f64_finite(x[5])) {
+    iwp_pid_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return IWP_PID_F64_FAULT_NONFINITE_INPUT;
   }
-  iwp_pid_f64_control_eq67(x, p, s->adaptive, &out->y, &out->dy, &out->s, &tau, increment);
-  out->tau_unsaturated = tau;
+  iwp_pid_f64_control_eq67(x, p, s->adaptive, &out_y, &out_dy, &out_s, &tau, increment);
   /* tau != tau repeats the bit test's NaN case for IEEE-754: a value analysis (make prove) learns
    * nothing from the bits, and the clamp below keeps an infinity within +-saturation */
   if (!iwp_pid_f64_finite(tau) || (tau != tau)) {
+    iwp_pid_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return (IWP_PID_F64_FAULT_NONFINITE_OUTPUT);
   }
-  out->tau = tau;
+  out_tau = tau;
   if (tau > p->saturation) {
-    out->tau = p->saturation;
+    out_tau = p->saturation;
     status |= IWP_PID_F64_STATUS_SATURATED;
   } else if (tau < -p->saturation) {
-    out->tau = -p->saturation;
+    out_tau = -p->saturation;
     status |= IWP_PID_F64_STATUS_SATURATED;
   } else {
-    /* within the limits: out->tau = tau */
+    /* within the limits: out_tau = tau */
   }
   for (i = 0u; i < IWP_PID_F64_NUM_ADAPTIVE; ++i) {
     /* Conditional integration (beyond the paper, when p->conditional_integration = 1): tau falls as
@@ -792,12 +929,14 @@ uint32_t iwp_pid_f64_step_full(iwp_pid_f64_state *s, const double full[IWP_PID_F
   }
   /* a non-finite increment makes the new state non-finite too (the committed one is finite) */
   if (bad != 0u) {
-    out->tau = 0.0;
+    out_tau = 0.0;
+    iwp_pid_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return (IWP_PID_F64_FAULT_NONFINITE_OUTPUT);
   }
   for (i = 0u; i < IWP_PID_F64_NUM_ADAPTIVE; ++i) {
     s->adaptive[i] = next[i];
   }
+  iwp_pid_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
   return status;
 }
 
@@ -807,7 +946,13 @@ uint32_t iwp_pid_f64_step_reference(iwp_pid_f64_state *s, double q1, double q2,
 {
   const iwp_pid_f64_params *p = &s->params;
   double x[IWP_PID_F64_NUM_STATE];
-  double tau;
+  /* the output's fields until _put_output writes *out once: 0 until the law sets them (tau is
+   * also tau_unsaturated) */
+  double tau = 0.0;
+  double out_tau = 0.0;
+  double out_y = 0.0;
+  double out_dy = 0.0;
+  double out_s = 0.0;
   uint32_t status = IWP_PID_F64_STATUS_OK;
   uint32_t i;
   uint32_t bad;
@@ -822,29 +967,26 @@ uint32_t iwp_pid_f64_step_reference(iwp_pid_f64_state *s, double q1, double q2,
   x[3] = ref[0];
   x[4] = ref[1];
   x[5] = ref[2];
-  out->tau = 0.0;
-  out->tau_unsaturated = 0.0;
-  out->y = 0.0;
-  out->dy = 0.0;
-  out->s = 0.0;
-  for (i = 0u; i < IWP_PID_F64_NUM_STATE; ++i) {
-    out->x[i] = x[i];
-  }
   if (!s->initialised) {
+    iwp_pid_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return IWP_PID_F64_FAULT_NOT_INITIALISED;
   }
   /* the readings: finite, within +-max_angle, steps within max speed x dt; a missed period
    * widens both the allowed step and the difference quotient */
   if (!iwp_pid_f64_finite(q1)) {
+    iwp_pid_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return iwp_pid_f64_fault(s, IWP_PID_F64_FAULT_NONFINITE_INPUT);
   }
   if (iwp_pid_f64_fabs(q1) > p->max_angle) {
+    iwp_pid_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return iwp_pid_f64_fault(s, IWP_PID_F64_FAULT_ANGLE_RANGE);
   }
   if (!iwp_pid_f64_finite(q2)) {
+    iwp_pid_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return iwp_pid_f64_fault(s, IWP_PID_F64_FAULT_NONFINITE_INPUT);
   }
   if (iwp_pid_f64_fabs(q2) > p->max_angle) {
+    iwp_pid_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return iwp_pid_f64_fault(s, IWP_PID_F64_FAULT_ANGLE_RANGE);
   }
   if ((s->primed != 0u) && (s->consecutive_faults >= p->reprime_after_faults)) {
@@ -852,43 +994,41 @@ uint32_t iwp_pid_f64_step_reference(iwp_pid_f64_state *s, double q1, double q2,
      * widened by every unanswered period; the velocity estimates start again from 0 */
     x[1] = 0.0;
     x[2] = 0.0;
-    out->x[1] = 0.0;
-    out->x[2] = 0.0;
     status = IWP_PID_F64_STATUS_REPRIMED;
   } else if (s->primed != 0u) {
     const double dt = p->period * (1.0 + (double)s->consecutive_faults);
     if ((iwp_pid_f64_fabs(q1 - s->q_prev[0]) > (p->max_pendulum_speed * dt)) ||
         (iwp_pid_f64_fabs(q2 - s->q_prev[1]) > (p->max_wheel_speed * dt))) {
+      iwp_pid_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
       return iwp_pid_f64_fault(s, IWP_PID_F64_FAULT_ENCODER_JUMP);
     }
     x[1] = iwp_pid_f64_velocity_estimate(q1, s->q_prev[0], s->dq_est[0], dt, s->lowpass_gain);
     x[2] = iwp_pid_f64_velocity_estimate(q2, s->q_prev[1], s->dq_est[1], dt, s->lowpass_gain);
-    out->x[1] = x[1];
-    out->x[2] = x[2];
   } else {
     /* the first reading: the velocity estimates as committed (0 after _init and _reset) */
   }
   /* x[0..2] are finite now: q1 was checked, and the jump check bounds each difference quotient
    * by its max speed */
   if (!iwp_pid_f64_finite(x[3]) || !iwp_pid_f64_finite(x[4]) || !iwp_pid_f64_finite(x[5])) {
+    iwp_pid_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return iwp_pid_f64_fault(s, IWP_PID_F64_FAULT_NONFINITE_INPUT);
   }
-  iwp_pid_f64_control_eq67(x, p, s->adaptive, &out->y, &out->dy, &out->s, &tau, increment);
-  out->tau_unsaturated = tau;
+  iwp_pid_f64_control_eq67(x, p, s->adaptive, &out_y, &out_dy, &out_s, &tau, increment);
   /* tau != tau repeats the bit test's NaN case for IEEE-754: a value analysis (make prove) learns
    * nothing from the bits, and the clamp below keeps an infinity within +-saturation */
   if (!iwp_pid_f64_finite(tau) || (tau != tau)) {
+    iwp_pid_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return iwp_pid_f64_fault(s, IWP_PID_F64_FAULT_NONFINITE_OUTPUT);
   }
-  out->tau = tau;
+  out_tau = tau;
   if (tau > p->saturation) {
-    out->tau = p->saturation;
+    out_tau = p->saturation;
     status |= IWP_PID_F64_STATUS_SATURATED;
   } else if (tau < -p->saturation) {
-    out->tau = -p->saturation;
+    out_tau = -p->saturation;
     status |= IWP_PID_F64_STATUS_SATURATED;
   } else {
-    /* within the limits: out->tau = tau */
+    /* within the limits: out_tau = tau */
   }
   for (i = 0u; i < IWP_PID_F64_NUM_ADAPTIVE; ++i) {
     /* Conditional integration (beyond the paper, when p->conditional_integration = 1): tau falls as
@@ -907,7 +1047,8 @@ uint32_t iwp_pid_f64_step_reference(iwp_pid_f64_state *s, double q1, double q2,
   }
   /* a non-finite increment makes the new state non-finite too (the committed one is finite) */
   if (bad != 0u) {
-    out->tau = 0.0;
+    out_tau = 0.0;
+    iwp_pid_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return iwp_pid_f64_fault(s, IWP_PID_F64_FAULT_NONFINITE_OUTPUT);
   }
   s->q_prev[0] = q1;
@@ -919,6 +1060,7 @@ uint32_t iwp_pid_f64_step_reference(iwp_pid_f64_state *s, double q1, double q2,
   for (i = 0u; i < IWP_PID_F64_NUM_ADAPTIVE; ++i) {
     s->adaptive[i] = next[i];
   }
+  iwp_pid_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
   return status;
 }
 
@@ -933,7 +1075,13 @@ uint32_t iwp_pid_f64_step(iwp_pid_f64_state *s, double q1, double q2, double t,
 {
   const iwp_pid_f64_params *p = &s->params;
   double x[IWP_PID_F64_NUM_STATE];
-  double tau;
+  /* the output's fields until _put_output writes *out once: 0 until the law sets them (tau is
+   * also tau_unsaturated) */
+  double tau = 0.0;
+  double out_tau = 0.0;
+  double out_y = 0.0;
+  double out_dy = 0.0;
+  double out_s = 0.0;
   uint32_t status = IWP_PID_F64_STATUS_OK;
   uint32_t i;
   uint32_t bad;
@@ -946,29 +1094,26 @@ uint32_t iwp_pid_f64_step(iwp_pid_f64_state *s, double q1, double q2, double t,
   x[1] = s->dq_est[0];
   x[2] = s->dq_est[1];
   iwp_pid_f64_reference_eq69(t, p, &x[3]);
-  out->tau = 0.0;
-  out->tau_unsaturated = 0.0;
-  out->y = 0.0;
-  out->dy = 0.0;
-  out->s = 0.0;
-  for (i = 0u; i < IWP_PID_F64_NUM_STATE; ++i) {
-    out->x[i] = x[i];
-  }
   if (!s->initialised) {
+    iwp_pid_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return IWP_PID_F64_FAULT_NOT_INITIALISED;
   }
   /* the readings: finite, within +-max_angle, steps within max speed x dt; a missed period
    * widens both the allowed step and the difference quotient */
   if (!iwp_pid_f64_finite(q1)) {
+    iwp_pid_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return iwp_pid_f64_fault(s, IWP_PID_F64_FAULT_NONFINITE_INPUT);
   }
   if (iwp_pid_f64_fabs(q1) > p->max_angle) {
+    iwp_pid_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return iwp_pid_f64_fault(s, IWP_PID_F64_FAULT_ANGLE_RANGE);
   }
   if (!iwp_pid_f64_finite(q2)) {
+    iwp_pid_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return iwp_pid_f64_fault(s, IWP_PID_F64_FAULT_NONFINITE_INPUT);
   }
   if (iwp_pid_f64_fabs(q2) > p->max_angle) {
+    iwp_pid_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return iwp_pid_f64_fault(s, IWP_PID_F64_FAULT_ANGLE_RANGE);
   }
   if ((s->primed != 0u) && (s->consecutive_faults >= p->reprime_after_faults)) {
@@ -976,43 +1121,41 @@ uint32_t iwp_pid_f64_step(iwp_pid_f64_state *s, double q1, double q2, double t,
      * widened by every unanswered period; the velocity estimates start again from 0 */
     x[1] = 0.0;
     x[2] = 0.0;
-    out->x[1] = 0.0;
-    out->x[2] = 0.0;
     status = IWP_PID_F64_STATUS_REPRIMED;
   } else if (s->primed != 0u) {
     const double dt = p->period * (1.0 + (double)s->consecutive_faults);
     if ((iwp_pid_f64_fabs(q1 - s->q_prev[0]) > (p->max_pendulum_speed * dt)) ||
         (iwp_pid_f64_fabs(q2 - s->q_prev[1]) > (p->max_wheel_speed * dt))) {
+      iwp_pid_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
       return iwp_pid_f64_fault(s, IWP_PID_F64_FAULT_ENCODER_JUMP);
     }
     x[1] = iwp_pid_f64_velocity_estimate(q1, s->q_prev[0], s->dq_est[0], dt, s->lowpass_gain);
     x[2] = iwp_pid_f64_velocity_estimate(q2, s->q_prev[1], s->dq_est[1], dt, s->lowpass_gain);
-    out->x[1] = x[1];
-    out->x[2] = x[2];
   } else {
     /* the first reading: the velocity estimates as committed (0 after _init and _reset) */
   }
   /* x[0..2] are finite now: q1 was checked, and the jump check bounds each difference quotient
    * by its max speed */
   if (!iwp_pid_f64_finite(x[3]) || !iwp_pid_f64_finite(x[4]) || !iwp_pid_f64_finite(x[5])) {
+    iwp_pid_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return iwp_pid_f64_fault(s, IWP_PID_F64_FAULT_NONFINITE_INPUT);
   }
-  iwp_pid_f64_control_eq67(x, p, s->adaptive, &out->y, &out->dy, &out->s, &tau, increment);
-  out->tau_unsaturated = tau;
+  iwp_pid_f64_control_eq67(x, p, s->adaptive, &out_y, &out_dy, &out_s, &tau, increment);
   /* tau != tau repeats the bit test's NaN case for IEEE-754: a value analysis (make prove) learns
    * nothing from the bits, and the clamp below keeps an infinity within +-saturation */
   if (!iwp_pid_f64_finite(tau) || (tau != tau)) {
+    iwp_pid_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return iwp_pid_f64_fault(s, IWP_PID_F64_FAULT_NONFINITE_OUTPUT);
   }
-  out->tau = tau;
+  out_tau = tau;
   if (tau > p->saturation) {
-    out->tau = p->saturation;
+    out_tau = p->saturation;
     status |= IWP_PID_F64_STATUS_SATURATED;
   } else if (tau < -p->saturation) {
-    out->tau = -p->saturation;
+    out_tau = -p->saturation;
     status |= IWP_PID_F64_STATUS_SATURATED;
   } else {
-    /* within the limits: out->tau = tau */
+    /* within the limits: out_tau = tau */
   }
   for (i = 0u; i < IWP_PID_F64_NUM_ADAPTIVE; ++i) {
     /* Conditional integration (beyond the paper, when p->conditional_integration = 1): tau falls as
@@ -1031,7 +1174,8 @@ uint32_t iwp_pid_f64_step(iwp_pid_f64_state *s, double q1, double q2, double t,
   }
   /* a non-finite increment makes the new state non-finite too (the committed one is finite) */
   if (bad != 0u) {
-    out->tau = 0.0;
+    out_tau = 0.0;
+    iwp_pid_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return iwp_pid_f64_fault(s, IWP_PID_F64_FAULT_NONFINITE_OUTPUT);
   }
   s->q_prev[0] = q1;
@@ -1043,6 +1187,7 @@ uint32_t iwp_pid_f64_step(iwp_pid_f64_state *s, double q1, double q2, double t,
   for (i = 0u; i < IWP_PID_F64_NUM_ADAPTIVE; ++i) {
     s->adaptive[i] = next[i];
   }
+  iwp_pid_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
   return status;
 }
 
@@ -1092,7 +1237,13 @@ uint32_t iwp_pid_f64_step_counts(iwp_pid_f64_state *s, int32_t pendulum_count,
 {
   const iwp_pid_f64_params *p = &s->params;
   double x[IWP_PID_F64_NUM_STATE];
-  double tau;
+  /* the output's fields until _put_output writes *out once: 0 until the law sets them (tau is
+   * also tau_unsaturated) */
+  double tau = 0.0;
+  double out_tau = 0.0;
+  double out_y = 0.0;
+  double out_dy = 0.0;
+  double out_s = 0.0;
   uint32_t status = IWP_PID_F64_STATUS_OK;
   uint32_t i;
   /* per encoder (0 the pendulum, 1 the wheel): its angle in counts within one revolution */
@@ -1112,15 +1263,11 @@ uint32_t iwp_pid_f64_step_counts(iwp_pid_f64_state *s, int32_t pendulum_count,
    * the other is written */
   /* x: the angles, velocities and reference come from the counts once they pass the checks (out->x
    * is 0 on a fault before that) */
-  out->tau = 0.0;
-  out->tau_unsaturated = 0.0;
-  out->y = 0.0;
-  out->dy = 0.0;
-  out->s = 0.0;
   if (!s->initialised) {
     for (i = 0u; i < IWP_PID_F64_NUM_STATE; ++i) {
-      out->x[i] = 0.0;
+      x[i] = 0.0;
     }
+    iwp_pid_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return IWP_PID_F64_FAULT_NOT_INITIALISED;
   }
   /* the velocity estimates, x[1] and x[2], as committed until the counts move them */
@@ -1191,8 +1338,9 @@ uint32_t iwp_pid_f64_step_counts(iwp_pid_f64_state *s, int32_t pendulum_count,
   }
   if ((status & IWP_PID_F64_FAULT_MASK) != 0u) {
     for (i = 0u; i < IWP_PID_F64_NUM_STATE; ++i) {
-      out->x[i] = 0.0; /* out->x is written once on either path */
+      x[i] = 0.0; /* out->x is 0 on a fault of the counts */
     }
+    iwp_pid_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return iwp_pid_f64_fault(s, status);
   }
   /* q1 in the window [b - pi, b + pi) of counts_per_rev counts from pendulum_window_low:
@@ -1209,31 +1357,25 @@ uint32_t iwp_pid_f64_step_counts(iwp_pid_f64_state *s, int32_t pendulum_count,
   iwp_pid_f64_phase_sincos(phase, &sin_phase, &cos_phase);
   iwp_pid_f64_reference_phase_eq69(sin_phase, cos_phase, s->ref_frequency_nco, p, &x[3]);
   x[0] = (double)centred * s->count_scale[0];
-  out->x[0] = x[0];
-  out->x[1] = x[1];
-  out->x[2] = x[2];
-  out->x[3] = x[3];
-  out->x[4] = x[4];
-  out->x[5] = x[5];
   /* x is finite without a check: counts times count_scale; velocities from committed finite
    * estimates and steps bounded by max speed x dt; (69) of the phase's sin and cos with validated
    * parameters */
-  iwp_pid_f64_control_eq67(x, p, s->adaptive, &out->y, &out->dy, &out->s, &tau, increment);
-  out->tau_unsaturated = tau;
+  iwp_pid_f64_control_eq67(x, p, s->adaptive, &out_y, &out_dy, &out_s, &tau, increment);
   /* tau != tau repeats the bit test's NaN case for IEEE-754: a value analysis (make prove) learns
    * nothing from the bits, and the clamp below keeps an infinity within +-saturation */
   if (!iwp_pid_f64_finite(tau) || (tau != tau)) {
+    iwp_pid_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return (IWP_PID_F64_FAULT_NONFINITE_OUTPUT);
   }
-  out->tau = tau;
+  out_tau = tau;
   if (tau > p->saturation) {
-    out->tau = p->saturation;
+    out_tau = p->saturation;
     status |= IWP_PID_F64_STATUS_SATURATED;
   } else if (tau < -p->saturation) {
-    out->tau = -p->saturation;
+    out_tau = -p->saturation;
     status |= IWP_PID_F64_STATUS_SATURATED;
   } else {
-    /* within the limits: out->tau = tau */
+    /* within the limits: out_tau = tau */
   }
   for (i = 0u; i < IWP_PID_F64_NUM_ADAPTIVE; ++i) {
     /* Conditional integration (beyond the paper, when p->conditional_integration = 1): tau falls as
@@ -1252,7 +1394,8 @@ uint32_t iwp_pid_f64_step_counts(iwp_pid_f64_state *s, int32_t pendulum_count,
   }
   /* a non-finite increment makes the new state non-finite too (the committed one is finite) */
   if (bad != 0u) {
-    out->tau = 0.0;
+    out_tau = 0.0;
+    iwp_pid_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return (IWP_PID_F64_FAULT_NONFINITE_OUTPUT);
   }
   s->count_prev[0] = (uint32_t)pendulum_count;
@@ -1268,6 +1411,7 @@ uint32_t iwp_pid_f64_step_counts(iwp_pid_f64_state *s, int32_t pendulum_count,
   s->counts_primed = 1u;
   s->consecutive_faults = 0u;
   s->adaptive[0] = next[0];
+  iwp_pid_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
   return status;
 }
 

@@ -8,7 +8,7 @@
  * Config: configs/paper.toml
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Content sha256 (of everything below this comment):
- *   4db6d495d4dacffd810064c68f07767ae8a95a0961414a41a40bf16abf246851
+ *   cd4b1fe18ee2e57f9a55fb2f40af25cd2b1a90b0ef25ae69c713b8d1c81353ca
  */
 /* The layout of every struct of the f32 controllers, rendered from their specs, and of the
  * simulator's (codegen/sim_abi.py): the binding (simulation/binding.py) compares each row with the
@@ -66,6 +66,9 @@ static const iwp_layout_field iwp_f32_layout_pid_fields[] = {
   IWP_FIELD("state", iwp_pid_f32_state, counts_primed),
   IWP_FIELD("state", iwp_pid_f32_state, initialised),
   IWP_FIELD("state", iwp_pid_f32_state, primed),
+  IWP_FIELD("state", iwp_pid_f32_state, staged_sequence),
+  IWP_FIELD("state", iwp_pid_f32_state, staged_taken),
+  IWP_FIELD("state", iwp_pid_f32_state, staged),
   IWP_WHOLE("state", iwp_pid_f32_state),
   IWP_FIELD("output", iwp_pid_f32_output, tau),
   IWP_FIELD("output", iwp_pid_f32_output, tau_unsaturated),
@@ -123,6 +126,9 @@ static const iwp_layout_field iwp_f32_layout_model_based_fields[] = {
   IWP_FIELD("state", iwp_model_based_f32_state, counts_primed),
   IWP_FIELD("state", iwp_model_based_f32_state, initialised),
   IWP_FIELD("state", iwp_model_based_f32_state, primed),
+  IWP_FIELD("state", iwp_model_based_f32_state, staged_sequence),
+  IWP_FIELD("state", iwp_model_based_f32_state, staged_taken),
+  IWP_FIELD("state", iwp_model_based_f32_state, staged),
   IWP_WHOLE("state", iwp_model_based_f32_state),
   IWP_FIELD("output", iwp_model_based_f32_output, tau),
   IWP_FIELD("output", iwp_model_based_f32_output, tau_unsaturated),
@@ -183,6 +189,9 @@ static const iwp_layout_field iwp_f32_layout_rac_fields[] = {
   IWP_FIELD("state", iwp_rac_f32_state, counts_primed),
   IWP_FIELD("state", iwp_rac_f32_state, initialised),
   IWP_FIELD("state", iwp_rac_f32_state, primed),
+  IWP_FIELD("state", iwp_rac_f32_state, staged_sequence),
+  IWP_FIELD("state", iwp_rac_f32_state, staged_taken),
+  IWP_FIELD("state", iwp_rac_f32_state, staged),
   IWP_WHOLE("state", iwp_rac_f32_state),
   IWP_FIELD("output", iwp_rac_f32_output, tau),
   IWP_FIELD("output", iwp_rac_f32_output, tau_unsaturated),
@@ -244,6 +253,9 @@ static const iwp_layout_field iwp_f32_layout_nnc_fields[] = {
   IWP_FIELD("state", iwp_nnc_f32_state, counts_primed),
   IWP_FIELD("state", iwp_nnc_f32_state, initialised),
   IWP_FIELD("state", iwp_nnc_f32_state, primed),
+  IWP_FIELD("state", iwp_nnc_f32_state, staged_sequence),
+  IWP_FIELD("state", iwp_nnc_f32_state, staged_taken),
+  IWP_FIELD("state", iwp_nnc_f32_state, staged),
   IWP_WHOLE("state", iwp_nnc_f32_state),
   IWP_FIELD("output", iwp_nnc_f32_output, tau),
   IWP_FIELD("output", iwp_nnc_f32_output, tau_unsaturated),

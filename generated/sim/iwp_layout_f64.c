@@ -8,7 +8,7 @@
  * Config: configs/paper.toml
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Content sha256 (of everything below this comment):
- *   6f72d0ff81cd25095a2b79eaf847928ac29a685a8f80084184db5aa18fe01fc7
+ *   2e5d3fb2b7ea328a694268f89de54515a999c6253ac314cc913ed331f0d3aadf
  */
 /* The layout of every struct of the f64 controllers, rendered from their specs, and of the
  * simulator's (codegen/sim_abi.py): the binding (simulation/binding.py) compares each row with the
@@ -65,6 +65,9 @@ static const iwp_layout_field iwp_f64_layout_pid_fields[] = {
   IWP_FIELD("state", iwp_pid_f64_state, counts_primed),
   IWP_FIELD("state", iwp_pid_f64_state, initialised),
   IWP_FIELD("state", iwp_pid_f64_state, primed),
+  IWP_FIELD("state", iwp_pid_f64_state, staged_sequence),
+  IWP_FIELD("state", iwp_pid_f64_state, staged_taken),
+  IWP_FIELD("state", iwp_pid_f64_state, staged),
   IWP_WHOLE("state", iwp_pid_f64_state),
   IWP_FIELD("output", iwp_pid_f64_output, tau),
   IWP_FIELD("output", iwp_pid_f64_output, tau_unsaturated),
@@ -122,6 +125,9 @@ static const iwp_layout_field iwp_f64_layout_model_based_fields[] = {
   IWP_FIELD("state", iwp_model_based_f64_state, counts_primed),
   IWP_FIELD("state", iwp_model_based_f64_state, initialised),
   IWP_FIELD("state", iwp_model_based_f64_state, primed),
+  IWP_FIELD("state", iwp_model_based_f64_state, staged_sequence),
+  IWP_FIELD("state", iwp_model_based_f64_state, staged_taken),
+  IWP_FIELD("state", iwp_model_based_f64_state, staged),
   IWP_WHOLE("state", iwp_model_based_f64_state),
   IWP_FIELD("output", iwp_model_based_f64_output, tau),
   IWP_FIELD("output", iwp_model_based_f64_output, tau_unsaturated),
@@ -181,6 +187,9 @@ static const iwp_layout_field iwp_f64_layout_rac_fields[] = {
   IWP_FIELD("state", iwp_rac_f64_state, counts_primed),
   IWP_FIELD("state", iwp_rac_f64_state, initialised),
   IWP_FIELD("state", iwp_rac_f64_state, primed),
+  IWP_FIELD("state", iwp_rac_f64_state, staged_sequence),
+  IWP_FIELD("state", iwp_rac_f64_state, staged_taken),
+  IWP_FIELD("state", iwp_rac_f64_state, staged),
   IWP_WHOLE("state", iwp_rac_f64_state),
   IWP_FIELD("output", iwp_rac_f64_output, tau),
   IWP_FIELD("output", iwp_rac_f64_output, tau_unsaturated),
@@ -241,6 +250,9 @@ static const iwp_layout_field iwp_f64_layout_nnc_fields[] = {
   IWP_FIELD("state", iwp_nnc_f64_state, counts_primed),
   IWP_FIELD("state", iwp_nnc_f64_state, initialised),
   IWP_FIELD("state", iwp_nnc_f64_state, primed),
+  IWP_FIELD("state", iwp_nnc_f64_state, staged_sequence),
+  IWP_FIELD("state", iwp_nnc_f64_state, staged_taken),
+  IWP_FIELD("state", iwp_nnc_f64_state, staged),
   IWP_WHOLE("state", iwp_nnc_f64_state),
   IWP_FIELD("output", iwp_nnc_f64_output, tau),
   IWP_FIELD("output", iwp_nnc_f64_output, tau_unsaturated),
