@@ -49,7 +49,7 @@ JOBS ?= $(shell nproc 2>/dev/null || echo 1)
 BENCH_APT_PACKAGES := valgrind
 
 .PHONY: setup system-deps generate golden build run-examples test bench report stability experiment sweep identify-demo \
-        coulomb-study fuzz firmware mathcheck misra prove bench-day docs clean
+        coulomb-study fuzz firmware build-matrix mathcheck misra prove bench-day docs clean
 
 system-deps:
 	@missing=""; \
@@ -137,6 +137,11 @@ bench-day: build
 # stack, undefined symbols, instructions per step on QEMU, the processor-in-the-loop comparison.
 firmware: build
 	$(PY) tests/firmware/firmware.py --out results/firmware.md
+
+# The whole build matrix (issue 19: gcc and clang over -std x -O with -march=native, every unsafe
+# float flag, the M4 under QEMU), printed; make test runs a sample, make firmware writes it all.
+build-matrix: build
+	nice $(PY) tests/firmware/build_matrix.py
 
 # The portable math against a correctly rounded reference: every float of each f32 range, 10^7
 # random doubles per f64 function (MPFR); a few minutes of one core.

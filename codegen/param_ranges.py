@@ -25,6 +25,7 @@ Bounds on the tracking signals used by the stability constraints (NOTES.md, sect
 from __future__ import annotations
 
 import ast
+import functools
 import math
 from dataclasses import dataclass
 from typing import Callable, Mapping, Sequence
@@ -85,10 +86,7 @@ class Constraint:
     @property
     def index_over(self) -> str | None:
         """The first array subscripted with ``i`` (the loop the C check runs), or None."""
-        for node in ast.walk(_parse(self.expr)):
-            if isinstance(node, ast.Subscript) and isinstance(node.slice, ast.Name):
-                return node.value.id
-        return None
+        return _index_over(self.expr)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -333,6 +331,7 @@ _CMPOPS = {ast.Lt: "<", ast.LtE: "<=", ast.Gt: ">", ast.GtE: ">="}
 _FUNCS = ("abs", "max", "min", "half_counter")
 
 
+@functools.lru_cache(maxsize=None)  # evaluate() runs per draw of the soaks: parse each text once
 def _parse(expr: str) -> ast.expr:
     try:
         tree = ast.parse(expr, mode="eval").body
@@ -340,6 +339,14 @@ def _parse(expr: str) -> ast.expr:
         raise ExpressionError(f"{expr!r}: not a Python expression ({err.msg})") from None
     _check(tree, expr)
     return tree
+
+
+@functools.lru_cache(maxsize=None)
+def _index_over(expr: str) -> str | None:
+    for node in ast.walk(_parse(expr)):
+        if isinstance(node, ast.Subscript) and isinstance(node.slice, ast.Name):
+            return node.value.id
+    return None
 
 
 def _check(node, expr):
@@ -447,7 +454,7 @@ def evaluate(expr: str, values: Mapping[str, float | Sequence[float]]) -> bool:
     """Whether ``expr`` holds for ``values`` (name -> number, or sequence for array fields);
     ``name[i]`` must hold for every entry of the array it subscripts."""
     tree = _parse(expr)
-    over = Constraint(expr, "").index_over
+    over = _index_over(expr)
     if over is None:
         return _holds(tree, values, None)
     return all(_holds(tree, values, i) for i in range(len(values[over])))

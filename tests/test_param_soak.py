@@ -3,9 +3,12 @@ parameters over their whole intervals (counter width, counts per revolution of b
 zero count, the velocity cutoff, max_angle, K), the max speeds above what the plant reaches in the
 loop, the rest at the paper's defaults; each set that check_params accepts runs 10^4 periods of
 the paper's closed loop through _step_counts (c_runtime/host/param_soak.c: every set in one
-process, no ctypes call per period) with no faulted period. The refused sets are refused for a
-constraint the binding names (param_problems), never silently."""
+process, no ctypes call per period; the eight soaks run on every core) with no faulted period.
+The refused sets are refused for a constraint the binding names (param_problems), never
+silently."""
+import concurrent.futures
 import math
+import os
 import subprocess
 
 import numpy as np
@@ -60,10 +63,9 @@ def build_soak(repo, controller, precision, folder):
     return exe
 
 
-@pytest.mark.parametrize("precision", ["f32", "f64"])
-@pytest.mark.parametrize("controller", CONTROLLER_NAMES)
-def test_every_accepted_parameter_set_runs_without_a_fault(repo, c_build, tmp_path, controller, precision):
-    lib = binding.load(precision)
+def _draw_sets(lib, controller, precision):
+    """SETS[precision] accepted draws [(changes, params)], each refused draw checked to be refused
+    for a constraint the binding names."""
     kind = lib.kind(controller)
     rng = np.random.default_rng([19, CONTROLLER_NAMES.index(controller), 32 if precision == "f32" else 64])
     accepted, refused = [], 0
@@ -77,12 +79,32 @@ def test_every_accepted_parameter_set_runs_without_a_fault(repo, c_build, tmp_pa
             refused += 1
             assert problems, changes  # refused for a reason the spec names
     assert refused > 0  # the draw reaches the constraints (about two refused per accepted)
-    sets = tmp_path / "params.bin"
-    sets.write_bytes(b"".join(bytes(params) for _, params in accepted))
-    exe = build_soak(repo, controller, precision, tmp_path)
-    result = subprocess.run([str(exe), str(sets), str(STEPS), *_plant_args(repo)], capture_output=True, text=True,
-                            check=True)
-    rows = [line.split() for line in result.stdout.splitlines()]
+    return accepted
+
+
+@pytest.fixture(scope="module")
+def soaks(repo, c_build, tmp_path_factory):
+    """(controller, precision) -> (accepted draws, the harness's rows): the eight soaks, one
+    process each, run on every core while the next controller's sets are drawn."""
+    folder = tmp_path_factory.mktemp("param_soak")
+
+    def soak(controller, precision, accepted):
+        sets = folder / f"params_{controller}_{precision}.bin"
+        sets.write_bytes(b"".join(bytes(params) for _, params in accepted))
+        exe = build_soak(repo, controller, precision, folder)
+        result = subprocess.run([str(exe), str(sets), str(STEPS), *_plant_args(repo)], capture_output=True,
+                                text=True, check=True)
+        return accepted, [line.split() for line in result.stdout.splitlines()]
+    with concurrent.futures.ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
+        futures = {(c, p): pool.submit(soak, c, p, _draw_sets(binding.load(p), c, p))
+                   for p in ("f32", "f64") for c in CONTROLLER_NAMES}
+        return {key: future.result() for key, future in futures.items()}
+
+
+@pytest.mark.parametrize("precision", ["f32", "f64"])
+@pytest.mark.parametrize("controller", CONTROLLER_NAMES)
+def test_every_accepted_parameter_set_runs_without_a_fault(soaks, controller, precision):
+    accepted, rows = soaks[(controller, precision)]
     assert len(rows) == len(accepted)
     for row in rows:
         index, init, faults, first, status = (int(v) for v in row[:5])

@@ -3,7 +3,8 @@ it, each build judged refused at compile time (the headers' #error), refused by 
 (FAULT_BUILD_FLAGS: the contraction and reassociation probe) or bit-identical to the reference
 build over the processor-in-the-loop input set.
 
-    python tests/firmware/build_matrix.py        # prints the table (make firmware writes it)
+    python tests/firmware/build_matrix.py        # prints the table (make build-matrix; make firmware writes it)
+    python tests/firmware/build_matrix.py --sample   # make test's share of it (sample_builds)
 
 Builds: gcc 12 and clang 14 on x86-64 over a sample of -std=c99/gnu99/gnu11/gnu17 x -O0/-O2/-O3/-Os
 (each standard and each level at least twice per compiler, -march=native on all but two), every
@@ -71,6 +72,36 @@ def builds():
             out.append(Build(compiler, ("-std=gnu11", "-O2", *NATIVE, *flag.split())))
     out.append(Build(firmware.CC, ("-std=gnu11", "-O2"), target="cortex-m4"))
     return out
+
+
+# make test's share of the matrix (tests/test_build_matrix.py): every build the headers refuse at
+# compile time (the preprocessor stops them: cheap), and of the builds that compile and run, the
+# reference, each standard and each level once, gcc's contraction in a GNU mode and with
+# -ffp-contract=fast, clang's pragmas against -funsafe-math-optimizations and -fno-honor-nans,
+# the build _init refuses (clang -ffp-contract=fast) and the M4. The whole matrix: make
+# build-matrix, and make firmware, which writes it into results/firmware.md.
+TEST_SAMPLE = (("gcc", ("-std=gnu17", "-O2", *NATIVE)), ("gcc", ("-std=c99", "-O0")),
+               ("gcc", ("-std=gnu11", "-O2", *NATIVE, "-ffp-contract=fast")), ("clang", ("-std=gnu99", "-Os")),
+               ("clang", ("-std=gnu11", "-O3", *NATIVE)),
+               ("clang", ("-std=gnu11", "-O2", *NATIVE, "-funsafe-math-optimizations")),
+               ("clang", ("-std=gnu11", "-O2", *NATIVE, "-fno-honor-nans")),
+               ("clang", ("-std=gnu11", "-O2", *NATIVE, "-ffp-contract=fast")))
+# the builds the headers' #error refuses (tests/test_build_matrix.py checks the list against the
+# whole matrix's verdicts in results/firmware.md's table)
+REFUSED_AT_COMPILE = {"gcc": ("-ffast-math", "-Ofast", "-ffinite-math-only", "-funsafe-math-optimizations",
+                              "-fassociative-math -fno-signed-zeros -fno-trapping-math", "-freciprocal-math",
+                              "-fno-signed-zeros"),
+                      "clang": ("-ffast-math", "-Ofast", "-ffinite-math-only", "-ffp-model=fast")}
+
+
+def sample_builds():
+    """make test's builds (TEST_SAMPLE and the compile-time refusals), the reference first, in
+    the whole matrix's order."""
+    chosen = {(c, tuple(f)) for c, f in TEST_SAMPLE}
+    chosen |= {(c, ("-std=gnu11", "-O2", *NATIVE, *flag.split())) for c, flags in REFUSED_AT_COMPILE.items()
+               for flag in flags}
+    every = builds()
+    return [every[0]] + [b for b in every[1:] if (b.compiler, b.flags) in chosen or b.target == "cortex-m4"]
 
 
 def inputs(folder):
@@ -214,8 +245,9 @@ def canonical_nans(data, n, precision):
     return rows.tobytes()
 
 
-def run_matrix(root=None, jobs=None):
-    """Every build of builds() compiled, run and judged: [Outcome], the reference first."""
+def run_matrix(root=None, jobs=None, selection=None):
+    """Every build of selection (builds(): the whole matrix) compiled, run and judged: [Outcome],
+    the reference first."""
     import numpy as np
 
     from simulation import binding
@@ -227,7 +259,7 @@ def run_matrix(root=None, jobs=None):
                  for c in firmware.CONTROLLER_NAMES}
     spec = binding.read_specs(firmware.GENERATED, binding.read_manifest(firmware.GENERATED), "f32")["pid"]
     build_flags_bit = next(b["value"] for b in spec["status_bits"] if b["name"] == "FAULT_BUILD_FLAGS")
-    all_builds = builds()
+    all_builds = selection or builds()
     jobs = jobs or os.cpu_count() or 1
     with concurrent.futures.ThreadPoolExecutor(max_workers=jobs) as pool:
         outcomes = list(pool.map(lambda b: run_build(b, root, input_folder), all_builds))
@@ -251,8 +283,9 @@ def report_section(outcomes, n_records):
     """results/firmware.md's section (its own function: make firmware appends it)."""
     versions = tool_versions()
     lines = ["## Build matrix: the kit compiled as a user's project might compile it", "",
-             "Written by `make firmware` (tests/firmware/build_matrix.py; `make test` runs the same matrix in "
-             "tests/test_build_matrix.py). Each build compiles every controller of both precisions (the M4: f32) "
+             "Written by `make firmware` (tests/firmware/build_matrix.py, also `make build-matrix`; `make test` "
+             "runs a sample of it in tests/test_build_matrix.py: every build refused at compile time, and each "
+             "standard, level and kind of verdict once). Each build compiles every controller of both precisions (the M4: f32) "
              "with only the flags shown into one executable (c_runtime/target/matrix_main.c) and runs the "
              "processor-in-the-loop input set of each controller (tests/firmware/firmware.py fault_cases: "
              f"{', '.join(f'{c} {n}' for c, n in n_records.items())} periods: NaN/Inf samples, jumps, missed "
@@ -276,6 +309,6 @@ def report_section(outcomes, n_records):
 
 
 if __name__ == "__main__":
-    outcomes, n = run_matrix()
+    outcomes, n = run_matrix(selection=sample_builds() if "--sample" in sys.argv[1:] else None)
     print(report_section(outcomes, n))
     sys.exit(0 if all(o.ok for o in outcomes[1:]) else 1)
