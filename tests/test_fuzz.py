@@ -82,10 +82,10 @@ def test_short_fuzz_run(executables, prefix, tmp_path):
 def test_the_fuzzer_finds_a_planted_bug(tmp_path):
     """Without the output clamp the law's value reaches the DAC: the fuzzer must say so."""
     source = (REPO / "generated" / "rac" / "iwp_rac_f64.c").read_text()
-    clamp = "out->tau = p->saturation;"
+    clamp = "out_tau = p->saturation;"  # the step builds *out in locals (written once)
     assert clamp in source
     mutated = tmp_path / "iwp_rac_f64.c"
-    mutated.write_text(source.replace(clamp, "out->tau = out->tau_unsaturated;"))
+    mutated.write_text(source.replace(clamp, "out_tau = tau;"))
     exe = driver.build_target("rac", "f64", build=tmp_path / "build", source=mutated)
     code, err = driver.fuzz(exe, _contract("iwp_rac_f64"), 60, build=tmp_path / "build",
                             tolerate=tuple(driver.known_open()), extra=("-seed=1",))
