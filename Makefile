@@ -136,21 +136,21 @@ bench-day: build
 # Every controller built for Cortex-M4F (f32) / Cortex-M7 (f64) at -O2 and -Os: sizes, worst-case
 # stack, undefined symbols, instructions per step on QEMU, the processor-in-the-loop comparison.
 firmware: build
-	$(PY) tests/firmware/firmware.py --out results/firmware.md
+	$(PY) c_runtime/firmware/firmware.py --out results/firmware.md
 
 # The whole build matrix (issue 19: gcc and clang over -std x -O with -march=native, every unsafe
 # float flag, the M4 under QEMU), printed; make test runs a sample, make firmware writes it all.
 build-matrix: build
-	nice $(PY) tests/firmware/build_matrix.py
+	nice $(PY) c_runtime/firmware/build_matrix.py
 
 # The portable math against a correctly rounded reference: every float of each f32 range, 10^7
 # random doubles per f64 function (MPFR); a few minutes of one core.
 mathcheck: setup
-	nice $(PY) tests/firmware/mathcheck.py --out results/portable_math.md
+	nice $(PY) c_runtime/firmware/mathcheck.py --out results/portable_math.md
 
 # MISRA C:2012 (cppcheck's addon) on the generated controllers (f32, f64) and the portable math, with the documented deviations.
 misra: generate
-	$(PY) tests/firmware/misra.py --report results/misra.md
+	$(PY) c_runtime/firmware/misra.py --report results/misra.md
 
 # The tables of docs/ that the code prints (docs/kit.md: the example mains' e1 RMS); tests check them.
 docs: build

@@ -1,4 +1,4 @@
-"""The build matrix in `make test` (issue 19, items 5 and 6): a sample of it (tests/firmware/
+"""The build matrix in `make test` (issue 19, items 5 and 6): a sample of it (c_runtime/firmware/
 build_matrix.py sample_builds: every build the headers refuse at compile time, and of the builds
 that compile, the reference, each standard and level once, gcc's contraction in a GNU mode and
 with -ffp-contract=fast, clang's pragmas against -funsafe-math-optimizations and -fno-honor-nans,
@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parent / "firmware"))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "c_runtime" / "firmware"))
 import build_matrix  # noqa: E402
 import firmware  # noqa: E402
 

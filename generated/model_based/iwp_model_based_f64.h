@@ -9,7 +9,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   0b9b1e8d9f95ec2b61f03a4c9001dc5aa54983005d91930716faee3e34ffcb92
+ *   6358f3968ec575e462c36d1e2e8911e60a0da88711f2a402cbd0d2cf59eb8508
  */
 #ifndef IWP_MODEL_BASED_F64_H
 #define IWP_MODEL_BASED_F64_H
@@ -103,7 +103,7 @@
 /* The fault checks and the portable math rely on IEEE-754 semantics: NaN and Inf exist, no
  * reassociation, no reciprocal approximations. -ffast-math / -ffinite-math-only would silently
  * remove NaN handling, so such builds are refused here rather than trusted (what each compiler
- * flag does: tests/firmware/build_matrix.py, results/firmware.md). */
+ * flag does: c_runtime/firmware/build_matrix.py, results/firmware.md). */
 #if defined(__FAST_MATH__)
 #error "iwp: built with -ffast-math; the controllers need IEEE-754 semantics: drop the flag"
 #endif

@@ -9,7 +9,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   8cfc1492ab4594db24376cbe4b6f2cadc17f0e5fed4f719f9b86b1339f1d0727
+ *   233625801c075e481f20571fc92db445d5a92b0c4c734e35bb7ea9d08532c209
  */
 #ifndef IWP_NNC_F32_H
 #define IWP_NNC_F32_H
@@ -106,7 +106,7 @@
 /* The fault checks and the portable math rely on IEEE-754 semantics: NaN and Inf exist, no
  * reassociation, no reciprocal approximations. -ffast-math / -ffinite-math-only would silently
  * remove NaN handling, so such builds are refused here rather than trusted (what each compiler
- * flag does: tests/firmware/build_matrix.py, results/firmware.md). */
+ * flag does: c_runtime/firmware/build_matrix.py, results/firmware.md). */
 #if defined(__FAST_MATH__)
 #error "iwp: built with -ffast-math; the controllers need IEEE-754 semantics: drop the flag"
 #endif

@@ -9,7 +9,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   a457bbbbc306de240b0062ef04efc60135903e885d8ca637359a0d495cd0471f
+ *   4c0d1cf10c8d27a83029abefd90256b1bbfefbfc998839852af931337745e234
  */
 #ifndef IWP_NNC_F64_H
 #define IWP_NNC_F64_H
@@ -103,7 +103,7 @@
 /* The fault checks and the portable math rely on IEEE-754 semantics: NaN and Inf exist, no
  * reassociation, no reciprocal approximations. -ffast-math / -ffinite-math-only would silently
  * remove NaN handling, so such builds are refused here rather than trusted (what each compiler
- * flag does: tests/firmware/build_matrix.py, results/firmware.md). */
+ * flag does: c_runtime/firmware/build_matrix.py, results/firmware.md). */
 #if defined(__FAST_MATH__)
 #error "iwp: built with -ffast-math; the controllers need IEEE-754 semantics: drop the flag"
 #endif

@@ -9,7 +9,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   9c5b4e5d66c181fea5d123ba7c7f7cc7d24c9e69594b4ead6440b34a5b8310df
+ *   3f47acba589f0ccb90fc1b7b6ad16d2f0db8b2fa08dcf90f76a980d70b7d5fd9
  */
 #ifndef IWP_RAC_F32_H
 #define IWP_RAC_F32_H
@@ -107,7 +107,7 @@
 /* The fault checks and the portable math rely on IEEE-754 semantics: NaN and Inf exist, no
  * reassociation, no reciprocal approximations. -ffast-math / -ffinite-math-only would silently
  * remove NaN handling, so such builds are refused here rather than trusted (what each compiler
- * flag does: tests/firmware/build_matrix.py, results/firmware.md). */
+ * flag does: c_runtime/firmware/build_matrix.py, results/firmware.md). */
 #if defined(__FAST_MATH__)
 #error "iwp: built with -ffast-math; the controllers need IEEE-754 semantics: drop the flag"
 #endif

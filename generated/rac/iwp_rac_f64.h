@@ -9,7 +9,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   e88e382a9e64fbe8b9999bc6c8e1239eaf4390b9e0dd8611f972fbc4757cdc22
+ *   f74080c170f3c3badc7d90f7dcb1f5606f47f117c58e3957a501d59dd050eacd
  */
 #ifndef IWP_RAC_F64_H
 #define IWP_RAC_F64_H
@@ -103,7 +103,7 @@
 /* The fault checks and the portable math rely on IEEE-754 semantics: NaN and Inf exist, no
  * reassociation, no reciprocal approximations. -ffast-math / -ffinite-math-only would silently
  * remove NaN handling, so such builds are refused here rather than trusted (what each compiler
- * flag does: tests/firmware/build_matrix.py, results/firmware.md). */
+ * flag does: c_runtime/firmware/build_matrix.py, results/firmware.md). */
 #if defined(__FAST_MATH__)
 #error "iwp: built with -ffast-math; the controllers need IEEE-754 semantics: drop the flag"
 #endif
