@@ -208,17 +208,18 @@ def state_layout(c, compensated):
                _state_field("ref_phase", "uint32_t", "the NCO's phase at the last committed tick (2^32 is one "
                             "cycle of (69), so it wraps exactly)"),
                _state_field("tick_prev", "uint32_t", "the last committed tick (_step_counts)"),
-               _state_field("counts_primed", "uint8_t", "0 before _step_counts committed a reading, 1 after; 2, "
-                            "from params, when a _set_params changed " + ", ".join(COUNT_MEANING) + " (the next "
-                            "reading re-primes from the counters)", from_params=True),
-               _state_field("initialised", "uint8_t", "1 after a successful _init"),
-               _state_field("primed", "uint8_t", "1 once a reading has been committed"),
+               # the staged slot before the uint8 fields: no padding byte between fields
                _state_field("staged_sequence", "uint32_t", "the staged slot's sequence: odd while _stage_params "
                             "copies a set into staged, even once it is whole (0 after _init: empty)"),
                _state_field("staged_taken", "uint32_t", "the sequence of the last staged set _take_params swapped "
                             "in"),
                _state_field("staged", "params", "the staged slot: the set _stage_params validated in another "
-                            "context, swapped in by _take_params")]
+                            "context, swapped in by _take_params"),
+               _state_field("counts_primed", "uint8_t", "0 before _step_counts committed a reading, 1 after; 2, "
+                            "from params, when a _set_params changed " + ", ".join(COUNT_MEANING) + " (the next "
+                            "reading re-primes from the counters)", from_params=True),
+               _state_field("initialised", "uint8_t", "1 after a successful _init"),
+               _state_field("primed", "uint8_t", "1 once a reading has been committed")]
     return fields
 
 

@@ -9,7 +9,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   8fae71e08d3bd89fa74363d9147cb9685bb7c4936e93196c2168b772d17823b8
+ *   0b5f006cae9aadff554faa016a3cc5eee894152817a2164766b396d136a5311a
  */
 #include "iwp_model_based_f32.h"
 
@@ -686,7 +686,8 @@ uint32_t iwp_model_based_f32_init(iwp_model_based_f32_state *s, const iwp_model_
   s->lowpass_gain = iwp_model_based_f32_lowpass_gain(&s->params);
   iwp_model_based_f32_count_setup(s);
   iwp_model_based_f32_restart(s);
-  s->staged_sequence = 0u; /* the slot empty: nothing to take */
+  s->staged = s->params; /* the slot holds the set in use (no undefined bytes in the state) */
+  s->staged_sequence = 0u; /* and nothing to take */
   s->staged_taken = 0u;
   s->initialised = 1u;
   return status;

@@ -9,7 +9,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   fcc1dc5d5af61d2546823d66b9b2dd57c2a57ed637bbaef5d14dbf276085fa33
+ *   d13a9a65e1b8bbc3933d5f00c22c533575be6722f863187a6279899e7fd9025e
  */
 #include "iwp_model_based_f64.h"
 
@@ -690,7 +690,8 @@ uint32_t iwp_model_based_f64_init(iwp_model_based_f64_state *s, const iwp_model_
   s->lowpass_gain = iwp_model_based_f64_lowpass_gain(&s->params);
   iwp_model_based_f64_count_setup(s);
   iwp_model_based_f64_restart(s);
-  s->staged_sequence = 0u; /* the slot empty: nothing to take */
+  s->staged = s->params; /* the slot holds the set in use (no undefined bytes in the state) */
+  s->staged_sequence = 0u; /* and nothing to take */
   s->staged_taken = 0u;
   s->initialised = 1u;
   return status;

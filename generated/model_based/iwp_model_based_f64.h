@@ -9,7 +9,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   6358f3968ec575e462c36d1e2e8911e60a0da88711f2a402cbd0d2cf59eb8508
+ *   b0907fff0c9e0fe6b0f3b19ca05e09c3b20b89907eeabdc3431c77514f44e83d
  */
 #ifndef IWP_MODEL_BASED_F64_H
 #define IWP_MODEL_BASED_F64_H
@@ -259,14 +259,6 @@ typedef struct {
   uint32_t ref_phase;
   /* the last committed tick (_step_counts) */
   uint32_t tick_prev;
-  /* 0 before _step_counts committed a reading, 1 after; 2, from params, when a _set_params changed
-   * pendulum_counts_per_rev, wheel_counts_per_rev, pendulum_zero_count, counter_bits (the next
-   * reading re-primes from the counters) */
-  uint8_t counts_primed;
-  /* 1 after a successful _init */
-  uint8_t initialised;
-  /* 1 once a reading has been committed */
-  uint8_t primed;
   /* the staged slot's sequence: odd while _stage_params copies a set into staged, even once it is
    * whole (0 after _init: empty) */
   uint32_t staged_sequence;
@@ -275,6 +267,14 @@ typedef struct {
   /* the staged slot: the set _stage_params validated in another context, swapped in by _take_params
    */
   iwp_model_based_f64_params staged;
+  /* 0 before _step_counts committed a reading, 1 after; 2, from params, when a _set_params changed
+   * pendulum_counts_per_rev, wheel_counts_per_rev, pendulum_zero_count, counter_bits (the next
+   * reading re-primes from the counters) */
+  uint8_t counts_primed;
+  /* 1 after a successful _init */
+  uint8_t initialised;
+  /* 1 once a reading has been committed */
+  uint8_t primed;
 } iwp_model_based_f64_state;
 
 typedef struct {

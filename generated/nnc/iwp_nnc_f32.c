@@ -9,7 +9,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   fc2e5ef26faeee17435e34bb98ee93a7063f3055838a3614ecc150765a78256e
+ *   0b5e3182b63d6ce1df4c4d53ad7bb41c438a8d191a74859f1c9bbffb532af72f
  */
 #include "iwp_nnc_f32.h"
 
@@ -1255,7 +1255,8 @@ uint32_t iwp_nnc_f32_init(iwp_nnc_f32_state *s, const iwp_nnc_f32_params *p)
   s->lowpass_gain = iwp_nnc_f32_lowpass_gain(&s->params);
   iwp_nnc_f32_count_setup(s);
   iwp_nnc_f32_restart(s);
-  s->staged_sequence = 0u; /* the slot empty: nothing to take */
+  s->staged = s->params; /* the slot holds the set in use (no undefined bytes in the state) */
+  s->staged_sequence = 0u; /* and nothing to take */
   s->staged_taken = 0u;
   s->initialised = 1u;
   return status;

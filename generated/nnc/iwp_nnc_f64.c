@@ -9,7 +9,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   89718dd4c93f668e22880bd99540bbc11a96d6b58de8d0dec811b734d259e04a
+ *   754456d971db427e8cbec1c0524db160fa9f2afa5ef5664f9a58400d95bbf236
  */
 #include "iwp_nnc_f64.h"
 
@@ -1107,7 +1107,8 @@ uint32_t iwp_nnc_f64_init(iwp_nnc_f64_state *s, const iwp_nnc_f64_params *p)
   s->lowpass_gain = iwp_nnc_f64_lowpass_gain(&s->params);
   iwp_nnc_f64_count_setup(s);
   iwp_nnc_f64_restart(s);
-  s->staged_sequence = 0u; /* the slot empty: nothing to take */
+  s->staged = s->params; /* the slot holds the set in use (no undefined bytes in the state) */
+  s->staged_sequence = 0u; /* and nothing to take */
   s->staged_taken = 0u;
   s->initialised = 1u;
   return status;

@@ -9,7 +9,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   5d7cbdf9c0eae566c51a2d7439b5e88a5037353778a47c33345ed03293a7d0b9
+ *   43c9ff03205ad8bd006f78111495e1e2176bcc6dd7b7bd37930b0677a800e6a2
  */
 #include "iwp_pid_f32.h"
 
@@ -694,7 +694,8 @@ uint32_t iwp_pid_f32_init(iwp_pid_f32_state *s, const iwp_pid_f32_params *p)
   s->lowpass_gain = iwp_pid_f32_lowpass_gain(&s->params);
   iwp_pid_f32_count_setup(s);
   iwp_pid_f32_restart(s);
-  s->staged_sequence = 0u; /* the slot empty: nothing to take */
+  s->staged = s->params; /* the slot holds the set in use (no undefined bytes in the state) */
+  s->staged_sequence = 0u; /* and nothing to take */
   s->staged_taken = 0u;
   s->initialised = 1u;
   return status;

@@ -9,7 +9,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   5836ecf25870760bd75f1a47da9bd299ac7aebc5fa77a796c7712db2ad97cff2
+ *   ba5c60d9e2e9cd2ac19123d6a11da14783942210c756159e087036a429668f07
  */
 #ifndef IWP_PID_F32_H
 #define IWP_PID_F32_H
@@ -268,14 +268,6 @@ typedef struct {
   uint32_t ref_phase;
   /* the last committed tick (_step_counts) */
   uint32_t tick_prev;
-  /* 0 before _step_counts committed a reading, 1 after; 2, from params, when a _set_params changed
-   * pendulum_counts_per_rev, wheel_counts_per_rev, pendulum_zero_count, counter_bits (the next
-   * reading re-primes from the counters) */
-  uint8_t counts_primed;
-  /* 1 after a successful _init */
-  uint8_t initialised;
-  /* 1 once a reading has been committed */
-  uint8_t primed;
   /* the staged slot's sequence: odd while _stage_params copies a set into staged, even once it is
    * whole (0 after _init: empty) */
   uint32_t staged_sequence;
@@ -284,6 +276,14 @@ typedef struct {
   /* the staged slot: the set _stage_params validated in another context, swapped in by _take_params
    */
   iwp_pid_f32_params staged;
+  /* 0 before _step_counts committed a reading, 1 after; 2, from params, when a _set_params changed
+   * pendulum_counts_per_rev, wheel_counts_per_rev, pendulum_zero_count, counter_bits (the next
+   * reading re-primes from the counters) */
+  uint8_t counts_primed;
+  /* 1 after a successful _init */
+  uint8_t initialised;
+  /* 1 once a reading has been committed */
+  uint8_t primed;
 } iwp_pid_f32_state;
 
 typedef struct {

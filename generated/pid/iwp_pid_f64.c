@@ -9,7 +9,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   44db6ceab776b7bdd83b5c303adbabd1708845cc91c4e56109fb40a5f439f7eb
+ *   9f0cdc32d3572dae589954f780d2cd344621f819b1b818c79a82bed59ca24a05
  */
 #include "iwp_pid_f64.h"
 
@@ -675,7 +675,8 @@ uint32_t iwp_pid_f64_init(iwp_pid_f64_state *s, const iwp_pid_f64_params *p)
   s->lowpass_gain = iwp_pid_f64_lowpass_gain(&s->params);
   iwp_pid_f64_count_setup(s);
   iwp_pid_f64_restart(s);
-  s->staged_sequence = 0u; /* the slot empty: nothing to take */
+  s->staged = s->params; /* the slot holds the set in use (no undefined bytes in the state) */
+  s->staged_sequence = 0u; /* and nothing to take */
   s->staged_taken = 0u;
   s->initialised = 1u;
   return status;

@@ -9,7 +9,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   1ba20995f3c2f2c0b4f5754d971ea182c87a2e6eb4c52c77e254d2fb376c9fc8
+ *   f13e7837928eb2f0e37817c8f8187e0c6de583679869b7fea0bbe3ae37aac769
  */
 #include "iwp_rac_f32.h"
 
@@ -760,7 +760,8 @@ uint32_t iwp_rac_f32_init(iwp_rac_f32_state *s, const iwp_rac_f32_params *p)
   s->lowpass_gain = iwp_rac_f32_lowpass_gain(&s->params);
   iwp_rac_f32_count_setup(s);
   iwp_rac_f32_restart(s);
-  s->staged_sequence = 0u; /* the slot empty: nothing to take */
+  s->staged = s->params; /* the slot holds the set in use (no undefined bytes in the state) */
+  s->staged_sequence = 0u; /* and nothing to take */
   s->staged_taken = 0u;
   s->initialised = 1u;
   return status;

@@ -9,7 +9,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   3f47acba589f0ccb90fc1b7b6ad16d2f0db8b2fa08dcf90f76a980d70b7d5fd9
+ *   31501effdbd3b5df72b042dfcc673154c52a28f34c105f8b730e45ca89328582
  */
 #ifndef IWP_RAC_F32_H
 #define IWP_RAC_F32_H
@@ -268,14 +268,6 @@ typedef struct {
   uint32_t ref_phase;
   /* the last committed tick (_step_counts) */
   uint32_t tick_prev;
-  /* 0 before _step_counts committed a reading, 1 after; 2, from params, when a _set_params changed
-   * pendulum_counts_per_rev, wheel_counts_per_rev, pendulum_zero_count, counter_bits (the next
-   * reading re-primes from the counters) */
-  uint8_t counts_primed;
-  /* 1 after a successful _init */
-  uint8_t initialised;
-  /* 1 once a reading has been committed */
-  uint8_t primed;
   /* the staged slot's sequence: odd while _stage_params copies a set into staged, even once it is
    * whole (0 after _init: empty) */
   uint32_t staged_sequence;
@@ -284,6 +276,14 @@ typedef struct {
   /* the staged slot: the set _stage_params validated in another context, swapped in by _take_params
    */
   iwp_rac_f32_params staged;
+  /* 0 before _step_counts committed a reading, 1 after; 2, from params, when a _set_params changed
+   * pendulum_counts_per_rev, wheel_counts_per_rev, pendulum_zero_count, counter_bits (the next
+   * reading re-primes from the counters) */
+  uint8_t counts_primed;
+  /* 1 after a successful _init */
+  uint8_t initialised;
+  /* 1 once a reading has been committed */
+  uint8_t primed;
 } iwp_rac_f32_state;
 
 typedef struct {

@@ -9,7 +9,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   3feeae9276d075932fbf16eb5145dee556ae15a9470dfa859275df42146acbd9
+ *   55dfb9c8cd3ff4c000e5fe1261d723479cec07b96a89539d5640884b52694dbf
  */
 #include "iwp_rac_f64.h"
 
@@ -739,7 +739,8 @@ uint32_t iwp_rac_f64_init(iwp_rac_f64_state *s, const iwp_rac_f64_params *p)
   s->lowpass_gain = iwp_rac_f64_lowpass_gain(&s->params);
   iwp_rac_f64_count_setup(s);
   iwp_rac_f64_restart(s);
-  s->staged_sequence = 0u; /* the slot empty: nothing to take */
+  s->staged = s->params; /* the slot holds the set in use (no undefined bytes in the state) */
+  s->staged_sequence = 0u; /* and nothing to take */
   s->staged_taken = 0u;
   s->initialised = 1u;
   return status;

@@ -9,7 +9,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   f74080c170f3c3badc7d90f7dcb1f5606f47f117c58e3957a501d59dd050eacd
+ *   f19211e9468c8e39c685917a9e745bc1dcde85c64481773ee3e388643d76d81c
  */
 #ifndef IWP_RAC_F64_H
 #define IWP_RAC_F64_H
@@ -262,14 +262,6 @@ typedef struct {
   uint32_t ref_phase;
   /* the last committed tick (_step_counts) */
   uint32_t tick_prev;
-  /* 0 before _step_counts committed a reading, 1 after; 2, from params, when a _set_params changed
-   * pendulum_counts_per_rev, wheel_counts_per_rev, pendulum_zero_count, counter_bits (the next
-   * reading re-primes from the counters) */
-  uint8_t counts_primed;
-  /* 1 after a successful _init */
-  uint8_t initialised;
-  /* 1 once a reading has been committed */
-  uint8_t primed;
   /* the staged slot's sequence: odd while _stage_params copies a set into staged, even once it is
    * whole (0 after _init: empty) */
   uint32_t staged_sequence;
@@ -278,6 +270,14 @@ typedef struct {
   /* the staged slot: the set _stage_params validated in another context, swapped in by _take_params
    */
   iwp_rac_f64_params staged;
+  /* 0 before _step_counts committed a reading, 1 after; 2, from params, when a _set_params changed
+   * pendulum_counts_per_rev, wheel_counts_per_rev, pendulum_zero_count, counter_bits (the next
+   * reading re-primes from the counters) */
+  uint8_t counts_primed;
+  /* 1 after a successful _init */
+  uint8_t initialised;
+  /* 1 once a reading has been committed */
+  uint8_t primed;
 } iwp_rac_f64_state;
 
 typedef struct {
