@@ -9,7 +9,7 @@
  *   (sha256 8ebb01e6d9939172816abbe6f18f1c5a4b1e47c89e51dae7d61405eb5b7e91f3)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   7963d648c6088e0cba0daea60a60c31252d2bd6804d16033075db22b9a0ddb86
+ *   fecc6289dbc17a639d40718995e04b9c976fea1443d5175735a5611f3ee83f21
  */
 #include "furuta_model_based_f64.h"
 
@@ -758,6 +758,9 @@ uint32_t furuta_model_based_f64_init(furuta_model_based_f64_state *s,
   s->lowpass_gain = furuta_model_based_f64_lowpass_gain(&s->params);
   furuta_model_based_f64_count_setup(s);
   furuta_model_based_f64_restart(s);
+  s->staged = s->params; /* the slot holds the set in use (no undefined bytes in the state) */
+  s->staged_sequence = 0u; /* and nothing to take */
+  s->staged_taken = 0u;
   s->initialised = 1u;
   return status;
 }
@@ -788,6 +791,132 @@ uint32_t furuta_model_based_f64_set_params(furuta_model_based_f64_state *s,
   return status;
 }
 
+/* The staged parameter slot (the fault contract's two contexts): the writer's context validates a
+ * set and copies it into s->staged between two writes of s->staged_sequence, odd while it copies
+ * and even once the set is whole; the stepping context takes a whole set it has not taken yet at
+ * the start of its period. Every access to the slot is volatile, so the compiler keeps them in
+ * program order (a compiler barrier, no more, on one core: an interrupt sees the memory as the
+ * interrupted code left it; another core or a DMA writer would need a DMB between the sequence
+ * and the set). */
+uint32_t furuta_model_based_f64_stage_params(furuta_model_based_f64_state *s,
+    const furuta_model_based_f64_params *p)
+{
+  volatile uint32_t *const sequence = &s->staged_sequence;
+  volatile furuta_model_based_f64_params *const slot = &s->staged;
+  uint32_t status;
+  uint32_t odd;
+  uint32_t i;
+  if (!s->initialised) {
+    return FURUTA_MODEL_BASED_F64_FAULT_NOT_INITIALISED;
+  }
+  status = furuta_model_based_f64_check_params(p);
+  if (status != FURUTA_MODEL_BASED_F64_STATUS_OK) {
+    return status; /* nothing staged: the steps keep the set they run on */
+  }
+  odd = *sequence | 1u;
+  *sequence = odd; /* a copy in progress: the stepping context leaves the slot alone */
+  slot->period = p->period;
+  slot->saturation = p->saturation;
+  slot->gravity = p->gravity;
+  slot->ref_amplitude = p->ref_amplitude;
+  slot->ref_frequency = p->ref_frequency;
+  slot->ref_offset = p->ref_offset;
+  slot->velocity_cutoff_hz = p->velocity_cutoff_hz;
+  slot->max_pendulum_speed = p->max_pendulum_speed;
+  slot->max_arm_speed = p->max_arm_speed;
+  slot->max_angle = p->max_angle;
+  slot->pendulum_counts_per_rev = p->pendulum_counts_per_rev;
+  slot->arm_counts_per_rev = p->arm_counts_per_rev;
+  slot->pendulum_zero_count = p->pendulum_zero_count;
+  slot->counter_bits = p->counter_bits;
+  slot->reprime_after_faults = p->reprime_after_faults;
+  slot->kp = p->kp;
+  slot->kd = p->kd;
+  slot->alpha = p->alpha;
+  slot->delta = p->delta;
+  for (i = 0u; i < FURUTA_MODEL_BASED_F64_NUM_THETA; ++i) {
+    slot->theta[i] = p->theta[i];
+  }
+  slot->theta_y = p->theta_y;
+  *sequence = odd + 1u; /* a whole set, not taken yet */
+  return FURUTA_MODEL_BASED_F64_STATUS_OK;
+}
+
+uint32_t furuta_model_based_f64_take_params(furuta_model_based_f64_state *s)
+{
+  const volatile uint32_t *const sequence = &s->staged_sequence;
+  const volatile furuta_model_based_f64_params *const slot = &s->staged;
+  uint32_t before;
+  uint32_t after;
+  uint32_t copies = 0u;
+  bool moved;
+  uint32_t old_pendulum_counts_per_rev;
+  uint32_t old_arm_counts_per_rev;
+  int32_t old_pendulum_zero_count;
+  uint32_t old_counter_bits;
+  uint32_t i;
+  if (!s->initialised) {
+    return FURUTA_MODEL_BASED_F64_FAULT_NOT_INITIALISED;
+  }
+  before = *sequence;
+  if (((before & 1u) != 0u) || (before == s->staged_taken)) {
+    return FURUTA_MODEL_BASED_F64_STATUS_OK; /* the writer is copying,
+        or no new set: the current one stays */
+  }
+  old_pendulum_counts_per_rev = s->params.pendulum_counts_per_rev;
+  old_arm_counts_per_rev = s->params.arm_counts_per_rev;
+  old_pendulum_zero_count = s->params.pendulum_zero_count;
+  old_counter_bits = s->params.counter_bits;
+  do {
+    s->params.period = slot->period;
+    s->params.saturation = slot->saturation;
+    s->params.gravity = slot->gravity;
+    s->params.ref_amplitude = slot->ref_amplitude;
+    s->params.ref_frequency = slot->ref_frequency;
+    s->params.ref_offset = slot->ref_offset;
+    s->params.velocity_cutoff_hz = slot->velocity_cutoff_hz;
+    s->params.max_pendulum_speed = slot->max_pendulum_speed;
+    s->params.max_arm_speed = slot->max_arm_speed;
+    s->params.max_angle = slot->max_angle;
+    s->params.pendulum_counts_per_rev = slot->pendulum_counts_per_rev;
+    s->params.arm_counts_per_rev = slot->arm_counts_per_rev;
+    s->params.pendulum_zero_count = slot->pendulum_zero_count;
+    s->params.counter_bits = slot->counter_bits;
+    s->params.reprime_after_faults = slot->reprime_after_faults;
+    s->params.kp = slot->kp;
+    s->params.kd = slot->kd;
+    s->params.alpha = slot->alpha;
+    s->params.delta = slot->delta;
+    for (i = 0u; i < FURUTA_MODEL_BASED_F64_NUM_THETA; ++i) {
+      s->params.theta[i] = slot->theta[i];
+    }
+    s->params.theta_y = slot->theta_y;
+    after = *sequence;
+    copies += 1u;
+    /* a changed sequence: a writer that preempts this context staged again during the copy;
+     * copy the set it finished, a few times at most */
+    moved = (after != before);
+    before = after;
+  } while (moved && ((after & 1u) == 0u) && (copies < 3u));
+  if (moved) {
+    /* params may mix two sets: step nothing on them (FAULT_NOT_INITIALISED until _init) */
+    s->initialised = 0u;
+    return FURUTA_MODEL_BASED_F64_FAULT_BAD_PARAMS;
+  }
+  s->staged_taken = after;
+  /* as _set_params: counts of a new meaning re-prime at the next _step_counts reading */
+  if ((s->counts_primed != 0u)
+      && ((s->params.pendulum_counts_per_rev != old_pendulum_counts_per_rev) ||
+      (s->params.arm_counts_per_rev != old_arm_counts_per_rev) ||
+      (s->params.pendulum_zero_count != old_pendulum_zero_count) ||
+      (s->params.counter_bits != old_counter_bits))) {
+    s->counts_primed = 2u;
+  }
+  s->lowpass_gain = furuta_model_based_f64_lowpass_gain(&s->params);
+  furuta_model_based_f64_count_setup(s);
+  return FURUTA_MODEL_BASED_F64_STATUS_OK;
+}
+
 uint32_t furuta_model_based_f64_reset(furuta_model_based_f64_state *s)
 {
   if (!s->initialised) {
@@ -795,6 +924,25 @@ uint32_t furuta_model_based_f64_reset(furuta_model_based_f64_state *s)
   }
   furuta_model_based_f64_restart(s);
   return FURUTA_MODEL_BASED_F64_STATUS_OK;
+}
+
+/* *out, written once per step on every path (a fault's and a re-prime's too) from the step's
+ * locals: a reader in another context, or a DMA, never sees a field the step later overwrites. */
+static IWP_INLINE void furuta_model_based_f64_put_output(furuta_model_based_f64_output *out,
+    const double x[FURUTA_MODEL_BASED_F64_NUM_STATE], double tau, double tau_unsaturated,
+    double y, double dy, double sliding)
+{
+  out->tau = tau;
+  out->tau_unsaturated = tau_unsaturated;
+  out->y = y;
+  out->dy = dy;
+  out->s = sliding;
+  out->x[0] = x[0];
+  out->x[1] = x[1];
+  out->x[2] = x[2];
+  out->x[3] = x[3];
+  out->x[4] = x[4];
+  out->x[5] = x[5];
 }
 
 /* A fault of a measured step also counts as a consecutive fault (it widens the next dt). */
@@ -812,9 +960,14 @@ uint32_t furuta_model_based_f64_step_full(furuta_model_based_f64_state *s,
 {
   const furuta_model_based_f64_params *p = &s->params;
   double x[FURUTA_MODEL_BASED_F64_NUM_STATE];
-  double tau;
+  /* the output's fields until _put_output writes *out once: 0 until the law sets them (tau is
+   * also tau_unsaturated) */
+  double tau = 0.0;
+  double out_tau = 0.0;
+  double out_y = 0.0;
+  double out_dy = 0.0;
+  double out_s = 0.0;
   uint32_t status = FURUTA_MODEL_BASED_F64_STATUS_OK;
-  uint32_t i;
   /* the stack a firmware step may use is small: arrays share storage where one is dead before
    * the other is written */
   x[0] = full[0];
@@ -823,39 +976,34 @@ uint32_t furuta_model_based_f64_step_full(furuta_model_based_f64_state *s,
   x[3] = full[3];
   x[4] = full[4];
   x[5] = full[5];
-  out->tau = 0.0;
-  out->tau_unsaturated = 0.0;
-  out->y = 0.0;
-  out->dy = 0.0;
-  out->s = 0.0;
-  for (i = 0u; i < FURUTA_MODEL_BASED_F64_NUM_STATE; ++i) {
-    out->x[i] = x[i];
-  }
   if (!s->initialised) {
+    furuta_model_based_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return FURUTA_MODEL_BASED_F64_FAULT_NOT_INITIALISED;
   }
   if (!furuta_model_based_f64_finite(x[0]) || !furuta_model_based_f64_finite(x[1]) ||
       !furuta_model_based_f64_finite(x[2]) || !furuta_model_based_f64_finite(x[3]) ||
       !furuta_model_based_f64_finite(x[4]) || !furuta_model_based_f64_finite(x[5])) {
+    furuta_model_based_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return FURUTA_MODEL_BASED_F64_FAULT_NONFINITE_INPUT;
   }
-  furuta_model_based_f64_control_eq22(x, p, &out->y, &out->dy, &out->s, &tau);
-  out->tau_unsaturated = tau;
+  furuta_model_based_f64_control_eq22(x, p, &out_y, &out_dy, &out_s, &tau);
   /* tau != tau repeats the bit test's NaN case for IEEE-754: a value analysis (make prove) learns
    * nothing from the bits, and the clamp below keeps an infinity within +-saturation */
   if (!furuta_model_based_f64_finite(tau) || (tau != tau)) {
+    furuta_model_based_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return (FURUTA_MODEL_BASED_F64_FAULT_NONFINITE_OUTPUT);
   }
-  out->tau = tau;
+  out_tau = tau;
   if (tau > p->saturation) {
-    out->tau = p->saturation;
+    out_tau = p->saturation;
     status |= FURUTA_MODEL_BASED_F64_STATUS_SATURATED;
   } else if (tau < -p->saturation) {
-    out->tau = -p->saturation;
+    out_tau = -p->saturation;
     status |= FURUTA_MODEL_BASED_F64_STATUS_SATURATED;
   } else {
-    /* within the limits: out->tau = tau */
+    /* within the limits: out_tau = tau */
   }
+  furuta_model_based_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
   return status;
 }
 
@@ -866,9 +1014,14 @@ uint32_t furuta_model_based_f64_step_reference(furuta_model_based_f64_state *s, 
 {
   const furuta_model_based_f64_params *p = &s->params;
   double x[FURUTA_MODEL_BASED_F64_NUM_STATE];
-  double tau;
+  /* the output's fields until _put_output writes *out once: 0 until the law sets them (tau is
+   * also tau_unsaturated) */
+  double tau = 0.0;
+  double out_tau = 0.0;
+  double out_y = 0.0;
+  double out_dy = 0.0;
+  double out_s = 0.0;
   uint32_t status = FURUTA_MODEL_BASED_F64_STATUS_OK;
-  uint32_t i;
   /* the stack a firmware step may use is small: arrays share storage where one is dead before
    * the other is written */
   x[0] = q1;
@@ -877,29 +1030,26 @@ uint32_t furuta_model_based_f64_step_reference(furuta_model_based_f64_state *s, 
   x[3] = ref[0];
   x[4] = ref[1];
   x[5] = ref[2];
-  out->tau = 0.0;
-  out->tau_unsaturated = 0.0;
-  out->y = 0.0;
-  out->dy = 0.0;
-  out->s = 0.0;
-  for (i = 0u; i < FURUTA_MODEL_BASED_F64_NUM_STATE; ++i) {
-    out->x[i] = x[i];
-  }
   if (!s->initialised) {
+    furuta_model_based_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return FURUTA_MODEL_BASED_F64_FAULT_NOT_INITIALISED;
   }
   /* the readings: finite, within +-max_angle, steps within max speed x dt; a missed period
    * widens both the allowed step and the difference quotient */
   if (!furuta_model_based_f64_finite(q1)) {
+    furuta_model_based_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return furuta_model_based_f64_fault(s, FURUTA_MODEL_BASED_F64_FAULT_NONFINITE_INPUT);
   }
   if (furuta_model_based_f64_fabs(q1) > p->max_angle) {
+    furuta_model_based_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return furuta_model_based_f64_fault(s, FURUTA_MODEL_BASED_F64_FAULT_ANGLE_RANGE);
   }
   if (!furuta_model_based_f64_finite(q2)) {
+    furuta_model_based_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return furuta_model_based_f64_fault(s, FURUTA_MODEL_BASED_F64_FAULT_NONFINITE_INPUT);
   }
   if (furuta_model_based_f64_fabs(q2) > p->max_angle) {
+    furuta_model_based_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return furuta_model_based_f64_fault(s, FURUTA_MODEL_BASED_F64_FAULT_ANGLE_RANGE);
   }
   if ((s->primed != 0u) && (s->consecutive_faults >= p->reprime_after_faults)) {
@@ -907,21 +1057,18 @@ uint32_t furuta_model_based_f64_step_reference(furuta_model_based_f64_state *s, 
      * widened by every unanswered period; the velocity estimates start again from 0 */
     x[1] = 0.0;
     x[2] = 0.0;
-    out->x[1] = 0.0;
-    out->x[2] = 0.0;
     status = FURUTA_MODEL_BASED_F64_STATUS_REPRIMED;
   } else if (s->primed != 0u) {
     const double dt = p->period * (1.0 + (double)s->consecutive_faults);
     if ((furuta_model_based_f64_fabs(q1 - s->q_prev[0]) > (p->max_pendulum_speed * dt)) ||
         (furuta_model_based_f64_fabs(q2 - s->q_prev[1]) > (p->max_arm_speed * dt))) {
+      furuta_model_based_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
       return furuta_model_based_f64_fault(s, FURUTA_MODEL_BASED_F64_FAULT_ENCODER_JUMP);
     }
     x[1] = furuta_model_based_f64_velocity_estimate(q1, s->q_prev[0], s->dq_est[0], dt,
         s->lowpass_gain);
     x[2] = furuta_model_based_f64_velocity_estimate(q2, s->q_prev[1], s->dq_est[1], dt,
         s->lowpass_gain);
-    out->x[1] = x[1];
-    out->x[2] = x[2];
   } else {
     /* the first reading: the velocity estimates as committed (0 after _init and _reset) */
   }
@@ -929,24 +1076,25 @@ uint32_t furuta_model_based_f64_step_reference(furuta_model_based_f64_state *s, 
    * by its max speed */
   if (!furuta_model_based_f64_finite(x[3]) || !furuta_model_based_f64_finite(x[4]) ||
       !furuta_model_based_f64_finite(x[5])) {
+    furuta_model_based_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return furuta_model_based_f64_fault(s, FURUTA_MODEL_BASED_F64_FAULT_NONFINITE_INPUT);
   }
-  furuta_model_based_f64_control_eq22(x, p, &out->y, &out->dy, &out->s, &tau);
-  out->tau_unsaturated = tau;
+  furuta_model_based_f64_control_eq22(x, p, &out_y, &out_dy, &out_s, &tau);
   /* tau != tau repeats the bit test's NaN case for IEEE-754: a value analysis (make prove) learns
    * nothing from the bits, and the clamp below keeps an infinity within +-saturation */
   if (!furuta_model_based_f64_finite(tau) || (tau != tau)) {
+    furuta_model_based_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return furuta_model_based_f64_fault(s, FURUTA_MODEL_BASED_F64_FAULT_NONFINITE_OUTPUT);
   }
-  out->tau = tau;
+  out_tau = tau;
   if (tau > p->saturation) {
-    out->tau = p->saturation;
+    out_tau = p->saturation;
     status |= FURUTA_MODEL_BASED_F64_STATUS_SATURATED;
   } else if (tau < -p->saturation) {
-    out->tau = -p->saturation;
+    out_tau = -p->saturation;
     status |= FURUTA_MODEL_BASED_F64_STATUS_SATURATED;
   } else {
-    /* within the limits: out->tau = tau */
+    /* within the limits: out_tau = tau */
   }
   s->q_prev[0] = q1;
   s->q_prev[1] = q2;
@@ -954,6 +1102,7 @@ uint32_t furuta_model_based_f64_step_reference(furuta_model_based_f64_state *s, 
   s->dq_est[1] = x[2];
   s->primed = 1u;
   s->consecutive_faults = 0u;
+  furuta_model_based_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
   return status;
 }
 
@@ -969,38 +1118,40 @@ uint32_t furuta_model_based_f64_step(furuta_model_based_f64_state *s, double q1,
 {
   const furuta_model_based_f64_params *p = &s->params;
   double x[FURUTA_MODEL_BASED_F64_NUM_STATE];
-  double tau;
+  /* the output's fields until _put_output writes *out once: 0 until the law sets them (tau is
+   * also tau_unsaturated) */
+  double tau = 0.0;
+  double out_tau = 0.0;
+  double out_y = 0.0;
+  double out_dy = 0.0;
+  double out_s = 0.0;
   uint32_t status = FURUTA_MODEL_BASED_F64_STATUS_OK;
-  uint32_t i;
   /* the stack a firmware step may use is small: arrays share storage where one is dead before
    * the other is written */
   x[0] = q1;
   x[1] = s->dq_est[0];
   x[2] = s->dq_est[1];
   furuta_model_based_f64_reference_eq69(t, p, &x[3]);
-  out->tau = 0.0;
-  out->tau_unsaturated = 0.0;
-  out->y = 0.0;
-  out->dy = 0.0;
-  out->s = 0.0;
-  for (i = 0u; i < FURUTA_MODEL_BASED_F64_NUM_STATE; ++i) {
-    out->x[i] = x[i];
-  }
   if (!s->initialised) {
+    furuta_model_based_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return FURUTA_MODEL_BASED_F64_FAULT_NOT_INITIALISED;
   }
   /* the readings: finite, within +-max_angle, steps within max speed x dt; a missed period
    * widens both the allowed step and the difference quotient */
   if (!furuta_model_based_f64_finite(q1)) {
+    furuta_model_based_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return furuta_model_based_f64_fault(s, FURUTA_MODEL_BASED_F64_FAULT_NONFINITE_INPUT);
   }
   if (furuta_model_based_f64_fabs(q1) > p->max_angle) {
+    furuta_model_based_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return furuta_model_based_f64_fault(s, FURUTA_MODEL_BASED_F64_FAULT_ANGLE_RANGE);
   }
   if (!furuta_model_based_f64_finite(q2)) {
+    furuta_model_based_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return furuta_model_based_f64_fault(s, FURUTA_MODEL_BASED_F64_FAULT_NONFINITE_INPUT);
   }
   if (furuta_model_based_f64_fabs(q2) > p->max_angle) {
+    furuta_model_based_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return furuta_model_based_f64_fault(s, FURUTA_MODEL_BASED_F64_FAULT_ANGLE_RANGE);
   }
   if ((s->primed != 0u) && (s->consecutive_faults >= p->reprime_after_faults)) {
@@ -1008,21 +1159,18 @@ uint32_t furuta_model_based_f64_step(furuta_model_based_f64_state *s, double q1,
      * widened by every unanswered period; the velocity estimates start again from 0 */
     x[1] = 0.0;
     x[2] = 0.0;
-    out->x[1] = 0.0;
-    out->x[2] = 0.0;
     status = FURUTA_MODEL_BASED_F64_STATUS_REPRIMED;
   } else if (s->primed != 0u) {
     const double dt = p->period * (1.0 + (double)s->consecutive_faults);
     if ((furuta_model_based_f64_fabs(q1 - s->q_prev[0]) > (p->max_pendulum_speed * dt)) ||
         (furuta_model_based_f64_fabs(q2 - s->q_prev[1]) > (p->max_arm_speed * dt))) {
+      furuta_model_based_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
       return furuta_model_based_f64_fault(s, FURUTA_MODEL_BASED_F64_FAULT_ENCODER_JUMP);
     }
     x[1] = furuta_model_based_f64_velocity_estimate(q1, s->q_prev[0], s->dq_est[0], dt,
         s->lowpass_gain);
     x[2] = furuta_model_based_f64_velocity_estimate(q2, s->q_prev[1], s->dq_est[1], dt,
         s->lowpass_gain);
-    out->x[1] = x[1];
-    out->x[2] = x[2];
   } else {
     /* the first reading: the velocity estimates as committed (0 after _init and _reset) */
   }
@@ -1030,24 +1178,25 @@ uint32_t furuta_model_based_f64_step(furuta_model_based_f64_state *s, double q1,
    * by its max speed */
   if (!furuta_model_based_f64_finite(x[3]) || !furuta_model_based_f64_finite(x[4]) ||
       !furuta_model_based_f64_finite(x[5])) {
+    furuta_model_based_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return furuta_model_based_f64_fault(s, FURUTA_MODEL_BASED_F64_FAULT_NONFINITE_INPUT);
   }
-  furuta_model_based_f64_control_eq22(x, p, &out->y, &out->dy, &out->s, &tau);
-  out->tau_unsaturated = tau;
+  furuta_model_based_f64_control_eq22(x, p, &out_y, &out_dy, &out_s, &tau);
   /* tau != tau repeats the bit test's NaN case for IEEE-754: a value analysis (make prove) learns
    * nothing from the bits, and the clamp below keeps an infinity within +-saturation */
   if (!furuta_model_based_f64_finite(tau) || (tau != tau)) {
+    furuta_model_based_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return furuta_model_based_f64_fault(s, FURUTA_MODEL_BASED_F64_FAULT_NONFINITE_OUTPUT);
   }
-  out->tau = tau;
+  out_tau = tau;
   if (tau > p->saturation) {
-    out->tau = p->saturation;
+    out_tau = p->saturation;
     status |= FURUTA_MODEL_BASED_F64_STATUS_SATURATED;
   } else if (tau < -p->saturation) {
-    out->tau = -p->saturation;
+    out_tau = -p->saturation;
     status |= FURUTA_MODEL_BASED_F64_STATUS_SATURATED;
   } else {
-    /* within the limits: out->tau = tau */
+    /* within the limits: out_tau = tau */
   }
   s->q_prev[0] = q1;
   s->q_prev[1] = q2;
@@ -1055,6 +1204,7 @@ uint32_t furuta_model_based_f64_step(furuta_model_based_f64_state *s, double q1,
   s->dq_est[1] = x[2];
   s->primed = 1u;
   s->consecutive_faults = 0u;
+  furuta_model_based_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
   return status;
 }
 
@@ -1105,7 +1255,13 @@ uint32_t furuta_model_based_f64_step_counts(furuta_model_based_f64_state *s,
 {
   const furuta_model_based_f64_params *p = &s->params;
   double x[FURUTA_MODEL_BASED_F64_NUM_STATE];
-  double tau;
+  /* the output's fields until _put_output writes *out once: 0 until the law sets them (tau is
+   * also tau_unsaturated) */
+  double tau = 0.0;
+  double out_tau = 0.0;
+  double out_y = 0.0;
+  double out_dy = 0.0;
+  double out_s = 0.0;
   uint32_t status = FURUTA_MODEL_BASED_F64_STATUS_OK;
   uint32_t i;
   /* per encoder (0 the pendulum, 1 the arm): its angle in counts within one revolution */
@@ -1122,15 +1278,11 @@ uint32_t furuta_model_based_f64_step_counts(furuta_model_based_f64_state *s,
    * the other is written */
   /* x: the angles, velocities and reference come from the counts once they pass the checks (out->x
    * is 0 on a fault before that) */
-  out->tau = 0.0;
-  out->tau_unsaturated = 0.0;
-  out->y = 0.0;
-  out->dy = 0.0;
-  out->s = 0.0;
   if (!s->initialised) {
     for (i = 0u; i < FURUTA_MODEL_BASED_F64_NUM_STATE; ++i) {
-      out->x[i] = 0.0;
+      x[i] = 0.0;
     }
+    furuta_model_based_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return FURUTA_MODEL_BASED_F64_FAULT_NOT_INITIALISED;
   }
   /* the velocity estimates, x[1] and x[2], as committed until the counts move them */
@@ -1206,8 +1358,9 @@ uint32_t furuta_model_based_f64_step_counts(furuta_model_based_f64_state *s,
   }
   if ((status & FURUTA_MODEL_BASED_F64_FAULT_MASK) != 0u) {
     for (i = 0u; i < FURUTA_MODEL_BASED_F64_NUM_STATE; ++i) {
-      out->x[i] = 0.0; /* out->x is written once on either path */
+      x[i] = 0.0; /* out->x is 0 on a fault of the counts */
     }
+    furuta_model_based_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return furuta_model_based_f64_fault(s, status);
   }
   /* q1 in the window [b - pi, b + pi) of counts_per_rev counts from pendulum_window_low:
@@ -1224,31 +1377,25 @@ uint32_t furuta_model_based_f64_step_counts(furuta_model_based_f64_state *s,
   furuta_model_based_f64_phase_sincos(phase, &sin_phase, &cos_phase);
   furuta_model_based_f64_reference_phase_eq69(sin_phase, cos_phase, s->ref_frequency_nco, p, &x[3]);
   x[0] = (double)centred * s->count_scale[0];
-  out->x[0] = x[0];
-  out->x[1] = x[1];
-  out->x[2] = x[2];
-  out->x[3] = x[3];
-  out->x[4] = x[4];
-  out->x[5] = x[5];
   /* x is finite without a check: counts times count_scale; velocities from committed finite
    * estimates and steps bounded by max speed x dt; (69) of the phase's sin and cos with validated
    * parameters */
-  furuta_model_based_f64_control_eq22(x, p, &out->y, &out->dy, &out->s, &tau);
-  out->tau_unsaturated = tau;
+  furuta_model_based_f64_control_eq22(x, p, &out_y, &out_dy, &out_s, &tau);
   /* tau != tau repeats the bit test's NaN case for IEEE-754: a value analysis (make prove) learns
    * nothing from the bits, and the clamp below keeps an infinity within +-saturation */
   if (!furuta_model_based_f64_finite(tau) || (tau != tau)) {
+    furuta_model_based_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return (FURUTA_MODEL_BASED_F64_FAULT_NONFINITE_OUTPUT);
   }
-  out->tau = tau;
+  out_tau = tau;
   if (tau > p->saturation) {
-    out->tau = p->saturation;
+    out_tau = p->saturation;
     status |= FURUTA_MODEL_BASED_F64_STATUS_SATURATED;
   } else if (tau < -p->saturation) {
-    out->tau = -p->saturation;
+    out_tau = -p->saturation;
     status |= FURUTA_MODEL_BASED_F64_STATUS_SATURATED;
   } else {
-    /* within the limits: out->tau = tau */
+    /* within the limits: out_tau = tau */
   }
   s->count_prev[0] = (uint32_t)pendulum_count;
   s->count_prev[1] = (uint32_t)arm_count;
@@ -1262,6 +1409,7 @@ uint32_t furuta_model_based_f64_step_counts(furuta_model_based_f64_state *s,
   s->ref_phase = phase;
   s->counts_primed = 1u;
   s->consecutive_faults = 0u;
+  furuta_model_based_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
   return status;
 }
 

@@ -9,7 +9,7 @@
  *   (sha256 8ebb01e6d9939172816abbe6f18f1c5a4b1e47c89e51dae7d61405eb5b7e91f3)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   20420304af7ec210016f0dd387b956070355b0c99afa5a5b364b98db9efc5fb7
+ *   90bbff7e5aa39d68e4649ab9fdf7e7532e1836a523052434fdb6ca9ff4b2774a
  */
 #ifndef FURUTA_MODEL_BASED_F64_H
 #define FURUTA_MODEL_BASED_F64_H
@@ -71,8 +71,10 @@
  *     - FAULT_TICK: that call only: the next reading whose tick advanced is accepted (within K + 1
  *       periods, as any fault).
  *     - FAULT_NOT_INITIALISED: every step until a successful _init.
- *     - FAULT_BAD_PARAMS: that _init or _set_params only: the state is as it was (after a refused
- *       _set_params the steps run on the previous parameters).
+ *     - FAULT_BAD_PARAMS: that _init, _set_params or _stage_params only: the state is as it was
+ *       (after a refused _set_params or _stage_params the steps run on the previous parameters);
+ *       from _take_params (a writer that preempts the stepping context staged three times during
+ *       one copy) every step until _init.
  *     - FAULT_BUILD_FLAGS: every _init of that build: the state stays uninitialised (its steps
  *       report FAULT_NOT_INITIALISED) until the file is rebuilt without the flag.
  *   - _step_counts keeps its own readings (count_prev, count_position, tick_prev, ref_phase,
@@ -84,12 +86,19 @@
  *     new parameters between steps, keeping the estimator and the adaptive states; on
  *     FAULT_BAD_PARAMS the state is left as it was.
  *   - One context per state: no function is reentrant on a state, so call them from one context at
- *     a time (the step from the timer interrupt). To change the parameters from another context (a
- *     task), call _set_params inside a critical section that masks the stepping interrupt (on a
- *     Cortex-M __disable_irq() and __enable_irq(), or that IRQ masked in the NVIC; it holds the
- *     interrupt off for one copy of the params struct and its derived fields), or hand the
- *     validated struct to the interrupt, which calls _set_params before its next step. *out is
- *     written during the step: read it from another context in the same critical section.
+ *     a time (the steps from the timer interrupt). A writer in another context (a task) changes the
+ *     parameters through the staged slot: it calls _stage_params, which validates the set
+ *     (FAULT_BAD_PARAMS: nothing staged) and copies it into the state between two writes of a
+ *     sequence counter, and the interrupt calls _take_params at the start of every period, before
+ *     the step, which swaps in a whole set it has not taken yet and leaves the parameters alone
+ *     while the writer is copying: the interrupt may preempt the writer at any instruction and a
+ *     step never runs on a mix of two sets (the slot is volatile; on one core no barrier
+ *     instruction is needed; a writer on another core would need a DMB). Or call _set_params inside
+ *     a critical section that masks the stepping interrupt (on a Cortex-M __disable_irq() and
+ *     __enable_irq(), or that IRQ masked in the NVIC; it holds the interrupt off for one copy of
+ *     the params struct and its derived fields), which also suits a writer that preempts the steps.
+ *     Each step writes *out once, at its end: read it from another context in the same critical
+ *     section, or copy it in the interrupt.
  * No heap, no recursion, no global mutable state: all state lives in furuta_model_based_f64_state,
  * whose fields are private (use the functions below).
  */
@@ -256,6 +265,14 @@ typedef struct {
   uint32_t ref_phase;
   /* the last committed tick (_step_counts) */
   uint32_t tick_prev;
+  /* the staged slot's sequence: odd while _stage_params copies a set into staged, even once it is
+   * whole (0 after _init: empty) */
+  uint32_t staged_sequence;
+  /* the sequence of the last staged set _take_params swapped in */
+  uint32_t staged_taken;
+  /* the staged slot: the set _stage_params validated in another context, swapped in by _take_params
+   */
+  furuta_model_based_f64_params staged;
   /* 0 before _step_counts committed a reading, 1 after; 2, from params, when a _set_params changed
    * pendulum_counts_per_rev, arm_counts_per_rev, pendulum_zero_count, counter_bits (the next
    * reading re-primes from the counters) */
@@ -318,6 +335,22 @@ uint32_t furuta_model_based_f64_init(furuta_model_based_f64_state *s,
 
 uint32_t furuta_model_based_f64_set_params(furuta_model_based_f64_state *s,
     const furuta_model_based_f64_params *p);
+/* The staged parameter slot, for a writer in another context than the steps (a task while a timer
+ * interrupt steps; the fault contract's two contexts): validates p (FAULT_BAD_PARAMS: nothing
+ * staged, the steps keep their set) and copies it into the state's slot, between two writes of a
+ * sequence counter (odd while it copies). The stepping context swaps it in with _take_params.
+ * FAULT_NOT_INITIALISED before a successful _init. */
+
+uint32_t furuta_model_based_f64_stage_params(furuta_model_based_f64_state *s,
+    const furuta_model_based_f64_params *p);
+/* Call at the start of each period in the stepping context, before the step: swaps in the set
+ * _stage_params last completed if this context has not taken it yet, as _set_params would
+ * (estimator and adaptive states kept; new counts re-prime), and leaves the parameters alone while
+ * the writer is copying (the set is taken whole, the next period). STATUS_OK either way;
+ * FAULT_NOT_INITIALISED before _init; FAULT_BAD_PARAMS (the state then uninitialised) only if a
+ * writer that preempts this context staged three times during one copy. */
+
+uint32_t furuta_model_based_f64_take_params(furuta_model_based_f64_state *s);
 /* Restarts the estimator as _init does, keeping the validated parameters (no revalidation);
  * FAULT_NOT_INITIALISED before a successful _init. */
 

@@ -9,7 +9,7 @@
  *   (sha256 8ebb01e6d9939172816abbe6f18f1c5a4b1e47c89e51dae7d61405eb5b7e91f3)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   2242b41e6fe14b7f45869fab3ce373afbc75e1e05bbe6e7a880caa06bd1272f4
+ *   a06a2cfecaecbb91db0e8bfbee9783e4b30a40725ed2f2d59e194c49501560fa
  */
 #include "furuta_pid_f64.h"
 
@@ -673,6 +673,9 @@ uint32_t furuta_pid_f64_init(furuta_pid_f64_state *s, const furuta_pid_f64_param
   s->lowpass_gain = furuta_pid_f64_lowpass_gain(&s->params);
   furuta_pid_f64_count_setup(s);
   furuta_pid_f64_restart(s);
+  s->staged = s->params; /* the slot holds the set in use (no undefined bytes in the state) */
+  s->staged_sequence = 0u; /* and nothing to take */
+  s->staged_taken = 0u;
   s->initialised = 1u;
   return status;
 }
@@ -702,6 +705,123 @@ uint32_t furuta_pid_f64_set_params(furuta_pid_f64_state *s, const furuta_pid_f64
   return status;
 }
 
+/* The staged parameter slot (the fault contract's two contexts): the writer's context validates a
+ * set and copies it into s->staged between two writes of s->staged_sequence, odd while it copies
+ * and even once the set is whole; the stepping context takes a whole set it has not taken yet at
+ * the start of its period. Every access to the slot is volatile, so the compiler keeps them in
+ * program order (a compiler barrier, no more, on one core: an interrupt sees the memory as the
+ * interrupted code left it; another core or a DMA writer would need a DMB between the sequence
+ * and the set). */
+uint32_t furuta_pid_f64_stage_params(furuta_pid_f64_state *s, const furuta_pid_f64_params *p)
+{
+  volatile uint32_t *const sequence = &s->staged_sequence;
+  volatile furuta_pid_f64_params *const slot = &s->staged;
+  uint32_t status;
+  uint32_t odd;
+  if (!s->initialised) {
+    return FURUTA_PID_F64_FAULT_NOT_INITIALISED;
+  }
+  status = furuta_pid_f64_check_params(p);
+  if (status != FURUTA_PID_F64_STATUS_OK) {
+    return status; /* nothing staged: the steps keep the set they run on */
+  }
+  odd = *sequence | 1u;
+  *sequence = odd; /* a copy in progress: the stepping context leaves the slot alone */
+  slot->period = p->period;
+  slot->saturation = p->saturation;
+  slot->gravity = p->gravity;
+  slot->ref_amplitude = p->ref_amplitude;
+  slot->ref_frequency = p->ref_frequency;
+  slot->ref_offset = p->ref_offset;
+  slot->velocity_cutoff_hz = p->velocity_cutoff_hz;
+  slot->max_pendulum_speed = p->max_pendulum_speed;
+  slot->max_arm_speed = p->max_arm_speed;
+  slot->max_angle = p->max_angle;
+  slot->pendulum_counts_per_rev = p->pendulum_counts_per_rev;
+  slot->arm_counts_per_rev = p->arm_counts_per_rev;
+  slot->pendulum_zero_count = p->pendulum_zero_count;
+  slot->counter_bits = p->counter_bits;
+  slot->reprime_after_faults = p->reprime_after_faults;
+  slot->kp = p->kp;
+  slot->kd = p->kd;
+  slot->ki = p->ki;
+  slot->alpha = p->alpha;
+  slot->conditional_integration = p->conditional_integration;
+  *sequence = odd + 1u; /* a whole set, not taken yet */
+  return FURUTA_PID_F64_STATUS_OK;
+}
+
+uint32_t furuta_pid_f64_take_params(furuta_pid_f64_state *s)
+{
+  const volatile uint32_t *const sequence = &s->staged_sequence;
+  const volatile furuta_pid_f64_params *const slot = &s->staged;
+  uint32_t before;
+  uint32_t after;
+  uint32_t copies = 0u;
+  bool moved;
+  uint32_t old_pendulum_counts_per_rev;
+  uint32_t old_arm_counts_per_rev;
+  int32_t old_pendulum_zero_count;
+  uint32_t old_counter_bits;
+  if (!s->initialised) {
+    return FURUTA_PID_F64_FAULT_NOT_INITIALISED;
+  }
+  before = *sequence;
+  if (((before & 1u) != 0u) || (before == s->staged_taken)) {
+    return FURUTA_PID_F64_STATUS_OK; /* the writer is copying,
+        or no new set: the current one stays */
+  }
+  old_pendulum_counts_per_rev = s->params.pendulum_counts_per_rev;
+  old_arm_counts_per_rev = s->params.arm_counts_per_rev;
+  old_pendulum_zero_count = s->params.pendulum_zero_count;
+  old_counter_bits = s->params.counter_bits;
+  do {
+    s->params.period = slot->period;
+    s->params.saturation = slot->saturation;
+    s->params.gravity = slot->gravity;
+    s->params.ref_amplitude = slot->ref_amplitude;
+    s->params.ref_frequency = slot->ref_frequency;
+    s->params.ref_offset = slot->ref_offset;
+    s->params.velocity_cutoff_hz = slot->velocity_cutoff_hz;
+    s->params.max_pendulum_speed = slot->max_pendulum_speed;
+    s->params.max_arm_speed = slot->max_arm_speed;
+    s->params.max_angle = slot->max_angle;
+    s->params.pendulum_counts_per_rev = slot->pendulum_counts_per_rev;
+    s->params.arm_counts_per_rev = slot->arm_counts_per_rev;
+    s->params.pendulum_zero_count = slot->pendulum_zero_count;
+    s->params.counter_bits = slot->counter_bits;
+    s->params.reprime_after_faults = slot->reprime_after_faults;
+    s->params.kp = slot->kp;
+    s->params.kd = slot->kd;
+    s->params.ki = slot->ki;
+    s->params.alpha = slot->alpha;
+    s->params.conditional_integration = slot->conditional_integration;
+    after = *sequence;
+    copies += 1u;
+    /* a changed sequence: a writer that preempts this context staged again during the copy;
+     * copy the set it finished, a few times at most */
+    moved = (after != before);
+    before = after;
+  } while (moved && ((after & 1u) == 0u) && (copies < 3u));
+  if (moved) {
+    /* params may mix two sets: step nothing on them (FAULT_NOT_INITIALISED until _init) */
+    s->initialised = 0u;
+    return FURUTA_PID_F64_FAULT_BAD_PARAMS;
+  }
+  s->staged_taken = after;
+  /* as _set_params: counts of a new meaning re-prime at the next _step_counts reading */
+  if ((s->counts_primed != 0u)
+      && ((s->params.pendulum_counts_per_rev != old_pendulum_counts_per_rev) ||
+      (s->params.arm_counts_per_rev != old_arm_counts_per_rev) ||
+      (s->params.pendulum_zero_count != old_pendulum_zero_count) ||
+      (s->params.counter_bits != old_counter_bits))) {
+    s->counts_primed = 2u;
+  }
+  s->lowpass_gain = furuta_pid_f64_lowpass_gain(&s->params);
+  furuta_pid_f64_count_setup(s);
+  return FURUTA_PID_F64_STATUS_OK;
+}
+
 uint32_t furuta_pid_f64_reset(furuta_pid_f64_state *s)
 {
   if (!s->initialised) {
@@ -709,6 +829,25 @@ uint32_t furuta_pid_f64_reset(furuta_pid_f64_state *s)
   }
   furuta_pid_f64_restart(s);
   return FURUTA_PID_F64_STATUS_OK;
+}
+
+/* *out, written once per step on every path (a fault's and a re-prime's too) from the step's
+ * locals: a reader in another context, or a DMA, never sees a field the step later overwrites. */
+static IWP_INLINE void furuta_pid_f64_put_output(furuta_pid_f64_output *out,
+    const double x[FURUTA_PID_F64_NUM_STATE], double tau, double tau_unsaturated,
+    double y, double dy, double sliding)
+{
+  out->tau = tau;
+  out->tau_unsaturated = tau_unsaturated;
+  out->y = y;
+  out->dy = dy;
+  out->s = sliding;
+  out->x[0] = x[0];
+  out->x[1] = x[1];
+  out->x[2] = x[2];
+  out->x[3] = x[3];
+  out->x[4] = x[4];
+  out->x[5] = x[5];
 }
 
 /* A fault of a measured step also counts as a consecutive fault (it widens the next dt). */
@@ -726,7 +865,13 @@ uint32_t furuta_pid_f64_step_full(furuta_pid_f64_state *s,
 {
   const furuta_pid_f64_params *p = &s->params;
   double x[FURUTA_PID_F64_NUM_STATE];
-  double tau;
+  /* the output's fields until _put_output writes *out once: 0 until the law sets them (tau is
+   * also tau_unsaturated) */
+  double tau = 0.0;
+  double out_tau = 0.0;
+  double out_y = 0.0;
+  double out_dy = 0.0;
+  double out_s = 0.0;
   uint32_t status = FURUTA_PID_F64_STATUS_OK;
   uint32_t i;
   uint32_t bad;
@@ -741,38 +886,32 @@ uint32_t furuta_pid_f64_step_full(furuta_pid_f64_state *s,
   x[3] = full[3];
   x[4] = full[4];
   x[5] = full[5];
-  out->tau = 0.0;
-  out->tau_unsaturated = 0.0;
-  out->y = 0.0;
-  out->dy = 0.0;
-  out->s = 0.0;
-  for (i = 0u; i < FURUTA_PID_F64_NUM_STATE; ++i) {
-    out->x[i] = x[i];
-  }
   if (!s->initialised) {
+    furuta_pid_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return FURUTA_PID_F64_FAULT_NOT_INITIALISED;
   }
   if (!furuta_pid_f64_finite(x[0]) || !furuta_pid_f64_finite(x[1]) || !furuta_pid_f64_finite(x[2])
       || !furuta_pid_f64_finite(x[3]) || !furuta_pid_f64_finite(x[4]) ||
       !furuta_pid_f64_finite(x[5])) {
+    furuta_pid_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return FURUTA_PID_F64_FAULT_NONFINITE_INPUT;
   }
-  furuta_pid_f64_control_eq67(x, p, s->adaptive, &out->y, &out->dy, &out->s, &tau, increment);
-  out->tau_unsaturated = tau;
+  furuta_pid_f64_control_eq67(x, p, s->adaptive, &out_y, &out_dy, &out_s, &tau, increment);
   /* tau != tau repeats the bit test's NaN case for IEEE-754: a value analysis (make prove) learns
    * nothing from the bits, and the clamp below keeps an infinity within +-saturation */
   if (!furuta_pid_f64_finite(tau) || (tau != tau)) {
+    furuta_pid_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return (FURUTA_PID_F64_FAULT_NONFINITE_OUTPUT);
   }
-  out->tau = tau;
+  out_tau = tau;
   if (tau > p->saturation) {
-    out->tau = p->saturation;
+    out_tau = p->saturation;
     status |= FURUTA_PID_F64_STATUS_SATURATED;
   } else if (tau < -p->saturation) {
-    out->tau = -p->saturation;
+    out_tau = -p->saturation;
     status |= FURUTA_PID_F64_STATUS_SATURATED;
   } else {
-    /* within the limits: out->tau = tau */
+    /* within the limits: out_tau = tau */
   }
   for (i = 0u; i < FURUTA_PID_F64_NUM_ADAPTIVE; ++i) {
     /* Conditional integration (beyond the paper, when p->conditional_integration = 1): tau falls as
@@ -791,12 +930,14 @@ uint32_t furuta_pid_f64_step_full(furuta_pid_f64_state *s,
   }
   /* a non-finite increment makes the new state non-finite too (the committed one is finite) */
   if (bad != 0u) {
-    out->tau = 0.0;
+    out_tau = 0.0;
+    furuta_pid_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return (FURUTA_PID_F64_FAULT_NONFINITE_OUTPUT);
   }
   for (i = 0u; i < FURUTA_PID_F64_NUM_ADAPTIVE; ++i) {
     s->adaptive[i] = next[i];
   }
+  furuta_pid_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
   return status;
 }
 
@@ -806,7 +947,13 @@ uint32_t furuta_pid_f64_step_reference(furuta_pid_f64_state *s, double q1, doubl
 {
   const furuta_pid_f64_params *p = &s->params;
   double x[FURUTA_PID_F64_NUM_STATE];
-  double tau;
+  /* the output's fields until _put_output writes *out once: 0 until the law sets them (tau is
+   * also tau_unsaturated) */
+  double tau = 0.0;
+  double out_tau = 0.0;
+  double out_y = 0.0;
+  double out_dy = 0.0;
+  double out_s = 0.0;
   uint32_t status = FURUTA_PID_F64_STATUS_OK;
   uint32_t i;
   uint32_t bad;
@@ -821,29 +968,26 @@ uint32_t furuta_pid_f64_step_reference(furuta_pid_f64_state *s, double q1, doubl
   x[3] = ref[0];
   x[4] = ref[1];
   x[5] = ref[2];
-  out->tau = 0.0;
-  out->tau_unsaturated = 0.0;
-  out->y = 0.0;
-  out->dy = 0.0;
-  out->s = 0.0;
-  for (i = 0u; i < FURUTA_PID_F64_NUM_STATE; ++i) {
-    out->x[i] = x[i];
-  }
   if (!s->initialised) {
+    furuta_pid_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return FURUTA_PID_F64_FAULT_NOT_INITIALISED;
   }
   /* the readings: finite, within +-max_angle, steps within max speed x dt; a missed period
    * widens both the allowed step and the difference quotient */
   if (!furuta_pid_f64_finite(q1)) {
+    furuta_pid_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return furuta_pid_f64_fault(s, FURUTA_PID_F64_FAULT_NONFINITE_INPUT);
   }
   if (furuta_pid_f64_fabs(q1) > p->max_angle) {
+    furuta_pid_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return furuta_pid_f64_fault(s, FURUTA_PID_F64_FAULT_ANGLE_RANGE);
   }
   if (!furuta_pid_f64_finite(q2)) {
+    furuta_pid_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return furuta_pid_f64_fault(s, FURUTA_PID_F64_FAULT_NONFINITE_INPUT);
   }
   if (furuta_pid_f64_fabs(q2) > p->max_angle) {
+    furuta_pid_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return furuta_pid_f64_fault(s, FURUTA_PID_F64_FAULT_ANGLE_RANGE);
   }
   if ((s->primed != 0u) && (s->consecutive_faults >= p->reprime_after_faults)) {
@@ -851,19 +995,16 @@ uint32_t furuta_pid_f64_step_reference(furuta_pid_f64_state *s, double q1, doubl
      * widened by every unanswered period; the velocity estimates start again from 0 */
     x[1] = 0.0;
     x[2] = 0.0;
-    out->x[1] = 0.0;
-    out->x[2] = 0.0;
     status = FURUTA_PID_F64_STATUS_REPRIMED;
   } else if (s->primed != 0u) {
     const double dt = p->period * (1.0 + (double)s->consecutive_faults);
     if ((furuta_pid_f64_fabs(q1 - s->q_prev[0]) > (p->max_pendulum_speed * dt)) ||
         (furuta_pid_f64_fabs(q2 - s->q_prev[1]) > (p->max_arm_speed * dt))) {
+      furuta_pid_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
       return furuta_pid_f64_fault(s, FURUTA_PID_F64_FAULT_ENCODER_JUMP);
     }
     x[1] = furuta_pid_f64_velocity_estimate(q1, s->q_prev[0], s->dq_est[0], dt, s->lowpass_gain);
     x[2] = furuta_pid_f64_velocity_estimate(q2, s->q_prev[1], s->dq_est[1], dt, s->lowpass_gain);
-    out->x[1] = x[1];
-    out->x[2] = x[2];
   } else {
     /* the first reading: the velocity estimates as committed (0 after _init and _reset) */
   }
@@ -871,24 +1012,25 @@ uint32_t furuta_pid_f64_step_reference(furuta_pid_f64_state *s, double q1, doubl
    * by its max speed */
   if (!furuta_pid_f64_finite(x[3]) || !furuta_pid_f64_finite(x[4]) || !furuta_pid_f64_finite(x[5]))
       {
+    furuta_pid_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return furuta_pid_f64_fault(s, FURUTA_PID_F64_FAULT_NONFINITE_INPUT);
   }
-  furuta_pid_f64_control_eq67(x, p, s->adaptive, &out->y, &out->dy, &out->s, &tau, increment);
-  out->tau_unsaturated = tau;
+  furuta_pid_f64_control_eq67(x, p, s->adaptive, &out_y, &out_dy, &out_s, &tau, increment);
   /* tau != tau repeats the bit test's NaN case for IEEE-754: a value analysis (make prove) learns
    * nothing from the bits, and the clamp below keeps an infinity within +-saturation */
   if (!furuta_pid_f64_finite(tau) || (tau != tau)) {
+    furuta_pid_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return furuta_pid_f64_fault(s, FURUTA_PID_F64_FAULT_NONFINITE_OUTPUT);
   }
-  out->tau = tau;
+  out_tau = tau;
   if (tau > p->saturation) {
-    out->tau = p->saturation;
+    out_tau = p->saturation;
     status |= FURUTA_PID_F64_STATUS_SATURATED;
   } else if (tau < -p->saturation) {
-    out->tau = -p->saturation;
+    out_tau = -p->saturation;
     status |= FURUTA_PID_F64_STATUS_SATURATED;
   } else {
-    /* within the limits: out->tau = tau */
+    /* within the limits: out_tau = tau */
   }
   for (i = 0u; i < FURUTA_PID_F64_NUM_ADAPTIVE; ++i) {
     /* Conditional integration (beyond the paper, when p->conditional_integration = 1): tau falls as
@@ -907,7 +1049,8 @@ uint32_t furuta_pid_f64_step_reference(furuta_pid_f64_state *s, double q1, doubl
   }
   /* a non-finite increment makes the new state non-finite too (the committed one is finite) */
   if (bad != 0u) {
-    out->tau = 0.0;
+    out_tau = 0.0;
+    furuta_pid_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return furuta_pid_f64_fault(s, FURUTA_PID_F64_FAULT_NONFINITE_OUTPUT);
   }
   s->q_prev[0] = q1;
@@ -919,6 +1062,7 @@ uint32_t furuta_pid_f64_step_reference(furuta_pid_f64_state *s, double q1, doubl
   for (i = 0u; i < FURUTA_PID_F64_NUM_ADAPTIVE; ++i) {
     s->adaptive[i] = next[i];
   }
+  furuta_pid_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
   return status;
 }
 
@@ -934,7 +1078,13 @@ uint32_t furuta_pid_f64_step(furuta_pid_f64_state *s, double q1, double q2, doub
 {
   const furuta_pid_f64_params *p = &s->params;
   double x[FURUTA_PID_F64_NUM_STATE];
-  double tau;
+  /* the output's fields until _put_output writes *out once: 0 until the law sets them (tau is
+   * also tau_unsaturated) */
+  double tau = 0.0;
+  double out_tau = 0.0;
+  double out_y = 0.0;
+  double out_dy = 0.0;
+  double out_s = 0.0;
   uint32_t status = FURUTA_PID_F64_STATUS_OK;
   uint32_t i;
   uint32_t bad;
@@ -947,29 +1097,26 @@ uint32_t furuta_pid_f64_step(furuta_pid_f64_state *s, double q1, double q2, doub
   x[1] = s->dq_est[0];
   x[2] = s->dq_est[1];
   furuta_pid_f64_reference_eq69(t, p, &x[3]);
-  out->tau = 0.0;
-  out->tau_unsaturated = 0.0;
-  out->y = 0.0;
-  out->dy = 0.0;
-  out->s = 0.0;
-  for (i = 0u; i < FURUTA_PID_F64_NUM_STATE; ++i) {
-    out->x[i] = x[i];
-  }
   if (!s->initialised) {
+    furuta_pid_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return FURUTA_PID_F64_FAULT_NOT_INITIALISED;
   }
   /* the readings: finite, within +-max_angle, steps within max speed x dt; a missed period
    * widens both the allowed step and the difference quotient */
   if (!furuta_pid_f64_finite(q1)) {
+    furuta_pid_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return furuta_pid_f64_fault(s, FURUTA_PID_F64_FAULT_NONFINITE_INPUT);
   }
   if (furuta_pid_f64_fabs(q1) > p->max_angle) {
+    furuta_pid_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return furuta_pid_f64_fault(s, FURUTA_PID_F64_FAULT_ANGLE_RANGE);
   }
   if (!furuta_pid_f64_finite(q2)) {
+    furuta_pid_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return furuta_pid_f64_fault(s, FURUTA_PID_F64_FAULT_NONFINITE_INPUT);
   }
   if (furuta_pid_f64_fabs(q2) > p->max_angle) {
+    furuta_pid_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return furuta_pid_f64_fault(s, FURUTA_PID_F64_FAULT_ANGLE_RANGE);
   }
   if ((s->primed != 0u) && (s->consecutive_faults >= p->reprime_after_faults)) {
@@ -977,19 +1124,16 @@ uint32_t furuta_pid_f64_step(furuta_pid_f64_state *s, double q1, double q2, doub
      * widened by every unanswered period; the velocity estimates start again from 0 */
     x[1] = 0.0;
     x[2] = 0.0;
-    out->x[1] = 0.0;
-    out->x[2] = 0.0;
     status = FURUTA_PID_F64_STATUS_REPRIMED;
   } else if (s->primed != 0u) {
     const double dt = p->period * (1.0 + (double)s->consecutive_faults);
     if ((furuta_pid_f64_fabs(q1 - s->q_prev[0]) > (p->max_pendulum_speed * dt)) ||
         (furuta_pid_f64_fabs(q2 - s->q_prev[1]) > (p->max_arm_speed * dt))) {
+      furuta_pid_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
       return furuta_pid_f64_fault(s, FURUTA_PID_F64_FAULT_ENCODER_JUMP);
     }
     x[1] = furuta_pid_f64_velocity_estimate(q1, s->q_prev[0], s->dq_est[0], dt, s->lowpass_gain);
     x[2] = furuta_pid_f64_velocity_estimate(q2, s->q_prev[1], s->dq_est[1], dt, s->lowpass_gain);
-    out->x[1] = x[1];
-    out->x[2] = x[2];
   } else {
     /* the first reading: the velocity estimates as committed (0 after _init and _reset) */
   }
@@ -997,24 +1141,25 @@ uint32_t furuta_pid_f64_step(furuta_pid_f64_state *s, double q1, double q2, doub
    * by its max speed */
   if (!furuta_pid_f64_finite(x[3]) || !furuta_pid_f64_finite(x[4]) || !furuta_pid_f64_finite(x[5]))
       {
+    furuta_pid_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return furuta_pid_f64_fault(s, FURUTA_PID_F64_FAULT_NONFINITE_INPUT);
   }
-  furuta_pid_f64_control_eq67(x, p, s->adaptive, &out->y, &out->dy, &out->s, &tau, increment);
-  out->tau_unsaturated = tau;
+  furuta_pid_f64_control_eq67(x, p, s->adaptive, &out_y, &out_dy, &out_s, &tau, increment);
   /* tau != tau repeats the bit test's NaN case for IEEE-754: a value analysis (make prove) learns
    * nothing from the bits, and the clamp below keeps an infinity within +-saturation */
   if (!furuta_pid_f64_finite(tau) || (tau != tau)) {
+    furuta_pid_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return furuta_pid_f64_fault(s, FURUTA_PID_F64_FAULT_NONFINITE_OUTPUT);
   }
-  out->tau = tau;
+  out_tau = tau;
   if (tau > p->saturation) {
-    out->tau = p->saturation;
+    out_tau = p->saturation;
     status |= FURUTA_PID_F64_STATUS_SATURATED;
   } else if (tau < -p->saturation) {
-    out->tau = -p->saturation;
+    out_tau = -p->saturation;
     status |= FURUTA_PID_F64_STATUS_SATURATED;
   } else {
-    /* within the limits: out->tau = tau */
+    /* within the limits: out_tau = tau */
   }
   for (i = 0u; i < FURUTA_PID_F64_NUM_ADAPTIVE; ++i) {
     /* Conditional integration (beyond the paper, when p->conditional_integration = 1): tau falls as
@@ -1033,7 +1178,8 @@ uint32_t furuta_pid_f64_step(furuta_pid_f64_state *s, double q1, double q2, doub
   }
   /* a non-finite increment makes the new state non-finite too (the committed one is finite) */
   if (bad != 0u) {
-    out->tau = 0.0;
+    out_tau = 0.0;
+    furuta_pid_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return furuta_pid_f64_fault(s, FURUTA_PID_F64_FAULT_NONFINITE_OUTPUT);
   }
   s->q_prev[0] = q1;
@@ -1045,6 +1191,7 @@ uint32_t furuta_pid_f64_step(furuta_pid_f64_state *s, double q1, double q2, doub
   for (i = 0u; i < FURUTA_PID_F64_NUM_ADAPTIVE; ++i) {
     s->adaptive[i] = next[i];
   }
+  furuta_pid_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
   return status;
 }
 
@@ -1094,7 +1241,13 @@ uint32_t furuta_pid_f64_step_counts(furuta_pid_f64_state *s, int32_t pendulum_co
 {
   const furuta_pid_f64_params *p = &s->params;
   double x[FURUTA_PID_F64_NUM_STATE];
-  double tau;
+  /* the output's fields until _put_output writes *out once: 0 until the law sets them (tau is
+   * also tau_unsaturated) */
+  double tau = 0.0;
+  double out_tau = 0.0;
+  double out_y = 0.0;
+  double out_dy = 0.0;
+  double out_s = 0.0;
   uint32_t status = FURUTA_PID_F64_STATUS_OK;
   uint32_t i;
   /* per encoder (0 the pendulum, 1 the arm): its angle in counts within one revolution */
@@ -1114,15 +1267,11 @@ uint32_t furuta_pid_f64_step_counts(furuta_pid_f64_state *s, int32_t pendulum_co
    * the other is written */
   /* x: the angles, velocities and reference come from the counts once they pass the checks (out->x
    * is 0 on a fault before that) */
-  out->tau = 0.0;
-  out->tau_unsaturated = 0.0;
-  out->y = 0.0;
-  out->dy = 0.0;
-  out->s = 0.0;
   if (!s->initialised) {
     for (i = 0u; i < FURUTA_PID_F64_NUM_STATE; ++i) {
-      out->x[i] = 0.0;
+      x[i] = 0.0;
     }
+    furuta_pid_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return FURUTA_PID_F64_FAULT_NOT_INITIALISED;
   }
   /* the velocity estimates, x[1] and x[2], as committed until the counts move them */
@@ -1195,8 +1344,9 @@ uint32_t furuta_pid_f64_step_counts(furuta_pid_f64_state *s, int32_t pendulum_co
   }
   if ((status & FURUTA_PID_F64_FAULT_MASK) != 0u) {
     for (i = 0u; i < FURUTA_PID_F64_NUM_STATE; ++i) {
-      out->x[i] = 0.0; /* out->x is written once on either path */
+      x[i] = 0.0; /* out->x is 0 on a fault of the counts */
     }
+    furuta_pid_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return furuta_pid_f64_fault(s, status);
   }
   /* q1 in the window [b - pi, b + pi) of counts_per_rev counts from pendulum_window_low:
@@ -1213,31 +1363,25 @@ uint32_t furuta_pid_f64_step_counts(furuta_pid_f64_state *s, int32_t pendulum_co
   furuta_pid_f64_phase_sincos(phase, &sin_phase, &cos_phase);
   furuta_pid_f64_reference_phase_eq69(sin_phase, cos_phase, s->ref_frequency_nco, p, &x[3]);
   x[0] = (double)centred * s->count_scale[0];
-  out->x[0] = x[0];
-  out->x[1] = x[1];
-  out->x[2] = x[2];
-  out->x[3] = x[3];
-  out->x[4] = x[4];
-  out->x[5] = x[5];
   /* x is finite without a check: counts times count_scale; velocities from committed finite
    * estimates and steps bounded by max speed x dt; (69) of the phase's sin and cos with validated
    * parameters */
-  furuta_pid_f64_control_eq67(x, p, s->adaptive, &out->y, &out->dy, &out->s, &tau, increment);
-  out->tau_unsaturated = tau;
+  furuta_pid_f64_control_eq67(x, p, s->adaptive, &out_y, &out_dy, &out_s, &tau, increment);
   /* tau != tau repeats the bit test's NaN case for IEEE-754: a value analysis (make prove) learns
    * nothing from the bits, and the clamp below keeps an infinity within +-saturation */
   if (!furuta_pid_f64_finite(tau) || (tau != tau)) {
+    furuta_pid_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return (FURUTA_PID_F64_FAULT_NONFINITE_OUTPUT);
   }
-  out->tau = tau;
+  out_tau = tau;
   if (tau > p->saturation) {
-    out->tau = p->saturation;
+    out_tau = p->saturation;
     status |= FURUTA_PID_F64_STATUS_SATURATED;
   } else if (tau < -p->saturation) {
-    out->tau = -p->saturation;
+    out_tau = -p->saturation;
     status |= FURUTA_PID_F64_STATUS_SATURATED;
   } else {
-    /* within the limits: out->tau = tau */
+    /* within the limits: out_tau = tau */
   }
   for (i = 0u; i < FURUTA_PID_F64_NUM_ADAPTIVE; ++i) {
     /* Conditional integration (beyond the paper, when p->conditional_integration = 1): tau falls as
@@ -1256,7 +1400,8 @@ uint32_t furuta_pid_f64_step_counts(furuta_pid_f64_state *s, int32_t pendulum_co
   }
   /* a non-finite increment makes the new state non-finite too (the committed one is finite) */
   if (bad != 0u) {
-    out->tau = 0.0;
+    out_tau = 0.0;
+    furuta_pid_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
     return (FURUTA_PID_F64_FAULT_NONFINITE_OUTPUT);
   }
   s->count_prev[0] = (uint32_t)pendulum_count;
@@ -1272,6 +1417,7 @@ uint32_t furuta_pid_f64_step_counts(furuta_pid_f64_state *s, int32_t pendulum_co
   s->counts_primed = 1u;
   s->consecutive_faults = 0u;
   s->adaptive[0] = next[0];
+  furuta_pid_f64_put_output(out, x, out_tau, tau, out_y, out_dy, out_s);
   return status;
 }
 
