@@ -144,9 +144,10 @@ def test_identify_with_coulomb_on_noisy_logs(logs, level):
     assert abs(result.coulomb[1] / c[1] - 1) <= 0.10
     if level == "large":
         assert abs(result.coulomb[0] / c[0] - 1) <= 0.25
-    paths, _ = logs
-    with pytest.raises(identify.NotExcitedError, match=r"phi4 \(pendulum friction"):
-        identify.identify([rig_log.read_log(paths[level, True], counts=COUNTS)])
+        # the refusal once (a whole refit: the larger level's 19 % is the clearer case)
+        paths, _ = logs
+        with pytest.raises(identify.NotExcitedError, match=r"phi4 \(pendulum friction"):
+            identify.identify([rig_log.read_log(paths[level, True], counts=COUNTS)])
 
 
 @pytest.mark.parametrize("case", [("none", False), ("small", False), ("small", True), ("large", False),
@@ -254,3 +255,17 @@ def test_friction_compensation_recovers_the_true_plant_tracking(logs, repo, tmp_
     print(f"e1 RMS model_based: identified + compensation {identified:.5g}, true + compensation {with_truth:.5g}, "
           f"true theta uncompensated {uncompensated_truth:.5g}; rac compensated {rac[0]:.5g}, paper's rac {rac[1]:.5g}")
     assert rac[0] <= rac[1], rac
+
+
+def test_the_documented_study_is_the_commands_output(repo):
+    """docs/identification.md's Coulomb table and theta2-spread table are the blocks `make
+    coulomb-study` writes (the tables of results/coulomb/study.md), and the residual panels it shows
+    exist."""
+    import coulomb_study
+    doc = (repo / "docs" / "identification.md").read_text()
+    blocks = [coulomb_study.marked_block(doc), coulomb_study.marked_block(doc, coulomb_study.SEED_BEGIN,
+                                                                          coulomb_study.SEED_END)]
+    tables = [t for start, end in blocks for t in coulomb_study.tables_of(doc[start:end])]
+    assert len(tables) == 2 and tables == coulomb_study.tables_of((repo / "results" / "coulomb" / "study.md").read_text())
+    for figure in ("large_paper_class.png", "large_coulomb.png"):
+        assert f"../results/coulomb/{figure}" in doc and (repo / "results" / "coulomb" / figure).is_file()
