@@ -8,7 +8,7 @@
  * Config: configs/paper.toml
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Content sha256 (of everything below this comment):
- *   4db6d495d4dacffd810064c68f07767ae8a95a0961414a41a40bf16abf246851
+ *   c6b6a51a6268c8d6ae020a1870c1cc845584220ea60be09be093367373468670
  */
 /* The layout of every struct of the f32 controllers, rendered from their specs, and of the
  * simulator's (codegen/sim_abi.py): the binding (simulation/binding.py) compares each row with the
@@ -63,6 +63,9 @@ static const iwp_layout_field iwp_f32_layout_pid_fields[] = {
   IWP_FIELD("state", iwp_pid_f32_state, tick_span),
   IWP_FIELD("state", iwp_pid_f32_state, ref_phase),
   IWP_FIELD("state", iwp_pid_f32_state, tick_prev),
+  IWP_FIELD("state", iwp_pid_f32_state, staged_sequence),
+  IWP_FIELD("state", iwp_pid_f32_state, staged_taken),
+  IWP_FIELD("state", iwp_pid_f32_state, staged),
   IWP_FIELD("state", iwp_pid_f32_state, counts_primed),
   IWP_FIELD("state", iwp_pid_f32_state, initialised),
   IWP_FIELD("state", iwp_pid_f32_state, primed),
@@ -120,6 +123,9 @@ static const iwp_layout_field iwp_f32_layout_model_based_fields[] = {
   IWP_FIELD("state", iwp_model_based_f32_state, tick_span),
   IWP_FIELD("state", iwp_model_based_f32_state, ref_phase),
   IWP_FIELD("state", iwp_model_based_f32_state, tick_prev),
+  IWP_FIELD("state", iwp_model_based_f32_state, staged_sequence),
+  IWP_FIELD("state", iwp_model_based_f32_state, staged_taken),
+  IWP_FIELD("state", iwp_model_based_f32_state, staged),
   IWP_FIELD("state", iwp_model_based_f32_state, counts_primed),
   IWP_FIELD("state", iwp_model_based_f32_state, initialised),
   IWP_FIELD("state", iwp_model_based_f32_state, primed),
@@ -180,6 +186,9 @@ static const iwp_layout_field iwp_f32_layout_rac_fields[] = {
   IWP_FIELD("state", iwp_rac_f32_state, tick_span),
   IWP_FIELD("state", iwp_rac_f32_state, ref_phase),
   IWP_FIELD("state", iwp_rac_f32_state, tick_prev),
+  IWP_FIELD("state", iwp_rac_f32_state, staged_sequence),
+  IWP_FIELD("state", iwp_rac_f32_state, staged_taken),
+  IWP_FIELD("state", iwp_rac_f32_state, staged),
   IWP_FIELD("state", iwp_rac_f32_state, counts_primed),
   IWP_FIELD("state", iwp_rac_f32_state, initialised),
   IWP_FIELD("state", iwp_rac_f32_state, primed),
@@ -241,6 +250,9 @@ static const iwp_layout_field iwp_f32_layout_nnc_fields[] = {
   IWP_FIELD("state", iwp_nnc_f32_state, tick_span),
   IWP_FIELD("state", iwp_nnc_f32_state, ref_phase),
   IWP_FIELD("state", iwp_nnc_f32_state, tick_prev),
+  IWP_FIELD("state", iwp_nnc_f32_state, staged_sequence),
+  IWP_FIELD("state", iwp_nnc_f32_state, staged_taken),
+  IWP_FIELD("state", iwp_nnc_f32_state, staged),
   IWP_FIELD("state", iwp_nnc_f32_state, counts_primed),
   IWP_FIELD("state", iwp_nnc_f32_state, initialised),
   IWP_FIELD("state", iwp_nnc_f32_state, primed),

@@ -8,7 +8,7 @@
  * Config: configs/paper.toml
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Content sha256 (of everything below this comment):
- *   6f72d0ff81cd25095a2b79eaf847928ac29a685a8f80084184db5aa18fe01fc7
+ *   5fac68404b7d6b5d297b3fbe71739fc1d15415d3933bcf835460c569c6d404e3
  */
 /* The layout of every struct of the f64 controllers, rendered from their specs, and of the
  * simulator's (codegen/sim_abi.py): the binding (simulation/binding.py) compares each row with the
@@ -62,6 +62,9 @@ static const iwp_layout_field iwp_f64_layout_pid_fields[] = {
   IWP_FIELD("state", iwp_pid_f64_state, tick_span),
   IWP_FIELD("state", iwp_pid_f64_state, ref_phase),
   IWP_FIELD("state", iwp_pid_f64_state, tick_prev),
+  IWP_FIELD("state", iwp_pid_f64_state, staged_sequence),
+  IWP_FIELD("state", iwp_pid_f64_state, staged_taken),
+  IWP_FIELD("state", iwp_pid_f64_state, staged),
   IWP_FIELD("state", iwp_pid_f64_state, counts_primed),
   IWP_FIELD("state", iwp_pid_f64_state, initialised),
   IWP_FIELD("state", iwp_pid_f64_state, primed),
@@ -119,6 +122,9 @@ static const iwp_layout_field iwp_f64_layout_model_based_fields[] = {
   IWP_FIELD("state", iwp_model_based_f64_state, tick_span),
   IWP_FIELD("state", iwp_model_based_f64_state, ref_phase),
   IWP_FIELD("state", iwp_model_based_f64_state, tick_prev),
+  IWP_FIELD("state", iwp_model_based_f64_state, staged_sequence),
+  IWP_FIELD("state", iwp_model_based_f64_state, staged_taken),
+  IWP_FIELD("state", iwp_model_based_f64_state, staged),
   IWP_FIELD("state", iwp_model_based_f64_state, counts_primed),
   IWP_FIELD("state", iwp_model_based_f64_state, initialised),
   IWP_FIELD("state", iwp_model_based_f64_state, primed),
@@ -178,6 +184,9 @@ static const iwp_layout_field iwp_f64_layout_rac_fields[] = {
   IWP_FIELD("state", iwp_rac_f64_state, tick_span),
   IWP_FIELD("state", iwp_rac_f64_state, ref_phase),
   IWP_FIELD("state", iwp_rac_f64_state, tick_prev),
+  IWP_FIELD("state", iwp_rac_f64_state, staged_sequence),
+  IWP_FIELD("state", iwp_rac_f64_state, staged_taken),
+  IWP_FIELD("state", iwp_rac_f64_state, staged),
   IWP_FIELD("state", iwp_rac_f64_state, counts_primed),
   IWP_FIELD("state", iwp_rac_f64_state, initialised),
   IWP_FIELD("state", iwp_rac_f64_state, primed),
@@ -238,6 +247,9 @@ static const iwp_layout_field iwp_f64_layout_nnc_fields[] = {
   IWP_FIELD("state", iwp_nnc_f64_state, tick_span),
   IWP_FIELD("state", iwp_nnc_f64_state, ref_phase),
   IWP_FIELD("state", iwp_nnc_f64_state, tick_prev),
+  IWP_FIELD("state", iwp_nnc_f64_state, staged_sequence),
+  IWP_FIELD("state", iwp_nnc_f64_state, staged_taken),
+  IWP_FIELD("state", iwp_nnc_f64_state, staged),
   IWP_FIELD("state", iwp_nnc_f64_state, counts_primed),
   IWP_FIELD("state", iwp_nnc_f64_state, initialised),
   IWP_FIELD("state", iwp_nnc_f64_state, primed),
