@@ -168,12 +168,13 @@ def test_importing_the_binding_imports_neither_sympy_nor_casadi(repo):
             "('sympy', 'casadi', 'pydantic', 'codegen', 'derive')))")
     result = subprocess.run([sys.executable, "-c", code], cwd=repo, capture_output=True, text=True)
     assert result.returncode == 0, result.stderr
-    # of codegen/ only pure-Python modules: the ranges (the constraints' evaluator), the plant's
+    # of codegen/ only pure-Python modules: the ranges (the constraints' evaluator), the parameter
+    # table (the plant's theta read from its plant.spec.json as JSON), the plant's
     # coefficient form (the sub-step check), the config keys, the run protocol (the default
     # sub-steps), the simulator's structs and the spec's types (the specs are read typed) and the plant's
     # rules (value_rules: the config's checks without pydantic)
     assert result.stdout.strip() == ("['codegen', 'codegen.param_ranges', 'codegen.param_sources', "
-                                     "'codegen.plant_coefficients', 'codegen.run_protocol', 'codegen.sim_abi', "
+                                     "'codegen.param_table', 'codegen.plant_coefficients', 'codegen.run_protocol', 'codegen.sim_abi', "
                                      "'codegen.spec_schema', 'codegen.value_rules']")
 
 
