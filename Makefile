@@ -33,8 +33,9 @@ GENERATE_FLAGS := $(if $(CONTROLLERS),--controllers $(CONTROLLERS)) \
 # the firmware checks of `make test` and `make firmware`: Cortex-M toolchain and newlib, QEMU,
 # cppcheck (MISRA addon), MPFR (the portable math's reference)
 FIRMWARE_APT_PACKAGES := gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm cppcheck libmpfr-dev
-# Frama-C (Eva): `make prove` and the f32 reachable proofs of `make test` (c_runtime/prove)
-PROVE_APT_PACKAGES := frama-c-base
+# Frama-C (Eva, WP): `make prove` and the f32 reachable proofs of `make test` (c_runtime/prove); Why3
+# and Z3: the provers of WP's contract mode
+PROVE_APT_PACKAGES := frama-c-base why3 z3
 # clang and its libFuzzer/sanitizer runtime (libclang-rt-14-dev): the fuzz targets of c_runtime/fuzz
 APT_PACKAGES := build-essential libeigen3-dev cmake clang libclang-rt-14-dev $(FIRMWARE_APT_PACKAGES) \
                 $(PROVE_APT_PACKAGES)
@@ -117,9 +118,12 @@ fuzz: setup
 endif
 
 # Frama-C Eva on every controller and precision of generated/, reachable states and arbitrary
-# parameters (c_runtime/prove/), one analysis after another: results/proof.md (docs/proof.md)
+# parameters, and WP on the step's contract (c_runtime/prove/), two analyses at a time; an
+# analysis whose inputs are unchanged since build/prove is not run again (PROVE_FLAGS=--fresh
+# runs all): results/proof.md (docs/proof.md)
+PROVE_FLAGS ?=
 prove: setup
-	nice $(PY) c_runtime/prove/prove.py --out results/proof.md
+	nice $(PY) c_runtime/prove/prove.py --out results/proof.md $(PROVE_FLAGS)
 
 # Speed ratios measured side by side in one run (never asserted in tests), after the pipeline's own
 # timings (generate cold and warm, the C build); BENCH_TEST=1 also times make test.

@@ -1,7 +1,8 @@
 """The Frama-C Eva proofs of c_runtime/prove/ (issue 20): the f32 reachable mode of every
-controller of generated/ (0 alarms, tau finite, |tau| <= saturation, tau = 0 on a fault), and the
-driver generator on its own (what it asserts comes from the spec). `make prove` runs all 8 builds
-in both modes and writes results/proof.md."""
+controller of generated/ (0 alarms, tau finite, |tau| <= saturation, tau = 0 on a fault), run in
+parallel at the lowest precision that proves them; the result cache's key; and the driver
+generator on its own (what it asserts comes from the spec). `make prove` runs all 8 builds in
+both modes at prove.EVA_PRECISION and writes results/proof.md."""
 import copy
 import shutil
 import sys
@@ -12,6 +13,7 @@ import pytest
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "c_runtime" / "prove"))
 
+import contract  # noqa: E402
 import driver  # noqa: E402
 import prove  # noqa: E402
 
@@ -20,10 +22,27 @@ needs_frama_c = pytest.mark.skipif(shutil.which(prove.FRAMA_C) is None,
                                    reason="frama-c not installed (make setup installs frama-c-base)")
 
 
+# make prove's level of the reachable mode: the lowest -eva-precision at which every build still
+# has 0 alarms and every non-relational property proven (measured on Frama-C 25)
+TEST_LEVEL = prove.EVA_PRECISION["reachable"]
+
+
+@pytest.fixture(scope="module")
+def f32_reachable(tmp_path_factory):
+    """The four f32 reachable analyses, two at a time (the slowest first), run once for the module."""
+    if shutil.which(prove.FRAMA_C) is None:
+        pytest.skip("frama-c not installed (make setup installs frama-c-base)")
+    build = tmp_path_factory.mktemp("prove")
+    builds = [(c, "f32", "reachable") for c in CONTROLLERS]
+    results = prove.analyse_all(builds, jobs=2, build=build, level=TEST_LEVEL)
+    return build, dict(zip(CONTROLLERS, results))
+
+
 @needs_frama_c
 @pytest.mark.parametrize("controller", CONTROLLERS)
-def test_f32_reachable_states_are_proven(controller, tmp_path):
-    result = prove.analyse(controller, "f32", "reachable", build=tmp_path)
+def test_f32_reachable_states_are_proven(controller, f32_reachable):
+    result = f32_reachable[1][controller]
+    assert not result.reused and result.level == TEST_LEVEL
     assert result.alarms == []
     for name in ("tau_finite", "tau_bounded", "fault_tau_zero"):
         valid, total, unknown = result.properties[name]
@@ -32,6 +51,27 @@ def test_f32_reachable_states_are_proven(controller, tmp_path):
     valid, total, unknown = result.properties["fault_unchanged"]
     assert not any(u.startswith("s.params.") for u in unknown), unknown
     assert result.proven
+
+
+@needs_frama_c
+def test_an_unchanged_build_is_not_analysed_again(f32_reachable, tmp_path):
+    build, results = f32_reachable
+    again = prove.analyse("pid", "f32", "reachable", build=build, level=TEST_LEVEL, reuse=True)
+    assert again.reused and again.alarms == results["pid"].alarms
+    assert again.properties == results["pid"].properties
+    # the key is the content: Frama-C's version, the options, the driver, the source and header
+    generated = tmp_path / "pid"
+    shutil.copytree(REPO / "generated" / "pid", generated)
+    stem = generated / "iwp_pid_f32"
+    options = prove.eva_options("iwp_pid_f32", TEST_LEVEL)
+    key = prove.inputs_digest("25.0", options, "driver", stem)
+    assert key == prove.inputs_digest("25.0", list(options), "driver", stem)
+    assert key != prove.inputs_digest("26.0", options, "driver", stem)
+    assert key != prove.inputs_digest("25.0", prove.eva_options("iwp_pid_f32", TEST_LEVEL + 1), "driver", stem)
+    assert key != prove.inputs_digest("25.0", options, "driver ", stem)
+    header = stem.with_suffix(".h")
+    header.write_text(header.read_text() + "\n")
+    assert key != prove.inputs_digest("25.0", options, "driver", stem)
 
 
 def _spec(controller="rac", precision="f32"):
@@ -66,3 +106,17 @@ def test_driver_refuses_a_moving_field_that_is_no_state_field():
         driver.unchanged_assertions(spec)
     with pytest.raises(driver.DriverError, match="mode 'fast'"):
         driver.render(_spec(), "fast")
+
+
+def test_contract_states_every_unchanged_element_and_the_bound():
+    spec = _spec()
+    text = contract.render(spec)
+    mask = f"(\\result & {spec['macro_prefix']}_FAULT_MASK)"
+    for name, lvalue in driver.unchanged_assertions(spec):
+        assert f"ensures {name}: {mask} != 0 ==> s->{lvalue} == \\old(s->{lvalue});" in text
+    assert "consecutive_faults" not in text
+    assert f"ensures tau_bounded: {mask} == 0 ==>" in text and "<= s->params.saturation;" in text
+    assert "\\separated(s, out)" in text
+    inlined = contract.static_functions(REPO / "generated" / "rac" / "iwp_rac_f32.c", "iwp_rac_f32")
+    assert {"iwp_rac_f32_fault", "iwp_rac_f32_count_step", "iwp_rac_f32_wrap_position"} <= set(inlined)
+    assert "iwp_rac_f32_step_counts" not in inlined and "iwp_rac_f32_init" not in inlined
