@@ -17,7 +17,7 @@ import contract  # noqa: E402
 import driver  # noqa: E402
 import prove  # noqa: E402
 
-CONTROLLERS = ("pid", "model_based", "rac", "nnc")
+CONTROLLERS = prove.kit_controllers()
 needs_frama_c = pytest.mark.skipif(shutil.which(prove.FRAMA_C) is None,
                                    reason="frama-c not installed (make setup installs frama-c-base)")
 
@@ -69,8 +69,16 @@ def test_an_unchanged_build_is_not_analysed_again(f32_reachable, tmp_path):
     assert key != prove.inputs_digest("26.0", options, "driver", stem)
     assert key != prove.inputs_digest("25.0", prove.eva_options("iwp_pid_f32", TEST_LEVEL + 1), "driver", stem)
     assert key != prove.inputs_digest("25.0", options, "driver ", stem)
+    # a comment's words are not what Frama-C reads; a line it adds moves every alarm's line
+    source = stem.with_suffix(".c")
+    text = source.read_text()
+    source.write_text(text.replace("/* ", "/* reworded: ", 1))
+    assert key == prove.inputs_digest("25.0", options, "driver", stem)
+    source.write_text(text.replace("/* ", "/*\n ", 1))
+    assert key != prove.inputs_digest("25.0", options, "driver", stem)
+    source.write_text(text)
     header = stem.with_suffix(".h")
-    header.write_text(header.read_text() + "\n")
+    header.write_text(header.read_text().replace("#define", "#define  ", 1))
     assert key != prove.inputs_digest("25.0", options, "driver", stem)
 
 

@@ -36,7 +36,6 @@ import driver  # noqa: E402
 REPO = HERE.parents[1]
 GENERATED = REPO / "generated"
 BUILD = REPO / "build" / "prove"
-CONTROLLERS = ("pid", "model_based", "rac", "nnc")
 PRECISIONS = ("f32", "f64")
 FRAMA_C = os.environ.get("IWP_FRAMA_C", "frama-c")
 # IEEE semantics (Inf and NaN are values, not alarms: the properties say where they may not be),
@@ -52,11 +51,14 @@ EVA_OPTIONS = ("-machdep", "x86_32", "-warn-special-float", "none", "-eva-split-
 EVA_PRECISION = {"reachable": 2, "arbitrary": 5, "nonfinite": 2}
 # the contract mode: WP on _step_counts (contract.py), Qed's simplifier then Z3 (Debian's why3 and
 # z3) on what it leaves, 30 s a goal
-MODES = (*driver.MODES, "contract")
-# beyond the contract, reported and not required (make prove's exit status ignores it): the
-# reachable driver with every operation that makes an infinity or a NaN an alarm
-# (-warn-special-float non-finite), i.e. no Inf or NaN anywhere in the step, not only in tau
-REPORTED_MODES = ("nonfinite",)
+MODES = driver.MODES
+# beyond the required modes, reported and not required (make prove's exit status ignores them):
+# nonfinite, the reachable driver with every operation that makes an infinity or a NaN an alarm
+# (-warn-special-float non-finite), i.e. no Inf or NaN anywhere in the step, not only in tau (run
+# by default); contract, WP on _step_counts' contract (contract.py), run only when asked
+# (--modes contract): on Frama-C 25 its goal generation for pid f32 did not end within 3 CPU
+# minutes (47 min on the shared machine), so it is no part of a practical make prove yet
+REPORTED_MODES = ("nonfinite", "contract")
 WP_OPTIONS = ("-machdep", "x86_32", "-ulevel", str(contract.UNROLL), "-wp", "-wp-prover", "qed,z3",
               "-wp-timeout", "30", "-wp-par", "1")
 # check_params' chain of && tests: kept apart, each test narrows the parameter it reads
@@ -154,12 +156,26 @@ def _work(build, controller, precision, mode):
     return Path(build).resolve() / f"iwp_{controller}_{precision}_{mode}"
 
 
+# a C comment (not an ACSL one, /*@ or //@), a string or a character literal
+_C_TOKEN = re.compile(r'/\*(?!@).*?\*/|//(?!@)[^\n]*|"(?:\\.|[^"\\\n])*"|\'(?:\\.|[^\'\\\n])*\'', re.S)
+
+
+def code_of(text):
+    """C text without its comments, each replaced by its newlines (the lines of an alarm stay
+    where they were): what Frama-C reads. ACSL annotations are kept."""
+    def keep(match):
+        token = match.group(0)
+        return token if token[0] in "\"'" else "\n" * token.count("\n") or " "
+    return _C_TOKEN.sub(keep, text)
+
+
 def inputs_digest(version, options, driver_text, stem):
-    """What a result depends on, by content: Frama-C's version, Eva's options, the driver and the
-    generated source and header (no path: a moved tree keeps its cache)."""
+    """What a result depends on, by content: the tools' versions, the options, the driver and the
+    generated source and header without their comments (a comment edit that moves no line keeps
+    the cache; no path: a moved tree keeps it too)."""
     h = hashlib.sha256("\0".join([version, *options]).encode())
-    for data in (driver_text.encode(), stem.with_suffix(".c").read_bytes(), stem.with_suffix(".h").read_bytes()):
-        h.update(hashlib.sha256(data).digest())
+    for text in (driver_text, code_of(stem.with_suffix(".c").read_text()), code_of(stem.with_suffix(".h").read_text())):
+        h.update(hashlib.sha256(text.encode()).digest())
     return h.hexdigest()
 
 
@@ -253,9 +269,9 @@ def analyse(controller, precision, mode, generated=GENERATED, build=BUILD, level
     return result
 
 
-# the analyses' relative cost (CPU seconds on Frama-C 25, results/proof.md): the slowest start
-# first, so the last to finish is a short one
-COST = {"nnc": 4, "rac": 2, "pid": 1, "model_based": 1}
+# the modes' relative cost (CPU seconds on Frama-C 25, results/proof.md); a build's own is its
+# source's size (the NNC's is the largest and its analyses the slowest): the slowest start first,
+# so the last to finish is a short one
 MODE_COST = {"contract": 8, "arbitrary": 4, "reachable": 1, "nonfinite": 1}
 
 
@@ -263,9 +279,12 @@ def analyse_all(builds, jobs=2, on_result=None, **kwargs):
     """analyse() of every (controller, precision, mode) of builds, jobs at a time (each is one
     single-threaded frama-c process); returns the Results in the order of builds. on_result(r) is
     called as each one ends."""
+    generated = Path(kwargs.get("generated", GENERATED))
+
     def cost(build):
         controller, precision, mode = build
-        return COST.get(controller, 1) * MODE_COST.get(mode, 1) * (2 if precision == "f64" else 1)
+        source = generated / controller / f"iwp_{controller}_{precision}.c"
+        return (source.stat().st_size if source.exists() else 1) * MODE_COST.get(mode, 1)
 
     order = sorted(range(len(builds)), key=lambda i: -cost(builds[i]))
     results = [None] * len(builds)
@@ -363,11 +382,17 @@ def report(results, version, command, jobs=1):
     return "\n".join(lines) + "\n"
 
 
+def kit_controllers(generated=GENERATED):
+    """The controllers of a kit, in its manifest.json's order (the list is the kit's, never typed here)."""
+    return list(json.loads((Path(generated) / "manifest.json").read_text())["controllers"])
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description="make prove: Frama-C Eva on the generated controllers")
-    parser.add_argument("controllers", nargs="*", default=list(CONTROLLERS))
+    parser.add_argument("controllers", nargs="*", help="default: every controller of the kit (--generated)")
     parser.add_argument("--precisions", default=",".join(PRECISIONS))
-    parser.add_argument("--modes", default=",".join(MODES + REPORTED_MODES))
+    parser.add_argument("--modes", default=",".join(MODES + ("nonfinite",)),
+                        help=f"of {MODES + REPORTED_MODES} (default %(default)s)")
     parser.add_argument("--generated", default=str(GENERATED))
     parser.add_argument("--build", default=str(BUILD))
     parser.add_argument("--out", default=None, help="the Markdown report (results/proof.md)")
@@ -379,7 +404,8 @@ def main(argv=None):
                         help="run every analysis again, even one whose inputs are unchanged since build/prove")
     args = parser.parse_args(argv)
     version = frama_c_version()
-    builds = [(c, p, m) for c in args.controllers for p in args.precisions.split(",") for m in args.modes.split(",")]
+    builds = [(c, p, m) for c in (args.controllers or kit_controllers(args.generated))
+              for p in args.precisions.split(",") for m in args.modes.split(",")]
 
     def show(r):
         print(f"{r.controller} {r.precision} {r.mode}: {len(r.alarms)} alarms, "
