@@ -321,6 +321,32 @@ COLUMNS = (("tau_finite", "tau finite"), ("tau_bounded", "abs(tau) <= saturation
            ("fault_unchanged", "state unchanged on a fault (elements)"))
 
 
+# Why the nonfinite mode's alarms are there, by the function they are in (docs/proof.md, "No
+# infinity or NaN anywhere", reviewed on Frama-C 25's alarms of every build); an alarm in any
+# other function, or in a required mode, is reported as not explained
+NONFINITE_WHY = {
+    "build_probe": "false: _init's probe reads volatile operands, any value (NaN too) for Eva",
+    "velocity_estimate": "imprecision: the committed estimates widen to +-FLT_MAX, the jump check bounds them",
+    "control": "imprecision from the widened velocity estimates, or real where the integral or an adaptive "
+               "estimate grows without bound (caught: NONFINITE_OUTPUT, tau = 0)",
+    "add": "real: the integral or adaptive estimate has no bound over an unbounded run (caught: "
+           "NONFINITE_OUTPUT, tau = 0)",
+    "from_bits": "imprecision: a float made from bits is any float for Eva",
+    "kernel": "imprecision: the argument comes from a float made from bits",
+}
+
+
+def explain(result, function):
+    """The reason for an alarm of the nonfinite mode, or None."""
+    if result.mode != "nonfinite":
+        return None
+    name = function.removeprefix(f"iwp_{result.controller}_{result.precision}_")
+    for key, why in NONFINITE_WHY.items():
+        if name == key or name.startswith(key + "_") or name.endswith("_" + key):
+            return why
+    return None
+
+
 def _contract_of(results, r):
     return next((c for c in results if c.mode == "contract" and (c.controller, c.precision) == (r.controller,
                                                                                            r.precision)), None)
@@ -329,12 +355,13 @@ def _contract_of(results, r):
 def report(results, version, command, jobs=1):
     """results/proof.md: one row per build and mode, then each remaining alarm and unknown."""
     lines = [
-        "# Frama-C Eva and WP: run-time errors and the output contract of the generated controllers",
+        "# Frama-C: run-time errors and the output contract of the generated controllers",
         "",
         f"Written by `{command}` (c_runtime/prove/prove.py) on generated/; {version}. Eva: "
         f"`{' '.join(EVA_OPTIONS)} -eva-precision <level> -eva-slevel-function <prefix>_{SLEVEL_FUNCTIONS[0]}`; "
-        f"WP (the contract mode): `{' '.join(WP_OPTIONS)} -inline-calls <the static functions> -wp-fct "
-        f"<prefix>_step_counts`; {jobs} analyses at a time. The times are those of the frama-c process that "
+        + (f"WP (the contract mode): `{' '.join(WP_OPTIONS)} -inline-calls <the static functions> -wp-fct "
+           "<prefix>_step_counts`; " if any(r.mode == "contract" for r in results) else "")
+        + f"{jobs} analyses at a time. The times are those of the frama-c process that "
         "produced each result (wall on a shared machine, and CPU: user + system); an unchanged build's result "
         "is the saved one, build/prove/<build>/result.json, keyed by the SHA-256 of the tools' versions, the "
         "options, the driver or contract and the generated source and header. What is proven and under "
@@ -360,7 +387,9 @@ def report(results, version, command, jobs=1):
     if not alarms:
         lines.append("None: Eva emitted no alarm in any build and mode.")
     for r, (where, line, function, text, status) in alarms:
-        lines.append(f"- {r.controller} {r.precision} {r.mode}: {where}:{line} in {function}: `{text}` ({status})")
+        why = explain(r, function)
+        lines.append(f"- {r.controller} {r.precision} {r.mode}: {where}:{line} in {function}: `{text}` ({status})"
+                     + (f": {why}" if why else ": not explained (see docs/proof.md)"))
     lines += ["", "## Relational properties", ""]
     for r in results:
         for name in driver.RELATIONAL.get(r.mode, ()):
