@@ -1,16 +1,17 @@
-"""`make prove`: Frama-C Eva on every generated controller and precision, in both driver modes.
+"""`make prove`: Frama-C on every generated controller and precision, in the driver's modes.
 
-    python c_runtime/prove/prove.py --out results/proof.md            # all 8 builds, both modes
+    python c_runtime/prove/prove.py --out results/proof.md            # all 8 builds, every default mode
     python c_runtime/prove/prove.py --modes reachable --precisions f32 pid rac
 
-For each build the driver (driver.py, written from the spec JSON) and the generated controller
-source go through `frama-c -eva`, --jobs analyses at a time (each frama-c is single-threaded;
-default min(2, cores)), the slowest first. A build whose inputs (Frama-C's version, the options,
-the driver, the generated source and header: inputs_digest) are those of its saved result in
-build/prove is not analysed again, unless --fresh. Every alarm Eva emits (undefined behaviour, out-of-bounds and uninitialised reads,
-signed overflow, division by zero, shifts, float-to-int overflow) and the status of every
-assertion of the driver come from Frama-C's CSV report (-report-csv), the alarm count from Eva's
-summary; both must agree. The report is results/proof.md.
+For each build the driver (driver.py, written from the spec JSON) or the contract (contract.py)
+and the generated controller source go through `frama-c -eva` (or `-wp`), --jobs analyses at a
+time (each frama-c is single-threaded; default min(2, cores)), the slowest first. A build whose
+inputs (the tools' versions, the options, the driver, the generated source and header without
+their comments: inputs_digest) are those of its saved result in build/prove is not analysed
+again, unless --fresh. Every alarm Eva emits (undefined behaviour, out-of-bounds and
+uninitialised reads, signed overflow, division by zero, shifts, float-to-int overflow) and the
+status of every assertion of the driver come from Frama-C's CSV report (-report-csv), the alarm
+count from Eva's summary; both must agree. The report is results/proof.md.
 """
 import argparse
 import concurrent.futures
@@ -313,7 +314,8 @@ def _cell(result, name):
     if total == 0:
         return "-"
     text = "proven" if valid == total else f"{valid}/{total} proven"
-    return text + (" (relational)" if name in driver.RELATIONAL.get(result.mode, ()) and valid != total else "")
+    relational = name in driver.RELATIONAL.get(_driver_mode(result.mode), ())
+    return text + (" (relational)" if relational and valid != total else "")
 
 
 COLUMNS = (("tau_finite", "tau finite"), ("tau_bounded", "abs(tau) <= saturation"),
@@ -333,13 +335,19 @@ NONFINITE_WHY = {
            "NONFINITE_OUTPUT, tau = 0)",
     "from_bits": "imprecision: a float made from bits is any float for Eva",
     "kernel": "imprecision: the argument comes from a float made from bits",
+    "activation": "imprecision: the NN's inputs include the velocity estimates, widened to +-FLT_MAX",
+    "tanh": "imprecision: exp of an argument Eva does not bound (the NN's widened inputs)",
 }
+ADAPTIVE_WHY = ("real: an adaptive estimate has no projection and may grow without bound over an unbounded "
+                "run (caught: NONFINITE_OUTPUT, tau = 0)")
 
 
-def explain(result, function):
+def explain(result, function, text=""):
     """The reason for an alarm of the nonfinite mode, or None."""
     if result.mode != "nonfinite":
         return None
+    if "adaptive" in text:
+        return ADAPTIVE_WHY
     name = function.removeprefix(f"iwp_{result.controller}_{result.precision}_")
     for key, why in NONFINITE_WHY.items():
         if name == key or name.startswith(key + "_") or name.endswith("_" + key):
@@ -387,7 +395,7 @@ def report(results, version, command, jobs=1):
     if not alarms:
         lines.append("None: Eva emitted no alarm in any build and mode.")
     for r, (where, line, function, text, status) in alarms:
-        why = explain(r, function)
+        why = explain(r, function, text)
         lines.append(f"- {r.controller} {r.precision} {r.mode}: {where}:{line} in {function}: `{text}` ({status})"
                      + (f": {why}" if why else ": not explained (see docs/proof.md)"))
     lines += ["", "## Relational properties", ""]
