@@ -383,8 +383,9 @@ def report(results, version, command, jobs=1):
         cells = " | ".join(_cell(r, name) for name, _ in COLUMNS)
         level = "-" if r.mode == "contract" else r.level
         alarms = "-" if r.mode == "contract" else len(r.alarms)
+        verdict = "yes" if r.proven else "no (reported)" if r.mode in REPORTED_MODES else "NO"
         lines.append(f"| {r.controller} | {r.precision} | {r.mode} | {level} | {alarms} | {cells} "
-                     f"| {'yes' if r.proven else 'NO'} | {r.seconds:.0f} | {r.cpu_seconds:.0f} "
+                     f"| {verdict} | {r.seconds:.0f} | {r.cpu_seconds:.0f} "
                      f"| {r.max_rss_mb:.0f} |")
     lines += ["", "\"proven\": for Eva (reachable, arbitrary), no alarm and every property proven but the "
               "relational ones (c_runtime/prove/driver.py RELATIONAL: a relation between two variables, which "
