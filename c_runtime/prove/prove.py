@@ -44,7 +44,7 @@ FRAMA_C = os.environ.get("IWP_FRAMA_C", "frama-c")
 # through the return of each function
 # every fixed-count loop unrolled (the NNC's 50 input weights in _check_params and the step;
 # -eva-precision 2 alone unrolls 32 and tracks 40 array cells), then per mode the lowest precision
-# level that proves every build (measured on Frama-C 25: the reachable states at 2 in 4-14 s of CPU
+# level that proves every build (measured on Frama-C 25: the reachable states at 2 in 4-25 s of CPU
 # where 5 took minutes; the arbitrary parameters need 5: at 2, without the octagon and gauges
 # domains, rac and nnc f64 get 15 alarms in count_setup's and wrap_position's integer bounds
 # against the free parameters)
