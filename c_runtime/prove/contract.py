@@ -1,6 +1,7 @@
-"""The ACSL contract of one generated controller's `_step_counts`, written from its spec JSON, that
-Frama-C's WP proves: the relational half of the output contract, which Eva's non-relational
-domains cannot keep (driver.RELATIONAL).
+"""The ACSL contract of one generated controller's `_step_counts`, written from its spec JSON, for
+Frama-C's WP (prove.py --modes contract): the relational half of the output contract, which Eva's
+non-relational domains cannot keep (driver.RELATIONAL). Not part of make prove yet: on pid f32
+WP's goal generation did not end within 3 CPU minutes (docs/proof.md).
 
 For every state with valid, separate `s` and `out` (any state, not only the reachable ones, and
 any parameters): on any fault bit, every state element but those the spec's fault_contract.moves
