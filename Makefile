@@ -49,7 +49,7 @@ JOBS ?= $(shell nproc 2>/dev/null || echo 1)
 # make bench counts instructions with callgrind
 BENCH_APT_PACKAGES := valgrind
 
-.PHONY: setup system-deps generate golden build run-examples test bench report stability experiment sweep identify-demo \
+.PHONY: setup system-deps generate golden build run-examples test bench report stability experiment plant-studies sweep identify-demo \
         coulomb-study fuzz firmware mathcheck misra prove bench-day docs clean
 
 system-deps:
@@ -78,6 +78,7 @@ generate: setup
 golden: setup
 	$(PY) -m pytest -q tests/test_golden.py::test_regeneration_matches_committed_generated_folder --update-golden
 	$(MAKE) -j$(JOBS) -C generated BUILD=$(CURDIR)/build $(KIT_STRICT) all sim
+	for kit in $(wildcard generated-*); do $(MAKE) -j$(JOBS) -C $$kit BUILD=$(CURDIR)/build/golden/$$kit $(KIT_STRICT) all || exit 1; done
 
 build: setup
 	$(MAKE) -j$(JOBS) -C $(OUT) $(KIT_BUILD) all $(if $(CONTROLLERS),,sim)
@@ -91,6 +92,12 @@ report: setup
 
 stability: setup
 	$(PY) -m app.cli stability --config $(CONFIG)
+
+# Every committed model-plant kit's experiment-like study (simulation/plant_study.py): generated-<name>/
+# (built into build/golden/ as make golden does) into results/<name>/ (e1 RMS table, error figure).
+plant-studies: setup
+	for kit in $(wildcard generated-*); do $(PY) -m simulation.plant_study --config $$kit/config.toml --kit $$kit \
+	  --build build/golden/$$kit --out results/$${kit#generated-} || exit 1; done
 
 # The paper's experiment (section 6) on the generated C: results/ (committed) is its output.
 experiment: generate
