@@ -18,7 +18,7 @@ import sympy as sp
 from sympy.codegen.ast import float32, float64, real
 from sympy.printing.c import C99CodePrinter
 
-from . import c_printer, escape, resources, spec_schema, sympy_to_casadi
+from . import c_printer, escape, resources, spec_schema, sympy_to_casadi, template_cache
 
 INTEGER_LIMITS = {"uint32_t": (0, 2**32 - 1), "int32_t": (-2**31, 2**31 - 1), "uint8_t": (0, 255)}
 TEMPLATES = Path(__file__).resolve().parent / "templates"
@@ -141,8 +141,10 @@ def _math_filter(context, name):
 
 @functools.lru_cache(maxsize=None)
 def environment():
-    env = jinja2.Environment(loader=jinja2.FileSystemLoader(TEMPLATES), undefined=jinja2.StrictUndefined,
-                             keep_trailing_newline=True, trim_blocks=True, lstrip_blocks=True)
+    options = dict(undefined=jinja2.StrictUndefined, keep_trailing_newline=True, trim_blocks=True,
+                   lstrip_blocks=True)
+    env = jinja2.Environment(loader=jinja2.FileSystemLoader(TEMPLATES), **options,
+                             bytecode_cache=template_cache.bytecode_cache(**options))
     env.filters["literal"] = _literal_filter
     env.filters["ctype"] = _ctype_filter
     env.filters["math"] = _math_filter

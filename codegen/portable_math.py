@@ -52,6 +52,8 @@ from pathlib import Path
 import jinja2
 import mpmath as mp
 
+from . import template_cache
+
 TEMPLATES = Path(__file__).resolve().parent / "templates"
 
 FUNCTIONS = ("sin", "cos", "tanh", "exp", "fabs", "finite", "phase_sincos")
@@ -375,8 +377,10 @@ def _lit_filter(context, value):
 def _environment():
     """The templates' Jinja settings, here so the module stands alone (emit moved in the spec
     rewrite); one per process, so each template is compiled once."""
-    env = jinja2.Environment(loader=jinja2.FileSystemLoader(TEMPLATES), undefined=jinja2.StrictUndefined,
-                             keep_trailing_newline=True, trim_blocks=True, lstrip_blocks=True)
+    options = dict(undefined=jinja2.StrictUndefined, keep_trailing_newline=True, trim_blocks=True,
+                   lstrip_blocks=True)
+    env = jinja2.Environment(loader=jinja2.FileSystemLoader(TEMPLATES), **options,
+                             bytecode_cache=template_cache.bytecode_cache(**options))
     env.filters["lit"] = _lit_filter
     return env
 

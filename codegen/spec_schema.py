@@ -11,6 +11,7 @@ wrong type) names the file and the key's path. The classes also answer `spec["ke
 so that code written against the JSON dicts keeps working while it moves to attributes.
 """
 import dataclasses
+import functools
 import json
 import types
 import typing
@@ -342,18 +343,25 @@ def _alternatives(tp):
     return (tp,)
 
 
+@functools.lru_cache(maxsize=None)
+def _record(cls):
+    """(field names, {name: type}) of a spec dataclass: get_type_hints each time was a tenth of a
+    warm `iwp generate`."""
+    return frozenset(f.name for f in dataclasses.fields(cls)), typing.get_type_hints(cls)
+
+
 def _convert(tp, value, where):
     """value (JSON data) as type tp, or SpecError naming where (the key's path)."""
     options = _alternatives(tp)
     records = [t for t in options if dataclasses.is_dataclass(t)]
     if isinstance(value, dict) and records:
         keys = set(value)
-        match = [t for t in records if keys == {f.name for f in dataclasses.fields(t)}]
+        match = [t for t in records if keys == _record(t)[0]]
         if not match:
             expected = " or ".join(str(sorted(f.name for f in dataclasses.fields(t))) for t in records)
             raise SpecError(f"{where}: keys {sorted(keys)}, expected {expected}")
         cls = match[0]
-        hints = typing.get_type_hints(cls)
+        hints = _record(cls)[1]
         return cls(**{f.name: _convert(hints[f.name], value[f.name], f"{where}.{f.name}")
                       for f in dataclasses.fields(cls)})
     for t in options:

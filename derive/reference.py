@@ -51,7 +51,8 @@ def eq69_reference():
 
 @lru_cache(maxsize=None)
 def _qd_numeric():
-    return sp.lambdify((t, amplitude, frequency, offset), eq69_reference()[0], "numpy")
+    import numpy as np  # the module, not "numpy", whose "from numpy import *" loads every subpackage
+    return sp.lambdify((t, amplitude, frequency, offset), eq69_reference()[0], np)
 
 
 def eq9_mean_of_sin_reference(a, omega, b, samples=4096):

@@ -69,6 +69,7 @@ def _latex(expr):
 TYPED = ("(22)", "(39)", "(43)", "(51)", "(63)", "(67)", "(69)")  # design inputs: typed in derive/, not derived
 
 
+@cache.cached  # its LaTeX printing was a fifth of a warm `iwp generate`; a pure function of derive/
 def _shown_checks():
     proven = checks.equation_checks(checks.PROOF_NEURONS)
     small = {c.number: c for c in checks.equation_checks(checks.SHOWN_NEURONS)}

@@ -129,3 +129,37 @@ def test_off_writes_nothing(tmp_path, monkeypatch):
     assert _files(tmp_path) == []
     after = set(default.glob("_slow_square-*")) if default.exists() else set()
     assert after == before
+
+
+def _template_env(folder, **options):
+    import jinja2
+    from codegen import template_cache
+    (folder / "t.j2").write_text("{{ x | double }}\n")
+    env = jinja2.Environment(loader=jinja2.FileSystemLoader(folder), **options,
+                             bytecode_cache=template_cache.bytecode_cache(**options))
+    env.filters["double"] = lambda v: 2 * v
+    return env
+
+
+def test_compiled_templates_are_kept_beside_the_derivations(cache_dir, tmp_path, monkeypatch):
+    """codegen/template_cache.py: a second process's Environment loads the compiled template (Jinja
+    compiles nothing); a corrupt file is compiled again; other options use another folder."""
+    import jinja2
+    assert _template_env(tmp_path).get_template("t.j2").render(x=2) == "4"
+    (stored,) = _files(cache_dir.parent / "templates")
+    compiled, original = [], jinja2.Environment.compile
+    monkeypatch.setattr(jinja2.Environment, "compile",
+                        lambda self, *a, **k: compiled.append(a) or original(self, *a, **k))
+    assert _template_env(tmp_path).get_template("t.j2").render(x=3) == "6" and compiled == []
+    stored.write_bytes(stored.read_bytes()[:20])  # truncated after Jinja's header
+    assert _template_env(tmp_path).get_template("t.j2").render(x=4) == "8" and len(compiled) == 1
+    _template_env(tmp_path, trim_blocks=True).get_template("t.j2")
+    assert len(_files(cache_dir.parent / "templates")) == 2  # another folder, the first one kept
+
+
+def test_template_cache_off_or_unwritable(tmp_path, monkeypatch):
+    monkeypatch.setenv("IWP_CACHE_DIR", "off")
+    assert _template_env(tmp_path).bytecode_cache is None
+    monkeypatch.setenv("IWP_CACHE_DIR", str(tmp_path / "file"))
+    (tmp_path / "file").write_text("a file where the cache folder would be")
+    assert _template_env(tmp_path).get_template("t.j2").render(x=5) == "10"
