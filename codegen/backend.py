@@ -33,9 +33,13 @@ def c_comment(text):
 
 def wrap(text, indent, first=None, width=WIDTH):
     """Comment lines of at most `width` columns, broken between words only (never in a name)."""
-    first = indent if first is None else first
-    return textwrap.wrap(c_comment(text), width=width, initial_indent=first, subsequent_indent=indent,
-                         break_long_words=False, break_on_hyphens=False) or [first.rstrip()]
+    return list(_wrapped(str(text), indent, indent if first is None else first, width))
+
+
+@functools.lru_cache(maxsize=None)  # 4 in 5 calls of an `iwp generate` repeat one (f32 and f64 share them)
+def _wrapped(text, indent, first, width):
+    return tuple(textwrap.wrap(c_comment(text), width=width, initial_indent=first, subsequent_indent=indent,
+                               break_long_words=False, break_on_hyphens=False) or [first.rstrip()])
 
 
 def comment(text, indent, first, width=WIDTH):

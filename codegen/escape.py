@@ -18,6 +18,8 @@ _C_COMMENT_BREAKS = re.compile(r"(?<=/)(?=\*)|(?<=\*)(?=/)|(?<=\?)(?=\?)")
 
 
 def _controls(text, *, ascii_only, double_backslash=True):
+    if text.isascii() and text.isprintable() and not (double_backslash and "\\" in text):
+        return text  # nothing to escape (most text; the loop was 5 % of a warm generate)
     out = []
     for ch in text:
         code = ord(ch)

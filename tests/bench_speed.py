@@ -104,6 +104,9 @@ def pipeline(with_test):
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         env = dict(os.environ, IWP_CACHE_DIR=str(tmp / "cache"))  # empty: cold
+        # as CPython runs by default: the cold run writes the .pyc files the warm run reads (with
+        # PYTHONDONTWRITEBYTECODE=1, as on this machine's sessions, stale ones cost 0.1-0.15 s a run)
+        env.pop("PYTHONDONTWRITEBYTECODE", None)
         generate = [sys.executable, "-m", "app.cli", "generate", "--config", str(config), "--out",
                     str(tmp / "generated"), "--quiet"]
         build = ["make", "-s", f"-j{os.cpu_count() or 1}", "-C", str(tmp / "generated"),
