@@ -125,6 +125,11 @@ class _CommentPrinter(C99CodePrinter):
         return f"sgn({self._print(expr.args[0])})"
 
 
+@functools.lru_cache(maxsize=None)  # one per precision: doprint keeps no state between calls
+def _comment_printer(alias):
+    return _CommentPrinter({"type_aliases": {real: alias}})
+
+
 # The templates' one Jinja Environment: each template is compiled once per process (a new
 # Environment per render compiled them 50 times in an `iwp generate`, half its warm CPU). The
 # backend-specific filters read the rendering backend from the context (CBackend.render passes it).
@@ -203,8 +208,7 @@ class CBackend:
         return self.math_names().get(name, self.precision.math(name))
 
     def comment_expression(self, expr):
-        alias = float32 if self.real == "float" else float64
-        text = _CommentPrinter({"type_aliases": {real: alias}}).doprint(expr)
+        text = _comment_printer(float32 if self.real == "float" else float64).doprint(expr)
         return re.sub(r"(\d)F\b", r"\1f", text)
 
     def render(self, template, **context):
