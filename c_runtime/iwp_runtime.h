@@ -62,6 +62,15 @@ typedef struct {
   double t0;                /* time of the first period (s) */
   double coulomb[2];        /* plant Coulomb friction levels (V, >= 0), pendulum then wheel:
                                c tanh(q'/eps) of derive/friction.py, beyond the paper ({0, 0}) */
+  double pendulum_noise;    /* encoder noise: a Gaussian error of each reading's angle, standard
+                               deviation in counts (>= 0; the reading stays on the count grid) */
+  double wheel_noise;
+  double delay;             /* computation delay: tau_k reaches the plant delay T after sample k,
+                               in [0, 1] (the previous tau is held until then; 0 V before tau_0) */
+  double jitter;            /* sampling jitter: sample k (k >= 1) is taken at t_k + u_k T, u_k uniform
+                               in [-jitter, jitter], jitter in [0, 0.5); the controller still gets
+                               t_k = t0 + k T; delay + 2 jitter <= 1 */
+  uint64_t seed;            /* the run's draws (noise, jitter): same seed, same draws */
 } iwp_sim_options;
 
 /* Every array is provided by the caller with n_steps entries (q, dq: 2 n_steps, q1 q2

@@ -185,7 +185,7 @@ def sim_files(plant, config_ref):
     if len(actuated) != 1:
         raise ValueError(f"{plant.name}: the simulator takes one actuated coordinate, the plant has {len(actuated)}")
     ctx = context(plant)
-    ctx.update(structs=sim_abi.sim_structs(s), conditions=sim_abi.options_conditions("finite", "(o)", s),
+    ctx.update(structs=sim_abi.sim_structs(s), conditions=sim_abi.options_conditions("finite", "(o)", s, disturbances=False),
                channel_index={c.name: index[c.coordinate] for c in plant.channels},
                actuated_speed_index=len(plant.coordinates) + actuated[0],
                peak_field=f"{s.actuated_channel}_speed_peak")

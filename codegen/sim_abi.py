@@ -40,7 +40,9 @@ SIM_FIELDS = (
     ("sim_options", (("theta", "double", "NTHETA"), ("{constant}", "double", 1), ("x0", "double", "NX"),
                      ("period", "double", 1), ("substeps", "int", 1), ("ideal_measurement", "int", 1),
                      ("{channel}_counts", "double", 1),
-                     ("encoder_phase", "double", "NENC"), ("t0", "double", 1), ("coulomb", "double", "NQ"))),
+                     ("encoder_phase", "double", "NENC"), ("t0", "double", 1), ("coulomb", "double", "NQ"),
+                     ("{channel}_noise", "double", 1), ("delay", "double", 1), ("jitter", "double", 1),
+                     ("seed", "uint64_t", 1))),
     ("sim_log", (("t", "double *", 1), ("q", "double *", 1), ("dq", "double *", 1), ("qd", "double *", 1),
                  ("y", "double *", 1), ("tau", "double *", 1), ("adaptive", "double *", 1),
                  ("status", "uint32_t *", 1))),
@@ -108,12 +110,25 @@ OPTION_RULES = {
     "count": OptionRule("a finite number >= 1", finite=False, low=1.0, encoders_only=True),
     "phase": OptionRule("a number in [0, 1)", low=0.0, high=1.0, high_inclusive=False, encoders_only=True),
     "nonnegative": OptionRule("a finite number >= 0", low=0.0),
+    "delay": OptionRule("a fraction of a period in [0, 1]", low=0.0, high=1.0),
+    "jitter": OptionRule("a fraction of a period in [0, 0.5)", low=0.0, high=0.5, high_inclusive=False),
 }
 # the real-valued options of iwp_sim_options: (option, entries or None for a number, rule)
 REAL_FIELDS = (("theta", "NTHETA", "finite"), ("{constant}", None, "finite"), ("x0", "NX", "finite"),
                ("period", None, "positive"), ("t0", None, "finite"), ("encoder_phase", "NENC", "phase"),
                ("{channel}_counts", None, "count"),
-               ("coulomb", "NQ", "nonnegative"))
+               ("coulomb", "NQ", "nonnegative"), ("{channel}_noise", None, "nonnegative"), ("delay", None, "delay"),
+               ("jitter", None, "jitter"))
+# The measurement and timing disturbances (0: none, today's loop to the bit): encoder noise (a
+# Gaussian error of each reading, standard deviation in counts), computation delay (tau applied
+# `delay` periods after its sample) and sampling jitter (each sample `jitter` periods early or
+# late at most, uniformly; the controller still sees the nominal tick t0 + k T); their draws come
+# from `seed` (uint64, one stream per run). A new tau must reach the plant before the next sample:
+# delay + 2 jitter <= 1 (DISTURBANCE_RULE). Only the IWP simulator (iwp_sim.hpp) models them; a
+# plant-generic simulator (plant_sim.hpp) refuses any but 0.
+DISTURBANCES = ("{channel}_noise", "delay", "jitter")
+DISTURBANCE_RULE = "delay + 2 jitter <= 1 (the new tau reaches the plant before the next sample)"
+SEED_MAX = 2**64 - 1
 
 
 def real_options(plant=IWP):
@@ -126,11 +141,17 @@ REAL_OPTIONS = real_options(IWP)
 SUBSTEPS_MIN = 1  # RK4 sub-steps per period, an int of at least this
 
 
-def options_conditions(finite="finite", opt="(o)", plant=IWP):
+def options_conditions(finite="finite", opt="(o)", plant=IWP, disturbances=True):
     """The C conditions that all hold for valid options of plant (a pointer expression opt, a
-    finite(x) predicate given): one per value in real_options' order, then the sub-steps' bound."""
+    finite(x) predicate given): one per value in real_options' order, then the sub-steps' bound
+    and the disturbances' (DISTURBANCE_RULE; disturbances=False: a simulator that models none
+    requires each to be 0)."""
     terms = []
     for key, entries, rule in real_options(plant):
         for v in ([f"{opt}->{key}[{i}]" for i in range(entries)] if entries else [f"{opt}->{key}"]):
             terms += OPTION_RULES[rule].c_conditions(v, opt, finite)
-    return [*terms, f"{opt}->substeps >= {SUBSTEPS_MIN}"]
+    if disturbances:
+        extra = [f"{opt}->delay + 2.0 * {opt}->jitter <= 1.0"]
+    else:
+        extra = [f"{opt}->{name} == 0.0" for declared in DISTURBANCES for name in expand(declared, plant)]
+    return [*terms, f"{opt}->substeps >= {SUBSTEPS_MIN}", *extra]

@@ -108,8 +108,10 @@ class PlantSimulator:
         for k in self.plant["constants"]:
             name = k["config_key"].rsplit(".", 1)[-1]
             values[name] = constants.get(name, k["value"])
+        values.update(delay=0.0, jitter=0.0)  # the disturbances: iwp_sim.hpp's only (sim_abi.DISTURBANCES)
         for c in s.channels:
             values[f"{c}_counts"] = 0.0 if ideal else counts[c]
+            values[f"{c}_noise"] = 0.0
         opt = self.Options()
         for key, entries, rule in sim_abi.real_options(s):
             value = np.asarray(values[key], dtype=float)

@@ -16,9 +16,11 @@ from . import validate
 from .structs import OPTIONS_DTYPE, SimOptions
 
 OPTION_DEFAULTS = {"substeps": runs_module.SUBSTEPS, "encoder_phase": (0.0, 0.0), "t0": 0.0,
-                   "pendulum_counts": 0.0, "wheel_counts": 0.0, "coulomb": (0.0, 0.0)}
+                   "pendulum_counts": 0.0, "wheel_counts": 0.0, "coulomb": (0.0, 0.0),
+                   "pendulum_noise": 0.0, "wheel_noise": 0.0, "delay": 0.0, "jitter": 0.0, "seed": 0}
 OPTION_KEYS = ("theta", "gravity", "x0", "period", "substeps", "ideal_measurement", "pendulum_counts",
-               "wheel_counts", "encoder_phase", "t0", "coulomb")
+               "wheel_counts", "encoder_phase", "t0", "coulomb", "pendulum_noise", "wheel_noise", "delay", "jitter",
+               "seed")
 
 
 def load_cfg(cfg):
@@ -174,8 +176,14 @@ def make_sim_options(options):
             or not sim_abi.SUBSTEPS_MIN <= substeps <= 2**31 - 1):
         raise ValueError(f"run: options['substeps']: expected an integer >= {sim_abi.SUBSTEPS_MIN}, "
                          f"got {validate.describe(substeps)}")
+    seed = merged["seed"]
+    if not _is_seed(seed):
+        raise ValueError(f"run: options['seed']: expected an integer in [0, 2**64), got {validate.describe(seed)}")
     opt = SimOptions()
     real = {key: _real_option(merged, key, not ideal) for key in _REAL_OPTIONS}
+    if not real["delay"] + 2.0 * real["jitter"] <= 1.0:
+        raise ValueError(f"run: options['delay'], options['jitter']: expected {sim_abi.DISTURBANCE_RULE}, "
+                         f"got delay {real['delay']!r}, jitter {real['jitter']!r}")
     _check_plant(tuple(real["theta"]), real["gravity"])
     _check_integrable(tuple(real["theta"]), real["gravity"], real["period"], int(substeps), tuple(real["coulomb"]))
     for key, value in real.items():
@@ -185,7 +193,12 @@ def make_sim_options(options):
             setattr(opt, key, value)
     opt.substeps = int(substeps)
     opt.ideal_measurement = 1 if ideal else 0
+    opt.seed = int(seed)
     return opt
+
+
+def _is_seed(v):
+    return isinstance(v, numbers.Integral) and not isinstance(v, (bool, np.bool_)) and 0 <= v <= sim_abi.SEED_MAX
 
 
 _VECTOR_OPTIONS = tuple(k for k, (length, _) in _REAL_OPTIONS.items() if length)  # sequences of numbers
@@ -220,9 +233,11 @@ def _options_fast(options):
     if any(c is None for c in cols.values()):
         return None
     shapes = {k: (n, length) for k, (length, _) in _REAL_OPTIONS.items() if length}
-    if not all(_numeric(cols[k], shapes.get(k, (n,))) for k in OPTION_KEYS if k != "ideal_measurement"):
+    if not all(_numeric(cols[k], shapes.get(k, (n,))) for k in OPTION_KEYS if k not in ("ideal_measurement", "seed")):
         return None
-    ideal, substeps = cols["ideal_measurement"], cols["substeps"]
+    ideal, substeps, seed = cols["ideal_measurement"], cols["substeps"], cols["seed"]
+    if seed.shape != (n,) or seed.dtype.kind not in "iu" or (seed.dtype.kind == "i" and np.any(seed < 0)):
+        return None  # a seed past int64 is an object array: the per-run checks take it
     flag = ideal.dtype.kind == "b" or (ideal.dtype.kind in "fiu" and np.all((ideal == 0) | (ideal == 1)))
     if ideal.shape != (n,) or not flag:
         return None
@@ -234,6 +249,8 @@ def _options_fast(options):
     for key, (length, rule) in _REAL_OPTIONS.items():
         if not np.all(_RULES[rule][0](real[key], encoders[:, None] if length else encoders)):
             return None
+    if not np.all(real["delay"] + 2.0 * real["jitter"] <= 1.0):
+        return None
     runs = np.unique(np.column_stack([real["theta"], real["gravity"], real["period"], substeps, real["coulomb"]]),
                      axis=0)
     try:
@@ -244,8 +261,10 @@ def _options_fast(options):
     except ValueError:
         return None
     out = np.zeros(n, OPTIONS_DTYPE)
-    for key in ("theta", "gravity", "x0", "period", "t0", "encoder_phase", "coulomb"):
+    for key in ("theta", "gravity", "x0", "period", "t0", "encoder_phase", "coulomb", "pendulum_noise",
+                "wheel_noise", "delay", "jitter"):
         out[key] = real[key]
+    out["seed"] = seed.astype(np.uint64)
     out["substeps"] = substeps
     out["ideal_measurement"] = ideal
     for key in ("pendulum_counts", "wheel_counts"):

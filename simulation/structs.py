@@ -89,7 +89,7 @@ def _compare_layout(path, structs, rows, shown, ours, short):
 
 
 _SIM_CTYPES = {"double": ctypes.c_double, "int": ctypes.c_int, "long": ctypes.c_long, "uint32_t": ctypes.c_uint32,
-               "uint8_t": ctypes.c_uint8}
+               "uint8_t": ctypes.c_uint8, "uint64_t": ctypes.c_uint64}
 
 
 def _sim_ctype(ctype, count):

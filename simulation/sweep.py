@@ -87,6 +87,10 @@ def _base_fields(study, lib):
     return _BASE_FIELDS[key]
 
 
+# the options whose effect draws random numbers from the run's seed (iwp_sim.hpp)
+RANDOM_OPTIONS = ("pendulum_noise", "wheel_noise", "jitter")
+
+
 def _set(target, key, index, value):
     """target[key] = value, or its entry `index` (a tuple becomes a list, then a tuple again)."""
     if index is None:
@@ -112,12 +116,21 @@ def jobs(study: Sweep, lib, runs):
     return jobs_from_values(study, lib, runs, sweep_design.sample(study, runs.start, runs.stop))
 
 
+def run_seed(sweep_seed, run):
+    """The seed of run `run`'s random disturbances (encoder noise, jitter: iwp_sim_options.seed): a
+    function of the sweep's seed and the run's index only, so a run draws the same noise on any
+    worker, in any chunk, and for every controller of its sample (paired)."""
+    digest = hashlib.sha256(f"iwp-sweep-run-seed:{int(sweep_seed)}:{int(run)}".encode()).digest()
+    return int.from_bytes(digest[:8], "little")
+
+
 def jobs_from_values(study: Sweep, lib, runs, samples):
     """jobs() of given input values: samples[column][k] is the value of run runs[k]."""
     study = study.for_library(lib)
     cfg = study.base
     base_options = lib.base_options(cfg) if hasattr(lib, "base_options") else binding.sim_options_from_config(cfg)
     base_fields = _base_fields(study, lib)
+    drawn = any(item.option in RANDOM_OPTIONS for item, _ in study.inputs)  # runs that need their own seed
     out = []
     untouched = {c: not any(item.field is not None and item.controller in (None, c) for item, _ in study.inputs)
                  for c in study.settings.controllers}  # these controllers' runs share one fields dict
@@ -127,6 +140,8 @@ def jobs_from_values(study: Sweep, lib, runs, samples):
         for item, _ in study.inputs:
             if item.option is not None:
                 _set(options, item.option, item.index, float(value[item.column]))
+        if drawn:
+            options["seed"] = run_seed(study.settings.seed, i)
         for controller in study.settings.controllers:
             base = base_fields[controller]
             if untouched[controller]:

@@ -25,6 +25,13 @@ A sweep file is TOML (configs/sweeps/robustness.toml is the worked study):
     pendulum_phase = { uniform = [0.0, 1.0] }
     [inputs.nnc]
     v_seed = { integers = [0, 1000000] }
+    [inputs.timing]                 # in periods T (docs/sweep.md): delay + 2 jitter <= 1
+    delay = { uniform = [0.0, 1.0] }     # computation delay: tau applied delay T after its sample
+    jitter = { value = 0.0 }             # sampling jitter: each sample up to jitter T early or late
+    # and in [inputs.encoder]: pendulum_noise, wheel_noise (Gaussian reading error, std in counts)
+
+A run with encoder noise or jitter draws them from its own seed, a function of the sweep's seed
+and the run's index only (simulation.sweep.run_seed): the same rows for any --workers.
 
 An input is one of INPUTS (its group and name); its distribution is exactly one of
 `uniform = [low, high]`, `normal = [mean, std]` (with optional `clip = [low, high]`: a normal
@@ -45,7 +52,7 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from codegen import config as config_module
+from codegen import config as config_module, sim_abi
 
 from . import experiment
 
@@ -126,6 +133,14 @@ INPUTS = {i.key: i for i in (
           closed_low=True, relative_ok=False, option="encoder_phase", index=0),
     Input("encoder", "wheel_phase", "wheel encoder count-edge offset (counts)", low=0.0, high=1.0,
           closed_low=True, relative_ok=False, option="encoder_phase", index=1),
+    *(Input("encoder", f"{joint}_noise", f"{joint} encoder noise: the standard deviation of a Gaussian error of "
+            "each reading (counts; iwp_sim_options)", low=0.0, closed_low=True, relative_ok=False,
+            option=f"{joint}_noise") for joint in ("pendulum", "wheel")),
+    # the timing disturbances of iwp_sim_options (in periods T; DISTURBANCE_RULE binds the pair)
+    Input("timing", "delay", "computation delay: tau_k reaches the plant delay T after sample k (periods)",
+          low=0.0, high=math.nextafter(1.0, 2.0), closed_low=True, relative_ok=False, option="delay"),
+    Input("timing", "jitter", "sampling jitter: each sample up to jitter T early or late, uniformly (periods)",
+          low=0.0, high=0.5, closed_low=True, relative_ok=False, option="jitter"),
     Input("measurement", "velocity_cutoff_hz", "velocity low-pass cutoff (Hz), below 1/(2T)", low=0.0,
           field="velocity_cutoff_hz"),
     Input("actuator", "saturation", "output limit (V)", low=0.0, field="saturation"),
@@ -384,6 +399,10 @@ def _check_domains(sweep: Sweep, source):
             how = ("a normal distribution is unbounded: give clip = [low, high] inside it"
                    if dist.normal is not None and dist.clip is None else f"draws span [{lo:g}, {hi:g}]")
             problems.append(f"{where}: every draw must satisfy {item.domain_text()}; {how}")
+    timing = {item.key: dist.draw_range()[1] for item, dist in sweep.inputs if item.group == "timing"}
+    if timing and not timing.get("timing.delay", 0.0) + 2.0 * timing.get("timing.jitter", 0.0) <= 1.0:
+        problems.append(f"{source}: inputs.timing: every draw must satisfy {sim_abi.DISTURBANCE_RULE}; the largest "
+                        f"draws give delay {timing.get('timing.delay', 0.0):g}, jitter {timing.get('timing.jitter', 0.0):g}")
     return problems
 
 

@@ -8,7 +8,7 @@
  * Config: configs/furuta.toml
  *   (sha256 8ebb01e6d9939172816abbe6f18f1c5a4b1e47c89e51dae7d61405eb5b7e91f3)
  * Content sha256 (of everything below this comment):
- *   5ec8b7ddd315cddb2bcb69f3c58312da10f336c50bbda95130fabb3a6b2d99fe
+ *   4364f249674aaf32f077d5720c2d8eec679fa9d744574ac46fe4d5154d66daf3
  */
 #ifndef PLANT_SIM_ABI_H
 #define PLANT_SIM_ABI_H
@@ -51,6 +51,11 @@ typedef struct furuta_sim_options {
   double encoder_phase[2];
   double t0;
   double coulomb[2];
+  double pendulum_noise;
+  double arm_noise;
+  double delay;
+  double jitter;
+  uint64_t seed;
 } furuta_sim_options;
 
 typedef struct furuta_sim_log {
@@ -106,7 +111,19 @@ typedef furuta_sim_summary plant_sim_summary;
    ((o)->coulomb[0] >= 0.0) && \
    finite((o)->coulomb[1]) && \
    ((o)->coulomb[1] >= 0.0) && \
-   (o)->substeps >= 1)
+   finite((o)->pendulum_noise) && \
+   ((o)->pendulum_noise >= 0.0) && \
+   finite((o)->arm_noise) && \
+   ((o)->arm_noise >= 0.0) && \
+   finite((o)->delay) && \
+   ((o)->delay >= 0.0 && (o)->delay <= 1.0) && \
+   finite((o)->jitter) && \
+   ((o)->jitter >= 0.0 && (o)->jitter < 0.5) && \
+   (o)->substeps >= 1 && \
+   (o)->pendulum_noise == 0.0 && \
+   (o)->arm_noise == 0.0 && \
+   (o)->delay == 0.0 && \
+   (o)->jitter == 0.0)
 
 /* x over one period under the held input tau (ZOH), with the run's parameters */
 static inline void plant_sim_rk4_period(const plant_sim_options *o, double x[PLANT_SIM_NUM_STATE],

@@ -8,7 +8,7 @@
  * Config: configs/paper.toml
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Content sha256 (of everything below this comment):
- *   ad72c3a20fc07f20f7aac402f5cf127e318bfca5385417bd860a22952c06f0b3
+ *   8a023dfce0cb3f17fd9b80bb55dce7f4e7bd85039891f47f01608e6a4e476172
  */
 #ifndef IWP_CONTROLLERS_H
 #define IWP_CONTROLLERS_H
@@ -71,6 +71,15 @@
   ((o)->coulomb[0] >= 0.0) && \
   finite((o)->coulomb[1]) && \
   ((o)->coulomb[1] >= 0.0) && \
-  (o)->substeps >= 1)
+  finite((o)->pendulum_noise) && \
+  ((o)->pendulum_noise >= 0.0) && \
+  finite((o)->wheel_noise) && \
+  ((o)->wheel_noise >= 0.0) && \
+  finite((o)->delay) && \
+  ((o)->delay >= 0.0 && (o)->delay <= 1.0) && \
+  finite((o)->jitter) && \
+  ((o)->jitter >= 0.0 && (o)->jitter < 0.5) && \
+  (o)->substeps >= 1 && \
+  (o)->delay + 2.0 * (o)->jitter <= 1.0)
 
 #endif /* IWP_CONTROLLERS_H */

@@ -8,7 +8,7 @@
  * Config: configs/paper.toml
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Content sha256 (of everything below this comment):
- *   c6b6a51a6268c8d6ae020a1870c1cc845584220ea60be09be093367373468670
+ *   7765284dca0cc95c88a630f6a918b6ed8d10a29768159083d379ce82a40a6986
  */
 /* The layout of every struct of the f32 controllers, rendered from their specs, and of the
  * simulator's (codegen/sim_abi.py): the binding (simulation/binding.py) compares each row with the
@@ -284,6 +284,11 @@ static const iwp_layout_field iwp_f32_layout_sim_fields[] = {
   IWP_FIELD("iwp_sim_options", iwp_sim_options, encoder_phase),
   IWP_FIELD("iwp_sim_options", iwp_sim_options, t0),
   IWP_FIELD("iwp_sim_options", iwp_sim_options, coulomb),
+  IWP_FIELD("iwp_sim_options", iwp_sim_options, pendulum_noise),
+  IWP_FIELD("iwp_sim_options", iwp_sim_options, wheel_noise),
+  IWP_FIELD("iwp_sim_options", iwp_sim_options, delay),
+  IWP_FIELD("iwp_sim_options", iwp_sim_options, jitter),
+  IWP_FIELD("iwp_sim_options", iwp_sim_options, seed),
   IWP_WHOLE("iwp_sim_options", iwp_sim_options),
   IWP_FIELD("iwp_sim_log", iwp_sim_log, t),
   IWP_FIELD("iwp_sim_log", iwp_sim_log, q),

@@ -8,7 +8,7 @@
  * Config: configs/paper.toml
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Content sha256 (of everything below this comment):
- *   5fac68404b7d6b5d297b3fbe71739fc1d15415d3933bcf835460c569c6d404e3
+ *   09d06e606ccacfbd1b66706a619a97e45db885a6faf21d396bd06b2293e7ad61
  */
 /* The layout of every struct of the f64 controllers, rendered from their specs, and of the
  * simulator's (codegen/sim_abi.py): the binding (simulation/binding.py) compares each row with the
@@ -281,6 +281,11 @@ static const iwp_layout_field iwp_f64_layout_sim_fields[] = {
   IWP_FIELD("iwp_sim_options", iwp_sim_options, encoder_phase),
   IWP_FIELD("iwp_sim_options", iwp_sim_options, t0),
   IWP_FIELD("iwp_sim_options", iwp_sim_options, coulomb),
+  IWP_FIELD("iwp_sim_options", iwp_sim_options, pendulum_noise),
+  IWP_FIELD("iwp_sim_options", iwp_sim_options, wheel_noise),
+  IWP_FIELD("iwp_sim_options", iwp_sim_options, delay),
+  IWP_FIELD("iwp_sim_options", iwp_sim_options, jitter),
+  IWP_FIELD("iwp_sim_options", iwp_sim_options, seed),
   IWP_WHOLE("iwp_sim_options", iwp_sim_options),
   IWP_FIELD("iwp_sim_log", iwp_sim_log, t),
   IWP_FIELD("iwp_sim_log", iwp_sim_log, q),

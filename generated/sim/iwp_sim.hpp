@@ -2,7 +2,8 @@
 // iwp-codegen closed-loop simulator: C++17, header-only, for the shared libraries and tests.
 //
 // The plant (plant/iwp_plant_f64.h of the kit) is integrated in double with classic RK4,
-// h = T / substeps, the controller's output held constant over each period (ZOH). The encoder
+// h = T / substeps, the controller's output held constant over each period (ZOH), or, with a
+// computation delay or sampling jitter (iwp_runtime.h), switched inside it. The encoder
 // model is iwp_plant_f64_encoder per angle. Controllers are plugged in through a traits struct
 // (IWP_SIM_CONTROLLER below): static calls only, no virtual functions, no heap (Eigen
 // fixed-size types only; the build defines EIGEN_NO_MALLOC, so any Eigen allocation asserts),
@@ -48,6 +49,40 @@ inline Vec4 integrate_period(const Plant &plant, const Vec4 &x0, double tau, dou
   Vec4 x = x0;
   iwp_plant_f64_rk4_period_from(plant.coef, x.data(), tau, period, substeps);
   return x;
+}
+
+// The plant from x over `duration` (>= 0) under tau: a part of a period when the input switches
+// inside it (delay) or the samples move (jitter), with enough sub-steps that none is longer than
+// period / substeps (the step validate.integrable checked); nothing for a zero duration.
+inline Vec4 integrate_span(const Plant &plant, const Vec4 &x0, double tau, double duration, double period,
+                           int substeps) {
+  if (!(duration > 0.0)) return x0;
+  const double n = std::ceil(static_cast<double>(substeps) * (duration / period));
+  return integrate_period(plant, x0, tau, duration, n < 1.0 ? 1 : static_cast<int>(n));
+}
+
+// The run's random draws, counter-based: draw (k, stream) is splitmix64's mix of the seed and
+// the pair, so it depends on nothing else (not on which other disturbances are on, nor on the
+// order of calls) and is the same bits with any C++ library (the std:: distributions are not
+// specified to the bit, hence no <random>). Streams: 0 the jitter of sample k, 1 and 2 the
+// Box-Muller pair of sample k's encoder noise.
+inline uint64_t mix64(uint64_t z) {
+  z += 0x9e3779b97f4a7c15ULL;
+  z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
+  z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
+  return z ^ (z >> 31);
+}
+// uniform in (0, 1): 53 random bits, centred in their cell (never 0: the log below is finite)
+inline double uniform_open(uint64_t seed, long k, uint64_t stream) {
+  const uint64_t z = mix64(seed ^ mix64(static_cast<uint64_t>(k) * 4u + stream));
+  return (static_cast<double>(z >> 11) + 0.5) * 0x1.0p-53;
+}
+// two independent standard normal draws of sample k (Box-Muller)
+inline void gaussian_pair(uint64_t seed, long k, double *a, double *b) {
+  const double r = std::sqrt(-2.0 * std::log(uniform_open(seed, k, 1)));
+  const double phi = 6.283185307179586 * uniform_open(seed, k, 2);
+  *a = r * std::cos(phi);
+  *b = r * std::sin(phi);
 }
 
 // The angle an encoder with `counts` counts per revolution reports.
@@ -131,6 +166,14 @@ long run(const iwp_sim_options *opt, const typename Controller::params *params, 
   const double pendulum_counts = opt->pendulum_counts, wheel_counts = opt->wheel_counts;
   const double pendulum_phase = opt->encoder_phase[0], wheel_phase = opt->encoder_phase[1];
   const int substeps = opt->substeps;
+  // the disturbances (iwp_runtime.h); all 0 keeps the loop of one integrate_period per period
+  const double pendulum_noise = opt->pendulum_noise, wheel_noise = opt->wheel_noise;
+  const bool noisy = pendulum_noise != 0.0 || wheel_noise != 0.0;
+  const double delay = opt->delay, jitter = opt->jitter;
+  const bool timing = delay != 0.0 || jitter != 0.0;
+  const uint64_t seed = opt->seed;
+  double tau_held = 0.0;  // the tau the plant gets until this period's arrives (0 V before tau_0)
+  double offset = 0.0;    // sample k is taken at t_k + offset (x0 is the state at t0: offset 0)
   const iwp_sim_log lg = *log;
   Vec4 x(opt->x0[0], opt->x0[1], opt->x0[2], opt->x0[3]);
   for (long k = 0; k < n_steps; ++k) {
@@ -154,8 +197,14 @@ long run(const iwp_sim_options *opt, const typename Controller::params *params, 
                                                 static_cast<real>(x[3]), ref[0], ref[1], ref[2]};
       status = Controller::step_full(&state, full, &out);
     } else {
-      const double q1m = encoder(x[0], pendulum_counts, pendulum_phase);
-      const double q2m = encoder(x[1], wheel_counts, wheel_phase);
+      double e1 = 0.0, e2 = 0.0;  // the readings' errors (rad) before quantisation
+      if (noisy) {
+        gaussian_pair(seed, k, &e1, &e2);
+        e1 *= pendulum_noise * (6.283185307179586 / pendulum_counts);
+        e2 *= wheel_noise * (6.283185307179586 / wheel_counts);
+      }
+      const double q1m = encoder(x[0] + e1, pendulum_counts, pendulum_phase);
+      const double q2m = encoder(x[1] + e2, wheel_counts, wheel_phase);
       status = Controller::step(&state, static_cast<real>(q1m), static_cast<real>(q2m),
                                 static_cast<real>(t), &out);
     }
@@ -182,7 +231,19 @@ long run(const iwp_sim_options *opt, const typename Controller::params *params, 
       summary->period(t, x.data(), qd, y, tau, status, Controller::saturated_bit,
                       Controller::fault_mask);
     }
-    x = integrate_period(plant, x, tau, period, substeps);
+    if (!timing) {
+      x = integrate_period(plant, x, tau, period, substeps);
+      continue;
+    }
+    // from this sample to the next (at t_{k+1} + next_offset): tau_held until delay T after this
+    // sample, then tau (delay + 2 jitter <= 1: it arrives before the next sample)
+    const double next_offset =
+        jitter != 0.0 ? jitter * period * (2.0 * uniform_open(seed, k + 1, 0) - 1.0) : 0.0;
+    const double before = delay * period;
+    x = integrate_span(plant, x, tau_held, before, period, substeps);
+    x = integrate_span(plant, x, tau, (period + next_offset - offset) - before, period, substeps);
+    tau_held = tau;
+    offset = next_offset;
   }
   return n_steps;
 }
