@@ -28,8 +28,7 @@ from .sim_options import _holds
 
 PD = ctypes.POINTER(ctypes.c_double)
 PL = ctypes.POINTER(ctypes.c_long)
-_CTYPES = {"double": ctypes.c_double, "int": ctypes.c_int, "long": ctypes.c_long, "uint32_t": ctypes.c_uint32,
-           "uint8_t": ctypes.c_uint8}
+_CTYPES = structs.SIM_CTYPES  # the C types of sim_abi's fields, one table with the IWP binding's
 _RULES = {name: _holds(rule) for name, rule in sim_abi.OPTION_RULES.items()}
 
 

@@ -88,13 +88,13 @@ def _compare_layout(path, structs, rows, shown, ours, short):
                                f"{short} and library disagree: run make generate")
 
 
-_SIM_CTYPES = {"double": ctypes.c_double, "int": ctypes.c_int, "long": ctypes.c_long, "uint32_t": ctypes.c_uint32,
+SIM_CTYPES = {"double": ctypes.c_double, "int": ctypes.c_int, "long": ctypes.c_long, "uint32_t": ctypes.c_uint32,
                "uint8_t": ctypes.c_uint8, "uint64_t": ctypes.c_uint64}
 
 
 def _sim_ctype(ctype, count):
     base = ctype.removesuffix(" *")
-    t = _SIM_CTYPES[base] if base == ctype else ctypes.POINTER(_SIM_CTYPES[base])
+    t = SIM_CTYPES[base] if base == ctype else ctypes.POINTER(SIM_CTYPES[base])
     return t * count if count > 1 else t
 
 

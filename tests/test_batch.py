@@ -179,7 +179,8 @@ def test_both_paths_refuse_what_each_options_rule_refuses(options, key):
     """Every rule of sim_options._REAL_OPTIONS, broken in one run with encoders: make_sim_options names
     the option and the column checks leave the batch to it (no second copy of a rule to drift)."""
     length, rule = sim_options._REAL_OPTIONS[key]
-    bad = {"finite": float("nan"), "positive": -1.0, "nonnegative": -0.1, "count": 0.5, "phase": 1.0}[rule]
+    bad = {"finite": float("nan"), "positive": -1.0, "nonnegative": -0.1, "count": 0.5, "phase": 1.0,
+           "delay": 1.5, "jitter": 0.5}[rule]
     value = tuple([bad] + [0.0] * (length - 1)) if length else bad
     case = {**options, "ideal_measurement": False, key: value}
     with pytest.raises(ValueError, match=rf"options\['{key}'\]"):

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from codegen import sim_abi
-from simulation import batch, binding, open_loop, sweep, sweep_spec
+from simulation import batch, binding, open_loop, sweep, sweep_spec, sweep_table
 
 PAPER = "configs/paper.toml"
 
@@ -111,6 +111,12 @@ def test_sweep_inputs_reach_the_runs_with_a_seed_of_the_run_alone(c_build, repo,
     assert len(set(seeds.values())) == 4 and all(seeds[j["run"]] == j["options"]["seed"] for j in whole)
     assert all(0 <= j["options"]["delay"] <= 0.5 and 0 <= j["options"]["jitter"] <= 0.25 for j in whole)
     assert len({j["options"]["pendulum_noise"] for j in whole}) == 4
+    one, two = (sweep.run_sweep(study, tmp_path / f"w{w}", workers=w, progress=False, lib=lib, fmt="csv")
+                for w in (1, 2))
+    kinds = sweep_table.schema(study)
+    rows = [sweep_table.read_table(p, kinds) for p in (one, two)]
+    assert all(np.array_equal(rows[0][c], rows[1][c]) for c, _ in kinds)  # the same rows, to the bit
+    assert len(set(rows[0]["e1_rms"])) == 4
     bad = tmp_path / "bad.toml"
     bad.write_text(path.read_text().replace("[0.0, 0.5]", "[0.0, 0.8]"))
     with pytest.raises(sweep_spec.SweepError, match=r"inputs\.timing: every draw must satisfy delay \+ 2 jitter <= 1"):
