@@ -29,6 +29,10 @@
  *   3. log t_k, the true q and q' at t_k, qd = out.x[3], y = qd - q1 (true q1), tau, status;
  *   4. the plant is integrated over [t_k, t_k + period) with tau (0 V after a controller fault:
  *      a fault does not stop the run).
+ * With the disturbances of iwp_sim_options (noise, delay, jitter; all 0: the above exactly):
+ * step 2's encoder angles carry the noise; sample k is taken at s_k = t_k + u_k period (s_0 = t0)
+ * while the controller still gets t_k, and steps 3-4 log the plant at s_k and integrate it from
+ * s_k to s_{k+1}, under the previous tau until s_k + delay period, then under tau.
  *
  * Compiles as C99 and as C++17. Declares only the functions of IWP_PRECISION (32 or 64) when it
  * is defined, both precisions otherwise.
