@@ -64,7 +64,7 @@ def _phi_problem(phi) -> tuple[str, str] | None:
     return None
 
 
-_COULOMB_SPECS = (Spec("a non-negative Coulomb level (V, the units of tau)", "coulomb"),) * 2
+_COULOMB_SPECS = (Spec("a non-negative Coulomb level (in the units of tau)", "coulomb"),) * 2
 Coulomb = Vector(_COULOMB_SPECS, lambda i: ("pendulum", "wheel")[i], what="numbers [pendulum, wheel] (V)")
 NO_COULOMB = (0.0, 0.0)  # the paper's plant: viscous friction only
 IWP_MODEL = "iwp"        # [plant] model: the paper's inertia wheel pendulum unless a config names another

@@ -71,7 +71,7 @@ class Param:
     def __post_init__(self):
         if self.unit is None:
             row = param_table.PARAMETERS.get(self.name)
-            if row is None or row.interval is None or not row.interval.unit:
+            if row is None or row.kind != param_table.C_FIELD or not row.interval.unit:
                 raise ValueError(f"Param {self.name!r}: unit None but codegen/param_table.py gives it no unit")
             object.__setattr__(self, "unit", row.interval.unit)
         if self.config_key is None and self.name in param_sources.PARAMETER_SOURCES:
@@ -389,7 +389,7 @@ def pid(cfg):
               _scalar("ki", "ki", None, gains.ki, ki, NONNEGATIVE),
               _scalar("alpha", "alpha, only for the logged s = alpha y + y'", None, gains.alpha, alpha),
               Param("conditional_integration", "1: freeze z while saturated and integrating would drive it "
-                    "further into saturation (beyond the paper); 0: (67) exactly", "1",
+                    "further into saturation (beyond the paper); 0: (67) exactly", None,
                     (1 if cfg.gains.conditional_integration else 0,), interval=FLAG, ctype="uint32_t"))
     notes = ("Anti-windup (beyond the paper, off unless conditional_integration = 1): z is frozen while "
              "the output is saturated and integrating would drive it further into saturation.",)
@@ -422,7 +422,7 @@ COMPENSATION_NOTE = ("Friction compensation (beyond the paper, {key}): tau of {l
 
 def _coulomb_param(cfg):
     """The Coulomb levels a compensated law feeds forward: the config's plant's (e.g. identified)."""
-    return Param("coulomb", "Coulomb levels c1, c2 fed forward (beyond the paper; derive/friction.py)", "V",
+    return Param("coulomb", "Coulomb levels c1, c2 fed forward (beyond the paper; derive/friction.py)", None,
                  tuple(float(v) for v in cfg.plant.coulomb), ("NUM_COULOMB",), symbols=tuple(friction.coulomb),
                  interval=NONNEGATIVE, config_key="plant.coulomb")
 
@@ -431,7 +431,7 @@ def model_based(cfg):
     arg = cfg.model_based.sign_argument
     th = cfg.plant.theta
     params = (*common_params(cfg), *_pd_params(cfg),
-              Param("theta", "theta1..theta4 of (14)-(17), the plant's true parameters", "(14)-(17)",
+              Param("theta", "theta1..theta4 of (14)-(17), the plant's true parameters", None,
                     tuple(float(v) for v in th[:4]), ("NUM_THETA",), symbols=tuple(theta[:4]),
                     interval=NONNEGATIVE))
     compensate = cfg.model_based.friction_compensation
@@ -466,14 +466,14 @@ def rac(cfg):
     gamma = tuple(float(v) for v in cfg.rac.gamma)
     estimates = tuple(float(v) for v in cfg.rac.theta_hat0)
     params = (*common_params(cfg), *_pd_params(cfg),
-              Param("gamma", "diagonal of Gamma in (63)", "(63)", gamma, ("NUM_ADAPTIVE",), symbols=gamma_symbols),
-              Param("theta_hat0", "theta_hat(0)", "(14)-(17)", estimates, ("NUM_ADAPTIVE",), interval=ANY))
+              Param("gamma", "diagonal of Gamma in (63)", None, gamma, ("NUM_ADAPTIVE",), symbols=gamma_symbols),
+              Param("theta_hat0", "theta_hat(0)", None, estimates, ("NUM_ADAPTIVE",), interval=ANY))
     projection = None
     if cfg.rac.projection:
         params += (Param("theta_hat_min", "lower ends of the projection box of theta_hat (beyond the paper)",
-                         "(14)-(17)", cfg.rac.theta_hat_min, ("NUM_ADAPTIVE",), interval=ANY),
+                         None, cfg.rac.theta_hat_min, ("NUM_ADAPTIVE",), interval=ANY),
                    Param("theta_hat_max", "upper ends of the projection box of theta_hat (beyond the paper)",
-                         "(14)-(17)", cfg.rac.theta_hat_max, ("NUM_ADAPTIVE",), interval=ANY))
+                         None, cfg.rac.theta_hat_max, ("NUM_ADAPTIVE",), interval=ANY))
         projection = Projection(
             "rac.projection", Bound("theta_hat_min"), Bound("theta_hat_max"),
             "each theta_hat_i is clipped to [theta_hat_min[i], theta_hat_max[i]] after the update (63). "
@@ -546,15 +546,15 @@ def nnc(cfg):
     v_flat = flatten_input_weights(cfg.nnc.input_weights())  # (5, L), row 0 = thresholds
     v_symbols = tuple(v_matrix[j, i] for j in range(5) for i in range(n))
     params = (*common_params(cfg), *_pd_params(cfg),
-              _scalar("kappa", "kappa of (43)", "1", cfg.nnc.kappa, kappa),
-              Param("n_gain", "diagonal of N in (43)", "1/V", tuple(float(v) for v in cfg.nnc.n_diag),
+              _scalar("kappa", "kappa of (43)", None, cfg.nnc.kappa, kappa),
+              Param("n_gain", "diagonal of N in (43)", None, tuple(float(v) for v in cfg.nnc.n_diag),
                     ("NUM_NEURONS",), symbols=n_gains),
               Param("v", f"V in R^(5 x L), row-major, row 0 = thresholds v0i (seed {cfg.nnc.seed}, "
-                         f"uniform in [-{cfg.nnc.v_bound:g}, {cfg.nnc.v_bound:g}])", "1", v_flat,
+                         f"uniform in [-{cfg.nnc.v_bound:g}, {cfg.nnc.v_bound:g}])", None, v_flat,
                     ("NUM_NN_INPUTS", "NUM_NEURONS"), symbols=v_symbols, interval=ANY))
     projection = None
     if cfg.nnc.projection:
-        params += (_scalar("w_hat_bound", "projection box |W_hat_i| <= w_hat_bound (beyond the paper)", "V",
+        params += (_scalar("w_hat_bound", "projection box |W_hat_i| <= w_hat_bound (beyond the paper)", None,
                            cfg.nnc.w_hat_bound),)
         projection = Projection(
             "nnc.projection", Bound("w_hat_bound", indexed=False, negate=True), Bound("w_hat_bound", indexed=False),

@@ -16,7 +16,8 @@ Pure Python on purpose (no SymPy, no NumPy): the config loader and the binding i
   checked by config loading only (for example those needing the plant's theta1, which only
   the model-based controller carries).
 - ``CONFIG_INTERVALS`` / ``CONFIG_CONSTRAINTS``: the same for config keys that are not C fields
-  (duration, plant parameters, encoder counts, NNC assumptions).
+  (duration, plant parameters, encoder counts, NNC assumptions); CONFIG_INTERVALS is the view of
+  the table's config-only rows.
 
 Bounds on the tracking signals used by the stability constraints (NOTES.md, section 6):
   |y'| <= |a w| + max_pendulum_speed (the reference speed plus the fastest valid pendulum),
@@ -31,7 +32,7 @@ import math
 from dataclasses import dataclass
 from typing import Callable, Mapping, Sequence
 
-from codegen.param_table import COUNTS_PER_REV, MAX_NEURONS, MAX_NEURONS_WHY, PARAMETERS, Interval, plant_interval
+from codegen.param_table import C_FIELD, CONFIG_ONLY, MAX_NEURONS, MAX_NEURONS_WHY, Interval, intervals
 
 __all__ = ["Interval", "Constraint", "PARAMETER_INTERVALS", "CONSTRAINTS", "CONFIG_INTERVALS",
            "CONFIG_CONSTRAINTS", "MAX_NEURONS", "MAX_NEURONS_WHY", "FLT_MIN", "FLT_MAX",
@@ -70,8 +71,7 @@ class Constraint:
 
 # One Interval per field of the generated parameter struct: a view of the one parameter table
 # (codegen/param_table.py), whose theta bounds are the plant's (its plant.spec.json).
-PARAMETER_INTERVALS: dict[str, Interval] = {name: row.interval for name, row in PARAMETERS.items()
-                                            if row.interval is not None}
+PARAMETER_INTERVALS: dict[str, Interval] = intervals(C_FIELD)
 
 # s_max: the bound on |s| stated in the module docstring.
 _S_MAX = "(alpha * 3.141592653589793 + abs(ref_amplitude * ref_frequency) + max_pendulum_speed)"
@@ -149,34 +149,9 @@ CONSTRAINTS: tuple[Constraint, ...] = (
 # Config keys that are not C fields
 # ---------------------------------------------------------------------------------------------
 
-_PLANT_SCALE = "1e3 is thousands of times any lab inertia wheel pendulum's value"
-
-CONFIG_INTERVALS: dict[str, Interval] = {
-    "duration": Interval(0.0, 3600.0, low_open=True, unit="s", why=(
-        "one experiment run; the simulator logs every step, and an hour is 3.6e6 steps at 1 ms")),
-    "steps": Interval(1, 1e7, why=(
-        "duration / period: the simulator keeps about ten doubles per step, 1e7 steps ~ 1 GB")),
-    "theta5": plant_interval((4,), low_open=True),  # the plant's theta5 (plant.spec.json), positive
-    "phi": Interval(0.0, 1e3, unit="volt-based", why=(
-        "phi1..phi3 positive, phi4, phi5 (frictions) non-negative; " + _PLANT_SCALE)),
-    "mass": Interval(0.0, 1e3, low_open=True, unit="kg", why="a pendulum or wheel mass, up to a tonne"),
-    "length": Interval(0.0, 100.0, low_open=True, unit="m", why="a pendulum length, up to 100 m"),
-    "inertia": Interval(0.0, 1e4, low_open=True, unit="kg m^2", why="a moment of inertia, up to a tonne at 3 m"),
-    "friction": Interval(0.0, 1e3, unit="N m s/rad", why="viscous friction, non-negative"),
-    "coulomb": Interval(0.0, 1e3, unit="V (the units of tau)", why=(
-        "a Coulomb friction level c of c tanh(q'/eps) (derive/friction.py), non-negative, up to the "
-        "largest saturation")),
-    "initial_angle": Interval(-1e4, 1e4, unit="rad", why="any angle within ~1600 turns"),
-    "initial_speed": Interval(-1e4, 1e4, unit="rad/s", why="as max_pendulum_speed, max_wheel_speed"),
-    "v_bound": Interval(1e-3, 100.0, why=(
-        "V is drawn in [-v_bound, v_bound], within v's interval; below 1e-3 tanh is linear over "
-        "any swing and the network learns nothing")),
-    "eps_bar": Interval(0.0, 1e3, unit="V", why="bound of the approximation error of (40), (48)"),
-    "mu": Interval(0.0, 1e3, low_open=True, why="assumed bound of the ideal weights |W| in (48)"),
-    "neurons": Interval(1, MAX_NEURONS, unit="neurons", why=MAX_NEURONS_WHY),
-    "seed": Interval(0, 2**63, why="the seed of numpy's default_rng that draws V (any 64-bit value)"),
-    "counts_per_rev": COUNTS_PER_REV,
-}
+# The config-only rows of the one parameter table (codegen/param_table.py): duration, plant
+# parameters, encoder counts, NNC assumptions.
+CONFIG_INTERVALS: dict[str, Interval] = intervals(CONFIG_ONLY)
 
 CONFIG_CONSTRAINTS: tuple[Constraint, ...] = (
     Constraint("abs(dq1) <= max_pendulum_speed", "the initial pendulum speed must be valid"),

@@ -1,11 +1,14 @@
-"""The one parameter table: every field of the generated parameter structs with where a config
-holds it (its config key), its unit, its valid interval and why (the physics).
+"""The one parameter table: every field of the generated parameter structs (kind C_FIELD) and
+every config-only key config loading checks (kind CONFIG_ONLY: duration, theta5, mass, mu, dq1,
+...), each with where a config holds it (its config key), its unit, its valid interval and why
+(the physics).
 
-Read by config loading (codegen/config.py: the values and keys it checks, through param_ranges'
-PARAMETER_INTERVALS and param_sources' PARAMETER_SOURCES, both views of this table), by the
-controllers (codegen/controllers.py: Param.config_key) and by the spec (codegen/spec.py: each
-field's interval and why, which the generated check_params tests), and by the binding
-(simulation/params.py reads a config at the spec's config_key).
+Read by config loading (codegen/value_rules.py: each key's interval and unit; codegen/config.py:
+the values and keys it checks, through param_ranges' PARAMETER_INTERVALS and CONFIG_INTERVALS and
+param_sources' PARAMETER_SOURCES, views of this table), by the controllers
+(codegen/controllers.py: Param.unit, printed in the C comments, and Param.config_key), by the
+spec (codegen/spec.py: each field's interval and why, which the generated check_params tests) and
+by the binding (simulation/params.py reads a config at the spec's config_key).
 
 The plant's own parameters (theta) are the PlantModel's: their intervals, units, config keys and
 reasons come from the plant's plant.spec.json (derive/plants/<plant>.plant.spec.json, written by
@@ -70,13 +73,23 @@ class FieldSource:
         return self.key or self.path
 
 
+C_FIELD = "c field"          # a field of the generated parameter structs (checked by every build)
+CONFIG_ONLY = "config only"  # a config key (or a class of them: mass, length) with no C field
+
+
 @dataclass(frozen=True)
 class Parameter:
-    """One row: a C parameter field (or a config-only name the constraints read)."""
+    """One row: a C parameter field, or a config-only name (a key config loading checks, or one
+    the constraints read)."""
     name: str
-    source: FieldSource | None   # None: a code constant (max_angle), in no config
-    interval: Interval | None    # None: not a field every build checks: config loading checks the key
-    #                              (param_ranges.CONFIG_INTERVALS: coulomb, mu, initial_speed)
+    source: FieldSource | None   # None: a code constant (max_angle), or a config-only rule for several
+    #                              keys (mass: plant.physical.m1 and m2), named by config_fields' types
+    interval: Interval           # the valid interval, in its unit (the unit the C comments print)
+    kind: str = C_FIELD          # C_FIELD or CONFIG_ONLY
+
+    def __post_init__(self):
+        if self.kind not in (C_FIELD, CONFIG_ONLY):
+            raise ValueError(f"Parameter {self.name!r}: kind {self.kind!r}, expected {C_FIELD!r} or {CONFIG_ONLY!r}")
 
 
 class PlantSpecError(RuntimeError):
@@ -131,6 +144,9 @@ _TURN = 2 * PI
 # Encoder counts per revolution: a C field of every controller and the config's check.
 COUNTS_PER_REV = Interval(1, 2**24, unit="counts", why=(
     "encoder counts per revolution; 2^24 is beyond any optical encoder"))
+
+_PLANT_SCALE = "1e3 is thousands of times any lab inertia wheel pendulum's value"
+_INITIAL_SPEED = Interval(-1e4, 1e4, unit="rad/s", why="as max_pendulum_speed, max_wheel_speed")
 
 PARAMETERS: dict[str, Parameter] = {p.name: p for p in (
     Parameter("period", FieldSource("timing.period"),
@@ -222,7 +238,7 @@ PARAMETERS: dict[str, Parameter] = {p.name: p for p in (
         "the robust term delta sgn(s) must be positive (48); it cannot exceed the largest "
         "saturation"))),
     Parameter("gamma", FieldSource("rac.gamma"),
-              Interval(0.0, 1e4, low_open=True, why=(
+              Interval(0.0, 1e4, low_open=True, unit="(63)", why=(
         "Gamma of (63) must be positive definite; the forward-Euler bound is a constraint"))),
     Parameter("theta", FieldSource("plant.theta[0:4]", "plant theta"),
               plant_interval(range(4), unit="volt-based units of (14)-(17)", why=(
@@ -232,10 +248,10 @@ PARAMETERS: dict[str, Parameter] = {p.name: p for p in (
               Interval(-1e3, 1e3, unit="as theta", why=(
         "an initial estimate of theta within the range theta may have, of either sign"))),
     Parameter("kappa", FieldSource("nnc.kappa"),
-              Interval(0.0, 1e3, low_open=True, why=(
+              Interval(0.0, 1e3, low_open=True, unit="1", why=(
         "sigma-modification of (43) needs kappa > 0; the forward-Euler bound is a constraint"))),
     Parameter("n_gain", FieldSource("nnc.n_diag", "nnc.n_gain"),
-              Interval(0.0, 1e4, low_open=True, why=(
+              Interval(0.0, 1e4, low_open=True, unit="1/V", why=(
         "N of (43) must be positive definite; the forward-Euler bound is a constraint"))),
     Parameter("theta_hat_min", FieldSource("rac.theta_hat_min", "rac.theta_hat_box", in_constraints=False),
               Interval(-1e3, 1e3, unit="as theta", why=(
@@ -245,16 +261,58 @@ PARAMETERS: dict[str, Parameter] = {p.name: p for p in (
               Interval(-1e3, 1e3, unit="as theta", why=(
         "the upper ends of the projection box of theta_hat (rac.theta_hat_box), as theta_hat_min"))),
     Parameter("w_hat_bound", FieldSource("nnc.w_hat_bound"),
-              Interval(1e-6, 1e3, why=(
+              Interval(1e-6, 1e3, unit="V", why=(
         "the projection box |W_hat_i| <= w_hat_bound (only with nnc.projection = true): from 1e-6 "
         "(an f32 far above its smallest normal) to 1e3, beyond which sigma-modification alone "
         "keeps |W_hat| (below ~1/kappa)"))),
     Parameter("v", FieldSource("nnc.input_weights()", "nnc.v_bound"),
-              Interval(-100.0, 100.0, why=(
+              Interval(-100.0, 100.0, unit="1", why=(
         "V of (40): tanh saturates at |V^T x_bar| ~ 20, so weights beyond 100 on a one-radian "
         "input already make a sign function"))),
-    Parameter("coulomb", FieldSource("plant.coulomb"), None),
-    Parameter("mu", FieldSource("nnc.mu"), None),
-    Parameter("dq1", FieldSource("initial.dq1"), None),
-    Parameter("dq2", FieldSource("initial.dq2"), None),
+    Parameter("coulomb", FieldSource("plant.coulomb"),
+              Interval(0.0, 1e3, unit="V", why=(
+        "a Coulomb friction level c of c tanh(q'/eps) (derive/friction.py) in the units of tau, "
+        "non-negative, up to the largest saturation"))),
+    # Config-only rows: keys config loading checks (config_fields' types name them by these rows),
+    # and the names the config constraints (param_ranges.CONFIG_CONSTRAINTS) read.
+    *(Parameter(name, source, interval, CONFIG_ONLY) for name, source, interval in (
+        ("mu", FieldSource("nnc.mu"), Interval(0.0, 1e3, low_open=True, unit="V", why=(
+            "assumed bound of the ideal weights |W| in (48), in the units of W_hat"))),
+        ("dq1", FieldSource("initial.dq1"), _INITIAL_SPEED),
+        ("dq2", FieldSource("initial.dq2"), _INITIAL_SPEED),
+        ("initial_speed", None, _INITIAL_SPEED),
+        ("duration", None, Interval(0.0, 3600.0, low_open=True, unit="s", why=(
+            "one experiment run; the simulator logs every step, and an hour is 3.6e6 steps at 1 ms"))),
+        ("steps", None, Interval(1, 1e7, unit="steps", why=(
+            "duration / period: the simulator keeps about ten doubles per step, 1e7 steps ~ 1 GB"))),
+        ("theta5", None, plant_interval((4,), low_open=True)),  # the plant's theta5 (plant.spec.json), positive
+        ("phi", None, Interval(0.0, 1e3, unit="volt-based", why=(
+            "phi1..phi3 positive, phi4, phi5 (frictions) non-negative; " + _PLANT_SCALE))),
+        ("mass", None, Interval(0.0, 1e3, low_open=True, unit="kg", why="a pendulum or wheel mass, up to a tonne")),
+        ("length", None, Interval(0.0, 100.0, low_open=True, unit="m", why="a pendulum length, up to 100 m")),
+        ("inertia", None, Interval(0.0, 1e4, low_open=True, unit="kg m^2",
+                                   why="a moment of inertia, up to a tonne at 3 m")),
+        ("friction", None, Interval(0.0, 1e3, unit="N m s/rad", why="viscous friction, non-negative")),
+        ("initial_angle", None, Interval(-1e4, 1e4, unit="rad", why="any angle within ~1600 turns")),
+        ("v_bound", None, Interval(1e-3, 100.0, unit="1", why=(
+            "V is drawn in [-v_bound, v_bound], within v's interval; below 1e-3 tanh is linear over "
+            "any swing and the network learns nothing"))),
+        ("eps_bar", None, Interval(0.0, 1e3, unit="V", why="bound of the approximation error of (40), (48)")),
+        ("neurons", None, Interval(1, MAX_NEURONS, unit="neurons", why=MAX_NEURONS_WHY)),
+        ("seed", None, Interval(0, 2**63, why="the seed of numpy's default_rng that draws V (any 64-bit value)")),
+        ("counts_per_rev", None, COUNTS_PER_REV),
+    )),
 )}
+
+
+def intervals(kind):
+    """name -> Interval of the rows of one kind (C_FIELD: param_ranges.PARAMETER_INTERVALS)."""
+    return {name: row.interval for name, row in PARAMETERS.items() if row.kind == kind}
+
+
+def row(name):
+    """The row of a name, with a clear error for a name the table lacks."""
+    try:
+        return PARAMETERS[name]
+    except KeyError:
+        raise KeyError(f"{name!r} is in no row of codegen/param_table.PARAMETERS (the one parameter table)") from None

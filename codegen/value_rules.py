@@ -1,14 +1,15 @@
-"""The rules a number of a config obeys (a Spec: what it must be, its interval from
-the one parameter table, codegen/param_table.py, through param_ranges' views), the plant's rules (theta, gravity) and the one-line wording of a value in
-a message: pure Python, so the binding checks a simulation run's plant by the config's rules
+"""The rules a number of a config obeys (a Spec: what it must be, its interval and unit from
+the row of its key in the one parameter table, codegen/param_table.py), the plant's rules (theta,
+gravity) and the one-line wording of a value in a message: pure Python, so the binding checks a simulation run's plant by the config's rules
 without pydantic (simulation/validate.py). codegen/config_fields.py builds the pydantic field
 types on these.
 """
 import math
 from dataclasses import dataclass
 
-from codegen import param_ranges as ranges
-from codegen.param_ranges import Interval
+from codegen import param_table
+from codegen.param_ranges import FLT_MAX, FLT_MIN, representable_f32
+from codegen.param_table import Interval
 
 
 def describe(value) -> str:
@@ -39,13 +40,13 @@ def is_number(v) -> bool:
 
 
 def interval_of(key: str) -> Interval:
-    return ranges.PARAMETER_INTERVALS.get(key) or ranges.CONFIG_INTERVALS[key]
+    return param_table.row(key).interval
 
 
 @dataclass(frozen=True)
 class Spec:
     """What one number must be: ``what`` ("a positive gain") within the interval of ``key``
-    (a C field: then also an f32), optionally strictly positive or an integer."""
+    (a row of param_table; a C field's value must also be an f32), optionally strictly positive or an integer."""
     what: str
     key: str
     positive: bool = False
@@ -60,7 +61,7 @@ class Spec:
 
     @property
     def f32(self) -> bool:
-        return self.key in ranges.PARAMETER_INTERVALS
+        return param_table.row(self.key).kind == param_table.C_FIELD
 
     @property
     def expected(self) -> str:
@@ -84,10 +85,10 @@ class Spec:
             return f"{self.expected} (a finite number)"
         if not self.interval.contains(x):
             return self.expected
-        if self.f32 and not ranges.representable_f32(x):
+        if self.f32 and not representable_f32(x):
             return (f"{self.expected} and representable in f32 (0 or a magnitude within "
-                    f"[{ranges.FLT_MIN:g}, {ranges.FLT_MAX:g}]; the f32 build would print "
-                    f"{'0.0f' if abs(x) < ranges.FLT_MIN else 'inf'})")
+                    f"[{FLT_MIN:g}, {FLT_MAX:g}]; the f32 build would print "
+                    f"{'0.0f' if abs(x) < FLT_MIN else 'inf'})")
         return None
 
     def convert(self, raw):

@@ -28,16 +28,38 @@ def paper_values():
             # the projection boxes' fields (beyond the paper: not in its experiment)
             "theta_hat_min": [-1.0] * 4, "theta_hat_max": [1.0] * 4, "w_hat_bound": 1.0,
             # the PID's wheel-speed regulation (beyond the paper; configs/rig.toml's gain)
-            "wheel_regulation": 3e-5}
+            "wheel_regulation": 3e-5,
+            # the model-based friction compensation's Coulomb levels (beyond the paper; test_coulomb's rig)
+            "coulomb": [0.01, 0.3]}
 
 
 def test_intervals_cover_exactly_the_generated_parameter_fields():
-    from codegen import config, controllers
-    fields = set()
+    """The C-field rows of the table are exactly the generated fields, and each field's unit (its C
+    comment, the kit README) is its row's: no second place states it."""
+    from codegen import config, controllers, param_table
+    params = []
     for name in ("paper", "projection", "rig"):  # the projection boxes' fields, the wheel regulation's
         cfg = config.load_config(ROOT / "configs" / f"{name}.toml")
-        fields |= {p.name for c in controllers.all_controllers(cfg) for p in c.params}
-    assert set(pr.PARAMETER_INTERVALS) == fields
+        params += [p for c in controllers.all_controllers(cfg) for p in c.params]
+    paper = (ROOT / "configs" / "paper.toml").read_text()
+    compensated = paper.replace('sign_argument = "s"', 'sign_argument = "s"\nfriction_compensation = true', 1)
+    assert compensated != paper
+    params += controllers.model_based(config.load_config_text(compensated)).params  # coulomb
+    assert set(pr.PARAMETER_INTERVALS) == {p.name for p in params}
+    for p in params:
+        assert p.unit == param_table.PARAMETERS[p.name].interval.unit != "", p.name
+
+
+def test_config_only_rows_are_no_c_field():
+    """The config-only rows (coulomb's plant level is a C field; mu, dq1, dq2, duration... are not)
+    each carry an interval, and none is a C field's name."""
+    from codegen import param_table
+    config_only = {n for n, r in param_table.PARAMETERS.items() if r.kind == param_table.CONFIG_ONLY}
+    assert {"mu", "dq1", "dq2", "duration", "steps", "theta5"} <= config_only
+    assert config_only.isdisjoint(pr.PARAMETER_INTERVALS) and set(pr.CONFIG_INTERVALS) == config_only
+    assert "coulomb" in pr.PARAMETER_INTERVALS
+    with pytest.raises(ValueError, match="kind 'c'"):
+        param_table.Parameter("x", None, pr.Interval(0, 1), kind="c")
 
 
 @pytest.mark.parametrize("table", [pr.PARAMETER_INTERVALS, pr.CONFIG_INTERVALS])
@@ -157,7 +179,8 @@ def test_to_c_prints_fields_literals_and_functions():
 def test_to_c_agrees_with_evaluate_when_compiled(tmp_path):
     """Every constraint printed as C and compiled gives evaluate's answer on random values
     (around the paper's, scaled over decades so both outcomes occur)."""
-    sizes = {"gamma": 4, "theta": 4, "theta_hat0": 4, "n_gain": 3, "v": 15, "theta_hat_min": 4, "theta_hat_max": 4}
+    sizes = {"gamma": 4, "theta": 4, "theta_hat0": 4, "n_gain": 3, "v": 15, "theta_hat_min": 4, "theta_hat_max": 4,
+             "coulomb": 2}
     fields = sorted(pr.PARAMETER_INTERVALS)
     rng = random.Random(12)
     base = paper_values()

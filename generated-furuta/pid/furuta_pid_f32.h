@@ -9,7 +9,7 @@
  *   (sha256 8ebb01e6d9939172816abbe6f18f1c5a4b1e47c89e51dae7d61405eb5b7e91f3)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   f3160efeb72b0bb8d94f4c5aced0fd9937bb53b04dda8b0c072b707a134388dc
+ *   33c4c355eb5bbf9d18195abe7816850392431527a02598835799640cd5452afd
  */
 #ifndef FURUTA_PID_F32_H
 #define FURUTA_PID_F32_H
@@ -224,7 +224,7 @@ typedef struct {
   /* alpha, only for the logged s = alpha y + y' (1/s), in (0, 10000] */
   float alpha;
   /* 1: freeze z while saturated and integrating would drive it further into saturation (beyond the
-   * paper); 0: (67) exactly (1), in [0, 1] */
+   * paper); 0: (67) exactly (flag), in [0, 1] */
   uint32_t conditional_integration;
 } furuta_pid_f32_params;
 

@@ -9,7 +9,7 @@
  *   (sha256 8ebb01e6d9939172816abbe6f18f1c5a4b1e47c89e51dae7d61405eb5b7e91f3)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   d14b2bcc8cddbfe55994450fe17f45e206107c02291a96fd2478f7efbd91b4db
+ *   9d88379c7406df4d1f55ca888d96082305f48d6a4b1ed45b5bd47b571defef47
  */
 #ifndef FURUTA_PID_F64_H
 #define FURUTA_PID_F64_H
@@ -221,7 +221,7 @@ typedef struct {
   /* alpha, only for the logged s = alpha y + y' (1/s), in (0, 10000] */
   double alpha;
   /* 1: freeze z while saturated and integrating would drive it further into saturation (beyond the
-   * paper); 0: (67) exactly (1), in [0, 1] */
+   * paper); 0: (67) exactly (flag), in [0, 1] */
   uint32_t conditional_integration;
 } furuta_pid_f64_params;
 

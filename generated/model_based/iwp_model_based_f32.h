@@ -9,7 +9,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   3e3159f2f891adc137e626d0116ac0e883223241678a1c24895b34e17fccc4b5
+ *   41fde94fb6d4345b37cc5e72271678711741f7987d7dccced46c62fdb6da7d41
  */
 #ifndef IWP_MODEL_BASED_F32_H
 #define IWP_MODEL_BASED_F32_H
@@ -219,7 +219,8 @@ typedef struct {
   float alpha;
   /* delta of the robust term delta sgn(s) (V), in (0, 1000] */
   float delta;
-  /* theta1..theta4 of (14)-(17), the plant's true parameters ((14)-(17)), in [0, 1000] */
+  /* theta1..theta4 of (14)-(17), the plant's true parameters (volt-based units of (14)-(17)), in
+   * [0, 1000] */
   float theta[IWP_MODEL_BASED_F32_NUM_THETA];
 } iwp_model_based_f32_params;
 

@@ -9,7 +9,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   b0907fff0c9e0fe6b0f3b19ca05e09c3b20b89907eeabdc3431c77514f44e83d
+ *   9bcc243f7436602f6fb0ac3512a0b7568f3c7952287e742f96382db7fa43f224
  */
 #ifndef IWP_MODEL_BASED_F64_H
 #define IWP_MODEL_BASED_F64_H
@@ -219,7 +219,8 @@ typedef struct {
   double alpha;
   /* delta of the robust term delta sgn(s) (V), in (0, 1000] */
   double delta;
-  /* theta1..theta4 of (14)-(17), the plant's true parameters ((14)-(17)), in [0, 1000] */
+  /* theta1..theta4 of (14)-(17), the plant's true parameters (volt-based units of (14)-(17)), in
+   * [0, 1000] */
   double theta[IWP_MODEL_BASED_F64_NUM_THETA];
 } iwp_model_based_f64_params;
 

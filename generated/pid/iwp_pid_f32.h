@@ -9,7 +9,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   ba5c60d9e2e9cd2ac19123d6a11da14783942210c756159e087036a429668f07
+ *   28b19835957c9d25e0aacda88c2089923dccc933364bef642c0a2fb6ab5e091d
  */
 #ifndef IWP_PID_F32_H
 #define IWP_PID_F32_H
@@ -224,7 +224,7 @@ typedef struct {
   /* alpha, only for the logged s = alpha y + y' (1/s), in (0, 10000] */
   float alpha;
   /* 1: freeze z while saturated and integrating would drive it further into saturation (beyond the
-   * paper); 0: (67) exactly (1), in [0, 1] */
+   * paper); 0: (67) exactly (flag), in [0, 1] */
   uint32_t conditional_integration;
 } iwp_pid_f32_params;
 

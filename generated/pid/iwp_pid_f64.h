@@ -9,7 +9,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   91b3de84cc1cff3e7c3688e1b49ebbfcd0e11dbc7b315a2983f7e065e9aeaf6c
+ *   b0b6e3d6584ff97600bc05bf7853cf120812a5380a72a795f8b3c95125db6215
  */
 #ifndef IWP_PID_F64_H
 #define IWP_PID_F64_H
@@ -221,7 +221,7 @@ typedef struct {
   /* alpha, only for the logged s = alpha y + y' (1/s), in (0, 10000] */
   double alpha;
   /* 1: freeze z while saturated and integrating would drive it further into saturation (beyond the
-   * paper); 0: (67) exactly (1), in [0, 1] */
+   * paper); 0: (67) exactly (flag), in [0, 1] */
   uint32_t conditional_integration;
 } iwp_pid_f64_params;
 

@@ -9,7 +9,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   31501effdbd3b5df72b042dfcc673154c52a28f34c105f8b730e45ca89328582
+ *   ce39644f427f434991e4462425121e502824ae6c6f287161190fccd500bf5ae3
  */
 #ifndef IWP_RAC_F32_H
 #define IWP_RAC_F32_H
@@ -224,7 +224,7 @@ typedef struct {
   float delta;
   /* diagonal of Gamma in (63) ((63)), in (0, 10000] */
   float gamma[IWP_RAC_F32_NUM_ADAPTIVE];
-  /* theta_hat(0) ((14)-(17)), in [-1000, 1000] */
+  /* theta_hat(0) (as theta), in [-1000, 1000] */
   float theta_hat0[IWP_RAC_F32_NUM_ADAPTIVE];
 } iwp_rac_f32_params;
 

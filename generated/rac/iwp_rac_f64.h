@@ -9,7 +9,7 @@
  *   (sha256 0ec645d2c9ea8f3bdd0c00217264765b733c4aff1ef0a2d7e293e4a4743afed2)
  * Discretisation: ZOH output, forward-Euler adaptation at T; see the header comment.
  * Content sha256 (of everything below this comment):
- *   f19211e9468c8e39c685917a9e745bc1dcde85c64481773ee3e388643d76d81c
+ *   017ab8c80710888afc2fb88f27a5c1d785eb539c92b902f03550188233fae596
  */
 #ifndef IWP_RAC_F64_H
 #define IWP_RAC_F64_H
@@ -220,7 +220,7 @@ typedef struct {
   double delta;
   /* diagonal of Gamma in (63) ((63)), in (0, 10000] */
   double gamma[IWP_RAC_F64_NUM_ADAPTIVE];
-  /* theta_hat(0) ((14)-(17)), in [-1000, 1000] */
+  /* theta_hat(0) (as theta), in [-1000, 1000] */
   double theta_hat0[IWP_RAC_F64_NUM_ADAPTIVE];
 } iwp_rac_f64_params;
 
