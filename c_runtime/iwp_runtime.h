@@ -29,6 +29,10 @@
  *   3. log t_k, the true q and q' at t_k, qd = out.x[3], y = qd - q1 (true q1), tau, status;
  *   4. the plant is integrated over [t_k, t_k + period) with tau (0 V after a controller fault:
  *      a fault does not stop the run).
+ * With the disturbances of iwp_sim_options (noise, delay, jitter; all 0: the above exactly):
+ * step 2's encoder angles carry the noise; sample k is taken at s_k = t_k + u_k period (s_0 = t0)
+ * while the controller still gets t_k, and steps 3-4 log the plant at s_k and integrate it from
+ * s_k to s_{k+1}, under the previous tau until s_k + delay period, then under tau.
  *
  * Compiles as C99 and as C++17. Declares only the functions of IWP_PRECISION (32 or 64) when it
  * is defined, both precisions otherwise.
@@ -62,6 +66,15 @@ typedef struct {
   double t0;                /* time of the first period (s) */
   double coulomb[2];        /* plant Coulomb friction levels (V, >= 0), pendulum then wheel:
                                c tanh(q'/eps) of derive/friction.py, beyond the paper ({0, 0}) */
+  double pendulum_noise;    /* encoder noise: a Gaussian error of each reading's angle, standard
+                               deviation in counts (>= 0; the reading stays on the count grid) */
+  double wheel_noise;
+  double delay;             /* computation delay: tau_k reaches the plant delay T after sample k,
+                               in [0, 1] (the previous tau is held until then; 0 V before tau_0) */
+  double jitter;            /* sampling jitter: sample k (k >= 1) is taken at t_k + u_k T, u_k uniform
+                               in [-jitter, jitter], jitter in [0, 0.5); the controller still gets
+                               t_k = t0 + k T; delay + 2 jitter <= 1 */
+  uint64_t seed;            /* the run's draws (noise, jitter): same seed, same draws */
 } iwp_sim_options;
 
 /* Every array is provided by the caller with n_steps entries (q, dq: 2 n_steps, q1 q2

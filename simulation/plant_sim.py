@@ -28,8 +28,7 @@ from .sim_options import _holds
 
 PD = ctypes.POINTER(ctypes.c_double)
 PL = ctypes.POINTER(ctypes.c_long)
-_CTYPES = {"double": ctypes.c_double, "int": ctypes.c_int, "long": ctypes.c_long, "uint32_t": ctypes.c_uint32,
-           "uint8_t": ctypes.c_uint8}
+_CTYPES = structs.SIM_CTYPES  # the C types of sim_abi's fields, one table with the IWP binding's
 _RULES = {name: _holds(rule) for name, rule in sim_abi.OPTION_RULES.items()}
 
 
@@ -108,8 +107,10 @@ class PlantSimulator:
         for k in self.plant["constants"]:
             name = k["config_key"].rsplit(".", 1)[-1]
             values[name] = constants.get(name, k["value"])
+        values.update(delay=0.0, jitter=0.0)  # the disturbances: iwp_sim.hpp's only (sim_abi.DISTURBANCES)
         for c in s.channels:
             values[f"{c}_counts"] = 0.0 if ideal else counts[c]
+            values[f"{c}_noise"] = 0.0
         opt = self.Options()
         for key, entries, rule in sim_abi.real_options(s):
             value = np.asarray(values[key], dtype=float)
