@@ -13,7 +13,7 @@ import pytest
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "c_runtime" / "prove"))
 
-import contract  # noqa: E402
+import wp_contract  # noqa: E402
 import driver  # noqa: E402
 import prove  # noqa: E402
 
@@ -118,13 +118,13 @@ def test_driver_refuses_a_moving_field_that_is_no_state_field():
 
 def test_contract_states_every_unchanged_element_and_the_bound():
     spec = _spec()
-    text = contract.render(spec)
+    text = wp_contract.render(spec)
     mask = f"(\\result & {spec['macro_prefix']}_FAULT_MASK)"
     for name, lvalue in driver.unchanged_assertions(spec):
         assert f"ensures {name}: {mask} != 0 ==> s->{lvalue} == \\old(s->{lvalue});" in text
     assert "consecutive_faults" not in text
     assert f"ensures tau_bounded: {mask} == 0 ==>" in text and "<= s->params.saturation;" in text
     assert "\\separated(s, out)" in text
-    inlined = contract.static_functions(REPO / "generated" / "rac" / "iwp_rac_f32.c", "iwp_rac_f32")
+    inlined = wp_contract.static_functions(REPO / "generated" / "rac" / "iwp_rac_f32.c", "iwp_rac_f32")
     assert {"iwp_rac_f32_fault", "iwp_rac_f32_count_step", "iwp_rac_f32_wrap_position"} <= set(inlined)
     assert "iwp_rac_f32_step_counts" not in inlined and "iwp_rac_f32_init" not in inlined

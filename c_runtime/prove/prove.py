@@ -31,7 +31,7 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
-import contract  # noqa: E402
+import wp_contract  # noqa: E402
 import driver  # noqa: E402
 
 REPO = HERE.parents[1]
@@ -61,7 +61,7 @@ MODES = driver.MODES
 # (--modes contract): on Frama-C 25 its goal generation for pid f32 did not end within 3 CPU
 # minutes (47 min on the shared machine), so it is no part of a practical make prove yet
 REPORTED_MODES = ("nonfinite", "contract")
-WP_OPTIONS = ("-machdep", "x86_32", "-ulevel", str(contract.UNROLL), "-wp", "-wp-prover", "qed,z3",
+WP_OPTIONS = ("-machdep", "x86_32", "-ulevel", str(wp_contract.UNROLL), "-wp", "-wp-prover", "qed,z3",
               "-wp-timeout", "30", "-wp-par", "1")
 # check_params' chain of && tests: kept apart, each test narrows the parameter it reads
 SLEVEL_FUNCTIONS = ("check_params:5000",)
@@ -205,8 +205,8 @@ def analyse(controller, precision, mode, generated=GENERATED, build=BUILD, level
     prefix = spec["prefix"]
     stem = generated / controller / prefix
     if mode == "contract":
-        inlined = contract.static_functions(stem.with_suffix(".c"), prefix)
-        options, text, level = wp_options(prefix, inlined), contract.render(spec), 0
+        inlined = wp_contract.static_functions(stem.with_suffix(".c"), prefix)
+        options, text, level = wp_options(prefix, inlined), wp_contract.render(spec), 0
     else:
         level = EVA_PRECISION[mode] if level is None else level
         options, text = eva_options(prefix, level, mode), driver.render(spec, _driver_mode(mode))
@@ -221,7 +221,7 @@ def analyse(controller, precision, mode, generated=GENERATED, build=BUILD, level
             return Result(**fields, reused=True)
     saved.unlink(missing_ok=True)
     if mode == "contract":
-        source, _ = contract.write(generated, controller, precision, work)
+        source, _ = wp_contract.write(generated, controller, precision, work)
         env = {**os.environ, "WHY3CONFIG": str(why3_config(build))}
     else:
         source, env = driver.write(generated, controller, precision, _driver_mode(mode), work), None
@@ -390,7 +390,7 @@ def report(results, version, command, jobs=1):
                      f"| {r.max_rss_mb:.0f} |")
     lines += ["", "\"proven\": for Eva (reachable, arbitrary), no alarm and every property proven but the "
               "relational ones (c_runtime/prove/driver.py RELATIONAL: a relation between two variables, which "
-              "Eva's non-relational domains do not keep); for the contract (c_runtime/prove/contract.py), every "
+              "Eva's non-relational domains do not keep); for the contract (c_runtime/prove/wp_contract.py), every "
               "goal WP was given proven: the relational properties, for every state and any parameters.",
               "", "## Remaining alarms", ""]
     alarms = [(r, a) for r in results for a in r.alarms]

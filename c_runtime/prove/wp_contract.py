@@ -37,7 +37,7 @@ def render(spec):
     ensures.append(f"    ensures tau_bounded: (\\result & {upper}_FAULT_MASK) == 0 ==>\n"
                    "      -s->params.saturation <= out->tau <= s->params.saturation;")
     return "\n".join([
-        f"/* Written by c_runtime/prove/contract.py from {prefix}.spec.json; do not edit. */",
+        f"/* Written by c_runtime/prove/wp_contract.py from {prefix}.spec.json; do not edit. */",
         f'#include "{prefix}.h"',
         "",
         "/*@ requires \\valid(s) && \\valid(out) && \\separated(s, out);",
