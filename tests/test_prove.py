@@ -92,8 +92,12 @@ def test_driver_asserts_every_state_field_but_the_moving_ones():
     names = {lvalue for _, lvalue in driver.unchanged_assertions(spec)}
     assert "consecutive_faults" not in names
     assert {"q_prev[0]", "q_prev[1]", "adaptive[3]", "tick_prev", "params.gamma[3]", "params.saturation"} <= names
+    # every params-typed state field (the parameters in use and issue 19's staged slot) counts each
+    # parameter element once
     elements = sum(f["count"] for f in spec["state"] if f["ctype"] != "params" and f["name"] != "consecutive_faults")
-    assert len(names) == elements + sum(f["count"] for f in spec["params"])
+    params_fields = sum(1 for f in spec["state"] if f["ctype"] == "params")
+    assert params_fields == 2 and "staged.saturation" in names
+    assert len(names) == elements + params_fields * sum(f["count"] for f in spec["params"])
 
 
 def test_driver_follows_the_spec_it_reads():
