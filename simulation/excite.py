@@ -87,6 +87,25 @@ def multisine(period, duration, band=DEFAULT_BAND, multisine_period=DEFAULT_PERI
     return t, u, harmonics
 
 
+def fit_amplitude(peaks, limit_v, max_swing, limit_speed):
+    """The largest amplitude <= limit_v whose simulated peaks(amplitude) = (swing, speed) stay within
+    max_swing and limit_speed: (amplitude, swing, speed), or None when no tried amplitude fits.
+    Rescales by the worst of the two ratios until the plan is inside both limits and within 2 % of
+    one of them (or at the voltage limit); only a simulated, feasible amplitude is kept."""
+    amplitude, best = limit_v, None
+    for _ in range(12):
+        swing, speed = peaks(amplitude)
+        factor = min(max_swing / swing if swing > 0 else math.inf, limit_speed / speed if speed > 0 else math.inf)
+        if factor >= 1.0:
+            best = (amplitude, swing, speed)
+            if factor <= 1.02 or amplitude >= limit_v:
+                break
+            amplitude = min(limit_v, amplitude * factor)
+        else:
+            amplitude *= 0.995 * factor
+    return best
+
+
 def design(cfg, *, duration=DEFAULT_DURATION, band=DEFAULT_BAND, max_swing=DEFAULT_MAX_SWING,
            multisine_period=DEFAULT_PERIOD, kit=None) -> Excitation:
     """The multisine for cfg's period and saturation, scaled on cfg's plant (see the docstring);
@@ -102,19 +121,7 @@ def design(cfg, *, duration=DEFAULT_DURATION, band=DEFAULT_BAND, max_swing=DEFAU
                                gravity=cfg.plant.gravity, kit=kit)
         return float(np.max(np.abs(sim["q"][:, 0] - math.pi))), float(np.max(np.abs(sim["dq"][:, 1])))
 
-    # Rescale by the worst of the two ratios until the plan is inside both limits and within 2 %
-    # of one of them (or at the voltage limit); only a simulated, feasible amplitude is kept.
-    amplitude, best = limit_v, None
-    for _ in range(12):
-        swing, wheel = peaks(amplitude)
-        factor = min(max_swing / swing if swing > 0 else math.inf, limit_w / wheel if wheel > 0 else math.inf)
-        if factor >= 1.0:
-            best = (amplitude, swing, wheel)
-            if factor <= 1.02 or amplitude >= limit_v:
-                break
-            amplitude = min(limit_v, amplitude * factor)
-        else:
-            amplitude *= 0.995 * factor
+    best = fit_amplitude(peaks, limit_v, max_swing, limit_w)
     if best is None:
         raise ExcitationError(f"{cfg.source}: no amplitude keeps the swing within {max_swing:g} rad and the wheel "
                               f"speed within {limit_w:g} rad/s on plant {cfg.plant.name}")

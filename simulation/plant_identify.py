@@ -20,7 +20,6 @@ The same steps as the IWP's (simulation/excite.py, identify.py), generic in the 
 from __future__ import annotations
 
 import ctypes
-import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -74,17 +73,7 @@ def design(sim, cfg, *, duration=excite.DEFAULT_DURATION, band=excite.DEFAULT_BA
         out = sim.open_loop(opt, amplitude * u)
         return float(np.max(np.abs(out["q"][:, 0] - cfg.initial.q1))), float(np.max(np.abs(out["dq"][:, -1])))
 
-    amplitude, best = limit_v, None
-    for _ in range(12):
-        swing, speed = peaks(amplitude)
-        factor = min(max_swing / swing if swing > 0 else math.inf, limit_w / speed if speed > 0 else math.inf)
-        if factor >= 1.0:
-            best = (amplitude, swing, speed)
-            if factor <= 1.02 or amplitude >= limit_v:
-                break
-            amplitude = min(limit_v, amplitude * factor)
-        else:
-            amplitude *= 0.995 * factor
+    best = excite.fit_amplitude(peaks, limit_v, max_swing, limit_w)
     if best is None:
         raise IdentificationError(f"{cfg.source}: no amplitude keeps the swing within {max_swing:g} rad and the "
                                   f"actuated speed within {limit_w:g} rad/s")
